@@ -1,0 +1,777 @@
+"""Scene files: a whole scene (render settings, camera, lights, objects) in TOML.
+
+Load one with :func:`load_scene_file` (or :func:`parse_scene_text` for a
+string); both return a :class:`SceneFile` holding the built
+:class:`~prepass.scene.Scene`, the output ``size`` and the ``renderer`` name.
+Every mistake in a file raises :class:`~prepass.errors.SceneFileError` whose
+text is ``FILE:LINE: KEY: what is wrong``, e.g.
+``scenes/demo.toml:14: light[2].range: must be > 0, got 0``. ``KEY`` is the
+full key path; ``[[light]]`` and ``[[object]]`` entries are counted from 0 in
+file order. When a required key is missing the line is that of its table's
+header.
+
+This docstring is the reference of the schema. The schema is public: keys are
+added, never renamed. Conventions: right-handed world, +Y up, lengths in
+metres, angles in degrees, colours are linear RGB. Integers are accepted
+wherever a float is expected; booleans are never numbers. Every number must be
+finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
+
+``[render]`` (optional table)
+    ``size = [w, h]``
+        Output size in pixels, integers in 1..16384. Default ``[1280, 720]``.
+    ``renderer = "lightprepass"``
+        One of :data:`RENDERERS`: ``"lightprepass"``, ``"forward"``,
+        ``"deferred"``. Default ``"lightprepass"``.
+    ``ambient = [r, g, b]``
+        Uniform ambient radiance in cd/m² (each ≥ 0); it lights every surface
+        as ``ambient × albedo``. Default ``[0, 0, 0]``.
+    ``background = [r, g, b]``
+        Radiance in cd/m² (each ≥ 0) of pixels no object covers. Default
+        ``[0, 0, 0]``.
+    ``ev100 = 0.0``
+        Exposure value at ISO 100, in [-10, 30]; the image is scaled by
+        ``1 / (1.2 · 2^ev100)`` before tone mapping. Default ``0``.
+
+``[camera]`` (optional table; a perspective camera)
+    ``position = [x, y, z]``
+        Eye position in metres. Default ``[0, 2, 8]``.
+    ``target = [x, y, z]``
+        Point looked at; must differ from ``position``. Default ``[0, 0, 0]``.
+    ``up = [x, y, z]``
+        Up hint; must not be parallel to ``target − position``.
+        Default ``[0, 1, 0]``.
+    ``fov_deg = 50``
+        Vertical field of view in degrees, in (0.1, 179]. Default ``50``.
+    ``near = 0.1``
+        Near-plane distance in metres, > 0 (the far plane is at infinity,
+        reverse-Z). Default ``0.1``.
+
+``[[light]]`` (zero or more; one table per light)
+    ``type``
+        Required: ``"directional"``, ``"point"`` or ``"spot"``.
+    ``color = [r, g, b]``
+        Linear colour, each ≥ 0. Default ``[1, 1, 1]``.
+    ``intensity = 1.0``
+        ≥ 0. Illuminance in lux for ``directional``; luminous intensity in
+        candela for ``point`` and ``spot``. Default ``1``.
+    ``direction = [x, y, z]``
+        ``directional`` and ``spot`` only: the direction the light *travels*
+        (from the light into the scene), non-zero, need not be unit length.
+        Default ``[0, -1, 0]`` (straight down).
+    ``position = [x, y, z]``
+        ``point`` and ``spot`` only, required for them. Metres.
+    ``range = 10``
+        ``point`` and ``spot`` only, > 0, metres: the light fades smoothly to
+        exactly zero at this distance,
+        ``Att(d) = clamp(1 − (d/range)⁴, 0, 1)² / d²``. Default ``10``.
+    ``inner_angle_deg = 20``, ``outer_angle_deg = 30``
+        ``spot`` only: half-angles of the cone in degrees from its axis, full
+        intensity inside ``inner``, smooth falloff to zero at ``outer``;
+        ``0 ≤ inner < outer ≤ 89``. Defaults ``20`` and ``30``.
+    A key that exists but not for the light's type (``range`` on a
+    directional light, ``direction`` on a point light, …) is an error.
+
+``[[object]]`` (zero or more; one table per object)
+    ``shape``
+        Required: ``"supershape"``, ``"sphere"``, ``"box"`` or ``"plane"``.
+    ``position = [x, y, z]``
+        Translation in metres. Default ``[0, 0, 0]``.
+    ``rotation_deg = [x, y, z]``
+        XYZ Euler angles in degrees, applied X first (``R = Rz·Ry·Rx``).
+        Default ``[0, 0, 0]``.
+    ``scale = 1.0`` or ``[x, y, z]``
+        Uniform or per-axis scale, each > 0. Default ``1``.
+    Shape parameters (only those of the object's shape are allowed):
+
+    ``supershape``
+        ``r1 = [m, a, b, n1, n2, n3]`` — the latitude superformula
+        (Gielis): ``r(θ) = (|cos(mθ/4)/a|^n2 + |sin(mθ/4)/b|^n3)^(−1/n1)``;
+        ``r2 = [m, a, b, n1, n2, n3]`` — the longitude one, default ``r1``;
+        ``preset = "name"`` (extension) — a named pair from
+        ``prepass.geometry.PRESETS``, instead of ``r1``/``r2`` (exclusive with
+        them). One of ``r1`` or ``preset`` is required.
+        ``segments = [u, v]`` — integers, u in 3..4096 around, v in 2..4096
+        from pole to pole; default: the geometry module's.
+    ``sphere``
+        ``radius = 1`` (> 0, metres); ``segments = [u, v]`` as above, default
+        ``[32, 16]``.
+    ``box``
+        ``size = [x, y, z]`` (each > 0, metres), centred on ``position``.
+        Default ``[1, 1, 1]``.
+    ``plane``
+        ``size = [x, z]`` (each > 0, metres), in the XZ plane facing +Y,
+        centred on ``position``. Default ``[1, 1]``.
+
+``[object.material]`` (optional; belongs to the most recent ``[[object]]``;
+an inline ``material = { ... }`` works too). Blinn-Phong parameters:
+    ``albedo = [r, g, b]``
+        Linear diffuse reflectance, each in [0, 1]. Default ``[0.8, 0.8, 0.8]``.
+    ``specular = [r, g, b]``
+        Linear specular colour, each in [0, 1]. Default ``[0.04, 0.04, 0.04]``.
+    ``power = 32``
+        Blinn-Phong exponent, in [1, 2048]. Default ``32``.
+
+Objects with identical shape definitions (same shape and same parameters)
+share one :class:`~prepass.scene.Mesh`, so renderers draw them instanced.
+
+Example::
+
+    [render]
+    size = [1280, 720]
+    ambient = [0.03, 0.03, 0.04]
+
+    [camera]
+    position = [0, 3, 9]
+    target = [0, 0.5, 0]
+
+    [[light]]
+    type = "directional"
+    direction = [-0.4, -1, -0.3]
+    intensity = 3.0
+
+    [[light]]
+    type = "point"
+    position = [2, 1.5, 1]
+    color = [1.0, 0.8, 0.6]
+    intensity = 40
+    range = 6
+
+    [[object]]
+    shape = "plane"
+    size = [20, 20]
+
+    [[object]]
+    shape = "supershape"
+    preset = "star"
+    position = [0, 1, 0]
+    [object.material]
+    albedo = [0.7, 0.2, 0.2]
+    power = 64
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ParameterError, SceneFileError
+from ..scene import Camera, Material, Scene
+
+#: renderer names a scene file may ask for in ``[render] renderer``
+RENDERERS = ("lightprepass", "forward", "deferred")
+DEFAULT_SIZE = (1280, 720)
+MAX_SIZE = 16384
+EV100_RANGE = (-10.0, 30.0)
+MAX_SEGMENTS = 4096
+MAX_SPOT_ANGLE_DEG = 89.0
+
+LIGHT_TYPES = ("directional", "point", "spot")
+SHAPES = ("supershape", "sphere", "box", "plane")
+
+_TOP_KEYS = ("render", "camera", "light", "object")
+_RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100")
+_CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near")
+_MATERIAL_KEYS = ("albedo", "specular", "power")
+_LIGHT_KEYS = {
+    "directional": ("type", "color", "intensity", "direction"),
+    "point": ("type", "color", "intensity", "position", "range"),
+    "spot": ("type", "color", "intensity", "direction", "position", "range", "inner_angle_deg", "outer_angle_deg"),
+}
+_OBJECT_COMMON = ("shape", "position", "rotation_deg", "scale", "material")
+_SHAPE_KEYS = {
+    "supershape": ("r1", "r2", "preset", "segments"),
+    "sphere": ("radius", "segments"),
+    "box": ("size",),
+    "plane": ("size",),
+}
+
+
+@dataclass
+class SceneFile:
+    """What a scene file describes: the built scene plus how to render it."""
+
+    scene: Scene
+    size: tuple[int, int] = DEFAULT_SIZE  # output (width, height) in pixels
+    renderer: str = "lightprepass"  # one of RENDERERS
+    path: str | None = None  # the file it came from ("<string>" for parse_scene_text)
+
+    @property
+    def aspect(self) -> float:
+        return self.size[0] / self.size[1]
+
+
+# =============================================================================
+# public entry points
+# =============================================================================
+def load_scene_file(path) -> SceneFile:
+    """Read and build the scene file at ``path`` (str or path-like); see the module docstring."""
+    p = Path(os.fspath(path))
+    name = str(p)
+    if not p.exists():
+        raise SceneFileError("scene file not found", path=name)
+    if p.is_dir():
+        raise SceneFileError("is a directory, not a scene file", path=name)
+    try:
+        data = p.read_bytes()
+    except OSError as e:
+        raise SceneFileError(f"cannot read scene file: {e.strerror or e}", path=name) from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[: e.start].count(b"\n") + 1
+        raise SceneFileError("scene file is not valid UTF-8 text", path=name, line=line) from None
+    return parse_scene_text(text, path=name)
+
+
+def parse_scene_text(text: str, path: str = "<string>") -> SceneFile:
+    """Build a scene from TOML ``text``; ``path`` only names it in errors."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        msg = str(e)
+        m = re.search(r"\s*\(at line (\d+), column (\d+)\)\s*$", msg)
+        if m:
+            line = int(m.group(1))
+            detail = f"TOML syntax error: {msg[: m.start()]} (column {m.group(2)})"
+        else:
+            m = re.search(r"\s*\(at end of document\)\s*$", msg)
+            line = text.count("\n") + 1
+            detail = f"TOML syntax error: {msg[: m.start()] if m else msg} (at end of file)"
+        raise SceneFileError(detail, path=path, line=line) from None
+    return _Builder(text, path).build(data)
+
+
+# =============================================================================
+# locating keys in the text (tomllib keeps no positions)
+# =============================================================================
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+class _ScanState:
+    __slots__ = ("ml", "depth")
+
+    def __init__(self):
+        self.ml = None  # open multi-line string delimiter, or None
+        self.depth = 0  # open [ / { nesting of a value spanning lines
+
+
+def _skip_ws(s: str, i: int) -> int:
+    while i < len(s) and s[i] in " \t":
+        i += 1
+    return i
+
+
+def _parse_key(s: str, i: int):
+    """Parse a (dotted, maybe quoted) TOML key at s[i:]; return (parts, end) or None."""
+    parts = []
+    n = len(s)
+    while True:
+        i = _skip_ws(s, i)
+        if i >= n:
+            return None
+        c = s[i]
+        if c == '"':
+            j = i + 1
+            while j < n and s[j] != '"':
+                j += 2 if s[j] == "\\" else 1
+            if j >= n:
+                return None
+            token = s[i : j + 1]
+            try:
+                parts.append(tomllib.loads(f"k = {token}")["k"])
+            except tomllib.TOMLDecodeError:
+                parts.append(token[1:-1])
+            i = j + 1
+        elif c == "'":
+            j = s.find("'", i + 1)
+            if j < 0:
+                return None
+            parts.append(s[i + 1 : j])
+            i = j + 1
+        else:
+            m = _BARE_KEY.match(s, i)
+            if not m:
+                return None
+            parts.append(m.group(0))
+            i = m.end()
+        i = _skip_ws(s, i)
+        if i < n and s[i] == ".":
+            i += 1
+            continue
+        return parts, i
+
+
+def _scan_value(s: str, i: int, st: _ScanState) -> None:
+    """Advance the string/bracket state over s[i:] (one line)."""
+    n = len(s)
+    while i < n:
+        if st.ml == '"""':
+            if s[i] == "\\":
+                i += 2
+            elif s.startswith('"""', i):
+                st.ml = None
+                i += 3
+            else:
+                i += 1
+            continue
+        if st.ml == "'''":
+            j = s.find("'''", i)
+            if j < 0:
+                return
+            st.ml = None
+            i = j + 3
+            continue
+        c = s[i]
+        if c == "#":
+            return
+        if s.startswith('"""', i) or s.startswith("'''", i):
+            st.ml = s[i : i + 3]
+            i += 3
+            continue
+        if c == '"':
+            i += 1
+            while i < n and s[i] != '"':
+                i += 2 if s[i] == "\\" else 1
+            i += 1
+            continue
+        if c == "'":
+            j = s.find("'", i + 1)
+            i = n if j < 0 else j + 1
+            continue
+        if c in "[{":
+            st.depth += 1
+        elif c in "]}":
+            st.depth = max(0, st.depth - 1)
+        i += 1
+
+
+class _Locator:
+    """Maps key paths (``("light", 2, "range")``) to the 1-based line they are on."""
+
+    def __init__(self, text: str):
+        self.lines: dict[tuple, int] = {}
+        self._aot: dict[tuple, int] = {}  # array-of-tables path -> index of its latest element
+        table: tuple = ()
+        st = _ScanState()
+        for lineno, s in enumerate(text.split("\n"), 1):
+            if st.ml or st.depth > 0:
+                _scan_value(s, 0, st)
+                continue
+            i = _skip_ws(s, 0)
+            if i >= len(s) or s[i] in "#\r":
+                continue
+            if s[i] == "[":
+                aot = s.startswith("[[", i)
+                r = _parse_key(s, i + (2 if aot else 1))
+                if r is not None:
+                    table = self._header(r[0], aot)
+                    for k in range(1, len(table) + 1):
+                        self.lines.setdefault(table[:k], lineno)
+                continue
+            r = _parse_key(s, i)
+            if r is None:
+                continue
+            parts, j = r
+            j = _skip_ws(s, j)
+            if j >= len(s) or s[j] != "=":
+                continue
+            full = table + tuple(parts)
+            for k in range(len(table) + 1, len(full) + 1):
+                self.lines.setdefault(full[:k], lineno)
+            _scan_value(s, j + 1, st)
+
+    def _header(self, parts, aot: bool) -> tuple:
+        resolved: tuple = ()
+        for k, name in enumerate(parts):
+            resolved += (name,)
+            if aot and k == len(parts) - 1:
+                idx = self._aot.get(resolved, -1) + 1
+                self._aot[resolved] = idx
+                resolved += (idx,)
+            elif resolved in self._aot:
+                resolved += (self._aot[resolved],)
+        return resolved
+
+    def line(self, keypath: tuple) -> int | None:
+        for k in range(len(keypath), 0, -1):
+            if keypath[:k] in self.lines:
+                return self.lines[keypath[:k]]
+        return None
+
+
+# =============================================================================
+# validation helpers
+# =============================================================================
+def _fmt_key(keypath: tuple) -> str:
+    out = ""
+    for part in keypath:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            name = part if _BARE_KEY.fullmatch(part) else json.dumps(part)
+            out += f".{name}" if out else name
+    return out
+
+
+def _show(v) -> str:
+    """A value as TOML-ish text for messages."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_show(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_show(x)}" for k, x in v.items()) + "}"
+    return repr(v)
+
+
+def _kind(v) -> str:
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, int):
+        return "an integer"
+    if isinstance(v, float):
+        return "a float"
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, list):
+        return "an array"
+    if isinstance(v, dict):
+        return "a table"
+    return f"a {type(v).__name__}"
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _interval(lo, hi, lo_open, hi_open) -> str:
+    if hi is None:
+        return f"{'>' if lo_open else '≥'} {lo:g}"
+    if lo is None:
+        return f"{'<' if hi_open else '≤'} {hi:g}"
+    return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+
+
+def _in_range(x, lo, hi, lo_open, hi_open) -> bool:
+    if lo is not None and (x <= lo if lo_open else x < lo):
+        return False
+    if hi is not None and (x >= hi if hi_open else x > hi):
+        return False
+    return True
+
+
+class _Builder:
+    def __init__(self, text: str, path: str):
+        self.path = path
+        self.loc = _Locator(text)
+
+    # -- errors ---------------------------------------------------------------
+    def fail(self, keypath: tuple, message: str):
+        raise SceneFileError(message, path=self.path, key=_fmt_key(keypath) or None, line=self.loc.line(keypath))
+
+    def attribute(self, exc: Exception, base: tuple, keys) -> None:
+        """Re-raise a ParameterError at the key its message names first (else at ``base``)."""
+        msg = str(exc)
+        best = None
+        for k in keys:
+            m = re.search(rf"(?<![A-Za-z0-9_]){re.escape(k)}(?![A-Za-z0-9_])", msg)
+            if m and (best is None or m.start() < best[0]):
+                best = (m.start(), k)
+        raise SceneFileError(
+            msg, path=self.path, key=_fmt_key(base + ((best[1],) if best else ())) or None,
+            line=self.loc.line(base + ((best[1],) if best else ())),
+        ) from exc
+
+    # -- typed readers ----------------------------------------------------------
+    def table(self, value, kp: tuple, allowed, what: str) -> dict:
+        if not isinstance(value, dict):
+            self.fail(kp, f"must be a table ({what}), got {_kind(value)} {_show(value)}")
+        self.known(value, kp, allowed, what)
+        return value
+
+    def known(self, value: dict, kp: tuple, allowed, what: str) -> None:
+        for k in value:
+            if k not in allowed:
+                self.fail(kp + (k,), f"unknown key {k!r} in {what}; allowed keys: {', '.join(sorted(allowed))}")
+
+    def number(self, v, kp, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
+        if not _is_number(v):
+            self.fail(kp, f"must be a number, got {_kind(v)} {_show(v)}")
+        x = float(v)
+        if not math.isfinite(x):
+            self.fail(kp, f"must be a finite number, got {_show(v)}")
+        if not _in_range(x, lo, hi, lo_open, hi_open):
+            self.fail(kp, f"must be {_interval(lo, hi, lo_open, hi_open)}, got {_show(v)}")
+        return x
+
+    def integer(self, v, kp, lo=None, hi=None) -> int:
+        if not isinstance(v, int) or isinstance(v, bool):
+            self.fail(kp, f"must be an integer, got {_kind(v)} {_show(v)}")
+        if not _in_range(v, lo, hi, False, False):
+            self.fail(kp, f"must be {_interval(lo, hi, False, False)}, got {v}")
+        return v
+
+    def _array(self, v, kp, n: int, what: str) -> list:
+        if not isinstance(v, list):
+            self.fail(kp, f"must be an array of {n} {what}, got {_kind(v)} {_show(v)}")
+        if len(v) != n:
+            self.fail(kp, f"must have {n} {what}, got {len(v)}: {_show(v)}")
+        return v
+
+    def vector(self, v, kp, n=3, lo=None, hi=None, lo_open=False, hi_open=False, nonzero=False) -> tuple:
+        a = self._array(v, kp, n, "numbers")
+        for x in a:
+            if not _is_number(x):
+                self.fail(kp, f"must be {n} numbers, but contains {_kind(x)} {_show(x)}: {_show(v)}")
+            if not math.isfinite(x):
+                self.fail(kp, f"must be {n} finite numbers, got {_show(v)}")
+            if not _in_range(float(x), lo, hi, lo_open, hi_open):
+                self.fail(kp, f"each component must be {_interval(lo, hi, lo_open, hi_open)}, got {_show(v)}")
+        out = tuple(float(x) for x in a)
+        if nonzero and not any(out):
+            self.fail(kp, f"must not be a zero vector, got {_show(v)}")
+        return out
+
+    def int_vector(self, v, kp, mins, maxs) -> tuple:
+        a = self._array(v, kp, len(mins), "integers")
+        for x, lo, hi in zip(a, mins, maxs):
+            if not isinstance(x, int) or isinstance(x, bool):
+                self.fail(kp, f"must be {len(mins)} integers, but contains {_kind(x)} {_show(x)}: {_show(v)}")
+            if not lo <= x <= hi:
+                lims = ", ".join(f"{lo_}..{hi_}" for lo_, hi_ in zip(mins, maxs))
+                self.fail(kp, f"components must be in {lims}, got {_show(v)}")
+        return tuple(a)
+
+    def choice(self, v, kp, choices, what: str) -> str:
+        if not isinstance(v, str):
+            self.fail(kp, f"must be a string (one of {', '.join(map(repr, choices))}), got {_kind(v)} {_show(v)}")
+        if v not in choices:
+            self.fail(kp, f"unknown {what} {v!r}; available: {', '.join(map(repr, choices))}")
+        return v
+
+    def require(self, t: dict, kp: tuple, key: str, hint: str = ""):
+        if key not in t:
+            self.fail(kp + (key,), f"missing required key {key!r}{hint}")
+        return t[key]
+
+    # -- sections ---------------------------------------------------------------
+    def build(self, data: dict) -> SceneFile:
+        self.known(data, (), _TOP_KEYS, "the top level")
+        size, renderer, scene_kw = self.render(data.get("render", {}))
+        camera = self.camera(data.get("camera", {}))
+        lights = [self.light(t, ("light", i)) for i, t in enumerate(self.aot(data, "light"))]
+        objects = [self.object(t, ("object", i)) for i, t in enumerate(self.aot(data, "object"))]
+
+        try:
+            scene = Scene(camera=camera, **scene_kw)
+        except ParameterError as e:
+            self.attribute(e, ("render",), _RENDER_KEYS)
+        self.add_lights(scene, lights)
+        meshes: dict = {}
+        for spec in objects:
+            self.add_object(scene, spec, meshes)
+        return SceneFile(scene=scene, size=size, renderer=renderer, path=self.path)
+
+    def aot(self, data: dict, key: str) -> list:
+        v = data.get(key, [])
+        if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
+            self.fail((key,), f"must be an array of tables ([[{key}]] sections), got {_kind(v)}")
+        return v
+
+    def render(self, t):
+        kp = ("render",)
+        t = self.table(t, kp, _RENDER_KEYS, "[render]")
+        size = DEFAULT_SIZE
+        if "size" in t:
+            size = self.int_vector(t["size"], kp + ("size",), (1, 1), (MAX_SIZE, MAX_SIZE))
+        renderer = "lightprepass"
+        if "renderer" in t:
+            renderer = self.choice(t["renderer"], kp + ("renderer",), RENDERERS, "renderer")
+        kw = {}
+        for k in ("ambient", "background"):
+            if k in t:
+                kw[k] = self.vector(t[k], kp + (k,), 3, lo=0.0)
+        if "ev100" in t:
+            kw["ev100"] = self.number(t["ev100"], kp + ("ev100",), *EV100_RANGE)
+        return size, renderer, kw
+
+    def camera(self, t) -> Camera:
+        kp = ("camera",)
+        t = self.table(t, kp, _CAMERA_KEYS, "[camera]")
+        kw = {}
+        for k in ("position", "target", "up"):
+            if k in t:
+                kw[k] = np.array(self.vector(t[k], kp + (k,)))
+        if "up" in kw and not kw["up"].any():
+            self.fail(kp + ("up",), "must not be a zero vector")
+        if "fov_deg" in t:
+            kw["fov_deg"] = self.number(t["fov_deg"], kp + ("fov_deg",), 0.1, 179.0, lo_open=True)
+        if "near" in t:
+            kw["near"] = self.number(t["near"], kp + ("near",), 0.0, lo_open=True)
+        try:
+            return Camera(**kw)
+        except ParameterError as e:
+            self.attribute(e, kp, _CAMERA_KEYS)
+
+    def light(self, t: dict, kp: tuple) -> tuple:
+        ltype = self.choice(self.require(t, kp, "type", f" (one of {', '.join(map(repr, LIGHT_TYPES))})"),
+                            kp + ("type",), LIGHT_TYPES, "light type")
+        allowed = _LIGHT_KEYS[ltype]
+        for k in t:
+            if k not in allowed:
+                others = [lt for lt in LIGHT_TYPES if k in _LIGHT_KEYS[lt]]
+                why = (f"{k!r} is not valid for a {ltype} light (only for {' and '.join(others)})" if others
+                       else f"unknown key {k!r} in [[light]]")
+                self.fail(kp + (k,), f"{why}; allowed keys for {ltype}: {', '.join(sorted(allowed))}")
+        kw = {
+            "color": self.vector(t["color"], kp + ("color",), lo=0.0) if "color" in t else (1.0, 1.0, 1.0),
+            "intensity": self.number(t["intensity"], kp + ("intensity",), lo=0.0) if "intensity" in t else 1.0,
+        }
+        if "direction" in allowed:
+            kw["direction"] = (self.vector(t["direction"], kp + ("direction",), nonzero=True)
+                               if "direction" in t else (0.0, -1.0, 0.0))
+        if "position" in allowed:
+            kw["position"] = self.vector(self.require(t, kp, "position", f" for a {ltype} light"), kp + ("position",))
+        if "range" in allowed:
+            kw["range"] = self.number(t["range"], kp + ("range",), lo=0.0, lo_open=True) if "range" in t else 10.0
+        if ltype == "spot":
+            inner = (self.number(t["inner_angle_deg"], kp + ("inner_angle_deg",), 0.0, MAX_SPOT_ANGLE_DEG, hi_open=True)
+                     if "inner_angle_deg" in t else 20.0)
+            outer = (self.number(t["outer_angle_deg"], kp + ("outer_angle_deg",), 0.0, MAX_SPOT_ANGLE_DEG,
+                                 lo_open=True) if "outer_angle_deg" in t else 30.0)
+            if inner >= outer:
+                blame = "inner_angle_deg" if "inner_angle_deg" in t else "outer_angle_deg"
+                self.fail(kp + (blame,), f"spot angles need inner_angle_deg < outer_angle_deg, "
+                                         f"got inner {inner:g} and outer {outer:g}")
+            kw["inner_angle_deg"], kw["outer_angle_deg"] = inner, outer
+        return ltype, kp, kw
+
+    def object(self, t: dict, kp: tuple) -> dict:
+        shape = self.choice(self.require(t, kp, "shape", f" (one of {', '.join(map(repr, SHAPES))})"),
+                            kp + ("shape",), SHAPES, "shape")
+        allowed = _OBJECT_COMMON + _SHAPE_KEYS[shape]
+        for k in t:
+            if k not in allowed:
+                others = [s for s in SHAPES if k in _SHAPE_KEYS[s]]
+                why = (f"{k!r} is not a parameter of shape {shape!r} (only of {', '.join(others)})" if others
+                       else f"unknown key {k!r} in [[object]]")
+                self.fail(kp + (k,), f"{why}; allowed keys for {shape}: {', '.join(sorted(allowed))}")
+
+        spec = {"kp": kp, "shape": shape, "keys": [k for k in t if k in _SHAPE_KEYS[shape]]}
+        spec["position"] = self.vector(t["position"], kp + ("position",)) if "position" in t else (0.0, 0.0, 0.0)
+        spec["rotation_deg"] = (self.vector(t["rotation_deg"], kp + ("rotation_deg",))
+                                if "rotation_deg" in t else (0.0, 0.0, 0.0))
+        if "scale" in t:
+            s = t["scale"]
+            spec["scale"] = (self.vector(s, kp + ("scale",), lo=0.0, lo_open=True) if isinstance(s, list)
+                             else self.number(s, kp + ("scale",), lo=0.0, lo_open=True))
+        else:
+            spec["scale"] = 1.0
+        spec["material"] = self.material(t.get("material", {}), kp + ("material",))
+
+        seg_kp = kp + ("segments",)
+        if shape == "supershape":
+            if "preset" in t:
+                for k in ("r1", "r2"):
+                    if k in t:
+                        self.fail(kp + (k,), f"{k!r} and 'preset' are exclusive: give either a preset or r1/r2")
+                from ..geometry import PRESETS
+
+                name = self.choice(t["preset"], kp + ("preset",), tuple(PRESETS), "supershape preset")
+                args = {"name": name}
+            else:
+                r1 = self.vector(self.require(t, kp, "r1", " (or 'preset') for a supershape"), kp + ("r1",), 6)
+                r2 = self.vector(t["r2"], kp + ("r2",), 6) if "r2" in t else r1
+                args = {"r1": r1, "r2": r2}
+            if "segments" in t:
+                args["segments"] = self.int_vector(t["segments"], seg_kp, (3, 2), (MAX_SEGMENTS, MAX_SEGMENTS))
+        elif shape == "sphere":
+            args = {
+                "radius": self.number(t["radius"], kp + ("radius",), lo=0.0, lo_open=True) if "radius" in t else 1.0,
+                "segments": (self.int_vector(t["segments"], seg_kp, (3, 2), (MAX_SEGMENTS, MAX_SEGMENTS))
+                             if "segments" in t else (32, 16)),
+            }
+        elif shape == "box":
+            args = {"size": self.vector(t["size"], kp + ("size",), 3, lo=0.0, lo_open=True) if "size" in t
+                    else (1.0, 1.0, 1.0)}
+        else:  # plane
+            args = {"size": self.vector(t["size"], kp + ("size",), 2, lo=0.0, lo_open=True) if "size" in t
+                    else (1.0, 1.0)}
+        spec["args"] = args
+        return spec
+
+    def material(self, t, kp: tuple) -> dict:
+        t = self.table(t, kp, _MATERIAL_KEYS, "[object.material]")
+        kw = {}
+        for k in ("albedo", "specular"):
+            if k in t:
+                kw[k] = self.vector(t[k], kp + (k,), lo=0.0, hi=1.0)
+        if "power" in t:
+            kw["power"] = self.number(t["power"], kp + ("power",), 1.0, 2048.0)
+        return kw
+
+    # -- building ---------------------------------------------------------------
+    def add_lights(self, scene: Scene, lights: list) -> None:
+        from ..scene import LightSet
+
+        adders = {"directional": "add_directional", "point": "add_points", "spot": "add_spots"}
+        for ltype, adder in adders.items():
+            group = [(kp, kw) for lt, kp, kw in lights if lt == ltype]
+            if not group:
+                continue
+            cols = {k: np.array([kw[k] for _, kw in group], dtype=np.float64) for k in group[0][1]}
+            try:
+                getattr(scene.lights, adder)(**cols)
+            except ParameterError as bulk_error:
+                # find the light to blame by adding them one at a time to a scratch set
+                scratch = LightSet()
+                for kp, kw in group:
+                    try:
+                        getattr(scratch, adder)(**kw)
+                    except ParameterError as e:
+                        self.attribute(e, kp, _LIGHT_KEYS[ltype])
+                self.attribute(bulk_error, ("light",), _LIGHT_KEYS[ltype])
+
+    def add_object(self, scene: Scene, spec: dict, meshes: dict) -> None:
+        kp = spec["kp"]
+        key = (spec["shape"], tuple(sorted(spec["args"].items())))
+        mesh = meshes.get(key)
+        if mesh is None:
+            try:
+                mesh = self.make_mesh(spec["shape"], spec["args"])
+            except ParameterError as e:
+                self.attribute(e, kp, spec["keys"] or ("shape",))
+            meshes[key] = mesh
+        try:
+            material = Material(**spec["material"])
+        except ParameterError as e:
+            self.attribute(e, kp + ("material",), _MATERIAL_KEYS)
+        try:
+            scene.add(mesh, material, position=spec["position"], rotation_deg=spec["rotation_deg"],
+                      scale=spec["scale"])
+        except ParameterError as e:
+            self.attribute(e, kp, ("position", "rotation_deg", "scale"))
+
+    @staticmethod
+    def make_mesh(shape: str, args: dict):
+        from .. import geometry
+
+        if shape == "supershape":
+            seg = {"segments": args["segments"]} if "segments" in args else {}
+            if "name" in args:
+                return geometry.supershape_preset(args["name"], **seg)
+            return geometry.supershape(args["r1"], args["r2"], name="supershape", **seg)
+        if shape == "sphere":
+            return geometry.uv_sphere(radius=args["radius"], segments=args["segments"])
+        if shape == "box":
+            return geometry.box(size=args["size"])
+        return geometry.plane(size=args["size"])

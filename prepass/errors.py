@@ -1,0 +1,43 @@
+"""The exception types prepass raises. Every error a user can cause is one of these."""
+
+from __future__ import annotations
+
+
+class PrepassError(Exception):
+    """Base class of every error prepass raises on purpose."""
+
+
+class NoAdapterError(PrepassError):
+    """No WebGPU adapter could be found (no GPU driver and no lavapipe)."""
+
+
+class GPUError(PrepassError):
+    """A wgpu validation/out-of-memory error, named with the pass and shader involved."""
+
+
+class ShaderError(PrepassError):
+    """A WGSL file failed to compose or compile; the message names file:line."""
+
+    def __init__(self, message: str, file: str | None = None, line: int | None = None):
+        super().__init__(message)
+        self.file = file
+        self.line = line
+
+
+class SceneFileError(PrepassError):
+    """A scene file is malformed; names the file, the key and the line."""
+
+    def __init__(self, message: str, path: str | None = None, key: str | None = None, line: int | None = None):
+        where = str(path) if path else "<scene>"
+        if line is not None:
+            where += f":{line}"
+        text = f"{where}: {key + ': ' if key else ''}{message}"
+        super().__init__(text)
+        self.path = path
+        self.key = key
+        self.line = line
+        self.detail = message
+
+
+class ParameterError(PrepassError, ValueError):
+    """A bad argument to a public function (names the parameter and the fix)."""

@@ -1,0 +1,122 @@
+"""Frame: an explicit, ordered list of passes (no graph compiler).
+
+``Frame(passes)`` validates the list once — unique pass names, every read
+written by an earlier pass, read formats matching the writer's — then each
+``run`` allocates the transient targets from the texture pool, records every
+pass into one command encoder, appends the requested readbacks and submits
+once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ParameterError, PrepassError
+from ..gpu.errors import gpu_errors
+from ..gpu.readback import encode_copy
+from .resources import Target
+
+
+class FrameValidationError(PrepassError):
+    pass
+
+
+@dataclass
+class FrameContext:
+    """Everything a pass needs while recording one frame."""
+
+    gpu: object
+    size: tuple[int, int]
+    data: object  # renderer-specific per-frame GPU data (buffers, draws)
+    textures: dict = field(default_factory=dict)
+    views: dict = field(default_factory=dict)
+    targets: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=lambda: {"draw_calls": 0, "passes": 0})
+
+    @property
+    def device(self):
+        return self.gpu.device
+
+    def view(self, name: str):
+        return self.views[name]
+
+    def texture(self, name: str):
+        return self.textures[name]
+
+    def draw(self, n: int = 1) -> None:
+        self.stats["draw_calls"] += n
+
+
+class Frame:
+    def __init__(self, passes):
+        self.passes = list(passes)
+        self._validate()
+
+    def _validate(self) -> None:
+        names = [p.name for p in self.passes]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise FrameValidationError(f"duplicate pass names: {sorted(dup)}")
+        written: dict[str, Target] = {}
+        for p in self.passes:
+            for tname, fmt in p.reads.items():
+                if tname not in written:
+                    raise FrameValidationError(f"pass {p.name!r} reads {tname!r} before any pass writes it")
+                if fmt is not None and written[tname].format != fmt:
+                    raise FrameValidationError(
+                        f"pass {p.name!r} reads {tname!r} as {fmt} but it is written as {written[tname].format}"
+                    )
+            for t in p.writes:
+                if t.name in written:
+                    raise FrameValidationError(f"{t.name!r} is written twice (by an earlier pass and by {p.name!r})")
+                written[t.name] = t
+        self.targets = written
+
+    def pass_named(self, name: str):
+        for p in self.passes:
+            if p.name == name:
+                return p
+        raise ParameterError(f"frame has no pass {name!r}; passes: {', '.join(p.name for p in self.passes)}")
+
+    def update(self, pass_name: str, **options) -> None:
+        """Set pass options, the same way from CLI, viewer and tests."""
+        self.pass_named(pass_name).update(**options)
+
+    def run(self, gpu, size, data, readback: tuple = ()) -> tuple[FrameContext, dict]:
+        import wgpu
+
+        ctx = FrameContext(gpu=gpu, size=(int(size[0]), int(size[1])), data=data, targets=self.targets)
+        usage = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_SRC
+        for t in self.targets.values():
+            tex = gpu.pool.acquire(t.size(ctx.size), t.format, usage, t.samples, label=t.name)
+            ctx.textures[t.name] = tex
+            if not hasattr(tex, "_prepass_view"):  # one view per pooled texture: stable bind groups
+                tex._prepass_view = tex.create_view()
+            ctx.views[t.name] = tex._prepass_view
+        unknown = [r for r in readback if r not in self.targets]
+        if unknown:
+            raise ParameterError(f"cannot read back {unknown}: the frame writes {sorted(self.targets)}")
+        try:
+            encoder = gpu.device.create_command_encoder(label="frame")
+            for p in self.passes:
+                with gpu_errors(f"pass {p.name!r}", getattr(p, "shader", None)):
+                    p.execute(ctx, encoder)
+                ctx.stats["passes"] += 1
+            with gpu_errors("frame readback"):
+                copies = {
+                    name: encode_copy(gpu.device, encoder, ctx.textures[name], self.targets[name].format,
+                                      self.targets[name].size(ctx.size))
+                    for name in readback
+                }
+                gpu.device.queue.submit([encoder.finish()])
+                arrays = {name: c.to_numpy() for name, c in copies.items()}
+        finally:
+            for tex in ctx.textures.values():
+                gpu.pool.release(tex)
+        return ctx, arrays
+
+
+def as_float(a: np.ndarray) -> np.ndarray:
+    return a.astype(np.float32) if a.dtype != np.float32 else a

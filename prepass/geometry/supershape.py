@@ -1,0 +1,273 @@
+"""Gielis supershapes: the superformula and the welded spherical-product mesh.
+
+This module owns
+
+* :func:`superformula` -- Gielis' polar radius ``r(phi)``, vectorised,
+* :func:`supershape` -- the 3D spherical product of two superformulae as a
+  welded, watertight :class:`~prepass.scene.mesh.Mesh` with smooth normals,
+  UVs and tangents,
+* :data:`PRESETS` / :func:`supershape_preset` -- a few named parameter sets.
+
+Parametrisation (Bourke's spherical product)::
+
+    x = r1(theta) cos(theta) * r2(phi) cos(phi)
+    y = r1(theta) sin(theta) * r2(phi) cos(phi)        theta in [-pi, pi]
+    z = r2(phi) sin(phi)                               phi   in [-pi/2, pi/2]
+
+then rotated so that the formula's z is the mesh's up axis:
+``(x, y, z) -> (x, z, -y)`` (a proper rotation, -90 deg about X, so winding and
+handedness are preserved).
+
+Topology (the welding choice): theta is sampled at ``u`` columns
+``theta_i = -pi + 2 pi i / u`` (``i < u``); column ``u`` (theta = +pi) *is*
+column 0, so the seam is one shared ring of vertices. Each pole (phi = ±pi/2)
+is one vertex. The mesh is therefore closed and every vertex -- seam and poles
+included -- gets an area-weighted normal from all the triangles around it, so
+shading is smooth everywhere. Vertex count: ``u * (v - 1) + 2``; triangle
+count: ``2 u (v - 1)``.
+
+UVs: ``u = (theta + pi) / 2 pi``, ``v = (phi + pi/2) / pi`` (v grows upwards,
+from the lower pole to the upper one). Because the seam is welded the seam ring
+keeps the single value ``u = 0`` (theta = -pi); the last column of triangles
+interpolates ``u`` from ``(u-1)/u`` back to 0, so an image texture shows a
+mirrored sliver in that one column. The poles carry ``u = 0.5``. This is the
+price of watertight, seam-free normals; use :func:`prepass.geometry.uv_sphere`
+(duplicated seam) where exact texture wrapping matters.
+
+Robustness: ``r`` may be 0, huge or infinite (large exponents overflow, tiny
+``n1`` blows up). :func:`superformula` is evaluated in log space so it stays
+exact where a direct ``pow`` would over/underflow, and :func:`supershape`
+clamps each radius to ``[0, MAX_RADIUS]`` (``+inf`` becomes the largest finite
+radius of that curve, NaN becomes 0), so positions fit float32. Normals that
+come out zero-length (collapsed triangles) fall back to the radial direction of
+the parameter point, so no NaN or inf ever reaches the Mesh.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import operator
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..scene.mesh import Mesh
+from .tangents import compute_vertex_normals, orthogonalize_tangents
+
+__all__ = ["MAX_RADIUS", "PRESETS", "superformula", "supershape", "supershape_preset"]
+
+#: largest radius a single superformula may contribute; ``MAX_RADIUS**2`` (the
+#: largest product ``r1 * r2``) stays well inside float32 range (3.4e38).
+MAX_RADIUS = 1e18
+
+_PARAM_NAMES = ("m", "a", "b", "n1", "n2", "n3")
+
+
+def _finite_real(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+def _check_formula_params(m, a, b, n1, n2, n3, prefix: str = "") -> tuple[float, ...]:
+    """Validate one superformula parameter set; names read ``prefix + name``."""
+    vals = [_finite_real(v, f"{prefix}{k}") for k, v in zip(_PARAM_NAMES, (m, a, b, n1, n2, n3))]
+    for k, why in (("a", "it divides cos(m*phi/4)"), ("b", "it divides sin(m*phi/4)"), ("n1", "r = (...)^(-1/n1)")):
+        if vals[_PARAM_NAMES.index(k)] == 0.0:
+            raise ParameterError(f"{prefix}{k} must be non-zero ({why}); use e.g. {prefix}{k}=1")
+    return tuple(vals)
+
+
+def _check_shape(params, name: str) -> tuple[float, ...]:
+    if isinstance(params, (str, bytes)) or not hasattr(params, "__len__"):
+        raise ParameterError(f"{name} must be a 6-tuple (m, a, b, n1, n2, n3), got {params!r}")
+    if len(params) != 6:
+        raise ParameterError(
+            f"{name} must be a 6-tuple (m, a, b, n1, n2, n3), got {len(params)} values: {tuple(params)!r}"
+        )
+    return _check_formula_params(*params, prefix=f"{name}.")
+
+
+def _check_segments(segments) -> tuple[int, int]:
+    try:
+        su, sv = segments
+        if isinstance(su, bool) or isinstance(sv, bool):
+            raise TypeError
+        su, sv = operator.index(su), operator.index(sv)
+    except (TypeError, ValueError):
+        raise ParameterError(f"segments must be a pair of integers (u, v), e.g. (64, 32); got {segments!r}") from None
+    if su < 3:
+        raise ParameterError(f"segments u (around) must be >= 3, got {su}")
+    if sv < 2:
+        raise ParameterError(f"segments v (pole to pole) must be >= 2, got {sv}")
+    if su * (sv - 1) + 2 > np.iinfo(np.uint32).max:
+        raise ParameterError(f"segments {segments!r} give more vertices than uint32 indices can address; use fewer")
+    return su, sv
+
+
+def superformula(phi, m, a, b, n1, n2, n3) -> np.ndarray:
+    """Gielis' superformula ``r(phi) = (|cos(m phi/4)/a|^n2 + |sin(m phi/4)/b|^n3)^(-1/n1)``.
+
+    Vectorised over ``phi`` (any array shape; float64 result of the same
+    shape). Parameters must be finite with ``a``, ``b`` and ``n1`` non-zero
+    (:class:`~prepass.errors.ParameterError` otherwise).
+
+    Evaluated in log space: with ``L1 = n2 log|cos/a|`` and ``L2 = n3 log|sin/b|``,
+    ``log r = -logsumexp(L1, L2) / n1``. This is exact where the direct form
+    over/underflows (e.g. ``n = 1e4`` at ``|cos| < 1``), and its limits are the
+    mathematical ones: the result may be ``0`` or ``+inf`` (never NaN for
+    finite ``phi``); :func:`supershape` clamps those.
+    """
+    m, a, b, n1, n2, n3 = _check_formula_params(m, a, b, n1, n2, n3)
+    phi = np.asarray(phi, dtype=np.float64)
+    with np.errstate(all="ignore"):
+        t = m * phi / 4.0
+        l1 = _log_pow(np.abs(np.cos(t) / a), n2)
+        l2 = _log_pow(np.abs(np.sin(t) / b), n3)
+        # log(e^l1 + e^l2) = hi + log1p(e^(lo - hi)); keep ±inf when hi is infinite
+        hi = np.maximum(l1, l2)
+        lo = np.minimum(l1, l2)
+        lse = np.where(np.isfinite(hi), hi + np.log1p(np.exp(lo - hi)), hi)
+        return np.exp(-lse / n1)
+
+
+def _log_pow(x: np.ndarray, n: float) -> np.ndarray:
+    """``log(x ** n)`` for ``x >= 0`` (``-inf``/``+inf`` at ``x = 0``; ``x ** 0 == 1``)."""
+    if n == 0.0:
+        return np.zeros_like(x)
+    return n * np.log(x)
+
+
+def _sanitize_radii(r: np.ndarray) -> np.ndarray:
+    """Clamp radii into ``[0, MAX_RADIUS]``: ``+inf`` -> largest finite radius, NaN -> 0."""
+    r = np.array(r, dtype=np.float64)
+    r[np.isnan(r) | (r < 0)] = 0.0
+    finite = np.isfinite(r)
+    if not finite.all():
+        r[~finite] = min(float(r[finite].max()), MAX_RADIUS) if finite.any() else 1.0
+    return np.minimum(r, MAX_RADIUS)
+
+
+def _rotate_up(p: np.ndarray) -> np.ndarray:
+    """Formula frame (z up) -> mesh frame (+Y up): (x, y, z) -> (x, z, -y)."""
+    return np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
+
+
+def supershape(r1, r2=None, segments=(64, 32), name: str = "supershape") -> Mesh:
+    """Welded spherical-product supershape mesh (see the module docstring).
+
+    ``r1`` and ``r2`` are ``(m, a, b, n1, n2, n3)`` tuples for the longitude
+    (theta) and latitude (phi) superformulae; ``r2`` defaults to ``r1``.
+    ``segments = (u, v)``: ``u >= 3`` columns around, ``v >= 2`` bands from pole
+    to pole. Triangles are counter-clockwise seen from outside.
+    """
+    p1 = _check_shape(r1, "r1")
+    p2 = p1 if r2 is None else _check_shape(r2, "r2")
+    nu, nv = _check_segments(segments)
+
+    theta = -np.pi + 2.0 * np.pi * np.arange(nu) / nu  # (nu,), theta = +pi is column 0
+    phi = -0.5 * np.pi + np.pi * np.arange(nv + 1) / nv  # (nv+1,), rows 0 and nv are poles
+    rad1 = _sanitize_radii(superformula(theta, *p1))
+    rad2 = _sanitize_radii(superformula(phi, *p2))
+
+    # ---- positions (formula frame), interior rings j = 1 .. nv-1 -------------
+    ct, st = np.cos(theta), np.sin(theta)
+    ring_phi = phi[1:-1]
+    rho = rad2[1:-1] * np.cos(ring_phi)  # r2(phi) cos(phi) > 0 on interior rings
+    zr = rad2[1:-1] * np.sin(ring_phi)
+    ring = np.empty((nv - 1, nu, 3))
+    ring[..., 0] = rho[:, None] * (rad1 * ct)[None, :]
+    ring[..., 1] = rho[:, None] * (rad1 * st)[None, :]
+    ring[..., 2] = zr[:, None]
+    # poles: cos(±pi/2) is exactly 0 in the maths, so x = y = 0, z = ±r2(±pi/2)
+    south = np.array([0.0, 0.0, -rad2[0]])
+    north = np.array([0.0, 0.0, rad2[-1]])
+    pos_f = np.concatenate([south[None], ring.reshape(-1, 3), north[None]])
+    positions = _rotate_up(pos_f)
+
+    # ---- indices: vertex 0 = south pole, 1 + (j-1)*nu + i = ring j column i, last = north
+    n_vert = len(positions)
+    i = np.arange(nu)
+    i1 = (i + 1) % nu  # welded seam: column nu wraps to column 0
+    first = 1
+    last_ring = 1 + (nv - 2) * nu
+    north_id = n_vert - 1
+    south_fan = np.stack([np.zeros(nu, np.int64), first + i1, first + i], axis=1)
+    north_fan = np.stack([last_ring + i, last_ring + i1, np.full(nu, north_id)], axis=1)
+    bands = []
+    if nv > 2:
+        j = np.arange(nv - 2)[:, None]  # band between ring j+1 and ring j+2 (1-based rings)
+        a = 1 + j * nu + i  # (theta_i, phi_j)
+        b = 1 + j * nu + i1  # (theta_i+1, phi_j)
+        c = b + nu  # (theta_i+1, phi_j+1)
+        d = a + nu  # (theta_i, phi_j+1)
+        # dP/dtheta x dP/dphi points outward, so (a, b, c), (a, c, d) are CCW from outside
+        bands = [np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)]
+    tris = np.concatenate([south_fan, *bands, north_fan])
+
+    # ---- normals: area-weighted over the welded mesh; fallback = radial direction
+    radial_f = np.concatenate(
+        [
+            [[0.0, 0.0, -1.0]],
+            (np.cos(ring_phi)[:, None, None] * np.stack([ct, st, np.zeros(nu)], -1)[None]
+             + np.stack([np.zeros(nu), np.zeros(nu), np.ones(nu)], -1)[None] * np.sin(ring_phi)[:, None, None]
+             ).reshape(-1, 3),
+            [[0.0, 0.0, 1.0]],
+        ]
+    )
+    normals = compute_vertex_normals(positions, tris, fallback=_rotate_up(radial_f))
+
+    # ---- uvs ------------------------------------------------------------------
+    uv_ring = np.empty((nv - 1, nu, 2))
+    uv_ring[..., 0] = ((theta + np.pi) / (2.0 * np.pi))[None, :]
+    uv_ring[..., 1] = ((ring_phi + 0.5 * np.pi) / np.pi)[:, None]
+    uvs = np.concatenate([[[0.5, 0.0]], uv_ring.reshape(-1, 2), [[0.5, 1.0]]])
+
+    # ---- tangents: dP/dtheta and dP/dphi by central differences on the grid ----
+    # (wrapping around the welded seam), Gram-Schmidt against the normal.
+    d_theta = np.roll(ring, -1, axis=1) - np.roll(ring, 1, axis=1)
+    above = np.concatenate([ring[1:], np.broadcast_to(north, (1, nu, 3))])
+    below = np.concatenate([np.broadcast_to(south, (1, nu, 3)), ring[:-1]])
+    d_phi = above - below
+    # at the poles dP/dtheta vanishes: use the directions at the pole's u = 0.5
+    # (theta = 0): dP/dtheta ~ +y, and dP/dphi ~ +x (south) / -x (north).
+    tan_f = np.concatenate([[[0.0, 1.0, 0.0]], d_theta.reshape(-1, 3), [[0.0, 1.0, 0.0]]])
+    bit_f = np.concatenate([[[1.0, 0.0, 0.0]], d_phi.reshape(-1, 3), [[-1.0, 0.0, 0.0]]])
+    tangents = orthogonalize_tangents(normals, _rotate_up(tan_f), _rotate_up(bit_f))
+
+    mesh = Mesh(positions, normals, uvs, tangents, tris.reshape(-1), name=name)
+    mesh.validate_finite()
+    return mesh
+
+
+#: name -> (r1, r2), each ``(m, a, b, n1, n2, n3)``.
+PRESETS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
+    # m = 0: r = (1 + 0)^-1 = 1 everywhere -> the unit sphere
+    "sphere": ((0, 1, 1, 1, 1, 1), (0, 1, 1, 1, 1, 1)),
+    # m = 4 with equal large exponents is the superellipse |x|^n + |y|^n = 1 in
+    # both directions: a cube with rounded edges
+    "rounded_cube": ((4, 1, 1, 10, 10, 10), (4, 1, 1, 10, 10, 10)),
+    # five pointed arms (small n1 sharpens them) on a flattened elliptic profile
+    # (m = 4, n = 2 is the ellipse with semi-axes a, b)
+    "star": ((5, 1, 1, 0.3, 0.3, 0.3), (4, 1, 0.45, 2, 2, 2)),
+    # six rounded petals, a squashed dome-like profile
+    "flower": ((6, 1, 1, 1, 7, 8), (4, 1, 0.6, 2, 2, 2)),
+    # spiky in both directions
+    "urchin": ((7, 1, 1, 0.2, 1.7, 1.7), (7, 1, 1, 0.2, 1.7, 1.7)),
+    # octagonal crown over a diamond profile (m = 4, n = 1: |x| + |y| = 1)
+    "gem": ((8, 1, 1, 40, 40, 40), (4, 1, 1, 1, 1, 1)),
+    # many fine ribs around, a lopsided profile
+    "shell": ((12, 1, 1, 15, 20, 3), (3, 1, 1, 1.5, 2.5, 1.5)),
+}
+
+
+def supershape_preset(name: str, segments=(64, 32)) -> Mesh:
+    """The supershape of a named entry of :data:`PRESETS` (the mesh is named after it)."""
+    if not isinstance(name, str) or name not in PRESETS:
+        raise ParameterError(f"name {name!r} is not a supershape preset; valid names: {', '.join(sorted(PRESETS))}")
+    r1, r2 = PRESETS[name]
+    return supershape(r1, r2, segments=segments, name=name)

@@ -1,0 +1,167 @@
+"""Adapter choice and the shared device.
+
+Preference order (``--adapter`` / ``PREPASS_ADAPTER``):
+    auto — a hardware adapter (discrete, then integrated GPU) if one exists,
+           otherwise the CPU adapter (Mesa's lavapipe on Linux);
+    gpu  — hardware only; an error if there is none;
+    cpu  — the CPU adapter only.
+Among equals Vulkan/Metal/D3D12 are preferred to OpenGL.
+
+The device is created once per preference and cached (``get_gpu``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from dataclasses import dataclass, field
+
+from ..errors import NoAdapterError, ParameterError
+
+ADAPTER_CHOICES = ("auto", "gpu", "cpu")
+_HW_TYPES = ("DiscreteGPU", "IntegratedGPU")
+_BACKEND_RANK = {"Vulkan": 0, "Metal": 0, "D3D12": 0, "OpenGL": 2, "OpenGLES": 2}
+
+LAVAPIPE_FIX = (
+    "No WebGPU adapter found. prepass needs a GPU driver with Vulkan/Metal/D3D12, or Mesa's "
+    "CPU rasterizer lavapipe. On Debian/Ubuntu install it with:\n"
+    "    sudo apt-get install -y mesa-vulkan-drivers\n"
+    "then run `prepass info` to check."
+)
+
+
+def _quiet_mesa_env() -> None:
+    # Mesa's WSI prints "XDG_RUNTIME_DIR is invalid" on headless machines; give it a private dir.
+    if not os.environ.get("XDG_RUNTIME_DIR") or not os.path.isdir(os.environ["XDG_RUNTIME_DIR"]):
+        d = os.path.join(tempfile.gettempdir(), f"prepass-runtime-{os.getuid() if hasattr(os, 'getuid') else 0}")
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        os.environ["XDG_RUNTIME_DIR"] = d
+
+
+def resolve_preference(preference: str | None) -> str:
+    pref = (preference or os.environ.get("PREPASS_ADAPTER") or "auto").strip().lower()
+    if pref not in ADAPTER_CHOICES:
+        raise ParameterError(f"adapter must be one of {', '.join(ADAPTER_CHOICES)} (from --adapter or PREPASS_ADAPTER), got {pref!r}")
+    return pref
+
+
+def _rank(adapter) -> tuple:
+    info = adapter.info
+    hw = info.get("adapter_type") in _HW_TYPES
+    discrete = info.get("adapter_type") == "DiscreteGPU"
+    return (0 if hw else 1, 0 if discrete else 1, _BACKEND_RANK.get(info.get("backend_type"), 1))
+
+
+def choose_adapter(preference: str | None = None):
+    """Return the wgpu adapter that ``preference`` selects, or raise NoAdapterError."""
+    _quiet_mesa_env()
+    import wgpu
+
+    pref = resolve_preference(preference)
+    try:
+        adapters = list(wgpu.gpu.enumerate_adapters_sync())
+    except Exception as exc:  # the native library may fail to load on exotic systems
+        raise NoAdapterError(f"{LAVAPIPE_FIX}\n(wgpu could not enumerate adapters: {exc})") from None
+    if pref == "gpu":
+        adapters = [a for a in adapters if a.info.get("adapter_type") in _HW_TYPES]
+        if not adapters:
+            raise NoAdapterError("--adapter gpu: no hardware adapter found; use --adapter auto or cpu")
+    elif pref == "cpu":
+        adapters = [a for a in adapters if a.info.get("adapter_type") == "CPU"]
+        if not adapters:
+            raise NoAdapterError("--adapter cpu: no CPU adapter found.\n" + LAVAPIPE_FIX)
+    if not adapters:
+        raise NoAdapterError(LAVAPIPE_FIX)
+    return sorted(adapters, key=_rank)[0]
+
+
+_WANTED_FEATURES = ("timestamp-query", "float32-filterable")
+
+
+@dataclass
+class GPU:
+    """The adapter, the device and everything cached against them."""
+
+    adapter: object
+    device: object
+    preference: str
+    features: frozenset = field(default_factory=frozenset)
+
+    @property
+    def info(self) -> dict:
+        return dict(self.adapter.info)
+
+    @property
+    def is_cpu(self) -> bool:
+        return self.adapter.info.get("adapter_type") == "CPU"
+
+    def describe(self) -> str:
+        i = self.adapter.info
+        return f"{i.get('device')} ({i.get('backend_type')}, {i.get('adapter_type')}, {i.get('description')})"
+
+    @property
+    def caches(self):
+        if not hasattr(self, "_caches"):
+            from .caches import GPUCaches
+
+            self._caches = GPUCaches(self.device)
+        return self._caches
+
+    @property
+    def pool(self):
+        if not hasattr(self, "_pool"):
+            from .pool import TexturePool
+
+            self._pool = TexturePool(self.device)
+        return self._pool
+
+
+_GPUS: dict[str, GPU] = {}
+
+
+def get_gpu(preference: str | None = None) -> GPU:
+    """The cached GPU for ``preference`` (auto|gpu|cpu; default from PREPASS_ADAPTER or auto)."""
+    pref = resolve_preference(preference)
+    if pref not in _GPUS:
+        adapter = choose_adapter(pref)
+        feats = [f for f in _WANTED_FEATURES if f in adapter.features]
+        try:
+            device = adapter.request_device_sync(required_features=feats, label=f"prepass-{pref}")
+        except Exception as exc:
+            raise NoAdapterError(f"could not create a device on {adapter.info.get('device')}: {exc}") from None
+        _GPUS[pref] = GPU(adapter, device, pref, frozenset(feats))
+    return _GPUS[pref]
+
+
+def adapter_report(gpu: GPU) -> str:
+    """Human-readable adapter, backend, driver, limits and features (``prepass info``)."""
+    import wgpu
+
+    i = gpu.adapter.info
+    lines = [
+        f"prepass adapter ({gpu.preference})",
+        f"  device:      {i.get('device')}",
+        f"  vendor:      {i.get('vendor')} (id {i.get('vendor_id')})",
+        f"  type:        {i.get('adapter_type')}",
+        f"  backend:     {i.get('backend_type')}",
+        f"  driver:      {i.get('description')}",
+        f"  wgpu-py:     {wgpu.__version__}",
+        f"  python:      {sys.version.split()[0]}",
+        "  limits:",
+    ]
+    for k, v in sorted(gpu.device.limits.items()):
+        lines.append(f"    {k}: {v}")
+    lines.append("  features (adapter): " + ", ".join(sorted(gpu.adapter.features)))
+    lines.append("  features (enabled): " + (", ".join(sorted(gpu.features)) or "none"))
+    others = []
+    try:
+        for a in wgpu.gpu.enumerate_adapters_sync():
+            ai = a.info
+            others.append(f"    {ai.get('device')} — {ai.get('adapter_type')}, {ai.get('backend_type')}")
+    except Exception:
+        pass
+    if others:
+        lines.append("  all adapters:")
+        lines.extend(others)
+    return "\n".join(lines)

@@ -1,0 +1,47 @@
+"""Transient texture pool keyed by descriptor.
+
+Frames ask for render targets by (size, format, usage, samples); textures are
+handed out once per frame and returned when the frame is done, so steady-state
+rendering allocates nothing.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+
+class TexturePool:
+    def __init__(self, device):
+        self.device = device
+        self._free: dict[tuple, list] = defaultdict(list)
+        self.created = 0
+        self.reused = 0
+
+    @staticmethod
+    def key(size, fmt, usage, samples=1) -> tuple:
+        return (int(size[0]), int(size[1]), str(fmt), int(usage), int(samples))
+
+    def acquire(self, size, fmt, usage, samples=1, label=""):
+        k = self.key(size, fmt, usage, samples)
+        free = self._free[k]
+        if free:
+            self.reused += 1
+            return free.pop()
+        self.created += 1
+        tex = self.device.create_texture(
+            label=label or f"pool-{fmt}", size=(k[0], k[1], 1), format=fmt, usage=usage, sample_count=k[4]
+        )
+        tex._prepass_pool_key = k
+        return tex
+
+    def release(self, tex) -> None:
+        self._free[tex._prepass_pool_key].append(tex)
+
+    def stats(self) -> dict:
+        return {"created": self.created, "reused": self.reused, "free": sum(len(v) for v in self._free.values())}
+
+    def clear(self) -> None:
+        for lst in self._free.values():
+            for t in lst:
+                t.destroy()
+        self._free.clear()

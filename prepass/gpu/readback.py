@@ -1,0 +1,97 @@
+"""GPU → numpy readback that handles WebGPU's 256-byte row alignment.
+
+``encode_copy`` records a texture→buffer copy into an existing command encoder
+(so readback rides in the frame's one submission); after submit,
+``Readback.to_numpy()`` maps the buffer and strips the row padding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: format → (bytes per texel, numpy dtype, channels)
+FORMAT_INFO = {
+    "rgba8unorm": (4, np.uint8, 4),
+    "rgba8unorm-srgb": (4, np.uint8, 4),
+    "bgra8unorm": (4, np.uint8, 4),
+    "r32float": (4, np.float32, 1),
+    "rg32float": (8, np.float32, 2),
+    "rgba16float": (8, np.float16, 4),
+    "rg16float": (4, np.float16, 2),
+    "rgba32float": (16, np.float32, 4),
+    "depth32float": (4, np.float32, 1),
+}
+
+ROW_ALIGN = 256
+
+
+def padded_bytes_per_row(width: int, bytes_per_texel: int) -> int:
+    raw = width * bytes_per_texel
+    return (raw + ROW_ALIGN - 1) // ROW_ALIGN * ROW_ALIGN
+
+
+def strip_rows(data: np.ndarray, width: int, height: int, bytes_per_texel: int, bytes_per_row: int) -> np.ndarray:
+    """Take a flat uint8 buffer of ``height`` padded rows; return (height, width*bpt) bytes."""
+    rows = np.frombuffer(data, dtype=np.uint8, count=bytes_per_row * height).reshape(height, bytes_per_row)
+    return rows[:, : width * bytes_per_texel]
+
+
+class Readback:
+    def __init__(self, device, texture, fmt: str, size):
+        import wgpu
+
+        if fmt not in FORMAT_INFO:
+            raise ValueError(f"readback of format {fmt!r} is not supported")
+        self.device = device
+        self.fmt = fmt
+        self.width, self.height = int(size[0]), int(size[1])
+        self.bpt, self.dtype, self.channels = FORMAT_INFO[fmt]
+        self.bytes_per_row = padded_bytes_per_row(self.width, self.bpt)
+        self.buffer = device.create_buffer(
+            label=f"readback-{fmt}",
+            size=self.bytes_per_row * self.height,
+            usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ,
+        )
+        self.texture = texture
+
+    def encode(self, encoder) -> "Readback":
+        aspect = "depth-only" if self.fmt.startswith("depth") else "all"
+        encoder.copy_texture_to_buffer(
+            {"texture": self.texture, "mip_level": 0, "origin": (0, 0, 0), "aspect": aspect},
+            {"buffer": self.buffer, "offset": 0, "bytes_per_row": self.bytes_per_row, "rows_per_image": self.height},
+            (self.width, self.height, 1),
+        )
+        return self
+
+    def to_numpy(self) -> np.ndarray:
+        """(H, W, C) array (C omitted for single-channel formats), dtype of the format."""
+        self.buffer.map_sync("read")
+        try:
+            raw = np.frombuffer(self.buffer.read_mapped(copy=True), dtype=np.uint8)
+        finally:
+            self.buffer.unmap()
+        self.buffer.destroy()
+        rows = strip_rows(raw, self.width, self.height, self.bpt, self.bytes_per_row)
+        arr = np.ascontiguousarray(rows).view(self.dtype).reshape(self.height, self.width, self.channels)
+        return arr[..., 0] if self.channels == 1 else arr
+
+
+def encode_copy(device, encoder, texture, fmt: str, size) -> Readback:
+    return Readback(device, texture, fmt, size).encode(encoder)
+
+
+def read_buffer(device, buffer, dtype=np.float32) -> np.ndarray:
+    """Copy a storage buffer into a mappable one and return it as a flat numpy array."""
+    import wgpu
+
+    staging = device.create_buffer(size=buffer.size, usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
+    enc = device.create_command_encoder()
+    enc.copy_buffer_to_buffer(buffer, 0, staging, 0, buffer.size)
+    device.queue.submit([enc.finish()])
+    staging.map_sync("read")
+    try:
+        data = np.frombuffer(staging.read_mapped(copy=True), dtype=dtype).copy()
+    finally:
+        staging.unmap()
+        staging.destroy()
+    return data

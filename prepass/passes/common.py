@@ -1,0 +1,98 @@
+"""Pipeline building blocks shared by the passes: cached layouts and pipelines, vertex layouts."""
+
+from __future__ import annotations
+
+from ..scene.mesh import VERTEX_STRIDE
+from ..shaders.compose import shader_module
+
+# The mesh vertex layout (prepass/scene/mesh.py): position, normal, uv, tangent.
+MESH_VERTEX_LAYOUT = {
+    "array_stride": VERTEX_STRIDE,
+    "step_mode": "vertex",
+    "attributes": [
+        {"format": "float32x3", "offset": 0, "shader_location": 0},
+        {"format": "float32x3", "offset": 12, "shader_location": 1},
+        {"format": "float32x2", "offset": 24, "shader_location": 2},
+        {"format": "float32x4", "offset": 32, "shader_location": 3},
+    ],
+}
+
+# Light volumes carry positions only.
+POSITION_VERTEX_LAYOUT = {
+    "array_stride": 12,
+    "step_mode": "vertex",
+    "attributes": [{"format": "float32x3", "offset": 0, "shader_location": 0}],
+}
+
+
+def uniform_entry(binding: int, visibility) -> dict:
+    return {"binding": binding, "visibility": visibility, "buffer": {"type": "uniform"}}
+
+
+def storage_entry(binding: int, visibility) -> dict:
+    return {"binding": binding, "visibility": visibility, "buffer": {"type": "read-only-storage"}}
+
+
+def texture_entry(binding: int, visibility, sample_type: str = "unfilterable-float", multisampled=False) -> dict:
+    return {
+        "binding": binding,
+        "visibility": visibility,
+        "texture": {"sample_type": sample_type, "view_dimension": "2d", "multisampled": multisampled},
+    }
+
+
+def bind_group_layout(gpu, name: str, entries: list):
+    key = (name, repr(entries))
+    return gpu.caches.bind_group_layouts.get(
+        key, lambda: gpu.device.create_bind_group_layout(label=name, entries=entries)
+    )
+
+
+def pipeline_layout(gpu, name: str, bgls: list):
+    key = (name, tuple(id(b) for b in bgls))
+    return gpu.caches.pipeline_layouts.get(
+        key, lambda: gpu.device.create_pipeline_layout(label=name, bind_group_layouts=bgls)
+    )
+
+
+def render_pipeline(gpu, name: str, shader: str, layout, *, vertex_buffers=(), targets=(), depth=None,
+                    cull="back", samples=1, defines=None, key_extra=()):
+    """Cached render pipeline. ``targets`` is a list of (format, blend or None); ``depth`` a
+    depth_stencil dict or None. Every input is part of the cache key."""
+    key = (name, shader, id(layout), repr(vertex_buffers), repr(targets), repr(depth), cull, samples,
+           tuple(sorted((defines or {}).items())), key_extra)
+
+    def create():
+        module = shader_module(gpu, shader, defines)
+        frag_targets = [{"format": f, "blend": b, "write_mask": 0xF} for f, b in targets]
+        desc = dict(
+            label=name,
+            layout=layout,
+            vertex={"module": module, "entry_point": "vs_main", "buffers": list(vertex_buffers)},
+            primitive={"topology": "triangle-list", "front_face": "ccw", "cull_mode": cull},
+            multisample={"count": samples, "mask": 0xFFFFFFFF, "alpha_to_coverage_enabled": False},
+            fragment={"module": module, "entry_point": "fs_main", "targets": frag_targets},
+        )
+        if depth is not None:
+            desc["depth_stencil"] = depth
+        return gpu.device.create_render_pipeline(**desc)
+
+    return gpu.caches.pipelines.get(key, create)
+
+
+ADDITIVE = {
+    "color": {"operation": "add", "src_factor": "one", "dst_factor": "one"},
+    "alpha": {"operation": "add", "src_factor": "one", "dst_factor": "one"},
+}
+
+
+def draw_meshes(rp, data, ctx) -> None:
+    """Record the instanced mesh draws of ``data.draws`` (one per run of equal meshes)."""
+    if data.instance_count == 0:
+        return
+    rp.set_vertex_buffer(0, data.vertex_buffer)
+    rp.set_index_buffer(data.index_buffer, "uint32")
+    for mesh_id, first, count in data.draw_list:
+        index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
+        rp.draw_indexed(index_count, count, first_index, base_vertex, first)
+    ctx.draw(len(data.draw_list))

@@ -1,0 +1,103 @@
+"""Renderer base: assembles a Frame, feeds it SceneData, returns numpy results.
+
+A renderer owns its passes (so options persist across frames), the scene's
+GPU data, and the readback of whichever outputs the caller asked for:
+
+    color        (H, W, 4) uint8   tone-mapped sRGB
+    hdr          (H, W, 3) float32 linear radiance in cd/m² (exposure divided back out)
+    normals      (H, W, 3) float32 view-space normals (0 where nothing was drawn)
+    depth        (H, W)    float32 reverse-Z depth as stored (0 = background)
+    lightbuffer  (H, W, 4) float32 light buffer, exposure divided out
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..frame.frame import Frame
+from ..gpu.device import get_gpu
+from .scene_data import SceneData
+
+OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer")
+MAX_SIZE = 16384
+
+
+def oct_decode_np(e: np.ndarray) -> np.ndarray:
+    """numpy mirror of lib/normals.wgsl oct_decode: (…, 2) → (…, 3) unit vectors."""
+    e = np.asarray(e, np.float32)
+    n = np.stack([e[..., 0], e[..., 1], 1.0 - np.abs(e[..., 0]) - np.abs(e[..., 1])], axis=-1)
+    t = np.maximum(-n[..., 2], 0.0)
+    n[..., 0] += np.where(n[..., 0] >= 0.0, -t, t)
+    n[..., 1] += np.where(n[..., 1] >= 0.0, -t, t)
+    ln = np.linalg.norm(n, axis=-1, keepdims=True)
+    return n / np.where(ln > 0, ln, 1.0)
+
+
+@dataclass
+class RenderResult:
+    size: tuple
+    exposure: float
+    arrays: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+
+class Renderer:
+    name = "renderer"
+    #: which frame target each output is read from
+    SOURCES: dict = {}
+
+    def __init__(self, gpu=None, adapter: str | None = None):
+        self.gpu = gpu or get_gpu(adapter)
+        self.data = SceneData(self.gpu)
+        self.frame = Frame(self.build_passes())
+
+    def build_passes(self) -> list:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def update(self, pass_name: str, **options) -> None:
+        self.frame.update(pass_name, **options)
+
+    def render(self, scene, size=(1280, 720), outputs=("color",)) -> RenderResult:
+        size = check_size(size)
+        bad = [o for o in outputs if o not in OUTPUTS]
+        if bad:
+            raise ParameterError(f"unknown output(s) {bad}; choose from {', '.join(OUTPUTS)}")
+        self.data.update(scene, size)
+        sources = sorted({self.SOURCES[o] for o in outputs})
+        ctx, raw = self.frame.run(self.gpu, size, self.data, readback=tuple(sources))
+        exp = self.data.exposure
+        arrays = {}
+        for o in outputs:
+            a = raw[self.SOURCES[o]]
+            if o == "color":
+                arrays[o] = a
+            elif o == "hdr":
+                arrays[o] = (a[..., :3].astype(np.float32) / exp)
+            elif o == "lightbuffer":
+                arrays[o] = a.astype(np.float32) / exp
+            elif o == "depth":
+                arrays[o] = a.astype(np.float32)
+            elif o == "normals":
+                a = a.astype(np.float32)
+                n = oct_decode_np(a[..., :2])
+                arrays[o] = np.where(a[..., 3:4] > 0, n, 0.0).astype(np.float32)
+        stats = dict(ctx.stats)
+        stats["instances"] = self.data.instance_count
+        stats["lights"] = dict(self.data.light_counts)
+        return RenderResult(size, exp, arrays, stats)
+
+
+def check_size(size) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in size)
+    except Exception:
+        raise ParameterError(f"size must be (width, height), got {size!r}") from None
+    if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
+        raise ParameterError(f"size must be within 1..{MAX_SIZE} in each dimension, got {w}x{h}")
+    return w, h

@@ -1,0 +1,20 @@
+"""The Light Pre-Pass renderer (the default): geometry → light accumulation → material → output."""
+
+from __future__ import annotations
+
+from ..passes import GeometryPass, LightAccumulationPass, MaterialPass, OutputPass
+from .base import Renderer
+
+
+class LightPrePassRenderer(Renderer):
+    name = "lightprepass"
+    SOURCES = {
+        "color": "output.color",
+        "hdr": "material.hdr",
+        "normals": "geometry.normals",
+        "depth": "geometry.depth",
+        "lightbuffer": "lights.buffer",
+    }
+
+    def build_passes(self) -> list:
+        return [GeometryPass(), LightAccumulationPass(), MaterialPass(), OutputPass()]

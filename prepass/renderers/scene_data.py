@@ -1,0 +1,160 @@
+"""SceneData: the GPU side of a Scene for one renderer — buffers, draws and bind groups.
+
+Static data (every mesh concatenated into one vertex and one index buffer,
+the light-volume meshes) is uploaded once and re-uploaded only when the set
+of meshes changes. Per frame, ``update`` writes exactly one buffer per kind of
+data: the view uniform, the instance buffer (all objects, in draw order), and
+one light buffer per light type — each a single vectorised numpy pack.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..frame.uniforms import pack_instances, pack_lights, pack_view
+from ..gpu.buffers import DynamicBuffer, static_buffer
+from ..scene.queue import build_draws
+
+LIGHT_KINDS = ("directional", "point", "spot")
+
+
+def _outward(tris: np.ndarray, interior: np.ndarray) -> np.ndarray:
+    """Flip triangles (T, 3, 3) so each is counter-clockwise seen from outside ``interior``."""
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    inward = np.einsum("ij,ij->i", n, tris.mean(axis=1) - interior) < 0
+    tris[inward] = tris[inward][:, [0, 2, 1]]
+    return tris
+
+
+def sphere_volume(subdivisions: int = 2) -> np.ndarray:
+    """Triangle-list positions of an icosphere that circumscribes the unit sphere."""
+    from ..geometry import icosphere
+
+    m = icosphere(1.0, subdivisions)
+    tris = m.positions[m.indices.reshape(-1, 3)].astype(np.float64)
+    tris = _outward(tris, np.zeros(3))
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    inradius = np.einsum("ij,ij->i", n, tris[:, 0]).min()  # closest face plane to the centre
+    return (tris / inradius).astype(np.float32).reshape(-1, 3)
+
+
+def cone_volume(segments: int = 24) -> np.ndarray:
+    """Triangle-list positions of a cone, apex at the origin, base at z = 1 whose polygon
+    circumscribes the unit circle."""
+    a = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    r = 1.0 / np.cos(np.pi / segments)
+    ring = np.stack([r * np.cos(a), r * np.sin(a), np.ones_like(a)], axis=1)
+    nxt = np.roll(ring, -1, axis=0)
+    apex = np.zeros_like(ring)
+    centre = np.tile([0.0, 0.0, 1.0], (segments, 1))
+    tris = np.concatenate([np.stack([apex, ring, nxt], 1), np.stack([centre, nxt, ring], 1)])
+    return _outward(tris, np.array([0.0, 0.0, 0.5])).astype(np.float32).reshape(-1, 3)
+
+
+class SceneData:
+    def __init__(self, gpu):
+        import wgpu
+
+        self.gpu = gpu
+        dev = gpu.device
+        self.view_buffer = dev.create_buffer(label="view", size=4 * 76,
+                                             usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+        self.instances = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "instances")
+        self.lights = {k: DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"lights-{k}") for k in LIGHT_KINDS}
+        self._mesh_key = None
+        self.vertex_buffer = self.index_buffer = None
+        self.mesh_ranges = np.zeros((0, 3), np.int64)
+        self._volumes = {}
+        self._bind_groups = {}
+        self.instance_count = 0
+        self.draw_list = []
+        self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
+        self.exposure = 1.0
+        self.background_exposed = np.zeros(3)
+
+    # -- static data ---------------------------------------------------------------
+    def _upload_meshes(self, meshes) -> None:
+        import wgpu
+
+        key = tuple(id(m) for m in meshes)
+        if key == self._mesh_key:
+            return
+        verts = [m.interleaved() for m in meshes]
+        idx = [m.indices for m in meshes]
+        vcounts = np.array([len(v) for v in verts], np.int64)
+        icounts = np.array([len(i) for i in idx], np.int64)
+        base_vertex = np.r_[0, np.cumsum(vcounts)[:-1]] if len(meshes) else np.zeros(0, np.int64)
+        first_index = np.r_[0, np.cumsum(icounts)[:-1]] if len(meshes) else np.zeros(0, np.int64)
+        vdata = np.concatenate(verts) if verts else np.zeros((1, 12), np.float32)
+        idata = np.concatenate(idx) if idx else np.zeros(3, np.uint32)
+        for b in (self.vertex_buffer, self.index_buffer):
+            if b is not None:
+                b.destroy()
+        self.vertex_buffer = static_buffer(self.gpu.device, vdata, wgpu.BufferUsage.VERTEX, "mesh-vertices")
+        self.index_buffer = static_buffer(self.gpu.device, idata, wgpu.BufferUsage.INDEX, "mesh-indices")
+        self.mesh_ranges = np.stack([icounts, first_index, base_vertex], axis=1) if len(meshes) else self.mesh_ranges
+        self._mesh_key = key
+
+    def volume(self, kind: str):
+        """(vertex buffer, vertex count) of the light-volume mesh for ``kind``."""
+        import wgpu
+
+        if kind not in self._volumes:
+            pos = sphere_volume() if kind == "point" else cone_volume()
+            self._volumes[kind] = (static_buffer(self.gpu.device, pos, wgpu.BufferUsage.VERTEX, f"volume-{kind}"),
+                                   len(pos))
+        return self._volumes[kind]
+
+    # -- per frame -------------------------------------------------------------------
+    def update(self, scene, size) -> None:
+        """Upload this frame's view, instances and lights: one write per kind of data."""
+        self._upload_meshes(scene.meshes)
+        cam = scene.camera
+        view = cam.view_matrix()
+        proj = cam.projection_matrix(size[0] / size[1])
+        self.view_matrix, self.proj_matrix = view, proj
+        self.exposure = scene.exposure
+        self.background_exposed = scene.background * self.exposure
+        self.gpu.device.queue.write_buffer(
+            self.view_buffer, 0,
+            pack_view(view, proj, size, self.exposure, scene.ambient, scene.background, cam.near))
+        order, draws = build_draws(scene.mesh_ids)
+        self.instance_count = len(order)
+        self.draw_list = [tuple(int(x) for x in row) for row in draws]  # one row per distinct mesh
+        self.instances.write(pack_instances(scene.world[order], scene.albedo[order], scene.specular[order],
+                                            scene.power[order]))
+        for kind in LIGHT_KINDS:
+            group = getattr(scene.lights, kind)
+            self.lights[kind].write(pack_lights(group, kind, view, self.exposure))
+            self.light_counts[kind] = len(group["intensity"])
+
+    # -- bind groups (rebuilt only when a buffer or view changes; keys hold the objects) --
+    def _bind_group(self, key, layout, entries):
+        bg = self._bind_groups.get(key)
+        if bg is None:
+            if len(self._bind_groups) > 64:
+                self._bind_groups.clear()
+            bg = self._bind_groups[key] = self.gpu.device.create_bind_group(layout=layout, entries=entries)
+        return bg
+
+    def mesh_bind_group(self, gpu, layout, extra: dict | None = None):
+        extra = extra or {}
+        key = ("mesh", layout, self.instances.buffer, tuple(sorted(extra.items(), key=lambda kv: kv[0])))
+        entries = [
+            {"binding": 0, "resource": {"buffer": self.view_buffer, "offset": 0, "size": self.view_buffer.size}},
+            {"binding": 1, "resource": {"buffer": self.instances.buffer, "offset": 0,
+                                        "size": self.instances.buffer.size}},
+        ] + [{"binding": k, "resource": v} for k, v in sorted(extra.items())]
+        return self._bind_group(key, layout, entries)
+
+    def light_bind_group(self, gpu, layout, kind, depth_view, normals_view):
+        buf = self.lights[kind]
+        key = ("light", kind, layout, buf.buffer, depth_view, normals_view)
+        entries = [
+            {"binding": 0, "resource": {"buffer": self.view_buffer, "offset": 0, "size": self.view_buffer.size}},
+            {"binding": 1, "resource": {"buffer": buf.buffer, "offset": 0, "size": buf.buffer.size}},
+            {"binding": 2, "resource": depth_view},
+            {"binding": 3, "resource": normals_view},
+        ]
+        return self._bind_group(key, layout, entries)

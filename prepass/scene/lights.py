@@ -1,0 +1,158 @@
+"""Lights in arrays: one structure-of-arrays per light type.
+
+Units are physical (DESIGN §1): directional ``intensity`` is illuminance in
+lux, point/spot ``intensity`` is luminous intensity in candela. ``direction``
+is the direction light *travels* (from the light towards the scene).
+
+Attenuation (the foundation issue's shading model, fixed here for every
+renderer):
+    point:  Att(d) = clamp(1 − (d/range)⁴, 0, 1)² / max(d², 1e−4)
+    spot:   point Att × smoothstep(cos outer, cos inner, cos angle-to-axis)
+
+Adding lights is construction-time work; per frame the renderer packs each
+array into one storage buffer with a single vectorised expression.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError
+
+MAX_SPOT_OUTER_DEG = 89.0  # spot volumes are cones; wider cones should be point lights
+
+
+def _rows(value, n_cols: int, name: str, count: int | None = None) -> np.ndarray:
+    a = np.asarray(value, dtype=np.float64)
+    if a.ndim == 0:
+        a = a.reshape(1, 1)
+    elif a.ndim == 1:
+        a = a.reshape(1, -1) if n_cols > 1 else a.reshape(-1, 1)
+    if a.ndim != 2 or a.shape[1] != n_cols:
+        raise ParameterError(f"light {name} must have {n_cols} component(s) per light, got shape {np.shape(value)}")
+    if count is not None:
+        if len(a) == 1 and count > 1:
+            a = np.repeat(a, count, axis=0)
+        elif len(a) != count:
+            raise ParameterError(f"light {name} has {len(a)} rows, expected {count}")
+    if not np.isfinite(a).all():
+        raise ParameterError(f"light {name} must be finite")
+    return a
+
+
+def _unit(a: np.ndarray, name: str) -> np.ndarray:
+    n = np.linalg.norm(a, axis=1, keepdims=True)
+    if (n < 1e-12).any():
+        raise ParameterError(f"light {name} must not be a zero vector")
+    return a / n
+
+
+class LightSet:
+    """All lights of a scene, grouped by type, each group a dict of numpy arrays."""
+
+    def __init__(self):
+        self.directional = {
+            "direction": np.zeros((0, 3)),
+            "color": np.zeros((0, 3)),
+            "intensity": np.zeros(0),
+        }
+        self.point = {
+            "position": np.zeros((0, 3)),
+            "color": np.zeros((0, 3)),
+            "intensity": np.zeros(0),
+            "range": np.zeros(0),
+        }
+        self.spot = {
+            "position": np.zeros((0, 3)),
+            "direction": np.zeros((0, 3)),
+            "color": np.zeros((0, 3)),
+            "intensity": np.zeros(0),
+            "range": np.zeros(0),
+            "cos_inner": np.zeros(0),
+            "cos_outer": np.zeros(0),
+        }
+
+    # -- counts ---------------------------------------------------------------
+    @property
+    def counts(self) -> dict[str, int]:
+        return {
+            "directional": len(self.directional["intensity"]),
+            "point": len(self.point["intensity"]),
+            "spot": len(self.spot["intensity"]),
+        }
+
+    def __len__(self) -> int:
+        return sum(self.counts.values())
+
+    # -- bulk adders ------------------------------------------------------------
+    @staticmethod
+    def _append(group: dict, **cols):
+        for k, v in cols.items():
+            group[k] = np.concatenate([group[k], v.reshape(group[k].shape[:0] + (-1,) + group[k].shape[1:])])
+
+    def add_directional(self, direction, color=(1, 1, 1), intensity=1.0) -> None:
+        d = _unit(_rows(direction, 3, "direction"), "direction")
+        n = len(d)
+        c = _rows(color, 3, "color", n)
+        i = _rows(intensity, 1, "intensity", n)[:, 0]
+        _check_nonneg(c, "color")
+        _check_nonneg(i, "intensity")
+        self._append(self.directional, direction=d, color=c, intensity=i)
+
+    def add_points(self, position, color=(1, 1, 1), intensity=1.0, range=10.0) -> None:
+        p = _rows(position, 3, "position")
+        n = len(p)
+        c = _rows(color, 3, "color", n)
+        i = _rows(intensity, 1, "intensity", n)[:, 0]
+        r = _rows(range, 1, "range", n)[:, 0]
+        _check_nonneg(c, "color")
+        _check_nonneg(i, "intensity")
+        if (r <= 0).any():
+            raise ParameterError("light range must be > 0")
+        self._append(self.point, position=p, color=c, intensity=i, range=r)
+
+    def add_spots(
+        self, position, direction, color=(1, 1, 1), intensity=1.0, range=10.0,
+        inner_angle_deg=20.0, outer_angle_deg=30.0,
+    ) -> None:
+        p = _rows(position, 3, "position")
+        n = len(p)
+        d = _unit(_rows(direction, 3, "direction", n), "direction")
+        c = _rows(color, 3, "color", n)
+        i = _rows(intensity, 1, "intensity", n)[:, 0]
+        r = _rows(range, 1, "range", n)[:, 0]
+        inner = _rows(inner_angle_deg, 1, "inner_angle_deg", n)[:, 0]
+        outer = _rows(outer_angle_deg, 1, "outer_angle_deg", n)[:, 0]
+        _check_nonneg(c, "color")
+        _check_nonneg(i, "intensity")
+        if (r <= 0).any():
+            raise ParameterError("light range must be > 0")
+        if ((outer <= 0) | (outer > MAX_SPOT_OUTER_DEG)).any():
+            raise ParameterError(f"spot outer_angle_deg must be in (0, {MAX_SPOT_OUTER_DEG:g}]")
+        if ((inner < 0) | (inner >= outer)).any():
+            raise ParameterError("spot inner_angle_deg must be in [0, outer_angle_deg)")
+        self._append(
+            self.spot, position=p, direction=d, color=c, intensity=i, range=r,
+            cos_inner=np.cos(np.radians(inner)), cos_outer=np.cos(np.radians(outer)),
+        )
+
+
+def _check_nonneg(a, name):
+    if (np.asarray(a) < 0).any():
+        raise ParameterError(f"light {name} must be ≥ 0")
+
+
+# -- reference attenuation (numpy; the WGSL in lib/lighting.wgsl must match) -----
+def attenuation_point(d, light_range):
+    d = np.asarray(d, dtype=np.float64)
+    x = np.clip(1.0 - (d / light_range) ** 4, 0.0, 1.0)
+    return x * x / np.maximum(d * d, 1e-4)
+
+
+def smoothstep(e0, e1, x):
+    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def attenuation_spot(d, light_range, cos_angle, cos_inner, cos_outer):
+    return attenuation_point(d, light_range) * smoothstep(cos_outer, cos_inner, cos_angle)

@@ -1,0 +1,83 @@
+"""Mesh: the CPU-side triangle mesh every shape becomes.
+
+A Mesh owns float32 vertex attributes and uint32 indices (triangle list,
+counter-clockwise front faces in a right-handed, +Y-up frame). It knows its
+bounds (AABB and bounding sphere) and checks itself for NaN/inf before any of
+it reaches a GPU buffer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import PrepassError
+
+#: interleaved GPU vertex layout: position(3) normal(3) uv(2) tangent(4) = 12 floats
+VERTEX_FLOATS = 12
+VERTEX_STRIDE = VERTEX_FLOATS * 4
+
+
+@dataclass(eq=False)
+class Mesh:
+    positions: np.ndarray  # (V, 3) float32
+    normals: np.ndarray  # (V, 3) float32, unit length
+    uvs: np.ndarray  # (V, 2) float32
+    tangents: np.ndarray  # (V, 4) float32: xyz + handedness (±1)
+    indices: np.ndarray  # (T*3,) uint32
+    name: str = "mesh"
+    _bounds: tuple | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self):
+        self.positions = np.ascontiguousarray(self.positions, dtype=np.float32).reshape(-1, 3)
+        n = len(self.positions)
+        self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(-1, 3)
+        self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(-1, 2)
+        self.tangents = np.ascontiguousarray(self.tangents, dtype=np.float32).reshape(-1, 4)
+        self.indices = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1)
+        for attr in ("normals", "uvs", "tangents"):
+            if len(getattr(self, attr)) != n:
+                raise PrepassError(
+                    f"mesh {self.name!r}: {attr} has {len(getattr(self, attr))} rows, positions has {n}"
+                )
+        if len(self.indices) % 3:
+            raise PrepassError(f"mesh {self.name!r}: index count {len(self.indices)} is not a multiple of 3")
+        if len(self.indices) and int(self.indices.max()) >= n:
+            raise PrepassError(f"mesh {self.name!r}: index {int(self.indices.max())} out of range (vertex count {n})")
+
+    @property
+    def vertex_count(self) -> int:
+        return len(self.positions)
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.indices) // 3
+
+    def validate_finite(self) -> None:
+        """Raise if any attribute holds NaN or inf (nothing non-finite may reach a buffer)."""
+        for attr in ("positions", "normals", "uvs", "tangents"):
+            if not np.isfinite(getattr(self, attr)).all():
+                raise PrepassError(f"mesh {self.name!r}: {attr} contains NaN or inf")
+
+    def interleaved(self) -> np.ndarray:
+        """(V, 12) float32 array in the GPU vertex layout (see VERTEX_STRIDE)."""
+        self.validate_finite()
+        return np.ascontiguousarray(
+            np.concatenate([self.positions, self.normals, self.uvs, self.tangents], axis=1), dtype=np.float32
+        )
+
+    @property
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        if len(self.positions) == 0:
+            z = np.zeros(3, np.float32)
+            return z, z
+        return self.positions.min(axis=0), self.positions.max(axis=0)
+
+    @property
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        """Centre of the AABB and the radius that encloses every vertex."""
+        lo, hi = self.aabb
+        c = (lo + hi) * 0.5
+        r = float(np.sqrt(((self.positions - c) ** 2).sum(axis=1).max())) if len(self.positions) else 0.0
+        return c, r

@@ -1,0 +1,525 @@
+"""Scene files (prepass.assets.scenefile): the schema builds the right Scene, and every
+mistake is a SceneFileError naming the file, the full key path and the line."""
+
+from __future__ import annotations
+
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+try:
+    import prepass  # noqa: F401
+except ImportError:  # not installed: run from the checkout
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from prepass.assets.scenefile import RENDERERS, SceneFile, _Locator, load_scene_file, parse_scene_text
+from prepass.errors import SceneFileError
+from prepass.scene import trs_matrix
+
+DATA = Path(__file__).parent / "data"
+
+
+def _geometry_ready() -> bool:
+    try:
+        from prepass.geometry import PRESETS, box, plane, supershape, supershape_preset, uv_sphere  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_geometry = pytest.mark.skipif(not _geometry_ready(), reason="prepass.geometry is not available yet")
+
+
+def src(text: str) -> str:
+    """Dedent; the first line of the literal (after the backslash) is line 1."""
+    return textwrap.dedent(text)
+
+
+# -----------------------------------------------------------------------------
+# the full, valid file
+# -----------------------------------------------------------------------------
+@needs_geometry
+def test_full_file_builds_expected_scene():
+    sf = load_scene_file(DATA / "full_scene.toml")
+    assert isinstance(sf, SceneFile)
+    assert sf.path == str(DATA / "full_scene.toml")
+    assert sf.size == (640, 360)
+    assert sf.renderer == "forward"
+    s = sf.scene
+
+    # render
+    np.testing.assert_allclose(s.ambient, [0.03, 0.02, 0.01])
+    np.testing.assert_allclose(s.background, [0.1, 0.2, 0.3])
+    assert s.ev100 == 3.5
+
+    # camera
+    cam = s.camera
+    np.testing.assert_allclose(cam.position, [0, 3, 9])
+    np.testing.assert_allclose(cam.target, [0, 0.5, 0])
+    np.testing.assert_allclose(cam.up, [0, 1, 0])
+    assert cam.fov_deg == 45 and cam.near == 0.05
+
+    # lights, by type, in file order within each type
+    assert s.lights.counts == {"directional": 2, "point": 1, "spot": 2}
+    d = s.lights.directional
+    np.testing.assert_allclose(d["direction"], [[0, -1, 0], [1, 0, 0]])
+    np.testing.assert_allclose(d["color"], [[1.0, 0.9, 0.8], [1, 1, 1]])
+    np.testing.assert_allclose(d["intensity"], [3, 1])
+    p = s.lights.point
+    np.testing.assert_allclose(p["position"], [[2, 1.5, 1]])
+    np.testing.assert_allclose(p["intensity"], [40])
+    np.testing.assert_allclose(p["range"], [6])
+    sp = s.lights.spot
+    np.testing.assert_allclose(sp["position"], [[0, 4, 0], [1, 4, 0]])
+    np.testing.assert_allclose(sp["direction"], [[0, -1, 0], [0, -1, 0]])  # second: default direction
+    np.testing.assert_allclose(sp["intensity"], [100, 1])
+    np.testing.assert_allclose(sp["range"], [10, 10])
+    np.testing.assert_allclose(sp["cos_inner"], np.cos(np.radians([10, 20])))
+    np.testing.assert_allclose(sp["cos_outer"], np.cos(np.radians([25, 30])))
+
+    # objects and mesh sharing: plane, star, star, custom supershape, sphere, sphere, box
+    assert s.object_count == 7
+    assert s.mesh_ids.tolist() == [0, 1, 1, 2, 3, 3, 4]
+    assert len(s.meshes) == 5
+
+    # materials (defaults where not given)
+    np.testing.assert_allclose(
+        s.albedo, [[0.8] * 3, [0.7, 0.2, 0.2], [0.8] * 3, [0.8] * 3, [0.8] * 3, [0.1, 0.1, 0.9], [0.8] * 3]
+    )
+    np.testing.assert_allclose(s.specular[3], [0.5, 0.5, 0.5])
+    np.testing.assert_allclose(s.specular[0], [0.04] * 3)
+    np.testing.assert_allclose(s.power, [32, 64, 32, 128, 32, 32, 32])
+
+    # transforms
+    np.testing.assert_allclose(s.world[1], trs_matrix((-2, 1, 0)))
+    np.testing.assert_allclose(s.world[2], trs_matrix((2, 1, 0), (0, 90, 0), (1, 2, 1)))
+    np.testing.assert_allclose(s.world[4], trs_matrix((0, 0.5, 3), scale=2))
+
+    # shapes have the requested dimensions
+    lo, hi = s.meshes[0].aabb  # plane 20 x 10 in XZ
+    np.testing.assert_allclose(hi - lo, [20, 0, 10], atol=1e-5)
+    lo, hi = s.meshes[4].aabb  # box 1 x 2 x 3, centred
+    np.testing.assert_allclose(lo, [-0.5, -1, -1.5], atol=1e-5)
+    np.testing.assert_allclose(hi, [0.5, 1, 1.5], atol=1e-5)
+    _, r = s.meshes[3].bounding_sphere  # sphere radius 0.5
+    assert r == pytest.approx(0.5, abs=1e-3)
+
+
+def test_defaults_of_an_empty_file():
+    sf = parse_scene_text("")
+    assert sf.size == (1280, 720) and sf.renderer == "lightprepass" and sf.path == "<string>"
+    assert sf.scene.object_count == 0 and len(sf.scene.lights) == 0
+    assert RENDERERS == ("lightprepass", "forward", "deferred")
+
+
+@needs_geometry
+def test_identical_definitions_share_a_mesh_and_r2_defaults_to_r1():
+    sf = parse_scene_text(src("""\
+        [[object]]
+        shape = "supershape"
+        r1 = [4, 1, 1, 10, 10, 10]
+        [[object]]
+        shape = "supershape"
+        r1 = [4, 1, 1, 10, 10, 10]
+        r2 = [4, 1, 1, 10, 10, 10]
+        [[object]]
+        shape = "box"
+        [[object]]
+        shape = "box"
+        size = [1, 1, 1]
+        [[object]]
+        shape = "box"
+        size = [1, 1, 2]
+        """))
+    assert sf.scene.mesh_ids.tolist() == [0, 0, 1, 1, 2]
+
+
+# -----------------------------------------------------------------------------
+# bad inputs: (text, key path, line)
+# -----------------------------------------------------------------------------
+BAD = {
+    "unknown top-level key": (src("""\
+        # scene
+
+        foo = 1
+        [render]
+        size = [10, 10]
+        """), "foo", 3),
+    "unknown key in render after others": (src("""\
+        [render]
+        size = [10, 10]
+        foo = 1
+        """), "render.foo", 3),
+    "unknown top-level table": (src("""\
+        [camera]
+        near = 1
+
+        [rendr]
+        size = [10, 10]
+        """), "rendr", 4),
+    "unknown key in render": (src("""\
+        [render]
+        sizes = [10, 10]
+        """), "render.sizes", 2),
+    "unknown key in camera": (src("""\
+        [camera]
+        position = [0, 1, 5]
+        fov = 40
+        """), "camera.fov", 3),
+    "key not valid for the light type": (src("""\
+        [[light]]
+        type = "point"
+        position = [0, 1, 0]
+
+        [[light]]
+        type = "directional"
+        range = 5
+        """), "light[1].range", 7),
+    "unknown key in light": (src("""\
+        [[light]]
+        type = "spot"
+        position = [0, 1, 0]
+        colour = [1, 1, 1]
+        """), "light[0].colour", 4),
+    "key not valid for the shape": (src("""\
+        [[object]]
+        shape = "box"
+        radius = 2
+        """), "object[0].radius", 3),
+    "unknown key in material table": (src("""\
+        [[object]]
+        shape = "box"
+
+        [[object]]
+        shape = "plane"
+        [object.material]
+        albedo = [0.5, 0.5, 0.5]
+        shininess = 3
+        """), "object[1].material.shininess", 8),
+    "wrong type (string for size)": (src("""\
+        [render]
+        size = "big"
+        """), "render.size", 2),
+    "float where an integer is required": (src("""\
+        [render]
+        size = [1280.0, 720]
+        """), "render.size", 2),
+    "bool as number": (src("""\
+        [[light]]
+        type = "directional"
+        intensity = true
+        """), "light[0].intensity", 3),
+    "bool inside a vector": (src("""\
+        [camera]
+        target = [0, true, 0]
+        """), "camera.target", 2),
+    "wrong vector length": (src("""\
+        [camera]
+        position = [0, 1]
+        """), "camera.position", 2),
+    "size out of range": (src("""\
+        [render]
+        renderer = "deferred"
+        size = [0, 720]
+        """), "render.size", 3),
+    "ev100 out of range": (src("""\
+        [render]
+        ev100 = 31
+        """), "render.ev100", 2),
+    "ev100 not finite": (src("""\
+        [render]
+        ev100 = nan
+        """), "render.ev100", 2),
+    "negative ambient": (src("""\
+        [render]
+        ambient = [0.1, -0.1, 0]
+        """), "render.ambient", 2),
+    "fov out of range": (src("""\
+        [camera]
+        fov_deg = 180
+        """), "camera.fov_deg", 2),
+    "fov at the open lower end": (src("""\
+        [camera]
+        fov_deg = 0.1
+        """), "camera.fov_deg", 2),
+    "near not positive": (src("""\
+        [camera]
+        near = 0
+        """), "camera.near", 2),
+    "camera target equals position (Camera's ParameterError)": (src("""\
+        [camera]
+        position = [1, 2, 3]
+        target = [1, 2, 3]
+        """), "camera.target", 3),
+    "light range out of range": (src("""\
+        [[light]]
+        type = "directional"
+        [[light]]
+        type = "directional"
+        [[light]]
+        type = "point"
+        position = [0, 0, 0]
+        range = 0
+        """), "light[2].range", 8),
+    "negative light colour": (src("""\
+        [[light]]
+        type = "point"
+        position = [0, 0, 0]
+        color = [1, -1, 1]
+        """), "light[0].color", 4),
+    "zero light direction": (src("""\
+        [[light]]
+        type = "directional"
+        direction = [0, 0, 0]
+        """), "light[0].direction", 3),
+    "spot inner >= outer": (src("""\
+        [[light]]
+        type = "spot"
+        position = [0, 3, 0]
+        outer_angle_deg = 20
+        inner_angle_deg = 20
+        """), "light[0].inner_angle_deg", 5),
+    "spot outer above 89": (src("""\
+        [[light]]
+        type = "spot"
+        position = [0, 3, 0]
+        outer_angle_deg = 90
+        """), "light[0].outer_angle_deg", 4),
+    "material power out of range": (src("""\
+        [[object]]
+        shape = "sphere"
+        [object.material]
+        power = 4096
+        """), "object[0].material.power", 4),
+    "albedo above 1 (inline table)": (src("""\
+        [[object]]
+        shape = "sphere"
+        material = { albedo = [1.5, 0, 0] }
+        """), "object[0].material.albedo", 3),
+    "specular wrong length (dotted key)": (src("""\
+        [[object]]
+        shape = "sphere"
+        material.specular = [0.5, 0.5]
+        """), "object[0].material.specular", 3),
+    "negative scale": (src("""\
+        [[object]]
+        shape = "box"
+        scale = [1, -1, 1]
+        """), "object[0].scale", 3),
+    "box size not positive": (src("""\
+        [[object]]
+        shape = "box"
+        size = [1, 0, 1]
+        """), "object[0].size", 3),
+    "sphere segments too few": (src("""\
+        [[object]]
+        shape = "sphere"
+        segments = [2, 8]
+        """), "object[0].segments", 3),
+    "multi-line array: error on the key's first line": (src("""\
+        [[object]]
+        shape = "supershape"
+        r1 = [
+            4, 1, 1,
+            10, 10,
+        ]
+        """), "object[0].r1", 3),
+    "missing light type": (src("""\
+        [[light]]
+        type = "directional"
+
+        [[light]]
+        color = [1, 1, 1]
+        """), "light[1].type", 4),
+    "bad light type": (src("""\
+        [[light]]
+        type = "area"
+        """), "light[0].type", 2),
+    "missing shape": (src("""\
+        [[object]]
+        shape = "box"
+        [[object]]
+        position = [0, 1, 0]
+        """), "object[1].shape", 3),
+    "missing position of a point light": (src("""\
+        [[light]]
+        type = "point"
+        intensity = 10
+        """), "light[0].position", 1),
+    "missing r1 of a supershape": (src("""\
+        [[object]]
+        shape = "supershape"
+        segments = [8, 4]
+        """), "object[0].r1", 1),
+    "bad renderer name": (src("""\
+        [render]
+        renderer = "raytracer"
+        """), "render.renderer", 2),
+    "preset exclusive with r1": (src("""\
+        [[object]]
+        shape = "supershape"
+        preset = "star"
+        r1 = [4, 1, 1, 1, 1, 1]
+        """), "object[0].r1", 4),
+    "light must be an array of tables": (src("""\
+        light = 3
+        """), "light", 1),
+    "render must be a table": (src("""\
+        render = 3
+        """), "render", 1),
+}
+
+
+def check(exc: SceneFileError, path: str, key: str, line: int) -> None:
+    assert exc.key == key, str(exc)
+    assert exc.line == line, str(exc)
+    assert str(exc).startswith(f"{path}:{line}: {key}: "), str(exc)
+
+
+@pytest.mark.parametrize("text,key,line", list(BAD.values()), ids=list(BAD))
+def test_bad_input_names_key_and_line(text, key, line):
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text(text, path="bad.toml")
+    check(info.value, "bad.toml", key, line)
+
+
+def test_unknown_key_message_lists_allowed_keys():
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text(BAD["unknown key in render"][0])
+    msg = str(info.value)
+    for k in ("size", "renderer", "ambient", "background", "ev100"):
+        assert k in msg
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text(BAD["key not valid for the light type"][0])
+    assert "directional" in str(info.value) and "direction" in str(info.value)
+
+
+def test_bad_renderer_message_lists_renderers():
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text(BAD["bad renderer name"][0])
+    for name in RENDERERS:
+        assert name in str(info.value)
+
+
+@needs_geometry
+def test_bad_preset_name():
+    text = src("""\
+        [[object]]
+        shape = "sphere"
+
+        [[object]]
+        shape = "supershape"
+        preset = "no_such_preset"
+        """)
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text(text, path="p.toml")
+    check(info.value, "p.toml", "object[1].preset", 6)
+    assert "star" in str(info.value)  # lists the available presets
+
+
+@needs_geometry
+def test_geometry_parameter_error_is_attributed():
+    text = src("""\
+        [[object]]
+        shape = "supershape"
+        r1 = [4, 1, 1, 1, 1, 1]
+        r2 = [4, 0, 1, 1, 1, 1]
+        """)
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text(text, path="g.toml")
+    check(info.value, "g.toml", "object[0].r2", 4)
+
+
+def test_toml_syntax_error_has_its_line():
+    text = src("""\
+        [render]
+        size = [10, 10]
+        renderer = forward
+        """)
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text(text, path="syn.toml")
+    e = info.value
+    assert e.line == 3 and str(e).startswith("syn.toml:3: ") and "TOML syntax error" in str(e)
+
+
+def test_toml_duplicate_key_is_a_syntax_error():
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text("[camera]\nnear = 1\nnear = 2\n")
+    assert info.value.line == 3
+
+
+def test_missing_file_and_directory(tmp_path):
+    missing = tmp_path / "nope.toml"
+    with pytest.raises(SceneFileError) as info:
+        load_scene_file(missing)
+    assert str(missing) in str(info.value) and "not found" in str(info.value)
+    with pytest.raises(SceneFileError) as info:
+        load_scene_file(tmp_path)
+    assert "directory" in str(info.value)
+
+
+def test_load_from_disk_reports_the_file_path(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text('[render]\nsize = [640, 480]\n\n[[light]]\ntype = "point"\n', encoding="utf-8")
+    with pytest.raises(SceneFileError) as info:
+        load_scene_file(str(f))
+    check(info.value, str(f), "light[0].position", 4)
+
+
+def test_invalid_utf8(tmp_path):
+    f = tmp_path / "u.toml"
+    f.write_bytes(b"[render]\nrenderer = \"\xff\"\n")
+    with pytest.raises(SceneFileError) as info:
+        load_scene_file(f)
+    assert info.value.line == 2
+
+
+# -----------------------------------------------------------------------------
+# the locator on its own
+# -----------------------------------------------------------------------------
+def test_locator_skips_strings_comments_and_multiline_values():
+    text = src('''\
+        # key = 1  (a comment, not a key)
+        [render]
+        renderer = "a = [ not a bracket"
+        size = [      # a multi-line array
+          [1, 2],
+          3,
+        ]
+        ambient = [0, 0, 0]
+        note = """
+        fake = 1
+        [camera]
+        """
+        [[object]]
+        shape = "box"
+        [ object . material ]
+        power = 2
+        [[object]]
+        "quoted.key" = 1
+        ''')
+    loc = _Locator(text)
+    assert loc.line(("render",)) == 2
+    assert loc.line(("render", "renderer")) == 3
+    assert loc.line(("render", "size")) == 4
+    assert loc.line(("render", "ambient")) == 8
+    assert loc.line(("render", "note")) == 9
+    assert ("render", "fake") not in loc.lines and ("camera",) not in loc.lines
+    assert loc.line(("object", 0)) == 13
+    assert loc.line(("object", 0, "material")) == 15
+    assert loc.line(("object", 0, "material", "power")) == 16
+    assert loc.line(("object", 0, "material", "albedo")) == 15  # missing: its table's header
+    assert loc.line(("object", 1, "quoted.key")) == 18
+
+
+@needs_geometry
+def test_docstring_example_builds():
+    import prepass.assets.scenefile as mod
+
+    doc = mod.__doc__
+    example = textwrap.dedent(doc.split("Example::", 1)[1].split('"""', 1)[0])
+    sf = parse_scene_text(example)
+    assert sf.scene.object_count == 2 and sf.scene.lights.counts == {"directional": 1, "point": 1, "spot": 0}
