@@ -21,16 +21,18 @@ handedness are preserved).
 Topology (the welding choice): theta is sampled at ``u`` columns
 ``theta_i = -pi + 2 pi i / u`` (``i < u``); column ``u`` (theta = +pi) *is*
 column 0, so the seam is one shared ring of vertices. Each pole (phi = ±pi/2)
-is one vertex. The mesh is therefore closed and every vertex -- seam and poles
-included -- gets an area-weighted normal from all the triangles around it, so
-shading is smooth everywhere. Vertex count: ``u * (v - 1) + 2``; triangle
-count: ``2 u (v - 1)``.
+is one vertex. The mesh is therefore closed (watertight), and the normals are
+smooth everywhere: ring vertices take ``dP/dtheta x dP/dphi`` from central
+differences on the welded grid (wrapping across the seam; second-order
+accurate, exact on a sphere, provably outward where the radii are > 0), and each pole takes the
+area-weighted normal of its triangle fan. Vertex count: ``u * (v - 1) + 2``;
+triangle count: ``2 u (v - 1)``.
 
 UVs: ``u = (theta + pi) / 2 pi``, ``v = (phi + pi/2) / pi`` (v grows upwards,
 from the lower pole to the upper one). Because the seam is welded the seam ring
 keeps the single value ``u = 0`` (theta = -pi); the last column of triangles
-interpolates ``u`` from ``(u-1)/u`` back to 0, so an image texture shows a
-mirrored sliver in that one column. The poles carry ``u = 0.5``. This is the
+interpolates ``u`` from ``(u-1)/u`` back to 0, so an image texture is squeezed,
+mirrored, into that one column. The poles carry ``u = 0.5``. This is the
 price of watertight, seam-free normals; use :func:`prepass.geometry.uv_sphere`
 (duplicated seam) where exact texture wrapping matters.
 
@@ -38,9 +40,10 @@ Robustness: ``r`` may be 0, huge or infinite (large exponents overflow, tiny
 ``n1`` blows up). :func:`superformula` is evaluated in log space so it stays
 exact where a direct ``pow`` would over/underflow, and :func:`supershape`
 clamps each radius to ``[0, MAX_RADIUS]`` (``+inf`` becomes the largest finite
-radius of that curve, NaN becomes 0), so positions fit float32. Normals that
-come out zero-length (collapsed triangles) fall back to the radial direction of
-the parameter point, so no NaN or inf ever reaches the Mesh.
+radius of that curve, or 1 if it has none; NaN becomes 0), so positions fit
+float32. Normals that come out zero-length (collapsed grid / triangles) fall
+back to the area-weighted normal, then to the radial direction of the
+parameter point, so no NaN or inf ever reaches the Mesh.
 """
 
 from __future__ import annotations
@@ -53,13 +56,14 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..scene.mesh import Mesh
-from .tangents import compute_vertex_normals, orthogonalize_tangents
+from .tangents import compute_vertex_normals, normalize_rows, orthogonalize_tangents
 
 __all__ = ["MAX_RADIUS", "PRESETS", "superformula", "supershape", "supershape_preset"]
 
-#: largest radius a single superformula may contribute; ``MAX_RADIUS**2`` (the
-#: largest product ``r1 * r2``) stays well inside float32 range (3.4e38).
-MAX_RADIUS = 1e18
+#: largest radius a single superformula may contribute. Coordinates are then at
+#: most ``MAX_RADIUS**2 = 1e18``, so even squared lengths of positions (bounding
+#: spheres, shaders) stay inside float32 range (3.4e38).
+MAX_RADIUS = 1e9
 
 _PARAM_NAMES = ("m", "a", "b", "n1", "n2", "n3")
 
@@ -123,7 +127,10 @@ def superformula(phi, m, a, b, n1, n2, n3) -> np.ndarray:
     finite ``phi``); :func:`supershape` clamps those.
     """
     m, a, b, n1, n2, n3 = _check_formula_params(m, a, b, n1, n2, n3)
-    phi = np.asarray(phi, dtype=np.float64)
+    try:
+        phi = np.asarray(phi, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(f"phi must be a number or a numeric array, got {phi!r}") from None
     with np.errstate(all="ignore"):
         t = m * phi / 4.0
         l1 = _log_pow(np.abs(np.cos(t) / a), n2)
@@ -209,17 +216,41 @@ def supershape(r1, r2=None, segments=(64, 32), name: str = "supershape") -> Mesh
         bands = [np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)]
     tris = np.concatenate([south_fan, *bands, north_fan])
 
-    # ---- normals: area-weighted over the welded mesh; fallback = radial direction
+    # ---- grid derivatives: central differences, wrapping around the welded seam
+    d_theta = np.roll(ring, -1, axis=1) - np.roll(ring, 1, axis=1)  # ~ 2h dP/dtheta
+    above = np.concatenate([ring[1:], np.broadcast_to(north, (1, nu, 3))])
+    below = np.concatenate([np.broadcast_to(south, (1, nu, 3)), ring[:-1]])
+    d_phi = above - below  # ~ 2h dP/dphi
+
+    # ---- normals ---------------------------------------------------------------
+    # Ring vertices: N = dP/dtheta x dP/dphi from the central differences. With
+    # P = (rho_j c_i, s_j), c_i = r1(theta_i)(cos, sin), rho = r2 cos(phi),
+    # s = r2 sin(phi), one finds N . P = rho_j (c_i x dc_i)(rho_j ds_j - s_j drho_j),
+    # a product of 2D cross products of polar points less than pi apart: > 0
+    # whenever the radii are, so these normals always point outward. They are
+    # second-order accurate and exact on a sphere. Poles (where dP/dtheta
+    # vanishes) and any collapsed ring vertex use the area-weighted normal of
+    # the welded triangles around them, and zero ones fall back to the radial
+    # direction of the parameter point.
     radial_f = np.concatenate(
         [
             [[0.0, 0.0, -1.0]],
-            (np.cos(ring_phi)[:, None, None] * np.stack([ct, st, np.zeros(nu)], -1)[None]
-             + np.stack([np.zeros(nu), np.zeros(nu), np.ones(nu)], -1)[None] * np.sin(ring_phi)[:, None, None]
-             ).reshape(-1, 3),
+            np.stack(
+                np.broadcast_arrays(
+                    np.cos(ring_phi)[:, None] * ct[None, :],
+                    np.cos(ring_phi)[:, None] * st[None, :],
+                    np.sin(ring_phi)[:, None],
+                ),
+                axis=-1,
+            ).reshape(-1, 3),
             [[0.0, 0.0, 1.0]],
         ]
     )
     normals = compute_vertex_normals(positions, tris, fallback=_rotate_up(radial_f))
+    grid_n, grid_bad = normalize_rows(_rotate_up(np.cross(d_theta, d_phi).reshape(-1, 3)))
+    ring_ids = np.arange(1, n_vert - 1)
+    use = ~grid_bad
+    normals[ring_ids[use]] = grid_n[use]
 
     # ---- uvs ------------------------------------------------------------------
     uv_ring = np.empty((nv - 1, nu, 2))
@@ -227,13 +258,8 @@ def supershape(r1, r2=None, segments=(64, 32), name: str = "supershape") -> Mesh
     uv_ring[..., 1] = ((ring_phi + 0.5 * np.pi) / np.pi)[:, None]
     uvs = np.concatenate([[[0.5, 0.0]], uv_ring.reshape(-1, 2), [[0.5, 1.0]]])
 
-    # ---- tangents: dP/dtheta and dP/dphi by central differences on the grid ----
-    # (wrapping around the welded seam), Gram-Schmidt against the normal.
-    d_theta = np.roll(ring, -1, axis=1) - np.roll(ring, 1, axis=1)
-    above = np.concatenate([ring[1:], np.broadcast_to(north, (1, nu, 3))])
-    below = np.concatenate([np.broadcast_to(south, (1, nu, 3)), ring[:-1]])
-    d_phi = above - below
-    # at the poles dP/dtheta vanishes: use the directions at the pole's u = 0.5
+    # ---- tangents: along dP/dtheta, handedness from dP/dphi, Gram-Schmidt -------
+    # At the poles dP/dtheta vanishes: use the directions at the pole's u = 0.5
     # (theta = 0): dP/dtheta ~ +y, and dP/dphi ~ +x (south) / -x (north).
     tan_f = np.concatenate([[[0.0, 1.0, 0.0]], d_theta.reshape(-1, 3), [[0.0, 1.0, 0.0]]])
     bit_f = np.concatenate([[[1.0, 0.0, 0.0]], d_phi.reshape(-1, 3), [[-1.0, 0.0, 0.0]]])
@@ -248,20 +274,24 @@ def supershape(r1, r2=None, segments=(64, 32), name: str = "supershape") -> Mesh
 PRESETS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
     # m = 0: r = (1 + 0)^-1 = 1 everywhere -> the unit sphere
     "sphere": ((0, 1, 1, 1, 1, 1), (0, 1, 1, 1, 1, 1)),
-    # m = 4 with equal large exponents is the superellipse |x|^n + |y|^n = 1 in
-    # both directions: a cube with rounded edges
+    # m = 4 with n1 = n2 = n3 = n is the superellipse |x|^n + |y|^n = 1 in both
+    # directions: a cube with rounded edges
     "rounded_cube": ((4, 1, 1, 10, 10, 10), (4, 1, 1, 10, 10, 10)),
-    # five pointed arms (small n1 sharpens them) on a flattened elliptic profile
-    # (m = 4, n = 2 is the ellipse with semi-axes a, b)
-    "star": ((5, 1, 1, 0.3, 0.3, 0.3), (4, 1, 0.45, 2, 2, 2)),
-    # six rounded petals, a squashed dome-like profile
-    "flower": ((6, 1, 1, 1, 7, 8), (4, 1, 0.6, 2, 2, 2)),
-    # spiky in both directions
+    # the same with n = 2.5 and a squashed height (m = 4: semi-axes a, b)
+    "pillow": ((4, 1, 1, 2.5, 2.5, 2.5), (4, 1, 0.45, 2.5, 2.5, 2.5)),
+    # five rounded arms (r in [1, 2.4]) on a flat elliptic profile
+    # (m = 4, n = 2 is the ellipse with semi-axes a = 1, b = 0.45)
+    "star": ((5, 1, 1, 2, 7, 7), (4, 1, 0.45, 2, 2, 2)),
+    # six petals (n2 != n3 makes them lopsided) on a flat elliptic profile
+    "flower": ((6, 1, 1, 3, 7, 8), (4, 1, 0.5, 2, 2, 2)),
+    # sharp spikes in both directions (small n1)
     "urchin": ((7, 1, 1, 0.2, 1.7, 1.7), (7, 1, 1, 0.2, 1.7, 1.7)),
-    # octagonal crown over a diamond profile (m = 4, n = 1: |x| + |y| = 1)
-    "gem": ((8, 1, 1, 40, 40, 40), (4, 1, 1, 1, 1, 1)),
-    # many fine ribs around, a lopsided profile
-    "shell": ((12, 1, 1, 15, 20, 3), (3, 1, 1, 1.5, 2.5, 1.5)),
+    # octagonal girdle over a rhombic profile (m = 4, n = 1: |x| + |z| = 1).
+    # Straight polygon edges need n2 / n1 = 16 / m^2 (second-order match of
+    # r ~ |cos(m theta / 4)|^(-n2/n1) to 1 / cos(theta)); large n keeps corners sharp.
+    "gem": ((8, 1, 1, 400, 100, 100), (4, 1, 1, 1, 1, 1)),
+    # m = 1 / 2 with n1 = 0.5: a clam-like, asymmetric swelling
+    "shell": ((1, 1, 1, 0.5, 1, 1), (2, 1, 1, 0.5, 1, 1)),
 }
 
 

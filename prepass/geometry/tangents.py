@@ -66,21 +66,21 @@ def _as_triangles(indices, vertex_count: int) -> np.ndarray:
     return idx
 
 
-def normalize_rows(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit rows of the (N, 3) array ``v`` and a mask of the rows that were (numerically) zero.
+def normalize_rows(v, eps: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Unit rows of the (N, 3) array ``v`` and a mask of the rows that were zero.
 
-    Zero (or non-finite) rows come back as zero vectors, flagged in the mask.
-
-    Each row is first divided by its largest component so that the squared
-    length can neither overflow nor underflow, whatever the scale.
+    A row counts as zero when its largest absolute component is ``<= eps`` or
+    when it holds NaN/inf; such rows come back as zero vectors, flagged in the
+    mask. Each row is divided by its largest component before its length is
+    taken, so the squared length can neither overflow nor underflow.
     """
-    scale = np.abs(v).max(axis=1, keepdims=True)
-    bad = ~(scale[:, 0] > 0) | ~np.isfinite(scale[:, 0])
-    safe_scale = np.where(bad[:, None], 1.0, scale)
-    w = v / safe_scale
-    length = np.sqrt((w * w).sum(axis=1, keepdims=True))
-    bad |= length[:, 0] < 1e-12
-    out = np.where(bad[:, None], 0.0, w / np.where(bad[:, None], 1.0, length))
+    v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
+    with np.errstate(all="ignore"):
+        scale = np.abs(v).max(axis=1)
+        bad = ~(scale > eps) | ~np.isfinite(v).all(axis=1)
+        w = np.where(bad[:, None], 0.0, v) / np.where(bad, 1.0, scale)[:, None]
+        length = np.sqrt((w * w).sum(axis=1))  # in [1, sqrt(3)] for good rows
+        out = w / np.where(bad, 1.0, length)[:, None]
     return out, bad
 
 

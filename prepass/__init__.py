@@ -1,0 +1,24 @@
+"""prepass — a Light Pre-Pass real-time rendering engine for Python on WebGPU.
+
+    import prepass
+    scene = prepass.default_scene().scene
+    result = prepass.render(scene, size=(1280, 720), outputs=("color", "hdr"))
+    result["color"]   # (720, 1280, 4) uint8
+
+See the README and ../docs for the renderers, the shader library and the scene file schema.
+"""
+
+from .api import get_renderer, render, render_to_file
+from .assets import SceneFile, load_scene_file, parse_scene_text
+from .assets.default_scene import default_scene
+from .errors import GPUError, NoAdapterError, ParameterError, PrepassError, SceneFileError, ShaderError
+from .renderers import RENDERERS, create_renderer
+from .scene import Camera, Material, Mesh, Scene
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Camera", "GPUError", "Material", "Mesh", "NoAdapterError", "ParameterError", "PrepassError", "RENDERERS",
+    "Scene", "SceneFile", "SceneFileError", "ShaderError", "create_renderer", "default_scene", "get_renderer",
+    "load_scene_file", "parse_scene_text", "render", "render_to_file",
+]

@@ -1,0 +1,109 @@
+"""Image output: PNG (8-bit) and .npy, written atomically, plus numpy views of debug buffers.
+
+Atomic: data goes to a temporary file in the destination folder, then
+``os.replace`` moves it into place, so an error never leaves a half-written or
+stale-looking output behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ParameterError
+
+FORMATS = (".png", ".npy")
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; move it into place only if the block succeeds."""
+    path = Path(path)
+    if not path.parent.exists():
+        raise ParameterError(f"output folder {str(path.parent)!r} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def check_output_path(path) -> Path:
+    path = Path(path)
+    if path.suffix.lower() not in FORMATS:
+        raise ParameterError(f"output {str(path)!r}: the extension must be one of {', '.join(FORMATS)}")
+    if path.is_dir():
+        raise ParameterError(f"output {str(path)!r} is a folder; give a file name")
+    if not path.parent.exists():
+        raise ParameterError(f"output folder {str(path.parent)!r} does not exist")
+    return path
+
+
+def write_png(path, image: np.ndarray) -> None:
+    from PIL import Image
+
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        raise ParameterError("write_png needs uint8 pixels")
+    mode = {2: "L", 3: "RGB"}[img.ndim] if img.ndim == 2 else ("RGBA" if img.shape[2] == 4 else "RGB")
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = img[..., :3]  # opaque renders: drop alpha
+        mode = "RGB"
+    with atomic_path(path) as tmp:
+        Image.fromarray(img, mode=mode).save(tmp, format="PNG")
+
+
+def write_npy(path, array: np.ndarray) -> None:
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            np.save(f, np.asarray(array))
+
+
+# -- numpy tone curve (mirrors lib/color.wgsl; used for debug-buffer PNGs) ------------------
+def aces_fitted(x):
+    x = np.maximum(np.asarray(x, np.float32), 0.0)
+    return np.clip(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0)
+
+
+def linear_to_srgb(c):
+    c = np.maximum(np.asarray(c, np.float32), 0.0)
+    return np.where(c <= 0.0031308, c * 12.92, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+
+
+def to_uint8(x) -> np.ndarray:
+    return (np.clip(x, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
+def linear_depth(depth: np.ndarray, near: float) -> np.ndarray:
+    """View distance along −Z (m) from reverse-Z depth; inf for the background (depth 0)."""
+    with np.errstate(divide="ignore"):
+        return np.where(depth > 0, near / np.maximum(depth, 1e-30), np.inf).astype(np.float32)
+
+
+def depth_to_png(depth: np.ndarray, near: float) -> np.ndarray:
+    """Log-scaled linear depth: white = nearest covered pixel, dark = farthest, black = background."""
+    z = linear_depth(depth, near)
+    covered = np.isfinite(z)
+    out = np.zeros(depth.shape, np.float32)
+    if covered.any():
+        lz = np.log(z[covered])
+        lo, hi = lz.min(), lz.max()
+        out[covered] = 1.0 - 0.85 * (lz - lo) / max(hi - lo, 1e-6)
+    return to_uint8(out)
+
+
+def normals_to_png(normals: np.ndarray) -> np.ndarray:
+    covered = np.any(normals != 0, axis=-1, keepdims=True)
+    return to_uint8(np.where(covered, normals * 0.5 + 0.5, 0.0))
+
+
+def hdr_to_png(exposed_rgb: np.ndarray) -> np.ndarray:
+    return to_uint8(linear_to_srgb(aces_fitted(exposed_rgb)))

@@ -1,0 +1,129 @@
+"""Command line: ``prepass render | info | shaders``.
+
+Exit codes: 0 success; 1 a GPU/shader/runtime failure; 2 bad input (scene file,
+option or parameter) — in every failing case no output file is written.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import click
+
+from .errors import NoAdapterError, ParameterError, PrepassError, SceneFileError
+from .gpu.device import ADAPTER_CHOICES
+
+
+def _fail(exc: Exception) -> None:
+    code = 2 if isinstance(exc, (SceneFileError, ParameterError)) else 1
+    click.echo(f"prepass: error: {exc}", err=True)
+    sys.exit(code)
+
+
+def _parse_size(value: str | None):
+    if value is None:
+        return None
+    try:
+        w, h = value.lower().split("x")
+        size = (int(w), int(h))
+    except ValueError:
+        raise click.BadParameter(f"expected WIDTHxHEIGHT such as 1280x720, got {value!r}", param_hint="--size")
+    if not all(1 <= s <= 16384 for s in size):
+        raise click.BadParameter(f"each dimension must be in 1..16384, got {value!r}", param_hint="--size")
+    return size
+
+
+adapter_option = click.option(
+    "--adapter", type=click.Choice(ADAPTER_CHOICES), default=None,
+    help="auto (prefer a GPU, else the CPU adapter), gpu or cpu. Default: $PREPASS_ADAPTER or auto.",
+)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="prepass")
+def main():
+    """prepass: a Light Pre-Pass real-time rendering engine on WebGPU."""
+
+
+@main.command()
+@click.argument("scene", required=False, type=click.Path(dir_okay=False))
+@click.option("-o", "--out", "out", default="out.png", show_default=True,
+              help=".png: tone-mapped 8-bit image; .npy: float32 data (linear radiance for --output color).")
+@click.option("--size", default=None, help="WIDTHxHEIGHT; default: the scene's [render] size, else 1280x720.")
+@click.option("--renderer", default=None, help="lightprepass (default); overrides the scene's [render] renderer.")
+@click.option("--output", "view", type=click.Choice(["color", "normals", "depth", "lightbuffer"]), default="color",
+              show_default=True, help="The final image or a viewable intermediate buffer.")
+@adapter_option
+def render(scene, out, size, renderer, view, adapter):
+    """Render SCENE.toml (default: the built-in supershape scene) to OUT."""
+    from .api import render_to_file
+    from .assets.default_scene import default_scene
+    from .assets.images import check_output_path
+    from .assets.scenefile import load_scene_file
+
+    size = _parse_size(size)
+    try:
+        check_output_path(out)
+        sf = load_scene_file(scene) if scene else default_scene()
+        t0 = time.perf_counter()
+        result = render_to_file(sf.scene, out, size=size or sf.size, renderer=renderer or sf.renderer,
+                                view=view, adapter=adapter)
+        dt = time.perf_counter() - t0
+    except PrepassError as exc:
+        _fail(exc)
+    from .api import get_renderer
+
+    gpu = get_renderer(renderer or sf.renderer, adapter).gpu
+    w, h = result.size
+    click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
+
+
+@main.command()
+@adapter_option
+def info(adapter):
+    """Print the adapter, backend, driver, limits and features."""
+    from .gpu.device import adapter_report, get_gpu
+
+    try:
+        click.echo(adapter_report(get_gpu(adapter)))
+    except PrepassError as exc:
+        _fail(exc)
+
+
+@main.command()
+@adapter_option
+@click.option("--no-compile", is_flag=True, help="Only list the shaders.")
+def shaders(adapter, no_compile):
+    """List every shader (with its includes and variants) and compile each; exit 1 on any failure."""
+    from .gpu.device import get_gpu
+    from .shaders.compose import VARIANTS, compose, list_shaders, shader_module
+
+    failures = 0
+    try:
+        gpu = None if no_compile else get_gpu(adapter)
+    except NoAdapterError as exc:
+        _fail(exc)
+    names = list_shaders()
+    for name in names:
+        for defines in VARIANTS.get(name, [{}]):
+            label = name + (" " + ",".join(f"{k}={v}" for k, v in sorted(defines.items())) if defines else "")
+            try:
+                composed = compose(name, defines)
+                includes = [f for f in composed.files if f != name]
+                status = "listed"
+                if gpu is not None:
+                    t0 = time.perf_counter()
+                    shader_module(gpu, name, defines)
+                    status = f"ok {1000 * (time.perf_counter() - t0):6.1f} ms"
+                click.echo(f"{status:>14}  {label:<44} {len(composed.code.splitlines()):4d} lines"
+                           + (f"  includes {', '.join(includes)}" if includes else ""))
+            except PrepassError as exc:
+                failures += 1
+                click.echo(f"{'FAILED':>14}  {label}\n{exc}", err=True)
+    click.echo(f"{len(names)} shaders, {failures} failed")
+    sys.exit(1 if failures else 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
