@@ -102,7 +102,7 @@ def shaders(adapter, no_compile):
     failures = 0
     try:
         gpu = None if no_compile else get_gpu(adapter)
-    except NoAdapterError as exc:
+    except PrepassError as exc:  # NoAdapterError, or ParameterError for a bad PREPASS_ADAPTER
         _fail(exc)
     names = list_shaders()
     for name in names:

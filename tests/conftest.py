@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 import pytest
+import wgpu  # noqa: F401  (creates wgpu's own logger class before we attach to it)
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
@@ -25,14 +26,15 @@ class _Collect(logging.Handler):
 _handler = _Collect()
 _wgpu_logger = logging.getLogger("wgpu")
 _wgpu_logger.addHandler(_handler)
-_wgpu_logger.setLevel(logging.INFO)
+# WARNING is wgpu's default; lowering it would make wgpu-native chatty on purpose
+_wgpu_logger.setLevel(logging.WARNING)
 
 
 @pytest.fixture(autouse=True)
 def _fail_on_wgpu_log():
     _handler.records.clear()
     yield
-    msgs = [f"{r.levelname}: {r.getMessage()}" for r in _handler.records if r.levelno >= logging.INFO]
+    msgs = [f"{r.levelname}: {r.getMessage()}" for r in _handler.records if r.levelno >= logging.WARNING]
     _handler.records.clear()
     if msgs:
         pytest.fail("messages on the wgpu logger:\n" + "\n".join(msgs))

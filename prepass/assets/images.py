@@ -27,6 +27,9 @@ def atomic_path(path):
         raise ParameterError(f"output folder {str(path.parent)!r} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)
+    _umask = os.umask(0)
+    os.umask(_umask)
+    os.chmod(tmp, 0o666 & ~_umask)  # mkstemp makes 0600; give the output the usual permissions
     try:
         yield tmp
         os.replace(tmp, path)

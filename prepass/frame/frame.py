@@ -2,9 +2,9 @@
 
 ``Frame(passes)`` validates the list once — unique pass names, every read
 written by an earlier pass, read formats matching the writer's — then each
-``run`` allocates the transient targets from the texture pool, records every
-pass into one command encoder, appends the requested readbacks and submits
-once.
+``run`` allocates the transient targets from the texture pool, records each
+pass into its own command encoder (so a wgpu error names the pass), appends
+the requested readbacks and submits everything once.
 """
 
 from __future__ import annotations
@@ -99,18 +99,25 @@ class Frame:
         if unknown:
             raise ParameterError(f"cannot read back {unknown}: the frame writes {sorted(self.targets)}")
         try:
-            encoder = gpu.device.create_command_encoder(label="frame")
+            # wgpu reports recording errors (a draw without a pipeline, a bad vertex buffer) only when
+            # the encoder is finished, so each pass gets its own encoder, finished inside its own
+            # gpu_errors scope: the error then names the pass. The frame is still one submit.
+            buffers = []
             for p in self.passes:
                 with gpu_errors(f"pass {p.name!r}", getattr(p, "shader", None)):
+                    encoder = gpu.device.create_command_encoder(label=f"pass {p.name}")
                     p.execute(ctx, encoder)
+                    buffers.append(encoder.finish())
                 ctx.stats["passes"] += 1
             with gpu_errors("frame readback"):
+                encoder = gpu.device.create_command_encoder(label="frame readback")
                 copies = {
                     name: encode_copy(gpu.device, encoder, ctx.textures[name], self.targets[name].format,
                                       self.targets[name].size(ctx.size))
                     for name in readback
                 }
-                gpu.device.queue.submit([encoder.finish()])
+                buffers.append(encoder.finish())
+                gpu.device.queue.submit(buffers)
                 arrays = {name: c.to_numpy() for name, c in copies.items()}
         finally:
             for tex in ctx.textures.values():

@@ -31,10 +31,6 @@ from ..errors import ParameterError
 
 __all__ = ["any_orthogonal", "compute_tangents", "compute_vertex_normals", "normalize_rows", "orthogonalize_tangents"]
 
-# Squared lengths below this are "zero" for unit-scale (pre-normalised) data.
-_EPS2 = 1e-24
-
-
 def _as_array(value, name: str, cols: int) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
@@ -188,8 +184,8 @@ def compute_tangents(positions, normals, uvs, indices) -> np.ndarray:
         [e2] = [du2 dv2] [dP/dv]
 
     i.e. ``dP/du = (dv2 e1 - dv1 e2) / det`` and ``dP/dv = (du1 e2 - du2 e1) / det``
-    with ``det = du1 dv2 - du2 dv1``. We accumulate ``det * sign(det)`` times these
-    (so each triangle is weighted by its 3D size, not its inverse UV area) onto
+    with ``det = du1 dv2 - du2 dv1``. We accumulate ``|det|`` times these (so each
+    triangle is weighted by its 3D size, not by its inverse UV area) onto
     the corners, then Gram-Schmidt against the normal (:func:`orthogonalize_tangents`).
     Triangles with degenerate UVs (``det ~ 0``) are skipped; vertices that end up
     with no tangent get one orthogonal to their normal.

@@ -20,6 +20,20 @@ from ..errors import ShaderError
 
 SHADER_ROOT = Path(__file__).parent
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
+_F32_MAX = 3.4028234663852886e38
+_I32 = (-(2**31), 2**31 - 1)
+
+#: The define sets each shader is built with (every variant the renderer uses);
+#: a shader not listed needs no defines: ``[{}]``. ``prepass shaders`` and the
+#: tests compile every entry.
+VARIANTS: dict[str, list[dict]] = {
+    "passes/light_fullscreen.wgsl": [{"SPOT": False}, {"SPOT": True}],
+}
+
+
+def variants(name: str) -> list[dict]:
+    """The define dicts shader ``name`` is compiled with (``[{}]`` when it needs none)."""
+    return [dict(d) for d in VARIANTS.get(name, [{}])]
 
 
 @dataclass(frozen=True)
@@ -40,14 +54,19 @@ def _format_define(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
+        if not _I32[0] <= value <= _I32[1]:
+            raise ShaderError(f"int define values must fit in i32, got {value!r}")
         return f"{value}i"
     if isinstance(value, float):
+        if not abs(value) <= _F32_MAX:  # also rejects nan
+            raise ShaderError(f"float define values must be finite f32, got {value!r}")
         return f"{value!r}f" if "e" not in repr(value) else f"{value:.9e}f"
     raise ShaderError(f"define values must be bool, int or float, got {value!r}")
 
 
 def compose(name: str, defines: dict | None = None, source: str | None = None, root: Path = SHADER_ROOT) -> Composed:
     """Compose shader ``name`` (a path under ``root``), or ``source`` text labelled ``name``."""
+    root = Path(root)
     out: list[str] = []
     line_map: list[tuple[str, int]] = []
     seen: list[str] = []
@@ -86,14 +105,39 @@ def compose(name: str, defines: dict | None = None, source: str | None = None, r
     return Composed(name, "\n".join(out) + "\n", tuple(line_map), tuple(seen))
 
 
+_GUTTER = re.compile(r"^\s*(\d+) │ (?:[│╭] )*")  # a numbered source line of naga's report
+_CARET = re.compile(r"^\s*│ (?:│ )*[^^╰]*\^")  # a line underlining a span (not a multi-line span's end)
+
+
+def _caret_position(message: str, first_line: int) -> tuple[int, int] | None:
+    """(line, column) of the first underlined expression in a naga report, at or after ``first_line``.
+
+    Validation errors put the *function* at the header position; the offending
+    expression is the one underlined with ``^``."""
+    last = None
+    for text in message.splitlines():
+        m = _GUTTER.match(text)
+        if m:
+            last = (int(m.group(1)), m.end())
+            continue
+        c = _CARET.match(text)
+        if c and last and last[0] >= first_line:
+            return last[0], c.end() - last[1]
+    return None
+
+
 def map_compile_error(composed: Composed, message: str) -> ShaderError:
     """Rewrite a naga message's ``wgsl:L:C`` positions into original file:line."""
-    from ..gpu.errors import wgsl_error_position
-
-    pos = wgsl_error_position(message)
-    # the first line of naga's report that says what is wrong
+    # naga names the source "wgsl" in parse errors and by the module label (our
+    # ``name``) in validation errors
+    where = re.compile(r"(?:(?<=\s)|^)(?:" + re.escape(composed.name) + r"|wgsl):(\d+):(\d+)", re.M)
+    m = where.search(message)
+    pos = (int(m.group(1)), int(m.group(2))) if m else None
+    if pos and "validation error" in message.lower():
+        pos = _caret_position(message, pos[0]) or pos
+    # the first line of naga's report that says what is wrong (not its "Validation Error" header)
     summary = next(
-        (ln.strip() for ln in message.splitlines() if "error" in ln.lower() and "validation error" not in ln.lower()),
+        (ln.strip() for ln in message.splitlines() if "error" in ln.lower() and ln.strip().lower() != "validation error"),
         message.strip().splitlines()[0] if message.strip() else "compile error",
     )
 
@@ -101,21 +145,24 @@ def map_compile_error(composed: Composed, message: str) -> ShaderError:
         f, ln = composed.locate(int(m.group(1)))
         return f"{f}:{ln}:{m.group(2)}"
 
-    detail = re.sub(r"wgsl:(\d+):(\d+)", repl, message)
+    detail = where.sub(repl, message)
     if pos:
         f, ln = composed.locate(pos[0])
         return ShaderError(f"{f}:{ln}:{pos[1]}: {summary}\n{detail}", f, ln)
     return ShaderError(f"{composed.name}: {summary}\n{detail}", composed.name, None)
 
 
-def shader_module(gpu, name: str, defines: dict | None = None, source: str | None = None):
+def shader_module(gpu, name: str, defines: dict | None = None, source: str | None = None,
+                  root: Path = SHADER_ROOT):
     """Cached GPUShaderModule for a composed shader; compile errors → ShaderError with file:line."""
     import wgpu
 
     key = (name, tuple(sorted((defines or {}).items())), source)
+    if Path(root) != SHADER_ROOT:
+        key += (str(Path(root).resolve()),)
 
     def create():
-        composed = compose(name, defines, source)
+        composed = compose(name, defines, source, Path(root))
         try:
             return gpu.device.create_shader_module(label=name, code=composed.code)
         except wgpu.GPUError as exc:

@@ -1,0 +1,170 @@
+"""Light Pre-Pass renderer against analytic oracles (DESIGN §8).
+
+Comparisons are made in *exposed* units — radiance × exposure, the value the tone curve
+receives, where 1.0 is display white — so "≤ 1/255" means one 8-bit step of linear output.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.geometry import plane, uv_sphere
+from prepass.renderers import LightPrePassRenderer
+from prepass.scene import Camera, Material, Scene
+
+ONE_STEP = 1.0 / 255.0
+
+
+def pixel_rays(camera: Camera, size):
+    """World-space ray origins/directions through every pixel centre (numpy reference camera)."""
+    w, h = size
+    view = camera.view_matrix()
+    proj = camera.projection_matrix(w / h)
+    inv = np.linalg.inv(proj @ view)
+    xs = (np.arange(w) + 0.5) / w * 2 - 1
+    ys = 1 - (np.arange(h) + 0.5) / h * 2
+    X, Y = np.meshgrid(xs, ys)
+    far = np.stack([X, Y, np.full_like(X, 0.5), np.ones_like(X)], -1) @ inv.T
+    far = far[..., :3] / far[..., 3:]
+    d = far - camera.position
+    return camera.position, d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def erode(mask: np.ndarray, r: int) -> np.ndarray:
+    out = mask.copy()
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            out &= np.roll(np.roll(mask, dy, 0), dx, 1)
+    return out
+
+
+@pytest.fixture(scope="module")
+def renderer(gpu):
+    return LightPrePassRenderer(gpu)
+
+
+def test_directional_sphere_matches_analytic_shading(renderer):
+    size = (160, 120)
+    albedo, spec, power, lux = np.array([0.8, 0.5, 0.3]), np.array([0.5, 0.5, 0.5]), 16.0, 2.0
+    ambient = np.array([0.05, 0.04, 0.03])
+    scene = Scene(ambient=ambient, ev100=0.0)
+    scene.camera = Camera(position=(0.4, 0.8, 3.5), target=(0, 0, 0), fov_deg=45)
+    scene.add(uv_sphere(1.0, (256, 128)), Material(tuple(albedo), tuple(spec), power))
+    ldir = np.array([-0.4, -0.6, -0.7])
+    ldir /= np.linalg.norm(ldir)
+    colour = np.array([1.0, 0.9, 0.8])
+    scene.lights.add_directional(ldir, colour, lux)
+    res = renderer.render(scene, size, outputs=("hdr",))
+
+    o, d = pixel_rays(scene.camera, size)
+    b = d @ o
+    disc = b * b - (o @ o - 1.0)
+    hit = disc > 0
+    t = -b - np.sqrt(np.where(hit, disc, 0))
+    p = o + t[..., None] * d
+    n = p / np.linalg.norm(p, axis=-1, keepdims=True)
+    v = -d
+    l = -ldir
+    nl = n @ l
+    h = (l + v) / np.linalg.norm(l + v, axis=-1, keepdims=True)
+    nh = np.einsum("ijk,ijk->ij", n, h)
+    e = lux * colour
+    spec_term = np.where(nl[..., None] > 0, spec * (power + 8) / (8 * np.pi) * np.maximum(nh, 0)[..., None] ** power, 0)
+    ref = ambient * albedo + e * np.maximum(nl, 0)[..., None] * (albedo / np.pi + spec_term)
+
+    covered = erode(hit, 2) & erode(res["hdr"].sum(-1) > 0, 2)
+    assert covered.sum() > 3000
+    err = np.abs(res["hdr"] - ref)[covered].max() * res.exposure
+    print(f"sphere: max exposed error {err * 255:.3f}/255")
+    assert err <= ONE_STEP, f"max exposed error {err * 255:.3f}/255"
+    # the background is exactly the (zero) background radiance
+    assert np.all(res["hdr"][~erode(~hit, 2) == False] >= 0)
+    assert np.abs(res["hdr"][erode(~hit, 2)]).max() == 0.0
+
+
+def _lit_scene(kind: str) -> Scene:
+    rng = np.random.default_rng(3)
+    scene = Scene(ambient=(0.01, 0.01, 0.01), ev100=1.0)
+    scene.camera = Camera(position=(0.5, 2.5, 6.0), target=(0, 0.3, 0), fov_deg=55)
+    scene.add(plane((12, 12)), Material((0.7, 0.7, 0.7), (0.3, 0.3, 0.3), 24))
+    sph = uv_sphere(0.6, (48, 24))
+    for i, x in enumerate((-2.0, 0.0, 2.0)):
+        scene.add(sph, Material((0.3 + 0.2 * i, 0.5, 0.8 - 0.2 * i), (0.6, 0.6, 0.6), 8 + 40 * i), position=(x, 0.6, 0))
+    n = 12
+    pos = np.c_[rng.uniform(-3, 3, n), rng.uniform(0.2, 1.5, n), rng.uniform(-2, 2, n)]
+    pos[0] = (0.5, 2.3, 5.0)  # the camera is inside this light's volume
+    col = rng.uniform(0.2, 1.0, (n, 3))
+    if kind == "point":
+        scene.lights.add_points(pos, col, rng.uniform(2, 8, n), rng.uniform(1.0, 3.0, n))
+        scene.lights.point["range"][0] = 3.0
+    else:
+        dirs = np.c_[rng.uniform(-0.5, 0.5, n), -np.ones(n), rng.uniform(-0.5, 0.5, n)]
+        dirs[0] = (-0.1, -0.5, -1.0)
+        scene.lights.add_spots(pos + [0, 1.0, 0], dirs, col, rng.uniform(5, 20, n), rng.uniform(2.0, 5.0, n),
+                               rng.uniform(5, 20, n), rng.uniform(25, 60, n))
+    return scene
+
+
+@pytest.mark.parametrize("kind", ["point", "spot"])
+def test_light_volumes_are_invisible(renderer, kind):
+    """The same lights drawn as volumes and as full-screen passes give the same image."""
+    scene = _lit_scene(kind)
+    size = (192, 128)
+    outputs = ("hdr", "lightbuffer")
+    vol = renderer.render(scene, size, outputs)
+    renderer.update("lights", volumes=False)
+    try:
+        full = renderer.render(scene, size, outputs)
+    finally:
+        renderer.update("lights", volumes=True)
+    assert full["lightbuffer"][..., :3].max() > 0.05 / full.exposure  # the lights do light the scene
+    for out in outputs:
+        err = np.abs(vol[out] - full[out]).max() * vol.exposure
+        print(f"{kind} {out}: {err * 255:.4f}/255")
+        assert err <= ONE_STEP, f"{kind} {out}: volume vs full-screen differ by {err * 255:.3f}/255"
+
+
+def test_surface_beyond_range_receives_exactly_zero(renderer):
+    scene = Scene(ev100=0.0)
+    scene.camera = Camera(position=(0, 6, 6), target=(0, 0, 0), fov_deg=60)
+    scene.add(plane((20, 20)), Material((0.8, 0.8, 0.8), (0.5, 0.5, 0.5), 32))
+    light_pos, rng_ = np.array([0.5, 0.5, 0.0]), 2.5
+    scene.lights.add_points(light_pos, (1, 1, 1), 50.0, rng_)
+    size = (160, 120)
+    res = renderer.render(scene, size, ("lightbuffer", "depth"))
+    o, d = pixel_rays(scene.camera, size)
+    t = -o[1] / d[..., 1]  # ray/plane y = 0
+    p = o + t[..., None] * d
+    dist = np.linalg.norm(p - light_pos, axis=-1)
+    beyond = (dist > rng_ * 1.02) & (res["depth"] > 0)
+    inside = dist < rng_ * 0.9
+    assert beyond.sum() > 1000 and inside.sum() > 200
+    assert np.all(res["lightbuffer"][beyond] == 0.0), "light leaked beyond its range"
+    assert (res["lightbuffer"][inside][..., :3] > 0).all()
+
+
+def test_material_pass_shades_every_covered_pixel_once(renderer):
+    """Depth-equal material pass: with only ambient light every covered pixel is exactly ambient·albedo."""
+    scene = _lit_scene("point")
+    scene.lights = type(scene.lights)()
+    scene.ambient = np.array([0.5, 0.25, 0.125])
+    res = renderer.render(scene, (160, 100), ("hdr", "depth"))
+    covered = res["depth"] > 0
+    assert covered.mean() > 0.5
+    expected = scene.ambient * scene.albedo  # one row per object
+    px = res["hdr"][covered]
+    dist = np.abs(px[:, None, :] - expected[None, :, :]).max(-1).min(-1)
+    # fp16 storage of the pre-exposed value: one fp16 ulp (2^-10 relative; lavapipe may truncate)
+    assert dist.max() <= 2.0 ** -10 * expected.max(), f"max distance to an expected colour {dist.max()}"
+    # and no covered pixel was left at the background colour
+    assert not np.any(np.all(px == 0, axis=-1))
+
+
+def test_specular_power_round_trips_through_the_gbuffer(renderer, gpu):
+    from prepass.frame.resources import TARGETS
+
+    assert TARGETS["geometry.normals"][0] == "rgba16float"
+    # every integer power up to 2048 is exact in fp16
+    p = np.arange(1, 2049, dtype=np.float32)
+    assert np.array_equal(p.astype(np.float16).astype(np.float32), p)
