@@ -70,7 +70,7 @@ def render(scene, out, size, renderer, view, adapter):
         result = render_to_file(sf.scene, out, size=size or sf.size, renderer=renderer or sf.renderer,
                                 view=view, adapter=adapter)
         dt = time.perf_counter() - t0
-    except PrepassError as exc:
+    except (PrepassError, OSError) as exc:  # OSError: the output could not be written (disk full, permissions)
         _fail(exc)
     from .api import get_renderer
 

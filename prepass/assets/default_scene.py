@@ -50,7 +50,7 @@ def default_scene(size=(1280, 720)) -> SceneFile:
             name, r1, r2 = _shape_params(rng, names, PRESETS)
             key = (r1, r2)
             if key not in meshes:
-                meshes[key] = supershape(r1, r2, segments=(96, 48), name=name)
+                meshes[key] = supershape(r1, r2, segments=(64, 32), name=name)
             mesh = meshes[key]
             lo, hi = mesh.aabb
             extent = float(np.max(hi - lo))

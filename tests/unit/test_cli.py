@@ -1,0 +1,459 @@
+"""The command line (prepass.cli): ``render`` writes the documented files, every bad input is
+exit code 2 with a message naming the problem and leaves no file behind (old outputs stay
+untouched), ``info`` describes the adapter and ``shaders`` lists and compiles every WGSL file.
+
+Most cases run in-process through click's CliRunner (one shared device, fast); a few go
+through ``python -m prepass`` in a subprocess to check the real entry point end to end."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+try:
+    import prepass  # noqa: F401
+except ImportError:  # not installed: run from the checkout
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from click.testing import CliRunner
+
+from prepass.cli import main
+
+REPO = Path(__file__).resolve().parents[2]
+SHADER_ROOT = REPO / "prepass" / "shaders"
+
+W, H = 160, 90
+SIZE = f"{W}x{H}"
+
+TINY_SCENE = """\
+[render]
+size = [64, 48]
+background = [0.2, 0.3, 0.5]
+
+[camera]
+position = [0, 2, 5]
+target = [0, 0.5, 0]
+
+[[light]]
+type = "directional"
+direction = [-0.3, -1, -0.4]
+intensity = 3
+
+[[light]]
+type = "point"
+position = [1, 1.5, 1]
+intensity = 20
+range = 5
+
+[[object]]
+shape = "plane"
+size = [10, 10]
+
+[[object]]
+shape = "box"
+position = [0, 0.5, 0]
+"""
+
+
+# -----------------------------------------------------------------------------
+# helpers
+# -----------------------------------------------------------------------------
+def _env(**extra) -> dict:
+    env = dict(os.environ)
+    env.pop("PREPASS_ADAPTER", None)
+    env.update(extra)
+    return env
+
+
+def run_module(*args, cwd, **env):
+    """``python -m prepass ARGS`` in a subprocess."""
+    return subprocess.run([sys.executable, "-m", "prepass", *map(str, args)], cwd=cwd, env=_env(**env),
+                          capture_output=True, text=True, timeout=180)
+
+
+def invoke(*args, env=None, cwd=None):
+    """The CLI in-process; PREPASS_ADAPTER is cleared unless ``env`` sets it."""
+    runner = CliRunner()
+    env = {"PREPASS_ADAPTER": None, **(env or {})}
+    if cwd is not None:
+        old = os.getcwd()
+        os.chdir(cwd)
+    try:
+        return runner.invoke(main, [str(a) for a in args], env=env, catch_exceptions=True)
+    finally:
+        if cwd is not None:
+            os.chdir(old)
+
+
+def listing(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+def assert_ok(result):
+    assert result.exit_code == 0, f"exit {result.exit_code}\n{result.output}\n{result.exception!r}"
+
+
+def png_info(path: Path):
+    from PIL import Image
+
+    with Image.open(path) as im:
+        im.load()
+        return im.format, im.mode, im.size, np.asarray(im)
+
+
+def scene_file(tmp_path: Path, text: str, name: str = "scene.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+# -----------------------------------------------------------------------------
+# render: the outputs
+# -----------------------------------------------------------------------------
+def test_render_png_subprocess(tmp_path):
+    """End to end through ``python -m prepass``: a valid 160×90 RGB PNG with a real picture."""
+    r = run_module("render", "-o", "out.png", "--size", SIZE, cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr
+    assert "wrote out.png" in r.stdout and f"{W}x{H}" in r.stdout
+    fmt, mode, size, px = png_info(tmp_path / "out.png")
+    assert (fmt, mode, size) == ("PNG", "RGB", (W, H))
+    assert px.shape == (H, W, 3) and px.dtype == np.uint8
+    assert px.std() > 1.0, "the default scene should not render as a flat image"
+    assert listing(tmp_path) == ["out.png"], "a temporary file was left behind"
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX file modes")
+def test_render_output_has_normal_permissions(tmp_path):
+    """The atomic write goes through mkstemp (mode 0600); the result must get the umask's mode."""
+    r = invoke("render", "-o", tmp_path / "out.npy", "--size", "16x16")
+    assert_ok(r)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "out.npy").stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_render_color_npy_is_linear_radiance(tmp_path):
+    r = invoke("render", "-o", tmp_path / "out.npy", "--size", SIZE)
+    assert_ok(r)
+    a = np.load(tmp_path / "out.npy")
+    assert a.dtype == np.float32 and a.shape == (H, W, 3)
+    assert np.isfinite(a).all() and (a >= 0).all()
+    assert a.max() > 0
+    assert listing(tmp_path) == ["out.npy"]
+
+
+@pytest.mark.parametrize("view, npy_shape, png_mode", [
+    ("color", (H, W, 3), "RGB"),
+    ("normals", (H, W, 3), "RGB"),
+    ("depth", (H, W), "L"),
+    ("lightbuffer", (H, W, 4), "RGB"),
+])
+def test_render_output_views(tmp_path, view, npy_shape, png_mode):
+    """--output VIEW to .png and .npy give the shapes documented in api.render_to_file."""
+    r = invoke("render", "-o", tmp_path / "v.png", "--size", SIZE, "--output", view)
+    assert_ok(r)
+    fmt, mode, size, px = png_info(tmp_path / "v.png")
+    assert (fmt, mode, size) == ("PNG", png_mode, (W, H))
+    assert px.std() > 0.5, f"{view} PNG is flat"
+
+    r = invoke("render", "-o", tmp_path / "v.npy", "--size", SIZE, "--output", view)
+    assert_ok(r)
+    a = np.load(tmp_path / "v.npy")
+    assert a.dtype == np.float32 and a.shape == npy_shape
+    assert not np.isnan(a).any()
+    if view == "depth":
+        # view depth along −Z in metres, inf = background
+        assert (np.isinf(a) | (a > 0)).all()
+        assert np.isfinite(a).any()
+        assert (a[np.isinf(a)] > 0).all()
+    else:
+        assert np.isfinite(a).all()
+    if view == "normals":
+        n = np.linalg.norm(a, axis=-1)
+        covered = n > 0
+        assert covered.any()
+        np.testing.assert_allclose(n[covered], 1.0, atol=2e-3)
+    assert listing(tmp_path) == ["v.npy", "v.png"]
+
+
+def test_render_uses_scene_file_size_and_size_overrides_it(tmp_path):
+    sf = scene_file(tmp_path, TINY_SCENE)
+    assert_ok(invoke("render", sf, "-o", tmp_path / "a.png"))
+    assert png_info(tmp_path / "a.png")[2] == (64, 48)
+    assert_ok(invoke("render", sf, "-o", tmp_path / "b.npy", "--size", "33x17"))
+    assert np.load(tmp_path / "b.npy").shape == (17, 33, 3)
+
+
+# -----------------------------------------------------------------------------
+# render: bad inputs → exit 2, a message naming the problem, no file at all
+# -----------------------------------------------------------------------------
+BAD_SCENES = {
+    "unknown key": ("[render]\nsize = [64, 48]\nbogus_key = 1\n", ["bogus_key", ":3", "render.bogus_key"]),
+    "bad value": ("[camera]\nposition = [0, 2, 8]\nfov_deg = 0\n", ["camera.fov_deg", ":3"]),
+    "bad light value": ('[[light]]\ntype = "point"\nposition = [0, 1, 0]\nrange = 0\n', ["light[0].range", ":4"]),
+    "toml syntax": ("[render]\nsize = [64, 48]\nev100 = = 2\n[camera]\n", ["TOML syntax error", ":3"]),
+    "planned renderer": ('[render]\nrenderer = "forward"\n', ["forward", "not available"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SCENES))
+@pytest.mark.parametrize("ext", [".png", ".npy"])
+def test_bad_scene_file_exits_2_without_output(tmp_path, case, ext):
+    text, expected = BAD_SCENES[case]
+    sf = scene_file(tmp_path, text, "bad.toml")
+    before = listing(tmp_path)
+    r = invoke("render", sf, "-o", tmp_path / f"out{ext}", "--size", "16x16")
+    assert r.exit_code == 2, r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit)
+    assert "prepass: error:" in r.stderr
+    assert "bad.toml" in r.stderr or case == "planned renderer"
+    for word in expected:
+        assert word in r.stderr, f"{word!r} not in {r.stderr!r}"
+    assert "Traceback" not in r.output
+    assert listing(tmp_path) == before, "an output or temporary file was written"
+
+
+BAD_OPTIONS = {
+    "size zero": (["--size", "0x10"], "out.png", ["--size", "0x10"]),
+    "size word": (["--size", "abc"], "out.png", ["--size", "abc"]),
+    "size three parts": (["--size", "1x2x3"], "out.png", ["--size"]),
+    "size too big": (["--size", "20000x10"], "out.png", ["--size"]),
+    "unknown renderer": (["--renderer", "nope", "--size", "16x16"], "out.png", ["renderer", "nope"]),
+    "unknown view": (["--output", "albedo"], "out.png", ["--output", "albedo"]),
+    "unknown adapter": (["--adapter", "tpu"], "out.png", ["--adapter", "tpu"]),
+    "jpg output": (["--size", "16x16"], "out.jpg", ["out.jpg", ".png", ".npy"]),
+    "no extension": (["--size", "16x16"], "out", ["extension"]),
+    "missing folder": (["--size", "16x16"], "nodir/out.png", ["nodir", "does not exist"]),
+    "missing scene file": (["missing.toml", "--size", "16x16"], "out.png", ["missing.toml", "not found"]),
+    "output is a folder": (["--size", "16x16"], "folder.png", ["folder.png", "folder"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_OPTIONS))
+def test_bad_option_exits_2_without_output(tmp_path, case):
+    args, out, expected = BAD_OPTIONS[case]
+    if case == "output is a folder":
+        (tmp_path / "folder.png").mkdir()
+    before = listing(tmp_path)
+    r = invoke("render", "-o", out, *args, cwd=tmp_path)
+    assert r.exit_code == 2, r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit)
+    for word in expected:
+        assert word in r.stderr, f"{word!r} not in {r.stderr!r}"
+    assert "Traceback" not in r.output
+    assert listing(tmp_path) == before, "an output or temporary file was written"
+    if case == "missing folder":
+        assert not (tmp_path / "nodir").exists()
+
+
+def test_bad_size_subprocess_exit_code(tmp_path):
+    r = run_module("render", "-o", "out.png", "--size", "0x10", cwd=tmp_path)
+    assert r.returncode == 2
+    assert "--size" in r.stderr and "Traceback" not in r.stderr
+    assert listing(tmp_path) == []
+
+
+# -----------------------------------------------------------------------------
+# atomicity: a failing render over an existing file leaves it untouched
+# -----------------------------------------------------------------------------
+OLD = b"previous output, must survive"
+
+
+@pytest.mark.parametrize("ext", [".png", ".npy"])
+@pytest.mark.parametrize("how", ["bad scene", "unknown renderer", "bad size"])
+def test_failed_render_keeps_existing_output(tmp_path, ext, how):
+    out = tmp_path / f"keep{ext}"
+    out.write_bytes(OLD)
+    sf = scene_file(tmp_path, BAD_SCENES["unknown key"][0], "bad.toml")
+    args = {"bad scene": [sf, "--size", "16x16"], "unknown renderer": ["--renderer", "nope", "--size", "16x16"],
+            "bad size": ["--size", "0x0"]}[how]
+    before = listing(tmp_path)
+    r = invoke("render", *args, "-o", out)
+    assert r.exit_code == 2, r.output
+    assert out.read_bytes() == OLD
+    assert listing(tmp_path) == before
+
+
+def test_failed_write_keeps_existing_output(tmp_path, monkeypatch):
+    """The encoder dies half-way through writing: the old file stays, no temp file is left,
+    and the CLI reports it (exit 1, no traceback)."""
+    from PIL import Image
+
+    out = tmp_path / "keep.png"
+    out.write_bytes(OLD)
+
+    def broken_save(self, fp, *a, **k):
+        with open(fp, "wb") as f:
+            f.write(b"\x89PNG half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Image.Image, "save", broken_save)
+    r = invoke("render", "-o", out, "--size", "16x16")
+    assert r.exit_code == 1, r.output
+    assert "No space left on device" in r.stderr
+    assert isinstance(r.exception, SystemExit)
+    assert out.read_bytes() == OLD
+    assert listing(tmp_path) == ["keep.png"]
+
+
+def test_failed_gpu_render_keeps_existing_output(tmp_path, monkeypatch):
+    """A GPU failure is exit code 1 and writes nothing."""
+    import prepass.api
+    from prepass.errors import GPUError
+
+    def boom(*a, **k):
+        raise GPUError("pass 'lights': Validation Error (simulated)")
+
+    monkeypatch.setattr(prepass.api, "render", boom)
+    out = tmp_path / "keep.npy"
+    out.write_bytes(OLD)
+    r = invoke("render", "-o", out, "--size", "16x16")
+    assert r.exit_code == 1, r.output
+    assert "pass 'lights'" in r.stderr
+    assert out.read_bytes() == OLD
+    assert listing(tmp_path) == ["keep.npy"]
+
+
+def test_successful_render_replaces_existing_output(tmp_path):
+    out = tmp_path / "keep.npy"
+    out.write_bytes(OLD)
+    assert_ok(invoke("render", "-o", out, "--size", "16x16"))
+    assert np.load(out).shape == (16, 16, 3)
+    assert listing(tmp_path) == ["keep.npy"]
+
+
+# -----------------------------------------------------------------------------
+# info
+# -----------------------------------------------------------------------------
+def _check_info(text: str):
+    for word in ("device:", "type:", "backend:", "driver:", "limits:", "max-texture-dimension-2d",
+                 "features (adapter):", "features (enabled):", "wgpu-py:"):
+        assert word in text, f"{word!r} missing from prepass info:\n{text}"
+
+
+def test_info_subprocess(tmp_path):
+    r = run_module("info", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    _check_info(r.stdout)
+    assert "prepass adapter (auto)" in r.stdout
+
+
+def test_info_cpu_adapter():
+    r = invoke("info", "--adapter", "cpu")
+    assert_ok(r)
+    _check_info(r.stdout)
+    assert "prepass adapter (cpu)" in r.stdout
+    assert "type:        CPU" in r.stdout
+
+
+def test_info_adapter_from_environment():
+    r = invoke("info", env={"PREPASS_ADAPTER": "cpu"})
+    assert_ok(r)
+    assert "prepass adapter (cpu)" in r.stdout
+
+
+def test_unknown_adapter_option_is_usage_error():
+    r = invoke("info", "--adapter", "bogus")
+    assert r.exit_code == 2
+    assert "--adapter" in r.stderr and "bogus" in r.stderr
+
+
+@pytest.mark.parametrize("command", [["info"], ["shaders"], ["render", "--size", "16x16", "-o", "x.png"]])
+def test_bogus_adapter_environment_is_clear_error(tmp_path, command):
+    r = run_module(*command, cwd=tmp_path, PREPASS_ADAPTER="bogus")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr
+    assert "PREPASS_ADAPTER" in r.stderr and "'bogus'" in r.stderr
+    assert "auto, gpu, cpu" in r.stderr
+    assert listing(tmp_path) == []
+
+
+def test_option_beats_bogus_environment():
+    r = invoke("info", "--adapter", "cpu", env={"PREPASS_ADAPTER": "bogus"})
+    assert_ok(r)
+
+
+# -----------------------------------------------------------------------------
+# shaders
+# -----------------------------------------------------------------------------
+def _wgsl_files() -> list[str]:
+    names = []
+    for folder in ("lib", "passes", "materials"):
+        names += [f"{folder}/{p.name}" for p in sorted((SHADER_ROOT / folder).glob("*.wgsl"))]
+    assert names, "no shaders found"
+    return names
+
+
+def _variants():
+    import importlib
+
+    compose = importlib.import_module("prepass.shaders.compose")  # the package exports a compose() function
+    table = getattr(compose, "VARIANTS", None)
+    if table is None:
+        pytest.fail("prepass.shaders.compose.VARIANTS is missing (the shaders command needs it)")
+    return table
+
+
+def _label(line: str) -> str | None:
+    """The shader name of a listing line: ``{status:>14}  {name} [defines] … lines  includes …``."""
+    rest = line[16:].split()
+    return rest[0] if len(line) > 16 and line[14:16] == "  " and rest else None
+
+
+def test_shaders_lists_and_compiles_every_wgsl_file():
+    variants = _variants()
+    r = invoke("shaders")
+    assert_ok(r)
+    lines = r.stdout.splitlines()
+    for name in _wgsl_files():
+        mine = [ln for ln in lines if _label(ln) == name]
+        assert mine, f"{name} not listed"
+        assert all(ln.split()[0] == "ok" for ln in mine), mine
+        assert len(mine) == len(variants.get(name, [{}])), (name, mine)
+    for name, defs in variants.items():
+        for d in defs:
+            label = name + " " + ",".join(f"{k}={v}" for k, v in sorted(d.items()))
+            assert any(label in ln for ln in lines), f"variant {label!r} not listed"
+    assert lines[-1] == f"{len(_wgsl_files())} shaders, 0 failed"
+    assert r.stderr == ""
+
+
+def test_shaders_no_compile_lists_without_a_device():
+    _variants()
+    r = invoke("shaders", "--no-compile", env={"PREPASS_ADAPTER": "bogus"})
+    assert_ok(r)
+    listed = {_label(ln) for ln in r.stdout.splitlines()}
+    assert set(_wgsl_files()) <= listed
+    assert "listed" in r.stdout and " ok " not in r.stdout
+
+
+# -----------------------------------------------------------------------------
+# help and version
+# -----------------------------------------------------------------------------
+def test_module_help(tmp_path):
+    r = run_module("--help", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    for word in ("render", "info", "shaders"):
+        assert word in r.stdout
+    assert listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("command", ["render", "info", "shaders"])
+def test_command_help(command):
+    r = invoke(command, "--help")
+    assert_ok(r)
+    assert "Usage:" in r.stdout
+
+
+def test_version():
+    import prepass
+
+    r = invoke("--version")
+    assert_ok(r)
+    assert prepass.__version__ in r.stdout
