@@ -148,8 +148,10 @@ def _dot(a, b):
 
 
 def _half(l, v):
+    """normalize(l + v); NaN for l = −v (only reached where N·L ≤ 0, whose result is 0 anyway)."""
     h = _f64(l) + _f64(v)
-    return h / np.linalg.norm(h, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore"):
+        return h / np.linalg.norm(h, axis=-1, keepdims=True)
 
 
 def blinn_phong(n, l, v, e, albedo, specular, power):

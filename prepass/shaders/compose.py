@@ -21,7 +21,7 @@ from ..errors import ShaderError
 SHADER_ROOT = Path(__file__).parent
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 _F32_MAX = 3.4028234663852886e38
-_I32 = (-(2**31), 2**31 - 1)
+_I32 = (-(2**31) + 1, 2**31 - 1)  # WGSL has no literal for −2³¹ (it is −(2147483648i))
 
 #: The define sets each shader is built with (every variant the renderer uses);
 #: a shader not listed needs no defines: ``[{}]``. ``prepass shaders`` and the
@@ -56,10 +56,11 @@ def _format_define(value) -> str:
     if isinstance(value, int):
         if not _I32[0] <= value <= _I32[1]:
             raise ShaderError(f"int define values must fit in i32, got {value!r}")
-        return f"{value}i"
+        return f"{int(value)}i"  # int(): subclasses (IntEnum, …) repr differently
     if isinstance(value, float):
         if not abs(value) <= _F32_MAX:  # also rejects nan
             raise ShaderError(f"float define values must be finite f32, got {value!r}")
+        value = float(value)  # np.float64 is a float whose repr is "np.float64(…)"
         return f"{value!r}f" if "e" not in repr(value) else f"{value:.9e}f"
     raise ShaderError(f"define values must be bool, int or float, got {value!r}")
 

@@ -115,6 +115,7 @@ def scene_file(tmp_path: Path, text: str, name: str = "scene.toml") -> Path:
 # -----------------------------------------------------------------------------
 # render: the outputs
 # -----------------------------------------------------------------------------
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_render_png_subprocess(tmp_path):
     """End to end through ``python -m prepass``: a valid 160×90 RGB PNG with a real picture."""
     r = run_module("render", "-o", "out.png", "--size", SIZE, cwd=tmp_path)
@@ -128,6 +129,7 @@ def test_render_png_subprocess(tmp_path):
     assert listing(tmp_path) == ["out.png"], "a temporary file was left behind"
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 @pytest.mark.skipif(os.name != "posix", reason="POSIX file modes")
 def test_render_output_has_normal_permissions(tmp_path):
     """The atomic write goes through mkstemp (mode 0600); the result must get the umask's mode."""
@@ -138,6 +140,7 @@ def test_render_output_has_normal_permissions(tmp_path):
     assert (tmp_path / "out.npy").stat().st_mode & 0o777 == 0o666 & ~umask
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_render_color_npy_is_linear_radiance(tmp_path):
     r = invoke("render", "-o", tmp_path / "out.npy", "--size", SIZE)
     assert_ok(r)
@@ -148,6 +151,7 @@ def test_render_color_npy_is_linear_radiance(tmp_path):
     assert listing(tmp_path) == ["out.npy"]
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 @pytest.mark.parametrize("view, npy_shape, png_mode", [
     ("color", (H, W, 3), "RGB"),
     ("normals", (H, W, 3), "RGB"),
@@ -182,6 +186,7 @@ def test_render_output_views(tmp_path, view, npy_shape, png_mode):
     assert listing(tmp_path) == ["v.npy", "v.png"]
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_render_uses_scene_file_size_and_size_overrides_it(tmp_path):
     sf = scene_file(tmp_path, TINY_SCENE)
     assert_ok(invoke("render", sf, "-o", tmp_path / "a.png"))
@@ -280,6 +285,7 @@ def test_failed_render_keeps_existing_output(tmp_path, ext, how):
     assert listing(tmp_path) == before
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_failed_write_keeps_existing_output(tmp_path, monkeypatch):
     """The encoder dies half-way through writing: the old file stays, no temp file is left,
     and the CLI reports it (exit 1, no traceback)."""
@@ -320,6 +326,7 @@ def test_failed_gpu_render_keeps_existing_output(tmp_path, monkeypatch):
     assert listing(tmp_path) == ["keep.npy"]
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_successful_render_replaces_existing_output(tmp_path):
     out = tmp_path / "keep.npy"
     out.write_bytes(OLD)
@@ -337,6 +344,7 @@ def _check_info(text: str):
         assert word in text, f"{word!r} missing from prepass info:\n{text}"
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_info_subprocess(tmp_path):
     r = run_module("info", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -344,7 +352,16 @@ def test_info_subprocess(tmp_path):
     assert "prepass adapter (auto)" in r.stdout
 
 
+def _needs_cpu_adapter():
+    import wgpu
+
+    if not any(a.info.get("adapter_type") == "CPU" for a in wgpu.gpu.enumerate_adapters_sync()):
+        pytest.skip("no CPU adapter (lavapipe) on this machine: sudo apt-get install -y mesa-vulkan-drivers")
+
+
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_info_cpu_adapter():
+    _needs_cpu_adapter()
     r = invoke("info", "--adapter", "cpu")
     assert_ok(r)
     _check_info(r.stdout)
@@ -352,7 +369,9 @@ def test_info_cpu_adapter():
     assert "type:        CPU" in r.stdout
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_info_adapter_from_environment():
+    _needs_cpu_adapter()
     r = invoke("info", env={"PREPASS_ADAPTER": "cpu"})
     assert_ok(r)
     assert "prepass adapter (cpu)" in r.stdout
@@ -374,7 +393,9 @@ def test_bogus_adapter_environment_is_clear_error(tmp_path, command):
     assert listing(tmp_path) == []
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_option_beats_bogus_environment():
+    _needs_cpu_adapter()
     r = invoke("info", "--adapter", "cpu", env={"PREPASS_ADAPTER": "bogus"})
     assert_ok(r)
 
@@ -406,6 +427,7 @@ def _label(line: str) -> str | None:
     return rest[0] if len(line) > 16 and line[14:16] == "  " and rest else None
 
 
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_shaders_lists_and_compiles_every_wgsl_file():
     variants = _variants()
     r = invoke("shaders")
