@@ -17,21 +17,23 @@ VIEWS = ("color", "normals", "depth", "lightbuffer")
 _RENDERERS: dict = {}
 
 
-def get_renderer(name: str = "lightprepass", adapter: str | None = None):
-    """A cached renderer per (name, adapter): pipelines and buffers persist across frames."""
-    key = (name, adapter)
+def get_renderer(name: str = "lightprepass", adapter: str | None = None, msaa: int = 1):
+    """A cached renderer per (name, adapter, msaa): pipelines and buffers persist across frames."""
+    key = (name, adapter, msaa)
     if key not in _RENDERERS:
-        _RENDERERS[key] = create_renderer(name, adapter=adapter)
+        _RENDERERS[key] = create_renderer(name, adapter=adapter, msaa=msaa)
     return _RENDERERS[key]
 
 
-def render(scene, size=(1280, 720), renderer: str = "lightprepass", outputs=("color",), adapter: str | None = None):
-    """Render ``scene`` and return a :class:`~prepass.renderers.RenderResult` with the requested arrays."""
-    return get_renderer(renderer, adapter).render(scene, size, outputs)
+def render(scene, size=(1280, 720), renderer: str = "lightprepass", outputs=("color",), adapter: str | None = None,
+           msaa: int = 1):
+    """Render ``scene`` with ``renderer`` (lightprepass | forward | deferred) and return a
+    :class:`~prepass.renderers.RenderResult` with the requested arrays."""
+    return get_renderer(renderer, adapter, msaa).render(scene, size, outputs)
 
 
 def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass", view: str = "color",
-                   adapter: str | None = None):
+                   adapter: str | None = None, msaa: int = 1):
     """Render and write ``path`` (.png: viewable 8-bit image; .npy: float data, see below).
 
     view = color:       PNG tone-mapped sRGB; NPY linear radiance (H, W, 3) float32 in cd/m²
@@ -46,7 +48,7 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
     npy = path.suffix.lower() == ".npy"
     wanted = {"color": "hdr" if npy else "color", "normals": "normals", "depth": "depth",
               "lightbuffer": "lightbuffer"}[view]
-    result = render(scene, size, renderer, (wanted,), adapter)
+    result = render(scene, size, renderer, (wanted,), adapter, msaa)
     a = result[wanted]
     near = scene.camera.near
     if npy:

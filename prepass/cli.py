@@ -51,11 +51,14 @@ def main():
 @click.option("-o", "--out", "out", default="out.png", show_default=True,
               help=".png: tone-mapped 8-bit image; .npy: float32 data (linear radiance for --output color).")
 @click.option("--size", default=None, help="WIDTHxHEIGHT; default: the scene's [render] size, else 1280x720.")
-@click.option("--renderer", default=None, help="lightprepass (default); overrides the scene's [render] renderer.")
+@click.option("--renderer", type=click.Choice(["lightprepass", "forward", "deferred"]), default=None,
+              help="Overrides the scene's [render] renderer (default lightprepass).")
+@click.option("--msaa", type=click.Choice(["1", "4"]), default="1", show_default=True,
+              help="Samples per pixel (lightprepass: multisampled material pass; forward; not deferred).")
 @click.option("--output", "view", type=click.Choice(["color", "normals", "depth", "lightbuffer"]), default="color",
               show_default=True, help="The final image or a viewable intermediate buffer.")
 @adapter_option
-def render(scene, out, size, renderer, view, adapter):
+def render(scene, out, size, renderer, msaa, view, adapter):
     """Render SCENE.toml (default: the built-in supershape scene) to OUT."""
     from .api import render_to_file
     from .assets.default_scene import default_scene
@@ -68,13 +71,13 @@ def render(scene, out, size, renderer, view, adapter):
         sf = load_scene_file(scene) if scene else default_scene()
         t0 = time.perf_counter()
         result = render_to_file(sf.scene, out, size=size or sf.size, renderer=renderer or sf.renderer,
-                                view=view, adapter=adapter)
+                                view=view, adapter=adapter, msaa=int(msaa))
         dt = time.perf_counter() - t0
     except (PrepassError, OSError) as exc:  # OSError: the output could not be written (disk full, permissions)
         _fail(exc)
     from .api import get_renderer
 
-    gpu = get_renderer(renderer or sf.renderer, adapter).gpu
+    gpu = get_renderer(renderer or sf.renderer, adapter, int(msaa)).gpu
     w, h = result.size
     click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
 
@@ -123,6 +126,74 @@ def shaders(adapter, no_compile):
                 click.echo(f"{'FAILED':>14}  {label}\n{exc}", err=True)
     click.echo(f"{len(names)} shaders, {failures} failed")
     sys.exit(1 if failures else 0)
+
+
+@main.command()
+@click.argument("scene", required=False, default="lights")
+@click.option("--n", "counts", default=None,
+              help="Comma-separated counts, e.g. 1,64,256 (lights for 'lights', cubes for 'objects'). "
+                   "Default: all of the scene's (lights 1..1024, objects 100..10000).")
+@click.option("--renderer", "renderers", default=None,
+              help="Comma-separated renderers, e.g. lightprepass,forward,deferred. Default: every available one.")
+@click.option("--size", default=None, help="WIDTHxHEIGHT. Default 1280x720 (a scene file: its [render] size).")
+@click.option("--frames", type=click.IntRange(1, 100000), default=7, show_default=True,
+              help="Timed frames per measurement (use ≥ 5).")
+@click.option("--warmup", type=click.IntRange(0, 100000), default=2, show_default=True,
+              help="Untimed warm-up frames before them.")
+@click.option("--compare", default=None,
+              help="Also time peer engines on the same scene: pygfx and/or pyrender (extra prepass[peers]).")
+@click.option("--json", "json_path", default=None, help="Write one record per measurement to this JSON file.")
+@click.option("--plot", "plot_path", default=None,
+              help="Write a PNG plot of frame time vs n (matplotlib). Default: next to --json as .png, else none.")
+@adapter_option
+def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, plot_path, adapter):
+    """Time frames (readback included) of SCENE: lights (default), objects, empty or a SCENE.toml file.
+
+    Prints the adapter and a table: median and min–max frame ms, median main-thread CPU ms,
+    per-pass GPU ms (where the adapter has timestamp-query) and the estimated MB of render
+    targets written/read; with --compare, the ratios prepass/peer. See docs/benchmarks.md.
+    """
+    from pathlib import Path
+
+    from . import bench as B
+    from .assets.scenefile import load_scene_file
+    from . import renderers as _renderers
+    from .peers import parse_peers
+
+    RENDERERS, PLANNED = _renderers.RENDERERS, getattr(_renderers, "PLANNED", ())
+
+    size = _parse_size(size)
+    try:
+        names = B.parse_names(renderers, tuple(RENDERERS), "renderer", PLANNED)
+        peers = parse_peers(compare)
+        sf = None
+        if scene in B.SCENES:
+            ns, label = B.parse_counts(counts, scene), scene
+        elif scene.lower().endswith(".toml") or Path(scene).is_file():
+            if counts is not None:
+                raise ParameterError("--n does not apply to a scene file (its n is its light count)")
+            sf = load_scene_file(scene)
+            ns, label = None, Path(scene).name
+        else:
+            raise ParameterError(f"unknown bench scene {scene!r}; choose {', '.join(B.SCENES)} or a SCENE.toml file")
+        json_out = B.check_output(json_path, None, "--json")
+        if plot_path is None and json_out is not None:
+            plot_path = str(json_out.with_suffix(".png"))
+        plot_out = B.check_output(plot_path, ".png", "--plot")
+        if plot_out is not None and not B.have_matplotlib():
+            click.echo("prepass: matplotlib is not installed (pip install 'prepass[bench]'): no plot will be written",
+                       err=True)
+            plot_out = None
+        records = B.run_bench(label, ns, names, size or (sf.size if sf else B.DEFAULT_SIZE), frames, warmup,
+                              peers, adapter, log=lambda line: click.echo(line, err=True), scene_file=sf)
+        click.echo(B.format_table(records))
+        if json_out is not None:
+            B.write_json(records, json_out)
+            click.echo(f"wrote {json_out} ({len(records)} records)")
+        if plot_out is not None and B.write_plot(records, plot_out):
+            click.echo(f"wrote {plot_out}")
+    except (PrepassError, OSError) as exc:
+        _fail(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover

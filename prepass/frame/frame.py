@@ -34,6 +34,8 @@ class FrameContext:
     views: dict = field(default_factory=dict)
     targets: dict = field(default_factory=dict)
     stats: dict = field(default_factory=lambda: {"draw_calls": 0, "passes": 0})
+    timestamps: object = None  # gpu.timestamps.Timestamps when per-pass GPU timing is on
+    current_pass: str = ""
 
     @property
     def device(self):
@@ -47,6 +49,13 @@ class FrameContext:
 
     def draw(self, n: int = 1) -> None:
         self.stats["draw_calls"] += n
+
+    def begin_render_pass(self, encoder, **desc):
+        """``encoder.begin_render_pass`` plus, when timing is on, the timestamp writes that
+        attribute this render pass to the frame pass being recorded."""
+        if self.timestamps is not None:
+            desc["timestamp_writes"] = self.timestamps.writes_for(self.current_pass)
+        return encoder.begin_render_pass(**desc)
 
 
 class Frame:
@@ -81,23 +90,42 @@ class Frame:
         raise ParameterError(f"frame has no pass {name!r}; passes: {', '.join(p.name for p in self.passes)}")
 
     def update(self, pass_name: str, **options) -> None:
-        """Set pass options, the same way from CLI, viewer and tests."""
-        self.pass_named(pass_name).update(**options)
+        """Set pass options, the same way from CLI, viewer and tests. Options may change what a
+        pass writes (MSAA targets), so the frame is validated again."""
+        p = self.pass_named(pass_name)
+        before = p.options
+        p.update(**options)
+        try:
+            self._validate()
+        except FrameValidationError:
+            p.options = before
+            self._validate()
+            raise
 
-    def run(self, gpu, size, data, readback: tuple = ()) -> tuple[FrameContext, dict]:
+    def run(self, gpu, size, data, readback: tuple = (), timestamps=None) -> tuple[FrameContext, dict]:
         import wgpu
 
-        ctx = FrameContext(gpu=gpu, size=(int(size[0]), int(size[1])), data=data, targets=self.targets)
-        usage = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_SRC
+        ctx = FrameContext(gpu=gpu, size=(int(size[0]), int(size[1])), data=data, targets=self.targets,
+                           timestamps=timestamps)
+        single = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_SRC
+        multi = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.TEXTURE_BINDING  # no copies of MSAA
         for t in self.targets.values():
+            usage = single if t.samples == 1 else multi
             tex = gpu.pool.acquire(t.size(ctx.size), t.format, usage, t.samples, label=t.name)
             ctx.textures[t.name] = tex
             if not hasattr(tex, "_prepass_view"):  # one view per pooled texture: stable bind groups
                 tex._prepass_view = tex.create_view()
             ctx.views[t.name] = tex._prepass_view
         unknown = [r for r in readback if r not in self.targets]
-        if unknown:
-            raise ParameterError(f"cannot read back {unknown}: the frame writes {sorted(self.targets)}")
+        multisampled = [r for r in readback if r in self.targets and self.targets[r].samples > 1]
+        if unknown or multisampled:
+            for tex in ctx.textures.values():
+                gpu.pool.release(tex)
+            if unknown:
+                raise ParameterError(f"cannot read back {unknown}: the frame writes {sorted(self.targets)}")
+            raise ParameterError(f"cannot read back multisampled {multisampled}")
+        if timestamps is not None:
+            timestamps.begin_frame([p.name for p in self.passes])
         try:
             # wgpu reports recording errors (a draw without a pipeline, a bad vertex buffer) only when
             # the encoder is finished, so each pass gets its own encoder, finished inside its own
@@ -106,6 +134,7 @@ class Frame:
             for p in self.passes:
                 with gpu_errors(f"pass {p.name!r}", getattr(p, "shader", None)):
                     encoder = gpu.device.create_command_encoder(label=f"pass {p.name}")
+                    ctx.current_pass = p.name
                     p.execute(ctx, encoder)
                     buffers.append(encoder.finish())
                 ctx.stats["passes"] += 1
@@ -116,9 +145,13 @@ class Frame:
                                       self.targets[name].size(ctx.size))
                     for name in readback
                 }
+                if timestamps is not None:
+                    timestamps.resolve(encoder)
                 buffers.append(encoder.finish())
                 gpu.device.queue.submit(buffers)
                 arrays = {name: c.to_numpy() for name, c in copies.items()}
+                if timestamps is not None:
+                    ctx.stats["gpu_ms"] = timestamps.read()
         finally:
             for tex in ctx.textures.values():
                 gpu.pool.release(tex)

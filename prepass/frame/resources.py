@@ -1,7 +1,8 @@
 """The frame's named render targets: one table, name → (format, meaning).
 
 Every transient texture of a frame is named ``"pass.field"``. The G-buffer
-layout of all renderers lives here so passes, debug outputs and docs agree.
+layout of all renderers lives here so passes, debug outputs, the bandwidth
+estimate of ``prepass bench`` and the docs agree.
 """
 
 from __future__ import annotations
@@ -10,23 +11,37 @@ from dataclasses import dataclass
 
 #: name → (format, meaning)
 TARGETS: dict[str, tuple[str, str]] = {
+    # shared by lightprepass and deferred
     "geometry.depth": ("depth32float", "reverse-Z depth: near/(−z_view); 1 at the near plane, 0 = background"),
     "geometry.normals": (
-        "rgba16float",
-        "rg = octahedral view-space normal in [−1,1]²; b = Blinn-Phong power (fp16, exact for integers ≤ 2048); a = 1 where covered",
+        "rgba16uint",
+        "rg = octahedral view-space normal quantized to 16 bits per component; b = Blinn-Phong power in "
+        "12.4 fixed point (exact for multiples of 1/16 up to 4095.94); a = 1 where covered",
     ),
+    # lightprepass
     "lights.buffer": (
         "rgba16float",
         "additive: rgb = Σ E·N·L, a = Σ lum(E)·N·L·(N·H)^n; pre-exposed (× exposure)",
     ),
     "material.hdr": ("rgba16float", "pre-exposed outgoing radiance (background where nothing is drawn)"),
+    "material.hdr_msaa": ("rgba16float", "multisampled material pass colour, resolved into material.hdr"),
+    "material.depth_msaa": ("depth32float", "multisampled depth of the material pass's own depth pre-pass"),
+    # deferred (classic fat G-buffer; fp16 so that the renderers agree to 1/255)
+    "deferred.albedo": ("rgba16float", "linear albedo (rgb)"),
+    "deferred.specular": ("rgba16float", "linear specular colour (rgb)"),
+    "deferred.hdr": ("rgba16float", "pre-exposed outgoing radiance: ambient·albedo + Σ lights, background where empty"),
+    # forward
+    "forward.depth": ("depth32float", "reverse-Z depth of the depth pre-pass (multisampled with MSAA)"),
+    "forward.hdr": ("rgba16float", "pre-exposed outgoing radiance (resolved with MSAA)"),
+    "forward.hdr_msaa": ("rgba16float", "multisampled forward colour, resolved into forward.hdr"),
+    # every renderer
     "output.color": ("rgba8unorm", "tone-mapped, sRGB-encoded final image"),
 }
 
 
 @dataclass(frozen=True)
 class Target:
-    """A texture a pass writes: its name, format and size relative to the viewport."""
+    """A texture a pass writes: its name, format, size relative to the viewport, sample count."""
 
     name: str
     format: str

@@ -17,6 +17,7 @@ FORMAT_INFO = {
     "r32float": (4, np.float32, 1),
     "rg32float": (8, np.float32, 2),
     "rgba16float": (8, np.float16, 4),
+    "rgba16uint": (8, np.uint16, 4),
     "rg16float": (4, np.float16, 2),
     "rgba32float": (16, np.float32, 4),
     "depth32float": (4, np.float32, 1),

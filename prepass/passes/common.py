@@ -56,11 +56,12 @@ def pipeline_layout(gpu, name: str, bgls: list):
 
 
 def render_pipeline(gpu, name: str, shader: str, layout, *, vertex_buffers=(), targets=(), depth=None,
-                    cull="back", samples=1, defines=None, key_extra=()):
+                    cull="back", samples=1, defines=None, vs="vs_main", fs="fs_main"):
     """Cached render pipeline. ``targets`` is a list of (format, blend or None); ``depth`` a
-    depth_stencil dict or None. Every input is part of the cache key."""
+    depth_stencil dict or None; ``fs=None`` makes a depth-only pipeline (no fragment stage).
+    Every input is part of the cache key."""
     key = (name, shader, id(layout), repr(vertex_buffers), repr(targets), repr(depth), cull, samples,
-           tuple(sorted((defines or {}).items())), key_extra)
+           tuple(sorted((defines or {}).items())), vs, fs)
 
     def create():
         module = shader_module(gpu, shader, defines)
@@ -68,11 +69,12 @@ def render_pipeline(gpu, name: str, shader: str, layout, *, vertex_buffers=(), t
         desc = dict(
             label=name,
             layout=layout,
-            vertex={"module": module, "entry_point": "vs_main", "buffers": list(vertex_buffers)},
+            vertex={"module": module, "entry_point": vs, "buffers": list(vertex_buffers)},
             primitive={"topology": "triangle-list", "front_face": "ccw", "cull_mode": cull},
             multisample={"count": samples, "mask": 0xFFFFFFFF, "alpha_to_coverage_enabled": False},
-            fragment={"module": module, "entry_point": "fs_main", "targets": frag_targets},
         )
+        if fs is not None:
+            desc["fragment"] = {"module": module, "entry_point": fs, "targets": frag_targets}
         if depth is not None:
             desc["depth_stencil"] = depth
         return gpu.device.create_render_pipeline(**desc)
@@ -96,3 +98,29 @@ def draw_meshes(rp, data, ctx) -> None:
         index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
         rp.draw_indexed(index_count, count, first_index, base_vertex, first)
     ctx.draw(len(data.draw_list))
+
+
+def mesh_bind_group_layout(gpu, name: str, extra_entries=()):
+    """Group 0 of every mesh-drawing pass: view uniform (0), instances (1), plus extras."""
+    import wgpu
+
+    vf = wgpu.ShaderStage.VERTEX | wgpu.ShaderStage.FRAGMENT
+    return bind_group_layout(gpu, name, [uniform_entry(0, vf), storage_entry(1, vf), *extra_entries])
+
+
+def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> None:
+    """Depth-only draw of every opaque object (the geometry vertex stage, no fragment stage)."""
+    data = ctx.data
+    bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
+    pipe = render_pipeline(
+        gpu, "depth-only", "passes/geometry.wgsl", pipeline_layout(gpu, "geometry", [bgl]),
+        vertex_buffers=[MESH_VERTEX_LAYOUT], targets=(), fs=None, samples=samples,
+        depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
+    )
+    rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[], depth_stencil_attachment={
+        "view": depth_view, "depth_load_op": "clear", "depth_store_op": "store", "depth_clear_value": 0.0})
+    if data.instance_count:
+        rp.set_pipeline(pipe)
+        rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
+        draw_meshes(rp, data, ctx)
+    rp.end()

@@ -1,21 +1,29 @@
-"""GeometryPass: Light Pre-Pass stage 1 — depth and (octahedral normal, specular power).
+"""Geometry passes: what opaque objects write before any light is evaluated.
 
-Writes ``geometry.depth`` (depth32float, reverse-Z, test ``greater``, clear 0)
-and ``geometry.normals`` (rgba16float, see frame/resources.py). Nothing else.
+GeometryPass (Light Pre-Pass stage 1) writes ``geometry.depth`` (depth32float,
+reverse-Z, test ``greater``, clear 0) and ``geometry.normals`` (octahedral
+normal + specular power). Nothing else.
+
+GBufferPass (classic deferred) writes the same two plus ``deferred.albedo`` and
+``deferred.specular`` through the material's ``fs_gbuffer`` (multiple render
+targets): the fat G-buffer the Light Pre-Pass exists to avoid.
 """
 
 from __future__ import annotations
 
 from ..frame.base import RenderPass
 from ..frame.resources import Target
-from .common import MESH_VERTEX_LAYOUT, bind_group_layout, draw_meshes, pipeline_layout, render_pipeline, storage_entry, uniform_entry
+from .common import MESH_VERTEX_LAYOUT, draw_meshes, mesh_bind_group_layout, pipeline_layout, render_pipeline
+
+DEPTH_WRITE = {"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}
 
 
-def mesh_bind_group_layout(gpu, name: str, extra_entries=()):
-    import wgpu
+def _clear(view):
+    return {"view": view, "load_op": "clear", "store_op": "store", "clear_value": (0.0, 0.0, 0.0, 0.0)}
 
-    vf = wgpu.ShaderStage.VERTEX | wgpu.ShaderStage.FRAGMENT
-    return bind_group_layout(gpu, name, [uniform_entry(0, vf), storage_entry(1, vf), *extra_entries])
+
+def _depth_clear(view):
+    return {"view": view, "depth_load_op": "clear", "depth_store_op": "store", "depth_clear_value": 0.0}
 
 
 class GeometryPass(RenderPass):
@@ -29,21 +37,35 @@ class GeometryPass(RenderPass):
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
         pipe = render_pipeline(
             gpu, "geometry", self.shader, pipeline_layout(gpu, "geometry", [bgl]),
-            vertex_buffers=[MESH_VERTEX_LAYOUT],
-            targets=[("rgba16float", None)],
-            depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(ctx.targets["geometry.normals"].format, None)], depth=DEPTH_WRITE,
         )
-        rp = encoder.begin_render_pass(
-            label="geometry",
-            color_attachments=[{
-                "view": ctx.view("geometry.normals"), "load_op": "clear", "store_op": "store",
-                "clear_value": (0.0, 0.0, 0.0, 0.0),
-            }],
-            depth_stencil_attachment={
-                "view": ctx.view("geometry.depth"), "depth_load_op": "clear", "depth_store_op": "store",
-                "depth_clear_value": 0.0,
-            },
+        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[_clear(ctx.view("geometry.normals"))],
+                                   depth_stencil_attachment=_depth_clear(ctx.view("geometry.depth")))
+        if data.instance_count:
+            rp.set_pipeline(pipe)
+            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
+            draw_meshes(rp, data, ctx)
+        rp.end()
+
+
+class GBufferPass(RenderPass):
+    name = "gbuffer"
+    shader = "materials/blinn.wgsl"
+    reads: dict = {}
+    writes = (Target.of("geometry.depth"), Target.of("geometry.normals"), Target.of("deferred.albedo"),
+              Target.of("deferred.specular"))
+    COLOR = ("geometry.normals", "deferred.albedo", "deferred.specular")
+
+    def execute(self, ctx, encoder) -> None:
+        gpu, data = ctx.gpu, ctx.data
+        bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
+        pipe = render_pipeline(
+            gpu, "gbuffer-blinn", self.shader, pipeline_layout(gpu, "geometry", [bgl]),
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(ctx.targets[n].format, None) for n in self.COLOR],
+            depth=DEPTH_WRITE, fs="fs_gbuffer",
         )
+        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[_clear(ctx.view(n)) for n in self.COLOR],
+                                   depth_stencil_attachment=_depth_clear(ctx.view("geometry.depth")))
         if data.instance_count:
             rp.set_pipeline(pipe)
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))

@@ -1,11 +1,16 @@
-"""LightAccumulationPass: Light Pre-Pass stage 2 — every light adds into ``lights.buffer``.
+"""Screen-space light passes: Light Pre-Pass accumulation and classic deferred shading.
 
-One draw call per light type, light records in one storage buffer per type:
-directional lights are instanced full-screen triangles; point and spot lights
-are instanced light volumes (sphere, cone) drawn back-face with a
-``less-equal`` reverse-Z depth test against the scene, so a light costs the
-pixels its volume covers. The depth buffer is bound read-only as the depth
-attachment *and* sampled for position reconstruction.
+Both draw every light with one draw call per light type, light records in one
+storage buffer per type: directional lights are instanced full-screen
+triangles; point and spot lights are instanced light volumes (sphere, cone)
+drawn back-face with a ``less-equal`` reverse-Z depth test against the scene,
+so a light costs the pixels its volume covers. The depth buffer is bound
+read-only as the depth attachment *and* sampled for position reconstruction.
+
+LightAccumulationPass writes the Light Pre-Pass light buffer (two G-buffer
+reads per light pixel: depth, normals). DeferredShadePass evaluates the full
+material per light from the fat G-buffer (four reads: depth, normals, albedo,
+specular) into the HDR target, after an ambient/composition draw.
 """
 
 from __future__ import annotations
@@ -19,11 +24,9 @@ from .common import (
     texture_entry, uniform_entry,
 )
 
-SHADERS = {
-    "directional": "passes/light_directional.wgsl",
-    "point": "passes/light_point.wgsl",
-    "spot": "passes/light_spot.wgsl",
-}
+KINDS = ("directional", "point", "spot")
+FULLSCREEN_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less"}
+VOLUME_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less-equal"}
 
 
 @dataclass
@@ -31,62 +34,48 @@ class LightOptions:
     directional: bool = True  # draw directional lights
     point: bool = True  # draw point lights
     spot: bool = True  # draw spot lights
-    volumes: bool = True  # False: point/spot lights also draw full-screen (reference mode; same result)
+    volumes: bool = True  # False: point/spot lights draw full-screen triangles (reference mode; same result)
 
 
-def light_bind_group_layout(gpu):
+def light_bind_group_layout(gpu, extra_textures: int = 0):
     import wgpu
 
     vf = wgpu.ShaderStage.VERTEX | wgpu.ShaderStage.FRAGMENT
-    return bind_group_layout(gpu, "light", [
-        uniform_entry(0, vf), storage_entry(1, vf),
-        texture_entry(2, wgpu.ShaderStage.FRAGMENT, "depth"),
-        texture_entry(3, wgpu.ShaderStage.FRAGMENT, "unfilterable-float"),
-    ])
+    f = wgpu.ShaderStage.FRAGMENT
+    entries = [uniform_entry(0, vf), storage_entry(1, vf), texture_entry(2, f, "depth"), texture_entry(3, f, "uint")]
+    entries += [texture_entry(4 + i, f) for i in range(extra_textures)]
+    return bind_group_layout(gpu, f"light+{extra_textures}", entries)
 
 
-class LightAccumulationPass(RenderPass):
-    name = "lights"
+class _ScreenSpaceLights(RenderPass):
     Options = LightOptions
-    shader = "passes/light_*.wgsl"
-    reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16float"}
-    writes = (Target.of("lights.buffer"),)
+    target = ""  # the HDR target lights add into
+    gbuffer_extra: tuple = ()  # G-buffer textures beyond depth and normals
 
     def _pipeline(self, gpu, kind: str, bgl, fullscreen: bool):
-        layout = pipeline_layout(gpu, "light", [bgl])
-        if kind == "directional" or fullscreen:
-            # full-screen triangle at depth 0 (infinity): `less` passes wherever geometry was drawn
-            return render_pipeline(
-                gpu, f"light-{kind}-fullscreen", SHADERS[kind] if kind == "directional" else "passes/light_fullscreen.wgsl",
-                layout, targets=[("rgba16float", ADDITIVE)], cull="none",
-                depth={"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less"},
-                defines=None if kind == "directional" else {"SPOT": kind == "spot"},
-            )
-        return render_pipeline(
-            gpu, f"light-{kind}", SHADERS[kind], layout,
-            vertex_buffers=[POSITION_VERTEX_LAYOUT], targets=[("rgba16float", ADDITIVE)], cull="front",
-            depth={"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less-equal"},
-        )
+        layout = pipeline_layout(gpu, self.name, [bgl])
+        fmt = self.writes[0].format
+        if fullscreen:
+            return render_pipeline(gpu, f"{self.name}-{kind}-fullscreen", self.shader, layout,
+                                   targets=[(fmt, ADDITIVE)], cull="none", depth=FULLSCREEN_TEST,
+                                   vs="vs_fullscreen", fs=f"fs_{kind}")
+        return render_pipeline(gpu, f"{self.name}-{kind}", self.shader, layout,
+                               vertex_buffers=[POSITION_VERTEX_LAYOUT], targets=[(fmt, ADDITIVE)], cull="front",
+                               depth=VOLUME_TEST, vs=f"vs_{kind}", fs=f"fs_{kind}")
 
-    def execute(self, ctx, encoder) -> None:
+    def _bind_group(self, ctx, bgl, kind):
+        return ctx.data.light_bind_group(bgl, kind, ctx.view("geometry.depth"), ctx.view("geometry.normals"),
+                                         *[ctx.view(n) for n in self.gbuffer_extra])
+
+    def _draw_lights(self, ctx, rp, bgl) -> None:
         gpu, data, opt = ctx.gpu, ctx.data, self.options
-        bgl = light_bind_group_layout(gpu)
-        rp = encoder.begin_render_pass(
-            label="lights",
-            color_attachments=[{
-                "view": ctx.view("lights.buffer"), "load_op": "clear", "store_op": "store",
-                "clear_value": (0.0, 0.0, 0.0, 0.0),
-            }],
-            depth_stencil_attachment={"view": ctx.view("geometry.depth"), "depth_read_only": True},
-        )
-        for kind in ("directional", "point", "spot"):
+        for kind in KINDS:
             n = data.light_counts[kind]
             if n == 0 or not getattr(opt, kind):
                 continue
             fullscreen = kind == "directional" or not opt.volumes
             rp.set_pipeline(self._pipeline(gpu, kind, bgl, fullscreen))
-            rp.set_bind_group(0, data.light_bind_group(gpu, bgl, kind, ctx.view("geometry.depth"),
-                                                       ctx.view("geometry.normals")))
+            rp.set_bind_group(0, self._bind_group(ctx, bgl, kind))
             if fullscreen:
                 rp.draw(3, n, 0, 0)
             else:
@@ -94,4 +83,49 @@ class LightAccumulationPass(RenderPass):
                 rp.set_vertex_buffer(0, vb)
                 rp.draw(count, n, 0, 0)
             ctx.draw()
+
+    def _begin(self, ctx, encoder, clear):
+        return ctx.begin_render_pass(
+            encoder, label=self.name,
+            color_attachments=[{"view": ctx.view(self.writes[0].name), "load_op": "clear", "store_op": "store",
+                                "clear_value": clear}],
+            depth_stencil_attachment={"view": ctx.view("geometry.depth"), "depth_read_only": True},
+        )
+
+
+class LightAccumulationPass(_ScreenSpaceLights):
+    name = "lights"
+    shader = "passes/light_accumulation.wgsl"
+    reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint"}
+    writes = (Target.of("lights.buffer"),)
+
+    def execute(self, ctx, encoder) -> None:
+        bgl = light_bind_group_layout(ctx.gpu)
+        rp = self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0))
+        self._draw_lights(ctx, rp, bgl)
+        rp.end()
+
+
+class DeferredShadePass(_ScreenSpaceLights):
+    name = "shade"
+    shader = "passes/deferred_shade.wgsl"
+    reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint",
+             "deferred.albedo": "rgba16float", "deferred.specular": "rgba16float"}
+    writes = (Target.of("deferred.hdr"),)
+    gbuffer_extra = ("deferred.albedo", "deferred.specular")
+
+    def execute(self, ctx, encoder) -> None:
+        gpu, data = ctx.gpu, ctx.data
+        bgl = light_bind_group_layout(gpu, extra_textures=2)
+        bg = data.background_exposed
+        rp = self._begin(ctx, encoder, (float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
+        # composition: ambient·albedo replaces the background on covered pixels (no blending)
+        ambient = render_pipeline(gpu, "shade-ambient", self.shader, pipeline_layout(gpu, self.name, [bgl]),
+                                  targets=[(self.writes[0].format, None)], cull="none", depth=FULLSCREEN_TEST,
+                                  vs="vs_fullscreen", fs="fs_ambient")
+        rp.set_pipeline(ambient)
+        rp.set_bind_group(0, self._bind_group(ctx, bgl, "directional"))
+        rp.draw(3, 1, 0, 0)
+        ctx.draw()
+        self._draw_lights(ctx, rp, bgl)
         rp.end()

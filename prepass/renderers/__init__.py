@@ -4,18 +4,19 @@ from __future__ import annotations
 
 from ..errors import ParameterError
 from .base import OUTPUTS, Renderer, RenderResult
+from .deferred import DeferredRenderer
+from .forward import ForwardRenderer
 from .lightprepass import LightPrePassRenderer
 
-RENDERERS = {"lightprepass": LightPrePassRenderer}
-PLANNED = ("forward", "deferred")
+RENDERERS = {"lightprepass": LightPrePassRenderer, "forward": ForwardRenderer, "deferred": DeferredRenderer}
 
 
-def create_renderer(name: str = "lightprepass", gpu=None, adapter: str | None = None) -> Renderer:
+def create_renderer(name: str = "lightprepass", gpu=None, adapter: str | None = None, msaa: int = 1,
+                    timestamps: bool = False) -> Renderer:
     if name not in RENDERERS:
-        if name in PLANNED:
-            raise ParameterError(f"renderer {name!r} is not available yet; available: {', '.join(RENDERERS)}")
         raise ParameterError(f"unknown renderer {name!r}; available: {', '.join(RENDERERS)}")
-    return RENDERERS[name](gpu=gpu, adapter=adapter)
+    return RENDERERS[name](gpu=gpu, adapter=adapter, msaa=msaa, timestamps=timestamps)
 
 
-__all__ = ["OUTPUTS", "RENDERERS", "LightPrePassRenderer", "RenderResult", "Renderer", "create_renderer"]
+__all__ = ["OUTPUTS", "RENDERERS", "DeferredRenderer", "ForwardRenderer", "LightPrePassRenderer", "RenderResult",
+           "Renderer", "create_renderer"]

@@ -25,6 +25,11 @@ OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer")
 MAX_SIZE = 16384
 
 
+def oct_decode_u16_np(q: np.ndarray) -> np.ndarray:
+    """numpy mirror of lib/normals.wgsl oct_decode_u16: (…, 2) uint16 → (…, 3) unit vectors."""
+    return oct_decode_np(np.asarray(q, np.float32) / 65535.0 * 2.0 - 1.0)
+
+
 def oct_decode_np(e: np.ndarray) -> np.ndarray:
     """numpy mirror of lib/normals.wgsl oct_decode: (…, 2) → (…, 3) unit vectors."""
     e = np.asarray(e, np.float32)
@@ -52,10 +57,35 @@ class Renderer:
     #: which frame target each output is read from
     SOURCES: dict = {}
 
-    def __init__(self, gpu=None, adapter: str | None = None):
+    #: passes with an ``msaa`` option (empty: the renderer has no MSAA)
+    MSAA_PASSES: tuple = ()
+
+    def __init__(self, gpu=None, adapter: str | None = None, msaa: int = 1, timestamps: bool = False):
         self.gpu = gpu or get_gpu(adapter)
         self.data = SceneData(self.gpu)
         self.frame = Frame(self.build_passes())
+        self.msaa = 1
+        if msaa != 1:
+            self.set_msaa(msaa)
+        self.timestamps = None
+        if timestamps:
+            from ..gpu.timestamps import Timestamps, TimestampsUnsupported
+
+            try:
+                self.timestamps = Timestamps(self.gpu)
+            except TimestampsUnsupported:
+                self.timestamps = None  # stats then carry no "gpu_ms"
+
+    def set_msaa(self, samples: int) -> None:
+        """Samples per pixel (1 or 4) for the renderer's multisampled passes."""
+        if not self.MSAA_PASSES:
+            if samples != 1:
+                raise ParameterError(
+                    f"renderer {self.name!r} does not support MSAA (see docs/renderers.md for why); use --msaa 1")
+            return
+        for p in self.MSAA_PASSES:
+            self.frame.update(p, msaa=samples)
+        self.msaa = samples
 
     def build_passes(self) -> list:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -68,9 +98,17 @@ class Renderer:
         bad = [o for o in outputs if o not in OUTPUTS]
         if bad:
             raise ParameterError(f"unknown output(s) {bad}; choose from {', '.join(OUTPUTS)}")
-        self.data.update(scene, size)
+        missing = [o for o in outputs if o not in self.SOURCES]
+        if missing:
+            raise ParameterError(f"renderer {self.name!r} has no {', '.join(missing)} buffer; "
+                                 f"it provides {', '.join(self.SOURCES)}")
         sources = sorted({self.SOURCES[o] for o in outputs})
-        ctx, raw = self.frame.run(self.gpu, size, self.data, readback=tuple(sources))
+        msaa_only = [o for o in outputs if self.frame.targets[self.SOURCES[o]].samples > 1]
+        if msaa_only:
+            raise ParameterError(f"renderer {self.name!r} with msaa={self.msaa} cannot read back the multisampled "
+                                 f"{', '.join(msaa_only)} buffer; render it with msaa=1")
+        self.data.update(scene, size)
+        ctx, raw = self.frame.run(self.gpu, size, self.data, readback=tuple(sources), timestamps=self.timestamps)
         exp = self.data.exposure
         arrays = {}
         for o in outputs:
@@ -84,8 +122,7 @@ class Renderer:
             elif o == "depth":
                 arrays[o] = a.astype(np.float32)
             elif o == "normals":
-                a = a.astype(np.float32)
-                n = oct_decode_np(a[..., :2])
+                n = oct_decode_u16_np(a[..., :2])
                 arrays[o] = np.where(a[..., 3:4] > 0, n, 0.0).astype(np.float32)
         stats = dict(ctx.stats)
         stats["instances"] = self.data.instance_count

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from ..passes import GeometryPass, LightAccumulationPass, MaterialPass, OutputPass
+from ..passes import GeometryPass, LightAccumulationPass, MaterialPass
+from ..passes.postfx import output_chain
 from .base import Renderer
 
 
 class LightPrePassRenderer(Renderer):
     name = "lightprepass"
+    MSAA_PASSES = ("material",)  # the light buffer stays single-sampled
     SOURCES = {
         "color": "output.color",
         "hdr": "material.hdr",
@@ -17,4 +19,4 @@ class LightPrePassRenderer(Renderer):
     }
 
     def build_passes(self) -> list:
-        return [GeometryPass(), LightAccumulationPass(), MaterialPass(), OutputPass()]
+        return [GeometryPass(), LightAccumulationPass(), MaterialPass(), *output_chain("material.hdr")]

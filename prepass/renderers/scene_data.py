@@ -60,6 +60,8 @@ class SceneData:
         dev = gpu.device
         self.view_buffer = dev.create_buffer(label="view", size=4 * 76,
                                              usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+        self.counts_buffer = dev.create_buffer(label="light-counts", size=16,
+                                               usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
         self.instances = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "instances")
         self.lights = {k: DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"lights-{k}") for k in LIGHT_KINDS}
         self._mesh_key = None
@@ -72,6 +74,12 @@ class SceneData:
         self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
         self.exposure = 1.0
         self.background_exposed = np.zeros(3)
+        # motion (for velocity / motion blur): last frame's camera and object transforms
+        self.track_motion = False  # set by a pass that needs previous transforms (costs one upload)
+        self.motion = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "previous-model-matrices")
+        self.view_proj = self.prev_view_proj = np.eye(4)
+        self._prev_world = None
+        self.order = np.zeros(0, np.int64)
 
     # -- static data ---------------------------------------------------------------
     def _upload_meshes(self, meshes) -> None:
@@ -108,26 +116,38 @@ class SceneData:
 
     # -- per frame -------------------------------------------------------------------
     def update(self, scene, size) -> None:
-        """Upload this frame's view, instances and lights: one write per kind of data."""
+        """Upload this frame's view, instances, lights and light counts: one write per kind of data."""
         self._upload_meshes(scene.meshes)
         cam = scene.camera
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
         self.view_matrix, self.proj_matrix = view, proj
+        self.prev_view_proj = self.view_proj if self._prev_world is not None else proj @ view
+        self.view_proj = proj @ view
         self.exposure = scene.exposure
         self.background_exposed = scene.background * self.exposure
         self.gpu.device.queue.write_buffer(
             self.view_buffer, 0,
             pack_view(view, proj, size, self.exposure, scene.ambient, scene.background, cam.near))
         order, draws = build_draws(scene.mesh_ids)
+        self.order = order
         self.instance_count = len(order)
         self.draw_list = [tuple(int(x) for x in row) for row in draws]  # one row per distinct mesh
         self.instances.write(pack_instances(scene.world[order], scene.albedo[order], scene.specular[order],
                                             scene.power[order]))
+        if self.track_motion:
+            prev = self._prev_world
+            if prev is None or prev.shape != scene.world.shape:
+                prev = scene.world  # first frame, or objects added/removed: no object motion
+            self.motion.write(np.ascontiguousarray(
+                np.swapaxes(prev[order].astype(np.float32), -1, -2)).reshape(len(order), 16))
+        self._prev_world = scene.world.copy() if self.track_motion else scene.world
         for kind in LIGHT_KINDS:
             group = getattr(scene.lights, kind)
             self.lights[kind].write(pack_lights(group, kind, view, self.exposure))
             self.light_counts[kind] = len(group["intensity"])
+        self.gpu.device.queue.write_buffer(
+            self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0], np.uint32))
 
     # -- bind groups (rebuilt only when a buffer or view changes; keys hold the objects) --
     def _bind_group(self, key, layout, entries):
@@ -148,13 +168,23 @@ class SceneData:
         ] + [{"binding": k, "resource": v} for k, v in sorted(extra.items())]
         return self._bind_group(key, layout, entries)
 
-    def light_bind_group(self, gpu, layout, kind, depth_view, normals_view):
+    def light_bind_group(self, layout, kind, depth_view, normals_view, *extra_views):
         buf = self.lights[kind]
-        key = ("light", kind, layout, buf.buffer, depth_view, normals_view)
+        key = ("light", kind, layout, buf.buffer, depth_view, normals_view, extra_views)
         entries = [
             {"binding": 0, "resource": {"buffer": self.view_buffer, "offset": 0, "size": self.view_buffer.size}},
             {"binding": 1, "resource": {"buffer": buf.buffer, "offset": 0, "size": buf.buffer.size}},
             {"binding": 2, "resource": depth_view},
             {"binding": 3, "resource": normals_view},
-        ]
+        ] + [{"binding": 4 + i, "resource": v} for i, v in enumerate(extra_views)]
         return self._bind_group(key, layout, entries)
+
+    def forward_lights_bind_group(self, layout):
+        bufs = [self.lights[k].buffer for k in LIGHT_KINDS]
+        key = ("forward-lights", layout, *bufs)
+        entries = [{"binding": i, "resource": {"buffer": b, "offset": 0, "size": b.size}} for i, b in enumerate(bufs)]
+        entries.append({"binding": 3, "resource": {"buffer": self.counts_buffer, "offset": 0, "size": 16}})
+        return self._bind_group(key, layout, entries)
+
+    def texture_bind_group(self, layout, view):
+        return self._bind_group(("texture", layout, view), layout, [{"binding": 0, "resource": view}])

@@ -27,7 +27,6 @@ _I32 = (-(2**31) + 1, 2**31 - 1)  # WGSL has no literal for −2³¹ (it is −(
 #: a shader not listed needs no defines: ``[{}]``. ``prepass shaders`` and the
 #: tests compile every entry.
 VARIANTS: dict[str, list[dict]] = {
-    "passes/light_fullscreen.wgsl": [{"SPOT": False}, {"SPOT": True}],
 }
 
 

@@ -24,6 +24,27 @@ fn oct_decode(e: vec2f) -> vec3f {
     return normalize(n);
 }
 
+// 16-bit quantized octahedral encoding (the G-buffer's rgba16uint normals): each component of
+// oct_encode(n) ∈ [−1, 1] maps to round((e + 1)/2 · 65535). Angular error ≤ ~3e-5 rad.
+fn oct_encode_u16(n: vec3f) -> vec2u {
+    let e = clamp(oct_encode(n), vec2f(-1.0), vec2f(1.0));
+    return vec2u(round((e * 0.5 + 0.5) * 65535.0));
+}
+
+fn oct_decode_u16(q: vec2u) -> vec3f {
+    return oct_decode(vec2f(q) / 65535.0 * 2.0 - 1.0);
+}
+
+// Blinn-Phong power in the G-buffer: unsigned fixed point with 4 fraction bits
+// (exact for every multiple of 1/16 up to 4095.9375).
+fn encode_power(power: f32) -> u32 {
+    return u32(round(clamp(power, 0.0, 4095.9375) * 16.0));
+}
+
+fn decode_power(q: u32) -> f32 {
+    return f32(q) / 16.0;
+}
+
 // normalize() that returns `fallback` for (near-)zero vectors instead of NaN.
 fn safe_normalize(v: vec3f, fallback: vec3f) -> vec3f {
     let l2 = dot(v, v);

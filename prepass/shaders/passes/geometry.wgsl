@@ -1,7 +1,8 @@
 // passes/geometry.wgsl — Light Pre-Pass stage 1: depth + (octahedral view normal, specular power).
 //
-// Target "geometry.normals" (rgba16float): rg = oct_encode(view normal), b = Blinn-Phong power
-// (stored as-is: fp16 holds every integer power up to 2048 exactly), a = 1 (covered).
+// Target "geometry.normals" (rgba16uint): rg = 16-bit octahedral view normal (oct_encode_u16),
+// b = Blinn-Phong power in 12.4 fixed point (encode_power), a = 1 (covered).
+// The same vertex stage, without a fragment stage, is every renderer's depth-only pass.
 
 #include "lib/view.wgsl"
 #include "lib/normals.wgsl"
@@ -27,9 +28,9 @@ fn vs_main(v: VertexIn, @builtin(instance_index) ii: u32) -> VsOut {
 }
 
 @fragment
-fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4u {
     var n = safe_normalize(in.view_normal, vec3f(0.0, 0.0, 1.0));
     n = select(-n, n, front);
     let power = instances[in.instance].specular.a;
-    return vec4f(oct_encode(n), power, 1.0);
+    return vec4u(oct_encode_u16(n), encode_power(power), 1u);
 }

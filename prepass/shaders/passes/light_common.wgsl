@@ -1,24 +1,25 @@
-// passes/light_common.wgsl — what every light-accumulation shader shares: the light record,
-// the G-buffer reads and the per-pixel surface reconstruction.
+// passes/light_common.wgsl — what every screen-space light shader shares: the bindings,
+// the G-buffer reads and the per-pixel surface reconstruction, and the light-volume vertex
+// stages (entry points vs_fullscreen, vs_point, vs_spot).
 //
-// The light buffer (rgba16float, additive blend) receives per light:
-//   rgb = E·N·L, a = lum(E)·N·L·(N·H)^n   (E pre-exposed: × the frame's exposure scale).
+// Volumes: the unit sphere mesh circumscribes the unit sphere; the unit cone has its apex at
+// the origin and opens along +Z to a base at z = 1 of radius 1 (circumscribing polygon), per
+// instance scaled to (range·tan outer, range·tan outer, range) and turned to the light's
+// direction, so it contains the whole spherical sector the light reaches. Back faces are drawn
+// with depth test `less-equal` (reverse-Z: the scene surface is in front of the volume's far
+// side), which works with the camera inside or outside; pixels in front of the volume pass
+// too but receive exactly 0 (Att = 0 beyond the range).
+// Full-screen triangles sit at depth 0 (infinity) with test `less`: only covered pixels shade.
 
 #include "lib/view.wgsl"
 #include "lib/normals.wgsl"
-#include "lib/lighting.wgsl"
-
-// One light, view space, packed by prepass/frame/uniforms.py:pack_lights.
-struct Light {
-    position_range: vec4f,       // position (point/spot), range
-    direction_cos_outer: vec4f,  // direction the light travels (directional/spot), cos outer angle
-    color_cos_inner: vec4f,      // intensity·colour·exposure, cos inner angle
-};
+#include "lib/lights.wgsl"
+#include "lib/fullscreen.wgsl"
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(1) var<storage, read> lights: array<Light>;
 @group(0) @binding(2) var t_depth: texture_depth_2d;
-@group(0) @binding(3) var t_normals: texture_2d<f32>;
+@group(0) @binding(3) var t_normals: texture_2d<u32>;
 
 struct Surface {
     position: vec3f,  // view space
@@ -34,8 +35,46 @@ fn load_surface(frag: vec4f) -> Surface {
     let uv = frag.xy * u_view.viewport.zw;
     var s: Surface;
     s.position = view_position_from_depth(uv, depth, u_view.inv_proj);
-    s.normal = oct_decode(g.xy);
+    s.normal = oct_decode_u16(g.xy);
     s.view_dir = safe_normalize(-s.position, vec3f(0.0, 0.0, 1.0));
-    s.power = g.z;
+    s.power = decode_power(g.z);
     return s;
+}
+
+struct LightVsOut {
+    @builtin(position) clip: vec4f,
+    @location(0) @interpolate(flat) light: u32,
+};
+
+@vertex
+fn vs_fullscreen(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> LightVsOut {
+    return LightVsOut(fullscreen_position(vi, 0.0), ii);
+}
+
+@vertex
+fn vs_point(@location(0) p: vec3f, @builtin(instance_index) ii: u32) -> LightVsOut {
+    let light = lights[ii];
+    let view_pos = light.position_range.xyz + p * light.position_range.w;
+    return LightVsOut(u_view.proj * vec4f(view_pos, 1.0), ii);
+}
+
+// Orthonormal basis whose third axis is `d` (Duff et al. 2017, branchless).
+fn basis_from(d: vec3f) -> mat3x3f {
+    let s = select(-1.0, 1.0, d.z >= 0.0);
+    let a = -1.0 / (s + d.z);
+    let b = d.x * d.y * a;
+    let t = vec3f(1.0 + s * d.x * d.x * a, s * b, -s * d.x);
+    let bt = vec3f(b, s + d.y * d.y * a, -d.y);
+    return mat3x3f(t, bt, d);
+}
+
+@vertex
+fn vs_spot(@location(0) p: vec3f, @builtin(instance_index) ii: u32) -> LightVsOut {
+    let light = lights[ii];
+    let range = light.position_range.w;
+    let cos_outer = light.direction_cos_outer.w;
+    let tan_outer = sqrt(max(1.0 - cos_outer * cos_outer, 0.0)) / cos_outer;
+    let local = vec3f(p.xy * range * tan_outer, p.z * range);
+    let view_pos = light.position_range.xyz + basis_from(light.direction_cos_outer.xyz) * local;
+    return LightVsOut(u_view.proj * vec4f(view_pos, 1.0), ii);
 }

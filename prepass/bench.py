@@ -1,0 +1,702 @@
+"""``prepass bench``: frame times of the renderers (and of peer engines) on fixed scenes.
+
+Scenes (public builders, fixed seeds, see :func:`bench_scene`):
+
+``lights``
+    100 UV spheres (32×16 segments, radius 0.4) on a 10×10 grid one unit apart
+    in the XY plane at z = 0, centred on the origin, seen from a camera on +Z
+    that frames the grid; Blinn-Phong material; ``n`` point lights of range 3
+    at random (fixed seed) just in front of the grid (x, y over the grid,
+    z in [0.5, 1.0]). Default counts 1, 4, 16, 64, 256, 1024.
+``objects``
+    ``n`` small cubes (edge 0.25), each its own transform (random positions in
+    a box in front of the camera, random rotations, fixed seed), one material,
+    one directional light. Default counts 100, 1000, 10000.
+``empty``
+    The camera only (``n`` = 0): the cost of a frame with nothing in it.
+
+Measurement: for each (renderer, n) the scene is built once (not timed), then
+``warmup`` frames (default 2) are rendered and discarded and ``frames``
+frames (default 7) are timed one by one. A frame is
+``renderer.render(scene, size, outputs=("color",))``: upload, every pass and
+the readback of the final image to numpy. The figures are the median and the
+min–max of the wall-clock times (``time.perf_counter``) and the median Python
+main-thread CPU time (``time.thread_time``). Per-pass GPU times come from the
+renderer's ``stats["gpu_ms"]`` when the renderer supports timestamps and the
+adapter has ``timestamp-query`` (median per pass over the timed frames).
+
+Bytes of render targets written and read per frame are an ESTIMATE computed
+from the target formats and the pass structure (:data:`TRAFFIC`), not a
+measurement; see :func:`bytes_estimate` for the formula.
+
+Peers (``--compare pygfx,pyrender``, extra ``prepass[peers]``) build the same
+scene in another engine and time it the same way, readback included; see
+:mod:`prepass.peers`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ParameterError, PrepassError
+
+# -- constants ---------------------------------------------------------------------------------
+DEFAULT_SIZE = (1280, 720)
+DEFAULT_FRAMES = 7
+DEFAULT_WARMUP = 2
+SEED = 20240607
+
+#: scene name → default counts (``n``)
+SCENES: dict[str, tuple[int, ...]] = {
+    "lights": (1, 4, 16, 64, 256, 1024),
+    "objects": (100, 1000, 10000),
+    "empty": (0,),
+}
+#: scene name → (min n, max n) accepted on the command line
+N_LIMITS = {"lights": (0, 65536), "objects": (1, 1_000_000), "empty": (0, 0)}
+
+#: the keys of every JSON record, in order; "extra" holds everything else (null-safe)
+STABLE_KEYS = ("scene", "renderer", "n", "median_ms", "min_ms", "max_ms", "cpu_ms", "frames", "adapter", "peer")
+RECORD_KEYS = STABLE_KEYS + ("extra",)
+
+# lights scene
+GRID = 10
+GRID_SPACING = 1.0
+SPHERE_RADIUS = 0.4
+SPHERE_SEGMENTS = (32, 16)
+LIGHT_RANGE = 3.0
+LIGHT_Z = (0.5, 1.0)
+#: candela of each of n point lights: LIGHT_CD · n^LIGHT_CD_EXPONENT, so the image stays
+#: sensibly exposed from 1 to 1024 lights (ev100 = 0, ACES tone curve)
+LIGHT_CD = 2.4
+LIGHT_CD_EXPONENT = -0.6
+BENCH_MATERIAL = dict(albedo=(0.8, 0.8, 0.8), specular=(0.25, 0.25, 0.25), power=32.0)
+LIGHTS_AMBIENT = (0.01, 0.01, 0.01)
+
+# objects scene
+CUBE_SIZE = 0.25
+OBJECTS_VOLUME = ((-6.0, 6.0), (-3.3, 3.3), (-3.0, 3.0))  # x, y, z ranges (camera on +Z at distance 10)
+OBJECTS_SUN_LUX = 2.5
+OBJECTS_AMBIENT = (0.04, 0.04, 0.05)
+
+
+# -- scenes ------------------------------------------------------------------------------------
+def grid_positions() -> np.ndarray:
+    """(100, 3) centres of the lights scene's spheres: a 10×10 grid, one unit apart, z = 0, centred."""
+    c = (np.arange(GRID) - (GRID - 1) / 2.0) * GRID_SPACING
+    x, y = np.meshgrid(c, c)
+    return np.stack([x.ravel(), y.ravel(), np.zeros(GRID * GRID)], axis=1)
+
+
+def _translations(p: np.ndarray, scale=1.0, rot: np.ndarray | None = None) -> np.ndarray:
+    m = np.zeros((len(p), 4, 4))
+    r = np.broadcast_to(np.eye(3), (len(p), 3, 3)) if rot is None else rot
+    m[:, :3, :3] = r * scale
+    m[:, :3, 3] = p
+    m[:, 3, 3] = 1.0
+    return m
+
+
+def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n, 3, 3) uniformly random rotation matrices (from random unit quaternions)."""
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], axis=1)
+
+
+def lights_scene(n: int, seed: int = SEED):
+    """The ``lights`` scene with ``n`` point lights (see the module docstring)."""
+    from .geometry import uv_sphere
+    from .scene import Camera, Material, Scene
+
+    n = _check_n("lights", n)
+    half = (GRID - 1) / 2.0 * GRID_SPACING + SPHERE_RADIUS
+    fov = 50.0
+    # frame the grid vertically (the limiting axis at 16:9) with a 10 % margin
+    dist = 1.1 * half / math.tan(math.radians(fov / 2.0))
+    scene = Scene(ambient=LIGHTS_AMBIENT, camera=Camera(position=(0.0, 0.0, dist), target=(0.0, 0.0, 0.0),
+                                                        fov_deg=fov, near=0.1))
+    mesh = uv_sphere(radius=SPHERE_RADIUS, segments=SPHERE_SEGMENTS, name="bench-sphere")
+    scene.add_instances(mesh, _translations(grid_positions()), Material(**BENCH_MATERIAL))
+    if n:
+        rng = np.random.default_rng(seed)
+        pos = np.stack([rng.uniform(-half, half, n), rng.uniform(-half, half, n), rng.uniform(*LIGHT_Z, n)], axis=1)
+        color = 0.6 + 0.4 * rng.random((n, 3))
+        scene.lights.add_points(pos, color=color, intensity=LIGHT_CD * n ** LIGHT_CD_EXPONENT, range=LIGHT_RANGE)
+    return scene
+
+
+def objects_scene(n: int, seed: int = SEED):
+    """The ``objects`` scene with ``n`` cubes, each its own transform (see the module docstring)."""
+    from .geometry import box
+    from .scene import Camera, Material, Scene
+
+    n = _check_n("objects", n)
+    scene = Scene(ambient=OBJECTS_AMBIENT, camera=Camera(position=(0.0, 0.0, 10.0), target=(0.0, 0.0, 0.0),
+                                                         fov_deg=50.0, near=0.1))
+    rng = np.random.default_rng(seed)
+    pos = np.stack([rng.uniform(lo, hi, n) for lo, hi in OBJECTS_VOLUME], axis=1)
+    world = _translations(pos, 1.0, random_rotations(rng, n))
+    # one material for all cubes, so peers can draw them as one instanced mesh
+    scene.add_instances(box(size=(CUBE_SIZE,) * 3, name="bench-cube"), world, Material(**BENCH_MATERIAL))
+    scene.lights.add_directional((-0.4, -0.7, -0.6), color=(1.0, 0.98, 0.95), intensity=OBJECTS_SUN_LUX)
+    return scene
+
+
+def empty_scene(n: int = 0):
+    """The ``empty`` scene: a camera, nothing else (``n`` must be 0)."""
+    from .scene import Camera, Scene
+
+    _check_n("empty", n)
+    return Scene(camera=Camera(position=(0.0, 0.0, 10.0), target=(0.0, 0.0, 0.0)))
+
+
+_BUILDERS = {"lights": lights_scene, "objects": objects_scene, "empty": empty_scene}
+
+
+def bench_scene(name: str, n: int):
+    """Build the named benchmark scene (``lights``, ``objects`` or ``empty``) with count ``n``."""
+    if name not in _BUILDERS:
+        raise ParameterError(f"unknown bench scene {name!r}; choose {', '.join(SCENES)} or a SCENE.toml file")
+    return _BUILDERS[name](n)
+
+
+def _check_n(name: str, n) -> int:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        raise ParameterError(f"--n for scene {name!r} must be integers, got {n!r}")
+    lo, hi = N_LIMITS[name]
+    if not lo <= int(n) <= hi:
+        raise ParameterError(f"--n for scene {name!r} must be in {lo}..{hi}, got {n}")
+    return int(n)
+
+
+def parse_counts(text: str | None, scene: str) -> tuple[int, ...]:
+    """``"1,64,256"`` → (1, 64, 256), checked against the scene's limits; None → the scene's defaults."""
+    if text is None:
+        return SCENES[scene]
+    parts = [p.strip() for p in str(text).split(",")]
+    if not parts or any(not p for p in parts):
+        raise ParameterError(f"--n must be a comma-separated list of integers such as 1,64,256, got {text!r}")
+    try:
+        counts = [int(p) for p in parts]
+    except ValueError:
+        raise ParameterError(f"--n must be a comma-separated list of integers such as 1,64,256, got {text!r}") from None
+    for c in counts:
+        _check_n(scene, c)
+    return tuple(dict.fromkeys(counts))
+
+
+def parse_names(text: str | None, available, what: str, planned=()) -> tuple[str, ...]:
+    if text is None:
+        return tuple(available)
+    names = [p.strip() for p in str(text).split(",")]
+    if not names or any(not p for p in names):
+        raise ParameterError(f"--{what} must be a comma-separated list of names, got {text!r}")
+    for nm in names:
+        if nm not in available:
+            if nm in planned:
+                raise ParameterError(f"{what} {nm!r} is not available yet; available: {', '.join(available)}")
+            raise ParameterError(f"unknown {what} {nm!r}; available: {', '.join(available)}")
+    return tuple(dict.fromkeys(names))
+
+
+# -- bytes estimate ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Step:
+    """One step of a frame for the traffic estimate.
+
+    ``per = "frame"``: every pixel of the viewport once; ``per = "light"``: the pixels each light
+    covers (directional: the whole viewport; point/spot: the clipped screen rectangle of the light
+    volume's bounding sphere). ``reads`` / ``writes`` are target names (a read-modify-write lists
+    the target in both).
+    """
+
+    name: str
+    per: str
+    reads: tuple = ()
+    writes: tuple = ()
+
+
+#: Per-renderer frame structure (msaa = 1) for :func:`bytes_estimate`. Update this table when a
+#: renderer's passes change; formats come from frame.resources.TARGETS (FALLBACK_FORMATS only for a
+#: target the table names before TARGETS lists it). A target a pass clears and then draws into
+#: counts as written once per pixel; a light pixel's additive blend is a read plus a write.
+TRAFFIC: dict[str, tuple[Step, ...]] = {
+    "lightprepass": (
+        Step("geometry", "frame", (), ("geometry.depth", "geometry.normals")),
+        Step("lights clear", "frame", (), ("lights.buffer",)),
+        Step("lights", "light", ("geometry.depth", "geometry.normals", "lights.buffer"), ("lights.buffer",)),
+        Step("material", "frame", ("geometry.depth", "lights.buffer"), ("material.hdr",)),
+        Step("output", "frame", ("material.hdr",), ("output.color",)),
+        Step("readback", "frame", ("output.color",), ()),
+    ),
+    # forward: the per-pixel light loop reads only the light storage buffers: 0 target bytes per light
+    "forward": (
+        Step("forward depth pre-pass", "frame", (), ("forward.depth",)),
+        Step("forward", "frame", ("forward.depth",), ("forward.hdr",)),
+        Step("output", "frame", ("forward.hdr",), ("output.color",)),
+        Step("readback", "frame", ("output.color",), ()),
+    ),
+    "deferred": (
+        Step("gbuffer", "frame", (), ("geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular")),
+        Step("shade ambient", "frame", ("geometry.depth", "deferred.albedo"), ("deferred.hdr",)),
+        Step("shade", "light", ("geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular",
+                                "deferred.hdr"), ("deferred.hdr",)),
+        Step("output", "frame", ("deferred.hdr",), ("output.color",)),
+        Step("readback", "frame", ("output.color",), ()),
+    ),
+}
+
+#: formats of targets the table may name before frame.resources.TARGETS lists them
+FALLBACK_FORMATS: dict[str, str] = {}
+
+
+def target_bytes(name: str) -> int:
+    """Bytes per texel of a named target (format from TARGETS, else FALLBACK_FORMATS)."""
+    from .frame.resources import TARGETS
+    from .gpu.readback import FORMAT_INFO
+
+    fmt = TARGETS[name][0] if name in TARGETS else FALLBACK_FORMATS[name]
+    return FORMAT_INFO[fmt][0]
+
+
+def _volume_scale() -> float:
+    """Circumradius of the point-light volume mesh for a light of range 1 (it circumscribes the sphere)."""
+    try:
+        from .renderers.scene_data import sphere_volume
+
+        return float(np.linalg.norm(sphere_volume(), axis=1).max())
+    except Exception:  # pragma: no cover - a renderer refactor; stay an upper bound
+        return 1.25
+
+
+def sphere_screen_pixels(centres_view: np.ndarray, radii: np.ndarray, proj: np.ndarray, size) -> np.ndarray:
+    """Pixels of the screen rectangle bounding each sphere (view-space centres, camera looking down −Z),
+    clipped to the viewport: an UPPER BOUND of the pixels the sphere covers.
+
+    Per screen axis the sphere's silhouette spans the angles θc ± asin(r/d) around the eye; NDC is
+    ``P[axis, axis]·tan(angle)``. A camera inside a sphere gives the whole viewport, a sphere wholly
+    behind the near plane gives 0. The near-plane clip itself is ignored (that only over-counts).
+    """
+    c = np.asarray(centres_view, np.float64).reshape(-1, 3)
+    r = np.asarray(radii, np.float64).reshape(-1)
+    w, h = int(size[0]), int(size[1])
+    near = proj[2, 3]  # infinite reverse-Z: z_clip = near
+    depth = -c[:, 2]  # distance in front of the eye along the view axis
+    out = np.zeros(len(c))
+    spans = []
+    for axis, extent in ((0, w), (1, h)):
+        u = c[:, axis]
+        d = np.hypot(u, depth)
+        inside = d <= r
+        theta = np.arctan2(u, depth)
+        alpha = np.arcsin(np.clip(r / np.where(d > 0, d, 1.0), 0.0, 1.0))
+        lo_a, hi_a = theta - alpha, theta + alpha
+        f = proj[axis, axis]
+        lo = np.where(lo_a <= -np.pi / 2, -np.inf, f * np.tan(np.clip(lo_a, -np.pi / 2 + 1e-9, np.pi / 2 - 1e-9)))
+        hi = np.where(hi_a >= np.pi / 2, np.inf, f * np.tan(np.clip(hi_a, -np.pi / 2 + 1e-9, np.pi / 2 - 1e-9)))
+        lo = np.where(inside, -np.inf, lo)
+        hi = np.where(inside, np.inf, hi)
+        p0 = np.clip((np.clip(lo, -1e9, 1e9) + 1.0) * 0.5 * extent, 0.0, extent)
+        p1 = np.clip((np.clip(hi, -1e9, 1e9) + 1.0) * 0.5 * extent, 0.0, extent)
+        p0 = np.floor(p0 + 1e-6)
+        p1 = np.ceil(p1 - 1e-6)
+        spans.append(np.maximum(p1 - p0, 0.0))
+    out = spans[0] * spans[1]
+    behind = depth + r <= near  # entirely behind the near plane
+    camera_inside = np.linalg.norm(c, axis=1) <= r
+    out = np.where(camera_inside, float(w * h), np.where(behind, 0.0, out))
+    return out.astype(np.int64)
+
+
+def light_pixels(scene, size, volume_scale: float | None = None) -> np.ndarray:
+    """Estimated pixels each light of ``scene`` shades at ``size`` (directional, then point, then spot).
+
+    Directional lights cover the viewport (W·H). Point lights: the clipped screen rectangle of a
+    sphere of radius ``range × volume_scale`` (the drawn light volume circumscribes the sphere of
+    the light's range). Spot lights: the same for the sphere, centred half-way along the axis, around
+    the cylinder that encloses the cone (length ``range``, radius ``range·tan(outer)``).
+    """
+    w, h = int(size[0]), int(size[1])
+    k = _volume_scale() if volume_scale is None else float(volume_scale)
+    lights = scene.lights
+    cam = scene.camera
+    view = cam.view_matrix()
+    proj = cam.projection_matrix(w / h)
+    nd = lights.counts["directional"]
+    parts = [np.full(nd, w * h, np.int64)]
+    pt = lights.point
+    if len(pt["range"]):
+        cv = (view[:3, :3] @ pt["position"].T).T + view[:3, 3]
+        parts.append(sphere_screen_pixels(cv, pt["range"] * k, proj, size))
+    sp = lights.spot
+    if len(sp["range"]):
+        rng = sp["range"]
+        tan_outer = np.sqrt(np.maximum(1.0 - sp["cos_outer"] ** 2, 0.0)) / np.maximum(sp["cos_outer"], 1e-6)
+        centre = sp["position"] + sp["direction"] * (rng[:, None] * 0.5)
+        ring = 1.0 / math.cos(math.pi / 24)  # the cone volume's base polygon circumscribes the circle
+        radius = np.hypot(rng * 0.5, rng * tan_outer * ring)
+        cv = (view[:3, :3] @ centre.T).T + view[:3, 3]
+        parts.append(sphere_screen_pixels(cv, radius, proj, size))
+    return np.concatenate(parts) if parts else np.zeros(0, np.int64)
+
+
+def bytes_estimate(renderer: str, scene, size, volume_scale: float | None = None) -> dict | None:
+    """ESTIMATED bytes of render targets written and read in one frame of ``renderer``.
+
+    Formula, for W×H pixels, L = Σ over lights of the pixels each light covers (:func:`light_pixels`:
+    W·H per directional light, the clipped bounding rectangle of each point/spot light volume — an
+    upper bound) and B(t) = bytes per texel of target t (frame.resources.TARGETS / FORMAT_INFO)::
+
+        written = Σ_steps  P(step) · Σ_{t ∈ writes} B(t)
+        read    = Σ_steps  P(step) · Σ_{t ∈ reads}  B(t)
+        P(step) = W·H for per-frame steps, L for per-light steps
+
+    With today's formats (depth32float 4 B, normals rgba16uint 8 B, rgba16float 8 B, rgba8unorm 4 B)
+    that is, per frame:
+
+    * lightprepass: written = W·H·(4+8 + 8 + 8 + 4) + L·8 = 32·W·H + 8·L,
+      read = W·H·(4+8 + 8 + 4) + L·(4+8+8) = 24·W·H + 20·L
+      (geometry writes depth + normals; the light buffer is cleared; material reads depth + light
+      buffer and writes HDR; output reads HDR and writes colour; the readback reads colour; each
+      light pixel reads depth and normals and read-modify-writes the rgba16f light buffer)
+    * deferred: written = W·H·(4+8+8+8 + 8 + 4) + L·8 = 40·W·H + 8·L,
+      read = W·H·(4+8 + 8 + 4) + L·(4+8+8+8 + 8) = 24·W·H + 36·L
+      (G-buffer: depth, normals, albedo, specular; the ambient composition reads depth + albedo
+      and writes the HDR target; each light pixel reads the four G-buffer targets and
+      read-modify-writes the rgba16f HDR target)
+    * forward: written = W·H·(4 + 8 + 4) = 16·W·H, read = W·H·(4 + 8 + 4) = 16·W·H; lights add
+      0 target bytes (the light loop reads storage buffers only)
+
+    Ignored: overdraw, depth-test rejection inside a light's rectangle, MSAA, caches, compression,
+    storage/vertex/uniform buffers. Returns None for a renderer the table does not describe.
+    """
+    steps = TRAFFIC.get(renderer)
+    if steps is None:
+        return None
+    w, h = int(size[0]), int(size[1])
+    lp = light_pixels(scene, size, volume_scale)
+    total_light = int(lp.sum())
+    written = read = 0
+    per_step = {}
+    for s in steps:
+        px = w * h if s.per == "frame" else total_light
+        sw = px * sum(target_bytes(t) for t in s.writes)
+        sr = px * sum(target_bytes(t) for t in s.reads)
+        written += sw
+        read += sr
+        acc = per_step.setdefault(s.name, [0, 0])
+        acc[0] += sw
+        acc[1] += sr
+    return {"written": int(written), "read": int(read), "light_pixels": total_light,
+            "steps": {k: {"written": int(v[0]), "read": int(v[1])} for k, v in per_step.items()}}
+
+
+# -- timing ------------------------------------------------------------------------------------
+def time_frames(frame, frames: int, warmup: int):
+    """Call ``frame()`` ``warmup`` times untimed, then ``frames`` times timed.
+
+    Returns (wall seconds list, thread-CPU seconds list, list of frame() results).
+    """
+    for _ in range(warmup):
+        frame()
+    wall, cpu, results = [], [], []
+    for _ in range(frames):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        res = frame()
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+        results.append(res)
+    return wall, cpu, results
+
+
+def make_record(scene: str, renderer: str, n: int, wall, cpu, frames: int, adapter: str, peer, extra) -> dict:
+    ok = bool(wall)
+    return {
+        "scene": scene,
+        "renderer": renderer,
+        "n": int(n),
+        "median_ms": statistics.median(wall) * 1e3 if ok else None,
+        "min_ms": min(wall) * 1e3 if ok else None,
+        "max_ms": max(wall) * 1e3 if ok else None,
+        "cpu_ms": statistics.median(cpu) * 1e3 if ok else None,
+        "frames": int(frames),
+        "adapter": adapter,
+        "peer": peer,
+        "extra": extra,
+    }
+
+
+def make_renderer(name: str, gpu):
+    """The renderer ``name`` on ``gpu``, with per-pass GPU timestamps switched on where the
+    renderer supports them (a ``timestamps`` argument)."""
+    import inspect
+
+    from .renderers import RENDERERS, create_renderer
+
+    kw = {}
+    try:
+        if "timestamps" in inspect.signature(create_renderer).parameters:
+            kw["timestamps"] = True
+        elif name in RENDERERS and "timestamps" in inspect.signature(RENDERERS[name]).parameters:
+            return RENDERERS[name](gpu=gpu, timestamps=True)
+    except (TypeError, ValueError):  # pragma: no cover - signature not introspectable
+        pass
+    return create_renderer(name, gpu=gpu, **kw)
+
+
+def _median_gpu_ms(stats_list) -> dict | None:
+    per = [s.get("gpu_ms") for s in stats_list]
+    if not per or any(not p for p in per):
+        return None
+    names = list(per[0])
+    return {k: statistics.median(p.get(k, 0.0) for p in per) for k in names}
+
+
+@dataclass
+class Job:
+    """One scene instance to time: its label, count and the prepass Scene."""
+
+    scene: str
+    n: int
+    build: object  # () -> Scene
+    size: tuple
+
+
+def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_SIZE, frames: int = DEFAULT_FRAMES,
+              warmup: int = DEFAULT_WARMUP, compare=(), adapter: str | None = None, log=print,
+              scene_file=None) -> list[dict]:
+    """Run the benchmark; returns the JSON records (see :data:`RECORD_KEYS`).
+
+    ``scene`` is a name of :data:`SCENES`; ``scene_file`` (a loaded SceneFile) times that scene
+    instead, labelled ``scene`` (n = its light count). ``compare`` names peers of
+    :mod:`prepass.peers`. ``log`` receives progress lines (None: silent).
+    """
+    from . import renderers as _renderers
+    from .gpu.device import get_gpu
+
+    RENDERERS, PLANNED = _renderers.RENDERERS, getattr(_renderers, "PLANNED", ())
+
+    log = log or (lambda *a, **k: None)
+    renderers = tuple(renderers) if renderers else tuple(RENDERERS)
+    for r in renderers:
+        parse_names(r, tuple(RENDERERS), "renderer", PLANNED)
+    if frames < 1 or warmup < 0:
+        raise ParameterError(f"frames must be ≥ 1 and warm-up ≥ 0, got {frames} and {warmup}")
+    size = (int(size[0]), int(size[1]))
+    if scene_file is not None:
+        sc = scene_file.scene
+        jobs = [Job(scene, len(sc.lights), lambda sc=sc: sc, size)]
+    else:
+        counts = SCENES[scene] if counts is None else tuple(counts)
+        for c in counts:
+            _check_n(scene, c)
+        jobs = [Job(scene, c, lambda c=c: bench_scene(scene, c), size) for c in counts]
+    from .peers import get_peer, parse_peers
+
+    compare = parse_peers(",".join(compare)) if compare else ()  # ParameterError when unknown / not installed
+
+    gpu = get_gpu(adapter)
+    adapter_str = gpu.describe()
+    peers = [get_peer(p, dict(gpu.adapter.info)) for p in compare]
+    log(f"adapter: {adapter_str}")
+    ts = "timestamp-query" in gpu.features
+    log(f"size {size[0]}x{size[1]}, {frames} timed frames after {warmup} warm-up, readback included"
+        f"{'' if ts else '; adapter has no timestamp-query'}")
+    records: list[dict] = []
+    instances = {}
+    for job in jobs:
+        sc = job.build()
+        for rname in renderers:
+            if rname not in instances:
+                instances[rname] = make_renderer(rname, gpu)
+            r = instances[rname]
+            wall, cpu, results = time_frames(lambda: r.render(sc, size, ("color",)), frames, warmup)
+            stats = [res.stats for res in results]
+            est = bytes_estimate(rname, sc, size)
+            extra = {
+                "size": list(size),
+                "warmup": warmup,
+                "gpu_ms": _median_gpu_ms(stats),
+                "bytes_written": est["written"] if est else None,
+                "bytes_read": est["read"] if est else None,
+                "light_pixels": est["light_pixels"] if est else None,
+                "draw_calls": stats[-1].get("draw_calls"),
+                "passes": stats[-1].get("passes"),
+                "objects": int(sc.object_count),
+                "lights": dict(sc.lights.counts),
+                "error": None,
+            }
+            rec = make_record(job.scene, rname, job.n, wall, cpu, frames, adapter_str, None, extra)
+            records.append(rec)
+            log(_progress(rec))
+        for peer in peers:
+            rec = peer.measure(job.scene, job.n, sc, size, frames, warmup)
+            records.append(rec)
+            log(_progress(rec))
+    for peer in peers:
+        peer.close()
+    return records
+
+
+def _progress(rec) -> str:
+    who = rec["renderer"] + (f" (peer)" if rec["peer"] else "")
+    if rec["median_ms"] is None:
+        return f"  {rec['scene']} n={rec['n']} {who}: FAILED: {(rec['extra'] or {}).get('error')}"
+    return f"  {rec['scene']} n={rec['n']} {who}: {rec['median_ms']:.1f} ms"
+
+
+# -- output ------------------------------------------------------------------------------------
+def _fmt(x, spec=".1f", none="—") -> str:
+    return none if x is None else format(x, spec)
+
+
+def format_table(records: list[dict]) -> str:
+    """The terminal table: times, CPU, GPU per pass, bytes estimate and ratios prepass/peer."""
+    lines = []
+    hdr = (f"{'scene':<10} {'renderer':<13} {'n':>6} {'median ms':>10} {'min–max ms':>17} {'cpu ms':>8} "
+           f"{'GPU ms':>8} {'est. MB w/r':>13}")
+    lines.append(hdr)
+    lines.append("-" * len(hdr))
+    for r in records:
+        ex = r.get("extra") or {}
+        gpu = ex.get("gpu_ms")
+        gpu_s = _fmt(sum(gpu.values())) if gpu else ("n/a" if r["peer"] is None else "—")
+        bw, br = ex.get("bytes_written"), ex.get("bytes_read")
+        mb = f"{bw / 1e6:.0f}/{br / 1e6:.0f}" if bw is not None and br is not None else "—"
+        if r["median_ms"] is None:
+            mm = "FAILED"
+            lines.append(f"{r['scene']:<10} {r['renderer']:<13} {r['n']:>6} {mm:>10}  {str(ex.get('error'))[:70]}")
+            continue
+        rng = f"{r['min_ms']:.1f}–{r['max_ms']:.1f}"
+        lines.append(f"{r['scene']:<10} {r['renderer']:<13} {r['n']:>6} {r['median_ms']:>10.1f} {rng:>17} "
+                     f"{r['cpu_ms']:>8.1f} {gpu_s:>8} {mb:>13}")
+    own = [r for r in records if r["peer"] is None]
+    if own:
+        lines.append("")
+        if all((r.get("extra") or {}).get("gpu_ms") is None for r in own):
+            lines.append("GPU ms per pass: n/a (adapter has no timestamp-query, or the renderer has no timestamps)")
+        else:
+            lines.append("GPU ms per pass (median):")
+            for r in own:
+                g = (r.get("extra") or {}).get("gpu_ms")
+                body = ", ".join(f"{k} {v:.2f}" for k, v in g.items()) if g else "n/a (adapter has no timestamp-query)"
+                lines.append(f"  {r['scene']} {r['renderer']} n={r['n']}: {body}")
+    peers = [r for r in records if r["peer"] is not None]
+    if peers:
+        lines.append("")
+        lines.append("ratio prepass/peer (median frame time; < 1 means prepass is faster):")
+        for p in peers:
+            mine = [r for r in own if r["scene"] == p["scene"] and r["n"] == p["n"]]
+            if p["median_ms"] is None:
+                lines.append(f"  {p['scene']} n={p['n']} vs {p['peer']}: peer failed")
+                continue
+            body = ", ".join(f"{m['renderer']} {m['median_ms'] / p['median_ms']:.2f}×" for m in mine
+                             if m["median_ms"] is not None)
+            lines.append(f"  {p['scene']} n={p['n']} vs {p['peer']}: {body}")
+    return "\n".join(lines)
+
+
+def check_output(path, suffix: str | None, option: str) -> Path | None:
+    """Validate an output path before any work: right extension, an existing folder, not a folder."""
+    if path is None:
+        return None
+    p = Path(path)
+    if suffix and p.suffix.lower() != suffix:
+        raise ParameterError(f"{option} {str(p)!r}: the file name must end in {suffix}")
+    if p.is_dir():
+        raise ParameterError(f"{option} {str(p)!r} is a folder; give a file name")
+    if not p.parent.exists():
+        raise ParameterError(f"{option}: folder {str(p.parent)!r} does not exist")
+    return p
+
+
+def write_json(records: list[dict], path) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(records, indent=2, allow_nan=False) + "\n")
+    tmp.replace(path)
+
+
+def have_matplotlib() -> bool:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def write_plot(records: list[dict], path, title: str | None = None) -> bool:
+    """Frame time (median, min–max bars) vs n, log–log, one line per renderer and peer. Returns
+    False (and writes nothing) when matplotlib is missing. Records with n = 0 or no time are left out."""
+    if not have_matplotlib():
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    series: dict[str, list] = {}
+    for r in records:
+        if r["median_ms"] is None or r["n"] <= 0:
+            continue
+        label = r["renderer"] if r["peer"] is None else f"{r['peer']} (peer)"
+        series.setdefault(label, []).append(r)
+    scenes = sorted({r["scene"] for r in records})
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=110)
+    for label, rs in series.items():
+        rs = sorted(rs, key=lambda r: r["n"])
+        x = [r["n"] for r in rs]
+        y = [r["median_ms"] for r in rs]
+        err = [[r["median_ms"] - r["min_ms"] for r in rs], [r["max_ms"] - r["median_ms"] for r in rs]]
+        ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=label,
+                    linestyle="--" if rs[0]["peer"] else "-")
+    failed = [r for r in records if r["median_ms"] is None]
+    for r in failed:
+        ax.annotate(f"{r['renderer']} failed", xy=(max(r["n"], 1), 1), xycoords=("data", "axes fraction"),
+                    xytext=(0, -12), textcoords="offset points", fontsize=7, rotation=90, ha="center", va="top",
+                    color="0.4")
+    if series:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    xl = {"lights": "point lights", "objects": "objects (cubes)"}
+    ax.set_xlabel(xl.get(scenes[0], "n (lights)") if len(scenes) == 1 else "n")
+    ax.set_ylabel("frame time, ms (median, min–max)")
+    adapters = sorted({r["adapter"] for r in records if r["peer"] is None})
+    size = next(((r.get("extra") or {}).get("size") for r in records if (r.get("extra") or {}).get("size")), None)
+    ax.set_title(title or (f"prepass bench {', '.join(scenes)}" + (f" {size[0]}x{size[1]}" if size else "")
+                           + (f"\n{adapters[0]}" if adapters else "")), fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    if series:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, format="png")
+    plt.close(fig)
+    tmp.replace(path)
+    return True
+
+
+class PeerError(PrepassError):
+    """A peer engine could not render a benchmark scene."""
+
+
+__all__ = [
+    "DEFAULT_FRAMES", "DEFAULT_SIZE", "DEFAULT_WARMUP", "FALLBACK_FORMATS", "RECORD_KEYS", "SCENES", "STABLE_KEYS",
+    "TRAFFIC", "Step", "bench_scene", "bytes_estimate", "empty_scene", "format_table", "light_pixels",
+    "lights_scene", "make_renderer", "objects_scene", "parse_counts", "run_bench", "sphere_screen_pixels",
+    "time_frames", "write_json", "write_plot",
+]

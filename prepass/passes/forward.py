@@ -1,0 +1,69 @@
+"""ForwardPass: the forward renderer's one lit pass — every pixel loops over every light.
+
+A depth-only pre-pass fills ``forward.depth``; then each material's
+``fs_forward`` shades with depth ``equal`` (so each visible pixel shades once),
+reading all lights from the per-type storage buffers with the counts in a
+uniform: no fixed light count, no recompilation when the count changes. This
+is the ground truth the other renderers are measured against. With MSAA the
+depth and colour are multisampled and resolved into ``forward.hdr``.
+"""
+
+from __future__ import annotations
+
+from ..frame.base import RenderPass
+from ..frame.resources import Target
+from .common import (
+    MESH_VERTEX_LAYOUT, bind_group_layout, depth_prepass, draw_meshes, mesh_bind_group_layout, pipeline_layout,
+    render_pipeline, storage_entry, uniform_entry,
+)
+from .material import DEPTH_EQUAL, MSAAOptions
+
+
+def forward_lights_layout(gpu):
+    import wgpu
+
+    f = wgpu.ShaderStage.FRAGMENT
+    return bind_group_layout(gpu, "forward-lights",
+                             [storage_entry(0, f), storage_entry(1, f), storage_entry(2, f), uniform_entry(3, f)])
+
+
+class ForwardPass(RenderPass):
+    name = "forward"
+    shader = "materials/blinn.wgsl"
+    Options = MSAAOptions
+    reads: dict = {}
+
+    @property
+    def writes(self):
+        s = self.options.msaa
+        if s == 1:
+            return (Target.of("forward.depth"), Target.of("forward.hdr"))
+        return (Target.of("forward.depth", samples=s), Target.of("forward.hdr"),
+                Target.of("forward.hdr_msaa", samples=s))
+
+    def execute(self, ctx, encoder) -> None:
+        gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
+        bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
+        lights_bgl = forward_lights_layout(gpu)
+        pipe = render_pipeline(
+            gpu, "forward-blinn", self.shader, pipeline_layout(gpu, "forward", [bgl, lights_bgl]),
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)], depth=DEPTH_EQUAL,
+            samples=s, fs="fs_forward",
+        )
+        depth_view = ctx.view("forward.depth")
+        depth_prepass(gpu, ctx, encoder, depth_view, s, "forward depth pre-pass")
+        bg = data.background_exposed
+        if s == 1:
+            colour = {"view": ctx.view("forward.hdr"), "store_op": "store"}
+        else:
+            colour = {"view": ctx.view("forward.hdr_msaa"), "resolve_target": ctx.view("forward.hdr"),
+                      "store_op": "discard"}
+        colour.update(load_op="clear", clear_value=(float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
+        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[colour],
+                                   depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
+        if data.instance_count:
+            rp.set_pipeline(pipe)
+            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
+            rp.set_bind_group(1, data.forward_lights_bind_group(lights_bgl))
+            draw_meshes(rp, data, ctx)
+        rp.end()

@@ -1,0 +1,25 @@
+"""Classic deferred shading: a fat G-buffer (depth, normal+power, albedo, specular), the same
+instanced light volumes evaluating the whole material into an HDR target, then output.
+
+No MSAA: a multisampled G-buffer would store every attribute per sample (4× the G-buffer
+memory and bandwidth) and shade lights per sample at edges; see docs/renderers.md.
+"""
+
+from __future__ import annotations
+
+from ..passes import DeferredShadePass, GBufferPass
+from ..passes.postfx import output_chain
+from .base import Renderer
+
+
+class DeferredRenderer(Renderer):
+    name = "deferred"
+    SOURCES = {
+        "color": "output.color",
+        "hdr": "deferred.hdr",
+        "normals": "geometry.normals",
+        "depth": "geometry.depth",
+    }
+
+    def build_passes(self) -> list:
+        return [GBufferPass(), DeferredShadePass(), *output_chain("deferred.hdr")]

@@ -1,0 +1,40 @@
+// passes/deferred_shade.wgsl — classic deferred shading: the same light volumes as the Light
+// Pre-Pass (passes/light_common.wgsl), but each light evaluates the whole Blinn-Phong model
+// from the fat G-buffer and adds outgoing radiance into the HDR target. fs_ambient writes
+// ambient·albedo over the background clear on covered pixels (no blending), before the lights.
+
+#include "passes/light_common.wgsl"
+
+@group(0) @binding(4) var t_albedo: texture_2d<f32>;
+@group(0) @binding(5) var t_specular: texture_2d<f32>;
+
+fn shade(frag: vec4f, inc: Incident, s: Surface) -> vec4f {
+    let px = vec2i(frag.xy);
+    let albedo = textureLoad(t_albedo, px, 0).rgb;
+    let specular = textureLoad(t_specular, px, 0).rgb;
+    return vec4f(blinn_phong(s.normal, inc.l, s.view_dir, inc.e, albedo, specular, s.power), 0.0);
+}
+
+@fragment
+fn fs_ambient(in: LightVsOut) -> @location(0) vec4f {
+    let albedo = textureLoad(t_albedo, vec2i(in.clip.xy), 0).rgb;
+    return vec4f(u_view.ambient.rgb * albedo, 1.0);
+}
+
+@fragment
+fn fs_directional(in: LightVsOut) -> @location(0) vec4f {
+    let s = load_surface(in.clip);
+    return shade(in.clip, incident_directional(lights[in.light]), s);
+}
+
+@fragment
+fn fs_point(in: LightVsOut) -> @location(0) vec4f {
+    let s = load_surface(in.clip);
+    return shade(in.clip, incident_point(lights[in.light], s.position), s);
+}
+
+@fragment
+fn fs_spot(in: LightVsOut) -> @location(0) vec4f {
+    let s = load_surface(in.clip);
+    return shade(in.clip, incident_spot(lights[in.light], s.position), s);
+}

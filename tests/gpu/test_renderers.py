@@ -1,0 +1,197 @@
+"""The three renderers agree (DESIGN §1, §8): forward is the ground truth, lightprepass and
+deferred are built from the same lib/ functions. Errors are in exposed units (radiance ×
+exposure; 1.0 = display white), so 1/255 is one 8-bit step of linear output."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.geometry import PRESETS, plane, supershape, uv_sphere
+from prepass.renderers import create_renderer
+from prepass.scene import Camera, Material, Scene
+
+ONE_STEP = 1.0 / 255.0
+SIZE = (200, 120)
+
+
+def shapes_scene(seed=1, diffuse_only=False) -> Scene:
+    rng = np.random.default_rng(seed)
+    scene = Scene(ambient=(0.02, 0.02, 0.025), background=(0.1, 0.15, 0.3), ev100=2.0)
+    scene.camera = Camera(position=(0.0, 3.0, 7.5), target=(0.0, 0.5, 0.0), fov_deg=50)
+    scene.add(plane((14, 10)), Material((0.5, 0.48, 0.45), (0.0,) * 3 if diffuse_only else (0.2,) * 3, 12))
+    names = [n for n in PRESETS]
+    for i, x in enumerate(np.linspace(-3.2, 3.2, 5)):
+        for j, z in enumerate((-1.0, 1.2)):
+            r1, r2 = PRESETS[names[(i + 2 * j) % len(names)]]
+            mesh = supershape(r1, r2, segments=(48, 24))
+            lo, hi = mesh.aabb
+            s = 1.1 / float(np.max(hi - lo))
+            albedo = tuple(rng.uniform(0.1, 0.9, 3))
+            specular = (0.0,) * 3 if diffuse_only else tuple(rng.uniform(0.05, 0.8, 3))
+            power = float(rng.choice([4, 16, 48, 128, 400]))
+            scene.add(mesh, Material(albedo, specular, power), position=(x, -lo[1] * s, z),
+                      rotation_deg=(0, float(rng.uniform(0, 360)), 0), scale=s)
+    return scene
+
+
+def one_light(scene: Scene, kind: str) -> Scene:
+    if kind == "directional":
+        scene.lights.add_directional((0.4, -0.8, -0.5), (1.0, 0.9, 0.8), 8.0)
+    elif kind == "point":
+        scene.lights.add_points((1.0, 1.5, 1.8), (0.3, 0.6, 1.0), 12.0, 4.0)
+    else:
+        scene.lights.add_spots((-2.0, 3.5, 2.5), (0.5, -1.0, -0.6), (1.0, 0.5, 0.3), 60.0, 8.0, 15.0, 35.0)
+    return scene
+
+
+def many_lights(scene: Scene, n=32, seed=5) -> Scene:
+    rng = np.random.default_rng(seed)
+    k = n // 2
+    pos = np.c_[rng.uniform(-4, 4, k), rng.uniform(0.4, 1.8, k), rng.uniform(-2, 2.5, k)]
+    scene.lights.add_points(pos, rng.uniform(0.1, 1.0, (k, 3)), rng.uniform(0.5, 3, k), rng.uniform(1.5, 3.5, k))
+    spos = np.c_[rng.uniform(-4, 4, k), rng.uniform(2.5, 4, k), rng.uniform(-1, 3, k)]
+    sdir = np.c_[rng.uniform(-0.4, 0.4, k), -np.ones(k), rng.uniform(-0.4, 0.4, k)]
+    scene.lights.add_spots(spos, sdir, rng.uniform(0.1, 1.0, (k, 3)), rng.uniform(5, 20, k), 6.0,
+                           rng.uniform(5, 20, k), rng.uniform(25, 45, k))
+    return scene
+
+
+@pytest.fixture(scope="module")
+def renderers(gpu):
+    return {name: create_renderer(name, gpu) for name in ("forward", "lightprepass", "deferred")}
+
+
+def render_all(renderers, scene):
+    out = {name: r.render(scene, SIZE, ("hdr", "color")) for name, r in renderers.items()}
+    exposure = out["forward"].exposure
+    return {k: v["hdr"] * exposure for k, v in out.items()}
+
+
+def max_err(a, b):
+    """Largest difference, in exposed units up to display white and relative above it: the HDR
+    targets are fp16 (2^-11 relative precision), so a highlight at 8× white cannot be held to an
+    absolute 1/255."""
+    return float((np.abs(a - b) / np.maximum(1.0, np.abs(b))).max())
+
+
+@pytest.mark.parametrize("kind", ["directional", "point", "spot"])
+def test_renderers_agree_with_one_light(renderers, kind):
+    hdr = render_all(renderers, one_light(shapes_scene(), kind))
+    assert hdr["forward"].max() > 0.3  # lit, not black
+    for name in ("lightprepass", "deferred"):
+        err = max_err(hdr[name], hdr["forward"])
+        print(f"{name} vs forward, one {kind} light: {err * 255:.3f}/255")
+        assert err <= ONE_STEP, f"{name} differs from forward by {err * 255:.2f}/255"
+
+
+def test_diffuse_materials_agree_with_32_lights(renderers):
+    """Diffuse-only, 32 coloured point and spot lights. The Light Pre-Pass is exact here up to
+    storage: its light buffer (like deferred's HDR target) sums the lights by fp16 blending,
+    which on lavapipe truncates, losing up to one fp16 ulp (2^-10 relative) per overlapping
+    light. Measured: max 1.13/255 on 2 of 24,000 pixels (values > white), 0.14/255 with fp32
+    targets; so: ≤ 1/255 on all but 0.1 % of pixels and ≤ 1.5/255 everywhere."""
+    hdr = render_all(renderers, many_lights(shapes_scene(diffuse_only=True)))
+    for name in ("lightprepass", "deferred"):
+        e = np.abs(hdr[name] - hdr["forward"]) / np.maximum(1.0, np.abs(hdr["forward"]))
+        print(f"{name} vs forward, 32 lights, diffuse: max {e.max() * 255:.3f}/255, "
+              f"{(e > ONE_STEP).any(-1).mean():.4%} of pixels over 1/255")
+        assert (e > ONE_STEP).any(-1).mean() <= 0.001
+        assert e.max() <= 1.5 * ONE_STEP
+
+
+def test_lightprepass_specular_approximation_is_within_its_bound(gpu, renderers):
+    """With several lights the Light Pre-Pass gives every light the specular colour
+    chroma(L.rgb), where L.rgb = Σ E_i·N·L_i. chroma(L.rgb) is a convex combination of the
+    lights' chromas (weights lum(E_i)·N·L_i), so per channel c the error is bounded by
+
+        |lpp − forward|_c ≤ specular_c · (n+8)/(8π) · L.a · (max_i chroma_c(E_i) − min_i chroma_c(E_i))
+
+    (docs/renderers.md). The test evaluates the bound per pixel from the light buffer's L.a,
+    with the largest specular colour and power of the scene, plus the fp16 storage tolerance."""
+    scene = many_lights(shapes_scene())
+    hdr = render_all(renderers, scene)
+    lpp = renderers["lightprepass"].render(scene, SIZE, ("lightbuffer",))
+    la = lpp["lightbuffer"][..., 3] * lpp.exposure
+    colours = np.concatenate([scene.lights.point["color"], scene.lights.spot["color"]])
+    chroma = colours / (colours @ [0.2126, 0.7152, 0.0722])[:, None]
+    spread = chroma.max(0) - chroma.min(0)
+    norm = (scene.power.max() + 8) / (8 * np.pi)
+    bound = scene.specular.max(0) * norm * la[..., None] * spread + 1.5 * ONE_STEP * np.maximum(1, hdr["forward"])
+    err = np.abs(hdr["lightprepass"] - hdr["forward"])
+    rel = err / np.maximum(1.0, np.abs(hdr["forward"]))
+    print(f"lightprepass specular vs forward, 32 lights: max {rel.max() * 255:.1f}/255, "
+          f"p99 {np.percentile(rel, 99) * 255:.2f}/255, mean {rel.mean() * 255:.3f}/255, "
+          f"{(rel > ONE_STEP).any(-1).mean():.2%} of pixels over 1/255")
+    assert (err <= bound).all(), f"{(err > bound).sum()} channel values exceed the bound"
+    # deferred evaluates every light's own colour: exact up to storage, as in the diffuse case
+    e = np.abs(hdr["deferred"] - hdr["forward"]) / np.maximum(1.0, np.abs(hdr["forward"]))
+    assert (e > ONE_STEP).any(-1).mean() <= 0.001 and e.max() <= 1.5 * ONE_STEP
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward"])
+def test_msaa_interior_equals_1x_and_edges_blend(gpu, name):
+    # smooth shapes: inside a smooth mesh, the triangles sharing a pixel shade alike, so
+    # "interior" is a property of the surface, not of the tessellation (sharp supershape creases
+    # would make forward MSAA average two very different fragments inside one object)
+    scene = Scene(ambient=(0.02, 0.02, 0.025), background=(0.1, 0.15, 0.3), ev100=2.0)
+    scene.camera = Camera(position=(0.0, 2.5, 7.0), target=(0.0, 0.5, 0.0), fov_deg=45)
+    scene.add(plane((8, 6)), Material((0.5, 0.48, 0.45), (0.2,) * 3, 12))
+    for i, x in enumerate((-2.0, 0.0, 2.0)):
+        mesh = uv_sphere(0.7, (64, 32)) if i != 1 else supershape(*PRESETS["rounded_cube"], segments=(64, 32))
+        scene.add(mesh, Material((0.7, 0.3 + 0.2 * i, 0.2), (0.4, 0.4, 0.4), 24.0), position=(x, 0.7, 0))
+    one_light(scene, "directional")
+    one = create_renderer(name, gpu).render(scene, SIZE, ("hdr", "depth"))
+    four = create_renderer(name, gpu, msaa=4).render(scene, SIZE, ("hdr",))
+    depth = one["depth"]
+    # interior: the pixel and its 8 neighbours are covered and lie on one smooth surface. Reverse-Z
+    # depth (near/z) is affine in screen space on a plane, so its second differences vanish there
+    # and jump at silhouettes.
+    pad = np.pad(depth, 1, mode="edge")
+    neigh = np.stack([pad[1 + dy: 1 + dy + depth.shape[0], 1 + dx: 1 + dx + depth.shape[1]]
+                      for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    d2x = np.abs(neigh[3] + neigh[5] - 2 * depth)
+    d2y = np.abs(neigh[1] + neigh[7] - 2 * depth)
+    smooth = (neigh > 0).all(0) & (np.maximum(d2x, d2y) < 0.01 * depth)
+    interior = smooth.copy()  # and two pixels away from anything that is not smooth
+    for dy in range(-2, 3):
+        for dx in range(-2, 3):
+            interior &= np.roll(np.roll(smooth, dy, 0), dx, 1)
+    assert interior.mean() > 0.2
+    diff = np.abs(four["hdr"] - one["hdr"])[interior].max(-1) * one.exposure
+    print(f"{name} msaa 4 vs 1, interior: max {diff.max() * 255:.3f}/255, "
+          f"{(diff > ONE_STEP).mean():.3%} over 1/255")
+    if name == "lightprepass":
+        # every sample reads the same light-buffer texel and the same material: equal up to fp16
+        assert diff.max() <= 2.0 ** -10 * max(1.0, float(one["hdr"].max() * one.exposure)), diff.max()
+    else:
+        # forward MSAA shades once per triangle per pixel (at the pixel centre, extrapolated), so where
+        # two triangles of one mesh share a pixel the resolve averages two slightly different fragments
+        assert (diff > ONE_STEP).mean() <= 0.01 and diff.max() <= 4 * ONE_STEP
+    # edges against the background: some pixels take values strictly between object and background
+    bg = scene.background
+    silhouette = (depth > 0) & (neigh == 0).any(0)
+    blended = np.abs(four["hdr"] - one["hdr"]).max(-1) > 0.02 / one.exposure
+    assert (silhouette & blended).sum() > 20
+    between = [np.all(np.minimum(one["hdr"][y, x], bg) - 1e-3 <= four["hdr"][y, x])
+               for y, x in zip(*np.nonzero(silhouette & blended))]
+    assert np.mean(between) > 0.5
+
+
+def test_deferred_rejects_msaa_with_a_reason(gpu):
+    from prepass.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="MSAA"):
+        create_renderer("deferred", gpu, msaa=4)
+
+
+def test_light_count_changes_need_no_recompile_in_forward(gpu):
+    r = create_renderer("forward", gpu)
+    scene = shapes_scene()
+    r.render(scene, (32, 24))
+    before = gpu.caches.stats()
+    many_lights(scene, 64)
+    r.render(scene, (32, 24))
+    after = gpu.caches.stats()
+    assert after["shader_modules"]["misses"] == before["shader_modules"]["misses"]
+    assert after["pipelines"]["misses"] == before["pipelines"]["misses"]
