@@ -563,11 +563,18 @@ def _fmt(x, spec=".1f", none="—") -> str:
     return none if x is None else format(x, spec)
 
 
+def _bytes(x: int) -> str:
+    for unit, scale in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
+        if x >= scale:
+            return f"{x / scale:.3g}{unit}"
+    return f"{x}"
+
+
 def format_table(records: list[dict]) -> str:
     """The terminal table: times, CPU, GPU per pass, bytes estimate and ratios prepass/peer."""
     lines = []
     hdr = (f"{'scene':<10} {'renderer':<13} {'n':>6} {'median ms':>10} {'min–max ms':>17} {'cpu ms':>8} "
-           f"{'GPU ms':>8} {'est. MB w/r':>13}")
+           f"{'GPU ms':>8} {'est. bytes w/r':>15}")
     lines.append(hdr)
     lines.append("-" * len(hdr))
     for r in records:
@@ -575,14 +582,14 @@ def format_table(records: list[dict]) -> str:
         gpu = ex.get("gpu_ms")
         gpu_s = _fmt(sum(gpu.values())) if gpu else ("n/a" if r["peer"] is None else "—")
         bw, br = ex.get("bytes_written"), ex.get("bytes_read")
-        mb = f"{bw / 1e6:.0f}/{br / 1e6:.0f}" if bw is not None and br is not None else "—"
+        mb = f"{_bytes(bw)}/{_bytes(br)}" if bw is not None and br is not None else "—"
         if r["median_ms"] is None:
             mm = "FAILED"
             lines.append(f"{r['scene']:<10} {r['renderer']:<13} {r['n']:>6} {mm:>10}  {str(ex.get('error'))[:70]}")
             continue
         rng = f"{r['min_ms']:.1f}–{r['max_ms']:.1f}"
         lines.append(f"{r['scene']:<10} {r['renderer']:<13} {r['n']:>6} {r['median_ms']:>10.1f} {rng:>17} "
-                     f"{r['cpu_ms']:>8.1f} {gpu_s:>8} {mb:>13}")
+                     f"{r['cpu_ms']:>8.1f} {gpu_s:>8} {mb:>15}")
     own = [r for r in records if r["peer"] is None]
     if own:
         lines.append("")
@@ -597,6 +604,9 @@ def format_table(records: list[dict]) -> str:
     peers = [r for r in records if r["peer"] is not None]
     if peers:
         lines.append("")
+        for name in dict.fromkeys(r["peer"] for r in peers):
+            ad = next((r["adapter"] for r in peers if r["peer"] == name), "?")
+            lines.append(f"peer {name}: {ad}")
         lines.append("ratio prepass/peer (median frame time; < 1 means prepass is faster):")
         for p in peers:
             mine = [r for r in own if r["scene"] == p["scene"] and r["n"] == p["n"]]
@@ -669,8 +679,16 @@ def write_plot(records: list[dict], path, title: str | None = None) -> bool:
                     xytext=(0, -12), textcoords="offset points", fontsize=7, rotation=90, ha="center", va="top",
                     color="0.4")
     if series:
+        from matplotlib.ticker import FuncFormatter, NullFormatter
+
         ax.set_xscale("log")
         ax.set_yscale("log")
+        xs = sorted({r["n"] for rs in series.values() for r in rs})
+        ax.set_xticks(xs)
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "25" else ""))
     xl = {"lights": "point lights", "objects": "objects (cubes)"}
     ax.set_xlabel(xl.get(scenes[0], "n (lights)") if len(scenes) == 1 else "n")
     ax.set_ylabel("frame time, ms (median, min–max)")

@@ -27,8 +27,9 @@ TARGETS: dict[str, tuple[str, str]] = {
     "material.hdr_msaa": ("rgba16float", "multisampled material pass colour, resolved into material.hdr"),
     "material.depth_msaa": ("depth32float", "multisampled depth of the material pass's own depth pre-pass"),
     # deferred (classic fat G-buffer; fp16 so that the renderers agree to 1/255)
-    "deferred.albedo": ("rgba16float", "linear albedo (rgb)"),
+    "deferred.albedo": ("rgba16float", "linear albedo (rgb), ambient occlusion (a)"),
     "deferred.specular": ("rgba16float", "linear specular colour (rgb)"),
+    "deferred.emissive": ("rgba16float", "emissive radiance relative to the exposure (rgb)"),
     "deferred.hdr": ("rgba16float", "pre-exposed outgoing radiance: ambient·albedo + Σ lights, background where empty"),
     # forward
     "forward.depth": ("depth32float", "reverse-Z depth of the depth pre-pass (multisampled with MSAA)"),

@@ -81,3 +81,21 @@ def pack_lights(group: dict, kind: str, view: np.ndarray, exposure: float) -> np
         out[:, 7] = group["cos_outer"]
         out[:, 11] = group["cos_inner"]
     return out
+
+
+#: floats per instance: model (16) + normal matrix columns (12) + material row (16)
+INSTANCE_ROW_FLOATS = 16 + 12 + 16
+
+
+def pack_instance_rows(world, material_rows) -> np.ndarray:
+    """(N, INSTANCE_ROW_FLOATS) float32 rows matching ``struct Instance`` in lib/instance.wgsl:
+    the model matrix (column-major), the normal matrix columns (vec4 each) and the packed
+    material row of scene/materials.py."""
+    n = len(world)
+    out = np.zeros((n, INSTANCE_ROW_FLOATS), np.float32)
+    out[:, 0:16] = gpu_matrix(world).reshape(n, 16)
+    nm = normal_matrices(np.asarray(world, np.float64))
+    for col in range(3):  # 3 column writes, not a per-object loop
+        out[:, 16 + 4 * col: 19 + 4 * col] = nm[:, :, col]
+    out[:, 28:44] = material_rows
+    return out

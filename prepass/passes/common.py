@@ -1,11 +1,15 @@
-"""Pipeline building blocks shared by the passes: cached layouts and pipelines, vertex layouts."""
+"""Pipeline building blocks shared by the passes: cached layouts and pipelines, vertex layouts,
+the material texture-set layout and the instanced mesh draws."""
 
 from __future__ import annotations
 
 from ..scene.mesh import VERTEX_STRIDE
 from ..shaders.compose import shader_module
 
-# The mesh vertex layout (prepass/scene/mesh.py): position, normal, uv, tangent.
+#: the standard material: every mesh-drawing pass uses its entry points
+MATERIAL_SHADER = "materials/standard.wgsl"
+
+# The mesh vertex layout (prepass/scene/mesh.py): position, normal, uv, tangent, uv1.
 MESH_VERTEX_LAYOUT = {
     "array_stride": VERTEX_STRIDE,
     "step_mode": "vertex",
@@ -14,6 +18,7 @@ MESH_VERTEX_LAYOUT = {
         {"format": "float32x3", "offset": 12, "shader_location": 1},
         {"format": "float32x2", "offset": 24, "shader_location": 2},
         {"format": "float32x4", "offset": 32, "shader_location": 3},
+        {"format": "float32x2", "offset": 48, "shader_location": 4},
     ],
 }
 
@@ -39,6 +44,10 @@ def texture_entry(binding: int, visibility, sample_type: str = "unfilterable-flo
         "visibility": visibility,
         "texture": {"sample_type": sample_type, "view_dimension": "2d", "multisampled": multisampled},
     }
+
+
+def sampler_entry(binding: int, visibility) -> dict:
+    return {"binding": binding, "visibility": visibility, "sampler": {"type": "filtering"}}
 
 
 def bind_group_layout(gpu, name: str, entries: list):
@@ -88,18 +97,6 @@ ADDITIVE = {
 }
 
 
-def draw_meshes(rp, data, ctx) -> None:
-    """Record the instanced mesh draws of ``data.draws`` (one per run of equal meshes)."""
-    if data.instance_count == 0:
-        return
-    rp.set_vertex_buffer(0, data.vertex_buffer)
-    rp.set_index_buffer(data.index_buffer, "uint32")
-    for mesh_id, first, count in data.draw_list:
-        index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
-        rp.draw_indexed(index_count, count, first_index, base_vertex, first)
-    ctx.draw(len(data.draw_list))
-
-
 def mesh_bind_group_layout(gpu, name: str, extra_entries=()):
     """Group 0 of every mesh-drawing pass: view uniform (0), instances (1), plus extras."""
     import wgpu
@@ -108,12 +105,39 @@ def mesh_bind_group_layout(gpu, name: str, extra_entries=()):
     return bind_group_layout(gpu, name, [uniform_entry(0, vf), storage_entry(1, vf), *extra_entries])
 
 
+def texture_set_layout(gpu):
+    """Group 1 of every mesh-drawing pass: the material's five textures, samplers and texcoord sets."""
+    import wgpu
+
+    f = wgpu.ShaderStage.FRAGMENT
+    entries = [texture_entry(i, f, "float") for i in range(5)] + [sampler_entry(5 + i, f) for i in range(5)]
+    entries.append(uniform_entry(10, f))
+    return bind_group_layout(gpu, "texture-set", entries)
+
+
+def draw_meshes(rp, data, ctx, texture_group: int | None = 1) -> None:
+    """Record the instanced draws of ``data.draw_list``: one per run of equal (texture set, mesh),
+    binding the run's texture set at ``texture_group`` (None: the pipeline has no texture group)."""
+    if data.instance_count == 0:
+        return
+    rp.set_vertex_buffer(0, data.vertex_buffer)
+    rp.set_index_buffer(data.index_buffer, "uint32")
+    bound = None
+    for texset, mesh_id, first, count in data.draw_list:
+        if texture_group is not None and texset != bound:
+            rp.set_bind_group(texture_group, data.texture_set_bind_group(texset))
+            bound = texset
+        index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
+        rp.draw_indexed(index_count, count, first_index, base_vertex, first)
+    ctx.draw(len(data.draw_list))
+
+
 def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> None:
-    """Depth-only draw of every opaque object (the geometry vertex stage, no fragment stage)."""
+    """Depth-only draw of every opaque object (the material's vertex stage, no fragment stage)."""
     data = ctx.data
     bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
     pipe = render_pipeline(
-        gpu, "depth-only", "passes/geometry.wgsl", pipeline_layout(gpu, "geometry", [bgl]),
+        gpu, "depth-only", MATERIAL_SHADER, pipeline_layout(gpu, "depth-only", [bgl]),
         vertex_buffers=[MESH_VERTEX_LAYOUT], targets=(), fs=None, samples=samples,
         depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
     )
@@ -122,5 +146,5 @@ def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> No
     if data.instance_count:
         rp.set_pipeline(pipe)
         rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
-        draw_meshes(rp, data, ctx)
+        draw_meshes(rp, data, ctx, texture_group=None)
     rp.end()

@@ -13,8 +13,8 @@ from __future__ import annotations
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
-    MESH_VERTEX_LAYOUT, bind_group_layout, depth_prepass, draw_meshes, mesh_bind_group_layout, pipeline_layout,
-    render_pipeline, storage_entry, uniform_entry,
+    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, bind_group_layout, depth_prepass, draw_meshes, mesh_bind_group_layout,
+    pipeline_layout, render_pipeline, storage_entry, texture_set_layout, uniform_entry,
 )
 from .material import DEPTH_EQUAL, MSAAOptions
 
@@ -29,7 +29,7 @@ def forward_lights_layout(gpu):
 
 class ForwardPass(RenderPass):
     name = "forward"
-    shader = "materials/blinn.wgsl"
+    shader = MATERIAL_SHADER
     Options = MSAAOptions
     reads: dict = {}
 
@@ -46,7 +46,7 @@ class ForwardPass(RenderPass):
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
         lights_bgl = forward_lights_layout(gpu)
         pipe = render_pipeline(
-            gpu, "forward-blinn", self.shader, pipeline_layout(gpu, "forward", [bgl, lights_bgl]),
+            gpu, "forward", self.shader, pipeline_layout(gpu, "forward", [bgl, texture_set_layout(gpu), lights_bgl]),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)], depth=DEPTH_EQUAL,
             samples=s, fs="fs_forward",
         )
@@ -64,6 +64,6 @@ class ForwardPass(RenderPass):
         if data.instance_count:
             rp.set_pipeline(pipe)
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
-            rp.set_bind_group(1, data.forward_lights_bind_group(lights_bgl))
+            rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
             draw_meshes(rp, data, ctx)
         rp.end()

@@ -13,7 +13,10 @@ from __future__ import annotations
 
 from ..frame.base import RenderPass
 from ..frame.resources import Target
-from .common import MESH_VERTEX_LAYOUT, draw_meshes, mesh_bind_group_layout, pipeline_layout, render_pipeline
+from .common import (
+    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, draw_meshes, mesh_bind_group_layout, pipeline_layout, render_pipeline,
+    texture_set_layout,
+)
 
 DEPTH_WRITE = {"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}
 
@@ -28,7 +31,7 @@ def _depth_clear(view):
 
 class GeometryPass(RenderPass):
     name = "geometry"
-    shader = "passes/geometry.wgsl"
+    shader = MATERIAL_SHADER
     reads: dict = {}
     writes = (Target.of("geometry.depth"), Target.of("geometry.normals"))
 
@@ -36,8 +39,9 @@ class GeometryPass(RenderPass):
         gpu, data = ctx.gpu, ctx.data
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
         pipe = render_pipeline(
-            gpu, "geometry", self.shader, pipeline_layout(gpu, "geometry", [bgl]),
-            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(ctx.targets["geometry.normals"].format, None)], depth=DEPTH_WRITE,
+            gpu, "geometry", self.shader, pipeline_layout(gpu, "geometry", [bgl, texture_set_layout(gpu)]),
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(ctx.targets["geometry.normals"].format, None)],
+            depth=DEPTH_WRITE, fs="fs_geometry",
         )
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[_clear(ctx.view("geometry.normals"))],
                                    depth_stencil_attachment=_depth_clear(ctx.view("geometry.depth")))
@@ -50,17 +54,17 @@ class GeometryPass(RenderPass):
 
 class GBufferPass(RenderPass):
     name = "gbuffer"
-    shader = "materials/blinn.wgsl"
+    shader = MATERIAL_SHADER
     reads: dict = {}
     writes = (Target.of("geometry.depth"), Target.of("geometry.normals"), Target.of("deferred.albedo"),
-              Target.of("deferred.specular"))
-    COLOR = ("geometry.normals", "deferred.albedo", "deferred.specular")
+              Target.of("deferred.specular"), Target.of("deferred.emissive"))
+    COLOR = ("geometry.normals", "deferred.albedo", "deferred.specular", "deferred.emissive")
 
     def execute(self, ctx, encoder) -> None:
         gpu, data = ctx.gpu, ctx.data
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
         pipe = render_pipeline(
-            gpu, "gbuffer-blinn", self.shader, pipeline_layout(gpu, "geometry", [bgl]),
+            gpu, "gbuffer", self.shader, pipeline_layout(gpu, "geometry", [bgl, texture_set_layout(gpu)]),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(ctx.targets[n].format, None) for n in self.COLOR],
             depth=DEPTH_WRITE, fs="fs_gbuffer",
         )

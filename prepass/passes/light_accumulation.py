@@ -110,13 +110,14 @@ class DeferredShadePass(_ScreenSpaceLights):
     name = "shade"
     shader = "passes/deferred_shade.wgsl"
     reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint",
-             "deferred.albedo": "rgba16float", "deferred.specular": "rgba16float"}
+             "deferred.albedo": "rgba16float", "deferred.specular": "rgba16float",
+             "deferred.emissive": "rgba16float"}
     writes = (Target.of("deferred.hdr"),)
-    gbuffer_extra = ("deferred.albedo", "deferred.specular")
+    gbuffer_extra = ("deferred.albedo", "deferred.specular", "deferred.emissive")
 
     def execute(self, ctx, encoder) -> None:
         gpu, data = ctx.gpu, ctx.data
-        bgl = light_bind_group_layout(gpu, extra_textures=2)
+        bgl = light_bind_group_layout(gpu, extra_textures=len(self.gbuffer_extra))
         bg = data.background_exposed
         rp = self._begin(ctx, encoder, (float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
         # composition: ambient·albedo replaces the background on covered pixels (no blending)

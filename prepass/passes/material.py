@@ -22,8 +22,8 @@ from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
-    MESH_VERTEX_LAYOUT, depth_prepass, draw_meshes, mesh_bind_group_layout, pipeline_layout, render_pipeline,
-    texture_entry,
+    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, depth_prepass, draw_meshes, mesh_bind_group_layout, pipeline_layout,
+    render_pipeline, texture_entry, texture_set_layout,
 )
 
 MSAA_CHOICES = (1, 4)
@@ -41,7 +41,7 @@ class MSAAOptions:
 
 class MaterialPass(RenderPass):
     name = "material"
-    shader = "materials/blinn.wgsl"
+    shader = MATERIAL_SHADER
     Options = MSAAOptions
     reads = {"geometry.depth": "depth32float", "lights.buffer": "rgba16float"}
 
@@ -60,7 +60,7 @@ class MaterialPass(RenderPass):
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances-light",
                                      [texture_entry(2, wgpu.ShaderStage.FRAGMENT, "unfilterable-float")])
         pipe = render_pipeline(
-            gpu, "material-blinn", self.shader, pipeline_layout(gpu, "material", [bgl]),
+            gpu, "material", self.shader, pipeline_layout(gpu, "material", [bgl, texture_set_layout(gpu)]),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)], depth=DEPTH_EQUAL,
             samples=s, fs="fs_lpp",
         )

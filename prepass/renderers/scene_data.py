@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..frame.uniforms import pack_instances, pack_lights, pack_view
+from ..frame.uniforms import pack_instance_rows, pack_lights, pack_view
 from ..gpu.buffers import DynamicBuffer, static_buffer
+from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import build_draws
 
 LIGHT_KINDS = ("directional", "point", "spot")
@@ -69,6 +70,10 @@ class SceneData:
         self.mesh_ranges = np.zeros((0, 3), np.int64)
         self._volumes = {}
         self._bind_groups = {}
+        self._textures = {}  # id(Texture) → (Texture, GPUTexture, view) — the Texture kept alive
+        self._texset_groups = {}  # texture_key → (bind group, uniform buffer)
+        self.texture_sets = [None]
+        self._white = None
         self.instance_count = 0
         self.draw_list = []
         self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
@@ -94,7 +99,7 @@ class SceneData:
         icounts = np.array([len(i) for i in idx], np.int64)
         base_vertex = np.r_[0, np.cumsum(vcounts)[:-1]] if len(meshes) else np.zeros(0, np.int64)
         first_index = np.r_[0, np.cumsum(icounts)[:-1]] if len(meshes) else np.zeros(0, np.int64)
-        vdata = np.concatenate(verts) if verts else np.zeros((1, 12), np.float32)
+        vdata = np.concatenate(verts) if verts else np.zeros((1, VERTEX_FLOATS), np.float32)
         idata = np.concatenate(idx) if idx else np.zeros(3, np.uint32)
         for b in (self.vertex_buffer, self.index_buffer):
             if b is not None:
@@ -129,12 +134,15 @@ class SceneData:
         self.gpu.device.queue.write_buffer(
             self.view_buffer, 0,
             pack_view(view, proj, size, self.exposure, scene.ambient, scene.background, cam.near))
-        order, draws = build_draws(scene.mesh_ids)
+        # runs of equal (texture set, mesh) become one instanced draw each
+        n_meshes = max(len(scene.meshes), 1)
+        order, draws = build_draws(scene.texset_ids.astype(np.int64) * n_meshes + scene.mesh_ids)
         self.order = order
         self.instance_count = len(order)
-        self.draw_list = [tuple(int(x) for x in row) for row in draws]  # one row per distinct mesh
-        self.instances.write(pack_instances(scene.world[order], scene.albedo[order], scene.specular[order],
-                                            scene.power[order]))
+        self.draw_list = [(int(k) // n_meshes, int(k) % n_meshes, int(first), int(count))
+                          for k, first, count in draws]  # one row per distinct (texture set, mesh)
+        self.texture_sets = scene.texture_sets
+        self.instances.write(pack_instance_rows(scene.world[order], scene.material_rows[order]))
         if self.track_motion:
             prev = self._prev_world
             if prev is None or prev.shape != scene.world.shape:
@@ -185,6 +193,74 @@ class SceneData:
         entries = [{"binding": i, "resource": {"buffer": b, "offset": 0, "size": b.size}} for i, b in enumerate(bufs)]
         entries.append({"binding": 3, "resource": {"buffer": self.counts_buffer, "offset": 0, "size": 16}})
         return self._bind_group(key, layout, entries)
+
+    # -- material textures ---------------------------------------------------------------
+    def _gpu_texture(self, tex, srgb: bool):
+        """GPU copy of a prepass Texture (uploaded once, with a CPU-built mip chain)."""
+        import wgpu
+
+        key = (id(tex), srgb)
+        if key not in self._textures:
+            from ..assets.textures import mip_chain
+
+            levels = mip_chain(tex.image) if tex.mipmaps else [tex.image]
+            h, w = tex.image.shape[:2]
+            fmt = "rgba8unorm-srgb" if srgb else "rgba8unorm"
+            gt = self.gpu.device.create_texture(
+                label=tex.name, size=(w, h, 1), format=fmt, mip_level_count=len(levels),
+                usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST)
+            for lvl, img in enumerate(levels):
+                lh, lw = img.shape[:2]
+                self.gpu.device.queue.write_texture(
+                    {"texture": gt, "mip_level": lvl, "origin": (0, 0, 0)}, np.ascontiguousarray(img),
+                    {"offset": 0, "bytes_per_row": lw * 4, "rows_per_image": lh}, (lw, lh, 1))
+            self._textures[key] = (tex, gt, gt.create_view())
+        return self._textures[key][2]
+
+    def _white_view(self, srgb: bool):
+        from ..scene.materials import Texture
+
+        if self._white is None:
+            self._white = Texture(np.full((1, 1, 4), 255, np.uint8), mipmaps=False, name="white")
+        return self._gpu_texture(self._white, srgb)
+
+    def texture_set_bind_group(self, texset: int):
+        """Bind group (group 1) of texture set ``texset``: 0 is the untextured set (white textures)."""
+        import wgpu
+
+        from ..passes.common import texture_set_layout
+        from ..scene.materials import NORMAL_MAP_KINDS, TEXTURE_SLOTS
+
+        material = self.texture_sets[texset] if texset < len(self.texture_sets) else None
+        key = material.texture_key() if material is not None else None
+        if key in self._texset_groups:
+            return self._texset_groups[key][0]
+        srgb = {"base_color_texture": True, "emissive_texture": True}
+        views, samplers, uv_sets = [], [], []
+        for slot in TEXTURE_SLOTS:
+            ref = getattr(material, slot) if material is not None else None
+            if ref is None:
+                views.append(self._white_view(srgb.get(slot, False)))
+                samplers.append(self.gpu.caches.sampler(mag_filter="linear", min_filter="linear"))
+                uv_sets.append(0)
+                continue
+            t = ref.texture
+            views.append(self._gpu_texture(t, srgb.get(slot, False)))
+            samplers.append(self.gpu.caches.sampler(
+                address_mode_u=t.wrap_u, address_mode_v=t.wrap_v, mag_filter=t.mag_filter,
+                min_filter=t.min_filter, mipmap_filter="linear" if t.mipmaps else "nearest"))
+            uv_sets.append(ref.texcoord)
+        kind = 0
+        if material is not None and material.normal_texture is not None:
+            kind = 1 + NORMAL_MAP_KINDS[material.normal_map_kind]
+        u = np.array(uv_sets[:4] + [uv_sets[4], kind, 0, 0], np.uint32)
+        buf = self.gpu.device.create_buffer_with_data(data=u, usage=wgpu.BufferUsage.UNIFORM)
+        entries = [{"binding": i, "resource": v} for i, v in enumerate(views)]
+        entries += [{"binding": 5 + i, "resource": s} for i, s in enumerate(samplers)]
+        entries.append({"binding": 10, "resource": {"buffer": buf, "offset": 0, "size": buf.size}})
+        bg = self.gpu.device.create_bind_group(layout=texture_set_layout(self.gpu), entries=entries)
+        self._texset_groups[key] = (bg, buf)
+        return bg
 
     def texture_bind_group(self, layout, view):
         return self._bind_group(("texture", layout, view), layout, [{"binding": 0, "resource": view}])

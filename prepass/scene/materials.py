@@ -1,28 +1,117 @@
-"""Materials: the parameters of the shading model, stored per object in arrays.
+"""Materials: the parameters of the shading model, and the textures that modulate them.
 
-The foundation shading model is Blinn-Phong in physical units (DESIGN §1):
-radiance = ambient·albedo + Σ E·max(N·L,0)·(albedo/π + specular·(n+8)/(8π)·max(N·H,0)^n).
+Two models share one set of instance parameters, evaluated per pixel in
+``lib/material.wgsl``:
+
+``blinn`` (the foundation model, DESIGN §1)
+    radiance = ambient·albedo + Σ E·max(N·L,0)·(albedo/π + specular·(n+8)/(8π)·max(N·H,0)^n)
+``pbr`` (glTF metallic-roughness, mapped onto the same Blinn-Phong shading)
+    base = base_color · base_color_texture;  metallic = metallic · mr_texture.b;
+    roughness = roughness · mr_texture.g
+    albedo = base·(1 − metallic);  specular = mix(0.04, base, metallic);
+    power n = clamp(2/α² − 2, 1, 2048) with α = roughness² (the Blinn-Phong lobe whose
+    normal-distribution matches GGX of the same α at normal incidence, Walter et al. 2007 / Karis)
+
+Both may carry textures: base colour (sRGB), metallic-roughness (linear, B = metal, G = rough),
+a normal map (tangent space, or partial-derivative — see lib/normals.wgsl), occlusion (R,
+scales the ambient term) and emissive (sRGB). ``emissive`` is radiance *relative to the
+exposure*: 1.0 shows as display white whatever the camera's exposure (documented choice: glTF
+emissive values carry no physical unit).
+
+Scenes keep a table of materials; objects index it. Per frame the renderer gathers rows
+of the packed table (``material_table``) for the visible instances — numpy fancy indexing.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import ParameterError
 
-#: specular powers are clamped to this range (stored exactly in fp16 for integers ≤ 2048)
 MIN_POWER = 1.0
 MAX_POWER = 2048.0
+MODELS = {"blinn": 0, "pbr": 1}
+WRAPS = ("repeat", "mirror-repeat", "clamp-to-edge")
+FILTERS = ("linear", "nearest")
+NORMAL_MAP_KINDS = {"tangent": 0, "derivative": 1}
+
+#: packed floats per material (see lib/instance.wgsl struct Instance, fields after the matrices)
+MATERIAL_FLOATS = 16
 
 
-@dataclass
+@dataclass(eq=False)
+class Texture:
+    """An RGBA8 image with its sampler. ``image``: (H, W, 4) uint8, row 0 at the top
+    (glTF/PNG convention; uv (0,0) is the top-left texel)."""
+
+    image: np.ndarray
+    wrap_u: str = "repeat"
+    wrap_v: str = "repeat"
+    mag_filter: str = "linear"
+    min_filter: str = "linear"
+    mipmaps: bool = True
+    name: str = "texture"
+
+    def __post_init__(self):
+        img = np.asarray(self.image)
+        if img.ndim == 2:
+            img = np.repeat(img[..., None], 3, axis=2)
+        if img.ndim != 3 or img.shape[2] not in (1, 2, 3, 4) or img.shape[0] < 1 or img.shape[1] < 1:
+            raise ParameterError(f"texture {self.name!r}: image must be (H, W, C≤4), got shape {img.shape}")
+        if img.dtype != np.uint8:
+            if np.issubdtype(img.dtype, np.floating):
+                img = (np.clip(np.nan_to_num(img), 0, 1) * 255 + 0.5).astype(np.uint8)
+            else:
+                raise ParameterError(f"texture {self.name!r}: image must be uint8 or float in [0, 1]")
+        if img.shape[2] < 4:
+            pad = np.full(img.shape[:2] + (4 - img.shape[2],), 255, np.uint8)
+            if img.shape[2] == 1:
+                img = np.concatenate([img, img, img, pad[..., :1]], axis=2)
+            else:
+                img = np.concatenate([img, pad], axis=2)
+        self.image = np.ascontiguousarray(img)
+        for k in ("wrap_u", "wrap_v"):
+            if getattr(self, k) not in WRAPS:
+                raise ParameterError(f"texture {self.name!r}: {k} must be one of {WRAPS}")
+        for k in ("mag_filter", "min_filter"):
+            if getattr(self, k) not in FILTERS:
+                raise ParameterError(f"texture {self.name!r}: {k} must be one of {FILTERS}")
+
+
+@dataclass(eq=False)
+class TextureRef:
+    texture: Texture
+    texcoord: int = 0  # which UV set: 0 or 1
+
+    def __post_init__(self):
+        if self.texcoord not in (0, 1):
+            raise ParameterError(f"texture texcoord must be 0 or 1, got {self.texcoord!r}")
+
+
+TEXTURE_SLOTS = ("base_color_texture", "metallic_roughness_texture", "normal_texture", "occlusion_texture",
+                 "emissive_texture")
+
+
+@dataclass(eq=False)
 class Material:
-    albedo: tuple = (0.8, 0.8, 0.8)  # linear diffuse reflectance, each in [0, 1]
-    specular: tuple = (0.04, 0.04, 0.04)  # linear specular colour, each in [0, 1]
-    power: float = 32.0  # Blinn-Phong exponent n, in [1, 2048]
+    albedo: tuple = (0.8, 0.8, 0.8)  # blinn: linear diffuse reflectance; pbr: base colour
+    specular: tuple = (0.04, 0.04, 0.04)  # blinn: linear specular colour
+    power: float = 32.0  # blinn: exponent n in [1, 2048]
     model: str = "blinn"
+    metallic: float = 0.0  # pbr
+    roughness: float = 0.5  # pbr, perceptual roughness in [0, 1]
+    emissive: tuple = (0.0, 0.0, 0.0)  # relative to the exposure (1 = display white)
+    normal_scale: float = 1.0
+    normal_map_kind: str = "tangent"
+    occlusion_strength: float = 1.0
+    base_color_texture: TextureRef | None = None
+    metallic_roughness_texture: TextureRef | None = None
+    normal_texture: TextureRef | None = None
+    occlusion_texture: TextureRef | None = None
+    emissive_texture: TextureRef | None = None
+    name: str = "material"
 
     def __post_init__(self):
         self.albedo = _colour(self.albedo, "albedo")
@@ -31,8 +120,57 @@ class Material:
         if not (np.isfinite(p) and MIN_POWER <= p <= MAX_POWER):
             raise ParameterError(f"material power must be in [{MIN_POWER:g}, {MAX_POWER:g}], got {self.power!r}")
         self.power = p
-        if self.model != "blinn":
-            raise ParameterError(f"material model {self.model!r} is unknown; available: 'blinn'")
+        if self.model not in MODELS:
+            raise ParameterError(f"material model {self.model!r} is unknown; available: {', '.join(MODELS)}")
+        for k in ("metallic", "roughness", "occlusion_strength"):
+            v = float(getattr(self, k))
+            if not (np.isfinite(v) and 0.0 <= v <= 1.0):
+                raise ParameterError(f"material {k} must be in [0, 1], got {getattr(self, k)!r}")
+            setattr(self, k, v)
+        e = np.asarray(self.emissive, np.float64).reshape(-1)
+        if e.shape != (3,) or not np.isfinite(e).all() or (e < 0).any():
+            raise ParameterError(f"material emissive must be three numbers ≥ 0, got {self.emissive!r}")
+        self.emissive = tuple(float(x) for x in e)
+        if not np.isfinite(self.normal_scale):
+            raise ParameterError("material normal_scale must be finite")
+        if self.normal_map_kind not in NORMAL_MAP_KINDS:
+            raise ParameterError(f"material normal_map_kind must be one of {', '.join(NORMAL_MAP_KINDS)}")
+        for slot in TEXTURE_SLOTS:
+            v = getattr(self, slot)
+            if isinstance(v, Texture):
+                setattr(self, slot, TextureRef(v))
+            elif v is not None and not isinstance(v, TextureRef):
+                raise ParameterError(f"material {slot} must be a Texture or TextureRef, got {type(v).__name__}")
+
+    @property
+    def textured(self) -> bool:
+        return any(getattr(self, s) is not None for s in TEXTURE_SLOTS)
+
+    def texture_key(self) -> tuple:
+        """Identity of the texture set (materials with equal keys share one GPU bind group)."""
+        return tuple((id(r.texture), r.texcoord) if r is not None else None
+                     for r in (getattr(self, s) for s in TEXTURE_SLOTS)) + (self.normal_map_kind,)
+
+    def packed(self) -> np.ndarray:
+        """MATERIAL_FLOATS floats: albedo.rgb, metallic | specular.rgb, power |
+        model, roughness, normal_scale, occlusion_strength | emissive.rgb, 0."""
+        out = np.zeros(MATERIAL_FLOATS, np.float32)
+        out[0:3], out[3] = self.albedo, self.metallic
+        out[4:7], out[7] = self.specular, self.power
+        out[8:12] = (MODELS[self.model], self.roughness, self.normal_scale, self.occlusion_strength)
+        out[12:15] = self.emissive
+        return out
+
+
+def pbr_to_blinn(base, metallic, roughness):
+    """numpy mirror of the pbr mapping in lib/material.wgsl → (albedo, specular, power)."""
+    base = np.asarray(base, np.float64)
+    m = np.asarray(metallic, np.float64)[..., None]
+    alpha = np.asarray(roughness, np.float64) ** 2
+    albedo = base * (1 - m)
+    specular = 0.04 * (1 - m) + base * m
+    power = np.clip(2.0 / np.maximum(alpha * alpha, 1e-8) - 2.0, MIN_POWER, MAX_POWER)
+    return albedo, specular, power
 
 
 def _colour(value, name) -> tuple:

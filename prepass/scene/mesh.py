@@ -14,8 +14,8 @@ import numpy as np
 
 from ..errors import PrepassError
 
-#: interleaved GPU vertex layout: position(3) normal(3) uv(2) tangent(4) = 12 floats
-VERTEX_FLOATS = 12
+#: interleaved GPU vertex layout: position(3) normal(3) uv(2) tangent(4) uv1(2) = 14 floats
+VERTEX_FLOATS = 14
 VERTEX_STRIDE = VERTEX_FLOATS * 4
 
 
@@ -27,6 +27,7 @@ class Mesh:
     tangents: np.ndarray  # (V, 4) float32: xyz + handedness (±1)
     indices: np.ndarray  # (T*3,) uint32
     name: str = "mesh"
+    uv1: np.ndarray | None = None  # (V, 2) float32 second UV set (glTF TEXCOORD_1); defaults to uvs
     _bounds: tuple | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
@@ -36,7 +37,9 @@ class Mesh:
         self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(-1, 2)
         self.tangents = np.ascontiguousarray(self.tangents, dtype=np.float32).reshape(-1, 4)
         self.indices = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1)
-        for attr in ("normals", "uvs", "tangents"):
+        if self.uv1 is not None:
+            self.uv1 = np.ascontiguousarray(self.uv1, dtype=np.float32).reshape(-1, 2)
+        for attr in ("normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()):
             if len(getattr(self, attr)) != n:
                 raise PrepassError(
                     f"mesh {self.name!r}: {attr} has {len(getattr(self, attr))} rows, positions has {n}"
@@ -56,15 +59,16 @@ class Mesh:
 
     def validate_finite(self) -> None:
         """Raise if any attribute holds NaN or inf (nothing non-finite may reach a buffer)."""
-        for attr in ("positions", "normals", "uvs", "tangents"):
+        for attr in ("positions", "normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()):
             if not np.isfinite(getattr(self, attr)).all():
                 raise PrepassError(f"mesh {self.name!r}: {attr} contains NaN or inf")
 
     def interleaved(self) -> np.ndarray:
-        """(V, 12) float32 array in the GPU vertex layout (see VERTEX_STRIDE)."""
+        """(V, 14) float32 array in the GPU vertex layout (see VERTEX_STRIDE)."""
         self.validate_finite()
+        uv1 = self.uvs if self.uv1 is None else self.uv1
         return np.ascontiguousarray(
-            np.concatenate([self.positions, self.normals, self.uvs, self.tangents], axis=1), dtype=np.float32
+            np.concatenate([self.positions, self.normals, self.uvs, self.tangents, uv1], axis=1), dtype=np.float32
         )
 
     @property

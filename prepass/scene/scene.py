@@ -1,8 +1,12 @@
 """Scene: objects, lights and camera, held in numpy arrays (DESIGN §3).
 
-Objects are rows: ``mesh_id`` (index into ``meshes``), a 4×4 world matrix,
-and material columns (albedo, specular, power). Nothing per frame loops over
-objects in Python: renderers pack these arrays into one instance buffer.
+Objects are rows: ``mesh_id`` (index into ``meshes``), a 4×4 world matrix, a
+packed material row (``material_rows``, see scene/materials.py: albedo,
+specular, power, model, roughness, …; per-object overridable) and
+``texset_id`` (index into ``texture_sets``: the textured materials; 0 is the
+untextured set). Nothing per frame loops over objects in Python: renderers
+pack these arrays into one instance buffer and draw runs of equal
+(texture set, mesh) instanced.
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ import numpy as np
 from ..errors import ParameterError
 from .camera import Camera
 from .lights import LightSet
-from .materials import Material
+from .materials import MATERIAL_FLOATS, Material
 from .mesh import Mesh
 
 
@@ -47,9 +51,32 @@ class Scene:
         self._mesh_index: dict[int, int] = {}
         self.mesh_ids = np.zeros(0, np.int32)
         self.world = np.zeros((0, 4, 4), np.float64)
-        self.albedo = np.zeros((0, 3), np.float64)
-        self.specular = np.zeros((0, 3), np.float64)
-        self.power = np.zeros(0, np.float64)
+        self.material_rows = np.zeros((0, MATERIAL_FLOATS), np.float32)
+        self.texset_ids = np.zeros(0, np.int32)
+        self.texture_sets: list[Material | None] = [None]  # 0: untextured
+        self._texset_index: dict = {}
+
+    # per-object material columns (views into material_rows)
+    @property
+    def albedo(self) -> np.ndarray:
+        return self.material_rows[:, 0:3]
+
+    @property
+    def specular(self) -> np.ndarray:
+        return self.material_rows[:, 4:7]
+
+    @property
+    def power(self) -> np.ndarray:
+        return self.material_rows[:, 7]
+
+    def texset_id(self, material: Material) -> int:
+        if not material.textured:
+            return 0
+        key = material.texture_key()
+        if key not in self._texset_index:
+            self._texset_index[key] = len(self.texture_sets)
+            self.texture_sets.append(material)
+        return self._texset_index[key]
 
     @property
     def exposure(self) -> float:
@@ -83,16 +110,22 @@ class Scene:
             raise ParameterError("object world matrices must be finite")
         n = len(world)
         material = material or Material()
-        alb = np.broadcast_to(np.asarray(material.albedo if albedo is None else albedo, np.float64), (n, 3))
-        spe = np.broadcast_to(np.asarray(material.specular if specular is None else specular, np.float64), (n, 3))
-        pw = np.broadcast_to(np.asarray(material.power if power is None else power, np.float64), (n,))
+        rows = np.repeat(material.packed()[None], n, axis=0)
+        for sl, v, width, name in ((slice(0, 3), albedo, 3, "albedo"), (slice(4, 7), specular, 3, "specular"),
+                                   (slice(7, 8), power, 1, "power")):
+            if v is not None:
+                v = np.asarray(v, np.float64).reshape(-1, width) if width > 1 else np.asarray(v, np.float64).reshape(-1, 1)
+                if len(v) not in (1, n) or not np.isfinite(v).all():
+                    raise ParameterError(f"{name} must be finite with one row or {n} rows")
+                rows[:, sl] = v
+        if power is not None and not ((rows[:, 7] >= 1) & (rows[:, 7] <= 2048)).all():
+            raise ParameterError("power must be in [1, 2048]")
         mid = self.mesh_id(mesh)
         start = self.object_count
         self.mesh_ids = np.concatenate([self.mesh_ids, np.full(n, mid, np.int32)])
         self.world = np.concatenate([self.world, world])
-        self.albedo = np.concatenate([self.albedo, alb])
-        self.specular = np.concatenate([self.specular, spe])
-        self.power = np.concatenate([self.power, pw])
+        self.material_rows = np.concatenate([self.material_rows, rows])
+        self.texset_ids = np.concatenate([self.texset_ids, np.full(n, self.texset_id(material), np.int32)])
         return np.arange(start, start + n)
 
 

@@ -45,6 +45,24 @@ fn decode_power(q: u32) -> f32 {
     return f32(q) / 16.0;
 }
 
+// Partial-derivative normal maps: a tangent-space normal n is stored as the slopes
+// (−nx/nz, −ny/nz) of the height field it comes from; rebuilding is normalize(−dx, −dy, 1)…
+// with the stored d = (−nx/nz, −ny/nz) that gives back n. Derivative maps blend by addition
+// (detail maps) and need no renormalisation before filtering.
+fn tangent_to_derivative(n: vec3f) -> vec2f {
+    let nz = max(n.z, 1e-4);  // a normal in the tangent plane has unbounded slope: clamped
+    return -n.xy / nz;
+}
+
+fn derivative_to_tangent(d: vec2f) -> vec3f {
+    return normalize(vec3f(-d.x, -d.y, 1.0));
+}
+
+// Normal of a height field h(x, y) from its central differences dh/dx, dh/dy (same units).
+fn height_to_normal(dhdx: f32, dhdy: f32) -> vec3f {
+    return normalize(vec3f(-dhdx, -dhdy, 1.0));
+}
+
 // normalize() that returns `fallback` for (near-)zero vectors instead of NaN.
 fn safe_normalize(v: vec3f, fallback: vec3f) -> vec3f {
     let l2 = dot(v, v);

@@ -1,12 +1,14 @@
 // passes/deferred_shade.wgsl — classic deferred shading: the same light volumes as the Light
 // Pre-Pass (passes/light_common.wgsl), but each light evaluates the whole Blinn-Phong model
 // from the fat G-buffer and adds outgoing radiance into the HDR target. fs_ambient writes
-// ambient·albedo over the background clear on covered pixels (no blending), before the lights.
+// ambient·ao·albedo + emissive over the background clear on covered pixels (no blending),
+// before the lights.
 
 #include "passes/light_common.wgsl"
 
 @group(0) @binding(4) var t_albedo: texture_2d<f32>;
 @group(0) @binding(5) var t_specular: texture_2d<f32>;
+@group(0) @binding(6) var t_emissive: texture_2d<f32>;
 
 fn shade(frag: vec4f, inc: Incident, s: Surface) -> vec4f {
     let px = vec2i(frag.xy);
@@ -17,8 +19,10 @@ fn shade(frag: vec4f, inc: Incident, s: Surface) -> vec4f {
 
 @fragment
 fn fs_ambient(in: LightVsOut) -> @location(0) vec4f {
-    let albedo = textureLoad(t_albedo, vec2i(in.clip.xy), 0).rgb;
-    return vec4f(u_view.ambient.rgb * albedo, 1.0);
+    let px = vec2i(in.clip.xy);
+    let albedo_ao = textureLoad(t_albedo, px, 0);
+    let emissive = textureLoad(t_emissive, px, 0).rgb;
+    return vec4f(u_view.ambient.rgb * albedo_ao.a * albedo_ao.rgb + emissive, 1.0);
 }
 
 @fragment

@@ -1,0 +1,62 @@
+// lib/material.wgsl — from material parameters and texture samples to the shading inputs
+// (albedo, specular colour, Blinn-Phong power, ambient occlusion, emission). Pure functions.
+//
+// pbr (glTF metallic-roughness) is mapped onto the Blinn-Phong model of lib/lighting.wgsl:
+//   albedo = base·(1 − metallic), specular = mix(0.04, base, metallic),
+//   n = clamp(2/α² − 2, 1, 2048), α = roughness²  (numpy mirror: scene/materials.py pbr_to_blinn)
+
+const MODEL_BLINN: f32 = 0.0;
+const MODEL_PBR: f32 = 1.0;
+
+struct ShadingInputs {
+    albedo: vec3f,
+    specular: vec3f,
+    power: f32,
+    occlusion: f32,   // multiplies the ambient term
+    emissive: vec3f,  // relative to the exposure
+};
+
+fn pbr_power(roughness: f32) -> f32 {
+    let a = roughness * roughness;
+    return clamp(2.0 / max(a * a, 1e-8) - 2.0, 1.0, 2048.0);
+}
+
+// albedo/specular/params/emissive: the instance's material row; base_tex (rgba, linear),
+// mr_tex (metallic in b, roughness in g), occ_tex (r), emissive_tex (rgb, linear): texture
+// samples, white where the material has no texture.
+fn shading_inputs(albedo: vec4f, specular: vec4f, params: vec4f, emissive: vec4f,
+                  base_tex: vec4f, mr_tex: vec4f, occ_tex: vec4f, emissive_tex: vec4f) -> ShadingInputs {
+    var s: ShadingInputs;
+    let base = albedo.rgb * base_tex.rgb;
+    if (params.x == MODEL_PBR) {
+        let metallic = clamp(albedo.a * mr_tex.b, 0.0, 1.0);
+        let roughness = clamp(params.y * mr_tex.g, 0.0, 1.0);
+        s.albedo = base * (1.0 - metallic);
+        s.specular = mix(vec3f(0.04), base, metallic);
+        s.power = pbr_power(roughness);
+    } else {
+        s.albedo = base;
+        s.specular = specular.rgb;
+        s.power = specular.a;
+    }
+    s.occlusion = mix(1.0, occ_tex.r, params.w);
+    s.emissive = emissive.rgb * emissive_tex.rgb;
+    return s;
+}
+
+// Tangent-space normal mapping: `sample` is the texture's rgb in [0, 1]; xy scaled by `scale`
+// (glTF normalTexture.scale). n, t are unit; `sign` is the bitangent handedness (tangent.w).
+fn perturb_normal_tangent(n: vec3f, t: vec3f, sign: f32, sample: vec3f, scale: f32) -> vec3f {
+    var ts = sample * 2.0 - 1.0;
+    ts = vec3f(ts.xy * scale, ts.z);
+    let tt = t - n * dot(n, t);
+    let tl = length(tt);
+    if (tl < 1e-8) {
+        return n;  // degenerate tangent frame: keep the geometric normal
+    }
+    let tn = tt / tl;
+    let b = cross(n, tn) * sign;
+    let m = tn * ts.x + b * ts.y + n * ts.z;
+    let ml = length(m);
+    return select(n, m / ml, ml > 1e-12);
+}

@@ -1,0 +1,176 @@
+// materials/standard.wgsl — the standard material (Blinn-Phong and glTF metallic-roughness mapped
+// onto it, lib/material.wgsl), with an entry point per technique:
+//   vs_main     the shared vertex transform (also the depth-only pass of every renderer);
+//   fs_geometry Light Pre-Pass geometry pass: 16-bit octahedral view normal + power (rgba16uint);
+//   fs_lpp      Light Pre-Pass material pass: reads the light buffer at its pixel and resolves
+//               ambient·ao·albedo + albedo/π·L.rgb + specular·(n+8)/(8π)·L.a·chroma(L.rgb) + emissive;
+//   fs_forward  forward: loops over every light of every type (storage buffers, counts in a
+//               uniform — no fixed light count, no recompilation when the count changes);
+//   fs_gbuffer  classic deferred: writes the fat G-buffer (normal+power, albedo+ao, specular).
+// Radiance is pre-exposed (× exposure); emissive is already relative to the exposure.
+// The vertex stage is the same in every pass (@invariant), so depth `equal` tests hit exactly.
+
+#include "lib/view.wgsl"
+#include "lib/normals.wgsl"
+#include "lib/instance.wgsl"
+#include "lib/lights.wgsl"
+#include "lib/material.wgsl"
+
+@group(0) @binding(0) var<uniform> u_view: View;
+@group(0) @binding(1) var<storage, read> instances: array<Instance>;
+@group(0) @binding(2) var t_light: texture_2d<f32>;  // fs_lpp only
+
+// group 1: the material's texture set (white 1×1 textures where the material has none)
+struct TextureSet {
+    uv_sets: vec4u,  // texcoord set of base colour, metallic-roughness, normal, occlusion
+    extra: vec4u,    // emissive texcoord set, normal map kind (0 none, 1 tangent, 2 derivative)
+};
+@group(1) @binding(0) var t_base: texture_2d<f32>;
+@group(1) @binding(1) var t_mr: texture_2d<f32>;
+@group(1) @binding(2) var t_normal: texture_2d<f32>;
+@group(1) @binding(3) var t_occlusion: texture_2d<f32>;
+@group(1) @binding(4) var t_emissive: texture_2d<f32>;
+@group(1) @binding(5) var s_base: sampler;
+@group(1) @binding(6) var s_mr: sampler;
+@group(1) @binding(7) var s_normal: sampler;
+@group(1) @binding(8) var s_occlusion: sampler;
+@group(1) @binding(9) var s_emissive: sampler;
+@group(1) @binding(10) var<uniform> u_texset: TextureSet;
+
+// group 2: forward only
+struct LightCounts {
+    directional: u32,
+    point: u32,
+    spot: u32,
+    pad: u32,
+};
+@group(2) @binding(0) var<storage, read> directional_lights: array<Light>;
+@group(2) @binding(1) var<storage, read> point_lights: array<Light>;
+@group(2) @binding(2) var<storage, read> spot_lights: array<Light>;
+@group(2) @binding(3) var<uniform> light_counts: LightCounts;
+
+// derivative normal maps store d = (−nx/nz, −ny/nz) as rg = d / (2·DERIVATIVE_RANGE) + 0.5
+const DERIVATIVE_RANGE: f32 = 4.0;
+
+struct VsOut {
+    @builtin(position) @invariant clip: vec4f,
+    @location(0) view_normal: vec3f,
+    @location(1) view_tangent: vec4f,
+    @location(2) uv0: vec2f,
+    @location(3) uv1: vec2f,
+    @location(4) @interpolate(flat) instance: u32,
+};
+
+@vertex
+fn vs_main(v: VertexIn, @builtin(instance_index) ii: u32) -> VsOut {
+    let inst = instances[ii];
+    let world = instance_world_position(inst, v.position);
+    var out: VsOut;
+    out.clip = u_view.view_proj * world;
+    out.view_normal = (u_view.view * vec4f(instance_world_normal(inst, v.normal), 0.0)).xyz;
+    out.view_tangent = vec4f((u_view.view * vec4f(instance_world_tangent(inst, v.tangent.xyz), 0.0)).xyz,
+                             v.tangent.w);
+    out.uv0 = v.uv;
+    out.uv1 = v.uv1;
+    out.instance = ii;
+    return out;
+}
+
+fn pick_uv(in: VsOut, uv_set: u32) -> vec2f {
+    return select(in.uv0, in.uv1, uv_set == 1u);
+}
+
+struct Surface {
+    normal: vec3f,  // view space, unit, normal-mapped
+    shading: ShadingInputs,
+};
+
+fn surface(in: VsOut, front: bool) -> Surface {
+    let inst = instances[in.instance];
+    // every texture is sampled unconditionally (uniform control flow for implicit derivatives)
+    let base = textureSample(t_base, s_base, pick_uv(in, u_texset.uv_sets.x));
+    let mr = textureSample(t_mr, s_mr, pick_uv(in, u_texset.uv_sets.y));
+    let nmap = textureSample(t_normal, s_normal, pick_uv(in, u_texset.uv_sets.z)).rgb;
+    let occ = textureSample(t_occlusion, s_occlusion, pick_uv(in, u_texset.uv_sets.w));
+    let emi = textureSample(t_emissive, s_emissive, pick_uv(in, u_texset.extra.x));
+    var s: Surface;
+    s.shading = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, base, mr, occ, emi);
+    var n = safe_normalize(in.view_normal, vec3f(0.0, 0.0, 1.0));
+    var t = in.view_tangent.xyz;
+    if (!front) {
+        n = -n;
+    }
+    let kind = u_texset.extra.y;
+    if (kind == 1u) {
+        n = perturb_normal_tangent(n, safe_normalize(t, vec3f(1.0, 0.0, 0.0)), in.view_tangent.w, nmap,
+                                   inst.params.z);
+    } else if (kind == 2u) {
+        let d = (nmap.xy - 0.5) * (2.0 * DERIVATIVE_RANGE) * inst.params.z;
+        let ts = derivative_to_tangent(d);
+        n = perturb_normal_tangent(n, safe_normalize(t, vec3f(1.0, 0.0, 0.0)), in.view_tangent.w,
+                                   ts * 0.5 + 0.5, 1.0);
+    }
+    s.normal = n;
+    return s;
+}
+
+// Shading position rebuilt from this fragment's depth exactly as the screen-space light passes
+// rebuild it from the depth buffer, so the renderers differ only in what they store.
+fn shading_position(in: VsOut) -> vec3f {
+    return view_position_from_depth(in.clip.xy * u_view.viewport.zw, in.clip.z, u_view.inv_proj);
+}
+
+@fragment
+fn fs_geometry(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4u {
+    let s = surface(in, front);
+    return vec4u(oct_encode_u16(s.normal), encode_power(s.shading.power), 1u);
+}
+
+@fragment
+fn fs_lpp(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    let s = surface(in, front).shading;
+    let light = textureLoad(t_light, vec2i(in.clip.xy), 0);
+    let radiance = lpp_blinn_phong(light, u_view.ambient.rgb * s.occlusion, s.albedo, s.specular, s.power);
+    return vec4f(radiance + s.emissive, 1.0);
+}
+
+@fragment
+fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    let sf = surface(in, front);
+    let s = sf.shading;
+    let n = sf.normal;
+    let p = shading_position(in);
+    let v = safe_normalize(-p, vec3f(0.0, 0.0, 1.0));
+    var c = u_view.ambient.rgb * s.occlusion * s.albedo + s.emissive;
+    for (var i = 0u; i < light_counts.directional; i++) {
+        let inc = incident_directional(directional_lights[i]);
+        c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
+    }
+    for (var i = 0u; i < light_counts.point; i++) {
+        let inc = incident_point(point_lights[i], p);
+        c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
+    }
+    for (var i = 0u; i < light_counts.spot; i++) {
+        let inc = incident_spot(spot_lights[i], p);
+        c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
+    }
+    return vec4f(c, 1.0);
+}
+
+struct GBuffer {
+    @location(0) normals: vec4u,   // as geometry.normals: oct normal (rg), power (b), covered (a)
+    @location(1) albedo: vec4f,    // linear albedo (rgb), ambient occlusion (a)
+    @location(2) specular: vec4f,  // linear specular colour (rgb)
+    @location(3) emissive: vec4f,  // emissive (rgb), relative to the exposure
+};
+
+@fragment
+fn fs_gbuffer(in: VsOut, @builtin(front_facing) front: bool) -> GBuffer {
+    let sf = surface(in, front);
+    var g: GBuffer;
+    g.normals = vec4u(oct_encode_u16(sf.normal), encode_power(sf.shading.power), 1u);
+    g.albedo = vec4f(sf.shading.albedo, sf.shading.occlusion);
+    g.specular = vec4f(sf.shading.specular, 1.0);
+    g.emissive = vec4f(sf.shading.emissive, 1.0);
+    return g;
+}

@@ -1,0 +1,151 @@
+"""Materials: textures, the glTF metallic-roughness mapping and normal maps, against numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.geometry import plane, uv_sphere
+from prepass.renderers import create_renderer
+from prepass.scene import Camera, Material, Scene
+from prepass.scene.materials import Texture, TextureRef, pbr_to_blinn
+
+SIZE = (96, 96)
+
+
+def srgb_to_linear(c):
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def facing_plane_scene(material: Material, ambient=(1.0, 1.0, 1.0)) -> Scene:
+    """A 2×2 plane filling the view, seen straight on from +Y (uv (0,0) at the top-left)."""
+    scene = Scene(ambient=ambient, ev100=0.0)
+    scene.camera = Camera(position=(0, 4, 0), target=(0, 0, 0), up=(0, 0, -1), fov_deg=30)
+    scene.add(plane((2, 2)), material)
+    return scene
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+def test_base_colour_texture_is_srgb_decoded_and_applied(gpu, renderer):
+    checker = np.zeros((4, 4, 4), np.uint8)
+    colours = np.array([[255, 64, 0, 255], [16, 128, 255, 255]], np.uint8)
+    checker[:] = colours[(np.add.outer(np.arange(4), np.arange(4)) % 2)]
+    tex = Texture(checker, mag_filter="nearest", min_filter="nearest", mipmaps=False)
+    albedo = (0.5, 0.8, 1.0)
+    scene = facing_plane_scene(Material(albedo=albedo, base_color_texture=tex))
+    res = create_renderer(renderer, gpu).render(scene, SIZE, ("hdr",))
+    hdr = res["hdr"]
+    expected = np.asarray(albedo) * srgb_to_linear(colours[:, :3] / 255.0)  # ambient 1 × albedo × texel
+    centre = hdr[SIZE[1] // 2 - 20: SIZE[1] // 2 + 20, SIZE[0] // 2 - 20: SIZE[0] // 2 + 20].reshape(-1, 3)
+    d = np.abs(centre[:, None, :] - expected[None]).max(-1).min(-1)
+    assert d.max() < 2e-3 * expected.max(), d.max()
+    # both colours appear, in a checker pattern
+    nearest = np.abs(centre[:, None, :] - expected[None]).max(-1).argmin(-1)
+    assert 0.3 < nearest.mean() < 0.7
+
+
+def test_pbr_material_equals_its_blinn_phong_mapping(gpu):
+    base, metallic, roughness = np.array([0.9, 0.6, 0.2]), 0.7, 0.35
+    albedo, specular, power = pbr_to_blinn(base, metallic, roughness)
+
+    def scene_with(mat):
+        s = Scene(ambient=(0.05, 0.05, 0.05), ev100=0.0)
+        s.camera = Camera(position=(0, 0.5, 3.5), target=(0, 0, 0), fov_deg=40)
+        s.add(uv_sphere(1.0, (64, 32)), mat)
+        s.lights.add_directional((-0.3, -0.5, -1.0), (1, 1, 1), 3.0)
+        s.lights.add_points((1.2, 1.0, 1.5), (1.0, 0.8, 0.6), 4.0, 5.0)
+        return s
+
+    pbr = Material(albedo=tuple(base), model="pbr", metallic=metallic, roughness=roughness)
+    blinn = Material(albedo=tuple(albedo), specular=tuple(specular), power=float(power))
+    for name in ("lightprepass", "forward"):
+        r = create_renderer(name, gpu)
+        a = r.render(scene_with(pbr), SIZE, ("hdr",))
+        b = r.render(scene_with(blinn), SIZE, ("hdr",))
+        err = np.abs(a["hdr"] - b["hdr"]).max() * a.exposure
+        assert err < 1e-3, f"{name}: pbr vs mapped blinn differ by {err}"
+        assert a["hdr"].max() > 0.1
+
+
+def test_metallic_roughness_texture_drives_power_per_pixel(gpu):
+    """Left texel rough (g=255), right texel smooth (g=26), metallic 0 / 1 in b: each half of the
+    plane renders exactly like a plain material with that roughness and metalness."""
+    mr = np.zeros((1, 2, 4), np.uint8)
+    mr[..., 3] = 255
+    mr[0, 0, 1], mr[0, 1, 1] = 255, 26  # roughness in G
+    mr[0, 0, 2], mr[0, 1, 2] = 0, 255  # metallic in B
+    tex = Texture(mr, mag_filter="nearest", min_filter="nearest", mipmaps=False)
+    base = (0.8, 0.5, 0.3)
+
+    def render(mat):
+        scene = facing_plane_scene(mat, ambient=(0.02, 0.02, 0.02))
+        scene.lights.add_directional((0.1, -1, 0.05), (1, 1, 1), 2.0)
+        scene.lights.add_points((0.3, 0.6, 0.2), (1, 1, 1), 0.5, 3.0)
+        return create_renderer("lightprepass", gpu).render(scene, SIZE, ("hdr",))["hdr"]
+
+    textured = render(Material(albedo=base, model="pbr", metallic=1.0, roughness=1.0, metallic_roughness_texture=tex))
+    rough = render(Material(albedo=base, model="pbr", metallic=0.0, roughness=1.0))
+    smooth = render(Material(albedo=base, model="pbr", metallic=1.0, roughness=26 / 255))
+    h, w = SIZE[1], SIZE[0]
+    rows = slice(h // 2 - 25, h // 2 + 25)
+    left, right = slice(w // 2 - 30, w // 2 - 3), slice(w // 2 + 3, w // 2 + 30)
+    assert np.abs(textured[rows, left] - rough[rows, left]).max() < 2e-3 * rough.max()
+    assert np.abs(textured[rows, right] - smooth[rows, right]).max() < 2e-3 * smooth.max()
+    assert np.abs(rough[rows, right] - smooth[rows, right]).max() > 0.05 * smooth.max()  # the texture matters
+
+
+def _tilted_normal_map(nx: float) -> np.ndarray:
+    n = np.array([nx, 0.0, np.sqrt(1 - nx * nx)])
+    img = np.zeros((2, 2, 4), np.uint8)
+    img[..., :3] = np.round((n * 0.5 + 0.5) * 255).astype(np.uint8)
+    img[..., 3] = 255
+    return img, (img[0, 0, :3] / 255.0) * 2 - 1
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+def test_tangent_space_normal_map_tilts_the_normal(gpu, renderer):
+    """A constant tangent-space normal on the plane: N·L of a light from the side follows the map.
+    plane(): tangent = +X (u), bitangent from the handedness, normal +Y."""
+    img, n_ts = _tilted_normal_map(0.5)
+    mat = Material(albedo=(1.0, 1.0, 1.0), specular=(0, 0, 0), power=1.0,
+                   normal_texture=Texture(img, mag_filter="nearest", min_filter="nearest", mipmaps=False))
+    scene = facing_plane_scene(mat, ambient=(0, 0, 0))
+    ldir = np.array([-1.0, -1.0, 0.0]) / np.sqrt(2)  # light travels towards −X, down
+    scene.lights.add_directional(ldir, (1, 1, 1), 1.0)
+    res = create_renderer(renderer, gpu).render(scene, SIZE, ("hdr",))
+    n_world = n_ts / np.linalg.norm(n_ts)
+    n_world = np.array([n_world[0], n_world[2], -n_world[1]])  # tangent X, normal Y, bitangent −Z
+    expected = max(float(n_world @ -ldir), 0.0) / np.pi
+    flat = max(float(np.array([0, 1, 0]) @ -ldir), 0.0) / np.pi
+    got = res["hdr"][SIZE[1] // 2 - 10: SIZE[1] // 2 + 10, SIZE[0] // 2 - 10: SIZE[0] // 2 + 10, 0]
+    assert abs(expected - flat) > 0.05  # the map matters
+    assert np.abs(got - expected).max() < 2e-3, (got.mean(), expected, flat)
+
+
+def test_emissive_and_occlusion(gpu):
+    occ = np.full((1, 1, 4), 255, np.uint8)
+    occ[..., 0] = 128
+    mat = Material(albedo=(0.5, 0.5, 0.5), emissive=(0.25, 0.0, 0.0),
+                   occlusion_texture=Texture(occ, mipmaps=False), occlusion_strength=1.0)
+    scene = facing_plane_scene(mat, ambient=(1.0, 1.0, 1.0))
+    for name in ("lightprepass", "forward", "deferred"):
+        res = create_renderer(name, gpu).render(scene, SIZE, ("hdr",))
+        px = res["hdr"][SIZE[1] // 2, SIZE[0] // 2]
+        ambient = 0.5 * 128 / 255
+        expected = np.array([ambient + 0.25 / res.exposure, ambient, ambient])
+        assert np.abs(px - expected).max() < 2e-3 * expected.max(), (name, px, expected)
+
+
+def test_texture_sets_batch_draws(gpu):
+    """Untextured materials of any colour share one draw per mesh; textured ones split by texture set."""
+    scene = Scene()
+    mesh = uv_sphere(0.3, (8, 4))
+    for i in range(5):
+        scene.add(mesh, Material(albedo=(0.1 * i, 0.2, 0.3)), position=(i, 0, -5))
+    tex = Texture(np.full((2, 2, 4), 200, np.uint8))
+    scene.add(mesh, Material(base_color_texture=tex), position=(0, 1, -5))
+    scene.add(mesh, Material(base_color_texture=TextureRef(tex)), position=(1, 1, -5))
+    r = create_renderer("lightprepass", gpu)
+    res = r.render(scene, (32, 32))
+    assert len(r.data.draw_list) == 2  # (untextured, sphere) and (textured, sphere)
