@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, PrepassError
+from .errors import ParameterError
 
 # -- constants ---------------------------------------------------------------------------------
 DEFAULT_SIZE = (1280, 720)
@@ -295,7 +295,6 @@ def sphere_screen_pixels(centres_view: np.ndarray, radii: np.ndarray, proj: np.n
     w, h = int(size[0]), int(size[1])
     near = proj[2, 3]  # infinite reverse-Z: z_clip = near
     depth = -c[:, 2]  # distance in front of the eye along the view axis
-    out = np.zeros(len(c))
     spans = []
     for axis, extent in ((0, w), (1, h)):
         u = c[:, axis]
@@ -552,7 +551,7 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
 
 
 def _progress(rec) -> str:
-    who = rec["renderer"] + (f" (peer)" if rec["peer"] else "")
+    who = rec["renderer"] + (" (peer)" if rec["peer"] else "")
     if rec["median_ms"] is None:
         return f"  {rec['scene']} n={rec['n']} {who}: FAILED: {(rec['extra'] or {}).get('error')}"
     return f"  {rec['scene']} n={rec['n']} {who}: {rec['median_ms']:.1f} ms"
@@ -664,6 +663,12 @@ def write_plot(records: list[dict], path, title: str | None = None) -> bool:
             continue
         label = r["renderer"] if r["peer"] is None else f"{r['peer']} (peer)"
         series.setdefault(label, []).append(r)
+    for label in list(series):  # say so where a peer shaded fewer lights than the scene has
+        rs = series[label]
+        used = [((r.get("extra") or {}).get("lights_used"), (r.get("extra") or {}).get("lights")) for r in rs]
+        caps = {max(u.values()) for u, full in used if u and full and u != full}
+        if caps:
+            series[f"{label}, shades ≤ {max(caps)} lights/type"] = series.pop(label)
     scenes = sorted({r["scene"] for r in records})
     fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=110)
     for label, rs in series.items():
@@ -673,11 +678,11 @@ def write_plot(records: list[dict], path, title: str | None = None) -> bool:
         err = [[r["median_ms"] - r["min_ms"] for r in rs], [r["max_ms"] - r["median_ms"] for r in rs]]
         ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=label,
                     linestyle="--" if rs[0]["peer"] else "-")
-    failed = [r for r in records if r["median_ms"] is None]
-    for r in failed:
-        ax.annotate(f"{r['renderer']} failed", xy=(max(r["n"], 1), 1), xycoords=("data", "axes fraction"),
-                    xytext=(0, -12), textcoords="offset points", fontsize=7, rotation=90, ha="center", va="top",
-                    color="0.4")
+    failed = [r for r in records if r["median_ms"] is None and r["n"] > 0]
+    for i, r in enumerate(failed):
+        ax.annotate(f"{r['renderer']} failed", xy=(r["n"], 0.0), xycoords=("data", "axes fraction"),
+                    xytext=(0, 4), textcoords="offset points", fontsize=7, rotation=90, ha="center", va="bottom",
+                    color="0.35")
     if series:
         from matplotlib.ticker import FuncFormatter, NullFormatter
 
@@ -706,10 +711,6 @@ def write_plot(records: list[dict], path, title: str | None = None) -> bool:
     plt.close(fig)
     tmp.replace(path)
     return True
-
-
-class PeerError(PrepassError):
-    """A peer engine could not render a benchmark scene."""
 
 
 __all__ = [

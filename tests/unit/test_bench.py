@@ -1,0 +1,350 @@
+"""``prepass bench`` (prepass/bench.py, prepass/peers): scene builders give the specified scenes,
+the bytes estimate matches hand-computed values, the JSON records have exactly the stable keys
+(one per renderer and count, plus peers), the plot is a PNG, scene files work and bad inputs exit
+2 leaving no file. Everything runs in a short mode (tiny size, 2 frames, 1 warm-up); nothing here
+asserts anything about times."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+try:
+    import prepass  # noqa: F401
+except ImportError:  # not installed: run from the checkout
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from click.testing import CliRunner
+
+from prepass import bench as B
+from prepass.cli import main
+from prepass.errors import ParameterError
+from prepass.renderers import RENDERERS
+
+REPO = Path(__file__).resolve().parents[2]
+SHORT = ["--size", "64x36", "--frames", "2", "--warmup", "1"]
+HAVE_PYGFX = importlib.util.find_spec("pygfx") is not None
+
+TINY_SCENE = """\
+[render]
+size = [48, 32]
+
+[camera]
+position = [0, 2, 5]
+target = [0, 0.5, 0]
+
+[[light]]
+type = "directional"
+direction = [-0.3, -1, -0.4]
+intensity = 3
+
+[[light]]
+type = "point"
+position = [1, 1.5, 1]
+intensity = 20
+range = 5
+
+[[object]]
+shape = "plane"
+size = [10, 10]
+
+[[object]]
+shape = "box"
+position = [0, 0.5, 0]
+"""
+
+
+def run_cli(args):
+    return CliRunner().invoke(main, ["bench", *args], catch_exceptions=False)
+
+
+def check_records(records, expected_pairs):
+    assert isinstance(records, list)
+    assert [(r["renderer"], r["n"]) for r in records] == expected_pairs
+    for r in records:
+        assert tuple(r) == B.RECORD_KEYS  # exactly the stable keys (+ "extra"), in order
+        assert set(B.STABLE_KEYS) <= set(r)
+        for k in ("median_ms", "min_ms", "max_ms", "cpu_ms"):
+            assert isinstance(r[k], float) and math.isfinite(r[k]) and r[k] > 0, (k, r)
+        assert r["min_ms"] <= r["median_ms"] <= r["max_ms"]
+        assert r["frames"] == 2
+        assert isinstance(r["adapter"], str) and r["adapter"].strip()
+        assert r["peer"] in (None, "pygfx", "pyrender")
+        assert isinstance(r["extra"], dict) and r["extra"]["error"] is None
+
+
+def is_png(path: Path) -> bool:
+    from PIL import Image
+
+    if path.read_bytes()[:8] != b"\x89PNG\r\n\x1a\n":
+        return False
+    with Image.open(path) as im:
+        im.verify()
+    return True
+
+
+# -- scene builders ------------------------------------------------------------------------------
+@pytest.mark.parametrize("n", [1, 4, 64])
+def test_lights_scene_is_the_specified_grid(n):
+    from prepass.geometry import uv_sphere
+
+    s = B.lights_scene(n)
+    assert s.object_count == 100 and len(s.meshes) == 1
+    mesh = s.meshes[0]
+    ref = uv_sphere(radius=0.4, segments=(32, 16))
+    assert mesh.vertex_count == ref.vertex_count and mesh.triangle_count == ref.triangle_count
+    np.testing.assert_allclose(np.linalg.norm(mesh.positions, axis=1), 0.4, atol=1e-6)
+    # a 10×10 grid one unit apart, centred, in the XY plane at z = 0, no rotation or scale
+    np.testing.assert_allclose(s.world[:, :3, :3], np.broadcast_to(np.eye(3), (100, 3, 3)))
+    t = s.world[:, :3, 3]
+    np.testing.assert_allclose(t[:, 2], 0.0)
+    for axis in (0, 1):
+        np.testing.assert_allclose(np.unique(t[:, axis]), np.arange(10) - 4.5)
+    np.testing.assert_allclose(t.mean(axis=0), 0.0, atol=1e-12)
+    # the camera on +Z looks at the grid and frames it
+    assert s.camera.position[2] > 0 and np.allclose(s.camera.position[:2], 0)
+    proj = s.camera.projection_matrix(16 / 9)
+    clip = proj @ s.camera.view_matrix() @ np.c_[t, np.ones(100)].T
+    ndc = clip[:2] / clip[3]
+    assert np.abs(ndc).max() < 1.0
+    # n point lights of range 3 just in front of the grid, reproducible
+    assert s.lights.counts == {"directional": 0, "point": n, "spot": 0}
+    np.testing.assert_allclose(s.lights.point["range"], 3.0)
+    p = s.lights.point["position"]
+    assert ((p[:, 2] >= 0.5) & (p[:, 2] <= 1.0)).all() and (np.abs(p[:, :2]) <= 5.0).all()
+    np.testing.assert_array_equal(p, B.lights_scene(n).lights.point["position"])
+
+
+@pytest.mark.parametrize("n", [100, 1000])
+def test_objects_scene_has_n_cubes_each_its_own_transform(n):
+    s = B.objects_scene(n)
+    assert s.object_count == n and len(s.meshes) == 1
+    assert s.meshes[0].vertex_count == 24 and s.meshes[0].triangle_count == 12  # a box
+    assert len(np.unique(s.world.reshape(n, -1).round(9), axis=0)) == n
+    r = s.world[:, :3, :3]
+    np.testing.assert_allclose(r @ r.transpose(0, 2, 1), np.broadcast_to(np.eye(3), (n, 3, 3)), atol=1e-9)
+    assert s.lights.counts == {"directional": 1, "point": 0, "spot": 0}
+    # in front of the camera
+    view = s.camera.view_matrix()
+    z = (view @ np.c_[s.world[:, :3, 3], np.ones(n)].T)[2]
+    assert (z < -s.camera.near).all()
+
+
+def test_empty_scene_and_unknown_names():
+    s = B.bench_scene("empty", 0)
+    assert s.object_count == 0 and len(s.lights) == 0
+    with pytest.raises(ParameterError, match="unknown bench scene"):
+        B.bench_scene("nope", 1)
+    with pytest.raises(ParameterError, match="0..0"):
+        B.bench_scene("empty", 2)
+    assert B.parse_counts(None, "lights") == (1, 4, 16, 64, 256, 1024)
+    assert B.parse_counts(None, "objects") == (100, 1000, 10000)
+    assert B.parse_counts("1, 64,256", "lights") == (1, 64, 256)
+    for bad in ("", "1,,2", "x", "1.5", "-1"):
+        with pytest.raises(ParameterError):
+            B.parse_counts(bad, "lights")
+
+
+# -- bytes estimate ----------------------------------------------------------------------------
+def one_light_scene(kind="directional", position=(0.0, 0.0, -10.0), light_range=1.0):
+    from prepass.scene import Camera, Scene
+
+    s = Scene(camera=Camera(position=(0, 0, 0), target=(0, 0, -1), fov_deg=90.0, near=0.1))
+    if kind == "directional":
+        s.lights.add_directional((0, -1, 0))
+    else:
+        s.lights.add_points(position, range=light_range)
+    return s
+
+
+def test_bytes_estimate_by_hand_one_directional_light():
+    # 4×2 pixels, one directional light: it shades all 8 pixels.
+    s, size, px = one_light_scene(), (4, 2), 8
+    depth, normals, f16, rgba8 = 4, 8, 8, 4
+    lpp = B.bytes_estimate("lightprepass", s, size)
+    # geometry writes depth+normals, light buffer cleared, material writes HDR, output writes colour,
+    # plus per light pixel the light buffer's write; reads: material depth+light buffer, output HDR,
+    # readback colour, per light pixel depth+normals+light buffer
+    assert lpp["light_pixels"] == px
+    assert lpp["written"] == px * (depth + normals + f16 + f16 + rgba8) + px * f16 == 320
+    assert lpp["read"] == px * (depth + f16 + f16 + rgba8) + px * (depth + normals + f16) == 352
+    fwd = B.bytes_estimate("forward", s, size)
+    assert fwd["written"] == px * (depth + f16 + rgba8) == 128  # lights: 0 target bytes
+    assert fwd["read"] == px * (depth + f16 + rgba8) == 128
+    dfr = B.bytes_estimate("deferred", s, size)
+    assert dfr["written"] == px * (depth + normals + f16 + f16 + f16 + rgba8) + px * f16 == 384
+    assert dfr["read"] == px * (depth + f16 + f16 + rgba8) + px * (depth + normals + f16 + f16 + f16) == 480
+    assert B.bytes_estimate("no-such-renderer", s, size) is None
+
+
+def test_bytes_estimate_uses_the_target_table():
+    from prepass.frame.resources import TARGETS
+    from prepass.gpu.readback import FORMAT_INFO
+
+    for steps in B.TRAFFIC.values():
+        for step in steps:
+            for t in step.reads + step.writes:
+                fmt = TARGETS[t][0] if t in TARGETS else B.FALLBACK_FORMATS[t]
+                assert B.target_bytes(t) == FORMAT_INFO[fmt][0]
+    for name in RENDERERS:  # every available renderer is described
+        assert name in B.TRAFFIC
+
+
+def test_light_pixels_bounding_rectangle_by_hand():
+    # fov 90°, 100×100 pixels: NDC = tan(angle). A sphere of radius R at distance 10 straight ahead
+    # spans tan(asin(R/10)) = 0.5 when R = 10·sin(atan(0.5)): a 50×50 pixel rectangle.
+    R = 10.0 * math.sin(math.atan(0.5))
+    s = one_light_scene("point", (0.0, 0.0, -10.0), R)
+    assert B.light_pixels(s, (100, 100), volume_scale=1.0).tolist() == [2500]
+    # clipped to the viewport: the same sphere centred on the right edge keeps half its width
+    x = 10.0 * math.tan(math.atan(1.0))  # at NDC x = 1 (angle 45°)
+    s = one_light_scene("point", (x, 0.0, -10.0), R)
+    (clipped,) = B.light_pixels(s, (100, 100), volume_scale=1.0)
+    assert 0 < clipped < 2500
+    # camera inside the light: the whole viewport; wholly behind the camera: nothing
+    assert B.light_pixels(one_light_scene("point", (0, 0, -1), 3.0), (100, 100)).tolist() == [10000]
+    assert B.light_pixels(one_light_scene("point", (0, 0, 10), 3.0), (100, 100)).tolist() == [0]
+    # the real volume circumscribes the sphere: the default estimate is larger (an upper bound)
+    s = one_light_scene("point", (0.0, 0.0, -10.0), R)
+    assert B.light_pixels(s, (100, 100))[0] > 2500
+
+
+# -- the command -------------------------------------------------------------------------------
+def test_bench_json_and_plot(gpu, tmp_path):
+    out = tmp_path / "bench.json"
+    res = run_cli(["lights", "--n", "1,4", *SHORT, "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    records = json.loads(out.read_text())
+    names = list(RENDERERS)
+    check_records(records, [(r, n) for n in (1, 4) for r in names])
+    assert all(r["scene"] == "lights" and r["peer"] is None for r in records)
+    assert all(r["extra"]["bytes_written"] > 0 and r["extra"]["bytes_read"] > 0 for r in records)
+    assert records[0]["extra"]["lights"]["point"] == 1
+    # --plot defaults to next to --json (when matplotlib is there; else the command says so)
+    if B.have_matplotlib():
+        assert is_png(out.with_suffix(".png"))
+    else:
+        assert "matplotlib is not installed" in res.output and not out.with_suffix(".png").exists()
+    # the terminal table names the adapter and every renderer
+    assert records[0]["adapter"] in res.output
+    for r in names:
+        assert r in res.output
+    if "timestamp-query" in gpu.features:
+        assert all(isinstance(r["extra"]["gpu_ms"], dict) for r in records)
+    else:
+        assert "n/a (adapter has no timestamp-query" in res.output
+
+
+@pytest.mark.skipif(not HAVE_PYGFX, reason="pygfx is not installed (extra prepass[peers])")
+def test_bench_compare_pygfx(gpu, tmp_path):
+    out, plot = tmp_path / "peers.json", tmp_path / "peers.png"
+    res = run_cli(["lights", "--n", "1,4", "--renderer", "lightprepass", *SHORT, "--compare", "pygfx",
+                   "--json", str(out), "--plot", str(plot)])
+    assert res.exit_code == 0, res.output
+    records = json.loads(out.read_text())
+    check_records(records, [("lightprepass", 1), ("pygfx", 1), ("lightprepass", 4), ("pygfx", 4)])
+    assert [r["peer"] for r in records] == [None, "pygfx", None, "pygfx"]
+    assert "ratio prepass/peer" in res.output
+    assert is_png(plot) if B.have_matplotlib() else not plot.exists()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pyrender") is None, reason="pyrender is not installed")
+def test_bench_compare_pyrender_records_or_reports(gpu, tmp_path):
+    """pyrender needs a headless GL (EGL/OSMesa): either it measures, or its record says why not."""
+    out = tmp_path / "pyrender.json"
+    res = run_cli(["lights", "--n", "16", "--renderer", "lightprepass", *SHORT, "--compare", "pyrender",
+                   "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    own, peer = json.loads(out.read_text())
+    assert tuple(peer) == B.RECORD_KEYS and peer["peer"] == "pyrender" and peer["n"] == 16
+    if peer["extra"]["error"] is None:
+        check_records([own, peer], [("lightprepass", 16), ("pyrender", 16)])
+        assert peer["extra"]["lights_used"]["point"] == 4  # pyrender shades at most 4 per type
+    else:
+        assert peer["median_ms"] is None and "FAILED" in res.output
+
+
+def test_bench_peer_not_installed_exits_2(tmp_path, monkeypatch):
+    import prepass.peers
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(prepass.peers, "peer_missing", lambda name: f"peer {name!r} is not installed: pip ...")
+    res = run_cli(["--compare", "pygfx", "--json", "out.json"])
+    assert res.exit_code == 2 and "is not installed" in res.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bench_scene_file(gpu, tmp_path):
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(TINY_SCENE)
+    out = tmp_path / "tiny.json"
+    res = run_cli([str(scene), "--renderer", "lightprepass", "--frames", "2", "--warmup", "1",
+                   "--json", str(out), "--plot", str(tmp_path / "tiny.png")])
+    assert res.exit_code == 0, res.output
+    records = json.loads(out.read_text())
+    check_records(records, [("lightprepass", 2)])  # n = the file's light count
+    assert records[0]["scene"] == "tiny.toml"
+    assert records[0]["extra"]["size"] == [48, 32]  # the file's [render] size
+    assert (tmp_path / "tiny.png").exists() == B.have_matplotlib()  # a one-point plot is still a plot
+
+
+def test_bench_empty_scene_entry_point(gpu, tmp_path):
+    """The installed entry point, end to end (python -m prepass), on the empty scene."""
+    out = tmp_path / "empty.json"
+    proc = subprocess.run([sys.executable, "-m", "prepass", "bench", "empty", "--renderer", "lightprepass",
+                           "--size", "32x18", "--frames", "2", "--warmup", "1", "--json", str(out)],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    records = json.loads(out.read_text())
+    check_records(records, [("lightprepass", 0)])
+    assert "adapter:" in proc.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--n", "1,x"], "--n must be"),
+    (["--n", "-4"], "--n for scene 'lights'"),
+    (["objects", "--n", "0"], "--n for scene 'objects'"),
+    (["empty", "--n", "1"], "--n for scene 'empty'"),
+    (["--size", "64"], "WIDTHxHEIGHT"),
+    (["--size", "0x36"], "1..16384"),
+    (["--frames", "0"], "--frames"),
+    (["no-such-scene"], "unknown bench scene"),
+    (["missing.toml"], "missing.toml"),
+    (["--renderer", "lightprepass,bogus"], "unknown renderer 'bogus'"),
+    (["--compare", "bogus"], "unknown peer 'bogus'"),
+    (["--plot", "plot.jpg"], "must end in .png"),
+    (["--json", "no/such/dir/x.json"], "does not exist"),
+])
+def test_bench_bad_input_exits_2_and_writes_nothing(tmp_path, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    res = run_cli([*args, "--json", "out.json"] if "--json" not in args else args)
+    assert res.exit_code == 2, res.output
+    assert message in res.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bench_n_on_a_scene_file_exits_2(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(TINY_SCENE)
+    res = run_cli(["s.toml", "--n", "4", "--json", "out.json"])
+    assert res.exit_code == 2 and "--n does not apply" in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_table_and_plot_tolerate_a_failed_peer(tmp_path):
+    pytest.importorskip("matplotlib")
+    ok = B.make_record("lights", "lightprepass", 128, [0.01, 0.02], [0.001, 0.002], 2, "adapter", None,
+                       {"gpu_ms": None, "bytes_written": 10, "bytes_read": 20, "size": [64, 36], "error": None})
+    failed = B.make_record("lights", "pygfx", 128, [], [], 2, "adapter", "pygfx", {"error": "GPUValidationError: x"})
+    assert tuple(failed) == B.RECORD_KEYS and failed["median_ms"] is None
+    text = B.format_table([ok, failed])
+    assert "FAILED" in text and "peer failed" in text and "n/a" in text
+    json.dumps([ok, failed], allow_nan=False)
+    assert B.write_plot([ok, failed], tmp_path / "p.png") and is_png(tmp_path / "p.png")
