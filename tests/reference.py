@@ -88,6 +88,94 @@ def oct_decode(e):
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
+def quantize_unorm16(x, dtype=np.float64):
+    """round(x · 65535) of x ∈ [0, 1] as an integer array, ties to even (WGSL round, numpy round).
+
+    ``dtype=np.float32`` evaluates the product in float32, as the GPU does."""
+    x = np.asarray(x, dtype)
+    return np.round(x * dtype(65535.0)).astype(np.int64)
+
+
+def oct_encode_u16(n, dtype=np.float64):
+    """The 16-bit octahedral code: each component e ∈ [−1, 1] of oct_encode(n) → round((e + 1)/2 · 65535).
+
+    With ``dtype=np.float32`` the argument is taken as an already computed float32 oct_encode
+    result (…, 2) and quantized in float32 arithmetic: e·0.5 + 0.5 (both steps exact or correctly
+    rounded), then × 65535, then round — the GPU's operations one by one."""
+    if dtype == np.float32:
+        e = np.clip(np.asarray(n, np.float32), np.float32(-1.0), np.float32(1.0))
+        return quantize_unorm16(e * np.float32(0.5) + np.float32(0.5), np.float32)
+    e = np.clip(oct_encode(n), -1.0, 1.0)
+    return quantize_unorm16((e + 1.0) / 2.0)
+
+
+def oct_decode_u16(q):
+    """oct_decode of the dequantized code q/65535 · 2 − 1 (q: integers in [0, 65535])."""
+    return oct_decode(_f64(q) / 65535.0 * 2.0 - 1.0)
+
+
+def angle_between(a, b):
+    """Angle in radians between the rows of ``a`` and ``b`` (atan2 of |a×b| and a·b: accurate near 0)."""
+    a, b = _f64(a), _f64(b)
+    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), (a * b).sum(axis=-1))
+
+
+POWER_FRACTION_BITS = 4
+POWER_MAX = (2**16 - 1) / 2**POWER_FRACTION_BITS  # 4095.9375: the largest 12.4 fixed-point value
+
+
+def encode_power(power):
+    """Unsigned 12.4 fixed point: round(clamp(p, 0, 4095.9375) · 16), ties to even."""
+    return np.round(np.clip(_f64(power), 0.0, POWER_MAX) * 2**POWER_FRACTION_BITS).astype(np.int64)
+
+
+def decode_power(q):
+    return _f64(q) / 2**POWER_FRACTION_BITS
+
+
+def _normalize(v):
+    v = _f64(v)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def height_to_normal(dhdx, dhdy):
+    """Unit normal of the surface z = h(x, y): the cross product of its tangents (1, 0, h_x) × (0, 1, h_y)."""
+    hx, hy = np.broadcast_arrays(_f64(dhdx), _f64(dhdy))
+    tx = np.stack([np.ones_like(hx), np.zeros_like(hx), hx], axis=-1)
+    ty = np.stack([np.zeros_like(hy), np.ones_like(hy), hy], axis=-1)
+    return _normalize(np.cross(tx, ty))
+
+
+def tangent_to_derivative(n):
+    """The gradient (h_x, h_y) of the height field whose normal is n: the plane n·x = 0 is
+    z = −(n_x x + n_y y)/n_z, so (−n_x/n_z, −n_y/n_z); n_z clamped to ≥ 1e-4."""
+    n = _f64(n)
+    return -n[..., :2] / np.maximum(n[..., 2:3], 1e-4)
+
+
+def derivative_to_tangent(d):
+    """The unit normal of the height field with gradient d (inverse of tangent_to_derivative for n_z > 0)."""
+    d = _f64(d)
+    return height_to_normal(d[..., 0], d[..., 1])
+
+
+def perturb_normal_tangent(n, t, sign, sample, scale):
+    """Tangent-space normal mapping: the sample's [0, 1]³ → [−1, 1]³ vector, xy × scale, expressed in
+    the frame (T, B, N) with T = t Gram-Schmidt-orthogonalised against n, B = sign · N × T; then
+    normalised. Returns n where the frame or the mapped vector degenerates (|T| < 1e-8, |m| ≤ 1e-12)."""
+    n, t, sample = _f64(n), _f64(t), _f64(sample)
+    ts = sample * 2.0 - 1.0
+    ts[..., :2] *= _f64(scale)[..., None]
+    tt = t - n * (n * t).sum(axis=-1, keepdims=True)
+    tl = np.linalg.norm(tt, axis=-1, keepdims=True)
+    tn = tt / np.where(tl < 1e-8, 1.0, tl)
+    b = np.cross(n, tn) * _f64(sign)[..., None]
+    m = tn * ts[..., 0:1] + b * ts[..., 1:2] + n * ts[..., 2:3]
+    ml = np.linalg.norm(m, axis=-1, keepdims=True)
+    ok = (tl >= 1e-8) & (ml > 1e-12)
+    return np.where(ok, m / np.where(ml > 0, ml, 1.0), n)
+
+
 def safe_normalize(v, fallback):
     v = _f64(v)
     l2 = (v * v).sum(axis=-1, keepdims=True)
@@ -130,6 +218,66 @@ def attenuation_point(d, light_range):
 
 def attenuation_spot(d, light_range, cos_angle, cos_inner, cos_outer):
     return attenuation_point(d, light_range) * smoothstep(cos_outer, cos_inner, cos_angle)
+
+
+# -- lights (lib/lights.wgsl) ---------------------------------------------------
+# A light as the record of prepass/frame/uniforms.py:pack_lights describes it, view space,
+# intensity·colour (·exposure) already multiplied in: ``e0`` is the illuminance at normal
+# incidence for a directional light, the intensity for point and spot lights. ``direction``
+# is the (unit) direction the light travels. Each returns (l, e): the unit direction towards
+# the light and the illuminance arriving at normal incidence.
+def incident_directional(direction, e0):
+    direction, e0 = np.broadcast_arrays(_f64(direction), _f64(e0))
+    return -direction, e0.copy()
+
+
+def _towards(position, p):
+    """(unit direction from p to the light, distance); the zero vector where p is the light."""
+    to_light = _f64(position) - _f64(p)
+    d = np.linalg.norm(to_light, axis=-1)
+    return to_light / np.maximum(d, 1e-20)[..., None], d
+
+
+def incident_point(position, light_range, e0, p):
+    l, d = _towards(position, p)
+    return l, _f64(e0) * attenuation_point(d, light_range)[..., None]
+
+
+def incident_spot(position, direction, light_range, cos_inner, cos_outer, e0, p):
+    """Point attenuation × smoothstep(cos outer, cos inner, cos of the angle between the axis and −l)."""
+    l, d = _towards(position, p)
+    cos_angle = (-l * _f64(direction)).sum(axis=-1)
+    return l, _f64(e0) * attenuation_spot(d, light_range, cos_angle, cos_inner, cos_outer)[..., None]
+
+
+# -- materials (lib/material.wgsl) ----------------------------------------------
+def pbr_power(roughness):
+    """Blinn-Phong exponent matching GGX of α = roughness²: 2/α² − 2, clamped to [1, 2048]
+    (α² floored at 1e-8)."""
+    alpha = _f64(roughness) ** 2
+    return np.clip(2.0 / np.maximum(alpha * alpha, 1e-8) - 2.0, 1.0, 2048.0)
+
+
+def shading_inputs(albedo, specular, params, emissive, base_tex, mr_tex, occ_tex, emissive_tex):
+    """The material row (albedo, specular, params = (model, roughness, normal scale, occlusion
+    strength), emissive, each (…, 4)) and its texture samples → dict of albedo, specular, power,
+    occlusion, emissive. Model 1 (pbr, glTF metallic-roughness): metallic = albedo.a · mr.b,
+    roughness = params.y · mr.g (both clamped to [0, 1]), albedo = base·(1 − metallic),
+    specular = 0.04·(1 − metallic) + base·metallic; model 0 (blinn): the row as it is."""
+    albedo, specular, params, emissive = (_f64(a) for a in (albedo, specular, params, emissive))
+    base_tex, mr_tex, occ_tex, emissive_tex = (_f64(a) for a in (base_tex, mr_tex, occ_tex, emissive_tex))
+    base = albedo[..., :3] * base_tex[..., :3]
+    pbr = (params[..., 0] == 1.0)[..., None]
+    metallic = np.clip(albedo[..., 3] * mr_tex[..., 2], 0.0, 1.0)[..., None]
+    roughness = np.clip(params[..., 1] * mr_tex[..., 1], 0.0, 1.0)
+    strength = params[..., 3]
+    return {
+        "albedo": np.where(pbr, base * (1.0 - metallic), base),
+        "specular": np.where(pbr, 0.04 * (1.0 - metallic) + base * metallic, specular[..., :3]),
+        "power": np.where(pbr[..., 0], pbr_power(roughness), specular[..., 3]),
+        "occlusion": (1.0 - strength) + occ_tex[..., 0] * strength,
+        "emissive": emissive[..., :3] * emissive_tex[..., :3],
+    }
 
 
 def specular_lobe(n_dot_h, power):

@@ -367,14 +367,71 @@ def _lpp_frame():
     return Frame([GeometryPass(), LightAccumulationPass(), MaterialPass(), OutputPass()])
 
 
-def test_lightprepass_frame_is_valid():
+#: renderer → (its passes, the targets its frame writes without MSAA); TARGETS holds every
+#: renderer's targets, so each frame uses a subset of it
+RENDERER_FRAMES = {
+    "lightprepass": (["geometry", "lights", "material", "output"],
+                     {"geometry.depth", "geometry.normals", "lights.buffer", "material.hdr", "output.color"}),
+    "forward": (["forward", "output"], {"forward.depth", "forward.hdr", "output.color"}),
+    "deferred": (["gbuffer", "shade", "output"],
+                 {"geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular", "deferred.emissive",
+                  "deferred.hdr", "output.color"}),
+}
+
+
+def _check_frame_targets(frame, expected: set, multisampled: set = frozenset()):
+    """The frame writes exactly ``expected``, formats from TARGETS, 4× samples just for ``multisampled``."""
     from prepass.frame import TARGETS
 
-    frame = _lpp_frame()
-    assert [p.name for p in frame.passes] == ["geometry", "lights", "material", "output"]
-    assert set(frame.targets) == set(TARGETS)
+    expected = set(expected) | set(multisampled)
+    assert set(frame.targets) == expected, sorted(set(frame.targets) ^ expected)
+    assert set(frame.targets) <= set(TARGETS)
     for name, t in frame.targets.items():
-        assert t.format == TARGETS[name][0]
+        assert t.name == name
+        assert t.format == TARGETS[name][0], name
+        assert t.samples == (4 if name in multisampled else 1), name
+        assert t.scale == 1.0, name
+
+
+def test_lightprepass_frame_is_valid():
+    frame = _lpp_frame()
+    passes, targets = RENDERER_FRAMES["lightprepass"]
+    assert [p.name for p in frame.passes] == passes
+    _check_frame_targets(frame, targets)
+    assert frame.targets["geometry.normals"].format == "rgba16uint"
+    # MSAA adds the material pass's multisampled colour and depth; the G-buffer and light buffer stay 1×
+    frame.update("material", msaa=4)
+    _check_frame_targets(frame, targets, multisampled={"material.hdr_msaa", "material.depth_msaa"})
+    frame.update("material", msaa=1)
+    _check_frame_targets(frame, targets)
+
+
+@pytest.mark.parametrize("name", sorted(RENDERER_FRAMES))
+def test_renderer_frames_use_their_subset_of_targets(gpu, name):
+    from prepass.renderers import RENDERERS, create_renderer
+
+    assert set(RENDERER_FRAMES) == set(RENDERERS)
+    renderer = create_renderer(name, gpu=gpu)
+    passes, targets = RENDERER_FRAMES[name]
+    assert [p.name for p in renderer.frame.passes] == passes
+    _check_frame_targets(renderer.frame, targets)
+    # every output the renderer offers is read from a single-sampled target of its own frame
+    assert set(renderer.SOURCES.values()) <= targets
+    for source in renderer.SOURCES.values():
+        assert renderer.frame.targets[source].samples == 1
+    if name == "deferred":
+        with pytest.raises(ParameterError, match="MSAA"):
+            renderer.set_msaa(4)
+        _check_frame_targets(renderer.frame, targets)  # a refused MSAA changes nothing
+    else:
+        renderer.set_msaa(4)
+        # lightprepass: only the material pass; forward: its colour and its depth pre-pass (resolved into
+        # forward.hdr, so depth is the one output it cannot read back with MSAA)
+        multi = {"lightprepass": {"material.hdr_msaa", "material.depth_msaa"},
+                 "forward": {"forward.hdr_msaa", "forward.depth"}}[name]
+        _check_frame_targets(renderer.frame, targets, multisampled=multi)
+        renderer.set_msaa(1)
+        _check_frame_targets(renderer.frame, targets)
 
 
 def test_frame_update_options():

@@ -24,7 +24,7 @@ except ImportError:  # not installed: run from the checkout
 
 import reference as ref  # noqa: E402
 
-from prepass.renderers.base import oct_decode_np  # noqa: E402
+from prepass.renderers.base import oct_decode_np, oct_decode_u16_np  # noqa: E402
 from prepass.scene.camera import perspective_reverse_z  # noqa: E402
 from prepass.shaders.harness import evaluate  # noqa: E402
 
@@ -311,6 +311,215 @@ def test_safe_normalize(gpu):
     assert abs_err(got[N + 4:N + 6], [[1, 0, 0], [0, -1, 0]]) < 2e-7
 
 
+# -- lib/normals.wgsl: the G-buffer's 16-bit codes ------------------------------------
+# The largest angular error round-to-nearest 16-bit octahedral codes can have: each component
+# of e is off by at most half a step (1/65535), |δe| ≤ √2/65535, and the octahedral map
+# stretches by at most 3 (at the face centres ±(1, 1, 1)/√3, along e's diagonal). The float64
+# reference quantizer reaches 6.44e-5 rad there; 5e-5 rad is not attainable with these codes.
+OCT_U16_MAX_ANGLE = 3.0 * np.sqrt(2.0) / 65535.0  # 6.47e-5 rad
+
+
+def test_oct_encode_u16(gpu):
+    n = np.concatenate([units(rng(41), N), EDGE_NORMALS])
+    got = run(gpu, NORMALS, "vec4f(oct_encode(a.xyz), vec2f(oct_encode_u16(a.xyz)))", a=n)
+    e32, q = f32(got[:, :2]), got[:, 2:]
+    assert np.array_equal(q, np.round(q)) and (q >= 0).all() and (q <= 65535).all(), "codes are integers in [0, 65535]"
+    # exactly the quantizer applied to the GPU's own float32 oct_encode, in float32 arithmetic
+    assert np.array_equal(q, ref.oct_encode_u16(e32, np.float32)), "quantization differs from round((e+1)/2·65535)"
+    # against the float64 reference: equal, except for one step where float32 rounding of e
+    # decided a near-tie (|fraction − ½| below 6e-8 relative · 65535 ≈ 0.004)
+    want = ref.oct_encode_u16(n)
+    x = (np.clip(ref.oct_encode(n), -1, 1) + 1) / 2 * 65535
+    near_tie = np.abs(x - np.floor(x) - 0.5) < 0.01
+    diff = np.abs(q - want)
+    assert diff.max() <= 1 and not (diff[~near_tie] > 0).any(), f"{int((diff > 0).sum())} codes off"
+    assert (diff > 0).mean() < 0.01
+    e = q[N:]
+    assert np.array_equal(e[0], [32768, 32768]), "+z: e = (0, 0) → the tie 32767.5 rounds to even"
+    assert np.array_equal(np.minimum(e[1], 65535 - e[1]), [0, 0]), "−z: a corner of the square"
+
+
+def test_oct_decode_u16(gpu):
+    r = rng(42)
+    q = r.integers(0, 65536, size=(N, 2))
+    t = r.integers(0, 65536, size=64)
+    lo, hi = np.zeros_like(t), np.full_like(t, 65535)
+    border = np.concatenate([np.column_stack([lo, t]), np.column_stack([hi, t]),
+                             np.column_stack([t, lo]), np.column_stack([t, hi])])
+    corners = [[0, 0], [0, 65535], [65535, 0], [65535, 65535], [32767, 32767], [32768, 32768], [32767, 32768]]
+    q = f32(np.concatenate([q, border, corners]))
+    got = run(gpu, NORMALS, "vec4f(oct_decode_u16(vec2u(a.xy)), 0.0)", a=q)[:, :3]
+    want = ref.oct_decode_u16(q)
+    err = abs_err(got, want)
+    assert err < 3e-7, f"max err {err}"
+    assert abs_err(np.linalg.norm(got, axis=1), np.ones(len(got))) < 3e-7
+    c = got[-7:]
+    assert np.array_equal(c[:4], [[0, 0, -1]] * 4), "the square's corners are −z"
+    assert (c[4:, 2] > 1 - 1e-9).all(), "the middle codes are +z (to 1.5e-5 rad)"
+    # and the numpy mirror the renderers decode geometry.normals with agrees
+    mine = oct_decode_u16_np(q.astype(np.uint16))
+    assert mine.dtype == np.float32
+    assert abs_err(got, mine) < 2 * EPS32
+
+
+def test_oct_u16_round_trip(gpu):
+    # normal → code → normal: within the quantization's worst case, and (float32 noise aside) exactly
+    # the float64 reference quantizer's normal
+    n = np.concatenate([units(rng(43), N), EDGE_NORMALS])
+    got = run(gpu, NORMALS, "vec4f(oct_decode_u16(oct_encode_u16(a.xyz)), 0.0)", a=n)[:, :3]
+    angle = ref.angle_between(got, n)
+    assert angle.max() <= OCT_U16_MAX_ANGLE + 4e-7, f"max angle {angle.max()} rad"
+    want = ref.oct_decode_u16(ref.oct_encode_u16(n))
+    codes_agree = (ref.oct_encode_u16(n) == ref.oct_encode_u16(
+        run(gpu, NORMALS, "vec4f(oct_encode(a.xyz), 0.0, 0.0)", a=n)[:, :2].astype(np.float32), np.float32)).all(axis=1)
+    assert codes_agree.mean() > 0.99
+    assert abs_err(got[codes_agree], want[codes_agree]) < 3e-7
+    # code → normal → code is the identity inside the square; on its border (the lower
+    # hemisphere's fold seams, where two codes mean the same normal) it may give the mirror code
+    r = rng(44)
+    q = r.integers(1, 65535, size=(N, 2))
+    t = r.integers(0, 65536, size=256)
+    edge = np.concatenate([np.column_stack([np.zeros_like(t), t]), np.column_stack([t, np.full_like(t, 65535)])])
+    q = f32(np.concatenate([q, edge]))
+    back = run(gpu, NORMALS, "vec4f(vec2f(oct_encode_u16(oct_decode_u16(vec2u(a.xy)))), 0.0, 0.0)", a=q)[:, :2]
+    assert np.array_equal(back[:N], q[:N]), "interior codes must survive decode → encode"
+    mirror = np.where((q[N:] == 0) | (q[N:] == 65535), q[N:], 65535 - q[N:])
+    assert ((back[N:] == q[N:]) | (back[N:] == mirror)).all(axis=1).all()
+    assert abs_err(ref.oct_decode_u16(back[N:]), ref.oct_decode_u16(q[N:])) < 1e-12, "the seam's codes alias"
+
+
+def test_encode_power(gpu):
+    # every multiple of 1/16 the format holds, ties (odd multiples of 1/32), random powers, clamping
+    k = np.arange(65536)
+    r = rng(45)
+    ties = (2 * r.integers(0, 65535, size=512) + 1) / 32.0
+    edges = [0.0, -0.0, -1.0, -1e30, -np.inf, 4095.9375, 4095.96875, 4096.0, 1e30, np.inf, 1.0 / 64, 1e-30]
+    p = f32(np.concatenate([k / 16.0, ties, r.uniform(0, 4096, size=N), 10.0 ** r.uniform(-3, 3.6, size=N), edges]))
+    got = run(gpu, NORMALS, "vec4f(f32(encode_power(a.x)), decode_power(encode_power(a.x)), 0.0, 0.0)", a=p)
+    want = ref.encode_power(p)
+    assert np.array_equal(got[:, 0], want), f"{int((got[:, 0] != want).sum())} codes differ"
+    assert np.array_equal(got[:65536, 0], k), "each multiple of 1/16 has its own code"
+    assert np.array_equal(got[:65536, 1], k / 16.0), "multiples of 1/16 round-trip exactly"
+    assert (got[65536:65536 + 512, 0] % 2 == 0).all(), "ties round to even"
+    e = got[-len(edges):, 0]
+    assert np.array_equal(e, [0, 0, 0, 0, 0, 65535, 65535, 65535, 65535, 65535, 0, 0]), "clamped to [0, 4095.9375]"
+    inside = (p >= 0) & (p <= ref.POWER_MAX)
+    assert np.abs(got[inside, 1] - p[inside]).max() <= 1.0 / 32, "within half a step"
+
+
+def test_decode_power(gpu):
+    q = f32(np.arange(65536))
+    got = run(gpu, NORMALS, "vec4f(decode_power(u32(a.x)), f32(encode_power(decode_power(u32(a.x)))), 0.0, 0.0)", a=q)
+    assert np.array_equal(got[:, 0], ref.decode_power(q)), "q / 16 exactly"
+    assert np.array_equal(got[:, 1], q), "encode ∘ decode is the identity on every code"
+    assert got[-1, 0] == ref.POWER_MAX == 4095.9375
+
+
+# -- lib/normals.wgsl: normal maps -------------------------------------------------------
+def _tangent_normals(r, n):
+    """Unit tangent-space normals of the upper hemisphere (z > 0), from grazing to straight up."""
+    v = units(r, n).astype(np.float64)
+    v[:, 2] = np.abs(v[:, 2])
+    v[: n // 8, 2] *= 1e-2  # near the tangent plane: steep slopes
+    return f32(v / np.linalg.norm(v, axis=1, keepdims=True))
+
+
+def test_tangent_to_derivative(gpu):
+    n = np.concatenate([_tangent_normals(rng(51), N), [[0, 0, 1], [0.6, 0, 0.8], [1, 0, 0], [0, -1, 0],
+                                                       [0.6, 0.8, -0.0], [0.8, 0, -0.6]]])
+    n = f32(n)
+    got = run(gpu, NORMALS, "vec4f(tangent_to_derivative(a.xyz), 0.0, 0.0)", a=n)[:, :2]
+    want = ref.tangent_to_derivative(n)
+    scale = np.abs(want).max(axis=1, keepdims=True)  # one division per component
+    err = float(np.max(np.abs(got - want) / np.maximum(scale, 1e-30)))
+    assert err < 3 * EPS32, f"max err {err} (relative)"
+    e = got[N:]
+    assert np.array_equal(e[0], [0, 0]) and abs_err(e[1], [-0.75, 0]) < 2 * EPS32
+    clamped = -n[N + 2:, :2].astype(np.float64) / np.float32(1e-4)
+    assert rel_err(e[2:], clamped, 1.0) < 2 * EPS32, "n_z ≤ 1e-4 is clamped to 1e-4"
+
+
+def test_derivative_to_tangent(gpu):
+    r = rng(52)
+    d = r.normal(size=(N, 2)) * 10.0 ** r.uniform(-4, 3, size=(N, 1))
+    d = f32(np.concatenate([d, [[0, 0], [-0.0, 0], [1e4, -1e4], [0.75, 0]]]))
+    got = run(gpu, NORMALS, "vec4f(derivative_to_tangent(a.xy), 0.0)", a=d)[:, :3]
+    want = ref.derivative_to_tangent(d)
+    err = abs_err(got, want)
+    assert err < 4e-7, f"max err {err}"
+    assert (got[:, 2] > 0).all(), "always the upper hemisphere"
+    assert np.array_equal(got[N:N + 2], [[0, 0, 1]] * 2) and abs_err(got[N + 3], [-0.6, 0, 0.8]) < 2e-7
+    # inverse of tangent_to_derivative above the clamp (n_z ≥ 1e-4)
+    n = _tangent_normals(r, N)
+    n = n[n[:, 2] >= 1e-4]
+    assert len(n) > N * 0.95
+    back = run(gpu, NORMALS, "vec4f(derivative_to_tangent(tangent_to_derivative(a.xyz)), 0.0)", a=n)[:, :3]
+    assert abs_err(back, n) < 1e-6
+
+
+def test_height_to_normal(gpu):
+    r = rng(53)
+    g = r.normal(size=(N, 2)) * 10.0 ** r.uniform(-4, 3, size=(N, 1))
+    g = f32(np.concatenate([g, [[0, 0], [1, 0], [0, -1], [3, 4]]]))
+    got = run(gpu, NORMALS, "vec4f(height_to_normal(a.x, a.y), 0.0)", a=g)[:, :3]
+    want = ref.height_to_normal(g[:, 0], g[:, 1])
+    err = abs_err(got, want)
+    assert err < 4e-7, f"max err {err}"
+    s = np.sqrt(0.5)
+    assert np.array_equal(got[N], [0, 0, 1])
+    assert abs_err(got[N + 1:N + 3], [[-s, 0, s], [0, s, s]]) < 2e-7, "rising in x tilts the normal to −x"
+    # the same normal as derivative_to_tangent for the same gradient
+    same = run(gpu, NORMALS, "vec4f(derivative_to_tangent(a.xy), 0.0)", a=g)[:, :3]
+    assert abs_err(got, same) < 2 * EPS32
+
+
+MATERIAL = "lib/material.wgsl"
+
+
+def test_perturb_normal_tangent(gpu):
+    r = rng(54)
+    n = units(r, N)
+    t = units(r, N)
+    # degenerate frames, where the geometric normal is kept: no tangent (t = 0, what tangent generation
+    # gives for degenerate uvs), or t exactly along n (axis-aligned, so the projection is exactly 0)
+    t[:32] = 0.0
+    axes = np.repeat(np.eye(3), 11, axis=0)[:32] * np.where(np.arange(32) % 2, 1, -1)[:, None]
+    n[32:64], t[32:64] = axes, f32(axes * r.uniform(-3, 3, size=(32, 1)))
+    t[64:128] = f32(n[64:128] + 1e-3 * units(r, 64))  # nearly along it: a well-defined but short projection
+    sign = np.where(r.random(N) < 0.5, -1.0, 1.0)
+    sample = r.uniform(0, 1, size=(N, 3))
+    scale = r.uniform(0, 2, size=N)
+    k = 128  # the frame's axes: sample (1, ½, ½) → T, (½, 1, ½) → B, (½, ½, 1) → N, (½, ½, ½) → m = 0 → n
+    sample[k:k + 4], scale[k:k + 4] = [[1, 0.5, 0.5], [0.5, 1, 0.5], [0.5, 0.5, 1], [0.5, 0.5, 0.5]], 1.0
+    a = f32(np.column_stack([n, sign]))
+    b = f32(np.column_stack([sample, scale]))
+    got = run(gpu, MATERIAL, "vec4f(perturb_normal_tangent(a.xyz, t.xyz, a.w, b.xyz, b.w), 0.0)", a=a, t=t, b=b)[:, :3]
+    want = ref.perturb_normal_tangent(a[:, :3], t, a[:, 3], b[:, :3], b[:, 3])
+    # error growth: 1/|T| (t's projection off n is short), |ts|₁/|ts| (a short mapped vector)
+    n64, t64 = a[:, :3].astype(np.float64), t.astype(np.float64)
+    tl = np.linalg.norm(t64 - n64 * np.sum(n64 * t64, axis=1, keepdims=True), axis=1)
+    ts = b[:, :3].astype(np.float64) * 2 - 1
+    ts[:, :2] *= b[:, 3:4]
+    tsl = np.linalg.norm(ts, axis=1)
+    grow = (1.0 + 1.0 / np.maximum(tl, 1e-30)) * np.maximum(np.abs(ts).sum(axis=1) / np.maximum(tsl, 1e-30), 1.0)
+    ok = slice(64, None)
+    err = float(np.max(np.abs(got[ok] - want[ok]).max(axis=1) / grow[ok]))
+    assert err < 4 * EPS32, f"max err {err} (per unit of growth)"
+    assert np.array_equal(got[:64], a[:64, :3]), "degenerate tangent frame: the geometric normal, exactly"
+    assert np.array_equal(want[:64], a[:64, :3])
+    assert abs_err(np.linalg.norm(got, axis=1), np.ones(N)) < 4e-7
+    frame = got[k:k + 4]
+
+    def tangent_axis(i):  # T of row i's frame: t with its component along n removed
+        tt = t64[i] - n64[i] * np.dot(n64[i], t64[i])
+        return tt / np.linalg.norm(tt)
+
+    assert abs_err(frame[0], tangent_axis(k)) < 1e-6, "(1, ½, ½) → T"
+    assert abs_err(frame[1], np.cross(n64[k + 1], tangent_axis(k + 1)) * sign[k + 1]) < 1e-6, "(½, 1, ½) → sign · N × T"
+    assert abs_err(frame[2], n[k + 2]) < 2e-7, "(½, ½, 1) → N"
+    assert np.array_equal(frame[3], n[k + 3]), "a zero mapped vector keeps the normal, exactly"
+
+
 # == lib/view.wgsl =================================================================
 VIEW = "lib/view.wgsl"
 
@@ -540,6 +749,152 @@ def test_lpp_blinn_phong(gpu):
     assert rel_err(got[:16], ambient[:16] * albedo[:16], 1e-30) < 2 * EPS32
 
 
+# == lib/lights.wgsl ===============================================================
+LIGHTS = "lib/lights.wgsl"
+INCIDENT = {  # kind → the WGSL expressions of l and of e (Incident holds two vec3f: two evaluations)
+    "directional": ("vec4f(incident_directional(Light(a, b, c)).l, 0.0)",
+                    "vec4f(incident_directional(Light(a, b, c)).e, 0.0)"),
+    "point": ("vec4f(incident_point(Light(a, b, c), p.xyz).l, 0.0)",
+              "vec4f(incident_point(Light(a, b, c), p.xyz).e, 0.0)"),
+    "spot": ("vec4f(incident_spot(Light(a, b, c), p.xyz).l, 0.0)",
+             "vec4f(incident_spot(Light(a, b, c), p.xyz).e, 0.0)"),
+}
+
+
+def _light_records(lights, kind):
+    """The three vec4f of each ``struct Light``, packed by the renderer (identity view, exposure 1)."""
+    from prepass.frame.uniforms import pack_lights
+
+    rec = pack_lights(getattr(lights, kind), kind, np.eye(4), 1.0)
+    return rec[:, 0:4], rec[:, 4:8], rec[:, 8:12]
+
+
+def _incident(gpu, kind, records, p=None):
+    """(l, e) of incident_KIND on the GPU for the records (a, b, c) and shading points p."""
+    a, b, c = records
+    inputs = {} if p is None else {"p": p}
+    return tuple(run(gpu, LIGHTS, expr, a=a, b=b, c=c, **inputs)[:, :3] for expr in INCIDENT[kind])
+
+
+def _random_lights(r, n):
+    pos = r.uniform(-50, 50, size=(n, 3))
+    colour = r.uniform(0, 1, size=(n, 3))
+    intensity = 10.0 ** r.uniform(-1, 3, size=n)
+    light_range = 10.0 ** r.uniform(-1, 2, size=n)
+    return pos, colour, intensity, light_range
+
+
+def _points_around(r, pos, light_range, axis=None, outer_deg=None):
+    """Shading points at 0 … 1.3·range from each light; with ``axis``, mostly within 1.2× the cone."""
+    n = len(pos)
+    dirs = r.normal(size=(n, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    if axis is not None:
+        perp = np.cross(axis, dirs)
+        perp /= np.linalg.norm(perp, axis=1, keepdims=True)
+        theta = np.radians(outer_deg) * r.uniform(0, 1.2, size=n)
+        cone = np.cos(theta)[:, None] * axis + np.sin(theta)[:, None] * perp
+        dirs = np.where((r.random(n) < 0.8)[:, None], cone, dirs)  # from the light, along the beam
+    return pos + dirs * (light_range * r.uniform(0, 1.3, size=n))[:, None]
+
+
+def test_light_record_layout():
+    """pack_lights writes what struct Light's fields say (the GPU tests below build Light from it)."""
+    from prepass.scene.lights import LightSet
+
+    ls = LightSet()
+    ls.add_spots([1, 2, 3], [0, 0, -2], (0.5, 1, 0.25), 8.0, 6.0, 20.0, 30.0)
+    a, b, c = _light_records(ls, "spot")
+    assert np.array_equal(a[0], f32([1, 2, 3, 6]))  # position_range
+    assert np.allclose(b[0], [0, 0, -1, np.cos(np.radians(30))], atol=1e-7)  # direction_cos_outer
+    assert np.allclose(c[0], [4, 8, 2, np.cos(np.radians(20))], atol=1e-7)  # color_cos_inner
+
+
+def test_incident_directional(gpu):
+    from prepass.scene.lights import LightSet
+
+    r = rng(46)
+    ls = LightSet()
+    ls.add_directional(r.normal(size=(N, 3)), r.uniform(0, 1, size=(N, 3)), 10.0 ** r.uniform(-2, 5, size=N))
+    a, b, c = _light_records(ls, "directional")
+    l, e = _incident(gpu, "directional", (a, b, c))
+    want_l, want_e = ref.incident_directional(b[:, :3], c[:, :3])
+    assert np.array_equal(l, want_l), "l is exactly −direction"
+    assert np.array_equal(e, want_e), "E is exactly the record's intensity·colour"
+    # the fields a directional light does not use are ignored
+    junk = f32(r.uniform(-9, 9, size=(N, 4)))
+    l2, e2 = _incident(gpu, "directional", (junk, np.column_stack([b[:, :3], junk[:, 0]]),
+                                            np.column_stack([c[:, :3], junk[:, 1]])))
+    assert np.array_equal(l2, l) and np.array_equal(e2, e)
+
+
+def test_incident_point(gpu):
+    from prepass.scene.lights import LightSet
+
+    r = rng(47)
+    pos, colour, intensity, light_range = _random_lights(r, N)
+    p = _points_around(r, pos, light_range)
+    # at the light itself (d = 0), at 1e-3 (d² clamped), at the range, and just beyond it
+    k = 8
+    p[:k] = pos[:k]
+    p[k:2 * k] = pos[k:2 * k] + [1e-3, 0, 0]
+    p[2 * k:3 * k] = pos[2 * k:3 * k] + np.column_stack([light_range[2 * k:3 * k], np.zeros((k, 2))])
+    p[3 * k:4 * k] = pos[3 * k:4 * k] - np.column_stack([np.zeros((k, 2)), 1.001 * light_range[3 * k:4 * k]])
+    ls = LightSet()
+    ls.add_points(pos, colour, intensity, light_range)
+    a, b, c = _light_records(ls, "point")
+    p = f32(p)
+    l, e = _incident(gpu, "point", (a, b, c), p)
+    want_l, want_e = ref.incident_point(a[:, :3], a[:, 3], c[:, :3], p)
+    moved = ~np.all(p == a[:, :3], axis=1)
+    assert abs_err(l[moved], want_l[moved]) < 4e-7, "l: unit vectors"
+    assert np.array_equal(l[:k], np.zeros((k, 3))), "d = 0: l is the zero vector (no NaN)"
+    d = np.linalg.norm(p.astype(np.float64) - a[:, :3], axis=1)
+    envelope = c[:, :3] / np.maximum(d * d, 1e-4)[:, None]  # the un-windowed inverse square
+    err = float(np.max(np.abs(e - want_e) / np.maximum(envelope, 1e-30)))
+    assert err < 1e-6, f"max err {err} (relative to the inverse-square envelope)"  # d is computed here too
+    assert np.array_equal(e[:k], f32(c[:k, :3] * f32(1e4))), "d = 0: E = I / 1e-4"
+    beyond = d > a[:, 3] * (1 + 1e-5)
+    assert beyond.sum() > 300 and (e[beyond] == 0).all(), "beyond the range E is exactly 0"
+    assert (e[~beyond & (d < 0.99 * a[:, 3])] > 0).any(axis=1).all()
+
+
+def test_incident_spot(gpu):
+    from prepass.scene.lights import LightSet
+
+    r = rng(48)
+    pos, colour, intensity, light_range = _random_lights(r, N)
+    axis = r.normal(size=(N, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    outer = r.uniform(1, 89, size=N)
+    inner = outer * r.uniform(0, 0.99, size=N)
+    p = _points_around(r, pos, light_range, axis, outer)
+    k = 8
+    p[:k] = pos[:k]  # d = 0: l = 0, cos angle 0 → outside the cone
+    ls = LightSet()
+    ls.add_spots(pos, axis, colour, intensity, light_range, inner, outer)
+    a, b, c = _light_records(ls, "spot")
+    p = f32(p)
+    l, e = _incident(gpu, "spot", (a, b, c), p)
+    lp, ep = _incident(gpu, "point", (a, b, c), p)  # the same record read as a point light
+    want_l, want_e = ref.incident_spot(a[:, :3], b[:, :3], a[:, 3], c[:, 3], b[:, 3], c[:, :3], p)
+    assert np.array_equal(l, lp), "a spot light arrives from where a point light would"
+    assert abs_err(l[k:], want_l[k:]) < 4e-7 and np.array_equal(l[:k], np.zeros((k, 3)))
+    d = np.linalg.norm(p.astype(np.float64) - a[:, :3], axis=1)
+    envelope = c[:, :3] / np.maximum(d * d, 1e-4)[:, None]
+    # the cone's edge amplifies the float32 error of cos(angle) by the smoothstep's slope ≤ 1.5/(cos i − cos o)
+    grow = 1.0 + 1.5 / (c[:, 3].astype(np.float64) - b[:, 3])
+    err = float(np.max(np.abs(e - want_e) / np.maximum(envelope * grow[:, None], 1e-30)))
+    assert err < 1e-6, f"max err {err} (relative to the envelope × the edge's slope)"
+    cos_angle = np.sum(-want_l * b[:, :3], axis=1)
+    inside = (cos_angle > c[:, 3] + 1e-5) & (d > 0)
+    outside = cos_angle < b[:, 3] - 1e-5
+    assert inside.sum() > 300 and outside.sum() > 300
+    assert np.array_equal(e[inside], ep[inside]), "inside the inner cone: exactly the point light"
+    assert (e[outside] == 0).all(), "outside the outer cone E is exactly 0"
+    assert (e[:k] == 0).all()
+
+
 # == lib/fullscreen.wgsl ===========================================================
 def test_fullscreen_position(gpu):
     r = rng(24)
@@ -559,7 +914,8 @@ def test_fullscreen_position(gpu):
 # == lib/instance.wgsl =============================================================
 INSTANCE_PRELUDE = """
 fn make_instance(m0: vec4f, m1: vec4f, m2: vec4f, m3: vec4f, nx: vec4f, ny: vec4f, nz: vec4f) -> Instance {
-    return Instance(mat4x4f(m0, m1, m2, m3), nx, ny, nz, vec4f(0.5), vec4f(1.0, 1.0, 1.0, 32.0));
+    return Instance(mat4x4f(m0, m1, m2, m3), nx, ny, nz, vec4f(0.5), vec4f(1.0, 1.0, 1.0, 32.0),
+                    vec4f(0.0, 0.5, 1.0, 1.0), vec4f(0.0));
 }
 """
 
@@ -609,3 +965,100 @@ def test_instance_world_normal(gpu):
     wt = np.einsum("nij,nj->ni", m, t)
     cosang = np.sum(got * wt, axis=1) / (np.linalg.norm(got, axis=1) * np.linalg.norm(wt, axis=1))
     assert np.abs(cosang).max() < 1e-4
+
+
+def test_instance_world_tangent(gpu):
+    r = rng(27)
+    m = _random_models(r, N)
+    m[:, 3, :] = [0, 0, 0, 1]  # affine: tangents transform with the 3×3 part
+    cof = f32(np.linalg.inv(m[:, :3, :3]).transpose(0, 2, 1) * np.abs(np.linalg.det(m[:, :3, :3]))[:, None, None])
+    m = f32(m)
+    t = units(r, N)
+    cols = {f"m{j}": m[:, :, j] for j in range(4)}
+    cols.update({k: np.column_stack([cof[:, :, j], np.zeros(N)]) for j, k in enumerate(("nx", "ny", "nz"))})
+    got = run(gpu, "lib/instance.wgsl", "vec4f(instance_world_tangent(make_instance(m0, m1, m2, m3, nx, ny, nz), t.xyz), 0.0)",
+              INSTANCE_PRELUDE, t=t, **cols)[:, :3]
+    want = ref.transform_vectors(m[:, :3, :3], t)  # the translation column plays no part
+    scale = np.einsum("nij,nj->ni", np.abs(m[:, :3, :3].astype(np.float64)), np.abs(t))
+    err = float(np.max(np.abs(got - want) / scale))
+    assert err < 4 * EPS32, f"max err {err}"
+    # a tangent stays in the surface: perpendicular to the transformed normal of any normal it was perpendicular to
+    nrm = np.cross(t, r.normal(size=(N, 3)))
+    wn = run(gpu, "lib/instance.wgsl", "vec4f(instance_world_normal(make_instance(m0, m1, m2, m3, nx, ny, nz), n.xyz), 0.0)",
+             INSTANCE_PRELUDE, n=f32(nrm / np.linalg.norm(nrm, axis=1, keepdims=True)), **cols)[:, :3]
+    cosang = np.sum(got * wn, axis=1) / (np.linalg.norm(got, axis=1) * np.linalg.norm(wn, axis=1))
+    assert np.abs(cosang).max() < 1e-4
+
+
+# == lib/material.wgsl =============================================================
+def test_pbr_power(gpu):
+    r = rng(28)
+    rough = np.concatenate([r.uniform(0, 1, size=N), 10.0 ** r.uniform(-3, 0, size=N),
+                            [0.0, 1.0, 0.5, 0.01, 0.0842, 0.0843, 0.999, 1e-30]])
+    rough = f32(rough)
+    got = run(gpu, MATERIAL, "vec4f(pbr_power(a.x))", a=rough)[:, 0]
+    want = ref.pbr_power(rough)
+    # 2/α² − 2 with α² = r⁴: a few roundings in the quotient, then the cancellation against 2
+    alpha2 = rough.astype(np.float64) ** 4
+    scale = 2.0 / np.maximum(alpha2, 1e-8) + 2.0
+    err = float(np.max(np.abs(got - want) / scale))
+    assert err < 4 * EPS32, f"max err {err} (relative to the terms' size)"
+    assert ((got >= 1.0) & (got <= 2048.0)).all()
+    e = got[2 * N:]
+    assert e[0] == 2048.0 and e[1] == 1.0 and e[-1] == 2048.0, "clamped to [1, 2048]"
+    assert e[2] == 30.0, "roughness ½: α = ¼, 2/α² − 2 = 30 (exact in float32)"
+    # the numpy mirror the scene uses (prepass.scene.materials.pbr_to_blinn) is the same function
+    from prepass.scene.materials import pbr_to_blinn
+
+    assert np.allclose(pbr_to_blinn(np.zeros((len(rough), 3)), np.zeros(len(rough)), rough)[2], want, rtol=1e-12)
+
+
+def _material_rows(r, n):
+    """Material rows (albedo, specular, params, emissive) and texture samples; half blinn, half pbr."""
+    model = (np.arange(n) % 2).astype(np.float64)  # 0 blinn, 1 pbr
+    albedo = r.uniform(0, 1, size=(n, 4))  # pbr: a = metallic
+    albedo[:16, 3], albedo[16:32, 3] = 0.0, 1.0  # dielectric, metal
+    specular = np.column_stack([r.uniform(0, 1, size=(n, 3)), 10.0 ** r.uniform(0, 3.3, size=n)])
+    params = np.column_stack([model, r.uniform(0, 1, size=n), r.uniform(0, 2, size=n), r.uniform(0, 1, size=n)])
+    params[32:48, 3] = 0.0  # no occlusion
+    emissive = np.column_stack([r.uniform(0, 10, size=(n, 3)), np.zeros(n)])
+    tex = [r.uniform(0, 1, size=(n, 4)) for _ in range(4)]
+    for t in tex:
+        t[48:64] = 1.0  # untextured: white samples
+    tex[1][16:32, 2] = 1.0  # metallic texture 1 where the row says metal
+    return [f32(a) for a in (albedo, specular, params, emissive, *tex)]
+
+
+SHADING_INPUTS = "shading_inputs(albedo, specular, params, emissive, base, mr, occ, emis)"  # a ShadingInputs
+
+
+def test_shading_inputs(gpu):
+    rows = _material_rows(rng(29), N)
+    albedo, specular, params, emissive, base, mr, occ, emis = rows
+    inputs = dict(albedo=albedo, specular=specular, params=params, emissive=emissive, base=base, mr=mr, occ=occ,
+                  emis=emis)
+    s = SHADING_INPUTS
+    a_p = run(gpu, MATERIAL, f"vec4f({s}.albedo, {s}.power)", **inputs)
+    s_o = run(gpu, MATERIAL, f"vec4f({s}.specular, {s}.occlusion)", **inputs)
+    e = run(gpu, MATERIAL, f"vec4f({s}.emissive, 0.0)", **inputs)[:, :3]
+    want = ref.shading_inputs(*rows)
+    pbr = params[:, 0] == 1.0
+    # colours in [0, 1]: absolute; each a product or a mix of two, so a few roundings
+    assert abs_err(a_p[:, :3], want["albedo"]) < 3 * EPS32
+    assert abs_err(s_o[:, :3], want["specular"]) < 3 * EPS32
+    assert abs_err(s_o[:, 3], want["occlusion"]) < 3 * EPS32
+    assert rel_err(e, want["emissive"], 1e-30) < 2 * EPS32
+    # blinn rows pass the row through unchanged; pbr rows go through pbr_power (see test_pbr_power)
+    blinn = ~pbr
+    assert np.array_equal(s_o[blinn, :3], specular[blinn, :3]) and np.array_equal(a_p[blinn, 3], specular[blinn, 3])
+    rough = np.clip(params[:, 1].astype(np.float64) * mr[:, 1], 0, 1)
+    scale = 2.0 / np.maximum(rough ** 4, 1e-8) + 2.0
+    err = float(np.max(np.abs(a_p[pbr, 3] - want["power"][pbr]) / scale[pbr]))
+    assert err < 6 * EPS32, f"pbr power err {err}"  # plus the rounding of params.y · mr.g, ×4 through r⁴
+    # metal has no diffuse colour and its specular colour is the base colour; dielectrics reflect 4 %
+    metal, dielectric = pbr & (albedo[:, 3] == 1.0) & (mr[:, 2] == 1.0), pbr & (albedo[:, 3] == 0.0)
+    assert metal.any() and dielectric.any()
+    assert (a_p[metal, :3] == 0).all() and abs_err(s_o[metal, :3], albedo[metal, :3] * base[metal, :3]) < 2 * EPS32
+    assert abs_err(s_o[dielectric, :3], np.full((dielectric.sum(), 3), 0.04)) < 2 * EPS32
+    assert np.array_equal(s_o[32:48, 3], np.ones(16)), "occlusion strength 0: no occlusion, exactly"
+

@@ -161,10 +161,56 @@ def test_material_pass_shades_every_covered_pixel_once(renderer):
     assert not np.any(np.all(px == 0, axis=-1))
 
 
+def _encode_power_np(p):
+    """numpy mirror of lib/normals.wgsl encode_power, in float32: round(clamp(p, 0, 4095.9375)·16)."""
+    p = np.clip(np.asarray(p, np.float32), np.float32(0.0), np.float32(4095.9375))
+    return np.round(p * np.float32(16.0)).astype(np.uint32)
+
+
+def _decode_power_np(q):
+    return np.asarray(q, np.uint32).astype(np.float32) / np.float32(16.0)
+
+
 def test_specular_power_round_trips_through_the_gbuffer(renderer, gpu):
     from prepass.frame.resources import TARGETS
+    from prepass.renderers.base import oct_decode_u16_np
+    from prepass.shaders.harness import evaluate
 
-    assert TARGETS["geometry.normals"][0] == "rgba16float"
-    # every integer power up to 2048 is exact in fp16
-    p = np.arange(1, 2049, dtype=np.float32)
-    assert np.array_equal(p.astype(np.float16).astype(np.float32), p)
+    assert TARGETS["geometry.normals"][0] == "rgba16uint"
+    # 12.4 fixed point: exact for every multiple of 1/16 the materials allow ([1, 2048]) and for
+    # every integer up to 4095; the codes fit the 16-bit channel
+    sixteenths = np.arange(16, 2048 * 16 + 1) / 16.0
+    integers = np.arange(0, 4096, dtype=np.float64)
+    for p in (sixteenths, integers):
+        q = _encode_power_np(p)
+        assert q.max() <= 0xFFFF
+        assert np.array_equal(_decode_power_np(q), p.astype(np.float32))
+    assert _encode_power_np([-1.0, 4095.9375, 5000.0]).tolist() == [0, 0xFFFF, 0xFFFF], "clamped"
+
+    # the WGSL codec itself, through the compute harness
+    p = np.concatenate([sixteenths, integers, [100.03, 0.01, 5000.0]]).astype(np.float32)
+    got = evaluate("lib/normals.wgsl", "vec4f(decode_power(encode_power(a.x)), f32(encode_power(a.x)), 0.0, 0.0)",
+                   gpu=gpu, a=p)
+    assert np.array_equal(got[:, 1], _encode_power_np(p)), "GPU codes differ from the numpy mirror"
+    assert np.array_equal(got[:, 0], _decode_power_np(_encode_power_np(p)))
+    assert np.array_equal(got[:-3, 0], p[:-3]), "multiples of 1/16 and integers must round-trip exactly"
+
+    # and through a real frame: the geometry pass writes the code into geometry.normals.b
+    size = (24, 16)
+    for power in (1.0, 37.5625, 100.03, 2048.0):
+        scene = Scene(ev100=0.0)
+        scene.camera = Camera(position=(0.3, 4.0, 1.0), target=(0, 0, 0), fov_deg=40)
+        scene.add(plane((100, 100)), Material((0.5, 0.5, 0.5), (0.5, 0.5, 0.5), power))
+        renderer.data.update(scene, size)
+        _, raw = renderer.frame.run(gpu, size, renderer.data, readback=("geometry.normals",))
+        g = raw["geometry.normals"]
+        assert g.dtype == np.uint16 and g.shape == (size[1], size[0], 4)
+        assert (g[..., 3] == 1).all(), "the plane covers every pixel"
+        code = _encode_power_np(power)
+        assert (g[..., 2] == code).all(), f"power {power}: stored {np.unique(g[..., 2])}, expected {code}"
+        assert _decode_power_np(code) == (power if power != 100.03 else 100.0)  # nearest 1/16
+        # the rg code decodes to the plane's view-space normal (16-bit octahedral: ≤ 6.5e-5 rad)
+        view_up = scene.camera.view_matrix()[:3, :3] @ np.array([0.0, 1.0, 0.0])
+        n = oct_decode_u16_np(g[..., :2]).reshape(-1, 3).astype(np.float64)
+        angle = np.arctan2(np.linalg.norm(np.cross(n, view_up), axis=1), n @ view_up)  # accurate near 0
+        assert angle.max() < 6.5e-5 + 1e-6, f"normal off by {angle.max()} rad"

@@ -203,7 +203,8 @@ BAD_SCENES = {
     "bad value": ("[camera]\nposition = [0, 2, 8]\nfov_deg = 0\n", ["camera.fov_deg", ":3"]),
     "bad light value": ('[[light]]\ntype = "point"\nposition = [0, 1, 0]\nrange = 0\n', ["light[0].range", ":4"]),
     "toml syntax": ("[render]\nsize = [64, 48]\nev100 = = 2\n[camera]\n", ["TOML syntax error", ":3"]),
-    "planned renderer": ('[render]\nrenderer = "forward"\n', ["forward", "not available"]),
+    "unknown renderer": ('[render]\nsize = [64, 48]\nrenderer = "raytracer"\n',
+                         ["raytracer", ":3", "render.renderer", "lightprepass", "forward", "deferred"]),
 }
 
 
@@ -217,7 +218,7 @@ def test_bad_scene_file_exits_2_without_output(tmp_path, case, ext):
     assert r.exit_code == 2, r.output
     assert r.exception is None or isinstance(r.exception, SystemExit)
     assert "prepass: error:" in r.stderr
-    assert "bad.toml" in r.stderr or case == "planned renderer"
+    assert "bad.toml" in r.stderr
     for word in expected:
         assert word in r.stderr, f"{word!r} not in {r.stderr!r}"
     assert "Traceback" not in r.output
@@ -231,6 +232,7 @@ BAD_OPTIONS = {
     "size too big": (["--size", "20000x10"], "out.png", ["--size"]),
     "unknown renderer": (["--renderer", "nope", "--size", "16x16"], "out.png", ["renderer", "nope"]),
     "unknown view": (["--output", "albedo"], "out.png", ["--output", "albedo"]),
+    "msaa 2": (["--msaa", "2", "--size", "16x16"], "out.png", ["--msaa", "2"]),
     "unknown adapter": (["--adapter", "tpu"], "out.png", ["--adapter", "tpu"]),
     "jpg output": (["--size", "16x16"], "out.jpg", ["out.jpg", ".png", ".npy"]),
     "no extension": (["--size", "16x16"], "out", ["extension"]),
@@ -255,6 +257,39 @@ def test_bad_option_exits_2_without_output(tmp_path, case):
     assert listing(tmp_path) == before, "an output or temporary file was written"
     if case == "missing folder":
         assert not (tmp_path / "nodir").exists()
+
+
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
+@pytest.mark.parametrize("renderer, msaa", [
+    ("lightprepass", "1"), ("lightprepass", "4"), ("forward", "1"), ("forward", "4"), ("deferred", "1"),
+])
+def test_render_with_each_renderer(tmp_path, renderer, msaa):
+    """--renderer and --msaa: every renderer renders the default scene; MSAA where it has it."""
+    out = tmp_path / f"{renderer}.png"
+    r = invoke("render", "--renderer", renderer, "--msaa", msaa, "-o", out, "--size", "64x48")
+    assert_ok(r)
+    assert f"(64x48, color, {renderer})" in r.stdout
+    fmt, mode, size, px = png_info(out)
+    assert (fmt, mode, size) == ("PNG", "RGB", (64, 48))
+    assert px.std() > 1.0, f"{renderer} rendered a flat image"
+    assert listing(tmp_path) == [out.name]
+
+
+@pytest.mark.usefixtures("gpu")  # the check needs the renderer, which needs a device
+@pytest.mark.parametrize("ext", [".png", ".npy"])
+def test_deferred_with_msaa_exits_2_without_output(tmp_path, ext):
+    """Deferred has no MSAA: refused before anything is written (old outputs stay)."""
+    out = tmp_path / f"out{ext}"
+    r = invoke("render", "--renderer", "deferred", "--msaa", "4", "-o", out, "--size", "64x48")
+    assert r.exit_code == 2, r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit)
+    assert "prepass: error:" in r.stderr and "MSAA" in r.stderr and "deferred" in r.stderr
+    assert "Traceback" not in r.output
+    assert listing(tmp_path) == []
+    out.write_bytes(OLD)
+    r = invoke("render", "--renderer", "deferred", "--msaa", "4", "-o", out, "--size", "64x48")
+    assert r.exit_code == 2 and out.read_bytes() == OLD
+    assert listing(tmp_path) == [out.name]
 
 
 def test_bad_size_subprocess_exit_code(tmp_path):

@@ -271,13 +271,39 @@ def test_error_in_source_with_a_label_that_is_not_a_file_name(gpu):
         shader_module(gpu, "<label>", source="fn f() -> f32 {\n    return 1.0 + ;\n}\n")
 
 
-def test_real_shader_without_its_defines_names_the_line(gpu):
-    name = "passes/light_fullscreen.wgsl"
+def test_shader_without_its_defines_names_the_line(gpu, tmp_path):
+    # a variant shader compiled without the define it branches on: naga's "no definition in
+    # scope" must point at the line using the missing const, through the includes before it
+    # (no shipped shader needs defines any more, so the shader is written here)
+    root = write(tmp_path, {
+        "lib/shade.wgsl": """
+            fn shade(x: f32) -> f32 {
+                return x * 0.5;
+            }
+            """,
+        "passes/variant.wgsl": """
+            // passes/variant.wgsl — SPOT selects the spot model
+            #include "lib/shade.wgsl"
+
+            @fragment
+            fn fs_main(@builtin(position) p: vec4f) -> @location(0) vec4f {
+                var v = shade(p.x);
+                if (SPOT) {
+                    v = v * 2.0;
+                }
+                return vec4f(v);
+            }
+            """,
+    })
+    name = "passes/variant.wgsl"
     with pytest.raises(ShaderError) as exc:
-        shader_module(gpu, name)
-    line = line_of((SHADER_ROOT / name).read_text(), "if (SPOT)")
+        shader_module(gpu, name, root=root)
+    line = line_of((root / name).read_text(), "if (SPOT)")
     assert str(exc.value).startswith(f"{name}:{line}:"), str(exc.value)
+    assert (exc.value.file, exc.value.line) == (name, line)
     assert "SPOT" in str(exc.value).splitlines()[0]
+    for spot in (False, True):  # with its define it compiles, both ways
+        assert shader_module(gpu, name, {"SPOT": spot}, root=root) is not None
 
 
 def test_shader_module_is_cached_per_root(gpu, tmp_path):
@@ -296,7 +322,9 @@ def test_list_shaders_lists_every_wgsl_file():
     assert sorted(listed) == on_disk
     assert len(listed) == len(set(listed))
     assert {"lib/view.wgsl", "lib/normals.wgsl", "lib/color.wgsl", "lib/lighting.wgsl",
-            "lib/fullscreen.wgsl", "lib/instance.wgsl", "materials/blinn.wgsl"} <= set(listed)
+            "lib/fullscreen.wgsl", "lib/instance.wgsl", "lib/lights.wgsl", "lib/material.wgsl",
+            "passes/light_common.wgsl", "passes/light_accumulation.wgsl", "passes/deferred_shade.wgsl",
+            "materials/standard.wgsl"} <= set(listed)
 
 
 def test_list_shaders_under_another_root(tmp_path):
@@ -304,16 +332,27 @@ def test_list_shaders_under_another_root(tmp_path):
     assert list_shaders(tmp_path) == ["lib/a.wgsl", "lib/z.wgsl", "passes/p.wgsl"]
 
 
-def test_variants_table():
+def test_variants_table(monkeypatch):
     listed = set(list_shaders())
+    assert isinstance(VARIANTS, dict)
     assert set(VARIANTS) <= listed, set(VARIANTS) - listed
     for name, sets in VARIANTS.items():
-        assert sets and all(isinstance(d, dict) for d in sets), name
+        assert isinstance(sets, list) and sets and all(isinstance(d, dict) for d in sets), name
         assert len({tuple(sorted(d.items())) for d in sets}) == len(sets), f"{name}: duplicate variants"
-    assert variants("passes/light_fullscreen.wgsl") == [{"SPOT": False}, {"SPOT": True}]
+    # a shader not in the table is built once, without defines
+    for name in listed - set(VARIANTS):
+        assert variants(name) == [{}], name
+    assert variants("passes/not_a_shader.wgsl") == [{}]
+    variants("lib/color.wgsl")[0]["X"] = 1  # the default is a fresh list every time
     assert variants("lib/color.wgsl") == [{}]
-    variants("passes/light_fullscreen.wgsl")[0]["SPOT"] = 1  # a copy: the table is not changed
-    assert VARIANTS["passes/light_fullscreen.wgsl"][0] == {"SPOT": False}
+    # a listed shader gets copies of its entries: changing them does not change the table
+    monkeypatch.setitem(VARIANTS, "passes/geometry.wgsl", [{"SPOT": False}, {"SPOT": True}])
+    got = variants("passes/geometry.wgsl")
+    assert got == [{"SPOT": False}, {"SPOT": True}]
+    assert got is not VARIANTS["passes/geometry.wgsl"] and got[0] is not VARIANTS["passes/geometry.wgsl"][0]
+    got[0]["SPOT"] = 1
+    got.append({"EXTRA": True})
+    assert VARIANTS["passes/geometry.wgsl"] == [{"SPOT": False}, {"SPOT": True}]
 
 
 @pytest.mark.parametrize("name, defines", all_variants())

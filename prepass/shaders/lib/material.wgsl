@@ -51,7 +51,7 @@ fn perturb_normal_tangent(n: vec3f, t: vec3f, sign: f32, sample: vec3f, scale: f
     ts = vec3f(ts.xy * scale, ts.z);
     let tt = t - n * dot(n, t);
     let tl = length(tt);
-    if (tl < 1e-8) {
+    if (tl <= 1e-4 * length(t) || tl < 1e-12) {
         return n;  // degenerate tangent frame: keep the geometric normal
     }
     let tn = tt / tl;

@@ -25,7 +25,8 @@ fn oct_decode(e: vec2f) -> vec3f {
 }
 
 // 16-bit quantized octahedral encoding (the G-buffer's rgba16uint normals): each component of
-// oct_encode(n) ∈ [−1, 1] maps to round((e + 1)/2 · 65535). Angular error ≤ ~3e-5 rad.
+// oct_encode(n) ∈ [−1, 1] maps to round((e + 1)/2 · 65535). Angular error ≤ 6.5e-5 rad
+// (3·√2/65535, reached at the octahedron face centres).
 fn oct_encode_u16(n: vec3f) -> vec2u {
     let e = clamp(oct_encode(n), vec2f(-1.0), vec2f(1.0));
     return vec2u(round((e * 0.5 + 0.5) * 65535.0));
