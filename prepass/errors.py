@@ -41,3 +41,21 @@ class SceneFileError(PrepassError):
 
 class ParameterError(PrepassError, ValueError):
     """A bad argument to a public function (names the parameter and the fix)."""
+
+
+class GltfError(PrepassError):
+    """A glTF 2.0 file is malformed or exceeds a limit (see :mod:`prepass.assets.gltf`).
+
+    ``json_path`` is the JSON Pointer (RFC 6901) of the offending value, e.g.
+    ``"/accessors/3/count"`` or ``"/nodes/2/children/0"``; ``""`` (the whole
+    document) for problems of the container itself (GLB header/chunks, JSON
+    syntax, file size). The message names the file and the path.
+    """
+
+    def __init__(self, message: str, json_path: str = "", path=None):
+        where = str(path) if path else "<gltf>"
+        text = f"{where}: {json_path or '(document)'}: {message}"
+        super().__init__(text)
+        self.json_path = json_path
+        self.path = path
+        self.detail = message

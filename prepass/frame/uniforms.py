@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ParameterError
+
 VIEW_FLOATS = 4 * 16 + 3 * 4  # 4 matrices + viewport, ambient, background
 INSTANCE_FLOATS = 16 + 3 * 4 + 4 + 4  # model, normal matrix columns, albedo, specular+power
 LIGHT_FLOATS = 12
@@ -34,33 +36,119 @@ def pack_view(view: np.ndarray, proj: np.ndarray, size, exposure: float, ambient
     return out
 
 
+#: objects per block of the normal-matrix computation
+_BLOCK = 4096
+
+
+def _cofactor_rows(world: np.ndarray) -> np.ndarray:
+    """(9, N) float64: row 3·col + i is component i of column ``col`` of the normal matrix
+    (see ``normal_matrices``), computed on contiguous component rows (no per-object work)."""
+    n = len(world)
+    m = np.empty((9, n))
+    m.reshape(3, 3, n)[...] = world[:, :3, :3].transpose(1, 2, 0)  # m[3i + j] = M[i, j], one copy
+    a0, a1, a2, b0, b1, b2, c0, c1, c2 = m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]
+    cof = np.empty((9, n))
+    tmp = np.empty(n)
+    # the products and differences of np.cross, in its order (bit-identical results)
+    for o, (x0, x1, x2, y0, y1, y2) in enumerate(((b0, b1, b2, c0, c1, c2), (c0, c1, c2, a0, a1, a2),
+                                                  (a0, a1, a2, b0, b1, b2))):
+        r = cof[3 * o: 3 * o + 3]
+        np.multiply(x1, y2, out=r[0])
+        np.multiply(x2, y1, out=tmp)
+        r[0] -= tmp
+        np.multiply(x2, y0, out=r[1])
+        np.multiply(x0, y2, out=tmp)
+        r[1] -= tmp
+        np.multiply(x0, y1, out=r[2])
+        np.multiply(x1, y0, out=tmp)
+        r[2] -= tmp
+    det = a0 * cof[0]
+    np.multiply(a1, cof[1], out=tmp)
+    det += tmp
+    np.multiply(a2, cof[2], out=tmp)
+    det += tmp
+    # scale so the largest entry is 1 (keeps float32 well-conditioned for tiny/huge scales),
+    # with the sign of det folded in: cof·sign/mag
+    mag = np.abs(cof).max(axis=0)
+    mag[mag == 0] = 1.0
+    np.negative(mag, out=mag, where=det < 0)
+    cof /= mag
+    return cof
+
+
 def normal_matrices(world: np.ndarray) -> np.ndarray:
     """(N, 3, 3) normal matrices: cofactor of each 3×3 (columns b×c, c×a, a×b for columns a, b, c),
     times sign(det). Equals the inverse-transpose up to a positive scale, and stays finite for
     singular (zero-scale) transforms, where the shader's safe_normalize takes over."""
-    m = world[:, :3, :3]
-    a, b, c = m[:, :, 0], m[:, :, 1], m[:, :, 2]
-    cof = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=2)
-    det = np.einsum("ij,ij->i", a, np.cross(b, c))
-    sign = np.where(det < 0, -1.0, 1.0)
-    cof = cof * sign[:, None, None]
-    # scale so the largest column is ~1 (keeps float32 well-conditioned for tiny/huge scales)
-    mag = np.abs(cof).max(axis=(1, 2))
-    return cof / np.where(mag > 0, mag, 1.0)[:, None, None]
+    world = np.asarray(world, np.float64)
+    return np.ascontiguousarray(_cofactor_rows(world).reshape(3, 3, -1).transpose(2, 1, 0))
 
 
-def pack_instances(world, albedo, specular, power) -> np.ndarray:
-    """(N, INSTANCE_FLOATS) float32 rows matching ``struct Instance`` in lib/instance.wgsl."""
-    n = len(world)
-    out = np.zeros((n, INSTANCE_FLOATS), np.float32)
-    out[:, 0:16] = gpu_matrix(world).reshape(n, 16)
-    nm = normal_matrices(np.asarray(world, np.float64))
-    for col in range(3):  # 3 column writes, not a per-object loop
-        out[:, 16 + 4 * col: 19 + 4 * col] = nm[:, :, col]
-    out[:, 28:31] = albedo
-    out[:, 32:35] = specular
-    out[:, 35] = power
-    return out
+def _pack_rows(out: np.ndarray, world, order, columns) -> None:
+    """Fill ``out`` (N, F) float32: the model matrix (floats 0–15, column-major), the normal-matrix
+    columns (16–27, vec4 each, w = 0) and ``columns`` — (first float, width, values): per-object
+    values (indexed like ``world``), anything that broadcasts to one row, or None for zeros — of
+    objects ``order`` (or all, in order). Works in blocks of ``_BLOCK`` objects so every float64
+    temporary stays small and cache-resident (no fresh pages per frame)."""
+    n = len(out)
+    world = np.asarray(world)
+    if world.ndim != 3 or world.shape[1:] != (4, 4) or (order is None and len(world) != n):
+        raise ParameterError(f"world must have shape ({n if order is None else 'N'}, 4, 4), got {world.shape}")
+    n_src = len(world)
+    if order is not None:
+        order = np.asarray(order).reshape(-1)
+        if len(order) != n:
+            raise ParameterError(f"order has {len(order)} entries for {n} rows")
+        if n and (not np.issubdtype(order.dtype, np.integer) or order.min() < 0 or order.max() >= n_src):
+            raise ParameterError(f"order must hold integer object indices below {n_src}")
+    cols = []
+    for first, width, values in columns:
+        v = None if values is None else np.asarray(values)
+        per_object = v is not None and v.ndim == (1 if width == 1 else 2) and len(v) == n_src and n_src != 1
+        cols.append((first, width, v, per_object))
+    for s in range(0, n, _BLOCK):
+        e = min(s + _BLOCK, n)
+        sel = slice(s, e) if order is None else order[s:e]
+        w = np.asarray(world[sel] if order is None else np.take(world, sel, axis=0), np.float64)
+        o = out[s:e]
+        k = e - s
+        np.copyto(o[:, 0:16].reshape(k, 4, 4), w.transpose(0, 2, 1), casting="unsafe")
+        nm = o[:, 16:28].reshape(k, 3, 4)
+        nm[:, :, :3] = _cofactor_rows(w).reshape(3, 3, k).transpose(2, 0, 1)
+        nm[:, :, 3] = 0.0
+        for first, width, v, per_object in cols:
+            dst = o[:, first] if width == 1 else o[:, first: first + width]
+            if v is None:
+                dst[...] = 0.0
+            elif per_object:
+                dst[...] = v[sel] if order is None else np.take(v, sel, axis=0)
+            else:
+                try:
+                    dst[...] = v
+                except ValueError as exc:
+                    raise ParameterError(f"per-object data for floats {first}–{first + width - 1}: {exc}") from None
+
+
+def _out_rows(out, n: int, floats: int) -> np.ndarray:
+    if out is None:
+        return np.empty((n, floats), np.float32)
+    if out.dtype != np.float32 or out.shape[1:] != (floats,) or len(out) < n or not out.flags.c_contiguous:
+        raise ParameterError(f"out must be a C-contiguous float32 array of at least ({n}, {floats})")
+    return out[:n]
+
+
+def pack_instances(world, albedo, specular, power, out: np.ndarray | None = None,
+                   order: np.ndarray | None = None) -> np.ndarray:
+    """(N, INSTANCE_FLOATS) float32 rows matching the foundation ``struct Instance``.
+
+    ``order``: optional object indices — pack ``world[order]`` etc. without materialising the
+    gathered arrays (N = len(order)). ``out``: optional preallocated (≥ N, INSTANCE_FLOATS)
+    float32 array (its first N rows are written and returned) — reusing it avoids fresh pages
+    every frame."""
+    n = len(world) if order is None else len(order)
+    o = _out_rows(out, n, INSTANCE_FLOATS)
+    _pack_rows(o, world, order, ((28, 3, albedo), (31, 1, None), (32, 3, specular), (35, 1, power)))
+    return o
 
 
 def pack_lights(group: dict, kind: str, view: np.ndarray, exposure: float) -> np.ndarray:
@@ -87,15 +175,16 @@ def pack_lights(group: dict, kind: str, view: np.ndarray, exposure: float) -> np
 INSTANCE_ROW_FLOATS = 16 + 12 + 16
 
 
-def pack_instance_rows(world, material_rows) -> np.ndarray:
+def pack_instance_rows(world, material_rows, out: np.ndarray | None = None,
+                       order: np.ndarray | None = None) -> np.ndarray:
     """(N, INSTANCE_ROW_FLOATS) float32 rows matching ``struct Instance`` in lib/instance.wgsl:
     the model matrix (column-major), the normal matrix columns (vec4 each) and the packed
-    material row of scene/materials.py."""
-    n = len(world)
-    out = np.zeros((n, INSTANCE_ROW_FLOATS), np.float32)
-    out[:, 0:16] = gpu_matrix(world).reshape(n, 16)
-    nm = normal_matrices(np.asarray(world, np.float64))
-    for col in range(3):  # 3 column writes, not a per-object loop
-        out[:, 16 + 4 * col: 19 + 4 * col] = nm[:, :, col]
-    out[:, 28:44] = material_rows
-    return out
+    material row of scene/materials.py.
+
+    ``order``: optional object indices — pack ``world[order]``, ``material_rows[order]`` without
+    materialising the gathered arrays (N = len(order)). ``out``: optional preallocated
+    (≥ N, INSTANCE_ROW_FLOATS) float32 array (first N rows written and returned)."""
+    n = len(world) if order is None else len(order)
+    o = _out_rows(out, n, INSTANCE_ROW_FLOATS)
+    _pack_rows(o, world, order, ((28, 16, material_rows),))
+    return o

@@ -1,0 +1,200 @@
+"""glTF → Scene: turn a loaded :class:`~prepass.assets.gltf.GltfAsset` into scene objects.
+
+``add_gltf(scene, asset, matrix)`` adds every drawn node of the asset's default
+scene (one object per primitive, world matrix = ``matrix`` @ node world),
+converts materials (PBR metallic-roughness → ``Material(model="pbr")`` with its
+textures, mapped onto Blinn-Phong as documented in scene/materials.py) and
+returns the glTF cameras and KHR_lights_punctual lights in world space.
+``scene_from_gltf(path)`` builds a whole renderable scene: the file's first
+camera and its lights, or — when it has none — a camera framing the bounds and
+a default light rig.
+
+Limits, stated rather than hidden: skinned primitives are posed once on the CPU
+in the default pose (GPU skinning and animation playback are later work);
+alpha modes MASK/BLEND render opaque and ``doubleSided`` renders single-sided
+(back faces culled), each with a warning.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from ..scene import Camera, Material, Scene
+from ..scene.materials import Texture, TextureRef
+from ..scene.mesh import Mesh
+
+log = logging.getLogger("prepass.gltf")
+
+#: neutral texels for fallback images, per material slot
+_NEUTRAL = {"normal_texture": (128, 128, 255, 255)}
+
+
+def _textures(asset):
+    """One prepass Texture per glTF texture (shared by every material that uses it)."""
+    out = []
+    for t in asset.textures:
+        img = asset.images[t.image] if 0 <= t.image < len(asset.images) else None
+        pixels = img.pixels if img is not None else np.full((1, 1, 4), 255, np.uint8)
+        fallback = img is None or img.fallback
+        out.append((Texture(pixels, wrap_u=t.wrap_s, wrap_v=t.wrap_t, mag_filter=t.mag_filter,
+                            min_filter=t.min_filter, mipmaps=t.mipmap_filter is not None and not fallback,
+                            name=t.name or (img.name if img is not None else "texture")), fallback))
+    return out
+
+
+def _ref(textures, ref, slot):
+    if ref is None:
+        return None
+    index, texcoord = ref
+    if not (0 <= index < len(textures)):
+        return None
+    tex, fallback = textures[index]
+    if fallback:  # a missing image: a neutral texel for this slot instead of the loader's magenta
+        tex = Texture(np.array([[_NEUTRAL.get(slot, (255, 255, 255, 255))]], np.uint8), mipmaps=False,
+                      name=f"fallback-{slot}")
+    return TextureRef(tex, min(int(texcoord), 1))
+
+
+def convert_material(m, textures) -> Material:
+    if m.alpha_mode != "OPAQUE":
+        log.warning("material %r: alphaMode %s renders opaque", m.name, m.alpha_mode)
+    if m.double_sided:
+        log.warning("material %r: doubleSided renders single-sided (back faces culled)", m.name)
+    emissive = np.clip(np.asarray(m.emissive_factor, np.float64) * m.emissive_strength, 0, None)
+    return Material(
+        albedo=tuple(np.clip(m.base_color_factor[:3], 0, 1)), model="pbr",
+        metallic=float(np.clip(m.metallic_factor, 0, 1)), roughness=float(np.clip(m.roughness_factor, 0, 1)),
+        emissive=tuple(emissive), normal_scale=float(m.normal_scale),
+        occlusion_strength=float(np.clip(m.occlusion_strength, 0, 1)),
+        base_color_texture=_ref(textures, m.base_color_texture, "base_color_texture"),
+        metallic_roughness_texture=_ref(textures, m.metallic_roughness_texture, "metallic_roughness_texture"),
+        normal_texture=_ref(textures, m.normal_texture, "normal_texture"),
+        occlusion_texture=_ref(textures, m.occlusion_texture, "occlusion_texture"),
+        emissive_texture=_ref(textures, m.emissive_texture, "emissive_texture"),
+        name=m.name or "material",
+    )
+
+
+def add_gltf(scene: Scene, asset, matrix=None) -> dict:
+    """Add the asset's default scene to ``scene``. Returns {"objects": indices, "cameras":
+    [(GltfCamera, world matrix)], "lights": [(GltfLight, world matrix)]}."""
+    from .gltf import skinned_positions
+
+    base = np.eye(4) if matrix is None else np.asarray(matrix, np.float64)
+    world = asset.world_matrices()
+    textures = _textures(asset)
+    materials = [convert_material(m, textures) for m in asset.materials]
+    default = Material(albedo=(1.0, 1.0, 1.0), model="pbr", metallic=1.0, roughness=1.0)  # the glTF default
+    drawn = _drawn_nodes(asset)
+    objects, cameras, lights = [], [], []
+    for n in drawn:  # construction-time: one object per node primitive
+        node = asset.nodes[n]
+        if node.mesh >= 0:
+            prims = asset.meshes[node.mesh]
+            posed = skinned_positions(asset, n) if node.skin >= 0 else None
+            for k, prim in enumerate(prims):
+                mesh, m = prim.mesh, base @ world[n]
+                if posed is not None:  # skinned: vertices posed in world space, the node transform ignored
+                    mesh = Mesh(posed[k], prim.mesh.normals, prim.mesh.uvs, prim.mesh.tangents, prim.mesh.indices,
+                                name=prim.mesh.name, uv1=prim.mesh.uv1)
+                    from ..geometry.tangents import compute_tangents, compute_vertex_normals
+
+                    mesh.normals = compute_vertex_normals(mesh.positions, mesh.indices).astype(np.float32)
+                    mesh.tangents = compute_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.indices)
+                    m = base
+                mat = materials[prim.material] if 0 <= prim.material < len(materials) else default
+                objects.append(scene.add(mesh, mat, matrix=m))
+        if node.camera >= 0:
+            cameras.append((asset.cameras[node.camera], base @ world[n]))
+        if node.light >= 0:
+            lights.append((asset.lights[node.light], base @ world[n]))
+    return {"objects": np.asarray(objects, np.int64), "cameras": cameras, "lights": lights}
+
+
+def _drawn_nodes(asset) -> list[int]:
+    """Nodes of the default scene, depth first from its roots."""
+    out, stack = [], list(reversed(asset.scene_roots))
+    seen = set()
+    while stack:
+        n = stack.pop()
+        if n in seen:
+            continue
+        seen.add(n)
+        out.append(n)
+        stack.extend(reversed(asset.nodes[n].children))
+    return out
+
+
+def add_gltf_lights(scene: Scene, lights) -> int:
+    """KHR_lights_punctual → scene lights (same units: lux, candela); they point down their node's −Z."""
+    count = 0
+    for light, m in lights:
+        pos = m[:3, 3]
+        d = -m[:3, 2]
+        d = d / max(np.linalg.norm(d), 1e-12)
+        colour = np.clip(light.color, 0, None)
+        if light.type == "directional":
+            scene.lights.add_directional(d, colour, light.intensity)
+        elif light.type in ("point", "spot"):
+            rng = light.range if light.range and light.range > 0 else _infinite_range(light.intensity)
+            if light.type == "point":
+                scene.lights.add_points(pos, colour, light.intensity, rng)
+            else:
+                outer = min(np.degrees(light.outer_cone_angle), 89.0)
+                inner = min(np.degrees(light.inner_cone_angle), outer * 0.999)
+                scene.lights.add_spots(pos, d, colour, light.intensity, rng, inner, outer)
+        else:
+            continue
+        count += 1
+    return count
+
+
+def _infinite_range(intensity: float, cutoff: float = 1e-3) -> float:
+    """glTF lights without a range fall off as 1/d² forever; ours need a finite range: the distance
+    where intensity/d² drops to ``cutoff`` (lux), at least 10 m (documented)."""
+    return float(max(10.0, np.sqrt(max(intensity, 0.0) / cutoff)))
+
+
+def framing_camera(lo, hi, aspect: float, fov_deg: float = 40.0) -> Camera:
+    """A camera looking at the bounds' centre from the front-right-above, far enough that the
+    bounding sphere fits the vertical and horizontal field of view."""
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    centre = (lo + hi) / 2
+    radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-3)
+    half = np.radians(fov_deg) / 2
+    half_h = np.arctan(np.tan(half) * aspect)
+    dist = radius / np.sin(min(half, half_h)) * 1.05
+    direction = np.array([0.55, 0.4, 1.0])
+    direction /= np.linalg.norm(direction)
+    return Camera(position=centre + direction * dist, target=centre, fov_deg=fov_deg,
+                  near=max(dist - radius, dist * 1e-3) * 0.5 if dist > radius else dist * 1e-3)
+
+
+def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None):
+    """A renderable SceneFile for a .gltf/.glb file (its camera and lights, or defaults)."""
+    from .gltf import load_gltf
+    from .scenefile import SceneFile
+
+    asset = load_gltf(path, max_texture_size=max_texture_size)
+    scene = Scene(ambient=(0.03, 0.03, 0.035), background=(0.18, 0.2, 0.24), ev100=1.0)
+    added = add_gltf(scene, asset)
+    aspect = size[0] / size[1]
+    lo, hi = asset.bounds if asset.bounds is not None else (np.full(3, -1.0), np.full(3, 1.0))
+    cam = next(((c, m) for c, m in added["cameras"] if c.type == "perspective"), None)
+    if cam is not None:
+        c, m = cam
+        pos, fwd, up = m[:3, 3], -m[:3, 2], m[:3, 1]
+        scene.camera = Camera(position=pos, target=pos + fwd, up=up, fov_deg=float(np.degrees(c.yfov)),
+                              near=float(c.znear) if c.znear and c.znear > 0 else 0.01)
+    else:
+        scene.camera = framing_camera(lo, hi, aspect)
+    if add_gltf_lights(scene, added["lights"]) == 0:
+        # default rig: a key light (4 lux) from the camera side, a fill from the other side
+        view_dir = scene.camera.target - scene.camera.position
+        scene.lights.add_directional(view_dir + np.array([-0.4, -0.8, 0.0]) * np.linalg.norm(view_dir),
+                                     (1.0, 0.97, 0.92), 4.0)
+        scene.lights.add_directional((0.6, -0.3, 0.5), (0.6, 0.7, 0.9), 1.0)
+    return SceneFile(scene=scene, size=tuple(size), renderer="lightprepass", path=str(Path(path)))

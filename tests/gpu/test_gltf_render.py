@@ -1,0 +1,86 @@
+"""glTF models render (DESIGN §6, issue 4): Box and BoxTextured with their colours checked."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.assets.gltf import load_gltf
+from prepass.assets.gltf_scene import add_gltf, scene_from_gltf
+from prepass.renderers import create_renderer
+from prepass.scene import Camera, Scene
+from prepass.scene.materials import pbr_to_blinn
+
+
+def srgb_to_linear(c):
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+def test_box_base_colour(gpu, shared_assets, renderer):
+    """Box: base colour (0.8, 0, 0), glTF defaults metallic 1 and roughness 1 → no diffuse, specular
+    colour = base, Blinn-Phong power 1. Under a headlight the +Z face is exactly
+    E·N·L·base·(1+8)/(8π)·(N·H) per pixel (numpy, from the pixel rays)."""
+    asset = load_gltf(shared_assets / "gltf" / "Box.gltf")
+    m = asset.materials[0]
+    base = np.asarray(m.base_color_factor[:3])
+    albedo, spec, power = pbr_to_blinn(base, m.metallic_factor, m.roughness_factor)
+    assert np.allclose(albedo, 0) and float(power) == 1.0
+    scene = Scene(ambient=(0, 0, 0), ev100=0.0)
+    add_gltf(scene, asset)
+    cam = Camera(position=(0, 0, 3.0), target=(0, 0, 0), fov_deg=20)
+    scene.camera = cam
+    scene.lights.add_directional((0, 0, -1), (1, 1, 1), 2.0)
+    size = (64, 64)
+    res = create_renderer(renderer, gpu).render(scene, size, ("hdr",))
+    # numpy: pixel rays hit the face z = 0.5
+    w, h = size
+    inv = np.linalg.inv(cam.projection_matrix(1.0) @ cam.view_matrix())
+    ys, xs = np.mgrid[24:40, 24:40]
+    ndc = np.stack([(xs + 0.5) / w * 2 - 1, 1 - (ys + 0.5) / h * 2, np.full(xs.shape, 0.5), np.ones(xs.shape)], -1)
+    far = ndc @ inv.T
+    d = far[..., :3] / far[..., 3:] - cam.position
+    p = cam.position + d * ((0.5 - cam.position[2]) / d[..., 2])[..., None]
+    v = cam.position - p
+    v /= np.linalg.norm(v, axis=-1, keepdims=True)
+    hv = v + np.array([0, 0, 1.0])
+    nh = hv[..., 2] / np.linalg.norm(hv, axis=-1)
+    expected = 2.0 * spec * (power + 8) / (8 * np.pi) * nh[..., None]
+    got = res["hdr"][24:40, 24:40]
+    assert np.abs(got - expected).max() < 2e-3 * expected.max(), (got.mean((0, 1)), expected.mean((0, 1)))
+
+
+def test_box_textured_face_shows_the_texture(gpu, shared_assets):
+    """BoxTextured's material is metallic (glTF default metallicFactor 1), so the face colour is the
+    specular colour = the texture. Lit by a headlight, the face pixels are proportional to the
+    linear texels of the image they sample; their mean colour matches the image's mean over the face."""
+    asset = load_gltf(shared_assets / "gltf" / "BoxTextured.gltf")
+    mat = asset.materials[0]
+    assert mat.base_color_texture is not None
+    scene = Scene(ambient=(0, 0, 0), ev100=0.0)
+    add_gltf(scene, asset)
+    scene.camera = Camera(position=(0, 0, 3.0), target=(0, 0, 0), fov_deg=18)
+    scene.lights.add_directional((0, 0, -1), (1, 1, 1), 1.0)  # headlight: N·L = 1 on the +Z face
+    res = create_renderer("lightprepass", gpu).render(scene, (96, 96), ("hdr",))
+    face = res["hdr"][30:66, 30:66]  # well inside the face (the face spans ~ pixels 21..75)
+    tex_index = mat.base_color_texture[0]
+    img = asset.images[asset.textures[tex_index].image].pixels[..., :3] / 255.0
+    lin = srgb_to_linear(img)
+    # colour ratios (chroma) of the face vs the texture: they are the same image, so the mean chroma agrees
+    face_mean = face.reshape(-1, 3).mean(0)
+    tex_mean = lin.reshape(-1, 3).mean(0)
+    assert np.allclose(face_mean / face_mean.sum(), tex_mean / tex_mean.sum(), atol=0.03), (face_mean, tex_mean)
+    # and the face is textured, not flat: it holds both the logo's blue and its green
+    chroma = face / np.maximum(face.sum(-1, keepdims=True), 1e-6)
+    assert (chroma[..., 2] > 0.45).mean() > 0.05 and (chroma[..., 1] > 0.45).mean() > 0.05
+
+
+@pytest.mark.parametrize("name", ["Box", "BoxTextured", "BoxAnimated", "Fox", "RiggedSimple"])
+def test_sample_models_render_framed(gpu, shared_assets, name):
+    sf = scene_from_gltf(shared_assets / "gltf" / f"{name}.gltf", (96, 72))
+    res = create_renderer("lightprepass", gpu).render(sf.scene, (96, 72), ("color", "depth"))
+    covered = res["depth"] > 0
+    assert 0.03 < covered.mean() < 0.9, covered.mean()  # framed: visible and not clipped away
+    assert not covered[0].all() and not covered[-1].all()  # background around it
+    assert np.isfinite(res["color"]).all()

@@ -1,0 +1,410 @@
+"""SceneTree (prepass.scene.tree): world matrices equal a naive recursive reference on large
+random trees (TRS and matrix nodes mixed), dirty tracking recomputes exactly the changed
+subtrees, remove/reparent keep other indices and catch cycles, bad input raises ParameterError,
+and degenerate (zero-scale) transforms never become NaN downstream (instance packing)."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+try:
+    import prepass  # noqa: F401
+except ImportError:  # not installed: run from the checkout
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from prepass.errors import ParameterError
+from prepass.scene.tree import SceneTree, compose_trs, quaternions_to_matrices
+
+
+# ----------------------------------------------------------------------------- naive reference
+def _quat_matrix(q):
+    """Rotation matrix of one quaternion (x, y, z, w), written out per element (independent of
+    the vectorised code)."""
+    x, y, z, w = (float(v) for v in q)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _local(t, q, s):
+    m = np.eye(4)
+    m[:3, :3] = _quat_matrix(q) @ np.diag(s)
+    m[:3, 3] = t
+    return m
+
+
+class Reference:
+    """Per-node dicts and a recursive world computation: the obviously-correct model."""
+
+    def __init__(self):
+        self.parent, self.local = {}, {}
+
+    def world(self, i, memo=None):
+        memo = {} if memo is None else memo
+        if i not in memo:
+            p = self.parent[i]
+            memo[i] = self.local[i] if p < 0 else self.world(p, memo) @ self.local[i]
+        return memo[i]
+
+    def all_worlds(self, nodes):
+        memo = {}
+        return np.array([self.world(int(i), memo) for i in nodes])
+
+
+def _random_tree(rng, n, matrix_fraction=0.2, tree=None, ref=None):
+    """n nodes, parents drawn among recent nodes so the depth is well above 6; about
+    ``matrix_fraction`` of them matrix nodes (random affine)."""
+    tree = tree or SceneTree(capacity=16)
+    ref = ref or Reference()
+    par = np.full(n, -1)
+    for i in range(1, n):
+        if rng.random() > 0.01:
+            par[i] = rng.integers(max(0, i - 40), i)
+    t = rng.uniform(-2, 2, (n, 3))
+    q = rng.normal(size=(n, 4))
+    s = rng.uniform(0.8, 1.25, (n, 3))
+    nodes = tree.add_nodes(par, translations=t, rotations=q, scales=s, local_parents=True)
+    for k in range(n):
+        ref.parent[int(nodes[k])] = int(nodes[par[k]]) if par[k] >= 0 else -1
+        ref.local[int(nodes[k])] = _local(t[k], q[k], s[k])
+    mat = nodes[rng.random(n) < matrix_fraction]
+    m = np.tile(np.eye(4), (len(mat), 1, 1))
+    m[:, :3, :3] = rng.normal(scale=0.6, size=(len(mat), 3, 3))
+    m[:, :3, 3] = rng.uniform(-2, 2, (len(mat), 3))
+    tree.set_matrices(mat, m)
+    for k, i in enumerate(mat):
+        ref.local[int(i)] = m[k]
+    return tree, ref, nodes
+
+
+def _assert_worlds(tree, ref, nodes=None):
+    nodes = np.flatnonzero(tree.alive) if nodes is None else nodes
+    got = tree.get_world(nodes)
+    want = ref.all_worlds(nodes)
+    scale = np.abs(want).max(axis=(1, 2), keepdims=True) + 1.0
+    np.testing.assert_array_less(np.abs(got - want) / scale, 1e-9)
+
+
+@pytest.fixture(scope="module")
+def big():
+    rng = np.random.default_rng(1234)
+    tree, ref, nodes = _random_tree(rng, 12_000)
+    tree.update()
+    return tree, ref, nodes
+
+
+# ----------------------------------------------------------------------------- world matrices
+def test_world_matrices_match_recursive_reference(big):
+    tree, ref, nodes = big
+    assert tree.count == 12_000 and tree.max_depth >= 6
+    assert tree.is_matrix.sum() > 1000 and (~tree.is_matrix).sum() > 1000
+    _assert_worlds(tree, ref, nodes)
+    # levels: depth of every node is its parent's + 1
+    d, p = tree.depth, tree.parents
+    has = p >= 0
+    assert (d[has] == d[p[has]] + 1).all() and (d[~has] == 0).all()
+
+
+def test_second_batch_attaches_to_existing_nodes():
+    rng = np.random.default_rng(5)
+    tree, ref, nodes = _random_tree(rng, 500)
+    parents = rng.choice(nodes, 300)
+    t, q = rng.normal(size=(300, 3)), rng.normal(size=(300, 4))
+    new = tree.add_nodes(parents, translations=t, rotations=q, scales=2.0)
+    for k, i in enumerate(new):
+        ref.parent[int(i)] = int(parents[k])
+        ref.local[int(i)] = _local(t[k], q[k], (2.0, 2.0, 2.0))
+    _assert_worlds(tree, ref)
+
+
+def test_compose_trs_matches_reference():
+    rng = np.random.default_rng(2)
+    t, q, s = rng.normal(size=(50, 3)), rng.normal(size=(50, 4)), rng.normal(size=(50, 3))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    got = compose_trs(t, q, s)
+    want = np.array([_local(*a) for a in zip(t, q, s)])
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    r = quaternions_to_matrices(q)
+    np.testing.assert_allclose(r @ np.swapaxes(r, 1, 2), np.tile(np.eye(3), (50, 1, 1)), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(r), 1.0, atol=1e-12)
+    # 90° about z maps x to y
+    h = math.sqrt(0.5)
+    np.testing.assert_allclose(quaternions_to_matrices([[0, 0, h, h]])[0] @ [1, 0, 0], [0, 1, 0], atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- dirty tracking
+def test_static_tree_costs_nothing(big):
+    tree, _, _ = big
+    tree.update()
+    assert tree.update() == 0 and not tree.dirty
+
+
+def test_one_change_recomputes_only_its_subtree(big):
+    tree, ref, nodes = big
+    rng = np.random.default_rng(7)
+    # a node with a sizeable subtree
+    cands = rng.choice(nodes, 200, replace=False)
+    node = max(cands, key=lambda i: len(tree.subtree([i])))
+    sub = tree.subtree([node])
+    assert len(sub) > 1
+    t = rng.normal(size=3)
+    before = tree.world.copy()
+    if tree.is_matrix[node]:
+        m = ref.local[int(node)].copy()
+        m[:3, 3] = t
+        tree.set_matrices([node], m[None])
+        ref.local[int(node)] = m
+    else:
+        tree.set_translations([node], t[None])
+        ref.local[int(node)][:3, 3] = t
+    assert tree.update() == len(sub) == tree.last_recomputed
+    np.testing.assert_array_equal(np.sort(tree.changed_nodes()), sub)
+    after = tree.world
+    untouched = np.setdiff1d(np.flatnonzero(tree.alive), sub)
+    np.testing.assert_array_equal(after[untouched], before[untouched])
+    _assert_worlds(tree, ref, sub)
+
+
+def test_many_changes_use_level_propagation(big):
+    tree, ref, nodes = big
+    rng = np.random.default_rng(8)
+    trs = nodes[~tree.is_matrix[nodes]]
+    pick = rng.choice(trs, 2000, replace=False)  # > 1/32 of the tree: dense path
+    q = rng.normal(size=(len(pick), 4))
+    tree.set_rotations(pick, q)
+    for k, i in enumerate(pick):
+        m = ref.local[int(i)]
+        s = np.linalg.norm(m[:3, :3], axis=0)
+        m[:3, :3] = _quat_matrix(q[k]) @ np.diag(s)
+    expect = tree.subtree(pick)
+    assert tree.update() == len(expect)
+    np.testing.assert_array_equal(np.sort(tree.changed_nodes()), expect)
+    _assert_worlds(tree, ref, nodes)
+
+
+def test_sparse_path_with_nested_dirty_nodes():
+    rng = np.random.default_rng(9)
+    tree, ref, nodes = _random_tree(rng, 4000, matrix_fraction=0.0)
+    tree.update()
+    # a node and one of its descendants both dirty, plus an unrelated root-level node
+    a = nodes[10]
+    desc = tree.subtree([a])
+    b = desc[-1]
+    c = nodes[-1]
+    for i, t in ((a, (1, 2, 3)), (b, (0, 1, 0)), (c, (5, 5, 5))):
+        tree.set_translations([i], [t])
+        ref.local[int(i)][:3, 3] = t
+    expect = tree.subtree([a, b, c])
+    assert tree.update() == len(expect)
+    _assert_worlds(tree, ref)
+
+
+def test_flat_scene_all_moving_fast_path():
+    rng = np.random.default_rng(11)
+    n = 9000  # several 4096-node blocks
+    tree = SceneTree()
+    nodes = tree.add_nodes(np.full(n, -1))
+    for _ in range(2):
+        t, q, s = rng.normal(size=(n, 3)), rng.normal(size=(n, 4)), rng.uniform(-2, 2, (n, 3))
+        tree.set_translations(nodes, t)
+        tree.set_rotations(nodes, q)
+        tree.set_scales(nodes, s)
+        assert tree.update() == n
+        want = np.array([_local(*a) for a in zip(t[::97], q[::97], s[::97])])
+        np.testing.assert_allclose(tree.world[::97], want, atol=1e-12)
+    tree.set_translations(nodes, np.where(np.arange(n)[:, None] == 5000, 1e300, 0.0) * np.ones(3))
+    with pytest.raises(ParameterError, match="5000"):
+        tree.update()  # would overflow float32 on the GPU
+
+
+def test_slices_and_ranges_are_bulk_selections():
+    tree = SceneTree()
+    nodes = tree.add_nodes(np.full(100, -1), translations=np.zeros((100, 3)))
+    tree.set_translations(slice(10, 20), np.ones((10, 3)))
+    tree.set_scales(nodes[20:30], 3.0)  # a contiguous range
+    w = tree.world
+    assert (w[10:20, :3, 3] == 1).all() and (w[:10, :3, 3] == 0).all()
+    assert (w[20:30, 0, 0] == 3).all() and (w[30:, 0, 0] == 1).all()
+    with pytest.raises(ParameterError):
+        tree.set_translations(slice(0, 5), np.ones((4, 3)))
+
+
+# ----------------------------------------------------------------------------- remove / reparent
+def test_remove_subtree_keeps_other_indices():
+    rng = np.random.default_rng(10)
+    tree, ref, nodes = _random_tree(rng, 3000)
+    tree.update()
+    victim = nodes[5]
+    sub = tree.subtree([victim])
+    before = tree.world.copy()
+    removed = tree.remove([victim])
+    np.testing.assert_array_equal(removed, sub)
+    assert tree.count == 3000 - len(sub)
+    keep = np.setdiff1d(nodes, sub)
+    assert tree.alive[keep].all() and not tree.alive[sub].any()
+    np.testing.assert_array_equal(tree.get_world(keep), before[keep])
+    with pytest.raises(ParameterError, match="not live"):
+        tree.get_world([victim])
+    with pytest.raises(ParameterError):
+        tree.set_translations([sub[-1]], [[0, 0, 0]])
+    # freed rows are reused, lowest first; the tree stays consistent
+    new = tree.add_nodes(np.full(len(sub) + 2, keep[0]))
+    np.testing.assert_array_equal(new[: len(sub)], sub)
+    assert new[-1] == 3001
+    for i in new:
+        ref.parent[int(i)] = int(keep[0])
+        ref.local[int(i)] = np.eye(4)
+    for i in sub:
+        if int(i) not in set(new.tolist()):
+            ref.parent.pop(int(i))
+    _assert_worlds(tree, ref)
+
+
+def test_removing_dirty_nodes_then_updating():
+    tree = SceneTree()
+    a = tree.add_node()
+    b = tree.add_node(a, translation=[1, 0, 0])
+    tree.update()
+    tree.set_translations([b], [[2, 0, 0]])
+    tree.remove([b])
+    assert tree.update() == 0
+    tree.remove([a])
+    assert tree.count == 0 and tree.update() == 0 and tree.world.shape == (2, 4, 4)
+
+
+def test_reparent_and_cycles():
+    tree = SceneTree()
+    a, b, c, d = tree.add_nodes([-1, 0, 1, -1], local_parents=True,
+                                translations=[[1, 0, 0], [0, 1, 0], [0, 0, 1], [5, 0, 0]])
+    np.testing.assert_allclose(tree.get_world([c])[0][:3, 3], [1, 1, 1])
+    tree.reparent([c], [d])
+    np.testing.assert_allclose(tree.get_world([c])[0][:3, 3], [5, 0, 1])
+    assert tree.depth[c] == 1
+    parents = tree.parents.copy()
+    # a is b's parent; d is c's parent: each of these would close a loop
+    for nodes, new in (([a], [b]), ([a], [a]), ([a, d], [c, b])):
+        with pytest.raises(ParameterError, match="cycle"):
+            tree.reparent(nodes, new)
+        np.testing.assert_array_equal(tree.parents, parents)
+    tree.reparent([b], [-1])
+    np.testing.assert_allclose(tree.get_world([b])[0][:3, 3], [0, 1, 0])
+    with pytest.raises(ParameterError):
+        tree.reparent([a], [99])
+
+
+def test_batch_with_cycle_is_rejected_atomically():
+    tree = SceneTree()
+    tree.add_nodes([-1])
+    with pytest.raises(ParameterError, match="cycle"):
+        tree.add_nodes([1, 2, 0], local_parents=True)
+    assert tree.count == 1 and tree.size == 1
+
+
+# ----------------------------------------------------------------------------- errors
+@pytest.mark.parametrize("call", [
+    lambda t: t.set_translations([0], [[np.nan, 0, 0]]),
+    lambda t: t.set_translations([0], [[np.inf, 0, 0]]),
+    lambda t: t.set_rotations([0], [[0, 0, 0, 0]]),
+    lambda t: t.set_rotations([0], [[0, np.nan, 0, 1]]),
+    lambda t: t.set_scales([0], [[1, np.inf, 1]]),
+    lambda t: t.set_matrices([1], np.full((1, 4, 4), np.nan)),
+    lambda t: t.set_matrices([1], np.ones((1, 4, 4))),  # not affine
+    lambda t: t.set_translations([5], [[0, 0, 0]]),  # out of range
+    lambda t: t.set_translations([-1], [[0, 0, 0]]),
+    lambda t: t.set_translations([0.5], [[0, 0, 0]]),
+    lambda t: t.set_translations([0], [[0, 0]]),  # shape
+    lambda t: t.set_translations([1], [[0, 0, 0]]),  # matrix node
+    lambda t: t.add_nodes([7]),
+    lambda t: t.add_nodes([-2]),
+    lambda t: t.add_nodes([-1], matrices=np.eye(4)[None], translations=[[0, 0, 0]]),
+    lambda t: t.add_nodes([-1], rotations=[[0, 0, 0, 0]]),
+])
+def test_bad_input_raises_parameter_error(call):
+    tree = SceneTree()
+    tree.add_nodes([-1])
+    tree.add_nodes([0], matrices=np.eye(4)[None])
+    before = tree.world.copy()
+    with pytest.raises(ParameterError):
+        call(tree)
+    np.testing.assert_array_equal(tree.world, before)
+
+
+def test_set_trs_turns_matrix_nodes_back():
+    tree = SceneTree()
+    i = tree.add_node(matrix=np.diag([2.0, 2.0, 2.0, 1.0]))
+    assert tree.is_matrix[i]
+    tree.set_trs([i], translations=[[1, 2, 3]])
+    assert not tree.is_matrix[i]
+    np.testing.assert_allclose(tree.get_world([i])[0][:3, 3], [1, 2, 3])
+    tree.set_translations([i], [[0, 0, 1]])
+
+
+def test_capacity_grows_geometrically():
+    tree = SceneTree(capacity=1)
+    caps = set()
+    for _ in range(40):
+        tree.add_nodes(np.full(13, -1))
+        caps.add(tree.capacity)
+    assert tree.count == 520 and tree.capacity >= 520
+    assert all(c & (c - 1) == 0 for c in caps)  # powers of two: doubled, not grown by the batch
+
+
+# ----------------------------------------------------------------------------- degenerate transforms
+def test_zero_scale_never_gives_nan_downstream():
+    from prepass.frame.uniforms import normal_matrices, pack_instance_rows, pack_instances
+
+    tree = SceneTree()
+    root = tree.add_node(scale=0.0)
+    kids = tree.add_nodes(np.full(3, root), translations=np.eye(3), scales=[[1, 0, 1], [0, 0, 0], [1, 1, 1]])
+    flat = tree.add_node(scale=[1.0, 0.0, 1.0])
+    w = tree.world
+    assert np.isfinite(w).all()
+    nodes = np.r_[root, kids, flat]
+    assert np.isfinite(normal_matrices(w[nodes])).all()
+    assert np.isfinite(pack_instance_rows(w, np.zeros((len(w), 16), np.float32), order=nodes)).all()
+    assert np.isfinite(pack_instances(w, np.zeros((len(w), 3)), np.zeros((len(w), 3)), np.ones(len(w)))).all()
+
+
+def test_overflowing_products_raise_instead_of_inf():
+    tree = SceneTree()
+    parent = -1
+    for _ in range(3):
+        parent = tree.add_node(parent, scale=1e15)
+    with pytest.raises(ParameterError, match="overflow"):
+        tree.update()
+    assert tree.dirty  # stays dirty until fixed
+    tree.set_scales(slice(None), 1.0)
+    tree.update()
+    assert np.isfinite(tree.world).all()
+
+
+def test_packing_matches_inverse_transpose_and_gather():
+    from prepass.frame.uniforms import normal_matrices, pack_instance_rows
+
+    rng = np.random.default_rng(3)
+    w = np.tile(np.eye(4), (9000, 1, 1))
+    w[:, :3, :] = rng.normal(size=(9000, 3, 4))
+    nm = normal_matrices(w)
+    it = np.linalg.inv(w[:, :3, :3]).transpose(0, 2, 1)
+    ratio = nm / it  # a positive scale per matrix
+    np.testing.assert_allclose(ratio, np.broadcast_to(ratio[:, :1, :1], ratio.shape), rtol=1e-6)
+    assert (ratio[:, 0, 0] > 0).all()
+    mat = rng.random((9000, 16)).astype(np.float32)
+    order = rng.permutation(9000)[:7000]
+    out = np.full((8000, 44), np.nan, np.float32)
+    got = pack_instance_rows(w, mat, out=out, order=order)
+    np.testing.assert_array_equal(got, pack_instance_rows(w[order], mat[order]))
+    assert np.shares_memory(got, out)
+    with pytest.raises(ParameterError):
+        pack_instance_rows(w, mat, order=[9000])
+    with pytest.raises(ParameterError):
+        pack_instance_rows(w, mat[:5])
