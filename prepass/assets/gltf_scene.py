@@ -1,7 +1,9 @@
 """glTF → Scene: turn a loaded :class:`~prepass.assets.gltf.GltfAsset` into scene objects.
 
-``add_gltf(scene, asset, matrix)`` adds every drawn node of the asset's default
-scene (one object per primitive, world matrix = ``matrix`` @ node world),
+``add_gltf(scene, asset, matrix)`` adds the asset's node hierarchy to the
+scene's SceneTree (one node per glTF node, local matrices kept, roots under
+``matrix``) and one object per primitive of every drawn node, attached to its
+node — so animating a glTF node later moves its subtree;
 converts materials (PBR metallic-roughness → ``Material(model="pbr")`` with its
 textures, mapped onto Blinn-Phong as documented in scene/materials.py) and
 returns the glTF cameras and KHR_lights_punctual lights in world space.
@@ -85,6 +87,13 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
 
     base = np.eye(4) if matrix is None else np.asarray(matrix, np.float64)
     world = asset.world_matrices()
+    # the hierarchy, in one batch: roots get base @ local
+    parents = np.array([nd.parent for nd in asset.nodes], np.int64)
+    local = np.array([nd.matrix for nd in asset.nodes], np.float64).reshape(-1, 4, 4)
+    if len(local):
+        local[parents < 0] = base @ local[parents < 0]
+    nodes = scene.tree.add_nodes(parents, matrices=local, local_parents=True) if len(local) else []
+    posed_root = None
     textures = _textures(asset)
     materials = [convert_material(m, textures) for m in asset.materials]
     default = Material(albedo=(1.0, 1.0, 1.0), model="pbr", metallic=1.0, roughness=1.0)  # the glTF default
@@ -96,7 +105,7 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
             prims = asset.meshes[node.mesh]
             posed = skinned_positions(asset, n) if node.skin >= 0 else None
             for k, prim in enumerate(prims):
-                mesh, m = prim.mesh, base @ world[n]
+                mesh, attach = prim.mesh, int(nodes[n])
                 if posed is not None:  # skinned: vertices posed in world space, the node transform ignored
                     mesh = Mesh(posed[k], prim.mesh.normals, prim.mesh.uvs, prim.mesh.tangents, prim.mesh.indices,
                                 name=prim.mesh.name, uv1=prim.mesh.uv1)
@@ -104,14 +113,17 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
 
                     mesh.normals = compute_vertex_normals(mesh.positions, mesh.indices).astype(np.float32)
                     mesh.tangents = compute_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.indices)
-                    m = base
+                    if posed_root is None:
+                        posed_root = scene.add_node(matrix=base)
+                    attach = posed_root
                 mat = materials[prim.material] if 0 <= prim.material < len(materials) else default
-                objects.append(scene.add(mesh, mat, matrix=m))
+                objects.append(scene.add(mesh, mat, node=attach))
         if node.camera >= 0:
             cameras.append((asset.cameras[node.camera], base @ world[n]))
         if node.light >= 0:
             lights.append((asset.lights[node.light], base @ world[n]))
-    return {"objects": np.asarray(objects, np.int64), "cameras": cameras, "lights": lights}
+    return {"objects": np.asarray(objects, np.int64), "cameras": cameras, "lights": lights,
+            "nodes": np.asarray(nodes, np.int64)}
 
 
 def _drawn_nodes(asset) -> list[int]:

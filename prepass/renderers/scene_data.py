@@ -1,20 +1,27 @@
 """SceneData: the GPU side of a Scene for one renderer — buffers, draws and bind groups.
 
 Static data (every mesh concatenated into one vertex and one index buffer,
-the light-volume meshes) is uploaded once and re-uploaded only when the set
-of meshes changes. Per frame, ``update`` writes exactly one buffer per kind of
-data: the view uniform, the instance buffer (all objects, in draw order), and
-one light buffer per light type — each a single vectorised numpy pack.
+the light-volume meshes, material textures) is uploaded once and re-uploaded
+only when it changes. Per frame, ``update`` runs the scene system with numpy
+and no per-object Python: the SceneTree brings world matrices up to date, the
+SpatialGraph culls the objects against the view frustum, the RenderQueue sorts
+the visible ones by (texture set, mesh, depth front-to-back) into instanced
+draws — then exactly one buffer per kind of data is written: the view
+uniform, the instance buffer (visible objects, in draw order), and one light
+buffer per light type.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
-from ..frame.uniforms import pack_instance_rows, pack_lights, pack_view
+from ..frame.uniforms import INSTANCE_ROW_FLOATS, pack_instance_rows, pack_lights, pack_view
 from ..gpu.buffers import DynamicBuffer, static_buffer
 from ..scene.mesh import VERTEX_FLOATS
-from ..scene.queue import build_draws
+from ..scene.queue import RenderQueue, view_depths
+from ..scene.spatial import SpatialGraph, frustum_planes
 
 LIGHT_KINDS = ("directional", "point", "spot")
 
@@ -85,6 +92,12 @@ class SceneData:
         self.view_proj = self.prev_view_proj = np.eye(4)
         self._prev_world = None
         self.order = np.zeros(0, np.int64)
+        self.queue = RenderQueue()
+        self.spatial = None
+        self._spatial_key = None
+        self._staging = None
+        self.culling = True  # frustum culling (tests can switch it off to compare)
+        self.cpu_ms: dict = {}
 
     # -- static data ---------------------------------------------------------------
     def _upload_meshes(self, meshes) -> None:
@@ -134,22 +147,41 @@ class SceneData:
         self.gpu.device.queue.write_buffer(
             self.view_buffer, 0,
             pack_view(view, proj, size, self.exposure, scene.ambient, scene.background, cam.near))
-        # runs of equal (texture set, mesh) become one instanced draw each
-        n_meshes = max(len(scene.meshes), 1)
-        order, draws = build_draws(scene.texset_ids.astype(np.int64) * n_meshes + scene.mesh_ids)
+        t0 = time.perf_counter()
+        world = scene.world  # the tree recomputes what moved
+        t1 = time.perf_counter()
+        key = (id(scene), scene.object_count, len(scene.meshes))
+        if key != self._spatial_key:
+            self.spatial = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids)
+            self._spatial_key = key
+        if scene.object_count:
+            self.spatial.update(world)
+            visible = self.spatial.cull(frustum_planes(proj @ view)) if self.culling else None
+        else:
+            visible = np.zeros(0, np.int64)
+        t2 = time.perf_counter()
+        depth = view_depths(view, self.spatial.world_centres, soa=True) if scene.object_count else np.zeros(0)
+        # runs of equal (texture set, mesh) become one instanced draw each, front to back inside a run
+        order, draws = self.queue.build(visible, scene.texset_ids, scene.mesh_ids, depth)
         self.order = order
         self.instance_count = len(order)
-        self.draw_list = [(int(k) // n_meshes, int(k) % n_meshes, int(first), int(count))
-                          for k, first, count in draws]  # one row per distinct (texture set, mesh)
+        self.draw_list = [tuple(int(x) for x in row) for row in draws]  # (texture set, mesh, first, count)
         self.texture_sets = scene.texture_sets
-        self.instances.write(pack_instance_rows(scene.world[order], scene.material_rows[order]))
+        t3 = time.perf_counter()
+        n = len(order)
+        if self._staging is None or len(self._staging) < n:
+            self._staging = np.empty((max(n, 16) * 2, INSTANCE_ROW_FLOATS), np.float32)
+        self.instances.write(pack_instance_rows(world, scene.material_rows, order=order, out=self._staging))
+        t4 = time.perf_counter()
+        self.cpu_ms = {"transforms": (t1 - t0) * 1e3, "cull": (t2 - t1) * 1e3, "sort": (t3 - t2) * 1e3,
+                       "pack+upload": (t4 - t3) * 1e3, "visible": n, "objects": scene.object_count}
         if self.track_motion:
             prev = self._prev_world
-            if prev is None or prev.shape != scene.world.shape:
-                prev = scene.world  # first frame, or objects added/removed: no object motion
+            if prev is None or prev.shape != world.shape:
+                prev = world  # first frame, or objects added/removed: no object motion
             self.motion.write(np.ascontiguousarray(
                 np.swapaxes(prev[order].astype(np.float32), -1, -2)).reshape(len(order), 16))
-        self._prev_world = scene.world.copy() if self.track_motion else scene.world
+        self._prev_world = world
         for kind in LIGHT_KINDS:
             group = getattr(scene.lights, kind)
             self.lights[kind].write(pack_lights(group, kind, view, self.exposure))

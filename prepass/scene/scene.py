@@ -1,6 +1,13 @@
 """Scene: objects, lights and camera, held in numpy arrays (DESIGN §3).
 
-Objects are rows: ``mesh_id`` (index into ``meshes``), a 4×4 world matrix, a
+Transforms live in a :class:`~prepass.scene.tree.SceneTree` (``scene.tree``):
+every object is attached to one node (``object_nodes``); nodes may have
+parents (glTF hierarchies, user groups). ``scene.world`` is the objects' world
+matrices, recomputed level by level by the tree when something moved. Move
+objects with ``scene.move(objects, translations=…, rotations=…, scales=…)`` or
+``scene.set_matrices(objects, matrices)`` — bulk, from numpy arrays.
+
+Objects are rows: ``mesh_id`` (index into ``meshes``), a node, a
 packed material row (``material_rows``, see scene/materials.py: albedo,
 specular, power, model, roughness, …; per-object overridable) and
 ``texset_id`` (index into ``texture_sets``: the textured materials; 0 is the
@@ -18,6 +25,20 @@ from .camera import Camera
 from .lights import LightSet
 from .materials import MATERIAL_FLOATS, Material
 from .mesh import Mesh
+from .tree import SceneTree
+
+
+def euler_xyz_quaternion(rotation_deg) -> np.ndarray:
+    """Quaternion (x, y, z, w) of the XYZ Euler rotation R = Rz·Ry·Rx (degrees), vectorised (…, 3)."""
+    r = np.radians(np.asarray(rotation_deg, np.float64)) / 2
+    cx, sx, cy, sy, cz, sz = np.cos(r[..., 0]), np.sin(r[..., 0]), np.cos(r[..., 1]), np.sin(r[..., 1]), \
+        np.cos(r[..., 2]), np.sin(r[..., 2])
+    # q = qz ⊗ qy ⊗ qx
+    w = cz * cy * cx + sz * sy * sx
+    x = cz * cy * sx - sz * sy * cx
+    y = cz * sy * cx + sz * cy * sx
+    z = sz * cy * cx - cz * sy * sx
+    return np.stack([x, y, z, w], axis=-1)
 
 
 def trs_matrix(position=(0, 0, 0), rotation_deg=(0, 0, 0), scale=1.0) -> np.ndarray:
@@ -50,11 +71,35 @@ class Scene:
         self.meshes: list[Mesh] = []
         self._mesh_index: dict[int, int] = {}
         self.mesh_ids = np.zeros(0, np.int32)
-        self.world = np.zeros((0, 4, 4), np.float64)
+        self.tree = SceneTree()
+        self.object_nodes = np.zeros(0, np.int64)
         self.material_rows = np.zeros((0, MATERIAL_FLOATS), np.float32)
         self.texset_ids = np.zeros(0, np.int32)
         self.texture_sets: list[Material | None] = [None]  # 0: untextured
         self._texset_index: dict = {}
+
+    # -- transforms -----------------------------------------------------------------------
+    @property
+    def world(self) -> np.ndarray:
+        """(N, 4, 4) world matrices of the objects (read-only: move objects with ``move`` or
+        ``set_matrices``; the tree recomputes only what changed)."""
+        w = self.tree.world[self.object_nodes]
+        w.flags.writeable = False
+        return w
+
+    def add_node(self, parent: int = -1, matrix=None, translation=None, rotation=None, scale=None) -> int:
+        """A transform node without geometry (a group, a glTF node); objects can be attached to it."""
+        return self.tree.add_node(parent, translation=translation, rotation=rotation, scale=scale, matrix=matrix)
+
+    def move(self, objects, translations=None, rotations=None, scales=None) -> None:
+        """Set the local translation (N, 3), rotation (quaternions x, y, z, w, (N, 4)) and/or scale of
+        objects created with position/rotation/scale (TRS nodes)."""
+        nodes = self.object_nodes[objects]
+        self.tree.set_trs(nodes, translations, rotations, scales)
+
+    def set_matrices(self, objects, matrices) -> None:
+        """Set the local matrices (N, 4, 4) of objects created from matrices."""
+        self.tree.set_matrices(self.object_nodes[objects], matrices)
 
     # per-object material columns (views into material_rows)
     @property
@@ -80,8 +125,11 @@ class Scene:
 
     @property
     def exposure(self) -> float:
-        """Exposure scale 1/(1.2·2^EV100) (Filament's convention)."""
-        return 1.0 / (1.2 * 2.0 ** self.ev100)
+        """Exposure scale 1/(1.2·2^EV100) (Filament's convention): EV100 from the camera when it is
+        a physical one (aperture, shutter, ISO and compensation), else ``ev100``."""
+        from .camera import camera_exposure
+
+        return camera_exposure(self.camera, self.ev100)
 
     @property
     def object_count(self) -> int:
@@ -96,19 +144,43 @@ class Scene:
         return self._mesh_index[key]
 
     def add(self, mesh: Mesh, material: Material | None = None, position=(0, 0, 0), rotation_deg=(0, 0, 0),
-            scale=1.0, matrix=None) -> int:
-        """Add one object; returns its row index."""
-        material = material or Material()
-        world = trs_matrix(position, rotation_deg, scale) if matrix is None else np.asarray(matrix, np.float64)
-        return self.add_instances(mesh, world[None], material)[0]
+            scale=1.0, matrix=None, parent: int = -1, node: int | None = None) -> int:
+        """Add one object; returns its row index. Its transform is a new tree node (TRS from
+        position / rotation_deg / scale, or ``matrix``) under ``parent`` — or the existing ``node``."""
+        if node is not None:
+            return int(self.add_instances(mesh, material=material, nodes=[node])[0])
+        if matrix is not None:
+            return int(self.add_instances(mesh, np.asarray(matrix, np.float64)[None], material, parent=parent)[0])
+        p = np.asarray(position, np.float64).reshape(-1)
+        r = np.asarray(rotation_deg, np.float64).reshape(-1)
+        sc = np.broadcast_to(np.asarray(scale, np.float64), (3,)) if np.ndim(scale) == 0 else np.asarray(scale, np.float64).reshape(-1)
+        if p.shape != (3,) or r.shape != (3,) or sc.shape != (3,):
+            raise ParameterError("object position and rotation_deg need 3 numbers; scale 1 or 3")
+        if not (np.isfinite(p).all() and np.isfinite(r).all() and np.isfinite(sc).all()):
+            raise ParameterError("object position, rotation_deg and scale must be finite")
+        return int(self.add_instances(mesh, material=material, translations=p[None],
+                                      rotations=euler_xyz_quaternion(r)[None], scales=sc[None], parent=parent)[0])
 
-    def add_instances(self, mesh: Mesh, world: np.ndarray, material: Material | None = None,
-                      albedo=None, specular=None, power=None) -> np.ndarray:
-        """Add many objects of one mesh at once: ``world`` is (N, 4, 4). Returns their row indices."""
-        world = np.asarray(world, dtype=np.float64).reshape(-1, 4, 4)
-        if not np.isfinite(world).all():
-            raise ParameterError("object world matrices must be finite")
-        n = len(world)
+    def add_instances(self, mesh: Mesh, world: np.ndarray | None = None, material: Material | None = None,
+                      albedo=None, specular=None, power=None, *, translations=None, rotations=None, scales=None,
+                      parent: int = -1, nodes=None) -> np.ndarray:
+        """Add many objects of one mesh at once — with world (local) matrices ``world`` (N, 4, 4), or
+        with ``translations`` (N, 3) / ``rotations`` (N, 4 quaternions) / ``scales``, each a new node
+        under ``parent``; or attached to existing ``nodes``. Returns their row indices."""
+        if nodes is not None:
+            new_nodes = np.asarray(nodes, np.int64).reshape(-1)
+            self.tree.get_local(new_nodes)  # validates the indices
+        elif world is not None:
+            world = np.asarray(world, dtype=np.float64).reshape(-1, 4, 4)
+            if not np.isfinite(world).all():
+                raise ParameterError("object world matrices must be finite")
+            new_nodes = self.tree.add_nodes(np.full(len(world), parent), matrices=world)
+        else:
+            t = np.zeros((1, 3)) if translations is None else np.asarray(translations, np.float64).reshape(-1, 3)
+            n_rows = max(len(t), 1 if rotations is None else len(np.asarray(rotations).reshape(-1, 4)))
+            new_nodes = self.tree.add_nodes(np.full(n_rows, parent), translations=t, rotations=rotations,
+                                            scales=scales)
+        n = len(new_nodes)
         material = material or Material()
         rows = np.repeat(material.packed()[None], n, axis=0)
         for sl, v, width, name in ((slice(0, 3), albedo, 3, "albedo"), (slice(4, 7), specular, 3, "specular"),
@@ -123,7 +195,7 @@ class Scene:
         mid = self.mesh_id(mesh)
         start = self.object_count
         self.mesh_ids = np.concatenate([self.mesh_ids, np.full(n, mid, np.int32)])
-        self.world = np.concatenate([self.world, world])
+        self.object_nodes = np.concatenate([self.object_nodes, new_nodes])
         self.material_rows = np.concatenate([self.material_rows, rows])
         self.texset_ids = np.concatenate([self.texset_ids, np.full(n, self.texset_id(material), np.int32)])
         return np.arange(start, start + n)

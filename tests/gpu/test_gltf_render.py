@@ -84,3 +84,22 @@ def test_sample_models_render_framed(gpu, shared_assets, name):
     assert 0.03 < covered.mean() < 0.9, covered.mean()  # framed: visible and not clipped away
     assert not covered[0].all() and not covered[-1].all()  # background around it
     assert np.isfinite(res["color"]).all()
+
+
+def test_gltf_hierarchy_lands_in_the_scene_tree(shared_assets):
+    asset = load_gltf(shared_assets / "gltf" / "BoxAnimated.gltf")
+    scene = Scene()
+    base = np.eye(4)
+    base[:3, 3] = (5, 0, 0)
+    added = add_gltf(scene, asset, base)
+    assert len(added["nodes"]) == len(asset.nodes)
+    # object world matrices equal base @ the asset's own world matrices of their nodes
+    expected = base @ asset.world_matrices()
+    drawn = [i for i, nd in enumerate(asset.nodes) if nd.mesh >= 0]
+    got = scene.world[added["objects"]]
+    want = np.concatenate([np.repeat(expected[i][None], len(asset.meshes[asset.nodes[i].mesh]), 0) for i in drawn])
+    assert np.allclose(got, want)
+    # the tree keeps the parent links
+    par = scene.tree.parents[added["nodes"]]
+    for i, nd in enumerate(asset.nodes):
+        assert par[i] == (-1 if nd.parent < 0 else added["nodes"][nd.parent])

@@ -94,9 +94,9 @@ def test_full_file_builds_expected_scene():
     np.testing.assert_allclose(s.power, [32, 64, 32, 128, 32, 32, 32])
 
     # transforms
-    np.testing.assert_allclose(s.world[1], trs_matrix((-2, 1, 0)))
-    np.testing.assert_allclose(s.world[2], trs_matrix((2, 1, 0), (0, 90, 0), (1, 2, 1)))
-    np.testing.assert_allclose(s.world[4], trs_matrix((0, 0.5, 3), scale=2))
+    np.testing.assert_allclose(s.world[1], trs_matrix((-2, 1, 0)), atol=1e-12)
+    np.testing.assert_allclose(s.world[2], trs_matrix((2, 1, 0), (0, 90, 0), (1, 2, 1)), atol=1e-12)
+    np.testing.assert_allclose(s.world[4], trs_matrix((0, 0.5, 3), scale=2), atol=1e-12)
 
     # shapes have the requested dimensions
     lo, hi = s.meshes[0].aabb  # plane 20 x 10 in XZ
