@@ -148,11 +148,40 @@ def objects_scene(n: int, seed: int = SEED):
                                                          fov_deg=50.0, near=0.1))
     rng = np.random.default_rng(seed)
     pos = np.stack([rng.uniform(lo, hi, n) for lo, hi in OBJECTS_VOLUME], axis=1)
-    world = _translations(pos, 1.0, random_rotations(rng, n))
-    # one material for all cubes, so peers can draw them as one instanced mesh
-    scene.add_instances(box(size=(CUBE_SIZE,) * 3, name="bench-cube"), world, Material(**BENCH_MATERIAL))
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    # one material for all cubes, so peers can draw them as one instanced mesh; TRS nodes so
+    # ``move_objects`` can turn them all every frame
+    scene.add_instances(box(size=(CUBE_SIZE,) * 3, name="bench-cube"), material=Material(**BENCH_MATERIAL),
+                        translations=pos, rotations=q)
+    scene.bench_rotations = q
+    scene.bench_axes = rng.normal(size=(n, 3))
+    scene.bench_axes /= np.linalg.norm(scene.bench_axes, axis=1, keepdims=True)
     scene.lights.add_directional((-0.4, -0.7, -0.6), color=(1.0, 0.98, 0.95), intensity=OBJECTS_SUN_LUX)
     return scene
+
+
+def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of (…, 4) quaternions stored x, y, z, w."""
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
+
+
+def move_objects(scene, frame: int) -> None:
+    """Turn every cube of the ``objects`` scene about its own axis (all transforms change every
+    frame): one vectorised quaternion product and one bulk tree update, no per-object Python."""
+    angle = 0.05 * (frame + 1)
+    half = angle / 2
+    spin = np.concatenate([scene.bench_axes * np.sin(half), np.full((len(scene.bench_axes), 1), np.cos(half))], 1)
+    scene.move(slice(None), rotations=quaternion_multiply(spin, scene.bench_rotations))
+
+
+#: scenes whose objects can move every frame (``prepass bench objects --move``)
+MOVERS = {"objects": move_objects}
 
 
 def empty_scene(n: int = 0):
@@ -476,12 +505,14 @@ class Job:
 
 def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_SIZE, frames: int = DEFAULT_FRAMES,
               warmup: int = DEFAULT_WARMUP, compare=(), adapter: str | None = None, log=print,
-              scene_file=None) -> list[dict]:
+              scene_file=None, move: bool = False) -> list[dict]:
     """Run the benchmark; returns the JSON records (see :data:`RECORD_KEYS`).
 
     ``scene`` is a name of :data:`SCENES`; ``scene_file`` (a loaded SceneFile) times that scene
     instead, labelled ``scene`` (n = its light count). ``compare`` names peers of
-    :mod:`prepass.peers`. ``log`` receives progress lines (None: silent).
+    :mod:`prepass.peers`. ``log`` receives progress lines (None: silent). ``move``: every object's
+    transform changes every frame (scenes in :data:`MOVERS`); the per-stage scene-system CPU time
+    (transforms, cull, sort, pack+upload, plus the move itself) goes to ``extra["scene_cpu_ms"]``.
     """
     from . import renderers as _renderers
     from .gpu.device import get_gpu
@@ -492,6 +523,8 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     renderers = tuple(renderers) if renderers else tuple(RENDERERS)
     for r in renderers:
         parse_names(r, tuple(RENDERERS), "renderer", PLANNED)
+    if move and (scene_file is not None or scene not in MOVERS):
+        raise ParameterError(f"--move works with the scenes {', '.join(MOVERS)}, not {scene!r}")
     if frames < 1 or warmup < 0:
         raise ParameterError(f"frames must be ≥ 1 and warm-up ≥ 0, got {frames} and {warmup}")
     size = (int(size[0]), int(size[1]))
@@ -522,7 +555,21 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
             if rname not in instances:
                 instances[rname] = make_renderer(rname, gpu)
             r = instances[rname]
-            wall, cpu, results = time_frames(lambda: r.render(sc, size, ("color",)), frames, warmup)
+            stage_ms = []
+            if move:
+                counter = iter(range(10 ** 9))
+
+                def frame():
+                    t0 = time.thread_time()
+                    MOVERS[scene](sc, next(counter))
+                    moved = (time.thread_time() - t0) * 1e3
+                    res = r.render(sc, size, ("color",))
+                    stage_ms.append(dict(r.data.cpu_ms, move=moved))
+                    return res
+            else:
+                def frame():
+                    return r.render(sc, size, ("color",))
+            wall, cpu, results = time_frames(frame, frames, warmup)
             stats = [res.stats for res in results]
             est = bytes_estimate(rname, sc, size)
             extra = {
@@ -538,11 +585,19 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
                 "lights": dict(sc.lights.counts),
                 "error": None,
             }
+            if move and stage_ms:
+                timed = stage_ms[-frames:]
+                keys = ("move", "transforms", "cull", "sort", "pack+upload")
+                med = {k: statistics.median(s[k] for s in timed) for k in keys}
+                med["total"] = statistics.median(sum(s[k] for k in keys) for s in timed)
+                extra["scene_cpu_ms"] = med
             rec = make_record(job.scene, rname, job.n, wall, cpu, frames, adapter_str, None, extra)
             records.append(rec)
             log(_progress(rec))
         for peer in peers:
-            rec = peer.measure(job.scene, job.n, sc, size, frames, warmup)
+            counter = iter(range(10 ** 9))
+            mover = (lambda sc=sc, counter=counter: MOVERS[scene](sc, next(counter))) if move else None
+            rec = peer.measure(job.scene, job.n, sc, size, frames, warmup, mover=mover)
             records.append(rec)
             log(_progress(rec))
     for peer in peers:
@@ -600,6 +655,14 @@ def format_table(records: list[dict]) -> str:
                 g = (r.get("extra") or {}).get("gpu_ms")
                 body = ", ".join(f"{k} {v:.2f}" for k, v in g.items()) if g else "n/a (adapter has no timestamp-query)"
                 lines.append(f"  {r['scene']} {r['renderer']} n={r['n']}: {body}")
+    moving = [r for r in own if (r.get("extra") or {}).get("scene_cpu_ms")]
+    if moving:
+        lines.append("")
+        lines.append("scene-system CPU ms per frame, every object moving (median):")
+        for r in moving:
+            c = r["extra"]["scene_cpu_ms"]
+            body = ", ".join(f"{k} {c[k]:.2f}" for k in ("move", "transforms", "cull", "sort", "pack+upload"))
+            lines.append(f"  {r['scene']} {r['renderer']} n={r['n']}: {body}; total {c['total']:.2f}")
     peers = [r for r in records if r["peer"] is not None]
     if peers:
         lines.append("")

@@ -115,15 +115,27 @@ def texture_set_layout(gpu):
     return bind_group_layout(gpu, "texture-set", entries)
 
 
-def draw_meshes(rp, data, ctx, texture_group: int | None = 1) -> None:
+def material_pipelines(gpu, name: str, layout, **kw) -> tuple:
+    """The (untextured, textured) variants of a standard-material pipeline (define TEXTURED)."""
+    return tuple(render_pipeline(gpu, f"{name}{'-textured' if t else ''}", MATERIAL_SHADER, layout,
+                                 defines={"TEXTURED": t}, **kw) for t in (False, True))
+
+
+def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None) -> None:
     """Record the instanced draws of ``data.draw_list``: one per run of equal (texture set, mesh),
-    binding the run's texture set at ``texture_group`` (None: the pipeline has no texture group)."""
+    binding the run's texture set at ``texture_group`` (None: the pipeline has no texture group)
+    and, given ``pipelines`` = (untextured, textured), the variant the texture set needs
+    (texture set 0 is the untextured one)."""
     if data.instance_count == 0:
         return
     rp.set_vertex_buffer(0, data.vertex_buffer)
     rp.set_index_buffer(data.index_buffer, "uint32")
     bound = None
+    variant = None
     for texset, mesh_id, first, count in data.draw_list:
+        if pipelines is not None and (texset != 0) != variant:
+            variant = texset != 0
+            rp.set_pipeline(pipelines[int(variant)])
         if texture_group is not None and texset != bound:
             rp.set_bind_group(texture_group, data.texture_set_bind_group(texset))
             bound = texset
@@ -138,7 +150,7 @@ def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> No
     bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
     pipe = render_pipeline(
         gpu, "depth-only", MATERIAL_SHADER, pipeline_layout(gpu, "depth-only", [bgl]),
-        vertex_buffers=[MESH_VERTEX_LAYOUT], targets=(), fs=None, samples=samples,
+        vertex_buffers=[MESH_VERTEX_LAYOUT], targets=(), fs=None, samples=samples, defines={"TEXTURED": False},
         depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
     )
     rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[], depth_stencil_attachment={

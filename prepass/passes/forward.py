@@ -13,7 +13,7 @@ from __future__ import annotations
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
-    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, bind_group_layout, depth_prepass, draw_meshes, mesh_bind_group_layout,
+    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, bind_group_layout, depth_prepass, draw_meshes, mesh_bind_group_layout,
     pipeline_layout, render_pipeline, storage_entry, texture_set_layout, uniform_entry,
 )
 from .material import DEPTH_EQUAL, MSAAOptions
@@ -45,8 +45,8 @@ class ForwardPass(RenderPass):
         gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
         lights_bgl = forward_lights_layout(gpu)
-        pipe = render_pipeline(
-            gpu, "forward", self.shader, pipeline_layout(gpu, "forward", [bgl, texture_set_layout(gpu), lights_bgl]),
+        pipes = material_pipelines(
+            gpu, "forward", pipeline_layout(gpu, "forward", [bgl, texture_set_layout(gpu), lights_bgl]),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)], depth=DEPTH_EQUAL,
             samples=s, fs="fs_forward",
         )
@@ -62,8 +62,7 @@ class ForwardPass(RenderPass):
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[colour],
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         if data.instance_count:
-            rp.set_pipeline(pipe)
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
             rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
-            draw_meshes(rp, data, ctx)
+            draw_meshes(rp, data, ctx, pipelines=pipes)
         rp.end()

@@ -14,7 +14,7 @@ from __future__ import annotations
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
-    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, draw_meshes, mesh_bind_group_layout, pipeline_layout, render_pipeline,
+    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, draw_meshes, mesh_bind_group_layout, pipeline_layout, render_pipeline,
     texture_set_layout,
 )
 
@@ -38,17 +38,16 @@ class GeometryPass(RenderPass):
     def execute(self, ctx, encoder) -> None:
         gpu, data = ctx.gpu, ctx.data
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
-        pipe = render_pipeline(
-            gpu, "geometry", self.shader, pipeline_layout(gpu, "geometry", [bgl, texture_set_layout(gpu)]),
+        pipes = material_pipelines(
+            gpu, "geometry", pipeline_layout(gpu, "geometry", [bgl, texture_set_layout(gpu)]),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(ctx.targets["geometry.normals"].format, None)],
             depth=DEPTH_WRITE, fs="fs_geometry",
         )
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[_clear(ctx.view("geometry.normals"))],
                                    depth_stencil_attachment=_depth_clear(ctx.view("geometry.depth")))
         if data.instance_count:
-            rp.set_pipeline(pipe)
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
-            draw_meshes(rp, data, ctx)
+            draw_meshes(rp, data, ctx, pipelines=pipes)
         rp.end()
 
 
@@ -63,15 +62,14 @@ class GBufferPass(RenderPass):
     def execute(self, ctx, encoder) -> None:
         gpu, data = ctx.gpu, ctx.data
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
-        pipe = render_pipeline(
-            gpu, "gbuffer", self.shader, pipeline_layout(gpu, "geometry", [bgl, texture_set_layout(gpu)]),
+        pipes = material_pipelines(
+            gpu, "gbuffer", pipeline_layout(gpu, "geometry", [bgl, texture_set_layout(gpu)]),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(ctx.targets[n].format, None) for n in self.COLOR],
             depth=DEPTH_WRITE, fs="fs_gbuffer",
         )
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[_clear(ctx.view(n)) for n in self.COLOR],
                                    depth_stencil_attachment=_depth_clear(ctx.view("geometry.depth")))
         if data.instance_count:
-            rp.set_pipeline(pipe)
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
-            draw_meshes(rp, data, ctx)
+            draw_meshes(rp, data, ctx, pipelines=pipes)
         rp.end()

@@ -22,7 +22,7 @@ from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
-    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, depth_prepass, draw_meshes, mesh_bind_group_layout, pipeline_layout,
+    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, depth_prepass, draw_meshes, mesh_bind_group_layout, pipeline_layout,
     render_pipeline, texture_entry, texture_set_layout,
 )
 
@@ -59,8 +59,8 @@ class MaterialPass(RenderPass):
         gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances-light",
                                      [texture_entry(2, wgpu.ShaderStage.FRAGMENT, "unfilterable-float")])
-        pipe = render_pipeline(
-            gpu, "material", self.shader, pipeline_layout(gpu, "material", [bgl, texture_set_layout(gpu)]),
+        pipes = material_pipelines(
+            gpu, "material", pipeline_layout(gpu, "material", [bgl, texture_set_layout(gpu)]),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)], depth=DEPTH_EQUAL,
             samples=s, fs="fs_lpp",
         )
@@ -77,7 +77,6 @@ class MaterialPass(RenderPass):
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[colour],
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         if data.instance_count:
-            rp.set_pipeline(pipe)
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={2: ctx.view("lights.buffer")}))
-            draw_meshes(rp, data, ctx)
+            draw_meshes(rp, data, ctx, pipelines=pipes)
         rp.end()

@@ -74,7 +74,11 @@ class BasePeer:
     def notes(self, scene) -> dict:
         return {}
 
-    def measure(self, scene_label: str, n: int, scene, size, frames: int, warmup: int) -> dict:
+    def sync(self, scene) -> None:
+        """Copy the prepass scene's current object transforms into the engine (moving objects)."""
+        raise NotImplementedError(f"{self.name}: moving objects are not supported by this peer")
+
+    def measure(self, scene_label: str, n: int, scene, size, frames: int, warmup: int, mover=None) -> dict:
         from ..bench import make_record, time_frames
 
         extra = {"size": [int(size[0]), int(size[1])], "warmup": warmup, "objects": int(scene.object_count),
@@ -82,6 +86,14 @@ class BasePeer:
         try:
             extra.update(self.notes(scene))
             frame = self.frame_function(scene, size)
+            if mover is not None:
+                step = frame
+
+                def frame():
+                    mover()
+                    self.sync(scene)
+                    return step()
+
             wall, cpu, _ = time_frames(frame, frames, warmup)
         except Exception as exc:  # a peer failing must not end the benchmark: record it
             msg = " ".join(str(exc).split())

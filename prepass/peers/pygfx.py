@@ -90,6 +90,7 @@ class PygfxPeer(BasePeer):
         self._setup(size)
         gfx = self._gfx
         root = gfx.Scene()
+        self._objects = []  # (pygfx object, prepass object rows) for sync()
         exp = scene.exposure
         if scene.object_count:
             keys = np.concatenate([scene.mesh_ids[:, None].astype(np.float64), scene.albedo, scene.specular,
@@ -112,10 +113,12 @@ class PygfxPeer(BasePeer):
                 if len(rows) == 1:
                     ob = gfx.Mesh(geoms[mid], mat)
                     ob.local.matrix = scene.world[rows[0]]
+                    self._objects.append((ob, rows))
                 else:
                     ob = gfx.InstancedMesh(geoms[mid], mat, len(rows))
                     ob.instance_buffer.data["matrix"][:] = scene.world[rows].transpose(0, 2, 1).astype(np.float32)
                     ob.instance_buffer.update_full()
+                    self._objects.append((ob, rows))
                 root.add(ob)
         amb = np.asarray(scene.ambient, np.float64) * exp * math.pi
         if amb.max() > 0:
@@ -158,6 +161,16 @@ class PygfxPeer(BasePeer):
                                     depth_range=(float(cam_src.near), 10000.0))
         cam.local.matrix = np.linalg.inv(cam_src.view_matrix())
         return root, cam
+
+    def sync(self, scene) -> None:
+        """Moving objects in pygfx's fastest form: one array write per InstancedMesh."""
+        world = scene.world
+        for ob, rows in self._objects:
+            if len(rows) == 1 and not hasattr(ob, "instance_buffer"):
+                ob.local.matrix = world[rows[0]]
+            else:
+                ob.instance_buffer.data["matrix"][:] = world[rows].transpose(0, 2, 1).astype(np.float32)
+                ob.instance_buffer.update_full()
 
     def frame_function(self, scene, size):
         root, cam = self.build(scene, size)

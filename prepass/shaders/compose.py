@@ -27,6 +27,7 @@ _I32 = (-(2**31) + 1, 2**31 - 1)  # WGSL has no literal for −2³¹ (it is −(
 #: a shader not listed needs no defines: ``[{}]``. ``prepass shaders`` and the
 #: tests compile every entry.
 VARIANTS: dict[str, list[dict]] = {
+    "materials/standard.wgsl": [{"TEXTURED": False}, {"TEXTURED": True}],
 }
 
 

@@ -8,6 +8,7 @@
 //               uniform — no fixed light count, no recompilation when the count changes);
 //   fs_gbuffer  classic deferred: writes the fat G-buffer (normal+power, albedo+ao, specular).
 // Radiance is pre-exposed (× exposure); emissive is already relative to the exposure.
+// Variant: TEXTURED (a define) — false for the untextured texture set, which then samples nothing.
 // The vertex stage is the same in every pass (@invariant), so depth `equal` tests hit exactly.
 
 #include "lib/view.wgsl"
@@ -87,12 +88,18 @@ struct Surface {
 
 fn surface(in: VsOut, front: bool) -> Surface {
     let inst = instances[in.instance];
-    // every texture is sampled unconditionally (uniform control flow for implicit derivatives)
-    let base = textureSample(t_base, s_base, pick_uv(in, u_texset.uv_sets.x));
-    let mr = textureSample(t_mr, s_mr, pick_uv(in, u_texset.uv_sets.y));
-    let nmap = textureSample(t_normal, s_normal, pick_uv(in, u_texset.uv_sets.z)).rgb;
-    let occ = textureSample(t_occlusion, s_occlusion, pick_uv(in, u_texset.uv_sets.w));
-    let emi = textureSample(t_emissive, s_emissive, pick_uv(in, u_texset.extra.x));
+    var base = vec4f(1.0);
+    var mr = vec4f(1.0);
+    var nmap = vec3f(0.5, 0.5, 1.0);
+    var occ = vec4f(1.0);
+    var emi = vec4f(1.0);
+    if (TEXTURED) {  // a constant: control flow stays uniform for the implicit derivatives
+        base = textureSample(t_base, s_base, pick_uv(in, u_texset.uv_sets.x));
+        mr = textureSample(t_mr, s_mr, pick_uv(in, u_texset.uv_sets.y));
+        nmap = textureSample(t_normal, s_normal, pick_uv(in, u_texset.uv_sets.z)).rgb;
+        occ = textureSample(t_occlusion, s_occlusion, pick_uv(in, u_texset.uv_sets.w));
+        emi = textureSample(t_emissive, s_emissive, pick_uv(in, u_texset.extra.x));
+    }
     var s: Surface;
     s.shading = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, base, mr, occ, emi);
     var n = safe_normalize(in.view_normal, vec3f(0.0, 0.0, 1.0));
@@ -100,7 +107,7 @@ fn surface(in: VsOut, front: bool) -> Surface {
     if (!front) {
         n = -n;
     }
-    let kind = u_texset.extra.y;
+    let kind = select(0u, u_texset.extra.y, TEXTURED);
     if (kind == 1u) {
         n = perturb_normal_tangent(n, safe_normalize(t, vec3f(1.0, 0.0, 0.0)), in.view_tangent.w, nmap,
                                    inst.params.z);
