@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .assets.images import (
-    check_output_path, depth_to_png, hdr_to_png, linear_depth, normals_to_png, write_npy, write_png,
+    check_output_path, depth_to_png, hdr_to_png, linear_depth, normals_to_png, write_exr, write_npy, write_png,
 )
 from .errors import ParameterError
 from .renderers import create_renderer
@@ -34,26 +34,33 @@ def render(scene, size=(1280, 720), renderer: str = "lightprepass", outputs=("co
 
 def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass", view: str = "color",
                    adapter: str | None = None, msaa: int = 1):
-    """Render and write ``path`` (.png: viewable 8-bit image; .npy: float data, see below).
+    """Render and write ``path`` (.png: viewable 8-bit image; .npy / .exr: float data, see below).
 
-    view = color:       PNG tone-mapped sRGB; NPY linear radiance (H, W, 3) float32 in cd/m²
-           normals:     PNG n·0.5+0.5; NPY view-space normals (H, W, 3), 0 where empty
-           depth:       PNG log-scaled distance; NPY view depth along −Z in metres (H, W), inf = background
-           lightbuffer: PNG tone-mapped light rgb; NPY the light buffer (H, W, 4) with exposure divided out
+    view = color:       PNG tone-mapped sRGB; NPY linear radiance (H, W, 3) float32 in cd/m²;
+                        EXR the exposed HDR image (RGB) before colour grading and the tone curve
+                        (after exposure, auto-exposure, depth of field, motion blur and bloom)
+           normals:     PNG n·0.5+0.5; NPY/EXR view-space normals (H, W, 3), 0 where empty
+           depth:       PNG log-scaled distance; NPY/EXR (channel Z) view depth along −Z in metres (H, W),
+                        inf = background
+           lightbuffer: PNG tone-mapped light rgb; NPY/EXR the light buffer (H, W, 4) with exposure divided out
     Nothing is written if anything fails.
     """
     if view not in VIEWS:
         raise ParameterError(f"output view must be one of {', '.join(VIEWS)}, got {view!r}")
     path = check_output_path(path)
-    npy = path.suffix.lower() == ".npy"
-    wanted = {"color": "hdr" if npy else "color", "normals": "normals", "depth": "depth",
-              "lightbuffer": "lightbuffer"}[view]
+    suffix = path.suffix.lower()
+    data_file = suffix in (".npy", ".exr")
+    colour_data = {".npy": "hdr", ".exr": "exposed"}.get(suffix, "color")
+    wanted = {"color": colour_data, "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer"}[view]
     result = render(scene, size, renderer, (wanted,), adapter, msaa)
     a = result[wanted]
     near = scene.camera.near
-    if npy:
-        data = linear_depth(a, near) if view == "depth" else a
-        write_npy(path, data.astype(np.float32))
+    if data_file:
+        data = (linear_depth(a, near) if view == "depth" else a).astype(np.float32)
+        if suffix == ".npy":
+            write_npy(path, data)
+        else:
+            write_exr(path, data, "Z" if view == "depth" else None)
     else:
         if view == "color":
             img = a
@@ -65,3 +72,33 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
             img = hdr_to_png(a[..., :3] * result.exposure)
         write_png(path, img)
     return result
+
+
+def with_camera(scene, model: str | None = None, models: dict | None = None, **settings):
+    """``scene`` with its camera made physical and changed: ``model`` (a camera-model name) first,
+    then ``settings`` (aperture, shutter — seconds or "1/125" —, iso, focus_distance, …; None values
+    are ignored). A plain camera keeps its place and field of view unless a model or focal length
+    replaces it. Returns the scene (changed in place)."""
+    from .scene.camera import CAMERA_MODELS, PhysicalCamera
+
+    settings = {k: v for k, v in settings.items() if v is not None}
+    if model is None and not settings:
+        return scene
+    cam = scene.camera
+    if isinstance(cam, PhysicalCamera):
+        cam = cam.copy()
+        if models:
+            cam.models = {**cam.models, **models}
+        if model is not None:
+            cam.model = model
+        cam.physical = True
+        for k, v in settings.items():
+            setattr(cam, k, v)
+    else:
+        known = {**CAMERA_MODELS, **(models or {})}
+        if model is not None and model not in known:
+            raise ParameterError(f"unknown camera model {model!r}; models: {', '.join(map(repr, known))}")
+        cam = PhysicalCamera.from_camera(cam, model=model, **settings)
+        cam.models = known
+    scene.camera = cam
+    return scene

@@ -1,4 +1,4 @@
-"""Command line: ``prepass render | info | shaders``.
+"""Command line: ``prepass render | cameras | info | shaders | bench``.
 
 Exit codes: 0 success; 1 a GPU/shader/runtime failure; 2 bad input (scene file,
 option or parameter) — in every failing case no output file is written.
@@ -49,7 +49,8 @@ def main():
 @main.command()
 @click.argument("scene", required=False, type=click.Path(dir_okay=False))
 @click.option("-o", "--out", "out", default="out.png", show_default=True,
-              help=".png: tone-mapped 8-bit image; .npy: float32 data (linear radiance for --output color).")
+              help=".png: tone-mapped 8-bit image; .npy: float32 data (linear radiance for --output color); "
+                   ".exr: OpenEXR float (the exposed HDR image before the tone curve for --output color).")
 @click.option("--size", default=None, help="WIDTHxHEIGHT; default: the scene's [render] size, else 1280x720.")
 @click.option("--renderer", type=click.Choice(["lightprepass", "forward", "deferred"]), default=None,
               help="Overrides the scene's [render] renderer (default lightprepass).")
@@ -57,10 +58,19 @@ def main():
               help="Samples per pixel (lightprepass: multisampled material pass; forward; not deferred).")
 @click.option("--output", "view", type=click.Choice(["color", "normals", "depth", "lightbuffer"]), default="color",
               show_default=True, help="The final image or a viewable intermediate buffer.")
+@click.option("--camera-model", "camera_model", default=None,
+              help="A camera model (see `prepass cameras`): makes the camera physical with the model's settings.")
+@click.option("--aperture", default=None, help="f-number, 0.5–64 (e.g. 2.8). Makes the camera physical.")
+@click.option("--shutter", default=None, help="Shutter time in seconds, 1/25000–60 (e.g. 1/125 or 0.008).")
+@click.option("--iso", default=None, help="Sensor sensitivity, 10–204800.")
+@click.option("--focus", default=None, help="Focus distance in metres (default: the distance to the camera target).")
 @adapter_option
-def render(scene, out, size, renderer, msaa, view, adapter):
-    """Render SCENE.toml (default: the built-in supershape scene) to OUT."""
-    from .api import render_to_file
+def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutter, iso, focus, adapter):
+    """Render SCENE.toml (default: the built-in supershape scene) to OUT.
+
+    --camera-model, --aperture, --shutter, --iso and --focus override the scene's camera (and make it
+    a physical one: exposure from aperture, shutter and ISO; depth of field; motion blur)."""
+    from .api import render_to_file, with_camera
     from .assets.default_scene import default_scene
     from .assets.images import check_output_path
     from .assets.scenefile import load_scene_file
@@ -69,6 +79,9 @@ def render(scene, out, size, renderer, msaa, view, adapter):
     try:
         check_output_path(out)
         sf = load_scene_file(scene) if scene else default_scene()
+        with_camera(sf.scene, camera_model, sf.camera_models,
+                    aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
+                    iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))
         t0 = time.perf_counter()
         result = render_to_file(sf.scene, out, size=size or sf.size, renderer=renderer or sf.renderer,
                                 view=view, adapter=adapter, msaa=int(msaa))
@@ -80,6 +93,43 @@ def render(scene, out, size, renderer, msaa, view, adapter):
     gpu = get_renderer(renderer or sf.renderer, adapter, int(msaa)).gpu
     w, h = result.size
     click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
+
+
+def _camera_number(value, flag):
+    if value is None:
+        return None
+    try:
+        return float(value)
+    except ValueError:
+        raise ParameterError(f"{flag} must be a number, got {value!r}") from None
+
+
+@main.command()
+@click.argument("scene", required=False, type=click.Path(dir_okay=False))
+def cameras(scene):
+    """List the camera models (built-in, plus those SCENE.toml defines) with their settings."""
+    from .assets.scenefile import load_scene_file
+    from .scene.camera import CAMERA_MODELS, shutter_text
+
+    try:
+        extra = load_scene_file(scene).camera_models if scene else {}
+    except PrepassError as exc:
+        _fail(exc)
+    for name, m in {**CAMERA_MODELS, **extra}.items():
+        origin = "" if name in CAMERA_MODELS and name not in extra else f"  (from {scene})"
+        click.echo(f"{name}{origin}")
+        if m.description:
+            click.echo(f"    {m.description}")
+        lk = m.look
+        wb = "none" if m.white_balance_k is None else f"{m.white_balance_k:g} K, tint {m.tint:g}"
+        click.echo(f"    sensor {m.sensor_mm[0]:g}×{m.sensor_mm[1]:g} mm, {m.focal_length_mm:g} mm lens, "
+                   f"f/{m.aperture:g}, {shutter_text(m.shutter)}, ISO {m.iso:g}, {m.frame_rate:g} fps "
+                   f"→ EV100 {m.ev100:.2f}" + (f", compensation {m.exposure_compensation:+g} EV"
+                                               if m.exposure_compensation else ""))
+        click.echo(f"    exposure {'auto' if m.auto_exposure else 'manual'}; depth of field "
+                   f"{'on' if m.dof else 'off'}; motion blur {'on' if m.motion_blur else 'off'}; white balance {wb}")
+        click.echo(f"    look: tone curve {lk.tonemap}, bloom {lk.bloom:g}, vignette {lk.vignette:g}, grain {lk.grain:g}, "
+                   f"saturation {lk.saturation:g}, contrast {lk.contrast:g}")
 
 
 @main.command()
@@ -145,8 +195,10 @@ def shaders(adapter, no_compile):
 @click.option("--json", "json_path", default=None, help="Write one record per measurement to this JSON file.")
 @click.option("--plot", "plot_path", default=None,
               help="Write a PNG plot of frame time vs n (matplotlib). Default: next to --json as .png, else none.")
+@click.option("--move", is_flag=True,
+              help="objects: every cube's transform changes every frame (per-stage scene CPU time reported).")
 @adapter_option
-def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, plot_path, adapter):
+def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, plot_path, move, adapter):
     """Time frames (readback included) of SCENE: lights (default), objects, empty or a SCENE.toml file.
 
     Prints the adapter and a table: median and min–max frame ms, median main-thread CPU ms,
@@ -185,7 +237,8 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
                        err=True)
             plot_out = None
         records = B.run_bench(label, ns, names, size or (sf.size if sf else B.DEFAULT_SIZE), frames, warmup,
-                              peers, adapter, log=lambda line: click.echo(line, err=True), scene_file=sf)
+                              peers, adapter, log=lambda line: click.echo(line, err=True), scene_file=sf,
+                              move=move)
         click.echo(B.format_table(records))
         if json_out is not None:
             B.write_json(records, json_out)

@@ -162,17 +162,19 @@ def derivative_to_tangent(d):
 def perturb_normal_tangent(n, t, sign, sample, scale):
     """Tangent-space normal mapping: the sample's [0, 1]³ → [−1, 1]³ vector, xy × scale, expressed in
     the frame (T, B, N) with T = t Gram-Schmidt-orthogonalised against n, B = sign · N × T; then
-    normalised. Returns n where the frame or the mapped vector degenerates (|T| < 1e-8, |m| ≤ 1e-12)."""
+    normalised. Returns n where the frame or the mapped vector degenerates (the tangent's part
+    orthogonal to n is ≤ 1e-4·|t| or < 1e-12, or |m| ≤ 1e-12)."""
     n, t, sample = _f64(n), _f64(t), _f64(sample)
     ts = sample * 2.0 - 1.0
     ts[..., :2] *= _f64(scale)[..., None]
     tt = t - n * (n * t).sum(axis=-1, keepdims=True)
     tl = np.linalg.norm(tt, axis=-1, keepdims=True)
-    tn = tt / np.where(tl < 1e-8, 1.0, tl)
+    degenerate = (tl <= 1e-4 * np.linalg.norm(t, axis=-1, keepdims=True)) | (tl < 1e-12)
+    tn = tt / np.where(degenerate, 1.0, tl)
     b = np.cross(n, tn) * _f64(sign)[..., None]
     m = tn * ts[..., 0:1] + b * ts[..., 1:2] + n * ts[..., 2:3]
     ml = np.linalg.norm(m, axis=-1, keepdims=True)
-    ok = (tl >= 1e-8) & (ml > 1e-12)
+    ok = ~degenerate & (ml > 1e-12)
     return np.where(ok, m / np.where(ml > 0, ml, 1.0), n)
 
 

@@ -1,4 +1,5 @@
-"""Image output: PNG (8-bit) and .npy, written atomically, plus numpy views of debug buffers.
+"""Image output: PNG (8-bit), .npy and OpenEXR (float HDR), written atomically, plus numpy views of
+debug buffers.
 
 Atomic: data goes to a temporary file in the destination folder, then
 ``os.replace`` moves it into place, so an error never leaves a half-written or
@@ -16,7 +17,7 @@ import numpy as np
 
 from ..errors import ParameterError
 
-FORMATS = (".png", ".npy")
+FORMATS = (".png", ".npy", ".exr")
 
 
 @contextlib.contextmanager
@@ -62,6 +63,45 @@ def write_png(path, image: np.ndarray) -> None:
         mode = "RGB"
     with atomic_path(path) as tmp:
         Image.fromarray(img, mode=mode).save(tmp, format="PNG")
+
+
+def write_exr(path, image: np.ndarray, channels: str | None = None) -> None:
+    """An OpenEXR file (32-bit float, ZIP compression) through the ``OpenEXR`` package (the
+    Academy Software Foundation's bindings). ``image`` is (H, W) — one channel, default ``"Y"`` —
+    or (H, W, 3|4) — ``"RGB"``/``"RGBA"``; ``channels`` renames them (e.g. ``"Z"`` for depth)."""
+    try:
+        import OpenEXR
+    except ImportError:  # pragma: no cover - a dependency of prepass
+        raise ParameterError("writing .exr needs the OpenEXR package: pip install OpenEXR") from None
+    img = np.ascontiguousarray(image, np.float32)
+    if img.ndim == 2:
+        name = channels or "Y"
+        parts = {name: img}
+    elif img.ndim == 3 and img.shape[2] in (3, 4):
+        name = channels or ("RGB" if img.shape[2] == 3 else "RGBA")
+        if len(name) != img.shape[2]:
+            raise ParameterError(f"write_exr: {img.shape[2]} channels but names {name!r}")
+        parts = {name: img} if name in ("RGB", "RGBA") else {c: np.ascontiguousarray(img[..., i])
+                                                            for i, c in enumerate(name)}
+    else:
+        raise ParameterError(f"write_exr needs (H, W) or (H, W, 3|4) pixels, got shape {img.shape}")
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with atomic_path(path) as tmp:
+        with OpenEXR.File(header, parts) as f:
+            f.write(str(tmp))
+
+
+def read_exr(path) -> np.ndarray:
+    """The pixels of an EXR file: (H, W, C) float32 for RGB(A), (H, W) for one channel."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        ch = f.channels()
+        if "RGB" in ch or "RGBA" in ch:
+            return np.asarray(ch["RGBA" if "RGBA" in ch else "RGB"].pixels, np.float32)
+        if len(ch) == 1:
+            return np.asarray(next(iter(ch.values())).pixels, np.float32)
+        return np.stack([np.asarray(ch[k].pixels, np.float32) for k in sorted(ch)], axis=-1)
 
 
 def write_npy(path, array: np.ndarray) -> None:

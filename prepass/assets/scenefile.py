@@ -46,6 +46,65 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         Near-plane distance in metres, > 0 (the far plane is at infinity,
         reverse-Z). Default ``0.1``.
 
+    The physical camera (DESIGN §4; ranges are Filament's where it has them):
+
+    ``model = "name"``
+        A camera model (built-in — ``prepass cameras`` lists them — or a
+        ``[camera_model."name"]`` of this file): sensor, lens, aperture,
+        shutter, ISO, frame rate, colour and look at once; the keys below
+        override it. Switch between frames with ``camera.model = "…"``.
+    ``aperture = 16``
+        f-number, in [0.5, 64].
+    ``shutter = 0.008`` or ``"1/125"``
+        Seconds the shutter is open, in [1/25000, 60].
+    ``iso = 100``
+        Sensor sensitivity, in [10, 204800].
+        Any of ``aperture``, ``shutter``, ``iso``, ``model`` or
+        ``auto_exposure`` makes the camera *physical*: the exposure is then
+        1/(1.2·2^EV100) with EV100 = log2(N²/t · 100/S) (minus the
+        compensation), ``[render] ev100`` is an error, and the camera's depth
+        of field and motion blur are on (a model may turn them off). The
+        defaults of the three are f/16, 1/125 s, ISO 100 ("sunny 16").
+    ``sensor_mm = [w, h]``
+        Sensor size in mm, each in [1, 100]; the image height spans the sensor
+        height. Default ``[36, 24]`` (full frame).
+    ``focal_length_mm = 50``
+        Lens focal length in mm, in [1, 2000]; with the sensor it sets the
+        vertical field of view 2·atan(h/2f), so ``fov_deg`` is then an error
+        unless it agrees (to 0.01°).
+    ``focus_distance = 10``
+        Metres to the plane in focus, in [0.01, 100000]. Default: the distance
+        from ``position`` to ``target``.
+    ``exposure_compensation = 0``
+        EV added to the exposure, in [-10, 10] (+1 is twice as bright).
+    ``white_balance_k = 6504``, ``tint = 0``
+        The illuminant the camera neutralises, in [1000, 15000] K (6504 K with
+        tint 0 leaves colours as they are), and its green (+) / magenta (−)
+        offset in [-1, 1]. Default: no white balance.
+    ``frame_rate = 24``
+        Frames per second, in [1, 1000]: the time between frames that motion
+        blur divides the shutter time by (1/48 s at 24 fps blurs half the
+        motion, a 180° shutter).
+    ``auto_exposure = false``, ``adaptation_speed = 2``
+        Meter the scene (log-average luminance) instead of the aperture/
+        shutter/ISO exposure; adapt at ``adaptation_speed`` (1/s, in [0, 100])
+        over a sequence.
+    Without any of the keys that make it physical, the lens keys above still
+    apply (field of view, colour); the exposure stays ``[render] ev100`` and
+    there is no depth of field or motion blur.
+
+``[camera_model."name"]`` (zero or more; camera models this file defines)
+    ``base = "name"`` — start from that model (built-in or defined earlier in
+    the file); ``description = "…"``; and any of ``sensor_mm``,
+    ``focal_length_mm``, ``aperture``, ``shutter``, ``iso``, ``frame_rate``,
+    ``white_balance_k``, ``tint``, ``exposure_compensation``,
+    ``auto_exposure`` (as in ``[camera]``), ``dof`` and ``motion_blur``
+    (booleans: false makes a pinhole / an instantaneous shutter), ``tonemap``
+    (``"aces"``, ``"reinhard"``, ``"hable"`` or ``"linear"``), ``bloom``,
+    ``vignette``, ``grain`` (each in [0, 1]), ``saturation`` (in [0, 4]) and
+    ``contrast`` (in [0.25, 4]). Unset settings come from ``base``, else the
+    defaults (a 50 mm full-frame pinhole at sunny 16 with no look).
+
 ``[[light]]`` (zero or more; one table per light)
     ``type``
         Required: ``"directional"``, ``"point"`` or ``"spot"``.
@@ -156,7 +215,7 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -175,9 +234,16 @@ MAX_SPOT_ANGLE_DEG = 89.0
 LIGHT_TYPES = ("directional", "point", "spot")
 SHAPES = ("supershape", "sphere", "box", "plane")
 
-_TOP_KEYS = ("render", "camera", "light", "object")
+_TOP_KEYS = ("render", "camera", "camera_model", "light", "object")
 _RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100")
-_CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near")
+_CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near", "model", "aperture", "shutter", "iso", "sensor_mm",
+                "focal_length_mm", "focus_distance", "exposure_compensation", "white_balance_k", "tint",
+                "frame_rate", "auto_exposure", "adaptation_speed")
+#: [camera] keys that make the camera physical (exposure from the camera)
+_PHYSICAL_KEYS = ("aperture", "shutter", "iso", "model", "auto_exposure")
+_MODEL_KEYS = ("base", "description", "sensor_mm", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate",
+               "white_balance_k", "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap",
+               "bloom", "vignette", "grain", "saturation", "contrast")
 _MATERIAL_KEYS = ("albedo", "specular", "power")
 _LIGHT_KEYS = {
     "directional": ("type", "color", "intensity", "direction"),
@@ -201,6 +267,7 @@ class SceneFile:
     size: tuple[int, int] = DEFAULT_SIZE  # output (width, height) in pixels
     renderer: str = "lightprepass"  # one of RENDERERS
     path: str | None = None  # the file it came from ("<string>" for parse_scene_text)
+    camera_models: dict = field(default_factory=dict)  # the file's [camera_model."name"] models, by name
 
     @property
     def aspect(self) -> float:
@@ -567,7 +634,11 @@ class _Builder:
     def build(self, data: dict) -> SceneFile:
         self.known(data, (), _TOP_KEYS, "the top level")
         size, renderer, scene_kw = self.render(data.get("render", {}))
-        camera = self.camera(data.get("camera", {}))
+        models = self.camera_models(data.get("camera_model", {}))
+        camera = self.camera(data.get("camera", {}), models)
+        if getattr(camera, "physical", False) and "ev100" in scene_kw:
+            self.fail(("render", "ev100"), "conflicts with the physical camera: [camera] aperture/shutter/iso/model "
+                                           "set the exposure (use [camera] exposure_compensation, or remove them)")
         lights = [self.light(t, ("light", i)) for i, t in enumerate(self.aot(data, "light"))]
         objects = [self.object(t, ("object", i)) for i, t in enumerate(self.aot(data, "object"))]
 
@@ -579,7 +650,7 @@ class _Builder:
         meshes: dict = {}
         for spec in objects:
             self.add_object(scene, spec, meshes)
-        return SceneFile(scene=scene, size=size, renderer=renderer, path=self.path)
+        return SceneFile(scene=scene, size=size, renderer=renderer, path=self.path, camera_models=models)
 
     def aot(self, data: dict, key: str) -> list:
         v = data.get(key, [])
@@ -604,7 +675,9 @@ class _Builder:
             kw["ev100"] = self.number(t["ev100"], kp + ("ev100",), *EV100_RANGE)
         return size, renderer, kw
 
-    def camera(self, t) -> Camera:
+    def camera(self, t, models: dict | None = None) -> Camera:
+        from ..scene.camera import CAMERA_MODELS, PhysicalCamera
+
         kp = ("camera",)
         t = self.table(t, kp, _CAMERA_KEYS, "[camera]")
         kw = {}
@@ -617,10 +690,69 @@ class _Builder:
             kw["fov_deg"] = self.number(t["fov_deg"], kp + ("fov_deg",), 0.1, 179.0, lo_open=True)
         if "near" in t:
             kw["near"] = self.number(t["near"], kp + ("near",), 0.0, lo_open=True)
+        lens = [k for k in t if k in _CAMERA_KEYS[5:]]
+        if not lens:
+            try:
+                return Camera(**kw)
+            except ParameterError as e:
+                self.attribute(e, kp, _CAMERA_KEYS)
+        all_models = {**CAMERA_MODELS, **(models or {})}
+        if "model" in t:
+            kw["model"] = self.choice(t["model"], kp + ("model",), tuple(all_models), "camera model")
+        for k in lens:
+            if k != "model":
+                kw[k] = self.camera_value(t[k], kp + (k,), k)
+        kw["physical"] = any(k in t for k in _PHYSICAL_KEYS)
         try:
-            return Camera(**kw)
+            return PhysicalCamera(models=all_models, **kw)
         except ParameterError as e:
             self.attribute(e, kp, _CAMERA_KEYS)
+
+    def camera_value(self, v, kp: tuple, key: str):
+        """Type-check one physical-camera or camera-model value (ranges: PhysicalCamera/CameraModel)."""
+        from ..scene.camera import TONEMAPS
+
+        if key == "sensor_mm":
+            return self.vector(v, kp, 2)
+        if key == "shutter" and isinstance(v, str):
+            from ..scene.camera import parse_shutter
+
+            try:
+                return parse_shutter(v)
+            except ParameterError as e:
+                self.fail(kp, str(e).replace("shutter ", "", 1))
+        if key in ("auto_exposure", "dof", "motion_blur"):
+            if not isinstance(v, bool):
+                self.fail(kp, f"must be true or false, got {_kind(v)} {_show(v)}")
+            return v
+        if key == "tonemap":
+            return self.choice(v, kp, TONEMAPS, "tone curve")
+        if key in ("base", "description"):
+            if not isinstance(v, str):
+                self.fail(kp, f"must be a string, got {_kind(v)} {_show(v)}")
+            return v
+        return self.number(v, kp)
+
+    def camera_models(self, t) -> dict:
+        from ..scene.camera import CAMERA_MODELS, make_camera_model
+
+        kp = ("camera_model",)
+        if not isinstance(t, dict):
+            self.fail(kp, f'must be tables ([camera_model."name"] sections), got {_kind(t)} {_show(t)}')
+        out: dict = {}
+        for name, spec in t.items():
+            mkp = kp + (name,)
+            spec = self.table(spec, mkp, _MODEL_KEYS, f'[camera_model.{_fmt_key((name,))}]')
+            kw = {k: self.camera_value(v, mkp + (k,), k) for k, v in spec.items()}
+            base = kw.pop("base", None)
+            known = {**CAMERA_MODELS, **out}
+            if base is not None and base not in known:
+                self.fail(mkp + ("base",), f"unknown camera model {base!r}; available: {', '.join(map(repr, known))}")
+            try:
+                out[name] = make_camera_model(name, base=base, models=known, **kw)
+            except ParameterError as e:
+                self.attribute(e, mkp, _MODEL_KEYS)
+        return out
 
     def light(self, t: dict, kp: tuple) -> tuple:
         ltype = self.choice(self.require(t, kp, "type", f" (one of {', '.join(map(repr, LIGHT_TYPES))})"),

@@ -37,6 +37,21 @@ TARGETS: dict[str, tuple[str, str]] = {
     "forward.hdr_msaa": ("rgba16float", "multisampled forward colour, resolved into forward.hdr"),
     # every renderer
     "output.color": ("rgba8unorm", "tone-mapped, sRGB-encoded final image"),
+    # the PostFX chain (prepass/passes/postfx): every HDR target is exposed, sanitised (finite, ≤ 65504)
+    "exposure.hdr": ("rgba16float", "auto-exposed HDR: the input × exposure(metered EV100) / pre-exposure"),
+    "dof.coc": ("r32float", "signed circle of confusion diameter in pixels (negative: nearer than focus)"),
+    "dof.half": ("rgba16float", "half resolution: rgb = colour of each 2×2 block, a = its CoC (near first)"),
+    "dof.far": ("rgba16float", "half resolution far field: rgb = gathered colour, a = 1 where any far sample reached"),
+    "dof.near": ("rgba16float", "half resolution near field: premultiplied colour, a = coverage"),
+    "dof.hdr": ("rgba16float", "HDR after depth of field"),
+    "motion.velocity": ("rg16float", "screen motion since the previous frame, pixels (x right, y down)"),
+    "motion.depth": ("depth32float", "reverse-Z depth of the velocity pass's own draw"),
+    "motion.hdr": ("rgba16float", "HDR after motion blur"),
+    **{f"bloom.{kind}{k}": ("rgba16float", f"bloom level {k} (1/{2 ** k} size): {what}")
+       for k in range(1, 9)
+       for kind, what in (("down", "thresholded, downsampled"), ("tmp", "horizontal blur"),
+                          ("blur", "blurred"), ("up", "sum of this and the coarser levels"))},
+    "bloom.hdr": ("rgba16float", "HDR + strength × bloom"),
 }
 
 

@@ -8,6 +8,8 @@ GPU data, and the readback of whichever outputs the caller asked for:
     normals      (H, W, 3) float32 view-space normals (0 where nothing was drawn)
     depth        (H, W)    float32 reverse-Z depth as stored (0 = background)
     lightbuffer  (H, W, 4) float32 light buffer, exposure divided out
+    exposed      (H, W, 3) float32 the exposed HDR image the tone curve reads (after exposure and the
+                 optical effects of the PostFX chain, before colour and tone mapping; what .exr holds)
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from ..frame.frame import Frame
 from ..gpu.device import get_gpu
 from .scene_data import SceneData
 
-OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer")
+OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer", "exposed")
 MAX_SIZE = 16384
 
 
@@ -93,30 +95,61 @@ class Renderer:
     def update(self, pass_name: str, **options) -> None:
         self.frame.update(pass_name, **options)
 
+    def source_of(self, output: str) -> str:
+        """The frame target ``output`` is read from ("exposed": wherever the PostFX chain's tone
+        curve reads this frame)."""
+        if output == "exposed":
+            from ..passes.postfx import chain_of
+
+            chain = chain_of(self.frame)
+            if chain is None:
+                raise ParameterError(f"renderer {self.name!r} has no PostFX chain: no exposed HDR output")
+            return chain.exposed
+        return self.SOURCES[output]
+
+    def prepare(self, scene) -> None:
+        """Let passes see this frame's scene before it is uploaded (``pass.prepare(scene, data)``,
+        e.g. the PostFX chain reading the camera); re-validate the frame when one says that what
+        it reads or writes changed."""
+        changed = [p.name for p in self.frame.passes if getattr(p, "prepare", None) and p.prepare(scene, self.data)]
+        if changed:
+            self.frame.update(changed[0])
+
+    def run_frame(self, scene, size, readback: tuple = ()):
+        """Prepare, upload and run one frame; (FrameContext, {target: raw array}) — any targets."""
+        size = check_size(size)
+        self.prepare(scene)
+        self.data.update(scene, size)
+        return self.frame.run(self.gpu, size, self.data, readback=tuple(readback), timestamps=self.timestamps)
+
     def render(self, scene, size=(1280, 720), outputs=("color",)) -> RenderResult:
         size = check_size(size)
         bad = [o for o in outputs if o not in OUTPUTS]
         if bad:
             raise ParameterError(f"unknown output(s) {bad}; choose from {', '.join(OUTPUTS)}")
-        missing = [o for o in outputs if o not in self.SOURCES]
+        missing = [o for o in outputs if o not in self.SOURCES and o != "exposed"]
         if missing:
             raise ParameterError(f"renderer {self.name!r} has no {', '.join(missing)} buffer; "
                                  f"it provides {', '.join(self.SOURCES)}")
-        sources = sorted({self.SOURCES[o] for o in outputs})
-        msaa_only = [o for o in outputs if self.frame.targets[self.SOURCES[o]].samples > 1]
+        self.prepare(scene)
+        msaa_only = [o for o in outputs if self.frame.targets[self.source_of(o)].samples > 1]
         if msaa_only:
             raise ParameterError(f"renderer {self.name!r} with msaa={self.msaa} cannot read back the multisampled "
                                  f"{', '.join(msaa_only)} buffer; render it with msaa=1")
+        sources = sorted({self.source_of(o) for o in outputs})
         self.data.update(scene, size)
         ctx, raw = self.frame.run(self.gpu, size, self.data, readback=tuple(sources), timestamps=self.timestamps)
         exp = self.data.exposure
         arrays = {}
         for o in outputs:
-            a = raw[self.SOURCES[o]]
+            a = raw[self.source_of(o)]
             if o == "color":
                 arrays[o] = a
             elif o == "hdr":
                 arrays[o] = (a[..., :3].astype(np.float32) / exp)
+            elif o == "exposed":  # as the tone curve reads it (hdr_sanitize)
+                e = np.nan_to_num(a[..., :3].astype(np.float32), nan=0.0, posinf=65504.0, neginf=0.0)
+                arrays[o] = np.clip(e, 0.0, 65504.0)
             elif o == "lightbuffer":
                 arrays[o] = a.astype(np.float32) / exp
             elif o == "depth":

@@ -1,9 +1,10 @@
 """Scene basics: meshes, materials, lights and the camera, in arrays."""
 
-from .camera import Camera, look_at, perspective_reverse_z
+from .camera import CAMERA_MODELS, Camera, CameraLook, CameraModel, PhysicalCamera, look_at, perspective_reverse_z
 from .lights import LightSet
 from .materials import Material
 from .mesh import Mesh
 from .scene import Scene, trs_matrix
 
-__all__ = ["Camera", "LightSet", "Material", "Mesh", "Scene", "look_at", "perspective_reverse_z", "trs_matrix"]
+__all__ = ["CAMERA_MODELS", "Camera", "CameraLook", "CameraModel", "LightSet", "Material", "Mesh", "PhysicalCamera",
+           "Scene", "look_at", "perspective_reverse_z", "trs_matrix"]

@@ -10,6 +10,7 @@ infinity at depth 0. Depth tests use ``greater``; the depth buffer clears to 0.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,3 +79,504 @@ class Camera:
 
     def projection_matrix(self, aspect: float) -> np.ndarray:
         return perspective_reverse_z(self.fov_deg, aspect, self.near)
+
+
+# =============================================================================
+# The physical camera (DESIGN §4): what a real camera exposes, and nothing else
+# =============================================================================
+#: Documented ranges (Filament's for the exposure triangle). Every setter checks them.
+APERTURE_RANGE = (0.5, 64.0)  # f-number N
+SHUTTER_RANGE = (1.0 / 25000.0, 60.0)  # seconds
+ISO_RANGE = (10.0, 204800.0)
+SENSOR_RANGE_MM = (1.0, 100.0)  # each side
+FOCAL_RANGE_MM = (1.0, 2000.0)
+FOCUS_RANGE_M = (0.01, 1.0e5)
+EXPOSURE_COMPENSATION_RANGE = (-10.0, 10.0)  # EV
+WHITE_BALANCE_RANGE_K = (1000.0, 15000.0)
+TINT_RANGE = (-1.0, 1.0)
+FRAME_RATE_RANGE = (1.0, 1000.0)  # frames per second (motion blur: the time between frames)
+ADAPTATION_RANGE = (0.0, 100.0)  # 1/s; 0 = never adapt after the first frame
+TONEMAPS = ("aces", "reinhard", "hable", "linear")
+
+
+def ev100_from_settings(aperture: float, shutter: float, iso: float) -> float:
+    """EV100 = log2(N²/t · 100/S) (the exposure value the settings give at ISO 100)."""
+    return float(np.log2(aperture * aperture / shutter * 100.0 / iso))
+
+
+def exposure_from_ev100(ev100: float) -> float:
+    """Exposure scale 1/(1.2·2^EV100): Filament's convention (a saturation-based sensor, q = 0.65,
+    K = 12.5 reflected-light meter; the 1.2 is 78/(100·0.65))."""
+    return 1.0 / (1.2 * 2.0 ** ev100)
+
+
+def parse_shutter(value) -> float:
+    """A shutter time in seconds from a number or a ``"1/125"`` string."""
+    if isinstance(value, str):
+        text = value.strip()
+        try:
+            if "/" in text:
+                num, den = text.split("/", 1)
+                return float(num) / float(den)
+            return float(text)
+        except (ValueError, ZeroDivisionError):
+            raise ParameterError(f"shutter must be seconds such as 0.008 or 1/125, got {value!r}") from None
+    if isinstance(value, bool):
+        raise ParameterError(f"shutter must be a number of seconds, got {value!r}")
+    return float(value)
+
+
+def _number(value, name: str, lo: float, hi: float, unit: str = "", why: str = "") -> float:
+    if isinstance(value, bool):
+        raise ParameterError(f"camera {name} must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"camera {name} must be a number, got {value!r}") from None
+    if not np.isfinite(x) or not (lo <= x <= hi):
+        raise ParameterError(f"camera {name} must be in [{lo:g}, {hi:g}]{unit}{why}, got {value!r}")
+    return x
+
+
+def _check_aperture(v) -> float:
+    return _number(v, "aperture", *APERTURE_RANGE, why=" (an f-number: f/0.5 to f/64, Filament's range)")
+
+
+def _check_shutter(v) -> float:
+    t = parse_shutter(v)
+    if not np.isfinite(t) or not (SHUTTER_RANGE[0] * (1 - 1e-9) <= t <= SHUTTER_RANGE[1]):
+        raise ParameterError(f"camera shutter must be in [1/25000, 60] s (Filament's range), got {v!r}")
+    return t
+
+
+def _check_iso(v) -> float:
+    return _number(v, "iso", *ISO_RANGE, why=" (Filament's range)")
+
+
+def _check_sensor(v) -> tuple:
+    try:
+        w, h = (float(x) for x in v)
+    except (TypeError, ValueError):
+        raise ParameterError(f"camera sensor_mm must be [width, height] in mm, got {v!r}") from None
+    for x in (w, h):
+        if not np.isfinite(x) or not (SENSOR_RANGE_MM[0] <= x <= SENSOR_RANGE_MM[1]):
+            raise ParameterError(f"camera sensor_mm sides must be in [{SENSOR_RANGE_MM[0]:g}, "
+                                 f"{SENSOR_RANGE_MM[1]:g}] mm, got {v!r}")
+    return (w, h)
+
+
+def _check_tonemap(v) -> str:
+    if v not in TONEMAPS:
+        raise ParameterError(f"tonemap must be one of {', '.join(map(repr, TONEMAPS))}, got {v!r}")
+    return v
+
+
+def _check_bool(v, name) -> bool:
+    if not isinstance(v, (bool, np.bool_)):
+        raise ParameterError(f"camera {name} must be true or false, got {v!r}")
+    return bool(v)
+
+
+@dataclass(frozen=True)
+class CameraLook:
+    """The picture style a camera model bundles: the tone curve and the filters after the lens.
+
+    tonemap     one of TONEMAPS: "aces" (Narkowicz's ACES fit), "reinhard" (extended, white 4),
+                "hable" (Uncharted 2 filmic), "linear" (clamp)
+    bloom       bloom strength, [0, 1]; 0 turns the bloom pass off
+    vignette    amount of the lens's natural cos⁴ falloff, [0, 1]; 0 = none, 1 = the physical cos⁴
+    grain       film grain amount, [0, 1], scaled by √(ISO/100); 0 = none
+    saturation  [0, 4], 1 = unchanged;  contrast: [0.25, 4] around mid grey 0.18, 1 = unchanged
+    """
+
+    tonemap: str = "aces"
+    bloom: float = 0.0
+    vignette: float = 0.0
+    grain: float = 0.0
+    saturation: float = 1.0
+    contrast: float = 1.0
+
+    def __post_init__(self):
+        _check_tonemap(self.tonemap)
+        for name, lo, hi in (("bloom", 0, 1), ("vignette", 0, 1), ("grain", 0, 1), ("saturation", 0, 4),
+                             ("contrast", 0.25, 4)):
+            object.__setattr__(self, name, _number(getattr(self, name), name, lo, hi))
+
+
+#: every setting a camera model holds (besides its name and description), in listing order
+MODEL_SETTINGS = ("sensor_mm", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate", "white_balance_k",
+                  "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap", "bloom",
+                  "vignette", "grain", "saturation", "contrast")
+LOOK_SETTINGS = ("tonemap", "bloom", "vignette", "grain", "saturation", "contrast")
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """A named preset: sensor, lens, exposure triangle, frame rate, colour and look, switched as one.
+
+    ``dof = False`` makes a pinhole (infinite depth of field), ``motion_blur = False`` an
+    instantaneous shutter; ``white_balance_k = None`` leaves the colour untouched (D65 white)."""
+
+    name: str
+    description: str = ""
+    sensor_mm: tuple = (36.0, 24.0)
+    focal_length_mm: float = 50.0
+    aperture: float = 16.0
+    shutter: float = 1.0 / 125.0
+    iso: float = 100.0
+    frame_rate: float = 24.0
+    white_balance_k: float | None = None
+    tint: float = 0.0
+    exposure_compensation: float = 0.0
+    auto_exposure: bool = False
+    dof: bool = True
+    motion_blur: bool = True
+    look: CameraLook = field(default_factory=CameraLook)
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ParameterError(f"a camera model needs a non-empty name, got {self.name!r}")
+        s = object.__setattr__
+        s(self, "sensor_mm", _check_sensor(self.sensor_mm))
+        s(self, "focal_length_mm", _number(self.focal_length_mm, "focal_length_mm", *FOCAL_RANGE_MM, " mm"))
+        s(self, "aperture", _check_aperture(self.aperture))
+        s(self, "shutter", _check_shutter(self.shutter))
+        s(self, "iso", _check_iso(self.iso))
+        s(self, "frame_rate", _number(self.frame_rate, "frame_rate", *FRAME_RATE_RANGE, " fps"))
+        if self.white_balance_k is not None:
+            s(self, "white_balance_k", _number(self.white_balance_k, "white_balance_k", *WHITE_BALANCE_RANGE_K, " K"))
+        s(self, "tint", _number(self.tint, "tint", *TINT_RANGE))
+        s(self, "exposure_compensation",
+          _number(self.exposure_compensation, "exposure_compensation", *EXPOSURE_COMPENSATION_RANGE, " EV"))
+        for b in ("auto_exposure", "dof", "motion_blur"):
+            s(self, b, _check_bool(getattr(self, b), b))
+        if not isinstance(self.look, CameraLook):
+            raise ParameterError(f"camera model look must be a CameraLook, got {self.look!r}")
+
+    @property
+    def ev100(self) -> float:
+        return ev100_from_settings(self.aperture, self.shutter, self.iso)
+
+    def settings(self) -> dict:
+        """Every setting by name (look settings flattened), in MODEL_SETTINGS order."""
+        out = {k: getattr(self, k) for k in MODEL_SETTINGS if k not in LOOK_SETTINGS}
+        out.update({k: getattr(self.look, k) for k in LOOK_SETTINGS})
+        return {k: out[k] for k in MODEL_SETTINGS}
+
+    def derive(self, name: str, description: str | None = None, **settings) -> "CameraModel":
+        """A new model: this one with ``settings`` changed (look settings may be given flat)."""
+        unknown = [k for k in settings if k not in MODEL_SETTINGS]
+        if unknown:
+            raise ParameterError(f"unknown camera model setting(s) {unknown}; settings: {', '.join(MODEL_SETTINGS)}")
+        look = {k: settings.pop(k) for k in list(settings) if k in LOOK_SETTINGS}
+        if "shutter" in settings:
+            settings["shutter"] = _check_shutter(settings["shutter"])
+        return dataclasses.replace(self, name=name, description=self.description if description is None else description,
+                                   look=dataclasses.replace(self.look, **look), **settings)
+
+
+def make_camera_model(name: str, base: str | CameraModel | None = None, description: str | None = None,
+                      models: dict | None = None, **settings) -> CameraModel:
+    """Define a camera model, optionally starting from ``base`` (a model or the name of one in
+    ``models``, default the built-ins); unspecified settings take the base's (else the defaults)."""
+    models = CAMERA_MODELS if models is None else models
+    if base is None:
+        start = CameraModel(name=name)
+    elif isinstance(base, CameraModel):
+        start = base
+    else:
+        if base not in models:
+            raise ParameterError(f"unknown base camera model {base!r}; models: {', '.join(map(repr, models))}")
+        start = models[base]
+    return start.derive(name, "" if description is None and base is None else description, **settings)
+
+
+#: the built-in camera models (scene files may add more: ``[camera_model."name"]``)
+CAMERA_MODELS: dict[str, CameraModel] = {m.name: m for m in (
+    CameraModel(
+        name="full-frame 50mm f/1.8",
+        description="36×24 mm stills camera with a fast normal lens: shallow depth of field, ISO 400",
+        sensor_mm=(36.0, 24.0), focal_length_mm=50.0, aperture=1.8, shutter=1 / 60, iso=400.0, frame_rate=24.0,
+        look=CameraLook(tonemap="aces", bloom=0.04, vignette=0.5, grain=0.0)),
+    CameraModel(
+        name="super-35 cine 180° shutter",
+        description="Super 35 cine camera, 35 mm at T2.8, 24 fps with a 180° shutter (1/48 s), ISO 800, "
+                    "filmic curve and grain",
+        sensor_mm=(24.89, 18.66), focal_length_mm=35.0, aperture=2.8, shutter=1 / 48, iso=800.0, frame_rate=24.0,
+        white_balance_k=5600.0,
+        look=CameraLook(tonemap="hable", bloom=0.06, vignette=0.35, grain=0.25, saturation=0.95, contrast=1.05)),
+    CameraModel(
+        name="phone",
+        description="phone main camera: 1/1.7\" sensor, 6 mm f/1.8 (26 mm equivalent), auto-exposure, "
+                    "punchy colour",
+        sensor_mm=(7.6, 5.7), focal_length_mm=6.0, aperture=1.8, shutter=1 / 60, iso=100.0, frame_rate=30.0,
+        auto_exposure=True,
+        look=CameraLook(tonemap="reinhard", bloom=0.02, vignette=0.15, grain=0.05, saturation=1.15, contrast=1.1)),
+    CameraModel(
+        name="pinhole",
+        description="the ideal CG camera: 50 mm on full frame, sunny-16 exposure, no depth of field, no motion "
+                    "blur, no filters",
+        sensor_mm=(36.0, 24.0), focal_length_mm=50.0, aperture=16.0, shutter=1 / 125, iso=100.0, frame_rate=24.0,
+        dof=False, motion_blur=False, look=CameraLook()),
+)}
+
+
+def focal_length_from_fov(fov_deg: float, sensor_height_mm: float) -> float:
+    return sensor_height_mm / 2.0 / np.tan(np.radians(fov_deg) / 2.0)
+
+
+def fov_from_focal_length(focal_length_mm: float, sensor_height_mm: float) -> float:
+    return float(np.degrees(2.0 * np.arctan(sensor_height_mm / 2.0 / focal_length_mm)))
+
+
+class PhysicalCamera(Camera):
+    """A camera with the controls of a real one (DESIGN §4). Lengths of the lens in mm, distances
+    in metres, the shutter in seconds.
+
+    Settings (validated on every assignment; ranges in the module constants):
+        sensor_mm (w, h)        sensor size; the vertical field of view is 2·atan(h / 2f)
+        focal_length_mm         the lens; ``fov_deg`` reads (and writes) the same thing
+        aperture                f-number N, f/0.5–f/64
+        shutter                 seconds, 1/25000–60 (a "1/125" string works too)
+        iso                     10–204800
+        focus_distance          metres; None = the distance to ``target``
+        exposure_compensation   EV added to the exposure (+1 = twice as bright)
+        white_balance_k, tint   the illuminant the camera neutralises (K, 1000–15000) and its
+                                green(+)/magenta(−) offset in [−1, 1]; None = no white balance
+        frame_rate              frames per second: the time between frames for motion blur
+        auto_exposure           meter the scene (log-average luminance) instead of the triangle;
+                                ``adaptation_speed`` (1/s) eases sequences towards it
+        dof, motion_blur        whether the lens blurs out of focus / the shutter blurs motion
+        look                    CameraLook: tone curve, bloom, vignette, grain, saturation, contrast
+        physical                True: exposure from aperture/shutter/iso (EV100 = log2(N²/t·100/S));
+                                False: only a lens — exposure from the scene's ev100, no depth of
+                                field, no motion blur (a scene file's [camera] without any of
+                                aperture, shutter, iso or model)
+        model                   name of a camera model in ``models``; assigning one switches every
+                                setting the model holds (between frames too); settings changed later
+                                override it until the next switch
+    """
+
+    _SETTINGS = ("sensor_mm", "focal_length_mm", "aperture", "shutter", "iso", "focus_distance",
+                 "exposure_compensation", "white_balance_k", "tint", "frame_rate", "auto_exposure",
+                 "adaptation_speed", "dof", "motion_blur", "look", "physical")
+
+    def __init__(self, position=(0.0, 2.0, 8.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov_deg=None,
+                 near: float = 0.1, model: str | None = None, models: dict | None = None, **settings):
+        unknown = [k for k in settings if k not in self._SETTINGS and k not in LOOK_SETTINGS]
+        if unknown:
+            raise ParameterError(f"unknown camera setting(s) {unknown}; settings: "
+                                 f"{', '.join(self._SETTINGS + LOOK_SETTINGS)}")
+        self.position = _vec3(position, "position")
+        self.target = _vec3(target, "target")
+        self.up = _vec3(up, "up")
+        if not (np.isfinite(near) and near > 0):
+            raise ParameterError(f"camera near must be > 0, got {near!r}")
+        self.near = float(near)
+        look_at(self.position, self.target, self.up)  # validates
+        self.models = dict(CAMERA_MODELS) if models is None else dict(models)
+        self._model = None
+        self._focus_distance = None
+        self.adaptation_speed = 2.0
+        self.physical = True
+        if model is not None:
+            self.model = model  # validates the name
+        else:
+            self._apply(CameraModel(name="default"))
+        look = {k: settings.pop(k) for k in list(settings) if k in LOOK_SETTINGS}
+        if look:
+            self.look = dataclasses.replace(settings.pop("look", self.look), **look)
+        focal_given = "focal_length_mm" in settings
+        for k in ("sensor_mm",) + tuple(k for k in settings if k != "sensor_mm"):
+            if k in settings:
+                setattr(self, k, settings[k])
+        if fov_deg is not None:
+            fov = float(fov_deg)
+            if not (0.1 <= fov <= 179.0):
+                raise ParameterError(f"camera fov_deg must be in [0.1, 179], got {fov_deg!r}")
+            if focal_given:
+                implied = fov_from_focal_length(self.focal_length_mm, self.sensor_mm[1])
+                if abs(implied - fov) > 0.01:
+                    raise ParameterError(
+                        f"camera fov_deg {fov:g} disagrees with focal_length_mm {self.focal_length_mm:g} on a "
+                        f"{self.sensor_mm[1]:g} mm high sensor (which gives {implied:.3f}°); give one of them")
+            else:
+                self.fov_deg = fov
+
+    # -- construction helpers ----------------------------------------------------
+    @classmethod
+    def from_camera(cls, camera: Camera, **settings) -> "PhysicalCamera":
+        """A physical camera at ``camera``'s place, keeping its field of view unless a focal length is given."""
+        if isinstance(camera, PhysicalCamera):
+            cam = camera.copy()
+            for k, v in settings.items():
+                setattr(cam, k, v)
+            return cam
+        kw = dict(position=camera.position, target=camera.target, up=camera.up, near=camera.near)
+        model = settings.pop("model", None)
+        cam = cls(model=model, **kw, **{k: v for k, v in settings.items() if k != "focal_length_mm"})
+        if "focal_length_mm" in settings:
+            cam.focal_length_mm = settings["focal_length_mm"]
+        elif model is None:
+            cam.fov_deg = camera.fov_deg
+        return cam
+
+    def copy(self) -> "PhysicalCamera":
+        import copy
+
+        return copy.copy(self)
+
+    def _apply(self, m: CameraModel) -> None:
+        self._sensor_mm = m.sensor_mm
+        self._focal_length_mm = m.focal_length_mm
+        self._aperture, self._shutter, self._iso = m.aperture, m.shutter, m.iso
+        self._frame_rate = m.frame_rate
+        self._white_balance_k, self._tint = m.white_balance_k, m.tint
+        self._exposure_compensation = m.exposure_compensation
+        self.auto_exposure, self.dof, self.motion_blur = m.auto_exposure, m.dof, m.motion_blur
+        self.look = m.look
+
+    # -- the model ----------------------------------------------------------------
+    @property
+    def model(self) -> str | None:
+        return self._model
+
+    @model.setter
+    def model(self, name) -> None:
+        if name not in self.models:
+            raise ParameterError(f"unknown camera model {name!r}; models: {', '.join(map(repr, self.models))}")
+        self._apply(self.models[name])
+        self._model = name
+
+    # -- validated settings ----------------------------------------------------------
+    sensor_mm = property(lambda s: s._sensor_mm, lambda s, v: setattr(s, "_sensor_mm", _check_sensor(v)))
+    aperture = property(lambda s: s._aperture, lambda s, v: setattr(s, "_aperture", _check_aperture(v)))
+    shutter = property(lambda s: s._shutter, lambda s, v: setattr(s, "_shutter", _check_shutter(v)))
+    iso = property(lambda s: s._iso, lambda s, v: setattr(s, "_iso", _check_iso(v)))
+    frame_rate = property(lambda s: s._frame_rate, lambda s, v: setattr(
+        s, "_frame_rate", _number(v, "frame_rate", *FRAME_RATE_RANGE, " fps")))
+    auto_exposure = property(lambda s: s._auto_exposure, lambda s, v: setattr(
+        s, "_auto_exposure", _check_bool(v, "auto_exposure")))
+    dof = property(lambda s: s._dof, lambda s, v: setattr(s, "_dof", _check_bool(v, "dof")))
+    motion_blur = property(lambda s: s._motion_blur, lambda s, v: setattr(
+        s, "_motion_blur", _check_bool(v, "motion_blur")))
+    physical = property(lambda s: s._physical, lambda s, v: setattr(s, "_physical", _check_bool(v, "physical")))
+    adaptation_speed = property(lambda s: s._adaptation_speed, lambda s, v: setattr(
+        s, "_adaptation_speed", _number(v, "adaptation_speed", *ADAPTATION_RANGE, " 1/s")))
+
+    @property
+    def look(self) -> CameraLook:
+        return self._look
+
+    @look.setter
+    def look(self, v) -> None:
+        if not isinstance(v, CameraLook):
+            raise ParameterError(f"camera look must be a CameraLook, got {v!r}")
+        self._look = v
+
+    tint = property(lambda s: s._tint, lambda s, v: setattr(s, "_tint", _number(v, "tint", *TINT_RANGE)))
+    exposure_compensation = property(lambda s: s._exposure_compensation, lambda s, v: setattr(
+        s, "_exposure_compensation",
+        _number(v, "exposure_compensation", *EXPOSURE_COMPENSATION_RANGE, " EV")))
+
+    @property
+    def focal_length_mm(self) -> float:
+        return self._focal_length_mm
+
+    @focal_length_mm.setter
+    def focal_length_mm(self, v) -> None:
+        self._focal_length_mm = _number(v, "focal_length_mm", *FOCAL_RANGE_MM, " mm")
+
+    @property
+    def fov_deg(self) -> float:
+        """Vertical field of view, from the focal length and the sensor height."""
+        return fov_from_focal_length(self._focal_length_mm, self._sensor_mm[1])
+
+    @fov_deg.setter
+    def fov_deg(self, v) -> None:
+        fov = _number(v, "fov_deg", 0.1, 179.0, "°")
+        self.focal_length_mm = float(np.clip(focal_length_from_fov(fov, self._sensor_mm[1]), *FOCAL_RANGE_MM))
+
+    @property
+    def white_balance_k(self):
+        return self._white_balance_k
+
+    @white_balance_k.setter
+    def white_balance_k(self, v) -> None:
+        self._white_balance_k = None if v is None else _number(v, "white_balance_k", *WHITE_BALANCE_RANGE_K, " K")
+
+    @property
+    def focus_distance(self) -> float:
+        """Metres to the plane in focus (the distance to ``target`` unless set)."""
+        if self._focus_distance is not None:
+            return self._focus_distance
+        return float(np.clip(np.linalg.norm(self.target - self.position), *FOCUS_RANGE_M))
+
+    @focus_distance.setter
+    def focus_distance(self, v) -> None:
+        self._focus_distance = None if v is None else _number(v, "focus_distance", *FOCUS_RANGE_M, " m")
+
+    # -- exposure ------------------------------------------------------------------
+    @property
+    def ev100(self) -> float:
+        """EV100 = log2(N²/t · 100/S) of the current settings."""
+        return ev100_from_settings(self._aperture, self._shutter, self._iso)
+
+    def exposure_scale(self, scene_ev100: float = 0.0) -> float:
+        """The frame's exposure: 1/(1.2·2^(EV100 − compensation)), EV100 from the settings
+        (``physical``) or the scene's ``ev100`` (a lens-only camera)."""
+        ev = self.ev100 if self.physical else float(scene_ev100)
+        return exposure_from_ev100(ev - self._exposure_compensation)
+
+    # -- optics ----------------------------------------------------------------------
+    @property
+    def aperture_diameter_mm(self) -> float:
+        return self._focal_length_mm / self._aperture
+
+    def coc_mm(self, distance_m) -> np.ndarray:
+        """Signed circle-of-confusion diameter on the sensor (mm) of points at ``distance_m``
+        (along the view axis; inf allowed): (f/N)·f/(S−f)·(1 − S/d), negative in front of the
+        focus plane (thin lens; f, S, d in mm)."""
+        f = self._focal_length_mm
+        s = max(self.focus_distance * 1000.0, f * 1.001)
+        d = np.asarray(distance_m, np.float64) * 1000.0
+        with np.errstate(divide="ignore"):
+            return (f / self._aperture) * f / (s - f) * (1.0 - s / d)
+
+    def coc_px(self, distance_m, image_height_px: int, max_px: float | None = None) -> np.ndarray:
+        """Signed CoC in pixels: the sensor's height spans ``image_height_px``; clamped to ±max_px."""
+        c = self.coc_mm(distance_m) / self._sensor_mm[1] * float(image_height_px)
+        return c if max_px is None else np.clip(c, -max_px, max_px)
+
+    def hyperfocal_distance(self, coc_mm: float) -> float:
+        """Metres: focused here, everything from half of it to infinity is within ``coc_mm``."""
+        f = self._focal_length_mm
+        return (f * f / (self._aperture * coc_mm) + f) / 1000.0
+
+    def settings(self) -> dict:
+        out = {k: getattr(self, k) for k in MODEL_SETTINGS if k not in LOOK_SETTINGS}
+        out.update({k: getattr(self.look, k) for k in LOOK_SETTINGS})
+        out.update(focus_distance=self.focus_distance, physical=self.physical, model=self.model)
+        return out
+
+    def __repr__(self) -> str:
+        return (f"PhysicalCamera(model={self.model!r}, position={self.position.tolist()}, "
+                f"target={self.target.tolist()}, {self.focal_length_mm:g} mm f/{self.aperture:g} "
+                f"{shutter_text(self.shutter)} ISO {self.iso:g}, focus {self.focus_distance:g} m)")
+
+    __eq__ = object.__eq__
+    __hash__ = object.__hash__
+
+
+def shutter_text(t: float) -> str:
+    """1/125 s style for fast shutters, seconds otherwise."""
+    if t < 0.5:
+        return f"1/{1.0 / t:.4g} s"
+    return f"{t:g} s"
+
+
+def camera_exposure(camera, scene_ev100: float) -> float:
+    """The exposure a scene with ``camera`` renders at: the camera's when it has one (physical
+    cameras), else 1/(1.2·2^ev100)."""
+    scale = getattr(camera, "exposure_scale", None)
+    return float(scale(scene_ev100)) if scale is not None else exposure_from_ev100(scene_ev100)

@@ -362,18 +362,24 @@ def test_frame_validation_error_is_a_prepass_error():
 
 
 def _lpp_frame():
-    from prepass.passes import GeometryPass, LightAccumulationPass, MaterialPass, OutputPass
+    from prepass.passes import GeometryPass, LightAccumulationPass, MaterialPass
+    from prepass.passes.postfx import output_chain
 
-    return Frame([GeometryPass(), LightAccumulationPass(), MaterialPass(), OutputPass()])
+    return Frame([GeometryPass(), LightAccumulationPass(), MaterialPass(), *output_chain("material.hdr")])
+
+
+#: the PostFX chain every renderer ends with (prepass.passes.postfx.CHAIN); its effects are off without a
+#: physical camera, so they add no targets
+CHAIN = ["exposure", "dof", "motion_blur", "bloom", "tonemap"]
 
 
 #: renderer → (its passes, the targets its frame writes without MSAA); TARGETS holds every
 #: renderer's targets, so each frame uses a subset of it
 RENDERER_FRAMES = {
-    "lightprepass": (["geometry", "lights", "material", "output"],
+    "lightprepass": (["geometry", "lights", "material", *CHAIN],
                      {"geometry.depth", "geometry.normals", "lights.buffer", "material.hdr", "output.color"}),
-    "forward": (["forward", "output"], {"forward.depth", "forward.hdr", "output.color"}),
-    "deferred": (["gbuffer", "shade", "output"],
+    "forward": (["forward", *CHAIN], {"forward.depth", "forward.hdr", "output.color"}),
+    "deferred": (["gbuffer", "shade", *CHAIN],
                  {"geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular", "deferred.emissive",
                   "deferred.hdr", "output.color"}),
 }
@@ -457,8 +463,8 @@ def test_frame_update_unknown_option_names_it():
 def test_frame_update_unknown_pass_names_it():
     frame = _lpp_frame()
     with pytest.raises(ParameterError) as e:
-        frame.update("bloom", strength=1.0)
-    assert "'bloom'" in str(e.value) and "lights" in str(e.value)
+        frame.update("lens_flare", strength=1.0)
+    assert "'lens_flare'" in str(e.value) and "lights" in str(e.value)
 
 
 def test_pass_options_at_construction():

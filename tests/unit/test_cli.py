@@ -440,7 +440,7 @@ def test_option_beats_bogus_environment():
 # -----------------------------------------------------------------------------
 def _wgsl_files() -> list[str]:
     names = []
-    for folder in ("lib", "passes", "materials"):
+    for folder in ("lib", "passes", "materials", "postfx"):
         names += [f"{folder}/{p.name}" for p in sorted((SHADER_ROOT / folder).glob("*.wgsl"))]
     assert names, "no shaders found"
     return names

@@ -70,3 +70,68 @@ fn tonemap_aces_fitted(x: vec3f) -> vec3f {
     let c = max(x, vec3f(0.0));
     return clamp(c * (2.51 * c + 0.03) / (c * (2.43 * c + 0.59) + 0.14), vec3f(0.0), vec3f(1.0));
 }
+
+// Reinhard et al. 2002, "Photographic Tone Reproduction", eq. 4 on luminance L = lum(c):
+// L_d = L·(1 + L/L_white²)/(1 + L); the colour is scaled by L_d/L = (1 + L/L_white²)/(1 + L)
+// (no division by L), then clamped to [0, 1]. L = L_white maps to 1.
+fn tonemap_reinhard_extended(c: vec3f, white: f32) -> vec3f {
+    let x = max(c, vec3f(0.0));
+    let l = luminance(x);
+    return clamp(x * ((1.0 + l / (white * white)) / (1.0 + l)), vec3f(0.0), vec3f(1.0));
+}
+
+// Hable's filmic curve (Uncharted 2): f(x) = (x(Ax+CB)+DE)/(x(Ax+B)+DF) − E/F with
+// A=0.15 B=0.50 C=0.10 D=0.20 E=0.02 F=0.30; out = f(2x)/f(W), W = 11.2 (exposure bias 2), clamped.
+fn hable_partial(x: vec3f) -> vec3f {
+    let a = 0.15; let b = 0.50; let c = 0.10; let d = 0.20; let e = 0.02; let f = 0.30;
+    return (x * (a * x + c * b) + d * e) / (x * (a * x + b) + d * f) - e / f;
+}
+
+fn tonemap_hable(c: vec3f) -> vec3f {
+    let x = max(c, vec3f(0.0));
+    return clamp(hable_partial(2.0 * x) / hable_partial(vec3f(11.2)), vec3f(0.0), vec3f(1.0));
+}
+
+// Bradford cone response (Lam 1985): XYZ → LMS rows [0.8951 0.2664 −0.1614; −0.7502 1.7135 0.0367;
+// 0.0389 −0.0685 1.0296]; the inverse rows [0.9869929 −0.1470543 0.1599627; 0.4323053 0.5183603 0.0492912;
+// −0.0085287 0.0400428 0.9684867].
+fn xyz_to_lms_bradford(c: vec3f) -> vec3f {
+    let m = mat3x3f(
+        vec3f(0.8951, -0.7502, 0.0389),
+        vec3f(0.2664, 1.7135, -0.0685),
+        vec3f(-0.1614, 0.0367, 1.0296));
+    return m * c;
+}
+
+fn lms_bradford_to_xyz(c: vec3f) -> vec3f {
+    let m = mat3x3f(
+        vec3f(0.9869929, 0.4323053, -0.0085287),
+        vec3f(-0.1470543, 0.5183603, 0.0400428),
+        vec3f(0.1599627, 0.0492912, 0.9684867));
+    return m * c;
+}
+
+// White balance: von Kries scaling in Bradford LMS of the linear sRGB colour c (through XYZ):
+// rgb ← XYZ→RGB · Bradford⁻¹ · diag(gain) · Bradford · RGB→XYZ. gain = LMS(destination white) /
+// LMS(source white), computed once per frame (prepass.passes.postfx.color.white_balance_gain).
+fn white_balance(c: vec3f, lms_gain: vec3f) -> vec3f {
+    return xyz_to_rgb(lms_bradford_to_xyz(lms_gain * xyz_to_lms_bradford(rgb_to_xyz(c))));
+}
+
+// Saturation: mix between the Rec. 709 luminance and the colour; 0 = grey, 1 = unchanged.
+fn adjust_saturation(c: vec3f, s: f32) -> vec3f {
+    let l = luminance(c);
+    return vec3f(l) + (c - vec3f(l)) * s;
+}
+
+// Contrast around mid grey 0.18 in log space: 0.18·(c/0.18)^k (0 stays 0; negative input → 0).
+fn adjust_contrast(c: vec3f, k: f32) -> vec3f {
+    let x = max(c, vec3f(0.0));
+    return select(vec3f(0.0), 0.18 * pow(x / 0.18, vec3f(k)), x > vec3f(0.0));
+}
+
+// Lift/gamma/gain as the ASC CDL: out = max(c·gain + lift, 0)^(1/gamma) per channel.
+fn lift_gamma_gain(c: vec3f, lift: vec3f, gamma: vec3f, gain: vec3f) -> vec3f {
+    let x = max(c * gain + lift, vec3f(0.0));
+    return select(vec3f(0.0), pow(x, 1.0 / gamma), x > vec3f(0.0));
+}

@@ -1,0 +1,240 @@
+"""The PostFX chain's machinery: a chain of passes whose inputs follow which of them are active.
+
+Every camera effect is a full-screen pass in the frame list (DESIGN §1) with an options
+dataclass. An effect that is off — its ``enabled`` option False, or None and the camera does not
+ask for it — declares no reads and no writes and records nothing: it costs nothing, allocates no
+target and takes no timestamp. The next active pass reads the HDR target of the last active pass
+before it (or the renderer's HDR target). Which effects the camera asks for is decided once per
+frame in ``prepare`` (the renderer calls it before uploading the scene); when that changes, the
+renderer re-validates its frame.
+
+Every pass reads HDR through ``hdr_sanitize`` (lib/postfx.wgsl): the renderers' fp16 targets can
+hold inf where additive light blending overflowed, and nothing non-finite leaves the first pass.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...errors import ParameterError
+from ...frame.base import RenderPass
+from ..common import bind_group_layout, pipeline_layout, render_pipeline
+
+HDR_FORMAT = "rgba16float"
+
+#: the depth target that goes with each renderer's HDR target
+DEPTH_OF = {"material.hdr": "geometry.depth", "deferred.hdr": "geometry.depth", "forward.hdr": "forward.depth"}
+
+
+def physical_camera(camera):
+    """``camera`` if it is a PhysicalCamera (whatever its ``physical`` flag), else None."""
+    from ...scene.camera import PhysicalCamera
+
+    return camera if isinstance(camera, PhysicalCamera) else None
+
+
+def check_range(name: str, value, lo, hi, allow_none: bool = False):
+    if value is None and allow_none:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
+    if not (np.isfinite(value) and lo <= value <= hi):
+        raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
+
+
+def check_enabled(value) -> None:
+    if value is not None and not isinstance(value, bool):
+        raise ParameterError(f"enabled must be true, false or None (the camera decides), got {value!r}")
+
+
+class PostFXChain:
+    """The passes after a renderer's HDR target ``source``; ``depth`` names its depth target."""
+
+    def __init__(self, source: str, depth: str | None, passes: list):
+        self.source = source
+        self.depth = depth
+        self.passes = list(passes)
+        self.camera = None
+        self.scene = None
+        for p in self.passes:
+            p.chain = self
+
+    def input_of(self, p) -> str:
+        """The HDR target ``p`` reads: the output of the last active pass before it."""
+        src = self.source
+        for q in self.passes:
+            if q is p:
+                return src
+            if q.output and q.active:
+                src = q.output
+        raise ValueError(f"{p!r} is not in this chain")
+
+    @property
+    def exposed(self) -> str:
+        """The target the tone curve reads: the exposed HDR image after the optical effects."""
+        return self.input_of(self.passes[-1])
+
+    def signature(self) -> tuple:
+        return tuple(p.active for p in self.passes)
+
+    def prepare(self, scene, data) -> bool:
+        """Take this frame's camera; True when that changes which passes run (every pass of the
+        chain calls this; the first call of a frame sees the change)."""
+        self.scene, self.camera = scene, scene.camera
+        sig = self.signature()
+        changed = sig != self._sig
+        self._sig = sig
+        return changed
+
+    _sig = None
+
+
+class PostFXPass(RenderPass):
+    """A pass of the chain. Subclasses set ``name``, ``Options`` (with ``enabled``), ``output``
+    (the HDR target they write, or "" for the end of the chain) and implement ``camera_enables``,
+    ``active_reads``, ``active_writes`` and ``record``."""
+
+    output: str = ""
+    chain: PostFXChain | None = None
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self._bind_groups: dict = {}
+        self._uniforms: dict = {}
+
+    # -- activity -----------------------------------------------------------------
+    def camera_enables(self, camera) -> bool:
+        return False
+
+    @property
+    def active(self) -> bool:
+        enabled = getattr(self.options, "enabled", True)
+        if enabled is not None:
+            return bool(enabled)
+        return self.camera_enables(self.chain.camera if self.chain else None)
+
+    @property
+    def camera(self):
+        return self.chain.camera if self.chain else None
+
+    @property
+    def source(self) -> str:
+        return self.chain.input_of(self)
+
+    @property
+    def depth(self) -> str | None:
+        return self.chain.depth
+
+    @property
+    def reads(self):
+        return self.active_reads() if self.active else {}
+
+    @property
+    def writes(self):
+        return self.active_writes() if self.active else ()
+
+    def active_reads(self) -> dict:
+        return {self.source: HDR_FORMAT}
+
+    def active_writes(self) -> tuple:
+        return ()
+
+    def prepare(self, scene, data) -> bool:
+        return self.chain.prepare(scene, data) if self.chain else False
+
+    def execute(self, ctx, encoder) -> None:
+        if not self.active:
+            return
+        self.record(ctx, encoder)
+
+    def record(self, ctx, encoder) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # -- GPU helpers ----------------------------------------------------------------
+    def uniform(self, ctx, key: str, data: np.ndarray):
+        """A uniform buffer of this pass (one per ``key``), written with ``data`` now."""
+        import wgpu
+
+        data = np.ascontiguousarray(data)
+        buf = self._uniforms.get(key)
+        if buf is None or buf.size < data.nbytes or getattr(buf, "_prepass_device", None) is not ctx.device:
+            buf = ctx.device.create_buffer(label=f"{self.name}-{key}", size=max(16, (data.nbytes + 15) // 16 * 16),
+                                           usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+            buf._prepass_device = ctx.device
+            self._uniforms[key] = buf
+            self._bind_groups.clear()
+        ctx.device.queue.write_buffer(buf, 0, data)
+        return buf
+
+    def bind_group(self, ctx, layout, resources):
+        """Cached bind group: ``resources`` is a list (binding i = resources[i]) or a dict
+        {binding: resource}; a resource is a texture view, a sampler or a buffer."""
+        import wgpu
+
+        items = sorted(resources.items()) if isinstance(resources, dict) else list(enumerate(resources))
+        key = (id(layout),) + tuple((k, id(r)) for k, r in items)
+        bg = self._bind_groups.get(key)
+        if bg is None:
+            if len(self._bind_groups) > 128:
+                self._bind_groups.clear()
+            entries = [{"binding": k, "resource": {"buffer": r, "offset": 0, "size": r.size}
+                        if isinstance(r, wgpu.GPUBuffer) else r} for k, r in items]
+            bg = ctx.device.create_bind_group(layout=layout, entries=entries)
+            self._bind_groups[key] = (bg, items)  # the key holds ids: keep the objects alive with it
+            return bg
+        return bg[0]
+
+    def layout(self, ctx, name: str, entries: list):
+        return bind_group_layout(ctx.gpu, name, entries)
+
+    def fullscreen(self, ctx, name: str, shader: str, layouts: list, fs: str, targets):
+        """A cached full-screen-triangle pipeline (vs_main of ``shader``) writing ``targets``."""
+        return render_pipeline(ctx.gpu, name, shader, pipeline_layout(ctx.gpu, name, layouts),
+                               targets=[(f, None) for f in targets], cull="none", vs="vs_main", fs=fs)
+
+    def draw_fullscreen(self, ctx, encoder, label: str, pipeline, bind_groups: list, views: list):
+        rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[
+            {"view": v, "load_op": "clear", "store_op": "store", "clear_value": (0, 0, 0, 0)} for v in views])
+        rp.set_pipeline(pipeline)
+        for i, bg in enumerate(bind_groups):
+            rp.set_bind_group(i, bg)
+        rp.draw(3, 1, 0, 0)
+        ctx.draw()
+        rp.end()
+
+    def begin_compute_pass(self, ctx, encoder, label: str):
+        desc = {"label": label}
+        if ctx.timestamps is not None:
+            desc["timestamp_writes"] = ctx.timestamps.writes_for(ctx.current_pass)
+        return encoder.begin_compute_pass(**desc)
+
+    def linear_sampler(self, ctx):
+        return ctx.gpu.caches.sampler(mag_filter="linear", min_filter="linear", mipmap_filter="nearest",
+                                      address_mode_u="clamp-to-edge", address_mode_v="clamp-to-edge")
+
+
+def stage_entries(kinds, bindings=None) -> list:
+    """Bind-group layout entries: "hdr" (filterable float texture), "float" (unfilterable), "depth",
+    "depth_ms", "uniform", "sampler", "storage", "storage_rw" (compute only); binding i = kinds[i]
+    unless ``bindings`` numbers them."""
+    import wgpu
+
+    vis = wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE | wgpu.ShaderStage.VERTEX
+    out = []
+    for i, k in zip(bindings if bindings is not None else range(len(kinds)), kinds):
+        if k in ("hdr", "float", "depth", "depth_ms"):
+            sample = {"hdr": "float", "float": "unfilterable-float", "depth": "depth", "depth_ms": "depth"}[k]
+            out.append({"binding": i, "visibility": vis,
+                        "texture": {"sample_type": sample, "view_dimension": "2d", "multisampled": k == "depth_ms"}})
+        elif k == "uniform":
+            out.append({"binding": i, "visibility": vis, "buffer": {"type": "uniform"}})
+        elif k == "storage":
+            out.append({"binding": i, "visibility": vis, "buffer": {"type": "read-only-storage"}})
+        elif k == "storage_rw":
+            out.append({"binding": i, "visibility": wgpu.ShaderStage.COMPUTE, "buffer": {"type": "storage"}})
+        elif k == "sampler":
+            out.append({"binding": i, "visibility": vis, "sampler": {"type": "filtering"}})
+        else:  # pragma: no cover - programming error
+            raise ValueError(k)
+    return out
+

@@ -1,0 +1,153 @@
+"""Depth of field (frame pass ``"dof"``): a circle of confusion per pixel, then a gather blur that
+keeps the near and far fields apart (postfx/dof_coc.wgsl, postfx/dof.wgsl).
+
+Two models of the CoC (signed diameter in pixels, negative in front of the focus plane, clamped
+to ±``max_coc_px``):
+
+``physical`` — the thin lens of the scene's PhysicalCamera:
+    coc = (f/N)·f/(S − f)·(1 − S/d)  mm on the sensor,  × image height / sensor height  → px
+    f focal length, N f-number, S focus distance, d the pixel's distance along the view axis
+    (d = ∞ for the background: coc = (f/N)·f/(S − f)).
+``simple`` — the diary's artist model: blur = R·|z − z_focus| (R in 1/m, the fraction of
+    ``max_coc_px`` per metre), zero inside the zone [focus_near, focus_far] that is in focus
+    (both default to the focus distance), saturating at ``max_coc_px``. Works with any camera.
+
+The blur runs at half resolution: downsample (near-first), gather over a golden-angle disk of
+``samples`` taps (scatter-as-gather: a sample counts where its own disk reaches the pixel), then a
+full-resolution composite in which every pixel within ½ px of focus keeps its exact colour.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import ParameterError
+from ...frame.resources import Target
+from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
+
+MODELS = ("physical", "simple")
+
+
+@dataclass
+class DepthOfFieldOptions:
+    enabled: bool | None = None  # None: on for a physical camera whose lens has depth of field (not a pinhole)
+    model: str = "physical"  # physical (thin lens of the camera) | simple (blur = R·|z − z_focus|)
+    max_coc_px: float = 32.0  # largest CoC diameter in output pixels, [1, 128]
+    samples: int = 32  # gather taps, [8, 128]
+    rate: float = 0.5  # simple model R in 1/m (fraction of max_coc_px per metre out of the focus zone), [0, 100]
+    focus_near: float | None = None  # simple model: the zone in focus (m); None: the camera's focus distance
+    focus_far: float | None = None
+
+    def validate(self):
+        check_enabled(self.enabled)
+        if self.model not in MODELS:
+            raise ParameterError(f"dof model must be one of {', '.join(map(repr, MODELS))}, got {self.model!r}")
+        check_range("dof max_coc_px", self.max_coc_px, 1.0, 128.0)
+        if isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer)) \
+                or not 8 <= self.samples <= 128:
+            raise ParameterError(f"dof samples must be an integer in [8, 128], got {self.samples!r}")
+        check_range("dof rate", self.rate, 0.0, 100.0)
+        check_range("dof focus_near", self.focus_near, 0.0, 1e5, allow_none=True)
+        check_range("dof focus_far", self.focus_far, 0.0, 1e5, allow_none=True)
+        if self.focus_near is not None and self.focus_far is not None and self.focus_near > self.focus_far:
+            raise ParameterError(f"dof focus_near {self.focus_near:g} must not exceed focus_far {self.focus_far:g}")
+
+
+def focus_distance_of(camera) -> float:
+    phys = physical_camera(camera)
+    if phys is not None:
+        return phys.focus_distance
+    if camera is None:
+        return 10.0
+    return float(max(np.linalg.norm(np.asarray(camera.target) - np.asarray(camera.position)), 1e-3))
+
+
+class DepthOfFieldPass(PostFXPass):
+    name = "dof"
+    shader = "postfx/dof.wgsl"
+    Options = DepthOfFieldOptions
+    output = "dof.hdr"
+
+    def camera_enables(self, camera) -> bool:
+        phys = physical_camera(camera)
+        return phys is not None and phys.physical and phys.dof
+
+    def active_reads(self):
+        return {self.source: HDR_FORMAT, self.depth: "depth32float"}
+
+    def active_writes(self):
+        return (Target.of("dof.coc"), Target.of("dof.half", 0.5), Target.of("dof.far", 0.5),
+                Target.of("dof.near", 0.5), Target.of(self.output))
+
+    def params(self, size) -> np.ndarray:
+        """The DofParams uniform of this frame (12 floats)."""
+        o, cam = self.options, self.camera
+        phys = physical_camera(cam)
+        if o.model == "physical" and phys is None:
+            raise ParameterError("dof model 'physical' needs a PhysicalCamera (aperture, focal length, sensor); "
+                                 "give the scene one or use model='simple'")
+        near = float(cam.near) if cam is not None else 0.1
+        focus = focus_distance_of(cam)
+        p = np.zeros(12, np.float32)
+        if phys is not None:
+            f = phys.focal_length_mm
+            focus = max(focus, f * 1.001 / 1000.0)
+            p[0:4] = (near, focus, phys.aperture_diameter_mm, f)
+            p[4] = size[1] / phys.sensor_mm[1]
+        else:
+            p[0:4] = (near, focus, 0.0, 50.0)
+        p[5] = o.max_coc_px
+        p[6] = 1.0 if o.model == "simple" else 0.0
+        p[7] = o.rate
+        p[8] = o.focus_near if o.focus_near is not None else focus
+        p[9] = o.focus_far if o.focus_far is not None else max(focus, p[8])
+        p[10] = o.samples
+        p[11] = o.max_coc_px / 4.0  # kernel radius in half-resolution pixels (the CoC is a diameter)
+        return p
+
+    def coc_numpy(self, depth: np.ndarray, size) -> np.ndarray:
+        """numpy float64 mirror of the CoC map (for tests and the docs)."""
+        p = self.params(size).astype(np.float64)
+        depth = np.asarray(depth, np.float64)
+        near, focus, aperture_mm, focal = p[0:4]
+        max_px = p[5]
+        if p[6] > 0.5:
+            with np.errstate(divide="ignore"):
+                z = np.where(depth > 0, near / np.maximum(depth, 1e-30), np.inf)
+            outside = np.where(z < p[8], z - p[8], np.where(z > p[9], z - p[9], 0.0))
+            c = np.clip(p[7] * outside, -1.0, 1.0) * max_px
+            return np.where(depth > 0, c, max_px if p[7] > 0 else 0.0)
+        s_mm = focus * 1000.0
+        return np.clip(aperture_mm * focal / (s_mm - focal) * (1.0 - focus * depth / near) * p[4], -max_px, max_px)
+
+    def record(self, ctx, encoder) -> None:
+        ubuf = self.uniform(ctx, "dof", self.params(ctx.size))
+        ms = ctx.targets[self.depth].samples > 1
+        sampler = self.linear_sampler(ctx)
+
+        coc_bgl = self.layout(ctx, f"dof-coc{'-ms' if ms else ''}", stage_entries(["depth_ms" if ms else "depth",
+                                                                                   "uniform"]))
+        coc_shader = "postfx/dof_coc_msaa.wgsl" if ms else "postfx/dof_coc.wgsl"
+        pipe = self.fullscreen(ctx, f"dof-coc{'-ms' if ms else ''}", coc_shader, [coc_bgl], "fs_coc", ["r32float"])
+        self.draw_fullscreen(ctx, encoder, "dof coc", pipe,
+                             [self.bind_group(ctx, coc_bgl, [ctx.view(self.depth), ubuf])], [ctx.view("dof.coc")])
+
+        down_bgl = self.layout(ctx, "dof-down", stage_entries(["hdr", "float"]))
+        pipe = self.fullscreen(ctx, "dof-down", self.shader, [down_bgl], "fs_downsample", [HDR_FORMAT])
+        self.draw_fullscreen(ctx, encoder, "dof downsample", pipe,
+                             [self.bind_group(ctx, down_bgl, [ctx.view(self.source), ctx.view("dof.coc")])],
+                             [ctx.view("dof.half")])
+
+        gather_bgl = self.layout(ctx, "dof-gather", stage_entries(["hdr", "uniform"], [0, 5]))
+        pipe = self.fullscreen(ctx, "dof-gather", self.shader, [gather_bgl], "fs_gather", [HDR_FORMAT, HDR_FORMAT])
+        bg = self.bind_group(ctx, gather_bgl, {0: ctx.view("dof.half"), 5: ubuf})
+        self.draw_fullscreen(ctx, encoder, "dof gather", pipe, [bg], [ctx.view("dof.far"), ctx.view("dof.near")])
+
+        comp_bgl = self.layout(ctx, "dof-composite",
+                               stage_entries(["hdr", "float", "hdr", "hdr", "sampler", "uniform"]))
+        pipe = self.fullscreen(ctx, "dof-composite", self.shader, [comp_bgl], "fs_composite", [HDR_FORMAT])
+        bg = self.bind_group(ctx, comp_bgl, [ctx.view(self.source), ctx.view("dof.coc"), ctx.view("dof.far"),
+                                             ctx.view("dof.near"), sampler, ubuf])
+        self.draw_fullscreen(ctx, encoder, "dof composite", pipe, [bg], [ctx.view(self.output)])

@@ -1,0 +1,141 @@
+"""Auto-exposure (frame pass ``"exposure"``): meter the scene, adapt, rescale the HDR image.
+
+The renderers write HDR pre-exposed with the camera's own exposure (DESIGN §1; for a physical
+camera, from aperture, shutter and ISO). With auto-exposure on, a compute reduction meters the
+log-average luminance L_avg of that image (in cd/m²: the pre-exposure divided back out; pixels
+darker than ``min_luminance`` are not metered), the target is the reflected-light meter's
+EV100 = log2(L_avg·100/12.5) (Filament's K = 12.5), clamped to [min_ev100, max_ev100], and for
+sequences the EV moves towards it as EV ← EV + (EV_target − EV)·(1 − e^(−Δt·speed)) — Δt the time
+between frames (1/frame_rate of the camera), ``speed`` the camera's ``adaptation_speed``. The
+image is then scaled by exposure(EV − compensation)/pre-exposure into ``exposure.hdr``, so every
+later pass (bloom's threshold, the EXR output) sees the auto-exposed image.
+
+The state (adapted EV100, this frame's average, the correction) lives on the GPU across frames;
+``state()`` reads it back, ``reset()`` makes the next frame jump to its target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import ParameterError
+from ...frame.resources import Target
+from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
+
+TILE = 64  # pixels per workgroup side (16×16 invocations, 4×4 pixels each)
+STATE_FIELDS = ("ev100", "valid", "average", "count", "correction", "target_ev100")
+
+
+@dataclass
+class AutoExposureOptions:
+    enabled: bool | None = None  # None: on when the camera has auto_exposure
+    speed: float | None = None  # adaptation rate in 1/s, [0, 100]; None: the camera's adaptation_speed (else 2)
+    frame_time: float | None = None  # s between frames, (0, 10]; None: 1/frame_rate of the camera (else 1/24)
+    min_ev100: float = -6.0  # the meter's range
+    max_ev100: float = 24.0
+    min_luminance: float = 1e-4  # cd/m²: darker pixels (the empty sky of a night scene) are not metered
+
+    def validate(self):
+        check_enabled(self.enabled)
+        check_range("exposure speed", self.speed, 0.0, 100.0, allow_none=True)
+        check_range("exposure frame_time", self.frame_time, 1e-6, 10.0, allow_none=True)
+        check_range("exposure min_ev100", self.min_ev100, -20.0, 40.0)
+        check_range("exposure max_ev100", self.max_ev100, -20.0, 40.0)
+        check_range("exposure min_luminance", self.min_luminance, 0.0, 1e9)
+        if self.min_ev100 > self.max_ev100:
+            raise ParameterError(f"exposure min_ev100 {self.min_ev100:g} must not exceed max_ev100 {self.max_ev100:g}")
+
+
+class AutoExposurePass(PostFXPass):
+    name = "exposure"
+    shader = "postfx/exposure.wgsl"
+    Options = AutoExposureOptions
+    output = "exposure.hdr"
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self._state = None
+        self._partials = None
+        self._reset = True
+
+    def camera_enables(self, camera) -> bool:
+        phys = physical_camera(camera)
+        return phys is not None and phys.auto_exposure
+
+    def active_writes(self):
+        return (Target.of(self.output),)
+
+    def reset(self) -> None:
+        """The next frame takes its metered exposure at once (no adaptation)."""
+        self._reset = True
+
+    def state(self, gpu=None) -> dict:
+        """The GPU state after the last frame: ev100, average (cd/m²), count, correction, …"""
+        from ...gpu.readback import read_buffer
+
+        if self._state is None:
+            return {}
+        dev = self._state._prepass_device
+        vals = read_buffer(dev, self._state, np.float32)
+        return {k: float(v) for k, v in zip(STATE_FIELDS, vals)}
+
+    def timing(self) -> tuple[float, float]:
+        """(Δt, speed) of this frame."""
+        o, phys = self.options, physical_camera(self.camera)
+        dt = o.frame_time if o.frame_time is not None else (1.0 / phys.frame_rate if phys else 1.0 / 24.0)
+        speed = o.speed if o.speed is not None else (phys.adaptation_speed if phys else 2.0)
+        return dt, speed
+
+    def record(self, ctx, encoder) -> None:
+        import wgpu
+
+        dev = ctx.device
+        w, h = ctx.size
+        tx, ty = (w + TILE - 1) // TILE, (h + TILE - 1) // TILE
+        if self._state is None or self._state._prepass_device is not dev:
+            self._state = dev.create_buffer(label="exposure-state", size=32, usage=wgpu.BufferUsage.STORAGE
+                                            | wgpu.BufferUsage.COPY_SRC | wgpu.BufferUsage.COPY_DST)
+            self._state._prepass_device = dev
+            self._reset = True
+        if self._partials is None or self._partials.size < 8 * tx * ty:
+            self._partials = dev.create_buffer(label="exposure-partials", size=8 * tx * ty,
+                                               usage=wgpu.BufferUsage.STORAGE)
+        o, phys = self.options, physical_camera(self.camera)
+        dt, speed = self.timing()
+        meter = np.zeros(12, np.float32)
+        meter[0:4] = (ctx.data.exposure, o.min_luminance, o.min_ev100, o.max_ev100)
+        meter[4:8] = (dt, speed, phys.exposure_compensation if phys else 0.0, 1.0 if self._reset else 0.0)
+        meter.view(np.uint32)[8:12] = (w, h, tx, tx * ty)
+        self._reset = False
+        ubuf = self.uniform(ctx, "meter", meter)
+
+        cbgl = self.layout(ctx, "exposure-meter", stage_entries(["hdr", "uniform", "storage_rw", "storage_rw"]))
+        from ..common import pipeline_layout
+
+        layout = pipeline_layout(ctx.gpu, "exposure-meter", [cbgl])
+
+        def compute(entry):
+            from ...shaders.compose import shader_module
+
+            return ctx.gpu.caches.pipelines.get(
+                ("exposure", entry, id(layout)),
+                lambda: dev.create_compute_pipeline(label=f"exposure-{entry}", layout=layout, compute={
+                    "module": shader_module(ctx.gpu, self.shader), "entry_point": entry}))
+
+        bg = self.bind_group(ctx, cbgl, [ctx.view(self.source), ubuf, self._partials, self._state])
+        cp = self.begin_compute_pass(ctx, encoder, "exposure meter")
+        cp.set_bind_group(0, bg)
+        cp.set_pipeline(compute("cs_reduce"))
+        cp.dispatch_workgroups(tx, ty, 1)
+        cp.set_pipeline(compute("cs_adapt"))
+        cp.dispatch_workgroups(1, 1, 1)
+        cp.end()
+
+        entries = stage_entries(["hdr", "uniform"])
+        entries.append({**stage_entries(["storage"])[0], "binding": 4})
+        abgl = self.layout(ctx, "exposure-apply", entries)
+        pipe = self.fullscreen(ctx, "exposure-apply", self.shader, [abgl], "fs_apply", [HDR_FORMAT])
+        abg = self.bind_group(ctx, abgl, {0: ctx.view(self.source), 1: ubuf, 4: self._state})
+        self.draw_fullscreen(ctx, encoder, "exposure apply", pipe, [abg], [ctx.view(self.output)])

@@ -1,0 +1,617 @@
+"""The PostFX chain (prepass/passes/postfx) on the GPU, each effect against its oracle:
+
+- the default chain (no physical camera) is the foundation's output: ACES fitted then sRGB, and no
+  other pass runs or allocates anything;
+- exposure: "sunny 16" renders 0.18·100000/π · 1/(1.2·2^EV100) ≈ 0.149 before the tone curve;
+  auto-exposure meters numpy's log-average and adapts by 1 − e^(−Δt·speed);
+- tone curves and colour: the whole tonemap pass against a numpy mirror of it (every operator,
+  white balance, saturation, contrast, lift/gamma/gain, vignette, grain);
+- bloom: the merged 9-tap blur equals the discrete Gaussian to float precision; energy;
+- depth of field: the CoC map equals numpy; pixels at the focus distance are unchanged; blur grows
+  as the f-number falls and matches the disk the CoC predicts;
+- motion blur: a static scene is bit-identical to no blur; a known camera pan blurs by
+  f_px·tan(Δ)·shutter·frame rate pixels; an object's own motion gives its velocity;
+- no NaN/Inf in any HDR buffer of the chain with every effect on and a 1e6 cd light in view.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass import Material, Scene
+from prepass.errors import ParameterError
+from prepass.geometry import box, plane, uv_sphere
+from prepass.renderers import create_renderer
+from prepass.scene.camera import Camera, PhysicalCamera
+
+REC709 = np.array([0.2126, 0.7152, 0.0722])
+RGB_TO_XYZ = np.array([[0.4125, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
+XYZ_TO_RGB = np.array([[3.2410, -1.5374, -0.4986], [-0.9692, 1.8760, 0.0416], [0.0556, -0.2040, 1.0570]])
+BRADFORD = np.array([[0.8951, 0.2664, -0.1614], [-0.7502, 1.7135, 0.0367], [0.0389, -0.0685, 1.0296]])
+MATTE = dict(specular=(0.0, 0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def lpp(gpu):
+    return create_renderer("lightprepass", gpu=gpu)
+
+
+def fresh(gpu, name="lightprepass", **kw):
+    return create_renderer(name, gpu=gpu, **kw)
+
+
+def shapes_scene(camera=None, ambient=(0.3, 0.3, 0.35)) -> Scene:
+    """A plane, six coloured objects, a sun and a few point lights (plain camera by default)."""
+    s = Scene(ambient=ambient, background=(0.4, 0.5, 0.8), ev100=2.0)
+    s.camera = camera or Camera(position=(0, 2.5, 6), target=(0, 0.5, 0), fov_deg=45)
+    s.add(plane((12, 12)), Material(albedo=(0.5, 0.45, 0.4), specular=(0.05, 0.05, 0.05), power=16))
+    rng = np.random.default_rng(3)
+    ball, cube = uv_sphere(0.5, (24, 12)), box((0.8, 0.8, 0.8))
+    for i, x in enumerate(np.linspace(-2.5, 2.5, 6)):
+        s.add(ball if i % 2 else cube, Material(albedo=tuple(rng.uniform(0.1, 0.9, 3)), specular=(0.3, 0.3, 0.3),
+                                                power=64), position=(x, 0.5, -0.5 * i))
+    s.lights.add_directional(direction=(-0.4, -1, -0.3), color=(1, 0.95, 0.9), intensity=8.0)
+    s.lights.add_points(position=[(-1.5, 0.7, 1.0), (1.5, 0.7, 0.5), (0, 1.2, -1.5)],
+                        color=[(1, 0.3, 0.2), (0.2, 0.5, 1), (1, 1, 0.4)], intensity=30.0, range=4.0)
+    return s
+
+
+def srgb8(linear):
+    c = np.maximum(np.asarray(linear, np.float64), 0.0)
+    s = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+    return np.floor(np.clip(s, 0.0, 1.0) * 255.0 + 0.5)
+
+
+def assert_close_8bit(got, want, frac=0.002):
+    d = np.abs(got[..., :3].astype(np.float64) - want)
+    assert d.max() <= 2, d.max()
+    assert (d > 1).mean() <= frac and (d > 0).mean() < 0.1, ((d > 1).mean(), (d > 0).mean())
+
+
+# =============================================================================================
+# the chain itself
+# =============================================================================================
+def test_default_chain_is_aces_then_srgb_and_nothing_else_runs(gpu):
+    r = fresh(gpu, timestamps=True)
+    res = r.render(shapes_scene(), (96, 64), ("color", "exposed", "hdr"))
+    assert [p.name for p in r.frame.passes][-5:] == ["exposure", "dof", "motion_blur", "bloom", "tonemap"]
+    # off passes declare, allocate and time nothing
+    assert set(r.frame.targets) == {"geometry.depth", "geometry.normals", "lights.buffer", "material.hdr",
+                                    "output.color"}
+    if "gpu_ms" in res.stats:
+        assert set(res.stats["gpu_ms"]) == {"geometry", "lights", "material", "tonemap"}
+    # the exposed HDR is the renderer's pre-exposed HDR, and the picture is ACES fitted + sRGB of it
+    np.testing.assert_allclose(res["exposed"], res["hdr"] * res.exposure, rtol=1e-6, atol=1e-7)
+    x = np.maximum(res["exposed"].astype(np.float64), 0)
+    aces = np.clip(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0, 1)
+    assert_close_8bit(res["color"], srgb8(aces))
+
+
+def test_camera_models_switch_the_effects_between_frames(gpu):
+    r = fresh(gpu)
+    cam = PhysicalCamera(position=(0, 2.5, 6), target=(0, 0.5, 0), model="pinhole")
+    s = shapes_scene(cam)
+    active = lambda: {p.name for p in r.frame.passes if getattr(p, "active", True)}  # noqa: E731
+    r.render(s, (64, 48))
+    assert active() >= {"tonemap"} and not active() & {"exposure", "dof", "motion_blur", "bloom"}
+    cam.model = "full-frame 50mm f/1.8"
+    r.render(s, (64, 48))
+    assert active() & {"exposure", "dof", "motion_blur", "bloom"} == {"dof", "motion_blur", "bloom"}
+    assert "dof.coc" in r.frame.targets and "bloom.down1" in r.frame.targets
+    cam.model = "phone"
+    r.render(s, (64, 48))
+    assert "exposure" in active()
+    # pass options override the camera, and are validated with the range in the message
+    r.update("bloom", enabled=False)
+    r.render(s, (64, 48))
+    assert "bloom" not in active() and "bloom.down1" not in r.frame.targets
+    for pass_name, bad, match in (("bloom", {"levels": 0}, "levels"), ("dof", {"model": "tilt"}, "model"),
+                                  ("tonemap", {"operator": "filmic"}, "operator"),
+                                  ("motion_blur", {"samples": 2}, "samples"), ("exposure", {"speed": -1}, "speed"),
+                                  ("tonemap", {"gamma": (1, 0, 1)}, "gamma"), ("dof", {"enabled": 1}, "enabled")):
+        with pytest.raises(ParameterError, match=match):
+            r.update(pass_name, **bad)
+
+
+@pytest.mark.parametrize("name,msaa", [("forward", 4), ("deferred", 1)])
+def test_every_renderer_runs_the_whole_chain(gpu, name, msaa):
+    cam = PhysicalCamera(position=(0, 2.5, 6), target=(0, 0.5, 0), model="super-35 cine 180° shutter")
+    cam.auto_exposure = True
+    r = fresh(gpu, name, msaa=msaa)
+    s = shapes_scene(cam)
+    r.render(s, (80, 48))
+    cam.position = cam.position + np.array([0.2, 0.0, 0.0])
+    res = r.render(s, (80, 48), ("color", "exposed"))
+    assert {p.name for p in r.frame.passes if getattr(p, "active", True)} >= {"exposure", "dof", "motion_blur", "bloom", "tonemap"}
+    assert np.isfinite(res["exposed"]).all() and res["color"][..., :3].std() > 3
+
+
+# =============================================================================================
+# exposure
+# =============================================================================================
+def card_scene(camera, lux=100_000.0, albedo=0.18) -> Scene:
+    """An albedo-0.18 Lambertian card facing a sun straight on (N·L = 1), filling the view."""
+    s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
+    s.camera = camera
+    s.add(plane((40, 40)), Material(albedo=(albedo,) * 3, **MATTE), rotation_deg=(90, 0, 0))
+    s.lights.add_directional(direction=(0, 0, -1), color=(1, 1, 1), intensity=lux)
+    return s
+
+
+def test_sunny_16(lpp):
+    cam = PhysicalCamera(position=(0, 0, 3), target=(0, 0, 0), fov_deg=30, aperture=16, shutter="1/125", iso=100)
+    ev100 = np.log2(16**2 / (1 / 125) * 100 / 100)
+    want = 0.18 * 100_000 / np.pi / (1.2 * 2**ev100)
+    assert want == pytest.approx(0.149, abs=5e-4)
+    res = lpp.render(card_scene(cam), (64, 48), ("exposed", "color"))
+    assert res.exposure == pytest.approx(1 / (1.2 * 2**ev100), rel=1e-12)
+    e = res["exposed"]
+    np.testing.assert_allclose(e, want, rtol=1.5e-3)  # fp16 storage (2⁻¹¹) + float32 shading
+    # compensation: +1 EV doubles it
+    cam.exposure_compensation = 1.0
+    assert lpp.render(card_scene(cam), (64, 48), ("exposed",))["exposed"].mean() == pytest.approx(2 * want, rel=2e-3)
+
+
+def test_auto_exposure_meters_the_log_average_and_adapts(gpu):
+    r = fresh(gpu)
+    cam = PhysicalCamera(position=(0, 0, 4), target=(0, 0, 0), fov_deg=40, aperture=16, shutter=1 / 125, iso=100,
+                         auto_exposure=True, adaptation_speed=2.0, frame_rate=24.0)
+    cam.dof = cam.motion_blur = False
+    s = Scene(ambient=(30, 30, 30), background=(0, 0, 0))
+    s.camera = cam
+    s.add(plane((40, 40)), Material(albedo=(0.5, 0.5, 0.5), **MATTE), rotation_deg=(90, 0, 0))
+    rng = np.random.default_rng(1)
+    for i in range(8):  # patches of other reflectances: a non-uniform image
+        s.add(box((0.6, 0.6, 0.1)), Material(albedo=tuple(rng.uniform(0.02, 0.95, 3)), **MATTE),
+              position=(rng.uniform(-1.5, 1.5), rng.uniform(-1, 1), 0.2))
+    res = r.render(s, (96, 64), ("hdr", "exposed"))
+    ae = r.frame.pass_named("exposure")
+    st = ae.state()
+    lum = res["hdr"].astype(np.float64) @ REC709
+    metered = lum > 1e-4
+    log_avg = np.exp2(np.log2(lum[metered]).mean())
+    assert st["count"] == metered.sum()
+    assert st["average"] == pytest.approx(log_avg, rel=1e-4)
+    ev = np.log2(log_avg * 100 / 12.5)
+    assert st["ev100"] == pytest.approx(ev, abs=1e-4)  # the first frame jumps to its target
+    np.testing.assert_allclose(res["exposed"], np.minimum(res["hdr"] / (1.2 * 2**ev), 65504), rtol=2e-3, atol=1e-6)
+    # four times the light: the target is 2 EV up; one frame of 1/24 s at speed 2 moves 1 − e^(−2/24) of the way
+    s.ambient = s.ambient * 4
+    r.render(s, (96, 64), ("exposed",))
+    st2 = ae.state()
+    assert st2["target_ev100"] == pytest.approx(ev + 2, abs=2e-3)
+    assert st2["ev100"] == pytest.approx(ev + 2 * (1 - np.exp(-2 / 24)), abs=2e-3)
+    ae.reset()
+    r.render(s, (96, 64))
+    assert ae.state()["ev100"] == pytest.approx(ev + 2, abs=2e-3)
+
+
+# =============================================================================================
+# tone curves and colour: the tonemap pass against a numpy mirror
+# =============================================================================================
+def pcg(v):
+    v = np.asarray(v, np.uint32)
+    with np.errstate(over="ignore"):
+        state = v * np.uint32(747796405) + np.uint32(2891336453)
+        word = ((state >> ((state >> np.uint32(28)) + np.uint32(4))) ^ state) * np.uint32(277803737)
+    return (word >> np.uint32(22)) ^ word
+
+
+def tonemap_numpy(exposed, s: dict) -> np.ndarray:
+    """The tonemap pass from its documented formulas (float64), to 8-bit sRGB."""
+    from prepass.passes.postfx.color import white_balance_gain
+
+    c = np.asarray(exposed, np.float64).copy()
+    h, w = c.shape[:2]
+    c *= 2.0 ** s["exposure_compensation"]
+    if s["vignette"] > 0:
+        y, x = np.mgrid[0:h, 0:w] + 0.5
+        t = np.stack([(x / w * 2 - 1) * s["tan_half_fov"][0], (1 - y / h * 2) * s["tan_half_fov"][1]], -1)
+        cos4 = np.cos(np.arctan(np.linalg.norm(t, axis=-1))) ** 4
+        c *= (1 + (cos4 - 1) * s["vignette"])[..., None]
+    amount = s["grain"] * np.sqrt(s["iso"] / 100) * 0.1
+    if amount > 0:
+        y, x = np.mgrid[0:h, 0:w].astype(np.uint32)
+        with np.errstate(over="ignore"):
+            h1 = pcg(x + pcg(y + pcg(np.uint32(s["grain_seed"]))))
+        n = (h1 >> 8) / 2**24 + (pcg(h1) >> 8) / 2**24 - 1.0
+        c = np.maximum(c * (1 + amount * n)[..., None], 0)
+    if s["white_balance_k"] is not None:
+        g = white_balance_gain(s["white_balance_k"], s["tint"])
+        m = XYZ_TO_RGB @ np.linalg.inv(BRADFORD) @ np.diag(g) @ BRADFORD @ RGB_TO_XYZ
+        c = np.maximum(c @ m.T, 0)
+    if s["saturation"] != 1:
+        lum = (c @ REC709)[..., None]
+        c = np.maximum(lum + (c - lum) * s["saturation"], 0)
+    if s["contrast"] != 1:
+        c = np.where(c > 0, 0.18 * (np.maximum(c, 1e-30) / 0.18) ** s["contrast"], 0)
+    lift, gamma, gain = (np.array(s[k]) for k in ("lift", "gamma", "gain"))
+    c = np.maximum(c * gain + lift, 0) ** (1 / gamma)
+    op = s["operator"]
+    if op == "aces":
+        c = np.clip(c * (2.51 * c + 0.03) / (c * (2.43 * c + 0.59) + 0.14), 0, 1)
+    elif op == "reinhard":
+        lum = (c @ REC709)[..., None]
+        c = np.clip(c * (1 + lum / s["white"] ** 2) / (1 + lum), 0, 1)
+    elif op == "hable":
+        f = lambda x: (x * (0.15 * x + 0.05) + 0.004) / (x * (0.15 * x + 0.5) + 0.06) - 0.02 / 0.3  # noqa: E731
+        c = np.clip(f(2 * c) / f(11.2), 0, 1)
+    else:
+        c = np.clip(c, 0, 1)
+    return srgb8(c)
+
+
+@pytest.mark.parametrize("options", [
+    {"operator": "aces"}, {"operator": "reinhard", "white": 3.0}, {"operator": "hable"}, {"operator": "linear"},
+    {"operator": "hable", "exposure_compensation": 0.7, "white_balance_k": 3400.0, "tint": 0.3, "saturation": 1.4,
+     "contrast": 1.25, "lift": (0.01, 0.0, -0.01), "gamma": (1.1, 1.0, 0.9), "gain": (1.0, 1.1, 0.95),
+     "vignette": 0.8, "grain": 0.6, "grain_seed": 7},
+], ids=["aces", "reinhard", "hable", "linear", "graded"])
+def test_tonemap_pass_matches_numpy(lpp, options):
+    defaults = {"operator": None, "white": 4.0, "exposure_compensation": 0.0, "white_balance_k": None, "tint": None,
+                "saturation": None, "contrast": None, "lift": (0.0, 0.0, 0.0), "gamma": (1.0, 1.0, 1.0),
+                "gain": (1.0, 1.0, 1.0), "vignette": None, "grain": None, "grain_seed": 0}
+    lpp.update("tonemap", **{**defaults, **options})
+    try:
+        s = shapes_scene(ambient=(2.0, 2.0, 2.2))
+        res = lpp.render(s, (96, 64), ("color", "exposed"))
+        settings = lpp.frame.pass_named("tonemap").settings((96, 64))
+        assert settings["operator"] == options["operator"]
+        assert_close_8bit(res["color"], tonemap_numpy(res["exposed"], settings))
+    finally:
+        lpp.update("tonemap", **defaults)
+
+
+def test_grain_is_seeded_and_grows_with_iso(lpp):
+    cam = PhysicalCamera(position=(0, 0, 3), target=(0, 0, 0), fov_deg=30, model="pinhole")
+    s = card_scene(cam, lux=100_000 * 0.18 / 0.18 * 1.2)  # mid grey-ish exposed value
+    lpp.update("tonemap", operator="linear", grain=0.5, grain_seed=1)
+    try:
+        spread = {}
+        for iso in (100, 1600):
+            cam.iso = iso
+            cam.exposure_compensation = -float(np.log2(iso / 100))  # keep the brightness: only the grain changes
+            a = lpp.render(s, (96, 64))["color"][..., 0].astype(np.float64)
+            b = lpp.render(s, (96, 64))["color"][..., 0].astype(np.float64)
+            assert np.array_equal(a, b), "same seed, same grain"
+            spread[iso] = a.std()
+        assert spread[1600] / spread[100] == pytest.approx(4.0, rel=0.12)  # √(1600/100)
+        lpp.update("tonemap", grain_seed=2)
+        assert not np.array_equal(lpp.render(s, (96, 64))["color"], a), "another seed, another grain"
+    finally:
+        lpp.update("tonemap", operator=None, grain=None, grain_seed=0)
+
+
+# =============================================================================================
+# bloom
+# =============================================================================================
+@pytest.mark.parametrize("sigma", [1.0, 1.5, 2.2])
+def test_merged_tap_blur_equals_the_discrete_gaussian(gpu, sigma):
+    from prepass.passes.postfx.bloom import blur_image, discrete_gaussian, gaussian_taps
+
+    if "float32-filterable" not in gpu.features:
+        pytest.skip("needs float32-filterable for an fp32 test image")
+    w, off = gaussian_taps(sigma)
+    k = discrete_gaussian(sigma)
+    assert len(w) == 3 and w[0] + 2 * w[1:].sum() == pytest.approx(1.0, abs=1e-15)
+    img = np.random.default_rng(4).random((37, 53, 4)).astype(np.float32) * 10
+    for axis in (1, 0):
+        got = blur_image(gpu, img, sigma, axis)
+        pad = [(0, 0)] * 3
+        pad[axis] = (4, 4)
+        p = np.pad(img.astype(np.float64), pad, mode="edge")  # clamp-to-edge
+        n = img.shape[axis]
+        want = sum(k[i + 4] * np.take(p, np.arange(n) + 4 + i, axis=axis) for i in range(-4, 5))
+        err = np.abs(got[..., :3] - want[..., :3]).max() / np.abs(want).max()  # rgb (the blur writes a = 1)
+        assert err < 4e-6, err  # float precision: lavapipe's bilinear filter itself is good to ~2⁻¹⁸
+
+
+def bright_spot_scene(camera):
+    s = Scene(ambient=(0.2, 0.2, 0.2), background=(0, 0, 0))
+    s.camera = camera
+    s.add(plane((20, 20)), Material(albedo=(0.5, 0.5, 0.5), **MATTE), rotation_deg=(90, 0, 0))
+    s.add(box((0.12, 0.12, 0.12)), Material(albedo=(1, 1, 1), **MATTE), position=(0, 0, 0.1))
+    s.lights.add_points(position=[(0, 0, 0.35)], color=[(1, 0.8, 0.6)], intensity=2.0, range=0.3)
+    return s
+
+
+def test_bloom_adds_the_thresholded_energy_and_nothing_below_it(gpu):
+    r = fresh(gpu)
+    cam = Camera(position=(0, 0, 3), target=(0, 0, 0), fov_deg=30)
+    s = bright_spot_scene(cam)
+    r.update("bloom", strength=0.5, threshold=1.0, knee=0.25, levels=3)  # the coarsest level still wider than the kernel
+    ctx, raw = r.run_frame(s, (128, 96), ("material.hdr", "bloom.hdr"))
+    src = np.minimum(raw["material.hdr"][..., :3].astype(np.float64), 65504)
+    out = raw["bloom.hdr"][..., :3].astype(np.float64)
+    assert src.max() > 4, "the spot must be above the threshold"
+    # prefilter in numpy: 2×2 mean, then the soft-knee threshold on the brightest channel
+    half = src.reshape(48, 2, 64, 2, 3).mean(axis=(1, 3))
+    br = half.max(-1)
+    soft = np.clip(br - 1.0 + 0.25, 0, 0.5)
+    wgt = np.maximum(soft**2 / (4 * 0.25 + 1e-5), br - 1.0) / np.maximum(br, 1e-5)
+    added = out - src
+    assert added.min() > -1e-2 * src.max()
+    assert added.mean() == pytest.approx(0.5 * (half * wgt[..., None]).mean(), rel=0.03)  # every level keeps energy
+    # a threshold above every value blooms nothing: the picture is bit-identical to no bloom
+    r.update("bloom", threshold=1000.0, knee=0.0)
+    on = r.render(s, (128, 96))["color"]
+    r.update("bloom", enabled=False)
+    assert np.array_equal(on, r.render(s, (128, 96))["color"])
+
+
+# =============================================================================================
+# depth of field
+# =============================================================================================
+def bars_scene(aperture, focus=0.5, wall=False):
+    """Thin bright vertical bars 10.5 m away; optionally a wall exactly at the focus distance."""
+    s = Scene(ambient=(1000, 1000, 1000), background=(0, 0, 0))
+    for x in np.linspace(-3, 3, 7):
+        s.add(box((0.1, 8, 0.1)), Material(albedo=(1, 1, 1), **MATTE), position=(x, 0, -10))
+    if wall:
+        s.add(plane((0.4, 0.3)), Material(albedo=(0.5, 0.5, 0.5), **MATTE), rotation_deg=(90, 0, 0))
+    s.camera = PhysicalCamera(position=(0, 0, focus), target=(0, 0, 0), focal_length_mm=50, aperture=aperture,
+                              shutter=1 / 125, iso=100, exposure_compensation=4.0)
+    s.camera.motion_blur = False
+    return s
+
+
+@pytest.mark.parametrize("model", ["physical", "simple"])
+def test_coc_map_equals_numpy(lpp, model):
+    lpp.update("dof", model=model, max_coc_px=24.0, rate=0.8, focus_near=3.5, focus_far=5.0)
+    try:
+        s = shapes_scene(PhysicalCamera(position=(0, 1.5, 3.5), target=(0, 0.5, -0.5), aperture=0.7,
+                                        focal_length_mm=35, focus_distance=4.5, shutter=1 / 60, iso=800))
+        s.camera.motion_blur = False
+        ctx, raw = lpp.run_frame(s, (144, 96), ("dof.coc", "geometry.depth"))
+        want = lpp.frame.pass_named("dof").coc_numpy(raw["geometry.depth"], (144, 96))
+        got = raw["dof.coc"].astype(np.float64)
+        assert np.abs(got - want).max() < 1e-3 + 1e-5 * np.abs(want).max()
+        assert (got < -0.5).any() and (got > 0.5).any(), "the view spans near and far fields"
+        if model == "physical":  # independently: the camera's thin-lens formula at the linear depth
+            d = np.where(raw["geometry.depth"] > 0, 0.1 / np.maximum(raw["geometry.depth"], 1e-30), np.inf)
+            np.testing.assert_allclose(got, s.camera.coc_px(d, 96, 24.0), atol=2e-3)
+    finally:
+        lpp.update("dof", model="physical", max_coc_px=32.0, rate=0.5, focus_near=None, focus_far=None)
+
+
+def test_pixels_at_the_focus_distance_are_unchanged(lpp):
+    s = bars_scene(1.4, focus=1.0, wall=True)
+    on = lpp.render(s, (128, 96), ("color", "depth"))
+    assert lpp.frame.pass_named("dof").active
+    lpp.update("dof", enabled=False)
+    try:
+        off = lpp.render(s, (128, 96), ("color",))
+    finally:
+        lpp.update("dof", enabled=None)
+    wall = np.abs(on["depth"] - 0.1 / 1.0) < 1e-6  # reverse-Z depth of the wall
+    # away from its silhouette by more than the largest blur radius
+    from scipy.ndimage import binary_erosion
+
+    inner = binary_erosion(wall, iterations=18)
+    assert inner.sum() > 200
+    assert np.array_equal(on["color"][inner], off["color"][inner])
+    assert not np.array_equal(on["color"], off["color"]), "the bars behind are blurred"
+
+
+def test_blur_grows_as_the_f_number_falls(lpp):
+    W, H = 192, 128
+    stds, sharpness = [], []
+    for n in (16.0, 8.0, 4.0, 2.0, 1.4):
+        s = bars_scene(n)
+        ctx, raw = lpp.run_frame(s, (W, H), ("dof.hdr", "material.hdr", "dof.coc"))
+        row = raw["dof.hdr"][H // 2, :, 0].astype(np.float64)
+        src = raw["material.hdr"][H // 2, :, 0].astype(np.float64)
+        x = np.arange(W) + 0.5
+        win = slice(W // 2 - 14, W // 2 + 14)  # the middle bar
+
+        def spread(p):
+            p, xs = p[win], x[win]
+            mu = (p * xs).sum() / p.sum()
+            return np.sqrt(((xs - mu) ** 2 * p).sum() / p.sum())
+
+        stds.append(spread(row))
+        sharpness.append(np.abs(np.diff(row)).sum() / row.sum())
+        coc = float(raw["dof.coc"][H // 2, W // 2])
+        assert coc == pytest.approx(s.camera.coc_px(10.5, H), rel=1e-3)
+        if n <= 2.0:  # a disk of diameter coc: σ along x is coc/4 (plus the bar's own width)
+            assert spread(row) == pytest.approx(np.hypot(coc / 4, spread(src)), rel=0.15)
+    assert all(a < b for a, b in zip(stds, stds[1:])), stds
+    assert all(a > b for a, b in zip(sharpness, sharpness[1:])), sharpness
+
+
+# =============================================================================================
+# motion blur
+# =============================================================================================
+def line_scene(yaw_deg, shutter=1 / 48):
+    s = Scene(ambient=(3000, 3000, 3000), background=(0, 0, 0))
+    s.add(box((0.06, 6, 0.06)), Material(albedo=(1, 1, 1), **MATTE), position=(0, 0, -3))
+    y = np.radians(yaw_deg)
+    s.camera = PhysicalCamera(position=(0, 0, 0), target=(np.sin(y), 0, -np.cos(y)), fov_deg=60, aperture=16,
+                              shutter=shutter, iso=100, frame_rate=24)
+    s.camera.dof = False
+    return s
+
+
+@pytest.mark.parametrize("always_draw", [False, True], ids=["camera-only velocity", "velocity drawn"])
+def test_static_scene_is_bit_identical_to_no_motion_blur(gpu, always_draw):
+    r = fresh(gpu)
+    r.update("motion_blur", always_draw=always_draw)
+    s = shapes_scene(PhysicalCamera(position=(0, 2.5, 6), target=(0, 0.5, 0), aperture=8, shutter=1 / 4, iso=100))
+    s.camera.dof = False
+    r.render(s, (96, 64))
+    ctx, raw = r.run_frame(s, (96, 64), ("output.color", "motion.velocity"))
+    assert r.frame.pass_named("motion_blur").active
+    assert not raw["motion.velocity"].any()
+    r.update("motion_blur", enabled=False)
+    _, off = r.run_frame(s, (96, 64), ("output.color",))
+    assert np.array_equal(raw["output.color"], off["output.color"])
+
+
+@pytest.mark.parametrize("always_draw", [False, True], ids=["camera-only velocity", "velocity drawn"])
+def test_a_camera_pan_blurs_by_the_computed_pixels(gpu, always_draw):
+    r = fresh(gpu)
+    r.update("motion_blur", always_draw=always_draw)
+    W, H, yaw = 160, 90, 20.0
+    r.render(line_scene(0), (W, H))
+    ctx, raw = r.run_frame(line_scene(yaw), (W, H), ("motion.velocity", "motion.hdr", "material.hdr"))
+    f_px = (H / 2) / np.tan(np.radians(30))
+    shift = f_px * np.tan(np.radians(yaw))  # the line was at the centre; it is now shift px to the left
+    row = H // 2
+    src = raw["material.hdr"][row, :, 0].astype(np.float64)
+    out = raw["motion.hdr"][row, :, 0].astype(np.float64)
+    x = np.arange(W) + 0.5
+    line_x = (src * x).sum() / src.sum()
+    assert line_x == pytest.approx(W / 2 - shift, abs=1.0)
+    col = int(line_x)
+    v = raw["motion.velocity"][row, col].astype(np.float64)
+    # that pixel's own displacement: now at angle atan(x/f), a frame ago yaw further to the right
+    x_now = col + 0.5 - W / 2
+    expected = x_now - f_px * np.tan(np.arctan(x_now / f_px) + np.radians(yaw))
+    assert v[0] == pytest.approx(expected, abs=0.03) and abs(v[1]) < 0.1
+    blur = shift * (1 / 48) * 24  # velocity × shutter / frame time: a 180° shutter, half the motion
+
+    def var(p):
+        mu = (p * x).sum() / p.sum()
+        return ((x - mu) ** 2 * p).sum() / p.sum()
+
+    length = np.sqrt(12 * (var(out) - var(src)))  # a box of length L has variance L²/12
+    assert length == pytest.approx(blur, rel=0.04), (length, blur)
+    assert out.sum() == pytest.approx(src.sum(), rel=0.01)  # the blur moves light, it does not make it
+
+
+def test_object_motion_gives_its_velocity(gpu):
+    r = fresh(gpu)
+    W, H = 128, 96
+    s = Scene(ambient=(3000, 3000, 3000), background=(0, 0, 0))
+    s.camera = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), fov_deg=50, aperture=16, shutter=1 / 48,
+                              iso=100)
+    s.camera.dof = False
+    s.add(box((0.4, 0.4, 0.4)), Material(albedo=(1, 1, 1), **MATTE), position=(0, 0, -3))
+    r.render(s, (W, H))
+    if hasattr(s, "move"):
+        s.move([0], translations=[(0.3, 0.0, -3.0)])  # 0.3 m to the right
+    else:  # pragma: no cover - the scene system before its transform tree
+        s.world[0, 0, 3] += 0.3
+    ctx, raw = r.run_frame(s, (W, H), ("motion.velocity",))
+    f_px = (H / 2) / np.tan(np.radians(25))
+    vel = raw["motion.velocity"].astype(np.float64)
+    # the front face (z = −2.8) moved by f_px·0.3/2.8 pixels
+    assert vel[H // 2, W // 2 + 8, 0] == pytest.approx(f_px * 0.3 / 2.8, rel=0.02)
+    assert abs(vel[H // 2, W // 2 + 8, 1]) < 0.05
+    assert not vel[5, 5].any(), "the background did not move"
+
+
+# =============================================================================================
+# no NaN / Inf anywhere
+# =============================================================================================
+def test_all_effects_on_no_nan_or_inf_even_with_a_1e6_light(gpu):
+    cam = PhysicalCamera(position=(0, 1.5, 4), target=(0, 0.3, 0), model="super-35 cine 180° shutter")
+    cam.aperture, cam.shutter, cam.iso = 0.5, 30.0, 204800  # EV100 ≈ −17.9: an enormous exposure
+    cam.auto_exposure = True
+    s = shapes_scene(cam)
+    s.lights.add_points(position=[(0.3, 0.05, 1.0)], color=[(1, 1, 1)], intensity=1e6, range=3.0)
+    r = fresh(gpu)
+    r.update("tonemap", white_balance_k=4000.0, saturation=1.2, contrast=1.1, vignette=0.5, grain=0.3)
+    r.render(s, (96, 64))
+    cam.position = cam.position + np.array([0.1, 0.0, 0.0])
+    floats = ("rgba16float", "rg16float", "r32float")
+    names = [n for n, t in r.frame.targets.items() if t.format in floats and t.samples == 1]
+    ctx, raw = r.run_frame(s, (96, 64), tuple(names))
+    assert {p.name for p in r.frame.passes if getattr(p, "active", True)} == {"geometry", "lights", "material", "exposure", "dof",
+                                                           "motion_blur", "bloom", "tonemap"}
+    chain = [n for n in names if n.split(".")[0] in ("exposure", "dof", "motion", "bloom")]
+    assert len(chain) > 10
+    hdr = raw["material.hdr"][..., :3].astype(np.float32)
+    saturated = (~np.isfinite(hdr)).any() or hdr.max() >= 65504  # lavapipe converts and blends towards zero: 65504
+    bad = [n for n in chain if not np.isfinite(raw[n].astype(np.float32)).all()]
+    assert not bad, f"non-finite values in {bad}"
+    assert saturated, "the 1e6 cd light must overflow the renderer's fp16 HDR"
+    assert all(raw[n].astype(np.float32).max() <= 65504 for n in chain)
+    assert r.frame.pass_named("exposure").state()["correction"] > 0
+
+
+INJECT = """
+#include "lib/fullscreen.wgsl"
+@vertex
+fn vs_main(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
+    return fullscreen_position(vi, 0.0);
+}
+struct Out {
+    @location(0) colour: vec4f,
+    @builtin(frag_depth) depth: f32,
+};
+@fragment
+fn fs_main(@builtin(position) p: vec4f) -> Out {
+    let k = (u32(p.x) + 7u * u32(p.y)) % 7u;
+    var c = vec3f(0.2, 0.5, 1.0) * (1.0 + 0.05 * p.x);
+    if (k == 0u) { c = vec3f(bitcast<f32>(0x7fc00000u)); }           // NaN
+    if (k == 1u) { c = vec3f(bitcast<f32>(0x7f800000u), 1.0, 0.0); } // +inf
+    if (k == 2u) { c = vec3f(bitcast<f32>(0xff800000u)); }           // -inf
+    if (k == 3u) { c = vec3f(1e30, -1.0, 3.0); }                     // beyond half floats
+    var out: Out;
+    out.colour = vec4f(c, 1.0);
+    out.depth = select(0.1 / (1.0 + 0.1 * p.y), 0.0, p.y < 4.0);     // 1 m … far, background on top
+    return out;
+}
+"""
+
+
+class _Inject:
+    """A pass writing an HDR image full of NaN, ±inf and out-of-range values, and a depth."""
+
+    name = "inject"
+    reads: dict = {}
+    shader = None
+
+    def __init__(self):
+        from prepass.frame import Target
+
+        self.writes = (Target("inject.hdr", "rgba16float"), Target("inject.depth", "depth32float"))
+
+    def execute(self, ctx, encoder):
+        from prepass.passes.common import pipeline_layout
+        from prepass.shaders.compose import shader_module
+
+        module = shader_module(ctx.gpu, "<test-inject>", source=INJECT)
+        pipe = ctx.device.create_render_pipeline(
+            layout=pipeline_layout(ctx.gpu, "inject", []),
+            vertex={"module": module, "entry_point": "vs_main", "buffers": []},
+            primitive={"topology": "triangle-list", "cull_mode": "none"},
+            depth_stencil={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "always"},
+            fragment={"module": module, "entry_point": "fs_main",
+                      "targets": [{"format": "rgba16float", "write_mask": 0xF}]})
+        rp = ctx.begin_render_pass(
+            encoder, color_attachments=[{"view": ctx.view("inject.hdr"), "load_op": "clear", "store_op": "store",
+                                         "clear_value": (0, 0, 0, 0)}],
+            depth_stencil_attachment={"view": ctx.view("inject.depth"), "depth_load_op": "clear",
+                                      "depth_store_op": "store", "depth_clear_value": 0.0})
+        rp.set_pipeline(pipe)
+        rp.draw(3, 1, 0, 0)
+        rp.end()
+
+
+def test_nan_and_inf_in_the_input_never_leave_the_first_pass(gpu):
+    from prepass.frame import Frame
+    from prepass.passes.postfx import output_chain
+    from prepass.renderers.scene_data import SceneData
+
+    cam = PhysicalCamera(position=(0, 1.5, 4), target=(0, 0.3, 0), model="full-frame 50mm f/1.8")
+    cam.auto_exposure = True
+    s = shapes_scene(cam)
+    chain = output_chain("inject.hdr", depth="inject.depth")
+    frame = Frame([_Inject(), *chain])
+    data = SceneData(gpu)
+    for frame_no in range(2):
+        for p in chain:
+            p.prepare(s, data)
+        frame.update("tonemap", grain=0.5, vignette=0.5, white_balance_k=3000.0, saturation=1.5)
+        data.update(s, (64, 48))
+        names = tuple(n for n, t in frame.targets.items() if t.format != "depth32float")
+        ctx, raw = frame.run(gpu, (64, 48), data, readback=names)
+        cam.position = cam.position + np.array([0.3, 0.0, 0.0])
+    assert {p.name for p in chain if p.active} == {"exposure", "dof", "motion_blur", "bloom", "tonemap"}
+    src = raw["inject.hdr"].astype(np.float32)
+    assert np.isnan(src).any() and np.isposinf(src).any() and np.isneginf(src).any()
+    bad = [n for n in names if n != "inject.hdr" and not np.isfinite(raw[n].astype(np.float32)).all()]
+    assert not bad, bad

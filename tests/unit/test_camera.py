@@ -1,0 +1,169 @@
+"""The physical camera (prepass.scene.camera) without a GPU: exposure, ranges and their messages,
+the lens (field of view, circle of confusion against the thin-lens formulas), camera models and
+switching between them, and the white-balance maths of prepass.passes.postfx.color."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass import Scene
+from prepass.errors import ParameterError
+from prepass.scene.camera import (
+    CAMERA_MODELS, Camera, PhysicalCamera, ev100_from_settings, exposure_from_ev100, make_camera_model,
+    parse_shutter,
+)
+
+
+def test_ev100_and_the_exposure_of_sunny_16():
+    assert ev100_from_settings(1.0, 1.0, 100.0) == 0.0
+    assert ev100_from_settings(16.0, 1 / 125, 100.0) == pytest.approx(np.log2(256 * 125))
+    assert ev100_from_settings(16.0, 1 / 125, 200.0) == pytest.approx(np.log2(256 * 125) - 1)  # twice the ISO: −1 EV
+    cam = PhysicalCamera(aperture=16, shutter="1/125", iso=100)
+    assert cam.exposure_scale() == pytest.approx(1 / (1.2 * 2 ** np.log2(32000)))
+    # the 18 % card under a 100,000 lux sun: 0.18·E/π cd/m², exposed
+    assert 0.18 * 100_000 / np.pi * cam.exposure_scale() == pytest.approx(0.1492, abs=1e-4)
+    cam.exposure_compensation = 1.5
+    assert cam.exposure_scale() == pytest.approx(exposure_from_ev100(cam.ev100 - 1.5))
+
+
+def test_scene_exposure_comes_from_the_physical_camera():
+    s = Scene(ev100=4.0)
+    assert s.exposure == pytest.approx(1 / (1.2 * 16))  # a plain camera: [render] ev100
+    s.camera = PhysicalCamera(aperture=2.8, shutter=1 / 60, iso=400)
+    assert s.exposure == pytest.approx(exposure_from_ev100(np.log2(2.8**2 * 60 * 100 / 400)))
+    s.camera.physical = False  # only a lens: the scene's ev100 again (plus the compensation)
+    s.camera.exposure_compensation = -1.0
+    assert s.exposure == pytest.approx(exposure_from_ev100(5.0))
+
+
+@pytest.mark.parametrize("key,value,match", [
+    ("aperture", 0.4, r"\[0.5, 64\]"), ("aperture", 65, r"\[0.5, 64\]"), ("aperture", float("nan"), "aperture"),
+    ("shutter", 1 / 30000, "1/25000"), ("shutter", 61, "60"), ("shutter", "1/0", "1/125"), ("shutter", "x", "seconds"),
+    ("iso", 9, "204800"), ("iso", 204801, "204800"), ("focal_length_mm", 0.5, "focal_length_mm"),
+    ("sensor_mm", (36, 0), "sensor_mm"), ("sensor_mm", 36, "sensor_mm"), ("focus_distance", 0.0, "focus_distance"),
+    ("white_balance_k", 900, "1000"), ("tint", 1.5, "tint"), ("frame_rate", 0, "frame_rate"),
+    ("exposure_compensation", 11, "exposure_compensation"), ("auto_exposure", 1, "true or false"),
+    ("adaptation_speed", -1, "adaptation_speed"), ("model", "nikon", "models:"),
+])
+def test_bad_settings_are_clear_errors(key, value, match):
+    with pytest.raises(ParameterError, match=match):
+        PhysicalCamera(**{key: value})
+    cam = PhysicalCamera()
+    before = cam.settings()
+    with pytest.raises(ParameterError, match=match):
+        setattr(cam, key, value)
+    assert cam.settings() == before, "a rejected assignment changes nothing"
+
+
+def test_shutter_strings():
+    assert parse_shutter("1/125") == pytest.approx(0.008)
+    assert parse_shutter(" 0.5 ") == 0.5 and parse_shutter(2) == 2.0
+    assert PhysicalCamera(shutter="1/48").shutter == pytest.approx(1 / 48)
+
+
+def test_focal_length_drives_the_field_of_view():
+    cam = PhysicalCamera(focal_length_mm=50)  # full frame
+    assert cam.fov_deg == pytest.approx(np.degrees(2 * np.arctan(12 / 50)))  # 26.99°
+    cam.sensor_mm = (24.89, 18.66)
+    assert cam.fov_deg == pytest.approx(np.degrees(2 * np.arctan(9.33 / 50)))
+    cam.fov_deg = 60
+    assert cam.focal_length_mm == pytest.approx(9.33 / np.tan(np.radians(30)))
+    proj = cam.projection_matrix(16 / 9)
+    assert proj[1, 1] == pytest.approx(1 / np.tan(np.radians(30)))
+    assert PhysicalCamera(fov_deg=40).fov_deg == pytest.approx(40)
+    assert PhysicalCamera(fov_deg=26.99, focal_length_mm=50).focal_length_mm == 50  # agreeing: fine
+    with pytest.raises(ParameterError, match="disagrees"):
+        PhysicalCamera(fov_deg=40, focal_length_mm=50)
+
+
+def test_circle_of_confusion_is_the_thin_lens_formula():
+    cam = PhysicalCamera(focal_length_mm=50, aperture=2, focus_distance=3.0)
+    f, n, s = 50.0, 2.0, 3000.0
+    d = np.array([0.5, 1.0, 3.0, 10.0, np.inf])
+    want = (f / n) * f / (s - f) * (1 - s / (d * 1000))
+    np.testing.assert_allclose(cam.coc_mm(d), want, rtol=1e-12)
+    assert cam.coc_mm(3.0) == 0 and cam.coc_mm(1.0) < 0 < cam.coc_mm(10.0)  # signed: near negative
+    # independently, from similar triangles: the image of d forms at v = fd/(d−f); the sensor sits at
+    # v_s = fS/(S−f); the blur disk on the sensor is A·|v − v_s|/v
+    v = f * d[:-1] * 1000 / (d[:-1] * 1000 - f)
+    vs = f * s / (s - f)
+    np.testing.assert_allclose(np.abs(cam.coc_mm(d[:-1])), (f / n) * np.abs(v - vs) / v, rtol=1e-12)
+    # pixels through the sensor height, clamped
+    assert cam.coc_px(10.0, 720) == pytest.approx(cam.coc_mm(10.0) / 24 * 720)
+    assert cam.coc_px(0.2, 720, max_px=16) == -16
+    # the hyperfocal distance: focused there, infinity is exactly at the chosen CoC
+    c = 0.03
+    h = cam.hyperfocal_distance(c)
+    cam.focus_distance = h
+    assert cam.coc_mm(np.inf) == pytest.approx(c, rel=1e-12)
+
+
+def test_focus_defaults_to_the_target_distance():
+    cam = PhysicalCamera(position=(0, 0, 5), target=(0, 0, 1))
+    assert cam.focus_distance == pytest.approx(4.0)
+    cam.focus_distance = 2.5
+    assert cam.focus_distance == 2.5
+    cam.focus_distance = None
+    assert cam.focus_distance == pytest.approx(4.0)
+
+
+def test_camera_models_switch_every_setting_at_once():
+    assert {"full-frame 50mm f/1.8", "super-35 cine 180° shutter", "phone", "pinhole"} <= set(CAMERA_MODELS)
+    cine = CAMERA_MODELS["super-35 cine 180° shutter"]
+    assert cine.shutter * cine.frame_rate == pytest.approx(0.5)  # 180°: half the frame interval
+    cam = PhysicalCamera(position=(1, 2, 3), model="full-frame 50mm f/1.8")
+    assert (cam.aperture, cam.focal_length_mm, cam.look.bloom) == (1.8, 50.0, 0.04)
+    cam.aperture = 4.0  # a later setting overrides the model …
+    cam.model = "pinhole"  # … until the next switch
+    assert (cam.aperture, cam.dof, cam.motion_blur, cam.look.bloom) == (16.0, False, False, 0.0)
+    assert cam.position.tolist() == [1, 2, 3], "the place stays"
+    cam.model = "phone"
+    assert cam.auto_exposure and cam.sensor_mm == (7.6, 5.7) and cam.look.tonemap == "reinhard"
+    with pytest.raises(ParameterError, match="unknown camera model 'leica'"):
+        cam.model = "leica"
+    assert cam.model == "phone"
+
+
+def test_defining_camera_models():
+    m = make_camera_model("night", base="phone", iso=3200, grain=0.4, description="phone at night")
+    assert (m.iso, m.look.grain, m.look.saturation, m.sensor_mm) == (3200.0, 0.4, 1.15, (7.6, 5.7))
+    plain = make_camera_model("plain")
+    assert plain.look.tonemap == "aces" and plain.aperture == 16.0
+    cam = PhysicalCamera(model="night", models={**CAMERA_MODELS, "night": m})
+    assert cam.iso == 3200
+    with pytest.raises(ParameterError, match="grain"):
+        make_camera_model("x", grain=2)
+    with pytest.raises(ParameterError, match="unknown base"):
+        make_camera_model("x", base="nope")
+    with pytest.raises(ParameterError, match="settings"):
+        make_camera_model("x", zoom=2)
+
+
+def test_from_camera_keeps_the_place_and_the_view():
+    plain = Camera(position=(0, 5, 13.5), target=(0, 0.4, -1.5), fov_deg=52, near=0.2)
+    cam = PhysicalCamera.from_camera(plain, aperture=2.8)
+    assert cam.fov_deg == pytest.approx(52) and cam.near == 0.2 and cam.aperture == 2.8
+    np.testing.assert_array_equal(cam.view_matrix(), plain.view_matrix())
+    cam2 = PhysicalCamera.from_camera(plain, model="phone")
+    assert cam2.focal_length_mm == 6.0
+
+
+def test_white_balance_gains():
+    from prepass.passes.postfx.color import (
+        RGB_TO_XYZ, illuminant_xyz, planck_uv, white_balance_gain, white_balance_matrix, xyz_to_uv,
+    )
+
+    np.testing.assert_allclose(white_balance_gain(6504, 0), 1.0, atol=1e-12)  # neutral
+    # Krystek's locus against CIE illuminant A (2856 K: x, y = 0.44757, 0.40745)
+    x, y = 0.44757, 0.40745
+    a_uv = xyz_to_uv(np.array([x / y, 1.0, (1 - x - y) / y]))
+    np.testing.assert_allclose(planck_uv(2856.0), a_uv, atol=3e-4)
+    # a camera balanced for K makes that illuminant white and daylight bluer (K < 6504) or warmer
+    for k in (2800.0, 4000.0, 9000.0):
+        m = white_balance_matrix(k)
+        np.testing.assert_allclose(m @ np.linalg.solve(RGB_TO_XYZ, illuminant_xyz(k)), 1.0, atol=1e-9)
+        blue_minus_red = (m @ np.ones(3))[2] - (m @ np.ones(3))[0]
+        assert (blue_minus_red > 0) == (k < 6504)
+    # a positive tint neutralises a greener illuminant: the picture loses green
+    assert (white_balance_matrix(6504, 0.5) @ np.ones(3))[1] < 1.0

@@ -1,0 +1,102 @@
+"""The camera on the command line: ``prepass cameras``; ``render`` with --camera-model, --aperture,
+--shutter, --iso, --focus (bad values: exit 2, a clear message, no file); ``-o out.exr``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from prepass.cli import main
+
+SUNNY = """\
+[render]
+size = [32, 24]
+
+[camera]
+position = [0, 0, 3]
+target = [0, 0, 0]
+fov_deg = 30
+aperture = 16
+shutter = "1/125"
+iso = 100
+
+[[light]]
+type = "directional"
+direction = [0, 0, -1]
+intensity = 100000
+
+[[object]]
+shape = "plane"
+size = [40, 40]
+rotation_deg = [90, 0, 0]
+[object.material]
+albedo = [0.18, 0.18, 0.18]
+specular = [0, 0, 0]
+"""
+
+
+def invoke(*args):
+    return CliRunner().invoke(main, [str(a) for a in args], env={"PREPASS_ADAPTER": None}, catch_exceptions=True)
+
+
+def test_cameras_lists_the_models_with_their_settings(tmp_path):
+    r = invoke("cameras")
+    assert r.exit_code == 0, r.output
+    for name in ("full-frame 50mm f/1.8", "super-35 cine 180° shutter", "phone", "pinhole"):
+        assert name in r.output
+    assert "f/1.8" in r.output and "1/48 s" in r.output and "ISO 800" in r.output and "EV100" in r.output
+    scene = tmp_path / "s.toml"
+    scene.write_text('[camera_model."my cam"]\nbase = "pinhole"\niso = 400\n')
+    r = invoke("cameras", scene)
+    assert r.exit_code == 0 and "my cam" in r.output and "ISO 400" in r.output
+    scene.write_text('[camera_model."my cam"]\niso = 4\n')
+    r = invoke("cameras", scene)
+    assert r.exit_code == 2 and "iso" in r.output
+
+
+@pytest.mark.parametrize("flags,match", [
+    (["--aperture", "0.2"], "aperture must be in [0.5, 64]"),
+    (["--aperture", "wide"], "--aperture must be a number"),
+    (["--shutter", "1/50000"], "1/25000"),
+    (["--shutter", "soon"], "seconds"),
+    (["--iso", "3"], "iso must be in [10, 204800]"),
+    (["--focus", "0"], "focus_distance"),
+    (["--camera-model", "nikon"], "unknown camera model 'nikon'"),
+])
+def test_bad_camera_flags_exit_2_without_output(tmp_path, flags, match):
+    out = tmp_path / "out.png"
+    r = invoke("render", "-o", out, "--size", "16x16", *flags)
+    assert r.exit_code == 2, r.output
+    assert match in r.output
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.usefixtures("gpu")
+def test_exr_holds_the_exposed_hdr_of_sunny_16(tmp_path):
+    from prepass.assets.images import read_exr
+
+    scene = tmp_path / "sunny.toml"
+    scene.write_text(SUNNY)
+    r = invoke("render", scene, "-o", tmp_path / "out.exr")
+    assert r.exit_code == 0, r.output
+    img = read_exr(tmp_path / "out.exr")
+    assert img.shape == (24, 32, 3) and img.dtype == np.float32
+    np.testing.assert_allclose(img, 0.18 * 100000 / np.pi / (1.2 * 16**2 * 125), rtol=1.5e-3)  # ≈ 0.149
+    # the flags override the scene: one stop more light from the aperture, one from the ISO
+    r = invoke("render", scene, "-o", tmp_path / "brighter.exr", "--aperture", "11.3137", "--iso", "200")
+    assert r.exit_code == 0, r.output
+    assert read_exr(tmp_path / "brighter.exr").mean() == pytest.approx(4 * img.mean(), rel=2e-3)
+    # depth as one Z channel in metres
+    r = invoke("render", scene, "-o", tmp_path / "depth.exr", "--output", "depth")
+    assert r.exit_code == 0, r.output
+    z = read_exr(tmp_path / "depth.exr")
+    assert z.shape == (24, 32) and np.allclose(z, 3.0, rtol=1e-5)
+
+
+@pytest.mark.usefixtures("gpu")
+def test_camera_model_flag_on_the_default_scene(tmp_path):
+    r = invoke("render", "-o", tmp_path / "a.png", "--size", "48x32", "--camera-model", "super-35 cine 180° shutter",
+               "--focus", "12", "--shutter", "1/96")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "a.png").stat().st_size > 0
