@@ -16,9 +16,30 @@ from .gpu.device import ADAPTER_CHOICES
 
 
 def _fail(exc: Exception) -> None:
-    code = 2 if isinstance(exc, (SceneFileError, ParameterError)) else 1
+    from .errors import GltfError
+
+    code = 2 if isinstance(exc, (SceneFileError, ParameterError, GltfError)) else 1
     click.echo(f"prepass: error: {exc}", err=True)
     sys.exit(code)
+
+
+def load_scene(scene: str | None, size=None):
+    """The SceneFile for a CLI scene argument: none (the default scene), a .toml scene file or a
+    .gltf/.glb model."""
+    from pathlib import Path
+
+    from .assets.default_scene import default_scene
+    from .assets.scenefile import load_scene_file
+
+    if not scene:
+        return default_scene()
+    if Path(scene).suffix.lower() in (".gltf", ".glb"):
+        from .assets.gltf_scene import scene_from_gltf
+
+        if not Path(scene).is_file():
+            raise ParameterError(f"glTF file {scene!r} does not exist")
+        return scene_from_gltf(scene, size or (1280, 720))
+    return load_scene_file(scene)
 
 
 def _parse_size(value: str | None):
@@ -66,7 +87,8 @@ def main():
 @click.option("--focus", default=None, help="Focus distance in metres (default: the distance to the camera target).")
 @adapter_option
 def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutter, iso, focus, adapter):
-    """Render SCENE.toml (default: the built-in supershape scene) to OUT.
+    """Render SCENE.toml or a glTF model (.gltf/.glb; framed with a default camera and lights when
+    it has none) — default: the built-in supershape scene — to OUT.
 
     --camera-model, --aperture, --shutter, --iso and --focus override the scene's camera (and make it
     a physical one: exposure from aperture, shutter and ISO; depth of field; motion blur)."""
@@ -78,7 +100,7 @@ def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutt
     size = _parse_size(size)
     try:
         check_output_path(out)
-        sf = load_scene_file(scene) if scene else default_scene()
+        sf = load_scene(scene, size)
         with_camera(sf.scene, camera_model, sf.camera_models,
                     aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
                     iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))

@@ -132,7 +132,7 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
 
 ``[[object]]`` (zero or more; one table per object)
     ``shape``
-        Required: ``"supershape"``, ``"sphere"``, ``"box"`` or ``"plane"``.
+        Required: ``"supershape"``, ``"sphere"``, ``"box"``, ``"plane"`` or ``"gltf"``.
     ``position = [x, y, z]``
         Translation in metres. Default ``[0, 0, 0]``.
     ``rotation_deg = [x, y, z]``
@@ -160,6 +160,12 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
     ``plane``
         ``size = [x, z]`` (each > 0, metres), in the XZ plane facing +Y,
         centred on ``position``. Default ``[1, 1]``.
+    ``gltf``
+        ``path = "model.glb"`` — a glTF 2.0 file (.gltf or .glb), relative to
+        the scene file. Its node hierarchy is added under one node with this
+        object's position / rotation_deg / scale; its PBR materials are used
+        (``[object.material]`` is not allowed). Its cameras and lights are
+        ignored (the scene file has its own).
 
 ``[object.material]`` (optional; belongs to the most recent ``[[object]]``;
 an inline ``material = { ... }`` works too). Blinn-Phong parameters:
@@ -232,7 +238,7 @@ MAX_SEGMENTS = 4096
 MAX_SPOT_ANGLE_DEG = 89.0
 
 LIGHT_TYPES = ("directional", "point", "spot")
-SHAPES = ("supershape", "sphere", "box", "plane")
+SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 
 _TOP_KEYS = ("render", "camera", "camera_model", "light", "object")
 _RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100")
@@ -256,6 +262,7 @@ _SHAPE_KEYS = {
     "sphere": ("radius", "segments"),
     "box": ("size",),
     "plane": ("size",),
+    "gltf": ("path",),
 }
 
 
@@ -835,6 +842,19 @@ class _Builder:
         elif shape == "box":
             args = {"size": self.vector(t["size"], kp + ("size",), 3, lo=0.0, lo_open=True) if "size" in t
                     else (1.0, 1.0, 1.0)}
+        elif shape == "gltf":
+            if "material" in t:
+                self.fail(kp + ("material",), "a gltf object uses the file's own materials; remove [object.material]")
+            p = self.require(t, kp, "path", " (the .gltf/.glb file, relative to the scene file)")
+            if not isinstance(p, str) or not p.strip():
+                self.fail(kp + ("path",), f"must be a file name string, got {_show(p)}")
+            base = Path(self.path).parent if self.path and not str(self.path).startswith("<") else Path.cwd()
+            full = (base / p).resolve()
+            if full.suffix.lower() not in (".gltf", ".glb"):
+                self.fail(kp + ("path",), f"must name a .gltf or .glb file, got {p!r}")
+            if not full.is_file():
+                self.fail(kp + ("path",), f"file {str(full)!r} does not exist")
+            args = {"path": str(full)}
         else:  # plane
             args = {"size": self.vector(t["size"], kp + ("size",), 2, lo=0.0, lo_open=True) if "size" in t
                     else (1.0, 1.0)}
@@ -875,6 +895,18 @@ class _Builder:
 
     def add_object(self, scene: Scene, spec: dict, meshes: dict) -> None:
         kp = spec["kp"]
+        if spec["shape"] == "gltf":
+            from ..errors import GltfError
+            from ..scene.scene import trs_matrix
+            from .gltf import load_gltf
+            from .gltf_scene import add_gltf
+
+            try:
+                asset = load_gltf(spec["args"]["path"])
+            except GltfError as e:
+                self.fail(kp + ("path",), str(e))
+            add_gltf(scene, asset, trs_matrix(spec["position"], spec["rotation_deg"], spec["scale"]))
+            return
         key = (spec["shape"], tuple(sorted(spec["args"].items())))
         mesh = meshes.get(key)
         if mesh is None:
