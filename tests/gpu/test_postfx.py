@@ -375,6 +375,16 @@ def test_coc_map_equals_numpy(lpp, model):
         lpp.update("dof", model="physical", max_coc_px=32.0, rate=0.5, focus_near=None, focus_far=None)
 
 
+def _erode(mask: np.ndarray, iterations: int) -> np.ndarray:
+    """Binary erosion with the 4-neighbour cross, ``iterations`` times (outside the image is False),
+    like scipy.ndimage.binary_erosion — numpy only."""
+    m = mask.copy()
+    for _ in range(iterations):
+        p = np.pad(m, 1, constant_values=False)
+        m = p[1:-1, 1:-1] & p[:-2, 1:-1] & p[2:, 1:-1] & p[1:-1, :-2] & p[1:-1, 2:]
+    return m
+
+
 def test_pixels_at_the_focus_distance_are_unchanged(lpp):
     s = bars_scene(1.4, focus=1.0, wall=True)
     on = lpp.render(s, (128, 96), ("color", "depth"))
@@ -386,9 +396,8 @@ def test_pixels_at_the_focus_distance_are_unchanged(lpp):
         lpp.update("dof", enabled=None)
     wall = np.abs(on["depth"] - 0.1 / 1.0) < 1e-6  # reverse-Z depth of the wall
     # away from its silhouette by more than the largest blur radius
-    from scipy.ndimage import binary_erosion
 
-    inner = binary_erosion(wall, iterations=18)
+    inner = _erode(wall, 18)
     assert inner.sum() > 200
     assert np.array_equal(on["color"][inner], off["color"][inner])
     assert not np.array_equal(on["color"], off["color"]), "the bars behind are blurred"
