@@ -9,6 +9,15 @@ the visible ones by (texture set, mesh, depth front-to-back) into instanced
 draws — then exactly one buffer per kind of data is written: the view
 uniform, the instance buffer (visible objects, in draw order), and one light
 buffer per light type.
+
+Shadows: lights are packed with those that have ``shadows`` first (per type,
+``light_order``), so the light passes draw them with one instanced draw of a
+shadow-reading pipeline and the rest with the plain one; the shadow passes
+(prepass/passes/shadows/) record per frame how many of them have maps
+(``set_shadowed``: ``shadowed_counts``, also the second row of the forward
+renderer's light-count uniform) and find here what changed since the last frame
+(``moved_spheres``, ``shadow_epoch``). A scene without shadows packs, draws and
+allocates exactly what it did without the shadow system.
 """
 
 from __future__ import annotations
@@ -24,6 +33,8 @@ from ..scene.queue import RenderQueue, view_depths
 from ..scene.spatial import SpatialGraph, frustum_planes
 
 LIGHT_KINDS = ("directional", "point", "spot")
+#: stats["shadows"] keys every shadow pass adds to (RenderResult.stats)
+SHADOW_STATS = ("cascade_updates", "cascade_reuses", "tile_updates", "tile_reuses", "evictions", "lights", "tiles")
 
 
 def _outward(tris: np.ndarray, interior: np.ndarray) -> np.ndarray:
@@ -68,7 +79,7 @@ class SceneData:
         dev = gpu.device
         self.view_buffer = dev.create_buffer(label="view", size=4 * 76,
                                              usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
-        self.counts_buffer = dev.create_buffer(label="light-counts", size=16,
+        self.counts_buffer = dev.create_buffer(label="light-counts", size=32,
                                                usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
         self.instances = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "instances")
         self.lights = {k: DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"lights-{k}") for k in LIGHT_KINDS}
@@ -98,6 +109,18 @@ class SceneData:
         self._staging = None
         self.culling = True  # frustum culling (tests can switch it off to compare)
         self.cpu_ms: dict = {}
+        # shadows
+        self.scene = None
+        self.world = np.zeros((0, 4, 4))
+        self.light_order = {k: np.zeros(0, np.int64) for k in LIGHT_KINDS}
+        self.shadowed_counts = dict.fromkeys(LIGHT_KINDS, 0)  # lights drawn with shadows this frame
+        self.shadow_options: dict = {}
+        self.shadow_stats: dict = {}
+        self.shadow_epoch = 0  # bumps when the scene, its objects or its meshes change
+        self._shadow_key = None
+        self._shadow_prev_world = None
+        self._moved = None
+        self._shadows = None
 
     # -- static data ---------------------------------------------------------------
     def _upload_meshes(self, meshes) -> None:
@@ -154,6 +177,14 @@ class SceneData:
         if key != self._spatial_key:
             self.spatial = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids)
             self._spatial_key = key
+        shadow_key = (id(scene), scene.object_count, len(scene.meshes))
+        if shadow_key != self._shadow_key:
+            self.shadow_epoch += 1
+            self._shadow_key = shadow_key
+            self._shadow_prev_world = None
+        elif self.scene is not None:
+            self._shadow_prev_world = self.world
+        self.scene, self.world, self._moved = scene, world, None
         if scene.object_count:
             self.spatial.update(world)
             visible = self.spatial.cull(frustum_planes(proj @ view)) if self.culling else None
@@ -184,10 +215,60 @@ class SceneData:
         self._prev_world = world
         for kind in LIGHT_KINDS:
             group = getattr(scene.lights, kind)
-            self.lights[kind].write(pack_lights(group, kind, view, self.exposure))
-            self.light_counts[kind] = len(group["intensity"])
+            n = len(group["intensity"])
+            flags = group.get("shadows")
+            order = None
+            if flags is not None and flags.any():  # the lights with shadows first, each side in order
+                order = np.argsort(~flags, kind="stable")
+            self.light_order[kind] = order if order is not None else np.arange(n)
+            self.lights[kind].write(pack_lights(group, kind, view, self.exposure, order=order))
+            self.light_counts[kind] = n
+        self.shadowed_counts = dict.fromkeys(LIGHT_KINDS, 0)
+        self.shadow_options = getattr(scene.lights, "shadow_options", None) or {}
+        self.shadow_stats = dict.fromkeys(SHADOW_STATS, 0)
         self.gpu.device.queue.write_buffer(
-            self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0], np.uint32))
+            self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
+
+    # -- shadows -------------------------------------------------------------------------------------
+    def shadow_resources(self):
+        """The renderer's persistent shadow textures and buffers (created on first use)."""
+        if self._shadows is None:
+            from ..passes.shadows.resources import ShadowResources
+
+            self._shadows = ShadowResources(self.gpu)
+        return self._shadows
+
+    def set_shadowed(self, kind: str, n: int) -> None:
+        """A shadow pass gave the first ``n`` (packed) lights of type ``kind`` shadow maps this frame."""
+        self.shadowed_counts[kind] = int(n)
+        self.gpu.device.queue.write_buffer(self.counts_buffer, 16 + 4 * LIGHT_KINDS.index(kind),
+                                           np.array([n], np.uint32))
+
+    def moved_spheres(self):
+        """(centres (M, 3), radii (M,)) of the old and the new world bounding spheres of every
+        object whose world matrix changed since the last frame (empty when none did); None when
+        the scene, its objects or its meshes changed (everything must be drawn again)."""
+        if self._moved is not None:
+            return self._moved
+        prev, cur = self._shadow_prev_world, self.world
+        if prev is None or prev.shape != cur.shape:
+            return None
+        moved = np.flatnonzero((prev != cur).any(axis=(1, 2)))
+        if not len(moved):
+            self._moved = (np.zeros((0, 3)), np.zeros(0))
+            return self._moved
+        lc, lr = self.spatial.local_spheres
+        old = prev[moved]
+        m3 = old[:, :3, :3]
+        c_old = np.einsum("nij,nj->ni", m3, lc[moved]) + old[:, :3, 3]
+        r_old = lr[moved] * np.sqrt((m3 * m3).sum(axis=1).max(axis=1))
+        wc, wr = self.spatial.world_spheres
+        self._moved = (np.concatenate([c_old, wc[moved]]), np.concatenate([r_old, wr[moved]]))
+        return self._moved
+
+    def shadow_bind_group(self, layout=None):
+        """Group 3 of passes/shadow_lookup.wgsl (1×1 dummies until a shadow pass draws maps)."""
+        return self.shadow_resources().bind_group(layout)
 
     # -- bind groups (rebuilt only when a buffer or view changes; keys hold the objects) --
     def _bind_group(self, key, layout, entries):
@@ -223,7 +304,7 @@ class SceneData:
         bufs = [self.lights[k].buffer for k in LIGHT_KINDS]
         key = ("forward-lights", layout, *bufs)
         entries = [{"binding": i, "resource": {"buffer": b, "offset": 0, "size": b.size}} for i, b in enumerate(bufs)]
-        entries.append({"binding": 3, "resource": {"buffer": self.counts_buffer, "offset": 0, "size": 16}})
+        entries.append({"binding": 3, "resource": {"buffer": self.counts_buffer, "offset": 0, "size": 32}})
         return self._bind_group(key, layout, entries)
 
     # -- material textures ---------------------------------------------------------------
@@ -233,10 +314,11 @@ class SceneData:
 
         key = (id(tex), srgb)
         if key not in self._textures:
-            from ..assets.textures import mip_chain
+            from ..assets.textures import fit_texture, mip_chain
 
-            levels = mip_chain(tex.image) if tex.mipmaps else [tex.image]
-            h, w = tex.image.shape[:2]
+            image = fit_texture(tex.image, int(self.gpu.device.limits["max-texture-dimension-2d"]), tex.name)
+            levels = mip_chain(image) if tex.mipmaps else [image]
+            h, w = image.shape[:2]
             fmt = "rgba8unorm-srgb" if srgb else "rgba8unorm"
             gt = self.gpu.device.create_texture(
                 label=tex.name, size=(w, h, 1), format=fmt, mip_level_count=len(levels),

@@ -149,3 +149,18 @@ def test_texture_sets_batch_draws(gpu):
     r = create_renderer("lightprepass", gpu)
     res = r.render(scene, (32, 32))
     assert len(r.data.draw_list) == 2  # (untextured, sphere) and (textured, sphere)
+
+
+def test_texture_larger_than_the_device_limit_is_downscaled(gpu, caplog):
+    from prepass.assets.textures import fit_texture
+
+    img = np.zeros((40, 100, 4), np.uint8)
+    img[:, 50:] = 255
+    with caplog.at_level("WARNING", logger="prepass.textures"):
+        small = fit_texture(img, 25, "wide")
+    assert small.shape == (10, 25, 4)
+    assert "larger than the device limit" in caplog.text
+    assert fit_texture(img, 100) is img
+    # on the GPU path: the device limit is what SceneData passes
+    limit = int(gpu.device.limits["max-texture-dimension-2d"])
+    assert limit >= 2048
