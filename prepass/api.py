@@ -12,7 +12,9 @@ from .assets.images import (
 from .errors import ParameterError
 from .renderers import create_renderer
 
-VIEWS = ("color", "normals", "depth", "lightbuffer")
+VIEWS = ("color", "normals", "depth", "lightbuffer", "cascades", "shadowatlas")
+#: debug views of the shadow system (prepass/passes/shadows/debug.py)
+SHADOW_VIEWS = ("cascades", "shadowatlas")
 
 _RENDERERS: dict = {}
 
@@ -43,11 +45,17 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
            depth:       PNG log-scaled distance; NPY/EXR (channel Z) view depth along −Z in metres (H, W),
                         inf = background
            lightbuffer: PNG tone-mapped light rgb; NPY/EXR the light buffer (H, W, 4) with exposure divided out
+           cascades:    PNG the image tinted by the cascade each pixel's shadow lookup selects; NPY/EXR the
+                        cascade index (H, W), −1 outside every cascade
+           shadowatlas: PNG the shadow-map cache after the frame, tiles outlined by kind (at most 2048²);
+                        NPY/EXR the atlas as stored (S, S): near / distance, 0 = empty
     Nothing is written if anything fails.
     """
     if view not in VIEWS:
         raise ParameterError(f"output view must be one of {', '.join(VIEWS)}, got {view!r}")
     path = check_output_path(path)
+    if view in SHADOW_VIEWS:
+        return _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa)
     suffix = path.suffix.lower()
     data_file = suffix in (".npy", ".exr")
     colour_data = {".npy": "hdr", ".exr": "exposed"}.get(suffix, "color")
@@ -72,6 +80,23 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
             img = hdr_to_png(a[..., :3] * result.exposure)
         write_png(path, img)
     return result
+
+
+def _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa):
+    from .passes.shadows.debug import render_debug_view
+    from .renderers import RenderResult
+
+    r = get_renderer(renderer, adapter, msaa)
+    out = render_debug_view(r, scene, size, view)
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        write_npy(path, out["data"])
+    elif suffix == ".exr":
+        write_exr(path, out["data"], "Z" if view == "shadowatlas" else "Y")
+    else:
+        write_png(path, out["image"])
+    h, w = out["image"].shape[:2]
+    return RenderResult((w, h), r.data.exposure, {view: out["data"]}, out["stats"])
 
 
 def with_camera(scene, model: str | None = None, models: dict | None = None, **settings):

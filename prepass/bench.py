@@ -485,6 +485,23 @@ def make_renderer(name: str, gpu):
     return create_renderer(name, gpu=gpu, **kw)
 
 
+def _shadow_stats(stats_list) -> dict | None:
+    """The shadow cache's work over the timed frames (stats["shadows"]): updates (maps drawn:
+    cascades + atlas tiles), reuses and evictions summed over the frames, and the last frame's
+    lights with shadow tiles, tiles allocated and atlas occupancy. None without shadow passes."""
+    per = [s.get("shadows") for s in stats_list]
+    if not per or any(p is None for p in per):
+        return None
+    out = {k: int(sum(p.get(k, 0) for p in per)) for k in
+           ("cascade_updates", "cascade_reuses", "tile_updates", "tile_reuses", "evictions")}
+    out["updates"] = out["cascade_updates"] + out["tile_updates"]
+    out["reuses"] = out["cascade_reuses"] + out["tile_reuses"]
+    last = per[-1]
+    out.update(lights=int(last.get("lights", 0)), tiles=int(last.get("tiles", 0)),
+               atlas_used=float(last.get("atlas_used", 0.0)), frames=len(per))
+    return out
+
+
 def _median_gpu_ms(stats_list) -> dict | None:
     per = [s.get("gpu_ms") for s in stats_list]
     if not per or any(not p for p in per):
@@ -583,6 +600,7 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
                 "passes": stats[-1].get("passes"),
                 "objects": int(sc.object_count),
                 "lights": dict(sc.lights.counts),
+                "shadows": _shadow_stats(stats),
                 "error": None,
             }
             if move and stage_ms:
@@ -655,6 +673,16 @@ def format_table(records: list[dict]) -> str:
                 g = (r.get("extra") or {}).get("gpu_ms")
                 body = ", ".join(f"{k} {v:.2f}" for k, v in g.items()) if g else "n/a (adapter has no timestamp-query)"
                 lines.append(f"  {r['scene']} {r['renderer']} n={r['n']}: {body}")
+    shadowed = [r for r in own if ((r.get("extra") or {}).get("shadows") or {}).get("updates", 0)
+                + ((r.get("extra") or {}).get("shadows") or {}).get("reuses", 0) > 0]
+    if shadowed:
+        lines.append("")
+        lines.append("shadow maps over the timed frames (updates: maps drawn; reuses: maps used as cached):")
+        for r in shadowed:
+            sh = r["extra"]["shadows"]
+            lines.append(f"  {r['scene']} {r['renderer']} n={r['n']}: {sh['updates']} updates ({sh['cascade_updates']} "
+                         f"cascades, {sh['tile_updates']} tiles), {sh['reuses']} reuses, {sh['evictions']} evictions; "
+                         f"{sh['lights']} lights in {sh['tiles']} tiles, atlas {sh['atlas_used']:.0%} used")
     moving = [r for r in own if (r.get("extra") or {}).get("scene_cpu_ms")]
     if moving:
         lines.append("")

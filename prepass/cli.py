@@ -77,8 +77,10 @@ def main():
               help="Overrides the scene's [render] renderer (default lightprepass).")
 @click.option("--msaa", type=click.Choice(["1", "4"]), default="1", show_default=True,
               help="Samples per pixel (lightprepass: multisampled material pass; forward; not deferred).")
-@click.option("--output", "view", type=click.Choice(["color", "normals", "depth", "lightbuffer"]), default="color",
-              show_default=True, help="The final image or a viewable intermediate buffer.")
+@click.option("--output", "view", type=click.Choice(["color", "normals", "depth", "lightbuffer", "cascades",
+                                                    "shadowatlas"]), default="color",
+              show_default=True, help="The final image, a viewable intermediate buffer, or a shadow debug view "
+                                      "(cascades: the cascade each pixel uses; shadowatlas: the shadow-map cache).")
 @click.option("--camera-model", "camera_model", default=None,
               help="A camera model (see `prepass cameras`): makes the camera physical with the model's settings.")
 @click.option("--aperture", default=None, help="f-number, 0.5–64 (e.g. 2.8). Makes the camera physical.")

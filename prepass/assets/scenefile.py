@@ -32,6 +32,31 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         Exposure value at ISO 100, in [-10, 30]; the image is scaled by
         ``1 / (1.2 · 2^ev100)`` before tone mapping. Default ``0``.
 
+    Shadows (docs/shadows.md; they apply to lights with ``shadows = true``):
+
+    ``shadows = true``
+        false: no shadow maps at all (every light unshadowed).
+    ``shadow_atlas = 4096``
+        Side in texels of the shadow-map cache of point and spot lights, a
+        power of two in 256..16384 (and within the device's limit). Default:
+        4096, or the device's largest 2D texture if smaller.
+    ``shadow_budget = 0``
+        Atlas tiles drawn per frame at most, an integer ≥ 0; 0: no limit.
+    ``shadow_pcf = 1``
+        Filter radius r of every shadow lookup, an integer in 0..3: the lit
+        fraction over (2r + 1)² texels.
+    ``cascades = 4``
+        Cascades per directional light, an integer in 1..4.
+    ``cascade_resolution = 2048``
+        Texels per side of each cascade, an integer in 64..8192.
+    ``cascade_lambda = 0.75``
+        The split scheme, in [0, 1]: 0 uniform, 1 logarithmic.
+    ``shadow_distance = 50``
+        Metres from the camera that the cascades cover, > 0.
+    ``cascade_blend = 0.1``
+        Outer fraction of each cascade blended into the next, in [0, 0.5]
+        (0: no blending).
+
 ``[camera]`` (optional table; a perspective camera)
     ``position = [x, y, z]``
         Eye position in metres. Default ``[0, 2, 8]``.
@@ -127,6 +152,12 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         ``spot`` only: half-angles of the cone in degrees from its axis, full
         intensity inside ``inner``, smooth falloff to zero at ``outer``;
         ``0 ≤ inner < outer ≤ 89``. Defaults ``20`` and ``30``.
+    ``shadows = false``
+        true: the light casts shadows (directional: cascaded shadow maps, the
+        first four such lights; point and spot: tiles of the shadow atlas).
+    ``shadow_kind = "cube"``
+        ``point`` only: ``"cube"`` (a cube map, six atlas tiles) or
+        ``"paraboloid"`` (a dual-paraboloid map, two tiles).
     A key that exists but not for the light's type (``range`` on a
     directional light, ``direction`` on a point light, …) is an error.
 
@@ -241,7 +272,8 @@ LIGHT_TYPES = ("directional", "point", "spot")
 SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 
 _TOP_KEYS = ("render", "camera", "camera_model", "light", "object")
-_RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100")
+_RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100", "shadows", "shadow_atlas", "shadow_budget",
+                "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance", "cascade_blend")
 _CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near", "model", "aperture", "shutter", "iso", "sensor_mm",
                 "focal_length_mm", "focus_distance", "exposure_compensation", "white_balance_k", "tint",
                 "frame_rate", "auto_exposure", "adaptation_speed")
@@ -252,9 +284,10 @@ _MODEL_KEYS = ("base", "description", "sensor_mm", "focal_length_mm", "aperture"
                "bloom", "vignette", "grain", "saturation", "contrast")
 _MATERIAL_KEYS = ("albedo", "specular", "power")
 _LIGHT_KEYS = {
-    "directional": ("type", "color", "intensity", "direction"),
-    "point": ("type", "color", "intensity", "position", "range"),
-    "spot": ("type", "color", "intensity", "direction", "position", "range", "inner_angle_deg", "outer_angle_deg"),
+    "directional": ("type", "color", "intensity", "direction", "shadows"),
+    "point": ("type", "color", "intensity", "position", "range", "shadows", "shadow_kind"),
+    "spot": ("type", "color", "intensity", "direction", "position", "range", "inner_angle_deg", "outer_angle_deg",
+             "shadows"),
 }
 _OBJECT_COMMON = ("shape", "position", "rotation_deg", "scale", "material")
 _SHAPE_KEYS = {
@@ -654,6 +687,7 @@ class _Builder:
         except ParameterError as e:
             self.attribute(e, ("render",), _RENDER_KEYS)
         self.add_lights(scene, lights)
+        scene.lights.shadow_options = self.shadow_options(data.get("render", {}))
         meshes: dict = {}
         for spec in objects:
             self.add_object(scene, spec, meshes)
@@ -681,6 +715,37 @@ class _Builder:
         if "ev100" in t:
             kw["ev100"] = self.number(t["ev100"], kp + ("ev100",), *EV100_RANGE)
         return size, renderer, kw
+
+    def shadow_options(self, t) -> dict:
+        """The [render] shadow keys as overrides of the shadow passes' options (LightSet.shadow_options)."""
+        kp = ("render",)
+        out: dict = {"csm": {}, "shadow_atlas": {}}
+        if "shadows" in t:
+            if not isinstance(t["shadows"], bool):
+                self.fail(kp + ("shadows",), f"must be true or false, got {_kind(t['shadows'])} {_show(t['shadows'])}")
+            out["csm"]["enabled"] = out["shadow_atlas"]["enabled"] = t["shadows"]
+        if "shadow_atlas" in t:
+            v = self.integer(t["shadow_atlas"], kp + ("shadow_atlas",), 256, 16384)
+            if v & (v - 1):
+                self.fail(kp + ("shadow_atlas",), f"must be a power of two, got {v}")
+            out["shadow_atlas"]["atlas_size"] = v
+        if "shadow_budget" in t:
+            out["shadow_atlas"]["update_budget"] = self.integer(t["shadow_budget"], kp + ("shadow_budget",), 0, 1 << 20)
+        if "shadow_pcf" in t:
+            out["csm"]["pcf_radius"] = out["shadow_atlas"]["pcf_radius"] = self.integer(
+                t["shadow_pcf"], kp + ("shadow_pcf",), 0, 3)
+        if "cascades" in t:
+            out["csm"]["cascades"] = self.integer(t["cascades"], kp + ("cascades",), 1, 4)
+        if "cascade_resolution" in t:
+            out["csm"]["resolution"] = self.integer(t["cascade_resolution"], kp + ("cascade_resolution",), 64, 8192)
+        if "cascade_lambda" in t:
+            out["csm"]["cascade_lambda"] = self.number(t["cascade_lambda"], kp + ("cascade_lambda",), 0.0, 1.0)
+        if "shadow_distance" in t:
+            out["csm"]["max_distance"] = self.number(t["shadow_distance"], kp + ("shadow_distance",), 0.0,
+                                                     lo_open=True)
+        if "cascade_blend" in t:
+            out["csm"]["blend"] = self.number(t["cascade_blend"], kp + ("cascade_blend",), 0.0, 0.5)
+        return {k: v for k, v in out.items() if v}
 
     def camera(self, t, models: dict | None = None) -> Camera:
         from ..scene.camera import CAMERA_MODELS, PhysicalCamera
@@ -792,6 +857,15 @@ class _Builder:
                 self.fail(kp + (blame,), f"spot angles need inner_angle_deg < outer_angle_deg, "
                                          f"got inner {inner:g} and outer {outer:g}")
             kw["inner_angle_deg"], kw["outer_angle_deg"] = inner, outer
+        if "shadows" in t:
+            if not isinstance(t["shadows"], bool):
+                self.fail(kp + ("shadows",), f"must be true or false, got {_kind(t['shadows'])} {_show(t['shadows'])}")
+        kw["shadows"] = bool(t.get("shadows", False))
+        if ltype == "point":
+            from ..scene.lights import SHADOW_KINDS
+
+            kw["shadow_kind"] = (self.choice(t["shadow_kind"], kp + ("shadow_kind",), SHADOW_KINDS, "shadow kind")
+                                 if "shadow_kind" in t else "cube")
         return ltype, kp, kw
 
     def object(self, t: dict, kp: tuple) -> dict:
@@ -880,7 +954,9 @@ class _Builder:
             group = [(kp, kw) for lt, kp, kw in lights if lt == ltype]
             if not group:
                 continue
-            cols = {k: np.array([kw[k] for _, kw in group], dtype=np.float64) for k in group[0][1]}
+            cols = {k: np.array([kw[k] for _, kw in group],
+                                dtype={"shadows": bool, "shadow_kind": object}.get(k, np.float64))
+                    for k in group[0][1]}
             try:
                 getattr(scene.lights, adder)(**cols)
             except ParameterError as bulk_error:

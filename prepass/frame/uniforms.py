@@ -151,12 +151,18 @@ def pack_instances(world, albedo, specular, power, out: np.ndarray | None = None
     return o
 
 
-def pack_lights(group: dict, kind: str, view: np.ndarray, exposure: float) -> np.ndarray:
-    """(N, 12) float32 rows matching ``struct Light`` in passes/light_common.wgsl, view space."""
+def pack_lights(group: dict, kind: str, view: np.ndarray, exposure: float, order=None) -> np.ndarray:
+    """(N, 12) float32 rows matching ``struct Light`` in lib/lights.wgsl, view space.
+
+    ``order``: optional light indices, the packed order (the renderers pack the lights with
+    shadows first, so one instanced draw covers them: see renderers/scene_data.py)."""
     n = len(group["intensity"])
     out = np.zeros((n, LIGHT_FLOATS), np.float32)
     if n == 0:
         return out
+    if order is not None:
+        keys = ("position", "range", "direction", "color", "intensity", "cos_outer", "cos_inner")
+        group = {k: np.asarray(group[k])[order] for k in keys if k in group}
     r3 = view[:3, :3]
     if "position" in group:
         out[:, 0:3] = group["position"] @ r3.T + view[:3, 3]

@@ -6,6 +6,10 @@ reading all lights from the per-type storage buffers with the counts in a
 uniform: no fixed light count, no recompilation when the count changes. This
 is the ground truth the other renderers are measured against. With MSAA the
 depth and colour are multisampled and resolved into ``forward.hdr``.
+
+Shadows: group 3 holds the shadow maps (passes/shadow_lookup.wgsl; 1×1
+dummies without shadows); the light-count uniform's second row says how many
+lights of each type (packed first) have maps this frame.
 """
 
 from __future__ import annotations
@@ -27,6 +31,14 @@ def forward_lights_layout(gpu):
                              [storage_entry(0, f), storage_entry(1, f), storage_entry(2, f), uniform_entry(3, f)])
 
 
+def forward_layouts(gpu) -> list:
+    """The forward pipeline's groups: mesh/view, texture set, lights, shadows."""
+    from .shadows.resources import shadow_bind_group_layout
+
+    return [mesh_bind_group_layout(gpu, "mesh-view-instances"), texture_set_layout(gpu), forward_lights_layout(gpu),
+            shadow_bind_group_layout(gpu)]
+
+
 class ForwardPass(RenderPass):
     name = "forward"
     shader = MATERIAL_SHADER
@@ -43,10 +55,10 @@ class ForwardPass(RenderPass):
 
     def execute(self, ctx, encoder) -> None:
         gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
-        bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
-        lights_bgl = forward_lights_layout(gpu)
+        layouts = forward_layouts(gpu)
+        bgl, lights_bgl, shadow_bgl = layouts[0], layouts[2], layouts[3]
         pipes = material_pipelines(
-            gpu, "forward", pipeline_layout(gpu, "forward", [bgl, texture_set_layout(gpu), lights_bgl]),
+            gpu, "forward", pipeline_layout(gpu, "forward", layouts),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)], depth=DEPTH_EQUAL,
             samples=s, fs="fs_forward",
         )
@@ -64,5 +76,6 @@ class ForwardPass(RenderPass):
         if data.instance_count:
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
             rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
+            rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
             draw_meshes(rp, data, ctx, pipelines=pipes)
         rp.end()

@@ -11,6 +11,13 @@ LightAccumulationPass writes the Light Pre-Pass light buffer (two G-buffer
 reads per light pixel: depth, normals). DeferredShadePass evaluates the full
 material per light from the fat G-buffer (four reads: depth, normals, albedo,
 specular) into the HDR target, after an ambient/composition draw.
+
+Shadows: the lights of a type that have shadow maps this frame are packed first
+(``data.shadowed_counts``); they are drawn with one instanced draw of the
+``fs_KIND_shadowed`` entry point, whose pipeline adds the shadow bindings
+(group 3, passes/shadow_lookup.wgsl) and scales each light's E by its lit
+fraction; the others with the plain pipeline, first instance after them. A frame
+without shadowed lights draws exactly what it drew before.
 """
 
 from __future__ import annotations
@@ -35,6 +42,7 @@ class LightOptions:
     point: bool = True  # draw point lights
     spot: bool = True  # draw spot lights
     volumes: bool = True  # False: point/spot lights draw full-screen triangles (reference mode; same result)
+    shadow_maps: bool = True  # read the shadow maps of lights that have them (False: every light unshadowed)
 
 
 def light_bind_group_layout(gpu, extra_textures: int = 0):
@@ -52,16 +60,23 @@ class _ScreenSpaceLights(RenderPass):
     target = ""  # the HDR target lights add into
     gbuffer_extra: tuple = ()  # G-buffer textures beyond depth and normals
 
-    def _pipeline(self, gpu, kind: str, bgl, fullscreen: bool):
-        layout = pipeline_layout(gpu, self.name, [bgl])
+    def _pipeline(self, gpu, kind: str, bgl, fullscreen: bool, shadowed: bool = False):
+        if shadowed:
+            from .shadows.resources import empty_bind_group_layout, shadow_bind_group_layout
+
+            empty = empty_bind_group_layout(gpu)
+            layout = pipeline_layout(gpu, f"{self.name}-shadowed", [bgl, empty, empty, shadow_bind_group_layout(gpu)])
+        else:
+            layout = pipeline_layout(gpu, self.name, [bgl])
         fmt = self.writes[0].format
+        fs = f"fs_{kind}_shadowed" if shadowed else f"fs_{kind}"
         if fullscreen:
             return render_pipeline(gpu, f"{self.name}-{kind}-fullscreen", self.shader, layout,
                                    targets=[(fmt, ADDITIVE)], cull="none", depth=FULLSCREEN_TEST,
-                                   vs="vs_fullscreen", fs=f"fs_{kind}")
+                                   vs="vs_fullscreen", fs=fs)
         return render_pipeline(gpu, f"{self.name}-{kind}", self.shader, layout,
                                vertex_buffers=[POSITION_VERTEX_LAYOUT], targets=[(fmt, ADDITIVE)], cull="front",
-                               depth=VOLUME_TEST, vs=f"vs_{kind}", fs=f"fs_{kind}")
+                               depth=VOLUME_TEST, vs=f"vs_{kind}", fs=fs)
 
     def _bind_group(self, ctx, bgl, kind):
         return ctx.data.light_bind_group(bgl, kind, ctx.view("geometry.depth"), ctx.view("geometry.normals"),
@@ -69,20 +84,34 @@ class _ScreenSpaceLights(RenderPass):
 
     def _draw_lights(self, ctx, rp, bgl) -> None:
         gpu, data, opt = ctx.gpu, ctx.data, self.options
+        shadow_group = None
         for kind in KINDS:
             n = data.light_counts[kind]
             if n == 0 or not getattr(opt, kind):
                 continue
+            n_shadowed = min(getattr(data, "shadowed_counts", {}).get(kind, 0), n) if opt.shadow_maps else 0
             fullscreen = kind == "directional" or not opt.volumes
-            rp.set_pipeline(self._pipeline(gpu, kind, bgl, fullscreen))
             rp.set_bind_group(0, self._bind_group(ctx, bgl, kind))
             if fullscreen:
-                rp.draw(3, n, 0, 0)
+                count = 3
             else:
                 vb, count = data.volume(kind)
                 rp.set_vertex_buffer(0, vb)
-                rp.draw(count, n, 0, 0)
-            ctx.draw()
+            if n_shadowed:  # instances [0, n_shadowed): with their shadow maps
+                if shadow_group is None:
+                    res = data.shadow_resources()
+                    empty = res.empty_bind_group()
+                    rp.set_bind_group(1, empty)
+                    rp.set_bind_group(2, empty)
+                    shadow_group = res.bind_group()
+                    rp.set_bind_group(3, shadow_group)
+                rp.set_pipeline(self._pipeline(gpu, kind, bgl, fullscreen, shadowed=True))
+                rp.draw(count, n_shadowed, 0, 0)
+                ctx.draw()
+            if n > n_shadowed:
+                rp.set_pipeline(self._pipeline(gpu, kind, bgl, fullscreen))
+                rp.draw(count, n - n_shadowed, 0, n_shadowed)
+                ctx.draw()
 
     def _begin(self, ctx, encoder, clear):
         return ctx.begin_render_pass(

@@ -1,5 +1,5 @@
-"""Classic deferred shading: a fat G-buffer (depth, normal+power, albedo, specular), the same
-instanced light volumes evaluating the whole material into an HDR target, then output.
+"""Classic deferred shading: shadow maps, a fat G-buffer (depth, normal+power, albedo, specular), the
+same instanced light volumes evaluating the whole material into an HDR target, then output.
 
 No MSAA: a multisampled G-buffer would store every attribute per sample (4× the G-buffer
 memory and bandwidth) and shade lights per sample at edges; see docs/renderers.md.
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from ..passes import DeferredShadePass, GBufferPass
 from ..passes.postfx import output_chain
+from ..passes.shadows import shadow_passes
 from .base import Renderer
 
 
@@ -22,4 +23,4 @@ class DeferredRenderer(Renderer):
     }
 
     def build_passes(self) -> list:
-        return [GBufferPass(), DeferredShadePass(), *output_chain("deferred.hdr")]
+        return [*shadow_passes(), GBufferPass(), DeferredShadePass(), *output_chain("deferred.hdr")]

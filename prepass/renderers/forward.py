@@ -1,9 +1,11 @@
-"""The forward renderer (the ground truth): a depth pre-pass, then every material loops over every light."""
+"""The forward renderer (the ground truth): shadow maps, a depth pre-pass, then every material loops over every
+light (each scaled by its shadow, the same lookup as the other renderers')."""
 
 from __future__ import annotations
 
 from ..passes import ForwardPass
 from ..passes.postfx import output_chain
+from ..passes.shadows import shadow_passes
 from .base import Renderer
 
 
@@ -17,4 +19,4 @@ class ForwardRenderer(Renderer):
     }
 
     def build_passes(self) -> list:
-        return [ForwardPass(), *output_chain("forward.hdr")]
+        return [*shadow_passes(), ForwardPass(), *output_chain("forward.hdr")]

@@ -1,9 +1,10 @@
-"""The Light Pre-Pass renderer (the default): geometry → light accumulation → material → output."""
+"""The Light Pre-Pass renderer (the default): shadow maps → geometry → light accumulation → material → output."""
 
 from __future__ import annotations
 
 from ..passes import GeometryPass, LightAccumulationPass, MaterialPass
 from ..passes.postfx import output_chain
+from ..passes.shadows import shadow_passes
 from .base import Renderer
 
 
@@ -19,4 +20,4 @@ class LightPrePassRenderer(Renderer):
     }
 
     def build_passes(self) -> list:
-        return [GeometryPass(), LightAccumulationPass(), MaterialPass(), *output_chain("material.hdr")]
+        return [*shadow_passes(), GeometryPass(), LightAccumulationPass(), MaterialPass(), *output_chain("material.hdr")]

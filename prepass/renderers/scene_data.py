@@ -230,9 +230,10 @@ class SceneData:
             self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
 
     # -- shadows -------------------------------------------------------------------------------------
-    def shadow_resources(self):
-        """The renderer's persistent shadow textures and buffers (created on first use)."""
-        if self._shadows is None:
+    def shadow_resources(self, create: bool = True):
+        """The renderer's persistent shadow textures and buffers (created on first use; with
+        ``create=False``, None until something needed them)."""
+        if self._shadows is None and create:
             from ..passes.shadows.resources import ShadowResources
 
             self._shadows = ShadowResources(self.gpu)

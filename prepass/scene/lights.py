@@ -9,6 +9,13 @@ renderer):
     point:  Att(d) = clamp(1 − (d/range)⁴, 0, 1)² / max(d², 1e−4)
     spot:   point Att × smoothstep(cos outer, cos inner, cos angle-to-axis)
 
+Shadows (DESIGN §5, prepass/passes/shadows/): every light has a ``shadows``
+flag (a bool column); point lights also a ``shadow_kind`` column (0 = cube map,
+1 = dual-paraboloid map; ``shadow_kind="cube"|"paraboloid"`` when adding).
+``shadow_options`` holds per-scene overrides of the shadow passes' options,
+``{pass name: {option: value}}`` (e.g. ``{"csm": {"cascades": 3},
+"shadow_atlas": {"atlas_size": 2048}}``; scene files set it from ``[render]``).
+
 Adding lights is construction-time work; per frame the renderer packs each
 array into one storage buffer with a single vectorised expression.
 """
@@ -20,6 +27,8 @@ import numpy as np
 from ..errors import ParameterError
 
 MAX_SPOT_OUTER_DEG = 89.0  # spot volumes are cones; wider cones should be point lights
+#: point-light shadow kinds, by the index stored in ``point["shadow_kind"]``
+SHADOW_KINDS = ("cube", "paraboloid")
 
 
 def _rows(value, n_cols: int, name: str, count: int | None = None) -> np.ndarray:
@@ -55,12 +64,15 @@ class LightSet:
             "direction": np.zeros((0, 3)),
             "color": np.zeros((0, 3)),
             "intensity": np.zeros(0),
+            "shadows": np.zeros(0, bool),
         }
         self.point = {
             "position": np.zeros((0, 3)),
             "color": np.zeros((0, 3)),
             "intensity": np.zeros(0),
             "range": np.zeros(0),
+            "shadows": np.zeros(0, bool),
+            "shadow_kind": np.zeros(0, np.int8),
         }
         self.spot = {
             "position": np.zeros((0, 3)),
@@ -70,7 +82,9 @@ class LightSet:
             "range": np.zeros(0),
             "cos_inner": np.zeros(0),
             "cos_outer": np.zeros(0),
+            "shadows": np.zeros(0, bool),
         }
+        self.shadow_options: dict = {}
 
     # -- counts ---------------------------------------------------------------
     @property
@@ -90,16 +104,21 @@ class LightSet:
         for k, v in cols.items():
             group[k] = np.concatenate([group[k], v.reshape(group[k].shape[:0] + (-1,) + group[k].shape[1:])])
 
-    def add_directional(self, direction, color=(1, 1, 1), intensity=1.0) -> None:
+    def add_directional(self, direction, color=(1, 1, 1), intensity=1.0, shadows=False) -> None:
+        """Directional lights (``intensity`` in lux); ``shadows``: cascaded shadow maps (the first
+        four directional lights with shadows get them)."""
         d = _unit(_rows(direction, 3, "direction"), "direction")
         n = len(d)
         c = _rows(color, 3, "color", n)
         i = _rows(intensity, 1, "intensity", n)[:, 0]
         _check_nonneg(c, "color")
         _check_nonneg(i, "intensity")
-        self._append(self.directional, direction=d, color=c, intensity=i)
+        self._append(self.directional, direction=d, color=c, intensity=i, shadows=_flags(shadows, n))
 
-    def add_points(self, position, color=(1, 1, 1), intensity=1.0, range=10.0) -> None:
+    def add_points(self, position, color=(1, 1, 1), intensity=1.0, range=10.0, shadows=False,
+                   shadow_kind="cube") -> None:
+        """Point lights (candela, range in metres); ``shadows`` per light (bool or sequence), with
+        ``shadow_kind`` "cube" (six atlas tiles) or "paraboloid" (two), one or per light."""
         p = _rows(position, 3, "position")
         n = len(p)
         c = _rows(color, 3, "color", n)
@@ -109,11 +128,12 @@ class LightSet:
         _check_nonneg(i, "intensity")
         if (r <= 0).any():
             raise ParameterError("light range must be > 0")
-        self._append(self.point, position=p, color=c, intensity=i, range=r)
+        self._append(self.point, position=p, color=c, intensity=i, range=r, shadows=_flags(shadows, n),
+                     shadow_kind=_shadow_kinds(shadow_kind, n))
 
     def add_spots(
         self, position, direction, color=(1, 1, 1), intensity=1.0, range=10.0,
-        inner_angle_deg=20.0, outer_angle_deg=30.0,
+        inner_angle_deg=20.0, outer_angle_deg=30.0, shadows=False,
     ) -> None:
         p = _rows(position, 3, "position")
         n = len(p)
@@ -133,8 +153,51 @@ class LightSet:
             raise ParameterError("spot inner_angle_deg must be in [0, outer_angle_deg)")
         self._append(
             self.spot, position=p, direction=d, color=c, intensity=i, range=r,
-            cos_inner=np.cos(np.radians(inner)), cos_outer=np.cos(np.radians(outer)),
+            cos_inner=np.cos(np.radians(inner)), cos_outer=np.cos(np.radians(outer)), shadows=_flags(shadows, n),
         )
+
+    def set_shadows(self, kind: str, index, shadows=True, shadow_kind=None) -> None:
+        """Switch shadows of lights ``index`` of type ``kind`` on or off (and, for point lights,
+        set their ``shadow_kind``)."""
+        if kind not in ("directional", "point", "spot"):
+            raise ParameterError(f"light type must be directional, point or spot, got {kind!r}")
+        group = getattr(self, kind)
+        idx = np.atleast_1d(np.arange(len(group["intensity"]))[index])
+        group["shadows"][idx] = _flags(shadows, len(idx))
+        if shadow_kind is not None:
+            if kind != "point":
+                raise ParameterError("shadow_kind applies to point lights only")
+            group["shadow_kind"][idx] = _shadow_kinds(shadow_kind, len(idx))
+
+
+def _flags(value, n: int) -> np.ndarray:
+    a = np.asarray(value)
+    if a.dtype != bool and not (np.issubdtype(a.dtype, np.number) and np.isin(a, (0, 1)).all()):
+        raise ParameterError(f"light shadows must be true/false (one or per light), got {value!r}")
+    a = a.astype(bool).reshape(-1)
+    if len(a) == 1:
+        return np.repeat(a, n)
+    if len(a) != n:
+        raise ParameterError(f"light shadows has {len(a)} values, expected 1 or {n}")
+    return a
+
+
+def _shadow_kinds(value, n: int) -> np.ndarray:
+    vals = [value] if isinstance(value, (str, int, np.integer)) else list(np.asarray(value, object).reshape(-1))
+    out = []
+    for v in vals:
+        if isinstance(v, str) and v in SHADOW_KINDS:
+            out.append(SHADOW_KINDS.index(v))
+        elif isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 0 <= v < len(SHADOW_KINDS):
+            out.append(int(v))
+        else:
+            raise ParameterError(f"shadow_kind must be one of {', '.join(map(repr, SHADOW_KINDS))}, got {v!r}")
+    a = np.asarray(out, np.int8)
+    if len(a) == 1:
+        return np.repeat(a, n)
+    if len(a) != n:
+        raise ParameterError(f"shadow_kind has {len(a)} values, expected 1 or {n}")
+    return a
 
 
 def _check_nonneg(a, name):

@@ -364,22 +364,27 @@ def test_frame_validation_error_is_a_prepass_error():
 def _lpp_frame():
     from prepass.passes import GeometryPass, LightAccumulationPass, MaterialPass
     from prepass.passes.postfx import output_chain
+    from prepass.passes.shadows import shadow_passes
 
-    return Frame([GeometryPass(), LightAccumulationPass(), MaterialPass(), *output_chain("material.hdr")])
+    return Frame([*shadow_passes(), GeometryPass(), LightAccumulationPass(), MaterialPass(),
+                  *output_chain("material.hdr")])
 
 
 #: the PostFX chain every renderer ends with (prepass.passes.postfx.CHAIN); its effects are off without a
 #: physical camera, so they add no targets
 CHAIN = ["exposure", "dof", "motion_blur", "bloom", "tonemap"]
+#: the shadow passes every renderer starts with (prepass.passes.shadows); their maps are persistent
+#: textures, not frame targets
+SHADOWS = ["csm", "shadow_atlas"]
 
 
 #: renderer → (its passes, the targets its frame writes without MSAA); TARGETS holds every
 #: renderer's targets, so each frame uses a subset of it
 RENDERER_FRAMES = {
-    "lightprepass": (["geometry", "lights", "material", *CHAIN],
+    "lightprepass": ([*SHADOWS, "geometry", "lights", "material", *CHAIN],
                      {"geometry.depth", "geometry.normals", "lights.buffer", "material.hdr", "output.color"}),
-    "forward": (["forward", *CHAIN], {"forward.depth", "forward.hdr", "output.color"}),
-    "deferred": (["gbuffer", "shade", *CHAIN],
+    "forward": ([*SHADOWS, "forward", *CHAIN], {"forward.depth", "forward.hdr", "output.color"}),
+    "deferred": ([*SHADOWS, "gbuffer", "shade", *CHAIN],
                  {"geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular", "deferred.emissive",
                   "deferred.hdr", "output.color"}),
 }

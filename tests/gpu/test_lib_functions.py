@@ -81,6 +81,7 @@ def test_every_lib_function_is_tested():
 
     here = Path(__file__).read_text()
     here += "".join(p.read_text() for p in sorted(Path(__file__).parent.glob("test_postfx*.py")))  # PostFX lib tests
+    here += "".join(p.read_text() for p in sorted(Path(__file__).parent.glob("test_shadows*.py")))  # shadow lib tests
     names = {m for f in (SHADER_ROOT / "lib").glob("*.wgsl")
              for m in re.findall(r"^\s*fn\s+(\w+)\s*\(", f.read_text(), flags=re.M)}
     assert len(names) >= 26

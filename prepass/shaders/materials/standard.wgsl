@@ -5,7 +5,9 @@
 //   fs_lpp      Light Pre-Pass material pass: reads the light buffer at its pixel and resolves
 //               ambient·ao·albedo + albedo/π·L.rgb + specular·(n+8)/(8π)·L.a·chroma(L.rgb) + emissive;
 //   fs_forward  forward: loops over every light of every type (storage buffers, counts in a
-//               uniform — no fixed light count, no recompilation when the count changes);
+//               uniform — no fixed light count, no recompilation when the count changes); the
+//               first `shadowed` lights of each type (packed first) are scaled by their shadow
+//               (passes/shadow_lookup.wgsl, group 3), exactly as the light passes scale them;
 //   fs_gbuffer  classic deferred: writes the fat G-buffer (normal+power, albedo+ao, specular).
 // Radiance is pre-exposed (× exposure); emissive is already relative to the exposure.
 // Variant: TEXTURED (a define) — false for the untextured texture set, which then samples nothing.
@@ -16,6 +18,7 @@
 #include "lib/instance.wgsl"
 #include "lib/lights.wgsl"
 #include "lib/material.wgsl"
+#include "passes/shadow_lookup.wgsl"
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
@@ -44,6 +47,7 @@ struct LightCounts {
     point: u32,
     spot: u32,
     pad: u32,
+    shadowed: vec4u,  // how many of each type (packed first) have shadow maps this frame
 };
 @group(2) @binding(0) var<storage, read> directional_lights: array<Light>;
 @group(2) @binding(1) var<storage, read> point_lights: array<Light>;
@@ -141,6 +145,11 @@ fn fs_lpp(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
     return vec4f(radiance + s.emissive, 1.0);
 }
 
+// Whether a light's shadow can matter here (as passes/light_common.wgsl: E > 0 and N·L > 0).
+fn forward_shadow_needed(inc: Incident, n: vec3f) -> bool {
+    return max(inc.e.r, max(inc.e.g, inc.e.b)) > 0.0 && dot(n, inc.l) > 0.0;
+}
+
 @fragment
 fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
     let sf = surface(in, front);
@@ -150,15 +159,24 @@ fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
     let v = safe_normalize(-p, vec3f(0.0, 0.0, 1.0));
     var c = u_view.ambient.rgb * s.occlusion * s.albedo + s.emissive;
     for (var i = 0u; i < light_counts.directional; i++) {
-        let inc = incident_directional(directional_lights[i]);
+        var inc = incident_directional(directional_lights[i]);
+        if (i < light_counts.shadowed.x && forward_shadow_needed(inc, n)) {
+            inc.e *= shadow_directional(i, p, n, inc.l);
+        }
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }
     for (var i = 0u; i < light_counts.point; i++) {
-        let inc = incident_point(point_lights[i], p);
+        var inc = incident_point(point_lights[i], p);
+        if (i < light_counts.shadowed.y && forward_shadow_needed(inc, n)) {
+            inc.e *= shadow_point(i, p, n, inc.l);
+        }
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }
     for (var i = 0u; i < light_counts.spot; i++) {
-        let inc = incident_spot(spot_lights[i], p);
+        var inc = incident_spot(spot_lights[i], p);
+        if (i < light_counts.shadowed.z && forward_shadow_needed(inc, n)) {
+            inc.e *= shadow_spot(i, p, n, inc.l);
+        }
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }
     return vec4f(c, 1.0);

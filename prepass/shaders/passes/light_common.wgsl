@@ -10,11 +10,16 @@
 // side), which works with the camera inside or outside; pixels in front of the volume pass
 // too but receive exactly 0 (Att = 0 beyond the range).
 // Full-screen triangles sit at depth 0 (infinity) with test `less`: only covered pixels shade.
+//
+// Shadows: the `*_shadowed` fragment entry points of the including shaders scale E by the
+// light's lit fraction (shadow_KIND of passes/shadow_lookup.wgsl, group 3; their pipelines bind
+// empty groups 1 and 2); the plain entry points do not touch group 3.
 
 #include "lib/view.wgsl"
 #include "lib/normals.wgsl"
 #include "lib/lights.wgsl"
 #include "lib/fullscreen.wgsl"
+#include "passes/shadow_lookup.wgsl"
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(1) var<storage, read> lights: array<Light>;
@@ -77,4 +82,34 @@ fn vs_spot(@location(0) p: vec3f, @builtin(instance_index) ii: u32) -> LightVsOu
     let local = vec3f(p.xy * range * tan_outer, p.z * range);
     let view_pos = light.position_range.xyz + basis_from(light.direction_cos_outer.xyz) * local;
     return LightVsOut(u_view.proj * vec4f(view_pos, 1.0), ii);
+}
+
+// The incident light of each type with its shadow applied (E × lit fraction). The lookup is
+// skipped where the light adds nothing anyway (E = 0 beyond its range or cone, or N·L ≤ 0).
+fn shadow_needed(inc: Incident, s: Surface) -> bool {
+    return max(inc.e.r, max(inc.e.g, inc.e.b)) > 0.0 && dot(s.normal, inc.l) > 0.0;
+}
+
+fn incident_directional_shadowed(i: u32, s: Surface) -> Incident {
+    var inc = incident_directional(lights[i]);
+    if (shadow_needed(inc, s)) {
+        inc.e *= shadow_directional(i, s.position, s.normal, inc.l);
+    }
+    return inc;
+}
+
+fn incident_point_shadowed(i: u32, s: Surface) -> Incident {
+    var inc = incident_point(lights[i], s.position);
+    if (shadow_needed(inc, s)) {
+        inc.e *= shadow_point(i, s.position, s.normal, inc.l);
+    }
+    return inc;
+}
+
+fn incident_spot_shadowed(i: u32, s: Surface) -> Incident {
+    var inc = incident_spot(lights[i], s.position);
+    if (shadow_needed(inc, s)) {
+        inc.e *= shadow_spot(i, s.position, s.normal, inc.l);
+    }
+    return inc;
 }

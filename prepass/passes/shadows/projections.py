@@ -1,0 +1,199 @@
+"""Shadow-map projections in numpy: the matrices the shadow passes render with, the planes of
+each map's frustum (for the SpatialGraph), and numpy mirrors of the lookups of lib/shadows.wgsl
+(cube faces, paraboloid projection) for the tests.
+
+Every map stores "larger = nearer the light" (see lib/shadows.wgsl):
+
+* spot lights and cube faces: a reverse-Z perspective, depth = near / z (z the distance along the
+  map's axis); the field of view is widened so that a band of ``border`` texels lies outside the
+  cone (spot) or the 90° face (cube), where PCF taps may land without leaving the tile;
+* dual paraboloids: p = d.xy / (1 + d.z) for unit directions d of a hemisphere, the tile spanning
+  p ∈ [−s, s] with s = 1 / (1 − 2·border/size) (> 1: the rim has a band of ``border`` texels of the
+  other hemisphere), depth = near / distance;
+* cascades: orthographic boxes (see csm.py).
+
+All matrices are float64, column vectors (``M @ v``), world space; the passes multiply them by the
+inverse view matrix each frame so the shaders work in view space.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: cube faces (forward f, up u); right r = f × u. Index = lib/shadows.wgsl cube_face.
+CUBE_FACES = (
+    ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    ((-1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+    ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+)
+
+#: the axis of every point light's dual-paraboloid frame: hemisphere 0 looks up (+Y), 1 down
+PARABOLOID_AXIS = np.array([0.0, 1.0, 0.0])
+
+#: near plane of point/spot shadow maps as a fraction of the light's range
+NEAR_FRACTION = 0.01
+
+
+def face_basis(face: int) -> np.ndarray:
+    """(3, 3) rows r, u, f of cube face ``face``."""
+    f, u = (np.asarray(x) for x in CUBE_FACES[face])
+    return np.stack([np.cross(f, u), u, f])
+
+
+def border_scale(size: int, border: float) -> float:
+    """Factor widening a map whose edge must lie ``border`` texels outside its nominal coverage:
+    1 / (1 − 2·border/size)."""
+    return 1.0 / (1.0 - 2.0 * border / float(size))
+
+
+def camera_frame(position, rows) -> np.ndarray:
+    """World → frame matrix whose rows are the frame's x, y, z axes (origin at ``position``)."""
+    m = np.eye(4)
+    m[:3, :3] = rows
+    m[:3, 3] = -np.asarray(rows) @ np.asarray(position, np.float64)
+    return m
+
+
+def look_basis(forward) -> np.ndarray:
+    """Rows (right, up, −forward) of a right-handed camera looking along ``forward`` (up: +Y,
+    or +Z when forward is within 0.1° of ±Y)."""
+    f = np.asarray(forward, np.float64)
+    f = f / np.linalg.norm(f)
+    up = np.array([0.0, 1.0, 0.0]) if abs(f[1]) < 0.99999 else np.array([0.0, 0.0, 1.0])
+    r = np.cross(f, up)
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    return np.stack([r, u, -f])
+
+
+def perspective(tan_half: float, near: float) -> np.ndarray:
+    """Square reverse-Z infinite perspective: x/(z·tan), y/(z·tan), depth near/z (z = −z_view)."""
+    m = np.zeros((4, 4))
+    m[0, 0] = m[1, 1] = 1.0 / tan_half
+    m[2, 3] = near
+    m[3, 2] = -1.0
+    return m
+
+
+def spot_matrix(position, direction, outer_cos: float, light_range: float, size: int, border: float):
+    """(world → clip, tan of the half field of view, near) of a spot light's map."""
+    outer = np.arccos(np.clip(outer_cos, -1.0, 1.0))
+    tan_half = float(np.tan(min(outer, np.radians(85.0)))) * border_scale(size, border)
+    near = NEAR_FRACTION * float(light_range)
+    view = camera_frame(position, look_basis(direction))
+    return perspective(tan_half, near) @ view, tan_half, near
+
+
+def cube_face_matrix(position, face: int, light_range: float, size: int, border: float):
+    """(world → clip, tan half fov, near) of cube face ``face`` of a point light's map."""
+    b = face_basis(face)
+    rows = np.stack([b[0], b[1], -b[2]])  # camera x = r, y = u, looks down −z = f
+    tan_half = border_scale(size, border)
+    near = NEAR_FRACTION * float(light_range)
+    return perspective(tan_half, near) @ camera_frame(position, rows), tan_half, near
+
+
+def paraboloid_frame(position) -> np.ndarray:
+    """World → light frame of a point light's dual-paraboloid map: z along PARABOLOID_AXIS."""
+    z = PARABOLOID_AXIS
+    x = np.array([1.0, 0.0, 0.0])
+    y = np.cross(z, x)
+    return camera_frame(position, np.stack([x, y, z]))
+
+
+def paraboloid_scale(size: int, border: float) -> float:
+    return border_scale(size, border)
+
+
+def paraboloid_min_cos(scale: float) -> float:
+    """Cosine to the axis of the directions at the rim |p| = s of a paraboloid tile, minus a
+    margin: geometry below it is clipped when the hemisphere is drawn."""
+    return (1.0 - scale * scale) / (1.0 + scale * scale) - 0.05
+
+
+# -- frustum planes (rows nx, ny, nz, d; inside where n·x + d ≥ 0) -------------------------------------
+def _far_plane(position, axis, distance) -> np.ndarray:
+    a = np.asarray(axis, np.float64)
+    a = a / np.linalg.norm(a)
+    return np.r_[-a, distance + a @ np.asarray(position, np.float64)]
+
+
+def perspective_planes(matrix, position, axis, light_range) -> np.ndarray:
+    """(6, 4) planes of a spot/cube-face map: the four sides and near of ``matrix`` (a reverse-Z
+    infinite perspective has no far plane) plus a far plane at the light's range."""
+    from ...scene.spatial import frustum_planes
+
+    p = frustum_planes(matrix)
+    return np.vstack([p, _far_plane(position, axis, light_range)])[:6]
+
+
+def hemisphere_planes(position, axis_sign: float, light_range: float, min_cos: float) -> np.ndarray:
+    """(6, 4) planes bounding one hemisphere of a dual-paraboloid map: the hemisphere's plane
+    (moved by the rim margin) and the five faces of the box of the light's range on that side."""
+    c = np.asarray(position, np.float64)
+    a = PARABOLOID_AXIS * axis_sign
+    r = float(light_range)
+    planes = [np.r_[a, -a @ c + (-min_cos) * r]]  # a·(x − c) ≥ min_cos·r (min_cos < 0)
+    others = [np.array(v, np.float64) for v in np.eye(3) if abs(np.dot(v, a)) < 0.5]
+    for v in others:
+        planes.append(np.r_[v, -(v @ c) + r])
+        planes.append(np.r_[-v, (v @ c) + r])
+    planes.append(_far_plane(c, a, r))
+    return np.array(planes)
+
+
+def range_planes(position, light_range) -> np.ndarray:
+    """(6, 4) planes of the cube around a light's range sphere (a point light's whole map)."""
+    c = np.asarray(position, np.float64)
+    r = float(light_range)
+    out = []
+    for v in np.eye(3):
+        out.append(np.r_[v, -(v @ c) + r])
+        out.append(np.r_[-v, (v @ c) + r])
+    return np.array(out)
+
+
+def spheres_in_frusta(planes: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(T, M) bool: sphere m is not entirely outside any plane of frustum t — the test of
+    ``SpatialGraph.query_frustum`` (n·c + d + r ≥ 0 for every plane), for T frusta at once.
+    ``planes`` (T, P, 4) (pad with (0, 0, 0, 1) rows), ``centres`` (M, 3), ``radii`` (M,)."""
+    planes = np.asarray(planes, np.float64)
+    if planes.size == 0 or len(radii) == 0:
+        return np.zeros((planes.shape[0] if planes.ndim == 3 else 0, len(radii)), bool)
+    d = np.einsum("tpk,mk->tpm", planes[..., :3], np.asarray(centres, np.float64)) + planes[..., 3:4]
+    return (d + np.asarray(radii, np.float64)[None, None, :] >= 0.0).all(axis=1)
+
+
+# -- numpy mirrors of the WGSL lookups (tests) --------------------------------------------------------
+def cube_face_np(v: np.ndarray) -> np.ndarray:
+    """lib/shadows.wgsl cube_face for (…, 3) vectors."""
+    v = np.asarray(v, np.float64)
+    a = np.abs(v)
+    x_major = (a[..., 0] >= a[..., 1]) & (a[..., 0] >= a[..., 2])
+    y_major = ~x_major & (a[..., 1] >= a[..., 2])
+    face = np.where(x_major, np.where(v[..., 0] >= 0, 0, 1),
+                    np.where(y_major, np.where(v[..., 1] >= 0, 2, 3), np.where(v[..., 2] >= 0, 4, 5)))
+    return face.astype(np.int64)
+
+
+def cube_face_coords_np(v: np.ndarray, face) -> np.ndarray:
+    """(s, t, major) of v in the frame of its face (lib/shadows.wgsl cube_face_coords)."""
+    v = np.asarray(v, np.float64)
+    bases = np.stack([face_basis(f) for f in range(6)])  # (6, 3, 3)
+    return np.einsum("...ij,...j->...i", bases[np.asarray(face)], v)
+
+
+def paraboloid_project_np(d: np.ndarray, hemi) -> np.ndarray:
+    """(p.x, p.y, hemi·d.z) of unit directions d (lib/shadows.wgsl paraboloid_project)."""
+    d = np.asarray(d, np.float64)
+    c = np.asarray(hemi, np.float64) * d[..., 2]
+    return np.concatenate([d[..., :2] / np.maximum(1.0 + c, 1e-6)[..., None], c[..., None]], axis=-1)
+
+
+def paraboloid_direction_np(p: np.ndarray, hemi) -> np.ndarray:
+    p = np.asarray(p, np.float64)
+    q = (p * p).sum(-1)
+    return np.concatenate([2 * p, (np.asarray(hemi) * (1 - q))[..., None]], axis=-1) / (1 + q)[..., None]

@@ -1,0 +1,66 @@
+// passes/shadow_depth.wgsl — rendering shadow maps: cascades, atlas tiles (spot, cube faces,
+// dual-paraboloid hemispheres). Depth only, depth32float, "larger = nearer" (test `greater`,
+// cleared to 0); see lib/shadows.wgsl for what each map stores.
+//   vs_clear       one triangle at depth 0 over the viewport (clears a tile; test `always`)
+//   vs_depth       casters through a world → clip matrix (cascades: orthographic; spot and cube
+//                  faces: reverse-Z perspective, depth = near/z)
+//   vs_paraboloid  casters through the paraboloid projection of their vertices, with
+//   fs_paraboloid  the depth near/t evaluated per pixel: t is where the ray of this pixel's
+//                  paraboloid direction meets the triangle's plane (from the derivatives of the
+//                  interpolated light-frame position), exact for planar triangles however large —
+//                  only their edges are approximated by straight lines in paraboloid space.
+
+#include "lib/shadows.wgsl"
+#include "lib/fullscreen.wgsl"
+
+struct ShadowTileView {
+    matrix: mat4x4f,  // world → clip (cascade, spot, cube face); world → light frame (paraboloid)
+    params: vec4f,    // paraboloid: x hemisphere (±1), y scale s, z near (m), w lowest cosine drawn
+    viewport: vec4f,  // the tile in framebuffer pixels: x, y, width, height
+};
+
+@group(0) @binding(0) var<uniform> u_tile: ShadowTileView;  // one 256-byte slot per tile (dynamic offset)
+@group(0) @binding(1) var<storage, read> caster_world: array<mat4x4f>;  // every object's world matrix
+@group(0) @binding(2) var<storage, read> casters: array<u32>;  // object index per instance
+
+@vertex
+fn vs_clear(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
+    return fullscreen_position(vi, 0.0);
+}
+
+@vertex
+fn vs_depth(@location(0) p: vec3f, @builtin(instance_index) ii: u32) -> @builtin(position) vec4f {
+    return u_tile.matrix * (caster_world[casters[ii]] * vec4f(p, 1.0));
+}
+
+struct ParaboloidOut {
+    @builtin(position) clip: vec4f,
+    @location(0) v: vec3f,  // light-frame position (metres)
+};
+
+@vertex
+fn vs_paraboloid(@location(0) p: vec3f, @builtin(instance_index) ii: u32) -> ParaboloidOut {
+    let v = (u_tile.matrix * (caster_world[casters[ii]] * vec4f(p, 1.0))).xyz;
+    let d = v / max(length(v), 1e-6);
+    let q = paraboloid_project(d, u_tile.params.x);
+    let lo = u_tile.params.w;
+    // clip z ∈ [0, 1] exactly for directions whose cosine to the axis is ≥ lo (w = 1: affine)
+    return ParaboloidOut(vec4f(q.xy / u_tile.params.y, (q.z - lo) / (1.0 - lo), 1.0), v);
+}
+
+@fragment
+fn fs_paraboloid(in: ParaboloidOut) -> @builtin(frag_depth) f32 {
+    let plane = cross(dpdx(in.v), dpdy(in.v));
+    let vp = u_tile.viewport;
+    let ndc = vec2f((in.clip.x - vp.x) / vp.z * 2.0 - 1.0, 1.0 - (in.clip.y - vp.y) / vp.w * 2.0);
+    let dir = paraboloid_direction(ndc * u_tile.params.y, u_tile.params.x);
+    let denom = dot(dir, plane);
+    var t = length(in.v);
+    if (abs(denom) > 0.05 * length(plane)) {  // not edge-on: intersect the ray with the plane
+        let t_plane = dot(in.v, plane) / denom;
+        if (t_plane > 0.0) {
+            t = t_plane;
+        }
+    }
+    return clamp(u_tile.params.z / max(t, 1e-6), 0.0, 1.0);
+}

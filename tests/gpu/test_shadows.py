@@ -1,0 +1,286 @@
+"""Shadows against a numpy ray-cast, cascade stability and selection, renderer equality with shadows
+(DESIGN §5, §8).
+
+Classification: a pixel's GPU lit fraction is the light buffer with shadows over the light buffer
+without (one light, no ambient); shadowed where < ½. The oracle ray-casts the same analytic scene
+(tests/gpu/test_shadows_raycast.py). Compared: covered pixels whose depth matches the oracle's,
+facing the light (N·L > 0.15), receiving a non-negligible share of the light, inside the cascades
+(CSM), and farther than two shadow texels (of the map actually read, at that point) from a shadow
+edge.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from test_shadows_raycast import PRIMS, blocked, build_scene, camera_hits, edge_distance_ok  # noqa: E402
+
+from prepass.passes.shadows import select_cascade_np  # noqa: E402
+from prepass.renderers import create_renderer  # noqa: E402
+
+SIZE = (256, 192)
+DIRECTION = (0.35, -1.0, 0.55)
+SPOT = dict(position=(-1.0, 4.5, -2.5), direction=(0.2, -1.0, 0.6), intensity=150.0, range=14.0,
+            inner_angle_deg=35.0, outer_angle_deg=50.0)
+POINT = dict(position=(-0.2, 2.6, -0.9), intensity=30.0, range=12.0)
+#: map resolutions of the tests (small, so a texel is visible at this image size)
+CSM_OPTIONS = dict(resolution=1024, cascades=3, max_distance=20.0)
+ATLAS_OPTIONS = dict(atlas_size=2048)
+
+
+def add_light(scene, case: str):
+    if case == "csm":
+        scene.lights.add_directional(DIRECTION, intensity=5.0, shadows=True)
+        return ("directional", np.asarray(DIRECTION, np.float64))
+    if case == "spot":
+        scene.lights.add_spots(**SPOT, shadows=True)
+        return ("point", np.asarray(SPOT["position"], np.float64))
+    scene.lights.add_points(POINT["position"], intensity=POINT["intensity"], range=POINT["range"], shadows=True,
+                            shadow_kind=case)
+    return ("point", np.asarray(POINT["position"], np.float64))
+
+
+def make_renderer(gpu, name="lightprepass"):
+    r = create_renderer(name, gpu)
+    r.update("csm", **CSM_OPTIONS)
+    r.update("shadow_atlas", **ATLAS_OPTIONS)
+    return r
+
+
+def texel_sizes(renderer, case, points, view):
+    """The world size of one texel of the map the shader reads at each point (NaN: no map)."""
+    res = renderer.data.shadow_resources()
+    if case == "csm":
+        fits = res.cascade_fits
+        spheres = np.array([[*(view[:3, :3] @ f.sphere_world + view[:3, 3]), f.select_radius ** 2] for f in fits])
+        pv = points @ view[:3, :3].T + view[:3, 3]
+        idx = select_cascade_np(pv, spheres)
+        texel = np.array([f.texel for f in fits])[np.maximum(idx, 0)]
+        return np.where(idx >= 0, texel, np.nan)
+    kind = "spot" if case == "spot" else "point"
+    st = res.atlas_cache.lights[kind]
+    size, tan = float(st.size[0]), float(st.tan[0])
+    pos = np.asarray(SPOT["position"] if case == "spot" else POINT["position"])
+    v = points - pos
+    if case == "spot":
+        d = np.asarray(SPOT["direction"], np.float64)
+        return 2 * tan * (v @ (d / np.linalg.norm(d))) / size
+    if case == "cube":
+        return 2 * tan * np.abs(v).max(axis=1) / size
+    dist = np.linalg.norm(v, axis=1)
+    cos = np.abs(v[:, 1]) / np.maximum(dist, 1e-9)
+    return dist * (1 + cos) * 2 * tan / size
+
+
+def classification(gpu, case, tessellation=1, renderer=None):
+    """(agreement on the compared pixels, number compared, number of shadowed ones among them, details)."""
+    scene = build_scene(tessellation=tessellation)
+    light = add_light(scene, case)
+    r = renderer or make_renderer(gpu)
+    on = r.render(scene, SIZE, ("lightbuffer", "depth"))
+    r.update("lights", shadow_maps=False)
+    try:
+        off = r.render(scene, SIZE, ("lightbuffer",))
+    finally:
+        r.update("lights", shadow_maps=True)
+    lon = on["lightbuffer"][..., :3].sum(-1)
+    loff = off["lightbuffer"][..., :3].sum(-1)
+    p, n, which, depth = camera_hits(PRIMS, scene.camera, SIZE)
+    to_light = (-light[1] / np.linalg.norm(light[1]))[None, None] if light[0] == "directional" else light[1] - p
+    to_light = to_light / np.linalg.norm(to_light, axis=-1, keepdims=True)
+    n_dot_l = (n * to_light).sum(-1)
+    gdepth = on["depth"]
+    cand = ((which >= 0) & (gdepth > 0) & (np.abs(gdepth - depth) <= 1e-3 * np.maximum(depth, 1e-9))
+            & (n_dot_l > 0.15) & (loff > 0.02 * np.percentile(loff[loff > 0], 99)))
+    ys, xs = np.nonzero(cand)
+    pts, ex = p[ys, xs], which[ys, xs]
+    texel = texel_sizes(r, case, pts, scene.camera.view_matrix())
+    keep = np.isfinite(texel)
+    pts, ex, texel, ys, xs = pts[keep], ex[keep], texel[keep], ys[keep], xs[keep]
+    ref = blocked(PRIMS, pts, light, ex)
+    far = edge_distance_ok(PRIMS, pts, ex, light, texel, ref)
+    gpu_shadowed = (lon / np.maximum(loff, 1e-30))[ys, xs] < 0.5
+    agree = gpu_shadowed[far] == ref[far]
+    return float(agree.mean()), int(far.sum()), int(ref[far].sum()), dict(
+        candidates=len(pts), near_edge=int((~far).sum()), all_agree=float((gpu_shadowed == ref).mean()))
+
+
+@pytest.mark.parametrize("case", ["csm", "spot", "cube", "paraboloid"])
+def test_shadows_agree_with_a_ray_cast(gpu, case):
+    # dual-paraboloid maps bend straight edges: the boxes are tessellated 8 × 8 per face for them
+    agree, n, n_shadowed, info = classification(gpu, case, tessellation=8 if case == "paraboloid" else 1)
+    print(f"{case}: {agree:.4%} of {n} pixels agree ({n_shadowed} shadowed); near edges {info['near_edge']}, "
+          f"all candidates {info['all_agree']:.3%}")
+    assert n > 0.25 * SIZE[0] * SIZE[1] and n_shadowed > 0.03 * n
+    assert agree >= 0.99
+
+
+# -- cascades: stability and selection ----------------------------------------------------------------
+def _fits(renderer, scene, size=SIZE):
+    renderer.render(scene, size, ("color",))
+    res = renderer.data.shadow_resources()
+    return list(res.cascade_fits), res.read_cascades()
+
+
+def _grid_origin(fit):
+    """Light-frame x, y of the map corner at NDC (−1, +1), in texels (texel row 0, column 0)."""
+    inv = np.linalg.inv(fit.matrix)
+    corner = inv @ np.array([-1.0, 1.0, 0.5, 1.0])
+    return (fit.rotation @ (corner[:3] / corner[3]))[:2] / fit.texel
+
+
+def test_cascades_are_stable_under_camera_motion_and_rotation(gpu):
+    """Sub-texel camera moves and camera rotations leave every cascade's texel grid where it was:
+    the radius, texel size, light frame and depth range are identical, the grid origin moves by
+    whole texels only, and the maps are the same texels shifted by that whole number."""
+    from prepass.scene import Camera
+
+    r = make_renderer(gpu)
+    scene = build_scene()
+    add_light(scene, "csm")
+    base, maps0 = _fits(r, scene)
+    texel0 = min(f.texel for f in base)
+    cam = scene.camera
+    moves = {
+        "sub-texel": Camera(position=cam.position + np.array([0.37, -0.21, 0.13]) * texel0,
+                            target=cam.target + np.array([0.37, -0.21, 0.13]) * texel0, fov_deg=cam.fov_deg),
+        "several texels": Camera(position=cam.position + np.array([0.9, 0.0, -0.6]),
+                                 target=cam.target + np.array([0.9, 0.0, -0.6]), fov_deg=cam.fov_deg),
+        "rotated": Camera(position=cam.position, target=cam.target + np.array([1.2, -0.3, 0.4]), fov_deg=cam.fov_deg),
+    }
+    for what, camera in moves.items():
+        scene.camera = camera
+        fits, maps = _fits(r, scene)
+        for a, b in zip(base, fits):
+            assert (a.radius, a.half_width, a.texel, a.z_range) == (b.radius, b.half_width, b.texel, b.z_range), what
+            assert np.array_equal(a.rotation, b.rotation)
+            ga, gb = _grid_origin(a), _grid_origin(b)
+            shift = gb - ga
+            assert np.allclose(shift, np.round(shift), atol=1e-4), (what, shift)
+            assert np.array_equal(np.round(shift), b.grid - a.grid)
+            if what == "sub-texel":
+                assert np.array_equal(a.matrix, b.matrix) or np.abs(b.grid - a.grid).max() == 1
+            # the maps: texel (row, col) of b is texel (row − dy, col + dx)… of a, shifted by whole texels
+            dx, dy = (int(v) for v in (b.grid - a.grid))
+            res = maps.shape[1]
+            m0, m1 = maps0[a.layer], maps[b.layer]
+            # light-frame +x is +column, +y is −row
+            ra = slice(max(0, -dy), res + min(0, -dy)), slice(max(0, dx), res + min(0, dx))
+            rb = slice(max(0, dy), res + min(0, dy)), slice(max(0, -dx), res + min(0, -dx))
+            pa, pb = m0[ra], m1[rb]
+            assert pa.shape == pb.shape and pa.size > 0.25 * res * res, (what, dx, dy)
+            same = np.abs(pa - pb) <= 1e-6
+            print(f"{what} cascade {a.cascade}: shift ({dx}, {dy}) texels, {same.mean():.5%} of "
+                  f"{pa.size} overlapping texels equal")
+            assert same.mean() >= 0.999, (what, a.cascade, same.mean())
+    scene.camera = cam
+
+
+def test_cascade_selection_matches_numpy(gpu):
+    """The shader's selection (the `cascades` debug view: the same function the lookups use) equals
+    a numpy evaluation of the sphere tests on the positions rebuilt from the depth buffer."""
+    from prepass.passes.shadows.debug import render_cascades
+
+    from prepass.scene import Camera
+
+    r = make_renderer(gpu)
+    r.update("csm", cascades=4, max_distance=4.0, cascade_lambda=0.8)
+    # a low camera: the floor runs from 1 m in front of it to beyond the shadow distance
+    scene = build_scene(camera=Camera(position=(0.3, 0.9, 4.5), target=(0.0, -0.3, 0.0), fov_deg=60))
+    add_light(scene, "csm")
+    out = render_cascades(r, scene, SIZE)
+    depth = r.render(scene, SIZE, ("depth",))["depth"]
+    view = scene.camera.view_matrix()
+    proj = scene.camera.projection_matrix(SIZE[0] / SIZE[1])
+    w, h = SIZE
+    x, y = np.meshgrid((np.arange(w) + 0.5) / w, (np.arange(h) + 0.5) / h)
+    ndc = np.stack([x * 2 - 1, 1 - y * 2, np.maximum(depth, 1e-9), np.ones_like(x)], -1) @ np.linalg.inv(proj).T
+    pv = ndc[..., :3] / ndc[..., 3:4]
+    fits = r.data.shadow_resources().cascade_fits
+    spheres = np.array([[*(view[:3, :3] @ f.sphere_world + view[:3, 3]), f.select_radius ** 2] for f in fits])
+    want = np.where(depth > 0, select_cascade_np(pv, spheres), -1)
+    got = out["index"]
+    # float32 (GPU) vs float64 (numpy): pixels within 1e-5 of a sphere's surface may differ
+    d = np.sqrt(((pv[..., None, :] - spheres[:, :3]) ** 2).sum(-1)) - np.sqrt(spheres[:, 3])
+    borderline = (np.abs(d) < 1e-5 * np.sqrt(spheres[:, 3])).any(-1)
+    print("cascades used:", np.unique(got, return_counts=True), "borderline pixels:", int(borderline.sum()))
+    assert len(np.unique(want[want >= 0])) >= 3  # the view spans several cascades and the outside
+    assert (depth > 0).mean() > 0.5
+    assert (want == -1).sum() > (depth == 0).sum()  # some covered pixels lie beyond every cascade
+    assert np.array_equal(got[~borderline], want[~borderline])
+
+
+# -- the three renderers agree with shadows on ------------------------------------------------------------
+ONE_STEP = 1.0 / 255.0
+
+
+def _shadow_lights(scene, n_extra=0):
+    scene.lights.add_directional((0.4, -0.8, -0.5), (1.0, 0.9, 0.8), 6.0, shadows=True)
+    scene.lights.add_spots((-2.0, 3.5, 2.5), (0.5, -1.0, -0.6), (1.0, 0.5, 0.3), 60.0, 8.0, 15.0, 35.0, shadows=True)
+    scene.lights.add_points([(1.0, 1.5, 1.8), (-1.5, 1.2, -0.5)], [(0.3, 0.6, 1.0), (1.0, 0.8, 0.5)], 12.0, 4.0,
+                            shadows=True, shadow_kind=["cube", "paraboloid"])
+    if n_extra:  # lights without shadows, interleaved with the shadowed ones in the LightSet
+        rng = np.random.default_rng(3)
+        scene.lights.add_points(np.c_[rng.uniform(-3, 3, n_extra), rng.uniform(0.4, 1.5, n_extra),
+                                      rng.uniform(-2, 2, n_extra)], (0.8, 0.8, 1.0), 2.0, 3.0)
+        scene.lights.add_spots((2.0, 3.0, 1.0), (-0.3, -1.0, -0.2), (0.6, 1.0, 0.6), 30.0, 7.0, 10.0, 25.0,
+                               shadows=True)
+    return scene
+
+
+def test_renderers_agree_with_shadows(gpu):
+    """lightprepass and deferred equal forward (the ground truth) with every kind of shadow on: the
+    same maps and the same lookup scale Att in all three. Diffuse-only (so the Light Pre-Pass's
+    multi-light specular approximation does not enter): ≤ 1/255 on all but 0.1 % of pixels, as
+    without shadows (fp16 light-buffer sums), and the shadows are really there."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_renderers import SIZE as RSIZE, max_err, shapes_scene
+
+    scene = _shadow_lights(shapes_scene(diffuse_only=True), n_extra=6)
+    out = {}
+    for name in ("forward", "lightprepass", "deferred"):
+        r = create_renderer(name, gpu)
+        res = r.render(scene, RSIZE, ("hdr",))
+        out[name] = res["hdr"] * res.exposure
+        assert res.stats["shadows"]["cascade_updates"] == 4 and res.stats["shadows"]["tile_updates"] == 1 + 1 + 6 + 2
+    r = create_renderer("forward", gpu)
+    r.update("csm", enabled=False)
+    r.update("shadow_atlas", enabled=False)
+    unshadowed = r.render(scene, RSIZE, ("hdr",))
+    darker = (unshadowed["hdr"] * unshadowed.exposure - out["forward"]).max(-1) > 0.05
+    assert darker.mean() > 0.02  # some of the image is in some light's shadow
+    for name in ("lightprepass", "deferred"):
+        e = np.abs(out[name] - out["forward"]) / np.maximum(1.0, np.abs(out["forward"]))
+        print(f"{name} vs forward with shadows: max {e.max() * 255:.3f}/255, "
+              f"{(e > ONE_STEP).any(-1).mean():.4%} of pixels over 1/255")
+        assert (e > ONE_STEP).any(-1).mean() <= 0.001 and max_err(out[name], out["forward"]) <= 1.5 * ONE_STEP
+
+
+@pytest.mark.parametrize("kind", ["directional", "spot", "cube", "paraboloid"])
+def test_renderers_agree_with_one_shadowed_light(gpu, kind):
+    """One shadowed light with specular: the Light Pre-Pass is exact for one light, so ≤ 1/255."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_renderers import SIZE as RSIZE, max_err, shapes_scene
+
+    scene = shapes_scene()
+    if kind == "directional":
+        scene.lights.add_directional((0.4, -0.8, -0.5), (1.0, 0.9, 0.8), 8.0, shadows=True)
+    elif kind == "spot":
+        scene.lights.add_spots((-2.0, 3.5, 2.5), (0.5, -1.0, -0.6), (1.0, 0.5, 0.3), 60.0, 8.0, 15.0, 35.0,
+                               shadows=True)
+    else:
+        scene.lights.add_points((1.0, 1.5, 1.8), (0.3, 0.6, 1.0), 12.0, 4.0, shadows=True, shadow_kind=kind)
+    hdr = {}
+    for name in ("forward", "lightprepass", "deferred"):
+        res = create_renderer(name, gpu).render(scene, RSIZE, ("hdr",))
+        hdr[name] = res["hdr"] * res.exposure
+    for name in ("lightprepass", "deferred"):
+        err = max_err(hdr[name], hdr["forward"])
+        print(f"{name} vs forward, one shadowed {kind} light: {err * 255:.3f}/255")
+        assert err <= ONE_STEP

@@ -1,0 +1,163 @@
+"""Shadows from the outside: LightSet flags, scene-file keys, pass options, the packed light order,
+and the debug outputs through the API and the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.errors import ParameterError, SceneFileError
+from prepass.scene.lights import LightSet
+
+SCENE = """
+[render]
+size = [96, 64]
+shadow_atlas = 1024
+shadow_budget = 8
+shadow_pcf = 2
+cascades = 2
+cascade_resolution = 512
+cascade_lambda = 0.5
+shadow_distance = 30
+cascade_blend = 0.2
+
+[camera]
+position = [3, 4, 6]
+target = [0, 0.5, 0]
+
+[[light]]
+type = "directional"
+direction = [0.4, -1, 0.3]
+intensity = 3
+shadows = true
+
+[[light]]
+type = "point"
+position = [1, 2, 1]
+intensity = 10
+range = 6
+
+[[light]]
+type = "point"
+position = [-1, 2, 0]
+intensity = 10
+range = 6
+shadows = true
+shadow_kind = "paraboloid"
+
+[[light]]
+type = "spot"
+position = [0, 4, 2]
+direction = [0, -1, -0.4]
+intensity = 50
+range = 9
+shadows = true
+
+[[object]]
+shape = "plane"
+size = [10, 10]
+
+[[object]]
+shape = "box"
+position = [0, 0.5, 0]
+"""
+
+
+def test_lightset_shadow_columns():
+    ls = LightSet()
+    ls.add_points([(0, 1, 0), (1, 1, 0), (2, 1, 0)], shadows=[True, False, True], shadow_kind=["cube", "cube",
+                                                                                                "paraboloid"])
+    ls.add_spots((0, 3, 0), (0, -1, 0), shadows=True)
+    ls.add_directional((0, -1, 0))
+    assert ls.point["shadows"].tolist() == [True, False, True] and ls.point["shadow_kind"].tolist() == [0, 0, 1]
+    assert ls.spot["shadows"].tolist() == [True] and ls.directional["shadows"].tolist() == [False]
+    ls.set_shadows("point", 1, True, "paraboloid")
+    assert ls.point["shadows"].all() and ls.point["shadow_kind"].tolist() == [0, 1, 1]
+    ls.set_shadows("directional", slice(None), True)
+    assert ls.directional["shadows"].all()
+    for bad in (dict(shadows="yes"), dict(shadows=[True, False]), dict(shadow_kind="sphere"),
+                dict(shadow_kind=["cube", "cube"])):
+        with pytest.raises(ParameterError):
+            LightSet().add_points([(0, 1, 0), (1, 1, 0), (2, 1, 0)], **bad)
+    with pytest.raises(ParameterError, match="point lights only"):
+        ls.set_shadows("spot", 0, True, "cube")
+
+
+def test_scene_file_shadow_keys():
+    from prepass.assets.scenefile import parse_scene_text
+
+    sf = parse_scene_text(SCENE)
+    L = sf.scene.lights
+    assert L.directional["shadows"].tolist() == [True]
+    assert L.point["shadows"].tolist() == [False, True] and L.point["shadow_kind"].tolist() == [0, 1]
+    assert L.spot["shadows"].tolist() == [True]
+    assert L.shadow_options == {
+        "csm": {"pcf_radius": 2, "cascades": 2, "resolution": 512, "cascade_lambda": 0.5, "max_distance": 30.0,
+                "blend": 0.2},
+        "shadow_atlas": {"atlas_size": 1024, "update_budget": 8, "pcf_radius": 2}}
+    off = parse_scene_text("[render]\nshadows = false\n")
+    assert off.scene.lights.shadow_options == {"csm": {"enabled": False}, "shadow_atlas": {"enabled": False}}
+
+
+@pytest.mark.parametrize("text,where", [
+    ("[render]\nshadow_atlas = 3000", "render.shadow_atlas: must be a power of two"),
+    ("[render]\ncascades = 0", "render.cascades"),
+    ("[render]\ncascade_lambda = 1.5", "render.cascade_lambda"),
+    ("[render]\nshadow_distance = 0", "render.shadow_distance"),
+    ("[render]\nshadows = 1", "render.shadows: must be true or false"),
+    ('[[light]]\ntype = "directional"\nshadow_kind = "cube"', "light[0].shadow_kind: 'shadow_kind' is not valid"),
+    ('[[light]]\ntype = "point"\nposition = [0, 1, 0]\nshadow_kind = "dual"', "light[0].shadow_kind: unknown"),
+    ('[[light]]\ntype = "spot"\nposition = [0, 1, 0]\nshadows = "on"', "light[0].shadows: must be true or false"),
+])
+def test_scene_file_shadow_errors_name_the_key(text, where):
+    from prepass.assets.scenefile import parse_scene_text
+
+    with pytest.raises(SceneFileError, match=where.replace("[", r"\[").replace("]", r"\]")):
+        parse_scene_text(text)
+
+
+def test_lights_with_shadows_are_packed_first_and_the_scene_options_apply(gpu):
+    from prepass.assets.scenefile import parse_scene_text
+    from prepass.renderers import create_renderer
+
+    sf = parse_scene_text(SCENE)
+    r = create_renderer("lightprepass", gpu)
+    res = r.render(sf.scene, sf.size)
+    d = r.data
+    assert d.light_order["point"].tolist() == [1, 0] and d.shadowed_counts == {"directional": 1, "point": 1, "spot": 1}
+    sh = res.stats["shadows"]
+    assert sh["cascade_updates"] == 2 and sh["atlas_size"] == 1024 and sh["tile_updates"] == 3
+    fits = d.shadow_resources().cascade_fits
+    assert len(fits) == 2 and fits[-1].split[1] == 30.0 and d.shadow_resources().cascade_size == 512
+    # a renderer option is overridden by the scene; a scene without overrides gets the renderer's
+    r.update("csm", cascades=4)
+    assert r.render(sf.scene, sf.size).stats["shadows"]["cascade_reuses"] == 2
+    with pytest.raises(ParameterError, match="cascades"):
+        r.update("csm", cascades=7)
+    sf.scene.lights.shadow_options = {"csm": {"cascades": 9}}
+    with pytest.raises(ParameterError, match="cascades"):
+        r.render(sf.scene, sf.size)
+
+
+def test_debug_outputs_through_the_api_and_the_cli(gpu, tmp_path):
+    from click.testing import CliRunner
+
+    from prepass.api import render_to_file
+    from prepass.assets.scenefile import parse_scene_text
+    from prepass.cli import main
+
+    sf = parse_scene_text(SCENE)
+    res = render_to_file(sf.scene, tmp_path / "c.npy", size=(96, 64), view="cascades")
+    index = np.load(tmp_path / "c.npy")
+    assert index.shape == (64, 96) and set(np.unique(index)) <= {-1.0, 0.0, 1.0} and (index >= 0).mean() > 0.3
+    assert res.size == (96, 64)
+    render_to_file(sf.scene, tmp_path / "a.npy", size=(96, 64), view="shadowatlas")
+    atlas = np.load(tmp_path / "a.npy")
+    assert atlas.shape == (1024, 1024) and (atlas > 0).any() and atlas.max() <= 1.0
+    scene_path = tmp_path / "s.toml"
+    scene_path.write_text(SCENE)
+    for view in ("cascades", "shadowatlas"):
+        out = tmp_path / f"{view}.png"
+        result = CliRunner().invoke(main, ["render", str(scene_path), "--output", view, "-o", str(out)])
+        assert result.exit_code == 0, result.output
+        assert out.is_file() and view in result.output

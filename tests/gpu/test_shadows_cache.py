@@ -1,0 +1,264 @@
+"""The shadow-map cache (DESIGN §5): static scenes draw nothing after the first frame, a moving object
+invalidates exactly the tiles whose frustum it is in, the per-frame budget holds, tiles are sized by
+rank with hysteresis, the allocator packs, and a scene without shadows costs nothing."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from test_shadows_raycast import build_scene, grid_box  # noqa: E402
+
+from prepass.geometry import plane  # noqa: E402
+from prepass.passes.shadows.atlas import (  # noqa: E402
+    TileAllocator, cap_levels, fit_levels, hysteresis_levels, rank_scores,
+)
+from prepass.passes.shadows.projections import face_basis  # noqa: E402
+from prepass.renderers import create_renderer  # noqa: E402
+from prepass.scene import Camera, Material, Scene  # noqa: E402
+
+SIZE = (160, 120)
+
+
+def renderer(gpu, name="lightprepass", **atlas):
+    r = create_renderer(name, gpu)
+    r.update("csm", resolution=512, cascades=3)
+    r.update("shadow_atlas", atlas_size=2048, **atlas)
+    return r
+
+
+def shadows(res):
+    return res.stats["shadows"]
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
+def test_a_static_scene_draws_no_shadow_maps_after_the_first_frame(gpu, name):
+    scene = build_scene()
+    scene.lights.add_directional((0.35, -1.0, 0.55), intensity=5.0, shadows=True)
+    scene.lights.add_spots((-1.0, 4.5, -2.5), (0.2, -1.0, 0.6), intensity=100.0, range=12.0, shadows=True)
+    scene.lights.add_points([(-0.2, 2.6, -0.9), (1.5, 1.5, 1.5)], intensity=20.0, range=8.0, shadows=True,
+                            shadow_kind=["cube", "paraboloid"])
+    r = renderer(gpu, name)
+    first = shadows(r.render(scene, SIZE))
+    assert first["cascade_updates"] == 3 and first["tile_updates"] == 1 + 6 + 2
+    for _ in range(2):
+        s = shadows(r.render(scene, SIZE))
+        assert s["cascade_updates"] == 0 and s["tile_updates"] == 0 and s["evictions"] == 0, s
+        assert s["cascade_reuses"] == 3 and s["tile_reuses"] == 9 and s["lights"] == 3
+    # a camera move of a fraction of a cascade texel changes nothing either
+    texel = min(f.texel for f in r.data.shadow_resources().cascade_fits)
+    cam = scene.camera
+    scene.camera = Camera(position=cam.position + 0.2 * texel, target=cam.target + 0.2 * texel, fov_deg=cam.fov_deg)
+    s = shadows(r.render(scene, SIZE))
+    assert s["tile_updates"] == 0 and s["cascade_updates"] <= 1
+
+
+def _cache_scene():
+    """Four spot lights pointing down over the corners of a floor, a cube-map light and a
+    paraboloid light; a static box under each; a small box that the tests move."""
+    scene = Scene(ambient=(0.01,) * 3)
+    scene.camera = Camera(position=(0.0, 12.0, 9.0), target=(0.0, 0.0, 0.0), fov_deg=55)
+    scene.add(plane((14, 14)), Material((0.6, 0.6, 0.6)))
+    corners = [(-2.5, 2.5), (2.5, 2.5), (-2.5, -2.5), (2.5, -2.5)]
+    for x, z in corners:
+        scene.add(grid_box((0.4, 0.4, 0.4)), Material((0.7, 0.3, 0.3)), position=(x + 0.6, 0.2, z))
+    scene.lights.add_spots([(x, 3.0, z) for x, z in corners], (0.0, -1.0, 0.0), intensity=60.0, range=6.0,
+                           inner_angle_deg=15.0, outer_angle_deg=25.0, shadows=True)
+    scene.lights.add_points([(5.0, 1.2, 0.0), (-5.0, 1.2, 0.0)], intensity=10.0, range=3.0, shadows=True,
+                            shadow_kind=["cube", "paraboloid"])
+    mover = scene.add(grid_box((0.3, 0.3, 0.3)), Material((0.2, 0.7, 0.2)), position=(-2.5, 0.15, 2.5))
+    return scene, mover
+
+
+def _face_contains(point_light, face, points, tan_half, light_range):
+    """Exact test (no bounding sphere): which of ``points`` lie inside cube face ``face``'s frustum."""
+    b = face_basis(face)
+    v = points - point_light
+    s, t, major = v @ b[0], v @ b[1], v @ b[2]
+    return (major > 0) & (np.abs(s) <= tan_half * major) & (np.abs(t) <= tan_half * major) & \
+        (np.linalg.norm(v, axis=1) <= light_range)
+
+
+def _face_sphere_hits(point_light, face, centre, radius, tan_half, light_range):
+    """Conservative test from the face's four side planes (through the light) and its range."""
+    b = face_basis(face)
+    v = np.asarray(centre) - point_light
+    out = []
+    for axis in (b[0], b[1]):
+        for sgn in (1.0, -1.0):
+            n = b[2] * tan_half - sgn * axis  # inside: n·v ≥ 0
+            out.append(v @ n / np.linalg.norm(n) >= -radius)
+    return all(out) and v @ b[2] >= -radius and np.linalg.norm(v) <= light_range + radius
+
+
+def test_moving_one_object_updates_only_the_tiles_it_is_in(gpu):
+    scene, mover = _cache_scene()
+    r = renderer(gpu)
+    first = shadows(r.render(scene, SIZE))
+    assert first["tile_updates"] == 4 + 6 + 2
+    assert shadows(r.render(scene, SIZE))["tile_updates"] == 0
+    cache = r.data.shadow_resources().atlas_cache
+    # under spot light 0, far from every other light: spot 0's one tile
+    scene.move([mover], translations=[(-2.3, 0.15, 2.6)])
+    s = shadows(r.render(scene, SIZE))
+    assert cache.last_updated == [("spot", 0, 0)], cache.last_updated
+    assert s["tile_updates"] == 1 and s["tile_reuses"] == 11
+    assert shadows(r.render(scene, SIZE))["tile_updates"] == 0
+    # next to the cube-map light, below and to the side of it: the faces it is in, not the others
+    light = np.array([5.0, 1.2, 0.0])
+    old_pos = np.array([-2.3, 0.15, 2.6])
+    new_pos = np.array([4.0, 0.3, 0.2])
+    scene.move([mover], translations=[new_pos])
+    shadows(r.render(scene, SIZE))
+    st = cache.lights["point"]
+    faces = sorted(k for kind, i, k in cache.last_updated if kind == "point" and i == 0)
+    others = [(kind, i) for kind, i, k in cache.last_updated if (kind, i) != ("point", 0)]
+    assert others == [("spot", 0)]  # it left spot 0's cone: that map is drawn again too
+    verts = grid_box((0.3, 0.3, 0.3)).positions.astype(np.float64) + new_pos
+    radius = float(np.linalg.norm([0.15] * 3))
+    tan_half, rng = float(st.tan[0]), 3.0
+    must = [f for f in range(6) if _face_contains(light, f, verts, tan_half, rng).any()]
+    may = [f for f in range(6) if _face_sphere_hits(light, f, new_pos, radius, tan_half, rng)
+           or _face_sphere_hits(light, f, old_pos, radius, tan_half, rng)]
+    print("cube faces updated:", faces, "containing the object:", must, "touching its sphere:", may)
+    assert set(must) <= set(faces) <= set(may) and must
+    assert 2 not in faces  # +Y looks away from it
+
+
+def test_the_update_budget_is_respected(gpu):
+    scene = Scene()
+    scene.camera = Camera(position=(0.0, 14.0, 10.0), target=(0.0, 0.0, 0.0), fov_deg=60)
+    scene.add(plane((20, 20)), Material())
+    xs, zs = np.meshgrid(np.linspace(-4.5, 4.5, 4), np.linspace(-3, 3, 3))
+    pos = np.c_[xs.ravel(), np.full(12, 1.0), zs.ravel()]
+    for p in pos:
+        scene.add(grid_box((0.3, 0.3, 0.3)), Material(), position=p + (0.5, -0.7, 0))
+    scene.lights.add_points(pos, intensity=5.0, range=2.5, shadows=True)  # 12 cube maps: 72 tiles
+    r = renderer(gpu, update_budget=16)
+    cache_updates = []
+    for _ in range(6):
+        s = shadows(r.render(scene, SIZE))
+        cache_updates.append(s["tile_updates"])
+    assert cache_updates == [16, 16, 16, 16, 8, 0], cache_updates
+    # the first frame's tiles belong to the best-ranked lights
+    cache = r.data.shadow_resources().atlas_cache
+    idx, rank = cache.rank["point"]
+    assert rank.min() == 0
+    # moving every box each frame: never more than the budget, and nothing starves
+    moved = []
+    for k in range(4):
+        scene.move(np.arange(1, 13), translations=pos + (0.5 + 0.05 * (k + 1), -0.7, 0))
+        moved.append(shadows(r.render(scene, SIZE))["tile_updates"])
+    assert all(0 < m <= 16 for m in moved), moved
+
+
+def test_tiles_that_were_never_drawn_read_as_lit(gpu):
+    """With a budget of one tile, the first frame draws one cube face; the other five light is lit."""
+    scene, _ = _cache_scene()
+    r = renderer(gpu, update_budget=1)
+    res = r.render(scene, SIZE, ("hdr",))
+    assert shadows(res)["tile_updates"] == 1
+    recs = r.data.shadow_resources()
+    cache = recs.atlas_cache
+    drawn = cache.last_updated
+    st = cache.lights[drawn[0][0]]
+    assert st.valid.sum() == 1
+
+
+def test_switching_shadows_off_evicts_and_costs_nothing(gpu):
+    scene, _ = _cache_scene()
+    r = renderer(gpu)
+    with_shadows = r.render(scene, SIZE, ("hdr",))
+    assert shadows(with_shadows)["tiles"] == 12
+    for kind in ("spot", "point"):
+        scene.lights.set_shadows(kind, slice(None), False)
+    off = r.render(scene, SIZE, ("hdr",))
+    assert shadows(off)["evictions"] == 12 and r.data.shadow_resources().atlas_cache.allocator.used == 0
+    # the same frame without any shadow pass: identical image and draw calls
+    from prepass.frame.frame import Frame
+
+    plain = create_renderer("lightprepass", gpu)
+    plain.frame = Frame([p for p in plain.frame.passes if p.name not in ("csm", "shadow_atlas")])
+    ref = plain.render(scene, SIZE, ("hdr",))
+    assert np.array_equal(ref["hdr"], off["hdr"])
+    assert ref.stats["draw_calls"] == off.stats["draw_calls"]
+    assert plain.data._shadows is None  # nothing was allocated for shadows
+
+
+def test_a_scene_without_shadows_allocates_nothing(gpu):
+    scene, _ = _cache_scene()
+    for kind in ("spot", "point"):
+        scene.lights.set_shadows(kind, slice(None), False)
+    for name in ("lightprepass", "deferred"):
+        r = create_renderer(name, gpu)
+        r.render(scene, SIZE)
+        assert r.data.shadow_resources(create=False) is None  # not even placeholders
+    r = create_renderer("forward", gpu)  # forward binds 1×1 placeholders (its pipeline has the group)
+    r.render(scene, SIZE)
+    res = r.data.shadow_resources(create=False)
+    assert res.atlas_size == 1 and res.cascade_size == 1 and res.atlas_cache is None
+
+
+# -- ranking, sizes and the allocator (no GPU) ----------------------------------------------------------
+def test_rank_prefers_near_bright_large_visible_lights():
+    cam = Camera(position=(0.0, 0.0, 10.0), target=(0.0, 0.0, 0.0), fov_deg=50)
+    view, proj = cam.view_matrix(), cam.projection_matrix(1.5)
+    pos = [(0, 0, 0), (0, 0, -20), (0, 0, 0), (0, 0, 0), (0, 0, 30)]
+    rng = [2.0, 2.0, 2.0, 5.0, 2.0]
+    lum = [10.0, 10.0, 1.0, 10 * 6.25, 10.0]  # the 4th: the same brightness at half range as the 1st
+    score, visible = rank_scores(pos, rng, lum, view, proj)
+    assert visible.tolist() == [True, True, True, True, False] and score[4] == 0
+    assert score[0] > score[1] and score[0] > score[2] and score[3] > score[0]
+
+
+def test_tile_sizes_follow_rank_with_hysteresis():
+    thresholds, levels = (4, 16, 48), 4
+    assert cap_levels(np.array([0, 3, 4, 15, 16, 47, 48, 500]), thresholds, levels).tolist() == [0, 0, 1, 1, 2, 2, 3, 3]
+    # a light at level 0 whose rank drifts just past the threshold keeps its size …
+    ranks = np.array([4, 5, 6, 7])
+    assert hysteresis_levels(ranks, np.zeros(4, int), thresholds, levels, 0.25).tolist() == [0, 0, 1, 1]
+    # … and one at level 1 must climb clearly above it to grow
+    assert hysteresis_levels(np.array([3, 2, 1]), np.ones(3, int), thresholds, levels, 0.25).tolist() == [1, 0, 0]
+    assert hysteresis_levels(np.array([3]), np.ones(1, int), thresholds, levels, 0.0).tolist() == [0]
+    assert hysteresis_levels(np.array([20]), np.full(1, -1), thresholds, levels, 0.25).tolist() == [2]
+
+
+def test_fit_levels_never_over_commits_the_atlas():
+    sizes = np.array([512, 256, 128, 64])
+    tiles = np.array([6, 6, 6, 1, 1] + [2] * 40)
+    pref = np.zeros(len(tiles), int)
+    got = fit_levels(pref, tiles, sizes, 2048 * 2048)
+    used = (tiles * sizes[got] ** 2).sum()
+    assert (got >= 0).all() and used <= 2048 * 2048
+    assert got[0] == 0 and got[1] == 0  # the best-ranked get their preferred size while it fits
+    # every light got the largest size that still left the later ones their smallest tiles
+    for i in range(len(tiles)):
+        if got[i] > 0:
+            later = (tiles[i + 1:] * sizes[-1] ** 2).sum()
+            before = (tiles[:i] * sizes[got[:i]] ** 2).sum()
+            assert before + tiles[i] * sizes[got[i] - 1] ** 2 + later > 2048 * 2048
+    # too many lights: the first 170 (six 64² tiles each) fit, then a one-tile light still does
+    tiles = np.r_[np.full(200, 6), 1]
+    got = fit_levels(np.zeros(201, int), tiles, sizes, 2048 * 2048)
+    assert (got[:170] >= 0).all() and (got[170:200] == -1).all() and got[200] == 2  # the 128² left over
+    assert (tiles[got >= 0] * sizes[got[got >= 0]] ** 2).sum() <= 2048 * 2048
+
+
+def test_allocator_packs_and_merges():
+    a = TileAllocator(1024, 64)
+    tiles = [a.alloc(256) for _ in range(16)]
+    assert len(set(tiles)) == 16 and a.alloc(64) is None and a.used == 1024 * 1024
+    for x, y in tiles:
+        assert x % 256 == 0 and y % 256 == 0
+    for x, y in tiles:
+        a.release(x, y, 256)
+    assert a.used == 0 and a.free[1024] == {(0, 0)}  # merged back into one block
+    small = [a.alloc(64) for _ in range(256)]
+    assert None not in small and len(set(small)) == 256
+    a.release(*small[0], 64)
+    assert a.alloc(128) is None and a.alloc(64) == small[0]
