@@ -158,25 +158,39 @@ fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
     let p = shading_position(in);
     let v = safe_normalize(-p, vec3f(0.0, 0.0, 1.0));
     var c = u_view.ambient.rgb * s.occlusion * s.albedo + s.emissive;
-    for (var i = 0u; i < light_counts.directional; i++) {
+    // shadowed lights are packed first: their loop does the lookups, the rest stay a tight loop
+    // (a lookup branch inside one loop made lavapipe's plain-light loop ~3× slower)
+    for (var i = 0u; i < light_counts.shadowed.x; i++) {
         var inc = incident_directional(directional_lights[i]);
-        if (i < light_counts.shadowed.x && forward_shadow_needed(inc, n)) {
+        if (forward_shadow_needed(inc, n)) {
             inc.e *= shadow_directional(i, p, n, inc.l);
         }
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }
-    for (var i = 0u; i < light_counts.point; i++) {
+    for (var i = light_counts.shadowed.x; i < light_counts.directional; i++) {
+        let inc = incident_directional(directional_lights[i]);
+        c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
+    }
+    for (var i = 0u; i < light_counts.shadowed.y; i++) {
         var inc = incident_point(point_lights[i], p);
-        if (i < light_counts.shadowed.y && forward_shadow_needed(inc, n)) {
+        if (forward_shadow_needed(inc, n)) {
             inc.e *= shadow_point(i, p, n, inc.l);
         }
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }
-    for (var i = 0u; i < light_counts.spot; i++) {
+    for (var i = light_counts.shadowed.y; i < light_counts.point; i++) {
+        let inc = incident_point(point_lights[i], p);
+        c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
+    }
+    for (var i = 0u; i < light_counts.shadowed.z; i++) {
         var inc = incident_spot(spot_lights[i], p);
-        if (i < light_counts.shadowed.z && forward_shadow_needed(inc, n)) {
+        if (forward_shadow_needed(inc, n)) {
             inc.e *= shadow_spot(i, p, n, inc.l);
         }
+        c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
+    }
+    for (var i = light_counts.shadowed.z; i < light_counts.spot; i++) {
+        let inc = incident_spot(spot_lights[i], p);
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }
     return vec4f(c, 1.0);
