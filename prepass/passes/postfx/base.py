@@ -187,10 +187,12 @@ class PostFXPass(RenderPass):
     def layout(self, ctx, name: str, entries: list):
         return bind_group_layout(ctx.gpu, name, entries)
 
-    def fullscreen(self, ctx, name: str, shader: str, layouts: list, fs: str, targets):
-        """A cached full-screen-triangle pipeline (vs_main of ``shader``) writing ``targets``."""
+    def fullscreen(self, ctx, name: str, shader: str, layouts: list, fs: str, targets, defines=None):
+        """A cached full-screen-triangle pipeline (vs_main of ``shader``) writing ``targets``;
+        ``defines`` select a shader variant (part of the cache key)."""
         return render_pipeline(ctx.gpu, name, shader, pipeline_layout(ctx.gpu, name, layouts),
-                               targets=[(f, None) for f in targets], cull="none", vs="vs_main", fs=fs)
+                               targets=[(f, None) for f in targets], cull="none", vs="vs_main", fs=fs,
+                               defines=defines)
 
     def draw_fullscreen(self, ctx, encoder, label: str, pipeline, bind_groups: list, views: list):
         rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[

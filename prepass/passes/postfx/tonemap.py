@@ -155,8 +155,13 @@ class ToneMapPass(PostFXPass):
 
     def record(self, ctx, encoder) -> None:
         bgl = self.layout(ctx, "tonemap", stage_entries(["hdr", "uniform"]))
-        pipe = self.fullscreen(ctx, "tonemap", self.shader, [bgl], "fs_main", ["rgba8unorm"])
-        ubuf = self.uniform(ctx, "tone", self.pack(ctx.size))
+        data = self.pack(ctx.size)
+        # the operator and the enabled stages are compile-time constants of the pipeline: a uniform
+        # branch per stage cost lavapipe ~10 ms per 1280×720 frame; a variant per grade costs nothing
+        op, flags = int(data[-4]), int(data[-3])
+        pipe = self.fullscreen(ctx, "tonemap", self.shader, [bgl], "fs_main", ["rgba8unorm"],
+                               defines={"TONE_OPERATOR": op, "TONE_FLAGS": flags})
+        ubuf = self.uniform(ctx, "tone", data)
         bg = self.bind_group(ctx, bgl, [ctx.view(self.source), ubuf])
         self.draw_fullscreen(ctx, encoder, self.name, pipe, [bg], [ctx.view("output.color")])
 

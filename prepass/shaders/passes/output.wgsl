@@ -1,6 +1,7 @@
 // passes/output.wgsl — the end of the PostFX chain (frame pass "tonemap"): exposed HDR → colour →
-// tone curve → sRGB (rgba8unorm). All stages before the tone curve are linear HDR; each runs only
-// when its flag is set, so the defaults are exactly linear_to_srgb(tonemap_aces_fitted(hdr)).
+// tone curve → sRGB (rgba8unorm). All stages before the tone curve are linear HDR; each is compiled in
+// only when its bit is set in the TONE_FLAGS define (and TONE_OPERATOR picks the curve), so the
+// defaults are exactly linear_to_srgb(tonemap_aces_fitted(hdr)).
 
 #include "lib/fullscreen.wgsl"
 #include "lib/color.wgsl"
@@ -45,7 +46,7 @@ fn tone_curve(c: vec3f, op: u32, white: f32) -> vec3f {
 fn fs_main(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let pixel = vec2i(frag.xy);
     var c = hdr_sanitize(textureLoad(t_hdr, pixel, 0).rgb);
-    let flags = u_tone.flags.y;
+    let flags = u32(TONE_FLAGS);  // a define: disabled stages compile away
     if ((flags & F_EXPOSURE) != 0u) {
         c *= u_tone.p0.x;
     }
@@ -69,5 +70,5 @@ fn fs_main(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     if ((flags & F_LGG) != 0u) {
         c = lift_gamma_gain(c, u_tone.lift.xyz, u_tone.gamma.xyz, u_tone.gain.xyz);
     }
-    return vec4f(linear_to_srgb(tone_curve(c, u_tone.flags.x, u_tone.p0.y)), 1.0);
+    return vec4f(linear_to_srgb(tone_curve(c, u32(TONE_OPERATOR), u_tone.p0.y)), 1.0);
 }
