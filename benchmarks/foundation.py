@@ -14,7 +14,6 @@ import argparse
 import statistics
 import time
 
-import numpy as np
 
 
 def timed(fn, frames: int, warmup: int = 2):

@@ -11,7 +11,7 @@ import time
 
 import click
 
-from .errors import NoAdapterError, ParameterError, PrepassError, SceneFileError
+from .errors import ParameterError, PrepassError, SceneFileError
 from .gpu.device import ADAPTER_CHOICES
 
 
@@ -95,9 +95,7 @@ def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutt
     --camera-model, --aperture, --shutter, --iso and --focus override the scene's camera (and make it
     a physical one: exposure from aperture, shutter and ISO; depth of field; motion blur)."""
     from .api import render_to_file, with_camera
-    from .assets.default_scene import default_scene
     from .assets.images import check_output_path
-    from .assets.scenefile import load_scene_file
 
     size = _parse_size(size)
     try:

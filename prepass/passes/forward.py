@@ -18,7 +18,7 @@ from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
     MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, bind_group_layout, depth_prepass, draw_meshes, mesh_bind_group_layout,
-    pipeline_layout, render_pipeline, storage_entry, texture_set_layout, uniform_entry,
+    pipeline_layout, storage_entry, texture_set_layout, uniform_entry,
 )
 from .material import DEPTH_EQUAL, MSAAOptions
 

@@ -14,8 +14,7 @@ from __future__ import annotations
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
-    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, draw_meshes, mesh_bind_group_layout, pipeline_layout, render_pipeline,
-    texture_set_layout,
+    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, draw_meshes, mesh_bind_group_layout, pipeline_layout, texture_set_layout,
 )
 
 DEPTH_WRITE = {"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}

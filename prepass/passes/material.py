@@ -23,7 +23,7 @@ from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
     MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, depth_prepass, draw_meshes, mesh_bind_group_layout, pipeline_layout,
-    render_pipeline, texture_entry, texture_set_layout,
+    texture_entry, texture_set_layout,
 )
 
 MSAA_CHOICES = (1, 4)

@@ -24,7 +24,7 @@ of the packed table (``material_table``) for the visible instances — numpy fan
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

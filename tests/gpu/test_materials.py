@@ -147,7 +147,7 @@ def test_texture_sets_batch_draws(gpu):
     scene.add(mesh, Material(base_color_texture=tex), position=(0, 1, -5))
     scene.add(mesh, Material(base_color_texture=TextureRef(tex)), position=(1, 1, -5))
     r = create_renderer("lightprepass", gpu)
-    res = r.render(scene, (32, 32))
+    r.render(scene, (32, 32))
     assert len(r.data.draw_list) == 2  # (untextured, sphere) and (textured, sphere)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prepass.geometry import box, plane, uv_sphere
+from prepass.geometry import box, uv_sphere
 from prepass.renderers import create_renderer
 from prepass.scene import Camera, Material, Scene
 

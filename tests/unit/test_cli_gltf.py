@@ -9,7 +9,6 @@ import pytest
 from click.testing import CliRunner
 from PIL import Image
 
-from prepass.assets.scenefile import parse_scene_text
 from prepass.cli import main
 from prepass.errors import SceneFileError
 
