@@ -13,9 +13,8 @@ update     ``SceneTree.update`` (TRS → local matrices, level-by-level world ma
 bounds     ``SpatialGraph.update`` (world spheres; ``--aabbs``: and world AABBs)
 cull       ``frustum_planes`` + ``SpatialGraph.cull`` (``accel="auto"``)
 sort       view depths + ``RenderQueue.build`` (keys, argsort, runs → instanced draws)
-pack       ``pack_instance_rows(world, material_rows, order=order, out=staging)`` (or
-           ``pack_instances`` before the material rows existed): the visible objects in
-           draw order, the bytes of the one instance-buffer upload, into a staging array
+pack       ``pack_instance_rows(world, material_rows, order=order, out=staging)``: the
+           visible objects in draw order, the bytes of the one instance-buffer upload, into a staging array
            reused every frame
 =========  ==================================================================
 
@@ -70,19 +69,13 @@ class Bench:
         self.mesh_ids = rng.integers(0, 8, n)
         self.pipeline_ids = rng.integers(0, 4, n)
         self.queue = RenderQueue()
-        floats = getattr(uniforms, "INSTANCE_ROW_FLOATS", None)
-        if floats is not None and hasattr(uniforms, "pack_instance_rows"):
-            from prepass.scene.materials import MATERIAL_FLOATS
+        from prepass.scene.materials import MATERIAL_FLOATS
 
-            self.material_rows = rng.random((n, MATERIAL_FLOATS)).astype(np.float32)
-            self.staging = np.empty((n, floats), np.float32)  # reused every frame, like a GPU staging copy
-            self.pack = lambda world, order: uniforms.pack_instance_rows(world, self.material_rows, order=order,
-                                                                         out=self.staging)
-            self.pack_name = "pack_instance_rows"
-        else:
-            alb, spe, pw = rng.random((n, 3)), rng.random((n, 3)), rng.uniform(1, 100, n)
-            self.pack = lambda world, order: uniforms.pack_instances(world[order], alb[order], spe[order], pw[order])
-            self.pack_name = "pack_instances"
+        self.material_rows = rng.random((n, MATERIAL_FLOATS)).astype(np.float32)
+        self.staging = np.empty((n, uniforms.INSTANCE_ROW_FLOATS), np.float32)  # reused, like SceneData's
+        self.pack = lambda world, order: uniforms.pack_instance_rows(world, self.material_rows, order=order,
+                                                                     out=self.staging)
+        self.pack_name = "pack_instance_rows"
         # a camera above the field looking across it (sees a good part of the objects)
         self.view = look_at([0.0, side * 0.15, side * 0.6], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0])
         self.proj = perspective_reverse_z(60.0, 16 / 9, 0.1)

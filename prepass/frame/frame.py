@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from ..errors import ParameterError, PrepassError
 from ..gpu.errors import gpu_errors
@@ -157,6 +156,3 @@ class Frame:
                 gpu.pool.release(tex)
         return ctx, arrays
 
-
-def as_float(a: np.ndarray) -> np.ndarray:
-    return a.astype(np.float32) if a.dtype != np.float32 else a

@@ -12,7 +12,6 @@ import numpy as np
 from ..errors import ParameterError
 
 VIEW_FLOATS = 4 * 16 + 3 * 4  # 4 matrices + viewport, ambient, background
-INSTANCE_FLOATS = 16 + 3 * 4 + 4 + 4  # model, normal matrix columns, albedo, specular+power
 LIGHT_FLOATS = 12
 
 
@@ -135,20 +134,6 @@ def _out_rows(out, n: int, floats: int) -> np.ndarray:
     if out.dtype != np.float32 or out.shape[1:] != (floats,) or len(out) < n or not out.flags.c_contiguous:
         raise ParameterError(f"out must be a C-contiguous float32 array of at least ({n}, {floats})")
     return out[:n]
-
-
-def pack_instances(world, albedo, specular, power, out: np.ndarray | None = None,
-                   order: np.ndarray | None = None) -> np.ndarray:
-    """(N, INSTANCE_FLOATS) float32 rows matching the foundation ``struct Instance``.
-
-    ``order``: optional object indices — pack ``world[order]`` etc. without materialising the
-    gathered arrays (N = len(order)). ``out``: optional preallocated (≥ N, INSTANCE_FLOATS)
-    float32 array (its first N rows are written and returned) — reusing it avoids fresh pages
-    every frame."""
-    n = len(world) if order is None else len(order)
-    o = _out_rows(out, n, INSTANCE_FLOATS)
-    _pack_rows(o, world, order, ((28, 3, albedo), (31, 1, None), (32, 3, specular), (35, 1, power)))
-    return o
 
 
 def pack_lights(group: dict, kind: str, view: np.ndarray, exposure: float, order=None) -> np.ndarray:

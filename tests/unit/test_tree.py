@@ -360,7 +360,7 @@ def test_capacity_grows_geometrically():
 
 # ----------------------------------------------------------------------------- degenerate transforms
 def test_zero_scale_never_gives_nan_downstream():
-    from prepass.frame.uniforms import normal_matrices, pack_instance_rows, pack_instances
+    from prepass.frame.uniforms import normal_matrices, pack_instance_rows
 
     tree = SceneTree()
     root = tree.add_node(scale=0.0)
@@ -371,7 +371,6 @@ def test_zero_scale_never_gives_nan_downstream():
     nodes = np.r_[root, kids, flat]
     assert np.isfinite(normal_matrices(w[nodes])).all()
     assert np.isfinite(pack_instance_rows(w, np.zeros((len(w), 16), np.float32), order=nodes)).all()
-    assert np.isfinite(pack_instances(w, np.zeros((len(w), 3)), np.zeros((len(w), 3)), np.ones(len(w)))).all()
 
 
 def test_overflowing_products_raise_instead_of_inf():
