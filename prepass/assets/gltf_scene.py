@@ -170,17 +170,37 @@ def _infinite_range(intensity: float, cutoff: float = 1e-3) -> float:
     return float(max(10.0, np.sqrt(max(intensity, 0.0) / cutoff)))
 
 
-def framing_camera(lo, hi, aspect: float, fov_deg: float = 40.0) -> Camera:
-    """A camera looking at the bounds' centre from the front-right-above, far enough that the
-    bounding sphere fits the vertical and horizontal field of view."""
+def framing_camera(lo, hi, aspect: float, fov_deg: float = 40.0, fill: float = 0.85) -> Camera:
+    """A camera looking at the bounds' centre from the front-right-above, as close as it can be
+    with all eight corners of the AABB inside ``fill`` of the view (bisection on the distance,
+    starting from the bounding sphere's distance, which always fits)."""
     lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
     centre = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-3)
     half = np.radians(fov_deg) / 2
     half_h = np.arctan(np.tan(half) * aspect)
-    dist = radius / np.sin(min(half, half_h)) * 1.05
     direction = np.array([0.55, 0.4, 1.0])
     direction /= np.linalg.norm(direction)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
+    def fits(dist):
+        cam = Camera(position=centre + direction * dist, target=centre, fov_deg=fov_deg, near=1e-6)
+        v = (cam.view_matrix() @ np.c_[corners, np.ones(8)].T)[:3]
+        if (v[2] >= -1e-9).any():
+            return False
+        x = v[0] / -v[2] / (np.tan(half) * aspect)
+        y = v[1] / -v[2] / np.tan(half)
+        return bool((np.abs(x) <= fill).all() and (np.abs(y) <= fill).all())
+
+    far = radius / np.sin(min(half, half_h)) / fill
+    near_d = 1e-3 * far
+    for _ in range(40):
+        mid = 0.5 * (near_d + far)
+        if fits(mid):
+            far = mid
+        else:
+            near_d = mid
+    dist = far
     return Camera(position=centre + direction * dist, target=centre, fov_deg=fov_deg,
                   near=max(dist - radius, dist * 1e-3) * 0.5 if dist > radius else dist * 1e-3)
 

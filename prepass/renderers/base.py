@@ -160,6 +160,7 @@ class Renderer:
         stats = dict(ctx.stats)
         stats["instances"] = self.data.instance_count
         stats["lights"] = dict(self.data.light_counts)
+        stats["scene_cpu_ms"] = dict(self.data.cpu_ms)  # transforms, cull, sort, pack+upload (+ counts)
         return RenderResult(size, exp, arrays, stats)
 
 

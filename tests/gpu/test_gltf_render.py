@@ -103,3 +103,17 @@ def test_gltf_hierarchy_lands_in_the_scene_tree(shared_assets):
     par = scene.tree.parents[added["nodes"]]
     for i, nd in enumerate(asset.nodes):
         assert par[i] == (-1 if nd.parent < 0 else added["nodes"][nd.parent])
+
+
+def test_framing_camera_fits_the_bounds_tightly():
+    from prepass.assets.gltf_scene import framing_camera
+
+    lo, hi = np.array([-12.6, -0.1, -88.1]), np.array([12.6, 78.9, 66.6])
+    aspect = 4 / 3
+    cam = framing_camera(lo, hi, aspect, fov_deg=40.0, fill=0.85)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    clip = cam.projection_matrix(aspect) @ cam.view_matrix() @ np.c_[corners, np.ones(8)].T
+    ndc = clip[:2] / clip[3]
+    assert (clip[3] > 0).all()
+    extent = np.abs(ndc).max()
+    assert extent <= 0.85 + 1e-6 and extent > 0.84  # inside, and as close as allowed
