@@ -87,6 +87,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
+from .tree import _expand_ranges  # the same vectorised arange-concatenation the tree uses
 
 #: objects per BVH leaf
 LEAF_SIZE = 64
@@ -167,14 +168,6 @@ def morton_codes(points: np.ndarray) -> np.ndarray:
 def _finite(a: np.ndarray) -> bool:
     """All finite, by two reductions (NaN propagates through max/min), no temporaries."""
     return a.size == 0 or bool(np.isfinite(a.max()) and np.isfinite(a.min()))
-
-
-def _expand_ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros(0, np.int64)
-    offs = np.cumsum(counts) - counts
-    return np.repeat(starts - offs, counts) + np.arange(total)
 
 
 class SpatialGraph:
