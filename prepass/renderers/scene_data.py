@@ -376,6 +376,3 @@ class SceneData:
         bg = self.gpu.device.create_bind_group(layout=texture_set_layout(self.gpu), entries=entries)
         self._texset_groups[key] = (bg, buf)
         return bg
-
-    def texture_bind_group(self, layout, view):
-        return self._bind_group(("texture", layout, view), layout, [{"binding": 0, "resource": view}])
