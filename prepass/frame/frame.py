@@ -49,6 +49,12 @@ class FrameContext:
     def draw(self, n: int = 1) -> None:
         self.stats["draw_calls"] += n
 
+    def begin_compute_pass(self, encoder, **desc):
+        """``encoder.begin_compute_pass`` with this pass's timestamp writes when timing is on."""
+        if self.timestamps is not None:
+            desc["timestamp_writes"] = self.timestamps.writes_for(self.current_pass)
+        return encoder.begin_compute_pass(**desc)
+
     def begin_render_pass(self, encoder, **desc):
         """``encoder.begin_render_pass`` plus, when timing is on, the timestamp writes that
         attribute this render pass to the frame pass being recorded."""

@@ -22,9 +22,8 @@ class DynamicBuffer:
         self.version = 0
         self.nbytes = 0
 
-    def write(self, data: np.ndarray) -> None:
-        data = np.ascontiguousarray(data)
-        nbytes = max(int(data.nbytes), 0)
+    def reserve(self, nbytes: int) -> None:
+        """Make the buffer hold at least ``nbytes`` (contents are lost when it grows)."""
         if self.buffer is None or nbytes > self.capacity:
             cap = self.MIN_SIZE
             while cap < nbytes:
@@ -34,6 +33,11 @@ class DynamicBuffer:
             self.buffer = self.device.create_buffer(label=self.label, size=cap, usage=self.usage)
             self.capacity = cap
             self.version += 1
+
+    def write(self, data: np.ndarray) -> None:
+        data = np.ascontiguousarray(data)
+        nbytes = max(int(data.nbytes), 0)
+        self.reserve(nbytes)
         if nbytes:
             self.device.queue.write_buffer(self.buffer, 0, data)
         self.nbytes = nbytes

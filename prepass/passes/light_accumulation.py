@@ -32,6 +32,7 @@ from .common import (
 )
 
 KINDS = ("directional", "point", "spot")
+TILE = 8  # pixels per side of a light-culling tile (passes/light_tiled.wgsl)
 FULLSCREEN_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less"}
 VOLUME_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less-equal"}
 
@@ -42,6 +43,7 @@ class LightOptions:
     point: bool = True  # draw point lights
     spot: bool = True  # draw spot lights
     volumes: bool = True  # False: point/spot lights draw full-screen triangles (reference mode; same result)
+    tiled: bool = True  # lightprepass: sum the lights without shadow maps in one tiled compute dispatch
     shadow_maps: bool = True  # read the shadow maps of lights that have them (False: every light unshadowed)
 
 
@@ -82,14 +84,14 @@ class _ScreenSpaceLights(RenderPass):
         return ctx.data.light_bind_group(bgl, kind, ctx.view("geometry.depth"), ctx.view("geometry.normals"),
                                          *[ctx.view(n) for n in self.gbuffer_extra])
 
-    def _draw_lights(self, ctx, rp, bgl) -> None:
+    def _draw_lights(self, ctx, rp, bgl, shadowed_only: bool = False) -> None:
         gpu, data, opt = ctx.gpu, ctx.data, self.options
         shadow_group = None
         for kind in KINDS:
-            n = data.light_counts[kind]
+            n_shadowed = shadowed_count(data, kind, opt)
+            n = n_shadowed if shadowed_only else data.light_counts[kind]
             if n == 0 or not getattr(opt, kind):
                 continue
-            n_shadowed = min(getattr(data, "shadowed_counts", {}).get(kind, 0), n) if opt.shadow_maps else 0
             fullscreen = kind == "directional" or not opt.volumes
             rp.set_bind_group(0, self._bind_group(ctx, bgl, kind))
             if fullscreen:
@@ -114,25 +116,100 @@ class _ScreenSpaceLights(RenderPass):
                 ctx.draw()
 
     def _begin(self, ctx, encoder, clear):
+        load = {"load_op": "load"} if clear is None else {"load_op": "clear", "clear_value": clear}
         return ctx.begin_render_pass(
             encoder, label=self.name,
-            color_attachments=[{"view": ctx.view(self.writes[0].name), "load_op": "clear", "store_op": "store",
-                                "clear_value": clear}],
+            color_attachments=[{"view": ctx.view(self.writes[0].name), "store_op": "store", **load}],
             depth_stencil_attachment={"view": ctx.view("geometry.depth"), "depth_read_only": True},
         )
+
+
+def shadowed_count(data, kind: str, opt) -> int:
+    """How many of the packed lights of ``kind`` (the first ones) are drawn with shadow maps."""
+    if not opt.shadow_maps:
+        return 0
+    return min(getattr(data, "shadowed_counts", {}).get(kind, 0), data.light_counts[kind])
 
 
 class LightAccumulationPass(_ScreenSpaceLights):
     name = "lights"
     shader = "passes/light_accumulation.wgsl"
+    tiled_shader = "passes/light_tiled.wgsl"
     reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint"}
     writes = (Target.of("lights.buffer"),)
 
+    def __init__(self, **options):
+        super().__init__(**options)
+        self._params = None
+        self._bits = None
+
     def execute(self, ctx, encoder) -> None:
         bgl = light_bind_group_layout(ctx.gpu)
+        tiled = self._cull_tiles(ctx, encoder) if self.options.tiled else None
         rp = self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0))
-        self._draw_lights(ctx, rp, bgl)
+        if tiled is None:
+            self._draw_lights(ctx, rp, bgl)
+        else:  # every light without a shadow map in one full-screen draw; then the shadowed ones
+            pipeline, bg = tiled
+            rp.set_pipeline(pipeline)
+            rp.set_bind_group(0, bg)
+            rp.draw(3, 1, 0, 0)
+            ctx.draw()
+            self._draw_lights(ctx, rp, bgl, shadowed_only=True)
         rp.end()
+
+    def _cull_tiles(self, ctx, encoder):
+        """Record cs_cull of passes/light_tiled.wgsl; (fs_tiled pipeline, its bind group)."""
+        import numpy as np
+        import wgpu
+
+        from ..gpu.buffers import DynamicBuffer
+        from ..shaders.compose import shader_module
+
+        gpu, data, opt = ctx.gpu, ctx.data, self.options
+        dev = gpu.device
+        c, f = wgpu.ShaderStage.COMPUTE, wgpu.ShaderStage.FRAGMENT
+        common = [uniform_entry(0, c | f), uniform_entry(1, c | f), storage_entry(2, c | f), storage_entry(3, c | f),
+                  storage_entry(4, c | f), texture_entry(5, c | f, "depth"), texture_entry(6, c | f, "uint")]
+        cull_bgl = bind_group_layout(gpu, "lights-cull", common + [
+            {"binding": 7, "visibility": c, "buffer": {"type": "storage"}}])
+        shade_bgl = bind_group_layout(gpu, "lights-tiled", common + [storage_entry(8, f)])
+        cull_layout = pipeline_layout(gpu, "lights-cull", [cull_bgl])
+        cull = gpu.caches.pipelines.get(
+            ("lights-cull", id(cull_layout)),
+            lambda: dev.create_compute_pipeline(label="lights-cull", layout=cull_layout, compute={
+                "module": shader_module(gpu, self.tiled_shader), "entry_point": "cs_cull"}))
+        shade = render_pipeline(gpu, "lights-tiled", self.tiled_shader, pipeline_layout(gpu, "lights-tiled", [shade_bgl]),
+                                targets=[(self.writes[0].format, None)], cull="none", depth=FULLSCREEN_TEST,
+                                vs="vs_fullscreen", fs="fs_tiled")
+        params = np.zeros(16, np.uint32)
+        words = {}
+        for row, kind in enumerate(("point", "spot", "directional")):
+            n = data.light_counts[kind] if getattr(opt, kind) else 0
+            first = min(shadowed_count(data, kind, opt), n)
+            words[kind] = -(-(n - first) // 32)
+            params[4 * row:4 * row + 3] = (first, n, words[kind] if kind != "directional" else 0)
+        w, h = ctx.size
+        tx, ty = -(-w // TILE), -(-h // TILE)
+        stride = words["point"] + words["spot"]
+        params[12:15] = (tx, ty, stride)
+        if self._params is None or self._params._prepass_device is not dev:
+            self._params = dev.create_buffer(label="lights-tiled-params", size=params.nbytes,
+                                             usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+            self._params._prepass_device = dev
+            self._bits = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "lights-tile-bits")
+        dev.queue.write_buffer(self._params, 0, params)
+        self._bits.reserve(4 * max(tx * ty * stride, 1))
+        views = (ctx.view("geometry.depth"), ctx.view("geometry.normals"))
+        cull_bg = data.tiled_light_bind_group(cull_bgl, self._params, *views, (7, self._bits.buffer))
+        shade_bg = data.tiled_light_bind_group(shade_bgl, self._params, *views, (8, self._bits.buffer))
+        if stride:
+            cp = ctx.begin_compute_pass(encoder, label="lights cull")
+            cp.set_pipeline(cull)
+            cp.set_bind_group(0, cull_bg)
+            cp.dispatch_workgroups(-(-tx * ty // 64), 1, 1)
+            cp.end()
+        return shade, shade_bg
 
 
 class DeferredShadePass(_ScreenSpaceLights):

@@ -301,6 +301,19 @@ class SceneData:
         ] + [{"binding": 4 + i, "resource": v} for i, v in enumerate(extra_views)]
         return self._bind_group(key, layout, entries)
 
+    def tiled_light_bind_group(self, layout, params, depth_view, normals_view, bits):
+        """Bind group of passes/light_tiled.wgsl: view, params, point/spot/directional lights, the
+        G-buffer, and ``bits`` = (binding, tile-bits buffer)."""
+        bufs = [self.lights[k].buffer for k in ("point", "spot", "directional")]
+        key = ("tiled-lights", layout, params, *bufs, depth_view, normals_view, bits)
+        entries = [
+            {"binding": 0, "resource": {"buffer": self.view_buffer, "offset": 0, "size": self.view_buffer.size}},
+            {"binding": 1, "resource": {"buffer": params, "offset": 0, "size": params.size}},
+        ] + [{"binding": 2 + i, "resource": {"buffer": b, "offset": 0, "size": b.size}} for i, b in enumerate(bufs)]
+        entries += [{"binding": 5, "resource": depth_view}, {"binding": 6, "resource": normals_view},
+                    {"binding": bits[0], "resource": {"buffer": bits[1], "offset": 0, "size": bits[1].size}}]
+        return self._bind_group(key, layout, entries)
+
     def forward_lights_bind_group(self, layout):
         bufs = [self.lights[k].buffer for k in LIGHT_KINDS]
         key = ("forward-lights", layout, *bufs)

@@ -107,22 +107,32 @@ def _lit_scene(kind: str) -> Scene:
 
 
 @pytest.mark.parametrize("kind", ["point", "spot"])
-def test_light_volumes_are_invisible(renderer, kind):
-    """The same lights drawn as volumes and as full-screen passes give the same image."""
+@pytest.mark.parametrize("mode", ["volumes", "tiled"])
+def test_light_culling_is_invisible(renderer, kind, mode):
+    """The same lights drawn as volumes, or culled per tile (the default), give the image of
+    drawing every light over the whole screen (the reference: no culling at all). Spot cones
+    of 25–60° exercise both cases of the tiled pass's cone-bounding sphere; one light's volume
+    holds the camera. Volumes blend exactly like the reference (bit-identical); the tiled pass
+    sums in fp32 where the reference rounds once per light in fp16 (lavapipe truncates), so it
+    is compared relative to the value above display white (fp16 keeps 2^-11 of it)."""
     scene = _lit_scene(kind)
     size = (192, 128)
     outputs = ("hdr", "lightbuffer")
-    vol = renderer.render(scene, size, outputs)
-    renderer.update("lights", volumes=False)
+    renderer.update("lights", tiled=False, volumes=False)
     try:
         full = renderer.render(scene, size, outputs)
+        renderer.update("lights", tiled=mode == "tiled", volumes=True)
+        got = renderer.render(scene, size, outputs)
     finally:
-        renderer.update("lights", volumes=True)
+        renderer.update("lights", tiled=True, volumes=True)
     assert full["lightbuffer"][..., :3].max() > 0.05 / full.exposure  # the lights do light the scene
     for out in outputs:
-        err = np.abs(vol[out] - full[out]).max() * vol.exposure
-        print(f"{kind} {out}: {err * 255:.4f}/255")
-        assert err <= ONE_STEP, f"{kind} {out}: volume vs full-screen differ by {err * 255:.3f}/255"
+        ref = full[out] * full.exposure
+        err = (np.abs(got[out] * got.exposure - ref) / np.maximum(1.0, np.abs(ref))).max()
+        if mode == "volumes":
+            assert np.array_equal(got[out], full[out])
+        print(f"{kind} {mode} {out}: {err * 255:.4f}/255")
+        assert err <= ONE_STEP, f"{kind} {out}: {mode} vs full-screen differ by {err * 255:.3f}/255"
 
 
 def test_surface_beyond_range_receives_exactly_zero(renderer):
@@ -214,3 +224,35 @@ def test_specular_power_round_trips_through_the_gbuffer(renderer, gpu):
         n = oct_decode_u16_np(g[..., :2]).reshape(-1, 3).astype(np.float64)
         angle = np.arctan2(np.linalg.norm(np.cross(n, view_up), axis=1), n @ view_up)  # accurate near 0
         assert angle.max() < 6.5e-5 + 1e-6, f"normal off by {angle.max()} rad"
+
+
+def test_tiled_lights_and_shadowed_lights_combine(renderer):
+    """Lights with shadow maps are drawn by the volume pipelines after the tiled pass, into the
+    same light buffer: with some lights of each type shadowed, tiled and volume-only frames give
+    the same light buffer (fp32 vs fp16 summation, relative above white) — and the shadows do
+    darken it, so the shadowed lights are not just skipped."""
+    scene = _lit_scene("point")
+    spots = _lit_scene("spot").lights.spot
+    scene.lights.add_spots(spots["position"][:4], spots["direction"][:4], spots["color"][:4],
+                           spots["intensity"][:4], spots["range"][:4], 20.0, 40.0, shadows=[True, False, True, False])
+    scene.lights.add_directional((0.3, -1.0, -0.4), (1.0, 0.9, 0.8), 2.0, shadows=True)
+    scene.lights.set_shadows("point", [0, 3, 5])
+    size = (192, 128)
+    tiled = renderer.render(scene, size, ("lightbuffer",))
+    renderer.update("lights", tiled=False)
+    try:
+        volumes = renderer.render(scene, size, ("lightbuffer",))
+    finally:
+        renderer.update("lights", tiled=True)
+    renderer.update("lights", shadow_maps=False)
+    try:
+        unshadowed = renderer.render(scene, size, ("lightbuffer",))
+    finally:
+        renderer.update("lights", shadow_maps=True)
+    ref = volumes["lightbuffer"] * volumes.exposure
+    err = (np.abs(tiled["lightbuffer"] * tiled.exposure - ref) / np.maximum(1.0, np.abs(ref))).max()
+    print(f"tiled + shadowed vs volumes: {err * 255:.4f}/255")
+    assert err <= ONE_STEP
+    darker = (unshadowed["lightbuffer"][..., :3] - tiled["lightbuffer"][..., :3]).max(-1) * tiled.exposure
+    print(f"shadowed darker by > 0.05 on {(darker > 0.05).mean():.2%}, max {darker.max():.3f}")
+    assert (darker > 0.05).mean() > 0.01, "the shadowed lights cast no shadow"

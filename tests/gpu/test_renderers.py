@@ -85,19 +85,29 @@ def test_renderers_agree_with_one_light(renderers, kind):
         assert err <= ONE_STEP, f"{name} differs from forward by {err * 255:.2f}/255"
 
 
-def test_diffuse_materials_agree_with_32_lights(renderers):
-    """Diffuse-only, 32 coloured point and spot lights. The Light Pre-Pass is exact here up to
-    storage: its light buffer (like deferred's HDR target) sums the lights by fp16 blending,
-    which on lavapipe truncates, losing up to one fp16 ulp (2^-10 relative) per overlapping
-    light. Measured: max 1.13/255 on 2 of 24,000 pixels (values > white), 0.14/255 with fp32
-    targets; so: ≤ 1/255 on all but 0.1 % of pixels and ≤ 1.5/255 everywhere."""
-    hdr = render_all(renderers, many_lights(shapes_scene(diffuse_only=True)))
-    for name in ("lightprepass", "deferred"):
+def test_diffuse_materials_agree_with_32_lights(gpu, renderers):
+    """Diffuse-only, 32 coloured point and spot lights: the Light Pre-Pass is exact here up to
+    storage. Its tiled light pass (the default) sums the lights in fp32 and stores once:
+    ≤ 1/255 everywhere (measured 0.23/255). Light volumes (``tiled=False``) and deferred's
+    shading sum by fp16 blending, which on lavapipe truncates, losing up to one fp16 ulp
+    (2^-10 relative) per overlapping light. Measured: max 1.13/255 on 2 of 24,000 pixels
+    (values > white), 0.14/255 with fp32 targets; so for them: ≤ 1/255 on all but 0.1 % of
+    pixels and ≤ 1.5/255 everywhere."""
+    scene = many_lights(shapes_scene(diffuse_only=True))
+    hdr = render_all(renderers, scene)
+    volumes = create_renderer("lightprepass", gpu)
+    volumes.update("lights", tiled=False)
+    res = volumes.render(scene, SIZE, ("hdr",))
+    hdr["lightprepass volumes"] = res["hdr"] * res.exposure
+    for name in ("lightprepass", "lightprepass volumes", "deferred"):
         e = np.abs(hdr[name] - hdr["forward"]) / np.maximum(1.0, np.abs(hdr["forward"]))
         print(f"{name} vs forward, 32 lights, diffuse: max {e.max() * 255:.3f}/255, "
               f"{(e > ONE_STEP).any(-1).mean():.4%} of pixels over 1/255")
-        assert (e > ONE_STEP).any(-1).mean() <= 0.001
-        assert e.max() <= 1.5 * ONE_STEP
+        if name == "lightprepass":
+            assert e.max() <= ONE_STEP
+        else:
+            assert (e > ONE_STEP).any(-1).mean() <= 0.001
+            assert e.max() <= 1.5 * ONE_STEP
 
 
 def test_lightprepass_specular_approximation_is_within_its_bound(gpu, renderers):

@@ -1,0 +1,172 @@
+// passes/light_tiled.wgsl — Light Pre-Pass stage 2 with tiled light culling.
+//
+// Writes the same light buffer as passes/light_accumulation.wgsl — rgb = Σ E·N·L,
+// a = Σ lum(E)·N·L·(N·H)^n — with the same lib/ functions, but sums every light of a pixel in
+// fp32 registers and writes once, instead of blending one fp16 fragment per light volume.
+//
+//   cs_cull (one invocation per 8×8-pixel tile): the AABB of the tile's real surface points
+//     (view space, from the depth buffer; background pixels add nothing), then one bit per
+//     light: does the light's sphere (a spot light: the sphere around its cone) touch the box?
+//     Bits go to tile_bits[tile · stride + word]: point-light words first, then spot-light words.
+//   fs_tiled (a full-screen triangle): each pixel walks its tile's set bits in index order and
+//     sums those lights, plus every directional light.
+// Because the box holds the tile's surface points (not its depth range × the tile's frustum), a
+// light reaches a tile only where its sphere touches that tile's surfaces: the cost follows the
+// pixels a light lights, not the pixels its volume covers on screen. The summation order is
+// fixed, so the image is deterministic.
+//
+// Lights with shadow maps are not handled here: params give, per type, the range [first, end)
+// of packed lights this pass sums (the shadowed ones are packed first and drawn afterwards,
+// additively, by the volume pipelines of passes/light_accumulation.wgsl).
+
+#include "lib/view.wgsl"
+#include "lib/normals.wgsl"
+#include "lib/lights.wgsl"
+#include "lib/fullscreen.wgsl"
+
+struct TiledParams {
+    point: vec4u,        // first, end, words (⌈(end − first)/32⌉), 0
+    spot: vec4u,         // first, end, words, 0
+    directional: vec4u,  // first, end, 0, 0
+    tiles: vec4u,        // tiles across, tiles down, stride (point words + spot words), 0
+};
+
+const TILE: u32 = 8u;
+const EMPTY: f32 = 3.0e38;
+
+@group(0) @binding(0) var<uniform> u_view: View;
+@group(0) @binding(1) var<uniform> params: TiledParams;
+@group(0) @binding(2) var<storage, read> point_lights: array<Light>;
+@group(0) @binding(3) var<storage, read> spot_lights: array<Light>;
+@group(0) @binding(4) var<storage, read> directional_lights: array<Light>;
+@group(0) @binding(5) var t_depth: texture_depth_2d;
+@group(0) @binding(6) var t_normals: texture_2d<u32>;
+
+// Squared distance from c to the box [lo, hi] (0 inside).
+fn box_distance2(c: vec3f, lo: vec3f, hi: vec3f) -> f32 {
+    let d = max(max(lo - c, c - hi), vec3f(0.0));
+    return dot(d, d);
+}
+
+fn point_reaches(light: Light, lo: vec3f, hi: vec3f) -> bool {
+    let r = light.position_range.w;
+    return box_distance2(light.position_range.xyz, lo, hi) <= r * r;
+}
+
+// The smallest sphere around the spherical sector a spot light reaches (apex p, axis d, range r,
+// half angle θ): for θ > 45° radius r·sinθ at p + r·cosθ·d, else radius r/(2cosθ) at
+// p + d·r/(2cosθ) (through the apex and the cap's rim).
+fn spot_reaches(light: Light, lo: vec3f, hi: vec3f) -> bool {
+    let r = light.position_range.w;
+    let cos_t = max(light.direction_cos_outer.w, 1e-4);
+    let d = light.direction_cos_outer.xyz;
+    var centre: vec3f;
+    var radius: f32;
+    if (cos_t < 0.70710678) {
+        centre = light.position_range.xyz + d * (r * cos_t);
+        radius = r * sqrt(max(1.0 - cos_t * cos_t, 0.0));
+    } else {
+        radius = r / (2.0 * cos_t);
+        centre = light.position_range.xyz + d * radius;
+    }
+    return box_distance2(centre, lo, hi) <= radius * radius;
+}
+
+@group(0) @binding(7) var<storage, read_write> tile_bits_rw: array<u32>;
+
+@compute @workgroup_size(64, 1, 1)
+fn cs_cull(@builtin(global_invocation_id) gid: vec3u) {
+    let tiles = params.tiles.x * params.tiles.y;
+    let tile = gid.x;
+    if (tile >= tiles) {
+        return;
+    }
+    let size = vec2u(textureDimensions(t_depth));
+    let origin = vec2u(tile % params.tiles.x, tile / params.tiles.x) * TILE;
+    var lo = vec3f(EMPTY);
+    var hi = vec3f(-EMPTY);
+    for (var y = 0u; y < TILE; y++) {
+        for (var x = 0u; x < TILE; x++) {
+            let p = origin + vec2u(x, y);
+            let depth = textureLoad(t_depth, vec2i(min(p, size - 1u)), 0);
+            if (all(p < size) && depth > 0.0) {
+                let uv = (vec2f(p) + 0.5) * u_view.viewport.zw;
+                let pos = view_position_from_depth(uv, depth, u_view.inv_proj);
+                lo = min(lo, pos);
+                hi = max(hi, pos);
+            }
+        }
+    }
+    let empty = lo.x > hi.x;  // no surface in the tile: no light reaches it
+    let base = tile * params.tiles.z;
+    for (var w = 0u; w < params.point.z; w++) {
+        var word = 0u;
+        let first = params.point.x + w * 32u;
+        let n = min(params.point.y - first, 32u);
+        for (var j = 0u; j < n && !empty; j++) {
+            if (point_reaches(point_lights[first + j], lo, hi)) {
+                word |= 1u << j;
+            }
+        }
+        tile_bits_rw[base + w] = word;
+    }
+    for (var w = 0u; w < params.spot.z; w++) {
+        var word = 0u;
+        let first = params.spot.x + w * 32u;
+        let n = min(params.spot.y - first, 32u);
+        for (var j = 0u; j < n && !empty; j++) {
+            if (spot_reaches(spot_lights[first + j], lo, hi)) {
+                word |= 1u << j;
+            }
+        }
+        tile_bits_rw[base + params.point.z + w] = word;
+    }
+}
+
+@group(0) @binding(8) var<storage, read> tile_bits: array<u32>;
+
+@vertex
+fn vs_fullscreen(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
+    return fullscreen_position(vi, 0.0);
+}
+
+// Full-screen triangle at depth 0 with test `less` against the scene depth: background pixels
+// are not shaded (the pass clears the light buffer to 0).
+@fragment
+fn fs_tiled(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    let px = vec2i(frag.xy);
+    let depth = textureLoad(t_depth, px, 0);
+    let g = textureLoad(t_normals, px, 0);
+    let position = view_position_from_depth(frag.xy * u_view.viewport.zw, depth, u_view.inv_proj);
+    let normal = oct_decode_u16(g.xy);
+    let view_dir = safe_normalize(-position, vec3f(0.0, 0.0, 1.0));
+    let power = decode_power(g.z);
+    let tile = vec2u(px) / TILE;
+    let base = (tile.y * params.tiles.x + tile.x) * params.tiles.z;
+    var sum = vec4f(0.0);
+    for (var w = 0u; w < params.point.z; w++) {
+        var bits = tile_bits[base + w];
+        let first = params.point.x + w * 32u;
+        while (bits != 0u) {
+            let j = firstTrailingBit(bits);
+            bits &= bits - 1u;
+            let inc = incident_point(point_lights[first + j], position);
+            sum += lpp_light_term(normal, inc.l, view_dir, inc.e, power);
+        }
+    }
+    for (var w = 0u; w < params.spot.z; w++) {
+        var bits = tile_bits[base + params.point.z + w];
+        let first = params.spot.x + w * 32u;
+        while (bits != 0u) {
+            let j = firstTrailingBit(bits);
+            bits &= bits - 1u;
+            let inc = incident_spot(spot_lights[first + j], position);
+            sum += lpp_light_term(normal, inc.l, view_dir, inc.e, power);
+        }
+    }
+    for (var i = params.directional.x; i < params.directional.y; i++) {
+        let inc = incident_directional(directional_lights[i]);
+        sum += lpp_light_term(normal, inc.l, view_dir, inc.e, power);
+    }
+    return sum;
+}
