@@ -116,6 +116,8 @@ class Frame:
         multi = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.TEXTURE_BINDING  # no copies of MSAA
         for t in self.targets.values():
             usage = single if t.samples == 1 else multi
+            if t.storage:
+                usage |= wgpu.TextureUsage.STORAGE_BINDING
             tex = gpu.pool.acquire(t.size(ctx.size), t.format, usage, t.samples, label=t.name)
             ctx.textures[t.name] = tex
             if not hasattr(tex, "_prepass_view"):  # one view per pooled texture: stable bind groups

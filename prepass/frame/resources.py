@@ -60,16 +60,18 @@ TARGETS: dict[str, tuple[str, str]] = {
 
 @dataclass(frozen=True)
 class Target:
-    """A texture a pass writes: its name, format, size relative to the viewport, sample count."""
+    """A texture a pass writes: its name, format, size relative to the viewport, sample count,
+    and whether a compute pass writes it as a storage texture."""
 
     name: str
     format: str
     scale: float = 1.0
     samples: int = 1
+    storage: bool = False
 
     @classmethod
-    def of(cls, name: str, scale: float = 1.0, samples: int = 1) -> "Target":
-        return cls(name, TARGETS[name][0], scale, samples)
+    def of(cls, name: str, scale: float = 1.0, samples: int = 1, storage: bool = False) -> "Target":
+        return cls(name, TARGETS[name][0], scale, samples, storage)
 
     def size(self, viewport) -> tuple[int, int]:
         return (max(1, int(round(viewport[0] * self.scale))), max(1, int(round(viewport[1] * self.scale))))

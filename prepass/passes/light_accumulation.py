@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
@@ -33,6 +34,7 @@ from .common import (
 
 KINDS = ("directional", "point", "spot")
 TILE = 8  # pixels per side of a light-culling tile (passes/light_tiled.wgsl)
+SHADE_TILES = 4  # tiles per cs_shade workgroup
 FULLSCREEN_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less"}
 VOLUME_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less-equal"}
 
@@ -43,7 +45,18 @@ class LightOptions:
     point: bool = True  # draw point lights
     spot: bool = True  # draw spot lights
     volumes: bool = True  # False: point/spot lights draw full-screen triangles (reference mode; same result)
-    tiled: bool = True  # lightprepass: sum the lights without shadow maps in one tiled compute dispatch
+    # lightprepass: sum the point/spot/directional lights without shadow maps with tiled culling
+    # (passes/light_tiled.wgsl) instead of one volume per light: True, False, or "auto" = tiled
+    # when at least `tiled_min_lights` point and spot lights are unshadowed (the crossover measured
+    # on lavapipe, docs/lightprepass.md)
+    tiled: bool | str = "auto"
+    tiled_min_lights: int = 24
+
+    def validate(self):
+        if self.tiled not in (True, False, "auto"):
+            raise ParameterError(f"lights tiled must be true, false or \"auto\", got {self.tiled!r}")
+        if not isinstance(self.tiled_min_lights, int) or self.tiled_min_lights < 0:
+            raise ParameterError(f"lights tiled_min_lights must be an integer ≥ 0, got {self.tiled_min_lights!r}")
     shadow_maps: bool = True  # read the shadow maps of lights that have them (False: every light unshadowed)
 
 
@@ -136,30 +149,40 @@ class LightAccumulationPass(_ScreenSpaceLights):
     shader = "passes/light_accumulation.wgsl"
     tiled_shader = "passes/light_tiled.wgsl"
     reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint"}
-    writes = (Target.of("lights.buffer"),)
+    writes = (Target.of("lights.buffer", storage=True),)
 
     def __init__(self, **options):
         super().__init__(**options)
         self._params = None
         self._bits = None
 
+    def use_tiled(self, data) -> bool:
+        """Whether this frame sums its unshadowed lights with tiled culling (the ``tiled`` option)."""
+        opt = self.options
+        if opt.tiled != "auto":
+            return bool(opt.tiled)
+        culled = sum(data.light_counts[k] - shadowed_count(data, k, opt) for k in ("point", "spot") if getattr(opt, k))
+        return culled >= opt.tiled_min_lights
+
     def execute(self, ctx, encoder) -> None:
         bgl = light_bind_group_layout(ctx.gpu)
-        tiled = self._cull_tiles(ctx, encoder) if self.options.tiled else None
-        rp = self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0))
-        if tiled is None:
+        tiled = self.use_tiled(ctx.data)
+        ctx.stats["light_path"] = "tiled" if tiled else "volumes"
+        if not tiled:
+            rp = self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0))
             self._draw_lights(ctx, rp, bgl)
-        else:  # every light without a shadow map in one full-screen draw; then the shadowed ones
-            pipeline, bg = tiled
-            rp.set_pipeline(pipeline)
-            rp.set_bind_group(0, bg)
-            rp.draw(3, 1, 0, 0)
-            ctx.draw()
+            rp.end()
+            return
+        # clear; the tiled dispatch writes the tiles that have surfaces; lights with shadow maps follow
+        self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0)).end()
+        self._dispatch_tiled(ctx, encoder)
+        if any(shadowed_count(ctx.data, k, self.options) and getattr(self.options, k) for k in KINDS):
+            rp = self._begin(ctx, encoder, None)
             self._draw_lights(ctx, rp, bgl, shadowed_only=True)
-        rp.end()
+            rp.end()
 
-    def _cull_tiles(self, ctx, encoder):
-        """Record cs_cull of passes/light_tiled.wgsl; (fs_tiled pipeline, its bind group)."""
+    def _dispatch_tiled(self, ctx, encoder) -> None:
+        """Record cs_cull and cs_shade of passes/light_tiled.wgsl (one compute pass)."""
         import numpy as np
         import wgpu
 
@@ -168,48 +191,53 @@ class LightAccumulationPass(_ScreenSpaceLights):
 
         gpu, data, opt = ctx.gpu, ctx.data, self.options
         dev = gpu.device
-        c, f = wgpu.ShaderStage.COMPUTE, wgpu.ShaderStage.FRAGMENT
-        common = [uniform_entry(0, c | f), uniform_entry(1, c | f), storage_entry(2, c | f), storage_entry(3, c | f),
-                  storage_entry(4, c | f), texture_entry(5, c | f, "depth"), texture_entry(6, c | f, "uint")]
+        c = wgpu.ShaderStage.COMPUTE
+        common = [uniform_entry(0, c), uniform_entry(1, c), storage_entry(2, c), storage_entry(3, c),
+                  storage_entry(4, c), texture_entry(5, c, "depth"), texture_entry(6, c, "uint")]
         cull_bgl = bind_group_layout(gpu, "lights-cull", common + [
             {"binding": 7, "visibility": c, "buffer": {"type": "storage"}}])
-        shade_bgl = bind_group_layout(gpu, "lights-tiled", common + [storage_entry(8, f)])
-        cull_layout = pipeline_layout(gpu, "lights-cull", [cull_bgl])
-        cull = gpu.caches.pipelines.get(
-            ("lights-cull", id(cull_layout)),
-            lambda: dev.create_compute_pipeline(label="lights-cull", layout=cull_layout, compute={
-                "module": shader_module(gpu, self.tiled_shader), "entry_point": "cs_cull"}))
-        shade = render_pipeline(gpu, "lights-tiled", self.tiled_shader, pipeline_layout(gpu, "lights-tiled", [shade_bgl]),
-                                targets=[(self.writes[0].format, None)], cull="none", depth=FULLSCREEN_TEST,
-                                vs="vs_fullscreen", fs="fs_tiled")
+        shade_bgl = bind_group_layout(gpu, "lights-shade", common + [storage_entry(8, c), {
+            "binding": 9, "visibility": c,
+            "storage_texture": {"access": "write-only", "format": self.writes[0].format, "view_dimension": "2d"}}])
+
+        def compute(entry, bgl):
+            layout = pipeline_layout(gpu, f"lights-{entry}", [bgl])
+            return gpu.caches.pipelines.get(
+                ("lights-tiled", entry, id(layout)),
+                lambda: dev.create_compute_pipeline(label=f"lights-{entry}", layout=layout, compute={
+                    "module": shader_module(gpu, self.tiled_shader), "entry_point": entry}))
+
         params = np.zeros(16, np.uint32)
         words = {}
         for row, kind in enumerate(("point", "spot", "directional")):
             n = data.light_counts[kind] if getattr(opt, kind) else 0
             first = min(shadowed_count(data, kind, opt), n)
-            words[kind] = -(-(n - first) // 32)
-            params[4 * row:4 * row + 3] = (first, n, words[kind] if kind != "directional" else 0)
+            words[kind] = -(-(n - first) // 32) if kind != "directional" else 0
+            params[4 * row:4 * row + 3] = (first, n, words[kind])
         w, h = ctx.size
         tx, ty = -(-w // TILE), -(-h // TILE)
-        stride = words["point"] + words["spot"]
+        stride = 1 + words["point"] + words["spot"]
         params[12:15] = (tx, ty, stride)
+        if stride == 1 and params[9] == params[8]:
+            return  # no light to sum: the cleared buffer is the result
         if self._params is None or self._params._prepass_device is not dev:
             self._params = dev.create_buffer(label="lights-tiled-params", size=params.nbytes,
                                              usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
             self._params._prepass_device = dev
             self._bits = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "lights-tile-bits")
         dev.queue.write_buffer(self._params, 0, params)
-        self._bits.reserve(4 * max(tx * ty * stride, 1))
+        self._bits.reserve(4 * tx * ty * stride)
         views = (ctx.view("geometry.depth"), ctx.view("geometry.normals"))
-        cull_bg = data.tiled_light_bind_group(cull_bgl, self._params, *views, (7, self._bits.buffer))
-        shade_bg = data.tiled_light_bind_group(shade_bgl, self._params, *views, (8, self._bits.buffer))
-        if stride:
-            cp = ctx.begin_compute_pass(encoder, label="lights cull")
-            cp.set_pipeline(cull)
-            cp.set_bind_group(0, cull_bg)
-            cp.dispatch_workgroups(-(-tx * ty // 64), 1, 1)
-            cp.end()
-        return shade, shade_bg
+        cp = ctx.begin_compute_pass(encoder, label="lights tiled")
+        cp.set_pipeline(compute("cs_cull", cull_bgl))
+        cp.set_bind_group(0, data.tiled_light_bind_group(cull_bgl, self._params, *views, {7: self._bits.buffer}))
+        cp.dispatch_workgroups(-(-tx * ty // 64), 1, 1)
+        cp.set_pipeline(compute("cs_shade", shade_bgl))
+        cp.set_bind_group(0, data.tiled_light_bind_group(shade_bgl, self._params, *views, {
+            8: self._bits.buffer, 9: ctx.view(self.writes[0].name)}))
+        cp.dispatch_workgroups(-(-tx // SHADE_TILES), ty, 1)
+        cp.end()
+        ctx.draw(2)
 
 
 class DeferredShadePass(_ScreenSpaceLights):

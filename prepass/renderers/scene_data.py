@@ -301,17 +301,19 @@ class SceneData:
         ] + [{"binding": 4 + i, "resource": v} for i, v in enumerate(extra_views)]
         return self._bind_group(key, layout, entries)
 
-    def tiled_light_bind_group(self, layout, params, depth_view, normals_view, bits):
+    def tiled_light_bind_group(self, layout, params, depth_view, normals_view, extra: dict):
         """Bind group of passes/light_tiled.wgsl: view, params, point/spot/directional lights, the
-        G-buffer, and ``bits`` = (binding, tile-bits buffer)."""
+        G-buffer, and ``extra`` = {binding: buffer or texture view} (tile bits, output)."""
         bufs = [self.lights[k].buffer for k in ("point", "spot", "directional")]
-        key = ("tiled-lights", layout, params, *bufs, depth_view, normals_view, bits)
-        entries = [
-            {"binding": 0, "resource": {"buffer": self.view_buffer, "offset": 0, "size": self.view_buffer.size}},
-            {"binding": 1, "resource": {"buffer": params, "offset": 0, "size": params.size}},
-        ] + [{"binding": 2 + i, "resource": {"buffer": b, "offset": 0, "size": b.size}} for i, b in enumerate(bufs)]
-        entries += [{"binding": 5, "resource": depth_view}, {"binding": 6, "resource": normals_view},
-                    {"binding": bits[0], "resource": {"buffer": bits[1], "offset": 0, "size": bits[1].size}}]
+        key = ("tiled-lights", layout, params, *bufs, depth_view, normals_view, *sorted(extra.items()))
+
+        def res(r):
+            return {"buffer": r, "offset": 0, "size": r.size} if hasattr(r, "map_async") else r
+
+        entries = [{"binding": 0, "resource": res(self.view_buffer)}, {"binding": 1, "resource": res(params)}]
+        entries += [{"binding": 2 + i, "resource": res(b)} for i, b in enumerate(bufs)]
+        entries += [{"binding": 5, "resource": depth_view}, {"binding": 6, "resource": normals_view}]
+        entries += [{"binding": k, "resource": res(v)} for k, v in sorted(extra.items())]
         return self._bind_group(key, layout, entries)
 
     def forward_lights_bind_group(self, layout):

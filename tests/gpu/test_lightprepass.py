@@ -124,7 +124,7 @@ def test_light_culling_is_invisible(renderer, kind, mode):
         renderer.update("lights", tiled=mode == "tiled", volumes=True)
         got = renderer.render(scene, size, outputs)
     finally:
-        renderer.update("lights", tiled=True, volumes=True)
+        renderer.update("lights", tiled="auto", volumes=True)
     assert full["lightbuffer"][..., :3].max() > 0.05 / full.exposure  # the lights do light the scene
     for out in outputs:
         ref = full[out] * full.exposure
@@ -238,17 +238,20 @@ def test_tiled_lights_and_shadowed_lights_combine(renderer):
     scene.lights.add_directional((0.3, -1.0, -0.4), (1.0, 0.9, 0.8), 2.0, shadows=True)
     scene.lights.set_shadows("point", [0, 3, 5])
     size = (192, 128)
-    tiled = renderer.render(scene, size, ("lightbuffer",))
-    renderer.update("lights", tiled=False)
+    renderer.update("lights", tiled=True)
     try:
+        tiled = renderer.render(scene, size, ("lightbuffer",))
+        assert tiled.stats["light_path"] == "tiled"
+        renderer.update("lights", tiled=False)
         volumes = renderer.render(scene, size, ("lightbuffer",))
+        assert volumes.stats["light_path"] == "volumes"
     finally:
-        renderer.update("lights", tiled=True)
-    renderer.update("lights", shadow_maps=False)
+        renderer.update("lights", tiled="auto")
+    renderer.update("lights", shadow_maps=False, tiled=True)
     try:
         unshadowed = renderer.render(scene, size, ("lightbuffer",))
     finally:
-        renderer.update("lights", shadow_maps=True)
+        renderer.update("lights", shadow_maps=True, tiled="auto")
     ref = volumes["lightbuffer"] * volumes.exposure
     err = (np.abs(tiled["lightbuffer"] * tiled.exposure - ref) / np.maximum(1.0, np.abs(ref))).max()
     print(f"tiled + shadowed vs volumes: {err * 255:.4f}/255")
@@ -256,3 +259,23 @@ def test_tiled_lights_and_shadowed_lights_combine(renderer):
     darker = (unshadowed["lightbuffer"][..., :3] - tiled["lightbuffer"][..., :3]).max(-1) * tiled.exposure
     print(f"shadowed darker by > 0.05 on {(darker > 0.05).mean():.2%}, max {darker.max():.3f}")
     assert (darker > 0.05).mean() > 0.01, "the shadowed lights cast no shadow"
+
+
+def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
+    """``tiled="auto"`` (the default) culls per tile from ``tiled_min_lights`` unshadowed point
+    and spot lights on, and draws volumes below; bad option values name the option."""
+    from prepass.errors import ParameterError
+
+    scene = _lit_scene("point")  # 12 point lights
+    size = (64, 48)
+    assert renderer.render(scene, size).stats["light_path"] == "volumes"
+    renderer.update("lights", tiled_min_lights=12)
+    try:
+        assert renderer.render(scene, size).stats["light_path"] == "tiled"
+        scene.lights.set_shadows("point", [0])  # 11 unshadowed
+        assert renderer.render(scene, size).stats["light_path"] == "volumes"
+    finally:
+        renderer.update("lights", tiled_min_lights=24)
+    for bad in ({"tiled": "yes"}, {"tiled_min_lights": -1}):
+        with pytest.raises(ParameterError, match="lights tiled"):
+            renderer.update("lights", **bad)

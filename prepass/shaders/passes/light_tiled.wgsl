@@ -7,7 +7,8 @@
 //   cs_cull (one invocation per 8×8-pixel tile): the AABB of the tile's real surface points
 //     (view space, from the depth buffer; background pixels add nothing), then one bit per
 //     light: does the light's sphere (a spot light: the sphere around its cone) touch the box?
-//     Bits go to tile_bits[tile · stride + word]: point-light words first, then spot-light words.
+//     Bits go to tile_bits[tile · stride + 1 + word]: point-light words first, then spot-light
+//     words; word 0 is 1 where the tile has any surface.
 //   fs_tiled (a full-screen triangle): each pixel walks its tile's set bits in index order and
 //     sums those lights, plus every directional light.
 // Because the box holds the tile's surface points (not its depth range × the tile's frustum), a
@@ -28,11 +29,12 @@ struct TiledParams {
     point: vec4u,        // first, end, words (⌈(end − first)/32⌉), 0
     spot: vec4u,         // first, end, words, 0
     directional: vec4u,  // first, end, 0, 0
-    tiles: vec4u,        // tiles across, tiles down, stride (point words + spot words), 0
+    tiles: vec4u,        // tiles across, tiles down, stride (1 + point words + spot words), 0
 };
 
 const TILE: u32 = 8u;
 const EMPTY: f32 = 3.0e38;
+const SHADE_TILES: u32 = 4u;  // tiles per cs_shade workgroup (a row of them; 16 invocations each)
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(1) var<uniform> params: TiledParams;
@@ -98,7 +100,8 @@ fn cs_cull(@builtin(global_invocation_id) gid: vec3u) {
         }
     }
     let empty = lo.x > hi.x;  // no surface in the tile: no light reaches it
-    let base = tile * params.tiles.z;
+    tile_bits_rw[tile * params.tiles.z] = select(1u, 0u, empty);
+    let base = tile * params.tiles.z + 1u;
     for (var w = 0u; w < params.point.z; w++) {
         var word = 0u;
         let first = params.point.x + w * 32u;
@@ -124,49 +127,107 @@ fn cs_cull(@builtin(global_invocation_id) gid: vec3u) {
 }
 
 @group(0) @binding(8) var<storage, read> tile_bits: array<u32>;
+@group(0) @binding(9) var out_lights: texture_storage_2d<rgba16float, write>;
 
-@vertex
-fn vs_fullscreen(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
-    return fullscreen_position(vi, 0.0);
-}
+// What the accumulation needs of one pixel (view space), and its sum so far.
+struct Texel {
+    position: vec3f,
+    normal: vec3f,
+    view_dir: vec3f,
+    power: f32,
+    sum: vec4f,
+};
 
-// Full-screen triangle at depth 0 with test `less` against the scene depth: background pixels
-// are not shaded (the pass clears the light buffer to 0).
-@fragment
-fn fs_tiled(@builtin(position) frag: vec4f) -> @location(0) vec4f {
-    let px = vec2i(frag.xy);
+fn load_texel(px: vec2i) -> Texel {
     let depth = textureLoad(t_depth, px, 0);
     let g = textureLoad(t_normals, px, 0);
-    let position = view_position_from_depth(frag.xy * u_view.viewport.zw, depth, u_view.inv_proj);
-    let normal = oct_decode_u16(g.xy);
-    let view_dir = safe_normalize(-position, vec3f(0.0, 0.0, 1.0));
-    let power = decode_power(g.z);
-    let tile = vec2u(px) / TILE;
-    let base = (tile.y * params.tiles.x + tile.x) * params.tiles.z;
-    var sum = vec4f(0.0);
-    for (var w = 0u; w < params.point.z; w++) {
-        var bits = tile_bits[base + w];
-        let first = params.point.x + w * 32u;
-        while (bits != 0u) {
-            let j = firstTrailingBit(bits);
-            bits &= bits - 1u;
-            let inc = incident_point(point_lights[first + j], position);
-            sum += lpp_light_term(normal, inc.l, view_dir, inc.e, power);
+    let uv = (vec2f(px) + 0.5) * u_view.viewport.zw;
+    var t: Texel;
+    t.position = view_position_from_depth(uv, max(depth, 1e-30), u_view.inv_proj);
+    t.normal = oct_decode_u16(g.xy);
+    t.view_dir = safe_normalize(-t.position, vec3f(0.0, 0.0, 1.0));
+    t.power = decode_power(g.z);
+    t.sum = vec4f(0.0);
+    return t;
+}
+
+fn add_point(t: ptr<function, Texel>, light: Light) {
+    let inc = incident_point(light, (*t).position);
+    (*t).sum += lpp_light_term((*t).normal, inc.l, (*t).view_dir, inc.e, (*t).power);
+}
+
+fn add_spot(t: ptr<function, Texel>, light: Light) {
+    let inc = incident_spot(light, (*t).position);
+    (*t).sum += lpp_light_term((*t).normal, inc.l, (*t).view_dir, inc.e, (*t).power);
+}
+
+fn add_directional(t: ptr<function, Texel>, light: Light) {
+    let inc = incident_directional(light);
+    (*t).sum += lpp_light_term((*t).normal, inc.l, (*t).view_dir, inc.e, (*t).power);
+}
+
+fn store_texel(px: vec2i, t: Texel, size: vec2u) {
+    if (all(vec2u(px) < size)) {
+        let covered = textureLoad(t_depth, px, 0) > 0.0;
+        textureStore(out_lights, px, select(vec4f(0.0), t.sum, covered));
+    }
+}
+
+// One workgroup per tile; invocation (x, y) shades the pixels (x, y), (x, y + 2), (x, y + 4),
+// (x, y + 6) of it, so each light record is read once for four pixels (on a CPU rasteriser the
+// loads of a light cost as much as its arithmetic). Eight invocations of a row share the tile.
+// Tiles without a surface are skipped whole (the pass cleared the light buffer to 0).
+@compute @workgroup_size(8, 8, 1)
+fn cs_shade(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_id) lid: vec3u) {
+    let size = vec2u(textureDimensions(t_depth));
+    let tile_xy = vec2u(wg.x * SHADE_TILES + lid.y / 2u, wg.y);
+    let tile = min(tile_xy.x, params.tiles.x - 1u) + tile_xy.y * params.tiles.x;
+    let covered_tile = select(0u, tile_bits[tile * params.tiles.z], tile_xy.x < params.tiles.x);
+    let base = tile * params.tiles.z + 1u;
+    if (covered_tile != 0u) {
+        let x = i32(tile_xy.x * TILE + lid.x);
+        let y = i32(tile_xy.y * TILE + lid.y % 2u);
+        let last = vec2i(size) - 1;
+        var t0 = load_texel(min(vec2i(x, y), last));
+        var t1 = load_texel(min(vec2i(x, y + 2), last));
+        var t2 = load_texel(min(vec2i(x, y + 4), last));
+        var t3 = load_texel(min(vec2i(x, y + 6), last));
+        for (var w = 0u; w < params.point.z; w++) {
+            var bits = tile_bits[base + w];
+            let first = params.point.x + w * 32u;
+            while (bits != 0u) {
+                let j = firstTrailingBit(bits);
+                bits &= bits - 1u;
+                let light = point_lights[first + j];
+                add_point(&t0, light);
+                add_point(&t1, light);
+                add_point(&t2, light);
+                add_point(&t3, light);
+            }
         }
-    }
-    for (var w = 0u; w < params.spot.z; w++) {
-        var bits = tile_bits[base + params.point.z + w];
-        let first = params.spot.x + w * 32u;
-        while (bits != 0u) {
-            let j = firstTrailingBit(bits);
-            bits &= bits - 1u;
-            let inc = incident_spot(spot_lights[first + j], position);
-            sum += lpp_light_term(normal, inc.l, view_dir, inc.e, power);
+        for (var w = 0u; w < params.spot.z; w++) {
+            var bits = tile_bits[base + params.point.z + w];
+            let first = params.spot.x + w * 32u;
+            while (bits != 0u) {
+                let j = firstTrailingBit(bits);
+                bits &= bits - 1u;
+                let light = spot_lights[first + j];
+                add_spot(&t0, light);
+                add_spot(&t1, light);
+                add_spot(&t2, light);
+                add_spot(&t3, light);
+            }
         }
+        for (var i = params.directional.x; i < params.directional.y; i++) {
+            let light = directional_lights[i];
+            add_directional(&t0, light);
+            add_directional(&t1, light);
+            add_directional(&t2, light);
+            add_directional(&t3, light);
+        }
+        store_texel(vec2i(x, y), t0, size);
+        store_texel(vec2i(x, y + 2), t1, size);
+        store_texel(vec2i(x, y + 4), t2, size);
+        store_texel(vec2i(x, y + 6), t3, size);
     }
-    for (var i = params.directional.x; i < params.directional.y; i++) {
-        let inc = incident_directional(directional_lights[i]);
-        sum += lpp_light_term(normal, inc.l, view_dir, inc.e, power);
-    }
-    return sum;
 }
