@@ -271,6 +271,19 @@ TRAFFIC: dict[str, tuple[Step, ...]] = {
         Step("output", "frame", ("material.hdr",), ("output.color",)),
         Step("readback", "frame", ("output.color",), ()),
     ),
+    # lightprepass with tiled light culling (``light_path`` "tiled"): the light buffer is cleared,
+    # the cull reads depth, the shade reads depth + normals and writes the light buffer once per
+    # pixel (upper bound: every pixel's tile has a surface); lights add 0 target bytes (their
+    # records are storage-buffer reads, like forward's)
+    "lightprepass/tiled": (
+        Step("geometry", "frame", (), ("geometry.depth", "geometry.normals")),
+        Step("lights clear", "frame", (), ("lights.buffer",)),
+        Step("lights cull", "frame", ("geometry.depth",), ()),
+        Step("lights shade", "frame", ("geometry.depth", "geometry.normals"), ("lights.buffer",)),
+        Step("material", "frame", ("geometry.depth", "lights.buffer"), ("material.hdr",)),
+        Step("output", "frame", ("material.hdr",), ("output.color",)),
+        Step("readback", "frame", ("output.color",), ()),
+    ),
     # forward: the per-pixel light loop reads only the light storage buffers: 0 target bytes per light
     "forward": (
         Step("forward depth pre-pass", "frame", (), ("forward.depth",)),
@@ -395,11 +408,15 @@ def bytes_estimate(renderer: str, scene, size, volume_scale: float | None = None
     With today's formats (depth32float 4 B, normals rgba16uint 8 B, rgba16float 8 B, rgba8unorm 4 B)
     that is, per frame:
 
-    * lightprepass: written = W·H·(4+8 + 8 + 8 + 4) + L·8 = 32·W·H + 8·L,
+    * lightprepass, light volumes: written = W·H·(4+8 + 8 + 8 + 4) + L·8 = 32·W·H + 8·L,
       read = W·H·(4+8 + 8 + 4) + L·(4+8+8) = 24·W·H + 20·L
       (geometry writes depth + normals; the light buffer is cleared; material reads depth + light
       buffer and writes HDR; output reads HDR and writes colour; the readback reads colour; each
       light pixel reads depth and normals and read-modify-writes the rgba16f light buffer)
+    * lightprepass, tiled culling (``renderer="lightprepass/tiled"``, what the bench uses when
+      the frame's ``light_path`` is "tiled"): written = W·H·(4+8 + 8 + 8 + 8 + 4) = 40·W·H,
+      read = W·H·(4 + 4+8 + 4+8 + 8 + 4) = 40·W·H, independent of L (the shade sums every light
+      of a pixel in registers and stores once)
     * deferred: written = W·H·(4+8+8+8 + 8 + 4) + L·8 = 40·W·H + 8·L,
       read = W·H·(4+8 + 8 + 4) + L·(4+8+8+8 + 8) = 24·W·H + 36·L
       (G-buffer: depth, normals, albedo, specular; the ambient composition reads depth + albedo
@@ -588,7 +605,8 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
                     return r.render(sc, size, ("color",))
             wall, cpu, results = time_frames(frame, frames, warmup)
             stats = [res.stats for res in results]
-            est = bytes_estimate(rname, sc, size)
+            light_path = stats[-1].get("light_path")
+            est = bytes_estimate(f"{rname}/tiled" if light_path == "tiled" else rname, sc, size)
             extra = {
                 "size": list(size),
                 "warmup": warmup,
@@ -596,6 +614,7 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
                 "bytes_written": est["written"] if est else None,
                 "bytes_read": est["read"] if est else None,
                 "light_pixels": est["light_pixels"] if est else None,
+                "light_path": light_path,
                 "draw_calls": stats[-1].get("draw_calls"),
                 "passes": stats[-1].get("passes"),
                 "objects": int(sc.object_count),
@@ -672,7 +691,8 @@ def format_table(records: list[dict]) -> str:
             for r in own:
                 g = (r.get("extra") or {}).get("gpu_ms")
                 body = ", ".join(f"{k} {v:.2f}" for k, v in g.items()) if g else "n/a (adapter has no timestamp-query)"
-                lines.append(f"  {r['scene']} {r['renderer']} n={r['n']}: {body}")
+                path = (r.get("extra") or {}).get("light_path")
+                lines.append(f"  {r['scene']} {r['renderer']} n={r['n']}: {body}" + (f" (lights: {path})" if path else ""))
     shadowed = [r for r in own if ((r.get("extra") or {}).get("shadows") or {}).get("updates", 0)
                 + ((r.get("extra") or {}).get("shadows") or {}).get("reuses", 0) > 0]
     if shadowed:

@@ -135,6 +135,7 @@ struct Texel {
     normal: vec3f,
     view_dir: vec3f,
     power: f32,
+    covered: bool,  // a surface (not the background)
     sum: vec4f,
 };
 
@@ -147,6 +148,7 @@ fn load_texel(px: vec2i) -> Texel {
     t.normal = oct_decode_u16(g.xy);
     t.view_dir = safe_normalize(-t.position, vec3f(0.0, 0.0, 1.0));
     t.power = decode_power(g.z);
+    t.covered = depth > 0.0;
     t.sum = vec4f(0.0);
     return t;
 }
@@ -168,8 +170,7 @@ fn add_directional(t: ptr<function, Texel>, light: Light) {
 
 fn store_texel(px: vec2i, t: Texel, size: vec2u) {
     if (all(vec2u(px) < size)) {
-        let covered = textureLoad(t_depth, px, 0) > 0.0;
-        textureStore(out_lights, px, select(vec4f(0.0), t.sum, covered));
+        textureStore(out_lights, px, select(vec4f(0.0), t.sum, t.covered));
     }
 }
 
