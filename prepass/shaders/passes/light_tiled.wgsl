@@ -9,8 +9,10 @@
 //     light: does the light's sphere (a spot light: the sphere around its cone) touch the box?
 //     Bits go to tile_bits[tile · stride + 1 + word]: point-light words first, then spot-light
 //     words; word 0 is 1 where the tile has any surface.
-//   fs_tiled (a full-screen triangle): each pixel walks its tile's set bits in index order and
-//     sums those lights, plus every directional light.
+//   cs_shade (16 invocations per tile, 4 pixels each): each pixel walks its tile's set bits in
+//     index order and sums those lights, plus every directional light, then stores the sum into
+//     the light buffer (a storage texture; the pass cleared it, and tiles without a surface are
+//     skipped).
 // Because the box holds the tile's surface points (not its depth range × the tile's frustum), a
 // light reaches a tile only where its sphere touches that tile's surfaces: the cost follows the
 // pixels a light lights, not the pixels its volume covers on screen. The summation order is
@@ -23,7 +25,6 @@
 #include "lib/view.wgsl"
 #include "lib/normals.wgsl"
 #include "lib/lights.wgsl"
-#include "lib/fullscreen.wgsl"
 
 struct TiledParams {
     point: vec4u,        // first, end, words (⌈(end − first)/32⌉), 0
@@ -34,7 +35,7 @@ struct TiledParams {
 
 const TILE: u32 = 8u;
 const EMPTY: f32 = 3.0e38;
-const SHADE_TILES: u32 = 4u;  // tiles per cs_shade workgroup (a row of them; 16 invocations each)
+const SHADE_TILES: u32 = 4u;  // tiles per cs_shade workgroup (a row of them, 16 invocations each)
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(1) var<uniform> params: TiledParams;
@@ -174,9 +175,10 @@ fn store_texel(px: vec2i, t: Texel, size: vec2u) {
     }
 }
 
-// One workgroup per tile; invocation (x, y) shades the pixels (x, y), (x, y + 2), (x, y + 4),
-// (x, y + 6) of it, so each light record is read once for four pixels (on a CPU rasteriser the
-// loads of a light cost as much as its arithmetic). Eight invocations of a row share the tile.
+// A workgroup shades SHADE_TILES tiles of a row, 16 invocations each: invocation (x, h) of a
+// tile shades its pixels (x, h), (x, h + 2), (x, h + 4), (x, h + 6), so each light record is read
+// once for four pixels (on a CPU rasteriser a light's loads cost about as much as its
+// arithmetic); the eight invocations of a SIMD row share the tile and so its light bits.
 // Tiles without a surface are skipped whole (the pass cleared the light buffer to 0).
 @compute @workgroup_size(8, 8, 1)
 fn cs_shade(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_id) lid: vec3u) {
