@@ -1,6 +1,6 @@
 """Screen-space light passes: Light Pre-Pass accumulation and classic deferred shading.
 
-Both draw every light with one draw call per light type, light records in one
+Light volumes (both passes): one draw call per light type, light records in one
 storage buffer per type: directional lights are instanced full-screen
 triangles; point and spot lights are instanced light volumes (sphere, cone)
 drawn back-face with a ``less-equal`` reverse-Z depth test against the scene,
@@ -12,12 +12,22 @@ reads per light pixel: depth, normals). DeferredShadePass evaluates the full
 material per light from the fat G-buffer (four reads: depth, normals, albedo,
 specular) into the HDR target, after an ambient/composition draw.
 
+Tiled light culling (LightAccumulationPass only; option ``tiled``, by default
+from ``tiled_min_lights`` unshadowed point and spot lights on): the light
+buffer is cleared, ``cs_cull`` of passes/light_tiled.wgsl gives every 8×8 tile
+one bit per light whose sphere touches the box of the tile's surface points,
+and ``cs_shade`` sums each pixel's lights in fp32 and stores once. Below the
+threshold the volumes are cheaper (the tiled pass has a fixed per-pixel cost;
+crossover measured in docs/lightprepass.md). The result is the same light
+buffer up to fp16 rounding (volumes blend in fp16 once per light).
+
 Shadows: the lights of a type that have shadow maps this frame are packed first
 (``data.shadowed_counts``); they are drawn with one instanced draw of the
 ``fs_KIND_shadowed`` entry point, whose pipeline adds the shadow bindings
 (group 3, passes/shadow_lookup.wgsl) and scales each light's E by its lit
-fraction; the others with the plain pipeline, first instance after them. A frame
-without shadowed lights draws exactly what it drew before.
+fraction; the others with the plain pipeline, first instance after them — or,
+on the tiled path, by the tiled dispatch, before the shadowed volumes blend on
+top. A frame without shadowed lights draws exactly what it drew before.
 """
 
 from __future__ import annotations

@@ -112,11 +112,12 @@ def test_light_culling_is_invisible(renderer, kind, mode):
     """The same lights drawn as volumes, or culled per tile (the default), give the image of
     drawing every light over the whole screen (the reference: no culling at all). Spot cones
     of 25–60° exercise both cases of the tiled pass's cone-bounding sphere; one light's volume
-    holds the camera. Volumes blend exactly like the reference (bit-identical); the tiled pass
+    holds the camera; the size is no multiple of the 8-pixel tile. Volumes blend exactly like
+    the reference (bit-identical); the tiled pass
     sums in fp32 where the reference rounds once per light in fp16 (lavapipe truncates), so it
     is compared relative to the value above display white (fp16 keeps 2^-11 of it)."""
     scene = _lit_scene(kind)
-    size = (192, 128)
+    size = (197, 123)
     outputs = ("hdr", "lightbuffer")
     renderer.update("lights", tiled=False, volumes=False)
     try:
