@@ -88,17 +88,14 @@ fn cs_cull(@builtin(global_invocation_id) gid: vec3u) {
     let origin = vec2u(tile % params.tiles.x, tile / params.tiles.x) * TILE;
     var lo = vec3f(EMPTY);
     var hi = vec3f(-EMPTY);
-    for (var y = 0u; y < TILE; y++) {
-        for (var x = 0u; x < TILE; x++) {
-            let p = origin + vec2u(x, y);
-            let depth = textureLoad(t_depth, vec2i(min(p, size - 1u)), 0);
-            if (all(p < size) && depth > 0.0) {
-                let uv = (vec2f(p) + 0.5) * u_view.viewport.zw;
-                let pos = view_position_from_depth(uv, depth, u_view.inv_proj);
-                lo = min(lo, pos);
-                hi = max(hi, pos);
-            }
-        }
+    for (var k = 0u; k < TILE * TILE; k++) {
+        let p = origin + vec2u(k % TILE, k / TILE);
+        let depth = textureLoad(t_depth, vec2i(min(p, size - 1u)), 0);
+        let valid = all(p < size) && depth > 0.0;
+        let uv = (vec2f(p) + 0.5) * u_view.viewport.zw;
+        let pos = view_position_from_depth(uv, max(depth, 1e-30), u_view.inv_proj);
+        lo = min(lo, select(vec3f(EMPTY), pos, valid));
+        hi = max(hi, select(vec3f(-EMPTY), pos, valid));
     }
     let empty = lo.x > hi.x;  // no surface in the tile: no light reaches it
     tile_bits_rw[tile * params.tiles.z] = select(1u, 0u, empty);
