@@ -166,17 +166,32 @@ class LightAccumulationPass(_ScreenSpaceLights):
         self._params = None
         self._bits = None
 
-    def use_tiled(self, data) -> bool:
-        """Whether this frame sums its unshadowed lights with tiled culling (the ``tiled`` option)."""
+    def _unshadowed(self, data, kind: str) -> int:
         opt = self.options
+        return data.light_counts[kind] - shadowed_count(data, kind, opt) if getattr(opt, kind) else 0
+
+    def bits_bytes(self, data, size) -> int:
+        """Bytes of the tile-bits buffer the tiled path needs at ``size``: per 8×8 tile one word,
+        plus one bit per unshadowed point and spot light, rounded up to words."""
+        tiles = -(-size[0] // TILE) * -(-size[1] // TILE)
+        return 4 * tiles * (1 + sum(-(-self._unshadowed(data, k) // 32) for k in ("point", "spot")))
+
+    def use_tiled(self, data, size, limit: int | None = None) -> bool:
+        """Whether this frame sums its unshadowed lights with tiled culling (the ``tiled`` option).
+        A frame whose tile bits would not fit in one storage binding (``limit`` bytes; at 1280×720,
+        some 300,000 lights) draws volumes instead."""
+        opt = self.options
+        if limit is not None and self.bits_bytes(data, size) > limit:
+            return False
         if opt.tiled != "auto":
             return bool(opt.tiled)
-        culled = sum(data.light_counts[k] - shadowed_count(data, k, opt) for k in ("point", "spot") if getattr(opt, k))
-        return culled >= opt.tiled_min_lights
+        return self._unshadowed(data, "point") + self._unshadowed(data, "spot") >= opt.tiled_min_lights
 
     def execute(self, ctx, encoder) -> None:
         bgl = light_bind_group_layout(ctx.gpu)
-        tiled = self.use_tiled(ctx.data)
+        lim = ctx.device.limits
+        limit = min(int(lim["max-storage-buffer-binding-size"]), int(lim["max-buffer-size"]))
+        tiled = self.use_tiled(ctx.data, ctx.size, limit)
         ctx.stats["light_path"] = "tiled" if tiled else "volumes"
         if not tiled:
             rp = self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0))

@@ -700,12 +700,18 @@ def test_light_count_changes_create_no_pipelines(gpu):
 
     r = create_renderer("lightprepass", gpu=gpu)
     size = (64, 48)
+    # each light path compiles its pipelines the first time a frame takes it (volumes below
+    # tiled_min_lights point + spot lights, tiled culling from there): warm both, then no count
+    # creates anything
+    warm = r.render(_small_scene(n_points=100, n_spots=2, n_directional=1), size, ("color", "lightbuffer"))
+    assert warm.stats["light_path"] == "tiled"
     first = r.render(_small_scene(n_points=1, n_spots=2, n_directional=1), size, ("color", "lightbuffer"))
     assert first.stats["lights"] == {"directional": 1, "point": 1, "spot": 2}
+    assert first.stats["light_path"] == "volumes"
     misses, modules = _misses(gpu), len(gpu.caches.shader_modules)
     created = gpu.pool.stats()["created"]
     previous = first["lightbuffer"]
-    for n_points in (300, 7, 0, 7):
+    for n_points in (300, 7, 0, 7, 2000):
         res = r.render(_small_scene(n_points=n_points, n_spots=2, n_directional=1), size, ("color", "lightbuffer"))
         assert res.stats["lights"]["point"] == n_points
         assert _misses(gpu) == misses, f"{n_points} point lights created a shader module or pipeline"

@@ -277,6 +277,17 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
         assert renderer.render(scene, size).stats["light_path"] == "volumes"
     finally:
         renderer.update("lights", tiled_min_lights=24)
+    # tile bits that would not fit one storage binding: volumes, even when tiled is forced
+    lp = next(p for p in renderer.frame.passes if p.name == "lights")
+    renderer.update("lights", tiled=True)
+    try:
+        renderer.render(scene, size)
+        need = lp.bits_bytes(renderer.data, size)
+        assert need == 4 * (8 * 6) * (1 + 1)  # 48 tiles, a flag word and one word of 12 point lights
+        assert lp.use_tiled(renderer.data, size, limit=need)
+        assert not lp.use_tiled(renderer.data, size, limit=need - 1)
+    finally:
+        renderer.update("lights", tiled="auto")
     for bad in ({"tiled": "yes"}, {"tiled_min_lights": -1}):
         with pytest.raises(ParameterError, match="lights tiled"):
             renderer.update("lights", **bad)
