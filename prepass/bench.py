@@ -267,7 +267,7 @@ TRAFFIC: dict[str, tuple[Step, ...]] = {
         Step("geometry", "frame", (), ("geometry.depth", "geometry.normals")),
         Step("lights clear", "frame", (), ("lights.buffer",)),
         Step("lights", "light", ("geometry.depth", "geometry.normals", "lights.buffer"), ("lights.buffer",)),
-        Step("material", "frame", ("geometry.depth", "lights.buffer"), ("material.hdr",)),
+        Step("material", "frame", ("geometry.depth", "geometry.normals", "lights.buffer"), ("material.hdr",)),
         Step("output", "frame", ("material.hdr",), ("output.color",)),
         Step("readback", "frame", ("output.color",), ()),
     ),
@@ -280,7 +280,7 @@ TRAFFIC: dict[str, tuple[Step, ...]] = {
         Step("lights clear", "frame", (), ("lights.buffer",)),
         Step("lights cull", "frame", ("geometry.depth",), ()),
         Step("lights shade", "frame", ("geometry.depth", "geometry.normals"), ("lights.buffer",)),
-        Step("material", "frame", ("geometry.depth", "lights.buffer"), ("material.hdr",)),
+        Step("material", "frame", ("geometry.depth", "geometry.normals", "lights.buffer"), ("material.hdr",)),
         Step("output", "frame", ("material.hdr",), ("output.color",)),
         Step("readback", "frame", ("output.color",), ()),
     ),
@@ -409,13 +409,13 @@ def bytes_estimate(renderer: str, scene, size, volume_scale: float | None = None
     that is, per frame:
 
     * lightprepass, light volumes: written = W·H·(4+8 + 8 + 8 + 4) + L·8 = 32·W·H + 8·L,
-      read = W·H·(4+8 + 8 + 4) + L·(4+8+8) = 24·W·H + 20·L
-      (geometry writes depth + normals; the light buffer is cleared; material reads depth + light
-      buffer and writes HDR; output reads HDR and writes colour; the readback reads colour; each
+      read = W·H·(4+8+8 + 8 + 4) + L·(4+8+8) = 32·W·H + 20·L
+      (geometry writes depth + normals; the light buffer is cleared; material reads depth, normals
+      (the instance slot of its screen-space resolve) and the light buffer and writes HDR; output reads HDR and writes colour; the readback reads colour; each
       light pixel reads depth and normals and read-modify-writes the rgba16f light buffer)
     * lightprepass, tiled culling (``renderer="lightprepass/tiled"``, what the bench uses when
       the frame's ``light_path`` is "tiled"): written = W·H·(4+8 + 8 + 8 + 8 + 4) = 40·W·H,
-      read = W·H·(4 + 4+8 + 4+8 + 8 + 4) = 40·W·H, independent of L (the shade sums every light
+      read = W·H·(4 + 4+8 + 4+8+8 + 8 + 4) = 48·W·H, independent of L (the shade sums every light
       of a pixel in registers and stores once)
     * deferred: written = W·H·(4+8+8+8 + 8 + 4) + L·8 = 40·W·H + 8·L,
       read = W·H·(4+8 + 8 + 4) + L·(4+8+8+8 + 8) = 24·W·H + 36·L

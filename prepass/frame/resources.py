@@ -16,7 +16,9 @@ TARGETS: dict[str, tuple[str, str]] = {
     "geometry.normals": (
         "rgba16uint",
         "rg = octahedral view-space normal quantized to 16 bits per component; b = Blinn-Phong power in "
-        "12.4 fixed point (exact for multiples of 1/16 up to 4095.94); a = 1 where covered",
+        "12.4 fixed point (exact for multiples of 1/16 up to 4095.94); a ≥ 1 where covered: lightprepass "
+        "writes the instance slot + 1 (saturating at 65535, for the material pass's screen-space resolve), "
+        "deferred 1",
     ),
     # lightprepass
     "lights.buffer": (

@@ -121,18 +121,20 @@ def material_pipelines(gpu, name: str, layout, **kw) -> tuple:
                                  defines={"TEXTURED": t}, **kw) for t in (False, True))
 
 
-def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None) -> None:
-    """Record the instanced draws of ``data.draw_list``: one per run of equal (texture set, mesh),
-    binding the run's texture set at ``texture_group`` (None: the pipeline has no texture group)
-    and, given ``pipelines`` = (untextured, textured), the variant the texture set needs
-    (texture set 0 is the untextured one)."""
-    if data.instance_count == 0:
+def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None,
+                runs: list | None = None) -> None:
+    """Record the instanced draws of ``data.draw_list`` (or of ``runs``, a part of it): one per run
+    of equal (texture set, mesh), binding the run's texture set at ``texture_group`` (None: the
+    pipeline has no texture group) and, given ``pipelines`` = (untextured, textured), the variant
+    the texture set needs (texture set 0 is the untextured one)."""
+    runs = data.draw_list if runs is None else runs
+    if data.instance_count == 0 or not runs:
         return
     rp.set_vertex_buffer(0, data.vertex_buffer)
     rp.set_index_buffer(data.index_buffer, "uint32")
     bound = None
     variant = None
-    for texset, mesh_id, first, count in data.draw_list:
+    for texset, mesh_id, first, count in runs:
         if pipelines is not None and (texset != 0) != variant:
             variant = texset != 0
             rp.set_pipeline(pipelines[int(variant)])
@@ -141,7 +143,7 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
             bound = texset
         index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
         rp.draw_indexed(index_count, count, first_index, base_vertex, first)
-    ctx.draw(len(data.draw_list))
+    ctx.draw(len(runs))
 
 
 def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> None:

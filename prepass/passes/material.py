@@ -11,6 +11,17 @@ shading with ``equal``) and resolves into ``material.hdr``. Every sample reads
 the light buffer at its pixel, so interior pixels equal the 1× render and
 edge pixels blend the objects that cover them.
 
+Screen-space resolve (``resolve``, default "auto" = at 1× whenever the frame has untextured
+instances and at most 65,534 of them): the untextured variant of the resolve needs nothing
+interpolated — only the instance's constants and the light buffer at the pixel — so instead of
+drawing that geometry again, one full-screen triangle (depth 0, test ``less``: exactly the
+covered pixels) runs ``fs_resolve``, which reads the slot of the instance that won the pixel
+from ``geometry.normals``' alpha (slot + 1, written by ``fs_geometry``) and evaluates the same
+function. Slots of textured instances (the render queue sorts them after every untextured one)
+are discarded there and drawn as geometry with depth ``equal`` afterwards. Same values as the
+geometry path (tests/gpu/test_lightprepass.py), at the cost of one full-screen pass instead of
+the untextured triangles again — on a CPU rasteriser most of a geometry pass is triangle setup.
+
 Writes pre-exposed radiance into ``material.hdr``, cleared to the background.
 """
 
@@ -22,12 +33,14 @@ from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
-    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, depth_prepass, draw_meshes, mesh_bind_group_layout, pipeline_layout,
-    texture_entry, texture_set_layout,
+    MATERIAL_SHADER, MESH_VERTEX_LAYOUT, depth_prepass, draw_meshes, material_pipelines, mesh_bind_group_layout,
+    pipeline_layout, render_pipeline, texture_entry, texture_set_layout, uniform_entry,
 )
 
 MSAA_CHOICES = (1, 4)
 DEPTH_EQUAL = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "equal"}
+FULLSCREEN_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less"}
+MAX_RESOLVE_SLOTS = 65534  # slot + 1 must fit the 16-bit alpha of geometry.normals
 
 
 @dataclass
@@ -39,11 +52,46 @@ class MSAAOptions:
             raise ParameterError(f"msaa must be one of {MSAA_CHOICES}, got {self.msaa!r}")
 
 
+@dataclass
+class MaterialOptions(MSAAOptions):
+    # untextured instances resolved in screen space (True/"auto": when possible; False: always
+    # draw the geometry again, the classic Light Pre-Pass material pass)
+    resolve: bool | str = "auto"
+
+    def validate(self):
+        super().validate()
+        if self.resolve not in (True, False, "auto"):
+            raise ParameterError(f"material resolve must be true, false or \"auto\", got {self.resolve!r}")
+
+
+def untextured_slots(data) -> int:
+    """How many instance slots, from slot 0, belong to untextured runs: the render queue sorts by
+    texture set, so they come first (0 if a frame ever breaks that, or has more slots than the
+    resolve can name)."""
+    runs = data.draw_list
+    k = next((i for i, r in enumerate(runs) if r[0] != 0), len(runs))
+    if k == 0 or runs[0][2] != 0 or any(r[0] == 0 for r in runs[k:]):
+        return 0
+    if data.instance_count > MAX_RESOLVE_SLOTS:
+        return 0
+    return int(runs[k - 1][2] + runs[k - 1][3])
+
+
 class MaterialPass(RenderPass):
     name = "material"
     shader = MATERIAL_SHADER
-    Options = MSAAOptions
-    reads = {"geometry.depth": "depth32float", "lights.buffer": "rgba16float"}
+    Options = MaterialOptions
+    reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint", "lights.buffer": "rgba16float"}
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self._resolve_uniform = None
+
+    def resolve_slots(self, data) -> int:
+        """Untextured slots this frame resolves in screen space (0: none, all drawn as geometry)."""
+        if self.options.resolve is False or self.options.msaa != 1:
+            return 0
+        return untextured_slots(data)
 
     @property
     def writes(self):
@@ -76,7 +124,37 @@ class MaterialPass(RenderPass):
                       clear_value=(float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[colour],
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
-        if data.instance_count:
+        resolved = self.resolve_slots(data) if data.instance_count else 0
+        ctx.stats["material_resolved"] = resolved
+        if resolved:
+            self._resolve(ctx, rp, resolved)
+        if data.instance_count > resolved:
+            runs = [r for r in data.draw_list if r[2] >= resolved]
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={2: ctx.view("lights.buffer")}))
-            draw_meshes(rp, data, ctx, pipelines=pipes)
+            draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
         rp.end()
+
+    def _resolve(self, ctx, rp, slots: int) -> None:
+        """One full-screen fs_resolve draw for instance slots [0, slots)."""
+        import numpy as np
+        import wgpu
+
+        gpu, data = ctx.gpu, ctx.data
+        f = wgpu.ShaderStage.FRAGMENT
+        bgl = mesh_bind_group_layout(gpu, "mesh-view-instances-resolve", [
+            texture_entry(2, f, "unfilterable-float"), texture_entry(3, f, "uint"), uniform_entry(4, f)])
+        pipe = render_pipeline(gpu, "material-resolve", MATERIAL_SHADER, pipeline_layout(gpu, "material-resolve", [bgl]),
+                               targets=[("rgba16float", None)], cull="none", depth=FULLSCREEN_TEST,
+                               vs="vs_fullscreen", fs="fs_resolve", defines={"TEXTURED": False})
+        if self._resolve_uniform is None or self._resolve_uniform._prepass_device is not gpu.device:
+            self._resolve_uniform = gpu.device.create_buffer(
+                label="material-resolve", size=16, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+            self._resolve_uniform._prepass_device = gpu.device
+        gpu.device.queue.write_buffer(self._resolve_uniform, 0, np.array([slots, 0, 0, 0], np.uint32))
+        u = self._resolve_uniform
+        rp.set_pipeline(pipe)
+        rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={
+            2: ctx.view("lights.buffer"), 3: ctx.view("geometry.normals"),
+            4: u}))
+        rp.draw(3, 1, 0, 0)
+        ctx.draw()

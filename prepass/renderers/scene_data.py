@@ -287,7 +287,8 @@ class SceneData:
             {"binding": 0, "resource": {"buffer": self.view_buffer, "offset": 0, "size": self.view_buffer.size}},
             {"binding": 1, "resource": {"buffer": self.instances.buffer, "offset": 0,
                                         "size": self.instances.buffer.size}},
-        ] + [{"binding": k, "resource": v} for k, v in sorted(extra.items())]
+        ] + [{"binding": k, "resource": {"buffer": v, "offset": 0, "size": v.size} if hasattr(v, "map_async") else v}
+             for k, v in sorted(extra.items())]
         return self._bind_group(key, layout, entries)
 
     def light_bind_group(self, layout, kind, depth_view, normals_view, *extra_views):

@@ -291,3 +291,65 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
     for bad in ({"tiled": "yes"}, {"tiled_min_lights": -1}):
         with pytest.raises(ParameterError, match="lights tiled"):
             renderer.update("lights", **bad)
+
+
+def _mixed_materials_scene() -> Scene:
+    """Blinn and PBR, emissive, textured and untextured objects, several meshes, lit by points."""
+    from prepass.scene.materials import Texture
+
+    scene = _lit_scene("point")
+    rng = np.random.default_rng(11)
+    checker = np.zeros((8, 8, 4), np.uint8)
+    checker[:] = np.array([[230, 40, 10, 255], [20, 120, 250, 255]], np.uint8)[np.add.outer(np.arange(8),
+                                                                                             np.arange(8)) % 2]
+    tex = Texture(checker, mag_filter="nearest", min_filter="nearest", mipmaps=False)
+    cube_like = uv_sphere(0.35, (12, 6))
+    for i in range(8):
+        pos = (rng.uniform(-2.5, 2.5), rng.uniform(0.3, 1.5), rng.uniform(-1.5, 1.5))
+        if i % 3 == 0:
+            mat = Material(albedo=(0.9, 0.9, 0.9), base_color_texture=tex)
+        elif i % 3 == 1:
+            mat = Material(albedo=tuple(rng.uniform(0.2, 0.9, 3)), model="pbr", metallic=0.6, roughness=0.3,
+                           emissive=(0.05, 0.02, 0.0))
+        else:
+            mat = Material(tuple(rng.uniform(0.2, 0.9, 3)), (0.5, 0.5, 0.5), 64.0, emissive=(0.0, 0.03, 0.01))
+        scene.add(cube_like, mat, position=pos)
+    return scene
+
+
+def test_screen_space_resolve_equals_drawing_the_geometry_again(renderer):
+    """The material pass resolves untextured instances in screen space (``resolve="auto"``) and
+    draws only the textured ones again: the image is bit-identical to drawing every object again
+    (``resolve=False``, the classic material pass) — Blinn, PBR, emissive, textured, several meshes."""
+    scene = _mixed_materials_scene()
+    size = (197, 123)
+    auto = renderer.render(scene, size, ("hdr", "color"))
+    renderer.update("material", resolve=False)
+    try:
+        classic = renderer.render(scene, size, ("hdr", "color"))
+    finally:
+        renderer.update("material", resolve="auto")
+    textured = 3
+    assert 0 < auto.stats["material_resolved"] == auto.stats["instances"] - textured
+    assert classic.stats["material_resolved"] == 0
+    assert np.array_equal(auto["hdr"], classic["hdr"]) and np.array_equal(auto["color"], classic["color"])
+
+
+def test_screen_space_resolve_is_off_with_msaa_and_beyond_65534_instances(gpu, renderer):
+    from types import SimpleNamespace
+
+    from prepass.errors import ParameterError
+    from prepass.passes.material import MAX_RESOLVE_SLOTS, untextured_slots
+
+    def data(runs, n=None):
+        return SimpleNamespace(draw_list=runs, instance_count=n if n is not None else sum(r[3] for r in runs))
+
+    assert untextured_slots(data([(0, 0, 0, 5), (0, 1, 5, 3), (2, 0, 8, 4)])) == 8
+    assert untextured_slots(data([(1, 0, 0, 5)])) == 0  # nothing untextured
+    assert untextured_slots(data([(0, 0, 0, 5), (1, 0, 5, 1), (0, 1, 6, 2)])) == 0  # not sorted by texture set
+    assert untextured_slots(data([(0, 0, 0, MAX_RESOLVE_SLOTS)])) == MAX_RESOLVE_SLOTS
+    assert untextured_slots(data([(0, 0, 0, MAX_RESOLVE_SLOTS + 1)])) == 0  # slot + 1 would not fit 16 bits
+    msaa = LightPrePassRenderer(gpu, msaa=4)
+    assert msaa.render(_mixed_materials_scene(), (64, 48)).stats["material_resolved"] == 0
+    with pytest.raises(ParameterError, match="material resolve"):
+        renderer.update("material", resolve="maybe")

@@ -170,11 +170,11 @@ def test_bytes_estimate_by_hand_one_directional_light():
     depth, normals, f16, rgba8 = 4, 8, 8, 4
     lpp = B.bytes_estimate("lightprepass", s, size)
     # geometry writes depth+normals, light buffer cleared, material writes HDR, output writes colour,
-    # plus per light pixel the light buffer's write; reads: material depth+light buffer, output HDR,
+    # plus per light pixel the light buffer's write; reads: material depth+normals+light buffer, output HDR,
     # readback colour, per light pixel depth+normals+light buffer
     assert lpp["light_pixels"] == px
     assert lpp["written"] == px * (depth + normals + f16 + f16 + rgba8) + px * f16 == 320
-    assert lpp["read"] == px * (depth + f16 + f16 + rgba8) + px * (depth + normals + f16) == 352
+    assert lpp["read"] == px * (depth + normals + f16 + f16 + rgba8) + px * (depth + normals + f16) == 416
     fwd = B.bytes_estimate("forward", s, size)
     assert fwd["written"] == px * (depth + f16 + rgba8) == 128  # lights: 0 target bytes
     assert fwd["read"] == px * (depth + f16 + rgba8) == 128
@@ -185,7 +185,7 @@ def test_bytes_estimate_by_hand_one_directional_light():
     # reads depth, the shade depth + normals; no per-light target traffic
     tiled = B.bytes_estimate("lightprepass/tiled", s, size)
     assert tiled["written"] == px * (depth + normals + f16 + f16 + f16 + rgba8) == 320
-    assert tiled["read"] == px * (depth + depth + normals + depth + f16 + f16 + rgba8) == 320
+    assert tiled["read"] == px * (depth + depth + normals + depth + normals + f16 + f16 + rgba8) == 384
     s.lights.add_points((0, 0, -5), range=2.0)  # more lights: the same traffic
     assert B.bytes_estimate("lightprepass/tiled", s, size)["read"] == tiled["read"]
     assert B.bytes_estimate("no-such-renderer", s, size) is None

@@ -4,6 +4,10 @@
 //   fs_geometry Light Pre-Pass geometry pass: 16-bit octahedral view normal + power (rgba16uint);
 //   fs_lpp      Light Pre-Pass material pass: reads the light buffer at its pixel and resolves
 //               ambient·ao·albedo + albedo/π·L.rgb + specular·(n+8)/(8π)·L.a·chroma(L.rgb) + emissive;
+//   fs_resolve  the same resolve in screen space, for the untextured variant (vs_fullscreen): the
+//               geometry pass stores slot + 1 of the instance that won each pixel in the normals
+//               target's alpha, so the pixel's material comes from the instance buffer and the
+//               geometry need not be drawn again;
 //   fs_forward  forward: loops over every light of every type (storage buffers, counts in a
 //               uniform — no fixed light count, no recompilation when the count changes); the
 //               first `shadowed` lights of each type (packed first) are scaled by their shadow
@@ -22,7 +26,9 @@
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
-@group(0) @binding(2) var t_light: texture_2d<f32>;  // fs_lpp only
+@group(0) @binding(2) var t_light: texture_2d<f32>;  // fs_lpp, fs_resolve
+@group(0) @binding(3) var t_gnormals: texture_2d<u32>;  // fs_resolve: geometry.normals (a = slot + 1)
+@group(0) @binding(4) var<uniform> u_resolve: vec4u;  // fs_resolve: x = untextured slots [0, x)
 
 // group 1: the material's texture set (white 1×1 textures where the material has none)
 struct TextureSet {
@@ -131,16 +137,44 @@ fn shading_position(in: VsOut) -> vec3f {
     return view_position_from_depth(in.clip.xy * u_view.viewport.zw, in.clip.z, u_view.inv_proj);
 }
 
+// a = instance slot + 1 (≥ 1: "covered"), saturating at 65535 (fs_resolve is used only below it)
 @fragment
 fn fs_geometry(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4u {
     let s = surface(in, front);
-    return vec4u(oct_encode_u16(s.normal), encode_power(s.shading.power), 1u);
+    return vec4u(oct_encode_u16(s.normal), encode_power(s.shading.power), min(in.instance + 1u, 65535u));
 }
 
 @fragment
 fn fs_lpp(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
     let s = surface(in, front).shading;
     let light = textureLoad(t_light, vec2i(in.clip.xy), 0);
+    let radiance = lpp_blinn_phong(light, u_view.ambient.rgb * s.occlusion, s.albedo, s.specular, s.power);
+    return vec4f(radiance + s.emissive, 1.0);
+}
+
+@vertex
+fn vs_fullscreen(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
+    // the full-screen triangle (lib/fullscreen.wgsl) at depth 0: with test `less` against the
+    // geometry depth it covers exactly the pixels geometry was drawn on
+    let x = f32((vi << 1u) & 2u) * 2.0 - 1.0;
+    let y = f32(vi & 2u) * 2.0 - 1.0;
+    return vec4f(x, y, 0.0, 1.0);
+}
+
+// fs_lpp of the untextured variant at the pixel's winning instance: the same inputs (the instance's
+// constants, white textures, the light buffer at the pixel), the same arithmetic, so the same
+// value. Pixels of textured instances (slots from u_resolve.x on) are left to fs_lpp.
+@fragment
+fn fs_resolve(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    let px = vec2i(frag.xy);
+    let slot = textureLoad(t_gnormals, px, 0).a - 1u;
+    if (slot >= u_resolve.x) {
+        discard;
+    }
+    let inst = instances[slot];
+    let white = vec4f(1.0);
+    let s = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, white, white, white, white);
+    let light = textureLoad(t_light, px, 0);
     let radiance = lpp_blinn_phong(light, u_view.ambient.rgb * s.occlusion, s.albedo, s.specular, s.power);
     return vec4f(radiance + s.emissive, 1.0);
 }
