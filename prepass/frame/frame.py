@@ -50,9 +50,19 @@ class FrameContext:
         self.stats["draw_calls"] += n
 
     def begin_compute_pass(self, encoder, **desc):
-        """``encoder.begin_compute_pass`` with this pass's timestamp writes when timing is on."""
+        """``encoder.begin_compute_pass`` with this pass's timestamp writes when timing is on.
+
+        The beginning timestamp of a frame pass whose first GPU pass is a compute pass is
+        written by an empty compute pass of its own: on lavapipe (Mesa 22.3, wgpu-native 0.32)
+        a compute pass carrying the beginning write silently loses its dispatches' effects."""
         if self.timestamps is not None:
-            desc["timestamp_writes"] = self.timestamps.writes_for(self.current_pass)
+            w = self.timestamps.writes_for(self.current_pass)
+            if "beginning_of_pass_write_index" in w:
+                encoder.begin_compute_pass(label=f"{self.current_pass} begin", timestamp_writes={
+                    "query_set": w["query_set"], "beginning_of_pass_write_index": w["beginning_of_pass_write_index"]}
+                ).end()
+                w = {"query_set": w["query_set"], "end_of_pass_write_index": w["end_of_pass_write_index"]}
+            desc["timestamp_writes"] = w
         return encoder.begin_compute_pass(**desc)
 
     def begin_render_pass(self, encoder, **desc):

@@ -76,7 +76,7 @@ def choose_adapter(preference: str | None = None):
     return sorted(adapters, key=_rank)[0]
 
 
-_WANTED_FEATURES = ("timestamp-query", "float32-filterable")
+_WANTED_FEATURES = ("timestamp-query", "float32-filterable", "indirect-first-instance")
 
 
 @dataclass

@@ -98,11 +98,13 @@ ADDITIVE = {
 
 
 def mesh_bind_group_layout(gpu, name: str, extra_entries=()):
-    """Group 0 of every mesh-drawing pass: view uniform (0), instances (1), plus extras."""
+    """Group 0 of every mesh-drawing pass: view uniform (0), instances (1), the instance-index →
+    slot remap (7, vertex stage; SceneData.mesh_bind_group binds it), plus extras."""
     import wgpu
 
     vf = wgpu.ShaderStage.VERTEX | wgpu.ShaderStage.FRAGMENT
-    return bind_group_layout(gpu, name, [uniform_entry(0, vf), storage_entry(1, vf), *extra_entries])
+    return bind_group_layout(gpu, name, [uniform_entry(0, vf), storage_entry(1, vf), *extra_entries,
+                                         storage_entry(7, wgpu.ShaderStage.VERTEX)])
 
 
 def texture_set_layout(gpu):
@@ -130,6 +132,7 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     runs = data.draw_list if runs is None else runs
     if data.instance_count == 0 or not runs:
         return
+    phases = data.draw_phases  # None: direct draws; else the occlusion culler's indirect records
     rp.set_vertex_buffer(0, data.vertex_buffer)
     rp.set_index_buffer(data.index_buffer, "uint32")
     bound = None
@@ -141,9 +144,14 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
         if texture_group is not None and texset != bound:
             rp.set_bind_group(texture_group, data.texture_set_bind_group(texset))
             bound = texset
-        index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
-        rp.draw_indexed(index_count, count, first_index, base_vertex, first)
-    ctx.draw(len(runs))
+        if phases is None:
+            index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
+            rp.draw_indexed(index_count, count, first_index, base_vertex, first)
+            continue
+        r = data.run_index[first]
+        for phase in phases:
+            rp.draw_indexed_indirect(data.occlusion.args.buffer, (2 * r + phase) * 20)
+    ctx.draw(len(runs) * (1 if phases is None else len(phases)))
 
 
 def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> None:

@@ -94,6 +94,13 @@ class SceneData:
         self._white = None
         self.instance_count = 0
         self.draw_list = []
+        self.run_index = {}  # first slot of a run → its index in draw_list
+        # instance index → slot for the mesh vertex stage (binding 7): the identity, or this frame's
+        # occlusion phase lists once a geometry pass set draw_phases (passes/occlusion.py)
+        self.identity = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "instance-identity")
+        self._identity_n = -1
+        self.draw_phases = None
+        self.occlusion = None  # OcclusionCuller, created by the first pass that culls
         self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
         self.exposure = 1.0
         self.background_exposed = np.zeros(3)
@@ -197,6 +204,11 @@ class SceneData:
         self.order = order
         self.instance_count = len(order)
         self.draw_list = [tuple(int(x) for x in row) for row in draws]  # (texture set, mesh, first, count)
+        self.run_index = {r[2]: i for i, r in enumerate(self.draw_list)}
+        self.draw_phases = None
+        if len(order) > self._identity_n:
+            self._identity_n = max(len(order), 2 * self._identity_n, 16)
+            self.identity.write(np.arange(self._identity_n, dtype=np.uint32))
         self.texture_sets = scene.texture_sets
         t3 = time.perf_counter()
         n = len(order)
@@ -280,8 +292,22 @@ class SceneData:
             bg = self._bind_groups[key] = self.gpu.device.create_bind_group(layout=layout, entries=entries)
         return bg
 
+    def occlusion_culler(self):
+        """The renderer's OcclusionCuller (created on first use)."""
+        if self.occlusion is None:
+            from ..passes.occlusion import OcclusionCuller
+
+            self.occlusion = OcclusionCuller(self.gpu)
+        return self.occlusion
+
+    def remap_buffer(self):
+        """The instance-index → slot table mesh vertex stages read this frame: the identity, or the
+        occlusion culler's phase lists once a geometry pass culled."""
+        return self.identity.buffer if self.draw_phases is None else self.occlusion.remap.buffer
+
     def mesh_bind_group(self, gpu, layout, extra: dict | None = None):
-        extra = extra or {}
+        extra = dict(extra or {})
+        extra[7] = self.remap_buffer()
         key = ("mesh", layout, self.instances.buffer, tuple(sorted(extra.items(), key=lambda kv: kv[0])))
         entries = [
             {"binding": 0, "resource": {"buffer": self.view_buffer, "offset": 0, "size": self.view_buffer.size}},

@@ -93,9 +93,14 @@ class Scene:
 
     def move(self, objects, translations=None, rotations=None, scales=None) -> None:
         """Set the local translation (N, 3), rotation (quaternions x, y, z, w, (N, 4)) and/or scale of
-        objects created with position/rotation/scale (TRS nodes)."""
+        objects created with position/rotation/scale (TRS nodes); the parts not given are kept."""
         nodes = self.object_nodes[objects]
-        self.tree.set_trs(nodes, translations, rotations, scales)
+        if translations is not None:
+            self.tree.set_translations(nodes, translations)
+        if rotations is not None:
+            self.tree.set_rotations(nodes, rotations)
+        if scales is not None:
+            self.tree.set_scales(nodes, scales)
 
     def set_matrices(self, objects, matrices) -> None:
         """Set the local matrices (N, 4, 4) of objects created from matrices."""

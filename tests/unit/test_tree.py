@@ -407,3 +407,32 @@ def test_packing_matches_inverse_transpose_and_gather():
         pack_instance_rows(w, mat, order=[9000])
     with pytest.raises(ParameterError):
         pack_instance_rows(w, mat[:5])
+
+
+def test_scene_move_keeps_the_parts_it_is_not_given():
+    """Scene.move(rotations=…) turns objects in place: translations and scales stay (a bug once
+    reset them to identity, which collapsed `prepass bench objects --move` onto the origin)."""
+    from prepass.bench import objects_scene, move_objects
+    from prepass.errors import ParameterError
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    scene = objects_scene(50)
+    before = scene.world.copy()
+    move_objects(scene, 0)
+    after = scene.world
+    np.testing.assert_allclose(after[:, :3, 3], before[:, :3, 3], atol=1e-12)  # positions kept
+    assert not np.allclose(after[:, :3, :3], before[:, :3, :3])  # and they did turn
+    s = Scene()
+    s.add_instances(box(), translations=[(1, 2, 3), (4, 5, 6)], rotations=[(0, 0, 0.6, 0.8)] * 2)
+    s.move([1], scales=[2.0])
+    s.move([0], translations=[(7, 8, 9)])
+    w = s.world
+    np.testing.assert_allclose(w[1, :3, 3], (4, 5, 6))
+    np.testing.assert_allclose(np.linalg.norm(w[1, :3, :3], axis=0), 2.0)  # scaled, rotation kept
+    np.testing.assert_allclose(w[0, :3, 3], (7, 8, 9))
+    np.testing.assert_allclose(w[0, :3, :3], w[1, :3, :3] / 2.0)  # rotation and scale of 0 kept
+    m = Scene()
+    m.add_instances(box(), world=np.eye(4)[None])
+    with pytest.raises(ParameterError):
+        m.move([0], translations=[(1, 0, 0)])  # a matrix object: set_matrices, not move

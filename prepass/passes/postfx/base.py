@@ -205,10 +205,7 @@ class PostFXPass(RenderPass):
         rp.end()
 
     def begin_compute_pass(self, ctx, encoder, label: str):
-        desc = {"label": label}
-        if ctx.timestamps is not None:
-            desc["timestamp_writes"] = ctx.timestamps.writes_for(ctx.current_pass)
-        return encoder.begin_compute_pass(**desc)
+        return ctx.begin_compute_pass(encoder, label=label)
 
     def linear_sampler(self, ctx):
         return ctx.gpu.caches.sampler(mag_filter="linear", min_filter="linear", mipmap_filter="nearest",

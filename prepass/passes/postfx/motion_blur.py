@@ -125,7 +125,8 @@ class MotionBlurPass(PostFXPass):
     def _draw_velocity(self, ctx, encoder, ubuf) -> None:
         """Every object again, with this and the previous frame's transforms, then the background."""
         gpu, data = ctx.gpu, ctx.data
-        vel_bgl = self.layout(ctx, "motion-velocity", stage_entries(["uniform", "storage", "storage"]))
+        vel_bgl = self.layout(ctx, "motion-velocity", stage_entries(["uniform", "storage", "storage", "storage"],
+                                                                   bindings=[0, 1, 2, 6]))
         layout = pipeline_layout(gpu, "motion-velocity", [vel_bgl])
         mesh_pipe = render_pipeline(
             gpu, "motion-velocity", self.shader, layout, vertex_buffers=[MESH_VERTEX_LAYOUT],
@@ -143,10 +144,12 @@ class MotionBlurPass(PostFXPass):
                                       "depth_store_op": "store", "depth_clear_value": 0.0})
         if data.instance_count:
             rp.set_pipeline(mesh_pipe)
-            rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, [ubuf, data.instances.buffer, data.motion.buffer]))
+            groups = {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer, 6: data.remap_buffer()}
+            rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, groups))
             draw_meshes(rp, data, ctx)
         rp.set_pipeline(bg_pipe)
-        rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, [ubuf, data.instances.buffer, data.motion.buffer]))
+        rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer,
+                                                            6: data.remap_buffer()}))
         rp.draw(3, 1, 0, 0)
         ctx.draw()
         rp.end()

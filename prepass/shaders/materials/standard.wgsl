@@ -26,6 +26,8 @@
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
+@group(0) @binding(7) var<storage, read> remap: array<u32>;  // instance index → slot (identity, or
+                                                            // the occlusion culler's phase lists)
 @group(0) @binding(2) var t_light: texture_2d<f32>;  // fs_lpp, fs_resolve
 @group(0) @binding(3) var t_gnormals: texture_2d<u32>;  // fs_resolve: geometry.normals (a = slot + 1)
 @group(0) @binding(4) var<uniform> u_resolve: vec4u;  // fs_resolve: x = untextured slots [0, x)
@@ -74,7 +76,8 @@ struct VsOut {
 
 @vertex
 fn vs_main(v: VertexIn, @builtin(instance_index) ii: u32) -> VsOut {
-    let inst = instances[ii];
+    let slot = remap[ii];
+    let inst = instances[slot];
     let world = instance_world_position(inst, v.position);
     var out: VsOut;
     out.clip = u_view.view_proj * world;
@@ -83,7 +86,7 @@ fn vs_main(v: VertexIn, @builtin(instance_index) ii: u32) -> VsOut {
                              v.tangent.w);
     out.uv0 = v.uv;
     out.uv1 = v.uv1;
-    out.instance = ii;
+    out.instance = slot;
     return out;
 }
 

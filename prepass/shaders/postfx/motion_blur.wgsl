@@ -29,6 +29,7 @@ struct Motion {
 @group(0) @binding(0) var<uniform> u_motion: Motion;
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
 @group(0) @binding(2) var<storage, read> prev_models: array<mat4x4f>;
+@group(0) @binding(6) var<storage, read> velocity_remap: array<u32>;  // instance index → slot
 @group(0) @binding(3) var t_hdr: texture_2d<f32>;
 @group(0) @binding(4) var t_velocity: texture_2d<f32>;
 @group(0) @binding(5) var s_linear: sampler;
@@ -51,10 +52,11 @@ fn screen_velocity(current: vec4f, previous: vec4f) -> vec2f {
 
 @vertex
 fn vs_velocity(v: VertexIn, @builtin(instance_index) ii: u32) -> VelocityOut {
+    let slot = velocity_remap[ii];  // as materials/standard.wgsl: identity or the occlusion lists
     let p = vec4f(v.position, 1.0);
     var out: VelocityOut;
-    out.current = u_motion.view_proj * (instances[ii].model * p);
-    out.previous = u_motion.prev_view_proj * (prev_models[ii] * p);
+    out.current = u_motion.view_proj * (instances[slot].model * p);
+    out.previous = u_motion.prev_view_proj * (prev_models[slot] * p);
     out.clip = out.current;
     return out;
 }
