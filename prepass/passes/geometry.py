@@ -50,7 +50,7 @@ class GeometryOptions:
     # instances on (below, the pyramid and the two extra dispatches cost more than they save;
     # measured in docs/scene.md)
     occlusion: bool | str = "auto"
-    occlusion_min_objects: int = 2000
+    occlusion_min_objects: int = 4000
 
     def validate(self):
         if self.occlusion not in (True, False, "auto"):

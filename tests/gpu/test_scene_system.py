@@ -81,3 +81,84 @@ def test_cpu_stats_are_reported(gpu):
     cpu = r.data.cpu_ms
     assert cpu["objects"] == 300 and 0 < cpu["visible"] < 300
     assert all(cpu[k] >= 0 for k in ("transforms", "cull", "sort", "pack+upload"))
+
+
+def dense_cubes(n=3000, seed=2) -> Scene:
+    """Cubes packed in a box in front of the camera (most hide others), some textured, with a
+    point light; a plane behind them."""
+    from prepass.geometry import plane
+    from prepass.scene.materials import Texture
+
+    rng = np.random.default_rng(seed)
+    scene = Scene(ambient=(0.2, 0.2, 0.2), ev100=0.0)
+    scene.camera = Camera(position=(0, 0, 9), target=(0, 0, 0), fov_deg=45)
+    pos = np.c_[rng.uniform(-4, 4, n), rng.uniform(-2.5, 2.5, n), rng.uniform(-3, 3, n)]
+    q = rng.normal(size=(n, 4))
+    cube = box((0.3, 0.3, 0.3))
+    scene.add_instances(cube, material=Material(albedo=(0.7, 0.5, 0.3)), translations=pos[: n - 200], rotations=q[: n - 200])
+    tex = Texture(np.array([[[250, 30, 30, 255], [30, 250, 30, 255]]], np.uint8), mipmaps=False)
+    scene.add_instances(uv_sphere(0.2, (10, 5)), material=Material(albedo=(0.9, 0.9, 0.9), base_color_texture=tex),
+                        translations=pos[n - 200:])
+    scene.add(plane((20, 20)), Material((0.5, 0.5, 0.5)), position=(0, 0, -4), rotation_deg=(90, 0, 0))
+    scene.lights.add_directional((0.3, -0.6, -1), (1, 1, 1), 3.0)
+    scene.lights.add_points((0.5, 0.5, 3.5), (1.0, 0.8, 0.6), 20.0, 6.0)
+    return scene
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "deferred"])
+def test_occlusion_culling_changes_nothing_but_the_work(gpu, name):
+    """Two-phase GPU occlusion culling of the geometry pass: over frames where objects move and
+    turn, where the camera jumps (last frame's visibility is then wrong) and where new objects
+    appear, every image equals the one drawn without it — and most objects are culled."""
+    from prepass.passes.occlusion import supported
+
+    if not supported(gpu):
+        pytest.skip(f"the adapter lacks indirect-first-instance: {gpu.describe()}")
+    geo = "geometry" if name == "lightprepass" else "gbuffer"
+    scene = dense_cubes()
+    on, off = create_renderer(name, gpu), create_renderer(name, gpu)
+    on.update(geo, occlusion=True)
+    off.update(geo, occlusion=False)
+    size = (192, 108)
+    rng = np.random.default_rng(5)
+    n = scene.object_count - 1  # the plane stays
+    base = scene.world[:n, :3, 3].copy()
+    culled = []
+    for frame in range(7):
+        if frame == 3:  # the camera jumps to the other side
+            scene.camera = Camera(position=(2, 1, -9), target=(0, 0, 0), fov_deg=45)
+        if frame == 5:  # new objects in front of everything
+            scene.add_instances(box((0.5, 0.5, 0.5)), material=Material(albedo=(0.2, 0.4, 0.9)),
+                                translations=[(0, 0, 4.5), (1, 0.5, 4.0)])
+        scene.move(np.arange(n), translations=base + rng.normal(0, 0.05, (n, 3)), rotations=rng.normal(size=(n, 4)))
+        a = on.render(scene, size, ("hdr", "depth"))
+        b = off.render(scene, size, ("hdr", "depth"))
+        assert a.stats["occlusion"] and not b.stats["occlusion"]
+        assert np.array_equal(a["depth"], b["depth"]), f"frame {frame}: depth differs"
+        assert np.array_equal(a["hdr"], b["hdr"]), f"frame {frame}: image differs"
+        counts = on.data.occlusion.read_counts().sum(0)
+        culled.append(1.0 - counts.sum() / on.data.instance_count)
+    print(f"{name}: fraction of frustum-visible objects culled per frame: {np.round(culled, 2)}")
+    assert max(culled[1:3]) > 0.25  # the dense box hides much of itself (measured 0.36 at this size)
+
+
+def test_occlusion_options_and_fallbacks(gpu, monkeypatch):
+    from prepass.errors import ParameterError
+    from prepass.passes import occlusion
+    from prepass.passes.occlusion import pyramid_levels
+
+    # the pyramid: level 0 halves rounding up, then halving rounding down to 1×1, packed
+    lv = pyramid_levels((1280, 720))
+    assert lv[0] == (0, 640, 360) and lv[1] == (640 * 360, 320, 180) and lv[-1][1:] == (1, 1)
+    assert [x[1:] for x in lv[3:6]] == [(80, 45), (40, 22), (20, 11)]
+    assert pyramid_levels((1, 1)) == [(0, 1, 1)]
+    scene = dense_cubes(600)
+    r = create_renderer("lightprepass", gpu)
+    assert not r.render(scene, (64, 36)).stats["occlusion"]  # auto: below occlusion_min_objects
+    r.update("geometry", occlusion_min_objects=500)
+    assert r.render(scene, (64, 36)).stats["occlusion"] == occlusion.supported(gpu)
+    monkeypatch.setattr(occlusion, "FEATURE", "no-such-feature")  # an adapter without it: direct draws
+    assert not r.render(scene, (64, 36)).stats["occlusion"]
+    for bad in ({"occlusion": "sometimes"}, {"occlusion_min_objects": -3}):
+        with pytest.raises(ParameterError, match="geometry occlusion"):
+            r.update("geometry", **bad)

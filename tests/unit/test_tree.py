@@ -434,5 +434,5 @@ def test_scene_move_keeps_the_parts_it_is_not_given():
     np.testing.assert_allclose(w[0, :3, :3], w[1, :3, :3] / 2.0)  # rotation and scale of 0 kept
     m = Scene()
     m.add_instances(box(), world=np.eye(4)[None])
-    with pytest.raises(ParameterError):
-        m.move([0], translations=[(1, 0, 0)])  # a matrix object: set_matrices, not move
+    with pytest.raises(ParameterError, match=r"objects \[0\] were added with world matrices.*set_matrices"):
+        m.move([0], translations=[(1, 0, 0)])
