@@ -84,8 +84,8 @@ def normal_matrices(world: np.ndarray) -> np.ndarray:
 
 
 def _pack_rows(out: np.ndarray, world, order, columns) -> None:
-    """Fill ``out`` (N, F) float32: the model matrix (floats 0–15, column-major), the normal-matrix
-    columns (16–27, vec4 each, w = 0) and ``columns`` — (first float, width, values): per-object
+    """Fill ``out`` (N, F) float32: the model matrix (floats 0–15, column-major) and ``columns`` —
+    (first float, width, values): per-object
     values (indexed like ``world``), anything that broadcasts to one row, or None for zeros — of
     objects ``order`` (or all, in order). Works in blocks of ``_BLOCK`` objects so every float64
     temporary stays small and cache-resident (no fresh pages per frame)."""
@@ -112,9 +112,6 @@ def _pack_rows(out: np.ndarray, world, order, columns) -> None:
         o = out[s:e]
         k = e - s
         np.copyto(o[:, 0:16].reshape(k, 4, 4), w.transpose(0, 2, 1), casting="unsafe")
-        nm = o[:, 16:28].reshape(k, 3, 4)
-        nm[:, :, :3] = _cofactor_rows(w).reshape(3, 3, k).transpose(2, 0, 1)
-        nm[:, :, 3] = 0.0
         for first, width, v, per_object in cols:
             dst = o[:, first] if width == 1 else o[:, first: first + width]
             if v is None:
@@ -162,20 +159,20 @@ def pack_lights(group: dict, kind: str, view: np.ndarray, exposure: float, order
     return out
 
 
-#: floats per instance: model (16) + normal matrix columns (12) + material row (16)
-INSTANCE_ROW_FLOATS = 16 + 12 + 16
+#: floats per instance: model (16) + material row (16); the normal matrix is derived in the vertex
+#: stage (lib/instance.wgsl normal_matrix; numpy mirror ``normal_matrices``)
+INSTANCE_ROW_FLOATS = 16 + 16
 
 
 def pack_instance_rows(world, material_rows, out: np.ndarray | None = None,
                        order: np.ndarray | None = None) -> np.ndarray:
     """(N, INSTANCE_ROW_FLOATS) float32 rows matching ``struct Instance`` in lib/instance.wgsl:
-    the model matrix (column-major), the normal matrix columns (vec4 each) and the packed
-    material row of scene/materials.py.
+    the model matrix (column-major) and the packed material row of scene/materials.py.
 
     ``order``: optional object indices — pack ``world[order]``, ``material_rows[order]`` without
     materialising the gathered arrays (N = len(order)). ``out``: optional preallocated
     (≥ N, INSTANCE_ROW_FLOATS) float32 array (first N rows written and returned)."""
     n = len(world) if order is None else len(order)
     o = _out_rows(out, n, INSTANCE_ROW_FLOATS)
-    _pack_rows(o, world, order, ((28, 16, material_rows),))
+    _pack_rows(o, world, order, ((16, 16, material_rows),))
     return o

@@ -915,9 +915,9 @@ def test_fullscreen_position(gpu):
 
 # == lib/instance.wgsl =============================================================
 INSTANCE_PRELUDE = """
-fn make_instance(m0: vec4f, m1: vec4f, m2: vec4f, m3: vec4f, nx: vec4f, ny: vec4f, nz: vec4f) -> Instance {
-    return Instance(mat4x4f(m0, m1, m2, m3), nx, ny, nz, vec4f(0.5), vec4f(1.0, 1.0, 1.0, 32.0),
-                    vec4f(0.0, 0.5, 1.0, 1.0), vec4f(0.0));
+fn make_instance(m0: vec4f, m1: vec4f, m2: vec4f, m3: vec4f) -> Instance {
+    return Instance(mat4x4f(m0, m1, m2, m3), vec4f(0.5), vec4f(1.0, 1.0, 1.0, 32.0), vec4f(0.0, 0.5, 1.0, 1.0),
+                    vec4f(0.0));
 }
 """
 
@@ -937,34 +937,63 @@ def test_instance_world_position(gpu):
     m = f32(_random_models(r, N))
     p = f32(r.uniform(-10, 10, size=(N, 3)))
     cols = {f"m{j}": m[:, :, j] for j in range(4)}
-    zero = np.zeros((N, 4), np.float32)
-    got = run(gpu, "lib/instance.wgsl", "instance_world_position(make_instance(m0, m1, m2, m3, z, z, z), p.xyz)",
-              INSTANCE_PRELUDE, p=p, z=zero, **cols)
+    got = run(gpu, "lib/instance.wgsl", "instance_world_position(make_instance(m0, m1, m2, m3), p.xyz)",
+              INSTANCE_PRELUDE, p=p, **cols)
     want = ref.transform_points(m, p)
     scale = np.einsum("nij,nj->ni", np.abs(m.astype(np.float64)), np.column_stack([np.abs(p), np.ones(N)]))
     err = float(np.max(np.abs(got - want) / scale))  # relative to the size of the summed terms
     assert err < 4 * EPS32, f"max err {err}"
 
 
+def test_normal_matrix_is_the_inverse_transpose_up_to_a_positive_scale(gpu):
+    """lib normal_matrix vs numpy (uniforms.normal_matrices and the inverse-transpose): the same
+    matrix up to a positive scale, for random affine matrices, scales from 1e-18 to 1e18, mirrors
+    (det < 0) and singular ones (finite)."""
+    from prepass.frame.uniforms import normal_matrices
+
+    r = rng(26)
+    m = _random_models(r, N)
+    m[:, 3, :] = [0, 0, 0, 1]
+    k = N // 8
+    m[:k, :3, :3] *= 10.0 ** r.uniform(-18, 18, size=(k, 1, 1))  # extreme uniform scales
+    m[k:2 * k, :3, 0] *= -1.0  # mirrored
+    sing = slice(2 * k, 2 * k + 16)
+    m[sing, :3, 2] = 0.0  # singular: a zero column
+    m = f32(m)
+    cols = {f"m{j}": m[:, :, j] for j in range(4)}
+    got = np.stack([run(gpu, "lib/instance.wgsl", f"vec4f(normal_matrix(mat4x4f(m0, m1, m2, m3))[{c}], 0.0)",
+                        INSTANCE_PRELUDE, **cols)[:, :3] for c in range(3)], axis=2)  # (N, row, column)
+    assert np.isfinite(got).all()
+    want = normal_matrices(m.astype(np.float64))
+    ok = np.ones(N, bool)
+    ok[sing] = False
+    g, w = got[ok], want[ok]
+    scale = np.sum(g * w, axis=(1, 2)) / np.sum(w * w, axis=(1, 2))  # least-squares positive factor
+    assert (scale > 0).all()
+    err = np.abs(g - scale[:, None, None] * w).max(axis=(1, 2)) / np.abs(g).max(axis=(1, 2))
+    assert err.max() < 1e-5, f"max relative err {err.max()}"
+    it = np.linalg.inv(m[ok, :3, :3].astype(np.float64)).transpose(0, 2, 1)
+    ratio = np.sum(g * it, axis=(1, 2)) / np.sum(it * it, axis=(1, 2))
+    assert (ratio > 0).all()
+    assert (np.abs(g - ratio[:, None, None] * it).max(axis=(1, 2)) / np.abs(g).max(axis=(1, 2))).max() < 1e-4
+
+
 def test_instance_world_normal(gpu):
     r = rng(26)
-    m = _random_models(r, N)[:, :3, :3]
-    # the normal matrix as the renderer packs it: cofactor of the 3×3 (inverse-transpose × det), sign-corrected
-    cof = np.linalg.inv(m).transpose(0, 2, 1) * np.abs(np.linalg.det(m))[:, None, None]
-    cof = f32(cof)
+    m = _random_models(r, N)
+    m[:, 3, :] = [0, 0, 0, 1]
+    m = f32(m)
     nrm = units(r, N)
-    cols = {k: np.column_stack([cof[:, :, j], np.zeros(N)]) for j, k in enumerate(("nx", "ny", "nz"))}
-    zero = np.zeros((N, 4), np.float32)
-    got = run(gpu, "lib/instance.wgsl",
-              "vec4f(instance_world_normal(make_instance(z, z, z, z, nx, ny, nz), n.xyz), 0.0)",
-              INSTANCE_PRELUDE, n=nrm, z=zero, **cols)[:, :3]
-    want = ref.transform_vectors(cof, nrm)
-    scale = np.einsum("nij,nj->ni", np.abs(cof.astype(np.float64)), np.abs(nrm))
-    err = float(np.max(np.abs(got - want) / scale))
-    assert err < 4 * EPS32, f"max err {err}"
+    cols = {f"m{j}": m[:, :, j] for j in range(4)}
+    got = run(gpu, "lib/instance.wgsl", "vec4f(instance_world_normal(make_instance(m0, m1, m2, m3), n.xyz), 0.0)",
+              INSTANCE_PRELUDE, n=nrm, **cols)[:, :3]
+    m3 = m[:, :3, :3].astype(np.float64)
+    want = np.einsum("nij,nj->ni", np.linalg.inv(m3).transpose(0, 2, 1), nrm)
+    cosang = np.sum(got * want, axis=1) / (np.linalg.norm(got, axis=1) * np.linalg.norm(want, axis=1))
+    assert (1.0 - cosang).max() < 1e-5  # the same direction (the matrix is defined up to a positive scale)
     # the transformed normal stays perpendicular to transformed tangents (what the matrix is for)
     t = np.cross(nrm, r.normal(size=(N, 3)))
-    wt = np.einsum("nij,nj->ni", m, t)
+    wt = np.einsum("nij,nj->ni", m3, t)
     cosang = np.sum(got * wt, axis=1) / (np.linalg.norm(got, axis=1) * np.linalg.norm(wt, axis=1))
     assert np.abs(cosang).max() < 1e-4
 
@@ -973,12 +1002,10 @@ def test_instance_world_tangent(gpu):
     r = rng(27)
     m = _random_models(r, N)
     m[:, 3, :] = [0, 0, 0, 1]  # affine: tangents transform with the 3×3 part
-    cof = f32(np.linalg.inv(m[:, :3, :3]).transpose(0, 2, 1) * np.abs(np.linalg.det(m[:, :3, :3]))[:, None, None])
     m = f32(m)
     t = units(r, N)
     cols = {f"m{j}": m[:, :, j] for j in range(4)}
-    cols.update({k: np.column_stack([cof[:, :, j], np.zeros(N)]) for j, k in enumerate(("nx", "ny", "nz"))})
-    got = run(gpu, "lib/instance.wgsl", "vec4f(instance_world_tangent(make_instance(m0, m1, m2, m3, nx, ny, nz), t.xyz), 0.0)",
+    got = run(gpu, "lib/instance.wgsl", "vec4f(instance_world_tangent(make_instance(m0, m1, m2, m3), t.xyz), 0.0)",
               INSTANCE_PRELUDE, t=t, **cols)[:, :3]
     want = ref.transform_vectors(m[:, :3, :3], t)  # the translation column plays no part
     scale = np.einsum("nij,nj->ni", np.abs(m[:, :3, :3].astype(np.float64)), np.abs(t))
@@ -986,7 +1013,7 @@ def test_instance_world_tangent(gpu):
     assert err < 4 * EPS32, f"max err {err}"
     # a tangent stays in the surface: perpendicular to the transformed normal of any normal it was perpendicular to
     nrm = np.cross(t, r.normal(size=(N, 3)))
-    wn = run(gpu, "lib/instance.wgsl", "vec4f(instance_world_normal(make_instance(m0, m1, m2, m3, nx, ny, nz), n.xyz), 0.0)",
+    wn = run(gpu, "lib/instance.wgsl", "vec4f(instance_world_normal(make_instance(m0, m1, m2, m3), n.xyz), 0.0)",
              INSTANCE_PRELUDE, n=f32(nrm / np.linalg.norm(nrm, axis=1, keepdims=True)), **cols)[:, :3]
     cosang = np.sum(got * wn, axis=1) / (np.linalg.norm(got, axis=1) * np.linalg.norm(wn, axis=1))
     assert np.abs(cosang).max() < 1e-4

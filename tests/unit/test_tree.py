@@ -399,7 +399,7 @@ def test_packing_matches_inverse_transpose_and_gather():
     assert (ratio[:, 0, 0] > 0).all()
     mat = rng.random((9000, 16)).astype(np.float32)
     order = rng.permutation(9000)[:7000]
-    out = np.full((8000, 44), np.nan, np.float32)
+    out = np.full((8000, 32), np.nan, np.float32)
     got = pack_instance_rows(w, mat, out=out, order=order)
     np.testing.assert_array_equal(got, pack_instance_rows(w[order], mat[order]))
     assert np.shares_memory(got, out)

@@ -2,13 +2,10 @@
 // geometry-drawing pass shares (the same code in every pass keeps depth bit-identical,
 // so the material pass can test depth `equal`).
 //
-// Layout written by prepass/frame/uniforms.py:pack_instance_rows (176 bytes).
+// Layout written by prepass/frame/uniforms.py:pack_instance_rows (128 bytes).
 
 struct Instance {
     model: mat4x4f,      // object → world
-    normal_x: vec4f,     // columns of the world normal matrix (cofactor of model's 3×3,
-    normal_y: vec4f,     //   sign-corrected: inverse-transpose up to a positive scale)
-    normal_z: vec4f,
     albedo: vec4f,       // blinn: albedo; pbr: base colour (rgb) | metallic (a)
     specular: vec4f,     // blinn: specular colour (rgb) | power (a)
     params: vec4f,       // model (0 blinn, 1 pbr), roughness, normal scale, occlusion strength
@@ -27,8 +24,24 @@ fn instance_world_position(inst: Instance, p: vec3f) -> vec4f {
     return inst.model * vec4f(p, 1.0);
 }
 
+// The world normal matrix of a model matrix: the cofactor of its 3×3 — columns b×c, c×a, a×b of
+// its columns a, b, c — times sign(det), i.e. the inverse-transpose up to a positive scale, finite
+// for singular (zero-scale) transforms (safe_normalize takes over downstream). The columns are
+// first divided by the longest one, so tiny or huge scales do not under- or overflow float32.
+// numpy mirror: prepass/frame/uniforms.py normal_matrices (the same matrix up to a positive scale).
+fn normal_matrix(model: mat4x4f) -> mat3x3f {
+    let s = max(max(length(model[0].xyz), length(model[1].xyz)), length(model[2].xyz));
+    let k = select(1.0 / s, 1.0, s == 0.0);
+    let a = model[0].xyz * k;
+    let b = model[1].xyz * k;
+    let c = model[2].xyz * k;
+    let bc = cross(b, c);
+    let sign = select(1.0, -1.0, dot(a, bc) < 0.0);
+    return mat3x3f(bc * sign, cross(c, a) * sign, cross(a, b) * sign);
+}
+
 fn instance_world_normal(inst: Instance, n: vec3f) -> vec3f {
-    return mat3x3f(inst.normal_x.xyz, inst.normal_y.xyz, inst.normal_z.xyz) * n;
+    return normal_matrix(inst.model) * n;
 }
 
 // Tangents transform with the model matrix (they lie in the surface), not the normal matrix.
