@@ -110,7 +110,7 @@ class GeometryPass(_GeometryDraw):
     writes = (Target.of("geometry.depth"), Target.of("geometry.normals"))
 
     def execute(self, ctx, encoder) -> None:
-        gpu, data = ctx.gpu, ctx.data
+        gpu = ctx.gpu
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
         pipes = material_pipelines(
             gpu, "geometry", pipeline_layout(gpu, "geometry", [bgl, texture_set_layout(gpu)]),
@@ -129,7 +129,7 @@ class GBufferPass(_GeometryDraw):
     COLOR = ("geometry.normals", "deferred.albedo", "deferred.specular", "deferred.emissive")
 
     def execute(self, ctx, encoder) -> None:
-        gpu, data = ctx.gpu, ctx.data
+        gpu = ctx.gpu
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
         pipes = material_pipelines(
             gpu, "gbuffer", pipeline_layout(gpu, "geometry", [bgl, texture_set_layout(gpu)]),
