@@ -162,3 +162,34 @@ def test_occlusion_options_and_fallbacks(gpu, monkeypatch):
     for bad in ({"occlusion": "sometimes"}, {"occlusion_min_objects": -3}):
         with pytest.raises(ParameterError, match="geometry occlusion"):
             r.update("geometry", **bad)
+
+
+def test_occlusion_culling_with_motion_vectors(gpu):
+    """The velocity pass of motion blur draws the frame's meshes again: through the occlusion
+    culler's lists when it culled. Moving cubes under a physical camera: the velocity target and the
+    blurred image equal those drawn without culling."""
+    from prepass.passes.occlusion import supported
+    from prepass.scene import PhysicalCamera
+
+    if not supported(gpu):
+        pytest.skip(f"the adapter lacks indirect-first-instance: {gpu.describe()}")
+    scene = dense_cubes(2500)
+    scene.camera = PhysicalCamera(position=(0, 0, 9), target=(0, 0, 0), fov_deg=45, aperture=16, shutter=1 / 8,
+                                  iso=100)
+    scene.camera.dof = False
+    on, off = create_renderer("lightprepass", gpu), create_renderer("lightprepass", gpu)
+    for r in (on, off):
+        r.update("motion_blur", always_draw=True)
+    on.update("geometry", occlusion=True)
+    off.update("geometry", occlusion=False)
+    n = scene.object_count - 1
+    base = scene.world[:n, :3, 3].copy()
+    size = (160, 90)
+    for frame in range(3):
+        scene.move(np.arange(n), translations=base + (0.05 * frame, 0.0, 0.0))
+        a = on.run_frame(scene, size, ("motion.velocity", "output.color"))[1]
+        b = off.run_frame(scene, size, ("motion.velocity", "output.color"))[1]
+        assert on.frame.pass_named("motion_blur").active
+        assert np.array_equal(a["motion.velocity"], b["motion.velocity"]), f"frame {frame}"
+        assert np.array_equal(a["output.color"], b["output.color"]), f"frame {frame}"
+    assert np.abs(a["motion.velocity"]).max() > 0.5  # the cubes do move on screen
