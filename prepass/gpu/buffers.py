@@ -22,12 +22,18 @@ class DynamicBuffer:
         self.version = 0
         self.nbytes = 0
 
+    @classmethod
+    def capacity_for(cls, nbytes: int) -> int:
+        """The size of the buffer that ``reserve(nbytes)`` allocates (the whole buffer is bound)."""
+        cap = cls.MIN_SIZE
+        while cap < nbytes:
+            cap *= 2
+        return cap
+
     def reserve(self, nbytes: int) -> None:
         """Make the buffer hold at least ``nbytes`` (contents are lost when it grows)."""
         if self.buffer is None or nbytes > self.capacity:
-            cap = self.MIN_SIZE
-            while cap < nbytes:
-                cap *= 2
+            cap = self.capacity_for(nbytes)
             if self.buffer is not None:
                 self.buffer.destroy()
             self.buffer = self.device.create_buffer(label=self.label, size=cap, usage=self.usage)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 from ..errors import ParameterError
 from ..frame.base import RenderPass
+from ..gpu.buffers import DynamicBuffer
 from ..frame.resources import Target
 from .common import (
     ADDITIVE, POSITION_VERTEX_LAYOUT, bind_group_layout, pipeline_layout, render_pipeline, storage_entry,
@@ -181,7 +182,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
         A frame whose tile bits would not fit in one storage binding (``limit`` bytes; at 1280×720,
         some 300,000 lights) draws volumes instead."""
         opt = self.options
-        if limit is not None and self.bits_bytes(data, size) > limit:
+        if limit is not None and DynamicBuffer.capacity_for(self.bits_bytes(data, size)) > limit:
             return False
         if opt.tiled != "auto":
             return bool(opt.tiled)
@@ -211,7 +212,6 @@ class LightAccumulationPass(_ScreenSpaceLights):
         import numpy as np
         import wgpu
 
-        from ..gpu.buffers import DynamicBuffer
         from ..shaders.compose import shader_module
 
         gpu, data, opt = ctx.gpu, ctx.data, self.options

@@ -102,9 +102,21 @@ class MaterialPass(RenderPass):
                 Target.of("material.depth_msaa", samples=s))
 
     def execute(self, ctx, encoder) -> None:
+        gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
+        phases = data.draw_phases
+        if s != 1:
+            # the occlusion test looked at pixel centres only, and an object hidden at every centre
+            # can still win some of a pixel's samples: the multisampled pass draws everything
+            data.draw_phases = None
+        try:
+            self._execute(ctx, encoder, s)
+        finally:
+            data.draw_phases = phases
+
+    def _execute(self, ctx, encoder, s: int) -> None:
         import wgpu
 
-        gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
+        gpu, data = ctx.gpu, ctx.data
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances-light",
                                      [texture_entry(2, wgpu.ShaderStage.FRAGMENT, "unfilterable-float")])
         pipes = material_pipelines(

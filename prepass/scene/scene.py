@@ -93,19 +93,15 @@ class Scene:
 
     def move(self, objects, translations=None, rotations=None, scales=None) -> None:
         """Set the local translation (N, 3), rotation (quaternions x, y, z, w, (N, 4)) and/or scale of
-        objects created with position/rotation/scale (TRS nodes); the parts not given are kept."""
+        objects created with position/rotation/scale (TRS nodes); the parts not given are kept, and
+        nothing changes when any part is invalid."""
         nodes = self.object_nodes[objects]
         matrix = np.atleast_1d(self.tree.is_matrix[nodes])
         if matrix.any():
             bad = np.atleast_1d(np.arange(self.object_count)[objects])[matrix]
             raise ParameterError(f"scene.move: objects {bad[:8].tolist()} were added with world matrices; "
                                  "move them with scene.set_matrices")
-        if translations is not None:
-            self.tree.set_translations(nodes, translations)
-        if rotations is not None:
-            self.tree.set_rotations(nodes, rotations)
-        if scales is not None:
-            self.tree.set_scales(nodes, scales)
+        self.tree.set_parts(nodes, translations, rotations, scales)
 
     def set_matrices(self, objects, matrices) -> None:
         """Set the local matrices (N, 4, 4) of objects created from matrices."""

@@ -510,6 +510,19 @@ class SceneTree:
         self._s[sel] = self._vectors(values, self._len(sel), 3, "scales", allow_scalar=True)
         self._mark(sel)
 
+    def set_parts(self, nodes, translations=None, rotations=None, scales=None) -> None:
+        """Set the given TRS parts of TRS nodes and keep the others; every part is checked before
+        anything changes."""
+        sel = self._select(nodes, trs_only="set_parts")
+        n = self._len(sel)
+        t = None if translations is None else self._vectors(translations, n, 3, "translations")
+        q = None if rotations is None else self._quats(rotations, n)
+        s = None if scales is None else self._vectors(scales, n, 3, "scales", allow_scalar=True)
+        for arr, v in ((self._t, t), (self._q, q), (self._s, s)):
+            if v is not None:
+                arr[sel] = v
+        self._mark(sel)
+
     def set_trs(self, nodes, translations=None, rotations=None, scales=None) -> None:
         """Set full TRS (missing parts = identity) and make the nodes TRS nodes."""
         sel = self._select(nodes)

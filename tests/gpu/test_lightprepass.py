@@ -284,8 +284,11 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
         renderer.render(scene, size)
         need = lp.bits_bytes(renderer.data, size)
         assert need == 4 * (8 * 6) * (1 + 1)  # 48 tiles, a flag word and one word of 12 point lights
-        assert lp.use_tiled(renderer.data, size, limit=need)
-        assert not lp.use_tiled(renderer.data, size, limit=need - 1)
+        from prepass.gpu.buffers import DynamicBuffer
+
+        bound = DynamicBuffer.capacity_for(need)  # the whole (power-of-two) buffer is bound
+        assert lp.use_tiled(renderer.data, size, limit=bound)
+        assert not lp.use_tiled(renderer.data, size, limit=bound - 1)
     finally:
         renderer.update("lights", tiled="auto")
     for bad in ({"tiled": "yes"}, {"tiled_min_lights": -1}):

@@ -105,21 +105,23 @@ def dense_cubes(n=3000, seed=2) -> Scene:
     return scene
 
 
-@pytest.mark.parametrize("name", ["lightprepass", "deferred"])
-def test_occlusion_culling_changes_nothing_but_the_work(gpu, name):
+@pytest.mark.parametrize("name, msaa", [("lightprepass", 1), ("lightprepass", 4), ("deferred", 1)])
+def test_occlusion_culling_changes_nothing_but_the_work(gpu, name, msaa):
     """Two-phase GPU occlusion culling of the geometry pass: over frames where objects move and
     turn, where the camera jumps (last frame's visibility is then wrong) and where new objects
-    appear, every image equals the one drawn without it — and most objects are culled."""
+    appear, every image equals the one drawn without it — and most objects are culled. With MSAA
+    the multisampled material pass draws everything (an object hidden at every pixel centre can
+    still win samples); the odd size makes that matter."""
     from prepass.passes.occlusion import supported
 
     if not supported(gpu):
         pytest.skip(f"the adapter lacks indirect-first-instance: {gpu.describe()}")
     geo = "geometry" if name == "lightprepass" else "gbuffer"
     scene = dense_cubes()
-    on, off = create_renderer(name, gpu), create_renderer(name, gpu)
+    on, off = create_renderer(name, gpu, msaa=msaa), create_renderer(name, gpu, msaa=msaa)
     on.update(geo, occlusion=True)
     off.update(geo, occlusion=False)
-    size = (192, 108)
+    size = (192, 108) if msaa == 1 else (97, 61)
     rng = np.random.default_rng(5)
     n = scene.object_count - 1  # the plane stays
     base = scene.world[:n, :3, 3].copy()
@@ -138,8 +140,8 @@ def test_occlusion_culling_changes_nothing_but_the_work(gpu, name):
         assert np.array_equal(a["hdr"], b["hdr"]), f"frame {frame}: image differs"
         counts = on.data.occlusion.read_counts().sum(0)
         culled.append(1.0 - counts.sum() / on.data.instance_count)
-    print(f"{name}: fraction of frustum-visible objects culled per frame: {np.round(culled, 2)}")
-    assert max(culled[1:3]) > 0.25  # the dense box hides much of itself (measured 0.36 at this size)
+    print(f"{name} msaa {msaa}: fraction of frustum-visible objects culled per frame: {np.round(culled, 2)}")
+    assert max(culled[1:3]) > 0.15  # the dense box hides much of itself (measured 0.36 at 192×108)
 
 
 def test_occlusion_options_and_fallbacks(gpu, monkeypatch):

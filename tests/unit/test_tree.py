@@ -432,6 +432,10 @@ def test_scene_move_keeps_the_parts_it_is_not_given():
     np.testing.assert_allclose(np.linalg.norm(w[1, :3, :3], axis=0), 2.0)  # scaled, rotation kept
     np.testing.assert_allclose(w[0, :3, 3], (7, 8, 9))
     np.testing.assert_allclose(w[0, :3, :3], w[1, :3, :3] / 2.0)  # rotation and scale of 0 kept
+    before = s.world.copy()
+    with pytest.raises(ParameterError):  # a bad part: nothing moves, not even the good parts
+        s.move([0, 1], translations=[(5, 5, 5), (6, 6, 6)], rotations=np.zeros((2, 4)))
+    np.testing.assert_array_equal(s.world, before)
     m = Scene()
     m.add_instances(box(), world=np.eye(4)[None])
     with pytest.raises(ParameterError, match=r"objects \[0\] were added with world matrices.*set_matrices"):
