@@ -102,7 +102,7 @@ class MaterialPass(RenderPass):
                 Target.of("material.depth_msaa", samples=s))
 
     def execute(self, ctx, encoder) -> None:
-        gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
+        data, s = ctx.data, self.options.msaa
         phases = data.draw_phases
         if s != 1:
             # the occlusion test looked at pixel centres only, and an object hidden at every centre
