@@ -234,11 +234,10 @@ class LightAccumulationPass(_ScreenSpaceLights):
 
         params = np.zeros(16, np.uint32)
         words = {}
-        for row, kind in enumerate(("point", "spot", "directional")):
+        for row, kind in enumerate(("point", "spot", "directional")):  # [first, end) of the unshadowed
             n = data.light_counts[kind] if getattr(opt, kind) else 0
-            first = min(shadowed_count(data, kind, opt), n)
-            words[kind] = -(-(n - first) // 32) if kind != "directional" else 0
-            params[4 * row:4 * row + 3] = (first, n, words[kind])
+            words[kind] = -(-self._unshadowed(data, kind) // 32) if kind != "directional" else 0
+            params[4 * row:4 * row + 3] = (n - self._unshadowed(data, kind), n, words[kind])
         w, h = ctx.size
         tx, ty = -(-w // TILE), -(-h // TILE)
         stride = 1 + words["point"] + words["spot"]
