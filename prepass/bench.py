@@ -484,22 +484,12 @@ def make_record(scene: str, renderer: str, n: int, wall, cpu, frames: int, adapt
     }
 
 
-def make_renderer(name: str, gpu):
-    """The renderer ``name`` on ``gpu``, with per-pass GPU timestamps switched on where the
-    renderer supports them (a ``timestamps`` argument)."""
-    import inspect
+def make_renderer(name: str, gpu, timestamps: bool = True):
+    """The renderer ``name`` on ``gpu``; ``timestamps``: per-pass GPU timestamp queries (used
+    where the adapter has them)."""
+    from .renderers import create_renderer
 
-    from .renderers import RENDERERS, create_renderer
-
-    kw = {}
-    try:
-        if "timestamps" in inspect.signature(create_renderer).parameters:
-            kw["timestamps"] = True
-        elif name in RENDERERS and "timestamps" in inspect.signature(RENDERERS[name]).parameters:
-            return RENDERERS[name](gpu=gpu, timestamps=True)
-    except (TypeError, ValueError):  # pragma: no cover - signature not introspectable
-        pass
-    return create_renderer(name, gpu=gpu, **kw)
+    return create_renderer(name, gpu=gpu, timestamps=timestamps)
 
 
 def _shadow_stats(stats_list) -> dict | None:
@@ -587,30 +577,40 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
         sc = job.build()
         for rname in renderers:
             if rname not in instances:
-                instances[rname] = make_renderer(rname, gpu)
-            r = instances[rname]
+                # frames are timed uninstrumented; the per-pass GPU times come from as many frames of
+                # a twin renderer with timestamp queries, rendered right after (on lavapipe the queries
+                # add 4–13 ms to a frame, an observer effect the peers do not pay)
+                instances[rname] = (make_renderer(rname, gpu, timestamps=False),
+                                    make_renderer(rname, gpu, timestamps=True) if ts else None)
+            plain, instrumented = instances[rname]
             stage_ms = []
-            if move:
-                counter = iter(range(10 ** 9))
+            counter = iter(range(10 ** 9))
+
+            def make_frame(r, record_stages):
+                if not move:
+                    return lambda: r.render(sc, size, ("color",))
 
                 def frame():
                     t0 = time.thread_time()
                     MOVERS[scene](sc, next(counter))
                     moved = (time.thread_time() - t0) * 1e3
                     res = r.render(sc, size, ("color",))
-                    stage_ms.append(dict(r.data.cpu_ms, move=moved))
+                    if record_stages:
+                        stage_ms.append(dict(r.data.cpu_ms, move=moved))
                     return res
-            else:
-                def frame():
-                    return r.render(sc, size, ("color",))
-            wall, cpu, results = time_frames(frame, frames, warmup)
+                return frame
+
+            wall, cpu, results = time_frames(make_frame(plain, True), frames, warmup)
             stats = [res.stats for res in results]
+            gpu_stats = stats
+            if instrumented is not None:
+                gpu_stats = [res.stats for res in time_frames(make_frame(instrumented, False), frames, warmup)[2]]
             light_path = stats[-1].get("light_path")
             est = bytes_estimate(f"{rname}/tiled" if light_path == "tiled" else rname, sc, size)
             extra = {
                 "size": list(size),
                 "warmup": warmup,
-                "gpu_ms": _median_gpu_ms(stats),
+                "gpu_ms": _median_gpu_ms(gpu_stats),
                 "bytes_written": est["written"] if est else None,
                 "bytes_read": est["read"] if est else None,
                 "light_pixels": est["light_pixels"] if est else None,
