@@ -18,6 +18,7 @@
 // The vertex stage is the same in every pass (@invariant), so depth `equal` tests hit exactly.
 
 #include "lib/view.wgsl"
+#include "lib/fullscreen.wgsl"
 #include "lib/normals.wgsl"
 #include "lib/instance.wgsl"
 #include "lib/lights.wgsl"
@@ -147,21 +148,22 @@ fn fs_geometry(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) ve
     return vec4u(oct_encode_u16(s.normal), encode_power(s.shading.power), min(in.instance + 1u, 65535u));
 }
 
-@fragment
-fn fs_lpp(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
-    let s = surface(in, front).shading;
-    let light = textureLoad(t_light, vec2i(in.clip.xy), 0);
+// The Light Pre-Pass resolve of shading inputs `s` with the light buffer texel `light` (fs_lpp, fs_resolve).
+fn lpp_resolve(s: ShadingInputs, light: vec4f) -> vec4f {
     let radiance = lpp_blinn_phong(light, u_view.ambient.rgb * s.occlusion, s.albedo, s.specular, s.power);
     return vec4f(radiance + s.emissive, 1.0);
 }
 
+@fragment
+fn fs_lpp(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    return lpp_resolve(surface(in, front).shading, textureLoad(t_light, vec2i(in.clip.xy), 0));
+}
+
+// The full-screen triangle at depth 0: with test `less` against the geometry depth it covers
+// exactly the pixels geometry was drawn on.
 @vertex
 fn vs_fullscreen(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
-    // the full-screen triangle (lib/fullscreen.wgsl) at depth 0: with test `less` against the
-    // geometry depth it covers exactly the pixels geometry was drawn on
-    let x = f32((vi << 1u) & 2u) * 2.0 - 1.0;
-    let y = f32(vi & 2u) * 2.0 - 1.0;
-    return vec4f(x, y, 0.0, 1.0);
+    return fullscreen_position(vi, 0.0);
 }
 
 // fs_lpp of the untextured variant at the pixel's winning instance: the same inputs (the instance's
@@ -177,9 +179,7 @@ fn fs_resolve(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let inst = instances[slot];
     let white = vec4f(1.0);
     let s = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, white, white, white, white);
-    let light = textureLoad(t_light, px, 0);
-    let radiance = lpp_blinn_phong(light, u_view.ambient.rgb * s.occlusion, s.albedo, s.specular, s.power);
-    return vec4f(radiance + s.emissive, 1.0);
+    return lpp_resolve(s, textureLoad(t_light, px, 0));
 }
 
 // Whether a light's shadow can matter here (as passes/light_common.wgsl: E > 0 and N·L > 0).
