@@ -44,6 +44,23 @@ class RenderPass:
             validate()
         self.options = new
 
+    def uniform(self, ctx, key: str, data):
+        """A uniform buffer of this pass (one per ``key``, kept across frames, reallocated when it
+        is too small or the device changed), written with ``data`` now."""
+        import numpy as np
+        import wgpu
+
+        data = np.ascontiguousarray(data)
+        uniforms = self.__dict__.setdefault("_uniforms", {})
+        buf = uniforms.get(key)
+        if buf is None or buf.size < data.nbytes or getattr(buf, "_prepass_device", None) is not ctx.device:
+            buf = ctx.device.create_buffer(label=f"{self.name}-{key}", size=max(16, (data.nbytes + 15) // 16 * 16),
+                                           usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+            buf._prepass_device = ctx.device
+            uniforms[key] = buf
+        ctx.device.queue.write_buffer(buf, 0, data)
+        return buf
+
     def execute(self, ctx, encoder) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 

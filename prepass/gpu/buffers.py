@@ -59,3 +59,13 @@ def static_buffer(device, data: np.ndarray, usage, label: str):
         buf.write_mapped(data.tobytes() + b"\0" * (size - data.nbytes))
     buf.unmap()
     return buf
+
+
+def bind_entries(resources) -> list[dict]:
+    """Bind-group entries from ``{binding: resource}`` or a list (binding i = item i): a GPUBuffer
+    is bound whole, anything else (a texture view, a sampler) as it is."""
+    import wgpu
+
+    items = sorted(resources.items()) if isinstance(resources, dict) else enumerate(resources)
+    return [{"binding": k, "resource": {"buffer": r, "offset": 0, "size": r.size} if isinstance(r, wgpu.GPUBuffer) else r}
+            for k, r in items]

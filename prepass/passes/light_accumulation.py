@@ -164,8 +164,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
 
     def __init__(self, **options):
         super().__init__(**options)
-        self._params = None
-        self._bits = None
+        self._bits = None  # DynamicBuffer of the tile bits
 
     def _unshadowed(self, data, kind: str) -> int:
         opt = self.options
@@ -244,20 +243,17 @@ class LightAccumulationPass(_ScreenSpaceLights):
         params[12:15] = (tx, ty, stride)
         if stride == 1 and params[9] == params[8]:
             return  # no light to sum: the cleared buffer is the result
-        if self._params is None or self._params._prepass_device is not dev:
-            self._params = dev.create_buffer(label="lights-tiled-params", size=params.nbytes,
-                                             usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
-            self._params._prepass_device = dev
+        ubuf = self.uniform(ctx, "tiled", params)
+        if self._bits is None or self._bits.device is not dev:
             self._bits = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "lights-tile-bits")
-        dev.queue.write_buffer(self._params, 0, params)
         self._bits.reserve(4 * tx * ty * stride)
         views = (ctx.view("geometry.depth"), ctx.view("geometry.normals"))
         cp = ctx.begin_compute_pass(encoder, label="lights tiled")
         cp.set_pipeline(compute("cs_cull", cull_bgl))
-        cp.set_bind_group(0, data.tiled_light_bind_group(cull_bgl, self._params, *views, {7: self._bits.buffer}))
+        cp.set_bind_group(0, data.tiled_light_bind_group(cull_bgl, ubuf, *views, {7: self._bits.buffer}))
         cp.dispatch_workgroups(-(-tx * ty // 64), 1, 1)
         cp.set_pipeline(compute("cs_shade", shade_bgl))
-        cp.set_bind_group(0, data.tiled_light_bind_group(shade_bgl, self._params, *views, {
+        cp.set_bind_group(0, data.tiled_light_bind_group(shade_bgl, ubuf, *views, {
             8: self._bits.buffer, 9: ctx.view(self.writes[0].name)}))
         cp.dispatch_workgroups(-(-tx // SHADE_TILES), ty, 1)
         cp.end()

@@ -83,10 +83,6 @@ class MaterialPass(RenderPass):
     Options = MaterialOptions
     reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint", "lights.buffer": "rgba16float"}
 
-    def __init__(self, **options):
-        super().__init__(**options)
-        self._resolve_uniform = None
-
     def resolve_slots(self, data) -> int:
         """Untextured slots this frame resolves in screen space (0: none, all drawn as geometry)."""
         if self.options.resolve is False or self.options.msaa != 1:
@@ -158,15 +154,9 @@ class MaterialPass(RenderPass):
         pipe = render_pipeline(gpu, "material-resolve", MATERIAL_SHADER, pipeline_layout(gpu, "material-resolve", [bgl]),
                                targets=[("rgba16float", None)], cull="none", depth=FULLSCREEN_TEST,
                                vs="vs_fullscreen", fs="fs_resolve", defines={"TEXTURED": False})
-        if self._resolve_uniform is None or self._resolve_uniform._prepass_device is not gpu.device:
-            self._resolve_uniform = gpu.device.create_buffer(
-                label="material-resolve", size=16, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
-            self._resolve_uniform._prepass_device = gpu.device
-        gpu.device.queue.write_buffer(self._resolve_uniform, 0, np.array([slots, 0, 0, 0], np.uint32))
-        u = self._resolve_uniform
+        u = self.uniform(ctx, "resolve", np.array([slots, 0, 0, 0], np.uint32))
         rp.set_pipeline(pipe)
         rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={
-            2: ctx.view("lights.buffer"), 3: ctx.view("geometry.normals"),
-            4: u}))
+            2: ctx.view("lights.buffer"), 3: ctx.view("geometry.normals"), 4: u}))
         rp.draw(3, 1, 0, 0)
         ctx.draw()

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..gpu.buffers import DynamicBuffer
+from ..gpu.buffers import DynamicBuffer, bind_entries
 from .common import bind_group_layout, pipeline_layout, storage_entry, texture_entry, uniform_entry
 
 SHADER = "passes/occlusion.wgsl"
@@ -160,17 +160,15 @@ class OcclusionCuller:
                 self.visibility.buffer, self.args.buffer, self.remap.buffer, self._hzb[1])
         key = ("main", *bufs)
         if key not in self._groups:
-            entries = [{"binding": i, "resource": {"buffer": b, "offset": 0, "size": b.size}} for i, b in enumerate(bufs)]
-            self._groups[key] = self.gpu.device.create_bind_group(layout=layout, entries=entries)
+            self._groups[key] = self.gpu.device.create_bind_group(layout=layout, entries=bind_entries(bufs))
         return self._groups[key]
 
     def _hzb_group(self, layout, depth_view, level: int):
         _levels, buf, uniforms = self._hzb
         key = ("hzb", depth_view, level)
         if key not in self._groups:
-            res = [depth_view] + [{"buffer": b, "offset": 0, "size": b.size} for b in (buf, uniforms[level], self.params)]
             self._groups[key] = self.gpu.device.create_bind_group(
-                layout=layout, entries=[{"binding": i, "resource": r} for i, r in enumerate(res)])
+                layout=layout, entries=bind_entries([depth_view, buf, uniforms[level], self.params]))
         return self._groups[key]
 
     # -- recording ---------------------------------------------------------------------------------

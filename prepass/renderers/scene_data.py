@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from ..frame.uniforms import INSTANCE_ROW_FLOATS, pack_instance_rows, pack_lights, pack_view
-from ..gpu.buffers import DynamicBuffer, static_buffer
+from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
 from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import RenderQueue, view_depths
 from ..scene.spatial import SpatialGraph, frustum_planes
@@ -309,46 +309,27 @@ class SceneData:
         extra = dict(extra or {})
         extra[7] = self.remap_buffer()
         key = ("mesh", layout, self.instances.buffer, tuple(sorted(extra.items(), key=lambda kv: kv[0])))
-        entries = [
-            {"binding": 0, "resource": {"buffer": self.view_buffer, "offset": 0, "size": self.view_buffer.size}},
-            {"binding": 1, "resource": {"buffer": self.instances.buffer, "offset": 0,
-                                        "size": self.instances.buffer.size}},
-        ] + [{"binding": k, "resource": {"buffer": v, "offset": 0, "size": v.size} if hasattr(v, "map_async") else v}
-             for k, v in sorted(extra.items())]
-        return self._bind_group(key, layout, entries)
+        return self._bind_group(key, layout, bind_entries({0: self.view_buffer, 1: self.instances.buffer, **extra}))
 
     def light_bind_group(self, layout, kind, depth_view, normals_view, *extra_views):
         buf = self.lights[kind]
         key = ("light", kind, layout, buf.buffer, depth_view, normals_view, extra_views)
-        entries = [
-            {"binding": 0, "resource": {"buffer": self.view_buffer, "offset": 0, "size": self.view_buffer.size}},
-            {"binding": 1, "resource": {"buffer": buf.buffer, "offset": 0, "size": buf.buffer.size}},
-            {"binding": 2, "resource": depth_view},
-            {"binding": 3, "resource": normals_view},
-        ] + [{"binding": 4 + i, "resource": v} for i, v in enumerate(extra_views)]
-        return self._bind_group(key, layout, entries)
+        return self._bind_group(key, layout, bind_entries(
+            [self.view_buffer, buf.buffer, depth_view, normals_view, *extra_views]))
 
     def tiled_light_bind_group(self, layout, params, depth_view, normals_view, extra: dict):
         """Bind group of passes/light_tiled.wgsl: view, params, point/spot/directional lights, the
         G-buffer, and ``extra`` = {binding: buffer or texture view} (tile bits, output)."""
         bufs = [self.lights[k].buffer for k in ("point", "spot", "directional")]
         key = ("tiled-lights", layout, params, *bufs, depth_view, normals_view, *sorted(extra.items()))
-
-        def res(r):
-            return {"buffer": r, "offset": 0, "size": r.size} if hasattr(r, "map_async") else r
-
-        entries = [{"binding": 0, "resource": res(self.view_buffer)}, {"binding": 1, "resource": res(params)}]
-        entries += [{"binding": 2 + i, "resource": res(b)} for i, b in enumerate(bufs)]
-        entries += [{"binding": 5, "resource": depth_view}, {"binding": 6, "resource": normals_view}]
-        entries += [{"binding": k, "resource": res(v)} for k, v in sorted(extra.items())]
-        return self._bind_group(key, layout, entries)
+        return self._bind_group(key, layout, bind_entries(
+            {0: self.view_buffer, 1: params, 2: bufs[0], 3: bufs[1], 4: bufs[2], 5: depth_view, 6: normals_view,
+             **extra}))
 
     def forward_lights_bind_group(self, layout):
         bufs = [self.lights[k].buffer for k in LIGHT_KINDS]
         key = ("forward-lights", layout, *bufs)
-        entries = [{"binding": i, "resource": {"buffer": b, "offset": 0, "size": b.size}} for i, b in enumerate(bufs)]
-        entries.append({"binding": 3, "resource": {"buffer": self.counts_buffer, "offset": 0, "size": 32}})
-        return self._bind_group(key, layout, entries)
+        return self._bind_group(key, layout, bind_entries([*bufs, self.counts_buffer]))
 
     # -- material textures ---------------------------------------------------------------
     def _gpu_texture(self, tex, srgb: bool):
@@ -412,9 +393,7 @@ class SceneData:
             kind = 1 + NORMAL_MAP_KINDS[material.normal_map_kind]
         u = np.array(uv_sets[:4] + [uv_sets[4], kind, 0, 0], np.uint32)
         buf = self.gpu.device.create_buffer_with_data(data=u, usage=wgpu.BufferUsage.UNIFORM)
-        entries = [{"binding": i, "resource": v} for i, v in enumerate(views)]
-        entries += [{"binding": 5 + i, "resource": s} for i, s in enumerate(samplers)]
-        entries.append({"binding": 10, "resource": {"buffer": buf, "offset": 0, "size": buf.size}})
-        bg = self.gpu.device.create_bind_group(layout=texture_set_layout(self.gpu), entries=entries)
+        bg = self.gpu.device.create_bind_group(layout=texture_set_layout(self.gpu),
+                                               entries=bind_entries([*views, *samplers, buf]))
         self._texset_groups[key] = (bg, buf)
         return bg

@@ -18,6 +18,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...frame.base import RenderPass
+from ...gpu.buffers import bind_entries
 from ..common import bind_group_layout, pipeline_layout, render_pipeline
 
 HDR_FORMAT = "rgba16float"
@@ -100,7 +101,7 @@ class PostFXPass(RenderPass):
     def __init__(self, **options):
         super().__init__(**options)
         self._bind_groups: dict = {}
-        self._uniforms: dict = {}
+        self._uniforms: dict = {}  # RenderPass.uniform's buffers
 
     # -- activity -----------------------------------------------------------------
     def camera_enables(self, camera) -> bool:
@@ -152,34 +153,23 @@ class PostFXPass(RenderPass):
 
     # -- GPU helpers ----------------------------------------------------------------
     def uniform(self, ctx, key: str, data: np.ndarray):
-        """A uniform buffer of this pass (one per ``key``), written with ``data`` now."""
-        import wgpu
-
-        data = np.ascontiguousarray(data)
-        buf = self._uniforms.get(key)
-        if buf is None or buf.size < data.nbytes or getattr(buf, "_prepass_device", None) is not ctx.device:
-            buf = ctx.device.create_buffer(label=f"{self.name}-{key}", size=max(16, (data.nbytes + 15) // 16 * 16),
-                                           usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
-            buf._prepass_device = ctx.device
-            self._uniforms[key] = buf
+        """RenderPass.uniform; a new buffer drops this pass's cached bind groups."""
+        before = self._uniforms.get(key)
+        buf = super().uniform(ctx, key, data)
+        if buf is not before:
             self._bind_groups.clear()
-        ctx.device.queue.write_buffer(buf, 0, data)
         return buf
 
     def bind_group(self, ctx, layout, resources):
         """Cached bind group: ``resources`` is a list (binding i = resources[i]) or a dict
         {binding: resource}; a resource is a texture view, a sampler or a buffer."""
-        import wgpu
-
         items = sorted(resources.items()) if isinstance(resources, dict) else list(enumerate(resources))
         key = (id(layout),) + tuple((k, id(r)) for k, r in items)
         bg = self._bind_groups.get(key)
         if bg is None:
             if len(self._bind_groups) > 128:
                 self._bind_groups.clear()
-            entries = [{"binding": k, "resource": {"buffer": r, "offset": 0, "size": r.size}
-                        if isinstance(r, wgpu.GPUBuffer) else r} for k, r in items]
-            bg = ctx.device.create_bind_group(layout=layout, entries=entries)
+            bg = ctx.device.create_bind_group(layout=layout, entries=bind_entries(dict(items)))
             self._bind_groups[key] = (bg, items)  # the key holds ids: keep the objects alive with it
             return bg
         return bg[0]
