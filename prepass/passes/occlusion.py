@@ -72,7 +72,6 @@ class OcclusionCuller:
         self._visibility_key = None
         self._hzb = None  # (levels, pyramid buffer, per-level uniforms)
         self._groups = {}
-        self._empty_group = None
         self.n = 0
 
     # -- per frame ---------------------------------------------------------------------------------
@@ -141,10 +140,9 @@ class OcclusionCuller:
             {"binding": 5, "visibility": c, "buffer": rw}, {"binding": 6, "visibility": c, "buffer": rw},
             {"binding": 7, "visibility": c, "buffer": rw}, storage_entry(8, c)])
         hzb = bind_group_layout(gpu, "occlusion-hzb", [
-            texture_entry(0, c, "depth"), {"binding": 1, "visibility": c, "buffer": rw}, uniform_entry(2, c),
-            uniform_entry(3, c)])
-        empty = bind_group_layout(gpu, "empty", [])
-        return main, hzb, empty
+            texture_entry(9, c, "depth"), {"binding": 10, "visibility": c, "buffer": rw}, uniform_entry(11, c),
+            uniform_entry(12, c)])
+        return main, hzb
 
     def _pipeline(self, entry, layouts):
         from ..shaders.compose import shader_module
@@ -168,12 +166,12 @@ class OcclusionCuller:
         key = ("hzb", depth_view, level)
         if key not in self._groups:
             self._groups[key] = self.gpu.device.create_bind_group(
-                layout=layout, entries=bind_entries([depth_view, buf, uniforms[level], self.params]))
+                layout=layout, entries=bind_entries({9: depth_view, 10: buf, 11: uniforms[level], 12: self.params}))
         return self._groups[key]
 
     # -- recording ---------------------------------------------------------------------------------
     def record_split(self, ctx, encoder) -> None:
-        main = self._layouts()[0]
+        main, _hzb = self._layouts()
         cp = ctx.begin_compute_pass(encoder, label="occlusion split")
         cp.set_pipeline(self._pipeline("cs_split", [main]))
         cp.set_bind_group(0, self._main_group(ctx.data, main))
@@ -181,15 +179,12 @@ class OcclusionCuller:
         cp.end()
 
     def record_cull(self, ctx, encoder, depth_view) -> None:
-        main, hzb, empty = self._layouts()
+        main, hzb = self._layouts()
         levels = self._hzb[0]
-        if self._empty_group is None:
-            self._empty_group = self.gpu.device.create_bind_group(layout=empty, entries=[])
         cp = ctx.begin_compute_pass(encoder, label="occlusion cull")
-        cp.set_bind_group(0, self._empty_group)
         for level, (_o, w, h) in enumerate(levels):
-            cp.set_pipeline(self._pipeline("cs_hzb_depth" if level == 0 else "cs_hzb_down", [empty, hzb]))
-            cp.set_bind_group(1, self._hzb_group(hzb, depth_view, level))
+            cp.set_pipeline(self._pipeline("cs_hzb_depth" if level == 0 else "cs_hzb_down", [hzb]))
+            cp.set_bind_group(0, self._hzb_group(hzb, depth_view, level))
             cp.dispatch_workgroups(-(-w // 8), -(-h // 8), 1)
         cp.set_pipeline(self._pipeline("cs_cull", [main]))
         cp.set_bind_group(0, self._main_group(ctx.data, main))

@@ -137,10 +137,11 @@ fn cs_cull(@builtin(global_invocation_id) gid: vec3u) {
 }
 
 // -- the min-depth pyramid ----------------------------------------------------------------------
-@group(1) @binding(0) var t_depth: texture_depth_2d;
-@group(1) @binding(1) var<storage, read_write> pyramid_rw: array<f32>;
-@group(1) @binding(2) var<uniform> u_level: vec4u;  // the level this dispatch writes
-@group(1) @binding(3) var<uniform> u_params: OcclusionParams;
+// (group 0 too, bindings of their own: the pyramid entry points use only these)
+@group(0) @binding(9) var t_depth: texture_depth_2d;
+@group(0) @binding(10) var<storage, read_write> pyramid_rw: array<f32>;
+@group(0) @binding(11) var<uniform> u_level: vec4u;  // the level this dispatch writes
+@group(0) @binding(12) var<uniform> u_params: OcclusionParams;
 
 @compute @workgroup_size(8, 8, 1)
 fn cs_hzb_depth(@builtin(global_invocation_id) gid: vec3u) {
