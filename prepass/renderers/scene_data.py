@@ -98,7 +98,6 @@ class SceneData:
         # instance index → slot for the mesh vertex stage (binding 7): the identity, or this frame's
         # occlusion phase lists once a geometry pass set draw_phases (passes/occlusion.py)
         self.identity = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "instance-identity")
-        self._identity_n = -1
         self.draw_phases = None
         self.occlusion = None  # OcclusionCuller, created by the first pass that culls
         self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
@@ -206,9 +205,8 @@ class SceneData:
         self.draw_list = [tuple(int(x) for x in row) for row in draws]  # (texture set, mesh, first, count)
         self.run_index = {r[2]: i for i, r in enumerate(self.draw_list)}
         self.draw_phases = None
-        if len(order) > self._identity_n:
-            self._identity_n = max(len(order), 2 * self._identity_n, 16)
-            self.identity.write(np.arange(self._identity_n, dtype=np.uint32))
+        if len(order) > self.identity.nbytes // 4:  # grown by doubling: rewritten O(log n) times
+            self.identity.write(np.arange(max(len(order), self.identity.nbytes // 2, 16), dtype=np.uint32))
         self.texture_sets = scene.texture_sets
         t3 = time.perf_counter()
         n = len(order)
