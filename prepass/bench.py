@@ -731,16 +731,14 @@ def format_table(records: list[dict]) -> str:
 
 def check_output(path, suffix: str | None, option: str) -> Path | None:
     """Validate an output path before any work: right extension, an existing folder, not a folder."""
+    from .assets.images import check_writable
+
     if path is None:
         return None
     p = Path(path)
     if suffix and p.suffix.lower() != suffix:
         raise ParameterError(f"{option} {str(p)!r}: the file name must end in {suffix}")
-    if p.is_dir():
-        raise ParameterError(f"{option} {str(p)!r} is a folder; give a file name")
-    if not p.parent.exists():
-        raise ParameterError(f"{option}: folder {str(p.parent)!r} does not exist")
-    return p
+    return check_writable(p, option)
 
 
 def write_json(records: list[dict], path) -> None:

@@ -40,15 +40,22 @@ def atomic_path(path):
         raise
 
 
+def check_writable(path, option: str = "output") -> Path:
+    """``path`` as a Path, if a file can be written there: not a folder, in a folder that exists
+    (checked before any work, so a bad output never costs a render). ``option`` names it."""
+    path = Path(path)
+    if path.is_dir():
+        raise ParameterError(f"{option} {str(path)!r} is a folder; give a file name")
+    if not path.parent.exists():
+        raise ParameterError(f"{option} folder {str(path.parent)!r} does not exist")
+    return path
+
+
 def check_output_path(path) -> Path:
     path = Path(path)
     if path.suffix.lower() not in FORMATS:
         raise ParameterError(f"output {str(path)!r}: the extension must be one of {', '.join(FORMATS)}")
-    if path.is_dir():
-        raise ParameterError(f"output {str(path)!r} is a folder; give a file name")
-    if not path.parent.exists():
-        raise ParameterError(f"output folder {str(path.parent)!r} does not exist")
-    return path
+    return check_writable(path)
 
 
 def write_png(path, image: np.ndarray) -> None:
