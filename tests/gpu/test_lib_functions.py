@@ -579,6 +579,33 @@ def test_view_position_from_depth(gpu):
     assert np.allclose(got[:8, 2], -near[:8], rtol=1e-6), "depth 1 is the near plane"
 
 
+def test_gbuffer_surface(gpu):
+    """lib/gbuffer.wgsl gbuffer_surface: the position, normal, view direction and power a light
+    shader rebuilds from a pixel's depth and normals texel, vs the numpy mirrors of its parts; a
+    background pixel (depth 0) stays finite."""
+    r = rng(40)
+    proj, _fov, _aspect, _near = _random_projections(r, N)
+    inv = f32(np.linalg.inv(proj))
+    uv = r.uniform(0, 1, size=(N, 2))
+    depth = 10.0 ** r.uniform(-4, 0, size=N)
+    depth[:4] = 0.0
+    q = f32(np.column_stack([uv, depth]))
+    g = np.column_stack([r.integers(0, 65536, size=(N, 2)), r.integers(0, 65536, size=N), np.ones(N)])
+    cols = {f"c{j}": inv[:, :, j] for j in range(4)}
+    expr = "gbuffer_surface(q.xy, q.z, vec4u(g), mat4x4f(c0, c1, c2, c3))"
+    got = {f: run(gpu, "lib/gbuffer.wgsl", f"vec4f({expr}.{f}, 0.0)" if f != "power" else f"vec4f({expr}.power)",
+                  q=q, g=f32(g), **cols) for f in ("position", "normal", "view_dir", "power")}
+    pos = ref.view_position_from_depth(q[:, :2], np.maximum(q[:, 2], 1e-30), inv)
+    assert np.isfinite(got["position"]).all()
+    ok = depth > 0
+    scale = np.linalg.norm(pos[ok], axis=1, keepdims=True)
+    assert np.max(np.abs(got["position"][ok, :3] - pos[ok]) / scale) < 4e-7
+    assert abs_err(got["normal"][:, :3], ref.oct_decode_u16(g[:, :2])) < 4 * EPS32
+    want_v = ref.safe_normalize(-pos, (0.0, 0.0, 1.0))
+    assert abs_err(got["view_dir"][ok, :3], want_v[ok]) < 1e-6
+    assert np.array_equal(got["power"][:, 0], f32(ref.decode_power(g[:, 2])))
+
+
 def test_linear_depth(gpu):
     r = rng(16)
     depth = np.concatenate([10.0 ** r.uniform(-8, 0, size=N), [1.0, 0.0, -0.0, 1e-31, 1e-30, 0.5]])

@@ -15,8 +15,7 @@
 // light's lit fraction (shadow_KIND of passes/shadow_lookup.wgsl, group 3; their pipelines bind
 // empty groups 1 and 2); the plain entry points do not touch group 3.
 
-#include "lib/view.wgsl"
-#include "lib/normals.wgsl"
+#include "lib/gbuffer.wgsl"
 #include "lib/lights.wgsl"
 #include "lib/fullscreen.wgsl"
 #include "passes/shadow_lookup.wgsl"
@@ -26,24 +25,10 @@
 @group(0) @binding(2) var t_depth: texture_depth_2d;
 @group(0) @binding(3) var t_normals: texture_2d<u32>;
 
-struct Surface {
-    position: vec3f,  // view space
-    normal: vec3f,    // view space, unit
-    view_dir: vec3f,  // towards the camera, unit
-    power: f32,
-};
-
 fn load_surface(frag: vec4f) -> Surface {
     let px = vec2i(frag.xy);
-    let depth = textureLoad(t_depth, px, 0);
-    let g = textureLoad(t_normals, px, 0);
-    let uv = frag.xy * u_view.viewport.zw;
-    var s: Surface;
-    s.position = view_position_from_depth(uv, depth, u_view.inv_proj);
-    s.normal = oct_decode_u16(g.xy);
-    s.view_dir = safe_normalize(-s.position, vec3f(0.0, 0.0, 1.0));
-    s.power = decode_power(g.z);
-    return s;
+    return gbuffer_surface(frag.xy * u_view.viewport.zw, textureLoad(t_depth, px, 0), textureLoad(t_normals, px, 0),
+                           u_view.inv_proj);
 }
 
 struct LightVsOut {

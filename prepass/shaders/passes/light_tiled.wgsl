@@ -22,8 +22,7 @@
 // of packed lights this pass sums (the shadowed ones are packed first and drawn afterwards,
 // additively, by the volume pipelines of passes/light_accumulation.wgsl).
 
-#include "lib/view.wgsl"
-#include "lib/normals.wgsl"
+#include "lib/gbuffer.wgsl"
 #include "lib/lights.wgsl"
 
 struct TiledParams {
@@ -127,43 +126,35 @@ fn cs_cull(@builtin(global_invocation_id) gid: vec3u) {
 @group(0) @binding(8) var<storage, read> tile_bits: array<u32>;
 @group(0) @binding(9) var out_lights: texture_storage_2d<rgba16float, write>;
 
-// What the accumulation needs of one pixel (view space), and its sum so far.
+// One pixel of the accumulation: its surface, whether it has one, and its sum so far.
 struct Texel {
-    position: vec3f,
-    normal: vec3f,
-    view_dir: vec3f,
-    power: f32,
+    surface: Surface,
     covered: bool,  // a surface (not the background)
     sum: vec4f,
 };
 
 fn load_texel(px: vec2i) -> Texel {
     let depth = textureLoad(t_depth, px, 0);
-    let g = textureLoad(t_normals, px, 0);
     let uv = (vec2f(px) + 0.5) * u_view.viewport.zw;
-    var t: Texel;
-    t.position = view_position_from_depth(uv, max(depth, 1e-30), u_view.inv_proj);
-    t.normal = oct_decode_u16(g.xy);
-    t.view_dir = safe_normalize(-t.position, vec3f(0.0, 0.0, 1.0));
-    t.power = decode_power(g.z);
-    t.covered = depth > 0.0;
-    t.sum = vec4f(0.0);
-    return t;
+    return Texel(gbuffer_surface(uv, depth, textureLoad(t_normals, px, 0), u_view.inv_proj), depth > 0.0, vec4f(0.0));
 }
 
 fn add_point(t: ptr<function, Texel>, light: Light) {
-    let inc = incident_point(light, (*t).position);
-    (*t).sum += lpp_light_term((*t).normal, inc.l, (*t).view_dir, inc.e, (*t).power);
+    let s = (*t).surface;
+    let inc = incident_point(light, s.position);
+    (*t).sum += lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 fn add_spot(t: ptr<function, Texel>, light: Light) {
-    let inc = incident_spot(light, (*t).position);
-    (*t).sum += lpp_light_term((*t).normal, inc.l, (*t).view_dir, inc.e, (*t).power);
+    let s = (*t).surface;
+    let inc = incident_spot(light, s.position);
+    (*t).sum += lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 fn add_directional(t: ptr<function, Texel>, light: Light) {
+    let s = (*t).surface;
     let inc = incident_directional(light);
-    (*t).sum += lpp_light_term((*t).normal, inc.l, (*t).view_dir, inc.e, (*t).power);
+    (*t).sum += lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 fn store_texel(px: vec2i, t: Texel, size: vec2u) {
