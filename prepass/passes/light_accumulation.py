@@ -45,7 +45,6 @@ from .common import (
 
 KINDS = ("directional", "point", "spot")
 TILE = 8  # pixels per side of a light-culling tile (passes/light_tiled.wgsl)
-SHADE_TILES = 4  # tiles per cs_shade workgroup
 FULLSCREEN_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less"}
 VOLUME_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less-equal"}
 
@@ -165,16 +164,17 @@ class LightAccumulationPass(_ScreenSpaceLights):
     def __init__(self, **options):
         super().__init__(**options)
         self._bits = None  # DynamicBuffer of the tile bits
+        self._list = None  # DynamicBuffer of the indirect dispatch and the tiles with a surface
 
     def _unshadowed(self, data, kind: str) -> int:
         opt = self.options
         return data.light_counts[kind] - shadowed_count(data, kind, opt) if getattr(opt, kind) else 0
 
     def bits_bytes(self, data, size) -> int:
-        """Bytes of the tile-bits buffer the tiled path needs at ``size``: per 8×8 tile one word,
-        plus one bit per unshadowed point and spot light, rounded up to words."""
+        """Bytes of the tile-bits buffer the tiled path needs at ``size``: per 8×8 tile one bit
+        per unshadowed point and spot light, rounded up to words."""
         tiles = -(-size[0] // TILE) * -(-size[1] // TILE)
-        return 4 * tiles * (1 + sum(-(-self._unshadowed(data, k) // 32) for k in ("point", "spot")))
+        return 4 * tiles * sum(-(-self._unshadowed(data, k) // 32) for k in ("point", "spot"))
 
     def use_tiled(self, data, size, limit: int | None = None) -> bool:
         """Whether this frame sums its unshadowed lights with tiled culling (the ``tiled`` option).
@@ -207,7 +207,8 @@ class LightAccumulationPass(_ScreenSpaceLights):
             rp.end()
 
     def _dispatch_tiled(self, ctx, encoder) -> None:
-        """Record cs_cull and cs_shade of passes/light_tiled.wgsl (one compute pass)."""
+        """Record cs_cull and cs_shade of passes/light_tiled.wgsl (one compute pass; cs_shade is
+        dispatched indirectly, over the tiles cs_cull found a surface in)."""
         import numpy as np
         import wgpu
 
@@ -219,18 +220,24 @@ class LightAccumulationPass(_ScreenSpaceLights):
         common = [uniform_entry(0, c), uniform_entry(1, c), storage_entry(2, c), storage_entry(3, c),
                   storage_entry(4, c), texture_entry(5, c, "depth"), texture_entry(6, c, "uint")]
         cull_bgl = bind_group_layout(gpu, "lights-cull", common + [
-            {"binding": 7, "visibility": c, "buffer": {"type": "storage"}}])
+            {"binding": 7, "visibility": c, "buffer": {"type": "storage"}},
+            {"binding": 10, "visibility": c, "buffer": {"type": "storage"}}])
         shade_bgl = bind_group_layout(gpu, "lights-shade", common + [storage_entry(8, c), {
             "binding": 9, "visibility": c,
-            "storage_texture": {"access": "write-only", "format": self.writes[0].format, "view_dimension": "2d"}}])
+            "storage_texture": {"access": "write-only", "format": self.writes[0].format, "view_dimension": "2d"}},
+            storage_entry(11, c)])
+        # which light types the pass sums: compile-time constants (see the shader's header)
+        defines = {f"{k.upper()}_LIGHTS": bool(self._unshadowed(data, k)) for k in KINDS}
 
         def compute(entry, bgl):
             layout = pipeline_layout(gpu, f"lights-{entry}", [bgl])
             return gpu.caches.pipelines.get(
-                ("lights-tiled", entry, id(layout)),
+                ("lights-tiled", entry, id(layout), tuple(sorted(defines.items()))),
                 lambda: dev.create_compute_pipeline(label=f"lights-{entry}", layout=layout, compute={
-                    "module": shader_module(gpu, self.tiled_shader), "entry_point": entry}))
+                    "module": shader_module(gpu, self.tiled_shader, defines), "entry_point": entry}))
 
+        if not any(defines.values()):
+            return  # no light to sum: the cleared buffer is the result
         params = np.zeros(16, np.uint32)
         words = {}
         for row, kind in enumerate(("point", "spot", "directional")):  # [first, end) of the unshadowed
@@ -239,23 +246,26 @@ class LightAccumulationPass(_ScreenSpaceLights):
             params[4 * row:4 * row + 3] = (n - self._unshadowed(data, kind), n, words[kind])
         w, h = ctx.size
         tx, ty = -(-w // TILE), -(-h // TILE)
-        stride = 1 + words["point"] + words["spot"]
-        params[12:15] = (tx, ty, stride)
-        if stride == 1 and params[9] == params[8]:
-            return  # no light to sum: the cleared buffer is the result
+        params[12:15] = (tx, ty, words["point"] + words["spot"])
         ubuf = self.uniform(ctx, "tiled", params)
         if self._bits is None or self._bits.device is not dev:
             self._bits = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "lights-tile-bits")
-        self._bits.reserve(4 * tx * ty * stride)
+            self._list = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.INDIRECT,
+                                       "lights-tile-list")
+        self._bits.reserve(max(4, self.bits_bytes(data, ctx.size)))
+        self._list.reserve(16 + 4 * tx * ty)
+        # the list header: (indirect workgroups x, y, z, count), counted up by cs_cull
+        dev.queue.write_buffer(self._list.buffer, 0, np.array([0, 1, 1, 0], np.uint32))
         views = (ctx.view("geometry.depth"), ctx.view("geometry.normals"))
         cp = ctx.begin_compute_pass(encoder, label="lights tiled")
         cp.set_pipeline(compute("cs_cull", cull_bgl))
-        cp.set_bind_group(0, data.tiled_light_bind_group(cull_bgl, ubuf, *views, {7: self._bits.buffer}))
+        cp.set_bind_group(0, data.tiled_light_bind_group(cull_bgl, ubuf, *views, {
+            7: self._bits.buffer, 10: self._list.buffer}))
         cp.dispatch_workgroups(-(-tx * ty // 64), 1, 1)
         cp.set_pipeline(compute("cs_shade", shade_bgl))
         cp.set_bind_group(0, data.tiled_light_bind_group(shade_bgl, ubuf, *views, {
-            8: self._bits.buffer, 9: ctx.view(self.writes[0].name)}))
-        cp.dispatch_workgroups(-(-tx // SHADE_TILES), ty, 1)
+            8: self._bits.buffer, 9: ctx.view(self.writes[0].name), 11: self._list.buffer}))
+        cp.dispatch_workgroups_indirect(self._list.buffer, 0)
         cp.end()
         ctx.draw(2)
 

@@ -30,6 +30,9 @@ VARIANTS: dict[str, list[dict]] = {
     "materials/standard.wgsl": [{"TEXTURED": False}, {"TEXTURED": True}],
     # operator 0..3 (aces, reinhard, hable, linear) × enabled-stage bits (0 = plain, 127 = every stage)
     "passes/output.wgsl": [{"TONE_OPERATOR": op, "TONE_FLAGS": f} for op in range(4) for f in (0, 127)],
+    # the light types the tiled light pass sums (at least one)
+    "passes/light_tiled.wgsl": [{"POINT_LIGHTS": bool(m & 1), "SPOT_LIGHTS": bool(m & 2), "DIRECTIONAL_LIGHTS": bool(m & 4)}
+                                for m in range(1, 8)],
 }
 
 

@@ -756,6 +756,11 @@ def test_lpp_light_term(gpu):
     assert (got[k:k + 2] == 0.0).all(), "N·L ≤ 0 gives exactly 0"
     assert (got[k + 2:k + 4, 3] == 0.0).all() and (got[k + 2:k + 4, :3] > 0).all(), "N·H ≤ 0: a = 0, rgb lit"
     assert rel_err(got[k + 4], np.append(e[k + 4], ref.luminance(e[k + 4])), 1e-30) < 4 * EPS32, "l = v = n"
+    # the branch-free form the prepared lights use (attenuation 1): the same values
+    prepared = run(gpu, LIGHTS, "lpp_prepared_term(PreparedLight(vec3f(0.0), 0.0, e.xyz, luminance(e.xyz), "
+                   "vec3f(0.0), 0.0, 0.0), l.xyz, 1.0, n.xyz, v.xyz, n.w)", n=np.column_stack([n, power]), l=l, v=v, e=e)
+    assert float(np.max(np.abs(prepared - want) / np.maximum(scale, 1e-30))) < 4 * EPS32
+    assert (prepared[k:k + 2] == 0.0).all() and (prepared[k + 2:k + 4, 3] == 0.0).all()
 
 
 def test_lpp_blinn_phong(gpu):
@@ -922,6 +927,52 @@ def test_incident_spot(gpu):
     assert np.array_equal(e[inside], ep[inside]), "inside the inner cone: exactly the point light"
     assert (e[outside] == 0).all(), "outside the outer cone E is exactly 0"
     assert (e[:k] == 0).all()
+
+
+@pytest.mark.parametrize("kind", ["point", "spot"])
+def test_lpp_terms_of_prepared_lights(gpu, kind):
+    """lpp_point_term / lpp_spot_term (prepare_* once per light, no division per point, no branch)
+    are lpp_light_term of incident_point / incident_spot: the tiled light pass's shading model is
+    the volumes' and forward's."""
+    from prepass.scene.lights import LightSet
+
+    r = rng(49 if kind == "point" else 50)
+    pos, colour, intensity, light_range = _random_lights(r, N)
+    ls = LightSet()
+    if kind == "point":
+        p = _points_around(r, pos, light_range)
+        ls.add_points(pos, colour, intensity, light_range)
+    else:
+        axis = units(r, N).astype(np.float64)
+        outer = r.uniform(1, 89, size=N)
+        p = _points_around(r, pos, light_range, axis, outer)
+        ls.add_spots(pos, axis, colour, intensity, light_range, outer * r.uniform(0, 0.99, size=N), outer)
+    k = 8
+    p[:k] = pos[:k]  # at the light itself: no NaN
+    p[k:2 * k] = pos[k:2 * k] + [1e-3, 0, 0]  # d² below the 1e-4 floor
+    a, b, c = _light_records(ls, kind)
+    p = f32(p)
+    n, v = units(r, N), units(r, N)
+    power = f32(10.0 ** r.uniform(0, 2.7, size=N))
+    expr = {"point": "lpp_point_term(prepare_point(Light(a, b, c)), p.xyz, n.xyz, v.xyz, n.w)",
+            "spot": "lpp_spot_term(prepare_spot(Light(a, b, c)), p.xyz, n.xyz, v.xyz, n.w)"}[kind]
+    got = run(gpu, LIGHTS, expr, a=a, b=b, c=c, p=p, n=np.column_stack([n, power]), v=v)
+    if kind == "point":
+        l, e = ref.incident_point(a[:, :3], a[:, 3], c[:, :3], p)
+        grow = np.ones(N)
+    else:
+        l, e = ref.incident_spot(a[:, :3], b[:, :3], a[:, 3], c[:, 3], b[:, 3], c[:, :3], p)
+        grow = 1.0 + 1.5 / (c[:, 3].astype(np.float64) - b[:, 3])  # the cone edge's slope (as above)
+    want = ref.lpp_light_term(n, l, v, e, power)
+    d = np.linalg.norm(p.astype(np.float64) - a[:, :3], axis=1)
+    envelope = c[:, :3] / np.maximum(d * d, 1e-4)[:, None] * grow[:, None]
+    lobe, pgrow = _lobe_and_growth(n, l, v, power)
+    scale = np.column_stack([envelope, ref.luminance(envelope) * np.maximum(lobe, 1e-3) * pgrow])
+    err = float(np.max(np.abs(got - want) / np.maximum(scale, 1e-30)))
+    assert np.isfinite(got).all()
+    assert err < 1e-6, f"max err {err} (relative to the inverse-square envelope and the lobe)"
+    assert (want[:, 0] > 0).sum() > 500, "most points are lit"
+    assert (got[(want == 0).all(axis=1)] == 0).all(), "no light (beyond the range, N·L ≤ 0, outside the cone) is exactly 0"
 
 
 # == lib/fullscreen.wgsl ===========================================================

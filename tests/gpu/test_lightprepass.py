@@ -283,7 +283,7 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
     try:
         renderer.render(scene, size)
         need = lp.bits_bytes(renderer.data, size)
-        assert need == 4 * (8 * 6) * (1 + 1)  # 48 tiles, a flag word and one word of 12 point lights
+        assert need == 4 * (8 * 6) * 1  # 48 tiles, one word of 12 point lights
         from prepass.gpu.buffers import DynamicBuffer
 
         bound = DynamicBuffer.capacity_for(need)  # the whole (power-of-two) buffer is bound

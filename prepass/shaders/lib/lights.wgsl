@@ -38,3 +38,64 @@ fn incident_spot(light: Light, p: vec3f) -> Incident {
                                light.color_cos_inner.a, light.direction_cos_outer.w);
     return Incident(l, light.color_cos_inner.rgb * att);
 }
+
+// A point or spot light prepared once for many shading points: the divisions and the luminance
+// that incident_* and lpp_light_term would repeat at every point. The tiled light pass prepares
+// a light once per invocation and evaluates it for eight pixels.
+struct PreparedLight {
+    position: vec3f,
+    inv_range4: f32,  // 1 / range⁴
+    e: vec3f,         // intensity·colour·exposure
+    lum: f32,         // luminance(e)
+    direction: vec3f, // spot: direction of travel
+    cos_outer: f32,   // spot
+    inv_cone: f32,    // spot: 1 / (cos inner − cos outer)
+};
+
+fn prepare_point(light: Light) -> PreparedLight {
+    let r2 = light.position_range.w * light.position_range.w;
+    let e = light.color_cos_inner.rgb;
+    return PreparedLight(light.position_range.xyz, 1.0 / (r2 * r2), e, luminance(e), vec3f(0.0), 0.0, 0.0);
+}
+
+fn prepare_spot(light: Light) -> PreparedLight {
+    var q = prepare_point(light);
+    q.direction = light.direction_cos_outer.xyz;
+    q.cos_outer = light.direction_cos_outer.w;
+    // the scene keeps inner < outer; the floor only guards edges that are equal in f32
+    q.inv_cone = 1.0 / max(light.color_cos_inner.a - light.direction_cos_outer.w, 1e-7);
+    return q;
+}
+
+// lpp_light_term(n, L, v, E, power) of a point light at shading point p: the same value (to f32
+// rounding) with one inverse square root for L, one for H and no division. The attenuation
+// window is max(1 − d⁴/r⁴, 0)² · min(1/d², 1e4), which is attenuation_point's
+// clamp(1 − (d/r)⁴, 0, 1)² / max(d², 1e−4).
+fn lpp_point_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, power: f32) -> vec4f {
+    let to_light = q.position - p;
+    let d2 = max(dot(to_light, to_light), 1e-30);
+    let inv_d = inverseSqrt(d2);
+    let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
+    return lpp_prepared_term(q, to_light * inv_d, x * x * min(inv_d * inv_d, 1e4), n, v, power);
+}
+
+// The same for a spot light: the point term × smoothstep(cos outer, cos inner, cos angle).
+fn lpp_spot_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, power: f32) -> vec4f {
+    let to_light = q.position - p;
+    let d2 = max(dot(to_light, to_light), 1e-30);
+    let inv_d = inverseSqrt(d2);
+    let l = to_light * inv_d;
+    let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
+    let t = clamp((dot(-l, q.direction) - q.cos_outer) * q.inv_cone, 0.0, 1.0);
+    return lpp_prepared_term(q, l, x * x * min(inv_d * inv_d, 1e4) * (t * t * (3.0 - 2.0 * t)), n, v, power);
+}
+
+// lpp_light_term for unit l and attenuation att, without branches: a CPU rasteriser runs both
+// sides of a branch, so the N·L ≤ 0 case is a select.
+fn lpp_prepared_term(q: PreparedLight, l: vec3f, att: f32, n: vec3f, v: vec3f, power: f32) -> vec4f {
+    let n_dot_l = dot(n, l);
+    let h = l + v;
+    let n_dot_h = dot(n, h) * inverseSqrt(max(dot(h, h), 1e-30));
+    let k = select(0.0, att * n_dot_l, n_dot_l > 0.0);
+    return vec4f(q.e * k, q.lum * k * specular_lobe(n_dot_h, power));
+}
