@@ -603,6 +603,8 @@ def test_gbuffer_surface(gpu):
     assert abs_err(got["normal"][:, :3], ref.oct_decode_u16(g[:, :2])) < 4 * EPS32
     want_v = ref.safe_normalize(-pos, (0.0, 0.0, 1.0))
     assert abs_err(got["view_dir"][ok, :3], want_v[ok]) < 1e-6
+    n_dot_v = run(gpu, "lib/gbuffer.wgsl", f"vec4f({expr}.n_dot_v)", q=q, g=f32(g), **cols)[:, 0]
+    assert abs_err(n_dot_v[ok], np.sum(got["normal"][ok, :3] * got["view_dir"][ok, :3], axis=1)) < 4 * EPS32
     assert np.array_equal(got["power"][:, 0], f32(ref.decode_power(g[:, 2])))
 
 
@@ -727,6 +729,15 @@ def _lobe_and_growth(n, l, v, power):
     return ref.specular_lobe(nh, power), pow_growth(nh, power)
 
 
+def _lobe_slope(n, l, v, power):
+    """The lobe's error from computing N·H as (N·L + N·V)/√(2 + 2·L·V) (the prepared light terms):
+    a few ulps of N·L + N·V, and the rounding of 2 + 2·L·V amplified by 2/|L + V|² where L ≈ −V
+    (only back-facing points, N·V < 0, reach that with N·L > 0), times the slope p·(N·H)^(p−1)."""
+    hh = np.sum((np.asarray(l, np.float64) + np.asarray(v, np.float64)) ** 2, axis=1)
+    nh = np.maximum(np.nan_to_num(np.sum(n * ref._half(l, v), axis=1), nan=0.0), 0.0)
+    return 2.0 * power * nh ** np.maximum(power - 1.0, 0.0) * (1.0 + nh * 2.0 / np.maximum(hh, 1e-30))
+
+
 def test_blinn_phong(gpu):
     n, l, v, e, albedo, specular, power = _shading_inputs(21)
     got = run(gpu, LIGHTING, "vec4f(blinn_phong(n.xyz, l.xyz, v.xyz, e.xyz, albedo.xyz, specular.xyz, n.w), 0.0)",
@@ -758,8 +769,12 @@ def test_lpp_light_term(gpu):
     assert rel_err(got[k + 4], np.append(e[k + 4], ref.luminance(e[k + 4])), 1e-30) < 4 * EPS32, "l = v = n"
     # the branch-free form the prepared lights use (attenuation 1): the same values
     prepared = run(gpu, LIGHTS, "lpp_prepared_term(PreparedLight(vec3f(0.0), 0.0, e.xyz, luminance(e.xyz), "
-                   "vec3f(0.0), 0.0, 0.0), l.xyz, 1.0, n.xyz, v.xyz, n.w)", n=np.column_stack([n, power]), l=l, v=v, e=e)
-    assert float(np.max(np.abs(prepared - want) / np.maximum(scale, 1e-30))) < 4 * EPS32
+                   "vec3f(0.0), 0.0, 0.0), dot(n.xyz, l.xyz), dot(l.xyz, v.xyz), 1.0, dot(n.xyz, v.xyz), n.w)",
+                   n=np.column_stack([n, power]), l=l, v=v, e=e)
+    # N·H as (N·L + N·V)/|L + V| carries a few ulps of absolute error (a sum of two cosines): the
+    # lobe's error is then its slope p·(N·H)^(p−1) times that
+    prepared_scale = scale + np.column_stack([np.zeros_like(e), ref.luminance(e) * _lobe_slope(n, l, v, power)])
+    assert float(np.max(np.abs(prepared - want) / np.maximum(prepared_scale, 1e-30))) < 4 * EPS32
     assert (prepared[k:k + 2] == 0.0).all() and (prepared[k + 2:k + 4, 3] == 0.0).all()
 
 
@@ -954,8 +969,8 @@ def test_lpp_terms_of_prepared_lights(gpu, kind):
     p = f32(p)
     n, v = units(r, N), units(r, N)
     power = f32(10.0 ** r.uniform(0, 2.7, size=N))
-    expr = {"point": "lpp_point_term(prepare_point(Light(a, b, c)), p.xyz, n.xyz, v.xyz, n.w)",
-            "spot": "lpp_spot_term(prepare_spot(Light(a, b, c)), p.xyz, n.xyz, v.xyz, n.w)"}[kind]
+    expr = {"point": "lpp_point_term(prepare_point(Light(a, b, c)), p.xyz, n.xyz, v.xyz, dot(n.xyz, v.xyz), n.w)",
+            "spot": "lpp_spot_term(prepare_spot(Light(a, b, c)), p.xyz, n.xyz, v.xyz, dot(n.xyz, v.xyz), n.w)"}[kind]
     got = run(gpu, LIGHTS, expr, a=a, b=b, c=c, p=p, n=np.column_stack([n, power]), v=v)
     if kind == "point":
         l, e = ref.incident_point(a[:, :3], a[:, 3], c[:, :3], p)
@@ -967,8 +982,10 @@ def test_lpp_terms_of_prepared_lights(gpu, kind):
     d = np.linalg.norm(p.astype(np.float64) - a[:, :3], axis=1)
     envelope = c[:, :3] / np.maximum(d * d, 1e-4)[:, None] * grow[:, None]
     lobe, pgrow = _lobe_and_growth(n, l, v, power)
-    scale = np.column_stack([envelope, ref.luminance(envelope) * np.maximum(lobe, 1e-3) * pgrow])
-    err = float(np.max(np.abs(got - want) / np.maximum(scale, 1e-30)))
+    scale = np.column_stack([envelope, ref.luminance(envelope) * (lobe * pgrow + _lobe_slope(n, l, v, power))])
+    # floor: 1e-12 of the light's strength (a lobe of 1e-36 underflows to 0 in f32, harmlessly)
+    floor = np.maximum(1e-12 * envelope.max(axis=1, keepdims=True), 1e-30)
+    err = float(np.max(np.abs(got - want) / np.maximum(scale, floor)))
     assert np.isfinite(got).all()
     assert err < 1e-6, f"max err {err} (relative to the inverse-square envelope and the lobe)"
     assert (want[:, 0] > 0).sum() > 500, "most points are lit"

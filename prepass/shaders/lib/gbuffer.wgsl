@@ -9,6 +9,7 @@ struct Surface {
     normal: vec3f,    // view space, unit
     view_dir: vec3f,  // towards the camera, unit
     power: f32,
+    n_dot_v: f32,     // normal · view_dir (the prepared light terms of lib/lights.wgsl use it)
 };
 
 // The surface at screen `uv` (pixel centre) with reverse-Z `depth` and the normals texel `g`
@@ -21,5 +22,6 @@ fn gbuffer_surface(uv: vec2f, depth: f32, g: vec4u, inv_proj: mat4x4f) -> Surfac
     s.normal = oct_decode_u16(g.xy);
     s.view_dir = safe_normalize(-s.position, vec3f(0.0, 0.0, 1.0));
     s.power = decode_power(g.z);
+    s.n_dot_v = dot(s.normal, s.view_dir);
     return s;
 }

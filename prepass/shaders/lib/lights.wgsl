@@ -67,35 +67,35 @@ fn prepare_spot(light: Light) -> PreparedLight {
     return q;
 }
 
-// lpp_light_term(n, L, v, E, power) of a point light at shading point p: the same value (to f32
-// rounding) with one inverse square root for L, one for H and no division. The attenuation
-// window is max(1 − d⁴/r⁴, 0)² · min(1/d², 1e4), which is attenuation_point's
-// clamp(1 − (d/r)⁴, 0, 1)² / max(d², 1e−4).
-fn lpp_point_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, power: f32) -> vec4f {
+// lpp_light_term(n, L, v, E, power) of a point light at shading point p (n_dot_v = n·v): the
+// same value, to f32 rounding, with no division and without L or H as vectors: N·L and L·V are
+// dot products with p's offset to the light times 1/d, and N·H = (N·L + N·V) / |L + V| with
+// |L + V|² = 2 + 2·L·V. The attenuation window is max(1 − d⁴/r⁴, 0)² · min(1/d², 1e4), which is
+// attenuation_point's clamp(1 − (d/r)⁴, 0, 1)² / max(d², 1e−4).
+fn lpp_point_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, n_dot_v: f32, power: f32) -> vec4f {
     let to_light = q.position - p;
     let d2 = max(dot(to_light, to_light), 1e-30);
     let inv_d = inverseSqrt(d2);
     let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
-    return lpp_prepared_term(q, to_light * inv_d, x * x * min(inv_d * inv_d, 1e4), n, v, power);
+    return lpp_prepared_term(q, dot(n, to_light) * inv_d, dot(to_light, v) * inv_d,
+                             x * x * min(inv_d * inv_d, 1e4), n_dot_v, power);
 }
 
 // The same for a spot light: the point term × smoothstep(cos outer, cos inner, cos angle).
-fn lpp_spot_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, power: f32) -> vec4f {
+fn lpp_spot_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, n_dot_v: f32, power: f32) -> vec4f {
     let to_light = q.position - p;
     let d2 = max(dot(to_light, to_light), 1e-30);
     let inv_d = inverseSqrt(d2);
-    let l = to_light * inv_d;
     let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
-    let t = clamp((dot(-l, q.direction) - q.cos_outer) * q.inv_cone, 0.0, 1.0);
-    return lpp_prepared_term(q, l, x * x * min(inv_d * inv_d, 1e4) * (t * t * (3.0 - 2.0 * t)), n, v, power);
+    let t = clamp((-dot(to_light, q.direction) * inv_d - q.cos_outer) * q.inv_cone, 0.0, 1.0);
+    return lpp_prepared_term(q, dot(n, to_light) * inv_d, dot(to_light, v) * inv_d,
+                             x * x * min(inv_d * inv_d, 1e4) * (t * t * (3.0 - 2.0 * t)), n_dot_v, power);
 }
 
-// lpp_light_term for unit l and attenuation att, without branches: a CPU rasteriser runs both
-// sides of a branch, so the N·L ≤ 0 case is a select.
-fn lpp_prepared_term(q: PreparedLight, l: vec3f, att: f32, n: vec3f, v: vec3f, power: f32) -> vec4f {
-    let n_dot_l = dot(n, l);
-    let h = l + v;
-    let n_dot_h = dot(n, h) * inverseSqrt(max(dot(h, h), 1e-30));
-    let k = select(0.0, att * n_dot_l, n_dot_l > 0.0);
+// lpp_light_term from the cosines N·L, L·V, N·V and the attenuation att, without a branch (a
+// CPU rasteriser runs both sides of one): (E·k, lum(E)·k·(N·H)^n), k = att·max(N·L, 0).
+fn lpp_prepared_term(q: PreparedLight, n_dot_l: f32, l_dot_v: f32, att: f32, n_dot_v: f32, power: f32) -> vec4f {
+    let n_dot_h = (n_dot_l + n_dot_v) * inverseSqrt(max(2.0 + 2.0 * l_dot_v, 1e-30));
+    let k = att * max(n_dot_l, 0.0);
     return vec4f(q.e * k, q.lum * k * specular_lobe(n_dot_h, power));
 }

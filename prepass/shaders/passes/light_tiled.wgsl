@@ -208,12 +208,12 @@ fn load_texel(px: vec2i) -> Texel {
 
 fn add_point(t: ptr<function, Texel>, q: PreparedLight) {
     let s = (*t).surface;
-    (*t).sum += lpp_point_term(q, s.position, s.normal, s.view_dir, s.power);
+    (*t).sum += lpp_point_term(q, s.position, s.normal, s.view_dir, s.n_dot_v, s.power);
 }
 
 fn add_spot(t: ptr<function, Texel>, q: PreparedLight) {
     let s = (*t).surface;
-    (*t).sum += lpp_spot_term(q, s.position, s.normal, s.view_dir, s.power);
+    (*t).sum += lpp_spot_term(q, s.position, s.normal, s.view_dir, s.n_dot_v, s.power);
 }
 
 fn add_directional(t: ptr<function, Texel>, light: Light) {
