@@ -60,7 +60,7 @@ class LightOptions:
     # when at least `tiled_min_lights` point and spot lights are unshadowed (the crossover measured
     # on lavapipe, docs/lightprepass.md)
     tiled: bool | str = "auto"
-    tiled_min_lights: int = 24
+    tiled_min_lights: int = 8
 
     def validate(self):
         if self.tiled not in (True, False, "auto"):

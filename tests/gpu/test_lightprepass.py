@@ -269,14 +269,14 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
 
     scene = _lit_scene("point")  # 12 point lights
     size = (64, 48)
-    assert renderer.render(scene, size).stats["light_path"] == "volumes"
+    assert renderer.render(scene, size).stats["light_path"] == "tiled"  # default: from 8 lights on
     renderer.update("lights", tiled_min_lights=12)
     try:
         assert renderer.render(scene, size).stats["light_path"] == "tiled"
         scene.lights.set_shadows("point", [0])  # 11 unshadowed
         assert renderer.render(scene, size).stats["light_path"] == "volumes"
     finally:
-        renderer.update("lights", tiled_min_lights=24)
+        renderer.update("lights", tiled_min_lights=8)
     # tile bits that would not fit one storage binding: volumes, even when tiled is forced
     lp = next(p for p in renderer.frame.passes if p.name == "lights")
     renderer.update("lights", tiled=True)
