@@ -227,6 +227,53 @@ def test_specular_power_round_trips_through_the_gbuffer(renderer, gpu):
         assert angle.max() < 6.5e-5 + 1e-6, f"normal off by {angle.max()} rad"
 
 
+@pytest.mark.parametrize("types", ["directional", "spot+directional", "point+directional", "point+spot"])
+def test_every_light_type_variant_of_the_tiled_pass(renderer, types):
+    """The tiled pass is compiled per set of light types present (absent types have no loop);
+    each variant sums what the volumes do (relative above white), and a type's lights switched
+    off by the options are not summed."""
+    from prepass.scene.lights import LightSet
+
+    scene = _lit_scene("point")
+    points, spots = scene.lights.point, _lit_scene("spot").lights.spot
+    scene.lights = LightSet()
+    k = 6  # of each type: 12 fp16 blends keep the volumes' rounding within the bound
+    if "point" in types:
+        scene.lights.add_points(points["position"][:k], points["color"][:k], points["intensity"][:k],
+                                points["range"][:k])
+    if "spot" in types:
+        scene.lights.add_spots(spots["position"][:k], spots["direction"][:k], spots["color"][:k],
+                               spots["intensity"][:k], spots["range"][:k], 20.0, 40.0)
+    if "directional" in types:
+        scene.lights.add_directional([(0.3, -1.0, -0.4), (-0.5, -0.2, -1.0)], [(1.0, 0.9, 0.8), (0.2, 0.3, 1.0)],
+                                     [2.0, 0.5])
+    size = (101, 67)
+    try:
+        renderer.update("lights", tiled=True)
+        tiled = renderer.render(scene, size, ("lightbuffer",))
+        renderer.update("lights", tiled=False)
+        volumes = renderer.render(scene, size, ("lightbuffer",))
+    finally:
+        renderer.update("lights", tiled="auto")
+    assert tiled.stats["light_path"] == "tiled" and volumes.stats["light_path"] == "volumes"
+    ref = volumes["lightbuffer"] * volumes.exposure
+    assert ref[..., :3].max() > 0.05
+    err = (np.abs(tiled["lightbuffer"] * tiled.exposure - ref) / np.maximum(1.0, np.abs(ref))).max()
+    print(f"{types}: tiled vs volumes {err * 255:.4f}/255")
+    assert err <= ONE_STEP
+    if "directional" in types and types != "directional":
+        try:
+            renderer.update("lights", tiled=True, directional=False)
+            no_sun = renderer.render(scene, size, ("lightbuffer",))
+            renderer.update("lights", tiled=False)
+            want = renderer.render(scene, size, ("lightbuffer",))
+        finally:
+            renderer.update("lights", tiled="auto", directional=True)
+        w = want["lightbuffer"] * want.exposure
+        assert (no_sun["lightbuffer"][..., :3] < tiled["lightbuffer"][..., :3] - 1e-3).any()
+        assert (np.abs(no_sun["lightbuffer"] * no_sun.exposure - w) / np.maximum(1.0, np.abs(w))).max() <= ONE_STEP
+
+
 def test_tiled_lights_and_shadowed_lights_combine(renderer):
     """Lights with shadow maps are drawn by the volume pipelines after the tiled pass, into the
     same light buffer: with some lights of each type shadowed, tiled and volume-only frames give
