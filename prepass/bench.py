@@ -272,13 +272,14 @@ TRAFFIC: dict[str, tuple[Step, ...]] = {
         Step("readback", "frame", ("output.color",), ()),
     ),
     # lightprepass with tiled light culling (``light_path`` "tiled"): the light buffer is cleared,
-    # the cull reads depth, the shade reads depth + normals and writes the light buffer once per
-    # pixel (upper bound: every pixel's tile has a surface); lights add 0 target bytes (their
-    # records are storage-buffer reads, like forward's)
+    # the cull reads depth + normals (the tile's depth range and normal box), the shade reads depth
+    # + normals and writes the light buffer once per pixel of the tiles with a surface (upper
+    # bound: every tile has one); lights add 0 target bytes (their records are storage-buffer
+    # reads, like forward's)
     "lightprepass/tiled": (
         Step("geometry", "frame", (), ("geometry.depth", "geometry.normals")),
         Step("lights clear", "frame", (), ("lights.buffer",)),
-        Step("lights cull", "frame", ("geometry.depth",), ()),
+        Step("lights cull", "frame", ("geometry.depth", "geometry.normals"), ()),
         Step("lights shade", "frame", ("geometry.depth", "geometry.normals"), ("lights.buffer",)),
         Step("material", "frame", ("geometry.depth", "geometry.normals", "lights.buffer"), ("material.hdr",)),
         Step("output", "frame", ("material.hdr",), ("output.color",)),

@@ -182,10 +182,10 @@ def test_bytes_estimate_by_hand_one_directional_light():
     assert dfr["written"] == px * (depth + normals + f16 + f16 + f16 + rgba8) + px * f16 == 384
     assert dfr["read"] == px * (depth + f16 + f16 + rgba8) + px * (depth + normals + f16 + f16 + f16) == 480
     # tiled light culling: the clear and the shade write the light buffer once each, the cull
-    # reads depth, the shade depth + normals; no per-light target traffic
+    # and the shade read depth + normals; no per-light target traffic
     tiled = B.bytes_estimate("lightprepass/tiled", s, size)
     assert tiled["written"] == px * (depth + normals + f16 + f16 + f16 + rgba8) == 320
-    assert tiled["read"] == px * (depth + depth + normals + depth + normals + f16 + f16 + rgba8) == 384
+    assert tiled["read"] == px * (depth + normals + depth + normals + depth + normals + f16 + f16 + rgba8) == 448
     s.lights.add_points((0, 0, -5), range=2.0)  # more lights: the same traffic
     assert B.bytes_estimate("lightprepass/tiled", s, size)["read"] == tiled["read"]
     assert B.bytes_estimate("no-such-renderer", s, size) is None
