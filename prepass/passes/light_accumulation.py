@@ -15,8 +15,11 @@ specular) into the HDR target, after an ambient/composition draw.
 Tiled light culling (LightAccumulationPass only; option ``tiled``, by default
 from ``tiled_min_lights`` unshadowed point and spot lights on): the light
 buffer is cleared, ``cs_cull`` of passes/light_tiled.wgsl gives every 8×8 tile
-one bit per light whose sphere touches the box of the tile's surface points,
-and ``cs_shade`` sums each pixel's lights in fp32 and stores once. Below the
+one bit per light whose sphere touches the box of the tile's surface points and
+that can face one of its normals, and lists the tiles with a surface;
+``cs_shade``, dispatched indirectly over that list, sums each pixel's lights in
+fp32 and stores once. The light types present are compile-time defines of the
+shader (one pipeline per set of types, cached; counts compile nothing). Below the
 threshold the volumes are cheaper (the tiled pass has a fixed per-pixel cost;
 crossover measured in docs/lightprepass.md). The result is the same light
 buffer up to fp16 rounding (volumes blend in fp16 once per light).

@@ -87,7 +87,7 @@ def test_renderers_agree_with_one_light(renderers, kind):
 
 def test_diffuse_materials_agree_with_32_lights(gpu, renderers):
     """Diffuse-only, 32 coloured point and spot lights: the Light Pre-Pass is exact here up to
-    storage. Its tiled light pass (chosen by default from 24 lights on) sums the lights in fp32
+    storage. Its tiled light pass (chosen by default from 8 lights on) sums the lights in fp32
     and stores once:
     ≤ 1/255 everywhere (measured 0.23/255). Light volumes (``tiled=False``) and deferred's
     shading sum by fp16 blending, which on lavapipe truncates, losing up to one fp16 ulp
