@@ -15,8 +15,8 @@ specular) into the HDR target, after an ambient/composition draw.
 Tiled light culling (LightAccumulationPass only; option ``tiled``, by default
 from ``tiled_min_lights`` unshadowed point and spot lights on): the light
 buffer is cleared, ``cs_cull`` of passes/light_tiled.wgsl gives every 8×8 tile
-one bit per light whose sphere touches the box of the tile's surface points and
-that can face one of its normals, and lists the tiles with a surface;
+one bit per light whose sphere touches the box of the tile's frustum between its
+depths and that can face one of its normals, and lists the tiles with a surface;
 ``cs_shade``, dispatched indirectly over that list, sums each pixel's lights in
 fp32 and stores once. The light types present are compile-time defines of the
 shader (one pipeline per set of types, cached; counts compile nothing). Below the
@@ -164,6 +164,10 @@ class LightAccumulationPass(_ScreenSpaceLights):
     reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint"}
     writes = (Target.of("lights.buffer", storage=True),)
 
+    #: Workgroups per row of the tiled dispatches' grids; None: the device's
+    #: ``max-compute-workgroups-per-dimension`` (tests set a small width to exercise several rows).
+    dispatch_width: int | None = None
+
     def __init__(self, **options):
         super().__init__(**options)
         self._bits = None  # DynamicBuffer of the tile bits
@@ -249,7 +253,9 @@ class LightAccumulationPass(_ScreenSpaceLights):
             params[4 * row:4 * row + 3] = (n - self._unshadowed(data, kind), n, words[kind])
         w, h = ctx.size
         tx, ty = -(-w // TILE), -(-h // TILE)
-        params[12:15] = (tx, ty, words["point"] + words["spot"])
+        # dispatch grids are (width, rows): a dimension holds at most the device's limit of workgroups
+        grid_w = self.dispatch_width or int(dev.limits["max-compute-workgroups-per-dimension"])
+        params[12:16] = (tx, ty, words["point"] + words["spot"], grid_w)
         ubuf = self.uniform(ctx, "tiled", params)
         if self._bits is None or self._bits.device is not dev:
             self._bits = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "lights-tile-bits")
@@ -264,7 +270,8 @@ class LightAccumulationPass(_ScreenSpaceLights):
         cp.set_pipeline(compute("cs_cull", cull_bgl))
         cp.set_bind_group(0, data.tiled_light_bind_group(cull_bgl, ubuf, *views, {
             7: self._bits.buffer, 10: self._list.buffer}))
-        cp.dispatch_workgroups(-(-tx * ty // 64), 1, 1)
+        groups = -(-tx * ty // 64)
+        cp.dispatch_workgroups(min(groups, grid_w), -(-groups // grid_w), 1)
         cp.set_pipeline(compute("cs_shade", shade_bgl))
         cp.set_bind_group(0, data.tiled_light_bind_group(shade_bgl, ubuf, *views, {
             8: self._bits.buffer, 9: ctx.view(self.writes[0].name), 11: self._list.buffer}))

@@ -776,6 +776,23 @@ def test_lpp_light_term(gpu):
     prepared_scale = scale + np.column_stack([np.zeros_like(e), ref.luminance(e) * _lobe_slope(n, l, v, power)])
     assert float(np.max(np.abs(prepared - want) / np.maximum(prepared_scale, 1e-30))) < 4 * EPS32
     assert (prepared[k:k + 2] == 0.0).all() and (prepared[k + 2:k + 4, 3] == 0.0).all()
+    # a light behind the surface almost on the view ray (L ≈ −V, N·V < 0, N·L > 0: a back-facing
+    # shading normal at a silhouette): 2 + 2·L·V is rounding there; N·H is clamped at 1, so the
+    # term stays finite and its lobe ≤ 1 (the reference's N·H is ≤ 1 too)
+    m = 64
+    vv = units(rng(25), m)
+    tilt = np.cross(vv, [0.0, 0.0, 1.0])
+    tilt /= np.linalg.norm(tilt, axis=1, keepdims=True)
+    ll = f32(-vv + tilt * (10.0 ** np.linspace(-7, -2, m))[:, None])
+    ll /= np.linalg.norm(ll, axis=1, keepdims=True)
+    nn = f32(0.9 * ll - 0.05 * vv + 0.3 * tilt)
+    nn /= np.linalg.norm(nn, axis=1, keepdims=True)
+    ee, pp = f32(np.ones((m, 3))), f32(np.full(m, 100.0))
+    behind = run(gpu, LIGHTS, "lpp_prepared_term(PreparedLight(vec3f(0.0), 0.0, e.xyz, luminance(e.xyz), "
+                 "vec3f(0.0), 0.0, 0.0), dot(n.xyz, l.xyz), dot(l.xyz, v.xyz), 1.0, dot(n.xyz, v.xyz), n.w)",
+                 n=np.column_stack([nn, pp]), l=ll, v=vv, e=ee)
+    assert (np.sum(nn * vv, axis=1) < 0).all() and (np.sum(nn * ll, axis=1) > 0).all()
+    assert np.isfinite(behind).all() and (behind[:, 3] <= behind[:, 1] * (1 + 1e-6)).all()
 
 
 def test_lpp_blinn_phong(gpu):

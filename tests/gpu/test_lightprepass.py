@@ -274,6 +274,27 @@ def test_every_light_type_variant_of_the_tiled_pass(renderer, types):
         assert (np.abs(no_sun["lightbuffer"] * no_sun.exposure - w) / np.maximum(1.0, np.abs(w))).max() <= ONE_STEP
 
 
+def test_tiled_dispatches_wrap_into_rows_of_the_grid_limit(renderer):
+    """A dispatch dimension holds at most max-compute-workgroups-per-dimension (65535) workgroups,
+    which a 4096×4096 frame's tile list would pass; the tiled pass lays its grids out in rows of
+    that width. With the width forced to 3 (a 197×123 frame: 7 cull workgroups, dozens of shade
+    workgroups) the light buffer is bit-identical to one row."""
+    scene = _lit_scene("point")
+    size = (197, 123)
+    lp = next(p for p in renderer.frame.passes if p.name == "lights")
+    renderer.update("lights", tiled=True)
+    try:
+        one_row = renderer.render(scene, size, ("lightbuffer",))
+        lp.dispatch_width = 3
+        rows = renderer.render(scene, size, ("lightbuffer",))
+    finally:
+        lp.dispatch_width = None
+        renderer.update("lights", tiled="auto")
+    assert rows.stats["light_path"] == "tiled"
+    assert one_row["lightbuffer"][..., :3].max() > 0.05 / one_row.exposure
+    assert np.array_equal(rows["lightbuffer"], one_row["lightbuffer"])
+
+
 def test_tiled_lights_and_shadowed_lights_combine(renderer):
     """Lights with shadow maps are drawn by the volume pipelines after the tiled pass, into the
     same light buffer: with some lights of each type shadowed, tiled and volume-only frames give

@@ -95,7 +95,10 @@ fn lpp_spot_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, n_dot_v: f32, p
 // lpp_light_term from the cosines N·L, L·V, N·V and the attenuation att, without a branch (a
 // CPU rasteriser runs both sides of one): (E·k, lum(E)·k·(N·H)^n), k = att·max(N·L, 0).
 fn lpp_prepared_term(q: PreparedLight, n_dot_l: f32, l_dot_v: f32, att: f32, n_dot_v: f32, power: f32) -> vec4f {
-    let n_dot_h = (n_dot_l + n_dot_v) * inverseSqrt(max(2.0 + 2.0 * l_dot_v, 1e-30));
+    // clamped at 1: where L ≈ −V (a light behind the surface on the pixel's view ray, which only a
+    // back-facing shading normal with N·L > 0 sees) 2 + 2·L·V is rounding and the quotient
+    // unbounded; there the lobe is off by at most lum(E)·k, where it would overflow
+    let n_dot_h = min((n_dot_l + n_dot_v) * inverseSqrt(max(2.0 + 2.0 * l_dot_v, 1e-30)), 1.0);
     let k = att * max(n_dot_l, 0.0);
     return vec4f(q.e * k, q.lum * k * specular_lobe(n_dot_h, power));
 }

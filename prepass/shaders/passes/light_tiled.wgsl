@@ -39,14 +39,15 @@ struct TiledParams {
     point: vec4u,        // first, end, words (⌈(end − first)/32⌉), 0
     spot: vec4u,         // first, end, words, 0
     directional: vec4u,  // first, end, 0, 0
-    tiles: vec4u,        // tiles across, tiles down, stride (point words + spot words), 0
+    tiles: vec4u,        // tiles across, tiles down, stride (point words + spot words), grid width
+                         // (workgroups per row of a dispatch: the device's per-dimension limit)
 };
 
 // The indirect dispatch of cs_shade and the tiles it shades (written by cs_cull; the pass resets
 // the header to (0, 1, 1, 0) every frame).
 struct TileList {
-    groups: atomic<u32>,  // workgroups of cs_shade: ⌈count / SHADE_TILES⌉
-    groups_y: u32,
+    groups: atomic<u32>,    // workgroups of cs_shade, (x, y): ⌈count / SHADE_TILES⌉ in rows of
+    groups_y: atomic<u32>,  // the grid width (a dispatch dimension is limited, 65535 by default)
     groups_z: u32,
     count: atomic<u32>,
     tiles: array<u32>,
@@ -109,6 +110,8 @@ fn faces(p: vec4f, lo: vec3f, hi: vec3f, nlo: vec3f, nhi: vec3f) -> bool {
     let a0 = p.xyz - hi;
     let a1 = p.xyz - lo;
     let m = max(max(nlo * a0, nlo * a1), max(nhi * a0, nhi * a1));
+    // the margin is relative to the range: a bound near 0 comes from a thin box and small terms,
+    // so whatever it could cull wrongly is rounding noise
     return m.x + m.y + m.z > -1e-5 * p.w;
 }
 
@@ -116,9 +119,9 @@ fn faces(p: vec4f, lo: vec3f, hi: vec3f, nlo: vec3f, nhi: vec3f) -> bool {
 @group(0) @binding(10) var<storage, read_write> tile_list_rw: TileList;
 
 @compute @workgroup_size(64, 1, 1)
-fn cs_cull(@builtin(global_invocation_id) gid: vec3u) {
+fn cs_cull(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_index) li: u32) {
     let tiles = params.tiles.x * params.tiles.y;
-    let tile = gid.x;
+    let tile = (wg.y * params.tiles.w + wg.x) * 64u + li;
     if (tile >= tiles) {
         return;
     }
@@ -185,7 +188,9 @@ fn cs_cull(@builtin(global_invocation_id) gid: vec3u) {
     if (!empty) {
         let slot = atomicAdd(&tile_list_rw.count, 1u);
         tile_list_rw.tiles[slot] = tile;
-        atomicMax(&tile_list_rw.groups, slot / SHADE_TILES + 1u);
+        let group = slot / SHADE_TILES;
+        atomicMax(&tile_list_rw.groups, min(group + 1u, params.tiles.w));
+        atomicMax(&tile_list_rw.groups_y, group / params.tiles.w + 1u);
     }
 }
 
@@ -246,7 +251,7 @@ fn next_word(w: ptr<function, u32>, bits: ptr<function, u32>, base: u32, words: 
 @compute @workgroup_size(8, 4, 1)
 fn cs_shade(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_id) lid: vec3u) {
     let size = vec2u(textureDimensions(t_depth));
-    let slot = wg.x * SHADE_TILES + lid.y;
+    let slot = (wg.y * params.tiles.w + wg.x) * SHADE_TILES + lid.y;  // the grid's last row may run past count
     if (slot < tile_list.count) {
         let tile = tile_list.tiles[slot];
         let base = tile * params.tiles.z;
