@@ -1,0 +1,211 @@
+// passes/light_tiled_common.wgsl — what the two tiled light passes share (included by
+// passes/light_tiled.wgsl and passes/light_tiled_subgroup.wgsl; see the first for the method):
+// the parameters, the tile list, the bindings, the light-vs-tile tests, and a column of 8 pixels
+// with its loads, light sums and stores.
+//
+// Defines: POINT_LIGHTS, SPOT_LIGHTS, DIRECTIONAL_LIGHTS (bool: the pass sums lights of that type).
+
+#include "lib/gbuffer.wgsl"
+#include "lib/lights.wgsl"
+
+struct TiledParams {
+    point: vec4u,        // first, end, words (⌈(end − first)/32⌉), 0
+    spot: vec4u,         // first, end, words, 0
+    directional: vec4u,  // first, end, 0, 0
+    tiles: vec4u,        // tiles across, tiles down, stride (point words + spot words), grid width
+                         // (workgroups per row of a dispatch: the device's per-dimension limit)
+};
+
+// The indirect dispatch of cs_shade and the tiles it shades (written by the cull; the pass resets
+// the header to (0, 1, 1, 0) every frame).
+struct TileList {
+    groups: atomic<u32>,    // workgroups of cs_shade, (x, y): ⌈count / SHADE_TILES⌉ in rows of
+    groups_y: atomic<u32>,  // the grid width (a dispatch dimension is limited, 65535 by default)
+    groups_z: u32,
+    count: atomic<u32>,
+    tiles: array<u32>,
+};
+
+struct ListedTiles {  // the same buffer, read by cs_shade
+    groups: u32,
+    groups_y: u32,
+    groups_z: u32,
+    count: u32,
+    tiles: array<u32>,
+};
+
+const TILE: u32 = 8u;
+const SHADE_TILES: u32 = 4u;  // tiles per cs_shade workgroup (8 invocations each)
+
+@group(0) @binding(0) var<uniform> u_view: View;
+@group(0) @binding(1) var<uniform> params: TiledParams;
+@group(0) @binding(2) var<storage, read> point_lights: array<Light>;
+@group(0) @binding(3) var<storage, read> spot_lights: array<Light>;
+@group(0) @binding(4) var<storage, read> directional_lights: array<Light>;
+@group(0) @binding(5) var t_depth: texture_depth_2d;
+@group(0) @binding(6) var t_normals: texture_2d<u32>;
+@group(0) @binding(9) var out_lights: texture_storage_2d<rgba16float, write>;
+@group(0) @binding(10) var<storage, read_write> tile_list_rw: TileList;
+@group(0) @binding(11) var<storage, read> tile_list: ListedTiles;
+
+// Squared distance from c to the box [lo, hi] (0 inside).
+fn box_distance2(c: vec3f, lo: vec3f, hi: vec3f) -> f32 {
+    let d = max(max(lo - c, c - hi), vec3f(0.0));
+    return dot(d, d);
+}
+
+fn point_reaches(light: Light, lo: vec3f, hi: vec3f) -> bool {
+    let r = light.position_range.w;
+    return box_distance2(light.position_range.xyz, lo, hi) <= r * r;
+}
+
+// The smallest sphere around the spherical sector a spot light reaches (apex p, axis d, range r,
+// half angle θ): for θ > 45° radius r·sinθ at p + r·cosθ·d, else radius r/(2cosθ) at
+// p + d·r/(2cosθ) (through the apex and the cap's rim).
+fn spot_reaches(light: Light, lo: vec3f, hi: vec3f) -> bool {
+    let r = light.position_range.w;
+    let cos_t = max(light.direction_cos_outer.w, 1e-4);
+    let d = light.direction_cos_outer.xyz;
+    var centre: vec3f;
+    var radius: f32;
+    if (cos_t < 0.70710678) {
+        centre = light.position_range.xyz + d * (r * cos_t);
+        radius = r * sqrt(max(1.0 - cos_t * cos_t, 0.0));
+    } else {
+        radius = r / (2.0 * cos_t);
+        centre = light.position_range.xyz + d * radius;
+    }
+    return box_distance2(centre, lo, hi) <= radius * radius;
+}
+
+// Can a light at p.xyz (range p.w) fall on the front of a surface point of the tile? An upper
+// bound of N·(p − P) over the box of the tile's points P and the box of its normals N: per
+// component the largest product of the two intervals. At or below 0 (less a rounding margin)
+// every pixel of the tile has N·L ≤ 0, where the shading model gives exactly 0.
+fn faces(p: vec4f, lo: vec3f, hi: vec3f, nlo: vec3f, nhi: vec3f) -> bool {
+    let a0 = p.xyz - hi;
+    let a1 = p.xyz - lo;
+    let m = max(max(nlo * a0, nlo * a1), max(nhi * a0, nhi * a1));
+    // the margin is relative to the range: a bound near 0 comes from a thin box and small terms,
+    // so whatever it could cull wrongly is rounding noise
+    return m.x + m.y + m.z > -1e-5 * p.w;
+}
+
+// Appends a tile with a surface to the list cs_shade is dispatched over.
+fn list_tile(tile: u32) {
+    let slot = atomicAdd(&tile_list_rw.count, 1u);
+    tile_list_rw.tiles[slot] = tile;
+    let group = slot / SHADE_TILES;
+    atomicMax(&tile_list_rw.groups, min(group + 1u, params.tiles.w));
+    atomicMax(&tile_list_rw.groups_y, group / params.tiles.w + 1u);
+}
+
+// The listed tile of cs_shade's invocation `slot` (SHADE_TILES per workgroup, the workgroups in
+// rows of the grid width); the grid's last row may run past the list, hence `valid`.
+struct Slot {
+    tile: u32,
+    valid: bool,
+};
+
+fn listed_tile(wg: vec3u, index: u32) -> Slot {
+    let slot = (wg.y * params.tiles.w + wg.x) * SHADE_TILES + index;
+    return Slot(tile_list.tiles[min(slot, max(tile_list.count, 1u) - 1u)], slot < tile_list.count);
+}
+
+// One pixel of the accumulation: its surface, whether it has one, and its sum so far.
+struct Texel {
+    surface: Surface,
+    covered: bool,  // a surface (not the background)
+    sum: vec4f,
+};
+
+// The 8 pixels (a column of a tile) one invocation shades: a light's loads serve 8 evaluations.
+struct Column {
+    t0: Texel, t1: Texel, t2: Texel, t3: Texel, t4: Texel, t5: Texel, t6: Texel, t7: Texel,
+};
+
+fn load_texel(px: vec2i) -> Texel {
+    let depth = textureLoad(t_depth, px, 0);
+    let uv = (vec2f(px) + 0.5) * u_view.viewport.zw;
+    return Texel(gbuffer_surface(uv, depth, textureLoad(t_normals, px, 0), u_view.inv_proj), depth > 0.0, vec4f(0.0));
+}
+
+// Column x from row y down; pixels past the frame's edge repeat its last row or column.
+fn load_column(x: i32, y: i32, last: vec2i) -> Column {
+    return Column(load_texel(min(vec2i(x, y), last)), load_texel(min(vec2i(x, y + 1), last)),
+                  load_texel(min(vec2i(x, y + 2), last)), load_texel(min(vec2i(x, y + 3), last)),
+                  load_texel(min(vec2i(x, y + 4), last)), load_texel(min(vec2i(x, y + 5), last)),
+                  load_texel(min(vec2i(x, y + 6), last)), load_texel(min(vec2i(x, y + 7), last)));
+}
+
+fn store_texel(px: vec2i, t: Texel, size: vec2u) {
+    if (all(vec2u(px) < size)) {
+        textureStore(out_lights, px, select(vec4f(0.0), t.sum, t.covered));
+    }
+}
+
+fn store_column(c: Column, x: i32, y: i32, size: vec2u) {
+    store_texel(vec2i(x, y), c.t0, size);
+    store_texel(vec2i(x, y + 1), c.t1, size);
+    store_texel(vec2i(x, y + 2), c.t2, size);
+    store_texel(vec2i(x, y + 3), c.t3, size);
+    store_texel(vec2i(x, y + 4), c.t4, size);
+    store_texel(vec2i(x, y + 5), c.t5, size);
+    store_texel(vec2i(x, y + 6), c.t6, size);
+    store_texel(vec2i(x, y + 7), c.t7, size);
+}
+
+fn point_term(q: PreparedLight, s: Surface) -> vec4f {
+    return lpp_point_term(q, s.position, s.normal, s.view_dir, s.n_dot_v, s.power);
+}
+
+fn add_point(c: ptr<function, Column>, q: PreparedLight) {
+    (*c).t0.sum += point_term(q, (*c).t0.surface);
+    (*c).t1.sum += point_term(q, (*c).t1.surface);
+    (*c).t2.sum += point_term(q, (*c).t2.surface);
+    (*c).t3.sum += point_term(q, (*c).t3.surface);
+    (*c).t4.sum += point_term(q, (*c).t4.surface);
+    (*c).t5.sum += point_term(q, (*c).t5.surface);
+    (*c).t6.sum += point_term(q, (*c).t6.surface);
+    (*c).t7.sum += point_term(q, (*c).t7.surface);
+}
+
+fn spot_term(q: PreparedLight, s: Surface) -> vec4f {
+    return lpp_spot_term(q, s.position, s.normal, s.view_dir, s.n_dot_v, s.power);
+}
+
+fn add_spot(c: ptr<function, Column>, q: PreparedLight) {
+    (*c).t0.sum += spot_term(q, (*c).t0.surface);
+    (*c).t1.sum += spot_term(q, (*c).t1.surface);
+    (*c).t2.sum += spot_term(q, (*c).t2.surface);
+    (*c).t3.sum += spot_term(q, (*c).t3.surface);
+    (*c).t4.sum += spot_term(q, (*c).t4.surface);
+    (*c).t5.sum += spot_term(q, (*c).t5.surface);
+    (*c).t6.sum += spot_term(q, (*c).t6.surface);
+    (*c).t7.sum += spot_term(q, (*c).t7.surface);
+}
+
+fn directional_term(light: Light, s: Surface) -> vec4f {
+    let inc = incident_directional(light);
+    return lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
+}
+
+// Every directional light (not culled: they light every tile), in index order.
+fn add_directionals(c: ptr<function, Column>) {
+    var i = params.directional.x;
+    loop {  // the test at the end (see light_tiled.wgsl); the pass only runs this with ≥ 1 light
+        let light = directional_lights[i];
+        (*c).t0.sum += directional_term(light, (*c).t0.surface);
+        (*c).t1.sum += directional_term(light, (*c).t1.surface);
+        (*c).t2.sum += directional_term(light, (*c).t2.surface);
+        (*c).t3.sum += directional_term(light, (*c).t3.surface);
+        (*c).t4.sum += directional_term(light, (*c).t4.surface);
+        (*c).t5.sum += directional_term(light, (*c).t5.surface);
+        (*c).t6.sum += directional_term(light, (*c).t6.surface);
+        (*c).t7.sum += directional_term(light, (*c).t7.surface);
+        i++;
+        continuing {
+            break if i >= params.directional.y;
+        }
+    }
+}
