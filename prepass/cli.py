@@ -172,7 +172,7 @@ def info(adapter):
 def shaders(adapter, no_compile):
     """List every shader (with its includes and variants) and compile each; exit 1 on any failure."""
     from .gpu.device import get_gpu
-    from .shaders.compose import VARIANTS, compose, list_shaders, shader_module
+    from .shaders.compose import FEATURES, VARIANTS, compose, list_shaders, shader_module
 
     failures = 0
     try:
@@ -187,12 +187,15 @@ def shaders(adapter, no_compile):
                 composed = compose(name, defines)
                 includes = [f for f in composed.files if f != name]
                 status = "listed"
-                if gpu is not None:
+                if gpu is not None and FEATURES.get(name, "") not in gpu.features | {""}:
+                    status = "skipped"  # needs a device feature this one lacks (noted below)
+                elif gpu is not None:
                     t0 = time.perf_counter()
                     shader_module(gpu, name, defines)
                     status = f"ok {1000 * (time.perf_counter() - t0):6.1f} ms"
                 click.echo(f"{status:>14}  {label:<44} {len(composed.code.splitlines()):4d} lines"
-                           + (f"  includes {', '.join(includes)}" if includes else ""))
+                           + (f"  includes {', '.join(includes)}" if includes else "")
+                           + (f"  (the device has no {FEATURES[name]!r})" if status == "skipped" else ""))
             except PrepassError as exc:
                 failures += 1
                 click.echo(f"{'FAILED':>14}  {label}\n{exc}", err=True)

@@ -76,7 +76,7 @@ def choose_adapter(preference: str | None = None):
     return sorted(adapters, key=_rank)[0]
 
 
-_WANTED_FEATURES = ("timestamp-query", "float32-filterable", "indirect-first-instance")
+_WANTED_FEATURES = ("timestamp-query", "float32-filterable", "indirect-first-instance", "subgroup")
 
 
 @dataclass
@@ -101,6 +101,18 @@ class GPU:
         return f"{i.get('device')} ({i.get('backend_type')}, {i.get('adapter_type')}, {i.get('description')})"
 
     @property
+    def subgroup_size(self) -> int | None:
+        """The smallest subgroup size compute shaders get on this device, or None without the
+        "subgroup" feature: the adapter's ``min-subgroup-size`` limit where it reports one, else
+        measured once (the smallest ``subgroup_size`` any invocation of a probe dispatch sees)."""
+        if "subgroup" not in self.features:
+            return None
+        if not hasattr(self, "_subgroup_size"):
+            reported = dict(self.adapter.limits).get("min-subgroup-size")
+            self._subgroup_size = int(reported) if reported else _probe_subgroup_size(self.device)
+        return self._subgroup_size
+
+    @property
     def caches(self):
         if not hasattr(self, "_caches"):
             from .caches import GPUCaches
@@ -115,6 +127,39 @@ class GPU:
 
             self._pool = TexturePool(self.device)
         return self._pool
+
+
+_SUBGROUP_PROBE = """
+@group(0) @binding(0) var<storage, read_write> smallest: atomic<u32>;
+@compute @workgroup_size(64, 1, 1)
+fn main(@builtin(subgroup_size) size: u32) {
+    atomicMin(&smallest, size);
+}
+"""
+
+
+def _probe_subgroup_size(device) -> int:
+    import numpy as np
+    import wgpu
+
+    from .readback import read_buffer
+
+    buf = device.create_buffer_with_data(data=np.array([0xFFFFFFFF], np.uint32),
+                                         usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC)
+    pipe = device.create_compute_pipeline(layout="auto", compute={
+        "module": device.create_shader_module(code=_SUBGROUP_PROBE), "entry_point": "main"})
+    group = device.create_bind_group(layout=pipe.get_bind_group_layout(0),
+                                     entries=[{"binding": 0, "resource": {"buffer": buf}}])
+    enc = device.create_command_encoder()
+    cp = enc.begin_compute_pass()
+    cp.set_pipeline(pipe)
+    cp.set_bind_group(0, group)
+    cp.dispatch_workgroups(4, 1, 1)
+    cp.end()
+    device.queue.submit([enc.finish()])
+    size = int(read_buffer(device, buf, np.uint32)[0])
+    buf.destroy()
+    return size
 
 
 _GPUS: dict[str, GPU] = {}

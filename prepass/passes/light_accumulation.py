@@ -64,13 +64,21 @@ class LightOptions:
     # on lavapipe, docs/lightprepass.md)
     tiled: bool | str = "auto"
     tiled_min_lights: int = 8
+    # how the tiled path culls: "separate" (a cull pass writes each tile's light bits:
+    # passes/light_tiled.wgsl), "subgroup" (the shade tests the lights itself, through subgroup
+    # operations: passes/light_tiled_subgroup.wgsl; needs the device feature "subgroup" with
+    # subgroups of ≥ 8 invocations), or "auto" = "subgroup" where the device can, else "separate"
+    tiled_cull: str = "auto"
+    shadow_maps: bool = True  # read the shadow maps of lights that have them (False: every light unshadowed)
 
     def validate(self):
         if self.tiled not in (True, False, "auto"):
             raise ParameterError(f"lights tiled must be true, false or \"auto\", got {self.tiled!r}")
         if not isinstance(self.tiled_min_lights, int) or self.tiled_min_lights < 0:
             raise ParameterError(f"lights tiled_min_lights must be an integer ≥ 0, got {self.tiled_min_lights!r}")
-    shadow_maps: bool = True  # read the shadow maps of lights that have them (False: every light unshadowed)
+        if self.tiled_cull not in ("auto", "separate", "subgroup"):
+            raise ParameterError(f"lights tiled_cull must be \"auto\", \"separate\" or \"subgroup\", "
+                                 f"got {self.tiled_cull!r}")
 
 
 def light_bind_group_layout(gpu, extra_textures: int = 0):
@@ -161,6 +169,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
     name = "lights"
     shader = "passes/light_accumulation.wgsl"
     tiled_shader = "passes/light_tiled.wgsl"
+    subgroup_shader = "passes/light_tiled_subgroup.wgsl"
     reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint"}
     writes = (Target.of("lights.buffer", storage=True),)
 
@@ -213,9 +222,21 @@ class LightAccumulationPass(_ScreenSpaceLights):
             self._draw_lights(ctx, rp, bgl, shadowed_only=True)
             rp.end()
 
+    def tiled_cull(self, gpu) -> str:
+        """How the tiled path culls on ``gpu`` (the ``tiled_cull`` option): "subgroup" or "separate"."""
+        opt = self.options.tiled_cull
+        can = (gpu.subgroup_size or 0) >= 8
+        if opt == "subgroup" and not can:
+            raise ParameterError(
+                "lights tiled_cull=\"subgroup\" needs the device feature \"subgroup\" with subgroups of at least "
+                f"8 invocations; this device has {'none' if gpu.subgroup_size is None else gpu.subgroup_size}: "
+                "use \"auto\" or \"separate\"")
+        return "subgroup" if can and opt != "separate" else "separate"
+
     def _dispatch_tiled(self, ctx, encoder) -> None:
-        """Record cs_cull and cs_shade of passes/light_tiled.wgsl (one compute pass; cs_shade is
-        dispatched indirectly, over the tiles cs_cull found a surface in)."""
+        """Record the tiled light pass (one compute pass): the cull — cs_cull of
+        passes/light_tiled.wgsl, or cs_cover of passes/light_tiled_subgroup.wgsl — then cs_shade,
+        dispatched indirectly over the tiles the cull found a surface in."""
         import numpy as np
         import wgpu
 
@@ -223,25 +244,32 @@ class LightAccumulationPass(_ScreenSpaceLights):
 
         gpu, data, opt = ctx.gpu, ctx.data, self.options
         dev = gpu.device
+        form = self.tiled_cull(gpu)
+        ctx.stats["tiled_cull"] = form
+        shader = self.tiled_shader if form == "separate" else self.subgroup_shader
         c = wgpu.ShaderStage.COMPUTE
         common = [uniform_entry(0, c), uniform_entry(1, c), storage_entry(2, c), storage_entry(3, c),
                   storage_entry(4, c), texture_entry(5, c, "depth"), texture_entry(6, c, "uint")]
-        cull_bgl = bind_group_layout(gpu, "lights-cull", common + [
-            {"binding": 7, "visibility": c, "buffer": {"type": "storage"}},
-            {"binding": 10, "visibility": c, "buffer": {"type": "storage"}}])
-        shade_bgl = bind_group_layout(gpu, "lights-shade", common + [storage_entry(8, c), {
-            "binding": 9, "visibility": c,
-            "storage_texture": {"access": "write-only", "format": self.writes[0].format, "view_dimension": "2d"}},
-            storage_entry(11, c)])
-        # which light types the pass sums: compile-time constants (see the shader's header)
+        rw = {"visibility": c, "buffer": {"type": "storage"}}
+        out = {"binding": 9, "visibility": c,
+               "storage_texture": {"access": "write-only", "format": self.writes[0].format, "view_dimension": "2d"}}
+        if form == "separate":
+            cull_entries = common + [{"binding": 7, **rw}, {"binding": 10, **rw}]
+            shade_entries = common + [storage_entry(8, c), out, storage_entry(11, c)]
+        else:
+            cull_entries = common + [{"binding": 10, **rw}]
+            shade_entries = common + [out, storage_entry(11, c)]
+        cull_bgl = bind_group_layout(gpu, f"lights-cull-{form}", cull_entries)
+        shade_bgl = bind_group_layout(gpu, f"lights-shade-{form}", shade_entries)
+        # which light types the pass sums: compile-time constants (see the shaders' headers)
         defines = {f"{k.upper()}_LIGHTS": bool(self._unshadowed(data, k)) for k in KINDS}
 
         def compute(entry, bgl):
-            layout = pipeline_layout(gpu, f"lights-{entry}", [bgl])
+            layout = pipeline_layout(gpu, f"lights-{entry}-{form}", [bgl])
             return gpu.caches.pipelines.get(
-                ("lights-tiled", entry, id(layout), tuple(sorted(defines.items()))),
-                lambda: dev.create_compute_pipeline(label=f"lights-{entry}", layout=layout, compute={
-                    "module": shader_module(gpu, self.tiled_shader, defines), "entry_point": entry}))
+                ("lights-tiled", shader, entry, id(layout), tuple(sorted(defines.items()))),
+                lambda: dev.create_compute_pipeline(label=f"lights-{entry}-{form}", layout=layout, compute={
+                    "module": shader_module(gpu, shader, defines), "entry_point": entry}))
 
         if not any(defines.values()):
             return  # no light to sum: the cleared buffer is the result
@@ -257,24 +285,25 @@ class LightAccumulationPass(_ScreenSpaceLights):
         grid_w = self.dispatch_width or int(dev.limits["max-compute-workgroups-per-dimension"])
         params[12:16] = (tx, ty, words["point"] + words["spot"], grid_w)
         ubuf = self.uniform(ctx, "tiled", params)
-        if self._bits is None or self._bits.device is not dev:
+        if self._list is None or self._list.device is not dev:
             self._bits = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "lights-tile-bits")
             self._list = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.INDIRECT,
                                        "lights-tile-list")
-        self._bits.reserve(max(4, self.bits_bytes(data, ctx.size)))
         self._list.reserve(16 + 4 * tx * ty)
-        # the list header: (indirect workgroups x, y, z, count), counted up by cs_cull
+        # the list header: (indirect workgroups x, y, z, count), counted up by the cull
         dev.queue.write_buffer(self._list.buffer, 0, np.array([0, 1, 1, 0], np.uint32))
+        cull_extra, shade_extra = {10: self._list.buffer}, {9: ctx.view(self.writes[0].name), 11: self._list.buffer}
+        if form == "separate":
+            self._bits.reserve(max(4, self.bits_bytes(data, ctx.size)))
+            cull_extra[7] = shade_extra[8] = self._bits.buffer
         views = (ctx.view("geometry.depth"), ctx.view("geometry.normals"))
         cp = ctx.begin_compute_pass(encoder, label="lights tiled")
-        cp.set_pipeline(compute("cs_cull", cull_bgl))
-        cp.set_bind_group(0, data.tiled_light_bind_group(cull_bgl, ubuf, *views, {
-            7: self._bits.buffer, 10: self._list.buffer}))
+        cp.set_pipeline(compute("cs_cull" if form == "separate" else "cs_cover", cull_bgl))
+        cp.set_bind_group(0, data.tiled_light_bind_group(cull_bgl, ubuf, *views, cull_extra))
         groups = -(-tx * ty // 64)
         cp.dispatch_workgroups(min(groups, grid_w), -(-groups // grid_w), 1)
         cp.set_pipeline(compute("cs_shade", shade_bgl))
-        cp.set_bind_group(0, data.tiled_light_bind_group(shade_bgl, ubuf, *views, {
-            8: self._bits.buffer, 9: ctx.view(self.writes[0].name), 11: self._list.buffer}))
+        cp.set_bind_group(0, data.tiled_light_bind_group(shade_bgl, ubuf, *views, shade_extra))
         cp.dispatch_workgroups_indirect(self._list.buffer, 0)
         cp.end()
         ctx.draw(2)

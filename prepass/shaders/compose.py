@@ -33,6 +33,15 @@ VARIANTS: dict[str, list[dict]] = {
     # the light types the tiled light pass sums (at least one)
     "passes/light_tiled.wgsl": [{"POINT_LIGHTS": bool(m & 1), "SPOT_LIGHTS": bool(m & 2), "DIRECTIONAL_LIGHTS": bool(m & 4)}
                                 for m in range(1, 8)],
+    "passes/light_tiled_subgroup.wgsl": [{"POINT_LIGHTS": bool(m & 1), "SPOT_LIGHTS": bool(m & 2),
+                                          "DIRECTIONAL_LIGHTS": bool(m & 4)} for m in range(1, 8)],
+}
+
+
+#: Shaders that need a device feature to compile (``prepass shaders`` skips them, saying so, on a
+#: device without it; the renderer then takes the path that does not need them).
+FEATURES: dict[str, str] = {
+    "passes/light_tiled_subgroup.wgsl": "subgroup",
 }
 
 

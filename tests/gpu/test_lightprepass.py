@@ -274,7 +274,71 @@ def test_every_light_type_variant_of_the_tiled_pass(renderer, types):
         assert (np.abs(no_sun["lightbuffer"] * no_sun.exposure - w) / np.maximum(1.0, np.abs(w))).max() <= ONE_STEP
 
 
-def test_tiled_dispatches_wrap_into_rows_of_the_grid_limit(renderer):
+def _many_points(n: int, seed: int = 5):
+    scene = _lit_scene("point")
+    from prepass.scene.lights import LightSet
+
+    rng = np.random.default_rng(seed)
+    scene.lights = LightSet()
+    pos = np.c_[rng.uniform(-3, 3, n), rng.uniform(0.1, 1.5, n), rng.uniform(-2, 2, n)]
+    scene.lights.add_points(pos, rng.uniform(0.2, 1.0, (n, 3)), 2.0, rng.uniform(0.5, 2.0, n))
+    return scene
+
+
+@pytest.mark.parametrize("case", ["point", "spot", "all types", "600 points"])
+def test_the_two_tiled_cull_forms_agree(renderer, case):
+    """The tiled pass culls either in a separate pass (light_tiled.wgsl) or inside the shade with
+    subgroup operations (light_tiled_subgroup.wgsl, the default where the device has subgroups of
+    ≥ 8, as lavapipe does). Both sum the same lights in the same order; they cull with different
+    boxes (the tile's frustum between its depths vs its points' own box), which can only differ on
+    lights that add nothing — so the light buffers agree to f32 rounding. 600 lights take 3 batches
+    of the subgroup form (256 lights per batch) and 19 bit words of the separate one."""
+    if case == "600 points":
+        scene = _many_points(600)
+    else:
+        scene = _lit_scene("spot" if case == "spot" else "point")
+        if case == "all types":
+            spots = _lit_scene("spot").lights.spot
+            scene.lights.add_spots(spots["position"], spots["direction"], spots["color"], spots["intensity"],
+                                   spots["range"], 20.0, 40.0)
+            scene.lights.add_directional((0.3, -1.0, -0.4), (1.0, 0.9, 0.8), 2.0)
+    size = (197, 123)
+    got = {}
+    try:
+        for form in ("separate", "subgroup"):
+            renderer.update("lights", tiled=True, tiled_cull=form)
+            got[form] = renderer.render(scene, size, ("lightbuffer",))
+            assert got[form].stats["tiled_cull"] == form
+    finally:
+        renderer.update("lights", tiled="auto", tiled_cull="auto")
+    a, b = got["separate"]["lightbuffer"], got["subgroup"]["lightbuffer"]
+    assert a[..., :3].max() > 0.05 / got["separate"].exposure
+    err = (np.abs(a - b) / np.maximum(np.abs(a), 1e-3 * a.max())).max()
+    print(f"{case}: subgroup vs separate cull {err:.2e} (relative), {(a != b).mean():.2%} of values differ")
+    assert err < 1e-5
+
+
+def test_subgroup_cull_needs_subgroups_of_eight(renderer):
+    """tiled_cull="subgroup" on a device without subgroups (or with subgroups under 8) is an error
+    that says what to use; "auto" takes the separate cull there."""
+    from types import SimpleNamespace
+
+    from prepass.errors import ParameterError
+
+    lp = next(p for p in renderer.frame.passes if p.name == "lights")
+    for size in (None, 4):
+        lp.options.tiled_cull = "subgroup"
+        with pytest.raises(ParameterError, match="tiled_cull.*subgroup.*at least 8.*\"auto\" or \"separate\""):
+            lp.tiled_cull(SimpleNamespace(subgroup_size=size))
+        lp.options.tiled_cull = "auto"
+        assert lp.tiled_cull(SimpleNamespace(subgroup_size=size)) == "separate"
+    assert lp.tiled_cull(SimpleNamespace(subgroup_size=32)) == "subgroup"
+    with pytest.raises(ParameterError, match="tiled_cull"):
+        renderer.update("lights", tiled_cull="fast")
+
+
+@pytest.mark.parametrize("form", ["separate", "subgroup"])
+def test_tiled_dispatches_wrap_into_rows_of_the_grid_limit(renderer, form):
     """A dispatch dimension holds at most max-compute-workgroups-per-dimension (65535) workgroups,
     which a 4096×4096 frame's tile list would pass; the tiled pass lays its grids out in rows of
     that width. With the width forced to 3 (a 197×123 frame: 7 cull workgroups, dozens of shade
@@ -282,14 +346,14 @@ def test_tiled_dispatches_wrap_into_rows_of_the_grid_limit(renderer):
     scene = _lit_scene("point")
     size = (197, 123)
     lp = next(p for p in renderer.frame.passes if p.name == "lights")
-    renderer.update("lights", tiled=True)
+    renderer.update("lights", tiled=True, tiled_cull=form)
     try:
         one_row = renderer.render(scene, size, ("lightbuffer",))
         lp.dispatch_width = 3
         rows = renderer.render(scene, size, ("lightbuffer",))
     finally:
         lp.dispatch_width = None
-        renderer.update("lights", tiled="auto")
+        renderer.update("lights", tiled="auto", tiled_cull="auto")
     assert rows.stats["light_path"] == "tiled"
     assert one_row["lightbuffer"][..., :3].max() > 0.05 / one_row.exposure
     assert np.array_equal(rows["lightbuffer"], one_row["lightbuffer"])

@@ -456,6 +456,18 @@ def _variants():
     return table
 
 
+def compose_features() -> dict:
+    from prepass.shaders.compose import FEATURES
+
+    return FEATURES
+
+
+def get_gpu():
+    from prepass.gpu.device import get_gpu as get
+
+    return get()
+
+
 def _label(line: str) -> str | None:
     """The shader name of a listing line: ``{status:>14}  {name} [defines] … lines  includes …``."""
     rest = line[16:].split()
@@ -471,7 +483,11 @@ def test_shaders_lists_and_compiles_every_wgsl_file():
     for name in _wgsl_files():
         mine = [ln for ln in lines if _label(ln) == name]
         assert mine, f"{name} not listed"
-        assert all(ln.split()[0] == "ok" for ln in mine), mine
+        needs = compose_features().get(name)
+        if needs and needs not in get_gpu().features:  # a shader the device cannot compile is skipped
+            assert all(ln.split()[0] == "skipped" and repr(needs) in ln for ln in mine), mine
+        else:
+            assert all(ln.split()[0] == "ok" for ln in mine), mine
         assert len(mine) == len(variants.get(name, [{}])), (name, mine)
     for name, defs in variants.items():
         for d in defs:
@@ -479,6 +495,19 @@ def test_shaders_lists_and_compiles_every_wgsl_file():
             assert any(label in ln for ln in lines), f"variant {label!r} not listed"
     assert lines[-1] == f"{len(_wgsl_files())} shaders, 0 failed"
     assert r.stderr == ""
+
+
+@pytest.mark.usefixtures("gpu")
+def test_shaders_skips_what_the_device_cannot_compile(monkeypatch):
+    """A shader that needs a device feature (compose.FEATURES) is listed as skipped, naming the
+    feature, on a device without it — not a failure (the renderer takes another path there)."""
+    gpu = get_gpu()
+    monkeypatch.setattr(gpu, "features", gpu.features - {"subgroup"})
+    r = invoke("shaders")
+    assert_ok(r)
+    mine = [ln for ln in r.stdout.splitlines() if _label(ln) == "passes/light_tiled_subgroup.wgsl"]
+    assert mine and all(ln.split()[0] == "skipped" and "'subgroup'" in ln for ln in mine), mine
+    assert r.stdout.splitlines()[-1].endswith(" 0 failed")
 
 
 def test_shaders_no_compile_lists_without_a_device():

@@ -1,0 +1,179 @@
+// passes/light_tiled_subgroup.wgsl — the tiled light pass of passes/light_tiled.wgsl with its light
+// tests folded into cs_shade through subgroup operations (device feature "subgroup", subgroups of
+// at least 8 invocations). The same light buffer; the pass picks this form where it can
+// (LightAccumulationPass option `tiled_cull`).
+//
+//   cs_cover (one invocation per 8×8 tile): lists the tiles with a surface (depth only).
+//   cs_shade (8 invocations per listed tile, a column of 8 pixels each, the 8 in one subgroup):
+//     loads its column; the tile's box of surface points and box of normals come from the 8
+//     columns by xor-shuffles (the points' own box, tighter than the separate cull's frustum box);
+//     then invocation k tests 32 lights — a batch of 256 lights per type gives every invocation
+//     one 32-bit word of the tile's bits — and the tile walks the words, fetched by shuffles, in
+//     index order as light_tiled.wgsl does. Bits never go to memory, and the G-buffer is read
+//     once for the cull and the shading.
+//
+// Defines: POINT_LIGHTS, SPOT_LIGHTS, DIRECTIONAL_LIGHTS (see light_tiled_common.wgsl).
+
+#include "passes/light_tiled_common.wgsl"
+
+const BATCH: u32 = 256u;  // lights of a type per batch: one word for each of a tile's 8 invocations
+
+@compute @workgroup_size(64, 1, 1)
+fn cs_cover(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_index) li: u32) {
+    let tile = (wg.y * params.tiles.w + wg.x) * 64u + li;
+    if (tile >= params.tiles.x * params.tiles.y) {
+        return;
+    }
+    let size = vec2u(textureDimensions(t_depth));
+    let origin = vec2u(tile % params.tiles.x, tile / params.tiles.x) * TILE;
+    var near = 0.0;  // reverse-Z: the largest depth, 0 where no pixel has a surface
+    for (var k = 0u; k < TILE * TILE; k++) {
+        near = max(near, textureLoad(t_depth, vec2i(min(origin + vec2u(k % TILE, k / TILE), size - 1u)), 0));
+    }
+    if (near > 0.0) {
+        list_tile(tile);
+    }
+}
+
+// min / max over the 8 invocations of this tile (lanes 8k … 8k + 7 of the subgroup)
+fn tile_min(v: vec3f) -> vec3f {
+    let a = min(v, subgroupShuffleXor(v, 1u));
+    let b = min(a, subgroupShuffleXor(a, 2u));
+    return min(b, subgroupShuffleXor(b, 4u));
+}
+
+fn tile_max(v: vec3f) -> vec3f {
+    let a = max(v, subgroupShuffleXor(v, 1u));
+    let b = max(a, subgroupShuffleXor(a, 2u));
+    return max(b, subgroupShuffleXor(b, 4u));
+}
+
+// The box of a tile's surface points and the box of their normals.
+struct Bounds {
+    lo: vec3f,
+    hi: vec3f,
+    nlo: vec3f,
+    nhi: vec3f,
+};
+
+fn add_to_bounds(b: ptr<function, Bounds>, t: Texel) {
+    (*b).lo = min((*b).lo, select(vec3f(3.0e38), t.surface.position, t.covered));
+    (*b).hi = max((*b).hi, select(vec3f(-3.0e38), t.surface.position, t.covered));
+    (*b).nlo = min((*b).nlo, select(vec3f(1.0), t.surface.normal, t.covered));
+    (*b).nhi = max((*b).nhi, select(vec3f(-1.0), t.surface.normal, t.covered));
+}
+
+fn tile_bounds(c: Column) -> Bounds {
+    var b = Bounds(vec3f(3.0e38), vec3f(-3.0e38), vec3f(1.0), vec3f(-1.0));
+    add_to_bounds(&b, c.t0);
+    add_to_bounds(&b, c.t1);
+    add_to_bounds(&b, c.t2);
+    add_to_bounds(&b, c.t3);
+    add_to_bounds(&b, c.t4);
+    add_to_bounds(&b, c.t5);
+    add_to_bounds(&b, c.t6);
+    add_to_bounds(&b, c.t7);
+    return Bounds(tile_min(b.lo), tile_max(b.hi), tile_min(b.nlo), tile_max(b.nhi));
+}
+
+// Advances (word *w of the tile's `words`, its remaining bits *bits) to the next word with a set
+// bit, or to the last word (then *bits is 0); word k is held by the tile's invocation k.
+fn next_word(w: ptr<function, u32>, bits: ptr<function, u32>, word: u32, first_lane: u32, words: u32) {
+    loop {
+        if (*bits != 0u || *w + 1u >= words) {
+            break;
+        }
+        *w += 1u;
+        *bits = subgroupShuffle(word, first_lane + *w);
+    }
+}
+
+@compute @workgroup_size(32, 1, 1)
+fn cs_shade(@builtin(workgroup_id) wg: vec3u, @builtin(subgroup_id) sg: u32,
+            @builtin(subgroup_size) sg_size: u32, @builtin(subgroup_invocation_id) lane: u32) {
+    let size = vec2u(textureDimensions(t_depth));
+    let index = sg * sg_size + lane;  // within the workgroup; a tile's 8 invocations share a subgroup
+    let listed = listed_tile(wg, index / 8u);
+    if (listed.valid) {
+        let tile = listed.tile;
+        let k = index % 8u;
+        let first_lane = lane - k;
+        let x = i32((tile % params.tiles.x) * TILE + k);
+        let y = i32((tile / params.tiles.x) * TILE);
+        var c = load_column(x, y, vec2i(size) - 1);
+        let b = tile_bounds(c);
+        if (POINT_LIGHTS) {
+            let count = params.point.y - params.point.x;
+            var batch = 0u;
+            loop {
+                // this invocation's word: lights batch·256 + 32k … + 31
+                let first = batch * BATCH + k * 32u;
+                let n = min(count - min(first, count), 32u);
+                var word = 0u;
+                for (var j = 0u; j < n; j++) {
+                    let light = point_lights[params.point.x + first + j];
+                    if (point_reaches(light, b.lo, b.hi) && faces(light.position_range, b.lo, b.hi, b.nlo, b.nhi)) {
+                        word |= 1u << j;
+                    }
+                }
+                let words = min(params.point.z - batch * 8u, 8u);
+                var w = 0u;
+                var bits = subgroupShuffle(word, first_lane);
+                next_word(&w, &bits, word, first_lane, words);
+                if (bits != 0u) {
+                    loop {  // a do-while (see light_tiled.wgsl)
+                        add_point(&c, prepare_point(point_lights[params.point.x + batch * BATCH + w * 32u
+                                                                 + firstTrailingBit(bits)]));
+                        bits &= bits - 1u;
+                        next_word(&w, &bits, word, first_lane, words);
+                        continuing {
+                            break if bits == 0u;
+                        }
+                    }
+                }
+                batch++;
+                continuing {
+                    break if batch * 8u >= params.point.z;
+                }
+            }
+        }
+        if (SPOT_LIGHTS) {
+            let count = params.spot.y - params.spot.x;
+            var batch = 0u;
+            loop {
+                let first = batch * BATCH + k * 32u;
+                let n = min(count - min(first, count), 32u);
+                var word = 0u;
+                for (var j = 0u; j < n; j++) {
+                    let light = spot_lights[params.spot.x + first + j];
+                    if (spot_reaches(light, b.lo, b.hi) && faces(light.position_range, b.lo, b.hi, b.nlo, b.nhi)) {
+                        word |= 1u << j;
+                    }
+                }
+                let words = min(params.spot.z - batch * 8u, 8u);
+                var w = 0u;
+                var bits = subgroupShuffle(word, first_lane);
+                next_word(&w, &bits, word, first_lane, words);
+                if (bits != 0u) {
+                    loop {
+                        add_spot(&c, prepare_spot(spot_lights[params.spot.x + batch * BATCH + w * 32u
+                                                              + firstTrailingBit(bits)]));
+                        bits &= bits - 1u;
+                        next_word(&w, &bits, word, first_lane, words);
+                        continuing {
+                            break if bits == 0u;
+                        }
+                    }
+                }
+                batch++;
+                continuing {
+                    break if batch * 8u >= params.spot.z;
+                }
+            }
+        }
+        if (DIRECTIONAL_LIGHTS) {
+            add_directionals(&c);
+        }
+        store_column(c, x, y, size);
+    }
+}
