@@ -18,8 +18,11 @@ buffer is cleared, ``cs_cull`` of passes/light_tiled.wgsl gives every 8×8 tile
 one bit per light whose sphere touches the box of the tile's frustum between its
 depths and that can face one of its normals, and lists the tiles with a surface;
 ``cs_shade``, dispatched indirectly over that list, sums each pixel's lights in
-fp32 and stores once. The light types present are compile-time defines of the
-shader (one pipeline per set of types, cached; counts compile nothing). Below the
+fp32 and stores once. Where the device has subgroups of ≥ 8 invocations the
+cull's light tests move into ``cs_shade`` (passes/light_tiled_subgroup.wgsl,
+option ``tiled_cull``; the same light buffer). The light types present are
+compile-time defines of the shaders (one pipeline per set of types, cached;
+counts compile nothing). Below the
 threshold the volumes are cheaper (the tiled pass has a fixed per-pixel cost;
 crossover measured in docs/lightprepass.md). The result is the same light
 buffer up to fp16 rounding (volumes blend in fp16 once per light).
