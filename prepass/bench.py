@@ -616,6 +616,7 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
                 "bytes_read": est["read"] if est else None,
                 "light_pixels": est["light_pixels"] if est else None,
                 "light_path": light_path,
+                "tiled_cull": stats[-1].get("tiled_cull") if light_path == "tiled" else None,
                 "draw_calls": stats[-1].get("draw_calls"),
                 "passes": stats[-1].get("passes"),
                 "objects": int(sc.object_count),

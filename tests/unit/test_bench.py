@@ -78,6 +78,9 @@ def check_records(records, expected_pairs):
         assert isinstance(r["adapter"], str) and r["adapter"].strip()
         assert r["peer"] in (None, "pygfx", "pyrender")
         assert isinstance(r["extra"], dict) and r["extra"]["error"] is None
+        if r["peer"] is None and r["renderer"] == "lightprepass":
+            path, cull = r["extra"]["light_path"], r["extra"]["tiled_cull"]
+            assert (path, cull in ("subgroup", "separate")) == ("tiled", True) or (path, cull) == ("volumes", None)
 
 
 def is_png(path: Path) -> bool:
