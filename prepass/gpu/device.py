@@ -102,14 +102,18 @@ class GPU:
 
     @property
     def subgroup_size(self) -> int | None:
-        """The smallest subgroup size compute shaders get on this device, or None without the
-        "subgroup" feature: the adapter's ``min-subgroup-size`` limit where it reports one, else
-        measured once (the smallest ``subgroup_size`` any invocation of a probe dispatch sees)."""
+        """The subgroup size compute shaders get on this device where the tiled light pass's
+        subgroup form can rely on it, else None. None without the "subgroup" feature, and None
+        where a probe dispatch with that pass's layout (workgroups of 32, subgroup_id ·
+        subgroup_size + subgroup_invocation_id a permutation of 0..31, every aligned 8 of them in
+        one subgroup, at least 8 per subgroup) finds the layout broken. wgpu-py 0.32 reports no
+        subgroup limits, so this is measured once per device, on a trivial pipeline: a driver that
+        picks the width per pipeline could differ for another (passes/light_accumulation.py uses it
+        by default only on CPU adapters)."""
         if "subgroup" not in self.features:
             return None
         if not hasattr(self, "_subgroup_size"):
-            reported = dict(self.adapter.limits).get("min-subgroup-size")
-            self._subgroup_size = int(reported) if reported else _probe_subgroup_size(self.device)
+            self._subgroup_size = _probe_subgroup_layout(self.device)
         return self._subgroup_size
 
     @property
@@ -130,22 +134,43 @@ class GPU:
 
 
 _SUBGROUP_PROBE = """
-@group(0) @binding(0) var<storage, read_write> smallest: atomic<u32>;
-@compute @workgroup_size(64, 1, 1)
-fn main(@builtin(subgroup_size) size: u32) {
-    atomicMin(&smallest, size);
+struct Probe {
+    smallest: atomic<u32>,  // the smallest subgroup_size seen
+    broken: atomic<u32>,    // 1 where the layout the tiled light pass assumes does not hold
+    seen: array<atomic<u32>, 64>,  // per workgroup: a bit per index it produced
+};
+@group(0) @binding(0) var<storage, read_write> probe: Probe;
+
+@compute @workgroup_size(32, 1, 1)
+fn main(@builtin(workgroup_id) wg: vec3u, @builtin(subgroup_id) sg: u32, @builtin(subgroup_size) size: u32,
+        @builtin(subgroup_invocation_id) lane: u32) {
+    atomicMin(&probe.smallest, size);
+    let index = sg * size + lane;
+    // the 8 lanes of a tile: lane − lane % 8 … + 7, holding indices index − index % 8 … + 7
+    let x1 = subgroupShuffleXor(index, 1u);  // in uniform control flow: every lane is active here
+    let x2 = subgroupShuffleXor(index, 2u);
+    let x4 = subgroupShuffleXor(index, 4u);
+    let ok = (index < 32u) & (lane % 8u == index % 8u) & (x1 == (index ^ 1u)) & (x2 == (index ^ 2u))
+        & (x4 == (index ^ 4u));
+    if (!ok) {
+        atomicOr(&probe.broken, 1u);
+    }
+    atomicOr(&probe.seen[wg.x], 1u << min(index, 31u));
 }
 """
 
 
-def _probe_subgroup_size(device) -> int:
+def _probe_subgroup_layout(device) -> int | None:
+    """The smallest subgroup size of a probe dispatch with the tiled light pass's layout, or None
+    where that layout does not hold (see GPU.subgroup_size)."""
     import numpy as np
     import wgpu
 
     from .readback import read_buffer
 
-    buf = device.create_buffer_with_data(data=np.array([0xFFFFFFFF], np.uint32),
-                                         usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC)
+    init = np.zeros(2 + 64, np.uint32)
+    init[0] = 0xFFFFFFFF
+    buf = device.create_buffer_with_data(data=init, usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC)
     pipe = device.create_compute_pipeline(layout="auto", compute={
         "module": device.create_shader_module(code=_SUBGROUP_PROBE), "entry_point": "main"})
     group = device.create_bind_group(layout=pipe.get_bind_group_layout(0),
@@ -154,12 +179,15 @@ def _probe_subgroup_size(device) -> int:
     cp = enc.begin_compute_pass()
     cp.set_pipeline(pipe)
     cp.set_bind_group(0, group)
-    cp.dispatch_workgroups(4, 1, 1)
+    cp.dispatch_workgroups(64, 1, 1)
     cp.end()
     device.queue.submit([enc.finish()])
-    size = int(read_buffer(device, buf, np.uint32)[0])
+    out = read_buffer(device, buf, np.uint32)
     buf.destroy()
-    return size
+    smallest, broken, seen = int(out[0]), int(out[1]), out[2:]
+    if broken or smallest < 8 or not (seen == 0xFFFFFFFF).all():
+        return None
+    return smallest
 
 
 _GPUS: dict[str, GPU] = {}

@@ -69,8 +69,9 @@ class LightOptions:
     tiled_min_lights: int = 8
     # how the tiled path culls: "separate" (a cull pass writes each tile's light bits:
     # passes/light_tiled.wgsl), "subgroup" (the shade tests the lights itself, through subgroup
-    # operations: passes/light_tiled_subgroup.wgsl; needs the device feature "subgroup" with
-    # subgroups of ≥ 8 invocations), or "auto" = "subgroup" where the device can, else "separate"
+    # operations: passes/light_tiled_subgroup.wgsl; needs the device feature "subgroup" with the
+    # layout GPU.subgroup_size probes for), or "auto" = "subgroup" on a CPU adapter that can (where
+    # it was measured faster), else "separate"
     tiled_cull: str = "auto"
     shadow_maps: bool = True  # read the shadow maps of lights that have them (False: every light unshadowed)
 
@@ -198,7 +199,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
     def use_tiled(self, data, size, limit: int | None = None) -> bool:
         """Whether this frame sums its unshadowed lights with tiled culling (the ``tiled`` option).
         A frame whose tile bits would not fit in one storage binding (``limit`` bytes; at 1280×720,
-        some 300,000 lights) draws volumes instead."""
+        some 300,000 lights; None: no limit) draws volumes instead."""
         opt = self.options
         if limit is not None and DynamicBuffer.capacity_for(self.bits_bytes(data, size)) > limit:
             return False
@@ -210,7 +211,8 @@ class LightAccumulationPass(_ScreenSpaceLights):
         bgl = light_bind_group_layout(ctx.gpu)
         lim = ctx.device.limits
         limit = min(int(lim["max-storage-buffer-binding-size"]), int(lim["max-buffer-size"]))
-        tiled = self.use_tiled(ctx.data, ctx.size, limit)
+        # the tile bits are the separate cull's (the subgroup form keeps them in registers)
+        tiled = self.use_tiled(ctx.data, ctx.size, limit if self.tiled_cull(ctx.gpu) == "separate" else None)
         ctx.stats["light_path"] = "tiled" if tiled else "volumes"
         if not tiled:
             rp = self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0))
@@ -226,15 +228,20 @@ class LightAccumulationPass(_ScreenSpaceLights):
             rp.end()
 
     def tiled_cull(self, gpu) -> str:
-        """How the tiled path culls on ``gpu`` (the ``tiled_cull`` option): "subgroup" or "separate"."""
+        """How the tiled path culls on ``gpu`` (the ``tiled_cull`` option): "subgroup" or
+        "separate". "auto" takes the subgroup form on CPU adapters (llvmpipe, where it was
+        measured faster and its subgroup layout is fixed) whose probe passes (GPU.subgroup_size),
+        else the separate one; "subgroup" asks for it on any device whose probe passes."""
         opt = self.options.tiled_cull
-        can = (gpu.subgroup_size or 0) >= 8
+        can = gpu.subgroup_size is not None
         if opt == "subgroup" and not can:
             raise ParameterError(
                 "lights tiled_cull=\"subgroup\" needs the device feature \"subgroup\" with subgroups of at least "
-                f"8 invocations; this device has {'none' if gpu.subgroup_size is None else gpu.subgroup_size}: "
+                "8 invocations laid out as the pass assumes (GPU.subgroup_size is None on this device): "
                 "use \"auto\" or \"separate\"")
-        return "subgroup" if can and opt != "separate" else "separate"
+        if opt == "subgroup" or (opt == "auto" and can and getattr(gpu, "is_cpu", False)):
+            return "subgroup"
+        return "separate"
 
     def _dispatch_tiled(self, ctx, encoder) -> None:
         """Record the tiled light pass (one compute pass): the cull — cs_cull of

@@ -316,8 +316,9 @@ class SceneData:
             [self.view_buffer, buf.buffer, depth_view, normals_view, *extra_views]))
 
     def tiled_light_bind_group(self, layout, params, depth_view, normals_view, extra: dict):
-        """Bind group of passes/light_tiled.wgsl: view, params, point/spot/directional lights, the
-        G-buffer, and ``extra`` = {binding: buffer or texture view} (tile bits, output)."""
+        """Bind group of the tiled light pass (passes/light_tiled.wgsl, light_tiled_subgroup.wgsl):
+        view, params, point/spot/directional lights, the G-buffer, and ``extra`` = {binding: buffer
+        or texture view} (tile bits, tile list, output)."""
         bufs = [self.lights[k].buffer for k in ("point", "spot", "directional")]
         key = ("tiled-lights", layout, params, *bufs, depth_view, normals_view, *sorted(extra.items()))
         return self._bind_group(key, layout, bind_entries(

@@ -227,11 +227,14 @@ def test_specular_power_round_trips_through_the_gbuffer(renderer, gpu):
         assert angle.max() < 6.5e-5 + 1e-6, f"normal off by {angle.max()} rad"
 
 
+@pytest.mark.parametrize("form", ["separate", "subgroup"])
 @pytest.mark.parametrize("types", ["directional", "spot+directional", "point+directional", "point+spot"])
-def test_every_light_type_variant_of_the_tiled_pass(renderer, types):
+def test_every_light_type_variant_of_the_tiled_pass(renderer, types, form):
     """The tiled pass is compiled per set of light types present (absent types have no loop);
     each variant sums what the volumes do (relative above white), and a type's lights switched
-    off by the options are not summed."""
+    off by the options are not summed. Both forms of the cull."""
+    if form == "subgroup":
+        _need_subgroups(renderer)
     from prepass.scene.lights import LightSet
 
     scene = _lit_scene("point")
@@ -249,26 +252,27 @@ def test_every_light_type_variant_of_the_tiled_pass(renderer, types):
                                      [2.0, 0.5])
     size = (101, 67)
     try:
-        renderer.update("lights", tiled=True)
+        renderer.update("lights", tiled=True, tiled_cull=form)
         tiled = renderer.render(scene, size, ("lightbuffer",))
+        assert tiled.stats["tiled_cull"] == form
         renderer.update("lights", tiled=False)
         volumes = renderer.render(scene, size, ("lightbuffer",))
     finally:
-        renderer.update("lights", tiled="auto")
+        renderer.update("lights", tiled="auto", tiled_cull="auto")
     assert tiled.stats["light_path"] == "tiled" and volumes.stats["light_path"] == "volumes"
     ref = volumes["lightbuffer"] * volumes.exposure
     assert ref[..., :3].max() > 0.05
     err = (np.abs(tiled["lightbuffer"] * tiled.exposure - ref) / np.maximum(1.0, np.abs(ref))).max()
-    print(f"{types}: tiled vs volumes {err * 255:.4f}/255")
+    print(f"{types} ({form} cull): tiled vs volumes {err * 255:.4f}/255")
     assert err <= ONE_STEP
     if "directional" in types and types != "directional":
         try:
-            renderer.update("lights", tiled=True, directional=False)
+            renderer.update("lights", tiled=True, tiled_cull=form, directional=False)
             no_sun = renderer.render(scene, size, ("lightbuffer",))
             renderer.update("lights", tiled=False)
             want = renderer.render(scene, size, ("lightbuffer",))
         finally:
-            renderer.update("lights", tiled="auto", directional=True)
+            renderer.update("lights", tiled="auto", tiled_cull="auto", directional=True)
         w = want["lightbuffer"] * want.exposure
         assert (no_sun["lightbuffer"][..., :3] < tiled["lightbuffer"][..., :3] - 1e-3).any()
         assert (np.abs(no_sun["lightbuffer"] * no_sun.exposure - w) / np.maximum(1.0, np.abs(w))).max() <= ONE_STEP
@@ -285,14 +289,21 @@ def _many_points(n: int, seed: int = 5):
     return scene
 
 
+def _need_subgroups(renderer):
+    if renderer.gpu.subgroup_size is None:
+        pytest.skip("the device has no usable subgroups (GPU.subgroup_size is None): only the separate cull runs")
+
+
 @pytest.mark.parametrize("case", ["point", "spot", "all types", "600 points"])
 def test_the_two_tiled_cull_forms_agree(renderer, case):
     """The tiled pass culls either in a separate pass (light_tiled.wgsl) or inside the shade with
-    subgroup operations (light_tiled_subgroup.wgsl, the default where the device has subgroups of
-    ≥ 8, as lavapipe does). Both sum the same lights in the same order; they cull with different
-    boxes (the tile's frustum between its depths vs its points' own box), which can only differ on
-    lights that add nothing — so the light buffers agree to f32 rounding. 600 lights take 3 batches
-    of the subgroup form (256 lights per batch) and 19 bit words of the separate one."""
+    subgroup operations (light_tiled_subgroup.wgsl, the default on CPU adapters whose subgroups
+    pass the probe, as lavapipe's do). Both sum the lights they keep in index order; they cull with
+    different boxes (the tile's frustum between its depths vs its points' own box), and a light
+    one keeps and the other culls adds at most rounding (at the range's edge) — so the light
+    buffers agree to f32 rounding (bit-identical here). 600 lights take 3 batches of the
+    subgroup form (256 lights per batch) and 19 bit words of the separate one."""
+    _need_subgroups(renderer)
     if case == "600 points":
         scene = _many_points(600)
     else:
@@ -319,26 +330,35 @@ def test_the_two_tiled_cull_forms_agree(renderer, case):
 
 
 def test_subgroup_cull_needs_subgroups_of_eight(renderer):
-    """tiled_cull="subgroup" on a device without subgroups (or with subgroups under 8) is an error
-    that says what to use; "auto" takes the separate cull there."""
+    """tiled_cull="subgroup" on a device without usable subgroups (no feature, under 8, or a layout
+    the probe rejects: GPU.subgroup_size None) is an error that says what to use; "auto" takes the
+    subgroup form only on CPU adapters whose probe passes (where it was measured), else the separate
+    one. lavapipe's probe passes with subgroups of 8."""
     from types import SimpleNamespace
 
     from prepass.errors import ParameterError
 
     lp = next(p for p in renderer.frame.passes if p.name == "lights")
-    for size in (None, 4):
+    no = SimpleNamespace(subgroup_size=None, is_cpu=True)  # no feature, or a layout the probe rejected
+    try:
         lp.options.tiled_cull = "subgroup"
         with pytest.raises(ParameterError, match="tiled_cull.*subgroup.*at least 8.*\"auto\" or \"separate\""):
-            lp.tiled_cull(SimpleNamespace(subgroup_size=size))
+            lp.tiled_cull(no)
+        assert lp.tiled_cull(SimpleNamespace(subgroup_size=32, is_cpu=False)) == "subgroup"
         lp.options.tiled_cull = "auto"
-        assert lp.tiled_cull(SimpleNamespace(subgroup_size=size)) == "separate"
-    assert lp.tiled_cull(SimpleNamespace(subgroup_size=32)) == "subgroup"
+        assert lp.tiled_cull(no) == "separate"
+        assert lp.tiled_cull(SimpleNamespace(subgroup_size=8, is_cpu=True)) == "subgroup"  # llvmpipe
+        assert lp.tiled_cull(SimpleNamespace(subgroup_size=32, is_cpu=False)) == "separate"  # unmeasured on GPUs
+    finally:
+        lp.options.tiled_cull = "auto"
     with pytest.raises(ParameterError, match="tiled_cull"):
         renderer.update("lights", tiled_cull="fast")
 
 
 @pytest.mark.parametrize("form", ["separate", "subgroup"])
 def test_tiled_dispatches_wrap_into_rows_of_the_grid_limit(renderer, form):
+    if form == "subgroup":
+        _need_subgroups(renderer)
     """A dispatch dimension holds at most max-compute-workgroups-per-dimension (65535) workgroups,
     which a 4096×4096 frame's tile list would pass; the tiled pass lays its grids out in rows of
     that width. With the width forced to 3 (a 197×123 frame: 7 cull workgroups, dozens of shade

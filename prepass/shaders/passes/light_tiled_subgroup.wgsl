@@ -12,6 +12,14 @@
 //     index order as light_tiled.wgsl does. Bits never go to memory, and the G-buffer is read
 //     once for the cull and the shading.
 //
+// It assumes what WebGPU does not promise and GPU.subgroup_size probes for (the pass falls back to
+// the separate cull where the probe fails): in a workgroup of 32, subgroup_id · subgroup_size +
+// subgroup_invocation_id numbers the invocations 0..31, and each aligned 8 of them (a tile) are
+// lanes 8k … 8k + 7 of one subgroup. Every shuffle runs with all 8 lanes of its tile active (the
+// tile's lanes take the same branches; only the per-lane light-test loop differs, and it has none).
+// No `enable subgroups;`: naga 0.32 rejects the directive and takes the builtins from the device's
+// "subgroup" feature.
+//
 // Defines: POINT_LIGHTS, SPOT_LIGHTS, DIRECTIONAL_LIGHTS (see light_tiled_common.wgsl).
 
 #include "passes/light_tiled_common.wgsl"
