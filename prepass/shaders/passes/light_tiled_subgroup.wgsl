@@ -96,6 +96,62 @@ fn next_word(w: ptr<function, u32>, bits: ptr<function, u32>, word: u32, first_l
     }
 }
 
+// Point or spot lights: `kind` is always a literal at the call, so the compiler keeps one side of
+// every choice below (on llvmpipe an unresolved choice would run both).
+const POINT: u32 = 0u;
+const SPOT: u32 = 1u;
+
+fn light_of(kind: u32, i: u32) -> Light {
+    if (kind == SPOT) {
+        return spot_lights[i];
+    }
+    return point_lights[i];
+}
+
+// Culls the lights of `kind` against the tile (invocation k tests 32 of every 256) and adds the
+// kept ones to the column, batch by batch, in index order.
+fn add_lights(kind: u32, c: ptr<function, Column>, b: Bounds, k: u32, first_lane: u32) {
+    let range = select(params.point, params.spot, kind == SPOT);  // first, end, words
+    let count = range.y - range.x;
+    var batch = 0u;
+    loop {
+        // this invocation's word: lights batch·256 + 32k … + 31
+        let first = batch * BATCH + k * 32u;
+        let n = min(count - min(first, count), 32u);
+        var word = 0u;
+        for (var j = 0u; j < n; j++) {
+            let light = light_of(kind, range.x + first + j);
+            let sphere = select(point_reaches(light, b.lo, b.hi), spot_reaches(light, b.lo, b.hi), kind == SPOT);
+            if (sphere && faces(light.position_range, b.lo, b.hi, b.nlo, b.nhi)) {
+                word |= 1u << j;
+            }
+        }
+        let words = min(range.z - batch * 8u, 8u);
+        var w = 0u;
+        var bits = subgroupShuffle(word, first_lane);
+        next_word(&w, &bits, word, first_lane, words);
+        if (bits != 0u) {
+            loop {  // a do-while (see light_tiled.wgsl)
+                let light = light_of(kind, range.x + batch * BATCH + w * 32u + firstTrailingBit(bits));
+                if (kind == SPOT) {
+                    add_spot(c, prepare_spot(light));
+                } else {
+                    add_point(c, prepare_point(light));
+                }
+                bits &= bits - 1u;
+                next_word(&w, &bits, word, first_lane, words);
+                continuing {
+                    break if bits == 0u;
+                }
+            }
+        }
+        batch++;
+        continuing {
+            break if batch * 8u >= range.z;
+        }
+    }
+}
+
 @compute @workgroup_size(32, 1, 1)
 fn cs_shade(@builtin(workgroup_id) wg: vec3u, @builtin(subgroup_id) sg: u32,
             @builtin(subgroup_size) sg_size: u32, @builtin(subgroup_invocation_id) lane: u32) {
@@ -111,73 +167,10 @@ fn cs_shade(@builtin(workgroup_id) wg: vec3u, @builtin(subgroup_id) sg: u32,
         var c = load_column(x, y, vec2i(size) - 1);
         let b = tile_bounds(c);
         if (POINT_LIGHTS) {
-            let count = params.point.y - params.point.x;
-            var batch = 0u;
-            loop {
-                // this invocation's word: lights batch·256 + 32k … + 31
-                let first = batch * BATCH + k * 32u;
-                let n = min(count - min(first, count), 32u);
-                var word = 0u;
-                for (var j = 0u; j < n; j++) {
-                    let light = point_lights[params.point.x + first + j];
-                    if (point_reaches(light, b.lo, b.hi) && faces(light.position_range, b.lo, b.hi, b.nlo, b.nhi)) {
-                        word |= 1u << j;
-                    }
-                }
-                let words = min(params.point.z - batch * 8u, 8u);
-                var w = 0u;
-                var bits = subgroupShuffle(word, first_lane);
-                next_word(&w, &bits, word, first_lane, words);
-                if (bits != 0u) {
-                    loop {  // a do-while (see light_tiled.wgsl)
-                        add_point(&c, prepare_point(point_lights[params.point.x + batch * BATCH + w * 32u
-                                                                 + firstTrailingBit(bits)]));
-                        bits &= bits - 1u;
-                        next_word(&w, &bits, word, first_lane, words);
-                        continuing {
-                            break if bits == 0u;
-                        }
-                    }
-                }
-                batch++;
-                continuing {
-                    break if batch * 8u >= params.point.z;
-                }
-            }
+            add_lights(POINT, &c, b, k, first_lane);
         }
         if (SPOT_LIGHTS) {
-            let count = params.spot.y - params.spot.x;
-            var batch = 0u;
-            loop {
-                let first = batch * BATCH + k * 32u;
-                let n = min(count - min(first, count), 32u);
-                var word = 0u;
-                for (var j = 0u; j < n; j++) {
-                    let light = spot_lights[params.spot.x + first + j];
-                    if (spot_reaches(light, b.lo, b.hi) && faces(light.position_range, b.lo, b.hi, b.nlo, b.nhi)) {
-                        word |= 1u << j;
-                    }
-                }
-                let words = min(params.spot.z - batch * 8u, 8u);
-                var w = 0u;
-                var bits = subgroupShuffle(word, first_lane);
-                next_word(&w, &bits, word, first_lane, words);
-                if (bits != 0u) {
-                    loop {
-                        add_spot(&c, prepare_spot(spot_lights[params.spot.x + batch * BATCH + w * 32u
-                                                              + firstTrailingBit(bits)]));
-                        bits &= bits - 1u;
-                        next_word(&w, &bits, word, first_lane, words);
-                        continuing {
-                            break if bits == 0u;
-                        }
-                    }
-                }
-                batch++;
-                continuing {
-                    break if batch * 8u >= params.spot.z;
-                }
-            }
+            add_lights(SPOT, &c, b, k, first_lane);
         }
         if (DIRECTIONAL_LIGHTS) {
             add_directionals(&c);
