@@ -227,6 +227,10 @@ def adapter_report(gpu: GPU) -> str:
         lines.append(f"    {k}: {v}")
     lines.append("  features (adapter): " + ", ".join(sorted(gpu.adapter.features)))
     lines.append("  features (enabled): " + (", ".join(sorted(gpu.features)) or "none"))
+    if "subgroup" in gpu.features:
+        size = gpu.subgroup_size
+        lines.append("  subgroups: " + (f"{size} invocations (probed; the tiled light pass can use them)" if size
+                                        else "a layout the tiled light pass cannot use (probed): it culls separately"))
     others = []
     try:
         for a in wgpu.gpu.enumerate_adapters_sync():

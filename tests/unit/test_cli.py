@@ -377,6 +377,8 @@ def _check_info(text: str):
     for word in ("device:", "type:", "backend:", "driver:", "limits:", "max-texture-dimension-2d",
                  "features (adapter):", "features (enabled):", "wgpu-py:"):
         assert word in text, f"{word!r} missing from prepass info:\n{text}"
+    if "subgroup" in get_gpu().features:  # the probed size the tiled light pass goes by
+        assert f"subgroups: {get_gpu().subgroup_size} invocations" in text or "subgroups: a layout" in text
 
 
 @pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
