@@ -508,3 +508,23 @@ def test_screen_space_resolve_is_off_with_msaa_and_beyond_65534_instances(gpu, r
     assert msaa.render(_mixed_materials_scene(), (64, 48)).stats["material_resolved"] == 0
     with pytest.raises(ParameterError, match="material resolve"):
         renderer.update("material", resolve="maybe")
+
+
+def test_msaa_material_pass_reads_the_tiled_light_buffer(gpu):
+    """With MSAA the light buffer stays single-sampled and the multisampled material pass reads it
+    at each pixel — also at edge pixels whose centre shows the background, which lie in tiles the
+    tiled pass may not list (the light buffer is cleared, so they read no light, as with volumes).
+    Tiled and volume frames at 4× agree relative above white."""
+    scene = _lit_scene("point")
+    r = LightPrePassRenderer(gpu, msaa=4)
+    size = (131, 77)
+    r.update("lights", tiled=True)
+    tiled = r.render(scene, size, ("hdr",))
+    r.update("lights", tiled=False)
+    volumes = r.render(scene, size, ("hdr",))
+    assert tiled.stats["light_path"] == "tiled" and volumes.stats["light_path"] == "volumes"
+    ref = volumes["hdr"] * volumes.exposure
+    assert ref.max() > 0.05
+    err = (np.abs(tiled["hdr"] * tiled.exposure - ref) / np.maximum(1.0, np.abs(ref))).max()
+    print(f"msaa 4, tiled vs volumes: {err * 255:.4f}/255")
+    assert err <= ONE_STEP
