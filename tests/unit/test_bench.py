@@ -358,3 +358,18 @@ def test_table_and_plot_tolerate_a_failed_peer(tmp_path):
     assert "FAILED" in text and "peer failed" in text and "n/a" in text
     json.dumps([ok, failed], allow_nan=False)
     assert B.write_plot([ok, failed], tmp_path / "p.png") and is_png(tmp_path / "p.png")
+
+
+@pytest.mark.usefixtures("gpu")
+def test_light_scaling_script_interleaves_and_reports_the_ratios():
+    """benchmarks/light_scaling.py (the interleaved measurement of the 256-vs-1-light ratio) runs in
+    a short mode and prints every count with its ratios to the first."""
+    script = REPO / "benchmarks" / "light_scaling.py"
+    r = subprocess.run([sys.executable, str(script), "--n", "1,16", "--frames", "2", "--warmup", "0",
+                        "--size", "64x48"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stdout.splitlines() if ln.strip().startswith("n=")]
+    assert len(lines) == 2 and "lights: volumes" in lines[0] and "lights: tiled" in lines[1]
+    assert "vs n=1: medians" in lines[1] and "per round" in lines[1]
+    bad = subprocess.run([sys.executable, str(script), "--n", "1"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "at least two counts" in bad.stderr
