@@ -64,9 +64,10 @@ def main() -> None:
         line += f"  lights: {path}{'/' + cull if cull else ''}" if path else ""
         if n != ref:
             rounds = [a / b for a, b in zip(t, times[ref])]
+            q1, _, q3 = statistics.quantiles(rounds, n=4)
             line += (f"  vs n={ref}: medians {statistics.median(t) / statistics.median(times[ref]):.2f}x, "
                      f"minimums {min(t) / min(times[ref]):.2f}x, per round {statistics.median(rounds):.2f}x "
-                     f"(quartiles {statistics.quantiles(rounds, n=4)[0]:.2f}–{statistics.quantiles(rounds, n=4)[2]:.2f})")
+                     f"(quartiles {q1:.2f}–{q3:.2f})")
         print(line)
 
 

@@ -212,7 +212,8 @@ class LightAccumulationPass(_ScreenSpaceLights):
         lim = ctx.device.limits
         limit = min(int(lim["max-storage-buffer-binding-size"]), int(lim["max-buffer-size"]))
         # the tile bits are the separate cull's (the subgroup form keeps them in registers)
-        tiled = self.use_tiled(ctx.data, ctx.size, limit if self.tiled_cull(ctx.gpu) == "separate" else None)
+        form = self.tiled_cull(ctx.gpu)
+        tiled = self.use_tiled(ctx.data, ctx.size, limit if form == "separate" else None)
         ctx.stats["light_path"] = "tiled" if tiled else "volumes"
         if not tiled:
             rp = self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0))
@@ -221,7 +222,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
             return
         # clear; the tiled dispatch writes the tiles that have surfaces; lights with shadow maps follow
         self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0)).end()
-        self._dispatch_tiled(ctx, encoder)
+        self._dispatch_tiled(ctx, encoder, form)
         if any(shadowed_count(ctx.data, k, self.options) and getattr(self.options, k) for k in KINDS):
             rp = self._begin(ctx, encoder, None)
             self._draw_lights(ctx, rp, bgl, shadowed_only=True)
@@ -243,10 +244,10 @@ class LightAccumulationPass(_ScreenSpaceLights):
             return "subgroup"
         return "separate"
 
-    def _dispatch_tiled(self, ctx, encoder) -> None:
+    def _dispatch_tiled(self, ctx, encoder, form: str) -> None:
         """Record the tiled light pass (one compute pass): the cull — cs_cull of
         passes/light_tiled.wgsl, or cs_cover of passes/light_tiled_subgroup.wgsl — then cs_shade,
-        dispatched indirectly over the tiles the cull found a surface in."""
+        dispatched indirectly over the tiles the cull found a surface in. ``form``: tiled_cull(gpu)."""
         import numpy as np
         import wgpu
 
@@ -254,7 +255,6 @@ class LightAccumulationPass(_ScreenSpaceLights):
 
         gpu, data, opt = ctx.gpu, ctx.data, self.options
         dev = gpu.device
-        form = self.tiled_cull(gpu)
         ctx.stats["tiled_cull"] = form
         shader = self.tiled_shader if form == "separate" else self.subgroup_shader
         c = wgpu.ShaderStage.COMPUTE

@@ -23,6 +23,8 @@ except ImportError:  # not installed: run from the checkout
 from click.testing import CliRunner
 
 from prepass.cli import main
+from prepass.gpu.device import get_gpu
+from prepass.shaders.compose import FEATURES
 
 REPO = Path(__file__).resolve().parents[2]
 SHADER_ROOT = REPO / "prepass" / "shaders"
@@ -458,18 +460,6 @@ def _variants():
     return table
 
 
-def compose_features() -> dict:
-    from prepass.shaders.compose import FEATURES
-
-    return FEATURES
-
-
-def get_gpu():
-    from prepass.gpu.device import get_gpu as get
-
-    return get()
-
-
 def _label(line: str) -> str | None:
     """The shader name of a listing line: ``{status:>14}  {name} [defines] … lines  includes …``."""
     rest = line[16:].split()
@@ -485,7 +475,7 @@ def test_shaders_lists_and_compiles_every_wgsl_file():
     for name in _wgsl_files():
         mine = [ln for ln in lines if _label(ln) == name]
         assert mine, f"{name} not listed"
-        needs = compose_features().get(name)
+        needs = FEATURES.get(name)
         if needs and needs not in get_gpu().features:  # a shader the device cannot compile is skipped
             assert all(ln.split()[0] == "skipped" and repr(needs) in ln for ln in mine), mine
         else:

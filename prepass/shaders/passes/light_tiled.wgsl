@@ -79,6 +79,9 @@ fn cs_cull(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_index) li
         hi = max(hi, corner);
     }
     let base = tile * params.tiles.z;
+    // The point and spot loops (here and in cs_shade) are written out twice on purpose: one routine
+    // taking the type as a literal, as light_tiled_subgroup.wgsl's add_lights does, measured ~3 ms
+    // slower at 256 lights on llvmpipe in this form (33.5–34.8 → 37.5–44 ms, three rounds each).
     if (POINT_LIGHTS) {
         for (var w = 0u; w < params.point.z; w++) {
             var word = 0u;
