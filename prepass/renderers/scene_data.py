@@ -26,7 +26,8 @@ import time
 
 import numpy as np
 
-from ..frame.uniforms import INSTANCE_ROW_FLOATS, pack_instance_rows, pack_lights, pack_view
+from ..errors import ParameterError
+from ..frame.uniforms import INSTANCE_ROW_FLOATS, LIGHT_FLOATS, pack_instance_rows, pack_lights, pack_view
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
 from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import RenderQueue, view_depths
@@ -82,6 +83,9 @@ class SceneData:
         self.counts_buffer = dev.create_buffer(label="light-counts", size=32,
                                                usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
         self.instances = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "instances")
+        # the most bytes one storage binding may span here (each per-instance and per-light buffer
+        # is bound whole): a scene beyond it gets a ParameterError, not a wgpu validation error
+        self.binding_limit = min(int(dev.limits["max-storage-buffer-binding-size"]), int(dev.limits["max-buffer-size"]))
         self.lights = {k: DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"lights-{k}") for k in LIGHT_KINDS}
         self._mesh_key = None
         self.vertex_buffer = self.index_buffer = None
@@ -210,6 +214,8 @@ class SceneData:
         self.texture_sets = scene.texture_sets
         t3 = time.perf_counter()
         n = len(order)
+        self._check_binding(n, INSTANCE_ROW_FLOATS * 4, "visible objects",
+                            "draw fewer objects at once (a narrower camera, or the scene in parts)")
         if self._staging is None or len(self._staging) < n:
             self._staging = np.empty((max(n, 16) * 2, INSTANCE_ROW_FLOATS), np.float32)
         self.instances.write(pack_instance_rows(world, scene.material_rows, order=order, out=self._staging))
@@ -230,6 +236,7 @@ class SceneData:
             order = None
             if flags is not None and flags.any():  # the lights with shadows first, each side in order
                 order = np.argsort(~flags, kind="stable")
+            self._check_binding(n, LIGHT_FLOATS * 4, f"{kind} lights", f"use fewer {kind} lights")
             self.light_order[kind] = order if order is not None else np.arange(n)
             self.lights[kind].write(pack_lights(group, kind, view, self.exposure, order=order))
             self.light_counts[kind] = n
@@ -238,6 +245,19 @@ class SceneData:
         self.shadow_stats = dict.fromkeys(SHADOW_STATS, 0)
         self.gpu.device.queue.write_buffer(
             self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
+
+    def _check_binding(self, count: int, record_bytes: int, what: str, fix: str) -> None:
+        """Raise a ParameterError when ``count`` records of ``record_bytes`` would not fit one
+        storage binding (DynamicBuffer rounds its size up to a power of two)."""
+        if DynamicBuffer.capacity_for(count * record_bytes) <= self.binding_limit:
+            return
+        cap = DynamicBuffer.MIN_SIZE
+        while cap * 2 <= self.binding_limit:
+            cap *= 2
+        raise ParameterError(
+            f"scene: {count:,} {what} need {count * record_bytes:,} bytes in one storage buffer, more than "
+            f"this device binds ({self.binding_limit:,} bytes, its max-storage-buffer-binding-size): at most "
+            f"{cap // record_bytes:,} {what} per frame fit; {fix}")
 
     # -- shadows -------------------------------------------------------------------------------------
     def shadow_resources(self, create: bool = True):

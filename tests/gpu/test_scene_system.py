@@ -195,3 +195,22 @@ def test_occlusion_culling_with_motion_vectors(gpu):
         assert np.array_equal(a["motion.velocity"], b["motion.velocity"]), f"frame {frame}"
         assert np.array_equal(a["output.color"], b["output.color"]), f"frame {frame}"
     assert np.abs(a["motion.velocity"]).max() > 0.5  # the cubes do move on screen
+
+
+def test_a_scene_beyond_the_storage_binding_limit_gets_a_clear_error(gpu):
+    """More visible objects (or lights) than one storage binding holds: a ParameterError that says
+    how many fit, raised before anything is drawn — not a wgpu validation error from a bind group.
+    The device's real limit (128 MiB here, 1,048,576 objects) is lowered to 4 KiB for the test."""
+    from prepass.errors import ParameterError
+
+    scene = many_cubes(2000)
+    r = create_renderer("lightprepass", gpu)
+    r.data.binding_limit = 4096  # 32 instance records of 128 bytes
+    with pytest.raises(ParameterError, match=r"visible objects need .* at most 32 visible objects per frame fit"):
+        r.render(scene, (160, 90))
+    r.data.binding_limit = 1 << 20  # 8192 objects fit, but 100,000 point lights (48 bytes each) do not
+    scene.lights.add_points(np.zeros((100_000, 3)) + (0, 0, -50), range=0.1)
+    with pytest.raises(ParameterError, match=r"100,000 point lights need 4,800,000 bytes .* at most 21,845 point lights"):
+        r.render(scene, (160, 90))
+    r.data.binding_limit = 1 << 27  # the limit back: the same scene renders
+    assert r.render(scene, (160, 90), ("color",))["color"].shape == (90, 160, 4)
