@@ -468,6 +468,26 @@ def time_frames(frame, frames: int, warmup: int):
     return wall, cpu, results
 
 
+def time_rounds(frames_fns, frames: int, warmup: int):
+    """``time_frames`` for several frame functions at once, interleaved: ``warmup`` untimed rounds,
+    then ``frames`` timed rounds, each calling every function once, in order.
+
+    Returns one (wall seconds list, thread-CPU seconds list, results list) per function.
+    """
+    for _ in range(warmup):
+        for frame in frames_fns:
+            frame()
+    out = [([], [], []) for _ in frames_fns]
+    for _ in range(frames):
+        for frame, (wall, cpu, results) in zip(frames_fns, out):
+            t0, c0 = time.perf_counter(), time.thread_time()
+            res = frame()
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
+            results.append(res)
+    return out
+
+
 def make_record(scene: str, renderer: str, n: int, wall, cpu, frames: int, adapter: str, peer, extra) -> dict:
     ok = bool(wall)
     return {
@@ -530,7 +550,7 @@ class Job:
 
 def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_SIZE, frames: int = DEFAULT_FRAMES,
               warmup: int = DEFAULT_WARMUP, compare=(), adapter: str | None = None, log=print,
-              scene_file=None, move: bool = False) -> list[dict]:
+              scene_file=None, move: bool = False, interleave: bool = False) -> list[dict]:
     """Run the benchmark; returns the JSON records (see :data:`RECORD_KEYS`).
 
     ``scene`` is a name of :data:`SCENES`; ``scene_file`` (a loaded SceneFile) times that scene
@@ -538,6 +558,10 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     :mod:`prepass.peers`. ``log`` receives progress lines (None: silent). ``move``: every object's
     transform changes every frame (scenes in :data:`MOVERS`); the per-stage scene-system CPU time
     (transforms, cull, sort, pack+upload, plus the move itself) goes to ``extra["scene_cpu_ms"]``.
+    ``interleave``: prepass's own measurements are timed in rounds — each round renders one frame
+    of every (count, renderer) pair in turn, each pair with its own renderer — so a slow stretch
+    of a shared machine slows every pair alike and their ratios hold (``extra["interleaved"]``;
+    peers are still timed one after the other).
     """
     from . import renderers as _renderers
     from .gpu.device import get_gpu
@@ -571,74 +595,108 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     log(f"adapter: {adapter_str}")
     ts = "timestamp-query" in gpu.features
     log(f"size {size[0]}x{size[1]}, {frames} timed frames after {warmup} warm-up, readback included"
-        f"{'' if ts else '; adapter has no timestamp-query'}")
-    records: list[dict] = []
-    instances = {}
-    for job in jobs:
-        sc = job.build()
-        for rname in renderers:
-            if rname not in instances:
-                # frames are timed uninstrumented; the per-pass GPU times come from as many frames of
-                # a twin renderer with timestamp queries, rendered right after (on lavapipe the queries
-                # add 4–13 ms to a frame, an observer effect the peers do not pay)
-                instances[rname] = (make_renderer(rname, gpu, timestamps=False),
-                                    make_renderer(rname, gpu, timestamps=True) if ts else None)
-            plain, instrumented = instances[rname]
-            stage_ms = []
-            counter = iter(range(10 ** 9))
+        f"{'' if ts else '; adapter has no timestamp-query'}"
+        f"{'; interleaved: one frame of every count and renderer per round' if interleave else ''}")
+    # frames are timed uninstrumented; the per-pass GPU times come from as many frames of a twin
+    # renderer with timestamp queries, rendered after them (on lavapipe the queries add 4–13 ms to a
+    # frame, an observer effect the peers do not pay)
+    twins = {}
 
-            def make_frame(r, record_stages):
-                if not move:
-                    return lambda: r.render(sc, size, ("color",))
+    def instrumented(rname):
+        if ts and rname not in twins:
+            twins[rname] = make_renderer(rname, gpu, timestamps=True)
+        return twins.get(rname)
 
-                def frame():
-                    t0 = time.thread_time()
-                    MOVERS[scene](sc, next(counter))
-                    moved = (time.thread_time() - t0) * 1e3
-                    res = r.render(sc, size, ("color",))
-                    if record_stages:
-                        stage_ms.append(dict(r.data.cpu_ms, move=moved))
-                    return res
-                return frame
+    def measurement(job, sc, rname, plain):
+        """One (count, renderer) pair: its frame function and the per-stage CPU times it records."""
+        stage_ms = []
+        counter = iter(range(10 ** 9))
 
-            wall, cpu, results = time_frames(make_frame(plain, True), frames, warmup)
-            stats = [res.stats for res in results]
-            gpu_stats = stats
-            if instrumented is not None:
-                gpu_stats = [res.stats for res in time_frames(make_frame(instrumented, False), frames, warmup)[2]]
-            light_path = stats[-1].get("light_path")
-            est = bytes_estimate(f"{rname}/tiled" if light_path == "tiled" else rname, sc, size)
-            extra = {
-                "size": list(size),
-                "warmup": warmup,
-                "gpu_ms": _median_gpu_ms(gpu_stats),
-                "bytes_written": est["written"] if est else None,
-                "bytes_read": est["read"] if est else None,
-                "light_pixels": est["light_pixels"] if est else None,
-                "light_path": light_path,
-                "tiled_cull": stats[-1].get("tiled_cull") if light_path == "tiled" else None,
-                "draw_calls": stats[-1].get("draw_calls"),
-                "passes": stats[-1].get("passes"),
-                "objects": int(sc.object_count),
-                "lights": dict(sc.lights.counts),
-                "shadows": _shadow_stats(stats),
-                "error": None,
-            }
-            if move and stage_ms:
-                timed = stage_ms[-frames:]
-                keys = ("move", "transforms", "cull", "sort", "pack+upload")
-                med = {k: statistics.median(s[k] for s in timed) for k in keys}
-                med["total"] = statistics.median(sum(s[k] for k in keys) for s in timed)
-                extra["scene_cpu_ms"] = med
-            rec = make_record(job.scene, rname, job.n, wall, cpu, frames, adapter_str, None, extra)
-            records.append(rec)
-            log(_progress(rec))
+        def make_frame(r, record_stages):
+            if not move:
+                return lambda: r.render(sc, size, ("color",))
+
+            def frame():
+                t0 = time.thread_time()
+                MOVERS[scene](sc, next(counter))
+                moved = (time.thread_time() - t0) * 1e3
+                res = r.render(sc, size, ("color",))
+                if record_stages:
+                    stage_ms.append(dict(r.data.cpu_ms, move=moved))
+                return res
+            return frame
+        return make_frame(plain, True), make_frame, stage_ms
+
+    def record(job, sc, rname, timed, make_frame, stage_ms):
+        wall, cpu, results = timed
+        stats = [res.stats for res in results]
+        gpu_stats = stats
+        twin = instrumented(rname)
+        if twin is not None:
+            gpu_stats = [res.stats for res in time_frames(make_frame(twin, False), frames, warmup)[2]]
+        light_path = stats[-1].get("light_path")
+        est = bytes_estimate(f"{rname}/tiled" if light_path == "tiled" else rname, sc, size)
+        extra = {
+            "size": list(size),
+            "warmup": warmup,
+            "gpu_ms": _median_gpu_ms(gpu_stats),
+            "bytes_written": est["written"] if est else None,
+            "bytes_read": est["read"] if est else None,
+            "light_pixels": est["light_pixels"] if est else None,
+            "light_path": light_path,
+            "tiled_cull": stats[-1].get("tiled_cull") if light_path == "tiled" else None,
+            "draw_calls": stats[-1].get("draw_calls"),
+            "passes": stats[-1].get("passes"),
+            "objects": int(sc.object_count),
+            "lights": dict(sc.lights.counts),
+            "shadows": _shadow_stats(stats),
+            "interleaved": interleave,
+            "frame_ms": [round(w * 1e3, 3) for w in wall],  # in the order timed (round by round when interleaved)
+            "error": None,
+        }
+        if move and stage_ms:
+            timed_stages = stage_ms[-frames:]
+            keys = ("move", "transforms", "cull", "sort", "pack+upload")
+            med = {k: statistics.median(s[k] for s in timed_stages) for k in keys}
+            med["total"] = statistics.median(sum(s[k] for k in keys) for s in timed_stages)
+            extra["scene_cpu_ms"] = med
+        rec = make_record(job.scene, rname, job.n, wall, cpu, frames, adapter_str, None, extra)
+        log(_progress(rec))
+        return rec
+
+    def time_peers(job, sc):
+        out = []
         for peer in peers:
             counter = iter(range(10 ** 9))
             mover = (lambda sc=sc, counter=counter: MOVERS[scene](sc, next(counter))) if move else None
             rec = peer.measure(job.scene, job.n, sc, size, frames, warmup, mover=mover)
-            records.append(rec)
+            out.append(rec)
             log(_progress(rec))
+        return out
+
+    records: list[dict] = []
+    if interleave:
+        # every pair its own renderer (caches and targets stay its own), all of them timed round by round
+        pairs = []
+        for job in jobs:
+            sc = job.build()
+            for rname in renderers:
+                pairs.append((job, sc, rname) + measurement(job, sc, rname, make_renderer(rname, gpu, timestamps=False)))
+        timed = time_rounds([p[3] for p in pairs], frames, warmup)
+        records += [record(job, sc, rname, t, make_frame, stages)
+                    for (job, sc, rname, _, make_frame, stages), t in zip(pairs, timed)]
+        for job in jobs:  # the peers after, one measurement after the other, on a scene of their own
+            records += time_peers(job, job.build())
+    else:
+        plain = {}
+        for job in jobs:
+            sc = job.build()
+            for rname in renderers:
+                if rname not in plain:
+                    plain[rname] = make_renderer(rname, gpu, timestamps=False)
+                frame, make_frame, stages = measurement(job, sc, rname, plain[rname])
+                records.append(record(job, sc, rname, time_frames(frame, frames, warmup), make_frame, stages))
+            records += time_peers(job, sc)
     for peer in peers:
         peer.close()
     return records
@@ -713,6 +771,10 @@ def format_table(records: list[dict]) -> str:
             c = r["extra"]["scene_cpu_ms"]
             body = ", ".join(f"{k} {c[k]:.2f}" for k in ("move", "transforms", "cull", "sort", "pack+upload"))
             lines.append(f"  {r['scene']} {r['renderer']} n={r['n']}: {body}; total {c['total']:.2f}")
+    scaling = scaling_lines(own)
+    if scaling:
+        lines.append("")
+        lines += scaling
     peers = [r for r in records if r["peer"] is not None]
     if peers:
         lines.append("")
@@ -729,6 +791,22 @@ def format_table(records: list[dict]) -> str:
                              if m["median_ms"] is not None)
             lines.append(f"  {p['scene']} n={p['n']} vs {p['peer']}: {body}")
     return "\n".join(lines)
+
+
+def scaling_lines(records: list[dict]) -> list[str]:
+    """For interleaved measurements: each renderer's frame time at every count against its first
+    count — the ratio of the medians, of the minimums, and the median of the per-round ratios
+    (frame i of one count over frame i of the other, rendered in the same round)."""
+    inter = [r for r in records if (r.get("extra") or {}).get("interleaved") and r["median_ms"] is not None]
+    out = []
+    for (scene, rname) in dict.fromkeys((r["scene"], r["renderer"]) for r in inter):
+        mine = [r for r in inter if r["scene"] == scene and r["renderer"] == rname]
+        ref = mine[0]
+        for r in mine[1:]:
+            rounds = [a / b for a, b in zip(r["extra"]["frame_ms"], ref["extra"]["frame_ms"])]
+            out.append(f"  {scene} {rname} n={r['n']} vs n={ref['n']}: medians {r['median_ms'] / ref['median_ms']:.2f}×, "
+                       f"minimums {r['min_ms'] / ref['min_ms']:.2f}×, per round {statistics.median(rounds):.2f}×")
+    return ["scaling, interleaved rounds (frame time against the first count):"] + out if out else []
 
 
 def check_output(path, suffix: str | None, option: str) -> Path | None:
@@ -828,5 +906,5 @@ __all__ = [
     "DEFAULT_FRAMES", "DEFAULT_SIZE", "DEFAULT_WARMUP", "FALLBACK_FORMATS", "RECORD_KEYS", "SCENES", "STABLE_KEYS",
     "TRAFFIC", "Step", "bench_scene", "bytes_estimate", "empty_scene", "format_table", "light_pixels",
     "lights_scene", "make_renderer", "objects_scene", "parse_counts", "run_bench", "sphere_screen_pixels",
-    "time_frames", "write_json", "write_plot",
+    "scaling_lines", "time_frames", "time_rounds", "write_json", "write_plot",
 ]

@@ -222,8 +222,11 @@ def shaders(adapter, no_compile):
               help="Write a PNG plot of frame time vs n (matplotlib). Default: next to --json as .png, else none.")
 @click.option("--move", is_flag=True,
               help="objects: every cube's transform changes every frame (per-stage scene CPU time reported).")
+@click.option("--interleave", is_flag=True,
+              help="Time prepass's measurements in rounds, one frame of every count and renderer per round "
+                   "(each with its own renderer), so machine noise hits all alike; prints their ratios.")
 @adapter_option
-def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, plot_path, move, adapter):
+def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, plot_path, move, interleave, adapter):
     """Time frames (readback included) of SCENE: lights (default), objects, empty or a SCENE.toml file.
 
     Prints the adapter and a table: median and min–max frame ms, median main-thread CPU ms,
@@ -263,7 +266,7 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
             plot_out = None
         records = B.run_bench(label, ns, names, size or (sf.size if sf else B.DEFAULT_SIZE), frames, warmup,
                               peers, adapter, log=lambda line: click.echo(line, err=True), scene_file=sf,
-                              move=move)
+                              move=move, interleave=interleave)
         click.echo(B.format_table(records))
         if json_out is not None:
             B.write_json(records, json_out)

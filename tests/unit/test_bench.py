@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -360,16 +361,41 @@ def test_table_and_plot_tolerate_a_failed_peer(tmp_path):
     assert B.write_plot([ok, failed], tmp_path / "p.png") and is_png(tmp_path / "p.png")
 
 
-@pytest.mark.usefixtures("gpu")
-def test_light_scaling_script_interleaves_and_reports_the_ratios():
-    """benchmarks/light_scaling.py (the interleaved measurement of the 256-vs-1-light ratio) runs in
-    a short mode and prints every count with its ratios to the first."""
-    script = REPO / "benchmarks" / "light_scaling.py"
-    r = subprocess.run([sys.executable, str(script), "--n", "1,16", "--frames", "2", "--warmup", "0",
-                        "--size", "64x48"], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    lines = [ln for ln in r.stdout.splitlines() if ln.strip().startswith("n=")]
-    assert len(lines) == 2 and "lights: volumes" in lines[0] and "lights: tiled" in lines[1]
-    assert "vs n=1: medians" in lines[1] and "per round" in lines[1]
-    bad = subprocess.run([sys.executable, str(script), "--n", "1"], capture_output=True, text=True, timeout=300)
-    assert bad.returncode == 2 and "at least two counts" in bad.stderr
+def test_time_rounds_interleaves_every_frame_function():
+    """--interleave's timing: warm-up rounds, then timed rounds, each calling every function once in
+    order; each function gets its own timings and results."""
+    calls = []
+    fns = [lambda k=k: calls.append(k) or k for k in "abc"]
+    out = B.time_rounds(fns, frames=2, warmup=1)
+    assert "".join(calls) == "abc" * 3
+    assert [res for _w, _c, res in out] == [["a", "a"], ["b", "b"], ["c", "c"]]
+    assert all(len(w) == 2 and len(c) == 2 and min(w) >= 0 for w, c, _r in out)
+
+
+def test_scaling_lines_by_hand():
+    """The ratios printed for interleaved measurements: medians, minimums and the median of the
+    per-round ratios against the first count."""
+    def rec(n, ms):
+        return B.make_record("lights", "lightprepass", n, [m / 1e3 for m in ms], [0.001] * len(ms), len(ms), "a",
+                             None, {"interleaved": True, "frame_ms": ms, "error": None})
+    lines = B.scaling_lines([rec(1, [10.0, 20.0, 40.0]), rec(256, [15.0, 30.0, 100.0])])
+    # medians 30/20, minimums 15/10, rounds 1.5, 1.5, 2.5 → 1.5
+    assert lines[1] == "  lights lightprepass n=256 vs n=1: medians 1.50×, minimums 1.50×, per round 1.50×"
+    sequential = rec(256, [15.0])
+    sequential["extra"]["interleaved"] = False
+    assert B.scaling_lines([rec(1, [10.0]), sequential]) == []
+
+
+def test_bench_interleave(gpu, tmp_path):
+    """prepass bench --interleave: the same records, timed round by round, each (count, renderer)
+    pair with its own renderer, and the scaling ratios printed."""
+    out = tmp_path / "inter.json"
+    res = run_cli(["lights", "--n", "1,16", "--renderer", "lightprepass", *SHORT, "--interleave", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    records = json.loads(out.read_text())
+    check_records(records, [("lightprepass", 1), ("lightprepass", 16)])
+    assert [r["extra"]["light_path"] for r in records] == ["volumes", "tiled"]
+    for r in records:
+        assert r["extra"]["interleaved"] is True and len(r["extra"]["frame_ms"]) == 2
+        assert r["median_ms"] == pytest.approx(statistics.median(r["extra"]["frame_ms"]), abs=1e-3)
+    assert "scaling, interleaved rounds" in res.output and "lights lightprepass n=16 vs n=1: medians" in res.output
