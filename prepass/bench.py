@@ -803,7 +803,10 @@ def scaling_lines(records: list[dict]) -> list[str]:
         mine = [r for r in inter if r["scene"] == scene and r["renderer"] == rname]
         ref = mine[0]
         for r in mine[1:]:
-            rounds = [a / b for a, b in zip(r["extra"]["frame_ms"], ref["extra"]["frame_ms"])]
+            pairs = list(zip(r["extra"]["frame_ms"], ref["extra"]["frame_ms"]))
+            if len(r["extra"]["frame_ms"]) != len(ref["extra"]["frame_ms"]) or not all(b > 0 for _a, b in pairs):
+                continue  # not rounds of one run
+            rounds = [a / b for a, b in pairs]
             out.append(f"  {scene} {rname} n={r['n']} vs n={ref['n']}: medians {r['median_ms'] / ref['median_ms']:.2f}×, "
                        f"minimums {r['min_ms'] / ref['min_ms']:.2f}×, per round {statistics.median(rounds):.2f}×")
     return ["scaling, interleaved rounds (frame time against the first count):"] + out if out else []

@@ -214,7 +214,7 @@ class SceneData:
         self.texture_sets = scene.texture_sets
         t3 = time.perf_counter()
         n = len(order)
-        self._check_binding(n, INSTANCE_ROW_FLOATS * 4, "visible objects",
+        self.check_binding(n, INSTANCE_ROW_FLOATS * 4, "visible objects",
                             "draw fewer objects at once (a narrower camera, or the scene in parts)")
         if self._staging is None or len(self._staging) < n:
             self._staging = np.empty((max(n, 16) * 2, INSTANCE_ROW_FLOATS), np.float32)
@@ -236,7 +236,7 @@ class SceneData:
             order = None
             if flags is not None and flags.any():  # the lights with shadows first, each side in order
                 order = np.argsort(~flags, kind="stable")
-            self._check_binding(n, LIGHT_FLOATS * 4, f"{kind} lights", f"use fewer {kind} lights")
+            self.check_binding(n, LIGHT_FLOATS * 4, f"{kind} lights", f"use fewer {kind} lights")
             self.light_order[kind] = order if order is not None else np.arange(n)
             self.lights[kind].write(pack_lights(group, kind, view, self.exposure, order=order))
             self.light_counts[kind] = n
@@ -246,18 +246,23 @@ class SceneData:
         self.gpu.device.queue.write_buffer(
             self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
 
-    def _check_binding(self, count: int, record_bytes: int, what: str, fix: str) -> None:
+    def check_binding(self, count: int, record_bytes: int, what: str, fix: str) -> None:
         """Raise a ParameterError when ``count`` records of ``record_bytes`` would not fit one
-        storage binding (DynamicBuffer rounds its size up to a power of two)."""
-        if DynamicBuffer.capacity_for(count * record_bytes) <= self.binding_limit:
+        storage binding (DynamicBuffer rounds its size up to a power of two). Every per-object and
+        per-light buffer calls this before it is written."""
+        need = DynamicBuffer.capacity_for(count * record_bytes)
+        if need <= self.binding_limit:
             return
         cap = DynamicBuffer.MIN_SIZE
         while cap * 2 <= self.binding_limit:
             cap *= 2
+        lim = self.gpu.device.limits
+        which = ("max-storage-buffer-binding-size" if int(lim["max-storage-buffer-binding-size"]) <= int(lim["max-buffer-size"])
+                 else "max-buffer-size")
         raise ParameterError(
-            f"scene: {count:,} {what} need {count * record_bytes:,} bytes in one storage buffer, more than "
-            f"this device binds ({self.binding_limit:,} bytes, its max-storage-buffer-binding-size): at most "
-            f"{cap // record_bytes:,} {what} per frame fit; {fix}")
+            f"scene: {count:,} {what} need a {need:,}-byte storage buffer ({record_bytes} bytes each, the size "
+            f"rounded up to a power of two), more than this device binds ({self.binding_limit:,} bytes, its "
+            f"{which}): at most {cap // record_bytes:,} {what} per frame fit; {fix}")
 
     # -- shadows -------------------------------------------------------------------------------------
     def shadow_resources(self, create: bool = True):

@@ -206,11 +206,18 @@ def test_a_scene_beyond_the_storage_binding_limit_gets_a_clear_error(gpu):
     scene = many_cubes(2000)
     r = create_renderer("lightprepass", gpu)
     r.data.binding_limit = 4096  # 32 instance records of 128 bytes
-    with pytest.raises(ParameterError, match=r"visible objects need .* at most 32 visible objects per frame fit"):
+    with pytest.raises(ParameterError, match=r"visible objects need a [\d,]+-byte storage buffer .* at most 32 visible objects per frame fit"):
         r.render(scene, (160, 90))
     r.data.binding_limit = 1 << 20  # 8192 objects fit, but 100,000 point lights (48 bytes each) do not
     scene.lights.add_points(np.zeros((100_000, 3)) + (0, 0, -50), range=0.1)
-    with pytest.raises(ParameterError, match=r"100,000 point lights need 4,800,000 bytes .* at most 21,845 point lights"):
+    with pytest.raises(ParameterError, match=r"100,000 point lights need a 8,388,608-byte storage buffer .* at most 21,845 point lights"):
         r.render(scene, (160, 90))
     r.data.binding_limit = 1 << 27  # the limit back: the same scene renders
     assert r.render(scene, (160, 90), ("color",))["color"].shape == (90, 160, 4)
+    # with a shadowed light every object (not only the visible ones) has a world matrix for the
+    # shadow casters: 2,000 × 64 bytes do not fit 64 KiB, though the ~200 visible objects do
+    shadowed = many_cubes(2000)
+    shadowed.lights.add_directional((0.3, -0.6, -1), (1, 1, 1), 3.0, shadows=True)
+    r.data.binding_limit = 1 << 16
+    with pytest.raises(ParameterError, match=r"2,000 objects in a scene with shadows need .* at most 1,024 objects"):
+        r.render(shadowed, (160, 90))

@@ -292,6 +292,8 @@ class TileRenderer:
         else:
             runs = np.zeros((0, 4), np.int64)
         # uploads: world matrices (all objects), caster indices, tile slots
+        data.check_binding(n_obj, 64, "objects in a scene with shadows", "use fewer objects, or lights without shadows")
+        data.check_binding(len(objs), 4, "(shadow tile, caster) pairs", "use fewer shadowed lights or objects")
         if n_obj:
             self.worlds.write(gpu_matrix(data.world).reshape(n_obj, 16))
         else:
