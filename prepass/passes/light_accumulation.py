@@ -185,6 +185,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
         super().__init__(**options)
         self._bits = None  # DynamicBuffer of the tile bits
         self._list = None  # DynamicBuffer of the indirect dispatch and the tiles with a surface
+        self._sparse = None  # the same for the subgroup form's tiles at most half covered
 
     def _unshadowed(self, data, kind: str) -> int:
         opt = self.options
@@ -267,19 +268,20 @@ class LightAccumulationPass(_ScreenSpaceLights):
             cull_entries = common + [{"binding": 7, **rw}, {"binding": 10, **rw}]
             shade_entries = common + [storage_entry(8, c), out, storage_entry(11, c)]
         else:
-            cull_entries = common + [{"binding": 10, **rw}]
+            cull_entries = common + [{"binding": 10, **rw}, {"binding": 12, **rw}]
             shade_entries = common + [out, storage_entry(11, c)]
         cull_bgl = bind_group_layout(gpu, f"lights-cull-{form}", cull_entries)
         shade_bgl = bind_group_layout(gpu, f"lights-shade-{form}", shade_entries)
         # which light types the pass sums: compile-time constants (see the shaders' headers)
         defines = {f"{k.upper()}_LIGHTS": bool(self._unshadowed(data, k)) for k in KINDS}
 
-        def compute(entry, bgl):
+        def compute(entry, bgl, slots=8):
             layout = pipeline_layout(gpu, f"lights-{entry}-{form}", [bgl])
+            d = {**defines, "SLOTS": slots}
             return gpu.caches.pipelines.get(
-                ("lights-tiled", shader, entry, id(layout), tuple(sorted(defines.items()))),
+                ("lights-tiled", shader, entry, id(layout), tuple(sorted(d.items()))),
                 lambda: dev.create_compute_pipeline(label=f"lights-{entry}-{form}", layout=layout, compute={
-                    "module": shader_module(gpu, shader, defines), "entry_point": entry}))
+                    "module": shader_module(gpu, shader, d), "entry_point": entry}))
 
         if not any(defines.values()):
             return  # no light to sum: the cleared buffer is the result
@@ -299,13 +301,20 @@ class LightAccumulationPass(_ScreenSpaceLights):
             self._bits = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "lights-tile-bits")
             self._list = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.INDIRECT,
                                        "lights-tile-list")
+            self._sparse = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.INDIRECT,
+                                         "lights-sparse-tile-list")
         self._list.reserve(16 + 4 * tx * ty)
         # the list header: (indirect workgroups x, y, z, count), counted up by the cull
-        dev.queue.write_buffer(self._list.buffer, 0, np.array([0, 1, 1, 0], np.uint32))
+        header = np.array([0, 1, 1, 0], np.uint32)
+        dev.queue.write_buffer(self._list.buffer, 0, header)
         cull_extra, shade_extra = {10: self._list.buffer}, {9: ctx.view(self.writes[0].name), 11: self._list.buffer}
         if form == "separate":
             self._bits.reserve(max(4, self.bits_bytes(data, ctx.size)))
             cull_extra[7] = shade_extra[8] = self._bits.buffer
+        else:  # the subgroup form lists the tiles at most half covered apart (3 words each)
+            self._sparse.reserve(16 + 12 * tx * ty)
+            dev.queue.write_buffer(self._sparse.buffer, 0, header)
+            cull_extra[12] = self._sparse.buffer
         views = (ctx.view("geometry.depth"), ctx.view("geometry.normals"))
         cp = ctx.begin_compute_pass(encoder, label="lights tiled")
         cp.set_pipeline(compute("cs_cull" if form == "separate" else "cs_cover", cull_bgl))
@@ -315,6 +324,11 @@ class LightAccumulationPass(_ScreenSpaceLights):
         cp.set_pipeline(compute("cs_shade", shade_bgl))
         cp.set_bind_group(0, data.tiled_light_bind_group(shade_bgl, ubuf, *views, shade_extra))
         cp.dispatch_workgroups_indirect(self._list.buffer, 0)
+        if form == "subgroup":
+            cp.set_pipeline(compute("cs_shade", shade_bgl, slots=4))
+            cp.set_bind_group(0, data.tiled_light_bind_group(shade_bgl, ubuf, *views,
+                                                             {**shade_extra, 11: self._sparse.buffer}))
+            cp.dispatch_workgroups_indirect(self._sparse.buffer, 0)
         cp.end()
         ctx.draw(2)
 

@@ -31,10 +31,13 @@ VARIANTS: dict[str, list[dict]] = {
     # operator 0..3 (aces, reinhard, hable, linear) × enabled-stage bits (0 = plain, 127 = every stage)
     "passes/output.wgsl": [{"TONE_OPERATOR": op, "TONE_FLAGS": f} for op in range(4) for f in (0, 127)],
     # the light types the tiled light pass sums (at least one)
-    "passes/light_tiled.wgsl": [{"POINT_LIGHTS": bool(m & 1), "SPOT_LIGHTS": bool(m & 2), "DIRECTIONAL_LIGHTS": bool(m & 4)}
-                                for m in range(1, 8)],
+    "passes/light_tiled.wgsl": [{"POINT_LIGHTS": bool(m & 1), "SPOT_LIGHTS": bool(m & 2), "DIRECTIONAL_LIGHTS": bool(m & 4),
+                                 "SLOTS": 8} for m in range(1, 8)],
+    "passes/light_tiled_common.wgsl": [{"SLOTS": 8}, {"SLOTS": 4}],
+    # … and cs_shade's texels per invocation (8: full tiles, 4: tiles at most half covered)
     "passes/light_tiled_subgroup.wgsl": [{"POINT_LIGHTS": bool(m & 1), "SPOT_LIGHTS": bool(m & 2),
-                                          "DIRECTIONAL_LIGHTS": bool(m & 4)} for m in range(1, 8)],
+                                          "DIRECTIONAL_LIGHTS": bool(m & 4), "SLOTS": slots}
+                                         for m in range(1, 8) for slots in (8, 4)],
 }
 
 

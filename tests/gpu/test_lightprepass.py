@@ -289,12 +289,26 @@ def _many_points(n: int, seed: int = 5):
     return scene
 
 
+def _speckled(n: int = 40, seed: int = 9) -> Scene:
+    """Small spheres (a few pixels each at 197×123) over a black background and 12 point lights:
+    nearly every tile with a surface has at most 32 covered pixels (the subgroup form's sparse
+    tiles)."""
+    lit = _lit_scene("point")  # its camera and lights
+    rng = np.random.default_rng(seed)
+    speck = Scene(ambient=(0.01, 0.01, 0.01), ev100=1.0)
+    speck.camera, speck.lights = lit.camera, lit.lights
+    xy = np.c_[rng.uniform(-3.5, 3.5, n * n // 8), rng.uniform(-0.5, 2.0, n * n // 8)]
+    speck.add_instances(uv_sphere(0.045, (12, 6)), material=Material((0.6, 0.5, 0.4), (0.5, 0.5, 0.5), 20),
+                        translations=np.c_[xy, rng.uniform(-1.5, 1.5, len(xy))])
+    return speck
+
+
 def _need_subgroups(renderer):
     if renderer.gpu.subgroup_size is None:
         pytest.skip("the device has no usable subgroups (GPU.subgroup_size is None): only the separate cull runs")
 
 
-@pytest.mark.parametrize("case", ["point", "spot", "all types", "600 points"])
+@pytest.mark.parametrize("case", ["point", "spot", "all types", "600 points", "sparse tiles"])
 def test_the_two_tiled_cull_forms_agree(renderer, case):
     """The tiled pass culls either in a separate pass (light_tiled.wgsl) or inside the shade with
     subgroup operations (light_tiled_subgroup.wgsl, the default on CPU adapters whose subgroups
@@ -306,6 +320,8 @@ def test_the_two_tiled_cull_forms_agree(renderer, case):
     _need_subgroups(renderer)
     if case == "600 points":
         scene = _many_points(600)
+    elif case == "sparse tiles":
+        scene = _speckled()
     else:
         scene = _lit_scene("spot" if case == "spot" else "point")
         if case == "all types":
@@ -318,10 +334,20 @@ def test_the_two_tiled_cull_forms_agree(renderer, case):
     try:
         for form in ("separate", "subgroup"):
             renderer.update("lights", tiled=True, tiled_cull=form)
-            got[form] = renderer.render(scene, size, ("lightbuffer",))
+            got[form] = renderer.render(scene, size, ("lightbuffer", "depth"))
             assert got[form].stats["tiled_cull"] == form
     finally:
         renderer.update("lights", tiled="auto", tiled_cull="auto")
+    # the subgroup form shades tiles at most half covered 4 pixels to an invocation (cs_shade with
+    # SLOTS = 4); every case has such tiles at its silhouettes, the speckled scene almost only those
+    d = got["subgroup"]["depth"].reshape(size[1], size[0])
+    h8, w8 = -(-size[1] // 8) * 8, -(-size[0] // 8) * 8
+    cover = np.zeros((h8, w8), bool)
+    cover[:size[1], :size[0]] = d > 0
+    per_tile = cover.reshape(h8 // 8, 8, w8 // 8, 8).sum(axis=(1, 3))
+    sparse = ((per_tile > 0) & (per_tile <= 32)).sum() / (per_tile > 0).sum()
+    print(f"{case}: {sparse:.0%} of the tiles with a surface are sparse")
+    assert sparse > (0.8 if case == "sparse tiles" else 0.05)
     a, b = got["separate"]["lightbuffer"], got["subgroup"]["lightbuffer"]
     assert a[..., :3].max() > 0.05 / got["separate"].exposure
     err = (np.abs(a - b) / np.maximum(np.abs(a), 1e-3 * a.max())).max()

@@ -34,7 +34,8 @@
 // of packed lights this pass sums (the shadowed ones are packed first and drawn afterwards,
 // additively, by the volume pipelines of passes/light_accumulation.wgsl).
 //
-// Defines: POINT_LIGHTS, SPOT_LIGHTS, DIRECTIONAL_LIGHTS (bool: the pass sums lights of that type).
+// Defines: POINT_LIGHTS, SPOT_LIGHTS, DIRECTIONAL_LIGHTS (bool: the pass sums lights of that type);
+// SLOTS = 8 (every texel of a column, see light_tiled_common.wgsl).
 
 #include "passes/light_tiled_common.wgsl"
 

@@ -4,6 +4,8 @@
 // with its loads, light sums and stores.
 //
 // Defines: POINT_LIGHTS, SPOT_LIGHTS, DIRECTIONAL_LIGHTS (bool: the pass sums lights of that type).
+// SLOTS (int, 8 or 4): how many of a Column's texels are shaded — t0 … t7, or t0 … t3 for
+// light_tiled_subgroup.wgsl's sparse tiles; a constant, so the compiler drops the unused half.
 
 #include "lib/gbuffer.wgsl"
 #include "lib/lights.wgsl"
@@ -164,10 +166,12 @@ fn add_point(c: ptr<function, Column>, q: PreparedLight) {
     (*c).t1.sum += point_term(q, (*c).t1.surface);
     (*c).t2.sum += point_term(q, (*c).t2.surface);
     (*c).t3.sum += point_term(q, (*c).t3.surface);
-    (*c).t4.sum += point_term(q, (*c).t4.surface);
-    (*c).t5.sum += point_term(q, (*c).t5.surface);
-    (*c).t6.sum += point_term(q, (*c).t6.surface);
-    (*c).t7.sum += point_term(q, (*c).t7.surface);
+    if (SLOTS == 8) {
+        (*c).t4.sum += point_term(q, (*c).t4.surface);
+        (*c).t5.sum += point_term(q, (*c).t5.surface);
+        (*c).t6.sum += point_term(q, (*c).t6.surface);
+        (*c).t7.sum += point_term(q, (*c).t7.surface);
+    }
 }
 
 fn spot_term(q: PreparedLight, s: Surface) -> vec4f {
@@ -179,10 +183,12 @@ fn add_spot(c: ptr<function, Column>, q: PreparedLight) {
     (*c).t1.sum += spot_term(q, (*c).t1.surface);
     (*c).t2.sum += spot_term(q, (*c).t2.surface);
     (*c).t3.sum += spot_term(q, (*c).t3.surface);
-    (*c).t4.sum += spot_term(q, (*c).t4.surface);
-    (*c).t5.sum += spot_term(q, (*c).t5.surface);
-    (*c).t6.sum += spot_term(q, (*c).t6.surface);
-    (*c).t7.sum += spot_term(q, (*c).t7.surface);
+    if (SLOTS == 8) {
+        (*c).t4.sum += spot_term(q, (*c).t4.surface);
+        (*c).t5.sum += spot_term(q, (*c).t5.surface);
+        (*c).t6.sum += spot_term(q, (*c).t6.surface);
+        (*c).t7.sum += spot_term(q, (*c).t7.surface);
+    }
 }
 
 fn directional_term(light: Light, s: Surface) -> vec4f {
@@ -199,10 +205,12 @@ fn add_directionals(c: ptr<function, Column>) {
         (*c).t1.sum += directional_term(light, (*c).t1.surface);
         (*c).t2.sum += directional_term(light, (*c).t2.surface);
         (*c).t3.sum += directional_term(light, (*c).t3.surface);
-        (*c).t4.sum += directional_term(light, (*c).t4.surface);
-        (*c).t5.sum += directional_term(light, (*c).t5.surface);
-        (*c).t6.sum += directional_term(light, (*c).t6.surface);
-        (*c).t7.sum += directional_term(light, (*c).t7.surface);
+        if (SLOTS == 8) {
+            (*c).t4.sum += directional_term(light, (*c).t4.surface);
+            (*c).t5.sum += directional_term(light, (*c).t5.surface);
+            (*c).t6.sum += directional_term(light, (*c).t6.surface);
+            (*c).t7.sum += directional_term(light, (*c).t7.surface);
+        }
         i++;
         continuing {
             break if i >= params.directional.y;

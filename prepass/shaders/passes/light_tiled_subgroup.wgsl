@@ -3,14 +3,18 @@
 // at least 8 invocations). The same light buffer; the pass picks this form where it can
 // (LightAccumulationPass option `tiled_cull`).
 //
-//   cs_cover (one invocation per 8×8 tile): lists the tiles with a surface (depth only).
+//   cs_cover (one invocation per 8×8 tile): lists the tiles with a surface (depth only): those
+//     with more than 32 covered pixels for cs_shade with SLOTS = 8, the others, with their
+//     coverage masks, for cs_shade with SLOTS = 4 (the pass dispatches both).
 //   cs_shade (8 invocations per listed tile, a column of 8 pixels each, the 8 in one subgroup):
 //     loads its column; the tile's box of surface points and box of normals come from the 8
 //     columns by xor-shuffles (the points' own box, tighter than the separate cull's frustum box);
 //     then invocation k tests 32 lights — a batch of 256 lights per type gives every invocation
 //     one 32-bit word of the tile's bits — and the tile walks the words, fetched by shuffles, in
 //     index order as light_tiled.wgsl does. Bits never go to memory, and the G-buffer is read
-//     once for the cull and the shading.
+//     once for the cull and the shading. With SLOTS = 4 invocation k of a sparse tile takes its
+//     covered pixels k, k + 8, k + 16 and k + 24 instead of a column: the same box, lights and
+//     sums, with half the evaluations (on llvmpipe every slot is evaluated, covered or not).
 //
 // It assumes what WebGPU does not promise and GPU.subgroup_size probes for (the pass falls back to
 // the separate cull where the probe fails): in a workgroup of 32, subgroup_id · subgroup_size +
@@ -20,11 +24,18 @@
 // No `enable subgroups;`: naga 0.32 rejects the directive and takes the builtins from the device's
 // "subgroup" feature.
 //
-// Defines: POINT_LIGHTS, SPOT_LIGHTS, DIRECTIONAL_LIGHTS (see light_tiled_common.wgsl).
+// Defines: POINT_LIGHTS, SPOT_LIGHTS, DIRECTIONAL_LIGHTS (see light_tiled_common.wgsl); SLOTS (8:
+// cs_shade shades the full tiles, 4: the sparse ones — the pass builds both).
 
 #include "passes/light_tiled_common.wgsl"
 
 const BATCH: u32 = 256u;  // lights of a type per batch: one word for each of a tile's 8 invocations
+const SPARSE: u32 = 32u;  // a tile with at most this many covered pixels is shaded 4 to an invocation
+
+// The sparse tiles (written by cs_cover, read by cs_shade with SLOTS = 4 at binding 11 in place of
+// the full tiles): entries of 3 words — the tile, then its coverage mask (bit 8y + x for pixel
+// (x, y) of the tile; rows 0–3 in the first word, 4–7 in the second).
+@group(0) @binding(12) var<storage, read_write> sparse_list_rw: TileList;
 
 @compute @workgroup_size(64, 1, 1)
 fn cs_cover(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_index) li: u32) {
@@ -34,12 +45,24 @@ fn cs_cover(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_index) l
     }
     let size = vec2u(textureDimensions(t_depth));
     let origin = vec2u(tile % params.tiles.x, tile / params.tiles.x) * TILE;
-    var near = 0.0;  // reverse-Z: the largest depth, 0 where no pixel has a surface
+    var mask = vec2u(0u);  // pixels with a surface (depth > 0; pixels past the frame's edge have none)
     for (var k = 0u; k < TILE * TILE; k++) {
-        near = max(near, textureLoad(t_depth, vec2i(min(origin + vec2u(k % TILE, k / TILE), size - 1u)), 0));
+        let px = origin + vec2u(k % TILE, k / TILE);
+        let covered = all(px < size) && textureLoad(t_depth, vec2i(min(px, size - 1u)), 0) > 0.0;
+        let bit = select(0u, 1u << (k % 32u), covered);
+        mask |= select(vec2u(bit, 0u), vec2u(0u, bit), k >= 32u);
     }
-    if (near > 0.0) {
+    let count = countOneBits(mask.x) + countOneBits(mask.y);
+    if (count > SPARSE) {
         list_tile(tile);
+    } else if (count > 0u) {
+        let slot = atomicAdd(&sparse_list_rw.count, 1u);
+        sparse_list_rw.tiles[3u * slot] = tile;
+        sparse_list_rw.tiles[3u * slot + 1u] = mask.x;
+        sparse_list_rw.tiles[3u * slot + 2u] = mask.y;
+        let group = slot / SHADE_TILES;
+        atomicMax(&sparse_list_rw.groups, min(group + 1u, params.tiles.w));
+        atomicMax(&sparse_list_rw.groups_y, group / params.tiles.w + 1u);
     }
 }
 
@@ -77,10 +100,12 @@ fn tile_bounds(c: Column) -> Bounds {
     add_to_bounds(&b, c.t1);
     add_to_bounds(&b, c.t2);
     add_to_bounds(&b, c.t3);
-    add_to_bounds(&b, c.t4);
-    add_to_bounds(&b, c.t5);
-    add_to_bounds(&b, c.t6);
-    add_to_bounds(&b, c.t7);
+    if (SLOTS == 8) {
+        add_to_bounds(&b, c.t4);
+        add_to_bounds(&b, c.t5);
+        add_to_bounds(&b, c.t6);
+        add_to_bounds(&b, c.t7);
+    }
     return Bounds(tile_min(b.lo), tile_max(b.hi), tile_min(b.nlo), tile_max(b.nhi));
 }
 
@@ -152,29 +177,89 @@ fn add_lights(kind: u32, c: ptr<function, Column>, b: Bounds, k: u32, first_lane
     }
 }
 
+// The position (0 … 31) of the set bit number n (from 0, lowest first) of x; n < countOneBits(x).
+fn nth_bit(x: u32, n: u32) -> u32 {
+    var v = x;
+    var k = n;
+    var pos = 0u;
+    for (var width = 16u; width > 0u; width /= 2u) {  // a constant trip count: unrolled
+        let c = countOneBits(v & ((1u << width) - 1u));
+        let up = k >= c;
+        k = select(k, k - c, up);
+        v = select(v, v >> width, up);
+        pos += select(0u, width, up);
+    }
+    return pos;
+}
+
+// Slot n of a sparse tile: its covered pixel number n in the mask's order, or (n ≥ the count) a
+// copy of the last one marked not covered — it adds nothing to the bounds and is not stored.
+fn sparse_texel(origin: vec2i, mask: vec2u, count: u32, n: u32) -> Texel {
+    let m = min(n, count - 1u);
+    let low = countOneBits(mask.x);
+    let bit = select(32u + nth_bit(mask.y, m - low), nth_bit(mask.x, m), m < low);
+    var t = load_texel(origin + vec2i(i32(bit % TILE), i32(bit / TILE)));
+    t.covered = t.covered && n < count;
+    return t;
+}
+
+fn store_sparse(origin: vec2i, mask: vec2u, count: u32, n: u32, t: Texel) {
+    if (t.covered) {
+        let m = min(n, count - 1u);
+        let low = countOneBits(mask.x);
+        let bit = select(32u + nth_bit(mask.y, m - low), nth_bit(mask.x, m), m < low);
+        textureStore(out_lights, origin + vec2i(i32(bit % TILE), i32(bit / TILE)), t.sum);
+    }
+}
+
+fn shade(c: ptr<function, Column>, k: u32, first_lane: u32) {
+    let b = tile_bounds(*c);
+    if (POINT_LIGHTS) {
+        add_lights(POINT, c, b, k, first_lane);
+    }
+    if (SPOT_LIGHTS) {
+        add_lights(SPOT, c, b, k, first_lane);
+    }
+    if (DIRECTIONAL_LIGHTS) {
+        add_directionals(c);
+    }
+}
+
+// SLOTS = 8: the full tiles, invocation k a column of 8 pixels. SLOTS = 4: the sparse tiles,
+// invocation k their covered pixels k, k + 8, k + 16, k + 24 — half the evaluations for tiles
+// that are at most half covered (a silhouette's), the same lights and the same sums.
 @compute @workgroup_size(32, 1, 1)
 fn cs_shade(@builtin(workgroup_id) wg: vec3u, @builtin(subgroup_id) sg: u32,
             @builtin(subgroup_size) sg_size: u32, @builtin(subgroup_invocation_id) lane: u32) {
     let size = vec2u(textureDimensions(t_depth));
     let index = sg * sg_size + lane;  // within the workgroup; a tile's 8 invocations share a subgroup
-    let listed = listed_tile(wg, index / 8u);
-    if (listed.valid) {
-        let tile = listed.tile;
-        let k = index % 8u;
-        let first_lane = lane - k;
-        let x = i32((tile % params.tiles.x) * TILE + k);
-        let y = i32((tile / params.tiles.x) * TILE);
-        var c = load_column(x, y, vec2i(size) - 1);
-        let b = tile_bounds(c);
-        if (POINT_LIGHTS) {
-            add_lights(POINT, &c, b, k, first_lane);
+    let k = index % 8u;
+    let first_lane = lane - k;
+    if (SLOTS == 8) {
+        let listed = listed_tile(wg, index / 8u);
+        if (listed.valid) {
+            let tile = listed.tile;
+            let x = i32((tile % params.tiles.x) * TILE + k);
+            let y = i32((tile / params.tiles.x) * TILE);
+            var c = load_column(x, y, vec2i(size) - 1);
+            shade(&c, k, first_lane);
+            store_column(c, x, y, size);
         }
-        if (SPOT_LIGHTS) {
-            add_lights(SPOT, &c, b, k, first_lane);
+    } else {
+        let slot = (wg.y * params.tiles.w + wg.x) * SHADE_TILES + index / 8u;
+        if (slot < tile_list.count) {
+            let tile = tile_list.tiles[3u * slot];
+            let mask = vec2u(tile_list.tiles[3u * slot + 1u], tile_list.tiles[3u * slot + 2u]);
+            let count = countOneBits(mask.x) + countOneBits(mask.y);
+            let origin = vec2i(vec2u(tile % params.tiles.x, tile / params.tiles.x) * TILE);
+            let t0 = sparse_texel(origin, mask, count, k);
+            var c = Column(t0, sparse_texel(origin, mask, count, k + 8u), sparse_texel(origin, mask, count, k + 16u),
+                           sparse_texel(origin, mask, count, k + 24u), t0, t0, t0, t0);
+            shade(&c, k, first_lane);
+            store_sparse(origin, mask, count, k, c.t0);
+            store_sparse(origin, mask, count, k + 8u, c.t1);
+            store_sparse(origin, mask, count, k + 16u, c.t2);
+            store_sparse(origin, mask, count, k + 24u, c.t3);
         }
-        if (DIRECTIONAL_LIGHTS) {
-            add_directionals(&c);
-        }
-        store_column(c, x, y, size);
     }
 }
