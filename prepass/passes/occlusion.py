@@ -73,6 +73,7 @@ class OcclusionCuller:
         self._hzb = None  # (levels, pyramid buffer, per-level uniforms)
         self._groups = {}
         self.n = 0
+        self.dispatch_width = None  # workgroups per row of the per-slot grids (None: the device limit; tests)
 
     # -- per frame ---------------------------------------------------------------------------------
     def prepare(self, data, size, scene_key) -> None:
@@ -170,12 +171,19 @@ class OcclusionCuller:
         return self._groups[key]
 
     # -- recording ---------------------------------------------------------------------------------
+    def _dispatch_slots(self, cp) -> None:
+        """One invocation per slot, 64 to a workgroup, the workgroups in rows of the device's
+        per-dimension limit (occlusion.wgsl slot_index)."""
+        groups = -(-max(self.n, 1) // 64)
+        width = self.dispatch_width or int(self.gpu.device.limits["max-compute-workgroups-per-dimension"])
+        cp.dispatch_workgroups(min(groups, width), -(-groups // width), 1)
+
     def record_split(self, ctx, encoder) -> None:
         main, _hzb = self._layouts()
         cp = ctx.begin_compute_pass(encoder, label="occlusion split")
         cp.set_pipeline(self._pipeline("cs_split", [main]))
         cp.set_bind_group(0, self._main_group(ctx.data, main))
-        cp.dispatch_workgroups(-(-max(self.n, 1) // 64), 1, 1)
+        self._dispatch_slots(cp)
         cp.end()
 
     def record_cull(self, ctx, encoder, depth_view) -> None:
@@ -188,7 +196,7 @@ class OcclusionCuller:
             cp.dispatch_workgroups(-(-w // 8), -(-h // 8), 1)
         cp.set_pipeline(self._pipeline("cs_cull", [main]))
         cp.set_bind_group(0, self._main_group(ctx.data, main))
-        cp.dispatch_workgroups(-(-max(self.n, 1) // 64), 1, 1)
+        self._dispatch_slots(cp)
         cp.end()
 
     # -- inspection (tests, stats) -----------------------------------------------------------------

@@ -144,6 +144,32 @@ def test_occlusion_culling_changes_nothing_but_the_work(gpu, name, msaa):
     assert max(culled[1:3]) > 0.15  # the dense box hides much of itself (measured 0.36 at 192×108)
 
 
+def test_occlusion_grids_in_rows_change_nothing(gpu):
+    """The per-slot occlusion dispatches lay their workgroups out in rows of the device's
+    per-dimension limit (65535 workgroups of 64 slots: 4.2 million visible objects in one row):
+    with rows forced to 3 workgroups wide (some 2,800 visible slots: 15 rows) the frames and the
+    culled counts equal the one-row dispatch's."""
+    from prepass.passes.occlusion import supported
+
+    if not supported(gpu):
+        pytest.skip(f"the adapter lacks indirect-first-instance: {gpu.describe()}")
+    scene = dense_cubes()
+    got = []
+    for width in (None, 3):
+        r = create_renderer("lightprepass", gpu)
+        r.update("geometry", occlusion=True)
+        frames = []
+        for frame in range(3):  # frame 0 draws last frame's (no) visible set, then the culls run
+            res = r.render(scene, (192, 108), ("hdr",))
+            frames.append((res["hdr"], r.data.occlusion.read_counts().copy()))
+            r.data.occlusion.dispatch_width = width
+        got.append(frames)
+    assert -(-r.data.instance_count // 64) > 3 * 5  # the forced grid has more than 5 rows
+    for (a, ca), (b, cb) in zip(*got):
+        assert np.array_equal(a, b) and np.array_equal(ca, cb)
+    assert got[1][-1][1].sum() < scene.object_count  # something was culled
+
+
 def test_occlusion_options_and_fallbacks(gpu, monkeypatch):
     from prepass.errors import ParameterError
     from prepass.passes import occlusion

@@ -50,9 +50,16 @@ fn append(slot: u32, run: u32, phase: u32) {
     remap[phase * params.counts.x + runs[run].x + i] = slot;
 }
 
+// The slot of an invocation of the per-slot dispatches: their grids are rows of workgroups (a
+// dispatch dimension holds at most the device's limit, 65535 by default, of 64 slots each).
+fn slot_index(wg: vec3u, groups: vec3u, li: u32) -> u32 {
+    return (wg.y * groups.x + wg.x) * 64u + li;
+}
+
 @compute @workgroup_size(64, 1, 1)
-fn cs_split(@builtin(global_invocation_id) gid: vec3u) {
-    let k = gid.x;
+fn cs_split(@builtin(workgroup_id) wg: vec3u, @builtin(num_workgroups) groups: vec3u,
+            @builtin(local_invocation_index) li: u32) {
+    let k = slot_index(wg, groups, li);
     if (k >= params.counts.x) {
         return;
     }
@@ -96,8 +103,9 @@ fn footprint(sphere: vec4f) -> Footprint {
 }
 
 @compute @workgroup_size(64, 1, 1)
-fn cs_cull(@builtin(global_invocation_id) gid: vec3u) {
-    let k = gid.x;
+fn cs_cull(@builtin(workgroup_id) wg: vec3u, @builtin(num_workgroups) groups: vec3u,
+           @builtin(local_invocation_index) li: u32) {
+    let k = slot_index(wg, groups, li);
     if (k >= params.counts.x) {
         return;
     }
