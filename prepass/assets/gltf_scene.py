@@ -13,8 +13,8 @@ a default light rig.
 
 Limits, stated rather than hidden: skinned primitives are posed once on the CPU
 in the default pose (GPU skinning and animation playback are later work);
-alpha modes MASK/BLEND render opaque and ``doubleSided`` renders single-sided
-(back faces culled), each with a warning.
+alpha modes MASK/BLEND render opaque, with a warning; ``doubleSided`` materials
+draw both faces (``Material.double_sided``).
 """
 
 from __future__ import annotations
@@ -63,8 +63,6 @@ def _ref(textures, ref, slot):
 def convert_material(m, textures) -> Material:
     if m.alpha_mode != "OPAQUE":
         log.warning("material %r: alphaMode %s renders opaque", m.name, m.alpha_mode)
-    if m.double_sided:
-        log.warning("material %r: doubleSided renders single-sided (back faces culled)", m.name)
     emissive = np.clip(np.asarray(m.emissive_factor, np.float64) * m.emissive_strength, 0, None)
     return Material(
         albedo=tuple(np.clip(m.base_color_factor[:3], 0, 1)), model="pbr",
@@ -76,7 +74,7 @@ def convert_material(m, textures) -> Material:
         normal_texture=_ref(textures, m.normal_texture, "normal_texture"),
         occlusion_texture=_ref(textures, m.occlusion_texture, "occlusion_texture"),
         emissive_texture=_ref(textures, m.emissive_texture, "emissive_texture"),
-        name=m.name or "material",
+        name=m.name or "material", double_sided=bool(m.double_sided),
     )
 
 

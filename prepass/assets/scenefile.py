@@ -206,6 +206,9 @@ an inline ``material = { ... }`` works too). Blinn-Phong parameters:
         Linear specular colour, each in [0, 1]. Default ``[0.04, 0.04, 0.04]``.
     ``power = 32``
         Blinn-Phong exponent, in [1, 2048]. Default ``32``.
+    ``double_sided = false``
+        Draw the back faces too, shaded with the flipped normal (open
+        surfaces, leaves, cloth). Default ``false``: back faces are culled.
 
 Objects with identical shape definitions (same shape and same parameters)
 share one :class:`~prepass.scene.Mesh`, so renderers draw them instanced.
@@ -282,7 +285,7 @@ _PHYSICAL_KEYS = ("aperture", "shutter", "iso", "model", "auto_exposure")
 _MODEL_KEYS = ("base", "description", "sensor_mm", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate",
                "white_balance_k", "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap",
                "bloom", "vignette", "grain", "saturation", "contrast")
-_MATERIAL_KEYS = ("albedo", "specular", "power")
+_MATERIAL_KEYS = ("albedo", "specular", "power", "double_sided")
 _LIGHT_KEYS = {
     "directional": ("type", "color", "intensity", "direction", "shadows"),
     "point": ("type", "color", "intensity", "position", "range", "shadows", "shadow_kind"),
@@ -943,6 +946,11 @@ class _Builder:
                 kw[k] = self.vector(t[k], kp + (k,), lo=0.0, hi=1.0)
         if "power" in t:
             kw["power"] = self.number(t["power"], kp + ("power",), 1.0, 2048.0)
+        if "double_sided" in t:
+            if not isinstance(t["double_sided"], bool):
+                self.fail(kp + ("double_sided",),
+                          f"must be true or false, got {_kind(t['double_sided'])} {_show(t['double_sided'])}")
+            kw["double_sided"] = t["double_sided"]
         return kw
 
     # -- building ---------------------------------------------------------------

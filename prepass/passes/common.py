@@ -118,17 +118,29 @@ def texture_set_layout(gpu):
 
 
 def material_pipelines(gpu, name: str, layout, **kw) -> tuple:
-    """The (untextured, textured) variants of a standard-material pipeline (define TEXTURED)."""
-    return tuple(render_pipeline(gpu, f"{name}{'-textured' if t else ''}", MATERIAL_SHADER, layout,
-                                 defines={"TEXTURED": t}, **kw) for t in (False, True))
+    """The variants of a standard-material pipeline, indexed by :func:`pipeline_variant`:
+    (untextured, textured) × (back faces culled, both faces drawn); define TEXTURED."""
+    return tuple(render_pipeline(gpu, f"{name}{'-textured' if t else ''}{'-double' if d else ''}", MATERIAL_SHADER,
+                                 layout, defines={"TEXTURED": t}, cull="none" if d else "back", **kw)
+                 for d in (False, True) for t in (False, True))
+
+
+def pipeline_variant(data, texset: int) -> int:
+    """Which of :func:`material_pipelines` a run of texture set ``texset`` draws with: + 1 for the
+    textured variant (every texture set but 0; one without textures binds white ones, which the
+    shader's textured path multiplies by 1), + 2 for a double-sided material (no culling; the
+    shader flips the normal of back faces)."""
+    if texset == 0:
+        return 0
+    return 1 + 2 * bool(data.texture_sets[texset].double_sided)
 
 
 def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None,
                 runs: list | None = None) -> None:
     """Record the instanced draws of ``data.draw_list`` (or of ``runs``, a part of it): one per run
     of equal (texture set, mesh), binding the run's texture set at ``texture_group`` (None: the
-    pipeline has no texture group) and, given ``pipelines`` = (untextured, textured), the variant
-    the texture set needs (texture set 0 is the untextured one)."""
+    pipeline has no texture group) and, given ``pipelines`` (indexed by :func:`pipeline_variant`,
+    as :func:`material_pipelines` returns them), the variant the texture set needs."""
     runs = data.draw_list if runs is None else runs
     if data.instance_count == 0 or not runs:
         return
@@ -138,9 +150,9 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     bound = None
     variant = None
     for texset, mesh_id, first, count in runs:
-        if pipelines is not None and (texset != 0) != variant:
-            variant = texset != 0
-            rp.set_pipeline(pipelines[int(variant)])
+        if pipelines is not None and pipeline_variant(data, texset) != variant:
+            variant = pipeline_variant(data, texset)
+            rp.set_pipeline(pipelines[variant])
         if texture_group is not None and texset != bound:
             rp.set_bind_group(texture_group, data.texture_set_bind_group(texset))
             bound = texset
@@ -158,15 +170,14 @@ def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> No
     """Depth-only draw of every opaque object (the material's vertex stage, no fragment stage)."""
     data = ctx.data
     bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
-    pipe = render_pipeline(
+    pipes = tuple(render_pipeline(
         gpu, "depth-only", MATERIAL_SHADER, pipeline_layout(gpu, "depth-only", [bgl]),
         vertex_buffers=[MESH_VERTEX_LAYOUT], targets=(), fs=None, samples=samples, defines={"TEXTURED": False},
-        depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
-    )
+        depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}, cull=cull,
+    ) for cull in ("back", "back", "none", "none"))  # by pipeline_variant: only the culling differs
     rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[], depth_stencil_attachment={
         "view": depth_view, "depth_load_op": "clear", "depth_store_op": "store", "depth_clear_value": 0.0})
     if data.instance_count:
-        rp.set_pipeline(pipe)
         rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
-        draw_meshes(rp, data, ctx, texture_group=None)
+        draw_meshes(rp, data, ctx, texture_group=None, pipelines=pipes)
     rp.end()

@@ -112,6 +112,7 @@ class Material:
     occlusion_texture: TextureRef | None = None
     emissive_texture: TextureRef | None = None
     name: str = "material"
+    double_sided: bool = False  # back faces drawn too, shaded with the flipped normal (glTF doubleSided)
 
     def __post_init__(self):
         self.albedo = _colour(self.albedo, "albedo")
@@ -135,6 +136,9 @@ class Material:
             raise ParameterError("material normal_scale must be finite")
         if self.normal_map_kind not in NORMAL_MAP_KINDS:
             raise ParameterError(f"material normal_map_kind must be one of {', '.join(NORMAL_MAP_KINDS)}")
+        if not isinstance(self.double_sided, (bool, np.bool_)):
+            raise ParameterError(f"material double_sided must be True or False, got {self.double_sided!r}")
+        self.double_sided = bool(self.double_sided)
         for slot in TEXTURE_SLOTS:
             v = getattr(self, slot)
             if isinstance(v, Texture):
@@ -146,10 +150,17 @@ class Material:
     def textured(self) -> bool:
         return any(getattr(self, s) is not None for s in TEXTURE_SLOTS)
 
+    @property
+    def own_draw_state(self) -> bool:
+        """Whether objects of this material need a texture set of their own (scene texture set ≠ 0):
+        textures, or both faces drawn (a pipeline without back-face culling)."""
+        return self.textured or self.double_sided
+
     def texture_key(self) -> tuple:
-        """Identity of the texture set (materials with equal keys share one GPU bind group)."""
+        """Identity of the texture set (materials with equal keys share one GPU bind group and
+        one draw state: textures, normal-map kind, double-sidedness)."""
         return tuple((id(r.texture), r.texcoord) if r is not None else None
-                     for r in (getattr(self, s) for s in TEXTURE_SLOTS)) + (self.normal_map_kind,)
+                     for r in (getattr(self, s) for s in TEXTURE_SLOTS)) + (self.normal_map_kind, self.double_sided)
 
     def packed(self) -> np.ndarray:
         """MATERIAL_FLOATS floats: albedo.rgb, metallic | specular.rgb, power |

@@ -10,8 +10,8 @@ objects with ``scene.move(objects, translations=…, rotations=…, scales=…)`
 Objects are rows: ``mesh_id`` (index into ``meshes``), a node, a
 packed material row (``material_rows``, see scene/materials.py: albedo,
 specular, power, model, roughness, …; per-object overridable) and
-``texset_id`` (index into ``texture_sets``: the textured materials; 0 is the
-untextured set). Nothing per frame loops over objects in Python: renderers
+``texset_id`` (index into ``texture_sets``: the materials with a draw state of
+their own — textures, or ``double_sided``; 0 is the untextured, single-sided set). Nothing per frame loops over objects in Python: renderers
 pack these arrays into one instance buffer and draw runs of equal
 (texture set, mesh) instanced.
 """
@@ -121,7 +121,7 @@ class Scene:
         return self.material_rows[:, 7]
 
     def texset_id(self, material: Material) -> int:
-        if not material.textured:
+        if not material.own_draw_state:
             return 0
         key = material.texture_key()
         if key not in self._texset_index:

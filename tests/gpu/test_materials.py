@@ -164,3 +164,48 @@ def test_texture_larger_than_the_device_limit_is_downscaled(gpu, caplog):
     # on the GPU path: the device limit is what SceneData passes
     limit = int(gpu.device.limits["max-texture-dimension-2d"])
     assert limit >= 2048
+
+
+def _underside_scene(material: Material, flipped: bool) -> Scene:
+    """A 2×2 square seen from below (the camera at −Y looking up), lit from below by a directional
+    and a point light. Its front face points up (+Y) unless ``flipped`` (turned over: front face
+    down, the same positions)."""
+    scene = Scene(ambient=(0.05, 0.05, 0.05), ev100=0.0)
+    scene.camera = Camera(position=(0.3, -4, 0.5), target=(0, 0, 0), up=(0, 0, -1), fov_deg=40)
+    scene.add(plane((2, 2)), material, rotation_deg=(180, 0, 0) if flipped else (0, 0, 0))
+    scene.lights.add_directional((0.2, 1.0, 0.3), (1.0, 0.9, 0.8), 2.0)
+    scene.lights.add_points((0.4, -1.2, -0.3), (0.6, 0.8, 1.0), 3.0, 3.0)
+    return scene
+
+
+@pytest.mark.parametrize("renderer, msaa, textured", [
+    ("lightprepass", 1, False), ("lightprepass", 1, True), ("lightprepass", 4, False),
+    ("forward", 1, False), ("forward", 4, True), ("deferred", 1, False)])
+def test_double_sided_back_faces_shade_like_front_faces(gpu, renderer, msaa, textured):
+    """``Material.double_sided`` (glTF doubleSided): back faces are drawn, shaded with the flipped
+    normal — a square seen from behind equals the same square turned over (its front face towards
+    the camera), in every renderer, with MSAA and textures; single-sided, its back is culled (the
+    background). With point-light specular and a directional light, the light passes see the
+    flipped normal too."""
+    tex = Texture(np.array([[[200, 120, 60, 255], [60, 200, 120, 255]]], np.uint8), mag_filter="nearest",
+                  min_filter="nearest", mipmaps=False) if textured else None
+
+    def material(double_sided):
+        return Material(albedo=(0.7, 0.6, 0.5), specular=(0.3, 0.3, 0.3), power=24, base_color_texture=tex,
+                        double_sided=double_sided)
+
+    r = create_renderer(renderer, gpu, msaa=msaa)
+    back = r.render(_underside_scene(material(True), flipped=False), SIZE, ("hdr",))["hdr"]
+    front = r.render(_underside_scene(material(False), flipped=True), SIZE, ("hdr",))["hdr"]
+    culled = r.render(_underside_scene(material(False), flipped=False), SIZE, ("hdr",))["hdr"]
+    assert np.array_equal(culled, np.broadcast_to(culled[0, 0], culled.shape))  # single-sided: background only
+    covered = np.abs(front - culled).max(axis=-1) > 1e-4
+    assert 0.3 < covered.mean() < 0.9
+    assert np.array_equal(covered, np.abs(back - culled).max(axis=-1) > 1e-4)
+    assert back[covered].max() > 0.05  # lit, not just ambient
+    if textured:  # the turned-over square's texture coordinates run the other way along Z: compare means
+        err = np.abs(back[covered].mean(0) - front[covered].mean(0)).max()
+    else:  # the two squares' positions differ by the rotation's rounding
+        err = np.abs(back - front).max()
+    print(f"{renderer} msaa {msaa} textured {textured}: back vs front face {err:.2e} (max {front.max():.3f})")
+    assert err <= 2e-3 * max(1.0, float(front.max()))

@@ -792,3 +792,19 @@ def test_json_syntax_errors():
 def test_missing_file():
     with pytest.raises(GltfError):
         load_gltf("/nonexistent/prepass/file.glb")
+
+
+def test_double_sided_materials_draw_both_faces(caplog):
+    """glTF doubleSided becomes Material.double_sided (both faces drawn, no warning); alphaMode
+    other than OPAQUE still renders opaque, with a warning."""
+    from prepass.assets.gltf_scene import convert_material
+
+    b = _triangle(material=0)
+    b.doc["materials"] = [{"doubleSided": True, "alphaMode": "BLEND"}, {}]
+    asset = _load(b.finish())
+    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
+        two, one = (convert_material(m, []) for m in asset.materials)
+    assert two.double_sided and not one.double_sided
+    messages = [r.getMessage() for r in caplog.records]
+    assert not any("doubleSided" in m for m in messages) and any("alphaMode BLEND renders opaque" in m for m in messages)
+    assert two.own_draw_state and not one.own_draw_state  # its own texture set: a pipeline without culling

@@ -294,6 +294,12 @@ BAD = {
         [object.material]
         power = 4096
         """), "object[0].material.power", 4),
+    "double_sided not a boolean": (src("""\
+        [[object]]
+        shape = "sphere"
+        [object.material]
+        double_sided = 1
+        """), "object[0].material.double_sided", 4),
     "albedo above 1 (inline table)": (src("""\
         [[object]]
         shape = "sphere"
@@ -523,3 +529,17 @@ def test_docstring_example_builds():
     example = textwrap.dedent(doc.split("Example::", 1)[1].split('"""', 1)[0])
     sf = parse_scene_text(example)
     assert sf.scene.object_count == 2 and sf.scene.lights.counts == {"directional": 1, "point": 1, "spot": 0}
+
+
+def test_material_double_sided():
+    """``double_sided = true`` in [object.material]: the object's material draws both faces."""
+    sf = parse_scene_text(src("""\
+        [[object]]
+        shape = "plane"
+        [object.material]
+        double_sided = true
+        [[object]]
+        shape = "box"
+        """))
+    one, two = (sf.scene.texture_sets[t] if t else None for t in sf.scene.texset_ids)
+    assert one.double_sided and two is None  # the box: texture set 0 (untextured, single-sided)

@@ -128,10 +128,11 @@ class MotionBlurPass(PostFXPass):
         vel_bgl = self.layout(ctx, "motion-velocity", stage_entries(["uniform", "storage", "storage", "storage"],
                                                                    bindings=[0, 1, 2, 6]))
         layout = pipeline_layout(gpu, "motion-velocity", [vel_bgl])
-        mesh_pipe = render_pipeline(
+        mesh_pipes = tuple(render_pipeline(  # by pipeline_variant: double-sided objects draw both faces
             gpu, "motion-velocity", self.shader, layout, vertex_buffers=[MESH_VERTEX_LAYOUT],
-            targets=[(VELOCITY_FORMAT, None)], vs="vs_velocity", fs="fs_velocity",
+            targets=[(VELOCITY_FORMAT, None)], vs="vs_velocity", fs="fs_velocity", cull=cull,
             depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"})
+            for cull in ("back", "back", "none", "none"))
         bg_pipe = render_pipeline(
             gpu, "motion-background", self.shader, layout, targets=[(VELOCITY_FORMAT, None)], cull="none",
             vs="vs_background", fs="fs_background",
@@ -143,10 +144,9 @@ class MotionBlurPass(PostFXPass):
             depth_stencil_attachment={"view": ctx.view("motion.depth"), "depth_load_op": "clear",
                                       "depth_store_op": "store", "depth_clear_value": 0.0})
         if data.instance_count:
-            rp.set_pipeline(mesh_pipe)
             groups = {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer, 6: data.remap_buffer()}
             rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, groups))
-            draw_meshes(rp, data, ctx)
+            draw_meshes(rp, data, ctx, texture_group=None, pipelines=mesh_pipes)
         rp.set_pipeline(bg_pipe)
         rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer,
                                                             6: data.remap_buffer()}))
