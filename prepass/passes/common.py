@@ -127,12 +127,12 @@ def material_pipelines(gpu, name: str, layout, **kw) -> tuple:
 
 def pipeline_variant(data, texset: int) -> int:
     """Which of :func:`material_pipelines` a run of texture set ``texset`` draws with: + 1 for the
-    textured variant (every texture set but 0; one without textures binds white ones, which the
-    shader's textured path multiplies by 1), + 2 for a double-sided material (no culling; the
-    shader flips the normal of back faces)."""
+    textured variant (a set with textures), + 2 for a double-sided material (no culling; the
+    shader reverses the normal of back faces). Texture set 0 is untextured and single-sided."""
     if texset == 0:
         return 0
-    return 1 + 2 * bool(data.texture_sets[texset].double_sided)
+    material = data.texture_sets[texset]
+    return int(material.textured) + 2 * bool(material.double_sided)
 
 
 def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None,

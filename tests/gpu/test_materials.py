@@ -209,3 +209,31 @@ def test_double_sided_back_faces_shade_like_front_faces(gpu, renderer, msaa, tex
         err = np.abs(back - front).max()
     print(f"{renderer} msaa {msaa} textured {textured}: back vs front face {err:.2e} (max {front.max():.3f})")
     assert err <= 2e-3 * max(1.0, float(front.max()))
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+def test_double_sided_back_face_reverses_the_mapped_normal(gpu, renderer):
+    """A double-sided plane with a tilted tangent-space normal map, seen from behind, is shaded with
+    the reverse of the mapped normal (glTF: the back face's normal is the front's, reversed) — not
+    the map applied to the reversed geometric normal, which would mirror the tilt. N·L of a light
+    from below and the side follows −n_mapped."""
+    img, n_ts = _tilted_normal_map(0.5)
+    mat = Material(albedo=(1.0, 1.0, 1.0), specular=(0, 0, 0), power=1.0, double_sided=True,
+                   normal_texture=Texture(img, mag_filter="nearest", min_filter="nearest", mipmaps=False))
+    below = Camera(position=(0, -4, 0), target=(0, 0, 0), up=(0, 0, -1), fov_deg=30)
+    n_front = n_ts / np.linalg.norm(n_ts)
+    n_front = np.array([n_front[0], n_front[2], -n_front[1]])  # tangent X, normal Y, bitangent −Z
+    n_back = -n_front
+    got = {}
+    for sign in (1.0, -1.0):  # light from below, from −X or from +X: the tilt decides which is brighter
+        ldir = np.array([sign, 1.0, 0.0]) / np.sqrt(2)  # travel direction: up, towards ±X
+        s = Scene(ambient=(0, 0, 0), ev100=0.0)
+        s.camera = below
+        s.add(plane((2, 2)), mat)
+        s.lights.add_directional(ldir, (1, 1, 1), 1.0)
+        res = create_renderer(renderer, gpu).render(s, SIZE, ("hdr",))
+        got[sign] = res["hdr"][SIZE[1] // 2 - 10: SIZE[1] // 2 + 10, SIZE[0] // 2 - 10: SIZE[0] // 2 + 10, 0]
+        expected = max(float(n_back @ -ldir), 0.0) / np.pi
+        mirrored = max(float(np.array([n_front[0], -n_front[1], n_front[2]]) @ -ldir), 0.0) / np.pi
+        assert abs(expected - mirrored) > 0.05  # the two readings differ here
+        assert np.abs(got[sign] - expected).max() < 2e-3, (renderer, sign, got[sign].mean(), expected, mirrored)

@@ -118,9 +118,6 @@ fn surface(in: VsOut, front: bool) -> Surface {
     s.shading = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, base, mr, occ, emi);
     var n = safe_normalize(in.view_normal, vec3f(0.0, 0.0, 1.0));
     var t = in.view_tangent.xyz;
-    if (!front) {
-        n = -n;
-    }
     let kind = select(0u, u_texset.extra.y, TEXTURED);
     if (kind == 1u) {
         n = perturb_normal_tangent(n, safe_normalize(t, vec3f(1.0, 0.0, 0.0)), in.view_tangent.w, nmap,
@@ -131,7 +128,9 @@ fn surface(in: VsOut, front: bool) -> Surface {
         n = perturb_normal_tangent(n, safe_normalize(t, vec3f(1.0, 0.0, 0.0)), in.view_tangent.w,
                                    ts * 0.5 + 0.5, 1.0);
     }
-    s.normal = n;
+    // a back face (drawn only for double-sided materials) reverses the whole shading normal — the
+    // mapped one, as glTF asks; flipping only the geometric normal would mirror the map's tilt
+    s.normal = select(-n, n, front);
     return s;
 }
 
