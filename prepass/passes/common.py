@@ -117,12 +117,16 @@ def texture_set_layout(gpu):
     return bind_group_layout(gpu, "texture-set", entries)
 
 
+#: The face culling of each :func:`pipeline_variant` (single-sided, single-sided, double-sided ×2).
+CULL_BY_VARIANT = ("back", "back", "none", "none")
+
+
 def material_pipelines(gpu, name: str, layout, **kw) -> tuple:
     """The variants of a standard-material pipeline, indexed by :func:`pipeline_variant`:
     (untextured, textured) × (back faces culled, both faces drawn); define TEXTURED."""
-    return tuple(render_pipeline(gpu, f"{name}{'-textured' if t else ''}{'-double' if d else ''}", MATERIAL_SHADER,
-                                 layout, defines={"TEXTURED": t}, cull="none" if d else "back", **kw)
-                 for d in (False, True) for t in (False, True))
+    return tuple(render_pipeline(gpu, f"{name}{'-textured' if v & 1 else ''}{'-double' if v & 2 else ''}",
+                                 MATERIAL_SHADER, layout, defines={"TEXTURED": bool(v & 1)}, cull=cull, **kw)
+                 for v, cull in enumerate(CULL_BY_VARIANT))
 
 
 def pipeline_variant(data, texset: int) -> int:
@@ -174,7 +178,7 @@ def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> No
         gpu, "depth-only", MATERIAL_SHADER, pipeline_layout(gpu, "depth-only", [bgl]),
         vertex_buffers=[MESH_VERTEX_LAYOUT], targets=(), fs=None, samples=samples, defines={"TEXTURED": False},
         depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}, cull=cull,
-    ) for cull in ("back", "back", "none", "none"))  # by pipeline_variant: only the culling differs
+    ) for cull in CULL_BY_VARIANT)  # by pipeline_variant: only the culling matters here
     rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[], depth_stencil_attachment={
         "view": depth_view, "depth_load_op": "clear", "depth_store_op": "store", "depth_clear_value": 0.0})
     if data.instance_count:

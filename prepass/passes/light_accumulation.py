@@ -210,11 +210,9 @@ class LightAccumulationPass(_ScreenSpaceLights):
 
     def execute(self, ctx, encoder) -> None:
         bgl = light_bind_group_layout(ctx.gpu)
-        lim = ctx.device.limits
-        limit = min(int(lim["max-storage-buffer-binding-size"]), int(lim["max-buffer-size"]))
         # the tile bits are the separate cull's (the subgroup form keeps them in registers)
         form = self.tiled_cull(ctx.gpu)
-        tiled = self.use_tiled(ctx.data, ctx.size, limit if form == "separate" else None)
+        tiled = self.use_tiled(ctx.data, ctx.size, ctx.data.binding_limit if form == "separate" else None)
         ctx.stats["light_path"] = "tiled" if tiled else "volumes"
         if not tiled:
             rp = self._begin(ctx, encoder, (0.0, 0.0, 0.0, 0.0))
@@ -330,7 +328,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
                                                              {**shade_extra, 11: self._sparse.buffer}))
             cp.dispatch_workgroups_indirect(self._sparse.buffer, 0)
         cp.end()
-        ctx.draw(2)
+        ctx.draw(3 if form == "subgroup" else 2)
 
 
 class DeferredShadePass(_ScreenSpaceLights):

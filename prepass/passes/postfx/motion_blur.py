@@ -25,7 +25,7 @@ import numpy as np
 from ...errors import ParameterError
 from ...frame.resources import Target
 from ...frame.uniforms import gpu_matrix
-from ..common import MESH_VERTEX_LAYOUT, draw_meshes, pipeline_layout, render_pipeline
+from ..common import CULL_BY_VARIANT, MESH_VERTEX_LAYOUT, draw_meshes, pipeline_layout, render_pipeline
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
 
 VELOCITY_FORMAT = "rg16float"
@@ -132,7 +132,7 @@ class MotionBlurPass(PostFXPass):
             gpu, "motion-velocity", self.shader, layout, vertex_buffers=[MESH_VERTEX_LAYOUT],
             targets=[(VELOCITY_FORMAT, None)], vs="vs_velocity", fs="fs_velocity", cull=cull,
             depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"})
-            for cull in ("back", "back", "none", "none"))
+            for cull in CULL_BY_VARIANT)
         bg_pipe = render_pipeline(
             gpu, "motion-background", self.shader, layout, targets=[(VELOCITY_FORMAT, None)], cull="none",
             vs="vs_background", fs="fs_background",

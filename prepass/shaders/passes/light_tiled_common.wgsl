@@ -93,13 +93,21 @@ fn faces(p: vec4f, lo: vec3f, hi: vec3f, nlo: vec3f, nhi: vec3f) -> bool {
     return m.x + m.y + m.z > -1e-5 * p.w;
 }
 
+// The (x, y) workgroup grid of an indirect cs_shade dispatch that reaches list entry `slot`
+// (SHADE_TILES entries per workgroup, the workgroups in rows of the grid width); a list's header
+// takes the atomic maximum over its entries.
+fn grid_reaching(slot: u32) -> vec2u {
+    let group = slot / SHADE_TILES;
+    return vec2u(min(group + 1u, params.tiles.w), group / params.tiles.w + 1u);
+}
+
 // Appends a tile with a surface to the list cs_shade is dispatched over.
 fn list_tile(tile: u32) {
     let slot = atomicAdd(&tile_list_rw.count, 1u);
     tile_list_rw.tiles[slot] = tile;
-    let group = slot / SHADE_TILES;
-    atomicMax(&tile_list_rw.groups, min(group + 1u, params.tiles.w));
-    atomicMax(&tile_list_rw.groups_y, group / params.tiles.w + 1u);
+    let grid = grid_reaching(slot);
+    atomicMax(&tile_list_rw.groups, grid.x);
+    atomicMax(&tile_list_rw.groups_y, grid.y);
 }
 
 // The listed tile of cs_shade's invocation `slot` (SHADE_TILES per workgroup, the workgroups in

@@ -60,9 +60,9 @@ fn cs_cover(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_index) l
         sparse_list_rw.tiles[3u * slot] = tile;
         sparse_list_rw.tiles[3u * slot + 1u] = mask.x;
         sparse_list_rw.tiles[3u * slot + 2u] = mask.y;
-        let group = slot / SHADE_TILES;
-        atomicMax(&sparse_list_rw.groups, min(group + 1u, params.tiles.w));
-        atomicMax(&sparse_list_rw.groups_y, group / params.tiles.w + 1u);
+        let grid = grid_reaching(slot);
+        atomicMax(&sparse_list_rw.groups, grid.x);
+        atomicMax(&sparse_list_rw.groups_y, grid.y);
     }
 }
 
@@ -192,23 +192,25 @@ fn nth_bit(x: u32, n: u32) -> u32 {
     return pos;
 }
 
-// Slot n of a sparse tile: its covered pixel number n in the mask's order, or (n ≥ the count) a
-// copy of the last one marked not covered — it adds nothing to the bounds and is not stored.
-fn sparse_texel(origin: vec2i, mask: vec2u, count: u32, n: u32) -> Texel {
+// The pixel of slot n of a sparse tile: its covered pixel number n in the mask's order, or (n ≥
+// the count) the last one again — sparse_texel marks that slot not covered.
+fn sparse_pixel(origin: vec2i, mask: vec2u, count: u32, n: u32) -> vec2i {
     let m = min(n, count - 1u);
     let low = countOneBits(mask.x);
     let bit = select(32u + nth_bit(mask.y, m - low), nth_bit(mask.x, m), m < low);
-    var t = load_texel(origin + vec2i(i32(bit % TILE), i32(bit / TILE)));
+    return origin + vec2i(i32(bit % TILE), i32(bit / TILE));
+}
+
+// Slot n's texel: a slot past the count adds nothing to the bounds and is not stored.
+fn sparse_texel(px: vec2i, count: u32, n: u32) -> Texel {
+    var t = load_texel(px);
     t.covered = t.covered && n < count;
     return t;
 }
 
-fn store_sparse(origin: vec2i, mask: vec2u, count: u32, n: u32, t: Texel) {
+fn store_sparse(px: vec2i, t: Texel) {
     if (t.covered) {
-        let m = min(n, count - 1u);
-        let low = countOneBits(mask.x);
-        let bit = select(32u + nth_bit(mask.y, m - low), nth_bit(mask.x, m), m < low);
-        textureStore(out_lights, origin + vec2i(i32(bit % TILE), i32(bit / TILE)), t.sum);
+        textureStore(out_lights, px, t.sum);
     }
 }
 
@@ -252,14 +254,18 @@ fn cs_shade(@builtin(workgroup_id) wg: vec3u, @builtin(subgroup_id) sg: u32,
             let mask = vec2u(tile_list.tiles[3u * slot + 1u], tile_list.tiles[3u * slot + 2u]);
             let count = countOneBits(mask.x) + countOneBits(mask.y);
             let origin = vec2i(vec2u(tile % params.tiles.x, tile / params.tiles.x) * TILE);
-            let t0 = sparse_texel(origin, mask, count, k);
-            var c = Column(t0, sparse_texel(origin, mask, count, k + 8u), sparse_texel(origin, mask, count, k + 16u),
-                           sparse_texel(origin, mask, count, k + 24u), t0, t0, t0, t0);
+            let p0 = sparse_pixel(origin, mask, count, k);
+            let p1 = sparse_pixel(origin, mask, count, k + 8u);
+            let p2 = sparse_pixel(origin, mask, count, k + 16u);
+            let p3 = sparse_pixel(origin, mask, count, k + 24u);
+            let t0 = sparse_texel(p0, count, k);
+            var c = Column(t0, sparse_texel(p1, count, k + 8u), sparse_texel(p2, count, k + 16u),
+                           sparse_texel(p3, count, k + 24u), t0, t0, t0, t0);
             shade(&c, k, first_lane);
-            store_sparse(origin, mask, count, k, c.t0);
-            store_sparse(origin, mask, count, k + 8u, c.t1);
-            store_sparse(origin, mask, count, k + 16u, c.t2);
-            store_sparse(origin, mask, count, k + 24u, c.t3);
+            store_sparse(p0, c.t0);
+            store_sparse(p1, c.t1);
+            store_sparse(p2, c.t2);
+            store_sparse(p3, c.t3);
         }
     }
 }
