@@ -117,26 +117,59 @@ def texture_set_layout(gpu):
     return bind_group_layout(gpu, "texture-set", entries)
 
 
-#: The face culling of each :func:`pipeline_variant` (single-sided, single-sided, double-sided ×2).
-CULL_BY_VARIANT = ("back", "back", "none", "none")
+#: How many :func:`pipeline_variant` values there are (bits: 1 textured, 2 double-sided, 4 masked).
+VARIANT_COUNT = 8
 
 
-def material_pipelines(gpu, name: str, layout, **kw) -> tuple:
+def variant_cull(variant: int) -> str:
+    """The face culling of a :func:`pipeline_variant`: none for double-sided materials."""
+    return "none" if variant & 2 else "back"
+
+
+def variant_defines(variant: int) -> dict:
+    """The standard material's defines for a :func:`pipeline_variant`."""
+    return {"TEXTURED": bool(variant & 1), "MASKED": bool(variant & 4)}
+
+
+class PipelineVariants:
+    """A pass's pipelines by :func:`pipeline_variant`, each built the first time a draw asks for it
+    (a scene without double-sided or masked materials never compiles those variants)."""
+
+    def __init__(self, build):
+        self._build = build
+        self._made: dict = {}
+
+    def __getitem__(self, variant: int):
+        if not 0 <= variant < VARIANT_COUNT:
+            raise IndexError(variant)
+        if variant not in self._made:
+            self._made[variant] = self._build(variant)
+        return self._made[variant]
+
+    def __len__(self) -> int:
+        return VARIANT_COUNT
+
+
+def material_pipelines(gpu, name: str, layout, **kw) -> PipelineVariants:
     """The variants of a standard-material pipeline, indexed by :func:`pipeline_variant`:
-    (untextured, textured) × (back faces culled, both faces drawn); define TEXTURED."""
-    return tuple(render_pipeline(gpu, f"{name}{'-textured' if v & 1 else ''}{'-double' if v & 2 else ''}",
-                                 MATERIAL_SHADER, layout, defines={"TEXTURED": bool(v & 1)}, cull=cull, **kw)
-                 for v, cull in enumerate(CULL_BY_VARIANT))
+    (untextured, textured) × (back faces culled, both faces drawn) × (opaque, alpha-tested);
+    defines TEXTURED and MASKED."""
+    def build(v):
+        label = f"{name}{'-textured' if v & 1 else ''}{'-double' if v & 2 else ''}{'-masked' if v & 4 else ''}"
+        return render_pipeline(gpu, label, MATERIAL_SHADER, layout, defines=variant_defines(v), cull=variant_cull(v),
+                               **kw)
+    return PipelineVariants(build)
 
 
 def pipeline_variant(data, texset: int) -> int:
     """Which of :func:`material_pipelines` a run of texture set ``texset`` draws with: + 1 for the
     textured variant (a set with textures), + 2 for a double-sided material (no culling; the
-    shader reverses the normal of back faces). Texture set 0 is untextured and single-sided."""
+    shader reverses the normal of back faces), + 4 for a masked one (the alpha test). Texture set
+    0 is untextured, single-sided and opaque."""
     if texset == 0:
         return 0
     material = data.texture_sets[texset]
-    return int(material.textured) + 2 * bool(material.double_sided)
+    return int(material.textured) + 2 * bool(material.double_sided) + 4 * bool(material.masked)
 
 
 def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None,
@@ -171,17 +204,23 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
 
 
 def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> None:
-    """Depth-only draw of every opaque object (the material's vertex stage, no fragment stage)."""
+    """Depth-only draw of every object (the material's vertex stage; no fragment stage, except the
+    alpha test of masked materials, fs_mask)."""
     data = ctx.data
     bgl = mesh_bind_group_layout(gpu, "mesh-view-instances")
-    pipes = tuple(render_pipeline(
-        gpu, "depth-only", MATERIAL_SHADER, pipeline_layout(gpu, "depth-only", [bgl]),
-        vertex_buffers=[MESH_VERTEX_LAYOUT], targets=(), fs=None, samples=samples, defines={"TEXTURED": False},
-        depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}, cull=cull,
-    ) for cull in CULL_BY_VARIANT)  # by pipeline_variant: only the culling matters here
+    layout = pipeline_layout(gpu, "depth-only", [bgl, texture_set_layout(gpu)])
+
+    def build(v):  # only the culling and the alpha test matter here
+        masked = bool(v & 4)
+        return render_pipeline(
+            gpu, "depth-only-masked" if masked else "depth-only", MATERIAL_SHADER, layout,
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=(), fs="fs_mask" if masked else None, samples=samples,
+            defines=variant_defines(v) if masked else {"TEXTURED": False, "MASKED": False},
+            depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
+            cull=variant_cull(v))
     rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[], depth_stencil_attachment={
         "view": depth_view, "depth_load_op": "clear", "depth_store_op": "store", "depth_clear_value": 0.0})
     if data.instance_count:
         rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
-        draw_meshes(rp, data, ctx, texture_group=None, pipelines=pipes)
+        draw_meshes(rp, data, ctx, pipelines=PipelineVariants(build))
     rp.end()

@@ -153,7 +153,7 @@ class MaterialPass(RenderPass):
             texture_entry(2, f, "unfilterable-float"), texture_entry(3, f, "uint"), uniform_entry(4, f)])
         pipe = render_pipeline(gpu, "material-resolve", MATERIAL_SHADER, pipeline_layout(gpu, "material-resolve", [bgl]),
                                targets=[("rgba16float", None)], cull="none", depth=FULLSCREEN_TEST,
-                               vs="vs_fullscreen", fs="fs_resolve", defines={"TEXTURED": False})
+                               vs="vs_fullscreen", fs="fs_resolve", defines={"TEXTURED": False, "MASKED": False})
         u = self.uniform(ctx, "resolve", np.array([slots, 0, 0, 0], np.uint32))
         rp.set_pipeline(pipe)
         rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={

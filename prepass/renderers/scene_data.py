@@ -415,7 +415,10 @@ class SceneData:
         kind = 0
         if material is not None and material.normal_texture is not None:
             kind = 1 + NORMAL_MAP_KINDS[material.normal_map_kind]
-        u = np.array(uv_sets[:4] + [uv_sets[4], kind, 0, 0], np.uint32)
+        # extra.zw: the alpha test's opacity and cutoff (float bits; cutoff 0 passes every fragment)
+        alpha = np.array([material.opacity, material.alpha_cutoff] if material is not None and material.masked
+                         else [1.0, 0.0], np.float32).view(np.uint32)
+        u = np.array(uv_sets[:4] + [uv_sets[4], kind, *alpha], np.uint32)
         buf = self.gpu.device.create_buffer_with_data(data=u, usage=wgpu.BufferUsage.UNIFORM)
         bg = self.gpu.device.create_bind_group(layout=texture_set_layout(self.gpu),
                                                entries=bind_entries([*views, *samplers, buf]))

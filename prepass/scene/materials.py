@@ -18,6 +18,12 @@ scales the ambient term) and emissive (sRGB). ``emissive`` is radiance *relative
 exposure*: 1.0 shows as display white whatever the camera's exposure (documented choice: glTF
 emissive values carry no physical unit).
 
+Coverage: ``alpha_mode="opaque"`` (the default) draws every fragment; ``"mask"`` (glTF alphaMode
+MASK, cut-outs such as foliage) discards the fragments whose alpha — ``opacity`` × the base colour
+texture's alpha — is below ``alpha_cutoff``, in every pass that draws the object (depth, G-buffer,
+material, forward, deferred, shadow maps, motion vectors), so holes show what is behind them, let
+light through and cast no shadow.
+
 Scenes keep a table of materials; objects index it. Per frame the renderer gathers rows
 of the packed table (``material_table``) for the visible instances — numpy fancy indexing.
 """
@@ -36,6 +42,7 @@ MODELS = {"blinn": 0, "pbr": 1}
 WRAPS = ("repeat", "mirror-repeat", "clamp-to-edge")
 FILTERS = ("linear", "nearest")
 NORMAL_MAP_KINDS = {"tangent": 0, "derivative": 1}
+ALPHA_MODES = ("opaque", "mask")
 
 #: packed floats per material (see lib/instance.wgsl struct Instance, fields after the matrices)
 MATERIAL_FLOATS = 16
@@ -113,6 +120,9 @@ class Material:
     emissive_texture: TextureRef | None = None
     name: str = "material"
     double_sided: bool = False  # back faces drawn too, shaded with the flipped normal (glTF doubleSided)
+    alpha_mode: str = "opaque"  # "mask": fragments with opacity · base texture alpha < alpha_cutoff vanish
+    alpha_cutoff: float = 0.5  # mask only, ≥ 0 (above 1 nothing passes)
+    opacity: float = 1.0  # the base colour's alpha factor (glTF baseColorFactor[3]), in [0, 1]
 
     def __post_init__(self):
         self.albedo = _colour(self.albedo, "albedo")
@@ -139,6 +149,16 @@ class Material:
         if not isinstance(self.double_sided, (bool, np.bool_)):
             raise ParameterError(f"material double_sided must be True or False, got {self.double_sided!r}")
         self.double_sided = bool(self.double_sided)
+        if self.alpha_mode not in ALPHA_MODES:
+            raise ParameterError(f"material alpha_mode must be one of {', '.join(ALPHA_MODES)}, got {self.alpha_mode!r}")
+        for k, hi, span in (("alpha_cutoff", np.inf, "≥ 0 (above 1 cuts every texel)"), ("opacity", 1.0, "in [0, 1]")):
+            try:
+                v = float(getattr(self, k))
+            except (TypeError, ValueError):
+                v = float("nan")
+            if not (np.isfinite(v) and 0.0 <= v <= hi):
+                raise ParameterError(f"material {k} must be a number {span}, got {getattr(self, k)!r}")
+            setattr(self, k, v)
         for slot in TEXTURE_SLOTS:
             v = getattr(self, slot)
             if isinstance(v, Texture):
@@ -151,16 +171,22 @@ class Material:
         return any(getattr(self, s) is not None for s in TEXTURE_SLOTS)
 
     @property
+    def masked(self) -> bool:
+        return self.alpha_mode == "mask"
+
+    @property
     def own_draw_state(self) -> bool:
         """Whether objects of this material need a texture set of their own (scene texture set ≠ 0):
-        textures, or both faces drawn (a pipeline without back-face culling)."""
-        return self.textured or self.double_sided
+        textures, both faces drawn (a pipeline without back-face culling), or an alpha test."""
+        return self.textured or self.double_sided or self.masked
 
     def texture_key(self) -> tuple:
         """Identity of the texture set (materials with equal keys share one GPU bind group and
-        one draw state: textures, normal-map kind, double-sidedness)."""
+        one draw state: textures, normal-map kind, double-sidedness, the alpha test)."""
+        alpha = (self.opacity, self.alpha_cutoff) if self.masked else None
         return tuple((id(r.texture), r.texcoord) if r is not None else None
-                     for r in (getattr(self, s) for s in TEXTURE_SLOTS)) + (self.normal_map_kind, self.double_sided)
+                     for r in (getattr(self, s) for s in TEXTURE_SLOTS)) + (self.normal_map_kind, self.double_sided,
+                                                                            alpha)
 
     def packed(self) -> np.ndarray:
         """MATERIAL_FLOATS floats: albedo.rgb, metallic | specular.rgb, power |

@@ -11,7 +11,8 @@ Objects are rows: ``mesh_id`` (index into ``meshes``), a node, a
 packed material row (``material_rows``, see scene/materials.py: albedo,
 specular, power, model, roughness, …; per-object overridable) and
 ``texset_id`` (index into ``texture_sets``: the materials with a draw state of
-their own — textures, or ``double_sided``; 0 is the untextured, single-sided set). Nothing per frame loops over objects in Python: renderers
+their own — textures, ``double_sided`` or an alpha test; 0 is the untextured, single-sided, opaque
+set). Nothing per frame loops over objects in Python: renderers
 pack these arrays into one instance buffer and draw runs of equal
 (texture set, mesh) instanced.
 """

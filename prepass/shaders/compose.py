@@ -27,7 +27,7 @@ _I32 = (-(2**31) + 1, 2**31 - 1)  # WGSL has no literal for −2³¹ (it is −(
 #: a shader not listed needs no defines: ``[{}]``. ``prepass shaders`` and the
 #: tests compile every entry.
 VARIANTS: dict[str, list[dict]] = {
-    "materials/standard.wgsl": [{"TEXTURED": False}, {"TEXTURED": True}],
+    "materials/standard.wgsl": [{"TEXTURED": t, "MASKED": m} for t in (False, True) for m in (False, True)],
     # operator 0..3 (aces, reinhard, hable, linear) × enabled-stage bits (0 = plain, 127 = every stage)
     "passes/output.wgsl": [{"TONE_OPERATOR": op, "TONE_FLAGS": f} for op in range(4) for f in (0, 127)],
     # the light types the tiled light pass sums (at least one)

@@ -1154,6 +1154,18 @@ def test_pbr_power(gpu):
     assert np.allclose(pbr_to_blinn(np.zeros((len(rough), 3)), np.zeros(len(rough)), rough)[2], want, rtol=1e-12)
 
 
+def test_alpha_cut(gpu):
+    """glTF alphaMode MASK: cut where opacity × texel alpha < cutoff; alpha equal to the cutoff is kept."""
+    r = rng(31)
+    opacity = f32(np.r_[r.uniform(0, 1, N), 1.0, 0.5, 1.0, 0.0, 1.0])
+    texel = f32(np.r_[r.uniform(0, 1, N), 0.5, 1.0, 0.0, 1.0, 1.0])
+    cutoff = f32(np.r_[r.uniform(0, 1, N), 0.5, 0.5, 0.0, 0.0, 1.5])
+    got = run(gpu, MATERIAL, "vec4f(select(0.0, 1.0, alpha_cut(a.x, b.x, c.x)))", a=opacity, b=texel, c=cutoff)[:, 0]
+    want = (opacity * texel < cutoff).astype(np.float32)  # float32 products, as the GPU rounds them
+    assert np.array_equal(got, want)
+    assert list(got[N:]) == [0.0, 0.0, 0.0, 0.0, 1.0]  # equal kept; cutoff 0 keeps alpha 0; above 1 cuts all
+
+
 def _material_rows(r, n):
     """Material rows (albedo, specular, params, emissive) and texture samples; half blinn, half pbr."""
     model = (np.arange(n) % 2).astype(np.float64)  # 0 blinn, 1 pbr

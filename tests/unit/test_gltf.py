@@ -796,7 +796,7 @@ def test_missing_file():
 
 def test_double_sided_materials_draw_both_faces(caplog):
     """glTF doubleSided becomes Material.double_sided (both faces drawn, no warning); alphaMode
-    other than OPAQUE still renders opaque, with a warning."""
+    BLEND still renders opaque, with a warning."""
     from prepass.assets.gltf_scene import convert_material
 
     b = _triangle(material=0)
@@ -808,3 +808,23 @@ def test_double_sided_materials_draw_both_faces(caplog):
     messages = [r.getMessage() for r in caplog.records]
     assert not any("doubleSided" in m for m in messages) and any("alphaMode BLEND renders opaque" in m for m in messages)
     assert two.own_draw_state and not one.own_draw_state  # its own texture set: a pipeline without culling
+    assert two.alpha_mode == one.alpha_mode == "opaque"
+
+
+def test_alpha_mask_materials_keep_their_cutoff_and_alpha(caplog):
+    """glTF alphaMode MASK becomes Material(alpha_mode="mask") with alphaCutoff (default 0.5; above
+    1 kept: it cuts every texel) and baseColorFactor's alpha as the opacity — no warning; such a
+    material has a draw state of its own (the alpha-tested pipelines)."""
+    from prepass.assets.gltf_scene import convert_material
+
+    b = _triangle(material=0)
+    b.doc["materials"] = [{"alphaMode": "MASK", "alphaCutoff": 0.3, "pbrMetallicRoughness": {
+        "baseColorFactor": [1.0, 0.5, 0.25, 0.6]}}, {"alphaMode": "MASK"}, {"alphaMode": "MASK", "alphaCutoff": 2.0}]
+    asset = _load(b.finish())
+    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
+        got = [convert_material(m, []) for m in asset.materials]
+    assert not caplog.records
+    assert [(m.alpha_mode, m.alpha_cutoff, m.opacity) for m in got] == [("mask", 0.3, 0.6), ("mask", 0.5, 1.0),
+                                                                         ("mask", 2.0, 1.0)]
+    assert all(m.own_draw_state for m in got)
+    assert len({m.texture_key() for m in got}) == 3  # different tests: different texture sets

@@ -25,7 +25,8 @@ import numpy as np
 from ...errors import ParameterError
 from ...frame.resources import Target
 from ...frame.uniforms import gpu_matrix
-from ..common import CULL_BY_VARIANT, MESH_VERTEX_LAYOUT, draw_meshes, pipeline_layout, render_pipeline
+from ..common import (MESH_VERTEX_LAYOUT, PipelineVariants, draw_meshes, pipeline_layout, render_pipeline,
+                      texture_set_layout, variant_cull)
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
 
 VELOCITY_FORMAT = "rg16float"
@@ -127,14 +128,16 @@ class MotionBlurPass(PostFXPass):
         gpu, data = ctx.gpu, ctx.data
         vel_bgl = self.layout(ctx, "motion-velocity", stage_entries(["uniform", "storage", "storage", "storage"],
                                                                    bindings=[0, 1, 2, 6]))
-        layout = pipeline_layout(gpu, "motion-velocity", [vel_bgl])
-        mesh_pipes = tuple(render_pipeline(  # by pipeline_variant: double-sided objects draw both faces
-            gpu, "motion-velocity", self.shader, layout, vertex_buffers=[MESH_VERTEX_LAYOUT],
-            targets=[(VELOCITY_FORMAT, None)], vs="vs_velocity", fs="fs_velocity", cull=cull,
-            depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"})
-            for cull in CULL_BY_VARIANT)
+        layout = pipeline_layout(gpu, "motion-velocity", [vel_bgl, texture_set_layout(gpu)])
+        # by pipeline_variant: double-sided objects draw both faces, masked ones test alpha
+        mesh_pipes = PipelineVariants(lambda v: render_pipeline(
+            gpu, "motion-velocity-masked" if v & 4 else "motion-velocity", self.shader, layout,
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(VELOCITY_FORMAT, None)], vs="vs_velocity",
+            fs="fs_velocity_masked" if v & 4 else "fs_velocity", cull=variant_cull(v),
+            depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}))
         bg_pipe = render_pipeline(
-            gpu, "motion-background", self.shader, layout, targets=[(VELOCITY_FORMAT, None)], cull="none",
+            gpu, "motion-background", self.shader, pipeline_layout(gpu, "motion-background", [vel_bgl]),
+            targets=[(VELOCITY_FORMAT, None)], cull="none",
             vs="vs_background", fs="fs_background",
             depth={"format": "depth32float", "depth_write_enabled": False, "depth_compare": "equal"})
         rp = ctx.begin_render_pass(
@@ -146,7 +149,7 @@ class MotionBlurPass(PostFXPass):
         if data.instance_count:
             groups = {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer, 6: data.remap_buffer()}
             rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, groups))
-            draw_meshes(rp, data, ctx, texture_group=None, pipelines=mesh_pipes)
+            draw_meshes(rp, data, ctx, pipelines=mesh_pipes)
         rp.set_pipeline(bg_pipe)
         rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer,
                                                             6: data.remap_buffer()}))

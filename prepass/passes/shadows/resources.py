@@ -24,7 +24,8 @@ import numpy as np
 from ...frame.uniforms import gpu_matrix
 from ...gpu.buffers import DynamicBuffer
 from ...scene.mesh import VERTEX_STRIDE
-from ..common import bind_group_layout, pipeline_layout, render_pipeline, storage_entry, uniform_entry
+from ..common import (MESH_VERTEX_LAYOUT, bind_group_layout, pipeline_layout, render_pipeline, storage_entry,
+                      texture_set_layout, uniform_entry)
 
 #: lib/shadows.wgsl limits
 MAX_CASCADES = 4
@@ -250,6 +251,16 @@ class TileRenderer:
             storage_entry(1, v), storage_entry(2, v)])
         return bgl, pipeline_layout(self.gpu, "shadow-depth", [bgl])
 
+    def _masked_pipelines(self, bgl):
+        """(depth, paraboloid) pipelines of casters with a masked material: the mesh's texcoords and
+        the material's texture set (group 1) for the alpha test."""
+        layout = pipeline_layout(self.gpu, "shadow-depth-masked", [bgl, texture_set_layout(self.gpu)])
+        shader = "passes/shadow_depth.wgsl"
+        test = {"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}
+        return tuple(render_pipeline(self.gpu, f"shadow-{kind}-masked", shader, layout,
+                                     vertex_buffers=[MESH_VERTEX_LAYOUT], cull="none", vs=f"vs_{kind}_masked",
+                                     fs=f"fs_{kind}_masked", depth=test) for kind in ("depth", "paraboloid"))
+
     def _pipelines(self, layout):
         shader = "passes/shadow_depth.wgsl"
         gpu = self.gpu
@@ -281,16 +292,23 @@ class TileRenderer:
         objs = np.concatenate(lists) if counts.sum() else np.zeros(0, np.int64)
         mesh_ids = data.scene.mesh_ids if n_obj else np.zeros(0, np.int64)
         n_mesh = max(len(data.mesh_ranges), 1)
+        # casters with a masked material draw by texture set (their alpha test's textures); the
+        # others share set 0 (their draws need no material)
+        sets = data.scene.texture_sets if n_obj else [None]
+        masked = np.array([m is not None and m.masked for m in sets], bool)
+        n_set = len(sets)
         tile_of = np.repeat(np.arange(len(tiles)), counts)
-        key = tile_of * n_mesh + (mesh_ids[objs] if len(objs) else 0)
+        texset = data.scene.texset_ids[objs] if len(objs) else np.zeros(0, np.int64)
+        texset = np.where(masked[texset], texset, 0)
+        key = (tile_of * n_set + texset) * n_mesh + (mesh_ids[objs] if len(objs) else 0)
         order = np.argsort(key, kind="stable")
         objs, key = objs[order], key[order]
         if len(key):
             starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-            runs = np.stack([key[starts] // n_mesh, key[starts] % n_mesh, starts,
-                             np.diff(np.r_[starts, len(key)])], axis=1)
+            runs = np.stack([key[starts] // (n_set * n_mesh), key[starts] // n_mesh % n_set, key[starts] % n_mesh,
+                             starts, np.diff(np.r_[starts, len(key)])], axis=1)
         else:
-            runs = np.zeros((0, 4), np.int64)
+            runs = np.zeros((0, 5), np.int64)
         # uploads: world matrices (all objects), caster indices, tile slots
         data.check_binding(n_obj, 64, "objects in a scene with shadows", "use fewer objects, or lights without shadows")
         data.check_binding(len(objs), 4, "(shadow tile, caster) pairs", "use fewer shadowed lights or objects")
@@ -317,6 +335,7 @@ class TileRenderer:
             ])
             self._bg_key = key_bg
         clear_pipe, depth_pipe, para_pipe = self._pipelines(layout)
+        masked_pipes = self._masked_pipelines(bgl) if (runs[:, 1] > 0).any() else None
         draws = 0
         run_i = 0
         i = 0
@@ -344,9 +363,16 @@ class TileRenderer:
                     rp.set_pipeline(clear_pipe)
                     rp.draw(3, 1, 0, 0)
                     draws += 1
-                rp.set_pipeline(para_pipe if t.paraboloid else depth_pipe)
+                current = None
                 while run_i < len(runs) and runs[run_i, 0] == k:
-                    _, mesh, first, count = (int(v) for v in runs[run_i])
+                    _, texset, mesh, first, count = (int(v) for v in runs[run_i])
+                    pipe = (masked_pipes[int(t.paraboloid)] if texset else
+                            para_pipe if t.paraboloid else depth_pipe)
+                    if pipe is not current:
+                        rp.set_pipeline(pipe)
+                        current = pipe
+                    if texset:
+                        rp.set_bind_group(1, data.texture_set_bind_group(texset))
                     index_count, first_index, base_vertex = data.mesh_ranges[mesh]
                     rp.draw_indexed(int(index_count), count, int(first_index), int(base_vertex), first)
                     draws += 1

@@ -60,3 +60,10 @@ fn perturb_normal_tangent(n: vec3f, t: vec3f, sign: f32, sample: vec3f, scale: f
     let ml = length(m);
     return select(n, m / ml, ml > 1e-12);
 }
+
+// glTF alphaMode MASK: a fragment is cut out (discarded) where its alpha — the material's opacity
+// (baseColorFactor.a) × the base colour texel's alpha — is below the cutoff; alpha equal to the
+// cutoff is kept.
+fn alpha_cut(opacity: f32, texel_alpha: f32, cutoff: f32) -> bool {
+    return opacity * texel_alpha < cutoff;
+}

@@ -14,7 +14,11 @@
 //               (passes/shadow_lookup.wgsl, group 3), exactly as the light passes scale them;
 //   fs_gbuffer  classic deferred: writes the fat G-buffer (normal+power, albedo+ao, specular).
 // Radiance is pre-exposed (× exposure); emissive is already relative to the exposure.
-// Variant: TEXTURED (a define) — false for the untextured texture set, which then samples nothing.
+//   fs_mask     the alpha test alone (MASKED variants of the depth-only passes): discards the
+//               fragments of cut-out texels so the depth buffer has the holes.
+// Variants (defines): TEXTURED — false for the untextured texture set, which then samples nothing;
+// MASKED — the material's alpha test (materials/texture_set.wgsl texset_alpha_cut) runs in every
+// fragment stage.
 // The vertex stage is the same in every pass (@invariant), so depth `equal` tests hit exactly.
 
 #include "lib/view.wgsl"
@@ -23,6 +27,7 @@
 #include "lib/instance.wgsl"
 #include "lib/lights.wgsl"
 #include "lib/material.wgsl"
+#include "materials/texture_set.wgsl"
 #include "passes/shadow_lookup.wgsl"
 
 @group(0) @binding(0) var<uniform> u_view: View;
@@ -33,22 +38,7 @@
 @group(0) @binding(3) var t_gnormals: texture_2d<u32>;  // fs_resolve: geometry.normals (a = slot + 1)
 @group(0) @binding(4) var<uniform> u_resolve: vec4u;  // fs_resolve: x = untextured slots [0, x)
 
-// group 1: the material's texture set (white 1×1 textures where the material has none)
-struct TextureSet {
-    uv_sets: vec4u,  // texcoord set of base colour, metallic-roughness, normal, occlusion
-    extra: vec4u,    // emissive texcoord set, normal map kind (0 none, 1 tangent, 2 derivative)
-};
-@group(1) @binding(0) var t_base: texture_2d<f32>;
-@group(1) @binding(1) var t_mr: texture_2d<f32>;
-@group(1) @binding(2) var t_normal: texture_2d<f32>;
-@group(1) @binding(3) var t_occlusion: texture_2d<f32>;
-@group(1) @binding(4) var t_emissive: texture_2d<f32>;
-@group(1) @binding(5) var s_base: sampler;
-@group(1) @binding(6) var s_mr: sampler;
-@group(1) @binding(7) var s_normal: sampler;
-@group(1) @binding(8) var s_occlusion: sampler;
-@group(1) @binding(9) var s_emissive: sampler;
-@group(1) @binding(10) var<uniform> u_texset: TextureSet;
+// group 1: materials/texture_set.wgsl
 
 // group 2: forward only
 struct LightCounts {
@@ -114,6 +104,9 @@ fn surface(in: VsOut, front: bool) -> Surface {
         occ = textureSample(t_occlusion, s_occlusion, pick_uv(in, u_texset.uv_sets.w));
         emi = textureSample(t_emissive, s_emissive, pick_uv(in, u_texset.extra.x));
     }
+    if (MASKED && texset_alpha_cut(base.a)) {  // after every sample: their derivatives stay uniform
+        discard;
+    }
     var s: Surface;
     s.shading = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, base, mr, occ, emi);
     var n = safe_normalize(in.view_normal, vec3f(0.0, 0.0, 1.0));
@@ -132,6 +125,19 @@ fn surface(in: VsOut, front: bool) -> Surface {
     // mapped one, as glTF asks; flipping only the geometric normal would mirror the map's tilt
     s.normal = select(-n, n, front);
     return s;
+}
+
+// The depth-only passes of MASKED variants: the fragment survives where the material's alpha
+// test passes (the same texel, so the same holes, as surface()).
+@fragment
+fn fs_mask(in: VsOut) {
+    var alpha = 1.0;
+    if (TEXTURED) {
+        alpha = textureSample(t_base, s_base, pick_uv(in, u_texset.uv_sets.x)).a;
+    }
+    if (texset_alpha_cut(alpha)) {
+        discard;
+    }
 }
 
 // Shading position rebuilt from this fragment's depth exactly as the screen-space light passes

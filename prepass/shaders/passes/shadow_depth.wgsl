@@ -9,9 +9,13 @@
 //                  paraboloid direction meets the triangle's plane (from the derivatives of the
 //                  interpolated light-frame position), exact for planar triangles however large —
 //                  only their edges are approximated by straight lines in paraboloid space.
+//   *_masked       the same for casters with a masked material (materials/texture_set.wgsl, group 1):
+//                  the alpha test discards the fragments of cut-out texels, so holes cast no shadow.
 
 #include "lib/shadows.wgsl"
 #include "lib/fullscreen.wgsl"
+#include "lib/instance.wgsl"
+#include "materials/texture_set.wgsl"
 
 struct ShadowTileView {
     matrix: mat4x4f,  // world → clip (cascade, spot, cube face); world → light frame (paraboloid)
@@ -28,9 +32,13 @@ fn vs_clear(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
     return fullscreen_position(vi, 0.0);
 }
 
+fn caster_clip(p: vec3f, ii: u32) -> vec4f {
+    return u_tile.matrix * (caster_world[casters[ii]] * vec4f(p, 1.0));
+}
+
 @vertex
 fn vs_depth(@location(0) p: vec3f, @builtin(instance_index) ii: u32) -> @builtin(position) vec4f {
-    return u_tile.matrix * (caster_world[casters[ii]] * vec4f(p, 1.0));
+    return caster_clip(p, ii);
 }
 
 struct ParaboloidOut {
@@ -40,6 +48,10 @@ struct ParaboloidOut {
 
 @vertex
 fn vs_paraboloid(@location(0) p: vec3f, @builtin(instance_index) ii: u32) -> ParaboloidOut {
+    return paraboloid_vertex(p, ii);
+}
+
+fn paraboloid_vertex(p: vec3f, ii: u32) -> ParaboloidOut {
     let v = (u_tile.matrix * (caster_world[casters[ii]] * vec4f(p, 1.0))).xyz;
     let d = v / max(length(v), 1e-6);
     let q = paraboloid_project(d, u_tile.params.x);
@@ -50,6 +62,10 @@ fn vs_paraboloid(@location(0) p: vec3f, @builtin(instance_index) ii: u32) -> Par
 
 @fragment
 fn fs_paraboloid(in: ParaboloidOut) -> @builtin(frag_depth) f32 {
+    return paraboloid_depth(in);
+}
+
+fn paraboloid_depth(in: ParaboloidOut) -> f32 {
     let plane = cross(dpdx(in.v), dpdy(in.v));
     let vp = u_tile.viewport;
     let ndc = vec2f((in.clip.x - vp.x) / vp.z * 2.0 - 1.0, 1.0 - (in.clip.y - vp.y) / vp.w * 2.0);
@@ -63,4 +79,51 @@ fn fs_paraboloid(in: ParaboloidOut) -> @builtin(frag_depth) f32 {
         }
     }
     return clamp(u_tile.params.z / max(t, 1e-6), 0.0, 1.0);
+}
+
+// -- masked casters: the vertex's texcoords go along for the alpha test ---------------------------
+
+struct MaskedOut {
+    @builtin(position) clip: vec4f,
+    @location(1) uv0: vec2f,
+    @location(2) uv1: vec2f,
+};
+
+fn alpha_cut_at(uv0: vec2f, uv1: vec2f) -> bool {
+    return texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(uv0, uv1)).a);
+}
+
+@vertex
+fn vs_depth_masked(v: VertexIn, @builtin(instance_index) ii: u32) -> MaskedOut {
+    return MaskedOut(caster_clip(v.position, ii), v.uv, v.uv1);
+}
+
+@fragment
+fn fs_depth_masked(in: MaskedOut) {
+    if (alpha_cut_at(in.uv0, in.uv1)) {
+        discard;
+    }
+}
+
+struct ParaboloidMaskedOut {
+    @builtin(position) clip: vec4f,
+    @location(0) v: vec3f,
+    @location(1) uv0: vec2f,
+    @location(2) uv1: vec2f,
+};
+
+@vertex
+fn vs_paraboloid_masked(v: VertexIn, @builtin(instance_index) ii: u32) -> ParaboloidMaskedOut {
+    let o = paraboloid_vertex(v.position, ii);
+    return ParaboloidMaskedOut(o.clip, o.v, v.uv, v.uv1);
+}
+
+@fragment
+fn fs_paraboloid_masked(in: ParaboloidMaskedOut) -> @builtin(frag_depth) f32 {
+    let cut = alpha_cut_at(in.uv0, in.uv1);  // sampled before the depth's derivatives and the discard
+    let depth = paraboloid_depth(ParaboloidOut(in.clip, in.v));
+    if (cut) {
+        discard;
+    }
+    return depth;
 }

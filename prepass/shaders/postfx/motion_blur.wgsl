@@ -16,6 +16,7 @@
 
 #include "lib/fullscreen.wgsl"
 #include "lib/instance.wgsl"
+#include "materials/texture_set.wgsl"
 #include "lib/postfx.wgsl"
 
 struct Motion {
@@ -39,6 +40,8 @@ struct VelocityOut {
     @builtin(position) clip: vec4f,
     @location(0) current: vec4f,
     @location(1) previous: vec4f,
+    @location(2) uv0: vec2f,  // for the alpha test of masked materials (fs_velocity_masked)
+    @location(3) uv1: vec2f,
 };
 
 // Pixels moved between the previous and this frame's clip positions; 0 if either is behind the eye.
@@ -58,11 +61,22 @@ fn vs_velocity(v: VertexIn, @builtin(instance_index) ii: u32) -> VelocityOut {
     out.current = u_motion.view_proj * (instances[slot].model * p);
     out.previous = u_motion.prev_view_proj * (prev_models[slot] * p);
     out.clip = out.current;
+    out.uv0 = v.uv;
+    out.uv1 = v.uv1;
     return out;
 }
 
 @fragment
 fn fs_velocity(in: VelocityOut) -> @location(0) vec4f {
+    return vec4f(screen_velocity(in.current, in.previous), 0.0, 1.0);
+}
+
+// Objects with a masked material: their cut-out texels leave the velocity of what is behind.
+@fragment
+fn fs_velocity_masked(in: VelocityOut) -> @location(0) vec4f {
+    if (texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(in.uv0, in.uv1)).a)) {
+        discard;
+    }
     return vec4f(screen_velocity(in.current, in.previous), 0.0, 1.0);
 }
 
