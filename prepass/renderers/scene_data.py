@@ -187,7 +187,11 @@ class SceneData:
         if key != self._spatial_key:
             self.spatial = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids)
             self._spatial_key = key
-        shadow_key = (id(scene), scene.object_count, len(scene.meshes))
+        # what the shadow maps depend on besides transforms: the objects, their meshes, and the alpha
+        # tests of masked materials (a changed cutoff, opacity or base texture must redraw cached maps)
+        shadow_key = (id(scene), scene.object_count, len(scene.meshes),
+                      tuple((m.alpha_mode, m.alpha_cutoff, m.opacity, m.texture_key()[0])
+                            for m in scene.texture_sets[1:] if m is not None))
         if shadow_key != self._shadow_key:
             self.shadow_epoch += 1
             self._shadow_key = shadow_key
@@ -209,7 +213,9 @@ class SceneData:
         self.draw_list = [tuple(int(x) for x in row) for row in draws]  # (texture set, mesh, first, count)
         self.run_index = {r[2]: i for i, r in enumerate(self.draw_list)}
         self.draw_phases = None
-        if len(order) > self.identity.nbytes // 4:  # grown by doubling: rewritten O(log n) times
+        # grown by doubling: rewritten O(log n) times (and written once for an empty scene, whose
+        # full-screen draws still bind it)
+        if self.identity.buffer is None or len(order) > self.identity.nbytes // 4:
             self.identity.write(np.arange(max(len(order), self.identity.nbytes // 2, 16), dtype=np.uint32))
         self.texture_sets = scene.texture_sets
         t3 = time.perf_counter()
@@ -385,6 +391,10 @@ class SceneData:
         if self._white is None:
             self._white = Texture(np.full((1, 1, 4), 255, np.uint8), mipmaps=False, name="white")
         return self._gpu_texture(self._white, srgb)
+
+    def sprite_view(self, tex):
+        """The GPU view of a particle system's sprite texture (sRGB), white where it has none."""
+        return self._gpu_texture(tex, True) if tex is not None else self._white_view(True)
 
     def texture_set_bind_group(self, texset: int):
         """Bind group (group 1) of texture set ``texset``: 0 is the untextured set (white textures)."""

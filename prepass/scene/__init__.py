@@ -4,7 +4,8 @@ from .camera import CAMERA_MODELS, Camera, CameraLook, CameraModel, PhysicalCame
 from .lights import LightSet
 from .materials import Material
 from .mesh import Mesh
+from .particles import Particles
 from .scene import Scene, trs_matrix
 
-__all__ = ["CAMERA_MODELS", "Camera", "CameraLook", "CameraModel", "LightSet", "Material", "Mesh", "PhysicalCamera",
+__all__ = ["CAMERA_MODELS", "Camera", "CameraLook", "CameraModel", "LightSet", "Material", "Mesh", "Particles", "PhysicalCamera",
            "Scene", "look_at", "perspective_reverse_z", "trs_matrix"]

@@ -26,6 +26,7 @@ from .camera import Camera
 from .lights import LightSet
 from .materials import MATERIAL_FLOATS, Material
 from .mesh import Mesh
+from .particles import Particles
 from .tree import SceneTree
 
 
@@ -78,6 +79,20 @@ class Scene:
         self.texset_ids = np.zeros(0, np.int32)
         self.texture_sets: list[Material | None] = [None]  # 0: untextured
         self._texset_index: dict = {}
+        self.particles: list[Particles] = []  # point-sprite systems, drawn after the opaque frame
+
+    def add_particles(self, particles: Particles | None = None, **fields) -> Particles:
+        """Add a point-sprite particle system (scene/particles.py): a :class:`Particles`, or its
+        fields (``positions``, ``color``, ``size``, ``alpha``, ``attenuation``, ``blend``, …).
+        Returns it; edit its arrays between frames to animate it."""
+        if particles is None:
+            particles = Particles(**fields)
+        elif fields:
+            raise ParameterError("add_particles: give a Particles or its fields, not both")
+        elif not isinstance(particles, Particles):
+            raise ParameterError(f"add_particles needs a Particles, got {type(particles).__name__}")
+        self.particles.append(particles)
+        return particles
 
     # -- transforms -----------------------------------------------------------------------
     @property

@@ -141,7 +141,11 @@ def shadow_scene(kind: str, mode: str | None) -> Scene:
     n = 16 if kind == "paraboloid" else 1
     s.add(grid_plane((8, 8), 4 * n), Material(albedo=(0.8, 0.8, 0.8), specular=(0.0, 0.0, 0.0), power=1))
     if mode is not None:
-        s.add(grid_plane((2, 2), n), square_material(mode), position=(SQUARE[0], 1.0, SQUARE[1]))
+        square = grid_plane((2, 2), n)
+        s.add(square, square_material(mode), position=(SQUARE[0], 1.0, SQUARE[1]))
+        if mode == "mask":  # the same mesh, a second masked texture set that cuts every texel: it
+            # must cast nothing, so each masked run needs its own set bound
+            s.add(square, square_material("mask", alpha_cutoff=2.0), position=(SQUARE[0], 1.5, SQUARE[1] + 0.5))
     lit = LIGHTS[kind]
     if kind == "directional":
         s.lights.add_directional(lit["direction"], (1, 1, 1), 3.0, shadows=True)
@@ -246,3 +250,18 @@ def test_masked_materials_get_a_draw_state_of_their_own():
     assert Material(base_color_texture=tex, alpha_mode="mask").texture_key() != a.texture_key()
     assert (Material(alpha_mode="mask", alpha_cutoff=0.2).texture_key()
             != Material(alpha_mode="mask", alpha_cutoff=0.3).texture_key())
+
+
+def test_changing_a_masked_material_redraws_cached_shadow_maps(gpu):
+    """Cached shadow maps (the csm and atlas caches) depend on the alpha tests too: raising a masked
+    material's cutoff above 1 after a frame removes the square and its shadow, exactly as a fresh
+    renderer draws the changed scene."""
+    for kind in ("directional", "cube"):
+        s = shadow_scene(kind, "mask")
+        r = create_renderer("lightprepass", gpu)
+        r.render(s, SIZE)
+        for m in s.texture_sets[1:]:
+            m.alpha_cutoff = 2.0
+        cached = r.render(s, SIZE, ("hdr",))["hdr"]
+        fresh = create_renderer("lightprepass", gpu).render(s, SIZE, ("hdr",))["hdr"]
+        assert np.abs(cached - fresh).max() == 0, kind

@@ -1166,6 +1166,26 @@ def test_alpha_cut(gpu):
     assert list(got[N:]) == [0.0, 0.0, 0.0, 0.0, 1.0]  # equal kept; cutoff 0 keeps alpha 0; above 1 cuts all
 
 
+def test_point_size(gpu):
+    """OpenGL point parameters (lib/particles.wgsl) against their numpy mirror (float64): the
+    derived size, the clamp, the fade below the threshold."""
+    from prepass.scene.particles import point_size
+
+    r = rng(32)
+    n = N
+    size = f32(np.r_[r.uniform(0, 64, n), 2.0, 100.0, 0.0, 16.0])
+    d = f32(np.r_[r.uniform(0.01, 100, n), 4.0, 1.0, 3.0, 4.0])
+    att = f32(np.r_[r.uniform(0, 1, (n, 3)), [[1, 0, 0], [1, 0, 0], [1, 0, 0], [0, 0, 0.25]]])
+    lims = f32(np.r_[np.c_[r.uniform(0, 4, n), r.uniform(8, 64, n), r.uniform(0, 8, n)],
+                     [[0, 4096, 4], [0, 6, 1], [0, 4096, 1], [0, 4096, 1]]])
+    got = run(gpu, "lib/particles.wgsl", "vec4f(point_size(a.x, b.x, c.xyz, e.x, e.y, e.z), 0.0, 0.0)",
+              a=size, b=d, c=np.c_[att, np.zeros(len(att))], e=np.c_[lims, np.zeros(len(lims))])[:, :2]
+    want = np.stack(point_size(size, d, att, lims[:, 0], lims[:, 1], lims[:, 2]), -1)
+    err = np.abs(got - want) / np.maximum(np.abs(want), 1.0)
+    assert err.max() < 8 * EPS32, err.max()
+    assert got[n:].tolist() == [[4.0, 0.25], [6.0, 1.0], [1.0, 0.0], [8.0, 1.0]]  # fade, clamp, size 0, 1/d
+
+
 def _material_rows(r, n):
     """Material rows (albedo, specular, params, emissive) and texture samples; half blinn, half pbr."""
     model = (np.arange(n) % 2).astype(np.float64)  # 0 blinn, 1 pbr

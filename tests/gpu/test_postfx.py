@@ -624,3 +624,20 @@ def test_nan_and_inf_in_the_input_never_leave_the_first_pass(gpu):
     assert np.isnan(src).any() and np.isposinf(src).any() and np.isneginf(src).any()
     bad = [n for n in names if n != "inject.hdr" and not np.isfinite(raw[n].astype(np.float32)).all()]
     assert not bad, bad
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
+def test_an_empty_scene_renders_with_motion_blur_on(gpu, name):
+    """No objects and a physical camera (motion blur on): the velocity pass's full-screen draw still
+    binds the instance-slot table, which an empty scene once left unallocated (a wgpu TypeError);
+    the image is the background."""
+    cam = PhysicalCamera(position=(0.0, 4.0, 0.0), target=(0, 0, 0), up=(0.0, 0.0, -1.0), fov_deg=40,
+                         aperture=16, shutter=1 / 48, iso=100)
+    cam.dof = False
+    s = Scene(background=(0.2, 0.3, 0.4))
+    s.camera = cam
+    r = fresh(gpu, name)
+    r.render(s, (32, 32))
+    res = r.render(s, (32, 32), ("color",))
+    assert r.frame.pass_named("motion_blur").active
+    assert np.array_equal(res["color"], np.broadcast_to(res["color"][0, 0], res["color"].shape))

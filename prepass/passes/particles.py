@@ -1,0 +1,147 @@
+"""Particles (frame pass ``"particles"``): the scene's point-sprite systems (scene/particles.py)
+over the renderer's HDR image, before the PostFX chain (DESIGN §1: "[Particles, transparents]").
+
+The pass is the first of the chain: on when the scene has particles (option ``enabled`` None), it
+writes ``particles.hdr`` — the HDR image blitted, then every system drawn over it, blended
+(additive: one + one; alpha: premultiplied "over") — and the chain's later passes read that; off,
+it costs nothing and the chain reads the renderer's image. Every frame the systems are validated
+and uploaded in one storage buffer (numpy, no per-particle Python); systems are drawn back to front
+by their centroid's distance, and the particles of an ``alpha`` system back to front by their own.
+Particles are tested against the renderer's depth in the fragment shader (so a multisampled depth
+serves too: sample 0) and write none: the effects after them (depth of field, motion blur) treat a
+particle pixel as what is behind it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..frame.resources import Target
+from ..gpu.buffers import DynamicBuffer
+from .common import ADDITIVE, bind_group_layout, pipeline_layout, render_pipeline
+from .postfx.base import HDR_FORMAT, PostFXPass, check_enabled, stage_entries
+
+SLOT = 256  # bytes per system of the uniform (dynamic offsets must be multiples of 256)
+#: premultiplied "over": rgb = src + dst·(1 − src.a); the image's alpha is kept
+OVER = {
+    "color": {"operation": "add", "src_factor": "one", "dst_factor": "one-minus-src-alpha"},
+    "alpha": {"operation": "add", "src_factor": "zero", "dst_factor": "one"},
+}
+KEEP_ALPHA_ADD = {"color": ADDITIVE["color"], "alpha": OVER["alpha"]}
+
+
+def _sampler(gpu, tex):
+    """The sprite's sampler: the texture's own filters (clamped at the square's edges)."""
+    if tex is None:
+        return gpu.caches.sampler(mag_filter="nearest", min_filter="nearest")
+    return gpu.caches.sampler(mag_filter=tex.mag_filter, min_filter=tex.min_filter,
+                              mipmap_filter="linear" if tex.mipmaps else "nearest")
+
+
+@dataclass
+class ParticleOptions:
+    enabled: bool | None = None  # None: on when the scene has particles
+
+    def validate(self):
+        check_enabled(self.enabled)
+
+
+class ParticlePass(PostFXPass):
+    name = "particles"
+    shader = "passes/particles.wgsl"
+    Options = ParticleOptions
+    output = "particles.hdr"
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self._systems: list = []
+        self._buffer = None
+
+    @property
+    def active(self) -> bool:
+        if self.options.enabled is not None:
+            return bool(self.options.enabled)
+        return bool(self._systems)
+
+    def prepare(self, scene, data) -> bool:
+        self._systems = [p for p in getattr(scene, "particles", ()) if p.count]
+        return super().prepare(scene, data)
+
+    def active_reads(self) -> dict:
+        return {self.source: HDR_FORMAT, self.depth: None}
+
+    def active_writes(self) -> tuple:
+        return (Target.of(self.output),)
+
+    def _order(self, view: np.ndarray) -> tuple[list, np.ndarray, list]:
+        """(systems back to front, the rows of every particle in draw order, (first, count) per system)."""
+        for p in self._systems:
+            p.validate()
+        eye = -view[:3, :3].T @ view[:3, 3]  # the camera position (view = [R | t]: eye = −Rᵀt)
+        centroid = [np.linalg.norm(np.asarray(p.positions, np.float64).mean(0) - eye) for p in self._systems]
+        systems = [self._systems[i] for i in np.argsort(centroid, kind="stable")[::-1]]
+        rows, spans, first = [], [], 0
+        for p in systems:  # per system, not per particle
+            order = None
+            if p.blend == "alpha":
+                d = np.linalg.norm(np.asarray(p.positions, np.float64) - eye, axis=1)
+                order = np.argsort(-d, kind="stable")
+            rows.append(p.packed(order))
+            spans.append((first, p.count))
+            first += p.count
+        return systems, np.concatenate(rows), spans
+
+    def record(self, ctx, encoder) -> None:
+        import wgpu
+
+        gpu, data = ctx.gpu, ctx.data
+        systems, rows, spans = self._order(data.view_matrix)
+        ctx.stats["particles"] = len(rows)
+        if self._buffer is None or self._buffer.device is not gpu.device:
+            self._buffer = DynamicBuffer(gpu.device, wgpu.BufferUsage.STORAGE, "particles")
+        self._buffer.write(rows)
+        slots = np.zeros((max(len(systems), 1), SLOT // 4), np.float32)
+        for i, p in enumerate(systems):
+            slots[i, 0:3] = p.attenuation
+            slots[i, 4:7] = (p.size_min, p.size_max, p.fade_threshold)
+        ubuf = self.uniform(ctx, "systems", slots)
+        ms = ctx.targets[self.depth].samples > 1
+        depth_binding = 4 if ms else 3
+        v = wgpu.ShaderStage.VERTEX | wgpu.ShaderStage.FRAGMENT
+        bgl = bind_group_layout(gpu, f"particles{'-ms' if ms else ''}", [
+            {"binding": 0, "visibility": v, "buffer": {"type": "uniform"}},
+            {"binding": 1, "visibility": v, "buffer": {"type": "read-only-storage"}},
+            {"binding": 2, "visibility": v, "buffer": {"type": "uniform", "has_dynamic_offset": True,
+                                                      "min_binding_size": 32}},
+            *stage_entries(["depth_ms" if ms else "depth"], [depth_binding])])
+        sprite_bgl = bind_group_layout(gpu, "particle-sprite", stage_entries(["hdr", "sampler"]))
+        layout = pipeline_layout(gpu, f"particles{'-ms' if ms else ''}", [bgl, sprite_bgl])
+        fs = "fs_main_ms" if ms else "fs_main"
+        pipes = {mode: render_pipeline(gpu, f"particles-{mode}", self.shader, layout, targets=[(HDR_FORMAT, blend)],
+                                       cull="none", vs="vs_main", fs=fs)
+                 for mode, blend in (("additive", KEEP_ALPHA_ADD), ("alpha", OVER))}
+        blit_bgl = bind_group_layout(gpu, "particles-blit", stage_entries(["float"], [5]))
+        blit = render_pipeline(gpu, "particles-blit", self.shader, pipeline_layout(gpu, "particles-blit", [blit_bgl]),
+                               targets=[(HDR_FORMAT, None)], cull="none", vs="vs_blit", fs="fs_blit")
+        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[
+            {"view": ctx.view(self.output), "load_op": "clear", "store_op": "store", "clear_value": (0, 0, 0, 0)}])
+        rp.set_pipeline(blit)
+        rp.set_bind_group(0, self.bind_group(ctx, blit_bgl, {5: ctx.view(self.source)}))
+        rp.draw(3, 1, 0, 0)
+        bg = ctx.device.create_bind_group(layout=bgl, entries=[
+            {"binding": 0, "resource": {"buffer": data.view_buffer, "offset": 0, "size": data.view_buffer.size}},
+            {"binding": 1, "resource": {"buffer": self._buffer.buffer, "offset": 0, "size": self._buffer.buffer.size}},
+            {"binding": 2, "resource": {"buffer": ubuf, "offset": 0, "size": 32}},
+            {"binding": depth_binding, "resource": ctx.view(self.depth)}])
+        current = None
+        for i, (p, (first, count)) in enumerate(zip(systems, spans)):
+            if pipes[p.blend] is not current:
+                current = pipes[p.blend]
+                rp.set_pipeline(current)
+            rp.set_bind_group(0, bg, [i * SLOT])
+            rp.set_bind_group(1, self.bind_group(ctx, sprite_bgl, [data.sprite_view(p.texture), _sampler(gpu, p.texture)]))
+            rp.draw(6, count, 0, first)
+        ctx.draw(1 + len(systems))
+        rp.end()

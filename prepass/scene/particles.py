@@ -1,0 +1,131 @@
+"""Particles: point-sprite particle systems (DESIGN §6), drawn after the opaque frame.
+
+A :class:`Particles` system is N points, each drawn as a camera-facing square of whole screen
+pixels — an OpenGL point sprite — with OpenGL's point parameters (ARB_point_parameters, GL 1.4):
+
+    derived = clamp(size · sqrt(1 / (a + b·d + c·d²)), size_min, size_max)
+
+where d is the point's distance from the eye; a point whose derived size is below
+``fade_threshold`` is drawn ``fade_threshold`` pixels wide with its alpha scaled by
+(derived / fade_threshold)² (GL_POINT_FADE_THRESHOLD_SIZE). ``attenuation=(1, 0, 0)`` (the default)
+keeps every point ``size`` pixels wide at any distance; ``(0, 0, 1)`` makes it shrink as 1/d, like
+an object of fixed world size. :func:`point_size` is the numpy mirror of lib/particles.wgsl
+``point_size``.
+
+Colours are emitted radiance *relative to the exposure* (1 = display white, like
+``Material.emissive``): particles are light, not lit. ``blend="additive"`` adds colour·alpha (fire,
+sparks: order does not matter); ``"alpha"`` composites over what is behind (smoke, dust),
+back to front. An optional sprite ``texture`` (sRGB, its alpha multiplying the particle's) covers
+each square, texel (0, 0) at its top-left (gl_PointCoord's upper-left origin). Particles are tested
+against the scene's depth (hidden behind opaque objects) and write none.
+
+The arrays belong to the user and may be replaced or edited between frames (``p.positions = …``):
+the renderer validates and uploads every system once per frame, all in one buffer — no
+per-particle Python.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError
+from .materials import Texture
+
+BLEND_MODES = ("additive", "alpha")
+#: the largest point size in pixels (GL implementations allow at least 64; a square this large
+#: costs what its pixels cost)
+MAX_POINT_SIZE = 4096.0
+
+
+def point_size(size, distance, attenuation=(1.0, 0.0, 0.0), size_min=0.0, size_max=MAX_POINT_SIZE,
+               fade_threshold=1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(drawn size in pixels, alpha factor) of points of ``size`` pixels at eye ``distance``
+    (numpy, float64; every argument broadcasts, ``attenuation`` along its last axis of 3) —
+    OpenGL's point parameters, as lib/particles.wgsl ``point_size``."""
+    size = np.asarray(size, np.float64)
+    d = np.asarray(distance, np.float64)
+    att = np.asarray(attenuation, np.float64)
+    a, b, c = att[..., 0], att[..., 1], att[..., 2]
+    threshold = np.asarray(fade_threshold, np.float64)
+    derived = np.clip(size * np.sqrt(1.0 / np.maximum(a + b * d + c * d * d, 1e-30)), size_min, size_max)
+    faded = derived < threshold
+    drawn = np.where(faded, threshold, derived)
+    fade = np.where(faded, (derived / np.maximum(threshold, 1e-30)) ** 2, 1.0)
+    return drawn, fade
+
+
+def _number(value, name: str, lo: float, hi: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if isinstance(value, bool) or not (np.isfinite(v) and lo <= v <= hi):
+        raise ParameterError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
+    return v
+
+
+@dataclass(eq=False)
+class Particles:
+    positions: np.ndarray  # (N, 3) world space
+    color: object = (1.0, 1.0, 1.0)  # (3,) or (N, 3), ≥ 0: radiance relative to the exposure
+    size: object = 4.0  # scalar or (N,), pixels (before attenuation), ≥ 0
+    alpha: object = 1.0  # scalar or (N,), in [0, 1]
+    attenuation: tuple = (1.0, 0.0, 0.0)  # (a, b, c): size · sqrt(1 / (a + b·d + c·d²))
+    size_min: float = 0.0  # pixels
+    size_max: float = MAX_POINT_SIZE  # pixels
+    fade_threshold: float = 1.0  # pixels; smaller derived sizes fade (alpha × (size/threshold)²)
+    blend: str = "additive"  # "additive" | "alpha"
+    texture: Texture | None = None  # sprite over each square (sRGB), None: solid squares
+    name: str = "particles"
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """Check every field (called when created and by the renderer every frame, as the arrays
+        may have been replaced); raises ParameterError naming the system and the field."""
+        who = f"particles {self.name!r}"
+        p = np.asarray(self.positions, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ParameterError(f"{who}: positions must be an (N, 3) array, got shape {p.shape}")
+        if not np.isfinite(p).all():
+            raise ParameterError(f"{who}: positions must be finite")
+        n = len(p)
+        for name, width, lo, hi in (("color", 3, 0.0, np.inf), ("size", 1, 0.0, MAX_POINT_SIZE), ("alpha", 1, 0.0, 1.0)):
+            v = np.asarray(getattr(self, name), dtype=np.float64)
+            ok_shape = v.shape in (((width,), (n, width)) if width > 1 else ((), (n,)))
+            if not ok_shape:
+                want = f"({width},) or ({n}, {width})" if width > 1 else f"a number or ({n},)"
+                raise ParameterError(f"{who}: {name} must be {want}, got shape {v.shape}")
+            if not (np.isfinite(v).all() and (v >= lo).all() and (v <= hi).all()):
+                span = "≥ 0 and finite" if hi == np.inf else f"in [{lo:g}, {hi:g}]"
+                raise ParameterError(f"{who}: every {name} must be {span}")
+        att = np.asarray(self.attenuation, dtype=np.float64)
+        if att.shape != (3,) or not np.isfinite(att).all() or (att < 0).any() or not att.any():
+            raise ParameterError(f"{who}: attenuation must be three numbers (a, b, c) ≥ 0, not all 0, "
+                                 f"got {self.attenuation!r}")
+        lo = _number(self.size_min, f"{who}: size_min", 0.0, MAX_POINT_SIZE)
+        hi = _number(self.size_max, f"{who}: size_max", 0.0, MAX_POINT_SIZE)
+        if lo > hi:
+            raise ParameterError(f"{who}: size_min ({lo:g}) must not exceed size_max ({hi:g})")
+        _number(self.fade_threshold, f"{who}: fade_threshold", 0.0, MAX_POINT_SIZE)
+        if self.blend not in BLEND_MODES:
+            raise ParameterError(f"{who}: blend must be one of {', '.join(BLEND_MODES)}, got {self.blend!r}")
+        if self.texture is not None and not isinstance(self.texture, Texture):
+            raise ParameterError(f"{who}: texture must be a prepass Texture or None, got {type(self.texture).__name__}")
+
+    @property
+    def count(self) -> int:
+        return len(np.asarray(self.positions).reshape(-1, 3))
+
+    def packed(self, order: np.ndarray | None = None) -> np.ndarray:
+        """(N, 8) float32 rows for passes/particles.wgsl: position, size | colour, alpha (in ``order``)."""
+        n = self.count
+        out = np.empty((n, 8), np.float32)
+        out[:, 0:3] = self.positions
+        out[:, 3] = self.size
+        out[:, 4:7] = self.color
+        out[:, 7] = self.alpha
+        return out if order is None else out[order]

@@ -1,0 +1,88 @@
+// passes/particles.wgsl — point-sprite particles over the opaque frame (passes/particles.py).
+//
+//   vs_blit/fs_blit   the renderer's HDR image into the pass's target (what the particles blend over)
+//   vs_main           particle ii of the storage buffer as a camera-facing square of whole pixels:
+//                     the point's clip position, its corners offset by half the drawn size
+//                     (lib/particles.wgsl point_size) in pixels — a GL point sprite; the square
+//                     keeps the centre's depth
+//   fs_main           hidden where the scene's depth is nearer (reverse-Z: larger), else
+//                     colour · alpha · sprite texel, premultiplied (the pipelines blend additively
+//                     or "over"); fs_main_ms reads a multisampled depth (sample 0)
+
+#include "lib/view.wgsl"
+#include "lib/fullscreen.wgsl"
+#include "lib/particles.wgsl"
+
+struct Particle {
+    pos_size: vec4f,     // world position, size (pixels)
+    color_alpha: vec4f,  // radiance relative to the exposure, alpha
+};
+
+struct System {
+    attenuation: vec4f,  // a, b, c, 0
+    sizes: vec4f,        // size_min, size_max, fade_threshold, 0 (pixels)
+};
+
+@group(0) @binding(0) var<uniform> u_view: View;
+@group(0) @binding(1) var<storage, read> particles: array<Particle>;
+@group(0) @binding(2) var<uniform> u_system: System;  // one 256-byte slot per system (dynamic offset)
+@group(0) @binding(3) var t_depth: texture_depth_2d;
+@group(0) @binding(4) var t_depth_ms: texture_depth_multisampled_2d;
+@group(0) @binding(5) var t_source: texture_2d<f32>;
+@group(1) @binding(0) var t_sprite: texture_2d<f32>;
+@group(1) @binding(1) var s_sprite: sampler;
+
+@vertex
+fn vs_blit(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
+    return fullscreen_position(vi, 0.0);
+}
+
+@fragment
+fn fs_blit(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    return textureLoad(t_source, vec2i(frag.xy), 0);
+}
+
+struct SpriteOut {
+    @builtin(position) clip: vec4f,
+    @location(0) uv: vec2f,                       // gl_PointCoord: (0, 0) at the top-left
+    @location(1) @interpolate(flat) color: vec4f,  // rgb, alpha × fade
+};
+
+@vertex
+fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> SpriteOut {
+    let corners = array<vec2f, 6>(vec2f(-1.0, -1.0), vec2f(1.0, -1.0), vec2f(1.0, 1.0),
+                                  vec2f(-1.0, -1.0), vec2f(1.0, 1.0), vec2f(-1.0, 1.0));
+    let p = particles[ii];
+    let view_pos = u_view.view * vec4f(p.pos_size.xyz, 1.0);
+    let s = point_size(p.pos_size.w, length(view_pos.xyz), u_system.attenuation.xyz, u_system.sizes.x,
+                       u_system.sizes.y, u_system.sizes.z);
+    let corner = corners[vi];
+    var clip = u_view.proj * view_pos;
+    // half the side, s pixels, is s/width in NDC x (NDC spans 2 over width pixels), times w in clip space
+    clip.x += corner.x * s.x * u_view.viewport.z * clip.w;
+    clip.y += corner.y * s.x * u_view.viewport.w * clip.w;
+    var out: SpriteOut;
+    out.clip = clip;
+    out.uv = vec2f(corner.x * 0.5 + 0.5, 0.5 - corner.y * 0.5);
+    out.color = vec4f(p.color_alpha.rgb, p.color_alpha.a * s.y);
+    return out;
+}
+
+fn sprite(in: SpriteOut, scene_depth: f32) -> vec4f {
+    let texel = textureSample(t_sprite, s_sprite, in.uv);  // before the discard: uniform control flow
+    if (scene_depth > in.clip.z) {  // reverse-Z: the scene is nearer than the particle
+        discard;
+    }
+    let a = in.color.a * texel.a;
+    return vec4f(in.color.rgb * texel.rgb * a, a);
+}
+
+@fragment
+fn fs_main(in: SpriteOut) -> @location(0) vec4f {
+    return sprite(in, textureLoad(t_depth, vec2i(in.clip.xy), 0));
+}
+
+@fragment
+fn fs_main_ms(in: SpriteOut) -> @location(0) vec4f {
+    return sprite(in, textureLoad(t_depth_ms, vec2i(in.clip.xy), 0));
+}

@@ -1,0 +1,199 @@
+"""Point-sprite particles (scene/particles.py, passes/particles.py): footprints in whole pixels from
+OpenGL's point parameters, exact additive and "over" blending, the scene's depth, sprite textures,
+renderer equality, and a frame without particles left as it was."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.errors import ParameterError
+from prepass.geometry import plane
+from prepass.renderers import create_renderer
+from prepass.scene import Camera, Material, Particles, Scene
+from prepass.scene.materials import Texture
+from prepass.scene.particles import point_size
+
+W, H = 64, 48
+
+
+def dark_scene() -> Scene:
+    """A camera at the origin looking down −Z over a black background, nothing else."""
+    s = Scene(ambient=(0.0, 0.0, 0.0), background=(0.0, 0.0, 0.0), ev100=0.0)
+    s.camera = Camera(position=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), fov_deg=40.0)
+    return s
+
+
+def particle_image(renderer, scene) -> np.ndarray:
+    _, raw = renderer.run_frame(scene, (W, H), ("particles.hdr",))
+    return raw["particles.hdr"][..., :3].astype(np.float64)
+
+
+def footprint(img: np.ndarray) -> tuple[int, int, tuple]:
+    ys, xs = np.nonzero(img.max(-1) > 0)
+    return xs.max() - xs.min() + 1, ys.max() - ys.min() + 1, (xs.min(), ys.min())
+
+
+@pytest.mark.parametrize("kw,side,fade", [
+    (dict(size=8.0), 8, 1.0),
+    (dict(size=16.0), 16, 1.0),
+    (dict(size=16.0, attenuation=(0.0, 0.0, 0.25)), 8, 1.0),  # 16·sqrt(1/(d²/4)) at d = 4: 8 px
+    (dict(size=100.0, size_max=6.0), 6, 1.0),
+    (dict(size=2.0, fade_threshold=4.0), 4, 0.25),  # drawn at the threshold, alpha × (2/4)²
+])
+def test_a_point_covers_its_derived_size_in_whole_pixels(gpu, kw, side, fade):
+    """A particle on the view axis (its centre on the image's central pixel corner) covers a
+    side × side block of pixels centred there, each exactly colour · alpha · fade (additive over
+    black; fp16 target)."""
+    s = dark_scene()
+    colour, alpha = np.array([0.75, 0.5, 0.25]), 0.8
+    s.add_particles(positions=[[0.0, 0.0, -4.0]], color=colour, alpha=alpha, **kw)
+    img = particle_image(create_renderer("lightprepass", gpu), s)
+    w, h, (x0, y0) = footprint(img)
+    assert (w, h) == (side, side) and (x0, y0) == (W // 2 - side // 2, H // 2 - side // 2)
+    want = colour * alpha * fade
+    block = img[y0:y0 + side, x0:x0 + side]
+    assert np.abs(block - want).max() <= 1e-3 * want.max()  # fp16 storage
+    drawn, f = point_size(kw["size"], 4.0, kw.get("attenuation", (1, 0, 0)), 0.0, kw.get("size_max", 4096.0),
+                          kw.get("fade_threshold", 1.0))
+    assert (drawn, f) == (side, fade)  # the numpy mirror says the same
+
+
+def test_alpha_particles_composite_back_to_front_in_any_order(gpu):
+    """Two overlapping "alpha" particles, red nearer than green, alpha ½ each, over black: the
+    overlap is red·½ + ½·(green·½) whichever order they are given in, in one system or two; alone,
+    each is its colour · ½."""
+    r = create_renderer("lightprepass", gpu)
+    red, green = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    pos = np.array([[0.0, 0.0, -3.0], [0.3, 0.0, -4.0]])  # red nearer, green a little to the right
+    images = []
+    for order in ([0, 1], [1, 0]):
+        s = dark_scene()
+        s.add_particles(positions=pos[order], color=np.stack([red, green])[order], size=20.0, alpha=0.5, blend="alpha")
+        images.append(particle_image(r, s))
+        s = dark_scene()
+        for i in order:
+            s.add_particles(positions=pos[i:i + 1], color=[red, green][i], size=20.0, alpha=0.5, blend="alpha")
+        images.append(particle_image(r, s))
+    for img in images[1:]:
+        assert np.array_equal(img, images[0])
+    img = images[0]
+    both = (img[..., 0] > 0) & (img[..., 1] > 0)
+    assert both.sum() > 20
+    assert np.abs(img[both] - (red * 0.5 + 0.5 * green * 0.5)).max() < 1e-3
+    only_red = (img[..., 0] > 0) & (img[..., 1] == 0)
+    assert only_red.any() and np.abs(img[only_red] - red * 0.5).max() < 1e-3
+
+
+def test_additive_particles_add_and_hide_behind_the_scene(gpu):
+    """Additive particles add colour · alpha to the image; behind an opaque plane covering the left
+    half of the view they are hidden (the image there is the opaque render, exactly)."""
+    s = dark_scene()
+    s.ambient = np.array([0.5, 0.5, 0.5])
+    wall = s.add(plane((2.0, 4.0)), Material(albedo=(0.5, 0.5, 0.5)), position=(-1.0, 0.0, -3.0),
+                 rotation_deg=(90.0, 0.0, 0.0))
+    r = create_renderer("lightprepass", gpu)
+    _, raw = r.run_frame(s, (W, H), ("material.hdr",))  # pre-exposed, as the particles add to it
+    opaque = raw["material.hdr"][..., :3].astype(np.float64)
+    xs = np.linspace(-1.05, 1.05, 8)  # four behind the wall (x < 0), four beside it
+    s.add_particles(positions=np.c_[xs, np.zeros(8), np.full(8, -4.0)], color=(0.2, 0.4, 0.6), size=4.0)
+    img = particle_image(r, s)
+    added = img - opaque
+    left = np.arange(W) < W // 2 - 1  # the wall's half (its edge is the image's centre column)
+    right = np.arange(W) >= W // 2
+    assert np.abs(added[:, left]).max() == 0, "hidden behind the wall"
+    lit = added[:, right].max(-1) > 0
+    assert lit.sum() == 4 * 4 * 4  # the four particles right of the wall, 4 × 4 pixels each
+    assert np.abs(added[:, right][lit] - [0.2, 0.4, 0.6]).max() < 1e-3
+    assert wall == 0
+
+
+def test_sprite_texture_covers_the_square_top_left_first(gpu):
+    """A 2 × 2 sprite (sRGB) over a 16-pixel particle: its quadrants, texel (0, 0) at the top-left
+    (gl_PointCoord), each colour × the texel's decoded colour × its alpha."""
+    texels = np.array([[[255, 0, 0, 255], [0, 255, 0, 255]], [[0, 0, 255, 255], [255, 255, 255, 128]]], np.uint8)
+    tex = Texture(texels, mag_filter="nearest", min_filter="nearest", mipmaps=False)
+    s = dark_scene()
+    s.add_particles(positions=[[0.0, 0.0, -4.0]], color=(1.0, 1.0, 1.0), size=16.0, texture=tex)
+    img = particle_image(create_renderer("lightprepass", gpu), s)
+    y0, x0 = H // 2 - 8, W // 2 - 8
+    quads = {(0, 0): (1, 0, 0), (0, 1): (0, 1, 0), (1, 0): (0, 0, 1), (1, 1): (128 / 255,) * 3}
+    for (qy, qx), want in quads.items():
+        q = img[y0 + 8 * qy + 2: y0 + 8 * qy + 6, x0 + 8 * qx + 2: x0 + 8 * qx + 6]
+        assert np.abs(q - np.asarray(want)).max() < 2e-3, ((qy, qx), q.reshape(-1, 3)[0])
+
+
+@pytest.mark.parametrize("renderer,msaa", [("forward", 1), ("forward", 4), ("deferred", 1), ("lightprepass", 4)])
+def test_the_renderers_draw_the_same_particles(gpu, renderer, msaa):
+    """The particles add the same light in every renderer (their depth tests read each renderer's
+    depth — multisampled with MSAA — and agree away from the wall's edge)."""
+    def scene():
+        s = dark_scene()
+        s.ambient = np.array([0.5, 0.5, 0.5])
+        s.add(plane((2.0, 4.0)), Material(albedo=(0.5, 0.5, 0.5)), position=(-1.0, 0.0, -3.0),
+              rotation_deg=(90.0, 0.0, 0.0))
+        rng = np.random.default_rng(4)
+        s.add_particles(positions=np.c_[rng.uniform(-1.5, 1.5, (40, 2)), rng.uniform(-5, -2, 40)],
+                        color=rng.uniform(0, 1, (40, 3)), size=rng.uniform(2, 9, 40), alpha=0.7)
+        s.add_particles(positions=np.c_[rng.uniform(-1.5, 1.5, (20, 2)), rng.uniform(-5, -2, 20)],
+                        color=(0.3, 0.6, 0.9), size=6.0, alpha=0.5, blend="alpha", attenuation=(0.0, 0.0, 0.1))
+        return s
+
+    def contribution(r):
+        s = scene()
+        _, raw = r.run_frame(s, (W, H), ("particles.hdr", r.SOURCES["hdr"]))
+        return raw["particles.hdr"][..., :3].astype(np.float64), raw[r.SOURCES["hdr"]][..., :3].astype(np.float64)
+
+    ref_p, ref_h = contribution(create_renderer("lightprepass", gpu))
+    got_p, got_h = contribution(create_renderer(renderer, gpu, msaa=msaa))
+    away = np.ones((H, W), bool)
+    away[:, W // 2 - 2: W // 2 + 2] = False  # the wall's edge: MSAA and depth sample 0
+    added_ref, added = ref_p - ref_h, got_p - got_h
+    assert np.abs(added_ref).max() > 0.1
+    err = np.abs(added - added_ref)[away].max()
+    print(f"{renderer} msaa {msaa}: particle contribution differs by {err:.2e}")
+    assert err < 4e-3  # fp16 targets, blends over images that differ by ≤ 1/255
+
+
+def test_a_frame_without_particles_is_unchanged(gpu):
+    """No particles: the pass is off (no target, no draw) and the image is the same bit for bit as
+    with the pass switched off; an empty system counts as none."""
+    s = dark_scene()
+    s.ambient = np.array([0.5, 0.5, 0.5])
+    s.add(plane((2.0, 2.0)), Material(), position=(0.0, 0.0, -3.0), rotation_deg=(90.0, 0.0, 0.0))
+    s.add_particles(positions=np.zeros((0, 3)))
+    r = create_renderer("lightprepass", gpu)
+    a = r.render(s, (W, H), ("color",))
+    assert not r.frame.pass_named("particles").active and "particles.hdr" not in r.frame.targets
+    r.update("particles", enabled=False)
+    b = r.render(s, (W, H), ("color",))
+    assert np.array_equal(a["color"], b["color"])
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(positions=[[0, 0]]), r"positions must be an \(N, 3\) array, got shape \(1, 2\)"),
+    (dict(positions=[[0, 0, np.nan]]), "positions must be finite"),
+    (dict(positions=[[0, 0, 0]], size=-1.0), r"every size must be in \[0, 4096\]"),
+    (dict(positions=[[0, 0, 0]], color=[[1, 1, 1], [1, 1, 1]]), r"color must be \(3,\) or \(1, 3\)"),
+    (dict(positions=[[0, 0, 0]], alpha=2.0), r"every alpha must be in \[0, 1\]"),
+    (dict(positions=[[0, 0, 0]], attenuation=(0, 0, 0)), "attenuation must be three numbers"),
+    (dict(positions=[[0, 0, 0]], size_min=8.0, size_max=4.0), "size_min .8. must not exceed size_max .4."),
+    (dict(positions=[[0, 0, 0]], blend="screen"), "blend must be one of additive, alpha, got 'screen'"),
+])
+def test_bad_particles_name_the_field(kw, match):
+    with pytest.raises(ParameterError, match=match):
+        Particles(**kw)
+
+
+def test_arrays_edited_between_frames_are_checked_when_drawn(gpu):
+    """The arrays may be replaced between frames; a bad one is an error naming the system at the
+    next render, not a wgpu failure."""
+    s = dark_scene()
+    p = s.add_particles(positions=[[0.0, 0.0, -4.0]], name="sparks")
+    r = create_renderer("lightprepass", gpu)
+    r.render(s, (W, H))
+    p.positions = np.array([[0.0, 0.0, -4.0], [0.0, np.inf, -4.0]])
+    with pytest.raises(ParameterError, match="particles 'sparks': positions must be finite"):
+        r.render(s, (W, H))
+    p.positions = np.array([[0.0, 0.0, -4.0], [0.5, 0.0, -4.0]])
+    assert r.render(s, (W, H)).stats["particles"] == 2
