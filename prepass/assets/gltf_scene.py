@@ -14,9 +14,9 @@ a default light rig.
 Limits, stated rather than hidden: skinned primitives are posed once on the CPU
 in the default pose (GPU skinning and animation playback are later work);
 alphaMode MASK becomes ``Material(alpha_mode="mask")`` (cutoff and base colour
-alpha kept: cut-outs in every pass, shadows included), BLEND renders opaque
-with a warning (no sorted transparent pass yet); ``doubleSided`` materials
-draw both faces (``Material.double_sided``).
+alpha kept: cut-outs in every pass, shadows included), BLEND becomes
+``alpha_mode="blend"`` (drawn over the opaque frame, back to front, casting no
+shadow); ``doubleSided`` materials draw both faces (``Material.double_sided``).
 """
 
 from __future__ import annotations
@@ -63,8 +63,6 @@ def _ref(textures, ref, slot):
 
 
 def convert_material(m, textures) -> Material:
-    if m.alpha_mode == "BLEND":
-        log.warning("material %r: alphaMode BLEND renders opaque (prepass has no transparent pass)", m.name)
     emissive = np.clip(np.asarray(m.emissive_factor, np.float64) * m.emissive_strength, 0, None)
     return Material(
         albedo=tuple(np.clip(m.base_color_factor[:3], 0, 1)), model="pbr",
@@ -77,7 +75,7 @@ def convert_material(m, textures) -> Material:
         occlusion_texture=_ref(textures, m.occlusion_texture, "occlusion_texture"),
         emissive_texture=_ref(textures, m.emissive_texture, "emissive_texture"),
         name=m.name or "material", double_sided=bool(m.double_sided),
-        alpha_mode="mask" if m.alpha_mode == "MASK" else "opaque",
+        alpha_mode={"MASK": "mask", "BLEND": "blend"}.get(m.alpha_mode, "opaque"),
         alpha_cutoff=float(m.alpha_cutoff), opacity=float(np.clip(m.base_color_factor[3], 0, 1)),
     )
 

@@ -42,7 +42,8 @@ TARGETS: dict[str, tuple[str, str]] = {
     # shadows (prepass/passes/shadows): the maps themselves are persistent textures (ShadowResources), not
     # frame targets; this is the `cascades` debug view (frames built by passes/shadows/debug.py)
     "shadows.cascades": ("rgba8unorm", "output.color tinted by the selected cascade; a = cascade index + 1 (/255)"),
-    # particles (prepass/passes/particles.py): the first pass of the PostFX chain
+    # transparent objects and particles (prepass/passes/transparent.py, particles.py): the first of the PostFX chain
+    "transparent.hdr": ("rgba16float", "the renderer's HDR image with the blended materials' objects over it"),
     "particles.hdr": ("rgba16float", "the renderer's HDR image with the point-sprite particles blended over it"),
     # the PostFX chain (prepass/passes/postfx): every HDR target is exposed, sanitised (finite, ≤ 65504)
     "exposure.hdr": ("rgba16float", "auto-exposed HDR: the input × exposure(metered EV100) / pre-exposure"),

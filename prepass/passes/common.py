@@ -179,7 +179,7 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     pipeline has no texture group) and, given ``pipelines`` (indexed by :func:`pipeline_variant`,
     as :func:`material_pipelines` returns them), the variant the texture set needs."""
     runs = data.draw_list if runs is None else runs
-    if data.instance_count == 0 or not runs:
+    if not runs:
         return
     phases = data.draw_phases  # None: direct draws; else the occlusion culler's indirect records
     rp.set_vertex_buffer(0, data.vertex_buffer)

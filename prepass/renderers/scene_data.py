@@ -72,6 +72,17 @@ def cone_volume(segments: int = 24) -> np.ndarray:
     return _outward(tris, np.array([0.0, 0.0, 0.5])).astype(np.float32).reshape(-1, 3)
 
 
+def _runs(texsets: np.ndarray, meshes: np.ndarray, first: int) -> list:
+    """(texture set, mesh, first slot, count) of every run of consecutive equal (texture set, mesh)
+    in a draw order whose slots start at ``first``."""
+    if not len(texsets):
+        return []
+    change = np.flatnonzero((texsets[1:] != texsets[:-1]) | (meshes[1:] != meshes[:-1])) + 1
+    starts = np.r_[0, change]
+    counts = np.diff(np.r_[starts, len(texsets)])
+    return [(int(texsets[a]), int(meshes[a]), first + int(a), int(c)) for a, c in zip(starts, counts)]
+
+
 class SceneData:
     def __init__(self, gpu):
         import wgpu
@@ -98,6 +109,8 @@ class SceneData:
         self._white = None
         self.instance_count = 0
         self.draw_list = []
+        self.transparent_runs = []  # the blended objects' draws, back to front (passes/transparent.py)
+        self.blended = None  # per object: drawn by the transparent pass (None: no blended material)
         self.run_index = {}  # first slot of a run → its index in draw_list
         # instance index → slot for the mesh vertex stage (binding 7): the identity, or this frame's
         # occlusion phase lists once a geometry pass set draw_phases (passes/occlusion.py)
@@ -206,6 +219,14 @@ class SceneData:
             visible = np.zeros(0, np.int64)
         t2 = time.perf_counter()
         depth = view_depths(view, self.spatial.world_centres, soa=True) if scene.object_count else np.zeros(0)
+        # objects of blended materials leave the opaque passes for the transparent pass
+        blend_sets = np.array([m is not None and m.blended for m in scene.texture_sets], bool)
+        self.blended = blend_sets[scene.texset_ids] if blend_sets.any() else None  # per object, or None
+        blended_visible = np.zeros(0, np.int64)
+        if self.blended is not None:
+            vis = np.arange(scene.object_count) if visible is None else np.asarray(visible, np.int64)
+            keep = self.blended[vis]
+            visible, blended_visible = vis[~keep], vis[keep]
         # runs of equal (texture set, mesh) become one instanced draw each, front to back inside a run
         order, draws = self.queue.build(visible, scene.texset_ids, scene.mesh_ids, depth)
         self.order = order
@@ -213,18 +234,24 @@ class SceneData:
         self.draw_list = [tuple(int(x) for x in row) for row in draws]  # (texture set, mesh, first, count)
         self.run_index = {r[2]: i for i, r in enumerate(self.draw_list)}
         self.draw_phases = None
+        # the blended objects back to front (whatever their mesh), after the opaque slots: runs of
+        # consecutive equal (texture set, mesh) are instanced draws
+        t_order = blended_visible[np.argsort(-depth[blended_visible], kind="stable")] if len(blended_visible) \
+            else blended_visible
+        self.transparent_runs = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], len(order))
+        n = len(order) + len(t_order)
         # grown by doubling: rewritten O(log n) times (and written once for an empty scene, whose
         # full-screen draws still bind it)
-        if self.identity.buffer is None or len(order) > self.identity.nbytes // 4:
-            self.identity.write(np.arange(max(len(order), self.identity.nbytes // 2, 16), dtype=np.uint32))
+        if self.identity.buffer is None or n > self.identity.nbytes // 4:
+            self.identity.write(np.arange(max(n, self.identity.nbytes // 2, 16), dtype=np.uint32))
         self.texture_sets = scene.texture_sets
         t3 = time.perf_counter()
-        n = len(order)
         self.check_binding(n, INSTANCE_ROW_FLOATS * 4, "visible objects",
                             "draw fewer objects at once (a narrower camera, or the scene in parts)")
         if self._staging is None or len(self._staging) < n:
             self._staging = np.empty((max(n, 16) * 2, INSTANCE_ROW_FLOATS), np.float32)
-        self.instances.write(pack_instance_rows(world, scene.material_rows, order=order, out=self._staging))
+        both = np.concatenate([order, t_order]) if len(t_order) else order
+        self.instances.write(pack_instance_rows(world, scene.material_rows, order=both, out=self._staging))
         t4 = time.perf_counter()
         self.cpu_ms = {"transforms": (t1 - t0) * 1e3, "cull": (t2 - t1) * 1e3, "sort": (t3 - t2) * 1e3,
                        "pack+upload": (t4 - t3) * 1e3, "visible": n, "objects": scene.object_count}
@@ -425,9 +452,11 @@ class SceneData:
         kind = 0
         if material is not None and material.normal_texture is not None:
             kind = 1 + NORMAL_MAP_KINDS[material.normal_map_kind]
-        # extra.zw: the alpha test's opacity and cutoff (float bits; cutoff 0 passes every fragment)
-        alpha = np.array([material.opacity, material.alpha_cutoff] if material is not None and material.masked
-                         else [1.0, 0.0], np.float32).view(np.uint32)
+        # extra.zw: opacity and the alpha test's cutoff (float bits; cutoff 0 passes every fragment;
+        # a blended material's opacity is its coverage in the transparent pass)
+        opacity = material.opacity if material is not None and material.alpha_mode != "opaque" else 1.0
+        cutoff = material.alpha_cutoff if material is not None and material.masked else 0.0
+        alpha = np.array([opacity, cutoff], np.float32).view(np.uint32)
         u = np.array(uv_sets[:4] + [uv_sets[4], kind, *alpha], np.uint32)
         buf = self.gpu.device.create_buffer_with_data(data=u, usage=wgpu.BufferUsage.UNIFORM)
         bg = self.gpu.device.create_bind_group(layout=texture_set_layout(self.gpu),

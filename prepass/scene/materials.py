@@ -22,7 +22,9 @@ Coverage: ``alpha_mode="opaque"`` (the default) draws every fragment; ``"mask"``
 MASK, cut-outs such as foliage) discards the fragments whose alpha — ``opacity`` × the base colour
 texture's alpha — is below ``alpha_cutoff``, in every pass that draws the object (depth, G-buffer,
 material, forward, deferred, shadow maps, motion vectors), so holes show what is behind them, let
-light through and cast no shadow.
+light through and cast no shadow; ``"blend"`` (glTF BLEND: glass, windows) leaves the opaque passes
+and is drawn forward-lit over the finished opaque image, composited with that alpha, back to
+front (passes/transparent.py).
 
 Scenes keep a table of materials; objects index it. Per frame the renderer gathers rows
 of the packed table (``material_table``) for the visible instances — numpy fancy indexing.
@@ -42,7 +44,7 @@ MODELS = {"blinn": 0, "pbr": 1}
 WRAPS = ("repeat", "mirror-repeat", "clamp-to-edge")
 FILTERS = ("linear", "nearest")
 NORMAL_MAP_KINDS = {"tangent": 0, "derivative": 1}
-ALPHA_MODES = ("opaque", "mask")
+ALPHA_MODES = ("opaque", "mask", "blend")
 
 #: packed floats per material (see lib/instance.wgsl struct Instance, fields after the matrices)
 MATERIAL_FLOATS = 16
@@ -120,7 +122,8 @@ class Material:
     emissive_texture: TextureRef | None = None
     name: str = "material"
     double_sided: bool = False  # back faces drawn too, shaded with the flipped normal (glTF doubleSided)
-    alpha_mode: str = "opaque"  # "mask": fragments with opacity · base texture alpha < alpha_cutoff vanish
+    alpha_mode: str = "opaque"  # "mask": fragments with opacity · base alpha < alpha_cutoff vanish;
+    #                             "blend": composited over the opaque frame with that alpha
     alpha_cutoff: float = 0.5  # mask only, ≥ 0 (above 1 nothing passes)
     opacity: float = 1.0  # the base colour's alpha factor (glTF baseColorFactor[3]), in [0, 1]
 
@@ -175,15 +178,20 @@ class Material:
         return self.alpha_mode == "mask"
 
     @property
+    def blended(self) -> bool:
+        return self.alpha_mode == "blend"
+
+    @property
     def own_draw_state(self) -> bool:
         """Whether objects of this material need a texture set of their own (scene texture set ≠ 0):
         textures, both faces drawn (a pipeline without back-face culling), or an alpha test."""
-        return self.textured or self.double_sided or self.masked
+        return self.textured or self.double_sided or self.alpha_mode != "opaque"
 
     def texture_key(self) -> tuple:
         """Identity of the texture set (materials with equal keys share one GPU bind group and
         one draw state: textures, normal-map kind, double-sidedness, the alpha test)."""
-        alpha = (self.opacity, self.alpha_cutoff) if self.masked else None
+        alpha = (self.alpha_mode, self.opacity, self.alpha_cutoff if self.masked else None) \
+            if self.alpha_mode != "opaque" else None
         return tuple((id(r.texture), r.texcoord) if r is not None else None
                      for r in (getattr(self, s) for s in TEXTURE_SLOTS)) + (self.normal_map_kind, self.double_sided,
                                                                             alpha)

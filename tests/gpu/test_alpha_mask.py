@@ -226,7 +226,7 @@ def test_masked_holes_keep_the_velocity_of_what_is_behind(gpu):
 
 
 @pytest.mark.parametrize("kw,match", [
-    ({"alpha_mode": "blend"}, "alpha_mode must be one of opaque, mask, got 'blend'"),
+    ({"alpha_mode": "glass"}, "alpha_mode must be one of opaque, mask, blend, got 'glass'"),
     ({"alpha_cutoff": -0.1}, "alpha_cutoff must be a number ≥ 0"),
     ({"alpha_cutoff": "half"}, "alpha_cutoff must be a number ≥ 0"),
     ({"opacity": 1.5}, r"opacity must be a number in \[0, 1\], got 1.5"),

@@ -370,9 +370,9 @@ def _lpp_frame():
                   *output_chain("material.hdr")])
 
 
-#: the PostFX chain every renderer ends with (prepass.passes.postfx.CHAIN, led by the particles); the
-#: particles are off without particles, the effects without a physical camera: they add no targets
-CHAIN = ["particles", "exposure", "dof", "motion_blur", "bloom", "tonemap"]
+#: the PostFX chain every renderer ends with (prepass.passes.postfx.CHAIN, led by transparent objects and
+#: particles); those are off without them, the effects without a physical camera: they add no targets
+CHAIN = ["transparent", "particles", "exposure", "dof", "motion_blur", "bloom", "tonemap"]
 #: the shadow passes every renderer starts with (prepass.passes.shadows); their maps are persistent
 #: textures, not frame targets
 SHADOWS = ["csm", "shadow_atlas"]

@@ -796,7 +796,7 @@ def test_missing_file():
 
 def test_double_sided_materials_draw_both_faces(caplog):
     """glTF doubleSided becomes Material.double_sided (both faces drawn, no warning); alphaMode
-    BLEND still renders opaque, with a warning."""
+    BLEND becomes alpha_mode "blend" (the transparent pass), also without a warning."""
     from prepass.assets.gltf_scene import convert_material
 
     b = _triangle(material=0)
@@ -806,9 +806,9 @@ def test_double_sided_materials_draw_both_faces(caplog):
         two, one = (convert_material(m, []) for m in asset.materials)
     assert two.double_sided and not one.double_sided
     messages = [r.getMessage() for r in caplog.records]
-    assert not any("doubleSided" in m for m in messages) and any("alphaMode BLEND renders opaque" in m for m in messages)
+    assert not messages
     assert two.own_draw_state and not one.own_draw_state  # its own texture set: a pipeline without culling
-    assert two.alpha_mode == one.alpha_mode == "opaque"
+    assert (two.alpha_mode, one.alpha_mode) == ("blend", "opaque")
 
 
 def test_alpha_mask_materials_keep_their_cutoff_and_alpha(caplog):

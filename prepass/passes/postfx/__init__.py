@@ -4,6 +4,7 @@
 ``output_chain(source)`` returns the passes every renderer appends after its HDR target
 ``source``, in the order light meets a camera — after the scene's particles, which are light too:
 
+    transparent  blended materials, forward-lit, back to front (passes/transparent.py) (transparent.hdr)
     particles    point-sprite particles over the image (passes/particles.py)   (particles.hdr)
     exposure     auto-exposure: metering (compute reduction), adaptation, rescale   (exposure.hdr)
     dof          depth of field: CoC from the lens, near/far gather blur            (dof.hdr)
@@ -27,16 +28,18 @@ from .exposure import AutoExposureOptions, AutoExposurePass
 from .motion_blur import MotionBlurOptions, MotionBlurPass
 from .tonemap import OutputPass, ToneMapOptions, ToneMapPass
 
-#: the chain's pass names, in order (the particles first: passes/particles.py)
-CHAIN = ("particles", "exposure", "dof", "motion_blur", "bloom", "tonemap")
+#: the chain's pass names, in order (transparent objects and particles first)
+CHAIN = ("transparent", "particles", "exposure", "dof", "motion_blur", "bloom", "tonemap")
 
 
 def output_chain(source: str, depth: str | None = None) -> list:
     """The PostFX passes after HDR target ``source`` (``depth``: its depth target; default the one
     that goes with ``source`` in DEPTH_OF)."""
-    from ..particles import ParticlePass  # the scene's particles go over the image first (DESIGN §1)
+    from ..particles import ParticlePass  # transparent objects and particles go over the image first
+    from ..transparent import TransparentPass  # (DESIGN §1)
 
-    passes = [ParticlePass(), AutoExposurePass(), DepthOfFieldPass(), MotionBlurPass(), BloomPass(), ToneMapPass(source)]
+    passes = [TransparentPass(), ParticlePass(), AutoExposurePass(), DepthOfFieldPass(), MotionBlurPass(), BloomPass(),
+              ToneMapPass(source)]
     PostFXChain(source, depth or DEPTH_OF.get(source, "geometry.depth"), passes)
     return passes
 

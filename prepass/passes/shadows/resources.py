@@ -286,6 +286,8 @@ class TileRenderer:
             objs = data.spatial.query_frustum(t.planes) if n_obj else np.zeros(0, np.int64)
             if t.reach is not None and len(objs):
                 objs = np.intersect1d(objs, data.spatial.query_sphere(*t.reach), assume_unique=True)
+            if data.blended is not None and len(objs):  # blended (transparent) objects cast no shadow
+                objs = objs[~data.blended[objs]]
             lists.append(objs)
         self.last_casters = lists
         counts = np.array([len(x) for x in lists], np.int64)

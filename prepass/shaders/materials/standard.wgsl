@@ -12,7 +12,9 @@
 //               uniform — no fixed light count, no recompilation when the count changes); the
 //               first `shadowed` lights of each type (packed first) are scaled by their shadow
 //               (passes/shadow_lookup.wgsl, group 3), exactly as the light passes scale them;
-//   fs_gbuffer  classic deferred: writes the fat G-buffer (normal+power, albedo+ao, specular).
+//   fs_gbuffer  classic deferred: writes the fat G-buffer (normal+power, albedo+ao, specular);
+//   fs_transparent  blended materials over the opaque image (passes/transparent.py): fs_forward's
+//               radiance, premultiplied by opacity × base alpha, hidden behind the scene's depth.
 // Radiance is pre-exposed (× exposure); emissive is already relative to the exposure.
 //   fs_mask     the alpha test alone (MASKED variants of the depth-only passes): discards the
 //               fragments of cut-out texels so the depth buffer has the holes.
@@ -88,6 +90,7 @@ fn pick_uv(in: VsOut, uv_set: u32) -> vec2f {
 struct Surface {
     normal: vec3f,  // view space, unit, normal-mapped
     shading: ShadingInputs,
+    alpha: f32,     // coverage: opacity × the base colour texel's alpha (transparent pass)
 };
 
 fn surface(in: VsOut, front: bool) -> Surface {
@@ -109,6 +112,7 @@ fn surface(in: VsOut, front: bool) -> Surface {
     }
     var s: Surface;
     s.shading = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, base, mr, occ, emi);
+    s.alpha = bitcast<f32>(u_texset.extra.z) * base.a;
     var n = safe_normalize(in.view_normal, vec3f(0.0, 0.0, 1.0));
     var t = in.view_tangent.xyz;
     let kind = select(0u, u_texset.extra.y, TEXTURED);
@@ -194,7 +198,35 @@ fn forward_shadow_needed(inc: Incident, n: vec3f) -> bool {
 
 @fragment
 fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
-    let sf = surface(in, front);
+    return vec4f(forward_radiance(in, surface(in, front)), 1.0);
+}
+
+// Blended materials (passes/transparent.py): forward-lit, hidden where the opaque scene is nearer
+// (reverse-Z: larger; its depth read here, so a multisampled one serves too — sample 0), and
+// premultiplied by their coverage for the "over" blend.
+fn transparent(in: VsOut, front: bool, scene_depth: f32) -> vec4f {
+    let sf = surface(in, front);  // every texture sample before the discard
+    if (scene_depth > in.clip.z) {
+        discard;
+    }
+    return vec4f(forward_radiance(in, sf) * sf.alpha, sf.alpha);
+}
+
+@group(0) @binding(8) var t_scene_depth: texture_depth_2d;  // fs_transparent
+@group(0) @binding(9) var t_scene_depth_ms: texture_depth_multisampled_2d;  // fs_transparent_ms
+
+@fragment
+fn fs_transparent(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    return transparent(in, front, textureLoad(t_scene_depth, vec2i(in.clip.xy), 0));
+}
+
+@fragment
+fn fs_transparent_ms(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    return transparent(in, front, textureLoad(t_scene_depth_ms, vec2i(in.clip.xy), 0));
+}
+
+// Radiance of a surface fragment lit by every light (forward: fs_forward, fs_transparent).
+fn forward_radiance(in: VsOut, sf: Surface) -> vec3f {
     let s = sf.shading;
     let n = sf.normal;
     let p = shading_position(in);
@@ -235,7 +267,7 @@ fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
         let inc = incident_spot(spot_lights[i], p);
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }
-    return vec4f(c, 1.0);
+    return c;
 }
 
 struct GBuffer {

@@ -1,0 +1,110 @@
+"""Transparent objects (frame pass ``"transparent"``): the objects of blended materials
+(``Material(alpha_mode="blend")``, glTF alphaMode BLEND) over the renderer's finished opaque image,
+before the particles and the PostFX chain (DESIGN §1: "[Particles, transparents]").
+
+No renderer can put them in its opaque passes — a light buffer or a G-buffer holds one surface per
+pixel — so SceneData leaves them out of every opaque pass (depth, G-buffer, material, forward,
+deferred, shadow casters, occlusion, motion vectors) and lists them back to front by their centre's
+distance (``SceneData.transparent_runs``: runs of consecutive equal (texture set, mesh) are
+instanced draws). This pass blits the opaque image into ``transparent.hdr`` and draws them over it
+forward-lit — materials/standard.wgsl ``fs_transparent``: the forward renderer's lighting with
+every light and shadow, premultiplied by opacity × base colour alpha, composited "over" — hidden
+where the opaque scene is nearer (its depth read in the fragment shader: multisampled depth too,
+sample 0). They write no depth, so a blended object's own overlapping faces and interpenetrating
+blended objects are composited in draw order, not per pixel. On when the scene has objects of a
+blended material; off, it declares no target and records nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..frame.resources import Target
+from .common import (MATERIAL_SHADER, MESH_VERTEX_LAYOUT, PipelineVariants, bind_group_layout, draw_meshes,
+                     pipeline_layout, render_pipeline, texture_set_layout, variant_cull, variant_defines)
+from .particles import OVER
+from .postfx.base import HDR_FORMAT, PostFXPass, check_enabled, stage_entries
+
+
+@dataclass
+class TransparentOptions:
+    enabled: bool | None = None  # None: on when the scene has objects of a blended material
+
+    def validate(self):
+        check_enabled(self.enabled)
+
+
+class TransparentPass(PostFXPass):
+    name = "transparent"
+    shader = MATERIAL_SHADER
+    Options = TransparentOptions
+    output = "transparent.hdr"
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self._any = False
+
+    @property
+    def active(self) -> bool:
+        if self.options.enabled is not None:
+            return bool(self.options.enabled)
+        return self._any
+
+    def prepare(self, scene, data) -> bool:
+        sets = getattr(scene, "texture_sets", [None])
+        blended = np.array([m is not None and m.blended for m in sets], bool)
+        self._any = bool(blended.any() and blended[scene.texset_ids].any())
+        return super().prepare(scene, data)
+
+    def active_reads(self) -> dict:
+        return {self.source: HDR_FORMAT, self.depth: None}
+
+    def active_writes(self) -> tuple:
+        return (Target.of(self.output),)
+
+    def record(self, ctx, encoder) -> None:
+        import wgpu
+
+        from .forward import forward_lights_layout
+        from .shadows.resources import shadow_bind_group_layout
+
+        gpu, data = ctx.gpu, ctx.data
+        ms = ctx.targets[self.depth].samples > 1
+        vf = wgpu.ShaderStage.VERTEX | wgpu.ShaderStage.FRAGMENT
+        depth_binding = 9 if ms else 8
+        bgl = bind_group_layout(gpu, f"transparent-mesh{'-ms' if ms else ''}", [
+            {"binding": 0, "visibility": vf, "buffer": {"type": "uniform"}},
+            {"binding": 1, "visibility": vf, "buffer": {"type": "read-only-storage"}},
+            *stage_entries(["depth_ms" if ms else "depth"], [depth_binding]),
+            {"binding": 7, "visibility": wgpu.ShaderStage.VERTEX, "buffer": {"type": "read-only-storage"}}])
+        lights_bgl, shadow_bgl = forward_lights_layout(gpu), shadow_bind_group_layout(gpu)
+        layout = pipeline_layout(gpu, f"transparent{'-ms' if ms else ''}",
+                                 [bgl, texture_set_layout(gpu), lights_bgl, shadow_bgl])
+        fs = "fs_transparent_ms" if ms else "fs_transparent"
+        pipes = PipelineVariants(lambda v: render_pipeline(
+            gpu, f"transparent-{v}", MATERIAL_SHADER, layout, vertex_buffers=[MESH_VERTEX_LAYOUT],
+            targets=[(HDR_FORMAT, OVER)], cull=variant_cull(v), fs=fs, defines=variant_defines(v)))
+        blit_bgl = bind_group_layout(gpu, "particles-blit", stage_entries(["float"], [5]))
+        blit = render_pipeline(gpu, "particles-blit", "passes/particles.wgsl",
+                               pipeline_layout(gpu, "particles-blit", [blit_bgl]), targets=[(HDR_FORMAT, None)],
+                               cull="none", vs="vs_blit", fs="fs_blit")
+        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[
+            {"view": ctx.view(self.output), "load_op": "clear", "store_op": "store", "clear_value": (0, 0, 0, 0)}])
+        rp.set_pipeline(blit)
+        rp.set_bind_group(0, self.bind_group(ctx, blit_bgl, {5: ctx.view(self.source)}))
+        rp.draw(3, 1, 0, 0)
+        runs = data.transparent_runs
+        ctx.stats["transparent_draws"] = len(runs)
+        if runs:
+            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={depth_binding: ctx.view(self.depth)}))
+            rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
+            rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
+            phases, data.draw_phases = data.draw_phases, None  # direct draws: not the occlusion lists
+            try:
+                draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
+            finally:
+                data.draw_phases = phases
+        ctx.draw()
+        rp.end()

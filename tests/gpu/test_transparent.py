@@ -1,0 +1,128 @@
+"""Blended materials (``Material(alpha_mode="blend")``, glTF alphaMode BLEND; passes/transparent.py):
+out of every opaque pass, drawn forward-lit over the finished opaque image, back to front. The
+oracle is the "over" operator on renders of the same scene: with the pane, each pixel it covers is
+α · (the pane drawn opaque) + (1 − α) · (the scene without it)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.geometry import plane
+from prepass.renderers import create_renderer
+from prepass.scene import Camera, Material, Scene
+
+SIZE = (96, 72)
+FLOOR = Material(albedo=(0.6, 0.6, 0.6), specular=(0.0, 0.0, 0.0), power=1)
+
+
+def pane(mode: str, colour=(0.2, 0.5, 0.9), opacity=0.4) -> Material:
+    return Material(albedo=colour, specular=(0.0, 0.0, 0.0), power=1, alpha_mode=mode, opacity=opacity)
+
+
+def scene(panes=(), shadows=False) -> Scene:
+    """A floor seen from above at an angle, lit by a point light and a (shadowed) directional one;
+    ``panes``: (material, height, x offset) squares 1.6 m wide over it."""
+    s = Scene(ambient=(0.2, 0.2, 0.2), ev100=0.0)
+    s.camera = Camera(position=(0.0, 4.0, 2.0), target=(0.0, 0.0, 0.0), fov_deg=45)
+    s.add(plane((8, 8)), FLOOR)
+    for material, height, dx in panes:
+        s.add(plane((1.6, 1.6)), material, position=(dx, height, 0.0))
+    s.lights.add_points([(1.0, 2.0, 1.0)], (1.0, 0.9, 0.8), 8.0, 8.0)
+    s.lights.add_directional((0.3, -1.0, -0.2), (1, 1, 1), 2.0, shadows=shadows)
+    return s
+
+
+def exposed(renderer, s, target=None) -> np.ndarray:
+    """The image the PostFX chain starts from (pre-exposed HDR after transparent objects)."""
+    res = renderer.render(s, SIZE, ("exposed",))
+    return res["exposed"].astype(np.float64)
+
+
+@pytest.mark.parametrize("renderer,msaa", [("lightprepass", 1), ("lightprepass", 4), ("forward", 1), ("forward", 4),
+                                           ("deferred", 1)])
+def test_a_blended_pane_composites_over_the_scene(gpu, renderer, msaa):
+    """α · opaque pane + (1 − α) · the scene without it, on every pixel the pane covers (α = 0.4;
+    the opaque pane from the forward renderer: its lighting is the transparent pass's); elsewhere the
+    image is the scene's, unchanged."""
+    r = create_renderer(renderer, gpu, msaa=msaa)
+    without = exposed(r, scene())
+    with_pane = exposed(r, scene([(pane("blend"), 0.8, 0.0)]))
+    opaque = exposed(create_renderer("forward", gpu), scene([(pane("opaque"), 0.8, 0.0)]))
+    ref_without = exposed(create_renderer("forward", gpu), scene())
+    covered = np.abs(opaque - ref_without).max(-1) > 1e-3
+    edge = covered ^ _erode(covered)
+    inner = covered & ~edge
+    assert 0.1 < inner.mean() < 0.6
+    want = 0.4 * opaque + 0.6 * without
+    err = np.abs(with_pane - want)[inner].max() / want[inner].max()
+    print(f"{renderer} msaa {msaa}: over-composite error {err:.2e} (relative to the brightest)")
+    assert err < 4e-3  # fp16 targets; lightprepass's and deferred's opaque floor within 1/255 of forward's
+    outside = ~covered & ~_dilate(covered)
+    assert np.abs(with_pane - without)[outside].max() <= 1e-6 * without.max()
+
+
+def _erode(m):
+    out = m.copy()
+    out[1:] &= m[:-1]
+    out[:-1] &= m[1:]
+    out[:, 1:] &= m[:, :-1]
+    out[:, :-1] &= m[:, 1:]
+    return out
+
+
+def _dilate(m):
+    return ~_erode(~m)
+
+
+def test_panes_composite_back_to_front_whatever_their_order(gpu):
+    """Two overlapping panes at different heights (the near one partly over the far one): the image
+    is the same whichever is added first — the pass sorts them back to front — and their overlap is
+    α·near + (1 − α)·(α·far + (1 − α)·floor)."""
+    r = create_renderer("lightprepass", gpu)
+    near = (pane("blend", (0.9, 0.2, 0.1), 0.5), 1.2, 0.5)
+    far = (pane("blend", (0.1, 0.3, 0.9), 0.5), 0.6, -0.3)
+    a = exposed(r, scene([near, far]))
+    b = exposed(r, scene([far, near]))
+    assert np.array_equal(a, b)
+    f = create_renderer("forward", gpu)
+    floor = exposed(f, scene())
+    near_op = exposed(f, scene([((pane("opaque", (0.9, 0.2, 0.1))), 1.2, 0.5)]))
+    far_op = exposed(f, scene([((pane("opaque", (0.1, 0.3, 0.9))), 0.6, -0.3)]))
+    both = _erode(_erode((np.abs(near_op - floor).max(-1) > 1e-3) & (np.abs(far_op - floor).max(-1) > 1e-3)))
+    assert both.sum() > 30
+    want = 0.5 * near_op + 0.5 * (0.5 * far_op + 0.5 * floor)
+    assert np.abs(a - want)[both].max() < 4e-3 * want[both].max()
+
+
+def test_blended_objects_leave_the_opaque_passes(gpu):
+    """A blended pane writes no depth (the renderer's depth equals the scene's without it), casts no
+    shadow (the floor beside it, in the opaque pane's shadow, is as without the pane) and hides
+    behind opaque objects."""
+    r = create_renderer("lightprepass", gpu)
+    s_without, s_with = scene(shadows=True), scene([(pane("blend"), 0.8, 0.0)], shadows=True)
+    d0 = r.render(s_without, SIZE, ("depth",))["depth"]
+    d1 = r.render(s_with, SIZE, ("depth",))["depth"]
+    assert np.array_equal(d0, d1)
+    without, with_pane = exposed(r, s_without), exposed(r, s_with)
+    opaque = exposed(r, scene([(pane("opaque"), 0.8, 0.0)], shadows=True))
+    seen = np.abs(opaque - without).max(-1) > 1e-3  # the opaque pane and its shadow
+    pane_px = _dilate(np.abs(with_pane - without).max(-1) > 1e-6)  # where the blended pane shows
+    shadow_only = seen & ~pane_px
+    assert shadow_only.sum() > 50  # the opaque pane's shadow, off the pane
+    assert np.abs(with_pane - without)[shadow_only].max() == 0
+    # under an opaque lid above it, the pane is hidden: the image is the lid's
+    lid = (Material(albedo=(0.3, 0.3, 0.3)), 2.0, 0.0)
+    lid_only = exposed(r, scene([lid]))
+    lid_over_pane = exposed(r, scene([lid, (pane("blend"), 0.8, 0.0)]))
+    lid_px = np.abs(lid_only - without).max(-1) > 1e-3
+    assert np.abs(lid_over_pane - lid_only)[_erode(lid_px)].max() == 0
+
+
+def test_no_blended_objects_no_pass(gpu):
+    r = create_renderer("lightprepass", gpu)
+    s = scene([(pane("mask"), 0.8, 0.0)])
+    a = r.render(s, SIZE, ("color",))
+    assert not r.frame.pass_named("transparent").active and "transparent.hdr" not in r.frame.targets
+    r.update("transparent", enabled=False)
+    assert np.array_equal(a["color"], r.render(s, SIZE, ("color",))["color"])
