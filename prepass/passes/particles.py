@@ -1,8 +1,9 @@
 """Particles (frame pass ``"particles"``): the scene's point-sprite systems (scene/particles.py)
 over the renderer's HDR image, before the PostFX chain (DESIGN §1: "[Particles, transparents]").
 
-The pass is the first of the chain: on when the scene has particles (option ``enabled`` None), it
-writes ``particles.hdr`` — the HDR image blitted, then every system drawn over it, blended
+The pass leads the chain (after the transparent objects): on when the scene has particles (option
+``enabled`` None), it writes ``particles.hdr`` — the HDR image blitted (and sanitised: no NaN or
+inf goes further, as in every PostFX pass), then every system drawn over it, blended
 (additive: one + one; alpha: premultiplied "over") — and the chain's later passes read that; off,
 it costs nothing and the chain reads the renderer's image. Every frame the systems are validated
 and uploaded in one storage buffer (numpy, no per-particle Python); systems are drawn back to front
@@ -66,7 +67,10 @@ class ParticlePass(PostFXPass):
         return bool(self._systems)
 
     def prepare(self, scene, data) -> bool:
-        self._systems = [p for p in getattr(scene, "particles", ()) if p.count]
+        systems = getattr(scene, "particles", ())
+        for p in systems:  # before anything reads the arrays: they may have been replaced
+            p.validate()
+        self._systems = [p for p in systems if p.count]
         return super().prepare(scene, data)
 
     def active_reads(self) -> dict:
@@ -77,8 +81,8 @@ class ParticlePass(PostFXPass):
 
     def _order(self, view: np.ndarray) -> tuple[list, np.ndarray, list]:
         """(systems back to front, the rows of every particle in draw order, (first, count) per system)."""
-        for p in self._systems:
-            p.validate()
+        if not self._systems:
+            return [], np.zeros((0, 8), np.float32), []
         eye = -view[:3, :3].T @ view[:3, 3]  # the camera position (view = [R | t]: eye = −Rᵀt)
         centroid = [np.linalg.norm(np.asarray(p.positions, np.float64).mean(0) - eye) for p in self._systems]
         systems = [self._systems[i] for i in np.argsort(centroid, kind="stable")[::-1]]
@@ -99,9 +103,10 @@ class ParticlePass(PostFXPass):
         gpu, data = ctx.gpu, ctx.data
         systems, rows, spans = self._order(data.view_matrix)
         ctx.stats["particles"] = len(rows)
+        data.check_binding(len(rows), rows.itemsize * 8, "particles", "draw fewer particles per frame")
         if self._buffer is None or self._buffer.device is not gpu.device:
             self._buffer = DynamicBuffer(gpu.device, wgpu.BufferUsage.STORAGE, "particles")
-        self._buffer.write(rows)
+        self._buffer.write(rows if len(rows) else np.zeros((1, 8), np.float32))
         slots = np.zeros((max(len(systems), 1), SLOT // 4), np.float32)
         for i, p in enumerate(systems):
             slots[i, 0:3] = p.attenuation
@@ -132,7 +137,7 @@ class ParticlePass(PostFXPass):
         rp.draw(3, 1, 0, 0)
         bg = ctx.device.create_bind_group(layout=bgl, entries=[
             {"binding": 0, "resource": {"buffer": data.view_buffer, "offset": 0, "size": data.view_buffer.size}},
-            {"binding": 1, "resource": {"buffer": self._buffer.buffer, "offset": 0, "size": self._buffer.buffer.size}},
+            {"binding": 1, "resource": {"buffer": self._buffer.buffer, "offset": 0, "size": max(rows.nbytes, 32)}},
             {"binding": 2, "resource": {"buffer": ubuf, "offset": 0, "size": 32}},
             {"binding": depth_binding, "resource": ctx.view(self.depth)}])
         current = None

@@ -23,6 +23,9 @@ from ..frame.frame import Frame
 from ..gpu.device import get_gpu
 from .scene_data import SceneData
 
+#: what ``render`` returns: "color" (the final sRGB image), "hdr" (the renderer's own radiance — the
+#: opaque frame, before transparent objects, particles and the PostFX chain), "exposed" (what the tone
+#: curve reads: everything up to it, transparent objects and particles included), and buffers
 OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer", "exposed")
 MAX_SIZE = 16384
 

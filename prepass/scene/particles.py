@@ -1,7 +1,9 @@
 """Particles: point-sprite particle systems (DESIGN §6), drawn after the opaque frame.
 
 A :class:`Particles` system is N points, each drawn as a camera-facing square of whole screen
-pixels — an OpenGL point sprite — with OpenGL's point parameters (ARB_point_parameters, GL 1.4):
+pixels — an OpenGL point sprite, rasterised as GL rasterises a non-antialiased point (its size
+rounded to whole pixels, the square snapped to the pixel grid) — with OpenGL's point parameters
+(ARB_point_parameters, GL 1.4):
 
     derived = clamp(size · sqrt(1 / (a + b·d + c·d²)), size_min, size_max)
 
@@ -34,6 +36,8 @@ from ..errors import ParameterError
 from .materials import Texture
 
 BLEND_MODES = ("additive", "alpha")
+#: the largest colour: the HDR targets' largest finite value (fp16)
+HDR_MAX = 65504.0
 #: the largest point size in pixels (GL implementations allow at least 64; a square this large
 #: costs what its pixels cost)
 MAX_POINT_SIZE = 4096.0
@@ -69,7 +73,7 @@ def _number(value, name: str, lo: float, hi: float) -> float:
 @dataclass(eq=False)
 class Particles:
     positions: np.ndarray  # (N, 3) world space
-    color: object = (1.0, 1.0, 1.0)  # (3,) or (N, 3), ≥ 0: radiance relative to the exposure
+    color: object = (1.0, 1.0, 1.0)  # (3,) or (N, 3), in [0, 65504]: radiance relative to the exposure
     size: object = 4.0  # scalar or (N,), pixels (before attenuation), ≥ 0
     alpha: object = 1.0  # scalar or (N,), in [0, 1]
     attenuation: tuple = (1.0, 0.0, 0.0)  # (a, b, c): size · sqrt(1 / (a + b·d + c·d²))
@@ -87,21 +91,26 @@ class Particles:
         """Check every field (called when created and by the renderer every frame, as the arrays
         may have been replaced); raises ParameterError naming the system and the field."""
         who = f"particles {self.name!r}"
-        p = np.asarray(self.positions, dtype=np.float64)
+        try:
+            p = np.asarray(self.positions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{who}: positions must be an (N, 3) array of numbers") from None
         if p.ndim != 2 or p.shape[1] != 3:
             raise ParameterError(f"{who}: positions must be an (N, 3) array, got shape {p.shape}")
-        if not np.isfinite(p).all():
-            raise ParameterError(f"{who}: positions must be finite")
+        if not (np.isfinite(p).all() and (np.abs(p) <= np.finfo(np.float32).max).all()):  # float32 on the GPU
+            raise ParameterError(f"{who}: positions must be finite (as float32)")
         n = len(p)
-        for name, width, lo, hi in (("color", 3, 0.0, np.inf), ("size", 1, 0.0, MAX_POINT_SIZE), ("alpha", 1, 0.0, 1.0)):
-            v = np.asarray(getattr(self, name), dtype=np.float64)
+        for name, width, lo, hi in (("color", 3, 0.0, HDR_MAX), ("size", 1, 0.0, MAX_POINT_SIZE), ("alpha", 1, 0.0, 1.0)):
+            try:
+                v = np.asarray(getattr(self, name), dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ParameterError(f"{who}: {name} must be numbers, got {getattr(self, name)!r}") from None
             ok_shape = v.shape in (((width,), (n, width)) if width > 1 else ((), (n,)))
             if not ok_shape:
                 want = f"({width},) or ({n}, {width})" if width > 1 else f"a number or ({n},)"
                 raise ParameterError(f"{who}: {name} must be {want}, got shape {v.shape}")
             if not (np.isfinite(v).all() and (v >= lo).all() and (v <= hi).all()):
-                span = "≥ 0 and finite" if hi == np.inf else f"in [{lo:g}, {hi:g}]"
-                raise ParameterError(f"{who}: every {name} must be {span}")
+                raise ParameterError(f"{who}: every {name} must be in [{lo:g}, {hi:g}]")
         att = np.asarray(self.attenuation, dtype=np.float64)
         if att.shape != (3,) or not np.isfinite(att).all() or (att < 0).any() or not att.any():
             raise ParameterError(f"{who}: attenuation must be three numbers (a, b, c) ≥ 0, not all 0, "

@@ -17,10 +17,11 @@ from prepass.scene.particles import point_size
 W, H = 64, 48
 
 
-def dark_scene() -> Scene:
-    """A camera at the origin looking down −Z over a black background, nothing else."""
+def dark_scene(eye=(0.0, 0.0, 0.0)) -> Scene:
+    """A camera at ``eye`` looking down −Z over a black background, nothing else."""
     s = Scene(ambient=(0.0, 0.0, 0.0), background=(0.0, 0.0, 0.0), ev100=0.0)
-    s.camera = Camera(position=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), fov_deg=40.0)
+    e = np.asarray(eye, np.float64)
+    s.camera = Camera(position=tuple(e), target=tuple(e + (0.0, 0.0, -1.0)), fov_deg=40.0)
     return s
 
 
@@ -59,19 +60,36 @@ def test_a_point_covers_its_derived_size_in_whole_pixels(gpu, kw, side, fade):
     assert (drawn, f) == (side, fade)  # the numpy mirror says the same
 
 
+def test_squares_are_whole_pixels_wherever_they_project(gpu):
+    """Sizes that are not whole numbers are rounded, and the square snapped to the pixel grid (GL's
+    non-antialiased points): a 16-pixel point attenuated by (0, 0, ¼) is 16/(½·d) pixels at eye
+    distance d — the distance, not the depth: 7.43 → 7 at (1.6, 0, −4) (d = 4.31; the depth, 4, would
+    give 8) — and covers exactly 7 × 7 pixels at 24 sub-pixel positions."""
+    r = create_renderer("lightprepass", gpu)
+    for k in range(24):
+        dx, dy = (k % 6) * 0.0117, (k // 6) * 0.0131  # fractions of a pixel over the range
+        s = dark_scene()
+        s.add_particles(positions=[[1.6 + dx, dy, -4.0]], size=16.0, attenuation=(0.0, 0.0, 0.25))
+        w, h, _ = footprint(particle_image(r, s))
+        assert (w, h) == (7, 7), (k, w, h)
+    drawn, _ = point_size(16.0, np.hypot(1.6, 4.0), (0.0, 0.0, 0.25))
+    assert drawn == pytest.approx(7.43, abs=0.01)
+
+
 def test_alpha_particles_composite_back_to_front_in_any_order(gpu):
     """Two overlapping "alpha" particles, red nearer than green, alpha ½ each, over black: the
     overlap is red·½ + ½·(green·½) whichever order they are given in, in one system or two; alone,
     each is its colour · ½."""
     r = create_renderer("lightprepass", gpu)
     red, green = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
-    pos = np.array([[0.0, 0.0, -3.0], [0.3, 0.0, -4.0]])  # red nearer, green a little to the right
+    eye = np.array([2.0, 1.0, 6.0])  # away from the origin: the sort measures from the eye
+    pos = eye + np.array([[0.0, 0.0, -3.0], [0.3, 0.0, -4.0]])  # red nearer, green a little to the right
     images = []
     for order in ([0, 1], [1, 0]):
-        s = dark_scene()
+        s = dark_scene(eye)
         s.add_particles(positions=pos[order], color=np.stack([red, green])[order], size=20.0, alpha=0.5, blend="alpha")
         images.append(particle_image(r, s))
-        s = dark_scene()
+        s = dark_scene(eye)
         for i in order:
             s.add_particles(positions=pos[i:i + 1], color=[red, green][i], size=20.0, alpha=0.5, blend="alpha")
         images.append(particle_image(r, s))
@@ -110,14 +128,15 @@ def test_additive_particles_add_and_hide_behind_the_scene(gpu):
 
 def test_sprite_texture_covers_the_square_top_left_first(gpu):
     """A 2 × 2 sprite (sRGB) over a 16-pixel particle: its quadrants, texel (0, 0) at the top-left
-    (gl_PointCoord), each colour × the texel's decoded colour × its alpha."""
-    texels = np.array([[[255, 0, 0, 255], [0, 255, 0, 255]], [[0, 0, 255, 255], [255, 255, 255, 128]]], np.uint8)
+    (gl_PointCoord), each colour × the texel's decoded colour (sRGB 128 is 0.216) × its alpha."""
+    texels = np.array([[[255, 0, 0, 255], [0, 128, 0, 255]], [[0, 0, 255, 255], [255, 255, 255, 128]]], np.uint8)
     tex = Texture(texels, mag_filter="nearest", min_filter="nearest", mipmaps=False)
     s = dark_scene()
     s.add_particles(positions=[[0.0, 0.0, -4.0]], color=(1.0, 1.0, 1.0), size=16.0, texture=tex)
     img = particle_image(create_renderer("lightprepass", gpu), s)
     y0, x0 = H // 2 - 8, W // 2 - 8
-    quads = {(0, 0): (1, 0, 0), (0, 1): (0, 1, 0), (1, 0): (0, 0, 1), (1, 1): (128 / 255,) * 3}
+    grey = ((128 / 255 + 0.055) / 1.055) ** 2.4  # sRGB 128 decoded: 0.216
+    quads = {(0, 0): (1, 0, 0), (0, 1): (0, grey, 0), (1, 0): (0, 0, 1), (1, 1): (128 / 255,) * 3}
     for (qy, qx), want in quads.items():
         q = img[y0 + 8 * qy + 2: y0 + 8 * qy + 6, x0 + 8 * qx + 2: x0 + 8 * qx + 6]
         assert np.abs(q - np.asarray(want)).max() < 2e-3, ((qy, qx), q.reshape(-1, 3)[0])
@@ -170,9 +189,29 @@ def test_a_frame_without_particles_is_unchanged(gpu):
     assert np.array_equal(a["color"], b["color"])
 
 
+def test_the_pass_on_without_particles_and_too_many_particles(gpu):
+    """``enabled=True`` with no particles blits the image unchanged; more particles than one storage
+    binding holds is a ParameterError saying so, and the next, smaller frame renders."""
+    s = dark_scene()
+    s.background = np.array([0.1, 0.2, 0.3])
+    r = create_renderer("lightprepass", gpu)
+    plain = r.render(s, (W, H), ("color",))["color"]
+    r.update("particles", enabled=True)
+    assert np.array_equal(r.render(s, (W, H), ("color",))["color"], plain)
+    p = s.add_particles(positions=np.zeros((200, 3)) + (0.0, 0.0, -4.0))
+    r.data.binding_limit = 32 * 100  # 100 particles of 32 bytes
+    with pytest.raises(ParameterError, match=r"200 particles need a [\d,]+-byte storage buffer .* at most 64 particles"):
+        r.render(s, (W, H))
+    p.positions = p.positions[:50]
+    assert r.render(s, (W, H)).stats["particles"] == 50
+
+
 @pytest.mark.parametrize("kw,match", [
     (dict(positions=[[0, 0]]), r"positions must be an \(N, 3\) array, got shape \(1, 2\)"),
     (dict(positions=[[0, 0, np.nan]]), "positions must be finite"),
+    (dict(positions=[[0, 0, 1e39]]), r"positions must be finite \(as float32\)"),
+    (dict(positions=[[0, 0, 0]], color=(1e39, 0, 0)), r"every color must be in \[0, 65504\]"),
+    (dict(positions=[[0, 0, 0]], color="red"), "color must be numbers"),
     (dict(positions=[[0, 0, 0]], size=-1.0), r"every size must be in \[0, 4096\]"),
     (dict(positions=[[0, 0, 0]], color=[[1, 1, 1], [1, 1, 1]]), r"color must be \(3,\) or \(1, 3\)"),
     (dict(positions=[[0, 0, 0]], alpha=2.0), r"every alpha must be in \[0, 1\]"),

@@ -600,7 +600,10 @@ class _Inject:
         rp.end()
 
 
-def test_nan_and_inf_in_the_input_never_leave_the_first_pass(gpu):
+@pytest.mark.parametrize("over", [False, True], ids=["effects", "with transparent objects and particles"])
+def test_nan_and_inf_in_the_input_never_leave_the_first_pass(gpu, over):
+    """Whichever pass leads the chain — auto-exposure, or the transparent objects and particles
+    drawn over the image — no NaN or inf leaves it."""
     from prepass.frame import Frame
     from prepass.passes.postfx import output_chain
     from prepass.renderers.scene_data import SceneData
@@ -608,6 +611,10 @@ def test_nan_and_inf_in_the_input_never_leave_the_first_pass(gpu):
     cam = PhysicalCamera(position=(0, 1.5, 4), target=(0, 0.3, 0), model="full-frame 50mm f/1.8")
     cam.auto_exposure = True
     s = shapes_scene(cam)
+    if over:
+        s.add(box((0.5, 0.5, 0.5)), Material(albedo=(0.3, 0.6, 0.9), alpha_mode="blend", opacity=0.5),
+              position=(0.0, 0.5, 1.5))
+        s.add_particles(positions=[[0.0, 0.5, 2.0], [0.3, 0.8, 1.0]], color=(2.0, 1.0, 0.5), size=6.0)
     chain = output_chain("inject.hdr", depth="inject.depth")
     frame = Frame([_Inject(), *chain])
     data = SceneData(gpu)
@@ -619,7 +626,8 @@ def test_nan_and_inf_in_the_input_never_leave_the_first_pass(gpu):
         names = tuple(n for n, t in frame.targets.items() if t.format != "depth32float")
         ctx, raw = frame.run(gpu, (64, 48), data, readback=names)
         cam.position = cam.position + np.array([0.3, 0.0, 0.0])
-    assert {p.name for p in chain if p.active} == {"exposure", "dof", "motion_blur", "bloom", "tonemap"}
+    assert {p.name for p in chain if p.active} == ({"exposure", "dof", "motion_blur", "bloom", "tonemap"}
+                                                   | ({"transparent", "particles"} if over else set()))
     src = raw["inject.hdr"].astype(np.float32)
     assert np.isnan(src).any() and np.isposinf(src).any() and np.isneginf(src).any()
     bad = [n for n in names if n != "inject.hdr" and not np.isfinite(raw[n].astype(np.float32)).all()]

@@ -1,10 +1,13 @@
 // passes/particles.wgsl — point-sprite particles over the opaque frame (passes/particles.py).
 //
-//   vs_blit/fs_blit   the renderer's HDR image into the pass's target (what the particles blend over)
-//   vs_main           particle ii of the storage buffer as a camera-facing square of whole pixels:
-//                     the point's clip position, its corners offset by half the drawn size
-//                     (lib/particles.wgsl point_size) in pixels — a GL point sprite; the square
-//                     keeps the centre's depth
+//   vs_blit/fs_blit   the renderer's HDR image, sanitised (lib/postfx.wgsl hdr_sanitize: this is
+//                     the first pass of the PostFX chain), into the pass's target
+//   vs_main           particle ii of the storage buffer as a camera-facing square of whole pixels,
+//                     as OpenGL rasterises a non-antialiased point: the drawn size
+//                     (lib/particles.wgsl point_size) rounded to a whole number n ≥ 1 of pixels, the
+//                     square's left/top edge at ⌊centre − n/2 + ½⌋ in window pixels, so it covers
+//                     exactly n × n pixels wherever the point projects; it keeps the centre's depth
+//                     (points behind the eye are dropped whole, as GL clips points by their centre)
 //   fs_main           hidden where the scene's depth is nearer (reverse-Z: larger), else
 //                     colour · alpha · sprite texel, premultiplied (the pipelines blend additively
 //                     or "over"); fs_main_ms reads a multisampled depth (sample 0)
@@ -12,6 +15,7 @@
 #include "lib/view.wgsl"
 #include "lib/fullscreen.wgsl"
 #include "lib/particles.wgsl"
+#include "lib/postfx.wgsl"
 
 struct Particle {
     pos_size: vec4f,     // world position, size (pixels)
@@ -39,7 +43,7 @@ fn vs_blit(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
 
 @fragment
 fn fs_blit(@builtin(position) frag: vec4f) -> @location(0) vec4f {
-    return textureLoad(t_source, vec2i(frag.xy), 0);
+    return vec4f(hdr_sanitize(textureLoad(t_source, vec2i(frag.xy), 0).rgb), 1.0);
 }
 
 struct SpriteOut {
@@ -58,11 +62,17 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> 
                        u_system.sizes.y, u_system.sizes.z);
     let corner = corners[vi];
     var clip = u_view.proj * view_pos;
-    // half the side, s pixels, is s/width in NDC x (NDC spans 2 over width pixels), times w in clip space
-    clip.x += corner.x * s.x * u_view.viewport.z * clip.w;
-    clip.y += corner.y * s.x * u_view.viewport.w * clip.w;
     var out: SpriteOut;
-    out.clip = clip;
+    if (clip.w <= 0.0) {  // behind the eye: outside the clip volume
+        out.clip = vec4f(0.0, 0.0, -1.0, 1.0);
+        return out;
+    }
+    let size = u_view.viewport.xy;
+    let n = max(round(s.x), 1.0);
+    let centre = vec2f(clip.x / clip.w * 0.5 + 0.5, 0.5 - clip.y / clip.w * 0.5) * size;  // window pixels, y down
+    let lo = floor(centre - n * 0.5 + 0.5);
+    let px = lo + (vec2f(corner.x, -corner.y) * 0.5 + 0.5) * n;  // this corner, in window pixels
+    out.clip = vec4f(vec2f(px.x / size.x * 2.0 - 1.0, 1.0 - px.y / size.y * 2.0) * clip.w, clip.z, clip.w);
     out.uv = vec2f(corner.x * 0.5 + 0.5, 0.5 - corner.y * 0.5);
     out.color = vec4f(p.color_alpha.rgb, p.color_alpha.a * s.y);
     return out;
