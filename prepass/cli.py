@@ -87,13 +87,20 @@ def main():
 @click.option("--shutter", default=None, help="Shutter time in seconds, 1/25000–60 (e.g. 1/125 or 0.008).")
 @click.option("--iso", default=None, help="Sensor sensitivity, 10–204800.")
 @click.option("--focus", default=None, help="Focus distance in metres (default: the distance to the camera target).")
+@click.option("--animation", default=None,
+              help="glTF models: pose the model with this animation (its name or index) at --time.")
+@click.option("--time", "anim_time", default=None,
+              help="glTF models: seconds into --animation (default 0; wraps around its duration).")
 @adapter_option
-def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutter, iso, focus, adapter):
+def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutter, iso, focus, animation,
+           anim_time, adapter):
     """Render SCENE.toml or a glTF model (.gltf/.glb; framed with a default camera and lights when
     it has none) — default: the built-in supershape scene — to OUT.
 
     --camera-model, --aperture, --shutter, --iso and --focus override the scene's camera (and make it
-    a physical one: exposure from aperture, shutter and ISO; depth of field; motion blur)."""
+    a physical one: exposure from aperture, shutter and ISO; depth of field; motion blur).
+    --animation and --time pose a glTF model (its nodes and skinned meshes) at a time of one of its
+    animations."""
     from .api import render_to_file, with_camera
     from .assets.images import check_output_path
 
@@ -101,6 +108,13 @@ def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutt
     try:
         check_output_path(out)
         sf = load_scene(scene, size)
+        if animation is not None or anim_time is not None:
+            if sf.animations is None:
+                raise ParameterError("--animation and --time pose glTF models; the scene is not a .gltf/.glb file")
+            if animation is None:
+                raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
+                                     + (", ".join(repr(n) for n in sf.animations.names) or "it has none") + ")")
+            sf.animations.pose(animation, _camera_number(anim_time, "--time") if anim_time is not None else 0.0)
         with_camera(sf.scene, camera_model, sf.camera_models,
                     aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
                     iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))

@@ -11,8 +11,10 @@ returns the glTF cameras and KHR_lights_punctual lights in world space.
 camera and its lights, or — when it has none — a camera framing the bounds and
 a default light rig.
 
-Limits, stated rather than hidden: skinned primitives are posed once on the CPU
-in the default pose (GPU skinning and animation playback are later work);
+Skinned primitives are posed on the CPU (linear blend skinning of their
+positions, normals and tangents): in the rest pose here, at any time of an
+animation by the returned AnimationPlayer (assets/gltf_animation.py; GPU
+skinning is later work).
 alphaMode MASK becomes ``Material(alpha_mode="mask")`` (cutoff and base colour
 alpha kept: cut-outs in every pass, shadows included), BLEND becomes
 ``alpha_mode="blend"`` (drawn over the opaque frame, back to front, casting no
@@ -82,8 +84,11 @@ def convert_material(m, textures) -> Material:
 
 def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     """Add the asset's default scene to ``scene``. Returns {"objects": indices, "cameras":
-    [(GltfCamera, world matrix)], "lights": [(GltfLight, world matrix)]}."""
+    [(GltfCamera, world matrix)], "lights": [(GltfLight, world matrix)], "nodes": the SceneTree
+    node of each glTF node, "player": an AnimationPlayer (assets/gltf_animation.py) that poses
+    them — and the skinned primitives — at a time of one of the asset's animations}."""
     from .gltf import skinned_positions
+    from .gltf_animation import AnimationPlayer, skin_vertices
 
     base = np.eye(4) if matrix is None else np.asarray(matrix, np.float64)
     world = asset.world_matrices()
@@ -98,7 +103,7 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     materials = [convert_material(m, textures) for m in asset.materials]
     default = Material(albedo=(1.0, 1.0, 1.0), model="pbr", metallic=1.0, roughness=1.0)  # the glTF default
     drawn = _drawn_nodes(asset)
-    objects, cameras, lights = [], [], []
+    objects, cameras, lights, skinned = [], [], [], []
     for n in drawn:  # construction-time: one object per node primitive
         node = asset.nodes[n]
         if node.mesh >= 0:
@@ -109,10 +114,19 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
                 if posed is not None:  # skinned: vertices posed in world space, the node transform ignored
                     mesh = Mesh(posed[k], prim.mesh.normals, prim.mesh.uvs, prim.mesh.tangents, prim.mesh.indices,
                                 name=prim.mesh.name, uv1=prim.mesh.uv1)
-                    from ..geometry.tangents import compute_tangents, compute_vertex_normals
+                    if prim.joints is not None and prim.weights is not None and mesh.vertex_count:
+                        skin = asset.skins[node.skin]
+                        # the rest pose: joint world · inverse bind (the scene's base applies to the
+                        # posed root); normals and tangents by the same blend as the positions
+                        pos, nrm, tan = skin_vertices(prim, world[skin.joints] @ skin.inverse_bind_matrices)
+                        mesh.set_vertices(positions=pos, normals=nrm, tangents=tan)
+                        mesh.version = 0
+                        skinned.append((n, prim, mesh))
+                    else:
+                        from ..geometry.tangents import compute_tangents, compute_vertex_normals
 
-                    mesh.normals = compute_vertex_normals(mesh.positions, mesh.indices).astype(np.float32)
-                    mesh.tangents = compute_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.indices)
+                        mesh.normals = compute_vertex_normals(mesh.positions, mesh.indices).astype(np.float32)
+                        mesh.tangents = compute_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.indices)
                     if posed_root is None:
                         posed_root = scene.add_node(matrix=base)
                     attach = posed_root
@@ -122,8 +136,10 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
             cameras.append((asset.cameras[node.camera], base @ world[n]))
         if node.light >= 0:
             lights.append((asset.lights[node.light], base @ world[n]))
-    return {"objects": np.asarray(objects, np.int64), "cameras": cameras, "lights": lights,
-            "nodes": np.asarray(nodes, np.int64)}
+    nodes = np.asarray(nodes, np.int64)
+    player = AnimationPlayer(scene, asset, nodes, base, skinned)
+    return {"objects": np.asarray(objects, np.int64), "cameras": cameras, "lights": lights, "nodes": nodes,
+            "player": player}
 
 
 def _drawn_nodes(asset) -> list[int]:
@@ -229,4 +245,5 @@ def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None)
         scene.lights.add_directional(view_dir + np.array([-0.4, -0.8, 0.0]) * np.linalg.norm(view_dir),
                                      (1.0, 0.97, 0.92), 4.0)
         scene.lights.add_directional((0.6, -0.3, 0.5), (0.6, 0.7, 0.9), 1.0)
-    return SceneFile(scene=scene, size=tuple(size), renderer="lightprepass", path=str(Path(path)))
+    return SceneFile(scene=scene, size=tuple(size), renderer="lightprepass", path=str(Path(path)),
+                     animations=added["player"])

@@ -311,6 +311,7 @@ class SceneFile:
     renderer: str = "lightprepass"  # one of RENDERERS
     path: str | None = None  # the file it came from ("<string>" for parse_scene_text)
     camera_models: dict = field(default_factory=dict)  # the file's [camera_model."name"] models, by name
+    animations: object = None  # a glTF file's AnimationPlayer (assets/gltf_animation.py), else None
 
     @property
     def aspect(self) -> float:

@@ -5,7 +5,7 @@ before the particles and the PostFX chain (DESIGN §1: "[Particles, transparents
 No renderer can put them in its opaque passes — a light buffer or a G-buffer holds one surface per
 pixel — so SceneData leaves them out of every opaque pass (depth, G-buffer, material, forward,
 deferred, shadow casters, occlusion, motion vectors) and lists them back to front by their centre's
-distance (``SceneData.transparent_runs``: runs of consecutive equal (texture set, mesh) are
+depth along the view axis (``SceneData.transparent_runs``: runs of consecutive equal (texture set, mesh) are
 instanced draws). This pass blits the opaque image into ``transparent.hdr`` and draws them over it
 forward-lit — materials/standard.wgsl ``fs_transparent``: the forward renderer's lighting with
 every light and shadow, premultiplied by opacity × base colour alpha, composited "over" — hidden
@@ -98,11 +98,13 @@ class TransparentPass(PostFXPass):
         runs = data.transparent_runs
         ctx.stats["transparent_draws"] = len(runs)
         if runs:
-            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={depth_binding: ctx.view(self.depth)}))
-            rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
-            rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
-            phases, data.draw_phases = data.draw_phases, None  # direct draws: not the occlusion lists
+            # direct draws through the identity slot table: the occlusion culler's lists (which the
+            # remap binding takes while draw_phases is set) hold opaque slots only
+            phases, data.draw_phases = data.draw_phases, None
             try:
+                rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={depth_binding: ctx.view(self.depth)}))
+                rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
+                rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
                 draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
             finally:
                 data.draw_phases = phases

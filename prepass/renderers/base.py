@@ -161,7 +161,7 @@ class Renderer:
                 n = oct_decode_u16_np(a[..., :2])
                 arrays[o] = np.where(a[..., 3:4] > 0, n, 0.0).astype(np.float32)
         stats = dict(ctx.stats)
-        stats["instances"] = self.data.instance_count
+        stats["instances"] = self.data.instance_count + self.data.transparent_count  # opaque + blended drawn
         stats["lights"] = dict(self.data.light_counts)
         stats["scene_cpu_ms"] = dict(self.data.cpu_ms)  # transforms, cull, sort, pack+upload (+ counts)
         return RenderResult(size, exp, arrays, stats)

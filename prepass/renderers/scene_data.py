@@ -99,6 +99,7 @@ class SceneData:
         self.binding_limit = min(int(dev.limits["max-storage-buffer-binding-size"]), int(dev.limits["max-buffer-size"]))
         self.lights = {k: DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"lights-{k}") for k in LIGHT_KINDS}
         self._mesh_key = None
+        self._mesh_versions = []
         self.vertex_buffer = self.index_buffer = None
         self.mesh_ranges = np.zeros((0, 3), np.int64)
         self._volumes = {}
@@ -110,6 +111,7 @@ class SceneData:
         self.instance_count = 0
         self.draw_list = []
         self.transparent_runs = []  # the blended objects' draws, back to front (passes/transparent.py)
+        self.transparent_count = 0
         self.blended = None  # per object: drawn by the transparent pass (None: no blended material)
         self.run_index = {}  # first slot of a run → its index in draw_list
         # instance index → slot for the mesh vertex stage (binding 7): the identity, or this frame's
@@ -150,8 +152,17 @@ class SceneData:
         import wgpu
 
         key = tuple(id(m) for m in meshes)
+        versions = [m.version for m in meshes]
         if key == self._mesh_key:
+            # the same meshes: upload again only those whose vertices changed (Mesh.set_vertices)
+            for i, (m, v) in enumerate(zip(meshes, versions)):
+                if v != self._mesh_versions[i]:
+                    base_vertex = int(self.mesh_ranges[i, 2])
+                    self.gpu.device.queue.write_buffer(self.vertex_buffer, base_vertex * VERTEX_FLOATS * 4,
+                                                       m.interleaved())
+            self._mesh_versions = versions
             return
+        self._mesh_versions = versions
         verts = [m.interleaved() for m in meshes]
         idx = [m.indices for m in meshes]
         vcounts = np.array([len(v) for v in verts], np.int64)
@@ -163,7 +174,8 @@ class SceneData:
         for b in (self.vertex_buffer, self.index_buffer):
             if b is not None:
                 b.destroy()
-        self.vertex_buffer = static_buffer(self.gpu.device, vdata, wgpu.BufferUsage.VERTEX, "mesh-vertices")
+        self.vertex_buffer = static_buffer(self.gpu.device, vdata, wgpu.BufferUsage.VERTEX | wgpu.BufferUsage.COPY_DST,
+                                          "mesh-vertices")  # COPY_DST: re-posed meshes are written again
         self.index_buffer = static_buffer(self.gpu.device, idata, wgpu.BufferUsage.INDEX, "mesh-indices")
         self.mesh_ranges = np.stack([icounts, first_index, base_vertex], axis=1) if len(meshes) else self.mesh_ranges
         self._mesh_key = key
@@ -196,13 +208,14 @@ class SceneData:
         t0 = time.perf_counter()
         world = scene.world  # the tree recomputes what moved
         t1 = time.perf_counter()
-        key = (id(scene), scene.object_count, len(scene.meshes))
+        versions = tuple(m.version for m in scene.meshes)  # a re-posed mesh has new bounds
+        key = (id(scene), scene.object_count, len(scene.meshes), versions)
         if key != self._spatial_key:
             self.spatial = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids)
             self._spatial_key = key
         # what the shadow maps depend on besides transforms: the objects, their meshes, and the alpha
         # tests of masked materials (a changed cutoff, opacity or base texture must redraw cached maps)
-        shadow_key = (id(scene), scene.object_count, len(scene.meshes),
+        shadow_key = (id(scene), scene.object_count, len(scene.meshes), versions,
                       tuple((m.alpha_mode, m.alpha_cutoff, m.opacity, m.texture_key()[0])
                             for m in scene.texture_sets[1:] if m is not None))
         if shadow_key != self._shadow_key:
@@ -239,6 +252,7 @@ class SceneData:
         t_order = blended_visible[np.argsort(-depth[blended_visible], kind="stable")] if len(blended_visible) \
             else blended_visible
         self.transparent_runs = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], len(order))
+        self.transparent_count = len(t_order)
         n = len(order) + len(t_order)
         # grown by doubling: rewritten O(log n) times (and written once for an empty scene, whose
         # full-screen draws still bind it)
@@ -323,6 +337,8 @@ class SceneData:
         if prev is None or prev.shape != cur.shape:
             return None
         moved = np.flatnonzero((prev != cur).any(axis=(1, 2)))
+        if self.blended is not None and len(moved):  # blended objects cast no shadow: their motion changes none
+            moved = moved[~self.blended[moved]]
         if not len(moved):
             self._moved = (np.zeros((0, 3)), np.zeros(0))
             return self._moved

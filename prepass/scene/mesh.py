@@ -29,6 +29,8 @@ class Mesh:
     name: str = "mesh"
     uv1: np.ndarray | None = None  # (V, 2) float32 second UV set (glTF TEXCOORD_1); defaults to uvs
     _bounds: tuple | None = field(default=None, init=False, repr=False)
+    #: bumped by set_vertices: the renderer uploads the mesh again (and refreshes its bounds)
+    version: int = field(default=0, init=False)
 
     def __post_init__(self):
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float32).reshape(-1, 3)
@@ -56,6 +58,20 @@ class Mesh:
     @property
     def triangle_count(self) -> int:
         return len(self.indices) // 3
+
+    def set_vertices(self, positions=None, normals=None, tangents=None) -> None:
+        """Replace vertex attributes (same vertex count; e.g. a skinned mesh re-posed by
+        assets/gltf_animation.py) and bump ``version``; indices and UVs stay."""
+        n = self.vertex_count
+        for name, value, width in (("positions", positions, 3), ("normals", normals, 3), ("tangents", tangents, 4)):
+            if value is None:
+                continue
+            a = np.ascontiguousarray(value, dtype=np.float32)
+            if a.shape != (n, width):
+                raise PrepassError(f"mesh {self.name!r}: set_vertices {name} must be ({n}, {width}), got {a.shape}")
+            setattr(self, name, a)
+        self._bounds = None
+        self.version += 1
 
     def validate_finite(self) -> None:
         """Raise if any attribute holds NaN or inf (nothing non-finite may reach a buffer)."""

@@ -39,27 +39,47 @@ def exposed(renderer, s, target=None) -> np.ndarray:
     return res["exposed"].astype(np.float64)
 
 
-@pytest.mark.parametrize("renderer,msaa", [("lightprepass", 1), ("lightprepass", 4), ("forward", 1), ("forward", 4),
-                                           ("deferred", 1)])
-def test_a_blended_pane_composites_over_the_scene(gpu, renderer, msaa):
+@pytest.mark.parametrize("renderer,msaa,case", [
+    ("lightprepass", 1, "plain"), ("lightprepass", 4, "plain"), ("forward", 1, "plain"), ("forward", 4, "plain"),
+    ("deferred", 1, "plain"), ("lightprepass", 1, "occlusion culling"), ("deferred", 1, "occlusion culling"),
+    ("lightprepass", 1, "shadowed light"), ("deferred", 1, "shadowed light"), ("lightprepass", 1, "texture alpha")])
+def test_a_blended_pane_composites_over_the_scene(gpu, renderer, msaa, case):
     """α · opaque pane + (1 − α) · the scene without it, on every pixel the pane covers (α = 0.4;
     the opaque pane from the forward renderer: its lighting is the transparent pass's); elsewhere the
-    image is the scene's, unchanged."""
+    image is the scene's, unchanged. Also with occlusion culling on (the pass draws through the
+    identity slot table, not the culler's lists), with the directional light shadowed (the pane is
+    lit with its shadow lookup in every renderer), and with α from opacity 0.8 × a texture's alpha
+    of 128/255."""
     r = create_renderer(renderer, gpu, msaa=msaa)
-    without = exposed(r, scene())
-    with_pane = exposed(r, scene([(pane("blend"), 0.8, 0.0)]))
-    opaque = exposed(create_renderer("forward", gpu), scene([(pane("opaque"), 0.8, 0.0)]))
-    ref_without = exposed(create_renderer("forward", gpu), scene())
-    covered = np.abs(opaque - ref_without).max(-1) > 1e-3
-    edge = covered ^ _erode(covered)
-    inner = covered & ~edge
+    if case == "occlusion culling":
+        r.update("geometry" if renderer == "lightprepass" else "gbuffer", occlusion=True)
+    shadows = case == "shadowed light"
+    mat, alpha = pane("blend"), 0.4
+    if case == "texture alpha":
+        from prepass.scene.materials import Texture
+
+        img = np.full((2, 2, 4), 255, np.uint8)
+        img[..., 3] = 128
+        mat = Material(albedo=(0.2, 0.5, 0.9), specular=(0.0, 0.0, 0.0), power=1, alpha_mode="blend", opacity=0.8,
+                       base_color_texture=Texture(img, mipmaps=False))
+        alpha = 0.8 * 128 / 255
+    without = exposed(r, scene(shadows=shadows))
+    for _ in range(2):  # the second frame: the occlusion culler's lists from the first
+        with_pane = exposed(r, scene([(mat, 0.8, 0.0)], shadows=shadows))
+    f = create_renderer("forward", gpu)
+    opaque = exposed(f, scene([(pane("opaque"), 0.8, 0.0)], shadows=shadows))
+    ref_without = exposed(f, scene(shadows=shadows))
+    # the pane's pixels (from unshadowed renders: with shadows the opaque pane's shadow differs too)
+    covered = np.abs(exposed(f, scene([(pane("opaque"), 0.8, 0.0)])) - exposed(f, scene())).max(-1) > 1e-3
+    inner = _erode(_erode(covered)) if shadows else _erode(covered)  # shadowed: clear of the self-shadowed rim
     assert 0.1 < inner.mean() < 0.6
-    want = 0.4 * opaque + 0.6 * without
+    want = alpha * opaque + (1 - alpha) * without
     err = np.abs(with_pane - want)[inner].max() / want[inner].max()
-    print(f"{renderer} msaa {msaa}: over-composite error {err:.2e} (relative to the brightest)")
+    print(f"{renderer} msaa {msaa} {case}: over-composite error {err:.2e} (relative to the brightest)")
     assert err < 4e-3  # fp16 targets; lightprepass's and deferred's opaque floor within 1/255 of forward's
     outside = ~covered & ~_dilate(covered)
-    assert np.abs(with_pane - without)[outside].max() <= 1e-6 * without.max()
+    assert np.abs(with_pane - without)[outside].max() <= 1e-6 * without.max()  # no shadow of its own
+    del ref_without
 
 
 def _erode(m):
@@ -126,3 +146,20 @@ def test_no_blended_objects_no_pass(gpu):
     assert not r.frame.pass_named("transparent").active and "transparent.hdr" not in r.frame.targets
     r.update("transparent", enabled=False)
     assert np.array_equal(a["color"], r.render(s, SIZE, ("color",))["color"])
+
+
+def test_a_moving_blended_object_keeps_the_cached_shadow_maps(gpu):
+    """Blended objects cast no shadow, so moving one redraws no cached shadow map (an opaque one
+    moving there redraws the cascades and the spot tile it touches)."""
+    def run(mode):
+        s = scene([(pane(mode), 0.8, 0.0)], shadows=True)
+        s.lights.add_spots((0.0, 3.0, 0.0), (0.0, -1.0, 0.0), (1, 1, 1), 20.0, 6.0, 20.0, 35.0, shadows=True)
+        r = create_renderer("lightprepass", gpu)
+        r.render(s, SIZE)
+        r.render(s, SIZE)
+        s.move([1], translations=[(0.3, 0.8, 0.0)])
+        st = r.render(s, SIZE).stats["shadows"]
+        return st["cascade_updates"] + st["tile_updates"]
+
+    assert run("blend") == 0
+    assert run("opaque") > 0

@@ -1,0 +1,200 @@
+"""glTF animation playback: an asset's animations sampled at a time and applied to the scene nodes
+``add_gltf`` made, skinned primitives re-posed from the animated joints.
+
+``sample_channel(channel, t)`` evaluates one channel (glTF 2.0 §3.11 and Appendix C): ``STEP``
+holds the keyframe at or before t; ``LINEAR`` interpolates — rotations by spherical linear
+interpolation along the shorter arc, as the spec asks; ``CUBICSPLINE`` is the cubic Hermite spline
+of the keyframes' values and in/out tangents (scaled by the keyframe interval), rotations then
+normalised. Before the first keyframe a channel holds its first value, after the last its last.
+
+``AnimationPlayer.pose(animation, time)`` samples every channel of one animation, composes the
+animated nodes' local matrices (T·R·S, the parts no channel drives kept from the node), sets them
+on the SceneTree in one call, and re-poses every skinned primitive (linear blend skinning in
+numpy: joint world matrix × inverse bind matrix, blended by WEIGHTS_0; normals and tangents by
+the blend matrix's 3×3, normalised) into its Mesh, whose ``version`` tells the renderer to upload
+it again. ``time`` wraps around the animation's duration when ``loop`` (the default).
+
+Limits: morph-target ``weights`` channels are not played (the mesh keeps its base shape; the
+loader warns that morph targets are not applied); skinning is done on the CPU, once per pose, per
+skinned primitive — fine for a few characters, not for crowds (the design's matrix-palette GPU
+skinning is later work).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError
+
+
+def _slerp(a: np.ndarray, b: np.ndarray, u: float) -> np.ndarray:
+    """Spherical linear interpolation of unit quaternions a → b (xyzw) at u, along the shorter arc."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    d = float(a @ b)
+    if d < 0.0:
+        b, d = -b, -d
+    if d > 0.9995:  # nearly equal: normalised lerp (the slerp's limit)
+        q = a + u * (b - a)
+    else:
+        theta = np.arccos(min(d, 1.0))
+        q = (np.sin((1.0 - u) * theta) * a + np.sin(u * theta) * b) / np.sin(theta)
+    return q / np.linalg.norm(q)
+
+
+def sample_channel(channel, t: float) -> np.ndarray:
+    """The value of a GltfChannel at time ``t`` (float64: 3 for translation/scale, 4 for a rotation)."""
+    times = np.asarray(channel.times, np.float64)
+    values = np.asarray(channel.values, np.float64)
+    cubic = channel.interpolation == "CUBICSPLINE"
+    n = len(times)
+    if cubic:  # (in-tangent, value, out-tangent) per keyframe
+        values = values.reshape(n, 3, -1)
+    vals = values[:, 1] if cubic else values
+    if t <= times[0] or n == 1:
+        return vals[0].copy()
+    if t >= times[-1]:
+        return vals[-1].copy()
+    k = int(np.searchsorted(times, t, side="right")) - 1  # times[k] <= t < times[k + 1]
+    t0, t1 = times[k], times[k + 1]
+    u = (t - t0) / (t1 - t0)
+    rotation = channel.path == "rotation"
+    if channel.interpolation == "STEP":
+        return vals[k].copy()
+    if not cubic:
+        return _slerp(vals[k], vals[k + 1], u) if rotation else vals[k] + u * (vals[k + 1] - vals[k])
+    dt = t1 - t0
+    p0, m0 = values[k, 1], values[k, 2] * dt  # value and out-tangent of k
+    p1, m1 = values[k + 1, 1], values[k + 1, 0] * dt  # value and in-tangent of k + 1
+    u2, u3 = u * u, u * u * u
+    q = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * m1
+    return q / np.linalg.norm(q) if rotation else q
+
+
+def _quat_from_matrix(m: np.ndarray) -> np.ndarray:
+    """xyzw unit quaternion of a rotation matrix (3×3, orthonormal)."""
+    w = np.sqrt(max(0.0, 1.0 + m[0, 0] + m[1, 1] + m[2, 2])) / 2
+    x = np.copysign(np.sqrt(max(0.0, 1.0 + m[0, 0] - m[1, 1] - m[2, 2])) / 2, m[2, 1] - m[1, 2])
+    y = np.copysign(np.sqrt(max(0.0, 1.0 - m[0, 0] + m[1, 1] - m[2, 2])) / 2, m[0, 2] - m[2, 0])
+    z = np.copysign(np.sqrt(max(0.0, 1.0 - m[0, 0] - m[1, 1] + m[2, 2])) / 2, m[1, 0] - m[0, 1])
+    q = np.array([x, y, z, w])
+    return q / np.linalg.norm(q)
+
+
+def _trs(t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) T·R·S from (N, 3) translations, (N, 4) xyzw quaternions and (N, 3) scales."""
+    x, y, z, w = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    r = np.empty((len(q), 3, 3))
+    r[:, 0] = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1)
+    r[:, 1] = np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1)
+    r[:, 2] = np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)
+    m = np.zeros((len(q), 4, 4))
+    m[:, :3, :3] = r * s[:, None, :]
+    m[:, :3, 3] = t
+    m[:, 3, 3] = 1.0
+    return m
+
+
+class AnimationPlayer:
+    """Plays an asset's animations on the scene ``add_gltf`` built from it (``add_gltf(...)["player"]``)."""
+
+    def __init__(self, scene, asset, tree_nodes: np.ndarray, base: np.ndarray, skinned: list):
+        self.scene, self.asset = scene, asset
+        self.tree_nodes = np.asarray(tree_nodes, np.int64)
+        self.base = np.asarray(base, np.float64)
+        self.skinned = skinned  # [(gltf node, GltfPrimitive, Mesh)]
+        self.parents = asset.parents()
+        nodes = asset.nodes
+        self._t = np.zeros((len(nodes), 3))
+        self._r = np.tile([0.0, 0.0, 0.0, 1.0], (len(nodes), 1))
+        self._s = np.ones((len(nodes), 3))
+        for i, nd in enumerate(nodes):  # construction time: each node's rest TRS
+            m = np.asarray(nd.matrix, np.float64)
+            self._t[i] = nd.translation if nd.translation is not None else m[:3, 3]
+            scale = np.linalg.norm(m[:3, :3], axis=0)
+            self._s[i] = nd.scale if nd.scale is not None else scale
+            self._r[i] = nd.rotation if nd.rotation is not None else _quat_from_matrix(m[:3, :3] / np.where(scale > 0, scale, 1.0))
+        self.time = None
+        self.current = None
+
+    @property
+    def names(self) -> list[str]:
+        """The animations' names (unnamed ones as "animation N")."""
+        return [a.name or f"animation {i}" for i, a in enumerate(self.asset.animations)]
+
+    def index(self, animation) -> int:
+        """The index of ``animation`` (an index or a name); ParameterError listing them otherwise."""
+        names = self.names
+        if isinstance(animation, (int, np.integer)) and not isinstance(animation, bool) and 0 <= animation < len(names):
+            return int(animation)
+        if isinstance(animation, str) and animation in names:
+            return names.index(animation)
+        if isinstance(animation, str) and animation.isdigit() and int(animation) < len(names):
+            return int(animation)
+        have = ", ".join(repr(n) for n in names) if names else "none"
+        raise ParameterError(f"animation {animation!r} is not in the asset; its animations: {have}")
+
+    def duration(self, animation) -> float:
+        """Seconds from 0 to the animation's last keyframe."""
+        a = self.asset.animations[self.index(animation)]
+        return max((float(c.times[-1]) for c in a.channels if len(c.times)), default=0.0)
+
+    def pose(self, animation, time: float, loop: bool = True) -> None:
+        """Pose the scene at ``time`` seconds of ``animation`` (wrapped around its duration when
+        ``loop``): the animated nodes' locals, then every skinned primitive."""
+        k = self.index(animation)
+        try:
+            t = float(time)
+        except (TypeError, ValueError):
+            t = float("nan")
+        if not np.isfinite(t) or t < 0:
+            raise ParameterError(f"animation time must be a finite number of seconds ≥ 0, got {time!r}")
+        length = self.duration(k)
+        if loop and length > 0:
+            t = t % length
+        tr, rot, sc = self._t.copy(), self._r.copy(), self._s.copy()
+        driven = np.zeros(len(tr), bool)
+        for ch in self.asset.animations[k].channels:  # per channel (a few dozen), not per vertex
+            if ch.path not in ("translation", "rotation", "scale") or not len(ch.times):
+                continue  # morph-target weights: not played
+            v = sample_channel(ch, t)
+            {"translation": tr, "rotation": rot, "scale": sc}[ch.path][ch.node] = v
+            driven[ch.node] = True
+        local = np.array([np.asarray(nd.matrix, np.float64) for nd in self.asset.nodes]).reshape(-1, 4, 4)
+        local[driven] = _trs(tr[driven], rot[driven], sc[driven])
+        idx = np.flatnonzero(driven)
+        if len(idx):
+            m = local[idx].copy()
+            roots = self.parents[idx] < 0
+            m[roots] = self.base @ m[roots]
+            self.scene.tree.set_matrices(self.tree_nodes[idx], m)
+        self._skin(local)
+        self.current, self.time = k, t
+
+    def _skin(self, local: np.ndarray) -> None:
+        from .gltf import _world_matrices
+
+        if not self.skinned:
+            return
+        world = _world_matrices(self.parents, local)  # glTF world: the skinned meshes hang under the base
+        for node, prim, mesh in self.skinned:  # per skinned primitive
+            skin = self.asset.skins[self.asset.nodes[node].skin]
+            pos, nrm, tan = skin_vertices(prim, world[skin.joints] @ skin.inverse_bind_matrices)
+            mesh.set_vertices(positions=pos, normals=nrm, tangents=tan)
+
+
+def skin_vertices(prim, joint_matrices: np.ndarray):
+    """Linear blend skinning of a primitive: (positions, normals, tangents) float32 from its rest
+    attributes, JOINTS_0/WEIGHTS_0 and the (J, 4, 4) joint matrices (world · inverse bind)."""
+    mesh = prim.mesh
+    p = mesh.positions.astype(np.float64)
+    j = prim.joints.astype(np.int64)
+    w = prim.weights.astype(np.float64)
+    blend = np.einsum("vk,vkij->vij", w, joint_matrices[j])  # (V, 4, 4)
+    pos = np.einsum("vij,vj->vi", blend[:, :3, :3], p) + blend[:, :3, 3]
+    lin = blend[:, :3, :3]
+    n = np.einsum("vij,vj->vi", lin, mesh.normals.astype(np.float64))
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    tx = np.einsum("vij,vj->vi", lin, mesh.tangents[:, :3].astype(np.float64))
+    tx /= np.maximum(np.linalg.norm(tx, axis=1, keepdims=True), 1e-12)
+    tan = np.c_[tx, mesh.tangents[:, 3]]
+    return pos.astype(np.float32), n.astype(np.float32), tan.astype(np.float32)

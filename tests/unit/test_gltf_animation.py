@@ -1,0 +1,168 @@
+"""glTF animation playback (assets/gltf_animation.py): channel sampling against the spec's formulas,
+node posing through the SceneTree, skinned meshes re-posed from the tree's joint matrices, the
+renderer uploading re-posed meshes, and the CLI's --animation/--time."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from prepass.assets.gltf_animation import sample_channel
+from prepass.errors import ParameterError
+
+from .test_gltf import _load, _triangle
+
+
+def channel(path, interpolation, times, values):
+    return SimpleNamespace(node=0, path=path, interpolation=interpolation, times=np.asarray(times, np.float64),
+                           values=np.asarray(values, np.float64))
+
+
+def quat_y(deg):
+    h = np.radians(deg) / 2
+    return np.array([0.0, np.sin(h), 0.0, np.cos(h)])
+
+
+def test_step_and_linear_and_clamping():
+    ch = channel("translation", "LINEAR", [1.0, 3.0], [[0, 0, 0], [2, 4, -2]])
+    np.testing.assert_allclose(sample_channel(ch, 2.0), [1, 2, -1])
+    np.testing.assert_allclose(sample_channel(ch, 2.5), [1.5, 3, -1.5])
+    np.testing.assert_allclose(sample_channel(ch, 0.0), [0, 0, 0])  # before the first key: the first value
+    np.testing.assert_allclose(sample_channel(ch, 9.0), [2, 4, -2])  # after the last: the last
+    st = channel("scale", "STEP", [0.0, 1.0, 2.0], [[1, 1, 1], [2, 2, 2], [3, 3, 3]])
+    np.testing.assert_allclose(sample_channel(st, 0.99), [1, 1, 1])
+    np.testing.assert_allclose(sample_channel(st, 1.0), [2, 2, 2])
+    np.testing.assert_allclose(sample_channel(st, 1.7), [2, 2, 2])
+
+
+def test_linear_rotations_slerp_along_the_shorter_arc():
+    ch = channel("rotation", "LINEAR", [0.0, 1.0], [quat_y(0), quat_y(90)])
+    np.testing.assert_allclose(sample_channel(ch, 0.5), quat_y(45), atol=1e-12)
+    np.testing.assert_allclose(sample_channel(ch, 0.25), quat_y(22.5), atol=1e-12)
+    # the same end rotation given as −q: still the 90° path, not the 270° one
+    flipped = channel("rotation", "LINEAR", [0.0, 1.0], [quat_y(0), -quat_y(90)])
+    q = sample_channel(flipped, 0.5)
+    assert abs(abs(q @ quat_y(45)) - 1.0) < 1e-12
+
+
+def test_cubic_spline_is_the_hermite_curve():
+    """glTF Appendix C: p(u) = (2u³−3u²+1)p0 + (u³−2u²+u)·Δt·b0 + (−2u³+3u²)p1 + (u³−u²)·Δt·a1,
+    keyframes stored (in-tangent a, value p, out-tangent b)."""
+    t0, t1 = 1.0, 3.0
+    p0, b0 = np.array([0.0, 1.0, 2.0]), np.array([1.0, 0.0, -1.0])
+    a1, p1 = np.array([0.5, 0.5, 0.5]), np.array([4.0, 3.0, 2.0])
+    vals = [np.zeros(3), p0, b0, a1, p1, np.zeros(3)]
+    ch = channel("translation", "CUBICSPLINE", [t0, t1], vals)
+    for u in (0.0, 0.3, 0.5, 0.9):
+        dt = t1 - t0
+        want = ((2 * u**3 - 3 * u**2 + 1) * p0 + (u**3 - 2 * u**2 + u) * dt * b0 + (-2 * u**3 + 3 * u**2) * p1
+                + (u**3 - u**2) * dt * a1)
+        np.testing.assert_allclose(sample_channel(ch, t0 + u * dt), want, atol=1e-12)
+    rot = channel("rotation", "CUBICSPLINE", [0.0, 1.0], [np.zeros(4), quat_y(0), np.zeros(4), np.zeros(4),
+                                                          quat_y(60), np.zeros(4)])
+    q = sample_channel(rot, 0.5)
+    assert abs(np.linalg.norm(q) - 1.0) < 1e-12  # rotations come out unit length
+
+
+def _animated_asset():
+    """A triangle on node 1 under node 0; node 0 translates (0,0,0) → (2,0,0) over 2 s (LINEAR)."""
+    b = _triangle()
+    b.doc["nodes"] = [{"children": [1], "translation": [0, 0, 0]}, {"mesh": 0, "translation": [0, 1, 0]}]
+    b.doc["scenes"] = [{"nodes": [0]}]
+    t = b.accessor(np.array([[0.0], [2.0]], np.float32), 5126, "SCALAR", bounds=True)
+    v = b.accessor(np.array([[0, 0, 0], [2, 0, 0]], np.float32), 5126, "VEC3")
+    b.doc["animations"] = [{"name": "slide", "samplers": [{"input": t, "output": v, "interpolation": "LINEAR"}],
+                            "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]}]
+    return _load(b.finish())
+
+
+def test_the_player_poses_nodes_and_their_subtrees():
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    base = np.eye(4)
+    base[:3, 3] = (0.0, 0.0, -5.0)
+    scene = Scene()
+    added = add_gltf(scene, _animated_asset(), matrix=base)
+    player = added["player"]
+    assert player.names == ["slide"] and player.duration("slide") == 2.0
+    obj = int(added["objects"][0])
+    player.pose("slide", 0.5)
+    np.testing.assert_allclose(scene.world[obj][:3, 3], [0.5, 1.0, -5.0], atol=1e-12)  # base · T(t) · child
+    player.pose(0, 2.5)  # wraps: 0.5 s
+    np.testing.assert_allclose(scene.world[obj][:3, 3], [0.5, 1.0, -5.0], atol=1e-12)
+    player.pose("slide", 2.5, loop=False)  # held at the end
+    np.testing.assert_allclose(scene.world[obj][:3, 3], [2.0, 1.0, -5.0], atol=1e-12)
+    with pytest.raises(ParameterError, match="animation 'jump' is not in the asset; its animations: 'slide'"):
+        player.pose("jump", 0.0)
+    for bad in (-1.0, float("nan"), "soon"):
+        with pytest.raises(ParameterError, match="animation time must be a finite number of seconds"):
+            player.pose("slide", bad)
+
+
+def test_skinned_meshes_follow_the_joints_of_the_tree(shared_assets):
+    """Fox's Walk at 0.3 s: every vertex of the skinned mesh equals linear blend skinning with the
+    joints' world matrices as the SceneTree computed them (the scene's own hierarchy, not the
+    player's), and differs from the rest pose."""
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    asset = load_gltf(shared_assets / "gltf" / "Fox.gltf", max_texture_size=64)
+    scene = Scene()
+    added = add_gltf(scene, asset)
+    (node, prim, mesh), = added["player"].skinned
+    rest = mesh.positions.copy()
+    version = mesh.version
+    added["player"].pose("Walk", 0.3)
+    assert mesh.version == version + 1
+    skin = asset.skins[asset.nodes[node].skin]
+    joints_world = scene.tree.world[added["nodes"][skin.joints]]
+    mats = joints_world @ skin.inverse_bind_matrices
+    blend = np.einsum("vk,vkij->vij", prim.weights.astype(np.float64), mats[prim.joints.astype(np.int64)])
+    want = np.einsum("vij,vj->vi", blend, np.c_[prim.mesh.positions, np.ones(len(rest))])[:, :3]
+    err = np.abs(mesh.positions - want).max() / np.abs(want).max()
+    assert err < 1e-6, err
+    assert np.abs(mesh.positions - rest).max() > 1.0  # the legs moved (the fox is ~100 units tall)
+    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-5)
+
+
+def test_a_reposed_mesh_is_uploaded_again(gpu, shared_assets):
+    """The same renderer after a pose draws what a fresh renderer draws (the changed vertices
+    re-uploaded, bounds and shadows refreshed), and not the rest pose."""
+    from prepass.assets.gltf_scene import scene_from_gltf
+    from prepass.renderers import create_renderer
+
+    sf = scene_from_gltf(shared_assets / "gltf" / "Fox.gltf", (96, 64))
+    r = create_renderer("lightprepass", gpu)
+    rest = r.render(sf.scene, (96, 64))["color"]
+    sf.animations.pose("Run", 0.4)
+    posed = r.render(sf.scene, (96, 64))["color"]
+    fresh = create_renderer("lightprepass", gpu).render(sf.scene, (96, 64))["color"]
+    assert np.array_equal(posed, fresh)
+    assert np.abs(posed.astype(int) - rest).max() > 50
+
+
+def test_cli_renders_an_animation_frame(shared_assets, tmp_path):
+    from click.testing import CliRunner
+
+    from prepass.cli import main
+
+    fox = str(shared_assets / "gltf" / "Fox.gltf")
+    run = CliRunner().invoke
+    rest, walk = tmp_path / "rest.png", tmp_path / "walk.png"
+    assert run(main, ["render", fox, "--size", "96x64", "-o", str(rest)]).exit_code == 0
+    res = run(main, ["render", fox, "--size", "96x64", "--animation", "Walk", "--time", "0.3", "-o", str(walk)])
+    assert res.exit_code == 0, res.output
+    from PIL import Image
+
+    assert np.abs(np.asarray(Image.open(rest), int) - np.asarray(Image.open(walk))).max() > 50
+    bad = run(main, ["render", fox, "--animation", "Jump", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "'Survey', 'Walk', 'Run'" in bad.output
+    bad = run(main, ["render", fox, "--time", "1", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "--time needs --animation" in bad.output
+    bad = run(main, ["render", "--animation", "0", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "pose glTF models" in bad.output
+    assert not (tmp_path / "x.png").exists()
