@@ -90,7 +90,7 @@ def main():
 @click.option("--animation", default=None,
               help="glTF models: pose the model with this animation (its name or index) at --time.")
 @click.option("--time", "anim_time", default=None,
-              help="glTF models: seconds into --animation (default 0; wraps around its duration).")
+              help="glTF models: seconds into --animation, e.g. 0.5 or 1/24 (default 0; wraps around its duration).")
 @adapter_option
 def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutter, iso, focus, animation,
            anim_time, adapter):
@@ -114,7 +114,7 @@ def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutt
             if animation is None:
                 raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
                                      + (", ".join(repr(n) for n in sf.animations.names) or "it has none") + ")")
-            sf.animations.pose(animation, _camera_number(anim_time, "--time") if anim_time is not None else 0.0)
+            sf.animations.pose(animation, anim_time if anim_time is not None else 0.0)
         with_camera(sf.scene, camera_model, sf.camera_models,
                     aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
                     iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))

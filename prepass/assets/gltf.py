@@ -1417,7 +1417,13 @@ class _Loader:
                 continue
             vals = self.store.floats(sd["output"])
             if c["path"] == "rotation":
-                q, bad = normalize_rows4(vals)
+                if sd["interp"] == "CUBICSPLINE":  # (in-tangent, value, out-tangent): only values are unit
+                    keys = np.asarray(vals, np.float64).reshape(-1, 3, 4).copy()
+                    q, bad = normalize_rows4(keys[:, 1])
+                    keys[:, 1] = q
+                    q = keys.reshape(-1, 4).astype(np.float32)
+                else:
+                    q, bad = normalize_rows4(vals)
                 if bad:
                     self.warn(f"{sd['path']}/output: {bad} rotation keyframes are not unit quaternions; normalised")
                 vals = q

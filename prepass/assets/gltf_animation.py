@@ -10,9 +10,11 @@ normalised. Before the first keyframe a channel holds its first value, after the
 ``AnimationPlayer.pose(animation, time)`` samples every channel of one animation, composes the
 animated nodes' local matrices (T·R·S, the parts no channel drives kept from the node), sets them
 on the SceneTree in one call, and re-poses every skinned primitive (linear blend skinning in
-numpy: joint world matrix × inverse bind matrix, blended by WEIGHTS_0; normals and tangents by
-the blend matrix's 3×3, normalised) into its Mesh, whose ``version`` tells the renderer to upload
-it again. ``time`` wraps around the animation's duration when ``loop`` (the default).
+numpy: joint world matrix × inverse bind matrix, blended by WEIGHTS_0; normals by the blend's
+cofactor matrix, tangents by its 3×3, normalised) into its Mesh, whose ``version`` tells the
+renderer to upload it again. Nodes an earlier pose (of another animation) moved return to rest.
+``time`` wraps around the animation's duration when ``loop`` (the default: time mod duration, so
+the end is the start again); ``loop=False`` holds the last keyframe.
 
 Limits: morph-target ``weights`` channels are not played (the mesh keeps its base shape; the
 loader warns that morph targets are not applied); skinning is done on the CPU, once per pose, per
@@ -94,6 +96,20 @@ def _trs(t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
     return m
 
 
+def _seconds(value) -> float:
+    """A time in seconds from a number or a string ("0.25", "1/24"); NaN when it is neither."""
+    if isinstance(value, str) and "/" in value:
+        num, _, den = value.partition("/")
+        try:
+            return float(num) / float(den)
+        except (ValueError, ZeroDivisionError):
+            return float("nan")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
 class AnimationPlayer:
     """Plays an asset's animations on the scene ``add_gltf`` built from it (``add_gltf(...)["player"]``)."""
 
@@ -115,6 +131,7 @@ class AnimationPlayer:
             self._r[i] = nd.rotation if nd.rotation is not None else _quat_from_matrix(m[:3, :3] / np.where(scale > 0, scale, 1.0))
         self.time = None
         self.current = None
+        self._posed = np.zeros(len(nodes), bool)  # nodes an earlier pose moved off their rest
 
     @property
     def names(self) -> list[str]:
@@ -128,7 +145,7 @@ class AnimationPlayer:
             return int(animation)
         if isinstance(animation, str) and animation in names:
             return names.index(animation)
-        if isinstance(animation, str) and animation.isdigit() and int(animation) < len(names):
+        if isinstance(animation, str) and animation.isascii() and animation.isdecimal() and int(animation) < len(names):
             return int(animation)
         have = ", ".join(repr(n) for n in names) if names else "none"
         raise ParameterError(f"animation {animation!r} is not in the asset; its animations: {have}")
@@ -142,10 +159,7 @@ class AnimationPlayer:
         """Pose the scene at ``time`` seconds of ``animation`` (wrapped around its duration when
         ``loop``): the animated nodes' locals, then every skinned primitive."""
         k = self.index(animation)
-        try:
-            t = float(time)
-        except (TypeError, ValueError):
-            t = float("nan")
+        t = _seconds(time)
         if not np.isfinite(t) or t < 0:
             raise ParameterError(f"animation time must be a finite number of seconds ≥ 0, got {time!r}")
         length = self.duration(k)
@@ -161,7 +175,9 @@ class AnimationPlayer:
             driven[ch.node] = True
         local = np.array([np.asarray(nd.matrix, np.float64) for nd in self.asset.nodes]).reshape(-1, 4, 4)
         local[driven] = _trs(tr[driven], rot[driven], sc[driven])
-        idx = np.flatnonzero(driven)
+        # nodes another animation posed go back to rest: the tree and the skins see one pose
+        idx = np.flatnonzero(driven | self._posed)
+        self._posed = driven
         if len(idx):
             m = local[idx].copy()
             roots = self.parents[idx] < 0
@@ -192,9 +208,15 @@ def skin_vertices(prim, joint_matrices: np.ndarray):
     blend = np.einsum("vk,vkij->vij", w, joint_matrices[j])  # (V, 4, 4)
     pos = np.einsum("vij,vj->vi", blend[:, :3, :3], p) + blend[:, :3, 3]
     lin = blend[:, :3, :3]
-    n = np.einsum("vij,vj->vi", lin, mesh.normals.astype(np.float64))
+    # normals by the cofactor matrix times sign(det) — the inverse transpose up to a positive
+    # scale: right under non-uniform scale and mirroring, finite for a singular blend (as
+    # lib/instance.wgsl normal_matrix); tangents lie in the surface: the matrix itself
+    a, b, c = lin[:, :, 0], lin[:, :, 1], lin[:, :, 2]
+    det = np.einsum("vi,vi->v", a, np.cross(b, c))
+    cof = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=1) * np.where(det < 0, -1.0, 1.0)[:, None, None]
+    n = np.einsum("vji,vj->vi", cof, mesh.normals.astype(np.float64))
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
     tx = np.einsum("vij,vj->vi", lin, mesh.tangents[:, :3].astype(np.float64))
     tx /= np.maximum(np.linalg.norm(tx, axis=1, keepdims=True), 1e-12)
-    tan = np.c_[tx, mesh.tangents[:, 3]]
+    tan = np.c_[tx, mesh.tangents[:, 3] * np.where(det < 0, -1.0, 1.0)]  # a mirror flips the bitangent
     return pos.astype(np.float32), n.astype(np.float32), tan.astype(np.float32)

@@ -166,3 +166,92 @@ def test_cli_renders_an_animation_frame(shared_assets, tmp_path):
     bad = run(main, ["render", "--animation", "0", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "pose glTF models" in bad.output
     assert not (tmp_path / "x.png").exists()
+
+
+def test_cubic_spline_rotation_tangents_survive_loading():
+    """The parser normalises a CUBICSPLINE rotation's keyframe values, not its tangents (zero
+    tangents stay zero): the loaded channel samples the file's spline."""
+    b = _triangle()
+    b.doc["nodes"] = [{"mesh": 0}]
+    b.doc["scenes"] = [{"nodes": [0]}]
+    t = b.accessor(np.array([[0.0], [1.0]], np.float32), 5126, "SCALAR", bounds=True)
+    keys = np.array([np.zeros(4), quat_y(0), np.zeros(4), np.zeros(4), quat_y(90), np.zeros(4)], np.float32)
+    v = b.accessor(keys, 5126, "VEC4")
+    b.doc["animations"] = [{"samplers": [{"input": t, "output": v, "interpolation": "CUBICSPLINE"}],
+                            "channels": [{"sampler": 0, "target": {"node": 0, "path": "rotation"}}]}]
+    asset = _load(b.finish())
+    ch = asset.animations[0].channels[0]
+    assert not asset.warnings
+    np.testing.assert_array_equal(np.asarray(ch.values).reshape(2, 3, 4)[:, [0, 2]], 0.0)
+    u = 0.75
+    raw = (2 * u**3 - 3 * u**2 + 1) * quat_y(0) + (-2 * u**3 + 3 * u**2) * quat_y(90)
+    np.testing.assert_allclose(sample_channel(ch, u), raw / np.linalg.norm(raw), atol=1e-6)
+
+
+def test_switching_animations_returns_other_nodes_to_rest():
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    b = _triangle()
+    b.doc["nodes"] = [{"mesh": 0}, {"mesh": 0, "translation": [5, 0, 0]}]
+    b.doc["scenes"] = [{"nodes": [0, 1]}]
+    t = b.accessor(np.array([[0.0], [1.0]], np.float32), 5126, "SCALAR", bounds=True)
+    v = b.accessor(np.array([[0, 0, 0], [0, 3, 0]], np.float32), 5126, "VEC3")
+    b.doc["animations"] = [
+        {"name": "A", "samplers": [{"input": t, "output": v}],
+         "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]},
+        {"name": "B", "samplers": [{"input": t, "output": v}],
+         "channels": [{"sampler": 0, "target": {"node": 1, "path": "translation"}}]}]
+    scene = Scene()
+    added = add_gltf(scene, _load(b.finish()))
+    a, bb = (int(o) for o in added["objects"])
+    added["player"].pose("A", 0.5)
+    np.testing.assert_allclose(scene.world[a][:3, 3], [0, 1.5, 0])
+    added["player"].pose("B", 0.5)
+    np.testing.assert_allclose(scene.world[a][:3, 3], [0, 0, 0])  # back at rest
+    np.testing.assert_allclose(scene.world[bb][:3, 3], [0, 1.5, 0])  # B drives node 1's translation
+
+
+def test_skinned_normals_use_the_inverse_transpose():
+    """Under a non-uniform joint scale a normal stays perpendicular to the skinned surface; a mirror
+    flips the tangent's handedness."""
+    from prepass.assets.gltf_animation import skin_vertices
+    from prepass.geometry.tangents import compute_vertex_normals
+    from prepass.scene.mesh import Mesh
+
+    p = np.array([[0, 0, 0], [1, 0, 0], [0, 0, -1], [1, 1, -1]], np.float32)
+    idx = np.array([0, 1, 3, 0, 3, 2], np.uint32)  # two triangles of a slanted quad
+    n = compute_vertex_normals(p, idx)
+    mesh = Mesh(p, n, np.zeros((4, 2)), np.tile([1.0, 0.0, 0.0, 1.0], (4, 1)), idx)
+    prim = SimpleNamespace(mesh=mesh, joints=np.zeros((4, 4), np.uint16), weights=np.tile([1.0, 0, 0, 0], (4, 1)))
+    for m in (np.diag([1.0, 4.0, 1.0, 1.0]), np.diag([-1.0, 1.0, 1.0, 1.0])):
+        pos, nrm, tan = skin_vertices(prim, m[None])
+        want = compute_vertex_normals(pos, idx)
+        if np.linalg.det(m[:3, :3]) < 0:
+            want = -want  # the mirrored triangles wind the other way: their true normal is reversed
+            assert (tan[:, 3] == -1.0).all()
+        np.testing.assert_allclose(nrm, want, atol=1e-6)
+
+
+def test_a_changed_mesh_refreshes_offsets_bounds_and_shadows(gpu):
+    """Mesh.set_vertices on the second of two meshes (its vertices start past the first's): the same
+    renderer draws what a fresh one does — the right bytes rewritten, the culling bounds refreshed
+    (the mesh moves from outside the view into it) and the cached shadow map redrawn."""
+    from prepass.geometry import box, plane
+    from prepass.renderers import create_renderer
+    from prepass.scene import Camera, Material, Scene
+
+    s = Scene(ambient=(0.1, 0.1, 0.1), ev100=0.0)
+    s.camera = Camera(position=(0, 5, 5), target=(0, 0, 0), fov_deg=40)
+    s.add(plane((6, 6)), Material())
+    cube = box((1.0, 1.0, 1.0))
+    cube.set_vertices(positions=cube.positions + (20.0, 0.5, 0.0))  # far outside the view
+    s.add(cube, Material(albedo=(0.8, 0.2, 0.2)))
+    s.lights.add_directional((0.4, -1.0, -0.3), (1, 1, 1), 3.0, shadows=True)
+    r = create_renderer("lightprepass", gpu)
+    before = r.render(s, (96, 64))["color"]
+    cube.set_vertices(positions=cube.positions - (20.0, 0.0, 0.0))  # into the middle of the view
+    after = r.render(s, (96, 64))["color"]
+    fresh = create_renderer("lightprepass", gpu).render(s, (96, 64))["color"]
+    assert np.array_equal(after, fresh)
+    assert np.abs(after.astype(int) - before).max() > 50
