@@ -69,16 +69,38 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
         else:
             write_exr(path, data, "Z" if view == "depth" else None)
     else:
-        if view == "color":
-            img = a
-        elif view == "normals":
-            img = normals_to_png(a)
-        elif view == "depth":
-            img = depth_to_png(a, near)
-        else:
-            img = hdr_to_png(a[..., :3] * result.exposure)
-        write_png(path, img)
+        write_png(path, _viewable(view, a, near, result.exposure))
     return result
+
+
+def _viewable(view: str, a: np.ndarray, near: float, exposure: float) -> np.ndarray:
+    """The 8-bit picture of a rendered buffer (what a PNG of ``view`` shows)."""
+    if view == "color":
+        return a
+    if view == "normals":
+        return normals_to_png(a)
+    if view == "depth":
+        return depth_to_png(a, near)
+    return hdr_to_png(a[..., :3] * exposure)
+
+
+def view_image(scene, size=(1280, 720), renderer: str = "lightprepass", view: str = "color",
+               adapter: str | None = None, msaa: int = 1) -> tuple[np.ndarray, object]:
+    """(8-bit image, RenderResult) of ``view`` — the picture ``render_to_file`` writes to a PNG:
+    the final colour, a buffer made viewable, or a shadow debug view (the atlas at its own size)."""
+    if view not in VIEWS:
+        raise ParameterError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+    if view in SHADOW_VIEWS:
+        from .passes.shadows.debug import render_debug_view
+        from .renderers import RenderResult
+
+        r = get_renderer(renderer, adapter, msaa)
+        out = render_debug_view(r, scene, size, view)
+        h, w = out["image"].shape[:2]
+        return out["image"], RenderResult((w, h), r.data.exposure, {view: out["data"]}, out["stats"])
+    wanted = {"color": "color", "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer"}[view]
+    result = render(scene, size, renderer, (wanted,), adapter, msaa)
+    return _viewable(view, result[wanted], scene.camera.near, result.exposure), result
 
 
 def _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa):

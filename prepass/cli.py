@@ -10,6 +10,7 @@ import sys
 import time
 
 import click
+import numpy as np
 
 from .errors import ParameterError, PrepassError, SceneFileError
 from .gpu.device import ADAPTER_CHOICES
@@ -129,6 +130,53 @@ def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutt
     gpu = get_renderer(renderer or sf.renderer, adapter, int(msaa)).gpu
     w, h = result.size
     click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
+
+
+@main.command()
+@click.argument("scene", required=False, type=click.Path(dir_okay=False))
+@click.option("--size", default=None, help="Window size WIDTHxHEIGHT; default: the scene's [render] size, else 1280x720.")
+@click.option("--renderer", type=click.Choice(["lightprepass", "forward", "deferred"]), default=None,
+              help="The renderer to start with (switchable in the window).")
+@click.option("--msaa", type=click.Choice(["1", "4"]), default="1", show_default=True)
+@click.option("--screenshot", default=None, type=click.Path(dir_okay=False),
+              help="No window: draw the viewer (picture and panel) offscreen and write it to this PNG.")
+@click.option("--no-ui", "no_ui", is_flag=True, help="Hide the panel.")
+@adapter_option
+def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
+    """Open SCENE.toml or a glTF model (default: the built-in scene) in the interactive viewer:
+    drag to orbit, right/shift-drag to pan, wheel to zoom, WASD QE to fly, Esc to quit; the panel
+    switches renderer, MSAA and debug views, sets the physical camera and plays glTF animations."""
+    from .assets.images import check_output_path, write_png
+
+    size = _parse_size(size)
+    try:
+        import imgui_bundle  # noqa: F401
+    except ImportError:
+        if not no_ui:
+            _fail(ParameterError("the viewer's panel needs imgui-bundle: pip install 'prepass[viewer]' "
+                                 "(or run with --no-ui)"))
+    try:
+        from .viewer import Viewer
+
+        if screenshot:
+            check_output_path(screenshot)
+        sf = load_scene(scene, size)
+        canvas = None
+        if screenshot:
+            from rendercanvas.offscreen import RenderCanvas
+
+            canvas = RenderCanvas(size=size or sf.size)
+        v = Viewer(sf, renderer=renderer or sf.renderer, size=size, adapter=adapter, msaa=int(msaa),
+                   canvas=canvas, ui=not no_ui)
+        if screenshot:
+            canvas.draw()  # the panel sizes itself in its first frame
+            canvas.request_draw()
+            write_png(screenshot, np.asarray(canvas.draw())[..., :3])
+            click.echo(f"wrote {screenshot} ({v.size[0]}x{v.size[1]}, viewer, {v.renderer_name})")
+            return
+        v.run()
+    except (PrepassError, OSError) as exc:
+        _fail(exc)
 
 
 def _camera_number(value, flag):

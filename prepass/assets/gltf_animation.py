@@ -186,6 +186,19 @@ class AnimationPlayer:
         self._skin(local)
         self.current, self.time = k, t
 
+    def rest(self) -> None:
+        """Back to the file's rest pose: the nodes a pose moved, and every skinned primitive."""
+        local = np.array([np.asarray(nd.matrix, np.float64) for nd in self.asset.nodes]).reshape(-1, 4, 4)
+        idx = np.flatnonzero(self._posed)
+        if len(idx):
+            m = local[idx].copy()
+            roots = self.parents[idx] < 0
+            m[roots] = self.base @ m[roots]
+            self.scene.tree.set_matrices(self.tree_nodes[idx], m)
+        self._posed[:] = False
+        self._skin(local)
+        self.current = self.time = None
+
     def _skin(self, local: np.ndarray) -> None:
         from .gltf import _world_matrices
 
