@@ -33,6 +33,22 @@ OVER = {
 KEEP_ALPHA_ADD = {"color": ADDITIVE["color"], "alpha": OVER["alpha"]}
 
 
+def begin_over(pass_, ctx, encoder):
+    """The render pass of a pass that draws over the chain's image (particles, transparent objects):
+    its target cleared, then the source image blitted into it, sanitised (passes/particles.wgsl
+    fs_blit). Returns the open render pass."""
+    gpu = ctx.gpu
+    bgl = bind_group_layout(gpu, "particles-blit", stage_entries(["float"], [5]))
+    blit = render_pipeline(gpu, "particles-blit", "passes/particles.wgsl", pipeline_layout(gpu, "particles-blit", [bgl]),
+                           targets=[(HDR_FORMAT, None)], cull="none", vs="vs_blit", fs="fs_blit")
+    rp = ctx.begin_render_pass(encoder, label=pass_.name, color_attachments=[
+        {"view": ctx.view(pass_.output), "load_op": "clear", "store_op": "store", "clear_value": (0, 0, 0, 0)}])
+    rp.set_pipeline(blit)
+    rp.set_bind_group(0, pass_.bind_group(ctx, bgl, {5: ctx.view(pass_.source)}))
+    rp.draw(3, 1, 0, 0)
+    return rp
+
+
 def _sampler(gpu, tex):
     """The sprite's sampler: the texture's own filters (clamped at the square's edges)."""
     if tex is None:
@@ -127,14 +143,7 @@ class ParticlePass(PostFXPass):
         pipes = {mode: render_pipeline(gpu, f"particles-{mode}", self.shader, layout, targets=[(HDR_FORMAT, blend)],
                                        cull="none", vs="vs_main", fs=fs)
                  for mode, blend in (("additive", KEEP_ALPHA_ADD), ("alpha", OVER))}
-        blit_bgl = bind_group_layout(gpu, "particles-blit", stage_entries(["float"], [5]))
-        blit = render_pipeline(gpu, "particles-blit", self.shader, pipeline_layout(gpu, "particles-blit", [blit_bgl]),
-                               targets=[(HDR_FORMAT, None)], cull="none", vs="vs_blit", fs="fs_blit")
-        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[
-            {"view": ctx.view(self.output), "load_op": "clear", "store_op": "store", "clear_value": (0, 0, 0, 0)}])
-        rp.set_pipeline(blit)
-        rp.set_bind_group(0, self.bind_group(ctx, blit_bgl, {5: ctx.view(self.source)}))
-        rp.draw(3, 1, 0, 0)
+        rp = begin_over(self, ctx, encoder)
         bg = ctx.device.create_bind_group(layout=bgl, entries=[
             {"binding": 0, "resource": {"buffer": data.view_buffer, "offset": 0, "size": data.view_buffer.size}},
             {"binding": 1, "resource": {"buffer": self._buffer.buffer, "offset": 0, "size": max(rows.nbytes, 32)}},

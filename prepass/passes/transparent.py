@@ -24,7 +24,7 @@ import numpy as np
 from ..frame.resources import Target
 from .common import (MATERIAL_SHADER, MESH_VERTEX_LAYOUT, PipelineVariants, bind_group_layout, draw_meshes,
                      pipeline_layout, render_pipeline, texture_set_layout, variant_cull, variant_defines)
-from .particles import OVER
+from .particles import OVER, begin_over
 from .postfx.base import HDR_FORMAT, PostFXPass, check_enabled, stage_entries
 
 
@@ -86,15 +86,7 @@ class TransparentPass(PostFXPass):
         pipes = PipelineVariants(lambda v: render_pipeline(
             gpu, f"transparent-{v}", MATERIAL_SHADER, layout, vertex_buffers=[MESH_VERTEX_LAYOUT],
             targets=[(HDR_FORMAT, OVER)], cull=variant_cull(v), fs=fs, defines=variant_defines(v)))
-        blit_bgl = bind_group_layout(gpu, "particles-blit", stage_entries(["float"], [5]))
-        blit = render_pipeline(gpu, "particles-blit", "passes/particles.wgsl",
-                               pipeline_layout(gpu, "particles-blit", [blit_bgl]), targets=[(HDR_FORMAT, None)],
-                               cull="none", vs="vs_blit", fs="fs_blit")
-        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[
-            {"view": ctx.view(self.output), "load_op": "clear", "store_op": "store", "clear_value": (0, 0, 0, 0)}])
-        rp.set_pipeline(blit)
-        rp.set_bind_group(0, self.bind_group(ctx, blit_bgl, {5: ctx.view(self.source)}))
-        rp.draw(3, 1, 0, 0)
+        rp = begin_over(self, ctx, encoder)
         runs = data.transparent_runs
         ctx.stats["transparent_draws"] = len(runs)
         if runs:
