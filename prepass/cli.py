@@ -160,6 +160,8 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
 
         if screenshot:
             check_output_path(screenshot)
+            if not str(screenshot).lower().endswith(".png"):
+                raise ParameterError(f"--screenshot writes a PNG: give a .png path, got {screenshot!r}")
         sf = load_scene(scene, size)
         canvas = None
         if screenshot:
@@ -171,7 +173,10 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
         if screenshot:
             canvas.draw()  # the panel sizes itself in its first frame
             canvas.request_draw()
-            write_png(screenshot, np.asarray(canvas.draw())[..., :3])
+            img = canvas.draw()
+            if v.error or img is None:
+                raise ParameterError(f"the viewer could not draw its picture: {v.error or 'the draw failed'}")
+            write_png(screenshot, np.asarray(img)[..., :3])
             click.echo(f"wrote {screenshot} ({v.size[0]}x{v.size[1]}, viewer, {v.renderer_name})")
             return
         v.run()

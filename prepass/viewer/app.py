@@ -44,6 +44,28 @@ fn fs_main(in: Out) -> @location(0) vec4f {
 """
 
 
+def _fit(img: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``img`` (RGB or RGBA uint8) as an RGBA picture of exactly ``size``: as it is when it has that
+    size, else scaled to fit inside it (aspect kept, box-filtered) on black."""
+    if img.ndim == 2:
+        img = np.repeat(img[..., None], 3, axis=2)
+    if img.shape[2] == 3:
+        img = np.concatenate([img, np.full(img.shape[:2] + (1,), 255, np.uint8)], axis=2)
+    w, h = size
+    if img.shape[:2] == (h, w):
+        return np.ascontiguousarray(img)
+    from PIL import Image
+
+    k = min(w / img.shape[1], h / img.shape[0])
+    fw, fh = max(1, round(img.shape[1] * k)), max(1, round(img.shape[0] * k))
+    small = np.asarray(Image.fromarray(img).resize((fw, fh), Image.BOX))
+    out = np.zeros((h, w, 4), np.uint8)
+    out[..., 3] = 255
+    y0, x0 = (h - fh) // 2, (w - fw) // 2
+    out[y0:y0 + fh, x0:x0 + fw] = small
+    return out
+
+
 def _window(size, title):
     """A desktop window (rendercanvas's auto backend: glfw, Qt, …), or a ParameterError that says
     what to do where there is no display."""
@@ -75,10 +97,14 @@ class Viewer:
         self.scene = scene_file.scene
         self.animations = getattr(scene_file, "animations", None)
         self.camera_models = {**CAMERA_MODELS, **(getattr(scene_file, "camera_models", None) or {})}
-        self.renderer_name, self.msaa, self.adapter = renderer, int(msaa), adapter
+        self.renderer_name, self.adapter = renderer, adapter
+        self.msaa = 1 if renderer == "deferred" else int(msaa)  # deferred has no MSAA
         self.view = "color"
         self.animation, self.time, self.playing = None, 0.0, False  # None: the file's rest pose
         self.stats: dict = {}
+        self.error = ""  # why the last picture could not be made (shown in the panel), or ""
+        self._picture = None  # the last picture, redrawn only when what it shows changed
+        self._key = None
         self.gpu = get_gpu(adapter or "auto")
         if canvas is None:
             canvas = _window(tuple(size or scene_file.size), title)
@@ -101,6 +127,10 @@ class Viewer:
             self.imgui.set_gui(lambda: panel.build(self))
         canvas.add_event_handler(self._on_event, "pointer_down", "pointer_move", "pointer_up", "wheel",
                                  "key_down", "key_up")
+        # before the panel's handlers (order −99), which stop the events over the panel: a drag ends
+        # wherever the button is released, and the panel learns where the pointer is (its hover state
+        # is made when a frame is drawn; without the engine's picture, a frame is cheap)
+        canvas.add_event_handler(self._before_panel, "pointer_up", "pointer_move", order=-100)
         canvas.request_draw(self._frame)
 
     # -- state ----------------------------------------------------------------------------------
@@ -109,43 +139,84 @@ class Viewer:
         w, h = self.canvas.get_physical_size()
         return max(int(w), 1), max(int(h), 1)
 
+    def views(self) -> list[str]:
+        """The views the current renderer and MSAA setting can show (a multisampled buffer cannot
+        be read back; forward has no G-buffer normals or light buffer, deferred no light buffer)."""
+        from ..api import VIEWS, get_renderer
+
+        r = get_renderer(self.renderer_name, self.adapter, self.msaa)
+        out = ["color"]
+        for v in ("normals", "depth", "lightbuffer"):
+            if v in r.SOURCES and r.frame.targets[r.SOURCES[v]].samples == 1:
+                out.append(v)
+        if "depth" in out:
+            out.append("cascades")
+        out.append("shadowatlas")
+        return [v for v in VIEWS if v in out]
+
     def set(self, **changes) -> None:
         """Change what the next frame shows: renderer, msaa, view, animation, time, playing, or camera
-        settings (camera_model, aperture, shutter, iso, focal_length_mm, focus_distance)."""
+        settings (camera_model, aperture, shutter, iso, focal_length_mm, focus_distance). Everything
+        is checked before anything changes (ParameterError naming the setting)."""
         from ..api import VIEWS, with_camera
         from ..renderers import RENDERERS
 
         cam = {k: changes.pop(k) for k in ("camera_model", "aperture", "shutter", "iso", "focal_length_mm",
                                            "focus_distance") if k in changes}
-        for key, value in changes.items():
-            if key == "renderer":
-                if value not in RENDERERS:
-                    raise ParameterError(f"renderer must be one of {', '.join(RENDERERS)}, got {value!r}")
-                self.renderer_name = value
-                if value == "deferred":
-                    self.msaa = 1
-            elif key == "msaa":
-                if value not in (1, 4):
-                    raise ParameterError(f"msaa must be 1 or 4, got {value!r}")
-                self.msaa = int(value)
-            elif key == "view":
-                if value not in VIEWS:
-                    raise ParameterError(f"view must be one of {', '.join(VIEWS)}, got {value!r}")
-                self.view = value
-            elif key == "animation":
-                if self.animations is None:
-                    raise ParameterError("the scene has no animations (only glTF models do)")
-                self.animation = None if value is None else self.animations.index(value)
-            elif key == "time":
-                self.time = float(value)
-            elif key == "playing":
-                self.playing = bool(value)
+        unknown = sorted(set(changes) - {"renderer", "msaa", "view", "animation", "time", "playing"})
+        if unknown:
+            raise ParameterError(f"viewer setting {unknown[0]!r} is unknown")
+        renderer = changes.get("renderer", self.renderer_name)
+        if renderer not in RENDERERS:
+            raise ParameterError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
+        msaa = changes.get("msaa", self.msaa)
+        if msaa not in (1, 4):
+            raise ParameterError(f"msaa must be 1 or 4, got {msaa!r}")
+        if renderer == "deferred":
+            msaa = 1  # deferred has no MSAA (docs/renderers.md)
+        view = changes.get("view", self.view)
+        if view not in VIEWS:
+            raise ParameterError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+        animation = self.animation
+        if "animation" in changes:
+            if self.animations is None:
+                raise ParameterError("the scene has no animations (only glTF models do)")
+            animation = None if changes["animation"] is None else self.animations.index(changes["animation"])
+        t = self.time
+        if "time" in changes:
+            from ..assets.gltf_animation import _seconds
+
+            t = _seconds(changes["time"])
+            if not np.isfinite(t) or t < 0:
+                raise ParameterError(f"animation time must be a finite number of seconds ≥ 0, got {changes['time']!r}")
+        before = (self.renderer_name, self.msaa)
+        self.renderer_name, self.msaa = renderer, int(msaa)
+        if view not in self.views():
+            if "view" not in changes:  # a renderer or MSAA change: back to the final colour
+                view = "color"
             else:
-                raise ParameterError(f"viewer setting {key!r} is unknown")
-        if cam:
+                self.renderer_name, self.msaa = before
+                raise ParameterError(f"the {renderer} renderer{' with MSAA 4' if msaa == 4 else ''} cannot show "
+                                     f"{view!r}; it shows {', '.join(self.views_for(renderer, msaa))}")
+        if cam:  # last: it may raise, and nothing else has changed the scene
             model = cam.pop("camera_model", None)
-            with_camera(self.scene, model, self.camera_models, **cam)
+            try:
+                with_camera(self.scene, model, self.camera_models, **cam)
+            except ParameterError:
+                self.renderer_name, self.msaa = before
+                raise
+        self.view, self.animation, self.time = view, animation, float(t)
+        if "playing" in changes:
+            self.playing = bool(changes["playing"])
         self.canvas.request_draw()
+
+    def views_for(self, renderer: str, msaa: int) -> list[str]:
+        before = (self.renderer_name, self.msaa)
+        self.renderer_name, self.msaa = renderer, msaa
+        try:
+            return self.views()
+        finally:
+            self.renderer_name, self.msaa = before
 
     # -- lifecycle ------------------------------------------------------------------------------
     def update(self, dt: float) -> None:
@@ -160,24 +231,45 @@ class Viewer:
                 self.animations.pose(self.animation, self.time)
         self.controls.apply(self.scene.camera)
 
+    def _state(self) -> tuple:
+        """What the picture depends on that the viewer changes (the camera, its settings, the
+        renderer, the view, the pose, the size)."""
+        cam = self.scene.camera
+        settings = tuple(repr(getattr(cam, k, None)) for k in ("fov_deg", "near", "physical", "aperture", "shutter",
+                                                              "iso", "focal_length_mm", "focus_distance", "model",
+                                                              "dof", "motion_blur"))
+        return (tuple(cam.position), tuple(cam.target), tuple(cam.up), settings, self.renderer_name, self.msaa,
+                self.view, self.animation, self.time, self.size)
+
+    def redraw_picture(self) -> None:
+        """Make the next frame render the scene again (after editing the scene from code)."""
+        self._key = None
+        self.canvas.request_draw()
+
     def picture(self) -> np.ndarray:
-        """The engine's picture of the current state at the canvas size (RGBA or RGB uint8)."""
+        """The engine's picture of the current state at the canvas size (RGBA uint8): rendered
+        again only when the state changed; a shadow atlas (another size) fitted inside, its aspect kept."""
         from ..api import view_image
 
+        key = self._state()
+        if key == self._key and self._picture is not None:
+            return self._picture
         t0 = time.perf_counter()
         img, result = view_image(self.scene, self.size, self.renderer_name, self.view, self.adapter, self.msaa)
         self.stats = {"frame_ms": (time.perf_counter() - t0) * 1e3, "gpu_ms": result.stats.get("gpu_ms")}
-        return img
+        self._picture, self._key = _fit(np.asarray(img), self.size), key
+        return self._picture
 
     def render(self) -> None:
         """One frame into the canvas: the engine's picture, then the panel."""
         import wgpu
 
-        img = np.ascontiguousarray(self.picture())
-        if img.ndim == 2:
-            img = np.repeat(img[..., None], 3, axis=2)
-        if img.shape[2] == 3:
-            img = np.concatenate([img, np.full(img.shape[:2] + (1,), 255, np.uint8)], axis=2)
+        try:
+            img = self.picture()
+            self.error = ""
+        except Exception as exc:  # a setting the engine refuses: say so, keep the panel working
+            self.error = f"{type(exc).__name__}: {exc}"
+            img = self._picture if self._picture is not None else np.zeros(self.size[::-1] + (4,), np.uint8)
         h, w = img.shape[:2]
         dev = self.gpu.device
         if self._texture is None or self._texture.size[:2] != (w, h):
@@ -192,8 +284,7 @@ class Viewer:
                 layout="auto", vertex={"module": module, "entry_point": "vs_main"},
                 fragment={"module": module, "entry_point": "fs_main", "targets": [{"format": self.format}]},
                 primitive={"topology": "triangle-list"})
-            # pictures at the canvas size map texel to pixel; the shadow atlas is scaled to fit
-            self._sampler = dev.create_sampler(mag_filter="nearest", min_filter="linear")
+            self._sampler = dev.create_sampler(mag_filter="nearest", min_filter="nearest")  # texel = pixel
         if self._bind_group is None:
             self._bind_group = dev.create_bind_group(layout=self._pipeline.get_bind_group_layout(0), entries=[
                 {"binding": 0, "resource": self._texture.create_view()}, {"binding": 1, "resource": self._sampler}])
@@ -218,11 +309,16 @@ class Viewer:
         if self.playing or self.controls._keys:
             self.canvas.request_draw()  # keep drawing while something moves on its own
 
+    def _before_panel(self, event: dict) -> None:
+        if event["event_type"] == "pointer_up":
+            self.controls.handle(event, 1.0, 1.0)  # the drag ends, over the panel too
+        elif self.imgui is not None and self.controls._drag is None:
+            self.canvas.request_draw()  # the panel's hover state follows the pointer
+
     def _on_event(self, event: dict) -> None:
-        if event.get("stop_propagation"):  # the panel took it
-            return
+        # events over the panel never arrive here: its handlers stop them (stop_propagation)
         cam = self.scene.camera
-        if self.controls.handle(event, float(cam.fov_deg), self.size[1]):
+        if self.controls.handle(event, float(cam.fov_deg), float(self.canvas.get_logical_size()[1])):
             self.canvas.request_draw()
         if event.get("event_type") == "key_down" and event.get("key") == "Escape":
             self.quit()

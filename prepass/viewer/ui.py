@@ -4,7 +4,6 @@ the viewer's state (``Viewer.set``), which the next frame renders; nothing here 
 
 from __future__ import annotations
 
-from ..api import VIEWS
 from ..renderers import RENDERERS
 
 
@@ -15,7 +14,23 @@ def _combo(imgui, label: str, options: list, current):
 
 
 def build(viewer) -> None:
-    """The panel, built between imgui.new_frame() and imgui.render() (wgpu's ImguiRenderer calls it)."""
+    """The panel, built between imgui.new_frame() and imgui.render() (wgpu's ImguiRenderer calls it);
+    a setting the viewer refuses is shown in the panel, not raised."""
+    from ..errors import PrepassError
+
+    set_ = viewer.set
+
+    def safe_set(**kw):
+        try:
+            set_(**kw)
+        except PrepassError as exc:
+            viewer.error = str(exc)
+
+    viewer_set = safe_set
+    _build(viewer, viewer_set)
+
+
+def _build(viewer, set_) -> None:
     from imgui_bundle import imgui
 
     from ..scene.camera import PhysicalCamera
@@ -25,14 +40,14 @@ def build(viewer) -> None:
     imgui.begin("prepass")
     changed, name = _combo(imgui, "renderer", list(RENDERERS), viewer.renderer_name)
     if changed:
-        viewer.set(renderer=name)
+        set_(renderer=name)
     if viewer.renderer_name != "deferred":
         changed, msaa = _combo(imgui, "MSAA", [1, 4], viewer.msaa)
         if changed:
-            viewer.set(msaa=msaa)
-    changed, view = _combo(imgui, "view", list(VIEWS), viewer.view)
+            set_(msaa=msaa)
+    changed, view = _combo(imgui, "view", viewer.views(), viewer.view)
     if changed:
-        viewer.set(view=view)
+        set_(view=view)
 
     cam = viewer.scene.camera
     if imgui.collapsing_header("camera", imgui.TreeNodeFlags_.default_open):
@@ -40,29 +55,29 @@ def build(viewer) -> None:
             models = ["(none)", *cam.models]
             changed, model = _combo(imgui, "model", models, cam.model or "(none)")
             if changed and model != "(none)":
-                viewer.set(camera_model=model)
+                set_(camera_model=model)
             for label, attr, lo, hi, fmt in (("aperture f/", "aperture", 0.5, 64.0, "%.1f"),
                                              ("ISO", "iso", 10.0, 204800.0, "%.0f"),
                                              ("focal mm", "focal_length_mm", 8.0, 400.0, "%.0f")):
                 changed, v = imgui.slider_float(label, float(getattr(cam, attr)), lo, hi, fmt,
                                                 imgui.SliderFlags_.logarithmic)
                 if changed:
-                    viewer.set(**{attr: v})
+                    set_(**{attr: v})
             changed, inv = imgui.slider_float("shutter 1/s", 1.0 / float(cam.shutter), 1 / 60, 25000.0, "%.0f",
                                               imgui.SliderFlags_.logarithmic)
             if changed:
-                viewer.set(shutter=1.0 / inv)
+                set_(shutter=1.0 / inv)
             focus = cam.focus_distance if cam.focus_distance is not None else viewer.controls.distance
             changed, v = imgui.slider_float("focus m", float(focus), 0.05, 1000.0, "%.2f",
                                             imgui.SliderFlags_.logarithmic)
             if changed:
-                viewer.set(focus_distance=v)
+                set_(focus_distance=v)
         else:
             changed, fov = imgui.slider_float("fov", float(cam.fov_deg), 5.0, 120.0, "%.0f°")
             if changed:
                 cam.fov_deg = fov
             if imgui.button("physical camera"):
-                viewer.set(camera_model=next(iter(viewer.camera_models)))
+                set_(camera_model=next(iter(viewer.camera_models)))
 
     player = viewer.animations
     if player is not None and player.names and imgui.collapsing_header("animation", imgui.TreeNodeFlags_.default_open):
@@ -70,18 +85,22 @@ def build(viewer) -> None:
         current = "(rest pose)" if viewer.animation is None else player.names[viewer.animation]
         changed, name = _combo(imgui, "clip", clips, current)
         if changed:
-            viewer.set(animation=None if name == "(rest pose)" else player.names.index(name))
+            set_(animation=None if name == "(rest pose)" else player.names.index(name))
         if viewer.animation is not None:
             changed, t = imgui.slider_float("time s", float(viewer.time), 0.0,
                                             max(player.duration(viewer.animation), 1e-3))
             if changed:
-                viewer.set(time=t)
+                set_(time=t)
             changed, playing = imgui.checkbox("play", viewer.playing)
             if changed:
-                viewer.set(playing=playing)
+                set_(playing=playing)
 
     s = viewer.stats
     imgui.separator()
+    if viewer.error:
+        imgui.push_text_wrap_pos(0.0)
+        imgui.text_colored((1.0, 0.45, 0.35, 1.0), viewer.error)
+        imgui.pop_text_wrap_pos()
     imgui.text(f"{s.get('frame_ms', 0.0):.1f} ms a frame ({viewer.size[0]}×{viewer.size[1]})")
     for name, ms in (s.get("gpu_ms") or {}).items():
         imgui.text(f"  {name}: {ms:.2f} ms")

@@ -33,9 +33,9 @@ def send(canvas, *events):
     canvas._process_events()
 
 
-def viewer(sf=None, ui=False, **kw):
+def viewer(sf=None, ui=False, size=SIZE, **kw):
     sf = sf or default_scene()
-    canvas = RenderCanvas(size=SIZE)
+    canvas = RenderCanvas(size=size)
     return Viewer(sf, canvas=canvas, ui=ui, **kw), canvas
 
 
@@ -46,16 +46,43 @@ def test_a_frame_is_the_engines_picture(gpu):
     assert np.array_equal(got, want[..., :3].astype(np.int64))
 
 
+WIDE = (480, 200)
+
+
 def test_the_panel_draws_over_the_picture_only_where_it_is(gpu):
-    v, canvas = viewer(ui=True)
+    """The panel is the window at (8, 8), 300 pixels wide: it changes pixels there and nowhere else."""
+    v, canvas = viewer(ui=True, size=WIDE)
     frame(canvas)  # the panel sizes itself in its first frame
     got = frame(canvas)
-    want, _ = view_image(v.scene, SIZE)
+    want, _ = view_image(v.scene, WIDE)
     differs = np.abs(got - want[..., :3]).max(-1) > 0
-    ys, xs = np.nonzero(differs)
-    assert differs.mean() > 0.1
-    assert xs.min() >= 8 and ys.min() >= 8  # the panel starts at (8, 8) …
-    assert not differs[:, xs.max() + 1:].any() and not differs[ys.max() + 1:].any()  # … and ends somewhere
+    assert differs[8:, 8:308].mean() > 0.5
+    assert not differs[:8].any() and not differs[:, :8].any() and not differs[:, 308:].any()
+
+
+def test_a_drag_on_the_panel_does_not_turn_the_camera(gpu):
+    """The pointer over the panel (its hover state follows the pointer: a frame is drawn on each move)
+    belongs to the panel; released over the panel, a drag that began on the scene ends."""
+    v, canvas = viewer(ui=True, size=WIDE)
+    frame(canvas)
+    frame(canvas)
+    yaw = v.controls.yaw
+    ev = dict(button=1, modifiers=())
+    send(canvas, {"event_type": "pointer_move", "x": 150, "y": 15, **ev})  # the panel's title bar
+    frame(canvas)  # the panel now knows the pointer is over it
+    send(canvas, {"event_type": "pointer_down", "x": 150, "y": 15, **ev},
+         {"event_type": "pointer_move", "x": 180, "y": 25, **ev}, {"event_type": "pointer_up", "x": 180, "y": 25, **ev})
+    frame(canvas)
+    assert v.controls.yaw == yaw
+    send(canvas, {"event_type": "pointer_move", "x": 400, "y": 100, **ev})
+    frame(canvas)  # the panel lets go of the button, then of the pointer (imgui takes a frame for each)
+    frame(canvas)
+    send(canvas, {"event_type": "pointer_down", "x": 400, "y": 100, **ev},
+         {"event_type": "pointer_move", "x": 420, "y": 100, **ev})
+    assert v.controls.yaw == pytest.approx(yaw - 20 * 0.005)  # on the scene: it orbits
+    send(canvas, {"event_type": "pointer_move", "x": 100, "y": 60, **ev},
+         {"event_type": "pointer_up", "x": 100, "y": 60, **ev})  # released over the panel
+    assert v.controls._drag is None
 
 
 def test_drags_and_the_wheel_move_the_camera(gpu):
@@ -83,25 +110,70 @@ def test_drags_and_the_wheel_move_the_camera(gpu):
          {"event_type": "pointer_move", "x": 60, "y": 50, "button": 2, "modifiers": ()},
          {"event_type": "pointer_up", "x": 60, "y": 50, "button": 2, "modifiers": ()})
     frame(canvas)
-    right = c.basis()[0]
+    right, up, _ = c.basis()
     moved = c.target - target
     per_px = 2 * c.distance * math.tan(math.radians(cam.fov_deg) / 2) / SIZE[1]
     assert np.allclose(moved, -right * 10 * per_px)
+    send(canvas, {"event_type": "pointer_down", "x": 50, "y": 50, "button": 2, "modifiers": ()},
+         {"event_type": "pointer_move", "x": 50, "y": 58, "button": 2, "modifiers": ()},
+         {"event_type": "pointer_up", "x": 50, "y": 58, "button": 2, "modifiers": ()})
+    assert np.allclose(c.target - target, -right * 10 * per_px + up * 8 * per_px)  # down the screen: up the world
 
 
 def test_panel_settings_reach_the_picture(gpu):
-    """The debug view and the renderer the panel sets are what the next frame shows."""
+    """The debug view, the renderer and the camera the panel sets are what the next frame shows; a
+    view the renderer cannot show is refused with the ones it can, and changing renderer falls back
+    to the final colour; deferred runs without MSAA."""
+    from prepass.errors import ParameterError
+
     v, canvas = viewer()
     v.set(view="normals")
     assert np.array_equal(frame(canvas), view_image(v.scene, SIZE, view="normals")[0][..., :3])
-    v.set(view="color", renderer="forward")
+    v.set(renderer="forward")
+    assert v.view == "color"
     assert np.array_equal(frame(canvas), view_image(v.scene, SIZE, renderer="forward")[0][..., :3])
-    v.set(aperture=4.0, shutter=1 / 60, iso=200)
-    assert v.scene.camera.physical and v.scene.camera.aperture == 4.0
-    from prepass.errors import ParameterError
-
+    with pytest.raises(ParameterError, match="the forward renderer cannot show 'normals'; it shows color, depth"):
+        v.set(view="normals")
     with pytest.raises(ParameterError, match="view must be one of"):
         v.set(view="albedo")
+    with pytest.raises(ParameterError, match="msaa must be 1 or 4"):
+        v.set(renderer="deferred", msaa=2)
+    assert v.renderer_name == "forward"  # nothing changed
+    v.set(renderer="deferred", msaa=4)
+    assert v.msaa == 1
+    before = frame(canvas)
+    v.set(aperture=4.0, shutter=1 / 60, iso=200)
+    after = frame(canvas)
+    assert v.scene.camera.physical and v.scene.camera.aperture == 4.0
+    assert np.array_equal(after, view_image(v.scene, SIZE, renderer="deferred")[0][..., :3])
+    assert np.abs(after - before).max() > 20  # another exposure
+
+
+def test_a_picture_the_engine_refuses_is_reported_and_the_viewer_goes_on(gpu, monkeypatch):
+    """An error making the picture is shown in the panel (the last picture stays) and the frame
+    still draws; the next good picture clears it."""
+    import prepass.api
+    from prepass.errors import ParameterError
+
+    v, canvas = viewer(ui=True, size=WIDE)
+    frame(canvas)
+    good = frame(canvas)
+
+    def refuse(*a, **k):
+        raise ParameterError("the engine refuses")
+
+    real = prepass.api.view_image
+    monkeypatch.setattr(prepass.api, "view_image", refuse)
+    v.redraw_picture()
+    frame(canvas)
+    shown = frame(canvas)
+    assert v.error == "ParameterError: the engine refuses"
+    assert np.array_equal(shown[:, 308:], good[:, 308:])  # the last picture
+    assert np.abs(shown[8:, 8:308] - good[8:, 8:308]).max() > 0  # the panel says so
+    monkeypatch.setattr(prepass.api, "view_image", real)
+    v.redraw_picture()
+    frame(canvas)
+    assert v.error == ""
 
 
 def test_playing_an_animation_poses_the_model(gpu, shared_assets):
@@ -123,6 +195,9 @@ def test_playing_an_animation_poses_the_model(gpu, shared_assets):
     assert np.abs(walking - rest).max() > 50
     v.set(animation=None)
     assert np.array_equal(frame(canvas), rest)
+    v.set(animation="Walk", time=0.0, playing=True)
+    v.update(1.0)  # past the clip's 0.708 s: it wraps
+    assert v.time == pytest.approx(1.0 % v.animations.duration("Walk"))
 
 
 def test_cli_view_screenshot_and_no_display(tmp_path, monkeypatch):
@@ -132,10 +207,15 @@ def test_cli_view_screenshot_and_no_display(tmp_path, monkeypatch):
     from prepass.cli import main
 
     out = tmp_path / "viewer.png"
-    res = CliRunner().invoke(main, ["view", "--size", "200x120", "--screenshot", str(out)])
+    res = CliRunner().invoke(main, ["view", "--size", "480x200", "--screenshot", str(out)])
     assert res.exit_code == 0, res.output
-    img = np.asarray(Image.open(out))
-    assert img.shape == (120, 200, 3)
+    img = np.asarray(Image.open(out)).astype(int)
+    assert img.shape == (200, 480, 3)
+    want, _ = view_image(default_scene().scene, WIDE)
+    assert np.array_equal(img[:, 308:], want[:, 308:, :3])  # the picture beside the panel
+    assert np.abs(img[8:, 8:308] - want[8:, 8:308, :3]).max() > 50  # the panel
+    res = CliRunner().invoke(main, ["view", "--screenshot", str(tmp_path / "shot.npy")])
+    assert res.exit_code == 2 and "give a .png path" in res.output and not (tmp_path / "shot.npy").exists()
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     res = CliRunner().invoke(main, ["view"])

@@ -41,3 +41,14 @@ def test_pan_follows_the_drag_and_fly_moves_forward():
     c.fly(1.0)
     np.testing.assert_allclose(c.target, [-2.0, 0.0, -2.5], atol=1e-12)
     assert math.isclose(np.linalg.norm(c.position - c.target), 10.0)
+
+
+def test_q_and_e_fly_down_and_up():
+    c = OrbitControls(target=np.zeros(3), distance=4.0, yaw=0.3, pitch=0.2)
+    c.handle({"event_type": "key_down", "key": "e"}, 45.0, 100.0)
+    c.fly(1.0)
+    np.testing.assert_allclose(c.target, [0.0, 2.0, 0.0], atol=1e-12)
+    c.handle({"event_type": "key_up", "key": "e"}, 45.0, 100.0)
+    c.handle({"event_type": "key_down", "key": "q"}, 45.0, 100.0)
+    c.fly(1.0)
+    np.testing.assert_allclose(c.target, [0.0, 0.0, 0.0], atol=1e-12)
