@@ -165,6 +165,8 @@ class AnimationPlayer:
         length = self.duration(k)
         if loop and length > 0:
             t = t % length
+        if (k, t) == (self.current, self.time):
+            return  # already posed there: the meshes keep their versions (and the caches their work)
         tr, rot, sc = self._t.copy(), self._r.copy(), self._s.copy()
         driven = np.zeros(len(tr), bool)
         for ch in self.asset.animations[k].channels:  # per channel (a few dozen), not per vertex

@@ -131,6 +131,8 @@ class SceneData:
         self.queue = RenderQueue()
         self.spatial = None
         self._spatial_key = None
+        self._spatial_versions: list = []
+        self._reshaped = None  # (objects, old local centres, old radii) of meshes that changed shape
         self._staging = None
         self.culling = True  # frustum culling (tests can switch it off to compare)
         self.cpu_ms: dict = {}
@@ -208,14 +210,28 @@ class SceneData:
         t0 = time.perf_counter()
         world = scene.world  # the tree recomputes what moved
         t1 = time.perf_counter()
-        versions = tuple(m.version for m in scene.meshes)  # a re-posed mesh has new bounds
-        key = (id(scene), scene.object_count, len(scene.meshes), versions)
+        versions = [m.version for m in scene.meshes]
+        key = (id(scene), scene.object_count, len(scene.meshes))
+        self._reshaped = None
         if key != self._spatial_key:
             self.spatial = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids)
             self._spatial_key = key
+        elif versions != self._spatial_versions:
+            # meshes that changed shape (Mesh.set_vertices: a skinned mesh re-posed): new local bounds
+            # for their objects only, and the old ones kept for the shadow cache (moved_spheres)
+            changed = [i for i, (a, b) in enumerate(zip(versions, self._spatial_versions)) if a != b]
+            objs = np.flatnonzero(np.isin(scene.mesh_ids, changed))
+            if len(objs):
+                lc, lr = self.spatial.local_spheres
+                self._reshaped = (objs, lc[objs].copy(), lr[objs].copy())
+                bounds = {i: (*scene.meshes[i].bounding_sphere, *scene.meshes[i].aabb) for i in changed}
+                rows = [bounds[int(m)] for m in scene.mesh_ids[objs]]  # per object of a changed mesh
+                self.spatial.set_local_bounds(objs, [r[0] for r in rows], [r[1] for r in rows],
+                                              [r[2] for r in rows], [r[3] for r in rows])
+        self._spatial_versions = versions
         # what the shadow maps depend on besides transforms: the objects, their meshes, and the alpha
         # tests of masked materials (a changed cutoff, opacity or base texture must redraw cached maps)
-        shadow_key = (id(scene), scene.object_count, len(scene.meshes), versions,
+        shadow_key = (id(scene), scene.object_count, len(scene.meshes),
                       tuple((m.alpha_mode, m.alpha_cutoff, m.opacity, m.texture_key()[0])
                             for m in scene.texture_sets[1:] if m is not None))
         if shadow_key != self._shadow_key:
@@ -329,24 +345,31 @@ class SceneData:
 
     def moved_spheres(self):
         """(centres (M, 3), radii (M,)) of the old and the new world bounding spheres of every
-        object whose world matrix changed since the last frame (empty when none did); None when
-        the scene, its objects or its meshes changed (everything must be drawn again)."""
+        object whose world matrix — or whose mesh's shape (Mesh.set_vertices) — changed since the
+        last frame (empty when none did); None when the scene, its objects or its meshes changed
+        (everything must be drawn again)."""
         if self._moved is not None:
             return self._moved
         prev, cur = self._shadow_prev_world, self.world
         if prev is None or prev.shape != cur.shape:
             return None
         moved = np.flatnonzero((prev != cur).any(axis=(1, 2)))
+        lc, lr = self.spatial.local_spheres
+        lc_old, lr_old = lc, lr
+        if self._reshaped is not None:  # objects whose mesh changed shape moved too (from their old bounds)
+            objs, c0, r0 = self._reshaped
+            moved = np.union1d(moved, objs)
+            lc_old, lr_old = lc.copy(), lr.copy()
+            lc_old[objs], lr_old[objs] = c0, r0
         if self.blended is not None and len(moved):  # blended objects cast no shadow: their motion changes none
             moved = moved[~self.blended[moved]]
         if not len(moved):
             self._moved = (np.zeros((0, 3)), np.zeros(0))
             return self._moved
-        lc, lr = self.spatial.local_spheres
         old = prev[moved]
         m3 = old[:, :3, :3]
-        c_old = np.einsum("nij,nj->ni", m3, lc[moved]) + old[:, :3, 3]
-        r_old = lr[moved] * np.sqrt((m3 * m3).sum(axis=1).max(axis=1))
+        c_old = np.einsum("nij,nj->ni", m3, lc_old[moved]) + old[:, :3, 3]
+        r_old = lr_old[moved] * np.sqrt((m3 * m3).sum(axis=1).max(axis=1))
         wc, wr = self.spatial.world_spheres
         self._moved = (np.concatenate([c_old, wc[moved]]), np.concatenate([r_old, wr[moved]]))
         return self._moved

@@ -281,6 +281,24 @@ class SpatialGraph:
             lo[i], hi[i] = m.aabb
         return self.append(c[ids], r[ids], lo[ids], hi[ids])
 
+    def set_local_bounds(self, idx, centres, radii, aabb_min, aabb_max) -> None:
+        """Replace the local bounds of objects ``idx`` (a mesh that changed shape, e.g. re-posed
+        by skinning); their world bounds follow at the next ``update``."""
+        sel = np.asarray(idx, np.int64).reshape(-1)
+        if not sel.size:
+            return
+        n = len(sel)
+        c = self._rows(centres, n, 3, "centres")
+        r = self._rows(np.asarray(radii, np.float64).reshape(-1), n, 1, "radii")
+        lo = self._rows(aabb_min, n, 3, "aabb_min")
+        hi = self._rows(aabb_max, n, 3, "aabb_max")
+        self._lc[:, sel] = c.T
+        self._lr[sel] = r
+        self._la_c[:, sel] = ((lo + hi) * 0.5).T
+        self._la_e[:, sel] = ((hi - lo) * 0.5).T
+        self._recheck_centres()
+        self._changed()
+
     @classmethod
     def from_meshes(cls, meshes, mesh_ids, **kw) -> "SpatialGraph":
         g = cls(**kw)

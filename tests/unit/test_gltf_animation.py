@@ -255,3 +255,32 @@ def test_a_changed_mesh_refreshes_offsets_bounds_and_shadows(gpu):
     fresh = create_renderer("lightprepass", gpu).render(s, (96, 64))["color"]
     assert np.array_equal(after, fresh)
     assert np.abs(after.astype(int) - before).max() > 50
+
+
+def test_posing_redraws_only_the_shadow_maps_the_model_touches(gpu, shared_assets):
+    """A re-posed skinned mesh counts as a moved object (its old and new bounds), not as a new
+    scene: a shadowed spot light on the fox redraws its map, one far away keeps its cached map, and
+    the picture equals a fresh renderer's. Posing at the same time again changes nothing."""
+    from prepass.assets.gltf_scene import scene_from_gltf
+    from prepass.geometry import plane
+    from prepass.renderers import create_renderer
+    from prepass.scene import Material
+
+    sf = scene_from_gltf(shared_assets / "gltf" / "Fox.gltf", (96, 64))
+    s = sf.scene
+    s.add(plane((2000, 2000)), Material())
+    s.lights.add_spots([(0.0, 300.0, 100.0), (-250.0, 80.0, 0.0)], [(0.0, -1.0, -0.3), (0.0, -1.0, 0.0)],
+                       (1, 1, 1), 4e5, [1000.0, 100.0], 15.0, 20.0, shadows=True)  # on the fox; beside it
+    r = create_renderer("lightprepass", gpu)
+    for _ in range(3):
+        r.render(s, (96, 64))
+    assert r.render(s, (96, 64)).stats["shadows"]["tile_updates"] == 0  # cached
+    sf.animations.pose("Walk", 0.3)
+    res = r.render(s, (96, 64))
+    assert res.stats["shadows"]["tile_updates"] == 1 and res.stats["shadows"]["tile_reuses"] == 1
+    fresh = create_renderer("lightprepass", gpu).render(s, (96, 64))["color"]
+    assert np.array_equal(r.render(s, (96, 64))["color"], fresh)
+    skinned = sf.animations.skinned[0][2]
+    version = skinned.version
+    sf.animations.pose("Walk", 0.3)
+    assert skinned.version == version
