@@ -101,7 +101,7 @@ def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutt
     --camera-model, --aperture, --shutter, --iso and --focus override the scene's camera (and make it
     a physical one: exposure from aperture, shutter and ISO; depth of field; motion blur).
     --animation and --time pose a glTF model (its nodes and skinned meshes) at a time of one of its
-    animations."""
+    animations (in a scene file: its first glTF object that has animations)."""
     from .api import render_to_file, with_camera
     from .assets.images import check_output_path
 
@@ -111,7 +111,8 @@ def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutt
         sf = load_scene(scene, size)
         if animation is not None or anim_time is not None:
             if sf.animations is None:
-                raise ParameterError("--animation and --time pose glTF models; the scene is not a .gltf/.glb file")
+                raise ParameterError("--animation and --time pose glTF models: the scene has none with animations "
+                                     "(a .gltf/.glb file, or a scene file's first glTF object that has some)")
             if animation is None:
                 raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
                                      + (", ".join(repr(n) for n in sf.animations.names) or "it has none") + ")")

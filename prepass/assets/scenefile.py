@@ -693,9 +693,11 @@ class _Builder:
         self.add_lights(scene, lights)
         scene.lights.shadow_options = self.shadow_options(data.get("render", {}))
         meshes: dict = {}
-        for spec in objects:
-            self.add_object(scene, spec, meshes)
-        return SceneFile(scene=scene, size=size, renderer=renderer, path=self.path, camera_models=models)
+        players = [self.add_object(scene, spec, meshes) for spec in objects]
+        # `prepass render --animation` and the viewer play the first glTF object that has animations
+        player = next((p for p in players if p is not None and p.names), None)
+        return SceneFile(scene=scene, size=size, renderer=renderer, path=self.path, camera_models=models,
+                         animations=player)
 
     def aot(self, data: dict, key: str) -> list:
         v = data.get(key, [])
@@ -978,7 +980,8 @@ class _Builder:
                         self.attribute(e, kp, _LIGHT_KEYS[ltype])
                 self.attribute(bulk_error, ("light",), _LIGHT_KEYS[ltype])
 
-    def add_object(self, scene: Scene, spec: dict, meshes: dict) -> None:
+    def add_object(self, scene: Scene, spec: dict, meshes: dict):
+        """Add one [[object]]; returns a glTF object's AnimationPlayer (None for other shapes)."""
         kp = spec["kp"]
         if spec["shape"] == "gltf":
             from ..errors import GltfError
@@ -990,8 +993,8 @@ class _Builder:
                 asset = load_gltf(spec["args"]["path"])
             except GltfError as e:
                 self.fail(kp + ("path",), str(e))
-            add_gltf(scene, asset, trs_matrix(spec["position"], spec["rotation_deg"], spec["scale"]))
-            return
+            added = add_gltf(scene, asset, trs_matrix(spec["position"], spec["rotation_deg"], spec["scale"]))
+            return added["player"]
         key = (spec["shape"], tuple(sorted(spec["args"].items())))
         mesh = meshes.get(key)
         if mesh is None:

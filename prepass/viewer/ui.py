@@ -36,7 +36,8 @@ def _build(viewer, set_) -> None:
     from ..scene.camera import PhysicalCamera
 
     imgui.set_next_window_pos((8, 8), imgui.Cond_.first_use_ever)
-    imgui.set_next_window_size((300, 0), imgui.Cond_.first_use_ever)
+    width = min(300.0, max(120.0, float(viewer.canvas.get_logical_size()[0]) - 16.0))  # small windows too
+    imgui.set_next_window_size((width, 0), imgui.Cond_.first_use_ever)
     imgui.begin("prepass")
     changed, name = _combo(imgui, "renderer", list(RENDERERS), viewer.renderer_name)
     if changed:

@@ -164,7 +164,7 @@ def test_cli_renders_an_animation_frame(shared_assets, tmp_path):
     bad = run(main, ["render", fox, "--time", "1", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "--time needs --animation" in bad.output
     bad = run(main, ["render", "--animation", "0", "-o", str(tmp_path / "x.png")])
-    assert bad.exit_code == 2 and "pose glTF models" in bad.output
+    assert bad.exit_code == 2 and "pose glTF models: the scene has none" in bad.output
     assert not (tmp_path / "x.png").exists()
 
 
@@ -284,3 +284,40 @@ def test_posing_redraws_only_the_shadow_maps_the_model_touches(gpu, shared_asset
     version = skinned.version
     sf.animations.pose("Walk", 0.3)
     assert skinned.version == version
+
+
+def test_a_scene_files_gltf_object_can_be_animated(shared_assets, tmp_path):
+    """A TOML scene with a glTF object: `prepass render --animation` plays that object's clips (the
+    first glTF object with animations), placed where the scene file puts it."""
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from prepass.assets.scenefile import load_scene_file
+    from prepass.cli import main
+
+    toml = tmp_path / "fox.toml"
+    toml.write_text(f"""
+[render]
+size = [96, 64]
+[camera]
+position = [200.0, 150.0, 250.0]
+target = [0.0, 40.0, 0.0]
+[[light]]
+type = "directional"
+direction = [-0.3, -1.0, -0.5]
+intensity = 3.0
+[[object]]
+shape = "box"
+[[object]]
+shape = "gltf"
+path = "{(shared_assets / "gltf" / "Fox.gltf").as_posix()}"
+position = [10.0, 0.0, 0.0]
+""")
+    sf = load_scene_file(str(toml))
+    assert sf.animations is not None and sf.animations.names == ["Survey", "Walk", "Run"]
+    run = CliRunner().invoke
+    rest, walk = tmp_path / "rest.png", tmp_path / "walk.png"
+    assert run(main, ["render", str(toml), "-o", str(rest)]).exit_code == 0
+    res = run(main, ["render", str(toml), "--animation", "Walk", "--time", "0.3", "-o", str(walk)])
+    assert res.exit_code == 0, res.output
+    assert np.abs(np.asarray(Image.open(rest), int) - np.asarray(Image.open(walk))).max() > 50
