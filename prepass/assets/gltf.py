@@ -1688,12 +1688,14 @@ def _skinned_positions(prim: GltfPrimitive, skin: GltfSkin, world: np.ndarray) -
     pos = prim.mesh.positions.astype(np.float64)
     if prim.joints is None or prim.weights is None or len(pos) == 0:
         return pos
-    mats = world[skin.joints] @ skin.inverse_bind_matrices  # (J, 4, 4)
-    j = prim.joints.astype(np.int64)
-    w = prim.weights.astype(np.float64)
-    blend = np.einsum("vk,vkij->vij", w, mats[j])  # (V, 4, 4)
-    p4 = np.concatenate([pos, np.ones((len(pos), 1))], axis=1)
-    return np.einsum("vij,vj->vi", blend, p4)[:, :3]
+    blend = skin_blend(prim, world[skin.joints] @ skin.inverse_bind_matrices)
+    return np.einsum("vij,vj->vi", blend[:, :3, :3], pos) + blend[:, :3, 3]
+
+
+def skin_blend(prim: GltfPrimitive, joint_matrices: np.ndarray) -> np.ndarray:
+    """(V, 4, 4) float64 per-vertex matrices of linear blend skinning: the (J, 4, 4) joint matrices
+    (world · inverse bind) blended by WEIGHTS_0 at JOINTS_0."""
+    return np.einsum("vk,vkij->vij", prim.weights.astype(np.float64), joint_matrices[prim.joints.astype(np.int64)])
 
 
 def skinned_positions(asset: GltfAsset, node: int) -> list:

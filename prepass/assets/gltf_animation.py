@@ -96,6 +96,14 @@ def _trs(t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
     return m
 
 
+def seconds(value) -> float:
+    """A time in seconds ≥ 0 from a number or a string ("0.25", "1/24"); ParameterError otherwise."""
+    t = _seconds(value)
+    if not np.isfinite(t) or t < 0:
+        raise ParameterError(f"animation time must be a finite number of seconds ≥ 0, got {value!r}")
+    return t
+
+
 def _seconds(value) -> float:
     """A time in seconds from a number or a string ("0.25", "1/24"); NaN when it is neither."""
     if isinstance(value, str) and "/" in value:
@@ -129,6 +137,7 @@ class AnimationPlayer:
             scale = np.linalg.norm(m[:3, :3], axis=0)
             self._s[i] = nd.scale if nd.scale is not None else scale
             self._r[i] = nd.rotation if nd.rotation is not None else _quat_from_matrix(m[:3, :3] / np.where(scale > 0, scale, 1.0))
+        self._rest = asset.local_matrices().astype(np.float64)  # (N, 4, 4) the nodes' rest locals
         self.time = None
         self.current = None
         self._posed = np.zeros(len(nodes), bool)  # nodes an earlier pose moved off their rest
@@ -159,9 +168,7 @@ class AnimationPlayer:
         """Pose the scene at ``time`` seconds of ``animation`` (wrapped around its duration when
         ``loop``): the animated nodes' locals, then every skinned primitive."""
         k = self.index(animation)
-        t = _seconds(time)
-        if not np.isfinite(t) or t < 0:
-            raise ParameterError(f"animation time must be a finite number of seconds ≥ 0, got {time!r}")
+        t = seconds(time)
         length = self.duration(k)
         if loop and length > 0:
             t = t % length
@@ -175,9 +182,19 @@ class AnimationPlayer:
             v = sample_channel(ch, t)
             {"translation": tr, "rotation": rot, "scale": sc}[ch.path][ch.node] = v
             driven[ch.node] = True
-        local = np.array([np.asarray(nd.matrix, np.float64) for nd in self.asset.nodes]).reshape(-1, 4, 4)
+        local = self._rest.copy()
         local[driven] = _trs(tr[driven], rot[driven], sc[driven])
-        # nodes another animation posed go back to rest: the tree and the skins see one pose
+        self._apply(local, driven)
+        self.current, self.time = k, t
+
+    def rest(self) -> None:
+        """Back to the file's rest pose: the nodes a pose moved, and every skinned primitive."""
+        self._apply(self._rest, np.zeros(len(self._rest), bool))
+        self.current = self.time = None
+
+    def _apply(self, local: np.ndarray, driven: np.ndarray) -> None:
+        """Set the locals of the ``driven`` nodes — and of those an earlier pose moved, back to rest:
+        the tree and the skins see one pose — then skin with ``local``."""
         idx = np.flatnonzero(driven | self._posed)
         self._posed = driven
         if len(idx):
@@ -186,20 +203,6 @@ class AnimationPlayer:
             m[roots] = self.base @ m[roots]
             self.scene.tree.set_matrices(self.tree_nodes[idx], m)
         self._skin(local)
-        self.current, self.time = k, t
-
-    def rest(self) -> None:
-        """Back to the file's rest pose: the nodes a pose moved, and every skinned primitive."""
-        local = np.array([np.asarray(nd.matrix, np.float64) for nd in self.asset.nodes]).reshape(-1, 4, 4)
-        idx = np.flatnonzero(self._posed)
-        if len(idx):
-            m = local[idx].copy()
-            roots = self.parents[idx] < 0
-            m[roots] = self.base @ m[roots]
-            self.scene.tree.set_matrices(self.tree_nodes[idx], m)
-        self._posed[:] = False
-        self._skin(local)
-        self.current = self.time = None
 
     def _skin(self, local: np.ndarray) -> None:
         from .gltf import _world_matrices
@@ -216,12 +219,11 @@ class AnimationPlayer:
 def skin_vertices(prim, joint_matrices: np.ndarray):
     """Linear blend skinning of a primitive: (positions, normals, tangents) float32 from its rest
     attributes, JOINTS_0/WEIGHTS_0 and the (J, 4, 4) joint matrices (world · inverse bind)."""
+    from .gltf import skin_blend
+
     mesh = prim.mesh
-    p = mesh.positions.astype(np.float64)
-    j = prim.joints.astype(np.int64)
-    w = prim.weights.astype(np.float64)
-    blend = np.einsum("vk,vkij->vij", w, joint_matrices[j])  # (V, 4, 4)
-    pos = np.einsum("vij,vj->vi", blend[:, :3, :3], p) + blend[:, :3, 3]
+    blend = skin_blend(prim, joint_matrices)  # (V, 4, 4)
+    pos = np.einsum("vij,vj->vi", blend[:, :3, :3], mesh.positions.astype(np.float64)) + blend[:, :3, 3]
     lin = blend[:, :3, :3]
     # normals by the cofactor matrix times sign(det) — the inverse transpose up to a positive
     # scale: right under non-uniform scale and mirroring, finite for a singular blend (as

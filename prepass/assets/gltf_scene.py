@@ -87,8 +87,7 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     [(GltfCamera, world matrix)], "lights": [(GltfLight, world matrix)], "nodes": the SceneTree
     node of each glTF node, "player": an AnimationPlayer (assets/gltf_animation.py) that poses
     them — and the skinned primitives — at a time of one of the asset's animations}."""
-    from .gltf import skinned_positions
-    from .gltf_animation import AnimationPlayer, skin_vertices
+    from .gltf_animation import AnimationPlayer
 
     base = np.eye(4) if matrix is None else np.asarray(matrix, np.float64)
     world = asset.world_matrices()
@@ -107,26 +106,10 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     for n in drawn:  # construction-time: one object per node primitive
         node = asset.nodes[n]
         if node.mesh >= 0:
-            prims = asset.meshes[node.mesh]
-            posed = skinned_positions(asset, n) if node.skin >= 0 else None
-            for k, prim in enumerate(prims):
+            for prim in asset.meshes[node.mesh]:
                 mesh, attach = prim.mesh, int(nodes[n])
-                if posed is not None:  # skinned: vertices posed in world space, the node transform ignored
-                    mesh = Mesh(posed[k], prim.mesh.normals, prim.mesh.uvs, prim.mesh.tangents, prim.mesh.indices,
-                                name=prim.mesh.name, uv1=prim.mesh.uv1)
-                    if prim.joints is not None and prim.weights is not None and mesh.vertex_count:
-                        skin = asset.skins[node.skin]
-                        # the rest pose: joint world · inverse bind (the scene's base applies to the
-                        # posed root); normals and tangents by the same blend as the positions
-                        pos, nrm, tan = skin_vertices(prim, world[skin.joints] @ skin.inverse_bind_matrices)
-                        mesh.set_vertices(positions=pos, normals=nrm, tangents=tan)
-                        mesh.version = 0
-                        skinned.append((n, prim, mesh))
-                    else:
-                        from ..geometry.tangents import compute_tangents, compute_vertex_normals
-
-                        mesh.normals = compute_vertex_normals(mesh.positions, mesh.indices).astype(np.float32)
-                        mesh.tangents = compute_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.indices)
+                if node.skin >= 0:  # skinned: vertices posed in world space, the node transform ignored
+                    mesh = _skinned_mesh(asset, n, prim, world, skinned)
                     if posed_root is None:
                         posed_root = scene.add_node(matrix=base)
                     attach = posed_root
@@ -140,6 +123,27 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     player = AnimationPlayer(scene, asset, nodes, base, skinned)
     return {"objects": np.asarray(objects, np.int64), "cameras": cameras, "lights": lights, "nodes": nodes,
             "player": player}
+
+
+def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> Mesh:
+    """A skinned primitive's own Mesh in the rest pose, in the glTF world (the scene's base applies
+    to the node it hangs under): skinned with joint world · inverse bind, normals and tangents by the
+    same blend (recorded in ``skinned`` for the AnimationPlayer); without JOINTS_0/WEIGHTS_0 its
+    positions as they are, normals and tangents made from them."""
+    from .gltf_animation import skin_vertices
+
+    m = prim.mesh
+    if prim.joints is not None and prim.weights is not None and m.vertex_count:
+        skin = asset.skins[asset.nodes[node].skin]
+        pos, nrm, tan = skin_vertices(prim, world[skin.joints] @ skin.inverse_bind_matrices)
+        mesh = Mesh(pos, nrm, m.uvs, tan, m.indices, name=m.name, uv1=m.uv1)
+        skinned.append((node, prim, mesh))
+        return mesh
+    from ..geometry.tangents import compute_tangents, compute_vertex_normals
+
+    nrm = compute_vertex_normals(m.positions, m.indices).astype(np.float32)
+    return Mesh(m.positions, nrm, m.uvs, compute_tangents(m.positions, nrm, m.uvs, m.indices), m.indices,
+                name=m.name, uv1=m.uv1)
 
 
 def _drawn_nodes(asset) -> list[int]:

@@ -187,9 +187,11 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     bound = None
     variant = None
     for texset, mesh_id, first, count in runs:
-        if pipelines is not None and pipeline_variant(data, texset) != variant:
-            variant = pipeline_variant(data, texset)
-            rp.set_pipeline(pipelines[variant])
+        if pipelines is not None:
+            v = pipeline_variant(data, texset)
+            if v != variant:
+                variant = v
+                rp.set_pipeline(pipelines[variant])
         if texture_group is not None and texset != bound:
             rp.set_bind_group(texture_group, data.texture_set_bind_group(texset))
             bound = texset

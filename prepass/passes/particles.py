@@ -100,14 +100,15 @@ class ParticlePass(PostFXPass):
         if not self._systems:
             return [], np.zeros((0, 8), np.float32), []
         eye = -view[:3, :3].T @ view[:3, 3]  # the camera position (view = [R | t]: eye = −Rᵀt)
-        centroid = [np.linalg.norm(np.asarray(p.positions, np.float64).mean(0) - eye) for p in self._systems]
-        systems = [self._systems[i] for i in np.argsort(centroid, kind="stable")[::-1]]
+        pos = [np.asarray(p.positions, np.float64) for p in self._systems]
+        centroid = [np.linalg.norm(q.mean(0) - eye) for q in pos]
+        back_to_front = np.argsort(centroid, kind="stable")[::-1]
+        systems = [self._systems[i] for i in back_to_front]
         rows, spans, first = [], [], 0
-        for p in systems:  # per system, not per particle
+        for i, p in zip(back_to_front, systems):  # per system, not per particle
             order = None
             if p.blend == "alpha":
-                d = np.linalg.norm(np.asarray(p.positions, np.float64) - eye, axis=1)
-                order = np.argsort(-d, kind="stable")
+                order = np.argsort(-np.linalg.norm(pos[i] - eye, axis=1), kind="stable")
             rows.append(p.packed(order))
             spans.append((first, p.count))
             first += p.count

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 
 from ..frame.resources import Target
 from .common import (MATERIAL_SHADER, MESH_VERTEX_LAYOUT, PipelineVariants, bind_group_layout, draw_meshes,
@@ -53,8 +52,7 @@ class TransparentPass(PostFXPass):
         return self._any
 
     def prepare(self, scene, data) -> bool:
-        sets = getattr(scene, "texture_sets", [None])
-        blended = np.array([m is not None and m.blended for m in sets], bool)
+        blended = scene.alpha_sets("blend")
         self._any = bool(blended.any() and blended[scene.texset_ids].any())
         return super().prepare(scene, data)
 

@@ -83,6 +83,16 @@ def _runs(texsets: np.ndarray, meshes: np.ndarray, first: int) -> list:
     return [(int(texsets[a]), int(meshes[a]), first + int(a), int(c)) for a, c in zip(starts, counts)]
 
 
+def _mesh_bounds(meshes, which: list, mesh_ids: np.ndarray) -> tuple:
+    """(centres, radii, AABB min, AABB max) per entry of ``mesh_ids`` (all in ``which``): each
+    mesh's bounds evaluated once, gathered per object."""
+    bounds = [(*meshes[i].bounding_sphere, *meshes[i].aabb) for i in which]  # per changed mesh
+    lut = np.zeros(max(which) + 1, np.int64)
+    lut[which] = np.arange(len(which))
+    k = lut[mesh_ids]
+    return tuple(np.array([b[f] for b in bounds], np.float64)[k] for f in range(4))
+
+
 class SceneData:
     def __init__(self, gpu):
         import wgpu
@@ -131,7 +141,6 @@ class SceneData:
         self.queue = RenderQueue()
         self.spatial = None
         self._spatial_key = None
-        self._spatial_versions: list = []
         self._reshaped = None  # (objects, old local centres, old radii) of meshes that changed shape
         self._staging = None
         self.culling = True  # frustum culling (tests can switch it off to compare)
@@ -150,20 +159,21 @@ class SceneData:
         self._shadows = None
 
     # -- static data ---------------------------------------------------------------
-    def _upload_meshes(self, meshes) -> None:
+    def _upload_meshes(self, meshes) -> list:
+        """Upload the scene's meshes (all of them when the set of meshes changed); returns the
+        indices of the meshes whose vertices changed since the last upload (Mesh.set_vertices),
+        written again in place."""
         import wgpu
 
         key = tuple(id(m) for m in meshes)
         versions = [m.version for m in meshes]
         if key == self._mesh_key:
-            # the same meshes: upload again only those whose vertices changed (Mesh.set_vertices)
-            for i, (m, v) in enumerate(zip(meshes, versions)):
-                if v != self._mesh_versions[i]:
-                    base_vertex = int(self.mesh_ranges[i, 2])
-                    self.gpu.device.queue.write_buffer(self.vertex_buffer, base_vertex * VERTEX_FLOATS * 4,
-                                                       m.interleaved())
+            changed = [i for i, (v, w) in enumerate(zip(versions, self._mesh_versions)) if v != w]
+            for i in changed:
+                self.gpu.device.queue.write_buffer(self.vertex_buffer, int(self.mesh_ranges[i, 2]) * VERTEX_FLOATS * 4,
+                                                   meshes[i].interleaved())
             self._mesh_versions = versions
-            return
+            return changed
         self._mesh_versions = versions
         verts = [m.interleaved() for m in meshes]
         idx = [m.indices for m in meshes]
@@ -181,6 +191,7 @@ class SceneData:
         self.index_buffer = static_buffer(self.gpu.device, idata, wgpu.BufferUsage.INDEX, "mesh-indices")
         self.mesh_ranges = np.stack([icounts, first_index, base_vertex], axis=1) if len(meshes) else self.mesh_ranges
         self._mesh_key = key
+        return []  # all new
 
     def volume(self, kind: str):
         """(vertex buffer, vertex count) of the light-volume mesh for ``kind``."""
@@ -195,7 +206,7 @@ class SceneData:
     # -- per frame -------------------------------------------------------------------
     def update(self, scene, size) -> None:
         """Upload this frame's view, instances, lights and light counts: one write per kind of data."""
-        self._upload_meshes(scene.meshes)
+        reshaped_meshes = self._upload_meshes(scene.meshes)
         cam = scene.camera
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
@@ -210,25 +221,19 @@ class SceneData:
         t0 = time.perf_counter()
         world = scene.world  # the tree recomputes what moved
         t1 = time.perf_counter()
-        versions = [m.version for m in scene.meshes]
         key = (id(scene), scene.object_count, len(scene.meshes))
         self._reshaped = None
         if key != self._spatial_key:
             self.spatial = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids)
             self._spatial_key = key
-        elif versions != self._spatial_versions:
-            # meshes that changed shape (Mesh.set_vertices: a skinned mesh re-posed): new local bounds
-            # for their objects only, and the old ones kept for the shadow cache (moved_spheres)
-            changed = [i for i, (a, b) in enumerate(zip(versions, self._spatial_versions)) if a != b]
-            objs = np.flatnonzero(np.isin(scene.mesh_ids, changed))
+        elif reshaped_meshes:
+            # meshes that changed shape (a skinned mesh re-posed): new local bounds for their objects
+            # only, the old ones kept for the shadow cache (moved_spheres)
+            objs = np.flatnonzero(np.isin(scene.mesh_ids, reshaped_meshes))
             if len(objs):
                 lc, lr = self.spatial.local_spheres
                 self._reshaped = (objs, lc[objs].copy(), lr[objs].copy())
-                bounds = {i: (*scene.meshes[i].bounding_sphere, *scene.meshes[i].aabb) for i in changed}
-                rows = [bounds[int(m)] for m in scene.mesh_ids[objs]]  # per object of a changed mesh
-                self.spatial.set_local_bounds(objs, [r[0] for r in rows], [r[1] for r in rows],
-                                              [r[2] for r in rows], [r[3] for r in rows])
-        self._spatial_versions = versions
+                self.spatial.set_local_bounds(objs, *_mesh_bounds(scene.meshes, reshaped_meshes, scene.mesh_ids[objs]))
         # what the shadow maps depend on besides transforms: the objects, their meshes, and the alpha
         # tests of masked materials (a changed cutoff, opacity or base texture must redraw cached maps)
         shadow_key = (id(scene), scene.object_count, len(scene.meshes),
@@ -249,7 +254,7 @@ class SceneData:
         t2 = time.perf_counter()
         depth = view_depths(view, self.spatial.world_centres, soa=True) if scene.object_count else np.zeros(0)
         # objects of blended materials leave the opaque passes for the transparent pass
-        blend_sets = np.array([m is not None and m.blended for m in scene.texture_sets], bool)
+        blend_sets = scene.alpha_sets("blend")
         self.blended = blend_sets[scene.texset_ids] if blend_sets.any() else None  # per object, or None
         blended_visible = np.zeros(0, np.int64)
         if self.blended is not None:

@@ -136,6 +136,11 @@ class Scene:
     def power(self) -> np.ndarray:
         return self.material_rows[:, 7]
 
+    def alpha_sets(self, mode: str) -> np.ndarray:
+        """Per texture set (bool): whether its material's ``alpha_mode`` is ``mode`` ("mask" or
+        "blend"); index it with ``texset_ids`` for the objects."""
+        return np.array([m is not None and m.alpha_mode == mode for m in self.texture_sets], bool)
+
     def texset_id(self, material: Material) -> int:
         if not material.own_draw_state:
             return 0

@@ -139,12 +139,13 @@ class Viewer:
         w, h = self.canvas.get_physical_size()
         return max(int(w), 1), max(int(h), 1)
 
-    def views(self) -> list[str]:
-        """The views the current renderer and MSAA setting can show (a multisampled buffer cannot
-        be read back; forward has no G-buffer normals or light buffer, deferred no light buffer)."""
+    def views(self, renderer: str | None = None, msaa: int | None = None) -> list[str]:
+        """The views a renderer and MSAA setting (default: the current ones) can show (a multisampled
+        buffer cannot be read back; forward has no G-buffer normals or light buffer, deferred no
+        light buffer)."""
         from ..api import VIEWS, get_renderer
 
-        r = get_renderer(self.renderer_name, self.adapter, self.msaa)
+        r = get_renderer(renderer or self.renderer_name, self.adapter, msaa or self.msaa)
         out = ["color"]
         for v in ("normals", "depth", "lightbuffer"):
             if v in r.SOURCES and r.frame.targets[r.SOURCES[v]].samples == 1:
@@ -184,39 +185,23 @@ class Viewer:
             animation = None if changes["animation"] is None else self.animations.index(changes["animation"])
         t = self.time
         if "time" in changes:
-            from ..assets.gltf_animation import _seconds
+            from ..assets.gltf_animation import seconds
 
-            t = _seconds(changes["time"])
-            if not np.isfinite(t) or t < 0:
-                raise ParameterError(f"animation time must be a finite number of seconds ≥ 0, got {changes['time']!r}")
-        before = (self.renderer_name, self.msaa)
-        self.renderer_name, self.msaa = renderer, int(msaa)
-        if view not in self.views():
-            if "view" not in changes:  # a renderer or MSAA change: back to the final colour
-                view = "color"
-            else:
-                self.renderer_name, self.msaa = before
+            t = seconds(changes["time"])
+        shows = self.views(renderer, msaa)
+        if view not in shows:
+            if "view" in changes:
                 raise ParameterError(f"the {renderer} renderer{' with MSAA 4' if msaa == 4 else ''} cannot show "
-                                     f"{view!r}; it shows {', '.join(self.views_for(renderer, msaa))}")
-        if cam:  # last: it may raise, and nothing else has changed the scene
+                                     f"{view!r}; it shows {', '.join(shows)}")
+            view = "color"  # a renderer or MSAA change: back to the final colour
+        if cam:  # last check: it changes the scene's camera only when it succeeds
             model = cam.pop("camera_model", None)
-            try:
-                with_camera(self.scene, model, self.camera_models, **cam)
-            except ParameterError:
-                self.renderer_name, self.msaa = before
-                raise
+            with_camera(self.scene, model, self.camera_models, **cam)
+        self.renderer_name, self.msaa = renderer, int(msaa)
         self.view, self.animation, self.time = view, animation, float(t)
         if "playing" in changes:
             self.playing = bool(changes["playing"])
         self.canvas.request_draw()
-
-    def views_for(self, renderer: str, msaa: int) -> list[str]:
-        before = (self.renderer_name, self.msaa)
-        self.renderer_name, self.msaa = renderer, msaa
-        try:
-            return self.views()
-        finally:
-            self.renderer_name, self.msaa = before
 
     # -- lifecycle ------------------------------------------------------------------------------
     def update(self, dt: float) -> None:

@@ -296,9 +296,8 @@ class TileRenderer:
         n_mesh = max(len(data.mesh_ranges), 1)
         # casters with a masked material draw by texture set (their alpha test's textures); the
         # others share set 0 (their draws need no material)
-        sets = data.scene.texture_sets if n_obj else [None]
-        masked = np.array([m is not None and m.masked for m in sets], bool)
-        n_set = len(sets)
+        masked = data.scene.alpha_sets("mask") if n_obj else np.zeros(1, bool)
+        n_set = len(masked)
         tile_of = np.repeat(np.arange(len(tiles)), counts)
         texset = data.scene.texset_ids[objs] if len(objs) else np.zeros(0, np.int64)
         texset = np.where(masked[texset], texset, 0)
