@@ -37,6 +37,9 @@ TARGETS: dict[str, tuple[str, str]] = {
     "forward.depth": ("depth32float", "reverse-Z depth of the depth pre-pass (multisampled with MSAA)"),
     "forward.hdr": ("rgba16float", "pre-exposed outgoing radiance (resolved with MSAA)"),
     "forward.hdr_msaa": ("rgba16float", "multisampled forward colour, resolved into forward.hdr"),
+    # ambient occlusion (prepass/passes/ssao.py), every renderer, from its depth target
+    "ssao.raw": ("r16float", "ground-truth ambient occlusion: visible cosine-weighted fraction of the hemisphere"),
+    "ssao.ao": ("r16float", "ssao.raw blurred (5×5 depth-aware tent) and raised to the power; multiplies ambient"),
     # every renderer
     "output.color": ("rgba8unorm", "tone-mapped, sRGB-encoded final image"),
     # shadows (prepass/passes/shadows): the maps themselves are persistent textures (ShadowResources), not

@@ -19,6 +19,7 @@ FORMAT_INFO = {
     "rgba16float": (8, np.float16, 4),
     "rgba16uint": (8, np.uint16, 4),
     "rg16float": (4, np.float16, 2),
+    "r16float": (2, np.float16, 1),
     "rgba32float": (16, np.float32, 4),
     "depth32float": (4, np.float32, 1),
 }

@@ -1,7 +1,8 @@
-"""ForwardPass: the forward renderer's one lit pass — every pixel loops over every light.
+"""ForwardDepthPass and ForwardPass: the forward renderer's depth pre-pass and its one lit pass —
+every pixel loops over every light.
 
-A depth-only pre-pass fills ``forward.depth``; then each material's
-``fs_forward`` shades with depth ``equal`` (so each visible pixel shades once),
+A depth-only pre-pass (``forward_depth``) fills ``forward.depth`` (the SSAO pass, when on, reads it
+next); then each material's ``fs_forward`` shades with depth ``equal`` (so each visible pixel shades once),
 reading all lights from the per-type storage buffers with the counts in a
 uniform: no fixed light count, no recompilation when the count changes. This
 is the ground truth the other renderers are measured against. With MSAA the
@@ -18,9 +19,10 @@ from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .common import (
     MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, bind_group_layout, depth_prepass, draw_meshes, mesh_bind_group_layout,
-    pipeline_layout, storage_entry, texture_set_layout, uniform_entry,
+    pipeline_layout, storage_entry, texture_entry, texture_set_layout, uniform_entry,
 )
 from .material import DEPTH_EQUAL, MSAAOptions
+from .ssao import ao_reads, ao_view
 
 
 def forward_lights_layout(gpu):
@@ -35,23 +37,45 @@ def forward_layouts(gpu) -> list:
     """The forward pipeline's groups: mesh/view, texture set, lights, shadows."""
     from .shadows.resources import shadow_bind_group_layout
 
-    return [mesh_bind_group_layout(gpu, "mesh-view-instances"), texture_set_layout(gpu), forward_lights_layout(gpu),
-            shadow_bind_group_layout(gpu)]
+    import wgpu
+
+    ao = texture_entry(10, wgpu.ShaderStage.FRAGMENT, "unfilterable-float")
+    return [mesh_bind_group_layout(gpu, "mesh-view-instances-ao", [ao]), texture_set_layout(gpu),
+            forward_lights_layout(gpu), shadow_bind_group_layout(gpu)]
 
 
-class ForwardPass(RenderPass):
-    name = "forward"
+class ForwardDepthPass(RenderPass):
+    """The forward renderer's depth pre-pass (multisampled with MSAA, like the lit pass)."""
+
+    name = "forward_depth"
     shader = MATERIAL_SHADER
     Options = MSAAOptions
     reads: dict = {}
 
     @property
     def writes(self):
+        return (Target.of("forward.depth", samples=self.options.msaa),)
+
+    def execute(self, ctx, encoder) -> None:
+        depth_prepass(ctx.gpu, ctx, encoder, ctx.view("forward.depth"), self.options.msaa, "forward depth pre-pass")
+
+
+class ForwardPass(RenderPass):
+    name = "forward"
+    shader = MATERIAL_SHADER
+    Options = MSAAOptions
+    ssao = None  # the renderer's SSAOPass: its ssao.ao multiplies the ambient term
+
+    @property
+    def reads(self):
+        return {"forward.depth": "depth32float", **ao_reads(self.ssao)}
+
+    @property
+    def writes(self):
         s = self.options.msaa
         if s == 1:
-            return (Target.of("forward.depth"), Target.of("forward.hdr"))
-        return (Target.of("forward.depth", samples=s), Target.of("forward.hdr"),
-                Target.of("forward.hdr_msaa", samples=s))
+            return (Target.of("forward.hdr"),)
+        return (Target.of("forward.hdr"), Target.of("forward.hdr_msaa", samples=s))
 
     def execute(self, ctx, encoder) -> None:
         gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
@@ -63,7 +87,6 @@ class ForwardPass(RenderPass):
             samples=s, fs="fs_forward",
         )
         depth_view = ctx.view("forward.depth")
-        depth_prepass(gpu, ctx, encoder, depth_view, s, "forward depth pre-pass")
         bg = data.background_exposed
         if s == 1:
             colour = {"view": ctx.view("forward.hdr"), "store_op": "store"}
@@ -74,7 +97,7 @@ class ForwardPass(RenderPass):
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[colour],
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         if data.instance_count:
-            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl))
+            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={10: ao_view(ctx)}))
             rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
             rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
             draw_meshes(rp, data, ctx, pipelines=pipes)

@@ -44,6 +44,7 @@ from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..gpu.buffers import DynamicBuffer
 from ..frame.resources import Target
+from .ssao import ao_reads
 from .common import (
     ADDITIVE, POSITION_VERTEX_LAYOUT, bind_group_layout, pipeline_layout, render_pipeline, storage_entry,
     texture_entry, uniform_entry,
@@ -120,7 +121,11 @@ class _ScreenSpaceLights(RenderPass):
 
     def _bind_group(self, ctx, bgl, kind):
         return ctx.data.light_bind_group(bgl, kind, ctx.view("geometry.depth"), ctx.view("geometry.normals"),
-                                         *[ctx.view(n) for n in self.gbuffer_extra])
+                                         *self.extra_views(ctx))
+
+    def extra_views(self, ctx) -> list:
+        """The texture views bound after depth and normals (bindings 4, 5, …)."""
+        return [ctx.view(n) for n in self.gbuffer_extra]
 
     def _draw_lights(self, ctx, rp, bgl, shadowed_only: bool = False) -> None:
         gpu, data, opt = ctx.gpu, ctx.data, self.options
@@ -334,15 +339,24 @@ class LightAccumulationPass(_ScreenSpaceLights):
 class DeferredShadePass(_ScreenSpaceLights):
     name = "shade"
     shader = "passes/deferred_shade.wgsl"
-    reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint",
-             "deferred.albedo": "rgba16float", "deferred.specular": "rgba16float",
-             "deferred.emissive": "rgba16float"}
     writes = (Target.of("deferred.hdr"),)
     gbuffer_extra = ("deferred.albedo", "deferred.specular", "deferred.emissive")
+    ssao = None  # the renderer's SSAOPass: its ssao.ao (binding 7) multiplies the ambient term
+
+    @property
+    def reads(self):
+        return {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint",
+                "deferred.albedo": "rgba16float", "deferred.specular": "rgba16float",
+                "deferred.emissive": "rgba16float", **ao_reads(self.ssao)}
+
+    def extra_views(self, ctx) -> list:
+        from .ssao import ao_view
+
+        return [*super().extra_views(ctx), ao_view(ctx)]
 
     def execute(self, ctx, encoder) -> None:
         gpu, data = ctx.gpu, ctx.data
-        bgl = light_bind_group_layout(gpu, extra_textures=len(self.gbuffer_extra))
+        bgl = light_bind_group_layout(gpu, extra_textures=len(self.gbuffer_extra) + 1)
         bg = data.background_exposed
         rp = self._begin(ctx, encoder, (float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
         # composition: ambient·albedo replaces the background on covered pixels (no blending)

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
+from .ssao import ao_reads, ao_view
 from .common import (
     MATERIAL_SHADER, MESH_VERTEX_LAYOUT, depth_prepass, draw_meshes, material_pipelines, mesh_bind_group_layout,
     pipeline_layout, render_pipeline, texture_entry, texture_set_layout, uniform_entry,
@@ -81,7 +82,12 @@ class MaterialPass(RenderPass):
     name = "material"
     shader = MATERIAL_SHADER
     Options = MaterialOptions
-    reads = {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint", "lights.buffer": "rgba16float"}
+    ssao = None  # the renderer's SSAOPass: its ssao.ao multiplies the ambient term
+
+    @property
+    def reads(self):
+        return {"geometry.depth": "depth32float", "geometry.normals": "rgba16uint", "lights.buffer": "rgba16float",
+                **ao_reads(self.ssao)}
 
     def resolve_slots(self, data) -> int:
         """Untextured slots this frame resolves in screen space (0: none, all drawn as geometry)."""
@@ -113,8 +119,9 @@ class MaterialPass(RenderPass):
         import wgpu
 
         gpu, data = ctx.gpu, ctx.data
+        f = wgpu.ShaderStage.FRAGMENT
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances-light",
-                                     [texture_entry(2, wgpu.ShaderStage.FRAGMENT, "unfilterable-float")])
+                                     [texture_entry(2, f, "unfilterable-float"), texture_entry(10, f, "unfilterable-float")])
         pipes = material_pipelines(
             gpu, "material", pipeline_layout(gpu, "material", [bgl, texture_set_layout(gpu)]),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)], depth=DEPTH_EQUAL,
@@ -138,7 +145,7 @@ class MaterialPass(RenderPass):
             self._resolve(ctx, rp, resolved)
         if data.instance_count > resolved:
             runs = [r for r in data.draw_list if r[2] >= resolved]
-            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={2: ctx.view("lights.buffer")}))
+            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={2: ctx.view("lights.buffer"), 10: ao_view(ctx)}))
             draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
         rp.end()
 
@@ -150,13 +157,14 @@ class MaterialPass(RenderPass):
         gpu, data = ctx.gpu, ctx.data
         f = wgpu.ShaderStage.FRAGMENT
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances-resolve", [
-            texture_entry(2, f, "unfilterable-float"), texture_entry(3, f, "uint"), uniform_entry(4, f)])
+            texture_entry(2, f, "unfilterable-float"), texture_entry(3, f, "uint"), uniform_entry(4, f),
+            texture_entry(10, f, "unfilterable-float")])
         pipe = render_pipeline(gpu, "material-resolve", MATERIAL_SHADER, pipeline_layout(gpu, "material-resolve", [bgl]),
                                targets=[("rgba16float", None)], cull="none", depth=FULLSCREEN_TEST,
                                vs="vs_fullscreen", fs="fs_resolve", defines={"TEXTURED": False, "MASKED": False})
         u = self.uniform(ctx, "resolve", np.array([slots, 0, 0, 0], np.uint32))
         rp.set_pipeline(pipe)
         rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={
-            2: ctx.view("lights.buffer"), 3: ctx.view("geometry.normals"), 4: u}))
+            2: ctx.view("lights.buffer"), 3: ctx.view("geometry.normals"), 4: u, 10: ao_view(ctx)}))
         rp.draw(3, 1, 0, 0)
         ctx.draw()

@@ -8,6 +8,7 @@ GPU data, and the readback of whichever outputs the caller asked for:
     normals      (H, W, 3) float32 view-space normals (0 where nothing was drawn)
     depth        (H, W)    float32 reverse-Z depth as stored (0 = background)
     lightbuffer  (H, W, 4) float32 light buffer, exposure divided out
+    ao           (H, W)    float32 screen-space ambient occlusion (passes/ssao.py; needs the ssao pass on)
     exposed      (H, W, 3) float32 the exposed HDR image the tone curve reads (after exposure and the
                  optical effects of the PostFX chain, before colour and tone mapping; what .exr holds)
 """
@@ -26,7 +27,7 @@ from .scene_data import SceneData
 #: what ``render`` returns: "color" (the final sRGB image), "hdr" (the renderer's own radiance — the
 #: opaque frame, before transparent objects, particles and the PostFX chain), "exposed" (what the tone
 #: curve reads: everything up to it, transparent objects and particles included), and buffers
-OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer", "exposed")
+OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer", "ao", "exposed")
 MAX_SIZE = 16384
 
 
@@ -135,6 +136,9 @@ class Renderer:
             raise ParameterError(f"renderer {self.name!r} has no {', '.join(missing)} buffer; "
                                  f"it provides {', '.join(self.SOURCES)}")
         self.prepare(scene)
+        if "ao" in outputs and "ssao.ao" not in self.frame.targets:
+            raise ParameterError("output 'ao' needs ambient occlusion on: renderer.update(\"ssao\", enabled=True), "
+                                 "or [render] ssao = true in a scene file")
         msaa_only = [o for o in outputs if self.frame.targets[self.source_of(o)].samples > 1]
         if msaa_only:
             raise ParameterError(f"renderer {self.name!r} with msaa={self.msaa} cannot read back the multisampled "
@@ -155,7 +159,7 @@ class Renderer:
                 arrays[o] = np.clip(e, 0.0, 65504.0)
             elif o == "lightbuffer":
                 arrays[o] = a.astype(np.float32) / exp
-            elif o == "depth":
+            elif o in ("depth", "ao"):
                 arrays[o] = a.astype(np.float32)
             elif o == "normals":
                 n = oct_decode_u16_np(a[..., :2])

@@ -10,6 +10,7 @@ from __future__ import annotations
 from ..passes import DeferredShadePass, GBufferPass
 from ..passes.postfx import output_chain
 from ..passes.shadows import shadow_passes
+from ..passes.ssao import SSAOPass
 from .base import Renderer
 
 
@@ -20,7 +21,10 @@ class DeferredRenderer(Renderer):
         "hdr": "deferred.hdr",
         "normals": "geometry.normals",
         "depth": "geometry.depth",
+        "ao": "ssao.ao",
     }
 
     def build_passes(self) -> list:
-        return [*shadow_passes(), GBufferPass(), DeferredShadePass(), *output_chain("deferred.hdr")]
+        ssao, shade = SSAOPass("geometry.depth"), DeferredShadePass()
+        shade.ssao = ssao
+        return [*shadow_passes(), GBufferPass(), ssao, shade, *output_chain("deferred.hdr")]

@@ -1,22 +1,26 @@
-"""The forward renderer (the ground truth): shadow maps, a depth pre-pass, then every material loops over every
-light (each scaled by its shadow, the same lookup as the other renderers')."""
+"""The forward renderer (the ground truth): shadow maps, a depth pre-pass, [SSAO,] then every material loops over
+every light (each scaled by its shadow, the same lookup as the other renderers')."""
 
 from __future__ import annotations
 
-from ..passes import ForwardPass
+from ..passes.forward import ForwardDepthPass, ForwardPass
 from ..passes.postfx import output_chain
 from ..passes.shadows import shadow_passes
+from ..passes.ssao import SSAOPass
 from .base import Renderer
 
 
 class ForwardRenderer(Renderer):
     name = "forward"
-    MSAA_PASSES = ("forward",)
+    MSAA_PASSES = ("forward_depth", "forward")
     SOURCES = {
         "color": "output.color",
         "hdr": "forward.hdr",
         "depth": "forward.depth",
+        "ao": "ssao.ao",
     }
 
     def build_passes(self) -> list:
-        return [*shadow_passes(), ForwardPass(), *output_chain("forward.hdr")]
+        ssao, lit = SSAOPass("forward.depth"), ForwardPass()
+        lit.ssao = ssao
+        return [*shadow_passes(), ForwardDepthPass(), ssao, lit, *output_chain("forward.hdr")]

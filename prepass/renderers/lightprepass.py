@@ -1,10 +1,12 @@
-"""The Light Pre-Pass renderer (the default): shadow maps → geometry → light accumulation → material → output."""
+"""The Light Pre-Pass renderer (the default): shadow maps → geometry → [SSAO] → light accumulation → material →
+output."""
 
 from __future__ import annotations
 
 from ..passes import GeometryPass, LightAccumulationPass, MaterialPass
 from ..passes.postfx import output_chain
 from ..passes.shadows import shadow_passes
+from ..passes.ssao import SSAOPass
 from .base import Renderer
 
 
@@ -17,7 +19,11 @@ class LightPrePassRenderer(Renderer):
         "normals": "geometry.normals",
         "depth": "geometry.depth",
         "lightbuffer": "lights.buffer",
+        "ao": "ssao.ao",
     }
 
     def build_passes(self) -> list:
-        return [*shadow_passes(), GeometryPass(), LightAccumulationPass(), MaterialPass(), *output_chain("material.hdr")]
+        ssao, material = SSAOPass("geometry.depth"), MaterialPass()
+        material.ssao = ssao
+        return [*shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material,
+                *output_chain("material.hdr")]

@@ -80,6 +80,9 @@ class Scene:
         self.texture_sets: list[Material | None] = [None]  # 0: untextured
         self._texset_index: dict = {}
         self.particles: list[Particles] = []  # point-sprite systems, drawn after the opaque frame
+        #: overrides of the "ssao" pass's options for this scene (passes/ssao.py SSAOOptions), e.g.
+        #: {"enabled": True, "radius": 0.5}; scene files' [render] ssao* keys fill it
+        self.ssao_options: dict = {}
 
     def add_particles(self, particles: Particles | None = None, **fields) -> Particles:
         """Add a point-sprite particle system (scene/particles.py): a :class:`Particles`, or its

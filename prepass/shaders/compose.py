@@ -38,6 +38,15 @@ VARIANTS: dict[str, list[dict]] = {
     "passes/light_tiled_subgroup.wgsl": [{"POINT_LIGHTS": bool(m & 1), "SPOT_LIGHTS": bool(m & 2),
                                           "DIRECTIONAL_LIGHTS": bool(m & 4), "SLOTS": slots}
                                          for m in range(1, 8) for slots in (8, 4)],
+    # ambient occlusion: the blur on or off
+    "passes/ssao.wgsl": [{"BLUR": True}, {"BLUR": False}],
+    "passes/ssao_msaa.wgsl": [{"BLUR": True}, {"BLUR": False}],
+}
+
+#: Files that are only ever included — they call a function their includers define — and compile as
+#: part of those (``prepass shaders`` and the tests compile the includers).
+INCLUDE_ONLY: dict[str, tuple[str, ...]] = {
+    "passes/ssao_common.wgsl": ("passes/ssao.wgsl", "passes/ssao_msaa.wgsl"),
 }
 
 
@@ -190,10 +199,12 @@ def shader_module(gpu, name: str, defines: dict | None = None, source: str | Non
 
 
 def list_shaders(root: Path = SHADER_ROOT) -> list[str]:
-    """Every .wgsl file under lib/, passes/, materials/, postfx/ (relative names, sorted)."""
+    """Every .wgsl file under lib/, passes/, materials/, postfx/ (relative names, sorted) but the
+    INCLUDE_ONLY ones."""
     names = []
     for folder in ("lib", "passes", "materials", "postfx"):
         d = root / folder
         if d.is_dir():
-            names.extend(sorted(f"{folder}/{p.name}" for p in d.glob("*.wgsl")))
+            names.extend(sorted(f"{folder}/{p.name}" for p in d.glob("*.wgsl")
+                                if f"{folder}/{p.name}" not in INCLUDE_ONLY))
     return names

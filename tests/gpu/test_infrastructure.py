@@ -365,8 +365,11 @@ def _lpp_frame():
     from prepass.passes import GeometryPass, LightAccumulationPass, MaterialPass
     from prepass.passes.postfx import output_chain
     from prepass.passes.shadows import shadow_passes
+    from prepass.passes.ssao import SSAOPass
 
-    return Frame([*shadow_passes(), GeometryPass(), LightAccumulationPass(), MaterialPass(),
+    ssao, material = SSAOPass(), MaterialPass()
+    material.ssao = ssao
+    return Frame([*shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material,
                   *output_chain("material.hdr")])
 
 
@@ -381,10 +384,10 @@ SHADOWS = ["csm", "shadow_atlas"]
 #: renderer → (its passes, the targets its frame writes without MSAA); TARGETS holds every
 #: renderer's targets, so each frame uses a subset of it
 RENDERER_FRAMES = {
-    "lightprepass": ([*SHADOWS, "geometry", "lights", "material", *CHAIN],
+    "lightprepass": ([*SHADOWS, "geometry", "ssao", "lights", "material", *CHAIN],
                      {"geometry.depth", "geometry.normals", "lights.buffer", "material.hdr", "output.color"}),
-    "forward": ([*SHADOWS, "forward", *CHAIN], {"forward.depth", "forward.hdr", "output.color"}),
-    "deferred": ([*SHADOWS, "gbuffer", "shade", *CHAIN],
+    "forward": ([*SHADOWS, "forward_depth", "ssao", "forward", *CHAIN], {"forward.depth", "forward.hdr", "output.color"}),
+    "deferred": ([*SHADOWS, "gbuffer", "ssao", "shade", *CHAIN],
                  {"geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular", "deferred.emissive",
                   "deferred.hdr", "output.color"}),
 }
@@ -426,10 +429,18 @@ def test_renderer_frames_use_their_subset_of_targets(gpu, name):
     passes, targets = RENDERER_FRAMES[name]
     assert [p.name for p in renderer.frame.passes] == passes
     _check_frame_targets(renderer.frame, targets)
-    # every output the renderer offers is read from a single-sampled target of its own frame
-    assert set(renderer.SOURCES.values()) <= targets
+    # every output the renderer offers is read from a single-sampled target of its own frame ("ao" once the
+    # SSAO pass is on: then it adds its two targets, and the pass that shades ambient light reads ssao.ao)
+    assert set(renderer.SOURCES.values()) - {"ssao.ao"} <= targets
+    renderer.update("ssao", enabled=True)
+    _check_frame_targets(renderer.frame, targets | {"ssao.raw", "ssao.ao"})
+    assert set(renderer.SOURCES.values()) <= set(renderer.frame.targets)
     for source in renderer.SOURCES.values():
         assert renderer.frame.targets[source].samples == 1
+    shading = {"lightprepass": "material", "forward": "forward", "deferred": "shade"}[name]
+    assert "ssao.ao" in renderer.frame.pass_named(shading).reads
+    renderer.update("ssao", enabled=False)
+    assert "ssao.ao" not in renderer.frame.pass_named(shading).reads
     if name == "deferred":
         with pytest.raises(ParameterError, match="MSAA"):
             renderer.set_msaa(4)

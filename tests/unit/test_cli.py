@@ -443,11 +443,18 @@ def test_option_beats_bogus_environment():
 # shaders
 # -----------------------------------------------------------------------------
 def _wgsl_files() -> list[str]:
+    """Every shader file but the include-only ones (compose.INCLUDE_ONLY: each is included by the
+    shaders named there, which this list has)."""
+    from prepass.shaders.compose import INCLUDE_ONLY
+
     names = []
     for folder in ("lib", "passes", "materials", "postfx"):
         names += [f"{folder}/{p.name}" for p in sorted((SHADER_ROOT / folder).glob("*.wgsl"))]
     assert names, "no shaders found"
-    return names
+    for inc, users in INCLUDE_ONLY.items():
+        assert inc in names and set(users) <= set(names), inc
+        assert all(f'#include "{inc}"' in (SHADER_ROOT / u).read_text() for u in users), inc
+    return [n for n in names if n not in INCLUDE_ONLY]
 
 
 def _variants():

@@ -319,7 +319,13 @@ def test_shader_module_is_cached_per_root(gpu, tmp_path):
 def test_list_shaders_lists_every_wgsl_file():
     on_disk = sorted(p.relative_to(SHADER_ROOT).as_posix() for p in SHADER_ROOT.rglob("*.wgsl"))
     listed = list_shaders()
-    assert sorted(listed) == on_disk
+    # every file but the include-only ones, which their listed includers compile (compose.INCLUDE_ONLY)
+    from prepass.shaders.compose import INCLUDE_ONLY
+
+    assert sorted(listed) == [f for f in on_disk if f not in INCLUDE_ONLY]
+    for inc, users in INCLUDE_ONLY.items():
+        assert inc in on_disk and set(users) <= set(listed)
+        assert all(inc in compose(u, variants(u)[0]).files for u in users)
     assert len(listed) == len(set(listed))
     assert {"lib/view.wgsl", "lib/normals.wgsl", "lib/color.wgsl", "lib/lighting.wgsl",
             "lib/fullscreen.wgsl", "lib/instance.wgsl", "lib/lights.wgsl", "lib/material.wgsl",

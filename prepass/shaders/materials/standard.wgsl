@@ -39,6 +39,13 @@
 @group(0) @binding(2) var t_light: texture_2d<f32>;  // fs_lpp, fs_resolve
 @group(0) @binding(3) var t_gnormals: texture_2d<u32>;  // fs_resolve: geometry.normals (a = slot + 1)
 @group(0) @binding(4) var<uniform> u_resolve: vec4u;  // fs_resolve: x = untextured slots [0, x)
+@group(0) @binding(10) var t_ssao: texture_2d<f32>;  // fs_lpp, fs_resolve, fs_forward: passes/ssao.py's
+                                                     // ssao.ao, or 1×1 white when it is off
+
+// The screen-space ambient occlusion at pixel px (it multiplies the material's occlusion: ambient only).
+fn ssao_at(px: vec2i) -> f32 {
+    return textureLoad(t_ssao, min(px, vec2i(textureDimensions(t_ssao)) - 1), 0).r;
+}
 
 // group 1: materials/texture_set.wgsl
 
@@ -165,7 +172,10 @@ fn lpp_resolve(s: ShadingInputs, light: vec4f) -> vec4f {
 
 @fragment
 fn fs_lpp(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
-    return lpp_resolve(surface(in, front).shading, textureLoad(t_light, vec2i(in.clip.xy), 0));
+    let px = vec2i(in.clip.xy);
+    var s = surface(in, front).shading;
+    s.occlusion *= ssao_at(px);
+    return lpp_resolve(s, textureLoad(t_light, px, 0));
 }
 
 // The full-screen triangle at depth 0: with test `less` against the geometry depth it covers
@@ -187,7 +197,8 @@ fn fs_resolve(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     }
     let inst = instances[slot];
     let white = vec4f(1.0);
-    let s = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, white, white, white, white);
+    var s = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, white, white, white, white);
+    s.occlusion *= ssao_at(px);
     return lpp_resolve(s, textureLoad(t_light, px, 0));
 }
 
@@ -198,7 +209,9 @@ fn forward_shadow_needed(inc: Incident, n: vec3f) -> bool {
 
 @fragment
 fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
-    return vec4f(forward_radiance(in, surface(in, front)), 1.0);
+    var sf = surface(in, front);
+    sf.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
+    return vec4f(forward_radiance(in, sf), 1.0);
 }
 
 // Blended materials (passes/transparent.py): forward-lit, hidden where the opaque scene is nearer

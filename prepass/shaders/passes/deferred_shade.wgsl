@@ -2,13 +2,14 @@
 // Pre-Pass (passes/light_common.wgsl), but each light evaluates the whole Blinn-Phong model
 // from the fat G-buffer and adds outgoing radiance into the HDR target. fs_ambient writes
 // ambient·ao·albedo + emissive over the background clear on covered pixels (no blending),
-// before the lights.
+// before the lights; ao is the material's occlusion × screen-space AO (passes/ssao.py).
 
 #include "passes/light_common.wgsl"
 
 @group(0) @binding(4) var t_albedo: texture_2d<f32>;
 @group(0) @binding(5) var t_specular: texture_2d<f32>;
 @group(0) @binding(6) var t_emissive: texture_2d<f32>;
+@group(0) @binding(7) var t_ssao: texture_2d<f32>;  // fs_ambient: passes/ssao.py's ssao.ao, or 1×1 white
 
 fn shade(frag: vec4f, inc: Incident, s: Surface) -> vec4f {
     let px = vec2i(frag.xy);
@@ -22,7 +23,8 @@ fn fs_ambient(in: LightVsOut) -> @location(0) vec4f {
     let px = vec2i(in.clip.xy);
     let albedo_ao = textureLoad(t_albedo, px, 0);
     let emissive = textureLoad(t_emissive, px, 0).rgb;
-    return vec4f(u_view.ambient.rgb * albedo_ao.a * albedo_ao.rgb + emissive, 1.0);
+    let ssao = textureLoad(t_ssao, min(px, vec2i(textureDimensions(t_ssao)) - 1), 0).r;
+    return vec4f(u_view.ambient.rgb * (albedo_ao.a * ssao) * albedo_ao.rgb + emissive, 1.0);
 }
 
 @fragment

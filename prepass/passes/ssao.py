@@ -1,0 +1,389 @@
+"""SSAOPass: screen-space ambient occlusion — ground-truth ambient occlusion (GTAO: Jimenez, Wu,
+Pesce, Jarabo, "Practical Realtime Strategies for Accurate Indirect Occlusion", SIGGRAPH 2016)
+from the depth buffer alone, so every renderer computes the same occlusion (docs/ssao.md).
+
+The pass runs after the depth is written (lightprepass: the geometry pass; deferred: the
+G-buffer; forward: its depth pre-pass) and before the first pass that shades ambient light;
+those passes multiply the ambient term (ambient · material occlusion · albedo) by ``ssao.ao`` at
+their pixel. Direct light is never occluded by it.
+
+Two full-screen draws:
+
+1. ``fs_gtao`` → ``ssao.raw``: per pixel, the cosine-weighted visible fraction of the hemisphere
+   around the surface normal (rebuilt from the depth buffer: the neighbour difference with the
+   smaller depth step on each axis), found as GTAO finds it — in ``slices`` planes through the
+   view direction, each searched for its two horizons with ``steps`` depth samples per side out to
+   ``radius`` metres (projected to pixels, at most ``max_pixels``), then integrated analytically.
+   Samples farther than the radius fade out between ``falloff`` · radius and the radius. The
+   slices of a 4×4 block of pixels are rotated by the 16 offsets of a Bayer matrix, the steps
+   jittered by a quarter or three quarters of a step.
+2. ``fs_blur`` → ``ssao.ao``: the 5×5 tent [½, 1, 1, 1, ½]² — exactly one period of the 4×4 pattern
+   — over the neighbours whose linear depth is within ``DEPTH_TOLERANCE`` of the pixel's, then
+   raised to ``power`` (1: the physical value).
+
+``gtao_np`` and ``blur_np`` are numpy mirrors of both steps (tests compare the GPU with them).
+
+Off (the default: ``enabled=False``, and no scene override), the pass records nothing and
+allocates nothing; the consumers then read a 1×1 white texture (``ao_view``), so their images are
+bit-identical to a frame without the pass. Scene overrides: ``scene.ssao_options`` (a dict of these
+options; scene files' ``[render] ssao*`` keys), applied over the pass's own options as the shadow
+passes apply ``scene.lights.shadow_options``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..frame.base import RenderPass
+from ..frame.resources import Target
+from .common import bind_group_layout, pipeline_layout, render_pipeline
+
+AO_FORMAT = "r16float"
+#: neighbours whose linear depth differs from the pixel's by more than this fraction are not blurred in
+DEPTH_TOLERANCE = 0.05
+#: the 4×4 Bayer matrix: slice rotation offset (value / 16) of pixel (x, y) is BAYER[y % 4][x % 4]
+BAYER = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]], np.int32)
+#: the blur's 1D weights (offsets −2 … 2): one period of the 4×4 pattern, symmetric
+TENT = np.array([0.5, 1.0, 1.0, 1.0, 0.5], np.float32)
+
+
+def _check_number(name, v, lo, hi, lo_open=False, integer=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"ssao {name} must be a number, got {v!r}")
+    if integer and int(v) != v:
+        raise ParameterError(f"ssao {name} must be an integer, got {v!r}")
+    if not math.isfinite(v) or v > hi or v < lo or (lo_open and v == lo):
+        lo_txt = f"({lo:g}" if lo_open else f"[{lo:g}"
+        raise ParameterError(f"ssao {name} must be in {lo_txt}, {hi:g}], got {v!r}")
+
+
+@dataclass
+class SSAOOptions:
+    enabled: bool = False
+    radius: float = 0.5       # metres (view space), (0, 1000]: how far occluders count
+    falloff: float = 0.6      # [0, 1]: occluders fade out from falloff · radius to the radius (1: hard edge)
+    power: float = 1.0        # [0, 8]: ao ** power (1: the physical value; > 1 darkens)
+    slices: int = 4           # 1..16 planes through the view direction per pixel
+    steps: int = 6            # 1..32 depth samples per side of each slice
+    max_pixels: float = 128.0  # [1, 1024]: the search radius in pixels at most
+    blur: bool = True         # the 5×5 depth-aware tent over the 4×4 pattern
+
+    def validate(self) -> None:
+        for k in ("enabled", "blur"):
+            if not isinstance(getattr(self, k), bool):
+                raise ParameterError(f"ssao {k} must be true or false, got {getattr(self, k)!r}")
+        _check_number("radius", self.radius, 0.0, 1000.0, lo_open=True)
+        _check_number("falloff", self.falloff, 0.0, 1.0)
+        _check_number("power", self.power, 0.0, 8.0)
+        _check_number("slices", self.slices, 1, 16, integer=True)
+        _check_number("steps", self.steps, 1, 32, integer=True)
+        _check_number("max_pixels", self.max_pixels, 1.0, 1024.0)
+
+
+def scene_options(base: SSAOOptions, overrides: dict | None) -> SSAOOptions:
+    """``base`` with a scene's overrides (``scene.ssao_options``), validated."""
+    if not overrides:
+        return base
+    try:
+        opts = replace(base, **overrides)
+    except TypeError as exc:
+        raise ParameterError(f"scene ssao options: {exc} (options: {', '.join(SSAOOptions.__dataclass_fields__)})") \
+            from None
+    opts.validate()
+    return opts
+
+
+class SSAOPass(RenderPass):
+    """Ambient occlusion from the depth target ``depth`` (see the module docstring)."""
+
+    name = "ssao"
+    shader = "passes/ssao.wgsl"
+    Options = SSAOOptions
+
+    def __init__(self, depth: str = "geometry.depth", **options):
+        super().__init__(**options)
+        self.depth = depth
+        self.scene_overrides: dict = {}
+        self._bind_groups: dict = {}
+
+    @property
+    def effective(self) -> SSAOOptions:
+        return scene_options(self.options, self.scene_overrides)
+
+    @property
+    def active(self) -> bool:
+        return self.effective.enabled
+
+    @property
+    def reads(self):
+        return {self.depth: "depth32float"} if self.active else {}
+
+    @property
+    def writes(self):
+        return (Target.of("ssao.raw"), Target.of("ssao.ao")) if self.active else ()
+
+    def prepare(self, scene, data) -> bool:
+        """Take the scene's overrides; True when that turns the pass on or off."""
+        before = self.active
+        overrides = dict(getattr(scene, "ssao_options", None) or {})
+        scene_options(self.options, overrides)  # a bad override fails here, naming the option
+        self.scene_overrides = overrides
+        return self.active != before
+
+    def params(self, data, size) -> np.ndarray:
+        """The shader's SSAOParams (passes/ssao.wgsl)."""
+        o = self.effective
+        out = np.zeros(12, np.float32)
+        out[0:2] = proj_scale(data.proj_matrix, size)
+        out[2:6] = (o.radius, o.falloff, o.power, o.max_pixels)
+        out[6] = DEPTH_TOLERANCE
+        u = out.view(np.uint32)
+        u[7], u[8] = int(o.slices), int(o.steps)
+        return out
+
+    def execute(self, ctx, encoder) -> None:
+        if not self.active:
+            return
+        gpu, data, o = ctx.gpu, ctx.data, self.effective
+        ms = ctx.targets[self.depth].samples > 1
+        ubuf = self.uniform(ctx, "ssao", self.params(data, ctx.size))
+        shader = "passes/ssao_msaa.wgsl" if ms else self.shader
+        from .postfx.base import stage_entries
+
+        bgl = bind_group_layout(gpu, f"ssao{'-ms' if ms else ''}",
+                                stage_entries(["uniform", "depth_ms" if ms else "depth", "uniform", "float"]))
+        layout = pipeline_layout(gpu, f"ssao{'-ms' if ms else ''}", [bgl])
+        defines = {"BLUR": bool(o.blur)}
+        for fs, src, dst in (("fs_gtao", None, "ssao.raw"), ("fs_blur", "ssao.raw", "ssao.ao")):
+            pipe = render_pipeline(gpu, f"ssao-{fs}", shader, layout, targets=[(AO_FORMAT, None)], cull="none",
+                                   vs="vs_main", fs=fs, defines=defines)
+            # fs_gtao does not read binding 3: it gets ssao.ao's own white stand-in
+            aux = ctx.view(src) if src else white_view(gpu)
+            bg = self._bind_group(ctx, bgl, (data.view_buffer, ctx.view(self.depth), ubuf, aux))
+            rp = ctx.begin_render_pass(encoder, label=f"ssao {fs[3:]}", color_attachments=[
+                {"view": ctx.view(dst), "load_op": "clear", "store_op": "store", "clear_value": (1, 0, 0, 0)}])
+            rp.set_pipeline(pipe)
+            rp.set_bind_group(0, bg)
+            rp.draw(3, 1, 0, 0)
+            ctx.draw()
+            rp.end()
+
+    def _bind_group(self, ctx, layout, resources):
+        from ..gpu.buffers import bind_entries
+
+        key = (id(layout),) + tuple(id(r) for r in resources)
+        hit = self._bind_groups.get(key)
+        if hit is None:
+            if len(self._bind_groups) > 64:
+                self._bind_groups.clear()
+            hit = (ctx.device.create_bind_group(layout=layout, entries=bind_entries(list(resources))), resources)
+            self._bind_groups[key] = hit
+        return hit[0]
+
+
+def proj_scale(proj: np.ndarray, size) -> np.ndarray:
+    """Pixels per unit of x/(−z) and y/(−z) of the symmetric projection ``proj`` at ``size``."""
+    return np.array([proj[0, 0] * size[0] * 0.5, proj[1, 1] * size[1] * 0.5], np.float32)
+
+
+def white_view(gpu):
+    """A 1×1 AO texture holding 1 (no occlusion): what the consumers bind when the pass is off."""
+    caches = gpu.caches
+    view = getattr(caches, "_white_ao", None)
+    if view is None:
+        import wgpu
+
+        tex = gpu.device.create_texture(label="ssao-white", size=(1, 1, 1), format=AO_FORMAT,
+                                        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST)
+        one = np.array([0x3C00], np.uint16)  # 1.0 in binary16
+        gpu.device.queue.write_texture({"texture": tex}, one.tobytes(), {"bytes_per_row": 2}, (1, 1, 1))
+        view = caches._white_ao = tex.create_view()
+    return view
+
+
+def ao_view(ctx):
+    """The AO texture a shading pass binds: ``ssao.ao`` when this frame computes it, else 1×1 white."""
+    return ctx.view("ssao.ao") if "ssao.ao" in ctx.targets else white_view(ctx.gpu)
+
+
+def ao_reads(ssao) -> dict:
+    """What a shading pass reads of the SSAO pass ``ssao`` (None: the renderer has none)."""
+    return {"ssao.ao": AO_FORMAT} if ssao is not None and ssao.active else {}
+
+
+# -- numpy mirrors (the tests' oracle) -----------------------------------------------------------------
+def view_positions_np(depth: np.ndarray, inv_proj: np.ndarray) -> np.ndarray:
+    """(H, W, 3) float32 view-space positions of every pixel centre (lib/view.wgsl
+    view_position_from_depth; the depth clamped to 1e-30 as there)."""
+    h, w = depth.shape
+    u = (np.arange(w, dtype=np.float32) + 0.5) / w
+    v = (np.arange(h, dtype=np.float32) + 0.5) / h
+    ndc = np.empty((h, w, 4), np.float32)
+    ndc[..., 0] = u[None, :] * 2 - 1
+    ndc[..., 1] = 1 - v[:, None] * 2
+    ndc[..., 2] = np.maximum(depth, 1e-30)
+    ndc[..., 3] = 1
+    p = ndc @ np.asarray(inv_proj, np.float32).T
+    return (p[..., :3] / p[..., 3:4]).astype(np.float32)
+
+
+def depth_normals_np(pos: np.ndarray, covered: np.ndarray) -> np.ndarray:
+    """(H, W, 3) unit view-space normals from positions: on each axis the neighbour difference with the
+    smaller |Δz| (a missing or background neighbour loses), facing the camera."""
+    def diff(axis):
+        fwd = np.roll(pos, -1, axis) - pos
+        bwd = pos - np.roll(pos, 1, axis)
+        cf, cb = np.roll(covered, -1, axis), np.roll(covered, 1, axis)
+        n = pos.shape[axis]
+        idx = np.arange(n)
+        edge_f = (idx == n - 1) if axis == 1 else (idx == n - 1)[:, None]
+        edge_b = (idx == 0) if axis == 1 else (idx == 0)[:, None]
+        ok_f = cf & ~np.broadcast_to(edge_f, covered.shape)
+        ok_b = cb & ~np.broadcast_to(edge_b, covered.shape)
+        use_f = ok_f & (~ok_b | (np.abs(fwd[..., 2]) <= np.abs(bwd[..., 2])))
+        return np.where(use_f[..., None], fwd, bwd)
+
+    dx, dy = diff(1), diff(0)  # +x right, +y down the screen
+    n = np.cross(dy, dx)
+    ln = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = n / np.where(ln > 0, ln, 1)
+    flip = np.sum(n * -pos, axis=-1) < 0
+    return np.where(flip[..., None], -n, n).astype(np.float32)
+
+
+def screen_direction_np(p, t, proj_scale):
+    """(N, 2) unit screen direction (pixels; x right, y down) of view-space direction t at point p:
+    the projection's derivative. proj_scale = (P00·W/2, P11·H/2) of the symmetric projection."""
+    z = -p[:, 2:3]  # > 0
+    dx = (t[:, 0:1] * z + p[:, 0:1] * t[:, 2:3]) / (z * z) * proj_scale[0]
+    dy = -(t[:, 1:2] * z + p[:, 1:2] * t[:, 2:3]) / (z * z) * proj_scale[1]
+    d = np.concatenate([dx, dy], -1)
+    return (d / np.linalg.norm(d, axis=-1, keepdims=True)).astype(np.float32)
+
+
+def gtao_np(depth: np.ndarray, inv_proj: np.ndarray, proj_scale, o: SSAOOptions) -> np.ndarray:
+    """numpy mirror of fs_gtao: (H, W) float32 raw visibility, 1 on the background. ``proj_scale``:
+    pixels per unit of x/(−z) and y/(−z), (P00·W/2, P11·H/2)."""
+    depth = np.asarray(depth, np.float32)
+    h, w = depth.shape
+    covered = depth > 0
+    pos = view_positions_np(depth, inv_proj)
+    nrm = depth_normals_np(pos, covered)
+    ys, xs = np.nonzero(covered)
+    p, n = pos[ys, xs], nrm[ys, xs]
+    v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
+    proj = np.asarray(proj_scale, np.float32)
+    r_px = np.minimum(np.float32(o.radius) * proj[1] / -p[:, 2], np.float32(o.max_pixels))
+    rot = BAYER[ys % 4, xs % 4].astype(np.float32) / 16
+    jitter = np.where((xs + ys) % 2 == 0, 0.25, 0.75).astype(np.float32)
+    total = np.zeros(len(ys), np.float32)
+    start = np.float32(o.falloff * o.radius)
+    span = np.float32(max(o.radius - start, 1e-6 * o.radius))
+    # slices uniform in angle around v: ortho = cos φ·b1 + sin φ·b2 (⊥ v), marched along its screen image
+    b1 = np.stack([v[:, 2], np.zeros_like(v[:, 0]), -v[:, 0]], -1)  # (0, 1, 0) × v
+    b1 /= np.linalg.norm(b1, axis=-1, keepdims=True)
+    b2 = np.cross(v, b1)
+    for i in range(o.slices):
+        phi = np.float32(np.pi) * (i + rot) / o.slices
+        ortho = np.cos(phi)[:, None] * b1 + np.sin(phi)[:, None] * b2
+        d2 = screen_direction_np(p, ortho, proj)
+        axis = np.cross(ortho, v)
+        n_proj = n - axis * np.sum(n * axis, -1, keepdims=True)
+        n_len = np.linalg.norm(n_proj, axis=-1)
+        cos_n = np.clip(np.sum(n_proj * v, -1) / np.maximum(n_len, 1e-30), -1, 1)
+        ang_n = np.sign(np.sum(ortho * n_proj, -1)) * np.arccos(cos_n)
+        horizons = []
+        for side in (1.0, -1.0):
+            low = np.cos(ang_n + side * np.float32(np.pi / 2))
+            best = low.copy()
+            for j in range(o.steps):
+                s = 1 + (j + jitter) / o.steps * np.maximum(r_px - 1, 0)
+                q, dq, ok = sample_depth_np(depth, xs, ys, side * s[:, None] * d2)
+                delta = view_positions_at_np(q, dq, (w, h), inv_proj) - p
+                dist = np.linalg.norm(delta, axis=-1)
+                hc = np.sum(delta * v, -1) / np.maximum(dist, 1e-30)
+                fade = np.clip((dist - start) / span, 0, 1)
+                hc = hc + (low - hc) * fade
+                best = np.where(ok, np.maximum(best, hc), best)
+            horizons.append(np.arccos(np.clip(best, -1, 1)))
+        h1, h0 = horizons[0], -horizons[1]  # + side: towards ortho; − side: negative angles
+        vis = 0.25 * (-np.cos(2 * h0 - ang_n) + cos_n + 2 * h0 * np.sin(ang_n)) \
+            + 0.25 * (-np.cos(2 * h1 - ang_n) + cos_n + 2 * h1 * np.sin(ang_n))
+        total += n_len * vis
+    out = np.ones((h, w), np.float32)
+    small = r_px < 1
+    out[ys, xs] = np.where(small, 1, np.clip(total / o.slices, 0, 1))
+    return out
+
+
+def sample_depth_np(depth, xs, ys, offset):
+    """fs_gtao's depth sample at pixel centre (xs, ys) + ``offset`` (pixels, float): ((N, 2) screen
+    position, (N,) depth, (N,) valid). Bilinear between the 4 nearest texels — reverse-Z depth is
+    affine in screen space on a plane, so a plane's samples lie exactly on it and in the slice —
+    where their linear depths agree within DEPTH_TOLERANCE, else the nearest texel; not valid where
+    the 4 texels are not all on the screen, or on the background."""
+    h, w = depth.shape
+    q = np.stack([xs + 0.5, ys + 0.5], -1).astype(np.float32) + offset.astype(np.float32)
+    t = q - 0.5
+    i0 = np.floor(t).astype(np.int64)
+    f = (t - i0).astype(np.float32)
+    def at(ix, iy):
+        inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
+        return np.where(inside, depth[np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)], 0).astype(np.float32)
+    d00, d10 = at(i0[:, 0], i0[:, 1]), at(i0[:, 0] + 1, i0[:, 1])
+    d01, d11 = at(i0[:, 0], i0[:, 1] + 1), at(i0[:, 0] + 1, i0[:, 1] + 1)
+    lo = np.minimum(np.minimum(d00, d10), np.minimum(d01, d11))
+    hi = np.maximum(np.maximum(d00, d10), np.maximum(d01, d11))
+    # linear depth ∝ 1/depth: the 4 agree when hi/lo ≤ 1 + tolerance (and none is the background)
+    smooth = (lo > 0) & (hi <= lo * np.float32(1 + DEPTH_TOLERANCE))
+    top = d00 + (d10 - d00) * f[:, 0]
+    bottom = d01 + (d11 - d01) * f[:, 0]
+    bil = top + (bottom - top) * f[:, 1]
+    near = np.round(t).astype(np.int64)
+    dn = at(near[:, 0], near[:, 1])
+    d = np.where(smooth, bil, dn)
+    qq = np.where(smooth[:, None], q, near.astype(np.float32) + 0.5)
+    on_screen = (i0[:, 0] >= 0) & (i0[:, 1] >= 0) & (i0[:, 0] + 1 < w) & (i0[:, 1] + 1 < h)
+    return qq, d, on_screen & (d > 0)
+
+
+def view_positions_at_np(q, d, size, inv_proj):
+    """(N, 3) view positions at screen positions q (pixels) with depths d (view_position_from_depth)."""
+    w, h = size
+    ndc = np.empty((len(d), 4), np.float32)
+    ndc[:, 0] = q[:, 0] / w * 2 - 1
+    ndc[:, 1] = 1 - q[:, 1] / h * 2
+    ndc[:, 2] = np.maximum(d, 1e-30)
+    ndc[:, 3] = 1
+    p = ndc @ np.asarray(inv_proj, np.float32).T
+    return p[:, :3] / p[:, 3:4]
+
+
+def blur_np(raw: np.ndarray, depth: np.ndarray, inv_proj: np.ndarray, o: SSAOOptions) -> np.ndarray:
+    """numpy mirror of fs_blur: (H, W) float32 ssao.ao (1 on the background)."""
+    depth = np.asarray(depth, np.float32)
+    h, w = depth.shape
+    covered = depth > 0
+    z = -view_positions_np(depth, inv_proj)[..., 2]
+    if not o.blur:
+        out = raw.astype(np.float32)
+    else:
+        acc = np.zeros((h, w), np.float32)
+        wsum = np.zeros((h, w), np.float32)
+        for dy in range(-2, 3):
+            for dx in range(-2, 3):
+                yy, xx = np.mgrid[0:h, 0:w]
+                qy, qx = yy + dy, xx + dx
+                inside = (qx >= 0) & (qx < w) & (qy >= 0) & (qy < h)
+                qyc, qxc = np.clip(qy, 0, h - 1), np.clip(qx, 0, w - 1)
+                ok = inside & covered[qyc, qxc] & (np.abs(z[qyc, qxc] - z) <= DEPTH_TOLERANCE * z)
+                wt = TENT[dx + 2] * TENT[dy + 2] * ok
+                acc += wt * raw[qyc, qxc]
+                wsum += wt
+        out = acc / np.maximum(wsum, 1e-30)
+    out = np.power(np.clip(out, 0, 1), np.float32(o.power))
+    return np.where(covered, out, 1).astype(np.float32)

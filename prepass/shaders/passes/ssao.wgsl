@@ -1,0 +1,10 @@
+// passes/ssao.wgsl — ambient occlusion (passes/ssao_common.wgsl) from a single-sampled depth target.
+// Defines: BLUR (fs_blur: the 5×5 depth-aware tent, else one tap).
+
+#include "passes/ssao_common.wgsl"
+
+@group(0) @binding(1) var t_depth: texture_depth_2d;
+
+fn depth_at(px: vec2i) -> f32 {
+    return textureLoad(t_depth, px, 0);
+}
