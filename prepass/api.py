@@ -11,7 +11,7 @@ from .assets.images import (
 from .errors import ParameterError
 from .renderers import create_renderer
 
-VIEWS = ("color", "normals", "depth", "lightbuffer", "cascades", "shadowatlas")
+VIEWS = ("color", "normals", "depth", "lightbuffer", "ao", "cascades", "shadowatlas")
 #: debug views of the shadow system (prepass/passes/shadows/debug.py)
 SHADOW_VIEWS = ("cascades", "shadowatlas")
 
@@ -44,6 +44,8 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
            depth:       PNG log-scaled distance; NPY/EXR (channel Z) view depth along −Z in metres (H, W),
                         inf = background
            lightbuffer: PNG tone-mapped light rgb; NPY/EXR the light buffer (H, W, 4) with exposure divided out
+           ao:          PNG grey levels of the screen-space ambient occlusion (white: unoccluded); NPY/EXR (H, W)
+                        in [0, 1] (computed for this view even where the scene does not ask for it)
            cascades:    PNG the image tinted by the cascade each pixel's shadow lookup selects; NPY/EXR the
                         cascade index (H, W), −1 outside every cascade
            shadowatlas: PNG the shadow-map cache after the frame, tiles outlined by kind (at most 2048²);
@@ -58,8 +60,9 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
     suffix = path.suffix.lower()
     data_file = suffix in (".npy", ".exr")
     colour_data = {".npy": "hdr", ".exr": "exposed"}.get(suffix, "color")
-    wanted = {"color": colour_data, "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer"}[view]
-    result = render(scene, size, renderer, (wanted,), adapter, msaa)
+    wanted = {"color": colour_data, "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer",
+              "ao": "ao"}[view]
+    result = _render_view(scene, size, renderer, wanted, adapter, msaa)
     a = result[wanted]
     near = scene.camera.near
     if data_file:
@@ -73,10 +76,25 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
     return result
 
 
+def _render_view(scene, size, renderer, wanted: str, adapter, msaa):
+    """render() of one output; the "ao" view turns the scene's ambient occlusion on for this frame."""
+    if wanted != "ao" or scene.ssao_options.get("enabled"):
+        return render(scene, size, renderer, (wanted,), adapter, msaa)
+    before = dict(scene.ssao_options)
+    scene.ssao_options = {**before, "enabled": True}
+    try:
+        return render(scene, size, renderer, (wanted,), adapter, msaa)
+    finally:
+        scene.ssao_options = before
+
+
 def _viewable(view: str, a: np.ndarray, near: float, exposure: float) -> np.ndarray:
     """The 8-bit picture of a rendered buffer (what a PNG of ``view`` shows)."""
     if view == "color":
         return a
+    if view == "ao":
+        g = np.round(np.clip(a, 0.0, 1.0) * 255.0).astype(np.uint8)
+        return np.concatenate([np.repeat(g[..., None], 3, -1), np.full(g.shape + (1,), 255, np.uint8)], -1)
     if view == "normals":
         return normals_to_png(a)
     if view == "depth":
@@ -98,8 +116,8 @@ def view_image(scene, size=(1280, 720), renderer: str = "lightprepass", view: st
         out = render_debug_view(r, scene, size, view)
         h, w = out["image"].shape[:2]
         return out["image"], RenderResult((w, h), r.data.exposure, {view: out["data"]}, out["stats"])
-    wanted = {"color": "color", "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer"}[view]
-    result = render(scene, size, renderer, (wanted,), adapter, msaa)
+    wanted = {"color": "color", "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer", "ao": "ao"}[view]
+    result = _render_view(scene, size, renderer, wanted, adapter, msaa)
     return _viewable(view, result[wanted], scene.camera.near, result.exposure), result
 
 

@@ -78,10 +78,15 @@ def main():
               help="Overrides the scene's [render] renderer (default lightprepass).")
 @click.option("--msaa", type=click.Choice(["1", "4"]), default="1", show_default=True,
               help="Samples per pixel (lightprepass: multisampled material pass; forward; not deferred).")
-@click.option("--output", "view", type=click.Choice(["color", "normals", "depth", "lightbuffer", "cascades",
+@click.option("--output", "view", type=click.Choice(["color", "normals", "depth", "lightbuffer", "ao", "cascades",
                                                     "shadowatlas"]), default="color",
-              show_default=True, help="The final image, a viewable intermediate buffer, or a shadow debug view "
-                                      "(cascades: the cascade each pixel uses; shadowatlas: the shadow-map cache).")
+              show_default=True, help="The final image, a viewable intermediate buffer (ao: the screen-space "
+                                      "ambient occlusion), or a shadow debug view (cascades: the cascade each pixel "
+                                      "uses; shadowatlas: the shadow-map cache).")
+@click.option("--ssao/--no-ssao", "ssao", default=None,
+              help="Screen-space ambient occlusion on or off (overrides the scene's [render] ssao; default off).")
+@click.option("--ssao-radius", "ssao_radius", default=None,
+              help="Metres within which occluders darken the ambient light, e.g. 0.5 (turns --ssao on).")
 @click.option("--camera-model", "camera_model", default=None,
               help="A camera model (see `prepass cameras`): makes the camera physical with the model's settings.")
 @click.option("--aperture", default=None, help="f-number, 0.5–64 (e.g. 2.8). Makes the camera physical.")
@@ -93,8 +98,8 @@ def main():
 @click.option("--time", "anim_time", default=None,
               help="glTF models: seconds into --animation, e.g. 0.5 or 1/24 (default 0; wraps around its duration).")
 @adapter_option
-def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutter, iso, focus, animation,
-           anim_time, adapter):
+def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, camera_model, aperture, shutter, iso, focus,
+           animation, anim_time, adapter):
     """Render SCENE.toml or a glTF model (.gltf/.glb; framed with a default camera and lights when
     it has none) — default: the built-in supershape scene — to OUT.
 
@@ -117,6 +122,7 @@ def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutt
                 raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
                                      + (", ".join(repr(n) for n in sf.animations.names) or "it has none") + ")")
             sf.animations.pose(animation, anim_time if anim_time is not None else 0.0)
+        _apply_ssao(sf.scene, ssao, ssao_radius)
         with_camera(sf.scene, camera_model, sf.camera_models,
                     aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
                     iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))
@@ -131,6 +137,24 @@ def render(scene, out, size, renderer, msaa, view, camera_model, aperture, shutt
     gpu = get_renderer(renderer or sf.renderer, adapter, int(msaa)).gpu
     w, h = result.size
     click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
+
+
+def _apply_ssao(scene, on, radius) -> None:
+    """--ssao/--no-ssao and --ssao-radius as overrides of the scene's ambient occlusion options."""
+    from .passes.ssao import scene_options, SSAOOptions
+
+    opts = dict(scene.ssao_options)
+    if radius is not None:
+        opts["radius"] = _camera_number(radius, "--ssao-radius")
+        if on is None:
+            on = True
+    if on is not None:
+        opts["enabled"] = bool(on)
+    try:
+        scene_options(SSAOOptions(), opts)
+    except ParameterError as exc:
+        raise ParameterError(str(exc).replace("ssao radius", "--ssao-radius")) from None
+    scene.ssao_options = opts
 
 
 @main.command()

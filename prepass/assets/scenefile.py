@@ -57,6 +57,23 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         Outer fraction of each cascade blended into the next, in [0, 0.5]
         (0: no blending).
 
+    Ambient occlusion (docs/ssao.md; it darkens only the ambient term):
+
+    ``ssao = true``
+        Screen-space ambient occlusion (GTAO from the depth buffer). Default
+        false.
+    ``ssao_radius = 0.5``
+        Metres within which occluders count, in (0, 1000].
+    ``ssao_falloff = 0.6``
+        Occluders fade out from this fraction of the radius to the radius,
+        in [0, 1] (1: a hard edge).
+    ``ssao_power = 1``
+        The occlusion raised to this power, in [0, 8] (1: the physical
+        value; more darkens).
+    ``ssao_slices = 4``, ``ssao_steps = 6``
+        Directions per pixel (1..16) and depth samples per side of each
+        (1..32): quality against cost.
+
 ``[camera]`` (optional table; a perspective camera)
     ``position = [x, y, z]``
         Eye position in metres. Default ``[0, 2, 8]``.
@@ -276,7 +293,8 @@ SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 
 _TOP_KEYS = ("render", "camera", "camera_model", "light", "object")
 _RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100", "shadows", "shadow_atlas", "shadow_budget",
-                "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance", "cascade_blend")
+                "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance", "cascade_blend",
+                "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps")
 _CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near", "model", "aperture", "shutter", "iso", "sensor_mm",
                 "focal_length_mm", "focus_distance", "exposure_compensation", "white_balance_k", "tint",
                 "frame_rate", "auto_exposure", "adaptation_speed")
@@ -692,6 +710,7 @@ class _Builder:
             self.attribute(e, ("render",), _RENDER_KEYS)
         self.add_lights(scene, lights)
         scene.lights.shadow_options = self.shadow_options(data.get("render", {}))
+        scene.ssao_options = self.ssao_options(data.get("render", {}))
         meshes: dict = {}
         players = [self.add_object(scene, spec, meshes) for spec in objects]
         # `prepass render --animation` and the viewer play the first glTF object that has animations
@@ -752,6 +771,23 @@ class _Builder:
         if "cascade_blend" in t:
             out["csm"]["blend"] = self.number(t["cascade_blend"], kp + ("cascade_blend",), 0.0, 0.5)
         return {k: v for k, v in out.items() if v}
+
+    def ssao_options(self, t) -> dict:
+        """The [render] ssao keys as overrides of the "ssao" pass's options (Scene.ssao_options)."""
+        kp = ("render",)
+        out: dict = {}
+        if "ssao" in t:
+            if not isinstance(t["ssao"], bool):
+                self.fail(kp + ("ssao",), f"must be true or false, got {_kind(t['ssao'])} {_show(t['ssao'])}")
+            out["enabled"] = t["ssao"]
+        for key, name, lo, hi in (("ssao_radius", "radius", 0.0, 1000.0), ("ssao_falloff", "falloff", 0.0, 1.0),
+                                  ("ssao_power", "power", 0.0, 8.0)):
+            if key in t:
+                out[name] = self.number(t[key], kp + (key,), lo, hi, lo_open=name == "radius")
+        for key, name, hi in (("ssao_slices", "slices", 16), ("ssao_steps", "steps", 32)):
+            if key in t:
+                out[name] = self.integer(t[key], kp + (key,), 1, hi)
+        return out
 
     def camera(self, t, models: dict | None = None) -> Camera:
         from ..scene.camera import CAMERA_MODELS, PhysicalCamera

@@ -18,7 +18,7 @@ Two full-screen draws:
    slices of a 4×4 block of pixels are rotated by the 16 offsets of a Bayer matrix, the steps
    jittered by a quarter or three quarters of a step.
 2. ``fs_blur`` → ``ssao.ao``: the 5×5 tent [½, 1, 1, 1, ½]² — exactly one period of the 4×4 pattern
-   — over the neighbours whose linear depth is within ``DEPTH_TOLERANCE`` of the pixel's, then
+   — over the neighbours within ``DEPTH_TOLERANCE`` · distance of the pixel's tangent plane, then
    raised to ``power`` (1: the physical value).
 
 ``gtao_np`` and ``blur_np`` are numpy mirrors of both steps (tests compare the GPU with them).
@@ -43,8 +43,12 @@ from ..frame.resources import Target
 from .common import bind_group_layout, pipeline_layout, render_pipeline
 
 AO_FORMAT = "r16float"
-#: neighbours whose linear depth differs from the pixel's by more than this fraction are not blurred in
-DEPTH_TOLERANCE = 0.05
+#: neighbours farther from the pixel's tangent plane than this fraction of its distance are not blurred
+#: in (a plane at any slope keeps all its neighbours; a depth step between surfaces loses them)
+DEPTH_TOLERANCE = 0.02
+#: a depth sample is bilinear between its 4 texels where their linear depths differ by at most this
+#: fraction (a plane seen at up to ~80° from its normal), else it takes the nearest texel (an edge)
+SAMPLE_TOLERANCE = 0.25
 #: the 4×4 Bayer matrix: slice rotation offset (value / 16) of pixel (x, y) is BAYER[y % 4][x % 4]
 BAYER = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]], np.int32)
 #: the blur's 1D weights (offsets −2 … 2): one period of the 4×4 pattern, symmetric
@@ -141,6 +145,7 @@ class SSAOPass(RenderPass):
         out[0:2] = proj_scale(data.proj_matrix, size)
         out[2:6] = (o.radius, o.falloff, o.power, o.max_pixels)
         out[6] = DEPTH_TOLERANCE
+        out[9] = SAMPLE_TOLERANCE
         u = out.view(np.uint32)
         u[7], u[8] = int(o.slices), int(o.steps)
         return out
@@ -324,7 +329,7 @@ def sample_depth_np(depth, xs, ys, offset):
     """fs_gtao's depth sample at pixel centre (xs, ys) + ``offset`` (pixels, float): ((N, 2) screen
     position, (N,) depth, (N,) valid). Bilinear between the 4 nearest texels — reverse-Z depth is
     affine in screen space on a plane, so a plane's samples lie exactly on it and in the slice —
-    where their linear depths agree within DEPTH_TOLERANCE, else the nearest texel; not valid where
+    where their linear depths agree within SAMPLE_TOLERANCE, else the nearest texel; not valid where
     the 4 texels are not all on the screen, or on the background."""
     h, w = depth.shape
     q = np.stack([xs + 0.5, ys + 0.5], -1).astype(np.float32) + offset.astype(np.float32)
@@ -339,7 +344,7 @@ def sample_depth_np(depth, xs, ys, offset):
     lo = np.minimum(np.minimum(d00, d10), np.minimum(d01, d11))
     hi = np.maximum(np.maximum(d00, d10), np.maximum(d01, d11))
     # linear depth ∝ 1/depth: the 4 agree when hi/lo ≤ 1 + tolerance (and none is the background)
-    smooth = (lo > 0) & (hi <= lo * np.float32(1 + DEPTH_TOLERANCE))
+    smooth = (lo > 0) & (hi <= lo * np.float32(1 + SAMPLE_TOLERANCE))
     top = d00 + (d10 - d00) * f[:, 0]
     bottom = d01 + (d11 - d01) * f[:, 0]
     bil = top + (bottom - top) * f[:, 1]
@@ -368,7 +373,9 @@ def blur_np(raw: np.ndarray, depth: np.ndarray, inv_proj: np.ndarray, o: SSAOOpt
     depth = np.asarray(depth, np.float32)
     h, w = depth.shape
     covered = depth > 0
-    z = -view_positions_np(depth, inv_proj)[..., 2]
+    pos = view_positions_np(depth, inv_proj)
+    nrm = depth_normals_np(pos, covered)
+    z = -pos[..., 2]
     if not o.blur:
         out = raw.astype(np.float32)
     else:
@@ -380,7 +387,8 @@ def blur_np(raw: np.ndarray, depth: np.ndarray, inv_proj: np.ndarray, o: SSAOOpt
                 qy, qx = yy + dy, xx + dx
                 inside = (qx >= 0) & (qx < w) & (qy >= 0) & (qy < h)
                 qyc, qxc = np.clip(qy, 0, h - 1), np.clip(qx, 0, w - 1)
-                ok = inside & covered[qyc, qxc] & (np.abs(z[qyc, qxc] - z) <= DEPTH_TOLERANCE * z)
+                off_plane = np.abs(np.sum(nrm * (pos[qyc, qxc] - pos), -1))
+                ok = inside & covered[qyc, qxc] & (off_plane <= DEPTH_TOLERANCE * z)
                 wt = TENT[dx + 2] * TENT[dy + 2] * ok
                 acc += wt * raw[qyc, qxc]
                 wsum += wt

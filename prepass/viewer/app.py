@@ -150,6 +150,7 @@ class Viewer:
         for v in ("normals", "depth", "lightbuffer"):
             if v in r.SOURCES and r.frame.targets[r.SOURCES[v]].samples == 1:
                 out.append(v)
+        out.append("ao")  # every renderer computes it from its depth (single-sampled output)
         if "depth" in out:
             out.append("cascades")
         out.append("shadowatlas")
@@ -157,14 +158,16 @@ class Viewer:
 
     def set(self, **changes) -> None:
         """Change what the next frame shows: renderer, msaa, view, animation, time, playing, or camera
-        settings (camera_model, aperture, shutter, iso, focal_length_mm, focus_distance). Everything
-        is checked before anything changes (ParameterError naming the setting)."""
+        settings (camera_model, aperture, shutter, iso, focal_length_mm, focus_distance), or ambient
+        occlusion (ssao: on/off, ssao_radius: metres; the scene's ssao_options). Everything is checked
+        before anything changes (ParameterError naming the setting)."""
         from ..api import VIEWS, with_camera
         from ..renderers import RENDERERS
 
         cam = {k: changes.pop(k) for k in ("camera_model", "aperture", "shutter", "iso", "focal_length_mm",
                                            "focus_distance") if k in changes}
-        unknown = sorted(set(changes) - {"renderer", "msaa", "view", "animation", "time", "playing"})
+        unknown = sorted(set(changes) - {"renderer", "msaa", "view", "animation", "time", "playing", "ssao",
+                                         "ssao_radius"})
         if unknown:
             raise ParameterError(f"viewer setting {unknown[0]!r} is unknown")
         renderer = changes.get("renderer", self.renderer_name)
@@ -188,6 +191,15 @@ class Viewer:
             from ..assets.gltf_animation import seconds
 
             t = seconds(changes["time"])
+        ssao = dict(self.scene.ssao_options)
+        if "ssao" in changes:
+            ssao["enabled"] = changes["ssao"]
+        if "ssao_radius" in changes:
+            ssao["radius"] = changes["ssao_radius"]
+        if "ssao" in changes or "ssao_radius" in changes:
+            from ..passes.ssao import SSAOOptions, scene_options
+
+            scene_options(SSAOOptions(), ssao)
         shows = self.views(renderer, msaa)
         if view not in shows:
             if "view" in changes:
@@ -199,6 +211,7 @@ class Viewer:
             with_camera(self.scene, model, self.camera_models, **cam)
         self.renderer_name, self.msaa = renderer, int(msaa)
         self.view, self.animation, self.time = view, animation, float(t)
+        self.scene.ssao_options = ssao
         if "playing" in changes:
             self.playing = bool(changes["playing"])
         self.canvas.request_draw()
@@ -224,7 +237,7 @@ class Viewer:
                                                               "iso", "focal_length_mm", "focus_distance", "model",
                                                               "dof", "motion_blur"))
         return (tuple(cam.position), tuple(cam.target), tuple(cam.up), settings, self.renderer_name, self.msaa,
-                self.view, self.animation, self.time, self.size)
+                self.view, self.animation, self.time, self.size, tuple(sorted(self.scene.ssao_options.items())))
 
     def redraw_picture(self) -> None:
         """Make the next frame render the scene again (after editing the scene from code)."""

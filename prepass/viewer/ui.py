@@ -49,6 +49,15 @@ def _build(viewer, set_) -> None:
     changed, view = _combo(imgui, "view", viewer.views(), viewer.view)
     if changed:
         set_(view=view)
+    ssao = viewer.scene.ssao_options
+    changed, on = imgui.checkbox("ambient occlusion", bool(ssao.get("enabled", False)))
+    if changed:
+        set_(ssao=on)
+    if ssao.get("enabled"):
+        changed, radius = imgui.slider_float("AO radius m", float(ssao.get("radius", 0.5)), 0.05, 5.0, "%.2f",
+                                             imgui.SliderFlags_.logarithmic)
+        if changed:
+            set_(ssao_radius=radius)
 
     cam = viewer.scene.camera
     if imgui.collapsing_header("camera", imgui.TreeNodeFlags_.default_open):

@@ -18,10 +18,10 @@ struct SSAOParams {
     falloff: f32,       // fraction of the radius where occluders start to fade out
     power: f32,
     max_pixels: f32,
-    depth_tolerance: f32,
+    depth_tolerance: f32,   // the blur's neighbours: within this fraction of the distance of the tangent plane
     slices: u32,
     steps: u32,
-    pad0: u32,
+    sample_tolerance: f32,  // a depth sample is bilinear where its 4 texels agree within this fraction
     pad1: u32,
     pad2: u32,
 };
@@ -73,7 +73,7 @@ fn sample_depth(q: vec2f) -> DepthSample {
     let d11 = texel_depth(i0 + vec2i(1, 1));
     let lo = min(min(d00, d10), min(d01, d11));
     let hi = max(max(d00, d10), max(d01, d11));
-    let smooth_ = lo > 0.0 && hi <= lo * (1.0 + u_ssao.depth_tolerance);
+    let smooth_ = lo > 0.0 && hi <= lo * (1.0 + u_ssao.sample_tolerance);
     let top = d00 + (d10 - d00) * f.x;
     let bottom = d01 + (d11 - d01) * f.x;
     let near = vec2i(round(t));
@@ -172,13 +172,9 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     return vec4f(clamp(total / f32(u_ssao.slices), 0.0, 1.0), 0.0, 0.0, 1.0);
 }
 
-// Linear view depth of texel px (−z of its position).
-fn linear_at(px: vec2i) -> f32 {
-    return -position_at(vec2f(px) + 0.5, depth_at(px)).z;
-}
-
-// The 5×5 tent [½, 1, 1, 1, ½]² (one period of the 4×4 pattern) over the covered neighbours whose
-// linear depth is within the tolerance of the pixel's, then ^power. Defines: BLUR (false: one tap).
+// The 5×5 tent [½, 1, 1, 1, ½]² (one period of the 4×4 pattern) over the covered neighbours within
+// the tolerance × distance of the pixel's tangent plane (a plane keeps them at any slope), then
+// ^power. Defines: BLUR (false: one tap).
 @fragment
 fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let px = vec2i(frag.xy);
@@ -187,13 +183,16 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     }
     var ao = textureLoad(t_raw, px, 0).r;
     if (BLUR) {
-        let z = linear_at(px);
+        let p = position_at(vec2f(px) + 0.5, depth_at(px));
+        let n = depth_normal(px, p);
+        let tolerance = u_ssao.depth_tolerance * -p.z;
         var acc = 0.0;
         var wsum = 0.0;
         for (var dy = -2; dy <= 2; dy++) {
             for (var dx = -2; dx <= 2; dx++) {
                 let q = px + vec2i(dx, dy);
-                if (texel_depth(q) > 0.0 && abs(linear_at(q) - z) <= u_ssao.depth_tolerance * z) {
+                let dq = texel_depth(q);
+                if (dq > 0.0 && abs(dot(n, position_at(vec2f(q) + 0.5, dq) - p)) <= tolerance) {
                     let w = select(1.0, 0.5, abs(dx) == 2) * select(1.0, 0.5, abs(dy) == 2);
                     acc += w * textureLoad(t_raw, q, 0).r;
                     wsum += w;

@@ -1,0 +1,233 @@
+"""Screen-space ambient occlusion (passes/ssao.py): GTAO from the depth buffer, the same in every
+renderer, multiplying the ambient term only. Oracles: the numpy mirror of both draws on the
+read-back depth; an unoccluded plane (visibility 1); the analytic cosine-weighted visibility of a
+floor point beside a wall; ambient · albedo · ao on an ambient-only scene; bit-identity when off."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.assets.default_scene import default_scene
+from prepass.errors import ParameterError
+from prepass.geometry import plane
+from prepass.passes.ssao import SSAOOptions, blur_np, gtao_np, proj_scale, view_positions_np
+from prepass.renderers import create_renderer
+from prepass.scene import Camera, Material, Scene
+from prepass.scene.lights import LightSet
+
+RENDERERS = ("lightprepass", "deferred", "forward")
+GREY = Material(albedo=(0.5, 0.5, 0.5), specular=(0.0, 0.0, 0.0), power=1)
+#: r16float holds the AO: values near 1 are stored to 2⁻¹¹
+F16 = 2.0 ** -11
+
+
+def supershapes(ambient=(0.6, 0.7, 1.0)):
+    s = default_scene().scene
+    s.ambient = np.asarray(ambient, np.float64)
+    return s
+
+
+def numpy_ao(scene, depth, size, o: SSAOOptions) -> np.ndarray:
+    proj = scene.camera.projection_matrix(size[0] / size[1])
+    inv = np.linalg.inv(proj)
+    with np.errstate(all="ignore"):  # background pixels sit at the far clamp; they are 1 either way
+        return blur_np(gtao_np(depth, inv, proj_scale(proj, size), o), depth, inv, o)
+
+
+@pytest.mark.parametrize("size, options", [
+    ((160, 90), {}),
+    ((97, 61), {"blur": False, "power": 2.0, "radius": 0.8}),
+    ((120, 70), {"slices": 2, "steps": 3, "falloff": 0.0, "max_pixels": 20.0}),
+    ((64, 48), {"slices": 7, "steps": 11, "falloff": 1.0, "power": 0.0}),
+])
+def test_the_gpu_matches_the_numpy_mirror(gpu, size, options):
+    """fs_gtao + fs_blur against gtao_np + blur_np on the frame's own depth: within r16float storage —
+    ssao.raw and ssao.ao each one fp16 step (llvmpipe's stores truncate), the first raised to the power
+    (a sample whose footprint sits exactly at a tolerance may tip either way: ≤ 0.1 % of pixels)."""
+    s = supershapes()
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True, **options)
+    res = r.render(s, size, ("ao", "depth"))
+    ref = numpy_ao(s, res["depth"], size, SSAOOptions(enabled=True, **options))
+    err = np.abs(res["ao"] - ref)
+    bound = F16 * (1 + max(options.get("power", 1.0), 1.0)) + 1e-4
+    assert (err > bound).mean() <= 0.001, err.max()
+    assert abs(float((res["ao"] - ref).mean())) <= F16
+    if options.get("power", 1.0) > 0:
+        assert res["ao"].min() < 0.95  # the scene's contacts are occluded: not a white image
+    else:
+        assert np.all(res["ao"] == 1.0)  # ao⁰: no occlusion
+    assert np.all((res["ao"] >= 0) & (res["ao"] <= 1))
+
+
+def _planar_scene(normal_tilt_deg):
+    s = Scene(ambient=(1.0, 1.0, 1.0))
+    s.camera = Camera(position=(0.0, 0.0, 3.0), target=(0.0, 0.0, 0.0), fov_deg=60)
+    s.add(plane((40, 40)), GREY, rotation_deg=(90 - normal_tilt_deg[0], normal_tilt_deg[1], 0))
+    return s
+
+
+@pytest.mark.parametrize("tilt", [(0, 0), (45, 0), (0, 50), (30, 35)])
+def test_an_unoccluded_plane_sees_its_whole_hemisphere(gpu, tilt):
+    """A plane occludes nothing of itself: GTAO's slices, uniform around the view direction, with
+    samples exactly in each slice (bilinear reverse-Z depth is exact on a plane), integrate the
+    hemisphere to 1 — away from the frame's edge, where samples leave the screen."""
+    s = _planar_scene(tilt)
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True, slices=16, steps=8, blur=False)
+    ao = r.render(s, (128, 96), ("ao",))["ao"]
+    inner = ao[8:-8, 8:-8]
+    assert inner.min() >= 1 - 2 * F16 - 1e-3, inner.min()
+    # the default 4 slices, blurred over the 4×4 rotations (64 directions): within 1.5 % where the view
+    # grazes the plane (the integrand then varies fastest between slices), 0.2 % on average
+    r.update("ssao", slices=4, steps=6, blur=True)
+    ao = r.render(s, (128, 96), ("ao",))["ao"][8:-8, 8:-8]
+    assert ao.min() >= 0.985 and ao.mean() >= 0.998, (ao.min(), ao.mean())
+
+
+def _corner_scene():
+    s = Scene(ambient=(1.0, 1.0, 1.0))
+    s.camera = Camera(position=(0.0, 1.6, 2.5), target=(0.0, 0.2, -1.5), fov_deg=50)
+    s.add(plane((20, 20)), GREY)  # the floor, y = 0
+    s.add(plane((20, 20)), GREY, position=(0, 0, -2), rotation_deg=(90, 0, 0))  # a wall at z = −2 facing +z
+    return s
+
+
+def corner_visibility(d, radius):
+    """Cosine-weighted visibility of a floor point d from an infinite wall, occluders within
+    ``radius``: the wall hides the directions with −ω_z ≥ c = d/radius, whose projection onto the
+    floor is a circular segment of the unit disc, area acos(c) − c·√(1 − c²), over π."""
+    c = np.clip(d / radius, 0.0, 1.0)
+    return 1.0 - (np.arccos(c) - c * np.sqrt(1.0 - c * c)) / np.pi
+
+
+@pytest.mark.parametrize("slices, steps, bound", [(16, 32, 0.008), (16, 16, 0.015), (4, 6, 0.05)])
+def test_a_floor_beside_a_wall_matches_the_analytic_visibility(gpu, slices, steps, bound):
+    """GTAO is the cosine-weighted visibility (a horizon per slice): with a hard radius R it is
+    1 − (acos c − c√(1 − c²))/π at distance d = c·R from a wall — 0.5 at the wall, 1 from R on. The
+    discrete search (its last step short of R) leaves it a little bright, less with more steps."""
+    s = _corner_scene()
+    size = (256, 192)
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True, radius=1.0, falloff=1.0, slices=slices, steps=steps, blur=False,
+             max_pixels=1024.0)
+    res = r.render(s, size, ("ao", "depth"))
+    proj, view = s.camera.projection_matrix(size[0] / size[1]), s.camera.view_matrix()
+    with np.errstate(all="ignore"):
+        pv = view_positions_np(res["depth"], np.linalg.inv(proj))
+    pw = np.concatenate([pv, np.ones(pv.shape[:2] + (1,))], -1) @ np.linalg.inv(view).T
+    d = pw[..., 2] + 2.0
+    floor = (res["depth"] > 0) & (np.abs(pw[..., 1]) < 1e-3) & (np.abs(pw[..., 0]) < 1.0) & (d > 0.05)
+    assert floor.sum() > 10000
+    expected = corner_visibility(d[floor], 1.0)
+    err = res["ao"][floor] - expected
+    assert np.abs(err).max() <= bound, np.abs(err).max()
+    assert abs(err.mean()) <= bound / 4
+    near = floor & (d < 0.2)
+    assert res["ao"][near].mean() < 0.62  # occluded at the wall (0.5 at d = 0)
+
+
+def test_the_renderers_share_the_occlusion_and_apply_it_to_ambient_only(gpu):
+    """The same ssao.ao in every renderer; on an ambient-only scene each pixel's radiance is
+    ambient · albedo · ao (the material's occlusion is 1), so the renderers agree to fp16."""
+    s = supershapes(ambient=(2.0, 1.5, 1.0))
+    s.lights = LightSet()  # ambient light only
+    size = (160, 90)
+    out = {}
+    for name in RENDERERS:
+        r = create_renderer(name, gpu=gpu)
+        r.update("ssao", enabled=True)
+        out[name] = r.render(s, size, ("ao", "hdr", "depth"))
+    ao = out["forward"]["ao"]
+    for name in RENDERERS:
+        assert np.array_equal(out[name]["ao"], ao), name
+    covered = out["forward"]["depth"] > 0
+    lit = out["forward"]["hdr"][covered]
+    # albedo = the radiance without AO / ambient: render once more with it off
+    r = create_renderer("forward", gpu=gpu)
+    plain = r.render(s, size, ("hdr",))["hdr"][covered]
+    expected = plain * ao[covered][:, None]
+    scale = max(1.0, float(np.abs(plain).max()))
+    assert np.abs(lit - expected).max() <= 2e-3 * scale
+    for name in ("lightprepass", "deferred"):
+        assert np.abs(out[name]["hdr"] - out["forward"]["hdr"]).max() <= 2e-3 * scale, name
+    assert (ao[covered] < 0.8).mean() > 0.01  # visibly occluded somewhere
+
+
+def test_direct_light_is_not_occluded_and_off_is_bit_identical(gpu):
+    """With no ambient light the image is the same with SSAO on or off; with ambient, off — never
+    enabled, or enabled and turned off again — is bit-identical to a renderer without the pass."""
+    dark = supershapes(ambient=(0.0, 0.0, 0.0))
+    lit = supershapes()
+    size = (128, 72)
+    for name in RENDERERS:
+        fresh = create_renderer(name, gpu=gpu)
+        a = fresh.render(dark, size, ("hdr",))["hdr"]
+        r = create_renderer(name, gpu=gpu)
+        r.update("ssao", enabled=True)
+        assert np.array_equal(r.render(dark, size, ("hdr",))["hdr"], a), name
+        with_ao = r.render(lit, size, ("hdr",))["hdr"]
+        r.update("ssao", enabled=False)
+        off = r.render(lit, size, ("hdr",))["hdr"]
+        assert np.array_equal(off, fresh.render(lit, size, ("hdr",))["hdr"]), name
+        assert (with_ao < off - 1e-3).any(), name  # on, the ambient term darkens somewhere
+
+
+def test_scene_overrides_turn_it_on_and_off(gpu):
+    """scene.ssao_options (scene files' [render] ssao keys) override the pass's options for that
+    scene; the frame follows when they switch it on or off."""
+    s = supershapes()
+    r = create_renderer("deferred", gpu=gpu)
+    with pytest.raises(ParameterError, match="ssao"):
+        r.render(s, (64, 36), ("ao",))
+    s.ssao_options = {"enabled": True, "radius": 0.8}
+    ao = r.render(s, (64, 36), ("ao",))["ao"]
+    assert ao.min() < 0.95 and r.frame.pass_named("ssao").effective.radius == 0.8
+    s.ssao_options = {}
+    r.render(s, (64, 36), ("color",))
+    assert "ssao.ao" not in r.frame.targets
+    s.ssao_options = {"enabled": True, "slices": 0}
+    with pytest.raises(ParameterError, match="slices"):
+        r.render(s, (64, 36), ("color",))
+    s.ssao_options = {"enabled": True, "radiu": 1.0}
+    with pytest.raises(ParameterError, match="radiu"):
+        r.render(s, (64, 36), ("color",))
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"radius": 0.0}, "radius"), ({"radius": float("nan")}, "radius"), ({"falloff": 1.5}, "falloff"),
+    ({"power": -1.0}, "power"), ({"slices": 2.5}, "slices"), ({"steps": 33}, "steps"),
+    ({"max_pixels": 0.5}, "max_pixels"), ({"enabled": 1}, "enabled"), ({"blur": "yes"}, "blur"),
+])
+def test_bad_options_name_themselves(gpu, options, match):
+    r = create_renderer("lightprepass", gpu=gpu)
+    with pytest.raises(ParameterError, match=match):
+        r.update("ssao", **options)
+
+
+def test_forward_with_msaa_reads_sample_zero(gpu):
+    """Forward with MSAA 4 computes AO from its multisampled depth (sample 0 of each texel): the same
+    occlusion as at 1× away from silhouettes, and the ambient term darkened the same way."""
+    s = supershapes()
+    size = (128, 72)
+    r = create_renderer("forward", gpu=gpu, msaa=4)
+    r.update("ssao", enabled=True)
+    ao4 = r.render(s, size, ("ao", "color"))["ao"]
+    one = create_renderer("forward", gpu=gpu)
+    one.update("ssao", enabled=True)
+    ao1 = one.render(s, size, ("ao",))["ao"]
+    assert np.isfinite(ao4).all()
+    assert (np.abs(ao4 - ao1) > 0.05).mean() < 0.05
+    assert abs(float(ao4.mean() - ao1.mean())) < 0.01
+
+
+def test_empty_scene_and_tiny_frames(gpu):
+    s = Scene(ambient=(1.0, 1.0, 1.0))
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True)
+    assert np.all(r.render(s, (16, 9), ("ao",))["ao"] == 1.0)
+    t = supershapes()
+    for size in ((1, 1), (3, 2)):
+        ao = r.render(t, size, ("ao",))["ao"]
+        assert ao.shape == size[::-1] and np.all((ao >= 0) & (ao <= 1))
