@@ -70,7 +70,7 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
     ``ssao_power = 1``
         The occlusion raised to this power, in [0, 8] (1: the physical
         value; more darkens).
-    ``ssao_slices = 4``, ``ssao_steps = 6``
+    ``ssao_slices = 4``, ``ssao_steps = 4``
         Directions per pixel (1..16) and depth samples per side of each
         (1..32): quality against cost.
 

@@ -39,7 +39,9 @@ TARGETS: dict[str, tuple[str, str]] = {
     "forward.hdr_msaa": ("rgba16float", "multisampled forward colour, resolved into forward.hdr"),
     # ambient occlusion (prepass/passes/ssao.py), every renderer, from its depth target
     "ssao.raw": ("r16float", "ground-truth ambient occlusion: visible cosine-weighted fraction of the hemisphere"),
-    "ssao.ao": ("r16float", "ssao.raw blurred (5×5 depth-aware tent) and raised to the power; multiplies ambient"),
+    "ssao.blur": ("r16float", "ssao.raw after the x pass of the blur"),
+    "ssao.ao": ("r16float", "ssao.raw blurred (5×5 plane-aware tent, x then y) and raised to the power; multiplies "
+                            "ambient"),
     # every renderer
     "output.color": ("rgba8unorm", "tone-mapped, sRGB-encoded final image"),
     # shadows (prepass/passes/shadows): the maps themselves are persistent textures (ShadowResources), not

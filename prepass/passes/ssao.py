@@ -17,9 +17,9 @@ Two full-screen draws:
    Samples farther than the radius fade out between ``falloff`` · radius and the radius. The
    slices of a 4×4 block of pixels are rotated by the 16 offsets of a Bayer matrix, the steps
    jittered by a quarter or three quarters of a step.
-2. ``fs_blur`` → ``ssao.ao``: the 5×5 tent [½, 1, 1, 1, ½]² — exactly one period of the 4×4 pattern
-   — over the neighbours within ``DEPTH_TOLERANCE`` · distance of the pixel's tangent plane, then
-   raised to ``power`` (1: the physical value).
+2. ``fs_blur`` → ``ssao.blur`` → ``ssao.ao``: the 5×5 tent [½, 1, 1, 1, ½]² — exactly one period of
+   the 4×4 pattern — as an x and a y pass, each over the neighbours within ``DEPTH_TOLERANCE`` ·
+   distance of the pixel's tangent plane, then raised to ``power`` (1: the physical value).
 
 ``gtao_np`` and ``blur_np`` are numpy mirrors of both steps (tests compare the GPU with them).
 
@@ -72,7 +72,7 @@ class SSAOOptions:
     falloff: float = 0.6      # [0, 1]: occluders fade out from falloff · radius to the radius (1: hard edge)
     power: float = 1.0        # [0, 8]: ao ** power (1: the physical value; > 1 darkens)
     slices: int = 4           # 1..16 planes through the view direction per pixel
-    steps: int = 6            # 1..32 depth samples per side of each slice
+    steps: int = 4            # 1..32 depth samples per side of each slice
     max_pixels: float = 128.0  # [1, 1024]: the search radius in pixels at most
     blur: bool = True         # the 5×5 depth-aware tent over the 4×4 pattern
 
@@ -128,7 +128,10 @@ class SSAOPass(RenderPass):
 
     @property
     def writes(self):
-        return (Target.of("ssao.raw"), Target.of("ssao.ao")) if self.active else ()
+        if not self.active:
+            return ()
+        blur = (Target.of("ssao.blur"),) if self.effective.blur else ()
+        return (Target.of("ssao.raw"), *blur, Target.of("ssao.ao"))
 
     def prepare(self, scene, data) -> bool:
         """Take the scene's overrides; True when that turns the pass on or off."""
@@ -141,13 +144,15 @@ class SSAOPass(RenderPass):
     def params(self, data, size) -> np.ndarray:
         """The shader's SSAOParams (passes/ssao.wgsl)."""
         o = self.effective
-        out = np.zeros(12, np.float32)
-        out[0:2] = proj_scale(data.proj_matrix, size)
-        out[2:6] = (o.radius, o.falloff, o.power, o.max_pixels)
-        out[6] = DEPTH_TOLERANCE
-        out[9] = SAMPLE_TOLERANCE
+        out = np.zeros(16, np.float32)
+        t = projection_terms(data.proj_matrix, size)
+        out[0:4] = t[0:4]  # 1/P00, 1/P11, near, 0
+        out[4:6] = t[4:6]  # pixels per unit of x/(−z), y/(−z)
+        out[6:10] = (o.radius, o.falloff, o.power, o.max_pixels)
+        out[10], out[11] = DEPTH_TOLERANCE, SAMPLE_TOLERANCE
+        out[14:16] = (np.cos(np.pi / o.slices), np.sin(np.pi / o.slices))
         u = out.view(np.uint32)
-        u[7], u[8] = int(o.slices), int(o.steps)
+        u[12], u[13] = int(o.slices), int(o.steps)
         return out
 
     def execute(self, ctx, encoder) -> None:
@@ -162,14 +167,18 @@ class SSAOPass(RenderPass):
         bgl = bind_group_layout(gpu, f"ssao{'-ms' if ms else ''}",
                                 stage_entries(["uniform", "depth_ms" if ms else "depth", "uniform", "float"]))
         layout = pipeline_layout(gpu, f"ssao{'-ms' if ms else ''}", [bgl])
-        defines = {"BLUR": bool(o.blur)}
-        for fs, src, dst in (("fs_gtao", None, "ssao.raw"), ("fs_blur", "ssao.raw", "ssao.ao")):
+        draws = [("fs_gtao", 2, None, "ssao.raw")]
+        if o.blur:  # the separable tent: x, then y and the power
+            draws += [("fs_blur", 0, "ssao.raw", "ssao.blur"), ("fs_blur", 1, "ssao.blur", "ssao.ao")]
+        else:
+            draws += [("fs_blur", 2, "ssao.raw", "ssao.ao")]
+        for fs, axis, src, dst in draws:
             pipe = render_pipeline(gpu, f"ssao-{fs}", shader, layout, targets=[(AO_FORMAT, None)], cull="none",
-                                   vs="vs_main", fs=fs, defines=defines)
+                                   vs="vs_main", fs=fs, defines={"AXIS": axis})
             # fs_gtao does not read binding 3: it gets ssao.ao's own white stand-in
             aux = ctx.view(src) if src else white_view(gpu)
             bg = self._bind_group(ctx, bgl, (data.view_buffer, ctx.view(self.depth), ubuf, aux))
-            rp = ctx.begin_render_pass(encoder, label=f"ssao {fs[3:]}", color_attachments=[
+            rp = ctx.begin_render_pass(encoder, label=f"ssao {dst}", color_attachments=[
                 {"view": ctx.view(dst), "load_op": "clear", "store_op": "store", "clear_value": (1, 0, 0, 0)}])
             rp.set_pipeline(pipe)
             rp.set_bind_group(0, bg)
@@ -188,11 +197,6 @@ class SSAOPass(RenderPass):
             hit = (ctx.device.create_bind_group(layout=layout, entries=bind_entries(list(resources))), resources)
             self._bind_groups[key] = hit
         return hit[0]
-
-
-def proj_scale(proj: np.ndarray, size) -> np.ndarray:
-    """Pixels per unit of x/(−z) and y/(−z) of the symmetric projection ``proj`` at ``size``."""
-    return np.array([proj[0, 0] * size[0] * 0.5, proj[1, 1] * size[1] * 0.5], np.float32)
 
 
 def white_view(gpu):
@@ -221,41 +225,57 @@ def ao_reads(ssao) -> dict:
 
 
 # -- numpy mirrors (the tests' oracle) -----------------------------------------------------------------
-def view_positions_np(depth: np.ndarray, inv_proj: np.ndarray) -> np.ndarray:
-    """(H, W, 3) float32 view-space positions of every pixel centre (lib/view.wgsl
-    view_position_from_depth; the depth clamped to 1e-30 as there)."""
+def projection_terms(proj: np.ndarray, size) -> np.ndarray:
+    """The shader's view of the camera: (1/P00, 1/P11, near, 0) of the symmetric infinite reverse-Z
+    projection (scene/camera.py perspective_reverse_z), and (P00·W/2, P11·H/2) — (6,) float32."""
+    proj = np.asarray(proj, np.float64)
+    if proj[0, 2] or proj[1, 2] or proj[3, 2] != -1.0 or proj[2, 2]:
+        raise ParameterError("ssao needs the symmetric infinite reverse-Z projection of prepass's cameras")
+    return np.array([1.0 / proj[0, 0], 1.0 / proj[1, 1], proj[2, 3], 0.0,
+                     proj[0, 0] * size[0] * 0.5, proj[1, 1] * size[1] * 0.5], np.float32)
+
+
+def positions_np(q: np.ndarray, d: np.ndarray, size, terms: np.ndarray) -> np.ndarray:
+    """(…, 3) view positions at screen positions q (…, 2) in pixels with reverse-Z depths d (…,):
+    z = −near / d, x = ndc_x · (−z) / P00, y = ndc_y · (−z) / P11 (fs_gtao's position_at)."""
+    w, h = size
+    f32 = np.float32
+    zl = terms[2] / np.maximum(d.astype(f32), f32(1e-30))  # −z
+    x = (q[..., 0] * f32(2.0 / w) - 1) * zl * terms[0]
+    y = (1 - q[..., 1] * f32(2.0 / h)) * zl * terms[1]
+    return np.stack([x, y, -zl], -1).astype(f32)
+
+
+def pixel_positions_np(depth: np.ndarray, terms: np.ndarray) -> np.ndarray:
+    """(H, W, 3) view positions of every pixel centre."""
     h, w = depth.shape
-    u = (np.arange(w, dtype=np.float32) + 0.5) / w
-    v = (np.arange(h, dtype=np.float32) + 0.5) / h
-    ndc = np.empty((h, w, 4), np.float32)
-    ndc[..., 0] = u[None, :] * 2 - 1
-    ndc[..., 1] = 1 - v[:, None] * 2
-    ndc[..., 2] = np.maximum(depth, 1e-30)
-    ndc[..., 3] = 1
-    p = ndc @ np.asarray(inv_proj, np.float32).T
-    return (p[..., :3] / p[..., 3:4]).astype(np.float32)
+    q = np.stack(np.meshgrid(np.arange(w, dtype=np.float32) + 0.5, np.arange(h, dtype=np.float32) + 0.5), -1)
+    return positions_np(q, depth, (w, h), terms)
 
 
 def depth_normals_np(pos: np.ndarray, covered: np.ndarray) -> np.ndarray:
     """(H, W, 3) unit view-space normals from positions: on each axis the neighbour difference with the
     smaller |Δz| (a missing or background neighbour loses), facing the camera."""
+    h, w = covered.shape
+
     def diff(axis):
         fwd = np.roll(pos, -1, axis) - pos
         bwd = pos - np.roll(pos, 1, axis)
-        cf, cb = np.roll(covered, -1, axis), np.roll(covered, 1, axis)
-        n = pos.shape[axis]
+        n = covered.shape[axis]
         idx = np.arange(n)
-        edge_f = (idx == n - 1) if axis == 1 else (idx == n - 1)[:, None]
-        edge_b = (idx == 0) if axis == 1 else (idx == 0)[:, None]
-        ok_f = cf & ~np.broadcast_to(edge_f, covered.shape)
-        ok_b = cb & ~np.broadcast_to(edge_b, covered.shape)
+        last, first = (idx == n - 1), (idx == 0)
+        if axis == 0:
+            last, first = last[:, None], first[:, None]
+        ok_f = np.roll(covered, -1, axis) & ~np.broadcast_to(last, covered.shape)
+        ok_b = np.roll(covered, 1, axis) & ~np.broadcast_to(first, covered.shape)
         use_f = ok_f & (~ok_b | (np.abs(fwd[..., 2]) <= np.abs(bwd[..., 2])))
         return np.where(use_f[..., None], fwd, bwd)
 
-    dx, dy = diff(1), diff(0)  # +x right, +y down the screen
-    n = np.cross(dy, dx)
-    ln = np.linalg.norm(n, axis=-1, keepdims=True)
-    n = n / np.where(ln > 0, ln, 1)
+    with np.errstate(all="ignore"):  # background pixels sit at the far clamp: their normals are unused
+        dx, dy = diff(1), diff(0)  # +x right, +y down the screen
+        n = np.cross(dy, dx)
+        ln = np.linalg.norm(n, axis=-1, keepdims=True)
+        n = n / np.where(ln > 0, ln, 1)
     flip = np.sum(n * -pos, axis=-1) < 0
     return np.where(flip[..., None], -n, n).astype(np.float32)
 
@@ -264,25 +284,61 @@ def screen_direction_np(p, t, proj_scale):
     """(N, 2) unit screen direction (pixels; x right, y down) of view-space direction t at point p:
     the projection's derivative. proj_scale = (P00·W/2, P11·H/2) of the symmetric projection."""
     z = -p[:, 2:3]  # > 0
-    dx = (t[:, 0:1] * z + p[:, 0:1] * t[:, 2:3]) / (z * z) * proj_scale[0]
-    dy = -(t[:, 1:2] * z + p[:, 1:2] * t[:, 2:3]) / (z * z) * proj_scale[1]
+    dx = (t[:, 0:1] * z + p[:, 0:1] * t[:, 2:3]) * proj_scale[0]
+    dy = -(t[:, 1:2] * z + p[:, 1:2] * t[:, 2:3]) * proj_scale[1]
     d = np.concatenate([dx, dy], -1)
     return (d / np.linalg.norm(d, axis=-1, keepdims=True)).astype(np.float32)
 
 
-def gtao_np(depth: np.ndarray, inv_proj: np.ndarray, proj_scale, o: SSAOOptions) -> np.ndarray:
-    """numpy mirror of fs_gtao: (H, W) float32 raw visibility, 1 on the background. ``proj_scale``:
-    pixels per unit of x/(−z) and y/(−z), (P00·W/2, P11·H/2)."""
+def sample_depth_np(depth, xs, ys, d2, side, k):
+    """fs_gtao's depth sample k ≥ 1 whole texels along the major axis of screen direction ``side`` · d2
+    from pixel (xs, ys): the line crosses that texel column (or row) at a fractional position on the
+    minor axis, where the depth is linear between the 2 texels around it — reverse-Z depth is affine
+    in screen space on a plane, so a plane's samples lie exactly on it and in the slice — if their
+    linear depths agree within SAMPLE_TOLERANCE, else the nearer texel's. Returns ((N, 2) screen
+    position, (N,) depth, (N,) valid: both texels on the screen and a surface there)."""
+    h, w = depth.shape
+    major_x = np.abs(d2[:, 0]) >= np.abs(d2[:, 1])
+    dmaj = np.where(major_x, d2[:, 0], d2[:, 1])
+    dmin = np.where(major_x, d2[:, 1], d2[:, 0])
+    t = k / np.abs(dmaj)  # distance along the line to the k-th texel centre of the major axis
+    step_maj = (side * np.sign(dmaj) * k).astype(np.int64)
+    off_min = (side * t * dmin).astype(np.float32)
+    cmaj = np.where(major_x, xs, ys) + step_maj
+    cmin = np.where(major_x, ys, xs).astype(np.float32) + off_min  # minor coordinate of the texel grid
+    i0 = np.floor(cmin).astype(np.int64)
+    f = (cmin - i0).astype(np.float32)
+    n_maj, n_min = np.where(major_x, w, h), np.where(major_x, h, w)
+    valid = (cmaj >= 0) & (cmaj < n_maj) & (i0 >= 0) & (i0 + 1 < n_min)
+
+    def at(imin):
+        x = np.clip(np.where(major_x, cmaj, imin), 0, w - 1)
+        y = np.clip(np.where(major_x, imin, cmaj), 0, h - 1)
+        return depth[y, x].astype(np.float32)
+
+    d0, d1 = at(i0), at(i0 + 1)
+    lo, hi = np.minimum(d0, d1), np.maximum(d0, d1)
+    smooth = (lo > 0) & (hi <= lo * np.float32(1 + SAMPLE_TOLERANCE))
+    near1 = f >= 0.5
+    d = np.where(smooth, d0 + (d1 - d0) * f, np.where(near1, d1, d0))
+    qmin = np.where(smooth, cmin, np.where(near1, i0 + 1, i0).astype(np.float32)) + np.float32(0.5)
+    qmaj = cmaj.astype(np.float32) + np.float32(0.5)
+    q = np.stack([np.where(major_x, qmaj, qmin), np.where(major_x, qmin, qmaj)], -1)
+    return q, d, valid & (d > 0)
+
+
+def gtao_np(depth: np.ndarray, proj: np.ndarray, o: SSAOOptions) -> np.ndarray:
+    """numpy mirror of fs_gtao: (H, W) float32 raw visibility, 1 on the background."""
     depth = np.asarray(depth, np.float32)
     h, w = depth.shape
+    terms = projection_terms(proj, (w, h))
     covered = depth > 0
-    pos = view_positions_np(depth, inv_proj)
+    pos = pixel_positions_np(depth, terms)
     nrm = depth_normals_np(pos, covered)
     ys, xs = np.nonzero(covered)
     p, n = pos[ys, xs], nrm[ys, xs]
     v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
-    proj = np.asarray(proj_scale, np.float32)
-    r_px = np.minimum(np.float32(o.radius) * proj[1] / -p[:, 2], np.float32(o.max_pixels))
+    r_px = np.minimum(np.float32(o.radius) * terms[5] / -p[:, 2], np.float32(o.max_pixels))
     rot = BAYER[ys % 4, xs % 4].astype(np.float32) / 16
     jitter = np.where((xs + ys) % 2 == 0, 0.25, 0.75).astype(np.float32)
     total = np.zeros(len(ys), np.float32)
@@ -295,20 +351,23 @@ def gtao_np(depth: np.ndarray, inv_proj: np.ndarray, proj_scale, o: SSAOOptions)
     for i in range(o.slices):
         phi = np.float32(np.pi) * (i + rot) / o.slices
         ortho = np.cos(phi)[:, None] * b1 + np.sin(phi)[:, None] * b2
-        d2 = screen_direction_np(p, ortho, proj)
+        d2 = screen_direction_np(p, ortho, terms[4:6])
         axis = np.cross(ortho, v)
+        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
         n_proj = n - axis * np.sum(n * axis, -1, keepdims=True)
         n_len = np.linalg.norm(n_proj, axis=-1)
         cos_n = np.clip(np.sum(n_proj * v, -1) / np.maximum(n_len, 1e-30), -1, 1)
-        ang_n = np.sign(np.sum(ortho * n_proj, -1)) * np.arccos(cos_n)
+        ang_n = np.where(np.sum(ortho * n_proj, -1) >= 0, 1, -1) * np.arccos(cos_n)
+        major = np.maximum(np.abs(d2[:, 0]), np.abs(d2[:, 1]))
         horizons = []
         for side in (1.0, -1.0):
-            low = np.cos(ang_n + side * np.float32(np.pi / 2))
+            low = np.cos(ang_n + side * np.float32(np.pi / 2))  # fs_gtao: −side · sin n
             best = low.copy()
             for j in range(o.steps):
                 s = 1 + (j + jitter) / o.steps * np.maximum(r_px - 1, 0)
-                q, dq, ok = sample_depth_np(depth, xs, ys, side * s[:, None] * d2)
-                delta = view_positions_at_np(q, dq, (w, h), inv_proj) - p
+                k = np.maximum(np.round(s * major), 1)
+                q, dq, ok = sample_depth_np(depth, xs, ys, d2, side, k)
+                delta = positions_np(q, dq, (w, h), terms) - p
                 dist = np.linalg.norm(delta, axis=-1)
                 hc = np.sum(delta * v, -1) / np.maximum(dist, 1e-30)
                 fade = np.clip((dist - start) / span, 0, 1)
@@ -320,78 +379,34 @@ def gtao_np(depth: np.ndarray, inv_proj: np.ndarray, proj_scale, o: SSAOOptions)
             + 0.25 * (-np.cos(2 * h1 - ang_n) + cos_n + 2 * h1 * np.sin(ang_n))
         total += n_len * vis
     out = np.ones((h, w), np.float32)
-    small = r_px < 1
-    out[ys, xs] = np.where(small, 1, np.clip(total / o.slices, 0, 1))
+    out[ys, xs] = np.where(r_px < 1, 1, np.clip(total / o.slices, 0, 1))
     return out
 
 
-def sample_depth_np(depth, xs, ys, offset):
-    """fs_gtao's depth sample at pixel centre (xs, ys) + ``offset`` (pixels, float): ((N, 2) screen
-    position, (N,) depth, (N,) valid). Bilinear between the 4 nearest texels — reverse-Z depth is
-    affine in screen space on a plane, so a plane's samples lie exactly on it and in the slice —
-    where their linear depths agree within SAMPLE_TOLERANCE, else the nearest texel; not valid where
-    the 4 texels are not all on the screen, or on the background."""
-    h, w = depth.shape
-    q = np.stack([xs + 0.5, ys + 0.5], -1).astype(np.float32) + offset.astype(np.float32)
-    t = q - 0.5
-    i0 = np.floor(t).astype(np.int64)
-    f = (t - i0).astype(np.float32)
-    def at(ix, iy):
-        inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
-        return np.where(inside, depth[np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)], 0).astype(np.float32)
-    d00, d10 = at(i0[:, 0], i0[:, 1]), at(i0[:, 0] + 1, i0[:, 1])
-    d01, d11 = at(i0[:, 0], i0[:, 1] + 1), at(i0[:, 0] + 1, i0[:, 1] + 1)
-    lo = np.minimum(np.minimum(d00, d10), np.minimum(d01, d11))
-    hi = np.maximum(np.maximum(d00, d10), np.maximum(d01, d11))
-    # linear depth ∝ 1/depth: the 4 agree when hi/lo ≤ 1 + tolerance (and none is the background)
-    smooth = (lo > 0) & (hi <= lo * np.float32(1 + SAMPLE_TOLERANCE))
-    top = d00 + (d10 - d00) * f[:, 0]
-    bottom = d01 + (d11 - d01) * f[:, 0]
-    bil = top + (bottom - top) * f[:, 1]
-    near = np.round(t).astype(np.int64)
-    dn = at(near[:, 0], near[:, 1])
-    d = np.where(smooth, bil, dn)
-    qq = np.where(smooth[:, None], q, near.astype(np.float32) + 0.5)
-    on_screen = (i0[:, 0] >= 0) & (i0[:, 1] >= 0) & (i0[:, 0] + 1 < w) & (i0[:, 1] + 1 < h)
-    return qq, d, on_screen & (d > 0)
-
-
-def view_positions_at_np(q, d, size, inv_proj):
-    """(N, 3) view positions at screen positions q (pixels) with depths d (view_position_from_depth)."""
-    w, h = size
-    ndc = np.empty((len(d), 4), np.float32)
-    ndc[:, 0] = q[:, 0] / w * 2 - 1
-    ndc[:, 1] = 1 - q[:, 1] / h * 2
-    ndc[:, 2] = np.maximum(d, 1e-30)
-    ndc[:, 3] = 1
-    p = ndc @ np.asarray(inv_proj, np.float32).T
-    return p[:, :3] / p[:, 3:4]
-
-
-def blur_np(raw: np.ndarray, depth: np.ndarray, inv_proj: np.ndarray, o: SSAOOptions) -> np.ndarray:
-    """numpy mirror of fs_blur: (H, W) float32 ssao.ao (1 on the background)."""
+def blur_np(raw: np.ndarray, depth: np.ndarray, proj: np.ndarray, o: SSAOOptions) -> np.ndarray:
+    """numpy mirror of fs_blur_x then fs_blur_y: (H, W) float32 ssao.ao (1 on the background)."""
     depth = np.asarray(depth, np.float32)
     h, w = depth.shape
     covered = depth > 0
-    pos = view_positions_np(depth, inv_proj)
+    pos = pixel_positions_np(depth, projection_terms(proj, (w, h)))
     nrm = depth_normals_np(pos, covered)
-    z = -pos[..., 2]
-    if not o.blur:
-        out = raw.astype(np.float32)
-    else:
-        acc = np.zeros((h, w), np.float32)
-        wsum = np.zeros((h, w), np.float32)
-        for dy in range(-2, 3):
-            for dx in range(-2, 3):
-                yy, xx = np.mgrid[0:h, 0:w]
-                qy, qx = yy + dy, xx + dx
+    out = raw.astype(np.float32)
+    if o.blur:
+        for axis in (1, 0):  # x, then y (each stored as r16float between them on the GPU)
+            acc = np.zeros((h, w), np.float32)
+            wsum = np.zeros((h, w), np.float32)
+            yy, xx = np.mgrid[0:h, 0:w]
+            for k in range(-2, 3):
+                qy, qx = (yy, xx + k) if axis == 1 else (yy + k, xx)
                 inside = (qx >= 0) & (qx < w) & (qy >= 0) & (qy < h)
                 qyc, qxc = np.clip(qy, 0, h - 1), np.clip(qx, 0, w - 1)
                 off_plane = np.abs(np.sum(nrm * (pos[qyc, qxc] - pos), -1))
-                ok = inside & covered[qyc, qxc] & (off_plane <= DEPTH_TOLERANCE * z)
-                wt = TENT[dx + 2] * TENT[dy + 2] * ok
-                acc += wt * raw[qyc, qxc]
+                ok = inside & covered[qyc, qxc] & (off_plane <= DEPTH_TOLERANCE * -pos[..., 2])
+                wt = TENT[k + 2] * ok
+                acc += wt * out[qyc, qxc]
                 wsum += wt
-        out = acc / np.maximum(wsum, 1e-30)
+            out = np.where(covered, acc / np.maximum(wsum, 1e-30), 1).astype(np.float32)
+            if axis == 1:
+                out = out.astype(np.float16).astype(np.float32)
     out = np.power(np.clip(out, 0, 1), np.float32(o.power))
     return np.where(covered, out, 1).astype(np.float32)

@@ -38,9 +38,9 @@ VARIANTS: dict[str, list[dict]] = {
     "passes/light_tiled_subgroup.wgsl": [{"POINT_LIGHTS": bool(m & 1), "SPOT_LIGHTS": bool(m & 2),
                                           "DIRECTIONAL_LIGHTS": bool(m & 4), "SLOTS": slots}
                                          for m in range(1, 8) for slots in (8, 4)],
-    # ambient occlusion: the blur on or off
-    "passes/ssao.wgsl": [{"BLUR": True}, {"BLUR": False}],
-    "passes/ssao_msaa.wgsl": [{"BLUR": True}, {"BLUR": False}],
+    # ambient occlusion: fs_blur's axis (0 x, 1 y, 2 no blur)
+    "passes/ssao.wgsl": [{"AXIS": a} for a in range(3)],
+    "passes/ssao_msaa.wgsl": [{"AXIS": a} for a in range(3)],
 }
 
 #: Files that are only ever included — they call a function their includers define — and compile as

@@ -11,7 +11,7 @@ import pytest
 from prepass.assets.default_scene import default_scene
 from prepass.errors import ParameterError
 from prepass.geometry import plane
-from prepass.passes.ssao import SSAOOptions, blur_np, gtao_np, proj_scale, view_positions_np
+from prepass.passes.ssao import SSAOOptions, blur_np, gtao_np, pixel_positions_np, projection_terms
 from prepass.renderers import create_renderer
 from prepass.scene import Camera, Material, Scene
 from prepass.scene.lights import LightSet
@@ -30,9 +30,8 @@ def supershapes(ambient=(0.6, 0.7, 1.0)):
 
 def numpy_ao(scene, depth, size, o: SSAOOptions) -> np.ndarray:
     proj = scene.camera.projection_matrix(size[0] / size[1])
-    inv = np.linalg.inv(proj)
     with np.errstate(all="ignore"):  # background pixels sit at the far clamp; they are 1 either way
-        return blur_np(gtao_np(depth, inv, proj_scale(proj, size), o), depth, inv, o)
+        return blur_np(gtao_np(depth, proj, o), depth, proj, o)
 
 
 @pytest.mark.parametrize("size, options", [
@@ -43,15 +42,15 @@ def numpy_ao(scene, depth, size, o: SSAOOptions) -> np.ndarray:
 ])
 def test_the_gpu_matches_the_numpy_mirror(gpu, size, options):
     """fs_gtao + fs_blur against gtao_np + blur_np on the frame's own depth: within r16float storage —
-    ssao.raw and ssao.ao each one fp16 step (llvmpipe's stores truncate), the first raised to the power
-    (a sample whose footprint sits exactly at a tolerance may tip either way: ≤ 0.1 % of pixels)."""
+    ssao.raw, ssao.blur and ssao.ao each one fp16 step (llvmpipe's stores truncate), the first raised to
+    the power (a sample whose footprint sits exactly at a tolerance may tip either way: ≤ 0.1 %)."""
     s = supershapes()
     r = create_renderer("lightprepass", gpu=gpu)
     r.update("ssao", enabled=True, **options)
     res = r.render(s, size, ("ao", "depth"))
     ref = numpy_ao(s, res["depth"], size, SSAOOptions(enabled=True, **options))
     err = np.abs(res["ao"] - ref)
-    bound = F16 * (1 + max(options.get("power", 1.0), 1.0)) + 1e-4
+    bound = F16 * (2 + max(options.get("power", 1.0), 1.0)) + 1e-4
     assert (err > bound).mean() <= 0.001, err.max()
     assert abs(float((res["ao"] - ref).mean())) <= F16
     if options.get("power", 1.0) > 0:
@@ -81,7 +80,7 @@ def test_an_unoccluded_plane_sees_its_whole_hemisphere(gpu, tilt):
     assert inner.min() >= 1 - 2 * F16 - 1e-3, inner.min()
     # the default 4 slices, blurred over the 4×4 rotations (64 directions): within 1.5 % where the view
     # grazes the plane (the integrand then varies fastest between slices), 0.2 % on average
-    r.update("ssao", slices=4, steps=6, blur=True)
+    r.update("ssao", slices=4, steps=4, blur=True)
     ao = r.render(s, (128, 96), ("ao",))["ao"][8:-8, 8:-8]
     assert ao.min() >= 0.985 and ao.mean() >= 0.998, (ao.min(), ao.mean())
 
@@ -102,7 +101,7 @@ def corner_visibility(d, radius):
     return 1.0 - (np.arccos(c) - c * np.sqrt(1.0 - c * c)) / np.pi
 
 
-@pytest.mark.parametrize("slices, steps, bound", [(16, 32, 0.008), (16, 16, 0.015), (4, 6, 0.05)])
+@pytest.mark.parametrize("slices, steps, bound", [(16, 32, 0.008), (16, 16, 0.015), (4, 4, 0.07)])
 def test_a_floor_beside_a_wall_matches_the_analytic_visibility(gpu, slices, steps, bound):
     """GTAO is the cosine-weighted visibility (a horizon per slice): with a hard radius R it is
     1 − (acos c − c√(1 − c²))/π at distance d = c·R from a wall — 0.5 at the wall, 1 from R on. The
@@ -115,7 +114,7 @@ def test_a_floor_beside_a_wall_matches_the_analytic_visibility(gpu, slices, step
     res = r.render(s, size, ("ao", "depth"))
     proj, view = s.camera.projection_matrix(size[0] / size[1]), s.camera.view_matrix()
     with np.errstate(all="ignore"):
-        pv = view_positions_np(res["depth"], np.linalg.inv(proj))
+        pv = pixel_positions_np(res["depth"], projection_terms(proj, size))
     pw = np.concatenate([pv, np.ones(pv.shape[:2] + (1,))], -1) @ np.linalg.inv(view).T
     d = pw[..., 2] + 2.0
     floor = (res["depth"] > 0) & (np.abs(pw[..., 1]) < 1e-3) & (np.abs(pw[..., 0]) < 1.0) & (d > 0.05)

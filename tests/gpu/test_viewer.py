@@ -149,6 +149,28 @@ def test_panel_settings_reach_the_picture(gpu):
     assert np.abs(after - before).max() > 20  # another exposure
 
 
+def test_ambient_occlusion_from_the_panel_reaches_the_picture(gpu):
+    """ssao / ssao_radius set the scene's ambient occlusion (what the panel's checkbox and slider
+    do): the picture darkens, the "ao" view shows it, a bad radius changes nothing."""
+    from prepass.errors import ParameterError
+
+    v, canvas = viewer()
+    plain = frame(canvas)
+    v.set(ssao=True)
+    assert v.scene.ssao_options == {"enabled": True}
+    lit = frame(canvas)
+    assert (lit <= plain).all() and (lit < plain).any()
+    assert np.array_equal(lit, view_image(v.scene, SIZE)[0][..., :3])
+    v.set(view="ao", ssao_radius=1.0)
+    assert "ao" in v.views() and v.scene.ssao_options["radius"] == 1.0
+    assert np.array_equal(frame(canvas), view_image(v.scene, SIZE, view="ao")[0][..., :3])
+    with pytest.raises(ParameterError, match="radius"):
+        v.set(ssao_radius=-1.0, view="color")
+    assert v.view == "ao" and v.scene.ssao_options["radius"] == 1.0  # nothing changed
+    v.set(ssao=False, view="color")
+    assert np.array_equal(frame(canvas), plain)
+
+
 def test_a_picture_the_engine_refuses_is_reported_and_the_viewer_goes_on(gpu, monkeypatch):
     """An error making the picture is shown in the panel (the last picture stays) and the frame
     still draws; the next good picture clears it."""

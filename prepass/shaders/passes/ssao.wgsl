@@ -1,5 +1,5 @@
 // passes/ssao.wgsl — ambient occlusion (passes/ssao_common.wgsl) from a single-sampled depth target.
-// Defines: BLUR (fs_blur: the 5×5 depth-aware tent, else one tap).
+// Defines: AXIS (fs_blur: 0 the x pass, 1 the y pass, 2 no blur).
 
 #include "passes/ssao_common.wgsl"
 

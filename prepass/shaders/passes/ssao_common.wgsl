@@ -1,5 +1,5 @@
 // passes/ssao_common.wgsl — ground-truth ambient occlusion (GTAO, Jimenez et al. 2016) from the
-// depth buffer, and its depth-aware blur (passes/ssao.py; numpy mirrors gtao_np and blur_np there).
+// depth buffer, and its separable plane-aware blur (passes/ssao.py; numpy mirrors gtao_np and blur_np there).
 // The including file binds the depth target at group 0 binding 1 and defines
 //   fn depth_at(px: vec2i) -> f32   (reverse-Z depth of texel px, which is on the screen).
 //
@@ -13,22 +13,24 @@
 #include "lib/view.wgsl"
 
 struct SSAOParams {
+    inv_p: vec2f,       // 1/P00, 1/P11 of the symmetric infinite reverse-Z projection
+    near: f32,
+    pad0: f32,
     proj_scale: vec2f,  // pixels per unit of x/(−z) and y/(−z): (P00·W/2, P11·H/2)
     radius: f32,        // metres
     falloff: f32,       // fraction of the radius where occluders start to fade out
     power: f32,
     max_pixels: f32,
     depth_tolerance: f32,   // the blur's neighbours: within this fraction of the distance of the tangent plane
+    sample_tolerance: f32,  // a depth sample is linear between its 2 texels where they agree within this fraction
     slices: u32,
     steps: u32,
-    sample_tolerance: f32,  // a depth sample is bilinear where its 4 texels agree within this fraction
-    pad1: u32,
-    pad2: u32,
+    slice_turn: vec2f,  // cos, sin of π / slices
 };
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(2) var<uniform> u_ssao: SSAOParams;
-@group(0) @binding(3) var t_raw: texture_2d<f32>;  // fs_blur: ssao.raw
+@group(0) @binding(3) var t_src: texture_2d<f32>;  // fs_blur: ssao.raw or the x pass's output
 
 const PI: f32 = 3.14159265358979;
 
@@ -41,9 +43,12 @@ fn size_px() -> vec2i {
     return vec2i(u_view.viewport.xy);
 }
 
-// The view-space point at screen position q (pixels) with reverse-Z depth d.
+// The view-space point at screen position q (pixels) with reverse-Z depth d: z = −near/d,
+// x = ndc_x·(−z)/P00, y = ndc_y·(−z)/P11 (numpy: positions_np).
 fn position_at(q: vec2f, d: f32) -> vec3f {
-    return view_position_from_depth(q * u_view.viewport.zw, max(d, 1e-30), u_view.inv_proj);
+    let zl = u_ssao.near / max(d, 1e-30);
+    let ndc = vec2f(q.x * (2.0 * u_view.viewport.z) - 1.0, 1.0 - q.y * (2.0 * u_view.viewport.w));
+    return vec3f(ndc * zl * u_ssao.inv_p, -zl);
 }
 
 // The depth of texel px, 0 off the screen (the background).
@@ -60,27 +65,54 @@ struct DepthSample {
     valid: bool,
 };
 
-// The depth at screen position q: bilinear between the 4 nearest texels (exact on a plane: reverse-Z
-// depth is affine in screen space) where their linear depths agree within the tolerance, else the
-// nearest texel; invalid unless all 4 are on the screen, and on the background.
-fn sample_depth(q: vec2f) -> DepthSample {
-    let t = q - 0.5;
-    let i0 = vec2i(floor(t));
-    let f = t - floor(t);
-    let d00 = texel_depth(i0);
-    let d10 = texel_depth(i0 + vec2i(1, 0));
-    let d01 = texel_depth(i0 + vec2i(0, 1));
-    let d11 = texel_depth(i0 + vec2i(1, 1));
-    let lo = min(min(d00, d10), min(d01, d11));
-    let hi = max(max(d00, d10), max(d01, d11));
-    let smooth_ = lo > 0.0 && hi <= lo * (1.0 + u_ssao.sample_tolerance);
-    let top = d00 + (d10 - d00) * f.x;
-    let bottom = d01 + (d11 - d01) * f.x;
-    let near = vec2i(round(t));
+// A slice's screen line from a pixel, by its major axis (the one |dir| is larger along): samples sit
+// on whole texels of that axis, k = 1, 2, … from the pixel.
+struct Line {
+    major_x: bool,
+    step: f32,     // ± texels along the major axis per k (its sign: dir's)
+    slope: f32,    // minor-axis texels per k: dir_minor / |dir_major|
+    pmaj: i32,     // the pixel's major and minor coordinates
+    pmin: f32,
+    n_maj: i32,    // the screen's extent along each
+    n_min: i32,
+};
+
+fn slice_line(px: vec2i, dir: vec2f) -> Line {
+    let major_x = abs(dir.x) >= abs(dir.y);
+    let dmaj = select(dir.y, dir.x, major_x);
+    let n = size_px();
+    return Line(major_x, sign(dmaj), select(dir.x, dir.y, major_x) / abs(dmaj), select(px.y, px.x, major_x),
+                f32(select(px.x, px.y, major_x)), select(n.y, n.x, major_x), select(n.x, n.y, major_x));
+}
+
+// Sample k ≥ 1 whole texels along the major axis of the line, on side sgn: the line crosses that
+// texel column (or row) between two texels of the minor axis, where the depth is linear between them
+// (reverse-Z depth is affine in screen space on a plane, so a plane's samples lie on it and in the
+// slice) if they agree within the tolerance, else the nearer one's; valid where both are on the screen
+// and a surface is there (numpy: sample_depth_np).
+fn sample_depth(l: Line, sgn: f32, k: f32) -> DepthSample {
+    let major_x = l.major_x;
+    let cmaj = l.pmaj + i32(sgn * l.step * k);
+    let cmin = l.pmin + sgn * k * l.slope;
+    let i0 = i32(floor(cmin));
+    let f = cmin - floor(cmin);
+    let n = size_px();
     var s: DepthSample;
-    s.depth = select(texel_depth(near), top + (bottom - top) * f.y, smooth_);
-    s.q = select(vec2f(near) + 0.5, q, smooth_);
-    s.valid = all(i0 >= vec2i(0)) && all(i0 + 1 < size_px()) && s.depth > 0.0;
+    s.valid = cmaj >= 0 && cmaj < l.n_maj && i0 >= 0 && i0 + 1 < l.n_min;
+    let a = select(vec2i(i0, cmaj), vec2i(cmaj, i0), major_x);
+    let b = select(vec2i(i0 + 1, cmaj), vec2i(cmaj, i0 + 1), major_x);
+    let last = n - 1;
+    let d0 = depth_at(clamp(a, vec2i(0), last));
+    let d1 = depth_at(clamp(b, vec2i(0), last));
+    let lo = min(d0, d1);
+    let hi = max(d0, d1);
+    let smooth_ = lo > 0.0 && hi <= lo * (1.0 + u_ssao.sample_tolerance);
+    let near1 = f >= 0.5;
+    s.depth = select(select(d0, d1, near1), d0 + (d1 - d0) * f, smooth_);
+    let qmin = select(f32(select(i0, i0 + 1, near1)), cmin, smooth_) + 0.5;
+    let qmaj = f32(cmaj) + 0.5;
+    s.q = select(vec2f(qmin, qmaj), vec2f(qmaj, qmin), major_x);
+    s.valid = s.valid && s.depth > 0.0;
     return s;
 }
 
@@ -135,23 +167,30 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let b1 = normalize(vec3f(v.z, 0.0, -v.x));  // (0, 1, 0) × v
     let b2 = cross(v, b1);
     var total = 0.0;
+    // φ_i = π (i + rot) / slices: the first by trigonometry, the next by rotating (cos, sin) by π/slices
+    let phi0 = PI * rot / f32(u_ssao.slices);
+    var cs = vec2f(cos(phi0), sin(phi0));
     for (var i = 0u; i < u_ssao.slices; i++) {
-        let phi = PI * (f32(i) + rot) / f32(u_ssao.slices);
-        let ortho = cos(phi) * b1 + sin(phi) * b2;
+        let ortho = cs.x * b1 + cs.y * b2;
+        cs = vec2f(cs.x * u_ssao.slice_turn.x - cs.y * u_ssao.slice_turn.y,
+                   cs.x * u_ssao.slice_turn.y + cs.y * u_ssao.slice_turn.x);
         let dir = screen_direction(p, ortho);
-        let axis = normalize(cross(ortho, v));
+        let major = max(abs(dir.x), abs(dir.y));
+        let line = slice_line(px, dir);
+        let axis = cross(ortho, v);  // unit: ortho ⊥ v
         let n_proj = n - axis * dot(n, axis);
         let n_len = length(n_proj);
+        // the normal's angle n in the slice as its cosine and sine (no trigonometry: see below)
         let cos_n = clamp(dot(n_proj, v) / max(n_len, 1e-30), -1.0, 1.0);
-        let ang_n = sign(dot(ortho, n_proj)) * acos(cos_n);
+        let sin_n = select(-1.0, 1.0, dot(ortho, n_proj) >= 0.0) * sqrt(max(1.0 - cos_n * cos_n, 0.0));
         var h = vec2f(0.0);
         for (var side = 0u; side < 2u; side++) {
             let sgn = select(-1.0, 1.0, side == 0u);
-            let low = cos(ang_n + sgn * 0.5 * PI);
+            let low = -sgn * sin_n;  // cos(n ± π/2): the tangent plane's horizon
             var best = low;
             for (var j = 0u; j < u_ssao.steps; j++) {
                 let s = 1.0 + (f32(j) + jitter) / f32(u_ssao.steps) * max(r_px - 1.0, 0.0);
-                let smp = sample_depth(centre + sgn * s * dir);
+                let smp = sample_depth(line, sgn, max(round(s * major), 1.0));
                 if (smp.valid) {
                     let delta = position_at(smp.q, smp.depth) - p;
                     let dist = length(delta);
@@ -161,45 +200,50 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
                     best = max(best, hc);
                 }
             }
-            h[side] = acos(clamp(best, -1.0, 1.0));
+            h[side] = clamp(best, -1.0, 1.0);
         }
-        let h1 = h.x;
-        let h0 = -h.y;
-        let vis = 0.25 * (-cos(2.0 * h0 - ang_n) + cos_n + 2.0 * h0 * sin(ang_n))
-                + 0.25 * (-cos(2.0 * h1 - ang_n) + cos_n + 2.0 * h1 * sin(ang_n));
+        // h1 = acos(h.x) ≥ 0, h0 = −acos(h.y) ≤ 0; cos(2h − n) = cos 2h·cos n + sin 2h·sin n with
+        // cos 2h = 2c² − 1 and sin 2h = ±2c·√(1 − c²) for c = cos h
+        let c = h;
+        let s2 = 2.0 * c * sqrt(max(vec2f(1.0) - c * c, vec2f(0.0))) * vec2f(1.0, -1.0);
+        let cos_2h_n = (2.0 * c * c - 1.0) * cos_n + s2 * sin_n;
+        let ang = vec2f(acos(c.x), -acos(c.y));
+        let vis = 0.25 * (-cos_2h_n.x + cos_n + 2.0 * ang.x * sin_n) + 0.25 * (-cos_2h_n.y + cos_n + 2.0 * ang.y * sin_n);
         total += n_len * vis;
     }
     return vec4f(clamp(total / f32(u_ssao.slices), 0.0, 1.0), 0.0, 0.0, 1.0);
 }
 
-// The 5×5 tent [½, 1, 1, 1, ½]² (one period of the 4×4 pattern) over the covered neighbours within
-// the tolerance × distance of the pixel's tangent plane (a plane keeps them at any slope), then
-// ^power. Defines: BLUR (false: one tap).
+// One axis of the 5×5 tent [½, 1, 1, 1, ½]² (one period of the 4×4 pattern; AXIS 0: x, 1: y) over
+// the covered neighbours within the tolerance × distance of the pixel's tangent plane (a plane keeps
+// them at any slope); the y pass (AXIS 1) and AXIS 2 (no blur: one tap) raise the result to the power.
 @fragment
 fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let px = vec2i(frag.xy);
     if (depth_at(px) <= 0.0) {
         return vec4f(1.0, 0.0, 0.0, 1.0);
     }
-    var ao = textureLoad(t_raw, px, 0).r;
-    if (BLUR) {
+    var ao = textureLoad(t_src, px, 0).r;
+    if (AXIS < 2) {
         let p = position_at(vec2f(px) + 0.5, depth_at(px));
         let n = depth_normal(px, p);
         let tolerance = u_ssao.depth_tolerance * -p.z;
+        let step = select(vec2i(0, 1), vec2i(1, 0), AXIS == 0);
         var acc = 0.0;
         var wsum = 0.0;
-        for (var dy = -2; dy <= 2; dy++) {
-            for (var dx = -2; dx <= 2; dx++) {
-                let q = px + vec2i(dx, dy);
-                let dq = texel_depth(q);
-                if (dq > 0.0 && abs(dot(n, position_at(vec2f(q) + 0.5, dq) - p)) <= tolerance) {
-                    let w = select(1.0, 0.5, abs(dx) == 2) * select(1.0, 0.5, abs(dy) == 2);
-                    acc += w * textureLoad(t_raw, q, 0).r;
-                    wsum += w;
-                }
+        for (var k = -2; k <= 2; k++) {
+            let q = px + k * step;
+            let dq = texel_depth(q);
+            if (dq > 0.0 && abs(dot(n, position_at(vec2f(q) + 0.5, dq) - p)) <= tolerance) {
+                let w = select(1.0, 0.5, abs(k) == 2);
+                acc += w * textureLoad(t_src, q, 0).r;
+                wsum += w;
             }
         }
         ao = acc / max(wsum, 1e-30);
+    }
+    if (AXIS == 0) {
+        return vec4f(ao, 0.0, 0.0, 1.0);
     }
     // pow(0, 0) is undefined in WGSL: power 0 (no occlusion) is 1 everywhere, as numpy's 0 ** 0
     return vec4f(select(pow(clamp(ao, 0.0, 1.0), u_ssao.power), 1.0, u_ssao.power == 0.0), 0.0, 0.0, 1.0);

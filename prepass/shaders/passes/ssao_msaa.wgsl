@@ -1,5 +1,5 @@
 // passes/ssao_msaa.wgsl — ambient occlusion (passes/ssao_common.wgsl) from a multisampled depth target
-// (forward with MSAA): every texel's sample 0. Defines: BLUR, as passes/ssao.wgsl.
+// (forward with MSAA): every texel's sample 0. Defines: AXIS, as passes/ssao.wgsl.
 
 #include "passes/ssao_common.wgsl"
 

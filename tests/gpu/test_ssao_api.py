@@ -1,0 +1,101 @@
+"""Ambient occlusion from the outside: scene-file keys, prepass render --ssao / --ssao-radius /
+--output ao, and the viewer's setting and view (the maths: test_ssao.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.assets.scenefile import parse_scene_text
+from prepass.errors import ParameterError, SceneFileError
+
+SCENE = """
+[render]
+size = [96, 64]
+ambient = [1.0, 1.0, 1.0]
+{keys}
+
+[camera]
+position = [0, 1.6, 2.5]
+target = [0, 0.2, -1.5]
+
+[[object]]
+shape = "plane"
+size = [10, 10]
+
+[[object]]
+shape = "box"
+size = [1, 1, 1]
+position = [0, 0.5, -1]
+"""
+
+
+def test_scene_file_keys_become_the_scenes_overrides():
+    sf = parse_scene_text(SCENE.format(keys="ssao = true\nssao_radius = 0.8\nssao_falloff = 1\nssao_power = 2\n"
+                                            "ssao_slices = 8\nssao_steps = 12"))
+    assert sf.scene.ssao_options == {"enabled": True, "radius": 0.8, "falloff": 1.0, "power": 2.0, "slices": 8,
+                                     "steps": 12}
+    assert parse_scene_text(SCENE.format(keys="")).scene.ssao_options == {}
+
+
+@pytest.mark.parametrize("keys, where", [
+    ("ssao = 1", "ssao"), ("ssao_radius = 0", "ssao_radius"), ("ssao_radius = -2", "ssao_radius"),
+    ("ssao_falloff = 2", "ssao_falloff"), ("ssao_power = 9", "ssao_power"), ("ssao_slices = 0", "ssao_slices"),
+    ("ssao_steps = 1.5", "ssao_steps"), ("ssao_radius = \"big\"", "ssao_radius"),
+])
+def test_bad_scene_file_keys_name_themselves(keys, where):
+    with pytest.raises(SceneFileError, match=where):
+        parse_scene_text(SCENE.format(keys=keys))
+
+
+def test_a_scene_file_with_ssao_renders_with_it(gpu):
+    from prepass.api import render
+
+    on = parse_scene_text(SCENE.format(keys="ssao = true"))
+    off = parse_scene_text(SCENE.format(keys=""))
+    a = render(on.scene, on.size, outputs=("hdr", "ao"))
+    b = render(off.scene, off.size, outputs=("hdr",))
+    assert a["ao"].min() < 0.8  # the box's foot on the floor
+    assert (a["hdr"] <= b["hdr"] + 1e-3).all() and (a["hdr"] < b["hdr"] - 1e-3).any()
+
+
+def test_cli_ssao_flags_and_the_ao_view(tmp_path):
+    from PIL import Image
+
+    from tests.unit.test_cli import assert_ok, invoke
+
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE.format(keys=""))
+    plain, ao, lit = tmp_path / "plain.png", tmp_path / "ao.png", tmp_path / "lit.png"
+    assert_ok(invoke("render", str(scene), "-o", str(plain)))
+    assert_ok(invoke("render", str(scene), "--ssao", "-o", str(lit)))
+    r = invoke("render", str(scene), "--output", "ao", "-o", str(ao))  # the view turns it on for itself
+    assert_ok(r)
+    assert ", ao," in r.output
+    g = np.asarray(Image.open(ao))
+    assert g.shape == (64, 96, 3) and (g[..., 0] == g[..., 1]).all() and g.min() < 200 and g.max() == 255
+    p, q = np.asarray(Image.open(plain)).astype(int), np.asarray(Image.open(lit)).astype(int)
+    assert (q <= p).all() and (q < p).any()
+    npy = tmp_path / "ao.npy"
+    assert_ok(invoke("render", str(scene), "--output", "ao", "--ssao-radius", "0.3", "-o", str(npy)))
+    a = np.load(npy)
+    assert a.shape == (64, 96) and a.dtype == np.float32 and 0 <= a.min() < 1 and a.max() == 1
+    for args, msg in ((("--ssao-radius", "-1"), "--ssao-radius"), (("--ssao-radius", "x"), "--ssao-radius")):
+        bad = invoke("render", str(scene), *args, "-o", str(tmp_path / "bad.png"))
+        assert bad.exit_code == 2 and msg in bad.output
+        assert not (tmp_path / "bad.png").exists()
+
+
+def test_the_api_ao_view_leaves_the_scene_as_it_was(gpu, tmp_path):
+    from prepass.api import render_to_file, view_image
+
+    sf = parse_scene_text(SCENE.format(keys="ssao_radius = 0.4"))
+    img, res = view_image(sf.scene, sf.size, view="ao")
+    assert img.shape == (64, 96, 4) and img[..., 0].min() < 200
+    assert sf.scene.ssao_options == {"radius": 0.4}
+    with pytest.raises(ParameterError, match="ssao"):
+        from prepass.api import render
+
+        render(sf.scene, sf.size, outputs=("ao",))
+    render_to_file(sf.scene, tmp_path / "ao.exr", sf.size, view="ao")
+    assert (tmp_path / "ao.exr").stat().st_size > 0
