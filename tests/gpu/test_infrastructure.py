@@ -433,7 +433,7 @@ def test_renderer_frames_use_their_subset_of_targets(gpu, name):
     # SSAO pass is on: then it adds its two targets, and the pass that shades ambient light reads ssao.ao)
     assert set(renderer.SOURCES.values()) - {"ssao.ao"} <= targets
     renderer.update("ssao", enabled=True)
-    _check_frame_targets(renderer.frame, targets | {"ssao.raw", "ssao.ao"})
+    _check_frame_targets(renderer.frame, targets | {"ssao.raw", "ssao.blur", "ssao.ao"})
     assert set(renderer.SOURCES.values()) <= set(renderer.frame.targets)
     for source in renderer.SOURCES.values():
         assert renderer.frame.targets[source].samples == 1
