@@ -97,7 +97,7 @@ class ForwardPass(RenderPass):
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[colour],
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         if data.instance_count:
-            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={10: ao_view(ctx)}))
+            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={10: ao_view(ctx, self.ssao)}))
             rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
             rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
             draw_meshes(rp, data, ctx, pipelines=pipes)

@@ -352,7 +352,7 @@ class DeferredShadePass(_ScreenSpaceLights):
     def extra_views(self, ctx) -> list:
         from .ssao import ao_view
 
-        return [*super().extra_views(ctx), ao_view(ctx)]
+        return [*super().extra_views(ctx), ao_view(ctx, self.ssao)]
 
     def execute(self, ctx, encoder) -> None:
         gpu, data = ctx.gpu, ctx.data

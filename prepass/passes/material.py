@@ -145,7 +145,8 @@ class MaterialPass(RenderPass):
             self._resolve(ctx, rp, resolved)
         if data.instance_count > resolved:
             runs = [r for r in data.draw_list if r[2] >= resolved]
-            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={2: ctx.view("lights.buffer"), 10: ao_view(ctx)}))
+            extra = {2: ctx.view("lights.buffer"), 10: ao_view(ctx, self.ssao)}
+            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra=extra))
             draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
         rp.end()
 
@@ -165,6 +166,6 @@ class MaterialPass(RenderPass):
         u = self.uniform(ctx, "resolve", np.array([slots, 0, 0, 0], np.uint32))
         rp.set_pipeline(pipe)
         rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={
-            2: ctx.view("lights.buffer"), 3: ctx.view("geometry.normals"), 4: u, 10: ao_view(ctx)}))
+            2: ctx.view("lights.buffer"), 3: ctx.view("geometry.normals"), 4: u, 10: ao_view(ctx, self.ssao)}))
         rp.draw(3, 1, 0, 0)
         ctx.draw()

@@ -16,7 +16,7 @@ Two full-screen draws:
    ``radius`` metres (projected to pixels, at most ``max_pixels``), then integrated analytically.
    Samples farther than the radius fade out between ``falloff`` · radius and the radius. The
    slices of a 4×4 block of pixels are rotated by the 16 offsets of a Bayer matrix, the steps
-   jittered by a quarter or three quarters of a step.
+   offset by 1/8, 3/8, 5/8 or 7/8 of a step ((x + 2y) mod 4).
 2. ``fs_blur`` → ``ssao.blur`` → ``ssao.ao``: the 5×5 tent [½, 1, 1, 1, ½]² — exactly one period of
    the 4×4 pattern — as an x and a y pass, each over the neighbours within ``DEPTH_TOLERANCE`` ·
    distance of the pixel's tangent plane, then raised to ``power`` (1: the physical value).
@@ -46,9 +46,6 @@ AO_FORMAT = "r16float"
 #: neighbours farther from the pixel's tangent plane than this fraction of its distance are not blurred
 #: in (a plane at any slope keeps all its neighbours; a depth step between surfaces loses them)
 DEPTH_TOLERANCE = 0.02
-#: a depth sample is bilinear between its 4 texels where their linear depths differ by at most this
-#: fraction (a plane seen at up to ~80° from its normal), else it takes the nearest texel (an edge)
-SAMPLE_TOLERANCE = 0.25
 #: the 4×4 Bayer matrix: slice rotation offset (value / 16) of pixel (x, y) is BAYER[y % 4][x % 4]
 BAYER = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]], np.int32)
 #: the blur's 1D weights (offsets −2 … 2): one period of the 4×4 pattern, symmetric
@@ -78,13 +75,15 @@ class SSAOOptions:
 
     def validate(self) -> None:
         for k in ("enabled", "blur"):
-            if not isinstance(getattr(self, k), bool):
+            if not isinstance(getattr(self, k), (bool, np.bool_)):
                 raise ParameterError(f"ssao {k} must be true or false, got {getattr(self, k)!r}")
+            setattr(self, k, bool(getattr(self, k)))
         _check_number("radius", self.radius, 0.0, 1000.0, lo_open=True)
         _check_number("falloff", self.falloff, 0.0, 1.0)
         _check_number("power", self.power, 0.0, 8.0)
         _check_number("slices", self.slices, 1, 16, integer=True)
         _check_number("steps", self.steps, 1, 32, integer=True)
+        self.slices, self.steps = int(self.slices), int(self.steps)
         _check_number("max_pixels", self.max_pixels, 1.0, 1024.0)
 
 
@@ -92,11 +91,11 @@ def scene_options(base: SSAOOptions, overrides: dict | None) -> SSAOOptions:
     """``base`` with a scene's overrides (``scene.ssao_options``), validated."""
     if not overrides:
         return base
-    try:
-        opts = replace(base, **overrides)
-    except TypeError as exc:
-        raise ParameterError(f"scene ssao options: {exc} (options: {', '.join(SSAOOptions.__dataclass_fields__)})") \
-            from None
+    unknown = sorted(set(overrides) - set(SSAOOptions.__dataclass_fields__))
+    if unknown:
+        raise ParameterError(f"scene ssao options: no option {unknown[0]!r}; options: "
+                             f"{', '.join(SSAOOptions.__dataclass_fields__)}")
+    opts = replace(base, **overrides)
     opts.validate()
     return opts
 
@@ -109,9 +108,10 @@ class SSAOPass(RenderPass):
     Options = SSAOOptions
 
     def __init__(self, depth: str = "geometry.depth", **options):
+        self.scene_overrides: dict = {}
+        self._validated = None  # `active` when the frame last read what this pass writes
         super().__init__(**options)
         self.depth = depth
-        self.scene_overrides: dict = {}
         self._bind_groups: dict = {}
 
     @property
@@ -128,18 +128,22 @@ class SSAOPass(RenderPass):
 
     @property
     def writes(self):
+        self._validated = self.active  # the frame validates (and allocates) from this
         if not self.active:
             return ()
         blur = (Target.of("ssao.blur"),) if self.effective.blur else ()
         return (Target.of("ssao.raw"), *blur, Target.of("ssao.ao"))
 
     def prepare(self, scene, data) -> bool:
-        """Take the scene's overrides; True when that turns the pass on or off."""
-        before = self.active
-        overrides = dict(getattr(scene, "ssao_options", None) or {})
+        """Take the scene's overrides; True when the frame must be validated again: the pass turned
+        on or off (by them, or by its own options set without Frame.update)."""
+        overrides = getattr(scene, "ssao_options", None) or {}
+        if not isinstance(overrides, dict):
+            raise ParameterError(f"scene.ssao_options must be a dict of ssao options, got {overrides!r}")
+        overrides = dict(overrides)
         scene_options(self.options, overrides)  # a bad override fails here, naming the option
         self.scene_overrides = overrides
-        return self.active != before
+        return self.active != self._validated
 
     def params(self, data, size) -> np.ndarray:
         """The shader's SSAOParams (passes/ssao.wgsl)."""
@@ -149,14 +153,14 @@ class SSAOPass(RenderPass):
         out[0:4] = t[0:4]  # 1/P00, 1/P11, near, 0
         out[4:6] = t[4:6]  # pixels per unit of x/(−z), y/(−z)
         out[6:10] = (o.radius, o.falloff, o.power, o.max_pixels)
-        out[10], out[11] = DEPTH_TOLERANCE, SAMPLE_TOLERANCE
+        out[10] = DEPTH_TOLERANCE
         out[14:16] = (np.cos(np.pi / o.slices), np.sin(np.pi / o.slices))
         u = out.view(np.uint32)
         u[12], u[13] = int(o.slices), int(o.steps)
         return out
 
     def execute(self, ctx, encoder) -> None:
-        if not self.active:
+        if not self.active or "ssao.ao" not in ctx.targets:  # off (or on since the frame was validated)
             return
         gpu, data, o = ctx.gpu, ctx.data, self.effective
         ms = ctx.targets[self.depth].samples > 1
@@ -214,9 +218,11 @@ def white_view(gpu):
     return view
 
 
-def ao_view(ctx):
-    """The AO texture a shading pass binds: ``ssao.ao`` when this frame computes it, else 1×1 white."""
-    return ctx.view("ssao.ao") if "ssao.ao" in ctx.targets else white_view(ctx.gpu)
+def ao_view(ctx, ssao):
+    """The AO texture a shading pass binds: ``ssao.ao`` when the SSAO pass ``ssao`` (None: the
+    renderer has none) computes it this frame, else 1×1 white."""
+    on = ssao is not None and ssao.active and "ssao.ao" in ctx.targets
+    return ctx.view("ssao.ao") if on else white_view(ctx.gpu)
 
 
 def ao_reads(ssao) -> dict:
@@ -253,9 +259,10 @@ def pixel_positions_np(depth: np.ndarray, terms: np.ndarray) -> np.ndarray:
     return positions_np(q, depth, (w, h), terms)
 
 
-def depth_normals_np(pos: np.ndarray, covered: np.ndarray) -> np.ndarray:
+def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray) -> np.ndarray:
     """(H, W, 3) unit view-space normals from positions: on each axis the neighbour difference with the
-    smaller |Δz| (a missing or background neighbour loses), facing the camera."""
+    smaller |Δz| (a missing or background neighbour loses; with neither, the axis faces the camera),
+    turned towards the camera (fs_gtao's depth_normal; ``terms``: projection_terms)."""
     h, w = covered.shape
 
     def diff(axis):
@@ -269,7 +276,13 @@ def depth_normals_np(pos: np.ndarray, covered: np.ndarray) -> np.ndarray:
         ok_f = np.roll(covered, -1, axis) & ~np.broadcast_to(last, covered.shape)
         ok_b = np.roll(covered, 1, axis) & ~np.broadcast_to(first, covered.shape)
         use_f = ok_f & (~ok_b | (np.abs(fwd[..., 2]) <= np.abs(bwd[..., 2])))
-        return np.where(use_f[..., None], fwd, bwd)
+        # neither neighbour: the pixel's own depth one texel along the axis (that axis faces the camera)
+        own = np.zeros_like(pos)
+        if axis == 1:
+            own[..., 0] = -pos[..., 2] * terms[0] * np.float32(2.0 / w)
+        else:
+            own[..., 1] = pos[..., 2] * terms[1] * np.float32(2.0 / h)
+        return np.where(use_f[..., None], fwd, np.where((ok_b | ok_f)[..., None], bwd, own))
 
     with np.errstate(all="ignore"):  # background pixels sit at the far clamp: their normals are unused
         dx, dy = diff(1), diff(0)  # +x right, +y down the screen
@@ -294,9 +307,9 @@ def sample_depth_np(depth, xs, ys, d2, side, k):
     """fs_gtao's depth sample k ≥ 1 whole texels along the major axis of screen direction ``side`` · d2
     from pixel (xs, ys): the line crosses that texel column (or row) at a fractional position on the
     minor axis, where the depth is linear between the 2 texels around it — reverse-Z depth is affine
-    in screen space on a plane, so a plane's samples lie exactly on it and in the slice — if their
-    linear depths agree within SAMPLE_TOLERANCE, else the nearer texel's. Returns ((N, 2) screen
-    position, (N,) depth, (N,) valid: both texels on the screen and a surface there)."""
+    in screen space on a plane, so a plane's samples lie exactly on it and in the slice — or, where
+    one of them is the background, the nearer texel's. Returns ((N, 2) screen position, (N,) depth,
+    (N,) valid: both texels on the screen and a surface there)."""
     h, w = depth.shape
     major_x = np.abs(d2[:, 0]) >= np.abs(d2[:, 1])
     dmaj = np.where(major_x, d2[:, 0], d2[:, 1])
@@ -317,8 +330,8 @@ def sample_depth_np(depth, xs, ys, d2, side, k):
         return depth[y, x].astype(np.float32)
 
     d0, d1 = at(i0), at(i0 + 1)
-    lo, hi = np.minimum(d0, d1), np.maximum(d0, d1)
-    smooth = (lo > 0) & (hi <= lo * np.float32(1 + SAMPLE_TOLERANCE))
+    lo = np.minimum(d0, d1)
+    smooth = lo > 0
     near1 = f >= 0.5
     d = np.where(smooth, d0 + (d1 - d0) * f, np.where(near1, d1, d0))
     qmin = np.where(smooth, cmin, np.where(near1, i0 + 1, i0).astype(np.float32)) + np.float32(0.5)
@@ -329,18 +342,22 @@ def sample_depth_np(depth, xs, ys, d2, side, k):
 
 def gtao_np(depth: np.ndarray, proj: np.ndarray, o: SSAOOptions) -> np.ndarray:
     """numpy mirror of fs_gtao: (H, W) float32 raw visibility, 1 on the background."""
-    depth = np.asarray(depth, np.float32)
+    with np.errstate(all="ignore"):  # the background's positions sit at the far clamp; never used
+        return _gtao_np(np.asarray(depth, np.float32), proj, o)
+
+
+def _gtao_np(depth, proj, o):
     h, w = depth.shape
     terms = projection_terms(proj, (w, h))
     covered = depth > 0
     pos = pixel_positions_np(depth, terms)
-    nrm = depth_normals_np(pos, covered)
+    nrm = depth_normals_np(pos, covered, terms)
     ys, xs = np.nonzero(covered)
     p, n = pos[ys, xs], nrm[ys, xs]
     v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
     r_px = np.minimum(np.float32(o.radius) * terms[5] / -p[:, 2], np.float32(o.max_pixels))
     rot = BAYER[ys % 4, xs % 4].astype(np.float32) / 16
-    jitter = np.where((xs + ys) % 2 == 0, 0.25, 0.75).astype(np.float32)
+    jitter = (((xs + 2 * ys) % 4).astype(np.float32) + 0.5) * np.float32(0.25)
     total = np.zeros(len(ys), np.float32)
     start = np.float32(o.falloff * o.radius)
     span = np.float32(max(o.radius - start, 1e-6 * o.radius))
@@ -379,17 +396,22 @@ def gtao_np(depth: np.ndarray, proj: np.ndarray, o: SSAOOptions) -> np.ndarray:
             + 0.25 * (-np.cos(2 * h1 - ang_n) + cos_n + 2 * h1 * np.sin(ang_n))
         total += n_len * vis
     out = np.ones((h, w), np.float32)
-    out[ys, xs] = np.where(r_px < 1, 1, np.clip(total / o.slices, 0, 1))
+    out[ys, xs] = np.where(r_px < 1, 1, np.maximum(total / o.slices, 0))  # unclamped above 1, as fs_gtao
     return out
 
 
 def blur_np(raw: np.ndarray, depth: np.ndarray, proj: np.ndarray, o: SSAOOptions) -> np.ndarray:
-    """numpy mirror of fs_blur_x then fs_blur_y: (H, W) float32 ssao.ao (1 on the background)."""
-    depth = np.asarray(depth, np.float32)
+    """numpy mirror of fs_blur's x then y pass: (H, W) float32 ssao.ao (1 on the background)."""
+    with np.errstate(all="ignore"):  # the background's positions sit at the far clamp; never used
+        return _blur_np(raw, np.asarray(depth, np.float32), proj, o)
+
+
+def _blur_np(raw, depth, proj, o):
     h, w = depth.shape
     covered = depth > 0
-    pos = pixel_positions_np(depth, projection_terms(proj, (w, h)))
-    nrm = depth_normals_np(pos, covered)
+    terms = projection_terms(proj, (w, h))
+    pos = pixel_positions_np(depth, terms)
+    nrm = depth_normals_np(pos, covered, terms)
     out = raw.astype(np.float32)
     if o.blur:
         for axis in (1, 0):  # x, then y (each stored as r16float between them on the GPU)

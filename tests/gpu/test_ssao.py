@@ -52,7 +52,7 @@ def test_the_gpu_matches_the_numpy_mirror(gpu, size, options):
     err = np.abs(res["ao"] - ref)
     bound = F16 * (2 + max(options.get("power", 1.0), 1.0)) + 1e-4
     assert (err > bound).mean() <= 0.001, err.max()
-    assert abs(float((res["ao"] - ref).mean())) <= F16
+    assert abs(float((res["ao"] - ref).mean())) <= 1.5 * F16  # three truncating stores: a bias below 0
     if options.get("power", 1.0) > 0:
         assert res["ao"].min() < 0.95  # the scene's contacts are occluded: not a white image
     else:
@@ -230,3 +230,71 @@ def test_empty_scene_and_tiny_frames(gpu):
     for size in ((1, 1), (3, 2)):
         ao = r.render(t, size, ("ao",))["ao"]
         assert ao.shape == size[::-1] and np.all((ao >= 0) & (ao <= 1))
+
+
+def test_a_feature_one_texel_wide_is_not_black(gpu):
+    """A pole one texel wide has no covered neighbour across it: its normal on that axis faces the
+    camera (the pixel's own depth stands in), so it is as unoccluded as a wide one — found in review:
+    the background's far-away neighbour made it 0 (black ambient), or NaN on another driver."""
+    from prepass.geometry import box
+
+    s = Scene(ambient=(1.0, 1.0, 1.0), ev100=4.0)
+    s.camera = Camera(position=(0, 1, 10), target=(0, 1, 0), fov_deg=50, near=0.1)
+    s.add(box((0.04, 2, 0.04)), Material(), position=(-3, 1, 0))  # about a texel wide at 200×120
+    s.add(box((0.4, 2, 0.4)), Material(), position=(3, 1, 0))
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True)
+    res = r.render(s, (200, 120), ("ao", "depth"))
+    covered = res["depth"] > 0
+    assert np.isfinite(res["ao"]).all()
+    assert res["ao"][covered].min() > 0.9, res["ao"][covered].min()
+    ref = numpy_ao(s, res["depth"], (200, 120), SSAOOptions(enabled=True))
+    assert np.isfinite(ref).all() and np.abs(ref - res["ao"]).max() <= 4 * F16
+    for size in ((1, 64), (64, 1), (1, 1)):  # frames a texel wide: a plane filling them
+        p = _planar_scene((0, 0))
+        r.update("ssao", radius=5.0)
+        ao = r.render(p, size, ("ao",))["ao"]
+        assert np.isfinite(ao).all() and ao.min() > 0.9, (size, ao.min())
+    r.update("ssao", radius=0.5)
+
+
+def test_distant_ground_is_unoccluded(gpu):
+    """A floor seen at a grazing angle towards the horizon: its samples stay on the plane (linear
+    between two covered texels at any slope) and the blur averages unclamped values — found in
+    review: the far floor read 0.86–0.92."""
+    s = Scene(ambient=(1.0, 1.0, 1.0))
+    s.camera = Camera(position=(0, 3, 6), target=(0, 0, 0), fov_deg=50)
+    s.add(plane((400, 400)), GREY)
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True)
+    res = r.render(s, (320, 180), ("ao", "depth"))
+    inner = res["ao"][6:-6, 6:-6][res["depth"][6:-6, 6:-6] > 0]
+    assert inner.min() >= 0.97 and inner.mean() >= 0.997, (inner.min(), inner.mean())
+
+
+def test_options_changed_behind_the_frames_back_are_caught(gpu):
+    """The pass turned off through its own update (not Frame.update) must not leave the shading
+    passes reading last frame's pooled ssao.ao: prepare() sees the frame was validated otherwise."""
+    s = supershapes()
+    r = create_renderer("lightprepass", gpu=gpu)
+    off = r.render(s, (96, 54), ("hdr",))["hdr"]
+    r.update("ssao", enabled=True)
+    r.render(s, (96, 54), ("hdr",))
+    r.frame.pass_named("ssao").update(enabled=False)
+    assert np.array_equal(r.render(s, (96, 54), ("hdr",))["hdr"], off)
+    r.frame.pass_named("ssao").update(enabled=True)
+    assert r.render(s, (96, 54), ("ao",))["ao"].min() < 0.95
+
+
+def test_loose_option_values(gpu):
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=np.bool_(True), slices=4.0)
+    o = r.frame.pass_named("ssao").options
+    assert o.enabled is True and o.slices == 4 and isinstance(o.slices, int)
+    s = supershapes()
+    s.ssao_options = "on"
+    with pytest.raises(ParameterError, match="ssao_options must be a dict"):
+        r.render(s, (32, 18))
+    s.ssao_options = {"radios": 1.0}
+    with pytest.raises(ParameterError, match="no option 'radios'"):
+        r.render(s, (32, 18))

@@ -22,7 +22,7 @@ struct SSAOParams {
     power: f32,
     max_pixels: f32,
     depth_tolerance: f32,   // the blur's neighbours: within this fraction of the distance of the tangent plane
-    sample_tolerance: f32,  // a depth sample is linear between its 2 texels where they agree within this fraction
+    pad1: f32,
     slices: u32,
     steps: u32,
     slice_turn: vec2f,  // cos, sin of π / slices
@@ -88,8 +88,9 @@ fn slice_line(px: vec2i, dir: vec2f) -> Line {
 // Sample k ≥ 1 whole texels along the major axis of the line, on side sgn: the line crosses that
 // texel column (or row) between two texels of the minor axis, where the depth is linear between them
 // (reverse-Z depth is affine in screen space on a plane, so a plane's samples lie on it and in the
-// slice) if they agree within the tolerance, else the nearer one's; valid where both are on the screen
-// and a surface is there (numpy: sample_depth_np).
+// slice, at any slope; across an edge between two surfaces the sample falls between them); where
+// one of them is the background, the nearer texel's. Valid where both are on the screen and a
+// surface is there (numpy: sample_depth_np).
 fn sample_depth(l: Line, sgn: f32, k: f32) -> DepthSample {
     let major_x = l.major_x;
     let cmaj = l.pmaj + i32(sgn * l.step * k);
@@ -106,7 +107,7 @@ fn sample_depth(l: Line, sgn: f32, k: f32) -> DepthSample {
     let d1 = depth_at(clamp(b, vec2i(0), last));
     let lo = min(d0, d1);
     let hi = max(d0, d1);
-    let smooth_ = lo > 0.0 && hi <= lo * (1.0 + u_ssao.sample_tolerance);
+    let smooth_ = lo > 0.0;
     let near1 = f >= 0.5;
     s.depth = select(select(d0, d1, near1), d0 + (d1 - d0) * f, smooth_);
     let qmin = select(f32(select(i0, i0 + 1, near1)), cmin, smooth_) + 0.5;
@@ -117,11 +118,15 @@ fn sample_depth(l: Line, sgn: f32, k: f32) -> DepthSample {
 }
 
 // The unit normal of the surface at texel px (position p) from its neighbours: on each axis the
-// difference with the smaller depth step (a neighbour off the screen or on the background loses),
-// turned towards the camera.
+// difference with the smaller depth step (a neighbour off the screen or on the background loses;
+// where both do — a feature one texel wide, a one-texel frame — the pixel's own depth stands in for
+// them: that axis faces the camera), turned towards the camera.
 fn axis_difference(px: vec2i, p: vec3f, step: vec2i) -> vec3f {
     let df = texel_depth(px + step);
     let db = texel_depth(px - step);
+    if (df <= 0.0 && db <= 0.0) {
+        return position_at(vec2f(px + step) + 0.5, depth_at(px)) - p;
+    }
     let fwd = position_at(vec2f(px + step) + 0.5, df) - p;
     let bwd = p - position_at(vec2f(px - step) + 0.5, db);
     let use_fwd = df > 0.0 && (db <= 0.0 || abs(fwd.z) <= abs(bwd.z));
@@ -160,7 +165,7 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         return vec4f(1.0, 0.0, 0.0, 1.0);
     }
     let rot = f32(BAYER[u32(px.y & 3) * 4u + u32(px.x & 3)]) / 16.0;
-    let jitter = select(0.75, 0.25, ((px.x + px.y) & 1) == 0);
+    let jitter = (f32((px.x + 2 * px.y) & 3) + 0.5) * 0.25;  // the steps' offset: 1/8, 3/8, 5/8 or 7/8
     let start = u_ssao.falloff * u_ssao.radius;
     let span = max(u_ssao.radius - start, 1e-6 * u_ssao.radius);
     // slices uniform in angle around v: ortho = cos φ·b1 + sin φ·b2, marched along its screen image
@@ -211,7 +216,9 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         let vis = 0.25 * (-cos_2h_n.x + cos_n + 2.0 * ang.x * sin_n) + 0.25 * (-cos_2h_n.y + cos_n + 2.0 * ang.y * sin_n);
         total += n_len * vis;
     }
-    return vec4f(clamp(total / f32(u_ssao.slices), 0.0, 1.0), 0.0, 0.0, 1.0);
+    // not clamped at 1: a few slices' quadrature scatters around the true value on both sides, and the
+    // blur's average is unbiased only over the unclamped values (fs_blur clamps)
+    return vec4f(max(total / f32(u_ssao.slices), 0.0), 0.0, 0.0, 1.0);
 }
 
 // One axis of the 5×5 tent [½, 1, 1, 1, ½]² (one period of the 4×4 pattern; AXIS 0: x, 1: y) over
@@ -243,7 +250,7 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         ao = acc / max(wsum, 1e-30);
     }
     if (AXIS == 0) {
-        return vec4f(ao, 0.0, 0.0, 1.0);
+        return vec4f(ao, 0.0, 0.0, 1.0);  // still unclamped
     }
     // pow(0, 0) is undefined in WGSL: power 0 (no occlusion) is 1 everywhere, as numpy's 0 ** 0
     return vec4f(select(pow(clamp(ao, 0.0, 1.0), u_ssao.power), 1.0, u_ssao.power == 0.0), 0.0, 0.0, 1.0);
