@@ -42,6 +42,14 @@ TARGETS: dict[str, tuple[str, str]] = {
     "ssao.blur": ("r16float", "ssao.raw after the x pass of the blur"),
     "ssao.ao": ("r16float", "ssao.raw blurred (5×5 plane-aware tent, x then y) and raised to the power; multiplies "
                             "ambient"),
+    # one bounce of screen-space indirect light (prepass/passes/ssgi.py): the first of the PostFX chain
+    "material.albedo": ("rgba16float", "linear albedo (rgb) of the material pass, written while ssgi is on"),
+    "forward.albedo": ("rgba16float", "linear albedo (rgb) of the forward pass, written while ssgi is on"),
+    "ssgi.raw": ("rgba16float", "gathered irradiance E = ∫ L cos θ dω over the occluded directions (rgb, pre-exposed), "
+                                "visibility (a)"),
+    "ssgi.blur": ("rgba16float", "ssgi.raw after the x pass of the blur"),
+    "ssgi.gi": ("rgba16float", "ssgi.raw blurred (5×5 plane-aware tent, x then y)"),
+    "ssgi.hdr": ("rgba16float", "the renderer's HDR image + albedo/π · strength · E"),
     # every renderer
     "output.color": ("rgba8unorm", "tone-mapped, sRGB-encoded final image"),
     # shadows (prepass/passes/shadows): the maps themselves are persistent textures (ShadowResources), not

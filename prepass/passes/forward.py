@@ -23,6 +23,7 @@ from .common import (
 )
 from .material import DEPTH_EQUAL, MSAAOptions
 from .ssao import ao_reads, ao_view
+from .ssgi import albedo_writes
 
 
 def forward_lights_layout(gpu):
@@ -65,6 +66,10 @@ class ForwardPass(RenderPass):
     shader = MATERIAL_SHADER
     Options = MSAAOptions
     ssao = None  # the renderer's SSAOPass: its ssao.ao multiplies the ambient term
+    ssgi = None  # the renderer's SSGIPass: while it is on (and at 1×), the pass also writes forward.albedo
+
+    def albedo(self) -> bool:
+        return albedo_writes(self.ssgi) and self.options.msaa == 1
 
     @property
     def reads(self):
@@ -74,17 +79,18 @@ class ForwardPass(RenderPass):
     def writes(self):
         s = self.options.msaa
         if s == 1:
-            return (Target.of("forward.hdr"),)
+            return (Target.of("forward.hdr"), *((Target.of("forward.albedo"),) if self.albedo() else ()))
         return (Target.of("forward.hdr"), Target.of("forward.hdr_msaa", samples=s))
 
     def execute(self, ctx, encoder) -> None:
         gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
         layouts = forward_layouts(gpu)
         bgl, lights_bgl, shadow_bgl = layouts[0], layouts[2], layouts[3]
+        albedo = self.albedo()
         pipes = material_pipelines(
-            gpu, "forward", pipeline_layout(gpu, "forward", layouts),
-            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)], depth=DEPTH_EQUAL,
-            samples=s, fs="fs_forward",
+            gpu, "forward-albedo" if albedo else "forward", pipeline_layout(gpu, "forward", layouts),
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)] * (2 if albedo else 1),
+            depth=DEPTH_EQUAL, samples=s, fs="fs_forward_albedo" if albedo else "fs_forward",
         )
         depth_view = ctx.view("forward.depth")
         bg = data.background_exposed
@@ -94,7 +100,11 @@ class ForwardPass(RenderPass):
             colour = {"view": ctx.view("forward.hdr_msaa"), "resolve_target": ctx.view("forward.hdr"),
                       "store_op": "discard"}
         colour.update(load_op="clear", clear_value=(float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
-        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[colour],
+        attachments = [colour]
+        if albedo:
+            attachments.append({"view": ctx.view("forward.albedo"), "load_op": "clear", "store_op": "store",
+                                "clear_value": (0.0, 0.0, 0.0, 0.0)})
+        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=attachments,
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         if data.instance_count:
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={10: ao_view(ctx, self.ssao)}))

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
+from .ssgi import albedo_writes
 from .ssao import ao_reads, ao_view
 from .common import (
     MATERIAL_SHADER, MESH_VERTEX_LAYOUT, depth_prepass, draw_meshes, material_pipelines, mesh_bind_group_layout,
@@ -83,6 +84,10 @@ class MaterialPass(RenderPass):
     shader = MATERIAL_SHADER
     Options = MaterialOptions
     ssao = None  # the renderer's SSAOPass: its ssao.ao multiplies the ambient term
+    ssgi = None  # the renderer's SSGIPass: while it is on (and at 1×), the pass also writes material.albedo
+
+    def albedo(self) -> bool:
+        return albedo_writes(self.ssgi) and self.options.msaa == 1
 
     @property
     def reads(self):
@@ -99,7 +104,7 @@ class MaterialPass(RenderPass):
     def writes(self):
         s = self.options.msaa
         if s == 1:
-            return (Target.of("material.hdr"),)
+            return (Target.of("material.hdr"), *((Target.of("material.albedo"),) if self.albedo() else ()))
         return (Target.of("material.hdr"), Target.of("material.hdr_msaa", samples=s),
                 Target.of("material.depth_msaa", samples=s))
 
@@ -122,10 +127,13 @@ class MaterialPass(RenderPass):
         f = wgpu.ShaderStage.FRAGMENT
         bgl = mesh_bind_group_layout(gpu, "mesh-view-instances-light",
                                      [texture_entry(2, f, "unfilterable-float"), texture_entry(10, f, "unfilterable-float")])
+        albedo = self.albedo()
+        targets = [("rgba16float", None)] * (2 if albedo else 1)
         pipes = material_pipelines(
-            gpu, "material", pipeline_layout(gpu, "material", [bgl, texture_set_layout(gpu)]),
-            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)], depth=DEPTH_EQUAL,
-            samples=s, fs="fs_lpp",
+            gpu, "material-albedo" if albedo else "material",
+            pipeline_layout(gpu, "material", [bgl, texture_set_layout(gpu)]),
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=targets, depth=DEPTH_EQUAL,
+            samples=s, fs="fs_lpp_albedo" if albedo else "fs_lpp",
         )
         if s == 1:
             depth_view = ctx.view("geometry.depth")
@@ -137,12 +145,16 @@ class MaterialPass(RenderPass):
         bg = data.background_exposed
         colour.update(load_op="clear", store_op="store" if s == 1 else "discard",
                       clear_value=(float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
-        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=[colour],
+        attachments = [colour]
+        if albedo:
+            attachments.append({"view": ctx.view("material.albedo"), "load_op": "clear", "store_op": "store",
+                                "clear_value": (0.0, 0.0, 0.0, 0.0)})
+        rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=attachments,
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         resolved = self.resolve_slots(data) if data.instance_count else 0
         ctx.stats["material_resolved"] = resolved
         if resolved:
-            self._resolve(ctx, rp, resolved)
+            self._resolve(ctx, rp, resolved, albedo)
         if data.instance_count > resolved:
             runs = [r for r in data.draw_list if r[2] >= resolved]
             extra = {2: ctx.view("lights.buffer"), 10: ao_view(ctx, self.ssao)}
@@ -150,7 +162,7 @@ class MaterialPass(RenderPass):
             draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
         rp.end()
 
-    def _resolve(self, ctx, rp, slots: int) -> None:
+    def _resolve(self, ctx, rp, slots: int, albedo: bool = False) -> None:
         """One full-screen fs_resolve draw for instance slots [0, slots)."""
         import numpy as np
         import wgpu
@@ -161,8 +173,10 @@ class MaterialPass(RenderPass):
             texture_entry(2, f, "unfilterable-float"), texture_entry(3, f, "uint"), uniform_entry(4, f),
             texture_entry(10, f, "unfilterable-float")])
         pipe = render_pipeline(gpu, "material-resolve", MATERIAL_SHADER, pipeline_layout(gpu, "material-resolve", [bgl]),
-                               targets=[("rgba16float", None)], cull="none", depth=FULLSCREEN_TEST,
-                               vs="vs_fullscreen", fs="fs_resolve", defines={"TEXTURED": False, "MASKED": False})
+                               targets=[("rgba16float", None)] * (2 if albedo else 1), cull="none",
+                               depth=FULLSCREEN_TEST, vs="vs_fullscreen",
+                               fs="fs_resolve_albedo" if albedo else "fs_resolve",
+                               defines={"TEXTURED": False, "MASKED": False})
         u = self.uniform(ctx, "resolve", np.array([slots, 0, 0, 0], np.uint32))
         rp.set_pipeline(pipe)
         rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={

@@ -52,14 +52,14 @@ BAYER = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]],
 TENT = np.array([0.5, 1.0, 1.0, 1.0, 0.5], np.float32)
 
 
-def _check_number(name, v, lo, hi, lo_open=False, integer=False):
+def _check_number(name, v, lo, hi, lo_open=False, integer=False, what="ssao"):
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"ssao {name} must be a number, got {v!r}")
-    if integer and int(v) != v:
-        raise ParameterError(f"ssao {name} must be an integer, got {v!r}")
+        raise ParameterError(f"{what} {name} must be a number, got {v!r}")
     if not math.isfinite(v) or v > hi or v < lo or (lo_open and v == lo):
         lo_txt = f"({lo:g}" if lo_open else f"[{lo:g}"
-        raise ParameterError(f"ssao {name} must be in {lo_txt}, {hi:g}], got {v!r}")
+        raise ParameterError(f"{what} {name} must be in {lo_txt}, {hi:g}], got {v!r}")
+    if integer and int(v) != v:
+        raise ParameterError(f"{what} {name} must be an integer, got {v!r}")
 
 
 @dataclass
@@ -146,18 +146,9 @@ class SSAOPass(RenderPass):
         return self.active != self._validated
 
     def params(self, data, size) -> np.ndarray:
-        """The shader's SSAOParams (passes/ssao.wgsl)."""
+        """The shader's SSAOParams (passes/ssao_common.wgsl)."""
         o = self.effective
-        out = np.zeros(16, np.float32)
-        t = projection_terms(data.proj_matrix, size)
-        out[0:4] = t[0:4]  # 1/P00, 1/P11, near, 0
-        out[4:6] = t[4:6]  # pixels per unit of x/(−z), y/(−z)
-        out[6:10] = (o.radius, o.falloff, o.power, o.max_pixels)
-        out[10] = DEPTH_TOLERANCE
-        out[14:16] = (np.cos(np.pi / o.slices), np.sin(np.pi / o.slices))
-        u = out.view(np.uint32)
-        u[12], u[13] = int(o.slices), int(o.steps)
-        return out
+        return pack_params(o, o.power, data.proj_matrix, size)
 
     def execute(self, ctx, encoder) -> None:
         if not self.active or "ssao.ao" not in ctx.targets:  # off (or on since the frame was validated)
@@ -201,6 +192,21 @@ class SSAOPass(RenderPass):
             hit = (ctx.device.create_bind_group(layout=layout, entries=bind_entries(list(resources))), resources)
             self._bind_groups[key] = hit
         return hit[0]
+
+
+def pack_params(o, power: float, proj: np.ndarray, size) -> np.ndarray:
+    """SSAOParams (passes/ssao_common.wgsl) of options ``o`` (SSAOOptions or SSGIOptions: radius,
+    falloff, slices, steps, max_pixels); ``power``: the AO exponent, or SSGI's strength."""
+    out = np.zeros(16, np.float32)
+    t = projection_terms(proj, size)
+    out[0:4] = t[0:4]  # 1/P00, 1/P11, near, 0
+    out[4:6] = t[4:6]  # pixels per unit of x/(−z), y/(−z)
+    out[6:10] = (o.radius, o.falloff, power, o.max_pixels)
+    out[10] = DEPTH_TOLERANCE
+    out[14:16] = (np.cos(np.pi / o.slices), np.sin(np.pi / o.slices))
+    u = out.view(np.uint32)
+    u[12], u[13] = int(o.slices), int(o.steps)
+    return out
 
 
 def white_view(gpu):

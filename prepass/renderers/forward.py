@@ -23,4 +23,6 @@ class ForwardRenderer(Renderer):
     def build_passes(self) -> list:
         ssao, lit = SSAOPass("forward.depth"), ForwardPass()
         lit.ssao = ssao
-        return [*shadow_passes(), ForwardDepthPass(), ssao, lit, *output_chain("forward.hdr")]
+        chain = output_chain("forward.hdr")
+        lit.ssgi = chain[0]  # the SSGI pass opens the chain; it reads the forward pass's albedo
+        return [*shadow_passes(), ForwardDepthPass(), ssao, lit, *chain]

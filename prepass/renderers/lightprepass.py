@@ -25,5 +25,6 @@ class LightPrePassRenderer(Renderer):
     def build_passes(self) -> list:
         ssao, material = SSAOPass("geometry.depth"), MaterialPass()
         material.ssao = ssao
-        return [*shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material,
-                *output_chain("material.hdr")]
+        chain = output_chain("material.hdr")
+        material.ssgi = chain[0]  # the SSGI pass opens the chain; it reads the material pass's albedo
+        return [*shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain]

@@ -83,6 +83,8 @@ class Scene:
         #: overrides of the "ssao" pass's options for this scene (passes/ssao.py SSAOOptions), e.g.
         #: {"enabled": True, "radius": 0.5}; scene files' [render] ssao* keys fill it
         self.ssao_options: dict = {}
+        #: overrides of the "ssgi" pass's options (passes/ssgi.py SSGIOptions): one bounce of indirect light
+        self.ssgi_options: dict = {}
 
     def add_particles(self, particles: Particles | None = None, **fields) -> Particles:
         """Add a point-sprite particle system (scene/particles.py): a :class:`Particles`, or its

@@ -368,14 +368,15 @@ def _lpp_frame():
     from prepass.passes.ssao import SSAOPass
 
     ssao, material = SSAOPass(), MaterialPass()
-    material.ssao = ssao
-    return Frame([*shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material,
-                  *output_chain("material.hdr")])
+    chain = output_chain("material.hdr")
+    material.ssao, material.ssgi = ssao, chain[0]
+    return Frame([*shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain])
 
 
-#: the PostFX chain every renderer ends with (prepass.passes.postfx.CHAIN, led by transparent objects and
-#: particles); those are off without them, the effects without a physical camera: they add no targets
-CHAIN = ["transparent", "particles", "exposure", "dof", "motion_blur", "bloom", "tonemap"]
+#: the PostFX chain every renderer ends with (prepass.passes.postfx.CHAIN, led by screen-space indirect light,
+#: transparent objects and particles); those are off by default or without them, the effects without a
+#: physical camera: they add no targets
+CHAIN = ["ssgi", "transparent", "particles", "exposure", "dof", "motion_blur", "bloom", "tonemap"]
 #: the shadow passes every renderer starts with (prepass.passes.shadows); their maps are persistent
 #: textures, not frame targets
 SHADOWS = ["csm", "shadow_atlas"]
@@ -441,6 +442,12 @@ def test_renderer_frames_use_their_subset_of_targets(gpu, name):
     assert "ssao.ao" in renderer.frame.pass_named(shading).reads
     renderer.update("ssao", enabled=False)
     assert "ssao.ao" not in renderer.frame.pass_named(shading).reads
+    # screen-space indirect light: its four targets, and the albedo the renderer keeps for it
+    renderer.update("ssgi", enabled=True)
+    albedo = {"lightprepass": {"material.albedo"}, "forward": {"forward.albedo"}, "deferred": set()}[name]
+    _check_frame_targets(renderer.frame, targets | {"ssgi.raw", "ssgi.blur", "ssgi.gi", "ssgi.hdr"} | albedo)
+    renderer.update("ssgi", enabled=False)
+    _check_frame_targets(renderer.frame, targets)
     if name == "deferred":
         with pytest.raises(ParameterError, match="MSAA"):
             renderer.set_msaa(4)

@@ -4,6 +4,7 @@
 ``output_chain(source)`` returns the passes every renderer appends after its HDR target
 ``source``, in the order light meets a camera — after the scene's particles, which are light too:
 
+    ssgi         one bounce of screen-space indirect light (passes/ssgi.py)           (ssgi.hdr)
     transparent  blended materials, forward-lit, back to front (passes/transparent.py) (transparent.hdr)
     particles    point-sprite particles over the image (passes/particles.py)   (particles.hdr)
     exposure     auto-exposure: metering (compute reduction), adaptation, rescale   (exposure.hdr)
@@ -29,16 +30,17 @@ from .motion_blur import MotionBlurOptions, MotionBlurPass
 from .tonemap import OutputPass, ToneMapOptions, ToneMapPass
 
 #: the chain's pass names, in order (transparent objects and particles first)
-CHAIN = ("transparent", "particles", "exposure", "dof", "motion_blur", "bloom", "tonemap")
+CHAIN = ("ssgi", "transparent", "particles", "exposure", "dof", "motion_blur", "bloom", "tonemap")
 
 
 def output_chain(source: str, depth: str | None = None) -> list:
     """The PostFX passes after HDR target ``source`` (``depth``: its depth target; default the one
     that goes with ``source`` in DEPTH_OF)."""
     from ..particles import ParticlePass  # transparent objects and particles go over the image first
+    from ..ssgi import SSGIPass  # indirect light needs the direct light: it opens the chain
     from ..transparent import TransparentPass  # (DESIGN §1)
 
-    passes = [TransparentPass(), ParticlePass(), AutoExposurePass(), DepthOfFieldPass(), MotionBlurPass(), BloomPass(),
+    passes = [SSGIPass(), TransparentPass(), ParticlePass(), AutoExposurePass(), DepthOfFieldPass(), MotionBlurPass(), BloomPass(),
               ToneMapPass(source)]
     PostFXChain(source, depth or DEPTH_OF.get(source, "geometry.depth"), passes)
     return passes

@@ -16,6 +16,8 @@
 //   fs_transparent  blended materials over the opaque image (passes/transparent.py): fs_forward's
 //               radiance, premultiplied by opacity × base alpha, hidden behind the scene's depth.
 // Radiance is pre-exposed (× exposure); emissive is already relative to the exposure.
+//   fs_lpp_albedo, fs_resolve_albedo, fs_forward_albedo  the same, also writing the albedo (location 1)
+//               for screen-space indirect light (passes/ssgi.py);
 //   fs_mask     the alpha test alone (MASKED variants of the depth-only passes): discards the
 //               fragments of cut-out texels so the depth buffer has the holes.
 // Variants (defines): TEXTURED — false for the untextured texture set, which then samples nothing;
@@ -172,10 +174,27 @@ fn lpp_resolve(s: ShadingInputs, light: vec4f) -> vec4f {
 
 @fragment
 fn fs_lpp(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
-    let px = vec2i(in.clip.xy);
-    var s = surface(in, front).shading;
+    return lpp_shade(vec2i(in.clip.xy), surface(in, front).shading);
+}
+
+// lpp_resolve at pixel px with the screen-space ambient occlusion there
+fn lpp_shade(px: vec2i, inputs: ShadingInputs) -> vec4f {
+    var s = inputs;
     s.occlusion *= ssao_at(px);
     return lpp_resolve(s, textureLoad(t_light, px, 0));
+}
+
+// The *_albedo entry points also write the linear albedo (location 1) for one bounce of screen-space
+// indirect light (passes/ssgi.py), which the Light Pre-Pass and forward frames do not keep otherwise.
+struct ShadedAlbedo {
+    @location(0) color: vec4f,
+    @location(1) albedo: vec4f,
+};
+
+@fragment
+fn fs_lpp_albedo(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
+    let s = surface(in, front).shading;
+    return ShadedAlbedo(lpp_shade(vec2i(in.clip.xy), s), vec4f(s.albedo, 1.0));
 }
 
 // The full-screen triangle at depth 0: with test `less` against the geometry depth it covers
@@ -188,18 +207,27 @@ fn vs_fullscreen(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
 // fs_lpp of the untextured variant at the pixel's winning instance: the same inputs (the instance's
 // constants, white textures, the light buffer at the pixel), the same arithmetic, so the same
 // value. Pixels of textured instances (slots from u_resolve.x on) are left to fs_lpp.
-@fragment
-fn fs_resolve(@builtin(position) frag: vec4f) -> @location(0) vec4f {
-    let px = vec2i(frag.xy);
+fn resolve_inputs(px: vec2i) -> ShadingInputs {
     let slot = textureLoad(t_gnormals, px, 0).a - 1u;
     if (slot >= u_resolve.x) {
         discard;
     }
     let inst = instances[slot];
     let white = vec4f(1.0);
-    var s = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, white, white, white, white);
-    s.occlusion *= ssao_at(px);
-    return lpp_resolve(s, textureLoad(t_light, px, 0));
+    return shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, white, white, white, white);
+}
+
+@fragment
+fn fs_resolve(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    let px = vec2i(frag.xy);
+    return lpp_shade(px, resolve_inputs(px));
+}
+
+@fragment
+fn fs_resolve_albedo(@builtin(position) frag: vec4f) -> ShadedAlbedo {
+    let px = vec2i(frag.xy);
+    let s = resolve_inputs(px);
+    return ShadedAlbedo(lpp_shade(px, s), vec4f(s.albedo, 1.0));
 }
 
 // Whether a light's shadow can matter here (as passes/light_common.wgsl: E > 0 and N·L > 0).
@@ -212,6 +240,13 @@ fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
     var sf = surface(in, front);
     sf.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
     return vec4f(forward_radiance(in, sf), 1.0);
+}
+
+@fragment
+fn fs_forward_albedo(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
+    var sf = surface(in, front);
+    sf.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
+    return ShadedAlbedo(vec4f(forward_radiance(in, sf), 1.0), vec4f(sf.shading.albedo, 1.0));
 }
 
 // Blended materials (passes/transparent.py): forward-lit, hidden where the opaque scene is nearer

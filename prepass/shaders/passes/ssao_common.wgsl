@@ -1,7 +1,9 @@
 // passes/ssao_common.wgsl — ground-truth ambient occlusion (GTAO, Jimenez et al. 2016) from the
 // depth buffer, and its separable plane-aware blur (passes/ssao.py; numpy mirrors gtao_np and blur_np there).
 // The including file binds the depth target at group 0 binding 1 and defines
-//   fn depth_at(px: vec2i) -> f32   (reverse-Z depth of texel px, which is on the screen).
+//   fn depth_at(px: vec2i) -> f32       (reverse-Z depth of texel px, which is on the screen);
+//   const GATHER: bool                  (true: fs_gtao also gathers one bounce of light, passes/ssgi.wgsl);
+//   fn radiance_at(px: vec2i) -> vec3f  (GATHER: the lit image's outgoing radiance at texel px).
 //
 // Angles in a slice are measured from v (towards the camera), positive towards the slice's
 // direction `ortho`; the slice's two horizons h0 ≤ 0 ≤ h1 bound what the pixel sees, and
@@ -149,12 +151,27 @@ fn screen_direction(p: vec3f, t: vec3f) -> vec2f {
 
 const BAYER = array<u32, 16>(0u, 8u, 2u, 10u, 12u, 4u, 14u, 6u, 3u, 11u, 1u, 9u, 15u, 7u, 13u, 5u);
 
-@fragment
-fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
-    let px = vec2i(frag.xy);
+// The cosine-weighted arc of a slice from v to the horizon at angle θ = sgn·acos(c) on side sgn:
+// F(θ) = ¼(−cos(2θ − n) + cos n + 2θ·sin n), from the cosines — cos(2θ − n) = cos 2θ·cos n +
+// sin 2θ·sin n, cos 2θ = 2c² − 1, sin 2θ = sgn·2c·√(1 − c²). Both sides of an open hemisphere sum to
+// 1 (n = 0); an arc between two horizons weighs the difference of their F.
+fn arc_integral(c: f32, sgn: f32, cos_n: f32, sin_n: f32) -> f32 {
+    let cos_2t_n = (2.0 * c * c - 1.0) * cos_n + sgn * 2.0 * c * sqrt(max(1.0 - c * c, 0.0)) * sin_n;
+    return 0.25 * (-cos_2t_n + cos_n + 2.0 * sgn * acos(c) * sin_n);
+}
+
+struct Gathered {
+    visibility: f32,     // the cosine-weighted visible fraction of the hemisphere (1 unoccluded)
+    irradiance: vec3f,   // GATHER: ∫ L cos θ dω over the occluded directions, L the occluders' radiance
+};
+
+// GTAO at pixel px (with GATHER: each occluded arc of a slice lit by the sample that raised the
+// horizon over it, marching outwards — a one-bounce gather of the radiance the frame shows there).
+fn gtao(px: vec2i) -> Gathered {
+    var out = Gathered(1.0, vec3f(0.0));
     let depth = depth_at(px);
     if (depth <= 0.0) {
-        return vec4f(1.0, 0.0, 0.0, 1.0);
+        return out;
     }
     let centre = vec2f(px) + 0.5;
     let p = position_at(centre, depth);
@@ -162,7 +179,7 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let v = normalize(-p);
     let r_px = min(u_ssao.radius * u_ssao.proj_scale.y / -p.z, u_ssao.max_pixels);
     if (r_px < 1.0) {
-        return vec4f(1.0, 0.0, 0.0, 1.0);
+        return out;
     }
     let rot = f32(BAYER[u32(px.y & 3) * 4u + u32(px.x & 3)]) / 16.0;
     let jitter = (f32((px.x + 2 * px.y) & 3) + 0.5) * 0.25;  // the steps' offset: 1/8, 3/8, 5/8 or 7/8
@@ -172,6 +189,7 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let b1 = normalize(vec3f(v.z, 0.0, -v.x));  // (0, 1, 0) × v
     let b2 = cross(v, b1);
     var total = 0.0;
+    var light = vec3f(0.0);
     // φ_i = π (i + rot) / slices: the first by trigonometry, the next by rotating (cos, sin) by π/slices
     let phi0 = PI * rot / f32(u_ssao.slices);
     var cs = vec2f(cos(phi0), sin(phi0));
@@ -188,11 +206,12 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         // the normal's angle n in the slice as its cosine and sine (no trigonometry: see below)
         let cos_n = clamp(dot(n_proj, v) / max(n_len, 1e-30), -1.0, 1.0);
         let sin_n = select(-1.0, 1.0, dot(ortho, n_proj) >= 0.0) * sqrt(max(1.0 - cos_n * cos_n, 0.0));
-        var h = vec2f(0.0);
+        var vis = 0.0;
         for (var side = 0u; side < 2u; side++) {
             let sgn = select(-1.0, 1.0, side == 0u);
             let low = -sgn * sin_n;  // cos(n ± π/2): the tangent plane's horizon
             var best = low;
+            var arc = arc_integral(low, sgn, cos_n, sin_n);  // GATHER: F of the horizon so far
             for (var j = 0u; j < u_ssao.steps; j++) {
                 let s = 1.0 + (f32(j) + jitter) / f32(u_ssao.steps) * max(r_px - 1.0, 0.0);
                 let smp = sample_depth(line, sgn, max(round(s * major), 1.0));
@@ -202,56 +221,67 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
                     var hc = dot(delta, v) / max(dist, 1e-30);
                     let fade = clamp((dist - start) / span, 0.0, 1.0);
                     hc = hc + (low - hc) * fade;
+                    if (GATHER) {  // the arc this sample newly hides is lit by it
+                        let raised = arc_integral(clamp(max(best, hc), -1.0, 1.0), sgn, cos_n, sin_n);
+                        light += n_len * max(arc - raised, 0.0) * radiance_at(vec2i(floor(smp.q)));
+                        arc = min(arc, raised);
+                    }
                     best = max(best, hc);
                 }
             }
-            h[side] = clamp(best, -1.0, 1.0);
+            vis += arc_integral(clamp(best, -1.0, 1.0), sgn, cos_n, sin_n);
         }
-        // h1 = acos(h.x) ≥ 0, h0 = −acos(h.y) ≤ 0; cos(2h − n) = cos 2h·cos n + sin 2h·sin n with
-        // cos 2h = 2c² − 1 and sin 2h = ±2c·√(1 − c²) for c = cos h
-        let c = h;
-        let s2 = 2.0 * c * sqrt(max(vec2f(1.0) - c * c, vec2f(0.0))) * vec2f(1.0, -1.0);
-        let cos_2h_n = (2.0 * c * c - 1.0) * cos_n + s2 * sin_n;
-        let ang = vec2f(acos(c.x), -acos(c.y));
-        let vis = 0.25 * (-cos_2h_n.x + cos_n + 2.0 * ang.x * sin_n) + 0.25 * (-cos_2h_n.y + cos_n + 2.0 * ang.y * sin_n);
         total += n_len * vis;
     }
     // not clamped at 1: a few slices' quadrature scatters around the true value on both sides, and the
     // blur's average is unbiased only over the unclamped values (fs_blur clamps)
-    return vec4f(max(total / f32(u_ssao.slices), 0.0), 0.0, 0.0, 1.0);
+    out.visibility = max(total / f32(u_ssao.slices), 0.0);
+    out.irradiance = light * (PI / f32(u_ssao.slices));  // E = π · (cosine-weighted average of L)
+    return out;
+}
+
+@fragment
+fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    let g = gtao(vec2i(frag.xy));
+    if (GATHER) {
+        return vec4f(g.irradiance, g.visibility);  // ssgi.raw (rgba16float)
+    }
+    return vec4f(g.visibility, 0.0, 0.0, 1.0);  // ssao.raw (r16float)
 }
 
 // One axis of the 5×5 tent [½, 1, 1, 1, ½]² (one period of the 4×4 pattern; AXIS 0: x, 1: y) over
 // the covered neighbours within the tolerance × distance of the pixel's tangent plane (a plane keeps
-// them at any slope); the y pass (AXIS 1) and AXIS 2 (no blur: one tap) raise the result to the power.
+// them at any slope); AXIS 2: no blur (one tap). Without GATHER the y pass and AXIS 2 clamp the
+// occlusion to [0, 1] and raise it to the power; with GATHER all four components are blurred as they are.
 @fragment
 fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let px = vec2i(frag.xy);
     if (depth_at(px) <= 0.0) {
-        return vec4f(1.0, 0.0, 0.0, 1.0);
+        return select(vec4f(1.0, 0.0, 0.0, 1.0), vec4f(0.0, 0.0, 0.0, 1.0), GATHER);
     }
-    var ao = textureLoad(t_src, px, 0).r;
+    var value = textureLoad(t_src, px, 0);
     if (AXIS < 2) {
         let p = position_at(vec2f(px) + 0.5, depth_at(px));
         let n = depth_normal(px, p);
         let tolerance = u_ssao.depth_tolerance * -p.z;
         let step = select(vec2i(0, 1), vec2i(1, 0), AXIS == 0);
-        var acc = 0.0;
+        var acc = vec4f(0.0);
         var wsum = 0.0;
         for (var k = -2; k <= 2; k++) {
             let q = px + k * step;
             let dq = texel_depth(q);
             if (dq > 0.0 && abs(dot(n, position_at(vec2f(q) + 0.5, dq) - p)) <= tolerance) {
                 let w = select(1.0, 0.5, abs(k) == 2);
-                acc += w * textureLoad(t_src, q, 0).r;
+                acc += w * textureLoad(t_src, q, 0);
                 wsum += w;
             }
         }
-        ao = acc / max(wsum, 1e-30);
+        value = acc / max(wsum, 1e-30);
     }
-    if (AXIS == 0) {
-        return vec4f(ao, 0.0, 0.0, 1.0);  // still unclamped
+    if (GATHER || AXIS == 0) {
+        return value;  // the x pass leaves the occlusion unclamped
     }
     // pow(0, 0) is undefined in WGSL: power 0 (no occlusion) is 1 everywhere, as numpy's 0 ** 0
-    return vec4f(select(pow(clamp(ao, 0.0, 1.0), u_ssao.power), 1.0, u_ssao.power == 0.0), 0.0, 0.0, 1.0);
+    let ao = clamp(value.r, 0.0, 1.0);
+    return vec4f(select(pow(ao, u_ssao.power), 1.0, u_ssao.power == 0.0), 0.0, 0.0, 1.0);
 }

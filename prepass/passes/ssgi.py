@@ -1,0 +1,135 @@
+"""SSGIPass: one bounce of screen-space indirect light (docs/ssgi.md) — the first pass of the PostFX
+chain, over the renderer's finished opaque image.
+
+Indirect light needs the direct light first: the frame's HDR image is what every visible surface
+sends out, so this pass runs after the renderer's shading (DESIGN §1 draws "[SSAO/SSGI]" before the
+light accumulation, which only a renderer reusing the previous frame's image could do; a headless
+frame has no previous one). It gathers with the SSAO pass's GTAO slices (passes/ssao_common.wgsl
+with GATHER): marching each slice outwards, the arc of directions a sample newly hides is lit by
+that sample's radiance, weighted by the arc's cosine-weighted measure — so E = ∫ L cos θ dω over the
+occluded directions within ``radius`` — and adds the diffuse reflection albedo/π · strength · E.
+
+Draws: ``fs_gtao`` → ``ssgi.raw`` (E rgb, visibility a), the separable plane-aware blur → ``ssgi.blur``
+→ ``ssgi.gi``, ``fs_composite`` → ``ssgi.hdr``. The albedo comes from the renderer: deferred's
+G-buffer, or an extra target the material pass (lightprepass) or the forward pass writes while this
+pass is on (``material.albedo``, ``forward.albedo``). Off by default; ``scene.ssgi_options``
+overrides the pass's options for a scene (scene files' ``[render] ssgi*`` keys). Single-sampled
+frames only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..frame.resources import Target
+from .postfx.base import HDR_FORMAT, PostFXPass
+from .ssao import _check_number, pack_params
+
+#: the renderer's HDR target → where its albedo is (deferred's G-buffer; the others write it for this pass)
+ALBEDO_OF = {"material.hdr": "material.albedo", "deferred.hdr": "deferred.albedo", "forward.hdr": "forward.albedo"}
+
+
+@dataclass
+class SSGIOptions:
+    enabled: bool = False
+    radius: float = 1.0        # metres, (0, 1000]: how far light is gathered from
+    falloff: float = 0.6       # [0, 1]: senders fade out from falloff · radius to the radius
+    strength: float = 1.0      # [0, 8]: × the bounce (1: physical)
+    slices: int = 4            # 1..16
+    steps: int = 4             # 1..32 samples per side of each slice
+    max_pixels: float = 128.0  # [1, 1024]
+    blur: bool = True
+
+    def validate(self) -> None:
+        for k in ("enabled", "blur"):
+            if not isinstance(getattr(self, k), (bool, np.bool_)):
+                raise ParameterError(f"ssgi {k} must be true or false, got {getattr(self, k)!r}")
+            setattr(self, k, bool(getattr(self, k)))
+        _check_number("radius", self.radius, 0.0, 1000.0, lo_open=True, what="ssgi")
+        _check_number("falloff", self.falloff, 0.0, 1.0, what="ssgi")
+        _check_number("strength", self.strength, 0.0, 8.0, what="ssgi")
+        _check_number("slices", self.slices, 1, 16, integer=True, what="ssgi")
+        _check_number("steps", self.steps, 1, 32, integer=True, what="ssgi")
+        _check_number("max_pixels", self.max_pixels, 1.0, 1024.0, what="ssgi")
+        self.slices, self.steps = int(self.slices), int(self.steps)
+
+
+def scene_options(base: SSGIOptions, overrides) -> SSGIOptions:
+    if not overrides:
+        return base
+    if not isinstance(overrides, dict):
+        raise ParameterError(f"scene.ssgi_options must be a dict of ssgi options, got {overrides!r}")
+    unknown = sorted(set(overrides) - set(SSGIOptions.__dataclass_fields__))
+    if unknown:
+        raise ParameterError(f"scene ssgi options: no option {unknown[0]!r}; options: "
+                             f"{', '.join(SSGIOptions.__dataclass_fields__)}")
+    opts = replace(base, **overrides)
+    opts.validate()
+    return opts
+
+
+class SSGIPass(PostFXPass):
+    name = "ssgi"
+    shader = "passes/ssgi.wgsl"
+    Options = SSGIOptions
+    output = "ssgi.hdr"
+
+    def __init__(self, **options):
+        self.scene_overrides: dict = {}
+        super().__init__(**options)
+
+    @property
+    def effective(self) -> SSGIOptions:
+        return scene_options(self.options, self.scene_overrides)
+
+    @property
+    def active(self) -> bool:
+        return self.effective.enabled
+
+    @property
+    def albedo(self) -> str:
+        return ALBEDO_OF[self.chain.source]
+
+    def prepare(self, scene, data) -> bool:
+        overrides = getattr(scene, "ssgi_options", None) or {}
+        scene_options(self.options, overrides)  # a bad override fails here, naming the option
+        self.scene_overrides = dict(overrides)
+        return super().prepare(scene, data)
+
+    def active_reads(self) -> dict:
+        return {self.source: HDR_FORMAT, self.depth: "depth32float", self.albedo: None}
+
+    def active_writes(self) -> tuple:
+        blur = (Target.of("ssgi.blur"),) if self.effective.blur else ()
+        return (Target.of("ssgi.raw"), *blur, Target.of("ssgi.gi"), Target.of(self.output))
+
+    def record(self, ctx, encoder) -> None:
+        from .postfx.base import stage_entries
+
+        if ctx.targets[self.depth].samples > 1 or ctx.targets[self.albedo].samples > 1:
+            raise ParameterError("ssgi needs a single-sampled frame: render with msaa=1")
+        gpu, data, o = ctx.gpu, ctx.data, self.effective
+        ubuf = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size))
+        bgl = self.layout(ctx, "ssgi", stage_entries(["uniform", "depth", "uniform", "float", "float", "float",
+                                                      "float"]))
+        draws = [("fs_gtao", 2, self.source, "ssgi.raw")]
+        if o.blur:
+            draws += [("fs_blur", 0, "ssgi.raw", "ssgi.blur"), ("fs_blur", 1, "ssgi.blur", "ssgi.gi")]
+        else:
+            draws += [("fs_blur", 2, "ssgi.raw", "ssgi.gi")]
+        draws += [("fs_composite", 2, self.source, self.output)]
+        fmt = {"ssgi.raw": HDR_FORMAT, "ssgi.blur": HDR_FORMAT, "ssgi.gi": HDR_FORMAT, self.output: HDR_FORMAT}
+        for fs, axis, src, dst in draws:
+            pipe = self.fullscreen(ctx, f"ssgi-{fs}", self.shader, [bgl], fs, [fmt[dst]], defines={"AXIS": axis})
+            bg = self.bind_group(ctx, bgl, [data.view_buffer, ctx.view(self.depth), ubuf, ctx.view(src),
+                                            ctx.view(self.source), ctx.view(self.albedo), ctx.view("ssgi.gi")
+                                            if fs == "fs_composite" else ctx.view(self.source)])
+            self.draw_fullscreen(ctx, encoder, f"ssgi {dst}", pipe, [bg], [ctx.view(dst)])
+
+
+def albedo_writes(ssgi) -> bool:
+    """Whether a shading pass writes its albedo target this frame (the SSGI pass ``ssgi`` is on)."""
+    return ssgi is not None and ssgi.active
