@@ -87,6 +87,9 @@ def main():
               help="Screen-space ambient occlusion on or off (overrides the scene's [render] ssao; default off).")
 @click.option("--ssao-radius", "ssao_radius", default=None,
               help="Metres within which occluders darken the ambient light, e.g. 0.5 (turns --ssao on).")
+@click.option("--ssgi/--no-ssgi", "ssgi", default=None,
+              help="One bounce of screen-space indirect light on or off (overrides the scene's [render] ssgi; "
+                   "default off).")
 @click.option("--camera-model", "camera_model", default=None,
               help="A camera model (see `prepass cameras`): makes the camera physical with the model's settings.")
 @click.option("--aperture", default=None, help="f-number, 0.5–64 (e.g. 2.8). Makes the camera physical.")
@@ -98,8 +101,8 @@ def main():
 @click.option("--time", "anim_time", default=None,
               help="glTF models: seconds into --animation, e.g. 0.5 or 1/24 (default 0; wraps around its duration).")
 @adapter_option
-def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, camera_model, aperture, shutter, iso, focus,
-           animation, anim_time, adapter):
+def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssgi, camera_model, aperture, shutter, iso,
+           focus, animation, anim_time, adapter):
     """Render SCENE.toml or a glTF model (.gltf/.glb; framed with a default camera and lights when
     it has none) — default: the built-in supershape scene — to OUT.
 
@@ -123,6 +126,8 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, camera_mod
                                      + (", ".join(repr(n) for n in sf.animations.names) or "it has none") + ")")
             sf.animations.pose(animation, anim_time if anim_time is not None else 0.0)
         _apply_ssao(sf.scene, ssao, ssao_radius)
+        if ssgi is not None:
+            sf.scene.ssgi_options = {**sf.scene.ssgi_options, "enabled": bool(ssgi)}
         with_camera(sf.scene, camera_model, sf.camera_models,
                     aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
                     iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))

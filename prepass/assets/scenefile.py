@@ -74,6 +74,16 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         Directions per pixel (1..16) and depth samples per side of each
         (1..32): quality against cost.
 
+    One bounce of indirect light (docs/ssgi.md):
+
+    ``ssgi = true``
+        Screen-space indirect light: what the frame shows lights the surfaces
+        near it once more (diffuse). Default false.
+    ``ssgi_radius = 1.0``, ``ssgi_falloff = 0.6``, ``ssgi_slices = 4``, ``ssgi_steps = 4``
+        As for ssao: how far light is gathered from, and the quality.
+    ``ssgi_strength = 1``
+        The bounce × this, in [0, 8] (1: physical).
+
 ``[camera]`` (optional table; a perspective camera)
     ``position = [x, y, z]``
         Eye position in metres. Default ``[0, 2, 8]``.
@@ -294,7 +304,8 @@ SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 _TOP_KEYS = ("render", "camera", "camera_model", "light", "object")
 _RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100", "shadows", "shadow_atlas", "shadow_budget",
                 "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance", "cascade_blend",
-                "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps")
+                "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps",
+                "ssgi", "ssgi_radius", "ssgi_falloff", "ssgi_strength", "ssgi_slices", "ssgi_steps")
 _CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near", "model", "aperture", "shutter", "iso", "sensor_mm",
                 "focal_length_mm", "focus_distance", "exposure_compensation", "white_balance_k", "tint",
                 "frame_rate", "auto_exposure", "adaptation_speed")
@@ -711,6 +722,7 @@ class _Builder:
         self.add_lights(scene, lights)
         scene.lights.shadow_options = self.shadow_options(data.get("render", {}))
         scene.ssao_options = self.ssao_options(data.get("render", {}))
+        scene.ssgi_options = self.ssao_options(data.get("render", {}), "ssgi")
         meshes: dict = {}
         players = [self.add_object(scene, spec, meshes) for spec in objects]
         # `prepass render --animation` and the viewer play the first glTF object that has animations
@@ -772,19 +784,22 @@ class _Builder:
             out["csm"]["blend"] = self.number(t["cascade_blend"], kp + ("cascade_blend",), 0.0, 0.5)
         return {k: v for k, v in out.items() if v}
 
-    def ssao_options(self, t) -> dict:
-        """The [render] ssao keys as overrides of the "ssao" pass's options (Scene.ssao_options)."""
+    def ssao_options(self, t, prefix: str = "ssao") -> dict:
+        """The [render] ssao (or ssgi) keys as overrides of that pass's options (Scene.ssao_options,
+        Scene.ssgi_options)."""
         kp = ("render",)
         out: dict = {}
-        if "ssao" in t:
-            if not isinstance(t["ssao"], bool):
-                self.fail(kp + ("ssao",), f"must be true or false, got {_kind(t['ssao'])} {_show(t['ssao'])}")
-            out["enabled"] = t["ssao"]
-        for key, name, lo, hi in (("ssao_radius", "radius", 0.0, 1000.0), ("ssao_falloff", "falloff", 0.0, 1.0),
-                                  ("ssao_power", "power", 0.0, 8.0)):
+        if prefix in t:
+            if not isinstance(t[prefix], bool):
+                self.fail(kp + (prefix,), f"must be true or false, got {_kind(t[prefix])} {_show(t[prefix])}")
+            out["enabled"] = t[prefix]
+        scale = "power" if prefix == "ssao" else "strength"
+        for name, lo, hi in (("radius", 0.0, 1000.0), ("falloff", 0.0, 1.0), (scale, 0.0, 8.0)):
+            key = f"{prefix}_{name}"
             if key in t:
                 out[name] = self.number(t[key], kp + (key,), lo, hi, lo_open=name == "radius")
-        for key, name, hi in (("ssao_slices", "slices", 16), ("ssao_steps", "steps", 32)):
+        for name, hi in (("slices", 16), ("steps", 32)):
+            key = f"{prefix}_{name}"
             if key in t:
                 out[name] = self.integer(t[key], kp + (key,), 1, hi)
         return out

@@ -45,6 +45,8 @@ TARGETS: dict[str, tuple[str, str]] = {
     # one bounce of screen-space indirect light (prepass/passes/ssgi.py): the first of the PostFX chain
     "material.albedo": ("rgba16float", "linear albedo (rgb) of the material pass, written while ssgi is on"),
     "forward.albedo": ("rgba16float", "linear albedo (rgb) of the forward pass, written while ssgi is on"),
+    "material.albedo_msaa": ("rgba16float", "multisampled material.albedo (MSAA), resolved into it"),
+    "forward.albedo_msaa": ("rgba16float", "multisampled forward.albedo (MSAA), resolved into it"),
     "ssgi.raw": ("rgba16float", "gathered irradiance E = ∫ L cos θ dω over the occluded directions (rgb, pre-exposed), "
                                 "visibility (a)"),
     "ssgi.blur": ("rgba16float", "ssgi.raw after the x pass of the blur"),

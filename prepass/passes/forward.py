@@ -66,10 +66,10 @@ class ForwardPass(RenderPass):
     shader = MATERIAL_SHADER
     Options = MSAAOptions
     ssao = None  # the renderer's SSAOPass: its ssao.ao multiplies the ambient term
-    ssgi = None  # the renderer's SSGIPass: while it is on (and at 1×), the pass also writes forward.albedo
+    ssgi = None  # the renderer's SSGIPass: while it is on, the pass also writes forward.albedo
 
     def albedo(self) -> bool:
-        return albedo_writes(self.ssgi) and self.options.msaa == 1
+        return albedo_writes(self.ssgi)
 
     @property
     def reads(self):
@@ -80,7 +80,8 @@ class ForwardPass(RenderPass):
         s = self.options.msaa
         if s == 1:
             return (Target.of("forward.hdr"), *((Target.of("forward.albedo"),) if self.albedo() else ()))
-        return (Target.of("forward.hdr"), Target.of("forward.hdr_msaa", samples=s))
+        albedo = (Target.of("forward.albedo"), Target.of("forward.albedo_msaa", samples=s)) if self.albedo() else ()
+        return (Target.of("forward.hdr"), Target.of("forward.hdr_msaa", samples=s), *albedo)
 
     def execute(self, ctx, encoder) -> None:
         gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
@@ -103,7 +104,9 @@ class ForwardPass(RenderPass):
         attachments = [colour]
         if albedo:
             attachments.append({"view": ctx.view("forward.albedo"), "load_op": "clear", "store_op": "store",
-                                "clear_value": (0.0, 0.0, 0.0, 0.0)})
+                                "clear_value": (0.0, 0.0, 0.0, 0.0)} if s == 1 else
+                               {"view": ctx.view("forward.albedo_msaa"), "resolve_target": ctx.view("forward.albedo"),
+                                "load_op": "clear", "store_op": "discard", "clear_value": (0.0, 0.0, 0.0, 0.0)})
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=attachments,
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         if data.instance_count:

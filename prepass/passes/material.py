@@ -84,10 +84,10 @@ class MaterialPass(RenderPass):
     shader = MATERIAL_SHADER
     Options = MaterialOptions
     ssao = None  # the renderer's SSAOPass: its ssao.ao multiplies the ambient term
-    ssgi = None  # the renderer's SSGIPass: while it is on (and at 1×), the pass also writes material.albedo
+    ssgi = None  # the renderer's SSGIPass: while it is on, the pass also writes material.albedo
 
     def albedo(self) -> bool:
-        return albedo_writes(self.ssgi) and self.options.msaa == 1
+        return albedo_writes(self.ssgi)
 
     @property
     def reads(self):
@@ -105,8 +105,9 @@ class MaterialPass(RenderPass):
         s = self.options.msaa
         if s == 1:
             return (Target.of("material.hdr"), *((Target.of("material.albedo"),) if self.albedo() else ()))
+        albedo = (Target.of("material.albedo"), Target.of("material.albedo_msaa", samples=s)) if self.albedo() else ()
         return (Target.of("material.hdr"), Target.of("material.hdr_msaa", samples=s),
-                Target.of("material.depth_msaa", samples=s))
+                Target.of("material.depth_msaa", samples=s), *albedo)
 
     def execute(self, ctx, encoder) -> None:
         data, s = ctx.data, self.options.msaa
@@ -148,7 +149,9 @@ class MaterialPass(RenderPass):
         attachments = [colour]
         if albedo:
             attachments.append({"view": ctx.view("material.albedo"), "load_op": "clear", "store_op": "store",
-                                "clear_value": (0.0, 0.0, 0.0, 0.0)})
+                                "clear_value": (0.0, 0.0, 0.0, 0.0)} if s == 1 else
+                               {"view": ctx.view("material.albedo_msaa"), "resolve_target": ctx.view("material.albedo"),
+                                "load_op": "clear", "store_op": "discard", "clear_value": (0.0, 0.0, 0.0, 0.0)})
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=attachments,
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         resolved = self.resolve_slots(data) if data.instance_count else 0

@@ -346,13 +346,21 @@ def sample_depth_np(depth, xs, ys, d2, side, k):
     return q, d, valid & (d > 0)
 
 
-def gtao_np(depth: np.ndarray, proj: np.ndarray, o: SSAOOptions) -> np.ndarray:
-    """numpy mirror of fs_gtao: (H, W) float32 raw visibility, 1 on the background."""
+def arc_integral_np(c, side, ang_n):
+    """F(θ) = ¼(−cos(2θ − n) + cos n + 2θ sin n) at θ = side·acos(c): the cosine-weighted arc of a
+    slice from v to that horizon (fs_gtao's arc_integral, here from the angles)."""
+    t = side * np.arccos(np.clip(c, -1, 1))
+    return 0.25 * (-np.cos(2 * t - ang_n) + np.cos(ang_n) + 2 * t * np.sin(ang_n))
+
+
+def gtao_np(depth: np.ndarray, proj: np.ndarray, o, radiance: np.ndarray | None = None):
+    """numpy mirror of fs_gtao: (H, W) float32 raw visibility, 1 on the background; with ``radiance``
+    ((H, W, 3): the lit image, passes/ssgi.py's gather) also the (H, W, 3) gathered irradiance."""
     with np.errstate(all="ignore"):  # the background's positions sit at the far clamp; never used
-        return _gtao_np(np.asarray(depth, np.float32), proj, o)
+        return _gtao_np(np.asarray(depth, np.float32), proj, o, radiance)
 
 
-def _gtao_np(depth, proj, o):
+def _gtao_np(depth, proj, o, radiance=None):
     h, w = depth.shape
     terms = projection_terms(proj, (w, h))
     covered = depth > 0
@@ -365,6 +373,7 @@ def _gtao_np(depth, proj, o):
     rot = BAYER[ys % 4, xs % 4].astype(np.float32) / 16
     jitter = (((xs + 2 * ys) % 4).astype(np.float32) + 0.5) * np.float32(0.25)
     total = np.zeros(len(ys), np.float32)
+    light = np.zeros((len(ys), 3), np.float32)
     start = np.float32(o.falloff * o.radius)
     span = np.float32(max(o.radius - start, 1e-6 * o.radius))
     # slices uniform in angle around v: ortho = cos φ·b1 + sin φ·b2 (⊥ v), marched along its screen image
@@ -386,6 +395,7 @@ def _gtao_np(depth, proj, o):
         for side in (1.0, -1.0):
             low = np.cos(ang_n + side * np.float32(np.pi / 2))  # fs_gtao: −side · sin n
             best = low.copy()
+            arc = arc_integral_np(low, side, ang_n)
             for j in range(o.steps):
                 s = 1 + (j + jitter) / o.steps * np.maximum(r_px - 1, 0)
                 k = np.maximum(np.round(s * major), 1)
@@ -395,6 +405,13 @@ def _gtao_np(depth, proj, o):
                 hc = np.sum(delta * v, -1) / np.maximum(dist, 1e-30)
                 fade = np.clip((dist - start) / span, 0, 1)
                 hc = hc + (low - hc) * fade
+                if radiance is not None:  # the arc this sample newly hides is lit by it
+                    raised = arc_integral_np(np.maximum(best, hc), side, ang_n)
+                    tx = np.clip(np.floor(q[:, 0]).astype(np.int64), 0, w - 1)
+                    ty = np.clip(np.floor(q[:, 1]).astype(np.int64), 0, h - 1)
+                    gain = np.where(ok, n_len * np.maximum(arc - raised, 0), 0)
+                    light += gain[:, None] * radiance[ty, tx]
+                    arc = np.where(ok, np.minimum(arc, raised), arc)
                 best = np.where(ok, np.maximum(best, hc), best)
             horizons.append(np.arccos(np.clip(best, -1, 1)))
         h1, h0 = horizons[0], -horizons[1]  # + side: towards ortho; − side: negative angles
@@ -403,7 +420,11 @@ def _gtao_np(depth, proj, o):
         total += n_len * vis
     out = np.ones((h, w), np.float32)
     out[ys, xs] = np.where(r_px < 1, 1, np.maximum(total / o.slices, 0))  # unclamped above 1, as fs_gtao
-    return out
+    if radiance is None:
+        return out
+    gathered = np.zeros((h, w, 3), np.float32)
+    gathered[ys, xs] = np.where((r_px < 1)[:, None], 0, light * np.float32(np.pi / o.slices))
+    return out, gathered
 
 
 def blur_np(raw: np.ndarray, depth: np.ndarray, proj: np.ndarray, o: SSAOOptions) -> np.ndarray:

@@ -12,9 +12,9 @@ occluded directions within ``radius`` — and adds the diffuse reflection albedo
 Draws: ``fs_gtao`` → ``ssgi.raw`` (E rgb, visibility a), the separable plane-aware blur → ``ssgi.blur``
 → ``ssgi.gi``, ``fs_composite`` → ``ssgi.hdr``. The albedo comes from the renderer: deferred's
 G-buffer, or an extra target the material pass (lightprepass) or the forward pass writes while this
-pass is on (``material.albedo``, ``forward.albedo``). Off by default; ``scene.ssgi_options``
-overrides the pass's options for a scene (scene files' ``[render] ssgi*`` keys). Single-sampled
-frames only.
+pass is on (``material.albedo``, ``forward.albedo``; resolved from multisampled ones with MSAA, where
+forward's gather reads its depth's sample 0, passes/ssgi_msaa.wgsl). Off by default;
+``scene.ssgi_options`` overrides the pass's options for a scene (scene files' ``[render] ssgi*`` keys).
 """
 
 from __future__ import annotations
@@ -109,12 +109,12 @@ class SSGIPass(PostFXPass):
     def record(self, ctx, encoder) -> None:
         from .postfx.base import stage_entries
 
-        if ctx.targets[self.depth].samples > 1 or ctx.targets[self.albedo].samples > 1:
-            raise ParameterError("ssgi needs a single-sampled frame: render with msaa=1")
         gpu, data, o = ctx.gpu, ctx.data, self.effective
+        ms = ctx.targets[self.depth].samples > 1  # forward with MSAA: its depth's sample 0
+        shader = "passes/ssgi_msaa.wgsl" if ms else self.shader
         ubuf = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size))
-        bgl = self.layout(ctx, "ssgi", stage_entries(["uniform", "depth", "uniform", "float", "float", "float",
-                                                      "float"]))
+        bgl = self.layout(ctx, f"ssgi{'-ms' if ms else ''}", stage_entries(
+            ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float", "float"]))
         draws = [("fs_gtao", 2, self.source, "ssgi.raw")]
         if o.blur:
             draws += [("fs_blur", 0, "ssgi.raw", "ssgi.blur"), ("fs_blur", 1, "ssgi.blur", "ssgi.gi")]
@@ -123,7 +123,8 @@ class SSGIPass(PostFXPass):
         draws += [("fs_composite", 2, self.source, self.output)]
         fmt = {"ssgi.raw": HDR_FORMAT, "ssgi.blur": HDR_FORMAT, "ssgi.gi": HDR_FORMAT, self.output: HDR_FORMAT}
         for fs, axis, src, dst in draws:
-            pipe = self.fullscreen(ctx, f"ssgi-{fs}", self.shader, [bgl], fs, [fmt[dst]], defines={"AXIS": axis})
+            pipe = self.fullscreen(ctx, f"ssgi-{fs}{'-ms' if ms else ''}", shader, [bgl], fs, [fmt[dst]],
+                                   defines={"AXIS": axis})
             bg = self.bind_group(ctx, bgl, [data.view_buffer, ctx.view(self.depth), ubuf, ctx.view(src),
                                             ctx.view(self.source), ctx.view(self.albedo), ctx.view("ssgi.gi")
                                             if fs == "fs_composite" else ctx.view(self.source)])

@@ -159,7 +159,8 @@ class Viewer:
     def set(self, **changes) -> None:
         """Change what the next frame shows: renderer, msaa, view, animation, time, playing, or camera
         settings (camera_model, aperture, shutter, iso, focal_length_mm, focus_distance), or ambient
-        occlusion (ssao: on/off, ssao_radius: metres; the scene's ssao_options). Everything is checked
+        occlusion (ssao: on/off, ssao_radius: metres; the scene's ssao_options), or indirect light
+        (ssgi: on/off; the scene's ssgi_options). Everything is checked
         before anything changes (ParameterError naming the setting)."""
         from ..api import VIEWS, with_camera
         from ..renderers import RENDERERS
@@ -167,7 +168,7 @@ class Viewer:
         cam = {k: changes.pop(k) for k in ("camera_model", "aperture", "shutter", "iso", "focal_length_mm",
                                            "focus_distance") if k in changes}
         unknown = sorted(set(changes) - {"renderer", "msaa", "view", "animation", "time", "playing", "ssao",
-                                         "ssao_radius"})
+                                         "ssao_radius", "ssgi"})
         if unknown:
             raise ParameterError(f"viewer setting {unknown[0]!r} is unknown")
         renderer = changes.get("renderer", self.renderer_name)
@@ -200,6 +201,11 @@ class Viewer:
             from ..passes.ssao import SSAOOptions, scene_options
 
             scene_options(SSAOOptions(), ssao)
+        ssgi = dict(self.scene.ssgi_options)
+        if "ssgi" in changes:
+            if not isinstance(changes["ssgi"], bool):
+                raise ParameterError(f"ssgi must be true or false, got {changes['ssgi']!r}")
+            ssgi["enabled"] = changes["ssgi"]
         shows = self.views(renderer, msaa)
         if view not in shows:
             if "view" in changes:
@@ -211,7 +217,7 @@ class Viewer:
             with_camera(self.scene, model, self.camera_models, **cam)
         self.renderer_name, self.msaa = renderer, int(msaa)
         self.view, self.animation, self.time = view, animation, float(t)
-        self.scene.ssao_options = ssao
+        self.scene.ssao_options, self.scene.ssgi_options = ssao, ssgi
         if "playing" in changes:
             self.playing = bool(changes["playing"])
         self.canvas.request_draw()
@@ -237,7 +243,8 @@ class Viewer:
                                                               "iso", "focal_length_mm", "focus_distance", "model",
                                                               "dof", "motion_blur"))
         return (tuple(cam.position), tuple(cam.target), tuple(cam.up), settings, self.renderer_name, self.msaa,
-                self.view, self.animation, self.time, self.size, tuple(sorted(self.scene.ssao_options.items())))
+                self.view, self.animation, self.time, self.size, tuple(sorted(self.scene.ssao_options.items())),
+                tuple(sorted(self.scene.ssgi_options.items())))
 
     def redraw_picture(self) -> None:
         """Make the next frame render the scene again (after editing the scene from code)."""

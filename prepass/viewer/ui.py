@@ -58,6 +58,9 @@ def _build(viewer, set_) -> None:
                                              imgui.SliderFlags_.logarithmic)
         if changed:
             set_(ssao_radius=radius)
+    changed, on = imgui.checkbox("indirect light", bool(viewer.scene.ssgi_options.get("enabled", False)))
+    if changed:
+        set_(ssgi=on)
 
     cam = viewer.scene.camera
     if imgui.collapsing_header("camera", imgui.TreeNodeFlags_.default_open):

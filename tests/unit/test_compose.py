@@ -324,7 +324,7 @@ def test_list_shaders_lists_every_wgsl_file():
 
     assert sorted(listed) == [f for f in on_disk if f not in INCLUDE_ONLY]
     for inc, users in INCLUDE_ONLY.items():
-        assert inc in on_disk and set(users) <= set(listed)
+        assert inc in on_disk and set(users) <= set(listed) | set(INCLUDE_ONLY)
         assert all(inc in compose(u, variants(u)[0]).files for u in users)
     assert len(listed) == len(set(listed))
     assert {"lib/view.wgsl", "lib/normals.wgsl", "lib/color.wgsl", "lib/lighting.wgsl",

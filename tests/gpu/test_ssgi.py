@@ -1,0 +1,210 @@
+"""One bounce of screen-space indirect light (passes/ssgi.py): the GTAO slices gather the radiance
+of the sample that hides each arc. Oracles: the analytic bounce from a glowing wall onto the floor
+beside it; the numpy mirror of the gather on the frame's own depth and image; renderer equality;
+bit-identity when off."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.assets.default_scene import default_scene
+from prepass.errors import ParameterError
+from prepass.geometry import plane
+from prepass.passes.ssao import gtao_np, pixel_positions_np, projection_terms
+from prepass.passes.ssgi import SSGIOptions
+from prepass.renderers import create_renderer
+from prepass.scene import Camera, Material, Scene
+
+RENDERERS = ("lightprepass", "deferred", "forward")
+FLOOR = Material(albedo=(0.8, 0.8, 0.8), specular=(0.0, 0.0, 0.0), power=1)
+GLOW = (1.0, 0.3, 0.1)
+
+
+def glowing_wall(glow=GLOW):
+    """A grey floor (y = 0) and an emissive black wall at z = −2 facing +z, no lights, no ambient."""
+    s = Scene(ambient=(0.0, 0.0, 0.0), background=(0.0, 0.0, 0.0), ev100=0.0)
+    s.camera = Camera(position=(0.0, 1.6, 2.5), target=(0.0, 0.2, -1.5), fov_deg=50)
+    s.add(plane((20, 20)), FLOOR)
+    s.add(plane((20, 20)), Material(albedo=(0, 0, 0), specular=(0, 0, 0), power=1, emissive=glow),
+          position=(0, 0, -2), rotation_deg=(90, 0, 0))
+    return s
+
+
+def floor_distances(s, depth, size):
+    proj, view = s.camera.projection_matrix(size[0] / size[1]), s.camera.view_matrix()
+    with np.errstate(all="ignore"):
+        pv = pixel_positions_np(depth, projection_terms(proj, size))
+    pw = np.concatenate([pv, np.ones(pv.shape[:2] + (1,))], -1) @ np.linalg.inv(view).T
+    d = pw[..., 2] + 2.0
+    floor = (depth > 0) & (np.abs(pw[..., 1]) < 1e-3) & (np.abs(pw[..., 0]) < 1.0) & (d > 0.05)
+    return d, floor
+
+
+@pytest.mark.parametrize("name", RENDERERS)
+@pytest.mark.parametrize("slices, steps, blur, bound", [(16, 16, False, 0.012), (4, 16, False, 0.02),
+                                                       (4, 4, True, 0.1)])
+def test_a_floor_beside_a_glowing_wall_gets_the_analytic_bounce(gpu, name, slices, steps, blur, bound):
+    """The wall sends radiance L_e from every point; a floor point at d = c·R from it (hard radius R)
+    receives E = L_e·(acos c − c√(1 − c²)) — π times the cosine-weighted measure of the directions
+    the wall hides within R, the disc segment beyond c — and reflects albedo/π·E. Few steps leave
+    the discrete search short of R (4: 0.05 of L_e); the default blur mixes the wall's texels 2 px
+    from the crease into the floor's (0.1 there; on average −0.003)."""
+    s = glowing_wall()
+    size = (256, 192)
+    r = create_renderer(name, gpu=gpu)
+    r.update("ssgi", enabled=True, radius=1.0, falloff=1.0, slices=slices, steps=steps, blur=blur,
+             max_pixels=1024.0)
+    res = r.render(s, size, ("exposed", "depth"))
+    d, floor = floor_distances(s, res["depth"], size)
+    assert floor.sum() > 10000
+    c = np.clip(d[floor], 0.0, 1.0)
+    glow = res["exposed"][4, 128]  # the wall's exposed radiance
+    assert np.allclose(glow, GLOW, rtol=2e-3)
+    expected = 0.8 / np.pi * glow[None, :] * (np.arccos(c) - c * np.sqrt(1.0 - c * c))[:, None]
+    err = res["exposed"][floor] - expected
+    assert np.abs(err).max() <= bound * glow.max(), np.abs(err).max()
+    assert np.abs(err.mean(0)).max() <= 0.005
+    off = create_renderer(name, gpu=gpu).render(s, size, ("exposed",))["exposed"]
+    assert np.all(off[floor] == 0.0)  # nothing lights the floor but the bounce
+
+
+def test_the_gather_matches_the_numpy_mirror(gpu):
+    """ssgi.raw against gtao_np's gather on the frame's own depth and lit image (no blur): the
+    irradiance within fp16 of the brightest gathered value."""
+    s = default_scene().scene
+    size = (160, 90)
+    o = SSGIOptions(enabled=True, blur=False, radius=1.5)
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssgi", enabled=True, blur=False, radius=1.5)
+    ctx, raw = r.run_frame(s, size, readback=("ssgi.raw", "geometry.depth", "material.hdr"))
+    hdr = np.nan_to_num(raw["material.hdr"][..., :3].astype(np.float32), posinf=65504.0)
+    vis, e = gtao_np(raw["geometry.depth"], s.camera.projection_matrix(size[0] / size[1]), o, radiance=hdr)
+    got = raw["ssgi.raw"].astype(np.float32)
+    scale = max(float(e.max()), 1e-6)
+    err = np.abs(got[..., :3] - e) / scale
+    assert e.max() > 0.0 and (err > 4e-3).mean() <= 1e-3, err.max()
+    dv = np.abs(got[..., 3] - vis)  # the visibility: ssao.raw's value (a pixel or two at the edge may differ)
+    assert (dv > 2e-3).mean() <= 1e-3
+
+
+def test_the_renderers_agree(gpu):
+    s = glowing_wall()
+    size = (128, 96)
+    out = {}
+    for name in RENDERERS:
+        r = create_renderer(name, gpu=gpu)
+        r.update("ssgi", enabled=True)
+        out[name] = r.render(s, size, ("exposed",))["exposed"]
+    assert out["forward"].max() > 0.9
+    for name in ("lightprepass", "deferred"):
+        assert np.abs(out[name] - out["forward"]).max() <= 2e-3, name
+
+
+def test_off_is_bit_identical_and_nothing_bounces_without_occluders(gpu):
+    s = default_scene().scene
+    size = (128, 72)
+    for name in RENDERERS:
+        fresh = create_renderer(name, gpu=gpu).render(s, size, ("exposed",))["exposed"]
+        r = create_renderer(name, gpu=gpu)
+        r.update("ssgi", enabled=True)
+        on = r.render(s, size, ("exposed",))["exposed"]
+        assert (on >= fresh - 1e-3).all() and (on > fresh + 1e-3).any(), name  # light is only added
+        r.update("ssgi", enabled=False)
+        assert np.array_equal(r.render(s, size, ("exposed",))["exposed"], fresh), name
+    lone = Scene(ambient=(0.2, 0.2, 0.2))
+    lone.camera = Camera(position=(0, 3, 3), target=(0, 0, 0))
+    lone.add(plane((10, 10)), FLOOR)
+    lone.lights.add_directional((0.3, -1.0, -0.2), (1, 1, 1), 3.0)
+    r = create_renderer("lightprepass", gpu=gpu)
+    base = r.render(lone, size, ("exposed",))["exposed"]
+    r.update("ssgi", enabled=True)
+    # a plane's own samples sit on its tangent-plane horizon: nothing but rounding (a few fp16 steps)
+    assert np.abs(r.render(lone, size, ("exposed",))["exposed"] - base).max() <= 4e-3 * base.max()
+
+
+def test_overrides_errors_and_msaa(gpu):
+    s = glowing_wall()
+    r = create_renderer("forward", gpu=gpu)
+    s.ssgi_options = {"enabled": True, "strength": 2.0}
+    two = r.render(s, (96, 72), ("exposed",))["exposed"]
+    s.ssgi_options = {"enabled": True}
+    one = r.render(s, (96, 72), ("exposed",))["exposed"]
+    glow = (one[..., 0] > 0.01) & (one[..., 0] < 0.9)  # the floor's bounce (the wall is 1)
+    assert glow.sum() > 200
+    assert np.allclose(two[..., 0][glow], 2 * one[..., 0][glow], rtol=2e-2, atol=2e-3)
+    s.ssgi_options = {"enabled": True, "strenght": 1.0}
+    with pytest.raises(ParameterError, match="no option 'strenght'"):
+        r.render(s, (96, 72))
+    s.ssgi_options = {}
+    for bad, match in (({"radius": 0}, "radius"), ({"strength": 9}, "strength"), ({"slices": 0}, "slices"),
+                       ({"enabled": "yes"}, "enabled")):
+        with pytest.raises(ParameterError, match=match):
+            r.update("ssgi", **bad)
+    s.ssgi_options = {"enabled": True}
+    for name in ("lightprepass", "forward"):  # MSAA: the albedo resolved, forward's gather on sample 0
+        m = create_renderer(name, gpu=gpu, msaa=4)
+        multi = m.render(s, (96, 72), ("exposed",))["exposed"]
+        single = create_renderer(name, gpu=gpu).render(s, (96, 72), ("exposed",))["exposed"]
+        assert (np.abs(multi - single).max(-1) > 0.02).mean() < 0.03, name  # silhouettes only
+        assert ((multi[..., 0] > 0.05) & (multi[..., 0] < 0.9)).sum() > 200, name
+
+
+def test_scene_file_cli_and_viewer_reach_it(gpu, tmp_path):
+    from PIL import Image
+
+    from prepass.assets.scenefile import parse_scene_text
+    from prepass.errors import SceneFileError
+    from tests.unit.test_cli import assert_ok, invoke
+
+    text = """
+[render]
+size = [96, 72]
+{keys}
+
+[camera]
+position = [0, 1.6, 2.5]
+target = [0, 0.2, -1.5]
+
+[[object]]
+shape = "plane"
+size = [20, 20]
+
+[[object]]
+shape = "box"
+size = [0.6, 0.6, 0.6]
+position = [0, 0.3, -1]
+
+[[light]]
+type = "spot"
+position = [0, 2.5, 0]
+direction = [0, -1, -0.4]
+intensity = 40
+range = 8
+"""
+    sf = parse_scene_text(text.format(keys="ssgi = true\nssgi_radius = 2\nssgi_strength = 1.5\nssgi_steps = 8"))
+    assert sf.scene.ssgi_options == {"enabled": True, "radius": 2.0, "strength": 1.5, "steps": 8}
+    with pytest.raises(SceneFileError, match="ssgi_strength"):
+        parse_scene_text(text.format(keys="ssgi_strength = 9"))
+    path = tmp_path / "s.toml"
+    path.write_text(text.format(keys=""))
+    plain, lit = tmp_path / "plain.png", tmp_path / "lit.png"
+    assert_ok(invoke("render", str(path), "-o", str(plain)))
+    assert_ok(invoke("render", str(path), "--ssgi", "-o", str(lit)))
+    p, q = (np.asarray(Image.open(f)).astype(int) for f in (plain, lit))
+    assert (q >= p - 1).all() and (q > p + 2).any()  # light is only added
+
+    from rendercanvas.offscreen import RenderCanvas
+
+    pytest.importorskip("imgui_bundle")
+    from prepass.api import view_image
+    from prepass.viewer import Viewer
+
+    sf = parse_scene_text(text.format(keys=""))
+    v = Viewer(sf, canvas=RenderCanvas(size=(96, 72)), ui=False)
+    v.set(ssgi=True)
+    assert sf.scene.ssgi_options == {"enabled": True}
+    img = np.asarray(v.canvas.draw())[..., :3]
+    assert np.array_equal(img, view_image(sf.scene, (96, 72))[0][..., :3])
+    with pytest.raises(ParameterError, match="ssgi"):
+        v.set(ssgi="on")
