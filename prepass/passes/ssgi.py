@@ -109,7 +109,7 @@ class SSGIPass(PostFXPass):
     def record(self, ctx, encoder) -> None:
         from .postfx.base import stage_entries
 
-        gpu, data, o = ctx.gpu, ctx.data, self.effective
+        data, o = ctx.data, self.effective
         ms = ctx.targets[self.depth].samples > 1  # forward with MSAA: its depth's sample 0
         shader = "passes/ssgi_msaa.wgsl" if ms else self.shader
         ubuf = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size))
