@@ -405,11 +405,12 @@ def _gtao_np(depth, proj, o, radiance=None):
                 hc = np.sum(delta * v, -1) / np.maximum(dist, 1e-30)
                 fade = np.clip((dist - start) / span, 0, 1)
                 hc = hc + (low - hc) * fade
-                if radiance is not None:  # the arc this sample newly hides is lit by it
+                if radiance is not None:  # the arc this sample newly hides is lit by it, if it faces p
                     raised = arc_integral_np(np.maximum(best, hc), side, ang_n)
                     tx = np.clip(np.floor(q[:, 0]).astype(np.int64), 0, w - 1)
                     ty = np.clip(np.floor(q[:, 1]).astype(np.int64), 0, h - 1)
-                    gain = np.where(ok, n_len * np.maximum(arc - raised, 0), 0)
+                    facing = np.sum(nrm[ty, tx] * (p - pos[ty, tx]), -1) > 0
+                    gain = np.where(ok & facing, n_len * np.maximum(arc - raised, 0), 0)
                     light += gain[:, None] * radiance[ty, tx]
                     arc = np.where(ok, np.minimum(arc, raised), arc)
                 best = np.where(ok, np.maximum(best, hc), best)

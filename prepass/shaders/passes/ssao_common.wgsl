@@ -221,9 +221,12 @@ fn gtao(px: vec2i) -> Gathered {
                     var hc = dot(delta, v) / max(dist, 1e-30);
                     let fade = clamp((dist - start) / span, 0.0, 1.0);
                     hc = hc + (low - hc) * fade;
-                    if (GATHER) {  // the arc this sample newly hides is lit by it
+                    if (GATHER) {  // the arc this sample newly hides is lit by it — if its surface faces p
                         let raised = arc_integral(clamp(max(best, hc), -1.0, 1.0), sgn, cos_n, sin_n);
-                        light += n_len * max(arc - raised, 0.0) * radiance_at(vec2i(floor(smp.q)));
+                        let texel = vec2i(floor(smp.q));
+                        let sp = position_at(vec2f(texel) + 0.5, depth_at(texel));
+                        let facing = dot(depth_normal(texel, sp), p - sp) > 0.0;
+                        light += select(0.0, n_len * max(arc - raised, 0.0), facing) * radiance_at(texel);
                         arc = min(arc, raised);
                     }
                     best = max(best, hc);

@@ -1,6 +1,6 @@
 // passes/ssgi_common.wgsl — one bounce of screen-space indirect light (passes/ssgi.py): fs_gtao of
 // passes/ssao_common.wgsl with GATHER — every occluded arc of a slice takes the outgoing radiance the
-// frame shows at the sample that hid it — gives the irradiance E (rgb) and the visibility (a) in
+// frame shows at the sample that hid it, where that sample's surface faces the pixel — gives the irradiance E (rgb) and the visibility (a) in
 // ssgi.raw; fs_blur (AXIS 0, 1; 2 no blur) smooths all four; fs_composite adds the diffuse reflection
 // albedo/π · strength · E to the renderer's HDR image. Radiance and irradiance are pre-exposed.
 // The including file binds the depth (binding 1) and defines depth_at, as for ssao_common.wgsl.
