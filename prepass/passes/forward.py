@@ -23,7 +23,7 @@ from .common import (
 )
 from .material import DEPTH_EQUAL, MSAAOptions
 from .ssao import ao_reads, ao_view
-from .ssgi import albedo_writes
+from .ssgi import ScreenSpaceLinks
 
 
 def forward_lights_layout(gpu):
@@ -61,15 +61,10 @@ class ForwardDepthPass(RenderPass):
         depth_prepass(ctx.gpu, ctx, encoder, ctx.view("forward.depth"), self.options.msaa, "forward depth pre-pass")
 
 
-class ForwardPass(RenderPass):
+class ForwardPass(ScreenSpaceLinks, RenderPass):
     name = "forward"
     shader = MATERIAL_SHADER
     Options = MSAAOptions
-    ssao = None  # the renderer's SSAOPass: its ssao.ao multiplies the ambient term
-    ssgi = None  # the renderer's SSGIPass: while it is on, the pass also writes forward.albedo
-
-    def albedo(self) -> bool:
-        return albedo_writes(self.ssgi)
 
     @property
     def reads(self):

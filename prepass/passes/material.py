@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
-from .ssgi import albedo_writes
+from .ssgi import ScreenSpaceLinks
 from .ssao import ao_reads, ao_view
 from .common import (
     MATERIAL_SHADER, MESH_VERTEX_LAYOUT, depth_prepass, draw_meshes, material_pipelines, mesh_bind_group_layout,
@@ -79,15 +79,10 @@ def untextured_slots(data) -> int:
     return int(runs[k - 1][2] + runs[k - 1][3])
 
 
-class MaterialPass(RenderPass):
+class MaterialPass(ScreenSpaceLinks, RenderPass):
     name = "material"
     shader = MATERIAL_SHADER
     Options = MaterialOptions
-    ssao = None  # the renderer's SSAOPass: its ssao.ao multiplies the ambient term
-    ssgi = None  # the renderer's SSGIPass: while it is on, the pass also writes material.albedo
-
-    def albedo(self) -> bool:
-        return albedo_writes(self.ssgi)
 
     @property
     def reads(self):

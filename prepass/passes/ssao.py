@@ -74,30 +74,44 @@ class SSAOOptions:
     blur: bool = True         # the 5×5 depth-aware tent over the 4×4 pattern
 
     def validate(self) -> None:
-        for k in ("enabled", "blur"):
-            if not isinstance(getattr(self, k), (bool, np.bool_)):
-                raise ParameterError(f"ssao {k} must be true or false, got {getattr(self, k)!r}")
-            setattr(self, k, bool(getattr(self, k)))
-        _check_number("radius", self.radius, 0.0, 1000.0, lo_open=True)
-        _check_number("falloff", self.falloff, 0.0, 1.0)
-        _check_number("power", self.power, 0.0, 8.0)
-        _check_number("slices", self.slices, 1, 16, integer=True)
-        _check_number("steps", self.steps, 1, 32, integer=True)
-        self.slices, self.steps = int(self.slices), int(self.steps)
-        _check_number("max_pixels", self.max_pixels, 1.0, 1024.0)
+        validate_gtao(self, "ssao", "power")
 
 
-def scene_options(base: SSAOOptions, overrides: dict | None) -> SSAOOptions:
-    """``base`` with a scene's overrides (``scene.ssao_options``), validated."""
+def validate_gtao(o, what: str, scale: str) -> None:
+    """Check (and normalise: bools, integral counts) the options SSAO and SSGI share, and their
+    [0, 8] ``scale`` option (SSAO's power, SSGI's strength); ``what`` names the pass in errors."""
+    for k in ("enabled", "blur"):
+        if not isinstance(getattr(o, k), (bool, np.bool_)):
+            raise ParameterError(f"{what} {k} must be true or false, got {getattr(o, k)!r}")
+        setattr(o, k, bool(getattr(o, k)))
+    _check_number("radius", o.radius, 0.0, 1000.0, lo_open=True, what=what)
+    _check_number("falloff", o.falloff, 0.0, 1.0, what=what)
+    _check_number(scale, getattr(o, scale), 0.0, 8.0, what=what)
+    _check_number("slices", o.slices, 1, 16, integer=True, what=what)
+    _check_number("steps", o.steps, 1, 32, integer=True, what=what)
+    o.slices, o.steps = int(o.slices), int(o.steps)
+    _check_number("max_pixels", o.max_pixels, 1.0, 1024.0, what=what)
+
+
+def with_overrides(base, overrides, what: str):
+    """The options ``base`` with a scene's overrides (``scene.ssao_options`` / ``ssgi_options``: a dict
+    of option names), validated; ``what`` names the pass in errors."""
     if not overrides:
         return base
-    unknown = sorted(set(overrides) - set(SSAOOptions.__dataclass_fields__))
+    if not isinstance(overrides, dict):
+        raise ParameterError(f"scene.{what}_options must be a dict of {what} options, got {overrides!r}")
+    fields = type(base).__dataclass_fields__
+    unknown = sorted(set(overrides) - set(fields))
     if unknown:
-        raise ParameterError(f"scene ssao options: no option {unknown[0]!r}; options: "
-                             f"{', '.join(SSAOOptions.__dataclass_fields__)}")
+        raise ParameterError(f"scene {what} options: no option {unknown[0]!r}; options: {', '.join(fields)}")
     opts = replace(base, **overrides)
     opts.validate()
     return opts
+
+
+def scene_options(base: SSAOOptions, overrides: dict | None) -> SSAOOptions:
+    """``base`` with a scene's SSAO overrides (``scene.ssao_options``), validated."""
+    return with_overrides(base, overrides, "ssao")
 
 
 class SSAOPass(RenderPass):
@@ -138,11 +152,8 @@ class SSAOPass(RenderPass):
         """Take the scene's overrides; True when the frame must be validated again: the pass turned
         on or off (by them, or by its own options set without Frame.update)."""
         overrides = getattr(scene, "ssao_options", None) or {}
-        if not isinstance(overrides, dict):
-            raise ParameterError(f"scene.ssao_options must be a dict of ssao options, got {overrides!r}")
-        overrides = dict(overrides)
         scene_options(self.options, overrides)  # a bad override fails here, naming the option
-        self.scene_overrides = overrides
+        self.scene_overrides = dict(overrides)
         return self.active != self._validated
 
     def params(self, data, size) -> np.ndarray:

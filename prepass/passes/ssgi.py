@@ -19,14 +19,11 @@ forward's gather reads its depth's sample 0, passes/ssgi_msaa.wgsl). Off by defa
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
-import numpy as np
-
-from ..errors import ParameterError
 from ..frame.resources import Target
 from .postfx.base import HDR_FORMAT, PostFXPass
-from .ssao import _check_number, pack_params
+from .ssao import pack_params, validate_gtao, with_overrides
 
 #: the renderer's HDR target → where its albedo is (deferred's G-buffer; the others write it for this pass)
 ALBEDO_OF = {"material.hdr": "material.albedo", "deferred.hdr": "deferred.albedo", "forward.hdr": "forward.albedo"}
@@ -44,31 +41,12 @@ class SSGIOptions:
     blur: bool = True
 
     def validate(self) -> None:
-        for k in ("enabled", "blur"):
-            if not isinstance(getattr(self, k), (bool, np.bool_)):
-                raise ParameterError(f"ssgi {k} must be true or false, got {getattr(self, k)!r}")
-            setattr(self, k, bool(getattr(self, k)))
-        _check_number("radius", self.radius, 0.0, 1000.0, lo_open=True, what="ssgi")
-        _check_number("falloff", self.falloff, 0.0, 1.0, what="ssgi")
-        _check_number("strength", self.strength, 0.0, 8.0, what="ssgi")
-        _check_number("slices", self.slices, 1, 16, integer=True, what="ssgi")
-        _check_number("steps", self.steps, 1, 32, integer=True, what="ssgi")
-        _check_number("max_pixels", self.max_pixels, 1.0, 1024.0, what="ssgi")
-        self.slices, self.steps = int(self.slices), int(self.steps)
+        validate_gtao(self, "ssgi", "strength")
 
 
 def scene_options(base: SSGIOptions, overrides) -> SSGIOptions:
-    if not overrides:
-        return base
-    if not isinstance(overrides, dict):
-        raise ParameterError(f"scene.ssgi_options must be a dict of ssgi options, got {overrides!r}")
-    unknown = sorted(set(overrides) - set(SSGIOptions.__dataclass_fields__))
-    if unknown:
-        raise ParameterError(f"scene ssgi options: no option {unknown[0]!r}; options: "
-                             f"{', '.join(SSGIOptions.__dataclass_fields__)}")
-    opts = replace(base, **overrides)
-    opts.validate()
-    return opts
+    """``base`` with a scene's SSGI overrides (``scene.ssgi_options``), validated."""
+    return with_overrides(base, overrides, "ssgi")
 
 
 class SSGIPass(PostFXPass):
@@ -131,6 +109,13 @@ class SSGIPass(PostFXPass):
             self.draw_fullscreen(ctx, encoder, f"ssgi {dst}", pipe, [bg], [ctx.view(dst)])
 
 
-def albedo_writes(ssgi) -> bool:
-    """Whether a shading pass writes its albedo target this frame (the SSGI pass ``ssgi`` is on)."""
-    return ssgi is not None and ssgi.active
+class ScreenSpaceLinks:
+    """What a shading pass of the Light Pre-Pass or forward frame knows of the screen-space passes
+    (the renderer sets them): ``ssao`` — its ssao.ao multiplies the ambient term; ``ssgi`` — while it
+    is on, the pass also writes its albedo target for it."""
+
+    ssao = None
+    ssgi = None
+
+    def albedo(self) -> bool:
+        return self.ssgi is not None and self.ssgi.active
