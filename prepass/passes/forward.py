@@ -74,9 +74,9 @@ class ForwardPass(ScreenSpaceLinks, RenderPass):
     def writes(self):
         s = self.options.msaa
         if s == 1:
-            return (Target.of("forward.hdr"), *((Target.of("forward.albedo"),) if self.albedo() else ()))
-        albedo = (Target.of("forward.albedo"), Target.of("forward.albedo_msaa", samples=s)) if self.albedo() else ()
-        return (Target.of("forward.hdr"), Target.of("forward.hdr_msaa", samples=s), *albedo)
+            return (Target.of("forward.hdr"), *self.albedo_targets("forward.albedo", s))
+        return (Target.of("forward.hdr"), Target.of("forward.hdr_msaa", samples=s),
+                *self.albedo_targets("forward.albedo", s))
 
     def execute(self, ctx, encoder) -> None:
         gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
@@ -98,10 +98,7 @@ class ForwardPass(ScreenSpaceLinks, RenderPass):
         colour.update(load_op="clear", clear_value=(float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
         attachments = [colour]
         if albedo:
-            attachments.append({"view": ctx.view("forward.albedo"), "load_op": "clear", "store_op": "store",
-                                "clear_value": (0.0, 0.0, 0.0, 0.0)} if s == 1 else
-                               {"view": ctx.view("forward.albedo_msaa"), "resolve_target": ctx.view("forward.albedo"),
-                                "load_op": "clear", "store_op": "discard", "clear_value": (0.0, 0.0, 0.0, 0.0)})
+            attachments.append(self.albedo_attachment(ctx, "forward.albedo", s))
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=attachments,
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         if data.instance_count:

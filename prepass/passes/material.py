@@ -99,10 +99,9 @@ class MaterialPass(ScreenSpaceLinks, RenderPass):
     def writes(self):
         s = self.options.msaa
         if s == 1:
-            return (Target.of("material.hdr"), *((Target.of("material.albedo"),) if self.albedo() else ()))
-        albedo = (Target.of("material.albedo"), Target.of("material.albedo_msaa", samples=s)) if self.albedo() else ()
+            return (Target.of("material.hdr"), *self.albedo_targets("material.albedo", s))
         return (Target.of("material.hdr"), Target.of("material.hdr_msaa", samples=s),
-                Target.of("material.depth_msaa", samples=s), *albedo)
+                Target.of("material.depth_msaa", samples=s), *self.albedo_targets("material.albedo", s))
 
     def execute(self, ctx, encoder) -> None:
         data, s = ctx.data, self.options.msaa
@@ -143,10 +142,7 @@ class MaterialPass(ScreenSpaceLinks, RenderPass):
                       clear_value=(float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
         attachments = [colour]
         if albedo:
-            attachments.append({"view": ctx.view("material.albedo"), "load_op": "clear", "store_op": "store",
-                                "clear_value": (0.0, 0.0, 0.0, 0.0)} if s == 1 else
-                               {"view": ctx.view("material.albedo_msaa"), "resolve_target": ctx.view("material.albedo"),
-                                "load_op": "clear", "store_op": "discard", "clear_value": (0.0, 0.0, 0.0, 0.0)})
+            attachments.append(self.albedo_attachment(ctx, "material.albedo", s))
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=attachments,
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         resolved = self.resolve_slots(data) if data.instance_count else 0

@@ -119,3 +119,17 @@ class ScreenSpaceLinks:
 
     def albedo(self) -> bool:
         return self.ssgi is not None and self.ssgi.active
+
+    def albedo_targets(self, name: str, samples: int) -> tuple:
+        """The albedo target ``name`` (and its multisampled twin) while the SSGI pass is on, else ()."""
+        if not self.albedo():
+            return ()
+        return (Target.of(name),) if samples == 1 else (Target.of(name), Target.of(f"{name}_msaa", samples=samples))
+
+    @staticmethod
+    def albedo_attachment(ctx, name: str, samples: int) -> dict:
+        """The colour attachment writing albedo target ``name`` (resolved from its twin with MSAA)."""
+        clear = {"load_op": "clear", "clear_value": (0.0, 0.0, 0.0, 0.0)}
+        if samples == 1:
+            return {"view": ctx.view(name), "store_op": "store", **clear}
+        return {"view": ctx.view(f"{name}_msaa"), "resolve_target": ctx.view(name), "store_op": "discard", **clear}
