@@ -90,6 +90,8 @@ def main():
 @click.option("--ssgi/--no-ssgi", "ssgi", default=None,
               help="One bounce of screen-space indirect light on or off (overrides the scene's [render] ssgi; "
                    "default off).")
+@click.option("--ssgi-radius", "ssgi_radius", default=None,
+              help="Metres from which light bounces, e.g. 1.0 (turns --ssgi on).")
 @click.option("--camera-model", "camera_model", default=None,
               help="A camera model (see `prepass cameras`): makes the camera physical with the model's settings.")
 @click.option("--aperture", default=None, help="f-number, 0.5–64 (e.g. 2.8). Makes the camera physical.")
@@ -101,8 +103,8 @@ def main():
 @click.option("--time", "anim_time", default=None,
               help="glTF models: seconds into --animation, e.g. 0.5 or 1/24 (default 0; wraps around its duration).")
 @adapter_option
-def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssgi, camera_model, aperture, shutter, iso,
-           focus, animation, anim_time, adapter):
+def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssgi, ssgi_radius, camera_model, aperture,
+           shutter, iso, focus, animation, anim_time, adapter):
     """Render SCENE.toml or a glTF model (.gltf/.glb; framed with a default camera and lights when
     it has none) — default: the built-in supershape scene — to OUT.
 
@@ -125,9 +127,8 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssgi, came
                 raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
                                      + (", ".join(repr(n) for n in sf.animations.names) or "it has none") + ")")
             sf.animations.pose(animation, anim_time if anim_time is not None else 0.0)
-        _apply_ssao(sf.scene, ssao, ssao_radius)
-        if ssgi is not None:
-            sf.scene.ssgi_options = {**sf.scene.ssgi_options, "enabled": bool(ssgi)}
+        _apply_screen_space(sf.scene, "ssao", ssao, ssao_radius)
+        _apply_screen_space(sf.scene, "ssgi", ssgi, ssgi_radius)
         with_camera(sf.scene, camera_model, sf.camera_models,
                     aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
                     iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))
@@ -144,22 +145,24 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssgi, came
     click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
 
 
-def _apply_ssao(scene, on, radius) -> None:
-    """--ssao/--no-ssao and --ssao-radius as overrides of the scene's ambient occlusion options."""
-    from .passes.ssao import scene_options, SSAOOptions
+def _apply_screen_space(scene, what: str, on, radius) -> None:
+    """--ssao/--no-ssao, --ssao-radius (what="ssao") or the --ssgi ones as overrides of the scene's
+    ssao_options / ssgi_options."""
+    from .passes.ssao import SSAOOptions, with_overrides
+    from .passes.ssgi import SSGIOptions
 
-    opts = dict(scene.ssao_options)
+    opts = dict(getattr(scene, f"{what}_options"))
     if radius is not None:
-        opts["radius"] = _camera_number(radius, "--ssao-radius")
+        opts["radius"] = _camera_number(radius, f"--{what}-radius")
         if on is None:
             on = True
     if on is not None:
         opts["enabled"] = bool(on)
     try:
-        scene_options(SSAOOptions(), opts)
+        with_overrides((SSAOOptions if what == "ssao" else SSGIOptions)(), opts, what)
     except ParameterError as exc:
-        raise ParameterError(str(exc).replace("ssao radius", "--ssao-radius")) from None
-    scene.ssao_options = opts
+        raise ParameterError(str(exc).replace(f"{what} radius", f"--{what}-radius")) from None
+    setattr(scene, f"{what}_options", opts)
 
 
 @main.command()

@@ -123,7 +123,7 @@ class SSAOPass(RenderPass):
 
     def __init__(self, depth: str = "geometry.depth", **options):
         self.scene_overrides: dict = {}
-        self._validated = None  # `active` when the frame last read what this pass writes
+        self._validated = None  # (active, blur) when the frame last read what this pass writes
         super().__init__(**options)
         self.depth = depth
         self._bind_groups: dict = {}
@@ -142,7 +142,7 @@ class SSAOPass(RenderPass):
 
     @property
     def writes(self):
-        self._validated = self.active  # the frame validates (and allocates) from this
+        self._validated = self._shape()  # the frame validates (and allocates) from this
         if not self.active:
             return ()
         blur = (Target.of("ssao.blur"),) if self.effective.blur else ()
@@ -150,11 +150,16 @@ class SSAOPass(RenderPass):
 
     def prepare(self, scene, data) -> bool:
         """Take the scene's overrides; True when the frame must be validated again: the pass turned
-        on or off (by them, or by its own options set without Frame.update)."""
+        on or off, or its blur did (by them, or by its own options set without Frame.update)."""
         overrides = getattr(scene, "ssao_options", None) or {}
         scene_options(self.options, overrides)  # a bad override fails here, naming the option
         self.scene_overrides = dict(overrides)
-        return self.active != self._validated
+        return self._shape() != self._validated
+
+    def _shape(self) -> tuple:
+        """What decides the pass's targets: on or off, and the blur's intermediate target."""
+        o = self.effective
+        return (o.enabled, o.enabled and o.blur)
 
     def params(self, data, size) -> np.ndarray:
         """The shader's SSAOParams (passes/ssao_common.wgsl)."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..errors import ParameterError
 from ..frame.resources import Target
 from .postfx.base import HDR_FORMAT, PostFXPass
 from .ssao import pack_params, validate_gtao, with_overrides
@@ -55,8 +56,11 @@ class SSGIPass(PostFXPass):
     Options = SSGIOptions
     output = "ssgi.hdr"
 
+    ssao = None  # the renderer's SSAOPass: while it is off, the composite takes the hidden ambient light out
+
     def __init__(self, **options):
         self.scene_overrides: dict = {}
+        self._validated = None  # (active, blur) when the frame last read what this pass writes
         super().__init__(**options)
 
     @property
@@ -69,18 +73,31 @@ class SSGIPass(PostFXPass):
 
     @property
     def albedo(self) -> str:
+        if self.chain.source not in ALBEDO_OF:
+            raise ParameterError(f"ssgi needs a renderer's HDR target ({', '.join(ALBEDO_OF)}) to find its albedo; "
+                                 f"this chain starts from {self.chain.source!r}")
         return ALBEDO_OF[self.chain.source]
 
     def prepare(self, scene, data) -> bool:
         overrides = getattr(scene, "ssgi_options", None) or {}
         scene_options(self.options, overrides)  # a bad override fails here, naming the option
         self.scene_overrides = dict(overrides)
-        return super().prepare(scene, data)
+        o = self.effective
+        reshaped = self._validated is not None and (o.enabled, o.enabled and o.blur) != self._validated
+        return super().prepare(scene, data) or reshaped
+
+    @property
+    def writes(self):
+        if not self.active:
+            self._validated = (False, False)
+            return ()
+        return self.active_writes()
 
     def active_reads(self) -> dict:
         return {self.source: HDR_FORMAT, self.depth: "depth32float", self.albedo: None}
 
     def active_writes(self) -> tuple:
+        self._validated = (True, self.effective.blur)
         blur = (Target.of("ssgi.blur"),) if self.effective.blur else ()
         return (Target.of("ssgi.raw"), *blur, Target.of("ssgi.gi"), Target.of(self.output))
 
@@ -90,7 +107,11 @@ class SSGIPass(PostFXPass):
         data, o = ctx.data, self.effective
         ms = ctx.targets[self.depth].samples > 1  # forward with MSAA: its depth's sample 0
         shader = "passes/ssgi_msaa.wgsl" if ms else self.shader
-        ubuf = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size))
+        params = pack_params(o, o.strength, data.proj_matrix, ctx.size)
+        # fs_composite: without SSAO the ambient term still lights the hidden directions, whose light
+        # the bounce now brings: take ambient · albedo · (1 − visibility) out (pad slot 3)
+        params[3] = 0.0 if self.ssao is not None and self.ssao.active else 1.0
+        ubuf = self.uniform(ctx, "ssgi", params)
         bgl = self.layout(ctx, f"ssgi{'-ms' if ms else ''}", stage_entries(
             ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float", "float"]))
         draws = [("fs_gtao", 2, self.source, "ssgi.raw")]

@@ -25,7 +25,8 @@ from ..gpu.device import get_gpu
 from .scene_data import SceneData
 
 #: what ``render`` returns: "color" (the final sRGB image), "hdr" (the renderer's own radiance — the
-#: opaque frame, before transparent objects, particles and the PostFX chain), "exposed" (what the tone
+#: opaque frame with its screen-space indirect light, before transparent objects, particles and the
+#: camera's effects), "exposed" (what the tone
 #: curve reads: everything up to it, transparent objects and particles included), and buffers
 OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer", "ao", "exposed")
 MAX_SIZE = 16384
@@ -102,13 +103,15 @@ class Renderer:
     def source_of(self, output: str) -> str:
         """The frame target ``output`` is read from ("exposed": wherever the PostFX chain's tone
         curve reads this frame)."""
-        if output == "exposed":
-            from ..passes.postfx import chain_of
+        from ..passes.postfx import chain_of
 
-            chain = chain_of(self.frame)
+        chain = chain_of(self.frame)
+        if output == "exposed":
             if chain is None:
                 raise ParameterError(f"renderer {self.name!r} has no PostFX chain: no exposed HDR output")
             return chain.exposed
+        if output == "hdr" and chain is not None and chain.passes[0].name == "ssgi" and chain.passes[0].active:
+            return chain.passes[0].output  # indirect light is the scene's light: part of the renderer's image
         return self.SOURCES[output]
 
     def prepare(self, scene) -> None:

@@ -27,4 +27,6 @@ class DeferredRenderer(Renderer):
     def build_passes(self) -> list:
         ssao, shade = SSAOPass("geometry.depth"), DeferredShadePass()
         shade.ssao = ssao
-        return [*shadow_passes(), GBufferPass(), ssao, shade, *output_chain("deferred.hdr")]
+        chain = output_chain("deferred.hdr")
+        chain[0].ssao = ssao  # the SSGI pass: it takes the hidden ambient light out while SSAO is off
+        return [*shadow_passes(), GBufferPass(), ssao, shade, *chain]

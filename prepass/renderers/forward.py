@@ -25,4 +25,5 @@ class ForwardRenderer(Renderer):
         lit.ssao = ssao
         chain = output_chain("forward.hdr")
         lit.ssgi = chain[0]  # the SSGI pass opens the chain; it reads the forward pass's albedo
+        chain[0].ssao = ssao
         return [*shadow_passes(), ForwardDepthPass(), ssao, lit, *chain]

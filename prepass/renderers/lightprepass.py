@@ -27,4 +27,5 @@ class LightPrePassRenderer(Renderer):
         material.ssao = ssao
         chain = output_chain("material.hdr")
         material.ssgi = chain[0]  # the SSGI pass opens the chain; it reads the material pass's albedo
+        chain[0].ssao = ssao
         return [*shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain]

@@ -203,9 +203,9 @@ class Viewer:
             scene_options(SSAOOptions(), ssao)
         ssgi = dict(self.scene.ssgi_options)
         if "ssgi" in changes:
-            if not isinstance(changes["ssgi"], bool):
+            if not isinstance(changes["ssgi"], (bool, np.bool_)):
                 raise ParameterError(f"ssgi must be true or false, got {changes['ssgi']!r}")
-            ssgi["enabled"] = changes["ssgi"]
+            ssgi["enabled"] = bool(changes["ssgi"])
         shows = self.views(renderer, msaa)
         if view not in shows:
             if "view" in changes:

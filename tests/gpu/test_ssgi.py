@@ -208,3 +208,72 @@ range = 8
     assert np.array_equal(img, view_image(sf.scene, (96, 72))[0][..., :3])
     with pytest.raises(ParameterError, match="ssgi"):
         v.set(ssgi="on")
+
+
+def test_a_surface_facing_away_sends_nothing(gpu):
+    """A panel glowing on top, black underneath, floating over the floor: the floor under it sees
+    only the black underside (found in review: it got the top's light, +0.6). What is left are a
+    few floor pixels beside the panel's corners, where a corner texel's depth normal is taken across
+    the silhouette (≤ 0.03 after the blur)."""
+    s = Scene(ambient=(0.0, 0.0, 0.0), background=(0.0, 0.0, 0.0), ev100=0.0)
+    s.camera = Camera(position=(0, 1.2, 3), target=(0, 0, 0), fov_deg=50)
+    s.add(plane((20, 20)), FLOOR)
+    s.add(plane((1.2, 1.2)), Material(albedo=(0, 0, 0), specular=(0, 0, 0), power=1, emissive=(1, 1, 1)),
+          position=(0, 0.3, 0))
+    s.add(plane((1.2, 1.2)), Material(albedo=(0, 0, 0), specular=(0, 0, 0), power=1), position=(0, 0.3, 0),
+          rotation_deg=(180, 0, 0))
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssgi", enabled=True, radius=1.0)
+    e = r.render(s, (160, 120), ("exposed",))["exposed"]
+    glow = e.max(-1) > 0.9
+    rows = np.nonzero(glow.any(1))[0]
+    below = e[rows.max() + 3:, :, 0]  # the floor in front of and under the panel's near edge
+    assert glow.sum() > 500 and below.max() <= 0.03 and np.percentile(below, 99) <= 0.01, below.max()
+
+
+def test_changing_only_the_blur_revalidates_the_frame(gpu):
+    """The blur adds a target: switching it alone through the scene's overrides must rebuild the
+    frame (found in review: KeyError 'ssgi.blur' / 'ssao.blur')."""
+    s = glowing_wall()
+    for what in ("ssgi", "ssao"):
+        r = create_renderer("lightprepass", gpu=gpu)
+        for blur in (False, True, False):
+            setattr(s, f"{what}_options", {"enabled": True, "blur": blur})
+            r.render(s, (64, 48))
+            assert (f"{what}.blur" in r.frame.targets) == blur
+        setattr(s, f"{what}_options", {})
+
+
+def test_without_ssao_the_hidden_ambient_light_is_taken_out(gpu):
+    """Ambient light, a grey floor beside a black wall: the wall hides part of the floor's sky and
+    sends nothing back, so with one bounce the floor's ambient term is ambient · albedo · visibility
+    — the visibility SSAO computes with the same settings (found in review: it stayed unoccluded,
+    the bounce added on top)."""
+    s = glowing_wall(glow=(0.0, 0.0, 0.0))
+    s.ambient = np.array([1.0, 1.0, 1.0])
+    size = (128, 96)
+    opts = dict(enabled=True, radius=1.0, falloff=1.0, slices=8, steps=8, blur=False)
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssgi", **opts)
+    res = r.render(s, size, ("exposed", "depth"))
+    a = create_renderer("lightprepass", gpu=gpu)
+    a.update("ssao", **opts)
+    ao = a.render(s, size, ("ao",))["ao"]
+    _, floor = floor_distances(s, res["depth"], size)
+    expected = 0.8 * ao[floor] * s.exposure
+    assert np.abs(res["exposed"][floor][:, 0] - expected).max() <= 4e-3 * expected.max()
+    assert ao[floor].min() < 0.7  # the wall hides a good part of the sky near it
+    # with SSAO on, the ambient term is already occluded: nothing more comes out
+    both = create_renderer("lightprepass", gpu=gpu)
+    both.update("ssgi", **opts)
+    both.update("ssao", **opts)
+    assert np.abs(both.render(s, size, ("exposed",))["exposed"][floor][:, 0] - expected).max() <= 4e-3 * expected.max()
+
+
+def test_the_hdr_output_includes_the_bounce(gpu):
+    s = glowing_wall()
+    r = create_renderer("deferred", gpu=gpu)
+    r.update("ssgi", enabled=True)
+    res = r.render(s, (96, 72), ("hdr", "exposed"))
+    assert np.allclose(res["hdr"] * res.exposure, res["exposed"], rtol=1e-3, atol=1e-4)
+    assert ((res["hdr"][..., 0] > 0.05) & (res["hdr"][..., 0] < 0.9)).sum() > 200

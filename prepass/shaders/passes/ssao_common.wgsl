@@ -17,7 +17,7 @@
 struct SSAOParams {
     inv_p: vec2f,       // 1/P00, 1/P11 of the symmetric infinite reverse-Z projection
     near: f32,
-    pad0: f32,
+    ambient_out: f32,   // SSGI's composite: 1 where it takes the hidden ambient light out (SSAO off)
     proj_scale: vec2f,  // pixels per unit of x/(−z) and y/(−z): (P00·W/2, P11·H/2)
     radius: f32,        // metres
     falloff: f32,       // fraction of the radius where occluders start to fade out
@@ -239,7 +239,8 @@ fn gtao(px: vec2i) -> Gathered {
     // not clamped at 1: a few slices' quadrature scatters around the true value on both sides, and the
     // blur's average is unbiased only over the unclamped values (fs_blur clamps)
     out.visibility = max(total / f32(u_ssao.slices), 0.0);
-    out.irradiance = light * (PI / f32(u_ssao.slices));  // E = π · (cosine-weighted average of L)
+    // E = π · (cosine-weighted average of L), kept within fp16 (ssgi.raw) so nothing turns infinite
+    out.irradiance = min(light * (PI / f32(u_ssao.slices)), vec3f(65504.0));
     return out;
 }
 

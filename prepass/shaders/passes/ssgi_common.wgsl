@@ -26,6 +26,10 @@ fn fs_composite(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         return vec4f(base, 1.0);
     }
     let albedo = textureLoad(t_albedo, px, 0).rgb;
-    let e = max(textureLoad(t_gi, px, 0).rgb, vec3f(0.0));
-    return vec4f(hdr_sanitize(base + albedo / PI * u_ssao.power * e), 1.0);
+    let gi = textureLoad(t_gi, px, 0);
+    let e = hdr_sanitize(gi.rgb);
+    // without SSAO the ambient term lit the directions the bounce now brings the occluders' light from:
+    // take ambient · albedo · (1 − visibility) out, so ambient + bounce count each direction once
+    let hidden = u_ssao.ambient_out * (1.0 - clamp(gi.a, 0.0, 1.0)) * u_view.ambient.rgb * albedo;
+    return vec4f(hdr_sanitize(max(base - hidden, vec3f(0.0)) + albedo / PI * u_ssao.power * e), 1.0);
 }
