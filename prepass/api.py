@@ -78,7 +78,8 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
 
 def _render_view(scene, size, renderer, wanted: str, adapter, msaa):
     """render() of one output; the "ao" view turns the scene's ambient occlusion on for this frame."""
-    if wanted != "ao" or scene.ssao_options.get("enabled"):
+    opts = scene.ssao_options
+    if wanted != "ao" or not isinstance(opts, dict) or opts.get("enabled"):  # (a non-dict: render names it)
         return render(scene, size, renderer, (wanted,), adapter, msaa)
     before = dict(scene.ssao_options)
     scene.ssao_options = {**before, "enabled": True}

@@ -395,6 +395,42 @@ def light_pixels(scene, size, volume_scale: float | None = None) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0, np.int64)
 
 
+def screen_space_steps(renderer: str, scene) -> tuple:
+    """The traffic steps SSAO and SSGI add to ``renderer``'s frame where ``scene`` turns them on
+    (``scene.ssao_options`` / ``ssgi_options``; the bench's renderers have their own options at the
+    defaults). Each target a draw reads counts once per pixel, however many texels its samples
+    touch (their neighbourhoods are what caches hold)."""
+    from .passes.ssao import SSAOOptions, with_overrides
+    from .passes.ssgi import ALBEDO_OF, SSGIOptions
+
+    base = renderer.split("/")[0]
+    hdr = {"lightprepass": "material.hdr", "deferred": "deferred.hdr", "forward": "forward.hdr"}.get(base)
+    if hdr is None:
+        return ()
+    depth = "forward.depth" if base == "forward" else "geometry.depth"
+    steps = []
+    for what, options, raw, blur, out in (("ssao", SSAOOptions, "ssao.raw", "ssao.blur", "ssao.ao"),
+                                          ("ssgi", SSGIOptions, "ssgi.raw", "ssgi.blur", "ssgi.gi")):
+        o = with_overrides(options(), getattr(scene, f"{what}_options", {}), what)
+        if not o.enabled:
+            continue
+        gather = (depth, hdr) if what == "ssgi" else (depth,)
+        steps.append(Step(f"{what} gather", "frame", gather, (raw,)))
+        if o.blur:
+            steps += [Step(f"{what} blur x", "frame", (depth, raw), (blur,)), Step(f"{what} blur y", "frame",
+                                                                                 (depth, blur), (out,))]
+        else:
+            steps.append(Step(f"{what} power", "frame", (depth, raw), (out,)))
+        if what == "ssao":
+            steps.append(Step("ambient occlusion read", "frame", ("ssao.ao",), ()))
+        else:
+            albedo = ALBEDO_OF[hdr]
+            if base != "deferred":  # the shading pass writes its albedo for it
+                steps.append(Step("albedo", "frame", (), (albedo,)))
+            steps.append(Step("ssgi composite", "frame", (depth, hdr, albedo, out), ("ssgi.hdr",)))
+    return tuple(steps)
+
+
 def bytes_estimate(renderer: str, scene, size, volume_scale: float | None = None) -> dict | None:
     """ESTIMATED bytes of render targets written and read in one frame of ``renderer``.
 
@@ -426,12 +462,15 @@ def bytes_estimate(renderer: str, scene, size, volume_scale: float | None = None
     * forward: written = W·H·(4 + 8 + 4) = 16·W·H, read = W·H·(4 + 8 + 4) = 16·W·H; lights add
       0 target bytes (the light loop reads storage buffers only)
 
+    SSAO and SSGI, where the scene turns them on, add :func:`screen_space_steps`.
+
     Ignored: overdraw, depth-test rejection inside a light's rectangle, MSAA, caches, compression,
     storage/vertex/uniform buffers. Returns None for a renderer the table does not describe.
     """
     steps = TRAFFIC.get(renderer)
     if steps is None:
         return None
+    steps = steps + screen_space_steps(renderer, scene)
     w, h = int(size[0]), int(size[1])
     lp = light_pixels(scene, size, volume_scale)
     total_light = int(lp.sum())
@@ -644,6 +683,8 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
             "bytes_read": est["read"] if est else None,
             "light_pixels": est["light_pixels"] if est else None,
             "light_path": light_path,
+            "ssao": bool((getattr(sc, "ssao_options", None) or {}).get("enabled", False)),
+            "ssgi": bool((getattr(sc, "ssgi_options", None) or {}).get("enabled", False)),
             "tiled_cull": stats[-1].get("tiled_cull") if light_path == "tiled" else None,
             "draw_calls": stats[-1].get("draw_calls"),
             "passes": stats[-1].get("passes"),

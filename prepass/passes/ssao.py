@@ -96,10 +96,10 @@ def validate_gtao(o, what: str, scale: str) -> None:
 def with_overrides(base, overrides, what: str):
     """The options ``base`` with a scene's overrides (``scene.ssao_options`` / ``ssgi_options``: a dict
     of option names), validated; ``what`` names the pass in errors."""
-    if not overrides:
-        return base
     if not isinstance(overrides, dict):
         raise ParameterError(f"scene.{what}_options must be a dict of {what} options, got {overrides!r}")
+    if not overrides:
+        return base
     fields = type(base).__dataclass_fields__
     unknown = sorted(set(overrides) - set(fields))
     if unknown:
@@ -151,7 +151,7 @@ class SSAOPass(RenderPass):
     def prepare(self, scene, data) -> bool:
         """Take the scene's overrides; True when the frame must be validated again: the pass turned
         on or off, or its blur did (by them, or by its own options set without Frame.update)."""
-        overrides = getattr(scene, "ssao_options", None) or {}
+        overrides = getattr(scene, "ssao_options", {})
         scene_options(self.options, overrides)  # a bad override fails here, naming the option
         self.scene_overrides = dict(overrides)
         return self._shape() != self._validated

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.resources import Target
 from .postfx.base import HDR_FORMAT, PostFXPass
-from .ssao import pack_params, validate_gtao, with_overrides
+from .ssao import ao_view, pack_params, validate_gtao, with_overrides
 
 #: the renderer's HDR target → where its albedo is (deferred's G-buffer; the others write it for this pass)
 ALBEDO_OF = {"material.hdr": "material.albedo", "deferred.hdr": "deferred.albedo", "forward.hdr": "forward.albedo"}
@@ -56,7 +56,7 @@ class SSGIPass(PostFXPass):
     Options = SSGIOptions
     output = "ssgi.hdr"
 
-    ssao = None  # the renderer's SSAOPass: while it is off, the composite takes the hidden ambient light out
+    ssao = None  # the renderer's SSAOPass: the composite takes out the ambient light it left in hidden directions
 
     def __init__(self, **options):
         self.scene_overrides: dict = {}
@@ -79,7 +79,7 @@ class SSGIPass(PostFXPass):
         return ALBEDO_OF[self.chain.source]
 
     def prepare(self, scene, data) -> bool:
-        overrides = getattr(scene, "ssgi_options", None) or {}
+        overrides = getattr(scene, "ssgi_options", {})
         scene_options(self.options, overrides)  # a bad override fails here, naming the option
         self.scene_overrides = dict(overrides)
         o = self.effective
@@ -94,7 +94,9 @@ class SSGIPass(PostFXPass):
         return self.active_writes()
 
     def active_reads(self) -> dict:
-        return {self.source: HDR_FORMAT, self.depth: "depth32float", self.albedo: None}
+        from .ssao import ao_reads
+
+        return {self.source: HDR_FORMAT, self.depth: "depth32float", self.albedo: None, **ao_reads(self.ssao)}
 
     def active_writes(self) -> tuple:
         self._validated = (True, self.effective.blur)
@@ -107,13 +109,9 @@ class SSGIPass(PostFXPass):
         data, o = ctx.data, self.effective
         ms = ctx.targets[self.depth].samples > 1  # forward with MSAA: its depth's sample 0
         shader = "passes/ssgi_msaa.wgsl" if ms else self.shader
-        params = pack_params(o, o.strength, data.proj_matrix, ctx.size)
-        # fs_composite: without SSAO the ambient term still lights the hidden directions, whose light
-        # the bounce now brings: take ambient · albedo · (1 − visibility) out (pad slot 3)
-        params[3] = 0.0 if self.ssao is not None and self.ssao.active else 1.0
-        ubuf = self.uniform(ctx, "ssgi", params)
+        ubuf = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size))
         bgl = self.layout(ctx, f"ssgi{'-ms' if ms else ''}", stage_entries(
-            ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float", "float"]))
+            ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float", "float", "float"]))
         draws = [("fs_gtao", 2, self.source, "ssgi.raw")]
         if o.blur:
             draws += [("fs_blur", 0, "ssgi.raw", "ssgi.blur"), ("fs_blur", 1, "ssgi.blur", "ssgi.gi")]
@@ -126,7 +124,7 @@ class SSGIPass(PostFXPass):
                                    defines={"AXIS": axis})
             bg = self.bind_group(ctx, bgl, [data.view_buffer, ctx.view(self.depth), ubuf, ctx.view(src),
                                             ctx.view(self.source), ctx.view(self.albedo), ctx.view("ssgi.gi")
-                                            if fs == "fs_composite" else ctx.view(self.source)])
+                                            if fs == "fs_composite" else ctx.view(self.source), ao_view(ctx, self.ssao)])
             self.draw_fullscreen(ctx, encoder, f"ssgi {dst}", pipe, [bg], [ctx.view(dst)])
 
 

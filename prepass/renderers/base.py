@@ -140,8 +140,9 @@ class Renderer:
                                  f"it provides {', '.join(self.SOURCES)}")
         self.prepare(scene)
         if "ao" in outputs and "ssao.ao" not in self.frame.targets:
-            raise ParameterError("output 'ao' needs ambient occlusion on: renderer.update(\"ssao\", enabled=True), "
-                                 "or [render] ssao = true in a scene file")
+            raise ParameterError("output 'ao' needs ambient occlusion on: renderer.update(\"ssao\", enabled=True) "
+                                 "(and no scene.ssao_options saying enabled=False), or [render] ssao = true in a "
+                                 "scene file")
         msaa_only = [o for o in outputs if self.frame.targets[self.source_of(o)].samples > 1]
         if msaa_only:
             raise ParameterError(f"renderer {self.name!r} with msaa={self.msaa} cannot read back the multisampled "

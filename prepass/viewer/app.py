@@ -192,6 +192,10 @@ class Viewer:
             from ..assets.gltf_animation import seconds
 
             t = seconds(changes["time"])
+        for what in ("ssao", "ssgi"):
+            if not isinstance(getattr(self.scene, f"{what}_options"), dict):
+                raise ParameterError(f"scene.{what}_options must be a dict of {what} options, "
+                                     f"got {getattr(self.scene, f'{what}_options')!r}")
         ssao = dict(self.scene.ssao_options)
         if "ssao" in changes:
             ssao["enabled"] = changes["ssao"]

@@ -277,3 +277,36 @@ def test_the_hdr_output_includes_the_bounce(gpu):
     res = r.render(s, (96, 72), ("hdr", "exposed"))
     assert np.allclose(res["hdr"] * res.exposure, res["exposed"], rtol=1e-3, atol=1e-4)
     assert ((res["hdr"][..., 0] > 0.05) & (res["hdr"][..., 0] < 0.9)).sum() > 200
+
+
+def test_ssao_at_a_smaller_radius_leaves_no_ambient_in_hidden_directions(gpu):
+    """SSAO at 0.5 m and SSGI at 1 m: directions hidden between the two keep no ambient light on top
+    of the bounce — the composite takes out ambient · albedo · max(ao − V, 0) (found in review:
+    turning SSAO on made the image brighter than SSGI alone)."""
+    s = glowing_wall(glow=(0.0, 0.0, 0.0))
+    s.ambient = np.array([1.0, 1.0, 1.0])
+    size = (128, 96)
+    gi_only = create_renderer("lightprepass", gpu=gpu)
+    gi_only.update("ssgi", enabled=True, blur=False)
+    both = create_renderer("lightprepass", gpu=gpu)
+    both.update("ssgi", enabled=True, blur=False)
+    both.update("ssao", enabled=True, blur=False)  # radius 0.5 < 1.0
+    a = gi_only.render(s, size, ("exposed", "depth"))
+    b = both.render(s, size, ("exposed",))["exposed"]
+    _, floor = floor_distances(s, a["depth"], size)
+    assert (b[floor] <= a["exposed"][floor] + 2e-3).all()  # SSAO can only take more ambient light away
+    assert np.abs(b[floor] - a["exposed"][floor]).mean() <= 0.01
+
+
+def test_non_dict_overrides_are_named(gpu):
+    from prepass.api import view_image
+
+    s = glowing_wall()
+    for bad in (None, 0, "on"):
+        s.ssao_options = bad
+        with pytest.raises(ParameterError, match="ssao_options must be a dict"):
+            view_image(s, (32, 24), view="ao")
+    s.ssao_options = {}
+    s.ssgi_options = None
+    with pytest.raises(ParameterError, match="ssgi_options must be a dict"):
+        create_renderer("deferred", gpu=gpu).render(s, (32, 24))

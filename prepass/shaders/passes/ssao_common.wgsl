@@ -17,7 +17,7 @@
 struct SSAOParams {
     inv_p: vec2f,       // 1/P00, 1/P11 of the symmetric infinite reverse-Z projection
     near: f32,
-    ambient_out: f32,   // SSGI's composite: 1 where it takes the hidden ambient light out (SSAO off)
+    pad0: f32,
     proj_scale: vec2f,  // pixels per unit of x/(−z) and y/(−z): (P00·W/2, P11·H/2)
     radius: f32,        // metres
     falloff: f32,       // fraction of the radius where occluders start to fade out

@@ -11,6 +11,7 @@
 @group(0) @binding(4) var t_radiance: texture_2d<f32>;  // the renderer's HDR target (pre-exposed)
 @group(0) @binding(5) var t_albedo: texture_2d<f32>;    // fs_composite: linear albedo (rgb)
 @group(0) @binding(6) var t_gi: texture_2d<f32>;        // fs_composite: the blurred irradiance (rgb)
+@group(0) @binding(7) var t_ao: texture_2d<f32>;        // fs_composite: ssao.ao, or 1×1 white without SSAO
 
 const GATHER: bool = true;
 
@@ -28,8 +29,10 @@ fn fs_composite(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let albedo = textureLoad(t_albedo, px, 0).rgb;
     let gi = textureLoad(t_gi, px, 0);
     let e = hdr_sanitize(gi.rgb);
-    // without SSAO the ambient term lit the directions the bounce now brings the occluders' light from:
-    // take ambient · albedo · (1 − visibility) out, so ambient + bounce count each direction once
-    let hidden = u_ssao.ambient_out * (1.0 - clamp(gi.a, 0.0, 1.0)) * u_view.ambient.rgb * albedo;
+    // the ambient term (× SSAO's occlusion, 1 without it) still lights directions the bounce now brings
+    // the occluders' light from: take ambient · albedo · max(ao − visibility, 0) out, so ambient and
+    // bounce count each direction once (nothing where SSAO already occluded as much, at its radius)
+    let ao = textureLoad(t_ao, min(px, vec2i(textureDimensions(t_ao)) - 1), 0).r;
+    let hidden = max(ao - clamp(gi.a, 0.0, 1.0), 0.0) * u_view.ambient.rgb * albedo;
     return vec4f(hdr_sanitize(max(base - hidden, vec3f(0.0)) + albedo / PI * u_ssao.power * e), 1.0);
 }
