@@ -414,11 +414,13 @@ def screen_space_steps(renderer: str, scene) -> tuple:
         o = with_overrides(options(), getattr(scene, f"{what}_options", {}), what)
         if not o.enabled:
             continue
-        gather = (depth, hdr) if what == "ssgi" else (depth,)
+        normals = f"{what}.normals"
+        steps.append(Step(f"{what} normals", "frame", (depth,), (normals,)))
+        gather = (depth, normals, hdr) if what == "ssgi" else (depth, normals)
         steps.append(Step(f"{what} gather", "frame", gather, (raw,)))
         if o.blur:
-            steps += [Step(f"{what} blur x", "frame", (depth, raw), (blur,)), Step(f"{what} blur y", "frame",
-                                                                                 (depth, blur), (out,))]
+            steps += [Step(f"{what} blur x", "frame", (depth, normals, raw), (blur,)),
+                      Step(f"{what} blur y", "frame", (depth, normals, blur), (out,))]
         else:
             steps.append(Step(f"{what} power", "frame", (depth, raw), (out,)))
         if what == "ssao":

@@ -38,6 +38,7 @@ TARGETS: dict[str, tuple[str, str]] = {
     "forward.hdr": ("rgba16float", "pre-exposed outgoing radiance (resolved with MSAA)"),
     "forward.hdr_msaa": ("rgba16float", "multisampled forward colour, resolved into forward.hdr"),
     # ambient occlusion (prepass/passes/ssao.py), every renderer, from its depth target
+    "ssao.normals": ("rgba32float", "every texel's normal rebuilt from the depth (xyz), read by the ssao draws"),
     "ssao.raw": ("r16float", "ground-truth ambient occlusion: visible cosine-weighted fraction of the hemisphere"),
     "ssao.blur": ("r16float", "ssao.raw after the x pass of the blur"),
     "ssao.ao": ("r16float", "ssao.raw blurred (5×5 plane-aware tent, x then y) and raised to the power; multiplies "
@@ -47,6 +48,7 @@ TARGETS: dict[str, tuple[str, str]] = {
     "forward.albedo": ("rgba16float", "linear albedo (rgb) of the forward pass, written while ssgi is on"),
     "material.albedo_msaa": ("rgba16float", "multisampled material.albedo (MSAA), resolved into it"),
     "forward.albedo_msaa": ("rgba16float", "multisampled forward.albedo (MSAA), resolved into it"),
+    "ssgi.normals": ("rgba32float", "every texel's normal rebuilt from the depth (xyz), read by the ssgi draws"),
     "ssgi.raw": ("rgba16float", "gathered irradiance E = ∫ L cos θ dω over the occluded directions (rgb, pre-exposed), "
                                 "visibility (a)"),
     "ssgi.blur": ("rgba16float", "ssgi.raw after the x pass of the blur"),

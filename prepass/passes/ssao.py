@@ -7,7 +7,8 @@ G-buffer; forward: its depth pre-pass) and before the first pass that shades amb
 those passes multiply the ambient term (ambient · material occlusion · albedo) by ``ssao.ao`` at
 their pixel. Direct light is never occluded by it.
 
-Two full-screen draws:
+Full-screen draws: ``fs_normals`` → ``ssao.normals`` (rgba32float), every texel's depth normal once
+(the method below; what the other draws read), then
 
 1. ``fs_gtao`` → ``ssao.raw``: per pixel, the cosine-weighted visible fraction of the hemisphere
    around the surface normal (rebuilt from the depth buffer: the neighbour difference with the
@@ -146,7 +147,7 @@ class SSAOPass(RenderPass):
         if not self.active:
             return ()
         blur = (Target.of("ssao.blur"),) if self.effective.blur else ()
-        return (Target.of("ssao.raw"), *blur, Target.of("ssao.ao"))
+        return (Target.of("ssao.normals"), Target.of("ssao.raw"), *blur, Target.of("ssao.ao"))
 
     def prepare(self, scene, data) -> bool:
         """Take the scene's overrides; True when the frame must be validated again: the pass turned
@@ -175,20 +176,22 @@ class SSAOPass(RenderPass):
         shader = "passes/ssao_msaa.wgsl" if ms else self.shader
         from .postfx.base import stage_entries
 
-        bgl = bind_group_layout(gpu, f"ssao{'-ms' if ms else ''}",
-                                stage_entries(["uniform", "depth_ms" if ms else "depth", "uniform", "float"]))
+        bgl = bind_group_layout(gpu, f"ssao{'-ms' if ms else ''}", stage_entries(
+            ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float"], [0, 1, 2, 3, 8]))
         layout = pipeline_layout(gpu, f"ssao{'-ms' if ms else ''}", [bgl])
-        draws = [("fs_gtao", 2, None, "ssao.raw")]
+        draws = [("fs_normals", 2, None, "ssao.normals"), ("fs_gtao", 2, None, "ssao.raw")]
         if o.blur:  # the separable tent: x, then y and the power
             draws += [("fs_blur", 0, "ssao.raw", "ssao.blur"), ("fs_blur", 1, "ssao.blur", "ssao.ao")]
         else:
             draws += [("fs_blur", 2, "ssao.raw", "ssao.ao")]
         for fs, axis, src, dst in draws:
-            pipe = render_pipeline(gpu, f"ssao-{fs}", shader, layout, targets=[(AO_FORMAT, None)], cull="none",
+            fmt = ctx.targets[dst].format
+            pipe = render_pipeline(gpu, f"ssao-{fs}", shader, layout, targets=[(fmt, None)], cull="none",
                                    vs="vs_main", fs=fs, defines={"AXIS": axis})
-            # fs_gtao does not read binding 3: it gets ssao.ao's own white stand-in
+            # bindings a draw does not read get the white stand-in (fs_normals writes the normals)
             aux = ctx.view(src) if src else white_view(gpu)
-            bg = self._bind_group(ctx, bgl, (data.view_buffer, ctx.view(self.depth), ubuf, aux))
+            normals = white_view(gpu) if fs == "fs_normals" else ctx.view("ssao.normals")
+            bg = self._bind_group(ctx, bgl, (data.view_buffer, ctx.view(self.depth), ubuf, aux, normals))
             rp = ctx.begin_render_pass(encoder, label=f"ssao {dst}", color_attachments=[
                 {"view": ctx.view(dst), "load_op": "clear", "store_op": "store", "clear_value": (1, 0, 0, 0)}])
             rp.set_pipeline(pipe)
@@ -205,7 +208,8 @@ class SSAOPass(RenderPass):
         if hit is None:
             if len(self._bind_groups) > 64:
                 self._bind_groups.clear()
-            hit = (ctx.device.create_bind_group(layout=layout, entries=bind_entries(list(resources))), resources)
+            entries = bind_entries(dict(zip((0, 1, 2, 3, 8), resources)))
+            hit = (ctx.device.create_bind_group(layout=layout, entries=entries), resources)
             self._bind_groups[key] = hit
         return hit[0]
 

@@ -101,7 +101,7 @@ class SSGIPass(PostFXPass):
     def active_writes(self) -> tuple:
         self._validated = (True, self.effective.blur)
         blur = (Target.of("ssgi.blur"),) if self.effective.blur else ()
-        return (Target.of("ssgi.raw"), *blur, Target.of("ssgi.gi"), Target.of(self.output))
+        return (Target.of("ssgi.normals"), Target.of("ssgi.raw"), *blur, Target.of("ssgi.gi"), Target.of(self.output))
 
     def record(self, ctx, encoder) -> None:
         from .postfx.base import stage_entries
@@ -111,20 +111,23 @@ class SSGIPass(PostFXPass):
         shader = "passes/ssgi_msaa.wgsl" if ms else self.shader
         ubuf = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size))
         bgl = self.layout(ctx, f"ssgi{'-ms' if ms else ''}", stage_entries(
-            ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float", "float", "float"]))
-        draws = [("fs_gtao", 2, self.source, "ssgi.raw")]
+            ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float", "float", "float",
+             "float"]))
+        draws = [("fs_normals", 2, self.source, "ssgi.normals"), ("fs_gtao", 2, self.source, "ssgi.raw")]
         if o.blur:
             draws += [("fs_blur", 0, "ssgi.raw", "ssgi.blur"), ("fs_blur", 1, "ssgi.blur", "ssgi.gi")]
         else:
             draws += [("fs_blur", 2, "ssgi.raw", "ssgi.gi")]
         draws += [("fs_composite", 2, self.source, self.output)]
-        fmt = {"ssgi.raw": HDR_FORMAT, "ssgi.blur": HDR_FORMAT, "ssgi.gi": HDR_FORMAT, self.output: HDR_FORMAT}
+        fmt = {"ssgi.normals": "rgba32float", "ssgi.raw": HDR_FORMAT, "ssgi.blur": HDR_FORMAT, "ssgi.gi": HDR_FORMAT,
+               self.output: HDR_FORMAT}
         for fs, axis, src, dst in draws:
             pipe = self.fullscreen(ctx, f"ssgi-{fs}{'-ms' if ms else ''}", shader, [bgl], fs, [fmt[dst]],
                                    defines={"AXIS": axis})
             bg = self.bind_group(ctx, bgl, [data.view_buffer, ctx.view(self.depth), ubuf, ctx.view(src),
                                             ctx.view(self.source), ctx.view(self.albedo), ctx.view("ssgi.gi")
-                                            if fs == "fs_composite" else ctx.view(self.source), ao_view(ctx, self.ssao)])
+                                            if fs == "fs_composite" else ctx.view(self.source), ao_view(ctx, self.ssao),
+                                            ctx.view(self.source) if fs == "fs_normals" else ctx.view("ssgi.normals")])
             self.draw_fullscreen(ctx, encoder, f"ssgi {dst}", pipe, [bg], [ctx.view(dst)])
 
 

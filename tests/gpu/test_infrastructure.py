@@ -434,7 +434,7 @@ def test_renderer_frames_use_their_subset_of_targets(gpu, name):
     # SSAO pass is on: then it adds its two targets, and the pass that shades ambient light reads ssao.ao)
     assert set(renderer.SOURCES.values()) - {"ssao.ao"} <= targets
     renderer.update("ssao", enabled=True)
-    _check_frame_targets(renderer.frame, targets | {"ssao.raw", "ssao.blur", "ssao.ao"})
+    _check_frame_targets(renderer.frame, targets | {"ssao.normals", "ssao.raw", "ssao.blur", "ssao.ao"})
     assert set(renderer.SOURCES.values()) <= set(renderer.frame.targets)
     for source in renderer.SOURCES.values():
         assert renderer.frame.targets[source].samples == 1
@@ -445,7 +445,8 @@ def test_renderer_frames_use_their_subset_of_targets(gpu, name):
     # screen-space indirect light: its four targets, and the albedo the renderer keeps for it
     renderer.update("ssgi", enabled=True)
     albedo = {"lightprepass": {"material.albedo"}, "forward": {"forward.albedo"}, "deferred": set()}[name]
-    _check_frame_targets(renderer.frame, targets | {"ssgi.raw", "ssgi.blur", "ssgi.gi", "ssgi.hdr"} | albedo)
+    _check_frame_targets(renderer.frame, targets | {"ssgi.normals", "ssgi.raw", "ssgi.blur", "ssgi.gi", "ssgi.hdr"}
+                         | albedo)
     renderer.update("ssgi", enabled=False)
     _check_frame_targets(renderer.frame, targets)
     if name == "deferred":

@@ -199,21 +199,23 @@ def test_bytes_estimate_adds_ssao_and_ssgi():
     """Where the scene turns them on, SSAO (gather, two blur passes, the ambient read) and SSGI (the
     shading pass's albedo, gather, blur, composite) add their per-pixel target traffic."""
     s, size, px = one_light_scene(), (4, 2), 8
-    depth, f16, r16 = 4, 8, 2
+    depth, f16, r16, f32x4 = 4, 8, 2, 16
     base = B.bytes_estimate("lightprepass", s, size)
     s.ssao_options = {"enabled": True}
     ao = B.bytes_estimate("lightprepass", s, size)
-    assert ao["written"] - base["written"] == px * 3 * r16  # raw, blur, ao
-    assert ao["read"] - base["read"] == px * (depth + (depth + r16) * 2 + r16)
+    assert ao["written"] - base["written"] == px * (f32x4 + 3 * r16)  # normals; raw, blur, ao
+    # normals read depth; the gather depth + normals; each blur pass depth + normals + its input; the shading ao
+    assert ao["read"] - base["read"] == px * (depth + (depth + f32x4) + 2 * (depth + f32x4 + r16) + r16)
     s.ssao_options = {"enabled": True, "blur": False}
-    assert B.bytes_estimate("lightprepass", s, size)["written"] - base["written"] == px * 2 * r16
+    assert B.bytes_estimate("lightprepass", s, size)["written"] - base["written"] == px * (f32x4 + 2 * r16)
     s.ssao_options = {}
     s.ssgi_options = {"enabled": True}
     gi = B.bytes_estimate("lightprepass", s, size)
-    assert gi["written"] - base["written"] == px * 5 * f16  # albedo, raw, blur, gi, ssgi.hdr
-    assert gi["read"] - base["read"] == px * ((depth + f16) + 2 * (depth + f16) + (depth + 3 * f16))
+    assert gi["written"] - base["written"] == px * (f32x4 + 5 * f16)  # normals; albedo, raw, blur, gi, ssgi.hdr
+    assert gi["read"] - base["read"] == px * (depth + (depth + f32x4 + f16) + 2 * (depth + f32x4 + f16)
+                                              + (depth + 3 * f16))
     d0 = B.bytes_estimate("deferred", one_light_scene(), size)
-    assert B.bytes_estimate("deferred", s, size)["written"] - d0["written"] == px * 4 * f16  # no albedo write
+    assert B.bytes_estimate("deferred", s, size)["written"] - d0["written"] == px * (f32x4 + 4 * f16)  # no albedo
 
 
 def test_bytes_estimate_uses_the_target_table():

@@ -33,6 +33,7 @@ struct SSAOParams {
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(2) var<uniform> u_ssao: SSAOParams;
 @group(0) @binding(3) var t_src: texture_2d<f32>;  // fs_blur: ssao.raw or the x pass's output
+@group(0) @binding(8) var t_normals: texture_2d<f32>;  // fs_normals' output: every texel's depth normal (xyz)
 
 const PI: f32 = 3.14159265358979;
 
@@ -149,6 +150,22 @@ fn screen_direction(p: vec3f, t: vec3f) -> vec2f {
     return normalize(d);
 }
 
+// The depth normal of texel px as fs_normals stored it (rgba32float: exactly depth_normal's value).
+fn normal_at(px: vec2i) -> vec3f {
+    return textureLoad(t_normals, px, 0).xyz;
+}
+
+// Every texel's depth normal, once: fs_gtao, the blur and the gather's facing test read it.
+@fragment
+fn fs_normals(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    let px = vec2i(frag.xy);
+    let depth = depth_at(px);
+    if (depth <= 0.0) {
+        return vec4f(0.0, 0.0, 1.0, 0.0);
+    }
+    return vec4f(depth_normal(px, position_at(vec2f(px) + 0.5, depth)), 1.0);
+}
+
 const BAYER = array<u32, 16>(0u, 8u, 2u, 10u, 12u, 4u, 14u, 6u, 3u, 11u, 1u, 9u, 15u, 7u, 13u, 5u);
 
 // The cosine-weighted arc of a slice from v to the horizon at angle θ = sgn·acos(c) on side sgn:
@@ -175,7 +192,7 @@ fn gtao(px: vec2i) -> Gathered {
     }
     let centre = vec2f(px) + 0.5;
     let p = position_at(centre, depth);
-    let n = depth_normal(px, p);
+    let n = normal_at(px);
     let v = normalize(-p);
     let r_px = min(u_ssao.radius * u_ssao.proj_scale.y / -p.z, u_ssao.max_pixels);
     if (r_px < 1.0) {
@@ -225,7 +242,7 @@ fn gtao(px: vec2i) -> Gathered {
                         let raised = arc_integral(clamp(max(best, hc), -1.0, 1.0), sgn, cos_n, sin_n);
                         let texel = vec2i(floor(smp.q));
                         let sp = position_at(vec2f(texel) + 0.5, depth_at(texel));
-                        let facing = dot(depth_normal(texel, sp), p - sp) > 0.0;
+                        let facing = dot(normal_at(texel), p - sp) > 0.0;
                         light += select(0.0, n_len * max(arc - raised, 0.0), facing) * radiance_at(texel);
                         arc = min(arc, raised);
                     }
@@ -266,7 +283,7 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     var value = textureLoad(t_src, px, 0);
     if (AXIS < 2) {
         let p = position_at(vec2f(px) + 0.5, depth_at(px));
-        let n = depth_normal(px, p);
+        let n = normal_at(px);
         let tolerance = u_ssao.depth_tolerance * -p.z;
         let step = select(vec2i(0, 1), vec2i(1, 0), AXIS == 0);
         var acc = vec4f(0.0);
