@@ -72,7 +72,7 @@ class SSAOOptions:
     slices: int = 4           # 1..16 planes through the view direction per pixel
     steps: int = 4            # 1..32 depth samples per side of each slice
     max_pixels: float = 128.0  # [1, 1024]: the search radius in pixels at most
-    blur: bool = True         # the 5×5 depth-aware tent over the 4×4 pattern
+    blur: bool = True         # the 5×5 plane-aware tent over the 4×4 pattern
 
     def validate(self) -> None:
         validate_gtao(self, "ssao", "power")

@@ -9,8 +9,9 @@ with GATHER): marching each slice outwards, the arc of directions a sample newly
 that sample's radiance, weighted by the arc's cosine-weighted measure — so E = ∫ L cos θ dω over the
 occluded directions within ``radius`` — and adds the diffuse reflection albedo/π · strength · E.
 
-Draws: ``fs_gtao`` → ``ssgi.raw`` (E rgb, visibility a), the separable plane-aware blur → ``ssgi.blur``
-→ ``ssgi.gi``, ``fs_composite`` → ``ssgi.hdr``. The albedo comes from the renderer: deferred's
+Draws: ``fs_normals`` → ``ssgi.normals`` (each texel's depth normal), ``fs_gtao`` → ``ssgi.raw`` (E rgb,
+visibility a), the separable plane-aware blur → ``ssgi.blur`` → ``ssgi.gi``, ``fs_composite`` →
+``ssgi.hdr`` (also taking out the ambient light the image still has in directions the bounce lights). The albedo comes from the renderer: deferred's
 G-buffer, or an extra target the material pass (lightprepass) or the forward pass writes while this
 pass is on (``material.albedo``, ``forward.albedo``; resolved from multisampled ones with MSAA, where
 forward's gather reads its depth's sample 0, passes/ssgi_msaa.wgsl). Off by default;
@@ -121,13 +122,16 @@ class SSGIPass(PostFXPass):
         draws += [("fs_composite", 2, self.source, self.output)]
         fmt = {"ssgi.normals": "rgba32float", "ssgi.raw": HDR_FORMAT, "ssgi.blur": HDR_FORMAT, "ssgi.gi": HDR_FORMAT,
                self.output: HDR_FORMAT}
+        hdr = ctx.view(self.source)  # also the stand-in for bindings a draw does not read (never its output)
         for fs, axis, src, dst in draws:
             pipe = self.fullscreen(ctx, f"ssgi-{fs}{'-ms' if ms else ''}", shader, [bgl], fs, [fmt[dst]],
                                    defines={"AXIS": axis})
-            bg = self.bind_group(ctx, bgl, [data.view_buffer, ctx.view(self.depth), ubuf, ctx.view(src),
-                                            ctx.view(self.source), ctx.view(self.albedo), ctx.view("ssgi.gi")
-                                            if fs == "fs_composite" else ctx.view(self.source), ao_view(ctx, self.ssao),
-                                            ctx.view(self.source) if fs == "fs_normals" else ctx.view("ssgi.normals")])
+            bg = self.bind_group(ctx, bgl, {
+                0: data.view_buffer, 1: ctx.view(self.depth), 2: ubuf, 3: ctx.view(src),  # 3: the draw's input
+                4: hdr, 5: ctx.view(self.albedo),
+                6: ctx.view("ssgi.gi") if fs == "fs_composite" else hdr,
+                7: ao_view(ctx, self.ssao),
+                8: hdr if fs == "fs_normals" else ctx.view("ssgi.normals")})
             self.draw_fullscreen(ctx, encoder, f"ssgi {dst}", pipe, [bg], [ctx.view(dst)])
 
 
