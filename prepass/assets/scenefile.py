@@ -236,6 +236,33 @@ an inline ``material = { ... }`` works too). Blinn-Phong parameters:
     ``double_sided = false``
         Draw the back faces too, shaded with the flipped normal (open
         surfaces, leaves, cloth). Default ``false``: back faces are culled.
+    ``emissive = [r, g, b]``
+        Emitted radiance relative to the exposure (1 = display white), each
+        in [0, 65504]. Default ``[0, 0, 0]``.
+    ``alpha_mode = "opaque"``
+        ``"mask"``: fragments whose opacity is below ``alpha_cutoff`` are cut
+        out (in every pass, shadows included); ``"blend"``: drawn over the
+        opaque image with ``opacity`` (docs/materials.md). Default ``"opaque"``.
+    ``alpha_cutoff = 0.5``, ``opacity = 1``
+        Each in [0, 1].
+
+``[[particles]]`` (zero or more; a point-sprite particle system each, drawn
+over the opaque image, docs/particles.md):
+    ``positions = [[x, y, z], ...]``
+        Required: the points, world space, at least one.
+    ``color = [r, g, b]``
+        Radiance relative to the exposure, each in [0, 65504]. Default white.
+    ``size = 4``, ``alpha = 1``
+        Pixels before attenuation (0..4096) and opacity (0..1).
+    ``attenuation = [a, b, c]``
+        OpenGL's point attenuation: size · sqrt(1 / (a + b·d + c·d²)), each
+        ≥ 0, not all 0. Default ``[1, 0, 0]`` (none).
+    ``size_min = 0``, ``size_max = 4096``, ``fade_threshold = 1``
+        The clamp of the attenuated size, and the size below which points fade.
+    ``blend = "additive"``
+        Or ``"alpha"`` (sorted, "over").
+    ``name``
+        Names the system in errors.
 
 Objects with identical shape definitions (same shape and same parameters)
 share one :class:`~prepass.scene.Mesh`, so renderers draw them instanced.
@@ -301,7 +328,7 @@ MAX_SPOT_ANGLE_DEG = 89.0
 LIGHT_TYPES = ("directional", "point", "spot")
 SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 
-_TOP_KEYS = ("render", "camera", "camera_model", "light", "object")
+_TOP_KEYS = ("render", "camera", "camera_model", "light", "object", "particles")
 _RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100", "shadows", "shadow_atlas", "shadow_budget",
                 "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance", "cascade_blend",
                 "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps",
@@ -314,7 +341,9 @@ _PHYSICAL_KEYS = ("aperture", "shutter", "iso", "model", "auto_exposure")
 _MODEL_KEYS = ("base", "description", "sensor_mm", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate",
                "white_balance_k", "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap",
                "bloom", "vignette", "grain", "saturation", "contrast")
-_MATERIAL_KEYS = ("albedo", "specular", "power", "double_sided")
+_MATERIAL_KEYS = ("albedo", "specular", "power", "double_sided", "emissive", "alpha_mode", "alpha_cutoff", "opacity")
+_PARTICLE_KEYS = ("name", "positions", "color", "size", "alpha", "attenuation", "size_min", "size_max",
+                  "fade_threshold", "blend")
 _LIGHT_KEYS = {
     "directional": ("type", "color", "intensity", "direction", "shadows"),
     "point": ("type", "color", "intensity", "position", "range", "shadows", "shadow_kind"),
@@ -714,6 +743,7 @@ class _Builder:
                                            "set the exposure (use [camera] exposure_compensation, or remove them)")
         lights = [self.light(t, ("light", i)) for i, t in enumerate(self.aot(data, "light"))]
         objects = [self.object(t, ("object", i)) for i, t in enumerate(self.aot(data, "object"))]
+        particles = [self.particles(t, ("particles", i)) for i, t in enumerate(self.aot(data, "particles"))]
 
         try:
             scene = Scene(camera=camera, **scene_kw)
@@ -723,6 +753,11 @@ class _Builder:
         scene.lights.shadow_options = self.shadow_options(data.get("render", {}))
         scene.ssao_options = self.ssao_options(data.get("render", {}))
         scene.ssgi_options = self.ssao_options(data.get("render", {}), "ssgi")
+        for i, kw in enumerate(particles):
+            try:
+                scene.add_particles(**kw)
+            except ParameterError as e:
+                self.fail(("particles", i), str(e))
         meshes: dict = {}
         players = [self.add_object(scene, spec, meshes) for spec in objects]
         # `prepass render --animation` and the viewer play the first glTF object that has animations
@@ -1005,6 +1040,38 @@ class _Builder:
                 self.fail(kp + ("double_sided",),
                           f"must be true or false, got {_kind(t['double_sided'])} {_show(t['double_sided'])}")
             kw["double_sided"] = t["double_sided"]
+        if "emissive" in t:
+            kw["emissive"] = self.vector(t["emissive"], kp + ("emissive",), lo=0.0, hi=65504.0)
+        if "alpha_mode" in t:
+            kw["alpha_mode"] = self.choice(t["alpha_mode"], kp + ("alpha_mode",), ("opaque", "mask", "blend"),
+                                           "alpha mode")
+        if "alpha_cutoff" in t:
+            kw["alpha_cutoff"] = self.number(t["alpha_cutoff"], kp + ("alpha_cutoff",), 0.0, 1.0)
+        if "opacity" in t:
+            kw["opacity"] = self.number(t["opacity"], kp + ("opacity",), 0.0, 1.0)
+        return kw
+
+    def particles(self, t, kp: tuple) -> dict:
+        """A [[particles]] table as Particles fields (scene/particles.py; docs/particles.md)."""
+        t = self.table(t, kp, _PARTICLE_KEYS, "[[particles]]")
+        pos = self.require(t, kp, "positions", " (a list of [x, y, z] points)")
+        if not isinstance(pos, list) or not pos:
+            self.fail(kp + ("positions",), f"must be a non-empty list of [x, y, z] points, got {_show(pos)}")
+        kw = {"positions": np.array([self.vector(p, kp + ("positions", i)) for i, p in enumerate(pos)])}
+        if "name" in t:
+            if not isinstance(t["name"], str):
+                self.fail(kp + ("name",), f"must be a string, got {_kind(t['name'])} {_show(t['name'])}")
+            kw["name"] = t["name"]
+        if "color" in t:
+            kw["color"] = self.vector(t["color"], kp + ("color",), lo=0.0, hi=65504.0)
+        for k, lo, hi in (("size", 0.0, 4096.0), ("alpha", 0.0, 1.0), ("size_min", 0.0, 4096.0),
+                          ("size_max", 0.0, 4096.0), ("fade_threshold", 0.0, 4096.0)):
+            if k in t:
+                kw[k] = self.number(t[k], kp + (k,), lo, hi)
+        if "attenuation" in t:
+            kw["attenuation"] = self.vector(t["attenuation"], kp + ("attenuation",), lo=0.0, nonzero=True)
+        if "blend" in t:
+            kw["blend"] = self.choice(t["blend"], kp + ("blend",), ("additive", "alpha"), "particle blend")
         return kw
 
     # -- building ---------------------------------------------------------------

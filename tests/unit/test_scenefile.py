@@ -543,3 +543,70 @@ def test_material_double_sided():
         """))
     one, two = (sf.scene.texture_sets[t] if t else None for t in sf.scene.texset_ids)
     assert one.double_sided and two is None  # the box: texture set 0 (untextured, single-sided)
+
+
+# -- materials' emission and alpha, particle systems ---------------------------------------------------
+_ALPHA_SCENE = """
+[[object]]
+shape = "box"
+material = {{ {material} }}
+{extra}
+"""
+
+
+def test_material_emission_and_alpha_keys():
+    sf = parse_scene_text(_ALPHA_SCENE.format(
+        material='albedo = [0.2, 0.5, 0.9], alpha_mode = "mask", alpha_cutoff = 0.3, opacity = 0.6, '
+                 'emissive = [2, 0, 0.5]', extra=""))
+    m = sf.scene.texture_sets[sf.scene.texset_ids[0]]
+    assert (m.alpha_mode, m.alpha_cutoff, m.opacity, m.emissive) == ("mask", 0.3, 0.6, (2.0, 0.0, 0.5))
+    sf = parse_scene_text(_ALPHA_SCENE.format(material='alpha_mode = "blend", opacity = 0.25', extra=""))
+    assert sf.scene.alpha_sets("blend")[sf.scene.texset_ids].all()
+
+
+@pytest.mark.parametrize("material, where", [
+    ('alpha_mode = "glass"', "alpha_mode"), ("alpha_mode = 1", "alpha_mode"), ("opacity = 1.5", "opacity"),
+    ("alpha_cutoff = -0.1", "alpha_cutoff"), ("emissive = [1, -1, 0]", "emissive"), ("emissive = [1, 2]", "emissive"),
+])
+def test_bad_material_alpha_keys_name_themselves(material, where):
+    with pytest.raises(SceneFileError, match=where):
+        parse_scene_text(_ALPHA_SCENE.format(material=material, extra=""))
+
+
+def test_particle_systems():
+    sf = parse_scene_text(_ALPHA_SCENE.format(material="", extra="""
+[[particles]]
+name = "sparks"
+positions = [[0, 1, 0], [1, 2, 3]]
+color = [1, 0.5, 0.2]
+size = 8
+alpha = 0.5
+attenuation = [1, 0.1, 0.01]
+size_min = 1
+size_max = 64
+fade_threshold = 2
+blend = "alpha"
+
+[[particles]]
+positions = [[0, 0, 0]]
+"""))
+    a, b = sf.scene.particles
+    assert a.name == "sparks" and a.positions.shape == (2, 3) and a.blend == "alpha"
+    assert (a.color, a.size, a.alpha, a.attenuation) == ((1.0, 0.5, 0.2), 8.0, 0.5, (1.0, 0.1, 0.01))
+    assert (a.size_min, a.size_max, a.fade_threshold) == (1.0, 64.0, 2.0)
+    assert b.blend == "additive" and b.positions.shape == (1, 3)
+
+
+@pytest.mark.parametrize("extra, where", [
+    ("[[particles]]\nsize = 4", "positions"),
+    ("[[particles]]\npositions = []", "positions"),
+    ("[[particles]]\npositions = [[0, 0]]", "positions"),
+    ("[[particles]]\npositions = [[0, 0, 0]]\nblend = \"add\"", "blend"),
+    ("[[particles]]\npositions = [[0, 0, 0]]\nsize = -1", "size"),
+    ("[[particles]]\npositions = [[0, 0, 0]]\nattenuation = [0, 0, 0]", "attenuation"),
+    ("[[particles]]\npositions = [[0, 0, 0]]\nsizes = 3", "sizes"),
+    ("[[particles]]\npositions = [[0, 0, 0]]\nsize_min = 9\nsize_max = 4", "particles"),
+])
+def test_bad_particles_name_themselves(extra, where):
+    with pytest.raises(SceneFileError, match=where):
+        parse_scene_text(_ALPHA_SCENE.format(material="", extra=extra))

@@ -1,0 +1,60 @@
+"""Scene files reach blended and masked materials, emission and particle systems: a file renders
+exactly as the same scene built through the Python API."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from prepass.assets.scenefile import parse_scene_text
+from prepass.geometry import box, plane
+from prepass.renderers import create_renderer
+from prepass.scene import Camera, Material, Scene
+
+TEXT = """
+[render]
+size = [96, 64]
+ambient = [0.2, 0.2, 0.2]
+
+[camera]
+position = [0, 3, 4]
+target = [0, 0, 0]
+
+[[light]]
+type = "directional"
+direction = [0.2, -1, -0.3]
+intensity = 3
+
+[[object]]
+shape = "plane"
+size = [8, 8]
+
+[[object]]
+shape = "box"
+size = [1, 1, 0.1]
+position = [0, 1, 0]
+material = { albedo = [0.2, 0.5, 0.9], alpha_mode = "blend", opacity = 0.4, emissive = [0.1, 0, 0] }
+
+[[particles]]
+positions = [[0, 0.5, 1], [1, 0.5, 1]]
+color = [1, 0.8, 0.2]
+size = 6
+blend = "alpha"
+"""
+
+
+def test_a_scene_file_renders_as_the_api_scene(gpu):
+    sf = parse_scene_text(TEXT)
+    s = Scene(ambient=(0.2, 0.2, 0.2))
+    s.camera = Camera(position=(0, 3, 4), target=(0, 0, 0))
+    s.lights.add_directional((0.2, -1, -0.3), (1, 1, 1), 3.0)
+    s.add(plane((8, 8)), Material())
+    s.add(box((1, 1, 0.1)), Material(albedo=(0.2, 0.5, 0.9), alpha_mode="blend", opacity=0.4, emissive=(0.1, 0, 0)),
+          position=(0, 1, 0))
+    s.add_particles(positions=[[0, 0.5, 1], [1, 0.5, 1]], color=(1, 0.8, 0.2), size=6, blend="alpha")
+    for name in ("lightprepass", "forward", "deferred"):
+        a = create_renderer(name, gpu=gpu).render(sf.scene, sf.size, ("color",))["color"]
+        b = create_renderer(name, gpu=gpu).render(s, sf.size, ("color",))["color"]
+        assert np.array_equal(a, b), name
+    plain = parse_scene_text(TEXT.replace('alpha_mode = "blend", opacity = 0.4, ', "").split("[[particles]]")[0])
+    c = create_renderer("lightprepass", gpu=gpu).render(plain.scene, plain.size, ("color",))["color"]
+    assert (np.abs(a.astype(int) - c.astype(int)) > 8).any()  # the pane is see-through, the sparks drawn
