@@ -751,8 +751,8 @@ class _Builder:
             self.attribute(e, ("render",), _RENDER_KEYS)
         self.add_lights(scene, lights)
         scene.lights.shadow_options = self.shadow_options(data.get("render", {}))
-        scene.ssao_options = self.ssao_options(data.get("render", {}))
-        scene.ssgi_options = self.ssao_options(data.get("render", {}), "ssgi")
+        scene.ssao_options = self.screen_space_options(data.get("render", {}))
+        scene.ssgi_options = self.screen_space_options(data.get("render", {}), "ssgi")
         for i, kw in enumerate(particles):
             try:
                 scene.add_particles(**kw)
@@ -819,7 +819,7 @@ class _Builder:
             out["csm"]["blend"] = self.number(t["cascade_blend"], kp + ("cascade_blend",), 0.0, 0.5)
         return {k: v for k, v in out.items() if v}
 
-    def ssao_options(self, t, prefix: str = "ssao") -> dict:
+    def screen_space_options(self, t, prefix: str = "ssao") -> dict:
         """The [render] ssao (or ssgi) keys as overrides of that pass's options (Scene.ssao_options,
         Scene.ssgi_options)."""
         kp = ("render",)

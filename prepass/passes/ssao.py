@@ -41,7 +41,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
-from .common import bind_group_layout, pipeline_layout, render_pipeline
+from .postfx.base import FullscreenDraws, stage_entries
 
 AO_FORMAT = "r16float"
 #: neighbours farther from the pixel's tangent plane than this fraction of its distance are not blurred
@@ -115,7 +115,7 @@ def scene_options(base: SSAOOptions, overrides: dict | None) -> SSAOOptions:
     return with_overrides(base, overrides, "ssao")
 
 
-class SSAOPass(RenderPass):
+class SSAOPass(FullscreenDraws, RenderPass):
     """Ambient occlusion from the depth target ``depth`` (see the module docstring)."""
 
     name = "ssao"
@@ -127,7 +127,6 @@ class SSAOPass(RenderPass):
         self._validated = None  # (active, blur) when the frame last read what this pass writes
         super().__init__(**options)
         self.depth = depth
-        self._bind_groups: dict = {}
 
     @property
     def effective(self) -> SSAOOptions:
@@ -143,7 +142,7 @@ class SSAOPass(RenderPass):
 
     @property
     def writes(self):
-        self._validated = self._shape()  # the frame validates (and allocates) from this
+        self._validated = target_shape(self.effective)  # the frame validates (and allocates) from this
         if not self.active:
             return ()
         blur = (Target.of("ssao.blur"),) if self.effective.blur else ()
@@ -155,12 +154,7 @@ class SSAOPass(RenderPass):
         overrides = getattr(scene, "ssao_options", {})
         scene_options(self.options, overrides)  # a bad override fails here, naming the option
         self.scene_overrides = dict(overrides)
-        return self._shape() != self._validated
-
-    def _shape(self) -> tuple:
-        """What decides the pass's targets: on or off, and the blur's intermediate target."""
-        o = self.effective
-        return (o.enabled, o.enabled and o.blur)
+        return target_shape(self.effective) != self._validated
 
     def params(self, data, size) -> np.ndarray:
         """The shader's SSAOParams (passes/ssao_common.wgsl)."""
@@ -174,44 +168,26 @@ class SSAOPass(RenderPass):
         ms = ctx.targets[self.depth].samples > 1
         ubuf = self.uniform(ctx, "ssao", self.params(data, ctx.size))
         shader = "passes/ssao_msaa.wgsl" if ms else self.shader
-        from .postfx.base import stage_entries
-
-        bgl = bind_group_layout(gpu, f"ssao{'-ms' if ms else ''}", stage_entries(
+        bgl = self.layout(ctx, f"ssao{'-ms' if ms else ''}", stage_entries(
             ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float"], [0, 1, 2, 3, 8]))
-        layout = pipeline_layout(gpu, f"ssao{'-ms' if ms else ''}", [bgl])
         draws = [("fs_normals", 2, None, "ssao.normals"), ("fs_gtao", 2, None, "ssao.raw")]
         if o.blur:  # the separable tent: x, then y and the power
             draws += [("fs_blur", 0, "ssao.raw", "ssao.blur"), ("fs_blur", 1, "ssao.blur", "ssao.ao")]
         else:
             draws += [("fs_blur", 2, "ssao.raw", "ssao.ao")]
         for fs, axis, src, dst in draws:
-            fmt = ctx.targets[dst].format
-            pipe = render_pipeline(gpu, f"ssao-{fs}", shader, layout, targets=[(fmt, None)], cull="none",
-                                   vs="vs_main", fs=fs, defines={"AXIS": axis})
+            pipe = self.fullscreen(ctx, f"ssao-{fs}{'-ms' if ms else ''}", shader, [bgl], fs,
+                                   [ctx.targets[dst].format], defines={"AXIS": axis})
             # bindings a draw does not read get the white stand-in (fs_normals writes the normals)
-            aux = ctx.view(src) if src else white_view(gpu)
-            normals = white_view(gpu) if fs == "fs_normals" else ctx.view("ssao.normals")
-            bg = self._bind_group(ctx, bgl, (data.view_buffer, ctx.view(self.depth), ubuf, aux, normals))
-            rp = ctx.begin_render_pass(encoder, label=f"ssao {dst}", color_attachments=[
-                {"view": ctx.view(dst), "load_op": "clear", "store_op": "store", "clear_value": (1, 0, 0, 0)}])
-            rp.set_pipeline(pipe)
-            rp.set_bind_group(0, bg)
-            rp.draw(3, 1, 0, 0)
-            ctx.draw()
-            rp.end()
+            bg = self.bind_group(ctx, bgl, {
+                0: data.view_buffer, 1: ctx.view(self.depth), 2: ubuf, 3: ctx.view(src) if src else white_view(gpu),
+                8: white_view(gpu) if fs == "fs_normals" else ctx.view("ssao.normals")})
+            self.draw_fullscreen(ctx, encoder, f"ssao {dst}", pipe, [bg], [ctx.view(dst)])
 
-    def _bind_group(self, ctx, layout, resources):
-        from ..gpu.buffers import bind_entries
 
-        key = (id(layout),) + tuple(id(r) for r in resources)
-        hit = self._bind_groups.get(key)
-        if hit is None:
-            if len(self._bind_groups) > 64:
-                self._bind_groups.clear()
-            entries = bind_entries(dict(zip((0, 1, 2, 3, 8), resources)))
-            hit = (ctx.device.create_bind_group(layout=layout, entries=entries), resources)
-            self._bind_groups[key] = hit
-        return hit[0]
+def target_shape(o) -> tuple:
+    """What decides an SSAO or SSGI pass's targets: on or off, and the blur's intermediate target."""
+    return (o.enabled, o.enabled and o.blur)
 
 
 def pack_params(o, power: float, proj: np.ndarray, size) -> np.ndarray:
@@ -411,7 +387,7 @@ def _gtao_np(depth, proj, o, radiance=None):
         cos_n = np.clip(np.sum(n_proj * v, -1) / np.maximum(n_len, 1e-30), -1, 1)
         ang_n = np.where(np.sum(ortho * n_proj, -1) >= 0, 1, -1) * np.arccos(cos_n)
         major = np.maximum(np.abs(d2[:, 0]), np.abs(d2[:, 1]))
-        horizons = []
+        vis = np.zeros(len(ys), np.float32)
         for side in (1.0, -1.0):
             low = np.cos(ang_n + side * np.float32(np.pi / 2))  # fs_gtao: −side · sin n
             best = low.copy()
@@ -434,10 +410,7 @@ def _gtao_np(depth, proj, o, radiance=None):
                     light += gain[:, None] * radiance[ty, tx]
                     arc = np.where(ok, np.minimum(arc, raised), arc)
                 best = np.where(ok, np.maximum(best, hc), best)
-            horizons.append(np.arccos(np.clip(best, -1, 1)))
-        h1, h0 = horizons[0], -horizons[1]  # + side: towards ortho; − side: negative angles
-        vis = 0.25 * (-np.cos(2 * h0 - ang_n) + cos_n + 2 * h0 * np.sin(ang_n)) \
-            + 0.25 * (-np.cos(2 * h1 - ang_n) + cos_n + 2 * h1 * np.sin(ang_n))
+            vis += arc_integral_np(best, side, ang_n)  # + side: towards ortho; − side: negative angles
         total += n_len * vis
     out = np.ones((h, w), np.float32)
     out[ys, xs] = np.where(r_px < 1, 1, np.maximum(total / o.slices, 0))  # unclamped above 1, as fs_gtao

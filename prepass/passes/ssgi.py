@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.resources import Target
 from .postfx.base import HDR_FORMAT, PostFXPass
-from .ssao import ao_view, pack_params, validate_gtao, with_overrides
+from .ssao import ao_view, pack_params, target_shape, validate_gtao, with_overrides
 
 #: the renderer's HDR target → where its albedo is (deferred's G-buffer; the others write it for this pass)
 ALBEDO_OF = {"material.hdr": "material.albedo", "deferred.hdr": "deferred.albedo", "forward.hdr": "forward.albedo"}
@@ -56,6 +56,7 @@ class SSGIPass(PostFXPass):
     shader = "passes/ssgi.wgsl"
     Options = SSGIOptions
     output = "ssgi.hdr"
+    lights_scene = True  # indirect light is the scene's light: part of the renderer's "hdr" output
 
     ssao = None  # the renderer's SSAOPass: the composite takes out the ambient light it left in hidden directions
 
@@ -83,16 +84,13 @@ class SSGIPass(PostFXPass):
         overrides = getattr(scene, "ssgi_options", {})
         scene_options(self.options, overrides)  # a bad override fails here, naming the option
         self.scene_overrides = dict(overrides)
-        o = self.effective
-        reshaped = self._validated is not None and (o.enabled, o.enabled and o.blur) != self._validated
+        reshaped = self._validated is not None and target_shape(self.effective) != self._validated
         return super().prepare(scene, data) or reshaped
 
     @property
     def writes(self):
-        if not self.active:
-            self._validated = (False, False)
-            return ()
-        return self.active_writes()
+        self._validated = target_shape(self.effective)  # the frame validates (and allocates) from this
+        return super().writes
 
     def active_reads(self) -> dict:
         from .ssao import ao_reads
@@ -100,7 +98,6 @@ class SSGIPass(PostFXPass):
         return {self.source: HDR_FORMAT, self.depth: "depth32float", self.albedo: None, **ao_reads(self.ssao)}
 
     def active_writes(self) -> tuple:
-        self._validated = (True, self.effective.blur)
         blur = (Target.of("ssgi.blur"),) if self.effective.blur else ()
         return (Target.of("ssgi.normals"), Target.of("ssgi.raw"), *blur, Target.of("ssgi.gi"), Target.of(self.output))
 

@@ -110,8 +110,8 @@ class Renderer:
             if chain is None:
                 raise ParameterError(f"renderer {self.name!r} has no PostFX chain: no exposed HDR output")
             return chain.exposed
-        if output == "hdr" and chain is not None and chain.passes[0].name == "ssgi" and chain.passes[0].active:
-            return chain.passes[0].output  # indirect light is the scene's light: part of the renderer's image
+        if output == "hdr" and chain is not None:
+            return chain.opaque  # the renderer's target, or the SSGI pass's when it adds indirect light
         return self.SOURCES[output]
 
     def prepare(self, scene) -> None:

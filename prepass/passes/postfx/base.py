@@ -71,6 +71,13 @@ class PostFXChain:
         raise ValueError(f"{p!r} is not in this chain")
 
     @property
+    def opaque(self) -> str:
+        """The target with the renderer's opaque image: its own HDR target, after the chain's passes
+        that light the scene (``lights_scene``: SSGI's indirect light) where they run."""
+        first = next((p for p in self.passes if not p.lights_scene), None)
+        return self.input_of(first) if first is not None else self.exposed
+
+    @property
     def exposed(self) -> str:
         """The target the tone curve reads: the exposed HDR image after the optical effects."""
         return self.input_of(self.passes[-1])
@@ -90,18 +97,67 @@ class PostFXChain:
     _sig = None
 
 
-class PostFXPass(RenderPass):
+class FullscreenDraws:
+    """Full-screen-triangle draws for a RenderPass: cached bind groups (dropped when one of the pass's
+    uniform buffers is reallocated), layouts, pipelines, and one draw per target set (the PostFX
+    passes and the SSAO pass)."""
+
+    def uniform(self, ctx, key: str, data: np.ndarray):
+        """RenderPass.uniform; a new buffer drops this pass's cached bind groups."""
+        before = self.__dict__.get("_uniforms", {}).get(key)
+        buf = super().uniform(ctx, key, data)
+        if buf is not before:
+            self._cached_bind_groups().clear()
+        return buf
+
+    def _cached_bind_groups(self) -> dict:
+        return self.__dict__.setdefault("_bind_groups", {})
+
+    def bind_group(self, ctx, layout, resources):
+        """Cached bind group: ``resources`` is a list (binding i = resources[i]) or a dict
+        {binding: resource}; a resource is a texture view, a sampler or a buffer."""
+        items = sorted(resources.items()) if isinstance(resources, dict) else list(enumerate(resources))
+        key = (id(layout),) + tuple((k, id(r)) for k, r in items)
+        cache = self._cached_bind_groups()
+        bg = cache.get(key)
+        if bg is None:
+            if len(cache) > 128:
+                cache.clear()
+            bg = ctx.device.create_bind_group(layout=layout, entries=bind_entries(dict(items)))
+            cache[key] = (bg, items)  # the key holds ids: keep the objects alive with it
+            return bg
+        return bg[0]
+
+    def layout(self, ctx, name: str, entries: list):
+        return bind_group_layout(ctx.gpu, name, entries)
+
+    def fullscreen(self, ctx, name: str, shader: str, layouts: list, fs: str, targets, defines=None):
+        """A cached full-screen-triangle pipeline (vs_main of ``shader``) writing ``targets``;
+        ``defines`` select a shader variant (part of the cache key)."""
+        return render_pipeline(ctx.gpu, name, shader, pipeline_layout(ctx.gpu, name, layouts),
+                               targets=[(f, None) for f in targets], cull="none", vs="vs_main", fs=fs,
+                               defines=defines)
+
+    def draw_fullscreen(self, ctx, encoder, label: str, pipeline, bind_groups: list, views: list):
+        rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[
+            {"view": v, "load_op": "clear", "store_op": "store", "clear_value": (0, 0, 0, 0)} for v in views])
+        rp.set_pipeline(pipeline)
+        for i, bg in enumerate(bind_groups):
+            rp.set_bind_group(i, bg)
+        rp.draw(3, 1, 0, 0)
+        ctx.draw()
+        rp.end()
+
+
+
+class PostFXPass(FullscreenDraws, RenderPass):
     """A pass of the chain. Subclasses set ``name``, ``Options`` (with ``enabled``), ``output``
     (the HDR target they write, or "" for the end of the chain) and implement ``camera_enables``,
     ``active_reads``, ``active_writes`` and ``record``."""
 
     output: str = ""
     chain: PostFXChain | None = None
-
-    def __init__(self, **options):
-        super().__init__(**options)
-        self._bind_groups: dict = {}
-        self._uniforms: dict = {}  # RenderPass.uniform's buffers
+    lights_scene = False  # True: its output is part of the renderer's opaque image (the "hdr" output)
 
     # -- activity -----------------------------------------------------------------
     def camera_enables(self, camera) -> bool:
@@ -151,49 +207,7 @@ class PostFXPass(RenderPass):
     def record(self, ctx, encoder) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    # -- GPU helpers ----------------------------------------------------------------
-    def uniform(self, ctx, key: str, data: np.ndarray):
-        """RenderPass.uniform; a new buffer drops this pass's cached bind groups."""
-        before = self._uniforms.get(key)
-        buf = super().uniform(ctx, key, data)
-        if buf is not before:
-            self._bind_groups.clear()
-        return buf
-
-    def bind_group(self, ctx, layout, resources):
-        """Cached bind group: ``resources`` is a list (binding i = resources[i]) or a dict
-        {binding: resource}; a resource is a texture view, a sampler or a buffer."""
-        items = sorted(resources.items()) if isinstance(resources, dict) else list(enumerate(resources))
-        key = (id(layout),) + tuple((k, id(r)) for k, r in items)
-        bg = self._bind_groups.get(key)
-        if bg is None:
-            if len(self._bind_groups) > 128:
-                self._bind_groups.clear()
-            bg = ctx.device.create_bind_group(layout=layout, entries=bind_entries(dict(items)))
-            self._bind_groups[key] = (bg, items)  # the key holds ids: keep the objects alive with it
-            return bg
-        return bg[0]
-
-    def layout(self, ctx, name: str, entries: list):
-        return bind_group_layout(ctx.gpu, name, entries)
-
-    def fullscreen(self, ctx, name: str, shader: str, layouts: list, fs: str, targets, defines=None):
-        """A cached full-screen-triangle pipeline (vs_main of ``shader``) writing ``targets``;
-        ``defines`` select a shader variant (part of the cache key)."""
-        return render_pipeline(ctx.gpu, name, shader, pipeline_layout(ctx.gpu, name, layouts),
-                               targets=[(f, None) for f in targets], cull="none", vs="vs_main", fs=fs,
-                               defines=defines)
-
-    def draw_fullscreen(self, ctx, encoder, label: str, pipeline, bind_groups: list, views: list):
-        rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[
-            {"view": v, "load_op": "clear", "store_op": "store", "clear_value": (0, 0, 0, 0)} for v in views])
-        rp.set_pipeline(pipeline)
-        for i, bg in enumerate(bind_groups):
-            rp.set_bind_group(i, bg)
-        rp.draw(3, 1, 0, 0)
-        ctx.draw()
-        rp.end()
-
+    # -- GPU helpers (and FullscreenDraws') ---------------------------------------------
     def begin_compute_pass(self, ctx, encoder, label: str):
         return ctx.begin_compute_pass(encoder, label=label)
 

@@ -108,9 +108,7 @@ fn sample_depth(l: Line, sgn: f32, k: f32) -> DepthSample {
     let last = n - 1;
     let d0 = depth_at(clamp(a, vec2i(0), last));
     let d1 = depth_at(clamp(b, vec2i(0), last));
-    let lo = min(d0, d1);
-    let hi = max(d0, d1);
-    let smooth_ = lo > 0.0;
+    let smooth_ = min(d0, d1) > 0.0;
     let near1 = f >= 0.5;
     s.depth = select(select(d0, d1, near1), d0 + (d1 - d0) * f, smooth_);
     let qmin = select(f32(select(i0, i0 + 1, near1)), cmin, smooth_) + 0.5;
@@ -228,7 +226,10 @@ fn gtao(px: vec2i) -> Gathered {
             let sgn = select(-1.0, 1.0, side == 0u);
             let low = -sgn * sin_n;  // cos(n ± π/2): the tangent plane's horizon
             var best = low;
-            var arc = arc_integral(low, sgn, cos_n, sin_n);  // GATHER: F of the horizon so far
+            var arc = 0.0;  // GATHER: F of the horizon so far
+            if (GATHER) {
+                arc = arc_integral(low, sgn, cos_n, sin_n);
+            }
             for (var j = 0u; j < u_ssao.steps; j++) {
                 let s = 1.0 + (f32(j) + jitter) / f32(u_ssao.steps) * max(r_px - 1.0, 0.0);
                 let smp = sample_depth(line, sgn, max(round(s * major), 1.0));
