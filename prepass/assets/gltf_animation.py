@@ -9,17 +9,14 @@ normalised. Before the first keyframe a channel holds its first value, after the
 
 ``AnimationPlayer.pose(animation, time)`` samples every channel of one animation, composes the
 animated nodes' local matrices (T·R·S, the parts no channel drives kept from the node), sets them
-on the SceneTree in one call, and re-poses every skinned primitive (linear blend skinning in
-numpy: joint world matrix × inverse bind matrix, blended by WEIGHTS_0; normals by the blend's
-cofactor matrix, tangents by its 3×3, normalised) into its Mesh, whose ``version`` tells the
-renderer to upload it again. Nodes an earlier pose (of another animation) moved return to rest.
+on the SceneTree in one call, and re-poses every skinned primitive: its Mesh's palette becomes
+joint world matrix × inverse bind matrix (``Mesh.set_pose``; one (J, 4, 4) product per skinned
+primitive, no per-vertex work), and the renderer skins it on the GPU (passes/skinning.py). Nodes an earlier pose (of another animation) moved return to rest.
 ``time`` wraps around the animation's duration when ``loop`` (the default: time mod duration, so
 the end is the start again); ``loop=False`` holds the last keyframe.
 
 Limits: morph-target ``weights`` channels are not played (the mesh keeps its base shape; the
-loader warns that morph targets are not applied); skinning is done on the CPU, once per pose, per
-skinned primitive — fine for a few characters, not for crowds (the design's matrix-palette GPU
-skinning is later work).
+loader warns that morph targets are not applied).
 """
 
 from __future__ import annotations
@@ -210,30 +207,6 @@ class AnimationPlayer:
         if not self.skinned:
             return
         world = _world_matrices(self.parents, local)  # glTF world: the skinned meshes hang under the base
-        for node, prim, mesh in self.skinned:  # per skinned primitive
+        for node, _prim, mesh in self.skinned:  # per skinned primitive: its palette (J matrices)
             skin = self.asset.skins[self.asset.nodes[node].skin]
-            pos, nrm, tan = skin_vertices(prim, world[skin.joints] @ skin.inverse_bind_matrices)
-            mesh.set_vertices(positions=pos, normals=nrm, tangents=tan)
-
-
-def skin_vertices(prim, joint_matrices: np.ndarray):
-    """Linear blend skinning of a primitive: (positions, normals, tangents) float32 from its rest
-    attributes, JOINTS_0/WEIGHTS_0 and the (J, 4, 4) joint matrices (world · inverse bind)."""
-    from .gltf import skin_blend
-
-    mesh = prim.mesh
-    blend = skin_blend(prim, joint_matrices)  # (V, 4, 4)
-    pos = np.einsum("vij,vj->vi", blend[:, :3, :3], mesh.positions.astype(np.float64)) + blend[:, :3, 3]
-    lin = blend[:, :3, :3]
-    # normals by the cofactor matrix times sign(det) — the inverse transpose up to a positive
-    # scale: right under non-uniform scale and mirroring, finite for a singular blend (as
-    # lib/instance.wgsl normal_matrix); tangents lie in the surface: the matrix itself
-    a, b, c = lin[:, :, 0], lin[:, :, 1], lin[:, :, 2]
-    det = np.einsum("vi,vi->v", a, np.cross(b, c))
-    cof = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=1) * np.where(det < 0, -1.0, 1.0)[:, None, None]
-    n = np.einsum("vji,vj->vi", cof, mesh.normals.astype(np.float64))
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-    tx = np.einsum("vij,vj->vi", lin, mesh.tangents[:, :3].astype(np.float64))
-    tx /= np.maximum(np.linalg.norm(tx, axis=1, keepdims=True), 1e-12)
-    tan = np.c_[tx, mesh.tangents[:, 3] * np.where(det < 0, -1.0, 1.0)]  # a mirror flips the bitangent
-    return pos.astype(np.float32), n.astype(np.float32), tan.astype(np.float32)
+            mesh.set_pose(world[skin.joints] @ skin.inverse_bind_matrices)

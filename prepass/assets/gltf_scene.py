@@ -11,10 +11,10 @@ returns the glTF cameras and KHR_lights_punctual lights in world space.
 camera and its lights, or — when it has none — a camera framing the bounds and
 a default light rig.
 
-Skinned primitives are posed on the CPU (linear blend skinning of their
-positions, normals and tangents): in the rest pose here, at any time of an
-animation by the returned AnimationPlayer (assets/gltf_animation.py; GPU
-skinning is later work).
+Skinned primitives keep their bind-pose vertices and a Skin (scene/skin.py):
+posed here in the file's default pose, at any time of an animation by the
+returned AnimationPlayer (assets/gltf_animation.py), which only sets their
+joint palettes — the renderer skins them on the GPU (passes/skinning.py).
 alphaMode MASK becomes ``Material(alpha_mode="mask")`` (cutoff and base colour
 alpha kept: cut-outs in every pass, shadows included), BLEND becomes
 ``alpha_mode="blend"`` (drawn over the opaque frame, back to front, casting no
@@ -126,17 +126,19 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
 
 
 def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> Mesh:
-    """A skinned primitive's own Mesh in the rest pose, in the glTF world (the scene's base applies
-    to the node it hangs under): skinned with joint world · inverse bind, normals and tangents by the
-    same blend (recorded in ``skinned`` for the AnimationPlayer); without JOINTS_0/WEIGHTS_0 its
-    positions as they are, normals and tangents made from them."""
-    from .gltf_animation import skin_vertices
+    """A skinned primitive's own Mesh: its bind-pose vertices with a Skin (JOINTS_0, WEIGHTS_0),
+    posed with joint world · inverse bind in the glTF world (the scene's base applies to the node
+    it hangs under) and skinned on the GPU (scene/skin.py; recorded in ``skinned`` for the
+    AnimationPlayer); without JOINTS_0/WEIGHTS_0 its positions as they are, normals and tangents
+    made from them."""
+    from ..scene.skin import Skin
 
     m = prim.mesh
     if prim.joints is not None and prim.weights is not None and m.vertex_count:
         skin = asset.skins[asset.nodes[node].skin]
-        pos, nrm, tan = skin_vertices(prim, world[skin.joints] @ skin.inverse_bind_matrices)
-        mesh = Mesh(pos, nrm, m.uvs, tan, m.indices, name=m.name, uv1=m.uv1)
+        mesh = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name=m.name, uv1=m.uv1,
+                    skin=Skin(prim.joints, prim.weights, len(skin.joints), name=skin.name or m.name))
+        mesh.set_pose(world[skin.joints] @ skin.inverse_bind_matrices)
         skinned.append((node, prim, mesh))
         return mesh
     from ..geometry.tangents import compute_tangents, compute_vertex_normals

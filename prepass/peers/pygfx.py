@@ -103,9 +103,10 @@ class PygfxPeer(BasePeer):
                 mid = int(key[0])
                 if mid not in geoms:
                     m = scene.meshes[mid]
+                    pos, nrm, _ = m.posed()  # a skinned mesh as drawn (skinned here on the CPU)
                     geoms[mid] = gfx.Geometry(indices=m.indices.reshape(-1, 3).astype(np.int32),
-                                              positions=m.positions.astype(np.float32),
-                                              normals=m.normals.astype(np.float32),
+                                              positions=pos.astype(np.float32),
+                                              normals=nrm.astype(np.float32),
                                               texcoords=m.uvs.astype(np.float32))
                 color, _ = _physical(gfx, key[1:4])
                 spec, _ = _physical(gfx, key[4:7])

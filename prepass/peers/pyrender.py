@@ -91,7 +91,8 @@ class PyrenderPeer(BasePeer):
                 mat = pr.MetallicRoughnessMaterial(
                     baseColorFactor=[float(key[1]), float(key[2]), float(key[3]), 1.0], metallicFactor=0.0,
                     roughnessFactor=float((2.0 / (key[7] + 2.0)) ** 0.25))
-                prim = pr.Primitive(positions=m.positions, normals=m.normals, texcoord_0=m.uvs,
+                pos, nrm, _ = m.posed()  # a skinned mesh as drawn (skinned here on the CPU)
+                prim = pr.Primitive(positions=pos, normals=nrm, texcoord_0=m.uvs,
                                     indices=m.indices.reshape(-1, 3), material=mat,
                                     poses=scene.world[rows] if len(rows) > 1 else None)
                 node_pose = scene.world[rows[0]] if len(rows) == 1 else np.eye(4)

@@ -1,4 +1,4 @@
-"""Classic deferred shading: shadow maps, a fat G-buffer (depth, normal+power, albedo, specular), the
+"""Classic deferred shading: skinning, shadow maps, a fat G-buffer (depth, normal+power, albedo, specular), the
 same instanced light volumes evaluating the whole material into an HDR target, then output.
 
 No MSAA: a multisampled G-buffer would store every attribute per sample (4× the G-buffer
@@ -10,6 +10,7 @@ from __future__ import annotations
 from ..passes import DeferredShadePass, GBufferPass
 from ..passes.postfx import output_chain
 from ..passes.shadows import shadow_passes
+from ..passes.skinning import SkinningPass
 from ..passes.ssao import SSAOPass
 from .base import Renderer
 
@@ -29,4 +30,4 @@ class DeferredRenderer(Renderer):
         shade.ssao = ssao
         chain = output_chain("deferred.hdr")
         chain[0].ssao = ssao  # the SSGI pass: it takes the hidden ambient light out while SSAO is off
-        return [*shadow_passes(), GBufferPass(), ssao, shade, *chain]
+        return [SkinningPass(), *shadow_passes(), GBufferPass(), ssao, shade, *chain]

@@ -1,4 +1,4 @@
-"""The forward renderer (the ground truth): shadow maps, a depth pre-pass, [SSAO,] then every material loops over
+"""The forward renderer (the ground truth): skinning, shadow maps, a depth pre-pass, [SSAO,] then every material loops over
 every light (each scaled by its shadow, the same lookup as the other renderers')."""
 
 from __future__ import annotations
@@ -6,6 +6,7 @@ from __future__ import annotations
 from ..passes.forward import ForwardDepthPass, ForwardPass
 from ..passes.postfx import output_chain
 from ..passes.shadows import shadow_passes
+from ..passes.skinning import SkinningPass
 from ..passes.ssao import SSAOPass
 from .base import Renderer
 
@@ -26,4 +27,4 @@ class ForwardRenderer(Renderer):
         chain = output_chain("forward.hdr")
         lit.ssgi = chain[0]  # the SSGI pass opens the chain; it reads the forward pass's albedo
         chain[0].ssao = ssao
-        return [*shadow_passes(), ForwardDepthPass(), ssao, lit, *chain]
+        return [SkinningPass(), *shadow_passes(), ForwardDepthPass(), ssao, lit, *chain]

@@ -1,4 +1,4 @@
-"""The Light Pre-Pass renderer (the default): shadow maps → geometry → [SSAO] → light accumulation → material →
+"""The Light Pre-Pass renderer (the default): skinning → shadow maps → geometry → [SSAO] → light accumulation → material →
 output."""
 
 from __future__ import annotations
@@ -6,6 +6,7 @@ from __future__ import annotations
 from ..passes import GeometryPass, LightAccumulationPass, MaterialPass
 from ..passes.postfx import output_chain
 from ..passes.shadows import shadow_passes
+from ..passes.skinning import SkinningPass
 from ..passes.ssao import SSAOPass
 from .base import Renderer
 
@@ -28,4 +29,4 @@ class LightPrePassRenderer(Renderer):
         chain = output_chain("material.hdr")
         material.ssgi = chain[0]  # the SSGI pass opens the chain; it reads the material pass's albedo
         chain[0].ssao = ssao
-        return [*shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain]
+        return [SkinningPass(), *shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain]

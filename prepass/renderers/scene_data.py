@@ -110,6 +110,8 @@ class SceneData:
         self.lights = {k: DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"lights-{k}") for k in LIGHT_KINDS}
         self._mesh_key = None
         self._mesh_versions = []
+        self._mesh_shapes = []
+        self.skins = None  # passes/skinning.py SkinBuffers, once a scene had a skinned mesh
         self.vertex_buffer = self.index_buffer = None
         self.mesh_ranges = np.zeros((0, 3), np.int64)
         self._volumes = {}
@@ -161,36 +163,59 @@ class SceneData:
     # -- static data ---------------------------------------------------------------
     def _upload_meshes(self, meshes) -> list:
         """Upload the scene's meshes (all of them when the set of meshes changed); returns the
-        indices of the meshes whose vertices changed since the last upload (Mesh.set_vertices),
-        written again in place."""
+        indices of the meshes whose vertices or pose changed since the last upload
+        (Mesh.set_vertices, Mesh.set_pose): rigid ones written again in place, skinned ones posed
+        by the skinning pass. The skinned meshes come first in the vertex buffer
+        (passes/skinning.py: skinned vertex i is vertex i)."""
         import wgpu
 
-        key = tuple(id(m) for m in meshes)
+        key = tuple((id(m), id(m.skin)) for m in meshes)
         versions = [m.version for m in meshes]
+        shapes = [m.shape_version for m in meshes]
         if key == self._mesh_key:
             changed = [i for i, (v, w) in enumerate(zip(versions, self._mesh_versions)) if v != w]
             for i in changed:
+                if shapes[i] == self._mesh_shapes[i]:
+                    continue  # posed only: the skinning pass writes it
                 self.gpu.device.queue.write_buffer(self.vertex_buffer, int(self.mesh_ranges[i, 2]) * VERTEX_FLOATS * 4,
                                                    meshes[i].interleaved())
-            self._mesh_versions = versions
+                if meshes[i].skin is not None:
+                    self.skins.rewrite(meshes, i)
+            self._mesh_versions, self._mesh_shapes = versions, shapes
             return changed
-        self._mesh_versions = versions
+        self._mesh_versions, self._mesh_shapes = versions, shapes
+        skinned = [i for i, m in enumerate(meshes) if m.skin is not None]
+        layout = skinned + [i for i, m in enumerate(meshes) if m.skin is None]  # vertex-buffer order
         verts = [m.interleaved() for m in meshes]
         idx = [m.indices for m in meshes]
         vcounts = np.array([len(v) for v in verts], np.int64)
         icounts = np.array([len(i) for i in idx], np.int64)
-        base_vertex = np.r_[0, np.cumsum(vcounts)[:-1]] if len(meshes) else np.zeros(0, np.int64)
+        base_vertex = np.zeros(len(meshes), np.int64)
+        base_vertex[layout] = np.r_[0, np.cumsum(vcounts[layout])[:-1]] if len(meshes) else base_vertex
         first_index = np.r_[0, np.cumsum(icounts)[:-1]] if len(meshes) else np.zeros(0, np.int64)
-        vdata = np.concatenate(verts) if verts else np.zeros((1, VERTEX_FLOATS), np.float32)
+        vdata = np.concatenate([verts[i] for i in layout]) if verts else np.zeros((1, VERTEX_FLOATS), np.float32)
         idata = np.concatenate(idx) if idx else np.zeros(3, np.uint32)
         for b in (self.vertex_buffer, self.index_buffer):
             if b is not None:
                 b.destroy()
-        self.vertex_buffer = static_buffer(self.gpu.device, vdata, wgpu.BufferUsage.VERTEX | wgpu.BufferUsage.COPY_DST,
-                                          "mesh-vertices")  # COPY_DST: re-posed meshes are written again
+        usage = wgpu.BufferUsage.VERTEX | wgpu.BufferUsage.COPY_DST  # COPY_DST: changed meshes are written again
+        if skinned:
+            from ..passes.skinning import RECORD_FLOATS
+
+            # the bind-pose records (80 bytes a vertex) are the skinning pass's largest binding
+            self.check_binding(int(vcounts[skinned].sum()), RECORD_FLOATS * 4, "skinned vertices",
+                               "use fewer or smaller skinned meshes")
+            usage |= wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC  # the skinning pass writes the skinned part
+        self.vertex_buffer = static_buffer(self.gpu.device, vdata, usage, "mesh-vertices")
         self.index_buffer = static_buffer(self.gpu.device, idata, wgpu.BufferUsage.INDEX, "mesh-indices")
         self.mesh_ranges = np.stack([icounts, first_index, base_vertex], axis=1) if len(meshes) else self.mesh_ranges
         self._mesh_key = key
+        if skinned or self.skins is not None:
+            if self.skins is None:
+                from ..passes.skinning import SkinBuffers
+
+                self.skins = SkinBuffers(self.gpu)
+            self.skins.upload(meshes, skinned)
         return []  # all new
 
     def volume(self, kind: str):
@@ -207,6 +232,8 @@ class SceneData:
     def update(self, scene, size) -> None:
         """Upload this frame's view, instances, lights and light counts: one write per kind of data."""
         reshaped_meshes = self._upload_meshes(scene.meshes)
+        if self.skins is not None:
+            self.skins.update(scene.meshes)
         cam = scene.camera
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])

@@ -4,6 +4,10 @@ A Mesh owns float32 vertex attributes and uint32 indices (triangle list,
 counter-clockwise front faces in a right-handed, +Y-up frame). It knows its
 bounds (AABB and bounding sphere) and checks itself for NaN/inf before any of
 it reaches a GPU buffer.
+
+A skinned mesh (``skin=Skin(joints, weights)``, scene/skin.py) keeps its vertices in the bind
+pose; ``set_pose(palette)`` moves it (the renderer skins it on the GPU), ``posed()`` gives the
+skinned attributes on the CPU, and its bounds are those of the current pose.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import PrepassError
+from .skin import Skin, skin_vertices_np
 
 #: interleaved GPU vertex layout: position(3) normal(3) uv(2) tangent(4) uv1(2) = 14 floats
 VERTEX_FLOATS = 14
@@ -28,9 +33,13 @@ class Mesh:
     indices: np.ndarray  # (T*3,) uint32
     name: str = "mesh"
     uv1: np.ndarray | None = None  # (V, 2) float32 second UV set (glTF TEXCOORD_1); defaults to uvs
+    skin: Skin | None = None  # linear blend skinning (scene/skin.py): the vertices are the bind pose
     _bounds: tuple | None = field(default=None, init=False, repr=False)
-    #: bumped by set_vertices: the renderer uploads the mesh again (and refreshes its bounds)
+    #: bumped by set_vertices and set_pose: the renderer uploads the mesh (or its palette) again
+    #: and refreshes its bounds
     version: int = field(default=0, init=False)
+    #: bumped by set_vertices only (the vertices themselves changed, not just the pose)
+    shape_version: int = field(default=0, init=False)
 
     def __post_init__(self):
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float32).reshape(-1, 3)
@@ -50,6 +59,9 @@ class Mesh:
             raise PrepassError(f"mesh {self.name!r}: index count {len(self.indices)} is not a multiple of 3")
         if len(self.indices) and int(self.indices.max()) >= n:
             raise PrepassError(f"mesh {self.name!r}: index {int(self.indices.max())} out of range (vertex count {n})")
+        if self.skin is not None and self.skin.vertex_count != n:
+            raise PrepassError(f"mesh {self.name!r}: its skin has {self.skin.vertex_count} rows of joints and "
+                               f"weights, the mesh {n} vertices")
 
     @property
     def vertex_count(self) -> int:
@@ -70,8 +82,28 @@ class Mesh:
             if a.shape != (n, width):
                 raise PrepassError(f"mesh {self.name!r}: set_vertices {name} must be ({n}, {width}), got {a.shape}")
             setattr(self, name, a)
+        if self.skin is not None:
+            self.skin.rest_changed()  # its joint boxes came from the old bind pose
         self._bounds = None
         self.version += 1
+        self.shape_version += 1
+
+    def set_pose(self, palette) -> None:
+        """Pose a skinned mesh: its skin's palette, (joints, 4, 4) matrices joint world · inverse
+        bind (bind space → object space); bumps ``version``."""
+        if self.skin is None:
+            raise PrepassError(f"mesh {self.name!r} has no skin: set_pose needs Mesh(..., skin=Skin(joints, weights))")
+        self.skin.set_palette(palette)
+        self._bounds = None
+        self.version += 1
+
+    def posed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(positions, normals, tangents) as drawn: skinned on the CPU with the current palette
+        (the numpy mirror of the GPU's skinning), or the mesh's own for a rigid mesh."""
+        if self.skin is None:
+            return self.positions, self.normals, self.tangents
+        s = self.skin
+        return skin_vertices_np(self.positions, self.normals, self.tangents, s.joints, s.weights, s.palette)
 
     def validate_finite(self) -> None:
         """Raise if any attribute holds NaN or inf (nothing non-finite may reach a buffer)."""
@@ -89,15 +121,21 @@ class Mesh:
 
     @property
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi); for a skinned mesh a box holding its current pose (Skin.pose_bounds)."""
         if len(self.positions) == 0:
             z = np.zeros(3, np.float32)
             return z, z
+        if self.skin is not None:
+            return self.skin.pose_bounds(self.positions)
         return self.positions.min(axis=0), self.positions.max(axis=0)
 
     @property
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
-        """Centre of the AABB and the radius that encloses every vertex."""
+        """Centre of the AABB and the radius that encloses every vertex (for a skinned mesh, the
+        box's: its half diagonal)."""
         lo, hi = self.aabb
         c = (lo + hi) * 0.5
+        if self.skin is not None:
+            return c, float(np.linalg.norm((hi - lo).astype(np.float64)) * 0.5)
         r = float(np.sqrt(((self.positions - c) ** 2).sum(axis=1).max())) if len(self.positions) else 0.0
         return c, r

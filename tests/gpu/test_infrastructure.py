@@ -365,12 +365,13 @@ def _lpp_frame():
     from prepass.passes import GeometryPass, LightAccumulationPass, MaterialPass
     from prepass.passes.postfx import output_chain
     from prepass.passes.shadows import shadow_passes
+    from prepass.passes.skinning import SkinningPass
     from prepass.passes.ssao import SSAOPass
 
     ssao, material = SSAOPass(), MaterialPass()
     chain = output_chain("material.hdr")
     material.ssao, material.ssgi = ssao, chain[0]
-    return Frame([*shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain])
+    return Frame([SkinningPass(), *shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain])
 
 
 #: the PostFX chain every renderer ends with (prepass.passes.postfx.CHAIN, led by screen-space indirect light,
@@ -385,10 +386,10 @@ SHADOWS = ["csm", "shadow_atlas"]
 #: renderer → (its passes, the targets its frame writes without MSAA); TARGETS holds every
 #: renderer's targets, so each frame uses a subset of it
 RENDERER_FRAMES = {
-    "lightprepass": ([*SHADOWS, "geometry", "ssao", "lights", "material", *CHAIN],
+    "lightprepass": (["skinning", *SHADOWS, "geometry", "ssao", "lights", "material", *CHAIN],
                      {"geometry.depth", "geometry.normals", "lights.buffer", "material.hdr", "output.color"}),
-    "forward": ([*SHADOWS, "forward_depth", "ssao", "forward", *CHAIN], {"forward.depth", "forward.hdr", "output.color"}),
-    "deferred": ([*SHADOWS, "gbuffer", "ssao", "shade", *CHAIN],
+    "forward": (["skinning", *SHADOWS, "forward_depth", "ssao", "forward", *CHAIN], {"forward.depth", "forward.hdr", "output.color"}),
+    "deferred": (["skinning", *SHADOWS, "gbuffer", "ssao", "shade", *CHAIN],
                  {"geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular", "deferred.emissive",
                   "deferred.hdr", "output.color"}),
 }

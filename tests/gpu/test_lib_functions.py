@@ -1235,3 +1235,76 @@ def test_shading_inputs(gpu):
     assert abs_err(s_o[dielectric, :3], np.full((dielectric.sum(), 3), 0.04)) < 2 * EPS32
     assert np.array_equal(s_o[32:48, 3], np.ones(16)), "occlusion strength 0: no occlusion, exactly"
 
+
+
+# == lib/skinning.wgsl =============================================================
+SKINNING = "lib/skinning.wgsl"
+
+
+def _skin_inputs(seed: int, joints: int = 6):
+    """A random affine palette (rotation·scale·shear, translation; one joint mirrored, one
+    singular), random influences (some weights 0, rows summing to 1) and bind-pose attributes."""
+    from prepass.scene.skin import Skin
+
+    r = rng(seed)
+    pal = np.zeros((joints, 4, 4))
+    pal[:, :3, :3] = r.normal(size=(joints, 3, 3)) * 10.0 ** r.uniform(-0.5, 0.5, size=(joints, 1, 1))
+    pal[:, :3, 3] = r.uniform(-50, 50, size=(joints, 3))
+    pal[:, 3, 3] = 1.0
+    pal[1, :3, :3] = np.diag([-1.0, 2.0, 0.5])  # a mirror
+    pal[2, :3, 2] = 0.0  # singular: squashes z
+    j = r.integers(0, joints, size=(N, 4))
+    w = r.uniform(0, 1, size=(N, 4)) * (r.uniform(size=(N, 4)) > 0.3)
+    w[:, 0] += 1e-3
+    w[-8:] = (1, 0, 0, 0)
+    j[-8:, 0] = np.arange(8) % 3  # single influences: the mirror and the singular joint alone
+    skin = Skin(j, w, joints)  # normalises the rows
+    skin.set_palette(pal)
+    pal = skin.palette.astype(np.float64)
+    return (skin, pal, f32(r.uniform(-10, 10, size=(N, 3))), units(r, N),
+            f32(np.c_[units(r, N), np.where(r.uniform(size=N) < 0.5, -1.0, 1.0)]))
+
+
+def _palette_prelude(pal) -> str:
+    """The palette as a private WGSL array and blend_of(joints, weights) over it."""
+    mats = ", ".join("mat4x4f(" + ", ".join(repr(float(x)) for x in np.float32(m).T.ravel()) + ")" for m in pal)
+    return (f"var<private> PALETTE: array<mat4x4f, {len(pal)}> = array<mat4x4f, {len(pal)}>({mats});\n"
+            "fn blend_of(j: vec4f, w: vec4f) -> mat4x4f {\n"
+            "    return skin_blend(PALETTE[u32(j.x)], PALETTE[u32(j.y)], PALETTE[u32(j.z)], PALETTE[u32(j.w)], w);\n"
+            "}\n")
+
+
+def test_skin_blend_and_position_against_numpy(gpu):
+    """skin_blend + skin_position = scene/skin.py skin_vertices_np's positions, to float32 rounding
+    of the summed terms (the palette and the weights as the GPU receives them)."""
+    from prepass.scene.skin import skin_vertices_np
+
+    skin, pal, p, n, t = _skin_inputs(61)
+    got = run(gpu, SKINNING, "vec4f(skin_position(blend_of(j, w), p.xyz), 1.0)", _palette_prelude(pal),
+              j=f32(skin.joints), w=skin.weights, p=p)[:, :3]
+    want = skin_vertices_np(p, n, t, skin.joints, skin.weights, pal)[0].astype(np.float64)
+    blend = np.einsum("vk,vkij->vij", skin.weights.astype(np.float64), np.abs(pal)[skin.joints.astype(np.int64)])
+    scale = np.einsum("vij,vj->vi", blend[:, :3], np.c_[np.abs(p), np.ones(N)])
+    err = float(np.max(np.abs(got - want) / scale))
+    assert err < 16 * EPS32, f"max err {err}"
+
+
+def test_skin_normal_and_tangent_against_numpy(gpu):
+    """skin_normal (cofactor · sign(det), normalised) and skin_tangent (3×3, handedness flipped by
+    a mirror) = skin_vertices_np's; a normal the singular joint flattens to 0 stays 0 (skin_unit)."""
+    from prepass.scene.skin import skin_vertices_np
+
+    skin, pal, p, n, t = _skin_inputs(62)
+    prelude = _palette_prelude(pal)
+    jw = {"j": f32(skin.joints), "w": skin.weights}
+    got_n = run(gpu, SKINNING, "vec4f(skin_normal(blend_of(j, w), n.xyz), 0.0)", prelude, n=n, **jw)[:, :3]
+    got_t = run(gpu, SKINNING, "skin_tangent(blend_of(j, w), t)", prelude, t=t, **jw)
+    _, want_n, want_t = skin_vertices_np(p, n, t, skin.joints, skin.weights, pal)
+    # the singular joint alone: the cofactor has a zero-area pair of columns
+    ok = np.linalg.norm(want_n, axis=1) > 0.5
+    assert abs_err(got_n[ok], want_n[ok]) < 2e-4
+    assert abs_err(got_t, want_t) < 2e-4
+    assert (got_t[:, 3] == want_t[:, 3]).all()  # the handedness exactly (the mirror rows flip it)
+    assert (want_t[-8:][skin.joints[-8:, 0] == 1, 3] == -t[-8:][skin.joints[-8:, 0] == 1, 3]).all()
+    z = run(gpu, SKINNING, "vec4f(skin_unit(v.xyz), length(skin_unit(v.xyz)))", v=f32([[0, 0, 0], [3, 4, 0], [1e-12, 0, 0]]))
+    np.testing.assert_allclose(z, [[0, 0, 0, 0], [0.6, 0.8, 0, 1], [1, 0, 0, 1]], atol=1e-5)

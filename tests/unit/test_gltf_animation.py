@@ -114,19 +114,22 @@ def test_skinned_meshes_follow_the_joints_of_the_tree(shared_assets):
     scene = Scene()
     added = add_gltf(scene, asset)
     (node, prim, mesh), = added["player"].skinned
-    rest = mesh.positions.copy()
+    rest = mesh.posed()[0].copy()
     version = mesh.version
     added["player"].pose("Walk", 0.3)
     assert mesh.version == version + 1
+    posed, normals, _ = mesh.posed()
     skin = asset.skins[asset.nodes[node].skin]
     joints_world = scene.tree.world[added["nodes"][skin.joints]]
     mats = joints_world @ skin.inverse_bind_matrices
     blend = np.einsum("vk,vkij->vij", prim.weights.astype(np.float64), mats[prim.joints.astype(np.int64)])
     want = np.einsum("vij,vj->vi", blend, np.c_[prim.mesh.positions, np.ones(len(rest))])[:, :3]
-    err = np.abs(mesh.positions - want).max() / np.abs(want).max()
+    err = np.abs(posed - want).max() / np.abs(want).max()
     assert err < 1e-6, err
-    assert np.abs(mesh.positions - rest).max() > 1.0  # the legs moved (the fox is ~100 units tall)
-    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-5)
+    assert np.abs(posed - rest).max() > 1.0  # the legs moved (the fox is ~100 units tall)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
+    lo, hi = mesh.aabb  # the pose's conservative box holds every skinned vertex
+    assert (posed >= lo - 1e-3).all() and (posed <= hi + 1e-3).all()
 
 
 def test_a_reposed_mesh_is_uploaded_again(gpu, shared_assets):
@@ -215,17 +218,18 @@ def test_switching_animations_returns_other_nodes_to_rest():
 def test_skinned_normals_use_the_inverse_transpose():
     """Under a non-uniform joint scale a normal stays perpendicular to the skinned surface; a mirror
     flips the tangent's handedness."""
-    from prepass.assets.gltf_animation import skin_vertices
     from prepass.geometry.tangents import compute_vertex_normals
     from prepass.scene.mesh import Mesh
+    from prepass.scene.skin import Skin
 
     p = np.array([[0, 0, 0], [1, 0, 0], [0, 0, -1], [1, 1, -1]], np.float32)
     idx = np.array([0, 1, 3, 0, 3, 2], np.uint32)  # two triangles of a slanted quad
     n = compute_vertex_normals(p, idx)
-    mesh = Mesh(p, n, np.zeros((4, 2)), np.tile([1.0, 0.0, 0.0, 1.0], (4, 1)), idx)
-    prim = SimpleNamespace(mesh=mesh, joints=np.zeros((4, 4), np.uint16), weights=np.tile([1.0, 0, 0, 0], (4, 1)))
+    mesh = Mesh(p, n, np.zeros((4, 2)), np.tile([1.0, 0.0, 0.0, 1.0], (4, 1)), idx,
+                skin=Skin(np.zeros((4, 4), np.uint16), np.tile([1.0, 0, 0, 0], (4, 1))))
     for m in (np.diag([1.0, 4.0, 1.0, 1.0]), np.diag([-1.0, 1.0, 1.0, 1.0])):
-        pos, nrm, tan = skin_vertices(prim, m[None])
+        mesh.set_pose(m[None])
+        pos, nrm, tan = mesh.posed()
         want = compute_vertex_normals(pos, idx)
         if np.linalg.det(m[:3, :3]) < 0:
             want = -want  # the mirrored triangles wind the other way: their true normal is reversed

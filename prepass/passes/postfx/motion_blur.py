@@ -66,6 +66,7 @@ class MotionBlurPass(PostFXPass):
     def __init__(self, **options):
         super().__init__(**options)
         self._world = None
+        self._poses = None  # (mesh, version) of the skinned meshes last frame
         self.objects_moved = True
 
     def prepare(self, scene, data) -> bool:
@@ -74,12 +75,14 @@ class MotionBlurPass(PostFXPass):
             data.track_motion = True
             world = np.asarray(scene.world)
             prev = self._world
-            # objects moved (or were added/removed: SceneData then reports no object motion, but
-            # the draw path handles that exactly too)
-            self.objects_moved = prev is None or prev.shape != world.shape or not np.array_equal(prev, world)
-            self._world = world.copy()
+            poses = [(id(m), m.version) for m in scene.meshes if m.skin is not None]
+            # objects moved or a skinned mesh was posed (or objects were added/removed: SceneData
+            # then reports no object motion, but the draw path handles that exactly too)
+            self.objects_moved = (prev is None or prev.shape != world.shape or not np.array_equal(prev, world)
+                                  or poses != self._poses)
+            self._world, self._poses = world.copy(), poses
         else:
-            self._world = None
+            self._world = self._poses = None
         return changed
 
     def active_reads(self):
@@ -104,6 +107,8 @@ class MotionBlurPass(PostFXPass):
         out[32:48] = gpu_matrix(reproject).ravel()
         out[48:52] = (size[0], size[1], self.blur_scale(), self.options.max_blur_px)
         out.view(np.uint32)[52] = self.options.samples
+        skins = getattr(data, "skins", None)
+        out.view(np.uint32)[53] = skins.count if skins is not None else 0  # skinned vertices (previous positions)
         return out
 
     def record(self, ctx, encoder) -> None:
@@ -123,11 +128,22 @@ class MotionBlurPass(PostFXPass):
                                              5: self.linear_sampler(ctx)})
         self.draw_fullscreen(ctx, encoder, "motion blur", pipe, [bg], [ctx.view(self.output)])
 
+    def _no_skins(self, ctx):
+        """A one-vector storage buffer for binding 7 when the scene has no skinned meshes."""
+        import wgpu
+
+        buf = self.__dict__.get("_empty_skins")
+        if buf is None or getattr(buf, "_prepass_device", None) is not ctx.device:
+            buf = ctx.device.create_buffer(label="motion-no-skins", size=16, usage=wgpu.BufferUsage.STORAGE)
+            buf._prepass_device = ctx.device
+            self._empty_skins = buf
+        return buf
+
     def _draw_velocity(self, ctx, encoder, ubuf) -> None:
         """Every object again, with this and the previous frame's transforms, then the background."""
         gpu, data = ctx.gpu, ctx.data
-        vel_bgl = self.layout(ctx, "motion-velocity", stage_entries(["uniform", "storage", "storage", "storage"],
-                                                                   bindings=[0, 1, 2, 6]))
+        vel_bgl = self.layout(ctx, "motion-velocity", stage_entries(["uniform", "storage", "storage", "storage", "storage"],
+                                                                   bindings=[0, 1, 2, 6, 7]))
         layout = pipeline_layout(gpu, "motion-velocity", [vel_bgl, texture_set_layout(gpu)])
         # by pipeline_variant: double-sided objects draw both faces, masked ones test alpha
         mesh_pipes = PipelineVariants(lambda v: render_pipeline(
@@ -146,13 +162,14 @@ class MotionBlurPass(PostFXPass):
                                 "clear_value": (0, 0, 0, 0)}],
             depth_stencil_attachment={"view": ctx.view("motion.depth"), "depth_load_op": "clear",
                                       "depth_store_op": "store", "depth_clear_value": 0.0})
+        skins = getattr(data, "skins", None)
+        previous = skins.previous if skins is not None and skins.count else self._no_skins(ctx)
+        groups = {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer, 6: data.remap_buffer(), 7: previous}
         if data.instance_count:
-            groups = {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer, 6: data.remap_buffer()}
             rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, groups))
             draw_meshes(rp, data, ctx, pipelines=mesh_pipes)
         rp.set_pipeline(bg_pipe)
-        rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer,
-                                                            6: data.remap_buffer()}))
+        rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, groups))
         rp.draw(3, 1, 0, 0)
         ctx.draw()
         rp.end()

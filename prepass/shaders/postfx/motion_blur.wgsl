@@ -2,7 +2,9 @@
 //
 //   vs_velocity/fs_velocity  every object again, with this frame's and the previous frame's
 //                            transforms (previous model matrices in draw order, the previous
-//                            view-projection): velocity = screen position now − then, in pixels
+//                            view-projection) and, for skinned vertices (the first taps.y of the
+//                            vertex buffer, passes/skinning.py), the previous frame's skinned
+//                            position: velocity = screen position now − then, in pixels
 //                            (x right, y down), into motion.velocity; own depth test
 //   vs_main/fs_background    where no object was drawn (depth still 0: infinitely far), the camera's
 //                            motion alone: the pixel's clip position reprojected into the previous frame
@@ -24,13 +26,14 @@ struct Motion {
     prev_view_proj: mat4x4f,  // the previous frame's
     reproject: mat4x4f,       // prev_view_proj · inverse(view_proj): clip now → clip then
     params: vec4f,            // width, height, blur scale (shutter × frame rate), max blur (px)
-    taps: vec4u,              // samples, 0, 0, 0
+    taps: vec4u,              // samples, skinned vertices, 0, 0
 };
 
 @group(0) @binding(0) var<uniform> u_motion: Motion;
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
 @group(0) @binding(2) var<storage, read> prev_models: array<mat4x4f>;
 @group(0) @binding(6) var<storage, read> velocity_remap: array<u32>;  // instance index → slot
+@group(0) @binding(7) var<storage, read> prev_skinned: array<vec4f>;  // skinned vertex → last frame's position
 @group(0) @binding(3) var t_hdr: texture_2d<f32>;
 @group(0) @binding(4) var t_velocity: texture_2d<f32>;
 @group(0) @binding(5) var s_linear: sampler;
@@ -54,12 +57,14 @@ fn screen_velocity(current: vec4f, previous: vec4f) -> vec2f {
 }
 
 @vertex
-fn vs_velocity(v: VertexIn, @builtin(instance_index) ii: u32) -> VelocityOut {
+fn vs_velocity(v: VertexIn, @builtin(instance_index) ii: u32, @builtin(vertex_index) vi: u32) -> VelocityOut {
     let slot = velocity_remap[ii];  // as materials/standard.wgsl: identity or the occlusion lists
     let p = vec4f(v.position, 1.0);
+    // vertex_index includes the draw's base vertex: the vertex's place in the whole buffer
+    let then = select(p, vec4f(prev_skinned[min(vi, arrayLength(&prev_skinned) - 1u)].xyz, 1.0), vi < u_motion.taps.y);
     var out: VelocityOut;
     out.current = u_motion.view_proj * (instances[slot].model * p);
-    out.previous = u_motion.prev_view_proj * (prev_models[slot] * p);
+    out.previous = u_motion.prev_view_proj * (prev_models[slot] * then);
     out.clip = out.current;
     out.uv0 = v.uv;
     out.uv1 = v.uv1;

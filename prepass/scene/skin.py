@@ -1,0 +1,142 @@
+"""Skin: linear blend skinning data of one Mesh — what the GPU skins with, and its numpy mirror.
+
+A skinned Mesh keeps its vertices in the bind pose (the space its joints' inverse bind matrices
+map to) and carries a ``Skin``: per vertex four joint indices and four weights (rows sum to 1),
+and the *palette* — one 4×4 matrix per joint, joint world · inverse bind, i.e. bind space → the
+space the mesh's object is drawn in. ``Mesh.set_pose(palette)`` replaces the palette; the
+renderer then skins every such mesh in one compute dispatch per frame
+(``passes/skinning.py``, ``shaders/passes/skinning.wgsl``) into the vertex buffer every pass
+draws from, so the geometry, shadow, forward, velocity and occlusion passes draw a skinned mesh
+exactly like a rigid one, and a mesh skinned once serves every shadow map of the frame.
+
+The maths (``skin_vertices_np``, mirrored by ``shaders/lib/skinning.wgsl``): with
+B = Σₖ wₖ · palette[jₖ] (the blended matrix of the vertex),
+
+* position  p' = B · (p, 1);
+* normal    n' = normalize(cof(B₃ₓ₃) · n · sign(det B₃ₓ₃)) — the cofactor is the inverse
+  transpose up to a positive scale: right under non-uniform scale and mirroring, finite for a
+  singular blend (as ``lib/instance.wgsl normal_matrix``);
+* tangent   t' = (normalize(B₃ₓ₃ · t.xyz), t.w · sign(det B₃ₓ₃)) — tangents lie in the surface,
+  and a mirror flips the bitangent.
+
+Bounds without skinning on the CPU (``Skin.pose_bounds``): a skinned vertex is a convex
+combination of the points palette[jₖ] · p, each inside the box of palette[jₖ] applied to the
+bind-pose box of the vertices joint jₖ influences (weight > 0). So the box of those transformed
+joint boxes holds the posed mesh — 8 corners per joint, no per-vertex work per pose. It is
+conservative (a joint's box is transformed whole); culling and the shadow cache use it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError
+
+#: influences per vertex (glTF's JOINTS_0 / WEIGHTS_0)
+INFLUENCES = 4
+
+
+class Skin:
+    """Joint indices, weights and the current palette of one skinned mesh.
+
+    ``joints``: (V, 4) integer indices into the palette; ``weights``: (V, 4) non-negative,
+    each row with a positive sum (normalised here to 1); ``joint_count``: the palette's length
+    (default: the largest index + 1). The palette starts as identities (the bind pose)."""
+
+    def __init__(self, joints, weights, joint_count: int | None = None, name: str = "skin"):
+        self.name = name
+        j = np.asarray(joints)
+        w = np.asarray(weights, dtype=np.float64)
+        if j.ndim != 2 or j.shape[1] != INFLUENCES or w.shape != j.shape:
+            raise ParameterError(f"skin {name!r}: joints and weights must both be (V, {INFLUENCES}); "
+                                 f"got {j.shape} and {w.shape}")
+        if len(j) and not np.issubdtype(j.dtype, np.integer):
+            raise ParameterError(f"skin {name!r}: joints must be integers, got {j.dtype}")
+        if len(j) and int(j.min()) < 0:
+            raise ParameterError(f"skin {name!r}: joint index {int(j.min())} is negative")
+        top = int(j.max()) + 1 if len(j) else 0
+        joint_count = top if joint_count is None else int(joint_count)
+        if joint_count < max(top, 1):
+            raise ParameterError(f"skin {name!r}: joint index {top - 1} needs a palette of {top} joints, "
+                                 f"joint_count is {joint_count}" if top else
+                                 f"skin {name!r}: joint_count must be at least 1, got {joint_count}")
+        if not np.isfinite(w).all() or (w < 0).any():
+            raise ParameterError(f"skin {name!r}: weights must be finite and non-negative")
+        total = w.sum(axis=1)
+        if (total <= 0).any():
+            raise ParameterError(f"skin {name!r}: vertex {int(np.flatnonzero(total <= 0)[0])} has no weight "
+                                 f"(every row of weights needs a positive sum)")
+        self.joints = np.ascontiguousarray(j, dtype=np.uint32)
+        self.weights = np.ascontiguousarray(w / total[:, None], dtype=np.float32)
+        self.joint_count = joint_count
+        self.palette = np.tile(np.eye(4, dtype=np.float32), (joint_count, 1, 1))
+        self._boxes = None
+
+    @property
+    def vertex_count(self) -> int:
+        return len(self.joints)
+
+    def set_palette(self, palette) -> None:
+        """Replace the palette: (joint_count, 4, 4) affine matrices, finite."""
+        m = np.asarray(palette, dtype=np.float64)
+        if m.shape != (self.joint_count, 4, 4):
+            raise ParameterError(f"skin {self.name!r}: the palette must be ({self.joint_count}, 4, 4), got {m.shape}")
+        if not np.isfinite(m).all():
+            raise ParameterError(f"skin {self.name!r}: the palette contains NaN or inf")
+        if not np.allclose(m[:, 3], (0.0, 0.0, 0.0, 1.0), atol=1e-6):
+            raise ParameterError(f"skin {self.name!r}: palette matrices must be affine (last row 0, 0, 0, 1)")
+        self.palette = m.astype(np.float32)
+
+    def rest_changed(self) -> None:
+        """The mesh's bind-pose vertices changed (Mesh.set_vertices): its joint boxes are made again."""
+        self._boxes = None
+
+    def joint_boxes(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(used (J,) bool, lo (J, 3), hi (J, 3)): per joint, the bind-pose box of the vertices it
+        influences with a positive weight (computed once per skin)."""
+        if self._boxes is None:
+            pos = np.asarray(positions, np.float64)
+            keep = self.weights > 0
+            rows = np.repeat(np.arange(len(pos)), INFLUENCES).reshape(-1, INFLUENCES)[keep]
+            which = self.joints[keep].astype(np.int64)
+            lo = np.full((self.joint_count, 3), np.inf)
+            hi = np.full((self.joint_count, 3), -np.inf)
+            np.minimum.at(lo, which, pos[rows])
+            np.maximum.at(hi, which, pos[rows])
+            used = np.isfinite(lo[:, 0])
+            self._boxes = (used, lo, hi)
+        return self._boxes
+
+    def pose_bounds(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) float32: a box holding the mesh skinned with the current palette."""
+        used, lo, hi = self.joint_boxes(positions)
+        if not used.any():
+            z = np.zeros(3, np.float32)
+            return z, z
+        lo, hi = lo[used], hi[used]
+        corners = np.stack([np.where(np.array(bits, bool), hi, lo)
+                            for bits in np.ndindex(2, 2, 2)], axis=1)  # (U, 8, 3)
+        m = self.palette[used].astype(np.float64)
+        pts = np.einsum("uij,ucj->uci", m[:, :3, :3], corners) + m[:, None, :3, 3]
+        return pts.min(axis=(0, 1)).astype(np.float32), pts.max(axis=(0, 1)).astype(np.float32)
+
+
+def skin_vertices_np(positions, normals, tangents, joints, weights, palette):
+    """numpy mirror of linear blend skinning (``shaders/lib/skinning.wgsl``): (positions (V, 3),
+    normals (V, 3), tangents (V, 4)) float32 from bind-pose attributes, (V, 4) joints and weights
+    and the (J, 4, 4) palette; computed in float64."""
+    blend = np.einsum("vk,vkij->vij", np.asarray(weights, np.float64),
+                      np.asarray(palette, np.float64)[np.asarray(joints, np.int64)])  # (V, 4, 4)
+    lin = blend[:, :3, :3]
+    pos = np.einsum("vij,vj->vi", lin, np.asarray(positions, np.float64)) + blend[:, :3, 3]
+    a, b, c = lin[:, :, 0], lin[:, :, 1], lin[:, :, 2]
+    det = np.einsum("vi,vi->v", a, np.cross(b, c))
+    sign = np.where(det < 0, -1.0, 1.0)
+    cof = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=1) * sign[:, None, None]
+    n = np.einsum("vji,vj->vi", cof, np.asarray(normals, np.float64))
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    tangents = np.asarray(tangents, np.float64)
+    tx = np.einsum("vij,vj->vi", lin, tangents[:, :3])
+    tx /= np.maximum(np.linalg.norm(tx, axis=1, keepdims=True), 1e-30)
+    tan = np.c_[tx, tangents[:, 3] * sign]
+    return pos.astype(np.float32), n.astype(np.float32), tan.astype(np.float32)

@@ -1,0 +1,62 @@
+// passes/skinning.wgsl — the frame's skinned meshes, posed into the mesh vertex buffer.
+//
+// cs_skin: one invocation per skinned vertex (every skinned mesh of the scene in one dispatch).
+// The skinned meshes come first in the interleaved mesh vertex buffer (renderers/scene_data.py),
+// so bind-pose record i poses vertex i (prepass/scene/mesh.py VERTEX_FLOATS = 14: position 0–2,
+// normal 3–5, uv 6–7, tangent 8–11, uv1 12–13; the uvs stay as uploaded); each record says where
+// its mesh's palette starts. Before the position is overwritten it is kept in `previous[i]`, the
+// velocity pass's previous-frame position of the vertex (with keep_previous = 0 the new one
+// instead: no motion on the first frame after an upload).
+
+#include "lib/skinning.wgsl"
+
+struct SkinVertex {
+    position: vec4f,  // xyz bind pose | 1
+    normal: vec4f,    // xyz | bitcast<f32>(first palette matrix of the mesh)
+    tangent: vec4f,   // xyz handedness
+    weights: vec4f,
+    joints: vec4u,    // palette indices within the mesh's palette
+};
+
+struct SkinParams {
+    count: u32,         // skinned vertices
+    keep_previous: u32, // 1: `previous` gets the position being overwritten; 0: the new one
+    row: u32,           // invocations per row of the dispatch grid (rows of the device's workgroup limit)
+    pad: u32,
+};
+
+@group(0) @binding(0) var<uniform> params: SkinParams;
+@group(0) @binding(1) var<storage, read> rest: array<SkinVertex>;
+@group(0) @binding(2) var<storage, read> palette: array<mat4x4f>;
+@group(0) @binding(3) var<storage, read_write> vertices: array<f32>;
+@group(0) @binding(4) var<storage, read_write> previous: array<vec4f>;
+
+const STRIDE: u32 = 14u;
+
+@compute @workgroup_size(64)
+fn cs_skin(@builtin(global_invocation_id) gid: vec3u) {
+    let i = gid.x + gid.y * params.row;
+    if (i >= params.count) {
+        return;
+    }
+    let r = rest[i];
+    let base = bitcast<u32>(r.normal.w);
+    let b = skin_blend(palette[base + r.joints.x], palette[base + r.joints.y], palette[base + r.joints.z],
+                       palette[base + r.joints.w], r.weights);
+    let p = skin_position(b, r.position.xyz);
+    let n = skin_normal(b, r.normal.xyz);
+    let t = skin_tangent(b, r.tangent);
+    let o = i * STRIDE;
+    let old = vec3f(vertices[o], vertices[o + 1u], vertices[o + 2u]);
+    previous[i] = vec4f(select(p, old, params.keep_previous == 1u), 1.0);
+    vertices[o] = p.x;
+    vertices[o + 1u] = p.y;
+    vertices[o + 2u] = p.z;
+    vertices[o + 3u] = n.x;
+    vertices[o + 4u] = n.y;
+    vertices[o + 5u] = n.z;
+    vertices[o + 8u] = t.x;
+    vertices[o + 9u] = t.y;
+    vertices[o + 10u] = t.z;
+    vertices[o + 11u] = t.w;
+}
