@@ -6,6 +6,7 @@ from .materials import Material
 from .mesh import Mesh
 from .particles import Particles
 from .scene import Scene, trs_matrix
+from .skin import Skin
 
 __all__ = ["CAMERA_MODELS", "Camera", "CameraLook", "CameraModel", "LightSet", "Material", "Mesh", "Particles", "PhysicalCamera",
-           "Scene", "look_at", "perspective_reverse_z", "trs_matrix"]
+           "Scene", "Skin", "look_at", "perspective_reverse_z", "trs_matrix"]
