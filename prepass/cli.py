@@ -87,11 +87,17 @@ def main():
               help="Screen-space ambient occlusion on or off (overrides the scene's [render] ssao; default off).")
 @click.option("--ssao-radius", "ssao_radius", default=None,
               help="Metres within which occluders darken the ambient light, e.g. 0.5 (turns --ssao on).")
+@click.option("--ssao-resolution", "ssao_resolution", type=click.Choice(["full", "half"]), default=None,
+              help="half: ambient occlusion computed on one pixel of every 2×2 block, then upsampled (~3× cheaper; "
+                   "turns --ssao on).")
 @click.option("--ssgi/--no-ssgi", "ssgi", default=None,
               help="One bounce of screen-space indirect light on or off (overrides the scene's [render] ssgi; "
                    "default off).")
 @click.option("--ssgi-radius", "ssgi_radius", default=None,
               help="Metres from which light bounces, e.g. 1.0 (turns --ssgi on).")
+@click.option("--ssgi-resolution", "ssgi_resolution", type=click.Choice(["full", "half"]), default=None,
+              help="half: indirect light gathered on one pixel of every 2×2 block, then upsampled (~3× cheaper; "
+                   "turns --ssgi on).")
 @click.option("--camera-model", "camera_model", default=None,
               help="A camera model (see `prepass cameras`): makes the camera physical with the model's settings.")
 @click.option("--aperture", default=None, help="f-number, 0.5–64 (e.g. 2.8). Makes the camera physical.")
@@ -103,8 +109,8 @@ def main():
 @click.option("--time", "anim_time", default=None,
               help="glTF models: seconds into --animation, e.g. 0.5 or 1/24 (default 0; wraps around its duration).")
 @adapter_option
-def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssgi, ssgi_radius, camera_model, aperture,
-           shutter, iso, focus, animation, anim_time, adapter):
+def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resolution, ssgi, ssgi_radius,
+           ssgi_resolution, camera_model, aperture, shutter, iso, focus, animation, anim_time, adapter):
     """Render SCENE.toml or a glTF model (.gltf/.glb; framed with a default camera and lights when
     it has none) — default: the built-in supershape scene — to OUT.
 
@@ -127,8 +133,8 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssgi, ssgi
                 raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
                                      + (", ".join(repr(n) for n in sf.animations.names) or "it has none") + ")")
             sf.animations.pose(animation, anim_time if anim_time is not None else 0.0)
-        _apply_screen_space(sf.scene, "ssao", ssao, ssao_radius)
-        _apply_screen_space(sf.scene, "ssgi", ssgi, ssgi_radius)
+        _apply_screen_space(sf.scene, "ssao", ssao, ssao_radius, ssao_resolution)
+        _apply_screen_space(sf.scene, "ssgi", ssgi, ssgi_radius, ssgi_resolution)
         with_camera(sf.scene, camera_model, sf.camera_models,
                     aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
                     iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))
@@ -145,15 +151,19 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssgi, ssgi
     click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
 
 
-def _apply_screen_space(scene, what: str, on, radius) -> None:
-    """--ssao/--no-ssao, --ssao-radius (what="ssao") or the --ssgi ones as overrides of the scene's
-    ssao_options / ssgi_options."""
+def _apply_screen_space(scene, what: str, on, radius, resolution=None) -> None:
+    """--ssao/--no-ssao, --ssao-radius, --ssao-resolution (what="ssao") or the --ssgi ones as overrides
+    of the scene's ssao_options / ssgi_options."""
     from .passes.ssao import SSAOOptions, with_overrides
     from .passes.ssgi import SSGIOptions
 
     opts = dict(getattr(scene, f"{what}_options"))
     if radius is not None:
         opts["radius"] = _camera_number(radius, f"--{what}-radius")
+        if on is None:
+            on = True
+    if resolution is not None:
+        opts["resolution"] = resolution
         if on is None:
             on = True
     if on is not None:

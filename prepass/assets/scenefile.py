@@ -73,6 +73,9 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
     ``ssao_slices = 4``, ``ssao_steps = 4``
         Directions per pixel (1..16) and depth samples per side of each
         (1..32): quality against cost.
+    ``ssao_resolution = "half"``
+        ``"full"`` (default) or ``"half"``: computed on one pixel of every
+        2×2 block, then upsampled — about 3× cheaper, softer contacts.
 
     One bounce of indirect light (docs/ssgi.md):
 
@@ -83,6 +86,8 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         As for ssao: how far light is gathered from, and the quality.
     ``ssgi_strength = 1``
         The bounce × this, in [0, 8] (1: physical).
+    ``ssgi_resolution = "half"``
+        As for ssao.
 
 ``[camera]`` (optional table; a perspective camera)
     ``position = [x, y, z]``
@@ -331,8 +336,8 @@ SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 _TOP_KEYS = ("render", "camera", "camera_model", "light", "object", "particles")
 _RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100", "shadows", "shadow_atlas", "shadow_budget",
                 "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance", "cascade_blend",
-                "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps",
-                "ssgi", "ssgi_radius", "ssgi_falloff", "ssgi_strength", "ssgi_slices", "ssgi_steps")
+                "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps", "ssao_resolution",
+                "ssgi", "ssgi_radius", "ssgi_falloff", "ssgi_strength", "ssgi_slices", "ssgi_steps", "ssgi_resolution")
 _CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near", "model", "aperture", "shutter", "iso", "sensor_mm",
                 "focal_length_mm", "focus_distance", "exposure_compensation", "white_balance_k", "tint",
                 "frame_rate", "auto_exposure", "adaptation_speed")
@@ -837,6 +842,13 @@ class _Builder:
             key = f"{prefix}_{name}"
             if key in t:
                 out[name] = self.integer(t[key], kp + (key,), 1, hi)
+        key = f"{prefix}_resolution"
+        if key in t:
+            from ..passes.ssao import RESOLUTIONS
+
+            if t[key] not in RESOLUTIONS:
+                self.fail(kp + (key,), f"must be one of {', '.join(map(repr, RESOLUTIONS))}, got {_show(t[key])}")
+            out["resolution"] = t[key]
         return out
 
     def camera(self, t, models: dict | None = None) -> Camera:

@@ -7,6 +7,8 @@ estimate of ``prepass bench`` and the docs agree.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 #: name → (format, meaning)
@@ -43,6 +45,8 @@ TARGETS: dict[str, tuple[str, str]] = {
     "ssao.blur": ("r16float", "ssao.raw after the x pass of the blur"),
     "ssao.ao": ("r16float", "ssao.raw blurred (5×5 plane-aware tent, x then y) and raised to the power; multiplies "
                             "ambient"),
+    "ssao.half_depth": ("r32float", "resolution \"half\": the depth of pixel (2x, 2y) at texel (x, y)"),
+    "ssao.lowres": ("r16float", "resolution \"half\": the blurred occlusion of the half grid, before fs_upsample"),
     # one bounce of screen-space indirect light (prepass/passes/ssgi.py): the first of the PostFX chain
     "material.albedo": ("rgba16float", "linear albedo (rgb) of the material pass, written while ssgi is on"),
     "forward.albedo": ("rgba16float", "linear albedo (rgb) of the forward pass, written while ssgi is on"),
@@ -54,6 +58,8 @@ TARGETS: dict[str, tuple[str, str]] = {
     "ssgi.blur": ("rgba16float", "ssgi.raw after the x pass of the blur"),
     "ssgi.gi": ("rgba16float", "ssgi.raw blurred (5×5 plane-aware tent, x then y)"),
     "ssgi.hdr": ("rgba16float", "the renderer's HDR image + albedo/π · strength · E"),
+    "ssgi.half_depth": ("r32float", "resolution \"half\": the depth of pixel (2x, 2y) at texel (x, y)"),
+    "ssgi.lowres": ("rgba16float", "resolution \"half\": the blurred irradiance of the half grid, before fs_upsample"),
     # every renderer
     "output.color": ("rgba8unorm", "tone-mapped, sRGB-encoded final image"),
     # shadows (prepass/passes/shadows): the maps themselves are persistent textures (ShadowResources), not
@@ -96,4 +102,6 @@ class Target:
         return cls(name, TARGETS[name][0], scale, samples, storage)
 
     def size(self, viewport) -> tuple[int, int]:
-        return (max(1, int(round(viewport[0] * self.scale))), max(1, int(round(viewport[1] * self.scale))))
+        """The texture's size for a viewport: scaled and rounded up (a half-size target has a texel for
+        every 2×2 block of pixels, the last one partial on an odd side)."""
+        return (max(1, math.ceil(viewport[0] * self.scale - 1e-9)), max(1, math.ceil(viewport[1] * self.scale - 1e-9)))

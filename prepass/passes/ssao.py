@@ -51,6 +51,8 @@ DEPTH_TOLERANCE = 0.02
 BAYER = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]], np.int32)
 #: the blur's 1D weights (offsets −2 … 2): one period of the 4×4 pattern, symmetric
 TENT = np.array([0.5, 1.0, 1.0, 1.0, 0.5], np.float32)
+#: the grids SSAO and SSGI run on: the frame's pixels, or one texel per 2×2 block (pixels per texel)
+RESOLUTIONS = {"full": 1, "half": 2}
 
 
 def _check_number(name, v, lo, hi, lo_open=False, integer=False, what="ssao"):
@@ -73,6 +75,7 @@ class SSAOOptions:
     steps: int = 4            # 1..32 depth samples per side of each slice
     max_pixels: float = 128.0  # [1, 1024]: the search radius in pixels at most
     blur: bool = True         # the 5×5 plane-aware tent over the 4×4 pattern
+    resolution: str = "full"  # "full", or "half": computed on every 2×2 block's first pixel, then upsampled
 
     def validate(self) -> None:
         validate_gtao(self, "ssao", "power")
@@ -92,6 +95,8 @@ def validate_gtao(o, what: str, scale: str) -> None:
     _check_number("steps", o.steps, 1, 32, integer=True, what=what)
     o.slices, o.steps = int(o.slices), int(o.steps)
     _check_number("max_pixels", o.max_pixels, 1.0, 1024.0, what=what)
+    if o.resolution not in RESOLUTIONS:
+        raise ParameterError(f"{what} resolution must be one of {', '.join(RESOLUTIONS)}, got {o.resolution!r}")
 
 
 def with_overrides(base, overrides, what: str):
@@ -145,8 +150,7 @@ class SSAOPass(FullscreenDraws, RenderPass):
         self._validated = target_shape(self.effective)  # the frame validates (and allocates) from this
         if not self.active:
             return ()
-        blur = (Target.of("ssao.blur"),) if self.effective.blur else ()
-        return (Target.of("ssao.normals"), Target.of("ssao.raw"), *blur, Target.of("ssao.ao"))
+        return (*grid_targets("ssao", self.effective), Target.of("ssao.ao"))
 
     def prepare(self, scene, data) -> bool:
         """Take the scene's overrides; True when the frame must be validated again: the pass turned
@@ -156,50 +160,86 @@ class SSAOPass(FullscreenDraws, RenderPass):
         self.scene_overrides = dict(overrides)
         return target_shape(self.effective) != self._validated
 
-    def params(self, data, size) -> np.ndarray:
-        """The shader's SSAOParams (passes/ssao_common.wgsl)."""
+    def params(self, data, size, step: int = 1) -> np.ndarray:
+        """The shader's SSAOParams (passes/ssao_common.wgsl) for the grid of ``step`` pixels per texel."""
         o = self.effective
-        return pack_params(o, o.power, data.proj_matrix, size)
+        return pack_params(o, o.power, data.proj_matrix, size, step)
 
     def execute(self, ctx, encoder) -> None:
         if not self.active or "ssao.ao" not in ctx.targets:  # off (or on since the frame was validated)
             return
         gpu, data, o = ctx.gpu, ctx.data, self.effective
         ms = ctx.targets[self.depth].samples > 1
-        ubuf = self.uniform(ctx, "ssao", self.params(data, ctx.size))
+        step = RESOLUTIONS[o.resolution]
+        full = self.uniform(ctx, "ssao", self.params(data, ctx.size))
+        grid = self.uniform(ctx, "ssao-half", self.params(data, ctx.size, step)) if step > 1 else full
         shader = "passes/ssao_msaa.wgsl" if ms else self.shader
         bgl = self.layout(ctx, f"ssao{'-ms' if ms else ''}", stage_entries(
-            ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float"], [0, 1, 2, 3, 8]))
-        draws = [("fs_normals", 2, None, "ssao.normals"), ("fs_gtao", 2, None, "ssao.raw")]
-        if o.blur:  # the separable tent: x, then y and the power
-            draws += [("fs_blur", 0, "ssao.raw", "ssao.blur"), ("fs_blur", 1, "ssao.blur", "ssao.ao")]
-        else:
-            draws += [("fs_blur", 2, "ssao.raw", "ssao.ao")]
-        for fs, axis, src, dst in draws:
-            pipe = self.fullscreen(ctx, f"ssao-{fs}{'-ms' if ms else ''}", shader, [bgl], fs,
-                                   [ctx.targets[dst].format], defines={"AXIS": axis})
+            ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float"], [0, 1, 2, 3, 8, 9]))
+        half_bgl = self.layout(ctx, "ssao-half", stage_entries(["uniform", "float", "uniform", "float", "float"],
+                                                                [0, 1, 2, 3, 8]))
+        white = white_view(gpu)
+
+        def draw(fs, axis, src, dst, half=False):
+            name = f"ssao-{fs}{'-half' if half else '-ms' if ms else ''}"
+            pipe = self.fullscreen(ctx, name, "passes/ssao_half.wgsl" if half else shader, [half_bgl if half else bgl],
+                                   fs, [ctx.targets[dst].format], defines={"AXIS": axis})
             # bindings a draw does not read get the white stand-in (fs_normals writes the normals)
-            bg = self.bind_group(ctx, bgl, {
-                0: data.view_buffer, 1: ctx.view(self.depth), 2: ubuf, 3: ctx.view(src) if src else white_view(gpu),
-                8: white_view(gpu) if fs == "fs_normals" else ctx.view("ssao.normals")})
+            normals = white if fs in ("fs_normals", "fs_half_depth") else ctx.view("ssao.normals")
+            src_view = ctx.view(src) if src else white
+            if half:
+                bg = self.bind_group(ctx, half_bgl, {0: data.view_buffer, 1: ctx.view("ssao.half_depth"), 2: grid,
+                                                     3: src_view, 8: normals})
+            else:
+                bg = self.bind_group(ctx, bgl, {
+                    0: data.view_buffer, 1: ctx.view(self.depth), 2: full, 3: src_view, 8: normals,
+                    9: ctx.view("ssao.half_depth") if fs == "fs_upsample" else white})
             self.draw_fullscreen(ctx, encoder, f"ssao {dst}", pipe, [bg], [ctx.view(dst)])
+
+        half = step > 1
+        if half:
+            draw("fs_half_depth", 2, None, "ssao.half_depth")
+        out = "ssao.lowres" if half else "ssao.ao"
+        draw("fs_normals", 2, None, "ssao.normals", half)
+        draw("fs_gtao", 2, None, "ssao.raw", half)
+        if o.blur:  # the separable tent: x, then y and the power
+            draw("fs_blur", 0, "ssao.raw", "ssao.blur", half)
+            draw("fs_blur", 1, "ssao.blur", out, half)
+        else:
+            draw("fs_blur", 2, "ssao.raw", out, half)
+        if half:
+            draw("fs_upsample", 2, "ssao.lowres", "ssao.ao")
+
+
+def grid_targets(prefix: str, o) -> tuple:
+    """The targets of an SSAO or SSGI pass (``prefix``) on its grid, before its full-resolution output:
+    normals, raw, the blur's intermediate — and at half resolution the half grid's depths and its
+    blurred result, all half size."""
+    scale = 1.0 / RESOLUTIONS[o.resolution]
+    blur = (Target.of(f"{prefix}.blur", scale),) if o.blur else ()
+    grid = (Target.of(f"{prefix}.normals", scale), Target.of(f"{prefix}.raw", scale), *blur)
+    if scale == 1.0:
+        return grid
+    return (Target.of(f"{prefix}.half_depth", scale), *grid, Target.of(f"{prefix}.lowres", scale))
 
 
 def target_shape(o) -> tuple:
-    """What decides an SSAO or SSGI pass's targets: on or off, and the blur's intermediate target."""
-    return (o.enabled, o.enabled and o.blur)
+    """What decides an SSAO or SSGI pass's targets: on or off, the blur's intermediate target, the grid."""
+    return (o.enabled, o.enabled and o.blur, o.enabled and o.resolution)
 
 
-def pack_params(o, power: float, proj: np.ndarray, size) -> np.ndarray:
+def pack_params(o, power: float, proj: np.ndarray, size, step: int = 1) -> np.ndarray:
     """SSAOParams (passes/ssao_common.wgsl) of options ``o`` (SSAOOptions or SSGIOptions: radius,
-    falloff, slices, steps, max_pixels); ``power``: the AO exponent, or SSGI's strength."""
-    out = np.zeros(16, np.float32)
+    falloff, slices, steps, max_pixels); ``power``: the AO exponent, or SSGI's strength; ``step``: the
+    grid's pixels per texel (1, or 2 for the half grid: texels per unit and the radius cap halve)."""
+    out = np.zeros(20, np.float32)
     t = projection_terms(proj, size)
     out[0:4] = t[0:4]  # 1/P00, 1/P11, near, 0
-    out[4:6] = t[4:6]  # pixels per unit of x/(−z), y/(−z)
-    out[6:10] = (o.radius, o.falloff, power, o.max_pixels)
+    out[4:6] = t[4:6] / step  # grid texels per unit of x/(−z), y/(−z)
+    out[6:10] = (o.radius, o.falloff, power, o.max_pixels / step)
     out[10] = DEPTH_TOLERANCE
     out[14:16] = (np.cos(np.pi / o.slices), np.sin(np.pi / o.slices))
+    out[16:20] = (-(-size[0] // step), -(-size[1] // step), step, 0.0)  # the grid: ⌈size / step⌉ texels
     u = out.view(np.uint32)
     u[12], u[13] = int(o.slices), int(o.steps)
     return out
@@ -243,29 +283,34 @@ def projection_terms(proj: np.ndarray, size) -> np.ndarray:
                      proj[0, 0] * size[0] * 0.5, proj[1, 1] * size[1] * 0.5], np.float32)
 
 
-def positions_np(q: np.ndarray, d: np.ndarray, size, terms: np.ndarray) -> np.ndarray:
-    """(…, 3) view positions at screen positions q (…, 2) in pixels with reverse-Z depths d (…,):
-    z = −near / d, x = ndc_x · (−z) / P00, y = ndc_y · (−z) / P11 (fs_gtao's position_at)."""
+def positions_np(q: np.ndarray, d: np.ndarray, size, terms: np.ndarray, step: int = 1) -> np.ndarray:
+    """(…, 3) view positions at grid positions q (…, 2) with reverse-Z depths d (…,): the pixel
+    position f = step·q − (step − 1)/2 on the frame of ``size`` pixels, z = −near / d,
+    x = ndc_x · (−z) / P00, y = ndc_y · (−z) / P11 (fs_gtao's position_at)."""
     w, h = size
     f32 = np.float32
     zl = terms[2] / np.maximum(d.astype(f32), f32(1e-30))  # −z
-    x = (q[..., 0] * f32(2.0 / w) - 1) * zl * terms[0]
-    y = (1 - q[..., 1] * f32(2.0 / h)) * zl * terms[1]
+    f = q * f32(step) - f32(0.5 * (step - 1))
+    x = (f[..., 0] * f32(2.0 / w) - 1) * zl * terms[0]
+    y = (1 - f[..., 1] * f32(2.0 / h)) * zl * terms[1]
     return np.stack([x, y, -zl], -1).astype(f32)
 
 
-def pixel_positions_np(depth: np.ndarray, terms: np.ndarray) -> np.ndarray:
-    """(H, W, 3) view positions of every pixel centre."""
+def pixel_positions_np(depth: np.ndarray, terms: np.ndarray, step: int = 1, size=None) -> np.ndarray:
+    """(H, W, 3) view positions of every texel centre of the grid ``depth`` (``step`` pixels per
+    texel of a frame of ``size`` pixels; default: the grid is the frame)."""
     h, w = depth.shape
     q = np.stack(np.meshgrid(np.arange(w, dtype=np.float32) + 0.5, np.arange(h, dtype=np.float32) + 0.5), -1)
-    return positions_np(q, depth, (w, h), terms)
+    return positions_np(q, depth, size or (w, h), terms, step)
 
 
-def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray) -> np.ndarray:
+def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray, step: int = 1, size=None) -> np.ndarray:
     """(H, W, 3) unit view-space normals from positions: on each axis the neighbour difference with the
     smaller |Δz| (a missing or background neighbour loses; with neither, the axis faces the camera),
-    turned towards the camera (fs_gtao's depth_normal; ``terms``: projection_terms)."""
+    turned towards the camera (fs_gtao's depth_normal; ``terms``: projection_terms; ``step``, ``size``:
+    the grid's pixels per texel and the frame, as pixel_positions_np)."""
     h, w = covered.shape
+    fw, fh = size or (w, h)
 
     def diff(axis):
         fwd = np.roll(pos, -1, axis) - pos
@@ -281,9 +326,9 @@ def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray) ->
         # neither neighbour: the pixel's own depth one texel along the axis (that axis faces the camera)
         own = np.zeros_like(pos)
         if axis == 1:
-            own[..., 0] = -pos[..., 2] * terms[0] * np.float32(2.0 / w)
+            own[..., 0] = -pos[..., 2] * terms[0] * np.float32(2.0 * step / fw)
         else:
-            own[..., 1] = pos[..., 2] * terms[1] * np.float32(2.0 / h)
+            own[..., 1] = pos[..., 2] * terms[1] * np.float32(2.0 * step / fh)
         return np.where(use_f[..., None], fwd, np.where((ok_b | ok_f)[..., None], bwd, own))
 
     with np.errstate(all="ignore"):  # background pixels sit at the far clamp: their normals are unused
@@ -349,23 +394,27 @@ def arc_integral_np(c, side, ang_n):
     return 0.25 * (-np.cos(2 * t - ang_n) + np.cos(ang_n) + 2 * t * np.sin(ang_n))
 
 
-def gtao_np(depth: np.ndarray, proj: np.ndarray, o, radiance: np.ndarray | None = None):
+def gtao_np(depth: np.ndarray, proj: np.ndarray, o, radiance: np.ndarray | None = None, step: int = 1, size=None):
     """numpy mirror of fs_gtao: (H, W) float32 raw visibility, 1 on the background; with ``radiance``
-    ((H, W, 3): the lit image, passes/ssgi.py's gather) also the (H, W, 3) gathered irradiance."""
+    ((H, W, 3): the lit image, passes/ssgi.py's gather) also the (H, W, 3) gathered irradiance.
+    ``depth`` is the grid's: the frame's, or with ``step`` 2 the half grid's (half_depth_np) of a
+    frame of ``size`` pixels (``radiance`` then the half grid's too: radiance[::2, ::2])."""
     with np.errstate(all="ignore"):  # the background's positions sit at the far clamp; never used
-        return _gtao_np(np.asarray(depth, np.float32), proj, o, radiance)
+        return _gtao_np(np.asarray(depth, np.float32), proj, o, radiance, step, size)
 
 
-def _gtao_np(depth, proj, o, radiance=None):
+def _gtao_np(depth, proj, o, radiance=None, step=1, size=None):
     h, w = depth.shape
-    terms = projection_terms(proj, (w, h))
+    size = size or (w, h)
+    terms = projection_terms(proj, size)
+    scale = terms[4:6] / np.float32(step)  # grid texels per unit of x/(−z), y/(−z) (pack_params)
     covered = depth > 0
-    pos = pixel_positions_np(depth, terms)
-    nrm = depth_normals_np(pos, covered, terms)
+    pos = pixel_positions_np(depth, terms, step, size)
+    nrm = depth_normals_np(pos, covered, terms, step, size)
     ys, xs = np.nonzero(covered)
     p, n = pos[ys, xs], nrm[ys, xs]
     v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
-    r_px = np.minimum(np.float32(o.radius) * terms[5] / -p[:, 2], np.float32(o.max_pixels))
+    r_px = np.minimum(np.float32(o.radius) * scale[1] / -p[:, 2], np.float32(o.max_pixels / step))
     rot = BAYER[ys % 4, xs % 4].astype(np.float32) / 16
     jitter = (((xs + 2 * ys) % 4).astype(np.float32) + 0.5) * np.float32(0.25)
     total = np.zeros(len(ys), np.float32)
@@ -379,7 +428,7 @@ def _gtao_np(depth, proj, o, radiance=None):
     for i in range(o.slices):
         phi = np.float32(np.pi) * (i + rot) / o.slices
         ortho = np.cos(phi)[:, None] * b1 + np.sin(phi)[:, None] * b2
-        d2 = screen_direction_np(p, ortho, terms[4:6])
+        d2 = screen_direction_np(p, ortho, scale)
         axis = np.cross(ortho, v)
         axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
         n_proj = n - axis * np.sum(n * axis, -1, keepdims=True)
@@ -396,7 +445,7 @@ def _gtao_np(depth, proj, o, radiance=None):
                 s = 1 + (j + jitter) / o.steps * np.maximum(r_px - 1, 0)
                 k = np.maximum(np.round(s * major), 1)
                 q, dq, ok = sample_depth_np(depth, xs, ys, d2, side, k)
-                delta = positions_np(q, dq, (w, h), terms) - p
+                delta = positions_np(q, dq, size, terms, step) - p
                 dist = np.linalg.norm(delta, axis=-1)
                 hc = np.sum(delta * v, -1) / np.maximum(dist, 1e-30)
                 fade = np.clip((dist - start) / span, 0, 1)
@@ -421,18 +470,21 @@ def _gtao_np(depth, proj, o, radiance=None):
     return out, gathered
 
 
-def blur_np(raw: np.ndarray, depth: np.ndarray, proj: np.ndarray, o: SSAOOptions) -> np.ndarray:
-    """numpy mirror of fs_blur's x then y pass: (H, W) float32 ssao.ao (1 on the background)."""
+def blur_np(raw: np.ndarray, depth: np.ndarray, proj: np.ndarray, o: SSAOOptions, step: int = 1,
+            size=None) -> np.ndarray:
+    """numpy mirror of fs_blur's x then y pass: (H, W) float32 ssao.ao (1 on the background); on the
+    grid of ``depth`` (``step``, ``size``: as gtao_np)."""
     with np.errstate(all="ignore"):  # the background's positions sit at the far clamp; never used
-        return _blur_np(raw, np.asarray(depth, np.float32), proj, o)
+        return _blur_np(raw, np.asarray(depth, np.float32), proj, o, step, size)
 
 
-def _blur_np(raw, depth, proj, o):
+def _blur_np(raw, depth, proj, o, step=1, size=None):
     h, w = depth.shape
     covered = depth > 0
-    terms = projection_terms(proj, (w, h))
-    pos = pixel_positions_np(depth, terms)
-    nrm = depth_normals_np(pos, covered, terms)
+    size = size or (w, h)
+    terms = projection_terms(proj, size)
+    pos = pixel_positions_np(depth, terms, step, size)
+    nrm = depth_normals_np(pos, covered, terms, step, size)
     out = raw.astype(np.float32)
     if o.blur:
         for axis in (1, 0):  # x, then y (each stored as r16float between them on the GPU)
@@ -453,3 +505,49 @@ def _blur_np(raw, depth, proj, o):
                 out = out.astype(np.float16).astype(np.float32)
     out = np.power(np.clip(out, 0, 1), np.float32(o.power))
     return np.where(covered, out, 1).astype(np.float32)
+
+
+def half_depth_np(depth: np.ndarray) -> np.ndarray:
+    """numpy mirror of fs_half_depth: the half grid's depths, pixel (2x, 2y)'s at texel (x, y)."""
+    return np.asarray(depth, np.float32)[::2, ::2]
+
+
+def upsample_np(depth: np.ndarray, half: np.ndarray, values: np.ndarray, proj: np.ndarray,
+                nothing=1.0) -> np.ndarray:
+    """numpy mirror of fs_upsample: (H, W[, C]) the half grid's ``values`` (h, w[, C]; blurred) at every
+    pixel of the frame whose depth is ``depth``: the mean of the half texels around the pixel (its own,
+    or the 2 or 4 halfway around an odd pixel) within DEPTH_TOLERANCE × distance of whose tangent
+    plane (the half grid's depth normals) the pixel lies, else the nearest plane's; ``nothing`` where
+    no texel has a surface or the pixel none."""
+    with np.errstate(all="ignore"):
+        depth = np.asarray(depth, np.float32)
+        half = np.asarray(half, np.float32)
+        h, w = depth.shape
+        terms = projection_terms(proj, (w, h))
+        pos = pixel_positions_np(depth, terms)
+        hpos = pixel_positions_np(half, terms, 2, (w, h))
+        hnrm = depth_normals_np(hpos, half > 0, terms, 2, (w, h))
+        vals = np.asarray(values, np.float32)
+        vals = vals[..., None] if vals.ndim == 2 else vals
+        yy, xx = np.mgrid[0:h, 0:w]
+        tol = np.float32(DEPTH_TOLERANCE) * -pos[..., 2]
+        acc = np.zeros((h, w, vals.shape[-1]), np.float32)
+        count = np.zeros((h, w), np.float32)
+        best = np.broadcast_to(np.asarray(nothing, np.float32), (h, w, vals.shape[-1])).copy()
+        best_d = np.full((h, w), np.float32(3.4e38))
+        for j in (0, 1):
+            for i in (0, 1):
+                use = ((xx & 1) >= i) & ((yy & 1) >= j)  # the second texel only for an odd coordinate
+                hy = np.minimum(yy // 2 + j, half.shape[0] - 1)
+                hx = np.minimum(xx // 2 + i, half.shape[1] - 1)
+                ok = use & (half[hy, hx] > 0)
+                d = np.abs(np.sum(hnrm[hy, hx] * (pos - hpos[hy, hx]), -1))
+                near = ok & (d <= tol)
+                acc += np.where(near[..., None], vals[hy, hx], 0)
+                count += near
+                closer = ok & (d < best_d)
+                best = np.where(closer[..., None], vals[hy, hx], best)
+                best_d = np.where(closer, d, best_d)
+        out = np.where((count > 0)[..., None], acc / np.maximum(count, 1)[..., None], best)
+        out = np.where((depth > 0)[..., None], out, np.asarray(nothing, np.float32))
+    return out[..., 0] if np.ndim(values) == 2 else out

@@ -10,7 +10,9 @@ that sample's radiance, weighted by the arc's cosine-weighted measure — so E =
 occluded directions within ``radius`` — and adds the diffuse reflection albedo/π · strength · E.
 
 Draws: ``fs_normals`` → ``ssgi.normals`` (each texel's depth normal), ``fs_gtao`` → ``ssgi.raw`` (E rgb,
-visibility a), the separable plane-aware blur → ``ssgi.blur`` → ``ssgi.gi``, ``fs_composite`` →
+visibility a), the separable plane-aware blur → ``ssgi.blur`` → ``ssgi.gi`` (with ``resolution="half"``
+all of them on the half grid — ``fs_half_depth`` → ``ssgi.half_depth`` first, the blur → ``ssgi.lowres``,
+then ``fs_upsample`` → ``ssgi.gi``, as passes/ssao.py), ``fs_composite`` →
 ``ssgi.hdr`` (also taking out the ambient light the image still has in directions the bounce lights). The albedo comes from the renderer: deferred's
 G-buffer, or an extra target the material pass (lightprepass) or the forward pass writes while this
 pass is on (``material.albedo``, ``forward.albedo``; resolved from multisampled ones with MSAA, where
@@ -25,7 +27,7 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.resources import Target
 from .postfx.base import HDR_FORMAT, PostFXPass
-from .ssao import ao_view, pack_params, target_shape, validate_gtao, with_overrides
+from .ssao import RESOLUTIONS, ao_view, grid_targets, pack_params, target_shape, validate_gtao, with_overrides
 
 #: the renderer's HDR target → where its albedo is (deferred's G-buffer; the others write it for this pass)
 ALBEDO_OF = {"material.hdr": "material.albedo", "deferred.hdr": "deferred.albedo", "forward.hdr": "forward.albedo"}
@@ -41,6 +43,7 @@ class SSGIOptions:
     steps: int = 4             # 1..32 samples per side of each slice
     max_pixels: float = 128.0  # [1, 1024]
     blur: bool = True
+    resolution: str = "full"   # "full", or "half": gathered on every 2×2 block's first pixel, then upsampled
 
     def validate(self) -> None:
         validate_gtao(self, "ssgi", "strength")
@@ -98,37 +101,47 @@ class SSGIPass(PostFXPass):
         return {self.source: HDR_FORMAT, self.depth: "depth32float", self.albedo: None, **ao_reads(self.ssao)}
 
     def active_writes(self) -> tuple:
-        blur = (Target.of("ssgi.blur"),) if self.effective.blur else ()
-        return (Target.of("ssgi.normals"), Target.of("ssgi.raw"), *blur, Target.of("ssgi.gi"), Target.of(self.output))
+        return (*grid_targets("ssgi", self.effective), Target.of("ssgi.gi"), Target.of(self.output))
 
     def record(self, ctx, encoder) -> None:
         from .postfx.base import stage_entries
 
         data, o = ctx.data, self.effective
         ms = ctx.targets[self.depth].samples > 1  # forward with MSAA: its depth's sample 0
+        step = RESOLUTIONS[o.resolution]
+        half = step > 1
         shader = "passes/ssgi_msaa.wgsl" if ms else self.shader
-        ubuf = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size))
-        bgl = self.layout(ctx, f"ssgi{'-ms' if ms else ''}", stage_entries(
-            ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float", "float", "float",
-             "float"]))
-        draws = [("fs_normals", 2, self.source, "ssgi.normals"), ("fs_gtao", 2, self.source, "ssgi.raw")]
+        full = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size))
+        grid = self.uniform(ctx, "ssgi-half", pack_params(o, o.strength, data.proj_matrix, ctx.size, step)) \
+            if half else full
+        kinds = ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float", "float", "float",
+                 "float", "float"]
+        bgl = self.layout(ctx, f"ssgi{'-ms' if ms else ''}", stage_entries(kinds))
+        half_bgl = self.layout(ctx, "ssgi-half", stage_entries(["uniform", "float", *kinds[2:9]]))
+        out = "ssgi.lowres" if half else "ssgi.gi"
+        draws = [("fs_half_depth", 2, self.source, "ssgi.half_depth", False)] if half else []
+        draws += [("fs_normals", 2, self.source, "ssgi.normals", half), ("fs_gtao", 2, self.source, "ssgi.raw", half)]
         if o.blur:
-            draws += [("fs_blur", 0, "ssgi.raw", "ssgi.blur"), ("fs_blur", 1, "ssgi.blur", "ssgi.gi")]
+            draws += [("fs_blur", 0, "ssgi.raw", "ssgi.blur", half), ("fs_blur", 1, "ssgi.blur", out, half)]
         else:
-            draws += [("fs_blur", 2, "ssgi.raw", "ssgi.gi")]
-        draws += [("fs_composite", 2, self.source, self.output)]
-        fmt = {"ssgi.normals": "rgba32float", "ssgi.raw": HDR_FORMAT, "ssgi.blur": HDR_FORMAT, "ssgi.gi": HDR_FORMAT,
-               self.output: HDR_FORMAT}
+            draws += [("fs_blur", 2, "ssgi.raw", out, half)]
+        if half:
+            draws += [("fs_upsample", 2, "ssgi.lowres", "ssgi.gi", False)]
+        draws += [("fs_composite", 2, self.source, self.output, False)]
         hdr = ctx.view(self.source)  # also the stand-in for bindings a draw does not read (never its output)
-        for fs, axis, src, dst in draws:
-            pipe = self.fullscreen(ctx, f"ssgi-{fs}{'-ms' if ms else ''}", shader, [bgl], fs, [fmt[dst]],
-                                   defines={"AXIS": axis})
-            bg = self.bind_group(ctx, bgl, {
-                0: data.view_buffer, 1: ctx.view(self.depth), 2: ubuf, 3: ctx.view(src),  # 3: the draw's input
-                4: hdr, 5: ctx.view(self.albedo),
-                6: ctx.view("ssgi.gi") if fs == "fs_composite" else hdr,
-                7: ao_view(ctx, self.ssao),
-                8: hdr if fs == "fs_normals" else ctx.view("ssgi.normals")})
+        for fs, axis, src, dst, on_grid in draws:
+            name = f"ssgi-{fs}{'-half' if on_grid else '-ms' if ms else ''}"
+            pipe = self.fullscreen(ctx, name, "passes/ssgi_half.wgsl" if on_grid else shader,
+                                   [half_bgl if on_grid else bgl], fs, [ctx.targets[dst].format], defines={"AXIS": axis})
+            normals = hdr if fs in ("fs_normals", "fs_half_depth") else ctx.view("ssgi.normals")
+            groups = {0: data.view_buffer, 1: ctx.view("ssgi.half_depth") if on_grid else ctx.view(self.depth),
+                      2: grid if on_grid else full, 3: ctx.view(src),  # 3: the draw's input
+                      4: hdr, 5: ctx.view(self.albedo),
+                      6: ctx.view("ssgi.gi") if fs == "fs_composite" else hdr,
+                      7: ao_view(ctx, self.ssao), 8: normals}
+            if not on_grid:
+                groups[9] = ctx.view("ssgi.half_depth") if fs == "fs_upsample" else hdr
+            bg = self.bind_group(ctx, half_bgl if on_grid else bgl, groups)
             self.draw_fullscreen(ctx, encoder, f"ssgi {dst}", pipe, [bg], [ctx.view(dst)])
 
 

@@ -43,13 +43,16 @@ VARIANTS: dict[str, list[dict]] = {
     "passes/ssao_msaa.wgsl": [{"AXIS": a} for a in range(3)],
     "passes/ssgi.wgsl": [{"AXIS": a} for a in range(3)],
     "passes/ssgi_msaa.wgsl": [{"AXIS": a} for a in range(3)],
+    "passes/ssao_half.wgsl": [{"AXIS": a} for a in range(3)],
+    "passes/ssgi_half.wgsl": [{"AXIS": a} for a in range(3)],
 }
 
 #: Files that are only ever included — they call a function their includers define — and compile as
 #: part of those (``prepass shaders`` and the tests compile the includers).
 INCLUDE_ONLY: dict[str, tuple[str, ...]] = {
-    "passes/ssao_common.wgsl": ("passes/ssao.wgsl", "passes/ssao_msaa.wgsl", "passes/ssgi_common.wgsl"),
-    "passes/ssgi_common.wgsl": ("passes/ssgi.wgsl", "passes/ssgi_msaa.wgsl"),
+    "passes/ssao_common.wgsl": ("passes/ssao.wgsl", "passes/ssao_msaa.wgsl", "passes/ssao_half.wgsl",
+                                "passes/ssgi_common.wgsl"),
+    "passes/ssgi_common.wgsl": ("passes/ssgi.wgsl", "passes/ssgi_msaa.wgsl", "passes/ssgi_half.wgsl"),
 }
 
 

@@ -160,7 +160,8 @@ class Viewer:
         """Change what the next frame shows: renderer, msaa, view, animation, time, playing, or camera
         settings (camera_model, aperture, shutter, iso, focal_length_mm, focus_distance), or ambient
         occlusion (ssao: on/off, ssao_radius: metres; the scene's ssao_options), or indirect light
-        (ssgi: on/off; the scene's ssgi_options). Everything is checked
+        (ssgi: on/off; the scene's ssgi_options), or the grid both run on (screen_space_resolution:
+        "full" or "half"). Everything is checked
         before anything changes (ParameterError naming the setting)."""
         from ..api import VIEWS, with_camera
         from ..renderers import RENDERERS
@@ -168,7 +169,7 @@ class Viewer:
         cam = {k: changes.pop(k) for k in ("camera_model", "aperture", "shutter", "iso", "focal_length_mm",
                                            "focus_distance") if k in changes}
         unknown = sorted(set(changes) - {"renderer", "msaa", "view", "animation", "time", "playing", "ssao",
-                                         "ssao_radius", "ssgi"})
+                                         "ssao_radius", "ssgi", "screen_space_resolution"})
         if unknown:
             raise ParameterError(f"viewer setting {unknown[0]!r} is unknown")
         renderer = changes.get("renderer", self.renderer_name)
@@ -201,11 +202,18 @@ class Viewer:
             ssao["enabled"] = changes["ssao"]
         if "ssao_radius" in changes:
             ssao["radius"] = changes["ssao_radius"]
+        ssgi = dict(self.scene.ssgi_options)
+        if "screen_space_resolution" in changes:
+            from ..passes.ssao import RESOLUTIONS
+
+            grid = changes["screen_space_resolution"]
+            if grid not in RESOLUTIONS:
+                raise ParameterError(f"screen_space_resolution must be one of {', '.join(RESOLUTIONS)}, got {grid!r}")
+            ssao["resolution"] = ssgi["resolution"] = grid
         if "ssao" in changes or "ssao_radius" in changes:
             from ..passes.ssao import SSAOOptions, scene_options
 
             scene_options(SSAOOptions(), ssao)
-        ssgi = dict(self.scene.ssgi_options)
         if "ssgi" in changes:
             if not isinstance(changes["ssgi"], (bool, np.bool_)):
                 raise ParameterError(f"ssgi must be true or false, got {changes['ssgi']!r}")

@@ -61,6 +61,11 @@ def _build(viewer, set_) -> None:
     changed, on = imgui.checkbox("indirect light", bool(viewer.scene.ssgi_options.get("enabled", False)))
     if changed:
         set_(ssgi=on)
+    if ssao.get("enabled") or viewer.scene.ssgi_options.get("enabled"):
+        half = viewer.scene.ssao_options.get("resolution") == "half"
+        changed, half = imgui.checkbox("half resolution (AO, indirect)", half)
+        if changed:
+            set_(screen_space_resolution="half" if half else "full")
 
     cam = viewer.scene.camera
     if imgui.collapsing_header("camera", imgui.TreeNodeFlags_.default_open):

@@ -1,7 +1,7 @@
 // passes/ssao_common.wgsl — ground-truth ambient occlusion (GTAO, Jimenez et al. 2016) from the
 // depth buffer, and its separable plane-aware blur (passes/ssao.py; numpy mirrors gtao_np and blur_np there).
 // The including file binds the depth target at group 0 binding 1 and defines
-//   fn depth_at(px: vec2i) -> f32       (reverse-Z depth of texel px, which is on the screen);
+//   fn depth_at(px: vec2i) -> f32       (reverse-Z depth of texel px of the grid, which is on it);
 //   const GATHER: bool                  (true: fs_gtao also gathers one bounce of light, passes/ssgi.wgsl);
 //   fn radiance_at(px: vec2i) -> vec3f  (GATHER: the lit image's outgoing radiance at texel px).
 //
@@ -10,6 +10,11 @@
 //   â = ¼(−cos(2h0 − n) + cos n + 2h0·sin n) + ¼(−cos(2h1 − n) + cos n + 2h1·sin n)
 // is the cosine-weighted visible arc for the normal projected into the slice (angle n, length
 // |n_p|); the visibility is Σ |n_p|·â / slices, 1 for an unoccluded plane.
+//
+// The grid: the draws run over the full-resolution frame (texel step 1), or over a half-resolution
+// one (step 2: passes/ssao_half.wgsl, ssgi_half.wgsl) whose texel (x, y) holds the depth of full-res
+// pixel (2x, 2y) — fs_half_depth — and stands at that pixel's centre; fs_upsample then brings the
+// result back to every pixel (numpy: gtao_np(step=2), upsample_np).
 
 #include "lib/fullscreen.wgsl"
 #include "lib/view.wgsl"
@@ -28,12 +33,14 @@ struct SSAOParams {
     slices: u32,
     steps: u32,
     slice_turn: vec2f,  // cos, sin of π / slices
+    grid: vec4f,        // the grid's width and height (texels), its texel step in pixels (1 or 2), 0
 };
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(2) var<uniform> u_ssao: SSAOParams;
 @group(0) @binding(3) var t_src: texture_2d<f32>;  // fs_blur: ssao.raw or the x pass's output
 @group(0) @binding(8) var t_normals: texture_2d<f32>;  // fs_normals' output: every texel's depth normal (xyz)
+@group(0) @binding(9) var t_half_depth: texture_2d<f32>;  // fs_upsample: the half grid's depths (fs_half_depth)
 
 const PI: f32 = 3.14159265358979;
 
@@ -43,14 +50,16 @@ fn vs_main(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
 }
 
 fn size_px() -> vec2i {
-    return vec2i(u_view.viewport.xy);
+    return vec2i(u_ssao.grid.xy);
 }
 
-// The view-space point at screen position q (pixels) with reverse-Z depth d: z = −near/d,
-// x = ndc_x·(−z)/P00, y = ndc_y·(−z)/P11 (numpy: positions_np).
+// The view-space point at grid position q (texels; pixels on the full grid) with reverse-Z depth d:
+// the pixel position f = s·q − (s − 1)/2 (s: the texel step; half-grid texel x's centre x + ½ is
+// pixel 2x's centre), z = −near/d, x = ndc_x·(−z)/P00, y = ndc_y·(−z)/P11 (numpy: positions_np).
 fn position_at(q: vec2f, d: f32) -> vec3f {
     let zl = u_ssao.near / max(d, 1e-30);
-    let ndc = vec2f(q.x * (2.0 * u_view.viewport.z) - 1.0, 1.0 - q.y * (2.0 * u_view.viewport.w));
+    let f = q * u_ssao.grid.z - 0.5 * (u_ssao.grid.z - 1.0);
+    let ndc = vec2f(f.x * (2.0 * u_view.viewport.z) - 1.0, 1.0 - f.y * (2.0 * u_view.viewport.w));
     return vec3f(ndc * zl * u_ssao.inv_p, -zl);
 }
 
@@ -306,4 +315,54 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     // pow(0, 0) is undefined in WGSL: power 0 (no occlusion) is 1 everywhere, as numpy's 0 ** 0
     let ao = clamp(value.r, 0.0, 1.0);
     return vec4f(select(pow(ao, u_ssao.power), 1.0, u_ssao.power == 0.0), 0.0, 0.0, 1.0);
+}
+
+// The half grid's depths (drawn over the half-resolution target, from the full-resolution depth):
+// texel (x, y) takes pixel (2x, 2y)'s depth — one of the four, not a mix of surfaces at an edge.
+@fragment
+fn fs_half_depth(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    return vec4f(depth_at(min(vec2i(frag.xy) * 2, size_px() - 1)), 0.0, 0.0, 1.0);
+}
+
+// The half grid's result (t_src: blurred; t_normals, t_half_depth: the half grid's) at every pixel of
+// the full grid: the mean of the half texels around the pixel — its own (pixel 2x, 2y), or the 2 or 4
+// halfway around an odd pixel, as bilinear weights give them — that are near the pixel: the pixel's
+// position within the tolerance × distance of the texel's tangent plane (the same surface). None is:
+// the nearest plane's. No texel has a surface: no occlusion, no light (numpy: upsample_np).
+@fragment
+fn fs_upsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    let px = vec2i(frag.xy);
+    let nothing = select(vec4f(1.0, 0.0, 0.0, 1.0), vec4f(0.0, 0.0, 0.0, 1.0), GATHER);
+    let depth = depth_at(px);
+    if (depth <= 0.0) {
+        return nothing;
+    }
+    let p = position_at(vec2f(px) + 0.5, depth);
+    let tolerance = u_ssao.depth_tolerance * -p.z;
+    let last = vec2i(textureDimensions(t_src)) - 1;
+    let base = px / 2;
+    let odd = px & vec2i(1);
+    var acc = vec4f(0.0);
+    var count = 0.0;
+    var best = nothing;
+    var best_d = 3.4e38;
+    for (var j = 0; j <= odd.y; j++) {
+        for (var i = 0; i <= odd.x; i++) {
+            let h = min(base + vec2i(i, j), last);
+            let hd = textureLoad(t_half_depth, h, 0).r;
+            if (hd > 0.0) {
+                let d = abs(dot(textureLoad(t_normals, h, 0).xyz, p - position_at(vec2f(h * 2) + 0.5, hd)));
+                let value = textureLoad(t_src, h, 0);
+                if (d <= tolerance) {
+                    acc += value;
+                    count += 1.0;
+                }
+                if (d < best_d) {
+                    best_d = d;
+                    best = value;
+                }
+            }
+        }
+    }
+    return select(best, acc / max(count, 1.0), count > 0.0);
 }

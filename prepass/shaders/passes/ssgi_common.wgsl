@@ -3,7 +3,8 @@
 // frame shows at the sample that hid it, where that sample's surface faces the pixel — gives the irradiance E (rgb) and the visibility (a) in
 // ssgi.raw; fs_blur (AXIS 0, 1; 2 no blur) smooths all four; fs_composite adds the diffuse reflection
 // albedo/π · strength · E to the renderer's HDR image. Radiance and irradiance are pre-exposed.
-// The including file binds the depth (binding 1) and defines depth_at, as for ssao_common.wgsl.
+// The including file binds the depth (binding 1) and defines depth_at, as for ssao_common.wgsl, and
+// RADIANCE_STEP: the pixels per grid texel (1, or 2 on the half grid: passes/ssgi_half.wgsl).
 
 #include "passes/ssao_common.wgsl"
 #include "lib/postfx.wgsl"
@@ -16,7 +17,7 @@
 const GATHER: bool = true;
 
 fn radiance_at(px: vec2i) -> vec3f {
-    return hdr_sanitize(textureLoad(t_radiance, px, 0).rgb);
+    return hdr_sanitize(textureLoad(t_radiance, px * RADIANCE_STEP, 0).rgb);
 }
 
 @fragment

@@ -5,6 +5,8 @@
 
 @group(0) @binding(1) var t_depth: texture_depth_multisampled_2d;
 
+const RADIANCE_STEP: i32 = 1;  // grid texel → pixel of the renderer's HDR image
+
 fn depth_at(px: vec2i) -> f32 {
     return textureLoad(t_depth, px, 0);
 }
