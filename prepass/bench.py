@@ -246,7 +246,8 @@ def parse_names(text: str | None, available, what: str, planned=()) -> tuple[str
 class Step:
     """One step of a frame for the traffic estimate.
 
-    ``per = "frame"``: every pixel of the viewport once; ``per = "light"``: the pixels each light
+    ``per = "frame"``: every pixel of the viewport once; ``per = "half"``: every texel of the half
+    grid (⌈W/2⌉·⌈H/2⌉, SSAO/SSGI at half resolution); ``per = "light"``: the pixels each light
     covers (directional: the whole viewport; point/spot: the clipped screen rectangle of the light
     volume's bounding sphere). ``reads`` / ``writes`` are target names (a read-modify-write lists
     the target in both).
@@ -415,14 +416,20 @@ def screen_space_steps(renderer: str, scene) -> tuple:
         if not o.enabled:
             continue
         normals = f"{what}.normals"
-        steps.append(Step(f"{what} normals", "frame", (depth,), (normals,)))
-        gather = (depth, normals, hdr) if what == "ssgi" else (depth, normals)
-        steps.append(Step(f"{what} gather", "frame", gather, (raw,)))
+        grid, src = ("frame", depth) if o.resolution == "full" else ("half", f"{what}.half_depth")
+        result = out if o.resolution == "full" else f"{what}.lowres"
+        if o.resolution == "half":  # the half grid's depths: every 2×2 block's first pixel
+            steps.append(Step(f"{what} half depth", "half", (depth,), (src,)))
+        steps.append(Step(f"{what} normals", grid, (src,), (normals,)))
+        gather = (src, normals, hdr) if what == "ssgi" else (src, normals)
+        steps.append(Step(f"{what} gather", grid, gather, (raw,)))
         if o.blur:
-            steps += [Step(f"{what} blur x", "frame", (depth, normals, raw), (blur,)),
-                      Step(f"{what} blur y", "frame", (depth, normals, blur), (out,))]
+            steps += [Step(f"{what} blur x", grid, (src, normals, raw), (blur,)),
+                      Step(f"{what} blur y", grid, (src, normals, blur), (result,))]
         else:
-            steps.append(Step(f"{what} power", "frame", (depth, raw), (out,)))
+            steps.append(Step(f"{what} power", grid, (src, raw), (result,)))
+        if o.resolution == "half":  # each pixel: its depth, and the half texels' around it
+            steps.append(Step(f"{what} upsample", "frame", (depth, src, normals, result), (out,)))
         if what == "ssao":
             steps.append(Step("ambient occlusion read", "frame", ("ssao.ao",), ()))
         else:
@@ -442,7 +449,7 @@ def bytes_estimate(renderer: str, scene, size, volume_scale: float | None = None
 
         written = Σ_steps  P(step) · Σ_{t ∈ writes} B(t)
         read    = Σ_steps  P(step) · Σ_{t ∈ reads}  B(t)
-        P(step) = W·H for per-frame steps, L for per-light steps
+        P(step) = W·H for per-frame steps, ⌈W/2⌉·⌈H/2⌉ for steps on the half grid, L for per-light steps
 
     With today's formats (depth32float 4 B, normals rgba16uint 8 B, rgba16float 8 B, rgba8unorm 4 B)
     that is, per frame:
@@ -479,7 +486,7 @@ def bytes_estimate(renderer: str, scene, size, volume_scale: float | None = None
     written = read = 0
     per_step = {}
     for s in steps:
-        px = w * h if s.per == "frame" else total_light
+        px = {"frame": w * h, "half": -(-w // 2) * -(-h // 2)}.get(s.per, total_light)
         sw = px * sum(target_bytes(t) for t in s.writes)
         sr = px * sum(target_bytes(t) for t in s.reads)
         written += sw

@@ -216,6 +216,17 @@ def test_bytes_estimate_adds_ssao_and_ssgi():
                                               + (depth + 3 * f16))
     d0 = B.bytes_estimate("deferred", one_light_scene(), size)
     assert B.bytes_estimate("deferred", s, size)["written"] - d0["written"] == px * (f32x4 + 4 * f16)  # no albedo
+    # half resolution: the half grid (a 5×3 frame: 3×2 texels) gets the depths (one pixel's each),
+    # normals, raw, blur and the blurred result; the upsample reads depth, the half depths, normals and
+    # result per pixel
+    s.ssgi_options = {}
+    s.ssao_options = {"enabled": True, "resolution": "half"}
+    size, px, hx = (5, 3), 15, 6
+    base = B.bytes_estimate("lightprepass", one_light_scene(), size)
+    half = B.bytes_estimate("lightprepass", s, size)
+    assert half["written"] - base["written"] == hx * (depth + f32x4 + 3 * r16) + px * r16
+    assert half["read"] - base["read"] == (hx * (depth + depth + (depth + f32x4) + 2 * (depth + f32x4 + r16))
+                                           + px * (depth + depth + f32x4 + r16) + px * r16)
 
 
 def test_bytes_estimate_uses_the_target_table():
