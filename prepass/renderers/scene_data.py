@@ -177,13 +177,19 @@ class SceneData:
             for i in changed:
                 if shapes[i] == self._mesh_shapes[i]:
                     continue  # posed only: the skinning pass writes it
+                if meshes[i].skin is not None:
+                    # a new bind pose: its records again, and the skinning pass poses it over the last
+                    # pose (which stays the previous frame's positions for the velocity pass)
+                    meshes[i].check_skin()
+                    self.skins.rewrite(meshes, i)
+                    continue
                 self.gpu.device.queue.write_buffer(self.vertex_buffer, int(self.mesh_ranges[i, 2]) * VERTEX_FLOATS * 4,
                                                    meshes[i].interleaved())
-                if meshes[i].skin is not None:
-                    self.skins.rewrite(meshes, i)
             self._mesh_versions, self._mesh_shapes = versions, shapes
             return changed
         self._mesh_versions, self._mesh_shapes = versions, shapes
+        for m in meshes:
+            m.check_skin()  # a replaced skin: a Skin, a row per vertex, this mesh's
         skinned = [i for i, m in enumerate(meshes) if m.skin is not None]
         layout = skinned + [i for i, m in enumerate(meshes) if m.skin is None]  # vertex-buffer order
         verts = [m.interleaved() for m in meshes]
@@ -248,7 +254,8 @@ class SceneData:
         t0 = time.perf_counter()
         world = scene.world  # the tree recomputes what moved
         t1 = time.perf_counter()
-        key = (id(scene), scene.object_count, len(scene.meshes))
+        # a new set of meshes (or a replaced skin) means new bounds and new shadow maps
+        key = (id(scene), scene.object_count, len(scene.meshes), self._mesh_key)
         self._reshaped = None
         if key != self._spatial_key:
             self.spatial = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids)
@@ -263,7 +270,7 @@ class SceneData:
                 self.spatial.set_local_bounds(objs, *_mesh_bounds(scene.meshes, reshaped_meshes, scene.mesh_ids[objs]))
         # what the shadow maps depend on besides transforms: the objects, their meshes, and the alpha
         # tests of masked materials (a changed cutoff, opacity or base texture must redraw cached maps)
-        shadow_key = (id(scene), scene.object_count, len(scene.meshes),
+        shadow_key = (id(scene), scene.object_count, len(scene.meshes), self._mesh_key,
                       tuple((m.alpha_mode, m.alpha_cutoff, m.opacity, m.texture_key()[0])
                             for m in scene.texture_sets[1:] if m is not None))
         if shadow_key != self._shadow_key:

@@ -59,9 +59,20 @@ class Mesh:
             raise PrepassError(f"mesh {self.name!r}: index count {len(self.indices)} is not a multiple of 3")
         if len(self.indices) and int(self.indices.max()) >= n:
             raise PrepassError(f"mesh {self.name!r}: index {int(self.indices.max())} out of range (vertex count {n})")
-        if self.skin is not None and self.skin.vertex_count != n:
+        self.check_skin()
+
+    def check_skin(self) -> None:
+        """A skinned mesh's skin is a Skin with a row per vertex, and this mesh's alone (checked at
+        construction, and by the renderer when it uploads the mesh: ``skin`` may be replaced)."""
+        if self.skin is None:
+            return
+        if not isinstance(self.skin, Skin):
+            raise PrepassError(f"mesh {self.name!r}: skin must be a prepass Skin(joints, weights, joint_count), "
+                               f"got {type(self.skin).__name__}")
+        if self.skin.vertex_count != self.vertex_count:
             raise PrepassError(f"mesh {self.name!r}: its skin has {self.skin.vertex_count} rows of joints and "
-                               f"weights, the mesh {n} vertices")
+                               f"weights, the mesh {self.vertex_count} vertices")
+        self.skin.attach(self)
 
     @property
     def vertex_count(self) -> int:
@@ -93,9 +104,9 @@ class Mesh:
         bind (bind space → object space); bumps ``version``."""
         if self.skin is None:
             raise PrepassError(f"mesh {self.name!r} has no skin: set_pose needs Mesh(..., skin=Skin(joints, weights))")
-        self.skin.set_palette(palette)
+        self.check_skin()
+        self.skin.set_palette(palette)  # bumps this mesh's version
         self._bounds = None
-        self.version += 1
 
     def posed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(positions, normals, tangents) as drawn: skinned on the CPU with the current palette

@@ -28,6 +28,8 @@ conservative (a joint's box is transformed whole); culling and the shadow cache 
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from ..errors import ParameterError
@@ -41,7 +43,8 @@ class Skin:
 
     ``joints``: (V, 4) integer indices into the palette; ``weights``: (V, 4) non-negative,
     each row with a positive sum (normalised here to 1); ``joint_count``: the palette's length
-    (default: the largest index + 1). The palette starts as identities (the bind pose)."""
+    (default: the largest index + 1). The palette starts as identities (the bind pose). A Skin
+    belongs to one Mesh (its joint boxes are that mesh's; a new palette bumps that mesh's version)."""
 
     def __init__(self, joints, weights, joint_count: int | None = None, name: str = "skin"):
         self.name = name
@@ -71,21 +74,39 @@ class Skin:
         self.joint_count = joint_count
         self.palette = np.tile(np.eye(4, dtype=np.float32), (joint_count, 1, 1))
         self._boxes = None
+        self._owner = None  # weakref to the Mesh it belongs to (Mesh attaches itself)
 
+    def attach(self, mesh) -> None:
+        """Make ``mesh`` this skin's owner (a PrepassError if another mesh has it)."""
+        from ..errors import PrepassError
+
+        owner = self._owner() if self._owner is not None else None
+        if owner is not None and owner is not mesh:
+            raise PrepassError(f"mesh {mesh.name!r}: skin {self.name!r} already belongs to mesh {owner.name!r}; "
+                               f"give each mesh its own Skin(joints, weights, joint_count)")
+        if owner is None:
+            self._owner = weakref.ref(mesh)
+            self._boxes = None
     @property
     def vertex_count(self) -> int:
         return len(self.joints)
 
     def set_palette(self, palette) -> None:
-        """Replace the palette: (joint_count, 4, 4) affine matrices, finite."""
+        """Replace the palette: (joint_count, 4, 4) affine matrices, finite in float32; the owning
+        mesh's ``version`` bumps (as ``Mesh.set_pose``)."""
         m = np.asarray(palette, dtype=np.float64)
         if m.shape != (self.joint_count, 4, 4):
             raise ParameterError(f"skin {self.name!r}: the palette must be ({self.joint_count}, 4, 4), got {m.shape}")
-        if not np.isfinite(m).all():
-            raise ParameterError(f"skin {self.name!r}: the palette contains NaN or inf")
-        if not np.allclose(m[:, 3], (0.0, 0.0, 0.0, 1.0), atol=1e-6):
+        with np.errstate(over="ignore"):
+            p = m.astype(np.float32)
+        if not np.isfinite(p).all():
+            raise ParameterError(f"skin {self.name!r}: the palette contains NaN or inf (or values beyond float32)")
+        if np.abs(m[:, 3] - (0.0, 0.0, 0.0, 1.0)).max() > 1e-6:
             raise ParameterError(f"skin {self.name!r}: palette matrices must be affine (last row 0, 0, 0, 1)")
-        self.palette = m.astype(np.float32)
+        self.palette = p
+        owner = self._owner() if self._owner is not None else None
+        if owner is not None:
+            owner.version += 1  # the renderer writes the palettes again and skins
 
     def rest_changed(self) -> None:
         """The mesh's bind-pose vertices changed (Mesh.set_vertices): its joint boxes are made again."""

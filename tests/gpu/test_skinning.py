@@ -232,3 +232,76 @@ def test_skin_errors_name_what_is_wrong():
     with pytest.raises(ParameterError, match="must be affine"):
         skinned.set_pose(proj)
     np.testing.assert_allclose(Skin(np.zeros((v, 4), int), one * 3).weights, one)  # rows normalised
+
+
+def _motion_scene(mesh):
+    from prepass.scene.camera import PhysicalCamera
+
+    s = scene_with([mesh], lights=False)
+    cam = PhysicalCamera(position=(0.0, 0.5, 4.5), target=(0.0, 0.2, 0.0), fov_deg=45, aperture=16,
+                         shutter=1 / 48, iso=100)
+    cam.dof = False
+    s.camera = cam
+    return s
+
+
+def test_a_new_bind_pose_moves_only_what_changed(gpu):
+    """set_vertices on a posed skinned mesh (review): the posed vertices are not overwritten by the
+    bind pose, so an unchanged shape has no motion, and the frame equals a fresh renderer's."""
+    a = finger("a")
+    a.set_pose([np.eye(4), rot_z(40.0)])
+    s = _motion_scene(a)
+    r = create_renderer("lightprepass", gpu)
+    for _ in range(3):
+        r.render(s, SIZE)
+    a.set_vertices(positions=a.positions.copy())
+    ctx, raw = r.run_frame(s, SIZE, ("motion.velocity", "output.color"))
+    assert not raw["motion.velocity"][..., :2].any()
+    assert np.array_equal(raw["output.color"], create_renderer("lightprepass", gpu).run_frame(
+        s, SIZE, ("output.color",))[1]["output.color"])
+
+
+def test_a_skin_belongs_to_one_mesh_and_its_palette_reaches_the_frame(gpu):
+    """Review: a Skin shared by two meshes is refused (its bounds would be the first mesh's); a
+    palette set on the Skin itself bumps its mesh's version like Mesh.set_pose."""
+    a = finger("a")
+    with pytest.raises(PrepassError, match="skin 'a' already belongs to mesh 'a'; give each mesh its own Skin"):
+        Mesh(a.positions - 10.0, a.normals, a.uvs, a.tangents, a.indices, name="b", skin=a.skin)
+    s = scene_with([a], lights=False)
+    r = create_renderer("lightprepass", gpu)
+    before = r.render(s, SIZE)["color"]
+    version = a.version
+    a.skin.set_palette([np.eye(4), rot_z(-60.0)])
+    assert a.version == version + 1
+    got = r.render(s, SIZE)["color"]
+    assert np.abs(got.astype(int) - before).max() > 20
+    assert np.array_equal(got, create_renderer("lightprepass", gpu).render(s, SIZE)["color"])
+
+
+def test_a_replaced_skin_redraws_bounds_and_shadows(gpu):
+    """Review: mesh.skin replaced between frames — a new upload, so new culling bounds and shadow
+    maps: the frame equals a fresh renderer's; a replacement of the wrong size is named."""
+    a = finger("a")
+    s = scene_with([a])
+    r = create_renderer("lightprepass", gpu)
+    r.render(s, SIZE)
+    r.render(s, SIZE)
+    a.skin = Skin(a.skin.joints, a.skin.weights, 2, name="new")
+    a.set_pose([rot_z(90.0), rot_z(90.0)])
+    got = r.render(s, SIZE)
+    assert got.stats["shadows"]["cascade_updates"] > 0
+    assert np.array_equal(got["color"], create_renderer("lightprepass", gpu).render(s, SIZE)["color"])
+    a.skin = Skin(np.zeros((5, 4), int), np.tile([1.0, 0, 0, 0], (5, 1)))
+    with pytest.raises(PrepassError, match="mesh 'a': its skin has 5 rows of joints and weights, the mesh 423 vertices"):
+        r.render(s, SIZE)
+
+
+def test_more_skin_errors_from_review():
+    m = finger("m")
+    big = np.tile(np.eye(4), (2, 1, 1))
+    big[1, 0, 3] = 1e39  # finite in float64, infinite in float32
+    with pytest.raises(ParameterError, match="beyond float32"):
+        m.set_pose(big)
+    p = uv_sphere(1.0, (8, 6))
+    with pytest.raises(PrepassError, match="skin must be a prepass Skin"):
+        Mesh(p.positions, p.normals, p.uvs, p.tangents, p.indices, skin=(np.zeros((61, 4)), np.ones((61, 4))))
