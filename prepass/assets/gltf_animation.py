@@ -1,7 +1,8 @@
 """glTF animation playback: an asset's animations sampled at a time and applied to the scene nodes
 ``add_gltf`` made, skinned primitives re-posed from the animated joints.
 
-``sample_channel(channel, t)`` evaluates one channel (glTF 2.0 §3.11 and Appendix C): ``STEP``
+``sample_channel(channel, t)`` evaluates one channel (glTF 2.0 §3.11 and Appendix C; ``ChannelPack``
+samples all the channels of an animation that interpolate alike at once, the same way): ``STEP``
 holds the keyframe at or before t; ``LINEAR`` interpolates — rotations by spherical linear
 interpolation along the shorter arc, as the spec asks; ``CUBICSPLINE`` is the cubic Hermite spline
 of the keyframes' values and in/out tangents (scaled by the keyframe interval), rotations then
@@ -67,6 +68,83 @@ def sample_channel(channel, t: float) -> np.ndarray:
     u2, u3 = u * u, u * u * u
     q = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * m1
     return q / np.linalg.norm(q) if rotation else q
+
+
+class ChannelPack:
+    """The channels of one animation that sample alike — one interpolation, rotations or vectors —
+    as padded arrays, sampled all at once (``sample``: what ``sample_channel`` gives each, in one
+    pass of numpy instead of a Python call per channel). Keyframe times are padded with +inf, the
+    values with each channel's last."""
+
+    def __init__(self, channels: list):
+        self.channels = channels
+        self.nodes = np.array([c.node for c in channels], np.int64)
+        self.rotation = channels[0].path == "rotation"
+        self.interpolation = channels[0].interpolation
+        cubic = self.interpolation == "CUBICSPLINE"
+        n = np.array([len(c.times) for c in channels], np.int64)
+        width = 4 if self.rotation else 3
+        kmax = int(n.max())
+        self.n = n
+        self.times = np.full((len(channels), kmax), np.inf)
+        self.values = np.zeros((len(channels), kmax, 3, width) if cubic else (len(channels), kmax, width))
+        for i, c in enumerate(channels):  # construction time, once per animation
+            v = np.asarray(c.values, np.float64).reshape((n[i], 3, width) if cubic else (n[i], width))
+            self.times[i, :n[i]] = c.times
+            self.values[i, :n[i]] = v
+            self.values[i, n[i]:] = v[-1]
+
+    def sample(self, t: float) -> np.ndarray:
+        """(C, 3 or 4) float64: every channel at time ``t``."""
+        rows = np.arange(len(self.n))
+        cubic = self.interpolation == "CUBICSPLINE"
+        vals = self.values[:, :, 1] if cubic else self.values
+        first, last = vals[:, 0], vals[rows, self.n - 1]
+        k = np.clip((self.times <= t).sum(axis=1) - 1, 0, np.maximum(self.n - 2, 0))  # times[k] <= t < times[k+1]
+        k1 = np.minimum(k + 1, self.n - 1)
+        t0, t1 = self.times[rows, k], self.times[rows, k1]
+        span = t1 - t0  # 0 for a single-keyframe channel (which takes its value below)
+        u = np.where(span > 0, (t - t0) / np.where(span > 0, span, 1.0), 0.0)[:, None]
+        a, b = vals[rows, k], vals[rows, k1]
+        if self.interpolation == "STEP":
+            out = a.copy()
+        elif not cubic:
+            out = _slerp_rows(a, b, u[:, 0]) if self.rotation else a + u * (b - a)
+        else:
+            dt = (t1 - t0)[:, None]
+            p0, m0 = a, self.values[rows, k, 2] * dt  # value and out-tangent of k
+            p1, m1 = b, self.values[rows, k1, 0] * dt  # value and in-tangent of k + 1
+            u2, u3 = u * u, u * u * u
+            out = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * m1
+            if self.rotation:
+                out = out / np.linalg.norm(out, axis=1, keepdims=True)
+        before = (t <= self.times[:, 0]) | (self.n == 1)
+        after = t >= self.times[rows, self.n - 1]
+        out = np.where(after[:, None], last, out)
+        return np.where(before[:, None], first, out)
+
+
+def _slerp_rows(a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``_slerp`` of each row of unit quaternions (N, 4) at (N,) u."""
+    d = np.sum(a * b, axis=1)
+    b = np.where((d < 0)[:, None], -b, b)
+    d = np.abs(d)
+    near = d > 0.9995
+    theta = np.arccos(np.minimum(d, 1.0))
+    with np.errstate(invalid="ignore", divide="ignore"):  # the near rows take the normalised lerp
+        s = np.sin(theta)
+        q = (np.sin((1.0 - u) * theta)[:, None] * a + np.sin(u * theta)[:, None] * b) / s[:, None]
+    q = np.where(near[:, None], a + u[:, None] * (b - a), q)
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def channel_packs(animation) -> list:
+    """The ChannelPacks of an animation's node channels with keyframes (morph weights are not played)."""
+    groups: dict = {}
+    for c in animation.channels:
+        if c.path in ("translation", "rotation", "scale") and len(c.times):
+            groups.setdefault((c.path, c.interpolation), []).append(c)
+    return [ChannelPack(g) for g in groups.values()]
 
 
 def _quat_from_matrix(m: np.ndarray) -> np.ndarray:
@@ -138,6 +216,7 @@ class AnimationPlayer:
         self.time = None
         self.current = None
         self._posed = np.zeros(len(nodes), bool)  # nodes an earlier pose moved off their rest
+        self._packs: dict = {}  # animation index → its ChannelPacks (made on its first pose)
 
     @property
     def names(self) -> list[str]:
@@ -173,12 +252,11 @@ class AnimationPlayer:
             return  # already posed there: the meshes keep their versions (and the caches their work)
         tr, rot, sc = self._t.copy(), self._r.copy(), self._s.copy()
         driven = np.zeros(len(tr), bool)
-        for ch in self.asset.animations[k].channels:  # per channel (a few dozen), not per vertex
-            if ch.path not in ("translation", "rotation", "scale") or not len(ch.times):
-                continue  # morph-target weights: not played
-            v = sample_channel(ch, t)
-            {"translation": tr, "rotation": rot, "scale": sc}[ch.path][ch.node] = v
-            driven[ch.node] = True
+        if k not in self._packs:
+            self._packs[k] = channel_packs(self.asset.animations[k])
+        for pack in self._packs[k]:  # per kind of channel (a few), each all its channels at once
+            {"translation": tr, "rotation": rot, "scale": sc}[pack.channels[0].path][pack.nodes] = pack.sample(t)
+            driven[pack.nodes] = True
         local = self._rest.copy()
         local[driven] = _trs(tr[driven], rot[driven], sc[driven])
         self._apply(local, driven)

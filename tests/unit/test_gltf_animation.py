@@ -325,3 +325,30 @@ position = [10.0, 0.0, 0.0]
     res = run(main, ["render", str(toml), "--animation", "Walk", "--time", "0.3", "-o", str(walk)])
     assert res.exit_code == 0, res.output
     assert np.abs(np.asarray(Image.open(rest), int) - np.asarray(Image.open(walk))).max() > 50
+
+
+@pytest.mark.parametrize("interpolation", ["STEP", "LINEAR", "CUBICSPLINE"])
+@pytest.mark.parametrize("path", ["translation", "rotation", "scale"])
+def test_channel_packs_sample_every_channel_as_sample_channel_does(interpolation, path):
+    """ChannelPack (all the channels of one kind at once, what AnimationPlayer.pose uses) against
+    sample_channel channel by channel: random keyframes of different counts (one channel with a
+    single keyframe), times before, between, on and after them — within 1e-12."""
+    from prepass.assets.gltf_animation import ChannelPack
+
+    r = np.random.default_rng(7)
+    width = 4 if path == "rotation" else 3
+    chans = []
+    for i, n in enumerate((1, 2, 5, 9)):
+        times = np.cumsum(r.uniform(0.1, 1.0, n)) + r.uniform(0, 0.5)
+        v = r.normal(size=(n * (3 if interpolation == "CUBICSPLINE" else 1), width))
+        if path == "rotation":
+            v /= np.linalg.norm(v, axis=1, keepdims=True)
+        c = channel(path, interpolation, times, v)
+        c.node = i
+        chans.append(c)
+    pack = ChannelPack(chans)
+    assert list(pack.nodes) == [0, 1, 2, 3]
+    ts = np.r_[0.0, np.concatenate([c.times for c in chans]), np.linspace(0, 10, 60), 50.0]
+    for t in ts:
+        want = np.stack([sample_channel(c, t) for c in chans])
+        np.testing.assert_allclose(pack.sample(t), want, rtol=0, atol=1e-12)
