@@ -396,6 +396,15 @@ def light_pixels(scene, size, volume_scale: float | None = None) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0, np.int64)
 
 
+def _screen_space_resolution(scene, what: str):
+    """The resolution the scene's SSAO or SSGI (``what``) runs at, None where it is off."""
+    from .passes.ssao import SSAOOptions, with_overrides
+    from .passes.ssgi import SSGIOptions
+
+    o = with_overrides((SSAOOptions if what == "ssao" else SSGIOptions)(), getattr(scene, f"{what}_options", {}), what)
+    return o.resolution if o.enabled else None
+
+
 def screen_space_steps(renderer: str, scene) -> tuple:
     """The traffic steps SSAO and SSGI add to ``renderer``'s frame where ``scene`` turns them on
     (``scene.ssao_options`` / ``ssgi_options``; the bench's renderers have their own options at the
@@ -694,6 +703,8 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
             "light_path": light_path,
             "ssao": bool((getattr(sc, "ssao_options", None) or {}).get("enabled", False)),
             "ssgi": bool((getattr(sc, "ssgi_options", None) or {}).get("enabled", False)),
+            # the grid each ran on ("full" / "half"), None where off
+            **{f"{w}_resolution": _screen_space_resolution(sc, w) for w in ("ssao", "ssgi")},
             "tiled_cull": stats[-1].get("tiled_cull") if light_path == "tiled" else None,
             "draw_calls": stats[-1].get("draw_calls"),
             "passes": stats[-1].get("passes"),

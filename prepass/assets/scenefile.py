@@ -846,7 +846,7 @@ class _Builder:
         if key in t:
             from ..passes.ssao import RESOLUTIONS
 
-            if t[key] not in RESOLUTIONS:
+            if not isinstance(t[key], str) or t[key] not in RESOLUTIONS:
                 self.fail(kp + (key,), f"must be one of {', '.join(map(repr, RESOLUTIONS))}, got {_show(t[key])}")
             out["resolution"] = t[key]
         return out

@@ -89,19 +89,24 @@ TARGETS: dict[str, tuple[str, str]] = {
 @dataclass(frozen=True)
 class Target:
     """A texture a pass writes: its name, format, size relative to the viewport, sample count,
-    and whether a compute pass writes it as a storage texture."""
+    whether a compute pass writes it as a storage texture, and whether its scaled size rounds up
+    (``ceil``: a texel for every block of pixels, the last one partial — the SSAO/SSGI half grid)
+    or to the nearest integer (bloom's and depth of field's chains)."""
 
     name: str
     format: str
     scale: float = 1.0
     samples: int = 1
     storage: bool = False
+    ceil: bool = False
 
     @classmethod
-    def of(cls, name: str, scale: float = 1.0, samples: int = 1, storage: bool = False) -> "Target":
-        return cls(name, TARGETS[name][0], scale, samples, storage)
+    def of(cls, name: str, scale: float = 1.0, samples: int = 1, storage: bool = False,
+           ceil: bool = False) -> "Target":
+        return cls(name, TARGETS[name][0], scale, samples, storage, ceil)
 
     def size(self, viewport) -> tuple[int, int]:
-        """The texture's size for a viewport: scaled and rounded up (a half-size target has a texel for
-        every 2×2 block of pixels, the last one partial on an odd side)."""
-        return (max(1, math.ceil(viewport[0] * self.scale - 1e-9)), max(1, math.ceil(viewport[1] * self.scale - 1e-9)))
+        """The texture's size for a viewport (scaled, at least 1×1)."""
+        if self.ceil:
+            return (max(1, math.ceil(viewport[0] * self.scale - 1e-9)), max(1, math.ceil(viewport[1] * self.scale - 1e-9)))
+        return (max(1, int(round(viewport[0] * self.scale))), max(1, int(round(viewport[1] * self.scale))))

@@ -95,7 +95,7 @@ def validate_gtao(o, what: str, scale: str) -> None:
     _check_number("steps", o.steps, 1, 32, integer=True, what=what)
     o.slices, o.steps = int(o.slices), int(o.steps)
     _check_number("max_pixels", o.max_pixels, 1.0, 1024.0, what=what)
-    if o.resolution not in RESOLUTIONS:
+    if not isinstance(o.resolution, str) or o.resolution not in RESOLUTIONS:
         raise ParameterError(f"{what} resolution must be one of {', '.join(RESOLUTIONS)}, got {o.resolution!r}")
 
 
@@ -216,11 +216,15 @@ def grid_targets(prefix: str, o) -> tuple:
     normals, raw, the blur's intermediate — and at half resolution the half grid's depths and its
     blurred result, all half size."""
     scale = 1.0 / RESOLUTIONS[o.resolution]
-    blur = (Target.of(f"{prefix}.blur", scale),) if o.blur else ()
-    grid = (Target.of(f"{prefix}.normals", scale), Target.of(f"{prefix}.raw", scale), *blur)
+
+    def of(name):  # ⌈W/2⌉ × ⌈H/2⌉ at half resolution: a texel for every 2×2 block
+        return Target.of(f"{prefix}.{name}", scale, ceil=True)
+
+    blur = (of("blur"),) if o.blur else ()
+    grid = (of("normals"), of("raw"), *blur)
     if scale == 1.0:
         return grid
-    return (Target.of(f"{prefix}.half_depth", scale), *grid, Target.of(f"{prefix}.lowres", scale))
+    return (of("half_depth"), *grid, of("lowres"))
 
 
 def target_shape(o) -> tuple:
@@ -236,7 +240,7 @@ def pack_params(o, power: float, proj: np.ndarray, size, step: int = 1) -> np.nd
     t = projection_terms(proj, size)
     out[0:4] = t[0:4]  # 1/P00, 1/P11, near, 0
     out[4:6] = t[4:6] / step  # grid texels per unit of x/(−z), y/(−z)
-    out[6:10] = (o.radius, o.falloff, power, o.max_pixels / step)
+    out[6:10] = (o.radius, o.falloff, power, max(o.max_pixels / step, 1.0))  # at least one texel of the grid
     out[10] = DEPTH_TOLERANCE
     out[14:16] = (np.cos(np.pi / o.slices), np.sin(np.pi / o.slices))
     out[16:20] = (-(-size[0] // step), -(-size[1] // step), step, 0.0)  # the grid: ⌈size / step⌉ texels
@@ -414,7 +418,7 @@ def _gtao_np(depth, proj, o, radiance=None, step=1, size=None):
     ys, xs = np.nonzero(covered)
     p, n = pos[ys, xs], nrm[ys, xs]
     v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
-    r_px = np.minimum(np.float32(o.radius) * scale[1] / -p[:, 2], np.float32(o.max_pixels / step))
+    r_px = np.minimum(np.float32(o.radius) * scale[1] / -p[:, 2], np.float32(max(o.max_pixels / step, 1.0)))
     rot = BAYER[ys % 4, xs % 4].astype(np.float32) / 16
     jitter = (((xs + 2 * ys) % 4).astype(np.float32) + 0.5) * np.float32(0.25)
     total = np.zeros(len(ys), np.float32)
@@ -462,11 +466,12 @@ def _gtao_np(depth, proj, o, radiance=None, step=1, size=None):
             vis += arc_integral_np(best, side, ang_n)  # + side: towards ortho; − side: negative angles
         total += n_len * vis
     out = np.ones((h, w), np.float32)
-    out[ys, xs] = np.where(r_px < 1, 1, np.maximum(total / o.slices, 0))  # unclamped above 1, as fs_gtao
+    small = r_px * np.float32(step) < 1  # the radius under one pixel: nothing is searched (fs_gtao)
+    out[ys, xs] = np.where(small, 1, np.maximum(total / o.slices, 0))  # unclamped above 1, as fs_gtao
     if radiance is None:
         return out
     gathered = np.zeros((h, w, 3), np.float32)
-    gathered[ys, xs] = np.where((r_px < 1)[:, None], 0, light * np.float32(np.pi / o.slices))
+    gathered[ys, xs] = np.where(small[:, None], 0, light * np.float32(np.pi / o.slices))
     return out, gathered
 
 

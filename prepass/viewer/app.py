@@ -207,7 +207,7 @@ class Viewer:
             from ..passes.ssao import RESOLUTIONS
 
             grid = changes["screen_space_resolution"]
-            if grid not in RESOLUTIONS:
+            if not isinstance(grid, str) or grid not in RESOLUTIONS:
                 raise ParameterError(f"screen_space_resolution must be one of {', '.join(RESOLUTIONS)}, got {grid!r}")
             ssao["resolution"] = ssgi["resolution"] = grid
         if "ssao" in changes or "ssao_radius" in changes:

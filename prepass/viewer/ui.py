@@ -61,8 +61,9 @@ def _build(viewer, set_) -> None:
     changed, on = imgui.checkbox("indirect light", bool(viewer.scene.ssgi_options.get("enabled", False)))
     if changed:
         set_(ssgi=on)
-    if ssao.get("enabled") or viewer.scene.ssgi_options.get("enabled"):
-        half = viewer.scene.ssao_options.get("resolution") == "half"
+    on = [o for o in (ssao, viewer.scene.ssgi_options) if o.get("enabled")]
+    if on:  # checked when a pass that is on runs at half resolution; a click sets both
+        half = any(o.get("resolution") == "half" for o in on)
         changed, half = imgui.checkbox("half resolution (AO, indirect)", half)
         if changed:
             set_(screen_space_resolution="half" if half else "full")

@@ -232,3 +232,38 @@ position = [0, 0.3, -1]
     assert np.array_equal(img, view_image(sf.scene, (96, 72))[0][..., :3])
     with pytest.raises(ParameterError, match="screen_space_resolution must be one of full, half, got 'third'"):
         v.set(screen_space_resolution="third")
+
+
+def test_review_fixes_for_the_half_grid(gpu, tmp_path):
+    """Review: a non-string resolution is a named error everywhere; the half grid rounds up while
+    bloom's and depth of field's halves keep rounding to nearest (their images unchanged); a search
+    capped under 2 px still finds occlusion at half resolution (one texel); bench records say which
+    grid ran."""
+    from prepass.assets.scenefile import parse_scene_text
+    from prepass.errors import SceneFileError
+    from prepass.frame.resources import Target
+
+    for bad in (["half"], {"a": 1}, 2):
+        with pytest.raises(ParameterError, match="ssao resolution must be one of full, half"):
+            SSAOOptions(resolution=bad).validate()
+    with pytest.raises(SceneFileError, match="ssao_resolution"):
+        parse_scene_text('[render]\nssao_resolution = ["half"]\n')
+    assert Target.of("ssao.raw", 0.5, ceil=True).size((97, 61)) == (49, 31)
+    assert Target.of("dof.half", 0.5).size((97, 61)) == (48, 30)  # as before the half grid existed
+    s = supershapes()
+    ao = {}
+    for res in ("full", "half"):
+        r = create_renderer("lightprepass", gpu=gpu)
+        r.update("ssao", enabled=True, max_pixels=1.5, resolution=res)
+        ao[res] = r.render(s, (128, 96), ("ao",))["ao"]
+    assert ao["full"].min() < 0.9 and ao["half"].min() < 0.9
+    from prepass.bench import run_bench
+
+    toml = tmp_path / "half.toml"
+    toml.write_text('[render]\nsize = [32, 24]\nssao = true\nssao_resolution = "half"\n\n'
+                    '[[object]]\nshape = "box"\nsize = [1, 1, 1]\n')
+    from prepass.assets.scenefile import load_scene_file
+
+    rec = run_bench("half", scene_file=load_scene_file(toml), renderers=["lightprepass"], size=(32, 24), frames=1,
+                    warmup=0, log=None)[0]
+    assert rec["extra"]["ssao_resolution"] == "half" and rec["extra"]["ssgi_resolution"] is None

@@ -201,8 +201,8 @@ fn gtao(px: vec2i) -> Gathered {
     let p = position_at(centre, depth);
     let n = normal_at(px);
     let v = normalize(-p);
-    let r_px = min(u_ssao.radius * u_ssao.proj_scale.y / -p.z, u_ssao.max_pixels);
-    if (r_px < 1.0) {
+    let r_px = min(u_ssao.radius * u_ssao.proj_scale.y / -p.z, u_ssao.max_pixels);  // grid texels
+    if (r_px * u_ssao.grid.z < 1.0) {  // the radius under one pixel: nothing to search
         return out;
     }
     let rot = f32(BAYER[u32(px.y & 3) * 4u + u32(px.x & 3)]) / 16.0;
