@@ -13,12 +13,12 @@ from .assets import SceneFile, load_scene_file, parse_scene_text
 from .assets.default_scene import default_scene
 from .errors import GPUError, NoAdapterError, ParameterError, PrepassError, SceneFileError, ShaderError
 from .renderers import RENDERERS, create_renderer
-from .scene import CAMERA_MODELS, Camera, Material, Mesh, PhysicalCamera, Scene, Skin
+from .scene import CAMERA_MODELS, Camera, Material, Mesh, Morph, PhysicalCamera, Scene, Skin
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "CAMERA_MODELS", "Camera", "GPUError", "Material", "Mesh", "NoAdapterError", "ParameterError", "PhysicalCamera",
+    "CAMERA_MODELS", "Camera", "GPUError", "Material", "Mesh", "Morph", "NoAdapterError", "ParameterError", "PhysicalCamera",
     "PrepassError", "RENDERERS",
     "Scene", "SceneFile", "SceneFileError", "ShaderError", "Skin", "create_renderer", "default_scene", "get_renderer",
     "load_scene_file", "parse_scene_text", "render", "render_to_file",

@@ -169,7 +169,7 @@ class SceneData:
         (passes/skinning.py: skinned vertex i is vertex i)."""
         import wgpu
 
-        key = tuple((id(m), id(m.skin)) for m in meshes)
+        key = tuple((id(m), id(m.skin), id(m.morph)) for m in meshes)
         versions = [m.version for m in meshes]
         shapes = [m.shape_version for m in meshes]
         if key == self._mesh_key:
@@ -177,7 +177,7 @@ class SceneData:
             for i in changed:
                 if shapes[i] == self._mesh_shapes[i]:
                     continue  # posed only: the skinning pass writes it
-                if meshes[i].skin is not None:
+                if meshes[i].deformed:
                     # a new bind pose: its records again, and the skinning pass poses it over the last
                     # pose (which stays the previous frame's positions for the velocity pass)
                     meshes[i].check_skin()
@@ -190,8 +190,8 @@ class SceneData:
         self._mesh_versions, self._mesh_shapes = versions, shapes
         for m in meshes:
             m.check_skin()  # a replaced skin: a Skin, a row per vertex, this mesh's
-        skinned = [i for i, m in enumerate(meshes) if m.skin is not None]
-        layout = skinned + [i for i, m in enumerate(meshes) if m.skin is None]  # vertex-buffer order
+        skinned = [i for i, m in enumerate(meshes) if m.deformed]  # skinned or morphed
+        layout = skinned + [i for i, m in enumerate(meshes) if not m.deformed]  # vertex-buffer order
         verts = [m.interleaved() for m in meshes]
         idx = [m.indices for m in meshes]
         vcounts = np.array([len(v) for v in verts], np.int64)

@@ -6,8 +6,10 @@ bounds (AABB and bounding sphere) and checks itself for NaN/inf before any of
 it reaches a GPU buffer.
 
 A skinned mesh (``skin=Skin(joints, weights)``, scene/skin.py) keeps its vertices in the bind
-pose; ``set_pose(palette)`` moves it (the renderer skins it on the GPU), ``posed()`` gives the
-skinned attributes on the CPU, and its bounds are those of the current pose.
+pose; ``set_pose(palette)`` moves it (the renderer skins it on the GPU). A morphed mesh
+(``morph=Morph(offsets)``, scene/morph.py) keeps its base shape; ``set_morph_weights(w)`` blends
+its targets in (on the GPU, before skinning). ``posed()`` gives the deformed attributes on the
+CPU, and the bounds are those of the current pose and weights.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import PrepassError
+from .morph import Morph, morph_vertices_np
 from .skin import Skin, skin_vertices_np
 
 #: interleaved GPU vertex layout: position(3) normal(3) uv(2) tangent(4) uv1(2) = 14 floats
@@ -34,6 +37,7 @@ class Mesh:
     name: str = "mesh"
     uv1: np.ndarray | None = None  # (V, 2) float32 second UV set (glTF TEXCOORD_1); defaults to uvs
     skin: Skin | None = None  # linear blend skinning (scene/skin.py): the vertices are the bind pose
+    morph: Morph | None = None  # morph targets (scene/morph.py): the vertices are the base shape
     _bounds: tuple | None = field(default=None, init=False, repr=False)
     #: bumped by set_vertices and set_pose: the renderer uploads the mesh (or its palette) again
     #: and refreshes its bounds
@@ -61,9 +65,23 @@ class Mesh:
             raise PrepassError(f"mesh {self.name!r}: index {int(self.indices.max())} out of range (vertex count {n})")
         self.check_skin()
 
+    @property
+    def deformed(self) -> bool:
+        """Skinned or morphed: the renderer's deformation pass writes its vertices."""
+        return self.skin is not None or self.morph is not None
+
     def check_skin(self) -> None:
-        """A skinned mesh's skin is a Skin with a row per vertex, and this mesh's alone (checked at
-        construction, and by the renderer when it uploads the mesh: ``skin`` may be replaced)."""
+        """A skinned mesh's skin is a Skin with a row per vertex, and this mesh's alone; a morphed
+        mesh's morph likewise (checked at construction, and by the renderer when it uploads the
+        mesh: ``skin`` and ``morph`` may be replaced)."""
+        if self.morph is not None:
+            if not isinstance(self.morph, Morph):
+                raise PrepassError(f"mesh {self.name!r}: morph must be a prepass Morph(positions, normals, "
+                                   f"tangents, weights), got {type(self.morph).__name__}")
+            if self.morph.vertex_count != self.vertex_count:
+                raise PrepassError(f"mesh {self.name!r}: its morph targets have {self.morph.vertex_count} "
+                                   f"vertices, the mesh {self.vertex_count}")
+            self.morph.attach(self)
         if self.skin is None:
             return
         if not isinstance(self.skin, Skin):
@@ -108,13 +126,25 @@ class Mesh:
         self.skin.set_palette(palette)  # bumps this mesh's version
         self._bounds = None
 
+    def set_morph_weights(self, weights) -> None:
+        """The morph targets' weights, (targets,) finite numbers; bumps ``version``."""
+        if self.morph is None:
+            raise PrepassError(f"mesh {self.name!r} has no morph targets: set_morph_weights needs "
+                               f"Mesh(..., morph=Morph(offsets))")
+        self.check_skin()
+        self.morph.set_weights(weights)  # bumps this mesh's version
+        self._bounds = None
+
     def posed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(positions, normals, tangents) as drawn: skinned on the CPU with the current palette
-        (the numpy mirror of the GPU's skinning), or the mesh's own for a rigid mesh."""
+        """(positions, normals, tangents) as drawn: morphed and skinned on the CPU with the current
+        weights and palette (the numpy mirror of the GPU's deformation), or the mesh's own."""
+        pos, nrm, tan = self.positions, self.normals, self.tangents
+        if self.morph is not None:
+            pos, nrm, tan = morph_vertices_np(pos, nrm, tan, self.morph)
         if self.skin is None:
-            return self.positions, self.normals, self.tangents
+            return pos, nrm, tan
         s = self.skin
-        return skin_vertices_np(self.positions, self.normals, self.tangents, s.joints, s.weights, s.palette)
+        return skin_vertices_np(pos, nrm, tan, s.joints, s.weights, s.palette)
 
     def validate_finite(self) -> None:
         """Raise if any attribute holds NaN or inf (nothing non-finite may reach a buffer)."""
@@ -132,21 +162,26 @@ class Mesh:
 
     @property
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lo, hi); for a skinned mesh a box holding its current pose (Skin.pose_bounds)."""
+        """(lo, hi); for a skinned or morphed mesh a box holding its current pose (Skin.pose_bounds,
+        Morph.offset_bounds)."""
         if len(self.positions) == 0:
             z = np.zeros(3, np.float32)
             return z, z
         if self.skin is not None:
-            return self.skin.pose_bounds(self.positions)
-        return self.positions.min(axis=0), self.positions.max(axis=0)
+            return self.skin.pose_bounds(self.positions, self.morph)
+        lo, hi = self.positions.min(axis=0), self.positions.max(axis=0)
+        if self.morph is not None:
+            dlo, dhi = self.morph.offset_bounds()
+            return (lo + dlo[0]).astype(np.float32), (hi + dhi[0]).astype(np.float32)
+        return lo, hi
 
     @property
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
-        """Centre of the AABB and the radius that encloses every vertex (for a skinned mesh, the
-        box's: its half diagonal)."""
+        """Centre of the AABB and the radius that encloses every vertex (for a skinned or morphed
+        mesh, the box's: its half diagonal)."""
         lo, hi = self.aabb
         c = (lo + hi) * 0.5
-        if self.skin is not None:
+        if self.deformed:
             return c, float(np.linalg.norm((hi - lo).astype(np.float64)) * 0.5)
         r = float(np.sqrt(((self.positions - c) ** 2).sum(axis=1).max())) if len(self.positions) else 0.0
         return c, r

@@ -112,9 +112,10 @@ class Skin:
         """The mesh's bind-pose vertices changed (Mesh.set_vertices): its joint boxes are made again."""
         self._boxes = None
 
-    def joint_boxes(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(used (J,) bool, lo (J, 3), hi (J, 3)): per joint, the bind-pose box of the vertices it
-        influences with a positive weight (computed once per skin)."""
+    def joint_boxes(self, positions: np.ndarray) -> tuple:
+        """(used (J,) bool, lo (J, 3), hi (J, 3), vertex rows, their joints): per joint, the
+        bind-pose box of the vertices it influences with a positive weight, and those
+        (vertex, joint) pairs (computed once per skin)."""
         if self._boxes is None:
             pos = np.asarray(positions, np.float64)
             keep = self.weights > 0
@@ -125,15 +126,19 @@ class Skin:
             np.minimum.at(lo, which, pos[rows])
             np.maximum.at(hi, which, pos[rows])
             used = np.isfinite(lo[:, 0])
-            self._boxes = (used, lo, hi)
+            self._boxes = (used, lo, hi, rows, which)
         return self._boxes
 
-    def pose_bounds(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(lo, hi) float32: a box holding the mesh skinned with the current palette."""
-        used, lo, hi = self.joint_boxes(positions)
+    def pose_bounds(self, positions: np.ndarray, morph=None) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) float32: a box holding the mesh skinned with the current palette (``morph``:
+        the mesh's Morph, whose current displacement widens each joint's box first)."""
+        used, lo, hi, rows, which = self.joint_boxes(positions)
         if not used.any():
             z = np.zeros(3, np.float32)
             return z, z
+        if morph is not None:
+            dlo, dhi = morph.offset_bounds(rows, which, self.joint_count)
+            lo, hi = lo + dlo, hi + dhi
         lo, hi = lo[used], hi[used]
         corners = np.stack([np.where(np.array(bits, bool), hi, lo)
                             for bits in np.ndindex(2, 2, 2)], axis=1)  # (U, 8, 3)

@@ -75,7 +75,7 @@ class MotionBlurPass(PostFXPass):
             data.track_motion = True
             world = np.asarray(scene.world)
             prev = self._world
-            poses = [(id(m), m.version) for m in scene.meshes if m.skin is not None]
+            poses = [(id(m), m.version) for m in scene.meshes if m.deformed]
             # objects moved or a skinned mesh was posed (or objects were added/removed: SceneData
             # then reports no object motion, but the draw path handles that exactly too)
             self.objects_moved = (prev is None or prev.shape != world.shape or not np.array_equal(prev, world)

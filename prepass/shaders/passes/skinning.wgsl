@@ -1,8 +1,10 @@
-// passes/skinning.wgsl — the frame's skinned meshes, posed into the mesh vertex buffer.
+// passes/skinning.wgsl — the frame's skinned and morphed meshes, posed into the mesh vertex buffer.
 //
-// cs_skin: one invocation per skinned vertex (every skinned mesh of the scene in one dispatch).
-// The skinned meshes come first in the interleaved mesh vertex buffer (renderers/scene_data.py),
-// so bind-pose record i poses vertex i (prepass/scene/mesh.py VERTEX_FLOATS = 14: position 0–2,
+// cs_skin: one invocation per deformed vertex (every skinned or morphed mesh of the scene in one
+// dispatch): its morph targets first — p + Σ wₜ·Δpₜ, normalize(n + Σ wₜ·Δnₜ), normalize(t + Σ wₜ·Δtₜ)
+// (numpy: scene/morph.py morph_vertices_np) — then its skin (lib/skinning.wgsl; a mesh without a
+// skin has one identity matrix). The deformed meshes come first in the interleaved mesh vertex
+// buffer (renderers/scene_data.py), so base record i poses vertex i (prepass/scene/mesh.py VERTEX_FLOATS = 14: position 0–2,
 // normal 3–5, uv 6–7, tangent 8–11, uv1 12–13; the uvs stay as uploaded); each record says where
 // its mesh's palette starts. Before the position is overwritten it is kept in `previous[i]`, the
 // velocity pass's previous-frame position of the vertex (with keep_previous = 0 the new one
@@ -16,6 +18,7 @@ struct SkinVertex {
     tangent: vec4f,   // xyz handedness
     weights: vec4f,
     joints: vec4u,    // palette indices within the mesh's palette
+    morph: vec4u,     // first offset of the vertex (v·T + t: its target t), targets T, first weight, 0
 };
 
 struct SkinParams {
@@ -30,6 +33,8 @@ struct SkinParams {
 @group(0) @binding(2) var<storage, read> palette: array<mat4x4f>;
 @group(0) @binding(3) var<storage, read_write> vertices: array<f32>;
 @group(0) @binding(4) var<storage, read_write> previous: array<vec4f>;
+@group(0) @binding(5) var<storage, read> offsets: array<vec4f>;  // per (vertex, target): Δp, Δn, Δt (xyz)
+@group(0) @binding(6) var<storage, read> morph_weights: array<f32>;
 
 const STRIDE: u32 = 14u;
 
@@ -40,12 +45,26 @@ fn cs_skin(@builtin(global_invocation_id) gid: vec3u) {
         return;
     }
     let r = rest[i];
+    var mp = r.position.xyz;
+    var mn = r.normal.xyz;
+    var mt = r.tangent.xyz;
+    for (var k = 0u; k < r.morph.y; k++) {
+        let w = morph_weights[r.morph.z + k];
+        let o = (r.morph.x + k) * 3u;
+        mp += w * offsets[o].xyz;
+        mn += w * offsets[o + 1u].xyz;
+        mt += w * offsets[o + 2u].xyz;
+    }
+    if (r.morph.y > 0u) {
+        mn = skin_unit(mn);
+        mt = skin_unit(mt);
+    }
     let base = bitcast<u32>(r.normal.w);
     let b = skin_blend(palette[base + r.joints.x], palette[base + r.joints.y], palette[base + r.joints.z],
                        palette[base + r.joints.w], r.weights);
-    let p = skin_position(b, r.position.xyz);
-    let n = skin_normal(b, r.normal.xyz);
-    let t = skin_tangent(b, r.tangent);
+    let p = skin_position(b, mp);
+    let n = skin_normal(b, mn);
+    let t = skin_tangent(b, vec4f(mt, r.tangent.w));
     let o = i * STRIDE;
     let old = vec3f(vertices[o], vertices[o + 1u], vertices[o + 2u]);
     previous[i] = vec4f(select(p, old, params.keep_previous == 1u), 1.0);

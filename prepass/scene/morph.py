@@ -1,0 +1,127 @@
+"""Morph: the morph targets (blend shapes) of one Mesh — what the GPU morphs with, and its numpy mirror.
+
+A morphed Mesh keeps its base vertices and carries a ``Morph``: T targets, each a (V, 3) offset of
+the positions and, optionally, of the normals and the tangents' xyz, and the T current weights
+(glTF 2.0 §3.7.2.2). ``Mesh.set_morph_weights(w)`` replaces the weights; the renderer then morphs
+the mesh in the frame's deformation dispatch (``passes/skinning.py``) — before skinning it, when
+it has a Skin too — into the vertex buffer every pass draws from.
+
+The maths (``morph_vertices_np``, mirrored by ``shaders/passes/skinning.wgsl``):
+
+* position  p' = p + Σₜ wₜ · Δpₜ;
+* normal    n' = normalize(n + Σₜ wₜ · Δnₜ);
+* tangent   t' = (normalize(t.xyz + Σₜ wₜ · Δtₜ), t.w) — glTF's targets never move the handedness.
+
+Bounds without morphing on the CPU (``Morph.offset_bounds``): per target and axis the smallest and
+largest offset, so Σₜ of [min(wₜ·lo, wₜ·hi), max(wₜ·lo, wₜ·hi)] bounds every vertex's displacement
+— per joint of a Skin when the mesh has one (``Skin.pose_bounds`` widens each joint's box by it).
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import numpy as np
+
+from ..errors import ParameterError
+
+#: the most targets a Morph may have (glTF-Validator's practical limit; the loader caps them too)
+MAX_TARGETS = 256
+
+
+class Morph:
+    """Morph targets of one mesh: ``positions`` (T, V, 3) offsets; ``normals`` and ``tangents``
+    (T, V, 3) offsets or None (no change); ``weights`` (T,) the current weights (default 0: the
+    base shape). A Morph belongs to one Mesh (a new set of weights bumps that mesh's version)."""
+
+    def __init__(self, positions, normals=None, tangents=None, weights=None, name: str = "morph"):
+        self.name = name
+        p = np.asarray(positions, dtype=np.float64)
+        if p.ndim != 3 or p.shape[2] != 3 or not 1 <= p.shape[0] <= MAX_TARGETS:
+            raise ParameterError(f"morph {name!r}: positions must be (targets, vertices, 3) with 1..{MAX_TARGETS} "
+                                 f"targets, got {p.shape}")
+        self.positions = self._offsets(p, "positions")
+        self.normals = None if normals is None else self._offsets(np.asarray(normals, np.float64), "normals")
+        self.tangents = None if tangents is None else self._offsets(np.asarray(tangents, np.float64), "tangents")
+        self.weights = np.zeros(self.target_count, np.float32)
+        self._owner = None
+        if weights is not None:
+            self.set_weights(weights)
+
+    def _offsets(self, a: np.ndarray, what: str) -> np.ndarray:
+        if a.shape != getattr(self, "positions", a).shape:
+            raise ParameterError(f"morph {self.name!r}: {what} must be {self.positions.shape}, got {a.shape}")
+        with np.errstate(over="ignore"):
+            finite = np.isfinite(a.astype(np.float32)).all()
+        if not finite:
+            raise ParameterError(f"morph {self.name!r}: {what} contain NaN or inf (or values beyond float32)")
+        return np.ascontiguousarray(a, dtype=np.float32)
+
+    @property
+    def target_count(self) -> int:
+        return self.positions.shape[0]
+
+    @property
+    def vertex_count(self) -> int:
+        return self.positions.shape[1]
+
+    def attach(self, mesh) -> None:
+        """Make ``mesh`` this morph's owner (a PrepassError if another mesh has it)."""
+        from ..errors import PrepassError
+
+        owner = self._owner() if self._owner is not None else None
+        if owner is not None and owner is not mesh:
+            raise PrepassError(f"mesh {mesh.name!r}: morph {self.name!r} already belongs to mesh {owner.name!r}; "
+                               f"give each mesh its own Morph")
+        if owner is None:
+            self._owner = weakref.ref(mesh)
+
+    def set_weights(self, weights) -> None:
+        """Replace the weights: (targets,) finite numbers (glTF allows any, usually [0, 1]); the
+        owning mesh's ``version`` bumps (as ``Mesh.set_morph_weights``)."""
+        w = np.asarray(weights, dtype=np.float64).reshape(-1)
+        if w.shape != (self.target_count,):
+            raise ParameterError(f"morph {self.name!r}: {self.target_count} weights needed, got {w.shape[0]}")
+        with np.errstate(over="ignore"):
+            w32 = w.astype(np.float32)
+        if not np.isfinite(w32).all():
+            raise ParameterError(f"morph {self.name!r}: weights must be finite, got {w.tolist()}")
+        self.weights = w32
+        owner = self._owner() if self._owner is not None else None
+        if owner is not None:
+            owner.version += 1
+
+    def offset_bounds(self, rows=None, groups=None, group_count: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) (G, 3): with the current weights, bounds of the displacement Σₜ wₜ·Δpₜ of every
+        vertex in each group (``groups``: a group index per entry of ``rows``, vertex indices; default:
+        all vertices, one group)."""
+        d = self.positions.astype(np.float64)  # (T, V, 3)
+        if rows is not None:
+            d = d[:, rows]
+        gid = np.zeros(d.shape[1], np.int64) if groups is None else np.asarray(groups, np.int64)
+        lo_t = np.full((self.target_count, group_count, 3), np.inf)
+        hi_t = np.full((self.target_count, group_count, 3), -np.inf)
+        for t in range(self.target_count):  # per target (a few), vectorised over the vertices
+            np.minimum.at(lo_t[t], gid, d[t])
+            np.maximum.at(hi_t[t], gid, d[t])
+        lo_t = np.where(np.isfinite(lo_t), lo_t, 0.0)
+        hi_t = np.where(np.isfinite(hi_t), hi_t, 0.0)
+        w = self.weights.astype(np.float64)[:, None, None]
+        a, b = w * lo_t, w * hi_t
+        return np.minimum(a, b).sum(axis=0), np.maximum(a, b).sum(axis=0)
+
+
+def morph_vertices_np(positions, normals, tangents, morph: Morph, weights=None):
+    """numpy mirror of the morph step: (positions (V, 3), normals (V, 3), tangents (V, 4)) float32
+    of the base attributes moved by the targets at ``weights`` (default: the morph's); float64 sums."""
+    w = np.asarray(morph.weights if weights is None else weights, np.float64)
+    pos = np.asarray(positions, np.float64) + np.einsum("t,tvi->vi", w, morph.positions.astype(np.float64))
+    nrm = np.asarray(normals, np.float64)
+    if morph.normals is not None:
+        nrm = nrm + np.einsum("t,tvi->vi", w, morph.normals.astype(np.float64))
+    nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-30)
+    tan = np.array(tangents, np.float64)
+    if morph.tangents is not None:
+        tan[:, :3] += np.einsum("t,tvi->vi", w, morph.tangents.astype(np.float64))
+    tan[:, :3] /= np.maximum(np.linalg.norm(tan[:, :3], axis=1, keepdims=True), 1e-30)
+    return pos.astype(np.float32), nrm.astype(np.float32), tan.astype(np.float32)

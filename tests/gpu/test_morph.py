@@ -1,0 +1,152 @@
+"""Morph targets on the GPU (scene/morph.py, passes/skinning.py, shaders/passes/skinning.wgsl).
+
+Oracles: the numpy mirror (``Mesh.posed``: scene/morph.py morph_vertices_np, then skinning) for
+the posed vertex buffer; the same scene with the CPU-deformed vertices drawn as a rigid mesh for
+the frames (every renderer, ≤ 1/255); the velocity of the same displacement made by the object's
+transform.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass.errors import ParameterError, PrepassError
+from prepass.geometry import uv_sphere
+from prepass.gpu.readback import read_buffer
+from prepass.renderers import create_renderer
+from prepass.scene import Mesh
+from prepass.scene.mesh import VERTEX_FLOATS
+from prepass.scene.morph import Morph
+from prepass.scene.skin import Skin
+
+from .test_skinning import SIZE, finger, rigid_copy, rot_z, scene_with
+
+
+def blob(name="blob", skin=False) -> Mesh:
+    """A sphere with two targets: 'stretch' (y × 1.6, normals following) and 'bulge' (a bump
+    along +x); with ``skin``, the finger's skin as well."""
+    m = finger(name) if skin else uv_sphere(0.6, (24, 16))
+    p = m.positions.astype(np.float64)
+    stretch = np.zeros_like(p)
+    stretch[:, 1] = 0.6 * p[:, 1]
+    bump = np.exp(-8.0 * ((p[:, 1]) ** 2 + (p[:, 2]) ** 2))[:, None] * np.array([0.5, 0.0, 0.0]) * (p[:, :1] > 0)
+    n = m.normals.astype(np.float64)
+    dn = np.zeros_like(n)
+    dn[:, 1] = -0.3 * n[:, 1]  # a stretched sphere's normals lean towards the equator
+    dt = np.zeros_like(n)
+    dt[:, 2] = 0.1
+    morph = Morph([stretch, bump], normals=[dn, np.zeros_like(n)], tangents=[dt, np.zeros_like(n)], name=name)
+    own = Skin(m.skin.joints, m.skin.weights, m.skin.joint_count, name=name) if skin else None  # a skin is one mesh's
+    return Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name=name, skin=own, morph=morph)
+
+
+def test_the_vertex_buffer_holds_the_numpy_morph(gpu):
+    """A morphed mesh and a morphed and skinned one: their part of the vertex buffer equals
+    Mesh.posed (positions to 1e-5 of the size, normals and tangents to 1e-5)."""
+    a, b = blob("a"), blob("b", skin=True)
+    a.set_morph_weights([0.7, 1.0])
+    b.set_morph_weights([0.3, 0.5])
+    b.set_pose([np.eye(4), rot_z(35.0)])
+    s = scene_with([a, b])
+    r = create_renderer("lightprepass", gpu)
+    res = r.render(s, SIZE)
+    assert res.stats["skinned_vertices"] == a.vertex_count + b.vertex_count
+    buf = read_buffer(gpu.device, r.data.vertex_buffer).reshape(-1, VERTEX_FLOATS)
+    first = 0
+    for m in (a, b):
+        got = buf[first:first + m.vertex_count]
+        pos, nrm, tan = m.posed()
+        assert np.abs(pos - m.positions).max() > 0.1  # it moved
+        assert np.abs(got[:, 0:3] - pos).max() < 1e-5 * np.abs(pos).max()
+        assert np.abs(got[:, 3:6] - nrm).max() < 1e-5
+        assert np.abs(got[:, 8:11] - tan[:, :3]).max() < 1e-5
+        assert np.array_equal(got[:, 11], tan[:, 3])
+        first += m.vertex_count
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "deferred", "forward"])
+def test_a_morphed_frame_equals_the_cpu_morphed_mesh_drawn_rigid(gpu, renderer):
+    a, b = blob("a"), blob("b", skin=True)
+    a.set_morph_weights([1.0, 0.6])
+    b.set_morph_weights([0.5, 1.0])
+    b.set_pose([np.eye(4), rot_z(-30.0)])
+    got = create_renderer(renderer, gpu).render(scene_with([a, b]), SIZE, outputs=("color", "depth"))
+    want = create_renderer(renderer, gpu).render(scene_with([rigid_copy(a), rigid_copy(b)]), SIZE,
+                                                 outputs=("color", "depth"))
+    assert np.abs(got["color"].astype(int) - want["color"]).max() <= 1
+    assert np.abs(got["depth"] - want["depth"]).max() < 1e-5
+    base = create_renderer(renderer, gpu).render(scene_with([blob("a"), blob("b", skin=True)]), SIZE)["color"]
+    assert np.abs(got["color"].astype(int) - base).max() > 30  # the weights changed the picture
+
+
+def test_weights_change_frames_bounds_and_motion(gpu):
+    """A weight change re-poses (that frame and the next, then nothing); a target that carries the
+    mesh out of its base box is drawn (the bounds are the weights'); a target that translates the
+    mesh by 0.2 m has the velocity of the same translation made by the transform, and none once
+    the weights stop changing."""
+    from .test_skinning import _motion_scene
+
+    m = uv_sphere(0.6, (24, 16))
+    far = np.zeros((1, m.vertex_count, 3))
+    far[0, :, 0] = 30.0
+    a = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name="a", morph=Morph(far, weights=[1.0]))
+    lo, hi = a.aabb
+    assert lo[0] >= 29.0 and (a.posed()[0] <= hi + 1e-4).all()
+    s = scene_with([a], lights=False)
+    r = create_renderer("lightprepass", gpu)
+    assert r.render(s, SIZE).stats["instances"] == 1  # morphed out of the view: culled
+    a.set_morph_weights([0.0])
+    ran = [r.render(s, SIZE) for _ in range(3)]
+    assert [x.stats["instances"] for x in ran] == [2, 2, 2]
+    assert ["skinned_vertices" in x.stats for x in ran] == [True, True, False]
+
+    shift = np.zeros((1, m.vertex_count, 3))
+    shift[0, :, 0] = 0.2
+
+    def velocity(morphed: bool):
+        b = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name="b", morph=Morph(shift))
+        mesh = b if morphed else Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices)
+        sc = _motion_scene(mesh)
+        rr = create_renderer("lightprepass", gpu)
+        rr.render(sc, SIZE)
+        if morphed:
+            b.set_morph_weights([1.0])
+        else:
+            sc.move([1], translations=[(-1.0 + 0.2, 0.0, 0.0)])
+        moved = rr.run_frame(sc, SIZE, ("motion.velocity",))[1]["motion.velocity"].astype(np.float64)
+        still = rr.run_frame(sc, SIZE, ("motion.velocity",))[1]["motion.velocity"].astype(np.float64)
+        return moved, still
+
+    got, got_still = velocity(True)
+    want, _ = velocity(False)
+    assert np.abs(want[..., 0]).max() > 1.0
+    assert np.abs(got - want).max() < 1e-2
+    assert not got_still[..., :2].any()
+
+
+def test_morph_errors_name_what_is_wrong():
+    m = uv_sphere(1.0, (8, 6))
+    v = m.vertex_count
+    with pytest.raises(ParameterError, match=r"positions must be \(targets, vertices, 3\)"):
+        Morph(np.zeros((v, 3)))
+    with pytest.raises(ParameterError, match=r"normals must be \(2, 61, 3\)"):
+        Morph(np.zeros((2, v, 3)), normals=np.zeros((1, v, 3)))
+    with pytest.raises(ParameterError, match="NaN or inf"):
+        Morph(np.full((1, v, 3), 1e39))
+    with pytest.raises(ParameterError, match="2 weights needed, got 3"):
+        Morph(np.zeros((2, v, 3)), weights=[0, 1, 0])
+    with pytest.raises(ParameterError, match="weights must be finite"):
+        Morph(np.zeros((2, v, 3)), weights=[0, np.inf])
+    with pytest.raises(PrepassError, match="its morph targets have 3 vertices, the mesh 61"):
+        Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, morph=Morph(np.zeros((1, 3, 3))))
+    with pytest.raises(PrepassError, match="morph must be a prepass Morph"):
+        Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, morph=np.zeros((1, v, 3)))
+    with pytest.raises(PrepassError, match="has no morph targets: set_morph_weights needs"):
+        m.set_morph_weights([1.0])
+    a = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name="a", morph=Morph(np.zeros((1, v, 3))))
+    with pytest.raises(PrepassError, match="already belongs to mesh 'a'"):
+        Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, morph=a.morph)
+    version = a.version
+    a.morph.set_weights([0.5])
+    assert a.version == version + 1
