@@ -47,7 +47,8 @@ Data model (all indices are into the lists of the same asset; -1 = none)
     (RGB gets alpha 1; clamped to [0,1]) or None, joints: (V,4) uint16 JOINTS_0 or
     None, weights: (V,4) float32 WEIGHTS_0 (rows sum to 1) or None, material: int,
     mode: int (4, 5 or 6 as in the file), index: int (primitive index in the
-    file's mesh), normals_generated / tangents_generated: bool.
+    file's mesh), normals_generated / tangents_generated: bool, morph_positions /
+    morph_normals / morph_tangents: (T,V,3) float32 morph target offsets or None.
 
 ``GltfMaterial`` (PBR metallic-roughness): name, base_color_factor (4 floats,
     linear RGBA), base_color_texture, metallic_factor, roughness_factor,
@@ -99,8 +100,10 @@ Geometry rules
   TRIANGLE_FAN (6) are converted to lists; POINTS/LINES (0-3) are skipped with
   a warning (the GltfMesh then has fewer primitives; ``index`` keeps the file's
   number); a TRIANGLES count that is not a multiple of 3 loses the tail.
-* Degenerate triangles are kept (legal). Morph targets are checked but not
-  applied (the base shape is used; a warning says so).
+* Degenerate triangles are kept (legal). Morph targets are decoded into the
+  primitive's ``morph_positions`` / ``morph_normals`` / ``morph_tangents``
+  (offsets of the file's own attributes only: generated normals and tangents get
+  none) and applied on the GPU (assets/gltf_scene.py, scene/morph.py).
 * Zero scale is legal and kept; the normals of a Mesh are always unit and finite,
   and :func:`normal_matrix` gives a finite normal matrix for any finite matrix
   (the renderer must still guard ``normalize`` of a zero vector).
@@ -278,6 +281,12 @@ class GltfPrimitive:
     index: int = 0
     normals_generated: bool = False
     tangents_generated: bool = False
+    # morph targets: (T, V, 3) float32 offsets of the positions (always, when the primitive has
+    # targets), of the normals and the tangents (where the targets and the file's own attributes
+    # have them), in the Mesh's vertex order
+    morph_positions: np.ndarray | None = None
+    morph_normals: np.ndarray | None = None
+    morph_tangents: np.ndarray | None = None
 
 
 class GltfMesh(list):
@@ -1454,8 +1463,6 @@ class _Loader:
             for idx in t.values():
                 if self.store.available(idx):
                     self.store.raw(idx)
-        if p["targets"]:
-            self.warn(f"{path}/targets: morph targets are not applied (the base shape is used)")
         mode = p["mode"]
         if mode is None or mode < 4:
             names = {0: "POINTS", 1: "LINES", 2: "LINE_LOOP", 3: "LINE_STRIP"}
@@ -1520,6 +1527,14 @@ class _Loader:
                 raise self.error(f"{path}/attributes/WEIGHTS_0", "joint weights must not be negative")
             data["weights"] = w
         has_normals = "NORMAL" in attrs
+        for t, target in enumerate(p["targets"]):  # morph target offsets (unwelded below with the rest)
+            for tname, idx in target.items():
+                if tname not in ("POSITION", "NORMAL", "TANGENT") or tname not in attrs:
+                    continue
+                if not self.store.available(idx):
+                    self.warn(f"{path}/targets/{t}/{tname}: accessor {idx} has no data; the offsets are 0")
+                    continue
+                data[f"morph{t}_{tname}"] = self.store.floats(idx).astype(np.float64)[:, :3]
         if has_normals:
             data["normal"] = self.store.floats(attrs["NORMAL"]).astype(np.float64)
             if "TANGENT" in attrs:
@@ -1582,12 +1597,23 @@ class _Loader:
             kwargs["uv1"] = uv1
         mesh = Mesh(pos, nrm, uv0, tangents, tris.reshape(-1), name=name, **kwargs)
         mesh.validate_finite()
+        morph = {}
+        if p["targets"]:  # (T, V, 3) per attribute; normals only over the file's, tangents likewise
+            for tname, keep in (("POSITION", True), ("NORMAL", has_normals), ("TANGENT", not gen_t)):
+                if keep and any(f"morph{t}_{tname}" in data for t in range(len(p["targets"]))):
+                    morph[tname] = np.stack([data.get(f"morph{t}_{tname}", np.zeros((v, 3)))
+                                             for t in range(len(p["targets"]))]).astype(np.float32)
+            morph.setdefault("POSITION", np.zeros((len(p["targets"]), v, 3), np.float32))
+            if not np.isfinite(np.concatenate([a.reshape(-1) for a in morph.values()])).all():
+                raise self.error(f"{path}/targets", "morph target offsets contain NaN or inf")
         return GltfPrimitive(
             mesh=mesh, material=p["material"],
             uv1=None if uv1 is None else np.ascontiguousarray(uv1, dtype=np.float32),
             colors=None if "color" not in data else np.ascontiguousarray(data["color"], dtype=np.float32),
             joints=joints, weights=weights, mode=mode, index=index,
             normals_generated=not has_normals, tangents_generated=gen_t,
+            morph_positions=morph.get("POSITION"), morph_normals=morph.get("NORMAL"),
+            morph_tangents=morph.get("TANGENT"),
         )
 
     # -- images -------------------------------------------------------------------------------

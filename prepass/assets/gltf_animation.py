@@ -16,8 +16,9 @@ primitive, no per-vertex work), and the renderer skins it on the GPU (passes/ski
 ``time`` wraps around the animation's duration when ``loop`` (the default: time mod duration, so
 the end is the start again); ``loop=False`` holds the last keyframe.
 
-Limits: morph-target ``weights`` channels are not played (the mesh keeps its base shape; the
-loader warns that morph targets are not applied).
+Morph-target ``weights`` channels set the weights of the node's morphed meshes
+(``Mesh.set_morph_weights``; the renderer morphs them on the GPU); nodes an animation does not
+drive keep their rest weights (the node's, else the mesh's).
 """
 
 from __future__ import annotations
@@ -42,13 +43,14 @@ def _slerp(a: np.ndarray, b: np.ndarray, u: float) -> np.ndarray:
 
 
 def sample_channel(channel, t: float) -> np.ndarray:
-    """The value of a GltfChannel at time ``t`` (float64: 3 for translation/scale, 4 for a rotation)."""
+    """The value of a GltfChannel at time ``t`` (float64: 3 for translation/scale, 4 for a rotation,
+    the morph target count for weights)."""
     times = np.asarray(channel.times, np.float64)
     values = np.asarray(channel.values, np.float64)
     cubic = channel.interpolation == "CUBICSPLINE"
     n = len(times)
-    if cubic:  # (in-tangent, value, out-tangent) per keyframe
-        values = values.reshape(n, 3, -1)
+    # (in-tangent, value, out-tangent) per keyframe for CUBICSPLINE; weights come flat: T per keyframe
+    values = values.reshape(n, 3, -1) if cubic else values.reshape(n, -1)
     vals = values[:, 1] if cubic else values
     if t <= times[0] or n == 1:
         return vals[0].copy()
@@ -83,7 +85,7 @@ class ChannelPack:
         self.interpolation = channels[0].interpolation
         cubic = self.interpolation == "CUBICSPLINE"
         n = np.array([len(c.times) for c in channels], np.int64)
-        width = 4 if self.rotation else 3
+        width = np.asarray(channels[0].values).size // (int(n[0]) * (3 if cubic else 1))  # 3, 4, or T weights
         kmax = int(n.max())
         self.n = n
         self.times = np.full((len(channels), kmax), np.inf)
@@ -139,11 +141,14 @@ def _slerp_rows(a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 
 def channel_packs(animation) -> list:
-    """The ChannelPacks of an animation's node channels with keyframes (morph weights are not played)."""
+    """The ChannelPacks of an animation's channels with keyframes: one per path, interpolation and
+    (for morph weights) target count."""
     groups: dict = {}
     for c in animation.channels:
-        if c.path in ("translation", "rotation", "scale") and len(c.times):
-            groups.setdefault((c.path, c.interpolation), []).append(c)
+        if c.path in ("translation", "rotation", "scale", "weights") and len(c.times):
+            cubic = c.interpolation == "CUBICSPLINE"
+            width = np.asarray(c.values).size // (len(c.times) * (3 if cubic else 1))
+            groups.setdefault((c.path, c.interpolation, width), []).append(c)
     return [ChannelPack(g) for g in groups.values()]
 
 
@@ -196,11 +201,12 @@ def _seconds(value) -> float:
 class AnimationPlayer:
     """Plays an asset's animations on the scene ``add_gltf`` built from it (``add_gltf(...)["player"]``)."""
 
-    def __init__(self, scene, asset, tree_nodes: np.ndarray, base: np.ndarray, skinned: list):
+    def __init__(self, scene, asset, tree_nodes: np.ndarray, base: np.ndarray, skinned: list, morphed=()):
         self.scene, self.asset = scene, asset
         self.tree_nodes = np.asarray(tree_nodes, np.int64)
         self.base = np.asarray(base, np.float64)
         self.skinned = skinned  # [(gltf node, GltfPrimitive, Mesh)]
+        self.morphed = list(morphed)  # [(gltf node, Mesh with a Morph)]
         self.parents = asset.parents()
         nodes = asset.nodes
         self._t = np.zeros((len(nodes), 3))
@@ -254,18 +260,37 @@ class AnimationPlayer:
         driven = np.zeros(len(tr), bool)
         if k not in self._packs:
             self._packs[k] = channel_packs(self.asset.animations[k])
+        weights = {}  # gltf node → its morph weights at t
         for pack in self._packs[k]:  # per kind of channel (a few), each all its channels at once
-            {"translation": tr, "rotation": rot, "scale": sc}[pack.channels[0].path][pack.nodes] = pack.sample(t)
+            path = pack.channels[0].path
+            if path == "weights":
+                weights.update(zip(pack.nodes.tolist(), pack.sample(t)))
+                continue
+            {"translation": tr, "rotation": rot, "scale": sc}[path][pack.nodes] = pack.sample(t)
             driven[pack.nodes] = True
         local = self._rest.copy()
         local[driven] = _trs(tr[driven], rot[driven], sc[driven])
         self._apply(local, driven)
+        self._morph(weights)
         self.current, self.time = k, t
 
     def rest(self) -> None:
-        """Back to the file's rest pose: the nodes a pose moved, and every skinned primitive."""
+        """Back to the file's rest pose: the nodes a pose moved, every skinned primitive, and the
+        morph weights."""
         self._apply(self._rest, np.zeros(len(self._rest), bool))
+        self._morph({})
         self.current = self.time = None
+
+    def _morph(self, weights: dict) -> None:
+        """Set the morphed meshes' weights: ``weights`` for the nodes an animation drives, the rest
+        weights for the others (a mesh whose weights do not change keeps its version)."""
+        from .gltf_scene import default_morph_weights
+
+        for node, mesh in self.morphed:  # per morphed primitive (few)
+            w = weights.get(node)
+            w = default_morph_weights(self.asset, node) if w is None else w
+            if not np.array_equal(np.asarray(w, np.float32), mesh.morph.weights):
+                mesh.set_morph_weights(w)
 
     def _apply(self, local: np.ndarray, driven: np.ndarray) -> None:
         """Set the locals of the ``driven`` nodes — and of those an earlier pose moved, back to rest:

@@ -15,6 +15,9 @@ Skinned primitives keep their bind-pose vertices and a Skin (scene/skin.py):
 posed here in the file's default pose, at any time of an animation by the
 returned AnimationPlayer (assets/gltf_animation.py), which only sets their
 joint palettes — the renderer skins them on the GPU (passes/skinning.py).
+Primitives with morph targets become a Mesh of their node's own with a Morph
+(scene/morph.py) at the node's weights (else the mesh's); the player animates
+them through ``weights`` channels, and the renderer morphs them on the GPU.
 alphaMode MASK becomes ``Material(alpha_mode="mask")`` (cutoff and base colour
 alpha kept: cut-outs in every pass, shadows included), BLEND becomes
 ``alpha_mode="blend"`` (drawn over the opaque frame, back to front, casting no
@@ -102,7 +105,7 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     materials = [convert_material(m, textures) for m in asset.materials]
     default = Material(albedo=(1.0, 1.0, 1.0), model="pbr", metallic=1.0, roughness=1.0)  # the glTF default
     drawn = _drawn_nodes(asset)
-    objects, cameras, lights, skinned = [], [], [], []
+    objects, cameras, lights, skinned, morphed = [], [], [], [], []
     for n in drawn:  # construction-time: one object per node primitive
         node = asset.nodes[n]
         if node.mesh >= 0:
@@ -113,6 +116,8 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
                     if posed_root is None:
                         posed_root = scene.add_node(matrix=base)
                     attach = posed_root
+                if prim.morph_positions is not None:  # morph targets: the node's own Mesh, its weights
+                    mesh = _morphed_mesh(asset, n, prim, mesh, morphed)
                 mat = materials[prim.material] if 0 <= prim.material < len(materials) else default
                 objects.append(scene.add(mesh, mat, node=attach))
         if node.camera >= 0:
@@ -120,7 +125,7 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
         if node.light >= 0:
             lights.append((asset.lights[node.light], base @ world[n]))
     nodes = np.asarray(nodes, np.int64)
-    player = AnimationPlayer(scene, asset, nodes, base, skinned)
+    player = AnimationPlayer(scene, asset, nodes, base, skinned, morphed)
     return {"objects": np.asarray(objects, np.int64), "cameras": cameras, "lights": lights, "nodes": nodes,
             "player": player}
 
@@ -146,6 +151,33 @@ def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> M
     nrm = compute_vertex_normals(m.positions, m.indices).astype(np.float32)
     return Mesh(m.positions, nrm, m.uvs, compute_tangents(m.positions, nrm, m.uvs, m.indices), m.indices,
                 name=m.name, uv1=m.uv1)
+
+
+def default_morph_weights(asset, node: int) -> np.ndarray:
+    """A node's morph weights at rest: the node's ``weights``, else its mesh's, else zeros."""
+    nd = asset.nodes[node]
+    gm = asset.meshes[nd.mesh]
+    count = next((len(p.morph_positions) for p in gm if p.morph_positions is not None), 0)
+    w = nd.weights or getattr(gm, "weights", ()) or (0.0,) * count
+    return np.asarray(w, np.float64)
+
+
+def _morphed_mesh(asset, node: int, prim, mesh: Mesh, morphed: list) -> Mesh:
+    """A primitive with morph targets as a Mesh of the node's own (its weights are the node's),
+    recorded in ``morph`` for the AnimationPlayer; ``mesh`` is the primitive's Mesh (the file's, or
+    the skinned one made for this node, which is the node's already)."""
+    from ..scene.morph import Morph
+
+    morph = Morph(prim.morph_positions, prim.morph_normals, prim.morph_tangents,
+                  weights=default_morph_weights(asset, node), name=mesh.name)
+    if mesh is prim.mesh:  # the file's Mesh may be drawn by other nodes: a copy of this node's
+        mesh = Mesh(mesh.positions, mesh.normals, mesh.uvs, mesh.tangents, mesh.indices, name=mesh.name,
+                    uv1=mesh.uv1, morph=morph)
+    else:
+        mesh.morph = morph
+        mesh.check_skin()
+    morphed.append((node, mesh))
+    return mesh
 
 
 def _drawn_nodes(asset) -> list[int]:

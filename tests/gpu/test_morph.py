@@ -150,3 +150,82 @@ def test_morph_errors_name_what_is_wrong():
     version = a.version
     a.morph.set_weights([0.5])
     assert a.version == version + 1
+
+
+def _morph_asset(node_weights=None, mesh_weights=None, nodes=1):
+    """A triangle with two morph targets (POSITION offsets; the second with NORMAL offsets), drawn by
+    ``nodes`` nodes, and an animation "grow" driving node 0's weights (0, 0) → (1, 0.5) over 1 s."""
+    from tests.unit.test_gltf import TRI, _load, _triangle
+
+    b = _triangle()
+    nrm = b.accessor(np.tile([0.0, 0.0, 1.0], (3, 1)).astype(np.float32), 5126, "VEC3")
+    b.doc["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = nrm
+    d1 = b.accessor(np.array([[0, 0, 0], [0.5, 0, 0], [0, 0, 0]], np.float32), 5126, "VEC3", bounds=True)
+    d2 = b.accessor(np.array([[0, 0, 0], [0, 0, 0], [0, 0.8, 0.2]], np.float32), 5126, "VEC3", bounds=True)
+    n2 = b.accessor(np.array([[0, 0, 0], [0, 0, 0], [0.3, 0, 0]], np.float32), 5126, "VEC3")
+    b.doc["meshes"][0]["primitives"][0]["targets"] = [{"POSITION": d1}, {"POSITION": d2, "NORMAL": n2}]
+    if mesh_weights is not None:
+        b.doc["meshes"][0]["weights"] = mesh_weights
+    b.doc["nodes"] = [{"mesh": 0, "translation": [0, 0, 0]} for _ in range(nodes)]
+    if node_weights is not None:
+        b.doc["nodes"][0]["weights"] = node_weights
+    b.doc["scenes"] = [{"nodes": list(range(nodes))}]
+    t = b.accessor(np.array([[0.0], [1.0]], np.float32), 5126, "SCALAR", bounds=True)
+    v = b.accessor(np.array([[0.0], [0.0], [1.0], [0.5]], np.float32), 5126, "SCALAR")
+    b.doc["animations"] = [{"name": "grow", "samplers": [{"input": t, "output": v, "interpolation": "LINEAR"}],
+                            "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}]
+    assert TRI.shape == (3, 3)
+    return _load(b.finish())
+
+
+def test_gltf_morph_targets_load_default_weights_and_animate(gpu):
+    """glTF morph targets (glTF 2.0 §3.7.2.2): the loader decodes the offsets (positions and the
+    file's normals), the node's weights (else the mesh's) are the rest weights, a node drawing a
+    shared mesh gets a Mesh of its own, a "weights" channel sets them at any time (LINEAR), and
+    the frames equal the CPU-morphed mesh drawn rigid."""
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    asset = _morph_asset(node_weights=[0.0, 1.0], mesh_weights=[1.0, 0.0], nodes=2)
+    prim = asset.meshes[0][0]
+    assert prim.morph_positions.shape == (2, 3, 3) and prim.morph_normals.shape == (2, 3, 3)
+    np.testing.assert_allclose(prim.morph_positions[0, 1], [0.5, 0, 0])
+    scene = Scene()
+    added = add_gltf(scene, asset)
+    player = added["player"]
+    (n0, m0), (n1, m1) = player.morphed
+    assert (n0, n1) == (0, 1) and m0 is not m1
+    np.testing.assert_allclose(m0.morph.weights, [0.0, 1.0])  # the node's
+    np.testing.assert_allclose(m1.morph.weights, [1.0, 0.0])  # the mesh's
+    player.pose("grow", 0.5)
+    np.testing.assert_allclose(m0.morph.weights, [0.5, 0.25])
+    np.testing.assert_allclose(m1.morph.weights, [1.0, 0.0])  # not driven: at rest
+    pos = m0.posed()[0]
+    np.testing.assert_allclose(pos, [[0, 0, 0], [1.25, 0, 0], [0, 1.2, 0.05]], atol=1e-6)
+    v = m1.version
+    player.pose("grow", 0.75)
+    assert m1.version == v  # an undriven mesh keeps its version (nothing to redraw)
+    player.rest()
+    np.testing.assert_allclose(m0.morph.weights, [0.0, 1.0])
+
+
+def test_gltf_morphed_frame_equals_the_cpu_morph(gpu):
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Camera, Scene
+
+    def frame(rigid: bool, t=0.8):
+        scene = Scene(ambient=(0.3, 0.3, 0.3), ev100=0.0)
+        scene.camera = Camera(position=(0.5, 0.5, 3.0), target=(0.5, 0.5, 0.0), fov_deg=45)
+        scene.lights.add_directional((0.2, -0.3, -1.0), (1, 1, 1), 2.0)
+        added = add_gltf(scene, _morph_asset())
+        added["player"].pose("grow", t)
+        if rigid:
+            for i, m in enumerate(scene.meshes):
+                if m.morph is not None:
+                    scene.meshes[i] = rigid_copy(m)
+        return create_renderer("lightprepass", gpu).render(scene, SIZE)["color"]
+
+    got, want = frame(False), frame(True)
+    assert np.abs(got.astype(int) - want).max() <= 1
+    assert (got[..., :3] > 40).any()
+    assert (np.abs(got.astype(int) - frame(False, 0.0)) > 40).any()  # the weights moved the triangle
