@@ -1595,6 +1595,8 @@ class _Loader:
         kwargs = {}
         if uv1 is not None and "uv1" in {f.name for f in fields(Mesh)}:
             kwargs["uv1"] = uv1
+        if "color" in data:
+            kwargs["colors"] = data["color"]  # COLOR_0, clamped to [0, 1] above
         mesh = Mesh(pos, nrm, uv0, tangents, tris.reshape(-1), name=name, **kwargs)
         mesh.validate_finite()
         morph = {}

@@ -141,7 +141,7 @@ def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> M
     m = prim.mesh
     if prim.joints is not None and prim.weights is not None and m.vertex_count:
         skin = asset.skins[asset.nodes[node].skin]
-        mesh = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name=m.name, uv1=m.uv1,
+        mesh = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name=m.name, uv1=m.uv1, colors=m.colors,
                     skin=Skin(prim.joints, prim.weights, len(skin.joints), name=skin.name or m.name))
         mesh.set_pose(world[skin.joints] @ skin.inverse_bind_matrices)
         skinned.append((node, prim, mesh))
@@ -150,7 +150,7 @@ def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> M
 
     nrm = compute_vertex_normals(m.positions, m.indices).astype(np.float32)
     return Mesh(m.positions, nrm, m.uvs, compute_tangents(m.positions, nrm, m.uvs, m.indices), m.indices,
-                name=m.name, uv1=m.uv1)
+                name=m.name, uv1=m.uv1, colors=m.colors)
 
 
 def default_morph_weights(asset, node: int) -> np.ndarray:
@@ -172,7 +172,7 @@ def _morphed_mesh(asset, node: int, prim, mesh: Mesh, morphed: list) -> Mesh:
                   weights=default_morph_weights(asset, node), name=mesh.name)
     if mesh is prim.mesh:  # the file's Mesh may be drawn by other nodes: a copy of this node's
         mesh = Mesh(mesh.positions, mesh.normals, mesh.uvs, mesh.tangents, mesh.indices, name=mesh.name,
-                    uv1=mesh.uv1, morph=morph)
+                    uv1=mesh.uv1, colors=mesh.colors, morph=morph)
     else:
         mesh.morph = morph
         mesh.check_skin()

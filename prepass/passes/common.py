@@ -9,7 +9,7 @@ from ..shaders.compose import shader_module
 #: the standard material: every mesh-drawing pass uses its entry points
 MATERIAL_SHADER = "materials/standard.wgsl"
 
-# The mesh vertex layout (prepass/scene/mesh.py): position, normal, uv, tangent, uv1.
+# The mesh vertex layout (prepass/scene/mesh.py): position, normal, uv, tangent, uv1, colour.
 MESH_VERTEX_LAYOUT = {
     "array_stride": VERTEX_STRIDE,
     "step_mode": "vertex",
@@ -19,6 +19,7 @@ MESH_VERTEX_LAYOUT = {
         {"format": "float32x2", "offset": 24, "shader_location": 2},
         {"format": "float32x4", "offset": 32, "shader_location": 3},
         {"format": "float32x2", "offset": 48, "shader_location": 4},
+        {"format": "float32x4", "offset": 56, "shader_location": 5},
     ],
 }
 
@@ -165,10 +166,13 @@ def pipeline_variant(data, texset: int) -> int:
     """Which of :func:`material_pipelines` a run of texture set ``texset`` draws with: + 1 for the
     textured variant (a set with textures), + 2 for a double-sided material (no culling; the
     shader reverses the normal of back faces), + 4 for a masked one (the alpha test). Texture set
-    0 is untextured, single-sided and opaque."""
+    0 is untextured, single-sided and opaque, and so is the set (None) of untextured objects with
+    vertex colours (renderers/scene_data.py)."""
     if texset == 0:
         return 0
     material = data.texture_sets[texset]
+    if material is None:
+        return 0
     return int(material.textured) + 2 * bool(material.double_sided) + 4 * bool(material.masked)
 
 

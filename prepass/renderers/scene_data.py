@@ -111,6 +111,7 @@ class SceneData:
         self._mesh_key = None
         self._mesh_versions = []
         self._mesh_shapes = []
+        self._coloured = np.zeros(0, bool)
         self.skins = None  # passes/skinning.py SkinBuffers, once a scene had a skinned mesh
         self.vertex_buffer = self.index_buffer = None
         self.mesh_ranges = np.zeros((0, 3), np.int64)
@@ -216,6 +217,7 @@ class SceneData:
         self.index_buffer = static_buffer(self.gpu.device, idata, wgpu.BufferUsage.INDEX, "mesh-indices")
         self.mesh_ranges = np.stack([icounts, first_index, base_vertex], axis=1) if len(meshes) else self.mesh_ranges
         self._mesh_key = key
+        self._coloured = np.array([m.colors is not None for m in meshes], bool)  # vertex colours
         if skinned or self.skins is not None:
             if self.skins is None:
                 from ..passes.skinning import SkinBuffers
@@ -295,8 +297,15 @@ class SceneData:
             vis = np.arange(scene.object_count) if visible is None else np.asarray(visible, np.int64)
             keep = self.blended[vis]
             visible, blended_visible = vis[~keep], vis[keep]
+        # objects of untextured materials on meshes with vertex colours draw as a texture set of their
+        # own (white textures, after every other set): the material pass's screen-space resolve of the
+        # untextured set reads the instance buffer, which has no vertex colours
+        texsets, self.texture_sets = scene.texset_ids, scene.texture_sets
+        if self._coloured.any() and scene.object_count:
+            texsets = np.where((texsets == 0) & self._coloured[scene.mesh_ids], len(scene.texture_sets), texsets)
+            self.texture_sets = [*scene.texture_sets, None]
         # runs of equal (texture set, mesh) become one instanced draw each, front to back inside a run
-        order, draws = self.queue.build(visible, scene.texset_ids, scene.mesh_ids, depth)
+        order, draws = self.queue.build(visible, texsets, scene.mesh_ids, depth)
         self.order = order
         self.instance_count = len(order)
         self.draw_list = [tuple(int(x) for x in row) for row in draws]  # (texture set, mesh, first, count)
@@ -313,7 +322,6 @@ class SceneData:
         # full-screen draws still bind it)
         if self.identity.buffer is None or n > self.identity.nbytes // 4:
             self.identity.write(np.arange(max(n, self.identity.nbytes // 2, 16), dtype=np.uint32))
-        self.texture_sets = scene.texture_sets
         t3 = time.perf_counter()
         self.check_binding(n, INSTANCE_ROW_FLOATS * 4, "visible objects",
                             "draw fewer objects at once (a narrower camera, or the scene in parts)")

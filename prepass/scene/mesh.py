@@ -22,8 +22,8 @@ from ..errors import PrepassError
 from .morph import Morph, morph_vertices_np
 from .skin import Skin, skin_vertices_np
 
-#: interleaved GPU vertex layout: position(3) normal(3) uv(2) tangent(4) uv1(2) = 14 floats
-VERTEX_FLOATS = 14
+#: interleaved GPU vertex layout: position(3) normal(3) uv(2) tangent(4) uv1(2) colour(4) = 18 floats
+VERTEX_FLOATS = 18
 VERTEX_STRIDE = VERTEX_FLOATS * 4
 
 
@@ -36,6 +36,9 @@ class Mesh:
     indices: np.ndarray  # (T*3,) uint32
     name: str = "mesh"
     uv1: np.ndarray | None = None  # (V, 2) float32 second UV set (glTF TEXCOORD_1); defaults to uvs
+    #: (V, 4) float32 linear RGBA vertex colours in [0, 1] (glTF COLOR_0), multiplying the
+    #: material's base colour and opacity; None: white
+    colors: np.ndarray | None = None
     skin: Skin | None = None  # linear blend skinning (scene/skin.py): the vertices are the bind pose
     morph: Morph | None = None  # morph targets (scene/morph.py): the vertices are the base shape
     _bounds: tuple | None = field(default=None, init=False, repr=False)
@@ -54,7 +57,17 @@ class Mesh:
         self.indices = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1)
         if self.uv1 is not None:
             self.uv1 = np.ascontiguousarray(self.uv1, dtype=np.float32).reshape(-1, 2)
-        for attr in ("normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()):
+        if self.colors is not None:
+            c = np.asarray(self.colors, dtype=np.float32)
+            if c.ndim != 2 or c.shape[1] not in (3, 4):
+                raise PrepassError(f"mesh {self.name!r}: colors must be (V, 3) or (V, 4), got {c.shape}")
+            if c.shape[1] == 3:
+                c = np.concatenate([c, np.ones((len(c), 1), np.float32)], axis=1)
+            if not np.isfinite(c).all() or (c < 0).any() or (c > 1).any():
+                raise PrepassError(f"mesh {self.name!r}: colors must be finite, in [0, 1]")
+            self.colors = np.ascontiguousarray(c)
+        for attr in ("normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()) + (
+                ("colors",) if self.colors is not None else ()):
             if len(getattr(self, attr)) != n:
                 raise PrepassError(
                     f"mesh {self.name!r}: {attr} has {len(getattr(self, attr))} rows, positions has {n}"
@@ -153,12 +166,13 @@ class Mesh:
                 raise PrepassError(f"mesh {self.name!r}: {attr} contains NaN or inf")
 
     def interleaved(self) -> np.ndarray:
-        """(V, 14) float32 array in the GPU vertex layout (see VERTEX_STRIDE)."""
+        """(V, 18) float32 array in the GPU vertex layout (see VERTEX_STRIDE)."""
         self.validate_finite()
         uv1 = self.uvs if self.uv1 is None else self.uv1
+        colors = np.ones((self.vertex_count, 4), np.float32) if self.colors is None else self.colors
         return np.ascontiguousarray(
-            np.concatenate([self.positions, self.normals, self.uvs, self.tangents, uv1], axis=1), dtype=np.float32
-        )
+            np.concatenate([self.positions, self.normals, self.uvs, self.tangents, uv1, colors], axis=1),
+            dtype=np.float32)
 
     @property
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:

@@ -18,6 +18,7 @@ struct VertexIn {
     @location(2) uv: vec2f,
     @location(3) tangent: vec4f,
     @location(4) uv1: vec2f,
+    @location(5) color: vec4f,  // linear RGBA vertex colour (white without one): × base colour and opacity
 };
 
 fn instance_world_position(inst: Instance, p: vec3f) -> vec4f {

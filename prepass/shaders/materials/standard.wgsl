@@ -74,6 +74,9 @@ struct VsOut {
     @location(2) uv0: vec2f,
     @location(3) uv1: vec2f,
     @location(4) @interpolate(flat) instance: u32,
+    // the vertex colour − 1 (× base colour and opacity as 1 + this): interpolating zeros gives exactly 0,
+    // so a mesh without colours shades bit-identically to the screen-space resolve (which has none)
+    @location(5) color_offset: vec4f,
 };
 
 @vertex
@@ -89,6 +92,7 @@ fn vs_main(v: VertexIn, @builtin(instance_index) ii: u32) -> VsOut {
     out.uv0 = v.uv;
     out.uv1 = v.uv1;
     out.instance = slot;
+    out.color_offset = v.color - 1.0;
     return out;
 }
 
@@ -116,6 +120,7 @@ fn surface(in: VsOut, front: bool) -> Surface {
         occ = textureSample(t_occlusion, s_occlusion, pick_uv(in, u_texset.uv_sets.w));
         emi = textureSample(t_emissive, s_emissive, pick_uv(in, u_texset.extra.x));
     }
+    base = base * (1.0 + in.color_offset);  // glTF COLOR_0 multiplies the base colour and its alpha
     if (MASKED && texset_alpha_cut(base.a)) {  // after every sample: their derivatives stay uniform
         discard;
     }
@@ -148,7 +153,7 @@ fn fs_mask(in: VsOut) {
     if (TEXTURED) {
         alpha = textureSample(t_base, s_base, pick_uv(in, u_texset.uv_sets.x)).a;
     }
-    if (texset_alpha_cut(alpha)) {
+    if (texset_alpha_cut(alpha * (1.0 + in.color_offset.a))) {
         discard;
     }
 }

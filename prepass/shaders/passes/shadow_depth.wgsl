@@ -87,20 +87,23 @@ struct MaskedOut {
     @builtin(position) clip: vec4f,
     @location(1) uv0: vec2f,
     @location(2) uv1: vec2f,
+    @location(3) alpha: f32,  // the vertex colour's alpha − 1 (exactly 0 interpolated without one)
 };
 
-fn alpha_cut_at(uv0: vec2f, uv1: vec2f) -> bool {
-    return texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(uv0, uv1)).a);
+// the base texel's alpha × the vertex colour's (materials/standard.wgsl fs_mask; ``alpha``: its
+// alpha − 1, as the vertex stages pass it)
+fn alpha_cut_at(uv0: vec2f, uv1: vec2f, alpha: f32) -> bool {
+    return texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(uv0, uv1)).a * (1.0 + alpha));
 }
 
 @vertex
 fn vs_depth_masked(v: VertexIn, @builtin(instance_index) ii: u32) -> MaskedOut {
-    return MaskedOut(caster_clip(v.position, ii), v.uv, v.uv1);
+    return MaskedOut(caster_clip(v.position, ii), v.uv, v.uv1, v.color.a - 1.0);
 }
 
 @fragment
 fn fs_depth_masked(in: MaskedOut) {
-    if (alpha_cut_at(in.uv0, in.uv1)) {
+    if (alpha_cut_at(in.uv0, in.uv1, in.alpha)) {
         discard;
     }
 }
@@ -110,17 +113,18 @@ struct ParaboloidMaskedOut {
     @location(0) v: vec3f,
     @location(1) uv0: vec2f,
     @location(2) uv1: vec2f,
+    @location(3) alpha: f32,
 };
 
 @vertex
 fn vs_paraboloid_masked(v: VertexIn, @builtin(instance_index) ii: u32) -> ParaboloidMaskedOut {
     let o = paraboloid_vertex(v.position, ii);
-    return ParaboloidMaskedOut(o.clip, o.v, v.uv, v.uv1);
+    return ParaboloidMaskedOut(o.clip, o.v, v.uv, v.uv1, v.color.a - 1.0);
 }
 
 @fragment
 fn fs_paraboloid_masked(in: ParaboloidMaskedOut) -> @builtin(frag_depth) f32 {
-    let cut = alpha_cut_at(in.uv0, in.uv1);  // sampled before the depth's derivatives and the discard
+    let cut = alpha_cut_at(in.uv0, in.uv1, in.alpha);  // sampled before the depth's derivatives and the discard
     let depth = paraboloid_depth(ParaboloidOut(in.clip, in.v));
     if (cut) {
         discard;

@@ -4,8 +4,8 @@
 // dispatch): its morph targets first — p + Σ wₜ·Δpₜ, normalize(n + Σ wₜ·Δnₜ), normalize(t + Σ wₜ·Δtₜ)
 // (numpy: scene/morph.py morph_vertices_np) — then its skin (lib/skinning.wgsl; a mesh without a
 // skin has one identity matrix). The deformed meshes come first in the interleaved mesh vertex
-// buffer (renderers/scene_data.py), so base record i poses vertex i (prepass/scene/mesh.py VERTEX_FLOATS = 14: position 0–2,
-// normal 3–5, uv 6–7, tangent 8–11, uv1 12–13; the uvs stay as uploaded); each record says where
+// buffer (renderers/scene_data.py), so base record i poses vertex i (prepass/scene/mesh.py VERTEX_FLOATS = 18: position 0–2,
+// normal 3–5, uv 6–7, tangent 8–11, uv1 12–13, colour 14–17; uvs and colours stay as uploaded); each record says where
 // its mesh's palette starts. Before the position is overwritten it is kept in `previous[i]`, the
 // velocity pass's previous-frame position of the vertex (with keep_previous = 0 the new one
 // instead: no motion on the first frame after an upload).
@@ -36,7 +36,7 @@ struct SkinParams {
 @group(0) @binding(5) var<storage, read> offsets: array<vec4f>;  // per (vertex, target): Δp, Δn, Δt (xyz)
 @group(0) @binding(6) var<storage, read> morph_weights: array<f32>;
 
-const STRIDE: u32 = 14u;
+const STRIDE: u32 = 18u;
 
 @compute @workgroup_size(64)
 fn cs_skin(@builtin(global_invocation_id) gid: vec3u) {

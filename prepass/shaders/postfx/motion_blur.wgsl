@@ -45,6 +45,7 @@ struct VelocityOut {
     @location(1) previous: vec4f,
     @location(2) uv0: vec2f,  // for the alpha test of masked materials (fs_velocity_masked)
     @location(3) uv1: vec2f,
+    @location(4) alpha: f32,  // the vertex colour's alpha − 1 (the base texel's × 1 + this)
 };
 
 // Pixels moved between the previous and this frame's clip positions; 0 if either is behind the eye.
@@ -68,6 +69,7 @@ fn vs_velocity(v: VertexIn, @builtin(instance_index) ii: u32, @builtin(vertex_in
     out.clip = out.current;
     out.uv0 = v.uv;
     out.uv1 = v.uv1;
+    out.alpha = v.color.a - 1.0;
     return out;
 }
 
@@ -79,7 +81,7 @@ fn fs_velocity(in: VelocityOut) -> @location(0) vec4f {
 // Objects with a masked material: their cut-out texels leave the velocity of what is behind.
 @fragment
 fn fs_velocity_masked(in: VelocityOut) -> @location(0) vec4f {
-    if (texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(in.uv0, in.uv1)).a)) {
+    if (texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(in.uv0, in.uv1)).a * (1.0 + in.alpha))) {
         discard;
     }
     return vec4f(screen_velocity(in.current, in.previous), 0.0, 1.0);
