@@ -1529,7 +1529,10 @@ class _Loader:
         has_normals = "NORMAL" in attrs
         for t, target in enumerate(p["targets"]):  # morph target offsets (unwelded below with the rest)
             for tname, idx in target.items():
-                if tname not in ("POSITION", "NORMAL", "TANGENT") or tname not in attrs:
+                if tname not in ("POSITION", "NORMAL", "TANGENT"):
+                    self.warn(f"{path}/targets/{t}/{tname}: morph targets of {tname} are not applied")
+                    continue
+                if tname not in attrs:
                     continue
                 if not self.store.available(idx):
                     self.warn(f"{path}/targets/{t}/{tname}: accessor {idx} has no data; the offsets are 0")
@@ -1599,15 +1602,7 @@ class _Loader:
             kwargs["colors"] = data["color"]  # COLOR_0, clamped to [0, 1] above
         mesh = Mesh(pos, nrm, uv0, tangents, tris.reshape(-1), name=name, **kwargs)
         mesh.validate_finite()
-        morph = {}
-        if p["targets"]:  # (T, V, 3) per attribute; normals only over the file's, tangents likewise
-            for tname, keep in (("POSITION", True), ("NORMAL", has_normals), ("TANGENT", not gen_t)):
-                if keep and any(f"morph{t}_{tname}" in data for t in range(len(p["targets"]))):
-                    morph[tname] = np.stack([data.get(f"morph{t}_{tname}", np.zeros((v, 3)))
-                                             for t in range(len(p["targets"]))]).astype(np.float32)
-            morph.setdefault("POSITION", np.zeros((len(p["targets"]), v, 3), np.float32))
-            if not np.isfinite(np.concatenate([a.reshape(-1) for a in morph.values()])).all():
-                raise self.error(f"{path}/targets", "morph target offsets contain NaN or inf")
+        morph = self._morph_offsets(p, data, v, has_normals, gen_t, pos, nrm, tangents, tris, uv0, uv1, path)
         return GltfPrimitive(
             mesh=mesh, material=p["material"],
             uv1=None if uv1 is None else np.ascontiguousarray(uv1, dtype=np.float32),
@@ -1617,6 +1612,40 @@ class _Loader:
             morph_positions=morph.get("POSITION"), morph_normals=morph.get("NORMAL"),
             morph_tangents=morph.get("TANGENT"),
         )
+
+    def _morph_offsets(self, p, data, v, has_normals, gen_t, pos, nrm, tangents, tris, uv0, uv1, path) -> dict:
+        """(T, V, 3) float32 morph offsets per attribute ("POSITION", "NORMAL", "TANGENT"; {} without
+        targets, or when no target moves anything): the file's, and for normals (tangents) the loader
+        generated, the offsets that make them each target's own — exact at a single target's weight
+        1, renormalised in between."""
+        targets = range(len(p["targets"]))
+        if not p["targets"]:
+            return {}
+        morph = {}
+        for tname, keep in (("POSITION", True), ("NORMAL", has_normals), ("TANGENT", not gen_t)):
+            if keep and any(f"morph{t}_{tname}" in data for t in targets):
+                morph[tname] = np.stack([data.get(f"morph{t}_{tname}", np.zeros((v, 3))) for t in targets])
+        dp = morph.get("POSITION", np.zeros((len(targets), v, 3)))
+        if (not has_normals or gen_t) and np.abs(dp).max(initial=0.0) > 0:
+            shapes = pos[None] + dp
+            with np.errstate(all="ignore"):
+                gen_n = np.stack([compute_vertex_normals(x, tris) for x in shapes]) if not has_normals else None
+                if not has_normals:
+                    morph["NORMAL"] = gen_n - nrm[None]
+                if gen_t:
+                    mat = self.asset.material(p["material"])
+                    uv_t = uv1 if mat.normal_texture is not None and mat.normal_texture[1] == 1 and uv1 is not None \
+                        else uv0
+                    n_t = gen_n if gen_n is not None else nrm[None] + morph.get("NORMAL", 0.0)
+                    morph["TANGENT"] = np.stack([compute_tangents(x, n, uv_t, tris)[:, :3] for x, n in zip(shapes, n_t)]) \
+                        - tangents[None, :, :3]
+        if not any(np.abs(a).max(initial=0.0) > 0 for a in morph.values()):
+            return {}  # nothing moves (targets of other attributes only): no morph to run
+        morph.setdefault("POSITION", np.zeros((len(targets), v, 3)))
+        out = {k: np.asarray(a, np.float32) for k, a in morph.items()}
+        if not np.isfinite(np.concatenate([a.reshape(-1) for a in out.values()])).all():
+            raise self.error(f"{path}/targets", "morph target offsets contain NaN or inf")
+        return out
 
     # -- images -------------------------------------------------------------------------------
     def _image_data(self, d: dict) -> GltfImage:
@@ -1688,9 +1717,12 @@ class _Loader:
             nd = asset.nodes[i]
             if nd.mesh < 0 or not asset.meshes[nd.mesh]:
                 continue
-            if nd.skin >= 0:
+            morphed = any(p.morph_positions is not None for p in asset.meshes[nd.mesh])
+            if nd.skin >= 0 or morphed:  # the node's own shape: skinned, or at its morph weights
+                w = node_morph_weights(asset, i)
                 for prim in asset.meshes[nd.mesh]:
-                    pts = _skinned_positions(prim, asset.skins[nd.skin], world)
+                    pts = _skinned_positions(prim, asset.skins[nd.skin], world, w) if nd.skin >= 0 else \
+                        (np.c_[morphed_positions(prim, w), np.ones(prim.mesh.vertex_count)] @ world[i].T)[:, :3]
                     if len(pts):
                         lo = np.minimum(lo, pts.min(axis=0))
                         hi = np.maximum(hi, pts.max(axis=0))
@@ -1711,9 +1743,26 @@ class _Loader:
         return lo, hi
 
 
-def _skinned_positions(prim: GltfPrimitive, skin: GltfSkin, world: np.ndarray) -> np.ndarray:
-    """Positions of a skinned primitive in the default pose (linear blend skinning, float64)."""
+def node_morph_weights(asset: GltfAsset, node: int) -> np.ndarray:
+    """A node's morph weights at rest: the node's ``weights``, else its mesh's, else zeros."""
+    nd = asset.nodes[node]
+    gm = asset.meshes[nd.mesh]
+    count = next((len(p.morph_positions) for p in gm if p.morph_positions is not None), 0)
+    return np.asarray(nd.weights or getattr(gm, "weights", ()) or (0.0,) * count, np.float64)
+
+
+def morphed_positions(prim: GltfPrimitive, weights) -> np.ndarray:
+    """A primitive's positions (float64) at morph ``weights`` (its own without targets)."""
     pos = prim.mesh.positions.astype(np.float64)
+    if prim.morph_positions is None or not len(weights):
+        return pos
+    return pos + np.einsum("t,tvi->vi", np.asarray(weights, np.float64), prim.morph_positions.astype(np.float64))
+
+
+def _skinned_positions(prim: GltfPrimitive, skin: GltfSkin, world: np.ndarray, weights=()) -> np.ndarray:
+    """Positions of a skinned primitive in the default pose (linear blend skinning, float64), at morph
+    ``weights``."""
+    pos = morphed_positions(prim, weights)
     if prim.joints is None or prim.weights is None or len(pos) == 0:
         return pos
     blend = skin_blend(prim, world[skin.joints] @ skin.inverse_bind_matrices)

@@ -155,11 +155,9 @@ def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> M
 
 def default_morph_weights(asset, node: int) -> np.ndarray:
     """A node's morph weights at rest: the node's ``weights``, else its mesh's, else zeros."""
-    nd = asset.nodes[node]
-    gm = asset.meshes[nd.mesh]
-    count = next((len(p.morph_positions) for p in gm if p.morph_positions is not None), 0)
-    w = nd.weights or getattr(gm, "weights", ()) or (0.0,) * count
-    return np.asarray(w, np.float64)
+    from .gltf import node_morph_weights
+
+    return node_morph_weights(asset, node)
 
 
 def _morphed_mesh(asset, node: int, prim, mesh: Mesh, morphed: list) -> Mesh:

@@ -86,7 +86,7 @@ def _runs(texsets: np.ndarray, meshes: np.ndarray, first: int) -> list:
 def _mesh_bounds(meshes, which: list, mesh_ids: np.ndarray) -> tuple:
     """(centres, radii, AABB min, AABB max) per entry of ``mesh_ids`` (all in ``which``): each
     mesh's bounds evaluated once, gathered per object."""
-    bounds = [(*meshes[i].bounding_sphere, *meshes[i].aabb) for i in which]  # per changed mesh
+    bounds = [meshes[i].bounds() for i in which]  # per changed mesh
     lut = np.zeros(max(which) + 1, np.int64)
     lut[which] = np.arange(len(which))
     k = lut[mesh_ids]
@@ -212,6 +212,9 @@ class SceneData:
             # the bind-pose records (80 bytes a vertex) are the skinning pass's largest binding
             self.check_binding(int(vcounts[skinned].sum()), RECORD_FLOATS * 4, "skinned vertices",
                                "use fewer or smaller skinned meshes")
+            pairs = sum(m.vertex_count * m.morph.target_count for m in meshes if m.morph is not None)
+            self.check_binding(pairs, 48, "(morphed vertex, morph target) pairs",
+                               "use fewer morph targets or smaller morphed meshes")  # 3 vec4 each
             usage |= wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC  # the skinning pass writes the skinned part
         self.vertex_buffer = static_buffer(self.gpu.device, vdata, usage, "mesh-vertices")
         self.index_buffer = static_buffer(self.gpu.device, idata, wgpu.BufferUsage.INDEX, "mesh-indices")

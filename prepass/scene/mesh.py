@@ -189,11 +189,18 @@ class Mesh:
             return (lo + dlo[0]).astype(np.float32), (hi + dhi[0]).astype(np.float32)
         return lo, hi
 
+    def bounds(self) -> tuple:
+        """(sphere centre, sphere radius, AABB lo, AABB hi), the box evaluated once."""
+        lo, hi = self.aabb
+        return (*self._sphere(lo, hi), lo, hi)
+
     @property
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
         """Centre of the AABB and the radius that encloses every vertex (for a skinned or morphed
         mesh, the box's: its half diagonal)."""
-        lo, hi = self.aabb
+        return self._sphere(*self.aabb)
+
+    def _sphere(self, lo, hi) -> tuple[np.ndarray, float]:
         c = (lo + hi) * 0.5
         if self.deformed:
             return c, float(np.linalg.norm((hi - lo).astype(np.float64)) * 0.5)

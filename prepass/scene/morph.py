@@ -94,21 +94,36 @@ class Morph:
     def offset_bounds(self, rows=None, groups=None, group_count: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi) (G, 3): with the current weights, bounds of the displacement Σₜ wₜ·Δpₜ of every
         vertex in each group (``groups``: a group index per entry of ``rows``, vertex indices; default:
-        all vertices, one group)."""
-        d = self.positions.astype(np.float64)  # (T, V, 3)
-        if rows is not None:
-            d = d[:, rows]
-        gid = np.zeros(d.shape[1], np.int64) if groups is None else np.asarray(groups, np.int64)
-        lo_t = np.full((self.target_count, group_count, 3), np.inf)
-        hi_t = np.full((self.target_count, group_count, 3), -np.inf)
-        for t in range(self.target_count):  # per target (a few), vectorised over the vertices
-            np.minimum.at(lo_t[t], gid, d[t])
-            np.maximum.at(hi_t[t], gid, d[t])
-        lo_t = np.where(np.isfinite(lo_t), lo_t, 0.0)
-        hi_t = np.where(np.isfinite(hi_t), hi_t, 0.0)
+        all vertices, one group). The per-target ranges do not depend on the weights: they are made
+        once per grouping (the arrays ``rows`` / ``groups`` themselves are the key) and kept."""
+        lo_t, hi_t = self._ranges(rows, groups, group_count)
         w = self.weights.astype(np.float64)[:, None, None]
         a, b = w * lo_t, w * hi_t
         return np.minimum(a, b).sum(axis=0), np.maximum(a, b).sum(axis=0)
+
+    def _ranges(self, rows, groups, group_count):
+        """(T, G, 3) smallest and largest offset of each target over each group's vertices."""
+        cache = getattr(self, "_range_cache", None)
+        if cache is not None and cache[0] is rows and cache[1] is groups and cache[2] == group_count:
+            return cache[3]
+        d = self.positions.astype(np.float64)  # (T, V, 3)
+        if rows is None:
+            lo_t, hi_t = d.min(axis=1, keepdims=True), d.max(axis=1, keepdims=True)
+            if group_count != 1:
+                lo_t, hi_t = np.repeat(lo_t, group_count, axis=1), np.repeat(hi_t, group_count, axis=1)
+        else:
+            gid = np.asarray(groups, np.int64)
+            d = d[:, rows]
+            order = np.argsort(gid, kind="stable")  # each group's rows together: one reduceat per target
+            gid, d = gid[order], d[:, order]
+            starts = np.flatnonzero(np.r_[True, gid[1:] != gid[:-1]]) if len(gid) else np.zeros(0, np.int64)
+            lo_t = np.zeros((self.target_count, group_count, 3))
+            hi_t = np.zeros((self.target_count, group_count, 3))
+            if len(starts):
+                lo_t[:, gid[starts]] = np.minimum.reduceat(d, starts, axis=1)
+                hi_t[:, gid[starts]] = np.maximum.reduceat(d, starts, axis=1)
+        self._range_cache = (rows, groups, group_count, (lo_t, hi_t))
+        return lo_t, hi_t
 
 
 def morph_vertices_np(positions, normals, tangents, morph: Morph, weights=None):

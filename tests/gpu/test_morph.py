@@ -229,3 +229,62 @@ def test_gltf_morphed_frame_equals_the_cpu_morph(gpu):
     assert np.abs(got.astype(int) - want).max() <= 1
     assert (got[..., :3] > 40).any()
     assert (np.abs(got.astype(int) - frame(False, 0.0)) > 40).any()  # the weights moved the triangle
+
+
+def test_review_fixes_for_morph_targets(gpu, caplog):
+    """Review: the per-target offset ranges are made once (weights only re-weigh them) and equal a
+    brute-force bound; too many (vertex, target) pairs for one storage binding are a named error; a
+    glTF primitive without NORMAL gets normal offsets that make each target's flat normals its own;
+    the asset's bounds (the default camera's framing) include its morph weights; targets of other
+    attributes are named in a warning and make no morph."""
+    import logging
+
+    from prepass.errors import ParameterError
+    from tests.unit.test_gltf import _load, _triangle
+
+    a = blob("a", skin=True)
+    a.set_morph_weights([0.5, -0.7])
+    lo, hi = a.aabb
+    cache = a.morph._range_cache
+    a.set_morph_weights([1.0, 0.3])
+    lo2, hi2 = a.aabb
+    assert a.morph._range_cache is cache  # the same ranges, re-weighed
+    pos = a.posed()[0]
+    assert (pos >= lo2 - 1e-5).all() and (pos <= hi2 + 1e-5).all() and not np.allclose(lo, lo2)
+
+    m = uv_sphere(0.6, (24, 16))
+    many = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, morph=Morph(np.zeros((8, m.vertex_count, 3))))
+    s = scene_with([many], lights=False)
+    r = create_renderer("lightprepass", gpu)
+    r.data.binding_limit = 131072  # holds the records (96 B a vertex), not 8 targets' offsets (384 B)
+    with pytest.raises(ParameterError, match=r"\(morphed vertex, morph target\) pairs"):
+        r.render(s, SIZE)
+
+    b = _triangle()  # no NORMAL: flat normals generated; the target lifts vertex 2 out of the plane
+    d = b.accessor(np.array([[0, 0, 0], [0, 0, 0], [0, 0, 1.0]], np.float32), 5126, "VEC3", bounds=True)
+    b.doc["meshes"][0]["primitives"][0]["targets"] = [{"POSITION": d}]
+    b.doc["meshes"][0]["weights"] = [1.0]
+    asset = _load(b.finish())
+    prim = asset.meshes[0][0]
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.geometry.tangents import compute_vertex_normals
+    from prepass.scene import Scene
+
+    sc = Scene()
+    mesh = add_gltf(sc, asset)["player"].morphed[0][1]
+    p, n, _ = mesh.posed()
+    want = compute_vertex_normals(p.astype(np.float64), mesh.indices.reshape(-1, 3))
+    np.testing.assert_allclose(n, want, atol=1e-6)
+    assert prim.morph_normals is not None and np.abs(n - mesh.normals).max() > 0.3
+    lo, hi = asset.bounds
+    assert hi[2] >= 1.0 - 1e-6  # the framing sees the morphed shape
+
+    b = _triangle()
+    uv = b.accessor(np.zeros((3, 2), np.float32), 5126, "VEC2")
+    duv = b.accessor(np.ones((3, 2), np.float32), 5126, "VEC2")
+    b.doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = uv
+    b.doc["meshes"][0]["primitives"][0]["targets"] = [{"TEXCOORD_0": duv}]
+    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
+        asset = _load(b.finish())
+    assert "morph targets of TEXCOORD_0 are not applied" in caplog.text
+    assert asset.meshes[0][0].morph_positions is None

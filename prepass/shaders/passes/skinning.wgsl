@@ -50,10 +50,12 @@ fn cs_skin(@builtin(global_invocation_id) gid: vec3u) {
     var mt = r.tangent.xyz;
     for (var k = 0u; k < r.morph.y; k++) {
         let w = morph_weights[r.morph.z + k];
-        let o = (r.morph.x + k) * 3u;
-        mp += w * offsets[o].xyz;
-        mn += w * offsets[o + 1u].xyz;
-        mt += w * offsets[o + 2u].xyz;
+        if (w != 0.0) {  // the same for every vertex of a mesh: idle targets cost no loads
+            let o = (r.morph.x + k) * 3u;
+            mp += w * offsets[o].xyz;
+            mn += w * offsets[o + 1u].xyz;
+            mt += w * offsets[o + 2u].xyz;
+        }
     }
     if (r.morph.y > 0u) {
         mn = skin_unit(mn);
