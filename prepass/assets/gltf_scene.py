@@ -173,7 +173,7 @@ def _morphed_mesh(asset, node: int, prim, mesh: Mesh, morphed: list) -> Mesh:
                     uv1=mesh.uv1, colors=mesh.colors, morph=morph)
     else:
         mesh.morph = morph
-        mesh.check_skin()
+        mesh.check_deformers()
     morphed.append((node, mesh))
     return mesh
 

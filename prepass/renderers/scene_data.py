@@ -181,7 +181,7 @@ class SceneData:
                 if meshes[i].deformed:
                     # a new bind pose: its records again, and the skinning pass poses it over the last
                     # pose (which stays the previous frame's positions for the velocity pass)
-                    meshes[i].check_skin()
+                    meshes[i].check_deformers()
                     self.skins.rewrite(meshes, i)
                     continue
                 self.gpu.device.queue.write_buffer(self.vertex_buffer, int(self.mesh_ranges[i, 2]) * VERTEX_FLOATS * 4,
@@ -190,7 +190,7 @@ class SceneData:
             return changed
         self._mesh_versions, self._mesh_shapes = versions, shapes
         for m in meshes:
-            m.check_skin()  # a replaced skin: a Skin, a row per vertex, this mesh's
+            m.check_deformers()  # a replaced skin: a Skin, a row per vertex, this mesh's
         skinned = [i for i, m in enumerate(meshes) if m.deformed]  # skinned or morphed
         layout = skinned + [i for i, m in enumerate(meshes) if not m.deformed]  # vertex-buffer order
         verts = [m.interleaved() for m in meshes]

@@ -76,34 +76,29 @@ class Mesh:
             raise PrepassError(f"mesh {self.name!r}: index count {len(self.indices)} is not a multiple of 3")
         if len(self.indices) and int(self.indices.max()) >= n:
             raise PrepassError(f"mesh {self.name!r}: index {int(self.indices.max())} out of range (vertex count {n})")
-        self.check_skin()
+        self.check_deformers()
 
     @property
     def deformed(self) -> bool:
         """Skinned or morphed: the renderer's deformation pass writes its vertices."""
         return self.skin is not None or self.morph is not None
 
-    def check_skin(self) -> None:
+    def check_deformers(self) -> None:
         """A skinned mesh's skin is a Skin with a row per vertex, and this mesh's alone; a morphed
         mesh's morph likewise (checked at construction, and by the renderer when it uploads the
         mesh: ``skin`` and ``morph`` may be replaced)."""
-        if self.morph is not None:
-            if not isinstance(self.morph, Morph):
-                raise PrepassError(f"mesh {self.name!r}: morph must be a prepass Morph(positions, normals, "
-                                   f"tangents, weights), got {type(self.morph).__name__}")
-            if self.morph.vertex_count != self.vertex_count:
-                raise PrepassError(f"mesh {self.name!r}: its morph targets have {self.morph.vertex_count} "
-                                   f"vertices, the mesh {self.vertex_count}")
-            self.morph.attach(self)
-        if self.skin is None:
-            return
-        if not isinstance(self.skin, Skin):
-            raise PrepassError(f"mesh {self.name!r}: skin must be a prepass Skin(joints, weights, joint_count), "
-                               f"got {type(self.skin).__name__}")
-        if self.skin.vertex_count != self.vertex_count:
-            raise PrepassError(f"mesh {self.name!r}: its skin has {self.skin.vertex_count} rows of joints and "
-                               f"weights, the mesh {self.vertex_count} vertices")
-        self.skin.attach(self)
+        for attr, cls, rows in (("morph", Morph, "morph targets have {} vertices"),
+                                ("skin", Skin, "skin has {} rows of joints and weights")):
+            d = getattr(self, attr)
+            if d is None:
+                continue
+            if not isinstance(d, cls):
+                raise PrepassError(f"mesh {self.name!r}: {attr} must be a prepass {cls.__name__} "
+                                   f"(scene/{attr}.py), got {type(d).__name__}")
+            if d.vertex_count != self.vertex_count:
+                raise PrepassError(f"mesh {self.name!r}: its {rows.format(d.vertex_count)}, the mesh "
+                                   f"{self.vertex_count} vertices")
+            d.attach(self)
 
     @property
     def vertex_count(self) -> int:
@@ -135,7 +130,7 @@ class Mesh:
         bind (bind space → object space); bumps ``version``."""
         if self.skin is None:
             raise PrepassError(f"mesh {self.name!r} has no skin: set_pose needs Mesh(..., skin=Skin(joints, weights))")
-        self.check_skin()
+        self.check_deformers()
         self.skin.set_palette(palette)  # bumps this mesh's version
         self._bounds = None
 
@@ -144,7 +139,7 @@ class Mesh:
         if self.morph is None:
             raise PrepassError(f"mesh {self.name!r} has no morph targets: set_morph_weights needs "
                                f"Mesh(..., morph=Morph(offsets))")
-        self.check_skin()
+        self.check_deformers()
         self.morph.set_weights(weights)  # bumps this mesh's version
         self._bounds = None
 

@@ -19,20 +19,21 @@ largest offset, so Σₜ of [min(wₜ·lo, wₜ·hi), max(wₜ·lo, wₜ·hi)] b
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
 
 from ..errors import ParameterError
+from .deformer import Deformer
 
 #: the most targets a Morph may have (glTF-Validator's practical limit; the loader caps them too)
 MAX_TARGETS = 256
 
 
-class Morph:
+class Morph(Deformer):
     """Morph targets of one mesh: ``positions`` (T, V, 3) offsets; ``normals`` and ``tangents``
     (T, V, 3) offsets or None (no change); ``weights`` (T,) the current weights (default 0: the
     base shape). A Morph belongs to one Mesh (a new set of weights bumps that mesh's version)."""
+
+    kind = "morph"
 
     def __init__(self, positions, normals=None, tangents=None, weights=None, name: str = "morph"):
         self.name = name
@@ -44,7 +45,6 @@ class Morph:
         self.normals = None if normals is None else self._offsets(np.asarray(normals, np.float64), "normals")
         self.tangents = None if tangents is None else self._offsets(np.asarray(tangents, np.float64), "tangents")
         self.weights = np.zeros(self.target_count, np.float32)
-        self._owner = None
         if weights is not None:
             self.set_weights(weights)
 
@@ -65,17 +65,6 @@ class Morph:
     def vertex_count(self) -> int:
         return self.positions.shape[1]
 
-    def attach(self, mesh) -> None:
-        """Make ``mesh`` this morph's owner (a PrepassError if another mesh has it)."""
-        from ..errors import PrepassError
-
-        owner = self._owner() if self._owner is not None else None
-        if owner is not None and owner is not mesh:
-            raise PrepassError(f"mesh {mesh.name!r}: morph {self.name!r} already belongs to mesh {owner.name!r}; "
-                               f"give each mesh its own Morph")
-        if owner is None:
-            self._owner = weakref.ref(mesh)
-
     def set_weights(self, weights) -> None:
         """Replace the weights: (targets,) finite numbers (glTF allows any, usually [0, 1]); the
         owning mesh's ``version`` bumps (as ``Mesh.set_morph_weights``)."""
@@ -87,9 +76,7 @@ class Morph:
         if not np.isfinite(w32).all():
             raise ParameterError(f"morph {self.name!r}: weights must be finite, got {w.tolist()}")
         self.weights = w32
-        owner = self._owner() if self._owner is not None else None
-        if owner is not None:
-            owner.version += 1
+        self.changed()
 
     def offset_bounds(self, rows=None, groups=None, group_count: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi) (G, 3): with the current weights, bounds of the displacement Σₜ wₜ·Δpₜ of every

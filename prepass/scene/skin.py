@@ -28,23 +28,24 @@ conservative (a joint's box is transformed whole); culling and the shadow cache 
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
 
 from ..errors import ParameterError
+from .deformer import Deformer
 
 #: influences per vertex (glTF's JOINTS_0 / WEIGHTS_0)
 INFLUENCES = 4
 
 
-class Skin:
+class Skin(Deformer):
     """Joint indices, weights and the current palette of one skinned mesh.
 
     ``joints``: (V, 4) integer indices into the palette; ``weights``: (V, 4) non-negative,
     each row with a positive sum (normalised here to 1); ``joint_count``: the palette's length
     (default: the largest index + 1). The palette starts as identities (the bind pose). A Skin
     belongs to one Mesh (its joint boxes are that mesh's; a new palette bumps that mesh's version)."""
+
+    kind = "skin"
 
     def __init__(self, joints, weights, joint_count: int | None = None, name: str = "skin"):
         self.name = name
@@ -74,19 +75,10 @@ class Skin:
         self.joint_count = joint_count
         self.palette = np.tile(np.eye(4, dtype=np.float32), (joint_count, 1, 1))
         self._boxes = None
-        self._owner = None  # weakref to the Mesh it belongs to (Mesh attaches itself)
 
-    def attach(self, mesh) -> None:
-        """Make ``mesh`` this skin's owner (a PrepassError if another mesh has it)."""
-        from ..errors import PrepassError
+    def attached(self) -> None:
+        self._boxes = None  # the joint boxes are the owner's vertices'
 
-        owner = self._owner() if self._owner is not None else None
-        if owner is not None and owner is not mesh:
-            raise PrepassError(f"mesh {mesh.name!r}: skin {self.name!r} already belongs to mesh {owner.name!r}; "
-                               f"give each mesh its own Skin(joints, weights, joint_count)")
-        if owner is None:
-            self._owner = weakref.ref(mesh)
-            self._boxes = None
     @property
     def vertex_count(self) -> int:
         return len(self.joints)
@@ -104,9 +96,7 @@ class Skin:
         if np.abs(m[:, 3] - (0.0, 0.0, 0.0, 1.0)).max() > 1e-6:
             raise ParameterError(f"skin {self.name!r}: palette matrices must be affine (last row 0, 0, 0, 1)")
         self.palette = p
-        owner = self._owner() if self._owner is not None else None
-        if owner is not None:
-            owner.version += 1  # the renderer writes the palettes again and skins
+        self.changed()  # the renderer writes the palettes again and skins
 
     def rest_changed(self) -> None:
         """The mesh's bind-pose vertices changed (Mesh.set_vertices): its joint boxes are made again."""
