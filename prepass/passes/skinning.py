@@ -10,13 +10,14 @@ weight changed), and each deformed vertex's position in the previous frame — a
 ``SkinningPass``, the first pass of every renderer, which dispatches ``passes/skinning.wgsl
 cs_skin`` over all deformed vertices at once: morph, then skin.
 
-``renderers/scene_data.py`` lays the skinned meshes out first in the interleaved mesh vertex
-buffer (so skinned vertex i is vertex i, and the buffer's skinned part is one binding even when
+``renderers/scene_data.py`` lays the deformed meshes out first in the interleaved mesh vertex
+buffer (so deformed vertex i is vertex i, and the buffer's deformed part is one binding even when
 the whole is larger than a storage binding may be), and every later pass draws them as it draws
-rigid meshes: one skinning per frame serves the geometry, shadow, forward, velocity and occlusion
-passes. The dispatch runs in a frame whose palettes changed, and once more in the frame after
-(with the same palettes) so that the previous positions the velocity pass reads catch up: a
-mesh that stopped moving has no motion. Frames without a pose change record nothing.
+rigid meshes: one deformation per frame serves the geometry, shadow, forward, velocity and
+occlusion passes. The dispatch runs in a frame whose palettes or weights changed (a mesh's
+``version``), and once more in the frame after (with the same data) so that the previous positions
+the velocity pass reads catch up: a mesh that stopped moving has no motion. Frames without a change
+record nothing.
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ def morph_offsets(meshes) -> np.ndarray:
 
 
 class SkinBuffers:
-    """The GPU side of a scene's skins for one renderer (SceneData.skins)."""
+    """The GPU side of a scene's skins and morph targets for one renderer (SceneData.skins)."""
 
     def __init__(self, gpu):
         import wgpu
@@ -108,7 +109,7 @@ class SkinBuffers:
         self.rest = self.previous = self.offsets = None
         self.morph_weights = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "morph-weights")
         self.meshes: list = []  # the deformed meshes (scene indices), in vertex-buffer order
-        self.count = 0  # deformed vertices
+        self.count = 0  # deformed vertices (stats["skinned_vertices"] when a frame dispatches)
         self.layout = layout_of([])
         self._versions = None
         self._settle = False  # a pose changed last frame: skin once more so `previous` catches up
