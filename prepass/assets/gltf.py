@@ -1453,12 +1453,12 @@ class _Loader:
     def _primitive(self, p: dict, index: int, name: str):
         attrs = p["attrs"]
         path = p["path"]
-        for name, idx in list(attrs.items()):  # check every attribute's data (NaN/inf) even if unused
+        for attr, idx in list(attrs.items()):  # check every attribute's data (NaN/inf) even if unused
             if self.store.available(idx):
                 self.store.raw(idx)
-            elif name != "POSITION":
-                self.warn(f"{path}/attributes/{name}: accessor {idx} has no data; the attribute is ignored")
-                attrs = {k: v for k, v in attrs.items() if k != name}
+            elif attr != "POSITION":
+                self.warn(f"{path}/attributes/{attr}: accessor {idx} has no data; the attribute is ignored")
+                attrs = {k: v for k, v in attrs.items() if k != attr}
         for t in p["targets"]:
             for idx in t.values():
                 if self.store.available(idx):

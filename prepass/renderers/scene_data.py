@@ -186,6 +186,7 @@ class SceneData:
                     continue
                 self.gpu.device.queue.write_buffer(self.vertex_buffer, int(self.mesh_ranges[i, 2]) * VERTEX_FLOATS * 4,
                                                    meshes[i].interleaved())
+                self._coloured[i] = meshes[i].colors is not None  # colours may have come with it
             self._mesh_versions, self._mesh_shapes = versions, shapes
             return changed
         self._mesh_versions, self._mesh_shapes = versions, shapes

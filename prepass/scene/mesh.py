@@ -57,17 +57,8 @@ class Mesh:
         self.indices = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1)
         if self.uv1 is not None:
             self.uv1 = np.ascontiguousarray(self.uv1, dtype=np.float32).reshape(-1, 2)
-        if self.colors is not None:
-            c = np.asarray(self.colors, dtype=np.float32)
-            if c.ndim != 2 or c.shape[1] not in (3, 4):
-                raise PrepassError(f"mesh {self.name!r}: colors must be (V, 3) or (V, 4), got {c.shape}")
-            if c.shape[1] == 3:
-                c = np.concatenate([c, np.ones((len(c), 1), np.float32)], axis=1)
-            if not np.isfinite(c).all() or (c < 0).any() or (c > 1).any():
-                raise PrepassError(f"mesh {self.name!r}: colors must be finite, in [0, 1]")
-            self.colors = np.ascontiguousarray(c)
-        for attr in ("normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()) + (
-                ("colors",) if self.colors is not None else ()):
+        self._check_colors()
+        for attr in ("normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()):
             if len(getattr(self, attr)) != n:
                 raise PrepassError(
                     f"mesh {self.name!r}: {attr} has {len(getattr(self, attr))} rows, positions has {n}"
@@ -77,6 +68,22 @@ class Mesh:
         if len(self.indices) and int(self.indices.max()) >= n:
             raise PrepassError(f"mesh {self.name!r}: index {int(self.indices.max())} out of range (vertex count {n})")
         self.check_deformers()
+
+    def _check_colors(self) -> None:
+        """``colors`` as the vertex layout needs them: (V, 4) float32, finite, in [0, 1] ((V, 3) gets
+        alpha 1); checked at construction and again at upload (``colors`` may be set later)."""
+        if self.colors is None:
+            return
+        c = np.asarray(self.colors, dtype=np.float32)
+        if c.ndim != 2 or c.shape[1] not in (3, 4):
+            raise PrepassError(f"mesh {self.name!r}: colors must be (V, 3) or (V, 4), got {c.shape}")
+        if len(c) != self.vertex_count:
+            raise PrepassError(f"mesh {self.name!r}: colors has {len(c)} rows, positions has {self.vertex_count}")
+        if c.shape[1] == 3:
+            c = np.concatenate([c, np.ones((len(c), 1), np.float32)], axis=1)
+        if not np.isfinite(c).all() or (c < 0).any() or (c > 1).any():
+            raise PrepassError(f"mesh {self.name!r}: colors must be finite, in [0, 1]")
+        self.colors = np.ascontiguousarray(c)
 
     @property
     def deformed(self) -> bool:
@@ -155,7 +162,9 @@ class Mesh:
         return skin_vertices_np(pos, nrm, tan, s.joints, s.weights, s.palette)
 
     def validate_finite(self) -> None:
-        """Raise if any attribute holds NaN or inf (nothing non-finite may reach a buffer)."""
+        """Raise if any attribute holds NaN or inf (nothing non-finite may reach a buffer; colours
+        are checked — range too — by _check_colors)."""
+        self._check_colors()
         for attr in ("positions", "normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()):
             if not np.isfinite(getattr(self, attr)).all():
                 raise PrepassError(f"mesh {self.name!r}: {attr} contains NaN or inf")

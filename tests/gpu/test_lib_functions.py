@@ -1308,3 +1308,10 @@ def test_skin_normal_and_tangent_against_numpy(gpu):
     assert (want_t[-8:][skin.joints[-8:, 0] == 1, 3] == -t[-8:][skin.joints[-8:, 0] == 1, 3]).all()
     z = run(gpu, SKINNING, "vec4f(skin_unit(v.xyz), length(skin_unit(v.xyz)))", v=f32([[0, 0, 0], [3, 4, 0], [1e-12, 0, 0]]))
     np.testing.assert_allclose(z, [[0, 0, 0, 0], [0.6, 0.8, 0, 1], [1, 0, 0, 1]], atol=1e-5)
+
+
+def test_vertex_alpha_slack(gpu):
+    """lib/instance.wgsl vertex_alpha_slack: none for an uncoloured vertex (offset 0), 2⁻²¹ otherwise."""
+    o = f32([0.0, -0.5, -1.0, -1e-7])
+    got = run(gpu, "lib/instance.wgsl", "vec4f(vertex_alpha_slack(o.x), 0.0, 0.0, 0.0)", o=o)[:, 0]
+    np.testing.assert_array_equal(got, np.float32([0.0, 4.8e-7, 4.8e-7, 4.8e-7]))

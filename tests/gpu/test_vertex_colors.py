@@ -153,3 +153,49 @@ def test_colour_errors_name_the_mesh():
             Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, colors=bad)
     rgb = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, colors=np.full((m.vertex_count, 3), 0.5))
     assert rgb.colors.shape == (m.vertex_count, 4) and (rgb.colors[:, 3] == 1).all()
+
+
+def test_review_fixes_for_vertex_colours(gpu):
+    """Review: a vertex alpha equal to the cutoff is kept, as glTF asks (also below 0.5, where the
+    former colour − 1 encoding lost the equality); colours set after construction are checked and
+    padded at upload; colours that arrive with set_vertices reach the Light Pre-Pass too (it stops
+    resolving that mesh in screen space); an unnamed glTF mesh is not named after an attribute."""
+    q = plane((1.6, 1.6))
+    for v in [1 / 255, 0.15, 0.2, *np.linspace(0.02, 0.98, 13)]:
+        quad = Mesh(q.positions, q.normals, q.uvs, q.tangents, q.indices,
+                    colors=np.tile([1.0, 1.0, 1.0, v], (q.vertex_count, 1)))
+        mat = Material(albedo=(0.9, 0.5, 0.1), alpha_mode="mask", alpha_cutoff=v, double_sided=True)
+        for name in ("forward", "lightprepass", "deferred"):
+            img = create_renderer(name, gpu).render(lit_scene([(quad, mat, (0.0, 0.3, 0.0))]), SIZE)
+            solid = create_renderer(name, gpu).render(lit_scene([(q, Material(albedo=(0.9, 0.5, 0.1), double_sided=True),
+                                                                  (0.0, 0.3, 0.0))]), SIZE)
+            assert np.abs(img["color"].astype(int) - solid["color"]).max() <= 1, (v, name)
+
+    s = uv_sphere(0.6, (24, 16))
+    late = Mesh(s.positions, s.normals, s.uvs, s.tangents, s.indices)
+    late.colors = np.tile([0.9, 0.4, 0.2], (late.vertex_count, 1))  # RGB, set after construction
+    scene = lit_scene([(late, Material(), (0.0, 0.0, 0.0))])
+    got = create_renderer("lightprepass", gpu).render(scene, SIZE)["color"]
+    want = create_renderer("lightprepass", gpu).render(lit_scene([(coloured(s, (0.9, 0.4, 0.2)), Material(),
+                                                                   (0.0, 0.0, 0.0))]), SIZE)["color"]
+    assert np.array_equal(got, want)
+    late.colors = np.full((late.vertex_count, 4), np.nan)
+    with pytest.raises(PrepassError, match=r"colors must be finite, in \[0, 1\]"):
+        create_renderer("lightprepass", gpu).render(scene, SIZE)
+
+    plain = Mesh(s.positions, s.normals, s.uvs, s.tangents, s.indices)
+    scene = lit_scene([(plain, Material(), (0.0, 0.0, 0.0))])
+    r = create_renderer("lightprepass", gpu)
+    r.render(scene, SIZE)
+    plain.colors = np.tile([0.2, 0.9, 0.3, 1.0], (plain.vertex_count, 1))
+    plain.set_vertices(positions=plain.positions)
+    res = r.render(scene, SIZE)
+    assert res.stats["material_resolved"] == 1  # the floor only
+    assert np.array_equal(res["color"], create_renderer("lightprepass", gpu).render(scene, SIZE)["color"])
+
+    from tests.unit.test_gltf import _load, _triangle
+
+    b = _triangle()
+    b.doc["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] = b.accessor(
+        np.ones((3, 4), np.float32), 5126, "VEC4")
+    assert _load(b.finish()).meshes[0][0].mesh.name != "COLOR_0"

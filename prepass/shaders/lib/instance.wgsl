@@ -49,3 +49,12 @@ fn instance_world_normal(inst: Instance, n: vec3f) -> vec3f {
 fn instance_world_tangent(inst: Instance, t: vec3f) -> vec3f {
     return mat3x3f(inst.model[0].xyz, inst.model[1].xyz, inst.model[2].xyz) * t;
 }
+
+// A coloured vertex's alpha reaches the fragment stages as the interpolated offset o = alpha − 1 and
+// is rebuilt as 1 + o (zeros interpolate exactly, so a mesh without colours stays exactly white):
+// within a few float32 steps of the vertex's alpha (o's rounding, 2⁻²⁵, and the interpolation's,
+// measured on llvmpipe up to ~2⁻²²). Its alpha tests therefore allow 2⁻²¹ below the cutoff, so an
+// alpha equal to the cutoff is kept (glTF); an uncoloured vertex (o = 0) none.
+fn vertex_alpha_slack(o: f32) -> f32 {
+    return select(0.0, 4.8e-7, o != 0.0);
+}

@@ -121,7 +121,7 @@ fn surface(in: VsOut, front: bool) -> Surface {
         emi = textureSample(t_emissive, s_emissive, pick_uv(in, u_texset.extra.x));
     }
     base = base * (1.0 + in.color_offset);  // glTF COLOR_0 multiplies the base colour and its alpha
-    if (MASKED && texset_alpha_cut(base.a)) {  // after every sample: their derivatives stay uniform
+    if (MASKED && texset_alpha_cut(base.a + vertex_alpha_slack(in.color_offset.a))) {  // after every sample: their derivatives stay uniform
         discard;
     }
     var s: Surface;
@@ -153,7 +153,7 @@ fn fs_mask(in: VsOut) {
     if (TEXTURED) {
         alpha = textureSample(t_base, s_base, pick_uv(in, u_texset.uv_sets.x)).a;
     }
-    if (texset_alpha_cut(alpha * (1.0 + in.color_offset.a))) {
+    if (texset_alpha_cut(alpha * (1.0 + in.color_offset.a) + vertex_alpha_slack(in.color_offset.a))) {
         discard;
     }
 }

@@ -93,7 +93,8 @@ struct MaskedOut {
 // the base texel's alpha × the vertex colour's (materials/standard.wgsl fs_mask; ``alpha``: its
 // alpha − 1, as the vertex stages pass it)
 fn alpha_cut_at(uv0: vec2f, uv1: vec2f, alpha: f32) -> bool {
-    return texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(uv0, uv1)).a * (1.0 + alpha));
+    return texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(uv0, uv1)).a * (1.0 + alpha)
+                            + vertex_alpha_slack(alpha));
 }
 
 @vertex

@@ -81,7 +81,8 @@ fn fs_velocity(in: VelocityOut) -> @location(0) vec4f {
 // Objects with a masked material: their cut-out texels leave the velocity of what is behind.
 @fragment
 fn fs_velocity_masked(in: VelocityOut) -> @location(0) vec4f {
-    if (texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(in.uv0, in.uv1)).a * (1.0 + in.alpha))) {
+    if (texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(in.uv0, in.uv1)).a * (1.0 + in.alpha)
+                         + vertex_alpha_slack(in.alpha))) {
         discard;
     }
     return vec4f(screen_velocity(in.current, in.previous), 0.0, 1.0);
