@@ -108,16 +108,20 @@ def main():
               help="glTF models: pose the model with this animation (its name or index) at --time.")
 @click.option("--time", "anim_time", default=None,
               help="glTF models: seconds into --animation, e.g. 0.5 or 1/24 (default 0; wraps around its duration).")
+@click.option("--blend", "blend", default=None,
+              help="glTF models: blend --animation with another, NAME[@TIME]=WEIGHT, e.g. Run@0.2=0.4 (weight in "
+                   "[0, 1]; TIME defaults to --time).")
 @adapter_option
 def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resolution, ssgi, ssgi_radius,
-           ssgi_resolution, camera_model, aperture, shutter, iso, focus, animation, anim_time, adapter):
+           ssgi_resolution, camera_model, aperture, shutter, iso, focus, animation, anim_time, blend, adapter):
     """Render SCENE.toml or a glTF model (.gltf/.glb; framed with a default camera and lights when
     it has none) — default: the built-in supershape scene — to OUT.
 
     --camera-model, --aperture, --shutter, --iso and --focus override the scene's camera (and make it
     a physical one: exposure from aperture, shutter and ISO; depth of field; motion blur).
     --animation and --time pose a glTF model (its nodes and skinned meshes) at a time of one of its
-    animations (in a scene file: its first glTF object that has animations)."""
+    animations (in a scene file: its first glTF object that has animations); --blend mixes in a
+    second animation."""
     from .api import render_to_file, with_camera
     from .assets.images import check_output_path
 
@@ -132,7 +136,14 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
             if animation is None:
                 raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
                                      + (", ".join(repr(n) for n in sf.animations.names) or "it has none") + ")")
-            sf.animations.pose(animation, anim_time if anim_time is not None else 0.0)
+            t = anim_time if anim_time is not None else 0.0
+            if blend is None:
+                sf.animations.pose(animation, t)
+            else:
+                other, other_t, w = _parse_blend(blend, t)
+                sf.animations.pose_blend([(animation, t, 1.0 - w), (other, other_t, w)])
+        elif blend is not None:
+            raise ParameterError("--blend needs --animation (the animation it is blended with)")
         _apply_screen_space(sf.scene, "ssao", ssao, ssao_radius, ssao_resolution)
         _apply_screen_space(sf.scene, "ssgi", ssgi, ssgi_radius, ssgi_resolution)
         with_camera(sf.scene, camera_model, sf.camera_models,
@@ -149,6 +160,21 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     gpu = get_renderer(renderer or sf.renderer, adapter, int(msaa)).gpu
     w, h = result.size
     click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
+
+
+def _parse_blend(text: str, default_time):
+    """--blend NAME[@TIME]=WEIGHT → (name, time, weight in [0, 1]); ParameterError naming the flag."""
+    name, eq, weight = str(text).rpartition("=")
+    if not eq or not name:
+        raise ParameterError(f"--blend must be NAME[@TIME]=WEIGHT, e.g. Run@0.2=0.4, got {text!r}")
+    name, at, when = name.partition("@")
+    try:
+        w = float(weight)
+    except ValueError:
+        w = float("nan")
+    if not 0.0 <= w <= 1.0:
+        raise ParameterError(f"--blend weight must be a number in [0, 1], got {weight!r}")
+    return name, (when if at else default_time), w
 
 
 def _apply_screen_space(scene, what: str, on, radius, resolution=None) -> None:

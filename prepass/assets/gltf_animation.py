@@ -8,7 +8,8 @@ interpolation along the shorter arc, as the spec asks; ``CUBICSPLINE`` is the cu
 of the keyframes' values and in/out tangents (scaled by the keyframe interval), rotations then
 normalised. Before the first keyframe a channel holds its first value, after the last its last.
 
-``AnimationPlayer.pose(animation, time)`` samples every channel of one animation, composes the
+``AnimationPlayer.pose(animation, time)`` samples every channel of one animation (``pose_blend``:
+several, weighted — translations and scales averaged, rotations slerped), composes the
 animated nodes' local matrices (T·R·S, the parts no channel drives kept from the node), sets them
 on the SceneTree in one call, and re-poses every skinned primitive: its Mesh's palette becomes
 joint world matrix × inverse bind matrix (``Mesh.set_pose``; one (J, 4, 4) product per skinned
@@ -249,13 +250,78 @@ class AnimationPlayer:
     def pose(self, animation, time: float, loop: bool = True) -> None:
         """Pose the scene at ``time`` seconds of ``animation`` (wrapped around its duration when
         ``loop``): the animated nodes' locals, then every skinned primitive."""
+        k, t = self._time_of(animation, time, loop)
+        if (k, t) == (self.current, self.time):
+            return  # already posed there: the meshes keep their versions (and the caches their work)
+        tr, rot, sc, driven, weights = self._sample(k, t)
+        local = self._rest.copy()
+        local[driven] = _trs(tr[driven], rot[driven], sc[driven])
+        self._apply(local, driven)
+        self._morph(weights)
+        self.current, self.time = k, t
+
+    def pose_blend(self, poses, loop: bool = True) -> None:
+        """Pose the scene with a weighted blend of several animations: ``poses`` is a sequence of
+        (animation, time, weight), weights ≥ 0 with a positive sum (normalised). Per node, the
+        translations and scales are the weighted means of each animation's (a node an animation does
+        not drive takes its rest value there), the rotations the shortest-arc slerp of two, or for
+        more the normalised weighted sum of quaternions turned into one hemisphere; morph weights
+        are weighted means too. ``loop`` wraps each time around its animation's duration."""
+        poses = list(poses) if not isinstance(poses, (str, bytes)) else None
+        if not poses:
+            raise ParameterError("pose_blend needs (animation, time, weight) entries, at least one")
+        parts = []
+        for entry in poses:
+            if not isinstance(entry, (tuple, list)) or len(entry) != 3:
+                raise ParameterError(f"pose_blend entries are (animation, time, weight), got {entry!r}")
+            k, t = self._time_of(entry[0], entry[1], loop)
+            w = entry[2]
+            if isinstance(w, bool) or not isinstance(w, (int, float, np.integer, np.floating)) or not np.isfinite(w) \
+                    or w < 0:
+                raise ParameterError(f"pose_blend weight must be a finite number ≥ 0, got {w!r}")
+            parts.append((k, t, float(w)))
+        total = sum(w for _, _, w in parts)
+        if total <= 0:
+            raise ParameterError("pose_blend weights must not all be 0")
+        samples = [(self._sample(k, t), w / total) for k, t, w in parts if w > 0]
+        tr = sum(w * x[0] for x, w in samples)
+        sc = sum(w * x[2] for x, w in samples)
+        quats = [(x[1], w) for x, w in samples]
+        if len(quats) == 1:
+            rot = quats[0][0]
+        elif len(quats) == 2:
+            (qa, _), (qb, wb) = quats
+            rot = _slerp_rows(qa, qb, np.full(len(qa), wb))
+        else:
+            q0 = quats[0][0]
+            rot = sum(w * np.where((np.sum(q * q0, axis=1) < 0)[:, None], -q, q) for q, w in quats)
+            rot = rot / np.linalg.norm(rot, axis=1, keepdims=True)
+        driven = np.logical_or.reduce([x[3] for x, _ in samples])
+        from .gltf_scene import default_morph_weights
+
+        weights = {}
+        for node, _mesh in self.morphed:
+            if any(node in x[4] for x, _ in samples):
+                rest = default_morph_weights(self.asset, node)
+                weights[node] = sum(w * np.asarray(x[4].get(node, rest), np.float64) for x, w in samples)
+        local = self._rest.copy()
+        local[driven] = _trs(tr[driven], rot[driven], sc[driven])
+        self._apply(local, driven)
+        self._morph(weights)
+        self.current = self.time = None  # a blend: the next pose() poses again
+
+    def _time_of(self, animation, time, loop: bool) -> tuple[int, float]:
+        """(animation index, seconds) with the time wrapped around the duration when ``loop``."""
         k = self.index(animation)
         t = seconds(time)
         length = self.duration(k)
         if loop and length > 0:
             t = t % length
-        if (k, t) == (self.current, self.time):
-            return  # already posed there: the meshes keep their versions (and the caches their work)
+        return k, t
+
+    def _sample(self, k: int, t: float):
+        """Every node's (translation, rotation, scale) — the animation's where it drives the node,
+        the rest elsewhere —, which nodes it drives, and {gltf node: morph weights} at time ``t``."""
         tr, rot, sc = self._t.copy(), self._r.copy(), self._s.copy()
         driven = np.zeros(len(tr), bool)
         if k not in self._packs:
@@ -268,11 +334,7 @@ class AnimationPlayer:
                 continue
             {"translation": tr, "rotation": rot, "scale": sc}[path][pack.nodes] = pack.sample(t)
             driven[pack.nodes] = True
-        local = self._rest.copy()
-        local[driven] = _trs(tr[driven], rot[driven], sc[driven])
-        self._apply(local, driven)
-        self._morph(weights)
-        self.current, self.time = k, t
+        return tr, rot, sc, driven, weights
 
     def rest(self) -> None:
         """Back to the file's rest pose: the nodes a pose moved, every skinned primitive, and the

@@ -288,3 +288,16 @@ def test_review_fixes_for_morph_targets(gpu, caplog):
         asset = _load(b.finish())
     assert "morph targets of TEXCOORD_0 are not applied" in caplog.text
     assert asset.meshes[0][0].morph_positions is None
+
+
+def test_pose_blend_mixes_morph_weights():
+    """pose_blend: morph weights are the weighted means of each animation's (rest weights where an
+    animation does not drive the node)."""
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    asset = _morph_asset(node_weights=[0.0, 1.0])
+    player = add_gltf(Scene(), asset)["player"]
+    (_, m0), = player.morphed
+    player.pose_blend([("grow", 1.0, 1.0), ("grow", 0.0, 3.0)], loop=False)  # (1, 0.5) and (0, 0)
+    np.testing.assert_allclose(m0.morph.weights, [0.25, 0.125], atol=1e-7)

@@ -168,6 +168,25 @@ def test_cli_renders_an_animation_frame(shared_assets, tmp_path):
     assert bad.exit_code == 2 and "--time needs --animation" in bad.output
     bad = run(main, ["render", "--animation", "0", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "pose glTF models: the scene has none" in bad.output
+    # --blend: weight 0 is the --animation alone; a blend differs from both and equals the API's
+    same, mixed = tmp_path / "same.png", tmp_path / "mixed.png"
+    for out, spec in ((same, "Run@0.2=0"), (mixed, "Run@0.2=0.5")):
+        res = run(main, ["render", fox, "--size", "96x64", "--animation", "Walk", "--time", "0.3", "--blend", spec,
+                         "-o", str(out)])
+        assert res.exit_code == 0, res.output
+    img = {p: np.asarray(Image.open(p), int) for p in (walk, same, mixed)}
+    assert np.array_equal(img[same], img[walk]) and np.abs(img[mixed] - img[walk]).max() > 20
+    from prepass.api import view_image
+    from prepass.assets.gltf_scene import scene_from_gltf
+
+    sf = scene_from_gltf(fox, (96, 64))
+    sf.animations.pose_blend([("Walk", 0.3, 0.5), ("Run", 0.2, 0.5)])
+    assert np.array_equal(img[mixed][..., :3], view_image(sf.scene, (96, 64))[0][..., :3])
+    for spec, msg in (("Run", "--blend must be NAME[@TIME]=WEIGHT"), ("Run=2", "--blend weight must be a number in")):
+        bad = run(main, ["render", fox, "--animation", "Walk", "--blend", spec, "-o", str(tmp_path / "x.png")])
+        assert bad.exit_code == 2 and msg in bad.output, bad.output
+    bad = run(main, ["render", fox, "--blend", "Run=0.5", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "--blend needs --animation" in bad.output
     assert not (tmp_path / "x.png").exists()
 
 
@@ -352,3 +371,82 @@ def test_channel_packs_sample_every_channel_as_sample_channel_does(interpolation
     for t in ts:
         want = np.stack([sample_channel(c, t) for c in chans])
         np.testing.assert_allclose(pack.sample(t), want, rtol=0, atol=1e-12)
+
+
+def _two_animations_asset():
+    """A triangle on node 0 (rest translation (0, 1, 0)); "x" moves it to (2, 1, 0) over 1 s,
+    "turn" rotates it 0° → 90° about y over 1 s, "up" moves it to (0, 3, 0) (LINEAR)."""
+    b = _triangle()
+    b.doc["nodes"] = [{"mesh": 0, "translation": [0, 1, 0]}]
+    t = b.accessor(np.array([[0.0], [1.0]], np.float32), 5126, "SCALAR", bounds=True)
+    x = b.accessor(np.array([[0, 1, 0], [2, 1, 0]], np.float32), 5126, "VEC3")
+    up = b.accessor(np.array([[0, 1, 0], [0, 3, 0]], np.float32), 5126, "VEC3")
+    q = b.accessor(np.array([quat_y(0), quat_y(90)], np.float32), 5126, "VEC4")
+    lin = "LINEAR"
+    b.doc["animations"] = [
+        {"name": "x", "samplers": [{"input": t, "output": x, "interpolation": lin}],
+         "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]},
+        {"name": "turn", "samplers": [{"input": t, "output": q, "interpolation": lin}],
+         "channels": [{"sampler": 0, "target": {"node": 0, "path": "rotation"}}]},
+        {"name": "up", "samplers": [{"input": t, "output": up, "interpolation": lin}],
+         "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]}]
+    return _load(b.finish())
+
+
+def test_pose_blend_weighs_translations_and_slerps_rotations():
+    """pose_blend: one entry equals pose; translations are weighted means (a node an animation does
+    not drive takes its rest value there); two rotations slerp; three are the normalised weighted
+    sum; weights are normalised; bad entries are named."""
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    scene = Scene()
+    added = add_gltf(scene, _two_animations_asset())
+    player, obj = added["player"], int(added["objects"][0])
+    player.pose("x", 0.5)
+    single = scene.world[obj].copy()
+    player.rest()
+    player.pose_blend([("x", 0.5, 3.0)])
+    np.testing.assert_allclose(scene.world[obj], single, atol=1e-12)
+    player.pose_blend([("x", 1.0, 1.0), ("up", 1.0, 3.0)], loop=False)  # (2, 1, 0), (0, 3, 0): 1/4, 3/4
+    np.testing.assert_allclose(scene.world[obj][:3, 3], [0.5, 2.5, 0.0], atol=1e-12)
+    player.pose_blend([("x", 1.0, 0.5), ("turn", 1.0, 0.5)], loop=False)  # turn moves nothing: rest there
+    np.testing.assert_allclose(scene.world[obj][:3, 3], [1.0, 1.0, 0.0], atol=1e-12)
+    a = np.radians(45.0)  # x drives no rotation (rest: 0°); half of turn's 90°: 45° (slerp)
+    np.testing.assert_allclose(scene.world[obj][:3, :3], [[np.cos(a), 0, np.sin(a)], [0, 1, 0],
+                                                          [-np.sin(a), 0, np.cos(a)]], atol=1e-7)
+    player.pose_blend([("turn", 1.0, 1.0), ("turn", 0.0, 1.0), ("x", 0.0, 2.0)], loop=False)  # 90°, 0°, 0°
+    q = quat_y(90) * 0.25 + quat_y(0) * 0.75
+    q /= np.linalg.norm(q)
+    ang = 2 * np.arctan2(q[1], q[3])
+    np.testing.assert_allclose(scene.world[obj][0, 2], np.sin(ang), atol=1e-7)
+    player.pose("x", 0.5)  # a pose after a blend poses again
+    np.testing.assert_allclose(scene.world[obj], single, atol=1e-12)
+    for bad, match in (([], "at least one"), ([("x", 0.5)], r"\(animation, time, weight\)"),
+                       ([("x", 0.5, -1.0)], "weight must be a finite number ≥ 0"),
+                       ([("x", 0.5, 0.0)], "must not all be 0"), ([("jump", 0.5, 1.0)], "'jump' is not in the asset")):
+        with pytest.raises(ParameterError, match=match):
+            player.pose_blend(bad)
+
+
+def test_pose_blend_of_fox_walk_and_run_skins_between_them(shared_assets):
+    """Fox: a 50/50 blend of Walk and Run poses every joint between the two (the palette's joint
+    translations are the means of the two poses' where a joint only translates by them)."""
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    asset = load_gltf(shared_assets / "gltf" / "Fox.gltf", max_texture_size=64)
+    scene = Scene()
+    player = add_gltf(scene, asset)["player"]
+    mesh = player.skinned[0][2]
+    player.pose("Walk", 0.3)
+    walk = mesh.posed()[0].copy()
+    player.pose("Run", 0.2)
+    run = mesh.posed()[0].copy()
+    player.pose_blend([("Walk", 0.3, 0.5), ("Run", 0.2, 0.5)])
+    mid = mesh.posed()[0]
+    assert np.abs(mid - walk).max() > 1.0 and np.abs(mid - run).max() > 1.0
+    # between them: closer to their mean than either is to it
+    mean = 0.5 * (walk + run)
+    assert np.abs(mid - mean).max() < 0.5 * np.abs(walk - run).max()
