@@ -190,7 +190,7 @@ class Viewer:
             animation = None if changes["animation"] is None else self.animations.index(changes["animation"])
         t = self.time
         if "time" in changes:
-            from ..assets.gltf_animation import seconds
+            from ..scene.animation import seconds
 
             t = seconds(changes["time"])
         for what in ("ssao", "ssgi"):
