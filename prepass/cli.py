@@ -140,7 +140,7 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
             if blend is None:
                 sf.animations.pose(animation, t)
             else:
-                other, other_t, w = _parse_blend(blend, t)
+                other, other_t, w = _parse_blend(blend, t, sf.animations.names)
                 sf.animations.pose_blend([(animation, t, 1.0 - w), (other, other_t, w)])
         elif blend is not None:
             raise ParameterError("--blend needs --animation (the animation it is blended with)")
@@ -162,12 +162,16 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
 
 
-def _parse_blend(text: str, default_time):
-    """--blend NAME[@TIME]=WEIGHT → (name, time, weight in [0, 1]); ParameterError naming the flag."""
-    name, eq, weight = str(text).rpartition("=")
-    if not eq or not name:
+def _parse_blend(text: str, default_time, names=()):
+    """--blend NAME[@TIME]=WEIGHT → (name, time, weight in [0, 1]); a NAME with "@" in it is taken
+    whole when it is one of ``names`` (the model's animations), else the last "@" starts the time.
+    ParameterError naming the flag."""
+    spec, eq, weight = str(text).rpartition("=")
+    if not eq or not spec:
         raise ParameterError(f"--blend must be NAME[@TIME]=WEIGHT, e.g. Run@0.2=0.4, got {text!r}")
-    name, at, when = name.partition("@")
+    name, at, when = (spec, "", "") if spec in names else spec.rpartition("@")
+    if not at:
+        name = spec
     try:
         w = float(weight)
     except ValueError:

@@ -31,7 +31,7 @@ from .common import bind_group_layout, pipeline_layout, storage_entry, uniform_e
 
 SHADER = "passes/skinning.wgsl"
 WORKGROUP = 64
-RECORD_FLOATS = 24  # passes/skinning.wgsl SkinVertex: position, normal, tangent, weights, joints, morph
+RECORD_FLOATS = 32  # passes/skinning.wgsl SkinVertex: position, normal, tangent, weights, joints, morph, uvs, colour
 
 
 def layout_of(meshes) -> dict:
@@ -49,7 +49,7 @@ def layout_of(meshes) -> dict:
 
 
 def rest_records(meshes, layout: dict, which=None) -> np.ndarray:
-    """(S, 24) float32 base records of the deformed ``meshes`` (entries ``which`` of the layout;
+    """(S, 32) float32 base records of the deformed ``meshes`` (entries ``which`` of the layout;
     default all) in vertex-buffer order: the mesh's first palette matrix in the normal's w (as
     bits), its morph's first offset for the vertex, target count and first weight in the last
     vec4u (passes/skinning.wgsl SkinVertex)."""
@@ -68,6 +68,9 @@ def rest_records(meshes, layout: dict, which=None) -> np.ndarray:
             u[:, 16:20] = m.skin.joints
         else:
             r[:, 12] = 1.0  # joint 0 of its one identity matrix
+        r[:, 24:26] = m.uvs
+        r[:, 26:28] = m.uvs if m.uv1 is None else m.uv1
+        r[:, 28:32] = 1.0 if m.colors is None else m.colors  # the pass writes the whole vertex
         t = int(layout["targets"][k])
         if t:
             u[:, 20] = layout["offsets"][k] + np.arange(v, dtype=np.int64) * t
@@ -171,6 +174,10 @@ class SkinBuffers:
             self.gpu.device.queue.write_buffer(self.params, 0, np.array([self.count, keep, width * WORKGROUP, 0],
                                                                         np.uint32))
             self._fresh = False
+
+    def changed_everything(self) -> None:
+        """The last frame did not run: the next one writes the palettes and weights and poses again."""
+        self._versions = None
 
     def _width(self) -> int:
         groups = -(-self.count // WORKGROUP)

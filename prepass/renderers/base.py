@@ -127,7 +127,11 @@ class Renderer:
         size = check_size(size)
         self.prepare(scene)
         self.data.update(scene, size)
-        return self.frame.run(self.gpu, size, self.data, readback=tuple(readback), timestamps=self.timestamps)
+        try:
+            return self.frame.run(self.gpu, size, self.data, readback=tuple(readback), timestamps=self.timestamps)
+        except BaseException:
+            self.data.frame_failed()
+            raise
 
     def render(self, scene, size=(1280, 720), outputs=("color",)) -> RenderResult:
         size = check_size(size)
@@ -149,7 +153,11 @@ class Renderer:
                                  f"{', '.join(msaa_only)} buffer; render it with msaa=1")
         sources = sorted({self.source_of(o) for o in outputs})
         self.data.update(scene, size)
-        ctx, raw = self.frame.run(self.gpu, size, self.data, readback=tuple(sources), timestamps=self.timestamps)
+        try:
+            ctx, raw = self.frame.run(self.gpu, size, self.data, readback=tuple(sources), timestamps=self.timestamps)
+        except BaseException:
+            self.data.frame_failed()
+            raise
         exp = self.data.exposure
         arrays = {}
         for o in outputs:

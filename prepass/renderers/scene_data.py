@@ -182,7 +182,9 @@ class SceneData:
                     # a new bind pose: its records again, and the skinning pass poses it over the last
                     # pose (which stays the previous frame's positions for the velocity pass)
                     meshes[i].check_deformers()
+                    meshes[i].validate_finite()  # and its colours (the records carry them)
                     self.skins.rewrite(meshes, i)
+                    self._coloured[i] = meshes[i].colors is not None
                     continue
                 self.gpu.device.queue.write_buffer(self.vertex_buffer, int(self.mesh_ranges[i, 2]) * VERTEX_FLOATS * 4,
                                                    meshes[i].interleaved())
@@ -359,6 +361,13 @@ class SceneData:
         self.shadow_stats = dict.fromkeys(SHADOW_STATS, 0)
         self.gpu.device.queue.write_buffer(
             self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
+
+    def frame_failed(self) -> None:
+        """The frame this update prepared did not run (a pass or the readback raised): what it would
+        have drawn is drawn next frame — every deformed mesh posed again, every shadow map redrawn."""
+        if self.skins is not None:
+            self.skins.changed_everything()
+        self._shadow_key = None  # the next update starts a new shadow epoch
 
     def check_binding(self, count: int, record_bytes: int, what: str, fix: str) -> None:
         """Raise a ParameterError when ``count`` records of ``record_bytes`` would not fit one

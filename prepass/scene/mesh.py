@@ -134,7 +134,7 @@ class Mesh:
 
     def set_pose(self, palette) -> None:
         """Pose a skinned mesh: its skin's palette, (joints, 4, 4) matrices joint world · inverse
-        bind (bind space → object space); bumps ``version``."""
+        bind (bind space → object space); bumps ``version`` when the palette changed."""
         if self.skin is None:
             raise PrepassError(f"mesh {self.name!r} has no skin: set_pose needs Mesh(..., skin=Skin(joints, weights))")
         self.check_deformers()
@@ -142,7 +142,7 @@ class Mesh:
         self._bounds = None
 
     def set_morph_weights(self, weights) -> None:
-        """The morph targets' weights, (targets,) finite numbers; bumps ``version``."""
+        """The morph targets' weights, (targets,) finite numbers; bumps ``version`` when they changed."""
         if self.morph is None:
             raise PrepassError(f"mesh {self.name!r} has no morph targets: set_morph_weights needs "
                                f"Mesh(..., morph=Morph(offsets))")

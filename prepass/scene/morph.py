@@ -67,7 +67,7 @@ class Morph(Deformer):
 
     def set_weights(self, weights) -> None:
         """Replace the weights: (targets,) finite numbers (glTF allows any, usually [0, 1]); the
-        owning mesh's ``version`` bumps (as ``Mesh.set_morph_weights``)."""
+        owning mesh's ``version`` bumps when they changed (as ``Mesh.set_morph_weights``)."""
         w = np.asarray(weights, dtype=np.float64).reshape(-1)
         if w.shape != (self.target_count,):
             raise ParameterError(f"morph {self.name!r}: {self.target_count} weights needed, got {w.shape[0]}")
@@ -75,6 +75,8 @@ class Morph(Deformer):
             w32 = w.astype(np.float32)
         if not np.isfinite(w32).all():
             raise ParameterError(f"morph {self.name!r}: weights must be finite, got {w.tolist()}")
+        if np.array_equal(w32, self.weights):
+            return  # the same weights: nothing to morph again
         self.weights = w32
         self.changed()
 

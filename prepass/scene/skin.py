@@ -85,7 +85,7 @@ class Skin(Deformer):
 
     def set_palette(self, palette) -> None:
         """Replace the palette: (joint_count, 4, 4) affine matrices, finite in float32; the owning
-        mesh's ``version`` bumps (as ``Mesh.set_pose``)."""
+        mesh's ``version`` bumps when it changed (as ``Mesh.set_pose``)."""
         m = np.asarray(palette, dtype=np.float64)
         if m.shape != (self.joint_count, 4, 4):
             raise ParameterError(f"skin {self.name!r}: the palette must be ({self.joint_count}, 4, 4), got {m.shape}")
@@ -95,6 +95,8 @@ class Skin(Deformer):
             raise ParameterError(f"skin {self.name!r}: the palette contains NaN or inf (or values beyond float32)")
         if np.abs(m[:, 3] - (0.0, 0.0, 0.0, 1.0)).max() > 1e-6:
             raise ParameterError(f"skin {self.name!r}: palette matrices must be affine (last row 0, 0, 0, 1)")
+        if np.array_equal(p, self.palette):
+            return  # the same pose: nothing to skin again, no shadow map to redraw
         self.palette = p
         self.changed()  # the renderer writes the palettes again and skins
 

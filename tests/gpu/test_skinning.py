@@ -305,3 +305,42 @@ def test_more_skin_errors_from_review():
     p = uv_sphere(1.0, (8, 6))
     with pytest.raises(PrepassError, match="skin must be a prepass Skin"):
         Mesh(p.positions, p.normals, p.uvs, p.tangents, p.indices, skin=(np.zeros((61, 4)), np.ones((61, 4))))
+
+
+def test_integration_review_fixes(gpu):
+    """Integration review: colours that come with set_vertices reach a skinned and a morphed mesh (the
+    deformation pass writes the whole vertex); an unchanged palette (a blend or pose repeated) bumps
+    nothing, so the next frame skins nothing and redraws no shadow map; a frame that fails after its
+    upload leaves nothing stale — the next frames equal a fresh renderer's, shadows included."""
+    from prepass.errors import ParameterError
+
+    from .test_morph import blob
+
+    for mesh in (finger("f"), blob("b")):
+        s = scene_with([mesh])
+        r = create_renderer("lightprepass", gpu)
+        r.render(s, SIZE)
+        mesh.colors = np.tile([1.0, 0.1, 0.1, 1.0], (mesh.vertex_count, 1))
+        mesh.set_vertices(positions=mesh.positions)
+        assert np.array_equal(r.render(s, SIZE)["color"], create_renderer("lightprepass", gpu).render(s, SIZE)["color"])
+
+    a, b = posed_pair()
+    s = scene_with([a, b])
+    r = create_renderer("lightprepass", gpu)
+    for _ in range(3):
+        r.render(s, SIZE)
+    version = a.version
+    a.set_pose(a.skin.palette.copy())  # the same palette
+    assert a.version == version
+    res = r.render(s, SIZE)
+    assert "skinned_vertices" not in res.stats and res.stats["shadows"]["cascade_updates"] == 0
+
+    for failures in (1, 2):
+        r = create_renderer("lightprepass", gpu)
+        r.render(s, SIZE)
+        a.set_pose([np.eye(4), rot_z(10.0 * failures + 5.0)])
+        for _ in range(failures):
+            with pytest.raises(ParameterError):
+                r.run_frame(s, SIZE, ("no-such-target",))
+        got = r.render(s, SIZE)["color"]
+        assert np.array_equal(got, create_renderer("lightprepass", gpu).render(s, SIZE)["color"]), failures

@@ -450,3 +450,15 @@ def test_pose_blend_of_fox_walk_and_run_skins_between_them(shared_assets):
     # between them: closer to their mean than either is to it
     mean = 0.5 * (walk + run)
     assert np.abs(mid - mean).max() < 0.5 * np.abs(walk - run).max()
+
+
+def test_blend_flag_names_with_an_at_sign():
+    """--blend NAME[@TIME]=WEIGHT: a name containing "@" is taken whole when the model has it; else the
+    last "@" starts the time."""
+    from prepass.cli import _parse_blend
+
+    names = ["Walk", "Fox@Run"]
+    assert _parse_blend("Fox@Run=0.4", 0.3, names) == ("Fox@Run", 0.3, 0.4)
+    assert _parse_blend("Fox@Run@0.2=0.4", 0.3, names) == ("Fox@Run", "0.2", 0.4)
+    assert _parse_blend("Walk@1/24=1", 0.3, names) == ("Walk", "1/24", 1.0)
+    assert _parse_blend("Walk=0", 0.3, names) == ("Walk", 0.3, 0.0)

@@ -5,7 +5,7 @@
 // (numpy: scene/morph.py morph_vertices_np) — then its skin (lib/skinning.wgsl; a mesh without a
 // skin has one identity matrix). The deformed meshes come first in the interleaved mesh vertex
 // buffer (renderers/scene_data.py), so base record i poses vertex i (prepass/scene/mesh.py VERTEX_FLOATS = 18: position 0–2,
-// normal 3–5, uv 6–7, tangent 8–11, uv1 12–13, colour 14–17; uvs and colours stay as uploaded); each record says where
+// normal 3–5, uv 6–7, tangent 8–11, uv1 12–13, colour 14–17 — the last copied from the record); each record says where
 // its mesh's palette starts. Before the position is overwritten it is kept in `previous[i]`, the
 // velocity pass's previous-frame position of the vertex (with keep_previous = 0 the new one
 // instead: no motion on the first frame after an upload).
@@ -19,6 +19,8 @@ struct SkinVertex {
     weights: vec4f,
     joints: vec4u,    // palette indices within the mesh's palette
     morph: vec4u,     // first offset of the vertex (v·T + t: its target t), targets T, first weight, 0
+    uvs: vec4f,       // uv, uv1 (copied: the pass writes the whole vertex, so a new base shape's
+    color: vec4f,     // uvs and colours arrive with it)
 };
 
 struct SkinParams {
@@ -76,6 +78,14 @@ fn cs_skin(@builtin(global_invocation_id) gid: vec3u) {
     vertices[o + 3u] = n.x;
     vertices[o + 4u] = n.y;
     vertices[o + 5u] = n.z;
+    vertices[o + 6u] = r.uvs.x;
+    vertices[o + 7u] = r.uvs.y;
+    vertices[o + 12u] = r.uvs.z;
+    vertices[o + 13u] = r.uvs.w;
+    vertices[o + 14u] = r.color.x;
+    vertices[o + 15u] = r.color.y;
+    vertices[o + 16u] = r.color.z;
+    vertices[o + 17u] = r.color.w;
     vertices[o + 8u] = t.x;
     vertices[o + 9u] = t.y;
     vertices[o + 10u] = t.z;
