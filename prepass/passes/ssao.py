@@ -183,7 +183,7 @@ class SSAOPass(FullscreenDraws, RenderPass):
         def draw(fs, axis, src, dst, half=False):
             name = f"ssao-{fs}{'-half' if half else '-ms' if ms else ''}"
             pipe = self.fullscreen(ctx, name, "passes/ssao_half.wgsl" if half else shader, [half_bgl if half else bgl],
-                                   fs, [ctx.targets[dst].format], defines={"AXIS": axis})
+                                   fs, [ctx.targets[dst].format], defines={"AXIS": axis, "SLICES": o.slices, "STEPS": o.steps})
             # bindings a draw does not read get the white stand-in (fs_normals writes the normals)
             normals = white if fs in ("fs_normals", "fs_half_depth") else ctx.view("ssao.normals")
             src_view = ctx.view(src) if src else white

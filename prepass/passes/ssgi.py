@@ -132,7 +132,7 @@ class SSGIPass(PostFXPass):
         for fs, axis, src, dst, on_grid in draws:
             name = f"ssgi-{fs}{'-half' if on_grid else '-ms' if ms else ''}"
             pipe = self.fullscreen(ctx, name, "passes/ssgi_half.wgsl" if on_grid else shader,
-                                   [half_bgl if on_grid else bgl], fs, [ctx.targets[dst].format], defines={"AXIS": axis})
+                                   [half_bgl if on_grid else bgl], fs, [ctx.targets[dst].format], defines={"AXIS": axis, "SLICES": o.slices, "STEPS": o.steps})
             normals = hdr if fs in ("fs_normals", "fs_half_depth") else ctx.view("ssgi.normals")
             groups = {0: data.view_buffer, 1: ctx.view("ssgi.half_depth") if on_grid else ctx.view(self.depth),
                       2: grid if on_grid else full, 3: ctx.view(src),  # 3: the draw's input

@@ -39,12 +39,12 @@ VARIANTS: dict[str, list[dict]] = {
                                           "DIRECTIONAL_LIGHTS": bool(m & 4), "SLOTS": slots}
                                          for m in range(1, 8) for slots in (8, 4)],
     # ambient occlusion: fs_blur's axis (0 x, 1 y, 2 no blur)
-    "passes/ssao.wgsl": [{"AXIS": a} for a in range(3)],
-    "passes/ssao_msaa.wgsl": [{"AXIS": a} for a in range(3)],
-    "passes/ssgi.wgsl": [{"AXIS": a} for a in range(3)],
-    "passes/ssgi_msaa.wgsl": [{"AXIS": a} for a in range(3)],
-    "passes/ssao_half.wgsl": [{"AXIS": a} for a in range(3)],
-    "passes/ssgi_half.wgsl": [{"AXIS": a} for a in range(3)],
+    "passes/ssao.wgsl": [{"AXIS": a, "SLICES": 4, "STEPS": 4} for a in range(3)],
+    "passes/ssao_msaa.wgsl": [{"AXIS": a, "SLICES": 4, "STEPS": 4} for a in range(3)],
+    "passes/ssgi.wgsl": [{"AXIS": a, "SLICES": 4, "STEPS": 4} for a in range(3)],
+    "passes/ssgi_msaa.wgsl": [{"AXIS": a, "SLICES": 4, "STEPS": 4} for a in range(3)],
+    "passes/ssao_half.wgsl": [{"AXIS": a, "SLICES": 4, "STEPS": 4} for a in range(3)],
+    "passes/ssgi_half.wgsl": [{"AXIS": a, "SLICES": 4, "STEPS": 4} for a in range(3)],
 }
 
 #: Files that are only ever included — they call a function their includers define — and compile as

@@ -99,3 +99,33 @@ def test_the_api_ao_view_leaves_the_scene_as_it_was(gpu, tmp_path):
         render(sf.scene, sf.size, outputs=("ao",))
     render_to_file(sf.scene, tmp_path / "ao.exr", sf.size, view="ao")
     assert (tmp_path / "ao.exr").stat().st_size > 0
+
+
+def test_frames_with_ssao_and_ssgi_do_not_grow_the_process(gpu):
+    """The gather's loop counts are shader defines (SLICES, STEPS): with uniform trip counts in its
+    nested loops, llvmpipe kept ~0.9 MB per frame of every fs_gtao draw (measured: 189 → 1000 MB
+    over 800 frames). 60 frames with both passes on, at full and half resolution, now grow the
+    resident set by less than 15 MB (the leak: ~100 MB)."""
+    from prepass.assets.default_scene import default_scene
+    from prepass.renderers import create_renderer
+
+    def rss_mb():
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * 4096 / 2**20
+
+    s = default_scene().scene
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True)
+    r.update("ssgi", enabled=True)
+    for res in ("full", "half"):  # compile every pipeline first
+        r.update("ssao", resolution=res)
+        r.update("ssgi", resolution=res)
+        for _ in range(3):
+            r.render(s, (32, 24))
+    before = rss_mb()
+    for i in range(60):
+        res = "half" if i % 2 else "full"
+        r.update("ssao", resolution=res)
+        r.update("ssgi", resolution=res)
+        r.render(s, (32, 24))
+    assert rss_mb() - before < 15.0

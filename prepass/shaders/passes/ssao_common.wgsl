@@ -11,6 +11,10 @@
 // is the cosine-weighted visible arc for the normal projected into the slice (angle n, length
 // |n_p|); the visibility is Σ |n_p|·â / slices, 1 for an unoccluded plane.
 //
+// SLICES and STEPS (the loops' trip counts) are defines, not uniforms: llvmpipe (Mesa 22.3) leaks
+// ~1 MB per draw of a fragment shader whose nested loops run a uniform number of times (measured:
+// 0.9 MB a frame, unbounded, with fs_gtao's loops over u_ssao.slices / steps; none with constants).
+//
 // The grid: the draws run over the full-resolution frame (texel step 1), or over a half-resolution
 // one (step 2: passes/ssao_half.wgsl, ssgi_half.wgsl) whose texel (x, y) holds the depth of full-res
 // pixel (2x, 2y) — fs_half_depth — and stands at that pixel's centre; fs_upsample then brings the
@@ -30,7 +34,7 @@ struct SSAOParams {
     max_pixels: f32,
     depth_tolerance: f32,   // the blur's neighbours: within this fraction of the distance of the tangent plane
     pad1: f32,
-    slices: u32,
+    slices: u32,        // = SLICES, STEPS (the shader uses the defines; kept for the layout)
     steps: u32,
     slice_turn: vec2f,  // cos, sin of π / slices
     grid: vec4f,        // the grid's width and height (texels), its texel step in pixels (1 or 2), 0
@@ -215,9 +219,9 @@ fn gtao(px: vec2i) -> Gathered {
     var total = 0.0;
     var light = vec3f(0.0);
     // φ_i = π (i + rot) / slices: the first by trigonometry, the next by rotating (cos, sin) by π/slices
-    let phi0 = PI * rot / f32(u_ssao.slices);
+    let phi0 = PI * rot / f32(SLICES);
     var cs = vec2f(cos(phi0), sin(phi0));
-    for (var i = 0u; i < u_ssao.slices; i++) {
+    for (var i = 0u; i < u32(SLICES); i++) {
         let ortho = cs.x * b1 + cs.y * b2;
         cs = vec2f(cs.x * u_ssao.slice_turn.x - cs.y * u_ssao.slice_turn.y,
                    cs.x * u_ssao.slice_turn.y + cs.y * u_ssao.slice_turn.x);
@@ -239,8 +243,8 @@ fn gtao(px: vec2i) -> Gathered {
             if (GATHER) {
                 arc = arc_integral(low, sgn, cos_n, sin_n);
             }
-            for (var j = 0u; j < u_ssao.steps; j++) {
-                let s = 1.0 + (f32(j) + jitter) / f32(u_ssao.steps) * max(r_px - 1.0, 0.0);
+            for (var j = 0u; j < u32(STEPS); j++) {
+                let s = 1.0 + (f32(j) + jitter) / f32(STEPS) * max(r_px - 1.0, 0.0);
                 let smp = sample_depth(line, sgn, max(round(s * major), 1.0));
                 if (smp.valid) {
                     let delta = position_at(smp.q, smp.depth) - p;
@@ -265,9 +269,9 @@ fn gtao(px: vec2i) -> Gathered {
     }
     // not clamped at 1: a few slices' quadrature scatters around the true value on both sides, and the
     // blur's average is unbiased only over the unclamped values (fs_blur clamps)
-    out.visibility = max(total / f32(u_ssao.slices), 0.0);
+    out.visibility = max(total / f32(SLICES), 0.0);
     // E = π · (cosine-weighted average of L), kept within fp16 (ssgi.raw) so nothing turns infinite
-    out.irradiance = min(light * (PI / f32(u_ssao.slices)), vec3f(65504.0));
+    out.irradiance = min(light * (PI / f32(SLICES)), vec3f(65504.0));
     return out;
 }
 
