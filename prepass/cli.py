@@ -367,7 +367,8 @@ def shaders(adapter, no_compile):
                    "(each with its own renderer), so machine noise hits all alike; prints their ratios.")
 @adapter_option
 def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, plot_path, move, interleave, adapter):
-    """Time frames (readback included) of SCENE: lights (default), objects, empty or a SCENE.toml file.
+    """Time frames (readback included) of SCENE: lights (default), objects, empty, a SCENE.toml file or a
+    glTF model (.gltf/.glb, framed as `prepass render` frames it).
 
     Prints the adapter and a table: median and min–max frame ms, median main-thread CPU ms,
     per-pass GPU ms (where the adapter has timestamp-query) and the estimated MB of render
@@ -389,13 +390,15 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
         sf = None
         if scene in B.SCENES:
             ns, label = B.parse_counts(counts, scene), scene
-        elif scene.lower().endswith(".toml") or Path(scene).is_file():
+        elif scene.lower().endswith((".toml", ".gltf", ".glb")) or Path(scene).is_file():
             if counts is not None:
                 raise ParameterError("--n does not apply to a scene file (its n is its light count)")
-            sf = load_scene_file(scene)
+            # a glTF model as `prepass render` frames it (its camera and lights, else defaults)
+            sf = load_scene(scene, size) if scene.lower().endswith((".gltf", ".glb")) else load_scene_file(scene)
             ns, label = None, Path(scene).name
         else:
-            raise ParameterError(f"unknown bench scene {scene!r}; choose {', '.join(B.SCENES)} or a SCENE.toml file")
+            raise ParameterError(f"unknown bench scene {scene!r}; choose {', '.join(B.SCENES)}, a SCENE.toml file "
+                                 f"or a glTF model")
         json_out = B.check_output(json_path, None, "--json")
         if plot_path is None and json_out is not None:
             plot_path = str(json_out.with_suffix(".png"))

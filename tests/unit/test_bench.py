@@ -433,3 +433,18 @@ def test_bench_interleave(gpu, tmp_path):
         assert r["extra"]["interleaved"] is True and len(r["extra"]["frame_ms"]) == 2
         assert r["median_ms"] == pytest.approx(statistics.median(r["extra"]["frame_ms"]), abs=1e-3)
     assert "scaling, interleaved rounds" in res.output and "lights lightprepass n=16 vs n=1: medians" in res.output
+
+
+def test_bench_times_a_gltf_model(gpu, shared_assets, tmp_path):
+    """`prepass bench Fox.gltf` times the model as `prepass render` frames it (it used to read the
+    file as TOML)."""
+    from click.testing import CliRunner
+
+    from prepass.cli import main
+
+    out = tmp_path / "fox.json"
+    res = CliRunner().invoke(main, ["bench", str(shared_assets / "gltf" / "Fox.gltf"), "--renderer", "lightprepass",
+                                    "--size", "48x32", "--frames", "1", "--warmup", "0", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    (rec,) = json.loads(out.read_text())
+    assert rec["scene"] == "Fox.gltf" and rec["renderer"] == "lightprepass" and rec["median_ms"] > 0
