@@ -158,6 +158,7 @@ class SkinBuffers:
             return
         versions = [meshes[i].version for i in self.meshes]
         changed = versions != self._versions
+        self._before = (self._settle, self._fresh)  # what a failed frame rolls back
         if changed:
             eye = np.eye(4, dtype=np.float32)[None]
             self.palette.write(np.concatenate([np.swapaxes(meshes[i].skin.palette, -1, -2)  # column-major
@@ -176,8 +177,11 @@ class SkinBuffers:
             self._fresh = False
 
     def changed_everything(self) -> None:
-        """The last frame did not run: the next one writes the palettes and weights and poses again."""
+        """The last frame did not run: the next one writes the palettes and weights and poses again
+        (its previous positions as the failed frame would have kept them)."""
         self._versions = None
+        if getattr(self, "_before", None) is not None:
+            self._settle, self._fresh = self._before
 
     def _width(self) -> int:
         groups = -(-self.count // WORKGROUP)

@@ -130,8 +130,16 @@ class Renderer:
         try:
             return self.frame.run(self.gpu, size, self.data, readback=tuple(readback), timestamps=self.timestamps)
         except BaseException:
-            self.data.frame_failed()
+            self._frame_failed()
             raise
+
+    def _frame_failed(self) -> None:
+        """A frame raised after its upload: the scene data and the passes that keep per-frame state
+        (``frame_failed``) draw the next frame as if this one had not happened."""
+        self.data.frame_failed()
+        for p in self.frame.passes:
+            if getattr(p, "frame_failed", None):
+                p.frame_failed()
 
     def render(self, scene, size=(1280, 720), outputs=("color",)) -> RenderResult:
         size = check_size(size)
@@ -156,7 +164,7 @@ class Renderer:
         try:
             ctx, raw = self.frame.run(self.gpu, size, self.data, readback=tuple(sources), timestamps=self.timestamps)
         except BaseException:
-            self.data.frame_failed()
+            self._frame_failed()
             raise
         exp = self.data.exposure
         arrays = {}

@@ -252,6 +252,8 @@ class SceneData:
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
         self.view_matrix, self.proj_matrix = view, proj
+        # what a failed frame rolls back (frame_failed): the motion state it would have moved on
+        self._before = (self.view_proj, self.prev_view_proj, self._prev_world)
         self.prev_view_proj = self.view_proj if self._prev_world is not None else proj @ view
         self.view_proj = proj @ view
         self.exposure = scene.exposure
@@ -368,6 +370,8 @@ class SceneData:
         if self.skins is not None:
             self.skins.changed_everything()
         self._shadow_key = None  # the next update starts a new shadow epoch
+        if getattr(self, "_before", None) is not None:  # motion: as if this update had not happened
+            self.view_proj, self.prev_view_proj, self._prev_world = self._before
 
     def check_binding(self, count: int, record_bytes: int, what: str, fix: str) -> None:
         """Raise a ParameterError when ``count`` records of ``record_bytes`` would not fit one

@@ -75,8 +75,9 @@ class Morph(Deformer):
             w32 = w.astype(np.float32)
         if not np.isfinite(w32).all():
             raise ParameterError(f"morph {self.name!r}: weights must be finite, got {w.tolist()}")
-        if np.array_equal(w32, self.weights):
-            return  # the same weights: nothing to morph again
+        in_place = isinstance(weights, np.ndarray) and np.shares_memory(weights, self.weights)
+        if not in_place and np.array_equal(w32, self.weights):
+            return  # the same weights: nothing to morph again (unless edited in place and handed back)
         self.weights = w32
         self.changed()
 

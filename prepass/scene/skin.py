@@ -95,8 +95,11 @@ class Skin(Deformer):
             raise ParameterError(f"skin {self.name!r}: the palette contains NaN or inf (or values beyond float32)")
         if np.abs(m[:, 3] - (0.0, 0.0, 0.0, 1.0)).max() > 1e-6:
             raise ParameterError(f"skin {self.name!r}: palette matrices must be affine (last row 0, 0, 0, 1)")
-        if np.array_equal(p, self.palette):
-            return  # the same pose: nothing to skin again, no shadow map to redraw
+        # the same pose: nothing to skin again, no shadow map to redraw — unless the caller edited the
+        # stored palette in place and hands it back (equal to itself, but new to the GPU)
+        in_place = isinstance(palette, np.ndarray) and np.shares_memory(palette, self.palette)
+        if not in_place and np.array_equal(p, self.palette):
+            return
         self.palette = p
         self.changed()  # the renderer writes the palettes again and skins
 

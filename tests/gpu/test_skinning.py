@@ -344,3 +344,44 @@ def test_integration_review_fixes(gpu):
                 r.run_frame(s, SIZE, ("no-such-target",))
         got = r.render(s, SIZE)["color"]
         assert np.array_equal(got, create_renderer("lightprepass", gpu).render(s, SIZE)["color"]), failures
+
+
+def test_last_review_fixes(gpu):
+    """A palette or morph weights edited in place and handed back still reach the frame; a failed
+    frame leaves no motion state behind — the retry's motion vectors equal those of the same frame
+    drawn without the failure."""
+    from prepass.errors import ParameterError
+
+    from .test_morph import blob
+
+    a = finger("a")
+    s = scene_with([a])
+    r = create_renderer("lightprepass", gpu)
+    r.render(s, SIZE)
+    a.skin.palette[1] = rot_z(50.0)
+    a.set_pose(a.skin.palette)
+    want = create_renderer("lightprepass", gpu).render(scene_with([rigid_copy(a)]), SIZE)["color"]
+    assert np.abs(r.render(s, SIZE)["color"].astype(int) - want).max() <= 1
+    b = blob("b")
+    s = scene_with([b])
+    r = create_renderer("lightprepass", gpu)
+    r.render(s, SIZE)
+    b.morph.weights[:] = (0.9, 0.5)
+    b.set_morph_weights(b.morph.weights)
+    assert np.array_equal(r.render(s, SIZE)["color"], create_renderer("lightprepass", gpu).render(s, SIZE)["color"])
+
+    def velocity(fail: bool):
+        m = finger("m")
+        sc = _motion_scene(m)
+        sc.add(uv_sphere(0.3, (12, 8)), position=(1.0, 0.0, 0.0))
+        rr = create_renderer("lightprepass", gpu)
+        rr.render(sc, SIZE)
+        m.set_pose([np.eye(4), rot_z(30.0)])
+        sc.move([2], translations=[(1.2, 0.0, 0.0)])
+        if fail:
+            with pytest.raises(ParameterError):
+                rr.run_frame(sc, SIZE, ("no-such-target",))
+        return rr.run_frame(sc, SIZE, ("motion.velocity",))[1]["motion.velocity"]
+
+    got, want = velocity(True), velocity(False)
+    assert np.abs(want).max() > 0.5 and np.array_equal(got, want)

@@ -80,10 +80,16 @@ class MotionBlurPass(PostFXPass):
             # then reports no object motion, but the draw path handles that exactly too)
             self.objects_moved = (prev is None or prev.shape != world.shape or not np.array_equal(prev, world)
                                   or poses != self._poses)
+            self._before = (self._world, self._poses)
             self._world, self._poses = world.copy(), poses
         else:
             self._world = self._poses = None
         return changed
+
+    def frame_failed(self) -> None:
+        """The frame did not run: the next one compares with the last frame that did."""
+        if getattr(self, "_before", None) is not None:
+            self._world, self._poses = self._before
 
     def active_reads(self):
         return {self.source: HDR_FORMAT, self.depth: "depth32float"}
