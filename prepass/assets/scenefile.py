@@ -266,6 +266,9 @@ over the opaque image, docs/particles.md):
         The clamp of the attenuated size, and the size below which points fade.
     ``blend = "additive"``
         Or ``"alpha"`` (sorted, "over").
+    ``soft_distance = 0``
+        Metres of view depth over which a sprite fades out where it meets
+        the scene behind it (soft particles; 0: a hard edge).
     ``name``
         Names the system in errors.
 
@@ -348,7 +351,7 @@ _MODEL_KEYS = ("base", "description", "sensor_mm", "focal_length_mm", "aperture"
                "bloom", "vignette", "grain", "saturation", "contrast")
 _MATERIAL_KEYS = ("albedo", "specular", "power", "double_sided", "emissive", "alpha_mode", "alpha_cutoff", "opacity")
 _PARTICLE_KEYS = ("name", "positions", "color", "size", "alpha", "attenuation", "size_min", "size_max",
-                  "fade_threshold", "blend")
+                  "fade_threshold", "blend", "soft_distance")
 _LIGHT_KEYS = {
     "directional": ("type", "color", "intensity", "direction", "shadows"),
     "point": ("type", "color", "intensity", "position", "range", "shadows", "shadow_kind"),
@@ -1077,7 +1080,7 @@ class _Builder:
         if "color" in t:
             kw["color"] = self.vector(t["color"], kp + ("color",), lo=0.0, hi=65504.0)
         for k, lo, hi in (("size", 0.0, 4096.0), ("alpha", 0.0, 1.0), ("size_min", 0.0, 4096.0),
-                          ("size_max", 0.0, 4096.0), ("fade_threshold", 0.0, 4096.0)):
+                          ("size_max", 0.0, 4096.0), ("fade_threshold", 0.0, 4096.0), ("soft_distance", 0.0, 1e6)):
             if k in t:
                 kw[k] = self.number(t[k], kp + (k,), lo, hi)
         if "attenuation" in t:

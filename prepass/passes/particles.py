@@ -127,7 +127,7 @@ class ParticlePass(PostFXPass):
         slots = np.zeros((max(len(systems), 1), SLOT // 4), np.float32)
         for i, p in enumerate(systems):
             slots[i, 0:3] = p.attenuation
-            slots[i, 4:7] = (p.size_min, p.size_max, p.fade_threshold)
+            slots[i, 4:8] = (p.size_min, p.size_max, p.fade_threshold, p.soft_distance)
         ubuf = self.uniform(ctx, "systems", slots)
         ms = ctx.targets[self.depth].samples > 1
         depth_binding = 4 if ms else 3

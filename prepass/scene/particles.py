@@ -19,7 +19,9 @@ Colours are emitted radiance *relative to the exposure* (1 = display white, like
 sparks: order does not matter); ``"alpha"`` composites over what is behind (smoke, dust),
 back to front. An optional sprite ``texture`` (sRGB, its alpha multiplying the particle's) covers
 each square, texel (0, 0) at its top-left (gl_PointCoord's upper-left origin). Particles are tested
-against the scene's depth (hidden behind opaque objects) and write none.
+against the scene's depth (hidden behind opaque objects) and write none. ``soft_distance`` (metres,
+0: off) makes them *soft*: a sprite's alpha fades linearly to 0 as the scene behind it comes within
+that view depth of the particle, so it does not cut a hard line where it meets a surface.
 
 The arrays belong to the user and may be replaced or edited between frames (``p.positions = …``):
 the renderer validates and uploads every system once per frame, all in one buffer — no
@@ -81,6 +83,7 @@ class Particles:
     size_max: float = MAX_POINT_SIZE  # pixels
     fade_threshold: float = 1.0  # pixels; smaller derived sizes fade (alpha × (size/threshold)²)
     blend: str = "additive"  # "additive" | "alpha"
+    soft_distance: float = 0.0  # metres of view depth over which a sprite fades out into the scene (0: hard)
     texture: Texture | None = None  # sprite over each square (sRGB), None: solid squares
     name: str = "particles"
 
@@ -120,6 +123,7 @@ class Particles:
         if lo > hi:
             raise ParameterError(f"{who}: size_min ({lo:g}) must not exceed size_max ({hi:g})")
         _number(self.fade_threshold, f"{who}: fade_threshold", 0.0, MAX_POINT_SIZE)
+        _number(self.soft_distance, f"{who}: soft_distance", 0.0, 1e6)
         if self.blend not in BLEND_MODES:
             raise ParameterError(f"{who}: blend must be one of {', '.join(BLEND_MODES)}, got {self.blend!r}")
         if self.texture is not None and not isinstance(self.texture, Texture):

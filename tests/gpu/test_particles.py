@@ -236,3 +236,32 @@ def test_arrays_edited_between_frames_are_checked_when_drawn(gpu):
         r.render(s, (W, H))
     p.positions = np.array([[0.0, 0.0, -4.0], [0.5, 0.0, -4.0]])
     assert r.render(s, (W, H)).stats["particles"] == 2
+
+
+@pytest.mark.parametrize("gap, soft, fade", [(0.25, 1.0, 0.25), (0.5, 1.0, 0.5), (1.5, 1.0, 1.0), (0.5, 0.0, 1.0)])
+def test_soft_particles_fade_into_the_scene(gpu, gap, soft, fade):
+    """A particle ``gap`` metres (view depth) in front of a black wall facing the camera: its square
+    is colour · alpha · clamp(gap / soft_distance, 0, 1) (soft_distance 0: not soft); the fade is
+    the same at every pixel (the sprite keeps its centre's depth, the wall is parallel to the image)."""
+    s = dark_scene()
+    s.add(plane((20, 20)), Material(albedo=(0, 0, 0), specular=(0, 0, 0), power=1), position=(0.0, 0.0, -4.0),
+          rotation_deg=(90, 0, 0))
+    colour, alpha = np.array([0.75, 0.5, 0.25]), 0.8
+    s.particles.append(Particles(positions=[(0.0, 0.0, -4.0 + gap)], color=colour, alpha=alpha, size=8.0,
+                                 soft_distance=soft))
+    img = particle_image(create_renderer("lightprepass", gpu), s)
+    inside = img.max(-1) > 0
+    assert inside.sum() == 64
+    np.testing.assert_allclose(img[inside], np.broadcast_to(colour * alpha * fade, (64, 3)), rtol=2e-3)
+
+
+def test_soft_distance_in_scene_files_and_errors():
+    from prepass.assets.scenefile import parse_scene_text
+    from prepass.errors import SceneFileError
+
+    sf = parse_scene_text('[[particles]]\npositions = [[0, 0, -2]]\nsoft_distance = 0.5\n')
+    assert sf.scene.particles[0].soft_distance == 0.5
+    with pytest.raises(SceneFileError, match="soft_distance"):
+        parse_scene_text('[[particles]]\npositions = [[0, 0, -2]]\nsoft_distance = -1\n')
+    with pytest.raises(ParameterError, match="soft_distance"):
+        Particles(positions=[(0, 0, 0)], soft_distance=float("nan"))

@@ -10,7 +10,8 @@
 //                     (points behind the eye are dropped whole, as GL clips points by their centre)
 //   fs_main           hidden where the scene's depth is nearer (reverse-Z: larger), else
 //                     colour · alpha · sprite texel, premultiplied (the pipelines blend additively
-//                     or "over"); fs_main_ms reads a multisampled depth (sample 0)
+//                     or "over"); soft particles fade that alpha by the view-depth gap to the scene
+//                     over the soft distance; fs_main_ms reads a multisampled depth (sample 0)
 
 #include "lib/view.wgsl"
 #include "lib/fullscreen.wgsl"
@@ -24,7 +25,7 @@ struct Particle {
 
 struct System {
     attenuation: vec4f,  // a, b, c, 0
-    sizes: vec4f,        // size_min, size_max, fade_threshold, 0 (pixels)
+    sizes: vec4f,        // size_min, size_max, fade_threshold (pixels), soft distance (metres; 0: hard)
 };
 
 @group(0) @binding(0) var<uniform> u_view: View;
@@ -83,7 +84,14 @@ fn sprite(in: SpriteOut, scene_depth: f32) -> vec4f {
     if (scene_depth > in.clip.z) {  // reverse-Z: the scene is nearer than the particle
         discard;
     }
-    let a = in.color.a * texel.a;
+    var a = in.color.a * texel.a;
+    let soft = u_system.sizes.w;
+    if (soft > 0.0) {
+        // view depths from reverse-Z infinite depths: z = near / depth (background: infinitely far)
+        let near = u_view.background.a;
+        let gap = near / max(scene_depth, 1e-30) - near / max(in.clip.z, 1e-30);
+        a = a * clamp(gap / soft, 0.0, 1.0);
+    }
     return vec4f(in.color.rgb * texel.rgb * a, a);
 }
 
