@@ -167,7 +167,7 @@ class SceneData:
         indices of the meshes whose vertices or pose changed since the last upload
         (Mesh.set_vertices, Mesh.set_pose): rigid ones written again in place, skinned ones posed
         by the skinning pass. The skinned meshes come first in the vertex buffer
-        (passes/skinning.py: skinned vertex i is vertex i)."""
+        (passes/skinning.py: deformed vertex i is vertex i)."""
         import wgpu
 
         key = tuple((id(m), id(m.skin), id(m.morph)) for m in meshes)
