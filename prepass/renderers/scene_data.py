@@ -165,8 +165,8 @@ class SceneData:
     def _upload_meshes(self, meshes) -> list:
         """Upload the scene's meshes (all of them when the set of meshes changed); returns the
         indices of the meshes whose vertices or pose changed since the last upload
-        (Mesh.set_vertices, Mesh.set_pose): rigid ones written again in place, skinned ones posed
-        by the skinning pass. The skinned meshes come first in the vertex buffer
+        (Mesh.set_vertices, Mesh.set_pose, Mesh.set_morph_weights): rigid ones written again in place,
+        deformed (skinned or morphed) ones posed by the skinning pass, and first in the vertex buffer
         (passes/skinning.py: deformed vertex i is vertex i)."""
         import wgpu
 
