@@ -38,6 +38,9 @@ class AnimationPlayer:
         self.base = np.asarray(base, np.float64)
         self.skinned = skinned  # [(gltf node, GltfPrimitive, Mesh)]
         self.morphed = list(morphed)  # [(gltf node, Mesh with a Morph)]
+        from .gltf import node_morph_weights
+
+        self._rest_weights = {node: node_morph_weights(asset, node) for node, _ in self.morphed}
         self.parents = asset.parents()
         nodes = asset.nodes
         self._t = np.zeros((len(nodes), 3))
@@ -83,11 +86,7 @@ class AnimationPlayer:
         k, t = self._time_of(animation, time, loop)
         if (k, t) == (self.current, self.time):
             return  # already posed there: the meshes keep their versions (and the caches their work)
-        tr, rot, sc, driven, weights = self._sample(k, t)
-        local = self._rest.copy()
-        local[driven] = trs_matrices(tr[driven], rot[driven], sc[driven])
-        self._apply(local, driven)
-        self._morph(weights)
+        self._pose_with(*self._sample(k, t))
         self.current, self.time = k, t
 
     def pose_blend(self, poses, loop: bool = True) -> None:
@@ -127,18 +126,18 @@ class AnimationPlayer:
             rot = sum(w * np.where((np.sum(q * q0, axis=1) < 0)[:, None], -q, q) for q, w in quats)
             rot = rot / np.linalg.norm(rot, axis=1, keepdims=True)
         driven = np.logical_or.reduce([x[3] for x, _ in samples])
-        from .gltf_scene import default_morph_weights
+        weights = {node: sum(w * np.asarray(x[4].get(node, rest), np.float64) for x, w in samples)
+                   for node, rest in self._rest_weights.items() if any(node in x[4] for x, _ in samples)}
+        self._pose_with(tr, rot, sc, driven, weights)
+        self.current = self.time = None  # a blend: the next pose() poses again
 
-        weights = {}
-        for node, _mesh in self.morphed:
-            if any(node in x[4] for x, _ in samples):
-                rest = default_morph_weights(self.asset, node)
-                weights[node] = sum(w * np.asarray(x[4].get(node, rest), np.float64) for x, w in samples)
+    def _pose_with(self, tr, rot, sc, driven, weights: dict) -> None:
+        """Pose the scene with per-node T, R, S (those of the ``driven`` nodes applied) and morph
+        ``weights`` ({gltf node: weights}; the rest weights for the others)."""
         local = self._rest.copy()
         local[driven] = trs_matrices(tr[driven], rot[driven], sc[driven])
         self._apply(local, driven)
         self._morph(weights)
-        self.current = self.time = None  # a blend: the next pose() poses again
 
     def _time_of(self, animation, time, loop: bool) -> tuple[int, float]:
         """(animation index, seconds) with the time wrapped around the duration when ``loop``."""
@@ -175,14 +174,9 @@ class AnimationPlayer:
 
     def _morph(self, weights: dict) -> None:
         """Set the morphed meshes' weights: ``weights`` for the nodes an animation drives, the rest
-        weights for the others (a mesh whose weights do not change keeps its version)."""
-        from .gltf_scene import default_morph_weights
-
+        weights for the others (Morph.set_weights leaves a mesh whose weights do not change alone)."""
         for node, mesh in self.morphed:  # per morphed primitive (few)
-            w = weights.get(node)
-            w = default_morph_weights(self.asset, node) if w is None else w
-            if not np.array_equal(np.asarray(w, np.float32), mesh.morph.weights):
-                mesh.set_morph_weights(w)
+            mesh.set_morph_weights(weights.get(node, self._rest_weights[node]))
 
     def _apply(self, local: np.ndarray, driven: np.ndarray) -> None:
         """Set the locals of the ``driven`` nodes — and of those an earlier pose moved, back to rest:

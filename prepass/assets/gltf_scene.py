@@ -153,21 +153,15 @@ def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> M
                 name=m.name, uv1=m.uv1, colors=m.colors)
 
 
-def default_morph_weights(asset, node: int) -> np.ndarray:
-    """A node's morph weights at rest: the node's ``weights``, else its mesh's, else zeros."""
-    from .gltf import node_morph_weights
-
-    return node_morph_weights(asset, node)
-
-
 def _morphed_mesh(asset, node: int, prim, mesh: Mesh, morphed: list) -> Mesh:
     """A primitive with morph targets as a Mesh of the node's own (its weights are the node's),
     recorded in ``morph`` for the AnimationPlayer; ``mesh`` is the primitive's Mesh (the file's, or
     the skinned one made for this node, which is the node's already)."""
     from ..scene.morph import Morph
+    from .gltf import node_morph_weights
 
     morph = Morph(prim.morph_positions, prim.morph_normals, prim.morph_tangents,
-                  weights=default_morph_weights(asset, node), name=mesh.name)
+                  weights=node_morph_weights(asset, node), name=mesh.name)
     if mesh is prim.mesh:  # the file's Mesh may be drawn by other nodes: a copy of this node's
         mesh = Mesh(mesh.positions, mesh.normals, mesh.uvs, mesh.tangents, mesh.indices, name=mesh.name,
                     uv1=mesh.uv1, colors=mesh.colors, morph=morph)

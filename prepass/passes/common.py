@@ -31,6 +31,13 @@ POSITION_VERTEX_LAYOUT = {
 }
 
 
+def dispatch_rows(gpu, groups: int, width: int | None = None) -> tuple[int, int]:
+    """(x, y) workgroups of a compute grid of ``groups`` workgroups laid out in rows: a dimension
+    holds at most the device's ``max-compute-workgroups-per-dimension`` (or ``width``, for tests)."""
+    limit = width or int(gpu.device.limits["max-compute-workgroups-per-dimension"])
+    return min(groups, limit), -(-groups // limit)
+
+
 def uniform_entry(binding: int, visibility) -> dict:
     return {"binding": binding, "visibility": visibility, "buffer": {"type": "uniform"}}
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..gpu.buffers import DynamicBuffer, bind_entries
-from .common import bind_group_layout, pipeline_layout, storage_entry, texture_entry, uniform_entry
+from .common import bind_group_layout, dispatch_rows, pipeline_layout, storage_entry, texture_entry, uniform_entry
 
 SHADER = "passes/occlusion.wgsl"
 FEATURE = "indirect-first-instance"
@@ -174,9 +174,7 @@ class OcclusionCuller:
     def _dispatch_slots(self, cp) -> None:
         """One invocation per slot, 64 to a workgroup, the workgroups in rows of the device's
         per-dimension limit (occlusion.wgsl slot_index)."""
-        groups = -(-max(self.n, 1) // 64)
-        width = self.dispatch_width or int(self.gpu.device.limits["max-compute-workgroups-per-dimension"])
-        cp.dispatch_workgroups(min(groups, width), -(-groups // width), 1)
+        cp.dispatch_workgroups(*dispatch_rows(self.gpu, -(-max(self.n, 1) // 64), self.dispatch_width), 1)
 
     def record_split(self, ctx, encoder) -> None:
         main, _hzb = self._layouts()

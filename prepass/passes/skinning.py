@@ -27,7 +27,7 @@ import numpy as np
 from ..frame.base import RenderPass
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
 from ..scene.mesh import VERTEX_FLOATS
-from .common import bind_group_layout, pipeline_layout, storage_entry, uniform_entry
+from .common import bind_group_layout, dispatch_rows, pipeline_layout, storage_entry, uniform_entry
 
 SHADER = "passes/skinning.wgsl"
 WORKGROUP = 64
@@ -44,8 +44,7 @@ def layout_of(meshes) -> dict:
     def starts(a):
         return np.r_[0, np.cumsum(a)[:-1]].astype(np.int64) if len(a) else np.zeros(0, np.int64)
 
-    return {"palette": starts(joints), "offsets": starts(offsets), "weights": starts(targets),
-            "joints": joints, "targets": targets}
+    return {"palette": starts(joints), "offsets": starts(offsets), "weights": starts(targets), "targets": targets}
 
 
 def rest_records(meshes, layout: dict, which=None) -> np.ndarray:
@@ -117,6 +116,7 @@ class SkinBuffers:
         self._versions = None
         self._settle = False  # a pose changed last frame: skin once more so `previous` catches up
         self._fresh = True  # no pose since the upload: `previous` takes the new positions
+        self._before = (False, True)  # (_settle, _fresh) before this frame's update: a failed frame's rollback
         self.pending = False  # dispatch this frame
         self._groups = {}
         self.dispatch_width = None  # workgroups per row of the grid (None: the device limit; tests)
@@ -158,7 +158,7 @@ class SkinBuffers:
             return
         versions = [meshes[i].version for i in self.meshes]
         changed = versions != self._versions
-        self._before = (self._settle, self._fresh)  # what a failed frame rolls back
+        self._before = (self._settle, self._fresh)
         if changed:
             eye = np.eye(4, dtype=np.float32)[None]
             self.palette.write(np.concatenate([np.swapaxes(meshes[i].skin.palette, -1, -2)  # column-major
@@ -170,22 +170,20 @@ class SkinBuffers:
         self.pending = changed or self._settle
         self._settle = changed
         if self.pending:
-            width = self._width()
             keep = 0 if self._fresh else 1
-            self.gpu.device.queue.write_buffer(self.params, 0, np.array([self.count, keep, width * WORKGROUP, 0],
-                                                                        np.uint32))
+            self.gpu.device.queue.write_buffer(self.params, 0, np.array([self.count, keep, self._grid()[0] * WORKGROUP,
+                                                                         0], np.uint32))
             self._fresh = False
 
     def changed_everything(self) -> None:
         """The last frame did not run: the next one writes the palettes and weights and poses again
         (its previous positions as the failed frame would have kept them)."""
         self._versions = None
-        if getattr(self, "_before", None) is not None:
-            self._settle, self._fresh = self._before
+        self._settle, self._fresh = self._before
 
-    def _width(self) -> int:
-        groups = -(-self.count // WORKGROUP)
-        return min(groups, self.dispatch_width or int(self.gpu.device.limits["max-compute-workgroups-per-dimension"]))
+    def _grid(self) -> tuple[int, int]:
+        """The dispatch: one invocation per deformed vertex, WORKGROUP to a workgroup, in rows."""
+        return dispatch_rows(self.gpu, -(-self.count // WORKGROUP), self.dispatch_width)
 
     def record(self, ctx, encoder, vertex_buffer) -> None:
         import wgpu
@@ -215,8 +213,7 @@ class SkinBuffers:
         cp = ctx.begin_compute_pass(encoder, label="skinning")
         cp.set_pipeline(pipe)
         cp.set_bind_group(0, bg)
-        width = self._width()
-        cp.dispatch_workgroups(width, -(-(-(-self.count // WORKGROUP)) // width), 1)  # ⌈groups / width⌉ rows
+        cp.dispatch_workgroups(*self._grid(), 1)
         cp.end()
 
 

@@ -126,20 +126,20 @@ class Renderer:
         """Prepare, upload and run one frame; (FrameContext, {target: raw array}) — any targets."""
         size = check_size(size)
         self.prepare(scene)
+        return self._run(scene, size, tuple(readback))
+
+    def _run(self, scene, size, readback: tuple):
+        """Upload ``scene`` and run the frame. A frame that raises after its upload leaves the scene
+        data and the passes that keep per-frame state (``frame_failed``) as if it had not happened."""
         self.data.update(scene, size)
         try:
-            return self.frame.run(self.gpu, size, self.data, readback=tuple(readback), timestamps=self.timestamps)
+            return self.frame.run(self.gpu, size, self.data, readback=readback, timestamps=self.timestamps)
         except BaseException:
-            self._frame_failed()
+            self.data.frame_failed()
+            for p in self.frame.passes:
+                if getattr(p, "frame_failed", None):
+                    p.frame_failed()
             raise
-
-    def _frame_failed(self) -> None:
-        """A frame raised after its upload: the scene data and the passes that keep per-frame state
-        (``frame_failed``) draw the next frame as if this one had not happened."""
-        self.data.frame_failed()
-        for p in self.frame.passes:
-            if getattr(p, "frame_failed", None):
-                p.frame_failed()
 
     def render(self, scene, size=(1280, 720), outputs=("color",)) -> RenderResult:
         size = check_size(size)
@@ -160,12 +160,7 @@ class Renderer:
             raise ParameterError(f"renderer {self.name!r} with msaa={self.msaa} cannot read back the multisampled "
                                  f"{', '.join(msaa_only)} buffer; render it with msaa=1")
         sources = sorted({self.source_of(o) for o in outputs})
-        self.data.update(scene, size)
-        try:
-            ctx, raw = self.frame.run(self.gpu, size, self.data, readback=tuple(sources), timestamps=self.timestamps)
-        except BaseException:
-            self._frame_failed()
-            raise
+        ctx, raw = self._run(scene, size, tuple(sources))
         exp = self.data.exposure
         arrays = {}
         for o in outputs:

@@ -140,6 +140,7 @@ class SceneData:
         self.motion = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "previous-model-matrices")
         self.view_proj = self.prev_view_proj = np.eye(4)
         self._prev_world = None
+        self._before = None  # (view_proj, prev_view_proj, _prev_world) before the last update (frame_failed)
         self.order = np.zeros(0, np.int64)
         self.queue = RenderQueue()
         self.spatial = None
@@ -184,10 +185,9 @@ class SceneData:
                     meshes[i].check_deformers()
                     meshes[i].validate_finite()  # and its colours (the records carry them)
                     self.skins.rewrite(meshes, i)
-                    self._coloured[i] = meshes[i].colors is not None
-                    continue
-                self.gpu.device.queue.write_buffer(self.vertex_buffer, int(self.mesh_ranges[i, 2]) * VERTEX_FLOATS * 4,
-                                                   meshes[i].interleaved())
+                else:
+                    self.gpu.device.queue.write_buffer(
+                        self.vertex_buffer, int(self.mesh_ranges[i, 2]) * VERTEX_FLOATS * 4, meshes[i].interleaved())
                 self._coloured[i] = meshes[i].colors is not None  # colours may have come with it
             self._mesh_versions, self._mesh_shapes = versions, shapes
             return changed
@@ -212,7 +212,7 @@ class SceneData:
         if skinned:
             from ..passes.skinning import RECORD_FLOATS
 
-            # the bind-pose records (80 bytes a vertex) are the skinning pass's largest binding
+            # the base records (RECORD_FLOATS · 4 bytes a vertex) are the skinning pass's largest binding
             self.check_binding(int(vcounts[skinned].sum()), RECORD_FLOATS * 4, "skinned vertices",
                                "use fewer or smaller skinned meshes")
             pairs = sum(m.vertex_count * m.morph.target_count for m in meshes if m.morph is not None)
@@ -252,8 +252,7 @@ class SceneData:
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
         self.view_matrix, self.proj_matrix = view, proj
-        # what a failed frame rolls back (frame_failed): the motion state it would have moved on
-        self._before = (self.view_proj, self.prev_view_proj, self._prev_world)
+        self._before = (self.view_proj, self.prev_view_proj, self._prev_world)  # frame_failed's rollback
         self.prev_view_proj = self.view_proj if self._prev_world is not None else proj @ view
         self.view_proj = proj @ view
         self.exposure = scene.exposure
@@ -370,7 +369,7 @@ class SceneData:
         if self.skins is not None:
             self.skins.changed_everything()
         self._shadow_key = None  # the next update starts a new shadow epoch
-        if getattr(self, "_before", None) is not None:  # motion: as if this update had not happened
+        if self._before is not None:  # motion: as if this update had not happened
             self.view_proj, self.prev_view_proj, self._prev_world = self._before
 
     def check_binding(self, count: int, record_bytes: int, what: str, fix: str) -> None:

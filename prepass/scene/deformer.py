@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import weakref
 
+import numpy as np
+
 
 class Deformer:
     """Base of scene/skin.py Skin and scene/morph.py Morph (``kind`` names it in errors)."""
@@ -38,3 +40,20 @@ class Deformer:
         owner = self.owner
         if owner is not None:
             owner.version += 1
+
+
+def group_ranges(values: np.ndarray, groups: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest and largest value of each group of rows: ``values`` (..., N, k), ``groups`` (N,)
+    in [0, count) → (lo, hi), each (..., count, k), ±inf for a group with no row (the rows sorted by
+    group once, then one reduceat per bound). Skin's joint boxes and Morph's offset ranges."""
+    values = np.asarray(values, np.float64)
+    gid = np.asarray(groups, np.int64)
+    shape = values.shape[:-2] + (count, values.shape[-1])
+    lo, hi = np.full(shape, np.inf), np.full(shape, -np.inf)
+    if len(gid):
+        order = np.argsort(gid, kind="stable")
+        gid, values = gid[order], values[..., order, :]
+        starts = np.flatnonzero(np.r_[True, gid[1:] != gid[:-1]])
+        lo[..., gid[starts], :] = np.minimum.reduceat(values, starts, axis=-2)
+        hi[..., gid[starts], :] = np.maximum.reduceat(values, starts, axis=-2)
+    return lo, hi

@@ -41,7 +41,6 @@ class Mesh:
     colors: np.ndarray | None = None
     skin: Skin | None = None  # linear blend skinning (scene/skin.py): the vertices are the bind pose
     morph: Morph | None = None  # morph targets (scene/morph.py): the vertices are the base shape
-    _bounds: tuple | None = field(default=None, init=False, repr=False)
     #: bumped by set_vertices and set_pose: the renderer uploads the mesh (or its palette) again
     #: and refreshes its bounds
     version: int = field(default=0, init=False)
@@ -128,7 +127,6 @@ class Mesh:
             setattr(self, name, a)
         if self.skin is not None:
             self.skin.rest_changed()  # its joint boxes came from the old bind pose
-        self._bounds = None
         self.version += 1
         self.shape_version += 1
 
@@ -139,7 +137,6 @@ class Mesh:
             raise PrepassError(f"mesh {self.name!r} has no skin: set_pose needs Mesh(..., skin=Skin(joints, weights))")
         self.check_deformers()
         self.skin.set_palette(palette)  # bumps this mesh's version
-        self._bounds = None
 
     def set_morph_weights(self, weights) -> None:
         """The morph targets' weights, (targets,) finite numbers; bumps ``version`` when they changed."""
@@ -148,7 +145,6 @@ class Mesh:
                                f"Mesh(..., morph=Morph(offsets))")
         self.check_deformers()
         self.morph.set_weights(weights)  # bumps this mesh's version
-        self._bounds = None
 
     def posed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(positions, normals, tangents) as drawn: morphed and skinned on the CPU with the current

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
-from .deformer import Deformer
+from .deformer import Deformer, group_ranges
 
 #: the most targets a Morph may have (glTF-Validator's practical limit; the loader caps them too)
 MAX_TARGETS = 256
@@ -45,6 +45,7 @@ class Morph(Deformer):
         self.normals = None if normals is None else self._offsets(np.asarray(normals, np.float64), "normals")
         self.tangents = None if tangents is None else self._offsets(np.asarray(tangents, np.float64), "tangents")
         self.weights = np.zeros(self.target_count, np.float32)
+        self._range_cache = None  # (rows, groups, group count, (lo, hi)) of the last _ranges
         if weights is not None:
             self.set_weights(weights)
 
@@ -93,25 +94,16 @@ class Morph(Deformer):
 
     def _ranges(self, rows, groups, group_count):
         """(T, G, 3) smallest and largest offset of each target over each group's vertices."""
-        cache = getattr(self, "_range_cache", None)
+        cache = self._range_cache
         if cache is not None and cache[0] is rows and cache[1] is groups and cache[2] == group_count:
             return cache[3]
-        d = self.positions.astype(np.float64)  # (T, V, 3)
-        if rows is None:
-            lo_t, hi_t = d.min(axis=1, keepdims=True), d.max(axis=1, keepdims=True)
-            if group_count != 1:
-                lo_t, hi_t = np.repeat(lo_t, group_count, axis=1), np.repeat(hi_t, group_count, axis=1)
+        d = self.positions  # (T, V, 3)
+        if rows is None:  # all vertices, one group
+            lo_t, hi_t = group_ranges(d, np.zeros(self.vertex_count, np.int64), 1)
         else:
-            gid = np.asarray(groups, np.int64)
-            d = d[:, rows]
-            order = np.argsort(gid, kind="stable")  # each group's rows together: one reduceat per target
-            gid, d = gid[order], d[:, order]
-            starts = np.flatnonzero(np.r_[True, gid[1:] != gid[:-1]]) if len(gid) else np.zeros(0, np.int64)
-            lo_t = np.zeros((self.target_count, group_count, 3))
-            hi_t = np.zeros((self.target_count, group_count, 3))
-            if len(starts):
-                lo_t[:, gid[starts]] = np.minimum.reduceat(d, starts, axis=1)
-                hi_t[:, gid[starts]] = np.maximum.reduceat(d, starts, axis=1)
+            lo_t, hi_t = group_ranges(d[:, rows], groups, group_count)
+        # a group without vertices moves nothing
+        lo_t, hi_t = np.where(np.isfinite(lo_t), lo_t, 0.0), np.where(np.isfinite(hi_t), hi_t, 0.0)
         self._range_cache = (rows, groups, group_count, (lo_t, hi_t))
         return lo_t, hi_t
 

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
-from .deformer import Deformer
+from .deformer import Deformer, group_ranges
 
 #: influences per vertex (glTF's JOINTS_0 / WEIGHTS_0)
 INFLUENCES = 4
@@ -77,7 +77,7 @@ class Skin(Deformer):
         self._boxes = None
 
     def attached(self) -> None:
-        self._boxes = None  # the joint boxes are the owner's vertices'
+        self.rest_changed()  # the joint boxes are the owner's vertices'
 
     @property
     def vertex_count(self) -> int:
@@ -116,10 +116,7 @@ class Skin(Deformer):
             keep = self.weights > 0
             rows = np.repeat(np.arange(len(pos)), INFLUENCES).reshape(-1, INFLUENCES)[keep]
             which = self.joints[keep].astype(np.int64)
-            lo = np.full((self.joint_count, 3), np.inf)
-            hi = np.full((self.joint_count, 3), -np.inf)
-            np.minimum.at(lo, which, pos[rows])
-            np.maximum.at(hi, which, pos[rows])
+            lo, hi = group_ranges(pos[rows], which, self.joint_count)
             used = np.isfinite(lo[:, 0])
             self._boxes = (used, lo, hi, rows, which)
         return self._boxes

@@ -67,6 +67,7 @@ class MotionBlurPass(PostFXPass):
         super().__init__(**options)
         self._world = None
         self._poses = None  # (mesh, version) of the skinned meshes last frame
+        self._before = None  # (_world, _poses) before this frame's prepare (frame_failed)
         self.objects_moved = True
 
     def prepare(self, scene, data) -> bool:
@@ -88,7 +89,7 @@ class MotionBlurPass(PostFXPass):
 
     def frame_failed(self) -> None:
         """The frame did not run: the next one compares with the last frame that did."""
-        if getattr(self, "_before", None) is not None:
+        if self._before is not None:
             self._world, self._poses = self._before
 
     def active_reads(self):
