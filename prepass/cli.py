@@ -169,16 +169,14 @@ def _parse_blend(text: str, default_time, names=()):
     spec, eq, weight = str(text).rpartition("=")
     if not eq or not spec:
         raise ParameterError(f"--blend must be NAME[@TIME]=WEIGHT, e.g. Run@0.2=0.4, got {text!r}")
-    name, at, when = (spec, "", "") if spec in names else spec.rpartition("@")
-    if not at:
-        name = spec
+    name, when = (spec, None) if spec in names or "@" not in spec else spec.rsplit("@", 1)
     try:
         w = float(weight)
     except ValueError:
         w = float("nan")
     if not 0.0 <= w <= 1.0:
         raise ParameterError(f"--blend weight must be a number in [0, 1], got {weight!r}")
-    return name, (when if at else default_time), w
+    return name, default_time if when is None else when, w
 
 
 def _apply_screen_space(scene, what: str, on, radius, resolution=None) -> None:

@@ -17,6 +17,7 @@ from prepass.passes.ssao import SSAOOptions, blur_np, gtao_np, half_depth_np, up
 from prepass.passes.ssgi import SSGIOptions
 from prepass.renderers import create_renderer
 
+from .test_ssao_api import SCENE
 from .test_ssgi import GLOW, floor_distances, glowing_wall
 
 F16 = 2.0 ** -11
@@ -183,24 +184,7 @@ def test_scene_file_cli_and_viewer_reach_the_half_grid(gpu, tmp_path):
     from prepass.errors import SceneFileError
     from tests.unit.test_cli import assert_ok, invoke
 
-    text = """
-[render]
-size = [96, 72]
-{keys}
-
-[camera]
-position = [0, 1.6, 2.5]
-target = [0, 0.2, -1.5]
-
-[[object]]
-shape = "plane"
-size = [20, 20]
-
-[[object]]
-shape = "box"
-size = [0.6, 0.6, 0.6]
-position = [0, 0.3, -1]
-"""
+    text = SCENE  # tests/gpu/test_ssao_api.py's corner scene, 96 × 64
     sf = parse_scene_text(text.format(keys='ssao = true\nssao_resolution = "half"\nssgi_resolution = "half"'))
     assert sf.scene.ssao_options == {"enabled": True, "resolution": "half"}
     assert sf.scene.ssgi_options == {"resolution": "half"}
@@ -213,7 +197,7 @@ position = [0, 0.3, -1]
     sf = parse_scene_text(text.format(keys=""))
     sf.scene.ssao_options = {"enabled": True, "resolution": "half"}
     sf.scene.ssgi_options = {"enabled": True, "resolution": "half"}
-    want = view_image(sf.scene, (96, 72))[0][..., :3]
+    want = view_image(sf.scene, (96, 64))[0][..., :3]
     assert np.array_equal(np.asarray(Image.open(out))[..., :3], want)
     bad = invoke("render", str(path), "--ssao-resolution", "quarter", "-o", str(tmp_path / "x.png"))
     assert bad.exit_code != 0 and "quarter" in bad.output
@@ -224,12 +208,12 @@ position = [0, 0.3, -1]
     from prepass.viewer import Viewer
 
     sf = parse_scene_text(text.format(keys="ssao = true"))
-    v = Viewer(sf, canvas=RenderCanvas(size=(96, 72)), ui=False)
+    v = Viewer(sf, canvas=RenderCanvas(size=(96, 64)), ui=False)
     v.set(screen_space_resolution="half", ssgi=True)
     assert sf.scene.ssao_options == {"enabled": True, "resolution": "half"}
     assert sf.scene.ssgi_options == {"enabled": True, "resolution": "half"}
     img = np.asarray(v.canvas.draw())[..., :3]
-    assert np.array_equal(img, view_image(sf.scene, (96, 72))[0][..., :3])
+    assert np.array_equal(img, view_image(sf.scene, (96, 64))[0][..., :3])
     with pytest.raises(ParameterError, match="screen_space_resolution must be one of full, half, got 'third'"):
         v.set(screen_space_resolution="third")
 
