@@ -153,6 +153,25 @@ def motion_pictures(r, out: Path, size):
     save(grid(imgs, 2), out / "postfx-motion-shutters.png")
 
 
+def motion_object_picture(r, out: Path, size):
+    """A still camera; the front-row shape nearest the middle moves 0.4 m per frame to the right."""
+    imgs = []
+    for shutter, name in ((1 / 1000, "1/1000 s"), (1 / 48, "1/48 s (180°)")):
+        cam = close_camera(motion_blur=True, dof=False, aperture=1.4)
+        cam.iso = float(np.clip(800 * (1 / 48) / shutter, 10, 204800))
+        cam.shutter, cam.frame_rate = shutter, 24
+        s = scene_with(cam)
+        t = s.tree.translations[s.object_nodes]
+        front = 1 + np.flatnonzero(t[1:, 2] > t[1:, 2].max() - 0.7)  # the front row (object 0 is the ground)
+        k = int(front[np.argmin(np.abs(t[front, 0]))])
+        start = t[k].copy()
+        s.move([k], translations=[start - (0.2, 0, 0)])
+        r.render(s, size)
+        s.move([k], translations=[start + (0.2, 0, 0)])
+        imgs.append(label(r.render(s, size)["color"], f"still camera, shape moving 0.4 m/frame, 24 fps, {name}"))
+    save(grid(imgs, 2), out / "postfx-motion-object.png")
+
+
 def bloom_pictures(r, out: Path, size):
     import matplotlib
 
@@ -256,6 +275,7 @@ def main():
     r = create_renderer("lightprepass")
     dof_pictures(r, out, (size[0] * 5 // 4, size[1] * 5 // 4))
     motion_pictures(create_renderer("lightprepass", gpu=r.gpu), out, size)
+    motion_object_picture(create_renderer("lightprepass", gpu=r.gpu), out, size)
     bloom_pictures(create_renderer("lightprepass", gpu=r.gpu), out, size)
     colour_pictures(create_renderer("lightprepass", gpu=r.gpu), out, size)
     model_pictures(create_renderer("lightprepass", gpu=r.gpu), out, size)

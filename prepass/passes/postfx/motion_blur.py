@@ -7,10 +7,14 @@ motion alone. When no object moved since the previous frame (a static world, a m
 velocity of every pixel is the camera's alone, reprojected from the renderer's depth in one
 full-screen pass instead of a second draw of the scene.
 
-The blur length is velocity × shutter / frame time — the fraction of the motion the shutter sees
-(a 180° shutter, 1/48 s at 24 fps, blurs half of it) — clamped to ``max_blur_px``, averaged over
-taps centred on the pixel (at most 1 px apart, at most ``samples``). A pixel that moves less than ½ px keeps its
-exact value, so a static scene is bit-identical to no motion blur.
+The blur vector is velocity × shutter / frame time — the fraction of the motion the shutter sees
+(a 180° shutter, 1/48 s at 24 fps, blurs half of it) — clamped to ``max_blur_px``. The blur is a
+reconstruction after McGuire et al. 2012 (``postfx/motion_blur.wgsl``; docs/postfx-motion-blur.md):
+the longest blur of every 16×16 tile and of the tiles within reach of it, then per pixel its own
+blur without the surfaces in front of it, and over that the surfaces in front whose blur sweeps
+across it — a moving object's blur spreads over a still background, and a still object in front
+of a moving background stays sharp and does not smear into it. A pixel with nothing moving
+within reach keeps its exact value, so a static scene is bit-identical to no motion blur.
 
 The first frame a renderer draws (or the first after objects were added or removed) has no
 previous frame: no motion, no blur.
@@ -18,6 +22,7 @@ previous frame: no motion, no blur.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,12 +35,21 @@ from ..common import (MESH_VERTEX_LAYOUT, PipelineVariants, draw_meshes, pipelin
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
 
 VELOCITY_FORMAT = "rg16float"
+PACK_FORMAT = "rg32float"  # motion.pack: reverse-Z depth, blur length (px)
+TILE = 16  # px: the reconstruction's tiles (TILE in postfx/motion_blur.wgsl)
+FRONT_SOFT = 0.02  # motion_in_front's soft depth range (FRONT_SOFT in postfx/motion_blur.wgsl)
+
+
+def neighborhood_tiles(max_blur_px: float) -> int:
+    """Tiles each side whose pixels a blur of at most ``max_blur_px`` (half of it each way) can
+    reach from any pixel of a tile: floor((TILE − 1 + r)/TILE) ≤ ceil(r/TILE), r = max_blur_px/2."""
+    return max(1, math.ceil(max_blur_px / 2.0 / TILE))
 
 
 @dataclass
 class MotionBlurOptions:
     enabled: bool | None = None  # None: on for a physical camera whose shutter blurs motion (not a pinhole)
-    samples: int = 32  # most taps along a blur (a blur of L px takes ⌈L⌉, at least 2), [4, 64]
+    samples: int = 48  # most taps along a blur (one per pixel: a blur of L px takes about L + 2), [4, 128]
     max_blur_px: float = 64.0  # longest blur in pixels, [1, 512]
     shutter: float | None = None  # seconds, [1/25000, 60]; None: the camera's (else 1/48)
     frame_rate: float | None = None  # frames per second, [1, 1000]; None: the camera's (else 24)
@@ -46,8 +60,8 @@ class MotionBlurOptions:
         if not isinstance(self.always_draw, bool):
             raise ParameterError(f"motion_blur always_draw must be true or false, got {self.always_draw!r}")
         if isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer)) \
-                or not 4 <= self.samples <= 64:
-            raise ParameterError(f"motion_blur samples must be an integer in [4, 64], got {self.samples!r}")
+                or not 4 <= self.samples <= 128:
+            raise ParameterError(f"motion_blur samples must be an integer in [4, 128], got {self.samples!r}")
         check_range("motion_blur max_blur_px", self.max_blur_px, 1.0, 512.0)
         check_range("motion_blur shutter", self.shutter, 1.0 / 25000.0, 60.0, allow_none=True)
         check_range("motion_blur frame_rate", self.frame_rate, 1.0, 1000.0, allow_none=True)
@@ -96,7 +110,9 @@ class MotionBlurPass(PostFXPass):
         return {self.source: HDR_FORMAT, self.depth: "depth32float"}
 
     def active_writes(self):
-        return (Target.of("motion.velocity"), Target.of("motion.depth"), Target.of(self.output))
+        return (Target.of("motion.velocity"), Target.of("motion.pack"), Target.of("motion.depth"),
+                Target.of("motion.tiles", scale=1.0 / TILE, ceil=True),
+                Target.of("motion.neighbors", scale=1.0 / TILE, ceil=True), Target.of(self.output))
 
     def blur_scale(self) -> float:
         """Shutter time × frame rate: the fraction of a frame's motion the exposure sees."""
@@ -116,23 +132,37 @@ class MotionBlurPass(PostFXPass):
         out.view(np.uint32)[52] = self.options.samples
         skins = getattr(data, "skins", None)
         out.view(np.uint32)[53] = skins.count if skins is not None else 0  # skinned vertices (previous positions)
+        out.view(np.uint32)[54] = neighborhood_tiles(self.options.max_blur_px)
         return out
 
     def record(self, ctx, encoder) -> None:
         ubuf = self.uniform(ctx, "motion", self.pack(ctx.data, ctx.size))
+        velocity, pack = ctx.view("motion.velocity"), ctx.view("motion.pack")
         if not (self.objects_moved or self.options.always_draw) and ctx.targets[self.depth].samples == 1:
             cam_bgl = self.layout(ctx, "motion-camera", stage_entries(["uniform", "depth"], [0, 6]))
-            pipe = self.fullscreen(ctx, "motion-camera", self.shader, [cam_bgl], "fs_camera", [VELOCITY_FORMAT])
+            pipe = self.fullscreen(ctx, "motion-camera", self.shader, [cam_bgl], "fs_camera",
+                                   [VELOCITY_FORMAT, PACK_FORMAT])
             self.draw_fullscreen(ctx, encoder, "motion velocity (camera)", pipe,
-                                 [self.bind_group(ctx, cam_bgl, {0: ubuf, 6: ctx.view(self.depth)})],
-                                 [ctx.view("motion.velocity")])
+                                 [self.bind_group(ctx, cam_bgl, {0: ubuf, 6: ctx.view(self.depth)})], [velocity, pack])
         else:
             self._draw_velocity(ctx, encoder, ubuf)
 
-        blur_bgl = self.layout(ctx, "motion-blur", stage_entries(["uniform", "hdr", "float", "sampler"], [0, 3, 4, 5]))
+        tile_bgl = self.layout(ctx, "motion-tiles", stage_entries(["uniform", "float", "float"], [0, 4, 10]))
+        pipe = self.fullscreen(ctx, "motion-tiles", self.shader, [tile_bgl], "fs_tile_max", ["rgba32float"])
+        self.draw_fullscreen(ctx, encoder, "motion tile max", pipe,
+                             [self.bind_group(ctx, tile_bgl, {0: ubuf, 4: velocity, 10: pack})],
+                             [ctx.view("motion.tiles")])
+        near_bgl = self.layout(ctx, "motion-neighbors", stage_entries(["uniform", "float"], [0, 8]))
+        pipe = self.fullscreen(ctx, "motion-neighbors", self.shader, [near_bgl], "fs_neighbor_max", ["rgba32float"])
+        self.draw_fullscreen(ctx, encoder, "motion neighbour max", pipe,
+                             [self.bind_group(ctx, near_bgl, {0: ubuf, 8: ctx.view("motion.tiles")})],
+                             [ctx.view("motion.neighbors")])
+
+        blur_bgl = self.layout(ctx, "motion-blur", stage_entries(["uniform", "hdr", "float", "sampler", "float", "float"],
+                                                                 [0, 3, 4, 5, 9, 10]))
         pipe = self.fullscreen(ctx, "motion-blur", self.shader, [blur_bgl], "fs_blur", [HDR_FORMAT])
-        bg = self.bind_group(ctx, blur_bgl, {0: ubuf, 3: ctx.view(self.source), 4: ctx.view("motion.velocity"),
-                                             5: self.linear_sampler(ctx)})
+        bg = self.bind_group(ctx, blur_bgl, {0: ubuf, 3: ctx.view(self.source), 4: velocity, 5: self.linear_sampler(ctx),
+                                             9: ctx.view("motion.neighbors"), 10: pack})
         self.draw_fullscreen(ctx, encoder, "motion blur", pipe, [bg], [ctx.view(self.output)])
 
     def _no_skins(self, ctx):
@@ -155,18 +185,18 @@ class MotionBlurPass(PostFXPass):
         # by pipeline_variant: double-sided objects draw both faces, masked ones test alpha
         mesh_pipes = PipelineVariants(lambda v: render_pipeline(
             gpu, "motion-velocity-masked" if v & 4 else "motion-velocity", self.shader, layout,
-            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(VELOCITY_FORMAT, None)], vs="vs_velocity",
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(VELOCITY_FORMAT, None), (PACK_FORMAT, None)], vs="vs_velocity",
             fs="fs_velocity_masked" if v & 4 else "fs_velocity", cull=variant_cull(v),
             depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}))
         bg_pipe = render_pipeline(
             gpu, "motion-background", self.shader, pipeline_layout(gpu, "motion-background", [vel_bgl]),
-            targets=[(VELOCITY_FORMAT, None)], cull="none",
+            targets=[(VELOCITY_FORMAT, None), (PACK_FORMAT, None)], cull="none",
             vs="vs_background", fs="fs_background",
             depth={"format": "depth32float", "depth_write_enabled": False, "depth_compare": "equal"})
         rp = ctx.begin_render_pass(
             encoder, label="motion velocity",
-            color_attachments=[{"view": ctx.view("motion.velocity"), "load_op": "clear", "store_op": "store",
-                                "clear_value": (0, 0, 0, 0)}],
+            color_attachments=[{"view": ctx.view(name), "load_op": "clear", "store_op": "store",
+                                "clear_value": (0, 0, 0, 0)} for name in ("motion.velocity", "motion.pack")],
             depth_stencil_attachment={"view": ctx.view("motion.depth"), "depth_load_op": "clear",
                                       "depth_store_op": "store", "depth_clear_value": 0.0})
         skins = getattr(data, "skins", None)
@@ -180,3 +210,148 @@ class MotionBlurPass(PostFXPass):
         rp.draw(3, 1, 0, 0)
         ctx.draw()
         rp.end()
+
+
+# =============================================================================================
+# numpy mirror of the reconstruction (fs_tile_max, fs_neighbor_max, fs_blur): the tests' oracle
+# =============================================================================================
+def _smoothstep(e0, e1, x):
+    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def in_front_np(sample_depth, pixel_depth, soft=FRONT_SOFT):
+    """lib/postfx.wgsl motion_in_front: 0 → 1 as a sample gets soft … 2·soft nearer than the pixel."""
+    sample_depth = np.asarray(sample_depth, np.float64)
+    rel = (sample_depth - pixel_depth) / np.maximum(sample_depth, 1e-30)
+    return _smoothstep(soft, 2.0 * soft, rel)
+
+
+def reach_np(dist, r):
+    """lib/postfx.wgsl motion_reach: the overlap of [−r, r] with the pixel [dist − ½, dist + ½]."""
+    return np.clip(np.asarray(r) + 0.5 - dist, 0.0, 1.0)
+
+
+def blur_vectors_np(velocity: np.ndarray, scale: float, max_blur: float) -> np.ndarray:
+    """velocity (H, W, 2) px → blur vectors × scale, clamped to max_blur px (float32, as the GPU)."""
+    b = np.asarray(velocity, np.float32)[..., :2] * np.float32(scale)
+    length = np.sqrt((b * b).sum(-1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where((length > max_blur)[..., None], b * (np.float32(max_blur) / length)[..., None], b)
+
+
+def _argmax_first(l2: np.ndarray, axis: int) -> np.ndarray:
+    """Index of the first largest entry along ``axis`` (a strict > scan from 0; NaN never wins)."""
+    return np.argmax(np.nan_to_num(l2, nan=-1.0), axis=axis)
+
+
+def tiles_np(blur: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """fs_tile_max: per TILE×TILE tile the longest blur vector (xy) and the largest reverse-Z (z)."""
+    H, W = depth.shape
+    th, tw = -(-H // TILE), -(-W // TILE)
+    b = np.zeros((th * TILE, tw * TILE, 2), np.float32)
+    d = np.zeros((th * TILE, tw * TILE), np.float32)
+    b[:H, :W], d[:H, :W] = blur, depth
+    b = b.reshape(th, TILE, tw, TILE, 2).transpose(0, 2, 1, 3, 4).reshape(th, tw, TILE * TILE, 2)
+    d = d.reshape(th, TILE, tw, TILE).transpose(0, 2, 1, 3).reshape(th, tw, TILE * TILE)
+    best = np.take_along_axis(b, _argmax_first((b * b).sum(-1), 2)[..., None, None], axis=2)[:, :, 0]
+    return np.concatenate([best, d.max(axis=2)[..., None]], axis=-1)
+
+
+def neighbors_np(tiles: np.ndarray, radius: int) -> np.ndarray:
+    """fs_neighbor_max over the tiles within ``radius`` (rows, then columns, from −radius)."""
+    th, tw, _ = tiles.shape
+    pad = np.zeros((th + 2 * radius, tw + 2 * radius, 3), np.float32)
+    l2 = np.full(pad.shape[:2], -1.0)
+    pad[radius:radius + th, radius:radius + tw] = tiles
+    l2[radius:radius + th, radius:radius + tw] = (tiles[..., :2] * tiles[..., :2]).sum(-1)
+    offsets = [(dy, dx) for dy in range(2 * radius + 1) for dx in range(2 * radius + 1)]
+    cand = np.stack([pad[dy:dy + th, dx:dx + tw] for dy, dx in offsets], axis=2)
+    cand_l2 = np.stack([l2[dy:dy + th, dx:dx + tw] for dy, dx in offsets], axis=2)
+    best = np.take_along_axis(cand[..., :2], _argmax_first(cand_l2, 2)[..., None, None], axis=2)[:, :, 0]
+    return np.concatenate([best, cand[..., 2].max(axis=2)[..., None]], axis=-1)
+
+
+def line_taps_np(direction: np.ndarray, half_length: np.ndarray, samples: int):
+    """fs_blur's line_taps per pixel: (step (…, 2), extent, stride, offset, count, length per tap)."""
+    direction = np.asarray(direction, np.float32)
+    major = np.maximum(np.abs(direction[..., 0]), np.abs(direction[..., 1]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        e = np.nan_to_num(half_length * major).astype(np.float32)
+        stride = np.maximum(np.float32(1.0), np.ceil((2 * e + 1) / np.float32(samples))).astype(np.float32)
+        extent = (e / stride).astype(np.float32)
+        count = np.floor(np.nan_to_num(extent, nan=-1.0) + 0.5).astype(np.int64)
+        offset = ((stride - np.float32(1.0)) / (np.float32(2.0) * stride)).astype(np.float32)
+        return (np.nan_to_num(direction / major[..., None]).astype(np.float32), extent, stride, offset, count,
+                (stride / major).astype(np.float32))
+
+
+def bilinear_np(image: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """A linear, clamp-to-edge texture fetch of image (H, W, C) at pixel positions at (…, 2) (x, y)."""
+    H, W = image.shape[:2]
+    u = at.astype(np.float64) - 0.5
+    i0 = np.floor(u).astype(np.int64)
+    f = u - i0
+    x0, x1 = np.clip(i0[..., 0], 0, W - 1), np.clip(i0[..., 0] + 1, 0, W - 1)
+    y0, y1 = np.clip(i0[..., 1], 0, H - 1), np.clip(i0[..., 1] + 1, 0, H - 1)
+    fx, fy = f[..., 0:1], f[..., 1:2]
+    top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
+    bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, scale: float,
+                   max_blur: float = 64.0, samples: int = 32) -> np.ndarray:
+    """fs_blur on read-back targets: hdr (H, W, ≥3), velocity (H, W, 2) px per frame, reverse-Z
+    depth (H, W); the blur scale (shutter × frame rate). Returns the blurred rgb (float64). The
+    blur lengths of the taps come from the fp16 velocity here, from the fp32 one on the GPU
+    (motion.pack): they differ by fp16 rounding."""
+    color = np.nan_to_num(np.asarray(hdr, np.float64)[..., :3], nan=0.0, posinf=65504.0, neginf=0.0)
+    color = np.clip(color, 0.0, 65504.0)
+    depth = np.asarray(depth, np.float32)
+    H, W = depth.shape
+    blur = blur_vectors_np(velocity, scale, max_blur)
+    neigh = neighbors_np(tiles_np(blur, depth), neighborhood_tiles(max_blur))
+    ys, xs = np.mgrid[0:H, 0:W]
+    nb = neigh[ys // TILE, xs // TILE]
+    bn, nearest = nb[..., :2], nb[..., 2]
+    len_n = np.sqrt((bn * bn).sum(-1))
+    centre = np.stack([xs, ys], -1).astype(np.float32) + np.float32(0.5)
+    d_x = depth.astype(np.float64)
+
+    length = np.sqrt((blur * blur).sum(-1))
+    moving = length >= 0.5
+    with np.errstate(invalid="ignore", divide="ignore"):
+        direction = np.where(moving[..., None], blur / length[..., None], bn / len_n[..., None]).astype(np.float32)
+        half = (np.float32(0.5) * len_n + np.float32(0.5)).astype(np.float32)
+        step, extent, stride, offset, count, per_tap = line_taps_np(direction, half, samples)
+        own_extent = np.where(moving, (np.float32(0.5) * length * extent / half).astype(np.float32), -1.0)
+    foreground = nearest.astype(np.float64) * (1.0 - 0.5 * FRONT_SOFT) > d_x
+    count = np.where(foreground, count, np.floor(own_extent + 0.5).astype(np.int64))
+    count = np.where(len_n >= 0.5, count, -1)
+    total, weight = np.zeros_like(color), np.zeros(depth.shape)
+    alpha, front = np.zeros(depth.shape), np.zeros_like(color)
+    for k in range(-int(count.max(initial=0)), int(count.max(initial=0)) + 1):
+        on = abs(k) <= count
+        u = (np.float32(k) + offset).astype(np.float32)
+        at = centre + step * (u * stride)[..., None]
+        q = np.floor(at).astype(np.int64)
+        qy, qx = np.clip(q[..., 1], 0, H - 1), np.clip(q[..., 0], 0, W - 1)
+        f = in_front_np(depth[qy, qx], d_x)
+        cq = bilinear_np(color, at)
+        w = np.where(on, np.clip(own_extent - np.abs(u) + 0.5, 0.0, 1.0) * (1.0 - f), 0.0)
+        total += w[..., None] * cq
+        weight += w
+        len_q = np.sqrt((blur[qy, qx] ** 2).sum(-1).astype(np.float64))
+        r = np.where(len_q > 1.0, 0.5 * len_q, 0.5)
+        w = np.where(on, f * per_tap * reach_np(np.abs(u) * per_tap.astype(np.float64), r) / (2.0 * r), 0.0)
+        alpha += w
+        front += w[..., None] * cq
+    own = color.copy()
+    use = weight > 0
+    own[use] = np.clip(total[use] / weight[use][:, None], 0.0, 65504.0)
+    a = np.minimum(alpha, 1.0)[..., None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(alpha[..., None] > 0, a * (front / alpha[..., None]) + (1.0 - a) * own, own)
+    out = np.clip(out, 0.0, 65504.0)
+    return np.where((len_n >= 0.5)[..., None], out, color)

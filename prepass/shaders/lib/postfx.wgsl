@@ -77,6 +77,26 @@ fn film_grain(c: vec3f, pixel: vec2u, seed: u32, amount: f32) -> vec3f {
     return max(c * (1.0 + amount * grain_noise(pixel, seed)), vec3f(0.0));
 }
 
+// Motion blur's reconstruction (postfx/motion_blur.wgsl), after McGuire et al. 2012, "A
+// Reconstruction Filter for Plausible Motion Blur", as a coverage model along a blur line:
+//
+// How far a sample lies in front of the pixel, from reverse-Z depths (near / distance):
+// rel = 1 − d_sample/d_pixel = (depth_sample − depth_pixel)/depth_sample, the fraction of the
+// pixel's distance the sample is nearer; 0 up to rel = soft, 1 from 2·soft (smoothstep between).
+// The background (depth 0) is behind everything; two background samples are level (rel = 0).
+fn motion_in_front(sample_depth: f32, pixel_depth: f32, soft: f32) -> f32 {
+    let rel = (sample_depth - pixel_depth) / max(sample_depth, 1e-30);
+    return smoothstep(soft, 2.0 * soft, rel);
+}
+
+// The part of a pixel, `dist` px from a sample's pixel (centre to centre), that the sample's
+// surface covers when the shutter spreads it over a segment of half-length r ≥ ½ px around its
+// own pixel: the overlap of [−r, r] with [dist − ½, dist + ½], at most 1. A still surface
+// (r = ½) covers its own pixel and nothing else.
+fn motion_reach(dist: f32, r: f32) -> f32 {
+    return clamp(r + 0.5 - dist, 0.0, 1.0);
+}
+
 // Depth-of-field parameters (prepass/passes/postfx/dof.py packs them).
 struct DofParams {
     lens: vec4f,  // near (m), focus distance S (m), aperture diameter f/N (mm), focal length f (mm)

@@ -5,16 +5,31 @@
 //                            view-projection) and, for skinned vertices (the first taps.y of the
 //                            vertex buffer, passes/skinning.py), the previous frame's skinned
 //                            position: velocity = screen position now − then, in pixels
-//                            (x right, y down), into motion.velocity; own depth test
+//                            (x right, y down), into motion.velocity; own depth test. Also
+//                            motion.pack: the depth and the blur length |b| (below)
 //   vs_main/fs_background    where no object was drawn (depth still 0: infinitely far), the camera's
 //                            motion alone: the pixel's clip position reprojected into the previous frame
 //   fs_camera                when no object moved (the usual case): every pixel's velocity from the
 //                            renderer's depth and the camera's motion alone — one full-screen pass
 //                            instead of drawing the scene again
-//   fs_blur                  blur vector b = velocity × shutter × frame rate (the fraction of the
-//                            frame interval the shutter is open), clamped to max_blur; the average of
-//                            bilinear samples along [−b/2, b/2], at most 1 px apart and at most `taps`
-//                            of them. |b| < ½ px: the pixel unchanged.
+//   fs_tile_max              per TILE×TILE tile: the longest blur vector b and the nearest depth
+//                            (the largest reverse-Z) of its pixels, into motion.tiles
+//   fs_neighbor_max          per tile, the same over the tiles within taps.z tiles of it (every
+//                            pixel a blur of at most max_blur can reach), into motion.neighbors
+//   fs_blur                  the reconstruction (after McGuire et al. 2012), per pixel X
+//                            (docs/postfx-motion-blur.md). Blur vector b = velocity × shutter ×
+//                            frame rate (the fraction of the frame interval the shutter is open),
+//                            clamped to max_blur. One line of taps, one per pixel of its major
+//                            axis, along X's own b (b_N, the neighbourhood's longest, where X is
+//                            still), over |b_N| + 1 px, serves two layers:
+//                            own layer — the box average over X's own [−b/2, b/2], each tap
+//                            weighted by 1 − motion_in_front (a nearer surface hides nothing at X
+//                            here: it belongs to the foreground layer);
+//                            foreground layer — a surface Y in front of X that its own blur spreads
+//                            over X covers it for motion_reach(dist, |b_Y|/2)/|b_Y| of the shutter
+//                            per pixel of the line; the coverage α of those taps (at most 1) goes
+//                            over the own layer: out = α·foreground + (1 − α)·own.
+//                            |b_N| < ½ px (nothing within reach moves): the pixel unchanged.
 
 #include "lib/fullscreen.wgsl"
 #include "lib/instance.wgsl"
@@ -26,8 +41,11 @@ struct Motion {
     prev_view_proj: mat4x4f,  // the previous frame's
     reproject: mat4x4f,       // prev_view_proj · inverse(view_proj): clip now → clip then
     params: vec4f,            // width, height, blur scale (shutter × frame rate), max blur (px)
-    taps: vec4u,              // samples, skinned vertices, 0, 0
+    taps: vec4u,              // samples, skinned vertices, neighbourhood radius (tiles), 0
 };
+
+const TILE: i32 = 16;         // tile size of motion.tiles / motion.neighbors (prepass/passes/postfx/motion_blur.py)
+const FRONT_SOFT: f32 = 0.02; // motion_in_front: a sample 2 % nearer starts to count as in front, 4 % fully
 
 @group(0) @binding(0) var<uniform> u_motion: Motion;
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
@@ -38,6 +56,9 @@ struct Motion {
 @group(0) @binding(4) var t_velocity: texture_2d<f32>;
 @group(0) @binding(5) var s_linear: sampler;
 @group(0) @binding(6) var t_depth: texture_depth_2d;
+@group(0) @binding(8) var t_tiles: texture_2d<f32>;      // fs_neighbor_max's input (motion.tiles)
+@group(0) @binding(9) var t_neighbors: texture_2d<f32>;  // fs_blur's (motion.neighbors)
+@group(0) @binding(10) var t_pack: texture_2d<f32>;      // motion.pack: depth, blur length
 
 struct VelocityOut {
     @builtin(position) clip: vec4f,
@@ -73,19 +94,31 @@ fn vs_velocity(v: VertexIn, @builtin(instance_index) ii: u32, @builtin(vertex_in
     return out;
 }
 
+// The velocity passes write motion.velocity and motion.pack: the pixel's reverse-Z depth and
+// the length of its blur vector (from the fp32 velocity: within fp16 rounding of the stored
+// one's), what every tap of fs_blur needs of a sample, in one texel.
+struct MotionOut {
+    @location(0) velocity: vec4f,
+    @location(1) pack: vec4f,
+};
+
+fn motion_out(velocity: vec2f, depth: f32) -> MotionOut {
+    return MotionOut(vec4f(velocity, 0.0, 1.0), vec4f(depth, length(blur_vector(velocity)), 0.0, 1.0));
+}
+
 @fragment
-fn fs_velocity(in: VelocityOut) -> @location(0) vec4f {
-    return vec4f(screen_velocity(in.current, in.previous), 0.0, 1.0);
+fn fs_velocity(in: VelocityOut) -> MotionOut {
+    return motion_out(screen_velocity(in.current, in.previous), in.clip.z);
 }
 
 // Objects with a masked material: their cut-out texels leave the velocity of what is behind.
 @fragment
-fn fs_velocity_masked(in: VelocityOut) -> @location(0) vec4f {
+fn fs_velocity_masked(in: VelocityOut) -> MotionOut {
     if (texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(in.uv0, in.uv1)).a * (1.0 + in.alpha)
                          + vertex_alpha_slack(in.alpha))) {
         discard;
     }
-    return vec4f(screen_velocity(in.current, in.previous), 0.0, 1.0);
+    return motion_out(screen_velocity(in.current, in.previous), in.clip.z);
 }
 
 @vertex
@@ -103,37 +136,157 @@ fn vs_background(@builtin(vertex_index) vi: u32) -> BackgroundOut {
 }
 
 @fragment
-fn fs_background(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+fn fs_background(@builtin(position) frag: vec4f) -> MotionOut {
     let ndc = vec2f(frag.x / u_motion.params.x * 2.0 - 1.0, 1.0 - frag.y / u_motion.params.y * 2.0);
     let current = vec4f(ndc, 0.0, 1.0);  // reverse-Z depth 0: a direction (infinitely far)
-    return vec4f(screen_velocity(current, u_motion.reproject * current), 0.0, 1.0);
+    return motion_out(screen_velocity(current, u_motion.reproject * current), 0.0);
 }
 
 @fragment
-fn fs_camera(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+fn fs_camera(@builtin(position) frag: vec4f) -> MotionOut {
     let ndc = vec2f(frag.x / u_motion.params.x * 2.0 - 1.0, 1.0 - frag.y / u_motion.params.y * 2.0);
-    let current = vec4f(ndc, textureLoad(t_depth, vec2i(frag.xy), 0), 1.0);
-    return vec4f(screen_velocity(current, u_motion.reproject * current), 0.0, 1.0);
+    let depth = textureLoad(t_depth, vec2i(frag.xy), 0);
+    let current = vec4f(ndc, depth, 1.0);
+    return motion_out(screen_velocity(current, u_motion.reproject * current), depth);
+}
+
+// The blur vector of a velocity: × shutter × frame rate, clamped to max_blur px (NaN stays NaN:
+// every caller tests its length with a comparison that a NaN fails).
+fn blur_vector(velocity: vec2f) -> vec2f {
+    let b = velocity * u_motion.params.z;
+    let len = length(b);
+    return select(b, b * (u_motion.params.w / len), len > u_motion.params.w);
+}
+
+fn clamped(p: vec2i) -> vec2i {
+    return clamp(p, vec2i(0), vec2i(u_motion.params.xy) - 1);
+}
+
+@fragment
+fn fs_tile_max(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    let origin = vec2i(frag.xy) * TILE;
+    let size = vec2i(u_motion.params.xy);
+    var best = vec2f(0.0);
+    var best2 = 0.0;
+    var nearest = 0.0;
+    for (var y = 0; y < TILE; y++) {
+        for (var x = 0; x < TILE; x++) {
+            let p = origin + vec2i(x, y);
+            if (all(p < size)) {
+                let b = blur_vector(textureLoad(t_velocity, p, 0).xy);
+                let l2 = dot(b, b);
+                if (l2 > best2) {  // first of equals in row order; a NaN never wins
+                    best = b;
+                    best2 = l2;
+                }
+                nearest = max(nearest, textureLoad(t_pack, p, 0).x);
+            }
+        }
+    }
+    return vec4f(best, nearest, 1.0);
+}
+
+@fragment
+fn fs_neighbor_max(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    let t = vec2i(frag.xy);
+    let tiles = vec2i(textureDimensions(t_tiles));
+    let r = i32(u_motion.taps.z);
+    var best = vec2f(0.0);
+    var best2 = 0.0;
+    var nearest = 0.0;
+    for (var dy = -r; dy <= r; dy++) {
+        for (var dx = -r; dx <= r; dx++) {
+            let q = t + vec2i(dx, dy);
+            if (all(q >= vec2i(0)) && all(q < tiles)) {
+                let v = textureLoad(t_tiles, q, 0);
+                let l2 = dot(v.xy, v.xy);
+                if (l2 > best2) {
+                    best = v.xy;
+                    best2 = l2;
+                }
+                nearest = max(nearest, v.z);
+            }
+        }
+    }
+    return vec4f(best, nearest, 1.0);
+}
+
+// Taps along a line through X, one per pixel of its major axis (a horizontal line visits every
+// pixel of its row once): tap k (−count … count) at u = k + offset taps, u·stride px along that
+// axis from X, standing for stride/major px of the line's length. stride > 1 only where the line
+// would need more than the option's `samples` taps; then the taps sit (stride − 1)/2 px off the
+// pixel centres, so that at stride 2 each bilinear fetch averages the two pixels it stands for.
+// extent = the line's half-length along the major axis, in taps.
+struct Taps {
+    step: vec2f,    // one major-axis pixel along the line (|step| = 1/major)
+    extent: f32,
+    stride: f32,
+    offset: f32,    // (stride − 1)/(2·stride): in taps
+    count: i32,
+    length: f32,    // px of the line one tap stands for: stride / major
+};
+
+fn line_taps(direction: vec2f, half_length: f32) -> Taps {
+    let major = max(abs(direction.x), abs(direction.y));
+    let e = half_length * major;
+    let stride = max(1.0, ceil((2.0 * e + 1.0) / f32(u_motion.taps.x)));
+    let extent = e / stride;
+    return Taps(direction / major, extent, stride, (stride - 1.0) / (2.0 * stride), i32(floor(extent + 0.5)),
+                stride / major);
 }
 
 @fragment
 fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let p = vec2i(frag.xy);
-    var b = textureLoad(t_velocity, p, 0).xy * u_motion.params.z;
+    let c = hdr_sanitize(textureLoad(t_hdr, p, 0).rgb);
+    let neighbors = textureLoad(t_neighbors, p / TILE, 0);
+    let bn = neighbors.xy;
+    let len_n = length(bn);
+    if (!(len_n >= 0.5)) {  // nothing within reach moves (also catches a NaN)
+        return vec4f(c, 1.0);
+    }
+    let depth = textureLoad(t_pack, p, 0).x;
+    let b = blur_vector(textureLoad(t_velocity, p, 0).xy);
     let len = length(b);
-    if (!(len >= 0.5)) {  // (also catches a NaN velocity)
-        return vec4f(hdr_sanitize(textureLoad(t_hdr, p, 0).rgb), 1.0);
-    }
-    if (len > u_motion.params.w) {
-        b *= u_motion.params.w / len;
-    }
-    // taps at most 1 px apart, up to the option's count: short blurs cost less
-    let n = min(u_motion.taps.x, max(2u, u32(ceil(min(len, u_motion.params.w)))));
+    let moving = len >= 0.5;
+
+    // One line of taps serves both layers. It runs along X's own blur where X moves (in a pan or
+    // a turn the neighbourhood's longest blur b_N may point elsewhere), else along b_N, over
+    // |b_N| and ½ px more each way: a surface spread over ±r covers pixels up to r + ½ px away
+    // (motion_reach).
+    let t = line_taps(select(bn / len_n, b / len, moving), 0.5 * len_n + 0.5);
+    // own layer: the box of X's own blur [−b/2, b/2] (its end taps weighted by the part of their
+    // pixel inside it), without the samples in front of X: `own_extent` taps each way
+    let own_extent = select(-1.0, 0.5 * len * t.extent / (0.5 * len_n + 0.5), moving);
+    // foreground layer: the surfaces in front of X whose own blur reaches X — none unless the
+    // neighbourhood's nearest depth is in front of X; then the whole line
+    let foreground = neighbors.z * (1.0 - 0.5 * FRONT_SOFT) > depth;
+    let count = select(i32(floor(own_extent + 0.5)), t.count, foreground);
     var sum = vec3f(0.0);
-    for (var i = 0u; i < n; i++) {
-        let t = (f32(i) + 0.5) / f32(n) - 0.5;
-        let uv = (frag.xy + b * t) / u_motion.params.xy;
-        sum += hdr_sanitize(textureSampleLevel(t_hdr, s_linear, uv, 0.0).rgb);
+    var weight = 0.0;
+    var alpha = 0.0;
+    var front = vec3f(0.0);
+    for (var k = -count; k <= count; k++) {
+        let u = f32(k) + t.offset;
+        let at = frag.xy + t.step * (u * t.stride);
+        let sample = textureLoad(t_pack, clamped(vec2i(floor(at))), 0);  // the nearest pixel's depth, blur
+        let f = motion_in_front(sample.x, depth, FRONT_SOFT);
+        // its colour interpolated across the line (bilinear; along it on a pixel centre, or between
+        // two at stride 2): a slanted line of taps does not alias to dots on fine detail
+        let cq = hdr_sanitize(textureSampleLevel(t_hdr, s_linear, at / u_motion.params.xy, 0.0).rgb);
+        let w_own = clamp(own_extent - abs(u) + 0.5, 0.0, 1.0) * (1.0 - f);
+        sum += w_own * cq;
+        weight += w_own;
+        let r = select(0.5, 0.5 * sample.y, sample.y > 1.0);  // half its blur, at least ½ px (NaN: ½)
+        // its coverage of X per pixel of the line, times the line's pixels per tap
+        let w = f * t.length * motion_reach(abs(u) * t.length, r) / (2.0 * r);
+        alpha += w;
+        front += w * cq;
     }
-    return vec4f(hdr_sanitize(sum / f32(n)), 1.0);
+    let own = select(c, hdr_sanitize(sum / weight), weight > 0.0);
+    if (alpha > 0.0) {
+        let a = min(alpha, 1.0);
+        return vec4f(hdr_sanitize(a * (front / alpha) + (1.0 - a) * own), 1.0);
+    }
+    return vec4f(own, 1.0);
 }

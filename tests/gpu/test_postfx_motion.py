@@ -1,0 +1,187 @@
+"""Motion blur's reconstruction (postfx/motion_blur.wgsl fs_tile_max, fs_neighbor_max, fs_blur):
+the GPU against its numpy mirror (prepass/passes/postfx/motion_blur.py reconstruct_np) on frames
+with object and camera motion over several depths, and two physical oracles —
+
+* an object moving over a still background: every pixel of a row equals the shutter's time
+  average, the object's profile with each of its pixels spread over its own blur (a box);
+* a still object in front of a moving background: its pixels are unchanged and none of its colour
+  is smeared onto the background beside it.
+
+The camera pan (blur length from the second moment, energy) and the static scene (bit-identical
+to no motion blur) are in tests/gpu/test_postfx.py."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass import Material, Scene
+from prepass.geometry import box, plane
+from prepass.passes.postfx.motion_blur import (TILE, in_front_np, neighborhood_tiles, neighbors_np, reach_np,
+                                               reconstruct_np, tiles_np, blur_vectors_np)
+from prepass.renderers import create_renderer
+from prepass.scene.camera import PhysicalCamera
+from prepass.shaders.harness import evaluate
+
+MATTE = dict(specular=(0.0, 0.0, 0.0))
+W, H = 128, 96
+
+
+def camera(x=0.0, shutter=1 / 48):
+    cam = PhysicalCamera(position=(x, 0, 0), target=(x, 0, -1), fov_deg=50, aperture=16, shutter=shutter, iso=100,
+                         frame_rate=24)
+    cam.dof = False
+    return cam
+
+
+def scene(wall=False, depth=0.4):
+    """A red box 3 m in front of the camera (object 0; ``depth`` m deep), a green box behind it
+    (object 1), and a grey-green wall 6 m away or the (infinitely far) black background."""
+    s = Scene(ambient=(3000, 3000, 3000), background=(0, 0, 0))
+    s.camera = camera()
+    s.add(box((0.4, 0.4, depth)), Material(albedo=(1, 0.05, 0.05), **MATTE), position=(0, 0, -3))
+    s.add(box((0.5, 0.3, 0.3)), Material(albedo=(0.1, 0.8, 0.2), **MATTE), position=(0.6, 0.7, -4.5))
+    if wall:
+        s.add(plane((20, 20)), Material(albedo=(0.0, 0.6, 0.3), **MATTE), position=(0, 0, -6),
+              rotation_deg=(90, 0, 0))  # its +y normal turned to +z
+    return s
+
+
+def blurred_frame(r, s, step, reads=()):
+    """Render s, run step(s) (moves), render again; the new frame's targets."""
+    r.render(s, (W, H))
+    step(s)
+    mb = r.frame.pass_named("motion_blur")
+    ctx, raw = r.run_frame(s, (W, H), ("motion.velocity", "motion.hdr", "motion.depth", "geometry.depth",
+                                       mb.source) + tuple(reads))
+    assert mb.active
+    depth = raw["motion.depth"] if mb.objects_moved else raw["geometry.depth"]
+    return raw, raw[mb.source], depth, mb.blur_scale()
+
+
+@pytest.fixture
+def renderer(gpu):
+    return create_renderer("lightprepass", gpu=gpu)
+
+
+def test_motion_weights_match_numpy(gpu):
+    rng = np.random.default_rng(5)
+    n = 2048
+    depth = rng.uniform(0, 1, (n, 2)).astype(np.float32) ** 2
+    depth[:64] = 0.0  # the background against itself and against surfaces
+    depth[64:128, 0] = 0.0
+    depth[128:192, 0] = depth[128:192, 1] * np.float32(1.03)  # 2.9 % nearer: inside the soft range
+    got = evaluate("lib/postfx.wgsl", "vec4f(motion_in_front(a.x, a.y, 0.02), 0.0, 0.0, 0.0)", gpu=gpu, a=depth)[:, 0]
+    assert np.abs(got - in_front_np(depth[:, 0], depth[:, 1])).max() < 1e-5
+    assert np.all(got[:64] == 0.0) and np.all(got[64:128] == 0.0)  # the background is behind everything
+    assert 0.0 < got[128:192].min() and got[128:192].max() < 1.0
+    dr = np.column_stack([rng.uniform(0, 40, n), rng.uniform(0.5, 30, n)]).astype(np.float32)
+    dr[:8] = [[0, 0.5], [1, 0.5], [0.5, 0.5], [7.0, 7.14], [8.0, 7.14], [0, 30], [30.6, 30], [29.4, 30]]
+    got = evaluate("lib/postfx.wgsl", "vec4f(motion_reach(a.x, a.y), 0.0, 0.0, 0.0)", gpu=gpu, a=dr)[:, 0]
+    assert np.abs(got - reach_np(dr[:, 0], dr[:, 1])).max() < 1e-6
+    assert got[:8] == pytest.approx([1, 0, 0.5, 0.64, 0, 1, 0, 1], abs=1e-5)  # a still surface covers its own pixel
+
+
+@pytest.mark.parametrize("case", ["objects and camera", "camera only", "short taps", "long blur"])
+def test_reconstruction_equals_numpy(renderer, case):
+    r = renderer
+    wall = case != "short taps"
+    s = scene(wall=wall)
+    if case == "short taps":  # stride > 1: more pixels of blur than taps
+        r.update("motion_blur", samples=4)
+    if case == "long blur":
+        r.update("motion_blur", max_blur_px=200.0)
+        s.camera = camera(shutter=1 / 6)
+
+    def step(s):
+        s.camera.position = s.camera.position + (0.15, 0, 0)
+        s.camera.target = s.camera.target + (0.15, 0, 0)
+        if case != "camera only":
+            s.move([0, 1], translations=[(0.35, -0.05, -3), (0.3, 0.85, -4.5)])
+
+    raw, src, depth, scale = blurred_frame(r, s, step)
+    assert r.frame.pass_named("motion_blur").objects_moved == (case != "camera only")
+    o = r.frame.pass_named("motion_blur").options
+    want = reconstruct_np(src, raw["motion.velocity"], depth, scale, o.max_blur_px, o.samples)
+    got = raw["motion.hdr"][..., :3].astype(np.float64)
+    assert np.abs(got - want).max() <= 2e-3 * max(1.0, want.max())
+    assert not np.array_equal(got, src[..., :3].astype(np.float64)), "something blurred"
+
+
+@pytest.mark.parametrize("camera_only", [False, True], ids=["velocity drawn", "camera-only velocity"])
+def test_pack_tile_and_neighbourhood_maxima_equal_numpy(renderer, camera_only):
+    s = scene(wall=True)
+
+    def step(s):
+        s.camera.position = s.camera.position + (0.1, 0.05, 0)
+        if not camera_only:
+            s.move([0], translations=[(0.5, 0, -3)])
+
+    raw, src, depth, scale = blurred_frame(renderer, s, step, reads=("motion.pack", "motion.tiles", "motion.neighbors"))
+    o = renderer.frame.pass_named("motion_blur").options
+    blur = blur_vectors_np(raw["motion.velocity"], scale, o.max_blur_px)
+    assert np.array_equal(raw["motion.pack"][..., 0], depth)  # the depth the velocity was made from
+    length = np.hypot(blur[..., 0], blur[..., 1])  # of the fp16 velocity; the pack's is of the fp32 one
+    assert np.abs(raw["motion.pack"][..., 1] - length).max() <= 2 ** -10 * max(1.0, length.max())
+    tiles = tiles_np(blur, depth)
+    assert raw["motion.tiles"].shape[:2] == (-(-H // TILE), -(-W // TILE))
+    assert np.abs(raw["motion.tiles"][..., :3] - tiles).max() < 1e-5
+    assert np.array_equal(raw["motion.neighbors"][..., :3],
+                          neighbors_np(raw["motion.tiles"][..., :3], neighborhood_tiles(o.max_blur_px)))
+    assert np.abs(raw["motion.tiles"][..., :2]).max() > 5.0, "the box moved"
+
+
+def box_spread(src_row, blur_row):
+    """The shutter's time average along a row: each pixel's radiance spread evenly over its own
+    blur [x − L/2, x + L/2] (integrated over every pixel it passes), L = its horizontal blur."""
+    out = np.zeros(len(src_row))
+    edges = np.arange(len(src_row) + 1, dtype=np.float64)
+    for x in np.nonzero(src_row)[0]:
+        length = max(abs(float(blur_row[x])), 1.0)
+        lo, hi = x + 0.5 - length / 2, x + 0.5 + length / 2
+        out += src_row[x] * np.clip(np.minimum(edges[1:], hi) - np.maximum(edges[:-1], lo), 0, None) / length
+    return out
+
+
+def test_a_moving_object_blurs_over_the_still_background(renderer):
+    """The camera stands still and the red box, a 1 cm slab facing the camera (no side faces
+    moving at other speeds), moves 0.6 m to the right over the black background: its blur spreads
+    beyond its silhouette, as the shutter's time average does."""
+    s = scene(depth=0.01)
+    raw, src, depth, scale = blurred_frame(renderer, s, lambda s: s.move([0], translations=[(0.6, 0, -3)]))
+    blur = blur_vectors_np(raw["motion.velocity"], scale, 64.0)
+    length = abs(float(np.median(blur[H // 2, np.nonzero(src[H // 2, :, 0])[0], 0])))  # the front face's
+    f_px = (H / 2) / np.tan(np.radians(25))
+    assert length == pytest.approx(f_px * 0.6 / 2.995 * 0.5, rel=0.01)  # the front face's motion × 1/48 s × 24 fps
+    worst = 0.0
+    for row in range(H // 2 - 6, H // 2 + 6):  # rows through the box only (the green box is higher)
+        s_row = src[row, :, 0].astype(np.float64)
+        out = raw["motion.hdr"][row, :, 0].astype(np.float64)
+        want = box_spread(s_row, blur[row, :, 0])
+        assert out.sum() == pytest.approx(s_row.sum(), rel=0.01)  # light moves, none is made
+        worst = max(worst, np.abs(out - want).max() / s_row.max())
+        right = np.nonzero(s_row)[0].max()
+        assert out[right + 1:right + int(length / 4)].min() > 0.1 * s_row.max(), "the blur leaves the silhouette"
+    assert worst < 0.01, worst
+
+
+def test_a_still_object_stays_sharp_over_a_moving_background(renderer):
+    """The camera and the red box move 0.6 m to the right together: the box stands still on the
+    screen in front of the moving wall. Its pixels keep their values, and the wall beside it gets
+    none of its red (the wall has none)."""
+    s = scene(wall=True)
+
+    def step(s):
+        s.camera.position = s.camera.position + (0.6, 0, 0)
+        s.camera.target = s.camera.target + (0.6, 0, 0)
+        s.move([0], translations=[(0.6, 0, -3)])
+
+    raw, src, depth, scale = blurred_frame(renderer, s, step)
+    red_box = (src[..., 0] > 10 * src[..., 1]) & (depth > 0)
+    vel = raw["motion.velocity"].astype(np.float64)
+    assert np.abs(vel[red_box]).max() < 0.05 and np.abs(vel[~red_box & (depth > 0)][:, 0]).min() > 8
+    out = raw["motion.hdr"][..., :3]
+    assert np.array_equal(out[red_box], src[red_box][:, :3])
+    rows = slice(H // 2 - 6, H // 2 + 6)
+    wall = ~red_box[rows] & (src[rows, :, 0] < 1e-3 * src[rows, :, 0].max())
+    assert wall.sum() > 1000 and out[rows][..., 0][wall].max() == 0.0, "no red smeared onto the wall"
