@@ -36,11 +36,12 @@ def camera(x=0.0, shutter=1 / 48):
 
 def scene(wall=False, depth=0.4):
     """A red box 3 m in front of the camera (object 0; ``depth`` m deep), a green box behind it
-    (object 1), and a grey-green wall 6 m away or the (infinitely far) black background."""
+    (object 1), and a blue-green wall 6 m away or the (infinitely far) black background: only the
+    red box has any red."""
     s = Scene(ambient=(3000, 3000, 3000), background=(0, 0, 0))
     s.camera = camera()
     s.add(box((0.4, 0.4, depth)), Material(albedo=(1, 0.05, 0.05), **MATTE), position=(0, 0, -3))
-    s.add(box((0.5, 0.3, 0.3)), Material(albedo=(0.1, 0.8, 0.2), **MATTE), position=(0.6, 0.7, -4.5))
+    s.add(box((0.5, 0.3, 0.3)), Material(albedo=(0.0, 0.8, 0.2), **MATTE), position=(0.6, 0.7, -4.5))
     if wall:
         s.add(plane((20, 20)), Material(albedo=(0.0, 0.6, 0.3), **MATTE), position=(0, 0, -6),
               rotation_deg=(90, 0, 0))  # its +y normal turned to +z
@@ -165,16 +166,21 @@ def test_a_moving_object_blurs_over_the_still_background(renderer):
     assert worst < 0.01, worst
 
 
-def test_a_still_object_stays_sharp_over_a_moving_background(renderer):
-    """The camera and the red box move 0.6 m to the right together: the box stands still on the
-    screen in front of the moving wall. Its pixels keep their values, and the wall beside it gets
-    none of its red (the wall has none)."""
+@pytest.mark.parametrize("rise, samples", [(0.0, 48), (0.2, 48), (0.35, 48), (0.0, 4), (0.2, 4)],
+                         ids=["level", "slanted", "steep", "level strided", "slanted strided"])
+def test_a_still_object_stays_sharp_over_a_moving_background(renderer, rise, samples):
+    """The camera and the red box move 0.6 m to the right (and ``rise`` m up) together: the box
+    stands still on the screen in front of the moving wall. Its pixels keep their values, and the
+    wall beside it gets none of its red (the wall has none) — along a slanted blur too, and with
+    the taps strided (``samples`` 4: a tap for every few pixels of the line)."""
+    renderer.update("motion_blur", samples=samples)
     s = scene(wall=True)
+    move = np.array([0.6, rise, 0.0])
 
     def step(s):
-        s.camera.position = s.camera.position + (0.6, 0, 0)
-        s.camera.target = s.camera.target + (0.6, 0, 0)
-        s.move([0], translations=[(0.6, 0, -3)])
+        s.camera.position = s.camera.position + move
+        s.camera.target = s.camera.target + move
+        s.move([0], translations=[(0.6, rise, -3)])
 
     raw, src, depth, scale = blurred_frame(renderer, s, step)
     red_box = (src[..., 0] > 10 * src[..., 1]) & (depth > 0)

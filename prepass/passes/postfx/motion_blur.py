@@ -158,10 +158,10 @@ class MotionBlurPass(PostFXPass):
                              [self.bind_group(ctx, near_bgl, {0: ubuf, 8: ctx.view("motion.tiles")})],
                              [ctx.view("motion.neighbors")])
 
-        blur_bgl = self.layout(ctx, "motion-blur", stage_entries(["uniform", "hdr", "float", "sampler", "float", "float"],
-                                                                 [0, 3, 4, 5, 9, 10]))
+        blur_bgl = self.layout(ctx, "motion-blur", stage_entries(["uniform", "float", "float", "float", "float"],
+                                                                 [0, 3, 4, 9, 10]))
         pipe = self.fullscreen(ctx, "motion-blur", self.shader, [blur_bgl], "fs_blur", [HDR_FORMAT])
-        bg = self.bind_group(ctx, blur_bgl, {0: ubuf, 3: ctx.view(self.source), 4: velocity, 5: self.linear_sampler(ctx),
+        bg = self.bind_group(ctx, blur_bgl, {0: ubuf, 3: ctx.view(self.source), 4: velocity,
                                              9: ctx.view("motion.neighbors"), 10: pack})
         self.draw_fullscreen(ctx, encoder, "motion blur", pipe, [bg], [ctx.view(self.output)])
 
@@ -273,7 +273,7 @@ def neighbors_np(tiles: np.ndarray, radius: int) -> np.ndarray:
 
 
 def line_taps_np(direction: np.ndarray, half_length: np.ndarray, samples: int):
-    """fs_blur's line_taps per pixel: (step (…, 2), extent, stride, offset, count, length per tap)."""
+    """fs_blur's line_taps per pixel: (step (…, 2), extent, stride, count, length per tap)."""
     direction = np.asarray(direction, np.float32)
     major = np.maximum(np.abs(direction[..., 0]), np.abs(direction[..., 1]))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -281,23 +281,8 @@ def line_taps_np(direction: np.ndarray, half_length: np.ndarray, samples: int):
         stride = np.maximum(np.float32(1.0), np.ceil((2 * e + 1) / np.float32(samples))).astype(np.float32)
         extent = (e / stride).astype(np.float32)
         count = np.floor(np.nan_to_num(extent, nan=-1.0) + 0.5).astype(np.int64)
-        offset = ((stride - np.float32(1.0)) / (np.float32(2.0) * stride)).astype(np.float32)
-        return (np.nan_to_num(direction / major[..., None]).astype(np.float32), extent, stride, offset, count,
+        return (np.nan_to_num(direction / major[..., None]).astype(np.float32), extent, stride, count,
                 (stride / major).astype(np.float32))
-
-
-def bilinear_np(image: np.ndarray, at: np.ndarray) -> np.ndarray:
-    """A linear, clamp-to-edge texture fetch of image (H, W, C) at pixel positions at (…, 2) (x, y)."""
-    H, W = image.shape[:2]
-    u = at.astype(np.float64) - 0.5
-    i0 = np.floor(u).astype(np.int64)
-    f = u - i0
-    x0, x1 = np.clip(i0[..., 0], 0, W - 1), np.clip(i0[..., 0] + 1, 0, W - 1)
-    y0, y1 = np.clip(i0[..., 1], 0, H - 1), np.clip(i0[..., 1] + 1, 0, H - 1)
-    fx, fy = f[..., 0:1], f[..., 1:2]
-    top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
-    bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
-    return top * (1 - fy) + bottom * fy
 
 
 def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, scale: float,
@@ -324,7 +309,7 @@ def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, sca
     with np.errstate(invalid="ignore", divide="ignore"):
         direction = np.where(moving[..., None], blur / length[..., None], bn / len_n[..., None]).astype(np.float32)
         half = (np.float32(0.5) * len_n + np.float32(0.5)).astype(np.float32)
-        step, extent, stride, offset, count, per_tap = line_taps_np(direction, half, samples)
+        step, extent, stride, count, per_tap = line_taps_np(direction, half, samples)
         own_extent = np.where(moving, (np.float32(0.5) * length * extent / half).astype(np.float32), -1.0)
     foreground = nearest.astype(np.float64) * (1.0 - 0.5 * FRONT_SOFT) > d_x
     count = np.where(foreground, count, np.floor(own_extent + 0.5).astype(np.int64))
@@ -333,18 +318,17 @@ def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, sca
     alpha, front = np.zeros(depth.shape), np.zeros_like(color)
     for k in range(-int(count.max(initial=0)), int(count.max(initial=0)) + 1):
         on = abs(k) <= count
-        u = (np.float32(k) + offset).astype(np.float32)
-        at = centre + step * (u * stride)[..., None]
-        q = np.floor(at).astype(np.int64)
+        q = np.floor(centre + step * (np.float32(k) * stride)[..., None]).astype(np.int64)
         qy, qx = np.clip(q[..., 1], 0, H - 1), np.clip(q[..., 0], 0, W - 1)
         f = in_front_np(depth[qy, qx], d_x)
-        cq = bilinear_np(color, at)
-        w = np.where(on, np.clip(own_extent - np.abs(u) + 0.5, 0.0, 1.0) * (1.0 - f), 0.0)
+        cq = color[qy, qx]
+        w = np.where(on, np.clip(own_extent - abs(k) + 0.5, 0.0, 1.0) * (1.0 - f), 0.0)
         total += w[..., None] * cq
         weight += w
+        dist = np.hypot(qx + 0.5 - centre[..., 0], qy + 0.5 - centre[..., 1])
         len_q = np.sqrt((blur[qy, qx] ** 2).sum(-1).astype(np.float64))
         r = np.where(len_q > 1.0, 0.5 * len_q, 0.5)
-        w = np.where(on, f * per_tap * reach_np(np.abs(u) * per_tap.astype(np.float64), r) / (2.0 * r), 0.0)
+        w = np.where(on, f * per_tap * reach_np(dist, r) / (2.0 * r), 0.0)
         alpha += w
         front += w[..., None] * cq
     own = color.copy()

@@ -54,7 +54,6 @@ const FRONT_SOFT: f32 = 0.02; // motion_in_front: a sample 2 % nearer starts to 
 @group(0) @binding(7) var<storage, read> prev_skinned: array<vec4f>;  // skinned vertex → last frame's position
 @group(0) @binding(3) var t_hdr: texture_2d<f32>;
 @group(0) @binding(4) var t_velocity: texture_2d<f32>;
-@group(0) @binding(5) var s_linear: sampler;
 @group(0) @binding(6) var t_depth: texture_depth_2d;
 @group(0) @binding(8) var t_tiles: texture_2d<f32>;      // fs_neighbor_max's input (motion.tiles)
 @group(0) @binding(9) var t_neighbors: texture_2d<f32>;  // fs_blur's (motion.neighbors)
@@ -212,16 +211,14 @@ fn fs_neighbor_max(@builtin(position) frag: vec4f) -> @location(0) vec4f {
 }
 
 // Taps along a line through X, one per pixel of its major axis (a horizontal line visits every
-// pixel of its row once): tap k (−count … count) at u = k + offset taps, u·stride px along that
-// axis from X, standing for stride/major px of the line's length. stride > 1 only where the line
-// would need more than the option's `samples` taps; then the taps sit (stride − 1)/2 px off the
-// pixel centres, so that at stride 2 each bilinear fetch averages the two pixels it stands for.
+// pixel of its row once): tap k (−count … count) at k·stride px along that axis from X, standing
+// for stride/major px of the line's length; each tap is the pixel nearest that point of the line.
+// stride > 1 only where the line would need more than the option's `samples` taps.
 // extent = the line's half-length along the major axis, in taps.
 struct Taps {
     step: vec2f,    // one major-axis pixel along the line (|step| = 1/major)
     extent: f32,
     stride: f32,
-    offset: f32,    // (stride − 1)/(2·stride): in taps
     count: i32,
     length: f32,    // px of the line one tap stands for: stride / major
 };
@@ -231,8 +228,7 @@ fn line_taps(direction: vec2f, half_length: f32) -> Taps {
     let e = half_length * major;
     let stride = max(1.0, ceil((2.0 * e + 1.0) / f32(u_motion.taps.x)));
     let extent = e / stride;
-    return Taps(direction / major, extent, stride, (stride - 1.0) / (2.0 * stride), i32(floor(extent + 0.5)),
-                stride / major);
+    return Taps(direction / major, extent, stride, i32(floor(extent + 0.5)), stride / major);
 }
 
 @fragment
@@ -267,19 +263,19 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     var alpha = 0.0;
     var front = vec3f(0.0);
     for (var k = -count; k <= count; k++) {
-        let u = f32(k) + t.offset;
-        let at = frag.xy + t.step * (u * t.stride);
-        let sample = textureLoad(t_pack, clamped(vec2i(floor(at))), 0);  // the nearest pixel's depth, blur
+        let q = clamped(vec2i(floor(frag.xy + t.step * (f32(k) * t.stride))));
+        let sample = textureLoad(t_pack, q, 0);  // its depth and blur length
         let f = motion_in_front(sample.x, depth, FRONT_SOFT);
-        // its colour interpolated across the line (bilinear; along it on a pixel centre, or between
-        // two at stride 2): a slanted line of taps does not alias to dots on fine detail
-        let cq = hdr_sanitize(textureSampleLevel(t_hdr, s_linear, at / u_motion.params.xy, 0.0).rgb);
-        let w_own = clamp(own_extent - abs(u) + 0.5, 0.0, 1.0) * (1.0 - f);
+        let cq = hdr_sanitize(textureLoad(t_hdr, q, 0).rgb);
+        let w_own = clamp(own_extent - f32(abs(k)) + 0.5, 0.0, 1.0) * (1.0 - f);
         sum += w_own * cq;
         weight += w_own;
+        // its distance from X: pixel centre to pixel centre (a still pixel beside X, also on a
+        // slanted line, is a pixel away, which its blur does not reach)
+        let dist = length(vec2f(q) + 0.5 - frag.xy);
         let r = select(0.5, 0.5 * sample.y, sample.y > 1.0);  // half its blur, at least ½ px (NaN: ½)
         // its coverage of X per pixel of the line, times the line's pixels per tap
-        let w = f * t.length * motion_reach(abs(u) * t.length, r) / (2.0 * r);
+        let w = f * t.length * motion_reach(dist, r) / (2.0 * r);
         alpha += w;
         front += w * cq;
     }
