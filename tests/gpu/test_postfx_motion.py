@@ -17,8 +17,8 @@ import pytest
 
 from prepass import Material, Scene
 from prepass.geometry import box, plane
-from prepass.passes.postfx.motion_blur import (TILE, in_front_np, neighborhood_tiles, neighbors_np, reach_np,
-                                               reconstruct_np, tiles_np, blur_vectors_np)
+from prepass.passes.postfx.motion_blur import (TILE, blur_vectors_np, in_front_np, line_taps_np, neighborhood_tiles,
+                                               neighbors_np, reach_np, reconstruct_np, tiles_np)
 from prepass.renderers import create_renderer
 from prepass.scene.camera import PhysicalCamera
 from prepass.shaders.harness import evaluate
@@ -83,6 +83,21 @@ def test_motion_weights_match_numpy(gpu):
     assert got[:8] == pytest.approx([1, 0, 0.5, 0.64, 0, 1, 0, 1], abs=1e-5)  # a still surface covers its own pixel
 
 
+@pytest.mark.parametrize("samples", [4, 5, 16, 48, 128])
+def test_a_line_takes_at_most_samples_taps_and_spans_the_blur(samples):
+    rng = np.random.default_rng(samples)
+    angle = rng.uniform(0, 2 * np.pi, 4096)
+    direction = np.column_stack([np.cos(angle), np.sin(angle)]).astype(np.float32)
+    half = np.concatenate([rng.uniform(0, 300, 4000), np.arange(96) * 0.5]).astype(np.float32)
+    step, extent, stride, count, per_tap = line_taps_np(direction, half, samples)
+    assert (2 * count + 1 <= samples).all()
+    major = np.abs(direction).max(axis=1)
+    reach = (count + 0.5) * stride  # major-axis px the outermost taps' pixels cover
+    assert (reach >= half * major - 1e-4).all()  # to the ends of the line
+    assert np.allclose(np.abs(step).max(axis=1), 1.0) and np.allclose(per_tap, stride / major)
+    assert (stride[half * major <= (samples - 2) / 2] == 1).all()  # one tap per pixel up to samples − 2 px
+
+
 @pytest.mark.parametrize("case", ["objects and camera", "camera only", "short taps", "long blur"])
 def test_reconstruction_equals_numpy(renderer, case):
     r = renderer
@@ -144,26 +159,32 @@ def box_spread(src_row, blur_row):
     return out
 
 
-def test_a_moving_object_blurs_over_the_still_background(renderer):
+@pytest.mark.parametrize("shutter, tolerance", [(1 / 48, 0.01), (1 / 10, 0.03)],
+                         ids=["one tap per pixel", "strided"])
+def test_a_moving_object_blurs_over_the_still_background(renderer, shutter, tolerance):
     """The camera stands still and the red box, a 1 cm slab facing the camera (no side faces
     moving at other speeds), moves 0.6 m to the right over the black background: its blur spreads
-    beyond its silhouette, as the shutter's time average does."""
+    beyond its silhouette, as the shutter's time average does — within 1 % of its radiance with a
+    tap per pixel (an 11 px blur), within 3 % at 1/10 s (a 49 px blur: 48 samples take a tap every
+    second pixel)."""
+    renderer.update("motion_blur", max_blur_px=128.0)
     s = scene(depth=0.01)
+    s.camera = camera(shutter=shutter)
     raw, src, depth, scale = blurred_frame(renderer, s, lambda s: s.move([0], translations=[(0.6, 0, -3)]))
-    blur = blur_vectors_np(raw["motion.velocity"], scale, 64.0)
+    blur = blur_vectors_np(raw["motion.velocity"], scale, 128.0)
     length = abs(float(np.median(blur[H // 2, np.nonzero(src[H // 2, :, 0])[0], 0])))  # the front face's
     f_px = (H / 2) / np.tan(np.radians(25))
-    assert length == pytest.approx(f_px * 0.6 / 2.995 * 0.5, rel=0.01)  # the front face's motion × 1/48 s × 24 fps
+    assert length == pytest.approx(f_px * 0.6 / 2.995 * shutter * 24, rel=0.01)  # its motion × shutter × 24 fps
     worst = 0.0
     for row in range(H // 2 - 6, H // 2 + 6):  # rows through the box only (the green box is higher)
         s_row = src[row, :, 0].astype(np.float64)
         out = raw["motion.hdr"][row, :, 0].astype(np.float64)
         want = box_spread(s_row, blur[row, :, 0])
-        assert out.sum() == pytest.approx(s_row.sum(), rel=0.01)  # light moves, none is made
+        assert out.sum() == pytest.approx(s_row.sum(), rel=tolerance)  # light moves, none is made
         worst = max(worst, np.abs(out - want).max() / s_row.max())
         right = np.nonzero(s_row)[0].max()
         assert out[right + 1:right + int(length / 4)].min() > 0.1 * s_row.max(), "the blur leaves the silhouette"
-    assert worst < 0.01, worst
+    assert worst < tolerance, worst
 
 
 @pytest.mark.parametrize("rise, samples", [(0.0, 48), (0.2, 48), (0.35, 48), (0.0, 4), (0.2, 4)],

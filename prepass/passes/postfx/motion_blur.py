@@ -278,7 +278,7 @@ def line_taps_np(direction: np.ndarray, half_length: np.ndarray, samples: int):
     major = np.maximum(np.abs(direction[..., 0]), np.abs(direction[..., 1]))
     with np.errstate(invalid="ignore", divide="ignore"):
         e = np.nan_to_num(half_length * major).astype(np.float32)
-        stride = np.maximum(np.float32(1.0), np.ceil((2 * e + 1) / np.float32(samples))).astype(np.float32)
+        stride = np.maximum(np.float32(1.0), np.ceil(2 * e / np.float32(samples - 2))).astype(np.float32)
         extent = (e / stride).astype(np.float32)
         count = np.floor(np.nan_to_num(extent, nan=-1.0) + 0.5).astype(np.int64)
         return (np.nan_to_num(direction / major[..., None]).astype(np.float32), extent, stride, count,

@@ -102,7 +102,8 @@ struct MotionOut {
 };
 
 fn motion_out(velocity: vec2f, depth: f32) -> MotionOut {
-    return MotionOut(vec4f(velocity, 0.0, 1.0), vec4f(depth, length(blur_vector(velocity)), 0.0, 1.0));
+    let v = clamp(velocity, vec2f(-HDR_MAX), vec2f(HDR_MAX));  // finite in fp16 too, as the pack
+    return MotionOut(vec4f(v, 0.0, 1.0), vec4f(depth, length(blur_vector(v)), 0.0, 1.0));
 }
 
 @fragment
@@ -213,7 +214,8 @@ fn fs_neighbor_max(@builtin(position) frag: vec4f) -> @location(0) vec4f {
 // Taps along a line through X, one per pixel of its major axis (a horizontal line visits every
 // pixel of its row once): tap k (−count … count) at k·stride px along that axis from X, standing
 // for stride/major px of the line's length; each tap is the pixel nearest that point of the line.
-// stride > 1 only where the line would need more than the option's `samples` taps.
+// stride > 1 only where the line would need more than the option's `samples` taps (a blur
+// longer than samples − 2 px).
 // extent = the line's half-length along the major axis, in taps.
 struct Taps {
     step: vec2f,    // one major-axis pixel along the line (|step| = 1/major)
@@ -226,7 +228,8 @@ struct Taps {
 fn line_taps(direction: vec2f, half_length: f32) -> Taps {
     let major = max(abs(direction.x), abs(direction.y));
     let e = half_length * major;
-    let stride = max(1.0, ceil((2.0 * e + 1.0) / f32(u_motion.taps.x)));
+    // 2·count + 1 ≤ 2e/stride + 2 taps: at most `samples`
+    let stride = max(1.0, ceil(2.0 * e / (f32(u_motion.taps.x) - 2.0)));
     let extent = e / stride;
     return Taps(direction / major, extent, stride, i32(floor(extent + 0.5)), stride / major);
 }
