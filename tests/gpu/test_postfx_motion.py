@@ -98,7 +98,7 @@ def test_a_line_takes_at_most_samples_taps_and_spans_the_blur(samples):
     assert (stride[half * major <= (samples - 2) / 2] == 1).all()  # one tap per pixel up to samples − 2 px
 
 
-@pytest.mark.parametrize("case", ["objects and camera", "camera only", "short taps", "long blur"])
+@pytest.mark.parametrize("case", ["objects and camera", "camera only", "short taps", "long blur", "crossing"])
 def test_reconstruction_equals_numpy(renderer, case):
     r = renderer
     wall = case != "short taps"
@@ -112,7 +112,9 @@ def test_reconstruction_equals_numpy(renderer, case):
     def step(s):
         s.camera.position = s.camera.position + (0.15, 0, 0)
         s.camera.target = s.camera.target + (0.15, 0, 0)
-        if case != "camera only":
+        if case == "crossing":  # the box falls across the wall's sideways motion: two lines of taps
+            s.move([0, 2], translations=[(0.0, -0.5, -3), (-0.3, 0.0, -6)])
+        elif case != "camera only":
             s.move([0, 1], translations=[(0.35, -0.05, -3), (0.3, 0.85, -4.5)])
 
     raw, src, depth, scale = blurred_frame(r, s, step)
@@ -212,3 +214,24 @@ def test_a_still_object_stays_sharp_over_a_moving_background(renderer, rise, sam
     rows = slice(H // 2 - 6, H // 2 + 6)
     wall = ~red_box[rows] & (src[rows, :, 0] < 1e-3 * src[rows, :, 0].max())
     assert wall.sum() > 1000 and out[rows][..., 0][wall].max() == 0.0, "no red smeared onto the wall"
+
+
+def test_a_falling_object_blurs_along_its_own_motion_over_a_sideways_one(renderer):
+    """The wall slides 0.3 m to the left while the red box falls 0.5 m in front of it (the camera
+    still): the box's blur spreads above and below its silhouette — along its own motion, the
+    neighbourhood's longest — and none of it sideways along the wall's."""
+    s = scene(wall=True)
+    raw, src, depth, scale = blurred_frame(
+        renderer, s, lambda s: s.move([0, 2], translations=[(0.0, -0.5, -3), (-0.3, 0.0, -6)]))
+    vel = raw["motion.velocity"].astype(np.float64)
+    red_box = (src[..., 0] > 10 * src[..., 1]) & (depth > 0)
+    ys, xs = np.nonzero(red_box)
+    assert np.median(vel[red_box][:, 1]) > 15 and np.median(np.abs(vel[~red_box & (depth > 0)][:, 0])) > 4
+    out = raw["motion.hdr"][..., 0].astype(np.float64)
+    box_red = float(np.median(src[red_box][:, 0]))
+    cols = slice(xs.min() + 2, xs.max() - 1)
+    below, above = out[ys.max() + 1:ys.max() + 3, cols], out[ys.min() - 2:ys.min(), cols]
+    assert below.min() > 0.1 * box_red and above.min() > 0.1 * box_red, "blurred along its fall"
+    rows = slice(ys.min() + 6, ys.max() - 5)  # beside it, away from its top and bottom blur
+    beside = np.concatenate([out[rows, xs.min() - 8:xs.min() - 2], out[rows, xs.max() + 3:xs.max() + 9]], axis=1)
+    assert beside.max() == 0.0, "none of it sideways along the wall's motion"

@@ -306,29 +306,48 @@ def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, sca
 
     length = np.sqrt((blur * blur).sum(-1))
     moving = length >= 0.5
+    live = len_n >= 0.5
     with np.errstate(invalid="ignore", divide="ignore"):
-        direction = np.where(moving[..., None], blur / length[..., None], bn / len_n[..., None]).astype(np.float32)
-        half = (np.float32(0.5) * len_n + np.float32(0.5)).astype(np.float32)
-        step, extent, stride, count, per_tap = line_taps_np(direction, half, samples)
+        own_dir = (blur / length[..., None]).astype(np.float32)
+        dir_n = (bn / len_n[..., None]).astype(np.float32)
+        one_line = ~moving | (np.abs((own_dir * dir_n).sum(-1)) > 0.9)
+        half = np.where(one_line, np.float32(0.5) * len_n + np.float32(0.5), np.float32(0.5) * length).astype(np.float32)
+        step, extent, stride, count, per_tap = line_taps_np(np.where(moving[..., None], own_dir, dir_n), half, samples)
         own_extent = np.where(moving, (np.float32(0.5) * length * extent / half).astype(np.float32), -1.0)
     foreground = nearest.astype(np.float64) * (1.0 - 0.5 * FRONT_SOFT) > d_x
-    count = np.where(foreground, count, np.floor(own_extent + 0.5).astype(np.int64))
-    count = np.where(len_n >= 0.5, count, -1)
     total, weight = np.zeros_like(color), np.zeros(depth.shape)
     alpha, front = np.zeros(depth.shape), np.zeros_like(color)
-    for k in range(-int(count.max(initial=0)), int(count.max(initial=0)) + 1):
-        on = abs(k) <= count
+
+    def tap(step, stride, k):
         q = np.floor(centre + step * (np.float32(k) * stride)[..., None]).astype(np.int64)
         qy, qx = np.clip(q[..., 1], 0, H - 1), np.clip(q[..., 0], 0, W - 1)
-        f = in_front_np(depth[qy, qx], d_x)
-        cq = color[qy, qx]
-        w = np.where(on, np.clip(own_extent - abs(k) + 0.5, 0.0, 1.0) * (1.0 - f), 0.0)
-        total += w[..., None] * cq
-        weight += w
+        return qy, qx, in_front_np(depth[qy, qx], d_x), color[qy, qx]
+
+    def front_weight(f, qy, qx, per_tap):
         dist = np.hypot(qx + 0.5 - centre[..., 0], qy + 0.5 - centre[..., 1])
         len_q = np.sqrt((blur[qy, qx] ** 2).sum(-1).astype(np.float64))
         r = np.where(len_q > 1.0, 0.5 * len_q, 0.5)
-        w = np.where(on, f * per_tap * reach_np(dist, r) / (2.0 * r), 0.0)
+        return f * per_tap * reach_np(dist, r) / (2.0 * r)
+
+    count = np.where(foreground & one_line, count, np.floor(own_extent + 0.5).astype(np.int64))
+    count = np.where(live, count, -1)
+    for k in range(-int(count.max(initial=0)), int(count.max(initial=0)) + 1):
+        on = abs(k) <= count
+        qy, qx, f, cq = tap(step, stride, k)
+        w = np.where(on, np.clip(own_extent - abs(k) + 0.5, 0.0, 1.0) * (1.0 - f), 0.0)
+        total += w[..., None] * cq
+        weight += w
+        w = np.where(on & one_line, front_weight(f, qy, qx, per_tap), 0.0)
+        alpha += w
+        front += w[..., None] * cq
+    # the foreground layer on a line of its own where b_N points elsewhere than X's own blur
+    with np.errstate(invalid="ignore", divide="ignore"):
+        step, _, stride, count, per_tap = line_taps_np(dir_n, np.float32(0.5) * len_n + np.float32(0.5), samples)
+    count = np.where(live & foreground & ~one_line, count, -1)
+    for k in range(-int(count.max(initial=0)), int(count.max(initial=0)) + 1):
+        on = abs(k) <= count
+        qy, qx, f, cq = tap(step, stride, k)
+        w = np.where(on, front_weight(f, qy, qx, per_tap), 0.0)
         alpha += w
         front += w[..., None] * cq
     own = color.copy()
@@ -338,4 +357,4 @@ def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, sca
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(alpha[..., None] > 0, a * (front / alpha[..., None]) + (1.0 - a) * own, own)
     out = np.clip(out, 0.0, 65504.0)
-    return np.where((len_n >= 0.5)[..., None], out, color)
+    return np.where(live[..., None], out, color)

@@ -234,6 +234,15 @@ fn line_taps(direction: vec2f, half_length: f32) -> Taps {
     return Taps(direction / major, extent, stride, i32(floor(extent + 0.5)), stride / major);
 }
 
+// A foreground tap's coverage of X: f (how far in front it is) × its blur's coverage of X's pixel
+// per pixel of the line (motion_reach over 2r, r = half its blur, at least ½ px; the distance
+// pixel centre to pixel centre, so a still pixel beside X, also on a slanted line, is a pixel
+// away, which it does not reach) × the line's pixels per tap.
+fn front_weight(f: f32, blur_length: f32, q: vec2i, frag: vec2f, per_tap: f32) -> f32 {
+    let r = select(0.5, 0.5 * blur_length, blur_length > 1.0);  // (NaN: ½)
+    return f * per_tap * motion_reach(length(vec2f(q) + 0.5 - frag), r) / (2.0 * r);
+}
+
 @fragment
 fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let p = vec2i(frag.xy);
@@ -249,22 +258,25 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let len = length(b);
     let moving = len >= 0.5;
 
-    // One line of taps serves both layers. It runs along X's own blur where X moves (in a pan or
-    // a turn the neighbourhood's longest blur b_N may point elsewhere), else along b_N, over
-    // |b_N| and ½ px more each way: a surface spread over ±r covers pixels up to r + ½ px away
-    // (motion_reach).
-    let t = line_taps(select(bn / len_n, b / len, moving), 0.5 * len_n + 0.5);
+    // The own layer's taps run along X's own blur; the foreground layer's along b_N, the
+    // neighbourhood's longest (what moves fastest near X). Where X is still, or where b_N is
+    // within ~25° of X's own direction, one line serves both, along X's own blur (in a pan or a
+    // turn the neighbourhood's longest blur may point slightly elsewhere), else b_N's. The
+    // foreground line spans |b_N| and ½ px more each way: a surface spread over ±r covers pixels
+    // up to r + ½ px away (motion_reach). No foreground tap is taken unless the neighbourhood's
+    // nearest depth is in front of X.
+    let dir_n = bn / len_n;
+    let one_line = !moving || abs(dot(b / len, dir_n)) > 0.9;
+    let foreground = neighbors.z * (1.0 - 0.5 * FRONT_SOFT) > depth;
+    let t = line_taps(select(dir_n, b / len, moving), select(0.5 * len, 0.5 * len_n + 0.5, one_line));
     // own layer: the box of X's own blur [−b/2, b/2] (its end taps weighted by the part of their
     // pixel inside it), without the samples in front of X: `own_extent` taps each way
-    let own_extent = select(-1.0, 0.5 * len * t.extent / (0.5 * len_n + 0.5), moving);
-    // foreground layer: the surfaces in front of X whose own blur reaches X — none unless the
-    // neighbourhood's nearest depth is in front of X; then the whole line
-    let foreground = neighbors.z * (1.0 - 0.5 * FRONT_SOFT) > depth;
-    let count = select(i32(floor(own_extent + 0.5)), t.count, foreground);
+    let own_extent = select(-1.0, 0.5 * len * t.extent / select(0.5 * len, 0.5 * len_n + 0.5, one_line), moving);
     var sum = vec3f(0.0);
     var weight = 0.0;
     var alpha = 0.0;
     var front = vec3f(0.0);
+    let count = select(i32(floor(own_extent + 0.5)), t.count, foreground && one_line);
     for (var k = -count; k <= count; k++) {
         let q = clamped(vec2i(floor(frag.xy + t.step * (f32(k) * t.stride))));
         let sample = textureLoad(t_pack, q, 0);  // its depth and blur length
@@ -273,14 +285,19 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         let w_own = clamp(own_extent - f32(abs(k)) + 0.5, 0.0, 1.0) * (1.0 - f);
         sum += w_own * cq;
         weight += w_own;
-        // its distance from X: pixel centre to pixel centre (a still pixel beside X, also on a
-        // slanted line, is a pixel away, which its blur does not reach)
-        let dist = length(vec2f(q) + 0.5 - frag.xy);
-        let r = select(0.5, 0.5 * sample.y, sample.y > 1.0);  // half its blur, at least ½ px (NaN: ½)
-        // its coverage of X per pixel of the line, times the line's pixels per tap
-        let w = f * t.length * motion_reach(dist, r) / (2.0 * r);
+        let w = select(0.0, front_weight(f, sample.y, q, frag.xy, t.length), one_line);
         alpha += w;
         front += w * cq;
+    }
+    // the foreground layer on a line of its own, along b_N
+    let tn = line_taps(dir_n, 0.5 * len_n + 0.5);
+    let count_n = select(-1, tn.count, foreground && !one_line);
+    for (var k = -count_n; k <= count_n; k++) {
+        let q = clamped(vec2i(floor(frag.xy + tn.step * (f32(k) * tn.stride))));
+        let sample = textureLoad(t_pack, q, 0);
+        let w = front_weight(motion_in_front(sample.x, depth, FRONT_SOFT), sample.y, q, frag.xy, tn.length);
+        alpha += w;
+        front += w * hdr_sanitize(textureLoad(t_hdr, q, 0).rgb);
     }
     let own = select(c, hdr_sanitize(sum / weight), weight > 0.0);
     if (alpha > 0.0) {
