@@ -17,7 +17,7 @@ import pytest
 
 from prepass import Material, Scene
 from prepass.geometry import box, plane
-from prepass.passes.postfx.motion_blur import (TILE, blur_vectors_np, in_front_np, line_taps_np, neighborhood_tiles,
+from prepass.passes.postfx.motion_blur import (TILE, MotionBlurOptions, blur_vectors_np, in_front_np, line_taps_np, neighborhood_tiles,
                                                neighbors_np, reach_np, reconstruct_np, tiles_np)
 from prepass.renderers import create_renderer
 from prepass.scene.camera import PhysicalCamera
@@ -98,6 +98,16 @@ def test_a_line_takes_at_most_samples_taps_and_spans_the_blur(samples):
     assert (stride[half * major <= (samples - 2) / 2] == 1).all()  # one tap per pixel up to samples − 2 px
 
 
+@pytest.mark.parametrize("max_blur", [1.0, 7.3, 64.0, 512.0])
+def test_the_default_takes_a_tap_per_pixel_for_every_blur(max_blur):
+    taps = MotionBlurOptions(max_blur_px=max_blur).taps()
+    angle = np.linspace(0, 2 * np.pi, 257)
+    direction = np.column_stack([np.cos(angle), np.sin(angle)]).astype(np.float32)
+    half = np.full(len(angle), max_blur / 2 + 0.5, np.float32)  # the longest line: the longest blur + 1 px
+    _, _, stride, count, _ = line_taps_np(direction, half, taps)
+    assert (stride == 1).all() and (2 * count + 1 <= taps).all()
+
+
 @pytest.mark.parametrize("case", ["objects and camera", "camera only", "short taps", "long blur", "crossing"])
 def test_reconstruction_equals_numpy(renderer, case):
     r = renderer
@@ -169,7 +179,7 @@ def test_a_moving_object_blurs_over_the_still_background(renderer, shutter, tole
     beyond its silhouette, as the shutter's time average does — within 1 % of its radiance with a
     tap per pixel (an 11 px blur), within 3 % at 1/10 s (a 49 px blur: 48 samples take a tap every
     second pixel)."""
-    renderer.update("motion_blur", max_blur_px=128.0)
+    renderer.update("motion_blur", max_blur_px=128.0, samples=48)  # (the default would take a tap per pixel)
     s = scene(depth=0.01)
     s.camera = camera(shutter=shutter)
     raw, src, depth, scale = blurred_frame(renderer, s, lambda s: s.move([0], translations=[(0.6, 0, -3)]))

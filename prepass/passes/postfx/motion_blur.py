@@ -49,19 +49,25 @@ def neighborhood_tiles(max_blur_px: float) -> int:
 @dataclass
 class MotionBlurOptions:
     enabled: bool | None = None  # None: on for a physical camera whose shutter blurs motion (not a pinhole)
-    samples: int = 48  # most taps along a blur (one per pixel: a blur of L px takes about L + 2), [4, 128]
+    samples: int | None = None  # most taps along a line (one per pixel: a blur of L px takes about L + 2),
+    #                             [4, 1024]; None: ⌈max_blur_px⌉ + 4, a tap per pixel for every blur
     max_blur_px: float = 64.0  # longest blur in pixels, [1, 512]
     shutter: float | None = None  # seconds, [1/25000, 60]; None: the camera's (else 1/48)
     frame_rate: float | None = None  # frames per second, [1, 1000]; None: the camera's (else 24)
     always_draw: bool = False  # draw every object for the velocity even when none moved (else: camera only)
 
+    def taps(self) -> int:
+        """The most taps along a line: ``samples``, or ⌈max_blur_px⌉ + 4 (a line spans the longest
+        blur + 1 px and takes 2·⌊e + ½⌋ + 1 ≤ 2e + 2 taps for a half-length of e px)."""
+        return int(self.samples) if self.samples is not None else math.ceil(self.max_blur_px) + 4
+
     def validate(self):
         check_enabled(self.enabled)
         if not isinstance(self.always_draw, bool):
             raise ParameterError(f"motion_blur always_draw must be true or false, got {self.always_draw!r}")
-        if isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer)) \
-                or not 4 <= self.samples <= 128:
-            raise ParameterError(f"motion_blur samples must be an integer in [4, 128], got {self.samples!r}")
+        if self.samples is not None and (isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer))
+                                         or not 4 <= self.samples <= 1024):
+            raise ParameterError(f"motion_blur samples must be None or an integer in [4, 1024], got {self.samples!r}")
         check_range("motion_blur max_blur_px", self.max_blur_px, 1.0, 512.0)
         check_range("motion_blur shutter", self.shutter, 1.0 / 25000.0, 60.0, allow_none=True)
         check_range("motion_blur frame_rate", self.frame_rate, 1.0, 1000.0, allow_none=True)
@@ -129,7 +135,7 @@ class MotionBlurPass(PostFXPass):
         out[16:32] = gpu_matrix(prev).ravel()
         out[32:48] = gpu_matrix(reproject).ravel()
         out[48:52] = (size[0], size[1], self.blur_scale(), self.options.max_blur_px)
-        out.view(np.uint32)[52] = self.options.samples
+        out.view(np.uint32)[52] = self.options.taps()
         skins = getattr(data, "skins", None)
         out.view(np.uint32)[53] = skins.count if skins is not None else 0  # skinned vertices (previous positions)
         out.view(np.uint32)[54] = neighborhood_tiles(self.options.max_blur_px)
@@ -286,11 +292,12 @@ def line_taps_np(direction: np.ndarray, half_length: np.ndarray, samples: int):
 
 
 def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, scale: float,
-                   max_blur: float = 64.0, samples: int = 32) -> np.ndarray:
+                   max_blur: float = 64.0, samples: int | None = None) -> np.ndarray:
     """fs_blur on read-back targets: hdr (H, W, ≥3), velocity (H, W, 2) px per frame, reverse-Z
     depth (H, W); the blur scale (shutter × frame rate). Returns the blurred rgb (float64). The
     blur lengths of the taps come from the fp16 velocity here, from the fp32 one on the GPU
     (motion.pack): they differ by fp16 rounding."""
+    samples = MotionBlurOptions(samples=samples, max_blur_px=max_blur).taps()
     color = np.nan_to_num(np.asarray(hdr, np.float64)[..., :3], nan=0.0, posinf=65504.0, neginf=0.0)
     color = np.clip(color, 0.0, 65504.0)
     depth = np.asarray(depth, np.float32)
