@@ -67,6 +67,7 @@ TARGETS: dict[str, tuple[str, str]] = {
     "shadows.cascades": ("rgba8unorm", "output.color tinted by the selected cascade; a = cascade index + 1 (/255)"),
     # transparent objects and particles (prepass/passes/transparent.py, particles.py): the first of the PostFX chain
     "transparent.hdr": ("rgba16float", "the renderer's HDR image with the blended materials' objects over it"),
+    "transparent.hdr_msaa": ("rgba16float", "MSAA: transparent.hdr per sample (the opaque image in every sample, the objects over it), before its resolve"),
     "particles.hdr": ("rgba16float", "the renderer's HDR image with the point-sprite particles blended over it"),
     # the PostFX chain (prepass/passes/postfx): every HDR target is exposed, sanitised (finite, ≤ 65504)
     "exposure.hdr": ("rgba16float", "auto-exposed HDR: the input × exposure(metered EV100) / pre-exposure"),

@@ -9,10 +9,18 @@ depth along the view axis (``SceneData.transparent_runs``: runs of consecutive e
 instanced draws). This pass blits the opaque image into ``transparent.hdr`` and draws them over it
 forward-lit — materials/standard.wgsl ``fs_transparent``: the forward renderer's lighting with
 every light and shadow, premultiplied by opacity × base colour alpha, composited "over" — hidden
-where the opaque scene is nearer (its depth read in the fragment shader: multisampled depth too,
-sample 0). They write no depth, so a blended object's own overlapping faces and interpenetrating
-blended objects are composited in draw order, not per pixel. On when the scene has objects of a
-blended material; off, it declares no target and records nothing.
+where the opaque scene is nearer (its depth read in the fragment shader). They write no depth, so
+a blended object's own overlapping faces and interpenetrating blended objects are composited in
+draw order, not per pixel. On when the scene has objects of a blended material; off, it declares
+no target and records nothing.
+
+MSAA (option ``msaa``, set with the renderer's): the opaque image is blitted into every sample of
+``transparent.hdr_msaa`` and the objects drawn multisampled (``fs_transparent_msaa``), hidden per
+sample by the renderer's multisampled depth as a read-only depth attachment, then resolved into
+``transparent.hdr`` — their edges, and the opaque edges in front of them, are antialiased, and a
+pixel they cover whole is what the single-sampled pass gives. (A multisampled renderer depth with
+``msaa`` 1 — the option changed on its own — falls back to the single-sampled draw tested against
+the depth's sample 0.)
 """
 
 from __future__ import annotations
@@ -20,9 +28,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
+from ..errors import ParameterError
 from ..frame.resources import Target
 from .common import (MATERIAL_SHADER, MESH_VERTEX_LAYOUT, PipelineVariants, bind_group_layout, draw_meshes,
                      pipeline_layout, render_pipeline, texture_set_layout, variant_cull, variant_defines)
+from .material import MSAA_CHOICES
 from .particles import OVER, begin_over
 from .postfx.base import HDR_FORMAT, PostFXPass, check_enabled, stage_entries
 
@@ -30,9 +40,12 @@ from .postfx.base import HDR_FORMAT, PostFXPass, check_enabled, stage_entries
 @dataclass
 class TransparentOptions:
     enabled: bool | None = None  # None: on when the scene has objects of a blended material
+    msaa: int = 1  # samples per pixel: 1 or 4 (the renderer's MSAA sets it)
 
     def validate(self):
         check_enabled(self.enabled)
+        if self.msaa not in MSAA_CHOICES:
+            raise ParameterError(f"transparent msaa must be one of {MSAA_CHOICES}, got {self.msaa!r}")
 
 
 class TransparentPass(PostFXPass):
@@ -41,9 +54,18 @@ class TransparentPass(PostFXPass):
     Options = TransparentOptions
     output = "transparent.hdr"
 
+    #: the multisampled depth of the renderer's opaque image, where the chain's depth target is not
+    #: (the Light Pre-Pass renderer: material.depth_msaa beside geometry.depth); None: the chain's
+    msaa_depth: str | None = None
+
     def __init__(self, **options):
         super().__init__(**options)
         self._any = False
+
+    @property
+    def test_depth(self) -> str:
+        """The depth target the objects are tested against."""
+        return self.msaa_depth if self.options.msaa > 1 and self.msaa_depth else self.depth
 
     @property
     def active(self) -> bool:
@@ -57,9 +79,11 @@ class TransparentPass(PostFXPass):
         return super().prepare(scene, data)
 
     def active_reads(self) -> dict:
-        return {self.source: HDR_FORMAT, self.depth: None}
+        return {self.source: HDR_FORMAT, self.test_depth: None}
 
     def active_writes(self) -> tuple:
+        if self.options.msaa > 1:
+            return (Target.of(self.output), Target.of("transparent.hdr_msaa", samples=self.options.msaa))
         return (Target.of(self.output),)
 
     def record(self, ctx, encoder) -> None:
@@ -69,22 +93,34 @@ class TransparentPass(PostFXPass):
         from .shadows.resources import shadow_bind_group_layout
 
         gpu, data = ctx.gpu, ctx.data
-        ms = ctx.targets[self.depth].samples > 1
+        depth_target = self.test_depth
+        samples = ctx.targets[depth_target].samples
+        per_sample = samples > 1 and samples == self.options.msaa  # else: tested against sample 0
+        ms = samples > 1 and not per_sample
         vf = wgpu.ShaderStage.VERTEX | wgpu.ShaderStage.FRAGMENT
         depth_binding = 9 if ms else 8
-        bgl = bind_group_layout(gpu, f"transparent-mesh{'-ms' if ms else ''}", [
+        kind = "msaa" if per_sample else "ms" if ms else "1x"
+        bgl = bind_group_layout(gpu, f"transparent-mesh-{kind}", [
             {"binding": 0, "visibility": vf, "buffer": {"type": "uniform"}},
             {"binding": 1, "visibility": vf, "buffer": {"type": "read-only-storage"}},
-            *stage_entries(["depth_ms" if ms else "depth"], [depth_binding]),
+            *([] if per_sample else stage_entries(["depth_ms" if ms else "depth"], [depth_binding])),
             {"binding": 7, "visibility": wgpu.ShaderStage.VERTEX, "buffer": {"type": "read-only-storage"}}])
         lights_bgl, shadow_bgl = forward_lights_layout(gpu), shadow_bind_group_layout(gpu)
-        layout = pipeline_layout(gpu, f"transparent{'-ms' if ms else ''}",
-                                 [bgl, texture_set_layout(gpu), lights_bgl, shadow_bgl])
-        fs = "fs_transparent_ms" if ms else "fs_transparent"
+        layout = pipeline_layout(gpu, f"transparent-{kind}", [bgl, texture_set_layout(gpu), lights_bgl, shadow_bgl])
+        fs = {"msaa": "fs_transparent_msaa", "ms": "fs_transparent_ms", "1x": "fs_transparent"}[kind]
+        # per sample: the renderer's depth as a read-only attachment, the fragment kept where it is
+        # as near as the scene or nearer (reverse-Z), as fs_transparent's own test
+        depth = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "greater-equal"} \
+            if per_sample else None
         pipes = PipelineVariants(lambda v: render_pipeline(
-            gpu, f"transparent-{v}", MATERIAL_SHADER, layout, vertex_buffers=[MESH_VERTEX_LAYOUT],
-            targets=[(HDR_FORMAT, OVER)], cull=variant_cull(v), fs=fs, defines=variant_defines(v)))
-        rp = begin_over(self, ctx, encoder)
+            gpu, f"transparent-{kind}-{v}", MATERIAL_SHADER, layout, vertex_buffers=[MESH_VERTEX_LAYOUT],
+            targets=[(HDR_FORMAT, OVER)], cull=variant_cull(v), fs=fs, defines=variant_defines(v),
+            depth=depth, samples=samples if per_sample else 1))
+        if per_sample:
+            rp = begin_over(self, ctx, encoder, target="transparent.hdr_msaa", samples=samples,
+                            resolve=self.output, depth=depth_target)
+        else:
+            rp = begin_over(self, ctx, encoder)
         runs = data.transparent_runs
         ctx.stats["transparent_draws"] = len(runs)
         if runs:
@@ -92,7 +128,8 @@ class TransparentPass(PostFXPass):
             # remap binding takes while draw_phases is set) hold opaque slots only
             phases, data.draw_phases = data.draw_phases, None
             try:
-                rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={depth_binding: ctx.view(self.depth)}))
+                extra = {} if per_sample else {depth_binding: ctx.view(depth_target)}
+                rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra=extra))
                 rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
                 rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
                 draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)

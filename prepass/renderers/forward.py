@@ -13,7 +13,7 @@ from .base import Renderer
 
 class ForwardRenderer(Renderer):
     name = "forward"
-    MSAA_PASSES = ("forward_depth", "forward")
+    MSAA_PASSES = ("forward_depth", "forward", "transparent")
     SOURCES = {
         "color": "output.color",
         "hdr": "forward.hdr",

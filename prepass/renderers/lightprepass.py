@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from ..passes import GeometryPass, LightAccumulationPass, MaterialPass
 from ..passes.postfx import output_chain
+from ..passes.transparent import TransparentPass
 from ..passes.shadows import shadow_passes
 from ..passes.skinning import SkinningPass
 from ..passes.ssao import SSAOPass
@@ -13,7 +14,7 @@ from .base import Renderer
 
 class LightPrePassRenderer(Renderer):
     name = "lightprepass"
-    MSAA_PASSES = ("material",)  # the light buffer stays single-sampled
+    MSAA_PASSES = ("material", "transparent")  # the light buffer stays single-sampled
     SOURCES = {
         "color": "output.color",
         "hdr": "material.hdr",
@@ -29,4 +30,6 @@ class LightPrePassRenderer(Renderer):
         chain = output_chain("material.hdr")
         material.ssgi = chain[0]  # the SSGI pass opens the chain; it reads the material pass's albedo
         chain[0].ssao = ssao
+        transparent = next(p for p in chain if isinstance(p, TransparentPass))
+        transparent.msaa_depth = "material.depth_msaa"  # blended objects: tested against the material pass's MSAA depth
         return [SkinningPass(), *shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain]

@@ -77,9 +77,37 @@ def test_a_blended_pane_composites_over_the_scene(gpu, renderer, msaa, case):
     err = np.abs(with_pane - want)[inner].max() / want[inner].max()
     print(f"{renderer} msaa {msaa} {case}: over-composite error {err:.2e} (relative to the brightest)")
     assert err < 4e-3  # fp16 targets; lightprepass's and deferred's opaque floor within 1/255 of forward's
-    outside = ~covered & ~_dilate(covered)
+    # (multisampled: the pane's antialiased edge reaches the diagonal neighbours of its corners too)
+    outside = ~covered & ~(_dilate(_dilate(covered)) if msaa > 1 else _dilate(covered))
     assert np.abs(with_pane - without)[outside].max() <= 1e-6 * without.max()  # no shadow of its own
     del ref_without
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward"])
+def test_msaa_antialiases_the_blended_edges(gpu, renderer):
+    """With 4 samples the pane is drawn multisampled against the renderer's multisampled depth:
+    inside it the image is the single-sampled one; along its edges pixels are partly covered —
+    between the pane's value and the floor's — where the single-sampled image has only the two."""
+    img = {}
+    for msaa in (1, 4):
+        r = create_renderer(renderer, gpu, msaa=msaa)
+        assert r.frame.pass_named("transparent").options.msaa == msaa
+        img[msaa] = (exposed(r, scene()), exposed(r, scene([(pane("blend", opacity=0.9), 0.8, 0.0)])))
+    (floor1, pane1), (floor4, pane4) = img[1], img[4]
+    assert np.abs(floor4 - floor1).max() <= 1e-6 * floor1.max()  # no blended object: the floor alike
+    covered = np.abs(pane1 - floor1).max(-1) > 1e-3  # the single-sampled pane
+    inner = _erode(_erode(covered))
+    assert inner.sum() > 300 and np.abs(pane4 - pane1)[inner].max() <= 1e-6 * pane1.max(), "inside: 1×"
+    contrast = np.median(np.abs(pane1 - floor1).max(-1)[inner])
+    band = _dilate(covered) & ~_erode(covered)
+    toward_pane = np.abs(pane4 - floor4).max(-1)
+    from_1x = np.abs(pane4 - pane1).max(-1)
+    # partial: moved part of the way, on 1×-covered edge pixels (toward the floor) and on the
+    # pixels just outside (toward the pane)
+    partial = band & (toward_pane > 0.15 * contrast) & (from_1x > 0.15 * contrast)
+    assert partial.sum() >= 20, partial.sum()
+    assert not (band & (toward_pane > 0.15 * contrast) & (np.abs(pane1 - floor1).max(-1) < 1e-3)
+                & (from_1x < 0.15 * contrast)).any()  # (a consistency check of the two masks)
 
 
 def _erode(m):

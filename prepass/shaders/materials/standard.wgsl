@@ -14,7 +14,9 @@
 //               (passes/shadow_lookup.wgsl, group 3), exactly as the light passes scale them;
 //   fs_gbuffer  classic deferred: writes the fat G-buffer (normal+power, albedo+ao, specular);
 //   fs_transparent  blended materials over the opaque image (passes/transparent.py): fs_forward's
-//               radiance, premultiplied by opacity × base alpha, hidden behind the scene's depth.
+//               radiance, premultiplied by opacity × base alpha, hidden behind the scene's depth
+//               (fs_transparent_ms: its sample 0; fs_transparent_msaa: multisampled, the depth
+//               test per sample in the pipeline).
 // Radiance is pre-exposed (× exposure); emissive is already relative to the exposure.
 //   fs_lpp_albedo, fs_resolve_albedo, fs_forward_albedo  the same, also writing the albedo (location 1)
 //               for screen-space indirect light (passes/ssgi.py);
@@ -276,6 +278,15 @@ fn fs_transparent(in: VsOut, @builtin(front_facing) front: bool) -> @location(0)
 @fragment
 fn fs_transparent_ms(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
     return transparent(in, front, textureLoad(t_scene_depth_ms, vec2i(in.clip.xy), 0));
+}
+
+// Multisampled (passes/transparent.py, msaa > 1): the renderer's depth is the pass's read-only
+// depth attachment, tested per sample (`greater-equal`, as transparent's own test); shaded once
+// per pixel, written to the samples it covers.
+@fragment
+fn fs_transparent_msaa(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    let sf = surface(in, front);
+    return vec4f(forward_radiance(in, sf) * sf.alpha, sf.alpha);
 }
 
 // Radiance of a surface fragment lit by every light (forward: fs_forward, fs_transparent).
