@@ -2,10 +2,12 @@
 
     python benchmarks/skinning.py [--model ../shared/assets/gltf/Fox.gltf] [--counts 1,25,100]
                                   [--animation Walk] [--size 640x360] [--frames 10] [--adapter auto]
+                                  [--batch]
 
 N copies of the model on a grid over a floor under a shadowed directional light; every frame
 every copy is posed at its own time of the animation (``AnimationPlayer.pose``: channel sampling,
-the SceneTree, the skins' palettes — the renderer skins on the GPU, passes/skinning.py), then the
+the SceneTree, the skins' palettes — the renderer skins on the GPU, passes/skinning.py; with
+``--batch`` all of them in one ``pose_players`` call), then the
 frame is rendered with its readback (``render``). Reported per N: the medians over ``--frames``
 frames (after 4 warm-up frames) of the posing and of the frame, in ms, and the skinned vertices.
 """
@@ -23,7 +25,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 
 
-def crowd(model: Path, n: int, animation: str, size, frames: int, adapter: str):
+def crowd(model: Path, n: int, animation: str, size, frames: int, adapter: str, batch: bool = False):
     from prepass.assets.gltf import load_gltf
     from prepass.assets.gltf_scene import add_gltf
     from prepass.geometry import plane
@@ -49,8 +51,13 @@ def crowd(model: Path, n: int, animation: str, size, frames: int, adapter: str):
     pose_ms, frame_ms = [], []
     for f in range(frames + 4):
         t0 = time.perf_counter()
-        for j, p in enumerate(players):
-            p.pose(animation, 0.05 * f + 0.1 * j)
+        if batch:
+            from prepass.assets.gltf_animation import pose_players
+
+            pose_players(players, animation, 0.05 * f + 0.1 * np.arange(n))
+        else:
+            for j, p in enumerate(players):
+                p.pose(animation, 0.05 * f + 0.1 * j)
         t1 = time.perf_counter()
         res = r.render(s, size)
         t2 = time.perf_counter()
@@ -70,6 +77,7 @@ def main() -> None:
     ap.add_argument("--size", default="640x360")
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--adapter", default="auto")
+    ap.add_argument("--batch", action="store_true", help="pose the crowd with one pose_players call")
     a = ap.parse_args()
     logging.disable(logging.WARNING)  # the sample files' warnings, once per copy
     from prepass.gpu import get_gpu
@@ -78,7 +86,7 @@ def main() -> None:
     print(f"adapter: {get_gpu(a.adapter).describe()}")
     print(f"{'copies':>7} {'skinned vertices':>17} {'pose ms':>8} {'frame ms':>9}")
     for n in (int(x) for x in a.counts.split(",")):
-        pose, frame, skinned, _ = crowd(a.model, n, a.animation, size, a.frames, a.adapter)
+        pose, frame, skinned, _ = crowd(a.model, n, a.animation, size, a.frames, a.adapter, a.batch)
         print(f"{n:>7} {skinned:>17,} {pose:>8.1f} {frame:>9.1f}")
 
 

@@ -510,7 +510,8 @@ def normal_matrix(m) -> np.ndarray:
 
 
 def _world_matrices(parents: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """World matrices level by level (batched matmul); parents must form a forest."""
+    """World matrices level by level (batched matmul); parents must form a forest. ``local`` is
+    (N, 4, 4), or (..., N, 4, 4) for several poses of the same nodes at once."""
     n = len(parents)
     world = np.array(local, dtype=np.float64, copy=True)
     if n == 0:
@@ -527,7 +528,7 @@ def _world_matrices(parents: np.ndarray, local: np.ndarray) -> np.ndarray:
     levels = np.split(order, np.searchsorted(depth[order], np.arange(1, int(depth.max()) + 1)))
     with np.errstate(all="ignore"):  # overflow is detected (non-finite) by the caller
         for idx in levels[1:]:
-            world[idx] = world[parents[idx]] @ local[idx]
+            world[..., idx, :, :] = world[..., parents[idx], :, :] @ local[..., idx, :, :]
     return world
 
 

@@ -199,3 +199,73 @@ class AnimationPlayer:
         for node, _prim, mesh in self.skinned:  # per skinned primitive: its palette (J matrices)
             skin = self.asset.skins[self.asset.nodes[node].skin]
             mesh.set_pose(world[skin.joints] @ skin.inverse_bind_matrices)
+
+
+def pose_players(players, animation, times, loop: bool = True) -> None:
+    """Pose a crowd at once: ``players[i]`` at ``times[i]`` seconds of ``animation`` (a name or an
+    index; ``times`` a sequence, or one time for all), as ``players[i].pose(animation, times[i],
+    loop)`` would — the same matrices, palettes and morph weights — in a few numpy passes per
+    asset (channel sampling, TRS, world matrices, palettes for every player at once) and one
+    scene-tree update per scene, instead of a dozen numpy calls per player. Players of different
+    assets or scenes are posed in groups; a player already at that time is left alone."""
+    players = list(players) if not isinstance(players, AnimationPlayer) else [players]
+    for p in players:
+        if not isinstance(p, AnimationPlayer):
+            raise ParameterError(f"pose_players needs AnimationPlayers (add_gltf(...)['player']), got {type(p).__name__}")
+    if np.ndim(times) == 0:
+        times = [times] * len(players)
+    times = list(times)
+    if len(times) != len(players):
+        raise ParameterError(f"pose_players: {len(players)} players but {len(times)} times")
+    groups: dict = {}
+    for p, t in zip(players, times):
+        k, t = p._time_of(animation, t, loop)  # validates the animation and the time
+        if (k, t) != (p.current, p.time):
+            groups.setdefault((id(p.asset), id(p.scene)), []).append((p, k, t))
+    for group in groups.values():
+        _pose_group([g[0] for g in group], group[0][1], np.array([g[2] for g in group], np.float64))
+
+
+def _pose_group(players: list, k: int, times: np.ndarray) -> None:
+    """pose_players for players of one asset in one scene at (P,) ``times`` of animation ``k``."""
+    from .gltf import _world_matrices
+
+    p0, count = players[0], len(players)
+    if k not in p0._packs:
+        p0._packs[k] = channel_packs(p0.asset.animations[k])
+    tr = np.repeat(p0._t[None], count, 0)
+    rot = np.repeat(p0._r[None], count, 0)
+    sc = np.repeat(p0._s[None], count, 0)
+    driven = np.zeros(len(p0._t), bool)
+    weights = {}  # gltf node → (P, targets) morph weights
+    for pack in p0._packs[k]:
+        values = pack.sample_times(times)  # (P, C, w)
+        path = pack.channels[0].path
+        if path == "weights":
+            weights.update((node, values[:, c]) for c, node in enumerate(pack.nodes.tolist()))
+            continue
+        {"translation": tr, "rotation": rot, "scale": sc}[path][:, pack.nodes] = values
+        driven[pack.nodes] = True
+    local = np.repeat(p0._rest[None], count, 0)  # (P, N, 4, 4)
+    n = int(driven.sum())
+    local[:, driven] = trs_matrices(tr[:, driven].reshape(-1, 3), rot[:, driven].reshape(-1, 4),
+                                    sc[:, driven].reshape(-1, 3)).reshape(count, n, 4, 4)
+    # the scene tree: the driven nodes, and those an earlier pose of any of them moved (back to rest)
+    idx = np.flatnonzero(driven | np.logical_or.reduce([p._posed for p in players]))
+    if len(idx):
+        m = local[:, idx].copy()
+        roots = p0.parents[idx] < 0
+        m[:, roots] = np.stack([p.base for p in players])[:, None] @ m[:, roots]
+        nodes = np.stack([p.tree_nodes[idx] for p in players])
+        p0.scene.tree.set_matrices(nodes.reshape(-1), m.reshape(-1, 4, 4))
+    if p0.skinned:
+        world = _world_matrices(p0.parents, local)  # (P, N, 4, 4) glTF worlds under each base
+        for s, (node, _prim, _mesh) in enumerate(p0.skinned):  # per skinned primitive of the asset
+            skin = p0.asset.skins[p0.asset.nodes[node].skin]
+            palettes = world[:, skin.joints] @ skin.inverse_bind_matrices
+            for p, palette in zip(players, palettes):
+                p.skinned[s][2].set_pose(palette)
+    for i, p in enumerate(players):
+        p._posed = driven
+        p._morph({node: w[i] for node, w in weights.items()})
+        p.current, p.time = k, float(times[i])

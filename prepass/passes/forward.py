@@ -65,6 +65,7 @@ class ForwardPass(ScreenSpaceLinks, RenderPass):
     name = "forward"
     shader = MATERIAL_SHADER
     Options = MSAAOptions
+    keep_samples = False  # True: forward.hdr_msaa is stored, not only resolved (the transparent pass reads it)
 
     @property
     def reads(self):
@@ -94,7 +95,7 @@ class ForwardPass(ScreenSpaceLinks, RenderPass):
             colour = {"view": ctx.view("forward.hdr"), "store_op": "store"}
         else:
             colour = {"view": ctx.view("forward.hdr_msaa"), "resolve_target": ctx.view("forward.hdr"),
-                      "store_op": "discard"}
+                      "store_op": "store" if self.keep_samples else "discard"}
         colour.update(load_op="clear", clear_value=(float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
         attachments = [colour]
         if albedo:

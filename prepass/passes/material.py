@@ -83,6 +83,7 @@ class MaterialPass(ScreenSpaceLinks, RenderPass):
     name = "material"
     shader = MATERIAL_SHADER
     Options = MaterialOptions
+    keep_samples = False  # True: material.hdr_msaa is stored, not only resolved (the transparent pass reads it)
 
     @property
     def reads(self):
@@ -138,7 +139,7 @@ class MaterialPass(ScreenSpaceLinks, RenderPass):
             depth_prepass(gpu, ctx, encoder, depth_view, s, "material depth pre-pass")
             colour = {"view": ctx.view("material.hdr_msaa"), "resolve_target": ctx.view("material.hdr")}
         bg = data.background_exposed
-        colour.update(load_op="clear", store_op="store" if s == 1 else "discard",
+        colour.update(load_op="clear", store_op="store" if s == 1 or self.keep_samples else "discard",
                       clear_value=(float(bg[0]), float(bg[1]), float(bg[2]), 1.0))
         attachments = [colour]
         if albedo:

@@ -33,18 +33,21 @@ OVER = {
 KEEP_ALPHA_ADD = {"color": ADDITIVE["color"], "alpha": OVER["alpha"]}
 
 
-def begin_over(pass_, ctx, encoder, target=None, samples=1, resolve=None, depth=None):
+def begin_over(pass_, ctx, encoder, target=None, samples=1, resolve=None, depth=None, source_ms=None):
     """The render pass of a pass that draws over the chain's image (particles, transparent objects):
     its target (the pass's output, or ``target`` with ``samples`` per pixel, resolved into
-    ``resolve``) cleared, then the source image blitted into it (every sample), sanitised
-    (passes/particles.wgsl fs_blit); ``depth``: a depth target bound read-only (the draws test
-    against it). Returns the open render pass."""
+    ``resolve``) cleared, then the source image blitted into it, sanitised (passes/particles.wgsl
+    fs_blit: into every sample; ``source_ms``, a multisampled image of the source, sample by
+    sample: fs_blit_ms); ``depth``: a depth target bound read-only (the draws test against it).
+    Returns the open render pass."""
     gpu = ctx.gpu
-    bgl = bind_group_layout(gpu, "particles-blit", stage_entries(["float"], [5]))
+    ms = source_ms is not None
+    name = "particles-blit-ms" if ms else "particles-blit"
+    bgl = bind_group_layout(gpu, name, stage_entries(["float_ms" if ms else "float"], [6 if ms else 5]))
     depth_state = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "always"} \
         if depth is not None else None
-    blit = render_pipeline(gpu, "particles-blit", "passes/particles.wgsl", pipeline_layout(gpu, "particles-blit", [bgl]),
-                           targets=[(HDR_FORMAT, None)], cull="none", vs="vs_blit", fs="fs_blit",
+    blit = render_pipeline(gpu, name, "passes/particles.wgsl", pipeline_layout(gpu, name, [bgl]),
+                           targets=[(HDR_FORMAT, None)], cull="none", vs="vs_blit", fs="fs_blit_ms" if ms else "fs_blit",
                            samples=samples, depth=depth_state)
     color = {"view": ctx.view(target or pass_.output), "load_op": "clear", "store_op": "store",
              "clear_value": (0, 0, 0, 0)}
@@ -55,7 +58,7 @@ def begin_over(pass_, ctx, encoder, target=None, samples=1, resolve=None, depth=
         desc["depth_stencil_attachment"] = {"view": ctx.view(depth), "depth_read_only": True}
     rp = ctx.begin_render_pass(encoder, **desc)
     rp.set_pipeline(blit)
-    rp.set_bind_group(0, pass_.bind_group(ctx, bgl, {5: ctx.view(pass_.source)}))
+    rp.set_bind_group(0, pass_.bind_group(ctx, bgl, {6: ctx.view(source_ms)} if ms else {5: ctx.view(pass_.source)}))
     rp.draw(3, 1, 0, 0)
     return rp
 

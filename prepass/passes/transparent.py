@@ -14,13 +14,15 @@ a blended object's own overlapping faces and interpenetrating blended objects ar
 draw order, not per pixel. On when the scene has objects of a blended material; off, it declares
 no target and records nothing.
 
-MSAA (option ``msaa``, set with the renderer's): the opaque image is blitted into every sample of
-``transparent.hdr_msaa`` and the objects drawn multisampled (``fs_transparent_msaa``), hidden per
-sample by the renderer's multisampled depth as a read-only depth attachment, then resolved into
-``transparent.hdr`` — their edges, and the opaque edges in front of them, are antialiased, and a
-pixel they cover whole is what the single-sampled pass gives. (A multisampled renderer depth with
-``msaa`` 1 — the option changed on its own — falls back to the single-sampled draw tested against
-the depth's sample 0.)
+MSAA (option ``msaa``, set with the renderer's): the renderer's multisampled image is blitted
+sample by sample into ``transparent.hdr_msaa`` (its pass stores the samples: ``keep_samples``) and
+the objects drawn multisampled (``fs_transparent_msaa``), hidden per sample by the renderer's
+multisampled depth as a read-only depth attachment, then resolved into ``transparent.hdr`` — their
+edges, and the opaque edges in front of them, are antialiased, and a pixel they cover whole is
+what the single-sampled pass gives. With SSGI before it, the resolved image (with the indirect
+light) goes into every sample instead. (``msaa`` and the renderer's depth disagreeing — one option
+changed on its own — gives the single-sampled draw, against the depth's sample 0 when it has
+several.)
 """
 
 from __future__ import annotations
@@ -54,18 +56,32 @@ class TransparentPass(PostFXPass):
     Options = TransparentOptions
     output = "transparent.hdr"
 
-    #: the multisampled depth of the renderer's opaque image, where the chain's depth target is not
-    #: (the Light Pre-Pass renderer: material.depth_msaa beside geometry.depth); None: the chain's
+    #: the pass whose ``msaa`` option sets the sample count of the renderer's multisampled depth
+    #: (None: the renderer has none — deferred); the objects are drawn multisampled only when it
+    #: and this pass's ``msaa`` agree
+    msaa_pass = None
+    #: that depth's name where it is not the chain's depth target (the Light Pre-Pass renderer:
+    #: material.depth_msaa beside geometry.depth); None: the chain's
     msaa_depth: str | None = None
+    #: (pass, target): the pass that writes the renderer's multisampled HDR image, and the image —
+    #: blitted sample by sample when the pass draws over the renderer's own image (no SSGI between)
+    msaa_colour: tuple | None = None
 
     def __init__(self, **options):
         super().__init__(**options)
         self._any = False
 
     @property
+    def multisampled(self) -> bool:
+        """Whether the objects are drawn multisampled: ``msaa`` > 1 and the renderer's depth as many
+        samples (else the single-sampled draw, against the depth's sample 0 when it has several)."""
+        m = self.options.msaa
+        return m > 1 and self.msaa_pass is not None and getattr(self.msaa_pass.options, "msaa", 1) == m
+
+    @property
     def test_depth(self) -> str:
         """The depth target the objects are tested against."""
-        return self.msaa_depth if self.options.msaa > 1 and self.msaa_depth else self.depth
+        return self.msaa_depth if self.multisampled and self.msaa_depth else self.depth
 
     @property
     def active(self) -> bool:
@@ -76,13 +92,32 @@ class TransparentPass(PostFXPass):
     def prepare(self, scene, data) -> bool:
         blended = scene.alpha_sets("blend")
         self._any = bool(blended.any() and blended[scene.texset_ids].any())
-        return super().prepare(scene, data)
+        changed = super().prepare(scene, data)
+        samples = self.samples_source
+        if self.msaa_colour is not None:
+            self.msaa_colour[0].keep_samples = samples is not None
+        if samples != self.__dict__.get("_samples_source"):
+            self._samples_source = samples
+            return True  # what it reads changed
+        return changed
+
+    @property
+    def samples_source(self) -> str | None:
+        """The renderer's multisampled HDR image, where the pass blits it sample by sample: drawn
+        multisampled over the renderer's own image (with SSGI's indirect light added in between,
+        the resolved image is blitted into every sample)."""
+        if not (self.active and self.multisampled and self.msaa_colour is not None):
+            return None
+        return self.msaa_colour[1] if self.source == self.chain.source else None
 
     def active_reads(self) -> dict:
-        return {self.source: HDR_FORMAT, self.test_depth: None}
+        reads = {self.source: HDR_FORMAT, self.test_depth: None}
+        if self.samples_source is not None:
+            reads[self.samples_source] = HDR_FORMAT
+        return reads
 
     def active_writes(self) -> tuple:
-        if self.options.msaa > 1:
+        if self.multisampled:
             return (Target.of(self.output), Target.of("transparent.hdr_msaa", samples=self.options.msaa))
         return (Target.of(self.output),)
 
@@ -95,7 +130,7 @@ class TransparentPass(PostFXPass):
         gpu, data = ctx.gpu, ctx.data
         depth_target = self.test_depth
         samples = ctx.targets[depth_target].samples
-        per_sample = samples > 1 and samples == self.options.msaa  # else: tested against sample 0
+        per_sample = self.multisampled and samples == self.options.msaa  # else: tested against sample 0
         ms = samples > 1 and not per_sample
         vf = wgpu.ShaderStage.VERTEX | wgpu.ShaderStage.FRAGMENT
         depth_binding = 9 if ms else 8
@@ -118,7 +153,7 @@ class TransparentPass(PostFXPass):
             depth=depth, samples=samples if per_sample else 1))
         if per_sample:
             rp = begin_over(self, ctx, encoder, target="transparent.hdr_msaa", samples=samples,
-                            resolve=self.output, depth=depth_target)
+                            resolve=self.output, depth=depth_target, source_ms=self.samples_source)
         else:
             rp = begin_over(self, ctx, encoder)
         runs = data.transparent_runs

@@ -90,7 +90,9 @@ class Renderer:
                 raise ParameterError(
                     f"renderer {self.name!r} does not support MSAA (see docs/renderers.md for why); use --msaa 1")
             return
-        for p in self.MSAA_PASSES:
+        # up: the writers first (a pass reading a multisampled target finds it written); down: the
+        # readers first (the writers stop writing it after)
+        for p in (self.MSAA_PASSES if samples >= self.msaa else reversed(self.MSAA_PASSES)):
             self.frame.update(p, msaa=samples)
         self.msaa = samples
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from ..passes.forward import ForwardDepthPass, ForwardPass
 from ..passes.postfx import output_chain
+from ..passes.transparent import TransparentPass
 from ..passes.shadows import shadow_passes
 from ..passes.skinning import SkinningPass
 from ..passes.ssao import SSAOPass
@@ -27,4 +28,7 @@ class ForwardRenderer(Renderer):
         chain = output_chain("forward.hdr")
         lit.ssgi = chain[0]  # the SSGI pass opens the chain; it reads the forward pass's albedo
         chain[0].ssao = ssao
-        return [SkinningPass(), *shadow_passes(), ForwardDepthPass(), ssao, lit, *chain]
+        depth = ForwardDepthPass()
+        transparent = next(p for p in chain if isinstance(p, TransparentPass))
+        transparent.msaa_pass, transparent.msaa_colour = depth, (lit, "forward.hdr_msaa")  # (depth: forward.depth)
+        return [SkinningPass(), *shadow_passes(), depth, ssao, lit, *chain]

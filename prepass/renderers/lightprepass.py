@@ -31,5 +31,7 @@ class LightPrePassRenderer(Renderer):
         material.ssgi = chain[0]  # the SSGI pass opens the chain; it reads the material pass's albedo
         chain[0].ssao = ssao
         transparent = next(p for p in chain if isinstance(p, TransparentPass))
-        transparent.msaa_depth = "material.depth_msaa"  # blended objects: tested against the material pass's MSAA depth
+        # blended objects under MSAA: tested against the material pass's multisampled depth
+        transparent.msaa_depth, transparent.msaa_pass = "material.depth_msaa", material
+        transparent.msaa_colour = (material, "material.hdr_msaa")
         return [SkinningPass(), *shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain]

@@ -89,32 +89,41 @@ class ChannelPack:
 
     def sample(self, t: float) -> np.ndarray:
         """(C, 3 or 4) float64: every channel at time ``t``."""
+        return self.sample_times(np.array([t], np.float64))[0]
+
+    def sample_times(self, times: np.ndarray) -> np.ndarray:
+        """(T, C, 3 or 4) float64: every channel at each of the (T,) times (a crowd's poses at once)."""
+        t = np.asarray(times, np.float64)[:, None]  # (T, 1) against (C,) channels
         rows = np.arange(len(self.n))
         cubic = self.interpolation == "CUBICSPLINE"
         vals = self.values[:, :, 1] if cubic else self.values
         first, last = vals[:, 0], vals[rows, self.n - 1]
-        k = np.clip((self.times <= t).sum(axis=1) - 1, 0, np.maximum(self.n - 2, 0))  # times[k] <= t < times[k+1]
+        # times[k] <= t < times[k+1], per time and channel
+        k = np.clip((self.times[None] <= t[..., None]).sum(axis=2) - 1, 0, np.maximum(self.n - 2, 0))
         k1 = np.minimum(k + 1, self.n - 1)
         t0, t1 = self.times[rows, k], self.times[rows, k1]
         span = t1 - t0  # 0 for a single-keyframe channel (which takes its value below)
-        u = np.where(span > 0, (t - t0) / np.where(span > 0, span, 1.0), 0.0)[:, None]
+        u = np.where(span > 0, (t - t0) / np.where(span > 0, span, 1.0), 0.0)[..., None]
         a, b = vals[rows, k], vals[rows, k1]
         if self.interpolation == "STEP":
             out = a.copy()
         elif not cubic:
-            out = slerp_rows(a, b, u[:, 0]) if self.rotation else a + u * (b - a)
+            if self.rotation:
+                out = slerp_rows(a.reshape(-1, 4), b.reshape(-1, 4), u.reshape(-1)).reshape(a.shape)
+            else:
+                out = a + u * (b - a)
         else:
-            dt = (t1 - t0)[:, None]
+            dt = (t1 - t0)[..., None]
             p0, m0 = a, self.values[rows, k, 2] * dt  # value and out-tangent of k
             p1, m1 = b, self.values[rows, k1, 0] * dt  # value and in-tangent of k + 1
             u2, u3 = u * u, u * u * u
             out = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * m1
             if self.rotation:
-                out = out / np.linalg.norm(out, axis=1, keepdims=True)
+                out = out / np.linalg.norm(out, axis=-1, keepdims=True)
         before = (t <= self.times[:, 0]) | (self.n == 1)
         after = t >= self.times[rows, self.n - 1]
-        out = np.where(after[:, None], last, out)
-        return np.where(before[:, None], first, out)
+        out = np.where(after[..., None], last, out)
+        return np.where(before[..., None], first, out)
 
 
 def slerp_rows(a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:

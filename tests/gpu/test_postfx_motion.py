@@ -98,9 +98,11 @@ def test_a_line_takes_at_most_samples_taps_and_spans_the_blur(samples):
     assert (stride[half * major <= (samples - 2) / 2] == 1).all()  # one tap per pixel up to samples − 2 px
 
 
-@pytest.mark.parametrize("max_blur", [1.0, 7.3, 64.0, 512.0])
-def test_the_default_takes_a_tap_per_pixel_for_every_blur(max_blur):
+@pytest.mark.parametrize("max_blur", [1.0, 7.3, 64.0, 128.0, 512.0])
+def test_the_default_takes_a_tap_per_pixel_for_every_blur_up_to_128_px(max_blur):
     taps = MotionBlurOptions(max_blur_px=max_blur).taps()
+    assert taps == min(np.ceil(max_blur) + 4, 132)
+    max_blur = min(max_blur, 128.0)
     angle = np.linspace(0, 2 * np.pi, 257)
     direction = np.column_stack([np.cos(angle), np.sin(angle)]).astype(np.float32)
     half = np.full(len(angle), max_blur / 2 + 0.5, np.float32)  # the longest line: the longest blur + 1 px
@@ -245,3 +247,33 @@ def test_a_falling_object_blurs_along_its_own_motion_over_a_sideways_one(rendere
     rows = slice(ys.min() + 6, ys.max() - 5)  # beside it, away from its top and bottom blur
     beside = np.concatenate([out[rows, xs.min() - 8:xs.min() - 2], out[rows, xs.max() + 3:xs.max() + 9]], axis=1)
     assert beside.max() == 0.0, "none of it sideways along the wall's motion"
+
+
+def test_an_edge_moving_along_itself_blurs_nothing_beside_it(renderer):
+    """A long red bar slides along its own length in front of a wall that turns in its plane (the
+    wall's blur direction sweeps 20–40° off the bar's across the frame): the rows just above the
+    bar's top edge, which the bar never covers, get none of its red — whatever the angle between
+    the two motions (no seam where the foreground taps change direction)."""
+    W2 = 256
+    s = Scene(ambient=(3000, 3000, 3000), background=(0, 0, 0))
+    s.camera = camera(shutter=1 / 24)
+    s.add(box((9, 0.4, 0.4)), Material(albedo=(1, 0.05, 0.05), **MATTE), position=(0, 0, -3))
+    s.add(plane((60, 60)), Material(albedo=(0.0, 0.6, 0.3), **MATTE), position=(0, -8, -6), rotation_deg=(90, 0, 0))
+    renderer.render(s, (W2, H))
+    turn = np.radians(90) / 2, 0.022 / 2  # the wall's rotation about x, then 0.022 rad about z
+    q = (np.sin(turn[0]) * np.cos(turn[1]), np.sin(turn[0]) * np.sin(turn[1]), np.cos(turn[0]) * np.sin(turn[1]),
+         np.cos(turn[0]) * np.cos(turn[1]))
+    s.move([0, 1], translations=[(0.5, 0, -3), (0, -8, -6)], rotations=[(0, 0, 0, 1), q])
+    mb = renderer.frame.pass_named("motion_blur")
+    ctx, raw = renderer.run_frame(s, (W2, H), ("motion.velocity", "motion.hdr", "motion.depth", mb.source))
+    src, out = raw[mb.source], raw["motion.hdr"][..., 0].astype(np.float64)
+    vel = raw["motion.velocity"].astype(np.float64)
+    bar = (src[..., 0] > 10 * src[..., 1]) & (raw["motion.depth"] > 0)
+    top = np.nonzero(bar)[0].min()
+    assert np.median(vel[bar][:, 0]) > 15 and np.abs(vel[bar][:, 1]).max() < 0.05  # along its length
+    angle = np.degrees(np.abs(np.arctan2(vel[top - 2, :, 1], -vel[top - 2, :, 0])))
+    assert angle.min() < 25 < angle.max(), "the wall's motion crosses the 25° of the old rule"
+    assert out[top - 3:top].max() == 0.0, "no red above the edge"
+    want = reconstruct_np(src, raw["motion.velocity"], raw["motion.depth"], mb.blur_scale(), mb.options.max_blur_px,
+                          mb.options.samples)
+    assert np.abs(raw["motion.hdr"][..., :3] - want).max() <= 2e-3 * max(1.0, want.max())

@@ -191,3 +191,56 @@ def test_a_moving_blended_object_keeps_the_cached_shadow_maps(gpu):
 
     assert run("blend") == 0
     assert run("opaque") > 0
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward"])
+def test_msaa_switches_back_and_forth_with_blended_objects(gpu, renderer):
+    """set_msaa 1 → 4 → 1 → 4 on one renderer that has drawn blended objects: each frame equals a
+    fresh renderer's at that sample count; the transparent pass's own option, or the opaque pass's,
+    changed alone leaves it single-sampled (no multisampled target is declared for nothing)."""
+    s = scene([(pane("blend", opacity=0.6), 0.8, 0.0)])
+    fresh = {m: exposed(create_renderer(renderer, gpu, msaa=m), s) for m in (1, 4)}
+    r = create_renderer(renderer, gpu)
+    for m in (1, 4, 1, 4):
+        r.set_msaa(m)
+        assert np.array_equal(exposed(r, s), fresh[m]), m
+        assert ("transparent.hdr_msaa" in r.frame.targets) == (m == 4)
+    opaque = "material" if renderer == "lightprepass" else "forward_depth"
+    r.update(opaque, msaa=1)  # the transparent pass at 4, the renderer's depth at 1
+    if renderer == "forward":
+        r.update("forward", msaa=1)
+    assert np.array_equal(exposed(r, s), fresh[1]) and "transparent.hdr_msaa" not in r.frame.targets
+    r2 = create_renderer(renderer, gpu)
+    r2.update("transparent", msaa=4)  # alone: nothing to test per sample against
+    assert np.array_equal(exposed(r2, s), fresh[1]) and "transparent.hdr_msaa" not in r2.frame.targets
+    d = create_renderer("deferred", gpu)
+    d.update("transparent", msaa=4)
+    assert "transparent.hdr_msaa" not in (exposed(d, s) is not None and d.frame.targets)
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward"])
+@pytest.mark.parametrize("msaa", [1, 4])
+def test_a_fully_opaque_blended_pane_equals_the_opaque_pane_under_msaa_too(gpu, renderer, msaa):
+    """A blue pane of opacity 1 drawn blended over a red floor, an opaque green square in front of
+    it: the image equals the same pane drawn opaque, pixel for pixel — with MSAA too, where the
+    opaque image is blitted sample by sample, so no red from behind the pane shows through the
+    antialiased edges of the square in front of it."""
+
+    def lit(colour, mode="opaque"):
+        return Material(albedo=colour, specular=(0, 0, 0), power=1, alpha_mode=mode, opacity=1.0)
+
+    def square_scene(mode):
+        s = Scene(ambient=(0.5, 0.5, 0.5), ev100=0.0)
+        s.camera = Camera(position=(0.0, 4.0, 2.0), target=(0.0, 0.0, 0.0), fov_deg=45)
+        s.add(plane((8, 8)), lit((1, 0, 0)))
+        s.add(plane((2.4, 2.4)), lit((0, 0, 1), mode), position=(0, 0.6, 0))
+        s.add(plane((1.0, 1.0)), lit((0, 1, 0)), position=(0.3, 1.2, 0.2))
+        return s
+
+    r = create_renderer(renderer, gpu, msaa=msaa)
+    blended = exposed(r, square_scene("blend"))
+    assert r.frame.pass_named("transparent").active
+    if msaa > 1:
+        assert r.frame.pass_named("transparent").samples_source.endswith("hdr_msaa")
+    opaque = exposed(create_renderer(renderer, gpu, msaa=msaa), square_scene("opaque"))
+    assert np.abs(blended - opaque).max() <= 1e-6 * opaque.max()

@@ -462,3 +462,93 @@ def test_blend_flag_names_with_an_at_sign():
     assert _parse_blend("Fox@Run@0.2=0.4", 0.3, names) == ("Fox@Run", "0.2", 0.4)
     assert _parse_blend("Walk@1/24=1", 0.3, names) == ("Walk", "1/24", 1.0)
     assert _parse_blend("Walk=0", 0.3, names) == ("Walk", 0.3, 0.0)
+
+
+def _crowd(asset, n, scene=None):
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    scene = scene or Scene()
+    players = []
+    for i in range(n):
+        base = np.eye(4)
+        base[:3, 3] = (3.0 * i, 0.0, -float(i))
+        players.append(add_gltf(scene, asset, matrix=base)["player"])
+    return scene, players
+
+
+def _state(scene, players):
+    """What posing leaves: the scene tree's world matrices and every skinned/morphed mesh's pose."""
+    meshes = [m for p in players for _n, _pr, m in p.skinned] + [m for p in players for _n, m in p.morphed]
+    return (scene.tree.world.copy(), [(m.skin.palette.copy() if m.skin is not None else None,
+                                       None if m.morph is None else np.asarray(m.morph.weights).copy(), m.version)
+                                      for m in meshes])
+
+
+def _assert_same_state(a, b):
+    np.testing.assert_array_equal(a[0], b[0])
+    for (pa, wa, va), (pb, wb, vb) in zip(a[1], b[1]):
+        if pa is not None:
+            np.testing.assert_array_equal(pa, pb)
+        if wa is not None:
+            np.testing.assert_array_equal(wa, wb)
+        assert va == vb
+
+
+@pytest.mark.parametrize("model, animation", [("Fox.gltf", "Walk"), ("RiggedSimple.gltf", 0),
+                                              ("BoxAnimated.gltf", 0)])
+def test_pose_players_equals_posing_each_player(shared_assets, model, animation):
+    """pose_players(players, animation, times) leaves the scene tree, the skins' palettes, the morph
+    weights and the mesh versions exactly as players[i].pose(animation, times[i]) one by one —
+    across several frames (nodes an earlier pose moved go back to rest), with a player already at its
+    time, times past the end (looped and held) and after another animation."""
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_animation import pose_players
+
+    asset = load_gltf(shared_assets / "gltf" / model, max_texture_size=64)
+    one_scene, one = _crowd(asset, 5)
+    batch_scene, batch = _crowd(asset, 5)
+    length = one[0].duration(animation)
+    frames = [np.array([0.0, 0.1, 0.37, 1.3, 2.9]), np.array([0.0, 0.2, 0.5, length * 1.5, 0.9]), 0.25]
+    for times in frames:
+        for p, t in zip(one, np.broadcast_to(times, (5,))):
+            p.pose(animation, float(t))
+        pose_players(batch, animation, times)
+        one_scene.tree.update(), batch_scene.tree.update()
+        _assert_same_state(_state(one_scene, one), _state(batch_scene, batch))
+    for p in one:
+        p.pose(animation, length * 2.5, loop=False)
+    pose_players(batch, animation, length * 2.5, loop=False)
+    one_scene.tree.update(), batch_scene.tree.update()
+    _assert_same_state(_state(one_scene, one), _state(batch_scene, batch))
+    if len(one[0].names) > 1:  # (Fox: Survey, Walk, Run) another animation: the others' nodes back to rest
+        for p in one:
+            p.pose(1 - one[0].index(animation) % 2, 0.4)
+        pose_players(batch, 1 - one[0].index(animation) % 2, [0.4] * 5)
+        one_scene.tree.update(), batch_scene.tree.update()
+        _assert_same_state(_state(one_scene, one), _state(batch_scene, batch))
+
+
+def test_pose_players_groups_assets_and_scenes_and_names_bad_input():
+    from prepass.assets.gltf_animation import pose_players
+    from prepass.scene import Scene
+
+    a, b = _animated_asset(), _animated_asset()
+    scene = Scene()
+    _, pa = _crowd(a, 2, scene)
+    _, pb = _crowd(b, 2, scene)
+    other, pc = _crowd(a, 1)
+    pose_players(pa + pb + pc, "slide", [0.5, 1.0, 1.5, 0.25, 0.75])
+    scene.tree.update(), other.tree.update()
+    for p, t in zip(pa + pb + pc, [0.5, 1.0, 1.5, 0.25, 0.75]):
+        assert (p.current, p.time) == (0, t)
+    obj = [int(i) for i in scene.object_nodes]
+    np.testing.assert_allclose(scene.tree.world[obj][:, 0, 3], [0.5, 4.0, 1.5, 3.25], atol=1e-12)  # base x + t
+    with pytest.raises(ParameterError, match="2 players but 3 times"):
+        pose_players(pa, "slide", [0.1, 0.2, 0.3])
+    with pytest.raises(ParameterError, match="needs AnimationPlayers"):
+        pose_players([pa[0], "fox"], "slide", 0.0)
+    with pytest.raises(ParameterError, match="animation 'jump' is not in the asset"):
+        pose_players(pa, "jump", 0.0)
+    with pytest.raises(ParameterError, match="animation time must be a finite number of seconds"):
+        pose_players(pa, "slide", [0.1, float("nan")])

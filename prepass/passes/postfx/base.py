@@ -217,18 +217,19 @@ class PostFXPass(FullscreenDraws, RenderPass):
 
 
 def stage_entries(kinds, bindings=None) -> list:
-    """Bind-group layout entries: "hdr" (filterable float texture), "float" (unfilterable), "depth",
-    "depth_ms", "uniform", "sampler", "storage", "storage_rw" (compute only); binding i = kinds[i]
+    """Bind-group layout entries: "hdr" (filterable float texture), "float" (unfilterable),
+    "float_ms" (multisampled), "depth", "depth_ms", "uniform", "sampler", "storage", "storage_rw" (compute only); binding i = kinds[i]
     unless ``bindings`` numbers them."""
     import wgpu
 
     vis = wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE | wgpu.ShaderStage.VERTEX
     out = []
     for i, k in zip(bindings if bindings is not None else range(len(kinds)), kinds):
-        if k in ("hdr", "float", "depth", "depth_ms"):
-            sample = {"hdr": "float", "float": "unfilterable-float", "depth": "depth", "depth_ms": "depth"}[k]
+        if k in ("hdr", "float", "float_ms", "depth", "depth_ms"):
+            sample = {"hdr": "float", "float": "unfilterable-float", "float_ms": "unfilterable-float", "depth": "depth",
+                      "depth_ms": "depth"}[k]
             out.append({"binding": i, "visibility": vis,
-                        "texture": {"sample_type": sample, "view_dimension": "2d", "multisampled": k == "depth_ms"}})
+                        "texture": {"sample_type": sample, "view_dimension": "2d", "multisampled": k.endswith("_ms")}})
         elif k == "uniform":
             out.append({"binding": i, "visibility": vis, "buffer": {"type": "uniform"}})
         elif k == "storage":

@@ -50,16 +50,18 @@ def neighborhood_tiles(max_blur_px: float) -> int:
 class MotionBlurOptions:
     enabled: bool | None = None  # None: on for a physical camera whose shutter blurs motion (not a pinhole)
     samples: int | None = None  # most taps along a line (one per pixel: a blur of L px takes about L + 2),
-    #                             [4, 1024]; None: ⌈max_blur_px⌉ + 4, a tap per pixel for every blur
+    #                             [4, 1024]; None: ⌈max_blur_px⌉ + 4 up to 132 — a tap per pixel for
+    #                             every blur up to 128 px (longer blurs stride unless set higher)
     max_blur_px: float = 64.0  # longest blur in pixels, [1, 512]
     shutter: float | None = None  # seconds, [1/25000, 60]; None: the camera's (else 1/48)
     frame_rate: float | None = None  # frames per second, [1, 1000]; None: the camera's (else 24)
     always_draw: bool = False  # draw every object for the velocity even when none moved (else: camera only)
 
     def taps(self) -> int:
-        """The most taps along a line: ``samples``, or ⌈max_blur_px⌉ + 4 (a line spans the longest
-        blur + 1 px and takes 2·⌊e + ½⌋ + 1 ≤ 2e + 2 taps for a half-length of e px)."""
-        return int(self.samples) if self.samples is not None else math.ceil(self.max_blur_px) + 4
+        """The most taps along a line: ``samples``, or ⌈max_blur_px⌉ + 4 up to 132 (a line spans the
+        longest blur + 1 px and takes 2·⌊e + ½⌋ + 1 ≤ 2e + 2 taps for a half-length of e px; the cap
+        keeps a 512-px max_blur_px from costing 516 taps a line by default)."""
+        return int(self.samples) if self.samples is not None else min(math.ceil(self.max_blur_px) + 4, 132)
 
     def validate(self):
         check_enabled(self.enabled)
@@ -317,7 +319,7 @@ def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, sca
     with np.errstate(invalid="ignore", divide="ignore"):
         own_dir = (blur / length[..., None]).astype(np.float32)
         dir_n = (bn / len_n[..., None]).astype(np.float32)
-        one_line = ~moving | (np.abs((own_dir * dir_n).sum(-1)) > 0.9)
+        one_line = ~moving | (np.abs((own_dir * dir_n).sum(-1)) > 0.999)
         half = np.where(one_line, np.float32(0.5) * len_n + np.float32(0.5), np.float32(0.5) * length).astype(np.float32)
         step, extent, stride, count, per_tap = line_taps_np(np.where(moving[..., None], own_dir, dir_n), half, samples)
         own_extent = np.where(moving, (np.float32(0.5) * length * extent / half).astype(np.float32), -1.0)
@@ -330,11 +332,17 @@ def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, sca
         qy, qx = np.clip(q[..., 1], 0, H - 1), np.clip(q[..., 0], 0, W - 1)
         return qy, qx, in_front_np(depth[qy, qx], d_x), color[qy, qx]
 
-    def front_weight(f, qy, qx, per_tap):
-        dist = np.hypot(qx + 0.5 - centre[..., 0], qy + 0.5 - centre[..., 1])
-        len_q = np.sqrt((blur[qy, qx] ** 2).sum(-1).astype(np.float64))
-        r = np.where(len_q > 1.0, 0.5 * len_q, 0.5)
-        return f * per_tap * reach_np(dist, r) / (2.0 * r)
+    def front_weight(f, qy, qx, step, stride, per_tap):
+        d = np.stack([qx + 0.5 - centre[..., 0], qy + 0.5 - centre[..., 1]], -1).astype(np.float64)
+        b_q = blur[qy, qx].astype(np.float64)
+        len_q = np.sqrt((b_q ** 2).sum(-1))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = b_q / np.maximum(len_q, 1e-30)[..., None]
+        moving = (len_q > 1.0) & np.isfinite(u).all(-1)
+        r = np.where(moving, 0.5 * len_q, 0.5)
+        dist = np.where(moving, np.abs((d * u).sum(-1)), np.hypot(d[..., 0], d[..., 1]))
+        along = np.abs((step.astype(np.float64) * u).sum(-1)) * stride
+        return f * np.where(moving, along, per_tap) * reach_np(dist, r) / (2.0 * r)
 
     count = np.where(foreground & one_line, count, np.floor(own_extent + 0.5).astype(np.int64))
     count = np.where(live, count, -1)
@@ -344,7 +352,7 @@ def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, sca
         w = np.where(on, np.clip(own_extent - abs(k) + 0.5, 0.0, 1.0) * (1.0 - f), 0.0)
         total += w[..., None] * cq
         weight += w
-        w = np.where(on & one_line, front_weight(f, qy, qx, per_tap), 0.0)
+        w = np.where(on & one_line, front_weight(f, qy, qx, step, stride, per_tap), 0.0)
         alpha += w
         front += w[..., None] * cq
     # the foreground layer on a line of its own where b_N points elsewhere than X's own blur
@@ -354,7 +362,7 @@ def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, sca
     for k in range(-int(count.max(initial=0)), int(count.max(initial=0)) + 1):
         on = abs(k) <= count
         qy, qx, f, cq = tap(step, stride, k)
-        w = np.where(on, front_weight(f, qy, qx, per_tap), 0.0)
+        w = np.where(on, front_weight(f, qy, qx, step, stride, per_tap), 0.0)
         alpha += w
         front += w[..., None] * cq
     own = color.copy()

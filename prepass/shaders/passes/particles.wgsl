@@ -1,7 +1,8 @@
 // passes/particles.wgsl — point-sprite particles over the opaque frame (passes/particles.py).
 //
 //   vs_blit/fs_blit   the renderer's HDR image, sanitised (lib/postfx.wgsl hdr_sanitize: this is
-//                     the first pass of the PostFX chain), into the pass's target
+//                     the first pass of the PostFX chain), into the pass's target (fs_blit_ms: its
+//                     multisampled image, sample by sample)
 //   vs_main           particle ii of the storage buffer as a camera-facing square of whole pixels,
 //                     as OpenGL rasterises a non-antialiased point: the drawn size
 //                     (lib/particles.wgsl point_size) rounded to a whole number n ≥ 1 of pixels, the
@@ -34,6 +35,7 @@ struct System {
 @group(0) @binding(3) var t_depth: texture_depth_2d;
 @group(0) @binding(4) var t_depth_ms: texture_depth_multisampled_2d;
 @group(0) @binding(5) var t_source: texture_2d<f32>;
+@group(0) @binding(6) var t_source_ms: texture_multisampled_2d<f32>;  // fs_blit_ms
 @group(1) @binding(0) var t_sprite: texture_2d<f32>;
 @group(1) @binding(1) var s_sprite: sampler;
 
@@ -45,6 +47,13 @@ fn vs_blit(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
 @fragment
 fn fs_blit(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     return vec4f(hdr_sanitize(textureLoad(t_source, vec2i(frag.xy), 0).rgb), 1.0);
+}
+
+// The same from a multisampled source into a multisampled target, sample by sample (sample_index
+// runs the shader once per sample): each sample keeps its own colour (passes/transparent.py).
+@fragment
+fn fs_blit_ms(@builtin(position) frag: vec4f, @builtin(sample_index) i: u32) -> @location(0) vec4f {
+    return vec4f(hdr_sanitize(textureLoad(t_source_ms, vec2i(frag.xy), i32(i)).rgb), 1.0);
 }
 
 struct SpriteOut {

@@ -19,15 +19,17 @@
 //   fs_blur                  the reconstruction (after McGuire et al. 2012), per pixel X
 //                            (docs/postfx-motion-blur.md). Blur vector b = velocity × shutter ×
 //                            frame rate (the fraction of the frame interval the shutter is open),
-//                            clamped to max_blur. One line of taps, one per pixel of its major
-//                            axis, along X's own b (b_N, the neighbourhood's longest, where X is
-//                            still), over |b_N| + 1 px, serves two layers:
+//                            clamped to max_blur. Lines of taps, one per pixel of the major axis:
+//                            X's own b for the own layer, b_N (the neighbourhood's longest) over
+//                            |b_N| + 1 px for the foreground; one line for both where X is still
+//                            or the two are within ~2.6°.
 //                            own layer — the box average over X's own [−b/2, b/2], each tap
 //                            weighted by 1 − motion_in_front (a nearer surface hides nothing at X
 //                            here: it belongs to the foreground layer);
 //                            foreground layer — a surface Y in front of X that its own blur spreads
 //                            over X covers it for motion_reach(dist, |b_Y|/2)/|b_Y| of the shutter
-//                            per pixel of the line; the coverage α of those taps (at most 1) goes
+//                            per pixel of its motion (front_weight: along Y's own motion); the
+//                            coverage α of those taps (at most 1) goes
 //                            over the own layer: out = α·foreground + (1 − α)·own.
 //                            |b_N| < ½ px (nothing within reach moves): the pixel unchanged.
 
@@ -235,12 +237,20 @@ fn line_taps(direction: vec2f, half_length: f32) -> Taps {
 }
 
 // A foreground tap's coverage of X: f (how far in front it is) × its blur's coverage of X's pixel
-// per pixel of the line (motion_reach over 2r, r = half its blur, at least ½ px; the distance
-// pixel centre to pixel centre, so a still pixel beside X, also on a slanted line, is a pixel
-// away, which it does not reach) × the line's pixels per tap.
-fn front_weight(f: f32, blur_length: f32, q: vec2i, frag: vec2f, per_tap: f32) -> f32 {
-    let r = select(0.5, 0.5 * blur_length, blur_length > 1.0);  // (NaN: ½)
-    return f * per_tap * motion_reach(length(vec2f(q) + 0.5 - frag), r) / (2.0 * r);
+// per pixel of its motion (motion_reach over 2r, r = half its blur, at least ½ px) × the pixels of
+// its motion one tap stands for. Both along the tap's own blur (the line of taps may cross its
+// motion at an angle: a surface moving along its edge does not sweep over the pixels beside the
+// edge, and a tap stands for its stride projected on that motion); for a still one, the distance
+// pixel centre to pixel centre (a still pixel beside X is a pixel away) and the taps' own spacing.
+fn front_weight(f: f32, blur_length: f32, q: vec2i, frag: vec2f, t: Taps) -> f32 {
+    let d = vec2f(q) + 0.5 - frag;
+    let b = blur_vector(textureLoad(t_velocity, q, 0).xy);
+    let u = b / max(length(b), 1e-30);
+    let moving = blur_length > 1.0 && all(u == u);  // (NaN: still)
+    let r = select(0.5, 0.5 * blur_length, moving);
+    let dist = select(length(d), abs(dot(d, u)), moving);
+    let per_tap = select(t.length, abs(dot(t.step, u)) * t.stride, moving);
+    return f * per_tap * motion_reach(dist, r) / (2.0 * r);
 }
 
 @fragment
@@ -259,14 +269,12 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let moving = len >= 0.5;
 
     // The own layer's taps run along X's own blur; the foreground layer's along b_N, the
-    // neighbourhood's longest (what moves fastest near X). Where X is still, or where b_N is
-    // within ~25° of X's own direction, one line serves both, along X's own blur (in a pan or a
-    // turn the neighbourhood's longest blur may point slightly elsewhere), else b_N's. The
-    // foreground line spans |b_N| and ½ px more each way: a surface spread over ±r covers pixels
-    // up to r + ½ px away (motion_reach). No foreground tap is taken unless the neighbourhood's
-    // nearest depth is in front of X.
+    // neighbourhood's longest (what moves fastest near X). Where X is still, or the two are within
+    // ~2.6° (cos 0.999), one line serves both. The foreground line spans |b_N| and ½ px more each
+    // way: a surface spread over ±r covers pixels up to r + ½ px away (motion_reach). No foreground
+    // tap is taken unless the neighbourhood's nearest depth is in front of X.
     let dir_n = bn / len_n;
-    let one_line = !moving || abs(dot(b / len, dir_n)) > 0.9;
+    let one_line = !moving || abs(dot(b / len, dir_n)) > 0.999;
     let foreground = neighbors.z * (1.0 - 0.5 * FRONT_SOFT) > depth;
     let t = line_taps(select(dir_n, b / len, moving), select(0.5 * len, 0.5 * len_n + 0.5, one_line));
     // own layer: the box of X's own blur [−b/2, b/2] (its end taps weighted by the part of their
@@ -285,17 +293,17 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         let w_own = clamp(own_extent - f32(abs(k)) + 0.5, 0.0, 1.0) * (1.0 - f);
         sum += w_own * cq;
         weight += w_own;
-        let w = select(0.0, front_weight(f, sample.y, q, frag.xy, t.length), one_line);
+        let w = select(0.0, front_weight(f, sample.y, q, frag.xy, t), one_line);
         alpha += w;
         front += w * cq;
     }
-    // the foreground layer on a line of its own, along b_N
+    // the foreground layer on a line of its own
     let tn = line_taps(dir_n, 0.5 * len_n + 0.5);
     let count_n = select(-1, tn.count, foreground && !one_line);
     for (var k = -count_n; k <= count_n; k++) {
         let q = clamped(vec2i(floor(frag.xy + tn.step * (f32(k) * tn.stride))));
         let sample = textureLoad(t_pack, q, 0);
-        let w = front_weight(motion_in_front(sample.x, depth, FRONT_SOFT), sample.y, q, frag.xy, tn.length);
+        let w = front_weight(motion_in_front(sample.x, depth, FRONT_SOFT), sample.y, q, frag.xy, tn);
         alpha += w;
         front += w * hdr_sanitize(textureLoad(t_hdr, q, 0).rgb);
     }
