@@ -78,7 +78,7 @@ TARGETS: dict[str, tuple[str, str]] = {
     "dof.hdr": ("rgba16float", "HDR after depth of field"),
     "motion.velocity": ("rg16float", "screen motion since the previous frame, pixels (x right, y down)"),
     "motion.depth": ("depth32float", "reverse-Z depth of the velocity pass's own draw"),
-    "motion.pack": ("rg32float", "per pixel: reverse-Z depth (of the velocity's draw), blur length (px): the reconstruction's taps"),
+    "motion.pack": ("rgba32float", "per pixel: reverse-Z depth (of the velocity's draw), blur length and blur vector (px): the reconstruction's taps"),
     "motion.tiles": ("rgba32float", "per 16×16-pixel tile: xy = its longest blur vector (px), z = its nearest reverse-Z depth"),
     "motion.neighbors": ("rgba32float", "per tile: motion.tiles' xy and z over the tiles a longest blur can reach"),
     "motion.hdr": ("rgba16float", "HDR after motion blur"),

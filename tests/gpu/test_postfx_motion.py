@@ -153,6 +153,7 @@ def test_pack_tile_and_neighbourhood_maxima_equal_numpy(renderer, camera_only):
     assert np.array_equal(raw["motion.pack"][..., 0], depth)  # the depth the velocity was made from
     length = np.hypot(blur[..., 0], blur[..., 1])  # of the fp16 velocity; the pack's is of the fp32 one
     assert np.abs(raw["motion.pack"][..., 1] - length).max() <= 2 ** -10 * max(1.0, length.max())
+    assert np.abs(raw["motion.pack"][..., 2:4] - blur).max() <= 2 ** -10 * max(1.0, length.max())
     tiles = tiles_np(blur, depth)
     assert raw["motion.tiles"].shape[:2] == (-(-H // TILE), -(-W // TILE))
     assert np.abs(raw["motion.tiles"][..., :3] - tiles).max() < 1e-5

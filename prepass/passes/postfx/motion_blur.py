@@ -35,7 +35,7 @@ from ..common import (MESH_VERTEX_LAYOUT, PipelineVariants, draw_meshes, pipelin
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
 
 VELOCITY_FORMAT = "rg16float"
-PACK_FORMAT = "rg32float"  # motion.pack: reverse-Z depth, blur length (px)
+PACK_FORMAT = "rgba32float"  # motion.pack: reverse-Z depth, blur length (px), blur vector (px)
 TILE = 16  # px: the reconstruction's tiles (TILE in postfx/motion_blur.wgsl)
 FRONT_SOFT = 0.02  # motion_in_front's soft depth range (FRONT_SOFT in postfx/motion_blur.wgsl)
 
@@ -297,8 +297,8 @@ def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, sca
                    max_blur: float = 64.0, samples: int | None = None) -> np.ndarray:
     """fs_blur on read-back targets: hdr (H, W, ≥3), velocity (H, W, 2) px per frame, reverse-Z
     depth (H, W); the blur scale (shutter × frame rate). Returns the blurred rgb (float64). The
-    blur lengths of the taps come from the fp16 velocity here, from the fp32 one on the GPU
-    (motion.pack): they differ by fp16 rounding."""
+    blurs of the taps come from the fp16 velocity here, from the fp32 one on the GPU (motion.pack):
+    they differ by fp16 rounding."""
     samples = MotionBlurOptions(samples=samples, max_blur_px=max_blur).taps()
     color = np.nan_to_num(np.asarray(hdr, np.float64)[..., :3], nan=0.0, posinf=65504.0, neginf=0.0)
     color = np.clip(color, 0.0, 65504.0)

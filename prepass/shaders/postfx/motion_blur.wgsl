@@ -6,7 +6,7 @@
 //                            vertex buffer, passes/skinning.py), the previous frame's skinned
 //                            position: velocity = screen position now − then, in pixels
 //                            (x right, y down), into motion.velocity; own depth test. Also
-//                            motion.pack: the depth and the blur length |b| (below)
+//                            motion.pack: the depth, the blur length |b| and b (below)
 //   vs_main/fs_background    where no object was drawn (depth still 0: infinitely far), the camera's
 //                            motion alone: the pixel's clip position reprojected into the previous frame
 //   fs_camera                when no object moved (the usual case): every pixel's velocity from the
@@ -59,7 +59,7 @@ const FRONT_SOFT: f32 = 0.02; // motion_in_front: a sample 2 % nearer starts to 
 @group(0) @binding(6) var t_depth: texture_depth_2d;
 @group(0) @binding(8) var t_tiles: texture_2d<f32>;      // fs_neighbor_max's input (motion.tiles)
 @group(0) @binding(9) var t_neighbors: texture_2d<f32>;  // fs_blur's (motion.neighbors)
-@group(0) @binding(10) var t_pack: texture_2d<f32>;      // motion.pack: depth, blur length
+@group(0) @binding(10) var t_pack: texture_2d<f32>;      // motion.pack: depth, |b|, b
 
 struct VelocityOut {
     @builtin(position) clip: vec4f,
@@ -95,9 +95,9 @@ fn vs_velocity(v: VertexIn, @builtin(instance_index) ii: u32, @builtin(vertex_in
     return out;
 }
 
-// The velocity passes write motion.velocity and motion.pack: the pixel's reverse-Z depth and
-// the length of its blur vector (from the fp32 velocity: within fp16 rounding of the stored
-// one's), what every tap of fs_blur needs of a sample, in one texel.
+// The velocity passes write motion.velocity and motion.pack: the pixel's reverse-Z depth, the
+// length of its blur vector and the vector (from the fp32 velocity: within fp16 rounding of the
+// stored one's), all that a tap of fs_blur needs of a sample, in one texel.
 struct MotionOut {
     @location(0) velocity: vec4f,
     @location(1) pack: vec4f,
@@ -105,7 +105,8 @@ struct MotionOut {
 
 fn motion_out(velocity: vec2f, depth: f32) -> MotionOut {
     let v = clamp(velocity, vec2f(-HDR_MAX), vec2f(HDR_MAX));  // finite in fp16 too, as the pack
-    return MotionOut(vec4f(v, 0.0, 1.0), vec4f(depth, length(blur_vector(v)), 0.0, 1.0));
+    let b = blur_vector(v);
+    return MotionOut(vec4f(v, 0.0, 1.0), vec4f(depth, length(b), b));
 }
 
 @fragment
@@ -242,12 +243,11 @@ fn line_taps(direction: vec2f, half_length: f32) -> Taps {
 // motion at an angle: a surface moving along its edge does not sweep over the pixels beside the
 // edge, and a tap stands for its stride projected on that motion); for a still one, the distance
 // pixel centre to pixel centre (a still pixel beside X is a pixel away) and the taps' own spacing.
-fn front_weight(f: f32, blur_length: f32, q: vec2i, frag: vec2f, t: Taps) -> f32 {
+fn front_weight(f: f32, sample: vec4f, q: vec2i, frag: vec2f, t: Taps) -> f32 {
     let d = vec2f(q) + 0.5 - frag;
-    let b = blur_vector(textureLoad(t_velocity, q, 0).xy);
-    let u = b / max(length(b), 1e-30);
-    let moving = blur_length > 1.0 && all(u == u);  // (NaN: still)
-    let r = select(0.5, 0.5 * blur_length, moving);
+    let u = sample.zw / max(sample.y, 1e-30);  // its motion's direction
+    let moving = sample.y > 1.0 && all(u == u);  // (NaN: still)
+    let r = select(0.5, 0.5 * sample.y, moving);
     let dist = select(length(d), abs(dot(d, u)), moving);
     let per_tap = select(t.length, abs(dot(t.step, u)) * t.stride, moving);
     return f * per_tap * motion_reach(dist, r) / (2.0 * r);
@@ -287,13 +287,13 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let count = select(i32(floor(own_extent + 0.5)), t.count, foreground && one_line);
     for (var k = -count; k <= count; k++) {
         let q = clamped(vec2i(floor(frag.xy + t.step * (f32(k) * t.stride))));
-        let sample = textureLoad(t_pack, q, 0);  // its depth and blur length
+        let sample = textureLoad(t_pack, q, 0);  // its depth and blur
         let f = motion_in_front(sample.x, depth, FRONT_SOFT);
         let cq = hdr_sanitize(textureLoad(t_hdr, q, 0).rgb);
         let w_own = clamp(own_extent - f32(abs(k)) + 0.5, 0.0, 1.0) * (1.0 - f);
         sum += w_own * cq;
         weight += w_own;
-        let w = select(0.0, front_weight(f, sample.y, q, frag.xy, t), one_line);
+        let w = select(0.0, front_weight(f, sample, q, frag.xy, t), one_line);
         alpha += w;
         front += w * cq;
     }
@@ -303,7 +303,7 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     for (var k = -count_n; k <= count_n; k++) {
         let q = clamped(vec2i(floor(frag.xy + tn.step * (f32(k) * tn.stride))));
         let sample = textureLoad(t_pack, q, 0);
-        let w = front_weight(motion_in_front(sample.x, depth, FRONT_SOFT), sample.y, q, frag.xy, tn);
+        let w = front_weight(motion_in_front(sample.x, depth, FRONT_SOFT), sample, q, frag.xy, tn);
         alpha += w;
         front += w * hdr_sanitize(textureLoad(t_hdr, q, 0).rgb);
     }
