@@ -48,8 +48,8 @@ TARGETS: dict[str, tuple[str, str]] = {
     "ssao.half_depth": ("r32float", "resolution \"half\": the depth of pixel (2x, 2y) at texel (x, y)"),
     "ssao.lowres": ("r16float", "resolution \"half\": the blurred occlusion of the half grid, before fs_upsample"),
     # one bounce of screen-space indirect light (prepass/passes/ssgi.py): the first of the PostFX chain
-    "material.albedo": ("rgba16float", "linear albedo (rgb) of the material pass, written while ssgi is on"),
-    "forward.albedo": ("rgba16float", "linear albedo (rgb) of the forward pass, written while ssgi is on"),
+    "material.albedo": ("rgba16float", "linear albedo (rgb) and the material's occlusion (a) of the material pass, written while ssgi is on"),
+    "forward.albedo": ("rgba16float", "linear albedo (rgb) and the material's occlusion (a) of the forward pass, written while ssgi is on"),
     "material.albedo_msaa": ("rgba16float", "multisampled material.albedo (MSAA), resolved into it"),
     "forward.albedo_msaa": ("rgba16float", "multisampled forward.albedo (MSAA), resolved into it"),
     "ssgi.normals": ("rgba32float", "every texel's normal rebuilt from the depth (xyz), read by the ssgi draws"),

@@ -310,3 +310,44 @@ def test_non_dict_overrides_are_named(gpu):
     s.ssgi_options = None
     with pytest.raises(ParameterError, match="ssgi_options must be a dict"):
         create_renderer("deferred", gpu=gpu).render(s, (32, 24))
+
+
+@pytest.mark.parametrize("name", RENDERERS)
+@pytest.mark.parametrize("msaa", [1, 4])
+def test_the_material_occlusion_dims_the_bounce_and_the_hidden_ambient(gpu, name, msaa):
+    """A floor with an occlusion texture (R = 128/255 everywhere) receives the bounce × 128/255 —
+    indirect light, as the ambient term — and the ambient light the composite takes out of the
+    directions the bounce fills is the occluded ambient term: with ambient light on, the floor's
+    change from SSGI is the plain floor's × 128/255 (MSAA: lightprepass and forward)."""
+    from prepass.scene.materials import Texture
+
+    if name == "deferred" and msaa > 1:
+        pytest.skip("deferred has no MSAA")
+    img = np.full((2, 2, 4), 255, np.uint8)
+    img[..., 0] = 128
+    occluded = Material(albedo=(0.8, 0.8, 0.8), specular=(0.0, 0.0, 0.0), power=1,
+                        occlusion_texture=Texture(img, mipmaps=False))  # (a linear texture: occlusion is data)
+    size = (128, 96)
+    change = {}
+    for label, floor_material in (("plain", FLOOR), ("occluded", occluded)):
+        s = glowing_wall()
+        s.ambient = np.array([0.3, 0.3, 0.3])
+        s2 = Scene(ambient=s.ambient, background=(0.0, 0.0, 0.0), ev100=0.0)
+        s2.camera = s.camera
+        s2.add(plane((20, 20)), floor_material)
+        s2.add(plane((20, 20)), Material(albedo=(0, 0, 0), specular=(0, 0, 0), power=1, emissive=GLOW),
+               position=(0, 0, -2), rotation_deg=(90, 0, 0))
+        on = create_renderer(name, gpu=gpu, msaa=msaa)
+        on.update("ssgi", enabled=True, blur=False)
+        off = create_renderer(name, gpu=gpu, msaa=msaa)
+        a = on.render(s2, size, ("exposed",))["exposed"]
+        b = off.render(s2, size, ("exposed",))["exposed"]
+        change[label] = (a - b).astype(np.float64)
+    depth = create_renderer("lightprepass", gpu=gpu).render(s2, size, ("depth",))["depth"]  # (1×: readable)
+    _, floor = floor_distances(glowing_wall(), depth, size)
+    floor &= np.abs(change["plain"]).max(-1) > 0.01  # where the bounce (less the hidden ambient) shows
+    assert floor.sum() > 150
+    plain, occ = change["plain"][floor], change["occluded"][floor]
+    err = np.abs(occ - 128 / 255 * plain)
+    assert (err <= 2e-3 + 0.02 * np.abs(plain)).all(), err.max()  # fp16 images
+    assert np.abs(plain).max() > 0.05

@@ -18,8 +18,8 @@
 //               (fs_transparent_ms: its sample 0; fs_transparent_msaa: multisampled, the depth
 //               test per sample in the pipeline).
 // Radiance is pre-exposed (× exposure); emissive is already relative to the exposure.
-//   fs_lpp_albedo, fs_resolve_albedo, fs_forward_albedo  the same, also writing the albedo (location 1)
-//               for screen-space indirect light (passes/ssgi.py);
+//   fs_lpp_albedo, fs_resolve_albedo, fs_forward_albedo  the same, also writing the albedo and the
+//               material's occlusion (location 1: rgb, a) for screen-space indirect light (passes/ssgi.py);
 //   fs_mask     the alpha test alone (MASKED variants of the depth-only passes): discards the
 //               fragments of cut-out texels so the depth buffer has the holes.
 // Variants (defines): TEXTURED — false for the untextured texture set, which then samples nothing;
@@ -191,8 +191,9 @@ fn lpp_shade(px: vec2i, inputs: ShadingInputs) -> vec4f {
     return lpp_resolve(s, textureLoad(t_light, px, 0));
 }
 
-// The *_albedo entry points also write the linear albedo (location 1) for one bounce of screen-space
-// indirect light (passes/ssgi.py), which the Light Pre-Pass and forward frames do not keep otherwise.
+// The *_albedo entry points also write the linear albedo and the material's occlusion (location 1:
+// rgb, a — as deferred's G-buffer) for one bounce of screen-space indirect light (passes/ssgi.py),
+// which the Light Pre-Pass and forward frames do not keep otherwise.
 struct ShadedAlbedo {
     @location(0) color: vec4f,
     @location(1) albedo: vec4f,
@@ -201,7 +202,7 @@ struct ShadedAlbedo {
 @fragment
 fn fs_lpp_albedo(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
     let s = surface(in, front).shading;
-    return ShadedAlbedo(lpp_shade(vec2i(in.clip.xy), s), vec4f(s.albedo, 1.0));
+    return ShadedAlbedo(lpp_shade(vec2i(in.clip.xy), s), vec4f(s.albedo, s.occlusion));
 }
 
 // The full-screen triangle at depth 0: with test `less` against the geometry depth it covers
@@ -234,7 +235,7 @@ fn fs_resolve(@builtin(position) frag: vec4f) -> @location(0) vec4f {
 fn fs_resolve_albedo(@builtin(position) frag: vec4f) -> ShadedAlbedo {
     let px = vec2i(frag.xy);
     let s = resolve_inputs(px);
-    return ShadedAlbedo(lpp_shade(px, s), vec4f(s.albedo, 1.0));
+    return ShadedAlbedo(lpp_shade(px, s), vec4f(s.albedo, s.occlusion));
 }
 
 // Whether a light's shadow can matter here (as passes/light_common.wgsl: E > 0 and N·L > 0).
@@ -253,7 +254,7 @@ fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
 fn fs_forward_albedo(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
     var sf = surface(in, front);
     sf.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
-    return ShadedAlbedo(vec4f(forward_radiance(in, sf), 1.0), vec4f(sf.shading.albedo, 1.0));
+    return ShadedAlbedo(vec4f(forward_radiance(in, sf), 1.0), vec4f(sf.shading.albedo, sf.shading.occlusion));
 }
 
 // Blended materials (passes/transparent.py): forward-lit, hidden where the opaque scene is nearer

@@ -27,13 +27,16 @@ fn fs_composite(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     if (depth_at(px) <= 0.0) {
         return vec4f(base, 1.0);
     }
-    let albedo = textureLoad(t_albedo, px, 0).rgb;
+    let surface = textureLoad(t_albedo, px, 0);
+    let albedo = surface.rgb;
+    let occlusion = clamp(surface.a, 0.0, 1.0);  // the material's (its occlusion texture; 1 without)
     let gi = textureLoad(t_gi, px, 0);
     let e = hdr_sanitize(gi.rgb);
-    // the ambient term (× SSAO's occlusion, 1 without it) still lights directions the bounce now brings
-    // the occluders' light from: take ambient · albedo · max(ao − visibility, 0) out, so ambient and
-    // bounce count each direction once (nothing where SSAO already occluded as much, at its radius)
+    // the ambient term (× SSAO's occlusion, 1 without it, × the material's) still lights directions
+    // the bounce now brings the occluders' light from: take ambient · albedo · occlusion · max(ao −
+    // visibility, 0) out, so ambient and bounce count each direction once (nothing where SSAO already
+    // occluded as much, at its radius). The bounce is indirect light too: × the material's occlusion.
     let ao = textureLoad(t_ao, min(px, vec2i(textureDimensions(t_ao)) - 1), 0).r;
-    let hidden = max(ao - clamp(gi.a, 0.0, 1.0), 0.0) * u_view.ambient.rgb * albedo;
-    return vec4f(hdr_sanitize(max(base - hidden, vec3f(0.0)) + albedo / PI * u_ssao.power * e), 1.0);
+    let hidden = max(ao - clamp(gi.a, 0.0, 1.0), 0.0) * occlusion * u_view.ambient.rgb * albedo;
+    return vec4f(hdr_sanitize(max(base - hidden, vec3f(0.0)) + albedo / PI * u_ssao.power * occlusion * e), 1.0);
 }
