@@ -217,6 +217,8 @@ def pose_players(players, animation, times, loop: bool = True) -> None:
     times = list(times)
     if len(times) != len(players):
         raise ParameterError(f"pose_players: {len(players)} players but {len(times)} times")
+    if len({id(p) for p in players}) != len(players):
+        raise ParameterError("pose_players: a player is listed more than once (it can take one pose per call)")
     groups: dict = {}
     for p, t in zip(players, times):
         k, t = p._time_of(animation, t, loop)  # validates the animation and the time

@@ -164,8 +164,10 @@ class ScreenSpaceLinks:
 
     @staticmethod
     def albedo_attachment(ctx, name: str, samples: int) -> dict:
-        """The colour attachment writing albedo target ``name`` (resolved from its twin with MSAA)."""
-        clear = {"load_op": "clear", "clear_value": (0.0, 0.0, 0.0, 0.0)}
+        """The colour attachment writing albedo target ``name`` (resolved from its twin with MSAA).
+        Cleared to occlusion (alpha) 1: with MSAA a silhouette pixel's uncovered samples then count
+        as unoccluded — the resolved rgb is already the covered part's albedo × coverage."""
+        clear = {"load_op": "clear", "clear_value": (0.0, 0.0, 0.0, 1.0)}
         if samples == 1:
             return {"view": ctx.view(name), "store_op": "store", **clear}
         return {"view": ctx.view(f"{name}_msaa"), "resolve_target": ctx.view(name), "store_op": "discard", **clear}

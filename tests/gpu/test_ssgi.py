@@ -88,13 +88,21 @@ def test_the_gather_matches_the_numpy_mirror(gpu):
     assert (dv > 2e-3).mean() <= 1e-3
 
 
-def test_the_renderers_agree(gpu):
+@pytest.mark.parametrize("ssao", [False, True], ids=["ssgi", "ssgi and ssao"])
+def test_the_renderers_agree(gpu, ssao):
+    """The glowing wall in all three renderers, with ambient light and SSAO too (found in review:
+    forward's albedo target carried SSAO × the material's occlusion, which the composite then
+    counted twice)."""
     s = glowing_wall()
+    if ssao:
+        s.ambient = np.array([0.5, 0.5, 0.5])
     size = (128, 96)
     out = {}
     for name in RENDERERS:
         r = create_renderer(name, gpu=gpu)
         r.update("ssgi", enabled=True)
+        if ssao:
+            r.update("ssao", enabled=True)
         out[name] = r.render(s, size, ("exposed",))["exposed"]
     assert out["forward"].max() > 0.9
     for name in ("lightprepass", "deferred"):
@@ -351,3 +359,19 @@ def test_the_material_occlusion_dims_the_bounce_and_the_hidden_ambient(gpu, name
     err = np.abs(occ - 128 / 255 * plain)
     assert (err <= 2e-3 + 0.02 * np.abs(plain)).all(), err.max()  # fp16 images
     assert np.abs(plain).max() > 0.05
+
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward"])
+def test_msaa_albedo_targets_say_unoccluded_at_silhouettes(gpu, name):
+    """With MSAA the albedo target resolves from its multisampled twin: where a pixel is partly
+    covered, the uncovered samples must count as occlusion 1 (found in review: cleared to 0, the
+    bounce at silhouettes against the background was scaled by coverage twice). Plain materials:
+    the resolved alpha is 1 everywhere."""
+    s = default_scene().scene
+    r = create_renderer(name, gpu=gpu, msaa=4)
+    r.update("ssgi", enabled=True)
+    target = "material.albedo" if name == "lightprepass" else "forward.albedo"
+    ctx, raw = r.run_frame(s, (160, 90), (target,))
+    alpha = raw[target][..., 3].astype(np.float64)
+    assert np.abs(alpha - 1.0).max() <= 1e-3

@@ -546,6 +546,8 @@ def test_pose_players_groups_assets_and_scenes_and_names_bad_input():
     np.testing.assert_allclose(scene.tree.world[obj][:, 0, 3], [0.5, 4.0, 1.5, 3.25], atol=1e-12)  # base x + t
     with pytest.raises(ParameterError, match="2 players but 3 times"):
         pose_players(pa, "slide", [0.1, 0.2, 0.3])
+    with pytest.raises(ParameterError, match="listed more than once"):
+        pose_players([pa[0], pa[0]], "slide", [0.2, 0.5])
     with pytest.raises(ParameterError, match="needs AnimationPlayers"):
         pose_players([pa[0], "fox"], "slide", 0.0)
     with pytest.raises(ParameterError, match="animation 'jump' is not in the asset"):

@@ -253,8 +253,9 @@ fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
 @fragment
 fn fs_forward_albedo(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
     var sf = surface(in, front);
+    let occlusion = sf.shading.occlusion;  // the material's alone (SSGI applies SSAO's itself)
     sf.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
-    return ShadedAlbedo(vec4f(forward_radiance(in, sf), 1.0), vec4f(sf.shading.albedo, sf.shading.occlusion));
+    return ShadedAlbedo(vec4f(forward_radiance(in, sf), 1.0), vec4f(sf.shading.albedo, occlusion));
 }
 
 // Blended materials (passes/transparent.py): forward-lit, hidden where the opaque scene is nearer
