@@ -320,8 +320,8 @@ def test_non_dict_overrides_are_named(gpu):
         create_renderer("deferred", gpu=gpu).render(s, (32, 24))
 
 
-@pytest.mark.parametrize("name", RENDERERS)
-@pytest.mark.parametrize("msaa", [1, 4])
+@pytest.mark.parametrize("name, msaa", [("lightprepass", 1), ("deferred", 1), ("forward", 1), ("lightprepass", 4),
+                                        ("forward", 4)])  # (deferred has no MSAA)
 def test_the_material_occlusion_dims_the_bounce_and_the_hidden_ambient(gpu, name, msaa):
     """A floor with an occlusion texture (R = 128/255 everywhere) receives the bounce × 128/255 —
     indirect light, as the ambient term — and the ambient light the composite takes out of the
@@ -329,8 +329,6 @@ def test_the_material_occlusion_dims_the_bounce_and_the_hidden_ambient(gpu, name
     change from SSGI is the plain floor's × 128/255 (MSAA: lightprepass and forward)."""
     from prepass.scene.materials import Texture
 
-    if name == "deferred" and msaa > 1:
-        pytest.skip("deferred has no MSAA")
     img = np.full((2, 2, 4), 255, np.uint8)
     img[..., 0] = 128
     occluded = Material(albedo=(0.8, 0.8, 0.8), specular=(0.0, 0.0, 0.0), power=1,
