@@ -17,8 +17,9 @@ import pytest
 
 from prepass import Material, Scene
 from prepass.geometry import box, plane
-from prepass.passes.postfx.motion_blur import (TILE, MotionBlurOptions, blur_vectors_np, in_front_np, line_taps_np, neighborhood_tiles,
-                                               neighbors_np, reach_np, reconstruct_np, tiles_np)
+from prepass.passes.postfx.motion_blur import (TILE, MotionBlurOptions, blur_vectors_np, in_front_np, line_taps_np,
+                                               neighborhood_tiles, neighbors_np, pack_np, reach_np, reconstruct_np,
+                                               tiles_np)
 from prepass.renderers import create_renderer
 from prepass.scene.camera import PhysicalCamera
 from prepass.shaders.harness import evaluate
@@ -53,7 +54,7 @@ def blurred_frame(r, s, step, reads=()):
     r.render(s, (W, H))
     step(s)
     mb = r.frame.pass_named("motion_blur")
-    ctx, raw = r.run_frame(s, (W, H), ("motion.velocity", "motion.hdr", "motion.depth", "geometry.depth",
+    ctx, raw = r.run_frame(s, (W, H), ("motion.velocity", "motion.pack", "motion.hdr", "motion.depth", "geometry.depth",
                                        mb.source) + tuple(reads))
     assert mb.active
     depth = raw["motion.depth"] if mb.objects_moved else raw["geometry.depth"]
@@ -132,7 +133,7 @@ def test_reconstruction_equals_numpy(renderer, case):
     raw, src, depth, scale = blurred_frame(r, s, step)
     assert r.frame.pass_named("motion_blur").objects_moved == (case != "camera only")
     o = r.frame.pass_named("motion_blur").options
-    want = reconstruct_np(src, raw["motion.velocity"], depth, scale, o.max_blur_px, o.samples)
+    want = reconstruct_np(src, raw["motion.pack"], o.max_blur_px, o.samples)
     got = raw["motion.hdr"][..., :3].astype(np.float64)
     assert np.abs(got - want).max() <= 2e-3 * max(1.0, want.max())
     assert not np.array_equal(got, src[..., :3].astype(np.float64)), "something blurred"
@@ -149,14 +150,14 @@ def test_pack_tile_and_neighbourhood_maxima_equal_numpy(renderer, camera_only):
 
     raw, src, depth, scale = blurred_frame(renderer, s, step, reads=("motion.pack", "motion.tiles", "motion.neighbors"))
     o = renderer.frame.pass_named("motion_blur").options
-    blur = blur_vectors_np(raw["motion.velocity"], scale, o.max_blur_px)
-    assert np.array_equal(raw["motion.pack"][..., 0], depth)  # the depth the velocity was made from
-    length = np.hypot(blur[..., 0], blur[..., 1])  # of the fp16 velocity; the pack's is of the fp32 one
-    assert np.abs(raw["motion.pack"][..., 1] - length).max() <= 2 ** -10 * max(1.0, length.max())
-    assert np.abs(raw["motion.pack"][..., 2:4] - blur).max() <= 2 ** -10 * max(1.0, length.max())
-    tiles = tiles_np(blur, depth)
+    want = pack_np(raw["motion.velocity"], depth, scale, o.max_blur_px)  # from the fp16 velocity
+    pack = raw["motion.pack"]
+    assert np.array_equal(pack[..., 0], depth)  # the depth the velocity was made from
+    # the pack's blur is of the fp32 velocity: within fp16 rounding of the stored one's
+    assert np.abs(pack[..., 1:4] - want[..., 1:4]).max() <= 2 ** -10 * max(1.0, want[..., 1].max())
+    tiles = tiles_np(pack[..., 2:4], pack[..., 0])
     assert raw["motion.tiles"].shape[:2] == (-(-H // TILE), -(-W // TILE))
-    assert np.abs(raw["motion.tiles"][..., :3] - tiles).max() < 1e-5
+    assert np.array_equal(raw["motion.tiles"][..., :3], tiles)
     assert np.array_equal(raw["motion.neighbors"][..., :3],
                           neighbors_np(raw["motion.tiles"][..., :3], neighborhood_tiles(o.max_blur_px)))
     assert np.abs(raw["motion.tiles"][..., :2]).max() > 5.0, "the box moved"
@@ -266,7 +267,7 @@ def test_an_edge_moving_along_itself_blurs_nothing_beside_it(renderer):
          np.cos(turn[0]) * np.cos(turn[1]))
     s.move([0, 1], translations=[(0.5, 0, -3), (0, -8, -6)], rotations=[(0, 0, 0, 1), q])
     mb = renderer.frame.pass_named("motion_blur")
-    ctx, raw = renderer.run_frame(s, (W2, H), ("motion.velocity", "motion.hdr", "motion.depth", mb.source))
+    ctx, raw = renderer.run_frame(s, (W2, H), ("motion.velocity", "motion.pack", "motion.hdr", "motion.depth", mb.source))
     src, out = raw[mb.source], raw["motion.hdr"][..., 0].astype(np.float64)
     vel = raw["motion.velocity"].astype(np.float64)
     bar = (src[..., 0] > 10 * src[..., 1]) & (raw["motion.depth"] > 0)
@@ -275,6 +276,5 @@ def test_an_edge_moving_along_itself_blurs_nothing_beside_it(renderer):
     angle = np.degrees(np.abs(np.arctan2(vel[top - 2, :, 1], -vel[top - 2, :, 0])))
     assert angle.min() < 25 < angle.max(), "the wall's motion crosses the 25° of the old rule"
     assert out[top - 3:top].max() == 0.0, "no red above the edge"
-    want = reconstruct_np(src, raw["motion.velocity"], raw["motion.depth"], mb.blur_scale(), mb.options.max_blur_px,
-                          mb.options.samples)
+    want = reconstruct_np(src, raw["motion.pack"], mb.options.max_blur_px, mb.options.samples)
     assert np.abs(raw["motion.hdr"][..., :3] - want).max() <= 2e-3 * max(1.0, want.max())

@@ -155,10 +155,10 @@ class MotionBlurPass(PostFXPass):
         else:
             self._draw_velocity(ctx, encoder, ubuf)
 
-        tile_bgl = self.layout(ctx, "motion-tiles", stage_entries(["uniform", "float", "float"], [0, 4, 10]))
+        tile_bgl = self.layout(ctx, "motion-tiles", stage_entries(["uniform", "float"], [0, 10]))
         pipe = self.fullscreen(ctx, "motion-tiles", self.shader, [tile_bgl], "fs_tile_max", ["rgba32float"])
         self.draw_fullscreen(ctx, encoder, "motion tile max", pipe,
-                             [self.bind_group(ctx, tile_bgl, {0: ubuf, 4: velocity, 10: pack})],
+                             [self.bind_group(ctx, tile_bgl, {0: ubuf, 10: pack})],
                              [ctx.view("motion.tiles")])
         near_bgl = self.layout(ctx, "motion-neighbors", stage_entries(["uniform", "float"], [0, 8]))
         pipe = self.fullscreen(ctx, "motion-neighbors", self.shader, [near_bgl], "fs_neighbor_max", ["rgba32float"])
@@ -166,11 +166,10 @@ class MotionBlurPass(PostFXPass):
                              [self.bind_group(ctx, near_bgl, {0: ubuf, 8: ctx.view("motion.tiles")})],
                              [ctx.view("motion.neighbors")])
 
-        blur_bgl = self.layout(ctx, "motion-blur", stage_entries(["uniform", "float", "float", "float", "float"],
-                                                                 [0, 3, 4, 9, 10]))
+        blur_bgl = self.layout(ctx, "motion-blur", stage_entries(["uniform", "float", "float", "float"], [0, 3, 9, 10]))
         pipe = self.fullscreen(ctx, "motion-blur", self.shader, [blur_bgl], "fs_blur", [HDR_FORMAT])
-        bg = self.bind_group(ctx, blur_bgl, {0: ubuf, 3: ctx.view(self.source), 4: velocity,
-                                             9: ctx.view("motion.neighbors"), 10: pack})
+        bg = self.bind_group(ctx, blur_bgl, {0: ubuf, 3: ctx.view(self.source), 9: ctx.view("motion.neighbors"),
+                                             10: pack})
         self.draw_fullscreen(ctx, encoder, "motion blur", pipe, [bg], [ctx.view(self.output)])
 
     def _no_skins(self, ctx):
@@ -293,18 +292,23 @@ def line_taps_np(direction: np.ndarray, half_length: np.ndarray, samples: int):
                 (stride / major).astype(np.float32))
 
 
-def reconstruct_np(hdr: np.ndarray, velocity: np.ndarray, depth: np.ndarray, scale: float,
-                   max_blur: float = 64.0, samples: int | None = None) -> np.ndarray:
-    """fs_blur on read-back targets: hdr (H, W, ≥3), velocity (H, W, 2) px per frame, reverse-Z
-    depth (H, W); the blur scale (shutter × frame rate). Returns the blurred rgb (float64). The
-    blurs of the taps come from the fp16 velocity here, from the fp32 one on the GPU (motion.pack):
-    they differ by fp16 rounding."""
+def pack_np(velocity: np.ndarray, depth: np.ndarray, scale: float, max_blur: float) -> np.ndarray:
+    """motion.pack from a velocity and a depth: (H, W, 4) depth, |b|, b (b = blur_vectors_np)."""
+    b = blur_vectors_np(velocity, scale, max_blur)
+    return np.concatenate([np.asarray(depth, np.float32)[..., None], np.sqrt((b * b).sum(-1))[..., None], b], -1)
+
+
+def reconstruct_np(hdr: np.ndarray, pack: np.ndarray, max_blur: float = 64.0, samples: int | None = None) -> np.ndarray:
+    """fs_blur (and its tile passes) on read-back targets: hdr (H, W, ≥3) and motion.pack (H, W, 4:
+    reverse-Z depth, blur length, blur vector in px — the GPU's, or pack_np's); ``max_blur`` sets
+    the neighbourhood and the default tap count. Returns the blurred rgb (float64)."""
     samples = MotionBlurOptions(samples=samples, max_blur_px=max_blur).taps()
     color = np.nan_to_num(np.asarray(hdr, np.float64)[..., :3], nan=0.0, posinf=65504.0, neginf=0.0)
     color = np.clip(color, 0.0, 65504.0)
-    depth = np.asarray(depth, np.float32)
+    pack = np.asarray(pack, np.float32)
+    depth = pack[..., 0]
     H, W = depth.shape
-    blur = blur_vectors_np(velocity, scale, max_blur)
+    blur = pack[..., 2:4]
     neigh = neighbors_np(tiles_np(blur, depth), neighborhood_tiles(max_blur))
     ys, xs = np.mgrid[0:H, 0:W]
     nb = neigh[ys // TILE, xs // TILE]

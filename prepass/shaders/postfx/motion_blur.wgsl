@@ -55,7 +55,6 @@ const FRONT_SOFT: f32 = 0.02; // motion_in_front: a sample 2 % nearer starts to 
 @group(0) @binding(6) var<storage, read> velocity_remap: array<u32>;  // instance index → slot
 @group(0) @binding(7) var<storage, read> prev_skinned: array<vec4f>;  // skinned vertex → last frame's position
 @group(0) @binding(3) var t_hdr: texture_2d<f32>;
-@group(0) @binding(4) var t_velocity: texture_2d<f32>;
 @group(0) @binding(6) var t_depth: texture_depth_2d;
 @group(0) @binding(8) var t_tiles: texture_2d<f32>;      // fs_neighbor_max's input (motion.tiles)
 @group(0) @binding(9) var t_neighbors: texture_2d<f32>;  // fs_blur's (motion.neighbors)
@@ -176,13 +175,13 @@ fn fs_tile_max(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         for (var x = 0; x < TILE; x++) {
             let p = origin + vec2i(x, y);
             if (all(p < size)) {
-                let b = blur_vector(textureLoad(t_velocity, p, 0).xy);
-                let l2 = dot(b, b);
+                let here = textureLoad(t_pack, p, 0);  // depth, |b|, b
+                let l2 = dot(here.zw, here.zw);
                 if (l2 > best2) {  // first of equals in row order; a NaN never wins
-                    best = b;
+                    best = here.zw;
                     best2 = l2;
                 }
-                nearest = max(nearest, textureLoad(t_pack, p, 0).x);
+                nearest = max(nearest, here.x);
             }
         }
     }
@@ -263,8 +262,9 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     if (!(len_n >= 0.5)) {  // nothing within reach moves (also catches a NaN)
         return vec4f(c, 1.0);
     }
-    let depth = textureLoad(t_pack, p, 0).x;
-    let b = blur_vector(textureLoad(t_velocity, p, 0).xy);
+    let here = textureLoad(t_pack, p, 0);  // depth, |b|, b
+    let depth = here.x;
+    let b = here.zw;
     let len = length(b);
     let moving = len >= 0.5;
 
