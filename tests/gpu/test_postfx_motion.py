@@ -278,3 +278,35 @@ def test_an_edge_moving_along_itself_blurs_nothing_beside_it(renderer):
     assert out[top - 3:top].max() == 0.0, "no red above the edge"
     want = reconstruct_np(src, raw["motion.pack"], mb.options.max_blur_px, mb.options.samples)
     assert np.abs(raw["motion.hdr"][..., :3] - want).max() <= 2e-3 * max(1.0, want.max())
+
+
+def test_forward_msaa_takes_the_camera_path_with_the_nearest_sample(gpu):
+    """Forward with MSAA, only the camera moving: the velocity comes from the multisampled depth in
+    one full-screen pass (no second draw of the scene), the pixel's nearest sample — inside
+    surfaces as the single-sampled renderer's (within 0.05 px), at silhouettes the depth in front."""
+    def step(s):
+        s.camera.position = s.camera.position + (0.2, 0.05, 0)
+        s.camera.target = s.camera.target + (0.2, 0.05, 0)
+
+    frames = {}
+    for msaa in (1, 4):
+        r = create_renderer("forward", gpu=gpu, msaa=msaa)
+        s = scene(wall=True)
+        r.render(s, (W, H))
+        step(s)
+        ctx, raw = r.run_frame(s, (W, H), ("motion.velocity", "motion.pack"))
+        assert ctx.stats["motion_velocity"] == "camera"
+        frames[msaa] = raw
+    d1 = frames[1]["motion.pack"][..., 0]
+    flat = np.ones_like(d1, bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            flat &= np.abs(np.roll(np.roll(d1, dy, 0), dx, 1) - d1) <= 1e-3 * np.maximum(d1, 1e-6)
+    flat[[0, -1]] = False
+    flat[:, [0, -1]] = False
+    v1, v4 = (frames[m]["motion.velocity"].astype(np.float64) for m in (1, 4))
+    assert flat.sum() > 0.8 * flat.size and np.abs(v4 - v1)[flat].max() < 0.05
+    assert np.abs(v1[flat]).max() > 3.0  # (the camera did move)
+    d4 = frames[4]["motion.pack"][..., 0]
+    assert (d4 >= d1 * (1 - 1e-6)).all()  # the nearest sample: never behind the pixel centre's
+    assert (d4 > d1 * 1.05).sum() > 10  # silhouettes take the surface in front

@@ -5,7 +5,9 @@ previous frame's model matrices (``SceneData.motion``, in draw order; the pass t
 ``SceneData.track_motion`` on) and view-projections; pixels no object covers get the camera's
 motion alone. When no object moved since the previous frame (a static world, a moving camera) the
 velocity of every pixel is the camera's alone, reprojected from the renderer's depth in one
-full-screen pass instead of a second draw of the scene.
+full-screen pass instead of a second draw of the scene (from a multisampled depth — forward with
+MSAA — its nearest sample). ``RenderResult.stats["motion_velocity"]`` says which ran ("camera" |
+"drawn").
 
 The blur vector is velocity × shutter / frame time — the fraction of the motion the shutter sees
 (a 180° shutter, 1/48 s at 24 fps, blurs half of it) — clamped to ``max_blur_px``. The blur is a
@@ -146,14 +148,19 @@ class MotionBlurPass(PostFXPass):
     def record(self, ctx, encoder) -> None:
         ubuf = self.uniform(ctx, "motion", self.pack(ctx.data, ctx.size))
         velocity, pack = ctx.view("motion.velocity"), ctx.view("motion.pack")
-        if not (self.objects_moved or self.options.always_draw) and ctx.targets[self.depth].samples == 1:
-            cam_bgl = self.layout(ctx, "motion-camera", stage_entries(["uniform", "depth"], [0, 6]))
-            pipe = self.fullscreen(ctx, "motion-camera", self.shader, [cam_bgl], "fs_camera",
+        if not (self.objects_moved or self.options.always_draw):
+            ms = ctx.targets[self.depth].samples > 1  # forward with MSAA: the nearest of the samples
+            name = "motion-camera-ms" if ms else "motion-camera"
+            cam_bgl = self.layout(ctx, name, stage_entries(["uniform", "depth_ms" if ms else "depth"], [0, 11 if ms else 6]))
+            pipe = self.fullscreen(ctx, name, self.shader, [cam_bgl], "fs_camera_ms" if ms else "fs_camera",
                                    [VELOCITY_FORMAT, PACK_FORMAT])
             self.draw_fullscreen(ctx, encoder, "motion velocity (camera)", pipe,
-                                 [self.bind_group(ctx, cam_bgl, {0: ubuf, 6: ctx.view(self.depth)})], [velocity, pack])
+                                 [self.bind_group(ctx, cam_bgl, {0: ubuf, (11 if ms else 6): ctx.view(self.depth)})],
+                                 [velocity, pack])
+            ctx.stats["motion_velocity"] = "camera"
         else:
             self._draw_velocity(ctx, encoder, ubuf)
+            ctx.stats["motion_velocity"] = "drawn"
 
         tile_bgl = self.layout(ctx, "motion-tiles", stage_entries(["uniform", "float"], [0, 10]))
         pipe = self.fullscreen(ctx, "motion-tiles", self.shader, [tile_bgl], "fs_tile_max", ["rgba32float"])

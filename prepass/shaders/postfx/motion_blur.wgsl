@@ -11,7 +11,8 @@
 //                            motion alone: the pixel's clip position reprojected into the previous frame
 //   fs_camera                when no object moved (the usual case): every pixel's velocity from the
 //                            renderer's depth and the camera's motion alone — one full-screen pass
-//                            instead of drawing the scene again
+//                            instead of drawing the scene again (fs_camera_ms: from a multisampled
+//                            depth, its nearest sample)
 //   fs_tile_max              per TILE×TILE tile: the longest blur vector b and the nearest depth
 //                            (the largest reverse-Z) of its pixels, into motion.tiles
 //   fs_neighbor_max          per tile, the same over the tiles within taps.z tiles of it (every
@@ -56,6 +57,7 @@ const FRONT_SOFT: f32 = 0.02; // motion_in_front: a sample 2 % nearer starts to 
 @group(0) @binding(7) var<storage, read> prev_skinned: array<vec4f>;  // skinned vertex → last frame's position
 @group(0) @binding(3) var t_hdr: texture_2d<f32>;
 @group(0) @binding(6) var t_depth: texture_depth_2d;
+@group(0) @binding(11) var t_depth_ms: texture_depth_multisampled_2d;  // fs_camera_ms
 @group(0) @binding(8) var t_tiles: texture_2d<f32>;      // fs_neighbor_max's input (motion.tiles)
 @group(0) @binding(9) var t_neighbors: texture_2d<f32>;  // fs_blur's (motion.neighbors)
 @group(0) @binding(10) var t_pack: texture_2d<f32>;      // motion.pack: depth, |b|, b
@@ -146,8 +148,23 @@ fn fs_background(@builtin(position) frag: vec4f) -> MotionOut {
 
 @fragment
 fn fs_camera(@builtin(position) frag: vec4f) -> MotionOut {
+    return camera_motion(frag, textureLoad(t_depth, vec2i(frag.xy), 0));
+}
+
+// The same from a multisampled depth (the forward renderer's with MSAA): the pixel's nearest
+// sample (the largest reverse-Z), so a silhouette pixel moves with the surface in front — whose
+// colour it holds part of — and counts as in front of the pixels beside it.
+@fragment
+fn fs_camera_ms(@builtin(position) frag: vec4f) -> MotionOut {
+    var depth = 0.0;
+    for (var i = 0; i < i32(textureNumSamples(t_depth_ms)); i++) {
+        depth = max(depth, textureLoad(t_depth_ms, vec2i(frag.xy), i));
+    }
+    return camera_motion(frag, depth);
+}
+
+fn camera_motion(frag: vec4f, depth: f32) -> MotionOut {
     let ndc = vec2f(frag.x / u_motion.params.x * 2.0 - 1.0, 1.0 - frag.y / u_motion.params.y * 2.0);
-    let depth = textureLoad(t_depth, vec2i(frag.xy), 0);
     let current = vec4f(ndc, depth, 1.0);
     return motion_out(screen_velocity(current, u_motion.reproject * current), depth);
 }
