@@ -85,7 +85,7 @@ def test_weights_change_frames_bounds_and_motion(gpu):
     mesh out of its base box is drawn (the bounds are the weights'); a target that translates the
     mesh by 0.2 m has the velocity of the same translation made by the transform, and none once
     the weights stop changing."""
-    from .test_skinning import _motion_scene
+    from .test_skinning import _motion_scene, velocity_of_a_change
 
     m = uv_sphere(0.6, (24, 16))
     far = np.zeros((1, m.vertex_count, 3))
@@ -106,17 +106,10 @@ def test_weights_change_frames_bounds_and_motion(gpu):
 
     def velocity(morphed: bool):
         b = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name="b", morph=Morph(shift))
-        mesh = b if morphed else Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices)
-        sc = _motion_scene(mesh)
-        rr = create_renderer("lightprepass", gpu)
-        rr.render(sc, SIZE)
+        sc = _motion_scene(b if morphed else Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices))
         if morphed:
-            b.set_morph_weights([1.0])
-        else:
-            sc.move([1], translations=[(-1.0 + 0.2, 0.0, 0.0)])
-        moved = rr.run_frame(sc, SIZE, ("motion.velocity",))[1]["motion.velocity"].astype(np.float64)
-        still = rr.run_frame(sc, SIZE, ("motion.velocity",))[1]["motion.velocity"].astype(np.float64)
-        return moved, still
+            return velocity_of_a_change(gpu, sc, lambda: b.set_morph_weights([1.0]))
+        return velocity_of_a_change(gpu, sc, lambda: sc.move([1], translations=[(-1.0 + 0.2, 0.0, 0.0)]))
 
     got, got_still = velocity(True)
     want, _ = velocity(False)

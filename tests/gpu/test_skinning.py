@@ -164,26 +164,14 @@ def test_motion_vectors_follow_the_skin(gpu):
     """A skinned finger moved 0.2 m along +X by its palette (its object still) has the velocity of
     a rigid finger moved 0.2 m by its transform — and once it stops, none (the previous positions
     caught up)."""
-    from prepass.scene.camera import PhysicalCamera
-
     def velocity(skinned: bool):
         a = finger("a")
-        s = scene_with([a if skinned else rigid_copy(a)], lights=False)
-        cam = PhysicalCamera(position=(0.0, 0.5, 4.5), target=(0.0, 0.2, 0.0), fov_deg=45, aperture=16,
-                             shutter=1 / 48, iso=100)
-        cam.dof = False
-        s.camera = cam
-        r = create_renderer("lightprepass", gpu)
-        r.render(s, SIZE)
+        s = _motion_scene(a if skinned else rigid_copy(a))
         shift = np.eye(4)
         shift[:3, 3] = (0.2, 0.0, 0.0)
         if skinned:
-            a.set_pose([shift, shift])
-        else:
-            s.move([1], translations=[(-1.0 + 0.2, 0.0, 0.0)])
-        moved = r.run_frame(s, SIZE, ("motion.velocity",))[1]["motion.velocity"].astype(np.float64)
-        still = r.run_frame(s, SIZE, ("motion.velocity",))[1]["motion.velocity"].astype(np.float64)
-        return moved, still
+            return velocity_of_a_change(gpu, s, lambda: a.set_pose([shift, shift]))
+        return velocity_of_a_change(gpu, s, lambda: s.move([1], translations=[(-1.0 + 0.2, 0.0, 0.0)]))
 
     got, got_still = velocity(True)
     want, want_still = velocity(False)
@@ -232,6 +220,17 @@ def test_skin_errors_name_what_is_wrong():
     with pytest.raises(ParameterError, match="must be affine"):
         skinned.set_pose(proj)
     np.testing.assert_allclose(Skin(np.zeros((v, 4), int), one * 3).weights, one)  # rows normalised
+
+
+def velocity_of_a_change(gpu, scene, change):
+    """The velocity of the frame after ``change()`` (a first frame rendered before it) and of the
+    frame after that (nothing changed in between), float64, by a fresh lightprepass renderer."""
+    r = create_renderer("lightprepass", gpu)
+    r.render(scene, SIZE)
+    change()
+    moved = r.run_frame(scene, SIZE, ("motion.velocity",))[1]["motion.velocity"].astype(np.float64)
+    still = r.run_frame(scene, SIZE, ("motion.velocity",))[1]["motion.velocity"].astype(np.float64)
+    return moved, still
 
 
 def _motion_scene(mesh):

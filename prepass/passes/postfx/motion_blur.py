@@ -32,6 +32,7 @@ import numpy as np
 from ...errors import ParameterError
 from ...frame.resources import Target
 from ...frame.uniforms import gpu_matrix
+from ...scene.lights import smoothstep
 from ..common import (MESH_VERTEX_LAYOUT, PipelineVariants, draw_meshes, pipeline_layout, render_pipeline,
                       texture_set_layout, variant_cull)
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
@@ -229,16 +230,11 @@ class MotionBlurPass(PostFXPass):
 # =============================================================================================
 # numpy mirror of the reconstruction (fs_tile_max, fs_neighbor_max, fs_blur): the tests' oracle
 # =============================================================================================
-def _smoothstep(e0, e1, x):
-    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
-
-
 def in_front_np(sample_depth, pixel_depth, soft=FRONT_SOFT):
     """lib/postfx.wgsl motion_in_front: 0 → 1 as a sample gets soft … 2·soft nearer than the pixel."""
     sample_depth = np.asarray(sample_depth, np.float64)
     rel = (sample_depth - pixel_depth) / np.maximum(sample_depth, 1e-30)
-    return _smoothstep(soft, 2.0 * soft, rel)
+    return smoothstep(soft, 2.0 * soft, rel)
 
 
 def reach_np(dist, r):
