@@ -86,8 +86,7 @@ class AnimationPlayer:
         k, t = self._time_of(animation, time, loop)
         if (k, t) == (self.current, self.time):
             return  # already posed there: the meshes keep their versions (and the caches their work)
-        self._pose_with(*self._sample(k, t))
-        self.current, self.time = k, t
+        _pose_group([self], k, np.array([t], np.float64))
 
     def pose_blend(self, poses, loop: bool = True) -> None:
         """Pose the scene with a weighted blend of several animations: ``poses`` is a sequence of
@@ -134,10 +133,7 @@ class AnimationPlayer:
     def _pose_with(self, tr, rot, sc, driven, weights: dict) -> None:
         """Pose the scene with per-node T, R, S (those of the ``driven`` nodes applied) and morph
         ``weights`` ({gltf node: weights}; the rest weights for the others)."""
-        local = self._rest.copy()
-        local[driven] = trs_matrices(tr[driven], rot[driven], sc[driven])
-        self._apply(local, driven)
-        self._morph(weights)
+        _pose_trs([self], tr[None], rot[None], sc[None], driven, {n: np.asarray(w)[None] for n, w in weights.items()})
 
     def _time_of(self, animation, time, loop: bool) -> tuple[int, float]:
         """(animation index, seconds) with the time wrapped around the duration when ``loop``."""
@@ -149,27 +145,36 @@ class AnimationPlayer:
         return k, t
 
     def _sample(self, k: int, t: float):
-        """Every node's (translation, rotation, scale) — the animation's where it drives the node,
-        the rest elsewhere —, which nodes it drives, and {gltf node: morph weights} at time ``t``."""
-        tr, rot, sc = self._t.copy(), self._r.copy(), self._s.copy()
-        driven = np.zeros(len(tr), bool)
+        """Every node's (translation, rotation, scale) at time ``t`` — the animation's where it drives
+        the node, the rest elsewhere —, which nodes it drives, and {gltf node: morph weights}."""
+        tr, rot, sc, driven, weights = self._sample_times(k, np.array([t], np.float64))
+        return tr[0], rot[0], sc[0], driven, {node: w[0] for node, w in weights.items()}
+
+    def _sample_times(self, k: int, times: np.ndarray):
+        """_sample at each of (P,) ``times`` at once: (P, N, 3 | 4 | 3) T, R, S, the (N,) driven
+        nodes, {gltf node: (P, targets) morph weights}."""
         if k not in self._packs:
             self._packs[k] = channel_packs(self.asset.animations[k])
-        weights = {}  # gltf node → its morph weights at t
+        count = len(times)
+        tr = np.repeat(self._t[None], count, 0)
+        rot = np.repeat(self._r[None], count, 0)
+        sc = np.repeat(self._s[None], count, 0)
+        driven = np.zeros(len(self._t), bool)
+        weights = {}
         for pack in self._packs[k]:  # per kind of channel (a few), each all its channels at once
+            values = pack.sample_times(times)  # (P, C, w)
             path = pack.channels[0].path
             if path == "weights":
-                weights.update(zip(pack.nodes.tolist(), pack.sample(t)))
+                weights.update((node, values[:, c]) for c, node in enumerate(pack.nodes.tolist()))
                 continue
-            {"translation": tr, "rotation": rot, "scale": sc}[path][pack.nodes] = pack.sample(t)
+            {"translation": tr, "rotation": rot, "scale": sc}[path][:, pack.nodes] = values
             driven[pack.nodes] = True
         return tr, rot, sc, driven, weights
 
     def rest(self) -> None:
         """Back to the file's rest pose: the nodes a pose moved, every skinned primitive, and the
         morph weights."""
-        self._apply(self._rest, np.zeros(len(self._rest), bool))
-        self._morph({})
+        self._pose_with(self._t, self._r, self._s, np.zeros(len(self._rest), bool), {})
         self.current = self.time = None
 
     def _morph(self, weights: dict) -> None:
@@ -177,28 +182,6 @@ class AnimationPlayer:
         weights for the others (Morph.set_weights leaves a mesh whose weights do not change alone)."""
         for node, mesh in self.morphed:  # per morphed primitive (few)
             mesh.set_morph_weights(weights.get(node, self._rest_weights[node]))
-
-    def _apply(self, local: np.ndarray, driven: np.ndarray) -> None:
-        """Set the locals of the ``driven`` nodes — and of those an earlier pose moved, back to rest:
-        the tree and the skins see one pose — then skin with ``local``."""
-        idx = np.flatnonzero(driven | self._posed)
-        self._posed = driven
-        if len(idx):
-            m = local[idx].copy()
-            roots = self.parents[idx] < 0
-            m[roots] = self.base @ m[roots]
-            self.scene.tree.set_matrices(self.tree_nodes[idx], m)
-        self._skin(local)
-
-    def _skin(self, local: np.ndarray) -> None:
-        from .gltf import _world_matrices
-
-        if not self.skinned:
-            return
-        world = _world_matrices(self.parents, local)  # glTF world: the skinned meshes hang under the base
-        for node, _prim, mesh in self.skinned:  # per skinned primitive: its palette (J matrices)
-            skin = self.asset.skins[self.asset.nodes[node].skin]
-            mesh.set_pose(world[skin.joints] @ skin.inverse_bind_matrices)
 
 
 def pose_players(players, animation, times, loop: bool = True) -> None:
@@ -230,29 +213,23 @@ def pose_players(players, animation, times, loop: bool = True) -> None:
 
 def _pose_group(players: list, k: int, times: np.ndarray) -> None:
     """pose_players for players of one asset in one scene at (P,) ``times`` of animation ``k``."""
+    _pose_trs(players, *players[0]._sample_times(k, times))
+    for p, t in zip(players, times):
+        p.current, p.time = k, float(t)
+
+
+def _pose_trs(players: list, tr, rot, sc, driven, weights: dict) -> None:
+    """Pose players of one asset in one scene with per-player, per-node (P, N, ·) T, R, S — those of
+    the (N,) ``driven`` nodes applied, the rest locals elsewhere — and morph ``weights`` ({gltf
+    node: (P, targets)}; the rest weights for the others): the scene tree (the driven nodes, and
+    those an earlier pose moved, back to rest) in one update, the skins' palettes, the morphs."""
     from .gltf import _world_matrices
 
     p0, count = players[0], len(players)
-    if k not in p0._packs:
-        p0._packs[k] = channel_packs(p0.asset.animations[k])
-    tr = np.repeat(p0._t[None], count, 0)
-    rot = np.repeat(p0._r[None], count, 0)
-    sc = np.repeat(p0._s[None], count, 0)
-    driven = np.zeros(len(p0._t), bool)
-    weights = {}  # gltf node → (P, targets) morph weights
-    for pack in p0._packs[k]:
-        values = pack.sample_times(times)  # (P, C, w)
-        path = pack.channels[0].path
-        if path == "weights":
-            weights.update((node, values[:, c]) for c, node in enumerate(pack.nodes.tolist()))
-            continue
-        {"translation": tr, "rotation": rot, "scale": sc}[path][:, pack.nodes] = values
-        driven[pack.nodes] = True
     local = np.repeat(p0._rest[None], count, 0)  # (P, N, 4, 4)
     n = int(driven.sum())
     local[:, driven] = trs_matrices(tr[:, driven].reshape(-1, 3), rot[:, driven].reshape(-1, 4),
                                     sc[:, driven].reshape(-1, 3)).reshape(count, n, 4, 4)
-    # the scene tree: the driven nodes, and those an earlier pose of any of them moved (back to rest)
     idx = np.flatnonzero(driven | np.logical_or.reduce([p._posed for p in players]))
     if len(idx):
         m = local[:, idx].copy()
@@ -270,4 +247,3 @@ def _pose_group(players: list, k: int, times: np.ndarray) -> None:
     for i, p in enumerate(players):
         p._posed = driven
         p._morph({node: w[i] for node, w in weights.items()})
-        p.current, p.time = k, float(times[i])
