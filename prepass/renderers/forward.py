@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from ..passes.forward import ForwardDepthPass, ForwardPass
 from ..passes.postfx import output_chain
+from ..passes.postfx.motion_blur import MotionBlurPass
 from ..passes.transparent import TransparentPass
 from ..passes.shadows import shadow_passes
 from ..passes.skinning import SkinningPass
@@ -31,4 +32,6 @@ class ForwardRenderer(Renderer):
         depth = ForwardDepthPass()
         transparent = next(p for p in chain if isinstance(p, TransparentPass))
         transparent.msaa_pass, transparent.msaa_colour = depth, (lit, "forward.hdr_msaa")  # (depth: forward.depth)
+        motion = next(p for p in chain if isinstance(p, MotionBlurPass))  # its velocity: the nearest sample
+        motion.msaa_depth, motion.msaa_pass = "forward.depth", depth
         return [SkinningPass(), *shadow_passes(), depth, ssao, lit, *chain]

@@ -54,10 +54,11 @@ def blurred_frame(r, s, step, reads=()):
     r.render(s, (W, H))
     step(s)
     mb = r.frame.pass_named("motion_blur")
-    ctx, raw = r.run_frame(s, (W, H), ("motion.velocity", "motion.pack", "motion.hdr", "motion.depth", "geometry.depth",
-                                       mb.source) + tuple(reads))
+    single = (mb.depth,) if r.frame.targets[mb.depth].samples == 1 else ()  # (forward's with MSAA is not)
+    ctx, raw = r.run_frame(s, (W, H), ("motion.velocity", "motion.pack", "motion.hdr", "motion.depth", mb.source)
+                           + single + tuple(reads))
     assert mb.active
-    depth = raw["motion.depth"] if mb.objects_moved else raw["geometry.depth"]
+    depth = raw["motion.depth"] if mb.objects_moved else raw[mb.depth]
     return raw, raw[mb.source], depth, mb.blur_scale()
 
 
@@ -280,17 +281,19 @@ def test_an_edge_moving_along_itself_blurs_nothing_beside_it(renderer):
     assert np.abs(raw["motion.hdr"][..., :3] - want).max() <= 2e-3 * max(1.0, want.max())
 
 
-def test_forward_msaa_takes_the_camera_path_with_the_nearest_sample(gpu):
-    """Forward with MSAA, only the camera moving: the velocity comes from the multisampled depth in
-    one full-screen pass (no second draw of the scene), the pixel's nearest sample — inside
-    surfaces as the single-sampled renderer's (within 0.05 px), at silhouettes the depth in front."""
+@pytest.mark.parametrize("name", ["lightprepass", "forward"])
+def test_msaa_takes_the_camera_path_with_the_nearest_sample(gpu, name):
+    """MSAA, only the camera moving: the velocity comes from the renderer's multisampled depth
+    (forward's own, the Light Pre-Pass material pass's) in one full-screen pass (no second draw of
+    the scene), the pixel's nearest sample — inside surfaces as the single-sampled renderer's
+    (within 0.05 px), at silhouettes the depth in front."""
     def step(s):
         s.camera.position = s.camera.position + (0.2, 0.05, 0)
         s.camera.target = s.camera.target + (0.2, 0.05, 0)
 
     frames = {}
     for msaa in (1, 4):
-        r = create_renderer("forward", gpu=gpu, msaa=msaa)
+        r = create_renderer(name, gpu=gpu, msaa=msaa)
         s = scene(wall=True)
         r.render(s, (W, H))
         step(s)
@@ -310,3 +313,50 @@ def test_forward_msaa_takes_the_camera_path_with_the_nearest_sample(gpu):
     d4 = frames[4]["motion.pack"][..., 0]
     assert (d4 >= d1 * (1 - 1e-6)).all()  # the nearest sample: never behind the pixel centre's
     assert (d4 > d1 * 1.05).sum() > 10  # silhouettes take the surface in front
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward"])
+def test_msaa_draws_the_velocity_per_sample_and_takes_the_nearest(gpu, name):
+    """MSAA with objects moving: the velocity is drawn multisampled and a pixel takes its nearest
+    sample's, so a silhouette pixel — whose resolved colour holds part of the surface in front —
+    moves with that surface. The two physical oracles of the single-sampled tests hold at 4×:
+
+    * the slab moving over the black background equals the shutter's time average of the 4×
+      image within 1 % (before, its edge pixels kept the background's zero velocity: 23 % off);
+    * the box standing still on the screen in front of the panning wall leaves none of its red
+      beyond the pixels its edge covers (before: 62 pixels up to 5 % of its red)."""
+    r = create_renderer(name, gpu=gpu, msaa=4)
+    r.update("motion_blur", max_blur_px=128.0, samples=48)
+    s = scene(depth=0.01)
+    raw, src, depth, scale = blurred_frame(r, s, lambda s: s.move([0], translations=[(0.6, 0, -3)]),
+                                           reads=("motion.pack",))
+    assert r.frame.pass_named("motion_blur").objects_moved  # the drawn velocity
+    assert np.array_equal(raw["motion.pack"][..., 0], raw["motion.depth"])  # the nearest sample's depth
+    blur = blur_vectors_np(raw["motion.velocity"], scale, 128.0)
+    edge = (src[..., 0] > 0) & (src[..., 0] < 0.9 * src[..., 0].max())  # partly covered silhouette pixels
+    assert edge[H // 2 - 6:H // 2 + 6].sum() >= 12
+    worst = 0.0
+    for row in range(H // 2 - 6, H // 2 + 6):
+        s_row = src[row, :, 0].astype(np.float64)
+        out = raw["motion.hdr"][row, :, 0].astype(np.float64)
+        assert out.sum() == pytest.approx(s_row.sum(), rel=0.01)
+        worst = max(worst, np.abs(out - box_spread(s_row, blur[row, :, 0])).max() / s_row.max())
+    assert worst < 0.01, worst
+
+    r = create_renderer(name, gpu=gpu, msaa=4)
+    s = scene(wall=True)
+    move = np.array([0.6, 0.2, 0.0])
+
+    def step(s):
+        s.camera.position = s.camera.position + move
+        s.camera.target = s.camera.target + move
+        s.move([0], translations=[(0.6, 0.2, -3)])
+
+    raw, src, depth, scale = blurred_frame(r, s, step)
+    red = src[..., 0] > 1e-3 * src[..., 0].max()  # the box, its edge pixels included
+    near = red.copy()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            near |= np.roll(np.roll(red, dy, 0), dx, 1)
+    assert (~near).sum() > 0.8 * near.size
+    assert raw["motion.hdr"][..., 0][~near].max() < 1e-3 * src[..., 0].max(), "no red smeared onto the wall"

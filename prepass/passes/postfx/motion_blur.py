@@ -5,9 +5,14 @@ previous frame's model matrices (``SceneData.motion``, in draw order; the pass t
 ``SceneData.track_motion`` on) and view-projections; pixels no object covers get the camera's
 motion alone. When no object moved since the previous frame (a static world, a moving camera) the
 velocity of every pixel is the camera's alone, reprojected from the renderer's depth in one
-full-screen pass instead of a second draw of the scene (from a multisampled depth — forward with
-MSAA — its nearest sample). ``RenderResult.stats["motion_velocity"]`` says which ran ("camera" |
-"drawn").
+full-screen pass instead of a second draw of the scene. ``RenderResult.stats["motion_velocity"]``
+says which ran ("camera" | "drawn").
+
+Under the renderer's MSAA (``msaa_pass``'s ``msaa`` option) both take a pixel's nearest sample —
+the camera path from the renderer's multisampled depth (``msaa_depth``), the draw multisampled
+into motion.velocity_msaa then resolved (``fs_resolve_ms``) — so a silhouette pixel, whose
+resolved colour holds part of the surface in front, moves with that surface and counts as in
+front of the pixels beside it.
 
 The blur vector is velocity × shutter / frame time — the fraction of the motion the shutter sees
 (a 180° shutter, 1/48 s at 24 fps, blurs half of it) — clamped to ``max_blur_px``. The blur is a
@@ -88,6 +93,11 @@ class MotionBlurPass(PostFXPass):
         phys = physical_camera(camera)
         return phys is not None and phys.physical and phys.motion_blur
 
+    #: the pass whose ``msaa`` option is the renderer's sample count, and the multisampled depth
+    #: target that goes with it (the renderer sets both; None: no MSAA)
+    msaa_pass = None
+    msaa_depth: str | None = None
+
     def __init__(self, **options):
         super().__init__(**options)
         self._world = None
@@ -117,11 +127,26 @@ class MotionBlurPass(PostFXPass):
         if self._before is not None:
             self._world, self._poses = self._before
 
+    @property
+    def samples(self) -> int:
+        """The renderer's MSAA sample count (1 without MSAA)."""
+        m = getattr(self.msaa_pass.options, "msaa", 1) if self.msaa_pass is not None and self.msaa_depth else 1
+        return int(m)
+
+    @property
+    def velocity_depth(self) -> str:
+        """The depth the velocity comes from: the renderer's multisampled one under MSAA."""
+        return self.msaa_depth if self.samples > 1 else self.depth
+
     def active_reads(self):
-        return {self.source: HDR_FORMAT, self.depth: "depth32float"}
+        return {self.source: HDR_FORMAT, self.depth: "depth32float", self.velocity_depth: "depth32float"}
 
     def active_writes(self):
-        return (Target.of("motion.velocity"), Target.of("motion.pack"), Target.of("motion.depth"),
+        ms = ()
+        if self.samples > 1:
+            ms = (Target.of("motion.velocity_msaa", samples=self.samples),
+                  Target.of("motion.depth_msaa", samples=self.samples))
+        return (Target.of("motion.velocity"), Target.of("motion.pack"), Target.of("motion.depth"), *ms,
                 Target.of("motion.tiles", scale=1.0 / TILE, ceil=True),
                 Target.of("motion.neighbors", scale=1.0 / TILE, ceil=True), Target.of(self.output))
 
@@ -150,17 +175,20 @@ class MotionBlurPass(PostFXPass):
         ubuf = self.uniform(ctx, "motion", self.pack(ctx.data, ctx.size))
         velocity, pack = ctx.view("motion.velocity"), ctx.view("motion.pack")
         if not (self.objects_moved or self.options.always_draw):
-            ms = ctx.targets[self.depth].samples > 1  # forward with MSAA: the nearest of the samples
+            depth = self.velocity_depth
+            ms = ctx.targets[depth].samples > 1  # under MSAA: the nearest of the samples
             name = "motion-camera-ms" if ms else "motion-camera"
             cam_bgl = self.layout(ctx, name, stage_entries(["uniform", "depth_ms" if ms else "depth"], [0, 11 if ms else 6]))
             pipe = self.fullscreen(ctx, name, self.shader, [cam_bgl], "fs_camera_ms" if ms else "fs_camera",
                                    [VELOCITY_FORMAT, PACK_FORMAT])
             self.draw_fullscreen(ctx, encoder, "motion velocity (camera)", pipe,
-                                 [self.bind_group(ctx, cam_bgl, {0: ubuf, (11 if ms else 6): ctx.view(self.depth)})],
+                                 [self.bind_group(ctx, cam_bgl, {0: ubuf, (11 if ms else 6): ctx.view(depth)})],
                                  [velocity, pack])
             ctx.stats["motion_velocity"] = "camera"
         else:
-            self._draw_velocity(ctx, encoder, ubuf)
+            self._draw_velocity(ctx, encoder, ubuf, self.samples)
+            if self.samples > 1:
+                self._resolve_velocity(ctx, encoder, ubuf)
             ctx.stats["motion_velocity"] = "drawn"
 
         tile_bgl = self.layout(ctx, "motion-tiles", stage_entries(["uniform", "float"], [0, 10]))
@@ -191,29 +219,32 @@ class MotionBlurPass(PostFXPass):
             self._empty_skins = buf
         return buf
 
-    def _draw_velocity(self, ctx, encoder, ubuf) -> None:
-        """Every object again, with this and the previous frame's transforms, then the background."""
+    def _draw_velocity(self, ctx, encoder, ubuf, samples: int = 1) -> None:
+        """Every object again, with this and the previous frame's transforms, then the background
+        (``samples`` > 1: multisampled, the velocity alone, for :meth:`_resolve_velocity`)."""
         gpu, data = ctx.gpu, ctx.data
         vel_bgl = self.layout(ctx, "motion-velocity", stage_entries(["uniform", "storage", "storage", "storage", "storage"],
                                                                    bindings=[0, 1, 2, 6, 7]))
         layout = pipeline_layout(gpu, "motion-velocity", [vel_bgl, texture_set_layout(gpu)])
+        ms = "_ms" if samples > 1 else ""
+        targets = [(VELOCITY_FORMAT, None)] if samples > 1 else [(VELOCITY_FORMAT, None), (PACK_FORMAT, None)]
         # by pipeline_variant: double-sided objects draw both faces, masked ones test alpha
         mesh_pipes = PipelineVariants(lambda v: render_pipeline(
             gpu, "motion-velocity-masked" if v & 4 else "motion-velocity", self.shader, layout,
-            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[(VELOCITY_FORMAT, None), (PACK_FORMAT, None)], vs="vs_velocity",
-            fs="fs_velocity_masked" if v & 4 else "fs_velocity", cull=variant_cull(v),
+            vertex_buffers=[MESH_VERTEX_LAYOUT], targets=targets, vs="vs_velocity",
+            fs=("fs_velocity_masked" if v & 4 else "fs_velocity") + ms, cull=variant_cull(v), samples=samples,
             depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}))
         bg_pipe = render_pipeline(
             gpu, "motion-background", self.shader, pipeline_layout(gpu, "motion-background", [vel_bgl]),
-            targets=[(VELOCITY_FORMAT, None), (PACK_FORMAT, None)], cull="none",
-            vs="vs_background", fs="fs_background",
+            targets=targets, cull="none", vs="vs_background", fs="fs_background" + ms, samples=samples,
             depth={"format": "depth32float", "depth_write_enabled": False, "depth_compare": "equal"})
+        colour = ("motion.velocity_msaa",) if samples > 1 else ("motion.velocity", "motion.pack")
         rp = ctx.begin_render_pass(
             encoder, label="motion velocity",
             color_attachments=[{"view": ctx.view(name), "load_op": "clear", "store_op": "store",
-                                "clear_value": (0, 0, 0, 0)} for name in ("motion.velocity", "motion.pack")],
-            depth_stencil_attachment={"view": ctx.view("motion.depth"), "depth_load_op": "clear",
-                                      "depth_store_op": "store", "depth_clear_value": 0.0})
+                                "clear_value": (0, 0, 0, 0)} for name in colour],
+            depth_stencil_attachment={"view": ctx.view("motion.depth_msaa" if samples > 1 else "motion.depth"),
+                                      "depth_load_op": "clear", "depth_store_op": "store", "depth_clear_value": 0.0})
         skins = getattr(data, "skins", None)
         previous = skins.previous if skins is not None and skins.count else self._no_skins(ctx)
         groups = {0: ubuf, 1: data.instances.buffer, 2: data.motion.buffer, 6: data.remap_buffer(), 7: previous}
@@ -222,6 +253,26 @@ class MotionBlurPass(PostFXPass):
             draw_meshes(rp, data, ctx, pipelines=mesh_pipes)
         rp.set_pipeline(bg_pipe)
         rp.set_bind_group(0, self.bind_group(ctx, vel_bgl, groups))
+        rp.draw(3, 1, 0, 0)
+        ctx.draw()
+        rp.end()
+
+    def _resolve_velocity(self, ctx, encoder, ubuf) -> None:
+        """The multisampled velocity draw's nearest sample per pixel into motion.velocity,
+        motion.pack and motion.depth (fs_resolve_ms)."""
+        bgl = self.layout(ctx, "motion-resolve", stage_entries(["uniform", "depth_ms", "float_ms"], [0, 11, 12]))
+        pipe = render_pipeline(ctx.gpu, "motion-resolve", self.shader, pipeline_layout(ctx.gpu, "motion-resolve", [bgl]),
+                               targets=[(VELOCITY_FORMAT, None), (PACK_FORMAT, None)], cull="none", fs="fs_resolve_ms",
+                               depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "always"})
+        rp = ctx.begin_render_pass(
+            encoder, label="motion velocity resolve",
+            color_attachments=[{"view": ctx.view(name), "load_op": "clear", "store_op": "store",
+                                "clear_value": (0, 0, 0, 0)} for name in ("motion.velocity", "motion.pack")],
+            depth_stencil_attachment={"view": ctx.view("motion.depth"), "depth_load_op": "clear",
+                                      "depth_store_op": "store", "depth_clear_value": 0.0})
+        rp.set_pipeline(pipe)
+        rp.set_bind_group(0, self.bind_group(ctx, bgl, {0: ubuf, 11: ctx.view("motion.depth_msaa"),
+                                                        12: ctx.view("motion.velocity_msaa")}))
         rp.draw(3, 1, 0, 0)
         ctx.draw()
         rp.end()

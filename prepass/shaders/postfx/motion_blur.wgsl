@@ -9,6 +9,11 @@
 //                            motion.pack: the depth, the blur length |b| and b (below)
 //   vs_main/fs_background    where no object was drawn (depth still 0: infinitely far), the camera's
 //                            motion alone: the pixel's clip position reprojected into the previous frame
+//   *_ms, fs_resolve_ms      under the renderer's MSAA the same draw multisampled (velocity only, into
+//                            motion.velocity_msaa, tested against motion.depth_msaa), then per
+//                            pixel its nearest sample's velocity and depth into motion.velocity,
+//                            motion.pack and motion.depth: a silhouette pixel, whose resolved colour
+//                            holds part of the surface in front, moves with that surface
 //   fs_camera                when no object moved (the usual case): every pixel's velocity from the
 //                            renderer's depth and the camera's motion alone — one full-screen pass
 //                            instead of drawing the scene again (fs_camera_ms: from a multisampled
@@ -57,7 +62,8 @@ const FRONT_SOFT: f32 = 0.02; // motion_in_front: a sample 2 % nearer starts to 
 @group(0) @binding(7) var<storage, read> prev_skinned: array<vec4f>;  // skinned vertex → last frame's position
 @group(0) @binding(3) var t_hdr: texture_2d<f32>;
 @group(0) @binding(6) var t_depth: texture_depth_2d;
-@group(0) @binding(11) var t_depth_ms: texture_depth_multisampled_2d;  // fs_camera_ms
+@group(0) @binding(11) var t_depth_ms: texture_depth_multisampled_2d;  // fs_camera_ms, fs_resolve_ms
+@group(0) @binding(12) var t_velocity_ms: texture_multisampled_2d<f32>;  // fs_resolve_ms (motion.velocity_msaa)
 @group(0) @binding(8) var t_tiles: texture_2d<f32>;      // fs_neighbor_max's input (motion.tiles)
 @group(0) @binding(9) var t_neighbors: texture_2d<f32>;  // fs_blur's (motion.neighbors)
 @group(0) @binding(10) var t_pack: texture_2d<f32>;      // motion.pack: depth, |b|, b
@@ -116,13 +122,32 @@ fn fs_velocity(in: VelocityOut) -> MotionOut {
 }
 
 // Objects with a masked material: their cut-out texels leave the velocity of what is behind.
+fn velocity_cut(in: VelocityOut) -> bool {
+    return texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(in.uv0, in.uv1)).a * (1.0 + in.alpha)
+                            + vertex_alpha_slack(in.alpha));
+}
+
 @fragment
 fn fs_velocity_masked(in: VelocityOut) -> MotionOut {
-    if (texset_alpha_cut(textureSample(t_base, s_base, texset_base_uv(in.uv0, in.uv1)).a * (1.0 + in.alpha)
-                         + vertex_alpha_slack(in.alpha))) {
+    if (velocity_cut(in)) {
         discard;
     }
     return motion_out(screen_velocity(in.current, in.previous), in.clip.z);
+}
+
+// The multisampled draw (the renderer's MSAA): the velocity alone (an rgba32float pack cannot be
+// multisampled); fs_resolve_ms makes the pack from the nearest sample.
+@fragment
+fn fs_velocity_ms(in: VelocityOut) -> @location(0) vec4f {
+    return motion_out(screen_velocity(in.current, in.previous), 0.0).velocity;
+}
+
+@fragment
+fn fs_velocity_masked_ms(in: VelocityOut) -> @location(0) vec4f {
+    if (velocity_cut(in)) {
+        discard;
+    }
+    return motion_out(screen_velocity(in.current, in.previous), 0.0).velocity;
 }
 
 @vertex
@@ -141,9 +166,43 @@ fn vs_background(@builtin(vertex_index) vi: u32) -> BackgroundOut {
 
 @fragment
 fn fs_background(@builtin(position) frag: vec4f) -> MotionOut {
+    return background_motion(frag);
+}
+
+fn background_motion(frag: vec4f) -> MotionOut {
     let ndc = vec2f(frag.x / u_motion.params.x * 2.0 - 1.0, 1.0 - frag.y / u_motion.params.y * 2.0);
     let current = vec4f(ndc, 0.0, 1.0);  // reverse-Z depth 0: a direction (infinitely far)
     return motion_out(screen_velocity(current, u_motion.reproject * current), 0.0);
+}
+
+@fragment
+fn fs_background_ms(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    return background_motion(frag).velocity;
+}
+
+// Per pixel the multisampled draw's nearest sample (the largest reverse-Z; the first of equals):
+// its velocity and depth make motion.velocity, motion.pack and motion.depth, as the
+// single-sampled draw writes them.
+struct ResolveOut {
+    @location(0) velocity: vec4f,
+    @location(1) pack: vec4f,
+    @builtin(frag_depth) depth: f32,
+};
+
+@fragment
+fn fs_resolve_ms(@builtin(position) frag: vec4f) -> ResolveOut {
+    let p = vec2i(frag.xy);
+    var depth = textureLoad(t_depth_ms, p, 0);
+    var nearest = 0;
+    for (var i = 1; i < i32(textureNumSamples(t_depth_ms)); i++) {
+        let d = textureLoad(t_depth_ms, p, i);
+        if (d > depth) {
+            depth = d;
+            nearest = i;
+        }
+    }
+    let m = motion_out(textureLoad(t_velocity_ms, p, nearest).xy, depth);
+    return ResolveOut(m.velocity, m.pack, depth);
 }
 
 @fragment
