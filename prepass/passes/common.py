@@ -73,12 +73,13 @@ def pipeline_layout(gpu, name: str, bgls: list):
 
 
 def render_pipeline(gpu, name: str, shader: str, layout, *, vertex_buffers=(), targets=(), depth=None,
-                    cull="back", samples=1, defines=None, vs="vs_main", fs="fs_main"):
+                    cull="back", samples=1, defines=None, vs="vs_main", fs="fs_main", front_face="ccw"):
     """Cached render pipeline. ``targets`` is a list of (format, blend or None); ``depth`` a
-    depth_stencil dict or None; ``fs=None`` makes a depth-only pipeline (no fragment stage).
-    Every input is part of the cache key."""
+    depth_stencil dict or None; ``fs=None`` makes a depth-only pipeline (no fragment stage);
+    ``front_face`` "cw" for mirrored objects (:func:`variant_front`). Every input is part of the
+    cache key."""
     key = (name, shader, id(layout), repr(vertex_buffers), repr(targets), repr(depth), cull, samples,
-           tuple(sorted((defines or {}).items())), vs, fs)
+           tuple(sorted((defines or {}).items())), vs, fs, front_face)
 
     def create():
         module = shader_module(gpu, shader, defines)
@@ -87,7 +88,7 @@ def render_pipeline(gpu, name: str, shader: str, layout, *, vertex_buffers=(), t
             label=name,
             layout=layout,
             vertex={"module": module, "entry_point": vs, "buffers": list(vertex_buffers)},
-            primitive={"topology": "triangle-list", "front_face": "ccw", "cull_mode": cull},
+            primitive={"topology": "triangle-list", "front_face": front_face, "cull_mode": cull},
             multisample={"count": samples, "mask": 0xFFFFFFFF, "alpha_to_coverage_enabled": False},
         )
         if fs is not None:
@@ -125,13 +126,27 @@ def texture_set_layout(gpu):
     return bind_group_layout(gpu, "texture-set", entries)
 
 
-#: How many :func:`pipeline_variant` values there are (bits: 1 textured, 2 double-sided, 4 masked).
-VARIANT_COUNT = 8
+#: How many :func:`pipeline_variant` values there are (bits: 1 textured, 2 double-sided, 4 masked,
+#: 8 mirrored).
+VARIANT_COUNT = 16
+MIRRORED = 8
 
 
 def variant_cull(variant: int) -> str:
     """The face culling of a :func:`pipeline_variant`: none for double-sided materials."""
     return "none" if variant & 2 else "back"
+
+
+def variant_front(variant: int) -> str:
+    """The front face of a :func:`pipeline_variant`: a mirrored object (a model matrix of negative
+    determinant — a negative scale — which reverses its triangles' winding on the screen, glTF's
+    rule too) has clockwise front faces, so its culling and ``front_facing`` stay right."""
+    return "cw" if variant & MIRRORED else "ccw"
+
+
+def variant_label(name: str, variant: int) -> str:
+    return (f"{name}{'-textured' if variant & 1 else ''}{'-double' if variant & 2 else ''}"
+            f"{'-masked' if variant & 4 else ''}{'-mirrored' if variant & MIRRORED else ''}")
 
 
 def variant_defines(variant: int) -> dict:
@@ -163,32 +178,34 @@ def material_pipelines(gpu, name: str, layout, **kw) -> PipelineVariants:
     (untextured, textured) × (back faces culled, both faces drawn) × (opaque, alpha-tested);
     defines TEXTURED and MASKED."""
     def build(v):
-        label = f"{name}{'-textured' if v & 1 else ''}{'-double' if v & 2 else ''}{'-masked' if v & 4 else ''}"
-        return render_pipeline(gpu, label, MATERIAL_SHADER, layout, defines=variant_defines(v), cull=variant_cull(v),
-                               **kw)
+        return render_pipeline(gpu, variant_label(name, v), MATERIAL_SHADER, layout, defines=variant_defines(v),
+                               cull=variant_cull(v), front_face=variant_front(v), **kw)
     return PipelineVariants(build)
 
 
-def pipeline_variant(data, texset: int) -> int:
+def pipeline_variant(data, texset: int, mirrored: int = 0) -> int:
     """Which of :func:`material_pipelines` a run of texture set ``texset`` draws with: + 1 for the
     textured variant (a set with textures), + 2 for a double-sided material (no culling; the
-    shader reverses the normal of back faces), + 4 for a masked one (the alpha test). Texture set
-    0 is untextured, single-sided and opaque, and so is the set (None) of untextured objects with
-    vertex colours (renderers/scene_data.py)."""
+    shader reverses the normal of back faces), + 4 for a masked one (the alpha test), + 8 for a
+    run of mirrored objects (clockwise front faces). Texture set 0 is untextured, single-sided and
+    opaque, and so is the set (None) of untextured objects with vertex colours
+    (renderers/scene_data.py)."""
+    m = MIRRORED if mirrored else 0
     if texset == 0:
-        return 0
+        return m
     material = data.texture_sets[texset]
     if material is None:
-        return 0
-    return int(material.textured) + 2 * bool(material.double_sided) + 4 * bool(material.masked)
+        return m
+    return int(material.textured) + 2 * bool(material.double_sided) + 4 * bool(material.masked) + m
 
 
 def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None,
                 runs: list | None = None) -> None:
     """Record the instanced draws of ``data.draw_list`` (or of ``runs``, a part of it): one per run
-    of equal (texture set, mesh), binding the run's texture set at ``texture_group`` (None: the
-    pipeline has no texture group) and, given ``pipelines`` (indexed by :func:`pipeline_variant`,
-    as :func:`material_pipelines` returns them), the variant the texture set needs."""
+    of equal (texture set, mesh, mirrored), binding the run's texture set at ``texture_group``
+    (None: the pipeline has no texture group) and, given ``pipelines`` (indexed by
+    :func:`pipeline_variant`, as :func:`material_pipelines` returns them), the variant the run
+    needs. Runs are (texture set, mesh, first slot, count, mirrored)."""
     runs = data.draw_list if runs is None else runs
     if not runs:
         return
@@ -197,9 +214,9 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     rp.set_index_buffer(data.index_buffer, "uint32")
     bound = None
     variant = None
-    for texset, mesh_id, first, count in runs:
+    for texset, mesh_id, first, count, mirrored in runs:
         if pipelines is not None:
-            v = pipeline_variant(data, texset)
+            v = pipeline_variant(data, texset, mirrored)
             if v != variant:
                 variant = v
                 rp.set_pipeline(pipelines[variant])
@@ -230,7 +247,7 @@ def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> No
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=(), fs="fs_mask" if masked else None, samples=samples,
             defines=variant_defines(v) if masked else {"TEXTURED": False, "MASKED": False},
             depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
-            cull=variant_cull(v))
+            cull=variant_cull(v), front_face=variant_front(v))
     rp = ctx.begin_render_pass(encoder, label=label, color_attachments=[], depth_stencil_attachment={
         "view": depth_view, "depth_load_op": "clear", "depth_store_op": "store", "depth_clear_value": 0.0})
     if data.instance_count:

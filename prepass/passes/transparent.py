@@ -33,7 +33,8 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.resources import Target
 from .common import (MATERIAL_SHADER, MESH_VERTEX_LAYOUT, PipelineVariants, bind_group_layout, draw_meshes,
-                     pipeline_layout, render_pipeline, texture_set_layout, variant_cull, variant_defines)
+                     pipeline_layout, render_pipeline, texture_set_layout, variant_cull, variant_defines,
+                     variant_front)
 from .material import MSAA_CHOICES
 from .particles import OVER, begin_over
 from .postfx.base import HDR_FORMAT, PostFXPass, check_enabled, stage_entries
@@ -149,8 +150,8 @@ class TransparentPass(PostFXPass):
             if per_sample else None
         pipes = PipelineVariants(lambda v: render_pipeline(
             gpu, f"transparent-{kind}-{v}", MATERIAL_SHADER, layout, vertex_buffers=[MESH_VERTEX_LAYOUT],
-            targets=[(HDR_FORMAT, OVER)], cull=variant_cull(v), fs=fs, defines=variant_defines(v),
-            depth=depth, samples=samples if per_sample else 1))
+            targets=[(HDR_FORMAT, OVER)], cull=variant_cull(v), front_face=variant_front(v), fs=fs,
+            defines=variant_defines(v), depth=depth, samples=samples if per_sample else 1))
         if per_sample:
             rp = begin_over(self, ctx, encoder, target="transparent.hdr_msaa", samples=samples,
                             resolve=self.output, depth=depth_target, source_ms=self.samples_source)

@@ -72,15 +72,28 @@ def cone_volume(segments: int = 24) -> np.ndarray:
     return _outward(tris, np.array([0.0, 0.0, 0.5])).astype(np.float32).reshape(-1, 3)
 
 
-def _runs(texsets: np.ndarray, meshes: np.ndarray, first: int) -> list:
-    """(texture set, mesh, first slot, count) of every run of consecutive equal (texture set, mesh)
-    in a draw order whose slots start at ``first``."""
+def _runs(texsets: np.ndarray, meshes: np.ndarray, mirrored: np.ndarray, first: int) -> list:
+    """(texture set, mesh, first slot, count, mirrored) of every run of consecutive equal (texture
+    set, mesh, mirrored) in a draw order whose slots start at ``first``."""
     if not len(texsets):
         return []
-    change = np.flatnonzero((texsets[1:] != texsets[:-1]) | (meshes[1:] != meshes[:-1])) + 1
+    change = np.flatnonzero((texsets[1:] != texsets[:-1]) | (meshes[1:] != meshes[:-1])
+                            | (mirrored[1:] != mirrored[:-1])) + 1
     starts = np.r_[0, change]
     counts = np.diff(np.r_[starts, len(texsets)])
-    return [(int(texsets[a]), int(meshes[a]), first + int(a), int(c)) for a, c in zip(starts, counts)]
+    return [(int(texsets[a]), int(meshes[a]), first + int(a), int(c), int(mirrored[a])) for a, c in zip(starts, counts)]
+
+
+def mirrored_objects(world: np.ndarray) -> np.ndarray:
+    """Per object, 1 where its model matrix mirrors (det of the 3×3 < 0: an odd number of negative
+    scales), which reverses the winding of its triangles on the screen; else 0 (int64)."""
+    w = np.asarray(world)
+    if not len(w):
+        return np.zeros(0, np.int64)
+    a, b, c = w[:, :3, 0], w[:, :3, 1], w[:, :3, 2]
+    det = (a[:, 0] * (b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1]) + a[:, 1] * (b[:, 2] * c[:, 0] - b[:, 0] * c[:, 2])
+           + a[:, 2] * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]))
+    return (det < 0).astype(np.int64)
 
 
 def _mesh_bounds(meshes, which: list, mesh_ids: np.ndarray) -> tuple:
@@ -311,18 +324,21 @@ class SceneData:
         if self._coloured.any() and scene.object_count:
             texsets = np.where((texsets == 0) & self._coloured[scene.mesh_ids], len(scene.texture_sets), texsets)
             self.texture_sets = [*scene.texture_sets, None]
-        # runs of equal (texture set, mesh) become one instanced draw each, front to back inside a run
-        order, draws = self.queue.build(visible, texsets, scene.mesh_ids, depth)
+        # runs of equal (texture set, mesh, mirrored) become one instanced draw each, front to back
+        # inside a run; mirrored objects (clockwise front faces) sort after the others of their set
+        mirrored = mirrored_objects(world)
+        order, draws = self.queue.build(visible, 2 * texsets + mirrored, scene.mesh_ids, depth)
         self.order = order
         self.instance_count = len(order)
-        self.draw_list = [tuple(int(x) for x in row) for row in draws]  # (texture set, mesh, first, count)
+        # (texture set, mesh, first, count, mirrored)
+        self.draw_list = [(int(p) >> 1, int(m), int(f), int(c), int(p) & 1) for p, m, f, c in draws]
         self.run_index = {r[2]: i for i, r in enumerate(self.draw_list)}
         self.draw_phases = None
         # the blended objects back to front (whatever their mesh), after the opaque slots: runs of
         # consecutive equal (texture set, mesh) are instanced draws
         t_order = blended_visible[np.argsort(-depth[blended_visible], kind="stable")] if len(blended_visible) \
             else blended_visible
-        self.transparent_runs = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], len(order))
+        self.transparent_runs = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], mirrored[t_order], len(order))
         self.transparent_count = len(t_order)
         n = len(order) + len(t_order)
         # grown by doubling: rewritten O(log n) times (and written once for an empty scene, whose

@@ -39,7 +39,7 @@ from ...frame.resources import Target
 from ...frame.uniforms import gpu_matrix
 from ...scene.lights import smoothstep
 from ..common import (MESH_VERTEX_LAYOUT, PipelineVariants, draw_meshes, pipeline_layout, render_pipeline,
-                      texture_set_layout, variant_cull)
+                      texture_set_layout, variant_cull, variant_front)
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
 
 VELOCITY_FORMAT = "rg16float"
@@ -232,7 +232,8 @@ class MotionBlurPass(PostFXPass):
         mesh_pipes = PipelineVariants(lambda v: render_pipeline(
             gpu, "motion-velocity-masked" if v & 4 else "motion-velocity", self.shader, layout,
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=targets, vs="vs_velocity",
-            fs=("fs_velocity_masked" if v & 4 else "fs_velocity") + ms, cull=variant_cull(v), samples=samples,
+            fs=("fs_velocity_masked" if v & 4 else "fs_velocity") + ms, cull=variant_cull(v),
+            front_face=variant_front(v), samples=samples,
             depth={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"}))
         bg_pipe = render_pipeline(
             gpu, "motion-background", self.shader, pipeline_layout(gpu, "motion-background", [vel_bgl]),

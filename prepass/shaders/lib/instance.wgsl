@@ -50,6 +50,14 @@ fn instance_world_tangent(inst: Instance, t: vec3f) -> vec3f {
     return mat3x3f(inst.model[0].xyz, inst.model[1].xyz, inst.model[2].xyz) * t;
 }
 
+// The bitangent handedness (tangent.w) in world space: w · sign(det) — a mirroring model matrix
+// reverses cross(normal, tangent) against the transformed bitangent (passes/skinning.wgsl does
+// the same for a skin's matrix).
+fn instance_world_handedness(inst: Instance, w: f32) -> f32 {
+    let m = mat3x3f(inst.model[0].xyz, inst.model[1].xyz, inst.model[2].xyz);
+    return select(w, -w, determinant(m) < 0.0);
+}
+
 // A coloured vertex's alpha reaches the fragment stages as the interpolated offset o = alpha − 1 and
 // is rebuilt as 1 + o (zeros interpolate exactly, so a mesh without colours stays exactly white):
 // within a few float32 steps of the vertex's alpha (o's rounding, 2⁻²⁵, and the interpolation's,

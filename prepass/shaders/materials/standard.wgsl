@@ -90,7 +90,7 @@ fn vs_main(v: VertexIn, @builtin(instance_index) ii: u32) -> VsOut {
     out.clip = u_view.view_proj * world;
     out.view_normal = (u_view.view * vec4f(instance_world_normal(inst, v.normal), 0.0)).xyz;
     out.view_tangent = vec4f((u_view.view * vec4f(instance_world_tangent(inst, v.tangent.xyz), 0.0)).xyz,
-                             v.tangent.w);
+                             instance_world_handedness(inst, v.tangent.w));
     out.uv0 = v.uv;
     out.uv1 = v.uv1;
     out.instance = slot;
