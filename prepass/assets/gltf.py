@@ -44,8 +44,9 @@ Data model (all indices are into the lists of the same asset; -1 = none)
     uvs (V,2) = TEXCOORD_0 or zeros, tangents (V,4) xyz unit + w = ±1,
     uint32 triangle-list indices; ``Mesh.uv1`` is set too when the Mesh has it),
     uv1: (V,2) float32 TEXCOORD_1 or None, colors: (V,4) float32 RGBA COLOR_0
-    (RGB gets alpha 1; clamped to [0,1]) or None, joints: (V,4) uint16 JOINTS_0 or
-    None, weights: (V,4) float32 WEIGHTS_0 (rows sum to 1) or None, material: int,
+    (RGB gets alpha 1; clamped to [0,1]) or None, joints: (V,4) uint16 JOINTS_0 (with
+    JOINTS_1 … the 4 strongest of each vertex) or None, weights: (V,4) float32 WEIGHTS_0 (the
+    same; rows sum to 1) or None, material: int,
     mode: int (4, 5 or 6 as in the file), index: int (primitive index in the
     file's mesh), normals_generated / tangents_generated: bool, morph_positions /
     morph_normals / morph_tangents: (T,V,3) float32 morph target offsets or None.
@@ -113,7 +114,7 @@ Bounds
 World AABB of the default scene: for every drawn node the 8 corners of each
 primitive's local AABB are transformed by the node's world matrix. For a node
 with a skin, glTF ignores the node's own transform; its primitives are skinned
-in the default pose (linear blend with JOINTS_0 / WEIGHTS_0, joint world
+in the default pose (linear blend with JOINTS_n / WEIGHTS_n, joint world
 matrix @ inverse bind matrix) and the AABB of the skinned vertices is used.
 
 Fallbacks and warnings
@@ -130,7 +131,8 @@ Fallbacks and warnings
   with the data (bounds always come from the data); non-unit normals / tangents
   and tangent w not ±1; COLOR_0 outside [0,1] (clamped); non-unit node or
   animation quaternions (normalised); WEIGHTS_0 rows not summing to 1
-  (renormalised); unknown enum values (glTF keeps enums open: the thing using
+  (renormalised); vertices with more than 4 joint influences over JOINTS_0, JOINTS_1, …
+  (the 4 strongest kept, renormalised); unknown enum values (glTF keeps enums open: the thing using
   them is skipped or takes the default); extensions that are used but not
   supported (ignored) and extension objects where they do not belong; a
   bufferView shared by several vertex accessors without byteStride (read as
@@ -506,7 +508,8 @@ def normal_matrix(m) -> np.ndarray:
     peak = np.abs(cof).max()
     if not np.isfinite(peak) or peak == 0.0:
         return np.eye(3)
-    return cof / peak
+    det = float(a[:, 0] @ cof[:, 0])  # a0 · (a1 × a2)
+    return cof / (-peak if det < 0 else peak)
 
 
 def _world_matrices(parents: np.ndarray, local: np.ndarray) -> np.ndarray:
@@ -1451,6 +1454,30 @@ class _Loader:
                 mesh.append(prim)
         return mesh
 
+    def _influences(self, attrs: dict, path: str) -> tuple:
+        """(V, 4) joints and weights from JOINTS_n / WEIGHTS_n, n = 0, 1, …: with more than one
+        set, each vertex keeps its 4 strongest influences (a warning names the vertices that had
+        more; the weights are renormalised downstream)."""
+        joints, weights = [], []
+        k = 0
+        while f"JOINTS_{k}" in attrs and f"WEIGHTS_{k}" in attrs:
+            j = self.store.raw(attrs[f"JOINTS_{k}"]).astype(np.int64).reshape(-1, 4)
+            w = self.store.floats(attrs[f"WEIGHTS_{k}"]).astype(np.float64).reshape(-1, 4)
+            if (w < 0).any():
+                raise self.error(f"{path}/attributes/WEIGHTS_{k}", "joint weights must not be negative")
+            joints.append(j)
+            weights.append(w)
+            k += 1
+        if k == 1:
+            return joints[0], weights[0]
+        j, w = np.concatenate(joints, axis=1), np.concatenate(weights, axis=1)
+        many = (w > 0).sum(axis=1) > 4
+        if many.any():
+            self.warn(f"{path}/attributes/JOINTS_1: {int(many.sum())} of {len(w)} vertices have more than 4 joint "
+                      f"influences (JOINTS_0 … JOINTS_{k - 1}); each keeps its 4 strongest, renormalised")
+        keep = np.argsort(-w, axis=1, kind="stable")[:, :4]  # the strongest, the lower set first on ties
+        return np.take_along_axis(j, keep, axis=1), np.take_along_axis(w, keep, axis=1)
+
     def _primitive(self, p: dict, index: int, name: str):
         attrs = p["attrs"]
         path = p["path"]
@@ -1522,11 +1549,7 @@ class _Loader:
                 col = np.clip(col, 0.0, 1.0)
             data["color"] = col
         if "JOINTS_0" in attrs:
-            data["joints"] = self.store.raw(attrs["JOINTS_0"]).astype(np.int64)
-            w = self.store.floats(attrs["WEIGHTS_0"]).astype(np.float64)
-            if (w < 0).any():
-                raise self.error(f"{path}/attributes/WEIGHTS_0", "joint weights must not be negative")
-            data["weights"] = w
+            data["joints"], data["weights"] = self._influences(attrs, path)
         has_normals = "NORMAL" in attrs
         for t, target in enumerate(p["targets"]):  # morph target offsets (unwelded below with the rest)
             for tname, idx in target.items():

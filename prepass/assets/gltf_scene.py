@@ -68,6 +68,8 @@ def _ref(textures, ref, slot):
 
 
 def convert_material(m, textures) -> Material:
+    if m.unlit:
+        return _unlit_material(m, textures)
     emissive = np.clip(np.asarray(m.emissive_factor, np.float64) * m.emissive_strength, 0, None)
     return Material(
         albedo=tuple(np.clip(m.base_color_factor[:3], 0, 1)), model="pbr",
@@ -80,6 +82,20 @@ def convert_material(m, textures) -> Material:
         occlusion_texture=_ref(textures, m.occlusion_texture, "occlusion_texture"),
         emissive_texture=_ref(textures, m.emissive_texture, "emissive_texture"),
         name=m.name or "material", double_sided=bool(m.double_sided),
+        alpha_mode={"MASK": "mask", "BLEND": "blend"}.get(m.alpha_mode, "opaque"),
+        alpha_cutoff=float(m.alpha_cutoff), opacity=float(np.clip(m.base_color_factor[3], 0, 1)),
+    )
+
+
+def _unlit_material(m, textures) -> Material:
+    """KHR_materials_unlit: the base colour (factor × texture) shown as it is, whatever the lights —
+    as emission of that colour (relative to the exposure: 1 is display white) on a black surface
+    without specular. The base texture stays for the alpha of masked and blended materials; the
+    extension leaves the lit inputs (metallic-roughness, normal, occlusion, emissive) unused."""
+    base = _ref(textures, m.base_color_texture, "base_color_texture")
+    return Material(
+        albedo=(0.0, 0.0, 0.0), specular=(0.0, 0.0, 0.0), emissive=tuple(np.clip(m.base_color_factor[:3], 0, 1)),
+        base_color_texture=base, emissive_texture=base, name=m.name or "material", double_sided=bool(m.double_sided),
         alpha_mode={"MASK": "mask", "BLEND": "blend"}.get(m.alpha_mode, "opaque"),
         alpha_cutoff=float(m.alpha_cutoff), opacity=float(np.clip(m.base_color_factor[3], 0, 1)),
     )
@@ -265,7 +281,14 @@ def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None)
     if cam is not None:
         c, m = cam
         pos, fwd, up = m[:3, 3], -m[:3, 2], m[:3, 1]
-        scene.camera = Camera(position=pos, target=pos + fwd, up=up, fov_deg=float(np.degrees(c.yfov)),
+        fov = float(np.degrees(c.yfov))
+        lo_fov, hi_fov = 0.1, 179.0  # the Camera's range (glTF allows any yfov in (0, π))
+        if not lo_fov <= fov <= hi_fov:
+            index = next(i for i, x in enumerate(asset.cameras) if x is c)
+            log.warning("%s: /cameras/%d/perspective/yfov: %.6g° is outside the renderer's [%g°, %g°]; clamped",
+                        path, index, fov, lo_fov, hi_fov)
+            fov = min(max(fov, lo_fov), hi_fov)
+        scene.camera = Camera(position=pos, target=pos + fwd, up=up, fov_deg=fov,
                               near=float(c.znear) if c.znear and c.znear > 0 else 0.01)
     else:
         scene.camera = framing_camera(lo, hi, aspect)

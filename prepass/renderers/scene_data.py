@@ -153,7 +153,8 @@ class SceneData:
         self.motion = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "previous-model-matrices")
         self.view_proj = self.prev_view_proj = np.eye(4)
         self._prev_world = None
-        self._before = None  # (view_proj, prev_view_proj, _prev_world) before the last update (frame_failed)
+        self._prev_objects = None  # (scene, objects_version) of _prev_world
+        self._before = None  # (view_proj, prev_view_proj, _prev_world, _prev_objects) before the last update (frame_failed)
         self.order = np.zeros(0, np.int64)
         self.queue = RenderQueue()
         self.spatial = None
@@ -265,7 +266,7 @@ class SceneData:
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
         self.view_matrix, self.proj_matrix = view, proj
-        self._before = (self.view_proj, self.prev_view_proj, self._prev_world)  # frame_failed's rollback
+        self._before = (self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects)  # frame_failed's rollback
         self.prev_view_proj = self.view_proj if self._prev_world is not None else proj @ view
         self.view_proj = proj @ view
         self.exposure = scene.exposure
@@ -277,7 +278,7 @@ class SceneData:
         world = scene.world  # the tree recomputes what moved
         t1 = time.perf_counter()
         # a new set of meshes (or a replaced skin) means new bounds and new shadow maps
-        key = (id(scene), scene.object_count, len(scene.meshes), self._mesh_key)
+        key = (id(scene), scene.object_count, scene.objects_version, len(scene.meshes), self._mesh_key)
         self._reshaped = None
         if key != self._spatial_key:
             self.spatial = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids)
@@ -292,7 +293,7 @@ class SceneData:
                 self.spatial.set_local_bounds(objs, *_mesh_bounds(scene.meshes, reshaped_meshes, scene.mesh_ids[objs]))
         # what the shadow maps depend on besides transforms: the objects, their meshes, and the alpha
         # tests of masked materials (a changed cutoff, opacity or base texture must redraw cached maps)
-        shadow_key = (id(scene), scene.object_count, len(scene.meshes), self._mesh_key,
+        shadow_key = (id(scene), scene.object_count, scene.objects_version, len(scene.meshes), self._mesh_key,
                       tuple((m.alpha_mode, m.alpha_cutoff, m.opacity, m.texture_key()[0])
                             for m in scene.texture_sets[1:] if m is not None))
         if shadow_key != self._shadow_key:
@@ -357,11 +358,12 @@ class SceneData:
                        "pack+upload": (t4 - t3) * 1e3, "visible": n, "objects": scene.object_count}
         if self.track_motion:
             prev = self._prev_world
-            if prev is None or prev.shape != world.shape:
+            if prev is None or prev.shape != world.shape or self._prev_objects != (id(scene), scene.objects_version):
                 prev = world  # first frame, or objects added/removed: no object motion
             self.motion.write(np.ascontiguousarray(
                 np.swapaxes(prev[order].astype(np.float32), -1, -2)).reshape(len(order), 16))
         self._prev_world = world
+        self._prev_objects = (id(scene), scene.objects_version)
         for kind in LIGHT_KINDS:
             group = getattr(scene.lights, kind)
             n = len(group["intensity"])
@@ -386,7 +388,7 @@ class SceneData:
             self.skins.changed_everything()
         self._shadow_key = None  # the next update starts a new shadow epoch
         if self._before is not None:  # motion: as if this update had not happened
-            self.view_proj, self.prev_view_proj, self._prev_world = self._before
+            self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects = self._before
 
     def check_binding(self, count: int, record_bytes: int, what: str, fix: str) -> None:
         """Raise a ParameterError when ``count`` records of ``record_bytes`` would not fit one

@@ -74,6 +74,10 @@ class Scene:
         self._mesh_index: dict[int, int] = {}
         self.mesh_ids = np.zeros(0, np.int32)
         self.tree = SceneTree()
+        self.tree.removal_guard = self._refuse_removing_carriers
+        #: bumps whenever objects are added or removed (renderers: new bounds and shadow maps, and
+        #: no object motion against the previous frame's rows)
+        self.objects_version = 0
         self.object_nodes = np.zeros(0, np.int64)
         self.material_rows = np.zeros((0, MATERIAL_FLOATS), np.float32)
         self.texset_ids = np.zeros(0, np.int32)
@@ -208,9 +212,9 @@ class Scene:
                 raise ParameterError("object world matrices must be finite")
             new_nodes = self.tree.add_nodes(np.full(len(world), parent), matrices=world)
         else:
-            t = np.zeros((1, 3)) if translations is None else np.asarray(translations, np.float64).reshape(-1, 3)
-            n_rows = max(len(t), 1 if rotations is None else len(np.asarray(rotations).reshape(-1, 4)))
-            new_nodes = self.tree.add_nodes(np.full(n_rows, parent), translations=t, rotations=rotations,
+            # as many objects as the longest of the parts given (the others broadcast one row)
+            n_rows = max(_row_count(translations, 3), _row_count(rotations, 4), _row_count(scales, 3))
+            new_nodes = self.tree.add_nodes(np.full(n_rows, parent), translations=translations, rotations=rotations,
                                             scales=scales)
         n = len(new_nodes)
         material = material or Material()
@@ -230,7 +234,76 @@ class Scene:
         self.object_nodes = np.concatenate([self.object_nodes, new_nodes])
         self.material_rows = np.concatenate([self.material_rows, rows])
         self.texset_ids = np.concatenate([self.texset_ids, np.full(n, self.texset_id(material), np.int32)])
+        self.objects_version += 1
         return np.arange(start, start + n)
+
+    # -- removal --------------------------------------------------------------------------
+    def remove(self, objects) -> np.ndarray:
+        """Remove objects (row indices); the rows after them move down. Their nodes go too where
+        nothing else hangs on them (no other object, no child node); others stay as transforms.
+        Returns, for every old row, its new index (−1: removed) — to update indices you keep."""
+        idx = self._object_indices(objects)
+        nodes = self.object_nodes[idx]
+        remap = self._drop_objects(idx)
+        nodes = np.unique(nodes[~np.isin(nodes, self.object_nodes)])  # nodes no other object uses
+        if len(nodes):
+            alive = np.flatnonzero(self.tree.alive)
+            nodes = nodes[~np.isin(nodes, self.tree.parents[alive])]  # and without children
+            if len(nodes):
+                self.tree.remove(nodes)
+        return remap
+
+    def remove_nodes(self, nodes) -> np.ndarray:
+        """Remove tree nodes with their descendants (SceneTree.remove) and every object attached to
+        any of them. Returns, for every old object row, its new index (−1: removed)."""
+        sub = self.tree.subtree(nodes)
+        remap = self._drop_objects(np.flatnonzero(np.isin(self.object_nodes, sub)))
+        self.tree.remove(sub)
+        return remap
+
+    def _object_indices(self, objects) -> np.ndarray:
+        idx = np.asarray(objects).reshape(-1)
+        if idx.size and (idx.dtype == np.bool_ or not np.issubdtype(idx.dtype, np.integer)):
+            raise ParameterError(f"objects must be integer object indices, got dtype {idx.dtype}")
+        idx = idx.astype(np.int64)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.object_count):
+            bad = idx[(idx < 0) | (idx >= self.object_count)]
+            raise ParameterError(f"objects {bad[:5].tolist()} are not objects of this scene "
+                                 f"(it has {self.object_count})")
+        return np.unique(idx)
+
+    def _drop_objects(self, idx: np.ndarray) -> np.ndarray:
+        keep = np.ones(self.object_count, bool)
+        keep[idx] = False
+        remap = np.full(self.object_count, -1, np.int64)
+        remap[keep] = np.arange(int(keep.sum()))
+        if len(idx):
+            self.mesh_ids = self.mesh_ids[keep]
+            self.object_nodes = self.object_nodes[keep]
+            self.material_rows = self.material_rows[keep]
+            self.texset_ids = self.texset_ids[keep]
+            self.objects_version += 1
+        return remap
+
+    def _refuse_removing_carriers(self, nodes: np.ndarray) -> None:
+        """SceneTree.removal_guard: nodes carrying objects go through remove / remove_nodes, so
+        no object is left on a removed (or later reused) node."""
+        carried = np.flatnonzero(np.isin(self.object_nodes, nodes))
+        if len(carried):
+            raise ParameterError(f"nodes carrying objects {carried[:5].tolist()}{' …' if len(carried) > 5 else ''} "
+                                 "cannot be removed from the tree alone: use scene.remove_nodes(nodes), which "
+                                 "removes their objects too, or scene.remove(objects) first")
+
+
+def _row_count(values, width: int) -> int:
+    """Rows of an add_instances part: None, a scalar or one (width,) row count once; else its
+    length (the tree checks the shapes)."""
+    if values is None:
+        return 1
+    v = np.asarray(values)
+    if v.ndim == 0 or v.shape == (width,):
+        return 1
+    return len(v)
 
 
 def _radiance(value, name):

@@ -159,6 +159,9 @@ class SceneTree:
         self._child_order = self._child_start = self._child_count = None
         self.last_recomputed = 0
         self._changed_parts: list[np.ndarray] = []
+        #: called with the indices ``remove`` is about to remove, before it changes anything; may
+        #: raise to refuse (a Scene refuses nodes that carry objects: see Scene.remove_nodes)
+        self.removal_guard = None
 
     # ------------------------------------------------------------------ storage
     def _alloc(self, cap: int) -> None:
@@ -449,6 +452,8 @@ class SceneTree:
         idx = self._check_nodes(nodes)
         self._ensure_topology()
         sub = self._subtrees(idx)
+        if self.removal_guard is not None:
+            self.removal_guard(sub)
         self._flags[sub] = 0
         self._parent[sub] = -1
         self._dirty[sub] = False
@@ -625,8 +630,11 @@ class SceneTree:
     # ------------------------------------------------------------------ update
     def update(self) -> int:
         """Recompute the world matrices of changed nodes and their descendants; returns how
-        many were recomputed (also ``last_recomputed``). No-op when nothing changed."""
+        many were recomputed (also ``last_recomputed``; ``changed_nodes()`` lists them — none after
+        an update with nothing to do)."""
         if not self._any_dirty:
+            self._changed_parts = []
+            self.last_recomputed = 0
             return 0
         self._ensure_topology()
         n = self._size

@@ -117,3 +117,35 @@ def test_framing_camera_fits_the_bounds_tightly():
     assert (clip[3] > 0).all()
     extent = np.abs(ndc).max()
     assert extent <= 0.85 + 1e-6 and extent > 0.84  # inside, and as close as allowed
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+def test_unlit_material_shows_its_base_colour_whatever_the_lights(gpu, renderer):
+    """KHR_materials_unlit: a red unlit triangle shows the same red with no light and ambient at all
+    as under a bright sun and a point light — the base colour relative to the exposure (1 = display
+    white: the HDR value is 1 / exposure) — and nothing of green or blue."""
+    import json
+
+    from prepass.assets.gltf import parse_gltf
+    from tests.unit.test_gltf import Builder
+
+    b = Builder()
+    pos = b.accessor(np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], np.float32), 5126, "VEC3", bounds=True, vertex=True)
+    b.doc["extensionsUsed"] = b.doc["extensionsRequired"] = ["KHR_materials_unlit"]
+    b.doc["materials"] = [{"extensions": {"KHR_materials_unlit": {}}, "pbrMetallicRoughness": {
+        "baseColorFactor": [0.8, 0.0, 0.0, 1.0]}}]
+    b.mesh({"POSITION": pos}, material=0)
+    asset = parse_gltf(json.dumps(b.finish()).encode())
+    images = []
+    for lit in (False, True):
+        s = Scene(ambient=(3.0, 3.0, 3.0) if lit else (0, 0, 0), ev100=0.0)
+        s.camera = Camera(position=(0, 0, 3), target=(0, 0, 0), fov_deg=60)
+        add_gltf(s, asset)
+        if lit:
+            s.lights.add_directional((0.2, -0.3, -1.0), (1, 1, 1), 20.0)
+            s.lights.add_points((0.3, 0.2, 1.0), (1, 1, 1), 50.0, range=5.0)
+        images.append(create_renderer(renderer, gpu).render(s, (64, 48), ("hdr",))["hdr"][20:28, 28:36, :3])
+    dark, lit = images
+    exposure = 1.0 / 1.2  # ev100 0: the saturation-based exposure 1 / (1.2 · 2^EV100)
+    assert np.allclose(dark, lit, rtol=2e-3, atol=0)
+    assert np.allclose(dark[..., 0], 0.8 / exposure, rtol=2e-3) and dark[..., 1:].max() == 0.0

@@ -1131,6 +1131,32 @@ def test_instance_world_tangent(gpu):
     assert np.abs(cosang).max() < 1e-4
 
 
+def test_instance_world_handedness(gpu):
+    """tangent.w · sign(det of the 3×3): then w · cross(world normal, world tangent) points along the
+    transformed bitangent M·(w · cross(n, t)) (numpy), mirrors included."""
+    r = rng(41)
+    m = _random_models(r, N)
+    m[:, 3, :] = [0, 0, 0, 1]
+    m = f32(m)
+    det = np.linalg.det(m[:, :3, :3].astype(np.float64))
+    keep = np.abs(det) > 1e-3 * np.abs(m[:, :3, :3]).max(axis=(1, 2)) ** 3  # well-conditioned
+    assert (det[keep] < 0).sum() > N // 4 and (det[keep] > 0).sum() > N // 4  # both kinds
+    w = f32(np.where(r.uniform(size=N) < 0.5, -1.0, 1.0))
+    cols = {f"m{j}": m[:, :, j] for j in range(4)}
+    got = run(gpu, "lib/instance.wgsl", "vec4f(instance_world_handedness(make_instance(m0, m1, m2, m3), a.x))",
+              INSTANCE_PRELUDE, a=w, **cols)[:, 0]
+    assert np.array_equal(got, np.where(det < 0, -w, w).astype(np.float32))
+    n, t = units(r, N), units(r, N)
+    t = t - (t * n).sum(1, keepdims=True) * n
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    m3 = m[:, :3, :3].astype(np.float64)
+    wn = np.einsum("nij,nj->ni", np.linalg.inv(m3).transpose(0, 2, 1), n)
+    wt = np.einsum("nij,nj->ni", m3, t)
+    b_true = np.einsum("nij,nj->ni", m3, w[:, None] * np.cross(n, t))
+    b_got = got[:, None] * np.cross(wn, wt)
+    assert ((b_got * b_true).sum(1)[keep] > 0).all()
+
+
 # == lib/material.wgsl =============================================================
 def test_pbr_power(gpu):
     r = rng(28)

@@ -247,3 +247,30 @@ def test_a_scene_beyond_the_storage_binding_limit_gets_a_clear_error(gpu):
     r.data.binding_limit = 1 << 16
     with pytest.raises(ParameterError, match=r"2,000 objects in a scene with shadows need .* at most 1,024 objects"):
         r.render(shadowed, (160, 90))
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
+def test_removing_and_adding_objects_between_frames(gpu, name):
+    """A renderer that drew a scene draws it right after objects were removed and others added —
+    the same count again, so nothing keyed on the count alone can be trusted: every frame equals
+    a fresh renderer's, the cached shadow maps (a spot light's, a sun's cascades) included."""
+    scene = Scene(ambient=(0.1, 0.1, 0.1), ev100=0.0)
+    scene.camera = Camera(position=(0, 3, 7), target=(0, 0, 0), fov_deg=45)
+    slab = box((8, 0.2, 8))
+    scene.add(slab, Material(albedo=(0.8, 0.8, 0.8)), position=(0, -0.1, 0))
+    ball = uv_sphere(0.5, (16, 8))
+    left = scene.add(ball, Material(albedo=(1, 0.2, 0.2)), position=(-1.5, 0.5, 0))
+    scene.add(ball, Material(albedo=(0.2, 1, 0.2)), position=(1.5, 0.5, 0))
+    scene.lights.add_directional((0.3, -1, -0.4), (1, 1, 1), 2.0, shadows=True)
+    scene.lights.add_spots((0, 4, 2), (0, -1, -0.3), (1, 1, 1), 40.0, range=10.0, outer_angle_deg=50,
+                           shadows=True)
+    r = create_renderer(name, gpu)
+    size = (96, 64)
+    r.render(scene, size)
+    scene.remove([left])
+    # the last row now holds another mesh (the slab's, stood up): other bounds, other shadows
+    scene.add(slab, Material(albedo=(0.2, 0.2, 1)), position=(0, 1.0, 1.5), rotation_deg=(90, 0, 0), scale=0.15)
+    assert scene.object_count == 3 and len(scene.meshes) == 2
+    got = r.render(scene, size, ("hdr",))["hdr"]
+    want = create_renderer(name, gpu).render(scene, size, ("hdr",))["hdr"]
+    assert np.array_equal(got, want)

@@ -502,6 +502,12 @@ def test_zero_scale_is_legal_and_finite():
         assert np.isfinite(nm).all() and np.abs(nm).max() > 0
     assert np.isfinite(normal_matrix(np.diag([0.0, 1.0, 1.0, 1.0]))).all()
     np.testing.assert_allclose(normal_matrix(np.diag([2.0, 2.0, 2.0, 1.0])), np.eye(3))
+    # a mirror keeps normals outward: the inverse-transpose's directions (not the bare cofactor's)
+    rng = np.random.default_rng(3)
+    for m in (np.diag([-1.0, 1.0, 1.0]), np.diag([-2.0, 0.5, 3.0]), rng.normal(size=(3, 3))):
+        want = np.linalg.inv(m).T
+        got = normal_matrix(m)
+        np.testing.assert_allclose(got / np.abs(got).max(), want / np.abs(want).max(), atol=1e-12)
     lo, hi = asset.bounds
     assert np.isfinite(lo).all() and np.isfinite(hi).all()
     asset.meshes[0][0].mesh.validate_finite()
@@ -811,6 +817,28 @@ def test_double_sided_materials_draw_both_faces(caplog):
     assert (two.alpha_mode, one.alpha_mode) == ("blend", "opaque")
 
 
+def test_unlit_materials_emit_their_base_colour():
+    """KHR_materials_unlit: the base colour (factor, and texture — also kept for the alpha) becomes
+    the emission of a black surface without specular, so no light changes it (the GPU side is in
+    tests/gpu/test_gltf_render.py); the lit inputs are left unused."""
+    from prepass.assets.gltf_scene import convert_material
+    from prepass.scene.materials import Texture
+
+    b = _triangle(material=0)
+    b.doc["extensionsUsed"] = b.doc["extensionsRequired"] = ["KHR_materials_unlit"]
+    b.doc["materials"] = [{"extensions": {"KHR_materials_unlit": {}}, "alphaMode": "MASK", "pbrMetallicRoughness": {
+        "baseColorFactor": [0.9, 0.3, 0.1, 0.7], "metallicFactor": 1.0}, "emissiveFactor": [1.0, 1.0, 1.0]}]
+    asset = _load(b.finish())
+    assert asset.materials[0].unlit
+    asset.materials[0].base_color_texture = (0, 0)  # texture 0 of the list below
+    tex = Texture(np.full((1, 1, 4), 255, np.uint8))
+    m = convert_material(asset.materials[0], [(tex, False)])
+    assert m.model == "blinn" and m.albedo == (0.0, 0.0, 0.0) and m.specular == (0.0, 0.0, 0.0)
+    assert np.allclose(m.emissive, (0.9, 0.3, 0.1))
+    assert m.emissive_texture.texture is tex and m.base_color_texture.texture is tex
+    assert (m.alpha_mode, m.opacity) == ("mask", pytest.approx(0.7))
+
+
 def test_alpha_mask_materials_keep_their_cutoff_and_alpha(caplog):
     """glTF alphaMode MASK becomes Material(alpha_mode="mask") with alphaCutoff (default 0.5; above
     1 kept: it cuts every texel) and baseColorFactor's alpha as the opacity — no warning; such a
@@ -828,3 +856,66 @@ def test_alpha_mask_materials_keep_their_cutoff_and_alpha(caplog):
                                                                          ("mask", 2.0, 1.0)]
     assert all(m.own_draw_state for m in got)
     assert len({m.texture_key() for m in got}) == 3  # different tests: different texture sets
+
+
+def test_a_second_influence_set_is_skinned_too():
+    """JOINTS_1 / WEIGHTS_1 count (glTF sums over every set): half on joint 0 (still), half on
+    joint 1 (2 m along x) moves every vertex 1 m — not 0 (the first set alone, renormalised). A
+    vertex with more than 4 influences keeps its 4 strongest, renormalised, with a warning naming
+    the attribute."""
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    b = Builder()
+    pos = b.accessor(TRI, 5126, "VEC3", bounds=True, vertex=True)
+    j0 = b.accessor(np.zeros((3, 4)), 5121, "VEC4", vertex=True)
+    w0 = b.accessor(np.tile([0.5, 0, 0, 0], (3, 1)), 5126, "VEC4", vertex=True)
+    j1 = b.accessor(np.tile([1, 0, 0, 0], (3, 1)), 5121, "VEC4", vertex=True)
+    w1 = b.accessor(np.tile([0.5, 0, 0, 0], (3, 1)), 5126, "VEC4", vertex=True)
+    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": pos, "JOINTS_0": j0, "WEIGHTS_0": w0,
+                                                         "JOINTS_1": j1, "WEIGHTS_1": w1}}]}]
+    b.doc["nodes"] = [{"mesh": 0, "skin": 0}, {"children": [2, 3]}, {}, {"translation": [2, 0, 0]}]
+    b.doc["skins"] = [{"joints": [2, 3]}]  # no inverseBindMatrices: identity
+    b.doc["scenes"] = [{"nodes": [0, 1]}]
+    asset = _load(b.finish())
+    assert not asset.warnings
+    s = Scene()
+    add_gltf(s, asset)
+    assert np.allclose(s.meshes[0].posed()[0], TRI + (1.0, 0.0, 0.0))
+
+    # five influences on vertex 0 (joints 0–4 of 5, the weakest 0.04), four on the others
+    b = Builder()
+    pos = b.accessor(TRI, 5126, "VEC3", bounds=True, vertex=True)
+    j0 = b.accessor(np.tile([0, 1, 2, 3], (3, 1)), 5121, "VEC4", vertex=True)
+    w0 = b.accessor(np.array([[0.3, 0.3, 0.2, 0.16], [0.25] * 4, [0.25] * 4]), 5126, "VEC4", vertex=True)
+    j1 = b.accessor(np.tile([4, 0, 0, 0], (3, 1)), 5121, "VEC4", vertex=True)
+    w1 = b.accessor(np.array([[0.04, 0, 0, 0], [0] * 4, [0] * 4]), 5126, "VEC4", vertex=True)
+    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": pos, "JOINTS_0": j0, "WEIGHTS_0": w0,
+                                                         "JOINTS_1": j1, "WEIGHTS_1": w1}}]}]
+    b.doc["nodes"] = [{"mesh": 0, "skin": 0}, {"children": [2, 3, 4, 5, 6]}, {}, {}, {}, {}, {}]
+    b.doc["skins"] = [{"joints": [2, 3, 4, 5, 6]}]
+    b.doc["scenes"] = [{"nodes": [0, 1]}]
+    asset = _load(b.finish())
+    assert any("JOINTS_1" in w and "1 of 3 vertices" in w for w in asset.warnings), asset.warnings
+    prim = asset.meshes[0][0]
+    assert prim.joints[0].tolist() == [0, 1, 2, 3]
+    assert np.allclose(prim.weights[0], np.array([0.3, 0.3, 0.2, 0.16]) / 0.96)
+
+
+@pytest.mark.parametrize("yfov, want", [(3.13, 179.0), (0.001, 0.1)])
+def test_a_camera_field_of_view_beyond_the_renderers_range_is_clamped(tmp_path, caplog, yfov, want):
+    """Any yfov in (0, π) is valid glTF; the Camera takes [0.1°, 179°]: clamped, with a warning
+    naming the file and the JSON path (before: an error without either)."""
+    from prepass.assets.gltf_scene import scene_from_gltf
+
+    b = _triangle()
+    b.doc["cameras"] = [{"type": "perspective", "perspective": {"yfov": yfov, "znear": 0.1}}]
+    b.doc["nodes"].append({"camera": 0, "translation": [0, 0, 3]})
+    b.doc["scenes"] = [{"nodes": [0, 1]}]
+    path = tmp_path / "cam.gltf"
+    path.write_text(json.dumps(b.finish()))
+    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
+        sf = scene_from_gltf(path)
+    assert sf.scene.camera.fov_deg == want
+    assert any("/cameras/0/perspective/yfov" in r.getMessage() and "cam.gltf" in r.getMessage()
+               for r in caplog.records)

@@ -169,6 +169,7 @@ def test_one_change_recomputes_only_its_subtree(big):
     assert tree.update() == len(sub) == tree.last_recomputed
     np.testing.assert_array_equal(np.sort(tree.changed_nodes()), sub)
     after = tree.world
+    assert tree.update() == 0 == tree.last_recomputed and len(tree.changed_nodes()) == 0  # nothing since
     untouched = np.setdiff1d(np.flatnonzero(tree.alive), sub)
     np.testing.assert_array_equal(after[untouched], before[untouched])
     _assert_worlds(tree, ref, sub)
@@ -436,7 +437,55 @@ def test_scene_move_keeps_the_parts_it_is_not_given():
     with pytest.raises(ParameterError):  # a bad part: nothing moves, not even the good parts
         s.move([0, 1], translations=[(5, 5, 5), (6, 6, 6)], rotations=np.zeros((2, 4)))
     np.testing.assert_array_equal(s.world, before)
+    # any one part sets the count; the others broadcast
+    q = np.tile([0.0, 0.0, 0.6, 0.8], (5, 1))
+    assert len(s.add_instances(box(), rotations=q)) == 5
+    ids = s.add_instances(box(), scales=np.full((4, 3), 2.0), translations=(1.0, 2.0, 3.0))
+    assert len(ids) == 4 and np.allclose(s.world[ids, :3, 3], (1, 2, 3)) and np.allclose(s.world[ids, 0, 0], 2.0)
+    assert len(s.add_instances(box(), scales=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0])) == 6  # uniform, per object
+    with pytest.raises(ParameterError, match="scales must have shape"):
+        s.add_instances(box(), rotations=q, scales=np.ones((3, 3)))
     m = Scene()
     m.add_instances(box(), world=np.eye(4)[None])
     with pytest.raises(ParameterError, match=r"objects \[0\] were added with world matrices.*set_matrices"):
         m.move([0], translations=[(1, 0, 0)])
+
+
+def test_removing_objects_and_the_nodes_that_carry_them():
+    """Scene.remove drops object rows (the later ones move down; the returned map says where), and
+    their own nodes; Scene.remove_nodes drops a subtree with every object on it; SceneTree.remove
+    alone refuses nodes that carry objects (before: they stayed drawn at the origin, and followed a
+    later node that reused the row)."""
+    from prepass.errors import ParameterError
+    from prepass.geometry import box
+    from prepass.scene import Material, Scene
+
+    s = Scene()
+    group = s.add_node(translation=(0, 5, 0))
+    a = s.add(box(), Material(albedo=(1, 0, 0)), position=(1, 0, 0))
+    b = s.add(box(), Material(albedo=(0, 1, 0)), position=(2, 0, 0), parent=group)
+    assert b == 1
+    c = s.add(box(), Material(albedo=(0, 0, 1)), position=(3, 0, 0))
+    shared = s.add(box(), node=int(s.object_nodes[c]))  # a second object on c's node
+    v0, nodes_before = s.objects_version, s.tree.count
+    node_a, node_c = int(s.object_nodes[a]), int(s.object_nodes[c])
+    with pytest.raises(ParameterError, match=r"objects \[0\].*remove_nodes"):
+        s.tree.remove([node_a])
+    assert s.tree.count == nodes_before and s.object_count == 4  # refused: nothing changed
+
+    remap = s.remove([a, c])
+    assert remap.tolist() == [-1, 0, -1, 1] and s.object_count == 2 and s.objects_version > v0
+    assert not s.tree.alive[node_a] and s.tree.alive[node_c]  # c's node still carries `shared`
+    assert np.allclose(s.world[:, :3, 3], [(2, 5, 0), (3, 0, 0)])
+    assert np.allclose(s.material_rows[0, :3], (0, 1, 0))
+    new = s.add(box(), position=(9, 9, 9))  # may reuse a freed node row: only the new object follows it
+    assert np.allclose(s.world[:, :3, 3], [(2, 5, 0), (3, 0, 0), (9, 9, 9)])
+
+    remap = s.remove_nodes([group])
+    assert remap.tolist() == [-1, 0, 1] and s.object_count == 2
+    assert np.allclose(s.world[:, :3, 3], [(3, 0, 0), (9, 9, 9)])
+    assert not s.tree.alive[group]
+    with pytest.raises(ParameterError, match="not objects of this scene"):
+        s.remove([5])
+    assert s.remove([]).tolist() == [0, 1]
+    del shared, new
