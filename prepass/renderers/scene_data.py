@@ -35,7 +35,8 @@ from ..scene.spatial import SpatialGraph, frustum_planes
 
 LIGHT_KINDS = ("directional", "point", "spot")
 #: stats["shadows"] keys every shadow pass adds to (RenderResult.stats)
-SHADOW_STATS = ("cascade_updates", "cascade_reuses", "tile_updates", "tile_reuses", "evictions", "lights", "tiles")
+SHADOW_STATS = ("cascade_updates", "cascade_reuses", "tile_updates", "tile_reuses", "evictions", "lights", "tiles",
+                "atlas_used")  # every key in every frame (0 where nothing casts)
 
 
 def _outward(tris: np.ndarray, interior: np.ndarray) -> np.ndarray:

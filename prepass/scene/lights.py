@@ -162,7 +162,11 @@ class LightSet:
         if kind not in ("directional", "point", "spot"):
             raise ParameterError(f"light type must be directional, point or spot, got {kind!r}")
         group = getattr(self, kind)
-        idx = np.atleast_1d(np.arange(len(group["intensity"]))[index])
+        try:
+            idx = np.atleast_1d(np.arange(len(group["intensity"]))[index])
+        except (IndexError, TypeError, ValueError):
+            raise ParameterError(f"set_shadows: index {index!r} does not select {kind} lights "
+                                 f"(there are {len(group['intensity'])})") from None
         group["shadows"][idx] = _flags(shadows, len(idx))
         if shadow_kind is not None:
             if kind != "point":

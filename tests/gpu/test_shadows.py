@@ -284,3 +284,38 @@ def test_renderers_agree_with_one_shadowed_light(gpu, kind):
         err = max_err(hdr[name], hdr["forward"])
         print(f"{name} vs forward, one shadowed {kind} light: {err * 255:.3f}/255")
         assert err <= ONE_STEP
+
+
+def test_a_spot_cone_wider_than_its_map_casts_no_streaks(gpu):
+    """A spot of outer angle 89° is mapped at 85°: the floor it lights beyond the map (85.7–88°
+    off its axis, behind a box at the map's edge) reads as unshadowed — the ray-cast finds the
+    box's shadow ending at x = 23.8 m — not the clamped edge texel (before: all of it shadowed)."""
+    from prepass.geometry import plane
+    from prepass.scene import Camera, Material, Scene
+    from test_shadows_raycast import grid_box
+
+    size = (320, 120)
+    scene = Scene(ambient=(0,) * 3)
+    scene.add(plane((300, 30)), Material())
+    scene.add(grid_box((1.0, 1.0, 1.0)), Material(), position=(11.4, 0.5, 0.0))
+    scene.camera = Camera(position=(40.0, 25.0, 30.0), target=(45.0, 0.0, 0.0), fov_deg=80)
+    scene.lights.add_spots((0.0, 2.0, 0.0), (0.0, -1.0, 0.0), intensity=20000.0, range=60.0, inner_angle_deg=80.0,
+                           outer_angle_deg=89.0, shadows=True)
+    r = create_renderer("lightprepass", gpu)
+    on = r.render(scene, size, ("lightbuffer", "depth"))
+    r.update("lights", shadow_maps=False)
+    off = r.render(scene, size, ("lightbuffer",))
+    lit_on, lit_off = on["lightbuffer"][..., :3].sum(-1), off["lightbuffer"][..., :3].sum(-1)
+    view, proj = scene.camera.view_matrix(), scene.camera.projection_matrix(size[0] / size[1])
+    d = on["depth"]
+    h, w = d.shape
+    x, y = np.meshgrid((np.arange(w) + 0.5) / w, (np.arange(h) + 0.5) / h)
+    clip = np.stack([x * 2 - 1, 1 - y * 2, np.maximum(d, 1e-9), np.ones_like(x)], -1) @ np.linalg.inv(proj @ view).T
+    p = clip[..., :3] / clip[..., 3:]
+    floor = (d > 0) & (np.abs(p[..., 1]) < 1e-2) & (lit_off > 0)
+    band = floor & (p[..., 0] > 26.0) & (np.abs(p[..., 2]) < 0.4)  # behind the box, beyond its true shadow
+    assert band.sum() >= 30
+    assert np.degrees(np.arctan2(np.hypot(p[..., 0], p[..., 2]), 2.0))[band].min() > 85.0  # outside the map
+    assert (lit_on[band] >= 0.5 * lit_off[band]).all()
+    near = floor & (p[..., 0] > 12.5) & (p[..., 0] < 22.0) & (np.abs(p[..., 2]) < 0.3)  # inside the true shadow
+    assert near.sum() >= 5 and (lit_on[near] < 0.5 * lit_off[near]).all()

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from prepass.errors import ParameterError, SceneFileError
+from prepass.renderers import create_renderer
+from prepass.scene import Camera, Scene
 from prepass.scene.lights import LightSet
 
 SCENE = """
@@ -81,6 +83,41 @@ def test_lightset_shadow_columns():
             LightSet().add_points([(0, 1, 0), (1, 1, 0), (2, 1, 0)], **bad)
     with pytest.raises(ParameterError, match="point lights only"):
         ls.set_shadows("spot", 0, True, "cube")
+    with pytest.raises(ParameterError, match=r"index 5 does not select point lights \(there are 3\)"):
+        ls.set_shadows("point", 5, True)
+
+
+@pytest.mark.parametrize("name, options, message", [
+    ("csm", dict(enabled="no"), "enabled must be true or false"),
+    ("csm", dict(cache="no"), "cache must be true or false"),
+    ("csm", dict(max_distance=float("inf")), "max_distance must be a finite number"),
+    ("shadow_atlas", dict(enabled="no"), "enabled must be true or false"),
+    ("shadow_atlas", dict(rank_levels=4), "rank_levels must be a sequence"),
+    ("shadow_atlas", dict(rank_weights=1.0), "rank_weights must be three exponents"),
+    ("shadow_atlas", dict(rank_weights=("a", 1, 1)), "rank_weights must be three exponents"),
+    ("shadow_atlas", dict(max_tile=8192, atlas_size=1024), r"max_tile \(8192\) must not exceed atlas_size"),
+])
+def test_bad_shadow_options_name_the_option(gpu, name, options, message):
+    """Every bad value is a ParameterError naming the option — through the pass and through a
+    scene's shadow_options (before: TypeErrors from inside, or silently taken)."""
+    r = create_renderer("lightprepass", gpu)
+    with pytest.raises(ParameterError, match=message):
+        r.update(name, **options)
+    scene = Scene()
+    scene.camera = Camera(position=(0, 2, 5), target=(0, 0, 0))
+    scene.lights.add_directional((0, -1, 0.2), shadows=True)
+    scene.lights.add_spots((0, 3, 0), (0, -1, 0), shadows=True)
+    scene.lights.shadow_options = {name: options}
+    with pytest.raises(ParameterError, match=message):
+        r.render(scene, (32, 24))
+
+
+def test_shadow_options_for_an_unknown_pass_are_refused(gpu):
+    scene = Scene()
+    scene.lights.add_directional((0, -1, 0.2), shadows=True)
+    scene.lights.shadow_options = {"csm ": {"cascades": 2}}
+    with pytest.raises(ParameterError, match=r"unknown passes \['csm '\]; the shadow passes are csm, shadow_atlas"):
+        create_renderer("lightprepass", gpu).render(scene, (32, 24))
 
 
 def test_scene_file_shadow_keys():

@@ -190,6 +190,63 @@ def test_switching_shadows_off_evicts_and_costs_nothing(gpu):
     assert plain.data._shadows is None  # nothing was allocated for shadows
 
 
+def test_fewer_lights_give_their_tiles_back(gpu):
+    """A scene whose light set shrinks (a new LightSet with fewer lights) frees the dropped lights'
+    tiles: the allocator holds exactly the tiles of the lights that cast, round after round, and
+    every light keeps its six cube tiles (before: the dropped rows' tiles leaked until the lights
+    lost their shadows)."""
+    from prepass.scene.lights import LightSet
+
+    scene = Scene(ambient=(0.0,) * 3)
+    scene.camera = Camera(position=(0.0, 12.0, 9.0), target=(0.0, 0.0, 0.0), fov_deg=55)
+    scene.add(plane((14, 14)), Material((0.6, 0.6, 0.6)))
+    scene.add(grid_box((0.4, 0.4, 0.4)), Material(), position=(0, 0.2, 0))
+    pos = [(-3, 2, 0), (0, 2, 0), (3, 2, 0)]
+    r = create_renderer("lightprepass", gpu)
+    r.update("shadow_atlas", atlas_size=1024)
+    for k in range(4):
+        for n in (3, 1, 2):
+            scene.lights = LightSet()
+            scene.lights.add_points(pos[:n], intensity=10.0, range=4.0, shadows=True)
+            st = shadows(r.render(scene, SIZE))
+            cache = r.data.shadow_resources().atlas_cache
+            assert st["tiles"] == 6 * n, (k, n, st)
+            assert cache.allocator.used == 6 * n * int(cache.sizes[0]) ** 2, (k, n)
+
+
+@pytest.mark.parametrize("how", ["set_shadows", "pass option", "second sun"])
+def test_cascades_switched_off_while_something_moves_are_redrawn(gpu, how):
+    """Cascades not drawn for a while (a sun's shadows off, the csm pass off) saw none of the
+    moves in between: switched back on they are redrawn, equal to a fresh renderer's (before: the
+    old maps were reused, the shadow left where the box had been)."""
+    scene = Scene(ambient=(0.0,) * 3)
+    scene.camera = Camera(position=(0.0, 12.0, 9.0), target=(0.0, 0.0, 0.0), fov_deg=55)
+    scene.add(plane((14, 14)), Material((0.6, 0.6, 0.6)))
+    box = scene.add(grid_box((1.0, 1.0, 1.0)), Material(), position=(-2.0, 0.5, 0.0))
+    scene.lights.add_directional((0.8, -1.0, 0.3), intensity=5.0, shadows=True)
+    if how == "second sun":
+        scene.lights.add_directional((-0.6, -1.0, -0.2), intensity=3.0, shadows=True)
+    r = create_renderer("lightprepass", gpu)
+    r.update("csm", resolution=512, cascades=2)
+    r.render(scene, SIZE)
+
+    def switch(on):
+        if how == "pass option":
+            r.update("csm", enabled=on)
+        else:
+            scene.lights.set_shadows("directional", 1 if how == "second sun" else 0, on)
+
+    switch(False)
+    r.render(scene, SIZE)
+    scene.move([box], translations=[(2.0, 0.5, 0.0)])
+    r.render(scene, SIZE)
+    switch(True)
+    got = r.render(scene, SIZE, ("hdr",))
+    fresh = create_renderer("lightprepass", gpu)
+    fresh.update("csm", resolution=512, cascades=2)
+    assert np.array_equal(got["hdr"], fresh.render(scene, SIZE, ("hdr",))["hdr"])
+
+
 def test_a_scene_without_shadows_allocates_nothing(gpu):
     scene, _ = _cache_scene()
     for kind in ("spot", "point"):

@@ -45,7 +45,7 @@ from ...errors import ParameterError
 from ...frame.base import RenderPass
 from ...frame.uniforms import gpu_matrix
 from ...scene.spatial import frustum_planes
-from .csm import _float_in, _int_in, effective_options
+from .csm import _bool, _float_in, _int_in, effective_options
 from .projections import (
     NEAR_FRACTION, camera_frame, cube_face_matrix, face_basis, hemisphere_planes, paraboloid_frame,
     paraboloid_min_cos, paraboloid_scale, perspective_planes, spheres_in_frusta, spot_matrix,
@@ -79,6 +79,8 @@ class AtlasOptions:
     rank_weights: tuple = field(default=(1.0, 1.0, 1.0))  # exponents of coverage, brightness, distance term
 
     def validate(self):
+        _bool(self.enabled, "enabled")
+        _bool(self.cache, "cache")
         if self.atlas_size != 0:
             _int_in(self.atlas_size, 256, 16384, "atlas_size")
             if self.atlas_size & (self.atlas_size - 1):
@@ -87,17 +89,25 @@ class AtlasOptions:
             _int_in(self.max_tile, 16, 16384, "max_tile")
             if self.max_tile & (self.max_tile - 1):
                 raise ParameterError(f"max_tile must be a power of two, got {self.max_tile}")
+            if self.atlas_size and self.max_tile > self.atlas_size:
+                raise ParameterError(f"max_tile ({self.max_tile}) must not exceed atlas_size ({self.atlas_size})")
         _int_in(self.levels, 1, 6, "levels")
         _int_in(self.pcf_radius, 0, 3, "pcf_radius")
         _int_in(self.update_budget, 0, 1 << 20, "update_budget")
         _float_in(self.hysteresis, 0.0, 1.0, "hysteresis")
+        if not isinstance(self.rank_levels, (tuple, list)) or not self.rank_levels:
+            raise ParameterError(f"rank_levels must be a sequence of increasing positive integers, "
+                                 f"got {self.rank_levels!r}")
         r = tuple(self.rank_levels)
         if any(isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1 for x in r) or \
                 any(b <= a for a, b in zip(r, r[1:])):
             raise ParameterError(f"rank_levels must be increasing positive integers, got {self.rank_levels!r}")
         for k in ("depth_bias", "slope_bias", "normal_offset"):
             _float_in(getattr(self, k), 0.0, 16.0, k)
-        if len(self.rank_weights) != 3 or not all(0 <= float(w) <= 4 for w in self.rank_weights):
+        w = self.rank_weights
+        if not isinstance(w, (tuple, list)) or len(w) != 3 or any(
+                isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) or not 0 <= x <= 4
+                for x in w):
             raise ParameterError(f"rank_weights must be three exponents in [0, 4], got {self.rank_weights!r}")
 
 
@@ -406,7 +416,11 @@ class ShadowAtlasPass(RenderPass):
         want = {}
         for kind, g in groups.items():
             st = cache.lights[kind]
-            st.resize(len(g["intensity"]))
+            n = len(g["intensity"])
+            for i in range(n, st.n):  # fewer lights: the dropped rows' tiles go back to the allocator
+                if st.level[i] >= 0:
+                    evictions += cache.free_light(st, i)
+            st.resize(n)
             if kind == "spot":
                 code = np.where(flags[kind], KIND_SPOT, KIND_NONE)
             else:

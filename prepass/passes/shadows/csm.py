@@ -60,13 +60,17 @@ class CascadeOptions:
     cache: bool = True  # False: every cascade is drawn again every frame
 
     def validate(self):
+        _bool(self.enabled, "enabled")
+        _bool(self.cache, "cache")
         _int_in(self.cascades, 1, MAX_CASCADES, "cascades")
         _int_in(self.resolution, 64, 8192, "resolution")
         _int_in(self.pcf_radius, 0, 3, "pcf_radius")
         _float_in(self.cascade_lambda, 0.0, 1.0, "cascade_lambda")
         _float_in(self.blend, 0.0, 0.5, "blend")
-        if not (np.isfinite(self.max_distance) and self.max_distance > 0):
-            raise ParameterError(f"max_distance must be > 0 (metres), got {self.max_distance!r}")
+        m = self.max_distance
+        if isinstance(m, bool) or not isinstance(m, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(m) and m > 0):
+            raise ParameterError(f"max_distance must be a finite number > 0 (metres), got {m!r}")
         for k in ("depth_bias", "slope_bias", "normal_offset"):
             _float_in(getattr(self, k), 0.0, 16.0, k)
 
@@ -76,13 +80,26 @@ def _int_in(v, lo, hi, name):
         raise ParameterError(f"{name} must be an integer in {lo}..{hi}, got {v!r}")
 
 
+def _bool(v, name):
+    if not isinstance(v, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be true or false, got {v!r}")
+
+
 def _float_in(v, lo, hi, name):
     if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (lo <= v <= hi):
         raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}], got {v!r}")
 
 
+#: the passes ``scene.lights.shadow_options`` may override
+SHADOW_PASSES = ("csm", "shadow_atlas")
+
+
 def effective_options(pass_, overrides):
     """The pass's options with a scene's overrides (``scene.lights.shadow_options``: {pass name: {…}})."""
+    unknown = sorted(str(k) for k in (overrides or {}) if k not in SHADOW_PASSES)
+    if unknown:
+        raise ParameterError(f"shadow options name unknown passes {unknown}; the shadow passes are "
+                             f"{', '.join(SHADOW_PASSES)}")
     over = (overrides or {}).get(pass_.name)
     if not over:
         return pass_.options
@@ -227,6 +244,8 @@ class CascadedShadowPass(RenderPass):
         """Whether this frame has directional lights with shadows (``active``); changes no targets."""
         opts = effective_options(self, scene.lights.shadow_options)
         self.active = bool(opts.enabled and scene.lights.directional["shadows"].any())
+        if not self.active:
+            self._keys.clear()  # a frame without cascades sees no moves: redraw them all when they return
         return False
 
     def _z_range(self, light: int, rot: np.ndarray, data) -> tuple:
@@ -255,6 +274,7 @@ class CascadedShadowPass(RenderPass):
             n = min(int(np.count_nonzero(flags)), MAX_DIRECTIONAL)
         stats = ctx.stats["shadows"] = data.shadow_stats
         if n == 0:
+            self._keys.clear()  # (as in prepare)
             res = data.shadow_resources(create=False)  # nothing to draw: allocate nothing
             if res is not None:
                 res.set_u32(G_CSM, (0, 0, 0, 0))
@@ -278,6 +298,11 @@ class CascadedShadowPass(RenderPass):
             z = self._z_range(j, light_rotation(d), data)
             fits.extend(fit_cascades(view, data.proj_matrix, d, opts, z, light=j))
         res.cascade_fits = fits
+        # a layer this frame does not use (a light that stopped casting, fewer cascades) sees no
+        # moves from now on: its key goes, so it is redrawn when it is used again
+        used = {f.layer for f in fits}
+        for layer in [k for k in self._keys if k not in used]:
+            del self._keys[layer]
         planes = np.stack([frustum_planes(f.matrix) for f in fits])
         moved = data.moved_spheres()
         hit = spheres_in_frusta(planes, *moved).any(axis=1) if moved is not None else np.ones(len(fits), bool)

@@ -65,7 +65,9 @@ fn shadow_spot(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
     let m = shadow_lights[i].matrix;
     let texel = 2.0 * params.z * max((m * vec4f(p, 1.0)).w, params.y) / params.w;
     let clip = m * vec4f(shadow_offset_position(p, n, l, texel, u_shadow.atlas_bias.xyz), 1.0);
-    if (clip.w <= 0.0) {
+    // behind the light, or outside the map (a cone wider than the 85° it is mapped at): unshadowed,
+    // not the clamped edge texel's depth (which streaked every caster at the edge out to the cone)
+    if (clip.w <= 0.0 || any(abs(clip.xy) > vec2f(clip.w))) {
         return 1.0;
     }
     let uv = shadow_rect_uv(clip.xy / clip.w, rect);
