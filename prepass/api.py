@@ -163,7 +163,6 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
         known = {**CAMERA_MODELS, **(models or {})}
         if model is not None and model not in known:
             raise ParameterError(f"unknown camera model {model!r}; models: {', '.join(map(repr, known))}")
-        cam = PhysicalCamera.from_camera(cam, model=model, **settings)
-        cam.models = known
+        cam = PhysicalCamera.from_camera(cam, model=model, models=known, **settings)
     scene.camera = cam
     return scene

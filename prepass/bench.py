@@ -886,10 +886,12 @@ def check_output(path, suffix: str | None, option: str) -> Path | None:
 
 
 def write_json(records: list[dict], path) -> None:
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(records, indent=2, allow_nan=False) + "\n")
-    tmp.replace(path)
+    """The records as JSON, written whole or not at all (a temporary file moved into place)."""
+    from .assets.images import atomic_path
+
+    text = json.dumps(records, indent=2, allow_nan=False) + "\n"
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text)
 
 
 def have_matplotlib() -> bool:

@@ -398,9 +398,12 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
             raise ParameterError(f"unknown bench scene {scene!r}; choose {', '.join(B.SCENES)}, a SCENE.toml file "
                                  f"or a glTF model")
         json_out = B.check_output(json_path, None, "--json")
-        if plot_path is None and json_out is not None:
+        if plot_path is None and json_out is not None and json_out.suffix.lower() != ".png":
             plot_path = str(json_out.with_suffix(".png"))
         plot_out = B.check_output(plot_path, ".png", "--plot")
+        if json_out is not None and plot_out is not None and json_out.resolve() == plot_out.resolve():
+            raise ParameterError(f"--json and --plot are the same file {str(json_out)!r}: give the plot its own "
+                                 f"name (--plot PATH.png)")
         if plot_out is not None and not B.have_matplotlib():
             click.echo("prepass: matplotlib is not installed (pip install 'prepass[bench]'): no plot will be written",
                        err=True)

@@ -23,10 +23,11 @@ FORMATS = (".png", ".npy", ".exr")
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; move it into place only if the block succeeds."""
-    path = Path(path)
-    if not path.parent.exists():
-        raise ParameterError(f"output folder {str(path.parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    path = check_writable(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    except OSError as exc:
+        raise ParameterError(f"output {str(path)!r}: cannot write there ({exc.strerror})") from None
     os.close(fd)
     _umask = os.umask(0)
     os.umask(_umask)
@@ -42,12 +43,20 @@ def atomic_path(path):
 
 def check_writable(path, option: str = "output") -> Path:
     """``path`` as a Path, if a file can be written there: not a folder, in a folder that exists
-    (checked before any work, so a bad output never costs a render). ``option`` names it."""
+    and may be written to (checked before any work, so a bad output never costs a render).
+    ``option`` names it."""
     path = Path(path)
     if path.is_dir():
         raise ParameterError(f"{option} {str(path)!r} is a folder; give a file name")
-    if not path.parent.exists():
-        raise ParameterError(f"{option} folder {str(path.parent)!r} does not exist")
+    parent = path.parent
+    if not parent.exists():
+        raise ParameterError(f"{option} folder {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        raise ParameterError(f"{option} {str(path)!r}: {str(parent)!r} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ParameterError(f"{option} {str(path)!r}: the folder {str(parent)!r} is not writable")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ParameterError(f"{option} {str(path)!r} exists and is not writable")
     return path
 
 

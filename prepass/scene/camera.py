@@ -406,15 +406,23 @@ class PhysicalCamera(Camera):
     # -- construction helpers ----------------------------------------------------
     @classmethod
     def from_camera(cls, camera: Camera, **settings) -> "PhysicalCamera":
-        """A physical camera at ``camera``'s place, keeping its field of view unless a focal length is given."""
+        """A physical camera at ``camera``'s place, keeping its field of view unless a focal length is
+        given; ``models`` (a {name: CameraModel} dict, e.g. a scene file's merged with the built-in
+        ones) are the models ``model`` is looked up in."""
         if isinstance(camera, PhysicalCamera):
             cam = camera.copy()
+            if settings.get("models") is not None:
+                cam.models = dict(settings.pop("models"))
+            settings.pop("models", None)
+            if "model" in settings:
+                cam.model = settings.pop("model")
             for k, v in settings.items():
                 setattr(cam, k, v)
             return cam
         kw = dict(position=camera.position, target=camera.target, up=camera.up, near=camera.near)
         model = settings.pop("model", None)
-        cam = cls(model=model, **kw, **{k: v for k, v in settings.items() if k != "focal_length_mm"})
+        models = settings.pop("models", None)
+        cam = cls(model=model, models=models, **kw, **{k: v for k, v in settings.items() if k != "focal_length_mm"})
         if "focal_length_mm" in settings:
             cam.focal_length_mm = settings["focal_length_mm"]
         elif model is None:

@@ -366,6 +366,7 @@ def test_bench_empty_scene_entry_point(gpu, tmp_path):
     (["--compare", "bogus"], "unknown peer 'bogus'"),
     (["--plot", "plot.jpg"], "must end in .png"),
     (["--json", "no/such/dir/x.json"], "does not exist"),
+    (["--json", "b.png", "--plot", "b.png"], "--json and --plot are the same file"),
 ])
 def test_bench_bad_input_exits_2_and_writes_nothing(tmp_path, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)

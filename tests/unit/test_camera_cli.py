@@ -100,3 +100,23 @@ def test_camera_model_flag_on_the_default_scene(tmp_path):
                "--focus", "12", "--shutter", "1/96")
     assert r.exit_code == 0, r.output
     assert (tmp_path / "a.png").stat().st_size > 0
+
+
+def test_camera_model_flag_takes_the_scene_files_models(tmp_path):
+    """--camera-model looks up the scene file's own [camera_model."…"] tables too (also where its
+    [camera] is a plain one), and a file's model of a built-in name replaces the built-in (before:
+    'unknown camera model', and the built-in used)."""
+    from prepass.api import with_camera
+    from prepass.assets.scenefile import load_scene_file
+
+    scene = tmp_path / "s.toml"
+    scene.write_text('[camera_model."mine"]\nbase = "phone"\naperture = 4\n\n'
+                     '[camera_model."phone"]\naperture = 5.6\nauto_exposure = false\n')
+    r = invoke("render", scene, "--camera-model", "mine", "--size", "32x24", "-o", tmp_path / "a.png")
+    assert r.exit_code == 0, r.output
+    sf = load_scene_file(scene)
+    cam = with_camera(sf.scene, "mine", sf.camera_models).camera
+    assert cam.aperture == 4.0
+    sf = load_scene_file(scene)
+    cam = with_camera(sf.scene, "phone", sf.camera_models).camera
+    assert cam.aperture == 5.6 and cam.auto_exposure is False

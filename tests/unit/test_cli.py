@@ -241,6 +241,7 @@ BAD_OPTIONS = {
     "missing folder": (["--size", "16x16"], "nodir/out.png", ["nodir", "does not exist"]),
     "missing scene file": (["missing.toml", "--size", "16x16"], "out.png", ["missing.toml", "not found"]),
     "output is a folder": (["--size", "16x16"], "folder.png", ["folder.png", "folder"]),
+    "output inside a file": (["--size", "16x16"], "file.png/out.png", ["file.png", "is a file, not a folder"]),
 }
 
 
@@ -249,6 +250,8 @@ def test_bad_option_exits_2_without_output(tmp_path, case):
     args, out, expected = BAD_OPTIONS[case]
     if case == "output is a folder":
         (tmp_path / "folder.png").mkdir()
+    if case == "output inside a file":
+        (tmp_path / "file.png").write_bytes(b"")
     before = listing(tmp_path)
     r = invoke("render", "-o", out, *args, cwd=tmp_path)
     assert r.exit_code == 2, r.output
