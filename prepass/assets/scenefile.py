@@ -332,6 +332,7 @@ MAX_SIZE = 16384
 EV100_RANGE = (-10.0, 30.0)
 MAX_SEGMENTS = 4096
 MAX_SPOT_ANGLE_DEG = 89.0
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # scene numbers must fit the GPU's 32-bit floats
 
 LIGHT_TYPES = ("directional", "point", "spot")
 SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
@@ -686,6 +687,8 @@ class _Builder:
         x = float(v)
         if not math.isfinite(x):
             self.fail(kp, f"must be a finite number, got {_show(v)}")
+        if abs(x) > FLOAT32_MAX:
+            self.fail(kp, f"must fit a 32-bit float (|x| ≤ 3.4e38: the GPU's numbers), got {_show(v)}")
         if not _in_range(x, lo, hi, lo_open, hi_open):
             self.fail(kp, f"must be {_interval(lo, hi, lo_open, hi_open)}, got {_show(v)}")
         return x
@@ -711,6 +714,9 @@ class _Builder:
                 self.fail(kp, f"must be {n} numbers, but contains {_kind(x)} {_show(x)}: {_show(v)}")
             if not math.isfinite(x):
                 self.fail(kp, f"must be {n} finite numbers, got {_show(v)}")
+            if abs(x) > FLOAT32_MAX:
+                self.fail(kp, f"must be {n} numbers that fit a 32-bit float (|x| ≤ 3.4e38: the GPU's numbers), "
+                              f"got {_show(v)}")
             if not _in_range(float(x), lo, hi, lo_open, hi_open):
                 self.fail(kp, f"each component must be {_interval(lo, hi, lo_open, hi_open)}, got {_show(v)}")
         out = tuple(float(x) for x in a)

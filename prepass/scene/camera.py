@@ -19,7 +19,10 @@ from ..errors import ParameterError
 
 
 def _vec3(value, name) -> np.ndarray:
-    a = np.asarray(value, dtype=np.float64).reshape(-1)
+    try:
+        a = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}") from None
     if a.shape != (3,) or not np.isfinite(a).all():
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}")
     return a
@@ -65,14 +68,24 @@ class Camera:
     near: float = 0.1
 
     def __post_init__(self):
-        self.position = _vec3(self.position, "position")
-        self.target = _vec3(self.target, "target")
-        self.up = _vec3(self.up, "up")
-        if not (0.1 <= float(self.fov_deg) <= 179.0):
-            raise ParameterError(f"camera fov_deg must be in [0.1, 179], got {self.fov_deg!r}")
-        if not (np.isfinite(self.near) and self.near > 0):
-            raise ParameterError(f"camera near must be > 0, got {self.near!r}")
-        look_at(self.position, self.target, self.up)  # validates
+        look_at(self.position, self.target, self.up)  # validates (each field was, by __setattr__)
+
+    def __setattr__(self, name, value):
+        # every assignment is checked, between frames too (the physical camera's settings are
+        # properties with checks of their own; its fov_deg is one)
+        if name in ("position", "target", "up"):
+            value = _vec3(value, name)
+        elif name == "near":
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or not (np.isfinite(value) and value > 0):
+                raise ParameterError(f"camera near must be a number > 0, got {value!r}")
+            value = float(value)
+        elif name == "fov_deg" and not isinstance(getattr(type(self), "fov_deg", None), property):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or not (0.1 <= float(value) <= 179.0):
+                raise ParameterError(f"camera fov_deg must be a number in [0.1, 179], got {value!r}")
+            value = float(value)
+        super().__setattr__(name, value)
 
     def view_matrix(self) -> np.ndarray:
         return look_at(self.position, self.target, self.up)
@@ -367,12 +380,8 @@ class PhysicalCamera(Camera):
         if unknown:
             raise ParameterError(f"unknown camera setting(s) {unknown}; settings: "
                                  f"{', '.join(self._SETTINGS + LOOK_SETTINGS)}")
-        self.position = _vec3(position, "position")
-        self.target = _vec3(target, "target")
-        self.up = _vec3(up, "up")
-        if not (np.isfinite(near) and near > 0):
-            raise ParameterError(f"camera near must be > 0, got {near!r}")
-        self.near = float(near)
+        self.position, self.target, self.up = position, target, up  # checked by Camera.__setattr__
+        self.near = near
         look_at(self.position, self.target, self.up)  # validates
         self.models = dict(CAMERA_MODELS) if models is None else dict(models)
         self._model = None

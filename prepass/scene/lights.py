@@ -46,6 +46,8 @@ def _rows(value, n_cols: int, name: str, count: int | None = None) -> np.ndarray
             raise ParameterError(f"light {name} has {len(a)} rows, expected {count}")
     if not np.isfinite(a).all():
         raise ParameterError(f"light {name} must be finite")
+    if (np.abs(a) > np.finfo(np.float32).max).any():
+        raise ParameterError(f"light {name} must fit a 32-bit float (|x| ≤ 3.4e38: the GPU's numbers)")
     return a
 
 

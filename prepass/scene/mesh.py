@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import PrepassError
+from ..errors import ParameterError, PrepassError
 from .morph import Morph, morph_vertices_np
 from .skin import Skin, skin_vertices_np
 
@@ -48,6 +48,10 @@ class Mesh:
     shape_version: int = field(default=0, init=False)
 
     def __post_init__(self):
+        with np.errstate(over="ignore"):  # beyond float32: inf, which validate_finite names
+            self._setup()
+
+    def _setup(self):
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float32).reshape(-1, 3)
         n = len(self.positions)
         self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(-1, 3)
@@ -163,7 +167,7 @@ class Mesh:
         self._check_colors()
         for attr in ("positions", "normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()):
             if not np.isfinite(getattr(self, attr)).all():
-                raise PrepassError(f"mesh {self.name!r}: {attr} contains NaN or inf")
+                raise ParameterError(f"mesh {self.name!r}: {attr} contains NaN or inf (or values beyond float32)")
 
     def interleaved(self) -> np.ndarray:
         """(V, 18) float32 array in the GPU vertex layout (see VERTEX_STRIDE)."""

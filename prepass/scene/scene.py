@@ -308,6 +308,7 @@ def _row_count(values, width: int) -> int:
 
 def _radiance(value, name):
     a = np.asarray(value, dtype=np.float64).reshape(-1)
-    if a.shape != (3,) or not np.isfinite(a).all() or (a < 0).any():
-        raise ParameterError(f"{name} must be three non-negative numbers (radiance in cd/m²), got {value!r}")
+    if a.shape != (3,) or not np.isfinite(a).all() or (a < 0).any() or (a > np.finfo(np.float32).max).any():
+        raise ParameterError(f"{name} must be three non-negative numbers (radiance in cd/m², within float32), "
+                             f"got {value!r}")
     return a

@@ -167,3 +167,23 @@ def test_white_balance_gains():
         assert (blue_minus_red > 0) == (k < 6504)
     # a positive tint neutralises a greener illuminant: the picture loses green
     assert (white_balance_matrix(6504, 0.5) @ np.ones(3))[1] < 1.0
+
+
+@pytest.mark.parametrize("name, value", [("fov_deg", -50), ("fov_deg", 200), ("fov_deg", 0), ("fov_deg", "40"),
+                                         ("near", 0), ("near", float("nan")), ("position", "x"),
+                                         ("target", (1, 2)), ("up", (0, float("inf"), 0))])
+def test_camera_fields_are_checked_on_every_assignment(name, value):
+    """Between frames too: a plain Camera's fields are checked when assigned, as the physical
+    camera's settings are (before: a negative field of view rendered upside down, 0 failed later
+    without naming fov_deg); the camera keeps its old value."""
+    from prepass.errors import ParameterError
+    from prepass.scene import Camera
+    from prepass.scene.camera import PhysicalCamera
+
+    for cam in (Camera(), PhysicalCamera()):
+        if name == "fov_deg" and isinstance(cam, PhysicalCamera) and isinstance(value, str):
+            continue  # (the physical camera's own setter takes numeric strings as numbers)
+        before = np.copy(getattr(cam, name))
+        with pytest.raises(ParameterError, match=name):
+            setattr(cam, name, value)
+        assert np.array_equal(np.copy(getattr(cam, name)), before)

@@ -237,6 +237,26 @@ BAD = {
         [render]
         ambient = [0.1, -0.1, 0]
         """), "render.ambient", 2),
+    "ambient beyond float32": (src("""\
+        [render]
+        ambient = [1e39, 0, 0]
+        """), "render.ambient", 2),
+    "radius beyond float32": (src("""\
+        [[object]]
+        shape = "sphere"
+        radius = 1e300
+        """), "object[0].radius", 3),
+    "light intensity beyond float32": (src("""\
+        [[light]]
+        type = "directional"
+        direction = [0, -1, 0]
+        intensity = 1e39
+        """), "light[0].intensity", 4),
+    "position beyond float32": (src("""\
+        [[object]]
+        shape = "box"
+        position = [1e300, 0, 0]
+        """), "object[0].position", 3),
     "fov out of range": (src("""\
         [camera]
         fov_deg = 180
