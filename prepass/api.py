@@ -143,8 +143,10 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
     """``scene`` with its camera made physical and changed: ``model`` (a camera-model name) first,
     then ``settings`` (aperture, shutter — seconds or "1/125" —, iso, focus_distance, …; None values
     are ignored). A plain camera keeps its place and field of view unless a model or focal length
-    replaces it. Returns the scene (changed in place)."""
-    from .scene.camera import CAMERA_MODELS, PhysicalCamera
+    replaces it, and — without a model — its exposure: the exposure settings not given are metered
+    to the scene's ``ev100`` (ISO first, then shutter, then aperture: ``scene.camera.meter``).
+    Returns the scene (changed in place)."""
+    from .scene.camera import CAMERA_MODELS, PhysicalCamera, meter
 
     settings = {k: v for k, v in settings.items() if v is not None}
     if model is None and not settings:
@@ -164,5 +166,7 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
         if model is not None and model not in known:
             raise ParameterError(f"unknown camera model {model!r}; models: {', '.join(map(repr, known))}")
         cam = PhysicalCamera.from_camera(cam, model=model, models=known, **settings)
+        if model is None:  # keep the scene's exposure with the settings the user left free
+            meter(cam, scene.ev100, fixed=[k for k in ("aperture", "shutter", "iso") if k in settings])
     scene.camera = cam
     return scene

@@ -117,6 +117,28 @@ def ev100_from_settings(aperture: float, shutter: float, iso: float) -> float:
     return float(np.log2(aperture * aperture / shutter * 100.0 / iso))
 
 
+def meter(camera, ev100: float, fixed=()) -> None:
+    """Set the exposure-triangle settings of ``camera`` (a PhysicalCamera) not named in ``fixed``
+    so that its EV100 is ``ev100`` where the ranges allow — the ISO first, then the shutter, then
+    the aperture (a camera's program mode): a plain camera made physical keeps the scene's
+    exposure for the settings the user did not give."""
+    target = float(ev100)
+    for name in ("iso", "shutter", "aperture"):
+        if name in fixed:
+            continue
+        n, t, iso = camera.aperture, camera.shutter, camera.iso
+        k = 2.0 ** target
+        if name == "iso":
+            value, (lo, hi) = n * n * 100.0 / (t * k), ISO_RANGE
+        elif name == "shutter":
+            value, (lo, hi) = n * n * 100.0 / (iso * k), SHUTTER_RANGE
+        else:
+            value, (lo, hi) = float(np.sqrt(k * t * iso / 100.0)), APERTURE_RANGE
+        setattr(camera, name, float(np.clip(value, lo, hi)))
+        if abs(camera.ev100 - target) < 1e-9:
+            return
+
+
 def exposure_from_ev100(ev100: float) -> float:
     """Exposure scale 1/(1.2·2^EV100): Filament's convention (a saturation-based sensor, q = 0.65,
     K = 12.5 reflected-light meter; the 1.2 is 78/(100·0.65))."""

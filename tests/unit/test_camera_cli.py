@@ -120,3 +120,40 @@ def test_camera_model_flag_takes_the_scene_files_models(tmp_path):
     sf = load_scene_file(scene)
     cam = with_camera(sf.scene, "phone", sf.camera_models).camera
     assert cam.aperture == 5.6 and cam.auto_exposure is False
+
+
+@pytest.mark.parametrize("settings, free", [
+    (dict(focus_distance=6.0), "iso"), (dict(iso=400.0), "shutter"), (dict(aperture=2.8), "iso"),
+    (dict(iso=400.0, shutter=1 / 60), "aperture"),
+])
+def test_a_plain_camera_made_physical_keeps_the_scenes_exposure(settings, free):
+    """--focus (or one exposure setting) on a scene with a plain camera: the settings not given are
+    metered to the scene's ev100 — ISO first, then shutter, then aperture — instead of the sunny-16
+    defaults (before: --focus 6 turned the default scene black); given ones are kept."""
+    from prepass.api import with_camera
+    from prepass.scene import Camera, Scene
+
+    scene = Scene(ev100=4.0)
+    scene.camera = Camera()
+    cam = with_camera(scene, None, None, **settings).camera
+    assert cam.ev100 == pytest.approx(4.0, abs=1e-9)
+    for k, v in settings.items():
+        if k != "focus_distance":
+            assert getattr(cam, k) == pytest.approx(v)
+    assert scene.exposure == pytest.approx(1.0 / (1.2 * 2.0 ** 4))
+    assert getattr(cam, free) != {"iso": 100.0, "shutter": 1 / 125, "aperture": 16.0}[free]
+    # all three given: the user's exposure, not the scene's
+    scene.camera = Camera()
+    cam = with_camera(scene, None, None, aperture=2.8, shutter=1 / 60, iso=100).camera
+    assert cam.ev100 == pytest.approx(np.log2(2.8 ** 2 * 60))
+
+
+def test_focus_alone_keeps_the_default_scenes_brightness(tmp_path):
+    from PIL import Image
+
+    means = []
+    for flags in ([], ["--focus", "6"]):
+        r = invoke("render", "-o", tmp_path / "a.png", "--size", "48x32", *flags)
+        assert r.exit_code == 0, r.output
+        means.append(np.asarray(Image.open(tmp_path / "a.png"), np.float64).mean())
+    assert means[1] == pytest.approx(means[0], rel=0.05)
