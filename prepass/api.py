@@ -144,7 +144,7 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
     then ``settings`` (aperture, shutter — seconds or "1/125" —, iso, focus_distance, …; None values
     are ignored). A plain camera keeps its place and field of view unless a model or focal length
     replaces it, and — without a model — its exposure: the exposure settings not given are metered
-    to the scene's ``ev100`` (ISO first, then shutter, then aperture: ``scene.camera.meter``).
+    to the scene's ``ev100`` (ISO first, then shutter, then aperture: ``prepass.scene.camera.meter``).
     Returns the scene (changed in place)."""
     from .scene.camera import CAMERA_MODELS, PhysicalCamera, meter
 

@@ -133,9 +133,12 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
             if sf.animations is None:
                 raise ParameterError("--animation and --time pose glTF models: the scene has none with animations "
                                      "(a .gltf/.glb file, or a scene file's first glTF object that has some)")
+            if not sf.animations.names:
+                raise ParameterError(f"--animation and --time pose a model by one of its animations: "
+                                     f"{scene or 'the scene'} has none")
             if animation is None:
                 raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
-                                     + (", ".join(repr(n) for n in sf.animations.names) or "it has none") + ")")
+                                     + ", ".join(repr(n) for n in sf.animations.names) + ")")
             t = anim_time if anim_time is not None else 0.0
             if blend is None:
                 sf.animations.pose(animation, t)
@@ -230,9 +233,9 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
         from .viewer import Viewer
 
         if screenshot:
-            check_output_path(screenshot)
             if not str(screenshot).lower().endswith(".png"):
                 raise ParameterError(f"--screenshot writes a PNG: give a .png path, got {screenshot!r}")
+            check_output_path(screenshot)
         sf = load_scene(scene, size)
         canvas = None
         if screenshot:
@@ -272,6 +275,9 @@ def cameras(scene):
     from .scene.camera import CAMERA_MODELS, shutter_text
 
     try:
+        if scene and str(scene).lower().endswith((".gltf", ".glb")):
+            raise ParameterError(f"{scene}: glTF files define no camera models (scene files do, in "
+                                 f"[camera_model.\"NAME\"] tables); the built-in ones: prepass cameras")
         extra = load_scene_file(scene).camera_models if scene else {}
     except PrepassError as exc:
         _fail(exc)

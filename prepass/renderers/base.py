@@ -85,6 +85,9 @@ class Renderer:
 
     def set_msaa(self, samples: int) -> None:
         """Samples per pixel (1 or 4) for the renderer's multisampled passes."""
+        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples not in (1, 4):
+            raise ParameterError(f"msaa must be 1 or 4, got {samples!r}")
+        samples = int(samples)
         if not self.MSAA_PASSES:
             if samples != 1:
                 raise ParameterError(
@@ -145,6 +148,12 @@ class Renderer:
 
     def render(self, scene, size=(1280, 720), outputs=("color",)) -> RenderResult:
         size = check_size(size)
+        if isinstance(outputs, str):
+            outputs = (outputs,)  # one name, not its letters
+        from ..scene import Scene
+
+        if not isinstance(scene, Scene):
+            raise ParameterError(f"render needs a prepass Scene, got {type(scene).__name__}")
         bad = [o for o in outputs if o not in OUTPUTS]
         if bad:
             raise ParameterError(f"unknown output(s) {bad}; choose from {', '.join(OUTPUTS)}")
@@ -190,9 +199,12 @@ class Renderer:
 
 def check_size(size) -> tuple[int, int]:
     try:
-        w, h = (int(x) for x in size)
+        w, h = size
     except Exception:
         raise ParameterError(f"size must be (width, height), got {size!r}") from None
+    if any(isinstance(x, bool) or not isinstance(x, (int, np.integer)) for x in (w, h)):
+        raise ParameterError(f"size must be two integers (width, height), got {size!r}")
+    w, h = int(w), int(h)
     if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
         raise ParameterError(f"size must be within 1..{MAX_SIZE} in each dimension, got {w}x{h}")
     return w, h

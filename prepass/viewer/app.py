@@ -142,7 +142,7 @@ class Viewer:
     def views(self, renderer: str | None = None, msaa: int | None = None) -> list[str]:
         """The views a renderer and MSAA setting (default: the current ones) can show (a multisampled
         buffer cannot be read back; forward has no G-buffer normals or light buffer, deferred no
-        light buffer)."""
+        light buffer; the shadow views need lights with shadows in the scene)."""
         from ..api import VIEWS, get_renderer
 
         r = get_renderer(renderer or self.renderer_name, self.adapter, msaa or self.msaa)
@@ -151,9 +151,11 @@ class Viewer:
             if v in r.SOURCES and r.frame.targets[r.SOURCES[v]].samples == 1:
                 out.append(v)
         out.append("ao")  # every renderer computes it from its depth (single-sampled output)
-        if "depth" in out:
+        lights = self.scene.lights  # the shadow views need lights with shadows
+        if "depth" in out and lights.directional["shadows"].any():
             out.append("cascades")
-        out.append("shadowatlas")
+        if lights.point["shadows"].any() or lights.spot["shadows"].any():
+            out.append("shadowatlas")
         return [v for v in VIEWS if v in out]
 
     def set(self, **changes) -> None:

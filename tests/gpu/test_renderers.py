@@ -206,3 +206,21 @@ def test_light_count_changes_need_no_recompile_in_forward(gpu):
     after = gpu.caches.stats()
     assert after["shader_modules"]["misses"] == before["shader_modules"]["misses"]
     assert after["pipelines"]["misses"] == before["pipelines"]["misses"]
+
+
+def test_render_arguments_of_the_wrong_type_are_named(gpu):
+    """The Python API's render(): a non-Scene, msaa "4", fractional or boolean sizes are
+    ParameterErrors naming the argument (before: AttributeErrors and TypeErrors from inside, or a
+    size of 10.5 taken as 10); one output name given as a string is that output."""
+    from prepass.errors import ParameterError
+    from prepass.scene import Scene
+
+    r = create_renderer("lightprepass", gpu)
+    with pytest.raises(ParameterError, match="prepass Scene"):
+        r.render(None, (16, 16))
+    with pytest.raises(ParameterError, match="msaa must be 1 or 4"):
+        r.set_msaa("4")
+    for size in ((10.5, 10), (True, 10), (16,)):
+        with pytest.raises(ParameterError, match="size must be"):
+            r.render(Scene(), size)
+    assert set(r.render(Scene(), (16, 16), "hdr").arrays) == {"hdr"}

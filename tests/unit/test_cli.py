@@ -545,3 +545,44 @@ def test_version():
     r = invoke("--version")
     assert_ok(r)
     assert prepass.__version__ in r.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["render", "--output", "shadowatlas", "-o", "a.png", "--size", "16x16"], "the scene has none"),
+    (["render", "--output", "cascades", "-o", "a.png", "--size", "16x16"], "directional light with shadows"),
+    (["view", "--screenshot", "shot.jpg", "--no-ui"], "--screenshot writes a PNG"),
+])
+def test_views_that_cannot_show_anything_say_why(tmp_path, args, message):
+    """The shadow views of a scene without shadowed lights (the default scene) and a non-PNG
+    screenshot are refused with the reason (before: a 1×1 black PNG, the plain image, and a
+    message offering .npy), exit 2, nothing written."""
+    r = invoke(*args, cwd=tmp_path)
+    assert r.exit_code == 2, r.output
+    assert message in r.stderr
+    assert listing(tmp_path) == []
+
+
+def test_cameras_and_time_on_a_gltf_say_what_it_lacks(tmp_path):
+    import json
+
+    gltf = tmp_path / "tri.gltf"
+    gltf.write_text(json.dumps(_triangle_gltf()))
+    r = invoke("cameras", gltf)
+    assert r.exit_code == 2 and "glTF files define no camera models" in r.stderr
+    r = invoke("render", gltf, "--time", "0.3", "-o", tmp_path / "a.png", "--size", "16x16")
+    assert r.exit_code == 2 and "has none" in r.stderr and "needs --animation" not in r.stderr
+
+
+def _triangle_gltf() -> dict:
+    import base64
+
+    import numpy as np
+
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32).tobytes()
+    uri = "data:application/octet-stream;base64," + base64.b64encode(pos).decode()
+    return {"asset": {"version": "2.0"}, "buffers": [{"byteLength": len(pos), "uri": uri}],
+            "bufferViews": [{"buffer": 0, "byteLength": len(pos)}],
+            "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                           "min": [0, 0, 0], "max": [1, 1, 0]}],
+            "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}], "nodes": [{"mesh": 0}],
+            "scenes": [{"nodes": [0]}]}
