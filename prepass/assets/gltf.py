@@ -1475,8 +1475,16 @@ class _Loader:
         if many.any():
             self.warn(f"{path}/attributes/JOINTS_1: {int(many.sum())} of {len(w)} vertices have more than 4 joint "
                       f"influences (JOINTS_0 … JOINTS_{k - 1}); each keeps its 4 strongest, renormalised")
+        total = w.sum(axis=1)
+        if (np.abs(total - 1.0) > 2e-2).any():  # glTF's sum is over every set
+            self.warn(f"{path}/attributes/WEIGHTS_0: weights (over WEIGHTS_0 … WEIGHTS_{k - 1}) do not sum to 1; "
+                      f"renormalised")
         keep = np.argsort(-w, axis=1, kind="stable")[:, :4]  # the strongest, the lower set first on ties
-        return np.take_along_axis(j, keep, axis=1), np.take_along_axis(w, keep, axis=1)
+        kept = np.take_along_axis(w, keep, axis=1)
+        s = kept.sum(axis=1, keepdims=True)
+        # the 4 kept renormalised here (the dropped ones' share), so the check downstream stays quiet
+        kept = np.where(s > 0, kept / np.where(s > 0, s, 1.0), kept)
+        return np.take_along_axis(j, keep, axis=1), kept
 
     def _primitive(self, p: dict, index: int, name: str):
         attrs = p["attrs"]

@@ -35,6 +35,7 @@ class AnimationPlayer:
     def __init__(self, scene, asset, tree_nodes: np.ndarray, base: np.ndarray, skinned: list, morphed=()):
         self.scene, self.asset = scene, asset
         self.tree_nodes = np.asarray(tree_nodes, np.int64)
+        self._generations = scene.tree.generations[self.tree_nodes].copy()  # its nodes, not later ones
         self.base = np.asarray(base, np.float64)
         self.skinned = skinned  # [(gltf node, GltfPrimitive, Mesh)]
         self.morphed = list(morphed)  # [(gltf node, Mesh with a Morph)]
@@ -225,6 +226,11 @@ def _pose_trs(players: list, tr, rot, sc, driven, weights: dict) -> None:
     those an earlier pose moved, back to rest) in one update, the skins' palettes, the morphs."""
     from .gltf import _world_matrices
 
+    for p in players:
+        tree = p.scene.tree
+        if not (np.array_equal(tree.generations[p.tree_nodes], p._generations) and tree.alive[p.tree_nodes].all()):
+            raise ParameterError("the animation's nodes were removed from the scene (scene.remove / remove_nodes): "
+                                 "add the asset again to play it")
     p0, count = players[0], len(players)
     local = np.repeat(p0._rest[None], count, 0)  # (P, N, 4, 4)
     n = int(driven.sum())

@@ -88,14 +88,15 @@ def convert_material(m, textures) -> Material:
 
 
 def _unlit_material(m, textures) -> Material:
-    """KHR_materials_unlit: the base colour (factor × texture) shown as it is, whatever the lights —
-    as emission of that colour (relative to the exposure: 1 is display white) on a black surface
-    without specular. The base texture stays for the alpha of masked and blended materials; the
+    """KHR_materials_unlit: the base colour (factor × texture × COLOR_0) shown as it is, whatever
+    the lights — as emission of that colour (relative to the exposure: 1 is display white; the
+    vertex colour multiplies it: ``emissive_vertex_color``) on a black surface without specular. The base texture stays for the alpha of masked and blended materials; the
     extension leaves the lit inputs (metallic-roughness, normal, occlusion, emissive) unused."""
     base = _ref(textures, m.base_color_texture, "base_color_texture")
     return Material(
         albedo=(0.0, 0.0, 0.0), specular=(0.0, 0.0, 0.0), emissive=tuple(np.clip(m.base_color_factor[:3], 0, 1)),
-        base_color_texture=base, emissive_texture=base, name=m.name or "material", double_sided=bool(m.double_sided),
+        base_color_texture=base, emissive_texture=base, emissive_vertex_color=True, name=m.name or "material",
+        double_sided=bool(m.double_sided),
         alpha_mode={"MASK": "mask", "BLEND": "blend"}.get(m.alpha_mode, "opaque"),
         alpha_cutoff=float(m.alpha_cutoff), opacity=float(np.clip(m.base_color_factor[3], 0, 1)),
     )
@@ -104,8 +105,10 @@ def _unlit_material(m, textures) -> Material:
 def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     """Add the asset's default scene to ``scene``. Returns {"objects": indices, "cameras":
     [(GltfCamera, world matrix)], "lights": [(GltfLight, world matrix)], "nodes": the SceneTree
-    node of each glTF node, "player": an AnimationPlayer (assets/gltf_animation.py) that poses
-    them — and the skinned primitives — at a time of one of the asset's animations}."""
+    node of each glTF node, "all_nodes": those and the node the skinned primitives hang on — every
+    node the asset added (``scene.remove_nodes(added["all_nodes"])`` removes the asset) —,
+    "player": an AnimationPlayer (assets/gltf_animation.py) that poses them — and the skinned
+    primitives — at a time of one of the asset's animations}."""
     from .gltf_animation import AnimationPlayer
 
     base = np.eye(4) if matrix is None else np.asarray(matrix, np.float64)
@@ -142,8 +145,9 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
             lights.append((asset.lights[node.light], base @ world[n]))
     nodes = np.asarray(nodes, np.int64)
     player = AnimationPlayer(scene, asset, nodes, base, skinned, morphed)
+    every = nodes if posed_root is None else np.append(nodes, np.int64(posed_root))
     return {"objects": np.asarray(objects, np.int64), "cameras": cameras, "lights": lights, "nodes": nodes,
-            "player": player}
+            "all_nodes": every, "player": player}
 
 
 def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> Mesh:

@@ -175,8 +175,8 @@ class PipelineVariants:
 
 def material_pipelines(gpu, name: str, layout, **kw) -> PipelineVariants:
     """The variants of a standard-material pipeline, indexed by :func:`pipeline_variant`:
-    (untextured, textured) × (back faces culled, both faces drawn) × (opaque, alpha-tested);
-    defines TEXTURED and MASKED."""
+    (untextured, textured) × (back faces culled, both faces drawn) × (opaque, alpha-tested) ×
+    (counter-clockwise, clockwise front faces: mirrored); defines TEXTURED and MASKED."""
     def build(v):
         return render_pipeline(gpu, variant_label(name, v), MATERIAL_SHADER, layout, defines=variant_defines(v),
                                cull=variant_cull(v), front_face=variant_front(v), **kw)

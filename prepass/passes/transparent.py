@@ -5,8 +5,8 @@ before the particles and the PostFX chain (DESIGN §1: "[Particles, transparents
 No renderer can put them in its opaque passes — a light buffer or a G-buffer holds one surface per
 pixel — so SceneData leaves them out of every opaque pass (depth, G-buffer, material, forward,
 deferred, shadow casters, occlusion, motion vectors) and lists them back to front by their centre's
-depth along the view axis (``SceneData.transparent_runs``: runs of consecutive equal (texture set, mesh) are
-instanced draws). This pass blits the opaque image into ``transparent.hdr`` and draws them over it
+depth along the view axis (``SceneData.transparent_runs``: runs of consecutive equal (texture set, mesh,
+mirrored) are instanced draws). This pass blits the opaque image into ``transparent.hdr`` and draws them over it
 forward-lit — materials/standard.wgsl ``fs_transparent``: the forward renderer's lighting with
 every light and shadow, premultiplied by opacity × base colour alpha, composited "over" — hidden
 where the opaque scene is nearer (its depth read in the fragment shader). They write no depth, so

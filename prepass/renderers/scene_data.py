@@ -30,7 +30,7 @@ from ..errors import ParameterError
 from ..frame.uniforms import INSTANCE_ROW_FLOATS, LIGHT_FLOATS, pack_instance_rows, pack_lights, pack_view
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
 from ..scene.mesh import VERTEX_FLOATS
-from ..scene.queue import RenderQueue, view_depths
+from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
 from ..scene.spatial import SpatialGraph, frustum_planes
 
 LIGHT_KINDS = ("directional", "point", "spot")
@@ -83,6 +83,10 @@ def _runs(texsets: np.ndarray, meshes: np.ndarray, mirrored: np.ndarray, first: 
     starts = np.r_[0, change]
     counts = np.diff(np.r_[starts, len(texsets)])
     return [(int(texsets[a]), int(meshes[a]), first + int(a), int(c), int(mirrored[a])) for a, c in zip(starts, counts)]
+
+
+#: texture sets a frame can draw: the queue's pipeline field holds 2 · set + mirrored
+MAX_TEXTURE_SETS = 1 << (PIPELINE_BITS - 1)
 
 
 def mirrored_objects(world: np.ndarray) -> np.ndarray:
@@ -328,7 +332,14 @@ class SceneData:
             self.texture_sets = [*scene.texture_sets, None]
         # runs of equal (texture set, mesh, mirrored) become one instanced draw each, front to back
         # inside a run; mirrored objects (clockwise front faces) sort after the others of their set
+        if len(self.texture_sets) > MAX_TEXTURE_SETS:
+            raise ParameterError(f"the scene has {len(self.texture_sets)} texture sets (materials with textures, "
+                                 f"double_sided or an alpha test of their own); at most {MAX_TEXTURE_SETS} are drawn: "
+                                 f"share Texture objects and cutoffs between materials")
         mirrored = mirrored_objects(world)
+        skins = [i for i, m in enumerate(scene.meshes) if m.skin is not None and m.skin.mirrored]
+        if skins and scene.object_count:  # a mirroring palette flips the winding too (Skin.mirrored)
+            mirrored ^= np.isin(scene.mesh_ids, skins)
         order, draws = self.queue.build(visible, 2 * texsets + mirrored, scene.mesh_ids, depth)
         self.order = order
         self.instance_count = len(order)
@@ -337,7 +348,7 @@ class SceneData:
         self.run_index = {r[2]: i for i, r in enumerate(self.draw_list)}
         self.draw_phases = None
         # the blended objects back to front (whatever their mesh), after the opaque slots: runs of
-        # consecutive equal (texture set, mesh) are instanced draws
+        # consecutive equal (texture set, mesh, mirrored) are instanced draws
         t_order = blended_visible[np.argsort(-depth[blended_visible], kind="stable")] if len(blended_visible) \
             else blended_visible
         self.transparent_runs = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], mirrored[t_order], len(order))

@@ -126,6 +126,9 @@ class Material:
     #                             "blend": composited over the opaque frame with that alpha
     alpha_cutoff: float = 0.5  # mask only, ≥ 0 (above 1 nothing passes)
     opacity: float = 1.0  # the base colour's alpha factor (glTF baseColorFactor[3]), in [0, 1]
+    #: the vertex colour multiplies the emission too (glTF KHR_materials_unlit: base × COLOR_0 shown
+    #: as it is); else only the base colour, as glTF asks of lit materials
+    emissive_vertex_color: bool = False
 
     def __post_init__(self):
         self.albedo = _colour(self.albedo, "albedo")
@@ -149,6 +152,9 @@ class Material:
             raise ParameterError("material normal_scale must be finite")
         if self.normal_map_kind not in NORMAL_MAP_KINDS:
             raise ParameterError(f"material normal_map_kind must be one of {', '.join(NORMAL_MAP_KINDS)}")
+        if not isinstance(self.emissive_vertex_color, (bool, np.bool_)):
+            raise ParameterError(f"material emissive_vertex_color must be True or False, got {self.emissive_vertex_color!r}")
+        self.emissive_vertex_color = bool(self.emissive_vertex_color)
         if not isinstance(self.double_sided, (bool, np.bool_)):
             raise ParameterError(f"material double_sided must be True or False, got {self.double_sided!r}")
         self.double_sided = bool(self.double_sided)
@@ -198,12 +204,14 @@ class Material:
 
     def packed(self) -> np.ndarray:
         """MATERIAL_FLOATS floats: albedo.rgb, metallic | specular.rgb, power |
-        model, roughness, normal_scale, occlusion_strength | emissive.rgb, 0."""
+        model, roughness, normal_scale, occlusion_strength | emissive.rgb, 1 if the vertex colour
+        multiplies the emission (``emissive_vertex_color``) else 0."""
         out = np.zeros(MATERIAL_FLOATS, np.float32)
         out[0:3], out[3] = self.albedo, self.metallic
         out[4:7], out[7] = self.specular, self.power
         out[8:12] = (MODELS[self.model], self.roughness, self.normal_scale, self.occlusion_strength)
         out[12:15] = self.emissive
+        out[15] = 1.0 if self.emissive_vertex_color else 0.0
         return out
 
 

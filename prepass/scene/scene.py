@@ -14,7 +14,7 @@ specular, power, model, roughness, …; per-object overridable) and
 their own — textures, ``double_sided`` or an alpha test; 0 is the untextured, single-sided, opaque
 set). Nothing per frame loops over objects in Python: renderers
 pack these arrays into one instance buffer and draw runs of equal
-(texture set, mesh) instanced.
+(texture set, mesh, mirrored) instanced.
 """
 
 from __future__ import annotations

@@ -75,6 +75,10 @@ class Skin(Deformer):
         self.joint_count = joint_count
         self.palette = np.tile(np.eye(4, dtype=np.float32), (joint_count, 1, 1))
         self._boxes = None
+        self.mirrored = False  # the palette mirrors the mesh (see set_palette)
+        # each joint's share of the weights: which sign of the palette's determinant the mesh takes
+        self._mass = np.bincount(self.joints.reshape(-1).astype(np.int64), self.weights.reshape(-1).astype(np.float64),
+                                 minlength=joint_count)
 
     def attached(self) -> None:
         self.rest_changed()  # the joint boxes are the owner's vertices'
@@ -101,6 +105,11 @@ class Skin(Deformer):
         if not in_place and np.array_equal(p, self.palette):
             return
         self.palette = p
+        # a palette of negative determinant mirrors the skinned vertices and reverses their winding:
+        # the mesh draws with clockwise front faces where the joints holding most of its weight do
+        # (one side per mesh: a skin mixing mirrored and unmirrored joints is drawn by the majority)
+        det = np.linalg.det(m[:, :3, :3])
+        self.mirrored = bool(self._mass[det < 0].sum() > self._mass[det >= 0].sum())
         self.changed()  # the renderer writes the palettes again and skins
 
     def rest_changed(self) -> None:

@@ -185,6 +185,7 @@ class SceneTree:
         self._s = grow(getattr(self, "_s", None), (3,), np.float64, 1.0)
         self._local = grow(getattr(self, "_local", None), (4, 4), np.float64, eye)
         self._world = grow(getattr(self, "_world", None), (4, 4), np.float64, eye)
+        self._generation = grow(getattr(self, "_generation", None), (), np.int64, 0)
         self._capacity = cap
 
     def _take_rows(self, n: int) -> np.ndarray:
@@ -217,6 +218,12 @@ class SceneTree:
     @property
     def parents(self) -> np.ndarray:
         return self._ro(self._parent[: self._size])
+
+    @property
+    def generations(self) -> np.ndarray:
+        """Per row, how many times a node in it was removed: (row, generation) names a node for
+        good, where the row alone may be reused by a later node."""
+        return self._ro(self._generation[: self._size])
 
     @property
     def flags(self) -> np.ndarray:
@@ -455,6 +462,7 @@ class SceneTree:
         if self.removal_guard is not None:
             self.removal_guard(sub)
         self._flags[sub] = 0
+        self._generation[sub] += 1  # a row handed out again is another node
         self._parent[sub] = -1
         self._dirty[sub] = False
         self._local[sub] = np.eye(4)

@@ -149,3 +149,25 @@ def test_unlit_material_shows_its_base_colour_whatever_the_lights(gpu, renderer)
     exposure = 1.0 / 1.2  # ev100 0: the saturation-based exposure 1 / (1.2 · 2^EV100)
     assert np.allclose(dark, lit, rtol=2e-3, atol=0)
     assert np.allclose(dark[..., 0], 0.8 / exposure, rtol=2e-3) and dark[..., 1:].max() == 0.0
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+def test_unlit_material_takes_the_vertex_colour(gpu, renderer):
+    """KHR_materials_unlit's colour is baseColorFactor × texture × COLOR_0: a white unlit triangle
+    with green vertex colours shows green (before the vertex colour reached the emission: white)."""
+    import json
+
+    from prepass.assets.gltf import parse_gltf
+    from tests.unit.test_gltf import Builder
+
+    b = Builder()
+    pos = b.accessor(np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], np.float32), 5126, "VEC3", bounds=True, vertex=True)
+    col = b.accessor(np.tile([0.0, 1.0, 0.0, 1.0], (3, 1)).astype(np.float32), 5126, "VEC4", vertex=True)
+    b.doc["extensionsUsed"] = b.doc["extensionsRequired"] = ["KHR_materials_unlit"]
+    b.doc["materials"] = [{"extensions": {"KHR_materials_unlit": {}}}]
+    b.mesh({"POSITION": pos, "COLOR_0": col}, material=0)
+    s = Scene(ambient=(0, 0, 0), ev100=0.0)
+    s.camera = Camera(position=(0, 0, 3), target=(0, 0, 0), fov_deg=60)
+    add_gltf(s, parse_gltf(json.dumps(b.finish()).encode()))
+    px = create_renderer(renderer, gpu).render(s, (64, 48), ("hdr",))["hdr"][20:28, 28:36, :3]
+    assert np.allclose(px[..., 1], 1.2, rtol=2e-3) and px[..., [0, 2]].max() == 0.0

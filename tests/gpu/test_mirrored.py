@@ -92,3 +92,29 @@ def test_a_mirroring_transform_renders_as_the_mirrored_mesh(gpu, name, msaa, kin
     assert lit.sum() > 0.15 * lit.size  # the object fills a good part of the frame
     # the same surface: only rounding differs (the normal matrix and the transform's order)
     assert np.abs(a - b).max() <= 2e-3 * b.max(), np.abs(a - b).max() / b.max()
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
+def test_a_mirroring_skin_palette_renders_as_the_mirrored_mesh(gpu, name):
+    """A skin whose palette mirrors (an armature with a negative scale) reverses the winding as a
+    mirroring model matrix does (before: its front faces were culled — the inside showed)."""
+    from prepass.scene.skin import Skin
+
+    mesh = _half_sphere()
+    v = mesh.vertex_count
+    weights = np.zeros((v, 4))
+    weights[:, 0] = 1.0
+    skinned = Mesh(mesh.positions, mesh.normals, mesh.uvs, mesh.tangents, mesh.indices, name="skinned",
+                   skin=Skin(np.zeros((v, 4), np.int64), weights, 1))
+    skinned.set_pose([np.diag([-1.0, 1.0, 1.0, 1.0])])
+    assert skinned.skin.mirrored
+    images = []
+    for m in (skinned, _mirrored_mesh(mesh)):
+        r = create_renderer(name, gpu=gpu)
+        target = r.SOURCES["hdr"]
+        _, raw = r.run_frame(_scene(m, _material("normal-mapped"), (1.0, 1.0, 1.0)), SIZE, (target,))
+        images.append(raw[target][..., :3].astype(np.float64))
+    a, b = images
+    assert np.abs(a - b).max() <= 2e-3 * b.max(), np.abs(a - b).max() / b.max()
+    skinned.set_pose([np.eye(4)])
+    assert not skinned.skin.mirrored

@@ -836,6 +836,7 @@ def test_unlit_materials_emit_their_base_colour():
     assert m.model == "blinn" and m.albedo == (0.0, 0.0, 0.0) and m.specular == (0.0, 0.0, 0.0)
     assert np.allclose(m.emissive, (0.9, 0.3, 0.1))
     assert m.emissive_texture.texture is tex and m.base_color_texture.texture is tex
+    assert m.emissive_vertex_color  # COLOR_0 multiplies the unlit colour
     assert (m.alpha_mode, m.opacity) == ("mask", pytest.approx(0.7))
 
 
@@ -897,6 +898,7 @@ def test_a_second_influence_set_is_skinned_too():
     b.doc["scenes"] = [{"nodes": [0, 1]}]
     asset = _load(b.finish())
     assert any("JOINTS_1" in w and "1 of 3 vertices" in w for w in asset.warnings), asset.warnings
+    assert not any("do not sum to 1" in w for w in asset.warnings), asset.warnings  # they do, over both sets
     prim = asset.meshes[0][0]
     assert prim.joints[0].tolist() == [0, 1, 2, 3]
     assert np.allclose(prim.weights[0], np.array([0.3, 0.3, 0.2, 0.16]) / 0.96)

@@ -102,6 +102,28 @@ def test_the_player_poses_nodes_and_their_subtrees():
             player.pose("slide", bad)
 
 
+def test_a_removed_asset_takes_its_objects_and_its_player_stops():
+    """remove_nodes(added["all_nodes"]) removes the asset; its player then refuses to pose instead
+    of moving whatever later reuses its tree rows (before: a box added afterwards slid along)."""
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    scene = Scene()
+    added = add_gltf(scene, _animated_asset())
+    scene.remove_nodes(added["all_nodes"])
+    assert scene.object_count == 0
+    other = scene.add(box(), position=(0, 0, 5))
+    with pytest.raises(ParameterError, match="nodes were removed from the scene"):
+        added["player"].pose("slide", 1.0)
+    np.testing.assert_allclose(scene.world[other][:3, 3], (0, 0, 5))
+    # the objects alone: their leaf nodes go (nothing else hangs on them), the player stops too
+    added = add_gltf(scene, _animated_asset())
+    scene.remove(added["objects"])
+    with pytest.raises(ParameterError, match="nodes were removed"):
+        added["player"].pose("slide", 1.0)
+
+
 def test_skinned_meshes_follow_the_joints_of_the_tree(shared_assets):
     """Fox's Walk at 0.3 s: every vertex of the skinned mesh equals linear blend skinning with the
     joints' world matrices as the SceneTree computed them (the scene's own hierarchy, not the
@@ -130,6 +152,10 @@ def test_skinned_meshes_follow_the_joints_of_the_tree(shared_assets):
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
     lo, hi = mesh.aabb  # the pose's conservative box holds every skinned vertex
     assert (posed >= lo - 1e-3).all() and (posed <= hi + 1e-3).all()
+    # the skinned primitive hangs on a node of its own, among all_nodes: removing those removes it
+    assert scene.object_count == 1 and len(added["all_nodes"]) == len(added["nodes"]) + 1
+    scene.remove_nodes(added["all_nodes"])
+    assert scene.object_count == 0 and scene.tree.count == 0
 
 
 def test_a_reposed_mesh_is_uploaded_again(gpu, shared_assets):

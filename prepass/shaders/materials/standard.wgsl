@@ -128,6 +128,9 @@ fn surface(in: VsOut, front: bool) -> Surface {
     }
     var s: Surface;
     s.shading = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, base, mr, occ, emi);
+    if (inst.emissive.a > 0.5) {  // emissive_vertex_color (KHR_materials_unlit): COLOR_0 tints the emission too
+        s.shading.emissive *= 1.0 + in.color_offset.rgb;
+    }
     s.alpha = bitcast<f32>(u_texset.extra.z) * base.a;
     var n = safe_normalize(in.view_normal, vec3f(0.0, 0.0, 1.0));
     var t = in.view_tangent.xyz;
