@@ -159,7 +159,8 @@ class SceneData:
         self.view_proj = self.prev_view_proj = np.eye(4)
         self._prev_world = None
         self._prev_objects = None  # (scene, objects_version) of _prev_world
-        self._before = None  # (view_proj, prev_view_proj, _prev_world, _prev_objects) before the last update (frame_failed)
+        self._prev_shot = None  # (scene, camera, size) of the last frame: another one is a cut
+        self._before = None  # (view_proj, prev_view_proj, _prev_world, _prev_objects, _prev_shot) before the last update (frame_failed)
         self.order = np.zeros(0, np.int64)
         self.queue = RenderQueue()
         self.spatial = None
@@ -271,8 +272,13 @@ class SceneData:
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
         self.view_matrix, self.proj_matrix = view, proj
-        self._before = (self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects)  # frame_failed's rollback
-        self.prev_view_proj = self.view_proj if self._prev_world is not None else proj @ view
+        self._before = (self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects,
+                        self._prev_shot)  # frame_failed's rollback
+        # a cut — another scene, camera object or frame size — has no previous frame: no motion
+        shot = (id(scene), id(cam), tuple(size))
+        cut = shot != self._prev_shot
+        self._prev_shot = shot
+        self.prev_view_proj = self.view_proj if self._prev_world is not None and not cut else proj @ view
         self.view_proj = proj @ view
         self.exposure = scene.exposure
         self.background_exposed = scene.background * self.exposure
@@ -370,8 +376,8 @@ class SceneData:
                        "pack+upload": (t4 - t3) * 1e3, "visible": n, "objects": scene.object_count}
         if self.track_motion:
             prev = self._prev_world
-            if prev is None or prev.shape != world.shape or self._prev_objects != (id(scene), scene.objects_version):
-                prev = world  # first frame, or objects added/removed: no object motion
+            if prev is None or cut or prev.shape != world.shape or self._prev_objects != (id(scene), scene.objects_version):
+                prev = world  # first frame, a cut, or objects added/removed: no object motion
             self.motion.write(np.ascontiguousarray(
                 np.swapaxes(prev[order].astype(np.float32), -1, -2)).reshape(len(order), 16))
         self._prev_world = world
@@ -400,7 +406,7 @@ class SceneData:
             self.skins.changed_everything()
         self._shadow_key = None  # the next update starts a new shadow epoch
         if self._before is not None:  # motion: as if this update had not happened
-            self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects = self._before
+            self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects, self._prev_shot = self._before
 
     def check_binding(self, count: int, record_bytes: int, what: str, fix: str) -> None:
         """Raise a ParameterError when ``count`` records of ``record_bytes`` would not fit one

@@ -187,6 +187,37 @@ def test_auto_exposure_meters_the_log_average_and_adapts(gpu):
     assert ae.state()["ev100"] == pytest.approx(ev + 2, abs=2e-3)
 
 
+@pytest.mark.parametrize("cut", ["switched back on", "another scene and camera"])
+def test_auto_exposure_jumps_to_its_target_after_a_cut(gpu, cut):
+    """After auto-exposure was off, or on the first frame of another scene and camera, the meter's
+    target is taken at once — as a fresh renderer does — not adapted from the last shot (before:
+    EV 14.6 instead of 2.2 for the first dark frame after a bright one)."""
+    def camera():
+        cam = PhysicalCamera(position=(0, 0, 4), target=(0, 0, 0), fov_deg=40, model="phone")
+        cam.dof = cam.motion_blur = False
+        return cam
+
+    r = fresh(gpu)
+    cam = camera()
+    bright = card_scene(cam, lux=100_000.0)
+    for _ in range(3):
+        r.render(bright, (64, 48))
+    ae = r.frame.pass_named("exposure")
+    if cut == "switched back on":
+        cam.auto_exposure = False
+        dark = card_scene(cam, lux=10.0)
+        r.render(dark, (64, 48))
+        cam.auto_exposure = True
+    else:
+        dark = card_scene(camera(), lux=10.0)
+    r.render(dark, (64, 48))
+    got = ae.state()["ev100"]
+    other = fresh(gpu)
+    other.render(dark, (64, 48))
+    assert got == pytest.approx(other.frame.pass_named("exposure").state()["ev100"], abs=1e-4)
+    assert got < 5.0
+
+
 # =============================================================================================
 # tone curves and colour: the tonemap pass against a numpy mirror
 # =============================================================================================
@@ -462,8 +493,11 @@ def test_a_camera_pan_blurs_by_the_computed_pixels(gpu, always_draw):
     r = fresh(gpu)
     r.update("motion_blur", always_draw=always_draw)
     W, H, yaw = 160, 90, 20.0
-    r.render(line_scene(0), (W, H))
-    ctx, raw = r.run_frame(line_scene(yaw), (W, H), ("motion.velocity", "motion.hdr", "material.hdr"))
+    s = line_scene(0)
+    r.render(s, (W, H))
+    y = np.radians(yaw)
+    s.camera.target = (np.sin(y), 0, -np.cos(y))  # the same scene and camera, turned: motion (not a cut)
+    ctx, raw = r.run_frame(s, (W, H), ("motion.velocity", "motion.hdr", "material.hdr"))
     f_px = (H / 2) / np.tan(np.radians(30))
     shift = f_px * np.tan(np.radians(yaw))  # the line was at the centre; it is now shift px to the left
     row = H // 2
@@ -649,3 +683,37 @@ def test_an_empty_scene_renders_with_motion_blur_on(gpu, name):
     res = r.render(s, (32, 32), ("color",))
     assert r.frame.pass_named("motion_blur").active
     assert np.array_equal(res["color"], np.broadcast_to(res["color"][0, 0], res["color"].shape))
+
+
+@pytest.mark.parametrize("grading", [dict(gamma=(0.1, 0.1, 0.1)), dict(contrast=4.0),
+                                     dict(gain=(10, 10, 10), gamma=(0.2, 0.2, 0.2))])
+@pytest.mark.parametrize("operator", ["aces", "hable", "reinhard"])
+def test_grading_beyond_float_range_stays_white(gpu, operator, grading):
+    """A steep gamma or contrast (inside their documented ranges) can push a bright pixel past
+    float32: it shows white, as without the grading (before: inf/inf in ACES and Hable, black)."""
+    s = Scene(ambient=(0, 0, 0), background=(0, 0, 0), ev100=0.0)
+    s.camera = Camera(position=(0, 0, 4), target=(0, 0, 0), fov_deg=40)
+    s.add(plane((40, 40)), Material(albedo=(0, 0, 0), specular=(0, 0, 0), emissive=(100.0, 100.0, 100.0)),
+          rotation_deg=(90, 0, 0))
+    r = create_renderer("lightprepass", gpu)
+    r.update("tonemap", operator=operator, **grading)
+    assert (r.render(s, (32, 24), ("color",))["color"][..., :3] == 255).all()
+
+
+@pytest.mark.parametrize("cut", ["another scene", "another camera", "another size"])
+def test_a_cut_has_no_motion_blur(gpu, cut):
+    """Motion blur needs a previous frame of the same shot: after another scene, camera object or
+    frame size the first frame is sharp — equal to a fresh renderer's (before: the whole frame
+    smeared by the jump from the last shot)."""
+    r = fresh(gpu)
+    r.render(line_scene(30), (96, 64))
+    s = line_scene(0)
+    size = (96, 64)
+    if cut == "another camera":
+        r.render(s, size)
+        s.camera = line_scene(30).camera
+    elif cut == "another size":
+        r.render(s, (80, 60))
+        s.camera.target = (0.5, 0, -0.85)
+    got = r.render(s, size, ("exposed",))["exposed"]
+    assert np.array_equal(got, fresh(gpu).render(s, size, ("exposed",))["exposed"])

@@ -173,6 +173,7 @@ def test_bloom_threshold(gpu):
     got = run(gpu, POSTFX, "vec4f(bloom_threshold(a.xyz, b.x, b.y), 0.0)", a=c, b=tk)[:, :3]
     x = c.astype(np.float64)
     t, k = tk[:, 0].astype(np.float64), tk[:, 1].astype(np.float64)
+    k = np.minimum(k, t)  # the knee is at most the threshold
     br = x.max(axis=1)
     soft = np.clip(br - t + k, 0.0, 2.0 * k)
     w = np.maximum(soft * soft / (4.0 * k + 1e-5), br - t) / np.maximum(br, 1e-5)
@@ -180,6 +181,12 @@ def test_bloom_threshold(gpu):
     assert np.abs(got - want).max() < 2e-5 * max(1.0, np.abs(want).max())
     hard = run(gpu, POSTFX, "vec4f(bloom_threshold(a.xyz, 1.0, 0.0), 0.0)", a=f32([[0.5, 0.2, 0.1], [3.0, 1.0, 0.0]]))
     assert np.all(hard[0, :3] == 0.0) and np.allclose(hard[1, :3], [2.0, 2 / 3, 0.0], atol=1e-6)  # (br − t)/br
+    # a knee wider than the threshold: never more than the pixel's own light (before: 6.8× at t = 0)
+    dim = f32(np.tile([[0.02, 0.02, 0.02]], (3, 1)))
+    tk = f32([[0.0, 0.5], [0.2, 0.5], [0.01, 100.0]])
+    w = run(gpu, POSTFX, "vec4f(bloom_threshold(a.xyz, b.x, b.y), 0.0)", a=dim, b=tk)[:, 0] / 0.02
+    # t = 0: all of it; t = 0.2 (k → 0.2): the knee's ramp, (br)²/(4t)/br = 0.025; a huge knee: ≤ 1
+    assert w[0] == pytest.approx(1.0, abs=1e-5) and w[1] == pytest.approx(0.025, rel=1e-3) and w[2] <= 1.0
 
 
 def test_coc_physical_and_simple(gpu):

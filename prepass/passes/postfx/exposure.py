@@ -59,6 +59,17 @@ class AutoExposurePass(PostFXPass):
         self._state = None
         self._partials = None
         self._reset = True
+        self._shot = None  # (scene, camera) of the last frame that metered, or None (the pass was off)
+
+    def prepare(self, scene, data) -> bool:
+        changed = super().prepare(scene, data)
+        # a cut — another scene or camera — or auto-exposure switched back on: the first frame takes
+        # the metered exposure at once instead of adapting from a shot that is not this one
+        shot = (id(scene), id(scene.camera)) if self.active else None
+        if self.active and shot != self._shot:
+            self._reset = True
+        self._shot = shot
+        return changed
 
     def camera_enables(self, camera) -> bool:
         phys = physical_camera(camera)

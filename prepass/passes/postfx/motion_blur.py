@@ -23,8 +23,8 @@ across it — a moving object's blur spreads over a still background, and a stil
 of a moving background stays sharp and does not smear into it. A pixel with nothing moving
 within reach keeps its exact value, so a static scene is bit-identical to no motion blur.
 
-The first frame a renderer draws (or the first after objects were added or removed) has no
-previous frame: no motion, no blur.
+The first frame a renderer draws (or the first after objects were added or removed) has no previous
+frame: no motion, no blur; nor has a cut (another Scene, camera object or frame size).
 """
 
 from __future__ import annotations

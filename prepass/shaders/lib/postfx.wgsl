@@ -15,9 +15,12 @@ fn hdr_sanitize(c: vec3f) -> vec3f {
     return clamp(select(c, replaced, non_finite), vec3f(0.0), vec3f(HDR_MAX));
 }
 
-// Bloom's HDR threshold with a soft knee (quadratic ramp of width 2·knee around the threshold,
-// on the brightest channel br): w = max(clamp(br − t + k, 0, 2k)²/(4k), br − t) / br; c·w.
-fn bloom_threshold(c: vec3f, threshold: f32, knee: f32) -> vec3f {
+// Bloom's HDR threshold with a soft knee (quadratic ramp of width 2·k around the threshold,
+// on the brightest channel br): w = max(clamp(br − t + k, 0, 2k)²/(4k), br − t) / br; c·w, with
+// k = min(knee, t) — a knee wider than the threshold would start the ramp above 0 at br = 0 and
+// bloom a near-black pixel with more light than it has.
+fn bloom_threshold(c: vec3f, threshold: f32, knee_in: f32) -> vec3f {
+    let knee = min(knee_in, threshold);
     let br = max(c.r, max(c.g, c.b));
     let soft = clamp(br - threshold + knee, 0.0, 2.0 * knee);
     let rq = soft * soft / (4.0 * knee + 1e-5);

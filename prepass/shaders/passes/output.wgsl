@@ -70,5 +70,10 @@ fn fs_main(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     if ((flags & F_LGG) != 0u) {
         c = lift_gamma_gain(c, u_tone.lift.xyz, u_tone.gamma.xyz, u_tone.gain.xyz);
     }
+    if ((flags & (F_CONTRAST | F_LGG)) != 0u) {
+        // a steep contrast or gamma can overflow float32: inf is HDR_MAX (white), not the NaN that
+        // ACES's and Hable's inf/inf would make (black)
+        c = hdr_sanitize(c);
+    }
     return vec4f(linear_to_srgb(tone_curve(c, u32(TONE_OPERATOR), u_tone.p0.y)), 1.0);
 }
