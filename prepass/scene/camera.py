@@ -158,7 +158,10 @@ def parse_shutter(value) -> float:
             raise ParameterError(f"shutter must be seconds such as 0.008 or 1/125, got {value!r}") from None
     if isinstance(value, bool):
         raise ParameterError(f"shutter must be a number of seconds, got {value!r}")
-    return float(value)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"shutter must be seconds such as 0.008 or \"1/125\", got {value!r}") from None
 
 
 def _number(value, name: str, lo: float, hi: float, unit: str = "", why: str = "") -> float:
@@ -422,9 +425,7 @@ class PhysicalCamera(Camera):
             if k in settings:
                 setattr(self, k, settings[k])
         if fov_deg is not None:
-            fov = float(fov_deg)
-            if not (0.1 <= fov <= 179.0):
-                raise ParameterError(f"camera fov_deg must be in [0.1, 179], got {fov_deg!r}")
+            fov = _number(fov_deg, "fov_deg", 0.1, 179.0, "°")
             if focal_given:
                 implied = fov_from_focal_length(self.focal_length_mm, self.sensor_mm[1])
                 if abs(implied - fov) > 0.01:
@@ -482,7 +483,7 @@ class PhysicalCamera(Camera):
 
     @model.setter
     def model(self, name) -> None:
-        if name not in self.models:
+        if not isinstance(name, str) or name not in self.models:
             raise ParameterError(f"unknown camera model {name!r}; models: {', '.join(map(repr, self.models))}")
         self._apply(self.models[name])
         self._model = name
@@ -534,7 +535,13 @@ class PhysicalCamera(Camera):
     @fov_deg.setter
     def fov_deg(self, v) -> None:
         fov = _number(v, "fov_deg", 0.1, 179.0, "°")
-        self.focal_length_mm = float(np.clip(focal_length_from_fov(fov, self._sensor_mm[1]), *FOCAL_RANGE_MM))
+        f = focal_length_from_fov(fov, self._sensor_mm[1])
+        if not FOCAL_RANGE_MM[0] <= f <= FOCAL_RANGE_MM[1]:
+            lo, hi = (fov_from_focal_length(x, self._sensor_mm[1]) for x in FOCAL_RANGE_MM[::-1])
+            raise ParameterError(f"camera fov_deg {v!r} needs a {f:.4g} mm lens on the {self._sensor_mm[1]:g} mm high "
+                                 f"sensor (lenses: {FOCAL_RANGE_MM[0]:g}–{FOCAL_RANGE_MM[1]:g} mm): give one in "
+                                 f"[{lo:.3g}, {hi:.3g}]°, or another sensor_mm")
+        self.focal_length_mm = f
 
     @property
     def white_balance_k(self):

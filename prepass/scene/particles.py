@@ -114,7 +114,10 @@ class Particles:
                 raise ParameterError(f"{who}: {name} must be {want}, got shape {v.shape}")
             if not (np.isfinite(v).all() and (v >= lo).all() and (v <= hi).all()):
                 raise ParameterError(f"{who}: every {name} must be in [{lo:g}, {hi:g}]")
-        att = np.asarray(self.attenuation, dtype=np.float64)
+        try:
+            att = np.asarray(self.attenuation, dtype=np.float64)
+        except (TypeError, ValueError):
+            att = np.full(0, np.nan)  # the message below
         if att.shape != (3,) or not np.isfinite(att).all() or (att < 0).any() or not att.any():
             raise ParameterError(f"{who}: attenuation must be three numbers (a, b, c) ≥ 0, not all 0, "
                                  f"got {self.attenuation!r}")

@@ -216,6 +216,8 @@ def test_the_pass_on_without_particles_and_too_many_particles(gpu):
     (dict(positions=[[0, 0, 0]], color=[[1, 1, 1], [1, 1, 1]]), r"color must be \(3,\) or \(1, 3\)"),
     (dict(positions=[[0, 0, 0]], alpha=2.0), r"every alpha must be in \[0, 1\]"),
     (dict(positions=[[0, 0, 0]], attenuation=(0, 0, 0)), "attenuation must be three numbers"),
+    (dict(positions=[[0, 0, 0]], attenuation="abc"), "attenuation must be three numbers"),
+    (dict(positions=[[0, 0, 0]], attenuation=(1, 0, "x")), "attenuation must be three numbers"),
     (dict(positions=[[0, 0, 0]], size_min=8.0, size_max=4.0), "size_min .8. must not exceed size_max .4."),
     (dict(positions=[[0, 0, 0]], blend="screen"), "blend must be one of additive, alpha, got 'screen'"),
 ])

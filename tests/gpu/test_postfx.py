@@ -406,6 +406,24 @@ def test_coc_map_equals_numpy(lpp, model):
         lpp.update("dof", model="physical", max_coc_px=32.0, rate=0.5, focus_near=None, focus_far=None)
 
 
+@pytest.mark.parametrize("near, far, zone", [(None, 5.0, (5.0, 5.0)), (12.0, None, (12.0, 12.0)),
+                                              (None, 15.0, (10.0, 15.0)), (None, None, (10.0, 10.0))])
+def test_the_simple_models_zone_never_inverts(lpp, near, far, zone):
+    """The simple model's zone in focus: a side not given is the focus distance (10 m), and
+    never crosses the given one (before: focus_far 5 m gave the inverted zone [10, 5] — nothing
+    in focus, 9.9 m at −1.6 px)."""
+    lpp.update("dof", model="simple", focus_near=near, focus_far=far)
+    try:
+        s = shapes_scene(PhysicalCamera(position=(0, 1.5, 3.5), target=(0, 0.5, -0.5), focus_distance=10.0))
+        lpp.render(s, (32, 24))
+        p = lpp.frame.pass_named("dof").params((32, 24))
+        assert (float(p[8]), float(p[9])) == zone
+        coc = lpp.frame.pass_named("dof").coc_numpy(np.array([[0.1 / zone[0], 0.1 / zone[1]]], np.float32), (32, 24))
+        assert np.abs(coc).max() < 1e-3  # both ends of the zone are sharp
+    finally:
+        lpp.update("dof", model="physical", focus_near=None, focus_far=None)
+
+
 def _erode(mask: np.ndarray, iterations: int) -> np.ndarray:
     """Binary erosion with the 4-neighbour cross, ``iterations`` times (outside the image is False),
     like scipy.ndimage.binary_erosion — numpy only."""

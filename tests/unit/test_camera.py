@@ -187,3 +187,21 @@ def test_camera_fields_are_checked_on_every_assignment(name, value):
         with pytest.raises(ParameterError, match=name):
             setattr(cam, name, value)
         assert np.array_equal(np.copy(getattr(cam, name)), before)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: setattr(PhysicalCamera(), "shutter", None),
+    lambda: setattr(PhysicalCamera(), "shutter", [1 / 60]),
+    lambda: PhysicalCamera(shutter=None),
+    lambda: setattr(PhysicalCamera(), "model", ["phone"]),
+    lambda: PhysicalCamera(fov_deg="wide"),
+    lambda: PhysicalCamera(near="x"),
+    lambda: setattr(PhysicalCamera(), "fov_deg", 0.5),  # a 2750 mm lens: beyond the 2000 mm ones
+])
+def test_bad_physical_camera_values_are_parameter_errors(make):
+    """Wrong types and values out of reach are ParameterErrors naming the setting (before:
+    TypeErrors, an unhashable-list error, or a field of view silently clipped to 0.688°)."""
+    from prepass.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="shutter|model|fov_deg|near"):
+        make()

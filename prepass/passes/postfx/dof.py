@@ -101,7 +101,10 @@ class DepthOfFieldPass(PostFXPass):
         p[5] = o.max_coc_px
         p[6] = 1.0 if o.model == "simple" else 0.0
         p[7] = o.rate
-        p[8] = o.focus_near if o.focus_near is not None else focus
+        # a side not given is the focus distance, and never crosses the other: focus_far = 5 m with
+        # the focus at 10 m is the zone [5, 5] (not the inverted [10, 5], where nothing was in focus)
+        p[8] = o.focus_near if o.focus_near is not None else (min(focus, o.focus_far) if o.focus_far is not None
+                                                              else focus)
         p[9] = o.focus_far if o.focus_far is not None else max(focus, p[8])
         p[10] = o.samples
         p[11] = o.max_coc_px / 4.0  # kernel radius in half-resolution pixels (the CoC is a diameter)
