@@ -121,15 +121,20 @@ class MaterialPass(ScreenSpaceLinks, RenderPass):
 
         gpu, data = ctx.gpu, ctx.data
         f = wgpu.ShaderStage.FRAGMENT
-        bgl = mesh_bind_group_layout(gpu, "mesh-view-instances-light",
-                                     [texture_entry(2, f, "unfilterable-float"), texture_entry(10, f, "unfilterable-float")])
+        # multisampled: the G-buffer's instance slots too, for fragments whose pixel centre shows
+        # another surface (lpp_light_ms: the light of a neighbouring pixel of their own object)
+        ms = s > 1
+        entries = [texture_entry(2, f, "unfilterable-float"), texture_entry(10, f, "unfilterable-float")]
+        if ms:
+            entries.append(texture_entry(3, f, "uint"))
+        bgl = mesh_bind_group_layout(gpu, "mesh-view-instances-light-ms" if ms else "mesh-view-instances-light", entries)
         albedo = self.albedo()
         targets = [("rgba16float", None)] * (2 if albedo else 1)
         pipes = material_pipelines(
             gpu, "material-albedo" if albedo else "material",
-            pipeline_layout(gpu, "material", [bgl, texture_set_layout(gpu)]),
+            pipeline_layout(gpu, "material-ms" if ms else "material", [bgl, texture_set_layout(gpu)]),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=targets, depth=DEPTH_EQUAL,
-            samples=s, fs="fs_lpp_albedo" if albedo else "fs_lpp",
+            samples=s, fs=("fs_lpp_albedo" if albedo else "fs_lpp") + ("_ms" if ms else ""),
         )
         if s == 1:
             depth_view = ctx.view("geometry.depth")
@@ -153,6 +158,8 @@ class MaterialPass(ScreenSpaceLinks, RenderPass):
         if data.instance_count > resolved:
             runs = [r for r in data.draw_list if r[2] >= resolved]
             extra = {2: ctx.view("lights.buffer"), 10: ao_view(ctx, self.ssao)}
+            if ms:
+                extra[3] = ctx.view("geometry.normals")
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra=extra))
             draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
         rp.end()

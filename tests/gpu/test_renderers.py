@@ -189,6 +189,27 @@ def test_msaa_interior_equals_1x_and_edges_blend(gpu, name):
     assert np.mean(between) > 0.5
 
 
+@pytest.mark.parametrize("background", [(0.0, 0.0, 0.0), (0.3, 0.3, 0.3)])
+def test_msaa_silhouettes_take_the_light_of_their_own_object(gpu, background):
+    """Light Pre-Pass with MSAA: a pixel whose centre shows the background but whose samples the
+    object partly covers — the light buffer has nothing there — takes the light of the nearest pixel
+    of its own object (G-buffer slot), so a uniformly lit square's rim matches forward's MSAA rim
+    (the same coverage, the same light) — before, those samples came out unlit: black."""
+    scene = Scene(ambient=(0.0, 0.0, 0.0), background=background, ev100=0.0)
+    scene.camera = Camera(position=(0.0, 0.0, 4.0), target=(0.0, 0.0, 0.0), fov_deg=45)
+    scene.add(plane((2.0, 2.0)), Material((0.8, 0.8, 0.8), (0.0,) * 3, 8), rotation_deg=(90, 0, 17))
+    scene.lights.add_directional((0.0, 0.0, -1.0), (1, 1, 1), 3.0)  # N·L = 1 everywhere on it
+    size = (96, 72)
+    one = create_renderer("lightprepass", gpu).render(scene, size, ("hdr", "depth"))
+    lpp = create_renderer("lightprepass", gpu, msaa=4).render(scene, size, ("hdr",))["hdr"]
+    fwd = create_renderer("forward", gpu, msaa=4).render(scene, size, ("hdr",))["hdr"]
+    # partly covered pixels whose centre is not: no surface at 1×, not the background at 4×
+    rim = (one["depth"] == 0) & (np.abs(fwd - fwd[0, 0]).max(-1) > 1e-3 * fwd.max())
+    assert rim.sum() > 40
+    err = np.abs(lpp - fwd)[rim].max() / fwd.max()
+    assert err < 2e-3, err
+
+
 def test_deferred_rejects_msaa_with_a_reason(gpu):
     from prepass.errors import ParameterError
 

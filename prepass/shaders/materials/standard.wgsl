@@ -41,7 +41,7 @@
 @group(0) @binding(7) var<storage, read> remap: array<u32>;  // instance index → slot (identity, or
                                                             // the occlusion culler's phase lists)
 @group(0) @binding(2) var t_light: texture_2d<f32>;  // fs_lpp, fs_resolve
-@group(0) @binding(3) var t_gnormals: texture_2d<u32>;  // fs_resolve: geometry.normals (a = slot + 1)
+@group(0) @binding(3) var t_gnormals: texture_2d<u32>;  // fs_resolve, fs_lpp*_ms: geometry.normals (a = slot + 1)
 @group(0) @binding(4) var<uniform> u_resolve: vec4u;  // fs_resolve: x = untextured slots [0, x)
 @group(0) @binding(10) var t_ssao: texture_2d<f32>;  // fs_lpp, fs_resolve, fs_forward: passes/ssao.py's
                                                      // ssao.ao, or 1×1 white when it is off
@@ -194,6 +194,43 @@ fn lpp_shade(px: vec2i, inputs: ShadingInputs) -> vec4f {
     return lpp_resolve(s, textureLoad(t_light, px, 0));
 }
 
+// MSAA (the material pass multisampled, the light buffer not): a fragment is shaded once per pixel
+// for the samples its triangle covers, also where the pixel's centre — what the light buffer holds —
+// shows another surface: the background at a silhouette (no light there: the rim came out unlit)
+// or an object behind or in front. Such a fragment takes the light of the nearest pixel of its own
+// object (G-buffer normals alpha = instance slot + 1): the 4 neighbours, then the diagonals; the
+// pixel's own light where none is.
+const NEIGHBOURS = array<vec2i, 8>(vec2i(1, 0), vec2i(-1, 0), vec2i(0, 1), vec2i(0, -1),
+                                   vec2i(1, 1), vec2i(-1, 1), vec2i(1, -1), vec2i(-1, -1));
+
+fn lpp_light_ms(px: vec2i, slot: u32) -> vec4f {
+    let own = slot + 1u;
+    if (textureLoad(t_gnormals, px, 0).a == own) {
+        return textureLoad(t_light, px, 0);
+    }
+    let last = vec2i(textureDimensions(t_light)) - 1;
+    var q = px;
+    for (var k = 0; k < 8; k++) {
+        let n = clamp(px + NEIGHBOURS[k], vec2i(0), last);
+        if (textureLoad(t_gnormals, n, 0).a == own) {
+            q = n;
+            break;
+        }
+    }
+    return textureLoad(t_light, q, 0);
+}
+
+fn lpp_shade_ms(px: vec2i, slot: u32, inputs: ShadingInputs) -> vec4f {
+    var s = inputs;
+    s.occlusion *= ssao_at(px);
+    return lpp_resolve(s, lpp_light_ms(px, slot));
+}
+
+@fragment
+fn fs_lpp_ms(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    return lpp_shade_ms(vec2i(in.clip.xy), in.instance, surface(in, front).shading);
+}
+
 // The *_albedo entry points also write the linear albedo and the material's occlusion (location 1:
 // rgb, a — as deferred's G-buffer) for one bounce of screen-space indirect light (passes/ssgi.py),
 // which the Light Pre-Pass and forward frames do not keep otherwise.
@@ -206,6 +243,12 @@ struct ShadedAlbedo {
 fn fs_lpp_albedo(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
     let s = surface(in, front).shading;
     return ShadedAlbedo(lpp_shade(vec2i(in.clip.xy), s), vec4f(s.albedo, s.occlusion));
+}
+
+@fragment
+fn fs_lpp_albedo_ms(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
+    let s = surface(in, front).shading;
+    return ShadedAlbedo(lpp_shade_ms(vec2i(in.clip.xy), in.instance, s), vec4f(s.albedo, s.occlusion));
 }
 
 // The full-screen triangle at depth 0: with test `less` against the geometry depth it covers
