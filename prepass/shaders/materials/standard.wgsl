@@ -177,7 +177,10 @@ fn fs_geometry(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) ve
 }
 
 // The Light Pre-Pass resolve of shading inputs `s` with the light buffer texel `light` (fs_lpp, fs_resolve).
-fn lpp_resolve(s: ShadingInputs, light: vec4f) -> vec4f {
+fn lpp_resolve(s: ShadingInputs, light_in: vec4f) -> vec4f {
+    // the fp16 light buffer saturates at 65504 (exposed lux): a driver that stores inf there would
+    // make chroma(inf) NaN; lavapipe clamps, and so does this (the same values below it)
+    let light = min(light_in, vec4f(65504.0));
     let radiance = lpp_blinn_phong(light, u_view.ambient.rgb * s.occlusion, s.albedo, s.specular, s.power);
     return vec4f(radiance + s.emissive, 1.0);
 }
