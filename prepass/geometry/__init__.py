@@ -7,8 +7,10 @@
 All generators return a :class:`~prepass.scene.mesh.Mesh` with float32
 positions, unit normals, uvs and tangents (xyz + handedness ±1), uint32
 indices, counter-clockwise front faces seen from outside, +Y up; bad
-arguments raise :class:`~prepass.errors.ParameterError`. UV ``v`` grows
-upwards (towards +Y, or along the face's up axis), in every generator.
+arguments raise :class:`~prepass.errors.ParameterError`. UV ``v`` follows the
+image convention in every generator: 0 at the top (towards +Y, or the face's up axis),
+growing downwards, so an image's top row is at the top of a box face or sphere (glTF's
+convention, and the samplers': uv (0, 0) is the top-left texel).
 """
 
 from .primitives import box, cone, icosphere, plane, uv_sphere

@@ -12,8 +12,10 @@ Spherical parametrisation (shared with :mod:`.supershape` so a sphere and the
     P = r (cos(theta) cos(phi), sin(phi), -sin(theta) cos(phi))
 
 ``u`` runs once around +Y (counter-clockwise seen from above, starting at -X),
-``v`` grows from the lower pole (0) to the upper one (1). ``dP/du x dP/dv``
-points outward, so the tangent is along ``+u`` with handedness ``+1``.
+``v`` grows from the lower pole (0) to the upper one (1) — in the parametrisation; the meshes carry
+the image convention (``tangents.image_v``): texture v = 1 − v, 0 at the upper pole, so an image's
+top row is at the top. ``dP/du x dP/dv`` points outward, so the tangent is along ``+u`` and the
+bitangent up (towards decreasing texture v) with handedness ``+1``.
 
 Seams: the primitives favour correct texturing over welding. The UV sphere and
 cone duplicate their seam column (``u = 0`` and ``u = 1``), and the poles / the
@@ -34,7 +36,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..scene.mesh import Mesh
-from .tangents import compute_tangents, orthogonalize_tangents
+from .tangents import compute_tangents, image_v, orthogonalize_tangents
 
 __all__ = ["box", "cone", "icosphere", "plane", "uv_sphere"]
 
@@ -139,6 +141,7 @@ def uv_sphere(radius=1.0, segments=(32, 16), name: str = "uv_sphere") -> Mesh:
     tris = np.concatenate([south, _grid_quads(nv - 1, cols, start=ring0), north])
     tangents = _sphere_frame(theta, phi, normals)
     uvs = np.stack([all_u, all_v], axis=1)
+    uvs = image_v(uvs)
     return Mesh(positions, normals, uvs, tangents, tris.reshape(-1), name=name)
 
 
@@ -222,6 +225,7 @@ def icosphere(radius=1.0, subdivisions=2, name: str = "icosphere") -> Mesh:
     ph = -0.5 * np.pi + np.pi * out_v
     tangents = _sphere_frame(th, ph, normals)
     uvs = np.stack([out_u, out_v], axis=1)
+    uvs = image_v(uvs)
     return Mesh(r * normals, normals, uvs, tangents, inv.reshape(-1), name=name)
 
 
@@ -232,7 +236,7 @@ def cone(radius=1.0, height=1.0, segments=32, name: str = "cone") -> Mesh:
     (the slant-surface normal), duplicated seam column, one apex vertex per
     segment (normal at the segment's mid angle). UVs: side ``u`` around (as in
     the spheres), ``v`` from base (0) to apex (1); the cap uses the planar map
-    ``(0.5 + x / 2r, 0.5 + z / 2r)``.
+    ``(0.5 + x / 2r, 0.5 − z / 2r)``.
     """
     r = _positive(radius, "radius")
     h = _positive(height, "height")
@@ -267,14 +271,15 @@ def cone(radius=1.0, height=1.0, segments=32, name: str = "cone") -> Mesh:
     th_cap = th_base[:n]
     cap_pos = np.concatenate([[[0.0, 0.0, 0.0]], base[:n]])
     cap_nrm = np.tile([0.0, -1.0, 0.0], (n + 1, 1))
-    cap_uv = np.concatenate([[[0.5, 0.5]], np.stack([0.5 + 0.5 * np.cos(th_cap), 0.5 - 0.5 * np.sin(th_cap)], 1)])
+    # (in the image convention already, texture v = 1 − the planar map's: the side's is flipped below)
+    cap_uv = np.concatenate([[[0.5, 0.5]], np.stack([0.5 + 0.5 * np.cos(th_cap), 0.5 + 0.5 * np.sin(th_cap)], 1)])
     cap_tris_local = np.stack([np.zeros(n, np.int64), 1 + (i + 1) % n, 1 + i], axis=1)
     cap_tan = compute_tangents(cap_pos, cap_nrm, cap_uv, cap_tris_local)
     off = len(side_pos)
 
     positions = np.concatenate([side_pos, cap_pos])
     normals = np.concatenate([side_nrm, cap_nrm])
-    uvs = np.concatenate([side_uv, cap_uv])
+    uvs = np.concatenate([image_v(side_uv), cap_uv])
     tangents = np.concatenate([side_tan, cap_tan])
     tris = np.concatenate([side_tris, cap_tris_local + off])
     return Mesh(positions, normals, uvs, tangents, tris.reshape(-1), name=name)
@@ -318,6 +323,7 @@ def box(size=(1.0, 1.0, 1.0), name: str = "box") -> Mesh:
     )
     n, u, v = faces[:, 0], faces[:, 1], faces[:, 2]
     pos, nrm, uvs, tan, tris = _quads(n * half, n, u * half, v * half)
+    uvs = image_v(uvs)
     return Mesh(pos, nrm, uvs, tan, tris.reshape(-1), name=name)
 
 
@@ -334,4 +340,5 @@ def plane(size=(1.0, 1.0), name: str = "plane") -> Mesh:
         np.array([[sx * 0.5, 0.0, 0.0]]),
         np.array([[0.0, 0.0, -sz * 0.5]]),
     )
+    uvs = image_v(uvs)
     return Mesh(pos, nrm, uvs, tan, tris.reshape(-1), name=name)

@@ -28,8 +28,8 @@ accurate, exact on a sphere, provably outward where the radii are > 0), and each
 area-weighted normal of its triangle fan. Vertex count: ``u * (v - 1) + 2``;
 triangle count: ``2 u (v - 1)``.
 
-UVs: ``u = (theta + pi) / 2 pi``, ``v = (phi + pi/2) / pi`` (v grows upwards,
-from the lower pole to the upper one). Because the seam is welded the seam ring
+UVs: ``u = (theta + pi) / 2 pi``, ``v = 1 − (phi + pi/2) / pi`` (the image convention: v = 0 at
+the upper pole, growing downwards, as the UV sphere's). Because the seam is welded the seam ring
 keeps the single value ``u = 0`` (theta = -pi); the last column of triangles
 interpolates ``u`` from ``(u-1)/u`` back to 0, so an image texture is squeezed,
 mirrored, into that one column. The poles carry ``u = 0.5``. This is the
@@ -56,7 +56,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..scene.mesh import Mesh
-from .tangents import compute_vertex_normals, normalize_rows, orthogonalize_tangents
+from .tangents import compute_vertex_normals, image_v, normalize_rows, orthogonalize_tangents
 
 __all__ = ["MAX_RADIUS", "PRESETS", "superformula", "supershape", "supershape_preset"]
 
@@ -265,6 +265,7 @@ def supershape(r1, r2=None, segments=(64, 32), name: str = "supershape") -> Mesh
     bit_f = np.concatenate([[[1.0, 0.0, 0.0]], d_phi.reshape(-1, 3), [[-1.0, 0.0, 0.0]]])
     tangents = orthogonalize_tangents(normals, _rotate_up(tan_f), _rotate_up(bit_f))
 
+    uvs = image_v(uvs)  # texture v: 0 at the top (the image's first row)
     mesh = Mesh(positions, normals, uvs, tangents, tris.reshape(-1), name=name)
     mesh.validate_finite()
     return mesh

@@ -17,7 +17,10 @@ This module owns the per-vertex shading frame every geometry generator in
 
 Conventions (shared with the Mesh): triangles are counter-clockwise seen from
 the side the normal points to; ``tangent.w`` is ``+1`` or ``-1`` and the shader
-reconstructs the bitangent as ``B = w * cross(N, T.xyz)``.
+reconstructs the bitangent as ``B = w * cross(N, T.xyz)``. T points along +u and
+B towards *decreasing* v — up in the image, texture v being 0 at the image's top
+row — which is glTF's frame (MikkTSpace's, as exporters write TANGENT) for its
+OpenGL-style normal maps (+Y up): a standard, unmirrored layout has w = +1.
 
 All maths is done in float64 and vectorised over vertices / triangles; results
 are float64 arrays (the Mesh casts them to float32).
@@ -29,7 +32,8 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["any_orthogonal", "compute_tangents", "compute_vertex_normals", "normalize_rows", "orthogonalize_tangents"]
+__all__ = ["any_orthogonal", "compute_tangents", "compute_vertex_normals", "image_v", "normalize_rows",
+           "orthogonalize_tangents"]
 
 def _as_array(value, name: str, cols: int) -> np.ndarray:
     try:
@@ -152,8 +156,9 @@ def orthogonalize_tangents(normals, tangents, bitangents=None) -> np.ndarray:
     Gram-Schmidt: ``T' = normalize(T - N (N . T))``. Rows where ``T'`` vanishes
     (tangent zero or parallel to the normal) get :func:`any_orthogonal`.
     ``w`` (handedness) is the sign of ``dot(cross(N, T'), B)`` for the given
-    bitangent directions ``B`` (the direction of increasing ``v``); ``+1``
-    where that is zero or no bitangents are given.
+    bitangent directions ``B`` (the direction of *decreasing* texture ``v``: up in
+    the image, see the module's conventions); ``+1`` where that is zero or no
+    bitangents are given.
     """
     n, _ = normalize_rows(np.asarray(normals, dtype=np.float64).reshape(-1, 3))
     t = np.asarray(tangents, dtype=np.float64).reshape(-1, 3)
@@ -216,4 +221,14 @@ def compute_tangents(positions, normals, uvs, indices) -> np.ndarray:
     tdir = (d1[:, 0:1] * e2 - d2[:, 0:1] * e1) * sgn  # ~ dP/dv
     tan = _accumulate(sdir, tris, v_count)
     bit = _accumulate(tdir, tris, v_count)
-    return orthogonalize_tangents(nrm, tan, bit)
+    return orthogonalize_tangents(nrm, tan, -bit)  # B towards decreasing v (glTF's frame)
+
+
+def image_v(uvs: np.ndarray) -> np.ndarray:
+    """UVs of a generator parametrised with ``v`` growing upwards, in the image convention
+    (texture v = 0 at the image's top row, growing downwards — glTF's, and the samplers'):
+    v' = 1 − v. A frame whose bitangent was given along the parameter's +v (up) needs no change:
+    that is the direction of decreasing v', the bitangent's direction (module conventions)."""
+    uvs = np.array(uvs, np.float64, copy=True)
+    uvs[:, 1] = 1.0 - uvs[:, 1]
+    return uvs

@@ -19,11 +19,76 @@ def srgb_to_linear(c):
 
 
 def facing_plane_scene(material: Material, ambient=(1.0, 1.0, 1.0)) -> Scene:
-    """A 2×2 plane filling the view, seen straight on from +Y (uv (0,0) at the top-left)."""
+    """A 2×2 plane filling the view, seen straight on from +Y with −Z up (uv (0,0) at the top-left)."""
     scene = Scene(ambient=ambient, ev100=0.0)
     scene.camera = Camera(position=(0, 4, 0), target=(0, 0, 0), up=(0, 0, -1), fov_deg=30)
     scene.add(plane((2, 2)), material)
     return scene
+
+
+@pytest.mark.parametrize("tangents", ["plane()'s", "computed"])
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+def test_a_normal_maps_green_tilts_up_the_image(gpu, renderer, tangents):
+    """glTF's normal maps are OpenGL-style: +Y (green) points up the image — towards decreasing
+    texture v, the bitangent (w · N × T) of glTF's frame. On the plane seen from above with −Z up,
+    a texel (0, +0.5, 0.87) tilts the normal towards −Z: a light from that side gives N·L = 0.966
+    instead of the flat 0.707 (before, built-in shapes and glTF meshes without TANGENT tilted it
+    the other way: 0.259)."""
+    n_ts = np.array([0.0, 0.5, np.sqrt(0.75)])
+    img = np.full((2, 2, 4), 255, np.uint8)
+    img[..., :3] = np.round((n_ts * 0.5 + 0.5) * 255).astype(np.uint8)
+    n_ts = img[0, 0, :3] / 255.0 * 2 - 1
+    mat = Material(albedo=(1.0, 1.0, 1.0), specular=(0, 0, 0), power=1.0,
+                   normal_texture=Texture(img, mag_filter="nearest", min_filter="nearest", mipmaps=False))
+    scene = facing_plane_scene(mat, ambient=(0, 0, 0))
+    if tangents == "computed":  # as a glTF mesh without TANGENT gets them
+        from prepass.geometry import compute_tangents
+        from prepass.scene.mesh import Mesh
+
+        m = scene.meshes[0]
+        # glTF's layout spelled out: u along +x, v = 0 at the far (−Z) edge — the top of the view
+        uv = np.stack([(m.positions[:, 0] + 1) / 2, (m.positions[:, 2] + 1) / 2], 1)
+        m2 = Mesh(m.positions, m.normals, uv, compute_tangents(m.positions, m.normals, uv, m.indices), m.indices)
+        scene = facing_plane_scene(mat, ambient=(0, 0, 0))
+        scene.meshes[0] = m2
+    ldir = np.array([0.0, -1.0, 1.0]) / np.sqrt(2)  # travels down and towards +Z: comes from −Z
+    scene.lights.add_directional(ldir, (1, 1, 1), 1.0)
+    got = create_renderer(renderer, gpu).render(scene, SIZE, ("hdr",))["hdr"][SIZE[1] // 2 - 10: SIZE[1] // 2 + 10,
+                                                                          SIZE[0] // 2 - 10: SIZE[0] // 2 + 10, 0]
+    n = n_ts / np.linalg.norm(n_ts)
+    n_world = np.array([n[0], n[2], -n[1]])  # T = +X, B = −Z (up the image), N = +Y
+    expected = float(n_world @ -ldir) / np.pi
+    assert expected * np.pi > 0.95
+    assert np.abs(got - expected).max() < 2e-3, (got.mean() * np.pi, expected * np.pi)
+
+
+@pytest.mark.parametrize("shape", ["box", "uv_sphere", "icosphere", "cone", "supershape", "plane"])
+def test_built_in_shapes_show_images_the_right_way_up(gpu, shape):
+    """An image red in its top half and green in its bottom half, on each built-in shape seen
+    upright (the plane from above, −Z up): red at the top of the screen, green at the bottom — uv
+    (0, 0) is the image's top-left texel, as for glTF meshes (before: upside-down everywhere)."""
+    from prepass.geometry import box, cone, icosphere, supershape_preset, uv_sphere
+
+    img = np.zeros((8, 8, 4), np.uint8)
+    img[..., 3] = 255
+    img[:4, :, 0] = 255
+    img[4:, :, 1] = 255
+    tex = Texture(img, mag_filter="nearest", min_filter="nearest", mipmaps=False)
+    mesh = {"box": lambda: box((2, 2, 2)), "uv_sphere": lambda: uv_sphere(1.0), "icosphere": lambda: icosphere(1.0, 3),
+            "cone": lambda: cone(1.0, 2.0), "supershape": lambda: supershape_preset("sphere"),
+            "plane": lambda: plane((2, 2))}[shape]()
+    scene = Scene(ambient=(1, 1, 1), ev100=0.0)
+    if shape == "plane":
+        scene.camera = Camera(position=(0, 6, 0), target=(0, 0, 0), up=(0, 0, -1), fov_deg=40)
+    else:
+        scene.camera = Camera(position=(0, 0, 6), target=(0, 0, 0), fov_deg=40)
+    scene.add(mesh, Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=tex),
+              position=(0, -1, 0) if shape == "cone" else (0, 0, 0))
+    hdr = create_renderer("lightprepass", gpu).render(scene, (64, 64), ("hdr",))["hdr"]
+    column = hdr[:, 32]
+    lit = np.flatnonzero(column.max(-1) > 0.1)
+    top, bottom = column[lit[0] + 2], column[lit[-1] - 2]
+    assert top[0] > 0.5 > top[1] and bottom[1] > 0.5 > bottom[0], (top, bottom)
 
 
 @pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])

@@ -456,7 +456,9 @@ def test_tangents_from_file_and_generated():
     np.testing.assert_allclose(given.mesh.tangents, np.tile([0, 1, 0, -1], (3, 1)))
     np.testing.assert_allclose(given.mesh.normals, np.tile([0, 0, 1], (3, 1)))
     assert not given.tangents_generated and made.tangents_generated
-    np.testing.assert_allclose(made.mesh.tangents, np.tile([1, 0, 0, 1], (3, 1)), atol=1e-6)  # +u = +x
+    # +u = +x; v grows up the screen here (+y), so glTF's bitangent (towards decreasing v: −y)
+    # is −(N × T): w = −1
+    np.testing.assert_allclose(made.mesh.tangents, np.tile([1, 0, 0, -1], (3, 1)), atol=1e-6)
     assert any("NORMAL" in w for w in asset.warnings) and any("TANGENT" in w for w in asset.warnings)
 
 

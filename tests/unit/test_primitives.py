@@ -97,8 +97,9 @@ def test_closed_primitives_have_positive_volume(key):
 # up to 90 degrees off a facet's own dP/du.
 @pytest.mark.parametrize("key", sorted(set(PRIMITIVES) - {"icosphere0"}))
 def test_tangents_follow_uv_derivatives(key):
-    """Per triangle, dP/du (from positions and uvs) points along the corners' tangents
-    and the sign of the UV area matches their handedness."""
+    """Per triangle, dP/du (from positions and uvs) points along the corners' tangents, and the
+    handedness is the opposite of the UV area's sign: texture v grows down the image, so an
+    unmirrored layout (w = +1, the bitangent up the image) is clockwise in uv."""
     mesh = PRIMITIVES[key]()
     p = mesh.positions.astype(np.float64)
     uv = mesh.uvs.astype(np.float64)
@@ -111,7 +112,7 @@ def test_tangents_follow_uv_derivatives(key):
     tan = mesh.tangents[t].astype(np.float64)  # (T, 3, 4)
     along = np.einsum("tj,tkj->tk", dpdu, tan[..., :3])
     assert (along[ok] > 0).all()
-    assert (np.sign(det[ok])[:, None] == tan[ok][..., 3]).all()
+    assert (-np.sign(det[ok])[:, None] == tan[ok][..., 3]).all()
 
 
 # ------------------------------------------------------------------ spheres
@@ -205,7 +206,14 @@ def test_plane_shape():
     assert np.allclose(mesh.normals, (0, 1, 0))
     fn = face_normals(mesh)
     assert (fn[:, 1] > 0).all() and np.allclose(fn[:, [0, 2]], 0)
+    # the image convention: texture v = 0 at the far edge (−Z: the image's top row, seen from above
+    # with −Z up), growing towards +Z; the bitangent w·(N × T) points up the image (decreasing v):
+    # −Z, w = +1 (glTF's frame for a standard layout)
     np.testing.assert_allclose(mesh.tangents, np.tile([1.0, 0.0, 0.0, 1.0], (4, 1)))
+    far = mesh.positions[:, 2] < 0
+    assert np.allclose(mesh.uvs[far, 1], 0.0) and np.allclose(mesh.uvs[~far, 1], 1.0)
+    b = mesh.tangents[:, 3:] * np.cross(mesh.normals, mesh.tangents[:, :3])
+    assert np.allclose(b, (0, 0, -1))
 
 
 def test_default_sizes():
@@ -248,12 +256,26 @@ def test_compute_tangents_reproduces_box_frames_and_handles_degenerate_uvs():
     uv = mesh.uvs.copy()
     uv[:, 0] = 1 - uv[:, 0]
     t = compute_tangents(mesh.positions, mesh.normals, uv, mesh.indices)
-    assert (t[:, 3] == -1).all()
+    assert (t[:, 3] == -mesh.tangents[:, 3]).all()
     # all-zero uvs: fallback tangents, still unit and orthogonal
     t = compute_tangents(mesh.positions, mesh.normals, np.zeros_like(mesh.uvs), mesh.indices)
     assert np.isfinite(t).all()
     np.testing.assert_allclose(np.linalg.norm(t[:, :3], axis=1), 1)
     assert np.abs((t[:, :3] * mesh.normals).sum(1)).max() < 1e-6
+
+
+def test_computed_tangents_are_gltfs_frame():
+    """A quad facing +Z with glTF's standard layout (texture v = 0 on its top row, growing down
+    the screen): tangent +x and handedness +1 — the bitangent N × T = +y up the image, as
+    MikkTSpace writes glTF TANGENTs, so a file's tangents and computed ones agree; mirrored in u,
+    −1."""
+    pos = np.array([[-1, 1, 0], [1, 1, 0], [1, -1, 0], [-1, -1, 0]], np.float64)
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float64)
+    nrm = np.tile([0.0, 0.0, 1.0], (4, 1))
+    idx = np.array([0, 2, 1, 0, 3, 2])
+    np.testing.assert_allclose(compute_tangents(pos, nrm, uv, idx), np.tile([1.0, 0, 0, 1.0], (4, 1)), atol=1e-12)
+    uv[:, 0] = 1 - uv[:, 0]
+    np.testing.assert_allclose(compute_tangents(pos, nrm, uv, idx), np.tile([-1.0, 0, 0, -1.0], (4, 1)), atol=1e-12)
 
 
 def test_any_orthogonal():

@@ -125,10 +125,10 @@ def test_uvs():
     mesh = supershape((4, 1, 1, 2.5, 2.5, 2.5), segments=(nu, nv))
     uv = mesh.uvs
     assert uv.min() >= 0 and uv.max() <= 1
-    np.testing.assert_allclose(uv[0], (0.5, 0.0))
-    np.testing.assert_allclose(uv[-1], (0.5, 1.0))
+    np.testing.assert_allclose(uv[0], (0.5, 1.0))  # the lower pole: the image's bottom row
+    np.testing.assert_allclose(uv[-1], (0.5, 0.0))
     for i, j in [(0, 1), (5, 3), (15, 7)]:  # the seam column keeps u = 0
-        np.testing.assert_allclose(uv[ring_vertex(i, j, nu)], (i / nu, j / nv), atol=1e-7)
+        np.testing.assert_allclose(uv[ring_vertex(i, j, nu)], (i / nu, 1 - j / nv), atol=1e-7)
 
 
 # ------------------------------------------------------------------ welding
@@ -221,7 +221,7 @@ def test_sphere_tangents_follow_theta():
         th = -math.pi + 2 * math.pi * i / nu
         t = mesh.tangents[ring_vertex(i, j, nu)]
         np.testing.assert_allclose(t[:3], (-math.sin(th), 0, -math.cos(th)), atol=1e-6)
-        assert t[3] == 1.0
+        assert t[3] == 1.0  # the bitangent up: towards decreasing texture v
 
 
 EXTREME_M = [0, 3, 7.5, 100]
