@@ -294,8 +294,9 @@ TRAFFIC: dict[str, tuple[Step, ...]] = {
         Step("readback", "frame", ("output.color",), ()),
     ),
     "deferred": (
-        Step("gbuffer", "frame", (), ("geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular")),
-        Step("shade ambient", "frame", ("geometry.depth", "deferred.albedo"), ("deferred.hdr",)),
+        Step("gbuffer", "frame", (), ("geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular",
+                                      "deferred.emissive")),
+        Step("shade ambient", "frame", ("geometry.depth", "deferred.albedo", "deferred.emissive"), ("deferred.hdr",)),
         Step("shade", "light", ("geometry.depth", "geometry.normals", "deferred.albedo", "deferred.specular",
                                 "deferred.hdr"), ("deferred.hdr",)),
         Step("output", "frame", ("deferred.hdr",), ("output.color",)),
@@ -470,13 +471,13 @@ def bytes_estimate(renderer: str, scene, size, volume_scale: float | None = None
       light pixel reads depth and normals and read-modify-writes the rgba16f light buffer)
     * lightprepass, tiled culling (``renderer="lightprepass/tiled"``, what the bench uses when
       the frame's ``light_path`` is "tiled"): written = W·H·(4+8 + 8 + 8 + 8 + 4) = 40·W·H,
-      read = W·H·(4 + 4+8 + 4+8+8 + 8 + 4) = 48·W·H, independent of L (the shade sums every light
-      of a pixel in registers and stores once)
-    * deferred: written = W·H·(4+8+8+8 + 8 + 4) + L·8 = 40·W·H + 8·L,
-      read = W·H·(4+8 + 8 + 4) + L·(4+8+8+8 + 8) = 24·W·H + 36·L
-      (G-buffer: depth, normals, albedo, specular; the ambient composition reads depth + albedo
-      and writes the HDR target; each light pixel reads the four G-buffer targets and
-      read-modify-writes the rgba16f HDR target)
+      read = W·H·(4+8 + 4+8 + 4+8+8 + 8 + 4) = 56·W·H, independent of L (the cull and the shade each
+      read depth and normals; the shade sums every light of a pixel in registers and stores once)
+    * deferred: written = W·H·(4+8+8+8+8 + 8 + 4) + L·8 = 48·W·H + 8·L,
+      read = W·H·(4+8+8 + 8 + 4) + L·(4+8+8+8 + 8) = 32·W·H + 36·L
+      (G-buffer: depth, normals, albedo, specular, emissive; the ambient composition reads depth,
+      albedo and emissive and writes the HDR target; each light pixel reads depth, normals, albedo
+      and specular and read-modify-writes the rgba16f HDR target)
     * forward: written = W·H·(4 + 8 + 4) = 16·W·H, read = W·H·(4 + 8 + 4) = 16·W·H; lights add
       0 target bytes (the light loop reads storage buffers only)
 

@@ -183,8 +183,10 @@ def test_bytes_estimate_by_hand_one_directional_light():
     assert fwd["written"] == px * (depth + f16 + rgba8) == 128  # lights: 0 target bytes
     assert fwd["read"] == px * (depth + f16 + rgba8) == 128
     dfr = B.bytes_estimate("deferred", s, size)
-    assert dfr["written"] == px * (depth + normals + f16 + f16 + f16 + rgba8) + px * f16 == 384
-    assert dfr["read"] == px * (depth + f16 + f16 + rgba8) + px * (depth + normals + f16 + f16 + f16) == 480
+    # G-buffer: depth, normals, albedo, specular, emissive; the ambient pass reads depth, albedo and
+    # emissive and writes HDR; per light pixel depth, normals, albedo, specular and the HDR's RMW
+    assert dfr["written"] == px * (depth + normals + 3 * f16 + f16 + rgba8) + px * f16 == 448
+    assert dfr["read"] == px * (depth + 2 * f16 + f16 + rgba8) + px * (depth + normals + f16 + f16 + f16) == 544
     # tiled light culling: the clear and the shade write the light buffer once each, the cull
     # and the shade read depth + normals; no per-light target traffic
     tiled = B.bytes_estimate("lightprepass/tiled", s, size)
