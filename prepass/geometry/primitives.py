@@ -74,6 +74,16 @@ def _vector(value, name: str, length: int, labels: str) -> tuple[float, ...]:
     return tuple(_positive(v, f"{name}[{k}] ({labels.split(', ')[k]})") for k, v in enumerate(value))
 
 
+#: the most vertices a generated mesh may have (16.7 M: ~1.2 GB of vertex data, beyond any device's
+#: buffer limit already), so a typo in a segment count is an error, not an out-of-memory
+MAX_VERTICES = 1 << 24
+
+
+def check_vertex_count(count: int, what: str) -> None:
+    if count > MAX_VERTICES:
+        raise ParameterError(f"{what} would make {count:,} vertices; at most {MAX_VERTICES:,}: use fewer segments")
+
+
 def _segments2(segments, name: str = "segments") -> tuple[int, int]:
     if isinstance(segments, (str, bytes)) or not hasattr(segments, "__len__") or len(segments) != 2:
         raise ParameterError(f"{name} must be a pair of integers (u, v), e.g. (32, 16); got {segments!r}")
@@ -116,6 +126,7 @@ def uv_sphere(radius=1.0, segments=(32, 16), name: str = "uv_sphere") -> Mesh:
     """
     r = _positive(radius, "radius")
     nu, nv = _segments2(segments)
+    check_vertex_count(2 * nu + (nv - 1) * (nu + 1), f"uv_sphere segments {tuple(segments)!r}")
     # interior rings: (nv - 1) rows of nu + 1 vertices (seam duplicated)
     u = np.arange(nu + 1) / nu
     v = np.arange(1, nv) / nv
@@ -241,6 +252,7 @@ def cone(radius=1.0, height=1.0, segments=32, name: str = "cone") -> Mesh:
     r = _positive(radius, "radius")
     h = _positive(height, "height")
     n = _count(segments, "segments", 3)
+    check_vertex_count(3 * n + 2, f"cone segments {n}")
 
     slant = math.hypot(h, r)
     u_base = np.arange(n + 1) / n

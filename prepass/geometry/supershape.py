@@ -108,8 +108,9 @@ def _check_segments(segments) -> tuple[int, int]:
         raise ParameterError(f"segments u (around) must be >= 3, got {su}")
     if sv < 2:
         raise ParameterError(f"segments v (pole to pole) must be >= 2, got {sv}")
-    if su * (sv - 1) + 2 > np.iinfo(np.uint32).max:
-        raise ParameterError(f"segments {segments!r} give more vertices than uint32 indices can address; use fewer")
+    from .primitives import check_vertex_count
+
+    check_vertex_count(su * (sv - 1) + 2, f"supershape segments {segments!r}")
     return su, sv
 
 

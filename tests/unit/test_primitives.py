@@ -338,3 +338,14 @@ def test_bad_parameters_raise(call, name):
     with pytest.raises(ParameterError) as info:
         call()
     assert name in str(info.value)
+
+
+def test_segment_counts_beyond_any_device_are_refused():
+    """A typo in a segment count is a ParameterError naming the vertex count, not an attempt to
+    allocate ~100 GB (before: uv_sphere had no cap, supershape only uint32's)."""
+    from prepass.geometry import supershape_preset
+
+    for make in (lambda: uv_sphere(1.0, (70000, 60000)), lambda: supershape_preset("sphere", segments=(70000, 60000)),
+                 lambda: cone(1.0, 1.0, 10 ** 9)):
+        with pytest.raises(ParameterError, match="vertices; at most 16,777,216"):
+            make()
