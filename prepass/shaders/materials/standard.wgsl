@@ -203,9 +203,6 @@ fn lpp_shade(px: vec2i, inputs: ShadingInputs) -> vec4f {
 // or an object behind or in front. Such a fragment takes the light of the nearest pixel of its own
 // object (G-buffer normals alpha = instance slot + 1): the 4 neighbours, then the diagonals; the
 // pixel's own light where none is.
-const NEIGHBOURS = array<vec2i, 8>(vec2i(1, 0), vec2i(-1, 0), vec2i(0, 1), vec2i(0, -1),
-                                   vec2i(1, 1), vec2i(-1, 1), vec2i(1, -1), vec2i(-1, -1));
-
 fn lpp_light_ms(px: vec2i, slot: u32) -> vec4f {
     let own = slot + 1u;
     if (textureLoad(t_gnormals, px, 0).a == own) {
@@ -214,7 +211,11 @@ fn lpp_light_ms(px: vec2i, slot: u32) -> vec4f {
     let last = vec2i(textureDimensions(t_light)) - 1;
     var q = px;
     for (var k = 0; k < 8; k++) {
-        let n = clamp(px + NEIGHBOURS[k], vec2i(0), last);
+        // the 4 neighbours (k < 4: ±x, ±y), then the diagonals — offsets from k arithmetically: a
+        // constant array indexed by k lives in scratch memory on llvmpipe (twice the pass's extra cost)
+        let s = 1 - 2 * (k & 1);
+        let off = select(vec2i(select(0, s, k < 2), select(0, s, k >= 2)), vec2i(s, 1 - 2 * ((k >> 1) & 1)), k >= 4);
+        let n = clamp(px + off, vec2i(0), last);
         if (textureLoad(t_gnormals, n, 0).a == own) {
             q = n;
             break;
