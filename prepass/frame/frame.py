@@ -124,20 +124,24 @@ class Frame:
                            timestamps=timestamps)
         single = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_SRC
         multi = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.TEXTURE_BINDING  # no copies of MSAA
-        for t in self.targets.values():
-            usage = single if t.samples == 1 else multi
-            if t.storage:
-                usage |= wgpu.TextureUsage.STORAGE_BINDING
-            tex = gpu.pool.acquire(t.size(ctx.size), t.format, usage, t.samples, label=t.name)
-            ctx.textures[t.name] = tex
-            if not hasattr(tex, "_prepass_view"):  # one view per pooled texture: stable bind groups
-                tex._prepass_view = tex.create_view()
-            ctx.views[t.name] = tex._prepass_view
+        try:
+            for t in self.targets.values():
+                usage = single if t.samples == 1 else multi
+                if t.storage:
+                    usage |= wgpu.TextureUsage.STORAGE_BINDING
+                with gpu_errors(f"target {t.name!r} ({t.format}, {t.size(ctx.size)}, {t.samples} samples)"):
+                    tex = gpu.pool.acquire(t.size(ctx.size), t.format, usage, t.samples, label=t.name)
+                ctx.textures[t.name] = tex
+                if not hasattr(tex, "_prepass_view"):  # one view per pooled texture: stable bind groups
+                    tex._prepass_view = tex.create_view()
+                ctx.views[t.name] = tex._prepass_view
+        except BaseException:
+            self._release(gpu, ctx)
+            raise
         unknown = [r for r in readback if r not in self.targets]
         multisampled = [r for r in readback if r in self.targets and self.targets[r].samples > 1]
         if unknown or multisampled:
-            for tex in ctx.textures.values():
-                gpu.pool.release(tex)
+            self._release(gpu, ctx)
             if unknown:
                 raise ParameterError(f"cannot read back {unknown}: the frame writes {sorted(self.targets)}")
             raise ParameterError(f"cannot read back multisampled {multisampled}")
@@ -170,7 +174,13 @@ class Frame:
                 if timestamps is not None:
                     ctx.stats["gpu_ms"] = timestamps.read()
         finally:
-            for tex in ctx.textures.values():
-                gpu.pool.release(tex)
+            self._release(gpu, ctx)
         return ctx, arrays
+
+    @staticmethod
+    def _release(gpu, ctx) -> None:
+        """The frame's textures back to the pool (which then drops what recent frames did not use)."""
+        for tex in ctx.textures.values():
+            gpu.pool.release(tex)
+        gpu.pool.end_frame()
 

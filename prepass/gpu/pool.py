@@ -2,7 +2,9 @@
 
 Frames ask for render targets by (size, format, usage, samples); textures are
 handed out once per frame and returned when the frame is done, so steady-state
-rendering allocates nothing.
+rendering allocates nothing. A descriptor no frame asked for in the last
+``KEEP_FRAMES`` frames (a window resized through many sizes) has its free
+textures destroyed, so the pool's memory stays bounded by what recent frames use.
 """
 
 from __future__ import annotations
@@ -11,11 +13,16 @@ from collections import defaultdict
 
 
 class TexturePool:
+    KEEP_FRAMES = 8  # frames a descriptor's free textures are kept without being asked for
+
     def __init__(self, device):
         self.device = device
         self._free: dict[tuple, list] = defaultdict(list)
+        self._last: dict[tuple, int] = {}  # descriptor → the frame that last asked for it
+        self.frame = 0
         self.created = 0
         self.reused = 0
+        self.destroyed = 0
 
     @staticmethod
     def key(size, fmt, usage, samples=1) -> tuple:
@@ -23,6 +30,7 @@ class TexturePool:
 
     def acquire(self, size, fmt, usage, samples=1, label=""):
         k = self.key(size, fmt, usage, samples)
+        self._last[k] = self.frame
         free = self._free[k]
         if free:
             self.reused += 1
@@ -37,11 +45,23 @@ class TexturePool:
     def release(self, tex) -> None:
         self._free[tex._prepass_pool_key].append(tex)
 
+    def end_frame(self) -> None:
+        """A frame is done (its textures released): destroy the free textures of descriptors no
+        frame asked for in the last KEEP_FRAMES frames."""
+        self.frame += 1
+        for k in [k for k, f in self._last.items() if self.frame - f > self.KEEP_FRAMES]:
+            for tex in self._free.pop(k, []):
+                tex.destroy()
+                self.destroyed += 1
+            del self._last[k]
+
     def stats(self) -> dict:
-        return {"created": self.created, "reused": self.reused, "free": sum(len(v) for v in self._free.values())}
+        return {"created": self.created, "reused": self.reused, "destroyed": self.destroyed,
+                "free": sum(len(v) for v in self._free.values())}
 
     def clear(self) -> None:
         for lst in self._free.values():
             for t in lst:
                 t.destroy()
         self._free.clear()
+        self._last.clear()

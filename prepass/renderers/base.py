@@ -148,6 +148,10 @@ class Renderer:
 
     def render(self, scene, size=(1280, 720), outputs=("color",)) -> RenderResult:
         size = check_size(size)
+        limit = int(self.gpu.device.limits.get("max-texture-dimension-2d", MAX_SIZE))
+        if max(size) > limit:
+            raise ParameterError(f"size {size[0]}x{size[1]} exceeds this adapter's largest texture ({limit} px a side); "
+                                 f"render at most {limit}x{limit}")
         if isinstance(outputs, str):
             outputs = (outputs,)  # one name, not its letters
         from ..scene import Scene

@@ -278,7 +278,8 @@ def test_second_render_creates_no_gpu_objects(gpu):
     after = gpu.pool.stats()
     assert after["created"] == pool["created"], "the texture pool allocated new targets"
     assert after["reused"] >= pool["reused"] + len(r.frame.targets)
-    assert after["free"] == pool["free"], "pooled targets were not returned"
+    # every target back (less what the pool dropped as idle: other tests' sizes)
+    assert after["free"] == pool["free"] - (after["destroyed"] - pool["destroyed"]), "pooled targets were not returned"
     for name in ALL_OUTPUTS:  # same scene, same pixels
         np.testing.assert_array_equal(second[name], first[name])
     assert first.stats["draw_calls"] == second.stats["draw_calls"] > 0
@@ -298,7 +299,7 @@ def test_pool_reuses_by_descriptor(gpu):
     assert pool.acquire((16, 8), "rgba16float", usage) is a
     c = pool.acquire((16, 9), "rgba16float", usage)  # other size: new
     d = pool.acquire((16, 8), "r32float", usage)  # other format: new
-    assert pool.stats() == {"created": 4, "reused": 1, "free": 0}
+    assert pool.stats() == {"created": 4, "reused": 1, "destroyed": 0, "free": 0}
     for t in (a, b, c, d):
         pool.release(t)
     assert pool.stats()["free"] == 4
@@ -590,7 +591,9 @@ def test_wgpu_error_names_the_pass(gpu, bad, detail):
     assert detail in msg.lower(), msg
     if getattr(bad, "shader", None):
         assert f"(shader {bad.shader})" in msg
-    assert gpu.pool.stats()["free"] == pool["free"], "the failed frame did not return its targets"
+    after = gpu.pool.stats()
+    assert after["free"] == pool["free"] - (after["destroyed"] - pool["destroyed"]), \
+        "the failed frame did not return its targets"
     assert gpu.pool.stats()["created"] == pool["created"]
 
     # the device survives: the next frame works
@@ -742,3 +745,31 @@ def test_light_count_changes_create_no_pipelines(gpu):
         if n_points == 300:
             assert lb[..., :3].sum() > previous[..., :3].sum(), "300 point lights should add light"
         previous = lb
+
+
+def test_the_pool_drops_sizes_recent_frames_did_not_ask_for(gpu):
+    """A window resized through many sizes: every frame a new one. The pool destroys the free
+    textures of descriptors no frame asked for in its last KEEP_FRAMES frames, so it holds what
+    recent frames use, not every size ever rendered (before: 2,200 free textures after 400 sizes)."""
+    from prepass.geometry import uv_sphere
+    from prepass.renderers import create_renderer
+    from prepass.scene import Camera, Material, Scene
+
+    s = Scene(ambient=(0.1, 0.1, 0.1))
+    s.camera = Camera(position=(0, 0, 4), target=(0, 0, 0))
+    s.add(uv_sphere(1.0, (12, 6)), Material())
+    r = create_renderer("lightprepass", gpu)
+    pool = gpu.pool
+    before = pool.stats()
+    for i in range(40):
+        r.render(s, (40 + i, 30))
+    after = pool.stats()
+    per_frame = len(r.frame.targets)
+    assert after["destroyed"] - before["destroyed"] >= (40 - pool.KEEP_FRAMES - 1) * per_frame
+    assert after["free"] <= (pool.KEEP_FRAMES + 1) * per_frame + before["free"]
+    # a size used every frame keeps its textures: nothing new is created for it
+    r.render(s, (64, 48))
+    created = pool.stats()["created"]
+    for _ in range(3):
+        r.render(s, (64, 48))
+    assert pool.stats()["created"] == created
