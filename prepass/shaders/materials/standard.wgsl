@@ -169,11 +169,16 @@ fn shading_position(in: VsOut) -> vec3f {
     return view_position_from_depth(in.clip.xy * u_view.viewport.zw, in.clip.z, u_view.inv_proj);
 }
 
-// a = instance slot + 1 (≥ 1: "covered"), saturating at 65535 (fs_resolve is used only below it)
+// a = (instance slot mod 65535) + 1: ≥ 1 ("covered"), the slot + 1 itself below 65535 (fs_resolve is
+// used only there); beyond, lpp_light_ms's "same object" test wraps (slots 65535 apart look alike)
 @fragment
 fn fs_geometry(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4u {
     let s = surface(in, front);
-    return vec4u(oct_encode_u16(s.normal), encode_power(s.shading.power), min(in.instance + 1u, 65535u));
+    return vec4u(oct_encode_u16(s.normal), encode_power(s.shading.power), slot_tag(in.instance));
+}
+
+fn slot_tag(slot: u32) -> u32 {
+    return slot % 65535u + 1u;
 }
 
 // The Light Pre-Pass resolve of shading inputs `s` with the light buffer texel `light` (fs_lpp, fs_resolve).
@@ -201,10 +206,10 @@ fn lpp_shade(px: vec2i, inputs: ShadingInputs) -> vec4f {
 // for the samples its triangle covers, also where the pixel's centre — what the light buffer holds —
 // shows another surface: the background at a silhouette (no light there: the rim came out unlit)
 // or an object behind or in front. Such a fragment takes the light of the nearest pixel of its own
-// object (G-buffer normals alpha = instance slot + 1): the 4 neighbours, then the diagonals; the
+// object (G-buffer normals alpha = slot_tag of the instance slot): the 4 neighbours, then the diagonals; the
 // pixel's own light where none is.
 fn lpp_light_ms(px: vec2i, slot: u32) -> vec4f {
-    let own = slot + 1u;
+    let own = slot_tag(slot);
     if (textureLoad(t_gnormals, px, 0).a == own) {
         return textureLoad(t_light, px, 0);
     }
