@@ -140,8 +140,9 @@ def _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa):
 
 
 def with_camera(scene, model: str | None = None, models: dict | None = None, **settings):
-    """``scene`` with its camera made physical and changed: ``model`` (a camera-model name) first,
-    then ``settings`` (aperture, shutter — seconds or "1/125" —, iso, focus_distance, …; None values
+    """``scene`` with its camera made physical and changed — a physical camera in place (the same
+    object: no cut for motion blur or auto-exposure), a plain one replaced — : ``model`` (a camera-model
+    name) first, then ``settings`` (aperture, shutter — seconds or "1/125" —, iso, focus_distance, …; None values
     are ignored). A plain camera keeps its place and field of view unless a model or focal length
     replaces it, and — without a model — its exposure: the exposure settings not given are metered
     to the scene's ``ev100`` (ISO first, then shutter, then aperture: ``prepass.scene.camera.meter``).
@@ -153,14 +154,18 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
         return scene
     cam = scene.camera
     if isinstance(cam, PhysicalCamera):
-        cam = cam.copy()
+        # the changes on a copy first (a bad value leaves the camera as it was), then into the camera
+        # itself: the same object, so motion blur and auto-exposure see the same shot, not a cut
+        new = cam.copy()
         if models:
-            cam.models = {**cam.models, **models}
+            new.models = {**new.models, **models}
         if model is not None:
-            cam.model = model
-        cam.physical = True
+            new.model = model
+        new.physical = True
         for k, v in settings.items():
-            setattr(cam, k, v)
+            setattr(new, k, v)
+        cam.__dict__.update(new.__dict__)
+        return scene
     else:
         known = {**CAMERA_MODELS, **(models or {})}
         if model is not None and model not in known:

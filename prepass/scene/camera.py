@@ -458,7 +458,7 @@ class PhysicalCamera(Camera):
         if "focal_length_mm" in settings:
             cam.focal_length_mm = settings["focal_length_mm"]
         elif model is None:
-            cam.fov_deg = camera.fov_deg
+            cam._take_fov(float(camera.fov_deg), "sensor_mm" not in settings)
         return cam
 
     def copy(self) -> "PhysicalCamera":
@@ -532,10 +532,38 @@ class PhysicalCamera(Camera):
         """Vertical field of view, from the focal length and the sensor height."""
         return fov_from_focal_length(self._focal_length_mm, self._sensor_mm[1])
 
+    def _take_fov(self, fov: float, may_resize_sensor: bool) -> None:
+        """A plain camera's field of view carried over: where no lens in range gives it on this
+        sensor (wider than ~170° or narrower than ~0.7° on a 24 mm high one), the sensor is scaled,
+        its aspect kept, so one does; where no sensor in range helps either (beyond ~177.7°), the
+        nearest field of view that can be, with a warning."""
+        h = self._sensor_mm[1]
+        f = focal_length_from_fov(fov, h)
+        if FOCAL_RANGE_MM[0] <= f <= FOCAL_RANGE_MM[1] or not may_resize_sensor:
+            self.fov_deg = fov
+            return
+        k = float(np.clip(f, *FOCAL_RANGE_MM)) / f  # the sensor's scale for a lens at the range's end
+        w2, h2 = self._sensor_mm[0] * k, h * k
+        lo, hi = SENSOR_RANGE_MM
+        if max(w2, h2) > hi or min(w2, h2) < lo:
+            k = min(hi / max(self._sensor_mm), k) if k > 1 else max(lo / min(self._sensor_mm), k)
+            w2, h2 = self._sensor_mm[0] * k, h * k
+        self._sensor_mm = (float(w2), float(h2))
+        f2 = float(np.clip(focal_length_from_fov(fov, h2), *FOCAL_RANGE_MM))
+        got = fov_from_focal_length(f2, h2)
+        if abs(got - fov) > 1e-6:
+            import logging
+
+            logging.getLogger("prepass.camera").warning(
+                "a %.4g° field of view has no lens and sensor in range; the physical camera takes %.4g°", fov, got)
+        self._focal_length_mm = f2
+
     @fov_deg.setter
     def fov_deg(self, v) -> None:
         fov = _number(v, "fov_deg", 0.1, 179.0, "°")
         f = focal_length_from_fov(fov, self._sensor_mm[1])
+        if FOCAL_RANGE_MM[0] * (1 - 1e-9) <= f <= FOCAL_RANGE_MM[1] * (1 + 1e-9):  # (rounding at the ends)
+            f = float(np.clip(f, *FOCAL_RANGE_MM))
         if not FOCAL_RANGE_MM[0] <= f <= FOCAL_RANGE_MM[1]:
             lo, hi = (fov_from_focal_length(x, self._sensor_mm[1]) for x in FOCAL_RANGE_MM[::-1])
             raise ParameterError(f"camera fov_deg {v!r} needs a {f:.4g} mm lens on the {self._sensor_mm[1]:g} mm high "

@@ -157,3 +157,39 @@ def test_focus_alone_keeps_the_default_scenes_brightness(tmp_path):
         assert r.exit_code == 0, r.output
         means.append(np.asarray(Image.open(tmp_path / "a.png"), np.float64).mean())
     assert means[1] == pytest.approx(means[0], rel=0.05)
+
+
+def test_with_camera_changes_a_physical_camera_in_place():
+    """The viewer's sliders and the CLI flags change a physical camera in place — the same object,
+    so motion blur and auto-exposure see the same shot, not a cut — and a bad value changes
+    nothing (before: every change replaced the camera)."""
+    from prepass.api import with_camera
+    from prepass.errors import ParameterError
+    from prepass.scene import Scene
+    from prepass.scene.camera import PhysicalCamera
+
+    scene = Scene()
+    cam = scene.camera = PhysicalCamera(aperture=8, shutter=1 / 60, iso=100)
+    with_camera(scene, None, None, aperture=2.8, focus_distance=3.0)
+    assert scene.camera is cam and cam.aperture == 2.8 and cam.focus_distance == 3.0
+    with_camera(scene, "phone")
+    assert scene.camera is cam and cam.model == "phone"
+    with pytest.raises(ParameterError):
+        with_camera(scene, None, None, aperture=2.0, iso=3)
+    assert cam.aperture == 1.8 and cam.model == "phone"  # the phone's, untouched by the failed call
+
+
+@pytest.mark.parametrize("fov", [172.0, 0.5])
+def test_a_wide_or_narrow_plain_camera_made_physical_keeps_its_view(fov):
+    """A plain camera may be 0.1–179° wide; made physical (--aperture, --focus) it keeps its field
+    of view on a sensor scaled to fit a lens of the 1–2000 mm range (before: refused — "use another
+    sensor_mm", which the CLI cannot set)."""
+    from prepass.api import with_camera
+    from prepass.scene import Camera, Scene
+
+    scene = Scene()
+    scene.camera = Camera(fov_deg=fov)
+    cam = with_camera(scene, None, None, aperture=2.8).camera
+    assert cam.fov_deg == pytest.approx(fov, rel=1e-9)
+    assert 1.0 <= cam.focal_length_mm <= 2000.0
+    cam.fov_deg = cam.fov_deg  # written back at the lens range's end: no rounding refusal
