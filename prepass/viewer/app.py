@@ -105,7 +105,7 @@ class Viewer:
         self.error = ""  # why the last picture could not be made (shown in the panel), or ""
         self._picture = None  # the last picture, redrawn only when what it shows changed
         self._key = None
-        self.gpu = get_gpu(adapter or "auto")
+        self.gpu = get_gpu(adapter)  # None: PREPASS_ADAPTER or auto, as the engine's renderers choose
         if canvas is None:
             canvas = _window(tuple(size or scene_file.size), title)
         self.canvas = canvas
@@ -321,7 +321,9 @@ class Viewer:
 
     def _frame(self) -> None:
         now = time.perf_counter()
-        dt = 0.0 if self._last is None else now - self._last
+        # the time since the last frame drawn — at most 0.1 s: after an idle spell (nothing drawn),
+        # a key pressed or play started moves one frame's worth, not the whole pause
+        dt = 0.0 if self._last is None else min(now - self._last, 0.1)
         self._last = now
         self.update(dt)
         self.render()

@@ -4,6 +4,7 @@ the viewer's state (``Viewer.set``), which the next frame renders; nothing here 
 
 from __future__ import annotations
 
+from ..errors import PrepassError
 from ..renderers import RENDERERS
 
 
@@ -33,12 +34,21 @@ def build(viewer) -> None:
 def _build(viewer, set_) -> None:
     from imgui_bundle import imgui
 
-    from ..scene.camera import PhysicalCamera
-
     imgui.set_next_window_pos((8, 8), imgui.Cond_.first_use_ever)
     width = min(300.0, max(120.0, float(viewer.canvas.get_logical_size()[0]) - 16.0))  # small windows too
     imgui.set_next_window_size((width, 0), imgui.Cond_.first_use_ever)
     imgui.begin("prepass")
+    try:
+        _widgets(imgui, viewer, set_)
+    except PrepassError as exc:  # e.g. the views of a renderer that cannot be made: say so, keep the panel
+        viewer.error = str(exc)
+    finally:
+        imgui.end()  # always: a begin without its end breaks every later frame's panel
+
+
+def _widgets(imgui, viewer, set_) -> None:
+    from ..scene.camera import PhysicalCamera
+
     changed, name = _combo(imgui, "renderer", list(RENDERERS), viewer.renderer_name)
     if changed:
         set_(renderer=name)
@@ -126,4 +136,3 @@ def _build(viewer, set_) -> None:
     imgui.push_text_wrap_pos(0.0)
     imgui.text_disabled("drag: orbit · right/shift drag: pan · wheel: zoom · WASD QE: fly · Esc: quit")
     imgui.pop_text_wrap_pos()
-    imgui.end()

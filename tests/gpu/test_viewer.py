@@ -242,3 +242,43 @@ def test_cli_view_screenshot_and_no_display(tmp_path, monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     res = CliRunner().invoke(main, ["view"])
     assert res.exit_code == 2 and "needs a display" in res.output and "--screenshot" in res.output
+
+
+def test_a_panel_error_keeps_the_panel_working(gpu, monkeypatch):
+    """An error while the panel is built (the views of a renderer that cannot be made) is shown and
+    the panel goes on: its window is always ended (before: an unmatched begin broke every later
+    frame's panel)."""
+    from prepass.errors import ParameterError
+
+    v, canvas = viewer(ui=True, size=WIDE)
+    frame(canvas)
+    real = v.views
+
+    def refuse(*a, **k):
+        raise ParameterError("no views today")
+
+    monkeypatch.setattr(v, "views", refuse)
+    frame(canvas)
+    assert "no views today" in v.error
+    monkeypatch.setattr(v, "views", real)
+    v.error = ""
+    for _ in range(2):
+        again = frame(canvas)
+    picture = np.asarray(v.picture())[..., :3].astype(np.int64)
+    assert np.array_equal(again[:, 308:], picture[:, 308:])  # the picture beside the panel
+    assert np.abs(again[8:100, 8:300] - picture[8:100, 8:300]).max() > 50  # and the panel over it
+
+
+def test_flying_after_an_idle_spell_moves_one_frames_worth(gpu):
+    """The time step after the viewer sat idle (no frames drawn) is at most 0.1 s: a key pressed
+    then flies one frame's worth, not the whole pause (before: 3 s idle flew 3.9 s)."""
+    import time
+
+    v, canvas = viewer()
+    frame(canvas)
+    before, distance = v.controls.target.copy(), v.controls.distance
+    time.sleep(0.6)
+    send(canvas, {"event_type": "key_down", "key": "w", "modifiers": ()})
+    frame(canvas)
+    moved = np.linalg.norm(v.controls.target - before)
+    assert 0 < moved <= v.controls.fly_speed * distance * 0.1 * 1.01
