@@ -53,6 +53,11 @@ def _rank(adapter) -> tuple:
     return (0 if hw else 1, 0 if discrete else 1, _BACKEND_RANK.get(info.get("backend_type"), 1))
 
 
+def _describe(adapter) -> str:
+    info = adapter.info
+    return f"{info.get('device') or 'unnamed'} ({info.get('adapter_type', '?')})"
+
+
 def choose_adapter(preference: str | None = None):
     """Return the wgpu adapter that ``preference`` selects, or raise NoAdapterError."""
     _quiet_mesa_env()
@@ -63,16 +68,22 @@ def choose_adapter(preference: str | None = None):
         adapters = list(wgpu.gpu.enumerate_adapters_sync())
     except Exception as exc:  # the native library may fail to load on exotic systems
         raise NoAdapterError(f"{LAVAPIPE_FIX}\n(wgpu could not enumerate adapters: {exc})") from None
-    if pref == "gpu":
-        adapters = [a for a in adapters if a.info.get("adapter_type") in _HW_TYPES]
-        if not adapters:
-            raise NoAdapterError("--adapter gpu: no hardware adapter found; use --adapter auto or cpu")
-    elif pref == "cpu":
-        adapters = [a for a in adapters if a.info.get("adapter_type") == "CPU"]
-        if not adapters:
-            raise NoAdapterError("--adapter cpu: no CPU adapter found.\n" + LAVAPIPE_FIX)
     if not adapters:
         raise NoAdapterError(LAVAPIPE_FIX)
+    where = "--adapter/PREPASS_ADAPTER"
+    if pref == "gpu":
+        hardware = [a for a in adapters if a.info.get("adapter_type") in _HW_TYPES]
+        if not hardware:
+            raise NoAdapterError(f"{where} gpu: no hardware adapter found (there are: "
+                                 f"{', '.join(_describe(a) for a in adapters)}); use auto or cpu")
+        adapters = hardware
+    elif pref == "cpu":
+        cpu = [a for a in adapters if a.info.get("adapter_type") == "CPU"]
+        if not cpu:
+            raise NoAdapterError(f"{where} cpu: no CPU adapter found (there are: "
+                                 f"{', '.join(_describe(a) for a in adapters)}); Mesa's CPU rasterizer lavapipe "
+                                 f"is one: sudo apt-get install -y mesa-vulkan-drivers")
+        adapters = cpu
     return sorted(adapters, key=_rank)[0]
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from ..errors import ShaderError
 
 SHADER_ROOT = Path(__file__).parent
-_INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
+_INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*(//.*)?$')  # (a trailing comment allowed)
 _F32_MAX = 3.4028234663852886e38
 _I32 = (-(2**31) + 1, 2**31 - 1)  # WGSL has no literal for −2³¹ (it is −(2147483648i))
 
@@ -83,8 +83,12 @@ class Composed:
 
 
 def _format_define(value) -> str:
-    if isinstance(value, bool):
+    import numpy as np
+
+    if isinstance(value, (bool, np.bool_)):
         return "true" if value else "false"
+    if isinstance(value, np.integer):
+        value = int(value)
     if isinstance(value, int):
         if not _I32[0] <= value <= _I32[1]:
             raise ShaderError(f"int define values must fit in i32, got {value!r}")
@@ -115,13 +119,13 @@ def compose(name: str, defines: dict | None = None, source: str | None = None, r
         for i, line in enumerate(text.splitlines(), start=1):
             m = _INCLUDE.match(line)
             if m:
-                inc = m.group(1)
+                path = (root / m.group(1)).resolve()
+                if not path.is_file() or root.resolve() not in path.parents:
+                    raise ShaderError(f"{rel}:{i}: included file {m.group(1)!r} not found under shaders/", rel, i)
+                inc = path.relative_to(root.resolve()).as_posix()  # one name per file, however spelled
                 if inc in stack:
                     raise ShaderError(f"{rel}:{i}: include cycle through {inc!r}", rel, i)
                 if inc not in seen:
-                    path = (root / inc).resolve()
-                    if not path.is_file() or root.resolve() not in path.parents:
-                        raise ShaderError(f"{rel}:{i}: included file {inc!r} not found under shaders/", rel, i)
                     emit(inc, path.read_text(), stack + (inc,))
                 out.append("")  # keep one line for the include itself
                 line_map.append((rel, i))
@@ -190,7 +194,8 @@ def shader_module(gpu, name: str, defines: dict | None = None, source: str | Non
     """Cached GPUShaderModule for a composed shader; compile errors → ShaderError with file:line."""
     import wgpu
 
-    key = (name, tuple(sorted((defines or {}).items())), source)
+    # a define's type is part of it (True == 1 == 1.0 in Python, not in WGSL: true, 1i, 1.0f)
+    key = (name, tuple(sorted((k, type(v).__name__, v) for k, v in (defines or {}).items())), source)
     if Path(root) != SHADER_ROOT:
         key += (str(Path(root).resolve()),)
 

@@ -669,7 +669,7 @@ def test_resolve_preference_bogus(monkeypatch):
         resolve_preference(None)
 
 
-@pytest.mark.parametrize("pref", ["auto", "cpu", None])
+@pytest.mark.parametrize("pref", ["auto", "cpu", "gpu", None])
 def test_no_adapters_names_the_fix(fake_adapters, pref):
     fake_adapters([])
     with pytest.raises(NoAdapterError) as e:
@@ -679,8 +679,13 @@ def test_no_adapters_names_the_fix(fake_adapters, pref):
 
 def test_no_hardware_adapter_for_gpu(fake_adapters):
     fake_adapters([_FakeAdapter("CPU")])
-    with pytest.raises(NoAdapterError, match="no hardware adapter"):
+    with pytest.raises(NoAdapterError, match="no hardware adapter") as e:
         choose_adapter("gpu")
+    assert "PREPASS_ADAPTER" in str(e.value) and "(CPU)" in str(e.value)  # where it came from, what there is
+    fake_adapters([_FakeAdapter("IntegratedGPU")])
+    with pytest.raises(NoAdapterError, match="no CPU adapter found") as e:
+        choose_adapter("cpu")
+    assert "mesa-vulkan-drivers" in str(e.value) and "No WebGPU adapter found" not in str(e.value)
 
 
 def test_enumeration_failure_names_the_fix(fake_adapters):

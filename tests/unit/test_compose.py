@@ -62,6 +62,33 @@ def test_include_pasted_once_through_two_paths(tmp_path):
         assert c.code.splitlines()[k] == ""
 
 
+def test_an_include_spelled_two_ways_is_one_file_and_may_carry_a_comment(tmp_path):
+    """Includes are de-duplicated by the file they name, not the spelling (before: "lib/p.wgsl"
+    then "./lib/p.wgsl" pasted it twice — a redefinition), and an include line may end in a
+    comment (before: the #include stayed in the WGSL)."""
+    write(tmp_path, {
+        "lib/p.wgsl": "fn p_fn() -> f32 { return 1.0; }\n",
+        "top.wgsl": '#include "lib/p.wgsl"  // the helper\n#include "./lib/p.wgsl"\n#include "lib/../lib/p.wgsl"\n'
+                    "fn top() {}\n",
+    })
+    c = compose("top.wgsl", root=tmp_path)
+    assert c.code.count("fn p_fn") == 1 and "#include" not in c.code
+    assert c.files == ("top.wgsl", "lib/p.wgsl")
+
+
+def test_define_types_are_part_of_the_cache_key_and_numpy_values_are_taken(gpu):
+    """True, 1 and 1.0 are equal in Python but not in WGSL (true, 1i, 1.0f): a module built with
+    one is not handed out for another (before: X = 1 got X = 1.0's module back); numpy integers and
+    bools are defines like Python's."""
+    import numpy as np
+
+    src = "fn f() { let y = X; }\n"  # valid for any of the three
+    modules = [shader_module(gpu, "t_key.wgsl", {"X": v}, source=src) for v in (1.0, 1, True)]
+    assert len({id(m) for m in modules}) == 3  # three modules: const X = 1.0f / 1i / true
+    code = compose("t.wgsl", {"A": np.int64(3), "B": np.bool_(True)}, source="fn g() {}\n").code
+    assert "const A = 3i;" in code and "const B = true;" in code
+
+
 def test_real_lib_included_twice_appears_once(gpu):
     # lib/lighting.wgsl includes lib/color.wgsl itself; naming color again must not paste it twice
     src = '#include "lib/lighting.wgsl"\n#include "lib/color.wgsl"\n#include "lib/lighting.wgsl"\n'
