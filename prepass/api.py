@@ -19,10 +19,13 @@ _RENDERERS: dict = {}
 
 
 def get_renderer(name: str = "lightprepass", adapter: str | None = None, msaa: int = 1):
-    """A cached renderer per (name, adapter, msaa): pipelines and buffers persist across frames."""
-    key = (name, adapter, msaa)
+    """A cached renderer per (name, adapter, msaa): pipelines and buffers persist across frames.
+    The adapter is keyed as chosen (None: PREPASS_ADAPTER or auto), so None and "auto" share one."""
+    from .gpu.device import resolve_preference
+
+    key = (name, resolve_preference(adapter), msaa)
     if key not in _RENDERERS:
-        _RENDERERS[key] = create_renderer(name, adapter=adapter, msaa=msaa)
+        _RENDERERS[key] = create_renderer(name, adapter=key[1], msaa=msaa)
     return _RENDERERS[key]
 
 
