@@ -9,8 +9,8 @@ shadowed lights over the grid — half spot lights, a quarter cube-map and a qua
 dual-paraboloid point lights (fixed seed) — seen from above at 1280×720.
 
 Modes, each timed like ``prepass bench`` (2 warm-up frames, then the median of ``--frames``
-frames, readback of the final image included, per-pass GPU times from timestamp queries where the
-adapter has them):
+frames, readback of the final image included, with timestamp queries off; the per-pass GPU times
+come from a twin renderer that runs the same frames with them on, where the adapter has them):
 
     warm      the cache as it is meant to run: a static scene and camera, every map reused
     rerender  every map drawn again every frame (``cache=False``: 4 cascades + every atlas tile)
@@ -84,28 +84,35 @@ def run(n_lights=64, size=(1280, 720), frames=7, renderer="lightprepass", adapte
     log(f"adapter: {gpu.describe()}")
     records = []
     for mode in ("warm", "rerender", "moving", "none"):
-        scene = shadow_bench_scene(n_lights)
-        r = make_renderer(renderer, gpu)
-        r.update("csm", cascades=4, resolution=2048, max_distance=50.0)
-        if mode == "rerender":
-            r.update("csm", cache=False)
-            r.update("shadow_atlas", cache=False)
-        if mode == "none":
-            r.update("csm", enabled=False)
-            r.update("shadow_atlas", enabled=False)
-        step = [0]
+        def frames_of(timestamps: bool):
+            """A fresh scene and renderer for ``mode``; returns its frame function."""
+            scene = shadow_bench_scene(n_lights)
+            r = make_renderer(renderer, gpu, timestamps=timestamps)
+            r.update("csm", cascades=4, resolution=2048, max_distance=50.0)
+            if mode == "rerender":
+                r.update("csm", cache=False)
+                r.update("shadow_atlas", cache=False)
+            if mode == "none":
+                r.update("csm", enabled=False)
+                r.update("shadow_atlas", enabled=False)
+            step = [0]
 
-        def frame():
-            if mode == "moving":
-                step[0] += 1
-                scene.move([1], translations=[(-8.75 + 0.05 * step[0], 0.6, -8.75)])
-            return r.render(scene, size, ("color",))
+            def frame():
+                if mode == "moving":
+                    step[0] += 1
+                    scene.move([1], translations=[(-8.75 + 0.05 * step[0], 0.6, -8.75)])
+                return r.render(scene, size, ("color",))
 
-        wall, cpu, results = time_frames(frame, frames)
+            return frame
+
+        wall, cpu, results = time_frames(frames_of(False), frames)  # what is timed: no timestamp queries
         stats = [res.stats for res in results]
+        _, _, twins = time_frames(frames_of(True), frames)  # the same frames, instrumented
+        per = [res.stats.get("gpu_ms") for res in twins]
         gpu_ms = None
-        if all(s.get("gpu_ms") for s in stats):
-            gpu_ms = {k: statistics.median(s["gpu_ms"].get(k, 0.0) for s in stats) for k in stats[0]["gpu_ms"]}
+        if per and all(per):
+            names = list(dict.fromkeys(k for p in per for k in p))  # every pass any frame reported
+            gpu_ms = {k: statistics.median(p.get(k, 0.0) for p in per) for k in names}
         sh = stats[-1].get("shadows", {})
         rec = {"mode": mode, "renderer": renderer, "lights": n_lights, "size": list(size),
                "median_ms": statistics.median(wall) * 1e3, "min_ms": min(wall) * 1e3, "max_ms": max(wall) * 1e3,

@@ -592,7 +592,7 @@ def _median_gpu_ms(stats_list) -> dict | None:
     per = [s.get("gpu_ms") for s in stats_list]
     if not per or any(not p for p in per):
         return None
-    names = list(per[0])
+    names = list(dict.fromkeys(k for p in per for k in p))  # every pass any frame reported (0 where absent)
     return {k: statistics.median(p.get(k, 0.0) for p in per) for k in names}
 
 
@@ -851,7 +851,9 @@ def format_table(records: list[dict]) -> str:
                 continue
             body = ", ".join(f"{m['renderer']} {m['median_ms'] / p['median_ms']:.2f}×" for m in mine
                              if m["median_ms"] is not None)
-            lines.append(f"  {p['scene']} n={p['n']} vs {p['peer']}: {body}")
+            dropped = (p.get("extra") or {}).get("unsupported") or []
+            caveat = f" (the peer drew it without {', '.join(dropped)}: not the same work)" if dropped else ""
+            lines.append(f"  {p['scene']} n={p['n']} vs {p['peer']}: {body}{caveat}")
     return "\n".join(lines)
 
 
@@ -949,7 +951,10 @@ def write_plot(records: list[dict], path, title: str | None = None) -> bool:
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-        ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "25" else ""))
+        lo, hi = ax.get_ylim()
+        narrow = hi < 10 * lo  # less than a decade: label every minor tick (else no label might show)
+        ax.yaxis.set_minor_formatter(FuncFormatter(
+            lambda v, _: f"{v:g}" if narrow or f"{v:.0e}"[0] in "25" else ""))
     xl = {"lights": "point lights", "objects": "objects (cubes)"}
     ax.set_xlabel(xl.get(scenes[0], "n (lights)") if len(scenes) == 1 else "n")
     ax.set_ylabel("frame time, ms (median, min–max)")

@@ -60,6 +60,27 @@ def get_peer(name: str, adapter_info: dict | None = None):
     return PyrenderPeer(adapter_info)
 
 
+def unsupported_features(scene) -> list[str]:
+    """What ``scene`` uses that the peers do not build (they draw the meshes with their albedo,
+    specular and power, and the lights): textures, shadows, screen-space AO / GI, blended or masked
+    materials, particles. A ratio against a peer on such a scene compares different work."""
+    out = []
+    sets = [m for m in scene.texture_sets[1:] if m is not None]
+    if any(m.textured for m in sets):
+        out.append("textures")
+    if any(m.alpha_mode != "opaque" for m in sets):
+        out.append("alpha-masked or blended materials")
+    if any(bool(getattr(scene.lights, k)["shadows"].any()) for k in ("directional", "point", "spot")):
+        out.append("shadows")
+    if scene.ssao_options.get("enabled"):
+        out.append("ssao")
+    if scene.ssgi_options.get("enabled"):
+        out.append("ssgi")
+    if scene.particles:
+        out.append("particles")
+    return out
+
+
 class BasePeer:
     name = "peer"
 
@@ -72,7 +93,7 @@ class BasePeer:
         raise NotImplementedError
 
     def notes(self, scene) -> dict:
-        return {}
+        return {"unsupported": unsupported_features(scene)}
 
     def sync(self, scene) -> None:
         """Copy the prepass scene's current object transforms into the engine (moving objects)."""
@@ -105,4 +126,4 @@ class BasePeer:
         pass
 
 
-__all__ = ["PEERS", "BasePeer", "get_peer", "parse_peers", "peer_missing"]
+__all__ = ["PEERS", "BasePeer", "get_peer", "parse_peers", "peer_missing", "unsupported_features"]

@@ -71,7 +71,7 @@ class PyrenderPeer(BasePeer):
 
     def notes(self, scene) -> dict:
         c = scene.lights.counts
-        return {"lights_used": {k: min(v, MAX_LIGHTS_PER_TYPE) for k, v in c.items()},
+        return {**super().notes(scene), "lights_used": {k: min(v, MAX_LIGHTS_PER_TYPE) for k, v in c.items()},
                 "note": "pyrender shades at most 4 lights per type; 4x MSAA; depth read back too"}
 
     def build(self, scene, size):

@@ -451,3 +451,61 @@ def test_bench_times_a_gltf_model(gpu, shared_assets, tmp_path):
     assert res.exit_code == 0, res.output
     (rec,) = json.loads(out.read_text())
     assert rec["scene"] == "Fox.gltf" and rec["renderer"] == "lightprepass" and rec["median_ms"] > 0
+
+
+def test_peers_say_what_a_scene_uses_that_they_do_not_build():
+    """A scene with textures, shadows or screen-space effects is not the same work for a peer (which
+    draws meshes and lights): its record's extra.unsupported says what it dropped, and the table's
+    ratio line says so (before: a 5.25× 'ratio' against pygfx drawing it flat and unshadowed)."""
+    from prepass.peers import unsupported_features
+    from prepass.scene.materials import Texture
+
+    s = B.lights_scene(4)
+    assert unsupported_features(s) == []
+    s.lights.set_shadows("point", 0, True)
+    s.ssao_options = {"enabled": True}
+    from prepass import Material
+    from prepass.geometry import box
+
+    s.add(box(), Material(base_color_texture=Texture(np.full((2, 2, 4), 255, np.uint8))))
+    assert unsupported_features(s) == ["textures", "shadows", "ssao"]
+    rec = B.make_record("lights", "pygfx", 4, [0.01], [0.001], 1, "gpu", "pygfx", {"unsupported": ["shadows"]})
+    own = B.make_record("lights", "lightprepass", 4, [0.02], [0.001], 1, "gpu", None, {})
+    assert "without shadows: not the same work" in B.format_table([own, rec])
+
+
+def test_gpu_ms_medians_keep_passes_that_appear_later():
+    """A pass reported only from the second frame on (a shadow map drawn when something moved) is
+    in the medians (0 where a frame lacks it; before: dropped with the first frame's names)."""
+    got = B._median_gpu_ms([{"gpu_ms": {"geometry": 1.0}}, {"gpu_ms": {"geometry": 1.0, "csm": 5.0}},
+                            {"gpu_ms": {"geometry": 1.0, "csm": 5.0}}])
+    assert got == {"geometry": 1.0, "csm": 5.0}
+
+
+def test_the_plot_labels_its_time_axis_within_a_decade(tmp_path):
+    """Frame times within one decade still get labelled ticks (before: none at all)."""
+    if not B.have_matplotlib():
+        pytest.skip("matplotlib is not installed (pip install 'prepass[bench]')")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    recs = [B.make_record("lights", "lightprepass", 4, [0.025, 0.039], [0.001] * 2, 2, "gpu", None, {})]
+    fig_path = tmp_path / "p.png"
+    captured = {}
+    import matplotlib.pyplot as plt
+
+    real = plt.Figure.savefig
+
+    def grab(self, *a, **k):
+        self.canvas.draw()
+        ax = self.axes[0]
+        captured["labels"] = [t.get_text() for t in ax.get_yticklabels(minor=True) + ax.get_yticklabels()
+                              if t.get_text()]
+        return real(self, *a, **k)
+
+    plt.Figure.savefig = grab
+    try:
+        assert B.write_plot(recs, fig_path)
+    finally:
+        plt.Figure.savefig = real
+    assert captured["labels"], "no y tick label"
