@@ -159,6 +159,8 @@ class OcclusionCuller:
                 self.visibility.buffer, self.args.buffer, self.remap.buffer, self._hzb[1])
         key = ("main", *bufs)
         if key not in self._groups:
+            if len(self._groups) > 64:
+                self._groups.clear()
             self._groups[key] = self.gpu.device.create_bind_group(layout=layout, entries=bind_entries(bufs))
         return self._groups[key]
 
@@ -166,6 +168,8 @@ class OcclusionCuller:
         _levels, buf, uniforms = self._hzb
         key = ("hzb", depth_view, level)
         if key not in self._groups:
+            if len(self._groups) > 64:  # depth views of other frames (the texture pool's): bounded
+                self._groups.clear()
             self._groups[key] = self.gpu.device.create_bind_group(
                 layout=layout, entries=bind_entries({9: depth_view, 10: buf, 11: uniforms[level], 12: self.params}))
         return self._groups[key]

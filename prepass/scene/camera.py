@@ -535,8 +535,9 @@ class PhysicalCamera(Camera):
     def _take_fov(self, fov: float, may_resize_sensor: bool) -> None:
         """A plain camera's field of view carried over: where no lens in range gives it on this
         sensor (wider than ~170° or narrower than ~0.7° on a 24 mm high one), the sensor is scaled,
-        its aspect kept, so one does; where no sensor in range helps either (beyond ~177.7°), the
-        nearest field of view that can be, with a warning."""
+        its aspect kept, so one does; where no sensor in range helps either (beyond ~176.6° on a 3:2
+        sensor, whose width reaches 100 mm first), the nearest field of view that can be, with a
+        warning."""
         h = self._sensor_mm[1]
         f = focal_length_from_fov(fov, h)
         if FOCAL_RANGE_MM[0] <= f <= FOCAL_RANGE_MM[1] or not may_resize_sensor:

@@ -89,6 +89,8 @@ def _format_define(value) -> str:
         return "true" if value else "false"
     if isinstance(value, np.integer):
         value = int(value)
+    elif isinstance(value, np.floating):
+        value = float(value)
     if isinstance(value, int):
         if not _I32[0] <= value <= _I32[1]:
             raise ShaderError(f"int define values must fit in i32, got {value!r}")

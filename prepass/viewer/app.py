@@ -117,6 +117,7 @@ class Viewer:
         self._texture = None
         self._pipeline = self._bind_group = None
         self._last = None
+        self._moving = False  # the last frame kept the viewer moving (playing, a key held)
         self.imgui = None
         if ui:
             from wgpu.utils.imgui import ImguiRenderer
@@ -321,13 +322,15 @@ class Viewer:
 
     def _frame(self) -> None:
         now = time.perf_counter()
-        # the time since the last frame drawn — at most 0.1 s: after an idle spell (nothing drawn),
-        # a key pressed or play started moves one frame's worth, not the whole pause
-        dt = 0.0 if self._last is None else min(now - self._last, 0.1)
+        # the time since the last frame — where that frame kept the viewer moving (playing, a key
+        # held); after an idle spell (nothing drawn) 0: a key pressed or play started then moves
+        # from this frame on, not by the whole pause (slow frames still move in real time)
+        dt = 0.0 if self._last is None or not self._moving else min(now - self._last, 1.0)
         self._last = now
         self.update(dt)
         self.render()
-        if self.playing or self.controls._keys:
+        self._moving = bool(self.playing or self.controls._keys)
+        if self._moving:
             self.canvas.request_draw()  # keep drawing while something moves on its own
 
     def _before_panel(self, event: dict) -> None:

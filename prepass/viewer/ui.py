@@ -42,8 +42,15 @@ def _build(viewer, set_) -> None:
         _widgets(imgui, viewer, set_)
     except PrepassError as exc:  # e.g. the views of a renderer that cannot be made: say so, keep the panel
         viewer.error = str(exc)
+        _error_text(imgui, viewer.error)
     finally:
         imgui.end()  # always: a begin without its end breaks every later frame's panel
+
+
+def _error_text(imgui, text: str) -> None:
+    imgui.push_text_wrap_pos(0.0)
+    imgui.text_colored((1.0, 0.45, 0.35, 1.0), text)
+    imgui.pop_text_wrap_pos()
 
 
 def _widgets(imgui, viewer, set_) -> None:
@@ -127,9 +134,7 @@ def _widgets(imgui, viewer, set_) -> None:
     s = viewer.stats
     imgui.separator()
     if viewer.error:
-        imgui.push_text_wrap_pos(0.0)
-        imgui.text_colored((1.0, 0.45, 0.35, 1.0), viewer.error)
-        imgui.pop_text_wrap_pos()
+        _error_text(imgui, viewer.error)
     imgui.text(f"{s.get('frame_ms', 0.0):.1f} ms a frame ({viewer.size[0]}×{viewer.size[1]})")
     for name, ms in (s.get("gpu_ms") or {}).items():
         imgui.text(f"  {name}: {ms:.2f} ms")

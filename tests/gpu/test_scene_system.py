@@ -274,3 +274,17 @@ def test_removing_and_adding_objects_between_frames(gpu, name):
     got = r.render(scene, size, ("hdr",))["hdr"]
     want = create_renderer(name, gpu).render(scene, size, ("hdr",))["hdr"]
     assert np.array_equal(got, want)
+
+
+def test_the_occlusion_cullers_bind_groups_stay_bounded(gpu):
+    """A renderer drawn rarely beside another on the same GPU gets new pooled depth views each time
+    (the pool drops idle sizes): its occlusion culler's cached bind groups stay bounded (before:
+    five more per frame, each holding a destroyed texture)."""
+    a, b = create_renderer("lightprepass", gpu), create_renderer("lightprepass", gpu)
+    b.update("geometry", occlusion=True)
+    scene = many_cubes(200)
+    for i in range(150):
+        a.render(scene, (16, 12))
+        if i % 10 == 0:
+            b.render(scene, (40, 30))
+    assert b.data.occlusion_culler()._groups and len(b.data.occlusion_culler()._groups) <= 66

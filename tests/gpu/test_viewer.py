@@ -260,6 +260,10 @@ def test_a_panel_error_keeps_the_panel_working(gpu, monkeypatch):
     monkeypatch.setattr(v, "views", refuse)
     frame(canvas)
     assert "no views today" in v.error
+    shown = frame(canvas)
+    # the panel shows it (red text where the widgets stopped): the panel area has reddish pixels
+    panel = shown[8:100, 8:300]
+    assert ((panel[..., 0] > 180) & (panel[..., 1] < 160)).sum() > 20
     monkeypatch.setattr(v, "views", real)
     v.error = ""
     for _ in range(2):
@@ -269,9 +273,10 @@ def test_a_panel_error_keeps_the_panel_working(gpu, monkeypatch):
     assert np.abs(again[8:100, 8:300] - picture[8:100, 8:300]).max() > 50  # and the panel over it
 
 
-def test_flying_after_an_idle_spell_moves_one_frames_worth(gpu):
-    """The time step after the viewer sat idle (no frames drawn) is at most 0.1 s: a key pressed
-    then flies one frame's worth, not the whole pause (before: 3 s idle flew 3.9 s)."""
+def test_flying_after_an_idle_spell_starts_from_the_key_press(gpu):
+    """After the viewer sat idle (no frames drawn), a key pressed flies from the next frame on —
+    not by the whole pause (before: 3 s idle flew 3.9 s on the first frame) — and then in real
+    time, slow frames included (a fixed cap would slow it down)."""
     import time
 
     v, canvas = viewer()
@@ -279,6 +284,11 @@ def test_flying_after_an_idle_spell_moves_one_frames_worth(gpu):
     before, distance = v.controls.target.copy(), v.controls.distance
     time.sleep(0.6)
     send(canvas, {"event_type": "key_down", "key": "w", "modifiers": ()})
+    t0 = time.perf_counter()  # (the second frame's step is at most the time since before the first)
     frame(canvas)
-    moved = np.linalg.norm(v.controls.target - before)
-    assert 0 < moved <= v.controls.fly_speed * distance * 0.1 * 1.01
+    assert np.linalg.norm(v.controls.target - before) == 0.0  # the pause is not flown
+    start = v.controls.target.copy()
+    frame(canvas)
+    elapsed = time.perf_counter() - t0
+    moved = np.linalg.norm(v.controls.target - start)
+    assert 0 < moved <= v.controls.fly_speed * distance * elapsed * 1.05
