@@ -33,9 +33,9 @@ def peer_missing(name: str) -> str | None:
 
 def parse_peers(text: str | None) -> tuple[str, ...]:
     """``"pygfx,pyrender"`` → names, checked: unknown or not installed → ParameterError."""
-    if not text:
+    if text is None:
         return ()
-    names = [p.strip() for p in str(text).split(",")]
+    names = [p.strip() for p in str(text).split(",")]  # (an empty --compare "" is refused below)
     if any(not p for p in names):
         raise ParameterError(f"--compare must be a comma-separated list of peers ({', '.join(PEERS)}), got {text!r}")
     for nm in names:

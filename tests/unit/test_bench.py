@@ -366,6 +366,7 @@ def test_bench_empty_scene_entry_point(gpu, tmp_path):
     (["missing.toml"], "missing.toml"),
     (["--renderer", "lightprepass,bogus"], "unknown renderer 'bogus'"),
     (["--compare", "bogus"], "unknown peer 'bogus'"),
+    (["--compare", ""], "--compare must be a comma-separated list of peers"),
     (["--plot", "plot.jpg"], "must end in .png"),
     (["--json", "no/such/dir/x.json"], "does not exist"),
     (["--json", "b.png", "--plot", "b.png"], "--json and --plot are the same file"),
