@@ -19,7 +19,8 @@ TARGETS: dict[str, tuple[str, str]] = {
         "rgba16uint",
         "rg = octahedral view-space normal quantized to 16 bits per component; b = Blinn-Phong power in "
         "12.4 fixed point (exact for multiples of 1/16 up to 4095.94); a ≥ 1 where covered: lightprepass "
-        "writes the instance slot + 1 (saturating at 65535, for the material pass's screen-space resolve), "
+        "writes (instance slot mod 65535) + 1 (the slot + 1 itself below 65535, where the material pass's "
+        "screen-space resolve runs; its MSAA same-object test), "
         "deferred 1",
     ),
     # lightprepass

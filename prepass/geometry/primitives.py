@@ -246,7 +246,7 @@ def cone(radius=1.0, height=1.0, segments=32, name: str = "cone") -> Mesh:
     Side: smooth analytic normals ``(h cos(theta), r, -h sin(theta)) / sqrt(h^2 + r^2)``
     (the slant-surface normal), duplicated seam column, one apex vertex per
     segment (normal at the segment's mid angle). UVs: side ``u`` around (as in
-    the spheres), ``v`` from base (0) to apex (1); the cap uses the planar map
+    the spheres), texture ``v`` 0 at the apex and 1 at the base (image convention); the cap uses the planar map
     ``(0.5 + x / 2r, 0.5 − z / 2r)``.
     """
     r = _positive(radius, "radius")
@@ -318,7 +318,8 @@ def box(size=(1.0, 1.0, 1.0), name: str = "box") -> Mesh:
     """Axis-aligned box centred on the origin: 6 flat faces, 24 vertices.
 
     Each face has its own 4 vertices (flat normals) and the full [0, 1]^2 UV
-    square, ``v`` up on the side faces (towards -Z on top, +Z on the bottom).
+    square in the image convention: texture ``v`` 0 at the top of the side faces, growing downwards;
+    on top it grows towards +Z, on the bottom towards −Z.
     """
     half = np.array(_vector(size, "size", 3, "x, y, z")) * 0.5
     # (normal, u axis, v axis) with u x v = normal
@@ -342,8 +343,8 @@ def box(size=(1.0, 1.0, 1.0), name: str = "box") -> Mesh:
 def plane(size=(1.0, 1.0), name: str = "plane") -> Mesh:
     """Quad in the XZ plane through the origin, facing +Y, ``size = (x, z)``.
 
-    ``u`` runs along +X and ``v`` along -Z (away from a camera on +Z), so
-    ``u x v = +Y`` and the tangent is +X with handedness +1.
+    ``u`` runs along +X and texture ``v`` along +Z (0 at the far edge, −Z: the image's top row for
+    a camera on +Z); the tangent is +X with handedness +1 (the bitangent −Z, towards decreasing v).
     """
     sx, sz = _vector(size, "size", 2, "x, z")
     pos, nrm, uvs, tan, tris = _quads(

@@ -7,9 +7,11 @@ shades once.
 
 MSAA (``msaa=4``): the light buffer stays single-sampled; the material pass
 runs multisampled with its own multisampled depth pre-pass (depth-only, then
-shading with ``equal``) and resolves into ``material.hdr``. Every sample reads
-the light buffer at its pixel, so interior pixels equal the 1× render and
-edge pixels blend the objects that cover them.
+shading with ``equal``) and resolves into ``material.hdr``. A fragment reads the
+light buffer at its pixel where the pixel's centre shows its own object
+(geometry.normals' slot tag), so interior pixels equal the 1× render; elsewhere
+(silhouettes, edges between objects) it takes the light of the nearest pixel of
+its own object (the 4 neighbours, then the diagonals; its own pixel's if none).
 
 Screen-space resolve (``resolve``, default "auto" = at 1× whenever the frame has untextured
 instances and at most 65,534 of them): the untextured variant of the resolve needs nothing
