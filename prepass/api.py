@@ -159,14 +159,8 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
     if isinstance(cam, PhysicalCamera):
         # the changes on a copy first (a bad value leaves the camera as it was), then into the camera
         # itself: the same object, so motion blur and auto-exposure see the same shot, not a cut
-        new = cam.copy()
-        if models:
-            new.models = {**new.models, **models}
-        if model is not None:
-            new.model = model
+        new = PhysicalCamera.from_camera(cam, model=model, models={**cam.models, **(models or {})}, **settings)
         new.physical = True
-        for k, v in settings.items():
-            setattr(new, k, v)
         cam.__dict__.update(new.__dict__)
         return scene
     else:

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..scene import Camera, Material, Scene
+from ..scene.camera import FOV_RANGE_DEG
 from ..scene.materials import Texture, TextureRef
 from ..scene.mesh import Mesh
 
@@ -67,6 +68,13 @@ def _ref(textures, ref, slot):
     return TextureRef(tex, min(int(texcoord), 1))
 
 
+def _surface(m) -> dict:
+    """What a glTF material says of its surface and coverage, lit or unlit: name, sides, alpha."""
+    return dict(name=m.name or "material", double_sided=bool(m.double_sided),
+                alpha_mode={"MASK": "mask", "BLEND": "blend"}.get(m.alpha_mode, "opaque"),
+                alpha_cutoff=float(m.alpha_cutoff), opacity=float(np.clip(m.base_color_factor[3], 0, 1)))
+
+
 def convert_material(m, textures) -> Material:
     if m.unlit:
         return _unlit_material(m, textures)
@@ -81,24 +89,20 @@ def convert_material(m, textures) -> Material:
         normal_texture=_ref(textures, m.normal_texture, "normal_texture"),
         occlusion_texture=_ref(textures, m.occlusion_texture, "occlusion_texture"),
         emissive_texture=_ref(textures, m.emissive_texture, "emissive_texture"),
-        name=m.name or "material", double_sided=bool(m.double_sided),
-        alpha_mode={"MASK": "mask", "BLEND": "blend"}.get(m.alpha_mode, "opaque"),
-        alpha_cutoff=float(m.alpha_cutoff), opacity=float(np.clip(m.base_color_factor[3], 0, 1)),
+        **_surface(m),
     )
 
 
 def _unlit_material(m, textures) -> Material:
     """KHR_materials_unlit: the base colour (factor × texture × COLOR_0) shown as it is, whatever
     the lights — as emission of that colour (relative to the exposure: 1 is display white; the
-    vertex colour multiplies it: ``emissive_vertex_color``) on a black surface without specular. The base texture stays for the alpha of masked and blended materials; the
-    extension leaves the lit inputs (metallic-roughness, normal, occlusion, emissive) unused."""
+    vertex colour multiplies it: ``emissive_vertex_color``) on a black surface without specular.
+    The base texture stays for the alpha of masked and blended materials; the extension leaves the
+    lit inputs (metallic-roughness, normal, occlusion, emissive) unused."""
     base = _ref(textures, m.base_color_texture, "base_color_texture")
     return Material(
         albedo=(0.0, 0.0, 0.0), specular=(0.0, 0.0, 0.0), emissive=tuple(np.clip(m.base_color_factor[:3], 0, 1)),
-        base_color_texture=base, emissive_texture=base, emissive_vertex_color=True, name=m.name or "material",
-        double_sided=bool(m.double_sided),
-        alpha_mode={"MASK": "mask", "BLEND": "blend"}.get(m.alpha_mode, "opaque"),
-        alpha_cutoff=float(m.alpha_cutoff), opacity=float(np.clip(m.base_color_factor[3], 0, 1)),
+        base_color_texture=base, emissive_texture=base, emissive_vertex_color=True, **_surface(m),
     )
 
 
@@ -286,7 +290,7 @@ def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None)
         c, m = cam
         pos, fwd, up = m[:3, 3], -m[:3, 2], m[:3, 1]
         fov = float(np.degrees(c.yfov))
-        lo_fov, hi_fov = 0.1, 179.0  # the Camera's range (glTF allows any yfov in (0, π))
+        lo_fov, hi_fov = FOV_RANGE_DEG  # the Camera's range (glTF allows any yfov in (0, π))
         if not lo_fov <= fov <= hi_fov:
             index = next(i for i, x in enumerate(asset.cameras) if x is c)
             log.warning("%s: /cameras/%d/perspective/yfov: %.6g° is outside the renderer's [%g°, %g°]; clamped",

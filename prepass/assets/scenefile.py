@@ -324,6 +324,7 @@ import numpy as np
 
 from ..errors import ParameterError, SceneFileError
 from ..scene import Camera, Material, Scene
+from ..scene.camera import FOV_RANGE_DEG
 
 #: renderer names a scene file may ask for in ``[render] renderer``
 RENDERERS = ("lightprepass", "forward", "deferred")
@@ -872,7 +873,7 @@ class _Builder:
         if "up" in kw and not kw["up"].any():
             self.fail(kp + ("up",), "must not be a zero vector")
         if "fov_deg" in t:
-            kw["fov_deg"] = self.number(t["fov_deg"], kp + ("fov_deg",), 0.1, 179.0, lo_open=True)
+            kw["fov_deg"] = self.number(t["fov_deg"], kp + ("fov_deg",), *FOV_RANGE_DEG, lo_open=True)
         if "near" in t:
             kw["near"] = self.number(t["near"], kp + ("near",), 0.0, lo_open=True)
         lens = [k for k in t if k in _CAMERA_KEYS[5:]]

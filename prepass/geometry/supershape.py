@@ -56,6 +56,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..scene.mesh import Mesh
+from .primitives import check_vertex_count
 from .tangents import compute_vertex_normals, image_v, normalize_rows, orthogonalize_tangents
 
 __all__ = ["MAX_RADIUS", "PRESETS", "superformula", "supershape", "supershape_preset"]
@@ -108,8 +109,6 @@ def _check_segments(segments) -> tuple[int, int]:
         raise ParameterError(f"segments u (around) must be >= 3, got {su}")
     if sv < 2:
         raise ParameterError(f"segments v (pole to pole) must be >= 2, got {sv}")
-    from .primitives import check_vertex_count
-
     check_vertex_count(su * (sv - 1) + 2, f"supershape segments {segments!r}")
     return su, sv
 

@@ -107,16 +107,11 @@ class MaterialPass(ScreenSpaceLinks, RenderPass):
                 Target.of("material.depth_msaa", samples=s), *self.albedo_targets("material.albedo", s))
 
     def execute(self, ctx, encoder) -> None:
-        data, s = ctx.data, self.options.msaa
-        phases = data.draw_phases
-        if s != 1:
-            # the occlusion test looked at pixel centres only, and an object hidden at every centre
-            # can still win some of a pixel's samples: the multisampled pass draws everything
-            data.draw_phases = None
-        try:
+        s = self.options.msaa
+        # the occlusion test looked at pixel centres only, and an object hidden at every centre can
+        # still win some of a pixel's samples: the multisampled pass draws everything
+        with ctx.data.direct_draws(s != 1):
             self._execute(ctx, encoder, s)
-        finally:
-            data.draw_phases = phases
 
     def _execute(self, ctx, encoder, s: int) -> None:
         import wgpu

@@ -162,14 +162,11 @@ class TransparentPass(PostFXPass):
         if runs:
             # direct draws through the identity slot table: the occlusion culler's lists (which the
             # remap binding takes while draw_phases is set) hold opaque slots only
-            phases, data.draw_phases = data.draw_phases, None
-            try:
+            with data.direct_draws():
                 extra = {} if per_sample else {depth_binding: ctx.view(depth_target)}
                 rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra=extra))
                 rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
                 rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
                 draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
-            finally:
-                data.draw_phases = phases
         ctx.draw()
         rp.end()

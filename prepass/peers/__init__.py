@@ -70,7 +70,7 @@ def unsupported_features(scene) -> list[str]:
         out.append("textures")
     if any(m.alpha_mode != "opaque" for m in sets):
         out.append("alpha-masked or blended materials")
-    if any(bool(getattr(scene.lights, k)["shadows"].any()) for k in ("directional", "point", "spot")):
+    if scene.lights.shadowed():
         out.append("shadows")
     if scene.ssao_options.get("enabled"):
         out.append("ssao")

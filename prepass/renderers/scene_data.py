@@ -22,6 +22,7 @@ allocates exactly what it did without the shadow system.
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
@@ -91,7 +92,8 @@ MAX_TEXTURE_SETS = 1 << (PIPELINE_BITS - 1)
 
 def mirrored_objects(world: np.ndarray) -> np.ndarray:
     """Per object, 1 where its model matrix mirrors (det of the 3×3 < 0: an odd number of negative
-    scales), which reverses the winding of its triangles on the screen; else 0 (int64)."""
+    scales), which reverses the winding of its triangles on the screen; else 0 (int64). The triple
+    product written out: 0.2 ms at 10,000 objects (np.linalg.det: 1.6 ms)."""
     w = np.asarray(world)
     if not len(w):
         return np.zeros(0, np.int64)
@@ -158,7 +160,7 @@ class SceneData:
         self.motion = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "previous-model-matrices")
         self.view_proj = self.prev_view_proj = np.eye(4)
         self._prev_world = None
-        self._prev_objects = None  # (scene, objects_version) of _prev_world
+        self._prev_objects = None  # scene.objects_version of _prev_world (another scene is a cut)
         self._prev_shot = None  # (scene, camera, size) of the last frame: another one is a cut
         self._before = None  # (view_proj, prev_view_proj, _prev_world, _prev_objects, _prev_shot) before the last update (frame_failed)
         self.order = np.zeros(0, np.int64)
@@ -376,12 +378,12 @@ class SceneData:
                        "pack+upload": (t4 - t3) * 1e3, "visible": n, "objects": scene.object_count}
         if self.track_motion:
             prev = self._prev_world
-            if prev is None or cut or prev.shape != world.shape or self._prev_objects != (id(scene), scene.objects_version):
+            if prev is None or cut or prev.shape != world.shape or self._prev_objects != scene.objects_version:
                 prev = world  # first frame, a cut, or objects added/removed: no object motion
             self.motion.write(np.ascontiguousarray(
                 np.swapaxes(prev[order].astype(np.float32), -1, -2)).reshape(len(order), 16))
         self._prev_world = world
-        self._prev_objects = (id(scene), scene.objects_version)
+        self._prev_objects = scene.objects_version
         for kind in LIGHT_KINDS:
             group = getattr(scene.lights, kind)
             n = len(group["intensity"])
@@ -493,6 +495,20 @@ class SceneData:
 
             self.occlusion = OcclusionCuller(self.gpu)
         return self.occlusion
+
+    @contextlib.contextmanager
+    def direct_draws(self, when: bool = True):
+        """Inside: draws take every visible object through the identity slot table, not the
+        occlusion culler's phase lists (``when`` False: unchanged) — for passes the pixel-centre
+        occlusion test does not stand for (multisampled ones) or whose slots it never saw
+        (the blended objects)."""
+        phases = self.draw_phases
+        if when:
+            self.draw_phases = None
+        try:
+            yield
+        finally:
+            self.draw_phases = phases
 
     def remap_buffer(self):
         """The instance-index → slot table mesh vertex stages read this frame: the identity, or the

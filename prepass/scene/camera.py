@@ -11,11 +11,17 @@ infinity at depth 0. Depth tests use ``greater``; the depth buffer clears to 0.
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import ParameterError
+
+log = logging.getLogger("prepass.camera")
+
+#: every camera's vertical field of view, degrees (a plain Camera's and a physical one's)
+FOV_RANGE_DEG = (0.1, 179.0)
 
 
 def _vec3(value, name) -> np.ndarray:
@@ -82,8 +88,9 @@ class Camera:
             value = float(value)
         elif name == "fov_deg" and not isinstance(getattr(type(self), "fov_deg", None), property):
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not (0.1 <= float(value) <= 179.0):
-                raise ParameterError(f"camera fov_deg must be a number in [0.1, 179], got {value!r}")
+                    or not (FOV_RANGE_DEG[0] <= float(value) <= FOV_RANGE_DEG[1]):
+                raise ParameterError(f"camera fov_deg must be a number in [{FOV_RANGE_DEG[0]:g}, {FOV_RANGE_DEG[1]:g}], "
+                                     f"got {value!r}")
             value = float(value)
         super().__setattr__(name, value)
 
@@ -425,7 +432,7 @@ class PhysicalCamera(Camera):
             if k in settings:
                 setattr(self, k, settings[k])
         if fov_deg is not None:
-            fov = _number(fov_deg, "fov_deg", 0.1, 179.0, "°")
+            fov = _number(fov_deg, "fov_deg", *FOV_RANGE_DEG, "°")
             if focal_given:
                 implied = fov_from_focal_length(self.focal_length_mm, self.sensor_mm[1])
                 if abs(implied - fov) > 0.01:
@@ -443,11 +450,12 @@ class PhysicalCamera(Camera):
         ones) are the models ``model`` is looked up in."""
         if isinstance(camera, PhysicalCamera):
             cam = camera.copy()
-            if settings.get("models") is not None:
-                cam.models = dict(settings.pop("models"))
-            settings.pop("models", None)
-            if "model" in settings:
-                cam.model = settings.pop("model")
+            models = settings.pop("models", None)
+            if models is not None:
+                cam.models = dict(models)
+            model = settings.pop("model", None)
+            if model is not None:
+                cam.model = model
             for k, v in settings.items():
                 setattr(cam, k, v)
             return cam
@@ -553,15 +561,13 @@ class PhysicalCamera(Camera):
         f2 = float(np.clip(focal_length_from_fov(fov, h2), *FOCAL_RANGE_MM))
         got = fov_from_focal_length(f2, h2)
         if abs(got - fov) > 1e-6:
-            import logging
-
-            logging.getLogger("prepass.camera").warning(
+            log.warning(
                 "a %.4g° field of view has no lens and sensor in range; the physical camera takes %.4g°", fov, got)
         self._focal_length_mm = f2
 
     @fov_deg.setter
     def fov_deg(self, v) -> None:
-        fov = _number(v, "fov_deg", 0.1, 179.0, "°")
+        fov = _number(v, "fov_deg", *FOV_RANGE_DEG, "°")
         f = focal_length_from_fov(fov, self._sensor_mm[1])
         if FOCAL_RANGE_MM[0] * (1 - 1e-9) <= f <= FOCAL_RANGE_MM[1] * (1 + 1e-9):  # (rounding at the ends)
             f = float(np.clip(f, *FOCAL_RANGE_MM))

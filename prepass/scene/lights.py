@@ -100,6 +100,11 @@ class LightSet:
     def __len__(self) -> int:
         return sum(self.counts.values())
 
+    def shadowed(self, *kinds: str) -> bool:
+        """Whether a light of one of ``kinds`` ("directional", "point", "spot"; default: every
+        type) has shadows."""
+        return any(bool(getattr(self, k)["shadows"].any()) for k in (kinds or ("directional", "point", "spot")))
+
     # -- bulk adders ------------------------------------------------------------
     @staticmethod
     def _append(group: dict, **cols):

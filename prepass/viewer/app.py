@@ -153,9 +153,9 @@ class Viewer:
                 out.append(v)
         out.append("ao")  # every renderer computes it from its depth (single-sampled output)
         lights = self.scene.lights  # the shadow views need lights with shadows
-        if "depth" in out and lights.directional["shadows"].any():
+        if "depth" in out and lights.shadowed("directional"):
             out.append("cascades")
-        if lights.point["shadows"].any() or lights.spot["shadows"].any():
+        if lights.shadowed("point", "spot"):
             out.append("shadowatlas")
         return [v for v in VIEWS if v in out]
 

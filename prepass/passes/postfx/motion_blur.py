@@ -186,15 +186,10 @@ class MotionBlurPass(PostFXPass):
                                  [velocity, pack])
             ctx.stats["motion_velocity"] = "camera"
         else:
-            data, phases = ctx.data, ctx.data.draw_phases
-            if self.samples > 1:
-                # the occlusion test looked at pixel centres only: the multisampled draw takes every
-                # object (as the multisampled material pass does)
-                data.draw_phases = None
-            try:
+            # the occlusion test looked at pixel centres only: the multisampled draw takes every
+            # object (as the multisampled material pass does)
+            with ctx.data.direct_draws(self.samples > 1):
                 self._draw_velocity(ctx, encoder, ubuf, self.samples)
-            finally:
-                data.draw_phases = phases
             if self.samples > 1:
                 self._resolve_velocity(ctx, encoder, ubuf)
             ctx.stats["motion_velocity"] = "drawn"

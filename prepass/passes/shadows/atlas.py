@@ -327,7 +327,7 @@ class ShadowAtlasPass(RenderPass):
     def prepare(self, scene, data) -> bool:
         """Whether this frame has point or spot lights with shadows (``active``); changes no targets."""
         opts = effective_options(self, scene.lights.shadow_options)
-        self.active = bool(opts.enabled and (scene.lights.point["shadows"].any() or scene.lights.spot["shadows"].any()))
+        self.active = bool(opts.enabled and scene.lights.shadowed("point", "spot"))
         return False
 
     # -- configuration ---------------------------------------------------------------------------

@@ -243,7 +243,7 @@ class CascadedShadowPass(RenderPass):
     def prepare(self, scene, data) -> bool:
         """Whether this frame has directional lights with shadows (``active``); changes no targets."""
         opts = effective_options(self, scene.lights.shadow_options)
-        self.active = bool(opts.enabled and scene.lights.directional["shadows"].any())
+        self.active = bool(opts.enabled and scene.lights.shadowed("directional"))
         if not self.active:
             self._keys.clear()  # a frame without cascades sees no moves: redraw them all when they return
         return False

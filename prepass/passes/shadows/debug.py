@@ -124,11 +124,11 @@ def atlas_image(renderer, max_size: int = 2048) -> tuple[np.ndarray, np.ndarray]
 def render_debug_view(renderer, scene, size, view: str) -> dict:
     """{"image": RGBA uint8 picture, "data": float32 array} of debug view ``view`` (DEBUG_VIEWS)."""
     lights = scene.lights
-    if view == "cascades" and not lights.directional["shadows"].any():
+    if view == "cascades" and not lights.shadowed("directional"):
         raise ParameterError("the cascades view shows the cascades of a directional light with shadows; the scene "
                              "has none (scene.lights.set_shadows(\"directional\", 0), or shadows = true on a "
                              "scene file's directional [[light]])")
-    if view == "shadowatlas" and not (lights.point["shadows"].any() or lights.spot["shadows"].any()):
+    if view == "shadowatlas" and not lights.shadowed("point", "spot"):
         raise ParameterError("the shadowatlas view shows the shadow maps of point and spot lights with shadows; the "
                              "scene has none (scene.lights.set_shadows(\"point\" or \"spot\", index), or shadows "
                              "= true on a scene file's point or spot [[light]])")

@@ -41,7 +41,7 @@
 @group(0) @binding(7) var<storage, read> remap: array<u32>;  // instance index → slot (identity, or
                                                             // the occlusion culler's phase lists)
 @group(0) @binding(2) var t_light: texture_2d<f32>;  // fs_lpp, fs_resolve
-@group(0) @binding(3) var t_gnormals: texture_2d<u32>;  // fs_resolve, fs_lpp*_ms: geometry.normals (a = slot + 1)
+@group(0) @binding(3) var t_gnormals: texture_2d<u32>;  // fs_resolve, fs_lpp*_ms: geometry.normals (a = slot_tag)
 @group(0) @binding(4) var<uniform> u_resolve: vec4u;  // fs_resolve: x = untextured slots [0, x)
 @group(0) @binding(10) var t_ssao: texture_2d<f32>;  // fs_lpp, fs_resolve, fs_forward: passes/ssao.py's
                                                      // ssao.ao, or 1×1 white when it is off

@@ -192,17 +192,26 @@ struct ResolveOut {
 @fragment
 fn fs_resolve_ms(@builtin(position) frag: vec4f) -> ResolveOut {
     let p = vec2i(frag.xy);
-    var depth = textureLoad(t_depth_ms, p, 0);
-    var nearest = 0;
+    let near = nearest_sample(p);
+    let m = motion_out(textureLoad(t_velocity_ms, p, near.index).xy, near.depth);
+    return ResolveOut(m.velocity, m.pack, near.depth);
+}
+
+// The nearest of pixel p's samples in t_depth_ms (the largest reverse-Z; the first of equals).
+struct Nearest {
+    depth: f32,
+    index: i32,
+};
+
+fn nearest_sample(p: vec2i) -> Nearest {
+    var near = Nearest(textureLoad(t_depth_ms, p, 0), 0);
     for (var i = 1; i < i32(textureNumSamples(t_depth_ms)); i++) {
         let d = textureLoad(t_depth_ms, p, i);
-        if (d > depth) {
-            depth = d;
-            nearest = i;
+        if (d > near.depth) {
+            near = Nearest(d, i);
         }
     }
-    let m = motion_out(textureLoad(t_velocity_ms, p, nearest).xy, depth);
-    return ResolveOut(m.velocity, m.pack, depth);
+    return near;
 }
 
 @fragment
@@ -210,16 +219,12 @@ fn fs_camera(@builtin(position) frag: vec4f) -> MotionOut {
     return camera_motion(frag, textureLoad(t_depth, vec2i(frag.xy), 0));
 }
 
-// The same from a multisampled depth (the forward renderer's with MSAA): the pixel's nearest
-// sample (the largest reverse-Z), so a silhouette pixel moves with the surface in front — whose
-// colour it holds part of — and counts as in front of the pixels beside it.
+// The same from the renderer's multisampled depth (under MSAA): the pixel's nearest sample, so a
+// silhouette pixel moves with the surface in front — whose colour it holds part of — and counts
+// as in front of the pixels beside it.
 @fragment
 fn fs_camera_ms(@builtin(position) frag: vec4f) -> MotionOut {
-    var depth = 0.0;
-    for (var i = 0; i < i32(textureNumSamples(t_depth_ms)); i++) {
-        depth = max(depth, textureLoad(t_depth_ms, vec2i(frag.xy), i));
-    }
-    return camera_motion(frag, depth);
+    return camera_motion(frag, nearest_sample(vec2i(frag.xy)).depth);
 }
 
 fn camera_motion(frag: vec4f, depth: f32) -> MotionOut {
