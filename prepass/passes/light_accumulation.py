@@ -74,6 +74,11 @@ class LightOptions:
     # layout GPU.subgroup_size probes for), or "auto" = "subgroup" on a CPU adapter that can (where
     # it was measured faster), else "separate"
     tiled_cull: str = "auto"
+    # tiled path: a tile drops a light's specular lobe where (n+8)/(8π)·(N·H)^n is at most this at
+    # every one of its pixels (a bound from cones around its normals, view and light directions):
+    # the dropped specular radiance is at most specular_cutoff · specular · L.rgb (L the light
+    # buffer). 0 evaluates every lobe (docs/lightprepass.md, "The specular cull")
+    specular_cutoff: float = 2.0 ** -10
     shadow_maps: bool = True  # read the shadow maps of lights that have them (False: every light unshadowed)
 
     def validate(self):
@@ -81,6 +86,10 @@ class LightOptions:
             raise ParameterError(f"lights tiled must be true, false or \"auto\", got {self.tiled!r}")
         if not isinstance(self.tiled_min_lights, int) or self.tiled_min_lights < 0:
             raise ParameterError(f"lights tiled_min_lights must be an integer ≥ 0, got {self.tiled_min_lights!r}")
+        c = self.specular_cutoff
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not (0.0 <= c <= 0.0625):
+            raise ParameterError(f"lights specular_cutoff must be a number in [0, 0.0625] (0: every specular lobe "
+                                 f"is evaluated; default 2⁻¹⁰), got {c!r}")
         if self.tiled_cull not in ("auto", "separate", "subgroup"):
             raise ParameterError(f"lights tiled_cull must be \"auto\", \"separate\" or \"subgroup\", "
                                  f"got {self.tiled_cull!r}")
@@ -197,10 +206,11 @@ class LightAccumulationPass(_ScreenSpaceLights):
         return data.light_counts[kind] - shadowed_count(data, kind, opt) if getattr(opt, kind) else 0
 
     def bits_bytes(self, data, size) -> int:
-        """Bytes of the tile-bits buffer the tiled path needs at ``size``: per 8×8 tile one bit
-        per unshadowed point and spot light, rounded up to words."""
+        """Bytes of the tile-bits buffer the tiled path needs at ``size``: per 8×8 tile two bits
+        per unshadowed point and spot light (the lights whose specular lobes it keeps, the others),
+        each set rounded up to words."""
         tiles = -(-size[0] // TILE) * -(-size[1] // TILE)
-        return 4 * tiles * sum(-(-self._unshadowed(data, k) // 32) for k in ("point", "spot"))
+        return 8 * tiles * sum(-(-self._unshadowed(data, k) // 32) for k in ("point", "spot"))
 
     def use_tiled(self, data, size, limit: int | None = None) -> bool:
         """Whether this frame sums its unshadowed lights with tiled culling (the ``tiled`` option).
@@ -288,7 +298,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
 
         if not any(defines.values()):
             return  # no light to sum: the cleared buffer is the result
-        params = np.zeros(16, np.uint32)
+        params = np.zeros(20, np.uint32)
         words = {}
         for row, kind in enumerate(("point", "spot", "directional")):  # [first, end) of the unshadowed
             n = data.light_counts[kind] if getattr(opt, kind) else 0
@@ -299,6 +309,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
         # dispatch grids are (width, rows): a dimension holds at most the device's limit of workgroups
         grid_w = self.dispatch_width or int(dev.limits["max-compute-workgroups-per-dimension"])
         params[12:16] = (tx, ty, words["point"] + words["spot"], grid_w)
+        params[16:20] = np.array([opt.specular_cutoff, 0, 0, 0], np.float32).view(np.uint32)
         ubuf = self.uniform(ctx, "tiled", params)
         if self._list is None or self._list.device is not dev:
             self._bits = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "lights-tile-bits")

@@ -965,7 +965,7 @@ def test_incident_spot(gpu):
 def test_lpp_terms_of_prepared_lights(gpu, kind):
     """lpp_point_term / lpp_spot_term (prepare_* once per light, no division per point, no branch)
     are lpp_light_term of incident_point / incident_spot: the tiled light pass's shading model is
-    the volumes' and forward's."""
+    the volumes' and forward's; lpp_point_diffuse / lpp_spot_diffuse are their rgb exactly."""
     from prepass.scene.lights import LightSet
 
     r = rng(49 if kind == "point" else 50)
@@ -1007,6 +1007,11 @@ def test_lpp_terms_of_prepared_lights(gpu, kind):
     assert err < 1e-6, f"max err {err} (relative to the inverse-square envelope and the lobe)"
     assert (want[:, 0] > 0).sum() > 500, "most points are lit"
     assert (got[(want == 0).all(axis=1)] == 0).all(), "no light (beyond the range, N·L ≤ 0, outside the cone) is exactly 0"
+    # lpp_point_diffuse / lpp_spot_diffuse (a light whose lobe the tile dropped): the same rgb, bit for bit
+    diffuse = {"point": "vec4f(lpp_point_diffuse(prepare_point(Light(a, b, c)), p.xyz, n.xyz), 0.0)",
+               "spot": "vec4f(lpp_spot_diffuse(prepare_spot(Light(a, b, c)), p.xyz, n.xyz), 0.0)"}[kind]
+    rgb = run(gpu, LIGHTS, diffuse, a=a, b=b, c=c, p=p, n=np.column_stack([n, power]), v=v)
+    assert np.array_equal(rgb[:, :3], got[:, :3])
 
 
 # == lib/fullscreen.wgsl ===========================================================

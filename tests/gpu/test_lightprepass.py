@@ -6,12 +6,19 @@ receives, where 1.0 is display white — so "≤ 1/255" means one 8-bit step of 
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from prepass.geometry import plane, uv_sphere
+from prepass.passes.light_accumulation import LightOptions
 from prepass.renderers import LightPrePassRenderer
 from prepass.scene import Camera, Material, Scene
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/ (for reference.py)
+import reference as ref  # noqa: E402
 
 ONE_STEP = 1.0 / 255.0
 
@@ -83,14 +90,18 @@ def test_directional_sphere_matches_analytic_shading(renderer):
     assert np.abs(res["hdr"][erode(~hit, 2)]).max() == 0.0
 
 
-def _lit_scene(kind: str) -> Scene:
+def _lit_scene(kind: str, shiny: bool = False) -> Scene:
+    """A plane and three spheres (powers 24 and 8, 48, 88; ``shiny``: 16× those) under 12 point or
+    spot lights."""
     rng = np.random.default_rng(3)
     scene = Scene(ambient=(0.01, 0.01, 0.01), ev100=1.0)
     scene.camera = Camera(position=(0.5, 2.5, 6.0), target=(0, 0.3, 0), fov_deg=55)
-    scene.add(plane((12, 12)), Material((0.7, 0.7, 0.7), (0.3, 0.3, 0.3), 24))
+    k = 16 if shiny else 1
+    scene.add(plane((12, 12)), Material((0.7, 0.7, 0.7), (0.3, 0.3, 0.3), 24 * k))
     sph = uv_sphere(0.6, (48, 24))
     for i, x in enumerate((-2.0, 0.0, 2.0)):
-        scene.add(sph, Material((0.3 + 0.2 * i, 0.5, 0.8 - 0.2 * i), (0.6, 0.6, 0.6), 8 + 40 * i), position=(x, 0.6, 0))
+        scene.add(sph, Material((0.3 + 0.2 * i, 0.5, 0.8 - 0.2 * i), (0.6, 0.6, 0.6), (8 + 40 * i) * k),
+                  position=(x, 0.6, 0))
     n = 12
     pos = np.c_[rng.uniform(-3, 3, n), rng.uniform(0.2, 1.5, n), rng.uniform(-2, 2, n)]
     pos[0] = (0.5, 2.3, 5.0)  # the camera is inside this light's volume
@@ -278,8 +289,8 @@ def test_every_light_type_variant_of_the_tiled_pass(renderer, types, form):
         assert (np.abs(no_sun["lightbuffer"] * no_sun.exposure - w) / np.maximum(1.0, np.abs(w))).max() <= ONE_STEP
 
 
-def _many_points(n: int, seed: int = 5):
-    scene = _lit_scene("point")
+def _many_points(n: int, seed: int = 5, shiny: bool = False):
+    scene = _lit_scene("point", shiny)
     from prepass.scene.lights import LightSet
 
     rng = np.random.default_rng(seed)
@@ -316,7 +327,9 @@ def test_the_two_tiled_cull_forms_agree(renderer, case):
     different boxes (the tile's frustum between its depths vs its points' own box), and a light
     one keeps and the other culls adds at most rounding (at the range's edge) — so the light
     buffers agree to f32 rounding (bit-identical here). 600 lights take 3 batches of the
-    subgroup form (256 lights per batch) and 19 bit words of the separate one."""
+    subgroup form (256 lights per batch) and 19 bit words of the separate one. The specular cull
+    is off here: its boxes differ the same way, and where one form drops a lobe the other keeps,
+    the buffers differ by up to the cutoff's bound (test_specular_cull_drops_only_lobes_below_the_cutoff)."""
     _need_subgroups(renderer)
     if case == "600 points":
         scene = _many_points(600)
@@ -333,11 +346,11 @@ def test_the_two_tiled_cull_forms_agree(renderer, case):
     got = {}
     try:
         for form in ("separate", "subgroup"):
-            renderer.update("lights", tiled=True, tiled_cull=form)
+            renderer.update("lights", tiled=True, tiled_cull=form, specular_cutoff=0.0)
             got[form] = renderer.render(scene, size, ("lightbuffer", "depth"))
             assert got[form].stats["tiled_cull"] == form
     finally:
-        renderer.update("lights", tiled="auto", tiled_cull="auto")
+        renderer.update("lights", tiled="auto", tiled_cull="auto", specular_cutoff=LightOptions.specular_cutoff)
     # the subgroup form shades tiles at most half covered 4 pixels to an invocation (cs_shade with
     # SLOTS = 4); every case has such tiles at its silhouettes, the speckled scene almost only those
     d = got["subgroup"]["depth"].reshape(size[1], size[0])
@@ -353,6 +366,52 @@ def test_the_two_tiled_cull_forms_agree(renderer, case):
     err = (np.abs(a - b) / np.maximum(np.abs(a), 1e-3 * a.max())).max()
     print(f"{case}: subgroup vs separate cull {err:.2e} (relative), {(a != b).mean():.2%} of values differ")
     assert err < 1e-5
+
+
+@pytest.mark.parametrize("form", ["separate", "subgroup"])
+@pytest.mark.parametrize("case", ["12 points", "spots", "600 points", "shiny"])
+def test_specular_cull_drops_only_lobes_below_the_cutoff(renderer, form, case):
+    """The tiled pass drops a light's specular lobe in a tile where (n+8)/(8π)·(N·H)^n ≤ c at every
+    pixel (a bound from cones around the tile's normals, view and light directions). Against the
+    same pass evaluating every lobe (c = 0): the diffuse sums are the same (to the fp16 buffer's
+    rounding: the dropped lights are summed after the others), and the specular sum loses at most
+    c · lum(L.rgb) / ((n+8)/(8π)) — the dropped radiance at most c · specular · L.rgb — and never
+    gains. At the default c = 2⁻¹⁰ what it drops is mostly below the fp16 buffer's step; at the
+    largest c = 1/16 it must drop visibly (else the test would prove nothing), except on the shiny
+    scene, which checks that no narrow highlight is dropped."""
+    if form == "subgroup":
+        _need_subgroups(renderer)
+    if case == "600 points":
+        scene = _many_points(600)
+    elif case == "shiny":  # powers 128 to 1408: a small cutoff angle, where the cones' sizes matter most
+        scene = _many_points(200, seed=8, shiny=True)
+    else:
+        scene = _lit_scene("spot" if case == "spots" else "point")
+    size = (197, 123)
+    cutoffs = (0.0, LightOptions.specular_cutoff, 0.0625)
+    got = {}
+    try:
+        for c in cutoffs:
+            renderer.update("lights", tiled=True, tiled_cull=form, specular_cutoff=c)
+            got[c] = renderer.render(scene, size, ("lightbuffer",))["lightbuffer"].astype(np.float64)
+    finally:
+        renderer.update("lights", tiled="auto", tiled_cull="auto", specular_cutoff=LightOptions.specular_cutoff)
+    full = got[0.0]
+    # the light buffer is fp16: another f32 summation order may round to the neighbouring value
+    ulp = 2.0 ** -10 * np.abs(full) + 1e-7 * full.max()
+    # the smallest power of the scene's (Blinn-Phong) materials, less the G-buffer's 1/16 step
+    norm = ref.blinn_phong_norm(scene.material_rows[:, 7].min() - 1.0 / 16.0)
+    for c in cutoffs[1:]:
+        cut = got[c]
+        assert (np.abs(cut[..., :3] - full[..., :3]) <= ulp[..., :3]).all()
+        bound = c * ref.luminance(full[..., :3]) / norm
+        lost = full[..., 3] - cut[..., 3]
+        print(f"{case}/{form} c={c:g}: specular dropped at {(lost > ulp[..., 3]).mean():.1%} of the pixels, "
+              f"at most {(lost / np.maximum(bound, 1e-30)).max():.3f} of the bound")
+        assert (lost >= -ulp[..., 3]).all()
+        assert (lost <= bound * (1 + 1e-4) + ulp[..., 3]).all()
+    if case != "shiny":  # there the lobes are so narrow that what c = 1/16 drops is below the fp16 step
+        assert (lost > ulp[..., 3]).mean() > 0.01  # c = 1/16 (measured: 1.9 to 5.7 %)
 
 
 def test_subgroup_cull_needs_subgroups_of_eight(renderer):
@@ -461,7 +520,7 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
     try:
         renderer.render(scene, size)
         need = lp.bits_bytes(renderer.data, size)
-        assert need == 4 * (8 * 6) * 1  # 48 tiles, one word of 12 point lights
+        assert need == 4 * (8 * 6) * 2  # 48 tiles, two words of 12 point lights (lobes kept, dropped)
         from prepass.gpu.buffers import DynamicBuffer
 
         bound = DynamicBuffer.capacity_for(need)  # the whole (power-of-two) buffer is bound
@@ -472,6 +531,9 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
     for bad in ({"tiled": "yes"}, {"tiled_min_lights": -1}):
         with pytest.raises(ParameterError, match="lights tiled"):
             renderer.update("lights", **bad)
+    for bad in (-0.1, 0.1, True, "0", float("nan")):
+        with pytest.raises(ParameterError, match=r"lights specular_cutoff must be a number in \[0, 0.0625\]"):
+            renderer.update("lights", specular_cutoff=bad)
 
 
 def _mixed_materials_scene() -> Scene:

@@ -92,6 +92,28 @@ fn lpp_spot_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, n_dot_v: f32, p
                              x * x * min(inv_d * inv_d, 1e4) * (t * t * (3.0 - 2.0 * t)), n_dot_v, power);
 }
 
+// The rgb of lpp_point_term alone (E·k, the same expression, so the same rounding): for a light
+// whose specular lobe is culled where it cannot reach (passes/light_tiled_common.wgsl lobe_reaches).
+fn lpp_point_diffuse(q: PreparedLight, p: vec3f, n: vec3f) -> vec3f {
+    let to_light = q.position - p;
+    let d2 = max(dot(to_light, to_light), 1e-30);
+    let inv_d = inverseSqrt(d2);
+    let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
+    let att = x * x * min(inv_d * inv_d, 1e4);
+    return q.e * (att * max(dot(n, to_light) * inv_d, 0.0));
+}
+
+// The rgb of lpp_spot_term alone.
+fn lpp_spot_diffuse(q: PreparedLight, p: vec3f, n: vec3f) -> vec3f {
+    let to_light = q.position - p;
+    let d2 = max(dot(to_light, to_light), 1e-30);
+    let inv_d = inverseSqrt(d2);
+    let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
+    let t = clamp((-dot(to_light, q.direction) * inv_d - q.cos_outer) * q.inv_cone, 0.0, 1.0);
+    let att = x * x * min(inv_d * inv_d, 1e4) * (t * t * (3.0 - 2.0 * t));
+    return q.e * (att * max(dot(n, to_light) * inv_d, 0.0));
+}
+
 // lpp_light_term from the cosines N·L, L·V, N·V and the attenuation att, without a branch (a
 // CPU rasteriser runs both sides of one): (E·k, lum(E)·k·(N·H)^n), k = att·max(N·L, 0).
 fn lpp_prepared_term(q: PreparedLight, n_dot_l: f32, l_dot_v: f32, att: f32, n_dot_v: f32, power: f32) -> vec4f {

@@ -54,15 +54,20 @@ fn cs_cull(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_index) li
     var far = 2.0;      // the smallest
     var nlo = vec3f(1.0);
     var nhi = vec3f(-1.0);
+    var plo = 1e30;  // the range of the specular powers
+    var phi = 0.0;
     for (var k = 0u; k < TILE * TILE; k++) {
         let p = vec2i(min(origin + vec2u(k % TILE, k / TILE), size - 1u));  // clamped: repeats an edge pixel
         let depth = textureLoad(t_depth, p, 0);
-        let n = oct_decode_u16(textureLoad(t_normals, p, 0).xy);
+        let g = textureLoad(t_normals, p, 0);
+        let n = oct_decode_u16(g.xy);
         let valid = depth > 0.0;
         near = max(near, depth);
         far = min(far, select(2.0, depth, valid));
         nlo = min(nlo, select(vec3f(1.0), n, valid));
         nhi = max(nhi, select(vec3f(-1.0), n, valid));
+        plo = min(plo, select(1e30, decode_power(g.z), valid));
+        phi = max(phi, select(0.0, decode_power(g.z), valid));
     }
     let empty = near == 0.0;
     // The box of the tile's frustum between its depths (the pixel centres are inside the tile's
@@ -79,36 +84,45 @@ fn cs_cull(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_index) li
         lo = min(lo, corner);
         hi = max(hi, corner);
     }
-    let base = tile * params.tiles.z;
+    let cone = lobe_cone(lo, hi, nlo, nhi, plo, phi, params.lobe.x);
+    // a tile's record: the words of the lights whose lobes it keeps, then (at + stride) of the others
+    let base = tile * 2u * params.tiles.z;
+    let flat = base + params.tiles.z;
     // The point and spot loops (here and in cs_shade) are written out twice on purpose: one routine
     // taking the type as a literal, as light_tiled_subgroup.wgsl's add_lights does, measured ~3 ms
     // slower at 256 lights on llvmpipe in this form (33.5–34.8 → 37.5–44 ms, three rounds each).
     if (POINT_LIGHTS) {
         for (var w = 0u; w < params.point.z; w++) {
             var word = 0u;
+            var lobes = 0u;
             let first = params.point.x + w * 32u;
             let n = min(params.point.y - first, 32u);
             for (var j = 0u; j < n && !empty; j++) {  // a loop leaves at once when all its lanes are done
                 let light = point_lights[first + j];
                 if (point_reaches(light, lo, hi) && faces(light.position_range, lo, hi, nlo, nhi)) {
                     word |= 1u << j;
+                    lobes |= select(0u, 1u << j, lobe_reaches(cone, light.position_range.xyz));
                 }
             }
-            tile_bits_rw[base + w] = word;
+            tile_bits_rw[base + w] = lobes;
+            tile_bits_rw[flat + w] = word & ~lobes;
         }
     }
     if (SPOT_LIGHTS) {
         for (var w = 0u; w < params.spot.z; w++) {
             var word = 0u;
+            var lobes = 0u;
             let first = params.spot.x + w * 32u;
             let n = min(params.spot.y - first, 32u);
             for (var j = 0u; j < n && !empty; j++) {
                 let light = spot_lights[first + j];
                 if (spot_reaches(light, lo, hi) && faces(light.position_range, lo, hi, nlo, nhi)) {
                     word |= 1u << j;
+                    lobes |= select(0u, 1u << j, lobe_reaches(cone, light.position_range.xyz));
                 }
             }
-            tile_bits_rw[base + params.point.z + w] = word;
+            tile_bits_rw[base + params.point.z + w] = lobes;
+            tile_bits_rw[flat + params.point.z + w] = word & ~lobes;
         }
     }
     if (!empty) {
@@ -130,6 +144,52 @@ fn next_word(w: ptr<function, u32>, bits: ptr<function, u32>, base: u32, words: 
     }
 }
 
+// Adds the point lights of the words at `base` (params.point.z of them) to the column, in index
+// order: with their specular lobes (`lobe`, a literal at the call) or without. (One routine per
+// type: one taking the type as a literal measured slower here, see cs_cull.)
+fn walk_points(c: ptr<function, Column>, base: u32, lobe: bool) {
+    var w = 0u;
+    var bits = tile_bits[base];
+    next_word(&w, &bits, base, params.point.z);
+    if (bits != 0u) {
+        loop {  // a do-while: on llvmpipe a loop's body runs once more, masked, per test at its top
+            let q = prepare_point(point_lights[params.point.x + w * 32u + firstTrailingBit(bits)]);
+            if (lobe) {
+                add_point(c, q);
+            } else {
+                add_point_diffuse(c, q);
+            }
+            bits &= bits - 1u;
+            next_word(&w, &bits, base, params.point.z);
+            continuing {
+                break if bits == 0u;
+            }
+        }
+    }
+}
+
+// The same for the spot lights (params.spot.z words at `base`).
+fn walk_spots(c: ptr<function, Column>, base: u32, lobe: bool) {
+    var w = 0u;
+    var bits = tile_bits[base];
+    next_word(&w, &bits, base, params.spot.z);
+    if (bits != 0u) {
+        loop {
+            let q = prepare_spot(spot_lights[params.spot.x + w * 32u + firstTrailingBit(bits)]);
+            if (lobe) {
+                add_spot(c, q);
+            } else {
+                add_spot_diffuse(c, q);
+            }
+            bits &= bits - 1u;
+            next_word(&w, &bits, base, params.spot.z);
+            continuing {
+                break if bits == 0u;
+            }
+        }
+    }
+}
+
 // A workgroup shades SHADE_TILES listed tiles, 8 invocations each: invocation x of a tile shades
 // its column x (8 pixels), so each light record is read once for eight pixels, and the eight
 // invocations of a tile (one SIMD row on llvmpipe) walk the same bits.
@@ -139,40 +199,17 @@ fn cs_shade(@builtin(workgroup_id) wg: vec3u, @builtin(local_invocation_id) lid:
     let listed = listed_tile(wg, lid.y);
     if (listed.valid) {
         let tile = listed.tile;
-        let base = tile * params.tiles.z;
         let x = i32((tile % params.tiles.x) * TILE + lid.x);
         let y = i32((tile / params.tiles.x) * TILE);
         var c = load_column(x, y, vec2i(size) - 1);
+        let base = tile * 2u * params.tiles.z;  // the lights whose lobes the tile keeps, then the others
         if (POINT_LIGHTS) {
-            var w = 0u;
-            var bits = tile_bits[base];
-            next_word(&w, &bits, base, params.point.z);
-            if (bits != 0u) {
-                loop {  // a do-while: on llvmpipe a loop's body runs once more, masked, per test at its top
-                    add_point(&c, prepare_point(point_lights[params.point.x + w * 32u + firstTrailingBit(bits)]));
-                    bits &= bits - 1u;
-                    next_word(&w, &bits, base, params.point.z);
-                    continuing {
-                        break if bits == 0u;
-                    }
-                }
-            }
+            walk_points(&c, base, true);
+            walk_points(&c, base + params.tiles.z, false);
         }
         if (SPOT_LIGHTS) {
-            let sbase = base + params.point.z;
-            var w = 0u;
-            var bits = tile_bits[sbase];
-            next_word(&w, &bits, sbase, params.spot.z);
-            if (bits != 0u) {
-                loop {
-                    add_spot(&c, prepare_spot(spot_lights[params.spot.x + w * 32u + firstTrailingBit(bits)]));
-                    bits &= bits - 1u;
-                    next_word(&w, &bits, sbase, params.spot.z);
-                    continuing {
-                        break if bits == 0u;
-                    }
-                }
-            }
+            walk_spots(&c, base + params.point.z, true);
+            walk_spots(&c, base + params.tiles.z + params.point.z, false);
         }
         if (DIRECTIONAL_LIGHTS) {
             add_directionals(&c);

@@ -16,6 +16,7 @@ struct TiledParams {
     directional: vec4u,  // first, end, 0, 0
     tiles: vec4u,        // tiles across, tiles down, stride (point words + spot words), grid width
                          // (workgroups per row of a dispatch: the device's per-dimension limit)
+    lobe: vec4f,         // x: the specular cutoff (lobe_cone; 0 keeps every lobe), yzw 0
 };
 
 // The indirect dispatch of cs_shade and the tiles it shades (written by the cull; the pass resets
@@ -197,6 +198,101 @@ fn add_spot(c: ptr<function, Column>, q: PreparedLight) {
         (*c).t6.sum += spot_term(q, (*c).t6.surface);
         (*c).t7.sum += spot_term(q, (*c).t7.surface);
     }
+}
+
+// The same lights without their specular lobe (a tile where lobe_reaches says it is negligible):
+// the sums' rgb get the same values, their a nothing.
+fn add_point_diffuse(c: ptr<function, Column>, q: PreparedLight) {
+    (*c).t0.sum += vec4f(lpp_point_diffuse(q, (*c).t0.surface.position, (*c).t0.surface.normal), 0.0);
+    (*c).t1.sum += vec4f(lpp_point_diffuse(q, (*c).t1.surface.position, (*c).t1.surface.normal), 0.0);
+    (*c).t2.sum += vec4f(lpp_point_diffuse(q, (*c).t2.surface.position, (*c).t2.surface.normal), 0.0);
+    (*c).t3.sum += vec4f(lpp_point_diffuse(q, (*c).t3.surface.position, (*c).t3.surface.normal), 0.0);
+    if (SLOTS == 8) {
+        (*c).t4.sum += vec4f(lpp_point_diffuse(q, (*c).t4.surface.position, (*c).t4.surface.normal), 0.0);
+        (*c).t5.sum += vec4f(lpp_point_diffuse(q, (*c).t5.surface.position, (*c).t5.surface.normal), 0.0);
+        (*c).t6.sum += vec4f(lpp_point_diffuse(q, (*c).t6.surface.position, (*c).t6.surface.normal), 0.0);
+        (*c).t7.sum += vec4f(lpp_point_diffuse(q, (*c).t7.surface.position, (*c).t7.surface.normal), 0.0);
+    }
+}
+
+fn add_spot_diffuse(c: ptr<function, Column>, q: PreparedLight) {
+    (*c).t0.sum += vec4f(lpp_spot_diffuse(q, (*c).t0.surface.position, (*c).t0.surface.normal), 0.0);
+    (*c).t1.sum += vec4f(lpp_spot_diffuse(q, (*c).t1.surface.position, (*c).t1.surface.normal), 0.0);
+    (*c).t2.sum += vec4f(lpp_spot_diffuse(q, (*c).t2.surface.position, (*c).t2.surface.normal), 0.0);
+    (*c).t3.sum += vec4f(lpp_spot_diffuse(q, (*c).t3.surface.position, (*c).t3.surface.normal), 0.0);
+    if (SLOTS == 8) {
+        (*c).t4.sum += vec4f(lpp_spot_diffuse(q, (*c).t4.surface.position, (*c).t4.surface.normal), 0.0);
+        (*c).t5.sum += vec4f(lpp_spot_diffuse(q, (*c).t5.surface.position, (*c).t5.surface.normal), 0.0);
+        (*c).t6.sum += vec4f(lpp_spot_diffuse(q, (*c).t6.surface.position, (*c).t6.surface.normal), 0.0);
+        (*c).t7.sum += vec4f(lpp_spot_diffuse(q, (*c).t7.surface.position, (*c).t7.surface.normal), 0.0);
+    }
+}
+
+// -- the specular cull -----------------------------------------------------------------------
+// A tile drops a light's specular lobe where (n+8)/(8π)·(N·H)^n ≤ c, the cutoff (params.lobe.x,
+// option `specular_cutoff`), at every one of its pixels — the lobe with the normalisation the
+// material pass applies: the tile adds that light's diffuse term only, without the lobe's pow
+// (about a third of an evaluation on llvmpipe). The specular radiance dropped at a pixel is at
+// most c · specular · L.rgb, L.rgb the pixel's light buffer (docs/lightprepass.md).
+
+// Cones around what a tile's pixels can have: l within θl of the light seen from the box's
+// centre, v within θv of the centre's view direction (both from the ball around the box of the
+// points), N within θn of the axis of the box of the normals. N·H ≤ cos(∠(n̄, h̄) − θn − θh) for
+// H = normalize(l + v), h̄ its cone's axis; the lobe is negligible where that angle is at least α
+// (N·H ≤ cos α ⇒ every power in the tile gives at most the cutoff).
+struct LobeCone {
+    centre: vec3f,   // of the box of the tile's points (view space)
+    radius: f32,     // of the ball around it (half the box's diagonal)
+    view: vec3f,     // cos θv · v̄
+    sin_view: f32,   // sin θv
+    axis: vec3f,     // n̄
+    cos_beta: f32,   // cos(θn + α)
+    sin_beta: f32,   // sin(θn + α)
+    keep: bool,      // no bound (θn + α ≥ 90°, or a tile around the eye): every lobe is kept
+};
+
+fn lobe_cone(lo: vec3f, hi: vec3f, nlo: vec3f, nhi: vec3f, pmin: f32, pmax: f32, cutoff: f32) -> LobeCone {
+    var c: LobeCone;
+    c.centre = 0.5 * (lo + hi);
+    c.radius = 0.5 * length(hi - lo);
+    let dist = length(c.centre);
+    c.sin_view = min(c.radius / max(dist, 1e-30), 1.0);
+    c.view = -c.centre / max(dist, 1e-30) * sqrt(max(1.0 - c.sin_view * c.sin_view, 0.0));
+    let nc = 0.5 * (nlo + nhi);
+    c.axis = nc * inverseSqrt(max(dot(nc, nc), 1e-30));
+    // the cone {x: ∠(x, n̄) ≤ θ} (θ < 90°) is convex: it holds the box if it holds its corners
+    var cos_n = 1.0;
+    for (var k = 0u; k < 8u; k++) {
+        let corner = select(nlo, nhi, vec3<bool>((k & 1u) != 0u, (k & 2u) != 0u, (k & 4u) != 0u));
+        cos_n = min(cos_n, dot(corner, c.axis) * inverseSqrt(max(dot(corner, corner), 1e-30)));
+    }
+    cos_n -= 1e-5;  // rounding
+    // (n+8)/(8π)·x^n ≤ norm(pmax)·x^pmin for x ≤ 1 and n in [pmin, pmax]
+    let cos_a = exp2(log2(max(cutoff, 1e-30) / blinn_phong_norm(pmax)) / max(pmin, 1e-4));
+    let sin_a = sqrt(max(1.0 - cos_a * cos_a, 0.0));
+    let sin_n = sqrt(max(1.0 - cos_n * cos_n, 0.0));
+    c.cos_beta = cos_n * cos_a - sin_n * sin_a;
+    c.sin_beta = sin_n * cos_a + cos_n * sin_a;
+    c.keep = !(cutoff > 0.0) || cos_n <= 0.0 || c.cos_beta <= 0.0 || c.sin_view >= 1.0 || dot(nc, nc) < 1e-12;
+    return c;
+}
+
+// Can the specular lobe of a light at p be more than the cutoff at a pixel of the cone's tile?
+fn lobe_reaches(c: LobeCone, p: vec3f) -> bool {
+    let d = p - c.centre;
+    let d2 = dot(d, d);
+    let inv_d = inverseSqrt(max(d2, 1e-30));
+    let sin_l = min(c.radius * inv_d, 1.0);
+    // l + v lies in the ball of radius sin θl + sin θv around cos θl·l̄ + cos θv·v̄
+    let s = d * (sqrt(max(1.0 - sin_l * sin_l, 0.0)) * inv_d) + c.view;
+    let s2 = dot(s, s);
+    let r = sin_l + c.sin_view;
+    let inv_s = inverseSqrt(max(s2, 1e-30));
+    let sin_h = min(r * inv_s, 1.0);
+    let cos_h = sqrt(max(1.0 - sin_h * sin_h, 0.0));
+    // ∠(n̄, h̄) ≥ θn + α + θh ⇔ cos ∠ ≤ cos(β + θh) (β, θh < 90°)
+    let bound = c.cos_beta * cos_h - c.sin_beta * sin_h;
+    return c.keep || sin_l >= 1.0 || r * r >= 0.999 * s2 || dot(c.axis, s) * inv_s > bound - 1e-5;
 }
 
 fn directional_term(light: Light, s: Surface) -> vec4f {

@@ -85,6 +85,8 @@ struct Bounds {
     hi: vec3f,
     nlo: vec3f,
     nhi: vec3f,
+    plo: f32,  // the range of the specular powers
+    phi: f32,
 };
 
 fn add_to_bounds(b: ptr<function, Bounds>, t: Texel) {
@@ -92,10 +94,12 @@ fn add_to_bounds(b: ptr<function, Bounds>, t: Texel) {
     (*b).hi = max((*b).hi, select(vec3f(-3.0e38), t.surface.position, t.covered));
     (*b).nlo = min((*b).nlo, select(vec3f(1.0), t.surface.normal, t.covered));
     (*b).nhi = max((*b).nhi, select(vec3f(-1.0), t.surface.normal, t.covered));
+    (*b).plo = min((*b).plo, select(1e30, t.surface.power, t.covered));
+    (*b).phi = max((*b).phi, select(0.0, t.surface.power, t.covered));
 }
 
 fn tile_bounds(c: Column) -> Bounds {
-    var b = Bounds(vec3f(3.0e38), vec3f(-3.0e38), vec3f(1.0), vec3f(-1.0));
+    var b = Bounds(vec3f(3.0e38), vec3f(-3.0e38), vec3f(1.0), vec3f(-1.0), 1e30, 0.0);
     add_to_bounds(&b, c.t0);
     add_to_bounds(&b, c.t1);
     add_to_bounds(&b, c.t2);
@@ -106,7 +110,8 @@ fn tile_bounds(c: Column) -> Bounds {
         add_to_bounds(&b, c.t6);
         add_to_bounds(&b, c.t7);
     }
-    return Bounds(tile_min(b.lo), tile_max(b.hi), tile_min(b.nlo), tile_max(b.nhi));
+    let p = tile_min(vec3f(b.plo, -b.phi, 0.0));
+    return Bounds(tile_min(b.lo), tile_max(b.hi), tile_min(b.nlo), tile_max(b.nhi), p.x, -p.y);
 }
 
 // Advances (word *w of the tile's `words`, its remaining bits *bits) to the next word with a set
@@ -133,9 +138,43 @@ fn light_of(kind: u32, i: u32) -> Light {
     return point_lights[i];
 }
 
+// Adds the lights of the tile's words (word k held by invocation k) of batch `batch` to the
+// column, in index order: with their specular lobes (`lobe`, a literal at the call) or without.
+fn walk(kind: u32, lobe: bool, c: ptr<function, Column>, word: u32, batch: u32, first_lane: u32, words: u32,
+        first_light: u32) {
+    var w = 0u;
+    var bits = subgroupShuffle(word, first_lane);
+    next_word(&w, &bits, word, first_lane, words);
+    if (bits != 0u) {
+        loop {  // a do-while (see light_tiled.wgsl)
+            let light = light_of(kind, first_light + batch * BATCH + w * 32u + firstTrailingBit(bits));
+            if (kind == SPOT) {
+                if (lobe) {
+                    add_spot(c, prepare_spot(light));
+                } else {
+                    add_spot_diffuse(c, prepare_spot(light));
+                }
+            } else {
+                if (lobe) {
+                    add_point(c, prepare_point(light));
+                } else {
+                    add_point_diffuse(c, prepare_point(light));
+                }
+            }
+            bits &= bits - 1u;
+            next_word(&w, &bits, word, first_lane, words);
+            continuing {
+                break if bits == 0u;
+            }
+        }
+    }
+}
+
 // Culls the lights of `kind` against the tile (invocation k tests 32 of every 256) and adds the
-// kept ones to the column, batch by batch, in index order.
-fn add_lights(kind: u32, c: ptr<function, Column>, b: Bounds, k: u32, first_lane: u32) {
+// kept ones to the column, batch by batch: first those whose lobe can reach a pixel of the tile
+// (lobe_reaches, tested by each invocation for its kept lights only), then the others' diffuse
+// terms, each in index order.
+fn add_lights(kind: u32, c: ptr<function, Column>, b: Bounds, cone: LobeCone, k: u32, first_lane: u32) {
     let range = select(params.point, params.spot, kind == SPOT);  // first, end, words
     let count = range.y - range.x;
     var batch = 0u;
@@ -151,25 +190,22 @@ fn add_lights(kind: u32, c: ptr<function, Column>, b: Bounds, k: u32, first_lane
                 word |= 1u << j;
             }
         }
-        let words = min(range.z - batch * 8u, 8u);
-        var w = 0u;
-        var bits = subgroupShuffle(word, first_lane);
-        next_word(&w, &bits, word, first_lane, words);
-        if (bits != 0u) {
-            loop {  // a do-while (see light_tiled.wgsl)
-                let light = light_of(kind, range.x + batch * BATCH + w * 32u + firstTrailingBit(bits));
-                if (kind == SPOT) {
-                    add_spot(c, prepare_spot(light));
-                } else {
-                    add_point(c, prepare_point(light));
-                }
-                bits &= bits - 1u;
-                next_word(&w, &bits, word, first_lane, words);
-                continuing {
-                    break if bits == 0u;
-                }
+        var lobes = 0u;
+        var rest = word;
+        loop {  // per invocation: leaves when every lane's kept lights are tested
+            if (rest == 0u) {
+                break;
+            }
+            let j = firstTrailingBit(rest);
+            rest &= rest - 1u;
+            let light = light_of(kind, range.x + first + j);
+            if (lobe_reaches(cone, light.position_range.xyz)) {
+                lobes |= 1u << j;
             }
         }
+        let words = min(range.z - batch * 8u, 8u);
+        walk(kind, true, c, lobes, batch, first_lane, words, range.x);
+        walk(kind, false, c, word & ~lobes, batch, first_lane, words, range.x);
         batch++;
         continuing {
             break if batch * 8u >= range.z;
@@ -216,11 +252,12 @@ fn store_sparse(px: vec2i, t: Texel) {
 
 fn shade(c: ptr<function, Column>, k: u32, first_lane: u32) {
     let b = tile_bounds(*c);
+    let cone = lobe_cone(b.lo, b.hi, b.nlo, b.nhi, b.plo, b.phi, params.lobe.x);
     if (POINT_LIGHTS) {
-        add_lights(POINT, c, b, k, first_lane);
+        add_lights(POINT, c, b, cone, k, first_lane);
     }
     if (SPOT_LIGHTS) {
-        add_lights(SPOT, c, b, k, first_lane);
+        add_lights(SPOT, c, b, cone, k, first_lane);
     }
     if (DIRECTIONAL_LIGHTS) {
         add_directionals(c);
