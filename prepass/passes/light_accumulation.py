@@ -16,9 +16,10 @@ Tiled light culling (LightAccumulationPass only; option ``tiled``, by default
 from ``tiled_min_lights`` unshadowed point and spot lights on): the light
 buffer is cleared, ``cs_cull`` of passes/light_tiled.wgsl gives every 8×8 tile
 one bit per light whose sphere touches the box of the tile's frustum between its
-depths and that can face one of its normals, and lists the tiles with a surface;
-``cs_shade``, dispatched indirectly over that list, sums each pixel's lights in
-fp32 and stores once. Where the device has subgroups of ≥ 8 invocations the
+depths and that can face one of its normals — in one of two sets, by whether the
+light's specular lobe can exceed ``specular_cutoff`` in the tile — and lists the
+tiles with a surface; ``cs_shade``, dispatched indirectly over that list, sums
+each pixel's lights in fp32 (the second set's diffuse terms only) and stores once. Where the device has subgroups of ≥ 8 invocations the
 cull's light tests move into ``cs_shade`` (passes/light_tiled_subgroup.wgsl,
 option ``tiled_cull``; the same light buffer). The light types present are
 compile-time defines of the shaders (one pipeline per set of types, cached;

@@ -14,12 +14,14 @@
 //     normals (background pixels add nothing). The box of its surface points is the box of the
 //     tile's frustum between those depths. A light gets the tile's bit when its sphere (a spot
 //     light: the sphere around its cone) touches that box and it can fall on the front of a
-//     normal in the box (`faces`). Tiles with a surface are appended to a list whose length
-//     sets the size of cs_shade's indirect dispatch.
+//     normal in the box (`faces`); the light's bit goes to one of two sets: the lights whose
+//     specular lobe can exceed the cutoff somewhere in the tile (`lobe_reaches`), and the others.
+//     Tiles with a surface are appended to a list whose length sets the size of cs_shade's
+//     indirect dispatch.
 //   cs_shade (8 invocations per listed tile, 8 pixels each — a column of the tile): each pixel
-//     walks its tile's set bits in index order and sums those lights, plus every directional
-//     light, then stores the sum into the light buffer (a storage texture; the pass cleared it,
-//     and unlisted tiles keep the clear).
+//     walks its tile's first set of bits in index order and sums those lights, then the second
+//     set's diffuse terms, plus every directional light, then stores the sum into the light
+//     buffer (a storage texture; the pass cleared it, and unlisted tiles keep the clear).
 // The cost follows the pixels a light lights, not the pixels its volume covers on screen. The
 // summation order is fixed, so the image is deterministic (the list's order is not, but every
 // tile is summed alone).

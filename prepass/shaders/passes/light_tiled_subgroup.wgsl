@@ -10,8 +10,9 @@
 //     loads its column; the tile's box of surface points and box of normals come from the 8
 //     columns by xor-shuffles (the points' own box, tighter than the separate cull's frustum box);
 //     then invocation k tests 32 lights — a batch of 256 lights per type gives every invocation
-//     one 32-bit word of the tile's bits — and the tile walks the words, fetched by shuffles, in
-//     index order as light_tiled.wgsl does. Bits never go to memory, and the G-buffer is read
+//     one 32-bit word of the tile's bits, then tests its kept lights' specular lobes
+//     (`lobe_reaches`) — and the tile walks the words, fetched by shuffles, in index order as
+//     light_tiled.wgsl does: the lights whose lobes it keeps in full, then the others' diffuse terms. Bits never go to memory, and the G-buffer is read
 //     once for the cull and the shading. With SLOTS = 4 invocation k of a sparse tile takes its
 //     covered pixels k, k + 8, k + 16 and k + 24 instead of a column: the same box, lights and
 //     sums, with half the evaluations (on llvmpipe every slot is evaluated, covered or not).
