@@ -512,6 +512,14 @@ def normal_matrix(m) -> np.ndarray:
     return cof / (-peak if det < 0 else peak)
 
 
+def _fits_f32(m: np.ndarray) -> np.ndarray:
+    """Per (…, 4, 4) matrix: every entry finite and within float32's range."""
+    if not len(m):
+        return np.ones(0, bool)
+    with np.errstate(invalid="ignore"):
+        return (np.abs(m) <= 3.4028234663852886e38).reshape(len(m), -1).all(axis=1)
+
+
 def _world_matrices(parents: np.ndarray, local: np.ndarray) -> np.ndarray:
     """World matrices level by level (batched matmul); parents must form a forest. ``local`` is
     (N, 4, 4), or (..., N, 4, 4) for several poses of the same nodes at once."""
@@ -696,9 +704,15 @@ class _Loader:
         asset.images = [self._image_data(d) for d in image_defs]
         self.where = ""
         world = _world_matrices(asset.parents(), asset.local_matrices())
-        if not np.isfinite(world).all():
-            bad = int(np.argmax(~np.isfinite(world).reshape(len(world), -1).all(axis=1)))
-            raise self.error(f"/nodes/{bad}", "the world matrix overflows (non-finite) at this node")
+        fits = _fits_f32(world)
+        if not fits.all():
+            raise self.error(f"/nodes/{int(np.argmin(fits))}",
+                             "the world matrix overflows float32 at this node (the renderer works in float32)")
+        for k, skin in enumerate(asset.skins):  # the rest palettes (joint world · inverse bind) too
+            fits = _fits_f32(world[skin.joints] @ skin.inverse_bind_matrices)
+            if len(fits) and not fits.all():
+                raise self.error(f"/skins/{k}", f"joint {skin.joints[int(np.argmin(fits))]}'s world matrix times "
+                                 "its inverse bind matrix overflows float32 (the renderer works in float32)")
         asset._world = world
         asset.bounds = self._bounds(asset)
         if self._dropped:

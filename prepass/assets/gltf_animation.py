@@ -224,8 +224,6 @@ def _pose_trs(players: list, tr, rot, sc, driven, weights: dict) -> None:
     the (N,) ``driven`` nodes applied, the rest locals elsewhere — and morph ``weights`` ({gltf
     node: (P, targets)}; the rest weights for the others): the scene tree (the driven nodes, and
     those an earlier pose moved, back to rest) in one update, the skins' palettes, the morphs."""
-    from .gltf import _world_matrices
-
     for p in players:
         tree = p.scene.tree
         if not (np.array_equal(tree.generations[p.tree_nodes], p._generations) and tree.alive[p.tree_nodes].all()):
@@ -243,13 +241,8 @@ def _pose_trs(players: list, tr, rot, sc, driven, weights: dict) -> None:
         m[:, roots] = np.stack([p.base for p in players])[:, None] @ m[:, roots]
         nodes = np.stack([p.tree_nodes[idx] for p in players])
         p0.scene.tree.set_matrices(nodes.reshape(-1), m.reshape(-1, 4, 4))
-    if p0.skinned:
-        world = _world_matrices(p0.parents, local)  # (P, N, 4, 4) glTF worlds under each base
-        for s, (node, _prim, _mesh) in enumerate(p0.skinned):  # per skinned primitive of the asset
-            skin = p0.asset.skins[p0.asset.nodes[node].skin]
-            palettes = world[:, skin.joints] @ skin.inverse_bind_matrices
-            for p, palette in zip(players, palettes):
-                p.skinned[s][2].set_pose(palette)
+    if p0.skinned:  # the skins follow their joints' tree nodes (Scene.bind_skin)
+        p0.scene.update_skins()
     for i, p in enumerate(players):
         p._posed = driven
         p._morph({node: w[i] for node, w in weights.items()})

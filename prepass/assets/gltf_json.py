@@ -17,6 +17,9 @@ from dataclasses import dataclass
 
 from ..errors import GltfError
 
+#: the largest finite float32: the renderer's numbers are float32, so a JSON number beyond it is refused
+F32_MAX = 3.4028234663852886e38
+
 __all__ = ["GltfLimits", "DEFAULT_LIMITS", "Node", "Ctx", "parse_glb", "parse_json", "escape"]
 
 
@@ -247,6 +250,8 @@ class Node:
             raise self.err(key, "number out of range") from None
         if not math.isfinite(value):
             raise self.err(key, f"must be finite, got {value}")
+        if abs(value) > F32_MAX:
+            raise self.err(key, f"value {value:g} does not fit in float32 (|x| ≤ 3.4e38), which the renderer works in")
         if minimum is not None and value < minimum:
             raise self.err(key, f"value {value} is below the minimum {minimum}")
         if maximum is not None and value > maximum:
@@ -352,7 +357,8 @@ class Node:
         try:  # fast path: plain finite numbers in range
             if all(type(v) is float or type(v) is int for v in items):
                 out = [float(v) for v in items]
-                if all(math.isfinite(f) for f in out) and (minimum is None or min(out, default=minimum) >= minimum) \
+                if all(math.isfinite(f) and abs(f) <= F32_MAX for f in out) \
+                        and (minimum is None or min(out, default=minimum) >= minimum) \
                         and (maximum is None or max(out, default=maximum) <= maximum):
                     return tuple(out)
         except OverflowError:
@@ -369,6 +375,8 @@ class Node:
                 raise self.ctx.error(p, "number out of range") from None
             if not math.isfinite(f):
                 raise self.ctx.error(p, f"must be finite, got {f}")
+            if abs(f) > F32_MAX:
+                raise self.ctx.error(p, f"value {f:g} does not fit in float32 (|x| ≤ 3.4e38), which the renderer works in")
             if minimum is not None and f < minimum:
                 raise self.ctx.error(p, f"value {f} is below the minimum {minimum}")
             if maximum is not None and f > maximum:

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..scene import Camera, Material, Scene
 from ..scene.camera import FOV_RANGE_DEG
 from ..scene.materials import Texture, TextureRef
@@ -116,7 +117,15 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     from .gltf_animation import AnimationPlayer
 
     base = np.eye(4) if matrix is None else np.asarray(matrix, np.float64)
+    if base.shape != (4, 4) or not np.isfinite(base).all():
+        raise ParameterError(f"add_gltf: matrix must be a finite 4×4 matrix, got shape {base.shape}")
     world = asset.world_matrices()
+    with np.errstate(all="ignore"):
+        placed = base @ world if len(world) else world
+        fits = (np.abs(placed) <= 3.4028234663852886e38).reshape(len(placed), -1).all(axis=1)
+    if not fits.all():  # checked before anything is added: the scene stays as it was
+        raise ParameterError(f"add_gltf: matrix times the world matrix of glTF node {int(np.argmin(fits))} overflows "
+                             "float32 (the renderer works in float32): scale the asset down")
     # the hierarchy, in one batch: roots get base @ local
     parents = np.array([nd.parent for nd in asset.nodes], np.int64)
     local = np.array([nd.matrix for nd in asset.nodes], np.float64).reshape(-1, 4, 4)
@@ -134,10 +143,10 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
         if node.mesh >= 0:
             for prim in asset.meshes[node.mesh]:
                 mesh, attach = prim.mesh, int(nodes[n])
-                if node.skin >= 0:  # skinned: vertices posed in world space, the node transform ignored
-                    mesh = _skinned_mesh(asset, n, prim, world, skinned)
+                if node.skin >= 0:  # skinned: posed by the joints' world matrices, the node transform ignored
                     if posed_root is None:
                         posed_root = scene.add_node(matrix=base)
+                    mesh = _skinned_mesh(scene, asset, n, prim, nodes, posed_root, skinned)
                     attach = posed_root
                 if prim.morph_positions is not None:  # morph targets: the node's own Mesh, its weights
                     mesh = _morphed_mesh(asset, n, prim, mesh, morphed)
@@ -154,12 +163,13 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
             "all_nodes": every, "player": player}
 
 
-def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> Mesh:
+def _skinned_mesh(scene: Scene, asset, node: int, prim, tree_nodes, attach: int, skinned: list) -> Mesh:
     """A skinned primitive's own Mesh: its bind-pose vertices with a Skin (JOINTS_0, WEIGHTS_0),
-    posed with joint world · inverse bind in the glTF world (the scene's base applies to the node
-    it hangs under) and skinned on the GPU (scene/skin.py; recorded in ``skinned`` for the
-    AnimationPlayer); without JOINTS_0/WEIGHTS_0 its positions as they are, normals and tangents
-    made from them."""
+    bound to the scene tree (Scene.bind_skin): its palette is joint world · inverse bind with the
+    joints' tree nodes, in the space of ``attach`` (the node its object hangs on), so moving the
+    asset or a joint through the tree moves the skin; skinned on the GPU (scene/skin.py; recorded
+    in ``skinned`` for the AnimationPlayer). Without JOINTS_0/WEIGHTS_0 its positions as they are
+    (in the asset's base space), normals and tangents made from them."""
     from ..scene.skin import Skin
 
     m = prim.mesh
@@ -167,7 +177,7 @@ def _skinned_mesh(asset, node: int, prim, world: np.ndarray, skinned: list) -> M
         skin = asset.skins[asset.nodes[node].skin]
         mesh = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name=m.name, uv1=m.uv1, colors=m.colors,
                     skin=Skin(prim.joints, prim.weights, len(skin.joints), name=skin.name or m.name))
-        mesh.set_pose(world[skin.joints] @ skin.inverse_bind_matrices)
+        scene.bind_skin(mesh, np.asarray(tree_nodes, np.int64)[skin.joints], skin.inverse_bind_matrices, attach)
         skinned.append((node, prim, mesh))
         return mesh
     from ..geometry.tangents import compute_tangents, compute_vertex_normals

@@ -267,6 +267,7 @@ class SceneData:
     # -- per frame -------------------------------------------------------------------
     def update(self, scene, size) -> None:
         """Upload this frame's view, instances, lights and light counts: one write per kind of data."""
+        scene.update_skins()  # skins bound to the tree follow joints moved since the last frame
         reshaped_meshes = self._upload_meshes(scene.meshes)
         if self.skins is not None:
             self.skins.update(scene.meshes)

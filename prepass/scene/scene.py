@@ -79,11 +79,21 @@ class Scene:
         #: no object motion against the previous frame's rows)
         self.objects_version = 0
         self.object_nodes = np.zeros(0, np.int64)
+        #: per object: whether its node was made for it (add / add_instances without ``nodes``);
+        #: remove frees only such nodes — one given with ``node=`` belongs to whoever made it
+        self.object_owns_node = np.zeros(0, bool)
         self.material_rows = np.zeros((0, MATERIAL_FLOATS), np.float32)
         self.texset_ids = np.zeros(0, np.int32)
         self.texture_sets: list[Material | None] = [None]  # 0: untextured
         self._texset_index: dict = {}
         self.particles: list[Particles] = []  # point-sprite systems, drawn after the opaque frame
+        # skins driven by the tree (bind_skin): their meshes, inverse binds and palette sizes, and
+        # one array of their nodes (each skin's joints, then the node its objects hang on) with the
+        # generations and world matrices those nodes had when the palettes were last made
+        self._skins: list[tuple] = []
+        self._skin_nodes = np.zeros(0, np.int64)
+        self._skin_generations = np.zeros(0, np.int64)
+        self._skin_world = np.zeros((0, 4, 4))
         #: overrides of the "ssao" pass's options for this scene (passes/ssao.py SSAOOptions), e.g.
         #: {"enabled": True, "radius": 0.5}; scene files' [render] ssao* keys fill it
         self.ssao_options: dict = {}
@@ -111,6 +121,58 @@ class Scene:
         w = self.tree.world[self.object_nodes]
         w.flags.writeable = False
         return w
+
+    def bind_skin(self, mesh: Mesh, joint_nodes, inverse_bind_matrices, node: int) -> None:
+        """Drive the palette of a skinned ``mesh`` from the tree: joint i is tree node
+        ``joint_nodes[i]`` and its palette matrix world(node)⁻¹ · world(joint i) · inverse bind i,
+        ``node`` being the node the mesh's objects hang on — so the vertices land at
+        world(joint) · inverse bind · v (glTF's skinning: the mesh's own node does not move it).
+        :meth:`update_skins` (every renderer frame, and an AnimationPlayer's pose) remakes a
+        palette when any of those world matrices changed: moving, reparenting or animating the
+        joints (or an ancestor) moves the skin."""
+        joints = np.asarray(joint_nodes, np.int64).reshape(-1)
+        ibm = np.asarray(inverse_bind_matrices, np.float64).reshape(-1, 4, 4)
+        if mesh.skin is None:
+            raise ParameterError(f"bind_skin: mesh {mesh.name!r} has no skin")
+        if len(joints) != len(ibm) or len(joints) < mesh.skin.joint_count:
+            raise ParameterError(f"bind_skin: {len(joints)} joint nodes and {len(ibm)} inverse bind matrices for a "
+                                 f"skin of {mesh.skin.joint_count} joints (one of each per joint)")
+        if not np.isfinite(ibm).all():
+            raise ParameterError("bind_skin: the inverse bind matrices must be finite")
+        nodes = np.append(joints, np.int64(node))
+        self.tree.get_local(nodes)  # validates the indices
+        self._skins.append((mesh, ibm, len(nodes)))
+        self._skin_nodes = np.concatenate([self._skin_nodes, nodes])
+        self._skin_generations = np.concatenate([self._skin_generations, self.tree.generations[nodes]])
+        self._skin_world = np.concatenate([self._skin_world, np.full((len(nodes), 4, 4), np.nan)])
+        self.update_skins()
+
+    def update_skins(self) -> None:
+        """Remake the palettes of the skins bound to the tree (bind_skin) whose joints or node
+        moved since their last palette; a skin whose nodes were removed is dropped."""
+        if not self._skins:
+            return
+        tree = self.tree
+        nodes = self._skin_nodes
+        gone = ~tree.alive[nodes] | (tree.generations[nodes] != self._skin_generations)
+        ends = np.cumsum([k for _, _, k in self._skins])
+        starts = ends - np.array([k for _, _, k in self._skins])
+        if gone.any():  # removed nodes: their skins stop following (their meshes keep the last pose)
+            dead = np.logical_or.reduceat(gone, starts)
+            keep = np.repeat(~dead, [k for _, _, k in self._skins])
+            self._skins = [b for b, d in zip(self._skins, dead) if not d]
+            self._skin_nodes, self._skin_generations = nodes[keep], self._skin_generations[keep]
+            self._skin_world = self._skin_world[keep]
+            return self.update_skins()
+        world = tree.world[nodes]
+        moved = ~(world == self._skin_world).all(axis=(1, 2))  # NaN: never made
+        if not moved.any():
+            return
+        for (mesh, ibm, k), a, b in zip(self._skins, starts, ends):
+            if moved[a:b].any():
+                w = world[a:b]
+                mesh.set_pose(np.linalg.inv(w[-1]) @ w[:-1] @ ibm)
+        self._skin_world = world
 
     def add_node(self, parent: int = -1, matrix=None, translation=None, rotation=None, scale=None) -> int:
         """A transform node without geometry (a group, a glTF node); objects can be attached to it."""
@@ -232,6 +294,7 @@ class Scene:
         start = self.object_count
         self.mesh_ids = np.concatenate([self.mesh_ids, np.full(n, mid, np.int32)])
         self.object_nodes = np.concatenate([self.object_nodes, new_nodes])
+        self.object_owns_node = np.concatenate([self.object_owns_node, np.full(n, nodes is None)])
         self.material_rows = np.concatenate([self.material_rows, rows])
         self.texset_ids = np.concatenate([self.texset_ids, np.full(n, self.texset_id(material), np.int32)])
         self.objects_version += 1
@@ -239,11 +302,13 @@ class Scene:
 
     # -- removal --------------------------------------------------------------------------
     def remove(self, objects) -> np.ndarray:
-        """Remove objects (row indices); the rows after them move down. Their nodes go too where
-        nothing else hangs on them (no other object, no child node); others stay as transforms.
-        Returns, for every old row, its new index (−1: removed) — to update indices you keep."""
+        """Remove objects (row indices); the rows after them move down. The nodes the scene made
+        for them (``add`` / ``add_instances`` without ``node(s)=``) go too where nothing else hangs on
+        them (no other object, no child node); others stay as transforms — a node given with
+        ``node=`` (a glTF asset's, your own) is never freed here. Returns, for every old row, its
+        new index (−1: removed) — to update indices you keep."""
         idx = self._object_indices(objects)
-        nodes = self.object_nodes[idx]
+        nodes = self.object_nodes[idx[self.object_owns_node[idx]]]
         remap = self._drop_objects(idx)
         nodes = np.unique(nodes[~np.isin(nodes, self.object_nodes)])  # nodes no other object uses
         if len(nodes):
@@ -280,6 +345,7 @@ class Scene:
         if len(idx):
             self.mesh_ids = self.mesh_ids[keep]
             self.object_nodes = self.object_nodes[keep]
+            self.object_owns_node = self.object_owns_node[keep]
             self.material_rows = self.material_rows[keep]
             self.texset_ids = self.texset_ids[keep]
             self.objects_version += 1

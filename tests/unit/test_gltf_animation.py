@@ -117,11 +117,40 @@ def test_a_removed_asset_takes_its_objects_and_its_player_stops():
     with pytest.raises(ParameterError, match="nodes were removed from the scene"):
         added["player"].pose("slide", 1.0)
     np.testing.assert_allclose(scene.world[other][:3, 3], (0, 0, 5))
-    # the objects alone: their leaf nodes go (nothing else hangs on them), the player stops too
+    # the objects alone: the asset's nodes stay (remove frees only nodes it made for its objects), so
+    # the player still poses them and remove_nodes still removes the whole asset afterwards
     added = add_gltf(scene, _animated_asset())
     scene.remove(added["objects"])
+    assert scene.tree.alive[added["all_nodes"]].all()
+    added["player"].pose("slide", 1.0)
+    scene.remove_nodes(added["all_nodes"])
     with pytest.raises(ParameterError, match="nodes were removed"):
-        added["player"].pose("slide", 1.0)
+        added["player"].pose("slide", 1.5)
+
+
+def test_removing_an_object_keeps_a_node_it_was_given_and_another_asset_intact():
+    """Scene.remove frees only the nodes it made for the objects (found in review: removing one
+    primitive of asset A freed its glTF node, a second asset B reused the row, and removing A then
+    took part of B with it; a user's own node given with node= was freed the same way)."""
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    scene = Scene()
+    a = add_gltf(scene, _animated_asset())
+    scene.remove(a["objects"][:1])
+    b = add_gltf(scene, _animated_asset())
+    assert not np.isin(b["all_nodes"], a["all_nodes"]).any()
+    scene.remove_nodes(a["all_nodes"])
+    assert scene.tree.alive[b["all_nodes"]].all() and scene.object_count == len(b["objects"])
+    b["player"].pose("slide", 0.5)
+    arm = scene.add_node(translation=(1.0, 2.0, 3.0))
+    obj = scene.add(box(), node=arm)
+    own = scene.add(box(), position=(0, 0, 9))
+    own_node = scene.object_nodes[own]
+    scene.remove([obj, own])
+    assert scene.tree.alive[arm] and not scene.tree.alive[own_node]
+    np.testing.assert_allclose(scene.tree.world[arm][:3, 3], (1.0, 2.0, 3.0))
 
 
 def test_skinned_meshes_follow_the_joints_of_the_tree(shared_assets):
@@ -156,6 +185,54 @@ def test_skinned_meshes_follow_the_joints_of_the_tree(shared_assets):
     assert scene.object_count == 1 and len(added["all_nodes"]) == len(added["nodes"]) + 1
     scene.remove_nodes(added["all_nodes"])
     assert scene.object_count == 0 and scene.tree.count == 0
+
+
+def test_a_skin_follows_its_asset_moved_through_the_tree(shared_assets):
+    """Moving an asset's root node (or reparenting it under a moved group) moves its skinned mesh
+    with its rigid parts: the palette is remade from the joints' tree nodes (found in review: the
+    skin stayed at the file's rest transforms, before and after a pose). Drawn vertices = the
+    object's world · posed vertices = joint world · inverse bind · v."""
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    asset = load_gltf(shared_assets / "gltf" / "RiggedSimple.gltf")
+    scene = Scene()
+    added = add_gltf(scene, asset)
+    (node, prim, mesh), = added["player"].skinned
+    obj = next(o for o in range(scene.object_count) if scene.meshes[scene.mesh_ids[o]] is mesh)
+    skin = asset.skins[asset.nodes[node].skin]
+
+    def drawn():
+        p = mesh.posed()[0]
+        w = scene.world[obj]
+        return p @ w[:3, :3].T + w[:3, 3]
+
+    def want():
+        mats = scene.tree.world[added["nodes"][skin.joints]] @ skin.inverse_bind_matrices
+        blend = np.einsum("vk,vkij->vij", prim.weights.astype(np.float64), mats[prim.joints.astype(np.int64)])
+        return np.einsum("vij,vj->vi", blend, np.c_[prim.mesh.positions, np.ones(prim.mesh.vertex_count)])[:, :3]
+
+    before = drawn()
+    root = added["nodes"][asset.scene_roots[0]]
+    m = np.eye(4)
+    m[:3, 3] = (10.0, 0.0, -2.0)
+    scene.tree.set_matrices([root], [m @ scene.tree.get_local([root])[0]])
+    scene.update_skins()  # what every renderer frame does
+    np.testing.assert_allclose(drawn() - before, np.broadcast_to((10.0, 0.0, -2.0), before.shape), atol=1e-4)
+    added["player"].pose(0, 0.3)
+    np.testing.assert_allclose(drawn(), want(), atol=1e-4)
+    group = scene.add_node(translation=(0.0, 5.0, 0.0))
+    scene.tree.reparent([root], [group])
+    scene.update_skins()
+    np.testing.assert_allclose(drawn(), want(), atol=1e-4)
+    assert want()[:, 1].mean() > before[:, 1].mean() + 4.0
+    version = mesh.version
+    scene.update_skins()  # nothing moved: no new palette, no re-upload
+    assert mesh.version == version
+    scene.remove_nodes(added["all_nodes"])
+    scene.update_skins()  # a removed asset's skin is dropped, not an error
+    assert scene._skins == []
 
 
 def test_a_reposed_mesh_is_uploaded_again(gpu, shared_assets):
@@ -580,3 +657,23 @@ def test_pose_players_groups_assets_and_scenes_and_names_bad_input():
         pose_players(pa, "jump", 0.0)
     with pytest.raises(ParameterError, match="animation time must be a finite number of seconds"):
         pose_players(pa, "slide", [0.1, float("nan")])
+
+
+def test_add_gltf_refuses_a_placement_beyond_float32_and_leaves_the_scene_as_it_was():
+    """add_gltf checks matrix · the asset's world matrices against float32 before it adds anything
+    (found in review: the tree refused the update afterwards, and every later scene.world or render
+    of the scene failed with it)."""
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    scene = Scene()
+    scene.add(box(), position=(1, 2, 3))
+    nodes = scene.tree.count
+    with pytest.raises(ParameterError, match="overflows float32"):
+        add_gltf(scene, _animated_asset(), matrix=np.diag([1e20, 1e20, 1e20, 1.0]) @ np.diag([1e20, 1e20, 1e20, 1.0]))
+    for bad in (np.eye(3), np.full((4, 4), np.nan)):
+        with pytest.raises(ParameterError, match="finite 4×4 matrix"):
+            add_gltf(scene, _animated_asset(), matrix=bad)
+    assert scene.tree.count == nodes and scene.object_count == 1
+    np.testing.assert_allclose(scene.world[0][:3, 3], (1, 2, 3))
