@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, PrepassError
 
 FORMATS = (".png", ".npy", ".exr")
 
@@ -24,8 +24,8 @@ FORMATS = (".png", ".npy", ".exr")
 def atomic_path(path):
     """Yield a temporary path beside ``path``; move it into place only if the block succeeds."""
     path = check_writable(path)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    try:  # a short name of its own: the output's name may already be as long as a name can be
+        fd, tmp = tempfile.mkstemp(prefix=".prepass-", suffix=path.suffix, dir=path.parent)
     except OSError as exc:
         raise ParameterError(f"output {str(path)!r}: cannot write there ({exc.strerror})") from None
     os.close(fd)
@@ -35,9 +35,16 @@ def atomic_path(path):
     try:
         yield tmp
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, (OSError, RuntimeError)) and not isinstance(exc, PrepassError):
+            # a full disk, a quota, an I/O error: from the image library, numpy or the move (the
+            # EXR bindings raise RuntimeError); the message names the output, not the temporary file
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc).replace(str(tmp), "…")
+            if "requested and" in why:  # numpy's short write: "N requested and M written"
+                why += ": is the disk full?"
+            raise PrepassError(f"output {str(path)!r}: writing it failed ({why}); nothing was written") from None
         raise
 
 

@@ -324,13 +324,12 @@ import numpy as np
 
 from ..errors import ParameterError, SceneFileError
 from ..scene import Camera, Material, Scene
-from ..scene.camera import FOV_RANGE_DEG
+from ..scene.camera import EV100_RANGE, FOV_RANGE_DEG
 
 #: renderer names a scene file may ask for in ``[render] renderer``
 RENDERERS = ("lightprepass", "forward", "deferred")
 DEFAULT_SIZE = (1280, 720)
 MAX_SIZE = 16384
-EV100_RANGE = (-10.0, 30.0)
 MAX_SEGMENTS = 4096
 MAX_SPOT_ANGLE_DEG = 89.0
 FLOAT32_MAX = float(np.finfo(np.float32).max)  # scene numbers must fit the GPU's 32-bit floats

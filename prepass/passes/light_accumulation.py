@@ -41,6 +41,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..gpu.buffers import DynamicBuffer
@@ -88,7 +90,7 @@ class LightOptions:
         if not isinstance(self.tiled_min_lights, int) or self.tiled_min_lights < 0:
             raise ParameterError(f"lights tiled_min_lights must be an integer ≥ 0, got {self.tiled_min_lights!r}")
         c = self.specular_cutoff
-        if isinstance(c, bool) or not isinstance(c, (int, float)) or not (0.0 <= c <= 0.0625):
+        if isinstance(c, bool) or not isinstance(c, (int, float, np.integer, np.floating)) or not (0.0 <= c <= 0.0625):
             raise ParameterError(f"lights specular_cutoff must be a number in [0, 0.0625] (0: every specular lobe "
                                  f"is evaluated; default 2⁻¹⁰), got {c!r}")
         if self.tiled_cull not in ("auto", "separate", "subgroup"):
@@ -215,8 +217,9 @@ class LightAccumulationPass(_ScreenSpaceLights):
 
     def use_tiled(self, data, size, limit: int | None = None) -> bool:
         """Whether this frame sums its unshadowed lights with tiled culling (the ``tiled`` option).
-        A frame whose tile bits would not fit in one storage binding (``limit`` bytes; at 1280×720,
-        some 300,000 lights; None: no limit) draws volumes instead."""
+        A frame whose tile bits would not fit in one storage binding (``limit`` bytes: the separate
+        cull's; at 1280×720 with a 128 MiB binding some 37,000 lights; None: no limit — the
+        subgroup form keeps its bits in registers) draws volumes instead."""
         opt = self.options
         if limit is not None and DynamicBuffer.capacity_for(self.bits_bytes(data, size)) > limit:
             return False
@@ -263,7 +266,6 @@ class LightAccumulationPass(_ScreenSpaceLights):
         """Record the tiled light pass (one compute pass): the cull — cs_cull of
         passes/light_tiled.wgsl, or cs_cover of passes/light_tiled_subgroup.wgsl — then cs_shade,
         dispatched indirectly over the tiles the cull found a surface in. ``form``: tiled_cull(gpu)."""
-        import numpy as np
         import wgpu
 
         from ..shaders.compose import shader_module

@@ -112,6 +112,8 @@ SENSOR_RANGE_MM = (1.0, 100.0)  # each side
 FOCAL_RANGE_MM = (1.0, 2000.0)
 FOCUS_RANGE_M = (0.01, 1.0e5)
 EXPOSURE_COMPENSATION_RANGE = (-10.0, 10.0)  # EV
+#: a scene's EV100 (Scene.ev100, scene files' [render] ev100): night sky to beyond direct sun
+EV100_RANGE = (-10.0, 30.0)
 WHITE_BALANCE_RANGE_K = (1000.0, 15000.0)
 TINT_RANGE = (-1.0, 1.0)
 FRAME_RATE_RANGE = (1.0, 1000.0)  # frames per second (motion blur: the time between frames)

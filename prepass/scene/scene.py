@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
-from .camera import Camera
+from .camera import EV100_RANGE, Camera
 from .lights import LightSet
 from .materials import MATERIAL_FLOATS, Material
 from .mesh import Mesh
@@ -63,11 +63,9 @@ def trs_matrix(position=(0, 0, 0), rotation_deg=(0, 0, 0), scale=1.0) -> np.ndar
 class Scene:
     def __init__(self, ambient=(0.0, 0.0, 0.0), background=(0.0, 0.0, 0.0), ev100: float = 0.0,
                  camera: Camera | None = None):
-        self.ambient = _radiance(ambient, "ambient")
-        self.background = _radiance(background, "background")
-        if not np.isfinite(ev100):
-            raise ParameterError("ev100 must be finite")
-        self.ev100 = float(ev100)
+        self.ambient = ambient
+        self.background = background
+        self.ev100 = ev100
         self.camera = camera or Camera()
         self.lights = LightSet()
         self.meshes: list[Mesh] = []
@@ -99,6 +97,21 @@ class Scene:
         self.ssao_options: dict = {}
         #: overrides of the "ssgi" pass's options (passes/ssgi.py SSGIOptions): one bounce of indirect light
         self.ssgi_options: dict = {}
+
+    def __setattr__(self, name, value):
+        # the frame-wide settings are checked on every assignment, between frames too
+        if name in ("ambient", "background"):
+            value = _radiance(value, name)
+        elif name == "ev100":
+            lo, hi = EV100_RANGE
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or not lo <= float(value) <= hi:
+                raise ParameterError(f"scene ev100 must be a number in [{lo:g}, {hi:g}] (the exposure "
+                                     f"1/(1.2·2^ev100)), got {value!r}")
+            value = float(value)
+        elif name == "camera" and not isinstance(value, Camera):
+            raise ParameterError(f"scene camera must be a prepass Camera (or PhysicalCamera), got {type(value).__name__}")
+        object.__setattr__(self, name, value)
 
     def add_particles(self, particles: Particles | None = None, **fields) -> Particles:
         """Add a point-sprite particle system (scene/particles.py): a :class:`Particles`, or its
@@ -373,7 +386,10 @@ def _row_count(values, width: int) -> int:
 
 
 def _radiance(value, name):
-    a = np.asarray(value, dtype=np.float64).reshape(-1)
+    try:
+        a = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
     if a.shape != (3,) or not np.isfinite(a).all() or (a < 0).any() or (a > np.finfo(np.float32).max).any():
         raise ParameterError(f"{name} must be three non-negative numbers (radiance in cd/m², within float32), "
                              f"got {value!r}")

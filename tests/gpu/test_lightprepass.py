@@ -531,9 +531,12 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
     for bad in ({"tiled": "yes"}, {"tiled_min_lights": -1}):
         with pytest.raises(ParameterError, match="lights tiled"):
             renderer.update("lights", **bad)
-    for bad in (-0.1, 0.1, True, "0", float("nan")):
+    for bad in (-0.1, 0.1, True, "0", float("nan"), np.float32(1.0)):
         with pytest.raises(ParameterError, match=r"lights specular_cutoff must be a number in \[0, 0.0625\]"):
             renderer.update("lights", specular_cutoff=bad)
+    for good in (np.float32(0.01), np.int64(0), 1e-40):
+        renderer.update("lights", specular_cutoff=good)
+    renderer.update("lights", specular_cutoff=LightOptions.specular_cutoff)
 
 
 def _mixed_materials_scene() -> Scene:

@@ -342,10 +342,51 @@ def test_failed_write_keeps_existing_output(tmp_path, monkeypatch):
     monkeypatch.setattr(Image.Image, "save", broken_save)
     r = invoke("render", "-o", out, "--size", "16x16")
     assert r.exit_code == 1, r.output
-    assert "No space left on device" in r.stderr
+    assert f"output {str(out)!r}: writing it failed (No space left on device)" in r.stderr
     assert isinstance(r.exception, SystemExit)
     assert out.read_bytes() == OLD
     assert listing(tmp_path) == ["keep.png"]
+
+
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
+def test_failed_exr_and_npy_writes_name_the_output(tmp_path, monkeypatch):
+    """The EXR bindings fail with RuntimeError (naming the temporary file) and numpy's short write
+    with a bare "N requested and M written": both become an error naming the output, exit 1, no
+    traceback, no file (found in review: the EXR failure was a traceback)."""
+    import OpenEXR
+
+    class BrokenFile:
+        def __init__(self, *a, **k):
+            pass
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            return False
+
+        def write(self, name):
+            raise RuntimeError(f'Failed to write pixel data to image file "{name}". No space left on device.')
+
+    monkeypatch.setattr(OpenEXR, "File", BrokenFile)
+    r = invoke("render", "-o", tmp_path / "out.exr", "--size", "16x16")
+    assert r.exit_code == 1 and "Traceback" not in r.output, r.output
+    assert f"output {str(tmp_path / 'out.exr')!r}: writing it failed" in r.stderr and ".prepass-" not in r.stderr
+    monkeypatch.setattr(np, "save", lambda f, a: (_ for _ in ()).throw(OSError("43200 requested and 3040 written")))
+    r = invoke("render", "-o", tmp_path / "out.npy", "--size", "16x16")
+    assert r.exit_code == 1, r.output
+    assert "43200 requested and 3040 written: is the disk full?" in r.stderr
+    assert listing(tmp_path) == []
+
+
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
+def test_an_output_name_as_long_as_a_name_can_be(tmp_path):
+    """A 250-character file name is valid; the temporary file beside it must not be longer (found in
+    review: ".NAME.XXXXXXXX.png" passed the 255-byte limit, and the render was lost)."""
+    out = tmp_path / ("a" * 246 + ".png")
+    r = invoke("render", "-o", out, "--size", "16x16")
+    assert_ok(r)
+    assert listing(tmp_path) == [out.name]
 
 
 def test_failed_gpu_render_keeps_existing_output(tmp_path, monkeypatch):

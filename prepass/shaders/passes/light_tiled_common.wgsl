@@ -231,8 +231,8 @@ fn add_spot_diffuse(c: ptr<function, Column>, q: PreparedLight) {
 // -- the specular cull -----------------------------------------------------------------------
 // A tile drops a light's specular lobe where (n+8)/(8π)·(N·H)^n ≤ c, the cutoff (params.lobe.x,
 // option `specular_cutoff`), at every one of its pixels — the lobe with the normalisation the
-// material pass applies: the tile adds that light's diffuse term only, without the lobe's pow
-// (about a third of an evaluation on llvmpipe). The specular radiance dropped at a pixel is at
+// material pass applies: the tile adds that light's diffuse term only, without the lobe (its N·H,
+// pow and sum: over half of an evaluation on llvmpipe). The specular radiance dropped at a pixel is at
 // most c · specular · L.rgb, L.rgb the pixel's light buffer (docs/lightprepass.md).
 
 // Cones around what a tile's pixels can have: l within θl of the light seen from the box's
@@ -268,7 +268,8 @@ fn lobe_cone(lo: vec3f, hi: vec3f, nlo: vec3f, nhi: vec3f, pmin: f32, pmax: f32,
     }
     cos_n -= 1e-5;  // rounding
     // (n+8)/(8π)·x^n ≤ norm(pmax)·x^pmin for x ≤ 1 and n in [pmin, pmax]
-    let cos_a = exp2(log2(max(cutoff, 1e-30) / blinn_phong_norm(pmax)) / max(pmin, 1e-4));
+    // (a cutoff flushed to 0 gives cos α = 0: every lobe kept)
+    let cos_a = exp2(log2(cutoff / blinn_phong_norm(pmax)) / max(pmin, 1e-4));
     let sin_a = sqrt(max(1.0 - cos_a * cos_a, 0.0));
     let sin_n = sqrt(max(1.0 - cos_n * cos_n, 0.0));
     c.cos_beta = cos_n * cos_a - sin_n * sin_a;
