@@ -138,7 +138,8 @@ def _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa):
         write_exr(path, out["data"], "Z" if view == "shadowatlas" else "Y")
     else:
         write_png(path, out["image"])
-    h, w = out["image"].shape[:2]
+    # the size of what was written: the PNG's picture (an atlas shown at most 2048²), or the data
+    h, w = (out["image"] if suffix == ".png" else out["data"]).shape[:2]
     return RenderResult((w, h), r.data.exposure, {view: out["data"]}, out["stats"])
 
 

@@ -966,11 +966,13 @@ def write_plot(records: list[dict], path, title: str | None = None) -> bool:
     if series:
         ax.legend(fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, format="png")
-    plt.close(fig)
-    tmp.replace(path)
+    from .assets.images import atomic_path
+
+    try:
+        with atomic_path(Path(path)) as tmp:  # a full disk names the plot, and leaves nothing behind
+            fig.savefig(tmp, format="png")
+    finally:
+        plt.close(fig)
     return True
 
 

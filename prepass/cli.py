@@ -6,6 +6,7 @@ option or parameter) — in every failing case no output file is written.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 
@@ -128,6 +129,7 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     size = _parse_size(size)
     try:
         check_output_path(out)
+        _check_view(view, renderer, int(msaa))
         sf = load_scene(scene, size)
         if animation is not None or anim_time is not None:
             if sf.animations is None:
@@ -140,18 +142,21 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
                 raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
                                      + ", ".join(repr(n) for n in sf.animations.names) + ")")
             t = anim_time if anim_time is not None else 0.0
-            if blend is None:
-                sf.animations.pose(animation, t)
-            else:
-                other, other_t, w = _parse_blend(blend, t, sf.animations.names)
-                sf.animations.pose_blend([(animation, t, 1.0 - w), (other, other_t, w)])
+            with _flags({"animation time": "--time", "is not in the asset": "--animation"}):
+                if blend is None:
+                    sf.animations.pose(animation, t)
+                else:
+                    other, other_t, w = _parse_blend(blend, t, sf.animations.names)
+                    sf.animations.pose_blend([(animation, t, 1.0 - w), (other, other_t, w)])
         elif blend is not None:
             raise ParameterError("--blend needs --animation (the animation it is blended with)")
         _apply_screen_space(sf.scene, "ssao", ssao, ssao_radius, ssao_resolution)
         _apply_screen_space(sf.scene, "ssgi", ssgi, ssgi_radius, ssgi_resolution)
-        with_camera(sf.scene, camera_model, sf.camera_models,
-                    aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
-                    iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))
+        with _flags({"focus_distance": "--focus", "aperture": "--aperture", "shutter": "--shutter", "iso": "--iso",
+                     "camera model": "--camera-model"}):
+            with_camera(sf.scene, camera_model, sf.camera_models,
+                        aperture=_camera_number(aperture, "--aperture"), shutter=shutter,
+                        iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))
         t0 = time.perf_counter()
         result = render_to_file(sf.scene, out, size=size or sf.size, renderer=renderer or sf.renderer,
                                 view=view, adapter=adapter, msaa=int(msaa))
@@ -163,6 +168,38 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     gpu = get_renderer(renderer or sf.renderer, adapter, int(msaa)).gpu
     w, h = result.size
     click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
+
+
+@contextlib.contextmanager
+def _flags(words: dict):
+    """Re-raise a ParameterError of the block that does not name a flag with the flag of the first
+    of ``words`` (message fragment → flag) its message contains, so the user sees what to change."""
+    try:
+        yield
+    except ParameterError as exc:
+        msg = str(exc)
+        flag = next((f for w, f in words.items() if w in msg), None)
+        if flag is None or "--" in msg:
+            raise
+        raise ParameterError(f"{flag}: {msg}") from None
+
+
+def _check_view(view: str, renderer: str | None, msaa: int) -> None:
+    """--output against --renderer and --msaa, before any work (the renderer's own errors name its
+    render() outputs, which are not all --output views). ``renderer`` None: the scene's, checked
+    by the renderer."""
+    from .renderers import RENDERERS
+
+    if view == "cascades" and msaa != 1:
+        raise ParameterError("--output cascades needs --msaa 1 (the cascade view reads the single-sampled depth)")
+    if renderer is None or view in ("color", "shadowatlas", "cascades"):
+        return
+    sources = RENDERERS[renderer].SOURCES
+    if view not in sources:
+        views = ["color", *(v for v in ("normals", "depth", "lightbuffer", "ao") if v in sources), "cascades",
+                 "shadowatlas"]
+        raise ParameterError(f"--output {view}: renderer {renderer!r} has no {view} buffer; its --output views: "
+                             f"{', '.join(views)}")
 
 
 def _parse_blend(text: str, default_time, names=()):
@@ -237,6 +274,9 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
                 raise ParameterError(f"--screenshot writes a PNG: give a .png path, got {screenshot!r}")
             check_output_path(screenshot)
         sf = load_scene(scene, size)
+        if (renderer or sf.renderer) == "deferred" and int(msaa) != 1:  # as render refuses it (the window's
+            raise ParameterError("--msaa 4: the deferred renderer has no MSAA (docs/renderers.md); "  # switch drops it)
+                                 "use --renderer lightprepass or forward, or --msaa 1")
         canvas = None
         if screenshot:
             from rendercanvas.offscreen import RenderCanvas
@@ -404,12 +444,12 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
             raise ParameterError(f"unknown bench scene {scene!r}; choose {', '.join(B.SCENES)}, a SCENE.toml file "
                                  f"or a glTF model")
         json_out = B.check_output(json_path, None, "--json")
-        if plot_path is None and json_out is not None and json_out.suffix.lower() != ".png":
+        if json_out is not None and json_out.suffix.lower() == ".png":
+            raise ParameterError(f"--json {json_path}: that names a picture; give the JSON its own path (e.g. "
+                                 f"{json_out.with_suffix('.json').name}: the plot goes beside it as .png, or --plot PATH)")
+        if plot_path is None and json_out is not None:
             plot_path = str(json_out.with_suffix(".png"))
         plot_out = B.check_output(plot_path, ".png", "--plot")
-        if json_out is not None and plot_out is not None and json_out.resolve() == plot_out.resolve():
-            raise ParameterError(f"--json and --plot are the same file {str(json_out)!r}: give the plot its own "
-                                 f"name (--plot PATH.png)")
         if plot_out is not None and not B.have_matplotlib():
             click.echo("prepass: matplotlib is not installed (pip install 'prepass[bench]'): no plot will be written",
                        err=True)

@@ -74,7 +74,8 @@ class AnimationPlayer:
         if isinstance(animation, str) and animation.isascii() and animation.isdecimal() and int(animation) < len(names):
             return int(animation)
         have = ", ".join(repr(n) for n in names) if names else "none"
-        raise ParameterError(f"animation {animation!r} is not in the asset; its animations: {have}")
+        by_index = f" (or an index, 0 to {len(names) - 1})" if names else ""
+        raise ParameterError(f"animation {animation!r} is not in the asset; its animations: {have}{by_index}")
 
     def duration(self, animation) -> float:
         """Seconds from 0 to the animation's last keyframe."""

@@ -68,6 +68,9 @@ def check_writable(path, option: str = "output") -> Path:
 
 
 def check_output_path(path) -> Path:
+    if not isinstance(path, (str, os.PathLike)) or str(path) in ("", "."):
+        raise ParameterError(f"output must be a file name (a str or a path) ending in {', '.join(FORMATS)}, "
+                             f"got {path!r}")
     path = Path(path)
     if path.suffix.lower() not in FORMATS:
         raise ParameterError(f"output {str(path)!r}: the extension must be one of {', '.join(FORMATS)}")

@@ -410,6 +410,9 @@ def load_scene_file(path) -> SceneFile:
 
 def parse_scene_text(text: str, path: str = "<string>") -> SceneFile:
     """Build a scene from TOML ``text``; ``path`` only names it in errors."""
+    if not isinstance(text, str):
+        raise ParameterError(f"parse_scene_text needs the scene file's text as a str (decode bytes with "
+                             f".decode('utf-8'), or use load_scene_file(path)), got {type(text).__name__}")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -631,12 +634,17 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _bound(x) -> str:
+    """An interval's end as a person writes it: integers in full (1048576, not 1.04858e+06)."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
 def _interval(lo, hi, lo_open, hi_open) -> str:
     if hi is None:
-        return f"{'>' if lo_open else '≥'} {lo:g}"
+        return f"{'>' if lo_open else '≥'} {_bound(lo)}"
     if lo is None:
-        return f"{'<' if hi_open else '≤'} {hi:g}"
-    return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+        return f"{'<' if hi_open else '≤'} {_bound(hi)}"
+    return f"in {'(' if lo_open else '['}{_bound(lo)}, {_bound(hi)}{')' if hi_open else ']'}"
 
 
 def _in_range(x, lo, hi, lo_open, hi_open) -> bool:

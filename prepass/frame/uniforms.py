@@ -11,6 +11,8 @@ import numpy as np
 
 from ..errors import ParameterError
 
+F32_MAX = float(np.finfo(np.float32).max)
+
 VIEW_FLOATS = 4 * 16 + 3 * 4  # 4 matrices + viewport, ambient, background
 LIGHT_FLOATS = 12
 
@@ -28,9 +30,11 @@ def pack_view(view: np.ndarray, proj: np.ndarray, size, exposure: float, ambient
     out[32:48] = gpu_matrix(proj @ view).ravel()
     out[48:64] = gpu_matrix(np.linalg.inv(proj)).ravel()
     out[64:68] = (w, h, 1.0 / w, 1.0 / h)
-    out[68:71] = np.asarray(ambient) * exposure
+    # exposed radiances: beyond float32 (a huge ambient at a low EV) they are its largest value, not
+    # inf (the fp16 targets saturate there anyway)
+    out[68:71] = np.minimum(np.asarray(ambient) * exposure, F32_MAX)
     out[71] = exposure
-    out[72:75] = np.asarray(background) * exposure
+    out[72:75] = np.minimum(np.asarray(background) * exposure, F32_MAX)
     out[75] = near
     return out
 
@@ -152,7 +156,7 @@ def pack_lights(group: dict, kind: str, view: np.ndarray, exposure: float, order
     if "direction" in group:
         d = group["direction"] @ r3.T
         out[:, 4:7] = d / np.linalg.norm(d, axis=1, keepdims=True)
-    out[:, 8:11] = group["color"] * (group["intensity"] * exposure)[:, None]
+    out[:, 8:11] = np.minimum(group["color"] * (group["intensity"] * exposure)[:, None], F32_MAX)
     if kind == "spot":
         out[:, 7] = group["cos_outer"]
         out[:, 11] = group["cos_inner"]

@@ -4,7 +4,8 @@ A renderer owns its passes (so options persist across frames), the scene's
 GPU data, and the readback of whichever outputs the caller asked for:
 
     color        (H, W, 4) uint8   tone-mapped sRGB
-    hdr          (H, W, 3) float32 linear radiance in cd/m² (exposure divided back out)
+    hdr          (H, W, 3) float32 linear radiance in cd/m² (exposure divided back out; like
+                 "exposed", NaN read as 0 and values past fp16, 65504 exposed, as 65504 / exposure)
     normals      (H, W, 3) float32 view-space normals (0 where nothing was drawn)
     depth        (H, W)    float32 reverse-Z depth as stored (0 = background)
     lightbuffer  (H, W, 4) float32 light buffer, exposure divided out
@@ -56,7 +57,12 @@ class RenderResult:
     stats: dict = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
-        return self.arrays[name]
+        try:
+            return self.arrays[name]
+        except KeyError:
+            have = ", ".join(repr(k) for k in self.arrays) or "none"
+            raise KeyError(f"this result has no {name!r}: it holds {have} — ask for it with "
+                           f"render(..., outputs=({name!r}, ...))") from None
 
 
 class Renderer:
@@ -182,11 +188,10 @@ class Renderer:
             a = raw[self.source_of(o)]
             if o == "color":
                 arrays[o] = a
-            elif o == "hdr":
-                arrays[o] = (a[..., :3].astype(np.float32) / exp)
-            elif o == "exposed":  # as the tone curve reads it (hdr_sanitize)
+            elif o in ("hdr", "exposed"):  # as the tone curve reads it (hdr_sanitize): no NaN or inf
                 e = np.nan_to_num(a[..., :3].astype(np.float32), nan=0.0, posinf=65504.0, neginf=0.0)
-                arrays[o] = np.clip(e, 0.0, 65504.0)
+                e = np.clip(e, 0.0, 65504.0)
+                arrays[o] = e if o == "exposed" else e / np.float32(exp)
             elif o == "lightbuffer":
                 arrays[o] = a.astype(np.float32) / exp
             elif o in ("depth", "ao"):

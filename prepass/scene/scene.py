@@ -195,7 +195,7 @@ class Scene:
         """Set the local translation (N, 3), rotation (quaternions x, y, z, w, (N, 4)) and/or scale of
         objects created with position/rotation/scale (TRS nodes); the parts not given are kept, and
         nothing changes when any part is invalid."""
-        nodes = self.object_nodes[objects]
+        nodes = self.object_nodes[self._object_rows(objects)]
         matrix = np.atleast_1d(self.tree.is_matrix[nodes])
         if matrix.any():
             bad = np.atleast_1d(np.arange(self.object_count)[objects])[matrix]
@@ -205,7 +205,7 @@ class Scene:
 
     def set_matrices(self, objects, matrices) -> None:
         """Set the local matrices (N, 4, 4) of objects created from matrices."""
-        self.tree.set_matrices(self.object_nodes[objects], matrices)
+        self.tree.set_matrices(self.object_nodes[self._object_rows(objects)], matrices)
 
     # per-object material columns (views into material_rows)
     @property
@@ -247,6 +247,7 @@ class Scene:
         return len(self.mesh_ids)
 
     def mesh_id(self, mesh: Mesh) -> int:
+        _check_mesh(mesh)
         key = id(mesh)
         if key not in self._mesh_index:
             mesh.validate_finite()
@@ -278,6 +279,9 @@ class Scene:
         """Add many objects of one mesh at once — with world (local) matrices ``world`` (N, 4, 4), or
         with ``translations`` (N, 3) / ``rotations`` (N, 4 quaternions) / ``scales``, each a new node
         under ``parent``; or attached to existing ``nodes``. Returns their row indices."""
+        if material is not None and not isinstance(material, Material):
+            raise ParameterError(f"material must be a prepass Material, got {type(material).__name__}")
+        _check_mesh(mesh)  # before any node is made
         if nodes is not None:
             new_nodes = np.asarray(nodes, np.int64).reshape(-1)
             self.tree.get_local(new_nodes)  # validates the indices
@@ -339,6 +343,23 @@ class Scene:
         self.tree.remove(sub)
         return remap
 
+    def _object_rows(self, objects):
+        """``objects`` (an index, indices, a slice or a mask) checked against the object count."""
+        if isinstance(objects, slice):
+            return objects
+        idx = np.asarray(objects)
+        if idx.dtype == np.bool_:
+            if idx.shape != (self.object_count,):
+                raise ParameterError(f"an object mask needs {self.object_count} entries, got shape {idx.shape}")
+            return idx
+        if idx.size and not np.issubdtype(idx.dtype, np.integer):
+            raise ParameterError(f"objects must be integer object indices, got dtype {idx.dtype}")
+        if idx.size and (idx.min() < -self.object_count or idx.max() >= self.object_count):
+            bad = idx[(idx < -self.object_count) | (idx >= self.object_count)].reshape(-1)
+            raise ParameterError(f"objects {bad[:5].tolist()} are not objects of this scene "
+                                 f"(it has {self.object_count})")
+        return idx
+
     def _object_indices(self, objects) -> np.ndarray:
         idx = np.asarray(objects).reshape(-1)
         if idx.size and (idx.dtype == np.bool_ or not np.issubdtype(idx.dtype, np.integer)):
@@ -383,6 +404,12 @@ def _row_count(values, width: int) -> int:
     if v.ndim == 0 or v.shape == (width,):
         return 1
     return len(v)
+
+
+def _check_mesh(mesh) -> None:
+    if not isinstance(mesh, Mesh):
+        raise ParameterError(f"objects need a prepass Mesh (prepass.geometry.box(), uv_sphere(), a glTF "
+                             f"primitive's mesh, or Mesh(positions, …)), got {type(mesh).__name__}")
 
 
 def _radiance(value, name):

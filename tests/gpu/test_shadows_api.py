@@ -188,9 +188,10 @@ def test_debug_outputs_through_the_api_and_the_cli(gpu, tmp_path):
     index = np.load(tmp_path / "c.npy")
     assert index.shape == (64, 96) and set(np.unique(index)) <= {-1.0, 0.0, 1.0} and (index >= 0).mean() > 0.3
     assert res.size == (96, 64)
-    render_to_file(sf.scene, tmp_path / "a.npy", size=(96, 64), view="shadowatlas")
+    res = render_to_file(sf.scene, tmp_path / "a.npy", size=(96, 64), view="shadowatlas")
     atlas = np.load(tmp_path / "a.npy")
     assert atlas.shape == (1024, 1024) and (atlas > 0).any() and atlas.max() <= 1.0
+    assert res.size == (1024, 1024)  # the size written (a PNG shows an atlas over 2048² smaller)
     scene_path = tmp_path / "s.toml"
     scene_path.write_text(SCENE)
     for view in ("cascades", "shadowatlas"):

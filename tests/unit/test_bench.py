@@ -369,7 +369,9 @@ def test_bench_empty_scene_entry_point(gpu, tmp_path):
     (["--compare", ""], "--compare must be a comma-separated list of peers"),
     (["--plot", "plot.jpg"], "must end in .png"),
     (["--json", "no/such/dir/x.json"], "does not exist"),
-    (["--json", "b.png", "--plot", "b.png"], "--json and --plot are the same file"),
+    (["--json", "b.png", "--plot", "b.png"], "--json b.png: that names a picture"),
+    (["--json", "b.png"], "--json b.png: that names a picture; give the JSON its own path (e.g. b.json"),
+    (["--json", "b.json", "--plot", "b.json"], "must end in .png"),
 ])
 def test_bench_bad_input_exits_2_and_writes_nothing(tmp_path, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)

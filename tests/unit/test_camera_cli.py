@@ -56,12 +56,12 @@ def test_cameras_lists_the_models_with_their_settings(tmp_path):
 
 
 @pytest.mark.parametrize("flags,match", [
-    (["--aperture", "0.2"], "aperture must be in [0.5, 64]"),
+    (["--aperture", "0.2"], "--aperture: camera aperture must be in [0.5, 64]"),
     (["--aperture", "wide"], "--aperture must be a number"),
     (["--shutter", "1/50000"], "1/25000"),
     (["--shutter", "soon"], "seconds"),
-    (["--iso", "3"], "iso must be in [10, 204800]"),
-    (["--focus", "0"], "focus_distance"),
+    (["--iso", "3"], "--iso: camera iso must be in [10, 204800]"),
+    (["--focus", "0"], "--focus: camera focus_distance"),  # the flag the user typed (found in review)
     (["--camera-model", "nikon"], "unknown camera model 'nikon'"),
 ])
 def test_bad_camera_flags_exit_2_without_output(tmp_path, flags, match):

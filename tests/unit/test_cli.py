@@ -592,6 +592,15 @@ def test_version():
     (["render", "--output", "shadowatlas", "-o", "a.png", "--size", "16x16"], "the scene has none"),
     (["render", "--output", "cascades", "-o", "a.png", "--size", "16x16"], "directional light with shadows"),
     (["view", "--screenshot", "shot.jpg", "--no-ui"], "--screenshot writes a PNG"),
+    # the flags the user typed, refused before any work (found in review)
+    (["render", "--output", "cascades", "--msaa", "4", "-o", "a.png"], "--output cascades needs --msaa 1"),
+    (["render", "--renderer", "forward", "--output", "normals", "-o", "a.png"],
+     "--output normals: renderer 'forward' has no normals buffer; its --output views: color, depth, ao, cascades"),
+    (["render", "--renderer", "deferred", "--output", "lightbuffer", "-o", "a.npy"],
+     "--output lightbuffer: renderer 'deferred' has no lightbuffer buffer"),
+    (["render", "-o", ""], "output must be a file name"),
+    (["view", "--renderer", "deferred", "--msaa", "4", "--screenshot", "s.png", "--no-ui"],
+     "--msaa 4: the deferred renderer has no MSAA"),
 ])
 def test_views_that_cannot_show_anything_say_why(tmp_path, args, message):
     """The shadow views of a scene without shadowed lights (the default scene) and a non-PNG
@@ -627,3 +636,20 @@ def _triangle_gltf() -> dict:
                            "min": [0, 0, 0], "max": [1, 1, 0]}],
             "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}], "nodes": [{"mesh": 0}],
             "scenes": [{"nodes": [0]}]}
+
+
+@pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
+def test_radiance_beyond_float32_is_saturated_not_inf(tmp_path):
+    """An ambient (or light) the scene file accepts (within float32) times a large exposure passes
+    float32: the exposed value saturates as the fp16 targets do, and the radiance .npy holds no inf
+    (found in review: an overflow warning and 192 inf values)."""
+    import warnings
+
+    sf = scene_file(tmp_path, '[render]\nambient = [1e38, 1e38, 1e38]\nev100 = -10\n[[object]]\nshape = "box"\n'
+                    '[[light]]\ntype = "point"\nposition = [0, 2, 2]\nintensity = 3e38\n', "amb.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = invoke("render", sf, "--size", "32x18", "-o", tmp_path / "amb.npy")
+    assert_ok(r)
+    a = np.load(tmp_path / "amb.npy")
+    assert np.isfinite(a).all() and a.max() > 1.0

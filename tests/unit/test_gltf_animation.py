@@ -267,6 +267,11 @@ def test_cli_renders_an_animation_frame(shared_assets, tmp_path):
     assert np.abs(np.asarray(Image.open(rest), int) - np.asarray(Image.open(walk))).max() > 50
     bad = run(main, ["render", fox, "--animation", "Jump", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "'Survey', 'Walk', 'Run'" in bad.output
+    bad = run(main, ["render", fox, "--animation", "7", "-o", str(tmp_path / "x.png")])  # the flag, and the indices
+    assert bad.exit_code == 2 and "--animation: animation '7' is not in the asset" in bad.output
+    assert "(or an index, 0 to 2)" in bad.output
+    bad = run(main, ["render", fox, "--animation", "Walk", "--time", "-0.5", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "--time: animation time must be" in bad.output
     bad = run(main, ["render", fox, "--time", "1", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "--time needs --animation" in bad.output
     bad = run(main, ["render", "--animation", "0", "-o", str(tmp_path / "x.png")])

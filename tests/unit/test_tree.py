@@ -489,3 +489,55 @@ def test_removing_objects_and_the_nodes_that_carry_them():
         s.remove([5])
     assert s.remove([]).tolist() == [0, 1]
     del shared, new
+
+
+def test_scene_api_refuses_bad_values_with_the_parameter_named():
+    """Found in review: these raised AttributeError / IndexError / TypeError from inside, or rendered
+    NaN (ev100 = 200, an assigned NaN ambient)."""
+    from prepass.geometry import box
+    from prepass.scene import Camera, Material, Scene
+
+    for bad in (1e6, -11, 200, "3", float("nan"), True):
+        with pytest.raises(ParameterError, match=r"scene ev100 must be a number in \[-10, 30\]"):
+            Scene(ev100=bad)
+    s = Scene(ev100=np.float32(2.0))
+    assert s.ev100 == 2.0
+    for name in ("ambient", "background"):
+        for bad in ((np.nan, 0, 0), (1, 2), "x", (-1, 0, 0)):
+            with pytest.raises(ParameterError, match=f"{name} must be three non-negative numbers"):
+                setattr(s, name, bad)
+    with pytest.raises(ParameterError, match="scene ev100"):
+        s.ev100 = 31
+    with pytest.raises(ParameterError, match="scene camera must be a prepass Camera"):
+        s.camera = None
+    s.camera = Camera()
+    with pytest.raises(ParameterError, match="objects need a prepass Mesh"):
+        s.add("box", Material())
+    with pytest.raises(ParameterError, match="material must be a prepass Material, got dict"):
+        s.add(box(), {"albedo": (1, 0, 0)})
+    assert s.object_count == 0 and s.tree.count == 0  # nothing half-added
+    s.add(box())
+    with pytest.raises(ParameterError, match=r"objects \[1000000\] are not objects of this scene \(it has 1\)"):
+        s.move([10**6], translations=[(0, 0, 0)])
+    with pytest.raises(ParameterError, match="not objects of this scene"):
+        s.set_matrices([3], [np.eye(4)])
+    s.move(slice(None), translations=[(1, 2, 3)])
+    s.move(np.array([True]), scales=[(2, 2, 2)])
+    np.testing.assert_allclose(s.world[0][:3, 3], (1, 2, 3))
+
+
+def test_api_inputs_of_the_wrong_type_name_what_to_give(tmp_path):
+    from prepass.api import render_to_file
+    from prepass.assets.scenefile import parse_scene_text
+    from prepass.renderers import RenderResult
+    from prepass.scene import Scene
+
+    for bad in (5, None, ""):
+        with pytest.raises(ParameterError, match="output must be a file name"):
+            render_to_file(Scene(), bad)
+    for bad in (None, b"[render]\n"):
+        with pytest.raises(ParameterError, match="parse_scene_text needs the scene file's text as a str"):
+            parse_scene_text(bad)
+    r = RenderResult((4, 4), 1.0, {"color": np.zeros((4, 4, 4), np.uint8)})
+    with pytest.raises(KeyError, match=r"this result has no 'normals': it holds 'color' — ask for it with render"):
+        r["normals"]
