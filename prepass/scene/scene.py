@@ -90,6 +90,7 @@ class Scene:
         # generations and world matrices those nodes had when the palettes were last made
         self._skins: list[tuple] = []
         self._skin_nodes = np.zeros(0, np.int64)
+        self._skin_starts = np.zeros(0, np.int64)  # where each skin's nodes begin
         self._skin_generations = np.zeros(0, np.int64)
         self._skin_world = np.zeros((0, 4, 4))
         #: overrides of the "ssao" pass's options for this scene (passes/ssao.py SSAOOptions), e.g.
@@ -155,6 +156,7 @@ class Scene:
         nodes = np.append(joints, np.int64(node))
         self.tree.get_local(nodes)  # validates the indices
         self._skins.append((mesh, ibm, len(nodes)))
+        self._skin_starts = np.append(self._skin_starts, np.int64(len(self._skin_nodes)))
         self._skin_nodes = np.concatenate([self._skin_nodes, nodes])
         self._skin_generations = np.concatenate([self._skin_generations, self.tree.generations[nodes]])
         self._skin_world = np.concatenate([self._skin_world, np.full((len(nodes), 4, 4), np.nan)])
@@ -168,23 +170,25 @@ class Scene:
         tree = self.tree
         nodes = self._skin_nodes
         gone = ~tree.alive[nodes] | (tree.generations[nodes] != self._skin_generations)
-        ends = np.cumsum([k for _, _, k in self._skins])
-        starts = ends - np.array([k for _, _, k in self._skins])
         if gone.any():  # removed nodes: their skins stop following (their meshes keep the last pose)
-            dead = np.logical_or.reduceat(gone, starts)
+            dead = np.logical_or.reduceat(gone, self._skin_starts)
             keep = np.repeat(~dead, [k for _, _, k in self._skins])
             self._skins = [b for b, d in zip(self._skins, dead) if not d]
             self._skin_nodes, self._skin_generations = nodes[keep], self._skin_generations[keep]
             self._skin_world = self._skin_world[keep]
-            return self.update_skins()
+            self._skin_starts = np.cumsum([0] + [k for _, _, k in self._skins[:-1]]).astype(np.int64)
+            if not self._skins:
+                return
+            nodes = self._skin_nodes
         world = tree.world[nodes]
         moved = ~(world == self._skin_world).all(axis=(1, 2))  # NaN: never made
         if not moved.any():
             return
-        for (mesh, ibm, k), a, b in zip(self._skins, starts, ends):
-            if moved[a:b].any():
-                w = world[a:b]
-                mesh.set_pose(np.linalg.inv(w[-1]) @ w[:-1] @ ibm)
+        ends = np.append(self._skin_starts[1:], len(nodes))
+        for i in np.flatnonzero(np.logical_or.reduceat(moved, self._skin_starts)):  # the skins that moved
+            mesh, ibm, _ = self._skins[i]
+            w = world[self._skin_starts[i]:ends[i]]
+            mesh.set_pose(np.linalg.inv(w[-1]) @ w[:-1] @ ibm)
         self._skin_world = world
 
     def add_node(self, parent: int = -1, matrix=None, translation=None, rotation=None, scale=None) -> int:

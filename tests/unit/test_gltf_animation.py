@@ -230,8 +230,20 @@ def test_a_skin_follows_its_asset_moved_through_the_tree(shared_assets):
     version = mesh.version
     scene.update_skins()  # nothing moved: no new palette, no re-upload
     assert mesh.version == version
+    second = add_gltf(scene, asset)  # two skins bound; the first asset removed, the second still follows
+    (_, _, mesh2), = second["player"].skinned
     scene.remove_nodes(added["all_nodes"])
     scene.update_skins()  # a removed asset's skin is dropped, not an error
+    assert [b[0] for b in scene._skins] == [mesh2]
+    root2 = second["nodes"][asset.scene_roots[0]]
+    rest2 = mesh2.posed()[0].copy()
+    t = np.eye(4)
+    t[2, 3] = 3.0
+    scene.tree.set_matrices([root2], [t @ scene.tree.get_local([root2])[0]])
+    scene.update_skins()
+    np.testing.assert_allclose(mesh2.posed()[0] - rest2, np.broadcast_to((0.0, 0.0, 3.0), rest2.shape), atol=1e-4)
+    scene.remove_nodes(second["all_nodes"])
+    scene.update_skins()
     assert scene._skins == []
 
 
