@@ -62,13 +62,17 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
         return _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa)
     suffix = path.suffix.lower()
     data_file = suffix in (".npy", ".exr")
-    colour_data = {".npy": "hdr", ".exr": "exposed"}.get(suffix, "color")
+    # both data files take the sanitised exposed image (no NaN or inf: a value past the fp16 HDR
+    # target's 65504 is 65504); .npy divides the exposure back out (radiance)
+    colour_data = "exposed" if data_file else "color"
     wanted = {"color": colour_data, "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer",
               "ao": "ao"}[view]
     result = _render_view(scene, size, renderer, wanted, adapter, msaa)
     a = result[wanted]
     near = scene.camera.near
     if data_file:
+        if view == "color" and suffix == ".npy":
+            a = a / np.float32(result.exposure)
         data = (linear_depth(a, near) if view == "depth" else a).astype(np.float32)
         if suffix == ".npy":
             write_npy(path, data)

@@ -125,6 +125,7 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     second animation."""
     from .api import render_to_file, with_camera
     from .assets.images import check_output_path
+    from .scene.animation import seconds
 
     size = _parse_size(size)
     try:
@@ -142,12 +143,18 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
                 raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
                                      + ", ".join(repr(n) for n in sf.animations.names) + ")")
             t = anim_time if anim_time is not None else 0.0
-            with _flags({"animation time": "--time", "is not in the asset": "--animation"}):
-                if blend is None:
-                    sf.animations.pose(animation, t)
-                else:
-                    other, other_t, w = _parse_blend(blend, t, sf.animations.names)
-                    sf.animations.pose_blend([(animation, t, 1.0 - w), (other, other_t, w)])
+            with _flags({"is not in the asset": "--animation"}):
+                sf.animations.index(animation)
+            with _flags({"animation time": "--time"}):
+                seconds(t)
+            if blend is None:
+                sf.animations.pose(animation, t)
+            else:
+                other, other_t, w = _parse_blend(blend, t, sf.animations.names)
+                with _flags({"is not in the asset": "--blend", "animation time": "--blend"}):
+                    sf.animations.index(other)
+                    seconds(other_t)
+                sf.animations.pose_blend([(animation, t, 1.0 - w), (other, other_t, w)])
         elif blend is not None:
             raise ParameterError("--blend needs --animation (the animation it is blended with)")
         _apply_screen_space(sf.scene, "ssao", ssao, ssao_radius, ssao_resolution)
@@ -172,16 +179,17 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
 
 @contextlib.contextmanager
 def _flags(words: dict):
-    """Re-raise a ParameterError of the block that does not name a flag with the flag of the first
-    of ``words`` (message fragment → flag) its message contains, so the user sees what to change."""
+    """Re-raise a ParameterError of the block that does not name a flag with the flag of the one of
+    ``words`` (message fragment → flag) that comes first in its message (a list of camera models
+    may mention a shutter), so the user sees what to change."""
     try:
         yield
     except ParameterError as exc:
         msg = str(exc)
-        flag = next((f for w, f in words.items() if w in msg), None)
-        if flag is None or "--" in msg:
+        found = [(msg.find(w), f) for w, f in words.items() if w in msg]
+        if not found or "--" in msg:
             raise
-        raise ParameterError(f"{flag}: {msg}") from None
+        raise ParameterError(f"{min(found)[1]}: {msg}") from None  # the word the message starts nearest
 
 
 def _check_view(view: str, renderer: str | None, msaa: int) -> None:

@@ -513,11 +513,14 @@ def normal_matrix(m) -> np.ndarray:
 
 
 def _fits_f32(m: np.ndarray) -> np.ndarray:
-    """Per (…, 4, 4) matrix: every entry finite and within float32's range."""
+    """Per (…, 4, 4) matrix: every entry finite and within the scene tree's float32 limit
+    (SceneTree WORLD_LIMIT, which refuses a world matrix beyond it)."""
+    from ..scene.tree import WORLD_LIMIT
+
     if not len(m):
         return np.ones(0, bool)
     with np.errstate(invalid="ignore"):
-        return (np.abs(m) <= 3.4028234663852886e38).reshape(len(m), -1).all(axis=1)
+        return (np.abs(m) < WORLD_LIMIT).reshape(len(m), -1).all(axis=1)
 
 
 def _world_matrices(parents: np.ndarray, local: np.ndarray) -> np.ndarray:

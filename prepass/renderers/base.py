@@ -4,8 +4,8 @@ A renderer owns its passes (so options persist across frames), the scene's
 GPU data, and the readback of whichever outputs the caller asked for:
 
     color        (H, W, 4) uint8   tone-mapped sRGB
-    hdr          (H, W, 3) float32 linear radiance in cd/m² (exposure divided back out; like
-                 "exposed", NaN read as 0 and values past fp16, 65504 exposed, as 65504 / exposure)
+    hdr          (H, W, 3) float32 linear radiance in cd/m² (exposure divided back out; as stored:
+                 past fp16's range, 65504 exposed, inf — a .npy file gets "exposed" / exposure)
     normals      (H, W, 3) float32 view-space normals (0 where nothing was drawn)
     depth        (H, W)    float32 reverse-Z depth as stored (0 = background)
     lightbuffer  (H, W, 4) float32 light buffer, exposure divided out
@@ -129,6 +129,7 @@ class Renderer:
         """Let passes see this frame's scene before it is uploaded (``pass.prepare(scene, data)``,
         e.g. the PostFX chain reading the camera); re-validate the frame when one says that what
         it reads or writes changed."""
+        scene.update_skins()  # first: skins moved through the tree bump their meshes (motion blur reads them)
         changed = [p.name for p in self.frame.passes if getattr(p, "prepare", None) and p.prepare(scene, self.data)]
         if changed:
             self.frame.update(changed[0])
@@ -188,10 +189,11 @@ class Renderer:
             a = raw[self.source_of(o)]
             if o == "color":
                 arrays[o] = a
-            elif o in ("hdr", "exposed"):  # as the tone curve reads it (hdr_sanitize): no NaN or inf
+            elif o == "hdr":  # as stored (a NaN or inf here is the renderer's, for tests to see)
+                arrays[o] = (a[..., :3].astype(np.float32) / exp)
+            elif o == "exposed":  # as the tone curve reads it (hdr_sanitize)
                 e = np.nan_to_num(a[..., :3].astype(np.float32), nan=0.0, posinf=65504.0, neginf=0.0)
-                e = np.clip(e, 0.0, 65504.0)
-                arrays[o] = e if o == "exposed" else e / np.float32(exp)
+                arrays[o] = np.clip(e, 0.0, 65504.0)
             elif o == "lightbuffer":
                 arrays[o] = a.astype(np.float32) / exp
             elif o in ("depth", "ao"):

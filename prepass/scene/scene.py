@@ -19,6 +19,8 @@ pack these arrays into one instance buffer and draw runs of equal
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from ..errors import ParameterError
@@ -93,6 +95,8 @@ class Scene:
         self._skin_starts = np.zeros(0, np.int64)  # where each skin's nodes begin
         self._skin_generations = np.zeros(0, np.int64)
         self._skin_world = np.zeros((0, 4, 4))
+        self._skin_tree_version = -1  # the tree's version the palettes were last checked at
+        self._skin_pending: list[tuple] = []  # skins bound since (nodes, generations, world)
         #: overrides of the "ssao" pass's options for this scene (passes/ssao.py SSAOOptions), e.g.
         #: {"enabled": True, "radius": 0.5}; scene files' [render] ssao* keys fill it
         self.ssao_options: dict = {}
@@ -105,7 +109,9 @@ class Scene:
             value = _radiance(value, name)
         elif name == "ev100":
             lo, hi = EV100_RANGE
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            if isinstance(value, np.ndarray) and value.shape == ():
+                value = value[()]
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
                     or not lo <= float(value) <= hi:
                 raise ParameterError(f"scene ev100 must be a number in [{lo:g}, {hi:g}] (the exposure "
                                      f"1/(1.2·2^ev100)), got {value!r}")
@@ -155,19 +161,33 @@ class Scene:
             raise ParameterError("bind_skin: the inverse bind matrices must be finite")
         nodes = np.append(joints, np.int64(node))
         self.tree.get_local(nodes)  # validates the indices
+        world = self.tree.world[nodes]
+        mesh.set_pose(_inverses(world[-1:])[0] @ world[:-1] @ ibm)  # its palette now
         self._skins.append((mesh, ibm, len(nodes)))
-        self._skin_starts = np.append(self._skin_starts, np.int64(len(self._skin_nodes)))
-        self._skin_nodes = np.concatenate([self._skin_nodes, nodes])
-        self._skin_generations = np.concatenate([self._skin_generations, self.tree.generations[nodes]])
-        self._skin_world = np.concatenate([self._skin_world, np.full((len(nodes), 4, 4), np.nan)])
-        self.update_skins()
+        # appended in batches at the next update_skins (many assets added at once stay linear)
+        self._skin_pending.append((nodes, self.tree.generations[nodes], world))
+
+    def _merge_pending_skins(self) -> None:
+        pend, self._skin_pending = self._skin_pending, []
+        counts = [len(n) for n, _, _ in pend]
+        self._skin_starts = np.concatenate([self._skin_starts, len(self._skin_nodes)
+                                            + np.cumsum([0] + counts[:-1], dtype=np.int64)])
+        self._skin_nodes = np.concatenate([self._skin_nodes, *(n for n, _, _ in pend)])
+        self._skin_generations = np.concatenate([self._skin_generations, *(g for _, g, _ in pend)])
+        self._skin_world = np.concatenate([self._skin_world, *(w for _, _, w in pend)])
 
     def update_skins(self) -> None:
         """Remake the palettes of the skins bound to the tree (bind_skin) whose joints or node
         moved since their last palette; a skin whose nodes were removed is dropped."""
+        if self._skin_pending:
+            self._merge_pending_skins()
         if not self._skins:
             return
         tree = self.tree
+        tree.update()
+        if tree.version == self._skin_tree_version:
+            return  # no world matrix recomputed and nothing removed since the last call
+        self._skin_tree_version = tree.version
         nodes = self._skin_nodes
         gone = ~tree.alive[nodes] | (tree.generations[nodes] != self._skin_generations)
         if gone.any():  # removed nodes: their skins stop following (their meshes keep the last pose)
@@ -185,10 +205,10 @@ class Scene:
         if not moved.any():
             return
         ends = np.append(self._skin_starts[1:], len(nodes))
-        for i in np.flatnonzero(np.logical_or.reduceat(moved, self._skin_starts)):  # the skins that moved
+        changed = np.flatnonzero(np.logical_or.reduceat(moved, self._skin_starts))  # the skins that moved
+        for i, inv in zip(changed, _inverses(world[ends[changed] - 1])):
             mesh, ibm, _ = self._skins[i]
-            w = world[self._skin_starts[i]:ends[i]]
-            mesh.set_pose(np.linalg.inv(w[-1]) @ w[:-1] @ ibm)
+            mesh.set_pose(inv @ world[self._skin_starts[i]:ends[i] - 1] @ ibm)
         self._skin_world = world
 
     def add_node(self, parent: int = -1, matrix=None, translation=None, rotation=None, scale=None) -> int:
@@ -352,6 +372,8 @@ class Scene:
         if isinstance(objects, slice):
             return objects
         idx = np.asarray(objects)
+        if idx.size == 0:
+            return idx.astype(np.int64)
         if idx.dtype == np.bool_:
             if idx.shape != (self.object_count,):
                 raise ParameterError(f"an object mask needs {self.object_count} entries, got shape {idx.shape}")
@@ -408,6 +430,15 @@ def _row_count(values, width: int) -> int:
     if v.ndim == 0 or v.shape == (width,):
         return 1
     return len(v)
+
+
+def _inverses(m: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) inverses in one batch; the pseudo-inverses where one is singular (a scale-0 node
+    hides what hangs on it: any finite palette then draws the same squashed points)."""
+    try:
+        return np.linalg.inv(m)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(m)
 
 
 def _check_mesh(mesh) -> None:

@@ -78,8 +78,10 @@ ALIVE = np.uint8(1)
 MATRIX = np.uint8(2)
 USER_FLAGS = np.uint8(0xFC)
 
-#: world entries must stay inside float32 range (they are uploaded as float32)
-_WORLD_LIMIT = 3.0e38
+#: world entries must stay inside float32 range (they are uploaded as float32, with room for the
+#: products the renderer takes of them); loaders check against it before they add anything
+WORLD_LIMIT = 3.0e38
+_WORLD_LIMIT = WORLD_LIMIT
 #: nodes per block of the TRS composition (keeps temporaries cache-resident)
 _BLOCK = 4096
 #: below this fraction of dirty nodes the sparse (CSR) propagation is used
@@ -159,6 +161,9 @@ class SceneTree:
         self._child_order = self._child_start = self._child_count = None
         self.last_recomputed = 0
         self._changed_parts: list[np.ndarray] = []
+        #: bumps whenever an update recomputes world matrices or nodes are removed: a reader that
+        #: saw this value has seen every world matrix and every removal since (Scene.update_skins)
+        self.version = 0
         #: called with the indices ``remove`` is about to remove, before it changes anything; may
         #: raise to refuse (a Scene refuses nodes that carry objects: see Scene.remove_nodes)
         self.removal_guard = None
@@ -471,6 +476,7 @@ class SceneTree:
         self._free = np.union1d(self._free, sub).astype(np.int64)
         self._count -= len(sub)
         self._topology_dirty = True
+        self.version += 1
         return sub
 
     def reparent(self, nodes, parents) -> None:
@@ -668,6 +674,7 @@ class SceneTree:
         self._dirty[:n] = False
         self._any_dirty = False
         self.last_recomputed = total
+        self.version += 1
         return total
 
     def _flat_trs(self) -> bool:

@@ -62,7 +62,7 @@ def test_cameras_lists_the_models_with_their_settings(tmp_path):
     (["--shutter", "soon"], "seconds"),
     (["--iso", "3"], "--iso: camera iso must be in [10, 204800]"),
     (["--focus", "0"], "--focus: camera focus_distance"),  # the flag the user typed (found in review)
-    (["--camera-model", "nikon"], "unknown camera model 'nikon'"),
+    (["--camera-model", "nikon"], "--camera-model: unknown camera model 'nikon'"),  # (its list names a shutter)
 ])
 def test_bad_camera_flags_exit_2_without_output(tmp_path, flags, match):
     out = tmp_path / "out.png"

@@ -284,6 +284,10 @@ def test_cli_renders_an_animation_frame(shared_assets, tmp_path):
     assert "(or an index, 0 to 2)" in bad.output
     bad = run(main, ["render", fox, "--animation", "Walk", "--time", "-0.5", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "--time: animation time must be" in bad.output
+    bad = run(main, ["render", fox, "--animation", "Walk", "--blend", "Nosuch=0.5", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "--blend: animation 'Nosuch' is not in the asset" in bad.output
+    bad = run(main, ["render", fox, "--animation", "Walk", "--blend", "Run@abc=0.5", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "--blend: animation time must be" in bad.output
     bad = run(main, ["render", fox, "--time", "1", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "--time needs --animation" in bad.output
     bad = run(main, ["render", "--animation", "0", "-o", str(tmp_path / "x.png")])
@@ -694,3 +698,38 @@ def test_add_gltf_refuses_a_placement_beyond_float32_and_leaves_the_scene_as_it_
             add_gltf(scene, _animated_asset(), matrix=bad)
     assert scene.tree.count == nodes and scene.object_count == 1
     np.testing.assert_allclose(scene.world[0][:3, 3], (1, 2, 3))
+
+
+def test_a_skinned_asset_under_a_scale_zero_node_is_hidden_not_an_error(shared_assets, gpu):
+    """A scale-0 placement (or group) hides a skinned asset: the palette's node is singular, and
+    the skin takes the pseudo-inverse instead of failing every frame (found in review: LinAlgError).
+    The renderer remakes moved skins before its passes prepare, so motion blur sees this frame's
+    skin (found in review: one frame late)."""
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.renderers import LightPrePassRenderer
+    from prepass.scene import Scene
+
+    asset = load_gltf(shared_assets / "gltf" / "RiggedSimple.gltf")
+    scene = Scene()
+    added = add_gltf(scene, asset, matrix=np.diag([0.0, 0.0, 0.0, 1.0]))
+    (_, _, mesh), = added["player"].skinned
+    assert np.isfinite(mesh.skin.palette).all()
+    added["player"].pose(0, 0.4)
+    scene2 = Scene()
+    added2 = add_gltf(scene2, asset)
+    (_, _, mesh2), = added2["player"].skinned
+    group = scene2.add_node()
+    scene2.tree.reparent(added2["all_nodes"][scene2.tree.parents[added2["all_nodes"]] < 0], [group] * int(
+        (scene2.tree.parents[added2["all_nodes"]] < 0).sum()))
+    scene2.tree.set_matrices([group], [np.diag([0.0, 0.0, 0.0, 1.0])])
+    r = LightPrePassRenderer(gpu)
+    r.render(scene2, (32, 24))  # no error: hidden
+    scene2.tree.set_matrices([group], [np.eye(4)])
+    joint = added2["nodes"][asset.skins[0].joints[1]]
+    m = scene2.tree.get_local([joint])[0].copy()
+    m[:3, 3] += (0.0, 0.3, 0.0)
+    scene2.tree.set_matrices([joint], [m])
+    version = mesh2.version
+    r.prepare(scene2)  # what a frame does first
+    assert mesh2.version > version

@@ -541,3 +541,14 @@ def test_api_inputs_of_the_wrong_type_name_what_to_give(tmp_path):
     r = RenderResult((4, 4), 1.0, {"color": np.zeros((4, 4, 4), np.uint8)})
     with pytest.raises(KeyError, match=r"this result has no 'normals': it holds 'color' — ask for it with render"):
         r["normals"]
+
+
+def test_moving_no_objects_is_a_no_op():
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    s = Scene()
+    s.add(box())
+    s.move([], translations=np.zeros((0, 3)))
+    s.set_matrices([], np.zeros((0, 4, 4)))
+    np.testing.assert_allclose(s.world[0], np.eye(4))
