@@ -133,23 +133,27 @@ class Material:
     def __post_init__(self):
         self.albedo = _colour(self.albedo, "albedo")
         self.specular = _colour(self.specular, "specular")
-        p = float(self.power)
+        p = _number(self.power)
         if not (np.isfinite(p) and MIN_POWER <= p <= MAX_POWER):
             raise ParameterError(f"material power must be in [{MIN_POWER:g}, {MAX_POWER:g}], got {self.power!r}")
         self.power = p
         if self.model not in MODELS:
             raise ParameterError(f"material model {self.model!r} is unknown; available: {', '.join(MODELS)}")
         for k in ("metallic", "roughness", "occlusion_strength"):
-            v = float(getattr(self, k))
+            v = _number(getattr(self, k))
             if not (np.isfinite(v) and 0.0 <= v <= 1.0):
-                raise ParameterError(f"material {k} must be in [0, 1], got {getattr(self, k)!r}")
+                raise ParameterError(f"material {k} must be a number in [0, 1], got {getattr(self, k)!r}")
             setattr(self, k, v)
-        e = np.asarray(self.emissive, np.float64).reshape(-1)
+        try:
+            e = np.asarray(self.emissive, np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            e = np.zeros(0)
         if e.shape != (3,) or not np.isfinite(e).all() or (e < 0).any():
             raise ParameterError(f"material emissive must be three numbers ≥ 0, got {self.emissive!r}")
         self.emissive = tuple(float(x) for x in e)
-        if not np.isfinite(self.normal_scale):
-            raise ParameterError("material normal_scale must be finite")
+        if not np.isfinite(_number(self.normal_scale)):
+            raise ParameterError(f"material normal_scale must be a finite number, got {self.normal_scale!r}")
+        self.normal_scale = _number(self.normal_scale)
         if self.normal_map_kind not in NORMAL_MAP_KINDS:
             raise ParameterError(f"material normal_map_kind must be one of {', '.join(NORMAL_MAP_KINDS)}")
         if not isinstance(self.emissive_vertex_color, (bool, np.bool_)):
@@ -161,10 +165,7 @@ class Material:
         if self.alpha_mode not in ALPHA_MODES:
             raise ParameterError(f"material alpha_mode must be one of {', '.join(ALPHA_MODES)}, got {self.alpha_mode!r}")
         for k, hi, span in (("alpha_cutoff", np.inf, "≥ 0 (above 1 cuts every texel)"), ("opacity", 1.0, "in [0, 1]")):
-            try:
-                v = float(getattr(self, k))
-            except (TypeError, ValueError):
-                v = float("nan")
+            v = _number(getattr(self, k))
             if not (np.isfinite(v) and 0.0 <= v <= hi):
                 raise ParameterError(f"material {k} must be a number {span}, got {getattr(self, k)!r}")
             setattr(self, k, v)
@@ -226,8 +227,19 @@ def pbr_to_blinn(base, metallic, roughness):
     return albedo, specular, power
 
 
+def _number(value) -> float:
+    """A real number as a float; NaN (which every range check refuses) for anything else — a
+    string, None, a bool, a sequence."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return float("nan")
+    return float(value)
+
+
 def _colour(value, name) -> tuple:
-    a = np.asarray(value, dtype=np.float64).reshape(-1)
+    try:
+        a = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
     if a.shape != (3,) or not np.isfinite(a).all() or (a < 0).any() or (a > 1).any():
         raise ParameterError(f"material {name} must be three numbers in [0, 1], got {value!r}")
     return tuple(float(x) for x in a)

@@ -62,12 +62,19 @@ def point_size(size, distance, attenuation=(1.0, 0.0, 0.0), size_min=0.0, size_m
     return drawn, fade
 
 
+def _numbers(value) -> np.ndarray:
+    """``value`` as a float64 array; TypeError unless it holds real numbers (strings and bools are
+    refused, not converted)."""
+    a = np.asarray(value)
+    if a.size and a.dtype.kind not in "iuf":
+        raise TypeError(f"not numbers: {a.dtype}")
+    return a.astype(np.float64)
+
+
 def _number(value, name: str, lo: float, hi: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        v = float("nan")
-    if isinstance(value, bool) or not (np.isfinite(v) and lo <= v <= hi):
+    real = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    v = float(value) if real else float("nan")  # a string or a bool is not a number here
+    if not (np.isfinite(v) and lo <= v <= hi):
         raise ParameterError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
     return v
 
@@ -95,9 +102,11 @@ class Particles:
         may have been replaced); raises ParameterError naming the system and the field."""
         who = f"particles {self.name!r}"
         try:
-            p = np.asarray(self.positions, dtype=np.float64)
+            p = _numbers(self.positions)
         except (TypeError, ValueError):
             raise ParameterError(f"{who}: positions must be an (N, 3) array of numbers") from None
+        if p.size == 0:
+            p = p.reshape(0, 3)  # no particles ([] as well as an empty (0, 3) array)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ParameterError(f"{who}: positions must be an (N, 3) array, got shape {p.shape}")
         if not (np.isfinite(p).all() and (np.abs(p) <= np.finfo(np.float32).max).all()):  # float32 on the GPU
@@ -105,7 +114,7 @@ class Particles:
         n = len(p)
         for name, width, lo, hi in (("color", 3, 0.0, HDR_MAX), ("size", 1, 0.0, MAX_POINT_SIZE), ("alpha", 1, 0.0, 1.0)):
             try:
-                v = np.asarray(getattr(self, name), dtype=np.float64)
+                v = _numbers(getattr(self, name))
             except (TypeError, ValueError):
                 raise ParameterError(f"{who}: {name} must be numbers, got {getattr(self, name)!r}") from None
             ok_shape = v.shape in (((width,), (n, width)) if width > 1 else ((), (n,)))
@@ -115,11 +124,12 @@ class Particles:
             if not (np.isfinite(v).all() and (v >= lo).all() and (v <= hi).all()):
                 raise ParameterError(f"{who}: every {name} must be in [{lo:g}, {hi:g}]")
         try:
-            att = np.asarray(self.attenuation, dtype=np.float64)
+            att = _numbers(self.attenuation)
         except (TypeError, ValueError):
             att = np.full(0, np.nan)  # the message below
-        if att.shape != (3,) or not np.isfinite(att).all() or (att < 0).any() or not att.any():
-            raise ParameterError(f"{who}: attenuation must be three numbers (a, b, c) ≥ 0, not all 0, "
+        if att.shape != (3,) or not np.isfinite(att).all() or (att < 0).any() or not att.any() \
+                or (att > np.finfo(np.float32).max).any():
+            raise ParameterError(f"{who}: attenuation must be three numbers (a, b, c) ≥ 0 within float32, not all 0, "
                                  f"got {self.attenuation!r}")
         lo = _number(self.size_min, f"{who}: size_min", 0.0, MAX_POINT_SIZE)
         hi = _number(self.size_max, f"{who}: size_max", 0.0, MAX_POINT_SIZE)

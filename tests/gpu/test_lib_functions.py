@@ -1215,6 +1215,24 @@ def test_point_size(gpu):
     err = np.abs(got - want) / np.maximum(np.abs(want), 1.0)
     assert err.max() < 8 * EPS32, err.max()
     assert got[n:].tolist() == [[4.0, 0.25], [6.0, 1.0], [1.0, 0.0], [8.0, 1.0]]  # fade, clamp, size 0, 1/d
+    # beyond f32's d²: a zero coefficient adds nothing (found in review: 0·inf = NaN drew the particle
+    # at its largest size), a non-zero one attenuates to the smallest
+    far = run(gpu, "lib/particles.wgsl", "vec4f(point_size(4.0, a.x, c.xyz, 1.0, 4096.0, 0.0), 0.0, 0.0)",
+              a=f32(np.full(4, 1e20)), c=f32([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [1, 1e-30, 0, 0]]))[:, 0]
+    assert far.tolist() == [4.0, 1.0, 1.0, 4.0]
+
+
+def test_eye_distance(gpu):
+    """|v| without overflow or underflow (lib/particles.wgsl), against numpy in float64."""
+    r = rng(33)
+    v = np.r_[r.normal(size=(N, 3)) * 10.0 ** r.uniform(-20, 30, (N, 1)), [[0, 0, 0], [3e38, 3e38, 0], [1e-30, 0, 0]]]
+    got = run(gpu, "lib/particles.wgsl", "vec4f(eye_distance(a.xyz), 0.0, 0.0, 0.0)", a=f32(np.c_[v, np.zeros(len(v))]))[:, 0]
+    want = np.linalg.norm(f32(v).astype(np.float64), axis=1)
+    finite = want < 3.4e38
+    assert np.isfinite(got[finite]).all()
+    err = np.abs(got[finite] - want[finite]) / np.maximum(want[finite], 1e-37)
+    assert err.max() < 8 * EPS32, err.max()
+    assert got[N] == 0.0
 
 
 def _material_rows(r, n):

@@ -220,10 +220,33 @@ def test_the_pass_on_without_particles_and_too_many_particles(gpu):
     (dict(positions=[[0, 0, 0]], attenuation=(1, 0, "x")), "attenuation must be three numbers"),
     (dict(positions=[[0, 0, 0]], size_min=8.0, size_max=4.0), "size_min .8. must not exceed size_max .4."),
     (dict(positions=[[0, 0, 0]], blend="screen"), "blend must be one of additive, alpha, got 'screen'"),
+    # strings and bools are refused, not converted; attenuation must fit float32 (found in review)
+    (dict(positions=[[0, 0, 0]], size="4"), "size must be numbers"),
+    (dict(positions=[[0, 0, 0]], size=True), "size must be numbers"),
+    (dict(positions=[[0, 0, 0]], alpha="0.5"), "alpha must be numbers"),
+    (dict(positions=[["0", "0", "0"]]), r"positions must be an \(N, 3\) array of numbers"),
+    (dict(positions=[[0, 0, 0]], size_min="1"), r"size_min must be a number in \[0, 4096\], got '1'"),
+    (dict(positions=[[0, 0, 0]], fade_threshold=True), "fade_threshold must be a number"),
+    (dict(positions=[[0, 0, 0]], attenuation=(1e308, 1e308, 0)), "attenuation must be three numbers .* within float32"),
 ])
 def test_bad_particles_name_the_field(kw, match):
     with pytest.raises(ParameterError, match=match):
         Particles(**kw)
+
+
+def test_no_particles_as_an_empty_list():
+    assert Particles(positions=[]).count == 0 and Particles(positions=np.zeros((0, 3))).count == 0
+
+
+@pytest.mark.parametrize("kw", [dict(metallic="x"), dict(roughness=None), dict(occlusion_strength=[1, 2]),
+                                dict(power=None), dict(power="32"), dict(normal_scale="x"), dict(normal_scale=None),
+                                dict(albedo="red"), dict(emissive="abc"), dict(opacity=True), dict(alpha_cutoff="0.5")])
+def test_bad_material_fields_are_parameter_errors(kw):
+    """Found in review: these raised ValueError / TypeError from inside, or were converted silently."""
+    from prepass.scene import Material
+
+    with pytest.raises(ParameterError, match=f"material {next(iter(kw))}"):
+        Material(**kw)
 
 
 def test_arrays_edited_between_frames_are_checked_when_drawn(gpu):

@@ -68,7 +68,7 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> 
                                   vec2f(-1.0, -1.0), vec2f(1.0, 1.0), vec2f(-1.0, 1.0));
     let p = particles[ii];
     let view_pos = u_view.view * vec4f(p.pos_size.xyz, 1.0);
-    let s = point_size(p.pos_size.w, length(view_pos.xyz), u_system.attenuation.xyz, u_system.sizes.x,
+    let s = point_size(p.pos_size.w, eye_distance(view_pos.xyz), u_system.attenuation.xyz, u_system.sizes.x,
                        u_system.sizes.y, u_system.sizes.z);
     let corner = corners[vi];
     var clip = u_view.proj * view_pos;
