@@ -319,3 +319,73 @@ def test_a_spot_cone_wider_than_its_map_casts_no_streaks(gpu):
     assert (lit_on[band] >= 0.5 * lit_off[band]).all()
     near = floor & (p[..., 0] > 12.5) & (p[..., 0] < 22.0) & (np.abs(p[..., 2]) < 0.3)  # inside the true shadow
     assert near.sum() >= 5 and (lit_on[near] < 0.5 * lit_off[near]).all()
+
+
+# -- found in review (tenth session): each against geometry that decides the answer ---------------
+def _lit_ratio(gpu, scene, size=(160, 120), **atlas):
+    """(lit fraction per pixel with shadows on / off, mask of the lit pixels) of ``scene``."""
+    from prepass.renderers import create_renderer
+
+    r = create_renderer("lightprepass", gpu)
+    r.update("shadow_atlas", **atlas)
+    on = r.render(scene, size, ("lightbuffer",))["lightbuffer"][..., :3].sum(-1)
+    r.update("lights", shadow_maps=False)
+    off = r.render(scene, size, ("lightbuffer",))["lightbuffer"][..., :3].sum(-1)
+    m = off > 1e-3 * off.max()
+    return on / np.where(m, off, 1.0), m
+
+
+@pytest.mark.parametrize("kind", ["cube", "paraboloid"])
+def test_a_floor_just_under_a_point_light_shadows_nothing_above_it(gpu, kind):
+    """A 2-triangle floor 0.15 m under the light and a ceiling 3 m above it, nothing between: the
+    ceiling is lit. (The paraboloid map drew the floor's rim-to-rim triangles across the upper
+    hemisphere's disc at the corners' distance: 99.9 % of the ceiling shadowed.)"""
+    from prepass.geometry import box, plane
+    from prepass.scene import Camera, Material, Scene
+
+    s = Scene(ambient=(0, 0, 0))
+    s.camera = Camera(position=(3.0, 1.0, 3.0), target=(0.0, 3.1, 0.0), fov_deg=70)
+    s.add(plane((4.0, 4.0)), Material((0.7, 0.7, 0.7)))
+    s.add(box((8.0, 0.1, 8.0)), Material((0.7, 0.7, 0.7)), position=(0.0, 3.2, 0.0))
+    s.lights.add_points((0.0, 0.15, 0.0), intensity=30.0, range=10.0, shadows=True, shadow_kind=kind)
+    ratio, m = _lit_ratio(gpu, s, atlas_size=2048)
+    assert (ratio[m] < 0.5).mean() < 0.001
+
+
+@pytest.mark.parametrize("kind", ["spot", "cube", "paraboloid"])
+def test_a_caster_near_a_long_range_light_still_casts(gpu, kind):
+    """A slab 0.5 m under a light of range 200 shadows the floor under it (the maps' near plane was
+    1 % of the range: 2 m, and the slab cast nothing)."""
+    from prepass.geometry import box, plane
+    from prepass.scene import Camera, Material, Scene
+
+    s = Scene(ambient=(0, 0, 0))
+    s.camera = Camera(position=(0.0, 6.0, 4.0), target=(0.0, 0.0, 0.0), fov_deg=50)
+    s.add(plane((10.0, 10.0)), Material((0.7, 0.7, 0.7)))
+    s.add(box((0.6, 0.05, 0.6)), Material((0.7, 0.7, 0.7)), position=(0.0, 2.5, 0.0))
+    if kind == "spot":
+        s.lights.add_spots((0.0, 3.0, 0.0), (0.0, -1.0, 0.0), intensity=1.2e4, range=200.0, inner_angle_deg=30,
+                           outer_angle_deg=45, shadows=True)
+    else:
+        s.lights.add_points((0.0, 3.0, 0.0), intensity=1.2e4, range=200.0, shadows=True, shadow_kind=kind)
+    ratio, _ = _lit_ratio(gpu, s, atlas_size=2048)
+    vp = s.camera.projection_matrix(160 / 120) @ s.camera.view_matrix()
+    c = vp @ np.array([0.2, 0.0, 0.2, 1.0])  # inside the slab's shadow (its footprint is ±0.36 m there)
+    x, y = c[:2] / c[3]
+    assert ratio[int((1 - y) / 2 * 120), int((x + 1) / 2 * 160)] < 0.05
+
+
+@pytest.mark.parametrize("pcf, offset", [(1, 1.0), (3, 3.0), (3, 5.0)])
+def test_small_atlas_tiles_with_wide_filters_shadow_nothing_they_should_not(gpu, pcf, offset):
+    """16-texel tiles with a tile border (PCF radius + normal offset + 2 texels) of half the tile or
+    more: the frame divided by zero, or turned the field of view inside out and shadowed every
+    receiver. The border is now at most a quarter of the tile; a floor nothing casts on is lit."""
+    from prepass.geometry import plane
+    from prepass.scene import Camera, Material, Scene
+
+    s = Scene(ambient=(0, 0, 0))
+    s.camera = Camera(position=(0.0, 6.0, 4.0), target=(0.0, 0.0, 0.0), fov_deg=50)
+    s.add(plane((10.0, 10.0)), Material((0.7, 0.7, 0.7)))
+    s.lights.add_spots((0.0, 3.0, 0.0), (0.0, -1.0, 0.0), intensity=30.0, range=10.0, shadows=True)
+    ratio, m = _lit_ratio(gpu, s, atlas_size=256, max_tile=16, pcf_radius=pcf, normal_offset=offset)
+    assert (ratio[m] < 0.5).mean() == 0.0

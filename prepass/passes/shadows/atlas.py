@@ -348,13 +348,19 @@ class ShadowAtlasPass(RenderPass):
         sizes = [top >> k for k in range(opts.levels) if (top >> k) >= 16]
         return np.asarray(sizes or [16], np.int64)
 
-    def border(self, opts) -> float:
-        """Texels of a tile beyond its nominal coverage (PCF taps, normal offset)."""
-        return opts.pcf_radius + opts.normal_offset + 2.0
+    def border(self, opts, size: int | None = None) -> float:
+        """Texels of a tile beyond its nominal coverage (PCF taps, normal offset); on a tile of
+        ``size`` at most a quarter of it (the coverage keeps half the tile: found in review, a
+        border of half a 16-texel tile divided by zero and a larger one turned the field of view
+        inside out). The lookup clamps its taps to the tile, so a clamped border repeats the
+        coverage's edge texels there instead of reading a neighbour tile."""
+        b = opts.pcf_radius + opts.normal_offset + 2.0
+        return b if size is None else min(b, size / 4.0)
 
     def _light_matrices(self, st: _Lights, i: int, group: dict, opts) -> None:
         """Render/record matrices and frustum planes of light i for its current tile size."""
-        code, size, b = int(st.code[i]), int(st.size[i]), self.border(opts)
+        code, size = int(st.code[i]), int(st.size[i])
+        b = self.border(opts, size)
         pos = group["position"][i]
         rng = float(group["range"][i])
         st.hemi[i] = 0.0

@@ -33,8 +33,11 @@ CUBE_FACES = (
 #: the axis of every point light's dual-paraboloid frame: hemisphere 0 looks up (+Y), 1 down
 PARABOLOID_AXIS = np.array([0.0, 1.0, 0.0])
 
-#: near plane of point/spot shadow maps as a fraction of the light's range
-NEAR_FRACTION = 0.01
+#: near plane of point/spot shadow maps as a fraction of the light's range. The maps store near/z
+#: (near/distance) in float32, whose relative precision does not depend on near, so it can be
+#: small: casters and receivers nearer the light than this are clipped or read as lit (0.01 lost
+#: every caster within 1 m of a light of range 100: found in review)
+NEAR_FRACTION = 1e-4
 
 
 def face_basis(face: int) -> np.ndarray:

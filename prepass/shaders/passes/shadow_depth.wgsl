@@ -74,9 +74,11 @@ fn paraboloid_depth(in: ParaboloidOut) -> f32 {
     var t = length(in.v);
     if (abs(denom) > 0.05 * length(plane)) {  // not edge-on: intersect the ray with the plane
         let t_plane = dot(in.v, plane) / denom;
-        if (t_plane > 0.0) {
-            t = t_plane;
-        }
+        // the plane behind the light along this texel's ray: the triangle (a chord between rim
+        // vertices of this hemisphere, whose straight edges pass inside the disc) covers the
+        // texel without being in its direction — nothing casts here (found in review: a floor
+        // just under the light shadowed the whole ceiling)
+        t = select(1e30, t_plane, t_plane > 0.0);
     }
     return clamp(u_tile.params.z / max(t, 1e-6), 0.0, 1.0);
 }
