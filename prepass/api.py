@@ -62,17 +62,16 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
         return _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa)
     suffix = path.suffix.lower()
     data_file = suffix in (".npy", ".exr")
-    # both data files take the sanitised exposed image (no NaN or inf: a value past the fp16 HDR
-    # target's 65504 is 65504); .npy divides the exposure back out (radiance)
-    colour_data = "exposed" if data_file else "color"
+    colour_data = {".npy": "hdr", ".exr": "exposed"}.get(suffix, "color")
     wanted = {"color": colour_data, "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer",
               "ao": "ao"}[view]
     result = _render_view(scene, size, renderer, wanted, adapter, msaa)
     a = result[wanted]
     near = scene.camera.near
     if data_file:
-        if view == "color" and suffix == ".npy":
-            a = a / np.float32(result.exposure)
+        if view == "color" and suffix == ".npy":  # radiance, sanitised as the EXR's exposed image is:
+            top = np.float32(65504.0 / result.exposure)  # no NaN, and past the fp16 target's range its top
+            a = np.clip(np.nan_to_num(a, nan=0.0, posinf=top, neginf=0.0), 0.0, top)
         data = (linear_depth(a, near) if view == "depth" else a).astype(np.float32)
         if suffix == ".npy":
             write_npy(path, data)

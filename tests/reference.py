@@ -262,8 +262,8 @@ def pbr_power(roughness):
 
 def shading_inputs(albedo, specular, params, emissive, base_tex, mr_tex, occ_tex, emissive_tex):
     """The material row (albedo, specular, params = (model, roughness, normal scale, occlusion
-    strength), emissive, each (…, 4)) and its texture samples → dict of albedo, specular, power,
-    occlusion, emissive. Model 1 (pbr, glTF metallic-roughness): metallic = albedo.a · mr.b,
+    strength), emissive, each (…, 4)) and its texture samples → dict of albedo, specular, power
+    (in 1/16 steps: the G-buffer's fixed point), occlusion, emissive. Model 1 (pbr, glTF metallic-roughness): metallic = albedo.a · mr.b,
     roughness = params.y · mr.g (both clamped to [0, 1]), albedo = base·(1 − metallic),
     specular = 0.04·(1 − metallic) + base·metallic; model 0 (blinn): the row as it is."""
     albedo, specular, params, emissive = (_f64(a) for a in (albedo, specular, params, emissive))
@@ -276,7 +276,8 @@ def shading_inputs(albedo, specular, params, emissive, base_tex, mr_tex, occ_tex
     return {
         "albedo": np.where(pbr, base * (1.0 - metallic), base),
         "specular": np.where(pbr, 0.04 * (1.0 - metallic) + base * metallic, specular[..., :3]),
-        "power": np.where(pbr[..., 0], pbr_power(roughness), specular[..., 3]),
+        # the G-buffer's 12.4 fixed point, for every renderer (lib/material.wgsl)
+        "power": decode_power(encode_power(np.where(pbr[..., 0], pbr_power(roughness), specular[..., 3]))),
         "occlusion": (1.0 - strength) + occ_tex[..., 0] * strength,
         "emissive": emissive[..., :3] * emissive_tex[..., :3],
     }

@@ -278,7 +278,8 @@ class SceneData:
         self._before = (self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects,
                         self._prev_shot)  # frame_failed's rollback
         # a cut — another scene, camera object or frame size — has no previous frame: no motion
-        shot = (id(scene), id(cam), tuple(size))
+        # (a camera-model switch is a cut too: a new lens and sensor, not a zoom during the shutter)
+        shot = (id(scene), id(cam), tuple(size), getattr(cam, "model", None))
         cut = shot != self._prev_shot
         self._prev_shot = shot
         self.prev_view_proj = self.view_proj if self._prev_world is not None and not cut else proj @ view

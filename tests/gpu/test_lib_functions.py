@@ -1270,13 +1270,17 @@ def test_shading_inputs(gpu):
     assert abs_err(s_o[:, :3], want["specular"]) < 3 * EPS32
     assert abs_err(s_o[:, 3], want["occlusion"]) < 3 * EPS32
     assert rel_err(e, want["emissive"], 1e-30) < 2 * EPS32
-    # blinn rows pass the row through unchanged; pbr rows go through pbr_power (see test_pbr_power)
+    # blinn rows pass the row through unchanged, the power in the G-buffer's 1/16 steps; pbr rows go
+    # through pbr_power (see test_pbr_power) and the same steps
     blinn = ~pbr
-    assert np.array_equal(s_o[blinn, :3], specular[blinn, :3]) and np.array_equal(a_p[blinn, 3], specular[blinn, 3])
+    assert np.array_equal(s_o[blinn, :3], specular[blinn, :3])
+    assert np.array_equal(a_p[blinn, 3], ref.decode_power(ref.encode_power(specular[blinn, 3])))
+    assert (a_p[:, 3] * 16 == np.round(a_p[:, 3] * 16)).all()
     rough = np.clip(params[:, 1].astype(np.float64) * mr[:, 1], 0, 1)
     scale = 2.0 / np.maximum(rough ** 4, 1e-8) + 2.0
-    err = float(np.max(np.abs(a_p[pbr, 3] - want["power"][pbr]) / scale[pbr]))
-    assert err < 6 * EPS32, f"pbr power err {err}"  # plus the rounding of params.y · mr.g, ×4 through r⁴
+    err = np.abs(a_p[pbr, 3] - want["power"][pbr])
+    # f32 pbr_power may land on the other side of a half step: then one step off, else exact
+    assert (err <= 1 / 16 + scale[pbr] * 6 * EPS32).all() and (err == 0).mean() > 0.95, err.max()
     # metal has no diffuse colour and its specular colour is the base colour; dielectrics reflect 4 %
     metal, dielectric = pbr & (albedo[:, 3] == 1.0) & (mr[:, 2] == 1.0), pbr & (albedo[:, 3] == 0.0)
     assert metal.any() and dielectric.any()

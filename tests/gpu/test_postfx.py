@@ -718,16 +718,22 @@ def test_grading_beyond_float_range_stays_white(gpu, operator, grading):
     assert (r.render(s, (32, 24), ("color",))["color"][..., :3] == 255).all()
 
 
-@pytest.mark.parametrize("cut", ["another scene", "another camera", "another size"])
+@pytest.mark.parametrize("cut", ["another scene", "another camera", "another size", "another camera model"])
 def test_a_cut_has_no_motion_blur(gpu, cut):
-    """Motion blur needs a previous frame of the same shot: after another scene, camera object or
-    frame size the first frame is sharp — equal to a fresh renderer's (before: the whole frame
-    smeared by the jump from the last shot)."""
+    """Motion blur needs a previous frame of the same shot: after another scene, camera object,
+    camera model or frame size the first frame is sharp — equal to a fresh renderer's (before: the
+    whole frame smeared by the jump from the last shot; a model switch by a zoom blur)."""
     r = fresh(gpu)
     r.render(line_scene(30), (96, 64))
     s = line_scene(0)
     size = (96, 64)
-    if cut == "another camera":
+    if cut == "another camera model":
+        s.camera.model = "full-frame 50mm f/1.8"
+        s.camera.dof = False
+        r.render(s, size)
+        s.camera.model = "phone"
+        s.camera.dof = False
+    elif cut == "another camera":
         r.render(s, size)
         s.camera = line_scene(30).camera
     elif cut == "another size":

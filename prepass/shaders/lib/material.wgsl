@@ -39,6 +39,11 @@ fn shading_inputs(albedo: vec4f, specular: vec4f, params: vec4f, emissive: vec4f
         s.specular = specular.rgb;
         s.power = specular.a;
     }
+    // the power every renderer shades with is the G-buffer's 12.4 fixed point (lib/normals.wgsl
+    // encode_power, 1/16 steps): the Light Pre-Pass takes its lobe from the G-buffer and its
+    // normalisation from here, forward and deferred shade the same value (found in review: a
+    // power of 1.03 — and any PBR power — put 6.7/255 between lightprepass and forward)
+    s.power = round(clamp(s.power, 0.0, 4095.9375) * 16.0) / 16.0;
     s.occlusion = mix(1.0, occ_tex.r, params.w);
     s.emissive = emissive.rgb * emissive_tex.rgb;
     return s;
