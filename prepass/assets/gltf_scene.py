@@ -44,7 +44,12 @@ _NEUTRAL = {"normal_texture": (128, 128, 255, 255)}
 
 
 def _textures(asset):
-    """One prepass Texture per glTF texture (shared by every material that uses it)."""
+    """One prepass Texture per glTF texture (shared by every material that uses it), made once per
+    asset: every add_gltf of the asset shares them, so its copies share texture sets and draw
+    instanced (found in review: 1,000 copies of a textured box made 1,000 GPU textures and draws)."""
+    cached = getattr(asset, "_prepass_textures", None)
+    if cached is not None:
+        return cached
     out = []
     for t in asset.textures:
         img = asset.images[t.image] if 0 <= t.image < len(asset.images) else None
@@ -53,6 +58,7 @@ def _textures(asset):
         out.append((Texture(pixels, wrap_u=t.wrap_s, wrap_v=t.wrap_t, mag_filter=t.mag_filter,
                             min_filter=t.min_filter, mipmaps=t.mipmap_filter is not None and not fallback,
                             name=t.name or (img.name if img is not None else "texture")), fallback))
+    asset._prepass_textures = out
     return out
 
 

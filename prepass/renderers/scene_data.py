@@ -254,6 +254,11 @@ class SceneData:
             self.skins.upload(meshes, skinned)
         return []  # all new
 
+    def cut(self) -> None:
+        """Make the next frame a cut (no previous frame to blur against), as another scene or camera
+        would: for a caller that drew frames in between with another renderer (the viewer's switch)."""
+        self._prev_shot = None
+
     def volume(self, kind: str):
         """(vertex buffer, vertex count) of the light-volume mesh for ``kind``."""
         import wgpu

@@ -53,7 +53,8 @@ MATERIAL_FLOATS = 16
 @dataclass(eq=False)
 class Texture:
     """An RGBA8 image with its sampler. ``image``: (H, W, 4) uint8, row 0 at the top
-    (glTF/PNG convention; uv (0,0) is the top-left texel)."""
+    (glTF/PNG convention; uv (0,0) is the top-left texel); (H, W) or (H, W, 1) grey, (H, W, 2) grey
+    and alpha, (H, W, 3) RGB are widened to RGBA."""
 
     image: np.ndarray
     wrap_u: str = "repeat"
@@ -74,12 +75,12 @@ class Texture:
                 img = (np.clip(np.nan_to_num(img), 0, 1) * 255 + 0.5).astype(np.uint8)
             else:
                 raise ParameterError(f"texture {self.name!r}: image must be uint8 or float in [0, 1]")
-        if img.shape[2] < 4:
-            pad = np.full(img.shape[:2] + (4 - img.shape[2],), 255, np.uint8)
-            if img.shape[2] == 1:
-                img = np.concatenate([img, img, img, pad[..., :1]], axis=2)
-            else:
-                img = np.concatenate([img, pad], axis=2)
+        if img.shape[2] < 4:  # grey → grey³; grey + alpha (PIL "LA") → grey³ + alpha; RGB → RGB + 255
+            opaque = np.full(img.shape[:2] + (1,), 255, np.uint8)
+            grey = img[..., :1]
+            img = {1: lambda: np.concatenate([grey, grey, grey, opaque], axis=2),
+                   2: lambda: np.concatenate([grey, grey, grey, img[..., 1:2]], axis=2),
+                   3: lambda: np.concatenate([img, opaque], axis=2)}[img.shape[2]]()
         self.image = np.ascontiguousarray(img)
         for k in ("wrap_u", "wrap_v"):
             if getattr(self, k) not in WRAPS:

@@ -105,6 +105,7 @@ class Viewer:
         self.error = ""  # why the last picture could not be made (shown in the panel), or ""
         self._picture = None  # the last picture, redrawn only when what it shows changed
         self._key = None
+        self._settling = False  # the last picture would change if drawn again (motion blur, auto-exposure)
         self.gpu = get_gpu(adapter)  # None: PREPASS_ADAPTER or auto, as the engine's renderers choose
         if canvas is None:
             canvas = _window(tuple(size or scene_file.size), title)
@@ -230,6 +231,15 @@ class Viewer:
         if cam:  # last check: it changes the scene's camera only when it succeeds
             model = cam.pop("camera_model", None)
             with_camera(self.scene, model, self.camera_models, **cam)
+        if (renderer, int(msaa)) != (self.renderer_name, self.msaa):
+            # the other renderer last drew an older frame: no motion blur against it, exposure afresh
+            from ..api import get_renderer
+
+            other = get_renderer(renderer, self.adapter, int(msaa))
+            other.data.cut()
+            for p in other.frame.passes:
+                if hasattr(p, "reset") and p.name == "exposure":
+                    p.reset()
         self.renderer_name, self.msaa = renderer, int(msaa)
         self.view, self.animation, self.time = view, animation, float(t)
         self.scene.ssao_options, self.scene.ssgi_options = ssao, ssgi
@@ -272,21 +282,44 @@ class Viewer:
         from ..api import view_image
 
         key = self._state()
-        if key == self._key and self._picture is not None:
+        if key == self._key and self._picture is not None and not self._settling:
             return self._picture
+        moved = key != self._key
         t0 = time.perf_counter()
         img, result = view_image(self.scene, self.size, self.renderer_name, self.view, self.adapter, self.msaa)
         self.stats = {"frame_ms": (time.perf_counter() - t0) * 1e3, "gpu_ms": result.stats.get("gpu_ms")}
         self._picture, self._key = _fit(np.asarray(img), self.size), key
+        self._settling = self._unsettled(moved)
         return self._picture
+
+    def _unsettled(self, moved: bool) -> bool:
+        """Whether the same state drawn again would give another picture: motion blur after a frame
+        that moved (the next, still frame is sharp), or auto-exposure still adapting (found in
+        review: the viewer kept a blurred, half-adapted frame once its state stopped changing)."""
+        from ..api import get_renderer
+        from ..passes.postfx.base import physical_camera
+
+        cam = physical_camera(self.scene.camera)
+        if cam is None or self.view != "color":
+            return False
+        if moved and cam.motion_blur:
+            return True
+        if cam.auto_exposure:
+            r = get_renderer(self.renderer_name, self.adapter, self.msaa)
+            exposure = next((p for p in r.frame.passes if p.name == "exposure"), None)
+            st = exposure.state() if exposure is not None else {}
+            return bool(st.get("valid")) and abs(st["ev100"] - st["target_ev100"]) > 0.01
+        return False
 
     def render(self) -> None:
         """One frame into the canvas: the engine's picture, then the panel."""
         import wgpu
 
         try:
+            fresh = self._key != self._state() or self._settling or self._picture is None
             img = self.picture()
-            self.error = ""
+            if fresh:  # a new picture clears the last error; a redrawn panel keeps it on screen
+                self.error = ""
         except Exception as exc:  # a setting the engine refuses: say so, keep the panel working
             self.error = f"{type(exc).__name__}: {exc}"
             img = self._picture if self._picture is not None else np.zeros(self.size[::-1] + (4,), np.uint8)
@@ -330,8 +363,8 @@ class Viewer:
         self.update(dt)
         self.render()
         self._moving = bool(self.playing or self.controls._keys)
-        if self._moving:
-            self.canvas.request_draw()  # keep drawing while something moves on its own
+        if self._moving or self._settling:
+            self.canvas.request_draw()  # keep drawing while something moves on its own, or settles
 
     def _before_panel(self, event: dict) -> None:
         if event["event_type"] == "pointer_up":

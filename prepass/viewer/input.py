@@ -23,6 +23,10 @@ PITCH_LIMIT = math.radians(89.0)
 FLY_KEYS = {"w": (0, 0, -1), "s": (0, 0, 1), "a": (-1, 0, 0), "d": (1, 0, 0), "q": (0, -1, 0), "e": (0, 1, 0)}
 
 
+#: the farthest the orbit camera zooms out (metres from its target)
+MAX_DISTANCE = 1e12
+
+
 @dataclass
 class OrbitControls:
     target: np.ndarray
@@ -75,7 +79,8 @@ class OrbitControls:
         self.target = self.target - right * dx * per_px + up * dy * per_px
 
     def zoom(self, wheel_dy: float) -> None:
-        self.distance = max(self.distance * self.zoom_step ** (wheel_dy / 100.0), 1e-4)
+        # bounded: beyond ~1e12 m float32 views degrade, and an infinite distance could never come back
+        self.distance = min(max(self.distance * self.zoom_step ** (wheel_dy / 100.0), 1e-4), MAX_DISTANCE)
 
     def fly(self, dt: float) -> None:
         if not self._keys:

@@ -234,6 +234,18 @@ def test_bad_particles_name_the_field(kw, match):
         Particles(**kw)
 
 
+def test_grey_and_alpha_textures_widen_to_rgba():
+    """(H, W, 2) is grey + alpha (PIL "LA"), not red + green (found in review)."""
+    from prepass.scene.materials import Texture
+
+    g = np.full((2, 3), 100, np.uint8)
+    a = np.full((2, 3), 7, np.uint8)
+    assert Texture(np.stack([g, a], -1)).image[0, 0].tolist() == [100, 100, 100, 7]
+    assert Texture(g).image[0, 0].tolist() == [100, 100, 100, 255]
+    assert Texture(g[..., None]).image[0, 0].tolist() == [100, 100, 100, 255]
+    assert Texture(np.stack([g, a, g], -1)).image[0, 0].tolist() == [100, 7, 100, 255]
+
+
 def test_no_particles_as_an_empty_list():
     assert Particles(positions=[]).count == 0 and Particles(positions=np.zeros((0, 3))).count == 0
 

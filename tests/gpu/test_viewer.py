@@ -292,3 +292,77 @@ def test_flying_after_an_idle_spell_starts_from_the_key_press(gpu):
     elapsed = time.perf_counter() - t0
     moved = np.linalg.norm(v.controls.target - start)
     assert 0 < moved <= v.controls.fly_speed * distance * elapsed * 1.05
+
+
+def _physical(model: str):
+    from prepass.api import with_camera
+
+    sf = default_scene()
+    with_camera(sf.scene, model)
+    return sf
+
+
+def test_the_picture_settles_after_a_drag_with_motion_blur_and_auto_exposure(gpu):
+    """Found in review: the viewer drew again only when its state changed, so after a drag the
+    motion-blurred frame stayed, and auto-exposure froze half-adapted. Now it draws on until the
+    picture would not change: the settled picture equals a fresh renderer's still frame, and the
+    exposure reached its target."""
+    from prepass.renderers import create_renderer
+
+    for model in ("full-frame 50mm f/1.8", "phone"):
+        sf = _physical(model)
+        v, canvas = viewer(sf)
+        frame(canvas)
+        v.controls.orbit(30, 10)
+        for _ in range(400):
+            img = frame(canvas)
+            if not v._settling:
+                break
+        assert not v._settling
+        v.update(0.0)  # the camera as drawn
+        fresh = create_renderer("lightprepass", gpu)
+        if sf.scene.camera.auto_exposure:
+            from prepass.api import get_renderer
+
+            st = next(p for p in get_renderer("lightprepass", None, 1).frame.passes if p.name == "exposure").state()
+            assert abs(st["ev100"] - st["target_ev100"]) <= 0.01
+        else:
+            want = fresh.render(v.scene, SIZE)["color"][..., :3].astype(np.int64)
+            assert np.abs(img - want).max() <= 1
+
+
+def test_switching_renderer_is_a_cut_and_a_panel_error_stays_shown(gpu):
+    """After moving on one renderer, switching to another must not blur against that renderer's
+    old frame (found in review: 192/255 off a still frame); an error set by the panel stays until a
+    new picture is made (it was cleared by the next redraw of the panel)."""
+    from prepass.renderers import create_renderer
+
+    sf = _physical("full-frame 50mm f/1.8")
+    v, canvas = viewer(sf)
+    frame(canvas)  # lightprepass draws a frame here
+    v.set(renderer="forward")
+    v.controls.orbit(60, 0)
+    for _ in range(5):
+        frame(canvas)
+    v.set(renderer="lightprepass")
+    img = frame(canvas)
+    v.update(0.0)
+    want = create_renderer("lightprepass", gpu).render(v.scene, SIZE)["color"][..., :3].astype(np.int64)
+    assert np.abs(img - want).max() <= 1
+    while v._settling:
+        frame(canvas)
+    v.error = "ParameterError: a refused setting"  # as the panel sets it
+    frame(canvas)
+    frame(canvas)
+    assert v.error == "ParameterError: a refused setting"
+
+
+def test_zooming_out_stops_at_a_distance_the_camera_can_take(gpu):
+    from prepass.viewer.input import MAX_DISTANCE
+
+    v, canvas = viewer()
+    for _ in range(2000):
+        v.controls.zoom(100.0)
+    assert v.controls.distance == MAX_DISTANCE
+    frame(canvas)
+    assert v.error == ""

@@ -733,3 +733,19 @@ def test_a_skinned_asset_under_a_scale_zero_node_is_hidden_not_an_error(shared_a
     version = mesh2.version
     r.prepare(scene2)  # what a frame does first
     assert mesh2.version > version
+
+
+def test_copies_of_an_asset_share_its_textures(shared_assets):
+    """add_gltf of one asset N times gives one texture set (instanced draws), not N copies of its
+    textures (found in review: 1,000 copies of BoxTextured made 1,000 GPU textures and draws)."""
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    asset = load_gltf(shared_assets / "gltf" / "BoxTextured.gltf")
+    scene = Scene()
+    for i in range(3):
+        m = np.eye(4)
+        m[0, 3] = 2.0 * i
+        add_gltf(scene, asset, matrix=m)
+    assert scene.object_count == 3 and len(scene.texture_sets) == 2 and (scene.texset_ids == 1).all()
