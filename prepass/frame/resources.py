@@ -11,6 +11,10 @@ import math
 
 from dataclasses import dataclass
 
+#: the Light Pre-Pass light buffer holds exposed illuminance × this (lib/lights.wgsl LIGHT_BUFFER_SCALE:
+#: fp16 headroom for illuminance, π/albedo times the radiance the HDR targets hold)
+LIGHT_BUFFER_SCALE = 0.0625
+
 #: name → (format, meaning)
 TARGETS: dict[str, tuple[str, str]] = {
     # shared by lightprepass and deferred
@@ -26,7 +30,7 @@ TARGETS: dict[str, tuple[str, str]] = {
     # lightprepass
     "lights.buffer": (
         "rgba16float",
-        "additive: rgb = Σ E·N·L, a = Σ lum(E)·N·L·(N·H)^n; pre-exposed (× exposure)",
+        "additive: rgb = Σ E·N·L, a = Σ lum(E)·N·L·(N·H)^n; pre-exposed (× exposure) and × LIGHT_BUFFER_SCALE",
     ),
     "material.hdr": ("rgba16float", "pre-exposed outgoing radiance (background where nothing is drawn)"),
     "material.hdr_msaa": ("rgba16float", "multisampled material pass colour, resolved into material.hdr"),

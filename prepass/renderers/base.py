@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..frame.frame import Frame
+from ..frame.resources import LIGHT_BUFFER_SCALE
 from ..gpu.device import get_gpu
 from .scene_data import SceneData
 
@@ -194,8 +195,8 @@ class Renderer:
             elif o == "exposed":  # as the tone curve reads it (hdr_sanitize)
                 e = np.nan_to_num(a[..., :3].astype(np.float32), nan=0.0, posinf=65504.0, neginf=0.0)
                 arrays[o] = np.clip(e, 0.0, 65504.0)
-            elif o == "lightbuffer":
-                arrays[o] = a.astype(np.float32) / exp
+            elif o == "lightbuffer":  # as the resolve reads it: the buffer's scale and the exposure divided out
+                arrays[o] = a.astype(np.float32) / np.float32(exp * LIGHT_BUFFER_SCALE)
             elif o in ("depth", "ao"):
                 arrays[o] = a.astype(np.float32)
             elif o == "normals":

@@ -245,3 +245,21 @@ def test_render_arguments_of_the_wrong_type_are_named(gpu):
         with pytest.raises(ParameterError, match="size must be"):
             r.render(Scene(), size)
     assert set(r.render(Scene(), (16, 16), "hdr").arrays) == {"hdr"}
+
+
+def test_a_sun_of_100000_lux_at_ev100_0_is_the_same_radiance_in_every_renderer(gpu):
+    """The light buffer holds illuminance (π/albedo times radiance) in fp16, scaled by
+    LIGHT_BUFFER_SCALE: a 100,000 lux sun on 18 % grey at EV100 0 (83,300 exposed lux) no longer
+    saturates it (found in review: lightprepass 21 % dim, forward and deferred exact)."""
+    from prepass.geometry import plane
+    from prepass.renderers import create_renderer
+    from prepass.scene import Camera, Material, Scene
+
+    s = Scene(ambient=(0, 0, 0), background=(0, 0, 0), ev100=0.0)
+    s.camera = Camera(position=(0, 2, 6), target=(0, 0.5, 0), fov_deg=50)
+    s.add(plane((2, 2)), Material((0.18, 0.18, 0.18), (0, 0, 0), 1), position=(-1.2, 0, 0))
+    s.lights.add_directional((0, -1, 0), (1, 1, 1), 100000.0)
+    exact = 0.18e5 / np.pi
+    for name in ("forward", "deferred", "lightprepass"):
+        hdr = create_renderer(name, gpu).render(s, (96, 56), ("hdr",))["hdr"][..., 0]
+        assert abs(hdr.max() - exact) / exact < 2e-3, (name, hdr.max())

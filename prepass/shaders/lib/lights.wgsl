@@ -6,6 +6,13 @@
 
 #include "lib/lighting.wgsl"
 
+// The Light Pre-Pass light buffer holds exposed illuminance × this (rgb = Σ E·N·L, a = the specular
+// sum): fp16 stops at 65504, and illuminance is π/albedo times the radiance forward and deferred
+// store, so without it a 100,000 lux sun at EV100 0 saturated (found in review); a power of two,
+// so the stored values round exactly as before. The resolve and the read-back divide it out
+// (frame/resources.py LIGHT_BUFFER_SCALE mirrors it).
+const LIGHT_BUFFER_SCALE: f32 = 0.0625;
+
 struct Light {
     position_range: vec4f,       // position (point/spot), range (point/spot)
     direction_cos_outer: vec4f,  // direction of travel (directional/spot), cos outer angle (spot)

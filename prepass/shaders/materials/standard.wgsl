@@ -183,9 +183,9 @@ fn slot_tag(slot: u32) -> u32 {
 
 // The Light Pre-Pass resolve of shading inputs `s` with the light buffer texel `light` (fs_lpp, fs_resolve).
 fn lpp_resolve(s: ShadingInputs, light_in: vec4f) -> vec4f {
-    // the fp16 light buffer saturates at 65504 (exposed lux): a driver that stores inf there would
-    // make chroma(inf) NaN; lavapipe clamps, and so does this (the same values below it)
-    let light = min(light_in, vec4f(65504.0));
+    // the fp16 light buffer saturates at 65504 (× LIGHT_BUFFER_SCALE exposed lux): a driver that
+    // stores inf there would make chroma(inf) NaN; lavapipe clamps, and so does this
+    let light = min(light_in, vec4f(65504.0)) * (1.0 / LIGHT_BUFFER_SCALE);
     let radiance = lpp_blinn_phong(light, u_view.ambient.rgb * s.occlusion, s.albedo, s.specular, s.power);
     return vec4f(radiance + s.emissive, 1.0);
 }

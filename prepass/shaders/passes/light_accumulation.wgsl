@@ -9,40 +9,40 @@
 fn fs_directional(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
     let inc = incident_directional(lights[in.light]);
-    return lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
+    return LIGHT_BUFFER_SCALE * lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 @fragment
 fn fs_point(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
     let inc = incident_point(lights[in.light], s.position);
-    return lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
+    return LIGHT_BUFFER_SCALE * lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 @fragment
 fn fs_spot(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
     let inc = incident_spot(lights[in.light], s.position);
-    return lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
+    return LIGHT_BUFFER_SCALE * lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 @fragment
 fn fs_directional_shadowed(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
     let inc = incident_directional_shadowed(in.light, s);
-    return lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
+    return LIGHT_BUFFER_SCALE * lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 @fragment
 fn fs_point_shadowed(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
     let inc = incident_point_shadowed(in.light, s);
-    return lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
+    return LIGHT_BUFFER_SCALE * lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 @fragment
 fn fs_spot_shadowed(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
     let inc = incident_spot_shadowed(in.light, s);
-    return lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
+    return LIGHT_BUFFER_SCALE * lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }

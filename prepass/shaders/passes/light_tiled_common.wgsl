@@ -151,7 +151,7 @@ fn load_column(x: i32, y: i32, last: vec2i) -> Column {
 
 fn store_texel(px: vec2i, t: Texel, size: vec2u) {
     if (all(vec2u(px) < size)) {
-        textureStore(out_lights, px, select(vec4f(0.0), t.sum, t.covered));
+        textureStore(out_lights, px, select(vec4f(0.0), t.sum * LIGHT_BUFFER_SCALE, t.covered));
     }
 }
 

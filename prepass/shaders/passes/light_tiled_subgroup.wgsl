@@ -247,7 +247,7 @@ fn sparse_texel(px: vec2i, count: u32, n: u32) -> Texel {
 
 fn store_sparse(px: vec2i, t: Texel) {
     if (t.covered) {
-        textureStore(out_lights, px, t.sum);
+        textureStore(out_lights, px, t.sum * LIGHT_BUFFER_SCALE);
     }
 }
 
