@@ -218,6 +218,8 @@ class Viewer:
             from ..passes.ssao import SSAOOptions, scene_options
 
             scene_options(SSAOOptions(), ssao)
+        if "playing" in changes and not isinstance(changes["playing"], (bool, np.bool_)):
+            raise ParameterError(f"playing must be true or false, got {changes['playing']!r}")
         if "ssgi" in changes:
             if not isinstance(changes["ssgi"], (bool, np.bool_)):
                 raise ParameterError(f"ssgi must be true or false, got {changes['ssgi']!r}")

@@ -366,3 +366,12 @@ def test_zooming_out_stops_at_a_distance_the_camera_can_take(gpu):
     assert v.controls.distance == MAX_DISTANCE
     frame(canvas)
     assert v.error == ""
+
+
+def test_playing_must_be_a_bool(gpu):
+    from prepass.errors import ParameterError
+
+    v, canvas = viewer()
+    with pytest.raises(ParameterError, match="playing must be true or false, got 'no'"):
+        v.set(playing="no")
+    assert v.playing is False
