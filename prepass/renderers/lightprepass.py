@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from ..passes import GeometryPass, LightAccumulationPass, MaterialPass
 from ..passes.postfx import output_chain
+from ..passes.postfx.dof import DepthOfFieldPass
 from ..passes.postfx.motion_blur import MotionBlurPass
 from ..passes.transparent import TransparentPass
 from ..passes.shadows import shadow_passes
@@ -37,4 +38,6 @@ class LightPrePassRenderer(Renderer):
         transparent.msaa_colour = (material, "material.hdr_msaa")
         motion = next(p for p in chain if isinstance(p, MotionBlurPass))  # its velocity: the nearest sample
         motion.msaa_depth, motion.msaa_pass = "material.depth_msaa", material
+        dof = next(p for p in chain if isinstance(p, DepthOfFieldPass))  # its CoC: the nearest sample too
+        dof.msaa_depth, dof.msaa_pass = "material.depth_msaa", material
         return [SkinningPass(), *shadow_passes(), GeometryPass(), ssao, LightAccumulationPass(), material, *chain]

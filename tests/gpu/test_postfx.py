@@ -741,3 +741,33 @@ def test_a_cut_has_no_motion_blur(gpu, cut):
         s.camera.target = (0.5, 0, -0.85)
     got = r.render(s, size, ("exposed",))["exposed"]
     assert np.array_equal(got, fresh(gpu).render(s, size, ("exposed",))["exposed"])
+
+
+@pytest.mark.parametrize("renderer", ["forward", "lightprepass"])
+def test_under_msaa_a_sharp_object_does_not_bleed_into_the_blurred_background(gpu, renderer):
+    """A red box in focus at 2 m before a blue wall at 20 m (CoC 22.6 px): at MSAA 4 a silhouette
+    pixel takes its nearest sample's CoC, so no red reaches the wall's blur more than 2 px from the
+    box, as at 1× (found in review: sample 0 — or lightprepass's single-sampled depth — gave such
+    pixels the wall's CoC, and the box bled ~1,100 pixels of red)."""
+    from prepass.geometry import plane
+
+    def scene():
+        s = Scene(ambient=(1000, 1000, 1000), background=(0, 0, 0))
+        s.add(plane((200, 200)), Material(albedo=(0.0, 0.05, 0.3), specular=(0, 0, 0)), rotation_deg=(90, 0, 0),
+              position=(0, 0, -20))
+        s.add(box((0.5, 0.5, 0.5)), Material(albedo=(1.0, 0.0, 0.0), specular=(0, 0, 0)), position=(0, 0, -2),
+              rotation_deg=(0, 0, 30))
+        s.camera = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), focal_length_mm=85, aperture=0.7,
+                                  shutter=1 / 125, iso=100, exposure_compensation=4.0, focus_distance=1.75)
+        s.camera.motion_blur = False
+        return s
+
+    size = (160, 96)
+    depth = create_renderer("forward", gpu).render(scene(), size, ("depth",))["depth"]
+    near = depth > 0.1 / 5.0  # the box (the wall is at depth 0.1/20)
+    for _ in range(2):
+        p = np.pad(near, 1)
+        near = p[1:-1, 1:-1] | p[:-2, 1:-1] | p[2:, 1:-1] | p[1:-1, :-2] | p[1:-1, 2:]
+    got = create_renderer(renderer, gpu, msaa=4).render(scene(), size, ("exposed",))["exposed"]
+    box_red = np.median(got[..., 0][depth > 0.1 / 5.0])
+    assert (got[..., 0][~near] > 0.01 * box_red).sum() == 0

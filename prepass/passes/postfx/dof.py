@@ -70,12 +70,25 @@ class DepthOfFieldPass(PostFXPass):
     Options = DepthOfFieldOptions
     output = "dof.hdr"
 
+    #: as MotionBlurPass: the pass whose ``msaa`` option is the renderer's sample count and the
+    #: multisampled depth that goes with it (the Light Pre-Pass sets both; its geometry depth is
+    #: single-sampled while its colour is resolved from samples)
+    msaa_pass = None
+    msaa_depth: str | None = None
+
     def camera_enables(self, camera) -> bool:
         phys = physical_camera(camera)
         return phys is not None and phys.physical and phys.dof
 
+    @property
+    def coc_depth(self) -> str:
+        """The depth the CoC comes from: under MSAA the renderer's multisampled one, whose nearest
+        sample a silhouette pixel takes (its colour holds the surface in front)."""
+        m = getattr(self.msaa_pass.options, "msaa", 1) if self.msaa_pass is not None and self.msaa_depth else 1
+        return self.msaa_depth if m > 1 else self.depth
+
     def active_reads(self):
-        return {self.source: HDR_FORMAT, self.depth: "depth32float"}
+        return {self.source: HDR_FORMAT, self.depth: "depth32float", self.coc_depth: "depth32float"}
 
     def active_writes(self):
         return (Target.of("dof.coc"), Target.of("dof.half", 0.5), Target.of("dof.far", 0.5),
@@ -127,7 +140,8 @@ class DepthOfFieldPass(PostFXPass):
 
     def record(self, ctx, encoder) -> None:
         ubuf = self.uniform(ctx, "dof", self.params(ctx.size))
-        ms = ctx.targets[self.depth].samples > 1
+        depth = self.coc_depth
+        ms = ctx.targets[depth].samples > 1
         sampler = self.linear_sampler(ctx)
 
         coc_bgl = self.layout(ctx, f"dof-coc{'-ms' if ms else ''}", stage_entries(["depth_ms" if ms else "depth",
@@ -135,7 +149,7 @@ class DepthOfFieldPass(PostFXPass):
         coc_shader = "postfx/dof_coc_msaa.wgsl" if ms else "postfx/dof_coc.wgsl"
         pipe = self.fullscreen(ctx, f"dof-coc{'-ms' if ms else ''}", coc_shader, [coc_bgl], "fs_coc", ["r32float"])
         self.draw_fullscreen(ctx, encoder, "dof coc", pipe,
-                             [self.bind_group(ctx, coc_bgl, [ctx.view(self.depth), ubuf])], [ctx.view("dof.coc")])
+                             [self.bind_group(ctx, coc_bgl, [ctx.view(depth), ubuf])], [ctx.view("dof.coc")])
 
         down_bgl = self.layout(ctx, "dof-down", stage_entries(["hdr", "float"]))
         pipe = self.fullscreen(ctx, "dof-down", self.shader, [down_bgl], "fs_downsample", [HDR_FORMAT])

@@ -1,5 +1,9 @@
 // postfx/dof_coc_msaa.wgsl — depth of field, step 1: the signed circle of confusion (diameter, px)
-// of every pixel from a multisampled depth target (forward --msaa 4): sample 0, into dof.coc (r32float). See lib/postfx.wgsl dof_coc.
+// of every pixel from a multisampled depth target (--msaa 4): the pixel's nearest sample (reverse-Z:
+// the largest depth), so a silhouette pixel — whose resolved colour holds the surface in front —
+// takes that surface's CoC and a sharp object's colour does not join the blurred field behind it
+// (found in review: sample 0 bled an in-focus box into the blurred wall). Into dof.coc (r32float).
+// See lib/postfx.wgsl dof_coc.
 
 #include "lib/fullscreen.wgsl"
 #include "lib/postfx.wgsl"
@@ -14,5 +18,10 @@ fn vs_main(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4f {
 
 @fragment
 fn fs_coc(@builtin(position) frag: vec4f) -> @location(0) vec4f {
-    return vec4f(dof_coc(textureLoad(t_depth, vec2i(frag.xy), 0), u_dof), 0.0, 0.0, 1.0);
+    let p = vec2i(frag.xy);
+    var depth = textureLoad(t_depth, p, 0);
+    for (var i = 1; i < i32(textureNumSamples(t_depth)); i++) {
+        depth = max(depth, textureLoad(t_depth, p, i));
+    }
+    return vec4f(dof_coc(depth, u_dof), 0.0, 0.0, 1.0);
 }
