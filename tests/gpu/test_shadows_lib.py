@@ -318,3 +318,23 @@ def test_pcf_matches_a_numpy_comparison_filter(gpu):
         assert np.abs(got[sel, 0] - want2).mean() < 0.25 / 256
     # every tap stayed inside its rect: values outside it (rows/cols not in the rect) never count
     assert (got[:, 0] >= 0).all() and (got[:, 0] <= 1).all()
+
+
+def test_cube_face_matrices_in_one_batch_equal_the_faces_one_by_one():
+    """The batched cube map (the atlas's per-frame path for moving point lights: 0.6 → 0.025 ms a
+    light) gives every face's matrix and frustum planes as cube_face_matrix / perspective_planes."""
+    from prepass.passes.shadows.projections import (
+        cube_face_matrices, cube_face_matrix, face_basis, perspective_planes,
+    )
+
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        pos, r = rng.normal(size=3) * 10, float(rng.uniform(0.1, 100))
+        size, border = int(rng.choice([16, 64, 512])), float(rng.uniform(2, 6))
+        mats, planes, tan_half, near = cube_face_matrices(pos, r, size, border)
+        for f in range(6):
+            m, t, n = cube_face_matrix(pos, f, r, size, border)
+            np.testing.assert_allclose(mats[f], m, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(planes[f], perspective_planes(m, pos, face_basis(f)[2], r), rtol=1e-10,
+                                       atol=1e-10)
+            assert (t, n) == (tan_half, near)

@@ -47,7 +47,7 @@ from ...frame.uniforms import gpu_matrix
 from ...scene.spatial import frustum_planes
 from .csm import _bool, _float_in, _int_in, effective_options
 from .projections import (
-    NEAR_FRACTION, camera_frame, cube_face_matrix, face_basis, hemisphere_planes, paraboloid_frame,
+    NEAR_FRACTION, camera_frame, cube_face_matrices, hemisphere_planes, paraboloid_frame,
     paraboloid_min_cos, paraboloid_scale, perspective_planes, spheres_in_frusta, spot_matrix,
 )
 from .resources import (
@@ -371,10 +371,7 @@ class ShadowAtlasPass(RenderPass):
             st.planes[i, 0] = perspective_planes(m, pos, d, rng)
             st.tan[i], st.near[i] = tan_half, near
         elif code == KIND_CUBE:
-            for f in range(6):
-                m, tan_half, near = cube_face_matrix(pos, f, rng, size, b)
-                st.mats[i, f] = m
-                st.planes[i, f] = perspective_planes(m, pos, face_basis(f)[2], rng)
+            st.mats[i, :6], st.planes[i, :6], tan_half, near = cube_face_matrices(pos, rng, size, b)
             st.rec[i] = camera_frame(pos, np.eye(3))
             st.tan[i], st.near[i] = tan_half, near
         elif code == KIND_PARABOLOID:

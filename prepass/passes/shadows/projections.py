@@ -99,6 +99,36 @@ def cube_face_matrix(position, face: int, light_range: float, size: int, border:
     return perspective(tan_half, near) @ camera_frame(position, rows), tan_half, near
 
 
+#: (6, 3, 3) rows of each cube face's camera: x = r, y = u, looking down −z = f (cube_face_matrix)
+_CUBE_ROWS = None
+
+
+def cube_face_matrices(position, light_range: float, size: int, border: float):
+    """All six faces of a point light's cube map at once: ((6, 4, 4) world → clip, (6, 6, 4)
+    frustum planes — the four sides, the near plane and a far plane at the range, as
+    perspective_planes gives them —, tan of the half field of view, near). The same matrices and
+    planes as cube_face_matrix / perspective_planes face by face, in one batch (a moving shadowed
+    point light paid ~0.6 ms of scalar numpy a frame for them: found in review)."""
+    global _CUBE_ROWS
+    if _CUBE_ROWS is None:
+        _CUBE_ROWS = np.stack([np.stack([b[0], b[1], -b[2]]) for b in (face_basis(f) for f in range(6))])
+    c = np.asarray(position, np.float64)
+    tan_half = border_scale(size, border)
+    near = NEAR_FRACTION * float(light_range)
+    view = np.zeros((6, 4, 4))
+    view[:, :3, :3] = _CUBE_ROWS
+    view[:, :3, 3] = -_CUBE_ROWS @ c
+    view[:, 3, 3] = 1.0
+    mats = perspective(tan_half, near) @ view
+    r0, r1, r2, r3 = (mats[:, k] for k in range(4))
+    # frustum_planes' left, right, bottom, top and z ≤ w (near); its z ≥ 0 plane vanishes (infinite far)
+    raw = np.stack([r3 + r0, r3 - r0, r3 + r1, r3 - r1, r3 - r2], axis=1)  # (6, 5, 4)
+    raw /= np.linalg.norm(raw[..., :3], axis=-1, keepdims=True)
+    forward = -_CUBE_ROWS[:, 2]  # each face's axis f
+    far = np.concatenate([-forward, (float(light_range) + forward @ c)[:, None]], axis=1)
+    return mats, np.concatenate([raw, far[:, None]], axis=1), tan_half, near
+
+
 def paraboloid_frame(position) -> np.ndarray:
     """World → light frame of a point light's dual-paraboloid map: z along PARABOLOID_AXIS."""
     z = PARABOLOID_AXIS
