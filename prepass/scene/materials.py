@@ -34,6 +34,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numbers
+
 import numpy as np
 
 from ..errors import ParameterError
@@ -229,9 +231,11 @@ def pbr_to_blinn(base, metallic, roughness):
 
 
 def _number(value) -> float:
-    """A real number as a float; NaN (which every range check refuses) for anything else — a
-    string, None, a bool, a sequence."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    """A real number (any numbers.Real, a 0-d array) as a float; NaN (which every range check
+    refuses) for anything else — a string, None, a bool, a sequence."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         return float("nan")
     return float(value)
 

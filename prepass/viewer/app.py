@@ -83,6 +83,10 @@ def _window(size, title):
         raise ParameterError(f"cannot open a window ({type(exc).__name__}: {exc}); {hint}") from None
 
 
+#: frames the viewer draws on after its state last changed while auto-exposure adapts
+MAX_SETTLE_FRAMES = 240
+
+
 class Viewer:
     def __init__(self, scene_file, renderer: str = "lightprepass", size=None, adapter: str | None = None,
                  msaa: int = 1, canvas=None, ui: bool = True, title: str = "prepass"):
@@ -106,6 +110,7 @@ class Viewer:
         self._picture = None  # the last picture, redrawn only when what it shows changed
         self._key = None
         self._settling = False  # the last picture would change if drawn again (motion blur, auto-exposure)
+        self._last_ev, self._settle_frames = None, 0  # auto-exposure's EV last frame; frames since a change
         self.gpu = get_gpu(adapter)  # None: PREPASS_ADAPTER or auto, as the engine's renderers choose
         if canvas is None:
             canvas = _window(tuple(size or scene_file.size), title)
@@ -310,7 +315,14 @@ class Viewer:
             r = get_renderer(self.renderer_name, self.adapter, self.msaa)
             exposure = next((p for p in r.frame.passes if p.name == "exposure"), None)
             st = exposure.state() if exposure is not None else {}
-            return bool(st.get("valid")) and abs(st["ev100"] - st["target_ev100"]) > 0.01
+            last, self._last_ev = self._last_ev, st.get("ev100")
+            self._settle_frames = 0 if moved else self._settle_frames + 1
+            # on towards the target while the exposure still moves (an adaptation speed of 0 never
+            # does), at most MAX_SETTLE_FRAMES after the last change (a very slow one would take
+            # thousands: found in review)
+            return (bool(st.get("valid")) and abs(st["ev100"] - st["target_ev100"]) > 0.01
+                    and (last is None or abs(st["ev100"] - last) > 1e-5)
+                    and self._settle_frames < MAX_SETTLE_FRAMES)
         return False
 
     def render(self) -> None:

@@ -250,6 +250,16 @@ def test_no_particles_as_an_empty_list():
     assert Particles(positions=[]).count == 0 and Particles(positions=np.zeros((0, 3))).count == 0
 
 
+def test_material_numbers_of_any_real_type():
+    from fractions import Fraction
+
+    from prepass.scene import Material
+
+    assert Material(power=np.array(32.0)).power == 32.0
+    assert Material(model="pbr", roughness=np.float32(0.5)).roughness == 0.5
+    assert Material(opacity=Fraction(1, 2)).opacity == 0.5
+
+
 @pytest.mark.parametrize("kw", [dict(metallic="x"), dict(roughness=None), dict(occlusion_strength=[1, 2]),
                                 dict(power=None), dict(power="32"), dict(normal_scale="x"), dict(normal_scale=None),
                                 dict(albedo="red"), dict(emissive="abc"), dict(opacity=True), dict(alpha_cutoff="0.5")])

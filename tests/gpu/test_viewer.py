@@ -375,3 +375,16 @@ def test_playing_must_be_a_bool(gpu):
     with pytest.raises(ParameterError, match="playing must be true or false, got 'no'"):
         v.set(playing="no")
     assert v.playing is False
+
+
+def test_auto_exposure_that_cannot_adapt_lets_the_viewer_rest(gpu):
+    """adaptation_speed 0 never moves the exposure after the first frame: the viewer must not draw
+    on for ever waiting for the target (found in review)."""
+    sf = _physical("phone")
+    sf.scene.camera.adaptation_speed = 0.0
+    v, canvas = viewer(sf)
+    frame(canvas)
+    v.controls.orbit(30, 10)
+    for _ in range(5):
+        frame(canvas)
+    assert not v._settling
