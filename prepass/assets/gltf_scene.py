@@ -126,12 +126,12 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     if base.shape != (4, 4) or not np.isfinite(base).all():
         raise ParameterError(f"add_gltf: matrix must be a finite 4×4 matrix, got shape {base.shape}")
     world = asset.world_matrices()
-    from ..scene.tree import WORLD_LIMIT
+    from .gltf import _fits_f32
 
     with np.errstate(all="ignore"):
         placed = base @ world if len(world) else world
-        fits = (np.abs(placed) < WORLD_LIMIT).reshape(len(placed), -1).all(axis=1)
-        fits &= np.abs(base).max() < WORLD_LIMIT  # the node the skinned primitives hang on is the base itself
+    # (and the base itself: the node the skinned primitives hang on)
+    fits = _fits_f32(placed) & _fits_f32(base[None])[0]
     if not fits.all():  # checked before anything is added: the scene stays as it was
         raise ParameterError(f"add_gltf: matrix times the world matrix of glTF node {int(np.argmin(fits))} overflows "
                              "float32 (the renderer works in float32): scale the asset down")

@@ -130,10 +130,19 @@ class Renderer:
         """Let passes see this frame's scene before it is uploaded (``pass.prepare(scene, data)``,
         e.g. the PostFX chain reading the camera); re-validate the frame when one says that what
         it reads or writes changed."""
-        scene.update_skins()  # first: skins moved through the tree bump their meshes (motion blur reads them)
+        # first, for every frame (SceneData.update follows): skins moved through the tree bump their
+        # meshes, which motion blur reads here
+        scene.update_skins()
         changed = [p.name for p in self.frame.passes if getattr(p, "prepare", None) and p.prepare(scene, self.data)]
         if changed:
             self.frame.update(changed[0])
+
+    def cut(self) -> None:
+        """Make the next frame a cut — no motion blur against the last one, auto-exposure metered
+        afresh — as another scene or camera would: for a caller that drew frames in between with
+        another renderer (the viewer's renderer and MSAA switch)."""
+        self.data.cut()
+        self.frame.pass_named("exposure").reset()
 
     def run_frame(self, scene, size, readback: tuple = ()):
         """Prepare, upload and run one frame; (FrameContext, {target: raw array}) — any targets."""

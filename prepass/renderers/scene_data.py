@@ -256,7 +256,7 @@ class SceneData:
 
     def cut(self) -> None:
         """Make the next frame a cut (no previous frame to blur against), as another scene or camera
-        would: for a caller that drew frames in between with another renderer (the viewer's switch)."""
+        would (Renderer.cut)."""
         self._prev_shot = None
 
     def volume(self, kind: str):
@@ -272,7 +272,6 @@ class SceneData:
     # -- per frame -------------------------------------------------------------------
     def update(self, scene, size) -> None:
         """Upload this frame's view, instances, lights and light counts: one write per kind of data."""
-        scene.update_skins()  # skins bound to the tree follow joints moved since the last frame
         reshaped_meshes = self._upload_meshes(scene.meshes)
         if self.skins is not None:
             self.skins.update(scene.meshes)

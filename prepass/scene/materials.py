@@ -78,11 +78,9 @@ class Texture:
             else:
                 raise ParameterError(f"texture {self.name!r}: image must be uint8 or float in [0, 1]")
         if img.shape[2] < 4:  # grey → grey³; grey + alpha (PIL "LA") → grey³ + alpha; RGB → RGB + 255
-            opaque = np.full(img.shape[:2] + (1,), 255, np.uint8)
-            grey = img[..., :1]
-            img = {1: lambda: np.concatenate([grey, grey, grey, opaque], axis=2),
-                   2: lambda: np.concatenate([grey, grey, grey, img[..., 1:2]], axis=2),
-                   3: lambda: np.concatenate([img, opaque], axis=2)}[img.shape[2]]()
+            rgb = img if img.shape[2] == 3 else np.repeat(img[..., :1], 3, axis=2)
+            alpha = img[..., 1:2] if img.shape[2] == 2 else np.full(img.shape[:2] + (1,), 255, np.uint8)
+            img = np.concatenate([rgb, alpha], axis=2)
         self.image = np.ascontiguousarray(img)
         for k in ("wrap_u", "wrap_v"):
             if getattr(self, k) not in WRAPS:
@@ -136,14 +134,14 @@ class Material:
     def __post_init__(self):
         self.albedo = _colour(self.albedo, "albedo")
         self.specular = _colour(self.specular, "specular")
-        p = _number(self.power)
+        p = real_number(self.power)
         if not (np.isfinite(p) and MIN_POWER <= p <= MAX_POWER):
             raise ParameterError(f"material power must be in [{MIN_POWER:g}, {MAX_POWER:g}], got {self.power!r}")
         self.power = p
         if self.model not in MODELS:
             raise ParameterError(f"material model {self.model!r} is unknown; available: {', '.join(MODELS)}")
         for k in ("metallic", "roughness", "occlusion_strength"):
-            v = _number(getattr(self, k))
+            v = real_number(getattr(self, k))
             if not (np.isfinite(v) and 0.0 <= v <= 1.0):
                 raise ParameterError(f"material {k} must be a number in [0, 1], got {getattr(self, k)!r}")
             setattr(self, k, v)
@@ -154,9 +152,9 @@ class Material:
         if e.shape != (3,) or not np.isfinite(e).all() or (e < 0).any():
             raise ParameterError(f"material emissive must be three numbers ≥ 0, got {self.emissive!r}")
         self.emissive = tuple(float(x) for x in e)
-        if not np.isfinite(_number(self.normal_scale)):
+        if not np.isfinite(real_number(self.normal_scale)):
             raise ParameterError(f"material normal_scale must be a finite number, got {self.normal_scale!r}")
-        self.normal_scale = _number(self.normal_scale)
+        self.normal_scale = real_number(self.normal_scale)
         if self.normal_map_kind not in NORMAL_MAP_KINDS:
             raise ParameterError(f"material normal_map_kind must be one of {', '.join(NORMAL_MAP_KINDS)}")
         if not isinstance(self.emissive_vertex_color, (bool, np.bool_)):
@@ -168,7 +166,7 @@ class Material:
         if self.alpha_mode not in ALPHA_MODES:
             raise ParameterError(f"material alpha_mode must be one of {', '.join(ALPHA_MODES)}, got {self.alpha_mode!r}")
         for k, hi, span in (("alpha_cutoff", np.inf, "≥ 0 (above 1 cuts every texel)"), ("opacity", 1.0, "in [0, 1]")):
-            v = _number(getattr(self, k))
+            v = real_number(getattr(self, k))
             if not (np.isfinite(v) and 0.0 <= v <= hi):
                 raise ParameterError(f"material {k} must be a number {span}, got {getattr(self, k)!r}")
             setattr(self, k, v)
@@ -230,9 +228,10 @@ def pbr_to_blinn(base, metallic, roughness):
     return albedo, specular, power
 
 
-def _number(value) -> float:
+def real_number(value) -> float:
     """A real number (any numbers.Real, a 0-d array) as a float; NaN (which every range check
-    refuses) for anything else — a string, None, a bool, a sequence."""
+    refuses) for anything else — a string, None, a bool, a sequence. (The scene's fields and the
+    particle systems read numbers with it too.)"""
     if isinstance(value, np.ndarray) and value.shape == ():
         value = value[()]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from .materials import Texture
+from .materials import Texture, real_number
 
 BLEND_MODES = ("additive", "alpha")
 #: the largest colour: the HDR targets' largest finite value (fp16)
@@ -72,8 +72,7 @@ def _numbers(value) -> np.ndarray:
 
 
 def _number(value, name: str, lo: float, hi: float) -> float:
-    real = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-    v = float(value) if real else float("nan")  # a string or a bool is not a number here
+    v = real_number(value)  # NaN for a string or a bool: not a number here
     if not (np.isfinite(v) and lo <= v <= hi):
         raise ParameterError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
     return v

@@ -19,14 +19,12 @@ pack these arrays into one instance buffer and draw runs of equal
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
 from ..errors import ParameterError
 from .camera import EV100_RANGE, Camera
 from .lights import LightSet
-from .materials import MATERIAL_FLOATS, Material
+from .materials import MATERIAL_FLOATS, Material, real_number
 from .mesh import Mesh
 from .particles import Particles
 from .tree import SceneTree
@@ -109,13 +107,11 @@ class Scene:
             value = _radiance(value, name)
         elif name == "ev100":
             lo, hi = EV100_RANGE
-            if isinstance(value, np.ndarray) and value.shape == ():
-                value = value[()]
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
-                    or not lo <= float(value) <= hi:
+            x = real_number(value)
+            if not lo <= x <= hi:  # (NaN: not a number)
                 raise ParameterError(f"scene ev100 must be a number in [{lo:g}, {hi:g}] (the exposure "
                                      f"1/(1.2·2^ev100)), got {value!r}")
-            value = float(value)
+            value = x
         elif name == "camera" and not isinstance(value, Camera):
             raise ParameterError(f"scene camera must be a prepass Camera (or PhysicalCamera), got {type(value).__name__}")
         object.__setattr__(self, name, value)
@@ -378,9 +374,9 @@ class Scene:
             if idx.shape != (self.object_count,):
                 raise ParameterError(f"an object mask needs {self.object_count} entries, got shape {idx.shape}")
             return idx
-        if idx.size and not np.issubdtype(idx.dtype, np.integer):
+        if not np.issubdtype(idx.dtype, np.integer):
             raise ParameterError(f"objects must be integer object indices, got dtype {idx.dtype}")
-        if idx.size and (idx.min() < -self.object_count or idx.max() >= self.object_count):
+        if idx.min() < -self.object_count or idx.max() >= self.object_count:
             bad = idx[(idx < -self.object_count) | (idx >= self.object_count)].reshape(-1)
             raise ParameterError(f"objects {bad[:5].tolist()} are not objects of this scene "
                                  f"(it has {self.object_count})")

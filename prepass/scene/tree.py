@@ -81,7 +81,6 @@ USER_FLAGS = np.uint8(0xFC)
 #: world entries must stay inside float32 range (they are uploaded as float32, with room for the
 #: products the renderer takes of them); loaders check against it before they add anything
 WORLD_LIMIT = 3.0e38
-_WORLD_LIMIT = WORLD_LIMIT
 #: nodes per block of the TRS composition (keeps temporaries cache-resident)
 _BLOCK = 4096
 #: below this fraction of dirty nodes the sparse (CSR) propagation is used
@@ -720,8 +719,8 @@ class SceneTree:
         else:
             block = self._local[sel] if par is None else np.matmul(self._world[par], self._local[sel])
             self._world[sel] = block
-        if block.size and not (block.max() < _WORLD_LIMIT and block.min() > -_WORLD_LIMIT):  # NaN fails too
-            bad = ~(np.abs(block.reshape(len(block), 16)) < _WORLD_LIMIT).all(axis=1)
+        if block.size and not (block.max() < WORLD_LIMIT and block.min() > -WORLD_LIMIT):  # NaN fails too
+            bad = ~(np.abs(block.reshape(len(block), 16)) < WORLD_LIMIT).all(axis=1)
             rows = (np.arange(sel.start, sel.stop) if isinstance(sel, slice) else sel)[bad]
             raise ParameterError(f"world matrices of nodes {rows[:5].tolist()} overflow float32 range "
                                  "(scales/translations multiply along the hierarchy); fix their "

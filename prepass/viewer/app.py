@@ -239,14 +239,9 @@ class Viewer:
             model = cam.pop("camera_model", None)
             with_camera(self.scene, model, self.camera_models, **cam)
         if (renderer, int(msaa)) != (self.renderer_name, self.msaa):
-            # the other renderer last drew an older frame: no motion blur against it, exposure afresh
             from ..api import get_renderer
 
-            other = get_renderer(renderer, self.adapter, int(msaa))
-            other.data.cut()
-            for p in other.frame.passes:
-                if hasattr(p, "reset") and p.name == "exposure":
-                    p.reset()
+            get_renderer(renderer, self.adapter, int(msaa)).cut()  # it last drew an older frame
         self.renderer_name, self.msaa = renderer, int(msaa)
         self.view, self.animation, self.time = view, animation, float(t)
         self.scene.ssao_options, self.scene.ssgi_options = ssao, ssgi
@@ -312,9 +307,7 @@ class Viewer:
         if moved and cam.motion_blur:
             return True
         if cam.auto_exposure:
-            r = get_renderer(self.renderer_name, self.adapter, self.msaa)
-            exposure = next((p for p in r.frame.passes if p.name == "exposure"), None)
-            st = exposure.state() if exposure is not None else {}
+            st = get_renderer(self.renderer_name, self.adapter, self.msaa).frame.pass_named("exposure").state()
             last, self._last_ev = self._last_ev, st.get("ev100")
             self._settle_frames = 0 if moved else self._settle_frames + 1
             # on towards the target while the exposure still moves (an adaptation speed of 0 never

@@ -158,6 +158,22 @@ class PostFXPass(FullscreenDraws, RenderPass):
     output: str = ""
     chain: PostFXChain | None = None
     lights_scene = False  # True: its output is part of the renderer's opaque image (the "hdr" output)
+    #: passes that read a pixel's nearest sample under the renderer's MSAA (motion blur, depth of
+    #: field): the pass whose ``msaa`` option is the renderer's sample count, and the multisampled
+    #: depth target that goes with it (the renderer sets both where its ``depth`` is single-sampled)
+    msaa_pass = None
+    msaa_depth: str | None = None
+
+    @property
+    def msaa_samples(self) -> int:
+        """The renderer's MSAA sample count as ``msaa_pass`` says (1 without one)."""
+        m = getattr(self.msaa_pass.options, "msaa", 1) if self.msaa_pass is not None and self.msaa_depth else 1
+        return int(m)
+
+    @property
+    def sample_depth(self) -> str:
+        """The depth a pixel's nearest sample is read from: the multisampled one under MSAA."""
+        return self.msaa_depth if self.msaa_samples > 1 else self.depth
 
     # -- activity -----------------------------------------------------------------
     def camera_enables(self, camera) -> bool:

@@ -70,12 +70,6 @@ class DepthOfFieldPass(PostFXPass):
     Options = DepthOfFieldOptions
     output = "dof.hdr"
 
-    #: as MotionBlurPass: the pass whose ``msaa`` option is the renderer's sample count and the
-    #: multisampled depth that goes with it (the Light Pre-Pass sets both; its geometry depth is
-    #: single-sampled while its colour is resolved from samples)
-    msaa_pass = None
-    msaa_depth: str | None = None
-
     def camera_enables(self, camera) -> bool:
         phys = physical_camera(camera)
         return phys is not None and phys.physical and phys.dof
@@ -84,8 +78,7 @@ class DepthOfFieldPass(PostFXPass):
     def coc_depth(self) -> str:
         """The depth the CoC comes from: under MSAA the renderer's multisampled one, whose nearest
         sample a silhouette pixel takes (its colour holds the surface in front)."""
-        m = getattr(self.msaa_pass.options, "msaa", 1) if self.msaa_pass is not None and self.msaa_depth else 1
-        return self.msaa_depth if m > 1 else self.depth
+        return self.sample_depth
 
     def active_reads(self):
         return {self.source: HDR_FORMAT, self.depth: "depth32float", self.coc_depth: "depth32float"}

@@ -93,11 +93,6 @@ class MotionBlurPass(PostFXPass):
         phys = physical_camera(camera)
         return phys is not None and phys.physical and phys.motion_blur
 
-    #: the pass whose ``msaa`` option is the renderer's sample count, and the multisampled depth
-    #: target that goes with it (the renderer sets both; None: no MSAA)
-    msaa_pass = None
-    msaa_depth: str | None = None
-
     def __init__(self, **options):
         super().__init__(**options)
         self._world = None
@@ -130,13 +125,12 @@ class MotionBlurPass(PostFXPass):
     @property
     def samples(self) -> int:
         """The renderer's MSAA sample count (1 without MSAA)."""
-        m = getattr(self.msaa_pass.options, "msaa", 1) if self.msaa_pass is not None and self.msaa_depth else 1
-        return int(m)
+        return self.msaa_samples
 
     @property
     def velocity_depth(self) -> str:
         """The depth the velocity comes from: the renderer's multisampled one under MSAA."""
-        return self.msaa_depth if self.samples > 1 else self.depth
+        return self.sample_depth
 
     def active_reads(self):
         return {self.source: HDR_FORMAT, self.depth: "depth32float", self.velocity_depth: "depth32float"}

@@ -100,7 +100,7 @@ def cube_face_matrix(position, face: int, light_range: float, size: int, border:
 
 
 #: (6, 3, 3) rows of each cube face's camera: x = r, y = u, looking down −z = f (cube_face_matrix)
-_CUBE_ROWS = None
+_CUBE_ROWS = np.stack([np.stack([b[0], b[1], -b[2]]) for b in (face_basis(f) for f in range(6))])
 
 
 def cube_face_matrices(position, light_range: float, size: int, border: float):
@@ -109,9 +109,6 @@ def cube_face_matrices(position, light_range: float, size: int, border: float):
     perspective_planes gives them —, tan of the half field of view, near). The same matrices and
     planes as cube_face_matrix / perspective_planes face by face, in one batch (a moving shadowed
     point light paid ~0.6 ms of scalar numpy a frame for them: found in review)."""
-    global _CUBE_ROWS
-    if _CUBE_ROWS is None:
-        _CUBE_ROWS = np.stack([np.stack([b[0], b[1], -b[2]]) for b in (face_basis(f) for f in range(6))])
     c = np.asarray(position, np.float64)
     tan_half = border_scale(size, border)
     near = NEAR_FRACTION * float(light_range)
