@@ -424,6 +424,53 @@ def test_the_simple_models_zone_never_inverts(lpp, near, far, zone):
         lpp.update("dof", model="physical", focus_near=None, focus_far=None)
 
 
+def _near_bar_scene(width: float, bar, wall) -> Scene:
+    """An emissive bar ``width`` m wide 2 m before an 85 mm f/1.4 lens focused on a wall 20 m away
+    (the bar's CoC: −18.7 px at 192 px high); ``wall`` None: no wall (black background)."""
+    s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
+    if wall is not None:
+        s.add(plane((200, 200)), Material(albedo=(0, 0, 0), emissive=wall, **MATTE), rotation_deg=(90, 0, 0),
+              position=(0, 0, -20))
+    if width:
+        s.add(plane((width, 0.6)), Material(albedo=(0, 0, 0), emissive=bar, **MATTE), rotation_deg=(90, 0, 0),
+              position=(0, 0, -2))
+    s.camera = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), focal_length_mm=85, aperture=1.4,
+                              shutter=1 / 125, iso=100, focus_distance=20.0)
+    s.camera.motion_blur = False
+    return s
+
+
+@pytest.mark.parametrize("width", [0.004, 0.02, 0.3], ids=["1px", "7px", "100px"])
+@pytest.mark.parametrize("bar, wall", [((1.0, 0.5, 0.2), None), ((1.0, 0.5, 0.2), (0.3, 0.3, 0.3)),
+                                       ((0.0, 0.0, 0.0), (0.3, 0.3, 0.3))],
+                         ids=["bright-on-black", "bright-on-wall", "black-on-wall"])
+def test_the_near_field_spreads_an_objects_light_and_no_more(gpu, width, bar, wall):
+    """Blur moves light, it makes none: a bar in the near field spreads the light it has over its
+    CoC, and a black bar hides as much of an in-focus wall as it does sharp (the radiance sums,
+    with and without depth of field, agree to 3 %; the light a black bar removes to 3 %). Before,
+    the composite put the near field over the bar's own sharp colour, and the downsample gave a
+    1-px bar its 2×2 block's area: a 1-px bar 2.76× as bright, a 7-px one 1.84×, a 100-px one
+    1.05×; a thin black twig took 2.76× its own light out of the wall. A thin bar has no sharp core
+    left: its blur is wider than the bar."""
+    size = (320, 192)
+    r = fresh(gpu)
+
+    def total(s, dof):
+        r.update("dof", enabled=dof)
+        img = r.render(s, size, ("exposed",))["exposed"][..., :3].astype(np.float64)
+        return img.sum((0, 1)), img
+
+    with_dof, img = total(_near_bar_scene(width, bar, wall), True)
+    sharp, sharp_img = total(_near_bar_scene(width, bar, wall), False)
+    if wall is not None and bar == (0.0, 0.0, 0.0):
+        empty, _ = total(_near_bar_scene(0.0, bar, wall), False)
+        np.testing.assert_allclose(empty - with_dof, empty - sharp, rtol=0.03)
+    else:
+        np.testing.assert_allclose(with_dof, sharp, rtol=0.03)
+    if width < 0.03 and wall is None:
+        assert img.max() < 0.5 * sharp_img.max()
+
+
 def _erode(mask: np.ndarray, iterations: int) -> np.ndarray:
     """Binary erosion with the 4-neighbour cross, ``iterations`` times (outside the image is False),
     like scipy.ndimage.binary_erosion — numpy only."""

@@ -85,7 +85,7 @@ class DepthOfFieldPass(PostFXPass):
 
     def active_writes(self):
         return (Target.of("dof.coc"), Target.of("dof.half", 0.5), Target.of("dof.far", 0.5),
-                Target.of("dof.near", 0.5), Target.of(self.output))
+                Target.of("dof.near", 0.5), Target.of("dof.behind", 0.5), Target.of(self.output))
 
     def params(self, size) -> np.ndarray:
         """The DofParams uniform of this frame (12 floats)."""
@@ -151,13 +151,14 @@ class DepthOfFieldPass(PostFXPass):
                              [ctx.view("dof.half")])
 
         gather_bgl = self.layout(ctx, "dof-gather", stage_entries(["hdr", "uniform"], [0, 5]))
-        pipe = self.fullscreen(ctx, "dof-gather", self.shader, [gather_bgl], "fs_gather", [HDR_FORMAT, HDR_FORMAT])
+        pipe = self.fullscreen(ctx, "dof-gather", self.shader, [gather_bgl], "fs_gather", [HDR_FORMAT] * 3)
         bg = self.bind_group(ctx, gather_bgl, {0: ctx.view("dof.half"), 5: ubuf})
-        self.draw_fullscreen(ctx, encoder, "dof gather", pipe, [bg], [ctx.view("dof.far"), ctx.view("dof.near")])
+        self.draw_fullscreen(ctx, encoder, "dof gather", pipe, [bg],
+                             [ctx.view("dof.far"), ctx.view("dof.near"), ctx.view("dof.behind")])
 
         comp_bgl = self.layout(ctx, "dof-composite",
-                               stage_entries(["hdr", "float", "hdr", "hdr", "sampler", "uniform"]))
+                               stage_entries(["hdr", "float", "hdr", "hdr", "sampler", "uniform", "hdr"]))
         pipe = self.fullscreen(ctx, "dof-composite", self.shader, [comp_bgl], "fs_composite", [HDR_FORMAT])
         bg = self.bind_group(ctx, comp_bgl, [ctx.view(self.source), ctx.view("dof.coc"), ctx.view("dof.far"),
-                                             ctx.view("dof.near"), sampler, ubuf])
+                                             ctx.view("dof.near"), sampler, ubuf, ctx.view("dof.behind")])
         self.draw_fullscreen(ctx, encoder, "dof composite", pipe, [bg], [ctx.view(self.output)])
