@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import contextlib
 import time
+import weakref
 
 import numpy as np
 
 from ..errors import ParameterError
 from ..frame.uniforms import INSTANCE_ROW_FLOATS, LIGHT_FLOATS, pack_instance_rows, pack_lights, pack_view
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
+from ..scene.materials import TEXTURE_SLOTS
 from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
 from ..scene.spatial import SpatialGraph, frustum_planes
@@ -38,6 +40,13 @@ LIGHT_KINDS = ("directional", "point", "spot")
 #: stats["shadows"] keys every shadow pass adds to (RenderResult.stats)
 SHADOW_STATS = ("cascade_updates", "cascade_reuses", "tile_updates", "tile_reuses", "evictions", "lights", "tiles",
                 "atlas_used")  # every key in every frame (0 where nothing casts)
+
+
+def _forget_texture(data_ref, tid: int) -> None:
+    """A Texture was freed: its SceneData (if still alive) drops what it made of it."""
+    data = data_ref()
+    if data is not None:
+        data.forget_texture(tid)
 
 
 def _outward(tris: np.ndarray, interior: np.ndarray) -> np.ndarray:
@@ -137,8 +146,13 @@ class SceneData:
         self.mesh_ranges = np.zeros((0, 3), np.int64)
         self._volumes = {}
         self._bind_groups = {}
-        self._textures = {}  # id(Texture) → (Texture, GPUTexture, view) — the Texture kept alive
-        self._texset_groups = {}  # texture_key → (bind group, uniform buffer)
+        # (id(Texture), srgb) → (GPUTexture, view), and texture_key → (bind group, uniform buffer):
+        # an entry lives as long as its Texture (a finalizer drops it, and every texture set using it,
+        # when the Texture is freed — before its id can name another one), so a renderer that draws
+        # scene after scene holds the textures of the scenes still alive, not of every one it drew
+        self._textures = {}
+        self._texture_finalizers = {}  # id(Texture) → weakref.finalize
+        self._texset_groups = {}
         self.texture_sets = [None]
         self._white = None
         self.instance_count = 0
@@ -569,8 +583,19 @@ class SceneData:
                 self.gpu.device.queue.write_texture(
                     {"texture": gt, "mip_level": lvl, "origin": (0, 0, 0)}, np.ascontiguousarray(img),
                     {"offset": 0, "bytes_per_row": lw * 4, "rows_per_image": lh}, (lw, lh, 1))
-            self._textures[key] = (tex, gt, gt.create_view())
-        return self._textures[key][2]
+            self._textures[key] = (gt, gt.create_view())
+            if id(tex) not in self._texture_finalizers:
+                self._texture_finalizers[id(tex)] = weakref.finalize(tex, _forget_texture, weakref.ref(self), id(tex))
+        return self._textures[key][1]
+
+    def forget_texture(self, tid: int) -> None:
+        """Drop the GPU copies of the Texture with id ``tid`` and the texture sets that use it."""
+        for srgb in (False, True):
+            self._textures.pop((tid, srgb), None)
+        for key in [k for k in self._texset_groups if k is not None and any(
+                e is not None and e[0] == tid for e in k[:len(TEXTURE_SLOTS)])]:
+            del self._texset_groups[key]
+        self._texture_finalizers.pop(tid, None)
 
     def _white_view(self, srgb: bool):
         from ..scene.materials import Texture
@@ -588,7 +613,7 @@ class SceneData:
         import wgpu
 
         from ..passes.common import texture_set_layout
-        from ..scene.materials import NORMAL_MAP_KINDS, TEXTURE_SLOTS
+        from ..scene.materials import NORMAL_MAP_KINDS
 
         material = self.texture_sets[texset] if texset < len(self.texture_sets) else None
         key = material.texture_key() if material is not None else None

@@ -302,3 +302,25 @@ def test_double_sided_back_face_reverses_the_mapped_normal(gpu, renderer):
         mirrored = max(float(np.array([n_front[0], -n_front[1], n_front[2]]) @ -ldir), 0.0) / np.pi
         assert abs(expected - mirrored) > 0.05  # the two readings differ here
         assert np.abs(got[sign] - expected).max() < 2e-3, (renderer, sign, got[sign].mean(), expected, mirrored)
+
+
+def test_a_renderer_keeps_the_textures_of_live_scenes_only(gpu):
+    """A renderer drawing scene after scene (a dataset) frees each dropped scene's GPU textures and
+    texture sets with its Texture objects, and a new Texture that takes a freed one's id shows its
+    own image (before: every Texture ever drawn stayed alive in the renderer's cache)."""
+    import gc
+
+    r = create_renderer("lightprepass", gpu)
+    for i in range(12):
+        colour = np.array([40 + 16 * i, 255 - 16 * i, (97 * i) % 256, 255], np.uint8)
+        tex = Texture(np.broadcast_to(colour, (2, 2, 4)).copy(), mipmaps=False)
+        scene = facing_plane_scene(Material(albedo=(1, 1, 1), base_color_texture=tex))
+        hdr = r.render(scene, SIZE, ("hdr",))["hdr"]
+        centre = hdr[SIZE[1] // 2, SIZE[0] // 2]
+        np.testing.assert_allclose(centre, srgb_to_linear(colour[:3] / 255.0), atol=2e-3)
+        del tex, scene, hdr
+        gc.collect()
+    # the last frame's material is still the renderer's (its texture sets): at most that texture
+    # and the white one remain
+    assert len({tid for tid, _ in r.data._textures}) <= 2
+    assert len(r.data._texset_groups) <= 2
