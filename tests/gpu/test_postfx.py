@@ -247,7 +247,9 @@ def tonemap_numpy(exposed, s: dict) -> np.ndarray:
         with np.errstate(over="ignore"):
             h1 = pcg(x + pcg(y + pcg(np.uint32(s["grain_seed"]))))
         n = (h1 >> 8) / 2**24 + (pcg(h1) >> 8) / 2**24 - 1.0
-        c = np.maximum(c * (1 + amount * n)[..., None], 0)
+        b = 1 / max(amount, 1.0)
+        mean = 1.0 if amount <= 1 else 0.5 + amount / 6 + b / 2 - b * b / 6
+        c = c * (np.maximum(1 + amount * n, 0) / mean)[..., None]
     if s["white_balance_k"] is not None:
         g = white_balance_gain(s["white_balance_k"], s["tint"])
         m = XYZ_TO_RGB @ np.linalg.inv(BRADFORD) @ np.diag(g) @ BRADFORD @ RGB_TO_XYZ

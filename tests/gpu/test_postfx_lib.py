@@ -246,6 +246,15 @@ def test_pcg_hash_grain_noise_and_film_grain(gpu):
     assert abs(want.mean()) < 0.03 and abs(want.var() - 1 / 6) < 0.02  # triangular: mean 0, variance 1/6
 
     c = colours(14, 0.0, 2.0)
-    got = run(gpu, POSTFX, "vec4f(film_grain(a.xyz, vec2u(u32(b.x), u32(b.y)), u32(b.z), 0.3), 0.0)", a=c, b=xy)[:, :3]
-    want = np.maximum(c * (1.0 + 0.3 * want[:, None]), 0.0)
-    assert np.abs(got - want).max() < 2e-6 * max(1.0, want.max())
+    n = want
+    for amount in (0.3, 1.0, 2.26, 4.53):
+        got = run(gpu, POSTFX, f"vec4f(film_grain(a.xyz, vec2u(u32(b.x), u32(b.y)), u32(b.z), {amount}), 0.0)",
+                  a=c, b=xy)[:, :3]
+        b = 1 / max(amount, 1.0)
+        mean = 1.0 if amount <= 1 else 0.5 + amount / 6 + b / 2 - b * b / 6  # E[max(1 + a·n, 0)], n triangular
+        want = c * (np.maximum(1.0 + amount * n, 0.0) / mean)[:, None]
+        assert np.abs(got - want).max() < 4e-6 * max(1.0, want.max())
+        # the grain keeps the mean: E(a) is the clipped noise's mean (numeric integral over n)
+        t = np.linspace(-1, 1, 200_001)
+        density = 1 - np.abs(t)
+        assert np.trapezoid(np.maximum(1 + amount * t, 0) * density, t) == pytest.approx(mean, rel=1e-6)

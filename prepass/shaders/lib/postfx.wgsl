@@ -74,10 +74,15 @@ fn grain_noise(pixel: vec2u, seed: u32) -> f32 {
     return f32(h1 >> 8u) / 16777216.0 + f32(h2 >> 8u) / 16777216.0 - 1.0;
 }
 
-// Film grain: luminance noise proportional to the signal, c·(1 + amount·n), n = grain_noise.
-// The pass sets amount = grain·√(ISO/100)·0.1.
+// Film grain: luminance noise proportional to the signal, c·max(1 + a·n, 0)/E(a), n = grain_noise
+// (triangular in [−1, 1)), a = amount; the pass sets a = grain·√(ISO/100)·0.1. Up to a = 1 nothing
+// is clipped and E = 1; above (ISO ≳ 10,000 at full grain) the clip at 0 would brighten the image
+// (1.37× at ISO 204,800), so it is divided by the clipped noise's mean, with b = 1/a:
+// E(a) = ∫ max(1 + a·n, 0)(1 − |n|) dn = ½ + a/6 + b/2 − b²/6.
 fn film_grain(c: vec3f, pixel: vec2u, seed: u32, amount: f32) -> vec3f {
-    return max(c * (1.0 + amount * grain_noise(pixel, seed)), vec3f(0.0));
+    let b = 1.0 / max(amount, 1.0);
+    let mean = select(1.0, 0.5 + amount / 6.0 + 0.5 * b - b * b / 6.0, amount > 1.0);
+    return c * (max(1.0 + amount * grain_noise(pixel, seed), 0.0) / mean);
 }
 
 // Motion blur's reconstruction (postfx/motion_blur.wgsl), after McGuire et al. 2012, "A
