@@ -160,7 +160,8 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
     (``"aces"``, ``"reinhard"``, ``"hable"`` or ``"linear"``), ``bloom``,
     ``vignette``, ``grain`` (each in [0, 1]), ``saturation`` (in [0, 4]) and
     ``contrast`` (in [0.25, 4]). Unset settings come from ``base``, else the
-    defaults (a 50 mm full-frame pinhole at sunny 16 with no look).
+    defaults: a 50 mm full-frame lens at sunny 16 (f/16, 1/125 s, ISO 100) with
+    depth of field and motion blur on and no look — ``base = "pinhole"`` for none.
 
 ``[[light]]`` (zero or more; one table per light)
     ``type``

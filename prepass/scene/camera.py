@@ -26,7 +26,7 @@ FOV_RANGE_DEG = (0.1, 179.0)
 
 def _vec3(value, name) -> np.ndarray:
     try:
-        a = np.asarray(value, dtype=np.float64).reshape(-1)
+        a = np.array(value, dtype=np.float64).reshape(-1)  # a copy: the caller's array stays theirs
     except (TypeError, ValueError):
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}") from None
     if a.shape != (3,) or not np.isfinite(a).all():
@@ -472,9 +472,14 @@ class PhysicalCamera(Camera):
         return cam
 
     def copy(self) -> "PhysicalCamera":
+        """An independent copy (its own position, target, up and models)."""
         import copy
 
-        return copy.copy(self)
+        cam = copy.copy(self)
+        for k in ("position", "target", "up"):
+            setattr(cam, k, getattr(self, k))  # _vec3 copies
+        cam.models = dict(self.models)
+        return cam
 
     def _apply(self, m: CameraModel) -> None:
         self._sensor_mm = m.sensor_mm

@@ -205,3 +205,21 @@ def test_bad_physical_camera_values_are_parameter_errors(make):
 
     with pytest.raises(ParameterError, match="shutter|model|fov_deg|near"):
         make()
+
+
+def test_copies_and_assigned_vectors_are_independent():
+    """A copy, a camera made from another, and a camera given an array do not share state: moving
+    one moves no other (found in review: copy() and from_camera() shared position/target arrays
+    and the models dict, and an assigned float64 array stayed the caller's)."""
+    a = PhysicalCamera(position=(0, 2, 8), target=(0, 0, 0))
+    b = a.copy()
+    b.position += [1, 0, 0]
+    b.models["mine"] = make_camera_model("mine")
+    c = PhysicalCamera.from_camera(a, aperture=4)
+    c.target[1] = 5.0
+    assert a.position.tolist() == [0, 2, 8] and a.target.tolist() == [0, 0, 0]
+    assert "mine" not in a.models
+    p = np.array([1.0, 1.0, 1.0])
+    d = Camera(position=p, target=(0, 0, 0))
+    p[0] = 9.0
+    assert d.position.tolist() == [1, 1, 1]
