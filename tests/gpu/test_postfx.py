@@ -473,6 +473,30 @@ def test_the_near_field_spreads_an_objects_light_and_no_more(gpu, width, bar, wa
         assert img.max() < 0.5 * sharp_img.max()
 
 
+@pytest.mark.parametrize("width", [100, 101, 103])
+def test_the_far_field_blur_stays_in_place_at_odd_widths(gpu, width):
+    """A blurred far bar near the right edge keeps its centre within the 2×2 blocks' ½ px at any
+    width: the half grid rounds up and the composite samples it at frag/2 half pixels (found in
+    review: at 101 px the half grid was 50 wide, sampled at frag/101, and the blur moved 1.34 px)."""
+    r = fresh(gpu)
+    r.update("bloom", enabled=False)
+    r.update("motion_blur", enabled=False)
+    r.update("tonemap", vignette=0.0)
+    h = 40
+    cam = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), model="full-frame 50mm f/1.8", aperture=1.0)
+    cam.focus_distance = 2.0
+    s = Scene(background=(0, 0, 0))
+    s.camera = cam
+    half_w = 50 * np.tan(np.radians(cam.fov_deg) / 2) * width / h
+    s.add(box((0.6, 200, 0.1)), Material(albedo=(0, 0, 0), emissive=(1, 1, 1), **MATTE), position=(0.8 * half_w, 0, -50))
+    _, raw = r.run_frame(s, (width, h), ("dof.hdr", "material.hdr", "dof.coc"))
+    assert raw["dof.coc"][h // 2].max() > 2.0  # the bar is blurred
+    x = np.arange(width) + 0.5
+    sharp = raw["material.hdr"][..., 0].astype(np.float64).sum(0)
+    blurred = raw["dof.hdr"][..., 0].astype(np.float64).sum(0)
+    assert abs((blurred * x).sum() / blurred.sum() - (sharp * x).sum() / sharp.sum()) < 0.6
+
+
 def _erode(mask: np.ndarray, iterations: int) -> np.ndarray:
     """Binary erosion with the 4-neighbour cross, ``iterations`` times (outside the image is False),
     like scipy.ndimage.binary_erosion — numpy only."""

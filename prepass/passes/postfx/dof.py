@@ -84,8 +84,10 @@ class DepthOfFieldPass(PostFXPass):
         return {self.source: HDR_FORMAT, self.depth: "depth32float", self.coc_depth: "depth32float"}
 
     def active_writes(self):
-        return (Target.of("dof.coc"), Target.of("dof.half", 0.5), Target.of("dof.far", 0.5),
-                Target.of("dof.near", 0.5), Target.of("dof.behind", 0.5), Target.of(self.output))
+        # the half grid rounds up: half pixel i is the block of pixels 2i, 2i + 1 (the last one partial
+        # at an odd size), which the composite samples at frag/2 half pixels
+        half = [Target.of(n, 0.5, ceil=True) for n in ("dof.half", "dof.far", "dof.near", "dof.behind")]
+        return (Target.of("dof.coc"), *half, Target.of(self.output))
 
     def params(self, size) -> np.ndarray:
         """The DofParams uniform of this frame (12 floats)."""

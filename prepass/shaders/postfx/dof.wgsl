@@ -163,7 +163,8 @@ fn fs_composite(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let p = vec2i(frag.xy);
     let sharp = hdr_sanitize(textureLoad(t_a, p, 0).rgb);
     let coc = textureLoad(t_coc, p, 0).r;
-    let uv = frag.xy / vec2f(textureDimensions(t_a));
+    // half pixel i covers pixels 2i and 2i + 1 (the grid rounds up at an odd size)
+    let uv = frag.xy / (2.0 * vec2f(textureDimensions(t_far)));
     var c = sharp;
     if (coc > IN_FOCUS) {
         let far = textureSampleLevel(t_far, s_linear, uv, 0.0);
