@@ -103,7 +103,7 @@ def _check_segments(segments) -> tuple[int, int]:
         if isinstance(su, bool) or isinstance(sv, bool):
             raise TypeError
         su, sv = operator.index(su), operator.index(sv)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"segments must be a pair of integers (u, v), e.g. (64, 32); got {segments!r}") from None
     if su < 3:
         raise ParameterError(f"segments u (around) must be >= 3, got {su}")
@@ -129,7 +129,7 @@ def superformula(phi, m, a, b, n1, n2, n3) -> np.ndarray:
     m, a, b, n1, n2, n3 = _check_formula_params(m, a, b, n1, n2, n3)
     try:
         phi = np.asarray(phi, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"phi must be a number or a numeric array, got {phi!r}") from None
     with np.errstate(all="ignore"):
         t = m * phi / 4.0

@@ -38,7 +38,7 @@ __all__ = ["any_orthogonal", "compute_tangents", "compute_vertex_normals", "imag
 def _as_array(value, name: str, cols: int) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ParameterError(f"{name} must be a numeric (V, {cols}) array ({exc})") from None
     if arr.ndim != 2 or arr.shape[1] != cols:
         raise ParameterError(f"{name} must have shape (V, {cols}), got {arr.shape}")
@@ -50,7 +50,7 @@ def _as_array(value, name: str, cols: int) -> np.ndarray:
 def _as_triangles(indices, vertex_count: int) -> np.ndarray:
     try:
         idx = np.asarray(indices)
-    except (TypeError, ValueError) as exc:  # pragma: no cover - numpy rarely refuses
+    except (TypeError, ValueError, OverflowError) as exc:  # pragma: no cover - numpy rarely refuses
         raise ParameterError(f"indices must be an integer array ({exc})") from None
     if idx.size == 0:
         return np.zeros((0, 3), dtype=np.int64)

@@ -39,6 +39,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import ParameterError
+from ..scene.materials import real_number
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .postfx.base import FullscreenDraws, stage_entries
@@ -58,7 +59,7 @@ RESOLUTIONS = {"full": 1, "half": 2}
 def _check_number(name, v, lo, hi, lo_open=False, integer=False, what="ssao"):
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         raise ParameterError(f"{what} {name} must be a number, got {v!r}")
-    if not math.isfinite(v) or v > hi or v < lo or (lo_open and v == lo):
+    if not math.isfinite(real_number(v)) or v > hi or v < lo or (lo_open and v == lo):
         lo_txt = f"({lo:g}" if lo_open else f"[{lo:g}"
         raise ParameterError(f"{what} {name} must be in {lo_txt}, {hi:g}], got {v!r}")
     if integer and int(v) != v:
@@ -107,7 +108,7 @@ def with_overrides(base, overrides, what: str):
     if not overrides:
         return base
     fields = type(base).__dataclass_fields__
-    unknown = sorted(set(overrides) - set(fields))
+    unknown = sorted(set(overrides) - set(fields), key=repr)
     if unknown:
         raise ParameterError(f"scene {what} options: no option {unknown[0]!r}; options: {', '.join(fields)}")
     opts = replace(base, **overrides)

@@ -194,5 +194,5 @@ def _seconds(value) -> float:
             return float("nan")
     try:
         return float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return float("nan")

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
+from .materials import real_number
 
 log = logging.getLogger("prepass.camera")
 
@@ -27,7 +28,7 @@ FOV_RANGE_DEG = (0.1, 179.0)
 def _vec3(value, name) -> np.ndarray:
     try:
         a = np.array(value, dtype=np.float64).reshape(-1)  # a copy: the caller's array stays theirs
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}") from None
     if a.shape != (3,) or not np.isfinite(a).all():
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}")
@@ -83,12 +84,12 @@ class Camera:
             value = _vec3(value, name)
         elif name == "near":
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not (np.isfinite(value) and value > 0):
+                    or not (np.isfinite(real_number(value)) and value > 0):
                 raise ParameterError(f"camera near must be a number > 0, got {value!r}")
             value = float(value)
         elif name == "fov_deg" and not isinstance(getattr(type(self), "fov_deg", None), property):
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not (FOV_RANGE_DEG[0] <= float(value) <= FOV_RANGE_DEG[1]):
+                    or not (FOV_RANGE_DEG[0] <= real_number(value) <= FOV_RANGE_DEG[1]):
                 raise ParameterError(f"camera fov_deg must be a number in [{FOV_RANGE_DEG[0]:g}, {FOV_RANGE_DEG[1]:g}], "
                                      f"got {value!r}")
             value = float(value)
@@ -169,7 +170,7 @@ def parse_shutter(value) -> float:
         raise ParameterError(f"shutter must be a number of seconds, got {value!r}")
     try:
         return float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"shutter must be seconds such as 0.008 or \"1/125\", got {value!r}") from None
 
 
@@ -178,6 +179,8 @@ def _number(value, name: str, lo: float, hi: float, unit: str = "", why: str = "
         raise ParameterError(f"camera {name} must be a number, got {value!r}")
     try:
         x = float(value)
+    except OverflowError:  # an int beyond float range
+        x = float("inf")
     except (TypeError, ValueError):
         raise ParameterError(f"camera {name} must be a number, got {value!r}") from None
     if not np.isfinite(x) or not (lo <= x <= hi):
@@ -203,7 +206,7 @@ def _check_iso(v) -> float:
 def _check_sensor(v) -> tuple:
     try:
         w, h = (float(x) for x in v)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"camera sensor_mm must be [width, height] in mm, got {v!r}") from None
     for x in (w, h):
         if not np.isfinite(x) or not (SENSOR_RANGE_MM[0] <= x <= SENSOR_RANGE_MM[1]):

@@ -32,7 +32,10 @@ SHADOW_KINDS = ("cube", "paraboloid")
 
 
 def _rows(value, n_cols: int, name: str, count: int | None = None) -> np.ndarray:
-    a = np.asarray(value, dtype=np.float64)
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"light {name} must be finite numbers, got {value!r}") from None
     if a.ndim == 0:
         a = a.reshape(1, 1)
     elif a.ndim == 1:

@@ -147,7 +147,7 @@ class Material:
             setattr(self, k, v)
         try:
             e = np.asarray(self.emissive, np.float64).reshape(-1)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             e = np.zeros(0)
         if e.shape != (3,) or not np.isfinite(e).all() or (e < 0).any():
             raise ParameterError(f"material emissive must be three numbers ≥ 0, got {self.emissive!r}")
@@ -236,13 +236,16 @@ def real_number(value) -> float:
         value = value[()]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         return float("nan")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond float range: as far out of every range as ±inf
+        return float("inf") if value > 0 else float("-inf")
 
 
 def _colour(value, name) -> tuple:
     try:
         a = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         a = np.zeros(0)
     if a.shape != (3,) or not np.isfinite(a).all() or (a < 0).any() or (a > 1).any():
         raise ParameterError(f"material {name} must be three numbers in [0, 1], got {value!r}")

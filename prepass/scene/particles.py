@@ -102,7 +102,7 @@ class Particles:
         who = f"particles {self.name!r}"
         try:
             p = _numbers(self.positions)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ParameterError(f"{who}: positions must be an (N, 3) array of numbers") from None
         if p.size == 0:
             p = p.reshape(0, 3)  # no particles ([] as well as an empty (0, 3) array)
@@ -114,7 +114,7 @@ class Particles:
         for name, width, lo, hi in (("color", 3, 0.0, HDR_MAX), ("size", 1, 0.0, MAX_POINT_SIZE), ("alpha", 1, 0.0, 1.0)):
             try:
                 v = _numbers(getattr(self, name))
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ParameterError(f"{who}: {name} must be numbers, got {getattr(self, name)!r}") from None
             ok_shape = v.shape in (((width,), (n, width)) if width > 1 else ((), (n,)))
             if not ok_shape:
@@ -124,7 +124,7 @@ class Particles:
                 raise ParameterError(f"{who}: every {name} must be in [{lo:g}, {hi:g}]")
         try:
             att = _numbers(self.attenuation)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             att = np.full(0, np.nan)  # the message below
         if att.shape != (3,) or not np.isfinite(att).all() or (att < 0).any() or not att.any() \
                 or (att > np.finfo(np.float32).max).any():

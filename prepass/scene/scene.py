@@ -446,7 +446,7 @@ def _check_mesh(mesh) -> None:
 def _radiance(value, name):
     try:
         a = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         a = np.zeros(0)
     if a.shape != (3,) or not np.isfinite(a).all() or (a < 0).any() or (a > np.finfo(np.float32).max).any():
         raise ParameterError(f"{name} must be three non-negative numbers (radiance in cd/m², within float32), "

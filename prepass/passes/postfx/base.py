@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import ParameterError
+from ...scene.materials import real_number
 from ...frame.base import RenderPass
 from ...gpu.buffers import bind_entries
 from ..common import bind_group_layout, pipeline_layout, render_pipeline
@@ -39,7 +40,7 @@ def check_range(name: str, value, lo, hi, allow_none: bool = False):
         return
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise ParameterError(f"{name} must be a number, got {value!r}")
-    if not (np.isfinite(value) and lo <= value <= hi):
+    if not (np.isfinite(real_number(value)) and lo <= value <= hi):
         raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
 
 

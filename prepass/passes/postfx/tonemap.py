@@ -33,7 +33,7 @@ GRAIN_SCALE = 0.1  # amount = grain · √(ISO/100) · GRAIN_SCALE (the relative
 def _vec3(name, v, lo, hi):
     try:
         a = np.asarray(v, np.float64).reshape(-1)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"tonemap {name} must be three numbers, got {v!r}") from None
     if a.shape != (3,) or not np.isfinite(a).all() or (a < lo).any() or (a > hi).any():
         raise ParameterError(f"tonemap {name} must be three numbers in [{lo:g}, {hi:g}], got {v!r}")
