@@ -1685,7 +1685,9 @@ class _Loader:
                     mat = self.asset.material(p["material"])
                     uv_t = uv1 if mat.normal_texture is not None and mat.normal_texture[1] == 1 and uv1 is not None \
                         else uv0
-                    n_t = gen_n if gen_n is not None else nrm[None] + morph.get("NORMAL", 0.0)
+                    # one normal set per target (targets without NORMAL keep the base normals)
+                    n_t = gen_n if gen_n is not None else \
+                        np.broadcast_to(nrm[None] + morph.get("NORMAL", 0.0), shapes.shape)
                     morph["TANGENT"] = np.stack([compute_tangents(x, n, uv_t, tris)[:, :3] for x, n in zip(shapes, n_t)]) \
                         - tangents[None, :, :3]
         if not any(np.abs(a).max(initial=0.0) > 0 for a in morph.values()):

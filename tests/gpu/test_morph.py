@@ -294,3 +294,32 @@ def test_pose_blend_mixes_morph_weights():
     (_, m0), = player.morphed
     player.pose_blend([("grow", 1.0, 1.0), ("grow", 0.0, 3.0)], loop=False)  # (1, 0.5) and (0, 0)
     np.testing.assert_allclose(m0.morph.weights, [0.25, 0.125], atol=1e-7)
+
+
+def test_gltf_morph_targets_of_positions_only_get_a_tangent_offset_each():
+    """A primitive with NORMAL, no TANGENT and several POSITION-only targets (Blender without
+    shape-key normals): every target gets its generated tangent offsets, and the asset adds to a
+    scene (found in review: only the first target got them, and add_gltf failed with "tangents must
+    be (2, 3, 3), got (1, 3, 3)")."""
+    from prepass import Scene
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.geometry.tangents import compute_tangents
+    from tests.unit.test_gltf import _load, _triangle
+
+    b = _triangle()
+    prim = b.doc["meshes"][0]["primitives"][0]
+    prim["attributes"]["NORMAL"] = b.accessor(np.tile([0.0, 0.0, 1.0], (3, 1)).astype(np.float32), 5126, "VEC3")
+    prim["attributes"]["TEXCOORD_0"] = b.accessor(np.array([[0, 0], [1, 0], [0, 1]], np.float32), 5126, "VEC2")
+    offsets = [np.array([[0, 0, 0], [0.5, 0.4, 0], [0, 0, 0]], np.float32),
+               np.array([[0, 0, 0], [0.2, -0.6, 0], [0, 0.3, 0]], np.float32)]
+    prim["targets"] = [{"POSITION": b.accessor(d, 5126, "VEC3", bounds=True)} for d in offsets]
+    asset = _load(b.finish())
+    p = asset.meshes[0][0]
+    assert p.morph_tangents is not None and p.morph_tangents.shape == (2, 3, 3)
+    m = p.mesh
+    base = compute_tangents(m.positions, m.normals, m.uvs, m.indices)[:, :3]
+    for t in range(2):
+        want = compute_tangents(m.positions + p.morph_positions[t], m.normals, m.uvs, m.indices)[:, :3] - base
+        assert np.abs(want).max() > 0.01  # the target turns the tangents
+        np.testing.assert_allclose(p.morph_tangents[t], want, atol=1e-6)
+    add_gltf(Scene(), asset)
