@@ -43,6 +43,11 @@ def sample_channel(channel, t: float) -> np.ndarray:
     # (in-tangent, value, out-tangent) per keyframe for CUBICSPLINE; weights come flat: T per keyframe
     values = values.reshape(n, 3, -1) if cubic else values.reshape(n, -1)
     vals = values[:, 1] if cubic else values
+    # glTF stores keyframe times as float32: a time that rounds to a keyframe's float32 is that
+    # keyframe (frame k of a 24 fps clip, k/24, shows keyframe k, not k − 1 wherever float32(k/24) > k/24)
+    on_key = np.flatnonzero(times.astype(np.float32) == np.float32(t))
+    if on_key.size:
+        t = float(times[on_key[-1]])
     if t <= times[0] or n == 1:
         return vals[0].copy()
     if t >= times[-1]:
@@ -85,6 +90,8 @@ class ChannelPack:
             v = np.asarray(c.values, np.float64).reshape((n[i], 3, width) if cubic else (n[i], width))
             self.times[i, :n[i]] = c.times
             self.values[i, :n[i]] = v
+        with np.errstate(over="ignore"):
+            self.times32 = self.times.astype(np.float32)  # the padding stays inf
             self.values[i, n[i]:] = v[-1]
 
     def sample(self, t: float) -> np.ndarray:
@@ -94,6 +101,10 @@ class ChannelPack:
     def sample_times(self, times: np.ndarray) -> np.ndarray:
         """(T, C, 3 or 4) float64: every channel at each of the (T,) times (a crowd's poses at once)."""
         t = np.asarray(times, np.float64)[:, None]  # (T, 1) against (C,) channels
+        # a time that rounds to a keyframe's float32 is that keyframe (as in sample_channel): (T, C)
+        on_key = self.times32[None] == t.astype(np.float32)[..., None]
+        last_hit = self.times.shape[1] - 1 - np.argmax(on_key[..., ::-1], axis=2)
+        t = np.where(on_key.any(axis=2), self.times[np.arange(len(self.n))[None], last_hit], t)
         rows = np.arange(len(self.n))
         cubic = self.interpolation == "CUBICSPLINE"
         vals = self.values[:, :, 1] if cubic else self.values

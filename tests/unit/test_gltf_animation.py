@@ -749,3 +749,25 @@ def test_copies_of_an_asset_share_its_textures(shared_assets):
         m[0, 3] = 2.0 * i
         add_gltf(scene, asset, matrix=m)
     assert scene.object_count == 3 and len(scene.texture_sets) == 2 and (scene.texset_ids == 1).all()
+
+
+@pytest.mark.parametrize("interpolation", ["STEP", "LINEAR"])
+def test_a_frame_time_shows_its_keyframe(interpolation):
+    """Keyframes at k/24 s stored as float32 (as glTF does): the frame time k/24 (float64, what
+    ``seconds("k/24")`` gives) shows keyframe k in sample_channel and in ChannelPack (found in review:
+    17 of 48 STEP frames showed keyframe k − 1, wherever float32(k/24) > k/24)."""
+    from prepass.assets.gltf_animation import ChannelPack, seconds
+
+    k = np.arange(48)
+    times = (k / 24).astype(np.float32).astype(np.float64)
+    values = np.stack([k, 2 * k, 3 * k], axis=1).astype(np.float64)
+    c = channel("translation", interpolation, times, values)
+    pack = ChannelPack([c])
+    frames = np.array([seconds(f"{i}/24") for i in k])
+    for i, t in zip(k, frames):
+        np.testing.assert_array_equal(sample_channel(c, t), values[i])
+    np.testing.assert_array_equal(pack.sample_times(frames)[:, 0], values)
+    # between keyframes nothing changed: STEP holds, LINEAR interpolates
+    mid = sample_channel(c, (10.5) / 24)
+    np.testing.assert_allclose(mid, values[10] if interpolation == "STEP" else (values[10] + values[11]) / 2,
+                               atol=1e-5)
