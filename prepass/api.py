@@ -40,7 +40,8 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
                    adapter: str | None = None, msaa: int = 1):
     """Render and write ``path`` (.png: viewable 8-bit image; .npy / .exr: float data, see below).
 
-    view = color:       PNG tone-mapped sRGB; NPY linear radiance (H, W, 3) float32 in cd/m²;
+    view = color:       PNG tone-mapped sRGB; NPY linear radiance (H, W, 3) float32 in cd/m² of everything
+                        drawn (blended objects and particles too), before the camera's effects;
                         EXR the exposed HDR image (RGB) before colour grading and the tone curve
                         (after exposure, auto-exposure, depth of field, motion blur and bloom)
            normals:     PNG n·0.5+0.5; NPY/EXR view-space normals (H, W, 3), 0 where empty
@@ -62,7 +63,7 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
         return _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa)
     suffix = path.suffix.lower()
     data_file = suffix in (".npy", ".exr")
-    colour_data = {".npy": "hdr", ".exr": "exposed"}.get(suffix, "color")
+    colour_data = {".npy": "radiance", ".exr": "exposed"}.get(suffix, "color")
     wanted = {"color": colour_data, "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer",
               "ao": "ao"}[view]
     result = _render_view(scene, size, renderer, wanted, adapter, msaa)

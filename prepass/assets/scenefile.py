@@ -98,7 +98,8 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         Up hint; must not be parallel to ``target − position``.
         Default ``[0, 1, 0]``.
     ``fov_deg = 50``
-        Vertical field of view in degrees, in (0.1, 179]. Default ``50``.
+        Vertical field of view in degrees, in (0.1, 179]. Default ``50`` — on a
+        physical camera too, unless ``focal_length_mm`` or ``model`` sets the lens.
     ``near = 0.1``
         Near-plane distance in metres, > 0 (the far plane is at infinity,
         reverse-Z). Default ``0.1``.
@@ -897,6 +898,10 @@ class _Builder:
             if k != "model":
                 kw[k] = self.camera_value(t[k], kp + (k,), k)
         kw["physical"] = any(k in t for k in _PHYSICAL_KEYS)
+        if not {"fov_deg", "focal_length_mm", "model"} & set(t):
+            # nothing here sets the lens: the documented field of view stays (a colour or exposure key
+            # must not reframe the shot to the default model's 50 mm, 27°)
+            kw["fov_deg"] = Camera().fov_deg
         try:
             return PhysicalCamera(models=all_models, **kw)
         except ParameterError as e:

@@ -4,8 +4,10 @@ A renderer owns its passes (so options persist across frames), the scene's
 GPU data, and the readback of whichever outputs the caller asked for:
 
     color        (H, W, 4) uint8   tone-mapped sRGB
-    hdr          (H, W, 3) float32 linear radiance in cd/m² (exposure divided back out; as stored:
-                 past fp16's range, 65504 exposed, inf — a .npy file gets "exposed" / exposure)
+    hdr          (H, W, 3) float32 linear radiance in cd/m² of the opaque frame (exposure divided back
+                 out; as stored: past fp16's range, 65504 exposed, inf)
+    radiance     (H, W, 3) float32 the same with blended objects and particles drawn over it (before
+                 the camera's effects: what a .npy file holds)
     normals      (H, W, 3) float32 view-space normals (0 where nothing was drawn)
     depth        (H, W)    float32 reverse-Z depth as stored (0 = background)
     lightbuffer  (H, W, 4) float32 light buffer, exposure divided out
@@ -28,9 +30,11 @@ from .scene_data import SceneData
 
 #: what ``render`` returns: "color" (the final sRGB image), "hdr" (the renderer's own radiance — the
 #: opaque frame with its screen-space indirect light, before transparent objects, particles and the
-#: camera's effects), "exposed" (what the tone
-#: curve reads: everything up to it, transparent objects and particles included), and buffers
-OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer", "ao", "exposed")
+#: camera's effects), "radiance" (the scene's radiance: transparent objects and particles included,
+#: before the camera's effects), "exposed" (what the tone curve reads: everything up to it, exposed),
+#: and buffers
+OUTPUTS = ("color", "hdr", "normals", "depth", "lightbuffer", "ao", "exposed", "radiance")
+CHAIN_OUTPUTS = ("exposed", "radiance")  # read from wherever this frame's PostFX chain puts them
 MAX_SIZE = 16384
 
 
@@ -118,10 +122,10 @@ class Renderer:
         from ..passes.postfx import chain_of
 
         chain = chain_of(self.frame)
-        if output == "exposed":
+        if output in CHAIN_OUTPUTS:
             if chain is None:
-                raise ParameterError(f"renderer {self.name!r} has no PostFX chain: no exposed HDR output")
-            return chain.exposed
+                raise ParameterError(f"renderer {self.name!r} has no PostFX chain: no {output} output")
+            return chain.exposed if output == "exposed" else chain.radiance
         if output == "hdr" and chain is not None:
             return chain.opaque  # the renderer's target, or the SSGI pass's when it adds indirect light
         return self.SOURCES[output]
@@ -178,7 +182,7 @@ class Renderer:
         bad = [o for o in outputs if o not in OUTPUTS]
         if bad:
             raise ParameterError(f"unknown output(s) {bad}; choose from {', '.join(OUTPUTS)}")
-        missing = [o for o in outputs if o not in self.SOURCES and o != "exposed"]
+        missing = [o for o in outputs if o not in self.SOURCES and o not in CHAIN_OUTPUTS]
         if missing:
             raise ParameterError(f"renderer {self.name!r} has no {', '.join(missing)} buffer; "
                                  f"it provides {', '.join(self.SOURCES)}")
@@ -199,7 +203,7 @@ class Renderer:
             a = raw[self.source_of(o)]
             if o == "color":
                 arrays[o] = a
-            elif o == "hdr":  # as stored (a NaN or inf here is the renderer's, for tests to see)
+            elif o in ("hdr", "radiance"):  # as stored (a NaN or inf here is the renderer's, for tests to see)
                 arrays[o] = (a[..., :3].astype(np.float32) / exp)
             elif o == "exposed":  # as the tone curve reads it (hdr_sanitize)
                 e = np.nan_to_num(a[..., :3].astype(np.float32), nan=0.0, posinf=65504.0, neginf=0.0)

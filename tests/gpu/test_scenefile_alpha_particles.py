@@ -58,3 +58,42 @@ def test_a_scene_file_renders_as_the_api_scene(gpu):
     plain = parse_scene_text(TEXT.replace('alpha_mode = "blend", opacity = 0.4, ', "").split("[[particles]]")[0])
     c = create_renderer("lightprepass", gpu=gpu).render(plain.scene, plain.size, ("color",))["color"]
     assert (np.abs(a.astype(int) - c.astype(int)) > 8).any()  # the pane is see-through, the sparks drawn
+
+
+def test_a_radiance_npy_holds_blended_objects_and_particles(gpu, tmp_path):
+    """``-o x.npy`` is the image's linear radiance — blended objects and particles included, before
+    the camera's effects — so with no camera effects it is the EXR's exposed image / exposure
+    (found in review: the .npy held the opaque frame only, 0.200 at a 25 % pane where 0.225 is
+    right, and no particle)."""
+    from prepass.api import render_to_file
+    from prepass.assets.images import read_exr
+
+    text = """[render]
+size = [48, 36]
+ambient = [0.5, 0.5, 0.5]
+background = [0.2, 0.2, 0.2]
+[camera]
+position = [0, 4, 0.001]
+target = [0, 0, 0]
+fov_deg = 30
+[[object]]
+shape = "plane"
+size = [4, 4]
+[object.material]
+albedo = [0.6, 0.6, 0.6]
+specular = [0, 0, 0]
+alpha_mode = "blend"
+opacity = 0.25
+[[particles]]
+positions = [[1.0, 0, 0.0]]
+size = 6
+color = [1, 0, 0]
+"""
+    for renderer in ("lightprepass", "forward", "deferred"):
+        sf = parse_scene_text(text)
+        res = render_to_file(sf.scene, tmp_path / "a.npy", sf.size, renderer)
+        render_to_file(sf.scene, tmp_path / "a.exr", sf.size, renderer)
+        npy, exr = np.load(tmp_path / "a.npy"), read_exr(tmp_path / "a.exr")
+        np.testing.assert_allclose(npy[18, 24], 0.25 * 0.5 * 0.6 + 0.75 * 0.2, rtol=2e-3)
+        np.testing.assert_allclose(npy * res.exposure, exr, rtol=2e-3, atol=1e-4)
+        assert npy[..., 0].max() > 1.0  # the particle

@@ -54,6 +54,18 @@ def test_physical_camera_from_a_file():
     assert cam.aperture == 16
 
 
+@pytest.mark.parametrize("keys", ["white_balance_k = 6504\ntint = 0", "iso = 100", "exposure_compensation = 0",
+                                  "frame_rate = 24", "sensor_mm = [36, 24]", "aperture = 2.8\nshutter = \"1/60\""])
+def test_colour_and_exposure_keys_keep_the_documented_field_of_view(keys):
+    """A [camera] without fov_deg, focal_length_mm or model keeps the documented 50° whatever other
+    keys it has, as the CLI's --iso / --aperture do (found in review: any of these keys reframed
+    the shot to the default model's 50 mm lens, 27°); a model or focal length sets the lens."""
+    cam = parse_scene_text(f"[camera]\nposition = [0, 2, 6]\n{keys}\n").scene.camera
+    assert isinstance(cam, PhysicalCamera) and cam.fov_deg == pytest.approx(50.0)
+    assert parse_scene_text("[camera]\nfocal_length_mm = 50\n").scene.camera.fov_deg == pytest.approx(26.99, abs=0.01)
+    assert parse_scene_text('[camera]\nmodel = "pinhole"\n').scene.camera.fov_deg == pytest.approx(26.99, abs=0.01)
+
+
 def test_lens_only_camera_keeps_ev100():
     sf = parse_scene_text('[render]\nev100 = 3\n[camera]\nfocal_length_mm = 85\nsensor_mm = [36, 24]\n')
     cam = sf.scene.camera

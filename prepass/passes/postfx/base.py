@@ -79,6 +79,13 @@ class PostFXChain:
         return self.input_of(first) if first is not None else self.exposed
 
     @property
+    def radiance(self) -> str:
+        """The target with everything the scene draws — the opaque image with its indirect light,
+        blended objects, particles — before the camera's effects: what the exposure pass reads."""
+        first = next((p for p in self.passes if p.name == "exposure"), self.passes[-1])
+        return self.input_of(first)
+
+    @property
     def exposed(self) -> str:
         """The target the tone curve reads: the exposed HDR image after the optical effects."""
         return self.input_of(self.passes[-1])
