@@ -39,6 +39,10 @@ def strip_rows(data: np.ndarray, width: int, height: int, bytes_per_texel: int, 
 
 
 class Readback:
+    """A texture's copy into mappable buffers: one, or row bands where the padded image is larger
+    than the device's ``max-buffer-size`` (a 16384² rgba16float image is 2 GiB, one byte past
+    wgpu's 2³¹ − 1)."""
+
     def __init__(self, device, texture, fmt: str, size):
         import wgpu
 
@@ -49,32 +53,36 @@ class Readback:
         self.width, self.height = int(size[0]), int(size[1])
         self.bpt, self.dtype, self.channels = FORMAT_INFO[fmt]
         self.bytes_per_row = padded_bytes_per_row(self.width, self.bpt)
-        self.buffer = device.create_buffer(
-            label=f"readback-{fmt}",
-            size=self.bytes_per_row * self.height,
-            usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ,
-        )
+        limit = int(device.limits.get("max-buffer-size", 1 << 28))
+        rows = max(1, min(self.height, limit // self.bytes_per_row))
+        self.bands = [(y, min(rows, self.height - y)) for y in range(0, self.height, rows)]  # (first row, rows)
+        self.buffers = [device.create_buffer(label=f"readback-{fmt}", size=self.bytes_per_row * n,
+                                             usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
+                        for _, n in self.bands]
         self.texture = texture
 
     def encode(self, encoder) -> "Readback":
         aspect = "depth-only" if self.fmt.startswith("depth") else "all"
-        encoder.copy_texture_to_buffer(
-            {"texture": self.texture, "mip_level": 0, "origin": (0, 0, 0), "aspect": aspect},
-            {"buffer": self.buffer, "offset": 0, "bytes_per_row": self.bytes_per_row, "rows_per_image": self.height},
-            (self.width, self.height, 1),
-        )
+        for (y, n), buf in zip(self.bands, self.buffers):
+            encoder.copy_texture_to_buffer(
+                {"texture": self.texture, "mip_level": 0, "origin": (0, y, 0), "aspect": aspect},
+                {"buffer": buf, "offset": 0, "bytes_per_row": self.bytes_per_row, "rows_per_image": n},
+                (self.width, n, 1),
+            )
         return self
 
     def to_numpy(self) -> np.ndarray:
         """(H, W, C) array (C omitted for single-channel formats), dtype of the format."""
-        self.buffer.map_sync("read")
-        try:
-            raw = np.frombuffer(self.buffer.read_mapped(copy=True), dtype=np.uint8)
-        finally:
-            self.buffer.unmap()
-        self.buffer.destroy()
-        rows = strip_rows(raw, self.width, self.height, self.bpt, self.bytes_per_row)
-        arr = np.ascontiguousarray(rows).view(self.dtype).reshape(self.height, self.width, self.channels)
+        out = np.empty((self.height, self.width * self.bpt), np.uint8)
+        for (y, n), buf in zip(self.bands, self.buffers):
+            buf.map_sync("read")
+            try:
+                raw = np.frombuffer(buf.read_mapped(copy=False), dtype=np.uint8)
+                out[y:y + n] = strip_rows(raw, self.width, n, self.bpt, self.bytes_per_row)
+            finally:
+                buf.unmap()
+            buf.destroy()
+        arr = out.view(self.dtype).reshape(self.height, self.width, self.channels)
         return arr[..., 0] if self.channels == 1 else arr
 
 

@@ -95,6 +95,37 @@ def test_readback_of_written_texture_is_exact(gpu, fmt, width):
     np.testing.assert_array_equal(_bits(out), _bits(data))
 
 
+def test_readback_in_row_bands_where_the_image_passes_the_buffer_limit(gpu):
+    """An image larger than the device's max-buffer-size is read back in row bands (a 16384²
+    rgba16float frame is 2 GiB, one byte past wgpu's limit: .npy/.exr at the documented maximum
+    size failed, found in review): here a device that allows 3 rows a buffer, 37 × 29 texels."""
+    import wgpu
+
+    from prepass.gpu.readback import Readback
+
+    dev = gpu.device
+    fmt, width, rows = "rgba16float", 37, 29
+    data = _known(fmt, width, rows, seed=5)
+    tex = dev.create_texture(size=(width, rows, 1), format=fmt,
+                             usage=wgpu.TextureUsage.COPY_DST | wgpu.TextureUsage.COPY_SRC)
+    dev.queue.write_texture({"texture": tex, "mip_level": 0, "origin": (0, 0, 0)}, np.ascontiguousarray(data),
+                            {"offset": 0, "bytes_per_row": width * 8, "rows_per_image": rows}, (width, rows, 1))
+
+    class Limited:  # the device, with a small buffer limit
+        limits = {**dev.limits, "max-buffer-size": 3 * padded_bytes_per_row(width, 8) + 100}
+
+        def __getattr__(self, name):
+            return getattr(dev, name)
+
+    enc = dev.create_command_encoder()
+    rb = Readback(Limited(), tex, fmt, (width, rows)).encode(enc)
+    dev.queue.submit([enc.finish()])
+    assert len(rb.bands) == 10 and rb.bands[-1] == (27, 2)
+    out = rb.to_numpy()
+    tex.destroy()
+    np.testing.assert_array_equal(_bits(out), _bits(data))
+
+
 _DEPTH_PIPELINES: dict = {}
 _DEPTH_PATTERN = """
 @vertex fn vs_main(@builtin(vertex_index) i: u32) -> @builtin(position) vec4f {
