@@ -53,6 +53,17 @@ def check_writable(path, option: str = "output") -> Path:
     and may be written to (checked before any work, so a bad output never costs a render).
     ``option`` names it."""
     path = Path(path)
+    try:
+        max_name = os.pathconf(path.parent if str(path.parent) else ".", "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):  # no such folder (named below), or no pathconf
+        max_name = 255
+    if len(os.fsencode(path.name)) > max_name:
+        raise ParameterError(f"{option} {str(path)[:60]!r}…: the file name is {len(os.fsencode(path.name))} bytes "
+                             f"long, longer than the {max_name} this file system allows")
+    try:
+        path.is_dir(), path.parent.exists()
+    except OSError as e:  # e.g. a folder name too long, a path too long
+        raise ParameterError(f"{option} {str(path)[:60]!r}…: cannot be written ({e.strerror})") from None
     if path.is_dir():
         raise ParameterError(f"{option} {str(path)!r} is a folder; give a file name")
     parent = path.parent

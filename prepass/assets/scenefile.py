@@ -392,6 +392,8 @@ class SceneFile:
 # =============================================================================
 def load_scene_file(path) -> SceneFile:
     """Read and build the scene file at ``path`` (str or path-like); see the module docstring."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ParameterError(f"scene file path must be a str or a path, got {path!r}")
     p = Path(os.fspath(path))
     name = str(p)
     if not p.exists():

@@ -242,6 +242,9 @@ BAD_OPTIONS = {
     "missing scene file": (["missing.toml", "--size", "16x16"], "out.png", ["missing.toml", "not found"]),
     "output is a folder": (["--size", "16x16"], "folder.png", ["folder.png", "folder"]),
     "output inside a file": (["--size", "16x16"], "file.png/out.png", ["file.png", "is a file, not a folder"]),
+    # found in review: a raw "[Errno 36]" and exit 1
+    "output name too long": (["--size", "16x16"], "a" * 300 + ".png", ["output", "file name is 304 bytes long"]),
+    "output path too long": (["--size", "16x16"], ("b" * 200 + "/") * 30 + "x.png", ["output", "cannot be written"]),
 }
 
 

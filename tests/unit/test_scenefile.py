@@ -630,3 +630,12 @@ positions = [[0, 0, 0]]
 def test_bad_particles_name_themselves(extra, where):
     with pytest.raises(SceneFileError, match=where):
         parse_scene_text(_ALPHA_SCENE.format(material="", extra=extra))
+
+
+@pytest.mark.parametrize("path", [None, 123, b"scene.toml"])
+def test_load_scene_file_names_a_path_that_is_not_one(path):
+    from prepass import load_scene_file
+    from prepass.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="scene file path must be a str or a path"):
+        load_scene_file(path)
