@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..scene import Camera, Material, Scene
-from ..scene.camera import FOV_RANGE_DEG
+from ..scene.camera import FOV_RANGE_DEG, NEAR_MIN
 from ..scene.materials import Texture, TextureRef
 from ..scene.mesh import Mesh
 
@@ -290,8 +290,8 @@ def framing_camera(lo, hi, aspect: float, fov_deg: float = 40.0, fill: float = 0
         else:
             near_d = mid
     dist = far
-    return Camera(position=centre + direction * dist, target=centre, fov_deg=fov_deg,
-                  near=max(dist - radius, dist * 1e-3) * 0.5 if dist > radius else dist * 1e-3)
+    near = max(dist - radius, dist * 1e-3) * 0.5 if dist > radius else dist * 1e-3
+    return Camera(position=centre + direction * dist, target=centre, fov_deg=fov_deg, near=max(near, NEAR_MIN))
 
 
 def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None):
@@ -315,8 +315,13 @@ def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None)
             log.warning("%s: /cameras/%d/perspective/yfov: %.6g° is outside the renderer's [%g°, %g°]; clamped",
                         path, index, fov, lo_fov, hi_fov)
             fov = min(max(fov, lo_fov), hi_fov)
-        scene.camera = Camera(position=pos, target=pos + fwd, up=up, fov_deg=fov,
-                              near=float(c.znear) if c.znear and c.znear > 0 else 0.01)
+        near = float(c.znear) if c.znear and c.znear > 0 else 0.01
+        if near < NEAR_MIN:
+            index = next(i for i, x in enumerate(asset.cameras) if x is c)
+            log.warning("%s: /cameras/%d/perspective/znear: %.6g m is below the renderer's %g m; clamped",
+                        path, index, near, NEAR_MIN)
+            near = NEAR_MIN
+        scene.camera = Camera(position=pos, target=pos + fwd, up=up, fov_deg=fov, near=near)
     else:
         scene.camera = framing_camera(lo, hi, aspect)
     if add_gltf_lights(scene, added["lights"]) == 0:

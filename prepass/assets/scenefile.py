@@ -101,7 +101,7 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         Vertical field of view in degrees, in (0.1, 179]. Default ``50`` — on a
         physical camera too, unless ``focal_length_mm`` or ``model`` sets the lens.
     ``near = 0.1``
-        Near-plane distance in metres, > 0 (the far plane is at infinity,
+        Near-plane distance in metres, ≥ 1e-9 (the far plane is at infinity,
         reverse-Z). Default ``0.1``.
 
     The physical camera (DESIGN §4; ranges are Filament's where it has them):
@@ -326,7 +326,7 @@ import numpy as np
 
 from ..errors import ParameterError, SceneFileError
 from ..scene import Camera, Material, Scene
-from ..scene.camera import EV100_RANGE, FOV_RANGE_DEG
+from ..scene.camera import EV100_RANGE, FOV_RANGE_DEG, NEAR_MIN
 
 #: renderer names a scene file may ask for in ``[render] renderer``
 RENDERERS = ("lightprepass", "forward", "deferred")
@@ -886,7 +886,7 @@ class _Builder:
         if "fov_deg" in t:
             kw["fov_deg"] = self.number(t["fov_deg"], kp + ("fov_deg",), *FOV_RANGE_DEG, lo_open=True)
         if "near" in t:
-            kw["near"] = self.number(t["near"], kp + ("near",), 0.0, lo_open=True)
+            kw["near"] = self.number(t["near"], kp + ("near",), NEAR_MIN)
         lens = [k for k in t if k in _CAMERA_KEYS[5:]]
         if not lens:
             try:

@@ -23,6 +23,9 @@ log = logging.getLogger("prepass.camera")
 
 #: every camera's vertical field of view, degrees (a plain Camera's and a physical one's)
 FOV_RANGE_DEG = (0.1, 179.0)
+#: the smallest near plane (m): below ~1e-20 the reverse-Z depths and their inverses leave float32
+#: (at 1e-30 the light volumes and the G-buffer reconstruction lose every light; at 1e-38 the frame is black)
+NEAR_MIN = 1e-9
 
 
 def _vec3(value, name) -> np.ndarray:
@@ -84,8 +87,8 @@ class Camera:
             value = _vec3(value, name)
         elif name == "near":
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not (np.isfinite(real_number(value)) and value > 0):
-                raise ParameterError(f"camera near must be a number > 0, got {value!r}")
+                    or not (np.isfinite(real_number(value)) and value >= NEAR_MIN):
+                raise ParameterError(f"camera near must be a number ≥ {NEAR_MIN:g} m, got {value!r}")
             value = float(value)
         elif name == "fov_deg" and not isinstance(getattr(type(self), "fov_deg", None), property):
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \

@@ -223,3 +223,13 @@ def test_copies_and_assigned_vectors_are_independent():
     d = Camera(position=p, target=(0, 0, 0))
     p[0] = 9.0
     assert d.position.tolist() == [1, 1, 1]
+
+
+def test_the_near_plane_has_a_floor():
+    """A near plane below 1e-9 m is refused (at 1e-30 lightprepass and deferred lost every light, at
+    1e-38 the frame was black — reverse-Z depths leave float32); 1e-9 itself works."""
+    from prepass.scene.camera import NEAR_MIN
+
+    with pytest.raises(ParameterError, match="near"):
+        Camera(near=1e-30)
+    assert Camera(near=NEAR_MIN).near == NEAR_MIN

@@ -88,6 +88,7 @@ def test_lens_only_camera_keeps_ev100():
     ("[camera]\nfocus_distance = -1\n", "camera.focus_distance", 2),
     ("[camera]\nauto_exposure = 1\n", "camera.auto_exposure", 2),
     ("[camera]\nzoom = 2\n", "camera.zoom", 2),
+    ("[camera]\nnear = 1e-30\n", "camera.near", 2),  # found in review: every light lost, or a black frame
     ('[camera_model.a]\nbase = "b"\n', "camera_model.a.base", 2),
     ('[camera_model.a]\ntonemap = "filmic"\n', "camera_model.a.tonemap", 2),
     ("[camera_model.a]\nvignette = 1.5\n", "camera_model.a.vignette", 2),
