@@ -242,8 +242,8 @@ def _pose_trs(players: list, tr, rot, sc, driven, weights: dict) -> None:
         m[:, roots] = np.stack([p.base for p in players])[:, None] @ m[:, roots]
         nodes = np.stack([p.tree_nodes[idx] for p in players])
         p0.scene.tree.set_matrices(nodes.reshape(-1), m.reshape(-1, 4, 4))
-    if p0.skinned:  # the skins follow their joints' tree nodes (Scene.bind_skin)
-        p0.scene.update_skins()
+    # the skins follow their joints' tree nodes (Scene.bind_skin), lights and cameras theirs
+    p0.scene.update_bound()
     for i, p in enumerate(players):
         p._posed = driven
         p._morph({node: w[i] for node, w in weights.items()})

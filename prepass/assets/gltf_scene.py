@@ -34,8 +34,10 @@ import numpy as np
 from ..errors import ParameterError
 from ..scene import Camera, Material, Scene
 from ..scene.camera import FOV_RANGE_DEG, NEAR_MIN
+from ..scene.lights import MAX_SPOT_OUTER_DEG
 from ..scene.materials import Texture, TextureRef
 from ..scene.mesh import Mesh
+from ..scene.scene import node_frames
 
 log = logging.getLogger("prepass.gltf")
 
@@ -115,7 +117,8 @@ def _unlit_material(m, textures) -> Material:
 
 def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     """Add the asset's default scene to ``scene``. Returns {"objects": indices, "cameras":
-    [(GltfCamera, world matrix)], "lights": [(GltfLight, world matrix)], "nodes": the SceneTree
+    [(GltfCamera, world matrix)], "lights": [(GltfLight, world matrix)], "camera_nodes" and
+    "light_nodes": the SceneTree node of each (for Scene.bind_camera / add_gltf_lights), "nodes": the SceneTree
     node of each glTF node, "all_nodes": those and the node the skinned primitives hang on — every
     node the asset added (``scene.remove_nodes(added["all_nodes"])`` removes the asset) —,
     "player": an AnimationPlayer (assets/gltf_animation.py) that poses them — and the skinned
@@ -146,7 +149,7 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     materials = [convert_material(m, textures) for m in asset.materials]
     default = Material(albedo=(1.0, 1.0, 1.0), model="pbr", metallic=1.0, roughness=1.0)  # the glTF default
     drawn = _drawn_nodes(asset)
-    objects, cameras, lights, skinned, morphed = [], [], [], [], []
+    objects, cameras, lights, skinned, morphed, camera_nodes, light_nodes = [], [], [], [], [], [], []
     for n in drawn:  # construction-time: one object per node primitive
         node = asset.nodes[n]
         if node.mesh >= 0:
@@ -163,12 +166,15 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
                 objects.append(scene.add(mesh, mat, node=attach))
         if node.camera >= 0:
             cameras.append((asset.cameras[node.camera], base @ world[n]))
+            camera_nodes.append(int(nodes[n]))
         if node.light >= 0:
             lights.append((asset.lights[node.light], base @ world[n]))
+            light_nodes.append(int(nodes[n]))
     nodes = np.asarray(nodes, np.int64)
     player = AnimationPlayer(scene, asset, nodes, base, skinned, morphed)
     every = nodes if posed_root is None else np.append(nodes, np.int64(posed_root))
     return {"objects": np.asarray(objects, np.int64), "cameras": cameras, "lights": lights, "nodes": nodes,
+            "camera_nodes": np.asarray(camera_nodes, np.int64), "light_nodes": np.asarray(light_nodes, np.int64),
             "all_nodes": every, "player": player}
 
 
@@ -229,26 +235,35 @@ def _drawn_nodes(asset) -> list[int]:
     return out
 
 
-def add_gltf_lights(scene: Scene, lights) -> int:
-    """KHR_lights_punctual → scene lights (same units: lux, candela); they point down their node's −Z."""
+def add_gltf_lights(scene: Scene, lights, nodes=None) -> int:
+    """KHR_lights_punctual → scene lights (same units: lux, candela); they point down their node's −Z
+    (its scale ignored: a node flattened along one axis still points; one without any orientation
+    points down −Z). With ``nodes`` (add_gltf's "light_nodes") each light follows its tree node:
+    animating or moving the node moves the light (Scene.bind_lights)."""
     count = 0
-    for light, m in lights:
-        pos = m[:3, 3]
-        d = -m[:3, 2]
-        d = d / max(np.linalg.norm(d), 1e-12)
+    for i, (light, m) in enumerate(lights):
+        pos, fwd, _up, oriented = node_frames(m)
+        pos, d = pos[0], (fwd[0] if oriented[0] else np.array([0.0, 0.0, -1.0]))
         colour = np.clip(light.color, 0, None)
-        if light.type == "directional":
+        if light.type not in ("directional", "point", "spot"):
+            continue
+        kind = light.type
+        if kind == "directional":
             scene.lights.add_directional(d, colour, light.intensity)
-        elif light.type in ("point", "spot"):
+        else:
             rng = light.range if light.range and light.range > 0 else _infinite_range(light.intensity)
-            if light.type == "point":
+            if kind == "point":
                 scene.lights.add_points(pos, colour, light.intensity, rng)
             else:
-                outer = min(np.degrees(light.outer_cone_angle), 89.0)
+                outer_deg = float(np.degrees(light.outer_cone_angle))
+                outer = min(outer_deg, MAX_SPOT_OUTER_DEG)
+                if outer < outer_deg:
+                    log.warning("a glTF spot light's outerConeAngle %.4g° is wider than the renderer's %g°; "
+                                "narrowed", outer_deg, MAX_SPOT_OUTER_DEG)
                 inner = min(np.degrees(light.inner_cone_angle), outer * 0.999)
                 scene.lights.add_spots(pos, d, colour, light.intensity, rng, inner, outer)
-        else:
-            continue
+        if nodes is not None:
+            scene.bind_lights(kind, [len(getattr(scene.lights, kind)["intensity"]) - 1], [int(nodes[i])])
         count += 1
     return count
 
@@ -304,10 +319,13 @@ def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None)
     added = add_gltf(scene, asset)
     aspect = size[0] / size[1]
     lo, hi = asset.bounds if asset.bounds is not None else (np.full(3, -1.0), np.full(3, 1.0))
-    cam = next(((c, m) for c, m in added["cameras"] if c.type == "perspective"), None)
+    cam = next(((c, m, node) for (c, m), node in zip(added["cameras"], added["camera_nodes"])
+                if c.type == "perspective"), None)
     if cam is not None:
-        c, m = cam
-        pos, fwd, up = m[:3, 3], -m[:3, 2], m[:3, 1]
+        c, m, cam_node = cam
+        # the node's frame with its scale ignored (glTF 2.0 §3.10.1); none at all: down −Z
+        pos, fwd, up, oriented = node_frames(m)
+        pos, fwd, up = (pos[0], fwd[0], up[0]) if oriented[0] else (pos[0], np.array([0.0, 0, -1]), np.array([0.0, 1, 0]))
         fov = float(np.degrees(c.yfov))
         lo_fov, hi_fov = FOV_RANGE_DEG  # the Camera's range (glTF allows any yfov in (0, π))
         if not lo_fov <= fov <= hi_fov:
@@ -322,9 +340,10 @@ def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None)
                         path, index, near, NEAR_MIN)
             near = NEAR_MIN
         scene.camera = Camera(position=pos, target=pos + fwd, up=up, fov_deg=fov, near=near)
+        scene.bind_camera(scene.camera, cam_node)  # an animated camera node moves it
     else:
         scene.camera = framing_camera(lo, hi, aspect)
-    if add_gltf_lights(scene, added["lights"]) == 0:
+    if add_gltf_lights(scene, added["lights"], added["light_nodes"]) == 0:
         # default rig: a key light (4 lux) from the camera side, a fill from the other side
         view_dir = scene.camera.target - scene.camera.position
         scene.lights.add_directional(view_dir + np.array([-0.4, -0.8, 0.0]) * np.linalg.norm(view_dir),

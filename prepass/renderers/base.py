@@ -136,7 +136,7 @@ class Renderer:
         it reads or writes changed."""
         # first, for every frame (SceneData.update follows): skins moved through the tree bump their
         # meshes, which motion blur reads here
-        scene.update_skins()
+        scene.update_bound()
         changed = [p.name for p in self.frame.passes if getattr(p, "prepare", None) and p.prepare(scene, self.data)]
         if changed:
             self.frame.update(changed[0])

@@ -95,6 +95,11 @@ class Scene:
         self._skin_world = np.zeros((0, 4, 4))
         self._skin_tree_version = -1  # the tree's version the palettes were last checked at
         self._skin_pending: list[tuple] = []  # skins bound since (nodes, generations, world)
+        # lights and cameras that follow tree nodes (bind_lights / bind_camera): per light type
+        # (light indices, nodes, the nodes' generations); (camera, node, generation) or None
+        self._light_binds: dict = {}
+        self._camera_bind = None
+        self._bound_tree_version = -1
         #: overrides of the "ssao" pass's options for this scene (passes/ssao.py SSAOOptions), e.g.
         #: {"enabled": True, "radius": 0.5}; scene files' [render] ssao* keys fill it
         self.ssao_options: dict = {}
@@ -206,6 +211,77 @@ class Scene:
             mesh, ibm, _ = self._skins[i]
             mesh.set_pose(inv @ world[self._skin_starts[i]:ends[i] - 1] @ ibm)
         self._skin_world = world
+
+    def bind_lights(self, kind: str, indices, nodes) -> None:
+        """Lights ``indices`` of type ``kind`` follow tree ``nodes``: a point or spot light sits at
+        its node's origin, a spot or directional light points down its node's −Z (the node's scale
+        ignored, as glTF's KHR_lights_punctual says), from :meth:`update_bound` on — every renderer
+        frame and every AnimationPlayer pose. A removed node's light stays where it was."""
+        if kind not in ("directional", "point", "spot"):
+            raise ParameterError(f"bind_lights: light type must be directional, point or spot, got {kind!r}")
+        idx = np.asarray(indices, np.int64).reshape(-1)
+        nodes = np.asarray(nodes, np.int64).reshape(-1)
+        count = len(getattr(self.lights, kind)["intensity"])
+        if len(idx) != len(nodes) or ((idx < 0) | (idx >= count)).any():
+            raise ParameterError(f"bind_lights: {len(idx)} {kind} light indices (of {count}) for {len(nodes)} nodes")
+        self.tree.get_local(nodes)  # validates the nodes
+        old = self._light_binds.get(kind, (np.zeros(0, np.int64),) * 3)
+        keep = ~np.isin(old[0], idx)  # a light bound again follows its new node
+        self._light_binds[kind] = (np.concatenate([old[0][keep], idx]), np.concatenate([old[1][keep], nodes]),
+                                   np.concatenate([old[2][keep], self.tree.generations[nodes]]))
+        self._bound_tree_version = -1
+
+    def bind_camera(self, camera: Camera, node: int, distance: float | None = None) -> None:
+        """``camera`` follows tree ``node`` while it is the scene's camera: at its origin, looking
+        down its −Z with its +Y up (scale ignored: glTF cameras), its target ``distance`` ahead
+        (default: as far as it is now). ``bind_camera(None, -1)`` ends it."""
+        if camera is None:
+            self._camera_bind = None
+            return
+        if not isinstance(camera, Camera):
+            raise ParameterError(f"bind_camera needs a Camera, got {type(camera).__name__}")
+        self.tree.get_local(np.array([node], np.int64))
+        d = float(np.linalg.norm(camera.target - camera.position)) if distance is None else float(distance)
+        # (the node's world matrix when the camera last followed it: it moves the camera only when
+        # the node itself moved, so a camera moved by hand stays while other nodes animate)
+        self._camera_bind = (camera, int(node), int(self.tree.generations[node]), d, None)
+        self._bound_tree_version = -1
+
+    def update_bound(self) -> None:
+        """Bring everything that follows the tree up to date: skins (update_skins), and the lights
+        and camera bound to nodes (bind_lights, bind_camera). Cheap when the tree did not change."""
+        self.update_skins()
+        if not self._light_binds and self._camera_bind is None:
+            return
+        tree = self.tree
+        tree.update()
+        if tree.version == self._bound_tree_version:
+            return
+        self._bound_tree_version = tree.version
+        for kind, (idx, nodes, gens) in list(self._light_binds.items()):
+            group = getattr(self.lights, kind)
+            ok = tree.alive[nodes] & (tree.generations[nodes] == gens) & (idx < len(group["intensity"]))
+            if not ok.all():
+                idx, nodes, gens = idx[ok], nodes[ok], gens[ok]
+                self._light_binds[kind] = (idx, nodes, gens)
+            pos, fwd, _up, oriented = node_frames(tree.world[nodes])
+            if kind != "directional":
+                group["position"][idx] = pos
+            if kind != "point":
+                group["direction"][idx[oriented]] = fwd[oriented]
+        if self._camera_bind is not None:
+            cam, node, gen, dist, seen = self._camera_bind
+            world = tree.world[node]
+            if not (tree.alive[node] and tree.generations[node] == gen):
+                self._camera_bind = None
+            elif self.camera is cam and (seen is None or not np.array_equal(world, seen)):
+                self._camera_bind = (cam, node, gen, dist, world.copy())
+                pos, fwd, up, oriented = node_frames(world)
+                if oriented[0]:
+                    cam.position, cam.target, cam.up = pos[0], pos[0] + fwd[0] * dist, up[0]
+                else:
+                    shift = pos[0] - cam.position
+                    cam.position, cam.target = pos[0], cam.target + shift
 
     def add_node(self, parent: int = -1, matrix=None, translation=None, rotation=None, scale=None) -> int:
         """A transform node without geometry (a group, a glTF node); objects can be attached to it."""
@@ -426,6 +502,25 @@ def _row_count(values, width: int) -> int:
     if v.ndim == 0 or v.shape == (width,):
         return 1
     return len(v)
+
+
+def node_frames(world: np.ndarray) -> tuple:
+    """Positions, forward (−Z) and up (+Y) unit directions of (N, 4, 4) world matrices with their
+    scale ignored (glTF's cameras and lights), and whether each has an orientation at all. An axis
+    scaled to zero is rebuilt from the other two (z = x × y, y = z × x), so a node flattened along
+    one axis still points; with two or three axes at zero it does not (``oriented`` False)."""
+    world = np.asarray(world, np.float64).reshape(-1, 4, 4)
+    c = world[:, :3, :3]
+    with np.errstate(all="ignore"):
+        n = np.linalg.norm(c, axis=1)  # (N, 3) column lengths
+        tiny = ~(n > 1e-12 * np.maximum(n.max(axis=1, keepdims=True), 1e-300))
+        z = np.where(tiny[:, 2:3], np.cross(c[:, :, 0], c[:, :, 1]), c[:, :, 2])
+        z /= np.linalg.norm(z, axis=1, keepdims=True)
+        y = np.where(tiny[:, 1:2], np.cross(z, c[:, :, 0]), c[:, :, 1])
+        y -= np.sum(y * z, axis=1, keepdims=True) * z  # up ⟂ forward (a sheared node)
+        y /= np.linalg.norm(y, axis=1, keepdims=True)
+        oriented = (tiny.sum(axis=1) <= 1) & np.isfinite(z).all(axis=1) & np.isfinite(y).all(axis=1)
+    return world[:, :3, 3].copy(), -z, y, oriented
 
 
 def _inverses(m: np.ndarray) -> np.ndarray:

@@ -771,3 +771,80 @@ def test_a_frame_time_shows_its_keyframe(interpolation):
     mid = sample_channel(c, (10.5) / 24)
     np.testing.assert_allclose(mid, values[10] if interpolation == "STEP" else (values[10] + values[11]) / 2,
                                atol=1e-5)
+
+
+def _rig_file(tmp_path, scale=None):
+    """A root node (animated: translation (0,0,0) → (10,0,0) and a quarter turn about y over 1 s)
+    with a triangle, a point light 2 m up, a spot light 3 m up looking down −Z, and a camera 5 m
+    along +Z; ``scale`` on the light and camera nodes."""
+    import json
+
+    from .test_gltf import TRI
+
+    b = _triangle()
+    lights = [{"type": "point", "intensity": 5, "range": 20},
+              {"type": "spot", "intensity": 5, "range": 20, "spot": {"outerConeAngle": 0.5}}]
+    extra = {} if scale is None else {"scale": scale}
+    b.doc["nodes"] = [{"children": [1, 2, 3, 4]}, {"mesh": 0},
+                      {"translation": [0, 2, 0], "extensions": {"KHR_lights_punctual": {"light": 0}}, **extra},
+                      {"translation": [0, 3, 0], "extensions": {"KHR_lights_punctual": {"light": 1}}, **extra},
+                      {"translation": [0, 0, 5], "camera": 0, **extra}]
+    b.doc["scenes"] = [{"nodes": [0]}]
+    b.doc["extensionsUsed"] = ["KHR_lights_punctual"]
+    b.doc["extensions"] = {"KHR_lights_punctual": {"lights": lights}}
+    b.doc["cameras"] = [{"type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.1}}]
+    t = b.accessor(np.array([[0.0], [1.0]], np.float32), 5126, "SCALAR", bounds=True)
+    move = b.accessor(np.array([[0, 0, 0], [10, 0, 0]], np.float32), 5126, "VEC3")
+    turn = b.accessor(np.array([[0, 0, 0, 1], [0, np.sin(np.pi / 4), 0, np.cos(np.pi / 4)]], np.float32), 5126, "VEC4")
+    b.doc["animations"] = [{"name": "go", "samplers": [{"input": t, "output": move}, {"input": t, "output": turn}],
+                            "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}},
+                                         {"sampler": 1, "target": {"node": 0, "path": "rotation"}}]}]
+    assert TRI.shape == (3, 3)
+    path = tmp_path / "rig.gltf"
+    path.write_text(json.dumps(b.finish()))
+    return path
+
+
+def test_lights_and_cameras_follow_their_animated_nodes(tmp_path):
+    """glTF children follow their parents, lights and cameras too: after a pose of the root (moved
+    10 m along x and turned 90° about y at t = 1) the point and spot lights and the camera sit where
+    the root's world matrix puts them, and the spot and camera point along the turned −Z (found in
+    review: they stayed at the rest pose). A camera moved by hand stays put while only other nodes
+    animate."""
+    from prepass.assets.gltf_scene import scene_from_gltf
+
+    sf = scene_from_gltf(_rig_file(tmp_path), size=(64, 48))
+    player, scene = sf.animations, sf.scene
+    player.pose(0, 1.0, loop=False)
+    # the root's world at t = 1: translate (10, 0, 0) · rotate 90° about y (x → −z, z → x)
+    np.testing.assert_allclose(scene.lights.point["position"][0], (10, 2, 0), atol=1e-6)
+    np.testing.assert_allclose(scene.lights.spot["position"][0], (10, 3, 0), atol=1e-6)
+    np.testing.assert_allclose(scene.lights.spot["direction"][0], (-1, 0, 0), atol=1e-6)
+    np.testing.assert_allclose(scene.camera.position, (15, 0, 0), atol=1e-6)
+    np.testing.assert_allclose(scene.camera.target - scene.camera.position, (-1, 0, 0), atol=1e-6)
+    player.pose(0, 0.0, loop=False)
+    np.testing.assert_allclose(scene.camera.position, (0, 0, 5), atol=1e-6)
+    np.testing.assert_allclose(scene.lights.spot["direction"][0], (0, 0, -1), atol=1e-6)
+    # moved by hand: the camera stays while another node (the triangle's) moves
+    scene.camera.position = (1.0, 1.0, 9.0)
+    version = scene.tree.version
+    shifted = np.eye(4)
+    shifted[:3, 3] = (0, 1, 0)
+    scene.tree.set_matrices(scene.object_nodes[:1], shifted[None])
+    scene.update_bound()
+    assert scene.tree.version != version
+    np.testing.assert_allclose(scene.camera.position, (1, 1, 9))
+
+
+@pytest.mark.parametrize("scale", [[1, 0, 1], [1, 1, 0], [0, 1, 1]])
+def test_a_camera_or_light_on_a_flattened_node_still_points(tmp_path, scale):
+    """A node scaled to zero along one axis (legal glTF): its camera and spot light keep their
+    orientation — the scale is ignored, the flat axis rebuilt from the other two (found in review:
+    scene_from_gltf failed with "camera up must not be parallel…" or "light direction must not be
+    a zero vector")."""
+    from prepass.assets.gltf_scene import scene_from_gltf
+
+    scene = scene_from_gltf(_rig_file(tmp_path, scale), size=(64, 48)).scene
+    np.testing.assert_allclose(scene.lights.spot["direction"][0], (0, 0, -1), atol=1e-9)
+    np.testing.assert_allclose(scene.camera.target - scene.camera.position, (0, 0, -1), atol=1e-9)
+    np.testing.assert_allclose(scene.camera.up, (0, 1, 0), atol=1e-9)
