@@ -59,6 +59,7 @@ def _textures(asset):
         fallback = img is None or img.fallback
         out.append((Texture(pixels, wrap_u=t.wrap_s, wrap_v=t.wrap_t, mag_filter=t.mag_filter,
                             min_filter=t.min_filter, mipmaps=t.mipmap_filter is not None and not fallback,
+                            mipmap_filter=t.mipmap_filter or "linear",
                             name=t.name or (img.name if img is not None else "texture")), fallback))
     asset._prepass_textures = out
     return out

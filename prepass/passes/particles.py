@@ -68,7 +68,7 @@ def _sampler(gpu, tex):
     if tex is None:
         return gpu.caches.sampler(mag_filter="nearest", min_filter="nearest")
     return gpu.caches.sampler(mag_filter=tex.mag_filter, min_filter=tex.min_filter,
-                              mipmap_filter="linear" if tex.mipmaps else "nearest")
+                              mipmap_filter=tex.mipmap_filter if tex.mipmaps else "nearest")
 
 
 @dataclass

@@ -632,7 +632,7 @@ class SceneData:
             views.append(self._gpu_texture(t, srgb.get(slot, False)))
             samplers.append(self.gpu.caches.sampler(
                 address_mode_u=t.wrap_u, address_mode_v=t.wrap_v, mag_filter=t.mag_filter,
-                min_filter=t.min_filter, mipmap_filter="linear" if t.mipmaps else "nearest"))
+                min_filter=t.min_filter, mipmap_filter=t.mipmap_filter if t.mipmaps else "nearest"))
             uv_sets.append(ref.texcoord)
         kind = 0
         if material is not None and material.normal_texture is not None:

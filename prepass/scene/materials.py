@@ -64,6 +64,7 @@ class Texture:
     mag_filter: str = "linear"
     min_filter: str = "linear"
     mipmaps: bool = True
+    mipmap_filter: str = "linear"  # between mip levels: "linear" (trilinear) or "nearest" (glTF's *_MIPMAP_NEAREST)
     name: str = "texture"
 
     def __post_init__(self):
@@ -85,7 +86,7 @@ class Texture:
         for k in ("wrap_u", "wrap_v"):
             if getattr(self, k) not in WRAPS:
                 raise ParameterError(f"texture {self.name!r}: {k} must be one of {WRAPS}")
-        for k in ("mag_filter", "min_filter"):
+        for k in ("mag_filter", "min_filter", "mipmap_filter"):
             if getattr(self, k) not in FILTERS:
                 raise ParameterError(f"texture {self.name!r}: {k} must be one of {FILTERS}")
 

@@ -324,3 +324,43 @@ def test_a_renderer_keeps_the_textures_of_live_scenes_only(gpu):
     # and the white one remain
     assert len({tid for tid, _ in r.data._textures}) <= 2
     assert len(r.data._texset_groups) <= 2
+
+
+@pytest.mark.parametrize("mipmap_filter", ["nearest", "linear"])
+def test_the_mipmap_filter_is_the_textures(gpu, mipmap_filter):
+    """Texture.mipmap_filter (glTF's *_MIPMAP_NEAREST / *_MIPMAP_LINEAR): a 1-texel checker seen at
+    1.25 texels a pixel (LOD ≈ 0.3) with nearest texel filters keeps full contrast between the
+    levels with "nearest" (level 0 only), and mixes in the grey level 1 with "linear" (before:
+    every mip filter was linear)."""
+    n = 112
+    checker = ((np.add.outer(np.arange(n), np.arange(n)) % 2) * 255).astype(np.uint8)
+    img = np.repeat(checker[..., None], 4, 2)
+    img[..., 3] = 255
+    tex = Texture(img, mag_filter="nearest", min_filter="nearest", mipmap_filter=mipmap_filter)
+    scene = facing_plane_scene(Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=tex))
+    c = create_renderer("forward", gpu).render(scene, SIZE, ("hdr",))["hdr"][30:66, 30:66, 0]
+    if mipmap_filter == "nearest":
+        assert c.min() < 1e-3 and c.max() > 0.999
+    else:
+        assert c.min() > 0.03 and c.max() < 0.9
+
+
+def test_gltf_mipmap_filters_reach_the_texture():
+    from prepass import Scene
+    from prepass.assets.gltf_scene import add_gltf
+    from tests.unit.test_gltf import _load, _png_bytes, _triangle
+    import base64
+
+    # NEAREST_MIPMAP_NEAREST, LINEAR_MIPMAP_NEAREST, NEAREST_MIPMAP_LINEAR, LINEAR_MIPMAP_LINEAR
+    for min_filter, want in ((9984, "nearest"), (9985, "nearest"), (9986, "linear"), (9987, "linear")):
+        b = _triangle(material=0)
+        uv = b.accessor(np.array([[0, 0], [1, 0], [0, 1]], np.float32), 5126, "VEC2")
+        b.doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = uv
+        b.doc["images"] = [{"uri": "data:image/png;base64," + base64.b64encode(_png_bytes()).decode()}]
+        b.doc["samplers"] = [{"minFilter": min_filter}]
+        b.doc["textures"] = [{"source": 0, "sampler": 0}]
+        b.doc["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]
+        scene = Scene()
+        add_gltf(scene, _load(b.finish()))
+        tex = scene.texture_sets[1].base_color_texture.texture
+        assert tex.mipmaps and tex.mipmap_filter == want, (min_filter, tex.mipmap_filter)
