@@ -418,8 +418,9 @@ class Scene:
         """Remove objects (row indices); the rows after them move down. The nodes the scene made
         for them (``add`` / ``add_instances`` without ``node(s)=``) go too where nothing else hangs on
         them (no other object, no child node); others stay as transforms — a node given with
-        ``node=`` (a glTF asset's, your own) is never freed here. Returns, for every old row, its
-        new index (−1: removed) — to update indices you keep."""
+        ``node=`` (a glTF asset's, your own) is never freed here. Meshes and texture sets no object
+        uses any more leave ``scene.meshes`` / ``texture_sets`` (the others renumbered). Returns, for
+        every old row, its new index (−1: removed) — to update indices you keep."""
         idx = self._object_indices(objects)
         nodes = self.object_nodes[idx[self.object_owns_node[idx]]]
         remap = self._drop_objects(idx)
@@ -480,8 +481,27 @@ class Scene:
             self.object_owns_node = self.object_owns_node[keep]
             self.material_rows = self.material_rows[keep]
             self.texset_ids = self.texset_ids[keep]
+            self._forget_unused()
             self.objects_version += 1
         return remap
+
+    def _forget_unused(self) -> None:
+        """Drop the meshes and texture sets no object uses any more (and renumber the others): a
+        scene that adds and removes objects of new meshes or textures keeps — and the renderer
+        uploads — only what it draws."""
+        used = np.zeros(len(self.meshes), bool)
+        used[self.mesh_ids] = True
+        if not used.all():
+            self.mesh_ids = (np.cumsum(used) - 1)[self.mesh_ids].astype(np.int32)
+            self.meshes = [m for m, u in zip(self.meshes, used) if u]
+            self._mesh_index = {id(m): i for i, m in enumerate(self.meshes)}
+        used = np.zeros(len(self.texture_sets), bool)
+        used[0] = True  # the untextured set
+        used[self.texset_ids] = True
+        if not used.all():
+            self.texset_ids = (np.cumsum(used) - 1)[self.texset_ids].astype(np.int32)
+            self.texture_sets = [m for m, u in zip(self.texture_sets, used) if u]
+            self._texset_index = {m.texture_key(): i for i, m in enumerate(self.texture_sets) if m is not None}
 
     def _refuse_removing_carriers(self, nodes: np.ndarray) -> None:
         """SceneTree.removal_guard: nodes carrying objects go through remove / remove_nodes, so

@@ -276,6 +276,35 @@ def test_removing_and_adding_objects_between_frames(gpu, name):
     assert np.array_equal(got, want)
 
 
+@pytest.mark.parametrize("name", ["lightprepass", "forward"])
+def test_removed_objects_take_their_meshes_and_texture_sets_with_them(gpu, name):
+    """A scene that keeps adding objects of new meshes and textures and removing old ones holds —
+    and its renderer uploads — only what its objects use (before: every mesh and textured material
+    ever added stayed in scene.meshes / texture_sets, and each new mesh re-uploaded all of them).
+    Each frame equals a fresh renderer's."""
+    from prepass.scene.materials import Texture
+
+    scene = Scene(ambient=(1, 1, 1), ev100=0.0)
+    scene.camera = Camera(position=(0, 0, 6), target=(0, 0, 0), fov_deg=45)
+    keep = scene.add(box((1, 1, 1)), Material(albedo=(0.5, 0.5, 0.5)), position=(-1.5, 0, 0))
+    r = create_renderer(name, gpu)
+    size = (64, 48)
+    last = None
+    for i in range(6):
+        if last is not None:
+            scene.remove([last])
+        colour = np.array([40 * i, 255 - 40 * i, 128, 255], np.uint8)
+        tex = Texture(np.broadcast_to(colour, (2, 2, 4)).copy(), mipmaps=False)
+        last = scene.add(uv_sphere(0.5 + 0.05 * i, (12, 6)), Material(base_color_texture=tex), position=(1, 0, 0))
+        assert len(scene.meshes) == 2 and len(scene.texture_sets) == 2
+        got = r.render(scene, size, ("hdr",))["hdr"]
+        assert np.array_equal(got, create_renderer(name, gpu).render(scene, size, ("hdr",))["hdr"])
+    scene.remove([last])
+    assert len(scene.meshes) == 1 and scene.texture_sets == [None] and keep == 0
+    assert np.array_equal(r.render(scene, size, ("hdr",))["hdr"],
+                          create_renderer(name, gpu).render(scene, size, ("hdr",))["hdr"])
+
+
 def test_the_occlusion_cullers_bind_groups_stay_bounded(gpu):
     """A renderer drawn rarely beside another on the same GPU gets new pooled depth views each time
     (the pool drops idle sizes): its occlusion culler's cached bind groups stay bounded (before:
