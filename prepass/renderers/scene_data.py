@@ -153,6 +153,7 @@ class SceneData:
         self._textures = {}
         self._texture_finalizers = {}  # id(Texture) → weakref.finalize
         self._texset_groups = {}
+        self._texset_frame = {}
         self.texture_sets = [None]
         self._white = None
         self.instance_count = 0
@@ -355,6 +356,7 @@ class SceneData:
         # own (white textures, after every other set): the material pass's screen-space resolve of the
         # untextured set reads the instance buffer, which has no vertex colours
         texsets, self.texture_sets = scene.texset_ids, scene.texture_sets
+        self._texset_frame = {}  # this frame's texture set → bind group (each pass of the frame asks)
         if self._coloured.any() and scene.object_count:
             texsets = np.where((texsets == 0) & self._coloured[scene.mesh_ids], len(scene.texture_sets), texsets)
             self.texture_sets = [*scene.texture_sets, None]
@@ -595,6 +597,7 @@ class SceneData:
         for key in [k for k in self._texset_groups if k is not None and any(
                 e is not None and e[0] == tid for e in k[:len(TEXTURE_SLOTS)])]:
             del self._texset_groups[key]
+            self._texset_frame = {}
         self._texture_finalizers.pop(tid, None)
 
     def _white_view(self, srgb: bool):
@@ -615,10 +618,14 @@ class SceneData:
         from ..passes.common import texture_set_layout
         from ..scene.materials import NORMAL_MAP_KINDS
 
+        bg = self._texset_frame.get(texset)
+        if bg is not None:
+            return bg
         material = self.texture_sets[texset] if texset < len(self.texture_sets) else None
         key = material.texture_key() if material is not None else None
         if key in self._texset_groups:
-            return self._texset_groups[key][0]
+            self._texset_frame[texset] = bg = self._texset_groups[key][0]
+            return bg
         srgb = {"base_color_texture": True, "emissive_texture": True}
         views, samplers, uv_sets = [], [], []
         for slot in TEXTURE_SLOTS:
@@ -647,4 +654,5 @@ class SceneData:
         bg = self.gpu.device.create_bind_group(layout=texture_set_layout(self.gpu),
                                                entries=bind_entries([*views, *samplers, buf]))
         self._texset_groups[key] = (bg, buf)
+        self._texset_frame[texset] = bg
         return bg
