@@ -24,7 +24,6 @@ from ..gpu.buffers import DynamicBuffer
 from .common import ADDITIVE, bind_group_layout, pipeline_layout, render_pipeline
 from .postfx.base import HDR_FORMAT, PostFXPass, check_enabled, stage_entries
 
-SLOT = 256  # bytes per system of the uniform (dynamic offsets must be multiples of 256)
 #: premultiplied "over": rgb = src + dst·(1 − src.a); the image's alpha is kept
 OVER = {
     "color": {"operation": "add", "src_factor": "one", "dst_factor": "one-minus-src-alpha"},
@@ -88,7 +87,7 @@ class ParticlePass(PostFXPass):
     def __init__(self, **options):
         super().__init__(**options)
         self._systems: list = []
-        self._buffer = None
+        self._buffers = None  # (particles, systems, owners): storage buffers rewritten every frame
 
     @property
     def active(self) -> bool:
@@ -135,22 +134,26 @@ class ParticlePass(PostFXPass):
         systems, rows, spans = self._order(data.view_matrix)
         ctx.stats["particles"] = len(rows)
         data.check_binding(len(rows), rows.itemsize * 8, "particles", "draw fewer particles per frame")
-        if self._buffer is None or self._buffer.device is not gpu.device:
-            self._buffer = DynamicBuffer(gpu.device, wgpu.BufferUsage.STORAGE, "particles")
-        self._buffer.write(rows if len(rows) else np.zeros((1, 8), np.float32))
-        slots = np.zeros((max(len(systems), 1), SLOT // 4), np.float32)
+        if self._buffers is None or self._buffers[0].device is not gpu.device:
+            self._buffers = tuple(DynamicBuffer(gpu.device, wgpu.BufferUsage.STORAGE, f"particles-{k}")
+                                  for k in ("rows", "systems", "owners"))
+        params = np.zeros((max(len(systems), 1), 8), np.float32)  # lib: System (attenuation, sizes)
         for i, p in enumerate(systems):
-            slots[i, 0:3] = p.attenuation
-            slots[i, 4:8] = (p.size_min, p.size_max, p.fade_threshold, p.soft_distance)
-        ubuf = self.uniform(ctx, "systems", slots)
+            params[i, 0:3] = p.attenuation
+            params[i, 4:8] = (p.size_min, p.size_max, p.fade_threshold, p.soft_distance)
+        owners = np.repeat(np.arange(len(systems), dtype=np.uint32), [c for _, c in spans]) if spans \
+            else np.zeros(0, np.uint32)
+        for b, a in zip(self._buffers, (rows, params, owners)):
+            b.write(a if len(a) else np.zeros((1,) + a.shape[1:], a.dtype))  # (a binding is never empty)
+        bufs = [b.buffer for b in self._buffers]
         ms = ctx.targets[self.depth].samples > 1
         depth_binding = 4 if ms else 3
         v = wgpu.ShaderStage.VERTEX | wgpu.ShaderStage.FRAGMENT
         bgl = bind_group_layout(gpu, f"particles{'-ms' if ms else ''}", [
             {"binding": 0, "visibility": v, "buffer": {"type": "uniform"}},
             {"binding": 1, "visibility": v, "buffer": {"type": "read-only-storage"}},
-            {"binding": 2, "visibility": v, "buffer": {"type": "uniform", "has_dynamic_offset": True,
-                                                      "min_binding_size": 32}},
+            {"binding": 2, "visibility": v, "buffer": {"type": "read-only-storage"}},
+            {"binding": 7, "visibility": v, "buffer": {"type": "read-only-storage"}},
             *stage_entries(["depth_ms" if ms else "depth"], [depth_binding])])
         sprite_bgl = bind_group_layout(gpu, "particle-sprite", stage_entries(["hdr", "sampler"]))
         layout = pipeline_layout(gpu, f"particles{'-ms' if ms else ''}", [bgl, sprite_bgl])
@@ -161,16 +164,25 @@ class ParticlePass(PostFXPass):
         rp = begin_over(self, ctx, encoder)
         bg = ctx.device.create_bind_group(layout=bgl, entries=[
             {"binding": 0, "resource": {"buffer": data.view_buffer, "offset": 0, "size": data.view_buffer.size}},
-            {"binding": 1, "resource": {"buffer": self._buffer.buffer, "offset": 0, "size": max(rows.nbytes, 32)}},
-            {"binding": 2, "resource": {"buffer": ubuf, "offset": 0, "size": 32}},
+            *({"binding": k, "resource": {"buffer": b, "offset": 0, "size": b.size}} for k, b in zip((1, 2, 7), bufs)),
             {"binding": depth_binding, "resource": ctx.view(self.depth)}])
-        current = None
-        for i, (p, (first, count)) in enumerate(zip(systems, spans)):
+        rp.set_bind_group(0, bg)
+        # one draw per run of consecutive systems (back to front) with one blend mode and sprite: the
+        # instances of a draw blend in their order, so the image is that of a draw per system
+        draws, current = 0, None
+        i = 0
+        while i < len(systems):
+            p = systems[i]
+            j = i + 1
+            while j < len(systems) and systems[j].blend == p.blend and systems[j].texture is p.texture:
+                j += 1
             if pipes[p.blend] is not current:
                 current = pipes[p.blend]
                 rp.set_pipeline(current)
-            rp.set_bind_group(0, bg, [i * SLOT])
             rp.set_bind_group(1, self.bind_group(ctx, sprite_bgl, [data.sprite_view(p.texture), _sampler(gpu, p.texture)]))
-            rp.draw(6, count, 0, first)
-        ctx.draw(1 + len(systems))
+            first = spans[i][0]
+            rp.draw(6, spans[j - 1][0] + spans[j - 1][1] - first, 0, first)
+            draws += 1
+            i = j
+        ctx.draw(1 + draws)
         rp.end()

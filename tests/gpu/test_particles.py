@@ -312,3 +312,32 @@ def test_soft_distance_in_scene_files_and_errors():
         parse_scene_text('[[particles]]\npositions = [[0, 0, -2]]\nsoft_distance = -1\n')
     with pytest.raises(ParameterError, match="soft_distance"):
         Particles(positions=[(0, 0, 0)], soft_distance=float("nan"))
+
+
+@pytest.mark.parametrize("blend", ["additive", "alpha"])
+def test_consecutive_systems_share_a_draw_with_their_own_parameters(gpu, blend):
+    """Systems drawn one after another with one blend mode and sprite are one draw, each particle
+    reading its own system's attenuation, size limits, fade and soft distance: the image equals
+    the one drawn a system at a time (forced here by a distinct white sprite per system), with 1
+    draw instead of 4."""
+    from prepass.geometry import box
+
+    def scene(sprites):
+        s = dark_scene()
+        s.add(box((40, 40, 0.1)), Material(albedo=(0, 0, 0), specular=(0, 0, 0), emissive=(0.1, 0.1, 0.1)),
+              position=(0, 0, -6.5))
+        params = [dict(size=6.0, attenuation=(1, 0, 0)), dict(size=12.0, attenuation=(0, 0, 0.1), size_max=9.0),
+                  dict(size=3.0, fade_threshold=5.0), dict(size=8.0, soft_distance=1.0)]
+        for k, kw in enumerate(params):
+            tex = Texture(np.full((1, 1, 4), 255, np.uint8), mipmaps=False, mag_filter="nearest",
+                          min_filter="nearest") if sprites else None
+            s.add_particles(positions=[(-1.5 + k, 0.3 * k - 0.4, -6.0 + 0.01 * k), (0.2 * k, -0.8, -5.0)],
+                            color=(0.5 + 0.1 * k, 0.3, 0.9 - 0.2 * k), alpha=0.7, blend=blend, texture=tex, **kw)
+        return s
+
+    r = create_renderer("forward", gpu)
+    merged = r.render(scene(False), (W, H), ("exposed",))
+    apart = create_renderer("forward", gpu).render(scene(True), (W, H), ("exposed",))
+    assert np.array_equal(merged["exposed"], apart["exposed"])
+    assert (merged["exposed"].max(-1) > 0.3).sum() > 20  # the sprites are there
+    assert apart.stats["draw_calls"] - merged.stats["draw_calls"] == 3

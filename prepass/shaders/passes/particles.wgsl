@@ -3,7 +3,8 @@
 //   vs_blit/fs_blit   the renderer's HDR image, sanitised (lib/postfx.wgsl hdr_sanitize: this is
 //                     the first pass of the PostFX chain), into the pass's target (fs_blit_ms: its
 //                     multisampled image, sample by sample)
-//   vs_main           particle ii of the storage buffer as a camera-facing square of whole pixels,
+//   vs_main           particle ii of the storage buffer (its system's parameters: systems[owner[ii]],
+//                     so one draw serves consecutive systems of one blend mode and sprite) as a camera-facing square of whole pixels,
 //                     as OpenGL rasterises a non-antialiased point: the drawn size
 //                     (lib/particles.wgsl point_size) rounded to a whole number n ≥ 1 of pixels, the
 //                     square's left/top edge at ⌊centre − n/2 + ½⌋ in window pixels, so it covers
@@ -31,7 +32,8 @@ struct System {
 
 @group(0) @binding(0) var<uniform> u_view: View;
 @group(0) @binding(1) var<storage, read> particles: array<Particle>;
-@group(0) @binding(2) var<uniform> u_system: System;  // one 256-byte slot per system (dynamic offset)
+@group(0) @binding(2) var<storage, read> systems: array<System>;
+@group(0) @binding(7) var<storage, read> owner: array<u32>;  // each particle's system
 @group(0) @binding(3) var t_depth: texture_depth_2d;
 @group(0) @binding(4) var t_depth_ms: texture_depth_multisampled_2d;
 @group(0) @binding(5) var t_source: texture_2d<f32>;
@@ -60,6 +62,7 @@ struct SpriteOut {
     @builtin(position) clip: vec4f,
     @location(0) uv: vec2f,                       // gl_PointCoord: (0, 0) at the top-left
     @location(1) @interpolate(flat) color: vec4f,  // rgb, alpha × fade
+    @location(2) @interpolate(flat) soft: f32,     // the system's soft distance (m; 0: hard)
 };
 
 @vertex
@@ -67,9 +70,10 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> 
     let corners = array<vec2f, 6>(vec2f(-1.0, -1.0), vec2f(1.0, -1.0), vec2f(1.0, 1.0),
                                   vec2f(-1.0, -1.0), vec2f(1.0, 1.0), vec2f(-1.0, 1.0));
     let p = particles[ii];
+    let sys = systems[owner[ii]];
     let view_pos = u_view.view * vec4f(p.pos_size.xyz, 1.0);
-    let s = point_size(p.pos_size.w, eye_distance(view_pos.xyz), u_system.attenuation.xyz, u_system.sizes.x,
-                       u_system.sizes.y, u_system.sizes.z);
+    let s = point_size(p.pos_size.w, eye_distance(view_pos.xyz), sys.attenuation.xyz, sys.sizes.x,
+                       sys.sizes.y, sys.sizes.z);
     let corner = corners[vi];
     var clip = u_view.proj * view_pos;
     var out: SpriteOut;
@@ -85,6 +89,7 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> 
     out.clip = vec4f(vec2f(px.x / size.x * 2.0 - 1.0, 1.0 - px.y / size.y * 2.0) * clip.w, clip.z, clip.w);
     out.uv = vec2f(corner.x * 0.5 + 0.5, 0.5 - corner.y * 0.5);
     out.color = vec4f(p.color_alpha.rgb, p.color_alpha.a * s.y);
+    out.soft = sys.sizes.w;
     return out;
 }
 
@@ -94,7 +99,7 @@ fn sprite(in: SpriteOut, scene_depth: f32) -> vec4f {
         discard;
     }
     var a = in.color.a * texel.a;
-    let soft = u_system.sizes.w;
+    let soft = in.soft;
     if (soft > 0.0) {
         // view depths from reverse-Z infinite depths: z = near / depth (background: infinitely far)
         let near = u_view.background.a;
