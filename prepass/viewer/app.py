@@ -202,6 +202,10 @@ class Viewer:
             from ..scene.animation import seconds
 
             t = seconds(changes["time"])
+        if animation is not None and ("time" in changes or "animation" in changes):
+            # shown as posed: time mod the clip's duration (the end is the start again), so the
+            # panel's slider never stands past the clip's end (another clip, or a time given)
+            t = t % max(self.animations.duration(animation), 1e-6)
         for what in ("ssao", "ssgi"):
             if not isinstance(getattr(self.scene, f"{what}_options"), dict):
                 raise ParameterError(f"scene.{what}_options must be a dict of {what} options, "

@@ -220,6 +220,13 @@ def test_playing_an_animation_poses_the_model(gpu, shared_assets):
     v.set(animation="Walk", time=0.0, playing=True)
     v.update(1.0)  # past the clip's 0.708 s: it wraps
     assert v.time == pytest.approx(1.0 % v.animations.duration("Walk"))
+    # a time given past the end, or another clip, shows (and the slider stands at) the wrapped time
+    v.set(playing=False, time=2.0)
+    assert v.time == pytest.approx(2.0 % v.animations.duration("Walk"))
+    survey = v.animations.duration("Survey")
+    v.set(time=survey - 0.01, animation="Survey")
+    v.set(animation="Walk")
+    assert 0 <= v.time < v.animations.duration("Walk")
 
 
 def test_cli_view_screenshot_and_no_display(tmp_path, monkeypatch):
