@@ -8,8 +8,11 @@ converts materials (PBR metallic-roughness → ``Material(model="pbr")`` with it
 textures, mapped onto Blinn-Phong as documented in scene/materials.py) and
 returns the glTF cameras and KHR_lights_punctual lights in world space.
 ``scene_from_gltf(path)`` builds a whole renderable scene: the file's first
-camera and its lights, or — when it has none — a camera framing the bounds and
-a default light rig.
+perspective camera and its lights, or — when it has none — a camera framing the
+bounds and a default light rig. Of the camera, yfov and znear are used (clamped to
+the renderer's ranges with a warning); the far plane is always at infinity
+(reverse-Z), and the image's own aspect ratio is used, not ``aspectRatio``; an
+orthographic camera is named in a warning and the model framed instead.
 
 Skinned primitives keep their bind-pose vertices and a Skin (scene/skin.py):
 posed here in the file's default pose, at any time of an animation by the
@@ -322,6 +325,9 @@ def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None)
     lo, hi = asset.bounds if asset.bounds is not None else (np.full(3, -1.0), np.full(3, 1.0))
     cam = next(((c, m, node) for (c, m), node in zip(added["cameras"], added["camera_nodes"])
                 if c.type == "perspective"), None)
+    if cam is None and added["cameras"]:
+        log.warning("%s: the file's cameras are orthographic, which the renderer does not draw (its cameras "
+                    "are perspective); framing the model instead", path)
     if cam is not None:
         c, m, cam_node = cam
         # the node's frame with its scale ignored (glTF 2.0 §3.10.1); none at all: down −Z
