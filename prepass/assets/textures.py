@@ -1,9 +1,12 @@
 """Texture helpers: CPU mip chains for RGBA8 images, and fitting images into the device limit.
 
 Levels are box-filtered with Pillow down to 1×1 (each level half the previous,
-rounded down, at least 1). Filtering happens on the stored 8-bit values, also
-for sRGB textures (a small, documented darkening of high-contrast detail in
-distant mips; a linear-space filter is a later refinement).
+rounded down, at least 1), in float from the level before (no 8-bit rounding piles
+up). An sRGB texture (base colour, emissive, a particle sprite) is filtered in
+linear light — decoded, averaged, encoded again — as the GPU filters its level 0,
+so a texture does not darken as it shrinks (averaging the stored bytes made a
+black-and-white checker's level 1 sRGB 128: 0.216 where 0.5 is right); alpha and
+the linear textures (normals, metallic-roughness, occlusion) average as stored.
 """
 
 from __future__ import annotations
@@ -30,14 +33,29 @@ def fit_texture(image: np.ndarray, max_size: int, name: str = "texture") -> np.n
     return np.ascontiguousarray(np.asarray(Image.fromarray(image, mode="RGBA").resize((nw, nh), Image.Resampling.LANCZOS)))
 
 
-def mip_chain(image: np.ndarray) -> list[np.ndarray]:
+#: sRGB byte → linear value
+_SRGB_TO_LINEAR = np.where(np.arange(256) / 255.0 <= 0.04045, np.arange(256) / 255.0 / 12.92,
+                           ((np.arange(256) / 255.0 + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
+    """The (H, W, 4) uint8 ``image`` and its box-filtered levels down to 1×1; ``srgb``: its rgb
+    is sRGB-encoded and filtered in linear light."""
     from PIL import Image
+
+    from .images import linear_to_srgb
 
     levels = [np.ascontiguousarray(image)]
     h, w = image.shape[:2]
-    img = Image.fromarray(image, mode="RGBA")
+    f = image.astype(np.float32) / 255.0
+    if srgb:
+        f[..., :3] = _SRGB_TO_LINEAR[image[..., :3]]
+    channels = [Image.fromarray(np.ascontiguousarray(f[..., c]), mode="F") for c in range(4)]
     while w > 1 or h > 1:
         w, h = max(1, w // 2), max(1, h // 2)
-        img = img.resize((w, h), Image.Resampling.BOX)
-        levels.append(np.ascontiguousarray(np.asarray(img)))
+        channels = [c.resize((w, h), Image.Resampling.BOX) for c in channels]
+        level = np.stack([np.asarray(c) for c in channels], axis=-1)
+        if srgb:
+            level[..., :3] = linear_to_srgb(level[..., :3])
+        levels.append((np.clip(level, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8))
     return levels

@@ -34,7 +34,7 @@ from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
 from ..scene.materials import TEXTURE_SLOTS
 from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
-from ..scene.spatial import SpatialGraph, frustum_planes
+from ..scene.spatial import SpatialGraph, frustum_planes, stretch_bound
 
 LIGHT_KINDS = ("directional", "point", "spot")
 #: stats["shadows"] keys every shadow pass adds to (RenderResult.stats)
@@ -260,6 +260,9 @@ class SceneData:
         self.index_buffer = static_buffer(self.gpu.device, idata, wgpu.BufferUsage.INDEX, "mesh-indices")
         self.mesh_ranges = np.stack([icounts, first_index, base_vertex], axis=1) if len(meshes) else self.mesh_ranges
         self._mesh_key = key
+        # the key is of ids: holding what it names keeps another mesh (or skin, morph) from taking a
+        # freed one's id and passing for it (a scene's meshes leave it with their last object)
+        self._mesh_refs = [(m, m.skin, m.morph) for m in meshes]
         self._coloured = np.array([m.colors is not None for m in meshes], bool)  # vertex colours
         if skinned or self.skins is not None:
             if self.skins is None:
@@ -492,7 +495,7 @@ class SceneData:
         old = prev[moved]
         m3 = old[:, :3, :3]
         c_old = np.einsum("nij,nj->ni", m3, lc_old[moved]) + old[:, :3, 3]
-        r_old = lr_old[moved] * np.sqrt((m3 * m3).sum(axis=1).max(axis=1))
+        r_old = lr_old[moved] * stretch_bound(m3)
         wc, wr = self.spatial.world_spheres
         self._moved = (np.concatenate([c_old, wc[moved]]), np.concatenate([r_old, wr[moved]]))
         return self._moved
@@ -574,7 +577,7 @@ class SceneData:
             from ..assets.textures import fit_texture, mip_chain
 
             image = fit_texture(tex.image, int(self.gpu.device.limits["max-texture-dimension-2d"]), tex.name)
-            levels = mip_chain(image) if tex.mipmaps else [image]
+            levels = mip_chain(image, srgb) if tex.mipmaps else [image]
             h, w = image.shape[:2]
             fmt = "rgba8unorm-srgb" if srgb else "rgba8unorm"
             gt = self.gpu.device.create_texture(

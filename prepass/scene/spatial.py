@@ -9,8 +9,10 @@ Per object (one row each, in the caller's object order):
   (``append_meshes`` / ``from_meshes``);
 * the **world** bounds derived from the objects' world matrices by ``update``
   (vectorised, in blocks of 4096 objects): sphere centre ``M·c`` and radius
-  ``r × max column norm of M's 3×3`` (a sphere that contains the transformed
-  sphere under any affine map, non-uniform and zero scale included); and, when
+  ``r × s`` with s ≥ the largest stretch of M's 3×3 (its spectral norm: ``stretch_bound``,
+  exact where the columns are orthogonal — rotation and per-axis scale — and an upper
+  bound under shear, e.g. a turned child of a non-uniformly scaled parent), so the
+  sphere contains the transformed sphere under any affine map; and, when
   constructed with ``aabbs=True``, the world AABB by the ``|M|·extent`` trick
   (centre ``M·c``, half-extent ``|M₃ₓ₃|·e``: the exact box of the transformed
   local box). AABBs are off by default: culling and queries use the spheres, and
@@ -163,6 +165,21 @@ def morton_codes(points: np.ndarray) -> np.ndarray:
     span = np.where(hi > lo, hi - lo, 1.0)
     q = np.clip(((points - lo) / span * 1023.0), 0, 1023).astype(np.uint64)
     return (_spread_bits(q[0]) << np.uint64(2)) | (_spread_bits(q[1]) << np.uint64(1)) | _spread_bits(q[2])
+
+
+def stretch_bound(m3: np.ndarray) -> np.ndarray:
+    """(N,) upper bounds of the spectral norms of (N, 3, 3) matrices (the most they stretch a
+    vector): √ of Gershgorin's bound on the largest eigenvalue of MᵀM — max over columns j of
+    |mⱼ|² + Σₖ≠ⱼ |mⱼ·mₖ|. Exact (the largest column length) when the columns are orthogonal; with
+    shear the column lengths alone fall short (a turned child of a (3, 1, 1)-scaled parent: 1.58
+    for a stretch of 3) and a bounding sphere scaled by them loses visible parts."""
+    m3 = np.asarray(m3, np.float64)
+    sq = np.einsum("nij,nij->jn", m3, m3)  # the diagonal of MᵀM: squared column lengths
+    d01 = np.abs(np.einsum("ni,ni->n", m3[:, :, 0], m3[:, :, 1]))  # and its off-diagonal
+    d02 = np.abs(np.einsum("ni,ni->n", m3[:, :, 0], m3[:, :, 2]))
+    d12 = np.abs(np.einsum("ni,ni->n", m3[:, :, 1], m3[:, :, 2]))
+    bound = np.maximum(np.maximum(sq[0] + d01 + d02, sq[1] + d01 + d12), sq[2] + d02 + d12)
+    return np.sqrt(bound, out=bound)
 
 
 def _finite(a: np.ndarray) -> bool:
@@ -368,11 +385,7 @@ class SpatialGraph:
         else:
             cen = np.einsum("nij,jn->in", m3, self._lc[:, rows])
             cen += tr
-        # radius = r × max column norm of M3
-        sq = np.einsum("nij,nij->jn", m3, m3)
-        rad = np.maximum(sq[0], sq[1])
-        np.maximum(rad, sq[2], out=rad)
-        np.sqrt(rad, out=rad)
+        rad = stretch_bound(m3)
         rad *= self._lr[rows]
         if self._aabbs:
             ext = np.einsum("nij,jn->in", np.abs(m3), self._la_e[:, rows])

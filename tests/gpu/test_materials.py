@@ -364,3 +364,23 @@ def test_gltf_mipmap_filters_reach_the_texture():
         add_gltf(scene, _load(b.finish()))
         tex = scene.texture_sets[1].base_color_texture.texture
         assert tex.mipmaps and tex.mipmap_filter == want, (min_filter, tex.mipmap_filter)
+
+
+def test_srgb_textures_keep_their_brightness_as_they_shrink(gpu):
+    """An sRGB texture's mip levels are averaged in linear light: a 1-texel black-and-white checker
+    seen at ~2.5 texels a pixel (levels 1–2) renders at its mean, 0.5 — as the GPU filters level 0
+    (found in review: levels averaged in stored bytes, sRGB 128 = 0.216, made shrinking textures and
+    particle sprites 57 % too dark). A linear texture's levels average as stored."""
+    from prepass.assets.textures import mip_chain
+
+    n = 224
+    checker = ((np.add.outer(np.arange(n), np.arange(n)) % 2) * 255).astype(np.uint8)
+    img = np.repeat(checker[..., None], 4, 2)
+    img[..., 3] = 255
+    levels = mip_chain(img, srgb=True)
+    assert len(levels) == 8 and levels[1].shape == (112, 112, 4) and (levels[1][..., :3] == 188).all()  # sRGB(0.5)
+    assert (mip_chain(img)[1][..., :3] == 128).all() and (levels[1][..., 3] == 255).all()
+    tex = Texture(img, mipmap_filter="linear")
+    scene = facing_plane_scene(Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=tex))
+    c = create_renderer("forward", gpu).render(scene, SIZE, ("hdr",))["hdr"][30:66, 30:66]
+    assert abs(c.mean() - 0.5) < 0.01 and c.std() < 0.02

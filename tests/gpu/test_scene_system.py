@@ -317,3 +317,21 @@ def test_the_occlusion_cullers_bind_groups_stay_bounded(gpu):
         if i % 10 == 0:
             b.render(scene, (40, 30))
     assert b.data.occlusion_culler()._groups and len(b.data.occlusion_culler()._groups) <= 66
+
+
+def test_a_sheared_object_at_the_frames_edge_is_not_culled(gpu):
+    """A 45°-turned sphere under a (3, 1, 1)-scaled parent, just left of the view, pokes into it:
+    its bounding sphere holds it under the shear, so culling draws it (found in review: the radius
+    from the longest column was 1.118 for a farthest point 1.5 away, and the 6 visible pixels were
+    lost in all three renderers)."""
+    scene = Scene(ambient=(1, 1, 1), ev100=0.0)
+    scene.camera = Camera(position=(0, 0, 10), target=(0, 0, 0), fov_deg=40)
+    half_w = 10 * np.tan(np.radians(20)) * (96 / 64)
+    parent = scene.add_node(translation=(-half_w - 1.3, 0, 0), scale=(3.0, 1.0, 1.0))
+    scene.add(uv_sphere(0.5, (32, 16)), Material(albedo=(1, 0, 0)), rotation_deg=(0, 0, 45), parent=parent)
+    for name in ("forward", "deferred", "lightprepass"):
+        r = create_renderer(name, gpu)
+        culled = r.render(scene, (96, 64), ("hdr",))["hdr"]
+        r.data.culling = False
+        full = r.render(scene, (96, 64), ("hdr",))["hdr"]
+        assert (full.sum(-1) > 0).sum() > 0 and np.array_equal(culled, full), name

@@ -337,3 +337,28 @@ def test_append_meshes_remove_and_growth():
         g.append_meshes(meshes, [2])
     more = g.append(np.zeros((100, 3)), np.ones(100))
     assert g.count == 103 and more[0] == 3
+
+
+def test_world_spheres_hold_their_objects_under_shear():
+    """The world radius scale bounds the largest stretch of the matrix (its spectral norm) also
+    under shear — a 45°-turned child of a (3, 1, 1)-scaled parent stretches by 3 where its longest
+    column is 2.24 (found in review: the sphere left 165 of 559 vertices out, and culling dropped
+    the visible object) — and equals the longest column where the columns are orthogonal."""
+    from prepass.scene.spatial import stretch_bound
+
+    rng = np.random.default_rng(4)
+    m = rng.normal(size=(2000, 3, 3))
+    assert (stretch_bound(m) >= np.linalg.norm(m, 2, axis=(1, 2)) * (1 - 1e-12)).all()
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    scaled = q @ np.diag([3.0, 0.5, 2.0])  # rotation · scale: orthogonal columns
+    assert stretch_bound(scaled[None])[0] == pytest.approx(3.0)
+    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    world = np.eye(4)
+    world[:3, :3] = np.diag([3.0, 1.0, 1.0]) @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    pts = rng.normal(size=(500, 3))
+    pts = 0.5 * pts / np.linalg.norm(pts, axis=1, keepdims=True)  # on a sphere of radius 0.5
+    g = SpatialGraph(np.zeros((1, 3)), np.array([0.5]))
+    g.update(world[None])
+    centres, radii = g.world_spheres
+    assert (np.linalg.norm(pts @ world[:3, :3].T - centres[0], axis=1) <= radii[0] + 1e-12).all()
+    assert 1.5 - 1e-9 <= radii[0] <= 1.5 * 1.2  # the true farthest point is 1.5 away: not far above
