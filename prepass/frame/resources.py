@@ -77,8 +77,8 @@ TARGETS: dict[str, tuple[str, str]] = {
     # the PostFX chain (prepass/passes/postfx): every HDR target is exposed, sanitised (finite, ≤ 65504)
     "exposure.hdr": ("rgba16float", "auto-exposed HDR: the input × exposure(metered EV100) / pre-exposure"),
     "dof.coc": ("r32float", "signed circle of confusion diameter in pixels (negative: nearer than focus)"),
-    "dof.half": ("rgba16float", "half resolution: rgb = colour of each 2×2 block, a = its CoC (near first; "
-                                 "a near block's also codes its near pixel count)"),
+    "dof.half": ("rgba32float", "half resolution: rgb = colour of each 2×2 block, a = its CoC (near first; "
+                                 "a near block's also codes its spread coverage)"),
     "dof.far": ("rgba16float", "half resolution far field: rgb = gathered colour, a = 1 where any far sample reached"),
     "dof.near": ("rgba16float", "half resolution near field: premultiplied colour, a = coverage"),
     "dof.behind": ("rgba16float", "half resolution: mean colour of the samples around that are not near "

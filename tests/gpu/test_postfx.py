@@ -426,18 +426,19 @@ def test_the_simple_models_zone_never_inverts(lpp, near, far, zone):
         lpp.update("dof", model="physical", focus_near=None, focus_far=None)
 
 
-def _near_bar_scene(width: float, bar, wall) -> Scene:
-    """An emissive bar ``width`` m wide 2 m before an 85 mm f/1.4 lens focused on a wall 20 m away
-    (the bar's CoC: −18.7 px at 192 px high); ``wall`` None: no wall (black background)."""
+def _near_bar_scene(width: float, bar, wall, focus: float = 20.0) -> Scene:
+    """An emissive bar ``width`` m wide and 0.4 m high (inside the frame) 2 m before an 85 mm f/1.4
+    lens focused ``focus`` m away (the bar's CoC: −18.7 px at 192 px high for 20 m; the wall behind
+    at 20 m); ``wall`` None: no wall (black background)."""
     s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
     if wall is not None:
         s.add(plane((200, 200)), Material(albedo=(0, 0, 0), emissive=wall, **MATTE), rotation_deg=(90, 0, 0),
               position=(0, 0, -20))
     if width:
-        s.add(plane((width, 0.6)), Material(albedo=(0, 0, 0), emissive=bar, **MATTE), rotation_deg=(90, 0, 0),
+        s.add(plane((width, 0.4)), Material(albedo=(0, 0, 0), emissive=bar, **MATTE), rotation_deg=(90, 0, 0),
               position=(0, 0, -2))
     s.camera = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), focal_length_mm=85, aperture=1.4,
-                              shutter=1 / 125, iso=100, focus_distance=20.0)
+                              shutter=1 / 125, iso=100, focus_distance=focus)
     s.camera.motion_blur = False
     return s
 
@@ -471,6 +472,28 @@ def test_the_near_field_spreads_an_objects_light_and_no_more(gpu, width, bar, wa
         np.testing.assert_allclose(with_dof, sharp, rtol=0.03)
     if width < 0.03 and wall is None:
         assert img.max() < 0.5 * sharp_img.max()
+
+
+@pytest.mark.parametrize("focus, coc, rtol", [(2.07, -0.73, 0.01), (2.1, -1.02, 0.01), (2.15, -1.5, 0.02),
+                                              (2.3, -2.8, 0.02)])
+@pytest.mark.parametrize("width", [0.004, 0.02], ids=["1px", "7px"])
+def test_a_near_object_barely_out_of_focus_keeps_its_light(gpu, width, focus, coc, rtol):
+    """Between ½ and 2 px of CoC a near pixel keeps part of its light sharp and spreads the rest
+    (near_spread): the two parts sum to its light (found in review of the first version of the
+    near-field fix: 1.47× at −0.73 px, where the spread part was added on top of the whole sharp
+    colour; and at −2.8 px 1.28×: the few taps a small disk reaches counted it 1.33 times, which
+    the spread table now divides out)."""
+    size = (320, 192)
+    r = fresh(gpu)
+    sums = []
+    for dof in (True, False):
+        r.update("dof", enabled=dof)
+        res = r.run_frame(_near_bar_scene(width, (1.0, 0.5, 0.2), None, focus), size, ("dof.coc",) if dof else ())
+        sums.append(r.render(_near_bar_scene(width, (1.0, 0.5, 0.2), None, focus), size,
+                             ("exposed",))["exposed"][..., :3].astype(np.float64).sum())
+        if dof:
+            assert res[1]["dof.coc"].min() == pytest.approx(coc, abs=0.02)
+    assert sums[0] == pytest.approx(sums[1], rel=rtol)
 
 
 @pytest.mark.parametrize("width", [100, 101, 103])

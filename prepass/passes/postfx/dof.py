@@ -55,6 +55,23 @@ class DepthOfFieldOptions:
             raise ParameterError(f"dof focus_near {self.focus_near:g} must not exceed focus_far {self.focus_far:g}")
 
 
+SPREAD_ENTRIES = 128
+
+
+def spread_table(taps: int, radius: float) -> np.ndarray:
+    """(128,) the near-field coverage that postfx/dof.wgsl fs_gather gives a pixel inside a uniform
+    near field of blur radius h = k·radius/127 (half-resolution pixels), k = 0 … 127: the taps'
+    Σ clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps plus the centre's min(¼/max(h², ¼), 1).
+    The golden-angle disk samples a small blur by few taps (a disk of 0.7 px by the first, at 1 px,
+    which stands for the area out to 1.4 px: 1.33 instead of 1); the shader divides by this, so a
+    uniform near field covers its pixels exactly and a near object spreads the light it has."""
+    r = radius * np.sqrt((np.arange(taps) + 0.5) / taps)
+    h = np.arange(SPREAD_ENTRIES) * radius / (SPREAD_ENTRIES - 1)
+    inv = 1.0 / np.maximum(h * h, 0.25)
+    taps_part = (np.clip(h[:, None] - r[None] + 0.5, 0.0, 1.0).sum(axis=1) * inv) * radius * radius / taps
+    return taps_part + np.minimum(0.25 * inv, 1.0)
+
+
 def focus_distance_of(camera) -> float:
     phys = physical_camera(camera)
     if phys is not None:
@@ -90,7 +107,7 @@ class DepthOfFieldPass(PostFXPass):
         return (Target.of("dof.coc"), *half, Target.of(self.output))
 
     def params(self, size) -> np.ndarray:
-        """The DofParams uniform of this frame (12 floats)."""
+        """The DofParams uniform of this frame (12 floats, then the 128 of ``spread_table``)."""
         o, cam = self.options, self.camera
         phys = physical_camera(cam)
         if o.model == "physical" and phys is None:
@@ -98,7 +115,7 @@ class DepthOfFieldPass(PostFXPass):
                                  "give the scene one or use model='simple'")
         near = float(cam.near) if cam is not None else 0.1
         focus = focus_distance_of(cam)
-        p = np.zeros(12, np.float32)
+        p = np.zeros(12 + SPREAD_ENTRIES, np.float32)
         if phys is not None:
             f = phys.focal_length_mm
             focus = max(focus, f * 1.001 / 1000.0)
@@ -116,6 +133,7 @@ class DepthOfFieldPass(PostFXPass):
         p[9] = o.focus_far if o.focus_far is not None else max(focus, p[8])
         p[10] = o.samples
         p[11] = o.max_coc_px / 4.0  # kernel radius in half-resolution pixels (the CoC is a diameter)
+        p[12:] = 1.0 / spread_table(o.samples, float(p[11]))
         return p
 
     def coc_numpy(self, depth: np.ndarray, size) -> np.ndarray:
@@ -146,13 +164,14 @@ class DepthOfFieldPass(PostFXPass):
         self.draw_fullscreen(ctx, encoder, "dof coc", pipe,
                              [self.bind_group(ctx, coc_bgl, [ctx.view(depth), ubuf])], [ctx.view("dof.coc")])
 
-        down_bgl = self.layout(ctx, "dof-down", stage_entries(["hdr", "float"]))
-        pipe = self.fullscreen(ctx, "dof-down", self.shader, [down_bgl], "fs_downsample", [HDR_FORMAT])
+        down_bgl = self.layout(ctx, "dof-down", stage_entries(["hdr", "float", "uniform"], [0, 1, 5]))
+        pipe = self.fullscreen(ctx, "dof-down", self.shader, [down_bgl], "fs_downsample", ["rgba32float"])
         self.draw_fullscreen(ctx, encoder, "dof downsample", pipe,
-                             [self.bind_group(ctx, down_bgl, [ctx.view(self.source), ctx.view("dof.coc")])],
+                             [self.bind_group(ctx, down_bgl, {0: ctx.view(self.source), 1: ctx.view("dof.coc"),
+                                                              5: ubuf})],
                              [ctx.view("dof.half")])
 
-        gather_bgl = self.layout(ctx, "dof-gather", stage_entries(["hdr", "uniform"], [0, 5]))
+        gather_bgl = self.layout(ctx, "dof-gather", stage_entries(["float", "uniform"], [0, 5]))
         pipe = self.fullscreen(ctx, "dof-gather", self.shader, [gather_bgl], "fs_gather", [HDR_FORMAT] * 3)
         bg = self.bind_group(ctx, gather_bgl, {0: ctx.view("dof.half"), 5: ubuf})
         self.draw_fullscreen(ctx, encoder, "dof gather", pipe, [bg],

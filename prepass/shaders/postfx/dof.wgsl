@@ -2,26 +2,26 @@
 //
 //   fs_downsample  full → half resolution: colour and CoC of each 2×2 block, near first (if any
 //                  pixel of the block is in the near field, the block is near: its nearest CoC and
-//                  the colour of its near pixels; else, if any is in the far field, its largest CoC
-//                  and the colour of its far pixels; else in focus), into dof.half (rgb, a = CoC;
-//                  a near block's a also carries how many of its pixels are near: near_encode)
+//                  the t-weighted colour of its near pixels, t = near_spread(|CoC|) the part of a
+//                  pixel's light its blur spreads; else, if any is in the far field, its largest
+//                  CoC and the colour of its far pixels; else in focus), into dof.half (rgba32float:
+//                  rgb, a = CoC; a near block's a also carries its spread coverage: near_encode)
 //   fs_gather      half resolution, scatter-as-gather over a golden-angle disk of `taps` samples:
 //                  a sample contributes where its own blur disk (radius |CoC|/4 half-res px)
 //                  reaches this pixel, weighted 1/radius² (its energy spread over its disk).
 //                  Far and near fields are gathered apart and samples within ±0.5 px of focus join
 //                  neither, so a sharp object never bleeds into the blur around it:
 //                    far    → dof.far    (normalised colour, a = 1 where any far sample reached)
-//                    near   → dof.near   (premultiplied colour, a = coverage Σ w·cov·R²/taps ≤ 1:
-//                                         a near sample weighs by the part of its block that is
-//                                         near, so a 1-px object spreads the light of 1 px)
+//                    near   → dof.near   (premultiplied colour, a = coverage Σ w·q·R²/taps ≤ 1:
+//                                         a near sample weighs by its block's spread coverage q,
+//                                         so a 1-px object spreads the light of 1 px)
 //                    behind → dof.behind (the mean colour of the disk's samples that are not near,
 //                                         a = 1 where there were any: what a near object hides)
 //   fs_composite   full resolution: pixels with CoC ≤ 0.5 px keep their colour exactly; far pixels
-//                  blend to the far field (smoothstep over 0.5–2 px); the near field goes over all —
-//                  over a near pixel's own colour only as far as that pixel is sharp (the same
-//                  smoothstep), else over the colour behind it: the near field already holds the
-//                  pixel's light, spread over its disk, and adding it to the sharp colour counted it
-//                  twice (a thin near bar came out 2.8× as bright as without depth of field)
+//                  blend to the far field (smoothstep over 0.5–2 px); the near field goes over all;
+//                  a near pixel is the near field plus the part 1 − t of its light kept sharp, over
+//                  the colour behind it — its light counted once (the near field over its whole
+//                  sharp colour made a thin near bar 2.8× as bright as without depth of field)
 
 #include "lib/fullscreen.wgsl"
 #include "lib/postfx.wgsl"
@@ -34,21 +34,44 @@ const IN_FOCUS: f32 = 0.5;  // |CoC| (px) below which a pixel is sharp
 @group(0) @binding(2) var t_far: texture_2d<f32>;
 @group(0) @binding(3) var t_near: texture_2d<f32>;
 @group(0) @binding(4) var s_linear: sampler;
-@group(0) @binding(5) var<uniform> u_dof: DofParams;
+// the CoC's params, then 1 / (the near-field coverage a uniform field of blur radius h gets from
+// fs_gather) at h = k·radius/127, k = 0 … 127 (passes/postfx/dof.py spread_table)
+struct DofUniform {
+    p: DofParams,
+    spread: array<vec4f, 32>,
+};
+@group(0) @binding(5) var<uniform> u_dof: DofUniform;
 @group(0) @binding(6) var t_behind: texture_2d<f32>;  // composite: dof.behind
 
-// A near block's a: −(|CoC| rounded down to ½ px + (n − 1)/8) for its n near pixels (1 … 4). Every
-// such value is a multiple of 1/8 below 129, exact in fp16; it stays ≤ −½, so a < −IN_FOCUS… is
-// tested as a ≤ −IN_FOCUS (an in-focus block's a is kept above −IN_FOCUS by the downsample).
-fn near_encode(coc: f32, n: f32) -> f32 {
-    return -(floor(-coc * 2.0) * 0.5 + (n - 1.0) * 0.125);
+// A near block's a (dof.half is rgba32float): −(|CoC| + 256·round(64·q)), q the part of the block's
+// area whose light its blur spreads — Σ over its near pixels of near_spread(their CoC), / 4 —
+// times dof_spread at its blur (so a uniform field of it covers exactly 1), in 1/64 steps; |CoC|
+// < 256 keeps ~0.002 px. It stays ≤ −½, so a near block is tested as a ≤ −IN_FOCUS (an in-focus
+// block's a is kept above −IN_FOCUS by the downsample).
+fn near_encode(coc: f32, q: f32) -> f32 {
+    return -(min(-coc, 255.0) + 256.0 * max(round(q * 64.0), 1.0));
 }
 
-// (|CoC|, coverage n/4) of a near block's a
+// (|CoC|, q) of a near block's a
 fn near_decode(a: f32) -> vec2f {
-    let k = -a * 2.0;
-    let code = round(fract(k) * 4.0);
-    return vec2f(floor(k) * 0.5, (code + 1.0) * 0.25);
+    let code = floor(-a / 256.0);
+    return vec2f(-a - 256.0 * code, code / 64.0);
+}
+
+// The part of a near pixel's light its blur spreads (the rest the composite keeps sharp): 0 at
+// a CoC of ½ px, all of it from 2 px
+fn near_spread(coc_px: f32) -> f32 {
+    return smoothstep(IN_FOCUS, 2.0, coc_px);
+}
+
+// The spread table at blur radius h (half-res pixels), linearly interpolated: it makes a uniform
+// near field's coverage 1 whatever its blur
+fn dof_spread(h: f32) -> f32 {
+    let x = clamp(h / max(u_dof.p.zone.w, 1e-6) * 127.0, 0.0, 127.0);
+    let k = min(u32(x), 126u);
+    let a = u_dof.spread[k / 4u][k % 4u];
+    let b = u_dof.spread[(k + 1u) / 4u][(k + 1u) % 4u];
+    return mix(a, b, x - f32(k));
 }
 
 @vertex
@@ -62,12 +85,14 @@ fn fs_downsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let base = vec2i(frag.xy) * 2;
     var cols: array<vec3f, 4>;
     var cocs: array<f32, 4>;
+    var inside: array<bool, 4>;  // at an odd size the last block's second column or row is outside
     var lo = 1e30;
     var hi = -1e30;
     for (var i = 0; i < 4; i++) {
-        let q = min(base + vec2i(i & 1, i >> 1u), last);
-        cols[i] = hdr_sanitize(textureLoad(t_a, q, 0).rgb);
-        cocs[i] = textureLoad(t_coc, q, 0).r;
+        let q = base + vec2i(i & 1, i >> 1u);
+        inside[i] = all(q <= last);
+        cols[i] = hdr_sanitize(textureLoad(t_a, min(q, last), 0).rgb);
+        cocs[i] = textureLoad(t_coc, min(q, last), 0).r;
         lo = min(lo, cocs[i]);
         hi = max(hi, cocs[i]);
     }
@@ -76,17 +101,18 @@ fn fs_downsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     var sum = vec3f(0.0);
     var n = 0.0;
     for (var i = 0; i < 4; i++) {
-        // a near block takes its near pixels' colour, a far block its far pixels' (so a sharp
-        // pixel's colour never enters a blurred field), an in-focus block all four
+        // a near block takes its near pixels' colour, each weighted by the part of its light that
+        // spreads; a far block its far pixels' (so a sharp pixel's colour never enters a blurred
+        // field), an in-focus block all four
         let take = select(select(true, cocs[i] > IN_FOCUS, far), cocs[i] < -IN_FOCUS, near);
-        if (take) {
-            sum += cols[i];
-            n += 1.0;
-        }
+        let w = select(0.0, select(1.0, near_spread(-cocs[i]), near), take && inside[i]);
+        sum += cols[i] * w;
+        n += w;
     }
     // an in-focus block's CoC joins no field: kept above −IN_FOCUS so only near blocks reach it
-    let a = select(select(max(hi, -0.25), hi, far), near_encode(lo, n), near);
-    return vec4f(sum / max(n, 1.0), a);
+    let q = n * 0.25 * dof_spread(-lo * 0.25);  // (one table lookup a block, not one a tap)
+    let a = select(select(max(hi, -0.25), hi, far), near_encode(lo, q), near);
+    return vec4f(sum / max(n, 1e-6), a);
 }
 
 struct GatherOut {
@@ -99,13 +125,13 @@ struct GatherOut {
 fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
     let p = vec2i(frag.xy);
     let last = vec2i(textureDimensions(t_a)) - 1;
-    let taps = u32(u_dof.zone.z);
-    let radius = u_dof.zone.w;
+    let taps = u32(u_dof.p.zone.z);
+    let radius = u_dof.p.zone.w;
     let tap_area = radius * radius / f32(taps);  // a tap's share of the disk's area, / π (half-res px²)
     var far_sum = vec3f(0.0);
     var far_w = 0.0;
     var near_sum = vec3f(0.0);
-    var near_w = 0.0;
+    var near_w = 0.0;  // in units of the taps' weights (the centre's share divided by tap_area)
     var behind_sum = vec3f(0.0);
     var behind_n = 0.0;
     let centre = textureLoad(t_a, p, 0);
@@ -117,12 +143,12 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
     }
     // the centre's own disk, which the taps (the first one a pixel out) miss for a CoC under ~2 px:
     // the part of it inside this pixel's disk (radius ½), min(¼/h², 1), as a coverage
-    var near_centre = 0.0;
     if (centre.a <= -IN_FOCUS) {
         let d = near_decode(centre.a);
         let h = d.x * 0.25;
-        near_centre = min(0.25 / max(h * h, 0.25), 1.0) * d.y;
-        near_sum += centre.rgb * (near_centre / tap_area);
+        let w = min(0.25 / max(h * h, 0.25), 1.0) * d.y / tap_area;
+        near_sum += centre.rgb * w;
+        near_w += w;
     } else {
         behind_sum += centre.rgb;
         behind_n += 1.0;
@@ -130,20 +156,27 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
     for (var i = 0u; i < taps; i++) {
         let r = radius * sqrt((f32(i) + 0.5) / f32(taps));
         let a = f32(i) * GOLDEN_ANGLE;
-        let q = clamp(p + vec2i(round(vec2f(cos(a), sin(a)) * r)), vec2i(0), last);
-        let s = textureLoad(t_a, q, 0);
+        let q = p + vec2i(round(vec2f(cos(a), sin(a)) * r));
+        let s = textureLoad(t_a, clamp(q, vec2i(0), last), 0);
+        // a tap outside the frame sees nothing (light from outside the frame is not in it; clamped
+        // to the edge, the edge's light was counted again for every such tap)
+        let seen = select(0.0, 1.0, all(q >= vec2i(0)) && all(q <= last));
         // no branches (a CPU rasteriser runs both sides of each): the field's weights as factors
         let is_near = s.a <= -IN_FOCUS;
         let d = near_decode(s.a);
         let h = select(s.a, d.x, is_near) * 0.25;  // the sample's blur radius in half-res pixels
-        let w = clamp(h - r + 0.5, 0.0, 1.0) / max(h * h, 0.25);
+        let w = clamp(h - r + 0.5, 0.0, 1.0) / max(h * h, 0.25) * seen;
         let w_far = select(0.0, w, s.a > IN_FOCUS);
+        // a near sample: the part of its block whose light spreads (with the table that makes a
+        // uniform field's coverage 1 whatever its blur)
         let w_near = select(0.0, w * d.y, is_near);
         far_sum += s.rgb * w_far;
         far_w += w_far;
         near_sum += s.rgb * w_near;
         near_w += w_near;
-        let b = select(1.0, 0.0, is_near);
+        // (weights falling to 0 at the disk's edge: a tap that changes side as the disk moves by a
+        // pixel changes the estimate a little, not by a whole tap's share)
+        let b = select(seen, 0.0, is_near) * (1.0 - r / (radius + 1.0));
         behind_sum += s.rgb * b;
         behind_n += b;
     }
@@ -151,9 +184,9 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
     out.far = select(vec4f(0.0), vec4f(far_sum / far_w, 1.0), far_w > 0.0);
     // coverage: Σ over the taps of (the sample's density 1/(π h²)) × (the tap's area π R²/taps),
     // plus the centre's own share; the colour is the mean over the same weights
-    let cover = near_w * tap_area + near_centre;
+    let cover = near_w * tap_area;
     let alpha = min(cover, 1.0);
-    out.near = select(vec4f(0.0), vec4f(near_sum / (cover / tap_area) * alpha, alpha), cover > 0.0);
+    out.near = select(vec4f(0.0), vec4f(near_sum / near_w * alpha, alpha), cover > 0.0);
     out.behind = select(vec4f(0.0), vec4f(behind_sum / behind_n, 1.0), behind_n > 0.0);
     return out;
 }
@@ -171,15 +204,18 @@ fn fs_composite(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         if (far.a > 0.0) {
             c = mix(sharp, far.rgb / far.a, smoothstep(IN_FOCUS, 2.0, coc));
         }
-    } else if (coc < -IN_FOCUS) {
-        // this pixel's own light is in the near field; under the near field lies what it hides
-        let behind = textureSampleLevel(t_behind, s_linear, uv, 0.0);
-        if (behind.a > 0.0) {
-            c = mix(sharp, behind.rgb / behind.a, smoothstep(IN_FOCUS, 2.0, -coc));
-        }
     }
     let near = textureSampleLevel(t_near, s_linear, uv, 0.0);
-    if (near.a > 0.0) {
+    if (coc < -IN_FOCUS) {
+        // a near pixel: the part t of its light that its blur spreads is in the near field, the
+        // rest stays sharp here, as part of the near layer (covering 1 − t of the pixel); under the
+        // layer lies what it hides, estimated from the pixels around that are not near
+        let t = near_spread(-coc);
+        let behind = textureSampleLevel(t_behind, s_linear, uv, 0.0);
+        let hidden = select(sharp, behind.rgb / max(behind.a, 1e-6), behind.a > 0.0);
+        let cover = min(near.a + (1.0 - t), 1.0);
+        c = near.rgb + sharp * (1.0 - t) + hidden * (1.0 - cover);
+    } else if (near.a > 0.0) {
         c = c * (1.0 - near.a) + near.rgb;
     }
     return vec4f(hdr_sanitize(c), 1.0);
