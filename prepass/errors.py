@@ -59,3 +59,15 @@ class GltfError(PrepassError):
         self.json_path = json_path
         self.path = path
         self.detail = message
+
+
+def real_array(value, what: str):
+    """``value`` as a float64 numpy array; a ParameterError naming ``what`` where it is not numbers
+    (a string, a ragged list) or holds an int past float range (which numpy refuses with an
+    OverflowError)."""
+    import numpy as np
+
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{what} must be finite numbers, got {value!r}") from None

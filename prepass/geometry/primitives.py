@@ -48,7 +48,10 @@ MAX_SUBDIVISIONS = 9
 def _positive(value, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(f"{name} must be a positive number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an int past float range
+        value = math.inf
     if not (math.isfinite(value) and value > 0.0):
         raise ParameterError(f"{name} must be positive and finite, got {value!r}")
     return value

@@ -99,7 +99,7 @@ def any_orthogonal(normals) -> np.ndarray:
     Crosses each normal with the coordinate axis it is least aligned with, so
     the result is well conditioned. Zero normals get ``+X``.
     """
-    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    n = _as_array(normals, "normals", 3)
     axis = np.zeros_like(n)
     axis[np.arange(len(n)), np.argmin(np.abs(n), axis=1)] = 1.0
     t, bad = normalize_rows(np.cross(n, axis))
@@ -160,8 +160,13 @@ def orthogonalize_tangents(normals, tangents, bitangents=None) -> np.ndarray:
     the image, see the module's conventions); ``+1`` where that is zero or no
     bitangents are given.
     """
-    n, _ = normalize_rows(np.asarray(normals, dtype=np.float64).reshape(-1, 3))
-    t = np.asarray(tangents, dtype=np.float64).reshape(-1, 3)
+    n, _ = normalize_rows(_as_array(normals, "normals", 3))
+    try:
+        t = np.asarray(tangents, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError("tangents must be a numeric (V, 3) array") from None
+    if t.shape != n.shape:
+        raise ParameterError(f"tangents must have the normals' shape {n.shape}, got {t.shape}")
     t = np.where(np.isfinite(t), t, 0.0)
     t_scaled, t_zero = normalize_rows(t)
     t_ortho = t_scaled - n * (n * t_scaled).sum(axis=1, keepdims=True)
@@ -171,7 +176,12 @@ def orthogonalize_tangents(normals, tangents, bitangents=None) -> np.ndarray:
         t_unit[bad] = any_orthogonal(n[bad])
     w = np.ones(len(n))
     if bitangents is not None:
-        b = np.asarray(bitangents, dtype=np.float64).reshape(-1, 3)
+        try:
+            b = np.asarray(bitangents, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise ParameterError("bitangents must be a numeric (V, 3) array") from None
+        if b.shape != n.shape:
+            raise ParameterError(f"bitangents must have the normals' shape {n.shape}, got {b.shape}")
         b = np.where(np.isfinite(b), b, 0.0)
         b_unit, _ = normalize_rows(b)
         side = (np.cross(n, t_unit) * b_unit).sum(axis=1)

@@ -41,7 +41,8 @@ def strip_rows(data: np.ndarray, width: int, height: int, bytes_per_texel: int, 
 class Readback:
     """A texture's copy into mappable buffers: one, or row bands where the padded image is larger
     than the device's ``max-buffer-size`` (a 16384² rgba16float image is 2 GiB, one byte past
-    wgpu's 2³¹ − 1)."""
+    wgpu's 2³¹ − 1). Depth formats copy whole (WebGPU allows no partial copy of one): past the
+    limit they are an error naming the size."""
 
     def __init__(self, device, texture, fmt: str, size):
         import wgpu
@@ -55,6 +56,12 @@ class Readback:
         self.bytes_per_row = padded_bytes_per_row(self.width, self.bpt)
         limit = int(device.limits.get("max-buffer-size", 1 << 28))
         rows = max(1, min(self.height, limit // self.bytes_per_row))
+        if fmt.startswith("depth") and rows < self.height:
+            from ..errors import ParameterError
+
+            raise ParameterError(f"a {self.width}×{self.height} {fmt} image is {self.bytes_per_row * self.height} bytes, "
+                                 f"more than this device's largest buffer ({limit}) and a depth image cannot be "
+                                 "read back in parts: render a smaller size for this output")
         self.bands = [(y, min(rows, self.height - y)) for y in range(0, self.height, rows)]  # (first row, rows)
         self.buffers = [device.create_buffer(label=f"readback-{fmt}", size=self.bytes_per_row * n,
                                              usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)

@@ -90,9 +90,9 @@ class ChannelPack:
             v = np.asarray(c.values, np.float64).reshape((n[i], 3, width) if cubic else (n[i], width))
             self.times[i, :n[i]] = c.times
             self.values[i, :n[i]] = v
+            self.values[i, n[i]:] = v[-1]
         with np.errstate(over="ignore"):
             self.times32 = self.times.astype(np.float32)  # the padding stays inf
-            self.values[i, n[i]:] = v[-1]
 
     def sample(self, t: float) -> np.ndarray:
         """(C, 3 or 4) float64: every channel at time ``t``."""

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, real_array
 from .camera import EV100_RANGE, Camera
 from .lights import LightSet
 from .materials import MATERIAL_FLOATS, Material, real_number
@@ -45,9 +45,9 @@ def euler_xyz_quaternion(rotation_deg) -> np.ndarray:
 
 def trs_matrix(position=(0, 0, 0), rotation_deg=(0, 0, 0), scale=1.0) -> np.ndarray:
     """4×4 matrix T·R·S; rotation is XYZ Euler in degrees applied X first (R = Rz·Ry·Rx)."""
-    p = np.asarray(position, dtype=np.float64).reshape(3)
-    rx, ry, rz = np.radians(np.asarray(rotation_deg, dtype=np.float64).reshape(3))
-    s = np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,))
+    p = real_array(position, "position").reshape(3)
+    rx, ry, rz = np.radians(real_array(rotation_deg, "rotation_deg").reshape(3))
+    s = np.broadcast_to(real_array(scale, "scale"), (3,))
     if not (np.isfinite(p).all() and np.isfinite([rx, ry, rz]).all() and np.isfinite(s).all()):
         raise ParameterError("object position, rotation_deg and scale must be finite")
     cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
@@ -98,6 +98,7 @@ class Scene:
         # lights and cameras that follow tree nodes (bind_lights / bind_camera): per light type
         # (light indices, nodes, the nodes' generations); (camera, node, generation) or None
         self._light_binds: dict = {}
+        self._bound_lights = None  # the LightSet the bindings are rows of
         self._camera_bind = None
         self._bound_tree_version = -1
         #: overrides of the "ssao" pass's options for this scene (passes/ssao.py SSAOOptions), e.g.
@@ -151,8 +152,11 @@ class Scene:
         :meth:`update_skins` (every renderer frame, and an AnimationPlayer's pose) remakes a
         palette when any of those world matrices changed: moving, reparenting or animating the
         joints (or an ancestor) moves the skin."""
-        joints = np.asarray(joint_nodes, np.int64).reshape(-1)
-        ibm = np.asarray(inverse_bind_matrices, np.float64).reshape(-1, 4, 4)
+        joints = self.tree._check_nodes(joint_nodes, "bind_skin joint_nodes")
+        try:
+            ibm = np.asarray(inverse_bind_matrices, np.float64).reshape(-1, 4, 4)
+        except (TypeError, ValueError, OverflowError):
+            raise ParameterError("bind_skin: inverse_bind_matrices must be (J, 4, 4) numbers") from None
         if mesh.skin is None:
             raise ParameterError(f"bind_skin: mesh {mesh.name!r} has no skin")
         if len(joints) != len(ibm) or len(joints) < mesh.skin.joint_count:
@@ -219,12 +223,16 @@ class Scene:
         frame and every AnimationPlayer pose. A removed node's light stays where it was."""
         if kind not in ("directional", "point", "spot"):
             raise ParameterError(f"bind_lights: light type must be directional, point or spot, got {kind!r}")
-        idx = np.asarray(indices, np.int64).reshape(-1)
-        nodes = np.asarray(nodes, np.int64).reshape(-1)
+        idx = np.asarray(indices).reshape(-1)
         count = len(getattr(self.lights, kind)["intensity"])
+        if idx.dtype == np.bool_ or not (np.issubdtype(idx.dtype, np.integer) or idx.size == 0):
+            raise ParameterError(f"bind_lights: indices must be integer {kind} light indices, got {indices!r}")
+        idx = idx.astype(np.int64)
+        nodes = self.tree._check_nodes(nodes, "bind_lights nodes")
         if len(idx) != len(nodes) or ((idx < 0) | (idx >= count)).any():
             raise ParameterError(f"bind_lights: {len(idx)} {kind} light indices (of {count}) for {len(nodes)} nodes")
-        self.tree.get_local(nodes)  # validates the nodes
+        if self.lights is not self._bound_lights:  # bindings are to one LightSet's rows
+            self._light_binds, self._bound_lights = {}, self.lights
         old = self._light_binds.get(kind, (np.zeros(0, np.int64),) * 3)
         keep = ~np.isin(old[0], idx)  # a light bound again follows its new node
         self._light_binds[kind] = (np.concatenate([old[0][keep], idx]), np.concatenate([old[1][keep], nodes]),
@@ -240,8 +248,13 @@ class Scene:
             return
         if not isinstance(camera, Camera):
             raise ParameterError(f"bind_camera needs a Camera, got {type(camera).__name__}")
-        self.tree.get_local(np.array([node], np.int64))
-        d = float(np.linalg.norm(camera.target - camera.position)) if distance is None else float(distance)
+        if isinstance(node, (bool, np.bool_)) or not isinstance(node, (int, np.integer)):
+            raise ParameterError(f"bind_camera: node must be an integer node index, got {node!r}")
+        node = int(self.tree._check_nodes([node], "bind_camera node")[0])
+        d = float(np.linalg.norm(camera.target - camera.position)) if distance is None else real_number(distance)
+        if not (np.isfinite(d) and d > 0):
+            raise ParameterError(f"bind_camera: distance (of the target ahead of the camera) must be a number > 0, "
+                                 f"got {distance!r}")
         # (the node's world matrix when the camera last followed it: it moves the camera only when
         # the node itself moved, so a camera moved by hand stays while other nodes animate)
         self._camera_bind = (camera, int(node), int(self.tree.generations[node]), d, None)
@@ -251,6 +264,8 @@ class Scene:
         """Bring everything that follows the tree up to date: skins (update_skins), and the lights
         and camera bound to nodes (bind_lights, bind_camera). Cheap when the tree did not change."""
         self.update_skins()
+        if self._light_binds and self.lights is not self._bound_lights:
+            self._light_binds = {}  # the scene's lights were replaced: their rows are others
         if not self._light_binds and self._camera_bind is None:
             return
         tree = self.tree
@@ -265,9 +280,12 @@ class Scene:
                 idx, nodes, gens = idx[ok], nodes[ok], gens[ok]
                 self._light_binds[kind] = (idx, nodes, gens)
             pos, fwd, _up, oriented = node_frames(tree.world[nodes])
+            # written into copies (the arrays may be the caller's, even read-only)
             if kind != "directional":
+                group["position"] = np.array(group["position"], np.float64)
                 group["position"][idx] = pos
             if kind != "point":
+                group["direction"] = np.array(group["direction"], np.float64)
                 group["direction"][idx[oriented]] = fwd[oriented]
         if self._camera_bind is not None:
             cam, node, gen, dist, seen = self._camera_bind
@@ -358,10 +376,11 @@ class Scene:
         if node is not None:
             return int(self.add_instances(mesh, material=material, nodes=[node])[0])
         if matrix is not None:
-            return int(self.add_instances(mesh, np.asarray(matrix, np.float64)[None], material, parent=parent)[0])
-        p = np.asarray(position, np.float64).reshape(-1)
-        r = np.asarray(rotation_deg, np.float64).reshape(-1)
-        sc = np.broadcast_to(np.asarray(scale, np.float64), (3,)) if np.ndim(scale) == 0 else np.asarray(scale, np.float64).reshape(-1)
+            return int(self.add_instances(mesh, real_array(matrix, "object matrix")[None], material, parent=parent)[0])
+        p = real_array(position, "object position").reshape(-1)
+        r = real_array(rotation_deg, "object rotation_deg").reshape(-1)
+        sc = real_array(scale, "object scale")
+        sc = np.broadcast_to(sc, (3,)) if sc.ndim == 0 else sc.reshape(-1)
         if p.shape != (3,) or r.shape != (3,) or sc.shape != (3,):
             raise ParameterError("object position and rotation_deg need 3 numbers; scale 1 or 3")
         if not (np.isfinite(p).all() and np.isfinite(r).all() and np.isfinite(sc).all()):
@@ -379,10 +398,15 @@ class Scene:
             raise ParameterError(f"material must be a prepass Material, got {type(material).__name__}")
         _check_mesh(mesh)  # before any node is made
         if nodes is not None:
-            new_nodes = np.asarray(nodes, np.int64).reshape(-1)
-            self.tree.get_local(new_nodes)  # validates the indices
+            new_nodes = self.tree._check_nodes(nodes, "nodes")  # integer indices of live nodes
         elif world is not None:
-            world = np.asarray(world, dtype=np.float64).reshape(-1, 4, 4)
+            try:
+                world = np.asarray(world, dtype=np.float64)
+            except (TypeError, ValueError, OverflowError):
+                raise ParameterError("object world matrices must be (N, 4, 4) numbers") from None
+            if world.shape[-2:] != (4, 4):
+                raise ParameterError(f"object world matrices must be (N, 4, 4), got shape {world.shape}")
+            world = world.reshape(-1, 4, 4)
             if not np.isfinite(world).all():
                 raise ParameterError("object world matrices must be finite")
             new_nodes = self.tree.add_nodes(np.full(len(world), parent), matrices=world)
@@ -426,8 +450,14 @@ class Scene:
         remap = self._drop_objects(idx)
         nodes = np.unique(nodes[~np.isin(nodes, self.object_nodes)])  # nodes no other object uses
         if len(nodes):
+            # and without children, other than nodes freed with them (a parent removed with its child)
             alive = np.flatnonzero(self.tree.alive)
-            nodes = nodes[~np.isin(nodes, self.tree.parents[alive])]  # and without children
+            while len(nodes):
+                kept_children = alive[~np.isin(alive, nodes)]
+                free = ~np.isin(nodes, self.tree.parents[kept_children])
+                if free.all():
+                    break
+                nodes = nodes[free]
             if len(nodes):
                 self.tree.remove(nodes)
         return remap

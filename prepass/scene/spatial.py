@@ -301,9 +301,12 @@ class SpatialGraph:
     def set_local_bounds(self, idx, centres, radii, aabb_min, aabb_max) -> None:
         """Replace the local bounds of objects ``idx`` (a mesh that changed shape, e.g. re-posed
         by skinning); their world bounds follow at the next ``update``."""
-        sel = np.asarray(idx, np.int64).reshape(-1)
+        sel = np.asarray(idx).reshape(-1)
         if not sel.size:
             return
+        if sel.dtype == np.bool_ or not np.issubdtype(sel.dtype, np.integer) \
+                or sel.min() < 0 or sel.max() >= self.count:
+            raise ParameterError(f"set_local_bounds: idx must be object indices in [0, {self.count}), got {idx!r}")
         n = len(sel)
         c = self._rows(centres, n, 3, "centres")
         r = self._rows(np.asarray(radii, np.float64).reshape(-1), n, 1, "radii")
@@ -517,7 +520,9 @@ class SpatialGraph:
         q = np.asarray(centre, np.float64).reshape(-1)
         if q.shape != (3,) or not np.isfinite(q).all():
             raise ParameterError(f"centre must be three finite numbers, got {centre!r}")
-        if not (np.isfinite(radius) and radius >= 0):
+        from .materials import real_number
+
+        if not (np.isfinite(real_number(radius)) and radius >= 0):
             raise ParameterError(f"radius must be finite and ≥ 0, got {radius!r}")
         radius = float(radius)
         if self._use_bvh():

@@ -72,7 +72,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, real_array
 
 ALIVE = np.uint8(1)
 MATRIX = np.uint8(2)
@@ -340,7 +340,7 @@ class SceneTree:
     def _vectors(values, n: int, width: int, name: str, allow_scalar: bool = False) -> np.ndarray:
         """(n, width) float64 from (n, width) rows or one (width,) row; with ``allow_scalar``
         also a scalar or (n,)/(n, 1) per-node uniform values ((width,) wins when n == width)."""
-        v = np.asarray(values, dtype=np.float64)
+        v = real_array(values, name)
         if v.shape == (n, width):
             pass
         elif v.shape == (width,):
@@ -370,7 +370,7 @@ class SceneTree:
 
     @staticmethod
     def _matrices(values, n: int) -> np.ndarray:
-        m = np.asarray(values, dtype=np.float64)
+        m = real_array(values, "matrices")
         if m.shape == (4, 4):
             m = np.broadcast_to(m, (n, 4, 4))
         if m.shape != (n, 4, 4):
@@ -394,7 +394,7 @@ class SceneTree:
             [parent],
             translations=None if translation is None else [translation],
             rotations=None if rotation is None else [rotation],
-            scales=None if scale is None else np.asarray(scale, np.float64).reshape(1, -1),
+            scales=None if scale is None else real_array(scale, "scale").reshape(1, -1),
             matrices=None if matrix is None else [matrix])[0])
 
     def add_nodes(self, parents, translations=None, rotations=None, scales=None, matrices=None, *,

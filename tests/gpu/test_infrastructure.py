@@ -809,3 +809,27 @@ def test_the_pool_drops_sizes_recent_frames_did_not_ask_for(gpu):
     for _ in range(3):
         r.render(s, (64, 48))
     assert pool.stats()["created"] == created
+
+
+def test_a_depth_image_past_the_buffer_limit_is_a_clear_error(gpu):
+    """Depth images cannot be copied in parts (WebGPU): one larger than the device's largest buffer
+    is a ParameterError naming its size (found in review: banding it failed inside wgpu)."""
+    import wgpu
+
+    from prepass.errors import ParameterError
+    from prepass.gpu.readback import Readback
+
+    dev = gpu.device
+    tex = dev.create_texture(size=(37, 29, 1), format="depth32float",
+                             usage=wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.COPY_SRC)
+
+    class Limited:
+        limits = {**dev.limits, "max-buffer-size": 3 * padded_bytes_per_row(37, 4)}
+
+        def __getattr__(self, name):
+            return getattr(dev, name)
+
+    with pytest.raises(ParameterError, match="37×29 depth32float"):
+        Readback(Limited(), tex, "depth32float", (37, 29))
+    assert len(Readback(dev, tex, "depth32float", (37, 29)).bands) == 1
+    tex.destroy()

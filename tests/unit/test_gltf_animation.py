@@ -848,3 +848,16 @@ def test_a_camera_or_light_on_a_flattened_node_still_points(tmp_path, scale):
     np.testing.assert_allclose(scene.lights.spot["direction"][0], (0, 0, -1), atol=1e-9)
     np.testing.assert_allclose(scene.camera.target - scene.camera.position, (0, 0, -1), atol=1e-9)
     np.testing.assert_allclose(scene.camera.up, (0, 1, 0), atol=1e-9)
+
+
+def test_channel_packs_pad_every_channel_with_its_last_value():
+    """ChannelPack pads each shorter channel with its own last keyframe (as documented), not only
+    the last channel (a misplaced line padded channel 0 with zeros; found in review)."""
+    from prepass.assets.gltf_animation import ChannelPack
+
+    short = channel("translation", "LINEAR", [0.0, 1.0], [[1, 1, 1], [2, 2, 2]])
+    long = channel("translation", "LINEAR", [0.0, 1.0, 2.0, 3.0], np.arange(12.0).reshape(4, 3))
+    long.node = 1
+    pack = ChannelPack([short, long])
+    np.testing.assert_array_equal(pack.values[0, 2:], [[2, 2, 2], [2, 2, 2]])
+    np.testing.assert_array_equal(pack.sample(5.0), [[2, 2, 2], [9, 10, 11]])

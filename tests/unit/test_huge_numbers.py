@@ -39,3 +39,57 @@ def test_a_number_past_float_range_is_a_named_error(case):
 def test_overrides_with_keys_of_mixed_types_are_a_named_error():
     with pytest.raises(ParameterError, match="no option"):
         with_overrides(SSAOOptions(), {1: 2, "radiu": 1}, "ssao")
+
+
+@pytest.mark.parametrize("make", [
+    lambda: Scene().add(_box(), position=(BIG, 0, 0)),
+    lambda: Scene().add(_box(), scale=BIG),
+    lambda: Scene().add(_box(), rotation_deg=(BIG, 0, 0)),
+    lambda: Scene().add_node(translation=(BIG, 0, 0)),
+    lambda: _plane((BIG, 1)),
+], ids=["position", "scale", "rotation_deg", "add_node", "plane size"])
+def test_scene_and_geometry_setters_refuse_numbers_past_float_range(make):
+    with pytest.raises(ParameterError):
+        make()
+
+
+def _box():
+    from prepass.geometry import box
+
+    return box((1, 1, 1))
+
+
+def _plane(size):
+    from prepass.geometry import plane
+
+    return plane(size)
+
+
+def test_bindings_validate_their_arguments_and_follow_one_light_set():
+    """bind_lights / bind_camera name bad arguments (float or huge node indices, a distance ≤ 0 or
+    not a number: found in review as raw errors or silently wrong cameras), and bindings belong to
+    the LightSet they were made on: a replaced scene.lights is left alone (the new set's lights
+    were moved to the old nodes)."""
+    from prepass.scene.lights import LightSet
+
+    s = Scene()
+    node = s.add_node(translation=(5, 0, 0))
+    s.lights.add_points(position=[(0, 0, 0)])
+    for bad in ([0.9], ["x"]):
+        with pytest.raises(ParameterError, match="bind_lights"):
+            s.bind_lights("point", bad, [node])
+    with pytest.raises(ParameterError, match="bind_lights nodes"):
+        s.bind_lights("point", [0], [BIG])
+    for distance in (0, -2, float("nan"), "far"):
+        with pytest.raises(ParameterError, match="distance"):
+            s.bind_camera(s.camera, node, distance)
+    with pytest.raises(ParameterError, match="node"):
+        s.bind_camera(s.camera, 3.5)
+    s.bind_lights("point", [0], [node])
+    s.update_bound()
+    assert s.lights.point["position"][0].tolist() == [5, 0, 0]
+    s.lights = LightSet()
+    s.lights.add_points(position=[(9, 9, 9)])
+    s.tree.set_translations([node], [(7, 0, 0)])
+    s.update_bound()
+    assert s.lights.point["position"][0].tolist() == [9, 9, 9]

@@ -349,3 +349,18 @@ def test_segment_counts_beyond_any_device_are_refused():
                  lambda: cone(1.0, 1.0, 10 ** 9)):
         with pytest.raises(ParameterError, match="vertices; at most 16,777,216"):
             make()
+
+
+def test_tangent_helpers_name_bad_arguments():
+    """any_orthogonal and orthogonalize_tangents refuse malformed arrays with a ParameterError, as
+    the other geometry helpers do (found in review: raw numpy reshape/broadcast errors)."""
+    from prepass.errors import ParameterError
+    from prepass.geometry import any_orthogonal, orthogonalize_tangents
+
+    n = np.tile([0.0, 0.0, 1.0], (3, 1))
+    for call in (lambda: any_orthogonal([[1, 0]]), lambda: any_orthogonal("abc"),
+                 lambda: orthogonalize_tangents(n, np.ones((2, 3))),
+                 lambda: orthogonalize_tangents(n, np.ones((3, 3)), np.ones((2, 3))),
+                 lambda: orthogonalize_tangents([[1, 0]], [[0, 1]])):
+        with pytest.raises(ParameterError):
+            call()

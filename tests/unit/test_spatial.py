@@ -362,3 +362,12 @@ def test_world_spheres_hold_their_objects_under_shear():
     centres, radii = g.world_spheres
     assert (np.linalg.norm(pts @ world[:3, :3].T - centres[0], axis=1) <= radii[0] + 1e-12).all()
     assert 1.5 - 1e-9 <= radii[0] <= 1.5 * 1.2  # the true farthest point is 1.5 away: not far above
+
+
+def test_spatial_graph_names_bad_indices_and_radii():
+    g = SpatialGraph(np.zeros((3, 3)), np.ones(3))
+    for idx in ([7], [40], [-1], [0.5]):
+        with pytest.raises(ParameterError, match="set_local_bounds"):
+            g.set_local_bounds(idx, np.zeros((1, 3)), [1.0], -np.ones((1, 3)), np.ones((1, 3)))
+    with pytest.raises(ParameterError, match="radius"):
+        g.query_sphere((0, 0, 0), "x")

@@ -552,3 +552,23 @@ def test_moving_no_objects_is_a_no_op():
     s.move([], translations=np.zeros((0, 3)))
     s.set_matrices([], np.zeros((0, 4, 4)))
     np.testing.assert_allclose(s.world[0], np.eye(4))
+
+
+def test_removing_an_object_with_its_child_object_frees_both_nodes():
+    """Scene.remove frees the nodes it made where nothing else hangs on them — a parent removed in
+    the same call as its child included (found in review: each add-parent, add-child, remove-both
+    round left the parent's node behind)."""
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    s = Scene()
+    m = box((1, 1, 1))
+    for _ in range(4):
+        a = s.add(m, position=(0, 1, 0))
+        b = s.add(m, position=(1, 0, 0), parent=int(s.object_nodes[a]))
+        s.remove([a, b])
+        assert s.object_count == 0 and int(s.tree.alive.sum()) == 0
+    keep = s.add(m)
+    child = s.add(m, parent=int(s.object_nodes[keep]))
+    s.remove([keep])  # its node still carries the child's: it stays
+    assert int(s.tree.alive.sum()) == 2 and s.object_count == 1 and child == 1
