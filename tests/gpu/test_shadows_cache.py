@@ -149,12 +149,41 @@ def test_the_update_budget_is_respected(gpu):
     cache = r.data.shadow_resources().atlas_cache
     idx, rank = cache.rank["point"]
     assert rank.min() == 0
-    # moving every box each frame: never more than the budget, and nothing starves
-    moved = []
-    for k in range(4):
+    # moving every box each frame: never more than the budget, and nothing starves — every tile
+    # that waits is drawn in turn (found in review: by rank alone the same 16 tiles won every frame,
+    # and 6 of the 12 lights were never redrawn)
+    moved, drawn = [], set()
+    for k in range(6):
         scene.move(np.arange(1, 13), translations=pos + (0.5 + 0.05 * (k + 1), -0.7, 0))
         moved.append(shadows(r.render(scene, SIZE))["tile_updates"])
+        drawn |= set(cache.last_updated)
     assert all(0 < m <= 16 for m in moved), moved
+    st = cache.lights["point"]
+    waited = {(i, f) for i in range(12) for f in range(6) if st.dirty[i, f] or (("point", i, f) in drawn)}
+    assert {i for _, i, _ in drawn} == set(range(12))  # every light's moved shadows redrawn
+    assert len(drawn) >= len(waited) - 16  # at most one budget's worth still waiting
+
+
+def test_a_moving_light_under_a_small_budget_draws_every_face_in_turn(gpu):
+    """A cube light moving 1 cm a frame with a budget of 4 tiles: faces 0–3 and 4–5 alternate (by
+    rank alone faces 4 and 5 were never drawn, and boxes on their sides cast no shadow); two frames
+    after it stops the image equals a renderer's without a budget."""
+    scene = Scene()
+    scene.camera = Camera(position=(0.0, 8.0, 6.0), target=(0.0, 0.0, 0.0), fov_deg=60)
+    scene.add(plane((20, 20)), Material())
+    for d in ((1.2, 0, 0), (-1.2, 0, 0), (0, 0, 1.2), (0, 0, -1.2)):
+        scene.add(grid_box((0.4, 0.8, 0.4)), Material(), position=np.array(d) + (0, 0.4, 0))
+    scene.lights.add_points((0.0, 1.0, 0.0), intensity=10.0, range=5.0, shadows=True)
+    r = renderer(gpu, update_budget=4)
+    faces = set()
+    for k in range(4):
+        scene.lights.point["position"][0] = (0.01 * k, 1.0, 0.0)
+        r.render(scene, SIZE)
+        faces |= {f for _, _, f in r.data.shadow_resources().atlas_cache.last_updated}
+    assert faces == set(range(6))
+    for _ in range(2):
+        got = r.render(scene, SIZE, ("hdr",))["hdr"]
+    assert np.array_equal(got, renderer(gpu).render(scene, SIZE, ("hdr",))["hdr"])
 
 
 def test_tiles_that_were_never_drawn_read_as_lit(gpu):

@@ -26,7 +26,8 @@ Each frame (numpy, vectorised over lights; Python loops only over lights whose t
    tile's frustum (its old or new bounding sphere: the SpatialGraph's sphere–plane test against
    the six planes of the tile, and its sphere test against the light's range sphere).
 5. **Budget**: at most ``update_budget`` tiles (0: no limit) of visible lights are drawn, tiles
-   never drawn first, then by rank; the rest wait (a tile never drawn reads as lit, a stale one
+   never drawn first, then the longest waiting, then by rank — every waiting tile is drawn within
+   ⌈waiting / budget⌉ frames; the rest wait (a tile never drawn reads as lit, a stale one
    keeps its old map). Casters per tile come from the SpatialGraph: ``query_frustum`` (the tile's
    planes) ∩ ``query_sphere`` (the light's range).
 
@@ -234,6 +235,7 @@ class _Lights:
         self.ty = np.zeros((n, 6), np.int64)
         self.valid = np.zeros((n, 6), bool)
         self.dirty = np.zeros((n, 6), bool)
+        self.waiting = np.zeros((n, 6), np.int64)  # frames a tile has waited to be drawn (the budget)
         self.snap = np.full((n, self.SNAP), np.nan)
         self.rec = np.tile(np.eye(4), (n, 1, 1))
         self.mats = np.tile(np.eye(4), (n, 6, 1, 1))
@@ -248,8 +250,8 @@ class _Lights:
     def resize(self, n: int) -> None:
         if n == self.n:
             return
-        old = {k: getattr(self, k) for k in ("code", "level", "size", "tx", "ty", "valid", "dirty", "snap", "rec",
-                                              "mats", "planes", "near", "tan", "hemi", "min_cos")}
+        old = {k: getattr(self, k) for k in ("code", "level", "size", "tx", "ty", "valid", "dirty", "waiting", "snap",
+                                              "rec", "mats", "planes", "near", "tan", "hemi", "min_cos")}
         m = min(n, self.n)
         self._alloc(n)
         for k, v in old.items():
@@ -276,6 +278,7 @@ class AtlasCache:
         st.code[i] = KIND_NONE
         st.valid[i] = False
         st.dirty[i] = False
+        st.waiting[i] = 0
         return n
 
     def alloc_light(self, st: _Lights, i: int, code: int, level: int) -> bool:
@@ -482,7 +485,10 @@ class ShadowAtlasPass(RenderPass):
                 reach = np.linalg.norm(c[None] - g["position"][live][:, None], axis=2) <= \
                     g["range"][live][:, None] + r[None]  # and the light's range sphere
                 st.dirty[live] |= (hit & reach[:, None, :]).any(axis=2) & mask
-        # 5. the budget: never-drawn tiles first, then by rank; visible lights only
+        # 5. the budget: never-drawn tiles first, then the longest waiting, then by rank; visible
+        # lights only (by rank alone, the same best-ranked tiles won every frame under steady
+        # motion and the others were never drawn again: every waiting tile now comes within
+        # ⌈waiting tiles / budget⌉ frames)
         cand = []
         for j, kind in enumerate(names):
             st = cache.lights[kind]
@@ -493,12 +499,14 @@ class ShadowAtlasPass(RenderPass):
                     continue
                 for k in range(TILES_OF[int(st.code[i])]):
                     if st.dirty[i, k] or not st.valid[i, k]:
-                        cand.append((bool(st.valid[i, k]), int(rr), kind, int(i), k))
+                        cand.append((bool(st.valid[i, k]), -int(st.waiting[i, k]), int(rr), kind, int(i), k))
         cand.sort()
         if opts.update_budget:
+            for _, _, _, kind, i, k in cand[opts.update_budget:]:
+                cache.lights[kind].waiting[i, k] += 1
             cand = cand[: opts.update_budget]
         tiles, drawn = [], []
-        for _, _, kind, i, k in cand:
+        for _, _, _, kind, i, k in cand:
             st = cache.lights[kind]
             s = int(st.size[i])
             tiles.append(Tile(res.atlas_view, (int(st.tx[i, k]), int(st.ty[i, k]), s, s), st.mats[i, k],
@@ -506,6 +514,7 @@ class ShadowAtlasPass(RenderPass):
                               float(st.min_cos[i]), (groups[kind]["position"][i], float(groups[kind]["range"][i]))))
             st.valid[i, k] = True
             st.dirty[i, k] = False
+            st.waiting[i, k] = 0
             drawn.append((kind, i, k))
         self._renderer.render(ctx, encoder, tiles, clear="tile")
         cache.last_updated = drawn
