@@ -52,7 +52,7 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
     ``cascade_lambda = 0.75``
         The split scheme, in [0, 1]: 0 uniform, 1 logarithmic.
     ``shadow_distance = 50``
-        Metres from the camera that the cascades cover, > 0.
+        Metres from the camera that the cascades cover, in (0, 1e9].
     ``cascade_blend = 0.1``
         Outer fraction of each cascade blended into the next, in [0, 0.5]
         (0: no blending).
@@ -840,7 +840,7 @@ class _Builder:
             out["csm"]["cascade_lambda"] = self.number(t["cascade_lambda"], kp + ("cascade_lambda",), 0.0, 1.0)
         if "shadow_distance" in t:
             out["csm"]["max_distance"] = self.number(t["shadow_distance"], kp + ("shadow_distance",), 0.0,
-                                                     lo_open=True)
+                                                     1e9, lo_open=True)
         if "cascade_blend" in t:
             out["csm"]["blend"] = self.number(t["cascade_blend"], kp + ("cascade_blend",), 0.0, 0.5)
         return {k: v for k, v in out.items() if v}

@@ -90,7 +90,8 @@ def test_lightset_shadow_columns():
 @pytest.mark.parametrize("name, options, message", [
     ("csm", dict(enabled="no"), "enabled must be true or false"),
     ("csm", dict(cache="no"), "cache must be true or false"),
-    ("csm", dict(max_distance=float("inf")), "max_distance must be a finite number"),
+    ("csm", dict(max_distance=float("inf")), r"max_distance must be a number in \(0, 1e\+09\]"),
+    ("csm", dict(max_distance=1e15), r"max_distance must be a number in \(0, 1e\+09\]"),  # (degenerate cascades)
     ("shadow_atlas", dict(enabled="no"), "enabled must be true or false"),
     ("shadow_atlas", dict(rank_levels=4), "rank_levels must be a sequence"),
     ("shadow_atlas", dict(rank_weights=1.0), "rank_weights must be three exponents"),
@@ -199,3 +200,30 @@ def test_debug_outputs_through_the_api_and_the_cli(gpu, tmp_path):
         result = CliRunner().invoke(main, ["render", str(scene_path), "--output", view, "-o", str(out)])
         assert result.exit_code == 0, result.output
         assert out.is_file() and view in result.output
+
+
+@pytest.mark.parametrize("view", ["cascades", "shadowatlas"])
+def test_a_debug_view_of_switched_off_shadows_is_refused(gpu, view, tmp_path):
+    """A scene file with [render] shadows = false and shadowed lights: the debug views say the maps
+    are off (found in review: a 1×1 atlas of 0 and a cascade index of −1 everywhere, exit 0)."""
+    from prepass.api import render_to_file
+    from prepass.assets.scenefile import parse_scene_text
+
+    sf = parse_scene_text("""[render]
+size = [32, 24]
+shadows = false
+[[light]]
+type = "directional"
+direction = [0, -1, 0]
+shadows = true
+[[light]]
+type = "spot"
+position = [0, 3, 0]
+direction = [0, -1, 0]
+shadows = true
+[[object]]
+shape = "box"
+""")
+    with pytest.raises(ParameterError, match="switched off"):
+        render_to_file(sf.scene, tmp_path / "v.npy", sf.size, view=view)
+    assert not (tmp_path / "v.npy").exists()

@@ -38,6 +38,7 @@ import numpy as np
 from ...errors import ParameterError
 from ...frame.base import RenderPass
 from ...frame.uniforms import gpu_matrix
+from ...scene.materials import real_number
 from ...scene.spatial import frustum_planes
 from .projections import spheres_in_frusta
 from .resources import (
@@ -69,8 +70,9 @@ class CascadeOptions:
         _float_in(self.blend, 0.0, 0.5, "blend")
         m = self.max_distance
         if isinstance(m, bool) or not isinstance(m, (int, float, np.integer, np.floating)) \
-                or not (np.isfinite(m) and m > 0):
-            raise ParameterError(f"max_distance must be a finite number > 0 (metres), got {m!r}")
+                or not (np.isfinite(real_number(m)) and 0 < m <= MAX_SHADOW_DISTANCE):
+            # (past ~1e14 m the cascades' orthographic scale underflows the clip planes)
+            raise ParameterError(f"max_distance must be a number in (0, {MAX_SHADOW_DISTANCE:g}] (metres), got {m!r}")
         for k in ("depth_bias", "slope_bias", "normal_offset"):
             _float_in(getattr(self, k), 0.0, 16.0, k)
 
@@ -89,6 +91,9 @@ def _float_in(v, lo, hi, name):
     if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (lo <= v <= hi):
         raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}], got {v!r}")
 
+
+#: the farthest the cascades reach (m)
+MAX_SHADOW_DISTANCE = 1e9
 
 #: the passes ``scene.lights.shadow_options`` may override
 SHADOW_PASSES = ("csm", "shadow_atlas")

@@ -132,6 +132,14 @@ def render_debug_view(renderer, scene, size, view: str) -> dict:
         raise ParameterError("the shadowatlas view shows the shadow maps of point and spot lights with shadows; the "
                              "scene has none (scene.lights.set_shadows(\"point\" or \"spot\", index), or shadows "
                              "= true on a scene file's point or spot [[light]])")
+    from .csm import effective_options
+
+    pass_name = {"cascades": "csm", "shadowatlas": "shadow_atlas"}.get(view)
+    if pass_name is not None and not effective_options(renderer.frame.pass_named(pass_name),
+                                                       lights.shadow_options).enabled:
+        raise ParameterError(f"the {view} view shows the {pass_name} pass's maps, which are switched off for this "
+                             f"scene (its [render] shadows = false, scene.lights.shadow_options, or "
+                             f"renderer.update(\"{pass_name}\", enabled=False))")
     if view == "cascades":
         out = render_cascades(renderer, scene, size)
         return {"image": out["image"], "data": out["index"].astype(np.float32), "stats": out["stats"]}
