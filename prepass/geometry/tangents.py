@@ -47,6 +47,17 @@ def _as_array(value, name: str, cols: int) -> np.ndarray:
     return arr
 
 
+def _like_normals(value, name: str, normals: np.ndarray) -> np.ndarray:
+    """Rough directions of the normals' shape, non-finite entries as 0 (they then fall back)."""
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be a numeric (V, 3) array") from None
+    if a.shape != normals.shape:
+        raise ParameterError(f"{name} must have the normals' shape {normals.shape}, got {a.shape}")
+    return np.where(np.isfinite(a), a, 0.0)
+
+
 def _as_triangles(indices, vertex_count: int) -> np.ndarray:
     try:
         idx = np.asarray(indices)
@@ -161,13 +172,7 @@ def orthogonalize_tangents(normals, tangents, bitangents=None) -> np.ndarray:
     bitangents are given.
     """
     n, _ = normalize_rows(_as_array(normals, "normals", 3))
-    try:
-        t = np.asarray(tangents, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise ParameterError("tangents must be a numeric (V, 3) array") from None
-    if t.shape != n.shape:
-        raise ParameterError(f"tangents must have the normals' shape {n.shape}, got {t.shape}")
-    t = np.where(np.isfinite(t), t, 0.0)
+    t = _like_normals(tangents, "tangents", n)
     t_scaled, t_zero = normalize_rows(t)
     t_ortho = t_scaled - n * (n * t_scaled).sum(axis=1, keepdims=True)
     t_unit, bad = normalize_rows(t_ortho)
@@ -176,14 +181,7 @@ def orthogonalize_tangents(normals, tangents, bitangents=None) -> np.ndarray:
         t_unit[bad] = any_orthogonal(n[bad])
     w = np.ones(len(n))
     if bitangents is not None:
-        try:
-            b = np.asarray(bitangents, dtype=np.float64)
-        except (TypeError, ValueError, OverflowError):
-            raise ParameterError("bitangents must be a numeric (V, 3) array") from None
-        if b.shape != n.shape:
-            raise ParameterError(f"bitangents must have the normals' shape {n.shape}, got {b.shape}")
-        b = np.where(np.isfinite(b), b, 0.0)
-        b_unit, _ = normalize_rows(b)
+        b_unit, _ = normalize_rows(_like_normals(bitangents, "bitangents", n))
         side = (np.cross(n, t_unit) * b_unit).sum(axis=1)
         w = np.where(side < 0.0, -1.0, 1.0)
     return np.concatenate([t_unit, w[:, None]], axis=1)

@@ -912,20 +912,26 @@ def test_a_second_influence_set_is_skinned_too():
     assert np.allclose(prim.weights[0], np.array([0.3, 0.3, 0.2, 0.16]) / 0.96)
 
 
+def _camera_file(tmp_path, caplog, camera: dict, name: str):
+    """scene_from_gltf of a triangle with ``camera`` on a node 3 m along +Z, warnings captured."""
+    from prepass.assets.gltf_scene import scene_from_gltf
+
+    b = _triangle()
+    b.doc["cameras"] = [camera]
+    b.doc["nodes"].append({"camera": 0, "translation": [0, 0, 3]})
+    b.doc["scenes"] = [{"nodes": [0, 1]}]
+    path = tmp_path / name
+    path.write_text(json.dumps(b.finish()))
+    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
+        return scene_from_gltf(path)
+
+
 @pytest.mark.parametrize("yfov, want", [(3.13, 179.0), (0.001, 0.1)])
 def test_a_camera_field_of_view_beyond_the_renderers_range_is_clamped(tmp_path, caplog, yfov, want):
     """Any yfov in (0, π) is valid glTF; the Camera takes [0.1°, 179°]: clamped, with a warning
     naming the file and the JSON path (before: an error without either)."""
-    from prepass.assets.gltf_scene import scene_from_gltf
-
-    b = _triangle()
-    b.doc["cameras"] = [{"type": "perspective", "perspective": {"yfov": yfov, "znear": 0.1}}]
-    b.doc["nodes"].append({"camera": 0, "translation": [0, 0, 3]})
-    b.doc["scenes"] = [{"nodes": [0, 1]}]
-    path = tmp_path / "cam.gltf"
-    path.write_text(json.dumps(b.finish()))
-    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
-        sf = scene_from_gltf(path)
+    sf = _camera_file(tmp_path, caplog, {"type": "perspective", "perspective": {"yfov": yfov, "znear": 0.1}},
+                      "cam.gltf")
     assert sf.scene.camera.fov_deg == want
     assert any("/cameras/0/perspective/yfov" in r.getMessage() and "cam.gltf" in r.getMessage()
                for r in caplog.records)
@@ -935,22 +941,12 @@ def test_an_orthographic_camera_is_named_and_the_model_framed(tmp_path, caplog):
     """An orthographic camera is not drawn (the renderer's cameras are perspective): the model is
     framed as without a camera, and a warning says why (before: silently); a znear below the
     renderer's 1e-9 m is clamped with a warning naming the JSON path."""
-    from prepass.assets.gltf_scene import scene_from_gltf
-
-    b = _triangle()
-    b.doc["cameras"] = [{"type": "orthographic", "orthographic": {"xmag": 2, "ymag": 1, "znear": 0.1, "zfar": 9}}]
-    b.doc["nodes"].append({"camera": 0, "translation": [0, 0, 3]})
-    b.doc["scenes"] = [{"nodes": [0, 1]}]
-    path = tmp_path / "ortho.gltf"
-    path.write_text(json.dumps(b.finish()))
-    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
-        sf = scene_from_gltf(path)
+    sf = _camera_file(tmp_path, caplog, {"type": "orthographic",
+                                         "orthographic": {"xmag": 2, "ymag": 1, "znear": 0.1, "zfar": 9}}, "ortho.gltf")
     assert not np.allclose(sf.scene.camera.position, (0, 0, 3))  # framed, not the file's
     assert any("orthographic" in r.getMessage() and "ortho.gltf" in r.getMessage() for r in caplog.records)
-    b.doc["cameras"] = [{"type": "perspective", "perspective": {"yfov": 0.8, "znear": 1e-12}}]
-    path.write_text(json.dumps(b.finish()))
     caplog.clear()
-    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
-        sf = scene_from_gltf(path)
+    sf = _camera_file(tmp_path, caplog, {"type": "perspective", "perspective": {"yfov": 0.8, "znear": 1e-12}},
+                      "tiny.gltf")
     assert sf.scene.camera.near == 1e-9
     assert any("/cameras/0/perspective/znear" in r.getMessage() for r in caplog.records)
