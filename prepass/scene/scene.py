@@ -96,7 +96,8 @@ class Scene:
         self._skin_tree_version = -1  # the tree's version the palettes were last checked at
         self._skin_pending: list[tuple] = []  # skins bound since (nodes, generations, world)
         # lights and cameras that follow tree nodes (bind_lights / bind_camera): per light type
-        # (light indices, nodes, the nodes' generations); (camera, node, generation) or None
+        # (light indices, nodes, the nodes' generations); (camera, node, generation, target
+        # distance, the node's world matrix it last followed) or None
         self._light_binds: dict = {}
         self._bound_lights = None  # the LightSet the bindings are rows of
         self._camera_bind = None
