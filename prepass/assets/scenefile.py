@@ -975,7 +975,8 @@ class _Builder:
         if "position" in allowed:
             kw["position"] = self.vector(self.require(t, kp, "position", f" for a {ltype} light"), kp + ("position",))
         if "range" in allowed:
-            kw["range"] = self.number(t["range"], kp + ("range",), lo=0.0, lo_open=True) if "range" in t else 10.0
+            kw["range"] = self.number(t["range"], kp + ("range",), lo=0.0, hi=1e15, lo_open=True) \
+                if "range" in t else 10.0
         if ltype == "spot":
             inner = (self.number(t["inner_angle_deg"], kp + ("inner_angle_deg",), 0.0, MAX_SPOT_ANGLE_DEG, hi_open=True)
                      if "inner_angle_deg" in t else 20.0)

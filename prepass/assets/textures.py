@@ -43,19 +43,29 @@ def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
     is sRGB-encoded and filtered in linear light."""
     from PIL import Image
 
-    from .images import linear_to_srgb
-
     levels = [np.ascontiguousarray(image)]
     h, w = image.shape[:2]
-    f = image.astype(np.float32) / 255.0
-    if srgb:
-        f[..., :3] = _SRGB_TO_LINEAR[image[..., :3]]
-    channels = [Image.fromarray(np.ascontiguousarray(f[..., c]), mode="F") for c in range(4)]
+    if not srgb:  # averaged as stored: Pillow's 8-bit box filter, level from level
+        img = Image.fromarray(image, mode="RGBA")
+        while w > 1 or h > 1:
+            w, h = max(1, w // 2), max(1, h // 2)
+            img = img.resize((w, h), Image.Resampling.BOX)
+            levels.append(np.ascontiguousarray(np.asarray(img)))
+        return levels
+    f = _SRGB_TO_LINEAR[np.ascontiguousarray(image)]  # (indexing the whole array: 8× faster than rgb alone)
+    f[..., 3] = image[..., 3] * np.float32(1.0 / 255.0)
     while w > 1 or h > 1:
-        w, h = max(1, w // 2), max(1, h // 2)
-        channels = [c.resize((w, h), Image.Resampling.BOX) for c in channels]
-        level = np.stack([np.asarray(c) for c in channels], axis=-1)
-        if srgb:
-            level[..., :3] = linear_to_srgb(level[..., :3])
-        levels.append((np.clip(level, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8))
+        nw, nh = max(1, w // 2), max(1, h // 2)
+        if w % 2 == 0 and h % 2 == 0:  # the common case: 2×2 means
+            f = (f[0::2, 0::2] + f[1::2, 0::2] + f[0::2, 1::2] + f[1::2, 1::2]) * np.float32(0.25)
+        else:  # an odd side: Pillow's box filter (fractional boxes), channel by channel in float
+            f = np.stack([np.asarray(Image.fromarray(np.ascontiguousarray(f[..., c]), mode="F")
+                                     .resize((nw, nh), Image.Resampling.BOX)) for c in range(4)], axis=-1)
+        w, h = nw, nh
+        rgb = np.maximum(f[..., :3], np.float32(0.0))
+        enc = np.empty(f.shape, np.float32)
+        enc[..., :3] = np.where(rgb <= 0.0031308, rgb * np.float32(12.92),
+                                np.float32(1.055) * np.power(rgb, np.float32(1 / 2.4)) - np.float32(0.055))
+        enc[..., 3] = f[..., 3]
+        levels.append((np.clip(enc, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8))
     return levels

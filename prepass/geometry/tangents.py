@@ -47,12 +47,22 @@ def _as_array(value, name: str, cols: int) -> np.ndarray:
     return arr
 
 
+def _directions(value, name: str) -> np.ndarray:
+    """(V, 3) finite directions; one (3,) vector is one row."""
+    if np.ndim(value) == 1 and np.size(value) == 3:
+        value = np.reshape(value, (1, 3))
+    return _as_array(value, name, 3)
+
+
 def _like_normals(value, name: str, normals: np.ndarray) -> np.ndarray:
-    """Rough directions of the normals' shape, non-finite entries as 0 (they then fall back)."""
+    """Rough directions of the normals' shape (one (3,) vector for one normal), non-finite
+    entries as 0 (they then fall back)."""
     try:
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{name} must be a numeric (V, 3) array") from None
+    if a.shape == (3,) and normals.shape == (1, 3):
+        a = a.reshape(1, 3)
     if a.shape != normals.shape:
         raise ParameterError(f"{name} must have the normals' shape {normals.shape}, got {a.shape}")
     return np.where(np.isfinite(a), a, 0.0)
@@ -110,7 +120,7 @@ def any_orthogonal(normals) -> np.ndarray:
     Crosses each normal with the coordinate axis it is least aligned with, so
     the result is well conditioned. Zero normals get ``+X``.
     """
-    n = _as_array(normals, "normals", 3)
+    n = _directions(normals, "normals")
     axis = np.zeros_like(n)
     axis[np.arange(len(n)), np.argmin(np.abs(n), axis=1)] = 1.0
     t, bad = normalize_rows(np.cross(n, axis))
@@ -171,7 +181,7 @@ def orthogonalize_tangents(normals, tangents, bitangents=None) -> np.ndarray:
     the image, see the module's conventions); ``+1`` where that is zero or no
     bitangents are given.
     """
-    n, _ = normalize_rows(_as_array(normals, "normals", 3))
+    n, _ = normalize_rows(_directions(normals, "normals"))
     t = _like_normals(tangents, "tangents", n)
     t_scaled, t_zero = normalize_rows(t)
     t_ortho = t_scaled - n * (n * t_scaled).sum(axis=1, keepdims=True)

@@ -31,6 +31,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
@@ -52,8 +54,8 @@ class MSAAOptions:
     msaa: int = 1  # samples per pixel: 1 or 4
 
     def validate(self):
-        if self.msaa not in MSAA_CHOICES:
-            raise ParameterError(f"msaa must be one of {MSAA_CHOICES}, got {self.msaa!r}")
+        if isinstance(self.msaa, bool) or not isinstance(self.msaa, (int, np.integer)) or self.msaa not in MSAA_CHOICES:
+            raise ParameterError(f"msaa must be one of {MSAA_CHOICES} (an integer), got {self.msaa!r}")
 
 
 @dataclass

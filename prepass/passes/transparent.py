@@ -29,6 +29,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 
 from ..errors import ParameterError
 from ..frame.resources import Target
@@ -47,8 +49,8 @@ class TransparentOptions:
 
     def validate(self):
         check_enabled(self.enabled)
-        if self.msaa not in MSAA_CHOICES:
-            raise ParameterError(f"transparent msaa must be one of {MSAA_CHOICES}, got {self.msaa!r}")
+        if isinstance(self.msaa, bool) or not isinstance(self.msaa, (int, np.integer)) or self.msaa not in MSAA_CHOICES:
+            raise ParameterError(f"transparent msaa must be one of {MSAA_CHOICES} (an integer), got {self.msaa!r}")
 
 
 class TransparentPass(PostFXPass):
@@ -109,6 +111,8 @@ class TransparentPass(PostFXPass):
         the resolved image is blitted into every sample)."""
         if not (self.active and self.multisampled and self.msaa_colour is not None):
             return None
+        if getattr(self.msaa_colour[0].options, "msaa", 1) != self.options.msaa:
+            return None  # the lit pass draws another sample count (an option changed alone)
         return self.msaa_colour[1] if self.source == self.chain.source else None
 
     def active_reads(self) -> dict:

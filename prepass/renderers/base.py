@@ -113,7 +113,19 @@ class Renderer:
     def build_passes(self) -> list:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    #: passes whose ``msaa`` must agree (a lit pass and the depth it tests against): an ``msaa`` given
+    #: to one of them is given to all, in the order set_msaa uses
+    LINKED_MSAA: tuple = ()
+
     def update(self, pass_name: str, **options) -> None:
+        if "msaa" in options and pass_name in self.LINKED_MSAA:
+            msaa = options.pop("msaa")
+            current = self.frame.pass_named(pass_name).options.msaa
+            up = isinstance(msaa, (int, np.integer)) and not isinstance(msaa, bool) and msaa >= current
+            for p in (self.LINKED_MSAA if up else reversed(self.LINKED_MSAA)):
+                self.frame.update(p, msaa=msaa)
+            if not options:
+                return
         self.frame.update(pass_name, **options)
 
     def source_of(self, output: str) -> str:

@@ -16,6 +16,7 @@ from .base import Renderer
 class ForwardRenderer(Renderer):
     name = "forward"
     MSAA_PASSES = ("forward_depth", "forward", "transparent")
+    LINKED_MSAA = ("forward_depth", "forward")  # the lit pass tests against the pre-pass's depth
     SOURCES = {
         "color": "output.color",
         "hdr": "forward.hdr",

@@ -26,7 +26,8 @@ import numpy as np
 
 from ..errors import ParameterError
 
-MAX_SPOT_OUTER_DEG = 89.0  # spot volumes are cones; wider cones should be point lights
+MAX_SPOT_OUTER_DEG = 89.0
+MAX_RANGE = 1e15  # m: a volume's vertices, position + range·p, stay far inside float32 (1e38 went dark)  # spot volumes are cones; wider cones should be point lights
 #: point-light shadow kinds, by the index stored in ``point["shadow_kind"]``
 SHADOW_KINDS = ("cube", "paraboloid")
 
@@ -136,8 +137,9 @@ class LightSet:
         r = _rows(range, 1, "range", n)[:, 0]
         _check_nonneg(c, "color")
         _check_nonneg(i, "intensity")
-        if (r <= 0).any():
-            raise ParameterError("light range must be > 0")
+        if ((r <= 0) | (r > MAX_RANGE)).any():
+            raise ParameterError(f"light range must be in (0, {MAX_RANGE:g}] m (a light volume of a wider range "
+                                 "overflows the GPU's float32 clip coordinates)")
         self._append(self.point, position=p, color=c, intensity=i, range=r, shadows=_flags(shadows, n),
                      shadow_kind=_shadow_kinds(shadow_kind, n))
 
@@ -155,8 +157,9 @@ class LightSet:
         outer = _rows(outer_angle_deg, 1, "outer_angle_deg", n)[:, 0]
         _check_nonneg(c, "color")
         _check_nonneg(i, "intensity")
-        if (r <= 0).any():
-            raise ParameterError("light range must be > 0")
+        if ((r <= 0) | (r > MAX_RANGE)).any():
+            raise ParameterError(f"light range must be in (0, {MAX_RANGE:g}] m (a light volume of a wider range "
+                                 "overflows the GPU's float32 clip coordinates)")
         if ((outer <= 0) | (outer > MAX_SPOT_OUTER_DEG)).any():
             raise ParameterError(f"spot outer_angle_deg must be in (0, {MAX_SPOT_OUTER_DEG:g}]")
         if ((inner < 0) | (inner >= outer)).any():

@@ -102,6 +102,10 @@ class Scene:
         self._bound_lights = None  # the LightSet the bindings are rows of
         self._camera_bind = None
         self._bound_tree_version = -1
+        # nodes the scene made for removed objects, kept while other nodes hang on them (remove
+        # frees them once those are gone), with their generations
+        self._kept_nodes = np.zeros(0, np.int64)
+        self._kept_generations = np.zeros(0, np.int64)
         #: overrides of the "ssao" pass's options for this scene (passes/ssao.py SSAOOptions), e.g.
         #: {"enabled": True, "radius": 0.5}; scene files' [render] ssao* keys fill it
         self.ssao_options: dict = {}
@@ -449,18 +453,25 @@ class Scene:
         idx = self._object_indices(objects)
         nodes = self.object_nodes[idx[self.object_owns_node[idx]]]
         remap = self._drop_objects(idx)
-        nodes = np.unique(nodes[~np.isin(nodes, self.object_nodes)])  # nodes no other object uses
-        if len(nodes):
+        # with the nodes kept earlier only for their children (a parent removed before its child)
+        kept = self._kept_nodes[self.tree.alive[self._kept_nodes]
+                                & (self.tree.generations[self._kept_nodes] == self._kept_generations)]
+        nodes = np.unique(np.concatenate([nodes, kept]))
+        nodes = nodes[~np.isin(nodes, self.object_nodes)]  # nodes no other object uses
+        free = nodes
+        if len(free):
             # and without children, other than nodes freed with them (a parent removed with its child)
             alive = np.flatnonzero(self.tree.alive)
-            while len(nodes):
-                kept_children = alive[~np.isin(alive, nodes)]
-                free = ~np.isin(nodes, self.tree.parents[kept_children])
-                if free.all():
+            while len(free):
+                kept_children = alive[~np.isin(alive, free)]
+                ok = ~np.isin(free, self.tree.parents[kept_children])
+                if ok.all():
                     break
-                nodes = nodes[free]
-            if len(nodes):
-                self.tree.remove(nodes)
+                free = free[ok]
+        held = nodes[~np.isin(nodes, free)]  # the scene's, kept as transforms for their children
+        self._kept_nodes, self._kept_generations = held, self.tree.generations[held].copy()
+        if len(free):
+            self.tree.remove(free)
         return remap
 
     def remove_nodes(self, nodes) -> np.ndarray:

@@ -474,15 +474,15 @@ def test_the_near_field_spreads_an_objects_light_and_no_more(gpu, width, bar, wa
         assert img.max() < 0.5 * sharp_img.max()
 
 
-@pytest.mark.parametrize("focus, coc, rtol", [(2.07, -0.73, 0.01), (2.1, -1.02, 0.01), (2.15, -1.5, 0.02),
-                                              (2.3, -2.8, 0.02)])
+@pytest.mark.parametrize("focus, coc, rtol", [(2.052, -0.546, 0.005), (2.07, -0.73, 0.005), (2.1, -1.02, 0.005),
+                                              (2.15, -1.5, 0.01), (2.3, -2.8, 0.01)])
 @pytest.mark.parametrize("width", [0.004, 0.02], ids=["1px", "7px"])
 def test_a_near_object_barely_out_of_focus_keeps_its_light(gpu, width, focus, coc, rtol):
     """Between ½ and 2 px of CoC a near pixel keeps part of its light sharp and spreads the rest
     (near_spread): the two parts sum to its light (found in review of the first version of the
     near-field fix: 1.47× at −0.73 px, where the spread part was added on top of the whole sharp
-    colour; and at −2.8 px 1.28×: the few taps a small disk reaches counted it 1.33 times, which
-    the spread table now divides out)."""
+    colour; at −2.8 px 1.28×: the few taps a small disk reaches counted it 1.33 times, which the
+    spread table now divides out; at −0.55 px 1.03–1.06×: the spread coverage in 1/64 steps)."""
     size = (320, 192)
     r = fresh(gpu)
     sums = []

@@ -263,3 +263,41 @@ def test_a_sun_of_100000_lux_at_ev100_0_is_the_same_radiance_in_every_renderer(g
     for name in ("forward", "deferred", "lightprepass"):
         hdr = create_renderer(name, gpu).render(s, (96, 56), ("hdr",))["hdr"][..., 0]
         assert abs(hdr.max() - exact) / exact < 2e-3, (name, hdr.max())
+
+
+@pytest.mark.parametrize("pass_name", ["forward", "forward_depth"])
+def test_forward_msaa_given_to_one_pass_is_given_to_both(gpu, pass_name):
+    """The forward renderer's lit pass tests against its pre-pass's depth: an msaa given to either
+    is given to both (found in review: a raw wgpu "differing sample counts" error), and the frame
+    equals the renderer made with that MSAA; a float or bool msaa is refused by name."""
+    from prepass.errors import ParameterError
+
+    scene = Scene(ambient=(0.2, 0.2, 0.2))
+    scene.camera = Camera(position=(0, 1, 4), target=(0, 0, 0), fov_deg=45)
+    scene.add(uv_sphere(0.8, (24, 12)), Material(albedo=(0.8, 0.3, 0.2)))
+    scene.lights.add_directional((0.3, -1, -0.4), (1, 1, 1), 3.0)
+    r = create_renderer("forward", gpu)
+    r.update(pass_name, msaa=4)
+    got = r.render(scene, (64, 48), ("color",))["color"]
+    assert np.array_equal(got, create_renderer("forward", gpu, msaa=4).render(scene, (64, 48), ("color",))["color"])
+    r.update(pass_name, msaa=1)
+    assert np.array_equal(r.render(scene, (64, 48), ("color",))["color"],
+                          create_renderer("forward", gpu).render(scene, (64, 48), ("color",))["color"])
+    for bad in (4.0, True):
+        with pytest.raises(ParameterError, match="msaa"):
+            r.update(pass_name, msaa=bad)
+        with pytest.raises(ParameterError, match="msaa"):
+            create_renderer("lightprepass", gpu).update("material", msaa=bad)
+
+
+def test_a_light_range_past_the_volumes_float_range_is_refused():
+    """Light volumes are position + range·p in float32 clip space: past ~1e38 they overflowed and
+    the light went dark in lightprepass and deferred (found in review); ranges are at most 1e15 m."""
+    from prepass.errors import ParameterError
+
+    s = Scene()
+    s.lights.add_points((0, 0, 0), range=1e15)
+    for add in (lambda: s.lights.add_points((0, 0, 0), range=1e38),
+                lambda: s.lights.add_spots((0, 0, 0), (0, -1, 0), range=2e15)):
+        with pytest.raises(ParameterError, match="range must be in"):
+            add()

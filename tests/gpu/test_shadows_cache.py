@@ -348,3 +348,31 @@ def test_allocator_packs_and_merges():
     assert None not in small and len(set(small)) == 256
     a.release(*small[0], 64)
     assert a.alloc(128) is None and a.alloc(64) == small[0]
+
+
+def test_a_still_lights_stale_tile_gets_its_turn_among_moving_lights(gpu):
+    """Three spot lights moving every frame (their tiles read as lit until drawn again) and a still
+    one whose caster moves (its tile stale), budget 2: the still light's tile is drawn too — a tile
+    that reads as lit only starts READS_LIT_LEAD frames ahead (found in review: with "reads as
+    lit" first, the still light waited all 12 frames)."""
+    from prepass.geometry import box
+    from prepass.passes.shadows.atlas import READS_LIT_LEAD
+
+    scene = Scene()
+    scene.camera = Camera(position=(0.0, 10.0, 8.0), target=(0.0, 0.0, 0.0), fov_deg=60)
+    scene.add(plane((30, 30)), Material())
+    caster = scene.add(box((0.4, 0.8, 0.4)), Material(), position=(4.0, 0.4, 0.0))
+    scene.lights.add_spots([(4.0, 3.0, 0.0), (-4, 3, 0), (0, 3, -3), (0, 3, 3)], [(0, -1, 0)] * 4,
+                           intensity=50.0, range=8.0, shadows=True)
+    r = renderer(gpu, update_budget=2)
+    for _ in range(3):
+        r.render(scene, SIZE)
+    cache = r.data.shadow_resources().atlas_cache
+    counts = {}
+    for k in range(12):
+        scene.lights.spot["position"][1:, 0] += 0.01
+        scene.move([caster], translations=[(4.0 + 0.02 * (k + 1), 0.4, 0.0)])
+        r.render(scene, SIZE)
+        for _, i, _ in cache.last_updated:
+            counts[i] = counts.get(i, 0) + 1
+    assert counts.get(0, 0) >= 12 // (READS_LIT_LEAD + 3) and all(counts.get(i, 0) >= 4 for i in (1, 2, 3)), counts

@@ -364,3 +364,6 @@ def test_tangent_helpers_name_bad_arguments():
                  lambda: orthogonalize_tangents([[1, 0]], [[0, 1]])):
         with pytest.raises(ParameterError):
             call()
+    # one (3,) vector is one row, as before the checks
+    np.testing.assert_allclose(any_orthogonal((0, 0, 1)) @ (0, 0, 1), [0.0])
+    assert orthogonalize_tangents((0, 0, 1), (1, 0, 0)).shape == (1, 4)

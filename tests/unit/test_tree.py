@@ -556,8 +556,8 @@ def test_moving_no_objects_is_a_no_op():
 
 def test_removing_an_object_with_its_child_object_frees_both_nodes():
     """Scene.remove frees the nodes it made where nothing else hangs on them — a parent removed in
-    the same call as its child included (found in review: each add-parent, add-child, remove-both
-    round left the parent's node behind)."""
+    the same call as its child, or before it, included (found in review: each add-parent,
+    add-child, remove-both round left the parent's node behind)."""
     from prepass.geometry import box
     from prepass.scene import Scene
 
@@ -572,3 +572,5 @@ def test_removing_an_object_with_its_child_object_frees_both_nodes():
     child = s.add(m, parent=int(s.object_nodes[keep]))
     s.remove([keep])  # its node still carries the child's: it stays
     assert int(s.tree.alive.sum()) == 2 and s.object_count == 1 and child == 1
+    s.remove([0])  # the child goes: the parent's node, kept for it, goes too (found in review: it stayed)
+    assert s.object_count == 0 and int(s.tree.alive.sum()) == 0

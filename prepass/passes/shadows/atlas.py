@@ -25,9 +25,10 @@ Each frame (numpy, vectorised over lights; Python loops only over lights whose t
    direction, range, cone, kind), or when an object that moved since the last frame overlaps the
    tile's frustum (its old or new bounding sphere: the SpatialGraph's sphere–plane test against
    the six planes of the tile, and its sphere test against the light's range sphere).
-5. **Budget**: at most ``update_budget`` tiles (0: no limit) of visible lights are drawn, tiles
-   never drawn first, then the longest waiting, then by rank — every waiting tile is drawn within
-   ⌈waiting / budget⌉ frames; the rest wait (a tile never drawn reads as lit, a stale one
+5. **Budget**: at most ``update_budget`` tiles (0: no limit) of visible lights are drawn, the
+   longest waiting first — a tile that reads as lit (never drawn, or its light moved) counted
+   ``READS_LIT_LEAD`` frames older — then by rank, so no tile waits for ever; the rest wait (a
+   tile not drawn reads as lit, a stale one
    keeps its old map). Casters per tile come from the SpatialGraph: ``query_frustum`` (the tile's
    planes) ∩ ``query_sphere`` (the light's range).
 
@@ -153,6 +154,11 @@ class TileAllocator:
             self.free[s] -= buddies
             x, y, s = px, py, 2 * s
         self.free[s].add((x, y))
+
+
+#: frames of waiting a tile that reads as lit (never drawn, or its light moved) is counted ahead of
+#: a stale one in the update budget
+READS_LIT_LEAD = 4
 
 
 def cap_levels(rank: np.ndarray, rank_levels, levels: int) -> np.ndarray:
@@ -485,10 +491,10 @@ class ShadowAtlasPass(RenderPass):
                 reach = np.linalg.norm(c[None] - g["position"][live][:, None], axis=2) <= \
                     g["range"][live][:, None] + r[None]  # and the light's range sphere
                 st.dirty[live] |= (hit & reach[:, None, :]).any(axis=2) & mask
-        # 5. the budget: never-drawn tiles first, then the longest waiting, then by rank; visible
-        # lights only (by rank alone, the same best-ranked tiles won every frame under steady
-        # motion and the others were never drawn again: every waiting tile now comes within
-        # ⌈waiting tiles / budget⌉ frames)
+        # 5. the budget: the longest waiting first — a tile that reads as lit with a head start —
+        # then by rank; visible lights only (by rank alone, the same best-ranked tiles won every
+        # frame under steady motion and the others were never drawn again; with the head start but
+        # no age, a moving light's tiles beat a still light's stale ones for ever)
         cand = []
         for j, kind in enumerate(names):
             st = cache.lights[kind]
@@ -499,14 +505,17 @@ class ShadowAtlasPass(RenderPass):
                     continue
                 for k in range(TILES_OF[int(st.code[i])]):
                     if st.dirty[i, k] or not st.valid[i, k]:
-                        cand.append((bool(st.valid[i, k]), -int(st.waiting[i, k]), int(rr), kind, int(i), k))
+                        # a tile that reads as lit (never drawn, or its light moved) starts READS_LIT_LEAD
+                        # frames ahead of a stale one, which still shadows nearly right
+                        age = int(st.waiting[i, k]) + (0 if st.valid[i, k] else READS_LIT_LEAD)
+                        cand.append((-age, int(rr), kind, int(i), k))
         cand.sort()
         if opts.update_budget:
-            for _, _, _, kind, i, k in cand[opts.update_budget:]:
+            for _, _, kind, i, k in cand[opts.update_budget:]:
                 cache.lights[kind].waiting[i, k] += 1
             cand = cand[: opts.update_budget]
         tiles, drawn = [], []
-        for _, _, _, kind, i, k in cand:
+        for _, _, kind, i, k in cand:
             st = cache.lights[kind]
             s = int(st.size[i])
             tiles.append(Tile(res.atlas_view, (int(st.tx[i, k]), int(st.ty[i, k]), s, s), st.mats[i, k],

@@ -43,19 +43,20 @@ struct DofUniform {
 @group(0) @binding(5) var<uniform> u_dof: DofUniform;
 @group(0) @binding(6) var t_behind: texture_2d<f32>;  // composite: dof.behind
 
-// A near block's a (dof.half is rgba32float): −(|CoC| + 256·round(64·q)), q the part of the block's
-// area whose light its blur spreads — Σ over its near pixels of near_spread(their CoC), / 4 —
-// times dof_spread at its blur (so a uniform field of it covers exactly 1), in 1/64 steps; |CoC|
-// < 256 keeps ~0.002 px. It stays ≤ −½, so a near block is tested as a ≤ −IN_FOCUS (an in-focus
-// block's a is kept above −IN_FOCUS by the downsample).
+// A near block's a (dof.half is rgba32float): −(|CoC| + 256·round(1024·q)), q the part of the
+// block's area whose light its blur spreads — Σ over its near pixels of near_spread(their CoC),
+// / 4 — times dof_spread at its blur (so a uniform field of it covers exactly 1), in 1/1024 steps
+// (1/64 gave a lone pixel at −0.55 px 6 % more light); below ~4·10⁵ the float keeps |CoC| (< 256)
+// to 1/32 px. It stays ≤ −½, so a near block is tested as a ≤ −IN_FOCUS (an in-focus block's a is
+// kept above −IN_FOCUS by the downsample).
 fn near_encode(coc: f32, q: f32) -> f32 {
-    return -(min(-coc, 255.0) + 256.0 * max(round(q * 64.0), 1.0));
+    return -(min(-coc, 255.0) + 256.0 * max(round(q * 1024.0), 1.0));
 }
 
 // (|CoC|, q) of a near block's a
 fn near_decode(a: f32) -> vec2f {
     let code = floor(-a / 256.0);
-    return vec2f(-a - 256.0 * code, code / 64.0);
+    return vec2f(-a - 256.0 * code, code / 1024.0);
 }
 
 // The part of a near pixel's light its blur spreads (the rest the composite keeps sharp): 0 at
