@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..scene import Camera, Material, Scene
 from ..scene.camera import FOV_RANGE_DEG, NEAR_MIN
-from ..scene.lights import MAX_SPOT_OUTER_DEG
+from ..scene.lights import MAX_RANGE, MAX_SPOT_OUTER_DEG
 from ..scene.materials import Texture, TextureRef
 from ..scene.mesh import Mesh
 from ..scene.scene import node_frames
@@ -256,6 +256,9 @@ def add_gltf_lights(scene: Scene, lights, nodes=None) -> int:
             scene.lights.add_directional(d, colour, light.intensity)
         else:
             rng = light.range if light.range and light.range > 0 else _infinite_range(light.intensity)
+            if rng > MAX_RANGE:
+                log.warning("a glTF %s light's range %.4g m is past the renderer's %g m; clamped", kind, rng, MAX_RANGE)
+                rng = MAX_RANGE
             if kind == "point":
                 scene.lights.add_points(pos, colour, light.intensity, rng)
             else:

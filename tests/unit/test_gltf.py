@@ -950,3 +950,20 @@ def test_an_orthographic_camera_is_named_and_the_model_framed(tmp_path, caplog):
                       "tiny.gltf")
     assert sf.scene.camera.near == 1e-9
     assert any("/cameras/0/perspective/znear" in r.getMessage() for r in caplog.records)
+
+
+def test_a_gltf_light_range_past_the_renderers_limit_is_clamped(caplog):
+    """A glTF light without a range gets one from its intensity (1e30 cd: 3e16 m), and a file may
+    give any range: past the renderer's 1e15 m both are clamped with a warning, not refused."""
+    from types import SimpleNamespace
+
+    from prepass.assets.gltf_scene import add_gltf_lights
+    from prepass.scene import Scene
+
+    s = Scene()
+    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
+        add_gltf_lights(s, [(SimpleNamespace(type="point", color=(1, 1, 1), intensity=1e30, range=None), np.eye(4)),
+                            (SimpleNamespace(type="spot", color=(1, 1, 1), intensity=1.0, range=1e20,
+                                             inner_cone_angle=0.1, outer_cone_angle=0.5), np.eye(4))])
+    assert s.lights.point["range"].tolist() == [1e15] and s.lights.spot["range"].tolist() == [1e15]
+    assert sum("clamped" in r.getMessage() for r in caplog.records) == 2
