@@ -248,7 +248,7 @@ class Step:
 
     ``per = "frame"``: every pixel of the viewport once; ``per = "half"``: every texel of the half
     grid (⌈W/2⌉·⌈H/2⌉, SSAO/SSGI at half resolution); ``per = "light"``: the pixels each light
-    covers (directional: the whole viewport; point/spot: the clipped screen rectangle of the light
+    covers (``"shadowed"``: each light with shadows) (directional: the whole viewport; point/spot: the clipped screen rectangle of the light
     volume's bounding sphere). ``reads`` / ``writes`` are target names (a read-modify-write lists
     the target in both).
     """
@@ -275,13 +275,14 @@ TRAFFIC: dict[str, tuple[Step, ...]] = {
     # lightprepass with tiled light culling (``light_path`` "tiled"): the light buffer is cleared,
     # the cull reads depth + normals (the tile's depth range and normal box), the shade reads depth
     # + normals and writes the light buffer once per pixel of the tiles with a surface (upper
-    # bound: every tile has one); lights add 0 target bytes (their records are storage-buffer
-    # reads, like forward's)
+    # bound: every tile has one); unshadowed lights add 0 target bytes (their records are
+    # storage-buffer reads, like forward's); shadowed lights keep their volumes, drawn after
     "lightprepass/tiled": (
         Step("geometry", "frame", (), ("geometry.depth", "geometry.normals")),
         Step("lights clear", "frame", (), ("lights.buffer",)),
         Step("lights cull", "frame", ("geometry.depth", "geometry.normals"), ()),
         Step("lights shade", "frame", ("geometry.depth", "geometry.normals"), ("lights.buffer",)),
+        Step("shadowed lights", "shadowed", ("geometry.depth", "geometry.normals", "lights.buffer"), ("lights.buffer",)),
         Step("material", "frame", ("geometry.depth", "geometry.normals", "lights.buffer"), ("material.hdr",)),
         Step("output", "frame", ("material.hdr",), ("output.color",)),
         Step("readback", "frame", ("output.color",), ()),
@@ -493,10 +494,13 @@ def bytes_estimate(renderer: str, scene, size, volume_scale: float | None = None
     w, h = int(size[0]), int(size[1])
     lp = light_pixels(scene, size, volume_scale)
     total_light = int(lp.sum())
+    lights = scene.lights
+    shadowed = np.concatenate([lights.directional["shadows"], lights.point["shadows"], lights.spot["shadows"]])
     written = read = 0
     per_step = {}
     for s in steps:
-        px = {"frame": w * h, "half": -(-w // 2) * -(-h // 2)}.get(s.per, total_light)
+        px = {"frame": w * h, "half": -(-w // 2) * -(-h // 2),
+              "shadowed": int(lp[shadowed].sum())}.get(s.per, total_light)
         sw = px * sum(target_bytes(t) for t in s.writes)
         sr = px * sum(target_bytes(t) for t in s.reads)
         written += sw

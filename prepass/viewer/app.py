@@ -44,6 +44,11 @@ fn fs_main(in: Out) -> @location(0) vec4f {
 """
 
 
+def _camera_pose(camera) -> tuple:
+    return tuple(np.asarray(camera.position).tolist() + np.asarray(camera.target).tolist()
+                 + np.asarray(camera.up).tolist())
+
+
 def _fit(img: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """``img`` (RGB or RGBA uint8) as an RGBA picture of exactly ``size``: as it is when it has that
     size, else scaled to fit inside it (aspect kept, box-filtered) on black."""
@@ -102,6 +107,8 @@ class Viewer:
         self.animations = getattr(scene_file, "animations", None)
         self.camera_models = {**CAMERA_MODELS, **(getattr(scene_file, "camera_models", None) or {})}
         self.renderer_name, self.adapter = renderer, adapter
+        if isinstance(msaa, bool) or not isinstance(msaa, (int, np.integer)) or msaa not in (1, 4):
+            raise ParameterError(f"msaa must be 1 or 4, got {msaa!r}")
         self.msaa = 1 if renderer == "deferred" else int(msaa)  # deferred has no MSAA
         self.view = "color"
         self.animation, self.time, self.playing = None, 0.0, False  # None: the file's rest pose
@@ -120,10 +127,12 @@ class Viewer:
         self.format = fmt.replace("-srgb", "")  # the engine's picture is sRGB-encoded already
         self.context.configure(device=self.gpu.device, format=self.format)
         self.controls = OrbitControls.from_camera(self.scene.camera)
+        self._applied = _camera_pose(self.scene.camera)  # the camera as the controls last left it
         self._texture = None
         self._pipeline = self._bind_group = None
         self._last = None
         self._moving = False  # the last frame kept the viewer moving (playing, a key held)
+        self._panel_frames = 0  # frames still to draw for the panel's input (a click: press, release)
         self.imgui = None
         if ui:
             from wgpu.utils.imgui import ImguiRenderer
@@ -137,7 +146,8 @@ class Viewer:
         # before the panel's handlers (order −99), which stop the events over the panel: a drag ends
         # wherever the button is released, and the panel learns where the pointer is (its hover state
         # is made when a frame is drawn; without the engine's picture, a frame is cheap)
-        canvas.add_event_handler(self._before_panel, "pointer_up", "pointer_move", order=-100)
+        canvas.add_event_handler(self._before_panel, "pointer_down", "pointer_up", "pointer_move", "wheel",
+                                 "key_down", "key_up", order=-100)
         canvas.request_draw(self._frame)
 
     # -- state ----------------------------------------------------------------------------------
@@ -229,6 +239,8 @@ class Viewer:
             scene_options(SSAOOptions(), ssao)
         if "playing" in changes and not isinstance(changes["playing"], (bool, np.bool_)):
             raise ParameterError(f"playing must be true or false, got {changes['playing']!r}")
+        if changes.get("playing") and animation is None:
+            raise ParameterError("playing needs an animation clip: set animation=… (only glTF models have them)")
         if "ssgi" in changes:
             if not isinstance(changes["ssgi"], (bool, np.bool_)):
                 raise ParameterError(f"ssgi must be true or false, got {changes['ssgi']!r}")
@@ -251,11 +263,15 @@ class Viewer:
         self.scene.ssao_options, self.scene.ssgi_options = ssao, ssgi
         if "playing" in changes:
             self.playing = bool(changes["playing"])
+        if self.animation is None:
+            self.playing = False  # the rest pose (or no animations) has nothing to play
         self.canvas.request_draw()
 
     # -- lifecycle ------------------------------------------------------------------------------
     def update(self, dt: float) -> None:
         """Advance by ``dt`` seconds: flying keys, a playing animation, the camera from the controls."""
+        if self.controls._keys:
+            self._sync_controls()
         self.controls.fly(dt)
         if self.animations is not None and self.animation is None and self.animations.current is not None:
             self.animations.rest()
@@ -264,7 +280,9 @@ class Viewer:
                 self.time = (self.time + dt) % max(self.animations.duration(self.animation), 1e-6)
             if self.playing or (self.animation, self.time) != (self.animations.current, self.animations.time):
                 self.animations.pose(self.animation, self.time)
-        self.controls.apply(self.scene.camera)
+        if self.controls.changed:  # a gesture moved the orbit (else the camera stays as the file or code set it)
+            self.controls.apply(self.scene.camera)
+            self._applied = _camera_pose(self.scene.camera)
 
     def _state(self) -> tuple:
         """What the picture depends on that the viewer changes (the camera, its settings, the
@@ -374,18 +392,37 @@ class Viewer:
         self.update(dt)
         self.render()
         self._moving = bool(self.playing or self.controls._keys)
-        if self._moving or self._settling:
+        if self._panel_frames:
+            self._panel_frames -= 1
+        if self._moving or self._settling or self._panel_frames:
             self.canvas.request_draw()  # keep drawing while something moves on its own, or settles
 
+    def _sync_controls(self) -> None:
+        """Orbit from where the camera is, where code (or a camera binding) moved it since the controls
+        last placed it — not from where they had left it."""
+        cam = self.scene.camera
+        if _camera_pose(cam) != self._applied:
+            keys, drag = self.controls._keys, self.controls._drag
+            self.controls = type(self.controls).from_camera(cam)
+            self.controls._keys, self.controls._drag = keys, drag
+            self._applied = _camera_pose(cam)
+
     def _before_panel(self, event: dict) -> None:
-        if event["event_type"] == "pointer_up":
-            self.controls.handle(event, 1.0, 1.0)  # the drag ends, over the panel too
-        elif self.imgui is not None and self.controls._drag is None:
-            self.canvas.request_draw()  # the panel's hover state follows the pointer
+        kind = event["event_type"]
+        if kind in ("pointer_up", "key_up"):
+            self.controls.handle(event, 1.0, 1.0)  # a drag ends, a fly key is let go — over the panel too
+        if self.imgui is not None and (kind != "pointer_move" or self.controls._drag is None):
+            # the panel sees an event only in a frame: its hover state follows the pointer, and a
+            # click, a scroll or a key it takes acts at once — imgui takes one press or release a
+            # frame, so a click needs the frames after it too (_frame draws them)
+            if kind != "pointer_move":
+                self._panel_frames = 2
+            self.canvas.request_draw()
 
     def _on_event(self, event: dict) -> None:
         # events over the panel never arrive here: its handlers stop them (stop_propagation)
         cam = self.scene.camera
+        self._sync_controls()
         if self.controls.handle(event, float(cam.fov_deg), float(self.canvas.get_logical_size()[1])):
             self.canvas.request_draw()
         if event.get("event_type") == "key_down" and event.get("key") == "Escape":

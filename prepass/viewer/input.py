@@ -38,6 +38,9 @@ class OrbitControls:
     fly_speed: float = 0.5
     _drag: tuple | None = field(default=None, repr=False)  # (button, x, y) while a button is held
     _keys: set = field(default_factory=set, repr=False)
+    #: a gesture moved the orbit since the camera last took it (apply): the viewer applies the
+    #: controls only then, so a camera set by the file or by code stays as it is until the user moves it
+    changed: bool = field(default=False, repr=False)
 
     @classmethod
     def from_camera(cls, camera) -> "OrbitControls":
@@ -66,20 +69,24 @@ class OrbitControls:
         camera.position = self.position
         camera.target = self.target.copy()
         camera.up = np.array([0.0, 1.0, 0.0])
+        self.changed = False
 
     # -- gestures -----------------------------------------------------------------------------
     def orbit(self, dx: float, dy: float) -> None:
+        self.changed = True
         self.yaw -= dx * self.rotate_speed
         self.pitch = max(-PITCH_LIMIT, min(PITCH_LIMIT, self.pitch + dy * self.rotate_speed))
 
     def pan(self, dx: float, dy: float, fov_deg: float, height_px: float) -> None:
         """Move the target so the scene follows a drag of (dx, dy) pixels at the target's distance."""
+        self.changed = True
         per_px = 2.0 * self.distance * math.tan(math.radians(fov_deg) / 2.0) / max(height_px, 1.0)
         right, up, _ = self.basis()
         self.target = self.target - right * dx * per_px + up * dy * per_px
 
     def zoom(self, wheel_dy: float) -> None:
         # bounded: beyond ~1e12 m float32 views degrade, and an infinite distance could never come back
+        self.changed = True
         self.distance = min(max(self.distance * self.zoom_step ** (wheel_dy / 100.0), 1e-4), MAX_DISTANCE)
 
     def fly(self, dt: float) -> None:
@@ -90,8 +97,9 @@ class OrbitControls:
         for k in self._keys:
             x, y, z = FLY_KEYS[k]
             d += x * right + y * np.array([0.0, 1.0, 0.0]) + z * back
-        if np.any(d):
+        if np.any(d) and dt > 0:
             self.target = self.target + d / np.linalg.norm(d) * self.fly_speed * self.distance * dt
+            self.changed = True
 
     # -- rendercanvas events ------------------------------------------------------------------
     def handle(self, event: dict, fov_deg: float, height_px: float) -> bool:

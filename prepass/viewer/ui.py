@@ -112,6 +112,7 @@ def _widgets(imgui, viewer, set_) -> None:
             changed, fov = imgui.slider_float("fov", float(cam.fov_deg), 5.0, 120.0, "%.0f°")
             if changed:
                 cam.fov_deg = fov
+                viewer.canvas.request_draw()  # (the other widgets go through set, which asks for it)
             if imgui.button("physical camera"):
                 set_(camera_model=next(iter(viewer.camera_models)))
 

@@ -227,6 +227,9 @@ def test_playing_an_animation_poses_the_model(gpu, shared_assets):
     v.set(time=survey - 0.01, animation="Survey")
     v.set(animation="Walk")
     assert 0 <= v.time < v.animations.duration("Walk")
+    v.set(playing=True)
+    v.set(animation=None)  # the rest pose: nothing plays (found in review: it drew on for ever)
+    assert v.playing is False
 
 
 def test_cli_view_screenshot_and_no_display(tmp_path, monkeypatch):
@@ -395,3 +398,64 @@ def test_auto_exposure_that_cannot_adapt_lets_the_viewer_rest(gpu):
     for _ in range(5):
         frame(canvas)
     assert not v._settling
+
+
+def test_the_viewer_keeps_the_files_camera_and_code_edits_until_the_user_moves(gpu):
+    """A Z-up camera looking straight down: the viewer's first frame is the file's picture (found in
+    review: the orbit controls, applied every frame, forced +Y up and moved it); a camera set from
+    code stays; an orbit drag then starts from where the camera is."""
+    from prepass.assets.scenefile import parse_scene_text
+
+    text = "[camera]\nposition = [0, 8, 0]\ntarget = [0, 0, 0]\nup = [0, 0, -1]\n[[object]]\nshape = \"box\"\n"
+    want, _ = view_image(parse_scene_text(text).scene, SIZE)
+    v, canvas = viewer(parse_scene_text(text))
+    assert np.array_equal(frame(canvas), want[..., :3].astype(np.int64))
+    v.scene.camera.position = (0.0, 20.0, 1.0)
+    v.redraw_picture()
+    frame(canvas)
+    assert v.scene.camera.position.tolist() == [0.0, 20.0, 1.0]
+    ev = dict(button=1, modifiers=())
+    send(canvas, {"event_type": "pointer_down", "x": 80, "y": 50, **ev}, {"event_type": "pointer_move", "x": 90, "y": 50, **ev},
+         {"event_type": "pointer_up", "x": 90, "y": 50, **ev})
+    frame(canvas)
+    assert abs(np.linalg.norm(v.scene.camera.position) - np.linalg.norm([0.0, 20.0, 1.0])) < 1e-9  # same orbit radius
+
+
+def test_a_fly_key_let_go_over_the_panel_stops_flying(gpu):
+    """W released while the panel holds the pointer (its title bar dragged): the controls still see
+    the release (found in review: the panel stopped key_up and the camera flew on by itself)."""
+    import time
+
+    v, canvas = viewer(ui=True, size=WIDE)
+    frame(canvas)
+    frame(canvas)
+    ev = dict(button=1, modifiers=())
+    send(canvas, {"event_type": "pointer_move", "x": 400, "y": 100, **ev})
+    frame(canvas)
+    send(canvas, {"event_type": "key_down", "key": "w", "modifiers": ()})
+    frame(canvas)
+    assert v.controls._keys == {"w"}
+    send(canvas, {"event_type": "pointer_move", "x": 150, "y": 15, **ev})
+    frame(canvas)
+    send(canvas, {"event_type": "pointer_down", "x": 150, "y": 15, **ev})
+    frame(canvas)
+    send(canvas, {"event_type": "key_up", "key": "w", "modifiers": ()})
+    frame(canvas)
+    send(canvas, {"event_type": "pointer_up", "x": 150, "y": 15, **ev})
+    frame(canvas)
+    assert v.controls._keys == set()
+    target = v.controls.target.copy()
+    time.sleep(0.05)
+    frame(canvas)
+    assert np.array_equal(v.controls.target, target)
+
+
+def test_playing_needs_a_clip_and_the_constructor_checks_msaa(gpu):
+    from prepass.errors import ParameterError
+
+    v, _ = viewer()
+    with pytest.raises(ParameterError, match="playing needs an animation clip"):
+        v.set(playing=True)
+    assert v.playing is False
+    with pytest.raises(ParameterError, match="msaa must be 1 or 4"):
+        viewer(msaa=2)

@@ -194,6 +194,12 @@ def test_bytes_estimate_by_hand_one_directional_light():
     assert tiled["read"] == px * (depth + normals + depth + normals + depth + normals + f16 + f16 + rgba8) == 448
     s.lights.add_points((0, 0, -5), range=2.0)  # more lights: the same traffic
     assert B.bytes_estimate("lightprepass/tiled", s, size)["read"] == tiled["read"]
+    # but a shadowed light keeps its volume: its pixels' light-buffer blend and G-buffer reads
+    # (found in review: left out)
+    s.lights.set_shadows("directional", 0)
+    shadowed = B.bytes_estimate("lightprepass/tiled", s, size)
+    assert shadowed["written"] == tiled["written"] + px * f16
+    assert shadowed["read"] == tiled["read"] + px * (depth + normals + f16)
     assert B.bytes_estimate("no-such-renderer", s, size) is None
 
 
