@@ -520,6 +520,23 @@ def test_the_far_field_blur_stays_in_place_at_odd_widths(gpu, width):
     assert abs((blurred * x).sum() / blurred.sum() - (sharp * x).sum() / sharp.sum()) < 0.6
 
 
+@pytest.mark.parametrize("max_coc, samples, focus", [(128, 32, 2.5), (128, 8, 5.0), (64, 32, 2.6)])
+def test_a_wide_near_object_keeps_its_light_at_any_gather_radius(gpu, max_coc, samples, focus):
+    """With a gather radius far above the blur (max_coc_px 64–128, 8–32 taps) a uniform near field
+    still covers its pixels once: the spread table's coverage is interpolated before it is inverted
+    and the spread coverage keeps its precision (found in review: 1.38–1.47× gained, and 0.88–0.93×
+    lost where the coverage's code took the CoC's bits). Wide bars: within 1.5 %."""
+    size = (320, 192)
+    r = fresh(gpu)
+    r.update("dof", max_coc_px=float(max_coc), samples=samples)
+    sums = []
+    for dof in (True, False):
+        r.update("dof", enabled=dof)
+        sums.append(r.render(_near_bar_scene(0.3, (1.0, 0.5, 0.2), None, focus), size,
+                             ("exposed",))["exposed"][..., :3].astype(np.float64).sum())
+    assert sums[0] == pytest.approx(sums[1], rel=0.015)
+
+
 def _erode(mask: np.ndarray, iterations: int) -> np.ndarray:
     """Binary erosion with the 4-neighbour cross, ``iterations`` times (outside the image is False),
     like scipy.ndimage.binary_erosion — numpy only."""

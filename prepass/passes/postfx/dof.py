@@ -133,7 +133,7 @@ class DepthOfFieldPass(PostFXPass):
         p[9] = o.focus_far if o.focus_far is not None else max(focus, p[8])
         p[10] = o.samples
         p[11] = o.max_coc_px / 4.0  # kernel radius in half-resolution pixels (the CoC is a diameter)
-        p[12:] = 1.0 / spread_table(o.samples, float(p[11]))
+        p[12:] = spread_table(o.samples, float(p[11]))
         return p
 
     def coc_numpy(self, depth: np.ndarray, size) -> np.ndarray:

@@ -34,8 +34,8 @@ const IN_FOCUS: f32 = 0.5;  // |CoC| (px) below which a pixel is sharp
 @group(0) @binding(2) var t_far: texture_2d<f32>;
 @group(0) @binding(3) var t_near: texture_2d<f32>;
 @group(0) @binding(4) var s_linear: sampler;
-// the CoC's params, then 1 / (the near-field coverage a uniform field of blur radius h gets from
-// fs_gather) at h = k·radius/127, k = 0 … 127 (passes/postfx/dof.py spread_table)
+// the CoC's params, then the near-field coverage a uniform field of blur radius h gets from
+// fs_gather at h = k·radius/127, k = 0 … 127 (passes/postfx/dof.py spread_table)
 struct DofUniform {
     p: DofParams,
     spread: array<vec4f, 32>,
@@ -43,20 +43,23 @@ struct DofUniform {
 @group(0) @binding(5) var<uniform> u_dof: DofUniform;
 @group(0) @binding(6) var t_behind: texture_2d<f32>;  // composite: dof.behind
 
-// A near block's a (dof.half is rgba32float): −(|CoC| + 256·round(1024·q)), q the part of the
-// block's area whose light its blur spreads — Σ over its near pixels of near_spread(their CoC),
-// / 4 — times dof_spread at its blur (so a uniform field of it covers exactly 1), in 1/1024 steps
-// (1/64 gave a lone pixel at −0.55 px 6 % more light); below ~4·10⁵ the float keeps |CoC| (< 256)
-// to 1/32 px. It stays ≤ −½, so a near block is tested as a ≤ −IN_FOCUS (an in-focus block's a is
-// kept above −IN_FOCUS by the downsample).
+// A near block's a (dof.half is rgba32float): −(1 + c + 4096·k), an integer below 2²⁴ (exact in
+// f32): c = |CoC| in 1/16 px (12 bits, < 256 px), k = log₂ q in 1/128 steps from 2⁻²⁴ (12 bits, q up
+// to 2⁸) — q the part of the block's area whose light its blur spreads (Σ over its near pixels of
+// near_spread(their CoC), / 4) divided by the coverage the gather gives a uniform field of that
+// blur (the spread table: up to 1/213 where few taps sample a small blur). Its log keeps 0.3 %
+// over that range, which a linear code shared with the CoC could not (the CoC lost its precision).
+// It stays ≤ −1, so a near block is a < −IN_FOCUS (an in-focus block's a is kept above −IN_FOCUS).
 fn near_encode(coc: f32, q: f32) -> f32 {
-    return -(min(-coc, 255.0) + 256.0 * max(round(q * 1024.0), 1.0));
+    let c = u32(round(clamp(-coc, 0.0, 255.9) * 16.0));
+    let k = u32(clamp(round((log2(max(q, 1e-30)) + 24.0) * 128.0), 0.0, 4095.0));
+    return -f32(1u + c + 4096u * k);
 }
 
 // (|CoC|, q) of a near block's a
 fn near_decode(a: f32) -> vec2f {
-    let code = floor(-a / 256.0);
-    return vec2f(-a - 256.0 * code, code / 1024.0);
+    let code = u32(-a) - 1u;
+    return vec2f(f32(code & 4095u) * 0.0625, exp2(f32(code >> 12u) * (1.0 / 128.0) - 24.0));
 }
 
 // The part of a near pixel's light its blur spreads (the rest the composite keeps sharp): 0 at
@@ -72,7 +75,7 @@ fn dof_spread(h: f32) -> f32 {
     let k = min(u32(x), 126u);
     let a = u_dof.spread[k / 4u][k % 4u];
     let b = u_dof.spread[(k + 1u) / 4u][(k + 1u) % 4u];
-    return mix(a, b, x - f32(k));
+    return 1.0 / mix(a, b, x - f32(k));  // (the coverage interpolated: its inverse jumps where a tap enters)
 }
 
 @vertex
@@ -144,7 +147,7 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
     }
     // the centre's own disk, which the taps (the first one a pixel out) miss for a CoC under ~2 px:
     // the part of it inside this pixel's disk (radius ½), min(¼/h², 1), as a coverage
-    if (centre.a <= -IN_FOCUS) {
+    if (centre.a < -IN_FOCUS) {
         let d = near_decode(centre.a);
         let h = d.x * 0.25;
         let w = min(0.25 / max(h * h, 0.25), 1.0) * d.y / tap_area;
@@ -163,8 +166,8 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
         // to the edge, the edge's light was counted again for every such tap)
         let seen = select(0.0, 1.0, all(q >= vec2i(0)) && all(q <= last));
         // no branches (a CPU rasteriser runs both sides of each): the field's weights as factors
-        let is_near = s.a <= -IN_FOCUS;
-        let d = near_decode(s.a);
+        let is_near = s.a < -IN_FOCUS;
+        let d = near_decode(min(s.a, -1.0));  // (a far or in-focus sample: decoded for nothing)
         let h = select(s.a, d.x, is_near) * 0.25;  // the sample's blur radius in half-res pixels
         let w = clamp(h - r + 0.5, 0.0, 1.0) / max(h * h, 0.25) * seen;
         let w_far = select(0.0, w, s.a > IN_FOCUS);
