@@ -1,9 +1,11 @@
 """Texture helpers: CPU mip chains for RGBA8 images, and fitting images into the device limit.
 
-Levels are box-filtered with Pillow down to 1×1 (each level half the previous,
-rounded down, at least 1), in float from the level before (no 8-bit rounding piles
-up). An sRGB texture (base colour, emissive, a particle sprite) is filtered in
-linear light — decoded, averaged, encoded again — as the GPU filters its level 0,
+Levels are box-filtered down to 1×1 (each level half the previous, rounded down,
+at least 1): 2×2 means, or Pillow's box filter at an odd side, in float with
+straight alpha, from the level before (no 8-bit rounding piles up; Pillow's RGBA
+resize premultiplies, which lost the colour of texels of low alpha). An sRGB
+texture (base colour, emissive, a particle sprite) is filtered in linear light —
+decoded, averaged, encoded again — as the GPU filters its level 0,
 so a texture does not darken as it shrinks (averaging the stored bytes made a
 black-and-white checker's level 1 sRGB 128: 0.216 where 0.5 is right); alpha and
 the linear textures (normals, metallic-roughness, occlusion) average as stored.
@@ -45,15 +47,12 @@ def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
 
     levels = [np.ascontiguousarray(image)]
     h, w = image.shape[:2]
-    if not srgb:  # averaged as stored: Pillow's 8-bit box filter, level from level
-        img = Image.fromarray(image, mode="RGBA")
-        while w > 1 or h > 1:
-            w, h = max(1, w // 2), max(1, h // 2)
-            img = img.resize((w, h), Image.Resampling.BOX)
-            levels.append(np.ascontiguousarray(np.asarray(img)))
-        return levels
-    f = _SRGB_TO_LINEAR[np.ascontiguousarray(image)]  # (indexing the whole array: 8× faster than rgb alone)
-    f[..., 3] = image[..., 3] * np.float32(1.0 / 255.0)
+    # in float, straight alpha (Pillow's RGBA resize premultiplies: a texel of alpha 0 lost its colour)
+    if srgb:
+        f = _SRGB_TO_LINEAR[np.ascontiguousarray(image)]  # (indexing the whole array: 8× faster than rgb alone)
+        f[..., 3] = image[..., 3] * np.float32(1.0 / 255.0)
+    else:
+        f = image.astype(np.float32) * np.float32(1.0 / 255.0)
     while w > 1 or h > 1:
         nw, nh = max(1, w // 2), max(1, h // 2)
         if w % 2 == 0 and h % 2 == 0:  # the common case: 2×2 means
@@ -62,10 +61,12 @@ def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
             f = np.stack([np.asarray(Image.fromarray(np.ascontiguousarray(f[..., c]), mode="F")
                                      .resize((nw, nh), Image.Resampling.BOX)) for c in range(4)], axis=-1)
         w, h = nw, nh
-        rgb = np.maximum(f[..., :3], np.float32(0.0))
-        enc = np.empty(f.shape, np.float32)
-        enc[..., :3] = np.where(rgb <= 0.0031308, rgb * np.float32(12.92),
-                                np.float32(1.055) * np.power(rgb, np.float32(1 / 2.4)) - np.float32(0.055))
-        enc[..., 3] = f[..., 3]
+        enc = f
+        if srgb:
+            rgb = np.maximum(f[..., :3], np.float32(0.0))
+            enc = np.empty(f.shape, np.float32)
+            enc[..., :3] = np.where(rgb <= 0.0031308, rgb * np.float32(12.92),
+                                    np.float32(1.055) * np.power(rgb, np.float32(1 / 2.4)) - np.float32(0.055))
+            enc[..., 3] = f[..., 3]
         levels.append((np.clip(enc, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8))
     return levels

@@ -61,8 +61,8 @@ def _like_normals(value, name: str, normals: np.ndarray) -> np.ndarray:
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{name} must be a numeric (V, 3) array") from None
-    if a.shape == (3,) and normals.shape == (1, 3):
-        a = a.reshape(1, 3)
+    if a.shape == (3,):  # one direction for every normal
+        a = np.broadcast_to(a, normals.shape)
     if a.shape != normals.shape:
         raise ParameterError(f"{name} must have the normals' shape {normals.shape}, got {a.shape}")
     return np.where(np.isfinite(a), a, 0.0)

@@ -120,12 +120,14 @@ class Renderer:
     def update(self, pass_name: str, **options) -> None:
         if "msaa" in options and pass_name in self.LINKED_MSAA:
             msaa = options.pop("msaa")
+            if options:  # the other options first: a refused call changes nothing
+                self.frame.update(pass_name, **options)
             current = self.frame.pass_named(pass_name).options.msaa
             up = isinstance(msaa, (int, np.integer)) and not isinstance(msaa, bool) and msaa >= current
             for p in (self.LINKED_MSAA if up else reversed(self.LINKED_MSAA)):
                 self.frame.update(p, msaa=msaa)
-            if not options:
-                return
+            self.msaa = int(msaa)  # the renderer's sample count is these passes'
+            return
         self.frame.update(pass_name, **options)
 
     def source_of(self, output: str) -> str:

@@ -384,3 +384,17 @@ def test_srgb_textures_keep_their_brightness_as_they_shrink(gpu):
     scene = facing_plane_scene(Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=tex))
     c = create_renderer("forward", gpu).render(scene, SIZE, ("hdr",))["hdr"][30:66, 30:66]
     assert abs(c.mean() - 0.5) < 0.01 and c.std() < 0.02
+
+
+def test_mip_levels_keep_straight_alpha_colours():
+    """A texel's colour survives its alpha in every mip level, linear and sRGB (found in review:
+    Pillow's RGBA resize premultiplied, so alpha 1/255 turned (200, 100, 50) into (255, 0, 0) and
+    alpha 0 into black, and a normal map with data in alpha drifted)."""
+    from prepass.assets.textures import mip_chain
+
+    for alpha in (0, 1, 128, 255):
+        img = np.zeros((8, 8, 4), np.uint8)
+        img[..., :3], img[..., 3] = (200, 100, 50), alpha
+        for srgb in (False, True):
+            for level in mip_chain(img, srgb)[1:]:
+                assert (level[..., :3] == (200, 100, 50)).all() and (level[..., 3] == alpha).all(), (alpha, srgb)

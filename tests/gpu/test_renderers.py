@@ -301,3 +301,16 @@ def test_a_light_range_past_the_volumes_float_range_is_refused():
                 lambda: s.lights.add_spots((0, 0, 0), (0, -1, 0), range=2e15)):
         with pytest.raises(ParameterError, match="range must be in"):
             add()
+
+
+def test_a_refused_forward_msaa_update_changes_nothing(gpu):
+    """update("forward", msaa=4, bogus=1) is refused before the linked passes change (found in
+    review: both were left at 4), and a linked msaa update sets the renderer's msaa."""
+    from prepass.errors import ParameterError
+
+    r = create_renderer("forward", gpu)
+    with pytest.raises(ParameterError):
+        r.update("forward", msaa=4, bogus=1)
+    assert r.frame.pass_named("forward").options.msaa == 1 and r.frame.pass_named("forward_depth").options.msaa == 1
+    r.update("forward_depth", msaa=4)
+    assert r.msaa == 4 and r.frame.pass_named("forward").options.msaa == 4

@@ -376,3 +376,33 @@ def test_a_still_lights_stale_tile_gets_its_turn_among_moving_lights(gpu):
         for _, i, _ in cache.last_updated:
             counts[i] = counts.get(i, 0) + 1
     assert counts.get(0, 0) >= 12 // (READS_LIT_LEAD + 3) and all(counts.get(i, 0) >= 4 for i in (1, 2, 3)), counts
+
+
+def test_a_light_whose_size_keeps_changing_is_drawn_in_turn(gpu):
+    """A still spot light whose rank flips every 3 frames (its intensity flickers), so its tile
+    changes size again and again, among 9 slowly moving cube lights (54 tiles), budget 4: it keeps
+    its waiting age through the new sizes and is drawn within ~tiles / budget frames (found in
+    review: the age was reset with every new size and the tile waited 42 of 45 frames)."""
+    from prepass.geometry import box
+
+    s = Scene(ambient=(0.05, 0.05, 0.05), ev100=0.0)
+    s.camera = Camera(position=(0.0, 14.0, 12.0), target=(0.0, 0.0, 0.0), fov_deg=60)
+    s.add(plane((40, 40)), Material())
+    for x in range(-6, 7, 3):
+        for z in range(-6, 7, 3):
+            s.add(box((0.5, 1.0, 0.5)), Material(albedo=(0.7, 0.3, 0.2)), position=(x + 0.7, 0.5, z + 0.4))
+    s.lights.add_points([((i % 3) * 4 - 4.0, 2.5, (i // 3) * 4 - 4.0) for i in range(9)], intensity=30.0,
+                        range=6.0, shadows=True)
+    s.lights.add_spots([(0.5, 3.0, 0.5)], [(0, -1, 0)], intensity=60.0, range=8.0, shadows=True)
+    r = renderer(gpu, update_budget=4)
+    r.update("csm", resolution=256, cascades=1)
+    streak = worst = 0
+    for f in range(45):
+        if f >= 3:
+            s.lights.point["position"][:, 0] += 0.01 * np.cos(f)
+            s.lights.spot["intensity"][0] = 6000.0 if (f // 3) % 2 == 0 else 0.6
+        r.render(s, (96, 72))
+        st = r.data.shadow_resources().atlas_cache.lights["spot"]
+        streak = streak + 1 if (st.dirty[0, 0] or not st.valid[0, 0]) else 0
+        worst = max(worst, streak)
+    assert worst <= 54 // 4 + 4, worst

@@ -367,3 +367,5 @@ def test_tangent_helpers_name_bad_arguments():
     # one (3,) vector is one row, as before the checks
     np.testing.assert_allclose(any_orthogonal((0, 0, 1)) @ (0, 0, 1), [0.0])
     assert orthogonalize_tangents((0, 0, 1), (1, 0, 0)).shape == (1, 4)
+    # and one (3,) tangent serves every normal
+    assert orthogonalize_tangents([[0, 0, 1], [0, 1, 0]], (1, 0, 0)).shape == (2, 4)

@@ -284,7 +284,8 @@ class AtlasCache:
         st.code[i] = KIND_NONE
         st.valid[i] = False
         st.dirty[i] = False
-        st.waiting[i] = 0
+        # (the waiting count stays: a light moved to another size by its rank keeps its age —
+        # reset, a light whose size kept changing was never drawn again under a budget)
         return n
 
     def alloc_light(self, st: _Lights, i: int, code: int, level: int) -> bool:
