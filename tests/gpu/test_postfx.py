@@ -537,6 +537,33 @@ def test_a_wide_near_object_keeps_its_light_at_any_gather_radius(gpu, max_coc, s
     assert sums[0] == pytest.approx(sums[1], rel=0.015)
 
 
+@pytest.mark.parametrize("max_coc, samples, coc", [(128, 8, 30.0), (128, 8, 29.5), (128, 32, 14.0), (32, 8, 6.0)])
+def test_a_near_object_keeps_its_light_where_a_tap_starts_to_reach_it(gpu, max_coc, samples, coc):
+    """Just before a gather tap reaches a blur disk its coverage is the centre's alone, then climbs
+    steeply: the downsample sums it exactly (a table interpolated across that kink was off by up to
+    24×: a wide near bar kept 4 % of its light at −30 px with max_coc_px 128 and 8 taps; found in
+    review). The simple model puts the bar at exactly ``coc``."""
+    size = (320, 192)
+    r = fresh(gpu)
+    r.update("dof", model="simple", max_coc_px=float(max_coc), samples=samples, rate=coc / max_coc,
+             focus_near=3.0, focus_far=3.0)
+    sums = []
+    for dof in (True, False):
+        r.update("dof", enabled=dof)
+        sums.append(r.render(_near_bar_scene(0.3, (1.0, 0.5, 0.2), None), size,
+                             ("exposed",))["exposed"][..., :3].astype(np.float64).sum())
+    assert sums[0] == pytest.approx(sums[1], rel=0.01)
+
+
+def test_the_spread_coverage_mirror_is_one_for_a_filled_disk():
+    """spread_coverage (numpy mirror of the shader's) at a blur that every tap reaches with full
+    weight: the taps' share is the disk's area over its own, radius²/h²·(taps within)/taps → 1."""
+    from prepass.passes.postfx.dof import spread_coverage
+
+    assert spread_coverage(32, 8.0, 0.25) == pytest.approx(1.0)  # the centre alone, a blur under ½ px
+    assert spread_coverage(128, 8.0, 8.0) == pytest.approx(1.0, rel=0.1)
+
+
 def _erode(mask: np.ndarray, iterations: int) -> np.ndarray:
     """Binary erosion with the 4-neighbour cross, ``iterations`` times (outside the image is False),
     like scipy.ndimage.binary_erosion — numpy only."""

@@ -55,20 +55,16 @@ class DepthOfFieldOptions:
             raise ParameterError(f"dof focus_near {self.focus_near:g} must not exceed focus_far {self.focus_far:g}")
 
 
-SPREAD_ENTRIES = 128
-
-
-def spread_table(taps: int, radius: float) -> np.ndarray:
-    """(128,) the near-field coverage that postfx/dof.wgsl fs_gather gives a pixel inside a uniform
-    near field of blur radius h = k·radius/127 (half-resolution pixels), k = 0 … 127: the taps'
-    Σ clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps plus the centre's min(¼/max(h², ¼), 1).
-    The golden-angle disk samples a small blur by few taps (a disk of 0.7 px by the first, at 1 px,
-    which stands for the area out to 1.4 px: 1.33 instead of 1); the shader divides by this, so a
-    uniform near field covers its pixels exactly and a near object spreads the light it has."""
+def spread_coverage(taps: int, radius: float, h) -> np.ndarray:
+    """numpy mirror of postfx/dof.wgsl spread_coverage: the near-field coverage fs_gather gives a
+    pixel inside a uniform near field of blur radius ``h`` (half-resolution pixels) — the taps'
+    Σ clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps plus the centre's min(¼/max(h², ¼), 1). The
+    downsample divides a near block's spread coverage by it, so a uniform near field covers its
+    pixels exactly at every blur and a near object spreads the light it has."""
+    h = np.asarray(h, np.float64)
     r = radius * np.sqrt((np.arange(taps) + 0.5) / taps)
-    h = np.arange(SPREAD_ENTRIES) * radius / (SPREAD_ENTRIES - 1)
     inv = 1.0 / np.maximum(h * h, 0.25)
-    taps_part = (np.clip(h[:, None] - r[None] + 0.5, 0.0, 1.0).sum(axis=1) * inv) * radius * radius / taps
+    taps_part = np.clip(h[..., None] - r + 0.5, 0.0, 1.0).sum(axis=-1) * inv * radius * radius / taps
     return taps_part + np.minimum(0.25 * inv, 1.0)
 
 
@@ -107,7 +103,7 @@ class DepthOfFieldPass(PostFXPass):
         return (Target.of("dof.coc"), *half, Target.of(self.output))
 
     def params(self, size) -> np.ndarray:
-        """The DofParams uniform of this frame (12 floats, then the 128 of ``spread_table``)."""
+        """The DofParams uniform of this frame (12 floats)."""
         o, cam = self.options, self.camera
         phys = physical_camera(cam)
         if o.model == "physical" and phys is None:
@@ -115,7 +111,7 @@ class DepthOfFieldPass(PostFXPass):
                                  "give the scene one or use model='simple'")
         near = float(cam.near) if cam is not None else 0.1
         focus = focus_distance_of(cam)
-        p = np.zeros(12 + SPREAD_ENTRIES, np.float32)
+        p = np.zeros(12, np.float32)
         if phys is not None:
             f = phys.focal_length_mm
             focus = max(focus, f * 1.001 / 1000.0)
@@ -133,7 +129,6 @@ class DepthOfFieldPass(PostFXPass):
         p[9] = o.focus_far if o.focus_far is not None else max(focus, p[8])
         p[10] = o.samples
         p[11] = o.max_coc_px / 4.0  # kernel radius in half-resolution pixels (the CoC is a diameter)
-        p[12:] = spread_table(o.samples, float(p[11]))
         return p
 
     def coc_numpy(self, depth: np.ndarray, size) -> np.ndarray:

@@ -34,13 +34,7 @@ const IN_FOCUS: f32 = 0.5;  // |CoC| (px) below which a pixel is sharp
 @group(0) @binding(2) var t_far: texture_2d<f32>;
 @group(0) @binding(3) var t_near: texture_2d<f32>;
 @group(0) @binding(4) var s_linear: sampler;
-// the CoC's params, then the near-field coverage a uniform field of blur radius h gets from
-// fs_gather at h = k·radius/127, k = 0 … 127 (passes/postfx/dof.py spread_table)
-struct DofUniform {
-    p: DofParams,
-    spread: array<vec4f, 32>,
-};
-@group(0) @binding(5) var<uniform> u_dof: DofUniform;
+@group(0) @binding(5) var<uniform> u_dof: DofParams;
 @group(0) @binding(6) var t_behind: texture_2d<f32>;  // composite: dof.behind
 
 // A near block's a (dof.half is rgba32float): −(1 + c + 4096·k), an integer below 2²⁴ (exact in
@@ -68,14 +62,24 @@ fn near_spread(coc_px: f32) -> f32 {
     return smoothstep(IN_FOCUS, 2.0, coc_px);
 }
 
-// The spread table at blur radius h (half-res pixels), linearly interpolated: it makes a uniform
-// near field's coverage 1 whatever its blur
-fn dof_spread(h: f32) -> f32 {
-    let x = clamp(h / max(u_dof.p.zone.w, 1e-6) * 127.0, 0.0, 127.0);
-    let k = min(u32(x), 126u);
-    let a = u_dof.spread[k / 4u][k % 4u];
-    let b = u_dof.spread[(k + 1u) / 4u][(k + 1u) % 4u];
-    return 1.0 / mix(a, b, x - f32(k));  // (the coverage interpolated: its inverse jumps where a tap enters)
+// The coverage fs_gather gives a pixel inside a uniform near field of blur radius h (half-res
+// pixels) — Σ over the taps that reach of clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps, plus
+// the centre's min(¼/max(h², ¼), 1) (passes/postfx/dof.py spread_coverage, its numpy mirror) —
+// summed exactly, once a block: the golden-angle disk samples a small blur by few taps (a disk of
+// 0.7 px by one tap that stands for the area out to 1.4: 1.33), and a table of it, interpolated
+// across the kink where a tap enters, was off by up to 24× there
+fn spread_coverage(h: f32) -> f32 {
+    let taps = u32(u_dof.zone.z);
+    let radius = u_dof.zone.w;
+    let inv = 1.0 / max(h * h, 0.25);
+    // the taps with rᵢ < h + ½: i + ½ < taps·(h + ½)²/radius²
+    let x = f32(taps) * (h + 0.5) * (h + 0.5) / max(radius * radius, 1e-12) - 0.5;
+    let reach = u32(clamp(ceil(x), 0.0, f32(taps)));
+    var sum = 0.0;
+    for (var i = 0u; i < reach; i++) {
+        sum += clamp(h - radius * sqrt((f32(i) + 0.5) / f32(taps)) + 0.5, 0.0, 1.0);
+    }
+    return sum * inv * radius * radius / f32(taps) + min(0.25 * inv, 1.0);
 }
 
 @vertex
@@ -114,7 +118,7 @@ fn fs_downsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         n += w;
     }
     // an in-focus block's CoC joins no field: kept above −IN_FOCUS so only near blocks reach it
-    let q = n * 0.25 * dof_spread(-lo * 0.25);  // (one table lookup a block, not one a tap)
+    let q = n * 0.25 / select(1.0, spread_coverage(-lo * 0.25), near);  // (once a block, not once a tap)
     let a = select(select(max(hi, -0.25), hi, far), near_encode(lo, q), near);
     return vec4f(sum / max(n, 1e-6), a);
 }
@@ -129,8 +133,8 @@ struct GatherOut {
 fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
     let p = vec2i(frag.xy);
     let last = vec2i(textureDimensions(t_a)) - 1;
-    let taps = u32(u_dof.p.zone.z);
-    let radius = u_dof.p.zone.w;
+    let taps = u32(u_dof.zone.z);
+    let radius = u_dof.zone.w;
     let tap_area = radius * radius / f32(taps);  // a tap's share of the disk's area, / π (half-res px²)
     var far_sum = vec3f(0.0);
     var far_w = 0.0;
