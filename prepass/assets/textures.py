@@ -45,6 +45,8 @@ def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
     is sRGB-encoded and filtered in linear light."""
     from PIL import Image
 
+    from .images import linear_to_srgb
+
     levels = [np.ascontiguousarray(image)]
     h, w = image.shape[:2]
     # in float, straight alpha (Pillow's RGBA resize premultiplies: a texel of alpha 0 lost its colour)
@@ -63,10 +65,7 @@ def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
         w, h = nw, nh
         enc = f
         if srgb:
-            rgb = np.maximum(f[..., :3], np.float32(0.0))
-            enc = np.empty(f.shape, np.float32)
-            enc[..., :3] = np.where(rgb <= 0.0031308, rgb * np.float32(12.92),
-                                    np.float32(1.055) * np.power(rgb, np.float32(1 / 2.4)) - np.float32(0.055))
-            enc[..., 3] = f[..., 3]
+            enc = f.copy()
+            enc[..., :3] = linear_to_srgb(f[..., :3])
         levels.append((np.clip(enc, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8))
     return levels

@@ -15,6 +15,7 @@ particle pixel as what is behind it.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -170,19 +171,14 @@ class ParticlePass(PostFXPass):
         # one draw per run of consecutive systems (back to front) with one blend mode and sprite: the
         # instances of a draw blend in their order, so the image is that of a draw per system
         draws, current = 0, None
-        i = 0
-        while i < len(systems):
-            p = systems[i]
-            j = i + 1
-            while j < len(systems) and systems[j].blend == p.blend and systems[j].texture is p.texture:
-                j += 1
+        for _, run in itertools.groupby(zip(systems, spans), key=lambda e: (e[0].blend, id(e[0].texture))):
+            run = list(run)  # consecutive systems, so their particles are one span of the buffer
+            p, (first, _) = run[0]
             if pipes[p.blend] is not current:
                 current = pipes[p.blend]
                 rp.set_pipeline(current)
             rp.set_bind_group(1, self.bind_group(ctx, sprite_bgl, [data.sprite_view(p.texture), _sampler(gpu, p.texture)]))
-            first = spans[i][0]
-            rp.draw(6, spans[j - 1][0] + spans[j - 1][1] - first, 0, first)
+            rp.draw(6, sum(count for _, (_, count) in run), 0, first)
             draws += 1
-            i = j
         ctx.draw(1 + draws)
         rp.end()

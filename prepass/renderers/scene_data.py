@@ -600,7 +600,7 @@ class SceneData:
         for key in [k for k in self._texset_groups if k is not None and any(
                 e is not None and e[0] == tid for e in k[:len(TEXTURE_SLOTS)])]:
             del self._texset_groups[key]
-            self._texset_frame = {}
+        self._texset_frame = {}  # (this frame's set → bind group cache may hold one of them)
         self._texture_finalizers.pop(tid, None)
 
     def _white_view(self, srgb: bool):

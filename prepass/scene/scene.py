@@ -405,10 +405,7 @@ class Scene:
         if nodes is not None:
             new_nodes = self.tree._check_nodes(nodes, "nodes")  # integer indices of live nodes
         elif world is not None:
-            try:
-                world = np.asarray(world, dtype=np.float64)
-            except (TypeError, ValueError, OverflowError):
-                raise ParameterError("object world matrices must be (N, 4, 4) numbers") from None
+            world = real_array(world, "object world matrices")
             if world.shape[-2:] != (4, 4):
                 raise ParameterError(f"object world matrices must be (N, 4, 4), got shape {world.shape}")
             world = world.reshape(-1, 4, 4)
