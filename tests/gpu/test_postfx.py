@@ -373,6 +373,64 @@ def test_bloom_adds_the_thresholded_energy_and_nothing_below_it(gpu):
     assert np.array_equal(on, r.render(s, (128, 96))["color"])
 
 
+def numpy_bloom(src, strength, threshold, knee, sigma, levels):
+    """The bloom chain in numpy: ⌈half⌉-size levels of 2×2 means (the last row / column repeated
+    at odd sizes), the soft-knee threshold on the first, the discrete Gaussian with clamp-to-edge,
+    and bilinear upsampling that reads a pixel centre x + ½ at (x + ½)/2 in the coarser level."""
+    from prepass.passes.postfx.bloom import discrete_gaussian
+
+    def halve(a):
+        p = np.pad(a, ((0, a.shape[0] % 2), (0, a.shape[1] % 2), (0, 0)), mode="edge")
+        return p.reshape(p.shape[0] // 2, 2, p.shape[1] // 2, 2, -1).mean(axis=(1, 3))
+
+    def blur(a):
+        k = discrete_gaussian(sigma)
+        for axis in (1, 0):
+            pad = [(0, 0)] * 3
+            pad[axis] = (4, 4)
+            p = np.pad(a, pad, mode="edge")
+            a = sum(k[i + 4] * np.take(p, np.arange(a.shape[axis]) + 4 + i, axis=axis) for i in range(-4, 5))
+        return a
+
+    def upsample(c, shape):
+        def taps(n, m):
+            t = (np.arange(n) + 0.5) / 2 - 0.5  # the coarse texel coordinate of each fine centre
+            i0 = np.floor(t).astype(int)
+            return np.clip(i0, 0, m - 1), np.clip(i0 + 1, 0, m - 1), t - i0
+        y0, y1, fy = taps(shape[0], c.shape[0])
+        x0, x1, fx = taps(shape[1], c.shape[1])
+        rows = c[y0] * (1 - fy)[:, None, None] + c[y1] * fy[:, None, None]
+        return rows[:, x0] * (1 - fx)[None, :, None] + rows[:, x1] * fx[None, :, None]
+
+    first = halve(src)
+    br = first.max(-1)
+    soft = np.clip(br - threshold + knee, 0, 2 * knee)
+    levels_ = [first * (np.maximum(soft ** 2 / (4 * knee + 1e-5), br - threshold) / np.maximum(br, 1e-5))[..., None]]
+    for _ in range(levels - 1):
+        levels_.append(halve(levels_[-1]))
+    acc = blur(levels_[-1])
+    for lv in reversed(levels_[:-1]):
+        acc = blur(lv) + upsample(acc, lv.shape[:2])
+    return src + strength / levels * upsample(acc, src.shape[:2])
+
+
+@pytest.mark.parametrize("size", [(101, 75), (97, 61)])
+def test_bloom_at_odd_sizes_equals_the_numpy_chain(gpu, size):
+    # sizes that do not halve evenly: rounded-to-nearest levels stretched over the finer ones put
+    # 12–13 % of the bloom in the wrong place here (and added 11 % to its energy at 101×75)
+    r = fresh(gpu)
+    cam = Camera(position=(-0.1, 0.08, 3), target=(-0.1, 0.08, 0), fov_deg=30)
+    s = bright_spot_scene(cam)
+    r.update("bloom", strength=0.5, threshold=1.0, knee=0.25, levels=5, sigma=1.5)
+    ctx, raw = r.run_frame(s, size, ("material.hdr", "bloom.hdr"))
+    src = np.minimum(raw["material.hdr"][..., :3].astype(np.float64), 65504)
+    out = raw["bloom.hdr"][..., :3].astype(np.float64)
+    want = numpy_bloom(src, 0.5, 1.0, 0.25, 1.5, 5)
+    added = want - src
+    assert np.abs(out - want).max() < 0.03 * added.max()
+    assert (out - src).sum() == pytest.approx(added.sum(), rel=0.01)
+
+
 # =============================================================================================
 # depth of field
 # =============================================================================================

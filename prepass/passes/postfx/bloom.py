@@ -3,7 +3,9 @@
 1. prefilter: the exposed HDR image at half resolution, thresholded with a soft knee
    (lib/postfx.wgsl ``bloom_threshold``: only what exceeds ``threshold`` — exposed units, 1.0 is
    display white — blooms; ``knee`` softens the cut);
-2. a chain of ``levels`` images, each half the size of the one before;
+2. a chain of ``levels`` images, each half the size of the one before (odd sizes round up, so
+   every texel covers a 2×2 block of the level before, or its last row or column: the levels stay
+   registered with the image at every size);
 3. every level blurred by a separable 9-tap Gaussian (σ = ``sigma`` texels of that level) whose
    taps are merged pairwise through bilinear filtering: 5 fetches per direction (``gaussian_taps``);
 4. the levels summed from the coarsest up (bilinear upsampling) and added to the image:
@@ -96,9 +98,10 @@ class BloomPass(PostFXPass):
         out = []
         for k in range(1, L + 1):
             s = 0.5 ** k
-            out += [Target.of(f"bloom.down{k}", s), Target.of(f"bloom.tmp{k}", s), Target.of(f"bloom.blur{k}", s)]
+            # ⌈half⌉ of the level before (ceil(n / 2ᵏ) = ⌈⌈n / 2ᵏ⁻¹⌉ / 2⌉): the shader's coarse_uv
+            out += [Target.of(f"bloom.{t}{k}", s, ceil=True) for t in ("down", "tmp", "blur")]
             if k < L:
-                out.append(Target.of(f"bloom.up{k}", s))
+                out.append(Target.of(f"bloom.up{k}", s, ceil=True))
         return tuple(out) + (Target.of(self.output),)
 
     def pack(self) -> np.ndarray:

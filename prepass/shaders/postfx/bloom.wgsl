@@ -39,7 +39,8 @@ fn fs_prefilter(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     return vec4f(bloom_threshold(sum * 0.25, u_bloom.thresh.x, u_bloom.thresh.y), 1.0);
 }
 
-// level k → k+1: one bilinear fetch at the corner the 2×2 block shares
+// level k → k+1: one bilinear fetch at the corner the 2×2 block shares (at an odd size the last
+// block's corner is the level's edge: the clamped fetch returns its last texel)
 @fragment
 fn fs_downsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let uv = frag.xy / (vec2f(textureDimensions(t_src)) * 0.5);
@@ -69,17 +70,26 @@ fn fs_blur_v(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     return blur(frag.xy, vec2f(0.0, 1.0));
 }
 
+// Where a level's pixel lies in the next coarser level: every level is ⌈half⌉ the size of the one
+// before (odd sizes round up, the last texel then covering one pixel, repeated by the clamped fetch
+// or load), so coarse texel j covers fine pixels 2j and 2j + 1 and a fine pixel centre x + ½ is at
+// (x + ½)/2 in the coarse texels — not x/fine size, which would stretch the coarse level over the
+// fine one and move the bloom up to a coarse texel at the far edges of odd sizes.
+fn coarse_uv(frag: vec2f, coarse: vec2u) -> vec2f {
+    return frag / (2.0 * vec2f(coarse));
+}
+
 // level k's blur + the (upsampled, bilinear) sum of the coarser levels
 @fragment
 fn fs_upsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
-    let uv = frag.xy / vec2f(textureDimensions(t_src));
+    let uv = coarse_uv(frag.xy, textureDimensions(t_add));
     return vec4f(textureLoad(t_src, vec2i(frag.xy), 0).rgb + textureSampleLevel(t_add, s_linear, uv, 0.0).rgb, 1.0);
 }
 
 // the image + strength × the mean of the levels
 @fragment
 fn fs_composite(@builtin(position) frag: vec4f) -> @location(0) vec4f {
-    let uv = frag.xy / vec2f(textureDimensions(t_src));
+    let uv = coarse_uv(frag.xy, textureDimensions(t_add));
     let c = hdr_sanitize(textureLoad(t_src, vec2i(frag.xy), 0).rgb);
     return vec4f(hdr_sanitize(c + u_bloom.weights.w * textureSampleLevel(t_add, s_linear, uv, 0.0).rgb), 1.0);
 }
