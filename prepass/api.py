@@ -155,21 +155,22 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
     replaces it, and — without a model — its exposure: the exposure settings not given are metered
     to the scene's ``ev100`` (ISO first, then shutter, then aperture: ``prepass.scene.camera.meter``).
     Returns the scene (changed in place)."""
-    from .scene.camera import CAMERA_MODELS, PhysicalCamera, meter
+    from .scene.camera import CAMERA_MODELS, PhysicalCamera, _check_models, meter
 
     settings = {k: v for k, v in settings.items() if v is not None}
+    models = _check_models(models) if models is not None else {}
     if model is None and not settings:
         return scene
     cam = scene.camera
     if isinstance(cam, PhysicalCamera):
         # the changes on a copy first (a bad value leaves the camera as it was), then into the camera
         # itself: the same object, so motion blur and auto-exposure see the same shot, not a cut
-        new = PhysicalCamera.from_camera(cam, model=model, models={**cam.models, **(models or {})}, **settings)
+        new = PhysicalCamera.from_camera(cam, model=model, models={**cam.models, **models}, **settings)
         new.physical = True
         cam.__dict__.update(new.__dict__)
         return scene
     else:
-        known = {**CAMERA_MODELS, **(models or {})}
+        known = {**CAMERA_MODELS, **models}
         if model is not None and model not in known:
             raise ParameterError(f"unknown camera model {model!r}; models: {', '.join(map(repr, known))}")
         cam = PhysicalCamera.from_camera(cam, model=model, models=known, **settings)

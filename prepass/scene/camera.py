@@ -80,9 +80,15 @@ class Camera:
     def __post_init__(self):
         look_at(self.position, self.target, self.up)  # validates (each field was, by __setattr__)
 
+    #: the public attributes a camera has besides its class's properties: assigning any other
+    #: public name is a typo (``cam.fov = 30``), which would otherwise render as if never written
+    _ATTRIBUTES = ("position", "target", "up", "fov_deg", "near")
+
     def __setattr__(self, name, value):
         # every assignment is checked, between frames too (the physical camera's settings are
         # properties with checks of their own; its fov_deg is one)
+        if not name.startswith("_") and name not in self._ATTRIBUTES and not hasattr(type(self), name):
+            raise ParameterError(f"unknown camera setting {name!r}; settings: {', '.join(self.setting_names())}")
         if name in ("position", "target", "up"):
             value = _vec3(value, name)
         elif name == "near":
@@ -97,6 +103,11 @@ class Camera:
                                      f"got {value!r}")
             value = float(value)
         super().__setattr__(name, value)
+
+    @classmethod
+    def setting_names(cls) -> tuple:
+        """The names a camera of this class takes (as keyword arguments and attributes)."""
+        return cls._ATTRIBUTES
 
     def view_matrix(self) -> np.ndarray:
         return look_at(self.position, self.target, self.up)
@@ -332,7 +343,7 @@ def make_camera_model(name: str, base: str | CameraModel | None = None, descript
                       models: dict | None = None, **settings) -> CameraModel:
     """Define a camera model, optionally starting from ``base`` (a model or the name of one in
     ``models``, default the built-ins); unspecified settings take the base's (else the defaults)."""
-    models = CAMERA_MODELS if models is None else models
+    models = CAMERA_MODELS if models is None else _check_models(models)
     if base is None:
         start = CameraModel(name=name)
     elif isinstance(base, CameraModel):
@@ -382,6 +393,23 @@ def fov_from_focal_length(focal_length_mm: float, sensor_height_mm: float) -> fl
     return float(np.degrees(2.0 * np.arctan(sensor_height_mm / 2.0 / focal_length_mm)))
 
 
+def _check_models(models) -> dict:
+    """A {name: CameraModel} dict of camera models, checked."""
+    if not isinstance(models, dict):
+        raise ParameterError(f"camera models must be a dict of {{name: CameraModel}}, got {type(models).__name__}")
+    for name, m in models.items():
+        if not isinstance(name, str) or not isinstance(m, CameraModel):
+            raise ParameterError(f"camera models must map names to CameraModel objects; {name!r} maps to {m!r}")
+    return dict(models)
+
+
+def _look_setting(name: str) -> property:
+    """A PhysicalCamera property for one CameraLook setting: reads it, assigns a new look."""
+    return property(lambda s: getattr(s._look, name),
+                    lambda s, v: setattr(s, "_look", dataclasses.replace(s._look, **{name: v})),
+                    doc=f"the look's {name} (CameraLook)")
+
+
 class PhysicalCamera(Camera):
     """A camera with the controls of a real one (DESIGN §4). Lengths of the lens in mm, distances
     in metres, the shutter in seconds.
@@ -414,6 +442,10 @@ class PhysicalCamera(Camera):
                  "exposure_compensation", "white_balance_k", "tint", "frame_rate", "auto_exposure",
                  "adaptation_speed", "dof", "motion_blur", "look", "physical")
 
+    @classmethod
+    def setting_names(cls) -> tuple:
+        return cls._SETTINGS + LOOK_SETTINGS + ("model", "models") + cls._ATTRIBUTES
+
     def __init__(self, position=(0.0, 2.0, 8.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov_deg=None,
                  near: float = 0.1, model: str | None = None, models: dict | None = None, **settings):
         unknown = [k for k in settings if k not in self._SETTINGS and k not in LOOK_SETTINGS]
@@ -423,7 +455,7 @@ class PhysicalCamera(Camera):
         self.position, self.target, self.up = position, target, up  # checked by Camera.__setattr__
         self.near = near
         look_at(self.position, self.target, self.up)  # validates
-        self.models = dict(CAMERA_MODELS) if models is None else dict(models)
+        self.models = dict(CAMERA_MODELS) if models is None else models
         self._model = None
         self._focus_distance = None
         self.adaptation_speed = 2.0
@@ -457,15 +489,20 @@ class PhysicalCamera(Camera):
         given; ``models`` (a {name: CameraModel} dict, e.g. a scene file's merged with the built-in
         ones) are the models ``model`` is looked up in."""
         if isinstance(camera, PhysicalCamera):
+            unknown = [k for k in settings if k not in cls.setting_names()]
+            if unknown:
+                raise ParameterError(f"unknown camera setting(s) {unknown}; settings: {', '.join(cls.setting_names())}")
             cam = camera.copy()
             models = settings.pop("models", None)
             if models is not None:
-                cam.models = dict(models)
+                cam.models = models
             model = settings.pop("model", None)
             if model is not None:
                 cam.model = model
-            for k, v in settings.items():
-                setattr(cam, k, v)
+            # the look as a whole before its parts, the sensor before what its size converts
+            first = [k for k in ("look", "sensor_mm") if k in settings]
+            for k in first + [k for k in settings if k not in first]:
+                setattr(cam, k, settings[k])
             return cam
         kw = dict(position=camera.position, target=camera.target, up=camera.up, near=camera.near)
         model = settings.pop("model", None)
@@ -534,6 +571,18 @@ class PhysicalCamera(Camera):
         if not isinstance(v, CameraLook):
             raise ParameterError(f"camera look must be a CameraLook, got {v!r}")
         self._look = v
+
+    # the look's settings one at a time (``cam.bloom = 0.2``: a new CameraLook, range-checked)
+    tonemap, bloom, vignette, grain, saturation, contrast = map(_look_setting, LOOK_SETTINGS)
+
+    @property
+    def models(self) -> dict:
+        """The {name: CameraModel} dict ``model`` is looked up in."""
+        return self._models
+
+    @models.setter
+    def models(self, v) -> None:
+        self._models = _check_models(v)
 
     tint = property(lambda s: s._tint, lambda s, v: setattr(s, "_tint", _number(v, "tint", *TINT_RANGE)))
     exposure_compensation = property(lambda s: s._exposure_compensation, lambda s, v: setattr(

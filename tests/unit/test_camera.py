@@ -233,3 +233,42 @@ def test_the_near_plane_has_a_floor():
     with pytest.raises(ParameterError, match="near"):
         Camera(near=1e-30)
     assert Camera(near=NEAR_MIN).near == NEAR_MIN
+
+
+def test_look_settings_and_typos_on_an_existing_physical_camera():
+    """Look settings given to a physical camera are applied and range-checked, one at a time too,
+    and a name no camera has is refused (found in review: from_camera on a PhysicalCamera — and so
+    with_camera — stored grain/tonemap/bloom as dead attributes, accepted grain=7 and `apperture`,
+    and ``cam.bloom = 0.5`` left the look's bloom at 0)."""
+    from prepass.api import with_camera
+
+    phys = PhysicalCamera(model="full-frame 50mm f/1.8")
+    cam = PhysicalCamera.from_camera(phys, grain=0.3, tonemap="hable", bloom=0.2)
+    assert (cam.look.grain, cam.look.tonemap, cam.look.bloom, cam.look.vignette) == (0.3, "hable", 0.2, 0.5)
+    assert phys.look.grain == 0.0, "the original keeps its look"
+    cam.bloom = 0.5
+    assert cam.look.bloom == cam.bloom == cam.settings()["bloom"] == 0.5
+    for bad in ({"grain": 7.0}, {"apperture": 2.8}):
+        with pytest.raises(ParameterError, match="grain|apperture"):
+            PhysicalCamera.from_camera(phys, **bad)
+    with pytest.raises(ParameterError, match="unknown camera setting 'apperture'"):
+        phys.apperture = 2.8
+    with pytest.raises(ParameterError, match="unknown camera setting 'fov'"):
+        Camera().fov = 30
+    s = Scene()
+    s.camera = phys
+    with_camera(s, grain=0.3, tonemap="reinhard")
+    assert s.camera is phys and phys.settings()["grain"] == 0.3 and phys.look.tonemap == "reinhard"
+
+
+@pytest.mark.parametrize("make", [
+    lambda: PhysicalCamera(models={"x": "phone"}, model="x"),
+    lambda: PhysicalCamera(models=["phone"]),
+    lambda: PhysicalCamera(models=5),
+    lambda: make_camera_model("y", base="x", models={"x": 3}),
+])
+def test_camera_models_argument_is_checked(make):
+    """A models argument that is not a {name: CameraModel} dict is a ParameterError naming it (found
+    in review: AttributeError, ValueError and TypeError from deep inside)."""
+    with pytest.raises(ParameterError, match="camera models"):
+        make()
