@@ -85,6 +85,9 @@ class LightOptions:
     shadow_maps: bool = True  # read the shadow maps of lights that have them (False: every light unshadowed)
 
     def validate(self):
+        for k in ("directional", "point", "spot", "volumes", "shadow_maps"):
+            if not isinstance(getattr(self, k), (bool, np.bool_)):  # "false" would act as True
+                raise ParameterError(f"lights {k} must be true or false, got {getattr(self, k)!r}")
         if self.tiled not in (True, False, "auto"):
             raise ParameterError(f"lights tiled must be true, false or \"auto\", got {self.tiled!r}")
         if not isinstance(self.tiled_min_lights, int) or self.tiled_min_lights < 0:

@@ -44,7 +44,7 @@ def _rows(value, n_cols: int, name: str, count: int | None = None) -> np.ndarray
     if a.ndim != 2 or a.shape[1] != n_cols:
         raise ParameterError(f"light {name} must have {n_cols} component(s) per light, got shape {np.shape(value)}")
     if count is not None:
-        if len(a) == 1 and count > 1:
+        if len(a) == 1 and count != 1:  # one value for every light (none: adding no lights)
             a = np.repeat(a, count, axis=0)
         elif len(a) != count:
             raise ParameterError(f"light {name} has {len(a)} rows, expected {count}")

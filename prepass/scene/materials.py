@@ -48,6 +48,8 @@ FILTERS = ("linear", "nearest")
 NORMAL_MAP_KINDS = {"tangent": 0, "derivative": 1}
 ALPHA_MODES = ("opaque", "mask", "blend")
 
+F32_MAX = float(np.finfo(np.float32).max)
+
 #: packed floats per material (see lib/instance.wgsl struct Instance, fields after the matrices)
 MATERIAL_FLOATS = 16
 
@@ -150,11 +152,15 @@ class Material:
             e = np.asarray(self.emissive, np.float64).reshape(-1)
         except (TypeError, ValueError, OverflowError):
             e = np.zeros(0)
-        if e.shape != (3,) or not np.isfinite(e).all() or (e < 0).any():
-            raise ParameterError(f"material emissive must be three numbers ≥ 0, got {self.emissive!r}")
+        # both are packed as float32: beyond its range they would reach the shaders as inf (and an
+        # inf emission times a black texel is NaN)
+        if e.shape != (3,) or not np.isfinite(e).all() or (e < 0).any() or (e > F32_MAX).any():
+            raise ParameterError(f"material emissive must be three numbers ≥ 0 that fit a 32-bit float "
+                                 f"(≤ {F32_MAX:.4g}), got {self.emissive!r}")
         self.emissive = tuple(float(x) for x in e)
-        if not np.isfinite(real_number(self.normal_scale)):
-            raise ParameterError(f"material normal_scale must be a finite number, got {self.normal_scale!r}")
+        if not abs(real_number(self.normal_scale)) <= F32_MAX:
+            raise ParameterError(f"material normal_scale must be a finite number that fits a 32-bit float, "
+                                 f"got {self.normal_scale!r}")
         self.normal_scale = real_number(self.normal_scale)
         if self.normal_map_kind not in NORMAL_MAP_KINDS:
             raise ParameterError(f"material normal_map_kind must be one of {', '.join(NORMAL_MAP_KINDS)}")
@@ -177,6 +183,18 @@ class Material:
                 setattr(self, slot, TextureRef(v))
             elif v is not None and not isinstance(v, TextureRef):
                 raise ParameterError(f"material {slot} must be a Texture or TextureRef, got {type(v).__name__}")
+
+    def snapshot(self) -> "Material":
+        """A copy that later edits of this material (or of its TextureRefs) do not reach: what a
+        scene keeps of a material it was given. The Textures themselves are shared."""
+        import copy
+
+        m = copy.copy(self)
+        for slot in TEXTURE_SLOTS:
+            ref = getattr(self, slot)
+            if ref is not None:
+                setattr(m, slot, TextureRef(ref.texture, ref.texcoord))
+        return m
 
     @property
     def textured(self) -> bool:

@@ -350,7 +350,9 @@ class Scene:
         key = material.texture_key()
         if key not in self._texset_index:
             self._texset_index[key] = len(self.texture_sets)
-            self.texture_sets.append(material)
+            # a snapshot: the set is read every frame (textures, alpha, normal-map kind), and an
+            # edit of the caller's material must neither change it nor break the key it is found by
+            self.texture_sets.append(material.snapshot())
         return self._texset_index[key]
 
     @property

@@ -398,3 +398,26 @@ def test_mip_levels_keep_straight_alpha_colours():
         for srgb in (False, True):
             for level in mip_chain(img, srgb)[1:]:
                 assert (level[..., :3] == (200, 100, 50)).all() and (level[..., 3] == alpha).all(), (alpha, srgb)
+
+
+def test_editing_a_material_after_adding_it_changes_nothing_drawn(gpu):
+    """The scene keeps a snapshot of a material's draw state (found in review: it kept the caller's
+    object, so swapping its texture after scene.add turned the object blue, a later material with
+    the original texture found the edited set and drew blue too, and an invalid edit failed deep in
+    the renderer with a KeyError)."""
+    red = Texture(np.array([[[255, 0, 0, 255]]], np.uint8), mipmaps=False)
+    blue = Texture(np.array([[[0, 0, 255, 255]]], np.uint8), mipmaps=False)
+    m = Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=red)
+    scene = facing_plane_scene(m)
+    r = create_renderer("lightprepass", gpu)
+    before = r.render(scene, (16, 16), ("hdr",))["hdr"]
+    m.base_color_texture = TextureRef(blue)
+    m.alpha_mode, m.normal_map_kind = "blend", "bump"
+    assert np.array_equal(r.render(scene, (16, 16), ("hdr",))["hdr"], before)
+    other = facing_plane_scene(Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=red))
+    scene.add(plane((2, 2)), Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=red),
+              position=(0, 0.01, 0))
+    assert len(scene.texture_sets) == 2, "the same texture finds the same set"
+    got = r.render(scene, (16, 16), ("hdr",))["hdr"][8, 8, :3]
+    assert got[0] > 10 * got[2], got  # red, not blue
+    assert np.array_equal(r.render(other, (16, 16), ("hdr",))["hdr"], before)

@@ -93,3 +93,33 @@ def test_bindings_validate_their_arguments_and_follow_one_light_set():
     s.tree.set_translations([node], [(7, 0, 0)])
     s.update_bound()
     assert s.lights.point["position"][0].tolist() == [9, 9, 9]
+
+
+@pytest.mark.parametrize("kw", [{"emissive": (1e39, 1e39, 1e39)}, {"normal_scale": 1e39}, {"normal_scale": -1e39}])
+def test_material_numbers_must_fit_a_float32(kw):
+    """Material numbers are packed as float32: beyond its range they reached the shaders as inf,
+    and an inf emission times a black emissive texel rendered NaN pixels (found in review)."""
+    with pytest.raises(ParameterError, match=next(iter(kw))):
+        Material(**kw)
+    assert Material(emissive=(3e38, 0, 0)).emissive[0] == 3e38
+
+
+@pytest.mark.parametrize("option", ["directional", "point", "spot", "volumes", "shadow_maps"])
+def test_the_lights_switches_take_booleans_only(option):
+    """update("lights", point="false") was accepted and acted as True (found in review)."""
+    from prepass.passes.light_accumulation import LightOptions
+
+    with pytest.raises(ParameterError, match=f"lights {option} must be true or false"):
+        LightOptions(**{option: "false"}).validate()
+    LightOptions(**{option: False}).validate()
+
+
+def test_adding_no_lights_adds_nothing():
+    """Empty position arrays add no lights (found in review: "light color has 1 rows, expected 0")."""
+    import numpy as np
+
+    s = Scene()
+    s.lights.add_points(np.zeros((0, 3)))
+    s.lights.add_spots(np.zeros((0, 3)), np.zeros((0, 3)))
+    s.lights.add_directional(np.zeros((0, 3)))
+    assert s.lights.counts == {"directional": 0, "point": 0, "spot": 0}
