@@ -166,6 +166,11 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
         # the changes on a copy first (a bad value leaves the camera as it was), then into the camera
         # itself: the same object, so motion blur and auto-exposure see the same shot, not a cut
         new = PhysicalCamera.from_camera(cam, model=model, models={**cam.models, **models}, **settings)
+        if not cam.physical and model is None:
+            # a lens without the exposure triangle (exposed at the scene's ev100) keeps that exposure
+            # with the settings left free, as a plain camera does (found in review: iso=100 alone
+            # turned it on at f/16 1/125 s ISO 100, EV 15 instead of the scene's 12)
+            meter(new, scene.ev100, fixed=[k for k in ("aperture", "shutter", "iso") if k in settings])
         new.physical = True
         cam.__dict__.update(new.__dict__)
         return scene

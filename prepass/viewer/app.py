@@ -100,8 +100,19 @@ class Viewer:
         from ..scene.camera import CAMERA_MODELS
         from .input import OrbitControls
 
-        if renderer not in RENDERERS:
+        from ..assets.scenefile import SceneFile
+        from ..scene import Scene
+
+        if not isinstance(renderer, str) or renderer not in RENDERERS:
             raise ParameterError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
+        if isinstance(scene_file, Scene):  # a scene built in code: the default size and renderer
+            scene_file = SceneFile(scene_file)
+        if not isinstance(getattr(scene_file, "scene", None), Scene):
+            raise ParameterError(f"the viewer shows a Scene or a SceneFile (prepass.load_scene_file), got "
+                                 f"{type(scene_file).__name__}")
+        if canvas is not None and not callable(getattr(canvas, "get_wgpu_context", None)):
+            raise ParameterError(f"canvas must be a rendercanvas canvas (with get_wgpu_context), got "
+                                 f"{type(canvas).__name__}")
         self.scene_file = scene_file
         self.scene = scene_file.scene
         self.animations = getattr(scene_file, "animations", None)
@@ -128,7 +139,7 @@ class Viewer:
         self.context.configure(device=self.gpu.device, format=self.format)
         self.controls = OrbitControls.from_camera(self.scene.camera)
         self._applied = _camera_pose(self.scene.camera)  # the camera as the controls last left it
-        self._texture = None
+        self._texture = self._uploaded = None  # the picture's texture and the picture it holds
         self._pipeline = self._bind_group = None
         self._last = None
         self._moving = False  # the last frame kept the viewer moving (playing, a key held)
@@ -192,7 +203,7 @@ class Viewer:
         if unknown:
             raise ParameterError(f"viewer setting {unknown[0]!r} is unknown")
         renderer = changes.get("renderer", self.renderer_name)
-        if renderer not in RENDERERS:
+        if not isinstance(renderer, str) or renderer not in RENDERERS:
             raise ParameterError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
         msaa = changes.get("msaa", self.msaa)
         if msaa not in (1, 4):
@@ -358,8 +369,11 @@ class Viewer:
             self._texture = dev.create_texture(size=(w, h, 1), format="rgba8unorm",
                                                usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST)
             self._bind_group = None
-        dev.queue.write_texture({"texture": self._texture}, img, {"bytes_per_row": 4 * w, "rows_per_image": h},
-                                (w, h, 1))
+            self._uploaded = None
+        if img is not self._uploaded:  # a frame that only redraws the panel keeps the texture
+            dev.queue.write_texture({"texture": self._texture}, img, {"bytes_per_row": 4 * w, "rows_per_image": h},
+                                    (w, h, 1))
+            self._uploaded = img
         if self._pipeline is None:
             module = dev.create_shader_module(code=BLIT)
             self._pipeline = dev.create_render_pipeline(

@@ -54,7 +54,8 @@ def _error_text(imgui, text: str) -> None:
 
 
 def _widgets(imgui, viewer, set_) -> None:
-    from ..scene.camera import PhysicalCamera
+    from ..scene.camera import (APERTURE_RANGE, FOCAL_RANGE_MM, FOCUS_RANGE_M, FOV_RANGE_DEG, ISO_RANGE, SHUTTER_RANGE,
+                                PhysicalCamera)
 
     changed, name = _combo(imgui, "renderer", list(RENDERERS), viewer.renderer_name)
     if changed:
@@ -87,34 +88,44 @@ def _widgets(imgui, viewer, set_) -> None:
 
     cam = viewer.scene.camera
     if imgui.collapsing_header("camera", imgui.TreeNodeFlags_.default_open):
-        if isinstance(cam, PhysicalCamera):
+        if isinstance(cam, PhysicalCamera) and cam.physical:
             models = ["(none)", *cam.models]
             changed, model = _combo(imgui, "model", models, cam.model or "(none)")
             if changed and model != "(none)":
                 set_(camera_model=model)
-            for label, attr, lo, hi, fmt in (("aperture f/", "aperture", 0.5, 64.0, "%.1f"),
-                                             ("ISO", "iso", 10.0, 204800.0, "%.0f"),
-                                             ("focal mm", "focal_length_mm", 8.0, 400.0, "%.0f")):
-                changed, v = imgui.slider_float(label, float(getattr(cam, attr)), lo, hi, fmt,
-                                                imgui.SliderFlags_.logarithmic)
+            # the camera's whole ranges (a narrower slider could not reach a model's own values, the
+            # phone's 6 mm lens), logarithmic, not rounded to the shown digits: the shutter slider's
+            # 1/s rounded to "%.0f" reached 0 below ½ and divided by it (found in review)
+            log = imgui.SliderFlags_.logarithmic | imgui.SliderFlags_.no_round_to_format
+            for label, attr, (lo, hi), fmt in (("aperture f/", "aperture", APERTURE_RANGE, "%.1f"),
+                                               ("ISO", "iso", ISO_RANGE, "%.0f"),
+                                               ("focal mm", "focal_length_mm", FOCAL_RANGE_MM, "%.1f")):
+                changed, v = imgui.slider_float(label, float(getattr(cam, attr)), lo, hi, fmt, log)
                 if changed:
-                    set_(**{attr: v})
-            changed, inv = imgui.slider_float("shutter 1/s", 1.0 / float(cam.shutter), 1 / 60, 25000.0, "%.0f",
-                                              imgui.SliderFlags_.logarithmic)
+                    set_(**{attr: min(max(v, lo), hi)})
+            lo, hi = SHUTTER_RANGE
+            changed, inv = imgui.slider_float("shutter 1/s", 1.0 / float(cam.shutter), 1.0 / hi, 1.0 / lo, "%.4g", log)
             if changed:
-                set_(shutter=1.0 / inv)
+                set_(shutter=1.0 / min(max(inv, 1.0 / hi), 1.0 / lo))
             focus = cam.focus_distance if cam.focus_distance is not None else viewer.controls.distance
-            changed, v = imgui.slider_float("focus m", float(focus), 0.05, 1000.0, "%.2f",
-                                            imgui.SliderFlags_.logarithmic)
+            lo, hi = FOCUS_RANGE_M
+            changed, v = imgui.slider_float("focus m", float(focus), lo, hi, "%.2f", log)
             if changed:
-                set_(focus_distance=v)
+                set_(focus_distance=min(max(v, lo), hi))
         else:
-            changed, fov = imgui.slider_float("fov", float(cam.fov_deg), 5.0, 120.0, "%.0f°")
+            # a plain camera, or a lens without the exposure triangle (a scene file's [camera] with
+            # lens keys only): its field of view; the button makes it physical
+            lo, hi = FOV_RANGE_DEG
+            changed, fov = imgui.slider_float("fov", float(cam.fov_deg), lo, hi, "%.1f°",
+                                              imgui.SliderFlags_.no_round_to_format)
             if changed:
-                cam.fov_deg = fov
+                cam.fov_deg = min(max(fov, lo), hi)
                 viewer.canvas.request_draw()  # (the other widgets go through set, which asks for it)
             if imgui.button("physical camera"):
-                set_(camera_model=next(iter(viewer.camera_models)))
+                if isinstance(cam, PhysicalCamera):  # its lens kept, the exposure metered to the scene's
+                    set_(iso=float(cam.iso))
+                else:
+                    set_(camera_model=next(iter(viewer.camera_models)))
 
     player = viewer.animations
     if player is not None and player.names and imgui.collapsing_header("animation", imgui.TreeNodeFlags_.default_open):

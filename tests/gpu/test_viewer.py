@@ -459,3 +459,103 @@ def test_playing_needs_a_clip_and_the_constructor_checks_msaa(gpu):
     assert v.playing is False
     with pytest.raises(ParameterError, match="msaa must be 1 or 4"):
         viewer(msaa=2)
+
+
+def _drag_slider_to_its_left_end(v, canvas, label, monkeypatch):
+    """Drag the panel's slider ``label`` past its left end with pointer events (imgui through
+    rendercanvas); returns the errors the frames raised."""
+    from imgui_bundle import imgui
+
+    rects, real = {}, imgui.slider_float
+
+    def slider(name, *a, **k):
+        r = real(name, *a, **k)
+        rects[name] = (imgui.get_item_rect_min(), imgui.get_item_rect_max())
+        return r
+    monkeypatch.setattr(imgui, "slider_float", slider)
+    errors = []
+
+    def draw():
+        try:
+            frame(canvas)
+        except Exception as exc:  # what rendercanvas would print as a draw error
+            errors.append(exc)
+    for _ in range(3):
+        draw()
+    (x0, y0), (x1, y1) = rects[label]
+    y, start = (y0 + y1) / 2, x0 + 0.6 * (x1 - x0)
+    send(canvas, {"event_type": "pointer_move", "x": start, "y": y, "button": 0, "modifiers": ()})
+    draw()
+    send(canvas, {"event_type": "pointer_down", "x": start, "y": y, "button": 1, "modifiers": ()})
+    draw()
+    for x in np.linspace(start, x0 - 20, 6):
+        send(canvas, {"event_type": "pointer_move", "x": float(x), "y": y, "button": 1, "modifiers": ()})
+        draw()
+    send(canvas, {"event_type": "pointer_up", "x": x0 - 20, "y": y, "button": 1, "modifiers": ()})
+    draw()
+    draw()
+    return errors
+
+
+def test_the_exposure_sliders_reach_the_cameras_whole_range(gpu, monkeypatch):
+    """The shutter slider's left end is the slowest shutter the camera takes, 60 s (found in review:
+    its 1/s value rounded to 0 there and every frame raised ZeroDivisionError, which hid the panel,
+    and nothing slower than 1 s could be set); the focal slider reaches the phone's 6 mm lens and
+    below (it stopped at 8)."""
+    from prepass.scene.camera import FOCAL_RANGE_MM, SHUTTER_RANGE
+
+    v, canvas = viewer(ui=True, size=(480, 420))
+    v.set(camera_model="full-frame 50mm f/1.8")
+    assert _drag_slider_to_its_left_end(v, canvas, "shutter 1/s", monkeypatch) == []
+    assert v.scene.camera.shutter == pytest.approx(SHUTTER_RANGE[1]) and v.error == ""
+    v.set(camera_model="phone")
+    assert _drag_slider_to_its_left_end(v, canvas, "focal mm", monkeypatch) == []
+    assert v.scene.camera.focal_length_mm == pytest.approx(FOCAL_RANGE_MM[0])
+
+
+def test_a_lens_only_camera_keeps_its_exposure_when_made_physical(gpu):
+    """A scene file's [camera] with lens keys only is exposed at the scene's ev100; giving it one
+    exposure setting meters the others to that ev100, as for a plain camera (found in review: iso=100
+    alone turned it on at f/16 1/125 s, EV 15 instead of 12, from the viewer's panel and from
+    `prepass render --iso`), and the viewer's panel shows it the fov slider and the physical-camera
+    button, not sliders for an exposure it does not use."""
+    from prepass.api import with_camera
+    from prepass.assets import parse_scene_text
+
+    sf = parse_scene_text('[render]\nsize = [48, 32]\nev100 = 12\n[camera]\nposition = [0, 4, 9]\n'
+                          'focal_length_mm = 35\n[[light]]\ntype = "directional"\ndirection = [0.5, -1, 0.3]\n'
+                          'intensity = 30000\n[[object]]\nshape = "box"\n')
+    cam = sf.scene.camera
+    assert not cam.physical
+    before = view_image(sf.scene, (48, 32))[0]
+    with_camera(sf.scene, iso=100)
+    assert sf.scene.camera is cam and cam.physical and cam.iso == 100
+    assert cam.ev100 == pytest.approx(12.0) and cam.focal_length_mm == 35
+    assert np.abs(view_image(sf.scene, (48, 32))[0].astype(int) - before).max() <= 1
+
+
+def test_the_viewer_takes_a_scene_and_checks_its_arguments(gpu, monkeypatch):
+    """A Scene built in code opens as it is; a wrong scene, renderer or canvas is a ParameterError
+    naming it (found in review: AttributeError / TypeError); a frame that only redraws the panel does
+    not upload the picture again."""
+    from prepass.errors import ParameterError
+
+    sc = default_scene().scene
+    v, canvas = viewer(sc)
+    assert np.array_equal(frame(canvas), view_image(sc, SIZE)[0][..., :3])
+    for kw, match in (({"sf": "x.toml"}, "a Scene or a SceneFile"), ({"renderer": ["x"]}, "renderer must be"),):
+        with pytest.raises(ParameterError, match=match):
+            viewer(**kw)
+    with pytest.raises(ParameterError, match="canvas must be"):
+        Viewer(sc, canvas="x")
+    with pytest.raises(ParameterError, match="renderer must be"):
+        v.set(renderer=["x"])
+    uploads = []
+    real = v.gpu.device.queue.write_texture
+    monkeypatch.setattr(v.gpu.device.queue, "write_texture", lambda *a, **k: (uploads.append(1), real(*a, **k)))
+    frame(canvas)
+    frame(canvas)
+    assert uploads == []
+    v.set(view="depth")
+    frame(canvas)
+    assert uploads == [1]
