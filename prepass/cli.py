@@ -132,6 +132,8 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
         check_output_path(out)
         _check_view(view, renderer, int(msaa))
         sf = load_scene(scene, size)
+        if renderer is None:  # the scene file's renderer, checked as --renderer is
+            _check_view(view, sf.renderer, int(msaa))
         if animation is not None or anim_time is not None:
             if sf.animations is None:
                 raise ParameterError("--animation and --time pose glTF models: the scene has none with animations "
@@ -195,7 +197,7 @@ def _flags(words: dict):
 def _check_view(view: str, renderer: str | None, msaa: int) -> None:
     """--output against --renderer and --msaa, before any work (the renderer's own errors name its
     render() outputs, which are not all --output views). ``renderer`` None: the scene's, checked
-    by the renderer."""
+    again once the scene is loaded."""
     from .renderers import RENDERERS
 
     if view == "cascades" and msaa != 1:

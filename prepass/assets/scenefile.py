@@ -769,7 +769,8 @@ class _Builder:
                                            "set the exposure (use [camera] exposure_compensation, or remove them)")
         lights = [self.light(t, ("light", i)) for i, t in enumerate(self.aot(data, "light"))]
         objects = [self.object(t, ("object", i)) for i, t in enumerate(self.aot(data, "object"))]
-        particles = [self.particles(t, ("particles", i)) for i, t in enumerate(self.aot(data, "particles"))]
+        particles_tables = self.aot(data, "particles")
+        particles = [self.particles(t, ("particles", i)) for i, t in enumerate(particles_tables)]
 
         try:
             scene = Scene(camera=camera, **scene_kw)
@@ -782,8 +783,8 @@ class _Builder:
         for i, kw in enumerate(particles):
             try:
                 scene.add_particles(**kw)
-            except ParameterError as e:
-                self.fail(("particles", i), str(e))
+            except ParameterError as e:  # at the key the message names (size_min against size_max)
+                self.attribute(e, ("particles", i), [k for k in _PARTICLE_KEYS if k in particles_tables[i]])
         meshes: dict = {}
         players = [self.add_object(scene, spec, meshes) for spec in objects]
         # `prepass render --animation` and the viewer play the first glTF object that has animations

@@ -192,7 +192,8 @@ class Renderer:
         from ..scene import Scene
 
         if not isinstance(scene, Scene):
-            raise ParameterError(f"render needs a prepass Scene, got {type(scene).__name__}")
+            hint = " (a SceneFile holds one: pass its .scene)" if hasattr(scene, "scene") else ""
+            raise ParameterError(f"render needs a prepass Scene, got {type(scene).__name__}{hint}")
         bad = [o for o in outputs if o not in OUTPUTS]
         if bad:
             raise ParameterError(f"unknown output(s) {bad}; choose from {', '.join(OUTPUTS)}")

@@ -656,3 +656,31 @@ def test_radiance_beyond_float32_is_saturated_not_inf(tmp_path):
     assert_ok(r)
     a = np.load(tmp_path / "amb.npy")
     assert np.isfinite(a).all() and a.max() > 1.0
+
+
+def test_output_is_checked_against_the_scene_files_renderer(tmp_path):
+    """--output against a renderer the scene file names gets the --output views in its message, as
+    --renderer does (found in review: the renderer's own message offered 'hdr', which --output
+    refuses, and no shadow views)."""
+    scene = tmp_path / "s.toml"
+    scene.write_text('[render]\nrenderer = "forward"\nsize = [16, 16]\n')
+    r = invoke("render", scene, "-o", tmp_path / "n.png", "--output", "normals")
+    assert r.exit_code == 2
+    assert "--output normals: renderer 'forward' has no normals buffer; its --output views: color, depth, ao, " \
+           "cascades, shadowatlas" in r.output
+    assert listing(tmp_path) == ["s.toml"]
+
+
+def test_the_file_api_names_a_scene_file_passed_for_its_scene(tmp_path):
+    """render_to_file / view_image given a SceneFile (or anything not a Scene) say so (found in
+    review: AttributeError 'SceneFile' object has no attribute 'ssao_options')."""
+    from prepass.api import render_to_file, view_image
+    from prepass.assets.scenefile import parse_scene_text
+    from prepass.errors import ParameterError
+
+    sf = parse_scene_text("[render]\nsize = [8, 8]\n")
+    for call in (lambda: render_to_file(sf, tmp_path / "a.png"), lambda: view_image(sf),
+                 lambda: view_image(sf, view="cascades"), lambda: render_to_file("scene.toml", tmp_path / "b.png")):
+        with pytest.raises(ParameterError, match="needs a prepass Scene, got (SceneFile .*pass its .scene|str)"):
+            call()
+    assert listing(tmp_path) == []

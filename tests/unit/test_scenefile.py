@@ -639,3 +639,11 @@ def test_load_scene_file_names_a_path_that_is_not_one(path):
 
     with pytest.raises(ParameterError, match="scene file path must be a str or a path"):
         load_scene_file(path)
+
+
+def test_a_particle_systems_build_error_is_placed_at_its_key():
+    """size_min above size_max is reported at size_min's line, as other cross-field errors are (found
+    in review: at the [[particles]] header)."""
+    with pytest.raises(SceneFileError) as e:
+        parse_scene_text("[[particles]]\npositions = [[0, 0, 0]]\nsize = 8\nsize_min = 10\nsize_max = 5\n")
+    assert (e.value.key, e.value.line) == ("particles[0].size_min", 4)
