@@ -81,8 +81,10 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
     if data_file:
         if view == "color" and suffix == ".npy":  # radiance, sanitised as the EXR's exposed image is:
             top = np.float32(65504.0 / result.exposure)  # no NaN, and past the fp16 target's range its top
-            a = np.clip(np.nan_to_num(a, nan=0.0, posinf=top, neginf=0.0), 0.0, top)
-        data = (linear_depth(a, near) if view == "depth" else a).astype(np.float32)
+            # in place (the result then holds what the file does): at 16384² each copy is 3 GB
+            np.nan_to_num(a, copy=False, nan=0.0, posinf=top, neginf=0.0)
+            np.clip(a, 0.0, top, out=a)
+        data = (linear_depth(a, near) if view == "depth" else a).astype(np.float32, copy=False)
         if suffix == ".npy":
             write_npy(path, data)
         else:

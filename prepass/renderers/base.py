@@ -219,7 +219,9 @@ class Renderer:
             if o == "color":
                 arrays[o] = a
             elif o in ("hdr", "radiance"):  # as stored (a NaN or inf here is the renderer's, for tests to see)
-                arrays[o] = (a[..., :3].astype(np.float32) / exp)
+                x = a[..., :3].astype(np.float32)
+                x /= np.float32(exp)  # in place: a 16384² frame's copy is 3 GB
+                arrays[o] = x
             elif o == "exposed":  # as the tone curve reads it (hdr_sanitize)
                 e = np.nan_to_num(a[..., :3].astype(np.float32), nan=0.0, posinf=65504.0, neginf=0.0)
                 arrays[o] = np.clip(e, 0.0, 65504.0)
