@@ -953,8 +953,9 @@ class _Loader:
             return None, info
         index = info.ref("index", len(self.asset.textures), "texture", required=True)
         tc = info.int("texCoord", 0, minimum=0)
-        if tc > 1:
-            self.warn(f"{info.path}/texCoord: TEXCOORD_{tc} is not loaded (only sets 0 and 1)")
+        if tc > 1:  # (gltf_scene draws it with set 0, not set 1: that holds other coordinates)
+            self.warn(f"{info.path}/texCoord: TEXCOORD_{tc} is not loaded (only sets 0 and 1); the texture "
+                      f"is drawn with TEXCOORD_0")
         for name in info.extensions():
             if name not in SUPPORTED_EXTENSIONS:
                 self.warn(f"{info.path}/extensions/{name}: ignored")

@@ -78,7 +78,9 @@ def _ref(textures, ref, slot):
     if fallback:  # a missing image: a neutral texel for this slot instead of the loader's magenta
         tex = Texture(np.array([[_NEUTRAL.get(slot, (255, 255, 255, 255))]], np.uint8), mipmaps=False,
                       name=f"fallback-{slot}")
-    return TextureRef(tex, min(int(texcoord), 1))
+    # a set the loader does not load (2 and up, warned about) is drawn with set 0, not with set 1's
+    # coordinates (another attribute)
+    return TextureRef(tex, int(texcoord) if texcoord <= 1 else 0)
 
 
 def _surface(m) -> dict:

@@ -1,8 +1,8 @@
 """Texture helpers: CPU mip chains for RGBA8 images, and fitting images into the device limit.
 
 Levels are box-filtered down to 1×1 (each level half the previous, rounded down,
-at least 1): 2×2 means, or Pillow's box filter at an odd side, in float with
-straight alpha, from the level before (no 8-bit rounding piles up; Pillow's RGBA
+at least 1): 2×2 means, or at an odd side exact area averages over the fractional
+boxes (every level keeps the mean), in float with straight alpha, from the level before (no 8-bit rounding piles up; Pillow's RGBA
 resize premultiplies, which lost the colour of texels of low alpha). An sRGB
 texture (base colour, emissive, a particle sprite) is filtered in linear light —
 decoded, averaged, encoded again — as the GPU filters its level 0,
@@ -40,11 +40,33 @@ _SRGB_TO_LINEAR = np.where(np.arange(256) / 255.0 <= 0.04045, np.arange(256) / 2
                            ((np.arange(256) / 255.0 + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
+def _area_resample(f: np.ndarray, m: int, axis: int) -> np.ndarray:
+    """``f`` resampled to ``m`` texels along ``axis`` by area averaging: output j is the mean of
+    the input over [j·s, (j + 1)·s), s = n/m, each input texel weighted by the part of it inside."""
+    n = f.shape[axis]
+    if n == m:
+        return f
+    s = n / m
+    lo = np.arange(m) * s
+    hi = lo + s
+    k = int(np.ceil(s)) + 1  # the most input texels one box touches
+    idx = np.floor(lo).astype(np.int64)[:, None] + np.arange(k)
+    w = (np.clip(np.minimum(idx + 1, hi[:, None]) - np.maximum(idx, lo[:, None]), 0.0, None) / s).astype(np.float32)
+    idx = np.minimum(idx, n - 1)  # (a texel past the end has weight 0)
+    shape = [1] * f.ndim
+    shape[axis] = m
+    out = np.zeros(f.shape[:axis] + (m,) + f.shape[axis + 1:], np.float32)
+    tmp = np.empty_like(out)
+    for c in range(k):  # (in place: a 4095² level's temporaries are 130 MB each)
+        np.take(f, idx[:, c], axis=axis, out=tmp)
+        tmp *= w[:, c].reshape(shape)
+        out += tmp
+    return out
+
+
 def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
     """The (H, W, 4) uint8 ``image`` and its box-filtered levels down to 1×1; ``srgb``: its rgb
     is sRGB-encoded and filtered in linear light."""
-    from PIL import Image
-
     from .images import linear_to_srgb
 
     levels = [np.ascontiguousarray(image)]
@@ -59,9 +81,9 @@ def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
         nw, nh = max(1, w // 2), max(1, h // 2)
         if w % 2 == 0 and h % 2 == 0:  # the common case: 2×2 means
             f = (f[0::2, 0::2] + f[1::2, 0::2] + f[0::2, 1::2] + f[1::2, 1::2]) * np.float32(0.25)
-        else:  # an odd side: Pillow's box filter (fractional boxes), channel by channel in float
-            f = np.stack([np.asarray(Image.fromarray(np.ascontiguousarray(f[..., c]), mode="F")
-                                     .resize((nw, nh), Image.Resampling.BOX)) for c in range(4)], axis=-1)
+        else:  # an odd side: exact area averages over fractional boxes (Pillow's BOX resize gives
+            # the texels a box touches their whole weight: a 5×5 texture's levels lost 2–6 % of its mean)
+            f = _area_resample(_area_resample(f, nh, 0), nw, 1)
         w, h = nw, nh
         enc = f
         if srgb:

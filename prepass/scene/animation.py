@@ -19,6 +19,10 @@ import numpy as np
 from ..errors import ParameterError
 
 
+#: a CUBICSPLINE rotation shorter than this is no direction: the nearer keyframe stands for it
+CUBIC_ROTATION_MIN_NORM = 1e-6
+
+
 def _slerp(a: np.ndarray, b: np.ndarray, u: float) -> np.ndarray:
     """Spherical linear interpolation of unit quaternions a → b (xyzw) at u, along the shorter arc."""
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
@@ -65,7 +69,12 @@ def sample_channel(channel, t: float) -> np.ndarray:
     p1, m1 = values[k + 1, 1], values[k + 1, 0] * dt  # value and in-tangent of k + 1
     u2, u3 = u * u, u * u * u
     q = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * m1
-    return q / np.linalg.norm(q) if rotation else q
+    if not rotation:
+        return q
+    norm = np.linalg.norm(q)
+    if not norm > CUBIC_ROTATION_MIN_NORM:  # see ChannelPack.sample_times
+        q, norm = (p0 if u < 0.5 else p1), np.linalg.norm(p0 if u < 0.5 else p1)
+    return q / norm
 
 
 class ChannelPack:
@@ -130,7 +139,15 @@ class ChannelPack:
             u2, u3 = u * u, u * u * u
             out = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * m1
             if self.rotation:
-                out = out / np.linalg.norm(out, axis=-1, keepdims=True)
+                # the spline between two keys may pass through 0 (q and −q, the same rotation, with
+                # zero tangents: a valid file): there the nearer key, which it interpolates
+                norm = np.linalg.norm(out, axis=-1, keepdims=True)
+                flat = ~(norm > CUBIC_ROTATION_MIN_NORM)
+                if flat.any():
+                    near = np.where(u < 0.5, p0, p1)
+                    out = np.where(flat, near, out)
+                    norm = np.where(flat, np.linalg.norm(near, axis=-1, keepdims=True), norm)
+                out = out / norm
         before = (t <= self.times[:, 0]) | (self.n == 1)
         after = t >= self.times[rows, self.n - 1]
         out = np.where(after[..., None], last, out)

@@ -421,3 +421,23 @@ def test_editing_a_material_after_adding_it_changes_nothing_drawn(gpu):
     got = r.render(scene, (16, 16), ("hdr",))["hdr"][8, 8, :3]
     assert got[0] > 10 * got[2], got  # red, not blue
     assert np.array_equal(r.render(other, (16, 16), ("hdr",))["hdr"], before)
+
+
+@pytest.mark.parametrize("shape", [(5, 5), (7, 4), (3, 9), (1, 5), (13, 1)])
+def test_odd_sized_mip_levels_keep_the_mean(shape):
+    """A level of an odd side averages exact fractional boxes: every level's mean is level 0's (to
+    8-bit rounding), and a level equals a numpy area average (found in review: Pillow's BOX resize
+    gave whole texels full weight, and a 5×5 texture's levels lost 5.5 % of its mean)."""
+    from prepass.assets.textures import mip_chain
+
+    img = np.random.default_rng(3).integers(0, 256, shape + (4,), dtype=np.uint8)
+    levels = mip_chain(img)
+    mean = img.astype(np.float64).mean((0, 1))
+    for lv in levels[1:]:
+        assert np.abs(lv.astype(np.float64).mean((0, 1)) - mean).max() < 0.75  # of 255
+    # numpy oracle for level 1: integrate the piecewise-constant image over each output box
+    h, w = shape
+    nh, nw = max(1, h // 2), max(1, w // 2)
+    hi = np.kron(img.astype(np.float64), np.ones((nh, nw, 1)))  # (h·nh, w·nw): boxes align on this grid
+    want = hi.reshape(nh, h, nw, w, 4).mean((1, 3))
+    assert np.abs(levels[1].astype(np.float64) - want).max() <= 0.5 + 1e-9

@@ -967,3 +967,23 @@ def test_a_gltf_light_range_past_the_renderers_limit_is_clamped(caplog):
                                              inner_cone_angle=0.1, outer_cone_angle=0.5), np.eye(4))])
     assert s.lights.point["range"].tolist() == [1e15] and s.lights.spot["range"].tolist() == [1e15]
     assert sum("clamped" in r.getMessage() for r in caplog.records) == 2
+
+
+def test_a_texture_on_a_uv_set_that_is_not_loaded_uses_the_first_set():
+    """texCoord 2 is warned about and drawn with TEXCOORD_0 (found in review: it silently took
+    TEXCOORD_1's coordinates, another attribute's)."""
+    b = _triangle(material=0)
+    uv = b.accessor(np.array([[0, 0], [1, 0], [0, 1]], np.float32), 5126, "VEC2")
+    b.doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = uv
+    b.doc["images"] = [{"uri": "data:image/png;base64,iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8"
+                                "z8BQDwAEhQGAhKmMIQAAAABJRU5ErkJggg=="}]
+    b.doc["textures"] = [{"source": 0}]
+    b.doc["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0, "texCoord": 2}}}]
+    asset = _load(b.finish())
+    assert any("TEXCOORD_2 is not loaded" in w and "TEXCOORD_0" in w for w in asset.warnings)
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    scene = Scene()
+    add_gltf(scene, asset)
+    assert scene.texture_sets[1].base_color_texture.texcoord == 0

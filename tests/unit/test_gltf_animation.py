@@ -861,3 +861,17 @@ def test_channel_packs_pad_every_channel_with_its_last_value():
     pack = ChannelPack([short, long])
     np.testing.assert_array_equal(pack.values[0, 2:], [[2, 2, 2], [2, 2, 2]])
     np.testing.assert_array_equal(pack.sample(5.0), [[2, 2, 2], [9, 10, 11]])
+
+
+def test_a_cubic_rotation_through_zero_takes_the_nearer_key():
+    """q and −q (the same rotation) with zero tangents: the Hermite curve passes through the zero
+    quaternion halfway (found in review: a NaN pose, then "matrices must be finite" from the CLI);
+    there both samplers return the nearer keyframe, finite at every time."""
+    from prepass.assets.gltf_animation import ChannelPack
+
+    z = [0, 0, 0, 0]
+    ch = channel("rotation", "CUBICSPLINE", [0.0, 1.0], [z, [0, 0, 0, 1], z, z, [0, 0, 0, -1], z])
+    pack = ChannelPack([ch])
+    for t, want in ((0.25, [0, 0, 0, 1]), (0.5, [0, 0, 0, -1]), (0.4999, [0, 0, 0, 1]), (0.75, [0, 0, 0, -1])):
+        np.testing.assert_allclose(sample_channel(ch, t), want, atol=1e-12)
+        np.testing.assert_allclose(pack.sample(t)[0], want, atol=1e-12)
