@@ -34,14 +34,17 @@ def forward_lights_layout(gpu):
                              [storage_entry(0, f), storage_entry(1, f), storage_entry(2, f), uniform_entry(3, f)])
 
 
-def forward_layouts(gpu) -> list:
-    """The forward pipeline's groups: mesh/view, texture set, lights, shadows."""
+def forward_layouts(gpu, samples: int = 1) -> list:
+    """The forward pipeline's groups: mesh/view (with the AO and the depth pre-pass, which the shadow
+    lookups' slope bias rebuilds facets from: binding 8, multisampled 9), texture set, lights, shadows."""
     from .shadows.resources import shadow_bind_group_layout
 
     import wgpu
 
-    ao = texture_entry(10, wgpu.ShaderStage.FRAGMENT, "unfilterable-float")
-    return [mesh_bind_group_layout(gpu, "mesh-view-instances-ao", [ao]), texture_set_layout(gpu),
+    f = wgpu.ShaderStage.FRAGMENT
+    ao = texture_entry(10, f, "unfilterable-float")
+    depth = texture_entry(8, f, "depth") if samples == 1 else texture_entry(9, f, "depth", multisampled=True)
+    return [mesh_bind_group_layout(gpu, f"mesh-view-instances-ao-depth{samples}", [depth, ao]), texture_set_layout(gpu),
             forward_lights_layout(gpu), shadow_bind_group_layout(gpu)]
 
 
@@ -81,13 +84,14 @@ class ForwardPass(ScreenSpaceLinks, RenderPass):
 
     def execute(self, ctx, encoder) -> None:
         gpu, data, s = ctx.gpu, ctx.data, self.options.msaa
-        layouts = forward_layouts(gpu)
+        layouts = forward_layouts(gpu, s)
         bgl, lights_bgl, shadow_bgl = layouts[0], layouts[2], layouts[3]
         albedo = self.albedo()
         pipes = material_pipelines(
-            gpu, "forward-albedo" if albedo else "forward", pipeline_layout(gpu, "forward", layouts),
+            gpu, "forward-albedo" if albedo else "forward", pipeline_layout(gpu, f"forward{s}", layouts),
             vertex_buffers=[MESH_VERTEX_LAYOUT], targets=[("rgba16float", None)] * (2 if albedo else 1),
-            depth=DEPTH_EQUAL, samples=s, fs="fs_forward_albedo" if albedo else "fs_forward",
+            depth=DEPTH_EQUAL, samples=s,
+            fs=("fs_forward_albedo" if albedo else "fs_forward") + ("_ms" if s > 1 else ""),
         )
         depth_view = ctx.view("forward.depth")
         bg = data.background_exposed
@@ -103,7 +107,8 @@ class ForwardPass(ScreenSpaceLinks, RenderPass):
         rp = ctx.begin_render_pass(encoder, label=self.name, color_attachments=attachments,
                                    depth_stencil_attachment={"view": depth_view, "depth_read_only": True})
         if data.instance_count:
-            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={10: ao_view(ctx, self.ssao)}))
+            rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra={10: ao_view(ctx, self.ssao),
+                                                                        (8 if s == 1 else 9): depth_view}))
             rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
             rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
             draw_meshes(rp, data, ctx, pipelines=pipes)

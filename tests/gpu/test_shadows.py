@@ -389,3 +389,38 @@ def test_small_atlas_tiles_with_wide_filters_shadow_nothing_they_should_not(gpu,
     s.lights.add_spots((0.0, 3.0, 0.0), (0.0, -1.0, 0.0), intensity=30.0, range=10.0, shadows=True)
     ratio, m = _lit_ratio(gpu, s, atlas_size=256, max_tile=16, pcf_radius=pcf, normal_offset=offset)
     assert (ratio[m] < 0.5).mean() == 0.0
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+@pytest.mark.parametrize("case, elevation, tilt", [("csm", 6.0, -60.0), ("csm", 10.0, -40.0), ("cube", 10.0, -40.0)])
+def test_a_normal_map_tilted_towards_a_grazing_light_keeps_the_slope_bias(gpu, renderer, case, elevation, tilt):
+    """A bare floor, nothing above it, lit at a grazing angle, its normal map tilted towards the
+    light: every pixel is lit (shadows on ÷ off = 1). The slope bias follows the facet (rebuilt from
+    the depth buffer, or the forward pass's depth pre-pass), not the mapped normal alone (found in
+    review: the tilted normal took the bias away — acne over 12–62 % of the floor, lit fraction
+    down to 0.59, in all three renderers)."""
+    from prepass.geometry import plane
+    from prepass.scene import Camera, Material, Scene
+    from prepass.scene.materials import Texture, TextureRef
+
+    a = np.radians(tilt)
+    img = np.full((4, 4, 4), 255, np.uint8)
+    img[..., :3] = np.round((np.array([np.sin(a), 0.0, np.cos(a)]) * 0.5 + 0.5) * 255)
+    e = np.radians(elevation)
+    d = (np.cos(e), -np.sin(e), 0.0)
+
+    def scene(shadows):
+        s = Scene(ambient=(0.0,) * 3)
+        s.camera = Camera(position=(0.0, 3.0, 6.0), target=(0.0, 0.0, 0.0), fov_deg=60)
+        s.add(plane((20, 20)), Material((0.6, 0.6, 0.6), (0, 0, 0), 8,
+                                        normal_texture=TextureRef(Texture(img, mipmaps=False))))
+        if case == "csm":
+            s.lights.add_directional(d, intensity=5.0, shadows=shadows)
+        else:
+            s.lights.add_points((-6.0, 6.0 * np.tan(e), 0.0), intensity=400.0, range=30.0, shadows=shadows)
+        return s
+    r = create_renderer(renderer, gpu)
+    on, off = (r.render(scene(sh), (128, 96), ("hdr",))["hdr"].sum(-1) for sh in (True, False))
+    m = off > 0.02 * off.max()
+    ratio = on[m] / off[m]
+    assert m.mean() > 0.3 and ratio.min() > 0.99, (ratio.min(), (ratio < 0.9).mean())

@@ -96,10 +96,12 @@ def test_shadow_offset_position_and_rect_uv(gpu):
     rng = np.random.default_rng(5)
     p = rng.uniform(-5, 5, (N, 3)).astype(np.float32)
     n = unit(rng, N).astype(np.float32)
+    g = unit(rng, N).astype(np.float32)
     l = unit(rng, N).astype(np.float32)
     tb = np.c_[rng.uniform(1e-3, 0.1, N), rng.uniform(0, 3, (N, 3))].astype(np.float32)  # texel, bias xyz
-    got = run(gpu, "vec4f(shadow_offset_position(p.xyz, n.xyz, l.xyz, tb.x, tb.yzw), 0.0)", p=p, n=n, l=l, tb=tb)
-    c = np.clip((n * l).sum(1), 0, 1)
+    got = run(gpu, "vec4f(shadow_offset_position(p.xyz, n.xyz, g.xyz, l.xyz, tb.x, tb.yzw), 0.0)", p=p, n=n, g=g,
+              l=l, tb=tb)
+    c = np.clip(np.minimum((n * l).sum(1), (g * l).sum(1)), 0, 1)  # the steeper of the two normals
     tan = np.minimum(np.sqrt(1 - c * c) / np.maximum(c, 1e-4), 10.0)
     want = p + n * (tb[:, 3] * tb[:, 0])[:, None] + l * ((tb[:, 1] + tb[:, 2] * tan) * tb[:, 0])[:, None]
     assert np.abs(got[:, :3] - want).max() < 1e-5 * np.abs(want).max()

@@ -111,11 +111,14 @@ fn paraboloid_direction(p: vec2f, hemi: f32) -> vec3f {
 }
 
 // -- bias, uv, filtering ------------------------------------------------------------------------
-// The lookup point: p moved along the normal by `bias.z` texels and towards the light by
-// `bias.x + bias.y·tan θ` texels (θ the angle between n and l, tan clamped to 10), where one
-// texel measures `texel` metres at p.
-fn shadow_offset_position(p: vec3f, n: vec3f, l: vec3f, texel: f32, bias: vec3f) -> vec3f {
-    let c = clamp(dot(n, l), 0.0, 1.0);
+// The lookup point: p moved along the normal n by `bias.z` texels and towards the light by
+// `bias.x + bias.y·tan θ` texels (tan clamped to 10), where one texel measures `texel` metres at p.
+// θ is the larger of the angles n and g make with l: g is the geometric normal of the facet p
+// lies on, which the shadow map holds, n the shading normal — a normal map tilting n towards a
+// light at a grazing angle took the slope bias away while the facet still sloped steeply in the
+// map (found in review: acne over a flat floor, lit fraction down to 0.59).
+fn shadow_offset_position(p: vec3f, n: vec3f, g: vec3f, l: vec3f, texel: f32, bias: vec3f) -> vec3f {
+    let c = clamp(min(dot(n, l), dot(g, l)), 0.0, 1.0);
     let tan_theta = min(sqrt(max(1.0 - c * c, 0.0)) / max(c, 1e-4), 10.0);
     return p + n * (bias.z * texel) + l * ((bias.x + bias.y * tan_theta) * texel);
 }

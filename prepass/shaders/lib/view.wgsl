@@ -34,3 +34,31 @@ fn view_position_from_depth(uv: vec2f, depth: f32, inv_proj: mat4x4f) -> vec3f {
 fn linear_depth(depth: f32, near: f32) -> f32 {
     return near / max(depth, 1e-30);
 }
+
+// The geometric normal of the facet at view-space point p (the shadow lookups' slope bias: the
+// G-buffer holds the normal-mapped one) from the surface points of the pixels left/right (x0, x1)
+// and above/below (y0, y1), each with, in w, how far its depth is from p's (infinite for a pixel
+// outside the frame or without a surface): on each axis the neighbour nearer in depth, so a
+// silhouette takes the facet's own side; turned towards the eye (`view_dir`: a visible facet faces
+// it); `fallback` where the neighbours give no plane (a one-pixel speck). The light passes read the
+// depth buffer (passes/light_common.wgsl), the forward pass its depth pre-pass (materials/standard.wgsl),
+// so all three renderers bias alike.
+fn facet_from_neighbours(p: vec3f, x0: vec4f, x1: vec4f, y0: vec4f, y1: vec4f, view_dir: vec3f,
+                         fallback: vec3f) -> vec3f {
+    let dx = select(x1.xyz - p, p - x0.xyz, x0.w < x1.w);
+    let dy = select(y1.xyz - p, p - y0.xyz, y0.w < y1.w);
+    let c = cross(dx, dy);
+    let len2 = dot(c, c);
+    if (!(len2 > 1e-30) || !(len2 < 1e30) || min(x0.w, x1.w) > 1e38 || min(y0.w, y1.w) > 1e38) {
+        return fallback;
+    }
+    let g = c * inverseSqrt(len2);
+    return select(-g, g, dot(g, view_dir) >= 0.0);
+}
+
+// A neighbour for facet_from_neighbours: pixel q's surface point from its reverse-Z `depth`
+// (`inside`: q is in the frame), with its depth distance from z.
+fn facet_neighbour(q: vec2i, depth: f32, inside: bool, z: f32, viewport: vec4f, inv_proj: mat4x4f) -> vec4f {
+    let p = view_position_from_depth((vec2f(q) + 0.5) * viewport.zw, max(depth, 1e-30), inv_proj);
+    return vec4f(p, select(3.0e38, abs(p.z - z), inside && depth > 0.0));
+}

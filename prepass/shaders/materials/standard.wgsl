@@ -298,34 +298,113 @@ fn forward_shadow_needed(inc: Incident, n: vec3f) -> bool {
     return max(inc.e.r, max(inc.e.g, inc.e.b)) > 0.0 && dot(n, inc.l) > 0.0;
 }
 
-@fragment
-fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+// The geometric normal of the fragment's facet (view space, towards the eye): the shadow lookups'
+// slope bias (lib/shadows.wgsl shadow_offset_position). The transparent pass takes it from the
+// derivatives of the position (call it first, in uniform control flow); the forward pass rebuilds it
+// from its depth pre-pass as the screen-space light passes do from theirs (lib/gbuffer.wgsl
+// facet_from_neighbours), so the renderers bias alike (the derivatives' exact facet and the rebuilt
+// one differ where a pixel's neighbour lies on the next facet or surface).
+fn derivative_facet_normal(in: VsOut) -> vec3f {
+    let p = shading_position(in);
+    let g = safe_normalize(cross(dpdx(p), dpdy(p)), vec3f(0.0, 0.0, 1.0));
+    return select(-g, g, dot(g, -p) >= 0.0);
+}
+
+// The facet normal from the forward depth pre-pass (prepass_facet_normal_ms: multisampled, sample
+// 0 of each pixel, as the multisampled light passes read): one function per texture type, so each
+// entry point uses only the binding its pipeline layout has.
+fn any_shadowed() -> bool {
+    return light_counts.shadowed.x + light_counts.shadowed.y + light_counts.shadowed.z > 0u;
+}
+
+// (n itself where no light has a shadow map: the facet is only the shadow lookups')
+fn prepass_facet_normal(in: VsOut, n: vec3f) -> vec3f {
+    if (!any_shadowed()) {
+        return n;
+    }
+    let px = vec2i(in.clip.xy);
+    let p = shading_position(in);
+    let last = vec2i(textureDimensions(t_scene_depth)) - 1;
+    var nb: array<vec4f, 4>;
+    for (var k = 0; k < 4; k++) {
+        let o = px + NEIGHBOURS[k];
+        let q = clamp(o, vec2i(0), last);
+        nb[k] = facet_neighbour(q, textureLoad(t_scene_depth, q, 0), all(q == o), p.z, u_view.viewport, u_view.inv_proj);
+    }
+    return facet_from_neighbours(p, nb[0], nb[1], nb[2], nb[3], safe_normalize(-p, vec3f(0.0, 0.0, 1.0)), n);
+}
+
+fn prepass_facet_normal_ms(in: VsOut, n: vec3f) -> vec3f {
+    if (!any_shadowed()) {
+        return n;
+    }
+    let px = vec2i(in.clip.xy);
+    let p = shading_position(in);
+    let last = vec2i(textureDimensions(t_scene_depth_ms)) - 1;
+    var nb: array<vec4f, 4>;
+    for (var k = 0; k < 4; k++) {
+        let o = px + NEIGHBOURS[k];
+        let q = clamp(o, vec2i(0), last);
+        nb[k] = facet_neighbour(q, textureLoad(t_scene_depth_ms, q, 0), all(q == o), p.z, u_view.viewport,
+                                u_view.inv_proj);
+    }
+    return facet_from_neighbours(p, nb[0], nb[1], nb[2], nb[3], safe_normalize(-p, vec3f(0.0, 0.0, 1.0)), n);
+}
+
+const NEIGHBOURS = array<vec2i, 4>(vec2i(-1, 0), vec2i(1, 0), vec2i(0, -1), vec2i(0, 1));  // x0, x1, y0, y1
+
+// The forward pass (depth pre-pass at binding 8, multisampled at 9): radiance, and the albedo SSGI reads.
+fn forward_surface(in: VsOut, front: bool) -> Surface {
     var sf = surface(in, front);
     sf.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
-    return vec4f(forward_radiance(in, sf), 1.0);
+    return sf;
 }
 
 @fragment
+fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    let sf = forward_surface(in, front);
+    return vec4f(forward_radiance(in, sf, prepass_facet_normal(in, sf.normal)), 1.0);
+}
+
+@fragment
+fn fs_forward_ms(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    let sf = forward_surface(in, front);
+    return vec4f(forward_radiance(in, sf, prepass_facet_normal_ms(in, sf.normal)), 1.0);
+}
+
+// the material's own occlusion with the albedo (SSGI applies SSAO's itself)
+@fragment
 fn fs_forward_albedo(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
-    var sf = surface(in, front);
-    let occlusion = sf.shading.occlusion;  // the material's alone (SSGI applies SSAO's itself)
-    sf.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
-    return ShadedAlbedo(vec4f(forward_radiance(in, sf), 1.0), vec4f(sf.shading.albedo, occlusion));
+    let sf = surface(in, front);
+    var lit = sf;
+    lit.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
+    return ShadedAlbedo(vec4f(forward_radiance(in, lit, prepass_facet_normal(in, sf.normal)), 1.0),
+                        vec4f(sf.shading.albedo, sf.shading.occlusion));
+}
+
+@fragment
+fn fs_forward_albedo_ms(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
+    let sf = surface(in, front);
+    var lit = sf;
+    lit.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
+    return ShadedAlbedo(vec4f(forward_radiance(in, lit, prepass_facet_normal_ms(in, sf.normal)), 1.0),
+                        vec4f(sf.shading.albedo, sf.shading.occlusion));
 }
 
 // Blended materials (passes/transparent.py): forward-lit, hidden where the opaque scene is nearer
 // (reverse-Z: larger; its depth read here, so a multisampled one serves too — sample 0), and
 // premultiplied by their coverage for the "over" blend.
 fn transparent(in: VsOut, front: bool, scene_depth: f32) -> vec4f {
-    let sf = surface(in, front);  // every texture sample before the discard
+    let g = derivative_facet_normal(in);
+    let sf = surface(in, front);  // every texture sample (and derivative) before the discard
     if (scene_depth > in.clip.z) {
         discard;
     }
-    return vec4f(forward_radiance(in, sf) * sf.alpha, sf.alpha);
+    return vec4f(forward_radiance(in, sf, g) * sf.alpha, sf.alpha);
 }
 
-@group(0) @binding(8) var t_scene_depth: texture_depth_2d;  // fs_transparent
-@group(0) @binding(9) var t_scene_depth_ms: texture_depth_multisampled_2d;  // fs_transparent_ms
+@group(0) @binding(8) var t_scene_depth: texture_depth_2d;  // fs_transparent, fs_forward(_albedo)
+@group(0) @binding(9) var t_scene_depth_ms: texture_depth_multisampled_2d;  // fs_transparent_ms, fs_forward(_albedo)_ms
 
 @fragment
 fn fs_transparent(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
@@ -342,12 +421,14 @@ fn fs_transparent_ms(in: VsOut, @builtin(front_facing) front: bool) -> @location
 // per pixel, written to the samples it covers.
 @fragment
 fn fs_transparent_msaa(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    let g = derivative_facet_normal(in);
     let sf = surface(in, front);
-    return vec4f(forward_radiance(in, sf) * sf.alpha, sf.alpha);
+    return vec4f(forward_radiance(in, sf, g) * sf.alpha, sf.alpha);
 }
 
-// Radiance of a surface fragment lit by every light (forward: fs_forward, fs_transparent).
-fn forward_radiance(in: VsOut, sf: Surface) -> vec3f {
+// Radiance of a surface fragment lit by every light (forward: fs_forward, fs_transparent); g its
+// facet's geometric normal (facet_normal).
+fn forward_radiance(in: VsOut, sf: Surface, g: vec3f) -> vec3f {
     let s = sf.shading;
     let n = sf.normal;
     let p = shading_position(in);
@@ -358,7 +439,7 @@ fn forward_radiance(in: VsOut, sf: Surface) -> vec3f {
     for (var i = 0u; i < light_counts.shadowed.x; i++) {
         var inc = incident_directional(directional_lights[i]);
         if (forward_shadow_needed(inc, n)) {
-            inc.e *= shadow_directional(i, p, n, inc.l);
+            inc.e *= shadow_directional(i, p, n, g, inc.l);
         }
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }
@@ -369,7 +450,7 @@ fn forward_radiance(in: VsOut, sf: Surface) -> vec3f {
     for (var i = 0u; i < light_counts.shadowed.y; i++) {
         var inc = incident_point(point_lights[i], p);
         if (forward_shadow_needed(inc, n)) {
-            inc.e *= shadow_point(i, p, n, inc.l);
+            inc.e *= shadow_point(i, p, n, g, inc.l);
         }
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }
@@ -380,7 +461,7 @@ fn forward_radiance(in: VsOut, sf: Surface) -> vec3f {
     for (var i = 0u; i < light_counts.shadowed.z; i++) {
         var inc = incident_spot(spot_lights[i], p);
         if (forward_shadow_needed(inc, n)) {
-            inc.e *= shadow_spot(i, p, n, inc.l);
+            inc.e *= shadow_spot(i, p, n, g, inc.l);
         }
         c += blinn_phong(n, inc.l, v, inc.e, s.albedo, s.specular, s.power);
     }

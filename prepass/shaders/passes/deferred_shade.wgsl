@@ -48,17 +48,17 @@ fn fs_spot(in: LightVsOut) -> @location(0) vec4f {
 @fragment
 fn fs_directional_shadowed(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
-    return shade(in.clip, incident_directional_shadowed(in.light, s), s);
+    return shade(in.clip, incident_directional_shadowed(in.light, s, in.clip), s);
 }
 
 @fragment
 fn fs_point_shadowed(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
-    return shade(in.clip, incident_point_shadowed(in.light, s), s);
+    return shade(in.clip, incident_point_shadowed(in.light, s, in.clip), s);
 }
 
 @fragment
 fn fs_spot_shadowed(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
-    return shade(in.clip, incident_spot_shadowed(in.light, s), s);
+    return shade(in.clip, incident_spot_shadowed(in.light, s, in.clip), s);
 }

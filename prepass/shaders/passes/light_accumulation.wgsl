@@ -29,20 +29,20 @@ fn fs_spot(in: LightVsOut) -> @location(0) vec4f {
 @fragment
 fn fs_directional_shadowed(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
-    let inc = incident_directional_shadowed(in.light, s);
+    let inc = incident_directional_shadowed(in.light, s, in.clip);
     return LIGHT_BUFFER_SCALE * lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 @fragment
 fn fs_point_shadowed(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
-    let inc = incident_point_shadowed(in.light, s);
+    let inc = incident_point_shadowed(in.light, s, in.clip);
     return LIGHT_BUFFER_SCALE * lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }
 
 @fragment
 fn fs_spot_shadowed(in: LightVsOut) -> @location(0) vec4f {
     let s = load_surface(in.clip);
-    let inc = incident_spot_shadowed(in.light, s);
+    let inc = incident_spot_shadowed(in.light, s, in.clip);
     return LIGHT_BUFFER_SCALE * lpp_light_term(s.normal, inc.l, s.view_dir, inc.e, s.power);
 }

@@ -31,6 +31,21 @@ fn load_surface(frag: vec4f) -> Surface {
                            u_view.inv_proj);
 }
 
+// Pixel px's neighbour for facet_from_neighbours (lib/gbuffer.wgsl), from the depth buffer.
+fn depth_neighbour(px: vec2i, z: f32) -> vec4f {
+    let q = clamp(px, vec2i(0), vec2i(textureDimensions(t_depth)) - 1);
+    return facet_neighbour(q, textureLoad(t_depth, q, 0), all(q == px), z, u_view.viewport, u_view.inv_proj);
+}
+
+// The geometric normal of the facet under pixel `frag` (facet_from_neighbours).
+fn facet_normal(frag: vec4f, s: Surface) -> vec3f {
+    let px = vec2i(frag.xy);
+    let z = s.position.z;
+    return facet_from_neighbours(s.position, depth_neighbour(px - vec2i(1, 0), z), depth_neighbour(px + vec2i(1, 0), z),
+                                 depth_neighbour(px - vec2i(0, 1), z), depth_neighbour(px + vec2i(0, 1), z),
+                                 s.view_dir, s.normal);
+}
+
 struct LightVsOut {
     @builtin(position) clip: vec4f,
     @location(0) @interpolate(flat) light: u32,
@@ -75,26 +90,26 @@ fn shadow_needed(inc: Incident, s: Surface) -> bool {
     return max(inc.e.r, max(inc.e.g, inc.e.b)) > 0.0 && dot(s.normal, inc.l) > 0.0;
 }
 
-fn incident_directional_shadowed(i: u32, s: Surface) -> Incident {
+fn incident_directional_shadowed(i: u32, s: Surface, frag: vec4f) -> Incident {
     var inc = incident_directional(lights[i]);
     if (shadow_needed(inc, s)) {
-        inc.e *= shadow_directional(i, s.position, s.normal, inc.l);
+        inc.e *= shadow_directional(i, s.position, s.normal, facet_normal(frag, s), inc.l);
     }
     return inc;
 }
 
-fn incident_point_shadowed(i: u32, s: Surface) -> Incident {
+fn incident_point_shadowed(i: u32, s: Surface, frag: vec4f) -> Incident {
     var inc = incident_point(lights[i], s.position);
     if (shadow_needed(inc, s)) {
-        inc.e *= shadow_point(i, s.position, s.normal, inc.l);
+        inc.e *= shadow_point(i, s.position, s.normal, facet_normal(frag, s), inc.l);
     }
     return inc;
 }
 
-fn incident_spot_shadowed(i: u32, s: Surface) -> Incident {
+fn incident_spot_shadowed(i: u32, s: Surface, frag: vec4f) -> Incident {
     var inc = incident_spot(lights[i], s.position);
     if (shadow_needed(inc, s)) {
-        inc.e *= shadow_spot(i, s.position, s.normal, inc.l);
+        inc.e *= shadow_spot(i, s.position, s.normal, facet_normal(frag, s), inc.l);
     }
     return inc;
 }

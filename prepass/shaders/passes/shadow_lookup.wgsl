@@ -1,6 +1,7 @@
 // passes/shadow_lookup.wgsl — the shadow lookups every lit shader shares (light accumulation,
 // deferred shading, forward): the shadow bindings (group 3) and one function per light type that
-// returns the lit fraction in [0, 1] of view-space point p with normal n, l pointing to the light.
+// returns the lit fraction in [0, 1] of view-space point p with shading normal n and geometric
+// (facet) normal g, l pointing to the light.
 // Each scales the light's E (its Att), so all three renderers darken by the same factor.
 // Records are built by prepass/passes/shadows/ (csm.py, atlas.py); see lib/shadows.wgsl.
 
@@ -13,9 +14,9 @@
 @group(3) @binding(4) var s_shadow: sampler_comparison;
 
 // PCF lookup of cascade slot k (light-major index into u_shadow.cascades).
-fn shadow_cascade_sample(k: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
+fn shadow_cascade_sample(k: u32, p: vec3f, n: vec3f, g: vec3f, l: vec3f) -> f32 {
     let c = u_shadow.cascades[k];
-    let q = shadow_offset_position(p, n, l, c.params.x, u_shadow.csm_bias.xyz);
+    let q = shadow_offset_position(p, n, g, l, c.params.x, u_shadow.csm_bias.xyz);
     let clip = c.matrix * vec4f(q, 1.0);
     let uv = vec2f(clip.x * 0.5 + 0.5, 0.5 - clip.y * 0.5);
     return shadow_pcf_layer(t_shadow_cascades, s_shadow, uv, i32(c.params.y), clip.z, c.params.w,
@@ -25,7 +26,7 @@ fn shadow_cascade_sample(k: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
 // Cascaded shadow of directional light `light` (< u_shadow.csm.y): the first cascade sphere that
 // contains p, optionally blended with the next one across the outer band of its sphere; lit (1)
 // outside every sphere.
-fn shadow_directional(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
+fn shadow_directional(light: u32, p: vec3f, n: vec3f, g: vec3f, l: vec3f) -> f32 {
     let count = min(u_shadow.csm.x, SHADOW_MAX_CASCADES);
     let first = light * SHADOW_MAX_CASCADES;
     var spheres: array<vec4f, 4>;
@@ -37,7 +38,7 @@ fn shadow_directional(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
         return 1.0;
     }
     let k = first + u32(c);
-    let s0 = shadow_cascade_sample(k, p, n, l);
+    let s0 = shadow_cascade_sample(k, p, n, g, l);
     let w = cascade_blend_weight(p, u_shadow.cascades[k].sphere, u_shadow.cascades[k].params.z, u_shadow.csm_bias.w);
     if (w <= 0.0) {
         return s0;
@@ -51,11 +52,11 @@ fn shadow_directional(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
     if (dot(d, d) >= sn.w) {
         return s0;  // the next cascade does not reach here: no blend
     }
-    return mix(s0, shadow_cascade_sample(first + next, p, n, l), w);
+    return mix(s0, shadow_cascade_sample(first + next, p, n, g, l), w);
 }
 
 // Spot light `light` (index among the spot lights with shadows, packed first): one atlas tile.
-fn shadow_spot(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
+fn shadow_spot(light: u32, p: vec3f, n: vec3f, g: vec3f, l: vec3f) -> f32 {
     let i = u_shadow.bases.y + light;
     let params = shadow_lights[i].params;
     let rect = shadow_lights[i].rects[0];
@@ -64,7 +65,7 @@ fn shadow_spot(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
     }
     let m = shadow_lights[i].matrix;
     let texel = 2.0 * params.z * max((m * vec4f(p, 1.0)).w, params.y) / params.w;
-    let clip = m * vec4f(shadow_offset_position(p, n, l, texel, u_shadow.atlas_bias.xyz), 1.0);
+    let clip = m * vec4f(shadow_offset_position(p, n, g, l, texel, u_shadow.atlas_bias.xyz), 1.0);
     // behind the light, or outside the map (a cone wider than the 85° it is mapped at): unshadowed,
     // not the clamped edge texel's depth (which streaked every caster at the edge out to the cone)
     if (clip.w <= 0.0 || any(abs(clip.xy) > vec2f(clip.w))) {
@@ -78,7 +79,7 @@ fn shadow_spot(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
 // Point light `light` (index among the point lights with shadows, packed first): a cube map
 // (six tiles, face by the major axis) or a dual-paraboloid map (two tiles, hemisphere by the sign
 // of z in the light frame, the paraboloid projection evaluated here per pixel).
-fn shadow_point(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
+fn shadow_point(light: u32, p: vec3f, n: vec3f, g: vec3f, l: vec3f) -> f32 {
     let i = u_shadow.bases.x + light;
     let params = shadow_lights[i].params;
     let m = shadow_lights[i].matrix;
@@ -93,7 +94,7 @@ fn shadow_point(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
             return 1.0;
         }
         let texel = 2.0 * params.z * max(cube_face_coords(v, face).z, params.y) / params.w;
-        let q = (m * vec4f(shadow_offset_position(p, n, l, texel, u_shadow.atlas_bias.xyz), 1.0)).xyz;
+        let q = (m * vec4f(shadow_offset_position(p, n, g, l, texel, u_shadow.atlas_bias.xyz), 1.0)).xyz;
         let g = cube_face_coords(q, face);
         let major = max(g.z, 1e-6);
         ndc = g.xy / (major * params.z);
@@ -108,7 +109,7 @@ fn shadow_point(light: u32, p: vec3f, n: vec3f, l: vec3f) -> f32 {
         let dist = length(v);
         let cos_axis = hemi * v.z / max(dist, 1e-6);
         let texel = max(dist, params.y) * (1.0 + cos_axis) * 2.0 * params.z / params.w;
-        let q = (m * vec4f(shadow_offset_position(p, n, l, texel, u_shadow.atlas_bias.xyz), 1.0)).xyz;
+        let q = (m * vec4f(shadow_offset_position(p, n, g, l, texel, u_shadow.atlas_bias.xyz), 1.0)).xyz;
         let dq = max(length(q), 1e-6);
         ndc = paraboloid_project(q / dq, hemi).xy / params.z;
         reference = params.y / dq;
