@@ -406,3 +406,45 @@ def test_a_light_whose_size_keeps_changing_is_drawn_in_turn(gpu):
         streak = streak + 1 if (st.dirty[0, 0] or not st.valid[0, 0]) else 0
         worst = max(worst, streak)
     assert worst <= 54 // 4 + 4, worst
+
+
+def test_a_repack_after_a_resize_counts_each_lost_tile_once(gpu):
+    """24 shadowed lights in a small atlas seen by an orbiting camera: resizes and repacks every few
+    frames, and a frame never reports more evictions than the tiles it started with (found in review:
+    a light resized and then freed again by the repack counted its undrawn new tiles too — 93
+    evictions of 72 tiles)."""
+    from prepass.geometry import plane
+    from prepass.scene import Camera, Material, Scene
+
+    rng = np.random.default_rng(3)
+    s = Scene(ambient=(0.0,) * 3)
+    s.add(plane((30, 30)), Material((0.6, 0.6, 0.6)))
+    p = np.c_[rng.uniform(-10, 10, 24), rng.uniform(1.0, 2.5, 24), rng.uniform(-10, 10, 24)]
+    s.lights.add_points(p[:16], intensity=8.0, range=4.0, shadows=True, shadow_kind=["cube", "paraboloid"] * 8)
+    s.lights.add_spots(p[16:], (0.1, -1.0, 0.1), intensity=30.0, range=5.0, inner_angle_deg=30, outer_angle_deg=50,
+                       shadows=True)
+    r = create_renderer("lightprepass", gpu)
+    r.update("shadow_atlas", atlas_size=512, max_tile=128, levels=4)
+    held, total = 0, 0
+    for f in range(8):
+        a = 0.35 * f
+        s.camera = Camera(position=(12 * np.cos(a), 7.0, 12 * np.sin(a)), target=(0, 0, 0), fov_deg=55)
+        st = r.render(s, (64, 48), ("color",)).stats["shadows"]
+        assert st["evictions"] <= held, (f, st["evictions"], held)
+        held, total = st["tiles"], total + st["evictions"]
+    assert total > 100, "the camera's orbit moves tiles about"
+
+
+def test_shadow_options_of_the_wrong_type_are_named():
+    """scene.lights.shadow_options must be {pass: {option: value}} (found in review: a list raised
+    AttributeError 'list' object has no attribute 'get', a string complained of passes 'c', 'm', 's');
+    float options take numpy integers as Python's (np.int64(2) was refused as out of range)."""
+    from prepass.errors import ParameterError
+    from prepass.passes.shadows.csm import CascadeOptions, effective_options
+
+    class Pass:
+        name, options = "csm", CascadeOptions()
+    for bad in (["csm"], "csm", {"csm": ["depth_bias"]}):
+        with pytest.raises(ParameterError, match="shadow_options"):
+            effective_options(Pass, bad)
+    assert effective_options(Pass, {"csm": {"depth_bias": np.int64(2)}}).depth_bias == 2

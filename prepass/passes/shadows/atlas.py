@@ -582,19 +582,23 @@ class ShadowAtlasPass(RenderPass):
             if cache.alloc_light(st, i, int(codes[r]), int(final[r])):
                 self._light_matrices(st, i, groups[kind], opts)
                 continue
-            evicted += self._repack(cache, groups, names, kinds, idx, codes, final, todo[pos_:], opts)
+            fresh = {(names[kinds[q]], int(idx[q])) for q in todo[:pos_]}
+            evicted += self._repack(cache, groups, names, kinds, idx, codes, final, todo[pos_:], opts, fresh)
             break
         return evicted
 
-    def _repack(self, cache, groups, names, kinds, idx, codes, final, pending, opts) -> int:
-        """Free every tile and allocate all lights largest first (fits: ``fit_levels`` guarantees it)."""
+    def _repack(self, cache, groups, names, kinds, idx, codes, final, pending, opts, fresh=frozenset()) -> int:
+        """Free every tile and allocate all lights largest first (fits: ``fit_levels`` guarantees it);
+        returns the tiles evicted — not those of the lights in ``fresh`` ((kind, index): given their
+        tiles this frame, never drawn, and counted already when they lost their old ones)."""
         evicted = 0
         keep = []
         for j, kind in enumerate(names):
             st = cache.lights[kind]
             for i in np.flatnonzero(st.level >= 0):
                 keep.append((int(st.level[i]), kind, int(i), int(st.code[i])))
-                evicted += cache.free_light(st, int(i))
+                n = cache.free_light(st, int(i))
+                evicted += 0 if (kind, int(i)) in fresh else n
         for r in pending:
             keep.append((int(final[r]), names[kinds[r]], int(idx[r]), int(codes[r])))
         for lvl, kind, i, code in sorted(keep):

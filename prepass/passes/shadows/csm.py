@@ -88,7 +88,7 @@ def _bool(v, name):
 
 
 def _float_in(v, lo, hi, name):
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (lo <= v <= hi):
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (lo <= v <= hi):
         raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}], got {v!r}")
 
 
@@ -101,6 +101,12 @@ SHADOW_PASSES = ("csm", "shadow_atlas")
 
 def effective_options(pass_, overrides):
     """The pass's options with a scene's overrides (``scene.lights.shadow_options``: {pass name: {…}})."""
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ParameterError(f"scene.lights.shadow_options must be a dict of {{pass name: {{option: value}}}} "
+                             f"(passes {', '.join(SHADOW_PASSES)}), got {type(overrides).__name__}")
+    for k, v in (overrides or {}).items():
+        if k in SHADOW_PASSES and v is not None and not isinstance(v, dict):
+            raise ParameterError(f"scene.lights.shadow_options[{k!r}] must be a dict of options, got {type(v).__name__}")
     unknown = sorted(str(k) for k in (overrides or {}) if k not in SHADOW_PASSES)
     if unknown:
         raise ParameterError(f"shadow options name unknown passes {unknown}; the shadow passes are "
