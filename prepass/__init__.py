@@ -8,6 +8,7 @@
 See the README and ../docs for the renderers, the shader library and the scene file schema.
 """
 
+from . import geometry  # prepass.geometry.box(...), as the docs write it
 from .api import get_renderer, render, render_to_file
 from .assets import SceneFile, load_scene_file, parse_scene_text
 from .assets.default_scene import default_scene
@@ -21,5 +22,5 @@ __all__ = [
     "CAMERA_MODELS", "Camera", "GPUError", "Material", "Mesh", "Morph", "NoAdapterError", "ParameterError", "PhysicalCamera",
     "PrepassError", "RENDERERS",
     "Scene", "SceneFile", "SceneFileError", "ShaderError", "Skin", "create_renderer", "default_scene", "get_renderer",
-    "load_scene_file", "parse_scene_text", "render", "render_to_file",
+    "geometry", "load_scene_file", "parse_scene_text", "render", "render_to_file",
 ]

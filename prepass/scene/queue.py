@@ -111,7 +111,9 @@ def quantize_depth(view_depth, back_to_front=False) -> np.ndarray:
     d = np.asarray(view_depth, dtype=np.float64)
     if d.size and not np.isfinite(d).all():
         raise ParameterError("view_depth must be finite")
-    f = np.clip(d, 0.0, 3.4e38).astype(np.float32)  # clipped first: no overflow to inf
+    # clipped first: no overflow to inf; + 0.0 turns −0.0 (a distance of exactly zero, which clip
+    # keeps) into +0.0, whose bits are 0 (−0.0's sign bit became 2²⁴, past the field: found in review)
+    f = (np.clip(d, 0.0, 3.4e38) + 0.0).astype(np.float32)
     q = (np.ascontiguousarray(f).view(np.uint32) >> np.uint32(7)).astype(np.uint64)
     if np.ndim(back_to_front) == 0:
         if back_to_front:

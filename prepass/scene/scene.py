@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ParameterError, real_array
 from .camera import EV100_RANGE, Camera
 from .lights import LightSet
-from .materials import MATERIAL_FLOATS, Material, real_number
+from .materials import MATERIAL_FLOATS, MAX_POWER, MIN_POWER, Material, real_number
 from .mesh import Mesh
 from .particles import Particles
 from .tree import SceneTree
@@ -157,6 +157,9 @@ class Scene:
         :meth:`update_skins` (every renderer frame, and an AnimationPlayer's pose) remakes a
         palette when any of those world matrices changed: moving, reparenting or animating the
         joints (or an ancestor) moves the skin."""
+        if isinstance(node, (bool, np.bool_)) or not isinstance(node, (int, np.integer)):
+            raise ParameterError(f"bind_skin: node must be an integer node index, got {node!r}")
+        node = int(self.tree._check_nodes([node], "bind_skin node")[0])
         joints = self.tree._check_nodes(joint_nodes, "bind_skin joint_nodes")
         try:
             ibm = np.asarray(inverse_bind_matrices, np.float64).reshape(-1, 4, 4)
@@ -170,7 +173,6 @@ class Scene:
         if not np.isfinite(ibm).all():
             raise ParameterError("bind_skin: the inverse bind matrices must be finite")
         nodes = np.append(joints, np.int64(node))
-        self.tree.get_local(nodes)  # validates the indices
         world = self.tree.world[nodes]
         mesh.set_pose(_inverses(world[-1:])[0] @ world[:-1] @ ibm)  # its palette now
         self._skins.append((mesh, ibm, len(nodes)))
@@ -406,6 +408,7 @@ class Scene:
         _check_mesh(mesh)  # before any node is made
         if nodes is not None:
             new_nodes = self.tree._check_nodes(nodes, "nodes")  # integer indices of live nodes
+            n = len(new_nodes)
         elif world is not None:
             world = real_array(world, "object world matrices")
             if world.shape[-2:] != (4, 4):
@@ -413,24 +416,32 @@ class Scene:
             world = world.reshape(-1, 4, 4)
             if not np.isfinite(world).all():
                 raise ParameterError("object world matrices must be finite")
-            new_nodes = self.tree.add_nodes(np.full(len(world), parent), matrices=world)
+            n = len(world)
         else:
             # as many objects as the longest of the parts given (the others broadcast one row)
-            n_rows = max(_row_count(translations, 3), _row_count(rotations, 4), _row_count(scales, 3))
-            new_nodes = self.tree.add_nodes(np.full(n_rows, parent), translations=translations, rotations=rotations,
-                                            scales=scales)
-        n = len(new_nodes)
+            n = max(_row_count(translations, 3), _row_count(rotations, 4), _row_count(scales, 3))
         material = material or Material()
         rows = np.repeat(material.packed()[None], n, axis=0)
-        for sl, v, width, name in ((slice(0, 3), albedo, 3, "albedo"), (slice(4, 7), specular, 3, "specular"),
-                                   (slice(7, 8), power, 1, "power")):
+        # the per-object numbers, checked as Material checks them — before the tree changes (a refused
+        # call left its nodes behind: found in review)
+        for sl, v, width, name, lo, hi in ((slice(0, 3), albedo, 3, "albedo", 0.0, 1.0),
+                                           (slice(4, 7), specular, 3, "specular", 0.0, 1.0),
+                                           (slice(7, 8), power, 1, "power", MIN_POWER, MAX_POWER)):
             if v is not None:
-                v = np.asarray(v, np.float64).reshape(-1, width) if width > 1 else np.asarray(v, np.float64).reshape(-1, 1)
-                if len(v) not in (1, n) or not np.isfinite(v).all():
-                    raise ParameterError(f"{name} must be finite with one row or {n} rows")
+                try:
+                    v = np.asarray(v, np.float64).reshape(-1, width)
+                except (TypeError, ValueError, OverflowError):
+                    raise ParameterError(f"{name} must be numbers, {width} per object, got {v!r}") from None
+                if len(v) not in (1, n) or not (np.isfinite(v).all() and (v >= lo).all() and (v <= hi).all()):
+                    raise ParameterError(f"{name} must be numbers in [{lo:g}, {hi:g}], {width} per object, with one "
+                                         f"row or {n} rows")
                 rows[:, sl] = v
-        if power is not None and not ((rows[:, 7] >= 1) & (rows[:, 7] <= 2048)).all():
-            raise ParameterError("power must be in [1, 2048]")
+        if nodes is None:
+            if world is not None:
+                new_nodes = self.tree.add_nodes(np.full(n, parent), matrices=world)
+            else:
+                new_nodes = self.tree.add_nodes(np.full(n, parent), translations=translations, rotations=rotations,
+                                                scales=scales)
         mid = self.mesh_id(mesh)
         start = self.object_count
         self.mesh_ids = np.concatenate([self.mesh_ids, np.full(n, mid, np.int32)])
@@ -456,6 +467,7 @@ class Scene:
         kept = self._kept_nodes[self.tree.alive[self._kept_nodes]
                                 & (self.tree.generations[self._kept_nodes] == self._kept_generations)]
         nodes = np.unique(np.concatenate([nodes, kept]))
+        shared = nodes[np.isin(nodes, self.object_nodes)]  # another object hangs on it (given node=): later
         nodes = nodes[~np.isin(nodes, self.object_nodes)]  # nodes no other object uses
         free = nodes
         if len(free):
@@ -467,7 +479,7 @@ class Scene:
                 if ok.all():
                     break
                 free = free[ok]
-        held = nodes[~np.isin(nodes, free)]  # the scene's, kept as transforms for their children
+        held = np.concatenate([nodes[~np.isin(nodes, free)], shared])  # the scene's, kept for children or objects
         self._kept_nodes, self._kept_generations = held, self.tree.generations[held].copy()
         if len(free):
             self.tree.remove(free)

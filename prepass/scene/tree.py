@@ -366,6 +366,13 @@ class SceneTree:
             bad = np.flatnonzero(norm < 1e-12)[:5].tolist()
             raise ParameterError(f"rotations: rows {bad} are zero quaternions (need |q| >= 1e-12; "
                                  "the identity is (0, 0, 0, 1) in x, y, z, w order)")
+        big = ~(norm < 1e150)  # |q|² would overflow (inf: q / inf was 0, the identity): scaled first
+        if big.any():
+            top = np.abs(q[big]).max(axis=1, keepdims=True)
+            qs = q[big] / top
+            q = q.copy()
+            q[big], norm = qs, norm.copy()
+            norm[big] = np.sqrt(np.einsum("ij,ij->i", qs, qs))
         return q / norm[:, None]
 
     @staticmethod

@@ -235,3 +235,13 @@ def test_build_draws_rejects_bad_ids():
         build_draws(np.array([-1, 2]))
     with pytest.raises(ParameterError):
         build_draws(np.array([0.5]))
+
+
+def test_a_distance_of_minus_zero_is_the_nearest_key():
+    """−0.0 (a view distance of exactly zero, e.g. an object centred on the camera) quantises to 0
+    like +0.0 (found in review: its sign bit became 2²⁴, past the 24-bit field, and every renderer
+    refused the frame)."""
+    from prepass.scene.queue import DEPTH_MAX, quantize_depth
+
+    assert quantize_depth([-0.0, 0.0, -2.0]).tolist() == [0, 0, 0]
+    assert quantize_depth([-0.0], back_to_front=True).tolist() == [DEPTH_MAX]

@@ -574,3 +574,65 @@ def test_removing_an_object_with_its_child_object_frees_both_nodes():
     assert int(s.tree.alive.sum()) == 2 and s.object_count == 1 and child == 1
     s.remove([0])  # the child goes: the parent's node, kept for it, goes too (found in review: it stayed)
     assert s.object_count == 0 and int(s.tree.alive.sum()) == 0
+
+
+def test_huge_quaternions_are_normalised_not_zeroed():
+    """(1e200, 1e200, 0, 0) is the same rotation as (1, 1, 0, 0) (found in review: |q|² overflowed
+    and the rotation became the zero quaternion, drawn as the identity)."""
+    q = SceneTree._quats([(1e200, 1e200, 0, 0), (1, 1, 0, 0)], 2)
+    np.testing.assert_allclose(q[0], q[1], atol=1e-15)
+    np.testing.assert_allclose(q[0], [2 ** -0.5, 2 ** -0.5, 0, 0])
+
+
+def test_scene_add_instances_checks_its_numbers_before_the_tree_changes():
+    """A refused add_instances leaves no node behind, and albedo/specular/power are held to the
+    ranges Material holds them to (found in review: 4,000 orphan nodes after four refused calls;
+    albedo 1e300 and specular −5 accepted and drawn as inf / NaN pixels; raw numpy errors)."""
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    s = Scene()
+    m = box((1, 1, 1))
+    s.add(m)
+    for kw in ({"albedo": [(1e300, 0.5, 0.5)]}, {"specular": [(-5, 0, 0)]}, {"albedo": "red"}, {"power": 0.5},
+               {"albedo": [(0.5, 0.5, 0.5)] * 3}):
+        with pytest.raises(ParameterError, match="albedo|specular|power"):
+            s.add_instances(m, translations=np.zeros((1000, 3)), **kw)
+    assert s.object_count == 1 and int(s.tree.alive.sum()) == 1
+    ids = s.add_instances(m, translations=np.zeros((2, 3)), albedo=[(1, 0, 0)], power=[4, 8])
+    assert s.power[ids].tolist() == [4, 8] and s.albedo[ids[1]].tolist() == [1, 0, 0]
+
+
+def test_a_node_an_object_shares_is_freed_with_the_last_one():
+    """Object A's node given to object B (node=): removing A keeps it for B, removing B then frees
+    it (found in review: one node leaked per such pair)."""
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    s = Scene()
+    m = box((1, 1, 1))
+    for _ in range(3):
+        a = s.add(m)
+        s.add(m, node=int(s.object_nodes[a]))
+        s.remove([0])
+        assert int(s.tree.alive.sum()) == 1, "B still hangs on it"
+        s.remove([0])
+        assert int(s.tree.alive.sum()) == 0
+
+
+@pytest.mark.parametrize("node", [1.7, True, "a", None])
+def test_bind_skin_checks_its_node(node):
+    """bind_skin's node is an integer node index (found in review: 1.7 and True bound node 1)."""
+    from prepass.scene import Scene
+
+    s = Scene()
+    s.add_node()
+    s.add_node()
+    with pytest.raises(ParameterError, match="bind_skin: node must be an integer node index"):
+        s.bind_skin(object(), [0], np.eye(4)[None], node)
+
+
+def test_the_docs_geometry_is_reachable_from_the_package():
+    import prepass
+
+    assert prepass.geometry.box((1, 1, 1)).positions.shape[1] == 3
