@@ -310,45 +310,49 @@ fn derivative_facet_normal(in: VsOut) -> vec3f {
     return select(-g, g, dot(g, -p) >= 0.0);
 }
 
-// The facet normal from the forward depth pre-pass (prepass_facet_normal_ms: multisampled, sample
-// 0 of each pixel, as the multisampled light passes read): one function per texture type, so each
-// entry point uses only the binding its pipeline layout has.
 fn any_shadowed() -> bool {
     return light_counts.shadowed.x + light_counts.shadowed.y + light_counts.shadowed.z > 0u;
 }
 
-// (n itself where no light has a shadow map: the facet is only the shadow lookups')
-fn prepass_facet_normal(in: VsOut, n: vec3f) -> vec3f {
-    if (!any_shadowed()) {
-        return n;
-    }
+// The facet normal from the forward depth pre-pass and the depths `d` of the pixel's neighbours
+// (NEIGHBOURS order; 0, no surface, for one outside the frame) that prepass_facet_normal /
+// _ms read — one function per texture type, so each entry point uses only the binding its
+// pipeline layout has; n itself where no light has a shadow map (the facet is only theirs).
+fn prepass_facet(in: VsOut, n: vec3f, d: vec4f) -> vec3f {
     let px = vec2i(in.clip.xy);
     let p = shading_position(in);
-    let last = vec2i(textureDimensions(t_scene_depth)) - 1;
     var nb: array<vec4f, 4>;
     for (var k = 0; k < 4; k++) {
-        let o = px + NEIGHBOURS[k];
-        let q = clamp(o, vec2i(0), last);
-        nb[k] = facet_neighbour(q, textureLoad(t_scene_depth, q, 0), all(q == o), p.z, u_view.viewport, u_view.inv_proj);
+        nb[k] = facet_neighbour(px + NEIGHBOURS[k], d[k], true, p.z, u_view.viewport, u_view.inv_proj);
     }
     return facet_from_neighbours(p, nb[0], nb[1], nb[2], nb[3], safe_normalize(-p, vec3f(0.0, 0.0, 1.0)), n);
 }
 
+fn prepass_facet_normal(in: VsOut, n: vec3f) -> vec3f {
+    if (!any_shadowed()) {
+        return n;
+    }
+    let size = vec2i(textureDimensions(t_scene_depth));
+    var d: vec4f;
+    for (var k = 0; k < 4; k++) {
+        let q = vec2i(in.clip.xy) + NEIGHBOURS[k];
+        d[k] = select(0.0, textureLoad(t_scene_depth, clamp(q, vec2i(0), size - 1), 0), all(q >= vec2i(0) & q < size));
+    }
+    return prepass_facet(in, n, d);
+}
+
+// (sample 0 of each pixel, as the multisampled light passes read)
 fn prepass_facet_normal_ms(in: VsOut, n: vec3f) -> vec3f {
     if (!any_shadowed()) {
         return n;
     }
-    let px = vec2i(in.clip.xy);
-    let p = shading_position(in);
-    let last = vec2i(textureDimensions(t_scene_depth_ms)) - 1;
-    var nb: array<vec4f, 4>;
+    let size = vec2i(textureDimensions(t_scene_depth_ms));
+    var d: vec4f;
     for (var k = 0; k < 4; k++) {
-        let o = px + NEIGHBOURS[k];
-        let q = clamp(o, vec2i(0), last);
-        nb[k] = facet_neighbour(q, textureLoad(t_scene_depth_ms, q, 0), all(q == o), p.z, u_view.viewport,
-                                u_view.inv_proj);
+        let q = vec2i(in.clip.xy) + NEIGHBOURS[k];
+        d[k] = select(0.0, textureLoad(t_scene_depth_ms, clamp(q, vec2i(0), size - 1), 0), all(q >= vec2i(0) & q < size));
     }
-    return facet_from_neighbours(p, nb[0], nb[1], nb[2], nb[3], safe_normalize(-p, vec3f(0.0, 0.0, 1.0)), n);
+    return prepass_facet(in, n, d);
 }
 
 const NEIGHBOURS = array<vec2i, 4>(vec2i(-1, 0), vec2i(1, 0), vec2i(0, -1), vec2i(0, 1));  // x0, x1, y0, y1
