@@ -424,3 +424,16 @@ def test_a_normal_map_tilted_towards_a_grazing_light_keeps_the_slope_bias(gpu, r
     m = off > 0.02 * off.max()
     ratio = on[m] / off[m]
     assert m.mean() > 0.3 and ratio.min() > 0.99, (ratio.min(), (ratio < 0.9).mean())
+
+
+@pytest.mark.parametrize("renderer", ["forward", "lightprepass"])
+def test_multisampled_renderers_shadow_as_single_sampled_ones(gpu, renderer):
+    """MSAA 4 with a shadowed light (the forward pass reads its multisampled depth pre-pass for the
+    facet normals): the picture equals the 1× one away from edges."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_renderers import SIZE as RSIZE, shapes_scene
+
+    scene = shapes_scene()
+    scene.lights.add_directional((0.4, -0.8, -0.5), (1.0, 0.9, 0.8), 8.0, shadows=True)
+    a, b = (create_renderer(renderer, gpu, msaa=m).render(scene, RSIZE)["color"][..., :3].astype(int) for m in (1, 4))
+    assert (np.abs(a - b).max(-1) > 2).mean() < 0.05
