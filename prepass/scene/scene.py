@@ -491,6 +491,7 @@ class Scene:
         sub = self.tree.subtree(nodes)
         remap = self._drop_objects(np.flatnonzero(np.isin(self.object_nodes, sub)))
         self.tree.remove(sub)
+        self.remove(np.zeros(0, np.int64))  # the scene's nodes kept only for a child removed here go too
         return remap
 
     def _object_rows(self, objects):

@@ -636,3 +636,19 @@ def test_the_docs_geometry_is_reachable_from_the_package():
     import prepass
 
     assert prepass.geometry.box((1, 1, 1)).positions.shape[1] == 3
+
+
+def test_remove_nodes_frees_a_parent_kept_for_the_child_it_removes():
+    """A parent object removed first keeps its node for its child; remove_nodes(child) then frees
+    both (found in review: the parent's node stayed until the next remove call)."""
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    s = Scene()
+    m = box((1, 1, 1))
+    p = s.add(m)
+    s.add(m, parent=int(s.object_nodes[p]))
+    s.remove([p])
+    assert int(s.tree.alive.sum()) == 2
+    s.remove_nodes([int(s.object_nodes[0])])
+    assert s.object_count == 0 and int(s.tree.alive.sum()) == 0
