@@ -87,8 +87,13 @@ class Camera:
     def __setattr__(self, name, value):
         # every assignment is checked, between frames too (the physical camera's settings are
         # properties with checks of their own; its fov_deg is one)
-        if not name.startswith("_") and name not in self._ATTRIBUTES and not hasattr(type(self), name):
-            raise ParameterError(f"unknown camera setting {name!r}; settings: {', '.join(self.setting_names())}")
+        if not name.startswith("_") and name not in self._ATTRIBUTES:
+            attr = getattr(type(self), name, None)
+            if attr is None:
+                raise ParameterError(f"unknown camera setting {name!r}; settings: {', '.join(self.setting_names())}")
+            if not (isinstance(attr, property) and attr.fset is not None):  # a method, or a value it derives
+                raise ParameterError(f"camera {name} is not a setting (it is read from the settings); settings: "
+                                     f"{', '.join(self.setting_names())}")
         if name in ("position", "target", "up"):
             value = _vec3(value, name)
         elif name == "near":

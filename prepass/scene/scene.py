@@ -19,6 +19,8 @@ pack these arrays into one instance buffer and draw runs of equal
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..errors import ParameterError, real_array
@@ -420,7 +422,10 @@ class Scene:
         else:
             # as many objects as the longest of the parts given (the others broadcast one row)
             n = max(_row_count(translations, 3), _row_count(rotations, 4), _row_count(scales, 3))
-        material = material or Material()
+        # checked again as it is now (a field edited after the Material was made skipped its checks: an
+        # invalid normal_map_kind failed in the renderer, an emissive past float32 drew inf — found in
+        # review); a copy, which the scene keeps (texset_id)
+        material = dataclasses.replace(material) if material is not None else Material()
         rows = np.repeat(material.packed()[None], n, axis=0)
         # the per-object numbers, checked as Material checks them — before the tree changes (a refused
         # call left its nodes behind: found in review)

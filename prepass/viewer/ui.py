@@ -55,7 +55,7 @@ def _error_text(imgui, text: str) -> None:
 
 def _widgets(imgui, viewer, set_) -> None:
     from ..scene.camera import (APERTURE_RANGE, FOCAL_RANGE_MM, FOCUS_RANGE_M, FOV_RANGE_DEG, ISO_RANGE, SHUTTER_RANGE,
-                                PhysicalCamera)
+                                PhysicalCamera, fov_from_focal_length)
 
     changed, name = _combo(imgui, "renderer", list(RENDERERS), viewer.renderer_name)
     if changed:
@@ -116,6 +116,9 @@ def _widgets(imgui, viewer, set_) -> None:
             # a plain camera, or a lens without the exposure triangle (a scene file's [camera] with
             # lens keys only): its field of view; the button makes it physical
             lo, hi = FOV_RANGE_DEG
+            if isinstance(cam, PhysicalCamera):  # the lenses in range on its sensor
+                h = cam.sensor_mm[1]
+                lo, hi = max(lo, fov_from_focal_length(FOCAL_RANGE_MM[1], h)), min(hi, fov_from_focal_length(FOCAL_RANGE_MM[0], h))
             changed, fov = imgui.slider_float("fov", float(cam.fov_deg), lo, hi, "%.1f°",
                                               imgui.SliderFlags_.no_round_to_format)
             if changed:

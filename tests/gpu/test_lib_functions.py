@@ -583,7 +583,9 @@ def test_facet_normal_from_neighbouring_depths(gpu):
     """lib/view.wgsl facet_neighbour + facet_from_neighbours (the shadow lookups' geometric normal):
     pixels of a random plane seen through a random projection give the plane's normal, turned
     towards the eye; a neighbour on another surface (much nearer or farther) or outside the frame
-    is passed over for the one across; with no neighbour on an axis, the fallback."""
+    is passed over for the one across; with no neighbour on an axis, the fallback. Half the rows read
+    their neighbours' depths at sample 0 of a 4× pixel (0.375, 0.125), the centre at its centre, as
+    the multisampled forward pass does."""
     r = rng(41)
     n = N
     proj, fov, aspect, near = _random_projections(r, n)
@@ -593,8 +595,10 @@ def test_facet_normal_from_neighbouring_depths(gpu):
     normal = units(r, n).astype(np.float64)
     offsets = np.array([[0, 0], [-1, 0], [1, 0], [0, -1], [0, 1]], np.float64)
 
-    def ray(q):  # view-space direction through pixel centre q (z = −1)
-        uv = (q + 0.5) / size
+    at = np.where((np.arange(n) % 2 == 0)[:, None], [0.5, 0.5], [0.375, 0.125])  # where each depth is
+
+    def ray(q, at=0.5):  # view-space direction through point `at` of pixel q (z = −1)
+        uv = (q + at) / size
         ty = np.tan(np.radians(fov) / 2)
         return np.column_stack([(2 * uv[:, 0] - 1) * ty * aspect, (1 - 2 * uv[:, 1]) * ty, -np.ones(n)])
     d0 = ray(px)
@@ -603,8 +607,8 @@ def test_facet_normal_from_neighbouring_depths(gpu):
     normal = np.where((np.abs(np.sum(normal * d0, 1)) / np.linalg.norm(d0, axis=1) < 0.2)[:, None],
                       -d0 / np.linalg.norm(d0, axis=1, keepdims=True), normal)  # not grazing
     depths = []
-    for o in offsets:
-        d = ray(px + o)
+    for k, o in enumerate(offsets):
+        d = ray(px + o, 0.5 if k == 0 else at)
         t = np.sum(normal * centre, 1) / np.sum(normal * d, 1)
         depths.append(near / t)  # reverse-Z depth of the plane at that pixel (−z = t)
     depths = np.column_stack(depths)
@@ -618,21 +622,21 @@ def test_facet_normal_from_neighbouring_depths(gpu):
     cols = {f"c{j}": inv[:, :, j] for j in range(4)}
     vp = f32(np.column_stack([size, 1 / size]))
     inputs = {f"dd{k}": f32(np.column_stack([depths[:, k], inside[:, k]])) for k in range(5)}
-    got = evaluate(VIEW, "vec4f(facet_test(q, vp, c0, c1, c2, c3, dd0, dd1, dd2, dd3, dd4), 0.0)", gpu=gpu,
+    got = evaluate(VIEW, "vec4f(facet_test(q, vp, c0, c1, c2, c3, dd0, dd1, dd2, dd3, dd4, at), 0.0)", gpu=gpu,
                    prelude="\n".join([
         "fn facet_test(q: vec4f, vp: vec4f, c0: vec4f, c1: vec4f, c2: vec4f, c3: vec4f, dd0: vec4f,",
-        "                                   dd1: vec4f, dd2: vec4f, dd3: vec4f, dd4: vec4f) -> vec3f {",
+        "                                   dd1: vec4f, dd2: vec4f, dd3: vec4f, dd4: vec4f, at: vec4f) -> vec3f {",
         "    let m = mat4x4f(c0, c1, c2, c3);",
         "    let p = view_position_from_depth((q.xy + 0.5) * vp.zw, dd0.x, m);",
         "    let z = p.z;",
         "    let b = vec2i(q.xy);",
-        "    return facet_from_neighbours(p, facet_neighbour(b + vec2i(-1, 0), dd1.x, dd1.y > 0.5, z, vp, m),",
-        "                                 facet_neighbour(b + vec2i(1, 0), dd2.x, dd2.y > 0.5, z, vp, m),",
-        "                                 facet_neighbour(b + vec2i(0, -1), dd3.x, dd3.y > 0.5, z, vp, m),",
-        "                                 facet_neighbour(b + vec2i(0, 1), dd4.x, dd4.y > 0.5, z, vp, m),",
+        "    return facet_from_neighbours(p, facet_neighbour(b + vec2i(-1, 0), at.xy, dd1.x, dd1.y > 0.5, z, vp, m),",
+        "                                 facet_neighbour(b + vec2i(1, 0), at.xy, dd2.x, dd2.y > 0.5, z, vp, m),",
+        "                                 facet_neighbour(b + vec2i(0, -1), at.xy, dd3.x, dd3.y > 0.5, z, vp, m),",
+        "                                 facet_neighbour(b + vec2i(0, 1), at.xy, dd4.x, dd4.y > 0.5, z, vp, m),",
         "                                 normalize(-p), vec3f(0.0, 0.0, 7.0));",
         "}",
-    ]), q=f32(px), vp=vp, **cols, **inputs).astype(np.float64)[:, :3]
+    ]), q=f32(px), vp=vp, at=f32(at), **cols, **inputs).astype(np.float64)[:, :3]
     plane = ok.copy()
     plane[64:80] = False
     err = np.degrees(np.arccos(np.clip(np.sum(got[plane] * normal[plane], 1), -1, 1)))

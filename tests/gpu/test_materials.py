@@ -441,3 +441,17 @@ def test_odd_sized_mip_levels_keep_the_mean(shape):
     hi = np.kron(img.astype(np.float64), np.ones((nh, nw, 1)))  # (h·nh, w·nw): boxes align on this grid
     want = hi.reshape(nh, h, nw, w, 4).mean((1, 3))
     assert np.abs(levels[1].astype(np.float64) - want).max() <= 0.5 + 1e-9
+
+
+def test_a_material_edited_before_it_is_added_is_checked_when_added():
+    """scene.add checks the Material as it is then (found in review: a field edited after the
+    constructor skipped its checks — normal_map_kind "bump" failed inside the renderer with a
+    KeyError, an emissive past float32 drew inf and NaN)."""
+    from prepass.errors import ParameterError
+
+    for field, value in (("normal_map_kind", "bump"), ("emissive", (1e39, 0, 0)), ("alpha_mode", "blended"),
+                         ("power", 0.0)):
+        m = Material()
+        setattr(m, field, value)
+        with pytest.raises(ParameterError, match=field.split("_")[0]):
+            Scene().add(plane((1, 1)), m)

@@ -391,14 +391,16 @@ def test_small_atlas_tiles_with_wide_filters_shadow_nothing_they_should_not(gpu,
     assert (ratio[m] < 0.5).mean() == 0.0
 
 
-@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+@pytest.mark.parametrize("renderer, msaa", [("lightprepass", 1), ("forward", 1), ("deferred", 1), ("forward", 4),
+                                            ("lightprepass", 4)])
 @pytest.mark.parametrize("case, elevation, tilt", [("csm", 6.0, -60.0), ("csm", 10.0, -40.0), ("cube", 10.0, -40.0)])
-def test_a_normal_map_tilted_towards_a_grazing_light_keeps_the_slope_bias(gpu, renderer, case, elevation, tilt):
+def test_a_normal_map_tilted_towards_a_grazing_light_keeps_the_slope_bias(gpu, renderer, msaa, case, elevation, tilt):
     """A bare floor, nothing above it, lit at a grazing angle, its normal map tilted towards the
     light: every pixel is lit (shadows on ÷ off = 1). The slope bias follows the facet (rebuilt from
-    the depth buffer, or the forward pass's depth pre-pass), not the mapped normal alone (found in
-    review: the tilted normal took the bias away — acne over 12–62 % of the floor, lit fraction
-    down to 0.59, in all three renderers)."""
+    the depth buffer, or the forward pass's depth pre-pass — with MSAA each sample 0 where it lies in
+    its pixel), not the mapped normal alone (found in review: the tilted normal took the bias away —
+    acne over 12–62 % of the floor, lit fraction down to 0.59, in all three renderers; then with MSAA
+    4 in forward, sample 0's depth placed at the pixel centre tilted the facet 25–29°)."""
     from prepass.geometry import plane
     from prepass.scene import Camera, Material, Scene
     from prepass.scene.materials import Texture, TextureRef
@@ -419,8 +421,9 @@ def test_a_normal_map_tilted_towards_a_grazing_light_keeps_the_slope_bias(gpu, r
         else:
             s.lights.add_points((-6.0, 6.0 * np.tan(e), 0.0), intensity=400.0, range=30.0, shadows=shadows)
         return s
-    r = create_renderer(renderer, gpu)
-    on, off = (r.render(scene(sh), (128, 96), ("hdr",))["hdr"].sum(-1) for sh in (True, False))
+    r = create_renderer(renderer, gpu, msaa=msaa)
+    out = "hdr" if msaa == 1 else "radiance"
+    on, off = (r.render(scene(sh), (128, 96), (out,))[out].sum(-1) for sh in (True, False))
     m = off > 0.02 * off.max()
     ratio = on[m] / off[m]
     assert m.mean() > 0.3 and ratio.min() > 0.99, (ratio.min(), (ratio < 0.9).mean())

@@ -461,9 +461,9 @@ def test_playing_needs_a_clip_and_the_constructor_checks_msaa(gpu):
         viewer(msaa=2)
 
 
-def _drag_slider_to_its_left_end(v, canvas, label, monkeypatch):
-    """Drag the panel's slider ``label`` past its left end with pointer events (imgui through
-    rendercanvas); returns the errors the frames raised."""
+def _drag_slider_to_its_left_end(v, canvas, label, monkeypatch, right=False):
+    """Drag the panel's slider ``label`` past its left (``right``: right) end with pointer events
+    (imgui through rendercanvas); returns the errors the frames raised."""
     from imgui_bundle import imgui
 
     rects, real = {}, imgui.slider_float
@@ -484,14 +484,15 @@ def _drag_slider_to_its_left_end(v, canvas, label, monkeypatch):
         draw()
     (x0, y0), (x1, y1) = rects[label]
     y, start = (y0 + y1) / 2, x0 + 0.6 * (x1 - x0)
+    end = x1 + 20 if right else x0 - 20
     send(canvas, {"event_type": "pointer_move", "x": start, "y": y, "button": 0, "modifiers": ()})
     draw()
     send(canvas, {"event_type": "pointer_down", "x": start, "y": y, "button": 1, "modifiers": ()})
     draw()
-    for x in np.linspace(start, x0 - 20, 6):
+    for x in np.linspace(start, end, 6):
         send(canvas, {"event_type": "pointer_move", "x": float(x), "y": y, "button": 1, "modifiers": ()})
         draw()
-    send(canvas, {"event_type": "pointer_up", "x": x0 - 20, "y": y, "button": 1, "modifiers": ()})
+    send(canvas, {"event_type": "pointer_up", "x": end, "y": y, "button": 1, "modifiers": ()})
     draw()
     draw()
     return errors
@@ -532,6 +533,20 @@ def test_a_lens_only_camera_keeps_its_exposure_when_made_physical(gpu):
     assert sf.scene.camera is cam and cam.physical and cam.iso == 100
     assert cam.ev100 == pytest.approx(12.0) and cam.focal_length_mm == 35
     assert np.abs(view_image(sf.scene, (48, 32))[0].astype(int) - before).max() <= 1
+
+
+def test_a_lens_only_cameras_fov_slider_spans_its_lenses(gpu, monkeypatch):
+    """The fov slider of a lens-only camera ends where its sensor's shortest lens does (found in
+    review: it went to 179°, past the 170° a 1 mm lens gives on 24 mm, and every frame there showed
+    an error instead of the rest of the panel)."""
+    from prepass.assets import parse_scene_text
+    from prepass.scene.camera import FOCAL_RANGE_MM
+
+    sf = parse_scene_text('[render]\nsize = [64, 48]\nev100 = 12\n[camera]\nposition = [0, 4, 9]\n'
+                          'focal_length_mm = 35\n[[object]]\nshape = "box"\n')
+    v, canvas = viewer(sf, ui=True, size=(480, 420))
+    assert _drag_slider_to_its_left_end(v, canvas, "fov", monkeypatch, right=True) == []
+    assert v.error == "" and v.scene.camera.focal_length_mm == pytest.approx(FOCAL_RANGE_MM[0])
 
 
 def test_the_viewer_takes_a_scene_and_checks_its_arguments(gpu, monkeypatch):

@@ -272,3 +272,13 @@ def test_camera_models_argument_is_checked(make):
     in review: AttributeError, ValueError and TypeError from deep inside)."""
     with pytest.raises(ParameterError, match="camera models"):
         make()
+
+
+@pytest.mark.parametrize("name", ["ev100", "aperture_diameter_mm", "view_matrix"])
+def test_values_a_camera_derives_are_not_settings(name):
+    """Assigning a read-only value or a method of a camera is a ParameterError (found in review:
+    raw AttributeError, and `view_matrix = 3` replaced the method)."""
+    cam = PhysicalCamera()
+    with pytest.raises(ParameterError, match=f"camera {name} is not a setting"):
+        setattr(cam, name, 3)
+    assert callable(cam.view_matrix)

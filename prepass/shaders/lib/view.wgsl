@@ -56,9 +56,11 @@ fn facet_from_neighbours(p: vec3f, x0: vec4f, x1: vec4f, y0: vec4f, y1: vec4f, v
     return select(-g, g, dot(g, view_dir) >= 0.0);
 }
 
-// A neighbour for facet_from_neighbours: pixel q's surface point from its reverse-Z `depth`
-// (`inside`: q is in the frame), with its depth distance from z.
-fn facet_neighbour(q: vec2i, depth: f32, inside: bool, z: f32, viewport: vec4f, inv_proj: mat4x4f) -> vec4f {
-    let p = view_position_from_depth((vec2f(q) + 0.5) * viewport.zw, max(depth, 1e-30), inv_proj);
+// A neighbour for facet_from_neighbours: pixel q's surface point from its reverse-Z `depth`, taken
+// at `at` in the pixel (½, ½: its centre; a multisampled depth's sample 0 lies elsewhere, and the
+// point must be where that depth was — reconstructed at the centre, a floor came out 25–29° off:
+// found in review), with its depth distance from z (`inside`: q is in the frame).
+fn facet_neighbour(q: vec2i, at: vec2f, depth: f32, inside: bool, z: f32, viewport: vec4f, inv_proj: mat4x4f) -> vec4f {
+    let p = view_position_from_depth((vec2f(q) + at) * viewport.zw, max(depth, 1e-30), inv_proj);
     return vec4f(p, select(3.0e38, abs(p.z - z), inside && depth > 0.0));
 }

@@ -318,12 +318,12 @@ fn any_shadowed() -> bool {
 // (NEIGHBOURS order; 0, no surface, for one outside the frame) that prepass_facet_normal /
 // _ms read — one function per texture type, so each entry point uses only the binding its
 // pipeline layout has; n itself where no light has a shadow map (the facet is only theirs).
-fn prepass_facet(in: VsOut, n: vec3f, d: vec4f) -> vec3f {
+fn prepass_facet(in: VsOut, n: vec3f, d: vec4f, at: vec2f) -> vec3f {
     let px = vec2i(in.clip.xy);
     let p = shading_position(in);
     var nb: array<vec4f, 4>;
     for (var k = 0; k < 4; k++) {
-        nb[k] = facet_neighbour(px + NEIGHBOURS[k], d[k], true, p.z, u_view.viewport, u_view.inv_proj);
+        nb[k] = facet_neighbour(px + NEIGHBOURS[k], at, d[k], true, p.z, u_view.viewport, u_view.inv_proj);
     }
     return facet_from_neighbours(p, nb[0], nb[1], nb[2], nb[3], safe_normalize(-p, vec3f(0.0, 0.0, 1.0)), n);
 }
@@ -338,11 +338,15 @@ fn prepass_facet_normal(in: VsOut, n: vec3f) -> vec3f {
         let q = vec2i(in.clip.xy) + NEIGHBOURS[k];
         d[k] = select(0.0, textureLoad(t_scene_depth, clamp(q, vec2i(0), size - 1), 0), all(q >= vec2i(0) & q < size));
     }
-    return prepass_facet(in, n, d);
+    return prepass_facet(in, n, d, vec2f(0.5));
 }
 
-// (sample 0 of each pixel, as the multisampled light passes read)
-fn prepass_facet_normal_ms(in: VsOut, n: vec3f) -> vec3f {
+// (sample 0 of each pixel, at its place in the standard 4× pattern: (0.375, 0.125)); `fallback` where
+// neither neighbour on an axis has its sample 0 on a surface — along an edge that crosses the pixels'
+// tops — the fragment's own facet from derivatives (the shading normal there brought back the acne
+// along the floor's far edge)
+fn prepass_facet_normal_ms(in: VsOut, fallback: vec3f) -> vec3f {
+    let n = fallback;
     if (!any_shadowed()) {
         return n;
     }
@@ -352,8 +356,10 @@ fn prepass_facet_normal_ms(in: VsOut, n: vec3f) -> vec3f {
         let q = vec2i(in.clip.xy) + NEIGHBOURS[k];
         d[k] = select(0.0, textureLoad(t_scene_depth_ms, clamp(q, vec2i(0), size - 1), 0), all(q >= vec2i(0) & q < size));
     }
-    return prepass_facet(in, n, d);
+    return prepass_facet(in, n, d, MSAA4_SAMPLE0);
 }
+
+const MSAA4_SAMPLE0 = vec2f(0.375, 0.125);  // WebGPU's standard sample positions (the only MSAA is 4×)
 
 const NEIGHBOURS = array<vec2i, 4>(vec2i(-1, 0), vec2i(1, 0), vec2i(0, -1), vec2i(0, 1));  // x0, x1, y0, y1
 
@@ -372,8 +378,9 @@ fn fs_forward(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
 
 @fragment
 fn fs_forward_ms(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    let own = derivative_facet_normal(in);
     let sf = forward_surface(in, front);
-    return vec4f(forward_radiance(in, sf, prepass_facet_normal_ms(in, sf.normal)), 1.0);
+    return vec4f(forward_radiance(in, sf, prepass_facet_normal_ms(in, own)), 1.0);
 }
 
 // the material's own occlusion with the albedo (SSGI applies SSAO's itself)
@@ -388,10 +395,11 @@ fn fs_forward_albedo(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlb
 
 @fragment
 fn fs_forward_albedo_ms(in: VsOut, @builtin(front_facing) front: bool) -> ShadedAlbedo {
+    let own = derivative_facet_normal(in);
     let sf = surface(in, front);
     var lit = sf;
     lit.shading.occlusion *= ssao_at(vec2i(in.clip.xy));
-    return ShadedAlbedo(vec4f(forward_radiance(in, lit, prepass_facet_normal_ms(in, sf.normal)), 1.0),
+    return ShadedAlbedo(vec4f(forward_radiance(in, lit, prepass_facet_normal_ms(in, own)), 1.0),
                         vec4f(sf.shading.albedo, sf.shading.occlusion));
 }
 

@@ -34,7 +34,7 @@ fn load_surface(frag: vec4f) -> Surface {
 // Pixel px's neighbour for facet_from_neighbours (lib/gbuffer.wgsl), from the depth buffer.
 fn depth_neighbour(px: vec2i, z: f32) -> vec4f {
     let q = clamp(px, vec2i(0), vec2i(textureDimensions(t_depth)) - 1);
-    return facet_neighbour(q, textureLoad(t_depth, q, 0), all(q == px), z, u_view.viewport, u_view.inv_proj);
+    return facet_neighbour(q, vec2f(0.5), textureLoad(t_depth, q, 0), all(q == px), z, u_view.viewport, u_view.inv_proj);
 }
 
 // The geometric normal of the facet under pixel `frag` (facet_from_neighbours).
