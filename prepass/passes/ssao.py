@@ -161,10 +161,11 @@ class SSAOPass(FullscreenDraws, RenderPass):
         self.scene_overrides = dict(overrides)
         return target_shape(self.effective) != self._validated
 
-    def params(self, data, size, step: int = 1) -> np.ndarray:
-        """The shader's SSAOParams (passes/ssao_common.wgsl) for the grid of ``step`` pixels per texel."""
+    def params(self, data, size, step: int = 1, ms: bool = False) -> np.ndarray:
+        """The shader's SSAOParams (passes/ssao_common.wgsl) for the grid of ``step`` pixels per texel
+        (``ms``: from a multisampled depth's sample 0)."""
         o = self.effective
-        return pack_params(o, o.power, data.proj_matrix, size, step)
+        return pack_params(o, o.power, data.proj_matrix, size, step, MSAA4_SAMPLE0 if ms else (0.5, 0.5))
 
     def execute(self, ctx, encoder) -> None:
         if not self.active or "ssao.ao" not in ctx.targets:  # off (or on since the frame was validated)
@@ -172,8 +173,8 @@ class SSAOPass(FullscreenDraws, RenderPass):
         gpu, data, o = ctx.gpu, ctx.data, self.effective
         ms = ctx.targets[self.depth].samples > 1
         step = RESOLUTIONS[o.resolution]
-        full = self.uniform(ctx, "ssao", self.params(data, ctx.size))
-        grid = self.uniform(ctx, "ssao-half", self.params(data, ctx.size, step)) if step > 1 else full
+        full = self.uniform(ctx, "ssao", self.params(data, ctx.size, ms=ms))
+        grid = self.uniform(ctx, "ssao-half", self.params(data, ctx.size, step, ms)) if step > 1 else full
         shader = "passes/ssao_msaa.wgsl" if ms else self.shader
         bgl = self.layout(ctx, f"ssao{'-ms' if ms else ''}", stage_entries(
             ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float"], [0, 1, 2, 3, 8, 9]))
@@ -233,13 +234,19 @@ def target_shape(o) -> tuple:
     return (o.enabled, o.enabled and o.blur, o.enabled and o.resolution)
 
 
-def pack_params(o, power: float, proj: np.ndarray, size, step: int = 1) -> np.ndarray:
+#: where a multisampled depth's sample 0 lies in its pixel (WebGPU's standard 4× pattern)
+MSAA4_SAMPLE0 = (0.375, 0.125)
+
+
+def pack_params(o, power: float, proj: np.ndarray, size, step: int = 1, sample_at=(0.5, 0.5)) -> np.ndarray:
     """SSAOParams (passes/ssao_common.wgsl) of options ``o`` (SSAOOptions or SSGIOptions: radius,
     falloff, slices, steps, max_pixels); ``power``: the AO exponent, or SSGI's strength; ``step``: the
-    grid's pixels per texel (1, or 2 for the half grid: texels per unit and the radius cap halve)."""
+    grid's pixels per texel (1, or 2 for the half grid: texels per unit and the radius cap halve);
+    ``sample_at``: where in its pixel the depth was taken (MSAA4_SAMPLE0 for a multisampled one)."""
     out = np.zeros(20, np.float32)
     t = projection_terms(proj, size)
-    out[0:4] = t[0:4]  # 1/P00, 1/P11, near, 0
+    out[0:3] = t[0:3]  # 1/P00, 1/P11, near
+    out[3], out[11] = sample_at
     out[4:6] = t[4:6] / step  # grid texels per unit of x/(−z), y/(−z)
     out[6:10] = (o.radius, o.falloff, power, max(o.max_pixels / step, 1.0))  # at least one texel of the grid
     out[10] = DEPTH_TOLERANCE
@@ -360,8 +367,9 @@ def sample_depth_np(depth, xs, ys, d2, side, k):
     from pixel (xs, ys): the line crosses that texel column (or row) at a fractional position on the
     minor axis, where the depth is linear between the 2 texels around it — reverse-Z depth is affine
     in screen space on a plane, so a plane's samples lie exactly on it and in the slice — or, where
-    one of them is the background, the nearer texel's. Returns ((N, 2) screen position, (N,) depth,
-    (N,) valid: both texels on the screen and a surface there)."""
+    one of them is the background or off the screen, the nearer texel's. Returns ((N, 2) screen
+    position, (N,) depth, (N,) valid: the column or row on the screen and a surface at the texel the
+    depth comes from)."""
     h, w = depth.shape
     major_x = np.abs(d2[:, 0]) >= np.abs(d2[:, 1])
     dmaj = np.where(major_x, d2[:, 0], d2[:, 1])
@@ -374,12 +382,13 @@ def sample_depth_np(depth, xs, ys, d2, side, k):
     i0 = np.floor(cmin).astype(np.int64)
     f = (cmin - i0).astype(np.float32)
     n_maj, n_min = np.where(major_x, w, h), np.where(major_x, h, w)
-    valid = (cmaj >= 0) & (cmaj < n_maj) & (i0 >= 0) & (i0 + 1 < n_min)
+    valid = (cmaj >= 0) & (cmaj < n_maj)
 
-    def at(imin):
-        x = np.clip(np.where(major_x, cmaj, imin), 0, w - 1)
-        y = np.clip(np.where(major_x, imin, cmaj), 0, h - 1)
-        return depth[y, x].astype(np.float32)
+    def at(imin):  # 0 off the screen, as the background
+        x = np.where(major_x, cmaj, imin)
+        y = np.where(major_x, imin, cmaj)
+        inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
+        return np.where(inside, depth[np.clip(y, 0, h - 1), np.clip(x, 0, w - 1)], 0).astype(np.float32)
 
     d0, d1 = at(i0), at(i0 + 1)
     lo = np.minimum(d0, d1)

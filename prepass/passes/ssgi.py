@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.resources import Target
 from .postfx.base import HDR_FORMAT, PostFXPass
-from .ssao import RESOLUTIONS, ao_view, grid_targets, pack_params, target_shape, validate_gtao, with_overrides
+from .ssao import MSAA4_SAMPLE0, RESOLUTIONS, ao_view, grid_targets, pack_params, target_shape, validate_gtao, with_overrides
 
 #: the renderer's HDR target → where its albedo is (deferred's G-buffer; the others write it for this pass)
 ALBEDO_OF = {"material.hdr": "material.albedo", "deferred.hdr": "deferred.albedo", "forward.hdr": "forward.albedo"}
@@ -111,8 +111,9 @@ class SSGIPass(PostFXPass):
         step = RESOLUTIONS[o.resolution]
         half = step > 1
         shader = "passes/ssgi_msaa.wgsl" if ms else self.shader
-        full = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size))
-        grid = self.uniform(ctx, "ssgi-half", pack_params(o, o.strength, data.proj_matrix, ctx.size, step)) \
+        at = MSAA4_SAMPLE0 if ms else (0.5, 0.5)  # where in its pixel the depth was taken
+        full = self.uniform(ctx, "ssgi", pack_params(o, o.strength, data.proj_matrix, ctx.size, 1, at))
+        grid = self.uniform(ctx, "ssgi-half", pack_params(o, o.strength, data.proj_matrix, ctx.size, step, at)) \
             if half else full
         kinds = ["uniform", "depth_ms" if ms else "depth", "uniform", "float", "float", "float", "float", "float",
                  "float", "float"]

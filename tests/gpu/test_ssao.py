@@ -298,3 +298,23 @@ def test_loose_option_values(gpu):
     s.ssao_options = {"radios": 1.0}
     with pytest.raises(ParameterError, match="no option 'radios'"):
         r.render(s, (32, 18))
+
+
+@pytest.mark.parametrize("size", [(64, 64), (1, 64), (3, 64)])
+def test_the_frames_edge_columns_are_occluded_like_the_others(gpu, size):
+    """A floor and a wall seen front-on (every column alike): the crease's occlusion in the edge
+    columns comes near the middle's, and matches the numpy mirror (found in review: a sample on the
+    edge texel needed both texels around it on the screen — the edge columns read 0.90 where the
+    middle read 0.65, and a one-texel-wide frame no occlusion at all)."""
+    s = Scene(ambient=(1.0,) * 3, background=(0, 0, 0), ev100=0.0)
+    s.camera = Camera(position=(0.0, 1.0, 1.0), target=(0.0, 0.2, -2.0), fov_deg=60)
+    s.add(plane((40, 40)), GREY)
+    s.add(plane((40, 40)), GREY, position=(0, 0, -2), rotation_deg=(90, 0, 0))
+    o = dict(slices=16, steps=16, blur=False)
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True, **o)
+    res = r.render(s, size, ("ao", "depth"))
+    ref = numpy_ao(s, res["depth"], size, SSAOOptions(enabled=True, **o))
+    assert np.abs(res["ao"] - ref).max() < 4 * F16
+    crease = res["ao"].min(0)  # per column
+    assert crease.max() < 0.9, crease  # every column, the edge ones too, sees the wall

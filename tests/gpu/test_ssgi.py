@@ -43,13 +43,13 @@ def floor_distances(s, depth, size):
 
 @pytest.mark.parametrize("name", RENDERERS)
 @pytest.mark.parametrize("slices, steps, blur, bound", [(16, 16, False, 0.012), (4, 16, False, 0.02),
-                                                       (4, 4, True, 0.1)])
+                                                       (4, 4, True, 0.07)])
 def test_a_floor_beside_a_glowing_wall_gets_the_analytic_bounce(gpu, name, slices, steps, blur, bound):
     """The wall sends radiance L_e from every point; a floor point at d = c·R from it (hard radius R)
     receives E = L_e·(acos c − c√(1 − c²)) — π times the cosine-weighted measure of the directions
     the wall hides within R, the disc segment beyond c — and reflects albedo/π·E. Few steps leave
-    the discrete search short of R (4: 0.05 of L_e); the default blur mixes the wall's texels 2 px
-    from the crease into the floor's (0.1 there; on average −0.003)."""
+    the discrete search short of R (4: 0.06 of L_e with the default blur, which keeps to neighbours
+    facing alike — before, it mixed the wall's texels 2 px from the crease into the floor's: 0.1)."""
     s = glowing_wall()
     size = (256, 192)
     r = create_renderer(name, gpu=gpu)
@@ -117,7 +117,11 @@ def test_off_is_bit_identical_and_nothing_bounces_without_occluders(gpu):
         r = create_renderer(name, gpu=gpu)
         r.update("ssgi", enabled=True)
         on = r.render(s, size, ("exposed",))["exposed"]
-        assert (on >= fresh - 1e-3).all() and (on > fresh + 1e-3).any(), name  # light is only added
+        # the bounce is added, and the ambient light of the directions it now comes from taken out:
+        # at most the ambient term (albedo ≤ 1) darker (and a step of the fp16 image: 2⁻¹⁰ of the value)
+        ambient = np.asarray(s.ambient, np.float32) * np.float32(s.exposure)
+        assert (on >= fresh - ambient - np.maximum(1e-3, fresh * 2.0 ** -10)).all(), name
+        assert (on > fresh + 1e-3).any(), name
         r.update("ssgi", enabled=False)
         assert np.array_equal(r.render(s, size, ("exposed",))["exposed"], fresh), name
     lone = Scene(ambient=(0.2, 0.2, 0.2))
@@ -373,3 +377,32 @@ def test_msaa_albedo_targets_say_unoccluded_at_silhouettes(gpu, name):
     ctx, raw = r.run_frame(s, (160, 90), (target,))
     alpha = raw[target][..., 3].astype(np.float64)
     assert np.abs(alpha - 1.0).max() <= 1e-3
+
+
+@pytest.mark.parametrize("resolution", ["full", "half"])
+def test_the_blur_keeps_the_bounce_within_what_a_wall_can_send(gpu, resolution):
+    """A grey floor beside a red wall, one directional light: a floor point sees at most half its
+    cosine-weighted hemisphere of the wall, so its bounce is at most albedo · ½ · L_wall in every
+    channel (found in review: the blur took the wall's own irradiance — the floor's grey light —
+    into the floor beside the crease, 1.6–2.9× the bound in green and blue, 200 pixels)."""
+    s = Scene(ambient=(0,) * 3, background=(0, 0, 0), ev100=0.0)
+    s.camera = Camera(position=(0.0, 1.2, 1.5), target=(0.0, 0.4, -2.0), fov_deg=60)
+    s.add(plane((20, 20)), Material(albedo=(0.8, 0.8, 0.8), specular=(0, 0, 0), power=1))
+    s.add(plane((20, 20)), Material(albedo=(0.8, 0.2, 0.1), specular=(0, 0, 0), power=1), position=(0, 0, -2),
+          rotation_deg=(90, 0, 0))
+    s.lights.add_directional((0.0, -1.0, -1.0), (1, 1, 1), 2.0)
+    size = (128, 96)
+    r = create_renderer("lightprepass", gpu=gpu)
+    base = r.render(s, size, ("exposed", "depth"))
+    r.update("ssgi", enabled=True, resolution=resolution)
+    on = r.render(s, size, ("exposed",))["exposed"]
+    proj, view = s.camera.projection_matrix(size[0] / size[1]), s.camera.view_matrix()
+    with np.errstate(all="ignore"):
+        pv = pixel_positions_np(base["depth"], projection_terms(proj, size))
+    pw = np.concatenate([pv, np.ones(pv.shape[:2] + (1,))], -1) @ np.linalg.inv(view).T
+    floor = (base["depth"] > 0) & (np.abs(pw[..., 1]) < 1e-3)
+    wall = (base["depth"] > 0) & (np.abs(pw[..., 2] + 2) < 1e-3)
+    bound = 0.8 * 0.5 * np.median(base["exposed"][wall], 0)
+    bounce = on - base["exposed"]
+    assert floor.sum() > 3000 and bounce[floor].max() > 0.2 * bound[0]  # some light bounces
+    assert not (bounce[floor] > bound + 2e-3).any(), bounce[floor].max(0) / bound

@@ -26,14 +26,15 @@
 struct SSAOParams {
     inv_p: vec2f,       // 1/P00, 1/P11 of the symmetric infinite reverse-Z projection
     near: f32,
-    pad0: f32,
+    sample_x: f32,      // where in its pixel a depth was taken (x; y in sample_y): ½ — a multisampled
+                        // depth's sample 0 is at (0.375, 0.125)
     proj_scale: vec2f,  // pixels per unit of x/(−z) and y/(−z): (P00·W/2, P11·H/2)
     radius: f32,        // metres
     falloff: f32,       // fraction of the radius where occluders start to fade out
     power: f32,
     max_pixels: f32,
     depth_tolerance: f32,   // the blur's neighbours: within this fraction of the distance of the tangent plane
-    pad1: f32,
+    sample_y: f32,
     slices: u32,        // = SLICES, STEPS (the shader uses the defines; kept for the layout)
     steps: u32,
     slice_turn: vec2f,  // cos, sin of π / slices
@@ -58,11 +59,14 @@ fn size_px() -> vec2i {
 }
 
 // The view-space point at grid position q (texels; pixels on the full grid) with reverse-Z depth d:
-// the pixel position f = s·q − (s − 1)/2 (s: the texel step; half-grid texel x's centre x + ½ is
-// pixel 2x's centre), z = −near/d, x = ndc_x·(−z)/P00, y = ndc_y·(−z)/P11 (numpy: positions_np).
+// the pixel position f = s·q − s/2 + a (s: the texel step; half-grid texel x's centre x + ½ is pixel
+// 2x, whose depth it holds; a: where that depth was taken in the pixel — its centre, ½, or a
+// multisampled depth's sample 0, where the surface point is: placed at the centre, a floor's depth
+// normals came out up to 29° off, found in review), z = −near/d, x = ndc_x·(−z)/P00,
+// y = ndc_y·(−z)/P11 (numpy: positions_np, at the centre).
 fn position_at(q: vec2f, d: f32) -> vec3f {
     let zl = u_ssao.near / max(d, 1e-30);
-    let f = q * u_ssao.grid.z - 0.5 * (u_ssao.grid.z - 1.0);
+    let f = q * u_ssao.grid.z - 0.5 * u_ssao.grid.z + vec2f(u_ssao.sample_x, u_ssao.sample_y);
     let ndc = vec2f(f.x * (2.0 * u_view.viewport.z) - 1.0, 1.0 - f.y * (2.0 * u_view.viewport.w));
     return vec3f(ndc * zl * u_ssao.inv_p, -zl);
 }
@@ -105,22 +109,22 @@ fn slice_line(px: vec2i, dir: vec2f) -> Line {
 // texel column (or row) between two texels of the minor axis, where the depth is linear between them
 // (reverse-Z depth is affine in screen space on a plane, so a plane's samples lie on it and in the
 // slice, at any slope; across an edge between two surfaces the sample falls between them); where
-// one of them is the background, the nearer texel's. Valid where both are on the screen and a
-// surface is there (numpy: sample_depth_np).
+// one of them is the background or off the screen, the nearer texel's. Valid where the column (or
+// row) is on the screen and the texel the depth comes from has a surface (numpy: sample_depth_np) —
+// a sample on the frame's edge texel counts (it had needed both texels around it on the screen: the
+// edge column lost its vertical samples, and a one-texel-wide frame every one, found in review).
 fn sample_depth(l: Line, sgn: f32, k: f32) -> DepthSample {
     let major_x = l.major_x;
     let cmaj = l.pmaj + i32(sgn * l.step * k);
     let cmin = l.pmin + sgn * k * l.slope;
     let i0 = i32(floor(cmin));
     let f = cmin - floor(cmin);
-    let n = size_px();
     var s: DepthSample;
-    s.valid = cmaj >= 0 && cmaj < l.n_maj && i0 >= 0 && i0 + 1 < l.n_min;
+    s.valid = cmaj >= 0 && cmaj < l.n_maj;
     let a = select(vec2i(i0, cmaj), vec2i(cmaj, i0), major_x);
     let b = select(vec2i(i0 + 1, cmaj), vec2i(cmaj, i0 + 1), major_x);
-    let last = n - 1;
-    let d0 = depth_at(clamp(a, vec2i(0), last));
-    let d1 = depth_at(clamp(b, vec2i(0), last));
+    let d0 = texel_depth(a);  // 0 off the screen, as the background
+    let d1 = texel_depth(b);
     let smooth_ = min(d0, d1) > 0.0;
     let near1 = f >= 0.5;
     s.depth = select(select(d0, d1, near1), d0 + (d1 - d0) * f, smooth_);
@@ -286,8 +290,11 @@ fn fs_gtao(@builtin(position) frag: vec4f) -> @location(0) vec4f {
 
 // One axis of the 5×5 tent [½, 1, 1, 1, ½]² (one period of the 4×4 pattern; AXIS 0: x, 1: y) over
 // the covered neighbours within the tolerance × distance of the pixel's tangent plane (a plane keeps
-// them at any slope); AXIS 2: no blur (one tap). Without GATHER the y pass and AXIS 2 clamp the
+// them at any slope) — with GATHER, also facing within acos(BLUR_GATHER_COS) of it; AXIS 2: no blur
+// (one tap). Without GATHER the y pass and AXIS 2 clamp the
 // occlusion to [0, 1] and raise it to the power; with GATHER all four components are blurred as they are.
+const BLUR_GATHER_COS: f32 = 0.9;  // the indirect light's blur: neighbours whose normals face alike
+
 @fragment
 fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let px = vec2i(frag.xy);
@@ -305,7 +312,11 @@ fn fs_blur(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         for (var k = -2; k <= 2; k++) {
             let q = px + k * step;
             let dq = texel_depth(q);
-            if (dq > 0.0 && abs(dot(n, position_at(vec2f(q) + 0.5, dq) - p)) <= tolerance) {
+            // (GATHER: and facing within ~26° of the pixel — across a crease the plane test keeps the
+            // other side's texels near the line, and their irradiance is another surface's: the floor
+            // beside a red wall took 1.6–2.9× the light the wall can send it, found in review)
+            if (dq > 0.0 && abs(dot(n, position_at(vec2f(q) + 0.5, dq) - p)) <= tolerance
+                    && (!GATHER || dot(n, normal_at(q)) >= BLUR_GATHER_COS)) {
                 let w = select(1.0, 0.5, abs(k) == 2);
                 acc += w * textureLoad(t_src, q, 0);
                 wsum += w;
