@@ -208,14 +208,16 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
     Shape parameters (only those of the object's shape are allowed):
 
     ``supershape``
-        ``r1 = [m, a, b, n1, n2, n3]`` — the latitude superformula
-        (Gielis): ``r(θ) = (|cos(mθ/4)/a|^n2 + |sin(mθ/4)/b|^n3)^(−1/n1)``;
-        ``r2 = [m, a, b, n1, n2, n3]`` — the longitude one, default ``r1``;
+        ``r1 = [m, a, b, n1, n2, n3]`` — the longitude superformula, the profile
+        around the vertical axis (Gielis): ``r(θ) = (|cos(mθ/4)/a|^n2 + |sin(mθ/4)/b|^n3)^(−1/n1)``;
+        ``r2 = [m, a, b, n1, n2, n3]`` — the latitude one, pole to pole, default ``r1``
+        (Bourke's r1(θ), r2(φ); prepass.geometry.supershape);
         ``preset = "name"`` (extension) — a named pair from
         ``prepass.geometry.PRESETS``, instead of ``r1``/``r2`` (exclusive with
         them). One of ``r1`` or ``preset`` is required.
         ``segments = [u, v]`` — integers, u in 3..4096 around, v in 2..4096
-        from pole to pole; default: the geometry module's.
+        from pole to pole, with at most 2²⁴ vertices, (u + 1)(v + 1) — so not
+        both 4096; default: the geometry module's.
     ``sphere``
         ``radius = 1`` (> 0, metres); ``segments = [u, v]`` as above, default
         ``[32, 16]``.

@@ -45,6 +45,12 @@ MAX_SUBDIVISIONS = 9
 
 
 # ---------------------------------------------------------------- validation
+#: the largest size or radius a primitive takes: the supershapes' largest coordinate (MAX_RADIUS²),
+#: so that squared lengths of positions fit float32 (a plane 1e20 wide had an infinite bounding
+#: radius and failed only in the renderer's culling, with a message that named nothing: found in review)
+MAX_SIZE = 1e18
+
+
 def _positive(value, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(f"{name} must be a positive number, got {value!r}")
@@ -54,6 +60,8 @@ def _positive(value, name: str) -> float:
         value = math.inf
     if not (math.isfinite(value) and value > 0.0):
         raise ParameterError(f"{name} must be positive and finite, got {value!r}")
+    if value > MAX_SIZE:  # squared lengths of its positions (bounds, culling) must fit float32
+        raise ParameterError(f"{name} must be at most {MAX_SIZE:g}, got {value!r}")
     return value
 
 

@@ -208,5 +208,7 @@ class Mesh:
         c = (lo + hi) * 0.5
         if self.deformed:
             return c, float(np.linalg.norm((hi - lo).astype(np.float64)) * 0.5)
-        r = float(np.sqrt(((self.positions - c) ** 2).sum(axis=1).max())) if len(self.positions) else 0.0
+        # in float64: a float32 square overflows past 1.8e19 (an infinite radius the culling refused)
+        d = self.positions.astype(np.float64) - c
+        r = float(np.sqrt((d * d).sum(axis=1).max())) if len(self.positions) else 0.0
         return c, r

@@ -32,6 +32,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numbers
+
 import numpy as np
 
 from ..errors import ParameterError
@@ -66,6 +68,10 @@ def _numbers(value) -> np.ndarray:
     """``value`` as a float64 array; TypeError unless it holds real numbers (strings and bools are
     refused, not converted)."""
     a = np.asarray(value)
+    if a.size and a.dtype.kind == "O":  # Fraction, Decimal, …: real numbers numpy keeps as objects
+        flat = a.reshape(-1)
+        if all(isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in flat):
+            return np.array([float(v) for v in flat], np.float64).reshape(a.shape)
     if a.size and a.dtype.kind not in "iuf":
         raise TypeError(f"not numbers: {a.dtype}")
     return a.astype(np.float64)

@@ -341,3 +341,28 @@ def test_consecutive_systems_share_a_draw_with_their_own_parameters(gpu, blend):
     assert np.array_equal(merged["exposed"], apart["exposed"])
     assert (merged["exposed"].max(-1) > 0.3).sum() > 20  # the sprites are there
     assert apart.stats["draw_calls"] - merged.stats["draw_calls"] == 3
+
+
+@pytest.mark.parametrize("z", [1e36, 1e38, 3.4e38])
+def test_a_constant_size_particle_is_drawn_however_far(gpu, z):
+    """Positions are accepted to float32's largest; a 10 px particle straight ahead 1e38 m away
+    covers its 10 × 10 pixels (found in review: nothing — the corners' ndc·w overflowed in clipping)."""
+    r = create_renderer("lightprepass", gpu)
+    s = dark_scene()
+    s.add_particles(positions=[[0, 0, -z]], size=10.0)
+    assert int((particle_image(r, s).max(-1) > 0).sum()) == 100
+
+
+def test_particle_numbers_of_any_real_type(gpu):
+    """Fractions (numbers numpy keeps as objects) are numbers as Material takes them (found in
+    review: size, alpha, color and attenuation refused them as 'must be numbers')."""
+    from fractions import Fraction
+
+    r = create_renderer("lightprepass", gpu)
+    a, b = dark_scene(), dark_scene()
+    a.add_particles(positions=[[0, 0, -5]], size=Fraction(6, 1), alpha=Fraction(1, 2),
+                    color=(Fraction(1, 2), 1, 1), attenuation=(Fraction(1), 0, 0))
+    b.add_particles(positions=[[0, 0, -5]], size=6.0, alpha=0.5, color=(0.5, 1, 1), attenuation=(1.0, 0, 0))
+    assert np.array_equal(particle_image(r, a), particle_image(r, b))
+    with pytest.raises(ParameterError, match="size"):
+        dark_scene().add_particles(positions=[[0, 0, -5]], size="6")

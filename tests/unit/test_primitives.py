@@ -369,3 +369,13 @@ def test_tangent_helpers_name_bad_arguments():
     assert orthogonalize_tangents((0, 0, 1), (1, 0, 0)).shape == (1, 4)
     # and one (3,) tangent serves every normal
     assert orthogonalize_tangents([[0, 0, 1], [0, 1, 0]], (1, 0, 0)).shape == (2, 4)
+
+
+@pytest.mark.parametrize("make", [lambda: plane((1e20, 1e20)), lambda: uv_sphere(1e300), lambda: box((1e19, 1, 1))])
+def test_sizes_past_float32_squares_are_refused_by_name(make):
+    """A size whose squared lengths would leave float32 is refused where it is given (found in
+    review: a 1e20 plane built, got an infinite bounding radius, and failed in the renderer's
+    culling with 'radii must be finite'; uv_sphere(1e300) built inf positions)."""
+    with pytest.raises(ParameterError, match="at most 1e"):
+        make()
+    assert plane((1e18, 1e18)).bounding_sphere[1] == pytest.approx(0.5 * 2 ** 0.5 * 1e18, rel=1e-6)  # finite

@@ -86,7 +86,9 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> 
     let centre = vec2f(clip.x / clip.w * 0.5 + 0.5, 0.5 - clip.y / clip.w * 0.5) * size;  // window pixels, y down
     let lo = floor(centre - n * 0.5 + 0.5);
     let px = lo + (vec2f(corner.x, -corner.y) * 0.5 + 0.5) * n;  // this corner, in window pixels
-    out.clip = vec4f(vec2f(px.x / size.x * 2.0 - 1.0, 1.0 - px.y / size.y * 2.0) * clip.w, clip.z, clip.w);
+    // divided through (w = 1): the six corners share one w, so nothing interpolates differently, and
+    // a particle 1e38 m away is not clipped by ndc·w overflowing (found in review: not drawn)
+    out.clip = vec4f(px.x / size.x * 2.0 - 1.0, 1.0 - px.y / size.y * 2.0, clip.z / clip.w, 1.0);
     out.uv = vec2f(corner.x * 0.5 + 0.5, 0.5 - corner.y * 0.5);
     out.color = vec4f(p.color_alpha.rgb, p.color_alpha.a * s.y);
     out.soft = sys.sizes.w;
