@@ -200,6 +200,13 @@ def test_debug_outputs_through_the_api_and_the_cli(gpu, tmp_path):
         result = CliRunner().invoke(main, ["render", str(scene_path), "--output", view, "-o", str(out)])
         assert result.exit_code == 0, result.output
         assert out.is_file() and view in result.output
+    # the atlas picture spans its depths: the nearest caster white, the farthest dark grey (before, a
+    # fixed floor of 2e-3 showed every tile black since the near plane became 1e-4 of the range)
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(tmp_path / "shadowatlas.png"))[..., :3].astype(int)
+    grey = rgb[..., 0][(atlas > 0) & (rgb[..., 0] == rgb[..., 1]) & (rgb[..., 1] == rgb[..., 2])]  # not outlines
+    assert grey.size > 1000 and grey.max() >= 250 and grey.min() <= 25
 
 
 @pytest.mark.parametrize("view", ["cascades", "shadowatlas"])

@@ -7,8 +7,8 @@
     (passes/shadow_debug.wgsl), appended to the renderer's frame for that one frame. Data:
     the selected cascade per pixel (−1 outside all / background).
 ``shadowatlas``
-    The shadow-map cache after the frame: the atlas's depth (log scale: white = near the light,
-    black = empty) with each tile outlined by its light's kind (spot orange, cube-map face green,
+    The shadow-map cache after the frame: the atlas's depth (log scale from its farthest caster,
+    dark grey, to its nearest, white; black = empty) with each tile outlined by its light's kind (spot orange, cube-map face green,
     paraboloid hemisphere blue). Data: the atlas as stored (near / distance, 0 = empty).
 """
 
@@ -21,6 +21,7 @@ from ...frame.base import RenderPass
 from ...frame.frame import Frame
 from ...frame.resources import Target
 from ..common import pipeline_layout, render_pipeline, texture_entry, uniform_entry
+from .projections import NEAR_FRACTION
 from .resources import KIND_CUBE, KIND_PARABOLOID, KIND_SPOT, TILES_OF_KIND, empty_bind_group_layout, \
     shadow_bind_group_layout
 
@@ -103,8 +104,13 @@ def atlas_image(renderer, max_size: int = 2048) -> tuple[np.ndarray, np.ndarray]
     s = atlas.shape[0]
     step = max(1, -(-s // max_size))
     small = atlas[: s // step * step, : s // step * step].reshape(s // step, step, s // step, step).max(axis=(1, 3))
-    lo = np.log(2e-3)
-    v = np.where(small > 0, (np.log(np.maximum(small, 1e-30)) - lo) / -lo, 0.0)
+    # log scale over the depths the atlas holds (near / distance: at most 1 at the near plane, at
+    # least NEAR_FRACTION at the light's range), stretched from the farthest to the nearest caster —
+    # a fixed floor of 2e-3, from before the near plane was 1e-4 of the range, showed every tile black
+    held = small[small > 0]
+    lo = np.log(max(float(held.min()), NEAR_FRACTION)) if held.size else np.log(NEAR_FRACTION)
+    hi = np.log(float(held.max())) if held.size else 0.0
+    v = np.where(small > 0, (np.log(np.maximum(small, 1e-30)) - lo) / max(hi - lo, 1e-6), 0.0)
     grey = (np.clip(v, 0.0, 1.0) * 235 + np.where(small > 0, 20, 0)).astype(np.uint8)
     img = np.stack([grey, grey, grey, np.full_like(grey, 255)], axis=-1)
     cache = res.atlas_cache
