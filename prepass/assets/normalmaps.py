@@ -20,6 +20,9 @@ filter linearly; the normal is rebuilt as ``normalize(-dx, -dy, 1)``.
   normals by central differences (second-order one-sided at the borders, or
   wrapped for tiling maps); ``scale`` converts height values to texel units.
 * :func:`decode_normals` / :func:`encode_normals` -- uint8 <-> unit float.
+* :func:`encode_derivatives` -- (H, W, 2) slopes -> the (H, W, 4) uint8 texture a
+  material with ``normal_map_kind="derivative"`` reads: ``rg = d / (2 * DERIVATIVE_RANGE) + 0.5``,
+  slopes clamped to +-DERIVATIVE_RANGE (4: 76 degrees), b 0, alpha 255.
 """
 
 from __future__ import annotations
@@ -28,11 +31,14 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["NZ_MIN", "decode_normals", "derivative_to_tangent", "encode_normals", "height_to_normals",
-           "tangent_to_derivative"]
+__all__ = ["DERIVATIVE_RANGE", "NZ_MIN", "decode_normals", "derivative_to_tangent", "encode_derivatives",
+           "encode_normals", "height_to_normals", "tangent_to_derivative"]
 
 #: smallest nz used when converting to a derivative map (|d| <= sqrt(1 - NZ_MIN^2) / NZ_MIN ~ 20)
 NZ_MIN = 0.05
+
+#: the largest slope a derivative texture holds (materials/standard.wgsl DERIVATIVE_RANGE)
+DERIVATIVE_RANGE = 4.0
 
 
 def _image(value, name: str, channels: tuple) -> np.ndarray:
@@ -86,6 +92,20 @@ def tangent_to_derivative(normal_map_rgb, nz_min: float = NZ_MIN) -> np.ndarray:
     n = _unit(decode_normals(normal_map_rgb))
     nz = np.maximum(n[..., 2], nz_min)
     return np.stack([-n[..., 0] / nz, -n[..., 1] / nz], axis=-1).astype(np.float32)
+
+
+def encode_derivatives(d) -> np.ndarray:
+    """(H, W, 2) slopes (:func:`tangent_to_derivative`) -> (H, W, 4) uint8 RGBA derivative texture:
+    ``rg = clip(d, ±DERIVATIVE_RANGE) / (2·DERIVATIVE_RANGE) + 0.5`` rounded to nearest, b 0, a 255 —
+    what the shader decodes (a raw slope given as a texture clamps to [0, 1]: found in review)."""
+    arr = _image(d, "derivative map", (2,)).astype(np.float64)
+    if not np.isfinite(arr).all():
+        raise ParameterError("derivative map: slopes must be finite")
+    rg = np.clip(arr, -DERIVATIVE_RANGE, DERIVATIVE_RANGE) / (2.0 * DERIVATIVE_RANGE) + 0.5
+    out = np.zeros(arr.shape[:2] + (4,), np.uint8)
+    out[..., :2] = np.clip(np.rint(rg * 255.0), 0, 255)
+    out[..., 3] = 255
+    return out
 
 
 def derivative_to_tangent(d) -> np.ndarray:

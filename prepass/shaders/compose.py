@@ -7,7 +7,7 @@ The only text processing (DESIGN §2):
   lines at the top, so variants are explicit and part of the cache key.
 
 Every line of the composed code maps back to (file, line), so a naga error at
-``wgsl:57:3`` is reported as ``materials/blinn.wgsl:12:3: …``.
+``wgsl:57:3`` is reported as ``materials/standard.wgsl:12:3: …``.
 """
 
 from __future__ import annotations

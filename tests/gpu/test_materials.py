@@ -455,3 +455,24 @@ def test_a_material_edited_before_it_is_added_is_checked_when_added():
         setattr(m, field, value)
         with pytest.raises(ParameterError, match=field.split("_")[0]):
             Scene().add(plane((1, 1)), m)
+
+
+def test_a_derivative_texture_from_encode_derivatives_shades_as_its_tangent_map(gpu):
+    """normalmaps.tangent_to_derivative + encode_derivatives make the texture a derivative material
+    reads: a tilted tangent-space map and its derivative texture light the plane alike (found in
+    review: the docs said tangent_to_derivative 'converts' a map, but it returns raw slopes, which
+    as a texture clamp to [0, 1] — decoded as slopes of −4)."""
+    from prepass.assets.normalmaps import encode_derivatives, encode_normals, tangent_to_derivative
+
+    n = np.full((2, 2, 3), [0.6, 0.0, 0.8])
+    tangent = np.concatenate([encode_normals(n), np.full((2, 2, 1), 255, np.uint8)], -1)
+    deriv = encode_derivatives(tangent_to_derivative(tangent))
+    assert deriv.dtype == np.uint8 and deriv.shape == (2, 2, 4)
+    out = []
+    for img, kind in ((tangent, "tangent"), (deriv, "derivative")):
+        m = Material(albedo=(1, 1, 1), specular=(0, 0, 0), normal_map_kind=kind,
+                     normal_texture=TextureRef(Texture(img, mipmaps=False)))
+        scene = facing_plane_scene(m, ambient=(0, 0, 0))
+        scene.lights.add_directional((-1.0, -1.0, 0.0), intensity=3.0)
+        out.append(create_renderer("forward", gpu).render(scene, (16, 16), ("hdr",))["hdr"][8, 8])
+    assert out[0].max() > 0.1 and np.allclose(out[0], out[1], rtol=0.02), out
