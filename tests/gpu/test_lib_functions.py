@@ -444,9 +444,9 @@ def test_tangent_to_derivative(gpu):
 def test_derivative_to_tangent(gpu):
     r = rng(52)
     d = r.normal(size=(N, 2)) * 10.0 ** r.uniform(-4, 3, size=(N, 1))
-    d = f32(np.concatenate([d, [[0, 0], [-0.0, 0], [1e4, -1e4], [0.75, 0]]]))
+    d = f32(np.concatenate([d, [[0, 0], [-0.0, 0], [1e4, -1e4], [0.75, 0], [3e38, 1e30], [-1e25, 2e25]]]))
     got = run(gpu, NORMALS, "vec4f(derivative_to_tangent(a.xy), 0.0)", a=d)[:, :3]
-    want = ref.derivative_to_tangent(d)
+    want = ref.derivative_to_tangent(d)  # (the last two: slopes whose squares leave float32)
     err = abs_err(got, want)
     assert err < 4e-7, f"max err {err}"
     assert (got[:, 2] > 0).all(), "always the upper hemisphere"
@@ -493,6 +493,7 @@ def test_perturb_normal_tangent(gpu):
     scale = r.uniform(0, 2, size=N)
     k = 128  # the frame's axes: sample (1, ½, ½) → T, (½, 1, ½) → B, (½, ½, 1) → N, (½, ½, ½) → m = 0 → n
     sample[k:k + 4], scale[k:k + 4] = [[1, 0.5, 0.5], [0.5, 1, 0.5], [0.5, 0.5, 1], [0.5, 0.5, 0.5]], 1.0
+    scale[k + 4:k + 36] = 10.0 ** r.uniform(19, 38, 32)  # scales a material takes: |m| must not overflow
     a = f32(np.column_stack([n, sign]))
     b = f32(np.column_stack([sample, scale]))
     got = run(gpu, MATERIAL, "vec4f(perturb_normal_tangent(a.xyz, t.xyz, a.w, b.xyz, b.w), 0.0)", a=a, t=t, b=b)[:, :3]

@@ -476,3 +476,25 @@ def test_a_derivative_texture_from_encode_derivatives_shades_as_its_tangent_map(
         scene.lights.add_directional((-1.0, -1.0, 0.0), intensity=3.0)
         out.append(create_renderer("forward", gpu).render(scene, (16, 16), ("hdr",))["hdr"][8, 8])
     assert out[0].max() > 0.1 and np.allclose(out[0], out[1], rtol=0.02), out
+
+
+@pytest.mark.parametrize("tangent", [(0, 0, 0, 1), (1e-30, 0, 0, 1)])
+def test_a_normal_map_on_a_mesh_without_tangents_keeps_the_geometric_normal(gpu, tangent):
+    """A zero (or vanishing) tangent makes no frame for a normal map: the plane shades flat, N·L =
+    cos 45° under a 45° light, however the camera is rolled (found in review: a view-space X axis
+    stood in for the tangent, so the shading turned with the camera — 0.99, 0.57, 0.14)."""
+    from prepass.scene import Mesh
+
+    img = np.full((2, 2, 4), 255, np.uint8)
+    img[..., :3] = np.round((np.array([0.6, 0.0, 0.8]) * 0.5 + 0.5) * 255)
+    p = plane((2, 2))
+    mesh = Mesh(p.positions, p.normals, p.uvs, np.tile(np.float32(tangent), (len(p.positions), 1)), p.indices)
+    got = []
+    for up in ((0, 0, -1), (1, 0, 0), (0, 0, 1)):
+        scene = Scene(ambient=(0, 0, 0), ev100=0.0)
+        scene.camera = Camera(position=(0, 4, 0), target=(0, 0, 0), up=up, fov_deg=30)
+        scene.add(mesh, Material(albedo=(1, 1, 1), specular=(0, 0, 0), power=1.0,
+                                 normal_texture=Texture(img, mipmaps=False)))
+        scene.lights.add_directional(-np.array([1.0, 1.0, 0.0]) / 2 ** 0.5, intensity=1.0)
+        got.append(create_renderer("forward", gpu).render(scene, (16, 16), ("hdr",))["hdr"][8, 8, 0] * np.pi)
+    assert np.allclose(got, 2 ** -0.5, atol=2e-3), got

@@ -54,6 +54,9 @@ fn shading_inputs(albedo: vec4f, specular: vec4f, params: vec4f, emissive: vec4f
 fn perturb_normal_tangent(n: vec3f, t: vec3f, sign: f32, sample: vec3f, scale: f32) -> vec3f {
     var ts = sample * 2.0 - 1.0;
     ts = vec3f(ts.xy * scale, ts.z);
+    // scaled by its largest component first (the result is normalised): a scale of 1e20, which a
+    // material takes, overflowed |m| to inf and the normal to 0 — black (found in review)
+    ts = ts / max(max(abs(ts.x), abs(ts.y)), max(abs(ts.z), 1e-30));
     let tt = t - n * dot(n, t);
     let tl = length(tt);
     if (tl <= 1e-4 * length(t) || tl < 1e-12) {

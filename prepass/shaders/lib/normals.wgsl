@@ -56,7 +56,8 @@ fn tangent_to_derivative(n: vec3f) -> vec2f {
 }
 
 fn derivative_to_tangent(d: vec2f) -> vec3f {
-    return normalize(vec3f(-d.x, -d.y, 1.0));
+    let s = max(max(abs(d.x), abs(d.y)), 1.0);  // huge slopes: no overflow in the length
+    return normalize(vec3f(-d.x, -d.y, 1.0) / s);
 }
 
 // Normal of a height field h(x, y) from its central differences dh/dx, dh/dy (same units).

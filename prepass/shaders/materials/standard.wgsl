@@ -135,14 +135,15 @@ fn surface(in: VsOut, front: bool) -> Surface {
     var n = safe_normalize(in.view_normal, vec3f(0.0, 0.0, 1.0));
     var t = in.view_tangent.xyz;
     let kind = select(0u, u_texset.extra.y, TEXTURED);
+    // the tangent as interpolated: perturb_normal_tangent keeps the geometric normal where it is
+    // zero or along n (a fallback axis made one of the view's, so the shading turned with the camera:
+    // found in review)
     if (kind == 1u) {
-        n = perturb_normal_tangent(n, safe_normalize(t, vec3f(1.0, 0.0, 0.0)), in.view_tangent.w, nmap,
-                                   inst.params.z);
+        n = perturb_normal_tangent(n, t, in.view_tangent.w, nmap, inst.params.z);
     } else if (kind == 2u) {
         let d = (nmap.xy - 0.5) * (2.0 * DERIVATIVE_RANGE) * inst.params.z;
         let ts = derivative_to_tangent(d);
-        n = perturb_normal_tangent(n, safe_normalize(t, vec3f(1.0, 0.0, 0.0)), in.view_tangent.w,
-                                   ts * 0.5 + 0.5, 1.0);
+        n = perturb_normal_tangent(n, t, in.view_tangent.w, ts * 0.5 + 0.5, 1.0);
     }
     // a back face (drawn only for double-sided materials) reverses the whole shading normal — the
     // mapped one, as glTF asks; flipping only the geometric normal would mirror the map's tilt
