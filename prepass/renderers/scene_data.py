@@ -569,11 +569,14 @@ class SceneData:
 
     # -- material textures ---------------------------------------------------------------
     def _gpu_texture(self, tex, srgb: bool):
-        """GPU copy of a prepass Texture (uploaded once, with a CPU-built mip chain)."""
+        """GPU copy of a prepass Texture (uploaded once per version — a field assigned uploads it
+        again — with a CPU-built mip chain)."""
         import wgpu
 
-        key = (id(tex), srgb)
+        key = (id(tex), srgb, tex.version)
         if key not in self._textures:
+            for old in [k for k in self._textures if k[:2] == key[:2]]:  # an earlier version's copy
+                del self._textures[old]
             from ..assets.textures import fit_texture, mip_chain
 
             image = fit_texture(tex.image, int(self.gpu.device.limits["max-texture-dimension-2d"]), tex.name)
@@ -595,8 +598,8 @@ class SceneData:
 
     def forget_texture(self, tid: int) -> None:
         """Drop the GPU copies of the Texture with id ``tid`` and the texture sets that use it."""
-        for srgb in (False, True):
-            self._textures.pop((tid, srgb), None)
+        for key in [k for k in self._textures if k[0] == tid]:
+            del self._textures[key]
         for key in [k for k in self._texset_groups if k is not None and any(
                 e is not None and e[0] == tid for e in k[:len(TEXTURE_SLOTS)])]:
             del self._texset_groups[key]

@@ -58,7 +58,11 @@ MATERIAL_FLOATS = 16
 class Texture:
     """An RGBA8 image with its sampler. ``image``: (H, W, 4) uint8, row 0 at the top
     (glTF/PNG convention; uv (0,0) is the top-left texel); (H, W) or (H, W, 1) grey, (H, W, 2) grey
-    and alpha, (H, W, 3) RGB are widened to RGBA."""
+    and alpha, (H, W, 3) RGB are widened to RGBA.
+
+    Every field may be assigned later (checked again, as here): a renderer uploads the texture
+    again the next time it draws it (``version`` counts the assignments). An edit of the image
+    array in place is not seen — assign the image (``tex.image = img``) to change it."""
 
     image: np.ndarray
     wrap_u: str = "repeat"
@@ -84,13 +88,39 @@ class Texture:
             rgb = img if img.shape[2] == 3 else np.repeat(img[..., :1], 3, axis=2)
             alpha = img[..., 1:2] if img.shape[2] == 2 else np.full(img.shape[:2] + (1,), 255, np.uint8)
             img = np.concatenate([rgb, alpha], axis=2)
-        self.image = np.ascontiguousarray(img)
+        object.__setattr__(self, "image", np.ascontiguousarray(img))  # (not through __setattr__: no recount)
         for k in ("wrap_u", "wrap_v"):
             if getattr(self, k) not in WRAPS:
                 raise ParameterError(f"texture {self.name!r}: {k} must be one of {WRAPS}")
         for k in ("mag_filter", "min_filter", "mipmap_filter"):
             if getattr(self, k) not in FILTERS:
                 raise ParameterError(f"texture {self.name!r}: {k} must be one of {FILTERS}")
+        if not isinstance(self.mipmaps, (bool, np.bool_)):
+            raise ParameterError(f"texture {self.name!r}: mipmaps must be True or False, got {self.mipmaps!r}")
+        object.__setattr__(self, "_ready", True)
+
+    def __setattr__(self, name, value):
+        # after construction: a field assigned is checked as the constructor checks it (a bad wrap mode
+        # reached wgpu as a KeyError, a 3-channel image the mip chain as an IndexError: found in review)
+        # and counted, so renderers upload the texture again
+        if not getattr(self, "_ready", False) or name.startswith("_"):
+            object.__setattr__(self, name, value)
+            return
+        if name not in self.__dataclass_fields__:
+            raise ParameterError(f"texture {self.name!r} has no setting {name!r}")
+        before = getattr(self, name)
+        object.__setattr__(self, name, value)
+        try:
+            self.__post_init__()
+        except ParameterError:
+            object.__setattr__(self, name, before)
+            raise
+        object.__setattr__(self, "_version", self.version + 1)
+
+    @property
+    def version(self) -> int:
+        """How many times a field was assigned since construction (renderers re-upload on a change)."""
+        return getattr(self, "_version", 0)
 
 
 @dataclass(eq=False)
@@ -99,6 +129,8 @@ class TextureRef:
     texcoord: int = 0  # which UV set: 0 or 1
 
     def __post_init__(self):
+        if not isinstance(self.texture, Texture):
+            raise ParameterError(f"a TextureRef's texture must be a Texture, got {type(self.texture).__name__}")
         if self.texcoord not in (0, 1):
             raise ParameterError(f"texture texcoord must be 0 or 1, got {self.texcoord!r}")
 
@@ -219,7 +251,7 @@ class Material:
         one draw state: textures, normal-map kind, double-sidedness, the alpha test)."""
         alpha = (self.alpha_mode, self.opacity, self.alpha_cutoff if self.masked else None) \
             if self.alpha_mode != "opaque" else None
-        return tuple((id(r.texture), r.texcoord) if r is not None else None
+        return tuple((id(r.texture), r.texcoord, r.texture.version) if r is not None else None
                      for r in (getattr(self, s) for s in TEXTURE_SLOTS)) + (self.normal_map_kind, self.double_sided,
                                                                             alpha)
 

@@ -322,7 +322,7 @@ def test_a_renderer_keeps_the_textures_of_live_scenes_only(gpu):
         gc.collect()
     # the last frame's material is still the renderer's (its texture sets): at most that texture
     # and the white one remain
-    assert len({tid for tid, _ in r.data._textures}) <= 2
+    assert len({tid for tid, *_ in r.data._textures}) <= 2
     assert len(r.data._texset_groups) <= 2
 
 
@@ -498,3 +498,26 @@ def test_a_normal_map_on_a_mesh_without_tangents_keeps_the_geometric_normal(gpu,
         scene.lights.add_directional(-np.array([1.0, 1.0, 0.0]) / 2 ** 0.5, intensity=1.0)
         got.append(create_renderer("forward", gpu).render(scene, (16, 16), ("hdr",))["hdr"][8, 8, 0] * np.pi)
     assert np.allclose(got, 2 ** -0.5, atol=2e-3), got
+
+
+def test_a_texture_assigned_again_is_checked_and_uploaded_again(gpu):
+    """A Texture's fields may be assigned after it is made: checked as the constructor checks them,
+    and drawn anew by a renderer that had uploaded it (found in review: a bad wrap mode reached wgpu
+    as a KeyError, an RGB image the mip chain as an IndexError, and a renderer kept showing the old
+    image while a fresh one showed the new)."""
+    from prepass.errors import ParameterError
+
+    red = np.array([[[255, 0, 0, 255]]], np.uint8)
+    tex = Texture(red, mipmaps=False)
+    scene = facing_plane_scene(Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=tex))
+    r = create_renderer("lightprepass", gpu)
+    assert r.render(scene, (16, 16), ("hdr",))["hdr"][8, 8, 0] > 0.5
+    for field, bad in (("wrap_u", "clamp"), ("min_filter", "cubic"), ("image", np.zeros((4, 4, 5), np.uint8)),
+                       ("mipmaps", "yes"), ("colour", 1)):
+        with pytest.raises(ParameterError, match="texture"):
+            setattr(tex, field, bad)
+    assert tex.wrap_u == "repeat" and tex.image.shape == (1, 1, 4), "a refused assignment changes nothing"
+    tex.image = np.array([[[0, 0, 255]]], np.uint8)  # RGB, widened as the constructor does
+    blue = r.render(scene, (16, 16), ("hdr",))["hdr"][8, 8]
+    assert blue[2] > 0.5 and blue[0] < 0.05, blue
+    assert np.array_equal(blue, create_renderer("lightprepass", gpu).render(scene, (16, 16), ("hdr",))["hdr"][8, 8])
