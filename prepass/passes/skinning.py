@@ -150,15 +150,20 @@ class SkinBuffers:
                                            rest_records([meshes[index]], self.layout, [k]))
         self._versions = None
 
-    def update(self, meshes) -> None:
+    def update(self, meshes, cut: bool = False) -> None:
         """This frame's palettes and morph weights (one write each, when a pose or a weight
-        changed) and whether to dispatch."""
+        changed) and whether to dispatch; ``cut``: the frame is a cut (another camera, size or
+        model: SceneData.update), whose previous positions are this frame's — it has no motion (the
+        last shot's pose had given a skinned or morphed mesh a velocity: found in review)."""
         if not self.count:
             self.pending = False
             return
         versions = [meshes[i].version for i in self.meshes]
         changed = versions != self._versions
         self._before = (self._settle, self._fresh)
+        if cut:
+            self._fresh = True
+            self._settle = True  # dispatched this frame (keep = 0), whether or not a pose changed
         if changed:
             eye = np.eye(4, dtype=np.float32)[None]
             self.palette.write(np.concatenate([np.swapaxes(meshes[i].skin.palette, -1, -2)  # column-major

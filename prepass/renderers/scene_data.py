@@ -291,8 +291,6 @@ class SceneData:
     def update(self, scene, size) -> None:
         """Upload this frame's view, instances, lights and light counts: one write per kind of data."""
         reshaped_meshes = self._upload_meshes(scene.meshes)
-        if self.skins is not None:
-            self.skins.update(scene.meshes)
         cam = scene.camera
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
@@ -300,10 +298,13 @@ class SceneData:
         self._before = (self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects,
                         self._prev_shot)  # frame_failed's rollback
         # a cut — another scene, camera object or frame size — has no previous frame: no motion
-        # (a camera-model switch is a cut too: a new lens and sensor, not a zoom during the shutter)
+        # (a camera-model switch is a cut too: a new lens and sensor, not a zoom during the shutter);
+        # neither of objects (prev = world below) nor of skinned and morphed vertices
         shot = (id(scene), id(cam), tuple(size), getattr(cam, "model", None))
         cut = shot != self._prev_shot
         self._prev_shot = shot
+        if self.skins is not None:
+            self.skins.update(scene.meshes, cut)
         self.prev_view_proj = self.view_proj if self._prev_world is not None and not cut else proj @ view
         self.view_proj = proj @ view
         self.exposure = scene.exposure

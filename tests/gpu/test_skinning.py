@@ -384,3 +384,44 @@ def test_last_review_fixes(gpu):
 
     got, want = velocity(True), velocity(False)
     assert np.abs(want).max() > 0.5 and np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("kind", ["skinned", "morphed"])
+@pytest.mark.parametrize("how", ["camera", "cut"])
+def test_a_cut_gives_deformed_meshes_no_motion(gpu, kind, how):
+    """A pose changed across a cut (another camera object, or Renderer.cut()) is no motion: the
+    velocities are 0 and the frame equals a fresh renderer's (found in review: the skin's previous
+    positions kept the last shot's pose — 12 px of blur)."""
+    from prepass.geometry import uv_sphere
+    from prepass.scene import Mesh, PhysicalCamera
+    from prepass.scene.morph import Morph
+
+    def cam():
+        c = PhysicalCamera(position=(0.0, 0.5, 4.5), target=(0.0, 0.2, 0.0), fov_deg=45, aperture=16,
+                           shutter=1 / 48, iso=100)
+        c.dof = False
+        return c
+    if kind == "skinned":
+        mesh = finger("a")
+    else:
+        m = uv_sphere(0.6, (24, 16))
+        shift = np.zeros((1, m.vertex_count, 3))
+        shift[0, :, 0] = 0.3
+        mesh = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices, name="m", morph=Morph(shift, weights=[0.0]))
+    s = scene_with([mesh], lights=False)
+    s.ambient = (3000, 3000, 3000)
+    s.camera = cam()
+    r = create_renderer("lightprepass", gpu)
+    r.render(s, (96, 72))
+    if kind == "skinned":
+        mesh.set_pose([np.eye(4), rot_z(40.0)])
+    else:
+        mesh.set_morph_weights([1.0])
+    if how == "camera":
+        s.camera = cam()
+    else:
+        r.cut()
+    _, raw = r.run_frame(s, (96, 72), ("motion.velocity", "motion.hdr"))
+    want = create_renderer("lightprepass", gpu).run_frame(s, (96, 72), ("motion.hdr",))[1]
+    assert np.abs(raw["motion.velocity"].astype(np.float64)).max() == 0.0
+    assert np.array_equal(raw["motion.hdr"], want["motion.hdr"])
