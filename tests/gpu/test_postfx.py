@@ -969,3 +969,19 @@ def test_under_msaa_a_sharp_object_does_not_bleed_into_the_blurred_background(gp
     got = create_renderer(renderer, gpu, msaa=4).render(scene(), size, ("exposed",))["exposed"]
     box_red = np.median(got[..., 0][depth > 0.1 / 5.0])
     assert (got[..., 0][~near] > 0.01 * box_red).sum() == 0
+
+
+@pytest.mark.parametrize("max_coc", [2.0, 3.0])
+def test_a_near_bar_keeps_its_light_with_a_small_blur_limit(gpu, max_coc):
+    """max_coc_px under 4 (a gather under one half-res texel): a thin near bar at −2 px of CoC keeps its
+    light (found in review: every tap landed on the block itself, nothing estimated what the bar
+    hid, and its spread light came back on top of its own — 1.49× with max_coc_px 2)."""
+    r = fresh(gpu)
+    r.update("dof", model="simple", max_coc_px=max_coc, samples=32, rate=min(2.0, max_coc) / max_coc,
+             focus_near=3.0, focus_far=3.0)
+    sums = []
+    for dof in (True, False):
+        r.update("dof", enabled=dof)
+        img = r.render(_near_bar_scene(0.004, (1.0, 0.5, 0.2), None), (320, 192), ("exposed",))["exposed"]
+        sums.append(img[..., :3].astype(np.float64).sum())
+    assert sums[0] / sums[1] == pytest.approx(1.0, abs=0.01)
