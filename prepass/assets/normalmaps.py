@@ -52,6 +52,16 @@ def _image(value, name: str, channels: tuple) -> np.ndarray:
     return arr
 
 
+def _real(value, name: str) -> float:
+    """A finite real number (not a bool, string or array), else a ParameterError naming ``name``
+    (found in review: raw TypeErrors and ValueErrors from numpy)."""
+    import numbers
+
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or not np.isfinite(float(value)):
+        raise ParameterError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
 def _unit(v: np.ndarray, fallback=(0.0, 0.0, 1.0)) -> np.ndarray:
     length = np.sqrt((v * v).sum(axis=-1, keepdims=True))
     ok = length > 1e-12
@@ -87,7 +97,7 @@ def tangent_to_derivative(normal_map_rgb, nz_min: float = NZ_MIN) -> np.ndarray:
     The input is decoded (:func:`decode_normals`) and normalised; ``nz`` is
     clamped to ``>= nz_min`` (see the module docstring), zero texels are flat.
     """
-    if not 0.0 < nz_min <= 1.0:
+    if not 0.0 < _real(nz_min, "nz_min") <= 1.0:
         raise ParameterError(f"nz_min must be in (0, 1], got {nz_min}")
     n = _unit(decode_normals(normal_map_rgb))
     nz = np.maximum(n[..., 2], nz_min)
@@ -134,8 +144,7 @@ def height_to_normals(height, scale: float = 1.0, *, wrap: bool = False) -> np.n
     h = h.astype(np.float64)
     if not np.isfinite(h).all():
         raise ParameterError("height contains NaN or inf")
-    if not np.isfinite(scale):
-        raise ParameterError(f"scale must be finite, got {scale}")
+    scale = _real(scale, "scale")
     if wrap:
         hx = (np.roll(h, -1, axis=1) - np.roll(h, 1, axis=1)) * 0.5
         hrow = (np.roll(h, -1, axis=0) - np.roll(h, 1, axis=0)) * 0.5

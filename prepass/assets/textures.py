@@ -20,19 +20,32 @@ import numpy as np
 log = logging.getLogger("prepass.textures")
 
 
-def fit_texture(image: np.ndarray, max_size: int, name: str = "texture") -> np.ndarray:
-    """``image`` downscaled (Lanczos, aspect kept) so neither side exceeds ``max_size`` — the device's
-    max-texture-dimension-2d — with a warning; unchanged when it fits."""
+def fit_texture(image: np.ndarray, max_size: int, name: str = "texture", srgb: bool = False) -> np.ndarray:
+    """``image`` downscaled (Lanczos, aspect kept, each side rounded) so neither side exceeds
+    ``max_size`` — the device's max-texture-dimension-2d — with a warning; unchanged when it fits.
+    Filtered as the mip chain is: channel by channel in float with straight alpha (Pillow's RGBA
+    resize premultiplies: a texel of alpha 0 lost its colour), the rgb of an sRGB texture in linear
+    light (``srgb``: a black-and-white texture went 57 % too dark) — found in review."""
     h, w = image.shape[:2]
     if max(h, w) <= max_size:
         return image
     from PIL import Image
 
+    from .images import linear_to_srgb
+
     s = max_size / max(h, w)
-    nw, nh = max(1, int(w * s)), max(1, int(h * s))
+    nw, nh = (min(max_size, max(1, int(round(n * s)))) for n in (w, h))
     log.warning("texture %r is %dx%d, larger than the device limit %d: downscaled to %dx%d",
                 name, w, h, max_size, nw, nh)
-    return np.ascontiguousarray(np.asarray(Image.fromarray(image, mode="RGBA").resize((nw, nh), Image.Resampling.LANCZOS)))
+    out = np.empty((nh, nw, 4), np.uint8)
+    for c in range(4):  # one float channel at a time: an oversized image is large
+        chan = _SRGB_TO_LINEAR[image[..., c]] if srgb and c < 3 else image[..., c].astype(np.float32) * (1 / 255)
+        small = np.asarray(Image.fromarray(np.ascontiguousarray(chan), mode="F").resize((nw, nh), Image.Resampling.LANCZOS))
+        small = np.clip(small, 0.0, 1.0)
+        if srgb and c < 3:
+            small = linear_to_srgb(small)
+        out[..., c] = (np.clip(small, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    return out
 
 
 #: sRGB byte → linear value

@@ -580,7 +580,7 @@ class SceneData:
                 del self._textures[old]
             from ..assets.textures import fit_texture, mip_chain
 
-            image = fit_texture(tex.image, int(self.gpu.device.limits["max-texture-dimension-2d"]), tex.name)
+            image = fit_texture(tex.image, int(self.gpu.device.limits["max-texture-dimension-2d"]), tex.name, srgb)
             levels = mip_chain(image, srgb) if tex.mipmaps else [image]
             h, w = image.shape[:2]
             fmt = "rgba8unorm-srgb" if srgb else "rgba8unorm"

@@ -226,6 +226,18 @@ def test_texture_larger_than_the_device_limit_is_downscaled(gpu, caplog):
     assert small.shape == (10, 25, 4)
     assert "larger than the device limit" in caplog.text
     assert fit_texture(img, 100) is img
+    # straight alpha, linear light for sRGB, sides rounded (found in review: Pillow's RGBA resize
+    # premultiplied — alpha 0 turned (200, 100, 50) black —, stripes shrank to sRGB 127 where 188 is
+    # their mean, and 4×16400 became 3×16384)
+    clear = np.zeros((8, 40, 4), np.uint8)
+    clear[..., :3] = (200, 100, 50)
+    assert (fit_texture(clear, 20)[..., :3] == (200, 100, 50)).all()
+    stripes = np.zeros((2, 64, 4), np.uint8)
+    stripes[:, ::2, :3] = 255
+    stripes[..., 3] = 255
+    assert abs(float(fit_texture(stripes, 32, srgb=True)[..., 0].mean()) - 188) <= 2
+    assert abs(float(fit_texture(stripes, 32)[..., 0].mean()) - 127.5) <= 2
+    assert fit_texture(np.zeros((4, 1640, 4), np.uint8), 1638).shape == (4, 1638, 4)
     # on the GPU path: the device limit is what SceneData passes
     limit = int(gpu.device.limits["max-texture-dimension-2d"])
     assert limit >= 2048

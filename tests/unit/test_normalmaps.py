@@ -157,3 +157,16 @@ def test_bad_arguments():
         height_to_normals(np.array([[np.inf]]))
     with pytest.raises(ParameterError):
         decode_normals(np.zeros((1, 1, 3), np.int32))
+
+
+@pytest.mark.parametrize("call", [
+    lambda: height_to_normals(np.zeros((4, 4)), scale="2"), lambda: height_to_normals(np.zeros((4, 4)), scale=None),
+    lambda: height_to_normals(np.zeros((4, 4)), scale=[1, 2]), lambda: height_to_normals(np.zeros((4, 4)), scale=np.inf),
+    lambda: tangent_to_derivative(np.full((2, 2, 3), 128, np.uint8), nz_min="x"),
+    lambda: tangent_to_derivative(np.full((2, 2, 3), 128, np.uint8), nz_min=None),
+])
+def test_scalar_parameters_are_named(call):
+    """scale and nz_min must be finite numbers: a ParameterError naming them (found in review: raw
+    TypeError / ValueError from numpy for strings, None and lists)."""
+    with pytest.raises(ParameterError, match="scale|nz_min"):
+        call()
