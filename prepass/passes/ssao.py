@@ -381,7 +381,7 @@ def sample_depth_np(depth, xs, ys, d2, side, k):
     cmin = np.where(major_x, ys, xs).astype(np.float32) + off_min  # minor coordinate of the texel grid
     i0 = np.floor(cmin).astype(np.int64)
     f = (cmin - i0).astype(np.float32)
-    n_maj, n_min = np.where(major_x, w, h), np.where(major_x, h, w)
+    n_maj = np.where(major_x, w, h)
     valid = (cmaj >= 0) & (cmaj < n_maj)
 
     def at(imin):  # 0 off the screen, as the background
