@@ -53,6 +53,11 @@ def _error_text(imgui, text: str) -> None:
     imgui.pop_text_wrap_pos()
 
 
+def _clamp(v: float, lo: float, hi: float) -> float:
+    """A slider's value held to its range (imgui's logarithmic sliders may overshoot it by rounding)."""
+    return min(max(v, lo), hi)
+
+
 def _widgets(imgui, viewer, set_) -> None:
     from ..scene.camera import (APERTURE_RANGE, FOCAL_RANGE_MM, FOCUS_RANGE_M, FOV_RANGE_DEG, ISO_RANGE, SHUTTER_RANGE,
                                 PhysicalCamera, fov_from_focal_length)
@@ -102,16 +107,16 @@ def _widgets(imgui, viewer, set_) -> None:
                                                ("focal mm", "focal_length_mm", FOCAL_RANGE_MM, "%.1f")):
                 changed, v = imgui.slider_float(label, float(getattr(cam, attr)), lo, hi, fmt, log)
                 if changed:
-                    set_(**{attr: min(max(v, lo), hi)})
+                    set_(**{attr: _clamp(v, lo, hi)})
             lo, hi = SHUTTER_RANGE
             changed, inv = imgui.slider_float("shutter 1/s", 1.0 / float(cam.shutter), 1.0 / hi, 1.0 / lo, "%.4g", log)
             if changed:
-                set_(shutter=1.0 / min(max(inv, 1.0 / hi), 1.0 / lo))
+                set_(shutter=1.0 / _clamp(inv, 1.0 / hi, 1.0 / lo))
             focus = cam.focus_distance if cam.focus_distance is not None else viewer.controls.distance
             lo, hi = FOCUS_RANGE_M
             changed, v = imgui.slider_float("focus m", float(focus), lo, hi, "%.2f", log)
             if changed:
-                set_(focus_distance=min(max(v, lo), hi))
+                set_(focus_distance=_clamp(v, lo, hi))
         else:
             # a plain camera, or a lens without the exposure triangle (a scene file's [camera] with
             # lens keys only): its field of view; the button makes it physical
@@ -122,7 +127,7 @@ def _widgets(imgui, viewer, set_) -> None:
             changed, fov = imgui.slider_float("fov", float(cam.fov_deg), lo, hi, "%.1f°",
                                               imgui.SliderFlags_.no_round_to_format)
             if changed:
-                cam.fov_deg = min(max(fov, lo), hi)
+                cam.fov_deg = _clamp(fov, lo, hi)
                 viewer.canvas.request_draw()  # (the other widgets go through set, which asks for it)
             if imgui.button("physical camera"):
                 if isinstance(cam, PhysicalCamera):  # its lens kept, the exposure metered to the scene's
