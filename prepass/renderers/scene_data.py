@@ -578,6 +578,12 @@ class SceneData:
         if key not in self._textures:
             for old in [k for k in self._textures if k[:2] == key[:2]]:  # an earlier version's copy
                 del self._textures[old]
+            stale = [k for k in self._texset_groups if k is not None and any(  # and the sets that bound it
+                e is not None and e[0] == id(tex) and e[2] != tex.version for e in k[:len(TEXTURE_SLOTS)])]
+            for k in stale:
+                del self._texset_groups[k]
+            if stale:
+                self._texset_frame = {}
             from ..assets.textures import fit_texture, mip_chain
 
             image = fit_texture(tex.image, int(self.gpu.device.limits["max-texture-dimension-2d"]), tex.name, srgb)

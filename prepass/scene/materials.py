@@ -95,8 +95,9 @@ class Texture:
         for k in ("mag_filter", "min_filter", "mipmap_filter"):
             if getattr(self, k) not in FILTERS:
                 raise ParameterError(f"texture {self.name!r}: {k} must be one of {FILTERS}")
-        if not isinstance(self.mipmaps, (bool, np.bool_)):
+        if self.mipmaps not in (True, False) or isinstance(self.mipmaps, str):
             raise ParameterError(f"texture {self.name!r}: mipmaps must be True or False, got {self.mipmaps!r}")
+        object.__setattr__(self, "mipmaps", bool(self.mipmaps))
         object.__setattr__(self, "_ready", True)
 
     def __setattr__(self, name, value):
@@ -246,12 +247,15 @@ class Material:
         textures, both faces drawn (a pipeline without back-face culling), or an alpha test."""
         return self.textured or self.double_sided or self.alpha_mode != "opaque"
 
-    def texture_key(self) -> tuple:
+    def texture_key(self, versions: bool = True) -> tuple:
         """Identity of the texture set (materials with equal keys share one GPU bind group and
-        one draw state: textures, normal-map kind, double-sidedness, the alpha test)."""
+        one draw state: textures, normal-map kind, double-sidedness, the alpha test); with the
+        textures' versions (``versions``) for what a renderer uploaded — without, a scene's set, whose
+        textures may be assigned again."""
         alpha = (self.alpha_mode, self.opacity, self.alpha_cutoff if self.masked else None) \
             if self.alpha_mode != "opaque" else None
-        return tuple((id(r.texture), r.texcoord, r.texture.version) if r is not None else None
+        return tuple(((id(r.texture), r.texcoord, r.texture.version) if versions else (id(r.texture), r.texcoord))
+                     if r is not None else None
                      for r in (getattr(self, s) for s in TEXTURE_SLOTS)) + (self.normal_map_kind, self.double_sided,
                                                                             alpha)
 

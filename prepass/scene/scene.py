@@ -351,7 +351,7 @@ class Scene:
     def texset_id(self, material: Material) -> int:
         if not material.own_draw_state:
             return 0
-        key = material.texture_key()
+        key = material.texture_key(versions=False)
         if key not in self._texset_index:
             self._texset_index[key] = len(self.texture_sets)
             # a snapshot: the set is read every frame (textures, alpha, normal-map kind), and an
@@ -560,7 +560,8 @@ class Scene:
         if not used.all():
             self.texset_ids = (np.cumsum(used) - 1)[self.texset_ids].astype(np.int32)
             self.texture_sets = [m for m, u in zip(self.texture_sets, used) if u]
-            self._texset_index = {m.texture_key(): i for i, m in enumerate(self.texture_sets) if m is not None}
+            self._texset_index = {m.texture_key(versions=False): i for i, m in enumerate(self.texture_sets)
+                                  if m is not None}
 
     def _refuse_removing_carriers(self, nodes: np.ndarray) -> None:
         """SceneTree.removal_guard: nodes carrying objects go through remove / remove_nodes, so

@@ -530,6 +530,14 @@ def test_a_texture_assigned_again_is_checked_and_uploaded_again(gpu):
             setattr(tex, field, bad)
     assert tex.wrap_u == "repeat" and tex.image.shape == (1, 1, 4), "a refused assignment changes nothing"
     tex.image = np.array([[[0, 0, 255]]], np.uint8)  # RGB, widened as the constructor does
+    for _ in range(3):
+        tex.mag_filter = "nearest"
+        r.render(scene, (16, 16))
+    # one texture set in the scene, one bind group in the renderer: an old version's go with it (a
+    # first version kept every one — 30 MiB a 2048² texture — and a later object split its set)
+    scene.add(plane((2, 2)), Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=tex))
+    assert len(scene.texture_sets) == 2 and list(scene.texset_ids) == [1, 1]
     blue = r.render(scene, (16, 16), ("hdr",))["hdr"][8, 8]
+    assert len(r.data._texset_groups) == 1
     assert blue[2] > 0.5 and blue[0] < 0.05, blue
     assert np.array_equal(blue, create_renderer("lightprepass", gpu).render(scene, (16, 16), ("hdr",))["hdr"][8, 8])

@@ -973,15 +973,20 @@ def test_under_msaa_a_sharp_object_does_not_bleed_into_the_blurred_background(gp
 
 @pytest.mark.parametrize("max_coc", [2.0, 3.0])
 def test_a_near_bar_keeps_its_light_with_a_small_blur_limit(gpu, max_coc):
-    """max_coc_px under 4 (a gather under one half-res texel): a thin near bar at −2 px of CoC keeps its
-    light (found in review: every tap landed on the block itself, nothing estimated what the bar
-    hid, and its spread light came back on top of its own — 1.49× with max_coc_px 2)."""
+    """A small blur limit: a thin near bar at −2 px of CoC keeps its light (found in review: at
+    max_coc_px 2 every tap landed on the block itself, nothing estimated what the bar hid, and its
+    spread light came back on top of its own — 1.49×), and from 3 on it is blurred still (a first fix
+    had stopped the near field's blur below 4)."""
     r = fresh(gpu)
     r.update("dof", model="simple", max_coc_px=max_coc, samples=32, rate=min(2.0, max_coc) / max_coc,
              focus_near=3.0, focus_far=3.0)
-    sums = []
+    sums, widths = [], []
     for dof in (True, False):
         r.update("dof", enabled=dof)
         img = r.render(_near_bar_scene(0.004, (1.0, 0.5, 0.2), None), (320, 192), ("exposed",))["exposed"]
         sums.append(img[..., :3].astype(np.float64).sum())
+        row = img[96, :, 0].astype(np.float64)
+        widths.append(int((row > 0.02 * row.max()).sum()))
     assert sums[0] / sums[1] == pytest.approx(1.0, abs=0.01)
+    if max_coc >= 3:
+        assert widths[0] > widths[1] + 2, widths  # blurred: wider than the sharp bar

@@ -57,12 +57,12 @@ fn near_decode(a: f32) -> vec2f {
 }
 
 // The part of a near pixel's light its blur spreads (the rest the composite keeps sharp): 0 at
-// a CoC of ½ px, all of it from 2 px — and none while the gather reaches less than a half-res texel
-// (max_coc_px < 4): every tap then lands on the block itself, nothing estimates what the near pixel
-// hides, and the spread light came back on top of the pixel's own (a 1-px bar at max_coc_px 2 had
-// 1.49× its light: found in review)
+// a CoC of ½ px, all of it from 2 px — and none while the gather reaches at most half a half-res
+// texel (max_coc_px ≤ 2): every tap then lands on the block itself, nothing estimates what the near
+// pixel hides, and the spread light came back on top of the pixel's own (a 1-px bar at max_coc_px 2
+// had 1.49× its light: found in review)
 fn near_spread(coc_px: f32) -> f32 {
-    return select(0.0, smoothstep(IN_FOCUS, 2.0, coc_px), u_dof.zone.w >= 1.0);
+    return select(0.0, smoothstep(IN_FOCUS, 2.0, coc_px), u_dof.zone.w > 0.5);
 }
 
 // The coverage fs_gather gives a pixel inside a uniform near field of blur radius h (half-res
