@@ -55,11 +55,12 @@ def _image(value, name: str, channels: tuple) -> np.ndarray:
 def _real(value, name: str) -> float:
     """A finite real number (not a bool, string or array), else a ParameterError naming ``name``
     (found in review: raw TypeErrors and ValueErrors from numpy)."""
-    import numbers
+    from ..scene.materials import real_number
 
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or not np.isfinite(float(value)):
+    v = real_number(value)  # any real, a 0-d array; NaN for the rest, ±inf past float range
+    if not np.isfinite(v):
         raise ParameterError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
+    return v
 
 
 def _unit(v: np.ndarray, fallback=(0.0, 0.0, 1.0)) -> np.ndarray:

@@ -177,7 +177,7 @@ class ParticlePass(PostFXPass):
             if pipes[p.blend] is not current:
                 current = pipes[p.blend]
                 rp.set_pipeline(current)
-            rp.set_bind_group(1, self.bind_group(ctx, sprite_bgl, [data.sprite_view(p.texture), _sampler(gpu, p.texture)]))
+            rp.set_bind_group(1, data.sprite_bind_group(sprite_bgl, p.texture, _sampler(gpu, p.texture)))
             rp.draw(6, sum(count for _, (_, count) in run), 0, first)
             draws += 1
         ctx.draw(1 + draws)

@@ -151,6 +151,7 @@ class SceneData:
         # when the Texture is freed — before its id can name another one), so a renderer that draws
         # scene after scene holds the textures of the scenes still alive, not of every one it drew
         self._textures = {}
+        self._sprite_groups = {}  # (layout, texture id, version, sampler) → (bind group, view, sampler)
         self._texture_finalizers = {}  # id(Texture) → weakref.finalize
         self._texset_groups = {}
         self._texset_frame = {}
@@ -332,7 +333,8 @@ class SceneData:
         # what the shadow maps depend on besides transforms: the objects, their meshes, and the alpha
         # tests of masked materials (a changed cutoff, opacity or base texture must redraw cached maps)
         shadow_key = (id(scene), scene.object_count, scene.objects_version, len(scene.meshes), self._mesh_key,
-                      tuple((m.alpha_mode, m.alpha_cutoff, m.opacity, m.texture_key()[0])
+                      # (a base texture assigned again matters to the alpha test only: masked materials)
+                      tuple((m.alpha_mode, m.alpha_cutoff, m.opacity, m.texture_key(versions=m.masked)[0])
                             for m in scene.texture_sets[1:] if m is not None))
         if shadow_key != self._shadow_key:
             self.shadow_epoch += 1
@@ -607,6 +609,8 @@ class SceneData:
         """Drop the GPU copies of the Texture with id ``tid`` and the texture sets that use it."""
         for key in [k for k in self._textures if k[0] == tid]:
             del self._textures[key]
+        for key in [k for k in self._sprite_groups if k[1] == tid]:
+            del self._sprite_groups[key]
         for key in [k for k in self._texset_groups if k is not None and any(
                 e is not None and e[0] == tid for e in k[:len(TEXTURE_SLOTS)])]:
             del self._texset_groups[key]
@@ -623,6 +627,20 @@ class SceneData:
     def sprite_view(self, tex):
         """The GPU view of a particle system's sprite texture (sRGB), white where it has none."""
         return self._gpu_texture(tex, True) if tex is not None else self._white_view(True)
+
+    def sprite_bind_group(self, layout, tex, sampler):
+        """The particle pass's group 1 for sprite ``tex`` (None: white) — one per texture version:
+        an older version's goes when the texture is uploaded again (a generic cache of them kept
+        up to 128 old copies alive, 1.4 MiB a 512² sprite each: found in review)."""
+        key = (id(layout), id(tex) if tex is not None else None, tex.version if tex is not None else 0, id(sampler))
+        entry = self._sprite_groups.get(key)
+        if entry is None:
+            view = self.sprite_view(tex)
+            for k in [k for k in self._sprite_groups if k[1] == key[1] and k[2] != key[2]]:
+                del self._sprite_groups[k]
+            entry = self._sprite_groups[key] = (
+                self.gpu.device.create_bind_group(layout=layout, entries=bind_entries([view, sampler])), view, sampler)
+        return entry[0]
 
     def texture_set_bind_group(self, texset: int):
         """Bind group (group 1) of texture set ``texset``: 0 is the untextured set (white textures)."""

@@ -116,6 +116,9 @@ class Texture:
         except ParameterError:
             object.__setattr__(self, name, before)
             raise
+        except Exception as exc:  # numpy's own (a ragged image, an array of wrap modes): also refused
+            object.__setattr__(self, name, before)
+            raise ParameterError(f"texture {self.name!r}: {name} = {value!r} is not valid ({exc})") from None
         object.__setattr__(self, "_version", self.version + 1)
 
     @property

@@ -525,7 +525,8 @@ def test_a_texture_assigned_again_is_checked_and_uploaded_again(gpu):
     r = create_renderer("lightprepass", gpu)
     assert r.render(scene, (16, 16), ("hdr",))["hdr"][8, 8, 0] > 0.5
     for field, bad in (("wrap_u", "clamp"), ("min_filter", "cubic"), ("image", np.zeros((4, 4, 5), np.uint8)),
-                       ("mipmaps", "yes"), ("colour", 1)):
+                       ("mipmaps", "yes"), ("colour", 1), ("image", [[1, 2], [3]]), ("mipmaps", np.array([1, 0])),
+                       ("wrap_u", np.array(["repeat", "x"]))):  # (the last three: numpy's own errors, named too)
         with pytest.raises(ParameterError, match="texture"):
             setattr(tex, field, bad)
     assert tex.wrap_u == "repeat" and tex.image.shape == (1, 1, 4), "a refused assignment changes nothing"

@@ -366,3 +366,20 @@ def test_particle_numbers_of_any_real_type(gpu):
     assert np.array_equal(particle_image(r, a), particle_image(r, b))
     with pytest.raises(ParameterError, match="size"):
         dark_scene().add_particles(positions=[[0, 0, -5]], size="6")
+
+
+def test_a_sprite_assigned_again_is_drawn_anew_and_its_old_copies_go(gpu):
+    """A particle sprite's Texture assigned between frames: the next frame shows the new image, as a
+    fresh renderer does, and the renderer keeps one bind group for it (found in review: a generic
+    cache kept up to 128 old versions' GPU copies alive — +190 MiB with a 512² sprite)."""
+    r = create_renderer("lightprepass", gpu)
+    tex = Texture(np.full((4, 4, 4), 255, np.uint8), mipmaps=False)
+    s = dark_scene()
+    s.add_particles(positions=[[0, 0, -5]], size=8.0, texture=tex)
+    for value in (64, 128, 32, 200):
+        img = np.full((4, 4, 4), 255, np.uint8)
+        img[..., 0] = value
+        tex.image = img
+        got = particle_image(r, s)
+        assert np.array_equal(got, particle_image(create_renderer("lightprepass", gpu), s))
+    assert len(r.data._sprite_groups) == 1

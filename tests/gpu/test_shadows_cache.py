@@ -448,3 +448,24 @@ def test_shadow_options_of_the_wrong_type_are_named():
         with pytest.raises(ParameterError, match="shadow_options"):
             effective_options(Pass, bad)
     assert effective_options(Pass, {"csm": {"depth_bias": np.int64(2)}}).depth_bias == 2
+
+
+def test_an_opaque_materials_texture_assigned_again_keeps_the_shadow_maps(gpu):
+    """Shadows read a texture only through the alpha test: an opaque material's texture assigned
+    every frame (a video texture) redraws no shadow map (found in review: every cached map, every
+    frame, once textures had versions)."""
+    from prepass.geometry import uv_sphere
+    from prepass.scene.materials import Texture
+
+    tex = Texture(np.full((2, 2, 4), 255, np.uint8), mipmaps=False)
+    s = Scene(ambient=(0.1, 0.1, 0.1))
+    s.camera = Camera(position=(0, 3, 6), target=(0, 0, 0))
+    s.add(plane((10, 10)), Material())
+    s.add(uv_sphere(0.5), Material(base_color_texture=tex), position=(0, 1, 0))
+    s.lights.add_points([(1.0, 3.0, 0.0)], intensity=30.0, range=10.0, shadows=True)
+    r = create_renderer("lightprepass", gpu)
+    r.render(s, (64, 48))
+    for k in range(3):
+        tex.image = np.full((2, 2, 4), 50 * k, np.uint8)
+        st = r.render(s, (64, 48)).stats["shadows"]
+        assert st["tile_updates"] == 0 and st["tile_reuses"] > 0, st

@@ -170,3 +170,9 @@ def test_scalar_parameters_are_named(call):
     TypeError / ValueError from numpy for strings, None and lists)."""
     with pytest.raises(ParameterError, match="scale|nz_min"):
         call()
+
+
+def test_scalar_parameters_take_any_real_number():
+    """0-d arrays and numpy scalars are numbers (a first check took numbers.Real only)."""
+    assert height_to_normals(np.zeros((3, 3)), scale=np.array(2.0)).shape == (3, 3, 3)
+    assert tangent_to_derivative(np.full((2, 2, 3), 128, np.uint8), nz_min=np.float32(0.1)).shape == (2, 2, 2)
