@@ -630,8 +630,9 @@ class SceneData:
 
     def sprite_bind_group(self, layout, tex, sampler):
         """The particle pass's group 1 for sprite ``tex`` (None: white) — one per texture version:
-        an older version's goes when the texture is uploaded again (a generic cache of them kept
-        up to 128 old copies alive, 1.4 MiB a 512² sprite each: found in review)."""
+        an older version's goes when the texture is next drawn as a sprite, or with the texture
+        (forget_texture); until then it keeps that one old copy alive (a generic cache of them
+        kept up to 128, 1.4 MiB a 512² sprite each: found in review)."""
         key = (id(layout), id(tex) if tex is not None else None, tex.version if tex is not None else 0, id(sampler))
         entry = self._sprite_groups.get(key)
         if entry is None:
