@@ -10,6 +10,7 @@ from .assets.images import (
 )
 from .errors import ParameterError
 from .renderers import create_renderer
+from .renderers.base import check_scene
 
 VIEWS = ("color", "normals", "depth", "lightbuffer", "ao", "cascades", "shadowatlas")
 #: debug views of the shadow system (prepass/passes/shadows/debug.py)
@@ -36,14 +37,6 @@ def render(scene, size=(1280, 720), renderer: str = "lightprepass", outputs=("co
     return get_renderer(renderer, adapter, msaa).render(scene, size, outputs)
 
 
-def _check_scene(scene, what: str) -> None:
-    from .scene import Scene
-
-    if not isinstance(scene, Scene):
-        hint = " (a SceneFile holds one: pass its .scene)" if hasattr(scene, "scene") else ""
-        raise ParameterError(f"{what} needs a prepass Scene, got {type(scene).__name__}{hint}")
-
-
 def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass", view: str = "color",
                    adapter: str | None = None, msaa: int = 1):
     """Render and write ``path`` (.png: viewable 8-bit image; .npy / .exr: float data, see below).
@@ -64,7 +57,7 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
                         NPY/EXR the atlas as stored (S, S): near / distance, 0 = empty
     Nothing is written if anything fails.
     """
-    _check_scene(scene, "render_to_file")
+    check_scene(scene, "render_to_file")
     if view not in VIEWS:
         raise ParameterError(f"output view must be one of {', '.join(VIEWS)}, got {view!r}")
     path = check_output_path(path)
@@ -125,7 +118,7 @@ def view_image(scene, size=(1280, 720), renderer: str = "lightprepass", view: st
                adapter: str | None = None, msaa: int = 1) -> tuple[np.ndarray, object]:
     """(8-bit image, RenderResult) of ``view`` — the picture ``render_to_file`` writes to a PNG:
     the final colour, a buffer made viewable, or a shadow debug view (the atlas at its own size)."""
-    _check_scene(scene, "view_image")
+    check_scene(scene, "view_image")
     if view not in VIEWS:
         raise ParameterError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
     if view in SHADOW_VIEWS:

@@ -31,7 +31,7 @@ def fit_texture(image: np.ndarray, max_size: int, name: str = "texture", srgb: b
         return image
     from PIL import Image
 
-    from .images import linear_to_srgb
+    from .images import linear_to_srgb, to_uint8
 
     s = max_size / max(h, w)
     nw, nh = (min(max_size, max(1, int(round(n * s)))) for n in (w, h))
@@ -41,10 +41,7 @@ def fit_texture(image: np.ndarray, max_size: int, name: str = "texture", srgb: b
     for c in range(4):  # one float channel at a time: an oversized image is large
         chan = _SRGB_TO_LINEAR[image[..., c]] if srgb and c < 3 else image[..., c].astype(np.float32) * (1 / 255)
         small = np.asarray(Image.fromarray(np.ascontiguousarray(chan), mode="F").resize((nw, nh), Image.Resampling.LANCZOS))
-        small = np.clip(small, 0.0, 1.0)
-        if srgb and c < 3:
-            small = linear_to_srgb(small)
-        out[..., c] = (np.clip(small, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+        out[..., c] = to_uint8(linear_to_srgb(small) if srgb and c < 3 else small)  # (Lanczos overshoots: clipped)
     return out
 
 
@@ -80,7 +77,7 @@ def _area_resample(f: np.ndarray, m: int, axis: int) -> np.ndarray:
 def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
     """The (H, W, 4) uint8 ``image`` and its box-filtered levels down to 1×1; ``srgb``: its rgb
     is sRGB-encoded and filtered in linear light."""
-    from .images import linear_to_srgb
+    from .images import linear_to_srgb, to_uint8
 
     levels = [np.ascontiguousarray(image)]
     h, w = image.shape[:2]
@@ -102,5 +99,5 @@ def mip_chain(image: np.ndarray, srgb: bool = False) -> list[np.ndarray]:
         if srgb:
             enc = f.copy()
             enc[..., :3] = linear_to_srgb(f[..., :3])
-        levels.append((np.clip(enc, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8))
+        levels.append(to_uint8(enc))
     return levels

@@ -189,11 +189,7 @@ class Renderer:
                                  f"render at most {limit}x{limit}")
         if isinstance(outputs, str):
             outputs = (outputs,)  # one name, not its letters
-        from ..scene import Scene
-
-        if not isinstance(scene, Scene):
-            hint = " (a SceneFile holds one: pass its .scene)" if hasattr(scene, "scene") else ""
-            raise ParameterError(f"render needs a prepass Scene, got {type(scene).__name__}{hint}")
+        check_scene(scene, "render")
         bad = [o for o in outputs if o not in OUTPUTS]
         if bad:
             raise ParameterError(f"unknown output(s) {bad}; choose from {', '.join(OUTPUTS)}")
@@ -237,6 +233,15 @@ class Renderer:
         stats["lights"] = dict(self.data.light_counts)
         stats["scene_cpu_ms"] = dict(self.data.cpu_ms)  # transforms, cull, sort, pack+upload (+ counts)
         return RenderResult(size, exp, arrays, stats)
+
+
+def check_scene(scene, what: str) -> None:
+    """``scene`` must be a prepass Scene (a SceneFile, what load_scene_file returns, holds one)."""
+    from ..scene import Scene
+
+    if not isinstance(scene, Scene):
+        hint = " (a SceneFile holds one: pass its .scene)" if hasattr(scene, "scene") else ""
+        raise ParameterError(f"{what} needs a prepass Scene, got {type(scene).__name__}{hint}")
 
 
 def check_size(size) -> tuple[int, int]:

@@ -578,14 +578,7 @@ class SceneData:
 
         key = (id(tex), srgb, tex.version)
         if key not in self._textures:
-            for old in [k for k in self._textures if k[:2] == key[:2]]:  # an earlier version's copy
-                del self._textures[old]
-            stale = [k for k in self._texset_groups if k is not None and any(  # and the sets that bound it
-                e is not None and e[0] == id(tex) and e[2] != tex.version for e in k[:len(TEXTURE_SLOTS)])]
-            for k in stale:
-                del self._texset_groups[k]
-            if stale:
-                self._texset_frame = {}
+            self._drop_texture(id(tex), keep_version=tex.version)  # an earlier version's copies and groups
             from ..assets.textures import fit_texture, mip_chain
 
             image = fit_texture(tex.image, int(self.gpu.device.limits["max-texture-dimension-2d"]), tex.name, srgb)
@@ -607,15 +600,25 @@ class SceneData:
 
     def forget_texture(self, tid: int) -> None:
         """Drop the GPU copies of the Texture with id ``tid`` and the texture sets that use it."""
-        for key in [k for k in self._textures if k[0] == tid]:
-            del self._textures[key]
-        for key in [k for k in self._sprite_groups if k[1] == tid]:
-            del self._sprite_groups[key]
-        for key in [k for k in self._texset_groups if k is not None and any(
-                e is not None and e[0] == tid for e in k[:len(TEXTURE_SLOTS)])]:
-            del self._texset_groups[key]
-        self._texset_frame = {}  # (this frame's set → bind group cache may hold one of them)
+        self._drop_texture(tid)
         self._texture_finalizers.pop(tid, None)
+
+    def _drop_texture(self, tid: int, keep_version: int | None = None) -> None:
+        """Drop the GPU copies of Texture ``tid`` and the texture-set and sprite bind groups that bind
+        them — all, or those of versions other than ``keep_version`` (an assigned texture's older
+        copies, which the groups would otherwise keep alive)."""
+        def stale(version) -> bool:
+            return keep_version is None or version != keep_version
+        for key in [k for k in self._textures if k[0] == tid and stale(k[2])]:
+            del self._textures[key]
+        for key in [k for k in self._sprite_groups if k[1] == tid and stale(k[2])]:
+            del self._sprite_groups[key]
+        groups = [k for k in self._texset_groups if k is not None and any(
+            e is not None and e[0] == tid and stale(e[2]) for e in k[:len(TEXTURE_SLOTS)])]
+        for key in groups:
+            del self._texset_groups[key]
+        if groups:
+            self._texset_frame = {}  # (this frame's set → bind group cache may hold one of them)
 
     def _white_view(self, srgb: bool):
         from ..scene.materials import Texture
@@ -630,15 +633,13 @@ class SceneData:
 
     def sprite_bind_group(self, layout, tex, sampler):
         """The particle pass's group 1 for sprite ``tex`` (None: white) — one per texture version:
-        an older version's goes when the texture is next drawn as a sprite, or with the texture
-        (forget_texture); until then it keeps that one old copy alive (a generic cache of them
-        kept up to 128, 1.4 MiB a 512² sprite each: found in review)."""
+        an older version's goes when the texture is uploaded again, with its copy (_drop_texture; a
+        generic cache of them kept up to 128 old copies alive, 1.4 MiB a 512² sprite each: found in
+        review)."""
         key = (id(layout), id(tex) if tex is not None else None, tex.version if tex is not None else 0, id(sampler))
         entry = self._sprite_groups.get(key)
         if entry is None:
-            view = self.sprite_view(tex)
-            for k in [k for k in self._sprite_groups if k[1] == key[1] and k[2] != key[2]]:
-                del self._sprite_groups[k]
+            view = self.sprite_view(tex)  # (uploads a new version, dropping the older groups)
             entry = self._sprite_groups[key] = (
                 self.gpu.device.create_bind_group(layout=layout, entries=bind_entries([view, sampler])), view, sampler)
         return entry[0]
