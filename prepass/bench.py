@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ParameterError
+from .scene.materials import is_integer
 
 # -- constants ---------------------------------------------------------------------------------
 DEFAULT_SIZE = (1280, 720)
@@ -203,7 +204,7 @@ def bench_scene(name: str, n: int):
 
 
 def _check_n(name: str, n) -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+    if not is_integer(n):
         raise ParameterError(f"--n for scene {name!r} must be integers, got {n!r}")
     lo, hi = N_LIMITS[name]
     if not lo <= int(n) <= hi:

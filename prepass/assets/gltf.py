@@ -126,7 +126,8 @@ Fallbacks and warnings
   renderer may swap in a neutral texel per slot (white for colour / occlusion /
   metallic-roughness, (128, 128, 255) for normal maps).
 * An image larger than ``max_texture_size`` (pass the device's
-  ``max_texture_dimension_2d``) is downscaled (Lanczos, aspect kept) with a warning.
+  ``max_texture_dimension_2d``) is downscaled (Lanczos, aspect kept, as the renderer's
+  device limit does: straight alpha, base colour and emissive images in linear light) with a warning.
 * Fixed with a warning, never an error: declared accessor min/max that disagree
   with the data (bounds always come from the data); non-unit normals / tangents
   and tangent w not ±1; COLOR_0 outside [0,1] (clamped); non-unit node or
@@ -205,6 +206,7 @@ from .gltf_accessors import (
     parse_buffer_view,
 )
 from .gltf_json import DEFAULT_LIMITS, Ctx, GltfLimits, Node, escape, parse_glb, parse_json
+from .textures import shrink_texture
 
 __all__ = [
     "DEFAULT_MATERIAL",
@@ -704,7 +706,10 @@ class _Loader:
             self.where = acc.path
             if self.store.available(acc.index):
                 self.store.raw(acc.index)
-        asset.images = [self._image_data(d) for d in image_defs]
+        # images a colour slot samples are sRGB (shrunk in linear light under max_texture_size)
+        srgb = {asset.textures[ref[0]].image for m in asset.materials
+                for ref in (m.base_color_texture, m.emissive_texture) if ref is not None}
+        asset.images = [self._image_data(d, i in srgb) for i, d in enumerate(image_defs)]
         self.where = ""
         world = _world_matrices(asset.parents(), asset.local_matrices())
         fits = _fits_f32(world)
@@ -1700,7 +1705,7 @@ class _Loader:
         return out
 
     # -- images -------------------------------------------------------------------------------
-    def _image_data(self, d: dict) -> GltfImage:
+    def _image_data(self, d: dict, srgb: bool) -> GltfImage:
         self.where = d["path"]
         try:
             if d["view"] >= 0:
@@ -1715,12 +1720,12 @@ class _Loader:
                     raise _Unavailable(f"the data URI's media type {media!r} is not one of "
                                        f"{sorted(d['allowed_media'])}", "invalid")
                 raw, _ = self._resolve_uri(d["uri"], d["path"] + "/uri", "image")
-            return self._decode_image(raw, d)
+            return self._decode_image(raw, d, srgb)
         except _Unavailable as why:
             self.warn(f"{d['path']}: {why}; a 1x1 magenta fallback is used")
         return GltfImage(d["name"], np.array(FALLBACK_RGBA, dtype=np.uint8).reshape(1, 1, 4), d["mime"], True, (1, 1))
 
-    def _decode_image(self, raw: bytes, d: dict) -> GltfImage:
+    def _decode_image(self, raw: bytes, d: dict, srgb: bool) -> GltfImage:
         from PIL import Image
 
         try:
@@ -1736,21 +1741,19 @@ class _Loader:
                     top = 1.0 if img.mode == "F" else 65535.0
                     grey = np.clip(np.rint(grey / top * 255.0), 0, 255).astype(np.uint8)
                     img = Image.fromarray(grey)
-                rgba = img.convert("RGBA")
-                limit = self.max_texture_size
-                if limit is not None and max(w, h) > limit:
-                    scale = limit / max(w, h)
-                    nw, nh = max(1, round(w * scale)), max(1, round(h * scale))
-                    self.warn(f"{d['path']}: {w}x{h} is larger than the maximum texture size {limit}; downscaled to "
-                              f"{nw}x{nh}")
-                    rgba = rgba.resize((min(nw, limit), min(nh, limit)), Image.LANCZOS)
-                pixels = np.array(rgba, dtype=np.uint8)
+                pixels = np.array(img.convert("RGBA"), dtype=np.uint8)
         except _Unavailable:
             raise
         except Exception as exc:  # noqa: BLE001 - Pillow raises many types for broken data
             raise _Unavailable(f"cannot decode the image ({type(exc).__name__}: {exc})") from None
         if pixels.ndim != 3 or pixels.shape[2] != 4:
             raise _Unavailable("the decoded image is not RGBA")
+        limit = self.max_texture_size
+        if limit is not None and max(w, h) > limit:
+            # shrunk as the renderer shrinks to its device limit: straight alpha, sRGB in linear light
+            pixels = shrink_texture(pixels, limit, srgb)
+            self.warn(f"{d['path']}: {w}x{h} is larger than the maximum texture size {limit}; downscaled to "
+                      f"{pixels.shape[1]}x{pixels.shape[0]}")
         return GltfImage(d["name"], np.ascontiguousarray(pixels), d["mime"], False, (w, h))
 
     # -- bounds -------------------------------------------------------------------------------
@@ -1828,14 +1831,17 @@ def skin_blend(prim: GltfPrimitive, joint_matrices: np.ndarray) -> np.ndarray:
 
 
 def skinned_positions(asset: GltfAsset, node: int) -> list:
-    """Default-pose positions (float64) of each primitive of a skinned node's mesh."""
+    """Default-pose positions (float64, world space) of each primitive of a node's mesh: at the
+    node's rest morph weights (node_morph_weights), then skinned, or moved by the node's world
+    matrix where it has no skin."""
     nd = asset.nodes[node]
     if nd.mesh < 0:
         return []
+    weights = node_morph_weights(asset, node)
     if nd.skin < 0:
         w = asset.world_matrices()[node]
-        return [(np.c_[p.mesh.positions, np.ones(p.mesh.vertex_count)] @ w.T)[:, :3] for p in asset.meshes[nd.mesh]]
-    return [_skinned_positions(p, asset.skins[nd.skin], asset.world_matrices()) for p in asset.meshes[nd.mesh]]
+        return [morphed_positions(p, weights) @ w[:3, :3].T + w[:3, 3] for p in asset.meshes[nd.mesh]]
+    return [_skinned_positions(p, asset.skins[nd.skin], asset.world_matrices(), weights) for p in asset.meshes[nd.mesh]]
 
 
 def normalize_rows4(q: np.ndarray) -> tuple[np.ndarray, int]:

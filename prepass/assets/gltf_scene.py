@@ -51,11 +51,14 @@ _NEUTRAL = {"normal_texture": (128, 128, 255, 255)}
 def _textures(asset):
     """One prepass Texture per glTF texture (shared by every material that uses it), made once per
     asset: every add_gltf of the asset shares them, so its copies share texture sets and draw
-    instanced (found in review: 1,000 copies of a textured box made 1,000 GPU textures and draws)."""
+    instanced (found in review: 1,000 copies of a textured box made 1,000 GPU textures and draws).
+    Entries are (texture, neutral): ``neutral`` is None, or for a missing image the asset's dict of
+    neutral texels per slot that _ref fills."""
     cached = getattr(asset, "_prepass_textures", None)
     if cached is not None:
         return cached
     out = []
+    neutral: dict = {}  # the asset's neutral texels per slot, shared like its textures
     for t in asset.textures:
         img = asset.images[t.image] if 0 <= t.image < len(asset.images) else None
         pixels = img.pixels if img is not None else np.full((1, 1, 4), 255, np.uint8)
@@ -63,7 +66,8 @@ def _textures(asset):
         out.append((Texture(pixels, wrap_u=t.wrap_s, wrap_v=t.wrap_t, mag_filter=t.mag_filter,
                             min_filter=t.min_filter, mipmaps=t.mipmap_filter is not None and not fallback,
                             mipmap_filter=t.mipmap_filter or "linear",
-                            name=t.name or (img.name if img is not None else "texture")), fallback))
+                            name=t.name or (img.name if img is not None else "texture")),
+                    neutral if fallback else None))
     asset._prepass_textures = out
     return out
 
@@ -74,10 +78,13 @@ def _ref(textures, ref, slot):
     index, texcoord = ref
     if not (0 <= index < len(textures)):
         return None
-    tex, fallback = textures[index]
-    if fallback:  # a missing image: a neutral texel for this slot instead of the loader's magenta
-        tex = Texture(np.array([[_NEUTRAL.get(slot, (255, 255, 255, 255))]], np.uint8), mipmaps=False,
-                      name=f"fallback-{slot}")
+    tex, neutral = textures[index]
+    if neutral is not None:  # a missing image: a neutral texel for this slot instead of the loader's magenta,
+        # one per asset and slot (a new one per copy split the copies' texture sets: no instancing)
+        if slot not in neutral:
+            neutral[slot] = Texture(np.array([[_NEUTRAL.get(slot, (255, 255, 255, 255))]], np.uint8),
+                                    mipmaps=False, name=f"fallback-{slot}")
+        tex = neutral[slot]
     # a set the loader does not load (2 and up, warned about) is drawn with set 0, not with set 1's
     # coordinates (another attribute)
     return TextureRef(tex, int(texcoord) if texcoord <= 1 else 0)

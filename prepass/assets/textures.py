@@ -21,11 +21,24 @@ log = logging.getLogger("prepass.textures")
 
 
 def fit_texture(image: np.ndarray, max_size: int, name: str = "texture", srgb: bool = False) -> np.ndarray:
-    """``image`` downscaled (Lanczos, aspect kept, each side rounded) so neither side exceeds
-    ``max_size`` — the device's max-texture-dimension-2d — with a warning; unchanged when it fits.
-    Filtered as the mip chain is: channel by channel in float with straight alpha (Pillow's RGBA
-    resize premultiplies: a texel of alpha 0 lost its colour), the rgb of an sRGB texture in linear
-    light (``srgb``: a black-and-white texture went 57 % too dark) — found in review."""
+    """``image`` downscaled by :func:`shrink_texture` so neither side exceeds ``max_size`` — the
+    device's max-texture-dimension-2d — with a warning; unchanged when it fits."""
+    h, w = image.shape[:2]
+    if max(h, w) <= max_size:
+        return image
+    out = shrink_texture(image, max_size, srgb)
+    log.warning("texture %r is %dx%d, larger than the device limit %d: downscaled to %dx%d",
+                name, w, h, max_size, out.shape[1], out.shape[0])
+    return out
+
+
+def shrink_texture(image: np.ndarray, max_size: int, srgb: bool = False) -> np.ndarray:
+    """An (H, W, 4) uint8 ``image`` downscaled (Lanczos, aspect kept, each side rounded) so
+    neither side exceeds ``max_size``; unchanged when it fits. Filtered as the mip chain is:
+    channel by channel in float with straight alpha (Pillow's RGBA resize premultiplies: a texel
+    of alpha 0 lost its colour), the rgb of an sRGB texture in linear light (``srgb``: a
+    black-and-white texture went 57 % too dark) — found in review. The glTF loader's
+    ``max_texture_size`` and the renderer's device limit both shrink with it."""
     h, w = image.shape[:2]
     if max(h, w) <= max_size:
         return image
@@ -35,8 +48,6 @@ def fit_texture(image: np.ndarray, max_size: int, name: str = "texture", srgb: b
 
     s = max_size / max(h, w)
     nw, nh = (min(max_size, max(1, int(round(n * s)))) for n in (w, h))
-    log.warning("texture %r is %dx%d, larger than the device limit %d: downscaled to %dx%d",
-                name, w, h, max_size, nw, nh)
     out = np.empty((nh, nw, 4), np.uint8)
     for c in range(4):  # one float channel at a time: an oversized image is large
         chan = _SRGB_TO_LINEAR[image[..., c]] if srgb and c < 3 else image[..., c].astype(np.float32) * (1 / 255)

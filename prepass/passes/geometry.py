@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
+from ..scene.materials import is_integer
 from .common import (
     MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, draw_meshes, mesh_bind_group_layout, pipeline_layout, texture_set_layout,
 )
@@ -55,7 +56,7 @@ class GeometryOptions:
     def validate(self):
         if self.occlusion not in (True, False, "auto"):
             raise ParameterError(f"geometry occlusion must be true, false or \"auto\", got {self.occlusion!r}")
-        if not isinstance(self.occlusion_min_objects, int) or self.occlusion_min_objects < 0:
+        if not is_integer(self.occlusion_min_objects) or self.occlusion_min_objects < 0:
             raise ParameterError(
                 f"geometry occlusion_min_objects must be an integer ≥ 0, got {self.occlusion_min_objects!r}")
 

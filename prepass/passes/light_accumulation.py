@@ -47,6 +47,7 @@ from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..gpu.buffers import DynamicBuffer
 from ..frame.resources import Target
+from ..scene.materials import is_integer
 from .ssao import ao_reads
 from .common import (
     ADDITIVE, POSITION_VERTEX_LAYOUT, bind_group_layout, pipeline_layout, render_pipeline, storage_entry,
@@ -90,7 +91,7 @@ class LightOptions:
                 raise ParameterError(f"lights {k} must be true or false, got {getattr(self, k)!r}")
         if self.tiled not in (True, False, "auto"):
             raise ParameterError(f"lights tiled must be true, false or \"auto\", got {self.tiled!r}")
-        if not isinstance(self.tiled_min_lights, int) or self.tiled_min_lights < 0:
+        if not is_integer(self.tiled_min_lights) or self.tiled_min_lights < 0:
             raise ParameterError(f"lights tiled_min_lights must be an integer ≥ 0, got {self.tiled_min_lights!r}")
         c = self.specular_cutoff
         if isinstance(c, bool) or not isinstance(c, (int, float, np.integer, np.floating)) or not (0.0 <= c <= 0.0625):

@@ -36,6 +36,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
+from ..scene.materials import is_integer
 from .ssgi import ScreenSpaceLinks
 from .ssao import ao_reads, ao_view
 from .common import (
@@ -54,7 +55,7 @@ class MSAAOptions:
     msaa: int = 1  # samples per pixel: 1 or 4
 
     def validate(self):
-        if isinstance(self.msaa, bool) or not isinstance(self.msaa, (int, np.integer)) or self.msaa not in MSAA_CHOICES:
+        if not is_integer(self.msaa) or self.msaa not in MSAA_CHOICES:
             raise ParameterError(f"msaa must be one of {MSAA_CHOICES} (an integer), got {self.msaa!r}")
 
 
@@ -165,7 +166,6 @@ class MaterialPass(ScreenSpaceLinks, RenderPass):
 
     def _resolve(self, ctx, rp, slots: int, albedo: bool = False) -> None:
         """One full-screen fs_resolve draw for instance slots [0, slots)."""
-        import numpy as np
         import wgpu
 
         gpu, data = ctx.gpu, ctx.data

@@ -29,11 +29,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 
 from ..errors import ParameterError
 from ..frame.resources import Target
+from ..scene.materials import is_integer
 from .common import (MATERIAL_SHADER, MESH_VERTEX_LAYOUT, PipelineVariants, bind_group_layout, draw_meshes,
                      pipeline_layout, render_pipeline, texture_set_layout, variant_cull, variant_defines,
                      variant_front)
@@ -49,7 +48,7 @@ class TransparentOptions:
 
     def validate(self):
         check_enabled(self.enabled)
-        if isinstance(self.msaa, bool) or not isinstance(self.msaa, (int, np.integer)) or self.msaa not in MSAA_CHOICES:
+        if not is_integer(self.msaa) or self.msaa not in MSAA_CHOICES:
             raise ParameterError(f"transparent msaa must be one of {MSAA_CHOICES} (an integer), got {self.msaa!r}")
 
 

@@ -26,6 +26,7 @@ from ..errors import ParameterError
 from ..frame.frame import Frame
 from ..frame.resources import LIGHT_BUFFER_SCALE
 from ..gpu.device import get_gpu
+from ..scene.materials import is_integer
 from .scene_data import SceneData
 
 #: what ``render`` returns: "color" (the final sRGB image), "hdr" (the renderer's own radiance — the
@@ -96,7 +97,7 @@ class Renderer:
 
     def set_msaa(self, samples: int) -> None:
         """Samples per pixel (1 or 4) for the renderer's multisampled passes."""
-        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples not in (1, 4):
+        if not is_integer(samples) or samples not in (1, 4):
             raise ParameterError(f"msaa must be 1 or 4, got {samples!r}")
         samples = int(samples)
         if not self.MSAA_PASSES:
@@ -123,7 +124,7 @@ class Renderer:
             if options:  # the other options first: a refused call changes nothing
                 self.frame.update(pass_name, **options)
             current = self.frame.pass_named(pass_name).options.msaa
-            up = isinstance(msaa, (int, np.integer)) and not isinstance(msaa, bool) and msaa >= current
+            up = is_integer(msaa) and msaa >= current
             for p in (self.LINKED_MSAA if up else reversed(self.LINKED_MSAA)):
                 self.frame.update(p, msaa=msaa)
             self.msaa = int(msaa)  # the renderer's sample count is these passes'
@@ -249,7 +250,7 @@ def check_size(size) -> tuple[int, int]:
         w, h = size
     except Exception:
         raise ParameterError(f"size must be (width, height), got {size!r}") from None
-    if any(isinstance(x, bool) or not isinstance(x, (int, np.integer)) for x in (w, h)):
+    if any(not is_integer(x) for x in (w, h)):
         raise ParameterError(f"size must be two integers (width, height), got {size!r}")
     w, h = int(w), int(h)
     if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):

@@ -17,6 +17,7 @@ from .base import Renderer
 class LightPrePassRenderer(Renderer):
     name = "lightprepass"
     MSAA_PASSES = ("material", "transparent")  # the light buffer stays single-sampled
+    LINKED_MSAA = ("material",)  # update("material", msaa=…) is the renderer's sample count too
     SOURCES = {
         "color": "output.color",
         "hdr": "material.hdr",

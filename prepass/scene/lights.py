@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
+from .materials import real_number
 
 MAX_SPOT_OUTER_DEG = 89.0
 MAX_RANGE = 1e15  # m: a volume's vertices, position + range·p, stay far inside float32 (1e38 went dark)  # spot volumes are cones; wider cones should be point lights
@@ -34,7 +35,12 @@ SHADOW_KINDS = ("cube", "paraboloid")
 
 def _rows(value, n_cols: int, name: str, count: int | None = None) -> np.ndarray:
     try:
-        a = np.asarray(value, dtype=np.float64)
+        a = np.asarray(value)
+        if a.dtype.kind == "O":  # Fractions, Decimals, big ints: each a real number or NaN (refused below)
+            a = np.vectorize(real_number, otypes=[np.float64])(a) if a.size else a.astype(np.float64)
+        elif a.dtype.kind not in "iuf":  # numpy would parse "3" and take True as 1
+            raise TypeError
+        a = a.astype(np.float64)
     except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"light {name} must be finite numbers, got {value!r}") from None
     if a.ndim == 0:

@@ -300,6 +300,12 @@ def real_number(value) -> float:
         return float("inf") if value > 0 else float("-inf")
 
 
+def is_integer(value) -> bool:
+    """An integer for a count or an index: a Python or numpy integer, not a bool (``True`` would
+    pass for 1) and not a float that happens to be whole."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
 def _colour(value, name) -> tuple:
     try:
         a = np.asarray(value, dtype=np.float64).reshape(-1)

@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from ..errors import ParameterError
+from ..scene.materials import is_integer
 
 BLIT = """
 @group(0) @binding(0) var t_image: texture_2d<f32>;
@@ -118,7 +119,7 @@ class Viewer:
         self.animations = getattr(scene_file, "animations", None)
         self.camera_models = {**CAMERA_MODELS, **(getattr(scene_file, "camera_models", None) or {})}
         self.renderer_name, self.adapter = renderer, adapter
-        if isinstance(msaa, bool) or not isinstance(msaa, (int, np.integer)) or msaa not in (1, 4):
+        if not is_integer(msaa) or msaa not in (1, 4):
             raise ParameterError(f"msaa must be 1 or 4, got {msaa!r}")
         self.msaa = 1 if renderer == "deferred" else int(msaa)  # deferred has no MSAA
         self.view = "color"

@@ -147,6 +147,34 @@ def test_light_culling_is_invisible(renderer, kind, mode):
         assert err <= ONE_STEP, f"{kind} {out}: {mode} vs full-screen differ by {err * 255:.3f}/255"
 
 
+@pytest.mark.parametrize("form", ["separate", "subgroup"])
+def test_tiled_cull_keeps_spots_of_huge_range(renderer, form):
+    """A spot light's cone sphere is tested relative to its apex: with the centre formed in f32, a
+    spot of range 10¹¹–10¹⁵ m (ranges up to MAX_RANGE are accepted) 2 m above a floor lost every
+    tile (found in review: the floor lit by ambient only, 99/255 off). Both cull forms against
+    drawing every light over the whole screen."""
+    scene = Scene(ambient=(0.02, 0.02, 0.02), ev100=2.0)
+    scene.camera = Camera(position=(0.0, 3.0, 7.5), target=(0.0, 0.5, 0.0), fov_deg=50)
+    scene.add(plane((14, 10)), Material((0.5, 0.48, 0.45), (0.2,) * 3, 12))
+    xs = np.linspace(-3, 3, 12)
+    for direction, rng_ in (((0, -1, 0), 1e11), ((0, -1, 0), 1e15), ((0.3, -1, -0.4), 1e14),
+                            ((0, -1, 0), 2.4e8)):
+        scene.lights.add_spots(np.c_[xs, np.full(12, 2.0), np.ones(12)], direction, (1, 1, 1), 0.5, rng_, 20.0, 40.0)
+    size = (96, 64)
+    renderer.update("lights", tiled=False, volumes=False)
+    try:
+        full = renderer.render(scene, size, ("lightbuffer",))
+        renderer.update("lights", tiled=True, tiled_cull=form)
+        got = renderer.render(scene, size, ("lightbuffer",))
+    finally:
+        renderer.update("lights", tiled="auto", tiled_cull="auto", volumes=True)
+    assert got.stats["light_path"] == "tiled"
+    ref_ = full["lightbuffer"] * full.exposure
+    assert ref_[..., :3].max() > 0.05
+    err = (np.abs(got["lightbuffer"] * got.exposure - ref_) / np.maximum(1.0, np.abs(ref_))).max()
+    assert err <= ONE_STEP, f"{form}: tiled vs full-screen differ by {err * 255:.2f}/255"
+
+
 def test_surface_beyond_range_receives_exactly_zero(renderer):
     scene = Scene(ev100=0.0)
     scene.camera = Camera(position=(0, 6, 6), target=(0, 0, 0), fov_deg=60)
@@ -528,7 +556,8 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
         assert not lp.use_tiled(renderer.data, size, limit=bound - 1)
     finally:
         renderer.update("lights", tiled="auto")
-    for bad in ({"tiled": "yes"}, {"tiled_min_lights": -1}):
+    # (True had passed for tiled_min_lights=1, found in review)
+    for bad in ({"tiled": "yes"}, {"tiled_min_lights": -1}, {"tiled_min_lights": True}, {"tiled_min_lights": 8.0}):
         with pytest.raises(ParameterError, match="lights tiled"):
             renderer.update("lights", **bad)
     for bad in (-0.1, 0.1, True, "0", float("nan"), np.float32(1.0)):

@@ -314,3 +314,13 @@ def test_a_refused_forward_msaa_update_changes_nothing(gpu):
     assert r.frame.pass_named("forward").options.msaa == 1 and r.frame.pass_named("forward_depth").options.msaa == 1
     r.update("forward_depth", msaa=4)
     assert r.msaa == 4 and r.frame.pass_named("forward").options.msaa == 4
+
+
+def test_a_lightprepass_material_msaa_update_sets_the_renderers_msaa(gpu):
+    """update("material", msaa=4) is lightprepass's sample count, as forward's linked passes are
+    forward's (found in review: renderer.msaa stayed 1)."""
+    r = create_renderer("lightprepass", gpu)
+    r.update("material", msaa=4)
+    assert r.msaa == 4 and r.frame.pass_named("material").options.msaa == 4
+    r.update("material", msaa=1)
+    assert r.msaa == 1

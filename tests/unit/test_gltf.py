@@ -621,6 +621,41 @@ def test_images_fallback_downscale_and_external_files(tmp_path):
     np.testing.assert_array_equal(asset.meshes[0][0].mesh.positions, TRI)
 
 
+def test_max_texture_size_shrinks_like_the_renderer(tmp_path):
+    """load_gltf's max_texture_size shrinks as the renderer's device limit does (textures.
+    shrink_texture): straight alpha, and a base-colour or emissive image in linear light; a normal
+    map's bytes are averaged as they are. Pillow's RGBA resize had blackened texels of alpha 0 and
+    averaged sRGB bytes (stripes at sRGB 128 instead of 188; found in review)."""
+    from PIL import Image
+
+    from prepass.assets.textures import shrink_texture
+
+    alpha = np.zeros((16, 16, 4), np.uint8)
+    alpha[:, :8] = (255, 0, 0, 255)
+    alpha[:, 8:] = (200, 100, 50, 0)
+    stripes = np.zeros((16, 16, 4), np.uint8)
+    stripes[..., 3] = 255
+    stripes[:, ::2, :3] = 255
+    b = _triangle()
+    images = (alpha, stripes, stripes)
+    for img in images:
+        buf = io.BytesIO()
+        Image.fromarray(img).save(buf, format="PNG")
+        b.doc.setdefault("images", []).append({"uri": "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()})
+    b.doc["textures"] = [{"source": i} for i in range(3)]
+    b.doc["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}},
+                           "emissiveTexture": {"index": 1}, "normalTexture": {"index": 2}}]
+    path = tmp_path / "t.gltf"
+    path.write_text(json.dumps(b.finish()))
+    got = [im.pixels for im in load_gltf(path, max_texture_size=4).images]
+    # (Lanczos rings by a step or two near the red half)
+    assert np.abs(got[0][1, 3].astype(int) - (200, 100, 50, 0)).max() <= 2  # a transparent texel keeps its colour
+    assert np.abs(got[1][1, 1].astype(int) - (188, 188, 188, 255)).max() <= 3  # sRGB: the mean in linear light
+    assert np.abs(got[2][1, 1].astype(int) - (128, 128, 128, 255)).max() <= 3  # linear data: the mean of the bytes
+    for img, small, srgb in zip(images, got, (True, True, False)):
+        np.testing.assert_array_equal(small, shrink_texture(img, 4, srgb))
+
+
 def test_glb_with_bin_chunk_and_embedded_image():
     b = _triangle()
     png = _png_bytes((4, 4))
@@ -840,7 +875,7 @@ def test_unlit_materials_emit_their_base_colour():
     assert asset.materials[0].unlit
     asset.materials[0].base_color_texture = (0, 0)  # texture 0 of the list below
     tex = Texture(np.full((1, 1, 4), 255, np.uint8))
-    m = convert_material(asset.materials[0], [(tex, False)])
+    m = convert_material(asset.materials[0], [(tex, None)])  # (texture, neutral texels or None)
     assert m.model == "blinn" and m.albedo == (0.0, 0.0, 0.0) and m.specular == (0.0, 0.0, 0.0)
     assert np.allclose(m.emissive, (0.9, 0.3, 0.1))
     assert m.emissive_texture.texture is tex and m.base_color_texture.texture is tex
@@ -987,3 +1022,46 @@ def test_a_texture_on_a_uv_set_that_is_not_loaded_uses_the_first_set():
     scene = Scene()
     add_gltf(scene, asset)
     assert scene.texture_sets[1].base_color_texture.texcoord == 0
+
+
+def test_copies_of_an_asset_with_a_missing_image_share_its_texture_set():
+    """A missing image's neutral texel is made once per asset and slot: 50 copies share one
+    texture set and draw instanced (found in review: a new texel per copy made 50 sets)."""
+    b = _triangle(material=0)
+    uv = b.accessor(np.array([[0, 0], [1, 0], [0, 1]], np.float32), 5126, "VEC2")
+    b.doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = uv
+    b.doc["images"] = [{"uri": "missing.png"}]
+    b.doc["textures"] = [{"source": 0}]
+    b.doc["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}},
+                           "normalTexture": {"index": 0}}]
+    asset = _load(b.finish())
+    assert asset.images[0].fallback
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    scene = Scene()
+    for _ in range(50):
+        add_gltf(scene, asset)
+    assert scene.object_count == 50 and len(scene.texture_sets) == 2 and (scene.texset_ids == 1).all()
+    ts = scene.texture_sets[1]
+    assert ts.base_color_texture.texture.image.tolist() == [[[255, 255, 255, 255]]]  # neutral per slot
+    assert ts.normal_texture.texture.image.tolist() == [[[128, 128, 255, 255]]]
+
+
+def test_skinned_positions_are_at_the_rest_morph_weights():
+    """gltf.skinned_positions gives the default pose a renderer draws: at the node's (else the
+    mesh's) rest morph weights, then moved by the node (found in review: the weights were left out,
+    1 m off the drawn pose)."""
+    from prepass.assets.gltf import skinned_positions
+
+    b = _triangle()
+    target = b.accessor(np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1]], np.float32), 5126, "VEC3", bounds=True)
+    b.doc["meshes"][0]["primitives"][0]["targets"] = [{"POSITION": target}]
+    b.doc["meshes"][0]["weights"] = [0.5]
+    b.doc["nodes"][0]["translation"] = [2.0, 0.0, 0.0]
+    asset = _load(b.finish())
+    (got,) = skinned_positions(asset, 0)
+    np.testing.assert_allclose(got, TRI + (2.0, 0.0, 0.5), atol=1e-6)
+    b.doc["nodes"][0]["weights"] = [1.0]  # the node's weights win over the mesh's
+    (got,) = skinned_positions(_load(b.finish()), 0)
+    np.testing.assert_allclose(got, TRI + (2.0, 0.0, 1.0), atol=1e-6)

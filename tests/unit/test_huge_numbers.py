@@ -123,3 +123,21 @@ def test_adding_no_lights_adds_nothing():
     s.lights.add_spots(np.zeros((0, 3)), np.zeros((0, 3)))
     s.lights.add_directional(np.zeros((0, 3)))
     assert s.lights.counts == {"directional": 0, "point": 0, "spot": 0}
+
+
+def test_light_numbers_refuse_text_and_take_any_real():
+    """Light fields are numbers: numpy would parse "3" (found in review: position ("0", "1", "2")
+    and intensity "5" were accepted, where Material refuses text); Fractions and numpy scalars pass."""
+    from fractions import Fraction
+
+    import numpy as np
+
+    s = Scene()
+    for bad in (dict(position=("0", "1", "2")), dict(position=(0, 0, 0), intensity="5"),
+                dict(position=(0, 0, 0), range=b"3"), dict(position=(None, 0, 0)), dict(position=(0, 0, 0j))):
+        with pytest.raises(ParameterError, match=f"light {next(k for k in bad if k != 'position' or len(bad) == 1)}"):
+            s.lights.add_points(**bad)
+    with pytest.raises(ParameterError, match="light direction"):
+        s.lights.add_directional(("0", "-1", "0"))
+    s.lights.add_points((Fraction(1, 2), np.float32(1), 2), intensity=np.int64(3), range=Fraction(5, 2))
+    assert s.lights.point["position"].tolist() == [[0.5, 1.0, 2.0]] and s.lights.point["range"].tolist() == [2.5]

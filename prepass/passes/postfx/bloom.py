@@ -22,6 +22,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...frame.resources import Target
+from ...scene.materials import is_integer
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
 
 MAX_LEVELS = 8
@@ -59,7 +60,7 @@ class BloomOptions:
         check_range("bloom threshold", self.threshold, 0.0, 1000.0)
         check_range("bloom knee", self.knee, 0.0, 100.0)
         check_range("bloom sigma", self.sigma, 0.5, 2.5)
-        if isinstance(self.levels, bool) or not isinstance(self.levels, (int, np.integer)) \
+        if not is_integer(self.levels) \
                 or not 1 <= self.levels <= MAX_LEVELS:
             raise ParameterError(f"bloom levels must be an integer in [1, {MAX_LEVELS}], got {self.levels!r}")
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...frame.resources import Target
+from ...scene.materials import is_integer
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
 
 MODELS = ("physical", "simple")
@@ -45,7 +46,7 @@ class DepthOfFieldOptions:
         if self.model not in MODELS:
             raise ParameterError(f"dof model must be one of {', '.join(map(repr, MODELS))}, got {self.model!r}")
         check_range("dof max_coc_px", self.max_coc_px, 1.0, 128.0)
-        if isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer)) \
+        if not is_integer(self.samples) \
                 or not 8 <= self.samples <= 128:
             raise ParameterError(f"dof samples must be an integer in [8, 128], got {self.samples!r}")
         check_range("dof rate", self.rate, 0.0, 100.0)

@@ -37,6 +37,7 @@ import numpy as np
 from ...errors import ParameterError
 from ...frame.resources import Target
 from ...frame.uniforms import gpu_matrix
+from ...scene.materials import is_integer
 from ...scene.lights import smoothstep
 from ..common import (MESH_VERTEX_LAYOUT, PipelineVariants, draw_meshes, pipeline_layout, render_pipeline,
                       texture_set_layout, variant_cull, variant_front)
@@ -75,7 +76,7 @@ class MotionBlurOptions:
         check_enabled(self.enabled)
         if not isinstance(self.always_draw, bool):
             raise ParameterError(f"motion_blur always_draw must be true or false, got {self.always_draw!r}")
-        if self.samples is not None and (isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer))
+        if self.samples is not None and (not is_integer(self.samples)
                                          or not 4 <= self.samples <= 1024):
             raise ParameterError(f"motion_blur samples must be None or an integer in [4, 1024], got {self.samples!r}")
         check_range("motion_blur max_blur_px", self.max_blur_px, 1.0, 512.0)

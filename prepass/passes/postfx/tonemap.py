@@ -22,6 +22,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...frame.resources import Target
+from ...scene.materials import is_integer
 from .base import HDR_FORMAT, PostFXChain, PostFXPass, check_range, physical_camera, stage_entries
 
 OPERATORS = {"aces": 0, "reinhard": 1, "hable": 2, "linear": 3}
@@ -73,7 +74,7 @@ class ToneMapOptions:
         self.lift = _vec3("lift", self.lift, -1.0, 1.0)
         self.gamma = _vec3("gamma", self.gamma, 0.1, 10.0)
         self.gain = _vec3("gain", self.gain, 0.0, 10.0)
-        if isinstance(self.grain_seed, bool) or not isinstance(self.grain_seed, (int, np.integer)) \
+        if not is_integer(self.grain_seed) \
                 or not 0 <= self.grain_seed < 2**32:
             raise ParameterError(f"tonemap grain_seed must be an integer in [0, 2³²), got {self.grain_seed!r}")
 

@@ -46,6 +46,7 @@ import numpy as np
 from ...errors import ParameterError
 from ...frame.base import RenderPass
 from ...frame.uniforms import gpu_matrix
+from ...scene.materials import is_integer
 from ...scene.spatial import frustum_planes
 from .csm import _bool, _float_in, _int_in, effective_options
 from .projections import (
@@ -101,7 +102,7 @@ class AtlasOptions:
             raise ParameterError(f"rank_levels must be a sequence of increasing positive integers, "
                                  f"got {self.rank_levels!r}")
         r = tuple(self.rank_levels)
-        if any(isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1 for x in r) or \
+        if any(not is_integer(x) or x < 1 for x in r) or \
                 any(b <= a for a, b in zip(r, r[1:])):
             raise ParameterError(f"rank_levels must be increasing positive integers, got {self.rank_levels!r}")
         for k in ("depth_bias", "slope_bias", "normal_offset"):

@@ -38,7 +38,7 @@ import numpy as np
 from ...errors import ParameterError
 from ...frame.base import RenderPass
 from ...frame.uniforms import gpu_matrix
-from ...scene.materials import real_number
+from ...scene.materials import is_integer, real_number
 from ...scene.spatial import frustum_planes
 from .projections import spheres_in_frusta
 from .resources import (
@@ -78,7 +78,7 @@ class CascadeOptions:
 
 
 def _int_in(v, lo, hi, name):
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+    if not is_integer(v) or not lo <= v <= hi:
         raise ParameterError(f"{name} must be an integer in {lo}..{hi}, got {v!r}")
 
 

@@ -63,22 +63,28 @@ fn point_reaches(light: Light, lo: vec3f, hi: vec3f) -> bool {
 }
 
 // The smallest sphere around the spherical sector a spot light reaches (apex p, axis d, range r,
-// half angle θ): for θ > 45° radius r·sinθ at p + r·cosθ·d, else radius r/(2cosθ) at
-// p + d·r/(2cosθ) (through the apex and the cap's rim).
+// half angle θ): for θ > 45° radius R = r·sinθ at p + s·d with s = r·cosθ, else R = s = r/(2cosθ)
+// (through the apex and the cap's rim). It touches the box where its point q nearest the centre
+// has |q − p − s·d|² ≤ R², tested as |q'|² − 2s·(d·q') + (s − R)(s + R) ≤ 0 with q' = q − p: the
+// centre itself is never formed, whose coordinates lose the tile's offset from the apex once s is
+// ~10⁷ times it (a 10¹¹ m spot 2 m above a floor culled every tile, found in review).
 fn spot_reaches(light: Light, lo: vec3f, hi: vec3f) -> bool {
     let r = light.position_range.w;
     let cos_t = max(light.direction_cos_outer.w, 1e-4);
     let d = light.direction_cos_outer.xyz;
-    var centre: vec3f;
+    var s: f32;
     var radius: f32;
     if (cos_t < 0.70710678) {
-        centre = light.position_range.xyz + d * (r * cos_t);
+        s = r * cos_t;
         radius = r * sqrt(max(1.0 - cos_t * cos_t, 0.0));
     } else {
         radius = r / (2.0 * cos_t);
-        centre = light.position_range.xyz + d * radius;
+        s = radius;
     }
-    return box_distance2(centre, lo, hi) <= radius * radius;
+    let lo_p = lo - light.position_range.xyz;  // the box, apex-relative
+    let hi_p = hi - light.position_range.xyz;
+    let q = clamp(d * s, lo_p, hi_p);           // its point nearest the centre (exact: a clamp)
+    return dot(q, q) - 2.0 * s * dot(d, q) + (s - radius) * (s + radius) <= 0.0;
 }
 
 // Can a light at p.xyz (range p.w) fall on the front of a surface point of the tile? An upper
