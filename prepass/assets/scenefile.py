@@ -216,8 +216,9 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         ``prepass.geometry.PRESETS``, instead of ``r1``/``r2`` (exclusive with
         them). One of ``r1`` or ``preset`` is required.
         ``segments = [u, v]`` — integers, u in 3..4096 around, v in 2..4096
-        from pole to pole, with at most 2²⁴ vertices, (u + 1)(v + 1) — so not
-        both 4096; default: the geometry module's.
+        from pole to pole, with at most 2²⁴ vertices: a supershape has
+        u(v − 1) + 2, a sphere 2u + (u + 1)(v − 1) (so a sphere is refused at
+        4096 × 4096); default: the geometry module's.
     ``sphere``
         ``radius = 1`` (> 0, metres); ``segments = [u, v]`` as above, default
         ``[32, 16]``.
@@ -329,6 +330,7 @@ import numpy as np
 from ..errors import ParameterError, SceneFileError
 from ..scene import Camera, Material, Scene
 from ..scene.camera import EV100_RANGE, FOV_RANGE_DEG, NEAR_MIN
+from ..scene.tree import WORLD_LIMIT
 
 #: renderer names a scene file may ask for in ``[render] renderer``
 RENDERERS = ("lightprepass", "forward", "deferred")
@@ -337,6 +339,11 @@ MAX_SIZE = 16384
 MAX_SEGMENTS = 4096
 MAX_SPOT_ANGLE_DEG = 89.0
 FLOAT32_MAX = float(np.finfo(np.float32).max)  # scene numbers must fit the GPU's 32-bit floats
+#: an object's position and scale components: its world matrix must stay inside the scene tree's
+#: float32 margin (scene/tree.py WORLD_LIMIT), else the frame, not the file, would refuse it
+OBJECT_LIMIT = WORLD_LIMIT
+#: an error message shows nested arrays and tables this deep, then "…"
+_SHOW_DEPTH = 4
 
 LIGHT_TYPES = ("directional", "point", "spot")
 SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
@@ -398,10 +405,13 @@ def load_scene_file(path) -> SceneFile:
         raise ParameterError(f"scene file path must be a str or a path, got {path!r}")
     p = Path(os.fspath(path))
     name = str(p)
-    if not p.exists():
-        raise SceneFileError("scene file not found", path=name)
-    if p.is_dir():
-        raise SceneFileError("is a directory, not a scene file", path=name)
+    try:
+        if not p.exists():
+            raise SceneFileError("scene file not found", path=name)
+        if p.is_dir():
+            raise SceneFileError("is a directory, not a scene file", path=name)
+    except (OSError, ValueError) as e:  # a name the system refuses: too long, a NUL byte
+        raise SceneFileError(f"cannot use this path: {getattr(e, 'strerror', None) or e}", path=name) from None
     try:
         data = p.read_bytes()
     except OSError as e:
@@ -415,13 +425,26 @@ def load_scene_file(path) -> SceneFile:
 
 
 def parse_scene_text(text: str, path: str = "<string>") -> SceneFile:
-    """Build a scene from TOML ``text``; ``path`` only names it in errors."""
+    """Build a scene from TOML ``text``. ``path`` names it in errors and is where relative glTF
+    paths start from (its folder; a name in <angle brackets>, the default, starts from the
+    current directory)."""
     if not isinstance(text, str):
         raise ParameterError(f"parse_scene_text needs the scene file's text as a str (decode bytes with "
                              f".decode('utf-8'), or use load_scene_file(path)), got {type(text).__name__}")
+    if not isinstance(path, (str, os.PathLike)):
+        raise ParameterError(f"parse_scene_text path must be a str or a path (the file the text came from), "
+                             f"got {path!r}")
+    path = os.fspath(path)
+    text = text.removeprefix("\ufeff")  # a byte-order mark, as open(..., encoding="utf-8") leaves it
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
+    except RecursionError:
+        raise SceneFileError("arrays or inline tables are nested too deeply to read", path=path) from None
+    except ValueError as e:
+        if not isinstance(e, tomllib.TOMLDecodeError):  # Python's limit on the digits of an int
+            m = re.search(r"\d{4301}", text)
+            raise SceneFileError(f"a number has too many digits ({e})", path=path,
+                                 line=text[: m.start()].count("\n") + 1 if m else None) from None
         msg = str(e)
         m = re.search(r"\s*\(at line (\d+), column (\d+)\)\s*$", msg)
         if m:
@@ -432,7 +455,10 @@ def parse_scene_text(text: str, path: str = "<string>") -> SceneFile:
             line = text.count("\n") + 1
             detail = f"TOML syntax error: {msg[: m.start()] if m else msg} (at end of file)"
         raise SceneFileError(detail, path=path, line=line) from None
-    return _Builder(text, path).build(data)
+    try:
+        return _Builder(text, path).build(data)
+    except RecursionError:  # (tomllib reads deeper arrays than the builder's checks walk)
+        raise SceneFileError("arrays or inline tables are nested too deeply to check", path=path) from None
 
 
 # =============================================================================
@@ -607,16 +633,20 @@ def _fmt_key(keypath: tuple) -> str:
     return out
 
 
-def _show(v) -> str:
-    """A value as TOML-ish text for messages."""
+def _show(v, depth: int = 0) -> str:
+    """A value as TOML-ish text for messages (nested arrays and tables to _SHOW_DEPTH)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
         return json.dumps(v)
+    if isinstance(v, (list, dict)) and depth >= _SHOW_DEPTH:
+        return "[…]" if isinstance(v, list) else "{…}"
     if isinstance(v, list):
-        return "[" + ", ".join(_show(x) for x in v) + "]"
+        return "[" + ", ".join(_show(x, depth + 1) for x in v) + "]"
     if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_show(x)}" for k, x in v.items()) + "}"
+        return "{" + ", ".join(f"{k} = {_show(x, depth + 1)}" for k, x in v.items()) + "}"
+    if isinstance(v, int) and abs(v) >= 10**20:
+        return f"an integer of {len(str(abs(v)))} digits"
     return repr(v)
 
 
@@ -638,6 +668,14 @@ def _kind(v) -> str:
 
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _as_float(v) -> float:
+    """A TOML number as a float; an integer past float range as ±inf (then out of every range)."""
+    try:
+        return float(v)
+    except OverflowError:
+        return math.inf if v > 0 else -math.inf
 
 
 def _bound(x) -> str:
@@ -698,8 +736,8 @@ class _Builder:
     def number(self, v, kp, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
         if not _is_number(v):
             self.fail(kp, f"must be a number, got {_kind(v)} {_show(v)}")
-        x = float(v)
-        if not math.isfinite(x):
+        x = _as_float(v)
+        if not math.isfinite(x) and not isinstance(v, int):
             self.fail(kp, f"must be a finite number, got {_show(v)}")
         if abs(x) > FLOAT32_MAX:
             self.fail(kp, f"must fit a 32-bit float (|x| ≤ 3.4e38: the GPU's numbers), got {_show(v)}")
@@ -711,7 +749,7 @@ class _Builder:
         if not isinstance(v, int) or isinstance(v, bool):
             self.fail(kp, f"must be an integer, got {_kind(v)} {_show(v)}")
         if not _in_range(v, lo, hi, False, False):
-            self.fail(kp, f"must be {_interval(lo, hi, False, False)}, got {v}")
+            self.fail(kp, f"must be {_interval(lo, hi, False, False)}, got {_show(v)}")
         return v
 
     def _array(self, v, kp, n: int, what: str) -> list:
@@ -726,12 +764,12 @@ class _Builder:
         for x in a:
             if not _is_number(x):
                 self.fail(kp, f"must be {n} numbers, but contains {_kind(x)} {_show(x)}: {_show(v)}")
-            if not math.isfinite(x):
+            if isinstance(x, float) and not math.isfinite(x):
                 self.fail(kp, f"must be {n} finite numbers, got {_show(v)}")
-            if abs(x) > FLOAT32_MAX:
+            if abs(_as_float(x)) > FLOAT32_MAX:
                 self.fail(kp, f"must be {n} numbers that fit a 32-bit float (|x| ≤ 3.4e38: the GPU's numbers), "
                               f"got {_show(v)}")
-            if not _in_range(float(x), lo, hi, lo_open, hi_open):
+            if not _in_range(_as_float(x), lo, hi, lo_open, hi_open):
                 self.fail(kp, f"each component must be {_interval(lo, hi, lo_open, hi_open)}, got {_show(v)}")
         out = tuple(float(x) for x in a)
         if nonzero and not any(out):
@@ -1013,13 +1051,16 @@ class _Builder:
                 self.fail(kp + (k,), f"{why}; allowed keys for {shape}: {', '.join(sorted(allowed))}")
 
         spec = {"kp": kp, "shape": shape, "keys": [k for k in t if k in _SHAPE_KEYS[shape]]}
-        spec["position"] = self.vector(t["position"], kp + ("position",)) if "position" in t else (0.0, 0.0, 0.0)
+        lim = OBJECT_LIMIT
+        spec["position"] = (self.vector(t["position"], kp + ("position",), lo=-lim, hi=lim, lo_open=True, hi_open=True)
+                            if "position" in t else (0.0, 0.0, 0.0))
         spec["rotation_deg"] = (self.vector(t["rotation_deg"], kp + ("rotation_deg",))
                                 if "rotation_deg" in t else (0.0, 0.0, 0.0))
         if "scale" in t:
             s = t["scale"]
-            spec["scale"] = (self.vector(s, kp + ("scale",), lo=0.0, lo_open=True) if isinstance(s, list)
-                             else self.number(s, kp + ("scale",), lo=0.0, lo_open=True))
+            spec["scale"] = (self.vector(s, kp + ("scale",), lo=0.0, hi=lim, lo_open=True, hi_open=True)
+                             if isinstance(s, list) else self.number(s, kp + ("scale",), lo=0.0, hi=lim, lo_open=True,
+                                                                     hi_open=True))
         else:
             spec["scale"] = 1.0
         spec["material"] = self.material(t.get("material", {}), kp + ("material",))
@@ -1056,10 +1097,15 @@ class _Builder:
             if not isinstance(p, str) or not p.strip():
                 self.fail(kp + ("path",), f"must be a file name string, got {_show(p)}")
             base = Path(self.path).parent if self.path and not str(self.path).startswith("<") else Path.cwd()
-            full = (base / p).resolve()
-            if full.suffix.lower() not in (".gltf", ".glb"):
+            try:
+                full = (base / p).resolve()
+                suffix_ok = full.suffix.lower() in (".gltf", ".glb")
+                exists = suffix_ok and full.is_file()
+            except (OSError, ValueError) as e:  # a name the system refuses: too long, a NUL byte
+                self.fail(kp + ("path",), f"cannot use the path {p!r}: {getattr(e, 'strerror', None) or e}")
+            if not suffix_ok:
                 self.fail(kp + ("path",), f"must name a .gltf or .glb file, got {p!r}")
-            if not full.is_file():
+            if not exists:
                 self.fail(kp + ("path",), f"file {str(full)!r} does not exist")
             args = {"path": str(full)}
         else:  # plane
@@ -1152,7 +1198,10 @@ class _Builder:
                 asset = load_gltf(spec["args"]["path"])
             except GltfError as e:
                 self.fail(kp + ("path",), str(e))
-            added = add_gltf(scene, asset, trs_matrix(spec["position"], spec["rotation_deg"], spec["scale"]))
+            try:  # the model's own transforms times the object's can still overflow
+                added = add_gltf(scene, asset, trs_matrix(spec["position"], spec["rotation_deg"], spec["scale"]))
+            except ParameterError as e:
+                self.attribute(e, kp, ("position", "rotation_deg", "scale"))
             return added["player"]
         key = (spec["shape"], tuple(sorted(spec["args"].items())))
         mesh = meshes.get(key)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import numpy as np
@@ -67,3 +68,20 @@ def test_scene_file_gltf_errors(tmp_path, text, key, line):
     with pytest.raises(SceneFileError) as e:
         load_scene_file(p)
     assert key in str(e.value) and f":{line}:" in str(e.value), str(e.value)
+
+
+def test_a_gltf_object_whose_transform_overflows_names_its_object(tmp_path, shared_assets):
+    """The model's own transforms times the object's past float32 range: a SceneFileError at the
+    object (found in review: a bare ParameterError naming no file, key or line)."""
+    doc = json.loads((shared_assets / "gltf" / "Box.gltf").read_text())
+    for node in doc["nodes"]:
+        node.pop("matrix", None)
+    doc["nodes"][-1]["scale"] = [1e30, 1e30, 1e30]  # fits: the file loads
+    (tmp_path / "Big.gltf").write_text(json.dumps(doc))
+    p = tmp_path / "s.toml"
+    p.write_text('[[object]]\nshape = "gltf"\npath = "Big.gltf"\nscale = 1e10\n')
+    from prepass.assets.scenefile import load_scene_file
+
+    with pytest.raises(SceneFileError) as e:
+        load_scene_file(p)
+    assert str(e.value).startswith(f"{p}:4: object[0].scale: ") and "overflows float32" in str(e.value), str(e.value)

@@ -3,6 +3,7 @@ mistake is a SceneFileError naming the file, the full key path and the line."""
 
 from __future__ import annotations
 
+import json
 import sys
 import textwrap
 from pathlib import Path
@@ -16,7 +17,7 @@ except ImportError:  # not installed: run from the checkout
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from prepass.assets.scenefile import RENDERERS, SceneFile, _Locator, load_scene_file, parse_scene_text
-from prepass.errors import SceneFileError
+from prepass.errors import ParameterError, SceneFileError
 from prepass.scene import trs_matrix
 
 DATA = Path(__file__).parent / "data"
@@ -396,6 +397,26 @@ BAD = {
     "render must be a table": (src("""\
         render = 3
         """), "render", 1),
+    # integers past float range are out of range, not an OverflowError (found in review)
+    "huge integer number": (src("""\
+        [[light]]
+        type = "point"
+        intensity = 1""" + "0" * 400 + """
+        position = [0, 0, 0]
+        """), "light[0].intensity", 3),
+    "huge integer in a vector": ("[render]\nambient = [1" + "0" * 400 + ", 0, 0]\n", "render.ambient", 2),
+    # an object's position and scale stay inside the scene tree's float32 margin (the frame had
+    # refused them, naming no file or key)
+    "object position past the world limit": (src("""\
+        [[object]]
+        shape = "box"
+        position = [3.2e38, 0, 0]
+        """), "object[0].position", 3),
+    "object scale past the world limit": (src("""\
+        [[object]]
+        shape = "sphere"
+        scale = [1, 3.1e38, 1]
+        """), "object[0].scale", 3),
 }
 
 
@@ -485,6 +506,28 @@ def test_missing_file_and_directory(tmp_path):
     with pytest.raises(SceneFileError) as info:
         load_scene_file(tmp_path)
     assert "directory" in str(info.value)
+
+
+def test_input_python_or_the_system_refuses_is_a_scene_file_error(tmp_path):
+    """A 5,000-digit integer, arrays nested 1,000 deep, a path the system refuses and a byte-order
+    mark (found in review: ValueError, RecursionError, OSError and a TOML error at column 1)."""
+    with pytest.raises(SceneFileError, match="too many digits") as info:
+        parse_scene_text("[render]\n\n[[light]]\nintensity = 1" + "0" * 5000 + "\n", path="d.toml")
+    assert info.value.line == 4
+    for deep in ("[[particles]]\npositions = " + "[" * 1000 + "]" * 1000 + "\n",
+                 "[[particles]]\npositions = " + "[" * 400 + "]" * 400 + "\n"):
+        with pytest.raises(SceneFileError, match="nested too deeply|must have 3 numbers"):
+            parse_scene_text(deep, path="deep.toml")
+    for name in ("a" * 300 + ".glb", "a\x00b.glb"):
+        with pytest.raises(SceneFileError, match="cannot use the path") as info:
+            parse_scene_text(f'[[object]]\nshape = "gltf"\npath = {json.dumps(name)}\n', path=str(tmp_path / "s.toml"))
+        assert info.value.key == "object[0].path" and info.value.line == 3
+    for name in (tmp_path / ("a" * 300 + ".toml"), "a\x00b.toml"):
+        with pytest.raises(SceneFileError):
+            load_scene_file(name)
+    with pytest.raises(ParameterError, match="path must be a str or a path"):
+        parse_scene_text("", path=3)
+    assert parse_scene_text("\ufeff[render]\nsize = [64, 48]\n").size == (64, 48)
 
 
 def test_load_from_disk_reports_the_file_path(tmp_path):
