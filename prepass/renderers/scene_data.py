@@ -184,6 +184,12 @@ class SceneData:
         self.spatial = None
         self._spatial_key = None
         self._reshaped = None  # (objects, old local centres, old radii) of meshes that changed shape
+        # (tree, tree version) the spatial graph's world bounds were last brought to; the objects
+        # whose nodes the tree recomputed since (SceneTree.stamps) are this frame's candidates to
+        # have moved (None: all of them), so a static scene updates no bounds and its BVH stays current
+        self._bounds_seen = None
+        self._candidates = None
+        self._mirrored = np.zeros(0, np.int64)  # per object, mirrored_objects of its world matrix
         self._staging = None
         self.culling = True  # frustum culling (tests can switch it off to compare)
         self.cpu_ms: dict = {}
@@ -319,7 +325,8 @@ class SceneData:
         # a new set of meshes (or a replaced skin) means new bounds and new shadow maps
         key = (id(scene), scene.object_count, scene.objects_version, len(scene.meshes), self._mesh_key)
         self._reshaped = None
-        if key != self._spatial_key:
+        rebuilt = key != self._spatial_key
+        if rebuilt:
             self.spatial = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids)
             self._spatial_key = key
         elif reshaped_meshes:
@@ -343,11 +350,16 @@ class SceneData:
         elif self.scene is not None:
             self._shadow_prev_world = self.world
         self.scene, self.world, self._moved = scene, world, None
+        candidates = self._candidates = self._moved_candidates(scene, rebuilt)
         if scene.object_count:
-            self.spatial.update(world)
+            if candidates is None:
+                self.spatial.update(world)
+            elif len(candidates):
+                self.spatial.update(world[candidates], candidates)
             visible = self.spatial.cull(frustum_planes(proj @ view)) if self.culling else None
         else:
             visible = np.zeros(0, np.int64)
+        self._bounds_seen = (scene.tree, scene.tree.version)
         t2 = time.perf_counter()
         depth = view_depths(view, self.spatial.world_centres, soa=True) if scene.object_count else np.zeros(0)
         # objects of blended materials leave the opaque passes for the transparent pass
@@ -372,10 +384,15 @@ class SceneData:
             raise ParameterError(f"the scene has {len(self.texture_sets)} texture sets (materials with textures, "
                                  f"double_sided or an alpha test of their own); at most {MAX_TEXTURE_SETS} are drawn: "
                                  f"share Texture objects and cutoffs between materials")
-        mirrored = mirrored_objects(world)
+        if candidates is None or len(self._mirrored) != scene.object_count:
+            self._mirrored = mirrored_objects(world)
+        elif len(candidates):
+            self._mirrored = self._mirrored.copy()
+            self._mirrored[candidates] = mirrored_objects(world[candidates])
+        mirrored = self._mirrored
         skins = [i for i, m in enumerate(scene.meshes) if m.skin is not None and m.skin.mirrored]
         if skins and scene.object_count:  # a mirroring palette flips the winding too (Skin.mirrored)
-            mirrored ^= np.isin(scene.mesh_ids, skins)
+            mirrored = mirrored ^ np.isin(scene.mesh_ids, skins)
         order, draws = self.queue.build(visible, 2 * texsets + mirrored, scene.mesh_ids, depth)
         self.order = order
         self.instance_count = len(order)
@@ -428,6 +445,19 @@ class SceneData:
         self.shadow_stats = dict.fromkeys(SHADOW_STATS, 0)
         self.gpu.device.queue.write_buffer(
             self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
+
+    def _moved_candidates(self, scene, rebuilt: bool):
+        """The objects whose world matrix may have changed since the last update: those whose
+        tree node was recomputed since (SceneTree.stamps), and those whose mesh changed shape;
+        None for every object (new bounds, another tree, or most of them moved anyway)."""
+        seen, tree = self._bounds_seen, scene.tree
+        if rebuilt or seen is None or seen[0] is not tree:
+            return None
+        cand = np.flatnonzero(tree.stamps[scene.object_nodes] > seen[1]) if tree.version != seen[1] \
+            else np.zeros(0, np.int64)
+        if self._reshaped is not None:
+            cand = np.union1d(cand, self._reshaped[0])
+        return None if len(cand) * 4 > scene.object_count else cand
 
     def frame_failed(self) -> None:
         """The frame this update prepared did not run (a pass or the readback raised): what it would
@@ -482,7 +512,11 @@ class SceneData:
         prev, cur = self._shadow_prev_world, self.world
         if prev is None or prev.shape != cur.shape:
             return None
-        moved = np.flatnonzero((prev != cur).any(axis=(1, 2)))
+        cand = self._candidates  # only these can differ from the last frame (None: any)
+        if cand is None:
+            moved = np.flatnonzero((prev != cur).any(axis=(1, 2)))
+        else:
+            moved = cand[(prev[cand] != cur[cand]).any(axis=(1, 2))]
         lc, lr = self.spatial.local_spheres
         lc_old, lr_old = lc, lr
         if self._reshaped is not None:  # objects whose mesh changed shape moved too (from their old bounds)

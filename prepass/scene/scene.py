@@ -79,6 +79,7 @@ class Scene:
         #: no object motion against the previous frame's rows)
         self.objects_version = 0
         self.object_nodes = np.zeros(0, np.int64)
+        self._world_cache = None  # (tree, object_nodes, (tree version, objects_version), world)
         #: per object: whether its node was made for it (add / add_instances without ``nodes``);
         #: remove frees only such nodes — one given with ``node=`` belongs to whoever made it
         self.object_owns_node = np.zeros(0, bool)
@@ -146,10 +147,16 @@ class Scene:
     @property
     def world(self) -> np.ndarray:
         """(N, 4, 4) world matrices of the objects (read-only: move objects with ``move`` or
-        ``set_matrices``; the tree recomputes only what changed)."""
-        w = self.tree.world[self.object_nodes]
-        w.flags.writeable = False
-        return w
+        ``set_matrices``; the tree recomputes only what changed). The same array until a world
+        matrix or the object set changes: a static scene gathers nothing per frame."""
+        tree_world = self.tree.world  # brings the tree up to date (its version bumps if anything moved)
+        versions = (self.tree.version, self.objects_version)
+        cached = self._world_cache
+        if cached is None or cached[0] is not self.tree or cached[1] is not self.object_nodes or cached[2] != versions:
+            w = tree_world[self.object_nodes]
+            w.flags.writeable = False
+            self._world_cache = cached = (self.tree, self.object_nodes, versions, w)
+        return cached[3]
 
     def bind_skin(self, mesh: Mesh, joint_nodes, inverse_bind_matrices, node: int) -> None:
         """Drive the palette of a skinned ``mesh`` from the tree: joint i is tree node

@@ -74,7 +74,9 @@ unit cubes on a field, best of 5, ms)::
 
 so: a **current** BVH (bounds unchanged since it was fitted — static scenes, or
 after an explicit ``bvh()`` call) is used from ``BVH_MIN_OBJECTS`` = 100,000
-objects; when the bounds changed since the last fit, the refit alone costs more
+objects, and ``cull`` fits one when no bound changed since the previous cull (a
+static scene: fitted once, then current; the renderers update only the bounds of
+objects whose tree nodes were recomputed, SceneTree.stamps); when the bounds changed since the last fit, the refit alone costs more
 than a brute-force pass at every count measured, so one query never pays it
 (``BVH_MIN_OBJECTS_MOVING`` = never). A caller that runs many queries per frame
 on moving objects (shadow caching: one per light) calls ``bvh()`` once after
@@ -200,6 +202,7 @@ class SpatialGraph:
         self._grow(max(int(capacity), 16))
         self.stats = CullStats()
         self._version = 0  # bumps on every bounds change
+        self._culled_version = -1  # the bounds' version at the last cull
         self._bvh = None
         self._aabbs = bool(aabbs)  # keep world AABBs (one more einsum per update)
         self._zero_centres = True  # every local sphere centre is the origin (skips a product)
@@ -477,13 +480,13 @@ class SpatialGraph:
         return d2 <= rr * rr
 
     # ------------------------------------------------------------------ queries
-    def _use_bvh(self) -> bool:
+    def _use_bvh(self, static: bool = False) -> bool:
         if self.accel == "brute" or self._n == 0:
             return False
         if self.accel == "bvh":
             return True
         current = self._bvh is not None and self._bvh.version == self._version and self._bvh.n == self._n
-        limit = BVH_MIN_OBJECTS if current else BVH_MIN_OBJECTS_MOVING
+        limit = BVH_MIN_OBJECTS if current or static else BVH_MIN_OBJECTS_MOVING
         return limit is not None and self._n >= limit
 
     def _result(self, positions: np.ndarray) -> np.ndarray:
@@ -504,12 +507,14 @@ class SpatialGraph:
     def cull(self, planes) -> np.ndarray:
         """``query_frustum`` that also records ``stats``."""
         t0 = time.perf_counter()
-        vis, tested, nodes, method = self._frustum(_check_planes(planes))
+        static = self._culled_version == self._version  # no bound changed since the last cull
+        self._culled_version = self._version
+        vis, tested, nodes, method = self._frustum(_check_planes(planes), static)
         self.stats = CullStats(self._n, tested, len(vis), nodes, (time.perf_counter() - t0) * 1e3, method)
         return vis
 
-    def _frustum(self, planes):
-        if self._use_bvh():
+    def _frustum(self, planes, static: bool = False):
+        if self._use_bvh(static):
             bvh = self.bvh()
             pos, tested, nodes = bvh.frustum(planes, self)
             return self._result(pos), tested, nodes, "bvh"

@@ -190,6 +190,7 @@ class SceneTree:
         self._local = grow(getattr(self, "_local", None), (4, 4), np.float64, eye)
         self._world = grow(getattr(self, "_world", None), (4, 4), np.float64, eye)
         self._generation = grow(getattr(self, "_generation", None), (), np.int64, 0)
+        self._stamp = grow(getattr(self, "_stamp", None), (), np.int64, 0)
         self._capacity = cap
 
     def _take_rows(self, n: int) -> np.ndarray:
@@ -228,6 +229,13 @@ class SceneTree:
         """Per row, how many times a node in it was removed: (row, generation) names a node for
         good, where the row alone may be reused by a later node."""
         return self._ro(self._generation[: self._size])
+
+    @property
+    def stamps(self) -> np.ndarray:
+        """Per row, the ``version`` at which an update last recomputed its world matrix: the nodes
+        whose world matrix may have changed since a reader saw version v are ``stamps > v``, however
+        many updates ran in between (renderers find a static scene's unchanged objects with it)."""
+        return self._ro(self._stamp[: self._size])
 
     @property
     def flags(self) -> np.ndarray:
@@ -681,6 +689,8 @@ class SceneTree:
         self._any_dirty = False
         self.last_recomputed = total
         self.version += 1
+        for part in self._changed_parts:
+            self._stamp[part] = self.version
         return total
 
     def _flat_trs(self) -> bool:

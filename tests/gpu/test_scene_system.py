@@ -335,3 +335,47 @@ def test_a_sheared_object_at_the_frames_edge_is_not_culled(gpu):
         r.data.culling = False
         full = r.render(scene, (96, 64), ("hdr",))["hdr"]
         assert (full.sum(-1) > 0).sum() > 0 and np.array_equal(culled, full), name
+
+
+def test_a_static_scene_updates_no_bounds_and_keeps_its_bvh_current(gpu, monkeypatch):
+    """Objects whose tree nodes were not recomputed since the last frame (SceneTree.stamps) keep
+    their world bounds: a static scene updates none, so its BVH stays current and culls (found in
+    review: every frame refitted every bound, 100,000 static objects cost 26 ms of Python a frame,
+    and the documented static-scene BVH never ran). Frames after moves — also two tree updates
+    between frames, and a re-posed mesh — equal a fresh renderer's, bounds and picture alike."""
+    import prepass.scene.spatial as spatial
+
+    monkeypatch.setattr(spatial, "BVH_MIN_OBJECTS", 500)  # the crossover, scaled down to the test
+    scene = many_cubes(3000)
+    r = create_renderer("lightprepass", gpu)
+    size = (96, 64)
+    r.render(scene, size, ("hdr",))
+    version = r.data.spatial._version
+    r.render(scene, size, ("hdr",))
+    assert r.data.spatial._version == version  # no bounds changed
+    assert r.data.spatial.stats.method == "bvh"
+    assert scene.world is scene.world  # the scene gathers its world matrices once per change
+
+    def check():
+        got = r.render(scene, size, ("hdr",))
+        fresh = create_renderer("lightprepass", gpu)
+        want = fresh.render(scene, size, ("hdr",))
+        for a, b in zip(r.data.spatial.world_spheres, fresh.data.spatial.world_spheres):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(r.data._mirrored, fresh.data._mirrored)
+        assert np.array_equal(got["hdr"], want["hdr"])
+        assert r.data.instance_count == fresh.data.instance_count
+
+    rng = np.random.default_rng(1)
+    ids = rng.choice(scene.object_count, 20, replace=False)
+    scene.move(ids, translations=rng.uniform(-2, 2, (20, 3)))
+    check()
+    scene.move(ids[:5], scales=np.full((5, 3), 3.0))
+    _ = scene.world  # an update between frames: the next frame must still see the first edit
+    scene.move(ids[5:8], scales=np.array([[-1.0, 1.0, 1.0]] * 3))  # mirrored now
+    check()
+    parent = scene.add_node(translation=(0.0, 0.0, 0.0))
+    scene.tree.reparent(scene.object_nodes[ids[10:12]], parent)
+    _ = scene.world
+    scene.tree.set_translations([parent], [(1.0, 0.5, 0.0)])  # moves its new children
+    check()

@@ -652,3 +652,23 @@ def test_remove_nodes_frees_a_parent_kept_for_the_child_it_removes():
     assert int(s.tree.alive.sum()) == 2
     s.remove_nodes([int(s.object_nodes[0])])
     assert s.object_count == 0 and int(s.tree.alive.sum()) == 0
+
+
+def test_stamps_name_every_node_recomputed_since_a_version():
+    """stamps > v: the nodes whose world matrix an update recomputed after version v, across any
+    number of updates (changed_nodes() names only the last one's)."""
+    t = SceneTree()
+    root = t.add_nodes(np.full(1, -1))
+    kids = t.add_nodes(np.repeat(root, 4))
+    flat = t.add_nodes(np.full(100, -1))
+    t.update()
+    seen = t.version
+    assert not (t.stamps > seen).any()
+    t.set_translations(root, [(1.0, 0.0, 0.0)])
+    t.update()
+    t.set_translations(flat[:3], np.ones((3, 3)))
+    t.update()
+    assert sorted(np.flatnonzero(t.stamps > seen)) == sorted([*root, *kids, *flat[:3]])
+    assert sorted(t.changed_nodes()) == sorted(flat[:3])  # the last update only
+    t.update()  # nothing to do: nothing stamped
+    assert sorted(np.flatnonzero(t.stamps > seen)) == sorted([*root, *kids, *flat[:3]])
