@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ParameterError
+from ..scene.particles import Particles
 from ..frame.resources import Target
 from ..gpu.buffers import DynamicBuffer
 from .common import ADDITIVE, bind_group_layout, pipeline_layout, render_pipeline
@@ -98,7 +100,10 @@ class ParticlePass(PostFXPass):
 
     def prepare(self, scene, data) -> bool:
         systems = getattr(scene, "particles", ())
-        for p in systems:  # before anything reads the arrays: they may have been replaced
+        for i, p in enumerate(systems):  # before anything reads the arrays: they may have been replaced
+            if not isinstance(p, Particles):
+                raise ParameterError(f"scene.particles[{i}] must be a Particles system (made by scene.add_particles), "
+                                     f"got {type(p).__name__}")
             p.validate()
         self._systems = [p for p in systems if p.count]
         return super().prepare(scene, data)

@@ -176,7 +176,7 @@ class Scene:
             raise ParameterError("bind_skin: inverse_bind_matrices must be (J, 4, 4) numbers") from None
         if mesh.skin is None:
             raise ParameterError(f"bind_skin: mesh {mesh.name!r} has no skin")
-        if len(joints) != len(ibm) or len(joints) < mesh.skin.joint_count:
+        if len(joints) != len(ibm) or len(joints) != mesh.skin.joint_count:
             raise ParameterError(f"bind_skin: {len(joints)} joint nodes and {len(ibm)} inverse bind matrices for a "
                                  f"skin of {mesh.skin.joint_count} joints (one of each per joint)")
         if not np.isfinite(ibm).all():
@@ -387,17 +387,25 @@ class Scene:
             self.meshes.append(mesh)
         return self._mesh_index[key]
 
-    def add(self, mesh: Mesh, material: Material | None = None, position=(0, 0, 0), rotation_deg=(0, 0, 0),
-            scale=1.0, matrix=None, parent: int = -1, node: int | None = None) -> int:
+    def add(self, mesh: Mesh, material: Material | None = None, position=None, rotation_deg=None,
+            scale=None, matrix=None, parent: int = -1, node: int | None = None) -> int:
         """Add one object; returns its row index. Its transform is a new tree node (TRS from
-        position / rotation_deg / scale, or ``matrix``) under ``parent`` — or the existing ``node``."""
+        position / rotation_deg / scale — default the origin, no rotation, scale 1 — or ``matrix``)
+        under ``parent``, or the existing ``node``: one of the three ways, not a mix."""
+        trs = [k for k, v in (("position", position), ("rotation_deg", rotation_deg), ("scale", scale)) if v is not None]
+        if node is not None and (trs or matrix is not None or not _is_root(parent)):
+            raise ParameterError(f"scene.add: give either node= (an existing node, which has its transform) or a "
+                                 f"transform and parent, not both (got node and {', '.join(trs or ['matrix/parent'])})")
+        if matrix is not None and trs:
+            raise ParameterError(f"scene.add: give either matrix= or position/rotation_deg/scale, not both "
+                                 f"(got matrix and {', '.join(trs)})")
         if node is not None:
             return int(self.add_instances(mesh, material=material, nodes=[node])[0])
         if matrix is not None:
             return int(self.add_instances(mesh, real_array(matrix, "object matrix")[None], material, parent=parent)[0])
-        p = real_array(position, "object position").reshape(-1)
-        r = real_array(rotation_deg, "object rotation_deg").reshape(-1)
-        sc = real_array(scale, "object scale")
+        p = real_array((0, 0, 0) if position is None else position, "object position").reshape(-1)
+        r = real_array((0, 0, 0) if rotation_deg is None else rotation_deg, "object rotation_deg").reshape(-1)
+        sc = real_array(1.0 if scale is None else scale, "object scale")
         sc = np.broadcast_to(sc, (3,)) if sc.ndim == 0 else sc.reshape(-1)
         if p.shape != (3,) or r.shape != (3,) or sc.shape != (3,):
             raise ParameterError("object position and rotation_deg need 3 numbers; scale 1 or 3")
@@ -415,6 +423,14 @@ class Scene:
         if material is not None and not isinstance(material, Material):
             raise ParameterError(f"material must be a prepass Material, got {type(material).__name__}")
         _check_mesh(mesh)  # before any node is made
+        trs = [k for k, v in (("translations", translations), ("rotations", rotations), ("scales", scales))
+               if v is not None]
+        if nodes is not None and (trs or world is not None or not _is_root(parent)):
+            raise ParameterError(f"add_instances: give either nodes= (existing nodes, which have their transforms) "
+                                 f"or transforms and parent, not both (got nodes and {', '.join(trs or ['world/parent'])})")
+        if world is not None and trs:
+            raise ParameterError(f"add_instances: give either world= matrices or translations/rotations/scales, "
+                                 f"not both (got world and {', '.join(trs)})")
         if nodes is not None:
             new_nodes = self.tree._check_nodes(nodes, "nodes")  # integer indices of live nodes
             n = len(new_nodes)
@@ -427,8 +443,10 @@ class Scene:
                 raise ParameterError("object world matrices must be finite")
             n = len(world)
         else:
-            # as many objects as the longest of the parts given (the others broadcast one row)
-            n = max(_row_count(translations, 3), _row_count(rotations, 4), _row_count(scales, 3))
+            # as many objects as the longest of the parts given (the others broadcast one row); none
+            # given: one object at the origin; a part of zero rows: none (an empty selection)
+            counts = [_row_count(v, w) for v, w in ((translations, 3), (rotations, 4), (scales, 3)) if v is not None]
+            n = 0 if 0 in counts else max(counts, default=1)
         # checked again as it is now (a field edited after the Material was made skipped its checks: an
         # invalid normal_map_kind failed in the renderer, an emissive past float32 drew inf — found in
         # review); a copy, which the scene keeps (texset_id)
@@ -580,11 +598,14 @@ class Scene:
                                  "removes their objects too, or scene.remove(objects) first")
 
 
+def _is_root(parent) -> bool:
+    """``parent`` left at its default (−1, no parent)."""
+    return isinstance(parent, (int, np.integer)) and not isinstance(parent, bool) and parent == -1
+
+
 def _row_count(values, width: int) -> int:
-    """Rows of an add_instances part: None, a scalar or one (width,) row count once; else its
-    length (the tree checks the shapes)."""
-    if values is None:
-        return 1
+    """Rows of an add_instances part: a scalar or one (width,) row counts once; else its length
+    (the tree checks the shapes)."""
     v = np.asarray(values)
     if v.ndim == 0 or v.shape == (width,):
         return 1

@@ -383,3 +383,12 @@ def test_a_sprite_assigned_again_is_drawn_anew_and_its_old_copies_go(gpu):
         got = particle_image(r, s)
         assert np.array_equal(got, particle_image(create_renderer("lightprepass", gpu), s))
     assert len(r.data._sprite_groups) == 1
+
+
+def test_something_else_in_the_particles_list_is_named(gpu):
+    """scene.particles is a public list: an entry that is not a Particles system is a ParameterError
+    naming it (found in review: AttributeError 'dict' object has no attribute 'validate')."""
+    scene = Scene()
+    scene.particles.append({"positions": [(0, 0, 0)]})
+    with pytest.raises(ParameterError, match=r"scene.particles\[0\] must be a Particles system"):
+        create_renderer("lightprepass", gpu).render(scene, (16, 16))

@@ -875,3 +875,20 @@ def test_a_cubic_rotation_through_zero_takes_the_nearer_key():
     for t, want in ((0.25, [0, 0, 0, 1]), (0.5, [0, 0, 0, -1]), (0.4999, [0, 0, 0, 1]), (0.75, [0, 0, 0, -1])):
         np.testing.assert_allclose(sample_channel(ch, t), want, atol=1e-12)
         np.testing.assert_allclose(pack.sample(t)[0], want, atol=1e-12)
+
+
+def test_quat_from_matrix_inverts_rotations_at_every_angle():
+    """Shepperd's method: 180° about an axis of two or more non-zero components comes back right
+    (found in review: the copysign form returned 180° about (1, 1, 0) for (1, −1, 0))."""
+    from prepass.scene.animation import quat_from_matrix, trs_matrices
+
+    rng = np.random.default_rng(0)
+    for axis in [(1, -1, 0), (1, -2, 3), (1, 0, 0), (0, 1, 0), (0, 0, 1), *rng.normal(size=(50, 3))]:
+        a = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+        for angle in (np.pi, np.pi - 1e-9, 0.0, 1e-8, 2.0, rng.uniform(0, 2 * np.pi)):
+            k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+            r = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+            q = quat_from_matrix(r)
+            assert q[3] >= 0 and abs(np.linalg.norm(q) - 1) < 1e-12
+            back = trs_matrices(np.zeros((1, 3)), q[None], np.ones((1, 3)))[0, :3, :3]
+            np.testing.assert_allclose(back, r, atol=1e-12)

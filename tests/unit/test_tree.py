@@ -672,3 +672,51 @@ def test_stamps_name_every_node_recomputed_since_a_version():
     assert sorted(t.changed_nodes()) == sorted(flat[:3])  # the last update only
     t.update()  # nothing to do: nothing stamped
     assert sorted(np.flatnonzero(t.stamps > seen)) == sorted([*root, *kids, *flat[:3]])
+
+
+def test_scene_add_takes_one_way_of_placing_an_object():
+    """node=, matrix= and position/rotation_deg/scale are exclusive, in add and add_instances
+    (found in review: add(position=…, node=n) silently put the object at the node, add(matrix=…,
+    position=…) at the matrix); a part of zero rows adds no objects (it raised "must have shape
+    (1, 3)")."""
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    s = Scene()
+    m = box((1, 1, 1))
+    n = s.add_node(translation=(5, 0, 0))
+    for call in (lambda: s.add(m, position=(1, 2, 3), node=n), lambda: s.add(m, node=n, parent=n),
+                 lambda: s.add(m, matrix=np.eye(4), rotation_deg=(0, 90, 0)),
+                 lambda: s.add_instances(m, world=np.eye(4)[None], translations=(7, 7, 7)),
+                 lambda: s.add_instances(m, nodes=[n], scales=(2, 2, 2)),
+                 lambda: s.add_instances(m, nodes=[n], parent=n)):
+        with pytest.raises(ParameterError, match="not both"):
+            call()
+    assert s.object_count == 0
+    assert s.add_instances(m, translations=np.zeros((0, 3))).tolist() == []
+    assert s.add_instances(m, rotations=np.zeros((0, 4)), scales=(2, 2, 2)).tolist() == []
+    with pytest.raises(ParameterError, match="rotations"):
+        s.add_instances(m, translations=np.zeros((0, 3)), rotations=np.zeros((5, 4)))
+    s.add(m, node=n)
+    s.add(m, position=(1, 2, 3), scale=2)
+    assert s.world[:, :3, 3].tolist() == [[5, 0, 0], [1, 2, 3]] and s.object_count == 2
+    assert int(s.tree.alive.sum()) == 2
+
+
+def test_bind_skin_takes_one_joint_node_per_joint_of_the_skin():
+    """More joint nodes than the skin has joints is refused by name (found in review: it failed
+    later with "the palette must be (2, 4, 4)")."""
+    from prepass.scene import Scene
+    from prepass.scene.mesh import Mesh
+    from prepass.scene.skin import Skin
+
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    mesh = Mesh(pos, np.tile([0, 0, 1], (3, 1)).astype(np.float32), np.zeros((3, 2), np.float32),
+                np.tile([1, 0, 0, 1], (3, 1)).astype(np.float32), np.array([0, 1, 2], np.uint32),
+                skin=Skin(np.zeros((3, 4), np.uint16), np.tile([1, 0, 0, 0], (3, 1)).astype(np.float32), 2))
+    s = Scene()
+    joints = [s.add_node() for _ in range(3)]
+    node = s.add_node()
+    with pytest.raises(ParameterError, match="3 joint nodes and 3 inverse bind matrices for a skin of 2 joints"):
+        s.bind_skin(mesh, joints, np.tile(np.eye(4), (3, 1, 1)), node)
+    s.bind_skin(mesh, joints[:2], np.tile(np.eye(4), (2, 1, 1)), node)
