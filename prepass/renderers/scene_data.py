@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import time
 import weakref
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -97,6 +98,43 @@ def _runs(texsets: np.ndarray, meshes: np.ndarray, mirrored: np.ndarray, first: 
 
 #: texture sets a frame can draw: the queue's pipeline field holds 2 · set + mirrored
 MAX_TEXTURE_SETS = 1 << (PIPELINE_BITS - 1)
+
+
+@dataclass(eq=False)
+class _ShadowFrame:
+    """What a frame's shadow maps were drawn from, kept to compare the next frame with
+    (SceneData.moved_spheres): references only — every array here is replaced, not edited, when
+    the scene changes (the spatial graph too, when the object set changes)."""
+    world: np.ndarray  # (N, 4, 4) object world matrices
+    uids: np.ndarray  # Scene.object_uids
+    mesh_ids: np.ndarray
+    meshes: list  # per mesh (mesh, skin, morph, version), held: their ids stay theirs
+    texset_ids: np.ndarray
+    texture_sets: list  # held (the alpha tokens name their textures by id)
+    alpha: list  # per texture set, _alpha_token
+    spatial: object  # the SpatialGraph (its local spheres)
+    blended: np.ndarray | None
+
+    def mesh_ids_only(self) -> list:
+        return [tuple(map(id, m[:3])) for m in self.meshes]
+
+    def tokens(self) -> np.ndarray:
+        """Per object, what its shadow is made of besides its world matrix — its mesh (with its
+        skin, morph and version) and its material's alpha test — as one number: two objects compare
+        equal when they would cast the same shadow from the same place."""
+        mesh = np.array([hash((id(m), id(sk), id(mo), v)) for m, sk, mo, v in self.meshes] or [0], np.int64)
+        alpha = np.array(self.alpha or [0], np.int64)
+        return mesh[self.mesh_ids] * np.int64(1000003) ^ alpha[self.texset_ids]
+
+
+def _alpha_token(m) -> int:
+    """What a texture set's alpha test gives its objects' shadows: their coverage (masked: the cutoff,
+    opacity and base texture with its version — an assigned image redraws; blended: no shadow)."""
+    if m is None:
+        return 0
+    if m.masked:
+        return hash((m.alpha_mode, m.alpha_cutoff, m.opacity, m.texture_key(versions=True)[0]))
+    return hash((m.alpha_mode,))
 
 
 def mirrored_objects(world: np.ndarray) -> np.ndarray:
@@ -202,7 +240,8 @@ class SceneData:
         self.shadow_stats: dict = {}
         self.shadow_epoch = 0  # bumps when the scene, its objects or its meshes change
         self._shadow_key = None
-        self._shadow_prev_world = None
+        self._shadow_prev = None  # the last frame's _ShadowFrame (None: every map is drawn again)
+        self._shadow_frame = None  # this frame's
         self._moved = None
         self._shadows = None
 
@@ -337,18 +376,15 @@ class SceneData:
                 lc, lr = self.spatial.local_spheres
                 self._reshaped = (objs, lc[objs].copy(), lr[objs].copy())
                 self.spatial.set_local_bounds(objs, *_mesh_bounds(scene.meshes, reshaped_meshes, scene.mesh_ids[objs]))
-        # what the shadow maps depend on besides transforms: the objects, their meshes, and the alpha
-        # tests of masked materials (a changed cutoff, opacity or base texture must redraw cached maps)
-        shadow_key = (id(scene), scene.object_count, scene.objects_version, len(scene.meshes), self._mesh_key,
-                      # (a base texture assigned again matters to the alpha test only: masked materials)
-                      tuple((m.alpha_mode, m.alpha_cutoff, m.opacity, m.texture_key(versions=m.masked)[0])
-                            for m in scene.texture_sets[1:] if m is not None))
+        # what the shadow maps depend on besides the objects, their meshes and their materials' alpha
+        # tests (which moved_spheres follows per object: added and removed ones too): the scene
+        shadow_key = id(scene)
         if shadow_key != self._shadow_key:
             self.shadow_epoch += 1
             self._shadow_key = shadow_key
-            self._shadow_prev_world = None
-        elif self.scene is not None:
-            self._shadow_prev_world = self.world
+            self._shadow_prev = None
+        else:
+            self._shadow_prev = self._shadow_frame
         self.scene, self.world, self._moved = scene, world, None
         candidates = self._candidates = self._moved_candidates(scene, rebuilt)
         if scene.object_count:
@@ -365,6 +401,10 @@ class SceneData:
         # objects of blended materials leave the opaque passes for the transparent pass
         blend_sets = scene.alpha_sets("blend")
         self.blended = blend_sets[scene.texset_ids] if blend_sets.any() else None  # per object, or None
+        self._shadow_frame = _ShadowFrame(
+            world, scene.object_uids, scene.mesh_ids, [(m, m.skin, m.morph, m.version) for m in scene.meshes],
+            scene.texset_ids, list(scene.texture_sets), [_alpha_token(m) for m in scene.texture_sets],
+            self.spatial, self.blended)
         blended_visible = np.zeros(0, np.int64)
         if self.blended is not None:
             vis = np.arange(scene.object_count) if visible is None else np.asarray(visible, np.int64)
@@ -504,37 +544,62 @@ class SceneData:
 
     def moved_spheres(self):
         """(centres (M, 3), radii (M,)) of the old and the new world bounding spheres of every
-        object whose world matrix — or whose mesh's shape (Mesh.set_vertices) — changed since the
-        last frame (empty when none did); None when the scene, its objects or its meshes changed
-        (everything must be drawn again)."""
+        object whose world matrix — or whose mesh, or its shape (Mesh.set_vertices, a pose) —
+        changed since the last frame, and of every object added (its new sphere) or removed (its
+        old one): objects are matched across frames by Scene.object_uids, so an added object
+        invalidates only the maps it touches (found in review: any add or remove redrew every map,
+        and under a budget the shadows took frames to come back). Empty when nothing changed; None
+        when there is no last frame to compare with (another scene, a changed masked material: every
+        map is drawn again)."""
         if self._moved is not None:
             return self._moved
-        prev, cur = self._shadow_prev_world, self.world
-        if prev is None or prev.shape != cur.shape:
+        prev, cur = self._shadow_prev, self._shadow_frame
+        if prev is None or cur is None:
             return None
-        cand = self._candidates  # only these can differ from the last frame (None: any)
-        if cand is None:
-            moved = np.flatnonzero((prev != cur).any(axis=(1, 2)))
-        else:
-            moved = cand[(prev[cand] != cur[cand]).any(axis=(1, 2))]
-        lc, lr = self.spatial.local_spheres
-        lc_old, lr_old = lc, lr
-        if self._reshaped is not None:  # objects whose mesh changed shape moved too (from their old bounds)
-            objs, c0, r0 = self._reshaped
-            moved = np.union1d(moved, objs)
-            lc_old, lr_old = lc.copy(), lr.copy()
-            lc_old[objs], lr_old[objs] = c0, r0
-        if self.blended is not None and len(moved):  # blended objects cast no shadow: their motion changes none
+        same = prev.uids is cur.uids and prev.spatial is cur.spatial and prev.alpha == cur.alpha and \
+            prev.texset_ids is cur.texset_ids and prev.mesh_ids_only() == cur.mesh_ids_only()
+        if same:  # the same objects, meshes and alpha tests: row by row
+            cand = self._candidates  # only these can differ from the last frame (None: any)
+            if cand is None:
+                moved = np.flatnonzero((prev.world != cur.world).any(axis=(1, 2)))
+            else:
+                moved = cand[(prev.world[cand] != cur.world[cand]).any(axis=(1, 2))]
+            old_rows = moved
+            lc_old, lr_old = prev.spatial.local_spheres
+            if self._reshaped is not None:  # objects whose mesh changed shape moved too (from their old bounds)
+                objs, c0, r0 = self._reshaped
+                moved = np.union1d(moved, objs)
+                old_rows = moved
+                lc_old, lr_old = lc_old.copy(), lr_old.copy()
+                lc_old[objs], lr_old[objs] = c0, r0
+        else:  # objects added or removed, meshes or alpha tests changed: match the objects by uid
+            _, i_old, i_new = np.intersect1d(prev.uids, cur.uids, assume_unique=True, return_indices=True)
+            changed = (prev.world[i_old] != cur.world[i_new]).any(axis=(1, 2))
+            changed |= prev.tokens()[i_old] != cur.tokens()[i_new]
+            gone = np.ones(len(prev.uids), bool)
+            gone[i_old] = False
+            new = np.ones(len(cur.uids), bool)
+            new[i_new] = False
+            old_rows = np.concatenate([i_old[changed], np.flatnonzero(gone)])
+            moved = np.concatenate([i_new[changed], np.flatnonzero(new)])
+            # the old bounds: a new object set has a new graph (the old one intact); the same graph
+            # took new local bounds in place for meshes that changed shape (_reshaped keeps the old)
+            lc_old, lr_old = prev.spatial.local_spheres
+            if prev.spatial is cur.spatial and self._reshaped is not None:
+                objs, c0, r0 = self._reshaped
+                lc_old, lr_old = lc_old.copy(), lr_old.copy()
+                lc_old[objs], lr_old[objs] = c0, r0
+        # blended objects cast no shadow: their motion changes none
+        if prev.blended is not None and len(old_rows):
+            old_rows = old_rows[~prev.blended[old_rows]]
+        if self.blended is not None and len(moved):
             moved = moved[~self.blended[moved]]
-        if not len(moved):
-            self._moved = (np.zeros((0, 3)), np.zeros(0))
-            return self._moved
-        old = prev[moved]
+        old = prev.world[old_rows]
         m3 = old[:, :3, :3]
-        c_old = np.einsum("nij,nj->ni", m3, lc_old[moved]) + old[:, :3, 3]
-        r_old = lr_old[moved] * stretch_bound(m3)
+        c_old = np.einsum("nij,nj->ni", m3, lc_old[old_rows]) + old[:, :3, 3]
+        r_old = lr_old[old_rows] * stretch_bound(m3)
         wc, wr = self.spatial.world_spheres
-        self._moved = (np.concatenate([c_old, wc[moved]]), np.concatenate([r_old, wr[moved]]))
+        self._moved = (np.concatenate([c_old, wc[moved]]).reshape(-1, 3), np.concatenate([r_old, wr[moved]]))
         return self._moved
 
     def shadow_bind_group(self, layout=None):

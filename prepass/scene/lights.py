@@ -186,11 +186,13 @@ class LightSet:
         except (IndexError, TypeError, ValueError):
             raise ParameterError(f"set_shadows: index {index!r} does not select {kind} lights "
                                  f"(there are {len(group['intensity'])})") from None
-        group["shadows"][idx] = _flags(shadows, len(idx))
+        flags = _flags(shadows, len(idx))  # everything checked before anything changes
         if shadow_kind is not None:
             if kind != "point":
                 raise ParameterError("shadow_kind applies to point lights only")
-            group["shadow_kind"][idx] = _shadow_kinds(shadow_kind, len(idx))
+            kinds = _shadow_kinds(shadow_kind, len(idx))
+            group["shadow_kind"][idx] = kinds
+        group["shadows"][idx] = flags
 
 
 def _flags(value, n: int) -> np.ndarray:

@@ -79,6 +79,11 @@ class Scene:
         #: no object motion against the previous frame's rows)
         self.objects_version = 0
         self.object_nodes = np.zeros(0, np.int64)
+        #: per object, a number no other object of this scene ever had (increasing in row order):
+        #: renderers match the objects of two frames with it (the shadow cache: an added or removed
+        #: object invalidates only the maps it touches)
+        self.object_uids = _readonly(np.zeros(0, np.int64))
+        self._next_uid = 0
         self._world_cache = None  # (tree, object_nodes, (tree version, objects_version), world)
         #: per object: whether its node was made for it (add / add_instances without ``nodes``);
         #: remove frees only such nodes — one given with ``node=`` belongs to whoever made it
@@ -476,6 +481,8 @@ class Scene:
         start = self.object_count
         self.mesh_ids = np.concatenate([self.mesh_ids, np.full(n, mid, np.int32)])
         self.object_nodes = np.concatenate([self.object_nodes, new_nodes])
+        self.object_uids = _readonly(np.concatenate([self.object_uids, np.arange(self._next_uid, self._next_uid + n)]))
+        self._next_uid += n
         self.object_owns_node = np.concatenate([self.object_owns_node, np.full(n, nodes is None)])
         self.material_rows = np.concatenate([self.material_rows, rows])
         self.texset_ids = np.concatenate([self.texset_ids, np.full(n, self.texset_id(material), np.int32)])
@@ -562,6 +569,7 @@ class Scene:
         if len(idx):
             self.mesh_ids = self.mesh_ids[keep]
             self.object_nodes = self.object_nodes[keep]
+            self.object_uids = _readonly(self.object_uids[keep])
             self.object_owns_node = self.object_owns_node[keep]
             self.material_rows = self.material_rows[keep]
             self.texset_ids = self.texset_ids[keep]
@@ -596,6 +604,11 @@ class Scene:
             raise ParameterError(f"nodes carrying objects {carried[:5].tolist()}{' …' if len(carried) > 5 else ''} "
                                  "cannot be removed from the tree alone: use scene.remove_nodes(nodes), which "
                                  "removes their objects too, or scene.remove(objects) first")
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
 
 
 def _is_root(parent) -> bool:

@@ -469,3 +469,83 @@ def test_an_opaque_materials_texture_assigned_again_keeps_the_shadow_maps(gpu):
         tex.image = np.full((2, 2, 4), 50 * k, np.uint8)
         st = r.render(s, (64, 48)).stats["shadows"]
         assert st["tile_updates"] == 0 and st["tile_reuses"] > 0, st
+
+
+def test_adding_and_removing_objects_redraws_only_the_maps_they_touch(gpu):
+    """Objects are matched across frames by Scene.object_uids: an object added (its new sphere) or
+    removed (its old one) invalidates the tiles and cascades it touches, no others — also with a
+    new mesh and a masked material of its own, and the cascades' depth range takes only objects
+    over their squares (found in review: any add or remove redrew every map, under a budget the
+    shadows took five frames to come back, and a far sphere stretched the cascades' depth range
+    to 6·10⁵ m). Every frame equals a fresh renderer's."""
+    from prepass.geometry import uv_sphere
+
+    scene, mover = _cache_scene()
+    scene.lights.add_directional((0.35, -1.0, 0.55), intensity=2.0, shadows=True)
+    r = renderer(gpu)
+    r.update("csm", max_distance=20.0)
+    r.render(scene, SIZE)
+    assert shadows(r.render(scene, SIZE))["tile_updates"] == 0
+    fits = [f.z_range for f in r.data.shadow_resources().cascade_fits]
+
+    def frame():
+        got = r.render(scene, SIZE, ("hdr",))
+        fresh = renderer(gpu)
+        fresh.update("csm", max_distance=20.0)
+        assert np.array_equal(got["hdr"], fresh.render(scene, SIZE, ("hdr",))["hdr"])
+        return shadows(got)
+
+    masked = Material((0.5, 0.5, 0.5), alpha_mode="mask", alpha_cutoff=0.5)
+    far = scene.add(uv_sphere(0.5, (16, 8)), masked, position=(5000.0, -3000.0, 5000.0))
+    s = frame()
+    assert s["tile_updates"] == 0 and s["cascade_updates"] == 0 and s["evictions"] == 0, s
+    assert [f.z_range for f in r.data.shadow_resources().cascade_fits] == fits
+    scene.remove([far])
+    s = frame()
+    assert s["tile_updates"] == 0 and s["cascade_updates"] == 0, s
+    # one under spot light 0: its tile (and the cascades over it), nothing else
+    near = scene.add(uv_sphere(0.2, (16, 8)), masked, position=(-2.3, 0.3, 2.6))
+    s = frame()
+    cache = r.data.shadow_resources().atlas_cache
+    assert cache.last_updated == [("spot", 0, 0)] and s["cascade_updates"] >= 1, (cache.last_updated, s)
+    scene.remove([mover])  # rows after it move down: matched by uid, not by row
+    s = frame()
+    assert cache.last_updated == [("spot", 0, 0)], cache.last_updated
+    scene.remove([near - 1])
+    frame()
+
+
+def test_an_added_far_object_under_a_budget_changes_no_pixel(gpu):
+    """With a per-frame budget the maps were all redrawn over several frames after any add (found
+    in review: five frames of 470–1395 changed pixels, up to 12 % brighter, where the tiles were
+    placed anew): none is drawn again."""
+    from prepass.geometry import uv_sphere
+
+    scene, _ = _cache_scene()
+    r = renderer(gpu, update_budget=4)
+    for _ in range(6):
+        r.render(scene, SIZE)
+    before = r.render(scene, SIZE, ("hdr",))["hdr"]
+    scene.add(uv_sphere(0.5, (16, 8)), Material(), position=(700.0, 0.0, 700.0))
+    for _ in range(3):
+        res = r.render(scene, SIZE, ("hdr",))
+        assert shadows(res)["tile_updates"] == 0 and np.array_equal(res["hdr"], before)
+
+
+def test_an_atlas_resize_counts_the_tiles_it_loses_as_evictions(gpu):
+    scene, _ = _cache_scene()
+    r = renderer(gpu)
+    r.render(scene, SIZE)
+    tiles = shadows(r.render(scene, SIZE))["tile_reuses"]
+    r.update("shadow_atlas", atlas_size=1024)
+    s = shadows(r.render(scene, SIZE))
+    assert tiles == 12 and s["evictions"] == tiles and s["tile_updates"] == tiles, s
+
+
+def test_a_refused_set_shadows_changes_nothing():
+    scene, _ = _cache_scene()
+    for kind, kw in (("spot", {"shadow_kind": "cube"}), ("point", {"shadow_kind": "sphere"})):
+        before = getattr(scene.lights, kind)["shadows"].copy()
+        with pytest.raises(Exception, match="shadow_kind"):
+            scene.lights.set_shadows(kind, 0, False, **kw)
+        assert np.array_equal(getattr(scene.lights, kind)["shadows"], before)

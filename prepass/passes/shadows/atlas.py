@@ -420,6 +420,10 @@ class ShadowAtlasPass(RenderPass):
         config = (size, tuple(sizes), self.border(opts))
         cache = res.atlas_cache
         if res.ensure_atlas(size) or cache is None or self._config != config or self._epoch != data.shadow_epoch:
+            if cache is not None:  # every tile it held is lost: evictions (found in review: a resize counted 0)
+                for st in cache.lights.values():
+                    for i in np.flatnonzero(st.level >= 0):
+                        stats["evictions"] += cache.free_light(st, int(i))
             cache = res.atlas_cache = AtlasCache(size, sizes)
             self._config, self._epoch = config, data.shadow_epoch
         if self._renderer is None:

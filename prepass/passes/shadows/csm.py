@@ -259,14 +259,28 @@ class CascadedShadowPass(RenderPass):
             self._keys.clear()  # a frame without cascades sees no moves: redraw them all when they return
         return False
 
-    def _z_range(self, light: int, rot: np.ndarray, data) -> tuple:
+    def _z_range(self, light: int, rot: np.ndarray, data, squares: list) -> tuple:
+        """The light-space depth range of the light's cascades: the extent along the light of the
+        objects whose spheres reach a cascade's square (``squares``: fits, their xy centre and
+        half width) — only those can cast or take a shadow there. Of every object, a 1 m sphere on the
+        horizon stretched it to 6·10⁵ m and the floor shadowed itself (found in review). Kept while
+        the new range lies inside it and it is at most twice as deep (a moving object does not
+        redraw every frame)."""
         scene = data.scene
+        lo = hi = None
         if scene.object_count:
             centres, radii = data.spatial.world_spheres
-            z = centres @ rot[2]
-            lo, hi = float((z - radii).min()), float((z + radii).max())
-        else:
-            lo, hi = -1.0, 1.0
+            lc = centres @ rot.T  # light space
+            near = np.zeros(len(radii), bool)
+            for f in squares:
+                near |= (np.abs(lc[:, 0] - f.centre[0]) <= f.half_width + radii) & \
+                        (np.abs(lc[:, 1] - f.centre[1]) <= f.half_width + radii)
+            if near.any():
+                z, r = lc[near, 2], radii[near]
+                lo, hi = float((z - r).min()), float((z + r).max())
+        if lo is None:  # nothing there: a range around the cascades
+            last = squares[-1]
+            lo, hi = float(last.centre[2] - last.half_width), float(last.centre[2] + last.half_width)
         old = self._z.get(light)
         if old is not None and old[0] <= lo and hi <= old[1] and (old[1] - old[0]) <= 2.0 * (hi - lo) + 1e-6:
             return old
@@ -306,7 +320,8 @@ class CascadedShadowPass(RenderPass):
         fits = []
         for j in range(n):
             d = lights["direction"][order[j]]
-            z = self._z_range(j, light_rotation(d), data)
+            squares = fit_cascades(view, data.proj_matrix, d, opts, (-1.0, 1.0), light=j)  # (xy: z-free)
+            z = self._z_range(j, light_rotation(d), data, squares)
             fits.extend(fit_cascades(view, data.proj_matrix, d, opts, z, light=j))
         res.cascade_fits = fits
         # a layer this frame does not use (a light that stopped casting, fewer cascades) sees no
