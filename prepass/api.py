@@ -11,6 +11,7 @@ from .assets.images import (
 from .errors import ParameterError
 from .renderers import create_renderer
 from .renderers.base import check_scene
+from .scene.materials import is_choice
 
 VIEWS = ("color", "normals", "depth", "lightbuffer", "ao", "cascades", "shadowatlas")
 #: debug views of the shadow system (prepass/passes/shadows/debug.py)
@@ -58,7 +59,7 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
     Nothing is written if anything fails.
     """
     check_scene(scene, "render_to_file")
-    if view not in VIEWS:
+    if not is_choice(view, VIEWS):
         raise ParameterError(f"output view must be one of {', '.join(VIEWS)}, got {view!r}")
     path = check_output_path(path)
     if view in SHADOW_VIEWS:
@@ -119,7 +120,7 @@ def view_image(scene, size=(1280, 720), renderer: str = "lightprepass", view: st
     """(8-bit image, RenderResult) of ``view`` — the picture ``render_to_file`` writes to a PNG:
     the final colour, a buffer made viewable, or a shadow debug view (the atlas at its own size)."""
     check_scene(scene, "view_image")
-    if view not in VIEWS:
+    if not is_choice(view, VIEWS):
         raise ParameterError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
     if view in SHADOW_VIEWS:
         from .passes.shadows.debug import render_debug_view

@@ -216,6 +216,7 @@ class SceneData:
         self._prev_world = None
         self._prev_objects = None  # scene.objects_version of _prev_world (another scene is a cut)
         self._prev_shot = None  # (scene, camera, size) of the last frame: another one is a cut
+        self.was_cut = True  # whether the last update was a cut
         self._before = None  # (view_proj, prev_view_proj, _prev_world, _prev_objects, _prev_shot) before the last update (frame_failed)
         self.order = np.zeros(0, np.int64)
         self.queue = RenderQueue()
@@ -349,6 +350,7 @@ class SceneData:
         shot = (id(scene), id(cam), tuple(size), getattr(cam, "model", None))
         cut = shot != self._prev_shot
         self._prev_shot = shot
+        self.was_cut = cut  # this frame is a cut (auto-exposure jumps to its target too)
         if self.skins is not None:
             self.skins.update(scene.meshes, cut)
         self.prev_view_proj = self.view_proj if self._prev_world is not None and not cut else proj @ view

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
-from .materials import real_number
+from .materials import is_choice, real_number
+from .tree import WORLD_LIMIT
 
 log = logging.getLogger("prepass.camera")
 
@@ -35,6 +36,9 @@ def _vec3(value, name) -> np.ndarray:
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}") from None
     if a.shape != (3,) or not np.isfinite(a).all():
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}")
+    if name != "up" and (np.abs(a) >= WORLD_LIMIT).any():  # the view matrix is uploaded as float32
+        raise ParameterError(f"camera {name} must lie within ±{WORLD_LIMIT:g} m (the GPU's 32-bit floats, as the "
+                             f"scene's objects), got {value!r}")
     return a
 
 
@@ -42,6 +46,7 @@ def look_at(position, target, up) -> np.ndarray:
     """World → view matrix (4×4 float64) for a camera at ``position`` looking at ``target``."""
     p, t, u = (np.asarray(x, dtype=np.float64) for x in (position, target, up))
     f = t - p
+    u = u / max(float(np.abs(u).max()), 1e-300)  # scaled first: |up|² of 1e200 overflows (a direction only)
     fl = np.linalg.norm(f)
     if fl < 1e-12:
         raise ParameterError("camera target must differ from camera position")
@@ -235,7 +240,7 @@ def _check_sensor(v) -> tuple:
 
 
 def _check_tonemap(v) -> str:
-    if v not in TONEMAPS:
+    if not is_choice(v, TONEMAPS):
         raise ParameterError(f"tonemap must be one of {', '.join(map(repr, TONEMAPS))}, got {v!r}")
     return v
 

@@ -90,10 +90,10 @@ class Texture:
             img = np.concatenate([rgb, alpha], axis=2)
         object.__setattr__(self, "image", np.ascontiguousarray(img))  # (not through __setattr__: no recount)
         for k in ("wrap_u", "wrap_v"):
-            if getattr(self, k) not in WRAPS:
+            if not is_choice(getattr(self, k), WRAPS):
                 raise ParameterError(f"texture {self.name!r}: {k} must be one of {WRAPS}")
         for k in ("mag_filter", "min_filter", "mipmap_filter"):
-            if getattr(self, k) not in FILTERS:
+            if not is_choice(getattr(self, k), FILTERS):
                 raise ParameterError(f"texture {self.name!r}: {k} must be one of {FILTERS}")
         if self.mipmaps not in (True, False) or isinstance(self.mipmaps, str):
             raise ParameterError(f"texture {self.name!r}: mipmaps must be True or False, got {self.mipmaps!r}")
@@ -177,7 +177,7 @@ class Material:
         if not (np.isfinite(p) and MIN_POWER <= p <= MAX_POWER):
             raise ParameterError(f"material power must be in [{MIN_POWER:g}, {MAX_POWER:g}], got {self.power!r}")
         self.power = p
-        if self.model not in MODELS:
+        if not is_choice(self.model, MODELS):
             raise ParameterError(f"material model {self.model!r} is unknown; available: {', '.join(MODELS)}")
         for k in ("metallic", "roughness", "occlusion_strength"):
             v = real_number(getattr(self, k))
@@ -198,7 +198,7 @@ class Material:
             raise ParameterError(f"material normal_scale must be a finite number that fits a 32-bit float, "
                                  f"got {self.normal_scale!r}")
         self.normal_scale = real_number(self.normal_scale)
-        if self.normal_map_kind not in NORMAL_MAP_KINDS:
+        if not is_choice(self.normal_map_kind, NORMAL_MAP_KINDS):
             raise ParameterError(f"material normal_map_kind must be one of {', '.join(NORMAL_MAP_KINDS)}")
         if not isinstance(self.emissive_vertex_color, (bool, np.bool_)):
             raise ParameterError(f"material emissive_vertex_color must be True or False, got {self.emissive_vertex_color!r}")
@@ -206,7 +206,7 @@ class Material:
         if not isinstance(self.double_sided, (bool, np.bool_)):
             raise ParameterError(f"material double_sided must be True or False, got {self.double_sided!r}")
         self.double_sided = bool(self.double_sided)
-        if self.alpha_mode not in ALPHA_MODES:
+        if not is_choice(self.alpha_mode, ALPHA_MODES):
             raise ParameterError(f"material alpha_mode must be one of {', '.join(ALPHA_MODES)}, got {self.alpha_mode!r}")
         for k, hi, span in (("alpha_cutoff", np.inf, "≥ 0 (above 1 cuts every texel)"), ("opacity", 1.0, "in [0, 1]")):
             v = real_number(getattr(self, k))
@@ -298,6 +298,12 @@ def real_number(value) -> float:
         return float(value)
     except OverflowError:  # an int beyond float range: as far out of every range as ±inf
         return float("inf") if value > 0 else float("-inf")
+
+
+def is_choice(value, choices) -> bool:
+    """``value`` is one of the strings ``choices`` (an array is none: numpy's == would answer for
+    ``in`` element by element, and a one-element array passed)."""
+    return isinstance(value, str) and value in choices
 
 
 def is_integer(value) -> bool:

@@ -37,7 +37,7 @@ import numbers
 import numpy as np
 
 from ..errors import ParameterError
-from .materials import Texture, real_number
+from .materials import Texture, is_choice, real_number
 
 BLEND_MODES = ("additive", "alpha")
 #: the largest colour: the HDR targets' largest finite value (fp16)
@@ -142,7 +142,7 @@ class Particles:
             raise ParameterError(f"{who}: size_min ({lo:g}) must not exceed size_max ({hi:g})")
         _number(self.fade_threshold, f"{who}: fade_threshold", 0.0, MAX_POINT_SIZE)
         _number(self.soft_distance, f"{who}: soft_distance", 0.0, 1e6)
-        if self.blend not in BLEND_MODES:
+        if not is_choice(self.blend, BLEND_MODES):
             raise ParameterError(f"{who}: blend must be one of {', '.join(BLEND_MODES)}, got {self.blend!r}")
         if self.texture is not None and not isinstance(self.texture, Texture):
             raise ParameterError(f"{who}: texture must be a prepass Texture or None, got {type(self.texture).__name__}")

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from ..errors import ParameterError
-from ..scene.materials import is_integer
+from ..scene.materials import is_choice, is_integer
 
 BLIT = """
 @group(0) @binding(0) var t_image: texture_2d<f32>;
@@ -212,7 +212,7 @@ class Viewer:
         if renderer == "deferred":
             msaa = 1  # deferred has no MSAA (docs/renderers.md)
         view = changes.get("view", self.view)
-        if view not in VIEWS:
+        if not is_choice(view, VIEWS):
             raise ParameterError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
         animation = self.animation
         if "animation" in changes:

@@ -187,11 +187,14 @@ def test_auto_exposure_meters_the_log_average_and_adapts(gpu):
     assert ae.state()["ev100"] == pytest.approx(ev + 2, abs=2e-3)
 
 
-@pytest.mark.parametrize("cut", ["switched back on", "another scene and camera"])
+@pytest.mark.parametrize("cut", ["switched back on", "another scene and camera", "another model", "another size",
+                                 "Renderer.cut() into black"])
 def test_auto_exposure_jumps_to_its_target_after_a_cut(gpu, cut):
-    """After auto-exposure was off, or on the first frame of another scene and camera, the meter's
-    target is taken at once — as a fresh renderer does — not adapted from the last shot (before:
-    EV 14.6 instead of 2.2 for the first dark frame after a bright one)."""
+    """After auto-exposure was off, or on the first frame of another scene and camera — or camera
+    model, or frame size, the cuts motion blur knows — the meter's target is taken at once, as a
+    fresh renderer does, not adapted from the last shot (before: EV 14.6 instead of 2.2 for the
+    first dark frame after a bright one; a model or size change was not a cut; a cut opening on a
+    black frame held the last shot's EV, found in review)."""
     def camera():
         cam = PhysicalCamera(position=(0, 0, 4), target=(0, 0, 0), fov_deg=40, model="phone")
         cam.dof = cam.motion_blur = False
@@ -208,14 +211,33 @@ def test_auto_exposure_jumps_to_its_target_after_a_cut(gpu, cut):
         dark = card_scene(cam, lux=10.0)
         r.render(dark, (64, 48))
         cam.auto_exposure = True
-    else:
+    elif cut == "another scene and camera":
         dark = card_scene(camera(), lux=10.0)
-    r.render(dark, (64, 48))
+    size = (64, 48)
+    if cut in ("another model", "another size"):  # the same scene and camera, its light dimmed
+        dark = bright
+        dark.lights.directional["intensity"][:] = 10.0
+        if cut == "another model":
+            cam.model = "full-frame 50mm f/1.8"
+            cam.dof = cam.motion_blur = False
+            cam.auto_exposure = True
+        else:
+            size = (62, 48)
+    elif cut == "Renderer.cut() into black":
+        dark = card_scene(cam, lux=0.0)  # the first frame of the new shot meters nothing
+        r.cut()
+        r.render(dark, size)
+        dark.lights.directional["intensity"][:] = 10.0
+    r.render(dark, size)
     got = ae.state()["ev100"]
     other = fresh(gpu)
-    other.render(dark, (64, 48))
+    if cut == "Renderer.cut() into black":
+        dark.lights.directional["intensity"][:] = 0.0
+        other.render(dark, size)
+        dark.lights.directional["intensity"][:] = 10.0
+    other.render(dark, size)
     assert got == pytest.approx(other.frame.pass_named("exposure").state()["ev100"], abs=1e-4)
-    assert got < 5.0
+    assert got < 7.5
 
 
 # =============================================================================================

@@ -282,3 +282,40 @@ def test_values_a_camera_derives_are_not_settings(name):
     with pytest.raises(ParameterError, match=f"camera {name} is not a setting"):
         setattr(cam, name, 3)
     assert callable(cam.view_matrix)
+
+
+def test_a_choice_given_an_array_is_a_named_error():
+    """An array for a string option is refused by name (found in review: numpy's "truth value of an
+    array is ambiguous", and a one-element array passed as the string it holds)."""
+    import numpy as np
+
+    from prepass import Material
+    from prepass.errors import ParameterError
+    from prepass.passes.postfx.dof import DepthOfFieldOptions
+    from prepass.passes.postfx.tonemap import ToneMapOptions
+    from prepass.scene import PhysicalCamera
+    from prepass.scene.materials import Texture
+
+    for arr in (np.array(["aces", "hable"]), np.array(["aces"]), np.array([1.0, 2.0])):
+        for make in (lambda: PhysicalCamera(tonemap=arr), lambda: ToneMapOptions(operator=arr).validate(),
+                     lambda: DepthOfFieldOptions(model=arr).validate(), lambda: Material(model=arr),
+                     lambda: Material(alpha_mode=arr), lambda: Texture(np.zeros((2, 2, 4), np.uint8), wrap_u=arr)):
+            with pytest.raises(ParameterError, match="tonemap|model|alpha_mode|wrap_u"):
+                make()
+
+
+def test_a_camera_beyond_float32_range_is_refused_by_name():
+    """Positions and targets stay inside the scene's float32 margin, and a huge up vector is only
+    a direction (found in review: 1e200 was refused as "up parallel to the view", and a view from
+    1e308 to −1e308 was accepted with a NaN matrix)."""
+    import numpy as np
+
+    from prepass.errors import ParameterError
+
+    for kw in (dict(position=(1e200, 0, 0), target=(0, 0, 0)), dict(position=(0, 0, 1e160)),
+               dict(position=(1e308, 0, 0), target=(-1e308, 0, 0)), dict(target=(0, 0, -3.1e38))):
+        with pytest.raises(ParameterError, match=r"camera (position|target) must lie within"):
+            Camera(**kw)
+    c = Camera(position=(1e30, 0, 0), target=(0, 0, 0), up=(0, 1e300, 0))
+    assert np.isfinite(c.view_matrix()).all()
+    np.testing.assert_allclose(c.view_matrix()[1, :3], (0, 1, 0))

@@ -25,7 +25,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...frame.resources import Target
-from ...scene.materials import is_integer
+from ...scene.materials import is_choice, is_integer
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
 
 MODELS = ("physical", "simple")
@@ -43,7 +43,7 @@ class DepthOfFieldOptions:
 
     def validate(self):
         check_enabled(self.enabled)
-        if self.model not in MODELS:
+        if not is_choice(self.model, MODELS):
             raise ParameterError(f"dof model must be one of {', '.join(map(repr, MODELS))}, got {self.model!r}")
         check_range("dof max_coc_px", self.max_coc_px, 1.0, 128.0)
         if not is_integer(self.samples) \

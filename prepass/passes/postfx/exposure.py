@@ -113,6 +113,8 @@ class AutoExposurePass(PostFXPass):
         if self._partials is None or self._partials.size < 8 * tx * ty:
             self._partials = dev.create_buffer(label="exposure-partials", size=8 * tx * ty,
                                                usage=wgpu.BufferUsage.STORAGE)
+        if getattr(ctx.data, "was_cut", False):  # the renderer's cut: another scene, camera, size or model
+            self._reset = True
         o, phys = self.options, physical_camera(self.camera)
         dt, speed = self.timing()
         meter = np.zeros(12, np.float32)

@@ -22,7 +22,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...frame.resources import Target
-from ...scene.materials import is_integer
+from ...scene.materials import is_choice, is_integer
 from .base import HDR_FORMAT, PostFXChain, PostFXPass, check_range, physical_camera, stage_entries
 
 OPERATORS = {"aces": 0, "reinhard": 1, "hable": 2, "linear": 3}
@@ -60,7 +60,7 @@ class ToneMapOptions:
     def validate(self):
         from ...scene.camera import TONEMAPS
 
-        if self.operator is not None and self.operator not in TONEMAPS:
+        if self.operator is not None and not is_choice(self.operator, TONEMAPS):
             raise ParameterError(f"tonemap operator must be one of {', '.join(map(repr, TONEMAPS))} or None, "
                                  f"got {self.operator!r}")
         check_range("tonemap white", self.white, 1.0, 1000.0)

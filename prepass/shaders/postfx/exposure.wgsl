@@ -91,8 +91,10 @@ fn cs_adapt(@builtin(local_invocation_index) li: u32) {
     if (li == 0u) {
         let pre = u_meter.p0.x;
         let count = wg_count[0];
-        // nothing metered (a black frame): hold the current EV (the camera's on the first frame)
-        let held = select(log2(1.0 / (1.2 * pre)) + u_meter.p1.z, state.ev100, state.valid > 0.5);
+        // nothing metered (a black frame): hold the current EV (the camera's on the first frame and
+        // after a reset: a cut that opens on black must not keep the last shot's EV, found in review)
+        let held = select(log2(1.0 / (1.2 * pre)) + u_meter.p1.z, state.ev100,
+                          state.valid > 0.5 && u_meter.p1.w < 0.5);
         let log_avg = wg_sum[0] / max(count, 1.0);
         let target_ev = select(held, clamp(log_avg + log2(100.0 / 12.5), u_meter.p0.z, u_meter.p0.w), count > 0.0);
         var ev = target_ev;
