@@ -200,11 +200,15 @@ def _check_view(view: str, renderer: str | None, msaa: int) -> None:
     again once the scene is loaded."""
     from .renderers import RENDERERS
 
-    if view == "cascades" and msaa != 1:
-        raise ParameterError("--output cascades needs --msaa 1 (the cascade view reads the single-sampled depth)")
-    if renderer is None or view in ("color", "shadowatlas", "cascades"):
+    if renderer is None:
         return
-    sources = RENDERERS[renderer].SOURCES
+    cls = RENDERERS[renderer]
+    if view == "cascades" and msaa != 1 and cls.SOURCES["depth"].split(".")[0] in cls.MSAA_PASSES:
+        raise ParameterError(f"--output cascades needs --msaa 1 with renderer {renderer!r} (the cascade view reads "
+                             "the single-sampled depth, which its MSAA makes multisampled)")
+    if view in ("color", "shadowatlas", "cascades"):
+        return
+    sources = cls.SOURCES
     if view not in sources:
         views = ["color", *(v for v in ("normals", "depth", "lightbuffer", "ao") if v in sources), "cascades",
                  "shadowatlas"]
@@ -393,7 +397,9 @@ def shaders(adapter, no_compile):
             except PrepassError as exc:
                 failures += 1
                 click.echo(f"{'FAILED':>14}  {label}\n{exc}", err=True)
-    click.echo(f"{len(names)} shaders, {failures} failed")
+    variants = sum(len(VARIANTS.get(name, [{}])) for name in names)
+    click.echo(f"{len(names)} shaders ({variants} variants), {failures} variant{'s' if failures != 1 else ''} failed"
+               if failures else f"{len(names)} shaders, 0 failed")
     sys.exit(1 if failures else 0)
 
 

@@ -13,7 +13,7 @@ RENDERERS = {"lightprepass": LightPrePassRenderer, "forward": ForwardRenderer, "
 
 def create_renderer(name: str = "lightprepass", gpu=None, adapter: str | None = None, msaa: int = 1,
                     timestamps: bool = False) -> Renderer:
-    if name not in RENDERERS:
+    if not isinstance(name, str) or name not in RENDERERS:
         raise ParameterError(f"unknown renderer {name!r}; available: {', '.join(RENDERERS)}")
     return RENDERERS[name](gpu=gpu, adapter=adapter, msaa=msaa, timestamps=timestamps)
 

@@ -190,6 +190,9 @@ class Renderer:
                                  f"render at most {limit}x{limit}")
         if isinstance(outputs, str):
             outputs = (outputs,)  # one name, not its letters
+        if not isinstance(outputs, (tuple, list)) or not all(isinstance(o, str) for o in outputs):
+            raise ParameterError(f"outputs must be output names (a str, or a tuple or list of them) from "
+                                 f"{', '.join(OUTPUTS)}; got {outputs!r}")
         check_scene(scene, "render")
         bad = [o for o in outputs if o not in OUTPUTS]
         if bad:

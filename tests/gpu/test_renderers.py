@@ -324,3 +324,18 @@ def test_a_lightprepass_material_msaa_update_sets_the_renderers_msaa(gpu):
     assert r.msaa == 4 and r.frame.pass_named("material").options.msaa == 4
     r.update("material", msaa=1)
     assert r.msaa == 1
+
+
+def test_the_api_names_unhashable_or_missing_arguments(gpu):
+    """render's outputs, renderer and msaa are named when they are of the wrong kind (found in
+    review: TypeError "'NoneType' object is not iterable" and "unhashable type: 'list'")."""
+    import prepass
+    from prepass.errors import ParameterError
+
+    scene = Scene()
+    for kw, what in (({"outputs": None}, "outputs must be output names"), ({"outputs": [3]}, "outputs must be"),
+                     ({"renderer": ["forward"]}, "unknown renderer"), ({"renderer": {"forward": 1}}, "unknown renderer"),
+                     ({"msaa": [4]}, "msaa must be 1 or 4")):
+        with pytest.raises(ParameterError, match=what):
+            prepass.render(scene, (16, 16), **kw)
+    assert prepass.render(scene, (16, 16), outputs=["color"])["color"].shape == (16, 16, 4)

@@ -596,7 +596,8 @@ def test_version():
     (["render", "--output", "cascades", "-o", "a.png", "--size", "16x16"], "directional light with shadows"),
     (["view", "--screenshot", "shot.jpg", "--no-ui"], "--screenshot writes a PNG"),
     # the flags the user typed, refused before any work (found in review)
-    (["render", "--output", "cascades", "--msaa", "4", "-o", "a.png"], "--output cascades needs --msaa 1"),
+    (["render", "--renderer", "forward", "--output", "cascades", "--msaa", "4", "-o", "a.png"],
+     "--output cascades needs --msaa 1 with renderer 'forward'"),
     (["render", "--renderer", "forward", "--output", "normals", "-o", "a.png"],
      "--output normals: renderer 'forward' has no normals buffer; its --output views: color, depth, ao, cascades"),
     (["render", "--renderer", "deferred", "--output", "lightbuffer", "-o", "a.npy"],
@@ -684,3 +685,40 @@ def test_the_file_api_names_a_scene_file_passed_for_its_scene(tmp_path):
         with pytest.raises(ParameterError, match="needs a prepass Scene, got (SceneFile .*pass its .scene|str)"):
             call()
     assert listing(tmp_path) == []
+
+
+def test_the_cascade_view_of_lightprepass_takes_msaa_4(tmp_path):
+    """lightprepass's depth stays single-sampled with --msaa 4 (only its material pass is
+    multisampled): --output cascades works there and equals --msaa 1 (found in review: the CLI
+    refused it for every renderer)."""
+    scene = tmp_path / "s.toml"
+    scene.write_text('[render]\nsize = [32, 24]\n\n[[light]]\ntype = "directional"\ndirection = [0.3, -1, -0.5]\n'
+                     'shadows = true\n\n[[object]]\nshape = "plane"\nsize = [10, 10]\n')
+    for msaa in ("1", "4"):
+        assert_ok(invoke("render", scene, "--msaa", msaa, "--output", "cascades", "-o", tmp_path / f"c{msaa}.npy"))
+    a, b = np.load(tmp_path / "c1.npy"), np.load(tmp_path / "c4.npy")
+    assert (a >= 0).any() and np.array_equal(a, b)
+
+
+def test_the_shaders_summary_counts_variants_that_failed(monkeypatch):
+    """A failure is counted per variant and said so (found in review: "40 shaders, 60 failed")."""
+    import importlib
+
+    from prepass.errors import ShaderError
+
+    compose = importlib.import_module("prepass.shaders.compose")  # (the package exports a compose() function)
+
+    real = compose.compose
+
+    def broken(name, defines=None):
+        if name == "passes/light_tiled.wgsl":
+            raise ShaderError("broken on purpose", name, 1)
+        return real(name, defines)
+
+    monkeypatch.setattr(compose, "compose", broken)
+    r = invoke("shaders", "--no-compile")
+    n = len(compose.VARIANTS.get("passes/light_tiled.wgsl", [{}]))
+    assert r.exit_code == 1
+    assert r.stdout.splitlines()[-1] == (f"{len(_wgsl_files())} shaders "
+                                         f"({sum(len(compose.VARIANTS.get(f, [{}])) for f in _wgsl_files())} "
+                                         f"variants), {n} variant{'s' if n != 1 else ''} failed"), r.stdout[-300:]
