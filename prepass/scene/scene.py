@@ -157,11 +157,22 @@ class Scene:
         tree_world = self.tree.world  # brings the tree up to date (its version bumps if anything moved)
         versions = (self.tree.version, self.objects_version)
         cached = self._world_cache
-        if cached is None or cached[0] is not self.tree or cached[1] is not self.object_nodes or cached[2] != versions:
+        if cached is not None and cached[0] is self.tree and cached[1] is self.object_nodes and cached[2] == versions:
+            return cached[3]
+        if cached is not None and cached[0] is self.tree and cached[1] is self.object_nodes:
+            # the same objects: a copy with the rows whose nodes were recomputed since (a copy, not
+            # an edit: a renderer keeps the last frame's array to compare with)
+            changed = np.flatnonzero(self.tree.stamps[self.object_nodes] > cached[2][0])
+            if len(changed) * 4 < len(self.object_nodes):
+                w = cached[3].copy()
+                w[changed] = tree_world[self.object_nodes[changed]]
+            else:
+                w = tree_world[self.object_nodes]
+        else:
             w = tree_world[self.object_nodes]
-            w.flags.writeable = False
-            self._world_cache = cached = (self.tree, self.object_nodes, versions, w)
-        return cached[3]
+        w.flags.writeable = False
+        self._world_cache = (self.tree, self.object_nodes, versions, w)
+        return w
 
     def bind_skin(self, mesh: Mesh, joint_nodes, inverse_bind_matrices, node: int) -> None:
         """Drive the palette of a skinned ``mesh`` from the tree: joint i is tree node
