@@ -128,4 +128,5 @@ def test_frames_with_ssao_and_ssgi_do_not_grow_the_process(gpu):
         r.update("ssao", resolution=res)
         r.update("ssgi", resolution=res)
         r.render(s, (32, 24))
+    print("rss growth MB", rss_mb() - before)
     assert rss_mb() - before < 15.0
