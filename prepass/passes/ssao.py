@@ -48,6 +48,9 @@ AO_FORMAT = "r16float"
 #: neighbours farther from the pixel's tangent plane than this fraction of its distance are not blurred
 #: in (a plane at any slope keeps all its neighbours; a depth step between surfaces loses them)
 DEPTH_TOLERANCE = 0.02
+#: passes/ssao_common.wgsl BLUR_GATHER_COS: the indirect light's blur and upsample keep to neighbours
+#: whose depth normals face within acos(0.9) ≈ 26° of the pixel's
+BLUR_GATHER_COS = 0.9
 #: the 4×4 Bayer matrix: slice rotation offset (value / 16) of pixel (x, y) is BAYER[y % 4][x % 4]
 BAYER = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]], np.int32)
 #: the blur's 1D weights (offsets −2 … 2): one period of the 4×4 pattern, symmetric
@@ -316,13 +319,28 @@ def pixel_positions_np(depth: np.ndarray, terms: np.ndarray, step: int = 1, size
     return positions_np(q, depth, size or (w, h), terms, step)
 
 
-def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray, step: int = 1, size=None) -> np.ndarray:
-    """(H, W, 3) unit view-space normals from positions: on each axis the neighbour difference with the
-    smaller |Δz| (a missing or background neighbour loses; with neither, the axis faces the camera),
-    turned towards the camera (fs_gtao's depth_normal; ``terms``: projection_terms; ``step``, ``size``:
-    the grid's pixels per texel and the frame, as pixel_positions_np)."""
+def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray, step: int = 1, size=None,
+                     depth: np.ndarray | None = None) -> np.ndarray:
+    """(H, W, 3) unit view-space normals from positions: on each axis the neighbour difference towards
+    the side with the smaller second difference of the reverse-Z ``depth`` where both sides have two
+    neighbours on a surface, else with the smaller |Δz| (a missing or background neighbour loses;
+    with neither, the axis faces the camera), turned towards the camera (fs_gtao's depth_normal;
+    ``terms``: projection_terms; ``step``, ``size``: the grid's pixels per texel and the frame, as
+    pixel_positions_np; ``depth`` None: the smaller |Δz| everywhere)."""
     h, w = covered.shape
     fw, fh = size or (w, h)
+    d = np.where(covered, depth, 0).astype(np.float32) if depth is not None else None
+
+    def shifted(a, k, axis):
+        """a[i + k] along axis, 0 past the grid's edge."""
+        out = np.zeros_like(a)
+        n = a.shape[axis]
+        src = [slice(None)] * a.ndim
+        dst = [slice(None)] * a.ndim
+        src[axis] = slice(max(k, 0), n + min(k, 0))
+        dst[axis] = slice(max(-k, 0), n - max(k, 0))
+        out[tuple(dst)] = a[tuple(src)]
+        return out
 
     def diff(axis):
         fwd = np.roll(pos, -1, axis) - pos
@@ -334,7 +352,14 @@ def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray, st
             last, first = last[:, None], first[:, None]
         ok_f = np.roll(covered, -1, axis) & ~np.broadcast_to(last, covered.shape)
         ok_b = np.roll(covered, 1, axis) & ~np.broadcast_to(first, covered.shape)
-        use_f = ok_f & (~ok_b | (np.abs(fwd[..., 2]) <= np.abs(bwd[..., 2])))
+        by_step = np.abs(fwd[..., 2]) <= np.abs(bwd[..., 2])
+        if d is not None:  # the side that continues the plane (fs_gtao's axis_difference, its f32 arithmetic)
+            df, db, df2, db2 = (shifted(d, k, axis) for k in (1, -1, 2, -2))
+            ef = np.abs((df2 - df) - (df - d))
+            eb = np.abs((db - db2) - (d - db))
+            planar = np.minimum(np.minimum(df, db), np.minimum(df2, db2)) > 0
+            by_step = np.where(planar, ef <= eb, by_step)
+        use_f = ok_f & (~ok_b | by_step)
         # neither neighbour: the pixel's own depth one texel along the axis (that axis faces the camera)
         own = np.zeros_like(pos)
         if axis == 1:
@@ -424,7 +449,7 @@ def _gtao_np(depth, proj, o, radiance=None, step=1, size=None):
     scale = terms[4:6] / np.float32(step)  # grid texels per unit of x/(−z), y/(−z) (pack_params)
     covered = depth > 0
     pos = pixel_positions_np(depth, terms, step, size)
-    nrm = depth_normals_np(pos, covered, terms, step, size)
+    nrm = depth_normals_np(pos, covered, terms, step, size, depth)
     ys, xs = np.nonzero(covered)
     p, n = pos[ys, xs], nrm[ys, xs]
     v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
@@ -499,7 +524,7 @@ def _blur_np(raw, depth, proj, o, step=1, size=None):
     size = size or (w, h)
     terms = projection_terms(proj, size)
     pos = pixel_positions_np(depth, terms, step, size)
-    nrm = depth_normals_np(pos, covered, terms, step, size)
+    nrm = depth_normals_np(pos, covered, terms, step, size, depth)
     out = raw.astype(np.float32)
     if o.blur:
         for axis in (1, 0):  # x, then y (each stored as r16float between them on the GPU)
@@ -528,12 +553,13 @@ def half_depth_np(depth: np.ndarray) -> np.ndarray:
 
 
 def upsample_np(depth: np.ndarray, half: np.ndarray, values: np.ndarray, proj: np.ndarray,
-                nothing=1.0) -> np.ndarray:
+                nothing=1.0, gather: bool = False) -> np.ndarray:
     """numpy mirror of fs_upsample: (H, W[, C]) the half grid's ``values`` (h, w[, C]; blurred) at every
     pixel of the frame whose depth is ``depth``: the mean of the half texels around the pixel (its own,
     or the 2 or 4 halfway around an odd pixel) within DEPTH_TOLERANCE × distance of whose tangent
-    plane (the half grid's depth normals) the pixel lies, else the nearest plane's; ``nothing`` where
-    no texel has a surface or the pixel none."""
+    plane (the half grid's depth normals) the pixel lies — with ``gather`` (SSGI), also facing within
+    acos(BLUR_GATHER_COS) of the pixel's depth normal — else the nearest plane's (of those facing
+    alike, if any); ``nothing`` where no texel has a surface or the pixel none."""
     with np.errstate(all="ignore"):
         depth = np.asarray(depth, np.float32)
         half = np.asarray(half, np.float32)
@@ -541,7 +567,8 @@ def upsample_np(depth: np.ndarray, half: np.ndarray, values: np.ndarray, proj: n
         terms = projection_terms(proj, (w, h))
         pos = pixel_positions_np(depth, terms)
         hpos = pixel_positions_np(half, terms, 2, (w, h))
-        hnrm = depth_normals_np(hpos, half > 0, terms, 2, (w, h))
+        hnrm = depth_normals_np(hpos, half > 0, terms, 2, (w, h), half)
+        own = depth_normals_np(pos, depth > 0, terms, depth=depth) if gather else None
         vals = np.asarray(values, np.float32)
         vals = vals[..., None] if vals.ndim == 2 else vals
         yy, xx = np.mgrid[0:h, 0:w]
@@ -550,6 +577,7 @@ def upsample_np(depth: np.ndarray, half: np.ndarray, values: np.ndarray, proj: n
         count = np.zeros((h, w), np.float32)
         best = np.broadcast_to(np.asarray(nothing, np.float32), (h, w, vals.shape[-1])).copy()
         best_d = np.full((h, w), np.float32(3.4e38))
+        best_alike = np.zeros((h, w), bool)
         for j in (0, 1):
             for i in (0, 1):
                 use = ((xx & 1) >= i) & ((yy & 1) >= j)  # the second texel only for an odd coordinate
@@ -557,12 +585,14 @@ def upsample_np(depth: np.ndarray, half: np.ndarray, values: np.ndarray, proj: n
                 hx = np.minimum(xx // 2 + i, half.shape[1] - 1)
                 ok = use & (half[hy, hx] > 0)
                 d = np.abs(np.sum(hnrm[hy, hx] * (pos - hpos[hy, hx]), -1))
-                near = ok & (d <= tol)
+                alike = np.sum(own * hnrm[hy, hx], -1) >= np.float32(BLUR_GATHER_COS) if gather else np.ones_like(ok)
+                near = ok & (d <= tol) & alike
                 acc += np.where(near[..., None], vals[hy, hx], 0)
                 count += near
-                closer = ok & (d < best_d)
+                closer = ok & ((alike & ~best_alike) | ((alike == best_alike) & (d < best_d)))
                 best = np.where(closer[..., None], vals[hy, hx], best)
                 best_d = np.where(closer, d, best_d)
+                best_alike = np.where(closer, alike, best_alike)
         out = np.where((count > 0)[..., None], acc / np.maximum(count, 1)[..., None], best)
         out = np.where((depth > 0)[..., None], out, np.asarray(nothing, np.float32))
     return out[..., 0] if np.ndim(values) == 2 else out

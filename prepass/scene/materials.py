@@ -132,11 +132,16 @@ class TextureRef:
     texture: Texture
     texcoord: int = 0  # which UV set: 0 or 1
 
-    def __post_init__(self):
-        if not isinstance(self.texture, Texture):
-            raise ParameterError(f"a TextureRef's texture must be a Texture, got {type(self.texture).__name__}")
-        if self.texcoord not in (0, 1):
-            raise ParameterError(f"texture texcoord must be 0 or 1, got {self.texcoord!r}")
+    def __setattr__(self, name, value):
+        # checked at every assignment, as Texture's fields are (found in review: ref.texcoord = 5 after
+        # construction reached scene.add, which then left a half-added object behind)
+        if name == "texture" and not isinstance(value, Texture):
+            raise ParameterError(f"a TextureRef's texture must be a Texture, got {type(value).__name__}")
+        if name == "texcoord":
+            if not is_integer(value) or value not in (0, 1):
+                raise ParameterError(f"texture texcoord must be 0 or 1 (an integer), got {value!r}")
+            value = int(value)
+        object.__setattr__(self, name, value)
 
 
 TEXTURE_SLOTS = ("base_color_texture", "metallic_roughness_texture", "normal_texture", "occlusion_texture",

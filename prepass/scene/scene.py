@@ -372,15 +372,28 @@ class Scene:
         return np.array([m is not None and m.alpha_mode == mode for m in self.texture_sets], bool)
 
     def texset_id(self, material: Material) -> int:
+        """The texture set of ``material`` (0: untextured), added to the scene's sets if new."""
+        index, new = self._texset_of(material)
+        self._add_texset(new)
+        return index
+
+    def _texset_of(self, material: Material) -> tuple:
+        """(index, None) of a set the scene has, or (the index it will get, (key, snapshot)) of a new
+        one — changing nothing (add_instances adds it once the objects are made)."""
         if not material.own_draw_state:
-            return 0
+            return 0, None
         key = material.texture_key(versions=False)
-        if key not in self._texset_index:
-            self._texset_index[key] = len(self.texture_sets)
-            # a snapshot: the set is read every frame (textures, alpha, normal-map kind), and an
-            # edit of the caller's material must neither change it nor break the key it is found by
-            self.texture_sets.append(material.snapshot())
-        return self._texset_index[key]
+        index = self._texset_index.get(key)
+        if index is not None:
+            return index, None
+        # a snapshot: the set is read every frame (textures, alpha, normal-map kind), and an edit of
+        # the caller's material must neither change it nor break the key it is found by
+        return len(self.texture_sets), (key, material.snapshot())
+
+    def _add_texset(self, new) -> None:
+        if new is not None:
+            self._texset_index[new[0]] = len(self.texture_sets)
+            self.texture_sets.append(new[1])
 
     @property
     def exposure(self) -> float:
@@ -482,6 +495,7 @@ class Scene:
                     raise ParameterError(f"{name} must be numbers in [{lo:g}, {hi:g}], {width} per object, with one "
                                          f"row or {n} rows")
                 rows[:, sl] = v
+        texset, new_set = self._texset_of(material)  # (may refuse the material: before the tree changes)
         if nodes is None:
             if world is not None:
                 new_nodes = self.tree.add_nodes(np.full(n, parent), matrices=world)
@@ -496,7 +510,8 @@ class Scene:
         self._next_uid += n
         self.object_owns_node = np.concatenate([self.object_owns_node, np.full(n, nodes is None)])
         self.material_rows = np.concatenate([self.material_rows, rows])
-        self.texset_ids = np.concatenate([self.texset_ids, np.full(n, self.texset_id(material), np.int32)])
+        self._add_texset(new_set)
+        self.texset_ids = np.concatenate([self.texset_ids, np.full(n, texset, np.int32)])
         self.objects_version += 1
         return np.arange(start, start + n)
 

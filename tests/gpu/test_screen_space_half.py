@@ -114,7 +114,7 @@ def test_the_ssgi_gather_on_the_half_grid_matches_the_numpy_mirror(gpu):
     assert e.max() > 0.0 and (np.abs(got[..., :3] - e) / scale > 4e-3).mean() <= 2e-3
     assert (np.abs(got[..., 3] - vis) > 2e-3).mean() <= 2e-3
     low = raw["ssgi.lowres"].astype(np.float32)
-    want = upsample_np(raw["geometry.depth"], half, low, proj, nothing=(0.0, 0.0, 0.0, 1.0))
+    want = upsample_np(raw["geometry.depth"], half, low, proj, nothing=(0.0, 0.0, 0.0, 1.0), gather=True)
     gi = raw["ssgi.gi"].astype(np.float32)
     assert (np.abs(gi - want).max(-1) > 1e-3 * max(float(low.max()), 1.0)).mean() <= 1e-3
 

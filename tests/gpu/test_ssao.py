@@ -127,6 +127,27 @@ def test_a_floor_beside_a_wall_matches_the_analytic_visibility(gpu, slices, step
     assert res["ao"][near].mean() < 0.62  # occluded at the wall (0.5 at d = 0)
 
 
+@pytest.mark.parametrize("size", [(128, 97), (192, 144)])
+def test_the_floor_row_beside_the_crease_keeps_the_floors_normal(gpu, size):
+    """The depth normal takes the side that continues the pixel's plane: the floor row 1–3 cm from
+    the wall (found in review: its normal taken across the crease, 73° off, AO 0.12–0.2 off the
+    analytic value where every other floor pixel is within 0.008) matches as the rest of the floor."""
+    s = _corner_scene()
+    s.camera = Camera(position=(0.0, 1.2, 1.5), target=(0.0, 0.4, -2.0), fov_deg=60)  # the review's view
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True, radius=1.0, falloff=1.0, slices=16, steps=32, blur=False, max_pixels=1024.0)
+    res = r.render(s, size, ("ao", "depth"))
+    proj, view = s.camera.projection_matrix(size[0] / size[1]), s.camera.view_matrix()
+    with np.errstate(all="ignore"):
+        pv = pixel_positions_np(res["depth"], projection_terms(proj, size))
+    pw = np.concatenate([pv, np.ones(pv.shape[:2] + (1,))], -1) @ np.linalg.inv(view).T
+    d = pw[..., 2] + 2.0
+    floor = (res["depth"] > 0) & (np.abs(pw[..., 1]) < 1e-3) & (np.abs(pw[..., 0]) < 1.0) & (d > 0.005)
+    assert (floor & (d < 0.03)).sum() > 20  # the row beside the crease is in
+    err = np.abs(res["ao"][floor] - corner_visibility(d[floor], 1.0))
+    assert err.max() <= 0.012, err.max()
+
+
 def test_the_renderers_share_the_occlusion_and_apply_it_to_ambient_only(gpu):
     """The same ssao.ao in every renderer; on an ambient-only scene each pixel's radiance is
     ambient · albedo · ao (the material's occlusion is 1), so the renderers agree to fp16."""

@@ -158,7 +158,8 @@ def test_overrides_errors_and_msaa(gpu):
         m = create_renderer(name, gpu=gpu, msaa=4)
         multi = m.render(s, (96, 72), ("exposed",))["exposed"]
         single = create_renderer(name, gpu=gpu).render(s, (96, 72), ("exposed",))["exposed"]
-        assert (np.abs(multi - single).max(-1) > 0.02).mean() < 0.03, name  # silhouettes only
+        # silhouettes, and the rows beside the crease (forward gathers at sample 0: docs/ssgi.md)
+        assert (np.abs(multi - single).max(-1) > 0.02).mean() < 0.05, name
         assert ((multi[..., 0] > 0.05) & (multi[..., 0] < 0.9)).sum() > 200, name
 
 
@@ -379,19 +380,21 @@ def test_msaa_albedo_targets_say_unoccluded_at_silhouettes(gpu, name):
     assert np.abs(alpha - 1.0).max() <= 1e-3
 
 
+@pytest.mark.parametrize("size", [(128, 96), (128, 97), (192, 144)])
 @pytest.mark.parametrize("resolution", ["full", "half"])
-def test_the_blur_keeps_the_bounce_within_what_a_wall_can_send(gpu, resolution):
+def test_the_blur_keeps_the_bounce_within_what_a_wall_can_send(gpu, resolution, size):
     """A grey floor beside a red wall, one directional light: a floor point sees at most half its
     cosine-weighted hemisphere of the wall, so its bounce is at most albedo · ½ · L_wall in every
     channel (found in review: the blur took the wall's own irradiance — the floor's grey light —
-    into the floor beside the crease, 1.6–2.9× the bound in green and blue, 200 pixels)."""
+    into the floor beside the crease, 1.6–2.9× the bound in green and blue, 200 pixels; then, at
+    the other sizes, the floor row beside the crease took its depth normal across it, 2.6–5.1×, and
+    the half-resolution upsample the wall's texels)."""
     s = Scene(ambient=(0,) * 3, background=(0, 0, 0), ev100=0.0)
     s.camera = Camera(position=(0.0, 1.2, 1.5), target=(0.0, 0.4, -2.0), fov_deg=60)
     s.add(plane((20, 20)), Material(albedo=(0.8, 0.8, 0.8), specular=(0, 0, 0), power=1))
     s.add(plane((20, 20)), Material(albedo=(0.8, 0.2, 0.1), specular=(0, 0, 0), power=1), position=(0, 0, -2),
           rotation_deg=(90, 0, 0))
     s.lights.add_directional((0.0, -1.0, -1.0), (1, 1, 1), 2.0)
-    size = (128, 96)
     r = create_renderer("lightprepass", gpu=gpu)
     base = r.render(s, size, ("exposed", "depth"))
     r.update("ssgi", enabled=True, resolution=resolution)

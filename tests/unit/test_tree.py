@@ -720,3 +720,33 @@ def test_bind_skin_takes_one_joint_node_per_joint_of_the_skin():
     with pytest.raises(ParameterError, match="3 joint nodes and 3 inverse bind matrices for a skin of 2 joints"):
         s.bind_skin(mesh, joints, np.tile(np.eye(4), (3, 1, 1)), node)
     s.bind_skin(mesh, joints[:2], np.tile(np.eye(4), (2, 1, 1)), node)
+
+
+def test_a_refused_texture_ref_changes_neither_the_ref_nor_the_scene():
+    """TextureRef fields are checked at assignment, texcoord as an integer (found in review:
+    ref.texcoord = 5 was taken, then scene.add refused it after it had made the object's rows and
+    node — a half-added object that changed later frames; an array texcoord gave "unhashable")."""
+    from prepass.geometry import box
+    from prepass.scene import Material, Scene
+    from prepass.scene.materials import Texture, TextureRef
+
+    tex = Texture(np.full((2, 2, 4), 255, np.uint8))
+    ref = TextureRef(tex)
+    for bad in (5, True, 1.0, np.array([1]), "1"):
+        with pytest.raises(ParameterError, match="texcoord must be 0 or 1"):
+            ref.texcoord = bad
+        with pytest.raises(ParameterError, match="texcoord must be 0 or 1"):
+            TextureRef(tex, bad)
+    with pytest.raises(ParameterError, match="texture must be a Texture"):
+        ref.texture = "brick.png"
+    assert ref.texcoord == 0 and ref.texture is tex
+    ref.texcoord = np.int64(1)
+    assert ref.texcoord == 1 and type(ref.texcoord) is int
+    # a material refused at its snapshot leaves the scene as it was
+    s = Scene()
+    m = box((1, 1, 1))
+    material = Material(base_color_texture=ref)
+    object.__setattr__(ref, "texcoord", 7)  # past the checks, as an edit numpy made in place might
+    with pytest.raises(ParameterError):
+        s.add(m, material)
+    assert s.object_count == 0 and len(s.texture_sets) == 1 and not s._texset_index and int(s.tree.alive.sum()) == 0

@@ -136,18 +136,28 @@ fn sample_depth(l: Line, sgn: f32, k: f32) -> DepthSample {
 }
 
 // The unit normal of the surface at texel px (position p) from its neighbours: on each axis the
-// difference with the smaller depth step (a neighbour off the screen or on the background loses;
-// where both do — a feature one texel wide, a one-texel frame — the pixel's own depth stands in for
-// them: that axis faces the camera), turned towards the camera.
+// difference towards the side that continues the pixel's plane — the smaller second difference of
+// the depths (reverse-Z depth is linear across a plane on the screen, so 0 there), where both sides
+// have two texels on a surface; else the smaller depth step. By the step alone, a floor texel next
+// to a crease took the wall as its neighbour where the wall's step was the smaller (73° off; found in
+// review: its SSGI gathered like the wall, 5× the bound). A neighbour off the screen or on the
+// background loses; where both do — a feature one texel wide, a one-texel frame — the pixel's own
+// depth stands in for them: that axis faces the camera. Turned towards the camera.
 fn axis_difference(px: vec2i, p: vec3f, step: vec2i) -> vec3f {
+    let d0 = depth_at(px);
     let df = texel_depth(px + step);
     let db = texel_depth(px - step);
     if (df <= 0.0 && db <= 0.0) {
-        return position_at(vec2f(px + step) + 0.5, depth_at(px)) - p;
+        return position_at(vec2f(px + step) + 0.5, d0) - p;
     }
     let fwd = position_at(vec2f(px + step) + 0.5, df) - p;
     let bwd = p - position_at(vec2f(px - step) + 0.5, db);
-    let use_fwd = df > 0.0 && (db <= 0.0 || abs(fwd.z) <= abs(bwd.z));
+    let df2 = texel_depth(px + 2 * step);
+    let db2 = texel_depth(px - 2 * step);
+    let ef = abs((df2 - df) - (df - d0));
+    let eb = abs((db - db2) - (d0 - db));
+    let planar = min(min(df, db), min(df2, db2)) > 0.0;
+    let use_fwd = df > 0.0 && (db <= 0.0 || select(abs(fwd.z) <= abs(bwd.z), ef <= eb, planar));
     return select(bwd, fwd, use_fwd);
 }
 
@@ -342,8 +352,11 @@ fn fs_half_depth(@builtin(position) frag: vec4f) -> @location(0) vec4f {
 // The half grid's result (t_src: blurred; t_normals, t_half_depth: the half grid's) at every pixel of
 // the full grid: the mean of the half texels around the pixel — its own (pixel 2x, 2y), or the 2 or 4
 // halfway around an odd pixel, as bilinear weights give them — that are near the pixel: the pixel's
-// position within the tolerance × distance of the texel's tangent plane (the same surface). None is:
-// the nearest plane's. No texel has a surface: no occlusion, no light (numpy: upsample_np).
+// position within the tolerance × distance of the texel's tangent plane (the same surface) — with
+// GATHER, also facing within acos(BLUR_GATHER_COS) of the pixel's own depth normal, as the blur: at a
+// crease a floor pixel within the tolerance of the wall's plane had taken the wall's irradiance (found
+// in review: 3.8× the bound). None is: the nearest plane's (of those facing alike, if any). No texel
+// has a surface: no occlusion, no light (numpy: upsample_np).
 @fragment
 fn fs_upsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let px = vec2i(frag.xy);
@@ -353,6 +366,10 @@ fn fs_upsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         return nothing;
     }
     let p = position_at(vec2f(px) + 0.5, depth);
+    var own = vec3f(0.0);
+    if (GATHER) {
+        own = depth_normal(px, p);
+    }
     let tolerance = u_ssao.depth_tolerance * -p.z;
     let last = vec2i(textureDimensions(t_src)) - 1;
     let base = px / 2;
@@ -361,20 +378,24 @@ fn fs_upsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     var count = 0.0;
     var best = nothing;
     var best_d = 3.4e38;
+    var best_alike = false;
     for (var j = 0; j <= odd.y; j++) {
         for (var i = 0; i <= odd.x; i++) {
             let h = min(base + vec2i(i, j), last);
             let hd = textureLoad(t_half_depth, h, 0).r;
             if (hd > 0.0) {
-                let d = abs(dot(textureLoad(t_normals, h, 0).xyz, p - position_at(vec2f(h * 2) + 0.5, hd)));
+                let hn = textureLoad(t_normals, h, 0).xyz;
+                let d = abs(dot(hn, p - position_at(vec2f(h * 2) + 0.5, hd)));
                 let value = textureLoad(t_src, h, 0);
-                if (d <= tolerance) {
+                let alike = !GATHER || dot(own, hn) >= BLUR_GATHER_COS;
+                if (d <= tolerance && alike) {
                     acc += value;
                     count += 1.0;
                 }
-                if (d < best_d) {
+                if ((alike && !best_alike) || (alike == best_alike && d < best_d)) {
                     best_d = d;
                     best = value;
+                    best_alike = alike;
                 }
             }
         }
