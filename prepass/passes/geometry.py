@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
-from ..scene.materials import is_integer
+from ..scene.materials import is_integer, switch
 from .common import (
     MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, draw_meshes, mesh_bind_group_layout, pipeline_layout, texture_set_layout,
 )
@@ -54,8 +54,7 @@ class GeometryOptions:
     occlusion_min_objects: int = 4000
 
     def validate(self):
-        if self.occlusion not in (True, False, "auto"):
-            raise ParameterError(f"geometry occlusion must be true, false or \"auto\", got {self.occlusion!r}")
+        self.occlusion = switch(self.occlusion, "geometry occlusion")
         if not is_integer(self.occlusion_min_objects) or self.occlusion_min_objects < 0:
             raise ParameterError(
                 f"geometry occlusion_min_objects must be an integer ≥ 0, got {self.occlusion_min_objects!r}")

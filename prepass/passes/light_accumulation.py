@@ -47,7 +47,7 @@ from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..gpu.buffers import DynamicBuffer
 from ..frame.resources import Target
-from ..scene.materials import is_integer
+from ..scene.materials import is_choice, is_integer, switch
 from .ssao import ao_reads
 from .common import (
     ADDITIVE, POSITION_VERTEX_LAYOUT, bind_group_layout, pipeline_layout, render_pipeline, storage_entry,
@@ -89,15 +89,14 @@ class LightOptions:
         for k in ("directional", "point", "spot", "volumes", "shadow_maps"):
             if not isinstance(getattr(self, k), (bool, np.bool_)):  # "false" would act as True
                 raise ParameterError(f"lights {k} must be true or false, got {getattr(self, k)!r}")
-        if self.tiled not in (True, False, "auto"):
-            raise ParameterError(f"lights tiled must be true, false or \"auto\", got {self.tiled!r}")
+        self.tiled = switch(self.tiled, "lights tiled")
         if not is_integer(self.tiled_min_lights) or self.tiled_min_lights < 0:
             raise ParameterError(f"lights tiled_min_lights must be an integer ≥ 0, got {self.tiled_min_lights!r}")
         c = self.specular_cutoff
         if isinstance(c, bool) or not isinstance(c, (int, float, np.integer, np.floating)) or not (0.0 <= c <= 0.0625):
             raise ParameterError(f"lights specular_cutoff must be a number in [0, 0.0625] (0: every specular lobe "
                                  f"is evaluated; default 2⁻¹⁰), got {c!r}")
-        if self.tiled_cull not in ("auto", "separate", "subgroup"):
+        if not is_choice(self.tiled_cull, ("auto", "separate", "subgroup")):
             raise ParameterError(f"lights tiled_cull must be \"auto\", \"separate\" or \"subgroup\", "
                                  f"got {self.tiled_cull!r}")
 

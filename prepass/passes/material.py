@@ -36,7 +36,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
-from ..scene.materials import is_integer
+from ..scene.materials import is_integer, switch
 from .ssgi import ScreenSpaceLinks
 from .ssao import ao_reads, ao_view
 from .common import (
@@ -67,8 +67,7 @@ class MaterialOptions(MSAAOptions):
 
     def validate(self):
         super().validate()
-        if self.resolve not in (True, False, "auto"):
-            raise ParameterError(f"material resolve must be true, false or \"auto\", got {self.resolve!r}")
+        self.resolve = switch(self.resolve, "material resolve")
 
 
 def untextured_slots(data) -> int:

@@ -100,6 +100,9 @@ class ParticlePass(PostFXPass):
 
     def prepare(self, scene, data) -> bool:
         systems = getattr(scene, "particles", ())
+        if not isinstance(systems, (list, tuple)):
+            raise ParameterError(f"scene.particles must be a list of Particles systems (scene.add_particles adds "
+                                 f"them), got {type(systems).__name__}")
         for i, p in enumerate(systems):  # before anything reads the arrays: they may have been replaced
             if not isinstance(p, Particles):
                 raise ParameterError(f"scene.particles[{i}] must be a Particles system (made by scene.add_particles), "

@@ -36,9 +36,12 @@ def _vec3(value, name) -> np.ndarray:
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}") from None
     if a.shape != (3,) or not np.isfinite(a).all():
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}")
-    if name != "up" and (np.abs(a) >= WORLD_LIMIT).any():  # the view matrix is uploaded as float32
-        raise ParameterError(f"camera {name} must lie within ±{WORLD_LIMIT:g} m (the GPU's 32-bit floats, as the "
-                             f"scene's objects), got {value!r}")
+    # the view matrix is uploaded as float32: its translation, −R·p, is as long as p
+    m = float(np.abs(a).max())
+    length = m * float(np.linalg.norm(a / m)) if m > 0 else 0.0  # (scaled: |a|² overflows past 1e154)
+    if name != "up" and not length < WORLD_LIMIT:
+        raise ParameterError(f"camera {name} must lie within {WORLD_LIMIT:g} m of the origin (the GPU's 32-bit "
+                             f"floats, as the scene's objects), got {value!r}")
     return a
 
 

@@ -311,6 +311,18 @@ def is_choice(value, choices) -> bool:
     return isinstance(value, str) and value in choices
 
 
+def switch(value, name: str, choices=("auto",)):
+    """An on/off option that may also be one of ``choices``: True, False (numpy's bools become
+    Python's, so ``is False`` tests hold) or one of the strings; a ParameterError naming ``name``
+    for anything else (1, 0.0, an array — numpy's == had let a one-element array pass)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if is_choice(value, choices):
+        return value
+    alts = " or ".join(f'"{c}"' for c in choices)
+    raise ParameterError(f"{name} must be true, false or {alts}, got {value!r}")
+
+
 def is_integer(value) -> bool:
     """An integer for a count or an index: a Python or numpy integer, not a bool (``True`` would
     pass for 1) and not a float that happens to be whole."""

@@ -502,6 +502,10 @@ class Scene:
             else:
                 new_nodes = self.tree.add_nodes(np.full(n, parent), translations=translations, rotations=rotations,
                                                 scales=scales)
+        if n == 0:  # nothing to add (an empty selection): no new version, no mesh kept for no object
+            if nodes is None and not _is_root(parent):
+                self.tree._check_nodes([parent], "parent")
+            return np.zeros(0, np.int64)
         mid = self.mesh_id(mesh)
         start = self.object_count
         self.mesh_ids = np.concatenate([self.mesh_ids, np.full(n, mid, np.int32)])

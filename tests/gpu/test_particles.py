@@ -392,3 +392,7 @@ def test_something_else_in_the_particles_list_is_named(gpu):
     scene.particles.append({"positions": [(0, 0, 0)]})
     with pytest.raises(ParameterError, match=r"scene.particles\[0\] must be a Particles system"):
         create_renderer("lightprepass", gpu).render(scene, (16, 16))
+    for bad in (None, 3, Particles(positions=[(0, 0, 0)])):
+        scene.particles = bad
+        with pytest.raises(ParameterError, match="scene.particles must be a list"):
+            create_renderer("lightprepass", gpu).render(scene, (16, 16))

@@ -234,3 +234,23 @@ shape = "box"
     with pytest.raises(ParameterError, match="switched off"):
         render_to_file(sf.scene, tmp_path / "v.npy", sf.size, view=view)
     assert not (tmp_path / "v.npy").exists()
+
+
+@pytest.mark.parametrize("x", [1e20, 1e30])
+def test_cascades_far_from_the_origin_render(gpu, x):
+    """The cascades' depth range keeps a few float64 steps: 10²⁰ m from the origin, centre ± radius
+    rounded to one value and the fit divided by zero (found in review: a raw ZeroDivisionError)."""
+    import warnings
+
+    from prepass.geometry import box
+    from prepass.renderers import create_renderer
+    from prepass.scene import Camera, Material, Scene
+
+    s = Scene(ambient=(0.1,) * 3)
+    s.add(box((1, 1, 1)), Material(), position=(x, 0, 0))
+    s.lights.add_directional((0.2, -1, 0.1), intensity=1.0, shadows=True)
+    s.camera = Camera(position=(x, 2, 5), target=(x, 0, 0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # (float32 cannot hold such a frame's texel grid)
+        res = create_renderer("lightprepass", gpu).render(s, (32, 24), ("hdr",))
+    assert np.isfinite(res["hdr"]).all()

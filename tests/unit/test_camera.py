@@ -313,7 +313,8 @@ def test_a_camera_beyond_float32_range_is_refused_by_name():
     from prepass.errors import ParameterError
 
     for kw in (dict(position=(1e200, 0, 0), target=(0, 0, 0)), dict(position=(0, 0, 1e160)),
-               dict(position=(1e308, 0, 0), target=(-1e308, 0, 0)), dict(target=(0, 0, -3.1e38))):
+               dict(position=(1e308, 0, 0), target=(-1e308, 0, 0)), dict(target=(0, 0, -3.1e38)),
+               dict(position=(2.9e38, 2.9e38, 2.9e38))):  # each component inside, the length not
         with pytest.raises(ParameterError, match=r"camera (position|target) must lie within"):
             Camera(**kw)
     c = Camera(position=(1e30, 0, 0), target=(0, 0, 0), up=(0, 1e300, 0))

@@ -141,3 +141,27 @@ def test_light_numbers_refuse_text_and_take_any_real():
         s.lights.add_directional(("0", "-1", "0"))
     s.lights.add_points((Fraction(1, 2), np.float32(1), 2), intensity=np.int64(3), range=Fraction(5, 2))
     assert s.lights.point["position"].tolist() == [[0.5, 1.0, 2.0]] and s.lights.point["range"].tolist() == [2.5]
+
+
+@pytest.mark.parametrize("pass_name, option", [("lights", "tiled"), ("geometry", "occlusion"), ("material", "resolve")])
+def test_on_off_auto_options_take_booleans_or_auto_only(pass_name, option):
+    """1, 0.0, "yes" and arrays are refused by name; numpy's bools become Python's (found in review:
+    a two-element array raised numpy's "truth value … ambiguous", np.array(["auto"]) passed, and
+    occlusion=np.False_ acted as "auto" where the pass tests `is False`)."""
+    import numpy as np
+
+    from prepass.passes.geometry import GeometryOptions
+    from prepass.passes.light_accumulation import LightOptions
+    from prepass.passes.material import MaterialOptions
+
+    cls = {"lights": LightOptions, "geometry": GeometryOptions, "material": MaterialOptions}[pass_name]
+    for bad in (1, 0.0, "yes", np.array(["auto"]), np.array([True, False])):
+        with pytest.raises(ParameterError, match=f'{pass_name} {option} must be true, false or "auto"'):
+            cls(**{option: bad}).validate()
+    for good, want in ((np.False_, False), (np.True_, True), ("auto", "auto")):
+        o = cls(**{option: good})
+        o.validate()
+        assert getattr(o, option) is want or getattr(o, option) == want
+        assert type(getattr(o, option)) in (bool, str)
+    with pytest.raises(ParameterError, match="tiled_cull"):
+        LightOptions(tiled_cull=np.array(["auto", "separate"])).validate()

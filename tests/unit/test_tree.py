@@ -693,7 +693,11 @@ def test_scene_add_takes_one_way_of_placing_an_object():
         with pytest.raises(ParameterError, match="not both"):
             call()
     assert s.object_count == 0
+    version = s.objects_version
     assert s.add_instances(m, translations=np.zeros((0, 3))).tolist() == []
+    assert s.objects_version == version and not s.meshes  # nothing added: no cut, no mesh kept (review)
+    with pytest.raises(ParameterError, match="parent"):
+        s.add_instances(m, translations=np.zeros((0, 3)), parent=99)
     assert s.add_instances(m, rotations=np.zeros((0, 4)), scales=(2, 2, 2)).tolist() == []
     with pytest.raises(ParameterError, match="rotations"):
         s.add_instances(m, translations=np.zeros((0, 3)), rotations=np.zeros((5, 4)))

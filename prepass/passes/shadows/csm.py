@@ -284,7 +284,9 @@ class CascadedShadowPass(RenderPass):
         old = self._z.get(light)
         if old is not None and old[0] <= lo and hi <= old[1] and (old[1] - old[0]) <= 2.0 * (hi - lo) + 1e-6:
             return old
-        pad = 0.05 * (hi - lo) + 0.05
+        # (and at least a few float64 steps: 10²⁰ m from the origin, centre ± radius rounded to one
+        # value and the depth scale divided by zero, found in review)
+        pad = 0.05 * (hi - lo) + 0.05 + 8.0 * float(np.spacing(max(abs(lo), abs(hi))))
         new = (lo - pad, hi + pad)
         self._z[light] = new
         return new
