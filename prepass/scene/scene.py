@@ -421,27 +421,23 @@ class Scene:
         """Add one object; returns its row index. Its transform is a new tree node (TRS from
         position / rotation_deg / scale — default the origin, no rotation, scale 1 — or ``matrix``)
         under ``parent``, or the existing ``node``: one of the three ways, not a mix."""
-        trs = [k for k, v in (("position", position), ("rotation_deg", rotation_deg), ("scale", scale)) if v is not None]
-        if node is not None and (trs or matrix is not None or not _is_root(parent)):
-            raise ParameterError(f"scene.add: give either node= (an existing node, which has its transform) or a "
-                                 f"transform and parent, not both (got node and {', '.join(trs or ['matrix/parent'])})")
-        if matrix is not None and trs:
-            raise ParameterError(f"scene.add: give either matrix= or position/rotation_deg/scale, not both "
-                                 f"(got matrix and {', '.join(trs)})")
-        if node is not None:
-            return int(self.add_instances(mesh, material=material, nodes=[node])[0])
-        if matrix is not None:
-            return int(self.add_instances(mesh, real_array(matrix, "object matrix")[None], material, parent=parent)[0])
-        p = real_array((0, 0, 0) if position is None else position, "object position").reshape(-1)
-        r = real_array((0, 0, 0) if rotation_deg is None else rotation_deg, "object rotation_deg").reshape(-1)
-        sc = real_array(1.0 if scale is None else scale, "object scale")
-        sc = np.broadcast_to(sc, (3,)) if sc.ndim == 0 else sc.reshape(-1)
-        if p.shape != (3,) or r.shape != (3,) or sc.shape != (3,):
+        p = r = sc = None
+        if position is not None:
+            p = real_array(position, "object position").reshape(-1)
+        if rotation_deg is not None:
+            r = real_array(rotation_deg, "object rotation_deg").reshape(-1)
+        if scale is not None:
+            sc = real_array(scale, "object scale")
+            sc = np.broadcast_to(sc, (3,)) if sc.ndim == 0 else sc.reshape(-1)
+        if any(a is not None and a.shape != (3,) for a in (p, r, sc)):
             raise ParameterError("object position and rotation_deg need 3 numbers; scale 1 or 3")
-        if not (np.isfinite(p).all() and np.isfinite(r).all() and np.isfinite(sc).all()):
+        if not all(a is None or np.isfinite(a).all() for a in (p, r, sc)):
             raise ParameterError("object position, rotation_deg and scale must be finite")
-        return int(self.add_instances(mesh, material=material, translations=p[None],
-                                      rotations=euler_xyz_quaternion(r)[None], scales=sc[None], parent=parent)[0])
+        # add_instances refuses a mix of the three ways
+        return int(self.add_instances(
+            mesh, None if matrix is None else real_array(matrix, "object matrix")[None], material,
+            translations=None if p is None else p[None], rotations=None if r is None else euler_xyz_quaternion(r)[None],
+            scales=None if sc is None else sc[None], parent=parent, nodes=None if node is None else [node])[0])
 
     def add_instances(self, mesh: Mesh, world: np.ndarray | None = None, material: Material | None = None,
                       albedo=None, specular=None, power=None, *, translations=None, rotations=None, scales=None,
@@ -454,12 +450,16 @@ class Scene:
         _check_mesh(mesh)  # before any node is made
         trs = [k for k, v in (("translations", translations), ("rotations", rotations), ("scales", scales))
                if v is not None]
+        # one way of placing the objects (a mix had dropped one silently, found in review); scene.add's
+        # position / rotation_deg / scale arrive as translations / rotations / scales, its node and
+        # matrix as nodes and world
         if nodes is not None and (trs or world is not None or not _is_root(parent)):
-            raise ParameterError(f"add_instances: give either nodes= (existing nodes, which have their transforms) "
-                                 f"or transforms and parent, not both (got nodes and {', '.join(trs or ['world/parent'])})")
+            raise ParameterError(f"scene.add / add_instances: give either existing nodes (node= / nodes=, which have "
+                                 f"their transforms) or a transform and parent, not both (got nodes and "
+                                 f"{', '.join(trs or ['a matrix or parent'])})")
         if world is not None and trs:
-            raise ParameterError(f"add_instances: give either world= matrices or translations/rotations/scales, "
-                                 f"not both (got world and {', '.join(trs)})")
+            raise ParameterError(f"scene.add / add_instances: give either matrices (matrix= / world=) or "
+                                 f"position/rotation/scale, not both (got a matrix and {', '.join(trs)})")
         if nodes is not None:
             new_nodes = self.tree._check_nodes(nodes, "nodes")  # integer indices of live nodes
             n = len(new_nodes)

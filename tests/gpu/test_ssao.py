@@ -101,13 +101,9 @@ def corner_visibility(d, radius):
     return 1.0 - (np.arccos(c) - c * np.sqrt(1.0 - c * c)) / np.pi
 
 
-@pytest.mark.parametrize("slices, steps, bound", [(16, 32, 0.008), (16, 16, 0.015), (4, 4, 0.07)])
-def test_a_floor_beside_a_wall_matches_the_analytic_visibility(gpu, slices, steps, bound):
-    """GTAO is the cosine-weighted visibility (a horizon per slice): with a hard radius R it is
-    1 − (acos c − c√(1 − c²))/π at distance d = c·R from a wall — 0.5 at the wall, 1 from R on. The
-    discrete search (its last step short of R) leaves it a little bright, less with more steps."""
-    s = _corner_scene()
-    size = (256, 192)
+def _floor_beside_the_wall(gpu, s, size, slices, steps):
+    """(ao, distance from the wall d, the floor's pixels with |x| < 1) of _corner_scene's floor, hard
+    radius 1, unblurred."""
     r = create_renderer("lightprepass", gpu=gpu)
     r.update("ssao", enabled=True, radius=1.0, falloff=1.0, slices=slices, steps=steps, blur=False,
              max_pixels=1024.0)
@@ -116,9 +112,19 @@ def test_a_floor_beside_a_wall_matches_the_analytic_visibility(gpu, slices, step
     with np.errstate(all="ignore"):
         pv = pixel_positions_np(res["depth"], projection_terms(proj, size))
     pw = np.concatenate([pv, np.ones(pv.shape[:2] + (1,))], -1) @ np.linalg.inv(view).T
-    d = pw[..., 2] + 2.0
-    floor = (res["depth"] > 0) & (np.abs(pw[..., 1]) < 1e-3) & (np.abs(pw[..., 0]) < 1.0) & (d > 0.05)
+    floor = (res["depth"] > 0) & (np.abs(pw[..., 1]) < 1e-3) & (np.abs(pw[..., 0]) < 1.0)
+    return res["ao"], pw[..., 2] + 2.0, floor
+
+
+@pytest.mark.parametrize("slices, steps, bound", [(16, 32, 0.008), (16, 16, 0.015), (4, 4, 0.07)])
+def test_a_floor_beside_a_wall_matches_the_analytic_visibility(gpu, slices, steps, bound):
+    """GTAO is the cosine-weighted visibility (a horizon per slice): with a hard radius R it is
+    1 − (acos c − c√(1 − c²))/π at distance d = c·R from a wall — 0.5 at the wall, 1 from R on. The
+    discrete search (its last step short of R) leaves it a little bright, less with more steps."""
+    ao, d, floor = _floor_beside_the_wall(gpu, _corner_scene(), (256, 192), slices, steps)
+    floor &= d > 0.05
     assert floor.sum() > 10000
+    res = {"ao": ao}
     expected = corner_visibility(d[floor], 1.0)
     err = res["ao"][floor] - expected
     assert np.abs(err).max() <= bound, np.abs(err).max()
@@ -134,17 +140,10 @@ def test_the_floor_row_beside_the_crease_keeps_the_floors_normal(gpu, size):
     analytic value where every other floor pixel is within 0.008) matches as the rest of the floor."""
     s = _corner_scene()
     s.camera = Camera(position=(0.0, 1.2, 1.5), target=(0.0, 0.4, -2.0), fov_deg=60)  # the review's view
-    r = create_renderer("lightprepass", gpu=gpu)
-    r.update("ssao", enabled=True, radius=1.0, falloff=1.0, slices=16, steps=32, blur=False, max_pixels=1024.0)
-    res = r.render(s, size, ("ao", "depth"))
-    proj, view = s.camera.projection_matrix(size[0] / size[1]), s.camera.view_matrix()
-    with np.errstate(all="ignore"):
-        pv = pixel_positions_np(res["depth"], projection_terms(proj, size))
-    pw = np.concatenate([pv, np.ones(pv.shape[:2] + (1,))], -1) @ np.linalg.inv(view).T
-    d = pw[..., 2] + 2.0
-    floor = (res["depth"] > 0) & (np.abs(pw[..., 1]) < 1e-3) & (np.abs(pw[..., 0]) < 1.0) & (d > 0.005)
+    ao, d, floor = _floor_beside_the_wall(gpu, s, size, 16, 32)
+    floor &= d > 0.005
     assert (floor & (d < 0.03)).sum() > 20  # the row beside the crease is in
-    err = np.abs(res["ao"][floor] - corner_visibility(d[floor], 1.0))
+    err = np.abs(ao[floor] - corner_visibility(d[floor], 1.0))
     assert err.max() <= 0.012, err.max()
 
 
