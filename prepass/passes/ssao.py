@@ -321,12 +321,13 @@ def pixel_positions_np(depth: np.ndarray, terms: np.ndarray, step: int = 1, size
 
 def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray, step: int = 1, size=None,
                      depth: np.ndarray | None = None) -> np.ndarray:
-    """(H, W, 3) unit view-space normals from positions: on each axis the neighbour difference towards
-    the side with the smaller second difference of the reverse-Z ``depth`` where both sides have two
-    neighbours on a surface, else with the smaller |Δz| (a missing or background neighbour loses;
-    with neither, the axis faces the camera), turned towards the camera (fs_gtao's depth_normal;
-    ``terms``: projection_terms; ``step``, ``size``: the grid's pixels per texel and the frame, as
-    pixel_positions_np; ``depth`` None: the smaller |Δz| everywhere)."""
+    """(H, W, 3) unit view-space normals from positions: on each axis the neighbour difference with the
+    smaller |Δz|, unless one side clearly continues the pixel's plane — its second difference of the
+    reverse-Z ``depth`` under half the other side's and a quarter of its own step, both sides with two
+    neighbours on a surface (a missing or background neighbour loses; with neither, the axis faces
+    the camera), turned towards the camera (fs_gtao's depth_normal; ``terms``: projection_terms;
+    ``step``, ``size``: the grid's pixels per texel and the frame, as pixel_positions_np; ``depth``
+    None: the smaller |Δz| everywhere)."""
     h, w = covered.shape
     fw, fh = size or (w, h)
     d = np.where(covered, depth, 0).astype(np.float32) if depth is not None else None
@@ -358,7 +359,10 @@ def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray, st
             ef = np.abs((df2 - df) - (df - d))
             eb = np.abs((db - db2) - (d - db))
             planar = np.minimum(np.minimum(df, db), np.minimum(df2, db2)) > 0
-            by_step = np.where(planar, ef <= eb, by_step)
+            half, quarter = np.float32(0.5), np.float32(0.25)
+            plane_f = planar & (ef < half * eb) & (ef <= quarter * np.abs(df - d))
+            plane_b = planar & (eb < half * ef) & (eb <= quarter * np.abs(d - db))
+            by_step = plane_f | (~plane_b & by_step)
         use_f = ok_f & (~ok_b | by_step)
         # neither neighbour: the pixel's own depth one texel along the axis (that axis faces the camera)
         own = np.zeros_like(pos)

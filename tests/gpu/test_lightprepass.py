@@ -175,6 +175,29 @@ def test_tiled_cull_keeps_spots_of_huge_range(renderer, form):
     assert err <= ONE_STEP, f"{form}: tiled vs full-screen differ by {err * 255:.2f}/255"
 
 
+@pytest.mark.parametrize("form", ["separate", "subgroup"])
+def test_the_tiled_window_holds_for_ranges_past_f32s_fourth_power(gpu, form):
+    """The tiled path's attenuation window takes (d/r)⁴ as ((d²)·(1/r²))²: 1/r⁴ overflowed f32 past
+    4.3·10⁹ m, so such lights came out 2.9× too bright or vanished (found in review: the sun as a
+    point light went dark once eight lamps switched the frame to the tiled path)."""
+    r = LightPrePassRenderer(gpu)
+    scene = Scene(ambient=(0.0, 0.0, 0.0), ev100=2.0)
+    scene.camera = Camera(position=(0.0, 3.0, 7.5), target=(0.0, 0.5, 0.0), fov_deg=50)
+    scene.add(plane((14, 10)), Material((0.5, 0.48, 0.45), (0.2,) * 3, 12))
+    for height, rng_ in ((4e9, 5e9), (6e9, 1e10), (2e9, 3e9)):
+        scene.lights.add_points((0.0, height, 0.0), intensity=10.0 * height ** 2, range=rng_)
+    scene.lights.add_points(np.c_[np.linspace(-3, 3, 6), np.full(6, 1.0), np.zeros(6)], intensity=1.0, range=3.0)
+    size = (64, 48)
+    r.update("lights", tiled=False, volumes=False)
+    full = r.render(scene, size, ("lightbuffer",))
+    r.update("lights", tiled=True, tiled_cull=form)
+    got = r.render(scene, size, ("lightbuffer",))
+    assert got.stats["light_path"] == "tiled"
+    ref_ = full["lightbuffer"] * full.exposure
+    err = (np.abs(got["lightbuffer"] * got.exposure - ref_) / np.maximum(1.0, np.abs(ref_))).max()
+    assert ref_[..., :3].max() > 0.05 and err <= ONE_STEP, err * 255
+
+
 def test_surface_beyond_range_receives_exactly_zero(renderer):
     scene = Scene(ev100=0.0)
     scene.camera = Camera(position=(0, 6, 6), target=(0, 0, 0), fov_deg=60)

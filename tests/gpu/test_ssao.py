@@ -338,3 +338,29 @@ def test_the_frames_edge_columns_are_occluded_like_the_others(gpu, size):
     assert np.abs(res["ao"] - ref).max() < 4 * F16
     crease = res["ao"].min(0)  # per column
     assert crease.max() < 0.9, crease  # every column, the edge ones too, sees the wall
+
+
+@pytest.mark.parametrize("yaw", [50.0, -50.0])
+def test_a_pole_two_texels_wide_keeps_its_own_normal(gpu, yaw):
+    """A pole 2 px wide before a wall sloping in depth: both sides of each pole texel cross an
+    edge, so the side is chosen by the step (found in review: by the second difference alone one
+    texel took the wall behind as its neighbour, 88° off, and read AO 0.85–0.96 where nothing is
+    within the radius). Its front face reads 1."""
+    from prepass.geometry import box
+
+    size = (128, 96)
+    m_per_px = 2 * 3.675 * np.tan(np.radians(30)) / size[1]
+    out = []
+    for pole in (False, True):
+        s = Scene(ambient=(1, 1, 1))
+        s.camera = Camera(position=(0, 0, 3), target=(0, 0, 0), fov_deg=60)
+        s.add(plane((40, 40)), Material(), position=(0, 0, -1), rotation_deg=(90, yaw, 0))
+        if pole:
+            s.add(box((2 * m_per_px * 0.97, 1.5, 0.05)), Material(), position=(0, 0, -0.7))
+        r = create_renderer("lightprepass", gpu=gpu)
+        r.update("ssao", enabled=True, radius=0.21, falloff=1.0)
+        out.append(r.render(s, size, ("ao", "depth")))
+    mid = size[1] // 2
+    cols = np.nonzero(np.abs(out[1]["depth"] - out[0]["depth"])[mid] > 1e-6)[0]
+    assert len(cols) == 2
+    assert out[1]["ao"][mid - 15:mid + 15][:, cols].min() > 0.999

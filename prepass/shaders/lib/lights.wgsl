@@ -51,7 +51,7 @@ fn incident_spot(light: Light, p: vec3f) -> Incident {
 // a light once per invocation and evaluates it for eight pixels.
 struct PreparedLight {
     position: vec3f,
-    inv_range4: f32,  // 1 / range⁴
+    inv_range2: f32,  // 1 / range² (not range⁻⁴: range⁴ overflows f32 past 4.3·10⁹ m, found in review)
     e: vec3f,         // intensity·colour·exposure
     lum: f32,         // luminance(e)
     direction: vec3f, // spot: direction of travel
@@ -60,9 +60,9 @@ struct PreparedLight {
 };
 
 fn prepare_point(light: Light) -> PreparedLight {
-    let r2 = light.position_range.w * light.position_range.w;
     let e = light.color_cos_inner.rgb;
-    return PreparedLight(light.position_range.xyz, 1.0 / (r2 * r2), e, luminance(e), vec3f(0.0), 0.0, 0.0);
+    return PreparedLight(light.position_range.xyz, 1.0 / (light.position_range.w * light.position_range.w), e,
+                         luminance(e), vec3f(0.0), 0.0, 0.0);
 }
 
 fn prepare_spot(light: Light) -> PreparedLight {
@@ -78,12 +78,13 @@ fn prepare_spot(light: Light) -> PreparedLight {
 // same value, to f32 rounding, with no division and without L or H as vectors: N·L and L·V are
 // dot products with p's offset to the light times 1/d, and N·H = (N·L + N·V) / |L + V| with
 // |L + V|² = 2 + 2·L·V. The attenuation window is max(1 − d⁴/r⁴, 0)² · min(1/d², 1e4), which is
-// attenuation_point's clamp(1 − (d/r)⁴, 0, 1)² / max(d², 1e−4).
+// attenuation_point's clamp(1 − (d/r)⁴, 0, 1)² / max(d², 1e−4), (d/r)⁴ as ((d²)·(1/r²))².
 fn lpp_point_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, n_dot_v: f32, power: f32) -> vec4f {
     let to_light = q.position - p;
     let d2 = max(dot(to_light, to_light), 1e-30);
     let inv_d = inverseSqrt(d2);
-    let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
+    let dr2 = d2 * q.inv_range2;  // (d/r)²
+    let x = max(1.0 - dr2 * dr2, 0.0);
     return lpp_prepared_term(q, dot(n, to_light) * inv_d, dot(to_light, v) * inv_d,
                              x * x * min(inv_d * inv_d, 1e4), n_dot_v, power);
 }
@@ -93,7 +94,8 @@ fn lpp_spot_term(q: PreparedLight, p: vec3f, n: vec3f, v: vec3f, n_dot_v: f32, p
     let to_light = q.position - p;
     let d2 = max(dot(to_light, to_light), 1e-30);
     let inv_d = inverseSqrt(d2);
-    let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
+    let dr2 = d2 * q.inv_range2;  // (d/r)²
+    let x = max(1.0 - dr2 * dr2, 0.0);
     let t = clamp((-dot(to_light, q.direction) * inv_d - q.cos_outer) * q.inv_cone, 0.0, 1.0);
     return lpp_prepared_term(q, dot(n, to_light) * inv_d, dot(to_light, v) * inv_d,
                              x * x * min(inv_d * inv_d, 1e4) * (t * t * (3.0 - 2.0 * t)), n_dot_v, power);
@@ -105,7 +107,8 @@ fn lpp_point_diffuse(q: PreparedLight, p: vec3f, n: vec3f) -> vec3f {
     let to_light = q.position - p;
     let d2 = max(dot(to_light, to_light), 1e-30);
     let inv_d = inverseSqrt(d2);
-    let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
+    let dr2 = d2 * q.inv_range2;  // (d/r)²
+    let x = max(1.0 - dr2 * dr2, 0.0);
     let att = x * x * min(inv_d * inv_d, 1e4);
     return q.e * (att * max(dot(n, to_light) * inv_d, 0.0));
 }
@@ -115,7 +118,8 @@ fn lpp_spot_diffuse(q: PreparedLight, p: vec3f, n: vec3f) -> vec3f {
     let to_light = q.position - p;
     let d2 = max(dot(to_light, to_light), 1e-30);
     let inv_d = inverseSqrt(d2);
-    let x = max(1.0 - d2 * d2 * q.inv_range4, 0.0);
+    let dr2 = d2 * q.inv_range2;  // (d/r)²
+    let x = max(1.0 - dr2 * dr2, 0.0);
     let t = clamp((-dot(to_light, q.direction) * inv_d - q.cos_outer) * q.inv_cone, 0.0, 1.0);
     let att = x * x * min(inv_d * inv_d, 1e4) * (t * t * (3.0 - 2.0 * t));
     return q.e * (att * max(dot(n, to_light) * inv_d, 0.0));
