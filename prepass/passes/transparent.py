@@ -14,14 +14,15 @@ a blended object's own overlapping faces and interpenetrating blended objects ar
 draw order, not per pixel. On when the scene has objects of a blended material; off, it declares
 no target and records nothing.
 
-MSAA (option ``msaa``, set with the renderer's): the renderer's multisampled image is blitted
+MSAA (option ``msaa``, set with the renderer's — set_msaa, or an ``msaa`` given to the renderer's lit
+pass, Renderer.update): the renderer's multisampled image is blitted
 sample by sample into ``transparent.hdr_msaa`` (its pass stores the samples: ``keep_samples``) and
 the objects drawn multisampled (``fs_transparent_msaa``), hidden per sample by the renderer's
 multisampled depth as a read-only depth attachment, then resolved into ``transparent.hdr`` — their
 edges, and the opaque edges in front of them, are antialiased, and a pixel they cover whole is
 what the single-sampled pass gives. With SSGI before it, the resolved image (with the indirect
-light) goes into every sample instead. (``msaa`` and the renderer's depth disagreeing — one option
-changed on its own — gives the single-sampled draw, against the depth's sample 0 when it has
+light) goes into every sample instead. (``msaa`` and the renderer's depth disagreeing — this pass's
+option changed on its own — gives the single-sampled draw, against the depth's sample 0 when it has
 several.)
 """
 

@@ -114,8 +114,10 @@ class Renderer:
     def build_passes(self) -> list:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    #: passes whose ``msaa`` must agree (a lit pass and the depth it tests against): an ``msaa`` given
-    #: to one of them is given to all, in the order set_msaa uses
+    #: passes whose ``msaa`` is the renderer's (a lit pass and the depth it tests against): an
+    #: ``msaa`` given to one of them is the renderer's sample count — set_msaa's, given to every pass
+    #: of MSAA_PASSES (found in review: the transparent pass stayed single-sampled, its blended
+    #: edges 94/255 off a renderer made with that MSAA)
     LINKED_MSAA: tuple = ()
 
     def update(self, pass_name: str, **options) -> None:
@@ -123,11 +125,9 @@ class Renderer:
             msaa = options.pop("msaa")
             if options:  # the other options first: a refused call changes nothing
                 self.frame.update(pass_name, **options)
-            current = self.frame.pass_named(pass_name).options.msaa
-            up = is_integer(msaa) and msaa >= current
-            for p in (self.LINKED_MSAA if up else reversed(self.LINKED_MSAA)):
-                self.frame.update(p, msaa=msaa)
-            self.msaa = int(msaa)  # the renderer's sample count is these passes'
+            if not is_integer(msaa) or msaa not in (1, 4):  # (named by the pass, as before)
+                self.frame.update(pass_name, msaa=msaa)
+            self.set_msaa(msaa)
             return
         self.frame.update(pass_name, **options)
 

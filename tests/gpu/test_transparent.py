@@ -244,3 +244,19 @@ def test_a_fully_opaque_blended_pane_equals_the_opaque_pane_under_msaa_too(gpu, 
         assert r.frame.pass_named("transparent").samples_source.endswith("hdr_msaa")
     opaque = exposed(create_renderer(renderer, gpu, msaa=msaa), square_scene("opaque"))
     assert np.abs(blended - opaque).max() <= 1e-6 * opaque.max()
+
+
+@pytest.mark.parametrize("renderer, pass_name", [("lightprepass", "material"), ("forward", "forward"),
+                                                 ("forward", "forward_depth")])
+def test_a_linked_msaa_update_draws_the_blended_objects_multisampled_too(gpu, renderer, pass_name):
+    """update(lit pass, msaa=4) is the renderer's sample count, for the transparent pass as well: the
+    frame equals a renderer made with MSAA 4 (found in review: blended edges 94/255 off, transparent
+    left at 1), and back down equals MSAA 1."""
+    s = scene([(pane("blend", opacity=0.9), 0.8, 0.0)])
+    r = create_renderer(renderer, gpu)
+    r.update(pass_name, msaa=4)
+    assert r.msaa == 4 and r.frame.pass_named("transparent").options.msaa == 4
+    assert np.array_equal(exposed(r, s), exposed(create_renderer(renderer, gpu, msaa=4), s))
+    r.update(pass_name, msaa=1)
+    assert r.frame.pass_named("transparent").options.msaa == 1
+    assert np.array_equal(exposed(r, s), exposed(create_renderer(renderer, gpu), s))
