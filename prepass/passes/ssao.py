@@ -323,7 +323,7 @@ def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray, st
                      depth: np.ndarray | None = None) -> np.ndarray:
     """(H, W, 3) unit view-space normals from positions: on each axis the neighbour difference with the
     smaller |Δz|, unless one side clearly continues the pixel's plane — its second difference of the
-    reverse-Z ``depth`` under half the other side's and a quarter of its own step, both sides with two
+    reverse-Z ``depth`` under half the other side's and a sixteenth of its own step, both sides with two
     neighbours on a surface (a missing or background neighbour loses; with neither, the axis faces
     the camera), turned towards the camera (fs_gtao's depth_normal; ``terms``: projection_terms;
     ``step``, ``size``: the grid's pixels per texel and the frame, as pixel_positions_np; ``depth``
@@ -359,9 +359,9 @@ def depth_normals_np(pos: np.ndarray, covered: np.ndarray, terms: np.ndarray, st
             ef = np.abs((df2 - df) - (df - d))
             eb = np.abs((db - db2) - (d - db))
             planar = np.minimum(np.minimum(df, db), np.minimum(df2, db2)) > 0
-            half, quarter = np.float32(0.5), np.float32(0.25)
-            plane_f = planar & (ef < half * eb) & (ef <= quarter * np.abs(df - d))
-            plane_b = planar & (eb < half * ef) & (eb <= quarter * np.abs(d - db))
+            half, share = np.float32(0.5), np.float32(0.0625)
+            plane_f = planar & (ef < half * eb) & (ef <= share * np.abs(df - d))
+            plane_b = planar & (eb < half * ef) & (eb <= share * np.abs(d - db))
             by_step = plane_f | (~plane_b & by_step)
         use_f = ok_f & (~ok_b | by_step)
         # neither neighbour: the pixel's own depth one texel along the axis (that axis faces the camera)

@@ -364,3 +364,28 @@ def test_a_pole_two_texels_wide_keeps_its_own_normal(gpu, yaw):
     cols = np.nonzero(np.abs(out[1]["depth"] - out[0]["depth"])[mid] > 1e-6)[0]
     assert len(cols) == 2
     assert out[1]["ao"][mid - 15:mid + 15][:, cols].min() > 0.999
+
+
+def test_the_depth_normal_keeps_a_two_texel_pole_beside_a_sloped_wall():
+    """passes/ssao.py depth_normals_np — the GPU's fs_normals to the bit (tests/gpu/test_ssao.py) —
+    on the depth row the review found (a pole two texels wide touching a wall that slopes in depth,
+    whose line passes within a tenth of a step of the pole's first texel): that texel keeps the
+    pole's plane (its x difference along the pole, step 0), not the wall's; the floor-beside-a-crease
+    choice still takes the plane that continues."""
+    from prepass.passes.ssao import depth_normals_np, pixel_positions_np, projection_terms
+    from prepass.scene.camera import perspective_reverse_z
+
+    wall = 0.0277236 - 0.0005734 * np.arange(11)
+    row = wall.copy()
+    row[4:6] = 0.0254777  # the pole: constant depth (it faces the camera)
+    depth = np.tile(row.astype(np.float32), (7, 1))
+    size = (11, 7)
+    proj = perspective_reverse_z(60.0, size[0] / size[1], 0.1)
+    terms = projection_terms(proj, size)
+    n = depth_normals_np(pixel_positions_np(depth, terms), depth > 0, terms, depth=depth)
+    assert abs(n[3, 4, 0]) < 1e-3 and abs(n[3, 5, 0]) < 1e-3, n[3, 3:7]
+    # a crease: texel 5 is the last of a flat run (its left continues the plane), the right side slopes
+    crease = np.where(np.arange(11) <= 5, 0.03, 0.03 - 0.004 * (np.arange(11) - 5)).astype(np.float32)
+    depth = np.tile(crease, (7, 1))
+    n = depth_normals_np(pixel_positions_np(depth, terms), depth > 0, terms, depth=depth)
+    assert abs(n[3, 5, 0]) < 1e-3, n[3, 5]

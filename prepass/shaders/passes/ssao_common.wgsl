@@ -138,8 +138,9 @@ fn sample_depth(l: Line, sgn: f32, k: f32) -> DepthSample {
 // The unit normal of the surface at texel px (position p) from its neighbours: on each axis the
 // difference with the smaller depth step, unless one side clearly continues the pixel's plane and
 // the other does not — its second difference of the depths (reverse-Z depth is linear across a plane
-// on the screen, so ~0 there) under half the other side's and under a quarter of its own step, both
-// sides having two texels on a surface. By the step alone, a floor texel next to a crease took the
+// on the screen, so ~0 there) under half the other side's and under a sixteenth of its own step, both
+// sides having two texels on a surface (a quarter let a pole two texels wide touching a sloped wall
+// take the wall, whose line passed within a tenth of a step of it: found in review). By the step alone, a floor texel next to a crease took the
 // wall as its neighbour where the wall's step was the smaller (73° off; found in review: its SSGI
 // gathered like the wall, 5× the bound); by the second difference alone, a feature two texels wide
 // took the surface behind it (both sides cross an edge there: found in the next review). A neighbour
@@ -160,8 +161,8 @@ fn axis_difference(px: vec2i, p: vec3f, step: vec2i) -> vec3f {
     let ef = abs((df2 - df) - (df - d0));
     let eb = abs((db - db2) - (d0 - db));
     let planar = min(min(df, db), min(df2, db2)) > 0.0;
-    let plane_f = planar && ef < 0.5 * eb && ef <= 0.25 * abs(df - d0);
-    let plane_b = planar && eb < 0.5 * ef && eb <= 0.25 * abs(d0 - db);
+    let plane_f = planar && ef < 0.5 * eb && ef <= 0.0625 * abs(df - d0);
+    let plane_b = planar && eb < 0.5 * ef && eb <= 0.0625 * abs(d0 - db);
     let by_step = abs(fwd.z) <= abs(bwd.z);
     let use_fwd = df > 0.0 && (db <= 0.0 || plane_f || (!plane_b && by_step));
     return select(bwd, fwd, use_fwd);
