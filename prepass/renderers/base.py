@@ -123,10 +123,10 @@ class Renderer:
     def update(self, pass_name: str, **options) -> None:
         if "msaa" in options and pass_name in self.LINKED_MSAA:
             msaa = options.pop("msaa")
-            if options:  # the other options first: a refused call changes nothing
+            if not is_integer(msaa) or msaa not in (1, 4):  # before anything changes (found in review)
+                raise ParameterError(f"{pass_name} msaa must be one of (1, 4) (an integer), got {msaa!r}")
+            if options:  # the other options, checked and applied as one: a refused call changes nothing
                 self.frame.update(pass_name, **options)
-            if not is_integer(msaa) or msaa not in (1, 4):  # (named by the pass, as before)
-                self.frame.update(pass_name, msaa=msaa)
             self.set_msaa(msaa)
             return
         self.frame.update(pass_name, **options)

@@ -433,9 +433,13 @@ class Scene:
             raise ParameterError("object position and rotation_deg need 3 numbers; scale 1 or 3")
         if not all(a is None or np.isfinite(a).all() for a in (p, r, sc)):
             raise ParameterError("object position, rotation_deg and scale must be finite")
+        if matrix is not None:
+            matrix = real_array(matrix, "object matrix")
+            if matrix.shape != (4, 4):  # one object (add_instances takes (N, 4, 4))
+                raise ParameterError(f"object matrix must be 4×4, got shape {matrix.shape}")
         # add_instances refuses a mix of the three ways
         return int(self.add_instances(
-            mesh, None if matrix is None else real_array(matrix, "object matrix")[None], material,
+            mesh, None if matrix is None else matrix[None], material,
             translations=None if p is None else p[None], rotations=None if r is None else euler_xyz_quaternion(r)[None],
             scales=None if sc is None else sc[None], parent=parent, nodes=None if node is None else [node])[0])
 

@@ -339,3 +339,15 @@ def test_the_api_names_unhashable_or_missing_arguments(gpu):
         with pytest.raises(ParameterError, match=what):
             prepass.render(scene, (16, 16), **kw)
     assert prepass.render(scene, (16, 16), outputs=["color"])["color"].shape == (16, 16, 4)
+
+
+def test_a_refused_lit_pass_msaa_applies_none_of_the_calls_options(gpu):
+    """update("material", resolve=False, msaa=3) is refused before resolve changes (found in review:
+    the other options were applied first)."""
+    from prepass.errors import ParameterError
+
+    r = create_renderer("lightprepass", gpu)
+    for bad in (3, 4.0, True, np.array([4])):
+        with pytest.raises(ParameterError, match="msaa"):
+            r.update("material", resolve=False, msaa=bad)
+        assert r.frame.pass_named("material").options.resolve == "auto" and r.msaa == 1

@@ -701,6 +701,9 @@ def test_scene_add_takes_one_way_of_placing_an_object():
     assert s.add_instances(m, rotations=np.zeros((0, 4)), scales=(2, 2, 2)).tolist() == []
     with pytest.raises(ParameterError, match="rotations"):
         s.add_instances(m, translations=np.zeros((0, 3)), rotations=np.zeros((5, 4)))
+    for shape in ((0, 4, 4), (2, 4, 4), (3, 3)):  # one object's matrix (found in review: IndexError, two objects)
+        with pytest.raises(ParameterError, match="object matrix must be 4×4"):
+            s.add(m, matrix=np.zeros(shape))
     s.add(m, node=n)
     s.add(m, position=(1, 2, 3), scale=2)
     assert s.world[:, :3, 3].tolist() == [[5, 0, 0], [1, 2, 3]] and s.object_count == 2
