@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
+from ..scene.materials import real_number
 from ..scene.animation import (ChannelPack, channel_packs, quat_from_matrix, sample_channel, seconds, slerp_rows,
                                trs_matrices)
 
@@ -86,6 +87,7 @@ class AnimationPlayer:
         """Pose the scene at ``time`` seconds of ``animation`` (wrapped around its duration when
         ``loop``): the animated nodes' locals, then every skinned primitive."""
         k, t = self._time_of(animation, time, loop)
+        _check_alive(self)  # (before the same-time return: a removed asset's player refuses every pose)
         if (k, t) == (self.current, self.time):
             return  # already posed there: the meshes keep their versions (and the caches their work)
         _pose_group([self], k, np.array([t], np.float64))
@@ -97,23 +99,27 @@ class AnimationPlayer:
         not drive takes its rest value there), the rotations the shortest-arc slerp of two, or for
         more the normalised weighted sum of quaternions turned into one hemisphere; morph weights
         are weighted means too. ``loop`` wraps each time around its animation's duration."""
-        poses = list(poses) if not isinstance(poses, (str, bytes)) else None
+        try:
+            poses = list(poses) if not isinstance(poses, (str, bytes)) else None
+        except TypeError:
+            poses = None
         if not poses:
-            raise ParameterError("pose_blend needs (animation, time, weight) entries, at least one")
+            raise ParameterError("pose_blend needs a sequence of (animation, time, weight) entries, at least one")
         parts = []
         for entry in poses:
             if not isinstance(entry, (tuple, list)) or len(entry) != 3:
                 raise ParameterError(f"pose_blend entries are (animation, time, weight), got {entry!r}")
             k, t = self._time_of(entry[0], entry[1], loop)
-            w = entry[2]
-            if isinstance(w, bool) or not isinstance(w, (int, float, np.integer, np.floating)) or not np.isfinite(w) \
-                    or w < 0:
-                raise ParameterError(f"pose_blend weight must be a finite number ≥ 0, got {w!r}")
-            parts.append((k, t, float(w)))
-        total = sum(w for _, _, w in parts)
-        if total <= 0:
+            w = real_number(entry[2])  # (NaN for anything but a real; an int past float range: inf)
+            if not (np.isfinite(w) and w >= 0):
+                raise ParameterError(f"pose_blend weight must be a finite number ≥ 0, got {entry[2]!r}")
+            parts.append((k, t, w))
+        top = max(w for _, _, w in parts)
+        if top <= 0:
             raise ParameterError("pose_blend weights must not all be 0")
-        samples = [(self._sample(k, t), w / total) for k, t, w in parts if w > 0]
+        # normalised by the largest first: the sum of weights near 1e308 overflowed and zeroed the pose
+        total = sum(w / top for _, _, w in parts)
+        samples = [(self._sample(k, t), (w / top) / total) for k, t, w in parts if w > 0]
         tr = sum(w * x[0] for x, w in samples)
         sc = sum(w * x[2] for x, w in samples)
         quats = [(x[1], w) for x, w in samples]
@@ -139,6 +145,8 @@ class AnimationPlayer:
 
     def _time_of(self, animation, time, loop: bool) -> tuple[int, float]:
         """(animation index, seconds) with the time wrapped around the duration when ``loop``."""
+        if not isinstance(loop, (bool, np.bool_)):  # "false" would loop
+            raise ParameterError(f"animation loop must be true or false, got {loop!r}")
         k = self.index(animation)
         t = seconds(time)
         length = self.duration(k)
@@ -193,7 +201,10 @@ def pose_players(players, animation, times, loop: bool = True) -> None:
     asset (channel sampling, TRS, world matrices, palettes for every player at once) and one
     scene-tree update per scene, instead of a dozen numpy calls per player. Players of different
     assets or scenes are posed in groups; a player already at that time is left alone."""
-    players = list(players) if not isinstance(players, AnimationPlayer) else [players]
+    try:
+        players = list(players) if not isinstance(players, AnimationPlayer) else [players]
+    except TypeError:
+        raise ParameterError(f"pose_players needs a sequence of AnimationPlayers, got {type(players).__name__}") from None
     for p in players:
         if not isinstance(p, AnimationPlayer):
             raise ParameterError(f"pose_players needs AnimationPlayers (add_gltf(...)['player']), got {type(p).__name__}")
@@ -204,6 +215,8 @@ def pose_players(players, animation, times, loop: bool = True) -> None:
         raise ParameterError(f"pose_players: {len(players)} players but {len(times)} times")
     if len({id(p) for p in players}) != len(players):
         raise ParameterError("pose_players: a player is listed more than once (it can take one pose per call)")
+    for p in players:  # every player checked before any is posed (a refused call changes nothing)
+        _check_alive(p)
     groups: dict = {}
     for p, t in zip(players, times):
         k, t = p._time_of(animation, t, loop)  # validates the animation and the time
@@ -211,6 +224,13 @@ def pose_players(players, animation, times, loop: bool = True) -> None:
             groups.setdefault((id(p.asset), id(p.scene)), []).append((p, k, t))
     for group in groups.values():
         _pose_group([g[0] for g in group], group[0][1], np.array([g[2] for g in group], np.float64))
+
+
+def _check_alive(p) -> None:
+    tree = p.scene.tree
+    if not (np.array_equal(tree.generations[p.tree_nodes], p._generations) and tree.alive[p.tree_nodes].all()):
+        raise ParameterError("the animation's nodes were removed from the scene (scene.remove / remove_nodes): "
+                             "add the asset again to play it")
 
 
 def _pose_group(players: list, k: int, times: np.ndarray) -> None:
@@ -226,22 +246,21 @@ def _pose_trs(players: list, tr, rot, sc, driven, weights: dict) -> None:
     node: (P, targets)}; the rest weights for the others): the scene tree (the driven nodes, and
     those an earlier pose moved, back to rest) in one update, the skins' palettes, the morphs."""
     for p in players:
-        tree = p.scene.tree
-        if not (np.array_equal(tree.generations[p.tree_nodes], p._generations) and tree.alive[p.tree_nodes].all()):
-            raise ParameterError("the animation's nodes were removed from the scene (scene.remove / remove_nodes): "
-                                 "add the asset again to play it")
+        _check_alive(p)
     p0, count = players[0], len(players)
     local = np.repeat(p0._rest[None], count, 0)  # (P, N, 4, 4)
     n = int(driven.sum())
     local[:, driven] = trs_matrices(tr[:, driven].reshape(-1, 3), rot[:, driven].reshape(-1, 4),
                                     sc[:, driven].reshape(-1, 3)).reshape(count, n, 4, 4)
-    idx = np.flatnonzero(driven | np.logical_or.reduce([p._posed for p in players]))
-    if len(idx):
-        m = local[:, idx].copy()
-        roots = p0.parents[idx] < 0
-        m[:, roots] = np.stack([p.base for p in players])[:, None] @ m[:, roots]
-        nodes = np.stack([p.tree_nodes[idx] for p in players])
-        p0.scene.tree.set_matrices(nodes.reshape(-1), m.reshape(-1, 4, 4))
+    # per player, the driven nodes and those its own earlier pose moved (back to rest) — not another
+    # player's: a node moved by hand on one copy kept while another copy is posed (found in review)
+    pi, ni = np.nonzero(driven[None] | np.stack([p._posed for p in players]))
+    if len(pi):
+        m = local[pi, ni]
+        roots = p0.parents[ni] < 0
+        m[roots] = np.stack([p.base for p in players])[pi[roots]] @ m[roots]
+        nodes = np.stack([p.tree_nodes for p in players])[pi, ni]
+        p0.scene.tree.set_matrices(nodes, m)
     # the skins follow their joints' tree nodes (Scene.bind_skin), lights and cameras theirs
     p0.scene.update_bound()
     for i, p in enumerate(players):

@@ -138,7 +138,10 @@ def add_gltf(scene: Scene, asset, matrix=None) -> dict:
     primitives — at a time of one of the asset's animations}."""
     from .gltf_animation import AnimationPlayer
 
-    base = np.eye(4) if matrix is None else np.asarray(matrix, np.float64)
+    try:
+        base = np.eye(4) if matrix is None else np.asarray(matrix, np.float64)
+    except (TypeError, ValueError, OverflowError):  # text, a ragged list
+        raise ParameterError(f"add_gltf: matrix must be a finite 4×4 matrix of numbers, got {matrix!r}") from None
     if base.shape != (4, 4) or not np.isfinite(base).all():
         raise ParameterError(f"add_gltf: matrix must be a finite 4×4 matrix, got shape {base.shape}")
     world = asset.world_matrices()

@@ -137,11 +137,13 @@ def _widgets(imgui, viewer, set_) -> None:
 
     player = viewer.animations
     if player is not None and player.names and imgui.collapsing_header("animation", imgui.TreeNodeFlags_.default_open):
+        # by position, not by name: glTF's animation names need not be unique (found in review: the
+        # second of two clips named alike could not be chosen)
         clips = ["(rest pose)", *player.names]
-        current = "(rest pose)" if viewer.animation is None else player.names[viewer.animation]
-        changed, name = _combo(imgui, "clip", clips, current)
+        current = 0 if viewer.animation is None else viewer.animation + 1
+        changed, index = imgui.combo("clip", current, clips)
         if changed:
-            set_(animation=None if name == "(rest pose)" else player.names.index(name))
+            set_(animation=None if index == 0 else index - 1)
         if viewer.animation is not None:
             changed, t = imgui.slider_float("time s", float(viewer.time), 0.0,
                                             max(player.duration(viewer.animation), 1e-3))

@@ -574,3 +574,55 @@ def test_the_viewer_takes_a_scene_and_checks_its_arguments(gpu, monkeypatch):
     v.set(view="depth")
     frame(canvas)
     assert uploads == [1]
+
+
+def test_the_clip_menu_chooses_by_position(gpu, tmp_path):
+    """glTF animation names need not be unique: picking the second of two clips named "Move" plays
+    the second (found in review: the menu mapped a name back to its first clip)."""
+    import json
+
+    from prepass.assets.gltf_scene import scene_from_gltf
+    from prepass.viewer import ui
+    from tests.unit.test_gltf import _triangle
+
+    b = _triangle()
+    times = b.accessor(np.array([0.0, 1.0], np.float32), 5126, "SCALAR", bounds=True)
+    moves = [b.accessor(np.array([[0, 0, 0], d], np.float32), 5126, "VEC3") for d in ([1, 0, 0], [0, 5, 0])]
+    b.doc["animations"] = [{"name": "Move", "samplers": [{"input": times, "output": out}],
+                            "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]} for out in moves]
+    path = tmp_path / "dup.gltf"
+    path.write_text(json.dumps(b.finish()))
+    v = Viewer(scene_from_gltf(path), canvas=RenderCanvas(size=(64, 48)), ui=False)
+    assert v.animations.names == ["Move", "Move"]
+
+    class Panel:
+        """imgui where every widget is left alone but the clip menu, whose third entry is picked."""
+
+        def __getattr__(self, name):
+            if name == "combo":
+                return lambda label, idx, opts: (True, 2) if label == "clip" else (False, idx)
+            if name in ("slider_float", "checkbox", "slider_int", "drag_float", "input_float"):
+                return lambda label, value, *a, **k: (False, value)
+            if name == "collapsing_header":
+                return lambda *a, **k: True
+            if name in ("button", "selectable", "radio_button"):
+                return lambda *a, **k: False
+            return Anything()
+
+    class Anything:
+        def __getattr__(self, n):
+            return Anything()
+
+        def __call__(self, *a, **k):
+            return Anything()
+
+        def __bool__(self):
+            return False
+
+        def __or__(self, other):
+            return 0
+
+        __ror__ = __or__
+
+    ui._widgets(Panel(), v, v.set)
+    assert v.animation == 1

@@ -892,3 +892,75 @@ def test_quat_from_matrix_inverts_rotations_at_every_angle():
             assert q[3] >= 0 and abs(np.linalg.norm(q) - 1) < 1e-12
             back = trs_matrices(np.zeros((1, 3)), q[None], np.ones((1, 3)))[0, :3, :3]
             np.testing.assert_allclose(back, r, atol=1e-12)
+
+
+def test_pose_players_keeps_what_it_does_not_pose_and_refuses_as_a_whole(shared_assets):
+    """pose_players poses each player as its own pose would: a node only another player's earlier
+    clip moved stays where the hand put it on this one (found in review: reset to rest); a call
+    with a removed asset's player anywhere in it poses no one, and such a player refuses even its
+    current time (it had been posed in part, and the same time accepted)."""
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_animation import pose_players
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.errors import ParameterError
+    from prepass.scene import Scene
+
+    box = load_gltf(shared_assets / "gltf" / "BoxAnimated.gltf")  # clip 0 turns node 2, clip 1 moves node 0
+
+    def b_node_2(crowd):
+        scene = Scene()
+        a, b = add_gltf(scene, box)["player"], add_gltf(scene, box)["player"]
+        a.pose(0, 1.0)
+        m = np.eye(4)
+        m[1, 3] = 3.0
+        scene.tree.set_matrices([int(b.tree_nodes[2])], [m])  # b's node 2 moved by hand
+        if crowd:
+            pose_players([a, b], 1, 0.5)
+        else:
+            a.pose(1, 0.5)
+            b.pose(1, 0.5)
+        return scene.tree.get_world(b.tree_nodes)[2][:3, 3]
+
+    np.testing.assert_allclose(b_node_2(True), b_node_2(False))
+    fox = load_gltf(shared_assets / "gltf" / "Fox.gltf", max_texture_size=64)
+    scene = Scene()
+    live, gone = add_gltf(scene, fox), add_gltf(scene, fox)
+    gone["player"].pose("Walk", 0.3)
+    scene.remove_nodes(gone["all_nodes"])
+    other = add_gltf(scene, load_gltf(shared_assets / "gltf" / "Fox.gltf", max_texture_size=64))  # another group
+    before = scene.tree.get_world(other["player"].tree_nodes).copy()
+    with pytest.raises(ParameterError, match="removed"):
+        pose_players([other["player"], live["player"], gone["player"]], "Walk", 0.4)
+    assert np.array_equal(scene.tree.get_world(other["player"].tree_nodes), before) and other["player"].time is None
+    for call in (lambda: gone["player"].pose("Walk", 0.3), lambda: pose_players([gone["player"]], "Walk", 0.3)):
+        with pytest.raises(ParameterError, match="removed"):
+            call()
+
+
+def test_blend_weights_and_arguments_are_checked(shared_assets):
+    """pose_blend normalises by the largest weight first (weights near 1e308 overflowed their sum
+    and zeroed the pose); bad arguments are named (found in review: TypeError, ValueError); loop is
+    a bool and a time a number or a string of one (True had been 1 s, "false" looped)."""
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_animation import pose_players
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.errors import ParameterError
+    from prepass.scene import Scene
+
+    fox = load_gltf(shared_assets / "gltf" / "Fox.gltf", max_texture_size=64)
+    worlds = []
+    for w in (1.0, 1e308):
+        scene = Scene()
+        player = add_gltf(scene, fox)["player"]
+        player.pose_blend([("Walk", 0.3, w), ("Run", 0.2, w)])
+        worlds.append(scene.world.copy())
+    np.testing.assert_allclose(worlds[1], worlds[0], atol=1e-9)
+    for call, what in ((lambda: player.pose_blend(None), "pose_blend needs"), (lambda: player.pose_blend(5), "pose_blend needs"),
+                       (lambda: player.pose_blend([("Walk", 0.3, 10**400)]), "weight"),
+                       (lambda: pose_players(None, "Walk", 0), "pose_players needs"),
+                       (lambda: add_gltf(Scene(), fox, matrix="x"), "matrix"),
+                       (lambda: add_gltf(Scene(), fox, matrix=[[1, 2], [3]]), "matrix"),
+                       (lambda: player.pose("Walk", 0.3, loop="false"), "loop"),
+                       (lambda: player.pose("Walk", True), "time"), (lambda: player.pose("Walk", b"0.5"), "time")):
+        with pytest.raises(ParameterError, match=what):
+            call()
