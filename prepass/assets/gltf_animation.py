@@ -141,6 +141,7 @@ class AnimationPlayer:
     def _pose_with(self, tr, rot, sc, driven, weights: dict) -> None:
         """Pose the scene with per-node T, R, S (those of the ``driven`` nodes applied) and morph
         ``weights`` ({gltf node: weights}; the rest weights for the others)."""
+        _check_alive(self)
         _pose_trs([self], tr[None], rot[None], sc[None], driven, {n: np.asarray(w)[None] for n, w in weights.items()})
 
     def _time_of(self, animation, time, loop: bool) -> tuple[int, float]:
@@ -228,7 +229,7 @@ def pose_players(players, animation, times, loop: bool = True) -> None:
 
 def _check_alive(p) -> None:
     tree = p.scene.tree
-    if not (np.array_equal(tree.generations[p.tree_nodes], p._generations) and tree.alive[p.tree_nodes].all()):
+    if not (np.array_equal(tree.generations[p.tree_nodes], p._generations) and tree.alive_at(p.tree_nodes).all()):
         raise ParameterError("the animation's nodes were removed from the scene (scene.remove / remove_nodes): "
                              "add the asset again to play it")
 
@@ -245,9 +246,7 @@ def _pose_trs(players: list, tr, rot, sc, driven, weights: dict) -> None:
     the (N,) ``driven`` nodes applied, the rest locals elsewhere — and morph ``weights`` ({gltf
     node: (P, targets)}; the rest weights for the others): the scene tree (the driven nodes, and
     those an earlier pose moved, back to rest) in one update, the skins' palettes, the morphs."""
-    for p in players:
-        _check_alive(p)
-    p0, count = players[0], len(players)
+    p0, count = players[0], len(players)  # (their nodes checked by pose, pose_players and _pose_with)
     local = np.repeat(p0._rest[None], count, 0)  # (P, N, 4, 4)
     n = int(driven.sum())
     local[:, driven] = trs_matrices(tr[:, driven].reshape(-1, 3), rot[:, driven].reshape(-1, 4),

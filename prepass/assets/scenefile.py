@@ -104,7 +104,7 @@ finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
         Near-plane distance in metres, ≥ 1e-9 (the far plane is at infinity,
         reverse-Z). Default ``0.1``.
 
-    The physical camera (DESIGN §4; ranges are Filament's where it has them):
+    The physical camera (ranges are Filament's where it has them):
 
     ``model = "name"``
         A camera model (built-in — ``prepass cameras`` lists them — or a

@@ -230,6 +230,8 @@ def seconds(value) -> float:
 def _seconds(value) -> float:
     """A time in seconds from a number or a string ("0.25", "1/24"); NaN when it is neither (a bool
     or bytes too: True had been taken as 1 s)."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
     if isinstance(value, (bool, np.bool_, bytes, bytearray)):
         return float("nan")
     if isinstance(value, str) and "/" in value:

@@ -250,6 +250,10 @@ class SceneTree:
     def alive(self) -> np.ndarray:
         return (self._flags[: self._size] & ALIVE) != 0
 
+    def alive_at(self, nodes) -> np.ndarray:
+        """``alive[nodes]`` without the whole tree's mask (a crowd of players checks its nodes)."""
+        return (self._flags[np.asarray(nodes, np.int64)] & ALIVE) != 0
+
     @property
     def is_matrix(self) -> np.ndarray:
         return (self._flags[: self._size] & MATRIX) != 0

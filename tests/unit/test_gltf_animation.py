@@ -961,6 +961,7 @@ def test_blend_weights_and_arguments_are_checked(shared_assets):
                        (lambda: add_gltf(Scene(), fox, matrix="x"), "matrix"),
                        (lambda: add_gltf(Scene(), fox, matrix=[[1, 2], [3]]), "matrix"),
                        (lambda: player.pose("Walk", 0.3, loop="false"), "loop"),
-                       (lambda: player.pose("Walk", True), "time"), (lambda: player.pose("Walk", b"0.5"), "time")):
+                       (lambda: player.pose("Walk", True), "time"), (lambda: player.pose("Walk", b"0.5"), "time"),
+                       (lambda: player.pose("Walk", np.array(True)), "time")):
         with pytest.raises(ParameterError, match=what):
             call()

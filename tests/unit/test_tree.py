@@ -757,3 +757,10 @@ def test_a_refused_texture_ref_changes_neither_the_ref_nor_the_scene():
     with pytest.raises(ParameterError):
         s.add(m, material)
     assert s.object_count == 0 and len(s.texture_sets) == 1 and not s._texset_index and int(s.tree.alive.sum()) == 0
+
+
+def test_alive_at_reads_the_nodes_asked_for():
+    t = SceneTree()
+    a = t.add_nodes(np.full(4, -1))
+    t.remove(a[1:2])
+    assert t.alive_at(a).tolist() == [True, False, True, True] and t.alive_at(a).tolist() == t.alive[a].tolist()
