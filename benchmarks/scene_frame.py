@@ -2,8 +2,8 @@
 
     python benchmarks/scene_frame.py [--counts 1000,10000,100000] [--frames 7]
 
-For N cubes (one node each) of which ~50 are in view (the others behind the camera: the GPU work
-stays small, so the figures are the Python side), a lightprepass renderer draws a 32×24 frame;
+For N cubes (one node each) of which 1–2 are in view (the others off to the sides and behind the
+camera: the GPU work stays small, so the figures are the Python side), a lightprepass renderer draws a 32×24 frame;
 reported, per count, the medians over ``--frames`` frames after two warm-up frames of the
 renderer's ``data.cpu_ms`` stages (transforms = ``scene.world``, cull = bounds update + frustum
 cull, sort, pack + upload) and of the whole frame's wall time, for a static scene and for one where
@@ -29,7 +29,7 @@ def measure(n: int, frames: int, moving: bool) -> dict:
     scene = Scene(ambient=(0.3, 0.3, 0.3))
     scene.camera = Camera(position=(0, 0, 10), target=(0, 0, 0), fov_deg=40)
     t = np.c_[rng.uniform(-30, 30, n), rng.uniform(-15, 15, n), rng.uniform(20, 60, n)]  # behind the camera
-    t[:50, 2] = 0.0  # in view
+    t[:50, 2] = 0.0  # in front of the camera (1–2 of them in its view)
     scene.add_instances(box((0.3, 0.3, 0.3)), material=Material(), translations=t)
     r = create_renderer("lightprepass")
     r.update("geometry", occlusion=False)

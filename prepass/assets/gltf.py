@@ -196,6 +196,7 @@ import numpy as np
 
 from ..errors import GltfError, PrepassError
 from ..geometry.tangents import any_orthogonal, compute_tangents, compute_vertex_normals, normalize_rows
+from ..scene.materials import is_integer
 from ..scene.mesh import Mesh
 from .gltf_accessors import (
     COMPONENT_NAMES,
@@ -577,7 +578,7 @@ def parse_gltf(data: bytes, *, base_dir=None, glb: bool | None = None, file=None
                max_texture_size: int | None = None, limits: GltfLimits | None = None) -> GltfAsset:
     """Load glTF from bytes; external URIs resolve against ``base_dir`` (None: not loaded)."""
     limits = limits or DEFAULT_LIMITS
-    if max_texture_size is not None and (isinstance(max_texture_size, bool) or not isinstance(max_texture_size, int)
+    if max_texture_size is not None and (not is_integer(max_texture_size)
                                          or max_texture_size < 1):
         raise GltfError(f"max_texture_size must be a positive integer, got {max_texture_size!r}", "", file)
     if glb is None:

@@ -115,7 +115,8 @@ class _ShadowFrame:
     spatial: object  # the SpatialGraph (its local spheres)
     blended: np.ndarray | None
 
-    def mesh_ids_only(self) -> list:
+    def mesh_identities(self) -> list:
+        """Per mesh, the ids of (mesh, skin, morph): the same list for the same meshes."""
         return [tuple(map(id, m[:3])) for m in self.meshes]
 
     def tokens(self) -> np.ndarray:
@@ -239,7 +240,7 @@ class SceneData:
         self.shadowed_counts = dict.fromkeys(LIGHT_KINDS, 0)  # lights drawn with shadows this frame
         self.shadow_options: dict = {}
         self.shadow_stats: dict = {}
-        self.shadow_epoch = 0  # bumps when the scene, its objects or its meshes change
+        self.shadow_epoch = 0  # bumps for another scene or after a failed frame (objects: moved_spheres)
         self._shadow_key = None
         self._shadow_prev = None  # the last frame's _ShadowFrame (None: every map is drawn again)
         self._shadow_frame = None  # this frame's
@@ -550,16 +551,17 @@ class SceneData:
         changed since the last frame, and of every object added (its new sphere) or removed (its
         old one): objects are matched across frames by Scene.object_uids, so an added object
         invalidates only the maps it touches (found in review: any add or remove redrew every map,
-        and under a budget the shadows took frames to come back). Empty when nothing changed; None
-        when there is no last frame to compare with (another scene, a changed masked material: every
-        map is drawn again)."""
+        and under a budget the shadows took frames to come back); a masked material's alpha test
+        changed counts as its objects changing. Empty when nothing changed; None when there is no
+        last frame to compare with (another scene, or after a failed frame: every map is drawn
+        again)."""
         if self._moved is not None:
             return self._moved
         prev, cur = self._shadow_prev, self._shadow_frame
         if prev is None or cur is None:
             return None
         same = prev.uids is cur.uids and prev.spatial is cur.spatial and prev.alpha == cur.alpha and \
-            prev.texset_ids is cur.texset_ids and prev.mesh_ids_only() == cur.mesh_ids_only()
+            prev.texset_ids is cur.texset_ids and prev.mesh_identities() == cur.mesh_identities()
         if same:  # the same objects, meshes and alpha tests: row by row
             cand = self._candidates  # only these can differ from the last frame (None: any)
             if cand is None:

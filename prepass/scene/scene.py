@@ -163,6 +163,9 @@ class Scene:
             # the same objects: a copy with the rows whose nodes were recomputed since (a copy, not
             # an edit: a renderer keeps the last frame's array to compare with)
             changed = np.flatnonzero(self.tree.stamps[self.object_nodes] > cached[2][0])
+            if not len(changed):  # only nodes without objects moved (a light's, a camera's): the same array
+                self._world_cache = (self.tree, self.object_nodes, versions, cached[3])
+                return cached[3]
             if len(changed) * 4 < len(self.object_nodes):
                 w = cached[3].copy()
                 w[changed] = tree_world[self.object_nodes[changed]]
@@ -482,7 +485,7 @@ class Scene:
             n = 0 if 0 in counts else max(counts, default=1)
         # checked again as it is now (a field edited after the Material was made skipped its checks: an
         # invalid normal_map_kind failed in the renderer, an emissive past float32 drew inf — found in
-        # review); a copy, which the scene keeps (texset_id)
+        # review); a copy, which the scene keeps (_texset_of)
         material = dataclasses.replace(material) if material is not None else Material()
         rows = np.repeat(material.packed()[None], n, axis=0)
         # the per-object numbers, checked as Material checks them — before the tree changes (a refused

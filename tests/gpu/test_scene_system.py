@@ -355,6 +355,10 @@ def test_a_static_scene_updates_no_bounds_and_keeps_its_bvh_current(gpu, monkeyp
     assert r.data.spatial._version == version  # no bounds changed
     assert r.data.spatial.stats.method == "bvh"
     assert scene.world is scene.world  # the scene gathers its world matrices once per change
+    world = scene.world
+    helper = scene.add_node(translation=(0.0, 0.0, 0.0))  # a node without objects moves (a light's):
+    scene.tree.set_translations([helper], [(1.0, 2.0, 3.0)])
+    assert scene.world is world  # the same array (found in review: every object copied)
 
     def check():
         got = r.render(scene, size, ("hdr",))

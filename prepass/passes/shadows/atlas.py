@@ -22,9 +22,10 @@ Each frame (numpy, vectorised over lights; Python loops only over lights whose t
    lose theirs first, then the whole atlas is repacked largest first (always possible after
    step 2). Tiles a light loses are **evictions**.
 4. **Invalidate**: a tile must be drawn when it is new, when its light moved or changed (position,
-   direction, range, cone, kind), or when an object that moved since the last frame overlaps the
-   tile's frustum (its old or new bounding sphere: the SpatialGraph's sphere–plane test against
-   the six planes of the tile, and its sphere test against the light's range sphere).
+   direction, range, cone, kind), or when an object that moved, changed (mesh, alpha test), was
+   added or was removed since the last frame overlaps the tile's frustum (its old or new bounding
+   sphere, SceneData.moved_spheres: the SpatialGraph's sphere–plane test against the six planes of
+   the tile, and its sphere test against the light's range sphere).
 5. **Budget**: at most ``update_budget`` tiles (0: no limit) of visible lights are drawn, the
    longest waiting first — a tile that reads as lit (never drawn, or its light moved) counted
    ``READS_LIT_LEAD`` frames older — then by rank, so no tile waits for ever; the rest wait (a

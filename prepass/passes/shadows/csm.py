@@ -17,16 +17,18 @@ Fitting, so that nothing shimmers:
   orientation depends only on the light direction; its centre is **snapped to whole texels**
   (texel = 2H / res) in that frame. Moving the camera moves the box in whole-texel steps, so the
   light-space texel grid stays where it is and a static caster rasterizes to the same texels;
-* the depth range of every box is the scene's extent along the light (with hysteresis: it only
-  changes when an object leaves it), so the stored depths do not depend on the camera either.
+* the depth range of every box is the extent along the light of the objects over the light's
+  cascade squares (with hysteresis: it changes when an object leaves it, or when it is more than
+  twice as deep as needed), so the stored depths do not depend on the camera either.
 
 Selection (the shader, passes/shadow_lookup.wgsl): the first cascade whose sphere — centred on
 the snapped centre, radius R + texel so that it still contains the slice — contains the pixel;
 "lit" outside all of them. Optional blending across the outer ``blend`` fraction of a sphere.
 
 Caching: a cascade is drawn again only when its box moved (a whole-texel step), its depth range
-changed, or an object that moved since the last frame overlaps its box; ``cache=False`` draws
-every cascade every frame.
+changed, or an object that moved, changed (mesh, alpha test), was added or was removed since the
+last frame overlaps its box (SceneData.moved_spheres); ``cache=False`` draws every cascade every
+frame.
 """
 
 from __future__ import annotations
@@ -310,7 +312,7 @@ class CascadedShadowPass(RenderPass):
             return
         res = data.shadow_resources()
         order = data.light_order["directional"][:n]
-        if self._epoch != data.shadow_epoch:  # another scene, or objects added/removed
+        if self._epoch != data.shadow_epoch:  # another scene (objects added or removed: moved_spheres)
             self._keys.clear()
             self._z.clear()
             self._epoch = data.shadow_epoch
