@@ -11,7 +11,8 @@ from .assets.images import (
 from .errors import ParameterError
 from .renderers import create_renderer
 from .renderers.base import check_scene
-from .scene.materials import is_choice, is_integer
+from .passes.material import check_msaa
+from .scene.materials import is_choice
 
 VIEWS = ("color", "normals", "depth", "lightbuffer", "ao", "cascades", "shadowatlas")
 #: debug views of the shadow system (prepass/passes/shadows/debug.py)
@@ -28,9 +29,7 @@ def get_renderer(name: str = "lightprepass", adapter: str | None = None, msaa: i
 
     if not is_choice(name, tuple(RENDERERS)):  # checked before the cache key hashes them
         raise ParameterError(f"unknown renderer {name!r}; available: {', '.join(RENDERERS)}")
-    if not is_integer(msaa) or msaa not in (1, 4):
-        raise ParameterError(f"msaa must be 1 or 4, got {msaa!r}")
-    key = (name, resolve_preference(adapter), int(msaa))
+    key = (name, resolve_preference(adapter), check_msaa(msaa))
     if key not in _RENDERERS:
         _RENDERERS[key] = create_renderer(name, adapter=key[1], msaa=msaa)
     return _RENDERERS[key]

@@ -1775,10 +1775,7 @@ class _Loader:
                 continue
             morphed = any(p.morph_positions is not None for p in asset.meshes[nd.mesh])
             if nd.skin >= 0 or morphed:  # the node's own shape: skinned, or at its morph weights
-                w = node_morph_weights(asset, i)
-                for prim in asset.meshes[nd.mesh]:
-                    pts = _skinned_positions(prim, asset.skins[nd.skin], world, w) if nd.skin >= 0 else \
-                        (np.c_[morphed_positions(prim, w), np.ones(prim.mesh.vertex_count)] @ world[i].T)[:, :3]
+                for pts in skinned_positions(asset, i):
                     if len(pts):
                         lo = np.minimum(lo, pts.min(axis=0))
                         hi = np.maximum(hi, pts.max(axis=0))

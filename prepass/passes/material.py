@@ -45,6 +45,13 @@ from .common import (
 )
 
 MSAA_CHOICES = (1, 4)
+
+
+def check_msaa(value, what: str = "msaa") -> int:
+    """A sample count (1 or 4, an integer, not a bool) as an int; a ParameterError naming ``what``."""
+    if not is_integer(value) or value not in MSAA_CHOICES:
+        raise ParameterError(f"{what} must be 1 or 4 (an integer), got {value!r}")
+    return int(value)
 DEPTH_EQUAL = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "equal"}
 FULLSCREEN_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less"}
 MAX_RESOLVE_SLOTS = 65534  # slot + 1 must fit the 16-bit alpha of geometry.normals
@@ -55,8 +62,7 @@ class MSAAOptions:
     msaa: int = 1  # samples per pixel: 1 or 4
 
     def validate(self):
-        if not is_integer(self.msaa) or self.msaa not in MSAA_CHOICES:
-            raise ParameterError(f"msaa must be one of {MSAA_CHOICES} (an integer), got {self.msaa!r}")
+        check_msaa(self.msaa)
 
 
 @dataclass

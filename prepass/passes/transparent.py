@@ -31,13 +31,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
-from ..errors import ParameterError
 from ..frame.resources import Target
-from ..scene.materials import is_integer
 from .common import (MATERIAL_SHADER, MESH_VERTEX_LAYOUT, PipelineVariants, bind_group_layout, draw_meshes,
                      pipeline_layout, render_pipeline, texture_set_layout, variant_cull, variant_defines,
                      variant_front)
-from .material import MSAA_CHOICES
+from .material import check_msaa
 from .particles import OVER, begin_over
 from .postfx.base import HDR_FORMAT, PostFXPass, check_enabled, stage_entries
 
@@ -49,8 +47,7 @@ class TransparentOptions:
 
     def validate(self):
         check_enabled(self.enabled)
-        if not is_integer(self.msaa) or self.msaa not in MSAA_CHOICES:
-            raise ParameterError(f"transparent msaa must be one of {MSAA_CHOICES} (an integer), got {self.msaa!r}")
+        check_msaa(self.msaa, "transparent msaa")
 
 
 class TransparentPass(PostFXPass):

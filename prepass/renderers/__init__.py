@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..errors import ParameterError
+from ..scene.materials import is_choice
 from .base import OUTPUTS, Renderer, RenderResult
 from .deferred import DeferredRenderer
 from .forward import ForwardRenderer
@@ -13,7 +14,7 @@ RENDERERS = {"lightprepass": LightPrePassRenderer, "forward": ForwardRenderer, "
 
 def create_renderer(name: str = "lightprepass", gpu=None, adapter: str | None = None, msaa: int = 1,
                     timestamps: bool = False) -> Renderer:
-    if not isinstance(name, str) or name not in RENDERERS:
+    if not is_choice(name, tuple(RENDERERS)):
         raise ParameterError(f"unknown renderer {name!r}; available: {', '.join(RENDERERS)}")
     return RENDERERS[name](gpu=gpu, adapter=adapter, msaa=msaa, timestamps=timestamps)
 

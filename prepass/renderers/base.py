@@ -26,6 +26,7 @@ from ..errors import ParameterError
 from ..frame.frame import Frame
 from ..frame.resources import LIGHT_BUFFER_SCALE
 from ..gpu.device import get_gpu
+from ..passes.material import check_msaa
 from ..scene.materials import is_integer
 from .scene_data import SceneData
 
@@ -97,9 +98,7 @@ class Renderer:
 
     def set_msaa(self, samples: int) -> None:
         """Samples per pixel (1 or 4) for the renderer's multisampled passes."""
-        if not is_integer(samples) or samples not in (1, 4):
-            raise ParameterError(f"msaa must be 1 or 4, got {samples!r}")
-        samples = int(samples)
+        samples = check_msaa(samples)
         if not self.MSAA_PASSES:
             if samples != 1:
                 raise ParameterError(
@@ -123,8 +122,7 @@ class Renderer:
     def update(self, pass_name: str, **options) -> None:
         if "msaa" in options and pass_name in self.LINKED_MSAA:
             msaa = options.pop("msaa")
-            if not is_integer(msaa) or msaa not in (1, 4):  # before anything changes (found in review)
-                raise ParameterError(f"{pass_name} msaa must be one of (1, 4) (an integer), got {msaa!r}")
+            check_msaa(msaa, f"{pass_name} msaa")  # before anything changes (found in review)
             if options:  # the other options, checked and applied as one: a refused call changes nothing
                 self.frame.update(pass_name, **options)
             self.set_msaa(msaa)

@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import ParameterError, real_array
 from .camera import EV100_RANGE, Camera
 from .lights import LightSet
-from .materials import MATERIAL_FLOATS, MAX_POWER, MIN_POWER, Material, real_number
+from .materials import MATERIAL_FLOATS, MAX_POWER, MIN_POWER, Material, is_integer, real_number
 from .mesh import Mesh
 from .particles import Particles
 from .tree import SceneTree
@@ -157,20 +157,18 @@ class Scene:
         tree_world = self.tree.world  # brings the tree up to date (its version bumps if anything moved)
         versions = (self.tree.version, self.objects_version)
         cached = self._world_cache
-        if cached is not None and cached[0] is self.tree and cached[1] is self.object_nodes and cached[2] == versions:
+        same_objects = cached is not None and cached[0] is self.tree and cached[1] is self.object_nodes
+        if same_objects and cached[2] == versions:
             return cached[3]
-        if cached is not None and cached[0] is self.tree and cached[1] is self.object_nodes:
-            # the same objects: a copy with the rows whose nodes were recomputed since (a copy, not
-            # an edit: a renderer keeps the last frame's array to compare with)
-            changed = np.flatnonzero(self.tree.stamps[self.object_nodes] > cached[2][0])
-            if not len(changed):  # only nodes without objects moved (a light's, a camera's): the same array
-                self._world_cache = (self.tree, self.object_nodes, versions, cached[3])
-                return cached[3]
-            if len(changed) * 4 < len(self.object_nodes):
-                w = cached[3].copy()
-                w[changed] = tree_world[self.object_nodes[changed]]
-            else:
-                w = tree_world[self.object_nodes]
+        # the same objects: the rows whose nodes were recomputed since — none (only nodes without
+        # objects moved: a light's, a camera's) keeps the array; a few, a copy with them gathered
+        # again (a copy, not an edit: a renderer keeps the last frame's array to compare with)
+        changed = np.flatnonzero(self.tree.stamps[self.object_nodes] > cached[2][0]) if same_objects else None
+        if changed is not None and not len(changed):
+            w = cached[3]
+        elif changed is not None and len(changed) * 4 < len(self.object_nodes):
+            w = cached[3].copy()
+            w[changed] = tree_world[self.object_nodes[changed]]
         else:
             w = tree_world[self.object_nodes]
         w.flags.writeable = False
@@ -650,7 +648,7 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 
 def _is_root(parent) -> bool:
     """``parent`` left at its default (−1, no parent)."""
-    return isinstance(parent, (int, np.integer)) and not isinstance(parent, bool) and parent == -1
+    return is_integer(parent) and parent == -1
 
 
 def _row_count(values, width: int) -> int:

@@ -21,7 +21,8 @@ import time
 import numpy as np
 
 from ..errors import ParameterError
-from ..scene.materials import is_choice, is_integer
+from ..passes.material import check_msaa
+from ..scene.materials import is_choice
 
 BLIT = """
 @group(0) @binding(0) var t_image: texture_2d<f32>;
@@ -119,8 +120,7 @@ class Viewer:
         self.animations = getattr(scene_file, "animations", None)
         self.camera_models = {**CAMERA_MODELS, **(getattr(scene_file, "camera_models", None) or {})}
         self.renderer_name, self.adapter = renderer, adapter
-        if not is_integer(msaa) or msaa not in (1, 4):
-            raise ParameterError(f"msaa must be 1 or 4, got {msaa!r}")
+        check_msaa(msaa)
         self.msaa = 1 if renderer == "deferred" else int(msaa)  # deferred has no MSAA
         self.view = "color"
         self.animation, self.time, self.playing = None, 0.0, False  # None: the file's rest pose

@@ -290,6 +290,10 @@ class AtlasCache:
         # reset, a light whose size kept changing was never drawn again under a budget)
         return n
 
+    def free_all(self) -> int:
+        """Release every light's tiles; returns how many (evictions)."""
+        return sum(self.free_light(st, int(i)) for st in self.lights.values() for i in np.flatnonzero(st.level >= 0))
+
     def alloc_light(self, st: _Lights, i: int, code: int, level: int) -> bool:
         s = int(self.sizes[level])
         got = []
@@ -411,9 +415,7 @@ class ShadowAtlasPass(RenderPass):
         if not groups or not any(n_shadowed.values()):
             res = data.shadow_resources(create=False)  # nothing to draw: allocate nothing
             if res is not None and res.atlas_cache is not None:  # forget the tiles (nothing casts)
-                for k, st in res.atlas_cache.lights.items():
-                    for i in np.flatnonzero(st.level >= 0):
-                        stats["evictions"] += res.atlas_cache.free_light(st, int(i))
+                stats["evictions"] += res.atlas_cache.free_all()
             return
         res = data.shadow_resources()
         size = self.atlas_size(opts, ctx.gpu)
@@ -422,9 +424,7 @@ class ShadowAtlasPass(RenderPass):
         cache = res.atlas_cache
         if res.ensure_atlas(size) or cache is None or self._config != config or self._epoch != data.shadow_epoch:
             if cache is not None:  # every tile it held is lost: evictions (found in review: a resize counted 0)
-                for st in cache.lights.values():
-                    for i in np.flatnonzero(st.level >= 0):
-                        stats["evictions"] += cache.free_light(st, int(i))
+                stats["evictions"] += cache.free_all()
             cache = res.atlas_cache = AtlasCache(size, sizes)
             self._config, self._epoch = config, data.shadow_epoch
         if self._renderer is None:
