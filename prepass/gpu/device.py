@@ -5,7 +5,9 @@ Preference order (``--adapter`` / ``PREPASS_ADAPTER``):
            otherwise the CPU adapter (Mesa's lavapipe on Linux);
     gpu  — hardware only; an error if there is none;
     cpu  — the CPU adapter only.
-Among equals Vulkan/Metal/D3D12 are preferred to OpenGL.
+OpenGL/OpenGLES adapters are never chosen: wgpu's GL backend cannot translate the passes' WGSL
+(``textureLoad`` from a depth texture has no GLSL form), so a machine with only Mesa's GL
+llvmpipe gets the lavapipe message, and ``scripts/setup.sh`` installs lavapipe there.
 
 The device is created once per preference and cached (``get_gpu``).
 """
@@ -21,7 +23,7 @@ from ..errors import NoAdapterError, ParameterError
 
 ADAPTER_CHOICES = ("auto", "gpu", "cpu")
 _HW_TYPES = ("DiscreteGPU", "IntegratedGPU")
-_BACKEND_RANK = {"Vulkan": 0, "Metal": 0, "D3D12": 0, "OpenGL": 2, "OpenGLES": 2}
+_GL_BACKENDS = ("OpenGL", "OpenGLES")
 
 LAVAPIPE_FIX = (
     "No WebGPU adapter found. prepass needs a GPU driver with Vulkan/Metal/D3D12, or Mesa's "
@@ -50,12 +52,12 @@ def _rank(adapter) -> tuple:
     info = adapter.info
     hw = info.get("adapter_type") in _HW_TYPES
     discrete = info.get("adapter_type") == "DiscreteGPU"
-    return (0 if hw else 1, 0 if discrete else 1, _BACKEND_RANK.get(info.get("backend_type"), 1))
+    return (0 if hw else 1, 0 if discrete else 1)
 
 
 def _describe(adapter) -> str:
     info = adapter.info
-    return f"{info.get('device') or 'unnamed'} ({info.get('adapter_type', '?')})"
+    return f"{info.get('device') or 'unnamed'} ({info.get('adapter_type', '?')}, {info.get('backend_type', '?')})"
 
 
 def choose_adapter(preference: str | None = None):
@@ -70,6 +72,11 @@ def choose_adapter(preference: str | None = None):
         raise NoAdapterError(f"{LAVAPIPE_FIX}\n(wgpu could not enumerate adapters: {exc})") from None
     if not adapters:
         raise NoAdapterError(LAVAPIPE_FIX)
+    gl = [a for a in adapters if a.info.get("backend_type") in _GL_BACKENDS]
+    adapters = [a for a in adapters if a not in gl]
+    if not adapters:
+        raise NoAdapterError(f"{LAVAPIPE_FIX}\n(found only OpenGL adapters, which prepass cannot use — wgpu's GL "
+                             f"backend cannot translate its shaders: {', '.join(_describe(a) for a in gl)})")
     where = "--adapter/PREPASS_ADAPTER"
     if pref == "gpu":
         hardware = [a for a in adapters if a.info.get("adapter_type") in _HW_TYPES]

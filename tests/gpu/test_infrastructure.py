@@ -712,7 +712,7 @@ def test_no_hardware_adapter_for_gpu(fake_adapters):
     fake_adapters([_FakeAdapter("CPU")])
     with pytest.raises(NoAdapterError, match="no hardware adapter") as e:
         choose_adapter("gpu")
-    assert "PREPASS_ADAPTER" in str(e.value) and "(CPU)" in str(e.value)  # where it came from, what there is
+    assert "PREPASS_ADAPTER" in str(e.value) and "(CPU, Vulkan)" in str(e.value)  # where it came from, what there is
     fake_adapters([_FakeAdapter("IntegratedGPU")])
     with pytest.raises(NoAdapterError, match="no CPU adapter found") as e:
         choose_adapter("cpu")
@@ -739,16 +739,29 @@ def test_auto_prefers_hardware(fake_adapters):
 def test_auto_ranking(fake_adapters):
     cpu = _FakeAdapter("CPU")
     igpu = _FakeAdapter("IntegratedGPU")
-    dgpu_gl = _FakeAdapter("DiscreteGPU", backend="OpenGL")
     dgpu_vk = _FakeAdapter("DiscreteGPU", backend="Vulkan")
-    fake_adapters([cpu, igpu, dgpu_gl, dgpu_vk])
+    fake_adapters([cpu, igpu, dgpu_vk])
     assert choose_adapter("auto") is dgpu_vk
-    fake_adapters([cpu, igpu, dgpu_gl])
-    assert choose_adapter("auto") is dgpu_gl
     fake_adapters([cpu, igpu])
     assert choose_adapter("auto") is igpu
-    fake_adapters([_FakeAdapter("CPU", backend="OpenGL"), cpu])
-    assert choose_adapter("auto") is cpu
+
+
+def test_opengl_adapters_are_never_chosen(fake_adapters):
+    # wgpu's GL backend cannot translate the passes' WGSL (found on a fresh Debian machine with
+    # Mesa's GL llvmpipe and no lavapipe: the first render failed inside a pipeline's creation)
+    cpu, igpu = _FakeAdapter("CPU"), _FakeAdapter("IntegratedGPU")
+    dgpu_gl, cpu_gl = _FakeAdapter("DiscreteGPU", backend="OpenGL"), _FakeAdapter("CPU", backend="OpenGL", device="llvmpipe")
+    fake_adapters([dgpu_gl, cpu_gl, igpu, cpu])
+    assert choose_adapter("auto") is igpu
+    assert choose_adapter("gpu") is igpu
+    assert choose_adapter("cpu") is cpu
+    fake_adapters([dgpu_gl, cpu_gl])
+    for pref in ("auto", "gpu", "cpu"):
+        with pytest.raises(NoAdapterError) as e:
+            choose_adapter(pref)
+        msg = str(e.value)
+        assert "mesa-vulkan-drivers" in msg and "found only OpenGL adapters" in msg
+        assert "llvmpipe (CPU, OpenGL)" in msg and "fake (DiscreteGPU, OpenGL)" in msg
 
 
 # =============================================================================
