@@ -163,6 +163,25 @@ def pack_lights(group: dict, kind: str, view: np.ndarray, exposure: float, order
     return out
 
 
+def lights_rows_ok(rows: np.ndarray, kind: str) -> bool:
+    """Whether packed light rows (``pack_lights``) are what the shaders can take: every value
+    finite (a NaN position or intensity, a zero direction — normalised to NaN — or a value past
+    float32 fails), radiance ≥ 0, a range in (0, MAX_RANGE] and a spot's float32 cosines
+    cos(89°) ≤ cos outer < cos inner ≤ 1 (the cone's edge divides by their difference). Cheap
+    enough for every frame; ``LightSet.validate`` says which light failed."""
+    from ..scene.lights import MAX_RANGE, MAX_SPOT_OUTER_DEG
+
+    if not len(rows):
+        return True
+    ok = bool(np.isfinite(rows).all()) and bool((rows[:, 8:11] >= 0).all())
+    if ok and kind != "directional":
+        ok = bool(((rows[:, 3] > 0) & (rows[:, 3] <= MAX_RANGE)).all())
+    if ok and kind == "spot":
+        lo, hi = rows[:, 7], rows[:, 11]
+        ok = bool(((lo >= np.float32(np.cos(np.radians(MAX_SPOT_OUTER_DEG)))) & (lo < hi) & (hi <= 1)).all())
+    return ok
+
+
 #: floats per instance: model (16) + material row (16); the normal matrix is derived in the vertex
 #: stage (lib/instance.wgsl normal_matrix; numpy mirror ``normal_matrices``)
 INSTANCE_ROW_FLOATS = 16 + 16

@@ -30,8 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from ..frame.uniforms import INSTANCE_ROW_FLOATS, LIGHT_FLOATS, pack_instance_rows, pack_lights, pack_view
+from ..frame.uniforms import (INSTANCE_ROW_FLOATS, LIGHT_FLOATS, lights_rows_ok, pack_instance_rows, pack_lights,
+                              pack_view)
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
+from ..scene.lights import SHADOW_KINDS
 from ..scene.materials import TEXTURE_SLOTS
 from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
@@ -358,6 +360,7 @@ class SceneData:
         self.view_proj = proj @ view
         self.exposure = scene.exposure
         self.background_exposed = scene.background * self.exposure
+        packed = self._pack_lights(scene.lights, view)  # before anything is written: it may refuse them
         self.gpu.device.queue.write_buffer(
             self.view_buffer, 0,
             pack_view(view, proj, size, self.exposure, scene.ambient, scene.background, cam.near))
@@ -472,22 +475,49 @@ class SceneData:
                 np.swapaxes(prev[order].astype(np.float32), -1, -2)).reshape(len(order), 16))
         self._prev_world = world
         self._prev_objects = scene.objects_version
-        for kind in LIGHT_KINDS:
-            group = getattr(scene.lights, kind)
-            n = len(group["intensity"])
-            flags = group.get("shadows")
-            order = None
-            if flags is not None and flags.any():  # the lights with shadows first, each side in order
-                order = np.argsort(~flags, kind="stable")
-            self.check_binding(n, LIGHT_FLOATS * 4, f"{kind} lights", f"use fewer {kind} lights")
+        for kind, (n, order, rows) in packed.items():
             self.light_order[kind] = order if order is not None else np.arange(n)
-            self.lights[kind].write(pack_lights(group, kind, view, self.exposure, order=order))
+            self.lights[kind].write(rows)
             self.light_counts[kind] = n
         self.shadowed_counts = dict.fromkeys(LIGHT_KINDS, 0)
         self.shadow_options = getattr(scene.lights, "shadow_options", None) or {}
         self.shadow_stats = dict.fromkeys(SHADOW_STATS, 0)
         self.gpu.device.queue.write_buffer(
             self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
+
+    def _pack_lights(self, lights, view) -> dict:
+        """{kind: (count, packed order or None, rows)}: each light type's rows for its storage
+        buffer, the lights with shadows first (one instanced draw covers them). The arrays may have
+        been written in place since the last frame, so the rows are checked (``lights_rows_ok``: a
+        few comparisons on the packed rows); where they fail, ``LightSet.validate`` names the
+        light type, column and index."""
+        packed = {}
+        for kind in LIGHT_KINDS:
+            group = getattr(lights, kind)
+            n = len(group["intensity"])
+            flags = group["shadows"]
+            try:
+                if flags.dtype != bool or any(len(v) != n for v in group.values()):  # (numpy would broadcast)
+                    raise ValueError
+                order = np.argsort(~flags, kind="stable") if flags.any() else None
+                with np.errstate(all="ignore"):
+                    rows = pack_lights(group, kind, view, self.exposure, order=order)
+                # (the packed radiance is clamped to float32, so an infinite colour or intensity is
+                # looked for in the arrays themselves)
+                ok = lights_rows_ok(rows, kind) and bool(np.isfinite(group["intensity"]).all()) \
+                    and bool(np.isfinite(group["color"]).all())
+                if kind == "point" and flags.any():  # the shadow passes index by the kind
+                    sk = group["shadow_kind"]
+                    ok = ok and sk.dtype.kind in "iu" and sk.shape == (n,) and bool(((sk >= 0) & (sk < len(SHADOW_KINDS))).all())
+            except (ValueError, TypeError, IndexError, KeyError):
+                ok = False
+            if not ok:
+                lights.validate()  # raises, naming the value
+                raise ParameterError(f"scene.lights.{kind}: the arrays do not pack into valid light rows; "
+                                     "add lights with the LightSet adders")
+            self.check_binding(n, LIGHT_FLOATS * 4, f"{kind} lights", f"use fewer {kind} lights")
+            packed[kind] = (n, order, rows)
+        return packed
 
     def _moved_candidates(self, scene, rebuilt: bool):
         """The objects whose world matrix may have changed since the last update: those whose

@@ -17,7 +17,11 @@ flag (a bool column); point lights also a ``shadow_kind`` column (0 = cube map,
 "shadow_atlas": {"atlas_size": 2048}}``; scene files set it from ``[render]``).
 
 Adding lights is construction-time work; per frame the renderer packs each
-array into one storage buffer with a single vectorised expression.
+array into one storage buffer with a single vectorised expression. The arrays may
+also be written in place (``scene.lights.point["position"][3] = …``, as node-bound
+lights are moved), so the renderer checks them every frame with ``LightSet.validate``
+— a few vectorised comparisons per column — and a bad value is refused naming the
+light type, the column and the light's index instead of spreading NaN over the frame.
 """
 
 from __future__ import annotations
@@ -110,6 +114,62 @@ class LightSet:
     def __len__(self) -> int:
         return sum(self.counts.values())
 
+    def validate(self) -> None:
+        """Raise ParameterError naming the light type, column and first bad index where the arrays
+        no longer hold what the adders would have accepted: a column of the wrong shape or dtype,
+        or a value NaN, infinite, beyond float32, negative (colour, intensity), out of (0, MAX_RANGE]
+        (range), a zero direction, or a spot cone whose cosines are not 0 ≤ cos outer < cos inner ≤ 1
+        in float32 (the shaders divide by their difference). Called by the renderers every frame."""
+        for kind in ("directional", "point", "spot"):
+            group = getattr(self, kind)
+            n = len(np.atleast_1d(group["intensity"]))
+            for key, value in group.items():
+                where = f"scene.lights.{kind}[{key!r}]"
+                a = np.asarray(value)
+                want = (n, 3) if key in ("position", "direction", "color") else (n,)
+                if a.shape != want:
+                    raise ParameterError(f"{where} has shape {a.shape}, expected {want} ({n} {kind} lights, "
+                                         "from the length of 'intensity'): add lights with add_"
+                                         f"{'directional' if kind == 'directional' else kind + 's'}")
+                if key == "shadows":
+                    if a.dtype != bool:
+                        raise ParameterError(f"{where} must be a bool array (use set_shadows), got {a.dtype}")
+                    continue
+                if key == "shadow_kind":
+                    bad = np.flatnonzero((a < 0) | (a >= len(SHADOW_KINDS))) if a.dtype.kind in "iu" else [0]
+                    if len(bad):
+                        raise ParameterError(f"{where}[{int(bad[0]) if n else 0}] must be an index of "
+                                             f"{SHADOW_KINDS} (use set_shadows(..., shadow_kind=...))")
+                    continue
+                if a.dtype.kind not in "iuf":
+                    raise ParameterError(f"{where} must hold numbers, got dtype {a.dtype}")
+                if not n:
+                    continue
+                rows = a.reshape(n, -1)
+                with np.errstate(invalid="ignore"):
+                    bad = ~(np.abs(rows) <= np.finfo(np.float32).max).all(axis=1)  # NaN, inf, > float32
+                    if key in ("color", "intensity"):
+                        bad |= (rows < 0).any(axis=1)
+                    elif key == "range":
+                        bad |= (rows[:, 0] <= 0) | (rows[:, 0] > MAX_RANGE)
+                    elif key == "direction":
+                        bad |= ~(np.abs(rows) > 1e-30).any(axis=1)
+                if bad.any():
+                    i = int(np.flatnonzero(bad)[0])
+                    rule = {"color": "finite and ≥ 0", "intensity": "finite and ≥ 0",
+                            "range": f"in (0, {MAX_RANGE:g}] m", "direction": "a finite, non-zero vector"}
+                    got = rows[i].tolist() if rows.shape[1] > 1 else rows[i, 0].item()
+                    raise ParameterError(f"{where}[{i}] = {got!r}: it must be {rule.get(key, 'finite (within float32)')}")
+            if kind == "spot" and n:
+                lo, hi = (np.asarray(group[k], np.float64).astype(np.float32) for k in ("cos_outer", "cos_inner"))
+                min_outer = np.float32(np.cos(np.radians(MAX_SPOT_OUTER_DEG)))
+                bad = np.flatnonzero(~((lo >= min_outer) & (lo < hi) & (hi <= 1)))
+                if len(bad):
+                    i = int(bad[0])
+                    raise ParameterError(
+                        f"scene.lights.spot: light {i} has cos_outer {float(lo[i])!r} and cos_inner {float(hi[i])!r}; "
+                        f"they must satisfy cos({MAX_SPOT_OUTER_DEG:g}°) ≤ cos_outer < cos_inner ≤ 1 in float32")
+
     def shadowed(self, *kinds: str) -> bool:
         """Whether a light of one of ``kinds`` ("directional", "point", "spot"; default: every
         type) has shadows."""
@@ -170,9 +230,16 @@ class LightSet:
             raise ParameterError(f"spot outer_angle_deg must be in (0, {MAX_SPOT_OUTER_DEG:g}]")
         if ((inner < 0) | (inner >= outer)).any():
             raise ParameterError("spot inner_angle_deg must be in [0, outer_angle_deg)")
+        cos_inner, cos_outer = np.cos(np.radians(inner)), np.cos(np.radians(outer))
+        same = np.flatnonzero(cos_inner.astype(np.float32) <= cos_outer.astype(np.float32))
+        if len(same):  # the shaders divide by the difference of the float32 cosines
+            k = int(same[0])
+            raise ParameterError(
+                f"spot inner_angle_deg {inner[k]!r} and outer_angle_deg {outer[k]!r} have the same cosine in float32 "
+                "(the GPU's numbers, which the cone's edge divides by): widen the gap between them")
         self._append(
             self.spot, position=p, direction=d, color=c, intensity=i, range=r,
-            cos_inner=np.cos(np.radians(inner)), cos_outer=np.cos(np.radians(outer)), shadows=_flags(shadows, n),
+            cos_inner=cos_inner, cos_outer=cos_outer, shadows=_flags(shadows, n),
         )
 
     def set_shadows(self, kind: str, index, shadows=True, shadow_kind=None) -> None:

@@ -163,11 +163,17 @@ class Mesh:
 
     def validate_finite(self) -> None:
         """Raise if any attribute holds NaN or inf (nothing non-finite may reach a buffer; colours
-        are checked — range too — by _check_colors)."""
+        are checked — range too — by _check_colors), or if a normal is the zero vector (the
+        shaders would fall back to one facing the camera: a flat disc)."""
         self._check_colors()
         for attr in ("positions", "normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()):
             if not np.isfinite(getattr(self, attr)).all():
                 raise ParameterError(f"mesh {self.name!r}: {attr} contains NaN or inf (or values beyond float32)")
+        zero = np.flatnonzero(~self.normals.any(axis=1))
+        if len(zero):
+            raise ParameterError(
+                f"mesh {self.name!r}: {len(zero)} normals are zero vectors (the first at vertex {int(zero[0])}); give "
+                "every vertex a unit normal — prepass.geometry.compute_vertex_normals(positions, indices) computes them")
 
     def interleaved(self) -> np.ndarray:
         """(V, 18) float32 array in the GPU vertex layout (see VERTEX_STRIDE)."""

@@ -351,3 +351,48 @@ def test_a_refused_lit_pass_msaa_applies_none_of_the_calls_options(gpu):
         with pytest.raises(ParameterError, match="msaa"):
             r.update("material", resolve=False, msaa=bad)
         assert r.frame.pass_named("material").options.resolve == "auto" and r.msaa == 1
+
+
+_WRITES = [  # (kind, column, index, value, words of the message) — arrays written in place
+    ("point", "intensity", 0, np.nan, "point['intensity'][0] = nan"),
+    ("point", "position", 1, (np.nan, 0.0, 0.0), "point['position'][1]"),
+    ("point", "range", 1, -1.0, "in (0, 1e+15]"),
+    ("point", "color", 0, (1.0, -1.0, 1.0), "≥ 0"),
+    ("spot", "intensity", 0, np.inf, "spot['intensity'][0] = inf"),
+    ("spot", "cos_outer", 0, 0.99, "cos_outer < cos_inner"),
+    ("directional", "direction", 0, (0.0, 0.0, 0.0), "non-zero vector"),
+]
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
+def test_light_arrays_written_in_place_are_checked_every_frame(gpu, name):
+    """The light arrays may be written in place (as node-bound lights are moved); a NaN intensity
+    had turned 46 % of lightprepass's pixels white and 99.5 % of forward's black, a zero direction
+    every pixel black (found in review). Each frame's packed rows are checked; a bad value is
+    refused naming the light type, column and index, and the frame after fixing it equals the
+    frame before."""
+    from prepass.errors import ParameterError
+
+    scene = shapes_scene(diffuse_only=True)
+    scene.lights.add_points([(0.5, 1.5, 1.0), (-1.0, 1.0, 1.5)], color=(1, 0.8, 0.6), intensity=20.0, range=6.0)
+    scene.lights.add_spots((0, 3, 2), (0, -1, -0.5), intensity=30.0, range=8.0)
+    scene.lights.add_directional((0.3, -1, -0.2), intensity=2.0)
+    r = create_renderer(name, gpu)
+    before = r.render(scene, (48, 32), ("color",))["color"].copy()
+    for kind, key, i, value, words in _WRITES:
+        column = getattr(scene.lights, kind)[key]
+        old = column[i].copy()
+        column[i] = value
+        with pytest.raises(ParameterError) as e:
+            r.render(scene, (48, 32), ("color",))
+        assert words in str(e.value) and f"scene.lights.{kind}" in str(e.value), (kind, key, str(e.value))
+        column[i] = old
+    assert np.array_equal(r.render(scene, (48, 32), ("color",))["color"], before)
+    good = scene.lights.point["position"]
+    scene.lights.point["position"] = good[:1]  # a column of the wrong length
+    with pytest.raises(ParameterError, match=r"point\['position'\] has shape \(1, 3\), expected \(2, 3\)"):
+        r.render(scene, (48, 32), ("color",))
+    scene.lights.point["position"] = good
+    scene.lights.point["shadows"] = np.array([1, 0])  # not bools: the shadowed-first order would break
+    with pytest.raises(ParameterError, match="must be a bool array"):
+        r.render(scene, (48, 32), ("color",))

@@ -379,3 +379,24 @@ def test_sizes_past_float32_squares_are_refused_by_name(make):
     with pytest.raises(ParameterError, match="at most 1e"):
         make()
     assert plane((1e18, 1e18)).bounding_sphere[1] == pytest.approx(0.5 * 2 ** 0.5 * 1e18, rel=1e-6)  # finite
+
+
+def test_zero_normals_are_refused_naming_the_mesh_and_the_vertex():
+    """A zero normal drew its part of the surface as a flat disc facing the camera (the shaders'
+    fallback; found in review); the glTF loader repairs them with face normals, the Python API
+    names them and the function that computes them."""
+    from prepass.errors import ParameterError
+    from prepass.geometry import compute_vertex_normals
+    from prepass.scene.mesh import Mesh
+
+    pos = np.array([(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 1, 0)], np.float32)
+    idx = np.array([0, 1, 2, 2, 1, 3])
+    normals = np.tile((0.0, 0.0, 1.0), (4, 1))
+    normals[2:] = 0.0
+    mesh = Mesh(pos, normals, np.zeros((4, 2)), np.tile((1.0, 0, 0, 1), (4, 1)), idx, name="quad")
+    with pytest.raises(ParameterError, match=r"mesh 'quad': 2 normals are zero vectors \(the first at vertex 2\).*"
+                                             r"compute_vertex_normals"):
+        mesh.validate_finite()
+    mesh.normals = compute_vertex_normals(pos, idx).astype(np.float32)
+    mesh.validate_finite()
+    assert np.allclose(mesh.normals, (0, 0, 1))
