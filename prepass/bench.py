@@ -887,10 +887,10 @@ def check_output(path, suffix: str | None, option: str) -> Path | None:
 
     if path is None:
         return None
-    p = Path(path)
+    p = check_writable(str(path), option)  # a str: before Path() drops a trailing slash
     if suffix and p.suffix.lower() != suffix:
         raise ParameterError(f"{option} {str(p)!r}: the file name must end in {suffix}")
-    return check_writable(p, option)
+    return p
 
 
 def write_json(records: list[dict], path) -> None:

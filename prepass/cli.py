@@ -17,6 +17,19 @@ from .errors import ParameterError, PrepassError, SceneFileError
 from .gpu.device import ADAPTER_CHOICES
 
 
+def _echo(text: str) -> None:
+    """Print a line of a command's output. A closed pipe (``prepass bench | head -1``) goes on to
+    click, which ends quietly; another failure of standard output (``> /dev/full``) is one line
+    on standard error, not a traceback — the files were written before anything is printed."""
+    try:
+        click.echo(text)
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        click.echo(f"prepass: error: cannot write to standard output ({exc.strerror or exc})", err=True)
+        sys.exit(1)
+
+
 def _fail(exc: Exception) -> None:
     from .errors import GltfError
 
@@ -176,7 +189,7 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
 
     gpu = get_renderer(renderer or sf.renderer, adapter, int(msaa)).gpu
     w, h = result.size
-    click.echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
+    _echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
 
 
 @contextlib.contextmanager
@@ -286,7 +299,7 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
         if screenshot:
             if not str(screenshot).lower().endswith(".png"):
                 raise ParameterError(f"--screenshot writes a PNG: give a .png path, got {screenshot!r}")
-            check_output_path(screenshot)
+            check_output_path(screenshot, "--screenshot")
         sf = load_scene(scene, size)
         if (renderer or sf.renderer) == "deferred" and int(msaa) != 1:  # as render refuses it (the window's
             raise ParameterError("--msaa 4: the deferred renderer has no MSAA (docs/renderers.md); "  # switch drops it)
@@ -305,7 +318,7 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
             if v.error or img is None:
                 raise ParameterError(f"the viewer could not draw its picture: {v.error or 'the draw failed'}")
             write_png(screenshot, np.asarray(img)[..., :3])
-            click.echo(f"wrote {screenshot} ({v.size[0]}x{v.size[1]}, viewer, {v.renderer_name})")
+            _echo(f"wrote {screenshot} ({v.size[0]}x{v.size[1]}, viewer, {v.renderer_name})")
             return
         v.run()
     except (PrepassError, OSError) as exc:
@@ -337,19 +350,19 @@ def cameras(scene):
         _fail(exc)
     for name, m in {**CAMERA_MODELS, **extra}.items():
         origin = "" if name in CAMERA_MODELS and name not in extra else f"  (from {scene})"
-        click.echo(f"{name}{origin}")
+        _echo(f"{name}{origin}")
         if m.description:
-            click.echo(f"    {m.description}")
+            _echo(f"    {m.description}")
         lk = m.look
         wb = "none" if m.white_balance_k is None else f"{m.white_balance_k:g} K, tint {m.tint:g}"
-        click.echo(f"    sensor {m.sensor_mm[0]:g}×{m.sensor_mm[1]:g} mm, {m.focal_length_mm:g} mm lens, "
-                   f"f/{m.aperture:g}, {shutter_text(m.shutter)}, ISO {m.iso:g}, {m.frame_rate:g} fps "
-                   f"→ EV100 {m.ev100:.2f}" + (f", compensation {m.exposure_compensation:+g} EV"
-                                               if m.exposure_compensation else ""))
-        click.echo(f"    exposure {'auto' if m.auto_exposure else 'manual'}; depth of field "
-                   f"{'on' if m.dof else 'off'}; motion blur {'on' if m.motion_blur else 'off'}; white balance {wb}")
-        click.echo(f"    look: tone curve {lk.tonemap}, bloom {lk.bloom:g}, vignette {lk.vignette:g}, grain {lk.grain:g}, "
-                   f"saturation {lk.saturation:g}, contrast {lk.contrast:g}")
+        _echo(f"    sensor {m.sensor_mm[0]:g}×{m.sensor_mm[1]:g} mm, {m.focal_length_mm:g} mm lens, "
+              f"f/{m.aperture:g}, {shutter_text(m.shutter)}, ISO {m.iso:g}, {m.frame_rate:g} fps "
+              f"→ EV100 {m.ev100:.2f}" + (f", compensation {m.exposure_compensation:+g} EV"
+                                          if m.exposure_compensation else ""))
+        _echo(f"    exposure {'auto' if m.auto_exposure else 'manual'}; depth of field "
+              f"{'on' if m.dof else 'off'}; motion blur {'on' if m.motion_blur else 'off'}; white balance {wb}")
+        _echo(f"    look: tone curve {lk.tonemap}, bloom {lk.bloom:g}, vignette {lk.vignette:g}, grain {lk.grain:g}, "
+              f"saturation {lk.saturation:g}, contrast {lk.contrast:g}")
 
 
 @main.command()
@@ -359,9 +372,10 @@ def info(adapter):
     from .gpu.device import adapter_report, get_gpu
 
     try:
-        click.echo(adapter_report(get_gpu(adapter)))
+        report = adapter_report(get_gpu(adapter))
     except PrepassError as exc:
         _fail(exc)
+    _echo(report)
 
 
 @main.command()
@@ -391,15 +405,15 @@ def shaders(adapter, no_compile):
                     t0 = time.perf_counter()
                     shader_module(gpu, name, defines)
                     status = f"ok {1000 * (time.perf_counter() - t0):6.1f} ms"
-                click.echo(f"{status:>14}  {label:<44} {len(composed.code.splitlines()):4d} lines"
-                           + (f"  includes {', '.join(includes)}" if includes else "")
-                           + (f"  (the device has no {FEATURES[name]!r})" if status == "skipped" else ""))
+                _echo(f"{status:>14}  {label:<44} {len(composed.code.splitlines()):4d} lines"
+                      + (f"  includes {', '.join(includes)}" if includes else "")
+                      + (f"  (the device has no {FEATURES[name]!r})" if status == "skipped" else ""))
             except PrepassError as exc:
                 failures += 1
                 click.echo(f"{'FAILED':>14}  {label}\n{exc}", err=True)
     variants = sum(len(VARIANTS.get(name, [{}])) for name in names)
-    click.echo(f"{len(names)} shaders ({variants} variants), {failures} variant{'s' if failures != 1 else ''} failed"
-               if failures else f"{len(names)} shaders, 0 failed")
+    _echo(f"{len(names)} shaders ({variants} variants), {failures} variant{'s' if failures != 1 else ''} failed"
+          if failures else f"{len(names)} shaders, 0 failed")
     sys.exit(1 if failures else 0)
 
 
@@ -463,9 +477,10 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
         if json_out is not None and json_out.suffix.lower() == ".png":
             raise ParameterError(f"--json {json_path}: that names a picture; give the JSON its own path (e.g. "
                                  f"{json_out.with_suffix('.json').name}: the plot goes beside it as .png, or --plot PATH)")
+        plot_option = "--plot"
         if plot_path is None and json_out is not None:
-            plot_path = str(json_out.with_suffix(".png"))
-        plot_out = B.check_output(plot_path, ".png", "--plot")
+            plot_path, plot_option = str(json_out.with_suffix(".png")), "the plot beside --json"
+        plot_out = B.check_output(plot_path, ".png", plot_option)
         if plot_out is not None and not B.have_matplotlib():
             click.echo("prepass: matplotlib is not installed (pip install 'prepass[bench]'): no plot will be written",
                        err=True)
@@ -473,15 +488,38 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
         records = B.run_bench(label, ns, names, size or (sf.size if sf else B.DEFAULT_SIZE), frames, warmup,
                               peers, adapter, log=lambda line: click.echo(line, err=True), scene_file=sf,
                               move=move, interleave=interleave)
-        click.echo(B.format_table(records))
+        # the files first: a closed or full standard output must not lose them
         if json_out is not None:
             B.write_json(records, json_out)
-            click.echo(f"wrote {json_out} ({len(records)} records)")
-        if plot_out is not None and B.write_plot(records, plot_out):
-            click.echo(f"wrote {plot_out}")
+        plotted = plot_out is not None and B.write_plot(records, plot_out)
     except (PrepassError, OSError) as exc:
         _fail(exc)
+    _echo(B.format_table(records))
+    if json_out is not None:
+        _echo(f"wrote {json_out} ({len(records)} records)")
+    if plotted:
+        _echo(f"wrote {plot_out}")
+
+
+def exit_on_signals() -> None:
+    """Turn SIGTERM and SIGHUP into a normal exit (status 128 + the signal), so an output being
+    written is cleaned up as on Ctrl-C (assets/images.py atomic_path) instead of its temporary
+    file being left beside it, as the signals' default action (no Python cleanup) left it."""
+    import signal
+
+    def _exit(signum, _frame):
+        sys.exit(128 + signum)
+
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _exit)
+
+
+def run() -> None:
+    """The ``prepass`` command: ``main`` after ``exit_on_signals``."""
+    exit_on_signals()
+    main()
 
 
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    run()

@@ -1723,11 +1723,12 @@ class _Loader:
                 raw, _ = self._resolve_uri(d["uri"], d["path"] + "/uri", "image")
             return self._decode_image(raw, d, srgb)
         except _Unavailable as why:
-            self.warn(f"{d['path']}: {why}; a 1x1 magenta fallback is used")
+            self.warn(f"{d['path']}: {why}; the image is a 1x1 magenta placeholder (GltfImage.fallback), which a "
+                      "scene draws as a neutral texel for its slot")
         return GltfImage(d["name"], np.array(FALLBACK_RGBA, dtype=np.uint8).reshape(1, 1, 4), d["mime"], True, (1, 1))
 
     def _decode_image(self, raw: bytes, d: dict, srgb: bool) -> GltfImage:
-        from PIL import Image
+        from PIL import Image, UnidentifiedImageError
 
         try:
             with _pywarnings.catch_warnings():
@@ -1746,7 +1747,10 @@ class _Loader:
         except _Unavailable:
             raise
         except Exception as exc:  # noqa: BLE001 - Pillow raises many types for broken data
-            raise _Unavailable(f"cannot decode the image ({type(exc).__name__}: {exc})") from None
+            if isinstance(exc, UnidentifiedImageError):
+                raise _Unavailable("cannot decode the image: it is not a PNG, JPEG or WebP image") from None
+            why = re.sub(r"<_io\.BytesIO object at 0x[0-9a-fA-F]+>", "the image data", str(exc))
+            raise _Unavailable(f"cannot decode the image ({type(exc).__name__}: {why})") from None
         if pixels.ndim != 3 or pixels.shape[2] != 4:
             raise _Unavailable("the decoded image is not RGBA")
         limit = self.max_texture_size

@@ -22,16 +22,25 @@ FORMATS = (".png", ".npy", ".exr")
 
 @contextlib.contextmanager
 def atomic_path(path):
-    """Yield a temporary path beside ``path``; move it into place only if the block succeeds."""
+    """Yield a temporary path beside ``path``; move it into place only if the block succeeds.
+
+    An output that is a symbolic link is written through it (its target is replaced, the link
+    stays), and an existing output keeps its permissions; a new one gets the usual 0666 & ~umask."""
     path = check_writable(path)
+    if path.is_symlink():
+        path = check_writable(os.path.realpath(path))
     try:  # a short name of its own: the output's name may already be as long as a name can be
         fd, tmp = tempfile.mkstemp(prefix=".prepass-", suffix=path.suffix, dir=path.parent)
     except OSError as exc:
         raise ParameterError(f"output {str(path)!r}: cannot write there ({exc.strerror})") from None
     os.close(fd)
-    _umask = os.umask(0)
-    os.umask(_umask)
-    os.chmod(tmp, 0o666 & ~_umask)  # mkstemp makes 0600; give the output the usual permissions
+    try:
+        mode = path.stat().st_mode & 0o7777
+    except OSError:  # a new file
+        _umask = os.umask(0)
+        os.umask(_umask)
+        mode = 0o666 & ~_umask
+    os.chmod(tmp, mode)  # mkstemp makes 0600
     try:
         yield tmp
         os.replace(tmp, path)
@@ -52,6 +61,8 @@ def check_writable(path, option: str = "output") -> Path:
     """``path`` as a Path, if a file can be written there: not a folder, in a folder that exists
     and may be written to (checked before any work, so a bad output never costs a render).
     ``option`` names it."""
+    if isinstance(path, str) and path.endswith(("/", os.sep)):
+        raise ParameterError(f"{option} {str(path)!r} ends in a slash, which names a folder; give a file name")
     path = Path(path)
     try:
         max_name = os.pathconf(path.parent if str(path.parent) else ".", "PC_NAME_MAX")
@@ -73,19 +84,28 @@ def check_writable(path, option: str = "output") -> Path:
         raise ParameterError(f"{option} {str(path)!r}: {str(parent)!r} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ParameterError(f"{option} {str(path)!r}: the folder {str(parent)!r} is not writable")
+    try:  # os.access says yes to root everywhere, /proc included: make (and remove) a file there
+        fd, probe = tempfile.mkstemp(prefix=".prepass-", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ParameterError(f"{option} {str(path)!r}: cannot write in the folder {str(parent)!r} "
+                             f"({exc.strerror or exc})") from None
     if path.exists() and not os.access(path, os.W_OK):
         raise ParameterError(f"{option} {str(path)!r} exists and is not writable")
     return path
 
 
-def check_output_path(path) -> Path:
+def check_output_path(path, option: str = "output") -> Path:
     if not isinstance(path, (str, os.PathLike)) or str(path) in ("", "."):
-        raise ParameterError(f"output must be a file name (a str or a path) ending in {', '.join(FORMATS)}, "
+        raise ParameterError(f"{option} must be a file name (a str or a path) ending in {', '.join(FORMATS)}, "
                              f"got {path!r}")
-    path = Path(path)
+    path = check_writable(os.fspath(path), option)  # a str: before Path() drops a trailing slash
+    if path.name.lower() in FORMATS:  # ".png" is a hidden file's name to Python, with no extension
+        raise ParameterError(f"{option} {str(path)!r} is only an extension; give the file a name, e.g. out{path.name}")
     if path.suffix.lower() not in FORMATS:
-        raise ParameterError(f"output {str(path)!r}: the extension must be one of {', '.join(FORMATS)}")
-    return check_writable(path)
+        raise ParameterError(f"{option} {str(path)!r}: the extension must be one of {', '.join(FORMATS)}")
+    return path
 
 
 def write_png(path, image: np.ndarray) -> None:

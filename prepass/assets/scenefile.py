@@ -14,7 +14,8 @@ This docstring is the reference of the schema. The schema is public: keys are
 added, never renamed. Conventions: right-handed world, +Y up, lengths in
 metres, angles in degrees, colours are linear RGB. Integers are accepted
 wherever a float is expected; booleans are never numbers. Every number must be
-finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors.
+finite (TOML's ``inf``/``nan`` are rejected). Unknown keys are errors. A
+file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
 
 ``[render]`` (optional table)
     ``size = [w, h]``
@@ -338,6 +339,9 @@ DEFAULT_SIZE = (1280, 720)
 MAX_SIZE = 16384
 MAX_SEGMENTS = 4096
 MAX_SPOT_ANGLE_DEG = 89.0
+#: bytes a scene file may have (it is read whole; /dev/zero or a misnamed dump must not take the
+#: machine's memory): far more than any hand-written scene, particle arrays included
+MAX_FILE_BYTES = 64 * 2**20
 FLOAT32_MAX = float(np.finfo(np.float32).max)  # scene numbers must fit the GPU's 32-bit floats
 #: an object's position and scale components: its world matrix must stay inside the scene tree's
 #: float32 margin (scene/tree.py WORLD_LIMIT), else the frame, not the file, would refuse it
@@ -413,9 +417,13 @@ def load_scene_file(path) -> SceneFile:
     except (OSError, ValueError) as e:  # a name the system refuses: too long, a NUL byte
         raise SceneFileError(f"cannot use this path: {getattr(e, 'strerror', None) or e}", path=name) from None
     try:
-        data = p.read_bytes()
+        with open(p, "rb") as f:  # at most one byte past the limit: a device or a pipe has no size
+            data = f.read(MAX_FILE_BYTES + 1)
     except OSError as e:
         raise SceneFileError(f"cannot read scene file: {e.strerror or e}", path=name) from None
+    if len(data) > MAX_FILE_BYTES:
+        raise SceneFileError(f"scene file is over the limit of {MAX_FILE_BYTES} bytes ({MAX_FILE_BYTES >> 20} MiB); "
+                             "is it the right file?", path=name)
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
@@ -1101,12 +1109,14 @@ class _Builder:
                 full = (base / p).resolve()
                 suffix_ok = full.suffix.lower() in (".gltf", ".glb")
                 exists = suffix_ok and full.is_file()
-            except (OSError, ValueError) as e:  # a name the system refuses: too long, a NUL byte
+            except (OSError, ValueError, RuntimeError) as e:  # a name the system refuses: too long, a NUL
+                # byte; RuntimeError: a symlink loop (Python 3.11's resolve)
                 self.fail(kp + ("path",), f"cannot use the path {p!r}: {getattr(e, 'strerror', None) or e}")
             if not suffix_ok:
                 self.fail(kp + ("path",), f"must name a .gltf or .glb file, got {p!r}")
             if not exists:
-                self.fail(kp + ("path",), f"file {str(full)!r} does not exist")
+                what = "is a folder" if full.is_dir() else "is not a regular file" if full.exists() else "does not exist"
+                self.fail(kp + ("path",), f"file {str(full)!r} {what}")
             args = {"path": str(full)}
         else:  # plane
             args = {"size": self.vector(t["size"], kp + ("size",), 2, lo=0.0, lo_open=True) if "size" in t

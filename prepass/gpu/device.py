@@ -37,7 +37,10 @@ def _quiet_mesa_env() -> None:
     # Mesa's WSI prints "XDG_RUNTIME_DIR is invalid" on headless machines; give it a private dir.
     if not os.environ.get("XDG_RUNTIME_DIR") or not os.path.isdir(os.environ["XDG_RUNTIME_DIR"]):
         d = os.path.join(tempfile.gettempdir(), f"prepass-runtime-{os.getuid() if hasattr(os, 'getuid') else 0}")
-        os.makedirs(d, mode=0o700, exist_ok=True)
+        try:
+            os.makedirs(d, mode=0o700, exist_ok=True)
+        except OSError:  # a file of that name, a read-only temp folder: only a warning is at stake
+            return
         os.environ["XDG_RUNTIME_DIR"] = d
 
 

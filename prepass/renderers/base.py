@@ -168,9 +168,16 @@ class Renderer:
         return self._run(scene, size, tuple(readback))
 
     def _run(self, scene, size, readback: tuple):
-        """Upload ``scene`` and run the frame. A frame that raises after its upload leaves the scene
-        data and the passes that keep per-frame state (``frame_failed``) as if it had not happened."""
-        self.data.update(scene, size)
+        """Upload ``scene`` and run the frame. A frame that raises leaves the scene data and the
+        passes that keep per-frame state (``frame_failed``) as if it had not happened: an upload
+        that raises part-way (a bad light array, too many texture sets) rolls back the scene data
+        (the passes have not started; a failed upload had left the shadow cache believing in a
+        frame never drawn: an object's shadow stayed where it had been)."""
+        try:
+            self.data.update(scene, size)
+        except BaseException:
+            self.data.frame_failed()
+            raise
         try:
             return self.frame.run(self.gpu, size, self.data, readback=readback, timestamps=self.timestamps)
         except BaseException:

@@ -22,6 +22,7 @@ allocates exactly what it did without the shadow system.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import time
 import weakref
@@ -40,6 +41,8 @@ from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
 from ..scene.spatial import SpatialGraph, frustum_planes, stretch_bound
 
 LIGHT_KINDS = ("directional", "point", "spot")
+#: texture-set bind groups kept beyond those of the current scene's sets (least recently used go)
+TEXSET_GROUPS_KEPT = 256
 #: stats["shadows"] keys every shadow pass adds to (RenderResult.stats)
 SHADOW_STATS = ("cascade_updates", "cascade_reuses", "tile_updates", "tile_reuses", "evictions", "lights", "tiles",
                 "atlas_used")  # every key in every frame (0 where nothing casts)
@@ -190,11 +193,15 @@ class SceneData:
         # (id(Texture), srgb) → (GPUTexture, view), and texture_key → (bind group, uniform buffer):
         # an entry lives as long as its Texture (a finalizer drops it, and every texture set using it,
         # when the Texture is freed — before its id can name another one), so a renderer that draws
-        # scene after scene holds the textures of the scenes still alive, not of every one it drew
+        # scene after scene holds the textures of the scenes still alive, not of every one it drew;
+        # the texture sets are also bounded (TEXSET_GROUPS_KEPT, below)
         self._textures = {}
         self._sprite_groups = {}  # (layout, texture id, version, sampler) → (bind group, view, sampler)
         self._texture_finalizers = {}  # id(Texture) → weakref.finalize
-        self._texset_groups = {}
+        # least recently used first: a set keyed by its opacity and cutoff alone (no Texture, so no
+        # finalizer drops it) would otherwise stay for good — a fade, or a new scene per frame with
+        # random opacities, grew it by a buffer and a bind group a frame (found in review)
+        self._texset_groups = collections.OrderedDict()
         self._texset_frame = {}
         self.texture_sets = [None]
         self._white = None
@@ -340,13 +347,13 @@ class SceneData:
     # -- per frame -------------------------------------------------------------------
     def update(self, scene, size) -> None:
         """Upload this frame's view, instances, lights and light counts: one write per kind of data."""
+        self._before = (self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects,
+                        self._prev_shot)  # frame_failed's rollback, also of an update that raises
         reshaped_meshes = self._upload_meshes(scene.meshes)
         cam = scene.camera
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
         self.view_matrix, self.proj_matrix = view, proj
-        self._before = (self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects,
-                        self._prev_shot)  # frame_failed's rollback
         # a cut — another scene, camera object or frame size — has no previous frame: no motion
         # (a camera-model switch is a cut too: a new lens and sensor, not a zoom during the shutter);
         # neither of objects (prev = world below) nor of skinned and morphed vertices
@@ -790,6 +797,7 @@ class SceneData:
         material = self.texture_sets[texset] if texset < len(self.texture_sets) else None
         key = material.texture_key() if material is not None else None
         if key in self._texset_groups:
+            self._texset_groups.move_to_end(key)
             self._texset_frame[texset] = bg = self._texset_groups[key][0]
             return bg
         srgb = {"base_color_texture": True, "emissive_texture": True}
@@ -821,4 +829,7 @@ class SceneData:
                                                entries=bind_entries([*views, *samplers, buf]))
         self._texset_groups[key] = (bg, buf)
         self._texset_frame[texset] = bg
+        # a bound above the sets a frame can ask for: what this frame uses is at the end
+        while len(self._texset_groups) > max(TEXSET_GROUPS_KEPT, 2 * len(self.texture_sets)):
+            self._texset_groups.popitem(last=False)
         return bg

@@ -549,3 +549,38 @@ def test_a_refused_set_shadows_changes_nothing():
         with pytest.raises(Exception, match="shadow_kind"):
             scene.lights.set_shadows(kind, 0, False, **kw)
         assert np.array_equal(getattr(scene.lights, kind)["shadows"], before)
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
+def test_an_upload_that_fails_part_way_leaves_no_stale_shadow(gpu, name, monkeypatch):
+    """An upload that raised after it had recorded this frame's objects for the shadow cache was
+    not rolled back (only a failing Frame.run was): the next frame saw no motion of a box that had
+    moved, its cached shadow stayed at the old place (452 pixels at 160×120, found in review)."""
+    from prepass.geometry import box
+    from prepass.renderers import scene_data
+
+    def build():
+        s = Scene(ambient=(0.05, 0.05, 0.05))
+        s.camera = Camera(position=(0, 6, 6), target=(0, 0, 0), fov_deg=50)
+        s.add(plane((10, 10)), Material(albedo=(0.7, 0.7, 0.7)))
+        s.add(box((1, 1, 1)), Material(albedo=(0.8, 0.2, 0.2)), position=(-1.5, 0.5, 0))
+        s.lights.add_directional((-0.2, -1, -0.3), intensity=3.0, shadows=True)
+        s.lights.add_spots([(0, 5, 0)], [(0, -1, 0)], intensity=60.0, range=10.0, outer_angle_deg=50, shadows=True)
+        return s
+
+    r, s = create_renderer(name, gpu), build()
+    r.render(s, (96, 72))
+    s.move([1], translations=np.array([[1.5, 0.5, 0.0]]))
+    real = scene_data.pack_instance_rows
+
+    def fails(*a, **k):  # late in the upload: after the shadow cache's record of the objects
+        raise RuntimeError("a failure part-way through the upload")
+
+    monkeypatch.setattr(scene_data, "pack_instance_rows", fails)
+    with pytest.raises(RuntimeError, match="part-way"):
+        r.render(s, (96, 72))
+    monkeypatch.setattr(scene_data, "pack_instance_rows", real)
+    fresh = build()
+    fresh.move([1], translations=np.array([[1.5, 0.5, 0.0]]))
+    want = create_renderer(name, gpu).render(fresh, (96, 72))["color"]
+    assert np.array_equal(r.render(s, (96, 72))["color"], want)

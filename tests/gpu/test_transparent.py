@@ -260,3 +260,31 @@ def test_a_linked_msaa_update_draws_the_blended_objects_multisampled_too(gpu, re
     r.update(pass_name, msaa=1)
     assert r.frame.pass_named("transparent").options.msaa == 1
     assert np.array_equal(exposed(r, s), exposed(create_renderer(renderer, gpu), s))
+
+
+def test_texture_set_groups_of_many_opacities_stay_bounded(gpu, monkeypatch):
+    """A bind group and a uniform buffer per distinct opacity (an untextured set has no Texture
+    whose finalizer drops it) had grown without end: a fade, or a new scene per frame (found in
+    review). The renderer keeps the least recently used ones up to a bound; one evicted and made
+    again draws as before."""
+    from prepass.geometry import box, plane
+    from prepass.renderers import create_renderer, scene_data
+    from prepass.scene import Camera, Material, Scene
+
+    monkeypatch.setattr(scene_data, "TEXSET_GROUPS_KEPT", 6)
+
+    def scene(opacity):
+        s = Scene(ambient=(0.2, 0.2, 0.2))
+        s.camera = Camera(position=(0, 1, 4), target=(0, 0.5, 0))
+        s.add(plane((6, 6)), Material(albedo=(0.6, 0.6, 0.6)))
+        s.add(box((1, 1, 0.05)), Material(albedo=(0.9, 0.2, 0.2), alpha_mode="blend", opacity=opacity),
+              position=(0, 0.6, 0))
+        s.lights.add_directional((0, -1, -0.3), intensity=2.0)
+        return s
+
+    r = create_renderer("lightprepass", gpu)
+    first = r.render(scene(0.05), (24, 16))["color"].copy()
+    for i in range(20):
+        r.render(scene(0.1 + 0.04 * i), (24, 16))
+        assert len(r.data._texset_groups) <= 6
+    assert np.array_equal(r.render(scene(0.05), (24, 16))["color"], first)

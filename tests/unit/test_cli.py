@@ -722,3 +722,130 @@ def test_the_shaders_summary_counts_variants_that_failed(monkeypatch):
     assert r.stdout.splitlines()[-1] == (f"{len(_wgsl_files())} shaders "
                                          f"({sum(len(compose.VARIANTS.get(f, [{}])) for f in _wgsl_files())} "
                                          f"variants), {n} variant{'s' if n != 1 else ''} failed"), r.stdout[-300:]
+
+
+# -----------------------------------------------------------------------------
+# hostile environments (found in review)
+# -----------------------------------------------------------------------------
+def test_a_scene_file_past_the_size_limit_is_refused_without_reading_it_all(tmp_path):
+    """A scene file was read whole: /dev/zero or a misnamed dump took the machine's memory."""
+    from prepass.assets.scenefile import MAX_FILE_BYTES, load_scene_file
+    from prepass.errors import SceneFileError
+
+    big = tmp_path / "huge.toml"
+    with open(big, "wb") as f:  # sparse: no disk space
+        f.truncate(MAX_FILE_BYTES + 10)
+    for path in (big, "/dev/zero"):
+        if not Path(path).exists():
+            continue
+        with pytest.raises(SceneFileError, match="over the limit of 67108864 bytes"):
+            load_scene_file(path)
+
+
+def test_a_symlink_loop_or_a_folder_as_a_gltf_path_is_named(tmp_path):
+    """Path.resolve() raises RuntimeError on a loop (Python 3.11): it was a traceback."""
+    loop = tmp_path / "loop.gltf"
+    loop.symlink_to(loop)
+    (tmp_path / "dir.gltf").mkdir()
+    for name, words in (("loop.gltf", "cannot use the path"), ("dir.gltf", "is a folder")):
+        p = scene_file(tmp_path, f'[[object]]\nshape = "gltf"\npath = "{name}"\n')
+        r = invoke("render", p, "-o", tmp_path / "out.png")
+        assert r.exit_code == 2 and words in r.output and "object[0].path" in r.output, r.output
+    assert not (tmp_path / "out.png").exists()
+
+
+def test_a_runtime_folder_that_cannot_be_made_is_no_error(tmp_path, monkeypatch):
+    """The private XDG_RUNTIME_DIR only quiets a Mesa warning; a file of its name had made
+    `info` and `shaders` a traceback."""
+    import tempfile
+
+    from prepass.gpu import device
+
+    monkeypatch.delenv("XDG_RUNTIME_DIR", raising=False)
+    monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path))
+    (tmp_path / f"prepass-runtime-{os.getuid()}").write_text("in the way")
+    device._quiet_mesa_env()
+    assert "XDG_RUNTIME_DIR" not in os.environ
+
+
+@pytest.mark.usefixtures("gpu")
+def test_outputs_survive_a_full_or_closed_standard_output(tmp_path):
+    """`render > /dev/full` was a traceback after the file was written; `bench --json` wrote the
+    table first, so a full standard output lost the JSON and the plot."""
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full on this system")
+    scene = scene_file(tmp_path, TINY_SCENE)
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-m", "prepass", "render", str(scene), "-o", str(tmp_path / "a.png")],
+                           env=_env(), stdout=full, stderr=subprocess.PIPE, text=True, timeout=180)
+        assert r.returncode == 1 and "cannot write to standard output" in r.stderr and "Traceback" not in r.stderr
+        assert (tmp_path / "a.png").stat().st_size > 0
+        r = subprocess.run([sys.executable, "-m", "prepass", "bench", "empty", "--frames", "1", "--warmup", "0",
+                            "--size", "32x24", "--renderer", "forward", "--json", str(tmp_path / "b.json")],
+                           env=_env(), stdout=full, stderr=subprocess.PIPE, text=True, timeout=180)
+        assert r.returncode == 1 and "cannot write to standard output" in r.stderr, r.stderr
+        assert (tmp_path / "b.json").stat().st_size > 0
+
+
+def test_an_existing_output_keeps_its_mode_and_a_symlinked_one_its_link(tmp_path):
+    """Overwriting had made a 0600 output 0644 and replaced a symlink with a new file."""
+    from prepass.assets.images import write_png
+
+    img = np.zeros((4, 4, 3), np.uint8)
+    private = tmp_path / "private.png"
+    write_png(private, img)
+    os.chmod(private, 0o600)
+    write_png(private, img + 1)
+    assert private.stat().st_mode & 0o777 == 0o600 and png_info(private)[3].max() == 1
+    (tmp_path / "target").mkdir()
+    real = tmp_path / "target" / "real.png"
+    write_png(real, img)
+    link = tmp_path / "link.png"
+    link.symlink_to(real)
+    write_png(link, img + 2)
+    assert link.is_symlink() and png_info(real)[3].max() == 2
+    assert listing(tmp_path / "target") == ["real.png"]
+
+
+@pytest.mark.parametrize("out, words", [
+    ("new.png/", "ends in a slash"),
+    (".png", "is only an extension; give the file a name, e.g. out.png"),
+])
+def test_output_names_that_are_not_file_names_are_refused(tmp_path, out, words):
+    r = invoke("render", "-o", out, "--size", "8x8", cwd=tmp_path)
+    assert r.exit_code == 2 and words in r.output, r.output
+    assert listing(tmp_path) == []
+
+
+def test_an_output_folder_where_no_file_can_be_made_is_refused_before_the_render(tmp_path):
+    """os.access says yes to root in /proc: the error came only after the render."""
+    from prepass.assets.images import check_writable
+    from prepass.errors import ParameterError
+
+    if not Path("/proc/self").is_dir():
+        pytest.skip("no /proc on this system")
+    with pytest.raises(ParameterError, match="/proc"):
+        check_writable("/proc/x.png")
+
+
+def test_the_plot_beside_json_is_named_as_such(tmp_path):
+    (tmp_path / "r.png").mkdir()
+    r = invoke("bench", "empty", "--json", tmp_path / "r.json", "--frames", "1")
+    assert r.exit_code == 2 and "the plot beside --json" in r.output and "--plot" not in r.output.split("--json")[0]
+
+
+def test_sigterm_while_an_output_is_written_leaves_no_temporary_file(tmp_path):
+    """SIGTERM's default action ran no cleanup: a hidden .prepass-XXXX.png stayed beside the
+    output (found in review); the command turns it into an exit, status 128 + 15."""
+    code = ("import os, signal, sys, time\n"
+            "from prepass.cli import exit_on_signals\n"
+            "from prepass.assets.images import atomic_path\n"
+            "exit_on_signals()\n"
+            "with atomic_path(sys.argv[1]) as tmp:\n"
+            "    open(tmp, 'w').write('partial')\n"
+            "    os.kill(os.getpid(), signal.SIGTERM)\n"
+            "    time.sleep(30)\n")
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "out.png")], env=_env(), capture_output=True,
+                       text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 143, r.stderr
+    assert listing(tmp_path) == []
