@@ -35,11 +35,28 @@ def get_renderer(name: str = "lightprepass", adapter: str | None = None, msaa: i
     return _RENDERERS[key]
 
 
+_LAST: list = [None]  # the cached renderer the last call of this module drew with
+
+
+def _drawing_with(name: str, adapter: str | None, msaa: int):
+    """``get_renderer``'s renderer for a frame of ``render`` / ``render_to_file`` / ``view_image``:
+    another renderer (or sample count) than the last call's makes the frame a cut
+    (``Renderer.cut``), as the viewer's switch does — each cached renderer keeps its own last
+    frame, so motion blur would otherwise blur against that one however old (found in review)."""
+    r = get_renderer(name, adapter, msaa)
+    if _LAST[0] is not None and _LAST[0] is not r:
+        r.cut()
+    _LAST[0] = r
+    return r
+
+
 def render(scene, size=(1280, 720), renderer: str = "lightprepass", outputs=("color",), adapter: str | None = None,
            msaa: int = 1):
     """Render ``scene`` with ``renderer`` (lightprepass | forward | deferred) and return a
-    :class:`~prepass.renderers.RenderResult` with the requested arrays."""
-    return get_renderer(renderer, adapter, msaa).render(scene, size, outputs)
+    :class:`~prepass.renderers.RenderResult` with the requested arrays. Switching ``renderer`` or
+    ``msaa`` between calls is a cut: that frame has no motion blur against the previous one and
+    auto-exposure meters it afresh."""
+    return _drawing_with(renderer, adapter, msaa).render(scene, size, outputs)
 
 
 def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass", view: str = "color",
@@ -130,7 +147,7 @@ def view_image(scene, size=(1280, 720), renderer: str = "lightprepass", view: st
         from .passes.shadows.debug import render_debug_view
         from .renderers import RenderResult
 
-        r = get_renderer(renderer, adapter, msaa)
+        r = _drawing_with(renderer, adapter, msaa)
         out = render_debug_view(r, scene, size, view)
         h, w = out["image"].shape[:2]
         return out["image"], RenderResult((w, h), r.data.exposure, {view: out["data"]}, out["stats"])
@@ -143,7 +160,7 @@ def _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa):
     from .passes.shadows.debug import render_debug_view
     from .renderers import RenderResult
 
-    r = get_renderer(renderer, adapter, msaa)
+    r = _drawing_with(renderer, adapter, msaa)
     out = render_debug_view(r, scene, size, view)
     suffix = path.suffix.lower()
     if suffix == ".npy":

@@ -31,6 +31,8 @@ def _shape_params(rng, preset_names, presets):
 
 
 def default_scene(size=(1280, 720)) -> SceneFile:
+    """The scene ``prepass render`` draws without a scene file: supershapes on a ground plane
+    under a sun, 100 point lights and 4 spot lights, at ``size``."""
     from ..geometry import PRESETS, plane, supershape
 
     rng = np.random.default_rng(SEED)

@@ -42,7 +42,7 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         power of two in 256..16384 (and within the device's limit). Default:
         4096, or the device's largest 2D texture if smaller.
     ``shadow_budget = 0``
-        Atlas tiles drawn per frame at most, an integer ≥ 0; 0: no limit.
+        Atlas tiles drawn per frame at most, an integer in 0..2²⁰; 0: no limit.
     ``shadow_pcf = 1``
         Filter radius r of every shadow lookup, an integer in 0..3: the lit
         fraction over (2r + 1)² texels.
@@ -101,6 +101,8 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
     ``fov_deg = 50``
         Vertical field of view in degrees, in (0.1, 179]. Default ``50`` — on a
         physical camera too, unless ``focal_length_mm`` or ``model`` sets the lens.
+        With a ``model`` it overrides the model's lens: the focal length becomes
+        the one that gives this field of view on the model's sensor.
     ``near = 0.1``
         Near-plane distance in metres, ≥ 1e-9 (the far plane is at infinity,
         reverse-Z). Default ``0.1``.
@@ -180,7 +182,8 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
     ``position = [x, y, z]``
         ``point`` and ``spot`` only, required for them. Metres.
     ``range = 10``
-        ``point`` and ``spot`` only, > 0, metres: the light fades smoothly to
+        ``point`` and ``spot`` only, in (0, 1e15] metres (a wider volume would
+        overflow the GPU's float32 clip coordinates): the light fades smoothly to
         exactly zero at this distance,
         ``Att(d) = clamp(1 − (d/range)⁴, 0, 1)² / d²``. Default ``10``.
     ``inner_angle_deg = 20``, ``outer_angle_deg = 30``

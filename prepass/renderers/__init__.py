@@ -14,6 +14,10 @@ RENDERERS = {"lightprepass": LightPrePassRenderer, "forward": ForwardRenderer, "
 
 def create_renderer(name: str = "lightprepass", gpu=None, adapter: str | None = None, msaa: int = 1,
                     timestamps: bool = False) -> Renderer:
+    """A new renderer: ``name`` one of RENDERERS ("lightprepass", "forward", "deferred"), on
+    ``gpu`` (default: the device ``adapter`` — "auto", "gpu" or "cpu" — selects), with ``msaa``
+    1 or 4 (not for deferred) and, with ``timestamps``, per-pass GPU times in
+    ``RenderResult.stats["gpu_ms"]`` where the adapter has timestamp queries."""
     if not is_choice(name, tuple(RENDERERS)):
         raise ParameterError(f"unknown renderer {name!r}; available: {', '.join(RENDERERS)}")
     return RENDERERS[name](gpu=gpu, adapter=adapter, msaa=msaa, timestamps=timestamps)

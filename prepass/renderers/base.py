@@ -73,6 +73,14 @@ class RenderResult:
 
 
 class Renderer:
+    """A renderer: its frame of passes, the scene data it uploads and its options.
+
+    ``render(scene, size, outputs)`` draws one frame and returns a ``RenderResult`` (the arrays
+    asked for, from ``OUTPUTS``; ``stats``); ``update(pass_name, **options)`` changes a pass's
+    options between frames (docs/postfx.md, docs/shadows.md, docs/ssao.md name them);
+    ``set_msaa(1 | 4)`` the sample count where the renderer has MSAA. Make one with
+    ``prepass.create_renderer``; it keeps its pipelines and buffers from frame to frame."""
+
     name = "renderer"
     #: which frame target each output is read from
     SOURCES: dict = {}
@@ -120,6 +128,8 @@ class Renderer:
     LINKED_MSAA: tuple = ()
 
     def update(self, pass_name: str, **options) -> None:
+        """Change options of the pass ``pass_name`` (e.g. ``update("bloom", strength=0.1)``); a
+        refused call (an unknown pass or option, a value out of range) changes nothing."""
         if "msaa" in options and pass_name in self.LINKED_MSAA:
             msaa = options.pop("msaa")
             check_msaa(msaa, f"{pass_name} msaa")  # before anything changes (found in review)
@@ -150,9 +160,20 @@ class Renderer:
         # first, for every frame (SceneData.update follows): skins moved through the tree bump their
         # meshes, which motion blur reads here
         scene.update_bound()
-        changed = [p.name for p in self.frame.passes if getattr(p, "prepare", None) and p.prepare(scene, self.data)]
-        if changed:
-            self.frame.update(changed[0])
+        changed, prepared = [], []
+        try:
+            for p in self.frame.passes:
+                if getattr(p, "prepare", None):
+                    prepared.append(p)
+                    if p.prepare(scene, self.data):
+                        changed.append(p.name)
+            if changed:
+                self.frame.update(changed[0])
+        except BaseException:  # undo what the passes prepared so far (not the others: their last
+            for p in prepared:  # frame was drawn)
+                if getattr(p, "frame_failed", None):
+                    p.frame_failed()
+            raise
 
     def cut(self) -> None:
         """Make the next frame a cut — no motion blur against the last one, auto-exposure metered
@@ -167,27 +188,48 @@ class Renderer:
         self.prepare(scene)
         return self._run(scene, size, tuple(readback))
 
-    def _run(self, scene, size, readback: tuple):
-        """Upload ``scene`` and run the frame. A frame that raises leaves the scene data and the
-        passes that keep per-frame state (``frame_failed``) as if it had not happened: an upload
-        that raises part-way (a bad light array, too many texture sets) rolls back the scene data
-        (the passes have not started; a failed upload had left the shadow cache believing in a
-        frame never drawn: an object's shadow stayed where it had been)."""
+    def _run(self, scene, size, readback: tuple, frame=None):
+        """Upload ``scene`` and run the frame (after ``prepare``). A frame that raises — in its
+        upload too (a bad light array, too many texture sets: a failed upload had left the shadow
+        cache believing in a frame never drawn, an object's shadow stayed where it had been) —
+        leaves the scene data and the passes that keep per-frame state (``frame_failed``) as if it
+        had not happened. ``frame``: another Frame of this renderer's passes (a debug view's)."""
         try:
             self.data.update(scene, size)
-        except BaseException:
-            self.data.frame_failed()
-            raise
-        try:
+            if frame is not None:  # (its own passes: no timestamps)
+                return frame.run(self.gpu, size, self.data, readback=readback)
             return self.frame.run(self.gpu, size, self.data, readback=readback, timestamps=self.timestamps)
         except BaseException:
             self.data.frame_failed()
-            for p in self.frame.passes:
-                if getattr(p, "frame_failed", None):
-                    p.frame_failed()
+            self._prepare_failed()
             raise
 
+    def _prepare_failed(self) -> None:
+        """Undo what ``prepare`` recorded in the passes (motion blur's previous objects): the frame
+        it prepared is not drawn."""
+        for p in self.frame.passes:
+            if getattr(p, "frame_failed", None):
+                p.frame_failed()
+
+    def _check_readable(self, outputs) -> None:
+        """Refuse outputs this prepared frame cannot read back: "ao" without ambient occlusion, a
+        multisampled buffer (found in review: refused after ``prepare``, they had cost the next
+        frame its object motion blur)."""
+        if "ao" in outputs and "ssao.ao" not in self.frame.targets:
+            raise ParameterError("output 'ao' needs ambient occlusion on: renderer.update(\"ssao\", enabled=True) "
+                                 "(and no scene.ssao_options saying enabled=False), or [render] ssao = true in a "
+                                 "scene file")
+        msaa_only = [o for o in outputs if self.frame.targets[self.source_of(o)].samples > 1]
+        if msaa_only:
+            raise ParameterError(f"renderer {self.name!r} with msaa={self.msaa} cannot read back the multisampled "
+                                 f"{', '.join(msaa_only)} buffer; render it with msaa=1")
+
     def render(self, scene, size=(1280, 720), outputs=("color",)) -> RenderResult:
+        """Draw ``scene`` at ``size`` (width, height) and read back ``outputs`` (names from
+        ``OUTPUTS``: "color" the tone-mapped sRGB8 image, "hdr" the radiance in cd/m² of the
+        opaque surfaces (their screen-space bounce light included), "radiance" everything drawn,
+        "exposed" what the tone curve reads, "depth", "normals", "lightbuffer", "ao"); a frame
+        that raises changes no state of the renderer."""
         size = check_size(size)
         limit = int(self.gpu.device.limits.get("max-texture-dimension-2d", MAX_SIZE))
         if max(size) > limit:
@@ -205,16 +247,13 @@ class Renderer:
         missing = [o for o in outputs if o not in self.SOURCES and o not in CHAIN_OUTPUTS]
         if missing:
             raise ParameterError(f"renderer {self.name!r} has no {', '.join(missing)} buffer; "
-                                 f"it provides {', '.join(self.SOURCES)}")
+                                 f"it provides {', '.join((*self.SOURCES, *CHAIN_OUTPUTS))}")
         self.prepare(scene)
-        if "ao" in outputs and "ssao.ao" not in self.frame.targets:
-            raise ParameterError("output 'ao' needs ambient occlusion on: renderer.update(\"ssao\", enabled=True) "
-                                 "(and no scene.ssao_options saying enabled=False), or [render] ssao = true in a "
-                                 "scene file")
-        msaa_only = [o for o in outputs if self.frame.targets[self.source_of(o)].samples > 1]
-        if msaa_only:
-            raise ParameterError(f"renderer {self.name!r} with msaa={self.msaa} cannot read back the multisampled "
-                                 f"{', '.join(msaa_only)} buffer; render it with msaa=1")
+        try:
+            self._check_readable(outputs)
+        except ParameterError:  # refused after prepare: the next frame still blurs against the last drawn
+            self._prepare_failed()
+            raise
         sources = sorted({self.source_of(o) for o in outputs})
         ctx, raw = self._run(scene, size, tuple(sources))
         exp = self.data.exposure

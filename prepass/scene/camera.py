@@ -79,6 +79,11 @@ def perspective_reverse_z(fov_y_deg: float, aspect: float, near: float) -> np.nd
 
 @dataclass
 class Camera:
+    """A pinhole camera: ``position`` and ``target`` in metres, ``up`` (default +Y), the vertical
+    field of view ``fov_deg`` and the ``near`` plane distance in metres (reverse-Z with no far
+    plane). Every assignment is checked; an unknown attribute name is an error. See
+    ``PhysicalCamera`` for aperture, shutter, ISO, focal length and focus distance."""
+
     position: np.ndarray = field(default_factory=lambda: np.array([0.0, 2.0, 8.0]))
     target: np.ndarray = field(default_factory=lambda: np.zeros(3))
     up: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
@@ -445,7 +450,7 @@ class PhysicalCamera(Camera):
         physical                True: exposure from aperture/shutter/iso (EV100 = log2(N²/t·100/S));
                                 False: only a lens — exposure from the scene's ev100, no depth of
                                 field, no motion blur (a scene file's [camera] without any of
-                                aperture, shutter, iso or model)
+                                aperture, shutter, iso, model or auto_exposure)
         model                   name of a camera model in ``models``; assigning one switches every
                                 setting the model holds (between frames too); settings changed later
                                 override it until the next switch

@@ -150,6 +150,12 @@ TEXTURE_SLOTS = ("base_color_texture", "metallic_roughness_texture", "normal_tex
 
 @dataclass(eq=False)
 class Material:
+    """A surface: ``model="blinn"`` (albedo, specular colour, power — the Light Pre-Pass's model)
+    or ``"pbr"`` (albedo as base colour, metallic, roughness); emission, glTF-style textures
+    (``TextureRef``s), a normal map, ``double_sided`` and alpha (``alpha_mode`` "opaque", "mask"
+    with ``alpha_cutoff``, or "blend" with ``opacity``). Each field is checked; docs/materials.md
+    describes them."""
+
     albedo: tuple = (0.8, 0.8, 0.8)  # blinn: linear diffuse reflectance; pbr: base colour
     specular: tuple = (0.04, 0.04, 0.04)  # blinn: linear specular colour
     power: float = 32.0  # blinn: exponent n in [1, 2048]

@@ -63,6 +63,15 @@ def trs_matrix(position=(0, 0, 0), rotation_deg=(0, 0, 0), scale=1.0) -> np.ndar
 
 
 class Scene:
+    """Objects, lights, camera and the frame's radiometry, in arrays (see the module docstring).
+
+    ``Scene(ambient=(r, g, b), background=(r, g, b), ev100=0.0, camera=None)``: ambient and
+    background radiance in cd/m², the exposure value at ISO 100 (a PhysicalCamera with exposure
+    settings has its own), the camera (default ``Camera()``). Add objects with
+    ``add`` / ``add_instances`` (and glTF assets with ``prepass.assets.gltf_scene.add_gltf``),
+    lights with ``scene.lights.add_directional`` / ``add_points`` / ``add_spots``, particles with
+    ``add_particles``; move objects with ``move`` / ``set_matrices``, remove them with ``remove``."""
+
     def __init__(self, ambient=(0.0, 0.0, 0.0), background=(0.0, 0.0, 0.0), ev100: float = 0.0,
                  camera: Camera | None = None):
         self.ambient = ambient

@@ -360,3 +360,53 @@ def test_msaa_draws_the_velocity_per_sample_and_takes_the_nearest(gpu, name):
             near |= np.roll(np.roll(red, dy, 0), dx, 1)
     assert (~near).sum() > 0.8 * near.size
     assert raw["motion.hdr"][..., 0][~near].max() < 1e-3 * src[..., 0].max(), "no red smeared onto the wall"
+
+
+@pytest.mark.parametrize("name, msaa, outputs", [("lightprepass", 1, ("ao",)), ("forward", 4, ("depth",))])
+def test_a_render_refused_after_prepare_keeps_the_next_frames_motion_blur(gpu, name, msaa, outputs):
+    """``outputs=("ao",)`` without SSAO, or a multisampled buffer, is refused after the passes
+    prepared the frame: motion blur had kept that frame's objects as the last drawn, so the next
+    frame drew a moved object sharp (480 pixels up to 104/255 off, found in review)."""
+    from prepass import PhysicalCamera, create_renderer
+    from prepass.assets.default_scene import default_scene
+    from prepass.errors import ParameterError
+
+    def frames(refuse: bool):
+        s = default_scene().scene
+        s.lights.set_shadows("directional", 0, False)
+        s.camera = PhysicalCamera(position=(0.0, 5.0, 13.5), target=(0.0, 0.4, -1.5),
+                                  model="super-35 cine 180° shutter")
+        s.camera.dof = False
+        r = create_renderer(name, gpu, msaa=msaa)
+        p0 = np.asarray(s.world[17])[:3, 3].copy()
+        r.render(s, (96, 72))
+        s.move([17], translations=[p0 + (0.6, 0.0, 0.0)])
+        if refuse:
+            with pytest.raises(ParameterError):
+                r.render(s, (96, 72), outputs)
+        return r.render(s, (96, 72))["color"]
+
+    assert np.array_equal(frames(True), frames(False))
+
+
+def test_switching_renderer_through_the_api_is_a_cut(gpu):
+    """prepass.render(..., renderer=…) keeps a renderer per name: after a frame with another one,
+    lightprepass blurred against its own last frame, two frames of motion back (5345 pixels up to
+    119/255 off, found in review). A switch is a cut, as the viewer's: the frame is drawn as a
+    fresh renderer's first."""
+    import prepass
+    from prepass.assets.default_scene import default_scene
+
+    s = default_scene().scene
+    s.camera = PhysicalCamera(position=(0.0, 5.0, 13.5), target=(0.0, 0.4, -1.5), model="super-35 cine 180° shutter")
+    s.camera.dof = False
+
+    def pan(k):
+        s.camera.position = (0.15 * k, 5.0, 13.5)
+        s.camera.target = (0.15 * k, 0.4, -1.5)
+
+    for k, name in enumerate(("lightprepass", "forward", "lightprepass")):
+        pan(k)
+        got = prepass.render(s, (96, 72), renderer=name)["color"]
+    want = create_renderer("lightprepass", gpu).render(s, (96, 72))["color"]
+    assert np.array_equal(got, want)

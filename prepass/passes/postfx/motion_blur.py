@@ -102,6 +102,7 @@ class MotionBlurPass(PostFXPass):
         self.objects_moved = True
 
     def prepare(self, scene, data) -> bool:
+        self._before = (self._world, self._poses)  # every frame, drawn or not, active or not
         changed = super().prepare(scene, data)
         if self.active:
             data.track_motion = True
@@ -112,7 +113,6 @@ class MotionBlurPass(PostFXPass):
             # then reports no object motion, but the draw path handles that exactly too)
             self.objects_moved = (prev is None or prev.shape != world.shape or not np.array_equal(prev, world)
                                   or poses != self._poses)
-            self._before = (self._world, self._poses)
             self._world, self._poses = world.copy(), poses
         else:
             self._world = self._poses = None

@@ -83,12 +83,11 @@ def render_cascades(renderer, scene, size) -> dict:
         raise ParameterError(f"renderer {renderer.name!r} has no depth buffer for the cascade view")
     depth = renderer.SOURCES["depth"]
     size = check_size(size)
-    renderer.prepare(scene)
-    if renderer.frame.targets[depth].samples > 1:
+    if renderer.msaa > 1:  # before prepare: a refusal leaves the renderer as it was
         raise ParameterError("the cascade view needs msaa=1")
+    renderer.prepare(scene)
     frame = Frame([*renderer.frame.passes, CascadeDebugPass(depth)])
-    renderer.data.update(scene, size)
-    ctx, raw = frame.run(renderer.gpu, size, renderer.data, readback=("shadows.cascades",))
+    ctx, raw = renderer._run(scene, size, ("shadows.cascades",), frame=frame)
     img = raw["shadows.cascades"]
     index = np.rint(img[..., 3].astype(np.float64)).astype(np.int64) - 1
     out = img.copy()
