@@ -38,16 +38,19 @@ def get_renderer(name: str = "lightprepass", adapter: str | None = None, msaa: i
 _LAST: list = [None]  # the cached renderer the last call of this module drew with
 
 
-def _drawing_with(name: str, adapter: str | None, msaa: int):
-    """``get_renderer``'s renderer for a frame of ``render`` / ``render_to_file`` / ``view_image``:
-    another renderer (or sample count) than the last call's makes the frame a cut
-    (``Renderer.cut``), as the viewer's switch does — each cached renderer keeps its own last
-    frame, so motion blur would otherwise blur against that one however old (found in review)."""
+def _drawing_with(name: str, adapter: str | None, msaa: int, draw):
+    """``draw(renderer)`` with ``get_renderer``'s renderer, for a frame of ``render`` /
+    ``render_to_file`` / ``view_image``: another renderer (or sample count) than the last drawn
+    frame's makes the frame a cut (``Renderer.cut``), as the viewer's switch does — each cached
+    renderer keeps its own last frame, so motion blur would otherwise blur against that one however
+    old (found in review). A refused frame is no switch. (A frame drawn with ``get_renderer(…)``
+    directly is not seen here: such callers cut themselves.)"""
     r = get_renderer(name, adapter, msaa)
     if _LAST[0] is not None and _LAST[0] is not r:
         r.cut()
+    out = draw(r)
     _LAST[0] = r
-    return r
+    return out
 
 
 def render(scene, size=(1280, 720), renderer: str = "lightprepass", outputs=("color",), adapter: str | None = None,
@@ -56,7 +59,7 @@ def render(scene, size=(1280, 720), renderer: str = "lightprepass", outputs=("co
     :class:`~prepass.renderers.RenderResult` with the requested arrays. Switching ``renderer`` or
     ``msaa`` between calls is a cut: that frame has no motion blur against the previous one and
     auto-exposure meters it afresh."""
-    return _drawing_with(renderer, adapter, msaa).render(scene, size, outputs)
+    return _drawing_with(renderer, adapter, msaa, lambda r: r.render(scene, size, outputs))
 
 
 def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass", view: str = "color",
@@ -147,8 +150,8 @@ def view_image(scene, size=(1280, 720), renderer: str = "lightprepass", view: st
         from .passes.shadows.debug import render_debug_view
         from .renderers import RenderResult
 
-        r = _drawing_with(renderer, adapter, msaa)
-        out = render_debug_view(r, scene, size, view)
+        r = get_renderer(renderer, adapter, msaa)
+        out = _drawing_with(renderer, adapter, msaa, lambda r: render_debug_view(r, scene, size, view))
         h, w = out["image"].shape[:2]
         return out["image"], RenderResult((w, h), r.data.exposure, {view: out["data"]}, out["stats"])
     wanted = {"color": "color", "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer", "ao": "ao"}[view]
@@ -160,8 +163,8 @@ def _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa):
     from .passes.shadows.debug import render_debug_view
     from .renderers import RenderResult
 
-    r = _drawing_with(renderer, adapter, msaa)
-    out = render_debug_view(r, scene, size, view)
+    r = get_renderer(renderer, adapter, msaa)
+    out = _drawing_with(renderer, adapter, msaa, lambda r: render_debug_view(r, scene, size, view))
     suffix = path.suffix.lower()
     if suffix == ".npy":
         write_npy(path, out["data"])

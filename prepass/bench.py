@@ -898,7 +898,7 @@ def write_json(records: list[dict], path) -> None:
     from .assets.images import atomic_path
 
     text = json.dumps(records, indent=2, allow_nan=False) + "\n"
-    with atomic_path(path) as tmp:
+    with atomic_path(path, "--json") as tmp:
         Path(tmp).write_text(text)
 
 
@@ -974,7 +974,7 @@ def write_plot(records: list[dict], path, title: str | None = None) -> bool:
     from .assets.images import atomic_path
 
     try:
-        with atomic_path(Path(path)) as tmp:  # a full disk names the plot, and leaves nothing behind
+        with atomic_path(Path(path), "--plot") as tmp:  # a full disk names the plot, and leaves nothing behind
             fig.savefig(tmp, format="png")
     finally:
         plt.close(fig)

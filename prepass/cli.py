@@ -1,7 +1,8 @@
 """Command line: ``prepass render | cameras | info | shaders | bench``.
 
 Exit codes: 0 success; 1 a GPU/shader/runtime failure; 2 bad input (scene file,
-option or parameter) — in every failing case no output file is written.
+option or parameter) — in every failing case no output file is written (or an old one
+changed); a file written whole before standard output failed (``> /dev/full``) is kept.
 """
 
 from __future__ import annotations
@@ -51,8 +52,13 @@ def load_scene(scene: str | None, size=None):
     if Path(scene).suffix.lower() in (".gltf", ".glb"):
         from .assets.gltf_scene import scene_from_gltf
 
-        if not Path(scene).is_file():
-            raise ParameterError(f"glTF file {scene!r} does not exist")
+        p = Path(scene)
+        try:
+            if not p.is_file():
+                what = "is a folder" if p.is_dir() else "is not a regular file" if p.exists() else "does not exist"
+                raise ParameterError(f"glTF file {scene!r} {what}")
+        except OSError as exc:  # a link loop, a name too long
+            raise ParameterError(f"glTF file {scene!r}: cannot use this path ({exc.strerror or exc})") from None
         return scene_from_gltf(scene, size or (1280, 720))
     return load_scene_file(scene)
 
@@ -488,11 +494,14 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
         records = B.run_bench(label, ns, names, size or (sf.size if sf else B.DEFAULT_SIZE), frames, warmup,
                               peers, adapter, log=lambda line: click.echo(line, err=True), scene_file=sf,
                               move=move, interleave=interleave)
-        # the files first: a closed or full standard output must not lose them
+    except (PrepassError, OSError) as exc:
+        _fail(exc)
+    try:  # the files first: a closed or full standard output must not lose them
         if json_out is not None:
             B.write_json(records, json_out)
         plotted = plot_out is not None and B.write_plot(records, plot_out)
-    except (PrepassError, OSError) as exc:
+    except (PrepassError, OSError) as exc:  # the measurements are not lost with the file
+        click.echo(B.format_table(records), err=True)
         _fail(exc)
     _echo(B.format_table(records))
     if json_out is not None:
@@ -511,8 +520,9 @@ def exit_on_signals() -> None:
         sys.exit(128 + signum)
 
     for name in ("SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), _exit)
+        sig = getattr(signal, name, None)
+        if sig is not None and signal.getsignal(sig) is not signal.SIG_IGN:  # nohup, trap '' TERM: still ignored
+            signal.signal(sig, _exit)
 
 
 def run() -> None:

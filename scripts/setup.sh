@@ -40,20 +40,31 @@ fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
 .venv/bin/python -m pip install -q -e ".${extras}"
 
+# the probe asks for any usable adapter ("auto", whatever PREPASS_ADAPTER says): exit 3 when
+# there is none (lavapipe would help), 1 with the message for anything else
 probe='
 import sys
 from prepass.errors import NoAdapterError
 from prepass.gpu import get_gpu
 try:
-    print("setup: WebGPU adapter:", get_gpu().describe())
-except NoAdapterError:
+    print("setup: WebGPU adapter:", get_gpu("auto").describe())
+except NoAdapterError as exc:
+    print(f"setup: {exc}", file=sys.stderr)
     sys.exit(3)
 '
-if ! .venv/bin/python -c "$probe"; then
-  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+rc=0
+.venv/bin/python -c "$probe" 2>/dev/null || rc=$?
+if [ "$rc" != 0 ]; then
+  if [ "$rc" = 3 ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     echo "setup: no WebGPU adapter; installing Mesa's lavapipe (mesa-vulkan-drivers)"
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mesa-vulkan-drivers >/dev/null
-    .venv/bin/python -c "$probe"
+    if ! .venv/bin/python -c "$probe"; then
+      echo "setup: lavapipe is installed but no adapter works (the message above says why)" >&2
+      exit 1
+    fi
+  elif [ "$rc" != 3 ]; then
+    .venv/bin/python -c "$probe" || true  # show the message
+    exit 1
   else
     echo "setup: no WebGPU adapter found. Install Mesa's CPU rasterizer lavapipe with:" >&2
     echo "    sudo apt-get install -y mesa-vulkan-drivers" >&2

@@ -1723,13 +1723,14 @@ class _Loader:
                 raw, _ = self._resolve_uri(d["uri"], d["path"] + "/uri", "image")
             return self._decode_image(raw, d, srgb)
         except _Unavailable as why:
-            self.warn(f"{d['path']}: {why}; the image is a 1x1 magenta placeholder (GltfImage.fallback), which a "
-                      "scene draws as a neutral texel for its slot")
+            self.warn(f"{d['path']}: {why}; its textures are drawn without it (a neutral texel in its place)")
         return GltfImage(d["name"], np.array(FALLBACK_RGBA, dtype=np.uint8).reshape(1, 1, 4), d["mime"], True, (1, 1))
 
     def _decode_image(self, raw: bytes, d: dict, srgb: bool) -> GltfImage:
         from PIL import Image, UnidentifiedImageError
 
+        if not raw:
+            raise _Unavailable("the image is empty (0 bytes)")
         try:
             with _pywarnings.catch_warnings():
                 _pywarnings.simplefilter("ignore")
@@ -1748,7 +1749,8 @@ class _Loader:
             raise
         except Exception as exc:  # noqa: BLE001 - Pillow raises many types for broken data
             if isinstance(exc, UnidentifiedImageError):
-                raise _Unavailable("cannot decode the image: it is not a PNG, JPEG or WebP image") from None
+                raise _Unavailable("cannot decode the image: it is not a PNG, JPEG or WebP image, or it is cut short "
+                                   "inside its header") from None
             why = re.sub(r"<_io\.BytesIO object at 0x[0-9a-fA-F]+>", "the image data", str(exc))
             raise _Unavailable(f"cannot decode the image ({type(exc).__name__}: {why})") from None
         if pixels.ndim != 3 or pixels.shape[2] != 4:

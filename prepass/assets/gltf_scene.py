@@ -280,11 +280,36 @@ def add_gltf_lights(scene: Scene, lights, nodes=None) -> int:
                     log.warning("a glTF spot light's outerConeAngle %.4g° is wider than the renderer's %g°; "
                                 "narrowed", outer_deg, MAX_SPOT_OUTER_DEG)
                 inner = min(np.degrees(light.inner_cone_angle), outer * 0.999)
+                inner, outer = _float32_cone(inner, outer)
                 scene.lights.add_spots(pos, d, colour, light.intensity, rng, inner, outer)
         if nodes is not None:
             scene.bind_lights(kind, [len(getattr(scene.lights, kind)["intensity"]) - 1], [int(nodes[i])])
         count += 1
     return count
+
+
+#: the narrowest spot cone drawn (degrees): cos 0.03° is the first float32 number below 1 by a margin
+MIN_SPOT_OUTER_DEG = 0.03
+
+
+def _float32_cone(inner: float, outer: float) -> tuple[float, float]:
+    """A glTF cone the renderer can draw: the shaders divide by the difference of the float32
+    cosines of its angles (add_spots refuses them equal), so a cone too narrow for them to differ
+    gets an inner angle of 0, and one narrower than MIN_SPOT_OUTER_DEG that width (found in review:
+    a valid file with a 0.0002 rad cone could not be loaded)."""
+    def same(a, b):
+        return np.float32(np.cos(np.radians(a))) <= np.float32(np.cos(np.radians(b)))
+    if not same(inner, outer):
+        return inner, outer
+    if outer < MIN_SPOT_OUTER_DEG:
+        log.warning("a glTF spot light's outerConeAngle %.4g° is narrower than the renderer can draw; widened to %g°",
+                    outer, MIN_SPOT_OUTER_DEG)
+        outer = MIN_SPOT_OUTER_DEG
+    if same(inner, outer):
+        log.warning("a glTF spot light's cone angles %.6g° and %.6g° have one float32 cosine; its inner angle is "
+                    "made 0", inner, outer)
+        inner = 0.0
+    return inner, outer
 
 
 def _infinite_range(intensity: float, cutoff: float = 1e-3) -> float:

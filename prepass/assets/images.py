@@ -21,18 +21,17 @@ FORMATS = (".png", ".npy", ".exr")
 
 
 @contextlib.contextmanager
-def atomic_path(path):
+def atomic_path(path, option: str = "output"):
     """Yield a temporary path beside ``path``; move it into place only if the block succeeds.
 
-    An output that is a symbolic link is written through it (its target is replaced, the link
-    stays), and an existing output keeps its permissions; a new one gets the usual 0666 & ~umask."""
-    path = check_writable(path)
-    if path.is_symlink():
-        path = check_writable(os.path.realpath(path))
+    An output that is a symbolic link is written through it (its target, a regular file or none
+    yet, is replaced; the link stays), and an existing output keeps its permissions; a new one
+    gets the usual 0666 & ~umask."""
+    path = check_writable(path, option)  # (a link resolved to its target)
     try:  # a short name of its own: the output's name may already be as long as a name can be
         fd, tmp = tempfile.mkstemp(prefix=".prepass-", suffix=path.suffix, dir=path.parent)
     except OSError as exc:
-        raise ParameterError(f"output {str(path)!r}: cannot write there ({exc.strerror})") from None
+        raise ParameterError(f"{option} {str(path)!r}: cannot write there ({exc.strerror})") from None
     os.close(fd)
     try:
         mode = path.stat().st_mode & 0o7777
@@ -53,17 +52,22 @@ def atomic_path(path):
             why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc).replace(str(tmp), "…")
             if "requested and" in why:  # numpy's short write: "N requested and M written"
                 why += ": is the disk full?"
-            raise PrepassError(f"output {str(path)!r}: writing it failed ({why}); nothing was written") from None
+            raise PrepassError(f"{option} {str(path)!r}: writing it failed ({why}); nothing was written") from None
         raise
 
 
 def check_writable(path, option: str = "output") -> Path:
     """``path`` as a Path, if a file can be written there: not a folder, in a folder that exists
     and may be written to (checked before any work, so a bad output never costs a render).
-    ``option`` names it."""
-    if isinstance(path, str) and path.endswith(("/", os.sep)):
-        raise ParameterError(f"{option} {str(path)!r} ends in a slash, which names a folder; give a file name")
+    ``option`` names it. A symbolic link comes back as its target's path (written through it),
+    which must be a regular file or not exist yet — a link to a device or a pipe would have had it
+    replaced by a file (found in review: /dev/null, as root)."""
+    text = os.fspath(path) if isinstance(path, (str, os.PathLike)) else path
+    if isinstance(text, str) and (text.endswith(("/", os.sep)) or os.path.basename(text) in (".", "..")):
+        raise ParameterError(f"{option} {text!r} names a folder (it ends in a slash or a dot); give a file name")
     path = Path(path)
+    if path.name.lower() in (".png", ".npy", ".exr", ".json"):  # a hidden file's name to Python, no extension
+        raise ParameterError(f"{option} {str(path)!r} is only an extension; give the file a name, e.g. out{path.name}")
     try:
         max_name = os.pathconf(path.parent if str(path.parent) else ".", "PC_NAME_MAX")
     except (OSError, ValueError, AttributeError):  # no such folder (named below), or no pathconf
@@ -75,6 +79,16 @@ def check_writable(path, option: str = "output") -> Path:
         path.is_dir(), path.parent.exists()
     except OSError as e:  # e.g. a folder name too long, a path too long
         raise ParameterError(f"{option} {str(path)[:60]!r}…: cannot be written ({e.strerror})") from None
+    try:
+        if path.is_symlink():
+            link, path = path, Path(os.path.realpath(path))
+            if path.exists() and not path.is_file():
+                raise ParameterError(f"{option} {str(link)!r} is a link to {str(path)!r}, which is not a regular file; "
+                                     "give a file name")
+        elif path.exists() and not path.is_file() and not path.is_dir():
+            raise ParameterError(f"{option} {str(path)!r} is not a regular file (a device or a pipe); give a file name")
+    except OSError as e:  # a link loop, a path too long
+        raise ParameterError(f"{option} {str(path)[:60]!r}: cannot be written ({e.strerror or e})") from None
     if path.is_dir():
         raise ParameterError(f"{option} {str(path)!r} is a folder; give a file name")
     parent = path.parent
@@ -100,12 +114,13 @@ def check_output_path(path, option: str = "output") -> Path:
     if not isinstance(path, (str, os.PathLike)) or str(path) in ("", "."):
         raise ParameterError(f"{option} must be a file name (a str or a path) ending in {', '.join(FORMATS)}, "
                              f"got {path!r}")
-    path = check_writable(os.fspath(path), option)  # a str: before Path() drops a trailing slash
-    if path.name.lower() in FORMATS:  # ".png" is a hidden file's name to Python, with no extension
-        raise ParameterError(f"{option} {str(path)!r} is only an extension; give the file a name, e.g. out{path.name}")
-    if path.suffix.lower() not in FORMATS:
-        raise ParameterError(f"{option} {str(path)!r}: the extension must be one of {', '.join(FORMATS)}")
-    return path
+    given = Path(path)
+    target = check_writable(os.fspath(path), option)  # a str: before Path() drops a trailing slash
+    if given.suffix.lower() not in FORMATS:
+        raise ParameterError(f"{option} {str(given)!r}: the extension must be one of {', '.join(FORMATS)}")
+    if target.suffix.lower() != given.suffix.lower():  # the writers go by the target's
+        raise ParameterError(f"{option} {str(given)!r} is a link to {str(target)!r}, a file of another type")
+    return target
 
 
 def write_png(path, image: np.ndarray) -> None:

@@ -84,8 +84,11 @@ def choose_adapter(preference: str | None = None):
     if pref == "gpu":
         hardware = [a for a in adapters if a.info.get("adapter_type") in _HW_TYPES]
         if not hardware:
+            refused = [a for a in gl if a.info.get("adapter_type") in _HW_TYPES]
             raise NoAdapterError(f"{where} gpu: no hardware adapter found (there are: "
-                                 f"{', '.join(_describe(a) for a in adapters)}); use auto or cpu")
+                                 f"{', '.join(_describe(a) for a in adapters)}"
+                                 + (f"; and OpenGL ones, which prepass cannot use: {', '.join(map(_describe, refused))}"
+                                    if refused else "") + "); use auto or cpu")
         adapters = hardware
     elif pref == "cpu":
         cpu = [a for a in adapters if a.info.get("adapter_type") == "CPU"]

@@ -92,6 +92,7 @@ class Renderer:
         self.gpu = gpu or get_gpu(adapter)
         self.data = SceneData(self.gpu)
         self.frame = Frame(self.build_passes())
+        self._revalidate = False  # validate the frame at the next prepare (one raised part-way)
         self.msaa = 1
         if msaa != 1:
             self.set_msaa(msaa)
@@ -167,12 +168,18 @@ class Renderer:
                     prepared.append(p)
                     if p.prepare(scene, self.data):
                         changed.append(p.name)
-            if changed:
-                self.frame.update(changed[0])
+            if changed or self._revalidate:
+                self.frame.update(changed[0] if changed else self.frame.passes[0].name)
+            self._revalidate = False
         except BaseException:  # undo what the passes prepared so far (not the others: their last
             for p in prepared:  # frame was drawn)
                 if getattr(p, "frame_failed", None):
                     p.frame_failed()
+            # a pass that reported a change before another raised has taken it in (the PostFX
+            # chain's signature): the next prepare validates the frame whatever they report (found
+            # in review: a camera model switched in a refused frame left its passes' targets
+            # missing for good, KeyError 'dof.coc')
+            self._revalidate = True
             raise
 
     def cut(self) -> None:

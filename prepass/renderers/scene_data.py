@@ -31,10 +31,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from ..frame.uniforms import (INSTANCE_ROW_FLOATS, LIGHT_FLOATS, lights_rows_ok, pack_instance_rows, pack_lights,
+from ..frame.uniforms import (F32_MAX, INSTANCE_ROW_FLOATS, LIGHT_FLOATS, lights_rows_ok, pack_instance_rows, pack_lights,
                               pack_view)
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
-from ..scene.lights import SHADOW_KINDS
+from ..scene.lights import COLUMNS as LIGHT_COLUMNS
+from ..scene.lights import SHADOW_KINDS, VECTOR_COLUMNS
 from ..scene.materials import TEXTURE_SLOTS
 from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
@@ -227,6 +228,7 @@ class SceneData:
         self._prev_objects = None  # scene.objects_version of _prev_world (another scene is a cut)
         self._prev_shot = None  # (scene, camera, size) of the last frame: another one is a cut
         self.was_cut = True  # whether the last update was a cut
+        self._started = False  # the last update got past its checks (frame_failed has state to undo)
         self._before = None  # (view_proj, prev_view_proj, _prev_world, _prev_objects, _prev_shot) before the last update (frame_failed)
         self.order = np.zeros(0, np.int64)
         self.queue = RenderQueue()
@@ -349,10 +351,17 @@ class SceneData:
         """Upload this frame's view, instances, lights and light counts: one write per kind of data."""
         self._before = (self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects,
                         self._prev_shot)  # frame_failed's rollback, also of an update that raises
-        reshaped_meshes = self._upload_meshes(scene.meshes)
+        self._started = False
         cam = scene.camera
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
+        exposure = scene.exposure
+        # first, before anything changes: the lights may be refused (arrays written in place), and a
+        # refused frame then leaves the shadow cache as it was (a new epoch redrew every map: under
+        # a budget the shadows took frames to come back, found in review)
+        packed = self._pack_lights(scene.lights, view, exposure)
+        self._started = True
+        reshaped_meshes = self._upload_meshes(scene.meshes)
         self.view_matrix, self.proj_matrix = view, proj
         # a cut — another scene, camera object or frame size — has no previous frame: no motion
         # (a camera-model switch is a cut too: a new lens and sensor, not a zoom during the shutter);
@@ -365,9 +374,8 @@ class SceneData:
             self.skins.update(scene.meshes, cut)
         self.prev_view_proj = self.view_proj if self._prev_world is not None and not cut else proj @ view
         self.view_proj = proj @ view
-        self.exposure = scene.exposure
+        self.exposure = exposure
         self.background_exposed = scene.background * self.exposure
-        packed = self._pack_lights(scene.lights, view)  # before anything is written: it may refuse them
         self.gpu.device.queue.write_buffer(
             self.view_buffer, 0,
             pack_view(view, proj, size, self.exposure, scene.ambient, scene.background, cam.near))
@@ -492,7 +500,7 @@ class SceneData:
         self.gpu.device.queue.write_buffer(
             self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
 
-    def _pack_lights(self, lights, view) -> dict:
+    def _pack_lights(self, lights, view, exposure: float) -> dict:
         """{kind: (count, packed order or None, rows)}: each light type's rows for its storage
         buffer, the lights with shadows first (one instanced draw covers them). The arrays may have
         been written in place since the last frame, so the rows are checked (``lights_rows_ok``: a
@@ -501,27 +509,32 @@ class SceneData:
         packed = {}
         for kind in LIGHT_KINDS:
             group = getattr(lights, kind)
-            n = len(group["intensity"])
-            flags = group["shadows"]
             try:
-                if flags.dtype != bool or any(len(v) != n for v in group.values()):  # (numpy would broadcast)
+                n = len(group["intensity"])
+                flags = group["shadows"]
+                shapes = {k: (n, 3) if k in VECTOR_COLUMNS else (n,) for k in LIGHT_COLUMNS[kind]}
+                if flags.dtype != bool or any(  # arrays of the adders' shapes and kinds (numpy would broadcast)
+                        not isinstance(group[k], np.ndarray) or group[k].shape != shape
+                        or (k != "shadows" and group[k].dtype.kind not in "iuf") for k, shape in shapes.items()):
                     raise ValueError
                 order = np.argsort(~flags, kind="stable") if flags.any() else None
                 with np.errstate(all="ignore"):
-                    rows = pack_lights(group, kind, view, self.exposure, order=order)
-                # (the packed radiance is clamped to float32, so an infinite colour or intensity is
-                # looked for in the arrays themselves)
-                ok = lights_rows_ok(rows, kind) and bool(np.isfinite(group["intensity"]).all()) \
-                    and bool(np.isfinite(group["color"]).all())
+                    rows = pack_lights(group, kind, view, exposure, order=order)
+                # (the packed radiance is their clamped product: a colour and an intensity both
+                # negative, or past float32, are looked for in the arrays themselves)
+                ok = lights_rows_ok(rows, kind) and all(
+                    bool(((group[k] >= 0) & (group[k] <= F32_MAX)).all()) for k in ("intensity", "color"))
                 if kind == "point" and flags.any():  # the shadow passes index by the kind
                     sk = group["shadow_kind"]
-                    ok = ok and sk.dtype.kind in "iu" and sk.shape == (n,) and bool(((sk >= 0) & (sk < len(SHADOW_KINDS))).all())
-            except (ValueError, TypeError, IndexError, KeyError):
+                    ok = ok and sk.dtype.kind in "iu" and bool(((sk >= 0) & (sk < len(SHADOW_KINDS))).all())
+            except (ValueError, TypeError, IndexError, KeyError, AttributeError):
                 ok = False
             if not ok:
                 lights.validate()  # raises, naming the value
-                raise ParameterError(f"scene.lights.{kind}: the arrays do not pack into valid light rows; "
-                                     "add lights with the LightSet adders")
+                # valid arrays, rows not: a position so far from the camera that its view-space
+                # coordinates overflow float32
+                raise ParameterError(f"scene.lights.{kind}: a light's view-space position or direction is not finite "
+                                     "in float32 (a light ~1e38 m from the camera?); bring it nearer")
             self.check_binding(n, LIGHT_FLOATS * 4, f"{kind} lights", f"use fewer {kind} lights")
             packed[kind] = (n, order, rows)
         return packed
@@ -541,7 +554,10 @@ class SceneData:
 
     def frame_failed(self) -> None:
         """The frame this update prepared did not run (a pass or the readback raised): what it would
-        have drawn is drawn next frame — every deformed mesh posed again, every shadow map redrawn."""
+        have drawn is drawn next frame — every deformed mesh posed again, every shadow map redrawn;
+        an update refused before it changed anything (its lights) leaves them as they were."""
+        if not self._started:
+            return
         if self.skins is not None:
             self.skins.changed_everything()
         self._shadow_key = None  # the next update starts a new shadow epoch

@@ -72,6 +72,16 @@ def _unit(a: np.ndarray, name: str) -> np.ndarray:
     return a / n
 
 
+#: the columns of each light type's arrays
+COLUMNS = {
+    "directional": ("direction", "color", "intensity", "shadows"),
+    "point": ("position", "color", "intensity", "range", "shadows", "shadow_kind"),
+    "spot": ("position", "direction", "color", "intensity", "range", "cos_inner", "cos_outer", "shadows"),
+}
+#: the columns of three components per light (the others have one)
+VECTOR_COLUMNS = ("position", "direction", "color")
+
+
 class LightSet:
     """All lights of a scene, grouped by type, each group a dict of numpy arrays."""
 
@@ -122,11 +132,16 @@ class LightSet:
         in float32 (the shaders divide by their difference). Called by the renderers every frame."""
         for kind in ("directional", "point", "spot"):
             group = getattr(self, kind)
+            missing = [k for k in COLUMNS[kind] if k not in group]
+            if missing:
+                raise ParameterError(f"scene.lights.{kind} has no {missing[0]!r} column (add lights with the adders)")
             n = len(np.atleast_1d(group["intensity"]))
             for key, value in group.items():
                 where = f"scene.lights.{kind}[{key!r}]"
-                a = np.asarray(value)
-                want = (n, 3) if key in ("position", "direction", "color") else (n,)
+                if not isinstance(value, np.ndarray):
+                    raise ParameterError(f"{where} must be a numpy array, got {type(value).__name__}")
+                a = value
+                want = (n, 3) if key in VECTOR_COLUMNS else (n,)
                 if a.shape != want:
                     raise ParameterError(f"{where} has shape {a.shape}, expected {want} ({n} {kind} lights, "
                                          "from the length of 'intensity'): add lights with add_"
@@ -156,7 +171,7 @@ class LightSet:
                         bad |= ~(np.abs(rows) > 1e-30).any(axis=1)
                 if bad.any():
                     i = int(np.flatnonzero(bad)[0])
-                    rule = {"color": "finite and ≥ 0", "intensity": "finite and ≥ 0",
+                    rule = {"color": "finite (within float32) and ≥ 0", "intensity": "finite (within float32) and ≥ 0",
                             "range": f"in (0, {MAX_RANGE:g}] m", "direction": "a finite, non-zero vector"}
                     got = rows[i].tolist() if rows.shape[1] > 1 else rows[i, 0].item()
                     raise ParameterError(f"{where}[{i}] = {got!r}: it must be {rule.get(key, 'finite (within float32)')}")
@@ -173,7 +188,8 @@ class LightSet:
     def shadowed(self, *kinds: str) -> bool:
         """Whether a light of one of ``kinds`` ("directional", "point", "spot"; default: every
         type) has shadows."""
-        return any(bool(getattr(self, k)["shadows"].any()) for k in (kinds or ("directional", "point", "spot")))
+        # (asarray: a list written in place is named by validate, at the frame's upload)
+        return any(bool(np.asarray(getattr(self, k)["shadows"]).any()) for k in (kinds or ("directional", "point", "spot")))
 
     # -- bulk adders ------------------------------------------------------------
     @staticmethod
@@ -235,7 +251,7 @@ class LightSet:
         if len(same):  # the shaders divide by the difference of the float32 cosines
             k = int(same[0])
             raise ParameterError(
-                f"spot inner_angle_deg {inner[k]!r} and outer_angle_deg {outer[k]!r} have the same cosine in float32 "
+                f"spot inner_angle_deg {float(inner[k])!r} and outer_angle_deg {float(outer[k])!r} have the same cosine in float32 "
                 "(the GPU's numbers, which the cone's edge divides by): widen the gap between them")
         self._append(
             self.spot, position=p, direction=d, color=c, intensity=i, range=r,

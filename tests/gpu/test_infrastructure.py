@@ -846,3 +846,9 @@ def test_a_depth_image_past_the_buffer_limit_is_a_clear_error(gpu):
         Readback(Limited(), tex, "depth32float", (37, 29))
     assert len(Readback(dev, tex, "depth32float", (37, 29)).bands) == 1
     tex.destroy()
+
+
+def test_gpu_preference_names_refused_opengl_gpus(fake_adapters):
+    fake_adapters([_FakeAdapter("CPU"), _FakeAdapter("DiscreteGPU", backend="OpenGL", device="old gpu")])
+    with pytest.raises(NoAdapterError, match=r"OpenGL ones, which prepass cannot use: old gpu \(DiscreteGPU, OpenGL\)"):
+        choose_adapter("gpu")

@@ -1012,3 +1012,36 @@ def test_a_near_bar_keeps_its_light_with_a_small_blur_limit(gpu, max_coc):
     assert sums[0] / sums[1] == pytest.approx(1.0, abs=0.01)
     if max_coc >= 3:
         assert widths[0] > widths[1] + 2, widths  # blurred: wider than the sharp bar
+
+
+def test_a_prepare_refused_as_the_chain_changes_leaves_the_renderer_working(gpu):
+    """A camera model switched in a frame that a later pass's prepare refused (a NaN particle
+    written in place) had left the PostFX chain's new signature taken but the frame never
+    validated: every later frame raised KeyError 'dof.coc' (found in review)."""
+    from prepass import Camera, PhysicalCamera, create_renderer
+    from prepass.errors import ParameterError
+    from prepass.geometry import box, plane
+
+    def build():
+        s = Scene(ambient=(0.05, 0.05, 0.05), background=(0.3, 0.4, 0.6), ev100=4.0)
+        s.camera = Camera(position=(0.0, 4.0, 9.0), target=(0.0, 0.5, 0.0))
+        s.add(plane((30, 30)), Material(albedo=(0.5, 0.5, 0.5)))
+        s.add(box((0.8, 0.8, 0.8)), Material(albedo=(0.8, 0.3, 0.2)), position=(0, 0.4, 0))
+        s.lights.add_directional((0.4, -1, -0.3), (1, 0.9, 0.8), 15.0)
+        p = s.add_particles(positions=np.random.default_rng(1).uniform(-2, 2, (50, 3)), color=(1, 0.5, 0.2), size=0.1)
+        return s, p
+
+    def cine():
+        return PhysicalCamera(position=(0.0, 4.0, 9.0), target=(0.0, 0.5, 0.0), model="super-35 cine 180° shutter")
+
+    (s, p), (ref, _) = build(), build()
+    r, r_ref = create_renderer("lightprepass", gpu), create_renderer("lightprepass", gpu)
+    r.render(s, (96, 72))
+    r_ref.render(ref, (96, 72))
+    s.camera, ref.camera = cine(), cine()
+    good = p.positions.copy()
+    p.positions[3] = np.nan
+    with pytest.raises(ParameterError, match="positions must be finite"):
+        r.render(s, (96, 72))
+    p.positions = good
+    assert np.array_equal(r.render(s, (96, 72))["color"], r_ref.render(ref, (96, 72))["color"])

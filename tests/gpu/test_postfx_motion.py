@@ -410,3 +410,34 @@ def test_switching_renderer_through_the_api_is_a_cut(gpu):
         got = prepass.render(s, (96, 72), renderer=name)["color"]
     want = create_renderer("lightprepass", gpu).render(s, (96, 72))["color"]
     assert np.array_equal(got, want)
+
+
+def test_a_refused_api_frame_with_another_renderer_is_no_switch(gpu):
+    """A refused prepass.render with another renderer had counted as a switch: the next frame of
+    the first renderer was drawn as a cut, without its motion blur (2454 pixels up to 128/255 off,
+    found in review)."""
+    import prepass
+    from prepass.assets.default_scene import default_scene
+    from prepass.errors import ParameterError
+
+    def scene():
+        s = default_scene().scene
+        s.camera = PhysicalCamera(position=(0.0, 5.0, 13.5), target=(0.0, 0.4, -1.5),
+                                  model="super-35 cine 180° shutter")
+        s.camera.dof = False
+        return s
+
+    def pan(s, k):
+        s.camera.position = (0.15 * k, 5.0, 13.5)
+        s.camera.target = (0.15 * k, 0.4, -1.5)
+
+    s, ref, r = scene(), scene(), create_renderer("lightprepass", gpu)
+    for k in range(2):
+        pan(s, k)
+        pan(ref, k)
+        if k == 1:
+            with pytest.raises(ParameterError, match="no normals buffer"):
+                prepass.render(s, (96, 72), renderer="forward", outputs=("normals",))
+        got = prepass.render(s, (96, 72))["color"]
+        want = r.render(ref, (96, 72))["color"]
+    assert np.array_equal(got, want)

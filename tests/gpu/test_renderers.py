@@ -4,6 +4,8 @@ exposure; 1.0 = display white), so 1/255 is one 8-bit step of linear output."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -396,3 +398,19 @@ def test_light_arrays_written_in_place_are_checked_every_frame(gpu, name):
     scene.lights.point["shadows"] = np.array([1, 0])  # not bools: the shadowed-first order would break
     with pytest.raises(ParameterError, match="must be a bool array"):
         r.render(scene, (48, 32), ("color",))
+    scene.lights.point["shadows"] = np.zeros(2, bool)
+    # what the packed rows alone cannot show (found in the session's review): a colour and an
+    # intensity both negative (their product is positive), a colour past float32 (clamped), a
+    # column of one component per light (broadcast), a complex intensity
+    for key, value, words, flip in (("intensity", np.array([-1.0, 20.0]), "finite (within float32) and ≥ 0", True),
+                                    ("color", np.array([[1e39, 1, 1], [1, 1, 1]]), "color'][0]", False),
+                                    ("color", np.ones((2, 1)), "has shape (2, 1), expected (2, 3)", False),
+                                    ("intensity", np.array([1 + 1j, 2]), "must hold numbers", False)):
+        old, colour = scene.lights.point[key], scene.lights.point["color"]
+        if flip:
+            scene.lights.point["color"] = -colour
+        scene.lights.point[key] = value
+        with pytest.raises(ParameterError, match=re.escape(words)):
+            r.render(scene, (48, 32), ("color",))
+        scene.lights.point[key], scene.lights.point["color"] = old, colour
+    assert np.array_equal(r.render(scene, (48, 32), ("color",))["color"], before)

@@ -584,3 +584,33 @@ def test_an_upload_that_fails_part_way_leaves_no_stale_shadow(gpu, name, monkeyp
     fresh.move([1], translations=np.array([[1.5, 0.5, 0.0]]))
     want = create_renderer(name, gpu).render(fresh, (96, 72))["color"]
     assert np.array_equal(r.render(s, (96, 72))["color"], want)
+
+
+def test_a_refused_light_array_keeps_the_shadow_cache(gpu):
+    """A frame refused for a light array written in place had started a new shadow epoch: under a
+    budget the cached, correct tiles read as unshadowed for frames (found in review). The lights
+    are checked before anything changes, and the cache stays."""
+    def build():
+        s = Scene(ambient=(0.05, 0.05, 0.05))
+        s.camera = Camera(position=(0, 6, 7), target=(0, 0, 0), fov_deg=55)
+        s.add(plane((12, 12)), Material(albedo=(0.7, 0.7, 0.7)))
+        for x in (-2.0, -0.7, 0.7, 2.0):
+            s.add(grid_box((0.6, 1.0, 0.6)), Material(albedo=(0.8, 0.3, 0.2)), position=(x, 0.5, 0))
+        s.lights.add_spots([(x, 4.0, 1.0) for x in (-2.0, -0.7, 0.7, 2.0)], (0, -1, -0.2), intensity=40.0,
+                           range=9.0, outer_angle_deg=40, shadows=True)
+        s.lights.shadow_options = {"shadow_atlas": {"update_budget": 1}}
+        return s
+
+    from prepass.errors import ParameterError
+
+    s, ref = build(), build()
+    r, r_ref = create_renderer("lightprepass", gpu), create_renderer("lightprepass", gpu)
+    for _ in range(5):  # the budget fills the atlas a tile a frame
+        r.render(s, (96, 72))
+        r_ref.render(ref, (96, 72))
+    s.lights.spot["intensity"][2] = np.nan
+    with pytest.raises(ParameterError, match=r"spot\['intensity'\]\[2\]"):
+        r.render(s, (96, 72))
+    s.lights.spot["intensity"][2] = 40.0
+    got, want = r.render(s, (96, 72)), r_ref.render(ref, (96, 72))
+    assert shadows(got)["tile_updates"] == 0 and np.array_equal(got["color"], want["color"])

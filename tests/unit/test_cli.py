@@ -849,3 +849,68 @@ def test_sigterm_while_an_output_is_written_leaves_no_temporary_file(tmp_path):
                        text=True, timeout=60, cwd=REPO)
     assert r.returncode == 143, r.stderr
     assert listing(tmp_path) == []
+
+
+def test_an_output_linked_to_a_pipe_is_refused_and_the_pipe_kept(tmp_path):
+    """Writing through a link replaced its target whatever it was: a link to /dev/null, as root,
+    would have made /dev/null a PNG (found in review)."""
+    from prepass.assets.images import check_writable
+    from prepass.errors import ParameterError
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    (tmp_path / "out.png").symlink_to(fifo)
+    with pytest.raises(ParameterError, match="not a regular file"):
+        check_writable(tmp_path / "out.png")
+    with pytest.raises(ParameterError, match="not a regular file"):
+        check_writable(fifo)
+    assert Path(fifo).is_fifo()
+    (tmp_path / "other.png").symlink_to(tmp_path / "data.npy")
+    r = invoke("render", "-o", tmp_path / "other.png", "--size", "8x8")
+    assert r.exit_code == 2 and "a file of another type" in r.output
+
+
+@pytest.mark.parametrize("out, words", [("x.png/.", "names a folder"), ("sub/..", "names a folder")])
+def test_output_names_ending_in_a_dot_are_refused(tmp_path, out, words):
+    (tmp_path / "sub").mkdir()
+    r = invoke("render", "-o", out, "--size", "8x8", cwd=tmp_path)
+    assert r.exit_code == 2 and words in r.output, r.output
+
+
+def test_bench_json_named_only_by_its_extension_is_refused(tmp_path):
+    r = invoke("bench", "empty", "--json", tmp_path / ".png", "--frames", "1")
+    assert r.exit_code == 2 and "is only an extension" in r.output
+    assert listing(tmp_path) == []
+
+
+def test_ignored_hangup_and_terminate_stay_ignored(tmp_path):
+    """`nohup prepass …` died on SIGHUP once the command installed its handlers (found in review)."""
+    code = ("import os, signal, sys\n"
+            "signal.signal(signal.SIGHUP, signal.SIG_IGN)\n"
+            "from prepass.cli import exit_on_signals\n"
+            "exit_on_signals()\n"
+            "os.kill(os.getpid(), signal.SIGHUP)\n"
+            "print('still here')\n")
+    r = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 0 and "still here" in r.stdout, r.stderr
+
+
+@pytest.mark.usefixtures("gpu")
+def test_bench_prints_its_table_when_its_file_cannot_be_written(tmp_path, monkeypatch):
+    """The files are written before the table is printed; a file failing then had lost every
+    measurement (found in review): the table goes to standard error with the error."""
+    import prepass.bench as B
+
+    def fails(records, path):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(B, "write_json", fails)
+    r = invoke("bench", "empty", "--frames", "1", "--warmup", "0", "--size", "16x16", "--renderer", "forward",
+               "--json", tmp_path / "b.json")
+    assert r.exit_code == 1 and "No space left" in r.stderr and "median ms" in r.stderr, r.output
+
+
+def test_a_gltf_argument_that_is_a_folder_is_named(tmp_path):
+    (tmp_path / "model.gltf").mkdir()
+    r = invoke("bench", tmp_path / "model.gltf", "--frames", "1")  # (render's argument: click names it)
+    assert r.exit_code == 2 and "is a folder" in r.output, r.output

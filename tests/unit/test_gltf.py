@@ -616,7 +616,7 @@ def test_images_fallback_downscale_and_external_files(tmp_path):
     assert ok.pixels.shape == (2, 4, 4) and ok.original_size == (16, 8) and not ok.fallback
     for img in bad:
         assert img.fallback and img.pixels.tolist() == [[[255, 0, 255, 255]]]
-    assert sum("fallback" in w for w in asset.warnings) == 4
+    assert sum("drawn without it" in w for w in asset.warnings) == 4
     assert any("downscaled" in w for w in asset.warnings)
     np.testing.assert_array_equal(asset.meshes[0][0].mesh.positions, TRI)
 
@@ -1065,3 +1065,35 @@ def test_skinned_positions_are_at_the_rest_morph_weights():
     b.doc["nodes"][0]["weights"] = [1.0]  # the node's weights win over the mesh's
     (got,) = skinned_positions(_load(b.finish()), 0)
     np.testing.assert_allclose(got, TRI + (2.0, 0.0, 1.0), atol=1e-6)
+
+
+def test_a_spot_cone_too_narrow_for_float32_is_widened_not_refused(tmp_path):
+    """A valid file's 0.0002 rad cone (cosines one float32 number) was refused by add_spots
+    (found in review): the loader widens it to MIN_SPOT_OUTER_DEG, and a pair of angles whose
+    cosines coincide gets an inner angle of 0."""
+    import json
+
+    from prepass.assets.gltf_scene import MIN_SPOT_OUTER_DEG, scene_from_gltf
+
+    for outer, inner in ((0.0002, 0.0), (0.2, 0.19999)):
+        g = {"asset": {"version": "2.0"}, "extensionsUsed": ["KHR_lights_punctual"],
+             "extensions": {"KHR_lights_punctual": {"lights": [
+                 {"type": "spot", "spot": {"innerConeAngle": inner, "outerConeAngle": outer}, "intensity": 50}]}},
+             "nodes": [{"extensions": {"KHR_lights_punctual": {"light": 0}}}], "scenes": [{"nodes": [0]}], "scene": 0}
+        p = tmp_path / f"spot_{outer}.gltf"
+        p.write_text(json.dumps(g))
+        spot = scene_from_gltf(str(p), (64, 48)).scene.lights.spot
+        lo, hi = np.float32(spot["cos_outer"][0]), np.float32(spot["cos_inner"][0])
+        assert lo < hi
+        if outer == 0.0002:
+            assert np.isclose(np.degrees(np.arccos(spot["cos_outer"][0])), MIN_SPOT_OUTER_DEG)
+        else:
+            assert np.isclose(np.arccos(spot["cos_outer"][0]), 0.2)  # distinct cosines: kept
+
+
+def test_float32_cone_keeps_the_cosines_apart():
+    from prepass.assets.gltf_scene import MIN_SPOT_OUTER_DEG, _float32_cone
+
+    assert _float32_cone(10.0, 20.0) == (10.0, 20.0)
+    assert _float32_cone(10.0, 10.000001) == (0.0, 10.000001)  # one float32 cosine: inner 0
+    assert _float32_cone(0.0, 0.0115) == (0.0, MIN_SPOT_OUTER_DEG)

@@ -27,7 +27,7 @@ def test_what_the_adders_make_validates_and_packs_into_valid_rows():
 
 
 @pytest.mark.parametrize("kind, key, i, value, words", [
-    ("point", "intensity", 2, -1.0, "point['intensity'][2] = -1.0: it must be finite and ≥ 0"),
+    ("point", "intensity", 2, -1.0, "point['intensity'][2] = -1.0: it must be finite (within float32) and ≥ 0"),
     ("point", "position", 0, (0, np.inf, 0), "point['position'][0] = [0.0, inf, 0.0]"),
     ("point", "position", 1, (0, 1e39, 0), "within float32"),
     ("point", "range", 0, 2e15, "range'][0] = 2000000000000000.0: it must be in (0, 1e+15] m"),
@@ -77,3 +77,15 @@ def test_a_spot_whose_float32_cosines_are_equal_is_refused():
         s.add_spots((0, 0, 0), (0, -1, 0), inner_angle_deg=10.0, outer_angle_deg=10.000001)
     s.add_spots((0, 0, 0), (0, -1, 0), inner_angle_deg=10.0, outer_angle_deg=10.001)
     s.validate()
+
+
+def test_validate_refuses_missing_columns_and_lists():
+    s = _lights()
+    del s.spot["cos_outer"]
+    with pytest.raises(ParameterError, match="scene.lights.spot has no 'cos_outer' column"):
+        s.validate()
+    s = _lights()
+    s.point["shadows"] = [False, True, False]
+    assert s.shadowed("point")  # (read as an array where a pass asks)
+    with pytest.raises(ParameterError, match=r"point\['shadows'\] must be a numpy array, got list"):
+        s.validate()

@@ -83,7 +83,9 @@ def render_cascades(renderer, scene, size) -> dict:
         raise ParameterError(f"renderer {renderer.name!r} has no depth buffer for the cascade view")
     depth = renderer.SOURCES["depth"]
     size = check_size(size)
-    if renderer.msaa > 1:  # before prepare: a refusal leaves the renderer as it was
+    # before prepare, so a refusal leaves the renderer as it was (the sample counts change only
+    # with set_msaa, which validates the frame: lightprepass's depth stays single-sampled)
+    if renderer.frame.targets[depth].samples > 1:
         raise ParameterError("the cascade view needs msaa=1")
     renderer.prepare(scene)
     frame = Frame([*renderer.frame.passes, CascadeDebugPass(depth)])
