@@ -260,13 +260,33 @@ def test_light_pixels_bounding_rectangle_by_hand():
     x = 10.0 * math.tan(math.atan(1.0))  # at NDC x = 1 (angle 45°)
     s = one_light_scene("point", (x, 0.0, -10.0), R)
     (clipped,) = B.light_pixels(s, (100, 100), volume_scale=1.0)
-    assert 0 < clipped < 2500
+    # its silhouette spans 45° ± asin(R/(10√2)) = 26.57°…63.43° across: NDC 0.5 to past the edge, 25 px
+    # wide, and 50 px high
+    assert clipped == 1250
+    # a sphere across the near plane from in front (not wholly behind it) still counts
+    (near,) = B.light_pixels(one_light_scene("point", (0.0, 0.0, -0.3), 0.25), (100, 100), volume_scale=1.0)
+    assert near > 0
     # camera inside the light: the whole viewport; wholly behind the camera: nothing
     assert B.light_pixels(one_light_scene("point", (0, 0, -1), 3.0), (100, 100)).tolist() == [10000]
     assert B.light_pixels(one_light_scene("point", (0, 0, 10), 3.0), (100, 100)).tolist() == [0]
     # the real volume circumscribes the sphere: the default estimate is larger (an upper bound)
     s = one_light_scene("point", (0.0, 0.0, -10.0), R)
     assert B.light_pixels(s, (100, 100))[0] > 2500
+
+
+def test_light_pixels_of_a_spot_are_those_of_the_sphere_around_its_cone():
+    """A spot light's estimate is the sphere centred half-way along its axis around the cylinder
+    enclosing its cone volume (24-sided: the polygon circumscribes the circle); no test had a spot
+    light (found by mutations in review)."""
+    from prepass.scene import Camera, Scene
+
+    s = Scene(camera=Camera(position=(0, 0, 0), target=(0, 0, -1), fov_deg=90.0, near=0.1))
+    s.lights.add_spots((1.0, 0.5, -5.0), (0, 0, -1), range=8.0, inner_angle_deg=10, outer_angle_deg=30)
+    radius = math.hypot(4.0, 8.0 * math.tan(math.radians(30)) / math.cos(math.pi / 24))
+    proj = s.camera.projection_matrix(1.0)
+    want = B.sphere_screen_pixels(np.array([[1.0, 0.5, -9.0]]), np.array([radius]), proj, (100, 100))
+    assert B.light_pixels(s, (100, 100)).tolist() == want.tolist()
+    assert 0 < want[0] < 10000
 
 
 # -- the command -------------------------------------------------------------------------------
@@ -518,3 +538,37 @@ def test_the_plot_labels_its_time_axis_within_a_decade(tmp_path):
     finally:
         plt.Figure.savefig = real
     assert captured["labels"], "no y tick label"
+
+
+def test_quaternion_multiply_is_the_hamilton_product():
+    from prepass.bench import quaternion_multiply
+
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(5, 4)), rng.normal(size=(5, 4))
+
+    def ham(p, q):  # (x, y, z, w) by the definition: (pw qw − pv·qv, pw qv + qw pv + pv × qv)
+        pv, pw, qv, qw = p[:3], p[3], q[:3], q[3]
+        return np.r_[pw * qv + qw * pv + np.cross(pv, qv), pw * qw - pv @ qv]
+
+    assert np.allclose(quaternion_multiply(a, b), [ham(p, q) for p, q in zip(a, b)])
+
+
+@pytest.mark.usefixtures("gpu")
+def test_bench_move_turns_the_cubes_and_records_the_scene_cpu(tmp_path):
+    """`bench objects --move` turns every cube each frame and records the scene's Python cost
+    (no test had used it; found by a mutation in review)."""
+    from prepass.bench import move_objects, objects_scene
+
+    s = objects_scene(100)
+    before = np.asarray(s.world).copy()
+    move_objects(s, 0)
+    after = np.asarray(s.world)
+    assert (np.abs(after[:, :3, :3] - before[:, :3, :3]).max(axis=(1, 2)) > 1e-3).all()  # every cube turned
+    assert np.allclose(after[:, :3, 3], before[:, :3, 3])  # about its own centre
+    out = tmp_path / "m.json"
+    res = run_cli(["objects", "--n", "100", "--renderer", "forward", "--size", "32x24", "--frames", "2",
+                   "--warmup", "1", "--move", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    rec = json.loads(out.read_text())[0]
+    cpu = rec["extra"]["scene_cpu_ms"]
+    assert cpu["move"] > 0 and cpu["transforms"] > 0 and cpu["total"] >= cpu["move"]

@@ -914,3 +914,26 @@ def test_a_gltf_argument_that_is_a_folder_is_named(tmp_path):
     (tmp_path / "model.gltf").mkdir()
     r = invoke("bench", tmp_path / "model.gltf", "--frames", "1")  # (render's argument: click names it)
     assert r.exit_code == 2 and "is a folder" in r.output, r.output
+
+
+@pytest.mark.usefixtures("gpu")
+@pytest.mark.parametrize("flags, render_keys, same_as", [
+    (["--no-ssao"], "ssao = true\n", ""),
+    (["--no-ssgi"], "ssgi = true\n", ""),
+    (["--ssgi-radius", "0.4"], "", "ssgi = true\nssgi_radius = 0.4\n"),
+    (["--ssao-radius", "0.3"], "ssao_radius = 0.9\n", "ssao = true\nssao_radius = 0.3\n"),
+])
+def test_screen_space_flags_override_the_scene_file(tmp_path, flags, render_keys, same_as):
+    """--no-ssao / --no-ssgi switch a scene file's effect off, --ssgi-radius / --ssao-radius set
+    the radius and switch it on: each picture equals the scene file that says so (no test had
+    used them; found by mutations in review)."""
+    base = TINY_SCENE.replace("background = [0.2, 0.3, 0.5]\n", "background = [0.2, 0.3, 0.5]\nambient = [0.5, 0.5, 0.5]\n")
+    a = scene_file(tmp_path, base.replace("[render]\n", "[render]\n" + render_keys), "a.toml")
+    b = scene_file(tmp_path, base.replace("[render]\n", "[render]\n" + same_as), "b.toml")
+    c = scene_file(tmp_path, base.replace("[render]\n", "[render]\n" + render_keys), "c.toml")
+    assert_ok(invoke("render", a, "-o", tmp_path / "a.png", *flags))
+    assert_ok(invoke("render", b, "-o", tmp_path / "b.png"))
+    assert_ok(invoke("render", c, "-o", tmp_path / "c.png"))
+    got, want, plain = (png_info(tmp_path / f"{n}.png")[3] for n in "abc")
+    assert np.array_equal(got, want)
+    assert not np.array_equal(got, plain)  # the flag changed the picture

@@ -764,3 +764,29 @@ def test_alive_at_reads_the_nodes_asked_for():
     a = t.add_nodes(np.full(4, -1))
     t.remove(a[1:2])
     assert t.alive_at(a).tolist() == [True, False, True, True] and t.alive_at(a).tolist() == t.alive[a].tolist()
+
+
+def test_euler_angles_rotate_x_first_then_y_then_z():
+    """rotation_deg is documented as XYZ Euler angles applied X first, R = Rz·Ry·Rx; tests used
+    one axis at a time, where the order cannot show (found by a mutation in review). A hand-made
+    Rz·Ry·Rx for three angles is the oracle of Scene.add's rotation and of trs_matrix (a scene
+    file's glTF object)."""
+    from prepass.geometry import box
+    from prepass.scene import Scene, trs_matrix
+
+    def axis(i, deg):
+        c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        m = np.eye(3)
+        m[j, j], m[j, k], m[k, j], m[k, k] = c, -s, s, c
+        return m
+
+    angles = (30.0, 50.0, 70.0)
+    want = axis(2, angles[2]) @ axis(1, angles[1]) @ axis(0, angles[0])
+    assert not np.allclose(want, axis(0, angles[0]) @ axis(1, angles[1]) @ axis(2, angles[2]))  # order shows
+    s = Scene()
+    s.add(box((1, 1, 1)), position=(1, 2, 3), rotation_deg=angles, scale=2.0)
+    m = np.asarray(s.world[0])
+    assert np.allclose(m[:3, :3], want * 2.0, atol=1e-12) and np.allclose(m[:3, 3], (1, 2, 3))
+    t = trs_matrix((1, 2, 3), angles, 2.0)
+    assert np.allclose(t[:3, :3], want * 2.0, atol=1e-12)
