@@ -802,12 +802,7 @@ class SceneData:
 
     def texture_set_bind_group(self, texset: int):
         """Bind group (group 1) of texture set ``texset``: 0 is the untextured set (white textures)."""
-        import wgpu
-
-        from ..passes.common import texture_set_layout
-        from ..scene.materials import NORMAL_MAP_KINDS
-
-        bg = self._texset_frame.get(texset)
+        bg = self._texset_frame.get(texset)  # (asked per draw run: the imports below come after)
         if bg is not None:
             return bg
         material = self.texture_sets[texset] if texset < len(self.texture_sets) else None
@@ -816,6 +811,11 @@ class SceneData:
             self._texset_groups.move_to_end(key)
             self._texset_frame[texset] = bg = self._texset_groups[key][0]
             return bg
+        import wgpu
+
+        from ..passes.common import texture_set_layout
+        from ..scene.materials import NORMAL_MAP_KINDS
+
         srgb = {"base_color_texture": True, "emissive_texture": True}
         views, samplers, uv_sets = [], [], []
         for slot in TEXTURE_SLOTS:

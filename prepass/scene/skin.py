@@ -141,11 +141,16 @@ class Skin(Deformer):
             dlo, dhi = morph.offset_bounds(rows, which, self.joint_count)
             lo, hi = lo + dlo, hi + dhi
         lo, hi = lo[used], hi[used]
-        corners = np.stack([np.where(np.array(bits, bool), hi, lo)
-                            for bits in np.ndindex(2, 2, 2)], axis=1)  # (U, 8, 3)
+        corners = np.where(_CORNER_BITS, hi[:, None, :], lo[:, None, :])  # (U, 8, 3)
         m = self.palette[used].astype(np.float64)
-        pts = np.einsum("uij,ucj->uci", m[:, :3, :3], corners) + m[:, None, :3, 3]
+        # (per frame for every posed mesh: one where and one matmul, ~4× cheaper than a stack of eight
+        # wheres and an einsum — found in review at 80 µs a Fox)
+        pts = corners @ np.swapaxes(m[:, :3, :3], 1, 2) + m[:, None, :3, 3]
         return pts.min(axis=(0, 1)).astype(np.float32), pts.max(axis=(0, 1)).astype(np.float32)
+
+
+#: the eight corners of a box as (lo/hi per axis) choices, in np.ndindex(2, 2, 2) order
+_CORNER_BITS = np.array(list(np.ndindex(2, 2, 2)), bool)[None]
 
 
 def skin_vertices_np(positions, normals, tangents, joints, weights, palette):
