@@ -1,6 +1,8 @@
 """Golden of screen-space ambient occlusion and indirect light (docs/ssao.md, docs/ssgi.md): the docs'
 corner scene — floor, wall, a red box, a green pillar, a yellow sphere, a shadowed sun — with SSAO and
-SSGI on. Their oracles are in tests/gpu/test_ssao.py and test_ssgi.py; this pins the whole picture."""
+SSGI on, and with SSAO alone (with SSGI on, whose radius covers SSAO's, SSAO changes that picture by
+at most 3/255 on 0.005 % of its pixels — a shader returning no occlusion at all passed it, found by a
+mutation in review). Their oracles are in tests/gpu/test_ssao.py and test_ssgi.py; these pin the pictures."""
 
 from __future__ import annotations
 
@@ -30,3 +32,10 @@ def corner_scene() -> Scene:
 def test_ssao_and_ssgi_golden(gpu):
     res = LightPrePassRenderer(gpu).render(corner_scene(), (240, 160), ("color",))
     compare_golden(gpu, "ssao_ssgi_240x160", res["color"])
+
+
+def test_ssao_golden(gpu):
+    s = corner_scene()
+    s.ssgi_options = {"enabled": False}
+    res = LightPrePassRenderer(gpu).render(s, (240, 160), ("color",))
+    compare_golden(gpu, "ssao_240x160", res["color"])
