@@ -19,9 +19,10 @@ flag (a bool column); point lights also a ``shadow_kind`` column (0 = cube map,
 Adding lights is construction-time work; per frame the renderer packs each
 array into one storage buffer with a single vectorised expression. The arrays may
 also be written in place (``scene.lights.point["position"][3] = …``, as node-bound
-lights are moved), so the renderer checks them every frame with ``LightSet.validate``
-— a few vectorised comparisons per column — and a bad value is refused naming the
-light type, the column and the light's index instead of spreading NaN over the frame.
+lights are moved), so the renderer checks them every frame — their shapes and kinds and
+a few vectorised comparisons on the packed rows (SceneData._pack_lights) — and where
+they fail ``LightSet.validate`` refuses the bad value naming the light type, the column
+and the light's index, instead of a NaN spreading over the frame.
 """
 
 from __future__ import annotations
@@ -128,8 +129,9 @@ class LightSet:
         """Raise ParameterError naming the light type, column and first bad index where the arrays
         no longer hold what the adders would have accepted: a column of the wrong shape or dtype,
         or a value NaN, infinite, beyond float32, negative (colour, intensity), out of (0, MAX_RANGE]
-        (range), a zero direction, or a spot cone whose cosines are not 0 ≤ cos outer < cos inner ≤ 1
-        in float32 (the shaders divide by their difference). Called by the renderers every frame."""
+        (range), a zero direction, or a spot cone whose float32 cosines are not cos(89°) ≤ cos outer
+        < cos inner ≤ 1 (the shaders divide by their difference); a missing column, or one that is
+        not a numpy array. The renderers call it where a frame's check of the packed rows fails."""
         for kind in ("directional", "point", "spot"):
             group = getattr(self, kind)
             missing = [k for k in COLUMNS[kind] if k not in group]
@@ -189,7 +191,8 @@ class LightSet:
         """Whether a light of one of ``kinds`` ("directional", "point", "spot"; default: every
         type) has shadows."""
         # (asarray: a list written in place is named by validate, at the frame's upload)
-        return any(bool(np.asarray(getattr(self, k)["shadows"]).any()) for k in (kinds or ("directional", "point", "spot")))
+        kinds = kinds or ("directional", "point", "spot")
+        return any(bool(np.asarray(getattr(self, k)["shadows"]).any()) for k in kinds)
 
     # -- bulk adders ------------------------------------------------------------
     @staticmethod

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import gc
+
 import numpy as np
 import pytest
 
@@ -122,11 +124,13 @@ def test_frames_with_ssao_and_ssgi_do_not_grow_the_process(gpu):
         r.update("ssgi", resolution=res)
         for _ in range(3):
             r.render(s, (32, 24))
+    gc.collect()  # (earlier tests' garbage, freed late, had once grown the set past the bound by itself)
     before = rss_mb()
     for i in range(60):
         res = "half" if i % 2 else "full"
         r.update("ssao", resolution=res)
         r.update("ssgi", resolution=res)
         r.render(s, (32, 24))
+    gc.collect()
     print("rss growth MB", rss_mb() - before)
     assert rss_mb() - before < 15.0
