@@ -223,6 +223,7 @@ class SceneData:
         # motion (for velocity / motion blur): last frame's camera and object transforms
         self.track_motion = False  # set by a pass that needs previous transforms (costs one upload)
         self.motion = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "previous-model-matrices")
+        self._motion_written = None  # (previous-matrix array, draw order) the motion buffer holds
         self.view_proj = self.prev_view_proj = np.eye(4)
         self._prev_world = None
         self._prev_objects = None  # scene.objects_version of _prev_world (another scene is a cut)
@@ -486,8 +487,15 @@ class SceneData:
             prev = self._prev_world
             if prev is None or cut or prev.shape != world.shape or self._prev_objects != scene.objects_version:
                 prev = world  # first frame, a cut, or objects added/removed: no object motion
-            self.motion.write(np.ascontiguousarray(
-                np.swapaxes(prev[order].astype(np.float32), -1, -2)).reshape(len(order), 16))
+            # the buffer already holds these rows when the previous matrices are the same array
+            # (Scene.world's arrays are read-only and replaced on a change) in the same order: a
+            # static scene under a still camera uploads nothing (found in review: 50,000 static
+            # cubes had spent 3 ms a frame on it)
+            last = self._motion_written
+            if last is None or last[0] is not prev or prev.flags.writeable or not np.array_equal(last[1], order):
+                self.motion.write(np.ascontiguousarray(
+                    np.swapaxes(prev[order].astype(np.float32), -1, -2)).reshape(len(order), 16))
+                self._motion_written = (prev, np.array(order, copy=True))
         self._prev_world = world
         self._prev_objects = scene.objects_version
         for kind, (n, order, rows) in packed.items():

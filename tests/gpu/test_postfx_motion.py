@@ -441,3 +441,38 @@ def test_a_refused_api_frame_with_another_renderer_is_no_switch(gpu):
         got = prepass.render(s, (96, 72))["color"]
         want = r.render(ref, (96, 72))["color"]
     assert np.array_equal(got, want)
+
+
+def test_a_static_scene_uploads_no_previous_matrices_and_copies_no_world(gpu):
+    """With motion blur on, a static scene under a still camera had copied and compared every
+    object's matrix and uploaded them again each frame (50,000 cubes: +9 ms a frame, found in
+    review); Scene.world's read-only array is kept and the buffer written only when it or the draw
+    order changed. A moved object is then blurred as by a fresh renderer's sequence."""
+    from prepass.assets.default_scene import default_scene
+
+    def build():
+        s = default_scene().scene
+        s.camera = PhysicalCamera(position=(0.0, 5.0, 13.5), target=(0.0, 0.4, -1.5),
+                                  model="super-35 cine 180° shutter")
+        s.camera.dof = False
+        return s
+
+    s, r = build(), create_renderer("lightprepass", gpu)
+    writes = []
+    real = r.data.motion.write
+    r.data.motion.write = lambda data: (writes.append(len(data)), real(data))[1]
+    for _ in range(3):
+        r.render(s, (64, 48))
+    assert len(writes) == 1
+    p0 = np.asarray(s.world[17])[:3, 3].copy()
+    s.move([17], translations=[p0 + (0.6, 0.0, 0.0)])
+    got = r.render(s, (64, 48))["color"]
+    assert len(writes) == 1  # the previous matrices are still the last frame's: the buffer holds them
+    again = r.render(s, (64, 48))["color"]
+    assert len(writes) == 2  # now the moved ones are the previous
+    ref, r2 = build(), create_renderer("lightprepass", gpu)
+    r2.render(ref, (64, 48))
+    ref.move([17], translations=[p0 + (0.6, 0.0, 0.0)])
+    assert np.array_equal(got, r2.render(ref, (64, 48))["color"])
+    assert np.array_equal(again, r2.render(ref, (64, 48))["color"])
+    assert not np.array_equal(got, again)  # blurred, then still

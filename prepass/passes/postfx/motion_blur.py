@@ -110,10 +110,14 @@ class MotionBlurPass(PostFXPass):
             prev = self._world
             poses = [(id(m), m.version) for m in scene.meshes if m.deformed]
             # objects moved or a skinned mesh was posed (or objects were added/removed: SceneData
-            # then reports no object motion, but the draw path handles that exactly too)
-            self.objects_moved = (prev is None or prev.shape != world.shape or not np.array_equal(prev, world)
+            # then reports no object motion, but the draw path handles that exactly too); the same
+            # read-only array is the same matrices (Scene.world replaces it on a change)
+            same = prev is world and not world.flags.writeable
+            self.objects_moved = (prev is None or (not same and (prev.shape != world.shape
+                                                                 or not np.array_equal(prev, world)))
                                   or poses != self._poses)
-            self._world, self._poses = world.copy(), poses
+            # kept, not copied, where read-only: Scene.world's arrays are never edited
+            self._world, self._poses = (world if not world.flags.writeable else world.copy()), poses
         else:
             self._world = self._poses = None
         return changed
