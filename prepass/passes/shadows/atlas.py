@@ -61,6 +61,8 @@ from .resources import (
 
 REC709 = np.array([0.2126, 0.7152, 0.0722])
 TILES_OF = TILES_OF_KIND
+#: tiles per shadow kind code, as an array to index with arrays of codes
+TILES_ARR = np.array([TILES_OF[k] for k in range(max(TILES_OF) + 1)], np.int64)
 #: point-light shadow kinds by name (LightSet stores the index)
 POINT_SHADOW_KINDS = ("cube", "paraboloid")
 DEFAULT_ATLAS = 4096
@@ -185,14 +187,23 @@ def fit_levels(preferred: np.ndarray, tiles: np.ndarray, sizes: np.ndarray, capa
     ``preferred`` (the largest tiles) that leaves every later admitted light its smallest tiles,
     so the total never exceeds ``capacity`` texels."""
     area = sizes.astype(np.int64) ** 2
-    least = np.asarray(tiles, np.int64) * area[-1]
+    tiles = np.asarray(tiles, np.int64)
+    least = tiles * area[-1]
+    preferred = np.asarray(preferred, np.int64)
+    # the usual frame, with no Python per light: everyone fits at the preferred level — each light
+    # then has its preferred tiles left with every later one's smallest (their sum is at most this)
+    if len(preferred) and int((tiles * area[preferred]).sum()) <= capacity:
+        return preferred.copy()
     out = np.full(len(preferred), -1, np.int64)
     admitted = np.zeros(len(preferred), bool)
-    total = 0
-    for i in range(len(preferred)):  # one scalar step per light, in rank order
-        if total + least[i] <= capacity:
-            admitted[i] = True
-            total += int(least[i])
+    if int(least.sum()) <= capacity:
+        admitted[:] = True
+    else:
+        total = 0
+        for i in range(len(preferred)):  # one scalar step per light, in rank order
+            if total + least[i] <= capacity:
+                admitted[i] = True
+                total += int(least[i])
     need = int(least[admitted].sum())
     remaining = int(capacity)
     for i in np.flatnonzero(admitted):
@@ -472,7 +483,7 @@ class ShadowAtlasPass(RenderPass):
         rank = np.empty(len(score), np.int64)
         rank[order] = np.arange(len(score))
         codes = np.concatenate([want[k][flags[k]] for k in names])
-        ntiles = np.array([TILES_OF[int(c)] for c in codes], np.int64)
+        ntiles = TILES_ARR[codes]
         current = np.concatenate([cache.lights[k].level[flags[k]] for k in names])
         pref = hysteresis_levels(rank, current, opts.rank_levels, len(sizes), opts.hysteresis)
         # 3. sizes that fit (visible lights, in rank order); invisible lights keep what they have
@@ -488,7 +499,7 @@ class ShadowAtlasPass(RenderPass):
             live = np.flatnonzero(st.level >= 0)
             if not len(live):
                 continue
-            mask = np.arange(6)[None, :] < np.array([TILES_OF[int(c)] for c in st.code[live]])[:, None]
+            mask = np.arange(6)[None, :] < TILES_ARR[st.code[live]][:, None]
             if not opts.cache or moved is None:
                 st.dirty[live] |= mask
             elif len(moved[1]):
@@ -503,19 +514,20 @@ class ShadowAtlasPass(RenderPass):
         # frame under steady motion and the others were never drawn again; with the head start but
         # no age, a moving light's tiles beat a still light's stale ones for ever)
         cand = []
-        for j, kind in enumerate(names):
+        for j, kind in enumerate(names):  # (vectorised: a static frame has no candidate to loop over)
             st = cache.lights[kind]
             sel = idx[(kinds == j) & visible]
             r = rank[(kinds == j) & visible]
-            for i, rr in zip(sel, r):
-                if st.level[i] < 0:
-                    continue
-                for k in range(TILES_OF[int(st.code[i])]):
-                    if st.dirty[i, k] or not st.valid[i, k]:
-                        # a tile that reads as lit (never drawn, or its light moved) starts READS_LIT_LEAD
-                        # frames ahead of a stale one, which still shadows nearly right
-                        age = int(st.waiting[i, k]) + (0 if st.valid[i, k] else READS_LIT_LEAD)
-                        cand.append((-age, int(rr), kind, int(i), k))
+            held = st.level[sel] >= 0
+            sel, r = sel[held], r[held]
+            want_tile = (np.arange(6)[None, :] < TILES_ARR[st.code[sel]][:, None]) & \
+                (st.dirty[sel] | ~st.valid[sel])
+            for row, k in zip(*np.nonzero(want_tile)):
+                i = sel[row]
+                # a tile that reads as lit (never drawn, or its light moved) starts READS_LIT_LEAD
+                # frames ahead of a stale one, which still shadows nearly right
+                age = int(st.waiting[i, k]) + (0 if st.valid[i, k] else READS_LIT_LEAD)
+                cand.append((-age, int(r[row]), kind, int(i), int(k)))
         cand.sort()
         if opts.update_budget:
             for _, _, kind, i, k in cand[opts.update_budget:]:
@@ -541,15 +553,14 @@ class ShadowAtlasPass(RenderPass):
             st = cache.lights[kind]
             sel = idx[(kinds == j) & visible]
             sel = sel[st.level[sel] >= 0]
-            n_t = np.array([TILES_OF[int(c)] for c in st.code[sel]], np.int64)
+            n_t = TILES_ARR[st.code[sel]]
             reuses += int((st.valid[sel] & (np.arange(6)[None, :] < n_t[:, None])).sum())
         reuses -= len(drawn)
         stats["tile_updates"] += len(drawn)
         stats["tile_reuses"] += reuses
         stats["evictions"] += evictions
         stats["lights"] += int(sum((cache.lights[k].level[flags[k]] >= 0).sum() for k in names))
-        stats["tiles"] += int(sum(sum(TILES_OF[int(c)] for c in cache.lights[k].code[cache.lights[k].level >= 0])
-                                  for k in names))
+        stats["tiles"] += int(sum(TILES_ARR[cache.lights[k].code[cache.lights[k].level >= 0]].sum() for k in names))
         stats["atlas_used"] = cache.allocator.used / float(size * size)
         stats["atlas_size"] = size
 
@@ -557,20 +568,23 @@ class ShadowAtlasPass(RenderPass):
         """Give every shadowed light the level ``final`` (−1: none); returns the tiles evicted."""
         evicted = 0
         todo = []
-        for r in order:  # best first
+        level, code = np.empty(len(final), np.int64), np.empty(len(final), np.int64)
+        for j, kind in enumerate(names):
+            m = kinds == j
+            level[m], code[m] = cache.lights[kind].level[idx[m]], cache.lights[kind].code[idx[m]]
+        keep = (level == final) & ((final < 0) | (code == codes))  # (vectorised: most frames change nothing)
+        for r in order[~keep[order]]:  # best first
             kind = names[kinds[r]]
             st, i = cache.lights[kind], int(idx[r])
-            if st.level[i] == final[r] and (final[r] < 0 or st.code[i] == codes[r]):
-                continue
             if st.level[i] >= 0:
                 evicted += cache.free_light(st, i)
             if final[r] >= 0:
                 todo.append(r)
         for kind in names:  # lights no longer shadowed (flag cleared): free
             st = cache.lights[kind]
-            for i in np.flatnonzero(st.level >= 0):
-                if not groups[kind]["shadows"][i] or not opts.enabled:
-                    evicted += cache.free_light(st, int(i))
+            held = np.flatnonzero(st.level >= 0)
+            for i in (held if not opts.enabled else held[~np.asarray(groups[kind]["shadows"])[held]]):
+                evicted += cache.free_light(st, int(i))
         todo.sort(key=lambda r: (int(final[r]), int(rank[r])))  # largest tiles first
         for pos_, r in enumerate(todo):
             kind = names[kinds[r]]
