@@ -887,7 +887,8 @@ def check_output(path, suffix: str | None, option: str) -> Path | None:
 
     if path is None:
         return None
-    p = check_writable(str(path), option)  # a str: before Path() drops a trailing slash
+    check_writable(str(path), option)  # a str: before Path() drops a trailing slash
+    p = Path(path)  # as given (a link is written through when the file is: atomic_path)
     if suffix and p.suffix.lower() != suffix:
         raise ParameterError(f"{option} {str(p)!r}: the file name must end in {suffix}")
     return p

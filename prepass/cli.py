@@ -2,7 +2,8 @@
 
 Exit codes: 0 success; 1 a GPU/shader/runtime failure; 2 bad input (scene file,
 option or parameter) — in every failing case no output file is written (or an old one
-changed); a file written whole before standard output failed (``> /dev/full``) is kept.
+changed); a file written whole before standard output failed (``> /dev/full``) is kept, as is
+``bench``'s JSON when its plot then fails.
 """
 
 from __future__ import annotations

@@ -53,17 +53,19 @@ except NoAdapterError as exc:
     sys.exit(3)
 '
 rc=0
-.venv/bin/python -c "$probe" 2>/dev/null || rc=$?
+.venv/bin/python -c "$probe" || rc=$?  # (its message says why, on standard error)
 if [ "$rc" != 0 ]; then
   if [ "$rc" = 3 ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-    echo "setup: no WebGPU adapter; installing Mesa's lavapipe (mesa-vulkan-drivers)"
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mesa-vulkan-drivers >/dev/null
+    echo "setup: installing Mesa's lavapipe (mesa-vulkan-drivers)"
+    if ! { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mesa-vulkan-drivers >/dev/null; }; then
+      echo "setup: installing mesa-vulkan-drivers failed (apt-get's message above says why)" >&2
+      exit 1
+    fi
     if ! .venv/bin/python -c "$probe"; then
       echo "setup: lavapipe is installed but no adapter works (the message above says why)" >&2
       exit 1
     fi
   elif [ "$rc" != 3 ]; then
-    .venv/bin/python -c "$probe" || true  # show the message
     exit 1
   else
     echo "setup: no WebGPU adapter found. Install Mesa's CPU rasterizer lavapipe with:" >&2

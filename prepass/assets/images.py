@@ -81,7 +81,11 @@ def check_writable(path, option: str = "output") -> Path:
         raise ParameterError(f"{option} {str(path)[:60]!r}…: cannot be written ({e.strerror})") from None
     try:
         if path.is_symlink():
-            link, path = path, Path(os.path.realpath(path))
+            link = path
+            try:
+                path = link.resolve()  # a loop raises (realpath would not)
+            except RuntimeError:
+                raise ParameterError(f"{option} {str(link)!r} is a symbolic link loop; give a file name") from None
             if path.exists() and not path.is_file():
                 raise ParameterError(f"{option} {str(link)!r} is a link to {str(path)!r}, which is not a regular file; "
                                      "give a file name")
@@ -114,13 +118,11 @@ def check_output_path(path, option: str = "output") -> Path:
     if not isinstance(path, (str, os.PathLike)) or str(path) in ("", "."):
         raise ParameterError(f"{option} must be a file name (a str or a path) ending in {', '.join(FORMATS)}, "
                              f"got {path!r}")
-    given = Path(path)
-    target = check_writable(os.fspath(path), option)  # a str: before Path() drops a trailing slash
-    if given.suffix.lower() not in FORMATS:
+    check_writable(os.fspath(path), option)  # a str: before Path() drops a trailing slash
+    given = Path(path)  # as given: its extension names the format, and a link is written through
+    if given.suffix.lower() not in FORMATS:  # when the file is (atomic_path)
         raise ParameterError(f"{option} {str(given)!r}: the extension must be one of {', '.join(FORMATS)}")
-    if target.suffix.lower() != given.suffix.lower():  # the writers go by the target's
-        raise ParameterError(f"{option} {str(given)!r} is a link to {str(target)!r}, a file of another type")
-    return target
+    return given
 
 
 def write_png(path, image: np.ndarray) -> None:

@@ -526,12 +526,12 @@ class SceneData:
                         or (k != "shadows" and group[k].dtype.kind not in "iuf") for k, shape in shapes.items()):
                     raise ValueError
                 order = np.argsort(~flags, kind="stable") if flags.any() else None
-                with np.errstate(all="ignore"):
+                with np.errstate(all="ignore"):  # (and F32_MAX cast to a float16 array's type is inf)
                     rows = pack_lights(group, kind, view, exposure, order=order)
-                # (the packed radiance is their clamped product: a colour and an intensity both
-                # negative, or past float32, are looked for in the arrays themselves)
-                ok = lights_rows_ok(rows, kind) and all(
-                    bool(((group[k] >= 0) & (group[k] <= F32_MAX)).all()) for k in ("intensity", "color"))
+                    # (the packed radiance is their clamped product: a colour and an intensity both
+                    # negative, or past float32, are looked for in the arrays themselves)
+                    ok = lights_rows_ok(rows, kind) and all(
+                        bool(((group[k] >= 0) & (group[k] <= F32_MAX)).all()) for k in ("intensity", "color"))
                 if kind == "point" and flags.any():  # the shadow passes index by the kind
                     sk = group["shadow_kind"]
                     ok = ok and sk.dtype.kind in "iu" and bool(((sk >= 0) & (sk < len(SHADOW_KINDS))).all())

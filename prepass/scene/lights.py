@@ -163,12 +163,12 @@ class LightSet:
                 if not n:
                     continue
                 rows = a.reshape(n, -1)
-                with np.errstate(invalid="ignore"):
+                with np.errstate(all="ignore"):
                     bad = ~(np.abs(rows) <= np.finfo(np.float32).max).all(axis=1)  # NaN, inf, > float32
                     if key in ("color", "intensity"):
                         bad |= (rows < 0).any(axis=1)
-                    elif key == "range":
-                        bad |= (rows[:, 0] <= 0) | (rows[:, 0] > MAX_RANGE)
+                    elif key == "range":  # (1e-50 is 0 in float32, the GPU's number)
+                        bad |= (rows[:, 0].astype(np.float32) <= 0) | (rows[:, 0] > MAX_RANGE)
                     elif key == "direction":
                         bad |= ~(np.abs(rows) > 1e-30).any(axis=1)
                 if bad.any():
@@ -222,7 +222,7 @@ class LightSet:
         r = _rows(range, 1, "range", n)[:, 0]
         _check_nonneg(c, "color")
         _check_nonneg(i, "intensity")
-        if ((r <= 0) | (r > MAX_RANGE)).any():
+        if ((r.astype(np.float32) <= 0) | (r > MAX_RANGE)).any():  # (1e-50: 0 in float32)
             raise ParameterError(f"light range must be in (0, {MAX_RANGE:g}] m (a light volume of a wider range "
                                  "overflows the GPU's float32 clip coordinates)")
         self._append(self.point, position=p, color=c, intensity=i, range=r, shadows=_flags(shadows, n),
@@ -242,7 +242,7 @@ class LightSet:
         outer = _rows(outer_angle_deg, 1, "outer_angle_deg", n)[:, 0]
         _check_nonneg(c, "color")
         _check_nonneg(i, "intensity")
-        if ((r <= 0) | (r > MAX_RANGE)).any():
+        if ((r.astype(np.float32) <= 0) | (r > MAX_RANGE)).any():  # (1e-50: 0 in float32)
             raise ParameterError(f"light range must be in (0, {MAX_RANGE:g}] m (a light volume of a wider range "
                                  "overflows the GPU's float32 clip coordinates)")
         if ((outer <= 0) | (outer > MAX_SPOT_OUTER_DEG)).any():

@@ -1045,3 +1045,35 @@ def test_a_prepare_refused_as_the_chain_changes_leaves_the_renderer_working(gpu)
         r.render(s, (96, 72))
     p.positions = good
     assert np.array_equal(r.render(s, (96, 72))["color"], r_ref.render(ref, (96, 72))["color"])
+
+
+def test_a_refused_frame_with_another_camera_keeps_auto_exposure_adapting(gpu):
+    """Auto-exposure had recorded a refused frame's camera: the old camera's return was a cut and
+    jumped to the metered value (ev100 10.2 against 5.1–5.9 while adapting, found in review)."""
+    from prepass import PhysicalCamera, create_renderer
+    from prepass.errors import ParameterError
+
+    def build():
+        s = Scene(ambient=(0.05, 0.05, 0.05), background=(0.3, 0.4, 0.6))
+        s.camera = PhysicalCamera(position=(0.0, 4.0, 9.0), target=(0.0, 0.5, 0.0), model="phone")
+        s.add(plane((30, 30)), Material(albedo=(0.5, 0.5, 0.5)))
+        s.add(box((0.8, 0.8, 0.8)), Material(albedo=(0.8, 0.3, 0.2)), position=(0, 0.4, 0))
+        s.lights.add_directional((0.4, -1, -0.3), (1, 0.9, 0.8), 15.0)
+        return s
+
+    s, ref = build(), build()
+    r, r_ref = create_renderer("lightprepass", gpu), create_renderer("lightprepass", gpu)
+    r.render(s, (64, 48))
+    r_ref.render(ref, (64, 48))
+    for x in (s, ref):
+        x.lights.directional["intensity"][:] = 1500.0  # much brighter: the exposure adapts over frames
+    cam = s.camera
+    s.camera = PhysicalCamera(position=(0.0, 4.0, 9.0), target=(0.0, 0.5, 0.0), model="phone")
+    s.lights.directional["color"][0, 0] = np.nan
+    with pytest.raises(ParameterError):
+        r.render(s, (64, 48))
+    s.lights.directional["color"][0, 0] = 1.0
+    s.camera = cam
+    for _ in range(2):
+        got, want = r.render(s, (64, 48))["color"], r_ref.render(ref, (64, 48))["color"]
+        assert np.array_equal(got, want)

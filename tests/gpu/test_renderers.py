@@ -5,6 +5,7 @@ exposure; 1.0 = display white), so 1/255 is one 8-bit step of linear output."""
 from __future__ import annotations
 
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -414,3 +415,9 @@ def test_light_arrays_written_in_place_are_checked_every_frame(gpu, name):
             r.render(scene, (48, 32), ("color",))
         scene.lights.point[key], scene.lights.point["color"] = old, colour
     assert np.array_equal(r.render(scene, (48, 32), ("color",))["color"], before)
+    colour = scene.lights.point["color"]
+    scene.lights.point["color"] = colour.astype(np.float16)  # (a float16 array had warned every frame)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r.render(scene, (48, 32), ("color",))
+    scene.lights.point["color"] = colour

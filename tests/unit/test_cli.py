@@ -865,9 +865,6 @@ def test_an_output_linked_to_a_pipe_is_refused_and_the_pipe_kept(tmp_path):
     with pytest.raises(ParameterError, match="not a regular file"):
         check_writable(fifo)
     assert Path(fifo).is_fifo()
-    (tmp_path / "other.png").symlink_to(tmp_path / "data.npy")
-    r = invoke("render", "-o", tmp_path / "other.png", "--size", "8x8")
-    assert r.exit_code == 2 and "a file of another type" in r.output
 
 
 @pytest.mark.parametrize("out, words", [("x.png/.", "names a folder"), ("sub/..", "names a folder")])
@@ -937,3 +934,24 @@ def test_screen_space_flags_override_the_scene_file(tmp_path, flags, render_keys
     got, want, plain = (png_info(tmp_path / f"{n}.png")[3] for n in "abc")
     assert np.array_equal(got, want)
     assert not np.array_equal(got, plain)  # the flag changed the picture
+
+
+def test_outputs_through_links_keep_the_given_name(tmp_path):
+    """A link's target decides nothing but where the bytes go: `latest.png -> frame-0042` is a PNG
+    (it had been refused as "a file of another type"), bench's default plot goes beside the
+    --json name given (it had gone beside the link's target), and a link loop is refused."""
+    from prepass.assets.images import check_output_path, write_png
+    from prepass.bench import check_output
+    from prepass.errors import ParameterError
+
+    (tmp_path / "latest.png").symlink_to(tmp_path / "frame-0042")
+    p = check_output_path(tmp_path / "latest.png")
+    assert p == tmp_path / "latest.png"
+    write_png(p, np.zeros((2, 2, 3), np.uint8))
+    assert (tmp_path / "latest.png").is_symlink() and png_info(tmp_path / "frame-0042")[0] == "PNG"
+    (tmp_path / "store").mkdir()
+    (tmp_path / "results.json").symlink_to(tmp_path / "store" / "abc.json")
+    assert check_output(tmp_path / "results.json", None, "--json") == tmp_path / "results.json"
+    (tmp_path / "loop.png").symlink_to(tmp_path / "loop.png")
+    with pytest.raises(ParameterError, match="loop"):
+        check_output_path(tmp_path / "loop.png")

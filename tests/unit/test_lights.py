@@ -89,3 +89,13 @@ def test_validate_refuses_missing_columns_and_lists():
     assert s.shadowed("point")  # (read as an array where a pass asks)
     with pytest.raises(ParameterError, match=r"point\['shadows'\] must be a numpy array, got list"):
         s.validate()
+
+
+def test_a_range_that_is_zero_in_float32_is_refused():
+    s = LightSet()
+    with pytest.raises(ParameterError, match="range must be in"):
+        s.add_points((0, 0, 0), range=1e-50)
+    s = _lights()
+    s.point["range"][0] = 1e-50
+    with pytest.raises(ParameterError, match=r"range'\]\[0\] = 1e-50: it must be in"):
+        s.validate()

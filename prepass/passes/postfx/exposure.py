@@ -62,6 +62,7 @@ class AutoExposurePass(PostFXPass):
         self._shot = None  # (scene, camera) of the last frame that metered, or None (the pass was off)
 
     def prepare(self, scene, data) -> bool:
+        self._before = (self._shot, self._reset)  # frame_failed's rollback
         changed = super().prepare(scene, data)
         # a cut — another scene or camera — or auto-exposure switched back on: the first frame takes
         # the metered exposure at once instead of adapting from a shot that is not this one
@@ -70,6 +71,12 @@ class AutoExposurePass(PostFXPass):
             self._reset = True
         self._shot = shot
         return changed
+
+    def frame_failed(self) -> None:
+        """The frame did not run: the next one compares its shot with the last frame that did (a
+        refused frame with another camera had made the old camera's return a cut, found in review)."""
+        if getattr(self, "_before", None) is not None:
+            self._shot, self._reset = self._before
 
     def camera_enables(self, camera) -> bool:
         phys = physical_camera(camera)
