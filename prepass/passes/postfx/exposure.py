@@ -60,6 +60,7 @@ class AutoExposurePass(PostFXPass):
         self._partials = None
         self._reset = True
         self._shot = None  # (scene, camera) of the last frame that metered, or None (the pass was off)
+        self._before = None  # (_shot, _reset) before this frame's prepare (frame_failed)
 
     def prepare(self, scene, data) -> bool:
         self._before = (self._shot, self._reset)  # frame_failed's rollback
@@ -75,7 +76,7 @@ class AutoExposurePass(PostFXPass):
     def frame_failed(self) -> None:
         """The frame did not run: the next one compares its shot with the last frame that did (a
         refused frame with another camera had made the old camera's return a cut, found in review)."""
-        if getattr(self, "_before", None) is not None:
+        if self._before is not None:
             self._shot, self._reset = self._before
 
     def camera_enables(self, camera) -> bool:
