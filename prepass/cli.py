@@ -298,8 +298,8 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
         import imgui_bundle  # noqa: F401
     except ImportError:
         if not no_ui:
-            _fail(ParameterError("the viewer's panel needs imgui-bundle: pip install 'prepass[viewer]' "
-                                 "(or run with --no-ui)"))
+            _fail(ParameterError("the viewer's panel needs imgui-bundle: pip install 'prepass[viewer]' (which the "
+                                 "window needs too: glfw)"))
     try:
         from .viewer import Viewer
 

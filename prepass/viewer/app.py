@@ -83,6 +83,14 @@ def _window(size, title):
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise ParameterError(f"the viewer needs a display (DISPLAY / WAYLAND_DISPLAY is not set): {hint}")
     try:
+        import glfw  # rendercanvas's desktop backend where it is installed: does it reach a display?
+    except ImportError:
+        glfw = None
+    if glfw is not None and not glfw.init():  # (a stale DISPLAY had aborted the process, found in review)
+        why = glfw.get_error()[1] if hasattr(glfw, "get_error") else None
+        raise ParameterError(f"cannot open a window: GLFW cannot start ({why.decode() if isinstance(why, bytes) else why}); "
+                             f"{hint}")
+    try:
         from rendercanvas.auto import RenderCanvas
 
         return RenderCanvas(size=size, title=title)
@@ -131,6 +139,10 @@ class Viewer:
         self._settling = False  # the last picture would change if drawn again (motion blur, auto-exposure)
         self._last_ev, self._settle_frames = None, 0  # auto-exposure's EV last frame; frames since a change
         self.gpu = get_gpu(adapter)  # None: PREPASS_ADAPTER or auto, as the engine's renderers choose
+        if size is not None:
+            from ..renderers.base import check_size
+
+            size = check_size(size)  # (0 × 10 had been an X error that killed the process)
         if canvas is None:
             canvas = _window(tuple(size or scene_file.size), title)
         self.canvas = canvas
@@ -147,6 +159,11 @@ class Viewer:
         self._panel_frames = 0  # frames still to draw for the panel's input (a click: press, release)
         self.imgui = None
         if ui:
+            try:
+                import imgui_bundle  # noqa: F401
+            except ImportError:  # (wgpu's ImguiRenderer had raised a bare ModuleNotFoundError)
+                raise ParameterError("the viewer's panel needs imgui-bundle: pip install 'prepass[viewer]' "
+                                     "(or Viewer(..., ui=False))") from None
             from wgpu.utils.imgui import ImguiRenderer
 
             from . import ui as panel
@@ -385,9 +402,15 @@ class Viewer:
         if self._bind_group is None:
             self._bind_group = dev.create_bind_group(layout=self._pipeline.get_bind_group_layout(0), entries=[
                 {"binding": 0, "resource": self._texture.create_view()}, {"binding": 1, "resource": self._sampler}])
+        try:
+            target = self.context.get_current_texture().create_view()
+        except RuntimeError:  # closed during the frame (Ctrl-C stops the loop, found in review): no
+            if self.canvas.get_closed():  # surface left to draw on, and nothing to report
+                return
+            raise
         enc = dev.create_command_encoder()
         rp = enc.begin_render_pass(color_attachments=[{
-            "view": self.context.get_current_texture().create_view(), "load_op": "clear", "store_op": "store",
+            "view": target, "load_op": "clear", "store_op": "store",
             "clear_value": (0, 0, 0, 1)}])
         rp.set_pipeline(self._pipeline)
         rp.set_bind_group(0, self._bind_group)
@@ -431,7 +454,7 @@ class Viewer:
             # click, a scroll or a key it takes acts at once — imgui takes one press or release a
             # frame, so a click needs the frames after it too (_frame draws them)
             if kind != "pointer_move":
-                self._panel_frames = 2
+                self._panel_frames = 3  # (press, release, and the frame a popup it opened first shows in)
             self.canvas.request_draw()
 
     def _on_event(self, event: dict) -> None:

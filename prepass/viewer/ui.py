@@ -39,6 +39,9 @@ def _build(viewer, set_) -> None:
     imgui.set_next_window_size((width, 0), imgui.Cond_.first_use_ever)
     imgui.begin("prepass")
     try:
+        if viewer.error:  # first: the panel keeps its first frame's height, and what grew later scrolls
+            _error_text(imgui, viewer.error)  # (an error at the bottom had been out of sight, found in review)
+            imgui.separator()
         _widgets(imgui, viewer, set_)
     except PrepassError as exc:  # e.g. the views of a renderer that cannot be made: say so, keep the panel
         viewer.error = str(exc)
@@ -94,9 +97,11 @@ def _widgets(imgui, viewer, set_) -> None:
     cam = viewer.scene.camera
     if imgui.collapsing_header("camera", imgui.TreeNodeFlags_.default_open):
         if isinstance(cam, PhysicalCamera) and cam.physical:
-            models = ["(none)", *cam.models]
-            changed, model = _combo(imgui, "model", models, cam.model or "(none)")
-            if changed and model != "(none)":
+            models = list(cam.models)  # (a "(none)" entry had been offered and ignored, found in review)
+            shown = cam.model if cam.model in models else None
+            changed, model = _combo(imgui, "model", models if shown else ["(settings of its own)", *models],
+                                    shown or "(settings of its own)")
+            if changed and model in models:
                 set_(camera_model=model)
             # the camera's whole ranges (a narrower slider could not reach a model's own values, the
             # phone's 6 mm lens), logarithmic, not rounded to the shown digits: the shutter slider's
@@ -155,8 +160,6 @@ def _widgets(imgui, viewer, set_) -> None:
 
     s = viewer.stats
     imgui.separator()
-    if viewer.error:
-        _error_text(imgui, viewer.error)
     imgui.text(f"{s.get('frame_ms', 0.0):.1f} ms a frame ({viewer.size[0]}×{viewer.size[1]})")
     for name, ms in (s.get("gpu_ms") or {}).items():
         imgui.text(f"  {name}: {ms:.2f} ms")

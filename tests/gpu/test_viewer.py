@@ -626,3 +626,25 @@ def test_the_clip_menu_chooses_by_position(gpu, tmp_path):
 
     ui._widgets(Panel(), v, v.set)
     assert v.animation == 1
+
+
+def test_an_error_is_shown_at_the_top_of_a_panel_that_grew(gpu):
+    """The panel keeps its first frame's height and what grew later scrolls: an error drawn at its
+    bottom had been out of sight after "physical camera" added its sliders (found in review). It
+    is drawn first."""
+    v, canvas = viewer(_physical("full-frame 50mm f/1.8"), ui=True, size=WIDE)
+    for _ in range(3):
+        frame(canvas)
+    v.error = "camera aperture must be in [0.5, 64]"
+    shown = frame(canvas)
+    top = shown[8:48, 8:300]  # the panel's first rows
+    assert ((top[..., 0] > 180) & (top[..., 1] < 160) & (top[..., 2] < 160)).sum() > 20
+
+
+def test_a_frame_after_the_canvas_closed_draws_nothing_and_raises_nothing(gpu):
+    """Ctrl-C stops the loop and closes the canvas during a frame: the frame had raised from
+    get_current_texture ("Draw error" and a traceback, found in review)."""
+    v, canvas = viewer()
+    frame(canvas)
+    canvas.close()
+    v.render()  # no error
