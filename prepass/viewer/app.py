@@ -402,6 +402,11 @@ class Viewer:
         if self._bind_group is None:
             self._bind_group = dev.create_bind_group(layout=self._pipeline.get_bind_group_layout(0), entries=[
                 {"binding": 0, "resource": self._texture.create_view()}, {"binding": 1, "resource": self._sampler}])
+        limit = int(dev.limits.get("max-texture-dimension-2d", 16384))
+        if max(self.canvas.get_physical_size()) > limit:  # the surface cannot be that large: wgpu-native
+            self.error = (f"the window is larger than this device's largest surface ({limit} px a side); "
+                          "make it smaller")  # aborts the process on configuring it (found in review)
+            return
         try:
             target = self.context.get_current_texture().create_view()
         except RuntimeError:  # closed during the frame (Ctrl-C stops the loop, found in review): no
