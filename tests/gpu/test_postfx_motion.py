@@ -367,16 +367,12 @@ def test_a_render_refused_after_prepare_keeps_the_next_frames_motion_blur(gpu, n
     """``outputs=("ao",)`` without SSAO, or a multisampled buffer, is refused after the passes
     prepared the frame: motion blur had kept that frame's objects as the last drawn, so the next
     frame drew a moved object sharp (480 pixels up to 104/255 off, found in review)."""
-    from prepass import PhysicalCamera, create_renderer
-    from prepass.assets.default_scene import default_scene
+    from prepass import create_renderer
     from prepass.errors import ParameterError
 
     def frames(refuse: bool):
-        s = default_scene().scene
+        s = _cine_default_scene()
         s.lights.set_shadows("directional", 0, False)
-        s.camera = PhysicalCamera(position=(0.0, 5.0, 13.5), target=(0.0, 0.4, -1.5),
-                                  model="super-35 cine 180° shutter")
-        s.camera.dof = False
         r = create_renderer(name, gpu, msaa=msaa)
         p0 = np.asarray(s.world[17])[:3, 3].copy()
         r.render(s, (96, 72))
@@ -395,11 +391,8 @@ def test_switching_renderer_through_the_api_is_a_cut(gpu):
     119/255 off, found in review). A switch is a cut, as the viewer's: the frame is drawn as a
     fresh renderer's first."""
     import prepass
-    from prepass.assets.default_scene import default_scene
 
-    s = default_scene().scene
-    s.camera = PhysicalCamera(position=(0.0, 5.0, 13.5), target=(0.0, 0.4, -1.5), model="super-35 cine 180° shutter")
-    s.camera.dof = False
+    s = _cine_default_scene()
 
     def pan(k):
         s.camera.position = (0.15 * k, 5.0, 13.5)
@@ -417,15 +410,9 @@ def test_a_refused_api_frame_with_another_renderer_is_no_switch(gpu):
     the first renderer was drawn as a cut, without its motion blur (2454 pixels up to 128/255 off,
     found in review)."""
     import prepass
-    from prepass.assets.default_scene import default_scene
     from prepass.errors import ParameterError
 
-    def scene():
-        s = default_scene().scene
-        s.camera = PhysicalCamera(position=(0.0, 5.0, 13.5), target=(0.0, 0.4, -1.5),
-                                  model="super-35 cine 180° shutter")
-        s.camera.dof = False
-        return s
+    scene = _cine_default_scene
 
     def pan(s, k):
         s.camera.position = (0.15 * k, 5.0, 13.5)
@@ -448,15 +435,8 @@ def test_a_static_scene_uploads_no_previous_matrices_and_copies_no_world(gpu):
     object's matrix and uploaded them again each frame (50,000 cubes: +9 ms a frame, found in
     review); Scene.world's read-only array is kept and the buffer written only when it or the draw
     order changed. A moved object is then blurred as by a fresh renderer's sequence."""
-    from prepass.assets.default_scene import default_scene
 
-    def build():
-        s = default_scene().scene
-        s.camera = PhysicalCamera(position=(0.0, 5.0, 13.5), target=(0.0, 0.4, -1.5),
-                                  model="super-35 cine 180° shutter")
-        s.camera.dof = False
-        return s
-
+    build = _cine_default_scene
     s, r = build(), create_renderer("lightprepass", gpu)
     writes = []
     real = r.data.motion.write
@@ -476,3 +456,13 @@ def test_a_static_scene_uploads_no_previous_matrices_and_copies_no_world(gpu):
     assert np.array_equal(got, r2.render(ref, (64, 48))["color"])
     assert np.array_equal(again, r2.render(ref, (64, 48))["color"])
     assert not np.array_equal(got, again)  # blurred, then still
+
+
+def _cine_default_scene():
+    """The default scene seen by the cine camera model, depth of field off: motion blur only."""
+    from prepass.assets.default_scene import default_scene
+
+    s = default_scene().scene
+    s.camera = PhysicalCamera(position=(0.0, 5.0, 13.5), target=(0.0, 0.4, -1.5), model="super-35 cine 180° shutter")
+    s.camera.dof = False
+    return s
