@@ -139,6 +139,12 @@ class Viewer:
         self._settling = False  # the last picture would change if drawn again (motion blur, auto-exposure)
         self._last_ev, self._settle_frames = None, 0  # auto-exposure's EV last frame; frames since a change
         self.gpu = get_gpu(adapter)  # None: PREPASS_ADAPTER or auto, as the engine's renderers choose
+        if ui:  # before a window opens (wgpu's ImguiRenderer had raised a bare ModuleNotFoundError)
+            try:
+                import imgui_bundle  # noqa: F401
+            except ImportError:
+                raise ParameterError("the viewer's panel needs imgui-bundle: pip install 'prepass[viewer]' "
+                                     "(or Viewer(..., ui=False))") from None
         if size is not None:
             from ..renderers.base import check_size
 
@@ -159,11 +165,6 @@ class Viewer:
         self._panel_frames = 0  # frames still to draw for the panel's input (a click: press, release)
         self.imgui = None
         if ui:
-            try:
-                import imgui_bundle  # noqa: F401
-            except ImportError:  # (wgpu's ImguiRenderer had raised a bare ModuleNotFoundError)
-                raise ParameterError("the viewer's panel needs imgui-bundle: pip install 'prepass[viewer]' "
-                                     "(or Viewer(..., ui=False))") from None
             from wgpu.utils.imgui import ImguiRenderer
 
             from . import ui as panel
@@ -373,6 +374,11 @@ class Viewer:
         """One frame into the canvas: the engine's picture, then the panel."""
         import wgpu
 
+        limit = int(self.gpu.device.limits.get("max-texture-dimension-2d", 16384))
+        if max(self.canvas.get_physical_size()) > limit:  # no surface or texture can be that large:
+            self.error = (f"the window is larger than this device's largest surface ({limit} px a side); "
+                          "make it smaller")  # wgpu-native aborted the process configuring one (review)
+            return
         try:
             fresh = self._key != self._state() or self._settling or self._picture is None
             img = self.picture()
@@ -402,11 +408,6 @@ class Viewer:
         if self._bind_group is None:
             self._bind_group = dev.create_bind_group(layout=self._pipeline.get_bind_group_layout(0), entries=[
                 {"binding": 0, "resource": self._texture.create_view()}, {"binding": 1, "resource": self._sampler}])
-        limit = int(dev.limits.get("max-texture-dimension-2d", 16384))
-        if max(self.canvas.get_physical_size()) > limit:  # the surface cannot be that large: wgpu-native
-            self.error = (f"the window is larger than this device's largest surface ({limit} px a side); "
-                          "make it smaller")  # aborts the process on configuring it (found in review)
-            return
         try:
             target = self.context.get_current_texture().create_view()
         except RuntimeError:  # closed during the frame (Ctrl-C stops the loop, found in review): no

@@ -648,3 +648,12 @@ def test_a_frame_after_the_canvas_closed_draws_nothing_and_raises_nothing(gpu):
     frame(canvas)
     canvas.close()
     v.render()  # no error
+
+
+def test_a_canvas_past_the_largest_surface_is_not_drawn_and_says_why(gpu):
+    """A first frame at 16400 px had created a texture that size and raised on every frame (the
+    guard came after it, found in review); the frame is skipped and the panel's error says why."""
+    limit = int(gpu.device.limits["max-texture-dimension-2d"])
+    v, canvas = viewer(size=(limit + 16, 24))
+    v.render()
+    assert "larger than this device's largest surface" in v.error
