@@ -66,7 +66,7 @@ def check_writable(path, option: str = "output") -> Path:
     if isinstance(text, str) and (text.endswith(("/", os.sep)) or os.path.basename(text) in (".", "..")):
         raise ParameterError(f"{option} {text!r} names a folder (it ends in a slash or a dot); give a file name")
     path = Path(path)
-    if path.name.lower() in (".png", ".npy", ".exr", ".json"):  # a hidden file's name to Python, no extension
+    if path.name.lower() in (*FORMATS, ".json"):  # a hidden file's name to Python, no extension
         raise ParameterError(f"{option} {str(path)!r} is only an extension; give the file a name, e.g. out{path.name}")
     try:
         max_name = os.pathconf(path.parent if str(path.parent) else ".", "PC_NAME_MAX")

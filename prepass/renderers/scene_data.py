@@ -35,7 +35,7 @@ from ..frame.uniforms import (F32_MAX, INSTANCE_ROW_FLOATS, LIGHT_FLOATS, lights
                               pack_view)
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
 from ..scene.lights import COLUMNS as LIGHT_COLUMNS
-from ..scene.lights import SHADOW_KINDS, VECTOR_COLUMNS
+from ..scene.lights import SHADOW_KINDS, column_shape
 from ..scene.materials import TEXTURE_SLOTS
 from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
@@ -520,7 +520,7 @@ class SceneData:
             try:
                 n = len(group["intensity"])
                 flags = group["shadows"]
-                shapes = {k: (n, 3) if k in VECTOR_COLUMNS else (n,) for k in LIGHT_COLUMNS[kind]}
+                shapes = {k: column_shape(k, n) for k in LIGHT_COLUMNS[kind]}
                 if flags.dtype != bool or any(  # arrays of the adders' shapes and kinds (numpy would broadcast)
                         not isinstance(group[k], np.ndarray) or group[k].shape != shape
                         or (k != "shadows" and group[k].dtype.kind not in "iuf") for k, shape in shapes.items()):

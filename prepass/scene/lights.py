@@ -83,6 +83,11 @@ COLUMNS = {
 VECTOR_COLUMNS = ("position", "direction", "color")
 
 
+def column_shape(key: str, n: int) -> tuple:
+    """The shape of column ``key`` of ``n`` lights, as the adders make it."""
+    return (n, 3) if key in VECTOR_COLUMNS else (n,)
+
+
 class LightSet:
     """All lights of a scene, grouped by type, each group a dict of numpy arrays."""
 
@@ -143,7 +148,7 @@ class LightSet:
                 if not isinstance(value, np.ndarray):
                     raise ParameterError(f"{where} must be a numpy array, got {type(value).__name__}")
                 a = value
-                want = (n, 3) if key in VECTOR_COLUMNS else (n,)
+                want = column_shape(key, n)
                 if a.shape != want:
                     raise ParameterError(f"{where} has shape {a.shape}, expected {want} ({n} {kind} lights, "
                                          "from the length of 'intensity'): add lights with add_"
@@ -222,9 +227,7 @@ class LightSet:
         r = _rows(range, 1, "range", n)[:, 0]
         _check_nonneg(c, "color")
         _check_nonneg(i, "intensity")
-        if ((r.astype(np.float32) <= 0) | (r > MAX_RANGE)).any():  # (1e-50: 0 in float32)
-            raise ParameterError(f"light range must be in (0, {MAX_RANGE:g}] m (a light volume of a wider range "
-                                 "overflows the GPU's float32 clip coordinates)")
+        _check_range(r)
         self._append(self.point, position=p, color=c, intensity=i, range=r, shadows=_flags(shadows, n),
                      shadow_kind=_shadow_kinds(shadow_kind, n))
 
@@ -242,9 +245,7 @@ class LightSet:
         outer = _rows(outer_angle_deg, 1, "outer_angle_deg", n)[:, 0]
         _check_nonneg(c, "color")
         _check_nonneg(i, "intensity")
-        if ((r.astype(np.float32) <= 0) | (r > MAX_RANGE)).any():  # (1e-50: 0 in float32)
-            raise ParameterError(f"light range must be in (0, {MAX_RANGE:g}] m (a light volume of a wider range "
-                                 "overflows the GPU's float32 clip coordinates)")
+        _check_range(r)
         if ((outer <= 0) | (outer > MAX_SPOT_OUTER_DEG)).any():
             raise ParameterError(f"spot outer_angle_deg must be in (0, {MAX_SPOT_OUTER_DEG:g}]")
         if ((inner < 0) | (inner >= outer)).any():
@@ -309,6 +310,12 @@ def _shadow_kinds(value, n: int) -> np.ndarray:
     if len(a) != n:
         raise ParameterError(f"shadow_kind has {len(a)} values, expected 1 or {n}")
     return a
+
+
+def _check_range(r: np.ndarray) -> None:
+    if ((r.astype(np.float32) <= 0) | (r > MAX_RANGE)).any():  # (1e-50: 0 in float32)
+        raise ParameterError(f"light range must be in (0, {MAX_RANGE:g}] m (a light volume of a wider range "
+                             "overflows the GPU's float32 clip coordinates)")
 
 
 def _check_nonneg(a, name):
