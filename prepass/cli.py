@@ -1,7 +1,7 @@
 """Command line: ``prepass render | cameras | info | shaders | bench``.
 
 Exit codes: 0 success; 1 a GPU/shader/runtime failure; 2 bad input (scene file,
-option or parameter) — in every failing case no output file is written (or an old one
+option or parameter); 128 + the signal for Ctrl-C (130), SIGTERM (143) and SIGHUP (129) — in every failing case no output file is written (or an old one
 changed); a file written whole before standard output failed (``> /dev/full``) is kept, as is
 ``bench``'s JSON when its plot then fails.
 """
@@ -527,9 +527,34 @@ def exit_on_signals() -> None:
 
 
 def run() -> None:
-    """The ``prepass`` command: ``main`` after ``exit_on_signals``."""
+    """The ``prepass`` command: ``main`` after ``exit_on_signals``. Ctrl-C exits with 130 (128 +
+    SIGINT, as a shell reports an interrupted command; click's own handler says "Aborted!" and
+    exits 1), and click's own output failing (``prepass --help > /dev/full``) is one line, not a
+    traceback — the commands' outputs go through ``_echo``."""
+    import errno
+    import signal
+
     exit_on_signals()
-    main()
+    interrupted = []
+
+    def _interrupt(signum, _frame):
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not where SIGINT is ignored
+        signal.signal(signal.SIGINT, _interrupt)
+    try:
+        main()
+    except SystemExit:
+        if interrupted:
+            sys.exit(128 + signal.SIGINT)
+        raise
+    except OSError as exc:
+        if exc.errno == errno.EPIPE:  # click quiets a closed pipe itself; anything left is the same
+            sys.exit(1)
+        with contextlib.suppress(OSError):
+            click.echo(f"prepass: error: cannot write to standard output ({exc.strerror or exc})", err=True)
+        sys.exit(1)
 
 
 if __name__ == "__main__":  # pragma: no cover

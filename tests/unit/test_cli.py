@@ -955,3 +955,33 @@ def test_outputs_through_links_keep_the_given_name(tmp_path):
     (tmp_path / "loop.png").symlink_to(tmp_path / "loop.png")
     with pytest.raises(ParameterError, match="loop"):
         check_output_path(tmp_path / "loop.png")
+
+
+def test_ctrl_c_exits_130_with_no_traceback_and_no_output(tmp_path):
+    """click's handler said "Aborted!" and exited 1; a shell reports an interrupted command as
+    128 + SIGINT, which scripts test for."""
+    code = ("import os, signal, sys, time\n"
+            "import prepass.cli as cli\n"
+            "def interrupted(*args, **kwargs):\n"
+            "    os.kill(os.getpid(), signal.SIGINT)\n"
+            "    time.sleep(30)\n"
+            "cli.load_scene = interrupted\n"
+            "sys.argv = ['prepass', 'render', '-o', sys.argv[1], '--size', '8x8']\n"
+            "cli.run()\n")
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "out.png")], env=_env(), capture_output=True,
+                       text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 130, r.stderr
+    assert "Aborted!" in r.stderr and "Traceback" not in r.stderr
+    assert listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("args", [["--version"], ["--help"], ["render", "--help"]])
+def test_clicks_own_output_to_a_full_disk_is_one_line(args):
+    """`prepass --version > /dev/full` was click's traceback (its own echo, not _echo)."""
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full on this system")
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-c", "from prepass.cli import run; run()", *args], env=_env(),
+                           stdout=full, stderr=subprocess.PIPE, text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 1
+    assert r.stderr.strip() == "prepass: error: cannot write to standard output (No space left on device)", r.stderr
