@@ -133,6 +133,94 @@ def test_a_floor_beside_a_wall_matches_the_analytic_visibility(gpu, slices, step
     assert res["ao"][near].mean() < 0.62  # occluded at the wall (0.5 at d = 0)
 
 
+def continuous_gtao_beside_the_wall(points, camera, size, radius, falloff, slices=64, samples=512):
+    """An oracle of GTAO with its soft falloff that shares none of the pass's discretisation: for a
+    floor point p (world, normal +y) beside the wall z = −2 (visible above the floor, y > 0),
+    ``slices`` planes through p uniform around v, in each the wall's line found analytically and
+    sampled densely (``samples`` points out to the radius in 3D, kept within the pass's screen
+    extent radius·P11·H/2/(−z) of p's pixel); every point's horizon cosine faded towards the tangent
+    plane's between falloff·radius and the radius (docs/ssao.md), the largest per side, then the
+    cosine-weighted visible arc ∫ cos(θ − n)|sin θ| dθ between the two horizons by quadrature (not
+    the pass's closed form), times |n_p|, averaged over the slices."""
+    cam = np.asarray(camera.position, np.float64)
+    view = camera.view_matrix()
+    proj = camera.projection_matrix(size[0] / size[1])
+    vp = proj @ view
+    start, span = falloff * radius, max(radius - falloff * radius, 1e-6 * radius)
+    n = np.array([0.0, 1.0, 0.0])
+    out = np.empty(len(points))
+    theta_q = np.linspace(0.0, 1.0, 257)
+    for k, p in enumerate(points):
+        v = cam - p
+        v /= np.linalg.norm(v)
+        depth = -(view @ np.r_[p, 1.0])[2]
+        r_px = radius * proj[1, 1] * size[1] * 0.5 / depth
+        clip = vp @ np.r_[p, 1.0]
+        p_px = np.array([(clip[0] / clip[3] + 1) * 0.5 * size[0], (1 - clip[1] / clip[3]) * 0.5 * size[1]])
+        b1 = np.cross([0.0, 1.0, 0.0], v)
+        b1 /= np.linalg.norm(b1)
+        b2 = np.cross(v, b1)
+        total = 0.0
+        for phi in np.pi * (np.arange(slices) + 0.5) / slices:
+            o = np.cos(phi) * b1 + np.sin(phi) * b2
+            axis = np.cross(o, v)
+            n_p = n - axis * (n @ axis)
+            n_len = np.linalg.norm(n_p)
+            ang_n = np.arctan2(n_p @ o, n_p @ v)  # the normal's angle from v towards o
+            horizon = {}
+            for sgn in (1.0, -1.0):
+                low = np.cos(ang_n + sgn * np.pi / 2)  # the tangent plane's horizon on this side
+                a = sgn * radius * (np.arange(1, samples + 1) / samples)
+                # q = p + a·o + b·v on the wall: q_z = −2
+                b = (-2.0 - p[2] - a * o[2]) / v[2] if abs(v[2]) > 1e-9 else np.full_like(a, np.inf)
+                q = p + a[:, None] * o + b[:, None] * v
+                dist = np.hypot(a, b)
+                cq = (np.c_[q, np.ones(len(q))] @ vp.T)
+                q_px = np.c_[(cq[:, 0] / cq[:, 3] + 1) * 0.5 * size[0], (1 - cq[:, 1] / cq[:, 3]) * 0.5 * size[1]]
+                seen = (q[:, 1] > 0) & (cq[:, 3] > 0) & np.isfinite(dist)
+                seen &= np.linalg.norm(q_px - p_px, axis=1) <= r_px
+                hc = b / np.maximum(dist, 1e-30)
+                fade = np.clip((dist - start) / span, 0.0, 1.0)
+                hc = hc + (low - hc) * fade
+                horizon[sgn] = max(low, hc[seen].max()) if seen.any() else low
+            t0, t1 = np.arccos(np.clip(horizon[1.0], -1, 1)), -np.arccos(np.clip(horizon[-1.0], -1, 1))
+            t = t1 + (t0 - t1) * theta_q
+            total += n_len * np.trapezoid(np.cos(t - ang_n) * np.abs(np.sin(t)), t)
+        out[k] = total / slices
+    return out
+
+
+def test_the_soft_falloff_matches_a_continuous_oracle(gpu):
+    """The default falloff (occluders fade out from falloff·radius to the radius) had only the numpy
+    mirror, which shares the pass's formula and discretisation: here the GPU's 16 slices × 32 steps
+    against continuous_gtao_beside_the_wall on the floor beside the wall. The oracle with a hard edge
+    reproduces the analytic visibility (it is right), and the soft and hard values differ there by
+    more than the bound (the test sees the falloff)."""
+    s = _corner_scene()
+    size = (256, 192)
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True, radius=1.0, falloff=0.4, slices=16, steps=32, blur=False, max_pixels=1024.0)
+    res = r.render(s, size, ("ao", "depth"))
+    proj, view = s.camera.projection_matrix(size[0] / size[1]), s.camera.view_matrix()
+    with np.errstate(all="ignore"):
+        pv = pixel_positions_np(res["depth"], projection_terms(proj, size))
+    pw = (np.concatenate([pv, np.ones(pv.shape[:2] + (1,))], -1) @ np.linalg.inv(view).T)[..., :3]
+    d = pw[..., 2] + 2.0
+    floor = (res["depth"] > 0) & (np.abs(pw[..., 1]) < 1e-3) & (np.abs(pw[..., 0]) < 1.0) & (d > 0.05) & (d < 1.2)
+    ys, xs = np.nonzero(floor)
+    pick = np.arange(0, len(ys), max(len(ys) // 160, 1))  # ~160 pixels across the band
+    ys, xs = ys[pick], xs[pick]
+    points = pw[ys, xs]
+    points[:, 1] = 0.0
+    soft = continuous_gtao_beside_the_wall(points, s.camera, size, 1.0, 0.4)
+    hard = continuous_gtao_beside_the_wall(points, s.camera, size, 1.0, 1.0)
+    assert np.abs(hard - corner_visibility(d[ys, xs], 1.0)).max() <= 0.004
+    err = res["ao"][ys, xs] - soft
+    assert np.abs(err).max() <= 0.012, np.abs(err).max()
+    assert abs(err.mean()) <= 0.004, err.mean()
+    assert (soft - hard).max() >= 0.1  # the falloff's effect (0.20 at most) is many times the bound
+
+
 @pytest.mark.parametrize("size", [(128, 97), (192, 144)])
 def test_the_floor_row_beside_the_crease_keeps_the_floors_normal(gpu, size):
     """The depth normal takes the side that continues the pixel's plane: the floor row 1–3 cm from
