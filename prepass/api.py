@@ -56,9 +56,22 @@ def _drawing_with(name: str, adapter: str | None, msaa: int, draw):
 def render(scene, size=(1280, 720), renderer: str = "lightprepass", outputs=("color",), adapter: str | None = None,
            msaa: int = 1):
     """Render ``scene`` with ``renderer`` (lightprepass | forward | deferred) and return a
-    :class:`~prepass.renderers.RenderResult` with the requested arrays. Switching ``renderer`` or
-    ``msaa`` between calls is a cut: that frame has no motion blur against the previous one and
-    auto-exposure meters it afresh."""
+    :class:`~prepass.renderers.RenderResult` with the requested arrays (a mapping: ``result["hdr"]``,
+    ``"depth" in result``). Switching ``renderer`` or ``msaa`` between calls is a cut: that frame
+    has no motion blur against the previous one and auto-exposure meters it afresh.
+
+    The arrays (prepass/renderers/base.py lists them all): "color" (H, W, 4) uint8 sRGB; "hdr",
+    "radiance" (H, W, 3) float32 cd/m²; "normals" (H, W, 3) view space, 0 where empty (lightprepass
+    and deferred: forward has no G-buffer); "depth" (H, W) **reverse-Z as stored**, near / view
+    depth, 0 = background — the view depth in metres is ``scene.camera.near / depth`` (the .npy
+    and .exr files of ``render_to_file(view="depth")`` hold metres, inf = background);
+    "lightbuffer" (lightprepass only); "ao" (with SSAO on); "exposed".
+
+    Precision: the HDR targets are float16 and hold the *exposed* radiance (radiance ×
+    exposure, exposure = 1/(1.2·2^EV100)), so "hdr" / "radiance" keep float16's ~3 significant
+    digits down to an exposed value of 6·10⁻⁵ (float16's smallest normal number) and lose them
+    below: at EV100 15 radiance under ~2 cd/m² is coarse, under ~2·10⁻³ cd/m² it is 0. Lower the
+    EV100 (or the scene's exposure) for dim scenes whose HDR values you keep."""
     return _drawing_with(renderer, adapter, msaa, lambda r: r.render(scene, size, outputs))
 
 
@@ -70,10 +83,12 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
                         drawn (blended objects and particles too), before the camera's effects;
                         EXR the exposed HDR image (RGB) before colour grading and the tone curve
                         (after exposure, auto-exposure, depth of field, motion blur and bloom)
-           normals:     PNG n·0.5+0.5; NPY/EXR view-space normals (H, W, 3), 0 where empty
+           normals:     PNG n·0.5+0.5; NPY/EXR view-space normals (H, W, 3), 0 where empty (lightprepass and
+                        deferred: forward has no G-buffer)
            depth:       PNG log-scaled distance; NPY/EXR (channel Z) view depth along −Z in metres (H, W),
                         inf = background
            lightbuffer: PNG tone-mapped light rgb; NPY/EXR the light buffer (H, W, 4) with exposure divided out
+                        (lightprepass only)
            ao:          PNG grey levels of the screen-space ambient occlusion (white: unoccluded); NPY/EXR (H, W)
                         in [0, 1] (computed for this view even where the scene does not ask for it)
            cascades:    PNG the image tinted by the cascade each pixel's shadow lookup selects; NPY/EXR the

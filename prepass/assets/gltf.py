@@ -832,8 +832,8 @@ class _Loader:
         if m or uri.startswith(("/", "\\")) or uri.startswith("//") or uri == "" or uri.startswith(":"):
             if uri.startswith(":") or uri == "":
                 raise _Unavailable(f"invalid URI {uri!r}", "invalid")
-            raise _Unavailable(f"URI {uri[:80]!r} is not relative: only data: URIs and files beside the asset are "
-                               f"loaded", "remote")
+            raise _Unavailable(f"URI {uri[:80]!r} is not relative: only data: URIs and paths relative to the "
+                               f"asset's folder are loaded", "remote")
         if self.base_dir is None:
             raise _Unavailable(f"external file {uri!r} (no base folder given)", "io")
         rel = urllib.parse.unquote(uri.split("#", 1)[0].split("?", 1)[0])

@@ -99,7 +99,7 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         Up hint; must not be parallel to ``target − position``.
         Default ``[0, 1, 0]``.
     ``fov_deg = 50``
-        Vertical field of view in degrees, in (0.1, 179]. Default ``50`` — on a
+        Vertical field of view in degrees, in [0.1, 179]. Default ``50`` — on a
         physical camera too, unless ``focal_length_mm`` or ``model`` sets the lens.
         With a ``model`` it overrides the model's lens: the focal length becomes
         the one that gives this field of view on the model's sensor.
@@ -936,7 +936,7 @@ class _Builder:
         if "up" in kw and not kw["up"].any():
             self.fail(kp + ("up",), "must not be a zero vector")
         if "fov_deg" in t:
-            kw["fov_deg"] = self.number(t["fov_deg"], kp + ("fov_deg",), *FOV_RANGE_DEG, lo_open=True)
+            kw["fov_deg"] = self.number(t["fov_deg"], kp + ("fov_deg",), *FOV_RANGE_DEG)
         if "near" in t:
             kw["near"] = self.number(t["near"], kp + ("near",), NEAR_MIN)
         lens = [k for k in t if k in _CAMERA_KEYS[5:]]

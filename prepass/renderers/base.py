@@ -71,6 +71,23 @@ class RenderResult:
             raise KeyError(f"this result has no {name!r}: it holds {have} — ask for it with "
                            f"render(..., outputs=({name!r}, ...))") from None
 
+    # the arrays as a read-only mapping: `"depth" in result`, `for name in result`, `result.keys()`
+    # (without these, `in` fell back to result[0] and raised KeyError)
+    def __contains__(self, name) -> bool:
+        return name in self.arrays
+
+    def __iter__(self):
+        return iter(self.arrays)
+
+    def keys(self):
+        return self.arrays.keys()
+
+    def items(self):
+        return self.arrays.items()
+
+    def get(self, name, default=None):
+        return self.arrays.get(name, default)
+
 
 class Renderer:
     """A renderer: its frame of passes, the scene data it uploads and its options.
@@ -158,6 +175,7 @@ class Renderer:
         """Let passes see this frame's scene before it is uploaded (``pass.prepare(scene, data)``,
         e.g. the PostFX chain reading the camera); re-validate the frame when one says that what
         it reads or writes changed."""
+        scene.camera.check()  # before anything reads it: its arrays may have been edited in place
         # first, for every frame (SceneData.update follows): skins moved through the tree bump their
         # meshes, which motion blur reads here
         scene.update_bound()

@@ -127,6 +127,18 @@ class Camera:
         """The names a camera of this class takes (as keyword arguments and attributes)."""
         return cls._ATTRIBUTES
 
+    def check(self) -> None:
+        """Check position, target and up again (the renderer does, every frame): they are numpy
+        arrays, and one edited in place (``cam.position[1] = y``) bypasses the assignment's check —
+        a NaN had been reported as a non-finite view-projection matrix or a light's view-space
+        position, a position of 1e30 m had rendered black."""
+        for name in ("position", "target", "up"):
+            try:
+                _vec3(getattr(self, name), name)
+            except ParameterError as exc:
+                raise ParameterError(f"{exc} (edited in place since it was set?)") from None
+        look_at(self.position, self.target, self.up)
+
     def view_matrix(self) -> np.ndarray:
         return look_at(self.position, self.target, self.up)
 

@@ -81,7 +81,13 @@ class Texture:
             raise ParameterError(f"texture {self.name!r}: image must be (H, W, C≤4), got shape {img.shape}")
         if img.dtype != np.uint8:
             if np.issubdtype(img.dtype, np.floating):
-                img = (np.clip(np.nan_to_num(img), 0, 1) * 255 + 0.5).astype(np.uint8)
+                # refused, not clipped: a 0–255 float image had turned white, NaN black (found in review)
+                lo, hi = (float(img.min()), float(img.max())) if img.size else (0.0, 0.0)
+                if not (lo >= 0.0 and hi <= 1.0):
+                    hint = " (0–255 values? divide by 255, or pass uint8)" if 1.0 < hi <= 255.0 and lo >= 0 else ""
+                    raise ParameterError(f"texture {self.name!r}: a float image must hold values in [0, 1], got "
+                                         f"{lo:g} … {hi:g}{hint}")
+                img = (img.astype(np.float64) * 255 + 0.5).astype(np.uint8)
             else:
                 raise ParameterError(f"texture {self.name!r}: image must be uint8 or float in [0, 1]")
         if img.shape[2] < 4:  # grey → grey³; grey + alpha (PIL "LA") → grey³ + alpha; RGB → RGB + 255

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError, PrepassError
+from ..errors import ParameterError
 from .morph import Morph, morph_vertices_np
 from .skin import Skin, skin_vertices_np
 
@@ -52,25 +52,67 @@ class Mesh:
             self._setup()
 
     def _setup(self):
-        self.positions = np.ascontiguousarray(self.positions, dtype=np.float32).reshape(-1, 3)
+        self.positions = self._column("positions", self.positions, 3)
         n = len(self.positions)
-        self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(-1, 3)
-        self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(-1, 2)
-        self.tangents = np.ascontiguousarray(self.tangents, dtype=np.float32).reshape(-1, 4)
-        self.indices = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1)
+        self.normals = self._column("normals", self.normals, 3)
+        self.uvs = self._column("uvs", self.uvs, 2)
+        self.tangents = self._column("tangents", self.tangents, 4)
+        self.indices = self._index_array(self.indices)
         if self.uv1 is not None:
-            self.uv1 = np.ascontiguousarray(self.uv1, dtype=np.float32).reshape(-1, 2)
+            self.uv1 = self._column("uv1", self.uv1, 2)
         self._check_colors()
         for attr in ("normals", "uvs", "tangents") + (("uv1",) if self.uv1 is not None else ()):
             if len(getattr(self, attr)) != n:
-                raise PrepassError(
+                raise ParameterError(
                     f"mesh {self.name!r}: {attr} has {len(getattr(self, attr))} rows, positions has {n}"
                 )
         if len(self.indices) % 3:
-            raise PrepassError(f"mesh {self.name!r}: index count {len(self.indices)} is not a multiple of 3")
+            raise ParameterError(f"mesh {self.name!r}: index count {len(self.indices)} is not a multiple of 3")
         if len(self.indices) and int(self.indices.max()) >= n:
-            raise PrepassError(f"mesh {self.name!r}: index {int(self.indices.max())} out of range (vertex count {n})")
+            raise ParameterError(f"mesh {self.name!r}: index {int(self.indices.max())} out of range (vertex count {n})")
         self.check_deformers()
+
+    def _column(self, attr: str, value, width: int) -> np.ndarray:
+        """A vertex attribute as (V, width) float32. Only that shape is taken: a reshape had taken a
+        transposed (width, V) array, which has as many numbers, and scrambled the mesh."""
+        try:
+            a = np.ascontiguousarray(value, dtype=np.float32)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"mesh {self.name!r}: {attr} must be a (V, {width}) array of numbers "
+                                 f"({exc})") from None
+        if a.size == 0:
+            return a.reshape(0, width)
+        if a.ndim != 2 or a.shape[1] != width:
+            hint = " (transposed? pass the array's .T)" if a.ndim == 2 and a.shape[0] == width else ""
+            raise ParameterError(f"mesh {self.name!r}: {attr} must be (V, {width}), one row per vertex, got "
+                                 f"shape {a.shape}{hint}")
+        return a
+
+    def _index_array(self, value) -> np.ndarray:
+        """The indices as (T·3,) uint32 from any integer array of whole, non-negative numbers
+        ((T, 3) rows too); a fraction or a negative index is named (a cast had truncated 0.7 to 0
+        and wrapped −1 to 4294967295)."""
+        try:
+            a = np.asarray(value)
+            if a.dtype.kind not in "iub":
+                a = a.astype(np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"mesh {self.name!r}: indices must be whole numbers ({exc})") from None
+        if a.size == 0 or (a.ndim == 2 and a.shape[1] == 3):
+            a = a.reshape(-1)
+        if a.ndim != 1:
+            raise ParameterError(f"mesh {self.name!r}: indices must be (T·3,) or (T, 3), got shape {a.shape}")
+        if a.dtype.kind == "f":
+            bad = ~np.isfinite(a) | (a != np.round(a))
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise ParameterError(f"mesh {self.name!r}: index {k} is {float(a[k])!r}, not a whole number")
+        if a.size and a.dtype.kind != "u" and (a < 0).any():
+            k = int(np.flatnonzero(a < 0)[0])
+            raise ParameterError(f"mesh {self.name!r}: index {k} is {int(a[k])}: indices must be ≥ 0")
+        if a.size and a.max() > np.iinfo(np.uint32).max:
+            raise ParameterError(f"mesh {self.name!r}: index {int(a.max())} is past uint32")
+        return np.ascontiguousarray(a, dtype=np.uint32)
 
     def _check_colors(self) -> None:
         """``colors`` as the vertex layout needs them: (V, 4) float32, finite, in [0, 1] ((V, 3) gets
@@ -79,13 +121,13 @@ class Mesh:
             return
         c = np.asarray(self.colors, dtype=np.float32)
         if c.ndim != 2 or c.shape[1] not in (3, 4):
-            raise PrepassError(f"mesh {self.name!r}: colors must be (V, 3) or (V, 4), got {c.shape}")
+            raise ParameterError(f"mesh {self.name!r}: colors must be (V, 3) or (V, 4), got {c.shape}")
         if len(c) != self.vertex_count:
-            raise PrepassError(f"mesh {self.name!r}: colors has {len(c)} rows, positions has {self.vertex_count}")
+            raise ParameterError(f"mesh {self.name!r}: colors has {len(c)} rows, positions has {self.vertex_count}")
         if c.shape[1] == 3:
             c = np.concatenate([c, np.ones((len(c), 1), np.float32)], axis=1)
         if not np.isfinite(c).all() or (c < 0).any() or (c > 1).any():
-            raise PrepassError(f"mesh {self.name!r}: colors must be finite, in [0, 1]")
+            raise ParameterError(f"mesh {self.name!r}: colors must be finite, in [0, 1]")
         self.colors = np.ascontiguousarray(c)
 
     @property
@@ -103,10 +145,10 @@ class Mesh:
             if d is None:
                 continue
             if not isinstance(d, cls):
-                raise PrepassError(f"mesh {self.name!r}: {attr} must be a prepass {cls.__name__} "
+                raise ParameterError(f"mesh {self.name!r}: {attr} must be a prepass {cls.__name__} "
                                    f"(scene/{attr}.py), got {type(d).__name__}")
             if d.vertex_count != self.vertex_count:
-                raise PrepassError(f"mesh {self.name!r}: its {rows.format(d.vertex_count)}, the mesh "
+                raise ParameterError(f"mesh {self.name!r}: its {rows.format(d.vertex_count)}, the mesh "
                                    f"{self.vertex_count} vertices")
             d.attach(self)
 
@@ -127,7 +169,7 @@ class Mesh:
                 continue
             a = np.ascontiguousarray(value, dtype=np.float32)
             if a.shape != (n, width):
-                raise PrepassError(f"mesh {self.name!r}: set_vertices {name} must be ({n}, {width}), got {a.shape}")
+                raise ParameterError(f"mesh {self.name!r}: set_vertices {name} must be ({n}, {width}), got {a.shape}")
             setattr(self, name, a)
         if self.skin is not None:
             self.skin.rest_changed()  # its joint boxes came from the old bind pose
@@ -138,14 +180,14 @@ class Mesh:
         """Pose a skinned mesh: its skin's palette, (joints, 4, 4) matrices joint world · inverse
         bind (bind space → object space); bumps ``version`` when the palette changed."""
         if self.skin is None:
-            raise PrepassError(f"mesh {self.name!r} has no skin: set_pose needs Mesh(..., skin=Skin(joints, weights))")
+            raise ParameterError(f"mesh {self.name!r} has no skin: set_pose needs Mesh(..., skin=Skin(joints, weights))")
         self.check_deformers()
         self.skin.set_palette(palette)  # bumps this mesh's version
 
     def set_morph_weights(self, weights) -> None:
         """The morph targets' weights, (targets,) finite numbers; bumps ``version`` when they changed."""
         if self.morph is None:
-            raise PrepassError(f"mesh {self.name!r} has no morph targets: set_morph_weights needs "
+            raise ParameterError(f"mesh {self.name!r} has no morph targets: set_morph_weights needs "
                                f"Mesh(..., morph=Morph(offsets))")
         self.check_deformers()
         self.morph.set_weights(weights)  # bumps this mesh's version

@@ -368,6 +368,38 @@ _WRITES = [  # (kind, column, index, value, words of the message) — arrays wri
 
 
 @pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
+def test_material_and_camera_arrays_written_in_place_are_checked_every_frame(gpu, name):
+    """scene.albedo / specular / power are documented views for changing objects' numbers, and a
+    camera's position / target / up are arrays: written in place they skipped every check — a NaN
+    albedo went into the HDR output unremarked, a NaN camera position was reported as a non-finite
+    view-projection matrix (found in review). Each frame checks them, naming what is wrong; the
+    frame after fixing it equals the frame before."""
+    from prepass.errors import ParameterError
+
+    scene = shapes_scene(diffuse_only=True)
+    scene.lights.add_points([(0.5, 1.5, 1.0)], intensity=20.0, range=6.0)
+    r = create_renderer(name, gpu)
+    before = r.render(scene, (48, 32), ("color",))["color"].copy()
+    for view, i, value, words in (("albedo", 1, (np.nan, 0.5, 0.5), "scene.albedo[1] is [nan, 0.5, 0.5]"),
+                                  ("specular", 0, (0.5, 2.0, 0.5), "scene.specular[0] is [0.5, 2.0, 0.5]"),
+                                  ("power", 2, -3.0, "scene.power[2] is -3.0: it must be in [1, 2048]")):
+        column = getattr(scene, view)
+        old = column[i].copy()
+        column[i] = value
+        with pytest.raises(ParameterError, match=re.escape(words)):
+            r.render(scene, (48, 32), ("color",))
+        column[i] = old
+    for attr in ("position", "target", "up"):
+        array = getattr(scene.camera, attr)
+        old = array.copy()
+        array[1] = np.nan
+        with pytest.raises(ParameterError, match=f"camera {attr} must be three finite numbers.*edited in place"):
+            r.render(scene, (48, 32), ("color",))
+        array[:] = old
+    assert np.array_equal(r.render(scene, (48, 32), ("color",))["color"], before)
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
 def test_light_arrays_written_in_place_are_checked_every_frame(gpu, name):
     """The light arrays may be written in place (as node-bound lights are moved); a NaN intensity
     had turned 46 % of lightprepass's pixels white and 99.5 % of forward's black, a zero direction

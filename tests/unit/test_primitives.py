@@ -400,3 +400,35 @@ def test_zero_normals_are_refused_naming_the_mesh_and_the_vertex():
     mesh.normals = compute_vertex_normals(pos, idx).astype(np.float32)
     mesh.validate_finite()
     assert np.allclose(mesh.normals, (0, 0, 1))
+
+
+def test_mesh_arrays_of_the_wrong_shape_or_kind_are_refused_by_name():
+    """A reshape had taken transposed (3, V) arrays (as many numbers) and scrambled the mesh, a
+    cast had truncated fractional indices and wrapped −1 to 4294967295, and a string gave numpy's
+    own error (found in review)."""
+    from prepass.geometry import box
+    from prepass.scene.mesh import Mesh
+
+    b = box()
+    args = dict(positions=b.positions, normals=b.normals, uvs=b.uvs, tangents=b.tangents, indices=b.indices)
+
+    def make(**changes):
+        return Mesh(**{**args, **changes}, name="m")
+
+    with pytest.raises(ParameterError, match=r"mesh 'm': positions must be \(V, 3\).*\(3, 24\) \(transposed\?"):
+        make(positions=b.positions.T)
+    with pytest.raises(ParameterError, match=r"mesh 'm': tangents must be \(V, 4\)"):
+        make(tangents=b.tangents[:, :3])
+    with pytest.raises(ParameterError, match=r"mesh 'm': uvs must be a \(V, 2\) array of numbers"):
+        make(uvs="abc")
+    with pytest.raises(ParameterError, match=r"mesh 'm': index 0 is 0\.7, not a whole number"):
+        make(indices=b.indices.astype(float) + 0.7)
+    for bad in (np.r_[-1, b.indices[1:].astype(np.int64)], [-1] + b.indices[1:].tolist()):
+        with pytest.raises(ParameterError, match=r"mesh 'm': index 0 is -1: indices must be ≥ 0"):
+            make(indices=bad)
+    # what is right is taken as before: whole floats, (T, 3) rows, lists, an empty mesh
+    assert np.array_equal(make(indices=b.indices.astype(float)).indices, b.indices)
+    assert np.array_equal(make(indices=b.indices.reshape(-1, 3)).indices, b.indices)
+    assert make(positions=b.positions.tolist()).positions.dtype == np.float32
+    empty = Mesh(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 4)), [], name="e")
+    assert empty.vertex_count == 0 and empty.triangle_count == 0

@@ -262,9 +262,9 @@ BAD = {
         [camera]
         fov_deg = 180
         """), "camera.fov_deg", 2),
-    "fov at the open lower end": (src("""\
+    "fov below the lower end": (src("""\
         [camera]
-        fov_deg = 0.1
+        fov_deg = 0.09
         """), "camera.fov_deg", 2),
     "near not positive": (src("""\
         [camera]
@@ -690,3 +690,11 @@ def test_a_particle_systems_build_error_is_placed_at_its_key():
     with pytest.raises(SceneFileError) as e:
         parse_scene_text("[[particles]]\npositions = [[0, 0, 0]]\nsize = 8\nsize_min = 10\nsize_max = 5\n")
     assert (e.value.key, e.value.line) == ("particles[0].size_min", 4)
+
+
+def test_the_field_of_view_range_is_the_cameras():
+    """The scene file refused fov_deg = 0.1, which Camera takes and its message gave as the range."""
+    from prepass.scene.camera import FOV_RANGE_DEG
+
+    for fov in FOV_RANGE_DEG:
+        assert parse_scene_text(f"[camera]\nfov_deg = {fov}\n").scene.camera.fov_deg == fov

@@ -541,6 +541,10 @@ def test_api_inputs_of_the_wrong_type_name_what_to_give(tmp_path):
     r = RenderResult((4, 4), 1.0, {"color": np.zeros((4, 4, 4), np.uint8)})
     with pytest.raises(KeyError, match=r"this result has no 'normals': it holds 'color' — ask for it with render"):
         r["normals"]
+    # the arrays as a mapping (`in` had fallen back to r[0] and raised KeyError)
+    assert "color" in r and "normals" not in r and 0 not in r
+    assert list(r) == ["color"] == list(r.keys()) and [k for k, _ in r.items()] == ["color"]
+    assert r.get("normals") is None and r.get("color") is r.arrays["color"]
 
 
 def test_moving_no_objects_is_a_no_op():
@@ -790,3 +794,18 @@ def test_euler_angles_rotate_x_first_then_y_then_z():
     assert np.allclose(m[:3, :3], want * 2.0, atol=1e-12) and np.allclose(m[:3, 3], (1, 2, 3))
     t = trs_matrix((1, 2, 3), angles, 2.0)
     assert np.allclose(t[:3, :3], want * 2.0, atol=1e-12)
+
+
+def test_float_texture_images_outside_zero_to_one_are_refused():
+    """The message said "uint8 or float in [0, 1]", but a 0–255 float image was clipped to white
+    and NaN to black (found in review)."""
+    from prepass.scene.materials import Texture
+
+    with pytest.raises(ParameterError, match=r"float image must hold values in \[0, 1\], got 128 … 128 \(0–255"):
+        Texture(np.full((4, 4, 3), 128.0))
+    with pytest.raises(ParameterError, match=r"got nan … nan"):
+        Texture(np.full((4, 4, 3), np.nan, np.float32))
+    with pytest.raises(ParameterError, match=r"got -0.5 … 1"):
+        Texture(np.r_[-0.5, 1.0].reshape(1, 2, 1))
+    t = Texture(np.array([[[0.0, 0.5, 1.0, 1.0]]], np.float16))
+    assert t.image.tolist() == [[[0, 128, 255, 255]]]
