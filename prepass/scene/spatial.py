@@ -99,6 +99,8 @@ LEAF_SIZE = 64
 BVH_MIN_OBJECTS = 100_000
 #: crossover when the BVH must be refitted first (bounds changed since the last fit): never
 BVH_MIN_OBJECTS_MOVING: int | None = None
+#: query_frusta tests about this many (frustum, object) pairs at a time (its memory: ~40 bytes a pair)
+QUERY_PAIRS_PER_CHUNK = 2_000_000
 #: rebuild (re-sort) instead of refitting once the summed leaf extents grew by this factor
 REBUILD_GROWTH = 2.0
 
@@ -534,6 +536,75 @@ class SpatialGraph:
             pos = self.bvh().sphere(q, radius, self)
             return self._result(pos)
         return np.flatnonzero(self._sphere_exact(q, radius))
+
+    def query_frusta(self, planes: list, reaches: list) -> tuple[np.ndarray, np.ndarray]:
+        """``query_frustum`` of each frustum ``planes[t]`` ((P, 4); P may differ), intersected with
+        ``query_sphere(*reaches[t])`` where that is not None — for T frusta at once (the shadow
+        maps' casters: one frustum per redrawn tile). Returns (frustum index, object index) pairs,
+        sorted by frustum then object: what the per-frustum queries give, concatenated. Without a
+        BVH the tests run over the T × N pairs in chunks, the same float operations in the same
+        order as the single queries (so the same answers); with one, one query per frustum."""
+        if len(planes) != len(reaches):
+            raise ParameterError(f"query_frusta needs one reach (or None) per frustum: {len(planes)} frusta, "
+                                 f"{len(reaches)} reaches")
+        empty = np.zeros(0, np.int64)
+        if not planes or self._n == 0:
+            return empty, empty
+        checked = [_check_planes(p) for p in planes]
+        if self._use_bvh():
+            lists = []
+            for p, reach in zip(checked, reaches):
+                objs = self._frustum(p)[0]
+                if reach is not None and len(objs):
+                    objs = np.intersect1d(objs, self.query_sphere(*reach), assume_unique=True)
+                lists.append(objs)
+            counts = np.array([len(x) for x in lists], np.int64)
+            return np.repeat(np.arange(len(lists)), counts), (np.concatenate(lists) if counts.sum() else empty)
+        n = self._n
+        cx, cy, cz, r = self._wc[0, :n], self._wc[1, :n], self._wc[2, :n], self._wr[:n]
+        width = max(len(p) for p in checked)
+        # a padding plane (0, 0, 0, 1) keeps every sphere: 0 + 1 + r ≥ 0
+        stacked = np.zeros((len(checked), width, 4))
+        stacked[..., 3] = 1.0
+        for t, p in enumerate(checked):
+            stacked[t, :len(p)] = p
+        from .materials import real_number
+
+        has_reach = np.array([q is not None for q in reaches])
+        sphere = np.zeros((len(checked), 4))
+        for t in np.flatnonzero(has_reach):
+            centre, radius = reaches[t]
+            q = np.asarray(centre, np.float64).reshape(-1)
+            if q.shape != (3,) or not np.isfinite(q).all() or not (np.isfinite(real_number(radius)) and radius >= 0):
+                raise ParameterError(f"reach {t} must be a finite centre and a radius ≥ 0, got {reaches[t]!r}")
+            sphere[t] = (*q, float(radius))
+        tiles, objects = [], []
+        step = max(1, QUERY_PAIRS_PER_CHUNK // n)  # frusta per chunk
+        for t0 in range(0, len(checked), step):
+            pl = stacked[t0:t0 + step]
+            ok = np.ones((len(pl), n), np.bool_)
+            for k in range(width):  # as _frustum_exact, per plane: ((cx·nx + cy·ny) + cz·nz) + d + r ≥ 0
+                nx, ny, nz, d = (pl[:, k, j, None] for j in range(4))
+                acc = cx * nx
+                acc += cy * ny
+                acc += cz * nz
+                acc += d
+                acc += r
+                ok &= acc >= 0.0
+            sp, reach = sphere[t0:t0 + step], has_reach[t0:t0 + step]
+            if reach.any():  # as _sphere_exact: |c − q|² ≤ (r + radius)²
+                dx = cx - sp[:, 0, None]
+                d2 = dx * dx
+                dx = cy - sp[:, 1, None]
+                d2 += dx * dx
+                dx = cz - sp[:, 2, None]
+                d2 += dx * dx
+                rr = r + sp[:, 3, None]
+                ok &= (d2 <= rr * rr) | ~reach[:, None]
+            t, o = np.nonzero(ok)  # row-major: by frustum, then by object
+            tiles.append(t + t0)
+            objects.append(o)
+        return np.concatenate(tiles).astype(np.int64), np.concatenate(objects).astype(np.int64)
 
     # ------------------------------------------------------------------ BVH
     def bvh(self) -> "_BVH":

@@ -303,6 +303,41 @@ def test_queries_equal_brute_force():
         _agree(got, want, close)
 
 
+@pytest.mark.parametrize("accel", ["brute", "bvh"])
+def test_query_frusta_equals_the_single_queries(accel, monkeypatch):
+    """The shadow maps' casters for every redrawn tile in one call: the same (tile, object) pairs,
+    bit for bit, as query_frustum ∩ query_sphere per tile — frusta of 5 and 6 planes mixed (padded),
+    reaches and none, objects tangent to a plane included, chunked (a tiny chunk forced here)."""
+    rng = np.random.default_rng(21)
+    g, w, c, r = _random_scene(rng, 3000, accel=accel)
+    planes, reaches = [], []
+    for k in range(40):
+        view, proj = _random_camera(rng)
+        p = frustum_planes((_finite_perspective(60, 1.3, 0.5, 40) if k % 2 else proj) @ view)
+        planes.append(p)
+        reaches.append(None if k % 3 == 0 else (rng.uniform(-40, 40, 3), rng.uniform(0, 30)))
+    wc, wr = g.world_spheres
+    planes.append(np.array([[1.0, 0.0, 0.0, -(wc[5, 0] + wr[5])]]))  # object 5 exactly on this plane
+    reaches.append(None)
+    want_t, want_o = [], []
+    for t, (p, reach) in enumerate(zip(planes, reaches)):
+        objs = g.query_frustum(p)
+        if reach is not None and len(objs):
+            objs = np.intersect1d(objs, g.query_sphere(*reach), assume_unique=True)
+        want_t += [t] * len(objs)
+        want_o += objs.tolist()
+    assert 5 in np.asarray(want_o)[np.asarray(want_t) == len(planes) - 1]
+    tiles, objects = g.query_frusta(planes, reaches)
+    assert tiles.tolist() == want_t and objects.tolist() == want_o and len(want_o) > 1000
+    if accel == "brute":  # the same in chunks of one frustum
+        monkeypatch.setattr(spatial, "QUERY_PAIRS_PER_CHUNK", 1)
+        tiles, objects = g.query_frusta(planes, reaches)
+        assert tiles.tolist() == want_t and objects.tolist() == want_o
+    assert [len(x) for x in g.query_frusta([], [])] == [0, 0]
+    with pytest.raises(ParameterError, match="one reach \\(or None\\) per frustum"):
+        g.query_frusta(planes, reaches[:-1])
+
+
 def test_stats_and_queries_do_not_touch_stats():
     rng = np.random.default_rng(10)
     g, _, _, _ = _random_scene(rng, 500)

@@ -31,7 +31,7 @@ Each frame (numpy, vectorised over lights; Python loops only over lights whose t
    ``READS_LIT_LEAD`` frames older — then by rank, so no tile waits for ever; the rest wait (a
    tile not drawn reads as lit, a stale one
    keeps its old map). Casters per tile come from the SpatialGraph: ``query_frustum`` (the tile's
-   planes) ∩ ``query_sphere`` (the light's range).
+   planes) ∩ ``query_sphere`` (the light's range), every redrawn tile in one ``query_frusta``.
 
 Statistics land in ``RenderResult.stats["shadows"]``: ``tile_updates`` (tiles drawn),
 ``tile_reuses`` (tiles of visible lights used as they were), ``evictions``, ``lights`` (with a

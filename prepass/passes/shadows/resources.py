@@ -239,7 +239,6 @@ class TileRenderer:
         self.slots = DynamicBuffer(dev, wgpu.BufferUsage.UNIFORM, f"{label}-tiles")
         self._bg = None
         self._bg_key = None
-        self.last_casters: list = []  # per tile of the last render: caster object indices
 
     def _layouts(self):
         import wgpu
@@ -277,28 +276,24 @@ class TileRenderer:
     def render(self, ctx, encoder, tiles: list, clear: str = "tile") -> int:
         """Record ``tiles``; returns the number of draw calls."""
         if not tiles:
-            self.last_casters = []
             return 0
         data = ctx.data
         n_obj = data.scene.object_count if data.scene is not None else 0
-        lists = []
-        for t in tiles:
-            objs = data.spatial.query_frustum(t.planes) if n_obj else np.zeros(0, np.int64)
-            if t.reach is not None and len(objs):
-                objs = np.intersect1d(objs, data.spatial.query_sphere(*t.reach), assume_unique=True)
-            if data.blended is not None and len(objs):  # blended (transparent) objects cast no shadow
-                objs = objs[~data.blended[objs]]
-            lists.append(objs)
-        self.last_casters = lists
-        counts = np.array([len(x) for x in lists], np.int64)
-        objs = np.concatenate(lists) if counts.sum() else np.zeros(0, np.int64)
+        # each tile's casters: its frustum ∩ the light's range, all tiles in one query (one per tile
+        # had cost ~100 µs a tile: 16 ms a frame with 160 tiles redrawn)
+        if n_obj:
+            tile_of, objs = data.spatial.query_frusta([t.planes for t in tiles], [t.reach for t in tiles])
+        else:
+            tile_of = objs = np.zeros(0, np.int64)
+        if data.blended is not None and len(objs):  # blended (transparent) objects cast no shadow
+            keep = ~data.blended[objs]
+            tile_of, objs = tile_of[keep], objs[keep]
         mesh_ids = data.scene.mesh_ids if n_obj else np.zeros(0, np.int64)
         n_mesh = max(len(data.mesh_ranges), 1)
         # casters with a masked material draw by texture set (their alpha test's textures); the
         # others share set 0 (their draws need no material)
         masked = data.scene.alpha_sets("mask") if n_obj else np.zeros(1, bool)
         n_set = len(masked)
-        tile_of = np.repeat(np.arange(len(tiles)), counts)
         texset = data.scene.texset_ids[objs] if len(objs) else np.zeros(0, np.int64)
         texset = np.where(masked[texset], texset, 0)
         key = (tile_of * n_set + texset) * n_mesh + (mesh_ids[objs] if len(objs) else 0)
