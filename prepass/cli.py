@@ -230,9 +230,16 @@ def _check_view(view: str, renderer: str | None, msaa: int) -> None:
         return
     sources = cls.SOURCES
     if view not in sources:
-        views = ["color", *(v for v in ("normals", "depth", "lightbuffer", "ao") if v in sources), "cascades",
+        # the views this renderer reads back at this --msaa (with 4, a buffer its MSAA passes write
+        # is multisampled: the list had named views that then failed)
+        def readable(v):
+            src = sources.get("depth" if v == "cascades" else v)
+            return src is not None and (msaa == 1 or src.split(".")[0] not in cls.MSAA_PASSES)
+
+        views = ["color", *(v for v in ("normals", "depth", "lightbuffer", "ao", "cascades") if readable(v)),
                  "shadowatlas"]
-        raise ParameterError(f"--output {view}: renderer {renderer!r} has no {view} buffer; its --output views: "
+        at = f" with --msaa {msaa}" if msaa != 1 else ""
+        raise ParameterError(f"--output {view}: renderer {renderer!r} has no {view} buffer; its --output views{at}: "
                              f"{', '.join(views)}")
 
 

@@ -251,7 +251,9 @@ an inline ``material = { ... }`` works too). Blinn-Phong parameters:
         Draw the back faces too, shaded with the flipped normal (open
         surfaces, leaves, cloth). Default ``false``: back faces are culled.
     ``emissive = [r, g, b]``
-        Emitted radiance relative to the exposure (1 = display white), each
+        Emitted radiance relative to the exposure of the camera's settings
+        (1 = exposed 1, white before the tone curve; under auto-exposure it
+        is metered as radiance 1/exposure(settings): docs/materials.md), each
         in [0, 65504]. Default ``[0, 0, 0]``.
     ``alpha_mode = "opaque"``
         ``"mask"``: fragments whose opacity is below ``alpha_cutoff`` are cut
@@ -265,7 +267,8 @@ over the opaque image, docs/particles.md):
     ``positions = [[x, y, z], ...]``
         Required: the points, world space, at least one.
     ``color = [r, g, b]``
-        Radiance relative to the exposure, each in [0, 65504]. Default white.
+        Radiance relative to the exposure (as ``emissive``), each in
+        [0, 65504]. Default white.
     ``size = 4``, ``alpha = 1``
         Pixels before attenuation (0..4096) and opacity (0..1).
     ``attenuation = [a, b, c]``

@@ -202,6 +202,31 @@ def test_emissive_and_occlusion(gpu):
         assert np.abs(px - expected).max() < 2e-3 * expected.max(), (name, px, expected)
 
 
+def test_emissive_under_auto_exposure_is_radiance_of_the_settings_exposure(gpu):
+    """docs/materials.md: emissive e is exposed e under a manual exposure; under auto-exposure it is
+    radiance e / exposure(settings), metered like any light — an emitter alone on screen then
+    shows at the meter's mid grey (1/9.6) at any ISO, and the settings scale its radiance (found
+    in review: the ISO changing an emitter's brightness under auto-exposure was not documented)."""
+    from prepass.scene import PhysicalCamera
+
+    e = 0.6
+    scene = facing_plane_scene(Material(albedo=(0.0, 0.0, 0.0), specular=(0.0, 0.0, 0.0), emissive=(e, e, e)),
+                               ambient=(0.0, 0.0, 0.0))
+    plain = scene.camera
+    for iso in (100, 400):
+        scene.camera = PhysicalCamera.from_camera(plain, aperture=2.0, shutter=1 / 100, iso=iso,
+                                                  tonemap="linear", bloom=0.0, vignette=0.0, grain=0.0)
+        r = create_renderer("lightprepass", gpu)
+        manual = r.render(scene, SIZE, ("hdr", "exposed"))
+        centre = (SIZE[1] // 2, SIZE[0] // 2)
+        assert abs(manual["exposed"][centre][0] - e) < 2e-3 * e
+        scene.camera.auto_exposure = True
+        auto = create_renderer("lightprepass", gpu).render(scene, SIZE, ("hdr", "exposed"))
+        assert abs(auto["hdr"][centre][0] - e / auto.exposure) < 2e-3 * e / auto.exposure  # e / exposure(settings)
+        assert auto.exposure == manual.exposure
+        assert abs(auto["exposed"][centre][0] - 1 / 9.6) < 2e-3, (iso, auto["exposed"][centre])
+
+
 def test_texture_sets_batch_draws(gpu):
     """Untextured materials of any colour share one draw per mesh; textured ones split by texture set."""
     scene = Scene()

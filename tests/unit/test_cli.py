@@ -600,6 +600,8 @@ def test_version():
      "--output cascades needs --msaa 1 with renderer 'forward'"),
     (["render", "--renderer", "forward", "--output", "normals", "-o", "a.png"],
      "--output normals: renderer 'forward' has no normals buffer; its --output views: color, depth, ao, cascades"),
+    (["render", "--renderer", "forward", "--msaa", "4", "--output", "normals", "-o", "a.png"],  # (review: the
+     "its --output views with --msaa 4: color, ao, shadowatlas"),  # list had named depth and cascades)
     (["render", "--renderer", "deferred", "--output", "lightbuffer", "-o", "a.npy"],
      "--output lightbuffer: renderer 'deferred' has no lightbuffer buffer"),
     (["render", "-o", ""], "output must be a file name"),
