@@ -1003,7 +1003,10 @@ class _Builder:
             base = kw.pop("base", None)
             known = {**CAMERA_MODELS, **out}
             if base is not None and base not in known:
-                self.fail(mkp + ("base",), f"unknown camera model {base!r}; available: {', '.join(map(repr, known))}")
+                later = " (it is defined later in the file: a base must come before the models built on it)" \
+                    if base in t else ""
+                self.fail(mkp + ("base",), f"unknown camera model {base!r}{later}; available: "
+                                           f"{', '.join(map(repr, known))}")
             try:
                 out[name] = make_camera_model(name, base=base, models=known, **kw)
             except ParameterError as e:

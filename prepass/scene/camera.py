@@ -57,7 +57,8 @@ def look_at(position, target, up) -> np.ndarray:
     s = np.cross(f, u)
     sl = np.linalg.norm(s)
     if sl < 1e-9:
-        raise ParameterError("camera up must not be parallel to the viewing direction (target − position)")
+        raise ParameterError("camera up (default +Y) must not be parallel to the viewing direction (target − "
+                             "position): give an up across it, e.g. up = [0, 0, -1] for a camera looking straight down")
     s = s / sl
     uu = np.cross(s, f)
     m = np.eye(4)

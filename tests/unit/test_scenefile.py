@@ -698,3 +698,13 @@ def test_the_field_of_view_range_is_the_cameras():
 
     for fov in FOV_RANGE_DEG:
         assert parse_scene_text(f"[camera]\nfov_deg = {fov}\n").scene.camera.fov_deg == fov
+
+
+def test_a_camera_looking_along_up_and_a_later_base_say_what_to_do():
+    """Both messages named a key without the fix (review): a straight-down camera with the default
+    up, and a model whose base is defined further down the file."""
+    with pytest.raises(SceneFileError, match=r"camera\.up: camera up \(default \+Y\) must not be parallel.*"
+                                             r"up = \[0, 0, -1\]"):
+        parse_scene_text("[camera]\nposition = [0, 10, 0]\ntarget = [0, 0, 0]\n")
+    with pytest.raises(SceneFileError, match=r"unknown camera model 'b' \(it is defined later in the file"):
+        parse_scene_text('[camera_model.a]\nbase = "b"\n[camera_model.b]\niso = 200\n')
