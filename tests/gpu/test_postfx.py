@@ -576,6 +576,37 @@ def test_a_near_object_barely_out_of_focus_keeps_its_light(gpu, width, focus, co
     assert sums[0] == pytest.approx(sums[1], rel=rtol)
 
 
+@pytest.mark.parametrize("distance", [6.0, 0.8])
+def test_a_small_blur_stays_centred_and_round(gpu, distance):
+    """A thin-lens blur is a disk around the chief ray. A CoC of 2–8 px reaches only the gather's
+    innermost taps: one tap at (+1, 0) had moved a blurred square 0.8 px (far, CoC 3.6 px) and 1.6 px
+    (near, −4.2 px) to the left and blurred it along x only (σ 2.32 / 2.09 px; found in review). The
+    taps' symmetric pairs and the first pair's cross keep it in place and round."""
+    r = fresh(gpu)
+    r.update("bloom", enabled=False)
+    r.update("tonemap", vignette=0.0)
+    w, h = 160, 120
+    cam = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), model="full-frame 50mm f/1.8", focus_distance=1.5)
+    cam.motion_blur = False
+    s = Scene(background=(0, 0, 0))
+    s.camera = cam
+    px = 2 * distance * np.tan(np.radians(cam.fov_deg) / 2) / h  # metres per pixel there
+    s.add(plane((6 * px, 6 * px)), Material(albedo=(0, 0, 0), emissive=(1, 1, 1), **MATTE),
+          rotation_deg=(90, 0, 0), position=(0, 0, -distance))  # a 6 × 6 px emitter at the centre
+    _, raw = r.run_frame(s, (w, h), ("material.hdr", "dof.hdr", "dof.coc"))
+    assert 3.0 < abs(raw["dof.coc"][h // 2, w // 2]) < 5.0
+    ys, xs = np.mgrid[0:h, 0:w] + 0.5
+
+    def moments(img):
+        m = img[..., 0].astype(np.float64)
+        cx, cy = (m * xs).sum() / m.sum(), (m * ys).sum() / m.sum()
+        return cx, cy, np.sqrt((m * (xs - cx) ** 2).sum() / m.sum()), np.sqrt((m * (ys - cy) ** 2).sum() / m.sum())
+
+    sharp, blurred = moments(raw["material.hdr"]), moments(raw["dof.hdr"])
+    assert abs(blurred[0] - sharp[0]) < 0.05 and abs(blurred[1] - sharp[1]) < 0.05, (sharp, blurred)
+    assert blurred[2] > sharp[2] + 0.3 and abs(blurred[2] - blurred[3]) < 0.05, blurred
+
+
 @pytest.mark.parametrize("width", [100, 101, 103])
 def test_the_far_field_blur_stays_in_place_at_odd_widths(gpu, width):
     """A blurred far bar near the right edge keeps its centre within the 2×2 blocks' ½ px at any

@@ -56,6 +56,12 @@ class DepthOfFieldOptions:
             raise ParameterError(f"dof focus_near {self.focus_near:g} must not exceed focus_far {self.focus_far:g}")
 
 
+def tap_radii(taps: int, radius: float) -> np.ndarray:
+    """numpy mirror of postfx/dof.wgsl tap_radius: the gather's taps in point-symmetric pairs, pair
+    k at radius·√((2k + ½)/taps)."""
+    return radius * np.sqrt((2 * (np.arange(taps) // 2) + 0.5) / taps)
+
+
 def spread_coverage(taps: int, radius: float, h) -> np.ndarray:
     """numpy mirror of postfx/dof.wgsl spread_coverage: the near-field coverage fs_gather gives a
     pixel inside a uniform near field of blur radius ``h`` (half-resolution pixels) — the taps'
@@ -63,7 +69,7 @@ def spread_coverage(taps: int, radius: float, h) -> np.ndarray:
     downsample divides a near block's spread coverage by it, so a uniform near field covers its
     pixels exactly at every blur and a near object spreads the light it has."""
     h = np.asarray(h, np.float64)
-    r = radius * np.sqrt((np.arange(taps) + 0.5) / taps)
+    r = tap_radii(taps, radius)
     inv = 1.0 / np.maximum(h * h, 0.25)
     taps_part = np.clip(h[..., None] - r + 0.5, 0.0, 1.0).sum(axis=-1) * inv * radius * radius / taps
     return taps_part + np.minimum(0.25 * inv, 1.0)

@@ -27,6 +27,7 @@
 #include "lib/postfx.wgsl"
 
 const GOLDEN_ANGLE: f32 = 2.39996323;
+const HALF_TURN: f32 = 3.14159265;
 const IN_FOCUS: f32 = 0.5;  // |CoC| (px) below which a pixel is sharp
 
 @group(0) @binding(0) var t_a: texture_2d<f32>;   // downsample: hdr; gather: dof.half; composite: hdr
@@ -65,6 +66,24 @@ fn near_spread(coc_px: f32) -> f32 {
     return select(0.0, smoothstep(IN_FOCUS, 2.0, coc_px), u_dof.zone.w > 0.5);
 }
 
+// The gather's taps come in point-symmetric pairs (tap 2k at angle k·golden angle, tap 2k + 1
+// opposite it), pair k at R·√((2k + ½)/taps) — the first pair where the first tap was, a pixel out
+// at the default radius, so the smallest blurs keep their taps (an odd count's last tap is alone,
+// near the rim), and fs_gather takes the first pair as a cross of four half taps. Symmetric, a blur
+// that only the first taps reach stays centred and round: one tap at a time, a CoC of 2–8 px had
+// reached only tap 0 at (+1, 0), moved the blurred image 0.3–1.6 px to the left and barely blurred
+// it along y (found in review). (Tried: the pattern turned 90° on every other pixel was round too,
+// but drew a dotted outline along blurred silhouettes; a second pair at a right angle to the first
+// took a third of the x spread from wide blurs.)
+fn tap_radius(i: u32, taps: u32, radius: f32) -> f32 {
+    return radius * sqrt((f32(2u * (i / 2u)) + 0.5) / f32(taps));
+}
+
+// tap i's angle: pair k = ⌊i/2⌋ at k·golden angle and opposite it
+fn tap_angle(i: u32) -> f32 {
+    return f32(i / 2u) * GOLDEN_ANGLE + f32(i & 1u) * HALF_TURN;
+}
+
 // The coverage fs_gather gives a pixel inside a uniform near field of blur radius h (half-res
 // pixels) — Σ over the taps that reach of clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps, plus
 // the centre's min(¼/max(h², ¼), 1) (passes/postfx/dof.py spread_coverage, its numpy mirror) —
@@ -75,12 +94,13 @@ fn spread_coverage(h: f32) -> f32 {
     let taps = u32(u_dof.zone.z);
     let radius = u_dof.zone.w;
     let inv = 1.0 / max(h * h, 0.25);
-    // the taps with rᵢ < h + ½: i + ½ < taps·(h + ½)²/radius²
-    let x = f32(taps) * (h + 0.5) * (h + 0.5) / max(radius * radius, 1e-12) - 0.5;
-    let reach = u32(clamp(ceil(x), 0.0, f32(taps)));
+    // the taps with rᵢ < h + ½ — tap_radius: 2⌊i/2⌋ + ½ < taps·(h + ½)²/radius² — and a pair more
+    // (those past the disk add 0)
+    let x = f32(taps) * (h + 0.5) * (h + 0.5) / max(radius * radius, 1e-12);
+    let reach = u32(clamp(ceil(x) + 1.0, 0.0, f32(taps)));
     var sum = 0.0;
     for (var i = 0u; i < reach; i++) {
-        sum += clamp(h - radius * sqrt((f32(i) + 0.5) / f32(taps)) + 0.5, 0.0, 1.0);
+        sum += clamp(h - tap_radius(i, taps, radius) + 0.5, 0.0, 1.0);
     }
     return sum * inv * radius * radius / f32(taps) + min(0.25 * inv, 1.0);
 }
@@ -164,9 +184,15 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
         behind_sum += centre.rgb;
         behind_n += 1.0;
     }
-    for (var i = 0u; i < taps; i++) {
-        let r = radius * sqrt((f32(i) + 0.5) / f32(taps));
-        let a = f32(i) * GOLDEN_ANGLE;
+    // taps + 2 samples: the first pair is taken as four half taps, a cross (samples taps and
+    // taps + 1 are its ±y half) — the same weight at the same radius, so the same coverage, and the
+    // smallest blurs, which only that pair reaches, spread as far along y as along x
+    for (var i = 0u; i < taps + 2u; i++) {
+        let cross = i >= taps;
+        let j = select(i, i - taps, cross);  // the tap whose radius it takes
+        let r = tap_radius(j, taps, radius);
+        let a = select(tap_angle(i), (f32(j) + 0.5) * HALF_TURN, cross);
+        let part = select(1.0, 0.5, j < 2u);
         let q = p + vec2i(round(vec2f(cos(a), sin(a)) * r));
         let s = textureLoad(t_a, clamp(q, vec2i(0), last), 0);
         // a tap outside the frame sees nothing (light from outside the frame is not in it; clamped
@@ -176,7 +202,7 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
         let is_near = s.a < -IN_FOCUS;
         let d = near_decode(min(s.a, -1.0));  // (a far or in-focus sample: decoded for nothing)
         let h = select(s.a, d.x, is_near) * 0.25;  // the sample's blur radius in half-res pixels
-        let w = clamp(h - r + 0.5, 0.0, 1.0) / max(h * h, 0.25) * seen;
+        let w = clamp(h - r + 0.5, 0.0, 1.0) / max(h * h, 0.25) * seen * part;
         let w_far = select(0.0, w, s.a > IN_FOCUS);
         // a near sample: the part of its block whose light spreads (with the table that makes a
         // uniform field's coverage 1 whatever its blur)
@@ -187,7 +213,7 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
         near_w += w_near;
         // (weights falling to 0 at the disk's edge: a tap that changes side as the disk moves by a
         // pixel changes the estimate a little, not by a whole tap's share)
-        let b = select(seen, 0.0, is_near) * (1.0 - r / (radius + 1.0));
+        let b = select(seen, 0.0, is_near) * (1.0 - r / (radius + 1.0)) * part;
         behind_sum += s.rgb * b;
         behind_n += b;
     }
