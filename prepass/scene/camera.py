@@ -574,6 +574,10 @@ class PhysicalCamera(Camera):
     def model(self, name) -> None:
         if not isinstance(name, str) or name not in self.models:
             raise ParameterError(f"unknown camera model {name!r}; models: {', '.join(map(repr, self.models))}")
+        focus, f = getattr(self, "_focus_distance", None), self.models[name].focal_length_mm
+        if focus is not None and focus * 1000.0 <= f:
+            raise ParameterError(f"camera model {name!r}'s {f:g} mm lens reaches the focus distance {focus:g} m: a "
+                                 "lens focuses only beyond its focal length; set focus_distance farther first")
         self._apply(self.models[name])
         self._model = name
 
@@ -626,7 +630,12 @@ class PhysicalCamera(Camera):
 
     @focal_length_mm.setter
     def focal_length_mm(self, v) -> None:
-        self._focal_length_mm = _number(v, "focal_length_mm", *FOCAL_RANGE_MM, " mm")
+        f = _number(v, "focal_length_mm", *FOCAL_RANGE_MM, " mm")
+        focus = getattr(self, "_focus_distance", None)
+        if focus is not None and focus * 1000.0 <= f:
+            raise ParameterError(f"camera focal_length_mm {f:g} mm reaches the focus distance {focus:g} m: a lens "
+                                 "focuses only beyond its focal length (thin lens); set focus_distance farther first")
+        self._focal_length_mm = f
 
     @property
     def fov_deg(self) -> float:
@@ -688,7 +697,14 @@ class PhysicalCamera(Camera):
 
     @focus_distance.setter
     def focus_distance(self, v) -> None:
-        self._focus_distance = None if v is None else _number(v, "focus_distance", *FOCUS_RANGE_M, " m")
+        d = None if v is None else _number(v, "focus_distance", *FOCUS_RANGE_M, " m")
+        f = getattr(self, "_focal_length_mm", None)
+        if d is not None and f is not None and d * 1000.0 <= f:
+            # no real image (thin lens: 1/f = 1/S + 1/S', S > f); it had been taken and clamped to
+            # 1.001·f, a CoC of 57 m on a 24 mm sensor (found in review)
+            raise ParameterError(f"camera focus_distance {d:g} m is inside the focal length {f:g} mm: a lens "
+                                 f"focuses only beyond it; give more than {f / 1000.0:g} m")
+        self._focus_distance = d
 
     # -- exposure ------------------------------------------------------------------
     @property

@@ -320,3 +320,37 @@ def test_a_camera_beyond_float32_range_is_refused_by_name():
     c = Camera(position=(1e30, 0, 0), target=(0, 0, 0), up=(0, 1e300, 0))
     assert np.isfinite(c.view_matrix()).all()
     np.testing.assert_allclose(c.view_matrix()[1, :3], (0, 1, 0))
+
+
+def test_a_focus_inside_the_focal_length_is_refused():
+    """A thin lens forms no image of a plane nearer than its focal length: focus_distance 0.05 m on
+    a 200 mm lens had been taken and clamped to 1.001·f, a CoC of 57 m on a 24 mm sensor (review).
+    Refused from whichever side: the focus, the focal length, or a model's lens; nothing changes."""
+    cam = PhysicalCamera(focal_length_mm=200, aperture=2.8)
+    with pytest.raises(ParameterError, match=r"focus_distance 0\.05 m is inside the focal length 200 mm.*0\.2 m"):
+        cam.focus_distance = 0.05
+    cam.focus_distance = 0.5
+    with pytest.raises(ParameterError, match=r"focal_length_mm 600 mm reaches the focus distance 0\.5 m"):
+        cam.focal_length_mm = 600
+    models = {**CAMERA_MODELS, "tele": make_camera_model("tele", base="pinhole", focal_length_mm=800.0)}
+    cam = PhysicalCamera(focal_length_mm=50, models=models)
+    cam.focus_distance = 0.5
+    with pytest.raises(ParameterError, match=r"camera model 'tele''s 800 mm lens reaches the focus distance 0\.5 m"):
+        cam.model = "tele"
+    assert cam.focal_length_mm == 50 and cam.model is None and cam.focus_distance == 0.5
+
+
+@pytest.mark.parametrize("kelvin, source", [(2700, "blackbody"), (3200, "blackbody"), (5003, "daylight"),
+                                            (6504, "daylight"), (7504, "daylight"), (12000, "daylight")])
+def test_a_white_balance_neutralises_the_illuminant_it_names(kelvin, source):
+    """A camera balanced for K turns a K white to display white: tungsten (a blackbody) at 2700 and
+    3200 K, CIE daylight (D50, D65, D75, …) from 4500 K. The blackbody shifted by D65's offset from
+    the locus at every temperature had left tungsten 5 % red and 10 % blue (found in review)."""
+    from prepass.passes.postfx.color import RGB_TO_XYZ, daylight_uv, planck_uv, uv_to_xyz, white_balance_matrix
+
+    uv = planck_uv(kelvin) if source == "blackbody" else daylight_uv(kelvin)
+    white = np.linalg.inv(RGB_TO_XYZ) @ uv_to_xyz(uv)  # the illuminant's white in linear sRGB
+    out = white_balance_matrix(kelvin) @ white
+    assert np.abs(out / out[1] - 1.0).max() < 2e-3, out / out[1]
+    if kelvin == 6504:
+        assert np.abs(white_balance_matrix(6504) - np.eye(3)).max() < 1e-12

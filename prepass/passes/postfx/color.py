@@ -3,10 +3,11 @@
 
 The camera's ``white_balance_k`` names the illuminant it neutralises: a camera balanced for 3200 K
 tungsten turns a 3200 K white to display white, and daylight (the renderer's white, D65) bluish.
-The illuminant's chromaticity follows the Planckian locus (Krystek 1985's rational fit in CIE
-1960 uv, 1000–15000 K) *shifted so that 6504 K is exactly the library's white* (the white of
-lib/color.wgsl's RGB→XYZ, D65 to four digits): ``white_balance_k = 6504, tint = 0`` is the
-identity. ``tint`` moves the illuminant perpendicular to the locus, +1 = 0.02 Δuv towards green
+The illuminant's chromaticity (``illuminant_uv``) is a blackbody's below 3500 K (the Planckian
+locus: Krystek 1985's rational fit in CIE 1960 uv), CIE daylight's from 4500 K (the D series, on
+which D65 is 6504 K), blended between, and shifted by the few 10⁻⁵ that make 6504 K exactly the
+library's white (the white of lib/color.wgsl's RGB→XYZ, D65 to four digits):
+``white_balance_k = 6504, tint = 0`` is the identity. ``tint`` moves the illuminant perpendicular to the locus, +1 = 0.02 Δuv towards green
 (so the picture turns magenta, as in photo editors).
 """
 
@@ -49,9 +50,39 @@ def library_white() -> np.ndarray:
     return RGB_TO_XYZ @ np.ones(3)
 
 
+def daylight_uv(t_k) -> np.ndarray:
+    """CIE 1960 (u, v) of the CIE daylight illuminant at ``t_k`` kelvin (the D series, CIE 15:2004's
+    x_D(T) for 4000–25000 K and y_D = −3x² + 2.87x − 0.275; D65 at 6504 K)."""
+    t = np.asarray(t_k, np.float64)
+    x = np.where(t <= 7000.0, -4.6070e9 / t ** 3 + 2.9678e6 / t ** 2 + 0.09911e3 / t + 0.244063,
+                 -2.0064e9 / t ** 3 + 1.9018e6 / t ** 2 + 0.24748e3 / t + 0.237040)
+    y = -3.0 * x * x + 2.870 * x - 0.275
+    return np.stack([4.0 * x / (-2.0 * x + 12.0 * y + 3.0), 6.0 * y / (-2.0 * x + 12.0 * y + 3.0)], axis=-1)
+
+
+#: illuminants from here up are daylight (the D series), from DAYLIGHT_FROM[0] down blackbodies
+#: (tungsten): between, the one fades into the other
+DAYLIGHT_FROM = (3500.0, 4500.0)
+
+
+def illuminant_uv(t_k) -> np.ndarray:
+    """CIE 1960 (u, v) of the white ``white_balance_k = t_k`` names (tint 0): a blackbody below
+    3500 K (tungsten, candles), CIE daylight from 4500 K (the D series lies ~0.003 Δuv above the
+    Planckian locus), a smooth blend between — shifted by the few 10⁻⁵ that make 6504 K exactly the
+    library's white. (A blackbody shifted by D65's offset at every temperature had left tungsten
+    under a 3200 K balance 5 % red and 10 % blue of neutral: found in review.)"""
+    t = np.asarray(t_k, np.float64)
+    lo, hi = DAYLIGHT_FROM
+    s = np.clip((t - lo) / (hi - lo), 0.0, 1.0)
+    w = (s * s * (3.0 - 2.0 * s))[..., None]
+    t_day = np.maximum(t, hi)
+    residual = xyz_to_uv(library_white()) - daylight_uv(NEUTRAL_K)
+    return planck_uv(t) + w * (daylight_uv(t_day) - planck_uv(t_day) + residual)
+
+
 def illuminant_xyz(t_k: float, tint: float = 0.0) -> np.ndarray:
     """XYZ (Y = 1) of the illuminant the camera neutralises at ``t_k`` K with ``tint``."""
-    uv = planck_uv(t_k) - planck_uv(NEUTRAL_K) + xyz_to_uv(library_white())
+    uv = illuminant_uv(t_k)
     if tint:
         h = 1.0
         d = planck_uv(t_k + h) - planck_uv(t_k - h)
