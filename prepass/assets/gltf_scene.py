@@ -117,7 +117,7 @@ def convert_material(m, textures) -> Material:
 
 def _unlit_material(m, textures) -> Material:
     """KHR_materials_unlit: the base colour (factor × texture × COLOR_0) shown as it is, whatever
-    the lights — as emission of that colour (relative to the exposure: 1 is display white; the
+    the lights — as emission of that colour (relative to the exposure: 1 is exposed 1; the
     vertex colour multiplies it: ``emissive_vertex_color``) on a black surface without specular.
     The base texture stays for the alpha of masked and blended materials; the extension leaves the
     lit inputs (metallic-roughness, normal, occlusion, emissive) unused."""

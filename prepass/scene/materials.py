@@ -15,7 +15,7 @@ Two models share one set of instance parameters, evaluated per pixel in
 Both may carry textures: base colour (sRGB), metallic-roughness (linear, B = metal, G = rough),
 a normal map (tangent space, or partial-derivative — see lib/normals.wgsl), occlusion (R,
 scales the ambient term) and emissive (sRGB). ``emissive`` is radiance *relative to the
-exposure*: 1.0 shows as display white whatever the camera's exposure (documented choice: glTF
+exposure*: 1.0 is exposed 1.0 whatever the camera's exposure settings (documented choice: glTF
 emissive values carry no physical unit).
 
 Coverage: ``alpha_mode="opaque"`` (the default) draws every fragment; ``"mask"`` (glTF alphaMode
@@ -168,7 +168,7 @@ class Material:
     model: str = "blinn"
     metallic: float = 0.0  # pbr
     roughness: float = 0.5  # pbr, perceptual roughness in [0, 1]
-    emissive: tuple = (0.0, 0.0, 0.0)  # relative to the exposure (1 = display white)
+    emissive: tuple = (0.0, 0.0, 0.0)  # relative to the exposure (1 = exposed 1: docs/materials.md)
     normal_scale: float = 1.0
     normal_map_kind: str = "tangent"
     occlusion_strength: float = 1.0

@@ -14,7 +14,7 @@ keeps every point ``size`` pixels wide at any distance; ``(0, 0, 1)`` makes it s
 an object of fixed world size. :func:`point_size` is the numpy mirror of lib/particles.wgsl
 ``point_size``.
 
-Colours are emitted radiance *relative to the exposure* (1 = display white, like
+Colours are emitted radiance *relative to the exposure* (1 = exposed 1, like
 ``Material.emissive``): particles are light, not lit. ``blend="additive"`` adds colour·alpha (fire,
 sparks: order does not matter); ``"alpha"`` composites over what is behind (smoke, dust),
 back to front. An optional sprite ``texture`` (sRGB, its alpha multiplying the particle's) covers

@@ -1,8 +1,8 @@
 """Bloom (frame pass ``"bloom"``): the light a real lens scatters around bright highlights.
 
 1. prefilter: the exposed HDR image at half resolution, thresholded with a soft knee
-   (lib/postfx.wgsl ``bloom_threshold``: only what exceeds ``threshold`` — exposed units, 1.0 is
-   display white — blooms; ``knee`` softens the cut);
+   (lib/postfx.wgsl ``bloom_threshold``: only what exceeds ``threshold`` — exposed units, before the
+   tone curve — blooms; ``knee`` softens the cut);
 2. a chain of ``levels`` images, each half the size of the one before (odd sizes round up, so
    every texel covers a 2×2 block of the level before, or its last row or column: the levels stay
    registered with the image at every size);
@@ -49,7 +49,7 @@ def gaussian_taps(sigma: float) -> tuple[np.ndarray, np.ndarray]:
 class BloomOptions:
     enabled: bool | None = None  # None: on when the strength (or the camera model's bloom) is > 0
     strength: float | None = None  # [0, 4]; None: the camera model's bloom (else 0.04)
-    threshold: float = 1.0  # exposed value where bloom starts (1 = display white), [0, 1000]
+    threshold: float = 1.0  # exposed value where bloom starts (before the tone curve), [0, 1000]
     knee: float = 0.5  # soft knee half-width, [0, 100]
     sigma: float = 1.5  # Gaussian σ in texels of each level, [0.5, 2.5] (the 9 taps cover ±4)
     levels: int = 5  # half-resolution levels, [1, 8]
