@@ -292,8 +292,15 @@ class Material:
         return out
 
 
+def shaded_power(power):
+    """The power every renderer shades with (lib/material.wgsl shading_inputs): the G-buffer's 12.4
+    fixed point, 1/16 steps — for a Blinn-Phong material and a mapped PBR one alike."""
+    return np.round(np.clip(np.asarray(power, np.float64), 0.0, 4095.9375) * 16.0) / 16.0
+
+
 def pbr_to_blinn(base, metallic, roughness):
-    """numpy mirror of the pbr mapping in lib/material.wgsl → (albedo, specular, power)."""
+    """numpy mirror of the pbr mapping in lib/material.wgsl → (albedo, specular, power); the
+    renderers then shade with ``shaded_power(power)`` (roughness 0.9: 1.0625, not 1.0483)."""
     base = np.asarray(base, np.float64)
     m = np.asarray(metallic, np.float64)[..., None]
     alpha = np.asarray(roughness, np.float64) ** 2

@@ -1341,6 +1341,9 @@ def test_shading_inputs(gpu):
     blinn = ~pbr
     assert np.array_equal(s_o[blinn, :3], specular[blinn, :3])
     assert np.array_equal(a_p[blinn, 3], ref.decode_power(ref.encode_power(specular[blinn, 3])))
+    from prepass.scene.materials import shaded_power  # the public mirror of the same steps
+
+    assert np.array_equal(a_p[blinn, 3], shaded_power(specular[blinn, 3]))
     assert (a_p[:, 3] * 16 == np.round(a_p[:, 3] * 16)).all()
     rough = np.clip(params[:, 1].astype(np.float64) * mr[:, 1], 0, 1)
     scale = 2.0 / np.maximum(rough ** 4, 1e-8) + 2.0
@@ -1434,3 +1437,23 @@ def test_vertex_alpha_slack(gpu):
     o = f32([0.0, -0.5, -1.0, -1e-7])
     got = run(gpu, "lib/instance.wgsl", "vec4f(vertex_alpha_slack(o.x), 0.0, 0.0, 0.0)", o=o)[:, 0]
     np.testing.assert_array_equal(got, np.float32([0.0, 4.8e-7, 4.8e-7, 4.8e-7]))
+
+
+def test_cross_direction(gpu):
+    """lib/view.wgsl cross_direction: the unit direction of a × b from pixel steps of any size —
+    formed directly, steps of 10⁻¹⁰ m gave a squared length below float32's smallest normal
+    number, flushed to 0 (SSAO's depth normal NaN, found in review); a zero or parallel pair
+    gives a zero vector."""
+    r = rng(47)
+    a, b = units(r, N), units(r, N)
+    scale = 10.0 ** r.uniform(-19, 18, size=(N, 2))
+    a32, b32 = f32(a * scale[:, :1]), f32(b * scale[:, 1:])
+    got = run(gpu, VIEW, "vec4f(cross_direction(a.xyz, b.xyz), 0.0)", a=a32, b=b32)[:, :3]
+    c = np.cross(a32.astype(np.float64), b32.astype(np.float64))
+    want = c / np.linalg.norm(c, axis=1, keepdims=True)
+    ok = np.abs((a * b).sum(1)) < 0.999  # not nearly parallel (the direction is ill-conditioned there)
+    assert abs_err(got[ok], want[ok]) < 2e-6
+    edges = f32(np.array([[0, 0, 0], [1, 2, 3], [1e-30, 0, 0], [2e-30, 0, 0], [1e-20, 0, 0], [0, 1e-20, 0]]))
+    got = run(gpu, VIEW, "vec4f(cross_direction(a.xyz, b.xyz), 0.0)", a=edges[[0, 1, 2, 4]],
+              b=edges[[1, 1, 3, 5]])[:, :3]
+    assert np.array_equal(got[:3], np.zeros((3, 3))) and abs_err(got[3:], [[0, 0, 1]]) < 1e-6

@@ -567,3 +567,20 @@ def test_a_texture_assigned_again_is_checked_and_uploaded_again(gpu):
     assert len(r.data._texset_groups) == 1
     assert blue[2] > 0.5 and blue[0] < 0.05, blue
     assert np.array_equal(blue, create_renderer("lightprepass", gpu).render(scene, (16, 16), ("hdr",))["hdr"][8, 8])
+
+
+@pytest.mark.parametrize("s", [1e-6, 2e-7])
+def test_a_plane_scaled_small_in_its_own_plane_keeps_its_normal(gpu, s):
+    """plane((1, 1)) at scale (s, 1, s) is plane((s, s)): the normal matrix's column for its normal
+    is s², which safe_normalize took for a zero vector, and the floor was lit as if it faced the
+    camera (0.327 instead of 0.573 at s = 10⁻⁶, found in review). lib/instance.wgsl normal_matrix."""
+    mat = Material(albedo=(0.6, 0.6, 0.6), specular=(0.0, 0.0, 0.0))
+    want = 0.6 / np.pi * 3.0
+    for name in ("lightprepass", "forward", "deferred"):
+        scene = Scene(ambient=(0.0, 0.0, 0.0), ev100=0.0)
+        scene.camera = Camera(position=(0, 4 * s, 2 * s), target=(0, 0, 0), fov_deg=40, near=1e-9)
+        scene.add(plane((1, 1)), mat, scale=(s, 1.0, s))
+        scene.lights.add_directional((0, -1, 0), (1, 1, 1), 3.0)
+        hdr = create_renderer(name, gpu).render(scene, SIZE, ("hdr",))["hdr"]
+        centre = hdr[SIZE[1] // 2 - 4: SIZE[1] // 2 + 4, SIZE[0] // 2 - 4: SIZE[0] // 2 + 4, 0]
+        assert np.abs(centre - want).max() < 0.01 * want, (name, centre.mean(), want)

@@ -477,3 +477,17 @@ def test_the_depth_normal_keeps_a_two_texel_pole_beside_a_sloped_wall():
     depth = np.tile(crease, (7, 1))
     n = depth_normals_np(pixel_positions_np(depth, terms), depth > 0, terms, depth=depth)
     assert abs(n[3, 5, 0]) < 1e-3, n[3, 5]
+
+
+@pytest.mark.parametrize("size", [(64, 48), (256, 192)])
+def test_a_wall_at_micro_scale_is_unoccluded(gpu, size):
+    """A wall 10⁻⁸ m in front of a camera with near 10⁻⁹ m (NEAR_MIN allows it): the depth normal's
+    cross product of two pixel steps underflowed float32 and was NaN, and every pixel's ambient
+    went black with SSAO or SSGI on (found in review). lib/view.wgsl cross_direction."""
+    s = Scene(ambient=(1.0, 1.0, 1.0))
+    s.camera = Camera(position=(0, 0, 0), target=(0, 0, -1), fov_deg=60, near=1e-9)
+    s.add(plane((4e-8, 4e-8)), GREY, position=(0, 0, -1e-8), rotation_deg=(90, 0, 0))
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("ssao", enabled=True)
+    ao = r.render(s, size, ("ao",))["ao"]
+    assert np.isfinite(ao).all() and ao[4:-4, 4:-4].min() > 0.98, ao.min()

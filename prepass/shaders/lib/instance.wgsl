@@ -37,8 +37,14 @@ fn normal_matrix(model: mat4x4f) -> mat3x3f {
     let b = model[1].xyz * k;
     let c = model[2].xyz * k;
     let bc = cross(b, c);
-    let sign = select(1.0, -1.0, dot(a, bc) < 0.0);
-    return mat3x3f(bc * sign, cross(c, a) * sign, cross(a, b) * sign);
+    let ca = cross(c, a);
+    let ab = cross(a, b);
+    // and the cofactor columns by their own longest: a plane scaled (s, 1, s) has a normal column of
+    // s², which safe_normalize took for zero below s ≈ 10⁻⁶ (the floor then lit as if facing the
+    // camera, found in review); now its normal keeps s
+    let t = max(max(length(bc), length(ca)), length(ab));
+    let sign = select(1.0, -1.0, dot(a, bc) < 0.0) * select(1.0 / t, 1.0, t == 0.0);
+    return mat3x3f(bc * sign, ca * sign, ab * sign);
 }
 
 fn instance_world_normal(inst: Instance, n: vec3f) -> vec3f {

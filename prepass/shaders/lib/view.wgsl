@@ -35,6 +35,22 @@ fn linear_depth(depth: f32, near: f32) -> f32 {
     return near / max(depth, 1e-30);
 }
 
+// The unit direction of a × b for pixel steps of any size: a step outside [10⁻⁶, 10⁶] (largest
+// component) is divided by its largest component first — formed directly, the cross product of two
+// steps of ~10⁻¹⁰ m has a squared length below float32's smallest normal number, which the GPU
+// flushes to 0: SSAO's depth normal then was NaN and every pixel of a wall 10⁻⁸ m away black (found
+// in review). Inside that range it is normalize(cross(a, b)) exactly, with its usual rounding (the
+// SSGI gather's facing test on coplanar samples follows that rounding). a ∥ b (or a zero) gives a
+// zero vector, never NaN.
+fn cross_direction(a: vec3f, b: vec3f) -> vec3f {
+    let sa = max(max(abs(a.x), abs(a.y)), abs(a.z));
+    let sb = max(max(abs(b.x), abs(b.y)), abs(b.z));
+    let ka = select(1.0, 1.0 / max(sa, 1e-37), sa < 1e-6 || sa > 1e6);
+    let kb = select(1.0, 1.0 / max(sb, 1e-37), sb < 1e-6 || sb > 1e6);
+    let c = cross(a * ka, b * kb);
+    return select(vec3f(0.0), normalize(c), dot(c, c) > 1e-37);
+}
+
 // The geometric normal of the facet at view-space point p (the shadow lookups' slope bias: the
 // G-buffer holds the normal-mapped one) from the surface points of the pixels left/right (x0, x1)
 // and above/below (y0, y1), each with, in w, how far its depth is from p's (infinite for a pixel
@@ -47,12 +63,10 @@ fn facet_from_neighbours(p: vec3f, x0: vec4f, x1: vec4f, y0: vec4f, y1: vec4f, v
                          fallback: vec3f) -> vec3f {
     let dx = select(x1.xyz - p, p - x0.xyz, x0.w < x1.w);
     let dy = select(y1.xyz - p, p - y0.xyz, y0.w < y1.w);
-    let c = cross(dx, dy);
-    let len2 = dot(c, c);
-    if (!(len2 > 1e-30) || !(len2 < 1e30) || min(x0.w, x1.w) > 1e38 || min(y0.w, y1.w) > 1e38) {
+    let g = cross_direction(dx, dy);  // (steps of any size: see above)
+    if (!(dot(g, g) > 0.5) || min(x0.w, x1.w) > 1e38 || min(y0.w, y1.w) > 1e38) {
         return fallback;
     }
-    let g = c * inverseSqrt(len2);
     return select(-g, g, dot(g, view_dir) >= 0.0);
 }
 

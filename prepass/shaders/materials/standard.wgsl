@@ -307,7 +307,8 @@ fn forward_shadow_needed(inc: Incident, n: vec3f) -> bool {
 // one differ where a pixel's neighbour lies on the next facet or surface).
 fn derivative_facet_normal(in: VsOut) -> vec3f {
     let p = shading_position(in);
-    let g = safe_normalize(cross(dpdx(p), dpdy(p)), vec3f(0.0, 0.0, 1.0));
+    let c = cross_direction(dpdx(p), dpdy(p));  // (derivatives of any size)
+    let g = select(vec3f(0.0, 0.0, 1.0), c, dot(c, c) > 0.5);
     return select(-g, g, dot(g, -p) >= 0.0);
 }
 

@@ -171,7 +171,7 @@ fn axis_difference(px: vec2i, p: vec3f, step: vec2i) -> vec3f {
 fn depth_normal(px: vec2i, p: vec3f) -> vec3f {
     let dx = axis_difference(px, p, vec2i(1, 0));
     let dy = axis_difference(px, p, vec2i(0, 1));
-    let n = normalize(cross(dy, dx));
+    let n = cross_direction(dy, dx);  // (not normalize(cross): steps of 10⁻¹⁰ m underflowed to NaN)
     return select(n, -n, dot(n, -p) < 0.0);
 }
 
