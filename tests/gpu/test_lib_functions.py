@@ -1443,7 +1443,7 @@ def test_cross_direction(gpu):
     """lib/view.wgsl cross_direction: the unit direction of a × b from pixel steps of any size —
     formed directly, steps of 10⁻¹⁰ m gave a squared length below float32's smallest normal
     number, flushed to 0 (SSAO's depth normal NaN, found in review); a zero or parallel pair
-    gives a zero vector."""
+    gives NaN (normalize's), which its callers' comparisons reject."""
     r = rng(47)
     a, b = units(r, N), units(r, N)
     scale = 10.0 ** r.uniform(-19, 18, size=(N, 2))
@@ -1456,4 +1456,4 @@ def test_cross_direction(gpu):
     edges = f32(np.array([[0, 0, 0], [1, 2, 3], [1e-30, 0, 0], [2e-30, 0, 0], [1e-20, 0, 0], [0, 1e-20, 0]]))
     got = run(gpu, VIEW, "vec4f(cross_direction(a.xyz, b.xyz), 0.0)", a=edges[[0, 1, 2, 4]],
               b=edges[[1, 1, 3, 5]])[:, :3]
-    assert np.array_equal(got[:3], np.zeros((3, 3))) and abs_err(got[3:], [[0, 0, 1]]) < 1e-6
+    assert not np.isfinite(got[:3]).any(axis=1).any() and abs_err(got[3:], [[0, 0, 1]]) < 1e-6

@@ -40,15 +40,16 @@ fn linear_depth(depth: f32, near: f32) -> f32 {
 // steps of ~10⁻¹⁰ m has a squared length below float32's smallest normal number, which the GPU
 // flushes to 0: SSAO's depth normal then was NaN and every pixel of a wall 10⁻⁸ m away black (found
 // in review). Inside that range it is normalize(cross(a, b)) exactly, with its usual rounding (the
-// SSGI gather's facing test on coplanar samples follows that rounding). a ∥ b (or a zero) gives a
-// zero vector, never NaN.
+// SSGI gather's facing test on coplanar samples follows that rounding). a ∥ b (or a zero) gives
+// NaN, as normalize does: callers test the result (a NaN fails every comparison). (Returned
+// through select(0, normalize(c), |c|² > ε) instead, it made llvmpipe keep ~0.5 MB per SSAO frame:
+// tests/gpu/test_ssao_api.py's growth test.)
 fn cross_direction(a: vec3f, b: vec3f) -> vec3f {
     let sa = max(max(abs(a.x), abs(a.y)), abs(a.z));
     let sb = max(max(abs(b.x), abs(b.y)), abs(b.z));
     let ka = select(1.0, 1.0 / max(sa, 1e-37), sa < 1e-6 || sa > 1e6);
     let kb = select(1.0, 1.0 / max(sb, 1e-37), sb < 1e-6 || sb > 1e6);
-    let c = cross(a * ka, b * kb);
-    return select(vec3f(0.0), normalize(c), dot(c, c) > 1e-37);
+    return normalize(cross(a * ka, b * kb));
 }
 
 // The geometric normal of the facet at view-space point p (the shadow lookups' slope bias: the
