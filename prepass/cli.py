@@ -559,6 +559,12 @@ def run() -> None:
     except OSError as exc:
         if exc.errno == errno.EPIPE:  # click quiets a closed pipe itself; anything left is the same
             sys.exit(1)
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        code = tb.tb_frame.f_code if tb is not None else None
+        if code is None or code.co_name != "echo" or "click" not in code.co_filename:
+            raise  # not click's own output failing: a bug, with its traceback
         with contextlib.suppress(OSError):
             click.echo(f"prepass: error: cannot write to standard output ({exc.strerror or exc})", err=True)
         sys.exit(1)

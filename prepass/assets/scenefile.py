@@ -960,7 +960,9 @@ class _Builder:
             # must not reframe the shot to the default model's 50 mm, 27°)
             kw["fov_deg"] = Camera().fov_deg
         try:
-            return PhysicalCamera(models=all_models, **kw)
+            cam = PhysicalCamera(models=all_models, **kw)
+            cam.check()  # what only the whole camera shows (a focus inside the focal length) names its key
+            return cam
         except ParameterError as e:
             self.attribute(e, kp, _CAMERA_KEYS)
 
@@ -1003,8 +1005,9 @@ class _Builder:
             base = kw.pop("base", None)
             known = {**CAMERA_MODELS, **out}
             if base is not None and base not in known:
-                later = " (it is defined later in the file: a base must come before the models built on it)" \
-                    if base in t else ""
+                later = (" (a model cannot be its own base)" if base == name else
+                         " (it is defined later in the file: a base must come before the models built on it)"
+                         if base in t else "")
                 self.fail(mkp + ("base",), f"unknown camera model {base!r}{later}; available: "
                                            f"{', '.join(map(repr, known))}")
             try:

@@ -361,6 +361,7 @@ class SceneData:
         # refused frame then leaves the shadow cache as it was (a new epoch redrew every map: under
         # a budget the shadows took frames to come back, found in review)
         packed = self._pack_lights(scene.lights, view, exposure)
+        check_material_rows(scene.material_rows)  # (likewise: the documented views are written in place)
         self._started = True
         reshaped_meshes = self._upload_meshes(scene.meshes)
         self.view_matrix, self.proj_matrix = view, proj
@@ -479,9 +480,7 @@ class SceneData:
         if self._staging is None or len(self._staging) < n:
             self._staging = np.empty((max(n, 16) * 2, INSTANCE_ROW_FLOATS), np.float32)
         both = np.concatenate([order, t_order]) if len(t_order) else order
-        rows = pack_instance_rows(world, scene.material_rows, order=both, out=self._staging)
-        check_material_rows(rows[:, 16:], both, scene.material_rows)
-        self.instances.write(rows)
+        self.instances.write(pack_instance_rows(world, scene.material_rows, order=both, out=self._staging))
         t4 = time.perf_counter()
         self.cpu_ms = {"transforms": (t1 - t0) * 1e3, "cull": (t2 - t1) * 1e3, "sort": (t3 - t2) * 1e3,
                        "pack+upload": (t4 - t3) * 1e3, "visible": n, "objects": scene.object_count}
@@ -861,25 +860,27 @@ class SceneData:
         return bg
 
 
-def check_material_rows(packed: np.ndarray, objects: np.ndarray, material_rows: np.ndarray) -> None:
-    """The drawn objects' albedo, metallic, specular (in [0, 1]) and power (in [MIN_POWER,
-    MAX_POWER]) as this frame packed them (``packed`` its material columns, of ``objects``):
-    ``scene.albedo`` / ``specular`` / ``power`` are views edited in place, past Material's checks —
-    a NaN had gone into the images and an HDR dataset unremarked (found in review). Four
-    reductions over the visible rows; the message names the first bad object and column."""
-    if not len(packed):
+def check_material_rows(rows: np.ndarray) -> None:
+    """Every object's albedo, metallic, specular (in [0, 1]) and power (in [MIN_POWER, MAX_POWER])
+    in ``rows`` (``scene.material_rows``): ``scene.albedo`` / ``specular`` / ``power`` are views
+    edited in place, past Material's checks — a NaN had gone into the images and an HDR dataset
+    unremarked (found in review). Checked first in a frame, as the lights are, so a refused frame
+    changes nothing (checked after the cull, on the drawn objects only, a refusal had flushed the
+    shadow cache); four reductions, ~0.012 µs an object. The message names the first bad object
+    and column."""
+    if not len(rows):
         return
-    a, p = packed[:, 0:7], packed[:, 7]
+    a, p = rows[:, 0:7], rows[:, 7]
     if a.min() >= 0.0 and a.max() <= 1.0 and p.min() >= MIN_POWER and p.max() <= MAX_POWER:
         return  # (NaN fails every comparison)
     for cols, name, lo, hi in ((slice(0, 3), "scene.albedo[{}]", 0.0, 1.0),
                                (slice(3, 4), "scene.material_rows[{}, 3] (metallic)", 0.0, 1.0),
                                (slice(4, 7), "scene.specular[{}]", 0.0, 1.0),
                                (slice(7, 8), "scene.power[{}]", MIN_POWER, MAX_POWER)):
-        v = material_rows[objects, cols]
+        v = rows[:, cols]
         bad = np.flatnonzero(~((v >= lo) & (v <= hi)).all(axis=1))
         if len(bad):
             value = v[bad[0]]
             shown = value.tolist() if len(value) > 1 else float(value[0])
-            raise ParameterError(f"{name.format(int(objects[bad[0]]))} is {shown}: it must be in [{lo:g}, {hi:g}] "
+            raise ParameterError(f"{name.format(int(bad[0]))} is {shown}: it must be in [{lo:g}, {hi:g}] "
                                  "(written in place since the object was added?)")

@@ -574,10 +574,6 @@ class PhysicalCamera(Camera):
     def model(self, name) -> None:
         if not isinstance(name, str) or name not in self.models:
             raise ParameterError(f"unknown camera model {name!r}; models: {', '.join(map(repr, self.models))}")
-        focus, f = getattr(self, "_focus_distance", None), self.models[name].focal_length_mm
-        if focus is not None and focus * 1000.0 <= f:
-            raise ParameterError(f"camera model {name!r}'s {f:g} mm lens reaches the focus distance {focus:g} m: a "
-                                 "lens focuses only beyond its focal length; set focus_distance farther first")
         self._apply(self.models[name])
         self._model = name
 
@@ -630,12 +626,7 @@ class PhysicalCamera(Camera):
 
     @focal_length_mm.setter
     def focal_length_mm(self, v) -> None:
-        f = _number(v, "focal_length_mm", *FOCAL_RANGE_MM, " mm")
-        focus = getattr(self, "_focus_distance", None)
-        if focus is not None and focus * 1000.0 <= f:
-            raise ParameterError(f"camera focal_length_mm {f:g} mm reaches the focus distance {focus:g} m: a lens "
-                                 "focuses only beyond its focal length (thin lens); set focus_distance farther first")
-        self._focal_length_mm = f
+        self._focal_length_mm = _number(v, "focal_length_mm", *FOCAL_RANGE_MM, " mm")
 
     @property
     def fov_deg(self) -> float:
@@ -697,14 +688,9 @@ class PhysicalCamera(Camera):
 
     @focus_distance.setter
     def focus_distance(self, v) -> None:
-        d = None if v is None else _number(v, "focus_distance", *FOCUS_RANGE_M, " m")
-        f = getattr(self, "_focal_length_mm", None)
-        if d is not None and f is not None and d * 1000.0 <= f:
-            # no real image (thin lens: 1/f = 1/S + 1/S', S > f); it had been taken and clamped to
-            # 1.001·f, a CoC of 57 m on a 24 mm sensor (found in review)
-            raise ParameterError(f"camera focus_distance {d:g} m is inside the focal length {f:g} mm: a lens "
-                                 f"focuses only beyond it; give more than {f / 1000.0:g} m")
-        self._focus_distance = d
+        # (a focus inside the focal length is refused by check(), once the lens is settled: here it
+        # would depend on the order the settings are given, found in review)
+        self._focus_distance = None if v is None else _number(v, "focus_distance", *FOCUS_RANGE_M, " m")
 
     # -- exposure ------------------------------------------------------------------
     @property
@@ -722,6 +708,18 @@ class PhysicalCamera(Camera):
     @property
     def aperture_diameter_mm(self) -> float:
         return self._focal_length_mm / self._aperture
+
+    def check(self) -> None:
+        """Camera.check, and with depth of field on, a set focus distance beyond the focal length:
+        a thin lens forms no image of a plane at or inside it (1/f = 1/S + 1/S', S > f). Checked
+        here, each frame, so the order the settings are given in does not matter. A focus taken
+        from the target's distance is not refused: nearer than the lens can focus, it focuses as
+        near as it can (1.001·f) and the frame is blurred, as a real lens is."""
+        super().check()
+        f, focus = self._focal_length_mm, self._focus_distance
+        if self._dof and focus is not None and focus * 1000.0 <= f:
+            raise ParameterError(f"camera focus_distance {focus:g} m is inside the focal length {f:g} mm: a lens "
+                                 f"focuses only beyond it; give more than {f / 1000.0:g} m, or turn dof off")
 
     def coc_mm(self, distance_m) -> np.ndarray:
         """Signed circle-of-confusion diameter on the sensor (mm) of points at ``distance_m``

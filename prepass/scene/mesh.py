@@ -73,8 +73,9 @@ class Mesh:
         self.check_deformers()
 
     def _column(self, attr: str, value, width: int) -> np.ndarray:
-        """A vertex attribute as (V, width) float32. Only that shape is taken: a reshape had taken a
-        transposed (width, V) array, which has as many numbers, and scrambled the mesh."""
+        """A vertex attribute as (V, width) float32, from that shape or flat (V·width,). No other: a
+        reshape had taken a transposed (width, V) array, which has as many numbers, and scrambled
+        the mesh."""
         try:
             a = np.ascontiguousarray(value, dtype=np.float32)
         except (TypeError, ValueError) as exc:
@@ -82,6 +83,8 @@ class Mesh:
                                  f"({exc})") from None
         if a.size == 0:
             return a.reshape(0, width)
+        if a.ndim == 1 and a.size % width == 0:  # flat rows (V·width,): one reading only
+            return a.reshape(-1, width)
         if a.ndim != 2 or a.shape[1] != width:
             hint = " (transposed? pass the array's .T)" if a.ndim == 2 and a.shape[0] == width else ""
             raise ParameterError(f"mesh {self.name!r}: {attr} must be (V, {width}), one row per vertex, got "
@@ -98,7 +101,7 @@ class Mesh:
                 a = a.astype(np.float64)
         except (TypeError, ValueError) as exc:
             raise ParameterError(f"mesh {self.name!r}: indices must be whole numbers ({exc})") from None
-        if a.size == 0 or (a.ndim == 2 and a.shape[1] == 3):
+        if a.size == 0 or (a.ndim == 2 and (a.shape[1] == 3 or 1 in a.shape)):  # rows, or one row or column
             a = a.reshape(-1)
         if a.ndim != 1:
             raise ParameterError(f"mesh {self.name!r}: indices must be (T·3,) or (T, 3), got shape {a.shape}")

@@ -99,8 +99,12 @@ LEAF_SIZE = 64
 BVH_MIN_OBJECTS = 100_000
 #: crossover when the BVH must be refitted first (bounds changed since the last fit): never
 BVH_MIN_OBJECTS_MOVING: int | None = None
-#: query_frusta tests about this many (frustum, object) pairs at a time (its memory: ~40 bytes a pair)
-QUERY_PAIRS_PER_CHUNK = 2_000_000
+#: query_frusta tests about this many (frustum, object) pairs at a time: its float64 temporaries stay
+#: in cache (2·10⁶ pairs a chunk had made it 2× slower than one query per frustum at 10⁴ objects)
+QUERY_PAIRS_PER_CHUNK = 65_536
+#: above this many objects query_frusta runs one query per frustum (measured: batched is 3–5× faster
+#: for 65 objects and 160 frusta, 0.7× the time at 1,000, but up to 1.5× slower from 3,000 on)
+QUERY_BATCH_MAX_OBJECTS = 2_000
 #: rebuild (re-sort) instead of refitting once the summed leaf extents grew by this factor
 REBUILD_GROWTH = 2.0
 
@@ -543,7 +547,8 @@ class SpatialGraph:
         maps' casters: one frustum per redrawn tile). Returns (frustum index, object index) pairs,
         sorted by frustum then object: what the per-frustum queries give, concatenated. Without a
         BVH the tests run over the T × N pairs in chunks, the same float operations in the same
-        order as the single queries (so the same answers); with one, one query per frustum."""
+        order as the single queries (so the same answers); with one, or past QUERY_BATCH_MAX_OBJECTS
+        objects, one query per frustum."""
         if len(planes) != len(reaches):
             raise ParameterError(f"query_frusta needs one reach (or None) per frustum: {len(planes)} frusta, "
                                  f"{len(reaches)} reaches")
@@ -551,7 +556,7 @@ class SpatialGraph:
         if not planes or self._n == 0:
             return empty, empty
         checked = [_check_planes(p) for p in planes]
-        if self._use_bvh():
+        if self._use_bvh() or self._n > QUERY_BATCH_MAX_OBJECTS:
             lists = []
             for p, reach in zip(checked, reaches):
                 objs = self._frustum(p)[0]

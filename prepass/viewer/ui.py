@@ -118,7 +118,7 @@ def _widgets(imgui, viewer, set_) -> None:
             if changed:
                 set_(shutter=1.0 / _clamp(inv, 1.0 / hi, 1.0 / lo))
             focus = cam.focus_distance if cam.focus_distance is not None else viewer.controls.distance
-            lo, hi = FOCUS_RANGE_M
+            lo, hi = max(FOCUS_RANGE_M[0], cam.focal_length_mm * 1.001e-3), FOCUS_RANGE_M[1]  # beyond the lens
             changed, v = imgui.slider_float("focus m", float(focus), lo, hi, "%.2f", log)
             if changed:
                 set_(focus_distance=_clamp(v, lo, hi))

@@ -399,6 +399,39 @@ def test_material_and_camera_arrays_written_in_place_are_checked_every_frame(gpu
     assert np.array_equal(r.render(scene, (48, 32), ("color",))["color"], before)
 
 
+def test_a_refused_material_frame_leaves_the_shadow_cache_as_it_was(gpu):
+    """Checked after the cull, a NaN albedo's refusal had started a new shadow epoch: under an update
+    budget the next frame redrew tiles and differed from an uninterrupted renderer's by 240/255
+    (found in review). The rows are checked first now, as the lights are."""
+    from prepass.errors import ParameterError
+    from prepass.geometry import box, plane
+    from prepass.scene import Camera, Material, Scene
+
+    def scene():
+        s = Scene()
+        s.camera = Camera(position=(0, 3, 7), target=(0, 0.5, 0))
+        s.add(plane((10, 10)), Material())
+        for i in range(5):
+            s.add(box((0.6, 1, 0.6)), Material(), position=(i - 2.0, 0.5, 0))
+        s.lights.add_points([[-1, 2, 1.5], [1.5, 2, -1]], (1, 1, 1), 30.0, 8.0, shadows=True)
+        return s
+
+    sa, sb = scene(), scene()
+    ra, rb = create_renderer("lightprepass", gpu), create_renderer("lightprepass", gpu)
+    for r in (ra, rb):
+        r.update("shadow_atlas", update_budget=2)
+    for _ in range(8):
+        ra.render(sa, (96, 64))
+        rb.render(sb, (96, 64))
+    sa.albedo[2, 1] = np.nan
+    with pytest.raises(ParameterError, match=r"scene\.albedo\[2\]"):
+        ra.render(sa, (96, 64))
+    sa.albedo[2, 1] = sb.albedo[2, 1]
+    a, b = ra.render(sa, (96, 64)), rb.render(sb, (96, 64))
+    assert np.array_equal(a["color"], b["color"])
+    assert a.stats["shadows"]["tile_updates"] == b.stats["shadows"]["tile_updates"] == 0
+
+
 @pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
 def test_light_arrays_written_in_place_are_checked_every_frame(gpu, name):
     """The light arrays may be written in place (as node-bound lights are moved); a NaN intensity

@@ -322,22 +322,25 @@ def test_a_camera_beyond_float32_range_is_refused_by_name():
     np.testing.assert_allclose(c.view_matrix()[1, :3], (0, 1, 0))
 
 
-def test_a_focus_inside_the_focal_length_is_refused():
+def test_a_focus_inside_the_focal_length_is_refused_whatever_the_order():
     """A thin lens forms no image of a plane nearer than its focal length: focus_distance 0.05 m on
     a 200 mm lens had been taken and clamped to 1.001·f, a CoC of 57 m on a 24 mm sensor (review).
-    Refused from whichever side: the focus, the focal length, or a model's lens; nothing changes."""
-    cam = PhysicalCamera(focal_length_mm=200, aperture=2.8)
+    Refused by the frame's check, once the lens is settled — refused at assignment it had depended
+    on the order the settings came in (the next review): every order gives the same camera."""
+    cam = PhysicalCamera(focal_length_mm=200, aperture=2.8, focus_distance=0.05)
     with pytest.raises(ParameterError, match=r"focus_distance 0\.05 m is inside the focal length 200 mm.*0\.2 m"):
-        cam.focus_distance = 0.05
-    cam.focus_distance = 0.5
-    with pytest.raises(ParameterError, match=r"focal_length_mm 600 mm reaches the focus distance 0\.5 m"):
-        cam.focal_length_mm = 600
-    models = {**CAMERA_MODELS, "tele": make_camera_model("tele", base="pinhole", focal_length_mm=800.0)}
-    cam = PhysicalCamera(focal_length_mm=50, models=models)
-    cam.focus_distance = 0.5
-    with pytest.raises(ParameterError, match=r"camera model 'tele''s 800 mm lens reaches the focus distance 0\.5 m"):
-        cam.model = "tele"
-    assert cam.focal_length_mm == 50 and cam.model is None and cam.focus_distance == 0.5
+        cam.check()
+    cam.dof = False
+    cam.check()  # no depth of field: the focus is never used
+    for make in (lambda: PhysicalCamera(focal_length_mm=20, focus_distance=0.04),
+                 lambda: PhysicalCamera(focus_distance=0.04, focal_length_mm=20),
+                 lambda: PhysicalCamera(fov_deg=90, focus_distance=0.04),
+                 lambda: PhysicalCamera.from_camera(Camera(fov_deg=90), focus_distance=0.04),
+                 lambda: PhysicalCamera.from_camera(PhysicalCamera(model="phone", focus_distance=0.03),
+                                                    model="full-frame 50mm f/1.8", focus_distance=2.0)):
+        make().check()
+    near = PhysicalCamera(position=(0, 0, 0.03), target=(0, 0, 0), focal_length_mm=50)
+    near.check()  # a focus from the target's distance: as near as the lens focuses, not refused
 
 
 @pytest.mark.parametrize("kelvin, source", [(2700, "blackbody"), (3200, "blackbody"), (5003, "daylight"),

@@ -987,3 +987,15 @@ def test_clicks_own_output_to_a_full_disk_is_one_line(args):
                            stdout=full, stderr=subprocess.PIPE, text=True, timeout=60, cwd=REPO)
     assert r.returncode == 1
     assert r.stderr.strip() == "prepass: error: cannot write to standard output (No space left on device)", r.stderr
+
+
+def test_an_os_error_that_is_not_standard_output_keeps_its_traceback():
+    """run() had turned any OSError into "cannot write to standard output" (review)."""
+    code = ("import sys, prepass.cli as cli, prepass.gpu.device as dev\n"
+            "def boom(*a, **k):\n"
+            "    raise PermissionError(13, 'Permission denied', '/dev/dri/x')\n"
+            "dev.get_gpu = boom\n"
+            "sys.argv = ['prepass', 'info']\n"
+            "cli.run()\n")
+    r = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 1 and "PermissionError" in r.stderr and "standard output" not in r.stderr, r.stderr

@@ -430,5 +430,10 @@ def test_mesh_arrays_of_the_wrong_shape_or_kind_are_refused_by_name():
     assert np.array_equal(make(indices=b.indices.astype(float)).indices, b.indices)
     assert np.array_equal(make(indices=b.indices.reshape(-1, 3)).indices, b.indices)
     assert make(positions=b.positions.tolist()).positions.dtype == np.float32
+    assert np.array_equal(make(positions=b.positions.reshape(-1)).positions, b.positions)  # flat rows
+    assert np.array_equal(make(indices=b.indices.reshape(1, -1)).indices, b.indices)
+    assert np.array_equal(make(indices=b.indices.reshape(-1, 1)).indices, b.indices)
+    with pytest.raises(ParameterError, match=r"positions must be \(V, 3\)"):
+        make(positions=b.positions[:, None, :])
     empty = Mesh(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 4)), [], name="e")
     assert empty.vertex_count == 0 and empty.triangle_count == 0

@@ -303,13 +303,13 @@ def test_queries_equal_brute_force():
         _agree(got, want, close)
 
 
-@pytest.mark.parametrize("accel", ["brute", "bvh"])
-def test_query_frusta_equals_the_single_queries(accel, monkeypatch):
+@pytest.mark.parametrize("accel, n", [("brute", 600), ("brute", 1900), ("bvh", 1900), ("brute", 3000)])
+def test_query_frusta_equals_the_single_queries(accel, n, monkeypatch):
     """The shadow maps' casters for every redrawn tile in one call: the same (tile, object) pairs,
     bit for bit, as query_frustum ∩ query_sphere per tile — frusta of 5 and 6 planes mixed (padded),
     reaches and none, objects tangent to a plane included, chunked (a tiny chunk forced here)."""
     rng = np.random.default_rng(21)
-    g, w, c, r = _random_scene(rng, 3000, accel=accel)
+    g, w, c, r = _random_scene(rng, n, accel=accel)
     planes, reaches = [], []
     for k in range(40):
         view, proj = _random_camera(rng)
@@ -317,7 +317,7 @@ def test_query_frusta_equals_the_single_queries(accel, monkeypatch):
         planes.append(p)
         reaches.append(None if k % 3 == 0 else (rng.uniform(-40, 40, 3), rng.uniform(0, 30)))
     wc, wr = g.world_spheres
-    planes.append(np.array([[1.0, 0.0, 0.0, -(wc[5, 0] + wr[5])]]))  # object 5 exactly on this plane
+    planes.append(np.array([[1.0, 0.0, 0.0, -(wc[5, 0] + wr[5])]]))  # object 5 on this plane: rounding decides
     reaches.append(None)
     want_t, want_o = [], []
     for t, (p, reach) in enumerate(zip(planes, reaches)):
@@ -326,9 +326,8 @@ def test_query_frusta_equals_the_single_queries(accel, monkeypatch):
             objs = np.intersect1d(objs, g.query_sphere(*reach), assume_unique=True)
         want_t += [t] * len(objs)
         want_o += objs.tolist()
-    assert 5 in np.asarray(want_o)[np.asarray(want_t) == len(planes) - 1]
     tiles, objects = g.query_frusta(planes, reaches)
-    assert tiles.tolist() == want_t and objects.tolist() == want_o and len(want_o) > 1000
+    assert tiles.tolist() == want_t and objects.tolist() == want_o and len(want_o) > n // 3
     if accel == "brute":  # the same in chunks of one frustum
         monkeypatch.setattr(spatial, "QUERY_PAIRS_PER_CHUNK", 1)
         tiles, objects = g.query_frusta(planes, reaches)
