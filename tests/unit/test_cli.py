@@ -836,6 +836,12 @@ def test_the_plot_beside_json_is_named_as_such(tmp_path):
     assert r.exit_code == 2 and "the plot beside --json" in r.output and "--plot" not in r.output.split("--json")[0]
 
 
+def python_snippet(code: str, *args) -> subprocess.CompletedProcess:
+    """Run ``code`` in a fresh Python with this checkout on its path (signals, exit codes)."""
+    return subprocess.run([sys.executable, "-c", code, *map(str, args)], env=_env(), capture_output=True, text=True,
+                          timeout=60, cwd=REPO)
+
+
 def test_sigterm_while_an_output_is_written_leaves_no_temporary_file(tmp_path):
     """SIGTERM's default action ran no cleanup: a hidden .prepass-XXXX.png stayed beside the
     output (found in review); the command turns it into an exit, status 128 + 15."""
@@ -847,8 +853,7 @@ def test_sigterm_while_an_output_is_written_leaves_no_temporary_file(tmp_path):
             "    open(tmp, 'w').write('partial')\n"
             "    os.kill(os.getpid(), signal.SIGTERM)\n"
             "    time.sleep(30)\n")
-    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "out.png")], env=_env(), capture_output=True,
-                       text=True, timeout=60, cwd=REPO)
+    r = python_snippet(code, tmp_path / "out.png")
     assert r.returncode == 143, r.stderr
     assert listing(tmp_path) == []
 
@@ -890,7 +895,7 @@ def test_ignored_hangup_and_terminate_stay_ignored(tmp_path):
             "exit_on_signals()\n"
             "os.kill(os.getpid(), signal.SIGHUP)\n"
             "print('still here')\n")
-    r = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, timeout=60, cwd=REPO)
+    r = python_snippet(code)
     assert r.returncode == 0 and "still here" in r.stdout, r.stderr
 
 
@@ -970,8 +975,7 @@ def test_ctrl_c_exits_130_with_no_traceback_and_no_output(tmp_path):
             "cli.load_scene = interrupted\n"
             "sys.argv = ['prepass', 'render', '-o', sys.argv[1], '--size', '8x8']\n"
             "cli.run()\n")
-    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "out.png")], env=_env(), capture_output=True,
-                       text=True, timeout=60, cwd=REPO)
+    r = python_snippet(code, tmp_path / "out.png")
     assert r.returncode == 130, r.stderr
     assert "Aborted!" in r.stderr and "Traceback" not in r.stderr
     assert listing(tmp_path) == []
@@ -997,5 +1001,5 @@ def test_an_os_error_that_is_not_standard_output_keeps_its_traceback():
             "dev.get_gpu = boom\n"
             "sys.argv = ['prepass', 'info']\n"
             "cli.run()\n")
-    r = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, timeout=60, cwd=REPO)
+    r = python_snippet(code)
     assert r.returncode == 1 and "PermissionError" in r.stderr and "standard output" not in r.stderr, r.stderr
