@@ -1,9 +1,9 @@
 """Command line: ``prepass render | cameras | info | shaders | bench``.
 
-Exit codes: 0 success; 1 a GPU/shader/runtime failure; 2 bad input (scene file,
-option or parameter); 128 + the signal for Ctrl-C (130), SIGTERM (143) and SIGHUP (129) — in every failing case no output file is written (or an old one
-changed); a file written whole before standard output failed (``> /dev/full``) is kept, as is
-``bench``'s JSON when its plot then fails.
+Exit codes: 0 success; 1 a GPU/shader/runtime failure; 2 bad input (scene file, option or
+parameter); 128 + the signal for Ctrl-C (130), SIGTERM (143) and SIGHUP (129) — in every failing
+case no output file is written (or an old one changed); a file written whole before standard
+output failed (``> /dev/full``) is kept, as is ``bench``'s JSON when its plot then fails.
 """
 
 from __future__ import annotations

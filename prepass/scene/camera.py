@@ -402,8 +402,8 @@ CAMERA_MODELS: dict[str, CameraModel] = {m.name: m for m in (
         look=CameraLook(tonemap="hable", bloom=0.06, vignette=0.35, grain=0.25, saturation=0.95, contrast=1.05)),
     CameraModel(
         name="phone",
-        description="phone main camera: 1/1.7\" sensor, 6 mm f/1.8 (25 mm equivalent by the sensor height, 27 by the diagonal), auto-exposure, "
-                    "punchy colour",
+        description="phone main camera: 1/1.7\" sensor, 6 mm f/1.8 (25 mm equivalent by the sensor height, "
+                    "27 by the diagonal), auto-exposure, punchy colour",
         sensor_mm=(7.6, 5.7), focal_length_mm=6.0, aperture=1.8, shutter=1 / 60, iso=100.0, frame_rate=30.0,
         auto_exposure=True,
         look=CameraLook(tonemap="reinhard", bloom=0.02, vignette=0.15, grain=0.05, saturation=1.15, contrast=1.1)),

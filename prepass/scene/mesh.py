@@ -149,10 +149,10 @@ class Mesh:
                 continue
             if not isinstance(d, cls):
                 raise ParameterError(f"mesh {self.name!r}: {attr} must be a prepass {cls.__name__} "
-                                   f"(scene/{attr}.py), got {type(d).__name__}")
+                                     f"(scene/{attr}.py), got {type(d).__name__}")
             if d.vertex_count != self.vertex_count:
                 raise ParameterError(f"mesh {self.name!r}: its {rows.format(d.vertex_count)}, the mesh "
-                                   f"{self.vertex_count} vertices")
+                                     f"{self.vertex_count} vertices")
             d.attach(self)
 
     @property
@@ -191,7 +191,7 @@ class Mesh:
         """The morph targets' weights, (targets,) finite numbers; bumps ``version`` when they changed."""
         if self.morph is None:
             raise ParameterError(f"mesh {self.name!r} has no morph targets: set_morph_weights needs "
-                               f"Mesh(..., morph=Morph(offsets))")
+                                 f"Mesh(..., morph=Morph(offsets))")
         self.check_deformers()
         self.morph.set_weights(weights)  # bumps this mesh's version
 
