@@ -7,7 +7,8 @@ The illuminant's chromaticity (``illuminant_uv``) is a blackbody's below 3500 K 
 locus: Krystek 1985's rational fit in CIE 1960 uv), CIE daylight's from 4500 K (the D series, on
 which D65 is 6504 K), blended between, and shifted by the few 10⁻⁵ that make 6504 K exactly the
 library's white (the white of lib/color.wgsl's RGB→XYZ, D65 to four digits):
-``white_balance_k = 6504, tint = 0`` is the identity. ``tint`` moves the illuminant perpendicular to the locus, +1 = 0.02 Δuv towards green
+``white_balance_k = 6504, tint = 0`` is the identity. ``tint`` moves the illuminant perpendicular
+to the locus, +1 = 0.02 Δuv towards green
 (so the picture turns magenta, as in photo editors).
 """
 
