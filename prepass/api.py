@@ -217,6 +217,7 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
             # turned it on at f/16 1/125 s ISO 100, EV 15 instead of the scene's 12)
             meter(new, scene.ev100, fixed=[k for k in ("aperture", "shutter", "iso") if k in settings])
         new.physical = True
+        new.check()  # what only the whole camera shows (a focus inside the new lens), before it changes
         cam.__dict__.update(new.__dict__)
         return scene
     else:
@@ -226,5 +227,6 @@ def with_camera(scene, model: str | None = None, models: dict | None = None, **s
         cam = PhysicalCamera.from_camera(cam, model=model, models=known, **settings)
         if model is None:  # keep the scene's exposure with the settings the user left free
             meter(cam, scene.ev100, fixed=[k for k in ("aperture", "shutter", "iso") if k in settings])
+        cam.check()
     scene.camera = cam
     return scene

@@ -710,16 +710,17 @@ class PhysicalCamera(Camera):
         return self._focal_length_mm / self._aperture
 
     def check(self) -> None:
-        """Camera.check, and with depth of field on, a set focus distance beyond the focal length:
+        """Camera.check, and where the frame has depth of field (``dof`` and ``physical``), a set
+        focus distance beyond the focal length:
         a thin lens forms no image of a plane at or inside it (1/f = 1/S + 1/S', S > f). Checked
         here, each frame, so the order the settings are given in does not matter. A focus taken
         from the target's distance is not refused: nearer than the lens can focus, it focuses as
         near as it can (1.001·f) and the frame is blurred, as a real lens is."""
         super().check()
         f, focus = self._focal_length_mm, self._focus_distance
-        if self._dof and focus is not None and focus * 1000.0 <= f:
+        if self._dof and self._physical and focus is not None and focus * 1000.0 <= f:  # (the DoF pass's test)
             raise ParameterError(f"camera focus_distance {focus:g} m is inside the focal length {f:g} mm: a lens "
-                                 f"focuses only beyond it; give more than {f / 1000.0:g} m, or turn dof off")
+                                 f"focuses only beyond it; give more than {f / 1000.0:g} m")
 
     def coc_mm(self, distance_m) -> np.ndarray:
         """Signed circle-of-confusion diameter on the sensor (mm) of points at ``distance_m``

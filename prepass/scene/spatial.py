@@ -102,8 +102,8 @@ BVH_MIN_OBJECTS_MOVING: int | None = None
 #: query_frusta tests about this many (frustum, object) pairs at a time: its float64 temporaries stay
 #: in cache (2·10⁶ pairs a chunk had made it 2× slower than one query per frustum at 10⁴ objects)
 QUERY_PAIRS_PER_CHUNK = 65_536
-#: above this many objects query_frusta runs one query per frustum (measured: batched is 3–5× faster
-#: for 65 objects and 160 frusta, 0.7× the time at 1,000, but up to 1.5× slower from 3,000 on)
+#: above this many objects query_frusta runs one query per frustum (measured, 4–160 frusta: batched
+#: takes 0.2–0.3× the time at 65 objects, 0.6–0.9× at 1,000; from 3,000 on 0.8–1.9×, neither ahead)
 QUERY_BATCH_MAX_OBJECTS = 2_000
 #: rebuild (re-sort) instead of refitting once the summed leaf extents grew by this factor
 REBUILD_GROWTH = 2.0

@@ -341,6 +341,15 @@ def test_a_focus_inside_the_focal_length_is_refused_whatever_the_order():
         make().check()
     near = PhysicalCamera(position=(0, 0, 0.03), target=(0, 0, 0), focal_length_mm=50)
     near.check()  # a focus from the target's distance: as near as the lens focuses, not refused
+    PhysicalCamera(focal_length_mm=50, focus_distance=0.04, physical=False).check()  # no DoF drawn: not refused
+    # with_camera (the CLI's flags, Viewer.set) checks the whole camera before it changes it
+    from prepass.api import with_camera
+
+    s = Scene()
+    s.camera = PhysicalCamera(focus_distance=0.2)
+    with pytest.raises(ParameterError, match=r"focus_distance 0\.2 m is inside the focal length 300 mm"):
+        with_camera(s, focal_length_mm=300)
+    assert s.camera.focal_length_mm == 50 and s.camera.focus_distance == 0.2
 
 
 @pytest.mark.parametrize("kelvin, source", [(2700, "blackbody"), (3200, "blackbody"), (5003, "daylight"),

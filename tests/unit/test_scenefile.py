@@ -712,13 +712,15 @@ def test_a_camera_looking_along_up_and_a_later_base_say_what_to_do():
 
 def test_a_focus_inside_the_lens_is_named_in_either_key_order():
     """The refusal at assignment had depended on the key order (review): both orders load, and a
-    focus inside the focal length names camera.focus_distance."""
+    focus inside the focal length of a camera that draws depth of field names camera.focus_distance."""
     for text in ("[camera]\nfocus_distance = 0.04\nfocal_length_mm = 20\n",
                  "[camera]\nfocal_length_mm = 20\nfocus_distance = 0.04\n"):
         assert parse_scene_text(text).scene.camera.focus_distance == 0.04
     with pytest.raises(SceneFileError, match=r"camera\.focus_distance: camera focus_distance 0\.01 m is inside the "
                                              r"focal length 20 mm"):
-        parse_scene_text("[camera]\nfocus_distance = 0.01\nfocal_length_mm = 20\n")
+        parse_scene_text("[camera]\nfocus_distance = 0.01\nfocal_length_mm = 20\naperture = 2.8\n")
+    # a lens without the exposure triangle draws no depth of field: its focus is not refused
+    assert parse_scene_text("[camera]\nfocus_distance = 0.01\nfocal_length_mm = 20\n").scene.camera.focus_distance == 0.01
 
 
 def test_a_camera_model_that_is_its_own_base_is_named_so():
