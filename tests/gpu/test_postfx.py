@@ -576,17 +576,20 @@ def test_a_near_object_barely_out_of_focus_keeps_its_light(gpu, width, focus, co
     assert sums[0] == pytest.approx(sums[1], rel=rtol)
 
 
-@pytest.mark.parametrize("distance", [6.0, 0.8])
-def test_a_small_blur_stays_centred_and_round(gpu, distance):
+@pytest.mark.parametrize("distance, focus, samples, max_coc, coc_range", [
+    (6.0, 1.5, 32, 32.0, (3, 5)), (0.8, 1.5, 32, 32.0, (3, 5)), (3.0, 0.1, 9, 128.0, (100, 129))])
+def test_a_small_blur_stays_centred_and_round(gpu, distance, focus, samples, max_coc, coc_range):
     """A thin-lens blur is a disk around the chief ray. A CoC of 2–8 px reaches only the gather's
     innermost taps: one tap at (+1, 0) had moved a blurred square 0.8 px (far, CoC 3.6 px) and 1.6 px
     (near, −4.2 px) to the left and blurred it along x only (σ 2.32 / 2.09 px; found in review). The
-    taps' symmetric pairs and the first pair's cross keep it in place and round."""
+    taps' symmetric pairs and the first pair's cross keep it in place and round; an odd count's
+    lone last tap, halved and mirrored, no longer moves a wide blur (9 taps, max_coc_px 128)."""
     r = fresh(gpu)
+    r.update("dof", samples=samples, max_coc_px=max_coc)
     r.update("bloom", enabled=False)
     r.update("tonemap", vignette=0.0)
     w, h = 160, 120
-    cam = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), model="full-frame 50mm f/1.8", focus_distance=1.5)
+    cam = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), model="full-frame 50mm f/1.8", focus_distance=focus)
     cam.motion_blur = False
     s = Scene(background=(0, 0, 0))
     s.camera = cam
@@ -594,7 +597,7 @@ def test_a_small_blur_stays_centred_and_round(gpu, distance):
     s.add(plane((6 * px, 6 * px)), Material(albedo=(0, 0, 0), emissive=(1, 1, 1), **MATTE),
           rotation_deg=(90, 0, 0), position=(0, 0, -distance))  # a 6 × 6 px emitter at the centre
     _, raw = r.run_frame(s, (w, h), ("material.hdr", "dof.hdr", "dof.coc"))
-    assert 3.0 < abs(raw["dof.coc"][h // 2, w // 2]) < 5.0
+    assert coc_range[0] < abs(raw["dof.coc"][h // 2, w // 2]) < coc_range[1]
     ys, xs = np.mgrid[0:h, 0:w] + 0.5
 
     def moments(img):
@@ -604,7 +607,9 @@ def test_a_small_blur_stays_centred_and_round(gpu, distance):
 
     sharp, blurred = moments(raw["material.hdr"]), moments(raw["dof.hdr"])
     assert abs(blurred[0] - sharp[0]) < 0.05 and abs(blurred[1] - sharp[1]) < 0.05, (sharp, blurred)
-    assert blurred[2] > sharp[2] + 0.3 and abs(blurred[2] - blurred[3]) < 0.05, blurred
+    assert blurred[2] > sharp[2] + 0.3
+    if samples >= 32:  # (9 taps over a 128-px disk are not round, only centred: before, 4.9 px off)
+        assert abs(blurred[2] - blurred[3]) < 0.05, blurred
 
 
 @pytest.mark.parametrize("width", [100, 101, 103])

@@ -69,7 +69,8 @@ fn near_spread(coc_px: f32) -> f32 {
 // The gather's taps come in point-symmetric pairs (tap 2k at angle k·golden angle, tap 2k + 1
 // opposite it), pair k at R·√((2k + ½)/taps) — the first pair where the first tap was, a pixel out
 // at the default radius, so the smallest blurs keep their taps (an odd count's last tap is alone,
-// near the rim), and fs_gather takes the first pair as a cross of four half taps. Symmetric, a blur
+// near the rim: fs_gather halves it and adds its opposite half), and fs_gather takes the first pair
+// as a cross of four half taps. Symmetric, a blur
 // that only the first taps reach stays centred and round: one tap at a time, a CoC of 2–8 px had
 // reached only tap 0 at (+1, 0), moved the blurred image 0.3–1.6 px to the left and barely blurred
 // it along y (found in review). (Tried: the pattern turned 90° on every other pixel was round too,
@@ -184,15 +185,20 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
         behind_sum += centre.rgb;
         behind_n += 1.0;
     }
-    // taps + 2 samples: the first pair is taken as four half taps, a cross (samples taps and
-    // taps + 1 are its ±y half) — the same weight at the same radius, so the same coverage, and the
-    // smallest blurs, which only that pair reaches, spread as far along y as along x
-    for (var i = 0u; i < taps + 2u; i++) {
-        let cross = i >= taps;
-        let j = select(i, i - taps, cross);  // the tap whose radius it takes
+    // taps + 2 samples (+ 3 for an odd count): the first pair is taken as four half taps, a cross
+    // (samples taps and taps + 1 are its ±y half) — the same weight at the same radius, so the same
+    // coverage, and the smallest blurs, which only that pair reaches, spread as far along y as along
+    // x; an odd count's last tap, which has no partner, as two half taps opposite each other
+    // (sample taps + 2), so no blur leaves its centre (alone it had moved a wide one up to 7 px)
+    let odd = (taps & 1u) == 1u;
+    let samples = taps + select(2u, 3u, odd);
+    for (var i = 0u; i < samples; i++) {
+        let cross = i >= taps && i < taps + 2u;
+        let mate = i == taps + 2u;  // the lone tap's opposite half
+        let j = select(select(i, i - taps, cross), taps - 1u, mate);  // the tap whose radius it takes
         let r = tap_radius(j, taps, radius);
-        let a = select(tap_angle(i), (f32(j) + 0.5) * HALF_TURN, cross);
-        let part = select(1.0, 0.5, j < 2u);
+        let a = select(select(tap_angle(i), (f32(j) + 0.5) * HALF_TURN, cross), tap_angle(j) + HALF_TURN, mate);
+        let part = select(1.0, 0.5, j < 2u || (odd && j == taps - 1u));
         let q = p + vec2i(round(vec2f(cos(a), sin(a)) * r));
         let s = textureLoad(t_a, clamp(q, vec2i(0), last), 0);
         // a tap outside the frame sees nothing (light from outside the frame is not in it; clamped
