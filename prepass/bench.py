@@ -636,7 +636,8 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     for r in renderers:
         parse_names(r, tuple(RENDERERS), "renderer", PLANNED)
     if move and (scene_file is not None or scene not in MOVERS):
-        raise ParameterError(f"--move works with the scenes {', '.join(MOVERS)}, not {scene!r}")
+        only = ", ".join(MOVERS)
+        raise ParameterError(f"--move works only with the scene{'s' if len(MOVERS) > 1 else ''} {only}, not {scene!r}")
     if frames < 1 or warmup < 0:
         raise ParameterError(f"frames must be ≥ 1 and warm-up ≥ 0, got {frames} and {warmup}")
     size = (int(size[0]), int(size[1]))

@@ -426,8 +426,7 @@ def shaders(adapter, no_compile):
                 failures += 1
                 click.echo(f"{'FAILED':>14}  {label}\n{exc}", err=True)
     variants = sum(len(VARIANTS.get(name, [{}])) for name in names)
-    _echo(f"{len(names)} shaders ({variants} variants), {failures} variant{'s' if failures != 1 else ''} failed"
-          if failures else f"{len(names)} shaders, 0 failed")
+    _echo(f"{len(names)} shaders ({variants} variants), {failures} variant{'s' if failures != 1 else ''} failed")
     sys.exit(1 if failures else 0)
 
 

@@ -539,7 +539,8 @@ def test_shaders_lists_and_compiles_every_wgsl_file():
         for d in defs:
             label = name + " " + ",".join(f"{k}={v}" for k, v in sorted(d.items()))
             assert any(label in ln for ln in lines), f"variant {label!r} not listed"
-    assert lines[-1] == f"{len(_wgsl_files())} shaders, 0 failed"
+    n_variants = len(lines) - 1  # one line per variant, then the summary (with its count on success too)
+    assert lines[-1] == f"{len(_wgsl_files())} shaders ({n_variants} variants), 0 variants failed"
     assert r.stderr == ""
 
 
@@ -553,7 +554,7 @@ def test_shaders_skips_what_the_device_cannot_compile(monkeypatch):
     assert_ok(r)
     mine = [ln for ln in r.stdout.splitlines() if _label(ln) == "passes/light_tiled_subgroup.wgsl"]
     assert mine and all(ln.split()[0] == "skipped" and "'subgroup'" in ln for ln in mine), mine
-    assert r.stdout.splitlines()[-1].endswith(" 0 failed")
+    assert r.stdout.splitlines()[-1].endswith(" 0 variants failed")
 
 
 def test_shaders_no_compile_lists_without_a_device():
