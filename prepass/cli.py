@@ -28,8 +28,14 @@ def _echo(text: str) -> None:
     except BrokenPipeError:
         raise
     except OSError as exc:
+        _stdout_failed(exc)
+
+
+def _stdout_failed(exc: OSError) -> None:
+    """Standard output failed (a full disk): one line on standard error (if that works), exit 1."""
+    with contextlib.suppress(OSError):
         click.echo(f"prepass: error: cannot write to standard output ({exc.strerror or exc})", err=True)
-        sys.exit(1)
+    sys.exit(1)
 
 
 def _fail(exc: Exception) -> None:
@@ -564,9 +570,7 @@ def run() -> None:
         code = tb.tb_frame.f_code if tb is not None else None
         if code is None or code.co_name != "echo" or "click" not in code.co_filename:
             raise  # not click's own output failing: a bug, with its traceback
-        with contextlib.suppress(OSError):
-            click.echo(f"prepass: error: cannot write to standard output ({exc.strerror or exc})", err=True)
-        sys.exit(1)
+        _stdout_failed(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -169,16 +169,15 @@ def lights_rows_ok(rows: np.ndarray, kind: str) -> bool:
     float32 fails), radiance ≥ 0, a range in (0, MAX_RANGE] and a spot's float32 cosines
     cos(89°) ≤ cos outer < cos inner ≤ 1 (the cone's edge divides by their difference). Cheap
     enough for every frame; ``LightSet.validate`` says which light failed."""
-    from ..scene.lights import MAX_RANGE, MAX_SPOT_OUTER_DEG
+    from ..scene.lights import MAX_RANGE, spot_cones_ok
 
     if not len(rows):
         return True
     ok = bool(np.isfinite(rows).all()) and bool((rows[:, 8:11] >= 0).all())
     if ok and kind != "directional":
         ok = bool(((rows[:, 3] > 0) & (rows[:, 3] <= MAX_RANGE)).all())
-    if ok and kind == "spot":
-        lo, hi = rows[:, 7], rows[:, 11]
-        ok = bool(((lo >= np.float32(np.cos(np.radians(MAX_SPOT_OUTER_DEG)))) & (lo < hi) & (hi <= 1)).all())
+    if ok and kind == "spot":  # (cos outer in column 7, cos inner in 11)
+        ok = bool(spot_cones_ok(rows[:, 7], rows[:, 11]).all())
     return ok
 
 

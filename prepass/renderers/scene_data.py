@@ -36,7 +36,7 @@ from ..frame.uniforms import (F32_MAX, INSTANCE_ROW_FLOATS, LIGHT_FLOATS, lights
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
 from ..scene.lights import COLUMNS as LIGHT_COLUMNS
 from ..scene.lights import SHADOW_KINDS, column_shape
-from ..scene.materials import MAX_POWER, MIN_POWER, TEXTURE_SLOTS
+from ..scene.materials import TEXTURE_SLOTS
 from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
 from ..scene.spatial import SpatialGraph, frustum_planes, stretch_bound
@@ -361,7 +361,7 @@ class SceneData:
         # refused frame then leaves the shadow cache as it was (a new epoch redrew every map: under
         # a budget the shadows took frames to come back, found in review)
         packed = self._pack_lights(scene.lights, view, exposure)
-        check_material_rows(scene.material_rows)  # (likewise: the documented views are written in place)
+        scene.check_materials()  # (likewise: the documented views are written in place)
         self._started = True
         reshaped_meshes = self._upload_meshes(scene.meshes)
         self.view_matrix, self.proj_matrix = view, proj
@@ -858,29 +858,3 @@ class SceneData:
         while len(self._texset_groups) > max(TEXSET_GROUPS_KEPT, 2 * len(self.texture_sets)):
             self._texset_groups.popitem(last=False)
         return bg
-
-
-def check_material_rows(rows: np.ndarray) -> None:
-    """Every object's albedo, metallic, specular (in [0, 1]) and power (in [MIN_POWER, MAX_POWER])
-    in ``rows`` (``scene.material_rows``): ``scene.albedo`` / ``specular`` / ``power`` are views
-    edited in place, past Material's checks — a NaN had gone into the images and an HDR dataset
-    unremarked (found in review). Checked first in a frame, as the lights are, so a refused frame
-    changes nothing (checked after the cull, on the drawn objects only, a refusal had flushed the
-    shadow cache); four reductions, ~0.012 µs an object. The message names the first bad object
-    and column."""
-    if not len(rows):
-        return
-    a, p = rows[:, 0:7], rows[:, 7]
-    if a.min() >= 0.0 and a.max() <= 1.0 and p.min() >= MIN_POWER and p.max() <= MAX_POWER:
-        return  # (NaN fails every comparison)
-    for cols, name, lo, hi in ((slice(0, 3), "scene.albedo[{}]", 0.0, 1.0),
-                               (slice(3, 4), "scene.material_rows[{}, 3] (metallic)", 0.0, 1.0),
-                               (slice(4, 7), "scene.specular[{}]", 0.0, 1.0),
-                               (slice(7, 8), "scene.power[{}]", MIN_POWER, MAX_POWER)):
-        v = rows[:, cols]
-        bad = np.flatnonzero(~((v >= lo) & (v <= hi)).all(axis=1))
-        if len(bad):
-            value = v[bad[0]]
-            shown = value.tolist() if len(value) > 1 else float(value[0])
-            raise ParameterError(f"{name.format(int(bad[0]))} is {shown}: it must be in [{lo:g}, {hi:g}] "
-                                 "(written in place since the object was added?)")

@@ -711,8 +711,8 @@ class PhysicalCamera(Camera):
 
     def check(self) -> None:
         """Camera.check, and where the frame has depth of field (``dof`` and ``physical``), a set
-        focus distance beyond the focal length:
-        a thin lens forms no image of a plane at or inside it (1/f = 1/S + 1/S', S > f). Checked
+        focus distance beyond the focal length: a thin lens forms no image of a plane at or inside
+        it (1/f = 1/S + 1/S', S > f). Checked
         here, each frame, so the order the settings are given in does not matter. A focus taken
         from the target's distance is not refused: nearer than the lens can focus, it focuses as
         near as it can (1.001·f) and the frame is blurred, as a real lens is."""

@@ -83,6 +83,14 @@ COLUMNS = {
 VECTOR_COLUMNS = ("position", "direction", "color")
 
 
+def spot_cones_ok(cos_outer, cos_inner) -> np.ndarray:
+    """Per spot, whether its float32 cosines satisfy cos(MAX_SPOT_OUTER_DEG) ≤ cos outer < cos inner
+    ≤ 1 — the GPU's numbers, which the cone's edge divides by the difference of."""
+    lo = np.asarray(cos_outer, np.float64).astype(np.float32)
+    hi = np.asarray(cos_inner, np.float64).astype(np.float32)
+    return (lo >= np.float32(np.cos(np.radians(MAX_SPOT_OUTER_DEG)))) & (lo < hi) & (hi <= 1)
+
+
 def column_shape(key: str, n: int) -> tuple:
     """The shape of column ``key`` of ``n`` lights, as the adders make it."""
     return (n, 3) if key in VECTOR_COLUMNS else (n,)
@@ -183,13 +191,12 @@ class LightSet:
                     got = rows[i].tolist() if rows.shape[1] > 1 else rows[i, 0].item()
                     raise ParameterError(f"{where}[{i}] = {got!r}: it must be {rule.get(key, 'finite (within float32)')}")
             if kind == "spot" and n:
-                lo, hi = (np.asarray(group[k], np.float64).astype(np.float32) for k in ("cos_outer", "cos_inner"))
-                min_outer = np.float32(np.cos(np.radians(MAX_SPOT_OUTER_DEG)))
-                bad = np.flatnonzero(~((lo >= min_outer) & (lo < hi) & (hi <= 1)))
+                bad = np.flatnonzero(~spot_cones_ok(group["cos_outer"], group["cos_inner"]))
                 if len(bad):
                     i = int(bad[0])
+                    lo, hi = (np.float32(group[k][i]) for k in ("cos_outer", "cos_inner"))
                     raise ParameterError(
-                        f"scene.lights.spot: light {i} has cos_outer {float(lo[i])!r} and cos_inner {float(hi[i])!r}; "
+                        f"scene.lights.spot: light {i} has cos_outer {float(lo)!r} and cos_inner {float(hi)!r}; "
                         f"they must satisfy cos({MAX_SPOT_OUTER_DEG:g}°) ≤ cos_outer < cos_inner ≤ 1 in float32")
 
     def shadowed(self, *kinds: str) -> bool:

@@ -62,6 +62,12 @@ def trs_matrix(position=(0, 0, 0), rotation_deg=(0, 0, 0), scale=1.0) -> np.ndar
     return m
 
 
+#: the per-object numbers in ``material_rows`` (Material.packed's layout) that ``add`` takes and the
+#: ``albedo`` / ``specular`` / ``power`` views expose: name → (columns, lowest, highest)
+MATERIAL_COLUMNS = {"albedo": (slice(0, 3), 0.0, 1.0), "metallic": (slice(3, 4), 0.0, 1.0),
+                    "specular": (slice(4, 7), 0.0, 1.0), "power": (slice(7, 8), MIN_POWER, MAX_POWER)}
+
+
 class Scene:
     """Objects, lights, camera and the frame's radiometry, in arrays (see the module docstring).
 
@@ -363,18 +369,43 @@ class Scene:
         """Set the local matrices (N, 4, 4) of objects created from matrices."""
         self.tree.set_matrices(self.object_nodes[self._object_rows(objects)], matrices)
 
-    # per-object material columns (views into material_rows)
+    # per-object material columns (views into material_rows: MATERIAL_COLUMNS)
     @property
     def albedo(self) -> np.ndarray:
-        return self.material_rows[:, 0:3]
+        return self.material_rows[:, MATERIAL_COLUMNS["albedo"][0]]
 
     @property
     def specular(self) -> np.ndarray:
-        return self.material_rows[:, 4:7]
+        return self.material_rows[:, MATERIAL_COLUMNS["specular"][0]]
 
     @property
     def power(self) -> np.ndarray:
-        return self.material_rows[:, 7]
+        return self.material_rows[:, MATERIAL_COLUMNS["power"][0].start]
+
+    def check_materials(self) -> None:
+        """Every object's albedo, metallic, specular and power in range (MATERIAL_COLUMNS), as
+        ``add`` checks them: the ``albedo`` / ``specular`` / ``power`` views are written in place,
+        past those checks — a NaN had gone into the images and an HDR dataset unremarked (found in
+        review). The renderers call it first in a frame, as they check the lights, so a refused
+        frame changes nothing; four reductions, ~0.012 µs an object. The message names the first
+        bad object and column."""
+        rows = self.material_rows
+        if not len(rows):
+            return
+        a, p = rows[:, 0:7], rows[:, 7]  # (albedo, metallic and specular all in [0, 1])
+        if a.min() >= 0.0 and a.max() <= 1.0 and p.min() >= MIN_POWER and p.max() <= MAX_POWER:
+            return  # (NaN fails every comparison)
+        for name, (cols, lo, hi) in MATERIAL_COLUMNS.items():
+            v = rows[:, cols]
+            bad = np.flatnonzero(~((v >= lo) & (v <= hi)).all(axis=1))
+            if len(bad):
+                k = int(bad[0])
+                where = f"scene.material_rows[{k}, {cols.start}] (metallic)" if name == "metallic" else \
+                    f"scene.{name}[{k}]"
+                value = v[k]
+                shown = value.tolist() if len(value) > 1 else float(value[0])
+                raise ParameterError(f"{where} is {shown}: it must be in [{lo:g}, {hi:g}] "
+                                     "(written in place since the object was added?)")
 
     def alpha_sets(self, mode: str) -> np.ndarray:
         """Per texture set (bool): whether its material's ``alpha_mode`` is ``mode`` ("mask" or
@@ -497,9 +528,9 @@ class Scene:
         rows = np.repeat(material.packed()[None], n, axis=0)
         # the per-object numbers, checked as Material checks them — before the tree changes (a refused
         # call left its nodes behind: found in review)
-        for sl, v, width, name, lo, hi in ((slice(0, 3), albedo, 3, "albedo", 0.0, 1.0),
-                                           (slice(4, 7), specular, 3, "specular", 0.0, 1.0),
-                                           (slice(7, 8), power, 1, "power", MIN_POWER, MAX_POWER)):
+        for name, v in (("albedo", albedo), ("specular", specular), ("power", power)):
+            sl, lo, hi = MATERIAL_COLUMNS[name]
+            width = sl.stop - sl.start
             if v is not None:
                 try:
                     v = np.asarray(v, np.float64).reshape(-1, width)

@@ -63,6 +63,11 @@ REC709 = np.array([0.2126, 0.7152, 0.0722])
 TILES_OF = TILES_OF_KIND
 #: tiles per shadow kind code, as an array to index with arrays of codes
 TILES_ARR = np.array([TILES_OF[k] for k in range(max(TILES_OF) + 1)], np.int64)
+
+
+def tile_mask(codes: np.ndarray) -> np.ndarray:
+    """(N, 6) bool: which of the six tile slots lights of shadow kind ``codes`` have."""
+    return np.arange(6)[None, :] < TILES_ARR[codes][:, None]
 #: point-light shadow kinds by name (LightSet stores the index)
 POINT_SHADOW_KINDS = ("cube", "paraboloid")
 DEFAULT_ATLAS = 4096
@@ -499,7 +504,7 @@ class ShadowAtlasPass(RenderPass):
             live = np.flatnonzero(st.level >= 0)
             if not len(live):
                 continue
-            mask = np.arange(6)[None, :] < TILES_ARR[st.code[live]][:, None]
+            mask = tile_mask(st.code[live])
             if not opts.cache or moved is None:
                 st.dirty[live] |= mask
             elif len(moved[1]):
@@ -520,8 +525,7 @@ class ShadowAtlasPass(RenderPass):
             r = rank[(kinds == j) & visible]
             held = st.level[sel] >= 0
             sel, r = sel[held], r[held]
-            want_tile = (np.arange(6)[None, :] < TILES_ARR[st.code[sel]][:, None]) & \
-                (st.dirty[sel] | ~st.valid[sel])
+            want_tile = tile_mask(st.code[sel]) & (st.dirty[sel] | ~st.valid[sel])
             for row, k in zip(*np.nonzero(want_tile)):
                 i = sel[row]
                 # a tile that reads as lit (never drawn, or its light moved) starts READS_LIT_LEAD
@@ -553,8 +557,7 @@ class ShadowAtlasPass(RenderPass):
             st = cache.lights[kind]
             sel = idx[(kinds == j) & visible]
             sel = sel[st.level[sel] >= 0]
-            n_t = TILES_ARR[st.code[sel]]
-            reuses += int((st.valid[sel] & (np.arange(6)[None, :] < n_t[:, None])).sum())
+            reuses += int((st.valid[sel] & tile_mask(st.code[sel])).sum())
         reuses -= len(drawn)
         stats["tile_updates"] += len(drawn)
         stats["tile_reuses"] += reuses
