@@ -1,6 +1,6 @@
 """Procedural geometry: every shape prepass can build as a Mesh.
 
-* :mod:`.supershape` -- the superformula and welded supershape meshes (+ presets),
+* :mod:`.supershape` -- the superformula and supershape meshes (+ presets),
 * :mod:`.primitives` -- UV sphere, icosphere, cone, box and plane,
 * :mod:`.tangents` -- shared area-weighted normals and UV-derived tangent frames.
 

@@ -1,11 +1,11 @@
-"""Gielis supershapes: the superformula and the welded spherical-product mesh.
+"""Gielis supershapes: the superformula and the spherical-product mesh.
 
 This module owns
 
 * :func:`superformula` -- Gielis' polar radius ``r(phi)``, vectorised,
 * :func:`supershape` -- the 3D spherical product of two superformulae as a
-  welded, watertight :class:`~prepass.scene.mesh.Mesh` with smooth normals,
-  UVs and tangents,
+  closed :class:`~prepass.scene.mesh.Mesh` with smooth normals, UVs that wrap a
+  texture exactly, and tangents,
 * :data:`PRESETS` / :func:`supershape_preset` -- a few named parameter sets.
 
 Parametrisation (Bourke's spherical product)::
@@ -18,23 +18,23 @@ then rotated so that the formula's z is the mesh's up axis:
 ``(x, y, z) -> (x, z, -y)`` (a proper rotation, -90 deg about X, so winding and
 handedness are preserved).
 
-Topology (the welding choice): theta is sampled at ``u`` columns
-``theta_i = -pi + 2 pi i / u`` (``i < u``); column ``u`` (theta = +pi) *is*
-column 0, so the seam is one shared ring of vertices. Each pole (phi = ±pi/2)
-is one vertex. The mesh is therefore closed (watertight), and the normals are
-smooth everywhere: ring vertices take ``dP/dtheta x dP/dphi`` from central
-differences on the welded grid (wrapping across the seam; second-order
-accurate, exact on a sphere, provably outward where the radii are > 0), and each pole takes the
-area-weighted normal of its triangle fan. Vertex count: ``u * (v - 1) + 2``;
-triangle count: ``2 u (v - 1)``.
+Topology: theta is sampled at ``u`` columns ``theta_i = -pi + 2 pi i / u``;
+column ``u`` (theta = +pi) is column 0 again. Normals and tangents are computed on
+the welded grid -- the seam one shared ring of vertices, each pole (phi = ±pi/2) one
+vertex -- so they are smooth everywhere: ring vertices take ``dP/dtheta x dP/dphi``
+from central differences wrapping across the seam (second-order accurate, exact on
+a sphere, provably outward where the radii are > 0), and each pole takes the
+area-weighted normal of its triangle fan. The mesh then has the UV sphere's
+texture layout: the seam column is duplicated (``u = 0`` and ``u = 1``) and each
+pole has one vertex per column, at ``u = (i + 1/2) / u``. A copy has its
+original's position, normal and tangent bit for bit, so the surface is closed
+(every edge shared by two triangles once copies are identified) and shaded
+without a seam, and an image texture wraps exactly. Vertex count:
+``(u + 1)(v - 1) + 2u``; triangle count: ``2 u (v - 1)``.
 
 UVs: ``u = (theta + pi) / 2 pi``, ``v = 1 − (phi + pi/2) / pi`` (the image convention: v = 0 at
-the upper pole, growing downwards, as the UV sphere's). Because the seam is welded the seam ring
-keeps the single value ``u = 0`` (theta = -pi); the last column of triangles
-interpolates ``u`` from ``(u-1)/u`` back to 0, so an image texture is squeezed,
-mirrored, into that one column. The poles carry ``u = 0.5``. This is the
-price of watertight, seam-free normals; use :func:`prepass.geometry.uv_sphere`
-(duplicated seam) where exact texture wrapping matters.
+the upper pole, growing downwards, as the UV sphere's). Tangents follow ``+u`` (dP/dtheta); a
+pole vertex's is the mean of its triangle's two ring tangents, orthogonal to the pole's normal.
 
 Robustness: ``r`` may be 0, huge or infinite (large exponents overflow, tiny
 ``n1`` blows up). :func:`superformula` is evaluated in log space so it stays
@@ -109,7 +109,7 @@ def _check_segments(segments) -> tuple[int, int]:
         raise ParameterError(f"segments u (around) must be >= 3, got {su}")
     if sv < 2:
         raise ParameterError(f"segments v (pole to pole) must be >= 2, got {sv}")
-    check_vertex_count(su * (sv - 1) + 2, f"supershape segments {segments!r}")
+    check_vertex_count((su + 1) * (sv - 1) + 2 * su, f"supershape segments {segments!r}")
     return su, sv
 
 
@@ -164,8 +164,24 @@ def _rotate_up(p: np.ndarray) -> np.ndarray:
     return np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
 
 
+def _bands(n_bands: int, nu: int, i1: np.ndarray, start: int, cols: int) -> np.ndarray:
+    """Triangles of the quads between consecutive rings (``cols`` vertices a ring, the first
+    at ``start``; column ``i`` joins column ``i1[i]``), counter-clockwise from outside:
+    dP/dtheta x dP/dphi points outward, so (a, b, c) and (a, c, d) with a = (theta_i, phi_j),
+    b = (theta_i+1, phi_j), c = (theta_i+1, phi_j+1), d = (theta_i, phi_j+1)."""
+    if n_bands <= 0:
+        return np.empty((0, 3), np.int64)
+    i = np.arange(nu)
+    j = np.arange(n_bands)[:, None]
+    a = start + j * cols + i
+    b = start + j * cols + i1
+    c = b + cols
+    d = a + cols
+    return np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+
+
 def supershape(r1, r2=None, segments=(64, 32), name: str = "supershape") -> Mesh:
-    """Welded spherical-product supershape mesh (see the module docstring).
+    """Spherical-product supershape mesh (see the module docstring).
 
     ``r1`` and ``r2`` are ``(m, a, b, n1, n2, n3)`` tuples for the longitude
     (theta) and latitude (phi) superformulae; ``r2`` defaults to ``r1``.
@@ -196,25 +212,18 @@ def supershape(r1, r2=None, segments=(64, 32), name: str = "supershape") -> Mesh
     pos_f = np.concatenate([south[None], ring.reshape(-1, 3), north[None]])
     positions = _rotate_up(pos_f)
 
-    # ---- indices: vertex 0 = south pole, 1 + (j-1)*nu + i = ring j column i, last = north
-    n_vert = len(positions)
+    # ---- the welded grid: vertex 0 = south pole, 1 + (j-1)*nu + i = ring j column i, last = north.
+    # Normals and tangents are computed on it (so they are continuous across the seam and the
+    # poles); the mesh itself then gets the texture layout below.
+    n_weld = len(positions)
     i = np.arange(nu)
     i1 = (i + 1) % nu  # welded seam: column nu wraps to column 0
     first = 1
     last_ring = 1 + (nv - 2) * nu
-    north_id = n_vert - 1
+    north_id = n_weld - 1
     south_fan = np.stack([np.zeros(nu, np.int64), first + i1, first + i], axis=1)
     north_fan = np.stack([last_ring + i, last_ring + i1, np.full(nu, north_id)], axis=1)
-    bands = []
-    if nv > 2:
-        j = np.arange(nv - 2)[:, None]  # band between ring j+1 and ring j+2 (1-based rings)
-        a = 1 + j * nu + i  # (theta_i, phi_j)
-        b = 1 + j * nu + i1  # (theta_i+1, phi_j)
-        c = b + nu  # (theta_i+1, phi_j+1)
-        d = a + nu  # (theta_i, phi_j+1)
-        # dP/dtheta x dP/dphi points outward, so (a, b, c), (a, c, d) are CCW from outside
-        bands = [np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)]
-    tris = np.concatenate([south_fan, *bands, north_fan])
+    welded_tris = np.concatenate([south_fan, _bands(nv - 2, nu, i1, start=1, cols=nu), north_fan])
 
     # ---- grid derivatives: central differences, wrapping around the welded seam
     d_theta = np.roll(ring, -1, axis=1) - np.roll(ring, 1, axis=1)  # ~ 2h dP/dtheta
@@ -246,26 +255,55 @@ def supershape(r1, r2=None, segments=(64, 32), name: str = "supershape") -> Mesh
             [[0.0, 0.0, 1.0]],
         ]
     )
-    normals = compute_vertex_normals(positions, tris, fallback=_rotate_up(radial_f))
+    normals = compute_vertex_normals(positions, welded_tris, fallback=_rotate_up(radial_f))
     grid_n, grid_bad = normalize_rows(_rotate_up(np.cross(d_theta, d_phi).reshape(-1, 3)))
-    ring_ids = np.arange(1, n_vert - 1)
+    ring_ids = np.arange(1, n_weld - 1)
     use = ~grid_bad
     normals[ring_ids[use]] = grid_n[use]
 
-    # ---- uvs ------------------------------------------------------------------
-    uv_ring = np.empty((nv - 1, nu, 2))
-    uv_ring[..., 0] = ((theta + np.pi) / (2.0 * np.pi))[None, :]
+    # ---- ring tangents: along dP/dtheta, handedness from dP/dphi, Gram-Schmidt ---
+    ring_tangents = orthogonalize_tangents(
+        normals[1:-1], _rotate_up(d_theta.reshape(-1, 3)), _rotate_up(d_phi.reshape(-1, 3))
+    ).reshape(nv - 1, nu, 4)
+
+    # ---- the mesh: the seam column duplicated, one pole vertex per column --------
+    # Layout (the UV sphere's): nu south-pole vertices, then nv - 1 rings of nu + 1
+    # vertices (column nu is column 0 again, at u = 1), then nu north-pole vertices at the
+    # middle of their column (u = (i + 1/2) / nu). A copy has its original's position,
+    # normal and tangent bit for bit, so the surface is closed and smoothly shaded across
+    # the seam while a texture wraps exactly.
+    cols = nu + 1
+    col = np.arange(cols) % nu
+    ring_pos = positions[1:-1].reshape(nv - 1, nu, 3)[:, col]
+    ring_nrm = normals[1:-1].reshape(nv - 1, nu, 3)[:, col]
+    positions = np.concatenate([np.repeat(positions[:1], nu, 0), ring_pos.reshape(-1, 3), np.repeat(positions[-1:], nu, 0)])
+    normals = np.concatenate([np.repeat(normals[:1], nu, 0), ring_nrm.reshape(-1, 3), np.repeat(normals[-1:], nu, 0)])
+    # a pole vertex's tangent: the mean of the two ring tangents of its triangle, which
+    # follow u there, made orthogonal to the pole's normal (same handedness)
+    pole_t = []
+    for pole_n, ring_t in ((normals[0], ring_tangents[0]), (normals[-1], ring_tangents[-1])):
+        t_mean = ring_t[:, :3] + ring_t[(np.arange(nu) + 1) % nu, :3]
+        pole_t.append(orthogonalize_tangents(
+            np.broadcast_to(pole_n, (nu, 3)), t_mean, np.cross(pole_n, t_mean) * ring_t[:, 3:]
+        ))
+    tangents = np.concatenate([pole_t[0], ring_tangents[:, col].reshape(-1, 4), pole_t[1]])
+
+    uv_ring = np.empty((nv - 1, cols, 2))
+    uv_ring[..., 0] = (np.arange(cols) / nu)[None, :]
     uv_ring[..., 1] = ((ring_phi + 0.5 * np.pi) / np.pi)[:, None]
-    uvs = np.concatenate([[[0.5, 0.0]], uv_ring.reshape(-1, 2), [[0.5, 1.0]]])
-
-    # ---- tangents: along dP/dtheta, handedness from dP/dphi, Gram-Schmidt -------
-    # At the poles dP/dtheta vanishes: use the directions at the pole's u = 0.5
-    # (theta = 0): dP/dtheta ~ +y, and dP/dphi ~ +x (south) / -x (north).
-    tan_f = np.concatenate([[[0.0, 1.0, 0.0]], d_theta.reshape(-1, 3), [[0.0, 1.0, 0.0]]])
-    bit_f = np.concatenate([[[1.0, 0.0, 0.0]], d_phi.reshape(-1, 3), [[-1.0, 0.0, 0.0]]])
-    tangents = orthogonalize_tangents(normals, _rotate_up(tan_f), _rotate_up(bit_f))
-
+    pole_u = (np.arange(nu) + 0.5) / nu
+    uvs = np.concatenate(
+        [np.stack([pole_u, np.zeros(nu)], 1), uv_ring.reshape(-1, 2), np.stack([pole_u, np.ones(nu)], 1)]
+    )
     uvs = image_v(uvs)  # texture v: 0 at the top (the image's first row)
+
+    ring0 = nu  # first ring vertex
+    last = nu + (nv - 2) * cols  # first vertex of the top ring
+    top = nu + (nv - 1) * cols  # first north-pole vertex
+    south = np.stack([i, ring0 + i + 1, ring0 + i], axis=1)
+    north = np.stack([last + i, last + i + 1, top + i], axis=1)
+    tris = np.concatenate([south, _bands(nv - 2, nu, i + 1, start=ring0, cols=cols), north])
+
     mesh = Mesh(positions, normals, uvs, tangents, tris.reshape(-1), name=name)
     mesh.validate_finite()
     return mesh

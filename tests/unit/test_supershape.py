@@ -1,5 +1,6 @@
 """Supershapes (prepass.geometry.supershape): the superformula matches its scalar
-definition, the welded mesh is the spherical product it claims to be, and no
+definition, the mesh is the spherical product it claims to be (closed once its
+seam and pole copies are identified, with the UV sphere's texture layout), and no
 parameter -- however extreme -- lets NaN/inf, inward faces or bad frames through."""
 
 from __future__ import annotations
@@ -51,8 +52,15 @@ def assert_frames(mesh, tol=1e-4):
 
 
 def ring_vertex(i, j, nu):
-    """Index of ring j (1 .. v-1), column i (0 .. u-1); 0 and V-1 are the poles."""
-    return 1 + (j - 1) * nu + i
+    """Index of ring j (1 .. v-1), column i (0 .. u, u the seam's copy of 0); the first
+    and last u vertices are the poles' copies."""
+    return nu + (j - 1) * (nu + 1) + i
+
+
+def rings(mesh, attr, nu, nv):
+    """(v - 1, u + 1, k) grid of a per-vertex attribute on the rings."""
+    a = getattr(mesh, attr)
+    return a[nu:-nu].reshape(nv - 1, nu + 1, -1)
 
 
 # ------------------------------------------------------------------ superformula
@@ -96,7 +104,7 @@ def test_m0_is_unit_sphere():
     p = mesh.positions.astype(np.float64)
     assert np.abs(np.linalg.norm(p, axis=1) - 1).max() < 1e-6
     assert np.abs(mesh.normals - p).max() < 1e-3
-    assert mesh.vertex_count == 64 * 31 + 2 and mesh.triangle_count == 2 * 64 * 31
+    assert mesh.vertex_count == 65 * 31 + 2 * 64 and mesh.triangle_count == 2 * 64 * 31
     assert signed_volume(mesh) > 0
 
 
@@ -125,52 +133,81 @@ def test_uvs():
     mesh = supershape((4, 1, 1, 2.5, 2.5, 2.5), segments=(nu, nv))
     uv = mesh.uvs
     assert uv.min() >= 0 and uv.max() <= 1
-    np.testing.assert_allclose(uv[0], (0.5, 1.0))  # the lower pole: the image's bottom row
-    np.testing.assert_allclose(uv[-1], (0.5, 0.0))
-    for i, j in [(0, 1), (5, 3), (15, 7)]:  # the seam column keeps u = 0
+    # the lower pole's copies: the image's bottom row, each at the middle of its column
+    np.testing.assert_allclose(uv[:nu], np.stack([(np.arange(nu) + 0.5) / nu, np.ones(nu)], 1))
+    np.testing.assert_allclose(uv[-nu:], np.stack([(np.arange(nu) + 0.5) / nu, np.zeros(nu)], 1))
+    for i, j in [(0, 1), (5, 3), (15, 7), (16, 4)]:  # column 16 is the seam's copy at u = 1
         np.testing.assert_allclose(uv[ring_vertex(i, j, nu)], (i / nu, 1 - j / nv), atol=1e-7)
 
 
-# ------------------------------------------------------------------ welding
-def edge_use_counts(mesh):
-    t = mesh.indices.reshape(-1, 3).astype(np.int64)
-    edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    return counts
+def test_texture_wraps_without_a_mirrored_column():
+    # found in review: with the seam welded, the last column of triangles had interpolated
+    # u from 15/16 back to 0, squeezing the whole texture, mirrored, into it
+    nu, nv = 16, 8
+    mesh = supershape_preset("star", segments=(nu, nv))
+    u = mesh.uvs[mesh.indices.reshape(-1, 3), 0]
+    assert np.ptp(u, axis=1).max() <= 1 / nu + 1e-7
+
+
+def test_sphere_preset_is_the_uv_sphere():
+    # the same parametrisation and layout: m = 0 gives uv_sphere's mesh to rounding
+    from prepass.geometry import uv_sphere
+
+    a, b = supershape(SPHERE, segments=(16, 8)), uv_sphere(1.0, (16, 8))
+    np.testing.assert_array_equal(a.indices, b.indices)
+    for attr in ATTRS:
+        np.testing.assert_allclose(getattr(a, attr), getattr(b, attr), atol=1e-6, err_msg=attr)
+
+
+# ------------------------------------------------------------------ closed surface
+def welded_triangles(mesh):
+    """The triangles with every vertex replaced by the first vertex at its position."""
+    _, first, inverse = np.unique(mesh.positions, axis=0, return_index=True, return_inverse=True)
+    return first[inverse.reshape(-1)][mesh.indices.reshape(-1, 3).astype(np.int64)]
 
 
 @pytest.mark.parametrize("name", ["sphere", "rounded_cube", "pillow", "star", "gem"])
-def test_welded_and_closed(name):
-    mesh = supershape_preset(name, segments=(24, 12))
-    # no two vertices at the same place: the seam and the poles are shared
-    assert len(np.unique(np.round(mesh.positions, 5), axis=0)) == mesh.vertex_count
-    # closed 2-manifold: every edge is used by exactly two triangles
-    assert (edge_use_counts(mesh) == 2).all()
-    # and consistently oriented: each directed edge appears once
-    t = mesh.indices.reshape(-1, 3).astype(np.int64)
+def test_closed_and_copies_identical(name):
+    nu, nv = 24, 12
+    mesh = supershape_preset(name, segments=(nu, nv))
+    # the seam column and the pole copies repeat their original bit for bit
+    for attr in ("positions", "normals", "tangents"):
+        g = rings(mesh, attr, nu, nv)
+        np.testing.assert_array_equal(g[:, nu], g[:, 0], err_msg=attr)
+    for attr in ("positions", "normals"):
+        a = getattr(mesh, attr)
+        assert (a[:nu] == a[0]).all() and (a[-nu:] == a[-1]).all(), attr
+    # and nothing else shares a place: (u - 1)(v - 1) + 2 distinct positions
+    assert len(np.unique(mesh.positions, axis=0)) == nu * (nv - 1) + 2
+    assert len(np.unique(np.round(mesh.positions, 5), axis=0)) == nu * (nv - 1) + 2
+    # closed 2-manifold once copies are identified: every edge used by exactly two
+    # triangles, each directed edge once (consistently oriented)
+    t = welded_triangles(mesh)
     directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    _, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+    assert (counts == 2).all()
     assert len(np.unique(directed, axis=0)) == len(directed)
 
 
 def test_seam_and_pole_normals_are_the_analytic_sphere_normal():
     nu, nv = 32, 16
     mesh = supershape(SPHERE, segments=(nu, nv))
-    seam = [ring_vertex(0, j, nu) for j in range(1, nv)]
+    seam = [ring_vertex(c, j, nu) for j in range(1, nv) for c in (0, nu)]
     for v in seam + [0, mesh.vertex_count - 1]:
         p = mesh.positions[v] / np.linalg.norm(mesh.positions[v])
         np.testing.assert_allclose(mesh.normals[v], p, atol=1e-6)
-    np.testing.assert_allclose(mesh.normals[0], (0, -1, 0), atol=1e-6)
-    np.testing.assert_allclose(mesh.normals[-1], (0, 1, 0), atol=1e-6)
+    np.testing.assert_allclose(mesh.normals[:nu], np.broadcast_to((0, -1, 0), (nu, 3)), atol=1e-6)
+    np.testing.assert_allclose(mesh.normals[-nu:], np.broadcast_to((0, 1, 0), (nu, 3)), atol=1e-6)
 
 
 def test_normals_continuous_across_seam_for_non_spherical_profile():
     # r1 = 1 (m = 0) makes the shape rotationally symmetric about +Y, so every
-    # column of a ring -- the welded seam column included -- must carry the same
+    # column of a ring -- the seam column and its copy included -- must carry the same
     # normal up to that rotation: same y, horizontal part along the radius.
     nu, nv = 20, 10
     mesh = supershape(SPHERE, (4, 1, 0.5, 2.5, 3, 3), segments=(nu, nv))
-    n = mesh.normals[1:-1].reshape(nv - 1, nu, 3).astype(np.float64)
-    p = mesh.positions[1:-1].reshape(nv - 1, nu, 3).astype(np.float64)
+    n = rings(mesh, "normals", nu, nv).astype(np.float64)
+    p = rings(mesh, "positions", nu, nv).astype(np.float64)
     assert np.ptp(n[..., 1], axis=1).max() < 1e-6
     horiz_n, horiz_p = n[..., [0, 2]], p[..., [0, 2]]
     cross = horiz_n[..., 0] * horiz_p[..., 1] - horiz_n[..., 1] * horiz_p[..., 0]
@@ -217,7 +254,7 @@ def test_at_least_six_presets():
 def test_sphere_tangents_follow_theta():
     nu, nv = 16, 8
     mesh = supershape(SPHERE, segments=(nu, nv))
-    for i, j in [(0, 1), (4, 4), (11, 6)]:
+    for i, j in [(0, 1), (4, 4), (11, 6), (16, 3)]:
         th = -math.pi + 2 * math.pi * i / nu
         t = mesh.tangents[ring_vertex(i, j, nu)]
         np.testing.assert_allclose(t[:3], (-math.sin(th), 0, -math.cos(th)), atol=1e-6)
