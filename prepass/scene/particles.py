@@ -105,6 +105,8 @@ class Particles:
     def validate(self) -> None:
         """Check every field (called when created and by the renderer every frame, as the arrays
         may have been replaced); raises ParameterError naming the system and the field."""
+        if not isinstance(self.name, str):
+            raise ParameterError(f"particles: name must be a string, got {self.name!r}")
         who = f"particles {self.name!r}"
         try:
             p = _numbers(self.positions)

@@ -228,10 +228,20 @@ def test_the_pass_on_without_particles_and_too_many_particles(gpu):
     (dict(positions=[[0, 0, 0]], size_min="1"), r"size_min must be a number in \[0, 4096\], got '1'"),
     (dict(positions=[[0, 0, 0]], fade_threshold=True), "fade_threshold must be a number"),
     (dict(positions=[[0, 0, 0]], attenuation=(1e308, 1e308, 0)), "attenuation must be three numbers .* within float32"),
+    (dict(positions=[[0, 0, 0]], name=5), "particles: name must be a string, got 5"),
 ])
 def test_bad_particles_name_the_field(kw, match):
     with pytest.raises(ParameterError, match=match):
         Particles(**kw)
+
+
+def test_add_particles_names_an_unknown_field():
+    from prepass.scene import Scene
+
+    scene = Scene()
+    with pytest.raises(ParameterError, match="add_particles: unknown field.s. sizes; the fields are positions, color, size"):
+        scene.add_particles(positions=[[0, 0, 0]], sizes=4.0)
+    assert scene.particles == []
 
 
 def test_grey_and_alpha_textures_widen_to_rgba():
