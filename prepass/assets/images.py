@@ -9,6 +9,7 @@ stale-looking output behind.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from pathlib import Path
@@ -160,9 +161,23 @@ def write_exr(path, image: np.ndarray, channels: str | None = None) -> None:
     else:
         raise ParameterError(f"write_exr needs (H, W) or (H, W, 3|4) pixels, got shape {img.shape}")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    expected = dict(parts)  # the bindings turn the dict's arrays into their Channel objects
     with atomic_path(path) as tmp:
         with OpenEXR.File(header, parts) as f:
             f.write(str(tmp))
+        # the bindings do not report a failure of the last flush (found in review: a nearly full
+        # disk left a truncated 4,096-byte file and no error), so the file is read back before
+        # it replaces anything; ZIP is lossless, so the pixels must come back bit for bit
+        try:
+            with OpenEXR.File(str(tmp)) as f:
+                back = {k: np.asarray(c.pixels) for k, c in f.channels().items()}
+            intact = back.keys() == expected.keys() and all(
+                np.array_equal(back[k], v, equal_nan=True) for k, v in expected.items()
+            )
+        except Exception:  # noqa: BLE001 - any failure to read it back means a broken file
+            intact = False
+        if not intact:
+            raise OSError(errno.EIO, "the written file does not read back: is the disk full?")
 
 
 def read_exr(path) -> np.ndarray:

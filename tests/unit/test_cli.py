@@ -23,6 +23,7 @@ except ImportError:  # not installed: run from the checkout
 from click.testing import CliRunner
 
 from prepass.cli import main
+from prepass.errors import PrepassError
 from prepass.gpu.device import get_gpu
 from prepass.shaders.compose import FEATURES
 
@@ -380,6 +381,33 @@ def test_failed_exr_and_npy_writes_name_the_output(tmp_path, monkeypatch):
     assert r.exit_code == 1, r.output
     assert "43200 requested and 3040 written: is the disk full?" in r.stderr
     assert listing(tmp_path) == []
+
+
+def test_a_truncated_exr_is_refused_and_keeps_the_old_file(tmp_path, monkeypatch):
+    """On a nearly full disk the EXR bindings' last flush fails silently: a 4,096-byte file that
+    does not open, no error (found in review: it replaced a good file). write_exr reads its file
+    back before the move."""
+    import OpenEXR
+
+    from prepass.assets.images import read_exr, write_exr
+
+    out = tmp_path / "o.exr"
+    good = np.linspace(0, 1, 64 * 48 * 3, dtype=np.float32).reshape(48, 64, 3)
+    write_exr(out, good)
+    old = out.read_bytes()
+
+    class TruncatingFile(OpenEXR.File):
+        def write(self, name):
+            super().write(name)
+            with open(name, "r+b") as f:
+                f.truncate(min(4096, len(old) // 2))
+
+    monkeypatch.setattr(OpenEXR, "File", TruncatingFile)
+    with pytest.raises(PrepassError, match=r"writing it failed \(the written file does not read back: is the disk full\?\); nothing was written"):
+        write_exr(out, good[::-1].copy())
+    assert out.read_bytes() == old and listing(tmp_path) == ["o.exr"]
+    monkeypatch.undo()
+    np.testing.assert_array_equal(read_exr(out), good)
 
 
 @pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
