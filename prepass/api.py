@@ -132,12 +132,11 @@ def _render_view(scene, size, renderer, wanted: str, adapter, msaa):
     opts = scene.ssao_options
     if wanted != "ao" or not isinstance(opts, dict) or opts.get("enabled"):  # (a non-dict: render names it)
         return render(scene, size, renderer, (wanted,), adapter, msaa)
-    before = dict(scene.ssao_options)
-    scene.ssao_options = {**before, "enabled": True}
+    scene.ssao_options = {**opts, "enabled": True}
     try:
         return render(scene, size, renderer, (wanted,), adapter, msaa)
     finally:
-        scene.ssao_options = before
+        scene.ssao_options = opts  # the user's own dict again, not a copy (found in review)
 
 
 def _viewable(view: str, a: np.ndarray, near: float, exposure: float) -> np.ndarray:

@@ -92,9 +92,12 @@ def test_the_api_ao_view_leaves_the_scene_as_it_was(gpu, tmp_path):
     from prepass.api import render_to_file, view_image
 
     sf = parse_scene_text(SCENE.format(keys="ssao_radius = 0.4"))
+    opts = sf.scene.ssao_options
     img, res = view_image(sf.scene, sf.size, view="ao")
     assert img.shape == (64, 96, 4) and img[..., 0].min() < 200
-    assert sf.scene.ssao_options == {"radius": 0.4}
+    # the user's own dict, unchanged (found in review: a copy replaced it, so later edits of
+    # the dict no longer reached the scene)
+    assert sf.scene.ssao_options is opts and opts == {"radius": 0.4}
     with pytest.raises(ParameterError, match="ssao"):
         from prepass.api import render
 
