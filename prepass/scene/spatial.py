@@ -382,13 +382,25 @@ class SpatialGraph:
                 raise ParameterError(f"world must have shape ({len(sel)}, 4, 4) for {len(sel)} indices, "
                                      f"got {w.shape}")
         k = len(w)
+        # Every block is computed and checked before any is stored, so a refused update changes
+        # nothing (found in review: a NaN in the second block had left the first 4,096 rows moved
+        # with the version not bumped, and a BVH fitted before missed 30 of 69 objects).
+        blocks = []
         for s in range(0, k, _BLOCK):  # blocks: small, cache-resident temporaries
             e = min(s + _BLOCK, k)
             rows = slice(sel.start + s, sel.start + e) if isinstance(sel, slice) else sel[s:e]
-            self._update_block(w[s:e], rows)
+            blocks.append((rows, self._block_bounds(w[s:e], rows)))
+        for rows, (cen, rad, acen, ext) in blocks:
+            self._wc[:, rows] = cen
+            self._wr[rows] = rad
+            if self._aabbs:
+                self._wa_c[:, rows] = acen
+                self._wa_e[:, rows] = ext
         self._changed()
 
-    def _update_block(self, w: np.ndarray, rows) -> None:
+    def _block_bounds(self, w: np.ndarray, rows) -> tuple:
+        """(sphere centres (3, k), radii (k,), box centres, box extents (3, k) or None) of one block
+        of world matrices; ParameterError where any is not finite."""
         m3 = w[:, :3, :3]
         tr = np.swapaxes(w[:, :3, 3], 0, 1)  # (3, k)
         # sphere centre = M3·c + t (the product is skipped when every local centre is the origin)
@@ -411,11 +423,7 @@ class SpatialGraph:
             finite = _finite(cen) and _finite(rad)
         if not finite:
             raise ParameterError("world matrices must be finite (world bounds became NaN or inf)")
-        self._wc[:, rows] = cen
-        self._wr[rows] = rad
-        if self._aabbs:
-            self._wa_c[:, rows] = acen
-            self._wa_e[:, rows] = ext
+        return (cen, rad, acen, ext) if self._aabbs else (cen, rad, None, None)
 
     @property
     def world_centres(self) -> np.ndarray:

@@ -182,6 +182,41 @@ def test_aabbs_are_opt_in():
         SpatialGraph(accel="grid")
 
 
+@pytest.mark.parametrize("aabbs", [False, True])
+@pytest.mark.parametrize("use_idx", [False, True])
+def test_a_refused_update_of_several_blocks_changes_nothing(aabbs, use_idx):
+    """A NaN past the first block of 4,096 objects had left that block's new bounds stored with
+    the version not bumped, so a BVH fitted before missed 30 of 69 objects (found in review)."""
+    rng = np.random.default_rng(0)
+    n = 5000
+    c = np.zeros((n, 3))
+    g = SpatialGraph(c, np.full(n, 0.1), c - 0.1, c + 0.1, accel="bvh", aabbs=aabbs)
+    w = np.tile(np.eye(4), (n, 1, 1))
+    w[:, :3, 3] = rng.uniform(-100, 100, (n, 3))
+    g.update(w)
+    g.query_sphere([0, 0, 0], 1.0)  # fits the BVH
+    before = [a.copy() for a in g.world_spheres]
+    boxes = [a.copy() for a in g.world_aabbs] if aabbs else None
+    w2 = w.copy()
+    w2[:, :3, 3] = rng.uniform(-100, 100, (n, 3))
+    w2[4500, 0, 0] = np.nan
+    with pytest.raises(ParameterError, match="world matrices must be finite"):
+        if use_idx:
+            g.update(w2[::-1], np.arange(n)[::-1])
+        else:
+            g.update(w2)
+    for a, b in zip(g.world_spheres, before):
+        np.testing.assert_array_equal(a, b)
+    if aabbs:
+        for a, b in zip(g.world_aabbs, boxes):
+            np.testing.assert_array_equal(a, b)
+    q, radius = np.array([10.0, 10.0, 10.0]), 30.0
+    centres, radii = g.world_spheres
+    brute = np.flatnonzero(((centres - q) ** 2).sum(1) <= (radii + radius) ** 2)
+    assert len(brute) > 30
+    np.testing.assert_array_equal(np.sort(g.query_sphere(q, radius)), brute)
+
+
 def test_non_finite_world_is_rejected():
     g = SpatialGraph(np.zeros((2, 3)), [1.0, 1.0])
     w = np.tile(np.eye(4), (2, 1, 1))
