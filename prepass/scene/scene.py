@@ -118,6 +118,7 @@ class Scene:
         self._skin_world = np.zeros((0, 4, 4))
         self._skin_tree_version = -1  # the tree's version the palettes were last checked at
         self._skin_pending: list[tuple] = []  # skins bound since (nodes, generations, world)
+        self._skinned_ids: set[int] = set()  # id() of the meshes in _skins (they hold them alive)
         # lights and cameras that follow tree nodes (bind_lights / bind_camera): per light type
         # (light indices, nodes, the nodes' generations); (camera, node, generation, target
         # distance, the node's world matrix it last followed) or None
@@ -203,7 +204,7 @@ class Scene:
         world(joint) · inverse bind · v (glTF's skinning: the mesh's own node does not move it).
         :meth:`update_skins` (every renderer frame, and an AnimationPlayer's pose) remakes a
         palette when any of those world matrices changed: moving, reparenting or animating the
-        joints (or an ancestor) moves the skin."""
+        joints (or an ancestor) moves the skin. Binding a mesh again replaces its binding."""
         if isinstance(node, (bool, np.bool_)) or not isinstance(node, (int, np.integer)):
             raise ParameterError(f"bind_skin: node must be an integer node index, got {node!r}")
         node = int(self.tree._check_nodes([node], "bind_skin node")[0])
@@ -221,8 +222,12 @@ class Scene:
             raise ParameterError("bind_skin: the inverse bind matrices must be finite")
         nodes = np.append(joints, np.int64(node))
         world = self.tree.world[nodes]
+        if id(mesh) in self._skinned_ids:  # bound again: the new binding replaces the old one
+            self._merge_pending_skins()
+            self._drop_skins(np.array([b[0] is mesh for b in self._skins]))
         mesh.set_pose(_inverses(world[-1:])[0] @ world[:-1] @ ibm)  # its palette now
         self._skins.append((mesh, ibm, len(nodes)))
+        self._skinned_ids.add(id(mesh))
         # appended in batches at the next update_skins (many assets added at once stay linear)
         self._skin_pending.append((nodes, self.tree.generations[nodes], world))
 
@@ -234,6 +239,15 @@ class Scene:
         self._skin_nodes = np.concatenate([self._skin_nodes, *(n for n, _, _ in pend)])
         self._skin_generations = np.concatenate([self._skin_generations, *(g for _, g, _ in pend)])
         self._skin_world = np.concatenate([self._skin_world, *(w for _, _, w in pend)])
+
+    def _drop_skins(self, dead: np.ndarray) -> None:
+        """Forget the (merged) skins where ``dead`` is true: they stop following the tree."""
+        keep = np.repeat(~dead, [k for _, _, k in self._skins])
+        self._skins = [b for b, d in zip(self._skins, dead) if not d]
+        self._skinned_ids = {id(b[0]) for b in self._skins}
+        self._skin_nodes, self._skin_generations = self._skin_nodes[keep], self._skin_generations[keep]
+        self._skin_world = self._skin_world[keep]
+        self._skin_starts = np.cumsum([0] + [k for _, _, k in self._skins[:-1]]).astype(np.int64)
 
     def update_skins(self) -> None:
         """Remake the palettes of the skins bound to the tree (bind_skin) whose joints or node
@@ -250,12 +264,7 @@ class Scene:
         nodes = self._skin_nodes
         gone = ~tree.alive[nodes] | (tree.generations[nodes] != self._skin_generations)
         if gone.any():  # removed nodes: their skins stop following (their meshes keep the last pose)
-            dead = np.logical_or.reduceat(gone, self._skin_starts)
-            keep = np.repeat(~dead, [k for _, _, k in self._skins])
-            self._skins = [b for b, d in zip(self._skins, dead) if not d]
-            self._skin_nodes, self._skin_generations = nodes[keep], self._skin_generations[keep]
-            self._skin_world = self._skin_world[keep]
-            self._skin_starts = np.cumsum([0] + [k for _, _, k in self._skins[:-1]]).astype(np.int64)
+            self._drop_skins(np.logical_or.reduceat(gone, self._skin_starts))
             if not self._skins:
                 return
             nodes = self._skin_nodes

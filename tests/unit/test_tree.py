@@ -733,6 +733,45 @@ def test_bind_skin_takes_one_joint_node_per_joint_of_the_skin():
     s.bind_skin(mesh, joints[:2], np.tile(np.eye(4), (2, 1, 1)), node)
 
 
+@pytest.mark.parametrize("update_between", [False, True])
+def test_binding_a_skin_again_replaces_its_binding(update_between):
+    """A second bind_skin of one mesh had added a second binding: moving a joint of the first
+    moved the mesh again, undoing the new binding's pose (found in review)."""
+    from prepass.geometry import box
+    from prepass.scene import Scene
+    from prepass.scene.mesh import Mesh
+    from prepass.scene.skin import Skin
+
+    bx = box((2.0, 0.4, 0.4))
+    x = bx.positions[:, 0]
+    weights = np.zeros((len(x), 4), np.float32)
+    weights[:, 0] = 1 - np.clip((x + 1) / 2, 0, 1)
+    weights[:, 1] = 1 - weights[:, 0]
+    joints = np.zeros((len(x), 4), np.uint16)
+    joints[:, 1] = 1
+    mesh = Mesh(bx.positions, bx.normals, bx.uvs, bx.tangents, bx.indices, skin=Skin(joints, weights, 2))
+    other = Mesh(bx.positions, bx.normals, bx.uvs, bx.tangents, bx.indices, skin=Skin(joints, weights, 2))
+    s = Scene()
+    j0, j1, k0, k1, n, o0, o1 = (s.add_node() for _ in range(7))
+    s.add(mesh, node=n)
+    ibm = np.tile(np.eye(4), (2, 1, 1))
+    s.bind_skin(other, [o0, o1], ibm, n)  # another skin before it, which must keep following
+    s.bind_skin(mesh, [j0, j1], ibm, n)
+    if update_between:
+        s.update_skins()
+    s.bind_skin(mesh, [k0, k1], ibm, n)
+    s.tree.set_translations([k1], [(0, 0, 1)])
+    s.update_skins()
+    assert mesh.posed()[0][:, 2].max() == pytest.approx(1.2)
+    s.tree.set_translations([j1], [(0, 5, 0)])  # a joint of the replaced binding: nothing moves
+    s.update_skins()
+    assert mesh.posed()[0][:, 1].max() == pytest.approx(0.2) and mesh.posed()[0][:, 2].max() == pytest.approx(1.2)
+    s.tree.set_translations([o1], [(3, 0, 0)])
+    s.update_skins()
+    assert other.posed()[0][:, 0].max() == pytest.approx(4.0)
+    assert len(s._skins) == 2
+
+
 def test_a_refused_texture_ref_changes_neither_the_ref_nor_the_scene():
     """TextureRef fields are checked at assignment, texcoord as an integer (found in review:
     ref.texcoord = 5 was taken, then scene.add refused it after it had made the object's rows and
