@@ -121,6 +121,37 @@ def test_shadow_options_for_an_unknown_pass_are_refused(gpu):
         create_renderer("lightprepass", gpu).render(scene, (32, 24))
 
 
+def test_an_unknown_shadow_option_is_named_with_the_valid_ones(gpu):
+    scene = Scene()
+    scene.lights.add_directional((0, -1, 0.2), shadows=True)
+    scene.lights.shadow_options = {"csm": {"cascadez": 2}}
+    with pytest.raises(ParameterError, match=r"shadow_options\['csm'\]: unknown option\(s\) cascadez; the options are "
+                                             r"enabled, cascades, resolution"):
+        create_renderer("lightprepass", gpu).render(scene, (32, 24))
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward"])
+def test_a_shadow_distance_inside_the_near_plane_is_refused(gpu, renderer):
+    """max_distance ≤ the camera's near plane put no pixel in a cascade, and the four cascades were
+    drawn anyway (found in review); the refused frame leaves the renderer as it was."""
+    from prepass.assets import parse_scene_text
+
+    r, uninterrupted = create_renderer(renderer, gpu), create_renderer(renderer, gpu)
+    scene = parse_scene_text(SCENE).scene
+    scene.camera.near = 0.5
+    for each in (r, uninterrupted):
+        each.render(scene, (48, 32))
+    scene.lights.shadow_options = {"csm": {"max_distance": 0.5}}
+    with pytest.raises(ParameterError, match=r"csm max_distance \(0.5 m\) must be beyond the camera's near plane \(0.5 m\)"):
+        r.render(scene, (48, 32))
+    scene.lights.shadow_options = {}
+    np.testing.assert_array_equal(r.render(scene, (48, 32), ("hdr",))["hdr"],
+                                  uninterrupted.render(scene, (48, 32), ("hdr",))["hdr"])
+    scene.lights.set_shadows("directional", [0], False)  # no cascades: the distance is not read
+    scene.lights.shadow_options = {"csm": {"max_distance": 0.5}}
+    r.render(scene, (48, 32))
+
+
 def test_scene_file_shadow_keys():
     from prepass.assets.scenefile import parse_scene_text
 

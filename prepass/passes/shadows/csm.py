@@ -33,7 +33,7 @@ frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -116,10 +116,12 @@ def effective_options(pass_, overrides):
     over = (overrides or {}).get(pass_.name)
     if not over:
         return pass_.options
-    try:
-        opts = replace(pass_.options, **over)
-    except TypeError as exc:
-        raise ParameterError(f"shadow options for pass {pass_.name!r}: {exc}") from None
+    names = [f.name for f in fields(pass_.options)]
+    unknown = sorted(str(k) for k in over if k not in names)
+    if unknown:  # (Python's own "unexpected keyword argument" named the dataclass, not the option)
+        raise ParameterError(f"scene.lights.shadow_options[{pass_.name!r}]: unknown option(s) {', '.join(unknown)}; "
+                             f"the options are {', '.join(names)}")
+    opts = replace(pass_.options, **over)
     opts.validate()
     return opts
 
@@ -256,7 +258,12 @@ class CascadedShadowPass(RenderPass):
     def prepare(self, scene, data) -> bool:
         """Whether this frame has directional lights with shadows (``active``); changes no targets."""
         opts = effective_options(self, scene.lights.shadow_options)
-        self.active = bool(opts.enabled and scene.lights.shadowed("directional"))
+        active = bool(opts.enabled and scene.lights.shadowed("directional"))
+        near = float(scene.camera.near)
+        if active and opts.max_distance <= near:  # (found in review: no shadows, four cascades drawn)
+            raise ParameterError(f"csm max_distance ({opts.max_distance:g} m) must be beyond the camera's near plane "
+                                 f"({near:g} m): no pixel would be in a cascade (scene files: [render] shadow_distance)")
+        self.active = active
         if not self.active:
             self._keys.clear()  # a frame without cascades sees no moves: redraw them all when they return
         return False
