@@ -112,6 +112,18 @@ def test_the_default_takes_a_tap_per_pixel_for_every_blur_up_to_128_px(max_blur)
     assert (stride == 1).all() and (2 * count + 1 <= taps).all()
 
 
+def test_the_shutter_option_takes_a_fraction_string():
+    """motion_blur's shutter takes "1/48" as the camera and the CLI do (found in review: refused)."""
+    from prepass.errors import ParameterError
+
+    o = MotionBlurOptions(shutter=" 1/48")
+    o.validate()
+    assert o.shutter == 1 / 48
+    for bad, msg in (("1/0", "motion_blur shutter must be seconds"), ("1/100000", "motion_blur shutter")):
+        with pytest.raises(ParameterError, match=msg):
+            MotionBlurOptions(shutter=bad).validate()
+
+
 @pytest.mark.parametrize("case", ["objects and camera", "camera only", "short taps", "long blur", "crossing"])
 def test_reconstruction_equals_numpy(renderer, case):
     r = renderer

@@ -62,7 +62,7 @@ class MotionBlurOptions:
     #                             [4, 1024]; None: ⌈max_blur_px⌉ + 4 up to 132 — a tap per pixel for
     #                             every blur up to 128 px (longer blurs stride unless set higher)
     max_blur_px: float = 64.0  # longest blur in pixels, [1, 512]
-    shutter: float | None = None  # seconds, [1/25000, 60]; None: the camera's (else 1/48)
+    shutter: float | str | None = None  # seconds, [1/25000, 60] (or "1/48"); None: the camera's (else 1/48)
     frame_rate: float | None = None  # frames per second, [1, 1000]; None: the camera's (else 24)
     always_draw: bool = False  # draw every object for the velocity even when none moved (else: camera only)
 
@@ -80,6 +80,13 @@ class MotionBlurOptions:
                                          or not 4 <= self.samples <= 1024):
             raise ParameterError(f"motion_blur samples must be None or an integer in [4, 1024], got {self.samples!r}")
         check_range("motion_blur max_blur_px", self.max_blur_px, 1.0, 512.0)
+        if isinstance(self.shutter, str):  # "1/48", as the camera and the CLI take it (found in review)
+            from ...scene.camera import parse_shutter
+
+            try:
+                self.shutter = parse_shutter(self.shutter)
+            except ParameterError as exc:
+                raise ParameterError(f"motion_blur {exc}") from None
         check_range("motion_blur shutter", self.shutter, 1.0 / 25000.0, 60.0, allow_none=True)
         check_range("motion_blur frame_rate", self.frame_rate, 1.0, 1000.0, allow_none=True)
 
