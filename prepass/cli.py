@@ -273,6 +273,11 @@ def _apply_screen_space(scene, what: str, on, radius, resolution=None) -> None:
     from .passes.ssgi import SSGIOptions
 
     opts = dict(getattr(scene, f"{what}_options"))
+    if on is False:  # (found in review: --no-ssao --ssao-radius 0.8 was taken without a word)
+        given = [f"--{what}-{k}" for k, v in (("radius", radius), ("resolution", resolution)) if v is not None]
+        if given:
+            raise ParameterError(f"{' and '.join(given)} set{'s' if len(given) == 1 else ''} what --{what} computes, "
+                                 f"but --no-{what} turns it off: drop one")
     if radius is not None:
         opts["radius"] = _camera_number(radius, f"--{what}-radius")
         if on is None:

@@ -82,7 +82,10 @@ def test_cli_ssao_flags_and_the_ao_view(tmp_path):
     assert_ok(invoke("render", str(scene), "--output", "ao", "--ssao-radius", "0.3", "-o", str(npy)))
     a = np.load(npy)
     assert a.shape == (64, 96) and a.dtype == np.float32 and 0 <= a.min() < 1 and a.max() == 1
-    for args, msg in ((("--ssao-radius", "-1"), "--ssao-radius"), (("--ssao-radius", "x"), "--ssao-radius")):
+    for args, msg in ((("--ssao-radius", "-1"), "--ssao-radius"), (("--ssao-radius", "x"), "--ssao-radius"),
+                      # contradictory flags (found in review: taken without a word)
+                      (("--no-ssao", "--ssao-radius", "0.8"), "--ssao-radius sets what --ssao computes, but --no-ssao"),
+                      (("--no-ssgi", "--ssgi-resolution", "half"), "--ssgi-resolution sets what --ssgi computes")):
         bad = invoke("render", str(scene), *args, "-o", str(tmp_path / "bad.png"))
         assert bad.exit_code == 2 and msg in bad.output
         assert not (tmp_path / "bad.png").exists()
