@@ -645,11 +645,14 @@ class Scene:
         if idx.size and (idx.dtype == np.bool_ or not np.issubdtype(idx.dtype, np.integer)):
             raise ParameterError(f"objects must be integer object indices, got dtype {idx.dtype}")
         idx = idx.astype(np.int64)
-        if idx.size and (idx.min() < 0 or idx.max() >= self.object_count):
-            bad = idx[(idx < 0) | (idx >= self.object_count)]
+        n = self.object_count
+        if idx.size and (idx.min() < -n or idx.max() >= n):
+            bad = idx[(idx < -n) | (idx >= n)]
             raise ParameterError(f"objects {bad[:5].tolist()} are not objects of this scene "
-                                 f"(it has {self.object_count})")
-        return np.unique(idx)
+                                 f"(it has {n})")
+        # negative indices count from the end, as move, set_matrices and numpy count them (found in
+        # review: remove([-1]) had been refused where move([-1]) moved the last object)
+        return np.unique(np.where(idx < 0, idx + n, idx))
 
     def _drop_objects(self, idx: np.ndarray) -> np.ndarray:
         keep = np.ones(self.object_count, bool)

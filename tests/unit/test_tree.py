@@ -451,6 +451,23 @@ def test_scene_move_keeps_the_parts_it_is_not_given():
         m.move([0], translations=[(1, 0, 0)])
 
 
+def test_negative_object_indices_count_from_the_end_everywhere():
+    """move([-1]) moved the last object while remove([-1]) refused it (found in review)."""
+    from prepass.errors import ParameterError
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    s = Scene()
+    for x in range(3):
+        s.add(box(), position=(x, 0, 0))
+    s.move([-1], translations=[(9, 0, 0)])
+    assert s.world[2, 0, 3] == 9
+    remap = s.remove([-1, 0])
+    assert remap.tolist() == [-1, 0, -1] and s.object_count == 1 and s.world[0, 0, 3] == 1
+    with pytest.raises(ParameterError, match=r"objects \[-2\] are not objects of this scene \(it has 1\)"):
+        s.remove([-2])
+
+
 def test_removing_objects_and_the_nodes_that_carry_them():
     """Scene.remove drops object rows (the later ones move down; the returned map says where), and
     their own nodes; Scene.remove_nodes drops a subtree with every object on it; SceneTree.remove
