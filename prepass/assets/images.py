@@ -170,14 +170,27 @@ def write_exr(path, image: np.ndarray, channels: str | None = None) -> None:
         # it replaces anything; ZIP is lossless, so the pixels must come back bit for bit
         try:
             with OpenEXR.File(str(tmp)) as f:
-                back = {k: np.asarray(c.pixels) for k, c in f.channels().items()}
-            intact = back.keys() == expected.keys() and all(
-                np.array_equal(back[k], v, equal_nan=True) for k, v in expected.items()
+                back = _exr_channels({k: np.asarray(c.pixels) for k, c in f.channels().items()})
+            want = _exr_channels(expected)
+            intact = back.keys() == want.keys() and all(
+                np.array_equal(back[k], v, equal_nan=True) for k, v in want.items()
             )
-        except Exception:  # noqa: BLE001 - any failure to read it back means a broken file
+        except (OSError, RuntimeError, ValueError, KeyError):  # the bindings' ways to fail on a broken file
             intact = False
         if not intact:
             raise OSError(errno.EIO, "the written file does not read back: is the disk full?")
+
+
+def _exr_channels(parts: dict) -> dict:
+    """{single channel name: (H, W) pixels}: the bindings group R, G, B (and A) into one "RGB" /
+    "RGBA" entry on reading whatever order they were written in (found in review: "BGR")."""
+    out = {}
+    for k, v in parts.items():
+        if v.ndim == 3 and len(k) == v.shape[2]:
+            out.update({c: v[..., i] for i, c in enumerate(k)})
+        else:
+            out[k] = v
+    return out
 
 
 def read_exr(path) -> np.ndarray:

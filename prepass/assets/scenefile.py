@@ -53,7 +53,8 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
     ``cascade_lambda = 0.75``
         The split scheme, in [0, 1]: 0 uniform, 1 logarithmic.
     ``shadow_distance = 50``
-        Metres from the camera that the cascades cover, in (0, 1e9].
+        Metres from the camera that the cascades cover, in (0, 1e9], beyond the
+        camera's ``near`` (where a directional light has shadows).
     ``cascade_blend = 0.1``
         Outer fraction of each cascade blended into the next, in [0, 0.5]
         (0: no blending).
@@ -220,9 +221,9 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         ``prepass.geometry.PRESETS``, instead of ``r1``/``r2`` (exclusive with
         them). One of ``r1`` or ``preset`` is required.
         ``segments = [u, v]`` — integers, u in 3..4096 around, v in 2..4096
-        from pole to pole, with at most 2²⁴ vertices: a supershape has
-        u(v − 1) + 2, a sphere 2u + (u + 1)(v − 1) (so a sphere is refused at
-        4096 × 4096); default: the geometry module's.
+        from pole to pole, with at most 2²⁴ vertices: a supershape and a sphere
+        have 2u + (u + 1)(v − 1) (so both are refused at 4096 × 4096, and at
+        4096 × 4095); default: the geometry module's.
     ``sphere``
         ``radius = 1`` (> 0, metres); ``segments = [u, v]`` as above, default
         ``[32, 16]``.
@@ -832,6 +833,7 @@ class _Builder:
             self.attribute(e, ("render",), _RENDER_KEYS)
         self.add_lights(scene, lights)
         scene.lights.shadow_options = self.shadow_options(data.get("render", {}))
+        self.check_shadow_distance(scene)
         scene.ssao_options = self.screen_space_options(data.get("render", {}))
         scene.ssgi_options = self.screen_space_options(data.get("render", {}), "ssgi")
         for i, kw in enumerate(particles):
@@ -845,6 +847,23 @@ class _Builder:
         player = next((p for p in players if p is not None and p.names), None)
         return SceneFile(scene=scene, size=size, renderer=renderer, path=self.path, camera_models=models,
                          animations=player)
+
+    def check_shadow_distance(self, scene) -> None:
+        """The cascades' distance must lie beyond the camera's near plane (the renderer refuses the
+        frame otherwise): said here at the key, before anything renders."""
+        from ..passes.shadows.csm import CascadeOptions
+
+        csm = scene.lights.shadow_options.get("csm", {})
+        if not (csm.get("enabled", True) and scene.lights.shadowed("directional")):
+            return
+        given = "max_distance" in csm
+        distance = csm["max_distance"] if given else CascadeOptions.max_distance
+        near = float(scene.camera.near)
+        if distance <= near:
+            self.fail(("render", "shadow_distance") if given else ("camera", "near"),
+                      f"the shadow distance ({distance:g} m{'' if given else ', the default'}) must be beyond the "
+                      f"camera's near plane ({near:g} m): set [render] shadow_distance larger"
+                      + ("" if given else f" than {near:g}"))
 
     def aot(self, data: dict, key: str) -> list:
         v = data.get(key, [])

@@ -27,7 +27,8 @@ a sphere, provably outward where the radii are > 0), and each pole takes the
 area-weighted normal of its triangle fan. The mesh then has the UV sphere's
 texture layout: the seam column is duplicated (``u = 0`` and ``u = 1``) and each
 pole has one vertex per column, at ``u = (i + 1/2) / u``. A copy has its
-original's position, normal and tangent bit for bit, so the surface is closed
+original's position and normal bit for bit (a seam copy its tangent too; a pole
+copy's tangent follows its column, below), so the surface is closed
 (every edge shared by two triangles once copies are identified) and shaded
 without a seam, and an image texture wraps exactly. Vertex count:
 ``(u + 1)(v - 1) + 2u``; triangle count: ``2 u (v - 1)``.

@@ -247,7 +247,9 @@ class Scene:
         self._skinned_ids = {id(b[0]) for b in self._skins}
         self._skin_nodes, self._skin_generations = self._skin_nodes[keep], self._skin_generations[keep]
         self._skin_world = self._skin_world[keep]
-        self._skin_starts = np.cumsum([0] + [k for _, _, k in self._skins[:-1]]).astype(np.int64)
+        # (no skins: no starts — cumsum([0]) would be one start, which the next merge doubled; found in review)
+        self._skin_starts = (np.cumsum([0] + [k for _, _, k in self._skins[:-1]]).astype(np.int64) if self._skins
+                             else np.zeros(0, np.int64))
 
     def update_skins(self) -> None:
         """Remake the palettes of the skins bound to the tree (bind_skin) whose joints or node

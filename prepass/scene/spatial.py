@@ -385,8 +385,8 @@ class SpatialGraph:
         # Every block is computed and checked before any is stored, so a refused update changes
         # nothing (found in review: a NaN in the second block had left the first 4,096 rows moved
         # with the version not bumped, and a BVH fitted before missed 30 of 69 objects).
-        blocks = []
-        for s in range(0, k, _BLOCK):  # blocks: small, cache-resident temporaries
+        blocks = []  # (each block's bounds are kept until all are checked: ~10 float64 an object)
+        for s in range(0, k, _BLOCK):  # blocks: small temporaries while each is computed
             e = min(s + _BLOCK, k)
             rows = slice(sel.start + s, sel.start + e) if isinstance(sel, slice) else sel[s:e]
             blocks.append((rows, self._block_bounds(w[s:e], rows)))

@@ -3,6 +3,8 @@ and the debug outputs through the API and the CLI."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -177,12 +179,20 @@ def test_scene_file_shadow_keys():
     ('[[light]]\ntype = "directional"\nshadow_kind = "cube"', "light[0].shadow_kind: 'shadow_kind' is not valid"),
     ('[[light]]\ntype = "point"\nposition = [0, 1, 0]\nshadow_kind = "dual"', "light[0].shadow_kind: unknown"),
     ('[[light]]\ntype = "spot"\nposition = [0, 1, 0]\nshadows = "on"', "light[0].shadows: must be true or false"),
+    # the cascades' distance inside the near plane (the renderer refuses such a frame): at the key
+    ('[render]\nshadow_distance = 5\n[camera]\nnear = 5\n[[light]]\ntype = "directional"\nshadows = true',
+     "render.shadow_distance: the shadow distance (5 m) must be beyond the camera's near plane (5 m)"),
+    ('[camera]\nnear = 60\n[[light]]\ntype = "directional"\nshadows = true',
+     "camera.near: the shadow distance (50 m, the default) must be beyond the camera's near plane (60 m): "
+     "set [render] shadow_distance larger than 60"),
 ])
 def test_scene_file_shadow_errors_name_the_key(text, where):
     from prepass.assets.scenefile import parse_scene_text
 
-    with pytest.raises(SceneFileError, match=where.replace("[", r"\[").replace("]", r"\]")):
+    with pytest.raises(SceneFileError, match=re.escape(where)):
         parse_scene_text(text)
+    if "near" in text:  # without shadows the distance is not read
+        parse_scene_text(text.replace("shadows = true", "shadows = false"))
 
 
 def test_lights_with_shadows_are_packed_first_and_the_scene_options_apply(gpu):

@@ -408,6 +408,10 @@ def test_a_truncated_exr_is_refused_and_keeps_the_old_file(tmp_path, monkeypatch
     assert out.read_bytes() == old and listing(tmp_path) == ["o.exr"]
     monkeypatch.undo()
     np.testing.assert_array_equal(read_exr(out), good)
+    # the bindings read R, G, B back as one "RGB" whatever order they were named in: not a broken
+    # file (found in review: "BGR" and "RGBZ" were refused as a full disk)
+    for names in ("BGR", "ABGR", "RGBZ", "XYZ"):
+        write_exr(out, np.repeat(good[..., :1], len(names), axis=2), names)
 
 
 @pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists

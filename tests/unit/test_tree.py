@@ -750,8 +750,9 @@ def test_bind_skin_takes_one_joint_node_per_joint_of_the_skin():
     s.bind_skin(mesh, joints[:2], np.tile(np.eye(4), (2, 1, 1)), node)
 
 
+@pytest.mark.parametrize("alone", [False, True])
 @pytest.mark.parametrize("update_between", [False, True])
-def test_binding_a_skin_again_replaces_its_binding(update_between):
+def test_binding_a_skin_again_replaces_its_binding(update_between, alone):
     """A second bind_skin of one mesh had added a second binding: moving a joint of the first
     moved the mesh again, undoing the new binding's pose (found in review)."""
     from prepass.geometry import box
@@ -772,7 +773,8 @@ def test_binding_a_skin_again_replaces_its_binding(update_between):
     j0, j1, k0, k1, n, o0, o1 = (s.add_node() for _ in range(7))
     s.add(mesh, node=n)
     ibm = np.tile(np.eye(4), (2, 1, 1))
-    s.bind_skin(other, [o0, o1], ibm, n)  # another skin before it, which must keep following
+    if not alone:  # another skin before it, which must keep following (alone: the diff review's
+        s.bind_skin(other, [o0, o1], ibm, n)  # IndexError, every skin dropped then one bound)
     s.bind_skin(mesh, [j0, j1], ibm, n)
     if update_between:
         s.update_skins()
@@ -783,10 +785,11 @@ def test_binding_a_skin_again_replaces_its_binding(update_between):
     s.tree.set_translations([j1], [(0, 5, 0)])  # a joint of the replaced binding: nothing moves
     s.update_skins()
     assert mesh.posed()[0][:, 1].max() == pytest.approx(0.2) and mesh.posed()[0][:, 2].max() == pytest.approx(1.2)
-    s.tree.set_translations([o1], [(3, 0, 0)])
-    s.update_skins()
-    assert other.posed()[0][:, 0].max() == pytest.approx(4.0)
-    assert len(s._skins) == 2
+    if not alone:
+        s.tree.set_translations([o1], [(3, 0, 0)])
+        s.update_skins()
+        assert other.posed()[0][:, 0].max() == pytest.approx(4.0)
+    assert len(s._skins) == (1 if alone else 2)
 
 
 def test_a_refused_texture_ref_changes_neither_the_ref_nor_the_scene():

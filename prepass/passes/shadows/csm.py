@@ -262,7 +262,8 @@ class CascadedShadowPass(RenderPass):
         near = float(scene.camera.near)
         if active and opts.max_distance <= near:  # (found in review: no shadows, four cascades drawn)
             raise ParameterError(f"csm max_distance ({opts.max_distance:g} m) must be beyond the camera's near plane "
-                                 f"({near:g} m): no pixel would be in a cascade (scene files: [render] shadow_distance)")
+                                 f"({near:g} m): no pixel would be in a cascade; set a larger one (renderer.update(\"csm\", "
+                                 f"max_distance=…), scene.lights.shadow_options, or a scene file's [render] shadow_distance)")
         self.active = active
         if not self.active:
             self._keys.clear()  # a frame without cascades sees no moves: redraw them all when they return
