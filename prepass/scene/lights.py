@@ -275,6 +275,9 @@ class LightSet:
         if kind not in ("directional", "point", "spot"):
             raise ParameterError(f"light type must be directional, point or spot, got {kind!r}")
         group = getattr(self, kind)
+        if isinstance(index, (bool, np.bool_)):  # (True had been read as an index: every light; False a ValueError)
+            raise ParameterError(f"set_shadows: index must select {kind} lights (an index, indices, a slice or a "
+                                 f"mask), got {index!r}; set_shadows(kind, slice(None), {index!r}) switches every one")
         try:
             idx = np.atleast_1d(np.arange(len(group["intensity"]))[index])
         except (IndexError, TypeError, ValueError):

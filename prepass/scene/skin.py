@@ -75,6 +75,7 @@ class Skin(Deformer):
         self.joint_count = joint_count
         self.palette = np.tile(np.eye(4, dtype=np.float32), (joint_count, 1, 1))
         self._boxes = None
+        self._corners = None  # (used joint indices, their boxes' corners): used_corners
         self.mirrored = False  # the palette mirrors the mesh (see set_palette)
         # each joint's share of the weights: which sign of the palette's determinant the mesh takes
         self._mass = np.bincount(self.joints.reshape(-1).astype(np.int64), self.weights.reshape(-1).astype(np.float64),
@@ -115,6 +116,7 @@ class Skin(Deformer):
     def rest_changed(self) -> None:
         """The mesh's bind-pose vertices changed (Mesh.set_vertices): its joint boxes are made again."""
         self._boxes = None
+        self._corners = None
 
     def joint_boxes(self, positions: np.ndarray) -> tuple:
         """(used (J,) bool, lo (J, 3), hi (J, 3), vertex rows, their joints): per joint, the
@@ -130,6 +132,15 @@ class Skin(Deformer):
             self._boxes = (used, lo, hi, rows, which)
         return self._boxes
 
+    def used_corners(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(indices of the joints that influence a vertex, (U, 8, 3) the corners of their bind-pose
+        boxes) — what pose_bounds moves through the palette, made once per skin."""
+        if self._corners is None:
+            used, lo, hi, _, _ = self.joint_boxes(positions)
+            idx = np.flatnonzero(used)
+            self._corners = (idx, np.where(_CORNER_BITS, hi[idx][:, None, :], lo[idx][:, None, :]))
+        return self._corners
+
     def pose_bounds(self, positions: np.ndarray, morph=None) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi) float32: a box holding the mesh skinned with the current palette (``morph``:
         the mesh's Morph, whose current displacement widens each joint's box first)."""
@@ -137,12 +148,13 @@ class Skin(Deformer):
         if not used.any():
             z = np.zeros(3, np.float32)
             return z, z
-        if morph is not None:
+        if morph is None:
+            idx, corners = self.used_corners(positions)
+        else:
             dlo, dhi = morph.offset_bounds(rows, which, self.joint_count)
-            lo, hi = lo + dlo, hi + dhi
-        lo, hi = lo[used], hi[used]
-        corners = np.where(_CORNER_BITS, hi[:, None, :], lo[:, None, :])  # (U, 8, 3)
-        m = self.palette[used].astype(np.float64)
+            idx = np.flatnonzero(used)
+            corners = np.where(_CORNER_BITS, (hi + dhi)[idx][:, None, :], (lo + dlo)[idx][:, None, :])  # (U, 8, 3)
+        m = self.palette[idx].astype(np.float64)
         # (per frame for every posed mesh: one where and one matmul, ~4× cheaper than a stack of eight
         # wheres and an einsum — found in review at 80 µs a Fox)
         pts = corners @ np.swapaxes(m[:, :3, :3], 1, 2) + m[:, None, :3, 3]

@@ -87,6 +87,11 @@ def test_lightset_shadow_columns():
         ls.set_shadows("spot", 0, True, "cube")
     with pytest.raises(ParameterError, match=r"index 5 does not select point lights \(there are 3\)"):
         ls.set_shadows("point", 5, True)
+    before = ls.point["shadows"].copy()
+    for flag in (True, False):  # an index, not the flag (found in review: True switched every light)
+        with pytest.raises(ParameterError, match=f"set_shadows: index must select point lights .* got {flag}"):
+            ls.set_shadows("point", flag)
+    assert (ls.point["shadows"] == before).all()
 
 
 @pytest.mark.parametrize("name, options, message", [

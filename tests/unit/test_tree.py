@@ -792,6 +792,43 @@ def test_binding_a_skin_again_replaces_its_binding(update_between, alone):
     assert len(s._skins) == (1 if alone else 2)
 
 
+def test_skinned_bounds_in_one_batch_equal_each_mesh_s_own():
+    """The renderer bounds re-posed skinned meshes (without morph targets) together; the boxes must
+    be each mesh's own (Mesh.bounds), and hold the posed vertices."""
+    from prepass.geometry import box, uv_sphere
+    from prepass.renderers.scene_data import _mesh_bounds
+    from prepass.scene.mesh import Mesh
+    from prepass.scene.morph import Morph
+    from prepass.scene.skin import Skin, skin_vertices_np
+
+    rng = np.random.default_rng(3)
+    meshes = []
+    for k, base in enumerate([box((2.0, 0.4, 0.4)), uv_sphere(0.7, (12, 6)), box((1, 1, 1)), box((1, 2, 3))]):
+        v = len(base.positions)
+        joints = rng.integers(0, 3, (v, 4)).astype(np.uint16)
+        weights = rng.uniform(0, 1, (v, 4)).astype(np.float32)
+        if k == 2:  # one joint influences nothing: left out of the box
+            joints[:] = np.minimum(joints, 1)
+        morph = Morph(rng.normal(0, 0.1, (1, v, 3)), weights=[0.5]) if k == 3 else None
+        mesh = Mesh(base.positions, base.normals, base.uvs, base.tangents, base.indices,
+                    skin=Skin(joints, weights, 3), morph=morph)
+        palette = np.tile(np.eye(4), (3, 1, 1))
+        palette[:, :3, 3] = rng.normal(0, 2, (3, 3))
+        palette[1, :3, :3] = np.diag([1.5, -0.5, 1.0])
+        mesh.set_pose(palette)
+        meshes.append(mesh)
+    which = [0, 1, 2, 3]
+    got = _mesh_bounds(meshes, which, np.array([3, 0, 1, 2, 0]))
+    for f in range(4):
+        want = np.array([meshes[i].bounds()[f] for i in (3, 0, 1, 2, 0)], np.float64)
+        np.testing.assert_array_equal(got[f], want)
+    for i in range(3):  # holds the posed vertices (no morph on these)
+        m = meshes[i]
+        pos = skin_vertices_np(m.positions, m.normals, m.tangents, m.skin.joints, m.skin.weights, m.skin.palette)[0]
+        lo, hi = got[2][[1, 2, 3][i]], got[3][[1, 2, 3][i]]
+        assert (pos >= lo - 1e-5).all() and (pos <= hi + 1e-5).all()
+
+
 def test_a_refused_texture_ref_changes_neither_the_ref_nor_the_scene():
     """TextureRef fields are checked at assignment, texcoord as an integer (found in review:
     ref.texcoord = 5 was taken, then scene.add refused it after it had made the object's rows and
