@@ -312,9 +312,12 @@ def _float32_cone(inner: float, outer: float) -> tuple[float, float]:
     return inner, outer
 
 
-def _infinite_range(intensity: float, cutoff: float = 1e-3) -> float:
+def _infinite_range(intensity: float, cutoff: float = 1e-4) -> float:
     """glTF lights without a range fall off as 1/d² forever; ours need a finite range: the distance
-    where intensity/d² drops to ``cutoff`` (lux), at least 10 m (documented)."""
+    where intensity/d² drops to ``cutoff`` (lux), at least 10 m (docs/scene.md). The range window
+    dims a light well inside its range (12 % at half of it), so the cutoff is ten times below the
+    illuminance that should still be right: where intensity/d² is 10⁻³ lux the window takes 2 %
+    (at 10⁻³ lux itself it had taken all of it, and 30 % at 2.5·10⁻³: found in review)."""
     return float(max(10.0, np.sqrt(max(intensity, 0.0) / cutoff)))
 
 

@@ -987,8 +987,26 @@ def test_an_orthographic_camera_is_named_and_the_model_framed(tmp_path, caplog):
     assert any("/cameras/0/perspective/znear" in r.getMessage() for r in caplog.records)
 
 
+def test_a_gltf_light_without_a_range_follows_the_inverse_square_where_it_gives_a_millilux():
+    """A range-less glTF light (infinite in glTF) had been given the range where I/d² reaches 10⁻³ lux,
+    and the range window took 63 % of its light at 0.8 of that distance and all of it there (found
+    in review); the window now costs at most 2 % wherever it gives 10⁻³ lux."""
+    from types import SimpleNamespace
+
+    from prepass.assets.gltf_scene import add_gltf_lights
+    from prepass.scene import Scene
+
+    for intensity in (0.05, 1.0, 100.0):
+        s = Scene()
+        add_gltf_lights(s, [(SimpleNamespace(type="point", color=(1, 1, 1), intensity=intensity, range=None), np.eye(4))])
+        r = float(s.lights.point["range"][0])
+        d = np.sqrt(intensity / 1e-3)  # where it gives 10⁻³ lux
+        window = np.clip(1 - (np.minimum(d, r) / r) ** 4, 0, 1) ** 2  # lib/lighting.wgsl attenuation_point
+        assert window >= 0.98 and r == max(10.0, np.sqrt(intensity / 1e-4))
+
+
 def test_a_gltf_light_range_past_the_renderers_limit_is_clamped(caplog):
-    """A glTF light without a range gets one from its intensity (1e30 cd: 3e16 m), and a file may
+    """A glTF light without a range gets one from its intensity (1e30 cd: 1e17 m), and a file may
     give any range: past the renderer's 1e15 m both are clamped with a warning, not refused."""
     from types import SimpleNamespace
 
