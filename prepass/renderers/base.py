@@ -111,6 +111,7 @@ class Renderer:
         self.frame = Frame(self.build_passes())
         self._revalidate = False  # validate the frame at the next prepare (one raised part-way)
         self.msaa = 1
+        msaa = check_msaa(msaa)  # (found in review: True and 1.0 passed as "1", unchecked)
         if msaa != 1:
             self.set_msaa(msaa)
         self.timestamps = None

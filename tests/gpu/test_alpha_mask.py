@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -117,11 +119,20 @@ def test_alpha_cutoff_and_opacity(gpu):
     r = create_renderer("lightprepass", gpu)
     floor = r.render(coverage_scene(None), SIZE, ("hdr",))["hdr"]
     opaque = r.render(coverage_scene("opaque"), SIZE, ("hdr",))["hdr"]
-    for kw, want in (({"opacity": 0.4}, floor), ({"alpha_cutoff": 0.0}, opaque)):
+    def masked(**kw):
         s = coverage_scene(None)
         s.add(plane((2, 2)), square_material("mask", **kw), position=(0.0, 1.0, 0.0))
-        img = r.render(s, SIZE, ("hdr",))["hdr"]
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # (1e300 had warned of an overflow in the float32 cast)
+            return r.render(s, SIZE, ("hdr",))["hdr"]
+
+    # past float32 every texel is cut; under its smallest number the alpha-0 texels still are
+    # (found in review: 1e-46 had become 0 and kept them)
+    for kw, want in (({"opacity": 0.4}, floor), ({"alpha_cutoff": 0.0}, opaque), ({"alpha_cutoff": 1e300}, floor),
+                     ({"alpha_cutoff": 1e-46}, masked(alpha_cutoff=1e-3))):
+        img = masked(**kw)
         assert np.abs(img - want).max() <= 1e-5 * max(1.0, float(opaque.max())), kw
+    assert np.abs(masked(alpha_cutoff=1e-46) - opaque).max() > 0.01  # (the case above is not trivial)
 
 
 # shadows: the square at (−1.5, 1, 0), its shadow on the floor to its right

@@ -244,6 +244,9 @@ def test_render_arguments_of_the_wrong_type_are_named(gpu):
         r.render(None, (16, 16))
     with pytest.raises(ParameterError, match="msaa must be 1 or 4"):
         r.set_msaa("4")
+    for bad in (True, 1.0):  # checked at creation too (found in review: taken as 1 there)
+        with pytest.raises(ParameterError, match="msaa must be 1 or 4"):
+            create_renderer("forward", gpu, msaa=bad)
     for size in ((10.5, 10), (True, 10), (16,)):
         with pytest.raises(ParameterError, match="size must be"):
             r.render(Scene(), size)

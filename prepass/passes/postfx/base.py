@@ -44,9 +44,10 @@ def check_range(name: str, value, lo, hi, allow_none: bool = False):
         raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
 
 
-def check_enabled(value) -> None:
+def check_enabled(value, who: str = "the camera decides") -> None:
+    """``enabled`` is True, False or None (``who``: what decides at None, for the message)."""
     if value is not None and not isinstance(value, bool):
-        raise ParameterError(f"enabled must be true, false or None (the camera decides), got {value!r}")
+        raise ParameterError(f"enabled must be true, false or None ({who}), got {value!r}")
 
 
 class PostFXChain:
