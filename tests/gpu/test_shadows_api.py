@@ -300,3 +300,17 @@ def test_cascades_far_from_the_origin_render(gpu, x):
         warnings.simplefilter("ignore", RuntimeWarning)  # (float32 cannot hold such a frame's texel grid)
         res = create_renderer("lightprepass", gpu).render(s, (32, 24), ("hdr",))
     assert np.isfinite(res["hdr"]).all()
+
+
+def test_cascades_whose_depth_dwarfs_their_width_render(gpu):
+    """A 10¹⁸ m sphere with cascade_lambda 1 and shadow_distance 10⁹ (every value in its range) had
+    left some cascades without depth planes and others with them, and np.stack raised (found in
+    review: a traceback, exit 1)."""
+    from prepass.assets import parse_scene_text
+
+    sf = parse_scene_text('[render]\nsize = [32, 18]\ncascade_lambda = 1\nshadow_distance = 1e9\n'
+                          '[[light]]\ntype = "directional"\nshadows = true\n'
+                          '[[object]]\nshape = "sphere"\nradius = 1e18\n')
+    for name in ("lightprepass", "forward"):
+        hdr = create_renderer(name, gpu).render(sf.scene, sf.size, ("hdr",))["hdr"]
+        assert np.isfinite(hdr).all()
