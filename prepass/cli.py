@@ -9,6 +9,7 @@ output failed (``> /dev/full``) is kept, as is ``bench``'s JSON when its plot th
 from __future__ import annotations
 
 import contextlib
+import re
 import sys
 import time
 
@@ -73,11 +74,11 @@ def load_scene(scene: str | None, size=None):
 def _parse_size(value: str | None):
     if value is None:
         return None
-    try:
-        w, h = value.lower().split("x")
-        size = (int(w), int(h))
-    except ValueError:
+    # ASCII digits only (found in review: int() had taken "32_0", "+32", " 32" and full-width digits)
+    m = re.fullmatch(r"([0-9]+)[xX]([0-9]+)", value)
+    if m is None:
         raise click.BadParameter(f"expected WIDTHxHEIGHT such as 1280x720, got {value!r}", param_hint="--size")
+    size = (int(m.group(1)), int(m.group(2)))
     if not all(1 <= s <= 16384 for s in size):
         raise click.BadParameter(f"each dimension must be in 1..16384, got {value!r}", param_hint="--size")
     return size
@@ -321,7 +322,7 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
     try:
         from .viewer import Viewer
 
-        if screenshot:
+        if screenshot is not None:  # ("" had meant no screenshot: a window, found in review)
             if not str(screenshot).lower().endswith(".png"):
                 raise ParameterError(f"--screenshot writes a PNG: give a .png path, got {screenshot!r}")
             check_output_path(screenshot, "--screenshot")

@@ -103,6 +103,10 @@ def check_writable(path, option: str = "output") -> Path:
         raise ParameterError(f"{option} {str(path)!r}: {str(parent)!r} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ParameterError(f"{option} {str(path)!r}: the folder {str(parent)!r} is not writable")
+    if path.is_file() and not os.access(path, os.W_OK):
+        # the move into place would replace it regardless (found in review): a read-only file is
+        # kept, as a plain write into it would fail
+        raise ParameterError(f"{option} {str(path)!r} exists and is read-only; make it writable or give another name")
     try:  # os.access says yes to root everywhere, /proc included: make (and remove) a file there
         fd, probe = tempfile.mkstemp(prefix=".prepass-", dir=parent)
         os.close(fd)

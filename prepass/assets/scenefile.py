@@ -648,6 +648,9 @@ def _fmt_key(keypath: tuple) -> str:
     return out
 
 
+_SHOW_ITEMS = 8  # entries of an array or table a message shows
+
+
 def _show(v, depth: int = 0) -> str:
     """A value as TOML-ish text for messages (nested arrays and tables to _SHOW_DEPTH)."""
     if isinstance(v, bool):
@@ -656,10 +659,14 @@ def _show(v, depth: int = 0) -> str:
         return json.dumps(v)
     if isinstance(v, (list, dict)) and depth >= _SHOW_DEPTH:
         return "[…]" if isinstance(v, list) else "{…}"
-    if isinstance(v, list):
-        return "[" + ", ".join(_show(x, depth + 1) for x in v) + "]"
+    if isinstance(v, list):  # at most _SHOW_ITEMS entries (found in review: a 100,000-entry array
+        # was echoed whole, a 300 KB "line")
+        more = f", … ({len(v)} entries)" if len(v) > _SHOW_ITEMS else ""
+        return "[" + ", ".join(_show(x, depth + 1) for x in v[:_SHOW_ITEMS]) + more + "]"
     if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_show(x, depth + 1)}" for k, x in v.items()) + "}"
+        items = list(v.items())
+        more = f", … ({len(items)} keys)" if len(items) > _SHOW_ITEMS else ""
+        return "{" + ", ".join(f"{k} = {_show(x, depth + 1)}" for k, x in items[:_SHOW_ITEMS]) + more + "}"
     if isinstance(v, int) and abs(v) >= 10**20:
         return f"an integer of {len(str(abs(v)))} digits"
     return repr(v)

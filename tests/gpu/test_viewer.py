@@ -248,6 +248,8 @@ def test_cli_view_screenshot_and_no_display(tmp_path, monkeypatch):
     assert np.abs(img[8:, 8:308] - want[8:, 8:308, :3]).max() > 50  # the panel
     res = CliRunner().invoke(main, ["view", "--screenshot", str(tmp_path / "shot.npy")])
     assert res.exit_code == 2 and "give a .png path" in res.output and not (tmp_path / "shot.npy").exists()
+    res = CliRunner().invoke(main, ["view", "--screenshot", ""])  # (had opened a window instead)
+    assert res.exit_code == 2 and "give a .png path, got ''" in res.output
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     res = CliRunner().invoke(main, ["view"])

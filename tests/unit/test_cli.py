@@ -233,6 +233,11 @@ BAD_OPTIONS = {
     "size word": (["--size", "abc"], "out.png", ["--size", "abc"]),
     "size three parts": (["--size", "1x2x3"], "out.png", ["--size"]),
     "size too big": (["--size", "20000x10"], "out.png", ["--size"]),
+    # found in review: int() had read these as numbers (320x18 for "32_0x18")
+    "size with an underscore": (["--size", "32_0x18"], "out.png", ["--size", "32_0x18"]),
+    "size with a sign": (["--size", "+32x18"], "out.png", ["--size"]),
+    "size with spaces": (["--size", "32 x 18"], "out.png", ["--size"]),
+    "size in full-width digits": (["--size", "３２x１８"], "out.png", ["--size"]),
     "unknown renderer": (["--renderer", "nope", "--size", "16x16"], "out.png", ["renderer", "nope"]),
     "unknown view": (["--output", "albedo"], "out.png", ["--output", "albedo"]),
     "msaa 2": (["--msaa", "2", "--size", "16x16"], "out.png", ["--msaa", "2"]),
@@ -381,6 +386,19 @@ def test_failed_exr_and_npy_writes_name_the_output(tmp_path, monkeypatch):
     assert r.exit_code == 1, r.output
     assert "43200 requested and 3040 written: is the disk full?" in r.stderr
     assert listing(tmp_path) == []
+
+
+def test_a_read_only_output_is_kept(tmp_path, monkeypatch):
+    """The atomic move had replaced a read-only file (found in review). os.access says yes to root,
+    so the test tells it the file is read-only."""
+    out = tmp_path / "keep.png"
+    out.write_bytes(b"OLD")
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if Path(p) == out and mode == os.W_OK
+                        else real(p, mode, **kw))
+    r = invoke("render", "-o", out, "--size", "16x16")
+    assert r.exit_code == 2 and "exists and is read-only" in r.stderr, r.output
+    assert out.read_bytes() == b"OLD" and listing(tmp_path) == ["keep.png"]
 
 
 def test_a_truncated_exr_is_refused_and_keeps_the_old_file(tmp_path, monkeypatch):

@@ -444,6 +444,14 @@ def test_unknown_key_message_lists_allowed_keys():
     assert "directional" in str(info.value) and "direction" in str(info.value)
 
 
+def test_a_huge_array_is_not_echoed_whole():
+    """A 100,000-entry ambient had been echoed back whole: a 300 KB one-line message (found in review)."""
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text("[render]\nambient = [" + ", ".join(["0"] * 100000) + "]\n")
+    msg = str(info.value)
+    assert len(msg) < 300 and "must have 3 numbers, got 100000: [0, 0, 0, 0, 0, 0, 0, 0, … (100000 entries)]" in msg
+
+
 def test_bad_renderer_message_lists_renderers():
     with pytest.raises(SceneFileError) as info:
         parse_scene_text(BAD["bad renderer name"][0])
