@@ -655,8 +655,8 @@ def _show(v, depth: int = 0) -> str:
     """A value as TOML-ish text for messages (nested arrays and tables to _SHOW_DEPTH)."""
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, str):
-        return json.dumps(v)
+    if isinstance(v, str):  # (a 100,000-character value had been echoed whole: found in review)
+        return json.dumps(v) if len(v) <= 80 else json.dumps(v[:60]) + f"… ({len(v)} characters)"
     if isinstance(v, (list, dict)) and depth >= _SHOW_DEPTH:
         return "[…]" if isinstance(v, list) else "{…}"
     if isinstance(v, list):  # at most _SHOW_ITEMS entries (found in review: a 100,000-entry array
@@ -728,6 +728,8 @@ class _Builder:
 
     # -- errors ---------------------------------------------------------------
     def fail(self, keypath: tuple, message: str):
+        if len(message) > 400:  # a huge value echoed back (a 100,000-character string): one short line
+            message = message[:300] + f"… ({len(message) - 300} more characters)"
         raise SceneFileError(message, path=self.path, key=_fmt_key(keypath) or None, line=self.loc.line(keypath))
 
     def attribute(self, exc: Exception, base: tuple, keys) -> None:
@@ -856,21 +858,18 @@ class _Builder:
                          animations=player)
 
     def check_shadow_distance(self, scene) -> None:
-        """The cascades' distance must lie beyond the camera's near plane (the renderer refuses the
-        frame otherwise): said here at the key, before anything renders."""
-        from ..passes.shadows.csm import CascadeOptions
-
+        """A ``shadow_distance`` the file gives must lie beyond the camera's near plane (the renderer
+        refuses the frame otherwise): said here at the key, before anything renders. Without one the
+        renderer's own distance applies, which Python may set after loading (renderer.update), so the
+        renderer checks it."""
         csm = scene.lights.shadow_options.get("csm", {})
-        if not (csm.get("enabled", True) and scene.lights.shadowed("directional")):
+        if "max_distance" not in csm or not (csm.get("enabled", True) and scene.lights.shadowed("directional")):
             return
-        given = "max_distance" in csm
-        distance = csm["max_distance"] if given else CascadeOptions.max_distance
         near = float(scene.camera.near)
-        if distance <= near:
-            self.fail(("render", "shadow_distance") if given else ("camera", "near"),
-                      f"the shadow distance ({distance:g} m{'' if given else ', the default'}) must be beyond the "
-                      f"camera's near plane ({near:g} m): set [render] shadow_distance larger"
-                      + ("" if given else f" than {near:g}"))
+        if csm["max_distance"] <= near:
+            self.fail(("render", "shadow_distance"),
+                      f"the shadow distance ({csm['max_distance']:g} m) must be beyond the camera's near plane "
+                      f"({near:g} m): set it larger")
 
     def aot(self, data: dict, key: str) -> list:
         v = data.get(key, [])

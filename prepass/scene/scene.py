@@ -648,13 +648,14 @@ class Scene:
             raise ParameterError(f"objects must be integer object indices, got dtype {idx.dtype}")
         idx = idx.astype(np.int64)
         n = self.object_count
-        if idx.size and (idx.min() < -n or idx.max() >= n):
-            bad = idx[(idx < -n) | (idx >= n)]
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            # (negative indices too, though move takes them from the end: −1 is the removed rows'
+            # mark in the map remove returns, and a kept index updated with it must not remove the
+            # last object — found in review when remove had taken them from the end)
+            bad = idx[(idx < 0) | (idx >= n)]
             raise ParameterError(f"objects {bad[:5].tolist()} are not objects of this scene "
-                                 f"(it has {n})")
-        # negative indices count from the end, as move, set_matrices and numpy count them (found in
-        # review: remove([-1]) had been refused where move([-1]) moved the last object)
-        return np.unique(np.where(idx < 0, idx + n, idx))
+                                 f"(it has {n}{'; −1 marks a removed row' if (bad < 0).any() else ''})")
+        return np.unique(idx)
 
     def _drop_objects(self, idx: np.ndarray) -> np.ndarray:
         keep = np.ones(self.object_count, bool)

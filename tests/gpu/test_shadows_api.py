@@ -8,6 +8,7 @@ import re
 import numpy as np
 import pytest
 
+from prepass.assets import parse_scene_text
 from prepass.errors import ParameterError, SceneFileError
 from prepass.renderers import create_renderer
 from prepass.scene import Camera, Scene
@@ -187,9 +188,6 @@ def test_scene_file_shadow_keys():
     # the cascades' distance inside the near plane (the renderer refuses such a frame): at the key
     ('[render]\nshadow_distance = 5\n[camera]\nnear = 5\n[[light]]\ntype = "directional"\nshadows = true',
      "render.shadow_distance: the shadow distance (5 m) must be beyond the camera's near plane (5 m)"),
-    ('[camera]\nnear = 60\n[[light]]\ntype = "directional"\nshadows = true',
-     "camera.near: the shadow distance (50 m, the default) must be beyond the camera's near plane (60 m): "
-     "set [render] shadow_distance larger than 60"),
 ])
 def test_scene_file_shadow_errors_name_the_key(text, where):
     from prepass.assets.scenefile import parse_scene_text
@@ -198,6 +196,19 @@ def test_scene_file_shadow_errors_name_the_key(text, where):
         parse_scene_text(text)
     if "near" in text:  # without shadows the distance is not read
         parse_scene_text(text.replace("shadows = true", "shadows = false"))
+
+
+def test_a_near_plane_past_the_default_shadow_distance_is_left_to_the_renderer(gpu):
+    """Without [render] shadow_distance the renderer's own distance applies, which Python may set
+    after loading: the file loads, and the frame is refused only while the distance is inside the
+    near plane (found in review: the loader had refused it against the class default)."""
+    sf = parse_scene_text('[render]\nsize = [32, 18]\n[camera]\nposition = [0, 80, 80]\nnear = 60\n'
+                          '[[light]]\ntype = "directional"\nshadows = true\n[[object]]\nshape = "plane"\n')
+    r = create_renderer("lightprepass", gpu)
+    with pytest.raises(ParameterError, match=r"csm max_distance \(50 m\) must be beyond the camera's near plane \(60 m\)"):
+        r.render(sf.scene, sf.size)
+    r.update("csm", max_distance=500.0)
+    r.render(sf.scene, sf.size)
 
 
 def test_lights_with_shadows_are_packed_first_and_the_scene_options_apply(gpu):

@@ -388,17 +388,20 @@ def test_failed_exr_and_npy_writes_name_the_output(tmp_path, monkeypatch):
     assert listing(tmp_path) == []
 
 
-def test_a_read_only_output_is_kept(tmp_path, monkeypatch):
-    """The atomic move had replaced a read-only file (found in review). os.access says yes to root,
-    so the test tells it the file is read-only."""
+def test_a_read_only_output_is_kept(tmp_path):
+    """The atomic move had replaced a read-only file, also through a link to it, and as root (found
+    in review): a file whose mode lets no one write is refused."""
     out = tmp_path / "keep.png"
     out.write_bytes(b"OLD")
-    real = os.access
-    monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if Path(p) == out and mode == os.W_OK
-                        else real(p, mode, **kw))
-    r = invoke("render", "-o", out, "--size", "16x16")
-    assert r.exit_code == 2 and "exists and is read-only" in r.stderr, r.output
-    assert out.read_bytes() == b"OLD" and listing(tmp_path) == ["keep.png"]
+    out.chmod(0o444)
+    (tmp_path / "link.png").symlink_to(out)
+    try:
+        for name in ("keep.png", "link.png"):
+            r = invoke("render", "-o", tmp_path / name, "--size", "16x16")
+            assert r.exit_code == 2 and "keep.png' exists and is read-only" in r.stderr, r.output
+        assert out.read_bytes() == b"OLD" and listing(tmp_path) == ["keep.png", "link.png"]
+    finally:
+        out.chmod(0o644)
 
 
 def test_a_truncated_exr_is_refused_and_keeps_the_old_file(tmp_path, monkeypatch):

@@ -450,6 +450,10 @@ def test_a_huge_array_is_not_echoed_whole():
         parse_scene_text("[render]\nambient = [" + ", ".join(["0"] * 100000) + "]\n")
     msg = str(info.value)
     assert len(msg) < 300 and "must have 3 numbers, got 100000: [0, 0, 0, 0, 0, 0, 0, 0, … (100000 entries)]" in msg
+    for text in ('[render]\nrenderer = "' + "x" * 100000 + '"\n', '[render]\nev100 = "' + "x" * 100000 + '"\n'):
+        with pytest.raises(SceneFileError) as info:
+            parse_scene_text(text)
+        assert len(str(info.value)) < 500 and "characters)" in str(info.value)
 
 
 def test_bad_renderer_message_lists_renderers():

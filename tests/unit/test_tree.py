@@ -451,21 +451,25 @@ def test_scene_move_keeps_the_parts_it_is_not_given():
         m.move([0], translations=[(1, 0, 0)])
 
 
-def test_negative_object_indices_count_from_the_end_everywhere():
-    """move([-1]) moved the last object while remove([-1]) refused it (found in review)."""
+def test_remove_refuses_the_mark_of_a_removed_row():
+    """move([-1]) moves the last object, but remove refuses negative indices: −1 is the mark its map
+    gives removed rows, and an index kept and updated with that map must not remove the last object
+    (found in review of a version that took them from the end)."""
     from prepass.errors import ParameterError
     from prepass.geometry import box
     from prepass.scene import Scene
 
     s = Scene()
-    for x in range(3):
+    for x in range(4):
         s.add(box(), position=(x, 0, 0))
     s.move([-1], translations=[(9, 0, 0)])
-    assert s.world[2, 0, 3] == 9
-    remap = s.remove([-1, 0])
-    assert remap.tolist() == [-1, 0, -1] and s.object_count == 1 and s.world[0, 0, 3] == 1
-    with pytest.raises(ParameterError, match=r"objects \[-2\] are not objects of this scene \(it has 1\)"):
-        s.remove([-2])
+    assert s.world[3, 0, 3] == 9
+    kept = np.array([1, 2])
+    kept = s.remove([1])[kept]  # another part of the program removed row 1
+    assert kept.tolist() == [-1, 1]
+    with pytest.raises(ParameterError, match=r"objects \[-1\] are not objects of this scene \(it has 3; −1 marks a removed row\)"):
+        s.remove(kept)
+    assert s.object_count == 3
 
 
 def test_removing_objects_and_the_nodes_that_carry_them():
