@@ -83,10 +83,11 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
                         drawn (blended objects and particles too), before the camera's effects;
                         EXR the exposed HDR image (RGB) before colour grading and the tone curve
                         (after exposure, auto-exposure, depth of field, motion blur and bloom)
-           normals:     PNG n·0.5+0.5; NPY/EXR view-space normals (H, W, 3), 0 where empty (lightprepass and
-                        deferred: forward has no G-buffer)
-           depth:       PNG log-scaled distance; NPY/EXR (channel Z) view depth along −Z in metres (H, W),
-                        inf = background
+           normals:     PNG n·0.5+0.5, black where empty; NPY/EXR view-space normals (H, W, 3), 0 where
+                        empty (lightprepass and deferred: forward has no G-buffer)
+           depth:       PNG log-scaled distance, white at the image's own nearest pixel to dark grey at
+                        its farthest, black = background (grey levels do not compare between images);
+                        NPY/EXR (channel Z) view depth along −Z in metres (H, W), inf = background
            lightbuffer: PNG tone-mapped light rgb; NPY/EXR the light buffer (H, W, 4) with exposure divided out
                         (lightprepass only)
            ao:          PNG grey levels of the screen-space ambient occlusion (white: unoccluded); NPY/EXR (H, W)
@@ -95,7 +96,8 @@ def render_to_file(scene, path, size=(1280, 720), renderer: str = "lightprepass"
                         cascade index (H, W), −1 outside every cascade
            shadowatlas: PNG the shadow-map cache after the frame, tiles outlined by kind (at most 2048²);
                         NPY/EXR the atlas as stored (S, S): near / distance, 0 = empty
-    Nothing is written if anything fails.
+    Nothing is written if anything fails. Each call renders a frame (auto-exposure, motion blur and
+    the shadow cache advance): for several buffers of one frame use ``render(outputs=...)``.
     """
     check_scene(scene, "render_to_file")
     if not is_choice(view, VIEWS):
