@@ -270,9 +270,9 @@ def supershape(r1, r2=None, segments=(64, 32), name: str = "supershape") -> Mesh
     # ---- the mesh: the seam column duplicated, one pole vertex per column --------
     # Layout (the UV sphere's): nu south-pole vertices, then nv - 1 rings of nu + 1
     # vertices (column nu is column 0 again, at u = 1), then nu north-pole vertices at the
-    # middle of their column (u = (i + 1/2) / nu). A copy has its original's position,
-    # normal and tangent bit for bit, so the surface is closed and smoothly shaded across
-    # the seam while a texture wraps exactly.
+    # middle of their column (u = (i + 1/2) / nu). A copy has its original's position and
+    # normal bit for bit (a seam copy its tangent too), so the surface is closed and smoothly
+    # shaded across the seam while a texture wraps exactly.
     cols = nu + 1
     col = np.arange(cols) % nu
     ring_pos = positions[1:-1].reshape(nv - 1, nu, 3)[:, col]

@@ -346,7 +346,7 @@ class CascadedShadowPass(RenderPass):
         # (0·x + 1 ≥ 0), as query_frusta pads, so the cascades stack (found in review: a 10¹⁸ m
         # sphere with cascade_lambda 1 had mixed 5 and 6 planes, and np.stack raised)
         each = [frustum_planes(f.matrix) for f in fits]
-        planes = np.zeros((len(each), max(len(p) for p in each), 4))
+        planes = np.zeros((len(each), max((len(p) for p in each), default=6), 4))
         planes[..., 3] = 1.0
         for i, p in enumerate(each):
             planes[i, :len(p)] = p
