@@ -224,9 +224,7 @@ class Viewer:
         renderer = changes.get("renderer", self.renderer_name)
         if not isinstance(renderer, str) or renderer not in RENDERERS:
             raise ParameterError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
-        msaa = changes.get("msaa", self.msaa)
-        if msaa not in (1, 4):
-            raise ParameterError(f"msaa must be 1 or 4, got {msaa!r}")
+        msaa = check_msaa(changes.get("msaa", self.msaa))  # (as the constructor: True and 4.0 had passed)
         if renderer == "deferred":
             msaa = 1  # deferred has no MSAA (docs/renderers.md)
         view = changes.get("view", self.view)

@@ -72,13 +72,19 @@ class OrbitControls:
         self.changed = False
 
     # -- gestures -----------------------------------------------------------------------------
+    # (a gesture that moves nothing — a click without travel, a sideways wheel — is none: it left a
+    # file's Z-up or straight-down camera turned to +Y up, found in review)
     def orbit(self, dx: float, dy: float) -> None:
+        if not (dx or dy):
+            return
         self.changed = True
         self.yaw -= dx * self.rotate_speed
         self.pitch = max(-PITCH_LIMIT, min(PITCH_LIMIT, self.pitch + dy * self.rotate_speed))
 
     def pan(self, dx: float, dy: float, fov_deg: float, height_px: float) -> None:
         """Move the target so the scene follows a drag of (dx, dy) pixels at the target's distance."""
+        if not (dx or dy):
+            return
         self.changed = True
         per_px = 2.0 * self.distance * math.tan(math.radians(fov_deg) / 2.0) / max(height_px, 1.0)
         right, up, _ = self.basis()
@@ -86,6 +92,8 @@ class OrbitControls:
 
     def zoom(self, wheel_dy: float) -> None:
         # bounded: beyond ~1e12 m float32 views degrade, and an infinite distance could never come back
+        if not wheel_dy:
+            return
         self.changed = True
         self.distance = min(max(self.distance * self.zoom_step ** (wheel_dy / 100.0), 1e-4), MAX_DISTANCE)
 
@@ -119,10 +127,10 @@ class OrbitControls:
                 self.pan(dx, dy, fov_deg, height_px)
             else:
                 self.orbit(dx, dy)
-            return True
+            return bool(dx or dy)
         if kind == "wheel":
             self.zoom(event.get("dy", 0.0))
-            return True
+            return bool(event.get("dy", 0.0))
         if kind in ("key_down", "key_up"):
             key = str(event.get("key", "")).lower()
             if key in FLY_KEYS:

@@ -136,8 +136,9 @@ def test_panel_settings_reach_the_picture(gpu):
         v.set(view="normals")
     with pytest.raises(ParameterError, match="view must be one of"):
         v.set(view="albedo")
-    with pytest.raises(ParameterError, match="msaa must be 1 or 4"):
-        v.set(renderer="deferred", msaa=2)
+    for bad in (2, True, 4.0):  # (True and 4.0 had passed set, though the constructor refuses them)
+        with pytest.raises(ParameterError, match="msaa must be 1 or 4"):
+            v.set(renderer="deferred", msaa=bad)
     assert v.renderer_name == "forward"  # nothing changed
     v.set(renderer="deferred", msaa=4)
     assert v.msaa == 1

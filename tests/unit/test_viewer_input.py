@@ -52,3 +52,16 @@ def test_q_and_e_fly_down_and_up():
     c.handle({"event_type": "key_down", "key": "q"}, 45.0, 100.0)
     c.fly(1.0)
     np.testing.assert_allclose(c.target, [0.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_a_gesture_that_moves_nothing_leaves_the_file_camera():
+    """A click without travel or a sideways wheel is no gesture: it had turned a straight-down,
+    X-up camera to +Y up (a 90° turn of the picture; found in review)."""
+    c = OrbitControls.from_camera(Camera(position=(0.0, 8.0, 0.0), target=(0.0, 0.0, 0.0), up=(1.0, 0.0, 0.0)))
+    events = [{"event_type": "pointer_down", "x": 10, "y": 10, "button": 1},
+              {"event_type": "pointer_move", "x": 10, "y": 10},
+              {"event_type": "pointer_up", "x": 10, "y": 10},
+              {"event_type": "wheel", "dx": 50.0, "dy": 0.0}]
+    assert not any(c.handle(e, 45.0, 100.0) for e in events)
+    assert not c.changed
+    assert c.handle({"event_type": "wheel", "dx": 0.0, "dy": 100.0}, 45.0, 100.0) and c.changed
