@@ -105,18 +105,6 @@ def _translations(p: np.ndarray, scale=1.0, rot: np.ndarray | None = None) -> np
     return m
 
 
-def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
-    """(n, 3, 3) uniformly random rotation matrices (from random unit quaternions)."""
-    q = rng.normal(size=(n, 4))
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], axis=1)
-
-
 def lights_scene(n: int, seed: int = SEED):
     """The ``lights`` scene with ``n`` point lights (see the module docstring)."""
     from .geometry import uv_sphere
@@ -228,7 +216,7 @@ def parse_counts(text: str | None, scene: str) -> tuple[int, ...]:
     return tuple(dict.fromkeys(counts))
 
 
-def parse_names(text: str | None, available, what: str, planned=()) -> tuple[str, ...]:
+def parse_names(text: str | None, available, what: str) -> tuple[str, ...]:
     if text is None:
         return tuple(available)
     names = [p.strip() for p in str(text).split(",")]
@@ -236,8 +224,6 @@ def parse_names(text: str | None, available, what: str, planned=()) -> tuple[str
         raise ParameterError(f"--{what} must be a comma-separated list of names, got {text!r}")
     for nm in names:
         if nm not in available:
-            if nm in planned:
-                raise ParameterError(f"{what} {nm!r} is not available yet; available: {', '.join(available)}")
             raise ParameterError(f"unknown {what} {nm!r}; available: {', '.join(available)}")
     return tuple(dict.fromkeys(names))
 
@@ -629,12 +615,12 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     from . import renderers as _renderers
     from .gpu.device import get_gpu
 
-    RENDERERS, PLANNED = _renderers.RENDERERS, getattr(_renderers, "PLANNED", ())
+    RENDERERS = _renderers.RENDERERS
 
     log = log or (lambda *a, **k: None)
     renderers = tuple(renderers) if renderers else tuple(RENDERERS)
     for r in renderers:
-        parse_names(r, tuple(RENDERERS), "renderer", PLANNED)
+        parse_names(r, tuple(RENDERERS), "renderer")
     if move and (scene_file is not None or scene not in MOVERS):
         only = ", ".join(MOVERS)
         raise ParameterError(f"--move works only with the scene{'s' if len(MOVERS) > 1 else ''} {only}, not {scene!r}")
@@ -944,7 +930,7 @@ def write_plot(records: list[dict], path, title: str | None = None) -> bool:
         ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=label,
                     linestyle="--" if rs[0]["peer"] else "-")
     failed = [r for r in records if r["median_ms"] is None and r["n"] > 0]
-    for i, r in enumerate(failed):
+    for r in failed:
         ax.annotate(f"{r['renderer']} failed", xy=(r["n"], 0.0), xycoords=("data", "axes fraction"),
                     xytext=(0, 4), textcoords="offset points", fontsize=7, rotation=90, ha="center", va="bottom",
                     color="0.35")

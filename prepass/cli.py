@@ -1,4 +1,4 @@
-"""Command line: ``prepass render | cameras | info | shaders | bench``.
+"""Command line: ``prepass render | view | cameras | info | shaders | bench``.
 
 Exit codes: 0 success; 1 a GPU/shader/runtime failure; 2 bad input (scene file, option or
 parameter); 128 + the signal for Ctrl-C (130), SIGTERM (143) and SIGHUP (129) — in every failing
@@ -481,11 +481,11 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
     from . import renderers as _renderers
     from .peers import parse_peers
 
-    RENDERERS, PLANNED = _renderers.RENDERERS, getattr(_renderers, "PLANNED", ())
+    RENDERERS = _renderers.RENDERERS
 
     size = _parse_size(size)
     try:
-        names = B.parse_names(renderers, tuple(RENDERERS), "renderer", PLANNED)
+        names = B.parse_names(renderers, tuple(RENDERERS), "renderer")
         peers = parse_peers(compare)
         sf = None
         if scene in B.SCENES:

@@ -1323,7 +1323,7 @@ class _Loader:
         if len(roots) > 1:
             raise node.err("joints", "the joints do not share a common root")
         if skeleton >= 0:
-            for k, j in enumerate(joints):
+            for j in joints:
                 v = j
                 while v >= 0 and v != skeleton:
                     v = self.asset.nodes[v].parent
@@ -1370,7 +1370,7 @@ class _Loader:
 
     def _joint_checks(self, asset: GltfAsset) -> None:
         """JOINTS_n must index the joints of every skin the mesh is drawn with."""
-        for i, nd in enumerate(asset.nodes):
+        for nd in asset.nodes:
             if nd.mesh < 0 or nd.skin < 0:
                 continue
             nj = len(asset.skins[nd.skin].joints)

@@ -32,7 +32,6 @@ from .common import bind_group_layout, dispatch_rows, pipeline_layout, storage_e
 
 SHADER = "passes/occlusion.wgsl"
 FEATURE = "indirect-first-instance"
-RECORD_BYTES = 20  # one indexed indirect draw: 5 u32
 MAX_LEVELS = 16  # pyramid levels (level 0 up to 65536 px wide)
 
 

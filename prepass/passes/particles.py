@@ -78,7 +78,7 @@ class ParticleOptions:
     enabled: bool | None = None  # None: on when the scene has particles
 
     def validate(self):
-        check_enabled(self.enabled)
+        check_enabled(self.enabled, "particles", "on when the scene has particles")
 
 
 class ParticlePass(PostFXPass):

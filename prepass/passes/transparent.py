@@ -46,7 +46,7 @@ class TransparentOptions:
     msaa: int = 1  # samples per pixel: 1 or 4 (the renderer's MSAA sets it)
 
     def validate(self):
-        check_enabled(self.enabled, "on when the scene has blended objects")
+        check_enabled(self.enabled, "transparent", "on when the scene has blended objects")
         check_msaa(self.msaa, "transparent msaa")
 
 

@@ -882,7 +882,7 @@ class SceneData:
         # a blended material's opacity is its coverage in the transparent pass)
         opacity = material.opacity if material is not None and material.alpha_mode != "opaque" else 1.0
         cutoff = material.alpha_cutoff if material is not None and material.masked else 0.0
-        # as float32: from 1 + 2⁻²⁴ on (float32's next number after 1) every texel is cut whatever the
+        # as float32: from 1 + 2⁻²³ on (float32's next number after 1) every texel is cut whatever the
         # number (2: no overflow warning for 1e300), and a positive cutoff stays positive (1e-46 had
         # become 0, keeping alpha-0 texels)
         cutoff = min(max(cutoff, float(np.finfo(np.float32).tiny)), 2.0) if cutoff > 0 else 0.0  # (GPUs flush subnormals)

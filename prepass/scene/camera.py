@@ -1,7 +1,10 @@
-"""Perspective camera: view and reverse-Z projection matrices.
+"""Cameras: the perspective ``Camera`` (view and reverse-Z projection matrices), the
+``PhysicalCamera`` (aperture, shutter, ISO, focal length, focus → exposure and the PostFX
+chain's settings), the camera models (``CAMERA_MODELS``) and exposure metering (``meter``).
 
 Conventions (DESIGN §3): right-handed, +Y up, the camera looks down −Z in view
-space; matrices are float32 numpy, column-vector convention (``M @ v``).
+space; matrices are float64 numpy (the renderer uploads them as float32),
+column-vector convention (``M @ v``).
 
 Projection is an *infinite* reverse-Z perspective: a point at view depth
 z (< 0) maps to NDC depth = near / (−z), so the near plane is at depth 1 and

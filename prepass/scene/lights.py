@@ -32,8 +32,8 @@ import numpy as np
 from ..errors import ParameterError
 from .materials import real_number
 
-MAX_SPOT_OUTER_DEG = 89.0
-MAX_RANGE = 1e15  # m: a volume's vertices, position + range·p, stay far inside float32 (1e38 went dark)  # spot volumes are cones; wider cones should be point lights
+MAX_SPOT_OUTER_DEG = 89.0  # spot volumes are cones; wider cones should be point lights
+MAX_RANGE = 1e15  # m: a volume's vertices, position + range·p, stay far inside float32 (1e38 went dark)
 #: point-light shadow kinds, by the index stored in ``point["shadow_kind"]``
 SHADOW_KINDS = ("cube", "paraboloid")
 

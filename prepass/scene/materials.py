@@ -26,8 +26,10 @@ light through and cast no shadow; ``"blend"`` (glTF BLEND: glass, windows) leave
 and is drawn forward-lit over the finished opaque image, composited with that alpha, back to
 front (passes/transparent.py).
 
-Scenes keep a table of materials; objects index it. Per frame the renderer gathers rows
-of the packed table (``material_table``) for the visible instances — numpy fancy indexing.
+A scene packs every object's material numbers into a row of ``Scene.material_rows`` (editable
+in place), and objects whose material has a draw state of its own (textures, both faces, an
+alpha test) index ``Scene.texture_sets`` through ``texset_ids``. Per frame the renderer gathers
+the visible instances' rows — numpy fancy indexing.
 """
 
 from __future__ import annotations

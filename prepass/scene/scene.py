@@ -10,7 +10,7 @@ objects with ``scene.move(objects, translations=…, rotations=…, scales=…)`
 Objects are rows: ``mesh_id`` (index into ``meshes``), a node, a
 packed material row (``material_rows``, see scene/materials.py: albedo,
 specular, power, model, roughness, …; per-object overridable) and
-``texset_id`` (index into ``texture_sets``: the materials with a draw state of
+``texset_ids`` (index into ``texture_sets``: the materials with a draw state of
 their own — textures, ``double_sided`` or an alpha test; 0 is the untextured, single-sided, opaque
 set). Nothing per frame loops over objects in Python: renderers
 pack these arrays into one instance buffer and draw runs of equal
@@ -304,7 +304,7 @@ class Scene:
                                    np.concatenate([old[2][keep], self.tree.generations[nodes]]))
         self._bound_tree_version = -1
 
-    def bind_camera(self, camera: Camera, node: int, distance: float | None = None) -> None:
+    def bind_camera(self, camera: Camera | None, node: int, distance: float | None = None) -> None:
         """``camera`` follows tree ``node`` while it is the scene's camera: at its origin, looking
         down its −Z with its +Y up (scale ignored: glTF cameras), its target ``distance`` ahead
         (default: as far as it is now). ``bind_camera(None, -1)`` ends it."""
@@ -428,12 +428,6 @@ class Scene:
         """Per texture set (bool): whether its material's ``alpha_mode`` is ``mode`` ("mask" or
         "blend"); index it with ``texset_ids`` for the objects."""
         return np.array([m is not None and m.alpha_mode == mode for m in self.texture_sets], bool)
-
-    def texset_id(self, material: Material) -> int:
-        """The texture set of ``material`` (0: untextured), added to the scene's sets if new."""
-        index, new = self._texset_of(material)
-        self._add_texset(new)
-        return index
 
     def _texset_of(self, material: Material) -> tuple:
         """(index, None) of a set the scene has, or (the index it will get, (key, snapshot)) of a new

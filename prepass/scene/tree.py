@@ -10,7 +10,7 @@ array           shape / dtype       meaning
 ``parents``     (N,) int32          parent row, ``-1`` for a root
 ``flags``       (N,) uint8          ``ALIVE`` (bit 0), ``MATRIX`` (bit 1: the local
                                     transform is a matrix, not TRS); bits 2–7 are
-                                    free for callers (``USER_FLAGS``)
+                                    unused
 ``depth``       (N,) int32          0 for roots, parent depth + 1 otherwise
 translation     (N, 3) float64      local TRS (used when ``MATRIX`` is clear)
 rotation        (N, 4) float64      unit quaternion **x, y, z, w** (normalised on set)
@@ -76,7 +76,6 @@ from ..errors import ParameterError, real_array
 
 ALIVE = np.uint8(1)
 MATRIX = np.uint8(2)
-USER_FLAGS = np.uint8(0xFC)
 
 #: world entries must stay inside float32 range (they are uploaded as float32, with room for the
 #: products the renderer takes of them); loaders check against it before they add anything
@@ -577,16 +576,6 @@ class SceneTree:
         self._local[sel] = self._matrices(values, self._len(sel))
         self._flags[sel] |= MATRIX
         self._mark(sel)
-
-    def set_user_flags(self, nodes, bits: int, on: bool = True) -> None:
-        """Set or clear caller-defined flag bits (within ``USER_FLAGS``)."""
-        idx = self._check_nodes(nodes)
-        if int(bits) & ~int(USER_FLAGS) & 0xFF or not 0 <= int(bits) <= 0xFF:
-            raise ParameterError(f"bits must lie in USER_FLAGS (0x{int(USER_FLAGS):02x}), got {bits!r}")
-        if on:
-            self._flags[idx] |= np.uint8(bits)
-        else:
-            self._flags[idx] &= np.uint8(~int(bits) & 0xFF)
 
     # ------------------------------------------------------------------ queries
     def get_world(self, nodes) -> np.ndarray:

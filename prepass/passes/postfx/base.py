@@ -44,10 +44,10 @@ def check_range(name: str, value, lo, hi, allow_none: bool = False):
         raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
 
 
-def check_enabled(value, who: str = "the camera decides") -> None:
-    """``enabled`` is True, False or None (``who``: what decides at None, for the message)."""
+def check_enabled(value, name: str, who: str = "the camera decides") -> None:
+    """``enabled`` of pass ``name`` is True, False or None (``who``: what decides at None)."""
     if value is not None and not isinstance(value, bool):
-        raise ParameterError(f"enabled must be true, false or None ({who}), got {value!r}")
+        raise ParameterError(f"{name} enabled must be true, false or None ({who}), got {value!r}")
 
 
 class PostFXChain:

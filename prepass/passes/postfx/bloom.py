@@ -55,7 +55,7 @@ class BloomOptions:
     levels: int = 5  # half-resolution levels, [1, 8]
 
     def validate(self):
-        check_enabled(self.enabled)
+        check_enabled(self.enabled, "bloom")
         check_range("bloom strength", self.strength, 0.0, 4.0, allow_none=True)
         check_range("bloom threshold", self.threshold, 0.0, 1000.0)
         check_range("bloom knee", self.knee, 0.0, 100.0)

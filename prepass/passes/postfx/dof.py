@@ -42,7 +42,7 @@ class DepthOfFieldOptions:
     focus_far: float | None = None
 
     def validate(self):
-        check_enabled(self.enabled)
+        check_enabled(self.enabled, "dof")
         if not is_choice(self.model, MODELS):
             raise ParameterError(f"dof model must be one of {', '.join(map(repr, MODELS))}, got {self.model!r}")
         check_range("dof max_coc_px", self.max_coc_px, 1.0, 128.0)

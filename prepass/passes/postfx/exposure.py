@@ -38,7 +38,7 @@ class AutoExposureOptions:
     min_luminance: float = 1e-4  # cd/m²: darker pixels (the empty sky of a night scene) are not metered
 
     def validate(self):
-        check_enabled(self.enabled)
+        check_enabled(self.enabled, "exposure")
         check_range("exposure speed", self.speed, 0.0, 100.0, allow_none=True)
         check_range("exposure frame_time", self.frame_time, 1e-6, 10.0, allow_none=True)
         check_range("exposure min_ev100", self.min_ev100, -20.0, 40.0)

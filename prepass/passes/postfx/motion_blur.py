@@ -24,7 +24,7 @@ of a moving background stays sharp and does not smear into it. A pixel with noth
 within reach keeps its exact value, so a static scene is bit-identical to no motion blur.
 
 The first frame a renderer draws (or the first after objects were added or removed) has no previous
-frame: no motion, no blur; nor has a cut (another Scene, camera object or frame size).
+frame: no motion, no blur; nor has a cut (another Scene, camera object, camera model or frame size).
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class MotionBlurOptions:
         return int(self.samples) if self.samples is not None else min(math.ceil(self.max_blur_px) + 4, 132)
 
     def validate(self):
-        check_enabled(self.enabled)
+        check_enabled(self.enabled, "motion_blur")
         if not isinstance(self.always_draw, bool):
             raise ParameterError(f"motion_blur always_draw must be true or false, got {self.always_draw!r}")
         if self.samples is not None and (not is_integer(self.samples)

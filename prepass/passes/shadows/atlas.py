@@ -69,7 +69,6 @@ def tile_mask(codes: np.ndarray) -> np.ndarray:
     """(N, 6) bool: which of the six tile slots lights of shadow kind ``codes`` have."""
     return np.arange(6)[None, :] < TILES_ARR[codes][:, None]
 #: point-light shadow kinds by name (LightSet stores the index)
-POINT_SHADOW_KINDS = ("cube", "paraboloid")
 DEFAULT_ATLAS = 4096
 
 
@@ -616,7 +615,7 @@ class ShadowAtlasPass(RenderPass):
         tiles this frame, never drawn, and counted already when they lost their old ones)."""
         evicted = 0
         keep = []
-        for j, kind in enumerate(names):
+        for kind in names:
             st = cache.lights[kind]
             for i in np.flatnonzero(st.level >= 0):
                 keep.append((int(st.level[i]), kind, int(i), int(st.code[i])))

@@ -175,17 +175,6 @@ def hemisphere_planes(position, axis_sign: float, light_range: float, min_cos: f
     return np.array(planes)
 
 
-def range_planes(position, light_range) -> np.ndarray:
-    """(6, 4) planes of the cube around a light's range sphere (a point light's whole map)."""
-    c = np.asarray(position, np.float64)
-    r = float(light_range)
-    out = []
-    for v in np.eye(3):
-        out.append(np.r_[v, -(v @ c) + r])
-        out.append(np.r_[-v, (v @ c) + r])
-    return np.array(out)
-
-
 def spheres_in_frusta(planes: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """(T, M) bool: sphere m is not entirely outside any plane of frustum t — the test of
     ``SpatialGraph.query_frustum`` (n·c + d + r ≥ 0 for every plane), for T frusta at once.
@@ -195,35 +184,3 @@ def spheres_in_frusta(planes: np.ndarray, centres: np.ndarray, radii: np.ndarray
         return np.zeros((planes.shape[0] if planes.ndim == 3 else 0, len(radii)), bool)
     d = np.einsum("tpk,mk->tpm", planes[..., :3], np.asarray(centres, np.float64)) + planes[..., 3:4]
     return (d + np.asarray(radii, np.float64)[None, None, :] >= 0.0).all(axis=1)
-
-
-# -- numpy mirrors of the WGSL lookups (tests) --------------------------------------------------------
-def cube_face_np(v: np.ndarray) -> np.ndarray:
-    """lib/shadows.wgsl cube_face for (…, 3) vectors."""
-    v = np.asarray(v, np.float64)
-    a = np.abs(v)
-    x_major = (a[..., 0] >= a[..., 1]) & (a[..., 0] >= a[..., 2])
-    y_major = ~x_major & (a[..., 1] >= a[..., 2])
-    face = np.where(x_major, np.where(v[..., 0] >= 0, 0, 1),
-                    np.where(y_major, np.where(v[..., 1] >= 0, 2, 3), np.where(v[..., 2] >= 0, 4, 5)))
-    return face.astype(np.int64)
-
-
-def cube_face_coords_np(v: np.ndarray, face) -> np.ndarray:
-    """(s, t, major) of v in the frame of its face (lib/shadows.wgsl cube_face_coords)."""
-    v = np.asarray(v, np.float64)
-    bases = np.stack([face_basis(f) for f in range(6)])  # (6, 3, 3)
-    return np.einsum("...ij,...j->...i", bases[np.asarray(face)], v)
-
-
-def paraboloid_project_np(d: np.ndarray, hemi) -> np.ndarray:
-    """(p.x, p.y, hemi·d.z) of unit directions d (lib/shadows.wgsl paraboloid_project)."""
-    d = np.asarray(d, np.float64)
-    c = np.asarray(hemi, np.float64) * d[..., 2]
-    return np.concatenate([d[..., :2] / np.maximum(1.0 + c, 1e-6)[..., None], c[..., None]], axis=-1)
-
-
-def paraboloid_direction_np(p: np.ndarray, hemi) -> np.ndarray:
-    p = np.asarray(p, np.float64)
-    q = (p * p).sum(-1)
-    return np.concatenate([2 * p, (np.asarray(hemi) * (1 - q))[..., None]], axis=-1) / (1 + q)[..., None]
