@@ -489,3 +489,45 @@ def test_light_arrays_written_in_place_are_checked_every_frame(gpu, name):
         warnings.simplefilter("error")
         r.render(scene, (48, 32), ("color",))
     scene.lights.point["color"] = colour
+
+
+@pytest.mark.parametrize("name, options", [("forward", {}), ("lightprepass", {"tiled_cull": "subgroup"}),
+                                           ("lightprepass", {"tiled_cull": "separate"})])
+def test_the_cpu_adapter_s_light_limit_is_exact_below_and_refused_above(gpu, name, options):
+    """lavapipe stops a shader loop after 65,535 iterations: past ~28,000 lights the tiled pass
+    (past 65,535 of a type forward) had left lights out of the image without a word (found in
+    review). Up to CPU_MAX_LIGHTS (points and spots mixed) the sum is exact — identical lights give
+    n × one light — and one more is refused on a CPU adapter, the renderer unchanged."""
+    from prepass.errors import ParameterError
+    from prepass.geometry import plane
+    from prepass.renderers.scene_data import CPU_MAX_LIGHTS
+    from prepass.scene import Camera, Material, Scene
+
+    if not gpu.is_cpu:
+        pytest.skip("the limit is lavapipe's (a CPU adapter)")
+
+    def scene(points, spots):
+        s = Scene(ambient=(0, 0, 0), ev100=3.0)
+        s.camera = Camera(position=(0, 2, 6), target=(0, 0.5, 0), fov_deg=45)
+        s.add(plane((10, 10)), Material(albedo=(0.5, 0.5, 0.5), specular=(0, 0, 0)))
+        if points:
+            s.lights.add_points(np.tile([0, 1.0, 0], (points, 1)), intensity=1e-3, range=5.0)
+        if spots:
+            s.lights.add_spots(np.tile([0, 1.0, 0], (spots, 1)), np.tile([0, -1.0, 0], (spots, 1)),
+                               intensity=1e-3, range=5.0)
+        return s
+
+    r = create_renderer(name, gpu)
+    if options:
+        r.update("lights", tiled=True, **options)
+
+    def total(points, spots):
+        return r.render(scene(points, spots), (16, 16), ("hdr",))["hdr"].astype(np.float64).sum()
+
+    # (a thousand lights for the unit: one alone is an fp16 subnormal of the HDR target)
+    one_point, one_spot = total(1024, 0) / 1024, total(0, 1024) / 1024
+    half = CPU_MAX_LIGHTS // 2
+    assert total(half, half) == pytest.approx(half * (one_point + one_spot), rel=2e-3)
+    with pytest.raises(ParameterError, match=f"{CPU_MAX_LIGHTS + 1} lights: on this CPU adapter .lavapipe. at most"):
+        total(half + 1, half)
+    assert total(1024, 0) == one_point * 1024
