@@ -238,6 +238,7 @@ class SceneData:
         # scene after scene holds the textures of the scenes still alive, not of every one it drew;
         # the texture sets are also bounded (TEXSET_GROUPS_KEPT, below)
         self._textures = {}
+        self._texture_ids: set[int] = set()  # the Textures _textures holds copies of (_drop_texture)
         self._sprite_groups = {}  # (layout, texture id, version, sampler) → (bind group, view, sampler)
         self._texture_finalizers = {}  # id(Texture) → weakref.finalize
         # least recently used first: a set keyed by its opacity and cutoff alone (no Texture, so no
@@ -808,6 +809,7 @@ class SceneData:
                     {"texture": gt, "mip_level": lvl, "origin": (0, 0, 0)}, np.ascontiguousarray(img),
                     {"offset": 0, "bytes_per_row": lw * 4, "rows_per_image": lh}, (lw, lh, 1))
             self._textures[key] = (gt, gt.create_view())
+            self._texture_ids.add(key[0])
             if id(tex) not in self._texture_finalizers:
                 self._texture_finalizers[id(tex)] = weakref.finalize(tex, _forget_texture, weakref.ref(self), id(tex))
         return self._textures[key][1]
@@ -821,6 +823,11 @@ class SceneData:
         """Drop the GPU copies of Texture ``tid`` and the texture-set and sprite bind groups that bind
         them — all, or those of versions other than ``keep_version`` (an assigned texture's older
         copies, which the groups would otherwise keep alive)."""
+        if tid not in self._texture_ids:
+            # no copies, so no group binds it: nothing to scan (a first upload; the scans below had
+            # made a first frame of n textured materials O(n²): 3.7 s at 2,000, found in review)
+            return
+
         def stale(version) -> bool:
             return keep_version is None or version != keep_version
         for key in [k for k in self._textures if k[0] == tid and stale(k[2])]:
@@ -833,6 +840,8 @@ class SceneData:
             del self._texset_groups[key]
         if groups:
             self._texset_frame = {}  # (this frame's set → bind group cache may hold one of them)
+        if keep_version is None:
+            self._texture_ids.discard(tid)
 
     def _white_view(self, srgb: bool):
         from ..scene.materials import Texture

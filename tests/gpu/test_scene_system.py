@@ -238,7 +238,11 @@ def test_a_scene_beyond_the_storage_binding_limit_gets_a_clear_error(gpu):
     scene.lights.add_points(np.zeros((100_000, 3)) + (0, 0, -50), range=0.1)
     with pytest.raises(ParameterError, match=r"100,000 point lights need a 8,388,608-byte storage buffer .* at most 21,845 point lights"):
         r.render(scene, (160, 90))
-    r.data.binding_limit = 1 << 27  # the limit back: the same scene renders
+    r.data.binding_limit = 1 << 27  # the limit back: the same scene renders — on a GPU (a CPU
+    if gpu.is_cpu:  # adapter draws at most CPU_MAX_LIGHTS exactly, and says so: test_renderers.py)
+        with pytest.raises(ParameterError, match="100001 lights: on this CPU adapter"):
+            r.render(scene, (160, 90))
+        scene.lights.point = {k: v[:10_000] for k, v in scene.lights.point.items()}
     assert r.render(scene, (160, 90), ("color",))["color"].shape == (90, 160, 4)
     # with a shadowed light every object (not only the visible ones) has a world matrix for the
     # shadow casters: 2,000 × 64 bytes do not fit 64 KiB, though the ~200 visible objects do
