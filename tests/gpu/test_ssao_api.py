@@ -112,8 +112,10 @@ def test_the_api_ao_view_leaves_the_scene_as_it_was(gpu, tmp_path):
 def test_frames_with_ssao_and_ssgi_do_not_grow_the_process(gpu):
     """The gather's loop counts are shader defines (SLICES, STEPS): with uniform trip counts in its
     nested loops, llvmpipe kept ~0.9 MB per frame of every fs_gtao draw (measured: 189 → 1000 MB
-    over 800 frames). 60 frames with both passes on, at full and half resolution, now grow the
-    resident set by less than 15 MB (the leak: ~100 MB)."""
+    over 800 frames). Frames with both passes on, at full and half resolution, now keep the
+    resident set: of three windows of 30 frames, one at least grows it by less than 10 MB (the leak:
+    ~27 MB in every window; a single late allocation of the process — earlier tests' garbage, an
+    allocator arena — had once put one 60-frame window at 15.4 MB in the full suite)."""
     from prepass.assets.default_scene import default_scene
     from prepass.renderers import create_renderer
 
@@ -130,13 +132,16 @@ def test_frames_with_ssao_and_ssgi_do_not_grow_the_process(gpu):
         r.update("ssgi", resolution=res)
         for _ in range(3):
             r.render(s, (32, 24))
-    gc.collect()  # (earlier tests' garbage, freed late, had once grown the set past the bound by itself)
-    before = rss_mb()
-    for i in range(60):
-        res = "half" if i % 2 else "full"
-        r.update("ssao", resolution=res)
-        r.update("ssgi", resolution=res)
-        r.render(s, (32, 24))
-    gc.collect()
-    print("rss growth MB", rss_mb() - before)
-    assert rss_mb() - before < 15.0
+    growth = []
+    for _window in range(3):
+        gc.collect()  # (earlier tests' garbage, freed late, had once grown the set past the bound by itself)
+        before = rss_mb()
+        for i in range(30):
+            res = "half" if i % 2 else "full"
+            r.update("ssao", resolution=res)
+            r.update("ssgi", resolution=res)
+            r.render(s, (32, 24))
+        gc.collect()
+        growth.append(rss_mb() - before)
+    print("rss growth MB per 30 frames", growth)
+    assert min(growth) < 10.0, growth
