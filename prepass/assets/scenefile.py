@@ -728,8 +728,8 @@ class _Builder:
 
     # -- errors ---------------------------------------------------------------
     def fail(self, keypath: tuple, message: str):
-        if len(message) > 400:  # a huge value echoed back (a 100,000-character string): one short line
-            message = message[:300] + f"… ({len(message) - 300} more characters)"
+        if len(message) > 2000:  # a huge value echoed back whole: one line still (the key lists fit)
+            message = message[:1500] + f"… ({len(message) - 1500} more characters)"
         raise SceneFileError(message, path=self.path, key=_fmt_key(keypath) or None, line=self.loc.line(keypath))
 
     def attribute(self, exc: Exception, base: tuple, keys) -> None:
@@ -814,7 +814,8 @@ class _Builder:
         if not isinstance(v, str):
             self.fail(kp, f"must be a string (one of {', '.join(map(repr, choices))}), got {_kind(v)} {_show(v)}")
         if v not in choices:
-            self.fail(kp, f"unknown {what} {v!r}; available: {', '.join(map(repr, choices))}")
+            shown = repr(v) if len(v) <= 80 else _show(v)  # (a 100,000-character name: not echoed whole)
+            self.fail(kp, f"unknown {what} {shown}; available: {', '.join(map(repr, choices))}")
         return v
 
     def require(self, t: dict, kp: tuple, key: str, hint: str = ""):

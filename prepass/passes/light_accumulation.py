@@ -55,6 +55,11 @@ from .common import (
 )
 
 KINDS = ("directional", "point", "spot")
+#: the most unshadowed lights the tiled path sums on a CPU adapter: lavapipe stops a shader loop
+#: after 65,535 iterations, which the tiled walk reached near 28,000 overlapping lights (measured:
+#: 16,384 point and spot lights in any mix sum exactly in both cull forms, 32,768 did not); above
+#: it the volumes draw them
+CPU_MAX_TILED_LIGHTS = 16384
 TILE = 8  # pixels per side of a light-culling tile (passes/light_tiled.wgsl)
 FULLSCREEN_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less"}
 VOLUME_TEST = {"format": "depth32float", "depth_write_enabled": False, "depth_compare": "less-equal"}
@@ -222,10 +227,13 @@ class LightAccumulationPass(_ScreenSpaceLights):
         """Whether this frame sums its unshadowed lights with tiled culling (the ``tiled`` option).
         A frame whose tile bits would not fit in one storage binding (``limit`` bytes: the separate
         cull's; at 1280×720 with a 128 MiB binding some 37,000 lights; None: no limit — the
-        subgroup form keeps its bits in registers) draws volumes instead."""
+        subgroup form keeps its bits in registers) draws volumes instead, and so does one with more
+        than CPU_MAX_TILED_LIGHTS unshadowed lights on a CPU adapter."""
         opt = self.options
         if limit is not None and DynamicBuffer.capacity_for(self.bits_bytes(data, size)) > limit:
             return False
+        if data.gpu.is_cpu and sum(self._unshadowed(data, k) for k in KINDS) > CPU_MAX_TILED_LIGHTS:
+            return False  # (lavapipe's loop limit: past it the walk had left lights out, found in review)
         if opt.tiled != "auto":
             return bool(opt.tiled)
         return self._unshadowed(data, "point") + self._unshadowed(data, "spot") >= opt.tiled_min_lights

@@ -493,18 +493,20 @@ def test_light_arrays_written_in_place_are_checked_every_frame(gpu, name):
 
 @pytest.mark.parametrize("name, options", [("forward", {}), ("lightprepass", {"tiled_cull": "subgroup"}),
                                            ("lightprepass", {"tiled_cull": "separate"})])
-def test_the_cpu_adapter_s_light_limit_is_exact_below_and_refused_above(gpu, name, options):
-    """lavapipe stops a shader loop after 65,535 iterations: past ~28,000 lights the tiled pass
-    (past 65,535 of a type forward) had left lights out of the image without a word (found in
-    review). Up to CPU_MAX_LIGHTS (points and spots mixed) the sum is exact — identical lights give
-    n × one light — and one more is refused on a CPU adapter, the renderer unchanged."""
+def test_the_cpu_adapter_s_light_limits(gpu, name, options):
+    """lavapipe stops a shader loop after 65,535 iterations: past ~28,000 lights the tiled pass, past
+    65,535 of a type forward's loop, had left lights out of the image without a word (found in
+    review). Up to CPU_MAX_TILED_LIGHTS (points and spots mixed) the tiled sum is exact — identical
+    lights give n × one light —, one more is drawn by the volumes; forward refuses more than
+    CPU_MAX_LIGHTS_PER_TYPE of a type, the renderer unchanged."""
     from prepass.errors import ParameterError
     from prepass.geometry import plane
-    from prepass.renderers.scene_data import CPU_MAX_LIGHTS
+    from prepass.passes.light_accumulation import CPU_MAX_TILED_LIGHTS
+    from prepass.renderers.scene_data import CPU_MAX_LIGHTS_PER_TYPE
     from prepass.scene import Camera, Material, Scene
 
     if not gpu.is_cpu:
-        pytest.skip("the limit is lavapipe's (a CPU adapter)")
+        pytest.skip("the limits are lavapipe's (a CPU adapter)")
 
     def scene(points, spots):
         s = Scene(ambient=(0, 0, 0), ev100=3.0)
@@ -522,12 +524,17 @@ def test_the_cpu_adapter_s_light_limit_is_exact_below_and_refused_above(gpu, nam
         r.update("lights", tiled=True, **options)
 
     def total(points, spots):
-        return r.render(scene(points, spots), (16, 16), ("hdr",))["hdr"].astype(np.float64).sum()
+        res = r.render(scene(points, spots), (16, 16), ("hdr",))
+        return res["hdr"].astype(np.float64).sum(), res.stats.get("light_path")
 
     # (a thousand lights for the unit: one alone is an fp16 subnormal of the HDR target)
-    one_point, one_spot = total(1024, 0) / 1024, total(0, 1024) / 1024
-    half = CPU_MAX_LIGHTS // 2
-    assert total(half, half) == pytest.approx(half * (one_point + one_spot), rel=2e-3)
-    with pytest.raises(ParameterError, match=f"{CPU_MAX_LIGHTS + 1} lights: on this CPU adapter .lavapipe. at most"):
-        total(half + 1, half)
-    assert total(1024, 0) == one_point * 1024
+    one_point, one_spot = total(1024, 0)[0] / 1024, total(0, 1024)[0] / 1024
+    half = CPU_MAX_TILED_LIGHTS // 2
+    got, path = total(half, half)
+    assert got == pytest.approx(half * (one_point + one_spot), rel=2e-3)
+    if name == "lightprepass":
+        assert path == "tiled" and total(half + 1, half)[1] == "volumes"
+    else:
+        with pytest.raises(ParameterError, match=f"{CPU_MAX_LIGHTS_PER_TYPE + 1:,} point lights: on this CPU adapter"):
+            total(CPU_MAX_LIGHTS_PER_TYPE + 1, 0)
+        assert total(1024, 0)[0] == one_point * 1024

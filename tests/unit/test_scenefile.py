@@ -453,7 +453,12 @@ def test_a_huge_array_is_not_echoed_whole():
     for text in ('[render]\nrenderer = "' + "x" * 100000 + '"\n', '[render]\nev100 = "' + "x" * 100000 + '"\n'):
         with pytest.raises(SceneFileError) as info:
             parse_scene_text(text)
-        assert len(str(info.value)) < 500 and "characters)" in str(info.value)
+        assert len(str(info.value)) < 500 and "… (100000 characters)" in str(info.value)
+    # and a key list is never cut (found in review: a first cap at 300 characters had cut the
+    # allowed keys of [render], the one a typo meant among them)
+    with pytest.raises(SceneFileError) as info:
+        parse_scene_text("[render]\nssgi_strenght = 1\n")
+    assert str(info.value).endswith("ssgi_steps, ssgi_strength")
 
 
 def test_bad_renderer_message_lists_renderers():
