@@ -61,7 +61,7 @@ SCENES: dict[str, tuple[int, ...]] = {
     "empty": (0,),
 }
 #: scene name → (min n, max n) accepted on the command line
-N_LIMITS = {"lights": (0, 65535), "objects": (1, 1_000_000), "empty": (0, 0)}  # (65,535: lavapipe's loop limit)
+N_LIMITS = {"lights": (0, 32768), "objects": (1, 1_000_000), "empty": (0, 0)}  # (lavapipe: scene_data.CPU_MAX_LIGHTS)
 
 #: the keys of every JSON record, in order; "extra" holds everything else (null-safe)
 STABLE_KEYS = ("scene", "renderer", "n", "median_ms", "min_ms", "max_ms", "cpu_ms", "frames", "adapter", "peer")

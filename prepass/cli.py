@@ -447,7 +447,7 @@ def shaders(adapter, no_compile):
 @click.option("--n", "counts", default=None,
               help="Comma-separated counts, e.g. 1,64,256 (lights for 'lights', cubes for 'objects'). "
                    "Default: all of the scene's (lights 1,4,16,64,256,1024; objects 100,1000,10000); "
-                   "any in lights 0..65535, objects 1..1000000.")
+                   "any in lights 0..32768, objects 1..1000000.")
 @click.option("--renderer", "renderers", default=None,
               help="Comma-separated renderers, e.g. lightprepass,forward,deferred. Default: every available one.")
 @click.option("--size", default=None, help="WIDTHxHEIGHT. Default 1280x720 (a scene file: its [render] size).")

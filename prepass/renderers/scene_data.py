@@ -157,10 +157,12 @@ def mirrored_objects(world: np.ndarray) -> np.ndarray:
     return (det < 0).astype(np.int64)
 
 
-#: lavapipe (a CPU adapter) stops a shader loop after 65,535 iterations: the most lights of one type
-#: a frame may have there (forward's and the transparent pass's light loops take one a light)
-#: (the tiled light pass's own, lower, bound: passes/light_accumulation.py CPU_MAX_TILED_LIGHTS)
-CPU_MAX_LIGHTS_PER_TYPE = 65535
+#: lavapipe (a CPU adapter) stops a shader after 65,535 loop iterations in all — one count for every
+#: loop of the shader run, not one a loop (found in review): the most lights of all types a frame may
+#: have there, with room for the shader's other loops (forward's and the transparent pass's light
+#: loops take one iteration a light; the tiled light pass's own, lower, bound is
+#: passes/light_accumulation.py CPU_MAX_TILED_LIGHTS, above which the volumes draw)
+CPU_MAX_LIGHTS = 32768
 
 
 def _mesh_bounds(meshes, which: list, mesh_ids: np.ndarray) -> tuple:
@@ -588,15 +590,15 @@ class SceneData:
                                      "in float32 (a light ~1e38 m from the camera?); bring it nearer")
             self.check_binding(n, LIGHT_FLOATS * 4, f"{kind} lights", f"use fewer {kind} lights")
             packed[kind] = (n, order, rows)
-        worst = max(LIGHT_KINDS, key=lambda k: packed[k][0])
-        if packed[worst][0] > CPU_MAX_LIGHTS_PER_TYPE and self.gpu.is_cpu:
-            # llvmpipe ends a shader loop after 65,535 iterations (LP_MAX_TGSI_LOOP_ITERATIONS): past
-            # 65,535 lights of a type forward's light loop (and the transparent pass's) stopped and
-            # left the rest out of the image without a word (found in review); the tiled light pass
+        total = sum(v[0] for v in packed.values())
+        if total > CPU_MAX_LIGHTS and self.gpu.is_cpu:
+            # llvmpipe ends a shader run after 65,535 loop iterations (LP_MAX_TGSI_LOOP_ITERATIONS):
+            # past that forward's light loops (and the transparent pass's) stopped and left the rest
+            # of the lights out of the image without a word (found in review); the tiled light pass
             # stops sooner and gives way to the volumes instead (LightAccumulationPass.use_tiled)
-            raise ParameterError(f"{packed[worst][0]:,} {worst} lights: on this CPU adapter (lavapipe) at most "
-                                 f"{CPU_MAX_LIGHTS_PER_TYPE:,} lights of a type are drawn — its shader loops stop "
-                                 "after 65,535 iterations; use fewer lights (a GPU adapter has no such limit)")
+            raise ParameterError(f"{total:,} lights: on this CPU adapter (lavapipe) at most {CPU_MAX_LIGHTS:,} lights "
+                                 "of all types are drawn — its shaders stop after 65,535 loop iterations; use fewer "
+                                 "lights (a GPU adapter has no such limit)")
         return packed
 
     def _moved_candidates(self, scene, rebuilt: bool):

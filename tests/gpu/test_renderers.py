@@ -494,15 +494,15 @@ def test_light_arrays_written_in_place_are_checked_every_frame(gpu, name):
 @pytest.mark.parametrize("name, options", [("forward", {}), ("lightprepass", {"tiled_cull": "subgroup"}),
                                            ("lightprepass", {"tiled_cull": "separate"})])
 def test_the_cpu_adapter_s_light_limits(gpu, name, options):
-    """lavapipe stops a shader loop after 65,535 iterations: past ~28,000 lights the tiled pass, past
-    65,535 of a type forward's loop, had left lights out of the image without a word (found in
-    review). Up to CPU_MAX_TILED_LIGHTS (points and spots mixed) the tiled sum is exact — identical
-    lights give n × one light —, one more is drawn by the volumes; forward refuses more than
-    CPU_MAX_LIGHTS_PER_TYPE of a type, the renderer unchanged."""
+    """lavapipe stops a shader run after 65,535 loop iterations in all: past ~28,000 lights the tiled
+    pass, past ~65,500 of all types forward's loops, had left lights out of the image without a word
+    (found in review). Up to CPU_MAX_TILED_LIGHTS (points and spots mixed) the tiled sum is exact —
+    identical lights give n × one light —, one more is drawn by the volumes; forward sums
+    CPU_MAX_LIGHTS of mixed types exactly and refuses one more, the renderer unchanged."""
     from prepass.errors import ParameterError
     from prepass.geometry import plane
     from prepass.passes.light_accumulation import CPU_MAX_TILED_LIGHTS
-    from prepass.renderers.scene_data import CPU_MAX_LIGHTS_PER_TYPE
+    from prepass.renderers.scene_data import CPU_MAX_LIGHTS
     from prepass.scene import Camera, Material, Scene
 
     if not gpu.is_cpu:
@@ -529,12 +529,12 @@ def test_the_cpu_adapter_s_light_limits(gpu, name, options):
 
     # (a thousand lights for the unit: one alone is an fp16 subnormal of the HDR target)
     one_point, one_spot = total(1024, 0)[0] / 1024, total(0, 1024)[0] / 1024
-    half = CPU_MAX_TILED_LIGHTS // 2
+    half = (CPU_MAX_TILED_LIGHTS if name == "lightprepass" else CPU_MAX_LIGHTS) // 2
     got, path = total(half, half)
     assert got == pytest.approx(half * (one_point + one_spot), rel=2e-3)
     if name == "lightprepass":
         assert path == "tiled" and total(half + 1, half)[1] == "volumes"
     else:
-        with pytest.raises(ParameterError, match=f"{CPU_MAX_LIGHTS_PER_TYPE + 1:,} point lights: on this CPU adapter"):
-            total(CPU_MAX_LIGHTS_PER_TYPE + 1, 0)
+        with pytest.raises(ParameterError, match=f"{CPU_MAX_LIGHTS + 1:,} lights: on this CPU adapter"):
+            total(half + 1, half)
         assert total(1024, 0)[0] == one_point * 1024

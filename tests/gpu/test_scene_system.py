@@ -239,8 +239,8 @@ def test_a_scene_beyond_the_storage_binding_limit_gets_a_clear_error(gpu):
     with pytest.raises(ParameterError, match=r"100,000 point lights need a 8,388,608-byte storage buffer .* at most 21,845 point lights"):
         r.render(scene, (160, 90))
     r.data.binding_limit = 1 << 27  # the limit back: the same scene renders — on a GPU (a CPU
-    if gpu.is_cpu:  # adapter draws at most CPU_MAX_LIGHTS_PER_TYPE of a type, and says so: test_renderers.py)
-        with pytest.raises(ParameterError, match="100,000 point lights: on this CPU adapter"):
+    if gpu.is_cpu:  # adapter draws at most CPU_MAX_LIGHTS, and says so: test_renderers.py)
+        with pytest.raises(ParameterError, match="100,001 lights: on this CPU adapter"):
             r.render(scene, (160, 90))
         scene.lights.point = {k: v[:10_000] for k, v in scene.lights.point.items()}
     assert r.render(scene, (160, 90), ("color",))["color"].shape == (90, 160, 4)
