@@ -55,8 +55,8 @@ from .common import (
 )
 
 KINDS = ("directional", "point", "spot")
-#: the most unshadowed lights the tiled path sums on a CPU adapter: lavapipe stops a shader loop
-#: after 65,535 iterations, which the tiled walk reached near 28,000 overlapping lights (measured:
+#: the most unshadowed lights the tiled path sums on a CPU adapter: lavapipe stops a shader run
+#: after 65,535 loop iterations, which the tiled walk reached near 28,000 overlapping lights (measured:
 #: 16,384 point and spot lights in any mix sum exactly in both cull forms, 32,768 did not); above
 #: it the volumes draw them
 CPU_MAX_TILED_LIGHTS = 16384
