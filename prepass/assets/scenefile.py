@@ -637,13 +637,21 @@ class _Locator:
 # =============================================================================
 # validation helpers
 # =============================================================================
+def _name(key: str) -> str:
+    """A key as a message quotes it: its repr, or its first 60 characters where it is long."""
+    return repr(key) if len(key) <= 80 else json.dumps(key[:60]) + f"… ({len(key)} characters)"
+
+
 def _fmt_key(keypath: tuple) -> str:
     out = ""
     for part in keypath:
         if isinstance(part, int):
             out += f"[{part}]"
         else:
-            name = part if _BARE_KEY.fullmatch(part) else json.dumps(part)
+            if len(part) > 80:  # (a 100,000-character key had been echoed whole: found in review)
+                name = json.dumps(part[:60]) + f"… ({len(part)} characters)"
+            else:
+                name = part if _BARE_KEY.fullmatch(part) else json.dumps(part)
             out += f".{name}" if out else name
     return out
 
@@ -755,7 +763,7 @@ class _Builder:
     def known(self, value: dict, kp: tuple, allowed, what: str) -> None:
         for k in value:
             if k not in allowed:
-                self.fail(kp + (k,), f"unknown key {k!r} in {what}; allowed keys: {', '.join(sorted(allowed))}")
+                self.fail(kp + (k,), f"unknown key {_name(k)} in {what}; allowed keys: {', '.join(sorted(allowed))}")
 
     def number(self, v, kp, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
         if not _is_number(v):
@@ -1050,7 +1058,7 @@ class _Builder:
             if k not in allowed:
                 others = [lt for lt in LIGHT_TYPES if k in _LIGHT_KEYS[lt]]
                 why = (f"{k!r} is not valid for a {ltype} light (only for {' and '.join(others)})" if others
-                       else f"unknown key {k!r} in [[light]]")
+                       else f"unknown key {_name(k)} in [[light]]")
                 self.fail(kp + (k,), f"{why}; allowed keys for {ltype}: {', '.join(sorted(allowed))}")
         kw = {
             "color": self.vector(t["color"], kp + ("color",), lo=0.0) if "color" in t else (1.0, 1.0, 1.0),
@@ -1093,7 +1101,7 @@ class _Builder:
             if k not in allowed:
                 others = [s for s in SHAPES if k in _SHAPE_KEYS[s]]
                 why = (f"{k!r} is not a parameter of shape {shape!r} (only of {', '.join(others)})" if others
-                       else f"unknown key {k!r} in [[object]]")
+                       else f"unknown key {_name(k)} in [[object]]")
                 self.fail(kp + (k,), f"{why}; allowed keys for {shape}: {', '.join(sorted(allowed))}")
 
         spec = {"kp": kp, "shape": shape, "keys": [k for k in t if k in _SHAPE_KEYS[shape]]}

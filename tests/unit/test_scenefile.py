@@ -454,6 +454,10 @@ def test_a_huge_array_is_not_echoed_whole():
         with pytest.raises(SceneFileError) as info:
             parse_scene_text(text)
         assert len(str(info.value)) < 500 and "… (100000 characters)" in str(info.value)
+    for text in ("[render]\n" + "k" * 100000 + " = 1\n", "[" + "t" * 100000 + "]\n"):  # a huge key or table name
+        with pytest.raises(SceneFileError) as info:
+            parse_scene_text(text)
+        assert len(str(info.value)) < 1000 and "… (100000 characters)" in str(info.value)
     # and a key list is never cut (found in review: a first cap at 300 characters had cut the
     # allowed keys of [render], the one a typo meant among them)
     with pytest.raises(SceneFileError) as info:
