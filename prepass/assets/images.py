@@ -103,10 +103,6 @@ def check_writable(path, option: str = "output") -> Path:
         raise ParameterError(f"{option} {str(path)!r}: {str(parent)!r} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ParameterError(f"{option} {str(path)!r}: the folder {str(parent)!r} is not writable")
-    if path.is_file() and not path.stat().st_mode & 0o222:
-        # the move into place would replace it regardless (found in review), root's too, for whom
-        # os.access says yes: a file no one may write is kept (its mode bits, not os.access)
-        raise ParameterError(f"{option} {str(path)!r} exists and is read-only; make it writable or give another name")
     try:  # os.access says yes to root everywhere, /proc included: make (and remove) a file there
         fd, probe = tempfile.mkstemp(prefix=".prepass-", dir=parent)
         os.close(fd)
@@ -114,8 +110,10 @@ def check_writable(path, option: str = "output") -> Path:
     except OSError as exc:
         raise ParameterError(f"{option} {str(path)!r}: cannot write in the folder {str(parent)!r} "
                              f"({exc.strerror or exc})") from None
-    if path.exists() and not os.access(path, os.W_OK):
-        raise ParameterError(f"{option} {str(path)!r} exists and is not writable")
+    # the move into place would replace an existing file regardless: one this user may not write is
+    # kept, and one whose mode lets no one write (root, for whom os.access says yes: found in review)
+    if path.exists() and (not os.access(path, os.W_OK) or not path.stat().st_mode & 0o222):
+        raise ParameterError(f"{option} {str(path)!r} exists and is read-only; make it writable or give another name")
     return path
 
 

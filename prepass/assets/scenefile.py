@@ -638,8 +638,8 @@ class _Locator:
 # validation helpers
 # =============================================================================
 def _name(key: str) -> str:
-    """A key as a message quotes it: its repr, or its first 60 characters where it is long."""
-    return repr(key) if len(key) <= 80 else json.dumps(key[:60]) + f"… ({len(key)} characters)"
+    """A key or name as a message quotes it: its repr, or (_show) its first 60 characters where long."""
+    return repr(key) if len(key) <= 80 else _show(key)
 
 
 def _fmt_key(keypath: tuple) -> str:
@@ -648,10 +648,8 @@ def _fmt_key(keypath: tuple) -> str:
         if isinstance(part, int):
             out += f"[{part}]"
         else:
-            if len(part) > 80:  # (a 100,000-character key had been echoed whole: found in review)
-                name = json.dumps(part[:60]) + f"… ({len(part)} characters)"
-            else:
-                name = part if _BARE_KEY.fullmatch(part) else json.dumps(part)
+            # (a 100,000-character key had been echoed whole: found in review)
+            name = part if _BARE_KEY.fullmatch(part) and len(part) <= 80 else _show(part)
             out += f".{name}" if out else name
     return out
 
@@ -822,8 +820,7 @@ class _Builder:
         if not isinstance(v, str):
             self.fail(kp, f"must be a string (one of {', '.join(map(repr, choices))}), got {_kind(v)} {_show(v)}")
         if v not in choices:
-            shown = repr(v) if len(v) <= 80 else _show(v)  # (a 100,000-character name: not echoed whole)
-            self.fail(kp, f"unknown {what} {shown}; available: {', '.join(map(repr, choices))}")
+            self.fail(kp, f"unknown {what} {_name(v)}; available: {', '.join(map(repr, choices))}")
         return v
 
     def require(self, t: dict, kp: tuple, key: str, hint: str = ""):

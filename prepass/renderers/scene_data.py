@@ -39,6 +39,7 @@ from ..scene.lights import SHADOW_KINDS, column_shape
 from ..scene.materials import TEXTURE_SLOTS
 from ..scene.mesh import VERTEX_FLOATS
 from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
+from ..scene.skin import posed_boxes
 from ..scene.spatial import SpatialGraph, frustum_planes, stretch_bound
 
 LIGHT_KINDS = ("directional", "point", "spot")
@@ -168,25 +169,25 @@ CPU_MAX_LIGHTS = 32768
 def _mesh_bounds(meshes, which: list, mesh_ids: np.ndarray) -> tuple:
     """(centres, radii, AABB min, AABB max) per entry of ``mesh_ids`` (all in ``which``): each
     mesh's bounds evaluated once, gathered per object. The skinned meshes without morph targets
-    (the re-posed ones of a crowd) are bounded together: their joints' bind-pose box corners through
-    their palettes in one matmul (Skin.pose_bounds' arithmetic: the same boxes), the others one by one."""
+    (the re-posed ones of a crowd) are bounded together (skin.posed_boxes, Skin.pose_bounds'
+    arithmetic: the same boxes), the others one by one."""
     centres = np.zeros((len(which), 3))
     radii = np.zeros(len(which))
     lo = np.zeros((len(which), 3))
     hi = np.zeros((len(which), 3))
-    batch = []
+    batch, rows = [], []
     for j, i in enumerate(which):
         m = meshes[i]
         if m.skin is not None and m.morph is None and len(m.positions):
             used, corners = m.skin.used_corners(m.positions)
             if len(used):
-                batch.append((j, m.skin.palette[used], corners))
+                batch.append((m.skin.palette[used], corners))
+                rows.append(j)
                 continue
         c, r, a, b = m.bounds()
         centres[j], radii[j], lo[j], hi[j] = c, r, a, b
     if batch:
-        rows = [j for j, _, _ in batch]
-        a, b = _skinned_boxes(batch)
+        a, b = posed_boxes(batch)
         lo[rows], hi[rows] = a, b
         centres[rows] = (a + b) * np.float32(0.5)  # Mesh._sphere of a deformed mesh: the box's
         d = (b - a).astype(np.float64)
@@ -195,19 +196,6 @@ def _mesh_bounds(meshes, which: list, mesh_ids: np.ndarray) -> tuple:
     lut[which] = np.arange(len(which))
     k = lut[mesh_ids]
     return centres[k], radii[k], lo[k], hi[k]
-
-
-def _skinned_boxes(batch: list) -> tuple:
-    """(lo, hi) float32 (K, 3) boxes of K skinned meshes ((row, palette of the used joints, their
-    bind-pose box corners) each) in their current poses: the corners through the palette
-    matrices, min/max per mesh."""
-    c = np.concatenate([b[2] for b in batch])  # (ΣU, 8, 3)
-    mat = np.concatenate([b[1] for b in batch]).astype(np.float64)
-    pts = c @ np.swapaxes(mat[:, :3, :3], 1, 2) + mat[:, None, :3, 3]  # (ΣU, 8, 3)
-    starts = np.concatenate([[0], np.cumsum([len(b[1]) for b in batch])[:-1]])
-    lo = np.minimum.reduceat(pts.min(axis=1), starts, axis=0)
-    hi = np.maximum.reduceat(pts.max(axis=1), starts, axis=0)
-    return lo.astype(np.float32), hi.astype(np.float32)
 
 
 class SceneData:

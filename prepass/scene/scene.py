@@ -156,12 +156,11 @@ class Scene:
         fields (``positions``, ``color``, ``size``, ``alpha``, ``attenuation``, ``blend``, …).
         Returns it; edit its arrays between frames to animate it."""
         if particles is None:
-            unknown = sorted(set(fields) - {f.name for f in dataclasses.fields(Particles)})
+            names = [f.name for f in dataclasses.fields(Particles)]
+            unknown = sorted(set(fields) - set(names))
             if unknown:
-                raise ParameterError(
-                    f"add_particles: unknown field(s) {', '.join(unknown)}; "
-                    f"the fields are {', '.join(f.name for f in dataclasses.fields(Particles))}"
-                )
+                raise ParameterError(f"add_particles: unknown field(s) {', '.join(unknown)}; "
+                                     f"the fields are {', '.join(names)}")
             particles = Particles(**fields)
         elif fields:
             raise ParameterError("add_particles: give a Particles or its fields, not both")

@@ -154,11 +154,22 @@ class Skin(Deformer):
             dlo, dhi = morph.offset_bounds(rows, which, self.joint_count)
             idx = np.flatnonzero(used)
             corners = np.where(_CORNER_BITS, (hi + dhi)[idx][:, None, :], (lo + dlo)[idx][:, None, :])  # (U, 8, 3)
-        m = self.palette[idx].astype(np.float64)
-        # (per frame for every posed mesh: one where and one matmul, ~4× cheaper than a stack of eight
-        # wheres and an einsum — found in review at 80 µs a Fox)
-        pts = corners @ np.swapaxes(m[:, :3, :3], 1, 2) + m[:, None, :3, 3]
-        return pts.min(axis=(0, 1)).astype(np.float32), pts.max(axis=(0, 1)).astype(np.float32)
+        lo, hi = posed_boxes([(self.palette[idx], corners)])
+        return lo[0], hi[0]
+
+
+def posed_boxes(batch: list) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) float32 (K, 3): the boxes of K posed skins, each given as (the palette matrices of its
+    used joints (U, 4, 4), those joints' bind-pose box corners (U, 8, 3)) — the corners through the
+    matrices in one matmul, min/max per skin. (Skin.pose_bounds, and the renderer for every re-posed
+    mesh at once: one where and one matmul, ~4× cheaper than eight wheres and an einsum.)"""
+    c = np.concatenate([b[1] for b in batch])  # (ΣU, 8, 3)
+    mat = np.concatenate([b[0] for b in batch]).astype(np.float64)
+    pts = c @ np.swapaxes(mat[:, :3, :3], 1, 2) + mat[:, None, :3, 3]  # (ΣU, 8, 3)
+    starts = np.concatenate([[0], np.cumsum([len(b[0]) for b in batch])[:-1]])
+    lo = np.minimum.reduceat(pts.min(axis=1), starts, axis=0)
+    hi = np.maximum.reduceat(pts.max(axis=1), starts, axis=0)
+    return lo.astype(np.float32), hi.astype(np.float32)
 
 
 #: the eight corners of a box as (lo/hi per axis) choices, in np.ndindex(2, 2, 2) order

@@ -136,6 +136,17 @@ def frustum_planes(view_proj) -> np.ndarray:
     return planes
 
 
+def stack_planes(planes: list) -> np.ndarray:
+    """(T, P, 4) from T frusta's (P_t, 4) planes, P the largest P_t: the shorter ones padded with
+    (0, 0, 0, 1), a plane every point is inside (0 + 1 + r ≥ 0 keeps every sphere). Frusta of one
+    kind can differ: frustum_planes drops a depth plane whose direction vanishes next to the others."""
+    out = np.zeros((len(planes), max((len(p) for p in planes), default=6), 4))
+    out[..., 3] = 1.0
+    for t, p in enumerate(planes):
+        out[t, :len(p)] = p
+    return out
+
+
 def _check_planes(planes) -> np.ndarray:
     p = np.asarray(planes, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 4 or not np.isfinite(p).all():
@@ -575,12 +586,7 @@ class SpatialGraph:
             return np.repeat(np.arange(len(lists)), counts), (np.concatenate(lists) if counts.sum() else empty)
         n = self._n
         cx, cy, cz, r = self._wc[0, :n], self._wc[1, :n], self._wc[2, :n], self._wr[:n]
-        width = max(len(p) for p in checked)
-        # a padding plane (0, 0, 0, 1) keeps every sphere: 0 + 1 + r ≥ 0
-        stacked = np.zeros((len(checked), width, 4))
-        stacked[..., 3] = 1.0
-        for t, p in enumerate(checked):
-            stacked[t, :len(p)] = p
+        stacked = stack_planes(checked)
         from .materials import real_number
 
         has_reach = np.array([q is not None for q in reaches])
@@ -596,7 +602,7 @@ class SpatialGraph:
         for t0 in range(0, len(checked), step):
             pl = stacked[t0:t0 + step]
             ok = np.ones((len(pl), n), np.bool_)
-            for k in range(width):  # as _frustum_exact, per plane: ((cx·nx + cy·ny) + cz·nz) + d + r ≥ 0
+            for k in range(stacked.shape[1]):  # as _frustum_exact, per plane: ((cx·nx + cy·ny) + cz·nz) + d + r ≥ 0
                 nx, ny, nz, d = (pl[:, k, j, None] for j in range(4))
                 acc = cx * nx
                 acc += cy * ny

@@ -41,7 +41,7 @@ from ...errors import ParameterError
 from ...frame.base import RenderPass
 from ...frame.uniforms import gpu_matrix
 from ...scene.materials import is_integer, real_number
-from ...scene.spatial import frustum_planes
+from ...scene.spatial import frustum_planes, stack_planes
 from .projections import spheres_in_frusta
 from .resources import (
     CASCADE_FLOATS, G_CSM, G_CSM_BIAS, MAX_CASCADES, MAX_DIRECTIONAL, Tile, TileRenderer,
@@ -341,15 +341,9 @@ class CascadedShadowPass(RenderPass):
         used = {f.layer for f in fits}
         for layer in [k for k in self._keys if k not in used]:
             del self._keys[layer]
-        # a cascade whose depth range dwarfs its width loses its depth planes (frustum_planes drops a
-        # direction that vanishes next to the others): padded with planes every point is inside
-        # (0·x + 1 ≥ 0), as query_frusta pads, so the cascades stack (found in review: a 10¹⁸ m
-        # sphere with cascade_lambda 1 had mixed 5 and 6 planes, and np.stack raised)
-        each = [frustum_planes(f.matrix) for f in fits]
-        planes = np.zeros((len(each), max((len(p) for p in each), default=6), 4))
-        planes[..., 3] = 1.0
-        for i, p in enumerate(each):
-            planes[i, :len(p)] = p
+        # padded: a cascade whose depth range dwarfs its width loses its depth planes (found in
+        # review: a 10¹⁸ m sphere with cascade_lambda 1 had mixed 5 and 6 planes, and np.stack raised)
+        planes = stack_planes([frustum_planes(f.matrix) for f in fits])
         moved = data.moved_spheres()
         hit = spheres_in_frusta(planes, *moved).any(axis=1) if moved is not None else np.ones(len(fits), bool)
         tiles, updated = [], []
