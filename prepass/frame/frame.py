@@ -163,7 +163,7 @@ class Frame:
                 encoder = gpu.device.create_command_encoder(label="frame readback")
                 copies = {
                     name: encode_copy(gpu.device, encoder, ctx.textures[name], self.targets[name].format,
-                                      self.targets[name].size(ctx.size))
+                                      self.targets[name].size(ctx.size), pool=gpu.pool)
                     for name in readback
                 }
                 if timestamps is not None:

@@ -1,10 +1,12 @@
-"""Transient texture pool keyed by descriptor.
+"""Transient GPU resource pool keyed by descriptor.
 
-Frames ask for render targets by (size, format, usage, samples); textures are
-handed out once per frame and returned when the frame is done, so steady-state
-rendering allocates nothing. A descriptor no frame asked for in the last
-``KEEP_FRAMES`` frames (a window resized through many sizes) has its free
-textures destroyed, so the pool's memory stays bounded by what recent frames use.
+Frames ask for render targets by (size, format, usage, samples) and for readback
+buffers by (bytes, usage); each is handed out once per frame and returned when the
+frame is done, so steady-state rendering allocates nothing (a fresh 1280×720 readback
+buffer cost ~2.4 ms a frame on lavapipe: the first touch of its pages). A descriptor
+no frame asked for in the last ``KEEP_FRAMES`` frames (a window resized through many
+sizes) has its free resources destroyed, so the pool's memory stays bounded by what
+recent frames use.
 """
 
 from __future__ import annotations
@@ -42,16 +44,30 @@ class TexturePool:
         tex._prepass_pool_key = k
         return tex
 
-    def release(self, tex) -> None:
-        self._free[tex._prepass_pool_key].append(tex)
+    def acquire_buffer(self, nbytes: int, usage, label=""):
+        """A buffer of ``nbytes`` bytes and ``usage`` (unmapped), pooled like the textures."""
+        k = ("buffer", int(nbytes), int(usage))
+        self._last[k] = self.frame
+        free = self._free[k]
+        if free:
+            self.reused += 1
+            return free.pop()
+        self.created += 1
+        buf = self.device.create_buffer(label=label or "pool-buffer", size=k[1], usage=usage)
+        buf._prepass_pool_key = k
+        return buf
+
+    def release(self, resource) -> None:
+        """A texture or buffer from this pool back (a buffer unmapped)."""
+        self._free[resource._prepass_pool_key].append(resource)
 
     def end_frame(self) -> None:
         """A frame is done (its textures released): destroy the free textures of descriptors no
         frame asked for in the last KEEP_FRAMES frames."""
         self.frame += 1
         for k in [k for k, f in self._last.items() if self.frame - f > self.KEEP_FRAMES]:
-            for tex in self._free.pop(k, []):
-                tex.destroy()
+            for res in self._free.pop(k, []):
+                res.destroy()
                 self.destroyed += 1
             del self._last[k]
 

@@ -2,7 +2,9 @@
 
 ``encode_copy`` records a texture→buffer copy into an existing command encoder
 (so readback rides in the frame's one submission); after submit,
-``Readback.to_numpy()`` maps the buffer and strips the row padding.
+``Readback.to_numpy()`` maps the buffer and strips the row padding. Given a
+``pool`` (gpu/pool.py), the mappable buffers come from it and go back after
+reading, so a frame's readback allocates nothing in steady state.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ class Readback:
     wgpu's 2³¹ − 1). Depth formats copy whole (WebGPU allows no partial copy of one): past the
     limit they are an error naming the size."""
 
-    def __init__(self, device, texture, fmt: str, size):
+    def __init__(self, device, texture, fmt: str, size, pool=None):
         import wgpu
 
         if fmt not in FORMAT_INFO:
@@ -63,9 +65,14 @@ class Readback:
                                  f"more than this device's largest buffer ({limit}) and a depth image cannot be "
                                  "read back in parts: render a smaller size for this output")
         self.bands = [(y, min(rows, self.height - y)) for y in range(0, self.height, rows)]  # (first row, rows)
-        self.buffers = [device.create_buffer(label=f"readback-{fmt}", size=self.bytes_per_row * n,
-                                             usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
-                        for _, n in self.bands]
+        usage = wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ
+        self.pool = pool
+        if pool is None:
+            self.buffers = [device.create_buffer(label=f"readback-{fmt}", size=self.bytes_per_row * n, usage=usage)
+                            for _, n in self.bands]
+        else:
+            self.buffers = [pool.acquire_buffer(self.bytes_per_row * n, usage, label=f"readback-{fmt}")
+                            for _, n in self.bands]
         self.texture = texture
 
     def encode(self, encoder) -> "Readback":
@@ -88,13 +95,16 @@ class Readback:
                 out[y:y + n] = strip_rows(raw, self.width, n, self.bpt, self.bytes_per_row)
             finally:
                 buf.unmap()
-            buf.destroy()
+            if self.pool is None:
+                buf.destroy()
+            else:  # read and unmapped: the next frame's copy may write it
+                self.pool.release(buf)
         arr = out.view(self.dtype).reshape(self.height, self.width, self.channels)
         return arr[..., 0] if self.channels == 1 else arr
 
 
-def encode_copy(device, encoder, texture, fmt: str, size) -> Readback:
-    return Readback(device, texture, fmt, size).encode(encoder)
+def encode_copy(device, encoder, texture, fmt: str, size, pool=None) -> Readback:
+    return Readback(device, texture, fmt, size, pool).encode(encoder)
 
 
 def read_buffer(device, buffer, dtype=np.float32) -> np.ndarray:

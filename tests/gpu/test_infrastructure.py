@@ -338,6 +338,38 @@ def test_pool_reuses_by_descriptor(gpu):
     assert pool.stats()["free"] == 0
 
 
+def test_pool_reuses_readback_buffers(gpu):
+    """Readback buffers are pooled by (bytes, usage) like targets: a frame's copy takes one, reading
+    gives it back unmapped, the next read of the same size takes the same buffer and reads the new
+    pixels (not the old ones)."""
+    import wgpu
+
+    from prepass.gpu import TexturePool
+    from prepass.gpu.readback import encode_copy
+
+    pool = TexturePool(gpu.device)
+    usage = wgpu.TextureUsage.COPY_DST | wgpu.TextureUsage.COPY_SRC
+    tex = gpu.device.create_texture(size=(40, 3, 1), format="rgba8unorm", usage=usage)
+    seen = []
+    for value in (7, 200):
+        img = np.full((3, 40, 4), value, np.uint8)
+        gpu.device.queue.write_texture({"texture": tex}, img.tobytes(), {"bytes_per_row": 160, "rows_per_image": 3},
+                                       (40, 3, 1))
+        enc = gpu.device.create_command_encoder()
+        copy = encode_copy(gpu.device, enc, tex, "rgba8unorm", (40, 3), pool=pool)
+        seen.append(copy.buffers[0])
+        gpu.device.queue.submit([enc.finish()])
+        np.testing.assert_array_equal(copy.to_numpy(), img)
+        assert seen[-1].map_state == "unmapped"
+        pool.end_frame()
+    assert seen[0] is seen[1]
+    assert pool.stats() == {"created": 1, "reused": 1, "destroyed": 0, "free": 1}
+    for _ in range(TexturePool.KEEP_FRAMES + 1):  # idle buffers go as idle textures do
+        pool.end_frame()
+    assert pool.stats()["destroyed"] == 1 and pool.stats()["free"] == 0
+    tex.destroy()
+
+
 # =============================================================================
 # Frame validation and options
 # =============================================================================
