@@ -196,16 +196,17 @@ def _exr_channels(parts: dict) -> dict:
 
 
 def read_exr(path) -> np.ndarray:
-    """The pixels of an EXR file: (H, W, C) float32 for RGB(A), (H, W) for one channel."""
+    """The pixels of an EXR file as float32: (H, W) for one channel, else (H, W, C) with R, G, B, A
+    first (those present) and the other channels after them by name (an RGBZ file: R, G, B, Z)."""
     import OpenEXR
 
     with OpenEXR.File(str(path)) as f:
-        ch = f.channels()
-        if "RGB" in ch or "RGBA" in ch:
-            return np.asarray(ch["RGBA" if "RGBA" in ch else "RGB"].pixels, np.float32)
-        if len(ch) == 1:
-            return np.asarray(next(iter(ch.values())).pixels, np.float32)
-        return np.stack([np.asarray(ch[k].pixels, np.float32) for k in sorted(ch)], axis=-1)
+        parts = _exr_channels({k: np.asarray(c.pixels, np.float32) for k, c in f.channels().items()})
+    if len(parts) == 1:
+        return next(iter(parts.values()))
+    colour = ("R", "G", "B", "A")
+    order = [c for c in colour if c in parts] + sorted(k for k in parts if k not in colour)
+    return np.stack([parts[k] for k in order], axis=-1)
 
 
 def write_npy(path, array: np.ndarray) -> None:

@@ -435,6 +435,23 @@ def test_a_truncated_exr_is_refused_and_keeps_the_old_file(tmp_path, monkeypatch
         write_exr(out, np.repeat(good[..., :1], len(names), axis=2), names)
 
 
+@pytest.mark.parametrize("names, order", [("RGB", "RGB"), ("RGBA", "RGBA"), ("BGR", "RGB"), ("RGBZ", "RGBZ"),
+                                          ("ZBGR", "RGBZ"), ("XYZ", "XYZ")])
+def test_read_exr_returns_every_channel(tmp_path, names, order):
+    """read_exr gives R, G, B, A first and the other channels after them (it had dropped the Z of
+    an RGBZ file: the bindings group R, G, B as one entry)."""
+    from prepass.assets.images import read_exr, write_exr
+
+    img = np.stack([np.full((3, 5), i + 1.0, np.float32) for i in range(len(names))], axis=-1)
+    write_exr(tmp_path / "o.exr", img, names)
+    back = read_exr(tmp_path / "o.exr")
+    assert back.shape == (3, 5, len(names))
+    np.testing.assert_array_equal(back[0, 0], [names.index(c) + 1.0 for c in order])
+    one = np.arange(15, dtype=np.float32).reshape(3, 5)
+    write_exr(tmp_path / "z.exr", one, "Z")
+    np.testing.assert_array_equal(read_exr(tmp_path / "z.exr"), one)
+
+
 @pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
 def test_an_output_name_as_long_as_a_name_can_be(tmp_path):
     """A 250-character file name is valid; the temporary file beside it must not be longer (found in
