@@ -9,6 +9,7 @@ output failed (``> /dev/full``) is kept, as is ``bench``'s JSON when its plot th
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 import sys
 import time
@@ -545,23 +546,42 @@ def exit_on_signals() -> None:
             signal.signal(sig, _exit)
 
 
+def _hard_exit(code: int) -> None:  # os._exit, replaced in tests
+    os._exit(code)
+
+
+def interrupt_handler(interrupted: list):
+    """The SIGINT handler of ``run``: the first Ctrl-C raises KeyboardInterrupt (outputs are cleaned
+    up, the exit status is 130); a second one, while that cleanup or a GPU wait is still running,
+    exits at once with 130 — "Aborted!" and no traceback — after removing the temporary files of
+    outputs being written (assets/images.py atomic_path), which the cleanup it cuts short would have."""
+    def _interrupt(signum, _frame):
+        interrupted.append(signum)
+        if len(interrupted) == 1:
+            raise KeyboardInterrupt
+        from .assets.images import remove_pending
+
+        remove_pending()
+        with contextlib.suppress(OSError, ValueError):
+            sys.stderr.write("\nAborted!\n")
+            sys.stderr.flush()
+        _hard_exit(128 + signum)
+    return _interrupt
+
+
 def run() -> None:
     """The ``prepass`` command: ``main`` after ``exit_on_signals``. Ctrl-C exits with 130 (128 +
     SIGINT, as a shell reports an interrupted command; click's own handler says "Aborted!" and
-    exits 1), and click's own output failing (``prepass --help > /dev/full``) is one line, not a
-    traceback — the commands' outputs go through ``_echo``."""
+    exits 1), a second Ctrl-C at once (:func:`interrupt_handler`), and click's own output failing
+    (``prepass --help > /dev/full``) is one line, not a traceback — the commands' outputs go through
+    ``_echo``."""
     import errno
     import signal
 
     exit_on_signals()
-    interrupted = []
-
-    def _interrupt(signum, _frame):
-        interrupted.append(signum)
-        raise KeyboardInterrupt
-
+    interrupted: list = []
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not where SIGINT is ignored
-        signal.signal(signal.SIGINT, _interrupt)
+        signal.signal(signal.SIGINT, interrupt_handler(interrupted))
     try:
         main()
     except SystemExit:

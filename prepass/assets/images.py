@@ -20,6 +20,18 @@ from ..errors import ParameterError, PrepassError
 
 FORMATS = (".png", ".npy", ".exr")
 
+#: temporary files of atomic_path blocks still running: what an immediate exit removes (cli.run's
+#: second Ctrl-C, which does not wait for the blocks' own cleanup)
+PENDING: set[str] = set()
+
+
+def remove_pending() -> None:
+    """Remove the temporary files of unfinished atomic_path blocks (best effort)."""
+    for tmp in list(PENDING):
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        PENDING.discard(tmp)
+
 
 @contextlib.contextmanager
 def atomic_path(path, option: str = "output"):
@@ -34,14 +46,15 @@ def atomic_path(path, option: str = "output"):
     except OSError as exc:
         raise ParameterError(f"{option} {str(path)!r}: cannot write there ({exc.strerror})") from None
     os.close(fd)
+    PENDING.add(tmp)
     try:
         mode = path.stat().st_mode & 0o7777
     except OSError:  # a new file
         _umask = os.umask(0)
         os.umask(_umask)
         mode = 0o666 & ~_umask
-    os.chmod(tmp, mode)  # mkstemp makes 0600
     try:
+        os.chmod(tmp, mode)  # mkstemp makes 0600
         yield tmp
         os.replace(tmp, path)
     except BaseException as exc:
@@ -55,6 +68,8 @@ def atomic_path(path, option: str = "output"):
                 why += ": is the disk full?"
             raise PrepassError(f"{option} {str(path)!r}: writing it failed ({why}); nothing was written") from None
         raise
+    finally:
+        PENDING.discard(tmp)
 
 
 def check_writable(path, option: str = "output") -> Path:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -1049,6 +1050,34 @@ def test_ctrl_c_exits_130_with_no_traceback_and_no_output(tmp_path):
     r = python_snippet(code, tmp_path / "out.png")
     assert r.returncode == 130, r.stderr
     assert "Aborted!" in r.stderr and "Traceback" not in r.stderr
+    assert listing(tmp_path) == []
+
+
+def test_a_second_ctrl_c_exits_at_once_and_removes_the_temporary_file(tmp_path):
+    """A second Ctrl-C while the first one's cleanup still runs exits at once with 130, "Aborted!" and
+    no traceback (it had been a KeyboardInterrupt wherever it landed: caught, as here, or a traceback
+    inside click's own abort handling), and the output's temporary file, whose cleanup it cuts
+    short, is removed."""
+    code = ("import os, signal, sys, time, contextlib\n"
+            "import PIL.Image\n"
+            "import prepass.cli as cli\n"
+            "def save(self, fp, *a, **k):\n"
+            "    assert os.path.exists(fp)  # inside atomic_path: its temporary file\n"
+            "    try:\n"
+            "        os.kill(os.getpid(), signal.SIGINT)\n"
+            "        time.sleep(30)\n"
+            "    except KeyboardInterrupt:  # a long cleanup that a KeyboardInterrupt does not stop;\n"
+            "        with contextlib.suppress(KeyboardInterrupt):  # the user presses Ctrl-C again\n"
+            "            os.kill(os.getpid(), signal.SIGINT)\n"
+            "        time.sleep(30)\n"
+            "PIL.Image.Image.save = save\n"
+            "sys.argv = ['prepass', 'render', '-o', sys.argv[1], '--size', '8x8']\n"
+            "cli.run()\n")
+    t0 = time.monotonic()
+    r = python_snippet(code, tmp_path / "out.png")
+    assert r.returncode == 130, r.stderr
+    assert time.monotonic() - t0 < 25, "the second Ctrl-C waited for the cleanup"
+    assert "Aborted!" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert listing(tmp_path) == []
 
 
