@@ -141,10 +141,13 @@ Fallbacks and warnings
   when it equals the element size (Khronos' Fox sample does this; any other
   stride there is an error).
 * Placeholders hold no data and are skipped with a warning: a buffer without a
-  ``uri`` outside a GLB (and one with a non-relative URI, which is never fetched),
-  an accessor with neither bufferView nor sparse. A primitive whose POSITION or
-  indices are such placeholders is skipped; a placeholder inverse-bind-matrix
-  accessor means identity matrices; an animation channel reading one is dropped.
+  ``uri`` outside a GLB (and one with a non-relative URI, which is never fetched).
+  A primitive whose POSITION or indices read such a buffer is skipped; a placeholder
+  inverse-bind-matrix accessor means identity matrices; an animation channel reading
+  one is dropped. An accessor without a bufferView reads as zeros, with its sparse
+  values over them, as the specification says — except where zeros cannot be valid
+  data, which the glTF-Validator's own samples use as placeholders: inverse bind
+  matrices (identity used) and animation times of more than one keyframe (dropped).
 
 Errors
 ------
@@ -1354,9 +1357,10 @@ class _Loader:
 
     def _skin_data(self, d: dict) -> GltfSkin:
         n = len(d["joints"])
-        if d["ibm"] >= 0 and not self.store.available(d["ibm"]):
+        ibm_data = d["ibm"] >= 0 and self.store.available(d["ibm"]) and not self.store.zero_filled(d["ibm"])
+        if d["ibm"] >= 0 and not ibm_data:
             self.warn(f"{d['path']}/inverseBindMatrices: accessor {d['ibm']} has no data; identity matrices used")
-        if d["ibm"] >= 0 and self.store.available(d["ibm"]):
+        if ibm_data:
             self.where = self.accs[d["ibm"]].path
             raw = self.store.raw(d["ibm"])[:n].astype(np.float64)
             ibm = raw.reshape(n, 4, 4).transpose(0, 2, 1)  # column-major -> row-major
@@ -1438,8 +1442,10 @@ class _Loader:
     def _animation_data(self, d: dict) -> GltfAnimation:
         for sd in d["samplers"]:
             self.where = sd["path"]
-            sd["ok"] = self.store.available(sd["input"]) and self.store.available(sd["output"])
-            if not self.store.available(sd["input"]):
+            # an input without a bufferView is all zeros: one keyframe at 0, or a placeholder
+            placeholder = self.store.zero_filled(sd["input"]) and self.accs[sd["input"]].count > 1
+            sd["ok"] = self.store.available(sd["input"]) and self.store.available(sd["output"]) and not placeholder
+            if not self.store.available(sd["input"]) or placeholder:
                 continue
             t = self.store.raw(sd["input"])[:, 0]
             if (t < 0).any():
@@ -1542,7 +1548,7 @@ class _Loader:
                 raise self.error(f"{path}/indices", f"index {int(idx.max())} is out of range (vertex count {v})")
         if not self.store.available(attrs["POSITION"]) or (p["indices"] >= 0 and not self.store.available(
                 p["indices"])):
-            self.warn(f"{path}: POSITION or indices have no data (placeholder accessor or buffer); skipped")
+            self.warn(f"{path}: POSITION or indices have no data (a placeholder buffer); skipped")
             return None
         if "JOINTS_0" in attrs and "WEIGHTS_0" not in attrs or "WEIGHTS_0" in attrs and "JOINTS_0" not in attrs:
             attrs = {k: v for k, v in attrs.items() if k not in ("JOINTS_0", "WEIGHTS_0")}

@@ -295,13 +295,20 @@ class AccessorStore:
         return out
 
     def available(self, index: int) -> bool:
-        """True when the accessor has data to read: a known format, a bufferView or sparse
-        substitution, and every buffer behind it loaded. An accessor with neither bufferView
-        nor sparse is a placeholder (e.g. for a compression extension) and holds no data."""
+        """True when the accessor has data to read: a known format and every buffer behind it
+        loaded. An accessor without a bufferView reads as zeros (glTF 2.0, accessor.bufferView:
+        "When undefined, the accessor MUST be initialized with zeros"), sparse values over them."""
         acc = self.accessors[index]
-        if not acc.decodable or (acc.view < 0 and acc.sparse is None):
+        if not acc.decodable:
             return False
         return all(self.buffers[self.views[v].buffer].data is not None for v in self._views_of(acc))
+
+    def zero_filled(self, index: int) -> bool:
+        """True for an accessor with neither bufferView nor sparse: all zeros. Where zeros cannot be
+        valid data (animation times that must increase, affine inverse bind matrices) the loader
+        takes it for a placeholder, as the glTF-Validator's own valid samples use it."""
+        acc = self.accessors[index]
+        return acc.view < 0 and acc.sparse is None
 
     # -- decoding ------------------------------------------------------------------
     def _view_bytes(self, v: int, path: str):

@@ -681,6 +681,62 @@ def test_16_bit_grey_png_is_scaled_not_clipped():
     np.testing.assert_array_equal(px[..., 3], 255)
 
 
+def test_an_accessor_without_a_buffer_view_reads_as_zeros():
+    """glTF 2.0, accessor.bufferView: "When undefined, the accessor MUST be initialized with zeros"
+    (found in review: a COLOR_0 without one was ignored — white — and an animation output without
+    one dropped its channel). Where zeros cannot be valid data, as in the glTF-Validator's own
+    valid samples, it stays a placeholder: inverse bind matrices (identity) and animation times of
+    more than one keyframe (the channel dropped)."""
+    from prepass.assets.gltf_scene import add_gltf
+    from prepass.scene import Scene
+
+    def zeros(type_, count):
+        b.doc["accessors"].append({"componentType": 5126, "type": type_, "count": count})
+        return len(b.doc["accessors"]) - 1
+
+    b = Builder()
+    pos = b.accessor(TRI, 5126, "VEC3", bounds=True)
+    b.mesh({"POSITION": pos, "COLOR_0": zeros("VEC4", 3)})
+    b.doc["nodes"][0]["translation"] = [5, 6, 7]
+    t = b.accessor(np.array([0.0, 1.0]), 5126, "SCALAR", bounds=True)
+    b.doc["animations"] = [{"samplers": [{"input": t, "output": zeros("VEC3", 2)}],
+                            "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]}]
+    asset = _load(b.finish())
+    assert asset.warnings == []
+    np.testing.assert_array_equal(asset.meshes[0][0].colors, np.zeros((3, 4)))
+    scene = Scene()
+    out = add_gltf(scene, asset)
+    out["player"].pose(0, 0.5)
+    np.testing.assert_array_equal(scene.tree.world[out["nodes"][0]][:3, 3], [0, 0, 0])
+
+    # an all-zero POSITION is degenerate but valid: kept
+    b = Builder()
+    b.view(bytes(4))  # a file needs a buffer
+    b.mesh({"POSITION": zeros("VEC3", 3)})
+    b.doc["accessors"][0].update(min=[0, 0, 0], max=[0, 0, 0])
+    asset = _load(b.finish())
+    assert len(asset.meshes[0]) == 1 and asset.warnings == []
+
+    # placeholders: times that cannot increase, matrices that are not affine
+    b = Builder()
+    pos = b.accessor(TRI, 5126, "VEC3", bounds=True)
+    b.mesh({"POSITION": pos})
+    v = b.accessor(np.zeros((2, 3)), 5126, "VEC3")
+    t0 = zeros("SCALAR", 2)
+    b.doc["accessors"][t0].update(min=[0], max=[0])
+    b.doc["animations"] = [{"samplers": [{"input": t0, "output": v}],
+                            "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]}]
+    asset = _load(b.finish())
+    assert [a.channels for a in asset.animations] in ([], [[]])
+    assert any("have no data; the channel is dropped" in w for w in asset.warnings), asset.warnings
+    doc = _skinned()
+    doc["accessors"].append({"componentType": 5126, "type": "MAT4", "count": 1})
+    doc["skins"][0]["inverseBindMatrices"] = len(doc["accessors"]) - 1
+    asset = _load(doc)
+    np.testing.assert_array_equal(asset.skins[0].inverse_bind_matrices, np.eye(4)[None])
+    assert any("identity matrices used" in w for w in asset.warnings), asset.warnings
+
+
 def _skinned(ibm_stride=None):
     b = Builder()
     pos = b.accessor(TRI, 5126, "VEC3", bounds=True)
