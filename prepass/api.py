@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 
 import numpy as np
 
@@ -19,6 +20,7 @@ VIEWS = ("color", "normals", "depth", "lightbuffer", "ao", "cascades", "shadowat
 SHADOW_VIEWS = ("cascades", "shadowatlas")
 
 _RENDERERS: dict = {}
+_RENDERERS_LOCK = threading.Lock()
 
 
 def get_renderer(name: str = "lightprepass", adapter: str | None = None, msaa: int = 1):
@@ -30,9 +32,10 @@ def get_renderer(name: str = "lightprepass", adapter: str | None = None, msaa: i
     if not is_choice(name, tuple(RENDERERS)):  # checked before the cache key hashes them
         raise ParameterError(f"unknown renderer {name!r}; available: {', '.join(RENDERERS)}")
     key = (name, resolve_preference(adapter), check_msaa(msaa))
-    if key not in _RENDERERS:
-        _RENDERERS[key] = create_renderer(name, adapter=key[1], msaa=msaa)
-    return _RENDERERS[key]
+    with _RENDERERS_LOCK:  # two threads asking at once share one
+        if key not in _RENDERERS:
+            _RENDERERS[key] = create_renderer(name, adapter=key[1], msaa=msaa)
+        return _RENDERERS[key]
 
 
 _LAST: list = [None]  # the cached renderer the last call of this module drew with
@@ -46,10 +49,11 @@ def _drawing_with(name: str, adapter: str | None, msaa: int, draw):
     old (found in review). A refused frame is no switch. (A frame drawn with ``get_renderer(…)``
     directly is not seen here: such callers cut themselves.)"""
     r = get_renderer(name, adapter, msaa)
-    if _LAST[0] is not None and _LAST[0] is not r:
-        r.cut()
-    out = draw(r)
-    _LAST[0] = r
+    with r.gpu.lock:  # the cut and the frame as one, where threads share the cached renderers
+        if _LAST[0] is not None and _LAST[0] is not r:
+            r.cut()
+        out = draw(r)
+        _LAST[0] = r
     return out
 
 

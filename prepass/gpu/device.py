@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
+import threading
 from dataclasses import dataclass, field
 
 from ..errors import NoAdapterError, ParameterError
@@ -111,6 +112,9 @@ class GPU:
     device: object
     preference: str
     features: frozenset = field(default_factory=frozenset)
+    #: held for a whole frame by Renderer.render (and by its option changes): the renderers of one
+    #: device share its caches, texture pool and per-scene GPU data, so threads take turns on it
+    lock: object = field(default_factory=threading.RLock, repr=False, compare=False)
 
     @property
     def info(self) -> dict:
@@ -220,6 +224,14 @@ _GPUS: dict[str, GPU] = {}
 def get_gpu(preference: str | None = None) -> GPU:
     """The cached GPU for ``preference`` (auto|gpu|cpu; default from PREPASS_ADAPTER or auto)."""
     pref = resolve_preference(preference)
+    with _GPUS_LOCK:  # two threads asking at once get one device
+        return _get_gpu(pref)
+
+
+_GPUS_LOCK = threading.Lock()
+
+
+def _get_gpu(pref: str) -> GPU:
     if pref not in _GPUS:
         adapter = choose_adapter(pref)
         feats = [f for f in _WANTED_FEATURES if f in adapter.features]

@@ -14,10 +14,15 @@ GPU data, and the readback of whichever outputs the caller asked for:
     ao           (H, W)    float32 screen-space ambient occlusion (passes/ssao.py; needs the ssao pass on)
     exposed      (H, W, 3) float32 the exposed HDR image the tone curve reads (after exposure and the
                  optical effects of the PostFX chain, before colour and tone mapping; what .exr holds)
+
+Threads: a frame, and a change of a renderer's options, hold its device's lock (``GPU.lock``), so
+renderers used from several threads take turns instead of destroying each other's buffers mid-frame
+(found in review: two threads on one renderer aborted the process inside wgpu's submit).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,6 +59,15 @@ def oct_decode_np(e: np.ndarray) -> np.ndarray:
     n[..., 1] += np.where(n[..., 1] >= 0.0, -t, t)
     ln = np.linalg.norm(n, axis=-1, keepdims=True)
     return n / np.where(ln > 0, ln, 1.0)
+
+
+def _one_thread_at_a_time(method):
+    """``method`` with the renderer's device lock held (the module docstring's "Threads")."""
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        with self.gpu.lock:
+            return method(self, *args, **kwargs)
+    return locked
 
 
 @dataclass
@@ -123,6 +137,7 @@ class Renderer:
             except TimestampsUnsupported:
                 self.timestamps = None  # stats then carry no "gpu_ms"
 
+    @_one_thread_at_a_time
     def set_msaa(self, samples: int) -> None:
         """Samples per pixel (1 or 4) for the renderer's multisampled passes."""
         samples = check_msaa(samples)
@@ -146,6 +161,7 @@ class Renderer:
     #: edges 94/255 off a renderer made with that MSAA)
     LINKED_MSAA: tuple = ()
 
+    @_one_thread_at_a_time
     def update(self, pass_name: str, **options) -> None:
         """Change options of the pass ``pass_name`` (e.g. ``update("bloom", strength=0.1)``); a
         refused call (an unknown pass or option, a value out of range) changes nothing."""
@@ -201,6 +217,7 @@ class Renderer:
             self._revalidate = True
             raise
 
+    @_one_thread_at_a_time
     def cut(self) -> None:
         """Make the next frame a cut — no motion blur against the last one, auto-exposure metered
         afresh — as another scene or camera would: for a caller that drew frames in between with
@@ -250,6 +267,7 @@ class Renderer:
             raise ParameterError(f"renderer {self.name!r} with msaa={self.msaa} cannot read back the multisampled "
                                  f"{', '.join(msaa_only)} buffer; render it with msaa=1")
 
+    @_one_thread_at_a_time
     def render(self, scene, size=(1280, 720), outputs=("color",)) -> RenderResult:
         """Draw ``scene`` at ``size`` (width, height) and read back ``outputs`` (names from
         ``OUTPUTS``: "color" the tone-mapped sRGB8 image, "hdr" the radiance in cd/m² of the

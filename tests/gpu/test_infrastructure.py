@@ -884,3 +884,52 @@ def test_gpu_preference_names_refused_opengl_gpus(fake_adapters):
     fake_adapters([_FakeAdapter("CPU"), _FakeAdapter("DiscreteGPU", backend="OpenGL", device="old gpu")])
     with pytest.raises(NoAdapterError, match=r"OpenGL ones, which prepass cannot use: old gpu \(DiscreteGPU, OpenGL\)"):
         choose_adapter("gpu")
+
+
+_THREADS = '''
+import threading, numpy as np, prepass
+from prepass.geometry import box, plane
+
+def scene(seed):
+    rng = np.random.default_rng(seed)
+    s = prepass.Scene(ambient=(0.05, 0.05, 0.06))
+    s.camera = prepass.Camera(position=(0, 3, 7), target=(0, 0.5, 0))
+    s.add(plane((12, 12)), prepass.Material(albedo=(0.5, 0.5, 0.5)))
+    for i in range(4):
+        s.add(box((1, 1, 1)), prepass.Material(albedo=tuple(rng.uniform(0.2, 0.9, 3))),
+              position=(rng.uniform(-3, 3), 0.5, rng.uniform(-3, 2)))
+    s.lights.add_directional(direction=(-0.3, -1, -0.5), intensity=3.0, shadows=True)
+    s.lights.add_points(position=rng.uniform(-2, 2, (3, 3)) + (0, 2, 0), intensity=20.0, range=4.0)
+    return s
+
+scenes = [scene(i) for i in range(2)]
+refs = [prepass.create_renderer().render(s, (96, 64))["color"] for s in scenes]
+shared = prepass.create_renderer()
+bad = []
+
+def work(i):
+    for k in range(6):
+        for draw in (lambda: shared.render(scenes[i], (96, 64)), lambda: prepass.render(scenes[i], size=(96, 64))):
+            try:
+                if not np.array_equal(draw()["color"], refs[i]):
+                    bad.append((i, k, "wrong image"))
+            except Exception as exc:
+                bad.append((i, k, repr(exc)[:200]))
+
+threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+[t.start() for t in threads]
+[t.join() for t in threads]
+print("bad", bad)
+'''
+
+
+def test_threads_sharing_a_renderer_take_turns(gpu):
+    """Two threads rendering their own scenes with one renderer (and through prepass.render's
+    cached one) get the images a fresh renderer draws. Each thread's scene replaced the other's GPU
+    buffers mid-frame, and wgpu aborted the process in its submit (found in review); frames now hold
+    the device's lock. In a subprocess: the failure this guards against kills the interpreter."""
+    import subprocess
+
+    r = subprocess.run([sys.executable, "-c", _THREADS], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip() == "bad []", r.stdout[-2000:]
