@@ -5,7 +5,8 @@
     result = prepass.render(scene, size=(1280, 720), outputs=("color", "hdr"))
     result["color"]   # (720, 1280, 4) uint8
 
-See the README and ../docs for the renderers, the shader library and the scene file schema.
+See the README and the docs/ folder (in the source repository and distribution) for the renderers,
+the shader library and the scene file schema.
 """
 
 from . import geometry  # prepass.geometry.box(...), as the docs write it

@@ -497,6 +497,9 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
             # a glTF model as `prepass render` frames it (its camera and lights, else defaults)
             sf = load_scene(scene, size) if scene.lower().endswith((".gltf", ".glb")) else load_scene_file(scene)
             ns, label = None, Path(scene).name
+        elif Path(scene).is_dir():
+            raise ParameterError(f"scene {scene!r} is a folder; give a SCENE.toml or glTF file in it, or one of "
+                                 f"{', '.join(B.SCENES)}")
         else:
             raise ParameterError(f"unknown bench scene {scene!r}; choose {', '.join(B.SCENES)}, a SCENE.toml file "
                                  f"or a glTF model")

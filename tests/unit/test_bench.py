@@ -389,6 +389,7 @@ def test_bench_empty_scene_entry_point(gpu, tmp_path):
     (["--size", "0x36"], "1..16384"),
     (["--frames", "0"], "--frames"),
     (["no-such-scene"], "unknown bench scene"),
+    (["/"], "scene '/' is a folder; give a SCENE.toml or glTF file in it"),
     (["missing.toml"], "missing.toml"),
     (["--renderer", "lightprepass,bogus"], "unknown renderer 'bogus'"),
     (["--compare", "bogus"], "unknown peer 'bogus'"),

@@ -1,5 +1,5 @@
 """PostFX: the camera-driven passes after a renderer's HDR target, up to ``output.color``
-(DESIGN §4; docs/postfx.md).
+(docs/postfx.md).
 
 ``output_chain(source)`` returns the passes every renderer appends after its HDR target
 ``source``, in the order light meets a camera — after the scene's particles, which are light too:
