@@ -142,7 +142,8 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
     ``white_balance_k = 6504``, ``tint = 0``
         The illuminant the camera neutralises, in [1000, 15000] K (6504 K with
         tint 0 leaves colours as they are), and its green (+) / magenta (−)
-        offset in [-1, 1]. Default: no white balance.
+        offset in [-1, 1]. Default: no white balance; a ``tint`` alone shifts
+        the neutral 6504 K.
     ``frame_rate = 24``
         Frames per second, in [1, 1000]: the time between frames that motion
         blur divides the shutter time by (1/48 s at 24 fps blurs half the

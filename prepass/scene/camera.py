@@ -458,6 +458,7 @@ class PhysicalCamera(Camera):
         exposure_compensation   EV added to the exposure (+1 = twice as bright)
         white_balance_k, tint   the illuminant the camera neutralises (K, 1000–15000) and its
                                 green(+)/magenta(−) offset in [−1, 1]; None = no white balance
+                                (a tint alone then shifts the neutral 6504 K)
         frame_rate              frames per second: the time between frames for motion blur
         auto_exposure           meter the scene (log-average luminance) instead of the triangle;
                                 ``adaptation_speed`` (1/s) eases sequences towards it

@@ -297,6 +297,31 @@ def tonemap_numpy(exposed, s: dict) -> np.ndarray:
     return srgb8(c)
 
 
+def test_a_tint_without_a_white_balance_shifts_the_neutral_white(lpp):
+    """A tint alone had done nothing (it applied only with a white_balance_k): it now shifts the
+    neutral 6504 K, the same picture as white_balance_k = 6504 with that tint — from the tone-map
+    options and from the physical camera alike."""
+    from prepass.scene.camera import PhysicalCamera
+
+    s = shapes_scene(ambient=(2.0, 2.0, 2.2))
+    plain = lpp.render(s, (64, 48))["color"]
+    try:
+        lpp.update("tonemap", tint=0.5)
+        alone = lpp.render(s, (64, 48))["color"]
+        lpp.update("tonemap", tint=0.5, white_balance_k=6504.0)
+        explicit = lpp.render(s, (64, 48))["color"]
+    finally:
+        lpp.update("tonemap", tint=None, white_balance_k=None)
+    np.testing.assert_array_equal(alone, explicit)
+    assert np.abs(alone.astype(int) - plain).max() > 10  # a positive tint takes green away
+    assert alone[..., 1].mean() < plain[..., 1].mean()
+    cam = s.camera
+    s.camera = PhysicalCamera(position=cam.position, target=cam.target, fov_deg=cam.fov_deg, tint=0.5)
+    by_camera = lpp.render(s, (64, 48))["color"]
+    s.camera.white_balance_k = 6504.0
+    np.testing.assert_array_equal(by_camera, lpp.render(s, (64, 48))["color"])
+
+
 @pytest.mark.parametrize("options", [
     {"operator": "aces"}, {"operator": "reinhard", "white": 3.0}, {"operator": "hable"}, {"operator": "linear"},
     {"operator": "hable", "exposure_compensation": 0.7, "white_balance_k": 3400.0, "tint": 0.3, "saturation": 1.4,

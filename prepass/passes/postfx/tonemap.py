@@ -24,6 +24,7 @@ from ...errors import ParameterError
 from ...frame.resources import Target
 from ...scene.materials import is_choice, is_integer
 from .base import HDR_FORMAT, PostFXChain, PostFXPass, check_range, physical_camera, stage_entries
+from .color import NEUTRAL_K
 
 OPERATORS = {"aces": 0, "reinhard": 1, "hable": 2, "linear": 3}
 #: bits of the uniform's flags.y: which stages run
@@ -46,7 +47,8 @@ class ToneMapOptions:
     operator: str | None = None  # aces | reinhard | hable | linear; None: the camera look's (else aces)
     white: float = 4.0  # Reinhard extended: the exposed value that maps to white, [1, 1000]
     exposure_compensation: float = 0.0  # EV at the tone curve, [-10, 10] (the camera's own is in its exposure)
-    white_balance_k: float | None = None  # K, [1000, 15000]; 6504 = neutral; None: the camera's (else none)
+    white_balance_k: float | None = None  # K, [1000, 15000]; 6504 = neutral; None: the camera's (else none,
+    #                                        or 6504 K where a tint is set)
     tint: float | None = None  # [-1, 1]; None: the camera's (else 0)
     saturation: float | None = None  # [0, 4]; None: the camera look's (else 1)
     contrast: float | None = None  # [0.25, 4] around mid grey; None: the camera look's (else 1)
@@ -108,6 +110,8 @@ class ToneMapPass(PostFXPass):
 
         wb = o.white_balance_k if o.white_balance_k is not None else (phys.white_balance_k if phys else None)
         tint = o.tint if o.tint is not None else (phys.tint if phys else 0.0)
+        if wb is None and tint:  # a tint alone shifts the neutral white (it had done nothing, silently)
+            wb = NEUTRAL_K
         fov = float(getattr(cam, "fov_deg", 50.0)) if cam is not None else 50.0
         tan_v = float(np.tan(np.radians(fov) / 2.0))
         return {
