@@ -455,25 +455,18 @@ class GltfAsset:
 # ---------------------------------------------------------------------------------------------
 
 
-def _quat_matrix(q) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 def trs_matrix(t, r, s) -> np.ndarray:
     """4x4 ``T @ R @ S`` (row-major, column vectors) from translation, xyzw quaternion, scale."""
-    m = np.eye(4)
-    m[:3, :3] = _quat_matrix(r) * np.asarray(s, dtype=np.float64)[None, :]
-    m[:3, 3] = t
-    return m
+    from ..scene.tree import compose_trs
+
+    return compose_trs(np.asarray(t, np.float64)[None], np.asarray(r, np.float64)[None],
+                       np.asarray(s, np.float64)[None])[0]
 
 
 def _trs_matrices(nodes: list) -> None:
     """Set ``matrix`` (and numpy translation/rotation/scale) of every TRS node, vectorised."""
+    from ..scene.tree import compose_trs
+
     idx = [i for i, n in enumerate(nodes) if n.matrix is None]
     if not idx:
         return
@@ -481,21 +474,7 @@ def _trs_matrices(nodes: list) -> None:
     q = np.array([nodes[i].rotation for i in idx], dtype=np.float64)
     q /= np.sqrt((q * q).sum(axis=1))[:, None]
     s = np.array([nodes[i].scale for i in idx], dtype=np.float64)
-    x, y, z, w = q.T
-    rot = np.empty((len(idx), 3, 3))
-    rot[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    rot[:, 0, 1] = 2 * (x * y - z * w)
-    rot[:, 0, 2] = 2 * (x * z + y * w)
-    rot[:, 1, 0] = 2 * (x * y + z * w)
-    rot[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    rot[:, 1, 2] = 2 * (y * z - x * w)
-    rot[:, 2, 0] = 2 * (x * z - y * w)
-    rot[:, 2, 1] = 2 * (y * z + x * w)
-    rot[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    mats = np.zeros((len(idx), 4, 4))
-    mats[:, :3, :3] = rot * s[:, None, :]
-    mats[:, :3, 3] = t
-    mats[:, 3, 3] = 1.0
+    mats = compose_trs(t, q, s)
     for k, i in enumerate(idx):
         n = nodes[i]
         n.matrix, n.translation, n.rotation, n.scale = mats[k], t[k], q[k], s[k]

@@ -206,17 +206,12 @@ def quat_from_matrix(m: np.ndarray) -> np.ndarray:
 
 
 def trs_matrices(t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """(N, 4, 4) T·R·S from (N, 3) translations, (N, 4) xyzw quaternions and (N, 3) scales."""
-    x, y, z, w = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
-    r = np.empty((len(q), 3, 3))
-    r[:, 0] = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1)
-    r[:, 1] = np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1)
-    r[:, 2] = np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)
-    m = np.zeros((len(q), 4, 4))
-    m[:, :3, :3] = r * s[:, None, :]
-    m[:, :3, 3] = t
-    m[:, 3, 3] = 1.0
-    return m
+    """(N, 4, 4) T·R·S from (N, 3) translations, (N, 4) xyzw quaternions (normalised here) and
+    (N, 3) scales: tree.compose_trs's arithmetic."""
+    from .tree import compose_trs
+
+    q = np.asarray(q, np.float64)
+    return compose_trs(t, q / np.linalg.norm(q, axis=1, keepdims=True), s)
 
 
 def seconds(value) -> float:
