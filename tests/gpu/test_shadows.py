@@ -19,7 +19,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from test_shadows_raycast import PRIMS, blocked, build_scene, camera_hits, edge_distance_ok  # noqa: E402
+from test_shadows_raycast import PRIMS, Prim, blocked, build_scene, camera_hits, edge_distance_ok  # noqa: E402
 
 from prepass.passes.shadows import select_cascade_np  # noqa: E402
 from prepass.renderers import create_renderer  # noqa: E402
@@ -78,9 +78,9 @@ def texel_sizes(renderer, case, points, view):
     return dist * (1 + cos) * 2 * tan / size
 
 
-def classification(gpu, case, tessellation=1, renderer=None):
+def classification(gpu, case, tessellation=1, renderer=None, prims=PRIMS):
     """(agreement on the compared pixels, number compared, number of shadowed ones among them, details)."""
-    scene = build_scene(tessellation=tessellation)
+    scene = build_scene(prims, tessellation=tessellation)
     light = add_light(scene, case)
     r = renderer or make_renderer(gpu)
     on = r.render(scene, SIZE, ("lightbuffer", "depth"))
@@ -91,7 +91,7 @@ def classification(gpu, case, tessellation=1, renderer=None):
         r.update("lights", shadow_maps=True)
     lon = on["lightbuffer"][..., :3].sum(-1)
     loff = off["lightbuffer"][..., :3].sum(-1)
-    p, n, which, depth = camera_hits(PRIMS, scene.camera, SIZE)
+    p, n, which, depth = camera_hits(prims, scene.camera, SIZE)
     to_light = (-light[1] / np.linalg.norm(light[1]))[None, None] if light[0] == "directional" else light[1] - p
     to_light = to_light / np.linalg.norm(to_light, axis=-1, keepdims=True)
     n_dot_l = (n * to_light).sum(-1)
@@ -103,12 +103,15 @@ def classification(gpu, case, tessellation=1, renderer=None):
     texel = texel_sizes(r, case, pts, scene.camera.view_matrix())
     keep = np.isfinite(texel)
     pts, ex, texel, ys, xs = pts[keep], ex[keep], texel[keep], ys[keep], xs[keep]
-    ref = blocked(PRIMS, pts, light, ex)
-    far = edge_distance_ok(PRIMS, pts, ex, light, texel, ref)
+    ref = blocked(prims, pts, light, ex)
+    far = edge_distance_ok(prims, pts, ex, light, texel, ref)
     gpu_shadowed = (lon / np.maximum(loff, 1e-30))[ys, xs] < 0.5
     agree = gpu_shadowed[far] == ref[far]
+    shadowed = far & ref
     return float(agree.mean()), int(far.sum()), int(ref[far].sum()), dict(
-        candidates=len(pts), near_edge=int((~far).sum()), all_agree=float((gpu_shadowed == ref).mean()))
+        candidates=len(pts), near_edge=int((~far).sum()), all_agree=float((gpu_shadowed == ref).mean()),
+        shadowed_agree=float(gpu_shadowed[shadowed].mean()) if shadowed.any() else 1.0,
+        points=pts, receiver=ex, texel=texel, gpu=gpu_shadowed, ref=ref, far=far)
 
 
 @pytest.mark.parametrize("case", ["csm", "spot", "cube", "paraboloid"])
@@ -119,6 +122,37 @@ def test_shadows_agree_with_a_ray_cast(gpu, case):
           f"all candidates {info['all_agree']:.3%}")
     assert n > 0.25 * SIZE[0] * SIZE[1] and n_shadowed > 0.03 * n
     assert agree >= 0.99
+
+
+#: two fins 2 cm thick standing on the floor (their shadows fall towards the camera)
+FINS = (
+    PRIMS[0],
+    Prim("box", (-0.8, 0.6, -0.6), (1.6, 1.2, 0.02), (0.6, 0.6, 0.2)),
+    Prim("box", (1.0, 0.5, 0.2), (0.02, 1.0, 1.4), (0.8, 0.3, 0.2)),
+)
+
+
+@pytest.mark.parametrize("case", ["csm", "spot", "cube", "paraboloid"])
+def test_thin_casters_shadow_up_to_their_contact(gpu, case):
+    """Casters thinner than the bias's reach still cast whole shadows, which reach to their contact
+    with the floor but for a band the biases light: on the floor, every shadowed point farther than
+    3 texels (of the map read there) from a fin's footprint is shadowed (CSM's band measured 1.3–2.3 cm
+    at 0.9 cm texels: depth 1 + slope 1.5·tan θ + normal 1 texel; the others' none)."""
+    agree, n, n_shadowed, info = classification(gpu, case, tessellation=8 if case == "paraboloid" else 1, prims=FINS)
+    assert agree >= 0.99 and n_shadowed > 400, (agree, n_shadowed)
+    p = info["points"]
+    gap = np.full(len(p), np.inf)
+    for fin in FINS[1:]:
+        c, half = np.asarray(fin.centre), np.asarray(fin.size) / 2
+        d = np.maximum(np.abs(p[:, [0, 2]] - c[[0, 2]]) - half[[0, 2]], 0.0)
+        gap = np.minimum(gap, np.hypot(d[:, 0], d[:, 1]))
+    floor_shadow = (info["receiver"] == 0) & info["ref"] & info["far"]
+    beyond = floor_shadow & (gap > 3 * info["texel"])
+    band = floor_shadow & ~info["gpu"]
+    print(f"{case}: {floor_shadow.sum()} shadowed floor points, {band.sum()} lit, "
+          f"the farthest {gap[band].max() / info['texel'][band].max() if band.any() else 0:.2f} texels from a fin")
+    assert beyond.sum() > 300
+    assert info["gpu"][beyond].mean() >= 0.99
 
 
 # -- cascades: stability and selection ----------------------------------------------------------------
