@@ -29,12 +29,12 @@ with a repeating address mode).
 from __future__ import annotations
 
 import math
-import numbers
 import operator
 
 import numpy as np
 
 from ..errors import ParameterError
+from ..scene.materials import real_number
 from ..scene.mesh import Mesh
 from .tangents import compute_tangents, image_v, orthogonalize_tangents
 
@@ -52,12 +52,10 @@ MAX_SIZE = 1e18
 
 
 def _positive(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    number = real_number(value)  # a 0-d array as a number; NaN for strings, bools, sequences
+    if math.isnan(number) and not isinstance(value, (float, np.floating)):
         raise ParameterError(f"{name} must be a positive number, got {value!r}")
-    try:
-        value = float(value)
-    except OverflowError:  # an int past float range
-        value = math.inf
+    value = number
     if not (math.isfinite(value) and value > 0.0):
         raise ParameterError(f"{name} must be positive and finite, got {value!r}")
     if value > MAX_SIZE:  # squared lengths of its positions (bounds, culling) must fit float32
@@ -80,8 +78,8 @@ def _count(value, name: str, minimum: int, maximum: int | None = None) -> int:
 
 
 def _vector(value, name: str, length: int, labels: str) -> tuple[float, ...]:
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != length:
-        raise ParameterError(f"{name} must be {length} positive numbers ({labels}), got {value!r}")
+    if isinstance(value, (str, bytes)) or np.ndim(value) != 1 or len(value) != length:  # (a 0-d array has a
+        raise ParameterError(f"{name} must be {length} positive numbers ({labels}), got {value!r}")  # __len__)
     return tuple(_positive(v, f"{name}[{k}] ({labels.split(', ')[k]})") for k, v in enumerate(value))
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, real_array
 from .materials import is_choice, real_number
 from .tree import WORLD_LIMIT
 
@@ -34,8 +34,8 @@ NEAR_MIN = 1e-9
 
 def _vec3(value, name) -> np.ndarray:
     try:
-        a = np.array(value, dtype=np.float64).reshape(-1)  # a copy: the caller's array stays theirs
-    except (TypeError, ValueError, OverflowError):
+        a = real_array(value, name).reshape(-1)  # a copy: the caller's array stays theirs
+    except ParameterError:
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}") from None
     if a.shape != (3,) or not np.isfinite(a).all():
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}")
@@ -114,16 +114,17 @@ class Camera:
         if name in ("position", "target", "up"):
             value = _vec3(value, name)
         elif name == "near":
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not (np.isfinite(real_number(value)) and value >= NEAR_MIN):
-                raise ParameterError(f"camera near must be a number ≥ {NEAR_MIN:g} m, got {value!r}")
-            value = float(value)
+            x = real_number(value)  # a 0-d array as a number; NaN for strings and bools
+            if not (NEAR_MIN <= x < WORLD_LIMIT):  # (1e300 had uploaded as inf: a black frame)
+                raise ParameterError(f"camera near must be a number in [{NEAR_MIN:g}, {WORLD_LIMIT:g}) m, "
+                                     f"got {value!r}")
+            value = x
         elif name == "fov_deg" and not isinstance(getattr(type(self), "fov_deg", None), property):
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not (FOV_RANGE_DEG[0] <= real_number(value) <= FOV_RANGE_DEG[1]):
+            x = real_number(value)
+            if not (FOV_RANGE_DEG[0] <= x <= FOV_RANGE_DEG[1]):
                 raise ParameterError(f"camera fov_deg must be a number in [{FOV_RANGE_DEG[0]:g}, {FOV_RANGE_DEG[1]:g}], "
                                      f"got {value!r}")
-            value = float(value)
+            value = x
         super().__setattr__(name, value)
 
     @classmethod
@@ -223,14 +224,9 @@ def parse_shutter(value) -> float:
 
 
 def _number(value, name: str, lo: float, hi: float, unit: str = "", why: str = "") -> float:
-    if isinstance(value, bool):
+    x = real_number(value)  # NaN for a string or a bool ("2.8" had passed as f/2.8, True as f/1)
+    if np.isnan(x) and not isinstance(value, (float, np.floating)):
         raise ParameterError(f"camera {name} must be a number, got {value!r}")
-    try:
-        x = float(value)
-    except OverflowError:  # an int beyond float range
-        x = float("inf")
-    except (TypeError, ValueError):
-        raise ParameterError(f"camera {name} must be a number, got {value!r}") from None
     if not np.isfinite(x) or not (lo <= x <= hi):
         raise ParameterError(f"camera {name} must be in [{lo:g}, {hi:g}]{unit}{why}, got {value!r}")
     return x

@@ -29,8 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParameterError
-from .materials import real_number
+from ..errors import ParameterError, real_array
 
 MAX_SPOT_OUTER_DEG = 89.0  # spot volumes are cones; wider cones should be point lights
 MAX_RANGE = 1e15  # m: a volume's vertices, position + range·p, stay far inside float32 (1e38 went dark)
@@ -39,15 +38,7 @@ SHADOW_KINDS = ("cube", "paraboloid")
 
 
 def _rows(value, n_cols: int, name: str, count: int | None = None) -> np.ndarray:
-    try:
-        a = np.asarray(value)
-        if a.dtype.kind == "O":  # Fractions, Decimals, big ints: each a real number or NaN (refused below)
-            a = np.vectorize(real_number, otypes=[np.float64])(a) if a.size else a.astype(np.float64)
-        elif a.dtype.kind not in "iuf":  # numpy would parse "3" and take True as 1
-            raise TypeError
-        a = a.astype(np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise ParameterError(f"light {name} must be finite numbers, got {value!r}") from None
+    a = real_array(value, f"light {name}")
     if a.ndim == 0:
         a = a.reshape(1, 1)
     elif a.ndim == 1:

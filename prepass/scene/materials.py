@@ -40,7 +40,7 @@ import numbers
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, real_array
 
 MIN_POWER = 1.0
 MAX_POWER = 2048.0
@@ -204,8 +204,8 @@ class Material:
                 raise ParameterError(f"material {k} must be a number in [0, 1], got {getattr(self, k)!r}")
             setattr(self, k, v)
         try:
-            e = np.asarray(self.emissive, np.float64).reshape(-1)
-        except (TypeError, ValueError, OverflowError):
+            e = real_array(self.emissive, "material emissive").reshape(-1)
+        except ParameterError:
             e = np.zeros(0)
         # both are packed as float32: beyond its range they would reach the shaders as inf (and an
         # inf emission times a black texel is NaN)
@@ -352,8 +352,8 @@ def is_integer(value) -> bool:
 
 def _colour(value, name) -> tuple:
     try:
-        a = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError, OverflowError):
+        a = real_array(value, name).reshape(-1)
+    except ParameterError:
         a = np.zeros(0)
     if a.shape != (3,) or not np.isfinite(a).all() or (a < 0).any() or (a > 1).any():
         raise ParameterError(f"material {name} must be three numbers in [0, 1], got {value!r}")

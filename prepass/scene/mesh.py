@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, real_array
 from .morph import Morph, morph_vertices_np
 from .skin import Skin, skin_vertices_np
 
@@ -77,7 +77,13 @@ class Mesh:
         reshape had taken a transposed (width, V) array, which has as many numbers, and scrambled
         the mesh."""
         try:
-            a = np.ascontiguousarray(value, dtype=np.float32)
+            a = np.asarray(value)
+            if a.dtype.kind not in "iuf":  # strings and bools refused, object arrays of numbers read
+                a = real_array(value, f"mesh {self.name!r}: {attr}")
+            a = np.ascontiguousarray(a, dtype=np.float32)
+        except ParameterError:  # real_array's: strings, bools or other objects
+            raise ParameterError(f"mesh {self.name!r}: {attr} must be a (V, {width}) array of numbers "
+                                 "(not strings or bools)") from None
         except (TypeError, ValueError) as exc:
             raise ParameterError(f"mesh {self.name!r}: {attr} must be a (V, {width}) array of numbers "
                                  f"({exc})") from None

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, real_array
 from .deformer import Deformer, group_ranges
 
 #: the most targets a Morph may have (glTF-Validator's practical limit; the loader caps them too)
@@ -37,13 +37,15 @@ class Morph(Deformer):
 
     def __init__(self, positions, normals=None, tangents=None, weights=None, name: str = "morph"):
         self.name = name
-        p = np.asarray(positions, dtype=np.float64)
+        p = real_array(positions, f"morph {name!r}: positions")
         if p.ndim != 3 or p.shape[2] != 3 or not 1 <= p.shape[0] <= MAX_TARGETS:
             raise ParameterError(f"morph {name!r}: positions must be (targets, vertices, 3) with 1..{MAX_TARGETS} "
                                  f"targets, got {p.shape}")
         self.positions = self._offsets(p, "positions")
-        self.normals = None if normals is None else self._offsets(np.asarray(normals, np.float64), "normals")
-        self.tangents = None if tangents is None else self._offsets(np.asarray(tangents, np.float64), "tangents")
+        self.normals = None if normals is None else self._offsets(real_array(normals, f"morph {name!r}: normals"),
+                                                                   "normals")
+        self.tangents = None if tangents is None else self._offsets(real_array(tangents, f"morph {name!r}: tangents"),
+                                                                     "tangents")
         self.weights = np.zeros(self.target_count, np.float32)
         self._range_cache = None  # (rows, groups, group count, (lo, hi)) of the last _ranges
         if weights is not None:
@@ -69,7 +71,7 @@ class Morph(Deformer):
     def set_weights(self, weights) -> None:
         """Replace the weights: (targets,) finite numbers (glTF allows any, usually [0, 1]); the
         owning mesh's ``version`` bumps when they changed (as ``Mesh.set_morph_weights``)."""
-        w = np.asarray(weights, dtype=np.float64).reshape(-1)
+        w = real_array(weights, f"morph {self.name!r}: weights").reshape(-1)
         if w.shape != (self.target_count,):
             raise ParameterError(f"morph {self.name!r}: {self.target_count} weights needed, got {w.shape[0]}")
         with np.errstate(over="ignore"):

@@ -149,6 +149,8 @@ class Scene:
             value = x
         elif name == "camera" and not isinstance(value, Camera):
             raise ParameterError(f"scene camera must be a prepass Camera (or PhysicalCamera), got {type(value).__name__}")
+        elif name == "lights" and not isinstance(value, LightSet):  # (found in review: a string had
+            raise ParameterError(f"scene lights must be a prepass LightSet, got {type(value).__name__}")  # failed in a pass)
         object.__setattr__(self, name, value)
 
     def add_particles(self, particles: Particles | None = None, **fields) -> Particles:
@@ -576,7 +578,7 @@ class Scene:
 
     # -- removal --------------------------------------------------------------------------
     def remove(self, objects) -> np.ndarray:
-        """Remove objects (row indices); the rows after them move down. The nodes the scene made
+        """Remove objects (row indices ≥ 0, a slice or a mask); the rows after them move down. The nodes the scene made
         for them (``add`` / ``add_instances`` without ``node(s)=``) go too where nothing else hangs on
         them (no other object, no child node); others stay as transforms — a node given with
         ``node=`` (a glTF asset's, your own) is never freed here. Meshes and texture sets no object
@@ -636,11 +638,20 @@ class Scene:
         return idx
 
     def _object_indices(self, objects) -> np.ndarray:
-        idx = np.asarray(objects).reshape(-1)
-        if idx.size and (idx.dtype == np.bool_ or not np.issubdtype(idx.dtype, np.integer)):
-            raise ParameterError(f"objects must be integer object indices, got dtype {idx.dtype}")
-        idx = idx.astype(np.int64)
+        """``remove``'s objects as sorted unique rows: indices ≥ 0, a slice or a mask (as ``move``
+        takes them, found in review: a mask and a slice had been refused as "dtype bool / object")."""
         n = self.object_count
+        if isinstance(objects, slice):
+            return np.arange(n)[objects]
+        idx = np.asarray(objects)
+        if idx.dtype == np.bool_ and idx.size:
+            if idx.shape != (n,):
+                raise ParameterError(f"an object mask needs {n} entries, got shape {idx.shape}")
+            return np.flatnonzero(idx)
+        idx = idx.reshape(-1)
+        if idx.size and not np.issubdtype(idx.dtype, np.integer):
+            raise ParameterError(f"objects must be integer object indices (≥ 0), a slice or a mask, got {objects!r}")
+        idx = idx.astype(np.int64)
         if idx.size and (idx.min() < 0 or idx.max() >= n):
             # (negative indices too, though move takes them from the end: −1 is the removed rows'
             # mark in the map remove returns, and a kept index updated with it must not remove the
@@ -750,8 +761,8 @@ def _check_mesh(mesh) -> None:
 
 def _radiance(value, name):
     try:
-        a = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError, OverflowError):
+        a = real_array(value, name).reshape(-1)
+    except ParameterError:
         a = np.zeros(0)
     if a.shape != (3,) or not np.isfinite(a).all() or (a < 0).any() or (a > np.finfo(np.float32).max).any():
         raise ParameterError(f"{name} must be three non-negative numbers (radiance in cd/m², within float32), "

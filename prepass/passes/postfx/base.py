@@ -38,9 +38,10 @@ def physical_camera(camera):
 def check_range(name: str, value, lo, hi, allow_none: bool = False):
     if value is None and allow_none:
         return
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+    x = real_number(value)  # a 0-d array as a number; NaN for strings and bools
+    if np.isnan(x) and not isinstance(value, (float, np.floating)):
         raise ParameterError(f"{name} must be a number, got {value!r}")
-    if not (np.isfinite(real_number(value)) and lo <= value <= hi):
+    if not (np.isfinite(x) and lo <= x <= hi):
         raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
 
 
