@@ -9,11 +9,11 @@ import numpy as np
 from .assets.images import (
     check_output_path, depth_to_png, hdr_to_png, linear_depth, normals_to_png, write_exr, write_npy, write_png,
 )
+from .checks import is_choice
 from .errors import ParameterError
 from .renderers import create_renderer
 from .renderers.base import check_scene
 from .passes.material import check_msaa
-from .scene.materials import is_choice
 
 VIEWS = ("color", "normals", "depth", "lightbuffer", "ao", "cascades", "shadowatlas")
 #: debug views of the shadow system (prepass/passes/shadows/debug.py)

@@ -45,8 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .checks import is_integer
 from .errors import ParameterError
-from .scene.materials import is_integer
 
 # -- constants ---------------------------------------------------------------------------------
 DEFAULT_SIZE = (1280, 720)

@@ -59,25 +59,3 @@ class GltfError(PrepassError):
         self.json_path = json_path
         self.path = path
         self.detail = message
-
-
-def real_array(value, what: str):
-    """``value`` as a float64 numpy array (a new one: the caller's stays theirs); a ParameterError
-    naming ``what`` where it is not real numbers — strings and bools too, which numpy would parse
-    ("3") or take as 1 (True) — or holds an int past float range. An object array of real numbers
-    (Fractions, Decimals, big ints) is read element by element; anything else in it is NaN, which
-    the callers' finiteness checks refuse. One rule for every array a user passes (lights,
-    transforms, colours, camera vectors)."""
-    import numpy as np
-
-    try:
-        a = np.asarray(value)
-        if a.dtype.kind == "O":
-            from .scene.materials import real_number
-
-            a = np.vectorize(real_number, otypes=[np.float64])(a) if a.size else a.astype(np.float64)
-        elif a.dtype.kind not in "iuf":
-            raise TypeError
-        return a.astype(np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise ParameterError(f"{what} must be finite numbers, got {value!r}") from None

@@ -197,9 +197,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import is_integer
 from ..errors import GltfError, PrepassError
 from ..geometry.tangents import any_orthogonal, compute_tangents, compute_vertex_normals, normalize_rows
-from ..scene.materials import is_integer
 from ..scene.mesh import Mesh
 from .gltf_accessors import (
     COMPONENT_NAMES,

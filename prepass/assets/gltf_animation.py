@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checks import real_number
 from ..errors import ParameterError
-from ..scene.materials import real_number
 from ..scene.animation import (ChannelPack, channel_packs, quat_from_matrix, sample_channel, seconds, slerp_rows,
                                trs_matrices)
 

@@ -55,7 +55,7 @@ def _image(value, name: str, channels: tuple) -> np.ndarray:
 def _real(value, name: str) -> float:
     """A finite real number (not a bool, string or array), else a ParameterError naming ``name``
     (found in review: raw TypeErrors and ValueErrors from numpy)."""
-    from ..scene.materials import real_number
+    from ..checks import real_number
 
     v = real_number(value)  # any real, a 0-d array; NaN for the rest, ±inf past float range
     if not np.isfinite(v):

@@ -33,8 +33,8 @@ import operator
 
 import numpy as np
 
+from ..checks import real_number
 from ..errors import ParameterError
-from ..scene.materials import real_number
 from ..scene.mesh import Mesh
 from .tangents import compute_tangents, image_v, orthogonalize_tangents
 

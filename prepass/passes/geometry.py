@@ -18,10 +18,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..checks import is_integer, switch
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
-from ..scene.materials import is_integer, switch
 from .common import (
     MATERIAL_SHADER, MESH_VERTEX_LAYOUT, material_pipelines, draw_meshes, mesh_bind_group_layout, pipeline_layout, texture_set_layout,
 )

@@ -43,11 +43,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import is_choice, is_integer, switch
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..gpu.buffers import DynamicBuffer
 from ..frame.resources import Target
-from ..scene.materials import is_choice, is_integer, switch
 from .ssao import ao_reads
 from .common import (
     ADDITIVE, POSITION_VERTEX_LAYOUT, bind_group_layout, pipeline_layout, render_pipeline, storage_entry,

@@ -33,10 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import is_integer, switch
 from ..errors import ParameterError
 from ..frame.base import RenderPass
 from ..frame.resources import Target
-from ..scene.materials import is_integer, switch
 from .ssgi import ScreenSpaceLinks
 from .ssao import ao_reads, ao_view
 from .common import (

@@ -38,8 +38,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..checks import real_number
 from ..errors import ParameterError
-from ..scene.materials import real_number
 from ..frame.base import RenderPass
 from ..frame.resources import Target
 from .postfx.base import FullscreenDraws, stage_entries

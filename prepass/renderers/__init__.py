@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from ..checks import is_choice
 from ..errors import ParameterError
-from ..scene.materials import is_choice
 from .base import OUTPUTS, Renderer, RenderResult
 from .deferred import DeferredRenderer
 from .forward import ForwardRenderer

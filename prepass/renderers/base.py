@@ -27,12 +27,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..checks import is_integer
 from ..errors import ParameterError
 from ..frame.frame import Frame
 from ..frame.resources import LIGHT_BUFFER_SCALE
 from ..gpu.device import get_gpu
 from ..passes.material import check_msaa
-from ..scene.materials import is_integer
 from .scene_data import SceneData
 
 #: what ``render`` returns: "color" (the final sRGB image), "hdr" (the renderer's own radiance — the

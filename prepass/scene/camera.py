@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError, real_array
-from .materials import is_choice, real_number
+from ..checks import is_choice, real_array, real_number
+from ..errors import ParameterError
 from .tree import WORLD_LIMIT
 
 log = logging.getLogger("prepass.camera")
@@ -34,7 +34,7 @@ NEAR_MIN = 1e-9
 
 def _vec3(value, name) -> np.ndarray:
     try:
-        a = real_array(value, name).reshape(-1)  # a copy: the caller's array stays theirs
+        a = real_array(value, name, copy=True).reshape(-1)  # the caller's array stays theirs
     except ParameterError:
         raise ParameterError(f"camera {name} must be three finite numbers, got {value!r}") from None
     if a.shape != (3,) or not np.isfinite(a).all():

@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParameterError, real_array
+from ..checks import real_array
+from ..errors import ParameterError
 
 MAX_SPOT_OUTER_DEG = 89.0  # spot volumes are cones; wider cones should be point lights
 MAX_RANGE = 1e15  # m: a volume's vertices, position + range·p, stay far inside float32 (1e38 went dark)
@@ -38,7 +39,7 @@ SHADOW_KINDS = ("cube", "paraboloid")
 
 
 def _rows(value, n_cols: int, name: str, count: int | None = None) -> np.ndarray:
-    a = real_array(value, f"light {name}")
+    a = real_array(value, f"light {name}", copy=True)  # the caller's arrays stay theirs
     if a.ndim == 0:
         a = a.reshape(1, 1)
     elif a.ndim == 1:

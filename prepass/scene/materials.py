@@ -36,11 +36,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numbers
-
 import numpy as np
 
-from ..errors import ParameterError, real_array
+from ..checks import is_choice, is_integer, real_array, real_number
+from ..errors import ParameterError
 
 MIN_POWER = 1.0
 MAX_POWER = 2048.0
@@ -310,44 +309,6 @@ def pbr_to_blinn(base, metallic, roughness):
     specular = 0.04 * (1 - m) + base * m
     power = np.clip(2.0 / np.maximum(alpha * alpha, 1e-8) - 2.0, MIN_POWER, MAX_POWER)
     return albedo, specular, power
-
-
-def real_number(value) -> float:
-    """A real number (any numbers.Real, a 0-d array) as a float; NaN (which every range check
-    refuses) for anything else — a string, None, a bool, a sequence. (The scene's fields and the
-    particle systems read numbers with it too.)"""
-    if isinstance(value, np.ndarray) and value.shape == ():
-        value = value[()]
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        return float("nan")
-    try:
-        return float(value)
-    except OverflowError:  # an int beyond float range: as far out of every range as ±inf
-        return float("inf") if value > 0 else float("-inf")
-
-
-def is_choice(value, choices) -> bool:
-    """``value`` is one of the strings ``choices`` (an array is none: numpy's == would answer for
-    ``in`` element by element, and a one-element array passed)."""
-    return isinstance(value, str) and value in choices
-
-
-def switch(value, name: str, choices=("auto",)):
-    """An on/off option that may also be one of ``choices``: True, False (numpy's bools become
-    Python's, so ``is False`` tests hold) or one of the strings; a ParameterError naming ``name``
-    for anything else (1, 0.0, an array — numpy's == had let a one-element array pass)."""
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if is_choice(value, choices):
-        return value
-    alts = " or ".join(f'"{c}"' for c in choices)
-    raise ParameterError(f"{name} must be true, false or {alts}, got {value!r}")
-
-
-def is_integer(value) -> bool:
-    """An integer for a count or an index: a Python or numpy integer, not a bool (``True`` would
-    pass for 1) and not a float that happens to be whole."""
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 def _colour(value, name) -> tuple:

@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError, real_array
+from ..checks import real_array
+from ..errors import ParameterError
 from .morph import Morph, morph_vertices_np
 from .skin import Skin, skin_vertices_np
 

@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParameterError, real_array
+from ..checks import real_array
+from ..errors import ParameterError
 from .deformer import Deformer, group_ranges
 
 #: the most targets a Morph may have (glTF-Validator's practical limit; the loader caps them too)

@@ -36,8 +36,9 @@ import numbers
 
 import numpy as np
 
+from ..checks import is_choice, real_number
 from ..errors import ParameterError
-from .materials import Texture, is_choice, real_number
+from .materials import Texture
 
 BLEND_MODES = ("additive", "alpha")
 #: the largest colour: the HDR targets' largest finite value (fp16)

@@ -23,10 +23,11 @@ import dataclasses
 
 import numpy as np
 
-from ..errors import ParameterError, real_array
+from ..checks import is_integer, real_array, real_number
+from ..errors import ParameterError
 from .camera import EV100_RANGE, Camera
 from .lights import LightSet
-from .materials import MATERIAL_FLOATS, MAX_POWER, MIN_POWER, Material, is_integer, real_number
+from .materials import MATERIAL_FLOATS, MAX_POWER, MIN_POWER, Material
 from .mesh import Mesh
 from .particles import Particles
 from .tree import SceneTree

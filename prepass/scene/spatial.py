@@ -550,7 +550,7 @@ class SpatialGraph:
         q = np.asarray(centre, np.float64).reshape(-1)
         if q.shape != (3,) or not np.isfinite(q).all():
             raise ParameterError(f"centre must be three finite numbers, got {centre!r}")
-        from .materials import real_number
+        from ..checks import real_number
 
         if not (np.isfinite(real_number(radius)) and radius >= 0):
             raise ParameterError(f"radius must be finite and ≥ 0, got {radius!r}")
@@ -587,7 +587,7 @@ class SpatialGraph:
         n = self._n
         cx, cy, cz, r = self._wc[0, :n], self._wc[1, :n], self._wc[2, :n], self._wr[:n]
         stacked = stack_planes(checked)
-        from .materials import real_number
+        from ..checks import real_number
 
         has_reach = np.array([q is not None for q in reaches])
         sphere = np.zeros((len(checked), 4))

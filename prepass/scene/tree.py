@@ -72,7 +72,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParameterError, real_array
+from ..checks import real_array
+from ..errors import ParameterError
 
 ALIVE = np.uint8(1)
 MATRIX = np.uint8(2)

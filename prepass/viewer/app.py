@@ -20,9 +20,9 @@ import time
 
 import numpy as np
 
+from ..checks import is_choice
 from ..errors import ParameterError
 from ..passes.material import check_msaa
-from ..scene.materials import is_choice
 
 BLIT = """
 @group(0) @binding(0) var t_image: texture_2d<f32>;

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...checks import real_number
 from ...errors import ParameterError
-from ...scene.materials import real_number
 from ...frame.base import RenderPass
 from ...gpu.buffers import bind_entries
 from ..common import bind_group_layout, pipeline_layout, render_pipeline

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...checks import is_integer
 from ...errors import ParameterError
 from ...frame.resources import Target
-from ...scene.materials import is_integer
 from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_camera, stage_entries
 
 MAX_LEVELS = 8

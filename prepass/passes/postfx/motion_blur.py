@@ -34,10 +34,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...checks import is_integer
 from ...errors import ParameterError
 from ...frame.resources import Target
 from ...frame.uniforms import gpu_matrix
-from ...scene.materials import is_integer
 from ...scene.lights import smoothstep
 from ..common import (MESH_VERTEX_LAYOUT, PipelineVariants, draw_meshes, pipeline_layout, render_pipeline,
                       texture_set_layout, variant_cull, variant_front)

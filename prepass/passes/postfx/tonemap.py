@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...checks import is_choice, is_integer
 from ...errors import ParameterError
 from ...frame.resources import Target
-from ...scene.materials import is_choice, is_integer
 from .base import HDR_FORMAT, PostFXChain, PostFXPass, check_range, physical_camera, stage_entries
 from .color import NEUTRAL_K
 

@@ -44,10 +44,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...checks import is_integer
 from ...errors import ParameterError
 from ...frame.base import RenderPass
 from ...frame.uniforms import gpu_matrix
-from ...scene.materials import is_integer
 from ...scene.spatial import frustum_planes
 from .csm import _bool, _float_in, _int_in, effective_options
 from .projections import (

@@ -37,10 +37,10 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from ...checks import is_integer, real_number
 from ...errors import ParameterError
 from ...frame.base import RenderPass
 from ...frame.uniforms import gpu_matrix
-from ...scene.materials import is_integer, real_number
 from ...scene.spatial import frustum_planes, stack_planes
 from .projections import spheres_in_frusta
 from .resources import (
