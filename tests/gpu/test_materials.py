@@ -359,8 +359,8 @@ def test_a_renderer_keeps_the_textures_of_live_scenes_only(gpu):
         gc.collect()
     # the last frame's material is still the renderer's (its texture sets): at most that texture
     # and the white one remain
-    assert len({tid for tid, *_ in r.data._textures}) <= 2
-    assert len(r.data._texset_groups) <= 2
+    assert len({tid for tid, *_ in r.data.textures._textures}) <= 2
+    assert len(r.data.textures._texset_groups) <= 2
 
 
 @pytest.mark.parametrize("mipmap_filter", ["nearest", "linear"])
@@ -564,7 +564,7 @@ def test_a_texture_assigned_again_is_checked_and_uploaded_again(gpu):
     scene.add(plane((2, 2)), Material(albedo=(1, 1, 1), specular=(0, 0, 0), base_color_texture=tex))
     assert len(scene.texture_sets) == 2 and list(scene.texset_ids) == [1, 1]
     blue = r.render(scene, (16, 16), ("hdr",))["hdr"][8, 8]
-    assert len(r.data._texset_groups) == 1
+    assert len(r.data.textures._texset_groups) == 1
     assert blue[2] > 0.5 and blue[0] < 0.05, blue
     assert np.array_equal(blue, create_renderer("lightprepass", gpu).render(scene, (16, 16), ("hdr",))["hdr"][8, 8])
 

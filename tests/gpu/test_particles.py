@@ -392,7 +392,7 @@ def test_a_sprite_assigned_again_is_drawn_anew_and_its_old_copies_go(gpu):
         tex.image = img
         got = particle_image(r, s)
         assert np.array_equal(got, particle_image(create_renderer("lightprepass", gpu), s))
-    assert len(r.data._sprite_groups) == 1
+    assert len(r.data.textures._sprite_groups) == 1
 
 
 def test_something_else_in_the_particles_list_is_named(gpu):

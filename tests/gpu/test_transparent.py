@@ -268,10 +268,10 @@ def test_texture_set_groups_of_many_opacities_stay_bounded(gpu, monkeypatch):
     review). The renderer keeps the least recently used ones up to a bound; one evicted and made
     again draws as before."""
     from prepass.geometry import box, plane
-    from prepass.renderers import create_renderer, scene_data
+    from prepass.renderers import create_renderer, textures
     from prepass.scene import Camera, Material, Scene
 
-    monkeypatch.setattr(scene_data, "TEXSET_GROUPS_KEPT", 6)
+    monkeypatch.setattr(textures, "TEXSET_GROUPS_KEPT", 6)
 
     def scene(opacity):
         s = Scene(ambient=(0.2, 0.2, 0.2))
@@ -286,5 +286,5 @@ def test_texture_set_groups_of_many_opacities_stay_bounded(gpu, monkeypatch):
     first = r.render(scene(0.05), (24, 16))["color"].copy()
     for i in range(20):
         r.render(scene(0.1 + 0.04 * i), (24, 16))
-        assert len(r.data._texset_groups) <= 6
+        assert len(r.data.textures._texset_groups) <= 6
     assert np.array_equal(r.render(scene(0.05), (24, 16))["color"], first)
