@@ -10,7 +10,7 @@ the shader library and the scene file schema.
 """
 
 from . import geometry  # prepass.geometry.box(...), as the docs write it
-from .api import get_renderer, render, render_to_file, view_image, with_camera
+from .api import cut, get_renderer, render, render_to_file, view_image, with_camera
 from .assets import SceneFile, load_scene_file, parse_scene_text
 from .assets.default_scene import default_scene
 from .errors import GPUError, NoAdapterError, ParameterError, PrepassError, SceneFileError, ShaderError
@@ -22,6 +22,6 @@ __version__ = "0.1.0"
 __all__ = [
     "CAMERA_MODELS", "Camera", "GPUError", "Material", "Mesh", "Morph", "NoAdapterError", "ParameterError", "PhysicalCamera",
     "PrepassError", "RENDERERS",
-    "Scene", "SceneFile", "SceneFileError", "ShaderError", "Skin", "create_renderer", "default_scene", "get_renderer",
+    "Scene", "SceneFile", "SceneFileError", "ShaderError", "Skin", "create_renderer", "cut", "default_scene", "get_renderer",
     "geometry", "load_scene_file", "parse_scene_text", "render", "render_to_file", "view_image", "with_camera",
 ]

@@ -57,6 +57,18 @@ def _drawing_with(name: str, adapter: str | None, msaa: int, draw):
     return out
 
 
+def cut() -> None:
+    """Make the next frame of ``render`` / ``render_to_file`` / ``view_image`` a cut, whichever
+    renderer draws it: no motion blur against the previous call, auto-exposure metered afresh — as a
+    new Scene object, camera object or frame size would. For frames of one scene drawn out of time
+    order (a dataset of shuffled times: a jump in time would otherwise blur across the jump). A
+    renderer of your own has ``Renderer.cut()``."""
+    with _RENDERERS_LOCK:
+        renderers = list(_RENDERERS.values())
+    for r in renderers:
+        r.cut()
+
+
 def render(scene, size=(1280, 720), renderer: str = "lightprepass", outputs=("color",), adapter: str | None = None,
            msaa: int = 1):
     """Render ``scene`` with ``renderer`` (lightprepass | forward | deferred) and return a

@@ -417,6 +417,32 @@ def test_switching_renderer_through_the_api_is_a_cut(gpu):
     assert np.array_equal(got, want)
 
 
+def test_prepass_cut_makes_the_next_api_frame_sharp(gpu):
+    """A jump in time blurs across the jump (found by a dataset review: shuffled times smeared);
+    prepass.cut() before a frame draws it as a fresh renderer's first, and without it the frame
+    blurs (so the cut is what makes the difference)."""
+    import prepass
+
+    s = _cine_default_scene()
+
+    def pan(k):
+        s.camera.position = (0.15 * k, 5.0, 13.5)
+        s.camera.target = (0.15 * k, 0.4, -1.5)
+
+    pan(0)
+    prepass.render(s, (96, 72))
+    pan(3)
+    blurred = prepass.render(s, (96, 72))["color"]
+    pan(0)
+    prepass.render(s, (96, 72))
+    pan(3)
+    prepass.cut()
+    sharp = prepass.render(s, (96, 72))["color"]
+    want = create_renderer("lightprepass", gpu).render(s, (96, 72))["color"]
+    assert np.array_equal(sharp, want)
+    assert not np.array_equal(blurred, want)
+
+
 def test_a_refused_api_frame_with_another_renderer_is_no_switch(gpu):
     """A refused prepass.render with another renderer had counted as a switch: the next frame of
     the first renderer was drawn as a cut, without its motion blur (2454 pixels up to 128/255 off,
