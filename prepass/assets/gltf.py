@@ -686,8 +686,8 @@ class _Loader:
         self._joint_checks(asset)
         asset.animations = [self._animation_data(d) for d in anim_defs]
         for acc in self.accs:  # every remaining readable accessor is checked too (NaN/inf, bounds)
-            self.where = acc.path
-            if self.store.available(acc.index):
+            self.where = acc.path  # (zeros need no check: an unused one is not decoded at all)
+            if self.store.available(acc.index) and not self.store.zero_filled(acc.index):
                 self.store.raw(acc.index)
         # images a colour slot samples are sRGB (shrunk in linear light under max_texture_size)
         srgb = {asset.textures[ref[0]].image for m in asset.materials
@@ -1500,13 +1500,14 @@ class _Loader:
         path = p["path"]
         for attr, idx in list(attrs.items()):  # check every attribute's data (NaN/inf) even if unused
             if self.store.available(idx):
-                self.store.raw(idx)
+                if not self.store.zero_filled(idx):  # (zeros need no check)
+                    self.store.raw(idx)
             elif attr != "POSITION":
                 self.warn(f"{path}/attributes/{attr}: accessor {idx} has no data; the attribute is ignored")
                 attrs = {k: v for k, v in attrs.items() if k != attr}
         for t in p["targets"]:
             for idx in t.values():
-                if self.store.available(idx):
+                if self.store.available(idx) and not self.store.zero_filled(idx):
                     self.store.raw(idx)
         mode = p["mode"]
         if mode is None or mode < 4:
@@ -1515,6 +1516,12 @@ class _Loader:
             return None
         if "POSITION" not in attrs:
             self.warn(f"{path}/attributes: no POSITION; the primitive is skipped")
+            return None
+        # all-zero positions or indices (an accessor without bufferView or sparse) draw nothing: skipped
+        # before anything is decoded, as the spec's zeros would be a bomb (found in review: a 1 KB file
+        # of 5,000,000-vertex zero primitives took 105 s and 4.4 GB)
+        if any(self.store.zero_filled(i) for i in (attrs["POSITION"], p["indices"]) if i >= 0):
+            self.warn(f"{path}: POSITION or indices have no bufferView (all zeros: nothing to draw); skipped")
             return None
         v = self.accs[attrs["POSITION"]].count
         if p["indices"] >= 0 and self.store.available(p["indices"]):

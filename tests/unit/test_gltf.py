@@ -11,6 +11,7 @@ import logging
 import math
 import struct
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -709,13 +710,21 @@ def test_an_accessor_without_a_buffer_view_reads_as_zeros():
     out["player"].pose(0, 0.5)
     np.testing.assert_array_equal(scene.tree.world[out["nodes"][0]][:3, 3], [0, 0, 0])
 
-    # an all-zero POSITION is degenerate but valid: kept
+    # all-zero positions or indices draw nothing: skipped before anything is decoded (a 1 KB file
+    # of 5,000,000-vertex zero primitives had taken 105 s and 4.4 GB, found in review)
     b = Builder()
     b.view(bytes(4))  # a file needs a buffer
-    b.mesh({"POSITION": zeros("VEC3", 3)})
-    b.doc["accessors"][0].update(min=[0, 0, 0], max=[0, 0, 0])
+    for _ in range(8):
+        b.mesh({"POSITION": zeros("VEC3", 5_000_000)})
+        b.doc["accessors"][-1].update(min=[0, 0, 0], max=[0, 0, 0])
+    pos = b.accessor(TRI, 5126, "VEC3", bounds=True)
+    b.mesh({"POSITION": pos}, indices=zeros("SCALAR", 3_000_000))
+    b.doc["accessors"][-1]["componentType"] = 5125
+    t0 = time.perf_counter()
     asset = _load(b.finish())
-    assert len(asset.meshes[0]) == 1 and asset.warnings == []
+    assert time.perf_counter() - t0 < 1  # nothing decoded
+    assert [len(m) for m in asset.meshes] == [0] * 9
+    assert sum("no bufferView (all zeros: nothing to draw); skipped" in w for w in asset.warnings) == 9
 
     # placeholders: times that cannot increase, matrices that are not affine
     b = Builder()
