@@ -1520,8 +1520,9 @@ class _Loader:
         # all-zero positions or indices (an accessor without bufferView or sparse) draw nothing: skipped
         # before anything is decoded, as the spec's zeros would be a bomb (found in review: a 1 KB file
         # of 5,000,000-vertex zero primitives took 105 s and 4.4 GB)
-        if any(self.store.zero_filled(i) for i in (attrs["POSITION"], p["indices"]) if i >= 0):
-            self.warn(f"{path}: POSITION or indices have no bufferView (all zeros: nothing to draw); skipped")
+        zeros = f"{path}: POSITION or indices have no bufferView (all zeros: nothing to draw); skipped"
+        if p["indices"] >= 0 and self.store.zero_filled(p["indices"]):
+            self.warn(zeros)
             return None
         v = self.accs[attrs["POSITION"]].count
         if p["indices"] >= 0 and self.store.available(p["indices"]):
@@ -1532,6 +1533,9 @@ class _Loader:
                 raise self.error(f"{path}/indices", f"index value {restart} (primitive restart) is not allowed")
             if len(idx) and int(idx.max()) >= v:
                 raise self.error(f"{path}/indices", f"index {int(idx.max())} is out of range (vertex count {v})")
+        if self.store.zero_filled(attrs["POSITION"]):  # (after the indices' checks, which it does not change)
+            self.warn(zeros)
+            return None
         if not self.store.available(attrs["POSITION"]) or (p["indices"] >= 0 and not self.store.available(
                 p["indices"])):
             self.warn(f"{path}: POSITION or indices have no data (a placeholder buffer); skipped")
