@@ -15,9 +15,10 @@ GPU data, and the readback of whichever outputs the caller asked for:
     exposed      (H, W, 3) float32 the exposed HDR image the tone curve reads (after exposure and the
                  optical effects of the PostFX chain, before colour and tone mapping; what .exr holds)
 
-Threads: a frame, and a change of a renderer's options, hold its device's lock (``GPU.lock``), so
-renderers used from several threads take turns instead of destroying each other's buffers mid-frame
-(found in review: two threads on one renderer aborted the process inside wgpu's submit).
+Threads: a frame (``render``, ``run_frame``, ``prepare``) and a change of a renderer's options hold
+its device's lock (``GPU.lock``), so renderers used from several threads take turns instead of
+destroying each other's buffers mid-frame (found in review: two threads on one renderer aborted the
+process inside wgpu's submit).
 """
 
 from __future__ import annotations
@@ -188,6 +189,7 @@ class Renderer:
             return chain.opaque  # the renderer's target, or the SSGI pass's when it adds indirect light
         return self.SOURCES[output]
 
+    @_one_thread_at_a_time
     def prepare(self, scene) -> None:
         """Let passes see this frame's scene before it is uploaded (``pass.prepare(scene, data)``,
         e.g. the PostFX chain reading the camera); re-validate the frame when one says that what
@@ -225,6 +227,7 @@ class Renderer:
         self.data.cut()
         self.frame.pass_named("exposure").reset()
 
+    @_one_thread_at_a_time
     def run_frame(self, scene, size, readback: tuple = ()):
         """Prepare, upload and run one frame; (FrameContext, {target: raw array}) — any targets."""
         size = check_size(size)

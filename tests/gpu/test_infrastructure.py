@@ -909,7 +909,8 @@ bad = []
 
 def work(i):
     for k in range(6):
-        for draw in (lambda: shared.render(scenes[i], (96, 64)), lambda: prepass.render(scenes[i], size=(96, 64))):
+        for draw in (lambda: shared.render(scenes[i], (96, 64)), lambda: prepass.render(scenes[i], size=(96, 64)),
+                     lambda: {"color": shared.run_frame(scenes[i], (96, 64), ("output.color",))[1]["output.color"]}):
             try:
                 if not np.array_equal(draw()["color"], refs[i]):
                     bad.append((i, k, "wrong image"))
@@ -924,8 +925,8 @@ print("bad", bad)
 
 
 def test_threads_sharing_a_renderer_take_turns(gpu):
-    """Two threads rendering their own scenes with one renderer (and through prepass.render's
-    cached one) get the images a fresh renderer draws. Each thread's scene replaced the other's GPU
+    """Two threads rendering their own scenes with one renderer (render and run_frame, and through
+    prepass.render's cached one) get the images a fresh renderer draws. Each thread's scene replaced the other's GPU
     buffers mid-frame, and wgpu aborted the process in its submit (found in review); frames now hold
     the device's lock. In a subprocess: the failure this guards against kills the interpreter."""
     import subprocess

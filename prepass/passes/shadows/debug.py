@@ -129,7 +129,13 @@ def atlas_image(renderer, max_size: int = 2048) -> tuple[np.ndarray, np.ndarray]
 
 
 def render_debug_view(renderer, scene, size, view: str) -> dict:
-    """{"image": RGBA uint8 picture, "data": float32 array} of debug view ``view`` (DEBUG_VIEWS)."""
+    """{"image": RGBA uint8 picture, "data": float32 array} of debug view ``view`` (DEBUG_VIEWS): the
+    frame and the read of its maps as one, under the device's lock (renderers/base.py "Threads")."""
+    with renderer.gpu.lock:
+        return _debug_view(renderer, scene, size, view)
+
+
+def _debug_view(renderer, scene, size, view: str) -> dict:
     lights = scene.lights
     if view == "cascades" and not lights.shadowed("directional"):
         raise ParameterError("the cascades view shows the cascades of a directional light with shadows; the scene "
