@@ -4,6 +4,7 @@ same values everywhere (a string such as "0.5" and a bool are never numbers; a 0
 
 from __future__ import annotations
 
+import decimal
 import numbers
 
 import numpy as np
@@ -12,12 +13,12 @@ from .errors import ParameterError
 
 
 def real_number(value) -> float:
-    """A real number (any numbers.Real, a 0-d array) as a float; NaN (which every range check
+    """A real number (any numbers.Real, a Decimal, a 0-d array) as a float; NaN (which every range check
     refuses) for anything else — a string, None, a bool, a sequence. (The scene's fields and the
     particle systems read numbers with it too.)"""
     if isinstance(value, np.ndarray) and value.shape == ():
         value = value[()]
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, decimal.Decimal)):
         return float("nan")
     try:
         return float(value)

@@ -78,8 +78,9 @@ def _count(value, name: str, minimum: int, maximum: int | None = None) -> int:
 
 
 def _vector(value, name: str, length: int, labels: str) -> tuple[float, ...]:
-    if isinstance(value, (str, bytes)) or np.ndim(value) != 1 or len(value) != length:  # (a 0-d array has a
-        raise ParameterError(f"{name} must be {length} positive numbers ({labels}), got {value!r}")  # __len__)
+    if isinstance(value, (str, bytes)) or (isinstance(value, np.ndarray) and value.ndim != 1) \
+            or not hasattr(value, "__len__") or len(value) != length:  # (a 0-d array has a __len__ too)
+        raise ParameterError(f"{name} must be {length} positive numbers ({labels}), got {value!r}")
     return tuple(_positive(v, f"{name}[{k}] ({labels.split(', ')[k]})") for k, v in enumerate(value))
 
 

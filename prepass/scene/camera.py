@@ -309,7 +309,8 @@ class CameraModel:
     """A named preset: sensor, lens, exposure triangle, frame rate, colour and look, switched as one.
 
     ``dof = False`` makes a pinhole (infinite depth of field), ``motion_blur = False`` an
-    instantaneous shutter; ``white_balance_k = None`` leaves the colour untouched (D65 white)."""
+    instantaneous shutter; ``white_balance_k = None`` leaves the colour untouched (D65 white) — with
+    a ``tint``, it shifts the neutral 6504 K."""
 
     name: str
     description: str = ""

@@ -934,3 +934,51 @@ def test_threads_sharing_a_renderer_take_turns(gpu):
     r = subprocess.run([sys.executable, "-c", _THREADS], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.strip() == "bad []", r.stdout[-2000:]
+
+
+_NO_FEATURES = '''
+import sys, numpy as np
+import prepass.gpu.device as device
+device._WANTED_FEATURES = ()  # a device without timestamp-query, float32-filterable, indirect-first-instance, subgroup
+import prepass
+from prepass.errors import ParameterError
+from prepass.passes.postfx.bloom import blur_image
+scene = prepass.default_scene().scene
+out = {}
+for name in ("lightprepass", "forward", "deferred"):
+    r = prepass.create_renderer(name, timestamps=True)
+    res = r.render(scene, (160, 90), ("color", "hdr"))
+    assert "gpu_ms" not in res.stats, res.stats
+    out[name] = res["color"]
+r = prepass.create_renderer("lightprepass")
+r.update("geometry", occlusion=True)
+res = r.render(scene, (160, 90))
+assert res.stats["occlusion"] is False
+out["occlusion"] = res["color"]
+try:
+    blur_image(r.gpu, np.zeros((8, 8, 4), np.float32), 1.0, 1)
+    raise SystemExit("blur_image without float32-filterable did not refuse")
+except ParameterError as exc:
+    assert "float32-filterable" in str(exc)
+np.savez(sys.argv[1], **out)
+'''
+
+
+def test_a_device_without_the_optional_features_draws_the_same_images(gpu, tmp_path):
+    """Without timestamp-query, float32-filterable, indirect-first-instance and subgroup (lavapipe
+    has them all, so their fallbacks ran only in review): the three renderers and occlusion culling
+    (off there) draw the default scene bit-identically to this device, timestamps are left out of
+    the stats, and a helper that needs a feature names it. In a subprocess: the device is cached."""
+    import subprocess
+
+    import prepass
+    from prepass.renderers import create_renderer
+
+    r = subprocess.run([sys.executable, "-c", _NO_FEATURES, str(tmp_path / "x.npz")], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    got = np.load(tmp_path / "x.npz")
+    scene = prepass.default_scene().scene
+    for name in ("lightprepass", "forward", "deferred"):
+        np.testing.assert_array_equal(got[name], create_renderer(name, gpu).render(scene, (160, 90))["color"], name)
+    np.testing.assert_array_equal(got["occlusion"], got["lightprepass"])

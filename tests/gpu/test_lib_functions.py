@@ -1457,3 +1457,19 @@ def test_cross_direction(gpu):
     got = run(gpu, VIEW, "vec4f(cross_direction(a.xyz, b.xyz), 0.0)", a=edges[[0, 1, 2, 4]],
               b=edges[[1, 1, 3, 5]])[:, :3]
     assert not np.isfinite(got[:3]).any(axis=1).any() and abs_err(got[3:], [[0, 0, 1]]) < 1e-6
+
+
+def test_the_harness_takes_any_number_of_inputs_and_rows(gpu):
+    """Inputs share one storage buffer (one buffer each had passed WebGPU's default limit of 8 per
+    stage at 8 inputs: found in review) and rows past one dispatch dimension (65535 workgroups of 64)
+    go in a second; every row is evaluated once, in its place."""
+    from prepass.shaders.harness import evaluate
+
+    inputs = {f"x{k}": np.full((5, 1), float(k), np.float32) for k in range(12)}
+    expr = "vec4f(" + " + ".join(f"x{k}.x" for k in range(12)) + ", x11.x, x0.x, 1.0)"
+    np.testing.assert_array_equal(evaluate([], expr, gpu=gpu, **inputs), np.tile([66.0, 11.0, 0.0, 1.0], (5, 1)))
+    n = 65535 * 64 + 1000
+    rows = np.arange(n, dtype=np.float32)
+    out = evaluate([], "vec4f(a.x, a.x * 0.5, 0.0, 0.0)", gpu=gpu, a=rows)
+    np.testing.assert_array_equal(out[:, 0], rows)
+    np.testing.assert_array_equal(out[:, 1], rows * np.float32(0.5))

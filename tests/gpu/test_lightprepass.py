@@ -153,6 +153,8 @@ def test_tiled_cull_keeps_spots_of_huge_range(renderer, form):
     spot of range 10¹¹–10¹⁵ m (ranges up to MAX_RANGE are accepted) 2 m above a floor lost every
     tile (found in review: the floor lit by ambient only, 99/255 off). Both cull forms against
     drawing every light over the whole screen."""
+    if form == "subgroup":
+        _need_subgroups(renderer)
     scene = Scene(ambient=(0.02, 0.02, 0.02), ev100=2.0)
     scene.camera = Camera(position=(0.0, 3.0, 7.5), target=(0.0, 0.5, 0.0), fov_deg=50)
     scene.add(plane((14, 10)), Material((0.5, 0.48, 0.45), (0.2,) * 3, 12))
@@ -181,6 +183,8 @@ def test_the_tiled_window_holds_for_ranges_past_f32s_fourth_power(gpu, form):
     4.3·10⁹ m, so such lights came out 2.9× too bright or vanished (found in review: the sun as a
     point light went dark once eight lamps switched the frame to the tiled path)."""
     r = LightPrePassRenderer(gpu)
+    if form == "subgroup":
+        _need_subgroups(r)
     scene = Scene(ambient=(0.0, 0.0, 0.0), ev100=2.0)
     scene.camera = Camera(position=(0.0, 3.0, 7.5), target=(0.0, 0.5, 0.0), fov_deg=50)
     scene.add(plane((14, 10)), Material((0.5, 0.48, 0.45), (0.2,) * 3, 12))

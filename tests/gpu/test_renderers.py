@@ -507,6 +507,8 @@ def test_the_cpu_adapter_s_light_limits(gpu, name, options):
 
     if not gpu.is_cpu:
         pytest.skip("the limits are lavapipe's (a CPU adapter)")
+    if options.get("tiled_cull") == "subgroup" and gpu.subgroup_size is None:
+        pytest.skip("the device has no usable subgroups (GPU.subgroup_size is None)")
 
     def scene(points, spots):
         s = Scene(ambient=(0, 0, 0), ev100=3.0)

@@ -313,6 +313,10 @@ def test_the_occlusion_cullers_bind_groups_stay_bounded(gpu):
     """A renderer drawn rarely beside another on the same GPU gets new pooled depth views each time
     (the pool drops idle sizes): its occlusion culler's cached bind groups stay bounded (before:
     five more per frame, each holding a destroyed texture)."""
+    from prepass.passes.occlusion import supported
+
+    if not supported(gpu):
+        pytest.skip(f"the adapter lacks indirect-first-instance: {gpu.describe()}")
     a, b = create_renderer("lightprepass", gpu), create_renderer("lightprepass", gpu)
     b.update("geometry", occlusion=True)
     scene = many_cubes(200)

@@ -390,4 +390,8 @@ def test_variants_table(monkeypatch):
 
 @pytest.mark.parametrize("name, defines", all_variants())
 def test_every_shader_variant_compiles(gpu, name, defines):
+    from prepass.shaders.compose import FEATURES
+
+    if FEATURES.get(name, "") not in gpu.features | {""}:  # as `prepass shaders` skips it
+        pytest.skip(f"{name} needs the device feature {FEATURES[name]!r}, which this device lacks")
     assert shader_module(gpu, name, defines or None) is not None

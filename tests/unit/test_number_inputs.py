@@ -40,6 +40,8 @@ REFUSED = {
     "mesh positions strings": (lambda: _mesh([["0", "0", "0"], ["1", "0", "0"], ["0", "1", "0"]]), "positions"),
     "morph weights strings": (lambda: Morph(np.zeros((1, 3, 3)), weights=["1"]), "weights"),
     "box 0-d size": (lambda: box(np.array(2.0)), "size"),
+    "box nested size": (lambda: box((1, (2, 3), 1)), r"size\[1\] \(y\) must be a positive number"),
+    "plane nested size": (lambda: plane((1, [2])), r"size\[1\] \(z\) must be a positive number"),
     "plane 0-d size": (lambda: plane(np.array(3.0)), "size"),
     "Camera near past float32": (lambda: Camera(near=1e300), "near"),
 }
@@ -50,6 +52,15 @@ def test_strings_bools_and_misshapen_numbers_are_refused_by_name(case):
     make, name = REFUSED[case]
     with pytest.raises(ParameterError, match=name):
         make()
+
+
+def test_decimals_and_fractions_are_numbers():
+    from decimal import Decimal
+    from fractions import Fraction
+
+    assert Material(albedo=(Decimal("0.5"), Fraction(1, 4), 1)).albedo == (0.5, 0.25, 1.0)
+    np.testing.assert_array_equal(Camera(position=(Decimal("1"), 2, Fraction(3, 1))).position, [1, 2, 3])
+    assert PhysicalCamera(aperture=Decimal("2.8")).aperture == 2.8
 
 
 def test_zero_d_arrays_are_numbers_everywhere():

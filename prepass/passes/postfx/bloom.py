@@ -141,10 +141,18 @@ class BloomPass(PostFXPass):
 
 def blur_image(gpu, image: np.ndarray, sigma: float, axis: int, fmt: str = "rgba32float") -> np.ndarray:
     """Run the merged-tap blur along ``axis`` (1 = x, 0 = y) on ``image`` (H, W, 4) float32 once
-    (the pass's own pipeline and shader, outside a frame); returns the blurred (H, W, 4)."""
+    (the pass's own pipeline and shader, outside a frame); returns the blurred (H, W, 4). The
+    default rgba32float image needs the device feature float32-filterable; "rgba16float" works on
+    every device."""
     import wgpu
 
     from ...gpu.readback import encode_copy
+
+    if fmt not in ("rgba32float", "rgba16float"):
+        raise ParameterError(f"blur_image fmt must be 'rgba32float' or 'rgba16float', got {fmt!r}")
+    if fmt == "rgba32float" and "float32-filterable" not in gpu.features:
+        raise ParameterError("blur_image of an rgba32float image needs the device feature float32-filterable, "
+                             "which this device lacks: pass fmt='rgba16float'")
 
     img = np.ascontiguousarray(image, np.float32 if fmt == "rgba32float" else np.float16)
     h, w = img.shape[:2]
