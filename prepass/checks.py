@@ -24,6 +24,8 @@ def real_number(value) -> float:
         return float(value)
     except OverflowError:  # an int beyond float range: as far out of every range as ±inf
         return float("inf") if value > 0 else float("-inf")
+    except ValueError:  # Decimal("sNaN"), which float() refuses
+        return float("nan")
 
 
 def is_choice(value, choices) -> bool:

@@ -148,6 +148,8 @@ Fallbacks and warnings
   values over them, as the specification says — except where zeros cannot be valid
   data, which the glTF-Validator's own samples use as placeholders: inverse bind
   matrices (identity used) and animation times of more than one keyframe (dropped).
+  A primitive whose indices, or whose positions (without morph targets or a skin),
+  are all zeros draws nothing and is skipped undecoded.
 
 Errors
 ------
@@ -164,7 +166,9 @@ file 1 GiB; JSON 64 MiB and nesting depth 64; one buffer or image resource
 1 GiB, all buffers 2 GiB; 1,000,000 items in any top-level array (nodes,
 meshes, accessors, ...); 1,000,000 primitives in all; node hierarchy depth
 1024; 256 morph targets per primitive; 256 MiB decoded per accessor (count x
-components x 4 bytes: this also bounds an accessor with no bufferView); 2^26
+components x 4 bytes: this also bounds an accessor with no bufferView), and
+16 MiB — or 16 x the buffers' bytes, where more — for all accessors without a
+bufferView together (data no buffer holds); 2^26
 pixels per image (from the image header, before decoding). Every count x
 stride is checked against its buffer view and buffer. Pass ``limits=GltfLimits(...)``
 to change them.
@@ -661,7 +665,8 @@ class _Loader:
         self.views = [parse_buffer_view(n, i, self.buffers) for i, n in enumerate(arrays["bufferViews"])]
         self.accs: list[AccessorDef] = [parse_accessor(n, i, self.views, self.limits)
                                         for i, n in enumerate(arrays["accessors"])]
-        self.store = AccessorStore(self.ctx, self.buffers, self.views, self.accs)
+        self.store = AccessorStore(self.ctx, self.buffers, self.views, self.accs,
+                                   max(self.limits.zero_fill_bytes, 16 * getattr(self, "_total_bytes", 0)))
         self.samplers = [self._sampler(n) for n in arrays["samplers"]]
         image_defs = [self._image_def(n, i) for i, n in enumerate(arrays["images"])]
         asset.textures = [self._texture(n) for n in arrays["textures"]]
@@ -1533,7 +1538,9 @@ class _Loader:
                 raise self.error(f"{path}/indices", f"index value {restart} (primitive restart) is not allowed")
             if len(idx) and int(idx.max()) >= v:
                 raise self.error(f"{path}/indices", f"index {int(idx.max())} is out of range (vertex count {v})")
-        if self.store.zero_filled(attrs["POSITION"]):  # (after the indices' checks, which it does not change)
+        if self.store.zero_filled(attrs["POSITION"]) and not p["targets"] and "JOINTS_0" not in attrs:
+            # (after the indices' checks, which it does not change; morph targets or a skin could
+            # still move the vertices apart: found in review, a shape held by its morph target)
             self.warn(zeros)
             return None
         if not self.store.available(attrs["POSITION"]) or (p["indices"] >= 0 and not self.store.available(

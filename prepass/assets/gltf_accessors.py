@@ -231,12 +231,16 @@ def _parse_sparse(node: Node, acc: AccessorDef, views: list[ViewDef]) -> SparseD
 class AccessorStore:
     """Decodes accessors on demand (cached), after the structural checks of :func:`parse_accessor`."""
 
-    def __init__(self, ctx, buffers: list[BufferDef], views: list[ViewDef], accessors: list[AccessorDef]):
+    def __init__(self, ctx, buffers: list[BufferDef], views: list[ViewDef], accessors: list[AccessorDef],
+                 zero_fill_bytes: int | None = None):
         self.ctx = ctx
         self.buffers = buffers
         self.views = views
         self.accessors = accessors
         self._raw: dict[int, np.ndarray] = {}
+        #: what accessors without a bufferView may decode in all (None: no bound; GltfLimits.zero_fill_bytes)
+        self.zero_fill_budget = zero_fill_bytes
+        self._zero_filled_bytes = 0
 
     # -- usage rules (which kind of data a buffer view holds) -----------------------
     def use(self, index: int, role: str, path: str) -> AccessorDef:
@@ -337,6 +341,12 @@ class AccessorStore:
                              strides=(stride, colstride, csize))
             out = np.array(arr.reshape(acc.count, cols * rows))  # copy, column padding dropped
         else:
+            self._zero_filled_bytes += acc.count * cols * rows * 4
+            if self.zero_fill_budget is not None and self._zero_filled_bytes > self.zero_fill_budget:
+                raise self.ctx.error(acc.path, f"accessors without a bufferView decode to {self._zero_filled_bytes} "
+                                               f"bytes in all (count {acc.count} here), over the limit of "
+                                               f"{self.zero_fill_budget} for data no buffer holds "
+                                               "(GltfLimits.zero_fill_bytes)")
             out = np.zeros((acc.count, cols * rows), dtype=dtype)
         if acc.sparse is not None:
             sp = acc.sparse

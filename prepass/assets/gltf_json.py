@@ -47,6 +47,10 @@ class GltfLimits:
     morph_targets: int = 256
     #: decoded size of one accessor (count x components x 4 bytes), checked before it is read
     accessor_bytes: int = 256 << 20
+    #: decoded size of all accessors without a bufferView together (zeros, sparse values over them):
+    #: at most this, or 16 x the file's buffer bytes where that is more — data no buffer holds, so a
+    #: few bytes of JSON cannot ask for gigabytes (found in review: 44 s and 3.4 GB from 1.4 KB)
+    zero_fill_bytes: int = 16 << 20
     #: pixels of one image (checked from the header, before decoding)
     image_pixels: int = 1 << 26
 

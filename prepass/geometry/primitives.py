@@ -28,6 +28,7 @@ with a repeating address mode).
 
 from __future__ import annotations
 
+import collections.abc
 import math
 import operator
 
@@ -78,8 +79,8 @@ def _count(value, name: str, minimum: int, maximum: int | None = None) -> int:
 
 
 def _vector(value, name: str, length: int, labels: str) -> tuple[float, ...]:
-    if isinstance(value, (str, bytes)) or (isinstance(value, np.ndarray) and value.ndim != 1) \
-            or not hasattr(value, "__len__") or len(value) != length:  # (a 0-d array has a __len__ too)
+    ordered = isinstance(value, np.ndarray) and value.ndim == 1 or isinstance(value, collections.abc.Sequence)
+    if isinstance(value, (str, bytes)) or not ordered or len(value) != length:  # (a set has no order)
         raise ParameterError(f"{name} must be {length} positive numbers ({labels}), got {value!r}")
     return tuple(_positive(v, f"{name}[{k}] ({labels.split(', ')[k]})") for k, v in enumerate(value))
 

@@ -50,11 +50,11 @@ parameter point, so no NaN or inf ever reaches the Mesh.
 from __future__ import annotations
 
 import math
-import numbers
 import operator
 
 import numpy as np
 
+from ..checks import real_number
 from ..errors import ParameterError
 from ..scene.mesh import Mesh
 from .primitives import check_vertex_count
@@ -71,9 +71,10 @@ _PARAM_NAMES = ("m", "a", "b", "n1", "n2", "n3")
 
 
 def _finite_real(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    number = real_number(value)  # (checks.py: the same numbers as everywhere; a Decimal had been refused)
+    if math.isnan(number) and not isinstance(value, (float, np.floating)):
         raise ParameterError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
+    value = number
     if not math.isfinite(value):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     return value

@@ -32,11 +32,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numbers
 
 import numpy as np
 
-from ..checks import is_choice, real_number
+from ..checks import is_choice, real_array, real_number
 from ..errors import ParameterError
 from .materials import Texture
 
@@ -66,16 +65,9 @@ def point_size(size, distance, attenuation=(1.0, 0.0, 0.0), size_min=0.0, size_m
 
 
 def _numbers(value) -> np.ndarray:
-    """``value`` as a float64 array; TypeError unless it holds real numbers (strings and bools are
-    refused, not converted)."""
-    a = np.asarray(value)
-    if a.size and a.dtype.kind == "O":  # Fraction, Decimal, …: real numbers numpy keeps as objects
-        flat = a.reshape(-1)
-        if all(isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in flat):
-            return np.array([float(v) for v in flat], np.float64).reshape(a.shape)
-    if a.size and a.dtype.kind not in "iuf":
-        raise TypeError(f"not numbers: {a.dtype}")
-    return a.astype(np.float64)
+    """``value`` as a float64 array (checks.real_array: strings and bools refused, not converted;
+    Fractions and Decimals read); a ValueError (ParameterError) unless it holds real numbers."""
+    return real_array(value, "particles")
 
 
 def _number(value, name: str, lo: float, hi: float) -> float:

@@ -11,7 +11,6 @@ import logging
 import math
 import struct
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -682,7 +681,7 @@ def test_16_bit_grey_png_is_scaled_not_clipped():
     np.testing.assert_array_equal(px[..., 3], 255)
 
 
-def test_an_accessor_without_a_buffer_view_reads_as_zeros():
+def test_an_accessor_without_a_buffer_view_reads_as_zeros(monkeypatch):
     """glTF 2.0, accessor.bufferView: "When undefined, the accessor MUST be initialized with zeros"
     (found in review: a COLOR_0 without one was ignored — white — and an animation output without
     one dropped its channel). Where zeros cannot be valid data, as in the glTF-Validator's own
@@ -720,11 +719,45 @@ def test_an_accessor_without_a_buffer_view_reads_as_zeros():
     pos = b.accessor(TRI, 5126, "VEC3", bounds=True)
     b.mesh({"POSITION": pos}, indices=zeros("SCALAR", 3_000_000))
     b.doc["accessors"][-1]["componentType"] = 5125
-    t0 = time.perf_counter()
+    from prepass.assets import gltf_accessors
+
+    decoded = []
+    real_raw = gltf_accessors.AccessorStore.raw
+
+    def raw(store, index):
+        decoded.append(store.accessors[index].count)
+        return real_raw(store, index)
+
+    monkeypatch.setattr(gltf_accessors.AccessorStore, "raw", raw)
     asset = _load(b.finish())
-    assert time.perf_counter() - t0 < 1  # nothing decoded
+    monkeypatch.undo()
+    assert max(decoded) == 3  # the zeros were never decoded
     assert [len(m) for m in asset.meshes] == [0] * 9
     assert sum("no bufferView (all zeros: nothing to draw); skipped" in w for w in asset.warnings) == 9
+
+    # but all-zero base positions with a morph target that holds the shape are kept (found in review)
+    b = Builder()
+    base = zeros("VEC3", 3)
+    b.doc["accessors"][base].update(min=[0, 0, 0], max=[0, 0, 0])
+    b.mesh({"POSITION": base})
+    b.doc["meshes"][0]["primitives"][0]["targets"] = [{"POSITION": b.accessor(TRI, 5126, "VEC3", bounds=True)}]
+    b.doc["meshes"][0]["weights"] = [1.0]
+    asset = _load(b.finish())
+    assert len(asset.meshes[0]) == 1 and asset.warnings == []
+
+    # sparse values over zeros count against GltfLimits.zero_fill_bytes with the plain zeros: 1.4 KB of
+    # JSON asking for 4 × 5,000,000 positions (1 sparse entry each) had taken 44 s and 3.4 GB
+    b = Builder()
+    iv = b.view(np.array([0], "<u4").tobytes())
+    vv = b.view(np.array([[1.0, 2.0, 3.0]], "<f4").tobytes())
+    for _ in range(4):
+        b.doc["accessors"].append({"componentType": 5126, "type": "VEC3", "count": 5_000_000, "min": [0, 0, 0],
+                                   "max": [1, 2, 3], "sparse": {"count": 1, "indices": {"bufferView": iv,
+                                                                                        "componentType": 5125},
+                                                                "values": {"bufferView": vv}}})
+        b.mesh({"POSITION": len(b.doc["accessors"]) - 1})
+    err = _err(b.finish())
+    assert "accessors without a bufferView decode to" in str(err) and "GltfLimits.zero_fill_bytes" in str(err)
 
     # placeholders: times that cannot increase, matrices that are not affine
     b = Builder()

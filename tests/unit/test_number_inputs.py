@@ -44,6 +44,9 @@ REFUSED = {
     "plane nested size": (lambda: plane((1, [2])), r"size\[1\] \(z\) must be a positive number"),
     "plane 0-d size": (lambda: plane(np.array(3.0)), "size"),
     "Camera near past float32": (lambda: Camera(near=1e300), "near"),
+    "box size a set": (lambda: box({3.0, 1.0, 2.0}), "size must be 3 positive numbers"),
+    "Camera fov signalling NaN": (lambda: Camera(fov_deg=__import__("decimal").Decimal("sNaN")), "fov_deg"),
+    "box signalling NaN": (lambda: box((__import__("decimal").Decimal("sNaN"), 1, 1)), r"size\[0\]"),
 }
 
 
@@ -61,6 +64,12 @@ def test_decimals_and_fractions_are_numbers():
     assert Material(albedo=(Decimal("0.5"), Fraction(1, 4), 1)).albedo == (0.5, 0.25, 1.0)
     np.testing.assert_array_equal(Camera(position=(Decimal("1"), 2, Fraction(3, 1))).position, [1, 2, 3])
     assert PhysicalCamera(aperture=Decimal("2.8")).aperture == 2.8
+    from prepass.geometry import supershape
+    from prepass.scene.particles import Particles
+
+    assert len(supershape((Decimal(6), 1, 1, 3, 7, 8), segments=(8, 4)).positions) == \
+        len(supershape((6, 1, 1, 3, 7, 8), segments=(8, 4)).positions)
+    Particles(positions=[[Decimal("0.5"), 0, Fraction(1, 2)]], size=Decimal(2)).validate()
 
 
 def test_zero_d_arrays_are_numbers_everywhere():
