@@ -366,14 +366,22 @@ def test_grain_is_seeded_and_grows_with_iso(lpp):
 # =============================================================================================
 # bloom
 # =============================================================================================
+def gaussian_kernel(sigma: float) -> np.ndarray:
+    """The 9-tap normalised Gaussian exp(−i²/2σ²), i = −4..4, written here from its definition (the
+    tests had taken bloom.discrete_gaussian itself as their reference: a kernel 0.7× as wide passed)."""
+    i = np.arange(-4.0, 5.0)
+    w = np.exp(-i * i / (2.0 * sigma * sigma))
+    return w / w.sum()
+
+
 @pytest.mark.parametrize("sigma", [1.0, 1.5, 2.2])
 def test_merged_tap_blur_equals_the_discrete_gaussian(gpu, sigma):
-    from prepass.passes.postfx.bloom import blur_image, discrete_gaussian, gaussian_taps
+    from prepass.passes.postfx.bloom import blur_image, gaussian_taps
 
     if "float32-filterable" not in gpu.features:
         pytest.skip("needs float32-filterable for an fp32 test image")
     w, off = gaussian_taps(sigma)
-    k = discrete_gaussian(sigma)
+    k = gaussian_kernel(sigma)
     assert len(w) == 3 and w[0] + 2 * w[1:].sum() == pytest.approx(1.0, abs=1e-15)
     img = np.random.default_rng(4).random((37, 53, 4)).astype(np.float32) * 10
     for axis in (1, 0):
@@ -424,14 +432,12 @@ def numpy_bloom(src, strength, threshold, knee, sigma, levels):
     """The bloom chain in numpy: ⌈half⌉-size levels of 2×2 means (the last row / column repeated
     at odd sizes), the soft-knee threshold on the first, the discrete Gaussian with clamp-to-edge,
     and bilinear upsampling that reads a pixel centre x + ½ at (x + ½)/2 in the coarser level."""
-    from prepass.passes.postfx.bloom import discrete_gaussian
-
     def halve(a):
         p = np.pad(a, ((0, a.shape[0] % 2), (0, a.shape[1] % 2), (0, 0)), mode="edge")
         return p.reshape(p.shape[0] // 2, 2, p.shape[1] // 2, 2, -1).mean(axis=(1, 3))
 
     def blur(a):
-        k = discrete_gaussian(sigma)
+        k = gaussian_kernel(sigma)
         for axis in (1, 0):
             pad = [(0, 0)] * 3
             pad[axis] = (4, 4)
