@@ -202,6 +202,27 @@ def test_emissive_and_occlusion(gpu):
         assert np.abs(px - expected).max() < 2e-3 * expected.max(), (name, px, expected)
 
 
+@pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
+def test_the_emissive_texture_is_srgb_and_multiplies_the_factor(gpu, name):
+    """glTF: the emissive texture holds sRGB-encoded colour, multiplied by emissiveFactor (a mutation
+    audit found no test that rendered one: reading it as linear had passed). No light, no ambient:
+    hdr = srgb_to_linear(texel) × factor / exposure (the test module's own sRGB curve)."""
+    texel = np.array([200, 120, 30], np.float64)
+    img = np.zeros((1, 1, 4), np.uint8)
+    img[..., :3], img[..., 3] = texel, 255
+    factor = np.array([0.5, 1.0, 2.0])
+    mat = Material(albedo=(0.0, 0.0, 0.0), specular=(0.0, 0.0, 0.0), emissive=tuple(factor),
+                   emissive_texture=Texture(img, mipmaps=False))
+    scene = facing_plane_scene(mat, ambient=(0.0, 0.0, 0.0))
+    res = create_renderer(name, gpu).render(scene, SIZE, ("hdr",))
+    expected = srgb_to_linear(texel / 255.0) * factor / res.exposure
+    px = res["hdr"][SIZE[1] // 2 - 5: SIZE[1] // 2 + 5, SIZE[0] // 2 - 5: SIZE[0] // 2 + 5].reshape(-1, 3)
+    # 3 % per channel: llvmpipe's sRGB decode (the rgba8unorm-srgb texture) is an approximation,
+    # measured −1.9 % at 30/255, +0.45 % at 120/255, −0.2 % at 200/255 — the same in the base-colour
+    # slot; read as linear, these texels would be 9×, 2.5× and 1.36× off
+    np.testing.assert_allclose(px, np.broadcast_to(expected, px.shape), rtol=0.03)
+
+
 def test_emissive_under_auto_exposure_is_radiance_of_the_settings_exposure(gpu):
     """docs/materials.md: emissive e is exposed e under a manual exposure; under auto-exposure it is
     radiance e / exposure(settings), metered like any light — an emitter alone on screen then
