@@ -250,6 +250,44 @@ def test_cascade_selection_matches_numpy(gpu):
     assert np.array_equal(got[~borderline], want[~borderline])
 
 
+def test_the_last_cascade_fades_out_over_its_blend_band(gpu):
+    """Under a roof that shadows the whole floor, the floor's lit fraction is 0 inside the cascades,
+    1 beyond them and, across the outer blend band of the last cascade, the band's smoothstep weight
+    written out here from the fit (its sphere and radius, the blend fraction): the lookup's fade to
+    the shadow distance (a mutation audit found nothing testing it: no fade had passed)."""
+    from prepass.scene import Camera
+
+    r = make_renderer(gpu)
+    r.update("csm", cascades=3, max_distance=12.0, blend=0.2)
+    prims = (Prim("plane", (0.0, 0.0, 0.0), (400.0, 400.0)), Prim("box", (0.0, 4.0, 0.0), (400.0, 0.2, 400.0)))
+    scene = build_scene(prims, camera=Camera(position=(0.0, 1.2, 0.0), target=(0.0, 0.4, -10.0), fov_deg=60))
+    scene.lights.add_directional((0.2, -1.0, -0.3), intensity=5.0, shadows=True)
+    on = r.render(scene, SIZE, ("lightbuffer",))
+    r.update("lights", shadow_maps=False)
+    try:
+        off = r.render(scene, SIZE, ("lightbuffer",))
+    finally:
+        r.update("lights", shadow_maps=True)
+    lit = on["lightbuffer"][..., :3].sum(-1) / np.maximum(off["lightbuffer"][..., :3].sum(-1), 1e-30)
+    p, _, which, _ = camera_hits(prims, scene.camera, SIZE)
+    floor = which == 0
+    fits = r.data.shadow_resources().cascade_fits
+    last = fits[-1]
+    dist = np.linalg.norm(p - last.sphere_world, axis=-1)
+    R = last.select_radius
+    t = np.clip((dist - R * 0.8) / (R * 0.2), 0.0, 1.0)
+    w = t * t * (3.0 - 2.0 * t)  # smoothstep(0.8 R, R, |p − centre|)
+    spheres = [(f.sphere_world, f.select_radius) for f in fits]
+    inside = [np.linalg.norm(p - c, axis=-1) < rad for c, rad in spheres]
+    only_last = floor & inside[-1] & ~np.any(inside[:-1], axis=0)
+    band = only_last & (w > 0.05) & (w < 0.95)
+    print(f"{band.sum()} floor pixels in the last cascade's band, lit {lit[band].min():.3f}–{lit[band].max():.3f}")
+    assert band.sum() > 200
+    assert np.abs(lit[band] - w[band]).max() < 0.03
+    assert (lit[floor & ~np.any(inside, axis=0)] > 0.999).all()  # beyond every cascade: lit
+    assert (lit[only_last & (w == 0.0)] < 0.01).all()  # inside, before the band: shadowed
+
+
 # -- the three renderers agree with shadows on ------------------------------------------------------------
 ONE_STEP = 1.0 / 255.0
 
