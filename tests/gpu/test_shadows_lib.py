@@ -111,6 +111,19 @@ def test_shadow_offset_position_and_rect_uv(gpu):
     assert np.abs(uv - (rect[:, :2] + np.c_[(ndc[:, 0] + 1) / 2, (1 - ndc[:, 1]) / 2] * 0.125)).max() < 1e-6
 
 
+def test_perspective_texel(gpu):
+    """One texel of a perspective map at distance z: the frustum's width there, 2·z·tan(fov/2), over
+    the tile's texels — the near plane's below it (a mutation audit had halved it unnoticed: the
+    lookups' bias is measured in it)."""
+    rng = np.random.default_rng(9)
+    fov = rng.uniform(10, 170, N)
+    a = np.c_[np.tan(np.radians(fov) / 2), rng.uniform(0.01, 50, N), rng.uniform(0.05, 1, N),
+              rng.choice([64, 512, 2048], N)].astype(np.float32)  # tan, z, near, size
+    got = run(gpu, "vec4f(perspective_texel(a.x, a.y, a.z, a.w), 0.0, 0.0, 0.0)", a=a)[:, 0]
+    width = 2.0 * np.maximum(a[:, 1], a[:, 2]) * np.tan(np.radians(fov) / 2)
+    np.testing.assert_allclose(got, width / a[:, 3], rtol=2e-6)
+
+
 # -- the numpy side ---------------------------------------------------------------------------------------
 def test_cascade_splits_practical_scheme():
     assert np.allclose(cascade_splits(0.1, 100.0, 4, 0.0), np.linspace(0.1, 100.0, 5))

@@ -111,6 +111,13 @@ fn paraboloid_direction(p: vec2f, hemi: f32) -> vec3f {
 }
 
 // -- bias, uv, filtering ------------------------------------------------------------------------
+// The size in metres of one texel of a perspective shadow map (a spot's tile, a cube face) at
+// distance z along its axis: the map spans 2·tan(half field of view)·z over `size` texels (the
+// near plane's size below it, where nothing is drawn anyway).
+fn perspective_texel(tan_half_fov: f32, z: f32, near: f32, size: f32) -> f32 {
+    return 2.0 * tan_half_fov * max(z, near) / size;
+}
+
 // The lookup point: p moved along the normal n by `bias.z` texels and towards the light by
 // `bias.x + bias.y·tan θ` texels (tan clamped to 10), where one texel measures `texel` metres at p.
 // θ is the larger of the angles n and g make with l: g is the geometric normal of the facet p

@@ -64,7 +64,7 @@ fn shadow_spot(light: u32, p: vec3f, n: vec3f, g: vec3f, l: vec3f) -> f32 {
         return 1.0;
     }
     let m = shadow_lights[i].matrix;
-    let texel = 2.0 * params.z * max((m * vec4f(p, 1.0)).w, params.y) / params.w;
+    let texel = perspective_texel(params.z, (m * vec4f(p, 1.0)).w, params.y, params.w);  // clip w: depth
     let clip = m * vec4f(shadow_offset_position(p, n, g, l, texel, u_shadow.atlas_bias.xyz), 1.0);
     // behind the light, or outside the map (a cone wider than the 85° it is mapped at): unshadowed,
     // not the clamped edge texel's depth (which streaked every caster at the edge out to the cone)
@@ -93,7 +93,7 @@ fn shadow_point(light: u32, p: vec3f, n: vec3f, g: vec3f, l: vec3f) -> f32 {
         if (rect.z <= 0.0) {
             return 1.0;
         }
-        let texel = 2.0 * params.z * max(cube_face_coords(v, face).z, params.y) / params.w;
+        let texel = perspective_texel(params.z, cube_face_coords(v, face).z, params.y, params.w);
         let q = (m * vec4f(shadow_offset_position(p, n, g, l, texel, u_shadow.atlas_bias.xyz), 1.0)).xyz;
         let g = cube_face_coords(q, face);
         let major = max(g.z, 1e-6);
