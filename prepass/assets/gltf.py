@@ -675,6 +675,11 @@ class _Loader:
         asset.lights = self._lights(root)
         mesh_defs = [self._mesh_def(n, i) for i, n in enumerate(arrays["meshes"])]
         self.mesh_defs = mesh_defs
+        # a primitive's attributes and morph targets have its POSITION's count (checked above): where
+        # that has a bufferView, their zeros are bounded by buffer data and need no zero-fill budget
+        self.store.tied = {i for d in mesh_defs for p in d["prims"]
+                           if "POSITION" in p["attrs"] and self.accs[p["attrs"]["POSITION"]].view >= 0
+                           for i in (*p["attrs"].values(), *(j for t in p["targets"] for j in t.values()))}
         asset.nodes = [self._node(n, i) for i, n in enumerate(arrays["nodes"])]
         _trs_matrices(asset.nodes)
         self._hierarchy(arrays["nodes"], asset.nodes)
@@ -1538,7 +1543,8 @@ class _Loader:
                 raise self.error(f"{path}/indices", f"index value {restart} (primitive restart) is not allowed")
             if len(idx) and int(idx.max()) >= v:
                 raise self.error(f"{path}/indices", f"index {int(idx.max())} is out of range (vertex count {v})")
-        if self.store.zero_filled(attrs["POSITION"]) and not p["targets"] and "JOINTS_0" not in attrs:
+        moved = "JOINTS_0" in attrs or any("POSITION" in t for t in p["targets"])  # what could move zeros apart
+        if self.store.zero_filled(attrs["POSITION"]) and not moved:
             # (after the indices' checks, which it does not change; morph targets or a skin could
             # still move the vertices apart: found in review, a shape held by its morph target)
             self.warn(zeros)

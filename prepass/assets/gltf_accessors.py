@@ -241,6 +241,9 @@ class AccessorStore:
         #: what accessors without a bufferView may decode in all (None: no bound; GltfLimits.zero_fill_bytes)
         self.zero_fill_budget = zero_fill_bytes
         self._zero_filled_bytes = 0
+        #: accessors whose count a buffer-backed accessor's bounds (a primitive's attributes and morph
+        #: targets beside a POSITION with a bufferView): outside the budget (the loader fills it in)
+        self.tied: set[int] = set()
 
     # -- usage rules (which kind of data a buffer view holds) -----------------------
     def use(self, index: int, role: str, path: str) -> AccessorDef:
@@ -341,7 +344,8 @@ class AccessorStore:
                              strides=(stride, colstride, csize))
             out = np.array(arr.reshape(acc.count, cols * rows))  # copy, column padding dropped
         else:
-            self._zero_filled_bytes += acc.count * cols * rows * 4
+            if index not in self.tied:
+                self._zero_filled_bytes += acc.count * cols * rows * 4
             if self.zero_fill_budget is not None and self._zero_filled_bytes > self.zero_fill_budget:
                 raise self.ctx.error(acc.path, f"accessors without a bufferView decode to {self._zero_filled_bytes} "
                                                f"bytes in all (count {acc.count} here), over the limit of "

@@ -79,10 +79,13 @@ def _count(value, name: str, minimum: int, maximum: int | None = None) -> int:
 
 
 def _vector(value, name: str, length: int, labels: str) -> tuple[float, ...]:
-    ordered = isinstance(value, np.ndarray) and value.ndim == 1 or isinstance(value, collections.abc.Sequence)
-    if isinstance(value, (str, bytes)) or not ordered or len(value) != length:  # (a set has no order)
+    # anything that is one row of `length` entries (a tuple, an array, a pandas Series); a set or a
+    # mapping has no order of its own (a set had been read in hash order, a dict as its keys)
+    unordered = isinstance(value, (str, bytes, collections.abc.Set, collections.abc.Mapping))
+    row = None if unordered else np.asarray(value, dtype=object)  # (nested entries stay entries)
+    if row is None or row.ndim != 1 or len(row) != length:
         raise ParameterError(f"{name} must be {length} positive numbers ({labels}), got {value!r}")
-    return tuple(_positive(v, f"{name}[{k}] ({labels.split(', ')[k]})") for k, v in enumerate(value))
+    return tuple(_positive(v, f"{name}[{k}] ({labels.split(', ')[k]})") for k, v in enumerate(row))
 
 
 #: the most vertices a generated mesh may have (16.7 M: ~1.2 GB of vertex data, beyond any device's

@@ -465,7 +465,8 @@ def test_small_atlas_tiles_with_wide_filters_shadow_nothing_they_should_not(gpu,
 
 @pytest.mark.parametrize("renderer, msaa", [("lightprepass", 1), ("forward", 1), ("deferred", 1), ("forward", 4),
                                             ("lightprepass", 4)])
-@pytest.mark.parametrize("case, elevation, tilt", [("csm", 6.0, -60.0), ("csm", 10.0, -40.0), ("cube", 10.0, -40.0)])
+@pytest.mark.parametrize("case, elevation, tilt", [("csm", 6.0, -60.0), ("csm", 10.0, -40.0), ("cube", 10.0, -40.0),
+                                                   ("spot", 10.0, -40.0)])
 def test_a_normal_map_tilted_towards_a_grazing_light_keeps_the_slope_bias(gpu, renderer, msaa, case, elevation, tilt):
     """A bare floor, nothing above it, lit at a grazing angle, its normal map tilted towards the
     light: every pixel is lit (shadows on ÷ off = 1). The slope bias follows the facet (rebuilt from
@@ -490,8 +491,11 @@ def test_a_normal_map_tilted_towards_a_grazing_light_keeps_the_slope_bias(gpu, r
                                         normal_texture=TextureRef(Texture(img, mipmaps=False))))
         if case == "csm":
             s.lights.add_directional(d, intensity=5.0, shadows=shadows)
-        else:
+        elif case == "cube":
             s.lights.add_points((-6.0, 6.0 * np.tan(e), 0.0), intensity=400.0, range=30.0, shadows=shadows)
+        else:  # a spot at the cube's light, aimed at the middle of the floor
+            s.lights.add_spots((-6.0, 6.0 * np.tan(e), 0.0), (6.0, -6.0 * np.tan(e), 0.0), intensity=400.0,
+                               range=30.0, inner_angle_deg=50.0, outer_angle_deg=70.0, shadows=shadows)
         return s
     r = create_renderer(renderer, gpu, msaa=msaa)
     out = "hdr" if msaa == 1 else "radiance"

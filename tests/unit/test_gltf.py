@@ -745,6 +745,35 @@ def test_an_accessor_without_a_buffer_view_reads_as_zeros(monkeypatch):
     asset = _load(b.finish())
     assert len(asset.meshes[0]) == 1 and asset.warnings == []
 
+    # nor are zeros with morph targets that offset only normals (nothing moves them apart)
+    b = Builder()
+    b.view(bytes(4))
+    b.mesh({"POSITION": zeros("VEC3", 3), "NORMAL": zeros("VEC3", 3)})
+    b.doc["accessors"][-2].update(min=[0, 0, 0], max=[0, 0, 0])
+    b.doc["meshes"][0]["primitives"][0]["targets"] = [{"NORMAL": zeros("VEC3", 3)}]
+    asset = _load(b.finish())
+    assert len(asset.meshes[0]) == 0 and "nothing to draw" in asset.warnings[0]
+
+    # sparse morph targets over zeros beside a POSITION with a bufferView are bounded by it: no
+    # budget (30 targets of a 100,000-vertex mesh, each 1 % dense, decode to 36 MB from a 1.7 MB
+    # buffer — one version of the budget had refused it, found in review)
+    b = Builder()
+    n = 100_000
+    pos = b.accessor(np.random.default_rng(1).random((n, 3)), 5126, "VEC3", bounds=True)
+    b.mesh({"POSITION": pos})
+    targets = []
+    for t in range(30):
+        idx = np.arange(t, n, 100, dtype="<u4")
+        iv, vv = b.view(idx.tobytes()), b.view(np.full((len(idx), 3), 0.01, "<f4").tobytes())
+        b.doc["accessors"].append({"componentType": 5126, "type": "VEC3", "count": n, "min": [0, 0, 0],
+                                   "max": [0.01] * 3, "sparse": {"count": len(idx), "indices": {
+                                       "bufferView": iv, "componentType": 5125}, "values": {"bufferView": vv}}})
+        targets.append({"POSITION": len(b.doc["accessors"]) - 1})
+    b.doc["meshes"][-1]["primitives"][0]["targets"] = targets
+    b.doc["meshes"][-1]["weights"] = [0.0] * 30
+    asset = _load(b.finish())
+    assert len(asset.meshes[0]) == 1 and asset.meshes[0][0].morph_positions.shape[0] == 30
+
     # sparse values over zeros count against GltfLimits.zero_fill_bytes with the plain zeros: 1.4 KB of
     # JSON asking for 4 × 5,000,000 positions (1 sparse entry each) had taken 44 s and 3.4 GB
     b = Builder()

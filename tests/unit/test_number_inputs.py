@@ -57,6 +57,37 @@ def test_strings_bools_and_misshapen_numbers_are_refused_by_name(case):
         make()
 
 
+def test_sizes_take_any_row_of_numbers():
+    """A size is any one row of numbers — tuples, arrays, array.array, a pandas Series (an object
+    with __array__ that is no Sequence: refused by one version of the check, found in review) — but
+    not a set or a mapping, which have no order of their own."""
+    import array
+
+    class SeriesLike:
+        def __init__(self, v):
+            self.v = list(v)
+
+        def __len__(self):
+            return len(self.v)
+
+        def __getitem__(self, i):
+            return self.v[i]
+
+        def __iter__(self):
+            return iter(self.v)
+
+        def __array__(self, dtype=None, copy=None):
+            return np.asarray(self.v, dtype=dtype)
+
+    want = box((1, 2, 3)).positions
+    for size in ((1, 2, 3), np.array([1.0, 2.0, 3.0]), array.array("d", [1, 2, 3]), SeriesLike([1, 2, 3]),
+                 [np.float32(1), np.int64(2), 3]):
+        np.testing.assert_array_equal(box(size).positions, want)
+    for bad in ({1.0, 2.0, 3.0}, {1: 1, 2: 2, 3: 3}, np.ones((3, 1)), "123"):
+        with pytest.raises(ParameterError, match="size must be 3 positive numbers"):
+            box(bad)
+
+
 def test_decimals_and_fractions_are_numbers():
     from decimal import Decimal
     from fractions import Fraction
