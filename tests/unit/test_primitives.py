@@ -437,3 +437,22 @@ def test_mesh_arrays_of_the_wrong_shape_or_kind_are_refused_by_name():
         make(positions=b.positions[:, None, :])
     empty = Mesh(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 4)), [], name="e")
     assert empty.vertex_count == 0 and empty.triangle_count == 0
+
+
+def test_the_light_volumes_circumscribe_what_they_light():
+    """The point lights' icosphere encloses the unit sphere — every face plane at distance ≥ 1 from
+    the centre, the nearest at 1 (not beyond: wasted pixels) — and the spot lights' cone encloses
+    the unit-radius circular cone: its base polygon's edges at distance ≥ 1 from the axis (a
+    volume that cut the sphere had lost the light near the range, unnoticed by the image tests)."""
+    from prepass.renderers.scene_data import cone_volume, sphere_volume
+
+    tris = sphere_volume().astype(np.float64).reshape(-1, 3, 3)
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    d = np.abs(np.einsum("ij,ij->i", n, tris[:, 0]))
+    assert d.min() >= 1.0 - 1e-6 and d.min() <= 1.0 + 1e-6
+    cone = cone_volume().astype(np.float64).reshape(-1, 3, 3)
+    base = cone[np.all(np.abs(cone[:, :, 2] - 1.0) < 1e-6, axis=1)]  # the base's triangles (z = 1)
+    ring = base[:, 1:, :2]  # each base triangle: centre, then two ring points
+    mid = ring.mean(axis=1)  # the edge's midpoint is its nearest point to the axis
+    assert len(base) == 24 and np.linalg.norm(mid, axis=1).min() >= 1.0 - 1e-6
