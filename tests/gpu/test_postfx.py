@@ -338,6 +338,10 @@ def test_tonemap_pass_matches_numpy(lpp, options):
         res = lpp.render(s, (96, 64), ("color", "exposed"))
         settings = lpp.frame.pass_named("tonemap").settings((96, 64))
         assert settings["operator"] == options["operator"]
+        # the vignette's field of view from the camera itself, not from the pass (a mutation audit
+        # had dropped the aspect ratio on both sides of the comparison)
+        tan_v = np.tan(np.radians(s.camera.fov_deg) / 2)
+        settings = {**settings, "tan_half_fov": (tan_v * 96 / 64, tan_v)}
         assert_close_8bit(res["color"], tonemap_numpy(res["exposed"], settings))
     finally:
         lpp.update("tonemap", **defaults)
