@@ -39,6 +39,8 @@ def footprint(img: np.ndarray) -> tuple[int, int, tuple]:
     (dict(size=8.0), 8, 1.0),
     (dict(size=16.0), 16, 1.0),
     (dict(size=16.0, attenuation=(0.0, 0.0, 0.25)), 8, 1.0),  # 16·sqrt(1/(d²/4)) at d = 4: 8 px
+    (dict(size=16.0, attenuation=(0.0, 1.0, 0.0)), 8, 1.0),  # 16·sqrt(1/d) at d = 4: 8 px (the linear term)
+    (dict(size=16.0, attenuation=(1.0, 0.5, 0.0625)), 8, 1.0),  # 16·sqrt(1/(1 + 2 + 1)): all three terms
     (dict(size=100.0, size_max=6.0), 6, 1.0),
     (dict(size=2.0, fade_threshold=4.0), 4, 0.25),  # drawn at the threshold, alpha × (2/4)²
 ])
