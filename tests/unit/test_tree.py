@@ -909,3 +909,48 @@ def test_float_texture_images_outside_zero_to_one_are_refused():
         Texture(np.r_[-0.5, 1.0].reshape(1, 2, 1))
     t = Texture(np.array([[[0.0, 0.5, 1.0, 1.0]]], np.float16))
     assert t.image.tolist() == [[[0, 128, 255, 255]]]
+
+
+def test_a_bound_skin_poses_as_linear_blend_skinning_with_its_inverse_bind_matrices():
+    """glTF skinning, written out here: v' = Σ_i w_i · world(node)⁻¹ · world(joint_i) · IBM_i · v,
+    with inverse bind matrices that are no identity (every other test here used identities, for
+    which the product's order does not matter: a mutation audit swapped world and IBM unnoticed),
+    at bind time and after a joint moves, and with the mesh's node moved too."""
+    from prepass.geometry import box
+    from prepass.scene import Scene
+    from prepass.scene.mesh import Mesh
+    from prepass.scene.skin import Skin
+    from prepass.scene.tree import compose_trs
+
+    bx = box((2.0, 0.4, 0.4))
+    x = bx.positions[:, 0].astype(np.float64)
+    weights = np.zeros((len(x), 4), np.float32)
+    weights[:, 0] = 1 - np.clip((x + 1) / 2, 0, 1)
+    weights[:, 1] = 1 - weights[:, 0]
+    joints = np.zeros((len(x), 4), np.uint16)
+    joints[:, 1] = 1
+    mesh = Mesh(bx.positions, bx.normals, bx.uvs, bx.tangents, bx.indices, skin=Skin(joints, weights, 2))
+    s = Scene()
+    j0, j1, n = s.add_node(), s.add_node(), s.add_node()
+    s.add(mesh, node=n)
+    rng = np.random.default_rng(7)
+
+    def trs():
+        q = rng.normal(size=4)
+        return compose_trs(rng.uniform(-2, 2, (1, 3)), (q / np.linalg.norm(q))[None], rng.uniform(0.5, 2, (1, 3)))[0]
+
+    ibm = np.stack([trs(), trs()])
+    s.tree.set_matrices([j0, j1, n], np.stack([trs(), trs(), trs()]))
+
+    def expected():
+        world = s.tree.world
+        m = [np.linalg.inv(world[n]) @ world[j] @ ibm[i] for i, j in enumerate((j0, j1))]
+        v = np.c_[bx.positions.astype(np.float64), np.ones(len(x))]
+        out = sum(weights[:, i:i + 1].astype(np.float64) * (v @ m[i].T) for i in range(2))
+        return out[:, :3]
+
+    s.bind_skin(mesh, [j0, j1], ibm, n)
+    np.testing.assert_allclose(mesh.posed()[0], expected(), atol=1e-4)
+    s.tree.set_matrices([j1, n], np.stack([trs(), trs()]))
+    s.update_skins()
+    np.testing.assert_allclose(mesh.posed()[0], expected(), atol=1e-4)
