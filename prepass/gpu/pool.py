@@ -30,14 +30,21 @@ class TexturePool:
     def key(size, fmt, usage, samples=1) -> tuple:
         return (int(size[0]), int(size[1]), str(fmt), int(usage), int(samples))
 
-    def acquire(self, size, fmt, usage, samples=1, label=""):
-        k = self.key(size, fmt, usage, samples)
+    def _take(self, k):
+        """A free resource of descriptor ``k`` (marked asked for this frame), or None: make one."""
         self._last[k] = self.frame
         free = self._free[k]
         if free:
             self.reused += 1
             return free.pop()
         self.created += 1
+        return None
+
+    def acquire(self, size, fmt, usage, samples=1, label=""):
+        k = self.key(size, fmt, usage, samples)
+        tex = self._take(k)
+        if tex is not None:
+            return tex
         tex = self.device.create_texture(
             label=label or f"pool-{fmt}", size=(k[0], k[1], 1), format=fmt, usage=usage, sample_count=k[4]
         )
@@ -47,12 +54,9 @@ class TexturePool:
     def acquire_buffer(self, nbytes: int, usage, label=""):
         """A buffer of ``nbytes`` bytes and ``usage`` (unmapped), pooled like the textures."""
         k = ("buffer", int(nbytes), int(usage))
-        self._last[k] = self.frame
-        free = self._free[k]
-        if free:
-            self.reused += 1
-            return free.pop()
-        self.created += 1
+        buf = self._take(k)
+        if buf is not None:
+            return buf
         buf = self.device.create_buffer(label=label or "pool-buffer", size=k[1], usage=usage)
         buf._prepass_pool_key = k
         return buf

@@ -754,13 +754,10 @@ def test_bind_skin_takes_one_joint_node_per_joint_of_the_skin():
     s.bind_skin(mesh, joints[:2], np.tile(np.eye(4), (2, 1, 1)), node)
 
 
-@pytest.mark.parametrize("alone", [False, True])
-@pytest.mark.parametrize("update_between", [False, True])
-def test_binding_a_skin_again_replaces_its_binding(update_between, alone):
-    """A second bind_skin of one mesh had added a second binding: moving a joint of the first
-    moved the mesh again, undoing the new binding's pose (found in review)."""
+def _two_bone_box():
+    """A 2 m box along x skinned to two joints, blended linearly between x = −1 and 1 (its positions
+    and weights)."""
     from prepass.geometry import box
-    from prepass.scene import Scene
     from prepass.scene.mesh import Mesh
     from prepass.scene.skin import Skin
 
@@ -771,8 +768,18 @@ def test_binding_a_skin_again_replaces_its_binding(update_between, alone):
     weights[:, 1] = 1 - weights[:, 0]
     joints = np.zeros((len(x), 4), np.uint16)
     joints[:, 1] = 1
-    mesh = Mesh(bx.positions, bx.normals, bx.uvs, bx.tangents, bx.indices, skin=Skin(joints, weights, 2))
-    other = Mesh(bx.positions, bx.normals, bx.uvs, bx.tangents, bx.indices, skin=Skin(joints, weights, 2))
+    return (Mesh(bx.positions, bx.normals, bx.uvs, bx.tangents, bx.indices, skin=Skin(joints, weights, 2)),
+            bx.positions, weights)
+
+
+@pytest.mark.parametrize("alone", [False, True])
+@pytest.mark.parametrize("update_between", [False, True])
+def test_binding_a_skin_again_replaces_its_binding(update_between, alone):
+    """A second bind_skin of one mesh had added a second binding: moving a joint of the first
+    moved the mesh again, undoing the new binding's pose (found in review)."""
+    from prepass.scene import Scene
+
+    mesh, other = _two_bone_box()[0], _two_bone_box()[0]
     s = Scene()
     j0, j1, k0, k1, n, o0, o1 = (s.add_node() for _ in range(7))
     s.add(mesh, node=n)
@@ -916,20 +923,10 @@ def test_a_bound_skin_poses_as_linear_blend_skinning_with_its_inverse_bind_matri
     with inverse bind matrices that are no identity (every other test here used identities, for
     which the product's order does not matter: a mutation audit swapped world and IBM unnoticed),
     at bind time and after a joint moves, and with the mesh's node moved too."""
-    from prepass.geometry import box
     from prepass.scene import Scene
-    from prepass.scene.mesh import Mesh
-    from prepass.scene.skin import Skin
     from prepass.scene.tree import compose_trs
 
-    bx = box((2.0, 0.4, 0.4))
-    x = bx.positions[:, 0].astype(np.float64)
-    weights = np.zeros((len(x), 4), np.float32)
-    weights[:, 0] = 1 - np.clip((x + 1) / 2, 0, 1)
-    weights[:, 1] = 1 - weights[:, 0]
-    joints = np.zeros((len(x), 4), np.uint16)
-    joints[:, 1] = 1
-    mesh = Mesh(bx.positions, bx.normals, bx.uvs, bx.tangents, bx.indices, skin=Skin(joints, weights, 2))
+    mesh, positions, weights = _two_bone_box()
     s = Scene()
     j0, j1, n = s.add_node(), s.add_node(), s.add_node()
     s.add(mesh, node=n)
@@ -945,7 +942,7 @@ def test_a_bound_skin_poses_as_linear_blend_skinning_with_its_inverse_bind_matri
     def expected():
         world = s.tree.world
         m = [np.linalg.inv(world[n]) @ world[j] @ ibm[i] for i, j in enumerate((j0, j1))]
-        v = np.c_[bx.positions.astype(np.float64), np.ones(len(x))]
+        v = np.c_[positions.astype(np.float64), np.ones(len(positions))]
         out = sum(weights[:, i:i + 1].astype(np.float64) * (v @ m[i].T) for i in range(2))
         return out[:, :3]
 
