@@ -168,7 +168,8 @@ meshes, accessors, ...); 1,000,000 primitives in all; node hierarchy depth
 1024; 256 morph targets per primitive; 256 MiB decoded per accessor (count x
 components x 4 bytes: this also bounds an accessor with no bufferView), and
 16 MiB — or 16 x the buffers' bytes, where more — for all accessors without a
-bufferView together (data no buffer holds); 2^26
+bufferView together (data no buffer holds), 16 x that for the morph targets and
+attributes beside a POSITION with a bufferView; 2^26
 pixels per image (from the image header, before decoding). Every count x
 stride is checked against its buffer view and buffer. Pass ``limits=GltfLimits(...)``
 to change them.
@@ -676,7 +677,7 @@ class _Loader:
         mesh_defs = [self._mesh_def(n, i) for i, n in enumerate(arrays["meshes"])]
         self.mesh_defs = mesh_defs
         # a primitive's attributes and morph targets have its POSITION's count (checked above): where
-        # that has a bufferView, their zeros are bounded by buffer data and need no zero-fill budget
+        # that has a bufferView, their zeros get the larger zero-fill budget (gltf_accessors.py)
         self.store.tied = {i for d in mesh_defs for p in d["prims"]
                            if "POSITION" in p["attrs"] and self.accs[p["attrs"]["POSITION"]].view >= 0
                            for i in (*p["attrs"].values(), *(j for t in p["targets"] for j in t.values()))}

@@ -240,10 +240,13 @@ class AccessorStore:
         self._raw: dict[int, np.ndarray] = {}
         #: what accessors without a bufferView may decode in all (None: no bound; GltfLimits.zero_fill_bytes)
         self.zero_fill_budget = zero_fill_bytes
-        self._zero_filled_bytes = 0
-        #: accessors whose count a buffer-backed accessor's bounds (a primitive's attributes and morph
-        #: targets beside a POSITION with a bufferView): outside the budget (the loader fills it in)
+        #: accessors that share a buffer-backed POSITION's count (a primitive's attributes and morph
+        #: targets; the loader fills it in): their zeros count against a budget 16 × larger, as sparse
+        #: morph targets over zeros fan a few bytes of sparse data out to a target's dense offsets
+        #: (one budget had refused 30 sparse targets of a 100,000-vertex mesh; none had let 8
+        #: primitives sharing one POSITION decode 2.4 GB of 256 zero targets each: both found in review)
         self.tied: set[int] = set()
+        self._zero_filled = {False: 0, True: 0}  # bytes decoded so far: untied, tied
 
     # -- usage rules (which kind of data a buffer view holds) -----------------------
     def use(self, index: int, role: str, path: str) -> AccessorDef:
@@ -344,13 +347,15 @@ class AccessorStore:
                              strides=(stride, colstride, csize))
             out = np.array(arr.reshape(acc.count, cols * rows))  # copy, column padding dropped
         else:
-            if index not in self.tied:
-                self._zero_filled_bytes += acc.count * cols * rows * 4
-            if self.zero_fill_budget is not None and self._zero_filled_bytes > self.zero_fill_budget:
-                raise self.ctx.error(acc.path, f"accessors without a bufferView decode to {self._zero_filled_bytes} "
-                                               f"bytes in all (count {acc.count} here), over the limit of "
-                                               f"{self.zero_fill_budget} for data no buffer holds "
-                                               "(GltfLimits.zero_fill_bytes)")
+            tied = index in self.tied
+            self._zero_filled[tied] += acc.count * cols * rows * 4
+            budget = None if self.zero_fill_budget is None else self.zero_fill_budget * (16 if tied else 1)
+            if budget is not None and self._zero_filled[tied] > budget:
+                what = "morph targets and attributes without a bufferView" if tied else \
+                    "accessors without a bufferView"
+                raise self.ctx.error(acc.path, f"{what} decode to {self._zero_filled[tied]} bytes in all (count "
+                                               f"{acc.count} here), over the limit of {budget} for data no buffer "
+                                               "holds (GltfLimits.zero_fill_bytes)")
             out = np.zeros((acc.count, cols * rows), dtype=dtype)
         if acc.sparse is not None:
             sp = acc.sparse

@@ -49,7 +49,8 @@ class GltfLimits:
     accessor_bytes: int = 256 << 20
     #: decoded size of all accessors without a bufferView together (zeros, sparse values over them):
     #: at most this, or 16 x the file's buffer bytes where that is more — data no buffer holds, so a
-    #: few bytes of JSON cannot ask for gigabytes (found in review: 44 s and 3.4 GB from 1.4 KB)
+    #: few bytes of JSON cannot ask for gigabytes (found in review: 44 s and 3.4 GB from 1.4 KB);
+    #: morph targets and attributes beside a POSITION with a bufferView have 16 x that
     zero_fill_bytes: int = 16 << 20
     #: pixels of one image (checked from the header, before decoding)
     image_pixels: int = 1 << 26

@@ -81,10 +81,22 @@ def _count(value, name: str, minimum: int, maximum: int | None = None) -> int:
 def _vector(value, name: str, length: int, labels: str) -> tuple[float, ...]:
     # anything that is one row of `length` entries (a tuple, an array, a pandas Series); a set or a
     # mapping has no order of its own (a set had been read in hash order, a dict as its keys)
-    unordered = isinstance(value, (str, bytes, collections.abc.Set, collections.abc.Mapping))
-    row = None if unordered else np.asarray(value, dtype=object)  # (nested entries stay entries)
-    if row is None or row.ndim != 1 or len(row) != length:
-        raise ParameterError(f"{name} must be {length} positive numbers ({labels}), got {value!r}")
+    refused = ParameterError(f"{name} must be {length} positive numbers ({labels}), got {value!r}")
+    if isinstance(value, (str, bytes, bytearray, collections.abc.Set, collections.abc.Mapping)) \
+            or not hasattr(value, "__len__") or (isinstance(value, np.ndarray) and value.ndim != 1):
+        raise refused
+    try:
+        if len(value) != length:  # before any conversion (an image passed by mistake is 10⁷ entries)
+            raise refused
+        if isinstance(value, np.ma.MaskedArray):  # a masked entry is no number (not its hidden data)
+            value = [np.ma.masked if m else v for v, m in zip(value.data, np.ma.getmaskarray(value))]
+        row = np.asarray(value, dtype=object)  # (nested entries stay entries)
+    except ParameterError:
+        raise
+    except Exception:  # a len() or an __array__ of the caller's own that fails
+        raise refused from None
+    if row.ndim != 1 or len(row) != length:
+        raise refused
     return tuple(_positive(v, f"{name}[{k}] ({labels.split(', ')[k]})") for k, v in enumerate(row))
 
 

@@ -774,6 +774,20 @@ def test_an_accessor_without_a_buffer_view_reads_as_zeros(monkeypatch):
     asset = _load(b.finish())
     assert len(asset.meshes[0]) == 1 and asset.meshes[0][0].morph_positions.shape[0] == 30
 
+    # but they are bounded too (16 × the plain budget): 8 primitives sharing one POSITION, each with
+    # 256 zero targets, had decoded 2.4 GB from 1.8 MB (found in review)
+    from prepass.assets.gltf_json import GltfLimits
+
+    b = Builder()
+    pos = b.accessor(np.random.default_rng(2).random((20_000, 3)), 5126, "VEC3", bounds=True)
+    for _ in range(8):
+        b.mesh({"POSITION": pos})
+        b.doc["meshes"][-1]["primitives"][0]["targets"] = [{"POSITION": zeros("VEC3", 20_000)} for _ in range(256)]
+        for t in b.doc["meshes"][-1]["primitives"][0]["targets"]:
+            b.doc["accessors"][t["POSITION"]].update(min=[0, 0, 0], max=[0, 0, 0])
+    err = _err(b.finish(), limits=GltfLimits(zero_fill_bytes=1 << 20))
+    assert "morph targets and attributes without a bufferView decode to" in str(err)
+
     # sparse values over zeros count against GltfLimits.zero_fill_bytes with the plain zeros: 1.4 KB of
     # JSON asking for 4 × 5,000,000 positions (1 sparse entry each) had taken 44 s and 3.4 GB
     b = Builder()

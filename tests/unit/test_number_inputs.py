@@ -83,9 +83,17 @@ def test_sizes_take_any_row_of_numbers():
     for size in ((1, 2, 3), np.array([1.0, 2.0, 3.0]), array.array("d", [1, 2, 3]), SeriesLike([1, 2, 3]),
                  [np.float32(1), np.int64(2), 3]):
         np.testing.assert_array_equal(box(size).positions, want)
-    for bad in ({1.0, 2.0, 3.0}, {1: 1, 2: 2, 3: 3}, np.ones((3, 1)), "123"):
+    class Broken(SeriesLike):
+        def __array__(self, dtype=None, copy=None):
+            raise RuntimeError("the caller's own failure")
+
+    # (refused before any conversion: an image passed by mistake, a huge range)
+    for bad in ({1.0, 2.0, 3.0}, {1: 1, 2: 2, 3: 3}, np.ones((3, 1)), "123", range(10 ** 9), np.zeros((512, 512, 3)),
+                Broken([1, 2, 3]), b"\x01\x02\x03", bytearray(b"\x01\x02\x03"), iter([1, 2, 3])):
         with pytest.raises(ParameterError, match="size must be 3 positive numbers"):
             box(bad)
+    with pytest.raises(ParameterError, match=r"size\[1\] \(y\) must be a positive number, got masked"):
+        box(np.ma.array([1.0, 2.0, 3.0], mask=[False, True, False]))  # not its hidden 2.0
 
 
 def test_decimals_and_fractions_are_numbers():
