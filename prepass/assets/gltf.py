@@ -169,7 +169,8 @@ meshes, accessors, ...); 1,000,000 primitives in all; node hierarchy depth
 components x 4 bytes: this also bounds an accessor with no bufferView), and
 16 MiB — or 16 x the buffers' bytes, where more — for all accessors without a
 bufferView together (data no buffer holds), 16 x that for the morph targets and
-attributes beside a POSITION with a bufferView; 2^26
+attributes beside a POSITION with a bufferView; 64 MiB — or 32 x the buffers'
+bytes — of vertex data over all primitives, counted per use; 2^26
 pixels per image (from the image header, before decoding). Every count x
 stride is checked against its buffer view and buffer. Pass ``limits=GltfLimits(...)``
 to change them.
@@ -210,6 +211,7 @@ from .gltf_accessors import (
     COMPONENT_NAMES,
     AccessorDef,
     AccessorStore,
+    TYPES,
     BufferDef,
     parse_accessor,
     parse_buffer_view,
@@ -678,6 +680,7 @@ class _Loader:
         self.mesh_defs = mesh_defs
         # a primitive's attributes and morph targets have its POSITION's count (checked above): where
         # that has a bufferView, their zeros get the larger zero-fill budget (gltf_accessors.py)
+        self._check_vertex_bytes(mesh_defs)
         self.store.tied = {i for d in mesh_defs for p in d["prims"]
                            if "POSITION" in p["attrs"] and self.accs[p["attrs"]["POSITION"]].view >= 0
                            for i in (*p["attrs"].values(), *(j for t in p["targets"] for j in t.values()))}
@@ -1301,6 +1304,32 @@ class _Loader:
                 self.warn("the file has no scene: every root node is shown")
 
     # -- skins ------------------------------------------------------------------------------
+    def _all_zeros(self, p: dict) -> bool:
+        """Primitive ``p`` draws nothing: its indices, or its positions where no morph target with
+        POSITION or skin can move them apart, are all zeros (no bufferView, no sparse)."""
+        if p["indices"] >= 0 and self.store.zero_filled(p["indices"]):
+            return True
+        return self.store.zero_filled(p["attrs"]["POSITION"]) and not _movable(p["attrs"], p["targets"])
+
+    def _check_vertex_bytes(self, mesh_defs: list) -> None:
+        """The vertex data the primitives will decode, counted per use (an accessor shared by many
+        primitives, or listed as many targets, is decoded for each) against GltfLimits.vertex_bytes."""
+        limit = max(self.limits.vertex_bytes, 32 * getattr(self, "_total_bytes", 0))
+        total = 0
+        for d in mesh_defs:
+            for p in d["prims"]:
+                if "POSITION" not in p["attrs"] or self._all_zeros(p):  # skipped undecoded
+                    continue
+                for idx in (*p["attrs"].values(), *(j for t in p["targets"] for j in t.values())):
+                    acc = self.accs[idx]
+                    if acc.decodable:
+                        cols, rows = TYPES[acc.type]
+                        total += acc.count * cols * rows * 4
+                if total > limit:
+                    raise self.error(p["path"], f"the primitives' vertex data (attributes and morph targets, "
+                                                f"counted per use) reaches {total} bytes here, over the limit of "
+                                                f"{limit} (GltfLimits.vertex_bytes)")
+
     def _skin_def(self, node: Node, index: int) -> dict:
         joints = node.refs("joints", len(self.asset.nodes), "node", required=True)
         skeleton = node.ref("skeleton", len(self.asset.nodes), "node")
@@ -1544,8 +1573,7 @@ class _Loader:
                 raise self.error(f"{path}/indices", f"index value {restart} (primitive restart) is not allowed")
             if len(idx) and int(idx.max()) >= v:
                 raise self.error(f"{path}/indices", f"index {int(idx.max())} is out of range (vertex count {v})")
-        moved = "JOINTS_0" in attrs or any("POSITION" in t for t in p["targets"])  # what could move zeros apart
-        if self.store.zero_filled(attrs["POSITION"]) and not moved:
+        if self.store.zero_filled(attrs["POSITION"]) and not _movable(attrs, p["targets"]):
             # (after the indices' checks, which it does not change; morph targets or a skin could
             # still move the vertices apart: found in review, a shape held by its morph target)
             self.warn(zeros)
@@ -1810,6 +1838,11 @@ class _Loader:
         if not np.isfinite(lo).all():
             return None
         return lo, hi
+
+
+def _movable(attrs: dict, targets: list) -> bool:
+    """What could move a primitive's all-zero positions apart: a skin, or a morph target with POSITION."""
+    return "JOINTS_0" in attrs or any("POSITION" in t for t in targets)
 
 
 def node_morph_weights(asset: GltfAsset, node: int) -> np.ndarray:

@@ -52,6 +52,11 @@ class GltfLimits:
     #: few bytes of JSON cannot ask for gigabytes (found in review: 44 s and 3.4 GB from 1.4 KB);
     #: morph targets and attributes beside a POSITION with a bufferView have 16 x that
     zero_fill_bytes: int = 16 << 20
+    #: vertex data all primitives decode together (count x components x 4 bytes of every attribute
+    #: and morph target, counted per use, before anything is decoded): at most this, or 32 x the
+    #: buffers' bytes where more — one accessor used by many primitives, or one target many times,
+    #: decodes each time (found in review: a 256 KB file asking for 491 MB of morph targets, 26 s)
+    vertex_bytes: int = 64 << 20
     #: pixels of one image (checked from the header, before decoding)
     image_pixels: int = 1 << 26
 

@@ -210,7 +210,9 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         XYZ Euler angles in degrees, applied X first (``R = Rz·Ry·Rx``).
         Default ``[0, 0, 0]``.
     ``scale = 1.0`` or ``[x, y, z]``
-        Uniform or per-axis scale, each > 0. Default ``1``.
+        Uniform or per-axis scale. A negative one mirrors the object (its
+        winding and tangents follow), 0 flattens it, as ``Scene.add`` takes
+        them. Default ``1``.
     Shape parameters (only those of the object's shape are allowed):
 
     ``supershape``
@@ -256,13 +258,14 @@ an inline ``material = { ... }`` works too). Blinn-Phong parameters:
         Emitted radiance relative to the exposure of the camera's settings
         (1 = exposed 1, white before the tone curve; under auto-exposure it
         is metered as radiance 1/exposure(settings): docs/materials.md), each
-        in [0, 65504]. Default ``[0, 0, 0]``.
+        ≥ 0 within float32 (as ``Material`` takes it). Default ``[0, 0, 0]``.
     ``alpha_mode = "opaque"``
         ``"mask"``: fragments whose opacity is below ``alpha_cutoff`` are cut
         out (in every pass, shadows included); ``"blend"``: drawn over the
         opaque image with ``opacity`` (docs/materials.md). Default ``"opaque"``.
     ``alpha_cutoff = 0.5``, ``opacity = 1``
-        Each in [0, 1].
+        The cutoff ≥ 0 (above 1 every texel is cut, as ``Material`` takes
+        it), the opacity in [0, 1].
 
 ``[[particles]]`` (zero or more; a point-sprite particle system each, drawn
 over the opaque image, docs/particles.md):
@@ -339,6 +342,7 @@ import numpy as np
 from ..errors import ParameterError, SceneFileError
 from ..scene import Camera, Material, Scene
 from ..scene.camera import EV100_RANGE, FOV_RANGE_DEG, NEAR_MIN
+from ..scene.materials import F32_MAX
 from ..scene.tree import WORLD_LIMIT
 
 #: renderer names a scene file may ask for in ``[render] renderer``
@@ -1110,8 +1114,9 @@ class _Builder:
                                 if "rotation_deg" in t else (0.0, 0.0, 0.0))
         if "scale" in t:
             s = t["scale"]
-            spec["scale"] = (self.vector(s, kp + ("scale",), lo=0.0, hi=lim, lo_open=True, hi_open=True)
-                             if isinstance(s, list) else self.number(s, kp + ("scale",), lo=0.0, hi=lim, lo_open=True,
+            # the API's range (a mirror and a zero scale are legal there: found in review)
+            spec["scale"] = (self.vector(s, kp + ("scale",), lo=-lim, hi=lim, lo_open=True, hi_open=True)
+                             if isinstance(s, list) else self.number(s, kp + ("scale",), lo=-lim, hi=lim, lo_open=True,
                                                                      hi_open=True))
         else:
             spec["scale"] = 1.0
@@ -1182,12 +1187,12 @@ class _Builder:
                           f"must be true or false, got {_kind(t['double_sided'])} {_show(t['double_sided'])}")
             kw["double_sided"] = t["double_sided"]
         if "emissive" in t:
-            kw["emissive"] = self.vector(t["emissive"], kp + ("emissive",), lo=0.0, hi=65504.0)
+            kw["emissive"] = self.vector(t["emissive"], kp + ("emissive",), lo=0.0, hi=F32_MAX)
         if "alpha_mode" in t:
             kw["alpha_mode"] = self.choice(t["alpha_mode"], kp + ("alpha_mode",), ("opaque", "mask", "blend"),
                                            "alpha mode")
         if "alpha_cutoff" in t:
-            kw["alpha_cutoff"] = self.number(t["alpha_cutoff"], kp + ("alpha_cutoff",), 0.0, 1.0)
+            kw["alpha_cutoff"] = self.number(t["alpha_cutoff"], kp + ("alpha_cutoff",), 0.0, F32_MAX)
         if "opacity" in t:
             kw["opacity"] = self.number(t["opacity"], kp + ("opacity",), 0.0, 1.0)
         return kw

@@ -83,9 +83,14 @@ def _vector(value, name: str, length: int, labels: str) -> tuple[float, ...]:
     # mapping has no order of its own (a set had been read in hash order, a dict as its keys)
     refused = ParameterError(f"{name} must be {length} positive numbers ({labels}), got {value!r}")
     if isinstance(value, (str, bytes, bytearray, collections.abc.Set, collections.abc.Mapping)) \
-            or not hasattr(value, "__len__") or (isinstance(value, np.ndarray) and value.ndim != 1):
+            or not hasattr(value, "__len__") and not hasattr(value, "__array__") \
+            or (isinstance(value, np.ndarray) and value.ndim != 1):
         raise refused
     try:
+        if not hasattr(value, "__len__"):  # an array-like offering only __array__
+            value = np.asarray(value)
+            if value.ndim != 1:
+                raise refused
         if len(value) != length:  # before any conversion (an image passed by mistake is 10⁷ entries)
             raise refused
         if isinstance(value, np.ma.MaskedArray):  # a masked entry is no number (not its hidden data)

@@ -785,8 +785,27 @@ def test_an_accessor_without_a_buffer_view_reads_as_zeros(monkeypatch):
         b.doc["meshes"][-1]["primitives"][0]["targets"] = [{"POSITION": zeros("VEC3", 20_000)} for _ in range(256)]
         for t in b.doc["meshes"][-1]["primitives"][0]["targets"]:
             b.doc["accessors"][t["POSITION"]].update(min=[0, 0, 0], max=[0, 0, 0])
-    err = _err(b.finish(), limits=GltfLimits(zero_fill_bytes=1 << 20))
+    err = _err(b.finish(), limits=GltfLimits(zero_fill_bytes=1 << 20, vertex_bytes=1 << 40))  # (that budget alone)
     assert "morph targets and attributes without a bufferView decode to" in str(err)
+
+    # and vertex data is counted per use, before anything decodes: one sparse target listed 256 times
+    # in each of 4 meshes had decoded 491 MB from a 256 KB file (26 s; found in review)
+    b = Builder()
+    pos = b.accessor(np.random.default_rng(3).random((20_000, 3)), 5126, "VEC3", bounds=True)
+    iv, vv = b.view(np.array([0], "<u4").tobytes()), b.view(np.array([[1.0, 0, 0]], "<f4").tobytes())
+    b.doc["accessors"].append({"componentType": 5126, "type": "VEC3", "count": 20_000, "min": [0, 0, 0],
+                               "max": [1, 0, 0], "sparse": {"count": 1, "indices": {"bufferView": iv,
+                                                                                    "componentType": 5125},
+                                                            "values": {"bufferView": vv}}})
+    target = len(b.doc["accessors"]) - 1
+    for _ in range(4):
+        b.mesh({"POSITION": pos})
+        b.doc["meshes"][-1]["primitives"][0]["targets"] = [{"POSITION": target}] * 256
+    decoded.clear()
+    monkeypatch.setattr(gltf_accessors.AccessorStore, "raw", raw)
+    err = _err(b.finish())
+    monkeypatch.undo()
+    assert "counted per use" in str(err) and "GltfLimits.vertex_bytes" in str(err) and decoded == []
 
     # sparse values over zeros count against GltfLimits.zero_fill_bytes with the plain zeros: 1.4 KB of
     # JSON asking for 4 × 5,000,000 positions (1 sparse entry each) had taken 44 s and 3.4 GB
@@ -799,7 +818,9 @@ def test_an_accessor_without_a_buffer_view_reads_as_zeros(monkeypatch):
                                                                                         "componentType": 5125},
                                                                 "values": {"bufferView": vv}}})
         b.mesh({"POSITION": len(b.doc["accessors"]) - 1})
-    err = _err(b.finish())
+    doc = b.finish()
+    assert "GltfLimits.vertex_bytes" in str(_err(doc))  # (the per-use vertex count refuses it first)
+    err = _err(doc, limits=GltfLimits(vertex_bytes=1 << 40))  # and the zero-fill budget alone
     assert "accessors without a bufferView decode to" in str(err) and "GltfLimits.zero_fill_bytes" in str(err)
 
     # placeholders: times that cannot increase, matrices that are not affine

@@ -331,10 +331,10 @@ BAD = {
         shape = "sphere"
         material.specular = [0.5, 0.5]
         """), "object[0].material.specular", 3),
-    "negative scale": (src("""\
+    "scale past the scene's limit": (src("""\
         [[object]]
         shape = "box"
-        scale = [1, -1, 1]
+        scale = [1, -1e39, 1]
         """), "object[0].scale", 3),
     "box size not positive": (src("""\
         [[object]]
@@ -431,6 +431,28 @@ def test_bad_input_names_key_and_line(text, key, line):
     with pytest.raises(SceneFileError) as info:
         parse_scene_text(text, path="bad.toml")
     check(info.value, "bad.toml", key, line)
+
+
+def test_the_file_takes_the_values_the_api_takes():
+    """A scene file refused what the API accepts (found by a parity review): a mirroring or zero
+    scale, an emissive past fp16's 65504, an alpha cutoff above 1. The file's object equals the
+    API's: the same world matrix and material."""
+    from prepass.geometry import box
+    from prepass.scene import Material, Scene
+
+    sf = parse_scene_text(src("""\
+        [[object]]
+        shape = "box"
+        scale = [1, -1, 0]
+        material.emissive = [1e5, 0, 0]
+        material.alpha_mode = "mask"
+        material.alpha_cutoff = 1.5
+        """))
+    api = Scene()
+    api.add(box(), Material(emissive=(1e5, 0, 0), alpha_mode="mask", alpha_cutoff=1.5), scale=(1, -1, 0))
+    np.testing.assert_array_equal(sf.scene.world, api.world)
+    got = sf.scene.texture_sets[-1] if len(sf.scene.texture_sets) > 1 else None
+    assert got is not None and (got.emissive, got.alpha_cutoff) == ((1e5, 0.0, 0.0), 1.5)
 
 
 def test_unknown_key_message_lists_allowed_keys():
