@@ -1312,19 +1312,27 @@ class _Loader:
         return self.store.zero_filled(p["attrs"]["POSITION"]) and not _movable(p["attrs"], p["targets"])
 
     def _check_vertex_bytes(self, mesh_defs: list) -> None:
-        """The vertex data the primitives will decode, counted per use (an accessor shared by many
-        primitives, or listed as many targets, is decoded for each) against GltfLimits.vertex_bytes."""
+        """The vertex data the primitives will keep, counted per use (an accessor listed as many
+        targets, or shared by many primitives, is decoded for each; a primitive keeps the vertices
+        its triangles use) against GltfLimits.vertex_bytes, before anything is decoded."""
         limit = max(self.limits.vertex_bytes, 32 * getattr(self, "_total_bytes", 0))
         total = 0
         for d in mesh_defs:
             for p in d["prims"]:
                 if "POSITION" not in p["attrs"] or self._all_zeros(p):  # skipped undecoded
                     continue
+                # the vertices it keeps: those its triangles use, at most its index count — or, to
+                # be unwelded for flat normals (no NORMAL), one per triangle corner (found in review:
+                # 3 vertices, 64 targets and 1.5 M indices had reached 21 GB)
+                v = self.accs[p["attrs"]["POSITION"]].count
+                n = self.accs[p["indices"]].count if p["indices"] >= 0 else v
+                corners = n if p["mode"] in (None, 4) else 3 * max(n - 2, 0)
+                kept = corners if "NORMAL" not in p["attrs"] else min(v, n)
                 for idx in (*p["attrs"].values(), *(j for t in p["targets"] for j in t.values())):
                     acc = self.accs[idx]
                     if acc.decodable:
                         cols, rows = TYPES[acc.type]
-                        total += acc.count * cols * rows * 4
+                        total += kept * cols * rows * 4
                 if total > limit:
                     raise self.error(p["path"], f"the primitives' vertex data (attributes and morph targets, "
                                                 f"counted per use) reaches {total} bytes here, over the limit of "
@@ -1643,6 +1651,11 @@ class _Loader:
             flat = tris.reshape(-1)  # unweld: flat normals need one vertex per triangle corner
             data = {k: a[flat] for k, a in data.items()}
             tris = np.arange(len(flat), dtype=np.int64).reshape(-1, 3)
+        elif len(tris):
+            used = np.unique(tris)  # only the vertices its triangles use: primitives that share one
+            if len(used) < v:  # vertex set (a batch per material) each keep their own part of it
+                data = {k: a[used] for k, a in data.items()}
+                tris = np.searchsorted(used, tris)
         pos = data["pos"]
         v = len(pos)
         with np.errstate(all="ignore"):

@@ -843,6 +843,44 @@ def test_an_accessor_without_a_buffer_view_reads_as_zeros(monkeypatch):
     assert any("identity matrices used" in w for w in asset.warnings), asset.warnings
 
 
+def test_primitives_sharing_a_vertex_set_keep_the_vertices_they_use():
+    """One vertex set, a primitive per material each indexing its own part (a common exporter
+    layout): each primitive's mesh holds the vertices its triangles use, in their places (the loader
+    had rebuilt the whole set for every primitive: 20 s for 1,000 primitives of 20,000 vertices, and
+    counting that per use refused the file; found in review). A primitive to be unwelded for flat
+    normals is counted by its triangle corners (3 vertices, 64 targets and 1.5 M indices had reached
+    21 GB)."""
+    from prepass.assets.gltf_json import GltfLimits
+
+    b = Builder()
+    grid = np.random.default_rng(4).random((4000, 3))
+    pos = b.accessor(grid, 5126, "VEC3", bounds=True)
+    nrm = b.accessor(np.tile([0.0, 0.0, 1.0], (4000, 1)), 5126, "VEC3")
+    prims = []
+    for k in range(400):
+        tri = np.array([10 * k, 10 * k + 3, 10 * k + 7], np.uint32)
+        prims.append({"attributes": {"POSITION": pos, "NORMAL": nrm}, "indices": b.accessor(tri, 5125, "SCALAR")})
+    b.doc["meshes"] = [{"primitives": prims}]
+    b.doc["nodes"] = [{"mesh": 0}]
+    b.doc["scenes"] = [{"nodes": [0]}]
+    asset = _load(b.finish(), limits=GltfLimits(vertex_bytes=1 << 20, zero_fill_bytes=1 << 20))
+    assert len(asset.meshes[0]) == 400
+    for k in (0, 123, 399):
+        m = asset.meshes[0][k].mesh
+        np.testing.assert_allclose(m.positions[m.indices.reshape(-1, 3)][0], grid[[10 * k, 10 * k + 3, 10 * k + 7]],
+                                   rtol=1e-6)
+        assert len(m.positions) == 3
+
+    b = Builder()
+    pos = b.accessor(TRI, 5126, "VEC3", bounds=True)
+    idx = b.accessor(np.tile([0, 1, 2], 500_000).astype(np.uint8), 5121, "SCALAR")
+    b.mesh({"POSITION": pos}, indices=idx)
+    b.doc["meshes"][0]["primitives"][0]["targets"] = [{"POSITION": b.accessor(TRI, 5126, "VEC3", bounds=True)}
+                                                      for _ in range(64)]
+    err = _err(b.finish())
+    assert "counted per use" in str(err) and "GltfLimits.vertex_bytes" in str(err)
+
+
 def _skinned(ibm_stride=None):
     b = Builder()
     pos = b.accessor(TRI, 5126, "VEC3", bounds=True)
