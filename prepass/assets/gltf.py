@@ -1324,10 +1324,12 @@ class _Loader:
                 # the vertices it keeps: those its triangles use, at most its index count — or, to
                 # be unwelded for flat normals (no NORMAL), one per triangle corner (found in review:
                 # 3 vertices, 64 targets and 1.5 M indices had reached 21 GB)
+                if p["mode"] is None or p["mode"] < 4:  # points and lines: skipped undecoded
+                    continue
                 v = self.accs[p["attrs"]["POSITION"]].count
                 n = self.accs[p["indices"]].count if p["indices"] >= 0 else v
-                corners = n if p["mode"] in (None, 4) else 3 * max(n - 2, 0)
-                kept = corners if "NORMAL" not in p["attrs"] else min(v, n)
+                corners = 3 * (n // 3) if p["mode"] == 4 else 3 * max(n - 2, 0)  # (no triangle: skipped)
+                kept = corners if "NORMAL" not in p["attrs"] else min(v, corners)
                 for idx in (*p["attrs"].values(), *(j for t in p["targets"] for j in t.values())):
                     acc = self.accs[idx]
                     if acc.decodable:
@@ -1610,8 +1612,9 @@ class _Loader:
             k = np.arange(max(n - 2, 0))
             tris = np.stack([idx[k + 1], idx[k + 2], np.full(len(k), idx[0] if n else 0)], axis=1) if len(k) else \
                 np.zeros((0, 3), np.int64)
-        if len(tris) == 0:
-            self.warn(f"{path}: no triangles")
+        if len(tris) == 0:  # nothing to draw (and its vertices would all be kept: found in review)
+            self.warn(f"{path}: no triangles; skipped")
+            return None
 
         data = {"pos": pos}
         if "TEXCOORD_0" in attrs:

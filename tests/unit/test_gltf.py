@@ -871,6 +871,20 @@ def test_primitives_sharing_a_vertex_set_keep_the_vertices_they_use():
                                    rtol=1e-6)
         assert len(m.positions) == 3
 
+    # primitives with no triangle (two indices) are skipped rather than keeping the whole set, and
+    # points sharing it are not counted (found in the next review: 200 such primitives had kept 4 M
+    # vertices, and 24 POINTS primitives of 100,000 points had been refused)
+    b = Builder()
+    pos = b.accessor(grid, 5126, "VEC3", bounds=True)
+    two = b.accessor(np.array([0, 1], np.uint32), 5125, "SCALAR")
+    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": pos}, "indices": two} for _ in range(200)]
+                       + [{"attributes": {"POSITION": pos}, "mode": 0} for _ in range(200)]}]
+    b.doc["nodes"] = [{"mesh": 0}]
+    b.doc["scenes"] = [{"nodes": [0]}]
+    asset = _load(b.finish(), limits=GltfLimits(vertex_bytes=1 << 20))
+    assert len(asset.meshes[0]) == 0
+    assert any("no triangles; skipped" in w for w in asset.warnings)  # (the loader caps its warnings)
+
     b = Builder()
     pos = b.accessor(TRI, 5126, "VEC3", bounds=True)
     idx = b.accessor(np.tile([0, 1, 2], 500_000).astype(np.uint8), 5121, "SCALAR")
