@@ -100,7 +100,10 @@ Geometry rules
 * Non-indexed primitives get ``arange`` indices. TRIANGLE_STRIP (5) and
   TRIANGLE_FAN (6) are converted to lists; POINTS/LINES (0-3) are skipped with
   a warning (the GltfMesh then has fewer primitives; ``index`` keeps the file's
-  number); a TRIANGLES count that is not a multiple of 3 loses the tail.
+  number), as is a primitive with no triangle at all; a TRIANGLES count that is not
+  a multiple of 3 loses the tail. A primitive with NORMAL keeps the vertices its
+  triangles use (primitives sharing one vertex set each keep their part, in the
+  Mesh's own numbering).
 * Degenerate triangles are kept (legal). Morph targets are decoded into the
   primitive's ``morph_positions`` / ``morph_normals`` / ``morph_tangents``
   (offsets of the file's own attributes only: generated normals and tangents get
