@@ -1516,15 +1516,16 @@ class _Loader:
                 mesh.append(prim)
         return mesh
 
-    def _influences(self, attrs: dict, path: str) -> tuple:
-        """(V, 4) joints and weights from JOINTS_n / WEIGHTS_n, n = 0, 1, …: with more than one
-        set, each vertex keeps its 4 strongest influences (a warning names the vertices that had
-        more; the weights are renormalised downstream)."""
+    def _influences(self, attrs: dict, path: str, rows=None) -> tuple:
+        """(V, 4) joints and weights from JOINTS_n / WEIGHTS_n, n = 0, 1, … (of vertices ``rows``;
+        None: all): with more than one set, each vertex keeps its 4 strongest influences (a warning
+        names the vertices that had more; the weights are renormalised downstream)."""
         joints, weights = [], []
         k = 0
         while f"JOINTS_{k}" in attrs and f"WEIGHTS_{k}" in attrs:
-            j = self.store.raw(attrs[f"JOINTS_{k}"]).astype(np.int64).reshape(-1, 4)
-            w = self.store.floats(attrs[f"WEIGHTS_{k}"]).astype(np.float64).reshape(-1, 4)
+            j = self.store.raw(attrs[f"JOINTS_{k}"])
+            j = (j if rows is None else j[rows]).astype(np.int64).reshape(-1, 4)
+            w = self.store.floats(attrs[f"WEIGHTS_{k}"], rows).astype(np.float64).reshape(-1, 4)
             if (w < 0).any():
                 raise self.error(f"{path}/attributes/WEIGHTS_{k}", "joint weights must not be negative")
             joints.append(j)
@@ -1597,8 +1598,7 @@ class _Loader:
             return None
         if "JOINTS_0" in attrs and "WEIGHTS_0" not in attrs or "WEIGHTS_0" in attrs and "JOINTS_0" not in attrs:
             attrs = {k: v for k, v in attrs.items() if k not in ("JOINTS_0", "WEIGHTS_0")}
-        pos = self.store.floats(attrs["POSITION"]).astype(np.float64)
-        v = len(pos)
+        v = self.accs[attrs["POSITION"]].count
         if p["indices"] < 0:
             idx = np.arange(v, dtype=np.int64)
         n = len(idx)
@@ -1618,14 +1618,31 @@ class _Loader:
         if len(tris) == 0:  # nothing to draw (and its vertices would all be kept: found in review)
             self.warn(f"{path}: no triangles; skipped")
             return None
+        has_normals = "NORMAL" in attrs
+        # the vertices it keeps, taken from each decoded accessor before anything is converted (a
+        # shared accessor is decoded once; converting it whole per use had let 64 targets of one
+        # sparse 10⁶-vertex accessor reach 1.5 GB — found in review): without NORMAL one vertex per
+        # triangle corner (unwelded for flat normals), else those its triangles use (primitives
+        # sharing one vertex set, a batch per material, each keep their part)
+        if not has_normals:
+            rows = tris.reshape(-1)
+            tris = np.arange(len(rows), dtype=np.int64).reshape(-1, 3)
+        else:
+            used = np.unique(tris)
+            rows = used if len(used) < v else None
+            if rows is not None:
+                tris = np.searchsorted(used, tris)
 
-        data = {"pos": pos}
+        def take(idx):
+            return self.store.floats(idx, rows).astype(np.float64)
+
+        data = {"pos": take(attrs["POSITION"])}
         if "TEXCOORD_0" in attrs:
-            data["uv0"] = self.store.floats(attrs["TEXCOORD_0"]).astype(np.float64)
+            data["uv0"] = take(attrs["TEXCOORD_0"])
         if "TEXCOORD_1" in attrs:
-            data["uv1"] = self.store.floats(attrs["TEXCOORD_1"]).astype(np.float64)
+            data["uv1"] = take(attrs["TEXCOORD_1"])
         if "COLOR_0" in attrs:
-            col = self.store.floats(attrs["COLOR_0"]).astype(np.float64)
+            col = take(attrs["COLOR_0"])
             if col.shape[1] == 3:
                 col = np.concatenate([col, np.ones((len(col), 1))], axis=1)
             if (col < 0).any() or (col > 1).any():
@@ -1633,8 +1650,7 @@ class _Loader:
                 col = np.clip(col, 0.0, 1.0)
             data["color"] = col
         if "JOINTS_0" in attrs:
-            data["joints"], data["weights"] = self._influences(attrs, path)
-        has_normals = "NORMAL" in attrs
+            data["joints"], data["weights"] = self._influences(attrs, path, rows)
         for t, target in enumerate(p["targets"]):  # morph target offsets (unwelded below with the rest)
             for tname, idx in target.items():
                 if tname not in ("POSITION", "NORMAL", "TANGENT"):
@@ -1645,23 +1661,13 @@ class _Loader:
                 if not self.store.available(idx):
                     self.warn(f"{path}/targets/{t}/{tname}: accessor {idx} has no data; the offsets are 0")
                     continue
-                data[f"morph{t}_{tname}"] = self.store.floats(idx).astype(np.float64)[:, :3]
+                data[f"morph{t}_{tname}"] = take(idx)[:, :3]
         if has_normals:
-            data["normal"] = self.store.floats(attrs["NORMAL"]).astype(np.float64)
+            data["normal"] = take(attrs["NORMAL"])
             if "TANGENT" in attrs:
-                data["tangent"] = self.store.floats(attrs["TANGENT"]).astype(np.float64)
+                data["tangent"] = take(attrs["TANGENT"])
         elif "TANGENT" in attrs:
             self.warn(f"{path}/attributes/TANGENT: ignored, because the primitive has no NORMAL")
-
-        if not has_normals and len(tris):
-            flat = tris.reshape(-1)  # unweld: flat normals need one vertex per triangle corner
-            data = {k: a[flat] for k, a in data.items()}
-            tris = np.arange(len(flat), dtype=np.int64).reshape(-1, 3)
-        elif len(tris):
-            used = np.unique(tris)  # only the vertices its triangles use: primitives that share one
-            if len(used) < v:  # vertex set (a batch per material) each keep their own part of it
-                data = {k: a[used] for k, a in data.items()}
-                tris = np.searchsorted(used, tris)
         pos = data["pos"]
         v = len(pos)
         with np.errstate(all="ignore"):

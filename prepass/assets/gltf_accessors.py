@@ -393,10 +393,13 @@ class AccessorStore:
                 self.ctx.warn(f"{acc.path}/{key}: declared {list(declared)} differs from the data "
                               f"{actual.tolist()} (bounds are taken from the data)")
 
-    def floats(self, index: int) -> np.ndarray:
-        """(count, components) float32, normalised integers mapped to [0, 1] / [-1, 1]."""
+    def floats(self, index: int, rows=None) -> np.ndarray:
+        """(count, components) float32, normalised integers mapped to [0, 1] / [-1, 1] — of the
+        elements ``rows`` only (an index array; None: all), taken before the conversion."""
         acc = self.accessors[index]
         raw = self.raw(index)
+        if rows is not None:
+            raw = raw[rows]
         if acc.component_type == 5126:
             return raw.astype(np.float32)
         if not acc.normalized:
