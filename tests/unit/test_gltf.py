@@ -871,6 +871,21 @@ def test_primitives_sharing_a_vertex_set_keep_the_vertices_they_use():
                                    rtol=1e-6)
         assert len(m.positions) == 3
 
+    # a shared accessor converts only the rows a primitive keeps: one sparse 10⁶-vertex POSITION
+    # listed as 64 targets of a 3-index primitive had been converted whole per use (1.5 GB)
+    b = Builder()
+    iv, vv = b.view(np.array([0, 1, 2], "<u4").tobytes()), b.view(TRI.astype("<f4").tobytes())
+    b.doc["accessors"].append({"componentType": 5126, "type": "VEC3", "count": 1_000_000, "min": [0, 0, 0],
+                               "max": [1, 1, 0], "sparse": {"count": 3, "indices": {"bufferView": iv,
+                                                                                    "componentType": 5125},
+                                                            "values": {"bufferView": vv}}})
+    big = len(b.doc["accessors"]) - 1
+    b.mesh({"POSITION": big}, indices=b.accessor(np.array([0, 1, 2], np.uint32), 5125, "SCALAR"))
+    b.doc["meshes"][-1]["primitives"][0]["targets"] = [{"POSITION": big}] * 64
+    prim = _load(b.finish()).meshes[0][0]
+    assert len(prim.mesh.positions) == 3 and prim.morph_positions.shape == (64, 3, 3)
+    np.testing.assert_array_equal(prim.mesh.positions, TRI)
+
     # primitives with no triangle (two indices) are skipped rather than keeping the whole set, and
     # points sharing it are not counted (found in the next review: 200 such primitives had kept 4 M
     # vertices, and 24 POINTS primitives of 100,000 points had been refused)
