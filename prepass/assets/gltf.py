@@ -1526,7 +1526,7 @@ class _Loader:
             j = self.store.raw(attrs[f"JOINTS_{k}"])
             j = (j if rows is None else j[rows]).astype(np.int64).reshape(-1, 4)
             w = self.store.floats(attrs[f"WEIGHTS_{k}"], rows).astype(np.float64).reshape(-1, 4)
-            if (w < 0).any():
+            if (self.store.raw(attrs[f"WEIGHTS_{k}"]) < 0).any():  # every vertex's (the spec's rule), kept or not
                 raise self.error(f"{path}/attributes/WEIGHTS_{k}", "joint weights must not be negative")
             joints.append(j)
             weights.append(w)
@@ -1536,8 +1536,10 @@ class _Loader:
         j, w = np.concatenate(joints, axis=1), np.concatenate(weights, axis=1)
         many = (w > 0).sum(axis=1) > 4
         if many.any():
-            self.warn(f"{path}/attributes/JOINTS_1: {int(many.sum())} of {len(w)} vertices have more than 4 joint "
-                      f"influences (JOINTS_0 … JOINTS_{k - 1}); each keeps its 4 strongest, renormalised")
+            ids = np.arange(len(w)) if rows is None else np.asarray(rows)  # (unwelded rows repeat vertices)
+            self.warn(f"{path}/attributes/JOINTS_1: {len(np.unique(ids[many]))} of {len(np.unique(ids))} vertices have "
+                      f"more than 4 joint influences (JOINTS_0 … JOINTS_{k - 1}); each keeps its 4 strongest, "
+                      "renormalised")
         total = w.sum(axis=1)
         if (np.abs(total - 1.0) > 2e-2).any():  # glTF's sum is over every set
             self.warn(f"{path}/attributes/WEIGHTS_0: weights (over WEIGHTS_0 … WEIGHTS_{k - 1}) do not sum to 1; "

@@ -910,6 +910,30 @@ def test_primitives_sharing_a_vertex_set_keep_the_vertices_they_use():
     assert "counted per use" in str(err) and "GltfLimits.vertex_bytes" in str(err)
 
 
+@pytest.mark.parametrize("negative", [False, True])
+def test_influences_are_counted_per_vertex_and_checked_on_every_vertex(negative):
+    """A primitive without NORMAL is unwelded (a vertex per triangle corner): the "more than 4
+    influences" warning still counts the file's vertices it draws, each once (it had said 6 of 6 for
+    4), and a negative weight is refused on every vertex of the accessor, drawn or not (the spec's
+    rule; a version that converted only the drawn rows had let it pass; both found in review)."""
+    b = Builder()
+    pos = b.accessor(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [5, 5, 5]], np.float32), 5126, "VEC3",
+                     bounds=True)
+    j = np.zeros((5, 4), np.uint8)
+    w0, w1 = np.full((5, 4), 0.15, np.float32), np.full((5, 4), 0.1, np.float32)
+    if negative:
+        w0[4, 0] = -0.5  # vertex 4 is not drawn
+    attrs = {"POSITION": pos, "JOINTS_0": b.accessor(j, 5121, "VEC4", vertex=True),
+             "JOINTS_1": b.accessor(j, 5121, "VEC4", vertex=True), "WEIGHTS_0": b.accessor(w0, 5126, "VEC4"),
+             "WEIGHTS_1": b.accessor(w1, 5126, "VEC4")}
+    b.mesh(attrs, indices=b.accessor(np.array([0, 1, 2, 0, 2, 3]), 5123, "SCALAR"))
+    if negative:
+        assert "joint weights must not be negative" in str(_err(b.finish()))
+        return
+    asset = _load(b.finish())
+    assert any("4 of 4 vertices have more than 4 joint influences" in w for w in asset.warnings), asset.warnings
+
+
 def _skinned(ibm_stride=None):
     b = Builder()
     pos = b.accessor(TRI, 5126, "VEC3", bounds=True)
