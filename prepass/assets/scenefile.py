@@ -406,6 +406,10 @@ class SceneFile:
     path: str | None = None  # the file it came from ("<string>" for parse_scene_text)
     camera_models: dict = field(default_factory=dict)  # the file's [camera_model."name"] models, by name
     animations: object = None  # a glTF file's AnimationPlayer (assets/gltf_animation.py), else None
+    #: every [[object]]'s AnimationPlayer in the file's order (None for an object that is no glTF file
+    #: or has no animations): ``animations`` is the first of them, what ``prepass render --animation``
+    #: and the viewer play; the others are posed from Python (found in review: they had no way in)
+    players: list = field(default_factory=list)
 
     @property
     def aspect(self) -> float:
@@ -864,9 +868,10 @@ class _Builder:
         meshes: dict = {}
         players = [self.add_object(scene, spec, meshes) for spec in objects]
         # `prepass render --animation` and the viewer play the first glTF object that has animations
-        player = next((p for p in players if p is not None and p.names), None)
+        players = [p if p is not None and p.names else None for p in players]
+        player = next((p for p in players if p is not None), None)
         return SceneFile(scene=scene, size=size, renderer=renderer, path=self.path, camera_models=models,
-                         animations=player)
+                         animations=player, players=players)
 
     def check_shadow_distance(self, scene) -> None:
         """A ``shadow_distance`` the file gives must lie beyond the camera's near plane (the renderer

@@ -769,3 +769,30 @@ def test_a_focus_inside_the_lens_is_named_in_either_key_order():
 def test_a_camera_model_that_is_its_own_base_is_named_so():
     with pytest.raises(SceneFileError, match=r"unknown camera model 'a' \(a model cannot be its own base\)"):
         parse_scene_text('[camera_model.a]\nbase = "a"\n')
+
+
+def test_every_animated_gltf_object_has_its_player(shared_assets, tmp_path):
+    """Two animated glTF objects: SceneFile.players holds one player per [[object]] (None for the
+    box), ``animations`` is the first; posing the second moves only its own nodes (only the first
+    had been reachable, found in a parity review)."""
+    model = (shared_assets / "gltf" / "BoxAnimated.gltf").as_posix()
+    path = tmp_path / "two.toml"
+    path.write_text(src(f"""\
+        [[object]]
+        shape = "gltf"
+        path = "{model}"
+        [[object]]
+        shape = "box"
+        [[object]]
+        shape = "gltf"
+        path = "{model}"
+        position = [5, 0, 0]
+        """))
+    sf = load_scene_file(path)
+    first, box, second = sf.players
+    assert box is None and first is sf.animations and second is not None and second is not first
+    before = np.array(sf.scene.world)
+    second.pose(0, 1.3)
+    after = np.array(sf.scene.world)
+    moved = np.flatnonzero(np.abs(after - before).max(axis=(1, 2)) > 0)
+    assert len(moved) > 0 and (after[moved, 0, 3] > 2.0).all()  # only objects of the second (x ≈ 5)
