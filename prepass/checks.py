@@ -28,6 +28,14 @@ def real_number(value) -> float:
         return float("nan")
 
 
+def real_or_none(value) -> float | None:
+    """:func:`real_number` of ``value``, or None where it is no number at all (a string, a bool, a
+    sequence) — a NaN float stays NaN, for the caller's range check to refuse: the callers that
+    say "must be a number" before "must be in [lo, hi]"."""
+    x = real_number(value)
+    return None if x != x and not isinstance(value, (float, np.floating)) else x
+
+
 def is_choice(value, choices) -> bool:
     """``value`` is one of the strings ``choices`` (an array is none: numpy's == would answer for
     ``in`` element by element, and a one-element array passed)."""

@@ -624,6 +624,7 @@ class _Loader:
         self.max_texture_size = max_texture_size
         self.warnings: list[str] = []
         self._dropped = 0
+        self._total_bytes = 0  # of the buffers loaded (the budgets scale with it)
         self.ctx = Ctx(file, limits, self.warn)
         self.where = ""
 
@@ -672,7 +673,7 @@ class _Loader:
         self.accs: list[AccessorDef] = [parse_accessor(n, i, self.views, self.limits)
                                         for i, n in enumerate(arrays["accessors"])]
         self.store = AccessorStore(self.ctx, self.buffers, self.views, self.accs,
-                                   max(self.limits.zero_fill_bytes, 16 * getattr(self, "_total_bytes", 0)))
+                                   max(self.limits.zero_fill_bytes, 16 * self._total_bytes))
         self.samplers = [self._sampler(n) for n in arrays["samplers"]]
         image_defs = [self._image_def(n, i) for i, n in enumerate(arrays["images"])]
         asset.textures = [self._texture(n) for n in arrays["textures"]]
@@ -686,7 +687,7 @@ class _Loader:
         self._check_vertex_bytes(mesh_defs)
         self.store.tied = {i for d in mesh_defs for p in d["prims"]
                            if "POSITION" in p["attrs"] and self.accs[p["attrs"]["POSITION"]].view >= 0
-                           for i in (*p["attrs"].values(), *(j for t in p["targets"] for j in t.values()))}
+                           for i in _vertex_accessors(p)}
         asset.nodes = [self._node(n, i) for i, n in enumerate(arrays["nodes"])]
         _trs_matrices(asset.nodes)
         self._hierarchy(arrays["nodes"], asset.nodes)
@@ -884,7 +885,7 @@ class _Loader:
             if len(data) != length:
                 raise node.err("byteLength", f"byteLength {length} does not match the data ({len(data)} bytes)")
             buf.data = data
-        self._total_bytes = getattr(self, "_total_bytes", 0) + length
+        self._total_bytes += length
         if self._total_bytes > self.limits.total_buffer_bytes:
             raise node.err(None, f"buffers total {self._total_bytes} bytes, over the limit of "
                                  f"{self.limits.total_buffer_bytes}")
@@ -1318,22 +1319,20 @@ class _Loader:
         """The vertex data the primitives will keep, counted per use (an accessor listed as many
         targets, or shared by many primitives, is decoded for each; a primitive keeps the vertices
         its triangles use) against GltfLimits.vertex_bytes, before anything is decoded."""
-        limit = max(self.limits.vertex_bytes, 32 * getattr(self, "_total_bytes", 0))
+        limit = max(self.limits.vertex_bytes, 32 * self._total_bytes)
         total = 0
         for d in mesh_defs:
             for p in d["prims"]:
-                if "POSITION" not in p["attrs"] or self._all_zeros(p):  # skipped undecoded
-                    continue
+                if "POSITION" not in p["attrs"] or p["mode"] < 4 or self._all_zeros(p):  # skipped undecoded
+                    continue  # (no POSITION, points and lines, all zeros)
                 # the vertices it keeps: those its triangles use, at most its index count — or, to
                 # be unwelded for flat normals (no NORMAL), one per triangle corner (found in review:
                 # 3 vertices, 64 targets and 1.5 M indices had reached 21 GB)
-                if p["mode"] is None or p["mode"] < 4:  # points and lines: skipped undecoded
-                    continue
                 v = self.accs[p["attrs"]["POSITION"]].count
                 n = self.accs[p["indices"]].count if p["indices"] >= 0 else v
                 corners = 3 * (n // 3) if p["mode"] == 4 else 3 * max(n - 2, 0)  # (no triangle: skipped)
                 kept = corners if "NORMAL" not in p["attrs"] else min(v, corners)
-                for idx in (*p["attrs"].values(), *(j for t in p["targets"] for j in t.values())):
+                for idx in _vertex_accessors(p):
                     acc = self.accs[idx]
                     if acc.decodable:
                         cols, rows = TYPES[acc.type]
@@ -1865,6 +1864,11 @@ class _Loader:
         if not np.isfinite(lo).all():
             return None
         return lo, hi
+
+
+def _vertex_accessors(p: dict):
+    """The accessors of a primitive def's attributes and morph targets (per use: repeats kept)."""
+    return (*p["attrs"].values(), *(j for t in p["targets"] for j in t.values()))
 
 
 def _movable(attrs: dict, targets: list) -> bool:

@@ -34,7 +34,7 @@ import operator
 
 import numpy as np
 
-from ..checks import real_number
+from ..checks import real_or_none
 from ..errors import ParameterError
 from ..scene.mesh import Mesh
 from .tangents import compute_tangents, image_v, orthogonalize_tangents
@@ -53,8 +53,8 @@ MAX_SIZE = 1e18
 
 
 def _positive(value, name: str) -> float:
-    number = real_number(value)  # a 0-d array as a number; NaN for strings, bools, sequences
-    if math.isnan(number) and not isinstance(value, (float, np.floating)):
+    number = real_or_none(value)  # a 0-d array as a number; None for strings, bools, sequences
+    if number is None:
         raise ParameterError(f"{name} must be a positive number, got {value!r}")
     value = number
     if not (math.isfinite(value) and value > 0.0):

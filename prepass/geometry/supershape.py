@@ -54,7 +54,7 @@ import operator
 
 import numpy as np
 
-from ..checks import real_number
+from ..checks import real_or_none
 from ..errors import ParameterError
 from ..scene.mesh import Mesh
 from .primitives import check_vertex_count
@@ -71,8 +71,8 @@ _PARAM_NAMES = ("m", "a", "b", "n1", "n2", "n3")
 
 
 def _finite_real(value, name: str) -> float:
-    number = real_number(value)  # (checks.py: the same numbers as everywhere; a Decimal had been refused)
-    if math.isnan(number) and not isinstance(value, (float, np.floating)):
+    number = real_or_none(value)  # (checks.py: the same numbers as everywhere; a Decimal had been refused)
+    if number is None:
         raise ParameterError(f"{name} must be a real number, got {value!r}")
     value = number
     if not math.isfinite(value):

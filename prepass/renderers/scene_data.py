@@ -2,11 +2,11 @@
 
 Static data (every mesh concatenated into one vertex and one index buffer,
 the light-volume meshes, material textures — those in renderers/textures.py's
-TextureCache) is uploaded once and re-uploaded only when it changes. Per frame, ``update`` runs the scene system with numpy
-and no per-object Python: the SceneTree brings world matrices up to date, the
-SpatialGraph culls the objects against the view frustum, the RenderQueue sorts
-the visible ones by (texture set and mirroring, mesh, depth front-to-back) into instanced
-draws — then exactly one buffer per kind of data is written: the view
+TextureCache) is uploaded once and re-uploaded only when it changes. Per frame,
+``update`` runs the scene system with numpy and no per-object Python: the
+SceneTree brings world matrices up to date, the SpatialGraph culls the objects
+against the view frustum, the RenderQueue sorts the visible ones by (texture set
+and mirroring, mesh, depth front-to-back) into instanced draws — then exactly one buffer per kind of data is written: the view
 uniform, the instance buffer (visible objects, in draw order), and one light
 buffer per light type.
 

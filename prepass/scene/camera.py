@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..checks import is_choice, real_array, real_number
+from ..checks import is_choice, real_array, real_number, real_or_none
 from ..errors import ParameterError
 from .tree import WORLD_LIMIT
 
@@ -224,8 +224,8 @@ def parse_shutter(value) -> float:
 
 
 def _number(value, name: str, lo: float, hi: float, unit: str = "", why: str = "") -> float:
-    x = real_number(value)  # NaN for a string or a bool ("2.8" had passed as f/2.8, True as f/1)
-    if np.isnan(x) and not isinstance(value, (float, np.floating)):
+    x = real_or_none(value)  # None for a string or a bool ("2.8" had passed as f/2.8, True as f/1)
+    if x is None:
         raise ParameterError(f"camera {name} must be a number, got {value!r}")
     if not np.isfinite(x) or not (lo <= x <= hi):
         raise ParameterError(f"camera {name} must be in [{lo:g}, {hi:g}]{unit}{why}, got {value!r}")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...checks import real_number
+from ...checks import real_or_none
 from ...errors import ParameterError
 from ...frame.base import RenderPass
 from ...gpu.buffers import bind_entries
@@ -38,8 +38,8 @@ def physical_camera(camera):
 def check_range(name: str, value, lo, hi, allow_none: bool = False):
     if value is None and allow_none:
         return
-    x = real_number(value)  # a 0-d array as a number; NaN for strings and bools
-    if np.isnan(x) and not isinstance(value, (float, np.floating)):
+    x = real_or_none(value)  # a 0-d array as a number; None for strings and bools
+    if x is None:
         raise ParameterError(f"{name} must be a number, got {value!r}")
     if not (np.isfinite(x) and lo <= x <= hi):
         raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
