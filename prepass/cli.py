@@ -134,7 +134,8 @@ def main():
 @click.option("--iso", default=None, help="Sensor sensitivity, 10–204800.")
 @click.option("--focus", default=None, help="Focus distance in metres (default: the distance to the camera target).")
 @click.option("--animation", default=None,
-              help="glTF models: pose the model with this animation (its name or index) at --time.")
+              help="glTF models: pose the model with this animation (its name or index) at --time; in a scene "
+                   "file, every glTF object that has it.")
 @click.option("--time", "anim_time", default=None,
               help="glTF models: seconds into --animation, e.g. 0.5 or 1/24 (default 0; wraps around its duration).")
 @click.option("--blend", "blend", default=None,
@@ -149,11 +150,10 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     --camera-model, --aperture, --shutter, --iso and --focus override the scene's camera (and make it
     a physical one: exposure from aperture, shutter and ISO; depth of field; motion blur).
     --animation and --time pose a glTF model (its nodes and skinned meshes) at a time of one of its
-    animations (in a scene file: its first glTF object that has animations); --blend mixes in a
-    second animation."""
+    animations (in a scene file: every glTF object that has an animation of that name or index);
+    --blend mixes in a second animation."""
     from .api import render_to_file, with_camera
     from .assets.images import check_output_path
-    from .scene.animation import seconds
 
     size = _parse_size(size)
     try:
@@ -163,28 +163,7 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
         if renderer is None:  # the scene file's renderer, checked as --renderer is
             _check_view(view, sf.renderer, int(msaa))
         if animation is not None or anim_time is not None:
-            if sf.animations is None:
-                raise ParameterError("--animation and --time pose glTF models: the scene has none with animations "
-                                     "(a .gltf/.glb file, or a scene file's first glTF object that has some)")
-            if not sf.animations.names:
-                raise ParameterError(f"--animation and --time pose a model by one of its animations: "
-                                     f"{scene or 'the scene'} has none")
-            if animation is None:
-                raise ParameterError("--time needs --animation (the name or index of one of the model's animations: "
-                                     + ", ".join(repr(n) for n in sf.animations.names) + ")")
-            t = anim_time if anim_time is not None else 0.0
-            with _flags({"is not in the asset": "--animation"}):
-                sf.animations.index(animation)
-            with _flags({"animation time": "--time"}):
-                seconds(t)
-            if blend is None:
-                sf.animations.pose(animation, t)
-            else:
-                other, other_t, w = _parse_blend(blend, t, sf.animations.names)
-                with _flags({"is not in the asset": "--blend", "animation time": "--blend"}):
-                    sf.animations.index(other)
-                    seconds(other_t)
-                sf.animations.pose_blend([(animation, t, 1.0 - w), (other, other_t, w)])
+            _pose_animation(sf, scene, animation, anim_time, blend)
         elif blend is not None:
             raise ParameterError("--blend needs --animation (the animation it is blended with)")
         _apply_screen_space(sf.scene, "ssao", ssao, ssao_radius, ssao_resolution)
@@ -249,6 +228,64 @@ def _check_view(view: str, renderer: str | None, msaa: int) -> None:
         at = f" with --msaa {msaa}" if msaa != 1 else ""
         raise ParameterError(f"--output {view}: renderer {renderer!r} has no {view} buffer; its --output views{at}: "
                              f"{', '.join(views)}")
+
+
+def _pose_animation(sf, scene, animation, anim_time, blend) -> None:
+    """--animation/--time/--blend: pose every glTF object of ``sf`` that has ``animation`` (a name, or
+    an index into each object's own list) at --time, blended with --blend's animation where given.
+    An animated object without it keeps its rest pose (said on stderr); none having it, or one that
+    has it lacking --blend's animation, is a ParameterError naming the flag and the objects'
+    animations (found in review: only the scene file's first animated object could be posed)."""
+    from .assets.gltf_animation import pose_players
+    from .scene.animation import seconds
+
+    animated = [(i, p) for i, p in enumerate(sf.players) if p is not None and p.names]
+    if not animated:
+        model = str(sf.path or "").lower().endswith((".gltf", ".glb"))
+        what = "has none" if model else "has no glTF object with animations"
+        raise ParameterError(f"--animation and --time pose glTF models by one of their animations: "
+                             f"{scene or 'the scene'} {what}")
+    one = len(animated) == 1  # one animated model: its own message, as the player words it
+
+    def label(i):
+        return "the model" if one else f"[[object]] {i + 1}"
+
+    listing = "; ".join(f"{label(i)}: " + ", ".join(repr(n) for n in p.names) for i, p in animated)
+    if animation is None:
+        raise ParameterError(f"--time needs --animation (the name or index of an animation: {listing})")
+    t = anim_time if anim_time is not None else 0.0
+    with _flags({"animation time": "--time"}):
+        seconds(t)
+
+    def missing(p, name) -> ParameterError | None:
+        try:
+            p.index(name)
+        except ParameterError as exc:
+            return exc
+        return None
+
+    chosen = [(i, p) for i, p in animated if missing(p, animation) is None]
+    if one and not chosen:
+        raise ParameterError(f"--animation: {missing(animated[0][1], animation)}")
+    if not chosen:
+        raise ParameterError(f"--animation: no glTF object has an animation {animation!r} (their animations: "
+                             f"{listing}; an index counts in each object's own list)")
+    for i, p in animated:
+        if (i, p) not in chosen:
+            click.echo(f"note: --animation {animation!r}: {label(i)} has no such animation; it keeps its rest pose",
+                       err=True)
+    if blend is None:
+        pose_players([p for _, p in chosen], animation, t)
+        return
+    other, other_t, w = _parse_blend(blend, t, sorted({n for _, p in chosen for n in p.names}))
+    with _flags({"animation time": "--blend"}):
+        seconds(other_t)
+    for i, p in chosen:
+        exc = missing(p, other)
+        if exc is not None:
+            raise ParameterError(f"--blend: {exc}" if one else f"--blend: {label(i)}: {exc}")
+    for _, p in chosen:
+        p.pose_blend([(animation, t, 1.0 - w), (other, other_t, w)])
 
 
 def _parse_blend(text: str, default_time, names=()):

@@ -400,4 +400,4 @@ def scene_from_gltf(path, size=(1280, 720), max_texture_size: int | None = None)
                                      (1.0, 0.97, 0.92), 4.0)
         scene.lights.add_directional((0.6, -0.3, 0.5), (0.6, 0.7, 0.9), 1.0)
     return SceneFile(scene=scene, size=tuple(size), renderer="lightprepass", path=str(Path(path)),
-                     animations=added["player"])
+                     animations=added["player"], players=[added["player"]])

@@ -407,8 +407,8 @@ class SceneFile:
     camera_models: dict = field(default_factory=dict)  # the file's [camera_model."name"] models, by name
     animations: object = None  # a glTF file's AnimationPlayer (assets/gltf_animation.py), else None
     #: every [[object]]'s AnimationPlayer in the file's order (None for an object that is no glTF file
-    #: or has no animations): ``animations`` is the first of them, what ``prepass render --animation``
-    #: and the viewer play; the others are posed from Python (found in review: they had no way in)
+    #: or has no animations): ``prepass render --animation`` poses each that has the animation;
+    #: ``animations`` is the first of them, what the viewer plays
     players: list = field(default_factory=list)
 
     @property
@@ -867,7 +867,7 @@ class _Builder:
                 self.attribute(e, ("particles", i), [k for k in _PARTICLE_KEYS if k in particles_tables[i]])
         meshes: dict = {}
         players = [self.add_object(scene, spec, meshes) for spec in objects]
-        # `prepass render --animation` and the viewer play the first glTF object that has animations
+        # the viewer plays the first glTF object that has animations (`prepass render --animation` all)
         players = [p if p is not None and p.names else None for p in players]
         player = next((p for p in players if p is not None), None)
         return SceneFile(scene=scene, size=size, renderer=renderer, path=self.path, camera_models=models,

@@ -291,7 +291,7 @@ def test_cli_renders_an_animation_frame(shared_assets, tmp_path):
     bad = run(main, ["render", fox, "--time", "1", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "--time needs --animation" in bad.output
     bad = run(main, ["render", "--animation", "0", "-o", str(tmp_path / "x.png")])
-    assert bad.exit_code == 2 and "pose glTF models: the scene has none" in bad.output
+    assert bad.exit_code == 2 and "the scene has no glTF object with animations" in bad.output
     # --blend: weight 0 is the --animation alone; a blend differs from both and equals the API's
     same, mixed = tmp_path / "same.png", tmp_path / "mixed.png"
     for out, spec in ((same, "Run@0.2=0"), (mixed, "Run@0.2=0.5")):
@@ -468,6 +468,70 @@ position = [10.0, 0.0, 0.0]
     res = run(main, ["render", str(toml), "--animation", "Walk", "--time", "0.3", "-o", str(walk)])
     assert res.exit_code == 0, res.output
     assert np.abs(np.asarray(Image.open(rest), int) - np.asarray(Image.open(walk))).max() > 50
+
+
+def test_the_cli_poses_every_scene_file_object_that_has_the_animation(shared_assets, tmp_path):
+    """`prepass render SCENE.toml --animation Walk --time 0.3` poses every glTF object with a 'Walk'
+    (two foxes), says on stderr that the animated box without one keeps its rest pose, and draws
+    what the API draws with each of those players posed there (found in review: only the file's
+    first animated object could be posed). An animation no object has names every object's."""
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from prepass import render
+    from prepass.assets.scenefile import load_scene_file
+    from prepass.cli import main
+
+    toml = tmp_path / "foxes.toml"
+    fox = (shared_assets / "gltf" / "Fox.gltf").as_posix()
+    box = (shared_assets / "gltf" / "BoxAnimated.gltf").as_posix()
+    toml.write_text(f"""
+[render]
+size = [96, 64]
+[camera]
+position = [200.0, 150.0, 250.0]
+target = [0.0, 40.0, 0.0]
+[[light]]
+type = "directional"
+direction = [-0.3, -1.0, -0.5]
+intensity = 3.0
+[[object]]
+shape = "gltf"
+path = "{fox}"
+position = [-60.0, 0.0, 0.0]
+[[object]]
+shape = "gltf"
+path = "{box}"
+scale = 20.0
+[[object]]
+shape = "gltf"
+path = "{fox}"
+position = [60.0, 0.0, 0.0]
+""")
+    run = CliRunner().invoke
+    out = tmp_path / "walk.png"
+    res = run(main, ["render", str(toml), "--animation", "Walk", "--time", "0.3", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "[[object]] 2 has no such animation; it keeps its rest pose" in res.stderr
+    got = np.asarray(Image.open(out))
+
+    sf = load_scene_file(str(toml))
+    first = render(sf.scene, size=(96, 64))["color"]
+    sf.players[0].pose("Walk", 0.3)
+    one = render(sf.scene, size=(96, 64))["color"]
+    sf.players[2].pose("Walk", 0.3)
+    both = render(sf.scene, size=(96, 64))["color"]
+    assert np.array_equal(got, both[..., :got.shape[-1]])
+    # each fox's pose shows: the first moved the image, the second moved it again
+    assert np.abs(first.astype(int) - one).max() > 50 and np.abs(one.astype(int) - both).max() > 50
+
+    bad = run(main, ["render", str(toml), "--animation", "Jump", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "no glTF object has an animation 'Jump'" in bad.stderr
+    assert "[[object]] 1: 'Survey', 'Walk', 'Run'; [[object]] 2: " in bad.stderr
+    bad = run(main, ["render", str(toml), "--animation", "Walk", "--blend", "Nosuch=0.5", "-o",
+                     str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "--blend: [[object]] 1: animation 'Nosuch' is not in the asset" in bad.stderr
+    assert not (tmp_path / "x.png").exists()
 
 
 @pytest.mark.parametrize("interpolation", ["STEP", "LINEAR", "CUBICSPLINE"])
