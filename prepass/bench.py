@@ -630,6 +630,8 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     if scene_file is not None:
         sc = scene_file.scene
         jobs = [Job(scene, len(sc.lights), lambda sc=sc: sc, size)]
+        if getattr(scene_file, "msaa", 1) != 1:  # (the traffic estimate describes single-sampled frames)
+            log(f"note: the bench draws 1 sample per pixel; the file's [render] msaa = {scene_file.msaa} is not used")
     else:
         counts = SCENES[scene] if counts is None else tuple(counts)
         for c in counts:

@@ -105,8 +105,9 @@ def main():
 @click.option("--size", default=None, help="WIDTHxHEIGHT; default: the scene's [render] size, else 1280x720.")
 @click.option("--renderer", type=click.Choice(["lightprepass", "forward", "deferred"]), default=None,
               help="Overrides the scene's [render] renderer (default lightprepass).")
-@click.option("--msaa", type=click.Choice(["1", "4"]), default="1", show_default=True,
-              help="Samples per pixel (lightprepass: multisampled material pass; forward; not deferred).")
+@click.option("--msaa", type=click.Choice(["1", "4"]), default=None,
+              help="Samples per pixel (lightprepass: multisampled material pass; forward; not deferred); default: "
+                   "the scene's [render] msaa, else 1.")
 @click.option("--output", "view", type=click.Choice(["color", "normals", "depth", "lightbuffer", "ao", "cascades",
                                                     "shadowatlas"]), default="color",
               show_default=True, help="The final image, a viewable intermediate buffer (ao: the screen-space "
@@ -158,10 +159,11 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     size = _parse_size(size)
     try:
         check_output_path(out)
-        _check_view(view, renderer, int(msaa))
+        _check_view(view, renderer, int(msaa or 1))
         sf = load_scene(scene, size)
-        if renderer is None:  # the scene file's renderer, checked as --renderer is
-            _check_view(view, sf.renderer, int(msaa))
+        msaa = _scene_msaa(msaa, renderer or sf.renderer, sf)
+        if renderer is None or msaa != 1:  # the scene file's renderer and MSAA, checked as the flags are
+            _check_view(view, renderer or sf.renderer, msaa)
         if animation is not None or anim_time is not None:
             _pose_animation(sf, scene, animation, anim_time, blend)
         elif blend is not None:
@@ -175,16 +177,30 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
                         iso=_camera_number(iso, "--iso"), focus_distance=_camera_number(focus, "--focus"))
         t0 = time.perf_counter()
         result = render_to_file(sf.scene, out, size=size or sf.size, renderer=renderer or sf.renderer,
-                                view=view, adapter=adapter, msaa=int(msaa))
+                                view=view, adapter=adapter, msaa=msaa)
         dt = time.perf_counter() - t0
     except (PrepassError, OSError) as exc:  # OSError: the output could not be written (disk full, permissions)
         _fail(exc)
     from .api import get_renderer
 
-    gpu = get_renderer(renderer or sf.renderer, adapter, int(msaa)).gpu
+    gpu = get_renderer(renderer or sf.renderer, adapter, msaa).gpu
     w, h = result.size
     _echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
 
+
+def _scene_msaa(msaa, renderer: str, sf) -> int:
+    """--msaa if given, else the scene's [render] msaa — at 1 for a renderer without MSAA (a
+    ``--renderer deferred`` over a file that asks for 4; said on stderr)."""
+    from .renderers import RENDERERS
+
+    if msaa is not None:
+        return int(msaa)
+    samples = int(getattr(sf, "msaa", 1))
+    if samples != 1 and not RENDERERS[renderer].MSAA_PASSES:
+        click.echo(f"note: the {renderer} renderer has no MSAA: the scene's [render] msaa = {samples} is not used",
+                   err=True)
+        return 1
+    return samples
 
 @contextlib.contextmanager
 def _flags(words: dict):
@@ -339,7 +355,8 @@ def _apply_screen_space(scene, what: str, on, radius, resolution=None) -> None:
 @click.option("--size", default=None, help="Window size WIDTHxHEIGHT; default: the scene's [render] size, else 1280x720.")
 @click.option("--renderer", type=click.Choice(["lightprepass", "forward", "deferred"]), default=None,
               help="The renderer to start with (switchable in the window).")
-@click.option("--msaa", type=click.Choice(["1", "4"]), default="1", show_default=True)
+@click.option("--msaa", type=click.Choice(["1", "4"]), default=None,
+              help="Samples per pixel to start with; default: the scene's [render] msaa, else 1.")
 @click.option("--screenshot", default=None, type=click.Path(dir_okay=False),
               help="No window: draw the viewer (picture and panel) offscreen and write it to this PNG.")
 @click.option("--no-ui", "no_ui", is_flag=True, help="Hide the panel.")
@@ -365,15 +382,16 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
                 raise ParameterError(f"--screenshot writes a PNG: give a .png path, got {screenshot!r}")
             check_output_path(screenshot, "--screenshot")
         sf = load_scene(scene, size)
-        if (renderer or sf.renderer) == "deferred" and int(msaa) != 1:  # as render refuses it (the window's
-            raise ParameterError("--msaa 4: the deferred renderer has no MSAA (docs/renderers.md); "  # switch drops it)
-                                 "use --renderer lightprepass or forward, or --msaa 1")
+        if (renderer or sf.renderer) == "deferred" and msaa not in (None, "1"):  # as render refuses it (the
+            raise ParameterError("--msaa 4: the deferred renderer has no MSAA (docs/renderers.md); "  # window's
+                                 "use --renderer lightprepass or forward, or --msaa 1")  # switch drops it)
+        msaa = _scene_msaa(msaa, renderer or sf.renderer, sf)
         canvas = None
         if screenshot:
             from rendercanvas.offscreen import RenderCanvas
 
             canvas = RenderCanvas(size=size or sf.size)
-        v = Viewer(sf, renderer=renderer or sf.renderer, size=size, adapter=adapter, msaa=int(msaa),
+        v = Viewer(sf, renderer=renderer or sf.renderer, size=size, adapter=adapter, msaa=msaa,
                    canvas=canvas, ui=not no_ui)
         if screenshot:
             canvas.draw()  # the panel sizes itself in its first frame

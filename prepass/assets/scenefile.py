@@ -23,6 +23,12 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
     ``renderer = "lightprepass"``
         One of :data:`RENDERERS`: ``"lightprepass"``, ``"forward"``,
         ``"deferred"``. Default ``"lightprepass"``.
+    ``msaa = 1``
+        Samples per pixel, 1 or 4 (lightprepass: a multisampled material
+        pass over the single-sampled light buffer; forward; the deferred
+        renderer has none, docs/renderers.md). ``--msaa`` overrides it; a
+        ``--renderer deferred`` draws a file's 4 at 1 (said on stderr).
+        Default ``1``.
     ``ambient = [r, g, b]``
         Uniform ambient radiance in cd/m² (each ≥ 0); it lights every surface
         as ``ambient × albedo``. Default ``[0, 0, 0]``.
@@ -365,7 +371,7 @@ LIGHT_TYPES = ("directional", "point", "spot")
 SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 
 _TOP_KEYS = ("render", "camera", "camera_model", "light", "object", "particles")
-_RENDER_KEYS = ("size", "renderer", "ambient", "background", "ev100", "shadows", "shadow_atlas", "shadow_budget",
+_RENDER_KEYS = ("size", "renderer", "msaa", "ambient", "background", "ev100", "shadows", "shadow_atlas", "shadow_budget",
                 "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance", "cascade_blend",
                 "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps", "ssao_resolution",
                 "ssgi", "ssgi_radius", "ssgi_falloff", "ssgi_strength", "ssgi_slices", "ssgi_steps", "ssgi_resolution")
@@ -403,6 +409,7 @@ class SceneFile:
     scene: Scene
     size: tuple[int, int] = DEFAULT_SIZE  # output (width, height) in pixels
     renderer: str = "lightprepass"  # one of RENDERERS
+    msaa: int = 1  # samples per pixel of the renderers with MSAA ([render] msaa)
     path: str | None = None  # the file it came from ("<string>" for parse_scene_text)
     camera_models: dict = field(default_factory=dict)  # the file's [camera_model."name"] models, by name
     animations: object = None  # a glTF file's AnimationPlayer (assets/gltf_animation.py), else None
@@ -840,7 +847,7 @@ class _Builder:
     # -- sections ---------------------------------------------------------------
     def build(self, data: dict) -> SceneFile:
         self.known(data, (), _TOP_KEYS, "the top level")
-        size, renderer, scene_kw = self.render(data.get("render", {}))
+        size, renderer, msaa, scene_kw = self.render(data.get("render", {}))
         models = self.camera_models(data.get("camera_model", {}))
         camera = self.camera(data.get("camera", {}), models)
         if getattr(camera, "physical", False) and "ev100" in scene_kw:
@@ -870,7 +877,7 @@ class _Builder:
         # the viewer plays the first glTF object that has animations (`prepass render --animation` all)
         players = [p if p is not None and p.names else None for p in players]
         player = next((p for p in players if p is not None), None)
-        return SceneFile(scene=scene, size=size, renderer=renderer, path=self.path, camera_models=models,
+        return SceneFile(scene=scene, size=size, renderer=renderer, msaa=msaa, path=self.path, camera_models=models,
                          animations=player, players=players)
 
     def check_shadow_distance(self, scene) -> None:
@@ -902,13 +909,23 @@ class _Builder:
         renderer = "lightprepass"
         if "renderer" in t:
             renderer = self.choice(t["renderer"], kp + ("renderer",), RENDERERS, "renderer")
+        msaa = 1
+        if "msaa" in t:
+            msaa = self.integer(t["msaa"], kp + ("msaa",), 1, 4)
+            if msaa not in (1, 4):
+                self.fail(kp + ("msaa",), f"must be 1 or 4 samples per pixel, got {msaa}")
+            from ..renderers import RENDERERS as CLASSES  # (here: the renderers import the GPU modules)
+
+            if msaa != 1 and not CLASSES[renderer].MSAA_PASSES:
+                self.fail(kp + ("msaa",), f"the {renderer} renderer has no MSAA (docs/renderers.md): use msaa = 1, "
+                                          "or renderer = \"lightprepass\" or \"forward\"")
         kw = {}
         for k in ("ambient", "background"):
             if k in t:
                 kw[k] = self.vector(t[k], kp + (k,), 3, lo=0.0)
         if "ev100" in t:
             kw["ev100"] = self.number(t["ev100"], kp + ("ev100",), *EV100_RANGE)
-        return size, renderer, kw
+        return size, renderer, msaa, kw
 
     def shadow_options(self, t) -> dict:
         """The [render] shadow keys as overrides of the shadow passes' options (LightSet.shadow_options)."""

@@ -103,8 +103,12 @@ MAX_SETTLE_FRAMES = 240
 
 
 class Viewer:
-    def __init__(self, scene_file, renderer: str = "lightprepass", size=None, adapter: str | None = None,
-                 msaa: int = 1, canvas=None, ui: bool = True, title: str = "prepass"):
+    def __init__(self, scene_file, renderer: str | None = None, size=None, adapter: str | None = None,
+                 msaa: int | None = None, canvas=None, ui: bool = True, title: str = "prepass"):
+        """Show ``scene_file`` (a SceneFile, or a Scene: the default size, renderer and MSAA) with
+        ``renderer`` and ``msaa`` — default: the file's [render] renderer and msaa (found in review:
+        the file's renderer had been dropped for lightprepass, which ``prepass view`` had not) —
+        in ``canvas`` (default: a window) at ``size`` (default: the file's)."""
         from ..gpu import get_gpu
         from ..renderers import RENDERERS
         from ..scene.camera import CAMERA_MODELS
@@ -113,10 +117,14 @@ class Viewer:
         from ..assets.scenefile import SceneFile
         from ..scene import Scene
 
-        if not isinstance(renderer, str) or renderer not in RENDERERS:
-            raise ParameterError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
         if isinstance(scene_file, Scene):  # a scene built in code: the default size and renderer
             scene_file = SceneFile(scene_file)
+        if renderer is None:
+            renderer = getattr(scene_file, "renderer", "lightprepass")
+        if not isinstance(renderer, str) or renderer not in RENDERERS:
+            raise ParameterError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
+        if msaa is None:  # the file's, where the renderer has MSAA (deferred: 1, as below)
+            msaa = getattr(scene_file, "msaa", 1)
         if not isinstance(getattr(scene_file, "scene", None), Scene):
             raise ParameterError(f"the viewer shows a Scene or a SceneFile (prepass.load_scene_file), got "
                                  f"{type(scene_file).__name__}")

@@ -307,6 +307,52 @@ def test_deferred_with_msaa_exits_2_without_output(tmp_path, ext):
     assert listing(tmp_path) == [out.name]
 
 
+@pytest.mark.usefixtures("gpu")
+def test_a_scene_files_msaa_is_the_default_of_render_and_view(tmp_path):
+    """[render] msaa = 4 renders as --msaa 4 does on the same file without it (bit-identical, and
+    unlike 1×); --msaa 1 overrides it; --renderer deferred draws it at 1 and says so; a Viewer of
+    the file starts with its renderer and samples."""
+    body = """[render]
+size = [64, 48]
+{msaa}
+[camera]
+position = [2.0, 1.5, 3.0]
+target = [0.0, 0.0, 0.0]
+[[light]]
+type = "directional"
+direction = [-0.3, -1.0, -0.5]
+intensity = 3.0
+[[object]]
+shape = "box"
+rotation_deg = [0.0, 30.0, 0.0]
+"""
+    four, plain = tmp_path / "four.toml", tmp_path / "plain.toml"
+    four.write_text(body.format(msaa="msaa = 4"))
+    plain.write_text(body.format(msaa=""))
+    outs = {}
+    for name, args in (("file", [four]), ("flag", [plain, "--msaa", "4"]), ("one", [plain]),
+                       ("override", [four, "--msaa", "1"])):
+        outs[name] = tmp_path / f"{name}.png"
+        assert_ok(invoke("render", *args, "-o", outs[name]))
+    px = {k: png_info(v)[3].astype(int) for k, v in outs.items()}
+    assert np.array_equal(px["file"], px["flag"]) and np.array_equal(px["override"], px["one"])
+    assert np.abs(px["file"] - px["one"]).max() > 20  # the box's edges are resolved differently
+    r = invoke("render", four, "--renderer", "deferred", "-o", tmp_path / "d.png")
+    assert_ok(r)
+    assert "the deferred renderer has no MSAA: the scene's [render] msaa = 4 is not used" in r.stderr
+    pytest.importorskip("rendercanvas")
+    from rendercanvas.offscreen import RenderCanvas
+
+    from prepass.assets.scenefile import load_scene_file
+    from prepass.viewer import Viewer
+
+    sf = load_scene_file(str(four))
+    sf.renderer = "forward"
+    v = Viewer(sf, canvas=RenderCanvas(size=(64, 48)), ui=False)  # (found in review: the file's renderer dropped)
+    assert (v.renderer_name, v.msaa) == ("forward", 4)
+    assert Viewer(sf, msaa=1, canvas=RenderCanvas(size=(64, 48)), ui=False).msaa == 1
+
+
 def test_bad_size_subprocess_exit_code(tmp_path):
     r = run_module("render", "-o", "out.png", "--size", "0x10", cwd=tmp_path)
     assert r.returncode == 2

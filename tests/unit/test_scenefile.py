@@ -142,6 +142,19 @@ def test_identical_definitions_share_a_mesh_and_r2_defaults_to_r1():
 # bad inputs: (text, key path, line)
 # -----------------------------------------------------------------------------
 BAD = {
+    "msaa 2": (src("""\
+        [render]
+        msaa = 2
+        """), "render.msaa", 2),
+    "msaa as a string": (src("""\
+        [render]
+        msaa = "4"
+        """), "render.msaa", 2),
+    "msaa with deferred": (src("""\
+        [render]
+        renderer = "deferred"
+        msaa = 4
+        """), "render.msaa", 3),
     "unknown top-level key": (src("""\
         # scene
 
@@ -485,6 +498,17 @@ def test_a_huge_array_is_not_echoed_whole():
     with pytest.raises(SceneFileError) as info:
         parse_scene_text("[render]\nssgi_strenght = 1\n")
     assert str(info.value).endswith("ssgi_steps, ssgi_strength")
+
+
+def test_render_msaa_is_read_and_checked():
+    """[render] msaa: 1 (default) or 4, for renderers with MSAA; the deferred one's 4 says why."""
+    assert parse_scene_text("").msaa == 1
+    assert parse_scene_text("[render]\nmsaa = 4\n").msaa == 4
+    assert parse_scene_text("[render]\nrenderer = \"forward\"\nmsaa = 4\n").msaa == 4
+    with pytest.raises(SceneFileError, match="deferred renderer has no MSAA"):
+        parse_scene_text("[render]\nrenderer = \"deferred\"\nmsaa = 4\n")
+    with pytest.raises(SceneFileError, match="must be 1 or 4"):
+        parse_scene_text("[render]\nmsaa = 2\n")
 
 
 def test_bad_renderer_message_lists_renderers():
