@@ -213,6 +213,22 @@ class Viewer:
             out.append("shadowatlas")
         return [v for v in VIEWS if v in out]
 
+    def make_physical(self) -> None:
+        """The panel's "physical camera" button: a plain camera, or a lens without the exposure
+        triangle (a scene file's ``[camera]`` with lens keys only), becomes a physical camera at the
+        same place and field of view (a lens keeps its lens) and the same exposure — the scene's
+        ``ev100`` — at a 180° shutter (half the frame interval, film's and video's rule), the ISO
+        then the aperture metered to it. Found in review: a plain camera had been given the first
+        camera model (another lens and exposure), and a lens metered from ISO 100 had reached a
+        16 s shutter that smeared every orbit."""
+        from ..scene.camera import CameraModel, PhysicalCamera
+
+        cam = self.scene.camera
+        if isinstance(cam, PhysicalCamera) and cam.physical:
+            return  # physical already: the sliders set it
+        rate = cam.frame_rate if isinstance(cam, PhysicalCamera) else CameraModel(name="default").frame_rate
+        self.set(shutter=1.0 / (2.0 * rate))
+
     def set(self, **changes) -> None:
         """Change what the next frame shows: renderer, msaa, view, animation, time, playing, or camera
         settings (camera_model, aperture, shutter, iso, focal_length_mm, focus_distance), or ambient

@@ -134,11 +134,11 @@ def _widgets(imgui, viewer, set_) -> None:
             if changed:
                 cam.fov_deg = _clamp(fov, lo, hi)
                 viewer.canvas.request_draw()  # (the other widgets go through set, which asks for it)
-            if imgui.button("physical camera"):
-                if isinstance(cam, PhysicalCamera):  # its lens kept, the exposure metered to the scene's
-                    set_(iso=float(cam.iso))
-                else:
-                    set_(camera_model=next(iter(viewer.camera_models)))
+            if imgui.button("physical camera"):  # the same shot, now with the exposure triangle
+                try:
+                    viewer.make_physical()
+                except PrepassError as exc:
+                    viewer.error = str(exc)
 
     player = viewer.animations
     if player is not None and player.names and imgui.collapsing_header("animation", imgui.TreeNodeFlags_.default_open):

@@ -538,6 +538,54 @@ def test_a_lens_only_camera_keeps_its_exposure_when_made_physical(gpu):
     assert np.abs(view_image(sf.scene, (48, 32))[0].astype(int) - before).max() <= 1
 
 
+def _press_button(v, canvas, label, monkeypatch):
+    """Draw panel frames with the panel's button ``label`` pressed in one of them."""
+    from imgui_bundle import imgui
+
+    real, pressed = imgui.button, []
+
+    def button(name, *a, **k):
+        hit = real(name, *a, **k)
+        if name == label and not pressed:
+            pressed.append(name)
+            return True
+        return hit
+    monkeypatch.setattr(imgui, "button", button)
+    for _ in range(2):
+        frame(canvas)
+    assert pressed == [label]
+
+
+@pytest.mark.parametrize("camera", ["plain", "lens"])
+def test_the_physical_camera_button_keeps_the_shot(gpu, monkeypatch, camera):
+    """The panel's "physical camera" button keeps the shot: the same place, field of view (a lens
+    its lens) and exposure (the scene's ev100), at a 180° shutter — 1/48 s at 24 frames a second —
+    with the ISO then the aperture metered to it (found in review: a plain camera had been given the
+    first camera model, 27° instead of 52° and 1.6 EV off; a lens metered from ISO 100 had reached a
+    16 s shutter that smeared every orbit). The picture of a still camera stays within 2/255."""
+    from prepass.assets import parse_scene_text
+    from prepass.scene.camera import PhysicalCamera
+
+    lens = "focal_length_mm = 35\n" if camera == "lens" else "fov_deg = 52\n"
+    sf = parse_scene_text('[render]\nsize = [96, 64]\nev100 = 4\n[camera]\nposition = [0, 4, 9]\n' + lens +
+                          '[[light]]\ntype = "directional"\ndirection = [0.5, -1, 0.3]\nintensity = 30\n'
+                          '[[object]]\nshape = "box"\n[[object]]\nshape = "plane"\nsize = [8, 8]\n'
+                          'position = [0, -0.5, 0]\n')
+    before_cam = sf.scene.camera
+    fov, exposure = before_cam.fov_deg, sf.scene.exposure
+    v, canvas = viewer(sf, ui=True, size=(480, 420))
+    before = view_image(sf.scene, (96, 64))[0].astype(int)
+    _press_button(v, canvas, "physical camera", monkeypatch)
+    cam = v.scene.camera
+    assert v.error == "" and isinstance(cam, PhysicalCamera) and cam.physical
+    assert cam.fov_deg == pytest.approx(fov, abs=1e-9) and cam.model is None
+    assert cam.shutter == pytest.approx(1 / 48) and cam.ev100 == pytest.approx(4.0)
+    assert v.scene.exposure == pytest.approx(exposure)
+    if camera == "lens":
+        assert cam is before_cam and cam.focal_length_mm == 35
+    assert np.abs(view_image(sf.scene, (96, 64))[0].astype(int) - before).max() <= 2
+
+
 def test_a_lens_only_cameras_fov_slider_spans_its_lenses(gpu, monkeypatch):
     """The fov slider of a lens-only camera ends where its sensor's shortest lens does (found in
     review: it went to 179°, past the 170° a 1 mm lens gives on 24 mm, and every frame there showed
