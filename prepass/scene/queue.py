@@ -114,7 +114,8 @@ def quantize_depth(view_depth, back_to_front=False) -> np.ndarray:
     # clipped first: no overflow to inf; + 0.0 turns −0.0 (a distance of exactly zero, which clip
     # keeps) into +0.0, whose bits are 0 (−0.0's sign bit became 2²⁴, past the field: found in review)
     f = (np.clip(d, 0.0, 3.4e38) + 0.0).astype(np.float32)
-    q = (np.ascontiguousarray(f).view(np.uint32) >> np.uint32(7)).astype(np.uint64)
+    # (reshaped: ascontiguousarray makes a 0-d array 1-d, and a scalar came back as a 1-element array)
+    q = (np.ascontiguousarray(f).view(np.uint32) >> np.uint32(7)).astype(np.uint64).reshape(f.shape)
     if np.ndim(back_to_front) == 0:
         if back_to_front:
             q = np.uint64(DEPTH_MAX) - q

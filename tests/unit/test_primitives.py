@@ -456,3 +456,19 @@ def test_the_light_volumes_circumscribe_what_they_light():
     ring = base[:, 1:, :2]  # each base triangle: centre, then two ring points
     mid = ring.mean(axis=1)  # the edge's midpoint is its nearest point to the axis
     assert len(base) == 24 and np.linalg.norm(mid, axis=1).min() >= 1.0 - 1e-6
+
+
+@pytest.mark.parametrize("n", [3, 8, 33])
+def test_cone_apex_vertices_sit_at_their_segments_middle(n):
+    """Each side triangle (base i, base i+1, apex i): the apex's u is the mean of its base
+    vertices' u, and its normal is the slant normal at the segment's mid angle (found by the
+    mutation audit: apex u at the segment's start, half a segment of twist in the UVs and the
+    shading, passed every test)."""
+    h, r = 2.0, 1.0
+    m = cone(r, h, segments=n)
+    tri = np.asarray(m.indices).reshape(-1, 3)[:n]
+    uv, nr = np.asarray(m.uvs), np.asarray(m.normals)
+    np.testing.assert_allclose(uv[tri[:, 2], 0], 0.5 * (uv[tri[:, 0], 0] + uv[tri[:, 1], 0]), atol=1e-7)
+    th = -np.pi + 2.0 * np.pi * (np.arange(n) + 0.5) / n  # the mid angle, as the docstring's formula
+    want = np.stack([h * np.cos(th), np.full(n, r), -h * np.sin(th)], axis=1) / math.hypot(h, r)
+    np.testing.assert_allclose(nr[tri[:, 2]], want, atol=1e-6)

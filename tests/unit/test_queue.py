@@ -245,3 +245,46 @@ def test_a_distance_of_minus_zero_is_the_nearest_key():
 
     assert quantize_depth([-0.0, 0.0, -2.0]).tolist() == [0, 0, 0]
     assert quantize_depth([-0.0], back_to_front=True).tolist() == [DEPTH_MAX]
+
+
+def test_depth_field_has_the_documented_resolution_and_range():
+    """quantize_depth keeps the top 24 magnitude bits of the float32 distance: distances 2⁻¹⁶ apart
+    (relative) stay apart, and the largest distance reaches the field's top bit (found by the
+    mutation audit: a shift by 8, half the resolution and an unused top bit, passed every test)."""
+    d = 1.0 + np.arange(4) * 2.0 ** -16
+    q = quantize_depth(d)
+    assert (np.diff(q.astype(np.int64)) > 0).all()
+    assert quantize_depth(1.0 + 2.0 ** -18) == quantize_depth(1.0)  # below the step: one bucket
+    assert 2 ** 23 <= int(quantize_depth(3.0e38)) <= DEPTH_MAX
+
+
+def test_view_depths_of_an_oblique_camera():
+    """view_depths is −z_view of each point, for a camera looking along no axis (found by the
+    mutation audit: the transposed element v[0, 2] for v[2, 0] passed, every test's view being
+    axis-aligned, where the two are 0), in both layouts."""
+    from prepass.scene.camera import look_at
+
+    view = look_at([3.0, 1.0, 10.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    pts = np.random.default_rng(0).normal(size=(50, 3)) * 5
+    want = -(view @ np.c_[pts, np.ones(50)].T)[2]
+    np.testing.assert_allclose(view_depths(view, pts), want, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(view_depths(view, pts.T.copy(), soa=True), want, rtol=1e-12, atol=1e-12)
+
+
+def test_draw_rows_name_the_pipeline_whatever_the_pass():
+    """A draw row's pipeline id is the pipeline field alone, also in passes other than 0 (found by
+    the mutation audit: a mask as wide as the mesh field let the pass bits into the pipeline id,
+    and the renderers only use pass 0)."""
+    q = RenderQueue()
+    order, draws = q.build(None, np.array([7, 7, 3]), np.array([1, 1, 2]), np.array([1.0, 2.0, 3.0]),
+                           pass_id=np.array([2, 2, 1]))
+    assert draws[:, :2].tolist() == [[3, 2], [7, 1]] and q.draw_passes.tolist() == [1, 2]
+    assert order.tolist() == [2, 0, 1] and draws[:, 2:].tolist() == [[0, 1], [1, 2]]
+
+
+def test_stable_build_keeps_the_order_of_equal_keys():
+    """stable=True: objects with equal keys keep their index order (found by the mutation audit:
+    dropping it passed, as numpy's default sort happens to keep all-equal keys in order)."""
+    mesh = np.random.default_rng(0).integers(0, 4, 100_000)
+    order, draws = RenderQueue().build(None, 0, mesh, np.ones(len(mesh)), stable=True)
+    assert np.array_equal(order, np.argsort(mesh, kind="stable"))

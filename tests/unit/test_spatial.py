@@ -440,3 +440,34 @@ def test_spatial_graph_names_bad_indices_and_radii():
             g.set_local_bounds(idx, np.zeros((1, 3)), [1.0], -np.ones((1, 3)), np.ones((1, 3)))
     with pytest.raises(ParameterError, match="radius"):
         g.query_sphere((0, 0, 0), "x")
+
+
+@pytest.mark.parametrize("accel", ["brute", "bvh"])
+def test_touching_is_inside_for_frusta_and_spheres(accel):
+    """The documented closed tests, at equality: a sphere tangent to a plane (n·c + d = −r) and a
+    zero-radius object on it are not outside; a sphere touching the query sphere (|c − q| = r + R)
+    is found — by query_frustum, query_sphere and the batched query_frusta alike (found by the
+    mutation audit: `>` for `≥` and `<` for `≤` passed every test, whose inputs never touched)."""
+    centres = np.array([[-1.0, 0, 0], [0.0, 0, 0], [-1.0, 5, 0], [3.0, 0, 0], [-3.0, 0, 0]])
+    radii = np.array([1.0, 0.0, 0.5, 1.0, 0.5])  # tangent, on the plane, outside, touching, outside
+    g = SpatialGraph(centres, radii, accel=accel)
+    planes = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 2.0]])  # x ≥ 0 and y ≤ 2
+    assert g.query_frustum(planes).tolist() == [0, 1, 3]
+    assert g.query_sphere([0.0, 0, 0], 2.0).tolist() == [0, 1, 3]  # 3: |c| = 3 = 1 + 2
+    tiles, objs = g.query_frusta([planes, planes], [None, ([0.0, 0, 0], 2.0)])
+    assert tiles.tolist() == [0, 0, 0, 1, 1, 1] and objs.tolist() == [0, 1, 3, 0, 1, 3]
+
+
+def test_set_local_bounds_off_the_origin_moves_the_world_spheres():
+    """Primitives' local centres all sit at the origin (the graph then skips the centre transform);
+    set_local_bounds giving one a centre off it — a re-posed skin's bounds — must take that centre
+    through the world matrix at the next update (found by the mutation audit: dropping the recheck
+    of that shortcut passed every test, and culled the object at its old place)."""
+    g = SpatialGraph(np.zeros((2, 3)), np.ones(2), accel="brute")
+    g.set_local_bounds([1], [[5.0, 0, 0]], [1.0], [[4.0, -1, -1]], [[6.0, 1, 1]])
+    w = np.repeat(np.eye(4)[None], 2, 0)
+    w[:, 0, 3] = 10.0
+    g.update(w)
+    c, r = g.world_spheres
+    np.testing.assert_allclose(c, [[10.0, 0, 0], [15.0, 0, 0]])
+    assert g.query_sphere([15.0, 0, 0], 0.5).tolist() == [1]
