@@ -438,7 +438,7 @@ def cameras(scene):
         lk = m.look
         wb = ("none" if not m.tint else f"6504 K, tint {m.tint:g}") if m.white_balance_k is None \
             else f"{m.white_balance_k:g} K, tint {m.tint:g}"
-        _echo(f"    sensor {m.sensor_mm[0]:g}×{m.sensor_mm[1]:g} mm, {m.focal_length_mm:g} mm lens, "
+        _echo(f"    sensor {m.sensor_mm[0]:g}×{m.sensor_mm[1]:g} mm ({m.sensor_fit} fit), {m.focal_length_mm:g} mm lens, "
               f"f/{m.aperture:g}, {shutter_text(m.shutter)}, ISO {m.iso:g}, {m.frame_rate:g} fps "
               f"→ EV100 {m.ev100:.2f}" + (f", compensation {m.exposure_compensation:+g} EV"
                                           if m.exposure_compensation else ""))

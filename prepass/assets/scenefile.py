@@ -134,12 +134,20 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         of field and motion blur are on (a model may turn them off). The
         defaults of the three are f/16, 1/125 s, ISO 100 ("sunny 16").
     ``sensor_mm = [w, h]``
-        Sensor size in mm, each in [1, 100]; the image height spans the sensor
-        height. Default ``[36, 24]`` (full frame).
+        Sensor size in mm, each in [1, 100]. Default ``[36, 24]`` (full frame).
+    ``sensor_fit = "crop"``
+        How an image of another aspect than the sensor's records it:
+        ``"crop"`` — the largest rectangle of the image's aspect on the
+        sensor, as a real camera (a 16:9 image of a 3:2 sensor spans its
+        width); ``"vertical"`` — the image's height spans the sensor's height;
+        ``"horizontal"`` — its width the sensor's width. Default ``"crop"``,
+        or ``"vertical"`` where ``fov_deg`` gives the field of view, or no key
+        sets the lens (the image's vertical field of view is then that one).
     ``focal_length_mm = 50``
         Lens focal length in mm, in [1, 2000]; with the sensor it sets the
-        vertical field of view 2·atan(h/2f), so ``fov_deg`` is then an error
-        unless it agrees (to 0.01°).
+        vertical field of view 2·atan(h/2f) of an image of the sensor's
+        aspect (of another, per ``sensor_fit``), so ``fov_deg`` is then an
+        error unless it agrees (to 0.01°).
     ``focus_distance = 10``
         Metres to the plane in focus, in [0.01, 100000]. Default: the distance
         from ``position`` to ``target``.
@@ -165,7 +173,7 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
 ``[camera_model."name"]`` (zero or more; camera models this file defines)
     ``base = "name"`` — start from that model (built-in or defined earlier in
     the file); ``description = "…"``; and any of ``sensor_mm``,
-    ``focal_length_mm``, ``aperture``, ``shutter``, ``iso``, ``frame_rate``,
+    ``sensor_fit``, ``focal_length_mm``, ``aperture``, ``shutter``, ``iso``, ``frame_rate``,
     ``white_balance_k``, ``tint``, ``exposure_compensation``,
     ``auto_exposure`` (as in ``[camera]``), ``dof`` and ``motion_blur``
     (booleans: false makes a pinhole / an instantaneous shutter), ``tonemap``
@@ -376,11 +384,12 @@ _RENDER_KEYS = ("size", "renderer", "msaa", "ambient", "background", "ev100", "s
                 "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps", "ssao_resolution",
                 "ssgi", "ssgi_radius", "ssgi_falloff", "ssgi_strength", "ssgi_slices", "ssgi_steps", "ssgi_resolution")
 _CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near", "model", "aperture", "shutter", "iso", "sensor_mm",
+                "sensor_fit",
                 "focal_length_mm", "focus_distance", "exposure_compensation", "white_balance_k", "tint",
                 "frame_rate", "auto_exposure", "adaptation_speed")
 #: [camera] keys that make the camera physical (exposure from the camera)
 _PHYSICAL_KEYS = ("aperture", "shutter", "iso", "model", "auto_exposure")
-_MODEL_KEYS = ("base", "description", "sensor_mm", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate",
+_MODEL_KEYS = ("base", "description", "sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate",
                "white_balance_k", "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap",
                "bloom", "vignette", "grain", "saturation", "contrast")
 _MATERIAL_KEYS = ("albedo", "specular", "power", "double_sided", "emissive", "alpha_mode", "alpha_cutoff", "opacity")
@@ -1030,6 +1039,10 @@ class _Builder:
 
         if key == "sensor_mm":
             return self.vector(v, kp, 2)
+        if key == "sensor_fit":
+            from ..scene.camera import SENSOR_FITS
+
+            return self.choice(v, kp, SENSOR_FITS, "sensor fit")
         if key == "shutter" and isinstance(v, str):
             from ..scene.camera import parse_shutter
 

@@ -116,7 +116,7 @@ class PyrenderPeer(BasePeer):
                                 range=float(sp["range"][i]), innerConeAngle=math.acos(float(sp["cos_inner"][i])),
                                 outerConeAngle=math.acos(float(sp["cos_outer"][i]))), pose=pose)
         cam = scene.camera
-        ps.add(pr.PerspectiveCamera(yfov=math.radians(float(cam.fov_deg)), znear=float(cam.near),
+        ps.add(pr.PerspectiveCamera(yfov=math.radians(cam.fov_y_deg(size[0] / size[1])), znear=float(cam.near),
                                     aspectRatio=size[0] / size[1]), pose=np.linalg.inv(cam.view_matrix()))
         return ps
 

@@ -147,8 +147,13 @@ class Camera:
     def view_matrix(self) -> np.ndarray:
         return look_at(self.position, self.target, self.up)
 
+    def fov_y_deg(self, aspect: float) -> float:
+        """The vertical field of view of an image ``aspect`` (width / height) wide: ``fov_deg``
+        (a physical camera's depends on the aspect through its sensor fit)."""
+        return float(self.fov_deg)
+
     def projection_matrix(self, aspect: float) -> np.ndarray:
-        return perspective_reverse_z(self.fov_deg, aspect, self.near)
+        return perspective_reverse_z(self.fov_y_deg(aspect), aspect, self.near)
 
 
 # =============================================================================
@@ -169,6 +174,13 @@ TINT_RANGE = (-1.0, 1.0)
 FRAME_RATE_RANGE = (1.0, 1000.0)  # frames per second (motion blur: the time between frames)
 ADAPTATION_RANGE = (0.0, 100.0)  # 1/s; 0 = never adapt after the first frame
 TONEMAPS = ("aces", "reinhard", "hable", "linear")
+#: How an image whose aspect is not the sensor's takes its part of the sensor: "crop" — the
+#: largest rectangle of the image's aspect on the sensor, what a real camera records (a 16:9 frame
+#: of a 3:2 sensor uses its whole width, a 1:1 frame its whole height); "vertical" — the image's
+#: height spans the sensor's height (a wider image sees past the sensor's sides: what a plain
+#: camera made physical uses, so its shot holds at every aspect); "horizontal" — its width spans
+#: the sensor's width.
+SENSOR_FITS = ("crop", "vertical", "horizontal")
 
 
 def ev100_from_settings(aperture: float, shutter: float, iso: float) -> float:
@@ -196,6 +208,12 @@ def meter(camera, ev100: float, fixed=()) -> None:
         setattr(camera, name, float(np.clip(value, lo, hi)))
         if abs(camera.ev100 - target) < 1e-9:
             return
+
+
+def _check_fit(value) -> str:
+    if not is_choice(value, SENSOR_FITS):
+        raise ParameterError(f"camera sensor_fit must be one of {', '.join(map(repr, SENSOR_FITS))}, got {value!r}")
+    return str(value)
 
 
 def exposure_from_ev100(ev100: float) -> float:
@@ -298,7 +316,7 @@ class CameraLook:
 
 
 #: every setting a camera model holds (besides its name and description), in listing order
-MODEL_SETTINGS = ("sensor_mm", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate", "white_balance_k",
+MODEL_SETTINGS = ("sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate", "white_balance_k",
                   "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap", "bloom",
                   "vignette", "grain", "saturation", "contrast")
 LOOK_SETTINGS = ("tonemap", "bloom", "vignette", "grain", "saturation", "contrast")
@@ -315,6 +333,7 @@ class CameraModel:
     name: str
     description: str = ""
     sensor_mm: tuple = (36.0, 24.0)
+    sensor_fit: str = "crop"  # one of SENSOR_FITS
     focal_length_mm: float = 50.0
     aperture: float = 16.0
     shutter: float = 1.0 / 125.0
@@ -333,6 +352,7 @@ class CameraModel:
             raise ParameterError(f"a camera model needs a non-empty name, got {self.name!r}")
         s = object.__setattr__
         s(self, "sensor_mm", _check_sensor(self.sensor_mm))
+        s(self, "sensor_fit", _check_fit(self.sensor_fit))
         s(self, "focal_length_mm", _number(self.focal_length_mm, "focal_length_mm", *FOCAL_RANGE_MM, " mm"))
         s(self, "aperture", _check_aperture(self.aperture))
         s(self, "shutter", _check_shutter(self.shutter))
@@ -395,7 +415,7 @@ CAMERA_MODELS: dict[str, CameraModel] = {m.name: m for m in (
         look=CameraLook(tonemap="aces", bloom=0.04, vignette=0.5, grain=0.0)),
     CameraModel(
         name="super-35 cine 180° shutter",
-        description="Super 35 cine camera, 35 mm at T2.8, 24 fps with a 180° shutter (1/48 s), ISO 800, "
+        description="Super 35 cine camera, 35 mm f/2.8, 24 fps with a 180° shutter (1/48 s), ISO 800, "
                     "filmic curve and grain",
         sensor_mm=(24.89, 18.66), focal_length_mm=35.0, aperture=2.8, shutter=1 / 48, iso=800.0, frame_rate=24.0,
         white_balance_k=5600.0,
@@ -446,7 +466,11 @@ class PhysicalCamera(Camera):
     in metres, the shutter in seconds.
 
     Settings (validated on every assignment; ranges in the module constants):
-        sensor_mm (w, h)        sensor size; the vertical field of view is 2·atan(h / 2f)
+        sensor_mm (w, h)        sensor size; the vertical field of view is 2·atan(h / 2f) at the
+                                sensor's aspect
+        sensor_fit              how an image of another aspect takes its part of the sensor
+                                (SENSOR_FITS): "crop" (default, a real camera's: the largest
+                                rectangle of its aspect), "vertical", "horizontal"
         focal_length_mm         the lens; ``fov_deg`` reads (and writes) the same thing
         aperture                f-number N, f/0.5–f/64
         shutter                 seconds, 1/25000–60 (a "1/125" string works too)
@@ -470,7 +494,7 @@ class PhysicalCamera(Camera):
                                 override it until the next switch
     """
 
-    _SETTINGS = ("sensor_mm", "focal_length_mm", "aperture", "shutter", "iso", "focus_distance",
+    _SETTINGS = ("sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso", "focus_distance",
                  "exposure_compensation", "white_balance_k", "tint", "frame_rate", "auto_exposure",
                  "adaptation_speed", "dof", "motion_blur", "look", "physical")
 
@@ -513,12 +537,14 @@ class PhysicalCamera(Camera):
                         f"{self.sensor_mm[1]:g} mm high sensor (which gives {implied:.3f}°); give one of them")
             else:
                 self.fov_deg = fov
+                if "sensor_fit" not in settings:  # a field of view given is the image's, at every aspect
+                    self._sensor_fit = "vertical"
 
     # -- construction helpers ----------------------------------------------------
     @classmethod
     def from_camera(cls, camera: Camera, **settings) -> "PhysicalCamera":
         """A physical camera at ``camera``'s place, keeping its field of view unless a focal length is
-        given; ``models`` (a {name: CameraModel} dict, e.g. a scene file's merged with the built-in
+        given (kept at every image aspect: its ``sensor_fit`` is then "vertical", unless given); ``models`` (a {name: CameraModel} dict, e.g. a scene file's merged with the built-in
         ones) are the models ``model`` is looked up in."""
         if isinstance(camera, PhysicalCamera):
             unknown = [k for k in settings if k not in cls.setting_names()]
@@ -544,6 +570,8 @@ class PhysicalCamera(Camera):
             cam.focal_length_mm = settings["focal_length_mm"]
         elif model is None:
             cam._take_fov(float(camera.fov_deg), "sensor_mm" not in settings)
+            if "sensor_fit" not in settings:  # the shot kept at every aspect, as the plain camera framed it
+                cam._sensor_fit = "vertical"
         return cam
 
     def copy(self) -> "PhysicalCamera":
@@ -557,7 +585,7 @@ class PhysicalCamera(Camera):
         return cam
 
     def _apply(self, m: CameraModel) -> None:
-        self._sensor_mm = m.sensor_mm
+        self._sensor_mm, self._sensor_fit = m.sensor_mm, m.sensor_fit
         self._focal_length_mm = m.focal_length_mm
         self._aperture, self._shutter, self._iso = m.aperture, m.shutter, m.iso
         self._frame_rate = m.frame_rate
@@ -580,6 +608,7 @@ class PhysicalCamera(Camera):
 
     # -- validated settings ----------------------------------------------------------
     sensor_mm = property(lambda s: s._sensor_mm, lambda s, v: setattr(s, "_sensor_mm", _check_sensor(v)))
+    sensor_fit = property(lambda s: s._sensor_fit, lambda s, v: setattr(s, "_sensor_fit", _check_fit(v)))
     aperture = property(lambda s: s._aperture, lambda s, v: setattr(s, "_aperture", _check_aperture(v)))
     shutter = property(lambda s: s._shutter, lambda s, v: setattr(s, "_shutter", _check_shutter(v)))
     iso = property(lambda s: s._iso, lambda s, v: setattr(s, "_iso", _check_iso(v)))
@@ -631,8 +660,26 @@ class PhysicalCamera(Camera):
 
     @property
     def fov_deg(self) -> float:
-        """Vertical field of view, from the focal length and the sensor height."""
+        """Vertical field of view of an image of the sensor's own aspect: 2·atan(h / 2f), from the
+        focal length and the sensor height (at another aspect: ``fov_y_deg``)."""
         return fov_from_focal_length(self._focal_length_mm, self._sensor_mm[1])
+
+    def frame_mm(self, aspect: float | None = None) -> tuple[float, float]:
+        """The sensor area (width, height) in mm an image ``aspect`` (width / height; None: the
+        sensor's own) wide records, per ``sensor_fit`` (SENSOR_FITS)."""
+        w, h = self._sensor_mm
+        if aspect is None:
+            return float(w), float(h)
+        aspect = float(aspect)
+        fit = self._sensor_fit
+        if fit == "crop":
+            fit = "horizontal" if aspect > w / h else "vertical"
+        return (float(h * aspect), float(h)) if fit == "vertical" else (float(w), float(w / aspect))
+
+    def fov_y_deg(self, aspect: float) -> float:
+        """The vertical field of view of an image ``aspect`` wide: 2·atan(h' / 2f), h' the height
+        of the sensor area it records (``frame_mm``)."""
+        return fov_from_focal_length(self._focal_length_mm, self.frame_mm(aspect)[1])
 
     def _take_fov(self, fov: float, may_resize_sensor: bool) -> None:
         """A plain camera's field of view carried over: where no lens in range gives it on this
@@ -733,9 +780,11 @@ class PhysicalCamera(Camera):
         with np.errstate(divide="ignore"):
             return (f / self._aperture) * f / (s - f) * (1.0 - s / d)
 
-    def coc_px(self, distance_m, image_height_px: int, max_px: float | None = None) -> np.ndarray:
-        """Signed CoC in pixels: the sensor's height spans ``image_height_px``; clamped to ±max_px."""
-        c = self.coc_mm(distance_m) / self._sensor_mm[1] * float(image_height_px)
+    def coc_px(self, distance_m, image_height_px: int, max_px: float | None = None,
+               aspect: float | None = None) -> np.ndarray:
+        """Signed CoC in pixels: the height of the sensor area an image ``aspect`` wide records
+        (``frame_mm``; None: the whole sensor height) spans ``image_height_px``; clamped to ±max_px."""
+        c = self.coc_mm(distance_m) / self.frame_mm(aspect)[1] * float(image_height_px)
         return c if max_px is None else np.clip(c, -max_px, max_px)
 
     def hyperfocal_distance(self, coc_mm: float) -> float:

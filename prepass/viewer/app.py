@@ -489,7 +489,8 @@ class Viewer:
         # events over the panel never arrive here: its handlers stop them (stop_propagation)
         cam = self.scene.camera
         self._sync_controls()
-        if self.controls.handle(event, float(cam.fov_deg), float(self.canvas.get_logical_size()[1])):
+        w, h = self.canvas.get_logical_size()
+        if self.controls.handle(event, cam.fov_y_deg(w / max(h, 1.0)), float(h)):
             self.canvas.request_draw()
         if event.get("event_type") == "key_down" and event.get("key") == "Escape":
             self.quit()

@@ -523,6 +523,31 @@ def test_coc_map_equals_numpy(lpp, model):
         lpp.update("dof", model="physical", max_coc_px=32.0, rate=0.5, focus_near=None, focus_far=None)
 
 
+def test_a_wide_frame_of_a_real_camera_records_the_sensors_width(lpp):
+    """A 16:9 frame of the full-frame model (sensor_fit "crop") records the sensor's whole width
+    and 20.25 of its 24 mm height (found by the camera review: the height had spanned the sensor's,
+    the frame seeing 42.7 mm of a 36 mm sensor): its depth equals a plain camera's of the cropped
+    vertical field of view (22.89°), its CoC map the thin lens over the 20.25 mm at 90 px, its
+    vignette's half extents the sensor's over 2f."""
+    size = (160, 90)
+    cam = PhysicalCamera(position=(0, 1.5, 3.5), target=(0, 0.5, -0.5), model="full-frame 50mm f/1.8",
+                         aperture=1.0, focus_distance=4.0)
+    cam.motion_blur = False
+    assert cam.fov_y_deg(16 / 9) == pytest.approx(np.degrees(2 * np.arctan(10.125 / 50)))
+    s = shapes_scene(cam)
+    ctx, raw = lpp.run_frame(s, size, ("dof.coc", "geometry.depth"))
+    plain = shapes_scene(Camera(position=(0, 1.5, 3.5), target=(0, 0.5, -0.5), fov_deg=cam.fov_y_deg(16 / 9)))
+    _, raw_plain = lpp.run_frame(plain, size, ("geometry.depth",))
+    np.testing.assert_array_equal(raw["geometry.depth"], raw_plain["geometry.depth"])
+    d = np.where(raw["geometry.depth"] > 0, cam.near / np.maximum(raw["geometry.depth"], 1e-30), np.inf)
+    max_px = lpp.frame.pass_named("dof").options.max_coc_px
+    want = cam.coc_px(d, 90, max_px, aspect=16 / 9)
+    np.testing.assert_allclose(raw["dof.coc"].astype(np.float64), want, atol=2e-3)
+    assert np.abs(want).max() > 1.0  # the frame has blur to measure
+    tan_h, tan_v = lpp.frame.pass_named("tonemap").settings(size)["tan_half_fov"]
+    assert (tan_h, tan_v) == (pytest.approx(18 / 50), pytest.approx(10.125 / 50))
+
+
 @pytest.mark.parametrize("near, far, zone", [(None, 5.0, (5.0, 5.0)), (12.0, None, (12.0, 12.0)),
                                               (None, 15.0, (10.0, 15.0)), (None, None, (10.0, 10.0))])
 def test_the_simple_models_zone_never_inverts(lpp, near, far, zone):
@@ -552,8 +577,9 @@ def _near_bar_scene(width: float, bar, wall, focus: float = 20.0) -> Scene:
     if width:
         s.add(plane((width, 0.4)), Material(albedo=(0, 0, 0), emissive=bar, **MATTE), rotation_deg=(90, 0, 0),
               position=(0, 0, -2))
+    # (the height of the image spans the sensor's: the CoC figures of the tests below are in that frame)
     s.camera = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), focal_length_mm=85, aperture=1.4,
-                              shutter=1 / 125, iso=100, focus_distance=focus)
+                              shutter=1 / 125, iso=100, focus_distance=focus, sensor_fit="vertical")
     s.camera.motion_blur = False
     return s
 
@@ -661,7 +687,7 @@ def test_the_far_field_blur_stays_in_place_at_odd_widths(gpu, width):
     cam.focus_distance = 2.0
     s = Scene(background=(0, 0, 0))
     s.camera = cam
-    half_w = 50 * np.tan(np.radians(cam.fov_deg) / 2) * width / h
+    half_w = 50 * np.tan(np.radians(cam.fov_y_deg(width / h)) / 2) * width / h
     s.add(box((0.6, 200, 0.1)), Material(albedo=(0, 0, 0), emissive=(1, 1, 1), **MATTE), position=(0.8 * half_w, 0, -50))
     _, raw = r.run_frame(s, (width, h), ("dof.hdr", "material.hdr", "dof.coc"))
     assert raw["dof.coc"][h // 2].max() > 2.0  # the bar is blurred

@@ -69,12 +69,60 @@ def test_focal_length_drives_the_field_of_view():
     assert cam.fov_deg == pytest.approx(np.degrees(2 * np.arctan(9.33 / 50)))
     cam.fov_deg = 60
     assert cam.focal_length_mm == pytest.approx(9.33 / np.tan(np.radians(30)))
-    proj = cam.projection_matrix(16 / 9)
+    proj = cam.projection_matrix(24.89 / 18.66)  # an image of the sensor's aspect: 60° high
     assert proj[1, 1] == pytest.approx(1 / np.tan(np.radians(30)))
     assert PhysicalCamera(fov_deg=40).fov_deg == pytest.approx(40)
     assert PhysicalCamera(fov_deg=26.99, focal_length_mm=50).focal_length_mm == 50  # agreeing: fine
     with pytest.raises(ParameterError, match="disagrees"):
         PhysicalCamera(fov_deg=40, focal_length_mm=50)
+
+
+@pytest.mark.parametrize("aspect", [16 / 9, 1.0, 2.39, 9 / 16])
+def test_the_sensor_fit_frames_as_a_real_camera(aspect):
+    """sensor_fit "crop" (the models' default): the image records the largest rectangle of its
+    aspect on the sensor — a 16:9 image of a 36×24 mm sensor its whole width (50 mm: 39.60° wide,
+    22.89° high), a 1:1 image its whole height (26.99°) — as a real camera does (found by the
+    camera review: the height had always spanned the sensor's, a 16:9 "full frame" seeing a
+    42.7 mm wide area); "vertical" and "horizontal" span one side; the projection, the CoC in
+    pixels and the field of view agree on the area."""
+    cam = PhysicalCamera(model="full-frame 50mm f/1.8")
+    assert cam.sensor_fit == "crop"
+    wide = aspect > 36 / 24
+    w, h = (36.0, 36.0 / aspect) if wide else (24.0 * aspect, 24.0)
+    assert cam.frame_mm(aspect) == pytest.approx((w, h))
+    fov_y = np.degrees(2 * np.arctan(h / 2 / 50))
+    assert cam.fov_y_deg(aspect) == pytest.approx(fov_y)
+    proj = cam.projection_matrix(aspect)
+    assert proj[1, 1] == pytest.approx(100 / h) and proj[0, 0] == pytest.approx(100 / w)  # 1/tan = 2f/side
+    if aspect == 16 / 9:
+        assert np.degrees(2 * np.arctan(1 / proj[0, 0])) == pytest.approx(39.5978, abs=1e-4)
+    assert cam.coc_px(3.0, 720, aspect=aspect) == pytest.approx(cam.coc_mm(3.0) / h * 720)
+    assert cam.coc_px(3.0, 720) == pytest.approx(cam.coc_mm(3.0) / 24 * 720)  # the whole sensor height
+    cam.sensor_fit = "vertical"
+    assert cam.frame_mm(aspect) == pytest.approx((24.0 * aspect, 24.0)) and cam.fov_y_deg(aspect) == pytest.approx(
+        cam.fov_deg)
+    cam.sensor_fit = "horizontal"
+    assert cam.frame_mm(aspect) == pytest.approx((36.0, 36.0 / aspect))
+    with pytest.raises(ParameterError, match="sensor_fit must be one of 'crop', 'vertical', 'horizontal'"):
+        cam.sensor_fit = "fill"
+    cam.model = "full-frame 50mm f/1.8"  # a model brings its fit
+    assert cam.sensor_fit == "crop"
+
+
+def test_a_field_of_view_given_is_the_images_at_every_aspect():
+    """A plain camera made physical, and a physical camera given fov_deg (no lens), keep that
+    vertical field of view at every aspect: their fit is "vertical" (a given fit stays)."""
+    from prepass.scene import Camera
+
+    plain = Camera(fov_deg=52.0)
+    cam = PhysicalCamera.from_camera(plain, aperture=2.8)
+    assert cam.sensor_fit == "vertical"
+    for aspect in (16 / 9, 1.0, 3.0):
+        np.testing.assert_allclose(cam.projection_matrix(aspect), plain.projection_matrix(aspect), rtol=1e-12)
+    assert PhysicalCamera(fov_deg=40).fov_y_deg(2.0) == pytest.approx(40)
+    assert PhysicalCamera(fov_deg=40, sensor_fit="crop").fov_y_deg(2.0) < 40
+    assert PhysicalCamera.from_camera(plain, sensor_fit="crop").sensor_fit == "crop"
+    assert PhysicalCamera.from_camera(plain, model="phone").sensor_fit == "crop"
 
 
 def test_circle_of_confusion_is_the_thin_lens_formula():

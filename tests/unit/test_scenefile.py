@@ -142,6 +142,15 @@ def test_identical_definitions_share_a_mesh_and_r2_defaults_to_r1():
 # bad inputs: (text, key path, line)
 # -----------------------------------------------------------------------------
 BAD = {
+    "sensor fit unknown": (src("""\
+        [camera]
+        focal_length_mm = 35
+        sensor_fit = "fill"
+        """), "camera.sensor_fit", 3),
+    "model sensor fit unknown": (src("""\
+        [camera_model."wide"]
+        sensor_fit = 1
+        """), "camera_model.wide.sensor_fit", 2),
     "msaa 2": (src("""\
         [render]
         msaa = 2
@@ -498,6 +507,18 @@ def test_a_huge_array_is_not_echoed_whole():
     with pytest.raises(SceneFileError) as info:
         parse_scene_text("[render]\nssgi_strenght = 1\n")
     assert str(info.value).endswith("ssgi_steps, ssgi_strength")
+
+
+def test_sensor_fit_in_camera_and_camera_models():
+    """[camera] sensor_fit and [camera_model] sensor_fit reach the camera; a lens given is cropped as
+    a real camera by default, a field of view given (or none) is the image's at every aspect."""
+    assert parse_scene_text("[camera]\nfocal_length_mm = 35\n").scene.camera.sensor_fit == "crop"
+    assert parse_scene_text("[camera]\nfov_deg = 40\naperture = 2.8\n").scene.camera.sensor_fit == "vertical"
+    assert parse_scene_text("[camera]\nwhite_balance_k = 5000\n").scene.camera.sensor_fit == "vertical"
+    cam = parse_scene_text("[camera]\nfocal_length_mm = 35\nsensor_fit = \"horizontal\"\n").scene.camera
+    assert cam.sensor_fit == "horizontal" and cam.frame_mm(2.0) == pytest.approx((36.0, 18.0))
+    sf = parse_scene_text('[camera_model."tall"]\nsensor_fit = "vertical"\n[camera]\nmodel = "tall"\n')
+    assert sf.camera_models["tall"].sensor_fit == "vertical" and sf.scene.camera.sensor_fit == "vertical"
 
 
 def test_render_msaa_is_read_and_checked():

@@ -5,7 +5,8 @@ Two models of the CoC (signed diameter in pixels, negative in front of the focus
 to ±``max_coc_px``):
 
 ``physical`` — the thin lens of the scene's PhysicalCamera:
-    coc = (f/N)·f/(S − f)·(1 − S/d)  mm on the sensor,  × image height / sensor height  → px
+    coc = (f/N)·f/(S − f)·(1 − S/d)  mm on the sensor,  × image height / frame height  → px
+    (the frame: the sensor area the image records, PhysicalCamera.frame_mm, per its sensor_fit)
     f focal length, N f-number, S focus distance, d the pixel's distance along the view axis
     (d = ∞ for the background: coc = (f/N)·f/(S − f)).
 ``simple`` — the diary's artist model: blur = R·|z − z_focus| (R in 1/m, the fraction of
@@ -123,7 +124,7 @@ class DepthOfFieldPass(PostFXPass):
             f = phys.focal_length_mm
             focus = max(focus, f * 1.001 / 1000.0)
             p[0:4] = (near, focus, phys.aperture_diameter_mm, f)
-            p[4] = size[1] / phys.sensor_mm[1]
+            p[4] = size[1] / phys.frame_mm(size[0] / size[1])[1]  # px per mm: the sensor area the image records
         else:
             p[0:4] = (near, focus, 0.0, 50.0)
         p[5] = o.max_coc_px

@@ -112,7 +112,7 @@ class ToneMapPass(PostFXPass):
         tint = o.tint if o.tint is not None else (phys.tint if phys else 0.0)
         if wb is None and tint:  # a tint alone shifts the neutral white (it had done nothing, silently)
             wb = NEUTRAL_K
-        fov = float(getattr(cam, "fov_deg", 50.0)) if cam is not None else 50.0
+        fov = float(cam.fov_y_deg(size[0] / size[1])) if cam is not None else 50.0
         tan_v = float(np.tan(np.radians(fov) / 2.0))
         return {
             "operator": pick(o.operator, "tonemap", "aces"),
