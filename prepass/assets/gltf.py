@@ -195,12 +195,10 @@ from __future__ import annotations
 
 import base64
 import binascii
-import io
 import logging
 import math
 import re
 import urllib.parse
-import warnings as _pywarnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -220,7 +218,7 @@ from .gltf_accessors import (
     parse_buffer_view,
 )
 from .gltf_json import DEFAULT_LIMITS, Ctx, GltfLimits, Node, escape, parse_glb, parse_json
-from .textures import shrink_texture
+from .textures import ImageDecodeError, decode_image, shrink_texture
 
 __all__ = [
     "DEFAULT_MATERIAL",
@@ -1791,34 +1789,11 @@ class _Loader:
         return GltfImage(d["name"], np.array(FALLBACK_RGBA, dtype=np.uint8).reshape(1, 1, 4), d["mime"], True, (1, 1))
 
     def _decode_image(self, raw: bytes, d: dict, srgb: bool) -> GltfImage:
-        from PIL import Image, UnidentifiedImageError
-
-        if not raw:
-            raise _Unavailable("the image is empty (0 bytes)")
         try:
-            with _pywarnings.catch_warnings():
-                _pywarnings.simplefilter("ignore")
-                img = Image.open(io.BytesIO(raw), formats=("PNG", "JPEG", "WEBP"))
-                w, h = img.size
-                if w * h > self.limits.image_pixels or w < 1 or h < 1:
-                    raise _Unavailable(f"image of {w}x{h} pixels exceeds the limit of {self.limits.image_pixels}")
-                img.load()
-                if img.mode in ("I", "I;16", "I;16B", "I;16L", "F"):  # 16-bit / float grey: scale, not clip
-                    grey = np.asarray(img, dtype=np.float64)
-                    top = 1.0 if img.mode == "F" else 65535.0
-                    grey = np.clip(np.rint(grey / top * 255.0), 0, 255).astype(np.uint8)
-                    img = Image.fromarray(grey)
-                pixels = np.array(img.convert("RGBA"), dtype=np.uint8)
-        except _Unavailable:
-            raise
-        except Exception as exc:  # noqa: BLE001 - Pillow raises many types for broken data
-            if isinstance(exc, UnidentifiedImageError):
-                raise _Unavailable("cannot decode the image: it is not a PNG, JPEG or WebP image, or it is cut short "
-                                   "inside its header") from None
-            why = re.sub(r"<_io\.BytesIO object at 0x[0-9a-fA-F]+>", "the image data", str(exc))
-            raise _Unavailable(f"cannot decode the image ({type(exc).__name__}: {why})") from None
-        if pixels.ndim != 3 or pixels.shape[2] != 4:
-            raise _Unavailable("the decoded image is not RGBA")
+            pixels = decode_image(raw, self.limits.image_pixels)
+        except ImageDecodeError as why:
+            raise _Unavailable(str(why)) from None
+        h, w = pixels.shape[:2]
         limit = self.max_texture_size
         if limit is not None and max(w, h) > limit:
             # shrunk as the renderer shrinks to its device limit: straight alpha, sRGB in linear light

@@ -258,9 +258,15 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         ignored (the scene file has its own).
 
 ``[object.material]`` (optional; belongs to the most recent ``[[object]]``;
-an inline ``material = { ... }`` works too). Blinn-Phong parameters:
+an inline ``material = { ... }`` works too; the fields of ``Material``,
+docs/materials.md):
+    ``model = "blinn"``
+        ``"blinn"`` (albedo, specular, power: the Light Pre-Pass's model) or
+        ``"pbr"`` (albedo as the base colour, metallic, roughness, mapped to
+        it as docs/materials.md says).
     ``albedo = [r, g, b]``
-        Linear diffuse reflectance, each in [0, 1]. Default ``[0.8, 0.8, 0.8]``.
+        Linear diffuse reflectance (pbr: the base colour), each in [0, 1].
+        Default ``[0.8, 0.8, 0.8]``.
     ``specular = [r, g, b]``
         Linear specular colour, each in [0, 1]. Default ``[0.04, 0.04, 0.04]``.
     ``power = 32``
@@ -280,6 +286,20 @@ an inline ``material = { ... }`` works too). Blinn-Phong parameters:
     ``alpha_cutoff = 0.5``, ``opacity = 1``
         The cutoff ≥ 0 (above 1 every texel is cut, as ``Material`` takes
         it), the opacity in [0, 1].
+    ``metallic = 0``, ``roughness = 0.5``
+        pbr: each in [0, 1] (roughness perceptual).
+    ``base_color_texture``, ``metallic_roughness_texture``, ``normal_texture``,
+    ``occlusion_texture``, ``emissive_texture``
+        glTF's texture slots: an image file name (PNG, JPEG or WebP, relative
+        to the scene file; at most 2²⁶ pixels), or a table ``{ path = "…",
+        wrap_u, wrap_v = "repeat" | "mirror-repeat" | "clamp-to-edge", mag_filter,
+        min_filter, mipmap_filter = "linear" | "nearest", mipmaps = true }``.
+        Base colour and emission are sRGB-encoded, the others linear;
+        metallic in B and roughness in G, occlusion in R (glTF's layout). The
+        same file with the same sampler is one texture for every object.
+    ``normal_scale = 1``, ``normal_map_kind = "tangent"``, ``occlusion_strength = 1``
+        The normal map's XY scale and kind (``"tangent"`` or
+        ``"derivative"``), the occlusion's strength in [0, 1].
 
 ``[[particles]]`` (zero or more; a point-sprite particle system each, drawn
 over the opaque image, docs/particles.md):
@@ -392,7 +412,12 @@ _PHYSICAL_KEYS = ("aperture", "shutter", "iso", "model", "auto_exposure")
 _MODEL_KEYS = ("base", "description", "sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate",
                "white_balance_k", "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap",
                "bloom", "vignette", "grain", "saturation", "contrast")
-_MATERIAL_KEYS = ("albedo", "specular", "power", "double_sided", "emissive", "alpha_mode", "alpha_cutoff", "opacity")
+_MATERIAL_KEYS = ("model", "albedo", "specular", "power", "metallic", "roughness", "double_sided", "emissive",
+                  "alpha_mode", "alpha_cutoff", "opacity", "normal_scale", "normal_map_kind", "occlusion_strength",
+                  "base_color_texture", "metallic_roughness_texture", "normal_texture", "occlusion_texture",
+                  "emissive_texture")
+#: a texture given as a table: its image file and the sampler (Texture's fields)
+_TEXTURE_KEYS = ("path", "wrap_u", "wrap_v", "mag_filter", "min_filter", "mipmaps", "mipmap_filter")
 _PARTICLE_KEYS = ("name", "positions", "color", "size", "alpha", "attenuation", "size_min", "size_max",
                   "fade_threshold", "blend", "soft_distance")
 _LIGHT_KEYS = {
@@ -756,6 +781,7 @@ class _Builder:
     def __init__(self, text: str, path: str):
         self.path = path
         self.loc = _Locator(text)
+        self.textures: dict = {}  # (file, sampler) → Texture: a file named twice is one texture
 
     # -- errors ---------------------------------------------------------------
     def fail(self, keypath: tuple, message: str):
@@ -1186,21 +1212,7 @@ class _Builder:
             if "material" in t:
                 self.fail(kp + ("material",), "a gltf object uses the file's own materials; remove [object.material]")
             p = self.require(t, kp, "path", " (the .gltf/.glb file, relative to the scene file)")
-            if not isinstance(p, str) or not p.strip():
-                self.fail(kp + ("path",), f"must be a file name string, got {_show(p)}")
-            base = Path(self.path).parent if self.path and not str(self.path).startswith("<") else Path.cwd()
-            try:
-                full = (base / p).resolve()
-                suffix_ok = full.suffix.lower() in (".gltf", ".glb")
-                exists = suffix_ok and full.is_file()
-            except (OSError, ValueError, RuntimeError) as e:  # a name the system refuses: too long, a NUL
-                # byte; RuntimeError: a symlink loop (Python 3.11's resolve)
-                self.fail(kp + ("path",), f"cannot use the path {p!r}: {getattr(e, 'strerror', None) or e}")
-            if not suffix_ok:
-                self.fail(kp + ("path",), f"must name a .gltf or .glb file, got {p!r}")
-            if not exists:
-                what = "is a folder" if full.is_dir() else "is not a regular file" if full.exists() else "does not exist"
-                self.fail(kp + ("path",), f"file {str(full)!r} {what}")
+            full = self.file(p, kp + ("path",), (".gltf", ".glb"), "a .gltf or .glb file")
             args = {"path": str(full)}
         else:  # plane
             args = {"size": self.vector(t["size"], kp + ("size",), 2, lo=0.0, lo_open=True) if "size" in t
@@ -1208,14 +1220,85 @@ class _Builder:
         spec["args"] = args
         return spec
 
+    def file(self, p, kp: tuple, suffixes: tuple, what: str) -> Path:
+        """A file named by a scene-file string, relative to the scene file: resolved, with one of
+        ``suffixes`` (lower case), existing and regular — else the error at ``kp``."""
+        if not isinstance(p, str) or not p.strip():
+            self.fail(kp, f"must be a file name string, got {_show(p)}")
+        base = Path(self.path).parent if self.path and not str(self.path).startswith("<") else Path.cwd()
+        try:
+            full = (base / p).resolve()
+            suffix_ok = full.suffix.lower() in suffixes
+            exists = suffix_ok and full.is_file()
+        except (OSError, ValueError, RuntimeError) as e:  # a name the system refuses: too long, a NUL
+            # byte; RuntimeError: a symlink loop (Python 3.11's resolve)
+            self.fail(kp, f"cannot use the path {p!r}: {getattr(e, 'strerror', None) or e}")
+        if not suffix_ok:
+            self.fail(kp, f"must name {what}, got {p!r}")
+        if not exists:
+            why = "is a folder" if full.is_dir() else "is not a regular file" if full.exists() else "does not exist"
+            self.fail(kp, f"file {str(full)!r} {why}")
+        return full
+
+    def texture(self, v, kp: tuple):
+        """A material's texture: an image file name (PNG, JPEG or WebP, relative to the scene file)
+        or a table ``{ path = "…", wrap_u, wrap_v, mag_filter, min_filter, mipmaps, mipmap_filter }``
+        (Texture's sampler settings). The same file and sampler named twice is one Texture."""
+        from ..scene.materials import Texture
+        from .textures import IMAGE_PIXELS, ImageDecodeError, decode_image
+
+        opts = {}
+        if isinstance(v, dict):
+            v = self.table(v, kp, _TEXTURE_KEYS, "a texture table")
+            p = self.require(v, kp, "path", " (the image file, relative to the scene file)")
+            path_kp = kp + ("path",)
+            for k in _TEXTURE_KEYS[1:]:
+                if k in v:
+                    if k == "mipmaps" and not isinstance(v[k], bool):
+                        self.fail(kp + (k,), f"must be true or false, got {_kind(v[k])} {_show(v[k])}")
+                    if k != "mipmaps" and not isinstance(v[k], str):
+                        self.fail(kp + (k,), f"must be a string, got {_kind(v[k])} {_show(v[k])}")
+                    opts[k] = v[k]
+        else:
+            p, path_kp = v, kp
+        full = self.file(p, path_kp, (".png", ".jpg", ".jpeg", ".webp"), "a PNG, JPEG or WebP image")
+        key = (str(full), tuple(sorted(opts.items())))
+        if key not in self.textures:
+            try:
+                image = decode_image(full.read_bytes(), IMAGE_PIXELS)
+            except ImageDecodeError as e:
+                self.fail(path_kp, f"{str(full)!r}: {e}")
+            except OSError as e:
+                self.fail(path_kp, f"cannot read {str(full)!r}: {e.strerror or e}")
+            try:
+                self.textures[key] = Texture(image, name=str(p), **opts)
+            except ParameterError as e:  # a sampler setting out of its choices
+                self.attribute(e, kp, _TEXTURE_KEYS[1:])
+        return self.textures[key]
+
     def material(self, t, kp: tuple) -> dict:
         t = self.table(t, kp, _MATERIAL_KEYS, "[object.material]")
         kw = {}
+        if "model" in t:
+            kw["model"] = self.choice(t["model"], kp + ("model",), ("blinn", "pbr"), "material model")
         for k in ("albedo", "specular"):
             if k in t:
                 kw[k] = self.vector(t[k], kp + (k,), lo=0.0, hi=1.0)
         if "power" in t:
             kw["power"] = self.number(t["power"], kp + ("power",), 1.0, 2048.0)
+        for k in ("metallic", "roughness", "occlusion_strength"):
+            if k in t:
+                kw[k] = self.number(t[k], kp + (k,), 0.0, 1.0)
+        if "normal_scale" in t:
+            kw["normal_scale"] = self.number(t["normal_scale"], kp + ("normal_scale",))
+        if "normal_map_kind" in t:
+            kw["normal_map_kind"] = self.choice(t["normal_map_kind"], kp + ("normal_map_kind",),
+                                                ("tangent", "derivative"), "normal map kind")
+        from ..scene.materials import TEXTURE_SLOTS
+
+        for k in TEXTURE_SLOTS:
+            if k in t:
+                kw[k] = self.texture(t[k], kp + (k,))
         if "double_sided" in t:
             if not isinstance(t["double_sided"], bool):
                 self.fail(kp + ("double_sided",),

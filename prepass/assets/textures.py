@@ -1,4 +1,5 @@
-"""Texture helpers: CPU mip chains for RGBA8 images, and fitting images into the device limit.
+"""Texture helpers: decoding image files to RGBA8, CPU mip chains, and fitting images into the
+device limit.
 
 Levels are box-filtered down to 1×1 (each level half the previous, rounded down,
 at least 1): 2×2 means, or at an odd side exact area averages over the fractional
@@ -18,6 +19,54 @@ import logging
 import numpy as np
 
 log = logging.getLogger("prepass.textures")
+
+#: the formats image files are decoded from (glTF's PNG and JPEG, EXT_texture_webp's WebP)
+IMAGE_FORMATS = ("PNG", "JPEG", "WEBP")
+#: pixels an image may have before it is refused undecoded (GltfLimits.image_pixels' default)
+IMAGE_PIXELS = 1 << 26
+
+
+class ImageDecodeError(ValueError):
+    """Why an image file's bytes give no RGBA8 image (the message says it, for the caller to place)."""
+
+
+def decode_image(raw: bytes, pixel_limit: int = IMAGE_PIXELS) -> np.ndarray:
+    """(H, W, 4) uint8 RGBA from a PNG, JPEG or WebP file's bytes: 16-bit and float grey scaled
+    (not clipped) to 8 bits, every other mode converted by Pillow; more than ``pixel_limit``
+    pixels refused before decoding. ImageDecodeError says why an image cannot be decoded."""
+    import io
+    import re
+    import warnings
+
+    from PIL import Image, UnidentifiedImageError
+
+    if not raw:
+        raise ImageDecodeError("the image is empty (0 bytes)")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            img = Image.open(io.BytesIO(raw), formats=IMAGE_FORMATS)
+            w, h = img.size
+            if w * h > pixel_limit or w < 1 or h < 1:
+                raise ImageDecodeError(f"image of {w}x{h} pixels exceeds the limit of {pixel_limit}")
+            img.load()
+            if img.mode in ("I", "I;16", "I;16B", "I;16L", "F"):  # 16-bit / float grey: scale, not clip
+                grey = np.asarray(img, dtype=np.float64)
+                top = 1.0 if img.mode == "F" else 65535.0
+                grey = np.clip(np.rint(grey / top * 255.0), 0, 255).astype(np.uint8)
+                img = Image.fromarray(grey)
+            pixels = np.array(img.convert("RGBA"), dtype=np.uint8)
+    except ImageDecodeError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - Pillow raises many types for broken data
+        if isinstance(exc, UnidentifiedImageError):
+            raise ImageDecodeError("cannot decode the image: it is not a PNG, JPEG or WebP image, or it is cut short "
+                                   "inside its header") from None
+        why = re.sub(r"<_io\.BytesIO object at 0x[0-9a-fA-F]+>", "the image data", str(exc))
+        raise ImageDecodeError(f"cannot decode the image ({type(exc).__name__}: {why})") from None
+    if pixels.ndim != 3 or pixels.shape[2] != 4:
+        raise ImageDecodeError("the decoded image is not RGBA")
+    return np.ascontiguousarray(pixels)
 
 
 def fit_texture(image: np.ndarray, max_size: int, name: str = "texture", srgb: bool = False) -> np.ndarray:
