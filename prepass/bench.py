@@ -315,6 +315,28 @@ def _volume_scale() -> float:
         return 1.25
 
 
+def _cone_ring() -> float:
+    """Circumradius of the spot-light volume's base polygon for a base circle of radius 1."""
+    try:
+        from .renderers.scene_data import cone_volume
+
+        return float(np.hypot(*cone_volume()[:, :2].T).max())
+    except Exception:  # pragma: no cover - a renderer refactor; stay an upper bound
+        return 1.05
+
+
+def spot_spheres(spot: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(centres (N, 3), radii (N,)) of the spheres around spot lights' drawn volumes: centred
+    half-way along the axis, through the corners of the volume's base polygon (which circumscribes
+    the cone's base circle of radius range·tan(outer)) — the sphere around the cylinder that
+    encloses the volume."""
+    rng = np.asarray(spot["range"], np.float64)
+    cos_outer = np.asarray(spot["cos_outer"], np.float64)
+    tan_outer = np.sqrt(np.maximum(1.0 - cos_outer ** 2, 0.0)) / np.maximum(cos_outer, 1e-6)
+    centre = np.asarray(spot["position"], np.float64) + np.asarray(spot["direction"], np.float64) * (rng[:, None] * 0.5)
+    return centre, np.hypot(rng * 0.5, rng * tan_outer * _cone_ring())
+
+
 def sphere_screen_pixels(centres_view: np.ndarray, radii: np.ndarray, proj: np.ndarray, size) -> np.ndarray:
     """Pixels of the screen rectangle bounding each sphere (view-space centres, camera looking down −Z),
     clipped to the viewport: an UPPER BOUND of the pixels the sphere covers.
@@ -375,11 +397,7 @@ def light_pixels(scene, size, volume_scale: float | None = None) -> np.ndarray:
         parts.append(sphere_screen_pixels(cv, pt["range"] * k, proj, size))
     sp = lights.spot
     if len(sp["range"]):
-        rng = sp["range"]
-        tan_outer = np.sqrt(np.maximum(1.0 - sp["cos_outer"] ** 2, 0.0)) / np.maximum(sp["cos_outer"], 1e-6)
-        centre = sp["position"] + sp["direction"] * (rng[:, None] * 0.5)
-        ring = 1.0 / math.cos(math.pi / 24)  # the cone volume's base polygon circumscribes the circle
-        radius = np.hypot(rng * 0.5, rng * tan_outer * ring)
+        centre, radius = spot_spheres(sp)
         cv = (view[:3, :3] @ centre.T).T + view[:3, 3]
         parts.append(sphere_screen_pixels(cv, radius, proj, size))
     return np.concatenate(parts) if parts else np.zeros(0, np.int64)

@@ -289,6 +289,35 @@ def test_light_pixels_of_a_spot_are_those_of_the_sphere_around_its_cone():
     assert 0 < want[0] < 10000
 
 
+
+def test_a_spots_sphere_holds_its_drawn_volume_and_touches_it():
+    """Independently of the estimate's own formula: every vertex of the spot's drawn volume (the
+    renderer's cone mesh, scaled by range·tan(outer) across and range along the axis as
+    light_common.wgsl places it, at any roll about the axis) lies in the sphere the pixel estimate
+    bounds, and the base polygon's corners lie on it (found by the session-17 mutation audit: the
+    polygon factor, the centre's place along the axis and the half length were untested)."""
+    from prepass.renderers.scene_data import cone_volume
+    from prepass.scene.lights import LightSet
+
+    mesh = cone_volume().astype(np.float64)
+    for direction in ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.3, -0.4, -0.8)):
+        for outer in (8.0, 30.0, 60.0):
+            lights = LightSet()
+            lights.add_spots((-1.0, 0.4, -9.0), direction, range=5.0, inner_angle_deg=outer / 2,
+                             outer_angle_deg=outer)
+            (centre,), (radius,) = B.spot_spheres(lights.spot)
+            d = np.asarray(direction) / np.linalg.norm(direction)
+            x = np.cross(d, [0.0, 1.0, 0.0] if abs(d[1]) < 0.9 else [1.0, 0.0, 0.0])
+            x /= np.linalg.norm(x)
+            y = np.cross(d, x)
+            across = 5.0 * math.tan(math.radians(outer))
+            for roll in np.linspace(0.0, 2.0 * np.pi / 24, 4):
+                xr, yr = np.cos(roll) * x + np.sin(roll) * y, -np.sin(roll) * x + np.cos(roll) * y
+                world = np.array([-1.0, 0.4, -9.0]) + (mesh * [across, across, 5.0]) @ np.stack([xr, yr, d])
+                dist = np.linalg.norm(world - centre, axis=1)
+                assert dist.max() <= radius * (1 + 1e-6) and dist.max() >= radius * (1 - 1e-6), (direction, outer)
+
+
 # -- the command -------------------------------------------------------------------------------
 def test_bench_json_and_plot(gpu, tmp_path):
     out = tmp_path / "bench.json"
