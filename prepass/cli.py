@@ -161,9 +161,15 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
         check_output_path(out)
         _check_view(view, renderer, int(msaa or 1))
         sf = load_scene(scene, size)
+        from_file = msaa is None  # the samples are the file's, not a flag's
         msaa = _scene_msaa(msaa, renderer or sf.renderer, sf)
         if renderer is None or msaa != 1:  # the scene file's renderer and MSAA, checked as the flags are
-            _check_view(view, renderer or sf.renderer, msaa)
+            try:
+                _check_view(view, renderer or sf.renderer, msaa)
+            except ParameterError as exc:
+                if not (from_file and msaa != 1):
+                    raise
+                raise ParameterError(f"{exc} (the scene's [render] msaa = {msaa}; --msaa 1 overrides it)") from None
         if animation is not None or anim_time is not None:
             _pose_animation(sf, scene, animation, anim_time, blend)
         elif blend is not None:
@@ -232,6 +238,9 @@ def _check_view(view: str, renderer: str | None, msaa: int) -> None:
     if view in ("color", "shadowatlas", "cascades"):
         return
     sources = cls.SOURCES
+    if view in sources and msaa != 1 and sources[view].split(".")[0] in cls.MSAA_PASSES:
+        raise ParameterError(f"--output {view} needs --msaa 1 with renderer {renderer!r} (its MSAA makes the {view} "
+                             "buffer multisampled, which cannot be read back)")
     if view not in sources:
         # the views this renderer reads back at this --msaa (with 4, a buffer its MSAA passes write
         # is multisampled: the list had named views that then failed)
@@ -264,7 +273,7 @@ def _pose_animation(sf, scene, animation, anim_time, blend) -> None:
     one = len(animated) == 1  # one animated model: its own message, as the player words it
 
     def label(i):
-        return "the model" if one else f"[[object]] {i + 1}"
+        return "the model" if one else f"object[{i}]"  # (as scene-file errors count them: from 0)
 
     listing = "; ".join(f"{label(i)}: " + ", ".join(repr(n) for n in p.names) for i, p in animated)
     if animation is None:

@@ -287,7 +287,10 @@ docs/materials.md):
         The cutoff ≥ 0 (above 1 every texel is cut, as ``Material`` takes
         it), the opacity in [0, 1].
     ``metallic = 0``, ``roughness = 0.5``
-        pbr: each in [0, 1] (roughness perceptual).
+        pbr: each in [0, 1] (roughness perceptual). A key only the other
+        model reads (``specular`` and ``power`` on a pbr material;
+        ``metallic``, ``roughness`` and ``metallic_roughness_texture`` on a
+        blinn one) is an error.
     ``base_color_texture``, ``metallic_roughness_texture``, ``normal_texture``,
     ``occlusion_texture``, ``emissive_texture``
         glTF's texture slots: an image file name (PNG, JPEG or WebP, relative
@@ -416,6 +419,9 @@ _MATERIAL_KEYS = ("model", "albedo", "specular", "power", "metallic", "roughness
                   "alpha_mode", "alpha_cutoff", "opacity", "normal_scale", "normal_map_kind", "occlusion_strength",
                   "base_color_texture", "metallic_roughness_texture", "normal_texture", "occlusion_texture",
                   "emissive_texture")
+#: material keys only one shading model reads (docs/materials.md "The two models")
+_MODEL_ONLY = {"specular": "blinn", "power": "blinn", "metallic": "pbr", "roughness": "pbr",
+               "metallic_roughness_texture": "pbr"}
 #: a texture given as a table: its image file and the sampler (Texture's fields)
 _TEXTURE_KEYS = ("path", "wrap_u", "wrap_v", "mag_filter", "min_filter", "mipmaps", "mipmap_filter")
 _PARTICLE_KEYS = ("name", "positions", "color", "size", "alpha", "attenuation", "size_min", "size_max",
@@ -782,6 +788,7 @@ class _Builder:
         self.path = path
         self.loc = _Locator(text)
         self.textures: dict = {}  # (file, sampler) → Texture: a file named twice is one texture
+        self.assets: dict = {}  # glTF file → its GltfAsset: a model placed twice is loaded once
 
     # -- errors ---------------------------------------------------------------
     def fail(self, keypath: tuple, message: str):
@@ -1262,7 +1269,9 @@ class _Builder:
         else:
             p, path_kp = v, kp
         full = self.file(p, path_kp, (".png", ".jpg", ".jpeg", ".webp"), "a PNG, JPEG or WebP image")
-        key = (str(full), tuple(sorted(opts.items())))
+        # the sampler written out whole: a default given (wrap_u = "repeat") is the same texture
+        sampler = {k: opts.get(k, Texture.__dataclass_fields__[k].default) for k in _TEXTURE_KEYS[1:]}
+        key = (str(full), tuple(sorted(sampler.items())))
         if key not in self.textures:
             try:
                 image = decode_image(full.read_bytes(), IMAGE_PIXELS)
@@ -1281,6 +1290,13 @@ class _Builder:
         kw = {}
         if "model" in t:
             kw["model"] = self.choice(t["model"], kp + ("model",), ("blinn", "pbr"), "material model")
+        model = kw.get("model", "blinn")
+        for k in t:  # a key the model does not read is refused, as a light type's or a shape's (found
+            # by a scene-file journey: metallic on a Blinn-Phong box rendered as if never written)
+            if k in _MODEL_ONLY and _MODEL_ONLY[k] != model:
+                self.fail(kp + (k,), f"is read only by model = \"{_MODEL_ONLY[k]}\" materials; this one is "
+                                     f"\"{model}\" ({'the default' if 'model' not in t else 'its model key'}): "
+                                     f"remove it, or set model = \"{_MODEL_ONLY[k]}\"")
         for k in ("albedo", "specular"):
             if k in t:
                 kw[k] = self.vector(t[k], kp + (k,), lo=0.0, hi=1.0)
@@ -1371,10 +1387,13 @@ class _Builder:
             from .gltf import load_gltf
             from .gltf_scene import add_gltf
 
-            try:
-                asset = load_gltf(spec["args"]["path"])
-            except GltfError as e:
-                self.fail(kp + ("path",), str(e))
+            path = spec["args"]["path"]
+            if path not in self.assets:  # once per file: its warnings once, its meshes shared (instanced)
+                try:
+                    self.assets[path] = load_gltf(path)
+                except GltfError as e:
+                    self.fail(kp + ("path",), str(e))
+            asset = self.assets[path]
             try:  # the model's own transforms times the object's can still overflow
                 added = add_gltf(scene, asset, trs_matrix(spec["position"], spec["rotation_deg"], spec["scale"]))
             except ParameterError as e:

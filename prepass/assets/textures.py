@@ -48,7 +48,9 @@ def decode_image(raw: bytes, pixel_limit: int = IMAGE_PIXELS) -> np.ndarray:
             img = Image.open(io.BytesIO(raw), formats=IMAGE_FORMATS)
             w, h = img.size
             if w * h > pixel_limit or w < 1 or h < 1:
-                raise ImageDecodeError(f"image of {w}x{h} pixels exceeds the limit of {pixel_limit}")
+                side = int(pixel_limit ** 0.5)
+                raise ImageDecodeError(f"image of {w}x{h} = {w * h} pixels exceeds the limit of {pixel_limit} pixels "
+                                       f"(e.g. {side}x{side}): downscale it")
             img.load()
             if img.mode in ("I", "I;16", "I;16B", "I;16L", "F"):  # 16-bit / float grey: scale, not clip
                 grey = np.asarray(img, dtype=np.float64)

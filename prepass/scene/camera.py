@@ -471,7 +471,8 @@ class PhysicalCamera(Camera):
         sensor_fit              how an image of another aspect takes its part of the sensor
                                 (SENSOR_FITS): "crop" (default, a real camera's: the largest
                                 rectangle of its aspect), "vertical", "horizontal"
-        focal_length_mm         the lens; ``fov_deg`` reads (and writes) the same thing
+        focal_length_mm         the lens; ``fov_deg`` reads (and writes) the same thing (writing
+                                it makes the fit "vertical": the image's field of view)
         aperture                f-number N, f/0.5–f/64
         shutter                 seconds, 1/25000–60 (a "1/125" string works too)
         iso                     10–204800
@@ -536,9 +537,9 @@ class PhysicalCamera(Camera):
                         f"camera fov_deg {fov:g} disagrees with focal_length_mm {self.focal_length_mm:g} on a "
                         f"{self.sensor_mm[1]:g} mm high sensor (which gives {implied:.3f}°); give one of them")
             else:
-                self.fov_deg = fov
-                if "sensor_fit" not in settings:  # a field of view given is the image's, at every aspect
-                    self._sensor_fit = "vertical"
+                self.fov_deg = fov  # (the image's field of view at every aspect: "vertical" fit)
+                if "sensor_fit" in settings:  # unless a fit is given with it
+                    self.sensor_fit = settings["sensor_fit"]
 
     # -- construction helpers ----------------------------------------------------
     @classmethod
@@ -557,9 +558,11 @@ class PhysicalCamera(Camera):
             model = settings.pop("model", None)
             if model is not None:
                 cam.model = model
-            # the look as a whole before its parts, the sensor before what its size converts
+            # the look as a whole before its parts, the sensor before what its size converts, a fit
+            # after a field of view (which makes it "vertical")
             first = [k for k in ("look", "sensor_mm") if k in settings]
-            for k in first + [k for k in settings if k not in first]:
+            last = [k for k in ("sensor_fit",) if k in settings]
+            for k in first + [k for k in settings if k not in first + last] + last:
                 setattr(cam, k, settings[k])
             return cam
         kw = dict(position=camera.position, target=camera.target, up=camera.up, near=camera.near)
@@ -570,8 +573,8 @@ class PhysicalCamera(Camera):
             cam.focal_length_mm = settings["focal_length_mm"]
         elif model is None:
             cam._take_fov(float(camera.fov_deg), "sensor_mm" not in settings)
-            if "sensor_fit" not in settings:  # the shot kept at every aspect, as the plain camera framed it
-                cam._sensor_fit = "vertical"
+            # the shot kept at every aspect, as the plain camera framed it (unless a fit is given)
+            cam._sensor_fit = settings.get("sensor_fit", "vertical")
         return cam
 
     def copy(self) -> "PhysicalCamera":
@@ -661,7 +664,9 @@ class PhysicalCamera(Camera):
     @property
     def fov_deg(self) -> float:
         """Vertical field of view of an image of the sensor's own aspect: 2·atan(h / 2f), from the
-        focal length and the sensor height (at another aspect: ``fov_y_deg``)."""
+        focal length and the sensor height (at another aspect: ``fov_y_deg``). Assigning it sets
+        the lens that gives it and makes ``sensor_fit`` "vertical": a field of view given is the
+        image's at every aspect (as a plain camera's)."""
         return fov_from_focal_length(self._focal_length_mm, self._sensor_mm[1])
 
     def frame_mm(self, aspect: float | None = None) -> tuple[float, float]:
@@ -718,6 +723,7 @@ class PhysicalCamera(Camera):
                                  f"sensor (lenses: {FOCAL_RANGE_MM[0]:g}–{FOCAL_RANGE_MM[1]:g} mm): give one in "
                                  f"[{lo:.3g}, {hi:.3g}]°, or another sensor_mm")
         self.focal_length_mm = f
+        self._sensor_fit = "vertical"
 
     @property
     def white_balance_k(self):

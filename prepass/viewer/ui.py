@@ -129,7 +129,10 @@ def _widgets(imgui, viewer, set_) -> None:
             if isinstance(cam, PhysicalCamera):  # the lenses in range on its sensor
                 h = cam.sensor_mm[1]
                 lo, hi = max(lo, fov_from_focal_length(FOCAL_RANGE_MM[1], h)), min(hi, fov_from_focal_length(FOCAL_RANGE_MM[0], h))
-            changed, fov = imgui.slider_float("fov", float(cam.fov_deg), lo, hi, "%.1f°",
+            # the picture's vertical field of view (a lens cropped to the window's aspect shows what it
+            # frames there; setting it makes the fit vertical, so the picture keeps that value)
+            w, h = viewer.canvas.get_logical_size()
+            changed, fov = imgui.slider_float("fov", cam.fov_y_deg(w / max(h, 1.0)), lo, hi, "%.1f°",
                                               imgui.SliderFlags_.no_round_to_format)
             if changed:
                 cam.fov_deg = _clamp(fov, lo, hi)

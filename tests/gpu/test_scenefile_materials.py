@@ -84,7 +84,7 @@ material = { power = 64, specular = [0.3, 0.3, 0.3], base_color_texture = { path
 shape = "box"
 position = [0, -0.8, 0]
 size = [3, 0.2, 3]
-material.base_color_texture = "base.png"
+material.base_color_texture = { path = "base.png", wrap_u = "repeat" }
 """
 
 
@@ -123,7 +123,8 @@ def test_a_scene_files_textured_materials_render_as_the_api_scene(gpu, tmp_path)
     c = create_renderer("lightprepass", gpu=gpu).render(plain.scene, sf.size, ("hdr",))["hdr"]
     assert np.abs(a - c).max() > 0.05
     refs = [m.base_color_texture.texture for m in sf.scene.texture_sets if m is not None and m.base_color_texture]
-    assert len({id(t) for t in refs}) == 2  # base.png with the default sampler, and with its own
+    # base.png with the default sampler (written out or not: one texture), and with its own
+    assert len({id(t) for t in refs}) == 2
 
 
 @pytest.mark.parametrize("material, key, words", [
@@ -137,10 +138,22 @@ def test_a_scene_files_textured_materials_render_as_the_api_scene(gpu, tmp_path)
     ('normal_texture = { file = "ok.png" }', "object[0].material.normal_texture.file", "unknown key"),
     ('occlusion_texture = 3', "object[0].material.occlusion_texture", "file name string"),
     ('model = "phong"', "object[0].material.model", "material model"),
-    ('roughness = 2', "object[0].material.roughness", "[0, 1]"),
+    ('model = "pbr"\nroughness = 2', "object[0].material.roughness", "[0, 1]"),
+    ('roughness = 0.2', "object[0].material.roughness", 'read only by model = "pbr" materials'),
+    ('base_color_texture = "huge.png"', "object[0].material.base_color_texture",
+     "exceeds the limit of 67108864 pixels (e.g. 8192x8192): downscale it"),
 ])
 def test_a_bad_texture_or_material_key_names_its_key(tmp_path, material, key, words):
     (tmp_path / "bad.png").write_bytes(b"\x89PNG\r\n\x1a\n not really")
+    # a PNG whose header claims 9000×9000 pixels: refused from the header, before any decoding
+    import struct
+    import zlib
+
+    ihdr = struct.pack(">IIBBBBB", 9000, 9000, 8, 2, 0, 0, 0)
+    chunk = b"IHDR" + ihdr
+    (tmp_path / "huge.png").write_bytes(b"\x89PNG\r\n\x1a\n" + struct.pack(">I", len(ihdr)) + chunk
+                                        + struct.pack(">I", zlib.crc32(chunk))
+                                        + struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND")))
     Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(tmp_path / "ok.png")
     path = tmp_path / "scene.toml"
     path.write_text(f'[[object]]\nshape = "box"\n[object.material]\n{material}\n')

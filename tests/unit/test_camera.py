@@ -112,7 +112,7 @@ def test_the_sensor_fit_frames_as_a_real_camera(aspect):
 def test_a_field_of_view_given_is_the_images_at_every_aspect():
     """A plain camera made physical, and a physical camera given fov_deg (no lens), keep that
     vertical field of view at every aspect: their fit is "vertical" (a given fit stays)."""
-    from prepass.scene import Camera
+    from prepass.scene import Camera, Scene
 
     plain = Camera(fov_deg=52.0)
     cam = PhysicalCamera.from_camera(plain, aperture=2.8)
@@ -123,6 +123,19 @@ def test_a_field_of_view_given_is_the_images_at_every_aspect():
     assert PhysicalCamera(fov_deg=40, sensor_fit="crop").fov_y_deg(2.0) < 40
     assert PhysicalCamera.from_camera(plain, sensor_fit="crop").sensor_fit == "crop"
     assert PhysicalCamera.from_camera(plain, model="phone").sensor_fit == "crop"
+    # every way a field of view reaches a physical camera (found in the diff review: with_camera's
+    # and an assignment's had kept "crop", the image 34.1° high at 16:9 for a given 40°)
+    from prepass.api import with_camera
+
+    cam = PhysicalCamera(model="phone")
+    cam.fov_deg = 40
+    assert cam.sensor_fit == "vertical" and cam.fov_y_deg(16 / 9) == pytest.approx(40)
+    s = Scene(camera=PhysicalCamera(model="full-frame 50mm f/1.8"))
+    with_camera(s, fov_deg=40)
+    assert s.camera.sensor_fit == "vertical" and s.camera.fov_y_deg(16 / 9) == pytest.approx(40)
+    with_camera(s, fov_deg=30, sensor_fit="crop")  # a fit given with it wins, whatever the order
+    assert s.camera.sensor_fit == "crop" and s.camera.fov_deg == pytest.approx(30)
+    assert PhysicalCamera(model="phone", fov_deg=40, sensor_fit="horizontal").sensor_fit == "horizontal"
 
 
 def test_circle_of_confusion_is_the_thin_lens_formula():

@@ -340,6 +340,10 @@ rotation_deg = [0.0, 30.0, 0.0]
     r = invoke("render", four, "--renderer", "deferred", "-o", tmp_path / "d.png")
     assert_ok(r)
     assert "the deferred renderer has no MSAA: the scene's [render] msaa = 4 is not used" in r.stderr
+    r = invoke("render", four, "--renderer", "forward", "--output", "depth", "-o", tmp_path / "z.png")
+    assert r.exit_code == 2 and "(the scene's [render] msaa = 4; --msaa 1 overrides it)" in r.stderr, r.output
+    assert_ok(invoke("render", four, "--renderer", "forward", "--output", "depth", "--msaa", "1", "-o",
+                     tmp_path / "z.png"))
     pytest.importorskip("rendercanvas")
     from rendercanvas.offscreen import RenderCanvas
 

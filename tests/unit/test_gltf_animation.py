@@ -470,7 +470,7 @@ position = [10.0, 0.0, 0.0]
     assert np.abs(np.asarray(Image.open(rest), int) - np.asarray(Image.open(walk))).max() > 50
 
 
-def test_the_cli_poses_every_scene_file_object_that_has_the_animation(shared_assets, tmp_path):
+def test_the_cli_poses_every_scene_file_object_that_has_the_animation(shared_assets, tmp_path, caplog):
     """`prepass render SCENE.toml --animation Walk --time 0.3` poses every glTF object with a 'Walk'
     (two foxes), says on stderr that the animated box without one keeps its rest pose, and draws
     what the API draws with each of those players posed there (found in review: only the file's
@@ -509,10 +509,15 @@ path = "{fox}"
 position = [60.0, 0.0, 0.0]
 """)
     run = CliRunner().invoke
+    import logging
+
+    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):  # one file placed twice: loaded once
+        load_scene_file(str(toml))
+    assert len([r for r in caplog.records if "byteStride" in r.getMessage()]) == 4
     out = tmp_path / "walk.png"
     res = run(main, ["render", str(toml), "--animation", "Walk", "--time", "0.3", "-o", str(out)])
     assert res.exit_code == 0, res.output
-    assert "[[object]] 2 has no such animation; it keeps its rest pose" in res.stderr
+    assert "object[1] has no such animation; it keeps its rest pose" in res.stderr
     got = np.asarray(Image.open(out))
 
     sf = load_scene_file(str(toml))
@@ -527,10 +532,10 @@ position = [60.0, 0.0, 0.0]
 
     bad = run(main, ["render", str(toml), "--animation", "Jump", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "no glTF object has an animation 'Jump'" in bad.stderr
-    assert "[[object]] 1: 'Survey', 'Walk', 'Run'; [[object]] 2: " in bad.stderr
+    assert "object[0]: 'Survey', 'Walk', 'Run'; object[1]: " in bad.stderr
     bad = run(main, ["render", str(toml), "--animation", "Walk", "--blend", "Nosuch=0.5", "-o",
                      str(tmp_path / "x.png")])
-    assert bad.exit_code == 2 and "--blend: [[object]] 1: animation 'Nosuch' is not in the asset" in bad.stderr
+    assert bad.exit_code == 2 and "--blend: object[0]: animation 'Nosuch' is not in the asset" in bad.stderr
     assert not (tmp_path / "x.png").exists()
 
 

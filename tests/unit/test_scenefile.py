@@ -142,6 +142,18 @@ def test_identical_definitions_share_a_mesh_and_r2_defaults_to_r1():
 # bad inputs: (text, key path, line)
 # -----------------------------------------------------------------------------
 BAD = {
+    "metallic on a blinn material": (src("""\
+        [[object]]
+        shape = "box"
+        material = { power = 20, metallic = 0.5 }
+        """), "object[0].material.metallic", 3),
+    "power on a pbr material": (src("""\
+        [[object]]
+        shape = "box"
+        [object.material]
+        model = "pbr"
+        power = 100
+        """), "object[0].material.power", 5),
     "sensor fit unknown": (src("""\
         [camera]
         focal_length_mm = 35
