@@ -41,6 +41,16 @@ def get_renderer(name: str = "lightprepass", adapter: str | None = None, msaa: i
 _LAST: list = [None]  # the cached renderer the last call of this module drew with
 
 
+def forget_renderer(renderer) -> None:
+    """Drop ``renderer`` from get_renderer's cache (Renderer.close calls it: the next call for its
+    key makes a new one)."""
+    with _RENDERERS_LOCK:
+        for key in [k for k, r in _RENDERERS.items() if r is renderer]:
+            del _RENDERERS[key]
+    # (_LAST may still name it: the next frame, by another renderer, is then a cut, as it should be;
+    # the closed renderer holds no GPU objects)
+
+
 def _drawing_with(name: str, adapter: str | None, msaa: int, draw):
     """``draw(renderer)`` with ``get_renderer``'s renderer, for a frame of ``render`` /
     ``render_to_file`` / ``view_image``: another renderer (or sample count) than the last drawn

@@ -63,10 +63,14 @@ def oct_decode_np(e: np.ndarray) -> np.ndarray:
 
 
 def _one_thread_at_a_time(method):
-    """``method`` with the renderer's device lock held (the module docstring's "Threads")."""
+    """``method`` with the renderer's device lock held (the module docstring's "Threads"); a closed
+    renderer (``Renderer.close``) refuses it."""
     @functools.wraps(method)
     def locked(self, *args, **kwargs):
         with self.gpu.lock:
+            if self.closed:
+                raise ParameterError(f"this {self.name} renderer was closed (Renderer.close): make another with "
+                                     "prepass.create_renderer")
             return method(self, *args, **kwargs)
     return locked
 
@@ -111,7 +115,8 @@ class Renderer:
     asked for, from ``OUTPUTS``; ``stats``); ``update(pass_name, **options)`` changes a pass's
     options between frames (docs/postfx.md, docs/shadows.md, docs/ssao.md name them);
     ``set_msaa(1 | 4)`` the sample count where the renderer has MSAA. Make one with
-    ``prepass.create_renderer``; it keeps its pipelines and buffers from frame to frame."""
+    ``prepass.create_renderer``; it keeps its pipelines and buffers from frame to frame until
+    ``close()`` (or a ``with`` block around it) frees them."""
 
     name = "renderer"
     #: which frame target each output is read from
@@ -119,6 +124,8 @@ class Renderer:
 
     #: passes with an ``msaa`` option (empty: the renderer has no MSAA)
     MSAA_PASSES: tuple = ()
+
+    closed = False  # set by close()
 
     def __init__(self, gpu=None, adapter: str | None = None, msaa: int = 1, timestamps: bool = False):
         self.gpu = gpu or get_gpu(adapter)
@@ -137,6 +144,33 @@ class Renderer:
                 self.timestamps = Timestamps(self.gpu)
             except TimestampsUnsupported:
                 self.timestamps = None  # stats then carry no "gpu_ms"
+
+    def close(self) -> None:
+        """Free this renderer's GPU resources now — its passes' pipelines, targets and buffers, the
+        scene data it uploaded, its timestamp queries — and its device's idle pooled render targets
+        and readback buffers (none is in use while the device's lock is held; other renderers make
+        theirs again at their next frame), instead of whenever Python collects them. Calling it
+        again does nothing; a closed renderer's frames and option changes raise ParameterError.
+        ``prepass.get_renderer``'s cached renderer, closed, leaves the cache (the next call makes
+        a new one)."""
+        import gc
+
+        with self.gpu.lock:
+            if self.closed:
+                return
+            self.closed = True
+            self.frame = self.data = self.timestamps = None  # (their GPU objects go with the last reference)
+            self.gpu.pool.clear()
+        from .. import api
+
+        api.forget_renderer(self)
+        gc.collect()  # (what cycles hold)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     @_one_thread_at_a_time
     def set_msaa(self, samples: int) -> None:

@@ -982,3 +982,44 @@ def test_a_device_without_the_optional_features_draws_the_same_images(gpu, tmp_p
     for name in ("lightprepass", "forward", "deferred"):
         np.testing.assert_array_equal(got[name], create_renderer(name, gpu).render(scene, (160, 90))["color"], name)
     np.testing.assert_array_equal(got["occlusion"], got["lightprepass"])
+
+
+def test_close_frees_a_renderers_gpu_objects_now(gpu):
+    """Renderer.close() frees its textures and buffers at once (counted: the live wgpu textures and
+    buffers fall back to what they were before it was made, another renderer's pooled ones aside);
+    a closed renderer refuses frames and option changes by name; closing twice is nothing; a `with`
+    block closes; prepass.get_renderer's closed renderer leaves the cache and the API draws on with
+    a new one, the same picture."""
+    import gc
+
+    import wgpu
+
+    import prepass
+    from prepass.api import get_renderer
+    from prepass.assets.default_scene import default_scene
+    from prepass.errors import ParameterError
+    from prepass.renderers import create_renderer
+
+    def live():
+        gc.collect()
+        return sum(isinstance(o, (wgpu.GPUTexture, wgpu.GPUBuffer)) for o in gc.get_objects())
+
+    scene = default_scene().scene
+    other = create_renderer("lightprepass", gpu=gpu)
+    other.render(scene, (64, 48))
+    before = live()
+    with create_renderer("lightprepass", gpu=gpu) as r:
+        r.render(scene, (96, 64), ("color", "depth"))
+        assert live() > before + 10  # its scene data, shadow maps, targets
+    assert r.closed and live() <= before
+    r.close()
+    for call in (lambda: r.render(scene, (96, 64)), lambda: r.update("bloom", strength=0.1), r.cut):
+        with pytest.raises(ParameterError, match="renderer was closed"):
+            call()
+    assert np.array_equal(other.render(scene, (64, 48))["color"], create_renderer(
+        "lightprepass", gpu=gpu).render(scene, (64, 48))["color"])  # the pool's targets made again
+    first = prepass.render(scene, (64, 48))["color"]
+    cached = get_renderer()
+    cached.close()
+    assert get_renderer() is not cached
+    assert np.array_equal(prepass.render(scene, (64, 48))["color"], first)
