@@ -159,17 +159,17 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     size = _parse_size(size)
     try:
         check_output_path(out)
-        _check_view(view, renderer, int(msaa or 1))
-        sf = load_scene(scene, size)
         from_file = msaa is None  # the samples are the file's, not a flag's
+        if not from_file:  # (else the views readable at the file's samples are listed below)
+            _check_view(view, renderer, int(msaa))
+        sf = load_scene(scene, size)
         msaa = _scene_msaa(msaa, renderer or sf.renderer, sf)
-        if renderer is None or msaa != 1:  # the scene file's renderer and MSAA, checked as the flags are
-            try:
-                _check_view(view, renderer or sf.renderer, msaa)
-            except ParameterError as exc:
-                if not (from_file and msaa != 1):
-                    raise
-                raise ParameterError(f"{exc} (the scene's [render] msaa = {msaa}; --msaa 1 overrides it)") from None
+        try:  # the scene file's renderer and MSAA, checked as the flags are
+            _check_view(view, renderer or sf.renderer, msaa)
+        except ParameterError as exc:
+            if not (from_file and "needs --msaa 1" in str(exc)):
+                raise
+            raise ParameterError(f"{exc} (the scene's [render] msaa = {msaa}; --msaa 1 overrides it)") from None
         if animation is not None or anim_time is not None:
             _pose_animation(sf, scene, animation, anim_time, blend)
         elif blend is not None:

@@ -571,7 +571,7 @@ class PhysicalCamera(Camera):
         cam = cls(model=model, models=models, **kw, **{k: v for k, v in settings.items() if k != "focal_length_mm"})
         if "focal_length_mm" in settings:
             cam.focal_length_mm = settings["focal_length_mm"]
-        elif model is None:
+        elif model is None and "fov_deg" not in settings:  # (a field of view given is taken: found in review)
             cam._take_fov(float(camera.fov_deg), "sensor_mm" not in settings)
             # the shot kept at every aspect, as the plain camera framed it (unless a fit is given)
             cam._sensor_fit = settings.get("sensor_fit", "vertical")

@@ -136,6 +136,9 @@ def test_a_field_of_view_given_is_the_images_at_every_aspect():
     with_camera(s, fov_deg=30, sensor_fit="crop")  # a fit given with it wins, whatever the order
     assert s.camera.sensor_fit == "crop" and s.camera.fov_deg == pytest.approx(30)
     assert PhysicalCamera(model="phone", fov_deg=40, sensor_fit="horizontal").sensor_fit == "horizontal"
+    plain_scene = Scene(camera=Camera(fov_deg=50.0))  # a plain camera given a field of view takes it (found
+    with_camera(plain_scene, fov_deg=30)              # in review: the plain camera's 50° had overwritten it)
+    assert plain_scene.camera.fov_deg == pytest.approx(30) and plain_scene.camera.sensor_fit == "vertical"
 
 
 def test_circle_of_confusion_is_the_thin_lens_formula():

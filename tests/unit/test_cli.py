@@ -344,6 +344,11 @@ rotation_deg = [0.0, 30.0, 0.0]
     assert r.exit_code == 2 and "(the scene's [render] msaa = 4; --msaa 1 overrides it)" in r.stderr, r.output
     assert_ok(invoke("render", four, "--renderer", "forward", "--output", "depth", "--msaa", "1", "-o",
                      tmp_path / "z.png"))
+    # a buffer the renderer has at no sample count: the views it reads at the file's 4, and no
+    # suggestion that --msaa 1 would help (found in review: the list had been the 1× one)
+    r = invoke("render", four, "--renderer", "forward", "--output", "normals", "-o", tmp_path / "n.png")
+    assert r.exit_code == 2 and "its --output views with --msaa 4: color, ao, shadowatlas" in r.stderr, r.output
+    assert "overrides it" not in r.stderr and not (tmp_path / "n.png").exists()
     pytest.importorskip("rendercanvas")
     from rendercanvas.offscreen import RenderCanvas
 
