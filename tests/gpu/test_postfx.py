@@ -536,6 +536,8 @@ def test_a_wide_frame_of_a_real_camera_records_the_sensors_width(lpp):
     assert cam.fov_y_deg(16 / 9) == pytest.approx(np.degrees(2 * np.arctan(10.125 / 50)))
     s = shapes_scene(cam)
     ctx, raw = lpp.run_frame(s, size, ("dof.coc", "geometry.depth"))
+    tan_h, tan_v = lpp.frame.pass_named("tonemap").settings(size)["tan_half_fov"]  # (this frame's camera)
+    assert (tan_h, tan_v) == (pytest.approx(18 / 50), pytest.approx(10.125 / 50))
     plain = shapes_scene(Camera(position=(0, 1.5, 3.5), target=(0, 0.5, -0.5), fov_deg=cam.fov_y_deg(16 / 9)))
     _, raw_plain = lpp.run_frame(plain, size, ("geometry.depth",))
     np.testing.assert_array_equal(raw["geometry.depth"], raw_plain["geometry.depth"])
@@ -544,8 +546,6 @@ def test_a_wide_frame_of_a_real_camera_records_the_sensors_width(lpp):
     want = cam.coc_px(d, 90, max_px, aspect=16 / 9)
     np.testing.assert_allclose(raw["dof.coc"].astype(np.float64), want, atol=2e-3)
     assert np.abs(want).max() > 1.0  # the frame has blur to measure
-    tan_h, tan_v = lpp.frame.pass_named("tonemap").settings(size)["tan_half_fov"]
-    assert (tan_h, tan_v) == (pytest.approx(18 / 50), pytest.approx(10.125 / 50))
 
 
 @pytest.mark.parametrize("near, far, zone", [(None, 5.0, (5.0, 5.0)), (12.0, None, (12.0, 12.0)),

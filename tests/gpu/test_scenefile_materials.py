@@ -140,6 +140,10 @@ def test_a_scene_files_textured_materials_render_as_the_api_scene(gpu, tmp_path)
     ('model = "phong"', "object[0].material.model", "material model"),
     ('model = "pbr"\nroughness = 2', "object[0].material.roughness", "[0, 1]"),
     ('roughness = 0.2', "object[0].material.roughness", 'read only by model = "pbr" materials'),
+    ('metallic_roughness_texture = "ok.png"', "object[0].material.metallic_roughness_texture",
+     'read only by model = "pbr" materials'),
+    ('power = 0.5', "object[0].material.power", "[1, 2048]"),
+    ('base_color_texture = "dir.png"', "object[0].material.base_color_texture", "is a folder"),
     ('base_color_texture = "huge.png"', "object[0].material.base_color_texture",
      "exceeds the limit of 67108864 pixels (e.g. 8192x8192): downscale it"),
 ])
@@ -155,8 +159,32 @@ def test_a_bad_texture_or_material_key_names_its_key(tmp_path, material, key, wo
                                         + struct.pack(">I", zlib.crc32(chunk))
                                         + struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND")))
     Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(tmp_path / "ok.png")
+    (tmp_path / "dir.png").mkdir()
     path = tmp_path / "scene.toml"
     path.write_text(f'[[object]]\nshape = "box"\n[object.material]\n{material}\n')
     with pytest.raises(SceneFileError) as info:
         load_scene_file(path)
     assert info.value.key == key and words in str(info.value), str(info.value)
+
+
+def test_file_suffixes_are_matched_without_case(tmp_path):
+    """A texture "TEX.PNG" and a model "TRI.GLTF" load: suffixes are matched without case."""
+    import base64
+    import json
+
+    Image.fromarray(np.full((4, 4, 3), 200, np.uint8)).save(tmp_path / "TEX.PNG", format="PNG")
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32).tobytes()
+    (tmp_path / "TRI.GLTF").write_text(json.dumps({
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": len(pos), "uri": "data:application/octet-stream;base64,"
+                     + base64.b64encode(pos).decode()}],
+        "bufferViews": [{"buffer": 0, "byteLength": len(pos)}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0],
+                       "max": [1, 1, 0]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}], "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}]}))
+    path = tmp_path / "scene.toml"
+    path.write_text('[[object]]\nshape = "box"\nmaterial.base_color_texture = "TEX.PNG"\n'
+                    '[[object]]\nshape = "gltf"\npath = "TRI.GLTF"\n')
+    sf = load_scene_file(path)
+    assert sf.scene.object_count == 2

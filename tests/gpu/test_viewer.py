@@ -120,6 +120,39 @@ def test_drags_and_the_wheel_move_the_camera(gpu):
     assert np.allclose(c.target - target, -right * 10 * per_px + up * 8 * per_px)  # down the screen: up the world
 
 
+def test_a_cropped_lens_pans_and_shows_the_pictures_field_of_view(gpu, monkeypatch):
+    """With a full-frame lens cropped to a 16:9 window (sensor_fit "crop": 22.9° high, not the
+    sensor's 27.0°) a right drag pans by the picture's field of view, and the panel's fov slider of
+    a lens-only camera shows it (found by the mutation audit: either could have used fov_deg)."""
+    from imgui_bundle import imgui
+
+    from prepass.assets import parse_scene_text
+
+    sf = parse_scene_text('[render]\nsize = [160, 90]\n[camera]\nposition = [0, 2, 6]\nfocal_length_mm = 50\n'
+                          '[[object]]\nshape = "box"\n')
+    cam = sf.scene.camera
+    assert cam.sensor_fit == "crop" and cam.fov_y_deg(16 / 9) < cam.fov_deg - 3
+    shown, real = [], imgui.slider_float
+
+    def slider(name, value, *a, **k):
+        if name == "fov":
+            shown.append(value)
+        return real(name, value, *a, **k)
+    monkeypatch.setattr(imgui, "slider_float", slider)
+    v, canvas = viewer(sf, ui=True, size=(480, 270))
+    frame(canvas)
+    assert shown and shown[-1] == pytest.approx(cam.fov_y_deg(16 / 9))
+    v.controls.apply(v.scene.camera)
+    c = v.controls
+    target = c.target.copy()
+    send(canvas, {"event_type": "pointer_down", "x": 400, "y": 200, "button": 2, "modifiers": ()},
+         {"event_type": "pointer_move", "x": 410, "y": 200, "button": 2, "modifiers": ()},
+         {"event_type": "pointer_up", "x": 410, "y": 200, "button": 2, "modifiers": ()})
+    right, _, _ = c.basis()
+    per_px = 2 * c.distance * math.tan(math.radians(cam.fov_y_deg(16 / 9)) / 2) / 270
+    assert np.allclose(c.target - target, -right * 10 * per_px)
+
+
 def test_panel_settings_reach_the_picture(gpu):
     """The debug view, the renderer and the camera the panel sets are what the next frame shows; a
     view the renderer cannot show is refused with the ones it can, and changing renderer falls back

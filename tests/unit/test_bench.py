@@ -357,6 +357,27 @@ def test_bench_compare_pygfx(gpu, tmp_path):
     assert is_png(plot) if B.have_matplotlib() else not plot.exists()
 
 
+@pytest.mark.skipif(not HAVE_PYGFX, reason="pygfx is not installed (extra prepass[peers])")
+def test_the_pygfx_peer_frames_a_cropped_lens_as_prepass_does(gpu):
+    """A physical camera cropped to the image (a full-frame lens at 16:9: 22.9° high) reaches pygfx
+    as a plain camera of that vertical field of view does (found by the mutation audit: the peer
+    could have taken fov_deg, the sensor's 27.0°)."""
+    from prepass.peers import get_peer
+    from prepass.scene import Camera, PhysicalCamera, Scene
+
+    size = (160, 90)
+    phys = Scene(camera=PhysicalCamera(position=(0, 1, 5), target=(0, 0, 0), model="full-frame 50mm f/1.8"))
+    plain = Scene(camera=Camera(position=(0, 1, 5), target=(0, 0, 0), fov_deg=phys.camera.fov_y_deg(16 / 9)))
+    assert phys.camera.fov_y_deg(16 / 9) < phys.camera.fov_deg - 3
+    peer = get_peer("pygfx", dict(gpu.adapter.info))
+    try:
+        cams = [peer.build(s, size)[1] for s in (phys, plain)]
+        assert cams[0].fov == pytest.approx(cams[1].fov)
+        np.testing.assert_allclose(cams[0].projection_matrix, cams[1].projection_matrix, rtol=1e-6)
+    finally:
+        peer.close()
+
+
 @pytest.mark.skipif(importlib.util.find_spec("pyrender") is None, reason="pyrender is not installed")
 def test_bench_compare_pyrender_records_or_reports(gpu, tmp_path):
     """pyrender needs a headless GL (EGL/OSMesa): either it measures, or its record says why not."""

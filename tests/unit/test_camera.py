@@ -10,7 +10,7 @@ import pytest
 from prepass import Scene
 from prepass.errors import ParameterError
 from prepass.scene.camera import (
-    CAMERA_MODELS, Camera, PhysicalCamera, ev100_from_settings, exposure_from_ev100, make_camera_model,
+    CAMERA_MODELS, Camera, CameraModel, PhysicalCamera, ev100_from_settings, exposure_from_ev100, make_camera_model,
     parse_shutter,
 )
 
@@ -136,6 +136,10 @@ def test_a_field_of_view_given_is_the_images_at_every_aspect():
     with_camera(s, fov_deg=30, sensor_fit="crop")  # a fit given with it wins, whatever the order
     assert s.camera.sensor_fit == "crop" and s.camera.fov_deg == pytest.approx(30)
     assert PhysicalCamera(model="phone", fov_deg=40, sensor_fit="horizontal").sensor_fit == "horizontal"
+    given_first = PhysicalCamera.from_camera(PhysicalCamera(), sensor_fit="crop", fov_deg=30)  # either order
+    assert given_first.sensor_fit == "crop" and given_first.fov_deg == pytest.approx(30)
+    with pytest.raises(ParameterError, match="sensor_fit must be one of"):  # a model's fit is checked too
+        CameraModel(name="x", sensor_fit="fill")
     plain_scene = Scene(camera=Camera(fov_deg=50.0))  # a plain camera given a field of view takes it (found
     with_camera(plain_scene, fov_deg=30)              # in review: the plain camera's 50° had overwritten it)
     assert plain_scene.camera.fov_deg == pytest.approx(30) and plain_scene.camera.sensor_fit == "vertical"

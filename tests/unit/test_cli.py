@@ -1158,3 +1158,60 @@ def test_an_os_error_that_is_not_standard_output_keeps_its_traceback():
             "cli.run()\n")
     r = python_snippet(code)
     assert r.returncode == 1 and "PermissionError" in r.stderr and "standard output" not in r.stderr, r.stderr
+
+
+def _animated_gltf(names) -> dict:
+    """_triangle_gltf with one animation per name: the node moves 1 m along x over 1 s (each
+    animation the same motion), times and translations in their own buffer views."""
+    import base64
+
+    g = _triangle_gltf()
+    pos = base64.b64decode(g["buffers"][0]["uri"].split(",", 1)[1])
+    times = np.array([0.0, 1.0], np.float32).tobytes()
+    moves = np.array([[0, 0, 0], [1, 0, 0]], np.float32).tobytes()
+    data = pos + times + moves
+    g["buffers"] = [{"byteLength": len(data),
+                     "uri": "data:application/octet-stream;base64," + base64.b64encode(data).decode()}]
+    g["bufferViews"] = [{"buffer": 0, "byteLength": len(pos)},
+                        {"buffer": 0, "byteOffset": len(pos), "byteLength": len(times)},
+                        {"buffer": 0, "byteOffset": len(pos) + len(times), "byteLength": len(moves)}]
+    g["accessors"] += [{"bufferView": 1, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0.0],
+                        "max": [1.0]},
+                       {"bufferView": 2, "componentType": 5126, "count": 2, "type": "VEC3"}]
+    g["animations"] = [{"name": n, "samplers": [{"input": 1, "output": 2}],
+                        "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]} for n in names]
+    return g
+
+
+def test_animation_flags_over_several_objects_check_each(tmp_path):
+    """Two animated models in a scene file, both with 'Walk', only the first with 'Run' and
+    'Jump@2': --blend Run names the object without it; a name with '@' only a later object has
+    parses whole; a lone .gltf's own message for a name it lacks; nothing is written on error."""
+    import json
+
+    for name, anims in (("a.gltf", ["Walk", "Run"]), ("b.gltf", ["Walk", "Jump@2"])):
+        (tmp_path / name).write_text(json.dumps(_animated_gltf(anims)))
+    toml = tmp_path / "two.toml"
+    toml.write_text('[camera]\nposition = [0.5, 0.5, 4]\ntarget = [0.5, 0.5, 0]\n[[object]]\nshape = "box"\n'
+                    'size = [0.1, 0.1, 0.1]\n[[object]]\nshape = "gltf"\npath = "a.gltf"\n'
+                    '[[object]]\nshape = "gltf"\npath = "b.gltf"\n')
+    out = tmp_path / "o.png"
+    r = invoke("render", toml, "--size", "32x18", "--animation", "Walk", "--blend", "Run=0.5", "-o", out)
+    assert r.exit_code == 2 and "--blend: object[2]: animation 'Run' is not in the asset" in r.stderr, r.output
+    r = invoke("render", toml, "--size", "32x18", "--animation", "Walk", "--blend", "Jump@2=0.5", "-o", out)
+    assert r.exit_code == 2 and "--blend: object[1]: animation 'Jump@2' is not in the asset" in r.stderr, r.output
+    assert not out.exists()
+    r = invoke("render", tmp_path / "a.gltf", "--size", "32x18", "--animation", "Nosuch", "-o", out)
+    assert r.exit_code == 2 and "--animation: animation 'Nosuch' is not in the asset" in r.stderr, r.output
+    assert "(or an index, 0 to 1)" in r.stderr and not out.exists()
+    assert_ok(invoke("render", toml, "--size", "32x18", "--animation", "Walk", "--time", "0.5", "-o", out))
+
+
+@pytest.mark.usefixtures("gpu")
+def test_a_refused_output_at_flagged_samples_does_not_blame_the_file(tmp_path):
+    """--msaa 4 given on the command line: a refused --output says --msaa 1, not that the scene
+    file's [render] msaa set the samples (it did not)."""
+    sf = scene_file(tmp_path, '[render]\nrenderer = "forward"\n[[object]]\nshape = "box"\n', "f.toml")
+    r = invoke("render", sf, "--msaa", "4", "--output", "depth", "-o", tmp_path / "d.png")
+    assert r.exit_code == 2 and "--output depth needs --msaa 1" in r.stderr, r.output
+    assert "[render] msaa" not in r.stderr
