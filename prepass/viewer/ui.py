@@ -35,11 +35,15 @@ def _build(viewer, set_) -> None:
     from imgui_bundle import imgui
 
     imgui.set_next_window_pos((8, 8), imgui.Cond_.first_use_ever)
-    width = min(300.0, max(120.0, float(viewer.canvas.get_logical_size()[0]) - 16.0))  # small windows too
-    imgui.set_next_window_size((width, 0), imgui.Cond_.first_use_ever)
-    imgui.begin("prepass")
+    w, h = viewer.canvas.get_logical_size()
+    width = min(300.0, max(120.0, float(w) - 16.0))  # small windows too
+    # the height follows what the panel holds (the physical camera's sliders, an animation, an
+    # error), up to the window's (found in review: kept at its first frame's, the sliders that came
+    # later were hidden below a scrollbar); past it, the panel scrolls
+    imgui.set_next_window_size_constraints((width, 0.0), (width, max(float(h) - 16.0, 40.0)))
+    imgui.begin("prepass", None, imgui.WindowFlags_.always_auto_resize)
     try:
-        if viewer.error:  # first: the panel keeps its first frame's height, and what grew later scrolls
+        if viewer.error:  # first: in a panel taller than the window the bottom scrolls out of sight
             _error_text(imgui, viewer.error)  # (an error at the bottom had been out of sight, found in review)
             imgui.separator()
         _widgets(imgui, viewer, set_)

@@ -712,10 +712,32 @@ def test_the_clip_menu_chooses_by_position(gpu, tmp_path):
     assert v.animation == 1
 
 
+def test_the_panel_grows_with_what_it_holds_up_to_the_window(gpu, monkeypatch):
+    """After "physical camera" adds its sliders the panel grows to show them (found in review: it
+    kept its first frame's height, the shutter and focus sliders below a scrollbar); in a window too
+    short for them it stops at the window's height and scrolls."""
+    from imgui_bundle import imgui
+
+    visible, real = {}, imgui.slider_float
+
+    def slider(name, *a, **k):
+        r = real(name, *a, **k)
+        visible[name] = imgui.is_item_visible()
+        return r
+    monkeypatch.setattr(imgui, "slider_float", slider)
+    for size, shown in (((480, 420), True), ((480, 200), False)):
+        v, canvas = viewer(default_scene(), ui=True, size=size)
+        frame(canvas)
+        v.make_physical()
+        for _ in range(3):
+            frame(canvas)
+        assert visible["focus m"] is shown, size
+
+
 def test_an_error_is_shown_at_the_top_of_a_panel_that_grew(gpu):
-    """The panel keeps its first frame's height and what grew later scrolls: an error drawn at its
-    bottom had been out of sight after "physical camera" added its sliders (found in review). It
-    is drawn first."""
+    """An error is drawn first, at the panel's top: at its bottom it had been out of sight after
+    "physical camera" added its sliders (found in review), and a panel taller than the window
+    still scrolls."""
     v, canvas = viewer(_physical("full-frame 50mm f/1.8"), ui=True, size=WIDE)
     for _ in range(3):
         frame(canvas)
