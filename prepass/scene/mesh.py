@@ -5,6 +5,13 @@ counter-clockwise front faces in a right-handed, +Y-up frame). It knows its
 bounds (AABB and bounding sphere) and checks itself for NaN/inf before any of
 it reaches a GPU buffer.
 
+Its arrays are read-only once it is made (a copy is kept where the caller's own array would
+otherwise be frozen): the renderer uploads a mesh when its ``version`` changes, so an edit in
+place would be drawn by no frame (found in review: ``mesh.positions[:] *= 2`` had changed
+nothing, silently). ``set_vertices`` — or assigning ``positions``, ``normals`` or ``tangents``,
+which calls it — replaces vertices; assigning ``colors`` replaces the vertex colours; the UVs and
+the indices belong to the mesh (make another for others).
+
 A skinned mesh (``skin=Skin(joints, weights)``, scene/skin.py) keeps its vertices in the bind
 pose; ``set_pose(palette)`` moves it (the renderer skins it on the GPU). A morphed mesh
 (``morph=Morph(offsets)``, scene/morph.py) keeps its base shape; ``set_morph_weights(w)`` blends
@@ -51,6 +58,33 @@ class Mesh:
     def __post_init__(self):
         with np.errstate(over="ignore"):  # beyond float32: inf, which validate_finite names
             self._setup()
+        object.__setattr__(self, "_ready", True)
+
+    def __setattr__(self, name, value):
+        # after construction (the module docstring): vertices through set_vertices, colours counted
+        # as a change, UVs and indices fixed
+        if getattr(self, "_ready", False):
+            if name in ("positions", "normals", "tangents"):
+                self.set_vertices(**{name: value})
+                return
+            if name in ("uvs", "uv1", "indices"):
+                raise ParameterError(f"mesh {self.name!r}: {name} are fixed once the mesh is made (the renderer "
+                                     f"keeps its upload); make a new Mesh — set_vertices replaces positions, normals "
+                                     f"and tangents")
+            if name == "colors":  # checked when the renderer uploads it (as at construction)
+                object.__setattr__(self, name, value)
+                object.__setattr__(self, "version", self.version + 1)
+                return
+        object.__setattr__(self, name, value)
+
+    @staticmethod
+    def _frozen(a: np.ndarray, given) -> np.ndarray:
+        """``a`` read-only: copied first where it is (a view of) a writeable array of the caller's,
+        which must stay theirs to edit."""
+        if a.flags.writeable and isinstance(given, np.ndarray) and np.shares_memory(a, given):
+            a = a.copy()
+        a.flags.writeable = False
+        return a
 
     def _setup(self):
         self.positions = self._column("positions", self.positions, 3)
@@ -89,14 +123,14 @@ class Mesh:
             raise ParameterError(f"mesh {self.name!r}: {attr} must be a (V, {width}) array of numbers "
                                  f"({exc})") from None
         if a.size == 0:
-            return a.reshape(0, width)
+            return self._frozen(a.reshape(0, width), value)
         if a.ndim == 1 and a.size % width == 0:  # flat rows (V·width,): one reading only
-            return a.reshape(-1, width)
+            return self._frozen(a.reshape(-1, width), value)
         if a.ndim != 2 or a.shape[1] != width:
             hint = " (transposed? pass the array's .T)" if a.ndim == 2 and a.shape[0] == width else ""
             raise ParameterError(f"mesh {self.name!r}: {attr} must be (V, {width}), one row per vertex, got "
                                  f"shape {a.shape}{hint}")
-        return a
+        return self._frozen(a, value)
 
     def _index_array(self, value) -> np.ndarray:
         """The indices as (T·3,) uint32 from any integer array of whole, non-negative numbers
@@ -122,7 +156,7 @@ class Mesh:
             raise ParameterError(f"mesh {self.name!r}: index {k} is {int(a[k])}: indices must be ≥ 0")
         if a.size and a.max() > np.iinfo(np.uint32).max:
             raise ParameterError(f"mesh {self.name!r}: index {int(a.max())} is past uint32")
-        return np.ascontiguousarray(a, dtype=np.uint32)
+        return self._frozen(np.ascontiguousarray(a, dtype=np.uint32), value)
 
     def _check_colors(self) -> None:
         """``colors`` as the vertex layout needs them: (V, 4) float32, finite, in [0, 1] ((V, 3) gets
@@ -138,7 +172,8 @@ class Mesh:
             c = np.concatenate([c, np.ones((len(c), 1), np.float32)], axis=1)
         if not np.isfinite(c).all() or (c < 0).any() or (c > 1).any():
             raise ParameterError(f"mesh {self.name!r}: colors must be finite, in [0, 1]")
-        self.colors = np.ascontiguousarray(c)
+        if c is not self.colors or self.colors.flags.writeable:  # (not a change: no version bump)
+            object.__setattr__(self, "colors", self._frozen(np.ascontiguousarray(c), self.colors))
 
     @property
     def deformed(self) -> bool:
@@ -180,7 +215,7 @@ class Mesh:
             a = np.ascontiguousarray(value, dtype=np.float32)
             if a.shape != (n, width):
                 raise ParameterError(f"mesh {self.name!r}: set_vertices {name} must be ({n}, {width}), got {a.shape}")
-            setattr(self, name, a)
+            object.__setattr__(self, name, self._frozen(a, value))
         if self.skin is not None:
             self.skin.rest_changed()  # its joint boxes came from the old bind pose
         self.version += 1

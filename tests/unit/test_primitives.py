@@ -472,3 +472,31 @@ def test_cone_apex_vertices_sit_at_their_segments_middle(n):
     th = -np.pi + 2.0 * np.pi * (np.arange(n) + 0.5) / n  # the mid angle, as the docstring's formula
     want = np.stack([h * np.cos(th), np.full(n, r), -h * np.sin(th)], axis=1) / math.hypot(h, r)
     np.testing.assert_allclose(nr[tri[:, 2]], want, atol=1e-6)
+
+
+def test_a_meshs_arrays_are_read_only_and_assignments_count():
+    """A mesh's arrays cannot be edited in place (found by a dataset journey: `positions[:] *= 2`
+    after a frame was drawn by no frame, silently — the renderer uploads on a version change);
+    assigning positions, normals or tangents is set_vertices (checked, counted), assigning colours
+    counts too, UVs and indices are refused; the caller's own arrays stay theirs to edit."""
+    from prepass.scene import Mesh
+
+    b = box()
+    pos = np.array(b.positions)
+    m = Mesh(pos, b.normals, b.uvs, b.tangents, b.indices)
+    for name in ("positions", "normals", "uvs", "tangents", "indices"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(m, name)[0] = 0
+    pos[0] = 5.0  # the caller's array: a copy was kept
+    assert m.positions[0, 0] != 5.0 and pos.flags.writeable
+    v, sv = m.version, m.shape_version
+    m.positions = m.positions * 2
+    assert (m.version, m.shape_version) == (v + 1, sv + 1) and not m.positions.flags.writeable
+    assert np.allclose(m.aabb[1], 2 * np.asarray(b.aabb[1]))
+    with pytest.raises(ParameterError, match=r"set_vertices positions must be \(24, 3\)"):
+        m.positions = m.positions[:3]
+    m.colors = np.ones((m.vertex_count, 4))
+    assert m.version == v + 2
+    for name in ("uvs", "indices"):
+        with pytest.raises(ParameterError, match=f"{name} are fixed once the mesh is made"):
+            setattr(m, name, getattr(m, name))
