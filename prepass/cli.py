@@ -208,6 +208,7 @@ def _scene_msaa(msaa, renderer: str, sf) -> int:
         return 1
     return samples
 
+
 @contextlib.contextmanager
 def _flags(words: dict):
     """Re-raise a ParameterError of the block that does not name a flag with the flag of the one of
@@ -391,9 +392,10 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
                 raise ParameterError(f"--screenshot writes a PNG: give a .png path, got {screenshot!r}")
             check_output_path(screenshot, "--screenshot")
         sf = load_scene(scene, size)
-        if (renderer or sf.renderer) == "deferred" and msaa not in (None, "1"):  # as render refuses it (the
-            raise ParameterError("--msaa 4: the deferred renderer has no MSAA (docs/renderers.md); "  # window's
-                                 "use --renderer lightprepass or forward, or --msaa 1")  # switch drops it)
+        # refused as render refuses it (the window's switch to deferred drops MSAA; a file's 4 is a note)
+        if (renderer or sf.renderer) == "deferred" and msaa not in (None, "1"):
+            raise ParameterError("--msaa 4: the deferred renderer has no MSAA (docs/renderers.md); "
+                                 "use --renderer lightprepass or forward, or --msaa 1")
         msaa = _scene_msaa(msaa, renderer or sf.renderer, sf)
         canvas = None
         if screenshot:
@@ -447,7 +449,8 @@ def cameras(scene):
         lk = m.look
         wb = ("none" if not m.tint else f"6504 K, tint {m.tint:g}") if m.white_balance_k is None \
             else f"{m.white_balance_k:g} K, tint {m.tint:g}"
-        _echo(f"    sensor {m.sensor_mm[0]:g}×{m.sensor_mm[1]:g} mm ({m.sensor_fit} fit), {m.focal_length_mm:g} mm lens, "
+        _echo(f"    sensor {m.sensor_mm[0]:g}×{m.sensor_mm[1]:g} mm ({m.sensor_fit} fit), "
+              f"{m.focal_length_mm:g} mm lens, "
               f"f/{m.aperture:g}, {shutter_text(m.shutter)}, ISO {m.iso:g}, {m.frame_rate:g} fps "
               f"→ EV100 {m.ev100:.2f}" + (f", compensation {m.exposure_compensation:+g} EV"
                                           if m.exposure_compensation else ""))

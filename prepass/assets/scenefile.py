@@ -402,7 +402,8 @@ LIGHT_TYPES = ("directional", "point", "spot")
 SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 
 _TOP_KEYS = ("render", "camera", "camera_model", "light", "object", "particles")
-_RENDER_KEYS = ("size", "renderer", "msaa", "ambient", "background", "ev100", "shadows", "shadow_atlas", "shadow_budget",
+_RENDER_KEYS = ("size", "renderer", "msaa", "ambient", "background", "ev100", "shadows", "shadow_atlas",
+                "shadow_budget",
                 "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance", "cascade_blend",
                 "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps", "ssao_resolution",
                 "ssgi", "ssgi_radius", "ssgi_falloff", "ssgi_strength", "ssgi_slices", "ssgi_steps", "ssgi_resolution")
@@ -412,7 +413,8 @@ _CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near", "model", "apertur
                 "frame_rate", "auto_exposure", "adaptation_speed")
 #: [camera] keys that make the camera physical (exposure from the camera)
 _PHYSICAL_KEYS = ("aperture", "shutter", "iso", "model", "auto_exposure")
-_MODEL_KEYS = ("base", "description", "sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate",
+_MODEL_KEYS = ("base", "description", "sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso",
+               "frame_rate",
                "white_balance_k", "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap",
                "bloom", "vignette", "grain", "saturation", "contrast")
 _MATERIAL_KEYS = ("model", "albedo", "specular", "power", "metallic", "roughness", "double_sided", "emissive",

@@ -157,7 +157,8 @@ class PygfxPeer(BasePeer):
         cam_src = scene.camera
         aspect = size[0] / size[1]
         # pygfx applies fov to the mean of width and height: tan(fov'/2) = tan(fov_y/2)·(1 + aspect)/2
-        fov = 2.0 * math.degrees(math.atan(math.tan(math.radians(cam_src.fov_y_deg(aspect)) / 2.0) * (1.0 + aspect) / 2.0))
+        tan_y = math.tan(math.radians(cam_src.fov_y_deg(aspect)) / 2.0)
+        fov = 2.0 * math.degrees(math.atan(tan_y * (1.0 + aspect) / 2.0))
         cam = gfx.PerspectiveCamera(min(fov, 179.0), aspect, maintain_aspect=True,
                                     depth_range=(float(cam_src.near), 10000.0))
         cam.local.matrix = np.linalg.inv(cam_src.view_matrix())

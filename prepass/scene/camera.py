@@ -316,7 +316,8 @@ class CameraLook:
 
 
 #: every setting a camera model holds (besides its name and description), in listing order
-MODEL_SETTINGS = ("sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate", "white_balance_k",
+MODEL_SETTINGS = ("sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso", "frame_rate",
+                  "white_balance_k",
                   "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap", "bloom",
                   "vignette", "grain", "saturation", "contrast")
 LOOK_SETTINGS = ("tonemap", "bloom", "vignette", "grain", "saturation", "contrast")
@@ -544,9 +545,10 @@ class PhysicalCamera(Camera):
     # -- construction helpers ----------------------------------------------------
     @classmethod
     def from_camera(cls, camera: Camera, **settings) -> "PhysicalCamera":
-        """A physical camera at ``camera``'s place, keeping its field of view unless a focal length is
-        given (kept at every image aspect: its ``sensor_fit`` is then "vertical", unless given); ``models`` (a {name: CameraModel} dict, e.g. a scene file's merged with the built-in
-        ones) are the models ``model`` is looked up in."""
+        """A physical camera at ``camera``'s place, keeping its field of view unless a focal length,
+        a field of view or a model is given (kept at every image aspect: its ``sensor_fit`` is then
+        "vertical", unless given); ``models`` (a {name: CameraModel} dict, e.g. a scene file's
+        merged with the built-in ones) are the models ``model`` is looked up in."""
         if isinstance(camera, PhysicalCamera):
             unknown = [k for k in settings if k not in cls.setting_names()]
             if unknown:
