@@ -60,6 +60,8 @@ def _drawing_with(name: str, adapter: str | None, msaa: int, draw):
     directly is not seen here: such callers cut themselves.)"""
     r = get_renderer(name, adapter, msaa)
     with r.gpu.lock:  # the cut and the frame as one, where threads share the cached renderers
+        while r.closed:  # closed by another thread since: the cache's new one (found in review)
+            r = get_renderer(name, adapter, msaa)  # (on the same device: its lock is held, re-entrant)
         if _LAST[0] is not None and _LAST[0] is not r:
             r.cut()
         out = draw(r)

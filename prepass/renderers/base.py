@@ -68,9 +68,7 @@ def _one_thread_at_a_time(method):
     @functools.wraps(method)
     def locked(self, *args, **kwargs):
         with self.gpu.lock:
-            if self.closed:
-                raise ParameterError(f"this {self.name} renderer was closed (Renderer.close): make another with "
-                                     "prepass.create_renderer")
+            self._check_open()
             return method(self, *args, **kwargs)
     return locked
 
@@ -145,6 +143,11 @@ class Renderer:
             except TimestampsUnsupported:
                 self.timestamps = None  # stats then carry no "gpu_ms"
 
+    def _check_open(self) -> None:
+        if self.closed:
+            raise ParameterError(f"this {self.name} renderer was closed (Renderer.close): make another with "
+                                 "prepass.create_renderer")
+
     def close(self) -> None:
         """Free this renderer's GPU resources now — its passes' pipelines, targets and buffers, the
         scene data it uploaded, its timestamp queries — and its device's idle pooled render targets
@@ -214,6 +217,7 @@ class Renderer:
         curve reads this frame)."""
         from ..passes.postfx import chain_of
 
+        self._check_open()
         chain = chain_of(self.frame)
         if output in CHAIN_OUTPUTS:
             if chain is None:

@@ -71,9 +71,18 @@ class Mesh:
                 raise ParameterError(f"mesh {self.name!r}: {name} are fixed once the mesh is made (the renderer "
                                      f"keeps its upload); make a new Mesh — set_vertices replaces positions, normals "
                                      f"and tangents")
-            if name == "colors":  # checked when the renderer uploads it (as at construction)
+            if name == "colors":  # checked now (a refused one changes nothing), drawn at the next upload
+                before = self.colors
                 object.__setattr__(self, name, value)
+                try:
+                    self._check_colors()
+                except BaseException:
+                    object.__setattr__(self, name, before)
+                    raise
+                # the vertex records change, not only a pose: shape_version too, or a renderer that
+                # drew the mesh skipped the upload (found in review: recoloured meshes kept their colours)
                 object.__setattr__(self, "version", self.version + 1)
+                object.__setattr__(self, "shape_version", self.shape_version + 1)
                 return
         object.__setattr__(self, name, value)
 
@@ -172,7 +181,7 @@ class Mesh:
             c = np.concatenate([c, np.ones((len(c), 1), np.float32)], axis=1)
         if not np.isfinite(c).all() or (c < 0).any() or (c > 1).any():
             raise ParameterError(f"mesh {self.name!r}: colors must be finite, in [0, 1]")
-        if c is not self.colors or self.colors.flags.writeable:  # (not a change: no version bump)
+        if c is not self.colors or self.colors.flags.writeable:  # (the same colours: not a change)
             object.__setattr__(self, "colors", self._frozen(np.ascontiguousarray(c), self.colors))
 
     @property

@@ -1023,3 +1023,40 @@ def test_close_frees_a_renderers_gpu_objects_now(gpu):
     cached.close()
     assert get_renderer() is not cached
     assert np.array_equal(prepass.render(scene, (64, 48))["color"], first)
+
+
+_CLOSE_RACE = '''
+import threading
+import numpy as np
+import prepass
+scene = prepass.default_scene().scene
+want = prepass.render(scene, (64, 48))["color"]
+errors, frames, stop = [], [0], threading.Event()
+def draw():
+    while not stop.is_set():
+        try:
+            got = prepass.render(scene, (64, 48))["color"]
+            if not np.array_equal(got, want):
+                errors.append("a different image")
+            frames[0] += 1
+        except Exception as exc:
+            errors.append(f"{type(exc).__name__}: {exc}")
+t = threading.Thread(target=draw)
+t.start()
+for _ in range(12):
+    prepass.get_renderer().close()
+stop.set()
+t.join()
+print("errors", errors[:3], "frames", frames[0] > 0)
+'''
+
+
+def test_prepass_render_draws_on_while_another_thread_closes_its_renderer(gpu):
+    """prepass.render from one thread while another closes the cached renderer again and again:
+    every call draws (with the cache's new renderer), the same picture (found in review: a call that
+    had taken the renderer before the close raised 'renderer was closed'). In a subprocess."""
+    import subprocess
+
+    r = subprocess.run([sys.executable, "-c", _CLOSE_RACE], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip() == "errors [] frames True", r.stdout[-2000:]

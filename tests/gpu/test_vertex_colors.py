@@ -179,9 +179,19 @@ def test_review_fixes_for_vertex_colours(gpu):
     want = create_renderer("lightprepass", gpu).render(lit_scene([(coloured(s, (0.9, 0.4, 0.2)), Material(),
                                                                    (0.0, 0.0, 0.0))]), SIZE)["color"]
     assert np.array_equal(got, want)
-    late.colors = np.full((late.vertex_count, 4), np.nan)
-    with pytest.raises(PrepassError, match=r"colors must be finite, in \[0, 1\]"):
-        create_renderer("lightprepass", gpu).render(scene, SIZE)
+    kept = late.colors
+    with pytest.raises(PrepassError, match=r"colors must be finite, in \[0, 1\]"):  # refused as assigned,
+        late.colors = np.full((late.vertex_count, 4), np.nan)                      # the colours kept
+    assert late.colors is kept
+    # recoloured after a renderer drew it: that renderer draws the new colours (found in review: the
+    # upload saw only a new pose, and kept the old ones)
+    r = create_renderer("lightprepass", gpu)
+    r.render(scene, SIZE)
+    late.colors = np.tile([0.1, 0.3, 0.9], (late.vertex_count, 1))
+    assert not late.colors.flags.writeable
+    again = r.render(scene, SIZE)["color"]
+    assert np.array_equal(again, create_renderer("lightprepass", gpu).render(scene, SIZE)["color"])
+    assert np.abs(again.astype(int) - got).max() > 50
 
     plain = Mesh(s.positions, s.normals, s.uvs, s.tangents, s.indices)
     scene = lit_scene([(plain, Material(), (0.0, 0.0, 0.0))])
