@@ -433,6 +433,20 @@ def test_posing_redraws_only_the_shadow_maps_the_model_touches(gpu, shared_asset
     assert skinned.version == version
 
 
+#: a scene file's render size, camera and sun framing Fox.gltf (about 150 units tall) at the origin
+FOX_VIEW = """
+[render]
+size = [96, 64]
+[camera]
+position = [200.0, 150.0, 250.0]
+target = [0.0, 40.0, 0.0]
+[[light]]
+type = "directional"
+direction = [-0.3, -1.0, -0.5]
+intensity = 3.0
+"""
+
+
 def test_a_scene_files_gltf_object_can_be_animated(shared_assets, tmp_path):
     """A TOML scene with a glTF object: `prepass render --animation` plays that object's clips (the
     first glTF object with animations), placed where the scene file puts it."""
@@ -443,17 +457,7 @@ def test_a_scene_files_gltf_object_can_be_animated(shared_assets, tmp_path):
     from prepass.cli import main
 
     toml = tmp_path / "fox.toml"
-    toml.write_text(f"""
-[render]
-size = [96, 64]
-[camera]
-position = [200.0, 150.0, 250.0]
-target = [0.0, 40.0, 0.0]
-[[light]]
-type = "directional"
-direction = [-0.3, -1.0, -0.5]
-intensity = 3.0
-[[object]]
+    toml.write_text(FOX_VIEW + f"""[[object]]
 shape = "box"
 [[object]]
 shape = "gltf"
@@ -485,17 +489,7 @@ def test_the_cli_poses_every_scene_file_object_that_has_the_animation(shared_ass
     toml = tmp_path / "foxes.toml"
     fox = (shared_assets / "gltf" / "Fox.gltf").as_posix()
     box = (shared_assets / "gltf" / "BoxAnimated.gltf").as_posix()
-    toml.write_text(f"""
-[render]
-size = [96, 64]
-[camera]
-position = [200.0, 150.0, 250.0]
-target = [0.0, 40.0, 0.0]
-[[light]]
-type = "directional"
-direction = [-0.3, -1.0, -0.5]
-intensity = 3.0
-[[object]]
+    toml.write_text(FOX_VIEW + f"""[[object]]
 shape = "gltf"
 path = "{fox}"
 position = [-60.0, 0.0, 0.0]
