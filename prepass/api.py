@@ -58,15 +58,19 @@ def _drawing_with(name: str, adapter: str | None, msaa: int, draw):
     renderer keeps its own last frame, so motion blur would otherwise blur against that one however
     old (found in review). A refused frame is no switch. (A frame drawn with ``get_renderer(…)``
     directly is not seen here: such callers cut themselves.)"""
-    r = get_renderer(name, adapter, msaa)
-    with r.gpu.lock:  # the cut and the frame as one, where threads share the cached renderers
-        while r.closed:  # closed by another thread since: the cache's new one (found in review)
-            r = get_renderer(name, adapter, msaa)  # (on the same device: its lock is held, re-entrant)
-        if _LAST[0] is not None and _LAST[0] is not r:
-            r.cut()
-        out = draw(r)
-        _LAST[0] = r
-    return out
+    while True:
+        r = get_renderer(name, adapter, msaa)
+        with r.gpu.lock:  # the cut and the frame as one, where threads share the cached renderers
+            if r.closed:
+                # closed by another thread since it was fetched: fetch the cache's new one, with the
+                # device's lock let go (get_renderer takes the cache's lock, then — making one with
+                # MSAA — the device's: taken the other way round here, two threads had deadlocked)
+                continue
+            if _LAST[0] is not None and _LAST[0] is not r:
+                r.cut()
+            out = draw(r)
+            _LAST[0] = r
+            return out
 
 
 def cut() -> None:

@@ -49,10 +49,10 @@ class Mesh:
     colors: np.ndarray | None = None
     skin: Skin | None = None  # linear blend skinning (scene/skin.py): the vertices are the bind pose
     morph: Morph | None = None  # morph targets (scene/morph.py): the vertices are the base shape
-    #: bumped by set_vertices and set_pose: the renderer uploads the mesh (or its palette) again
-    #: and refreshes its bounds
+    #: bumped by set_vertices, set_pose, set_morph_weights and a colours assignment: the renderer
+    #: uploads the mesh (or its palette) again and refreshes its bounds
     version: int = field(default=0, init=False)
-    #: bumped by set_vertices only (the vertices themselves changed, not just the pose)
+    #: bumped by set_vertices and a colours assignment (the vertex records changed, not just the pose)
     shape_version: int = field(default=0, init=False)
 
     def __post_init__(self):
@@ -172,7 +172,11 @@ class Mesh:
         alpha 1); checked at construction and again at upload (``colors`` may be set later)."""
         if self.colors is None:
             return
-        c = np.asarray(self.colors, dtype=np.float32)
+        try:
+            c = np.asarray(self.colors, dtype=np.float32)
+        except (TypeError, ValueError) as exc:  # strings, ragged lists (numpy's own error otherwise)
+            raise ParameterError(f"mesh {self.name!r}: colors must be a (V, 3) or (V, 4) array of numbers ({exc})") \
+                from None
         if c.ndim != 2 or c.shape[1] not in (3, 4):
             raise ParameterError(f"mesh {self.name!r}: colors must be (V, 3) or (V, 4), got {c.shape}")
         if len(c) != self.vertex_count:

@@ -1051,6 +1051,45 @@ print("errors", errors[:3], "frames", frames[0] > 0)
 '''
 
 
+_CLOSE_DEADLOCK = '''
+import os, threading, time
+import prepass
+scene = prepass.default_scene().scene
+prepass.render(scene, (64, 48), msaa=4)
+r = prepass.get_renderer("lightprepass", None, 4)
+done = {}
+def a():
+    prepass.render(scene, (64, 48), msaa=4)
+    done["a"] = True
+def b():
+    prepass.get_renderer("lightprepass", None, 4)
+    done["b"] = True
+with r.gpu.lock:  # another thread's frame on the device, say
+    ta = threading.Thread(target=a, daemon=True)
+    ta.start()
+    time.sleep(0.5)  # A holds the cached renderer and waits for the device's lock
+    r.close()
+    tb = threading.Thread(target=b, daemon=True)
+    tb.start()
+    time.sleep(0.5)  # B makes the new MSAA renderer under the cache's lock and waits for the device's
+ta.join(60)
+tb.join(60)
+print("done", sorted(done))
+os._exit(0)
+'''
+
+
+def test_a_closed_renderer_refetched_under_contention_does_not_deadlock(gpu):
+    """The sequence that had deadlocked prepass.render (found in review): a call waiting for the
+    device's lock with a renderer another thread closes, while a third makes the cache's new MSAA
+    renderer (cache lock, then device lock); both finish. In a subprocess, with a time limit."""
+    import subprocess
+
+    r = subprocess.run([sys.executable, "-c", _CLOSE_DEADLOCK], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip() == "done ['a', 'b']", r.stdout[-2000:]
+
+
 def test_prepass_render_draws_on_while_another_thread_closes_its_renderer(gpu):
     """prepass.render from one thread while another closes the cached renderer again and again:
     every call draws (with the cache's new renderer), the same picture (found in review: a call that

@@ -497,6 +497,9 @@ def test_a_meshs_arrays_are_read_only_and_assignments_count():
         m.positions = m.positions[:3]
     m.colors = np.ones((m.vertex_count, 4))
     assert m.version == v + 2
+    with pytest.raises(ParameterError, match=r"colors must be a \(V, 3\) or \(V, 4\) array of numbers"):
+        m.colors = "abc"
+    assert m.version == v + 2 and m.colors.shape == (m.vertex_count, 4)
     for name in ("uvs", "indices"):
         with pytest.raises(ParameterError, match=f"{name} are fixed once the mesh is made"):
             setattr(m, name, getattr(m, name))
