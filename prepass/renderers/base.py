@@ -158,15 +158,17 @@ class Renderer:
         a new one)."""
         import gc
 
+        from .. import api
+
+        # out of the cache first (its lock, not the device's): a prepass.render that meets it closed
+        # fetches the new one at once instead of finding this one again
+        api.forget_renderer(self)
         with self.gpu.lock:
             if self.closed:
                 return
             self.closed = True
             self.frame = self.data = self.timestamps = None  # (their GPU objects go with the last reference)
             self.gpu.pool.clear()
-        from .. import api
-
-        api.forget_renderer(self)
         gc.collect()  # (what cycles hold)
 
     def __enter__(self):
