@@ -254,8 +254,12 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         ``path = "model.glb"`` — a glTF 2.0 file (.gltf or .glb), relative to
         the scene file. Its node hierarchy is added under one node with this
         object's position / rotation_deg / scale; its PBR materials are used
-        (``[object.material]`` is not allowed). Its cameras and lights are
-        ignored (the scene file has its own).
+        (``[object.material]`` is not allowed). Its cameras are ignored (the
+        scene file has its own); ``lights = true`` adds its
+        KHR_lights_punctual lights (lux and candela, as the file's; a light
+        with no range gets the distance where it falls to 10⁻⁴ lux, at least
+        10 m: docs/scene.md) where its nodes put them, following them as they move or animate,
+        without shadows. Default ``false``: the file's lights only.
 
 ``[object.material]`` (optional; belongs to the most recent ``[[object]]``;
 an inline ``material = { ... }`` works too; the fields of ``Material``,
@@ -440,7 +444,7 @@ _SHAPE_KEYS = {
     "sphere": ("radius", "segments"),
     "box": ("size",),
     "plane": ("size",),
-    "gltf": ("path",),
+    "gltf": ("path", "lights"),
 }
 
 
@@ -1223,6 +1227,10 @@ class _Builder:
             p = self.require(t, kp, "path", " (the .gltf/.glb file, relative to the scene file)")
             full = self.file(p, kp + ("path",), (".gltf", ".glb"), "a .gltf or .glb file")
             args = {"path": str(full)}
+            if "lights" in t:
+                if not isinstance(t["lights"], bool):
+                    self.fail(kp + ("lights",), f"must be true or false, got {_kind(t['lights'])} {_show(t['lights'])}")
+                spec["gltf_lights"] = t["lights"]
         else:  # plane
             args = {"size": self.vector(t["size"], kp + ("size",), 2, lo=0.0, lo_open=True) if "size" in t
                     else (1.0, 1.0)}
@@ -1400,6 +1408,13 @@ class _Builder:
                 added = add_gltf(scene, asset, trs_matrix(spec["position"], spec["rotation_deg"], spec["scale"]))
             except ParameterError as e:
                 self.attribute(e, kp, ("position", "rotation_deg", "scale"))
+            if spec.get("gltf_lights"):  # its KHR_lights_punctual lights, following their nodes
+                from .gltf_scene import add_gltf_lights
+
+                try:
+                    add_gltf_lights(scene, added["lights"], added["light_nodes"])
+                except ParameterError as e:
+                    self.attribute(e, kp, ("lights",))
             return added["player"]
         key = (spec["shape"], tuple(sorted(spec["args"].items())))
         mesh = meshes.get(key)

@@ -188,3 +188,74 @@ def test_file_suffixes_are_matched_without_case(tmp_path):
                     '[[object]]\nshape = "gltf"\npath = "TRI.GLTF"\n')
     sf = load_scene_file(path)
     assert sf.scene.object_count == 2
+
+
+def _lit_quad_gltf() -> dict:
+    """A 4 m quad in the XZ plane facing +Y, and a node 1 m above it holding a red KHR point light."""
+    import base64
+
+    pos = np.array([[-2, 0, -2], [2, 0, -2], [2, 0, 2], [-2, 0, 2]], np.float32)
+    nrm = np.tile(np.array([0, 1, 0], np.float32), (4, 1))
+    idx = np.array([0, 2, 1, 0, 3, 2], np.uint16)
+    data = pos.tobytes() + nrm.tobytes() + idx.tobytes()
+    return {
+        "asset": {"version": "2.0"}, "extensionsUsed": ["KHR_lights_punctual"],
+        "extensions": {"KHR_lights_punctual": {"lights": [
+            {"type": "point", "color": [1.0, 0.2, 0.1], "intensity": 6.0, "range": 4.0}]}},
+        "buffers": [{"byteLength": len(data), "uri": "data:application/octet-stream;base64,"
+                     + base64.b64encode(data).decode()}],
+        "bufferViews": [{"buffer": 0, "byteLength": 48}, {"buffer": 0, "byteOffset": 48, "byteLength": 48},
+                        {"buffer": 0, "byteOffset": 96, "byteLength": 12}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-2, 0, -2],
+                       "max": [2, 0, 2]},
+                      {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3"},
+                      {"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2}]}],
+        "nodes": [{"mesh": 0, "children": [1]},
+                  {"translation": [0.5, 1.0, 0.0], "extensions": {"KHR_lights_punctual": {"light": 0}}}],
+        "scenes": [{"nodes": [0]}]}
+
+
+def test_a_gltf_objects_lights_come_with_lights_true(gpu, tmp_path):
+    """[[object]] shape = "gltf" with lights = true adds the file's KHR_lights_punctual lights where
+    its nodes put them under the object's transform, as add_gltf_lights does from Python (the same
+    image in all three renderers); without it (the default) they are ignored, as before."""
+    import json
+
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_scene import add_gltf, add_gltf_lights
+    from prepass.scene import trs_matrix
+
+    (tmp_path / "lit.gltf").write_text(json.dumps(_lit_quad_gltf()))
+    text = """[render]
+size = [96, 64]
+ambient = [0.02, 0.02, 0.02]
+[camera]
+position = [0, 3, 4]
+target = [0, 0, 0]
+[[object]]
+shape = "gltf"
+path = "lit.gltf"
+position = [0.5, 0, 0]
+rotation_deg = [0, 30, 0]
+{lights}
+"""
+    for lights in ("lights = true", ""):
+        (tmp_path / "s.toml").write_text(text.format(lights=lights))
+        sf = load_scene_file(tmp_path / "s.toml")
+        assert len(sf.scene.lights) == (1 if lights else 0)
+        s = Scene(ambient=(0.02, 0.02, 0.02))
+        s.camera = Camera(position=(0, 3, 4), target=(0, 0, 0))
+        added = add_gltf(s, load_gltf(str(tmp_path / "lit.gltf")), trs_matrix((0.5, 0, 0), (0, 30, 0), 1.0))
+        if lights:
+            add_gltf_lights(s, added["lights"], added["light_nodes"])
+        for name in ("lightprepass", "forward", "deferred"):
+            a = create_renderer(name, gpu=gpu).render(sf.scene, sf.size, ("hdr",))["hdr"]
+            b = create_renderer(name, gpu=gpu).render(s, sf.size, ("hdr",))["hdr"]
+            assert np.array_equal(a, b), (name, lights)
+        if lights:
+            lit = a
+    assert lit[..., 0].max() > 5 * max(a[..., 0].max(), 1e-3)  # the red light is there, and only with lights
+    with pytest.raises(SceneFileError, match="must be true or false"):
+        (tmp_path / "s.toml").write_text(text.format(lights="lights = 1"))
+        load_scene_file(tmp_path / "s.toml")
