@@ -136,8 +136,9 @@ def _widgets(imgui, viewer, set_) -> None:
             # the picture's vertical field of view (a lens cropped to the window's aspect shows what it
             # frames there; setting it makes the fit vertical, so the picture keeps that value)
             w, h = viewer.canvas.get_logical_size()
-            changed, fov = imgui.slider_float("fov", cam.fov_y_deg(w / max(h, 1.0)), lo, hi, "%.1f°",
-                                              imgui.SliderFlags_.no_round_to_format)
+            # (within the slider's range: a lens at the end of the range, cropped, frames a little past it)
+            shown = _clamp(cam.fov_y_deg(w / max(h, 1.0)), lo, hi)
+            changed, fov = imgui.slider_float("fov", shown, lo, hi, "%.1f°", imgui.SliderFlags_.no_round_to_format)
             if changed:
                 cam.fov_deg = _clamp(fov, lo, hi)
                 viewer.canvas.request_draw()  # (the other widgets go through set, which asks for it)
