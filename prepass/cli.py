@@ -69,7 +69,14 @@ def load_scene(scene: str | None, size=None):
         except OSError as exc:  # a link loop, a name too long
             raise ParameterError(f"glTF file {scene!r}: cannot use this path ({exc.strerror or exc})") from None
         return scene_from_gltf(scene, size or (1280, 720))
-    return load_scene_file(scene)
+    try:
+        return load_scene_file(scene)
+    except SceneFileError as exc:
+        if Path(scene).suffix.lower() == ".toml":
+            raise
+        # (found by a newcomer's journey: an image given as SCENE read "not valid UTF-8 text")
+        raise SceneFileError(f"{exc.detail} — SCENE is a .toml scene file or a .gltf/.glb model", exc.path,
+                             exc.key, exc.line) from None
 
 
 def _parse_size(value: str | None):
@@ -192,6 +199,26 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     gpu = get_renderer(renderer or sf.renderer, adapter, msaa).gpu
     w, h = result.size
     _echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
+    _note_if_black(result, sf.scene)
+
+
+def _note_if_black(result, scene) -> None:
+    """A note on stderr when the image written is nearly black (its brightest pixel ≤ 8/255): the
+    exposure and how to raise it (found by a newcomer's journey: the pinhole model — sunny 16 — on
+    the built-in scene wrote a black PNG without a word)."""
+    from .scene.camera import shutter_text
+
+    img = result.arrays.get("color")
+    if img is None or int(img[..., :3].max()) > 8:
+        return
+    cam = scene.camera
+    if getattr(cam, "physical", False):
+        how = (f"EV100 {cam.ev100:.1f}: f/{cam.aperture:g}, {shutter_text(cam.shutter)}, ISO {cam.iso:g}; raise "
+               "--iso, open --aperture or lengthen --shutter, or give a camera model an exposure_compensation")
+    else:
+        how = f"[render] ev100 = {scene.ev100:g}; a lower one brightens it"
+    click.echo(f"note: the image is nearly black (its brightest pixel is {int(img[..., :3].max())}/255): the "
+               f"exposure is too low for the scene's light ({how})", err=True)
 
 
 def _scene_msaa(msaa, renderer: str, sf) -> int:

@@ -184,7 +184,8 @@ class Renderer:
         if not self.MSAA_PASSES:
             if samples != 1:
                 raise ParameterError(
-                    f"renderer {self.name!r} does not support MSAA (see docs/renderers.md for why); use --msaa 1")
+                    f"renderer {self.name!r} does not support MSAA (see docs/renderers.md for why); use msaa=1 "
+                    "(--msaa 1 on the command line)")
             return
         # up: the writers first (a pass reading a multisampled target finds it written); down: the
         # readers first (the writers stop writing it after)

@@ -24,7 +24,7 @@ except ImportError:  # not installed: run from the checkout
 from click.testing import CliRunner
 
 from prepass.cli import main
-from prepass.errors import PrepassError
+from prepass.errors import ParameterError, PrepassError
 from prepass.gpu.device import get_gpu
 from prepass.shaders.compose import FEATURES
 
@@ -1215,3 +1215,34 @@ def test_a_refused_output_at_flagged_samples_does_not_blame_the_file(tmp_path):
     r = invoke("render", sf, "--msaa", "4", "--output", "depth", "-o", tmp_path / "d.png")
     assert r.exit_code == 2 and "--output depth needs --msaa 1" in r.stderr, r.output
     assert "[render] msaa" not in r.stderr
+
+
+@pytest.mark.usefixtures("gpu")
+def test_a_nearly_black_image_says_how_to_expose_it(tmp_path):
+    """The pinhole model (sunny 16) on the built-in scene writes a nearly black image: a note on
+    stderr gives the exposure and the flags that raise it (found by a newcomer's journey: a black
+    PNG, no word); the default exposure gets no note."""
+    r = invoke("render", "--camera-model", "pinhole", "--size", "64x36", "-o", tmp_path / "pin.png")
+    assert_ok(r)
+    assert "note: the image is nearly black" in r.stderr and "EV100 15.0" in r.stderr and "--iso" in r.stderr
+    r = invoke("render", "--size", "64x36", "-o", tmp_path / "ok.png")
+    assert_ok(r)
+    assert "nearly black" not in r.stderr
+
+
+def test_a_scene_argument_that_is_no_scene_file_says_what_scene_takes(tmp_path):
+    """An image passed as SCENE: its error says SCENE is a .toml scene file or a glTF model (it had
+    read only 'not valid UTF-8 text')."""
+    (tmp_path / "tex.png").write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00")
+    r = invoke("render", tmp_path / "tex.png", "-o", tmp_path / "x.png")
+    assert r.exit_code == 2 and "SCENE is a .toml scene file or a .gltf/.glb model" in r.stderr, r.output
+    assert not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.usefixtures("gpu")
+def test_deferred_msaa_from_python_names_the_keyword():
+    """From Python the refusal names msaa=1 (it had named only the CLI flag)."""
+    import prepass
+
+    with pytest.raises(ParameterError, match=r"use msaa=1 \(--msaa 1 on the command line\)"):
+        prepass.render(prepass.default_scene().scene, (32, 18), renderer="deferred", msaa=4)

@@ -140,11 +140,11 @@ def _debug_view(renderer, scene, size, view: str) -> dict:
     if view == "cascades" and not lights.shadowed("directional"):
         raise ParameterError("the cascades view shows the cascades of a directional light with shadows; the scene "
                              "has none (scene.lights.set_shadows(\"directional\", 0), or shadows = true on a "
-                             "scene file's directional [[light]])")
+                             "scene file's directional [[light]], as in examples/shadows.toml)")
     if view == "shadowatlas" and not lights.shadowed("point", "spot"):
         raise ParameterError("the shadowatlas view shows the shadow maps of point and spot lights with shadows; the "
                              "scene has none (scene.lights.set_shadows(\"point\" or \"spot\", index), or shadows "
-                             "= true on a scene file's point or spot [[light]])")
+                             "= true on a scene file's point or spot [[light]], as in examples/shadows.toml)")
     from .csm import effective_options
 
     pass_name = {"cascades": "csm", "shadowatlas": "shadow_atlas"}.get(view)
