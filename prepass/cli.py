@@ -212,13 +212,23 @@ def _note_if_black(result, scene) -> None:
     if img is None or int(img[..., :3].max()) > 8:
         return
     cam = scene.camera
+    brightest = int(img[..., :3].max())
+    comp = float(getattr(cam, "exposure_compensation", 0.0) or 0.0)  # (exposure = 1/(1.2·2^(EV100 − comp)))
+    less = f", {comp:+g} EV of exposure_compensation" if comp else ""
+    if getattr(cam, "physical", False) and getattr(cam, "auto_exposure", False):
+        click.echo(f"note: the image is nearly black (its brightest pixel is {brightest}/255): the camera meters the "
+                   f"scene (auto_exposure{less}) and finds almost no light in view: add lights, or [render] ambient",
+                   err=True)
+        return
     if getattr(cam, "physical", False):
-        how = (f"EV100 {cam.ev100:.1f}: f/{cam.aperture:g}, {shutter_text(cam.shutter)}, ISO {cam.iso:g}; raise "
-               "--iso, open --aperture or lengthen --shutter, or give a camera model an exposure_compensation")
+        how = (f"exposed at EV {cam.ev100 - comp:.1f}: f/{cam.aperture:g}, {shutter_text(cam.shutter)}, ISO "
+               f"{cam.iso:g} give EV100 {cam.ev100:.1f}{less}; raise --iso, open --aperture or lengthen --shutter"
+               + (", or less negative compensation" if comp < 0 else ""))
     else:
-        how = f"[render] ev100 = {scene.ev100:g}; a lower one brightens it"
-    click.echo(f"note: the image is nearly black (its brightest pixel is {int(img[..., :3].max())}/255): the "
-               f"exposure is too low for the scene's light ({how})", err=True)
+        how = (f"exposed at EV {scene.ev100 - comp:.1f}: [render] ev100 = {scene.ev100:g}{less}; a lower ev100 "
+               "brightens it" + (", or less negative compensation" if comp < 0 else ""))
+    click.echo(f"note: the image is nearly black (its brightest pixel is {brightest}/255): the exposure is too low "
+               f"for the scene's light ({how})", err=True)
 
 
 def _scene_msaa(msaa, renderer: str, sf) -> int:

@@ -1228,6 +1228,21 @@ def test_a_nearly_black_image_says_how_to_expose_it(tmp_path):
     r = invoke("render", "--size", "64x36", "-o", tmp_path / "ok.png")
     assert_ok(r)
     assert "nearly black" not in r.stderr
+    # the exposure as the frame has it: a compensation is part of it, and named (found in review: the
+    # note had printed the settings' EV100 and advised adding the compensation that darkened it)
+    body = ('[[light]]\ntype = "directional"\ndirection = [0, -1, -0.3]\nintensity = 10\n'
+            '[[object]]\nshape = "sphere"\n[camera]\nposition = [0, 2, 6]\n')
+    sf = scene_file(tmp_path, body + 'aperture = 2.8\nshutter = "1/60"\niso = 400\nexposure_compensation = -8\n',
+                    "comp.toml")
+    r = invoke("render", sf, "--size", "64x36", "-o", tmp_path / "comp.png")
+    assert_ok(r)
+    assert "exposed at EV 14.9" in r.stderr and "-8 EV of exposure_compensation" in r.stderr
+    assert "less negative compensation" in r.stderr
+    sf = scene_file(tmp_path, '[render]\nev100 = 12\n' + body + 'focal_length_mm = 35\nexposure_compensation = -3\n',
+                    "lens.toml")
+    r = invoke("render", sf, "--size", "64x36", "-o", tmp_path / "lens.png")
+    assert_ok(r)
+    assert "exposed at EV 15.0: [render] ev100 = 12, -3 EV of exposure_compensation" in r.stderr
 
 
 def test_a_scene_argument_that_is_no_scene_file_says_what_scene_takes(tmp_path):
