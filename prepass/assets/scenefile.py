@@ -258,8 +258,9 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         scene file has its own); ``lights = true`` adds its
         KHR_lights_punctual lights (lux and candela, as the file's; a light
         with no range gets the distance where it falls to 10⁻⁴ lux, at least
-        10 m: docs/scene.md) where its nodes put them, following them as they move or animate,
-        without shadows. Default ``false``: the file's lights only.
+        10 m: docs/scene.md) where its nodes put them, following them as
+        they move or animate, without shadows. Default ``false``: the file's
+        lights only.
 
 ``[object.material]`` (optional; belongs to the most recent ``[[object]]``;
 an inline ``material = { ... }`` works too; the fields of ``Material``,
@@ -407,19 +408,17 @@ SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 
 _TOP_KEYS = ("render", "camera", "camera_model", "light", "object", "particles")
 _RENDER_KEYS = ("size", "renderer", "msaa", "ambient", "background", "ev100", "shadows", "shadow_atlas",
-                "shadow_budget",
-                "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance", "cascade_blend",
+                "shadow_budget", "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance",
+                "cascade_blend",
                 "ssao", "ssao_radius", "ssao_falloff", "ssao_power", "ssao_slices", "ssao_steps", "ssao_resolution",
                 "ssgi", "ssgi_radius", "ssgi_falloff", "ssgi_strength", "ssgi_slices", "ssgi_steps", "ssgi_resolution")
 _CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near", "model", "aperture", "shutter", "iso", "sensor_mm",
-                "sensor_fit",
-                "focal_length_mm", "focus_distance", "exposure_compensation", "white_balance_k", "tint",
+                "sensor_fit", "focal_length_mm", "focus_distance", "exposure_compensation", "white_balance_k", "tint",
                 "frame_rate", "auto_exposure", "adaptation_speed")
 #: [camera] keys that make the camera physical (exposure from the camera)
 _PHYSICAL_KEYS = ("aperture", "shutter", "iso", "model", "auto_exposure")
 _MODEL_KEYS = ("base", "description", "sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso",
-               "frame_rate",
-               "white_balance_k", "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap",
+               "frame_rate", "white_balance_k", "tint", "exposure_compensation", "auto_exposure", "dof", "motion_blur", "tonemap",
                "bloom", "vignette", "grain", "saturation", "contrast")
 _MATERIAL_KEYS = ("model", "albedo", "specular", "power", "metallic", "roughness", "double_sided", "emissive",
                   "alpha_mode", "alpha_cutoff", "opacity", "normal_scale", "normal_map_kind", "occlusion_strength",
