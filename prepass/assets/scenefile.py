@@ -166,9 +166,16 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         Meter the scene (log-average luminance) instead of the aperture/
         shutter/ISO exposure; adapt at ``adaptation_speed`` (1/s, in [0, 100])
         over a sequence.
-    Without any of the keys that make it physical, the lens keys above still
-    apply (field of view, colour); the exposure stays ``[render] ev100`` and
-    there is no depth of field or motion blur.
+    ``tonemap = "aces"``, ``bloom``, ``vignette``, ``grain``, ``saturation``, ``contrast``
+        The camera's look, as in a ``[camera_model]`` (below): the tone
+        curve (``"aces"``, ``"reinhard"``, ``"hable"``, ``"linear"``), bloom,
+        vignette and grain in [0, 1], saturation in [0, 4], contrast in
+        [0.25, 4]; over a ``model``'s own. Default: the model's, else the
+        default camera's (ACES; no bloom, vignette or grain — a plain
+        camera's frame has the bloom pass's own 0.04).
+    Without any of the keys that make it physical, the lens and look keys
+    above still apply (field of view, colour, look); the exposure stays
+    ``[render] ev100`` and there is no depth of field or motion blur.
 
 ``[camera_model."name"]`` (zero or more; camera models this file defines)
     ``base = "name"`` — start from that model (built-in or defined earlier in
@@ -414,7 +421,8 @@ _RENDER_KEYS = ("size", "renderer", "msaa", "ambient", "background", "ev100", "s
                 "ssgi", "ssgi_radius", "ssgi_falloff", "ssgi_strength", "ssgi_slices", "ssgi_steps", "ssgi_resolution")
 _CAMERA_KEYS = ("position", "target", "up", "fov_deg", "near", "model", "aperture", "shutter", "iso", "sensor_mm",
                 "sensor_fit", "focal_length_mm", "focus_distance", "exposure_compensation", "white_balance_k", "tint",
-                "frame_rate", "auto_exposure", "adaptation_speed")
+                "frame_rate", "auto_exposure", "adaptation_speed", "tonemap", "bloom", "vignette", "grain", "saturation",
+                "contrast")
 #: [camera] keys that make the camera physical (exposure from the camera)
 _PHYSICAL_KEYS = ("aperture", "shutter", "iso", "model", "auto_exposure")
 _MODEL_KEYS = ("base", "description", "sensor_mm", "sensor_fit", "focal_length_mm", "aperture", "shutter", "iso",

@@ -97,3 +97,32 @@ color = [1, 0, 0]
         np.testing.assert_allclose(npy[18, 24], 0.25 * 0.5 * 0.6 + 0.75 * 0.2, rtol=2e-3)
         np.testing.assert_allclose(npy * res.exposure, exr, rtol=2e-3, atol=1e-4)
         assert npy[..., 0].max() > 1.0  # the particle
+
+
+def test_a_scene_files_camera_look_renders_as_the_apis(gpu):
+    """[camera] tonemap, bloom, vignette, grain, saturation and contrast (before, only a
+    [camera_model] could set a look): the file's camera is the API's lens-only PhysicalCamera with
+    that look, the same image in all three renderers; over a model, the keys given replace the
+    model's own; a bad value names its key."""
+    import pytest
+
+    from prepass.errors import SceneFileError
+    from prepass.scene import PhysicalCamera
+
+    look = 'tonemap = "hable"\nbloom = 0.1\nvignette = 0.6\ngrain = 0.2\nsaturation = 1.4\ncontrast = 1.2\n'
+    sf = parse_scene_text(TEXT.split("[[particles]]")[0].replace("[camera]\n", "[camera]\n" + look))
+    s = parse_scene_text(TEXT.split("[[particles]]")[0]).scene
+    s.camera = PhysicalCamera(position=(0, 3, 4), target=(0, 0, 0), fov_deg=50.0, physical=False, tonemap="hable",
+                              bloom=0.1, vignette=0.6, grain=0.2, saturation=1.4, contrast=1.2)
+    assert sf.scene.camera.look == s.camera.look and not sf.scene.camera.physical
+    for name in ("lightprepass", "forward", "deferred"):
+        a = create_renderer(name, gpu=gpu).render(sf.scene, sf.size, ("color",))["color"]
+        b = create_renderer(name, gpu=gpu).render(s, sf.size, ("color",))["color"]
+        assert np.array_equal(a, b), name
+    plain = parse_scene_text(TEXT.split("[[particles]]")[0])
+    c = create_renderer("deferred", gpu=gpu).render(plain.scene, plain.size, ("color",))["color"]
+    assert np.abs(a.astype(int) - c).max() > 20  # the look is drawn
+    phone = parse_scene_text('[camera]\nmodel = "phone"\ngrain = 0.3\n').scene.camera.look
+    assert phone.grain == 0.3 and phone.tonemap == "reinhard"  # the model's curve, the file's grain
+    with pytest.raises(SceneFileError, match=r"camera\.vignette: .*vignette must be in \[0, 1\]"):
+        parse_scene_text("[camera]\nvignette = 1.5\n")
