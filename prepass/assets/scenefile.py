@@ -171,8 +171,9 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         curve (``"aces"``, ``"reinhard"``, ``"hable"``, ``"linear"``), bloom,
         vignette and grain in [0, 1], saturation in [0, 4], contrast in
         [0.25, 4]; over a ``model``'s own. Default: the model's, else the
-        default camera's (ACES; no bloom, vignette or grain — a plain
-        camera's frame has the bloom pass's own 0.04).
+        default camera's (ACES; no bloom, vignette or grain: a look-only
+        ``[camera]`` draws as no ``[camera]`` does but for the keys given).
+        ``--camera-model`` replaces the whole look with the model's.
     Without any of the keys that make it physical, the lens and look keys
     above still apply (field of view, colour, look); the exposure stays
     ``[render] ev100`` and there is no depth of field or motion blur.

@@ -122,6 +122,9 @@ def test_a_scene_files_camera_look_renders_as_the_apis(gpu):
     plain = parse_scene_text(TEXT.split("[[particles]]")[0])
     c = create_renderer("deferred", gpu=gpu).render(plain.scene, plain.size, ("color",))["color"]
     assert np.abs(a.astype(int) - c).max() > 20  # the look is drawn
+    # a look-only [camera] with the default look draws as no [camera] (as the schema says)
+    same = parse_scene_text(TEXT.split("[[particles]]")[0].replace("[camera]\n", '[camera]\ntonemap = "aces"\n'))
+    assert np.array_equal(create_renderer("deferred", gpu=gpu).render(same.scene, same.size, ("color",))["color"], c)
     phone = parse_scene_text('[camera]\nmodel = "phone"\ngrain = 0.3\n').scene.camera.look
     assert phone.grain == 0.3 and phone.tonemap == "reinhard"  # the model's curve, the file's grain
     with pytest.raises(SceneFileError, match=r"camera\.vignette: .*vignette must be in \[0, 1\]"):
