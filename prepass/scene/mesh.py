@@ -88,11 +88,20 @@ class Mesh:
 
     @staticmethod
     def _frozen(a: np.ndarray, given) -> np.ndarray:
-        """``a`` read-only: copied first where it is (a view of) a writeable array of the caller's,
-        which must stay theirs to edit."""
-        if a.flags.writeable and isinstance(given, np.ndarray) and np.shares_memory(a, given):
-            a = a.copy()
-        a.flags.writeable = False
+        """``a`` read-only: copied first where it shares memory with an array of the caller's that
+        is, or views, a writeable one (theirs to edit: a read-only view of a writeable array too,
+        found in review); else frozen with the arrays it views (this mesh's own conversions, or
+        another mesh's frozen arrays: shared, not copied)."""
+        if isinstance(given, np.ndarray) and np.shares_memory(a, given):
+            base = given
+            while isinstance(base, np.ndarray) and not base.flags.writeable:
+                base = base.base
+            if isinstance(base, np.ndarray):  # writeable: the caller's
+                return Mesh._frozen(a.copy(), None)
+        view = a
+        while isinstance(view, np.ndarray):
+            view.flags.writeable = False
+            view = view.base
         return a
 
     def _setup(self):

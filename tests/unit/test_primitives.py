@@ -489,6 +489,13 @@ def test_a_meshs_arrays_are_read_only_and_assignments_count():
             getattr(m, name)[0] = 0
     pos[0] = 5.0  # the caller's array: a copy was kept
     assert m.positions[0, 0] != 5.0 and pos.flags.writeable
+    view = pos.view()  # a read-only view of a writeable array: copied too (found in review)
+    view.flags.writeable = False
+    seen = Mesh(view, b.normals, b.uvs, b.tangents, b.indices)
+    pos[1] = 7.0
+    assert seen.positions[1, 0] != 7.0
+    shared = Mesh(m.positions, m.normals, m.uvs, m.tangents, m.indices)  # another mesh's arrays: shared
+    assert np.shares_memory(shared.positions, m.positions)
     v, sv = m.version, m.shape_version
     m.positions = m.positions * 2
     assert (m.version, m.shape_version) == (v + 1, sv + 1) and not m.positions.flags.writeable
