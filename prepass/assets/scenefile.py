@@ -847,6 +847,11 @@ class _Builder:
             self.fail(kp, f"must be {_interval(lo, hi, lo_open, hi_open)}, got {_show(v)}")
         return x
 
+    def boolean(self, v, kp) -> bool:
+        if not isinstance(v, bool):
+            self.fail(kp, f"must be true or false, got {_kind(v)} {_show(v)}")
+        return v
+
     def integer(self, v, kp, lo=None, hi=None) -> int:
         if not isinstance(v, int) or isinstance(v, bool):
             self.fail(kp, f"must be an integer, got {_kind(v)} {_show(v)}")
@@ -988,9 +993,7 @@ class _Builder:
         kp = ("render",)
         out: dict = {"csm": {}, "shadow_atlas": {}}
         if "shadows" in t:
-            if not isinstance(t["shadows"], bool):
-                self.fail(kp + ("shadows",), f"must be true or false, got {_kind(t['shadows'])} {_show(t['shadows'])}")
-            out["csm"]["enabled"] = out["shadow_atlas"]["enabled"] = t["shadows"]
+            out["csm"]["enabled"] = out["shadow_atlas"]["enabled"] = self.boolean(t["shadows"], kp + ("shadows",))
         if "shadow_atlas" in t:
             v = self.integer(t["shadow_atlas"], kp + ("shadow_atlas",), 256, 16384)
             if v & (v - 1):
@@ -1020,9 +1023,7 @@ class _Builder:
         kp = ("render",)
         out: dict = {}
         if prefix in t:
-            if not isinstance(t[prefix], bool):
-                self.fail(kp + (prefix,), f"must be true or false, got {_kind(t[prefix])} {_show(t[prefix])}")
-            out["enabled"] = t[prefix]
+            out["enabled"] = self.boolean(t[prefix], kp + (prefix,))
         scale = "power" if prefix == "ssao" else "strength"
         for name, lo, hi in (("radius", 0.0, 1000.0), ("falloff", 0.0, 1.0), (scale, 0.0, 8.0)):
             key = f"{prefix}_{name}"
@@ -1098,9 +1099,7 @@ class _Builder:
             except ParameterError as e:
                 self.fail(kp, str(e).replace("shutter ", "", 1))
         if key in ("auto_exposure", "dof", "motion_blur"):
-            if not isinstance(v, bool):
-                self.fail(kp, f"must be true or false, got {_kind(v)} {_show(v)}")
-            return v
+            return self.boolean(v, kp)
         if key == "tonemap":
             return self.choice(v, kp, TONEMAPS, "tone curve")
         if key in ("base", "description"):
@@ -1166,10 +1165,7 @@ class _Builder:
                 self.fail(kp + (blame,), f"spot angles need inner_angle_deg < outer_angle_deg, "
                                          f"got inner {inner:g} and outer {outer:g}")
             kw["inner_angle_deg"], kw["outer_angle_deg"] = inner, outer
-        if "shadows" in t:
-            if not isinstance(t["shadows"], bool):
-                self.fail(kp + ("shadows",), f"must be true or false, got {_kind(t['shadows'])} {_show(t['shadows'])}")
-        kw["shadows"] = bool(t.get("shadows", False))
+        kw["shadows"] = self.boolean(t["shadows"], kp + ("shadows",)) if "shadows" in t else False
         if ltype == "point":
             from ..scene.lights import SHADOW_KINDS
 
@@ -1236,9 +1232,7 @@ class _Builder:
             full = self.file(p, kp + ("path",), (".gltf", ".glb"), "a .gltf or .glb file")
             args = {"path": str(full)}
             if "lights" in t:
-                if not isinstance(t["lights"], bool):
-                    self.fail(kp + ("lights",), f"must be true or false, got {_kind(t['lights'])} {_show(t['lights'])}")
-                spec["gltf_lights"] = t["lights"]
+                spec["gltf_lights"] = self.boolean(t["lights"], kp + ("lights",))
         else:  # plane
             args = {"size": self.vector(t["size"], kp + ("size",), 2, lo=0.0, lo_open=True) if "size" in t
                     else (1.0, 1.0)}
@@ -1279,9 +1273,9 @@ class _Builder:
             path_kp = kp + ("path",)
             for k in _TEXTURE_KEYS[1:]:
                 if k in v:
-                    if k == "mipmaps" and not isinstance(v[k], bool):
-                        self.fail(kp + (k,), f"must be true or false, got {_kind(v[k])} {_show(v[k])}")
-                    if k != "mipmaps" and not isinstance(v[k], str):
+                    if k == "mipmaps":
+                        self.boolean(v[k], kp + (k,))
+                    elif not isinstance(v[k], str):
                         self.fail(kp + (k,), f"must be a string, got {_kind(v[k])} {_show(v[k])}")
                     opts[k] = v[k]
         else:
@@ -1298,7 +1292,7 @@ class _Builder:
             except OSError as e:
                 self.fail(path_kp, f"cannot read {str(full)!r}: {e.strerror or e}")
             try:
-                self.textures[key] = Texture(image, name=str(p), **opts)
+                self.textures[key] = Texture(image, name=str(p), **sampler)
             except ParameterError as e:  # a sampler setting out of its choices
                 self.attribute(e, kp, _TEXTURE_KEYS[1:])
         return self.textures[key]
@@ -1334,10 +1328,7 @@ class _Builder:
             if k in t:
                 kw[k] = self.texture(t[k], kp + (k,))
         if "double_sided" in t:
-            if not isinstance(t["double_sided"], bool):
-                self.fail(kp + ("double_sided",),
-                          f"must be true or false, got {_kind(t['double_sided'])} {_show(t['double_sided'])}")
-            kw["double_sided"] = t["double_sided"]
+            kw["double_sided"] = self.boolean(t["double_sided"], kp + ("double_sided",))
         if "emissive" in t:
             kw["emissive"] = self.vector(t["emissive"], kp + ("emissive",), lo=0.0, hi=F32_MAX)
         if "alpha_mode" in t:
