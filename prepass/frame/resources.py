@@ -38,7 +38,7 @@ TARGETS: dict[str, tuple[str, str]] = {
     # deferred (classic fat G-buffer; fp16 so that the renderers agree to 1/255)
     "deferred.albedo": ("rgba16float", "linear albedo (rgb), ambient occlusion (a)"),
     "deferred.specular": ("rgba16float", "linear specular colour (rgb)"),
-    "deferred.emissive": ("rgba16float", "emissive radiance relative to the exposure (rgb)"),
+    "deferred.emissive": ("rgba16float", "exposed emissive radiance (rgb)"),
     "deferred.hdr": ("rgba16float", "pre-exposed outgoing radiance: ambient·albedo + Σ lights, background where empty"),
     # forward
     "forward.depth": ("depth32float", "reverse-Z depth of the depth pre-pass (multisampled with MSAA)"),

@@ -22,7 +22,12 @@ def gpu_matrix(m: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.swapaxes(np.asarray(m, dtype=np.float32), -1, -2))
 
 
-def pack_view(view: np.ndarray, proj: np.ndarray, size, exposure: float, ambient, background, near: float) -> np.ndarray:
+def pack_view(view: np.ndarray, proj: np.ndarray, size, exposure: float, ambient, background, near: float,
+              emission_scale: float = 1.0) -> np.ndarray:
+    """The View uniform (lib/view.wgsl). ``exposure``: what the frame's targets are written with (the
+    pre-exposure); ``emission_scale``: what emissive materials and particles, whose unit is the
+    exposure of the camera's settings, are multiplied by to be written at that pre-exposure (1 but
+    under auto-exposure, where the targets are pre-exposed with the last frame's metered exposure)."""
     w, h = size
     out = np.empty(VIEW_FLOATS, np.float32)
     out[0:16] = gpu_matrix(view).ravel()
@@ -33,7 +38,7 @@ def pack_view(view: np.ndarray, proj: np.ndarray, size, exposure: float, ambient
     # exposed radiances: beyond float32 (a huge ambient at a low EV) they are its largest value, not
     # inf (the fp16 targets saturate there anyway)
     out[68:71] = np.minimum(np.asarray(ambient) * exposure, F32_MAX)
-    out[71] = exposure
+    out[71] = emission_scale
     out[72:75] = np.minimum(np.asarray(background) * exposure, F32_MAX)
     out[75] = near
     return out

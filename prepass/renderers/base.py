@@ -282,14 +282,33 @@ class Renderer:
         leaves the scene data and the passes that keep per-frame state (``frame_failed``) as if it
         had not happened. ``frame``: another Frame of this renderer's passes (a debug view's)."""
         try:
-            self.data.update(scene, size)
-            if frame is not None:  # (its own passes: no timestamps)
+            if frame is not None:  # (its own passes: no timestamps, no auto-exposure)
+                self.data.update(scene, size)
                 return frame.run(self.gpu, size, self.data, readback=readback)
-            return self.frame.run(self.gpu, size, self.data, readback=readback, timestamps=self.timestamps)
+            # auto-exposure pre-exposes the targets with the last frame's metering, and draws a first
+            # frame metered far from its settings again (passes/postfx/exposure.py)
+            meter = self._auto_exposure()
+            pre = meter.pre_exposure(self.data.is_cut(scene, size)) if meter is not None else None
+            draws = 0
+            while True:
+                self.data.update(scene, size, pre)
+                ctx, arrays = self.frame.run(self.gpu, size, self.data, readback=readback, timestamps=self.timestamps)
+                draws += 1
+                pre = meter.after_frame() if meter is not None else None
+                if pre is None:
+                    break
+            if meter is not None:
+                ctx.stats["exposure_draws"] = draws
+            return ctx, arrays
         except BaseException:
             self.data.frame_failed()
             self._prepare_failed()
             raise
+
+    def _auto_exposure(self):
+        """The frame's auto-exposure pass when it runs this frame (after ``prepare``), else None."""
+        p = next((p for p in self.frame.passes if p.name == "exposure"), None)
+        return p if p is not None and getattr(p, "active", False) else None
 
     def _prepare_failed(self) -> None:
         """Undo what ``prepare`` recorded in the passes (motion blur's previous objects): the frame

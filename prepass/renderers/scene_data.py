@@ -226,6 +226,7 @@ class SceneData:
         self.occlusion = None  # OcclusionCuller, created by the first pass that culls
         self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
         self.exposure = 1.0
+        self.emission_scale = 1.0
         self.background_exposed = np.zeros(3)
         # motion (for velocity / motion blur): last frame's camera and object transforms
         self.track_motion = False  # set by a pass that needs previous transforms (costs one upload)
@@ -339,6 +340,15 @@ class SceneData:
             self.skins.upload(meshes, skinned)
         return []  # all new
 
+    @staticmethod
+    def _shot(scene, size) -> tuple:
+        cam = scene.camera
+        return (id(scene), id(cam), tuple(size), getattr(cam, "model", None))
+
+    def is_cut(self, scene, size) -> bool:
+        """Whether a frame of ``scene`` at ``size`` now would be a cut (``update`` says so in ``was_cut``)."""
+        return self._shot(scene, size) != self._prev_shot
+
     def cut(self) -> None:
         """Make the next frame a cut (no previous frame to blur against), as another scene or camera
         would (Renderer.cut)."""
@@ -355,15 +365,18 @@ class SceneData:
         return self._volumes[kind]
 
     # -- per frame -------------------------------------------------------------------
-    def update(self, scene, size) -> None:
-        """Upload this frame's view, instances, lights and light counts: one write per kind of data."""
+    def update(self, scene, size, pre_exposure: float | None = None) -> None:
+        """Upload this frame's view, instances, lights and light counts: one write per kind of data.
+        ``pre_exposure``: the exposure the targets are written with, when not the scene's (the
+        auto-exposure pass's, from the last frame's metering)."""
         self._before = (self.view_proj, self.prev_view_proj, self._prev_world, self._prev_objects,
                         self._prev_shot)  # frame_failed's rollback, also of an update that raises
         self._started = False
         cam = scene.camera
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
-        exposure = scene.exposure
+        settings = scene.exposure  # the camera's settings (the unit of emissive materials and particles)
+        exposure = settings if pre_exposure is None else float(pre_exposure)
         # first, before anything changes: the lights may be refused (arrays written in place), and a
         # refused frame then leaves the shadow cache as it was (a new epoch redrew every map: under
         # a budget the shadows took frames to come back, found in review)
@@ -375,7 +388,7 @@ class SceneData:
         # a cut — another scene, camera object or frame size — has no previous frame: no motion
         # (a camera-model switch is a cut too: a new lens and sensor, not a zoom during the shutter);
         # neither of objects (prev = world below) nor of skinned and morphed vertices
-        shot = (id(scene), id(cam), tuple(size), getattr(cam, "model", None))
+        shot = self._shot(scene, size)
         cut = shot != self._prev_shot
         self._prev_shot = shot
         self.was_cut = cut  # this frame is a cut (auto-exposure jumps to its target too)
@@ -383,11 +396,13 @@ class SceneData:
             self.skins.update(scene.meshes, cut)
         self.prev_view_proj = self.view_proj if self._prev_world is not None and not cut else proj @ view
         self.view_proj = proj @ view
-        self.exposure = exposure
+        self.exposure = exposure  # the pre-exposure: every light, the ambient and the background × it
+        self.emission_scale = exposure / settings
         self.background_exposed = scene.background * self.exposure
         self.gpu.device.queue.write_buffer(
             self.view_buffer, 0,
-            pack_view(view, proj, size, self.exposure, scene.ambient, scene.background, cam.near))
+            pack_view(view, proj, size, self.exposure, scene.ambient, scene.background, cam.near,
+                      self.emission_scale))
         t0 = time.perf_counter()
         world = scene.world  # the tree recomputes what moved
         t1 = time.perf_counter()

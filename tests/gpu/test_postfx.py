@@ -891,6 +891,9 @@ def test_all_effects_on_no_nan_or_inf_even_with_a_1e6_light(gpu):
     s.lights.add_points(position=[(0.3, 0.05, 1.0)], color=[(1, 1, 1)], intensity=1e6, range=3.0)
     r = fresh(gpu)
     r.update("tonemap", white_balance_k=4000.0, saturation=1.2, contrast=1.1, vignette=0.5, grain=0.3)
+    # the meter held at that exposure: auto-exposure pre-exposes with what it metered, which would
+    # otherwise keep the light within fp16
+    r.update("exposure", min_ev100=-20.0, max_ev100=-17.9)
     r.render(s, (96, 64))
     cam.position = cam.position + np.array([0.1, 0.0, 0.0])
     floats = ("rgba16float", "rg16float", "r32float")

@@ -1,14 +1,26 @@
 """Auto-exposure (frame pass ``"exposure"``): meter the scene, adapt, rescale the HDR image.
 
-The renderers write HDR pre-exposed with the camera's own exposure (DESIGN §1; for a physical
-camera, from aperture, shutter and ISO). With auto-exposure on, a compute reduction meters the
-log-average luminance L_avg of that image (in cd/m²: the pre-exposure divided back out; pixels
-darker than ``min_luminance`` are not metered), the target is the reflected-light meter's
+The renderers write HDR pre-exposed (DESIGN §1): every light, the ambient and the background ×
+the frame's pre-exposure. With auto-exposure on, a compute reduction meters the log-average
+luminance L_avg of that image (in cd/m²: the pre-exposure divided back out; pixels darker than
+``min_luminance`` are not metered), the target is the reflected-light meter's
 EV100 = log2(L_avg·100/12.5) (Filament's K = 12.5), clamped to [min_ev100, max_ev100], and for
 sequences the EV moves towards it as EV ← EV + (EV_target − EV)·(1 − e^(−Δt·speed)) — Δt the time
 between frames (1/frame_rate of the camera), ``speed`` the camera's ``adaptation_speed``. The
 image is then scaled by exposure(EV − compensation)/pre-exposure into ``exposure.hdr``, so every
 later pass (bloom's threshold, the EXR output) sees the auto-exposed image.
+
+**Pre-exposure** (Frostbite's, Filament's and Unreal's way; ``pre_exposure`` and ``after_frame``,
+called by the renderer around each frame): the fp16 targets keep ~30 EV of range, so an image
+pre-exposed with the camera's *settings* far off the scene loses its precision or flushes to 0
+before the meter sees it (a 0.003 cd light under ISO 100 settings metered nothing). A frame that
+follows another therefore writes its targets with the exposure the last frame adapted to; the
+first frame of a shot (or after a cut, ``reset``) is written with the settings' exposure and, when
+its meter lands more than 6 EV below or 10 EV above them — or meters nothing — is drawn again with
+the exposure it metered (the meter's darkest, ``min_ev100``, when it metered nothing), at most
+twice. A frame that follows another and meters nothing (the scene fell ~20 EV at once) has the
+next one written at the meter's darkest exposure, so the meter finds it again. Emissive materials
+and particles keep their unit, the settings' exposure (the view's emission scale, lib/view.wgsl).
 
 The state (adapted EV100, this frame's average, the correction) lives on the GPU across frames;
 ``state()`` reads it back, ``reset()`` makes the next frame jump to its target.
@@ -26,6 +38,12 @@ from .base import HDR_FORMAT, PostFXPass, check_enabled, check_range, physical_c
 
 TILE = 64  # pixels per workgroup side (16×16 invocations, 4×4 pixels each)
 STATE_FIELDS = ("ev100", "valid", "average", "count", "correction", "target_ev100")
+#: a first frame is drawn again when its meter's target is outside [pre − 6, pre + 10] EV of the
+#: EV it was pre-exposed for: below, the image's mid grey is stored under 2⁻⁹ and its shadows in
+#: fp16's subnormals; above, its highlights (6 EV over mid grey) near fp16's top
+REDRAW_BELOW_EV, REDRAW_ABOVE_EV = 6.0, 10.0
+#: draws of one first frame at most (the settings', then the meter's, once more if that was far too)
+MAX_DRAWS = 3
 
 
 @dataclass
@@ -61,6 +79,10 @@ class AutoExposurePass(PostFXPass):
         self._reset = True
         self._shot = None  # (scene, camera) of the last frame that metered, or None (the pass was off)
         self._before = None  # (_shot, _reset) before this frame's prepare (frame_failed)
+        self._adapted_ev = None  # the EV100 the last frame that ran adapted to (its state, read back)
+        self._probe = False  # the last frame metered nothing: write the next at the meter's darkest
+        self._draws = 0  # draws of this frame so far
+        self._drawn = None  # (pre-exposure, reset, settings' EV100) of the last draw recorded
 
     def prepare(self, scene, data) -> bool:
         self._before = (self._shot, self._reset)  # frame_failed's rollback
@@ -78,6 +100,7 @@ class AutoExposurePass(PostFXPass):
         refused frame with another camera had made the old camera's return a cut, found in review)."""
         if self._before is not None:
             self._shot, self._reset = self._before
+        self._drawn = None
 
     def camera_enables(self, camera) -> bool:
         phys = physical_camera(camera)
@@ -89,6 +112,56 @@ class AutoExposurePass(PostFXPass):
     def reset(self) -> None:
         """The next frame takes its metered exposure at once (no adaptation)."""
         self._reset = True
+
+    # -- pre-exposure (the renderer calls these around each frame) ---------------------------------
+    def _ev_of(self, exposure: float) -> float:
+        """The EV100 (compensation included) whose exposure is ``exposure``: 1/(1.2·2^(EV − EC))."""
+        phys = physical_camera(self.camera)
+        return float(np.log2(1.0 / (1.2 * exposure))) + (phys.exposure_compensation if phys else 0.0)
+
+    def _exposure_of(self, ev100: float) -> float:
+        from ...scene.camera import exposure_from_ev100
+
+        phys = physical_camera(self.camera)
+        return exposure_from_ev100(ev100 - (phys.exposure_compensation if phys else 0.0))
+
+    def pre_exposure(self, cut: bool) -> float | None:
+        """The exposure this frame's targets are written with, or None for the settings' (a first
+        frame: ``cut`` — the renderer's, another size or model — or a reset). Only while active."""
+        self._draws = 0
+        if not self.active or cut or self._reset or self._adapted_ev is None:
+            return None
+        return self._exposure_of(self.options.min_ev100 if self._probe else self._adapted_ev)
+
+    def after_frame(self) -> float | None:
+        """Read back the state of the frame just drawn (its adapted EV feeds the next frame's
+        pre-exposure); for a first frame metered far from the exposure it was written with, the
+        pre-exposure to draw it again with (the next draw jumps to its target too), else None."""
+        if not self.active or self._drawn is None:
+            return None
+        pre, reset, settings_ev = self._drawn
+        self._drawn = None
+        self._draws += 1
+        st = self.state()
+        self._adapted_ev = st["ev100"]
+        if not reset:
+            self._probe = st["count"] == 0
+            return None
+        self._probe = False
+        if self._draws >= MAX_DRAWS:
+            return None
+        drawn_ev = self._ev_of(pre)
+        lo = float(self.options.min_ev100)
+        if st["count"] == 0:  # nothing metered: flushed to 0, or black — look again at the darkest
+            if drawn_ev <= lo + 1e-6:
+                return None  # black (the meter holds the settings' EV, as before)
+            target = lo
+        else:
+            target = st["target_ev100"]
+            if drawn_ev - REDRAW_BELOW_EV <= target <= drawn_ev + REDRAW_ABOVE_EV:
+                return None
+        self._reset = True
+        return self._exposure_of(target)
 
     def state(self, gpu=None) -> dict:
         """The GPU state after the last frame: ev100, average (cd/m²), count, correction, …"""
@@ -125,10 +198,16 @@ class AutoExposurePass(PostFXPass):
             self._reset = True
         o, phys = self.options, physical_camera(self.camera)
         dt, speed = self.timing()
-        meter = np.zeros(12, np.float32)
-        meter[0:4] = (ctx.data.exposure, o.min_luminance, o.min_ev100, o.max_ev100)
+        pre = float(ctx.data.exposure)
+        # the settings' EV100: what a first frame that meters nothing holds (the settings' exposure
+        # is the pre-exposure over the emission scale, lib/view.wgsl)
+        settings_ev = self._ev_of(pre / float(getattr(ctx.data, "emission_scale", 1.0)))
+        meter = np.zeros(16, np.float32)
+        meter[0:4] = (pre, o.min_luminance, o.min_ev100, o.max_ev100)
         meter[4:8] = (dt, speed, phys.exposure_compensation if phys else 0.0, 1.0 if self._reset else 0.0)
         meter.view(np.uint32)[8:12] = (w, h, tx, tx * ty)
+        meter[12] = settings_ev
+        self._drawn = (pre, self._reset, settings_ev)
         self._reset = False
         ubuf = self.uniform(ctx, "meter", meter)
 

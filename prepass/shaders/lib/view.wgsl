@@ -12,7 +12,9 @@ struct View {
     view_proj: mat4x4f,   // world → clip
     inv_proj: mat4x4f,    // clip → view
     viewport: vec4f,      // width, height, 1/width, 1/height (pixels)
-    ambient: vec4f,       // ambient radiance × exposure (rgb); exposure (a)
+    ambient: vec4f,       // ambient radiance × exposure (rgb); emission scale (a): pre-exposure / the
+                          // settings' exposure, what emissive and particle colours (whose unit is the
+                          // settings' exposure) are multiplied by; 1 but under auto-exposure
     background: vec4f,    // background radiance × exposure (rgb); near (a)
 };
 

@@ -128,6 +128,7 @@ fn surface(in: VsOut, front: bool) -> Surface {
     }
     var s: Surface;
     s.shading = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, base, mr, occ, emi);
+    s.shading.emissive *= u_view.ambient.a;  // the settings' exposure → this frame's pre-exposure (lib/view.wgsl)
     if (inst.emissive.a > 0.5) {  // emissive_vertex_color (KHR_materials_unlit): COLOR_0 tints the emission too
         s.shading.emissive *= 1.0 + in.color_offset.rgb;
     }
@@ -278,7 +279,9 @@ fn resolve_inputs(px: vec2i) -> ShadingInputs {
     }
     let inst = instances[slot];
     let white = vec4f(1.0);
-    return shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, white, white, white, white);
+    var si = shading_inputs(inst.albedo, inst.specular, inst.params, inst.emissive, white, white, white, white);
+    si.emissive *= u_view.ambient.a;  // as surface() does
+    return si;
 }
 
 @fragment

@@ -90,7 +90,8 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> 
     // a particle 1e38 m away is not clipped by ndc·w overflowing (found in review: not drawn)
     out.clip = vec4f(px.x / size.x * 2.0 - 1.0, 1.0 - px.y / size.y * 2.0, clip.z / clip.w, 1.0);
     out.uv = vec2f(corner.x * 0.5 + 0.5, 0.5 - corner.y * 0.5);
-    out.color = vec4f(p.color_alpha.rgb, p.color_alpha.a * s.y);
+    // colours are relative to the settings' exposure: × the emission scale for this frame's pre-exposure
+    out.color = vec4f(p.color_alpha.rgb * u_view.ambient.a, p.color_alpha.a * s.y);
     out.soft = sys.sizes.w;
     return out;
 }

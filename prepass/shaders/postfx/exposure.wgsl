@@ -18,6 +18,7 @@ struct Meter {
     p0: vec4f,    // pre-exposure, min luminance (cd/m²), min EV100, max EV100
     p1: vec4f,    // dt (s), speed (1/s), compensation (EV), reset (1: jump to the target)
     size: vec4u,  // width, height, tiles in x, tiles in total
+    p2: vec4f,    // the settings' EV100 (what a first frame that meters nothing holds), unused ×3
 };
 
 struct State {
@@ -93,8 +94,7 @@ fn cs_adapt(@builtin(local_invocation_index) li: u32) {
         let count = wg_count[0];
         // nothing metered (a black frame): hold the current EV (the camera's on the first frame and
         // after a reset: a cut that opens on black must not keep the last shot's EV, found in review)
-        let held = select(log2(1.0 / (1.2 * pre)) + u_meter.p1.z, state.ev100,
-                          state.valid > 0.5 && u_meter.p1.w < 0.5);
+        let held = select(u_meter.p2.x, state.ev100, state.valid > 0.5 && u_meter.p1.w < 0.5);
         let log_avg = wg_sum[0] / max(count, 1.0);
         let target_ev = select(held, clamp(log_avg + log2(100.0 / 12.5), u_meter.p0.z, u_meter.p0.w), count > 0.0);
         var ev = target_ev;

@@ -1,0 +1,187 @@
+"""Auto-exposure's pre-exposure (passes/postfx/exposure.py): the targets are written with the
+exposure the last frame metered, and a first frame metered far from the camera's settings is drawn
+again with what it metered — so what an auto-exposure camera shows no longer depends on its ISO,
+shutter and aperture (before: a dim scene under sunny-16 settings flushed to 0 in the fp16 targets
+and metered nothing, a black picture; at ISO 51200 the same scene was 1,600 ms of pixels short).
+
+Oracles: the meter equals numpy's log-average of the radiance the frame returns (as
+tests/gpu/test_postfx.py's meter test); the same EV at settings 15 EV apart; emission keeps its
+unit (radiance e / the settings' exposure) at a pre-exposure that is not the settings'."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prepass import Material, Scene
+from prepass.geometry import box, plane, uv_sphere
+from prepass.renderers import create_renderer
+from prepass.scene.camera import PhysicalCamera, exposure_from_ev100
+
+REC709 = np.array([0.2126, 0.7152, 0.0722])
+MATTE = dict(specular=(0.0, 0.0, 0.0))
+SIZE = (96, 64)
+PATCH = 1.0  # cd/m²: the emissive patch's radiance (its emissive: this × the settings' exposure)
+
+
+def camera(iso: float, compensation: float = 0.0) -> PhysicalCamera:
+    cam = PhysicalCamera(position=(0, 1.2, 4), target=(0, 0.3, 0), fov_deg=40, aperture=16, shutter=1 / 125,
+                         iso=iso, auto_exposure=True, exposure_compensation=compensation)
+    cam.dof = cam.motion_blur = False
+    return cam
+
+
+def dim_scene(cam, intensity=0.3, patch=PATCH) -> Scene:
+    """A floor, a ball and an emissive patch under one 0.3 cd point light: ~0.01 cd/m², EV100 ≈ −3,
+    18 EV under the sunny-16 settings (EV100 15) of ``camera(100)``; an additive particle in the
+    black sky."""
+    s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
+    s.camera = cam
+    s.add(plane((8, 8)), Material(albedo=(0.5, 0.5, 0.5), **MATTE))
+    s.add(uv_sphere(0.5, (24, 12)), Material(albedo=(0.8, 0.3, 0.2), specular=(0.2, 0.2, 0.2), power=32),
+          position=(0.4, 0.5, 0))
+    s.add(box((0.5, 0.5, 0.05)), Material(albedo=(0, 0, 0), **MATTE, emissive=(patch * s.exposure,) * 3),
+          position=(-1.0, 0.4, 0.5))
+    s.lights.add_points(position=[(1.0, 1.5, 1.0)], intensity=intensity, range=10.0)
+    return s
+
+
+def patch_pixel(res):
+    """A pixel in the middle of the emissive patch: the brightest pixel of the emission alone."""
+    return (31, 23)
+
+
+def check_meter_matches_numpy(st, hdr):
+    lum = hdr.astype(np.float64) @ REC709
+    metered = lum > 1e-4
+    log_avg = np.exp2(np.log2(lum[metered]).mean())
+    assert st["count"] == metered.sum()
+    assert st["average"] == pytest.approx(log_avg, rel=2e-4)
+    return np.log2(log_avg * 100 / 12.5)
+
+
+@pytest.mark.parametrize("renderer", ["lightprepass", "forward", "deferred"])
+def test_a_dim_scene_meters_the_same_at_any_settings(gpu, renderer):
+    got = {}
+    for iso in (100, 51200, 1e6):  # EV100 15 (sunny 16), 6, −4 (near the scene)
+        r = create_renderer(renderer, gpu=gpu)
+        cam = camera(min(iso, 204800))
+        if iso == 1e6:  # ISO 204800 at f/4, 1/8 s
+            cam.aperture, cam.shutter = 4.0, 1 / 8
+        s = dim_scene(cam)
+        res = r.render(s, SIZE, ("hdr", "exposed"))
+        st = r.frame.pass_named("exposure").state()
+        ev = check_meter_matches_numpy(st, res["hdr"])
+        assert st["ev100"] == pytest.approx(ev, abs=2e-4)  # a first frame jumps to its target
+        assert -4.5 < ev < -1.5, ev
+        # written with the exposure it metered when the settings are far from it (18 and 9 EV), once else
+        assert res.stats["exposure_draws"] == (1 if iso == 1e6 else 2), iso
+        # the last draw's pre-exposure (the first draw's target: fp16 had flushed part of its image)
+        # is within the range that draws no more
+        drawn = np.log2(1 / (1.2 * res.exposure))
+        assert drawn - 6 <= st["target_ev100"] <= drawn + 10
+        if iso != 1e6:
+            assert abs(drawn - st["target_ev100"]) < 2.0
+        # the emitter's radiance is e / the settings' exposure, whatever the pre-exposure
+        y, x = patch_pixel(res)
+        assert res["hdr"][y, x] == pytest.approx([PATCH] * 3, rel=2e-3)
+        np.testing.assert_allclose(res["exposed"], np.minimum(res["hdr"] * exposure_from_ev100(st["ev100"]), 65504),
+                                   rtol=3e-3, atol=1e-6)
+        got[iso] = st, res
+    # the same picture at settings 19 EV apart
+    ref_st, ref = got[1e6]
+    for iso in (100, 51200):
+        st, res = got[iso]
+        assert st["count"] == pytest.approx(ref_st["count"], abs=2)
+        assert st["ev100"] == pytest.approx(ref_st["ev100"], abs=5e-3)
+        np.testing.assert_allclose(res["exposed"], ref["exposed"], rtol=5e-3, atol=2e-5)
+
+
+def test_a_sequence_is_pre_exposed_with_the_last_frames_metering(gpu):
+    """After the first frame the targets hold the image at the exposure the last frame adapted to;
+    adaptation, the meter and the emission's unit are unchanged by it."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    cam = camera(100, compensation=0.5)
+    s = dim_scene(cam)
+    glow = np.array([2.0, 1.0, 0.5])  # cd/m²
+    s.add_particles(positions=[(0.0, 1.6, -2.0)], color=glow * s.exposure, size=5.0)
+    ae = r.frame.pass_named("exposure")
+    r.render(s, SIZE)
+    ev1 = ae.state()["ev100"]
+    s.lights.point["intensity"][:] *= 4  # 2 EV brighter: one 1/24 s frame at speed 2 adapts part of the way
+    res = r.render(s, SIZE, ("hdr", "radiance", "exposed"))
+    st = ae.state()
+    assert res.stats["exposure_draws"] == 1
+    assert res.exposure == pytest.approx(exposure_from_ev100(ev1 - 0.5), rel=1e-9)  # not the settings' 2.6e-5
+    assert s.exposure < 1e-4 < res.exposure
+    ev = check_meter_matches_numpy(st, res["radiance"])  # the meter sees the particle too
+    assert st["target_ev100"] == pytest.approx(ev, abs=2e-4)
+    assert st["ev100"] == pytest.approx(ev1 + (ev - ev1) * (1 - np.exp(-2 / 24)), abs=2e-4)
+    np.testing.assert_allclose(res["exposed"], np.minimum(res["radiance"] * exposure_from_ev100(st["ev100"] - 0.5),
+                                                          65504), rtol=3e-3, atol=1e-6)
+    y, x = patch_pixel(res)
+    assert res["hdr"][y, x] == pytest.approx([PATCH] * 3, rel=2e-3)
+    # the particle: additive radiance colour / the settings' exposure at its centre, over the black sky
+    sky = res["radiance"] - res["hdr"]
+    py, px = np.unravel_index(np.argmax(sky[..., 0]), sky.shape[:2])
+    assert sky[py, px] == pytest.approx(glow, rel=3e-3)
+
+
+def test_a_scene_that_falls_dark_at_once_is_found_again(gpu):
+    """A frame that follows another and meters nothing (a sunlit card dimmed 2²³ times: under the
+    last frame's exposure it flushes to 0) has the next one written at the meter's darkest exposure:
+    the meter sees the scene again and adapts towards it instead of holding for good."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    cam = camera(100)
+    s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
+    s.camera = cam
+    s.add(plane((40, 40)), Material(albedo=(0.18,) * 3, **MATTE), rotation_deg=(90, 0, 0))
+    cam.position, cam.target = (0, 0, 3), (0, 0, 0)
+    s.lights.add_directional(direction=(0, 0, -1), intensity=2e6)
+    ae = r.frame.pass_named("exposure")
+    r.render(s, SIZE)
+    bright = ae.state()["ev100"]
+    assert bright == pytest.approx(np.log2(0.18 * 2e6 / np.pi * 8), abs=2e-3)  # 19.8
+    s.lights.directional["intensity"][:] = 2e6 / 2**23  # 0.014 cd/m²: 1.3·10⁻⁸ under the last exposure
+    r.render(s, SIZE)
+    assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(bright, abs=1e-4)  # held
+    res = r.render(s, SIZE)
+    assert res.exposure == pytest.approx(exposure_from_ev100(-6.0), rel=1e-9)  # the meter's darkest
+    st = ae.state()
+    assert st["count"] == SIZE[0] * SIZE[1]
+    assert st["target_ev100"] == pytest.approx(bright - 23, abs=2e-3)
+    assert st["ev100"] < bright - 1.0
+    evs = [st["ev100"]]
+    for _ in range(6):
+        r.render(s, SIZE)
+        evs.append(ae.state()["ev100"])
+    assert evs[-1] < evs[0] - 3.0  # on its way down, not stuck
+
+
+def test_a_black_first_frame_holds_the_settings(gpu):
+    """A first frame that meters nothing is drawn again at the meter's darkest exposure; still
+    nothing (a black scene) holds the settings' EV as before. At settings already that dark: once."""
+    for iso, draws in ((100, 2), (204800, 1)):
+        r = create_renderer("lightprepass", gpu=gpu)
+        cam = camera(iso)
+        if iso == 204800:
+            cam.aperture, cam.shutter = 1.0, 30.0  # EV100 ≈ −15.9, below the meter's −6
+        s = dim_scene(cam, intensity=0.0, patch=0.0)
+        res = r.render(s, SIZE)
+        st = r.frame.pass_named("exposure").state()
+        assert res.stats["exposure_draws"] == draws
+        assert st["count"] == 0 and st["ev100"] == pytest.approx(cam.ev100, abs=1e-4)
+
+
+def test_a_still_auto_exposed_scene_redraws_no_shadow_map(gpu):
+    """The pre-exposure changing between frames rewrites the lights' exposed intensities, not their
+    shadow maps: a static scene's second and third frames draw no tile and are the same picture."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = dim_scene(camera(100))
+    s.lights.point["shadows"][:] = True
+    first = r.render(s, SIZE)
+    assert first.stats["exposure_draws"] == 2  # (its stats are its last draw's: the maps were drawn by the first)
+    second, third = r.render(s, SIZE), r.render(s, SIZE)
+    assert second.stats["shadows"]["tile_updates"] == third.stats["shadows"]["tile_updates"] == 0
+    assert np.array_equal(second["color"], third["color"])
+    assert np.abs(first["color"].astype(int) - second["color"]).max() <= 1
