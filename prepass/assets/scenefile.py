@@ -469,7 +469,7 @@ class SceneFile:
     animations: object = None  # a glTF file's AnimationPlayer (assets/gltf_animation.py), else None
     #: every [[object]]'s AnimationPlayer in the file's order (None for an object that is no glTF file
     #: or has no animations): ``prepass render --animation`` poses each that has the animation;
-    #: ``animations`` is the first of them, what the viewer plays
+    #: ``animations`` is the first of them, whose clips the viewer lists (and plays on every object)
     players: list = field(default_factory=list)
 
     @property
@@ -935,7 +935,8 @@ class _Builder:
                 self.attribute(e, ("particles", i), [k for k in _PARTICLE_KEYS if k in particles_tables[i]])
         meshes: dict = {}
         players = [self.add_object(scene, spec, meshes) for spec in objects]
-        # the viewer plays the first glTF object that has animations (`prepass render --animation` all)
+        # the viewer lists the clips of the first glTF object that has animations (and plays the chosen
+        # one on every object, as `prepass render --animation` poses them)
         players = [p if p is not None and p.names else None for p in players]
         player = next((p for p in players if p is not None), None)
         return SceneFile(scene=scene, size=size, renderer=renderer, msaa=msaa, path=self.path, camera_models=models,

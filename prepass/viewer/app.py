@@ -133,7 +133,12 @@ class Viewer:
                                  f"{type(canvas).__name__}")
         self.scene_file = scene_file
         self.scene = scene_file.scene
-        self.animations = getattr(scene_file, "animations", None)
+        self.animations = getattr(scene_file, "animations", None)  # the clip list: the first animated object's
+        # every animated glTF object of the file: each plays the chosen clip where it has it (as
+        # `prepass render --animation` poses them), the first one's list is the panel's
+        players = [p for p in (getattr(scene_file, "players", None) or []) if p is not None]
+        self._players = ([self.animations] if self.animations is not None else []) + [
+            p for p in players if p is not self.animations]
         self.camera_models = {**CAMERA_MODELS, **(getattr(scene_file, "camera_models", None) or {})}
         self.renderer_name, self.adapter = renderer, adapter
         check_msaa(msaa)
@@ -325,16 +330,38 @@ class Viewer:
         if self.controls._keys:
             self._sync_controls()
         self.controls.fly(dt)
-        if self.animations is not None and self.animation is None and self.animations.current is not None:
-            self.animations.rest()
-        if self.animations is not None and self.animation is not None:
-            if self.playing:
-                self.time = (self.time + dt) % max(self.animations.duration(self.animation), 1e-6)
-            if self.playing or (self.animation, self.time) != (self.animations.current, self.animations.time):
-                self.animations.pose(self.animation, self.time)
+        if self.animations is not None and self.animation is not None and self.playing:
+            self.time = (self.time + dt) % max(self.animations.duration(self.animation), 1e-6)
+        self._pose_players()
         if self.controls.changed:  # a gesture moved the orbit (else the camera stays as the file or code set it)
             self.controls.apply(self.scene.camera)
             self._applied = _camera_pose(self.scene.camera)
+
+    def _pose_players(self) -> None:
+        """Every animated object at the chosen clip and time — copies of the first object's file by
+        the clip's index, other files by its name (wrapping at their own durations) — in one
+        ``pose_players`` call per clip; an object without the clip, or every object when none is
+        chosen, at rest. Objects already in that pose are left alone (no new frame)."""
+        from ..assets.gltf_animation import pose_players
+
+        if self.animations is None:
+            return
+        groups: dict = {}
+        name = None if self.animation is None else self.animations.names[self.animation]
+        for p in self._players:
+            if name is None:
+                k = None
+            elif p.asset is self.animations.asset:
+                k = self.animation
+            else:
+                k = p.names.index(name) if name in p.names else None
+            if k is None:
+                if p.current is not None:
+                    p.rest()
+            else:
+                groups.setdefault(k, []).append(p)
+        for k, ps in groups.items():
+            pose_players(ps, k, self.time)
 
     def _state(self) -> tuple:
         """What the picture depends on that the viewer changes (the camera, its settings, the

@@ -266,6 +266,56 @@ def test_playing_an_animation_poses_the_model(gpu, shared_assets):
     assert v.playing is False
 
 
+def test_playing_an_animation_poses_every_object_that_has_it(gpu, shared_assets, tmp_path):
+    """A scene file of two foxes and an animated box: Walk plays on both foxes, as `prepass render
+    --animation Walk` poses them (before, only the first played), the box keeps its rest pose;
+    the rest pose again puts every fox back."""
+    from prepass.assets.scenefile import load_scene_file
+
+    fox = (shared_assets / "gltf" / "Fox.gltf").as_posix()
+    box = (shared_assets / "gltf" / "BoxAnimated.gltf").as_posix()
+    toml = tmp_path / "foxes.toml"
+    toml.write_text(f"""[render]
+size = [160, 96]
+[camera]
+position = [200.0, 150.0, 250.0]
+target = [0.0, 40.0, 0.0]
+[[light]]
+type = "directional"
+direction = [-0.3, -1.0, -0.5]
+intensity = 3.0
+[[object]]
+shape = "gltf"
+path = "{fox}"
+position = [-60.0, 0.0, 0.0]
+[[object]]
+shape = "gltf"
+path = "{box}"
+scale = 20.0
+[[object]]
+shape = "gltf"
+path = "{fox}"
+position = [60.0, 0.0, 0.0]
+""")
+    v, canvas = viewer(load_scene_file(str(toml)))
+    rest = frame(canvas)
+    v.set(animation="Walk", time=0.3)
+    v.update(0.0)
+    walking = frame(canvas)
+    ref = load_scene_file(str(toml))
+    ref.players[0].pose("Walk", 0.3)
+    one = view_image(ref.scene, SIZE)[0][..., :3]
+    ref.players[2].pose("Walk", 0.3)
+    both = view_image(ref.scene, SIZE)[0][..., :3]
+    assert np.array_equal(walking, both)
+    assert np.abs(both.astype(int) - one).max() > 50  # the second fox walks too
+    assert v.scene_file.players[1].current is None  # the box has no Walk: at rest
+    v.set(animation=None)
+    v.update(0.0)
+    assert np.array_equal(frame(canvas), rest)
+    assert all(p is None or p.current is None for p in v.scene_file.players)
+
+
 def test_cli_view_screenshot_and_no_display(tmp_path, monkeypatch):
     from click.testing import CliRunner
     from PIL import Image
