@@ -339,6 +339,23 @@ over the opaque image, docs/particles.md):
     ``name``
         Names the system in errors.
 
+``[passes.NAME]`` (optional tables; any option of a frame pass, over the
+renderer's own options, for this scene's frames only):
+    ``NAME`` is one of ``exposure``, ``dof``, ``motion_blur``, ``bloom``,
+    ``tonemap`` (the PostFX chain: ``Scene.postfx_options``), ``csm``,
+    ``shadow_atlas`` (shadows: ``LightSet.shadow_options``), ``ssao``,
+    ``ssgi`` (``Scene.ssao_options``, ``ssgi_options``); its keys are that
+    pass's option names (the ``Options`` dataclasses of ``prepass/passes``,
+    listed in docs/postfx.md, docs/shadows.md, docs/ssao.md, docs/ssgi.md;
+    ``msaa`` is ``[render]``'s), arrays for the per-channel ones, checked as
+    the pass checks them — e.g. ``[passes.bloom] threshold = 2.0``,
+    ``[passes.tonemap] gain = [1.1, 1.0, 0.9]``, ``[passes.csm]
+    depth_bias = 2.0``, ``[passes.dof] samples = 64``. An option ``[render]``
+    also sets (``shadow_pcf`` is ``csm`` and ``shadow_atlas`` ``pcf_radius``,
+    ``ssao_radius`` is ``ssao`` ``radius``, …) is refused in one of the two.
+    Options a camera decides (``enabled = None``, a bloom ``strength`` of
+    None) are left to it unless given here.
+
 Objects with identical shape definitions (same shape and same parameters)
 share one :class:`~prepass.scene.Mesh`, so renderers draw them instanced.
 
@@ -414,7 +431,22 @@ _SHOW_DEPTH = 4
 LIGHT_TYPES = ("directional", "point", "spot")
 SHAPES = ("supershape", "sphere", "box", "plane", "gltf")
 
-_TOP_KEYS = ("render", "camera", "camera_model", "light", "object", "particles")
+_TOP_KEYS = ("render", "camera", "camera_model", "light", "object", "particles", "passes")
+#: [passes.NAME] tables: the frame passes whose options a scene sets (over the renderer's), and
+#: where they go — scene.postfx_options, scene.lights.shadow_options, scene.ssao/ssgi_options
+_PASS_TABLES = ("exposure", "dof", "motion_blur", "bloom", "tonemap", "csm", "shadow_atlas", "ssao", "ssgi")
+
+
+def _pass_options_class(name: str):
+    from ..passes.postfx import AutoExposureOptions, BloomOptions, DepthOfFieldOptions, MotionBlurOptions, ToneMapOptions
+    from ..passes.shadows.atlas import AtlasOptions
+    from ..passes.shadows.csm import CascadeOptions
+    from ..passes.ssao import SSAOOptions
+    from ..passes.ssgi import SSGIOptions
+
+    return {"exposure": AutoExposureOptions, "dof": DepthOfFieldOptions, "motion_blur": MotionBlurOptions,
+            "bloom": BloomOptions, "tonemap": ToneMapOptions, "csm": CascadeOptions, "shadow_atlas": AtlasOptions,
+            "ssao": SSAOOptions, "ssgi": SSGIOptions}[name]
 _RENDER_KEYS = ("size", "renderer", "msaa", "ambient", "background", "ev100", "shadows", "shadow_atlas",
                 "shadow_budget", "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance",
                 "cascade_blend",
@@ -924,10 +956,23 @@ class _Builder:
         except ParameterError as e:
             self.attribute(e, ("render",), _RENDER_KEYS)
         self.add_lights(scene, lights)
-        scene.lights.shadow_options = self.shadow_options(data.get("render", {}))
+        passes = self.pass_options(data.get("passes", {}))
+        self._distance_key = (("passes", "csm", "max_distance") if "max_distance" in passes.get("csm", {})
+                              else ("render", "shadow_distance"))
+        shadows = self.shadow_options(data.get("render", {}))
+        ssao = {"ssao": self.screen_space_options(data.get("render", {})),
+                "ssgi": self.screen_space_options(data.get("render", {}), "ssgi")}
+        for name in ("csm", "shadow_atlas", "ssao", "ssgi"):  # [render]'s shortcut keys and [passes.NAME] as one
+            shortcut = (shadows if name in ("csm", "shadow_atlas") else ssao).setdefault(name, {})
+            twice = sorted(set(shortcut) & set(passes.get(name, {})))
+            if twice:
+                self.fail(("passes", name, twice[0]), f"is also set by a [render] key (the same {name} option): give "
+                                                      "it once")
+            shortcut.update(passes.pop(name, {}))
+        scene.lights.shadow_options = {k: v for k, v in shadows.items() if v}
         self.check_shadow_distance(scene)
-        scene.ssao_options = self.screen_space_options(data.get("render", {}))
-        scene.ssgi_options = self.screen_space_options(data.get("render", {}), "ssgi")
+        scene.ssao_options, scene.ssgi_options = ssao["ssao"], ssao["ssgi"]
+        scene.postfx_options = passes
         for i, kw in enumerate(particles):
             try:
                 scene.add_particles(**kw)
@@ -952,7 +997,7 @@ class _Builder:
             return
         near = float(scene.camera.near)
         if csm["max_distance"] <= near:
-            self.fail(("render", "shadow_distance"),
+            self.fail(getattr(self, "_distance_key", ("render", "shadow_distance")),
                       f"the shadow distance ({csm['max_distance']:g} m) must be beyond the camera's near plane "
                       f"({near:g} m): set it larger")
 
@@ -1017,6 +1062,32 @@ class _Builder:
         if "cascade_blend" in t:
             out["csm"]["blend"] = self.number(t["cascade_blend"], kp + ("cascade_blend",), 0.0, 0.5)
         return {k: v for k, v in out.items() if v}
+
+    def pass_options(self, t) -> dict:
+        """[passes.NAME] tables: any option of those passes (their Options dataclasses, docs/scene.md)
+        as the scene's overrides, checked as the pass checks them — {pass name: {option: value}}."""
+        import dataclasses
+
+        kp = ("passes",)
+        t = self.table(t, kp, _PASS_TABLES, "[passes]")
+        out: dict = {}
+        for name, opts in t.items():
+            pk = kp + (name,)
+            cls = _pass_options_class(name)
+            fields = [f.name for f in dataclasses.fields(cls) if f.name != "msaa"]  # ([render] msaa is the renderer's)
+            opts = self.table(opts, pk, fields, f"[passes.{name}] (the {name} pass's options)")
+            kw = {k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()}
+            for k, v in kw.items():
+                if isinstance(v, dict):
+                    self.fail(pk + (k,), f"must be a value, got a table {_show(v)}")
+            try:
+                dataclasses.replace(cls(), **kw).validate()
+            except ParameterError as e:
+                self.attribute(e, pk, list(kw))
+            except (TypeError, ValueError) as e:  # a value of a kind the check did not expect
+                self.attribute(ParameterError(f"{name}: {e}"), pk, list(kw))
+            out[name] = kw
+        return out
 
     def screen_space_options(self, t, prefix: str = "ssao") -> dict:
         """The [render] ssao (or ssgi) keys as overrides of that pass's options (Scene.ssao_options,

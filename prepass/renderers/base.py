@@ -282,21 +282,24 @@ class Renderer:
         leaves the scene data and the passes that keep per-frame state (``frame_failed``) as if it
         had not happened. ``frame``: another Frame of this renderer's passes (a debug view's)."""
         try:
-            if frame is not None:  # (its own passes: no timestamps, no auto-exposure)
-                self.data.update(scene, size)
-                return frame.run(self.gpu, size, self.data, readback=readback)
             # auto-exposure pre-exposes the targets with the last frame's metering, and draws a first
-            # frame metered far from its settings again (passes/postfx/exposure.py)
+            # frame metered far from its settings again (passes/postfx/exposure.py) — a debug view's
+            # frame too: it holds the same passes, the exposure pass among them
             meter = self._auto_exposure()
             pre = meter.pre_exposure(self.data.is_cut(scene, size)) if meter is not None else None
+            self.data.update(scene, size, pre)
             draws = 0
             while True:
-                self.data.update(scene, size, pre)
-                ctx, arrays = self.frame.run(self.gpu, size, self.data, readback=readback, timestamps=self.timestamps)
+                if frame is not None:  # (its own passes: no timestamps)
+                    ctx, arrays = frame.run(self.gpu, size, self.data, readback=readback)
+                else:
+                    ctx, arrays = self.frame.run(self.gpu, size, self.data, readback=readback,
+                                                 timestamps=self.timestamps)
                 draws += 1
                 pre = meter.after_frame() if meter is not None else None
                 if pre is None:
                     break
+                self.data.re_expose(scene, pre)  # the same frame at another exposure
             if meter is not None:
                 ctx.stats["exposure_draws"] = draws
             return ctx, arrays

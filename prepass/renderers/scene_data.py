@@ -396,13 +396,8 @@ class SceneData:
             self.skins.update(scene.meshes, cut)
         self.prev_view_proj = self.view_proj if self._prev_world is not None and not cut else proj @ view
         self.view_proj = proj @ view
-        self.exposure = exposure  # the pre-exposure: every light, the ambient and the background × it
-        self.emission_scale = exposure / settings
-        self.background_exposed = scene.background * self.exposure
-        self.gpu.device.queue.write_buffer(
-            self.view_buffer, 0,
-            pack_view(view, proj, size, self.exposure, scene.ambient, scene.background, cam.near,
-                      self.emission_scale))
+        self._size = tuple(size)
+        self._write_view(scene, exposure, settings)
         t0 = time.perf_counter()
         world = scene.world  # the tree recomputes what moved
         t1 = time.perf_counter()
@@ -530,6 +525,34 @@ class SceneData:
         self.shadow_stats = dict.fromkeys(SHADOW_STATS, 0)
         self.gpu.device.queue.write_buffer(
             self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
+
+    def _write_view(self, scene, exposure: float, settings: float) -> None:
+        """The view uniform of this frame at the pre-exposure ``exposure`` (``settings``: the
+        camera's own, the unit of emission)."""
+        self.exposure = exposure  # the pre-exposure: every light, the ambient and the background × it
+        self.emission_scale = exposure / settings
+        self.background_exposed = scene.background * self.exposure
+        self.gpu.device.queue.write_buffer(
+            self.view_buffer, 0,
+            pack_view(self.view_matrix, self.proj_matrix, self._size, self.exposure, scene.ambient, scene.background,
+                      scene.camera.near, self.emission_scale))
+
+    def re_expose(self, scene, exposure: float) -> None:
+        """The frame ``update`` uploaded, to be drawn again at the pre-exposure ``exposure`` (auto-
+        exposure's redraw of a first frame metered far from its settings): the view uniform and the
+        lights' exposed intensities rewritten, nothing else — the frame keeps its motion (previous
+        matrices, poses: a second update had made them this frame's), its skinned vertices (posed
+        by the first draw: not dispatched again, which would make them their own previous
+        positions), and a redraw that raises rolls back to before the frame as the first draw would."""
+        exposure = float(exposure)
+        packed = self._pack_lights(scene.lights, self.view_matrix, exposure)
+        self._write_view(scene, exposure, scene.exposure)
+        for kind, (n, order, rows) in packed.items():
+            self.lights[kind].write(rows)
+        self.shadowed_counts = dict.fromkeys(LIGHT_KINDS, 0)  # the shadow passes count them again
+        self.shadow_stats = dict.fromkeys(SHADOW_STATS, 0)
+        if self.skins is not None:
+            self.skins.pending = False
 
     def _pack_lights(self, lights, view, exposure: float) -> dict:
         """{kind: (count, packed order or None, rows)}: each light type's rows for its storage

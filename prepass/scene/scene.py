@@ -136,6 +136,10 @@ class Scene:
         self.ssao_options: dict = {}
         #: overrides of the "ssgi" pass's options (passes/ssgi.py SSGIOptions): one bounce of indirect light
         self.ssgi_options: dict = {}
+        #: overrides of the PostFX passes' options for this scene's frames, {pass name: {option: value}}
+        #: for "exposure", "dof", "motion_blur", "bloom" and "tonemap" (their Options dataclasses), over
+        #: the renderer's (Renderer.update); scene files' [passes.NAME] tables fill it
+        self.postfx_options: dict = {}
 
     def __setattr__(self, name, value):
         # the frame-wide settings are checked on every assignment, between frames too

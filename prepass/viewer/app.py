@@ -408,9 +408,12 @@ class Viewer:
         if moved and cam.motion_blur:
             return True
         if cam.auto_exposure:
-            st = get_renderer(self.renderer_name, self.adapter, self.msaa).frame.pass_named("exposure").state()
+            ae = get_renderer(self.renderer_name, self.adapter, self.msaa).frame.pass_named("exposure")
+            st = ae.last_state or ae.state()  # (read back after the frame already)
             last, self._last_ev = self._last_ev, st.get("ev100")
             self._settle_frames = 0 if moved else self._settle_frames + 1
+            if ae.probing and self._settle_frames < MAX_SETTLE_FRAMES:
+                return True  # it metered nothing: the next frame looks again (passes/postfx/exposure.py)
             # on towards the target while the exposure still moves (an adaptation speed of 0 never
             # does), at most MAX_SETTLE_FRAMES after the last change (a very slow one would take
             # thousands: found in review)

@@ -151,11 +151,17 @@ def test_a_scene_that_falls_dark_at_once_is_found_again(gpu):
     assert st["count"] == SIZE[0] * SIZE[1]
     assert st["target_ev100"] == pytest.approx(bright - 23, abs=2e-3)
     assert st["ev100"] < bright - 1.0
-    evs = [st["ev100"]]
+    # every next frame is written within reach of what the last one metered: each meters the whole
+    # card at its target and adapts by exactly one step (found in review: written at the adapted EV,
+    # 20 EV over the scene, every other frame metered nothing and held, the others 1.3 EV off)
+    ev = st["ev100"]
     for _ in range(6):
         r.render(s, SIZE)
-        evs.append(ae.state()["ev100"])
-    assert evs[-1] < evs[0] - 3.0  # on its way down, not stuck
+        st = ae.state()
+        assert st["count"] == SIZE[0] * SIZE[1] and not ae.probing
+        assert st["target_ev100"] == pytest.approx(bright - 23, abs=2e-3)
+        ev = ev + (st["target_ev100"] - ev) * (1 - np.exp(-2 / 24))
+        assert st["ev100"] == pytest.approx(ev, abs=2e-3)
 
 
 def test_a_black_first_frame_holds_the_settings(gpu):
@@ -185,3 +191,80 @@ def test_a_still_auto_exposed_scene_redraws_no_shadow_map(gpu):
     assert second.stats["shadows"]["tile_updates"] == third.stats["shadows"]["tile_updates"] == 0
     assert np.array_equal(second["color"], third["color"])
     assert np.abs(first["color"].astype(int) - second["color"]).max() <= 1
+
+
+def _moving(renderer, cam_iso, reset):
+    """The velocity of a frame whose camera moved 0.3 m and whose skinned finger bent (motion blur
+    on), after a first frame — that second frame a first frame of auto-exposure again when
+    ``reset`` (the exposure pass reset: not a cut, so it keeps its motion)."""
+    from .test_skinning import finger, rot_z
+
+    cam = camera(cam_iso)
+    cam.motion_blur = True
+    s = dim_scene(cam)
+    f = finger("f")
+    s.add(f, Material(albedo=(0.7, 0.7, 0.7), **MATTE), position=(1.2, 0.6, 0.5))
+    renderer.render(s, SIZE)
+    cam.position = cam.position + np.array([0.3, 0.0, 0.0])
+    f.set_pose([np.eye(4), rot_z(40.0)])
+    if reset:
+        renderer.frame.pass_named("exposure").reset()
+    ctx, raw = renderer.run_frame(s, SIZE, ("motion.velocity",))
+    return ctx.stats["exposure_draws"], raw["motion.velocity"].astype(np.float64)
+
+
+def test_a_redrawn_frame_keeps_its_motion(gpu):
+    """A first frame that is not a cut (auto-exposure reset) drawn twice has the motion of the camera
+    and of its skinned mesh that one draw has (found in review: the second draw's upload made the
+    frame its own previous frame — velocity 0)."""
+    draws, redrawn = _moving(create_renderer("lightprepass", gpu=gpu), 100, reset=True)
+    assert draws == 2
+    once, ref = _moving(create_renderer("lightprepass", gpu=gpu), 100, reset=False)
+    assert once == 1  # (after the first frame: within reach, one draw)
+    assert np.abs(ref[..., :2]).max() > 5.0
+    np.testing.assert_allclose(redrawn[..., :2], ref[..., :2], atol=1e-3)
+
+
+def test_a_redraw_that_raises_leaves_the_renderer_as_before(gpu, monkeypatch):
+    """The frame raises in its second draw: the next frame is still the cut it would have been (found
+    in review: the redraw's upload had recorded the failed frame as the last one drawn)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.render(dim_scene(camera(100)), SIZE)  # another scene first
+    s = dim_scene(camera(100))
+    real, calls = r.frame.run, []
+
+    def run(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("the second draw fails")
+        return real(*a, **kw)
+
+    monkeypatch.setattr(r.frame, "run", run)
+    with pytest.raises(RuntimeError, match="second draw"):
+        r.render(s, SIZE)
+    monkeypatch.setattr(r.frame, "run", real)
+    assert r.data.is_cut(s, SIZE)
+    res = r.render(s, SIZE, ("color",))
+    assert r.data.was_cut and res.stats["exposure_draws"] == 2
+    assert np.array_equal(res["color"], create_renderer("lightprepass", gpu=gpu).render(s, SIZE)["color"])
+
+
+def test_the_cascade_view_is_pre_exposed_like_the_frame(gpu):
+    """The cascade debug view draws the frame's passes, auto-exposure's among them: it is redrawn
+    as the frame would be, and the frame after it meters as if it had been a frame (found in review:
+    the view took the first frame's reset at the settings' exposure, the next frame metered nothing
+    and showed black)."""
+    from prepass.passes.shadows.debug import render_cascades
+
+    s = dim_scene(camera(100))
+    s.lights.add_directional(direction=(-0.3, -1.0, -0.4), intensity=0.02, shadows=True)
+    alone = create_renderer("lightprepass", gpu=gpu)
+    want = alone.render(s, SIZE)
+    want_st = alone.frame.pass_named("exposure").state()
+    r = create_renderer("lightprepass", gpu=gpu)
+    view = render_cascades(r, s, SIZE)
+    assert view["stats"]["exposure_draws"] == 2
+    got = r.render(s, SIZE)
+    st = r.frame.pass_named("exposure").state()
+    assert st["count"] == want_st["count"] > 0 and st["ev100"] == pytest.approx(want_st["ev100"], abs=1e-3)
+    assert np.abs(got["color"].astype(int) - want["color"]).max() <= 1

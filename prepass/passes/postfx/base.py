@@ -14,6 +14,8 @@ hold inf where additive light blending overflowed, and nothing non-finite leaves
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ...checks import real_or_none
@@ -49,6 +51,37 @@ def check_enabled(value, name: str, who: str = "the camera decides") -> None:
     """``enabled`` of pass ``name`` is True, False or None (``who``: what decides at None)."""
     if value is not None and not isinstance(value, bool):
         raise ParameterError(f"{name} enabled must be true, false or None ({who}), got {value!r}")
+
+
+#: the passes whose options a scene may override for its frames (``scene.postfx_options``, a
+#: scene file's ``[passes.NAME]`` tables), over the renderer's own (``Renderer.update``)
+SCENE_PASSES = ("exposure", "dof", "motion_blur", "bloom", "tonemap")
+
+
+def check_postfx_options(overrides) -> dict:
+    """``scene.postfx_options``: a dict {pass name: {option: value}} of the passes SCENE_PASSES."""
+    if overrides is None:
+        return {}
+    if not isinstance(overrides, dict):
+        raise ParameterError(f"scene.postfx_options must be a dict of {{pass name: {{option: value}}}} (passes "
+                             f"{', '.join(SCENE_PASSES)}), got {type(overrides).__name__}")
+    unknown = sorted((str(k) for k in overrides if k not in SCENE_PASSES))
+    if unknown:
+        raise ParameterError(f"scene.postfx_options names unknown pass(es) {', '.join(map(repr, unknown))}; the "
+                             f"PostFX passes a scene sets options of are {', '.join(SCENE_PASSES)}")
+    for k, v in overrides.items():
+        if v is not None and not isinstance(v, dict):
+            raise ParameterError(f"scene.postfx_options[{k!r}] must be a dict of options, got {type(v).__name__}")
+    return overrides
+
+
+def _frozen(value):
+    """A hashable, comparable copy of an override value (lists → tuples)."""
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(v) for v in value)
+    if isinstance(value, np.ndarray):
+        return ("ndarray", value.dtype.str, value.shape, value.tobytes())
+    return value
 
 
 class PostFXChain:
@@ -93,12 +126,21 @@ class PostFXChain:
         return self.input_of(self.passes[-1])
 
     def signature(self) -> tuple:
-        return tuple(p.active for p in self.passes)
+        """What the frame's validation depends on: which passes run and, for the passes a scene sets
+        options of, the options they run with (a scene's may change a pass's targets — bloom's
+        levels — without changing which run; Renderer.update validates the frame itself)."""
+        return tuple((p.active, p.effective if p.name in SCENE_PASSES else None) for p in self.passes)
 
     def prepare(self, scene, data) -> bool:
-        """Take this frame's camera; True when that changes which passes run (every pass of the
-        chain calls this; the first call of a frame sees the change)."""
+        """Take this frame's camera and the scene's pass options (``scene.postfx_options``); True
+        when that changes which passes run (every pass of the chain calls this; the first call of a
+        frame sees the change)."""
         self.scene, self.camera = scene, scene.camera
+        overrides = check_postfx_options(getattr(scene, "postfx_options", None))
+        for p in self.passes:
+            if p.name in SCENE_PASSES:
+                p.scene_overrides = overrides.get(p.name) or {}
+                p.effective  # noqa: B018 - a bad override fails here, naming the pass and option
         sig = self.signature()
         changed = sig != self._sig
         self._sig = sig
@@ -185,13 +227,41 @@ class PostFXPass(FullscreenDraws, RenderPass):
         """The depth a pixel's nearest sample is read from: the multisampled one under MSAA."""
         return self.msaa_depth if self.msaa_samples > 1 else self.depth
 
+    # -- options ------------------------------------------------------------------
+    #: this frame's overrides from the scene (``scene.postfx_options[name]``, set by the chain)
+    scene_overrides: dict = {}
+    _effective = None  # (options, frozen overrides, effective options) of the last computation
+
+    @property
+    def effective(self):
+        """The options this frame runs with: the renderer's (``options``, ``Renderer.update``)
+        with the scene's overrides, validated (a ParameterError names the pass and the option)."""
+        over = self.scene_overrides
+        if not over:
+            return self.options
+        key = tuple(sorted((str(k), _frozen(v)) for k, v in over.items()))
+        c = self._effective
+        if c is None or c[0] is not self.options or c[1] != key:
+            names = [f.name for f in dataclasses.fields(self.options)]
+            unknown = sorted(str(k) for k in over if k not in names)
+            if unknown:
+                raise ParameterError(f"scene.postfx_options[{self.name!r}]: no option {unknown[0]!r}; the options are "
+                                     f"{', '.join(names)}")
+            try:
+                opts = dataclasses.replace(self.options, **over)
+                opts.validate()
+            except ParameterError as e:
+                raise ParameterError(f"scene.postfx_options[{self.name!r}]: {e}") from None
+            c = self._effective = (self.options, key, opts)
+        return c[2]
+
     # -- activity -----------------------------------------------------------------
     def camera_enables(self, camera) -> bool:
         return False
 
     @property
     def active(self) -> bool:
-        enabled = getattr(self.options, "enabled", True)
+        enabled = getattr(self.effective, "enabled", True)
         if enabled is not None:
             return bool(enabled)
         return self.camera_enables(self.chain.camera if self.chain else None)

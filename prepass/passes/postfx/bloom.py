@@ -83,19 +83,19 @@ class BloomPass(PostFXPass):
     output = "bloom.hdr"
 
     def strength(self) -> float:
-        if self.options.strength is not None:
-            return self.options.strength
+        if self.effective.strength is not None:
+            return self.effective.strength
         phys = physical_camera(self.camera)
         return phys.look.bloom if phys is not None else 0.04
 
     @property
     def active(self) -> bool:
-        if self.options.enabled is not None:
-            return self.options.enabled
-        return self.strength() > 0.0 and (self.options.strength is not None or physical_camera(self.camera) is not None)
+        if self.effective.enabled is not None:
+            return self.effective.enabled
+        return self.strength() > 0.0 and (self.effective.strength is not None or physical_camera(self.camera) is not None)
 
     def active_writes(self):
-        L = self.options.levels
+        L = self.effective.levels
         out = []
         for k in range(1, L + 1):
             s = 0.5 ** k
@@ -106,7 +106,7 @@ class BloomPass(PostFXPass):
         return tuple(out) + (Target.of(self.output),)
 
     def pack(self) -> np.ndarray:
-        o = self.options
+        o = self.effective
         w, off = gaussian_taps(o.sigma)
         p = np.zeros(12, np.float32)
         p[0:3], p[3] = w, self.strength() / o.levels
@@ -115,7 +115,7 @@ class BloomPass(PostFXPass):
         return p
 
     def record(self, ctx, encoder) -> None:
-        L = self.options.levels
+        L = self.effective.levels
         ubuf = self.uniform(ctx, "bloom", self.pack())
         sampler = self.linear_sampler(ctx)
         bgl, blur_h, blur_v = blur_pipelines(ctx.gpu, HDR_FORMAT)

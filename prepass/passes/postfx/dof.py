@@ -112,7 +112,7 @@ class DepthOfFieldPass(PostFXPass):
 
     def params(self, size) -> np.ndarray:
         """The DofParams uniform of this frame (12 floats)."""
-        o, cam = self.options, self.camera
+        o, cam = self.effective, self.camera
         phys = physical_camera(cam)
         if o.model == "physical" and phys is None:
             raise ParameterError("dof model 'physical' needs a PhysicalCamera (aperture, focal length, sensor); "

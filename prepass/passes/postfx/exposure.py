@@ -18,8 +18,10 @@ follows another therefore writes its targets with the exposure the last frame ad
 first frame of a shot (or after a cut, ``reset``) is written with the settings' exposure and, when
 its meter lands more than 6 EV below or 10 EV above them — or meters nothing — is drawn again with
 the exposure it metered (the meter's darkest, ``min_ev100``, when it metered nothing), at most
-twice. A frame that follows another and meters nothing (the scene fell ~20 EV at once) has the
-next one written at the meter's darkest exposure, so the meter finds it again. Emissive materials
+twice. A frame that follows another is written within that range of what the last one metered
+(a camera still adapting from far away meters the scene well), and one that meters nothing (the
+scene fell ~20 EV at once) has the next one written at the meter's darkest exposure, so the meter
+finds it again. Emissive materials
 and particles keep their unit, the settings' exposure (the view's emission scale, lib/view.wgsl).
 
 The state (adapted EV100, this frame's average, the correction) lives on the GPU across frames;
@@ -82,6 +84,8 @@ class AutoExposurePass(PostFXPass):
         self._adapted_ev = None  # the EV100 the last frame that ran adapted to (its state, read back)
         self._probe = False  # the last frame metered nothing: write the next at the meter's darkest
         self._draws = 0  # draws of this frame so far
+        self._last_target = None  # the last frame's metered target EV100, None when it metered nothing
+        self.last_state = {}  # state() of the last frame, as read back after it
         self._drawn = None  # (pre-exposure, reset, settings' EV100) of the last draw recorded
 
     def prepare(self, scene, data) -> bool:
@@ -131,7 +135,19 @@ class AutoExposurePass(PostFXPass):
         self._draws = 0
         if not self.active or cut or self._reset or self._adapted_ev is None:
             return None
-        return self._exposure_of(self.options.min_ev100 if self._probe else self._adapted_ev)
+        if self._probe:
+            return self._exposure_of(self.effective.min_ev100)
+        ev = self._adapted_ev
+        if self._last_target is not None:  # within the redraw range of what the scene last metered: a
+            # camera adapting from far away (the scene fell 20 EV) still meters it every frame
+            ev = min(max(ev, self._last_target - REDRAW_ABOVE_EV), self._last_target + REDRAW_BELOW_EV)
+        return self._exposure_of(ev)
+
+    @property
+    def probing(self) -> bool:
+        """The last frame metered nothing after another: the next is written at the meter's darkest
+        exposure to find the scene again (its picture may differ from the last one's)."""
+        return self._probe
 
     def after_frame(self) -> float | None:
         """Read back the state of the frame just drawn (its adapted EV feeds the next frame's
@@ -142,8 +158,9 @@ class AutoExposurePass(PostFXPass):
         pre, reset, settings_ev = self._drawn
         self._drawn = None
         self._draws += 1
-        st = self.state()
+        st = self.last_state = self.state()
         self._adapted_ev = st["ev100"]
+        self._last_target = st["target_ev100"] if st["count"] > 0 else None
         if not reset:
             self._probe = st["count"] == 0
             return None
@@ -151,7 +168,7 @@ class AutoExposurePass(PostFXPass):
         if self._draws >= MAX_DRAWS:
             return None
         drawn_ev = self._ev_of(pre)
-        lo = float(self.options.min_ev100)
+        lo = float(self.effective.min_ev100)
         if st["count"] == 0:  # nothing metered: flushed to 0, or black — look again at the darkest
             if drawn_ev <= lo + 1e-6:
                 return None  # black (the meter holds the settings' EV, as before)
@@ -175,7 +192,7 @@ class AutoExposurePass(PostFXPass):
 
     def timing(self) -> tuple[float, float]:
         """(Δt, speed) of this frame."""
-        o, phys = self.options, physical_camera(self.camera)
+        o, phys = self.effective, physical_camera(self.camera)
         dt = o.frame_time if o.frame_time is not None else (1.0 / phys.frame_rate if phys else 1.0 / 24.0)
         speed = o.speed if o.speed is not None else (phys.adaptation_speed if phys else 2.0)
         return dt, speed
@@ -196,7 +213,7 @@ class AutoExposurePass(PostFXPass):
                                                usage=wgpu.BufferUsage.STORAGE)
         if getattr(ctx.data, "was_cut", False):  # the renderer's cut: another scene, camera, size or model
             self._reset = True
-        o, phys = self.options, physical_camera(self.camera)
+        o, phys = self.effective, physical_camera(self.camera)
         dt, speed = self.timing()
         pre = float(ctx.data.exposure)
         # the settings' EV100: what a first frame that meters nothing holds (the settings' exposure

@@ -158,7 +158,7 @@ class MotionBlurPass(PostFXPass):
 
     def blur_scale(self) -> float:
         """Shutter time × frame rate: the fraction of a frame's motion the exposure sees."""
-        o, phys = self.options, physical_camera(self.camera)
+        o, phys = self.effective, physical_camera(self.camera)
         shutter = o.shutter if o.shutter is not None else (phys.shutter if phys else 1.0 / 48.0)
         rate = o.frame_rate if o.frame_rate is not None else (phys.frame_rate if phys else 24.0)
         return shutter * rate
@@ -170,17 +170,17 @@ class MotionBlurPass(PostFXPass):
         out[0:16] = gpu_matrix(vp).ravel()
         out[16:32] = gpu_matrix(prev).ravel()
         out[32:48] = gpu_matrix(reproject).ravel()
-        out[48:52] = (size[0], size[1], self.blur_scale(), self.options.max_blur_px)
-        out.view(np.uint32)[52] = self.options.taps()
+        out[48:52] = (size[0], size[1], self.blur_scale(), self.effective.max_blur_px)
+        out.view(np.uint32)[52] = self.effective.taps()
         skins = getattr(data, "skins", None)
         out.view(np.uint32)[53] = skins.count if skins is not None else 0  # skinned vertices (previous positions)
-        out.view(np.uint32)[54] = neighborhood_tiles(self.options.max_blur_px)
+        out.view(np.uint32)[54] = neighborhood_tiles(self.effective.max_blur_px)
         return out
 
     def record(self, ctx, encoder) -> None:
         ubuf = self.uniform(ctx, "motion", self.pack(ctx.data, ctx.size))
         velocity, pack = ctx.view("motion.velocity"), ctx.view("motion.pack")
-        if not (self.objects_moved or self.options.always_draw):
+        if not (self.objects_moved or self.effective.always_draw):
             depth = self.velocity_depth
             ms = ctx.targets[depth].samples > 1  # under MSAA: the nearest of the samples
             name = "motion-camera-ms" if ms else "motion-camera"

@@ -99,7 +99,7 @@ class ToneMapPass(PostFXPass):
 
     def settings(self, size) -> dict:
         """This frame's effective settings: options, else the camera's, else neutral."""
-        o, cam = self.options, self.camera
+        o, cam = self.effective, self.camera
         phys = physical_camera(cam)
         look = phys.look if phys is not None else None
 
