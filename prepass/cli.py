@@ -97,6 +97,14 @@ adapter_option = click.option(
     help="auto (prefer a GPU, else the CPU adapter), gpu or cpu. Default: $PREPASS_ADAPTER or auto.",
 )
 
+pass_option = click.option(
+    "--pass", "pass_options", multiple=True, metavar="NAME.OPTION=VALUE",
+    help="An option of a frame pass for this scene, over the scene file's [passes.NAME] and [render] keys, "
+         "e.g. --pass bloom.threshold=2.0 --pass tonemap.gain=[1.1,1,0.9] --pass csm.depth_bias=2 (passes: "
+         "exposure, dof, motion_blur, bloom, tonemap, csm, shadow_atlas, ssao, ssgi; their options: docs/postfx.md, "
+         "docs/shadows.md, docs/ssao.md, docs/ssgi.md). Repeatable.",
+)
+
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="prepass")
@@ -149,9 +157,11 @@ def main():
 @click.option("--blend", "blend", default=None,
               help="glTF models: blend --animation with another, NAME[@TIME]=WEIGHT, e.g. Run@0.2=0.4 (weight in "
                    "[0, 1]; TIME defaults to --time).")
+@pass_option
 @adapter_option
 def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resolution, ssgi, ssgi_radius,
-           ssgi_resolution, camera_model, aperture, shutter, iso, focus, animation, anim_time, blend, adapter):
+           ssgi_resolution, camera_model, aperture, shutter, iso, focus, animation, anim_time, blend, pass_options,
+           adapter):
     """Render SCENE.toml or a glTF model (.gltf/.glb; framed with a default camera and lights when
     it has none) — default: the built-in supershape scene — to OUT.
 
@@ -183,6 +193,7 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
             raise ParameterError("--blend needs --animation (the animation it is blended with)")
         _apply_screen_space(sf.scene, "ssao", ssao, ssao_radius, ssao_resolution)
         _apply_screen_space(sf.scene, "ssgi", ssgi, ssgi_radius, ssgi_resolution)
+        _apply_pass_flags(sf.scene, pass_options)
         with _flags({"focus_distance": "--focus", "aperture": "--aperture", "shutter": "--shutter", "iso": "--iso",
                      "camera model": "--camera-model"}):
             with_camera(sf.scene, camera_model, sf.camera_models,
@@ -407,8 +418,9 @@ def _apply_screen_space(scene, what: str, on, radius, resolution=None) -> None:
 @click.option("--screenshot", default=None, type=click.Path(dir_okay=False),
               help="No window: draw the viewer (picture and panel) offscreen and write it to this PNG.")
 @click.option("--no-ui", "no_ui", is_flag=True, help="Hide the panel.")
+@pass_option
 @adapter_option
-def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
+def view(scene, size, renderer, msaa, screenshot, no_ui, pass_options, adapter):
     """Open SCENE.toml or a glTF model (default: the built-in scene) in the interactive viewer:
     drag to orbit, right/shift-drag to pan, wheel to zoom, WASD QE to fly, Esc to quit; the panel
     switches renderer, MSAA and debug views, sets the physical camera and plays glTF animations."""
@@ -429,6 +441,7 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
                 raise ParameterError(f"--screenshot writes a PNG: give a .png path, got {screenshot!r}")
             check_output_path(screenshot, "--screenshot")
         sf = load_scene(scene, size)
+        _apply_pass_flags(sf.scene, pass_options)
         # refused as render refuses it (the window's switch to deferred drops MSAA; a file's 4 is a note)
         if (renderer or sf.renderer) == "deferred" and msaa not in (None, "1"):
             raise ParameterError("--msaa 4: the deferred renderer has no MSAA (docs/renderers.md); "
@@ -453,6 +466,33 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, adapter):
         v.run()
     except (PrepassError, OSError) as exc:
         _fail(exc)
+
+
+def _apply_pass_flags(scene, values) -> None:
+    """--pass NAME.OPTION=VALUE (repeatable): options of the scene's passes over the file's ([passes.NAME],
+    [render] keys) and the --ssao/--ssgi flags' — checked as [passes.NAME] tables are. VALUE is a TOML
+    value (2.0, true, [1.1, 1.0, 0.9], "hable"); a bare word is a string (operator=hable)."""
+    import tomllib
+
+    from .assets.scenefile import _PASS_TABLES, apply_pass_options, check_pass_options
+
+    if not values:
+        return
+    table: dict = {}
+    for text in values:
+        key, eq, raw = text.partition("=")
+        name, dot, option = key.strip().partition(".")
+        if not eq or not dot or not name or not option or not raw.strip():
+            raise ParameterError(f"--pass {text!r}: give NAME.OPTION=VALUE, e.g. --pass bloom.threshold=2.0 (the "
+                                 f"passes: {', '.join(_PASS_TABLES)})")
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()
+        if option.strip() in table.get(name.strip(), {}):
+            raise ParameterError(f"--pass {name.strip()}.{option.strip()} is given twice: give it once")
+        table.setdefault(name.strip(), {})[option.strip()] = value
+    apply_pass_options(scene, check_pass_options(table, "--pass"))
 
 
 def _camera_number(value, flag):

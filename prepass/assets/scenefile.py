@@ -447,6 +447,32 @@ def _pass_options_class(name: str):
     return {"exposure": AutoExposureOptions, "dof": DepthOfFieldOptions, "motion_blur": MotionBlurOptions,
             "bloom": BloomOptions, "tonemap": ToneMapOptions, "csm": CascadeOptions, "shadow_atlas": AtlasOptions,
             "ssao": SSAOOptions, "ssgi": SSGIOptions}[name]
+
+
+def check_pass_options(table: dict, where: str) -> dict:
+    """{pass name: {option: value}} checked as a scene file's [passes.NAME] tables are (the passes
+    of ``_PASS_TABLES``, their Options' names and checks), for options given elsewhere — the CLI's
+    ``--pass`` (``where`` names it in the ParameterError)."""
+    try:
+        return _Builder("", where).pass_options(table, in_file=False)
+    except SceneFileError as e:
+        key = (e.key or "passes").removeprefix("passes").lstrip(".")
+        raise ParameterError(f"{where} {key + ': ' if key else ''}{e.detail}") from None
+
+
+def apply_pass_options(scene, options: dict) -> None:
+    """Put checked pass options (``check_pass_options``) on ``scene``, over what it has, option by
+    option: the PostFX passes' in ``scene.postfx_options``, csm and shadow_atlas in
+    ``scene.lights.shadow_options``, ssao and ssgi in ``scene.ssao_options`` / ``ssgi_options``."""
+    for name, opts in options.items():
+        if name in ("csm", "shadow_atlas"):
+            shadow = dict(scene.lights.shadow_options or {})
+            shadow[name] = {**shadow.get(name, {}), **opts}
+            scene.lights.shadow_options = shadow
+        elif name in ("ssao", "ssgi"):
+            setattr(scene, f"{name}_options", {**getattr(scene, f"{name}_options"), **opts})
+        else:
+            scene.postfx_options = {**scene.postfx_options, name: {**scene.postfx_options.get(name, {}), **opts}}
 _RENDER_KEYS = ("size", "renderer", "msaa", "ambient", "background", "ev100", "shadows", "shadow_atlas",
                 "shadow_budget", "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance",
                 "cascade_blend",
@@ -1063,19 +1089,20 @@ class _Builder:
             out["csm"]["blend"] = self.number(t["cascade_blend"], kp + ("cascade_blend",), 0.0, 0.5)
         return {k: v for k, v in out.items() if v}
 
-    def pass_options(self, t) -> dict:
+    def pass_options(self, t, in_file: bool = True) -> dict:
         """[passes.NAME] tables: any option of those passes (their Options dataclasses, docs/scene.md)
         as the scene's overrides, checked as the pass checks them — {pass name: {option: value}}."""
         import dataclasses
 
         kp = ("passes",)
-        t = self.table(t, kp, _PASS_TABLES, "[passes]")
+        t = self.table(t, kp, _PASS_TABLES, "[passes]" if in_file else "the passes")
         out: dict = {}
         for name, opts in t.items():
             pk = kp + (name,)
             cls = _pass_options_class(name)
             fields = [f.name for f in dataclasses.fields(cls) if f.name != "msaa"]  # ([render] msaa is the renderer's)
-            opts = self.table(opts, pk, fields, f"[passes.{name}] (the {name} pass's options)")
+            opts = self.table(opts, pk, fields, (f"[passes.{name}] (" if in_file else "") + f"the {name} pass's options"
+                              + (")" if in_file else ""))
             kw = {k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()}
             for k, v in kw.items():
                 if isinstance(v, dict):

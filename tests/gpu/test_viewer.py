@@ -334,6 +334,15 @@ def test_cli_view_screenshot_and_no_display(tmp_path, monkeypatch):
     assert res.exit_code == 2 and "give a .png path" in res.output and not (tmp_path / "shot.npy").exists()
     res = CliRunner().invoke(main, ["view", "--screenshot", ""])  # (had opened a window instead)
     assert res.exit_code == 2 and "give a .png path, got ''" in res.output
+    # --pass: the scene's pass options, as `prepass render --pass` sets them
+    res = CliRunner().invoke(main, ["view", "--size", "160x96", "--no-ui", "--screenshot", str(out), "--pass",
+                                    "tonemap.operator=linear", "--pass", "tonemap.saturation=0.2"])
+    assert res.exit_code == 0, res.output
+    sf = default_scene((160, 96))
+    sf.scene.postfx_options = {"tonemap": {"operator": "linear", "saturation": 0.2}}
+    assert np.array_equal(np.asarray(Image.open(out)), view_image(sf.scene, (160, 96))[0][..., :3])
+    res = CliRunner().invoke(main, ["view", "--no-ui", "--screenshot", str(out), "--pass", "tonemap.operator=x"])
+    assert res.exit_code == 2 and "--pass tonemap.operator: tonemap operator must be one of" in res.output
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     res = CliRunner().invoke(main, ["view"])

@@ -1261,3 +1261,54 @@ def test_deferred_msaa_from_python_names_the_keyword():
 
     with pytest.raises(ParameterError, match=r"use msaa=1 \(--msaa 1 on the command line\)"):
         prepass.render(prepass.default_scene().scene, (32, 18), renderer="deferred", msaa=4)
+
+
+def test_pass_flags_set_the_scenes_pass_options(tmp_path):
+    """`--pass NAME.OPTION=VALUE` sets any option of the scene's passes over the file's [passes] tables:
+    the PNG equals the API's render of the scene with those options; bad ones name the flag and write
+    nothing."""
+    from PIL import Image
+
+    from prepass import render
+    from prepass.assets.default_scene import default_scene
+
+    out = tmp_path / "a.png"
+    flags = ["--pass", "bloom.threshold=0.2", "--pass", "bloom.strength=0.5", "--pass", "tonemap.operator=hable",
+             "--pass", "tonemap.gain=[1.3, 1.0, 0.8]", "--pass", "csm.depth_bias=3"]
+    res = CliRunner().invoke(main, ["render", "--size", "96x64", "-o", str(out), *flags])
+    assert res.exit_code == 0, res.output
+    sf = default_scene((96, 64))
+    sf.scene.postfx_options = {"bloom": {"threshold": 0.2, "strength": 0.5},
+                               "tonemap": {"operator": "hable", "gain": (1.3, 1.0, 0.8)}}
+    sf.scene.lights.shadow_options = {"csm": {"depth_bias": 3}}
+    want = render(sf.scene, (96, 64))["color"]
+    assert np.array_equal(np.asarray(Image.open(out)), want[..., :3])
+    assert np.abs(render(default_scene((96, 64)).scene, (96, 64))["color"].astype(int) - want).max() > 20
+
+    # over a scene file's own: the flag wins for its option, the file's others stay
+    toml = tmp_path / "s.toml"
+    toml.write_text('[render]\nsize = [96, 64]\n[[light]]\ntype = "directional"\ndirection = [0.0, -1.0, -0.3]\n'
+                    'intensity = 40.0\n[[object]]\nshape = "sphere"\n[passes.bloom]\nthreshold = 5.0\nstrength = 0.5\n')
+    res = CliRunner().invoke(main, ["render", str(toml), "-o", str(out), "--pass", "bloom.threshold=0.1"])
+    assert res.exit_code == 0, res.output
+    from prepass.assets.scenefile import load_scene_file
+
+    sf = load_scene_file(str(toml))
+    assert sf.scene.postfx_options == {"bloom": {"threshold": 5.0, "strength": 0.5}}
+    sf.scene.postfx_options = {"bloom": {"threshold": 0.1, "strength": 0.5}}
+    assert np.array_equal(np.asarray(Image.open(out)), render(sf.scene, (96, 64))["color"][..., :3])
+
+    bad = tmp_path / "bad.png"
+    for flag, message in (("bloom.threshold=-1", "--pass bloom.threshold: bloom threshold must be in [0, 1000]"),
+                          ("bloom", "--pass 'bloom': give NAME.OPTION=VALUE"),
+                          ("blom.x=1", "--pass blom: unknown key 'blom' in the passes; allowed keys: bloom, csm"),
+                          ("bloom.thresh=1", "unknown key 'thresh' in the bloom pass's options; allowed keys: enabled"),
+                          ("tonemap.gain=[1, 2]", "--pass tonemap.gain: tonemap gain must be three numbers"),
+                          ("dof.msaa=4", "--pass dof.msaa: unknown key 'msaa'"),
+                          ("ssao.resolution=quarter", "--pass ssao.resolution: ssao resolution must be one of")):
+        res = CliRunner().invoke(main, ["render", "--size", "32x32", "-o", str(bad), "--pass", flag])
+        assert res.exit_code == 2 and message in res.stderr, (flag, res.stderr)
+        assert not bad.exists()
+    res = CliRunner().invoke(main, ["render", "--size", "32x32", "-o", str(bad), "--pass", "bloom.knee=0.1",
+                                    "--pass", "bloom.knee=0.2"])
+    assert res.exit_code == 2 and "--pass bloom.knee is given twice" in res.stderr
