@@ -336,6 +336,10 @@ over the opaque image, docs/particles.md):
     ``soft_distance = 0``
         Metres of view depth over which a sprite fades out where it meets
         the scene behind it (soft particles; 0: a hard edge).
+    ``texture = "spark.png"``
+        The sprite over each particle's square (sRGB; its alpha multiplies the
+        particle's): an image file or a texture table, as a material's
+        textures (below ``[object.material]``). Default: solid squares.
     ``name``
         Names the system in errors.
 
@@ -497,7 +501,7 @@ _MODEL_ONLY = {"specular": "blinn", "power": "blinn", "metallic": "pbr", "roughn
 #: a texture given as a table: its image file and the sampler (Texture's fields)
 _TEXTURE_KEYS = ("path", "wrap_u", "wrap_v", "mag_filter", "min_filter", "mipmaps", "mipmap_filter")
 _PARTICLE_KEYS = ("name", "positions", "color", "size", "alpha", "attenuation", "size_min", "size_max",
-                  "fade_threshold", "blend", "soft_distance")
+                  "fade_threshold", "blend", "soft_distance", "texture")
 _LIGHT_KEYS = {
     "directional": ("type", "color", "intensity", "direction", "shadows"),
     "point": ("type", "color", "intensity", "position", "range", "shadows", "shadow_kind"),
@@ -1460,6 +1464,8 @@ class _Builder:
             kw["attenuation"] = self.vector(t["attenuation"], kp + ("attenuation",), lo=0.0, nonzero=True)
         if "blend" in t:
             kw["blend"] = self.choice(t["blend"], kp + ("blend",), ("additive", "alpha"), "particle blend")
+        if "texture" in t:  # the sprite: an image file or a texture table, as a material's textures
+            kw["texture"] = self.texture(t["texture"], kp + ("texture",))
         return kw
 
     # -- building ---------------------------------------------------------------

@@ -129,3 +129,43 @@ def test_a_scene_files_camera_look_renders_as_the_apis(gpu):
     assert phone.grain == 0.3 and phone.tonemap == "reinhard"  # the model's curve, the file's grain
     with pytest.raises(SceneFileError, match=r"camera\.vignette: .*vignette must be in \[0, 1\]"):
         parse_scene_text("[camera]\nvignette = 1.5\n")
+
+
+def test_a_scene_files_particle_sprite_texture(gpu, tmp_path):
+    """[[particles]] texture: an image file beside the scene file (or a texture table) as the sprite,
+    drawn as the API's Particles(texture=Texture(image, …)) draws it."""
+    from PIL import Image
+
+    from prepass.assets.scenefile import load_scene_file
+    from prepass.errors import SceneFileError
+    from prepass.scene.materials import Texture
+
+    sprite = np.zeros((8, 8, 4), np.uint8)
+    yy, xx = np.mgrid[0:8, 0:8]
+    disc = (yy - 3.5) ** 2 + (xx - 3.5) ** 2 < 12
+    sprite[disc] = (255, 200, 80, 255)
+    Image.fromarray(sprite, "RGBA").save(tmp_path / "spark.png")
+    text = TEXT.replace('blend = "alpha"', 'blend = "alpha"\nsize_max = 64\ntexture = { path = "spark.png", '
+                                           'mag_filter = "nearest" }').replace("size = 6", "size = 24")
+    (tmp_path / "s.toml").write_text(text)
+    sf = load_scene_file(str(tmp_path / "s.toml"))
+    tex = sf.scene.particles[0].texture
+    assert isinstance(tex, Texture) and tex.mag_filter == "nearest"
+    api = parse_scene_text(TEXT.replace("size = 6", "size = 24").replace('blend = "alpha"', 'blend = "alpha"\n'
+                                                                                            'size_max = 64'))
+    api.scene.particles[0].texture = Texture(sprite, mag_filter="nearest")
+    solid = create_renderer("lightprepass", gpu=gpu).render(api.scene, sf.size, ("color",))["color"]
+    for name in ("lightprepass", "forward", "deferred"):
+        a = create_renderer(name, gpu=gpu).render(sf.scene, sf.size, ("color",))["color"]
+        b = create_renderer(name, gpu=gpu).render(api.scene, sf.size, ("color",))["color"]
+        assert np.array_equal(a, b), name
+    plain = create_renderer("lightprepass", gpu=gpu).render(parse_scene_text(TEXT.replace("size = 6", "size = 24"))
+                                                            .scene, sf.size, ("color",))["color"]
+    assert np.array_equal(solid, a) and (np.abs(a.astype(int) - plain) > 8).any()  # round sprites, not squares
+    (tmp_path / "bad.toml").write_text(TEXT.replace('blend = "alpha"', 'blend = "alpha"\ntexture = "nosuch.png"'))
+    try:
+        load_scene_file(str(tmp_path / "bad.toml"))
+    except SceneFileError as e:
+        assert e.key == "particles[0].texture" and "does not exist" in str(e)
+    else:
+        raise AssertionError("a missing sprite file was accepted")
