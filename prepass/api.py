@@ -198,10 +198,9 @@ def view_image(scene, size=(1280, 720), renderer: str = "lightprepass", view: st
         from .passes.shadows.debug import render_debug_view
         from .renderers import RenderResult
 
-        r = get_renderer(renderer, adapter, msaa)
         out = _drawing_with(renderer, adapter, msaa, lambda r: render_debug_view(r, scene, size, view))
         h, w = out["image"].shape[:2]
-        return out["image"], RenderResult((w, h), r.data.exposure, {view: out["data"]}, out["stats"])
+        return out["image"], RenderResult((w, h), out["exposure"], {view: out["data"]}, out["stats"])
     wanted = {"color": "color", "normals": "normals", "depth": "depth", "lightbuffer": "lightbuffer", "ao": "ao"}[view]
     result = _render_view(scene, size, renderer, wanted, adapter, msaa)
     return _viewable(view, result[wanted], scene.camera.near, result.exposure), result
@@ -211,7 +210,6 @@ def _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa):
     from .passes.shadows.debug import render_debug_view
     from .renderers import RenderResult
 
-    r = get_renderer(renderer, adapter, msaa)
     out = _drawing_with(renderer, adapter, msaa, lambda r: render_debug_view(r, scene, size, view))
     suffix = path.suffix.lower()
     if suffix == ".npy":
@@ -222,7 +220,7 @@ def _shadow_view_to_file(scene, path, size, renderer, view, adapter, msaa):
         write_png(path, out["image"])
     # the size of what was written: the PNG's picture (an atlas shown at most 2048²), or the data
     h, w = (out["image"] if suffix == ".png" else out["data"]).shape[:2]
-    return RenderResult((w, h), r.data.exposure, {view: out["data"]}, out["stats"])
+    return RenderResult((w, h), out["exposure"], {view: out["data"]}, out["stats"])
 
 
 def with_camera(scene, model: str | None = None, models: dict | None = None, **settings):

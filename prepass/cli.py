@@ -226,7 +226,7 @@ def _note_if_black(result, scene) -> None:
     brightest = int(img[..., :3].max())
     comp = float(getattr(cam, "exposure_compensation", 0.0) or 0.0)  # (exposure = 1/(1.2·2^(EV100 − comp)))
     less = f", {comp:+g} EV of exposure_compensation" if comp else ""
-    if getattr(cam, "physical", False) and getattr(cam, "auto_exposure", False):
+    if "exposure_draws" in result.stats:  # auto-exposure ran (the camera's, or a [passes.exposure] table's)
         click.echo(f"note: the image is nearly black (its brightest pixel is {brightest}/255): the camera meters the "
                    f"scene (auto_exposure{less}) and finds almost no light in view: add lights, or [render] ambient",
                    err=True)

@@ -350,7 +350,7 @@ renderer's own options, for this scene's frames only):
     ``shadow_atlas`` (shadows: ``LightSet.shadow_options``), ``ssao``,
     ``ssgi`` (``Scene.ssao_options``, ``ssgi_options``); its keys are that
     pass's option names (the ``Options`` dataclasses of ``prepass/passes``,
-    listed in docs/postfx.md, docs/shadows.md, docs/ssao.md, docs/ssgi.md;
+    listed in docs/postfx-*.md, docs/shadows.md, docs/ssao.md, docs/ssgi.md;
     ``msaa`` is ``[render]``'s), arrays for the per-channel ones, checked as
     the pass checks them — e.g. ``[passes.bloom] threshold = 2.0``,
     ``[passes.tonemap] gain = [1.1, 1.0, 0.9]``, ``[passes.csm]
@@ -998,7 +998,16 @@ class _Builder:
             if twice:
                 self.fail(("passes", name, twice[0]), f"is also set by a [render] key (the same {name} option): give "
                                                       "it once")
-            shortcut.update(passes.pop(name, {}))
+            given = passes.pop(name, {})
+            shortcut.update(given)
+            if given:  # the two together, as the pass will check them (found in review: [render]
+                # shadow_atlas = 512 with [passes.shadow_atlas] max_tile = 1024 was refused at the frame)
+                import dataclasses
+
+                try:
+                    dataclasses.replace(_pass_options_class(name)(), **shortcut).validate()
+                except ParameterError as e:
+                    self.attribute(e, ("passes", name), list(given))
         scene.lights.shadow_options = {k: v for k, v in shadows.items() if v}
         self.check_shadow_distance(scene)
         scene.ssao_options, scene.ssgi_options = ssao["ssao"], ssao["ssgi"]
@@ -1094,7 +1103,7 @@ class _Builder:
         return {k: v for k, v in out.items() if v}
 
     def pass_options(self, t, in_file: bool = True) -> dict:
-        """[passes.NAME] tables: any option of those passes (their Options dataclasses, docs/scene.md)
+        """[passes.NAME] tables: any option of those passes (their Options dataclasses; the schema above)
         as the scene's overrides, checked as the pass checks them — {pass name: {option: value}}."""
         import dataclasses
 

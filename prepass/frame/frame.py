@@ -112,7 +112,7 @@ class Frame:
         p.update(**options)
         try:
             self._validate()
-        except FrameValidationError:
+        except BaseException:  # (any: a refused change is not applied)
             p.options = before
             self._validate()
             raise

@@ -288,7 +288,7 @@ class Renderer:
             meter = self._auto_exposure()
             pre = meter.pre_exposure(self.data.is_cut(scene, size)) if meter is not None else None
             self.data.update(scene, size, pre)
-            draws = 0
+            draws, first = 0, None
             while True:
                 if frame is not None:  # (its own passes: no timestamps)
                     ctx, arrays = frame.run(self.gpu, size, self.data, readback=readback)
@@ -296,6 +296,10 @@ class Renderer:
                     ctx, arrays = self.frame.run(self.gpu, size, self.data, readback=readback,
                                                  timestamps=self.timestamps)
                 draws += 1
+                if first is None:
+                    first = dict(ctx.stats)
+                else:
+                    ctx.stats = _redrawn_stats(first, ctx.stats)
                 pre = meter.after_frame() if meter is not None else None
                 if pre is None:
                     break
@@ -391,6 +395,20 @@ class Renderer:
         stats["lights"] = dict(self.data.light_counts)
         stats["scene_cpu_ms"] = dict(self.data.cpu_ms)  # transforms, cull, sort, pack+upload (+ counts)
         return RenderResult(size, exp, arrays, stats)
+
+
+def _redrawn_stats(first: dict, redraw: dict) -> dict:
+    """The stats of a frame drawn again (auto-exposure's redraw): the first draw's — its shadow maps,
+    skinned vertices, culling, paths — with the draws' GPU time, passes and draw calls added up."""
+    out = dict(first)
+    for k in ("draw_calls", "passes"):
+        out[k] = first.get(k, 0) + redraw.get(k, 0)
+    if "gpu_ms" in redraw:
+        ms = dict(first.get("gpu_ms", {}))
+        for name, t in redraw["gpu_ms"].items():
+            ms[name] = ms.get(name, 0.0) + t
+        out["gpu_ms"] = ms
+    return out
 
 
 def check_scene(scene, what: str) -> None:

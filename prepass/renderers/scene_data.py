@@ -227,6 +227,7 @@ class SceneData:
         self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
         self.exposure = 1.0
         self.emission_scale = 1.0
+        self.redrawing = False
         self.background_exposed = np.zeros(3)
         # motion (for velocity / motion blur): last frame's camera and object transforms
         self.track_motion = False  # set by a pass that needs previous transforms (costs one upload)
@@ -397,6 +398,7 @@ class SceneData:
         self.prev_view_proj = self.view_proj if self._prev_world is not None and not cut else proj @ view
         self.view_proj = proj @ view
         self._size = tuple(size)
+        self.redrawing = False  # (re_expose: the same frame drawn again)
         self._write_view(scene, exposure, settings)
         t0 = time.perf_counter()
         world = scene.world  # the tree recomputes what moved
@@ -551,6 +553,10 @@ class SceneData:
             self.lights[kind].write(rows)
         self.shadowed_counts = dict.fromkeys(LIGHT_KINDS, 0)  # the shadow passes count them again
         self.shadow_stats = dict.fromkeys(SHADOW_STATS, 0)
+        # the shadow maps are the first draw's: nothing moved since it (found in review: the moved
+        # spheres handed over again redrew every map), and the atlas's budget draws no more tiles
+        self._moved = (np.zeros((0, 3)), np.zeros(0))
+        self.redrawing = True
         if self.skins is not None:
             self.skins.pending = False
 

@@ -372,7 +372,8 @@ class Viewer:
                                                               "dof", "motion_blur"))
         return (tuple(cam.position), tuple(cam.target), tuple(cam.up), settings, self.renderer_name, self.msaa,
                 self.view, self.animation, self.time, self.size, tuple(sorted(self.scene.ssao_options.items())),
-                tuple(sorted(self.scene.ssgi_options.items())))
+                tuple(sorted(self.scene.ssgi_options.items())), repr(sorted(
+                    (k, sorted(v.items())) for k, v in (self.scene.postfx_options or {}).items() if isinstance(v, dict))))
 
     def redraw_picture(self) -> None:
         """Make the next frame render the scene again (after editing the scene from code)."""
@@ -400,15 +401,16 @@ class Viewer:
         that moved (the next, still frame is sharp), or auto-exposure still adapting (found in
         review: the viewer kept a blurred, half-adapted frame once its state stopped changing)."""
         from ..api import get_renderer
-        from ..passes.postfx.base import physical_camera
 
-        cam = physical_camera(self.scene.camera)
-        if cam is None or self.view != "color":
+        if self.view != "color":
             return False
-        if moved and cam.motion_blur:
+        # what ran in the last frame, not what the camera asks for: a scene's pass options (its
+        # [passes] tables) switch either on or off too (found in review)
+        frame = get_renderer(self.renderer_name, self.adapter, self.msaa).frame
+        if moved and frame.pass_named("motion_blur").active:
             return True
-        if cam.auto_exposure:
-            ae = get_renderer(self.renderer_name, self.adapter, self.msaa).frame.pass_named("exposure")
+        ae = frame.pass_named("exposure")
+        if ae.active:
             st = ae.last_state or ae.state()  # (read back after the frame already)
             last, self._last_ev = self._last_ev, st.get("ev100")
             self._settle_frames = 0 if moved else self._settle_frames + 1

@@ -203,3 +203,63 @@ def test_a_passes_shadow_distance_inside_the_near_plane_is_refused_at_its_key(tm
     with pytest.raises(SceneFileError) as e:
         load_scene_file(str(p))
     assert e.value.key == "passes.csm.max_distance" and "beyond the camera's near plane" in str(e.value)
+
+
+def test_a_refused_scene_option_leaves_the_renderer_as_it_was(gpu):
+    """A frame refused for a bad override leaves no trace on the renderer: its option changes and
+    its MSAA switch work, and its frames draw as before (found in review: the bad override stayed on
+    its pass; every later Renderer.update raised it and still changed the option; set_msaa left the
+    passes at mixed sample counts)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    with pytest.raises(ParameterError, match="bloom threshold"):
+        r.render(scene(bloom={"threshold": -1.0}), SIZE)
+    r.update("tonemap", saturation=1.2)
+    ref = create_renderer("lightprepass", gpu=gpu)
+    ref.update("tonemap", saturation=1.2)
+    assert np.array_equal(r.render(scene(), SIZE)["color"], ref.render(scene(), SIZE)["color"])
+    with pytest.raises(ParameterError, match="bloom threshold"):
+        r.render(scene(bloom={"threshold": -1.0}), SIZE)
+    r.set_msaa(4)
+    assert {p.options.msaa for p in r.frame.passes if hasattr(p.options, "msaa")} == {4}
+    ref.set_msaa(4)
+    assert np.array_equal(r.render(scene(), SIZE)["color"], ref.render(scene(), SIZE)["color"])
+
+
+def test_a_renderer_option_against_the_last_scenes_is_the_renderers(gpu):
+    """Renderer.update of an option that no longer goes with the last scene's (max_ev100 under its
+    min_ev100) is the renderer's to make: taken, and that scene's next frame is refused naming its
+    option, while a scene without it draws (found in review: the update raised the scene's error
+    and was applied anyway)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = scene(exposure={"enabled": True, "min_ev100": 3.0})
+    r.render(s, SIZE)
+    r.update("exposure", max_ev100=2.0)
+    assert r.frame.pass_named("exposure").options.max_ev100 == 2.0
+    with pytest.raises(ParameterError, match=r"scene.postfx_options\['exposure'\]: exposure min_ev100 3 must not "
+                                             r"exceed max_ev100 2"):
+        r.render(s, SIZE)
+    r.render(scene(), SIZE)
+
+
+def test_numpy_values_as_scene_options(gpu):
+    """numpy scalars and arrays are options like numbers (found in review: a scalar changed to a 0-d
+    array raised a bare ValueError in the cache's comparison, on every later frame)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = scene(bloom={"strength": np.float64(0.3)})
+    r.render(s, SIZE)
+    s.postfx_options["bloom"]["strength"] = np.array(0.4)
+    got = r.render(s, SIZE)["color"]
+    assert np.array_equal(got, create_renderer("lightprepass", gpu=gpu).render(s, SIZE)["color"])
+    s.postfx_options["bloom"]["strength"] = [0.4]
+    with pytest.raises(ParameterError, match=r"scene.postfx_options\['bloom'\]: bloom strength must be a number"):
+        r.render(s, SIZE)
+    s.postfx_options = {"tonemap": {"gain": np.array([1.1, 1.0, 0.9])}}
+    r.render(s, SIZE)
+
+
+def test_render_and_passes_keys_are_checked_together(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(SCENE.replace("[render]\n", "[render]\nshadow_atlas = 512\n") + "[passes.shadow_atlas]\nmax_tile = 1024\n")
+    with pytest.raises(SceneFileError) as e:
+        load_scene_file(str(p))
+    assert e.value.key == "passes.shadow_atlas.max_tile" and "must not exceed atlas_size (512)" in str(e.value)

@@ -268,3 +268,71 @@ def test_the_cascade_view_is_pre_exposed_like_the_frame(gpu):
     st = r.frame.pass_named("exposure").state()
     assert st["count"] == want_st["count"] > 0 and st["ev100"] == pytest.approx(want_st["ev100"], abs=1e-3)
     assert np.abs(got["color"].astype(int) - want["color"]).max() <= 1
+
+
+def test_a_redraw_draws_no_shadow_map_and_its_stats_are_the_frames(gpu, monkeypatch):
+    """The second draw of a first frame draws no cascade and no atlas tile — also under an atlas
+    budget, which then fills exactly as one draw fills it (found in review: the moved spheres handed
+    over again redrew every map, and the budget drew and aged tiles twice); the frame's stats are
+    its first draw's work with both draws' passes and draw calls."""
+    from prepass.passes.shadows.resources import TileRenderer
+
+    drawn = []
+    real = TileRenderer.render
+
+    def render(self, ctx, encoder, tiles, **kw):
+        drawn.append(len(tiles))
+        return real(self, ctx, encoder, tiles, **kw)
+
+    monkeypatch.setattr(TileRenderer, "render", render)
+
+    def scene_():
+        s = dim_scene(camera(100))
+        s.lights.add_directional(direction=(-0.3, -1.0, -0.4), intensity=0.02, shadows=True)
+        s.lights.add_points(position=[(-1.0, 1.0, 1.0), (0.5, 1.2, -1.0)], intensity=0.2, range=6.0,
+                            shadows=True)
+        s.lights.point["shadows"][:] = True
+        return s
+
+    r = create_renderer("lightprepass", gpu=gpu)
+    res = r.render(scene_(), SIZE)
+    assert res.stats["exposure_draws"] == 2
+    first, second = drawn[: len(drawn) // 2], drawn[len(drawn) // 2:]
+    assert sum(first) > 0 and sum(second) == 0, drawn
+    assert res.stats["shadows"]["tile_updates"] > 0  # the frame's maps, drawn by its first draw
+    def near():
+        n = scene_()
+        n.camera.aperture, n.camera.shutter, n.camera.iso = 4.0, 1 / 8, 204800  # settings near it: one draw
+        return n
+
+    one = create_renderer("lightprepass", gpu=gpu)
+    once = one.render(near(), SIZE)
+    assert once.stats["exposure_draws"] == 1
+    assert res.stats["passes"] == 2 * once.stats["passes"]  # both draws' (the second without shadow draws)
+    assert once.stats["draw_calls"] < res.stats["draw_calls"] < 2 * once.stats["draw_calls"]
+    assert res.stats["shadows"] == once.stats["shadows"]
+    # under a budget: the tiles one draw leaves valid, no more
+    for renderer, s in ((r, scene_()), (one, near())):  # new scenes: every map to draw again
+        renderer.update("shadow_atlas", update_budget=4)
+        renderer.cut()
+        renderer.render(s, SIZE)
+    caches = [x.data.shadow_resources().atlas_cache.lights["point"] for x in (r, one)]
+    assert caches[0].valid.sum() == caches[1].valid.sum() == 4
+    assert np.array_equal(caches[0].waiting, caches[1].waiting)
+
+
+def test_a_black_view_settles(gpu):
+    """A view with nothing to meter: the frame after the first looks at the meter's darkest exposure,
+    the one after finds it black too and stops asking for frames (found in review: the viewer drew
+    240 identical frames of a black view)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = dim_scene(camera(100), intensity=0.0, patch=0.0)
+    ae = r.frame.pass_named("exposure")
+    r.render(s, SIZE)
+    assert not ae.probing
+    r.render(s, SIZE)
+    assert ae.probing  # the next frame looks at the darkest exposure
+    res = r.render(s, SIZE)
+    assert res.exposure == pytest.approx(exposure_from_ev100(-6.0)) and not ae.probing
+    r.render(s, SIZE)
+    assert not ae.probing

@@ -436,6 +436,27 @@ def test_the_picture_settles_after_a_drag_with_motion_blur_and_auto_exposure(gpu
             assert np.abs(img - want).max() <= 1
 
 
+def test_the_picture_settles_with_auto_exposure_from_the_scenes_pass_options(gpu):
+    """Auto-exposure switched on by the scene's pass options (not the camera): the viewer draws on
+    until it reaches its target, as for a camera with auto_exposure (found in review: it went by
+    the camera's flag and stopped after two frames, half-adapted)."""
+    from prepass.api import get_renderer
+
+    sf = _physical("full-frame 50mm f/1.8")
+    assert not sf.scene.camera.auto_exposure
+    sf.scene.postfx_options = {"exposure": {"enabled": True, "speed": 6.0}}
+    v, canvas = viewer(sf)
+    frame(canvas)
+    v.controls.orbit(120, 30)
+    frames = 0
+    for frames in range(1, 400):
+        frame(canvas)
+        if not v._settling:
+            break
+    st = get_renderer("lightprepass", None, 1).frame.pass_named("exposure").state()
+    assert frames > 3 and abs(st["ev100"] - st["target_ev100"]) <= 0.01
+
+
 def test_switching_renderer_is_a_cut_and_a_panel_error_stays_shown(gpu):
     """After moving on one renderer, switching to another must not blur against that renderer's
     old frame (found in review: 192/255 off a still frame); an error set by the panel stays until a

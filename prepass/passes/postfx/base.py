@@ -76,12 +76,16 @@ def check_postfx_options(overrides) -> dict:
 
 
 def _frozen(value):
-    """A hashable, comparable copy of an override value (lists → tuples)."""
+    """A comparable copy of an override value in Python types only (lists → tuples, numpy scalars →
+    numbers, arrays → a tagged tuple of their bytes), so comparing two never goes through numpy
+    (found in review: a numpy scalar against an array's tuple raised a bare ValueError)."""
     if isinstance(value, (list, tuple)):
-        return tuple(_frozen(v) for v in value)
+        return ("seq", tuple(_frozen(v) for v in value))
     if isinstance(value, np.ndarray):
         return ("ndarray", value.dtype.str, value.shape, value.tobytes())
-    return value
+    if isinstance(value, np.generic):
+        return ("np", type(value).__name__, value.item())
+    return ("py", type(value).__name__, value)
 
 
 class PostFXChain:
@@ -126,21 +130,25 @@ class PostFXChain:
         return self.input_of(self.passes[-1])
 
     def signature(self) -> tuple:
-        """What the frame's validation depends on: which passes run and, for the passes a scene sets
-        options of, the options they run with (a scene's may change a pass's targets — bloom's
-        levels — without changing which run; Renderer.update validates the frame itself)."""
-        return tuple((p.active, p.effective if p.name in SCENE_PASSES else None) for p in self.passes)
+        """What the frame's validation depends on: which passes run and, for a pass a scene sets options
+        of, its targets (a scene's options may change them — bloom's levels — without changing which
+        passes run; Renderer.update validates the frame itself)."""
+        return tuple((p.active, tuple(p.writes) if p.scene_overrides else None) for p in self.passes)
 
     def prepare(self, scene, data) -> bool:
         """Take this frame's camera and the scene's pass options (``scene.postfx_options``); True
         when that changes which passes run (every pass of the chain calls this; the first call of a
         frame sees the change)."""
-        self.scene, self.camera = scene, scene.camera
         overrides = check_postfx_options(getattr(scene, "postfx_options", None))
-        for p in self.passes:
-            if p.name in SCENE_PASSES:
-                p.scene_overrides = overrides.get(p.name) or {}
-                p.effective  # noqa: B018 - a bad override fails here, naming the pass and option
+        # every pass's merged options checked before any pass takes its own: a refused frame leaves
+        # them the last frame's (found in review: a bad override stayed on its pass and every later
+        # Renderer.update raised it); copies, so the user's dicts stay theirs
+        taken = {p: dict(overrides.get(p.name) or {}) for p in self.passes if p.name in SCENE_PASSES}
+        for p, over in taken.items():
+            p.merged(over)  # a bad override fails here, naming the pass and option
+        for p, over in taken.items():
+            p.scene_overrides = over
+        self.scene, self.camera = scene, scene.camera
         sig = self.signature()
         changed = sig != self._sig
         self._sig = sig
@@ -235,25 +243,37 @@ class PostFXPass(FullscreenDraws, RenderPass):
     @property
     def effective(self):
         """The options this frame runs with: the renderer's (``options``, ``Renderer.update``)
-        with the scene's overrides, validated (a ParameterError names the pass and the option)."""
-        over = self.scene_overrides
+        with the scene's overrides (checked when the frame was prepared). Where the renderer's
+        options changed since and no longer go with the last scene's, the renderer's alone (the
+        next frame of that scene is refused, naming its option; the renderer's change is not)."""
+        if not self.scene_overrides:
+            return self.options
+        try:
+            return self.merged(self.scene_overrides)
+        except ParameterError:
+            return self.options
+
+    def merged(self, over: dict):
+        """The renderer's options with the overrides ``over``, validated (a ParameterError names
+        the pass and the option); the last result is kept while neither changes."""
         if not over:
             return self.options
         key = tuple(sorted((str(k), _frozen(v)) for k, v in over.items()))
         c = self._effective
-        if c is None or c[0] is not self.options or c[1] != key:
-            names = [f.name for f in dataclasses.fields(self.options)]
-            unknown = sorted(str(k) for k in over if k not in names)
-            if unknown:
-                raise ParameterError(f"scene.postfx_options[{self.name!r}]: no option {unknown[0]!r}; the options are "
-                                     f"{', '.join(names)}")
-            try:
-                opts = dataclasses.replace(self.options, **over)
-                opts.validate()
-            except ParameterError as e:
-                raise ParameterError(f"scene.postfx_options[{self.name!r}]: {e}") from None
-            c = self._effective = (self.options, key, opts)
-        return c[2]
+        if c is not None and c[0] is self.options and c[1] == key:
+            return c[2]
+        names = [f.name for f in dataclasses.fields(self.options)]
+        unknown = sorted(str(k) for k in over if k not in names)
+        if unknown:
+            raise ParameterError(f"scene.postfx_options[{self.name!r}]: no option {unknown[0]!r}; the options are "
+                                 f"{', '.join(names)}")
+        try:
+            opts = dataclasses.replace(self.options, **over)
+            opts.validate()
+        except ParameterError as e:
+            raise ParameterError(f"scene.postfx_options[{self.name!r}]: {e}") from None
+        self._effective = (self.options, key, opts)
+        return opts
 
     # -- activity -----------------------------------------------------------------
     def camera_enables(self, camera) -> bool:

@@ -85,6 +85,7 @@ class AutoExposurePass(PostFXPass):
         self._probe = False  # the last frame metered nothing: write the next at the meter's darkest
         self._draws = 0  # draws of this frame so far
         self._last_target = None  # the last frame's metered target EV100, None when it metered nothing
+        self._settled_black = False  # the probe at the meter's darkest metered nothing too: a black view
         self.last_state = {}  # state() of the last frame, as read back after it
         self._drawn = None  # (pre-exposure, reset, settings' EV100) of the last draw recorded
 
@@ -147,7 +148,7 @@ class AutoExposurePass(PostFXPass):
     def probing(self) -> bool:
         """The last frame metered nothing after another: the next is written at the meter's darkest
         exposure to find the scene again (its picture may differ from the last one's)."""
-        return self._probe
+        return self._probe and not self._settled_black and self.active
 
     def after_frame(self) -> float | None:
         """Read back the state of the frame just drawn (its adapted EV feeds the next frame's
@@ -162,9 +163,14 @@ class AutoExposurePass(PostFXPass):
         self._adapted_ev = st["ev100"]
         self._last_target = st["target_ev100"] if st["count"] > 0 else None
         if not reset:
+            # metered nothing: the next frame looks at the meter's darkest exposure — and, when this
+            # one already did, the view is black: it goes on looking but is settled (found in review:
+            # the viewer drew 240 identical frames of a black view)
+            looked = self._probe and self._ev_of(pre) <= float(self.effective.min_ev100) + 1e-6
             self._probe = st["count"] == 0
+            self._settled_black = self._probe and looked
             return None
-        self._probe = False
+        self._probe = self._settled_black = False
         if self._draws >= MAX_DRAWS:
             return None
         drawn_ev = self._ev_of(pre)

@@ -532,7 +532,9 @@ class ShadowAtlasPass(RenderPass):
                 age = int(st.waiting[i, k]) + (0 if st.valid[i, k] else READS_LIT_LEAD)
                 cand.append((-age, int(r[row]), kind, int(i), int(k)))
         cand.sort()
-        if opts.update_budget:
+        if getattr(data, "redrawing", False):  # the frame drawn again (auto-exposure): its tiles are drawn
+            cand = []
+        elif opts.update_budget:
             for _, _, kind, i, k in cand[opts.update_budget:]:
                 cache.lights[kind].waiting[i, k] += 1
             cand = cand[: opts.update_budget]

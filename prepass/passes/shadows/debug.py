@@ -129,8 +129,9 @@ def atlas_image(renderer, max_size: int = 2048) -> tuple[np.ndarray, np.ndarray]
 
 
 def render_debug_view(renderer, scene, size, view: str) -> dict:
-    """{"image": RGBA uint8 picture, "data": float32 array} of debug view ``view`` (DEBUG_VIEWS): the
-    frame and the read of its maps as one, under the device's lock (renderers/base.py "Threads")."""
+    """{"image": RGBA uint8 picture, "data": float32 array, "stats", "exposure": the frame's
+    pre-exposure} of debug view ``view`` (DEBUG_VIEWS): the frame and the read of its maps as one,
+    under the device's lock (renderers/base.py "Threads")."""
     with renderer.gpu.lock:
         return _debug_view(renderer, scene, size, view)
 
@@ -155,9 +156,10 @@ def _debug_view(renderer, scene, size, view: str) -> dict:
                              f"renderer.update(\"{pass_name}\", enabled=False))")
     if view == "cascades":
         out = render_cascades(renderer, scene, size)
-        return {"image": out["image"], "data": out["index"].astype(np.float32), "stats": out["stats"]}
+        return {"image": out["image"], "data": out["index"].astype(np.float32), "stats": out["stats"],
+                "exposure": renderer.data.exposure}
     if view == "shadowatlas":
         result = renderer.render(scene, size, ("color",))
         img, atlas = atlas_image(renderer)
-        return {"image": img, "data": atlas, "stats": result.stats}
+        return {"image": img, "data": atlas, "stats": result.stats, "exposure": result.exposure}
     raise ParameterError(f"unknown shadow debug view {view!r}; choose {', '.join(DEBUG_VIEWS)}")
