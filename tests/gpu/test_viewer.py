@@ -271,32 +271,9 @@ def test_playing_an_animation_poses_every_object_that_has_it(gpu, shared_assets,
     --animation Walk` poses them (before, only the first played), the box keeps its rest pose;
     the rest pose again puts every fox back."""
     from prepass.assets.scenefile import load_scene_file
+    from unit.test_gltf_animation import two_foxes
 
-    fox = (shared_assets / "gltf" / "Fox.gltf").as_posix()
-    box = (shared_assets / "gltf" / "BoxAnimated.gltf").as_posix()
-    toml = tmp_path / "foxes.toml"
-    toml.write_text(f"""[render]
-size = [160, 96]
-[camera]
-position = [200.0, 150.0, 250.0]
-target = [0.0, 40.0, 0.0]
-[[light]]
-type = "directional"
-direction = [-0.3, -1.0, -0.5]
-intensity = 3.0
-[[object]]
-shape = "gltf"
-path = "{fox}"
-position = [-60.0, 0.0, 0.0]
-[[object]]
-shape = "gltf"
-path = "{box}"
-scale = 20.0
-[[object]]
-shape = "gltf"
-path = "{fox}"
-position = [60.0, 0.0, 0.0]
-""")
+    toml = two_foxes(shared_assets, tmp_path, SIZE)
     v, canvas = viewer(load_scene_file(str(toml)))
     rest = frame(canvas)
     v.set(animation="Walk", time=0.3)

@@ -434,6 +434,27 @@ def test_posing_redraws_only_the_shadow_maps_the_model_touches(gpu, shared_asset
 
 
 #: a scene file's render size, camera and sun framing Fox.gltf (about 150 units tall) at the origin
+def two_foxes(shared_assets, folder, size=(96, 64)):
+    """A scene file of two foxes (Walk, Survey, Run) and an animated box between them (no Walk)."""
+    fox = (shared_assets / "gltf" / "Fox.gltf").as_posix()
+    box = (shared_assets / "gltf" / "BoxAnimated.gltf").as_posix()
+    toml = folder / "foxes.toml"
+    toml.write_text(FOX_VIEW.replace("size = [96, 64]", f"size = [{size[0]}, {size[1]}]") + f"""[[object]]
+shape = "gltf"
+path = "{fox}"
+position = [-60.0, 0.0, 0.0]
+[[object]]
+shape = "gltf"
+path = "{box}"
+scale = 20.0
+[[object]]
+shape = "gltf"
+path = "{fox}"
+position = [60.0, 0.0, 0.0]
+""")
+    return toml
+
+
 FOX_VIEW = """
 [render]
 size = [96, 64]
@@ -486,22 +507,7 @@ def test_the_cli_poses_every_scene_file_object_that_has_the_animation(shared_ass
     from prepass.assets.scenefile import load_scene_file
     from prepass.cli import main
 
-    toml = tmp_path / "foxes.toml"
-    fox = (shared_assets / "gltf" / "Fox.gltf").as_posix()
-    box = (shared_assets / "gltf" / "BoxAnimated.gltf").as_posix()
-    toml.write_text(FOX_VIEW + f"""[[object]]
-shape = "gltf"
-path = "{fox}"
-position = [-60.0, 0.0, 0.0]
-[[object]]
-shape = "gltf"
-path = "{box}"
-scale = 20.0
-[[object]]
-shape = "gltf"
-path = "{fox}"
-position = [60.0, 0.0, 0.0]
-""")
+    toml = two_foxes(shared_assets, tmp_path)
     run = CliRunner().invoke
     import logging
 
