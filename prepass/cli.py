@@ -227,9 +227,9 @@ def _note_if_black(result, scene) -> None:
     comp = float(getattr(cam, "exposure_compensation", 0.0) or 0.0)  # (exposure = 1/(1.2·2^(EV100 − comp)))
     less = f", {comp:+g} EV of exposure_compensation" if comp else ""
     if "exposure_draws" in result.stats:  # auto-exposure ran (the camera's, or a [passes.exposure] table's)
-        click.echo(f"note: the image is nearly black (its brightest pixel is {brightest}/255): the camera meters the "
-                   f"scene (auto_exposure{less}) and finds almost no light in view: add lights, or [render] ambient",
-                   err=True)
+        click.echo(f"note: the image is nearly black (its brightest pixel is {brightest}/255): auto-exposure meters "
+                   f"the scene{' (' + less.removeprefix(', ') + ')' if less else ''} and finds almost no light in "
+                   "view: add lights, or [render] ambient", err=True)
         return
     if getattr(cam, "physical", False):
         how = (f"exposed at EV {cam.ev100 - comp:.1f}: f/{cam.aperture:g}, {shutter_text(cam.shutter)}, ISO "

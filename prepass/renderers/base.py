@@ -181,6 +181,7 @@ class Renderer:
     def set_msaa(self, samples: int) -> None:
         """Samples per pixel (1 or 4) for the renderer's multisampled passes."""
         samples = check_msaa(samples)
+        self._revalidate = True  # (as update)
         if not self.MSAA_PASSES:
             if samples != 1:
                 raise ParameterError(
@@ -206,6 +207,11 @@ class Renderer:
     def update(self, pass_name: str, **options) -> None:
         """Change options of the pass ``pass_name`` (e.g. ``update("bloom", strength=0.1)``); a
         refused call (an unknown pass or option, a value out of range) changes nothing."""
+        # the next prepare validates the frame whatever its passes report: the PostFX chain compares
+        # this frame's passes with the last prepared frame's, not with the frame validated here (found
+        # in review: a scene whose options matched the last scene's from before an update drew with
+        # the update's targets, KeyError 'bloom.down4')
+        self._revalidate = True
         if "msaa" in options and pass_name in self.LINKED_MSAA:
             msaa = options.pop("msaa")
             check_msaa(msaa, f"{pass_name} msaa")  # before anything changes (found in review)
@@ -298,8 +304,8 @@ class Renderer:
                 draws += 1
                 if first is None:
                     first = dict(ctx.stats)
-                else:
-                    ctx.stats = _redrawn_stats(first, ctx.stats)
+                else:  # (every draw's added: a third too)
+                    first = ctx.stats = _redrawn_stats(first, ctx.stats)
                 pre = meter.after_frame() if meter is not None else None
                 if pre is None:
                     break
@@ -310,6 +316,7 @@ class Renderer:
         except BaseException:
             self.data.frame_failed()
             self._prepare_failed()
+            self._revalidate = True  # (whatever failed, the next frame's targets are validated afresh)
             raise
 
     def _auto_exposure(self):

@@ -263,3 +263,18 @@ def test_render_and_passes_keys_are_checked_together(tmp_path):
     with pytest.raises(SceneFileError) as e:
         load_scene_file(str(p))
     assert e.value.key == "passes.shadow_atlas.max_tile" and "must not exceed atlas_size (512)" in str(e.value)
+
+
+def test_a_scene_after_an_update_draws_with_the_updates_targets(gpu):
+    """Renderer.update between scenes: the next scene's frame is validated whatever the last one was
+    (found in review: a scene whose overrides matched the last scene's from before the update drew
+    with the update's targets — KeyError 'bloom.down4' — and every later frame of it failed too)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.render(scene(bloom={"enabled": True, "strength": 0.3}), SIZE)
+    r.update("bloom", levels=3)
+    c = scene(bloom={"enabled": True, "strength": 0.3, "levels": 5})
+    got = r.render(c, SIZE)["color"]
+    ref = create_renderer("lightprepass", gpu=gpu)
+    ref.update("bloom", levels=3)
+    assert np.array_equal(got, ref.render(c, SIZE)["color"])
+    assert np.array_equal(r.render(c, SIZE)["color"], ref.render(c, SIZE)["color"])

@@ -336,3 +336,24 @@ def test_a_black_view_settles(gpu):
     assert res.exposure == pytest.approx(exposure_from_ev100(-6.0)) and not ae.probing
     r.render(s, SIZE)
     assert not ae.probing
+
+
+def test_a_frame_drawn_three_times_counts_every_draw(gpu):
+    """Night settings (ISO 204800, f/1, 1 s: EV100 −11) on a 10⁶ lux sun: three draws, the first two
+    far off; the frame's stats count all three draws' passes (found in review: the second was
+    dropped)."""
+    cam = camera(204800)
+    cam.aperture, cam.shutter = 1.0, 1.0
+    s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
+    s.camera = cam
+    s.add(plane((8, 8)), Material(albedo=(0.5, 0.5, 0.5), **MATTE))
+    s.add(uv_sphere(0.5, (24, 12)), Material(albedo=(0.8, 0.3, 0.2)), position=(0.4, 0.5, 0))
+    s.lights.add_directional(direction=(-0.3, -1, -0.4), intensity=1e6)
+    r = create_renderer("lightprepass", gpu=gpu)
+    res = r.render(s, SIZE)
+    assert res.stats["exposure_draws"] == 3
+    one = r.render(s, SIZE)
+    assert one.stats["exposure_draws"] == 1 and res.stats["passes"] == 3 * one.stats["passes"]
+    st = r.frame.pass_named("exposure").state()
+    lum = 0.5 * 1e6 * 0.958 / np.pi  # the floor under the sun: N·L = 1/|(−0.3, −1, −0.4)|
+    assert 15 < st["ev100"] < np.log2(lum * 8) + 0.5

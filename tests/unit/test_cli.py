@@ -1243,6 +1243,13 @@ def test_a_nearly_black_image_says_how_to_expose_it(tmp_path):
     r = invoke("render", sf, "--size", "64x36", "-o", tmp_path / "lens.png")
     assert_ok(r)
     assert "exposed at EV 15.0: [render] ev100 = 12, -3 EV of exposure_compensation" in r.stderr
+    # auto-exposure switched on by a [passes.exposure] table (the camera has none): the note says the
+    # meter found no light, not how to raise the settings it does not use
+    sf = scene_file(tmp_path, '[[object]]\nshape = "sphere"\n[camera]\nposition = [0, 2, 6]\naperture = 2.8\n'
+                    '[passes.exposure]\nenabled = true\n', "dark.toml")
+    r = invoke("render", sf, "--size", "64x36", "-o", tmp_path / "dark.png")
+    assert_ok(r)
+    assert "auto-exposure meters the scene and finds almost no light in view" in r.stderr, r.stderr
 
 
 def test_a_scene_argument_that_is_no_scene_file_says_what_scene_takes(tmp_path):

@@ -350,7 +350,8 @@ class CascadedShadowPass(RenderPass):
         for f, p, h in zip(fits, planes, hit):
             key = (f.light, f.cascade, f.grid.tobytes(), f.half_width, f.z_range, f.rotation.tobytes(),
                    opts.resolution)
-            if not opts.cache or h or self._keys.get(f.layer) != key:
+            redraw = getattr(data, "redrawing", False)  # the frame drawn again (auto-exposure): drawn
+            if (not opts.cache and not redraw) or h or self._keys.get(f.layer) != key:
                 tiles.append(Tile(res.layer_views[f.layer], (0, 0, opts.resolution, opts.resolution), f.matrix, p))
                 self._keys[f.layer] = key
                 updated.append(f.layer)
