@@ -235,6 +235,11 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         Uniform or per-axis scale. A negative one mirrors the object (its
         winding and tangents follow), 0 flattens it, as ``Scene.add`` takes
         them. Default ``1``.
+    ``positions = [[x, y, z], ...]``
+        Instead of ``position`` (not with it; not for ``gltf``): one object
+        at each point — the same shape, material, rotation and scale, one
+        mesh drawn instanced (``Scene.add_instances``) — at most
+        ``MAX_INSTANCES`` (1,000,000). Error messages count the points from 0.
     Shape parameters (only those of the object's shape are allowed):
 
     ``supershape``
@@ -508,7 +513,9 @@ _LIGHT_KEYS = {
     "spot": ("type", "color", "intensity", "direction", "position", "range", "inner_angle_deg", "outer_angle_deg",
              "shadows"),
 }
-_OBJECT_COMMON = ("shape", "position", "rotation_deg", "scale", "material")
+_OBJECT_COMMON = ("shape", "position", "positions", "rotation_deg", "scale", "material")
+#: the most objects one [[object]]'s ``positions`` places
+MAX_INSTANCES = 1_000_000
 _SHAPE_KEYS = {
     "supershape": ("r1", "r2", "preset", "segments"),
     "sphere": ("radius", "segments"),
@@ -1285,6 +1292,29 @@ class _Builder:
                                  if "shadow_kind" in t else "cube")
         return ltype, kp, kw
 
+    def points(self, t: dict, kp: tuple, lim: float) -> np.ndarray:
+        """An object's ``positions``: (N, 3) float64, each point checked as ``position`` is."""
+        pk = kp + ("positions",)
+        if "position" in t:
+            self.fail(pk, "and 'position' are exclusive: give one point (position) or many (positions)")
+        if t["shape"] == "gltf":
+            self.fail(pk, "is not for gltf objects (one [[object]] per placed model; its file is loaded once)")
+        v = t["positions"]
+        if not isinstance(v, list) or not v:
+            self.fail(pk, f"must be a non-empty list of [x, y, z] points, got {_kind(v)} {_show(v)}")
+        if len(v) > MAX_INSTANCES:
+            self.fail(pk, f"places at most {MAX_INSTANCES:,} objects, got {len(v):,} points")
+        try:  # the common case at numpy's speed; anything odd is found point by point, at its index
+            a = np.array(v, dtype=np.float64)
+            ok = (a.ndim == 2 and a.shape[1] == 3 and np.isfinite(a).all() and (np.abs(a) < lim).all()
+                  and not any(isinstance(x, bool) for p in v for x in p))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            a = np.array([self.vector(p, pk + (i,), lo=-lim, hi=lim, lo_open=True, hi_open=True)
+                          for i, p in enumerate(v)], np.float64)
+        return a
+
     def object(self, t: dict, kp: tuple) -> dict:
         shape = self.choice(self.require(t, kp, "shape", f" (one of {', '.join(map(repr, SHAPES))})"),
                             kp + ("shape",), SHAPES, "shape")
@@ -1300,6 +1330,8 @@ class _Builder:
         lim = OBJECT_LIMIT
         spec["position"] = (self.vector(t["position"], kp + ("position",), lo=-lim, hi=lim, lo_open=True, hi_open=True)
                             if "position" in t else (0.0, 0.0, 0.0))
+        if "positions" in t:
+            spec["positions"] = self.points(t, kp, lim)
         spec["rotation_deg"] = (self.vector(t["rotation_deg"], kp + ("rotation_deg",))
                                 if "rotation_deg" in t else (0.0, 0.0, 0.0))
         if "scale" in t:
@@ -1542,10 +1574,18 @@ class _Builder:
         except ParameterError as e:
             self.attribute(e, kp + ("material",), _MATERIAL_KEYS)
         try:
-            scene.add(mesh, material, position=spec["position"], rotation_deg=spec["rotation_deg"],
-                      scale=spec["scale"])
+            if "positions" in spec:  # one instanced run of this mesh and material
+                from ..scene.scene import euler_xyz_quaternion
+
+                sc = np.broadcast_to(np.asarray(spec["scale"], np.float64), (3,))
+                scene.add_instances(mesh, material=material, translations=spec["positions"],
+                                    rotations=euler_xyz_quaternion(np.asarray(spec["rotation_deg"], np.float64)),
+                                    scales=sc)  # (one row each: every instance's)
+            else:
+                scene.add(mesh, material, position=spec["position"], rotation_deg=spec["rotation_deg"],
+                          scale=spec["scale"])
         except ParameterError as e:
-            self.attribute(e, kp, ("position", "rotation_deg", "scale"))
+            self.attribute(e, kp, ("position", "positions", "rotation_deg", "scale"))
 
     @staticmethod
     def make_mesh(shape: str, args: dict):

@@ -169,3 +169,66 @@ def test_a_scene_files_particle_sprite_texture(gpu, tmp_path):
         assert e.key == "particles[0].texture" and "does not exist" in str(e)
     else:
         raise AssertionError("a missing sprite file was accepted")
+
+
+POINTS = """
+[render]
+size = [96, 64]
+ambient = [0.2, 0.2, 0.2]
+[camera]
+position = [0, 3, 6]
+target = [0, 0, 0]
+[[light]]
+type = "directional"
+direction = [0.2, -1, -0.3]
+intensity = 3
+[[object]]
+shape = "plane"
+size = [8, 8]
+"""
+
+
+def test_an_objects_positions_place_instances(gpu):
+    """[[object]] positions: one object at each point (the same shape, material, rotation and scale),
+    drawn as the same objects written one table each and as Scene.add_instances."""
+    box_t = 'shape = "box"\nsize = [0.5, 0.3, 0.4]\nrotation_deg = [0, 30, 10]\nscale = [1, 2, 1]\n' \
+            'material = { albedo = [0.8, 0.3, 0.2] }\n'
+    pts = [(-1.5, 0.3, 0.0), (0.0, 0.3, -1.0), (1.5, 0.3, 0.5)]
+    many = parse_scene_text(POINTS + "[[object]]\n" + box_t + f"positions = {[list(p) for p in pts]}\n")
+    one_each = parse_scene_text(POINTS + "".join(f"[[object]]\n{box_t}position = {list(p)}\n" for p in pts))
+    assert many.scene.object_count == one_each.scene.object_count == 4
+    api = Scene(ambient=(0.2, 0.2, 0.2))
+    api.camera = Camera(position=(0, 3, 6), target=(0, 0, 0))
+    api.lights.add_directional((0.2, -1, -0.3), (1, 1, 1), 3.0)
+    api.add(plane((8, 8)), Material())
+    from prepass.scene.scene import euler_xyz_quaternion
+
+    api.add_instances(box((0.5, 0.3, 0.4)), material=Material(albedo=(0.8, 0.3, 0.2)), translations=pts,
+                      rotations=euler_xyz_quaternion(np.array([0.0, 30.0, 10.0])), scales=(1.0, 2.0, 1.0))
+    for name in ("lightprepass", "forward"):
+        a = create_renderer(name, gpu=gpu).render(many.scene, (96, 64))["color"]
+        assert np.array_equal(a, create_renderer(name, gpu=gpu).render(one_each.scene, (96, 64))["color"]), name
+        assert np.array_equal(a, create_renderer(name, gpu=gpu).render(api, (96, 64))["color"]), name
+    from prepass.errors import SceneFileError
+
+    for extra, key, message in (
+            ("positions = [[0, 0, 0]]\nposition = [1, 0, 0]\n", "object[1].positions", "'position' are exclusive"),
+            ("positions = []\n", "object[1].positions", "non-empty list"),
+            ("positions = [[0, 0, 0], [1, 2]]\n", "object[1].positions[1]", "must have 3 numbers"),
+            ("positions = [[0, 0, 0], [1, true, 2]]\n", "object[1].positions[1]", "contains a boolean true"),
+            ("positions = [[0, 0, 0], [1, 'a', 2]]\n", "object[1].positions[1]", 'contains a string "a"'),
+            ("positions = [[0, 0, 1e300]]\n", "object[1].positions[0]", "fit a 32-bit float"),
+            ("positions = 3\n", "object[1].positions", "non-empty list of [x, y, z] points"),
+    ):
+        try:
+            parse_scene_text(POINTS + "[[object]]\n" + box_t + extra)
+        except SceneFileError as e:
+            assert e.key == key and message in str(e), (extra, str(e))
+        else:
+            raise AssertionError(f"accepted {extra!r}")
+    try:
+        parse_scene_text(POINTS + '[[object]]\nshape = "gltf"\npath = "x.glb"\npositions = [[0, 0, 0]]\n')
+    except SceneFileError as e:
+        assert e.key == "object[1].positions" and "not for gltf objects" in str(e)
+    else:
+        raise AssertionError("accepted positions on a gltf object")
