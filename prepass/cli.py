@@ -492,7 +492,14 @@ def _apply_pass_flags(scene, values) -> None:
         if option.strip() in table.get(name.strip(), {}):
             raise ParameterError(f"--pass {name.strip()}.{option.strip()} is given twice: give it once")
         table.setdefault(name.strip(), {})[option.strip()] = value
-    apply_pass_options(scene, check_pass_options(table, "--pass"))
+    try:
+        options = check_pass_options(table, "--pass")
+    except ParameterError as e:  # an array written without its brackets reads as a string
+        bare = [f"{n}.{o}" for n, opts in table.items() for o, v in opts.items() if isinstance(v, str) and "," in v]
+        if bare:
+            raise ParameterError(f"{e} (an array is written in brackets: --pass '{bare[0]}=[1.1, 1.0, 0.9]')") from None
+        raise
+    apply_pass_options(scene, options)
 
 
 def _camera_number(value, flag):

@@ -446,6 +446,18 @@ _TOP_KEYS = ("render", "camera", "camera_model", "light", "object", "particles",
 _PASS_TABLES = ("exposure", "dof", "motion_blur", "bloom", "tonemap", "csm", "shadow_atlas", "ssao", "ssgi")
 
 
+#: the [render] keys that set a pass option, by pass and option (shadow_options, screen_space_options)
+_RENDER_SHORTCUTS = {
+    "csm": {"enabled": "shadows", "pcf_radius": "shadow_pcf", "cascades": "cascades", "resolution": "cascade_resolution",
+            "cascade_lambda": "cascade_lambda", "max_distance": "shadow_distance", "blend": "cascade_blend"},
+    "shadow_atlas": {"enabled": "shadows", "atlas_size": "shadow_atlas", "update_budget": "shadow_budget",
+                     "pcf_radius": "shadow_pcf"},
+    **{p: {"enabled": p, **{o: f"{p}_{o}" for o in ("radius", "falloff", "slices", "steps", "resolution")},
+           ("power" if p == "ssao" else "strength"): f"{p}_{'power' if p == 'ssao' else 'strength'}"}
+       for p in ("ssao", "ssgi")},
+}
+
+
 def _pass_options_class(name: str):
     from ..passes.postfx import AutoExposureOptions, BloomOptions, DepthOfFieldOptions, MotionBlurOptions, ToneMapOptions
     from ..passes.shadows.atlas import AtlasOptions
@@ -1003,8 +1015,9 @@ class _Builder:
             shortcut = (shadows if name in ("csm", "shadow_atlas") else ssao).setdefault(name, {})
             twice = sorted(set(shortcut) & set(passes.get(name, {})))
             if twice:
-                self.fail(("passes", name, twice[0]), f"is also set by a [render] key (the same {name} option): give "
-                                                      "it once")
+                key = _RENDER_SHORTCUTS[name].get(twice[0], "key")
+                self.fail(("passes", name, twice[0]), f"is also set by [render] {key} (line "
+                                                      f"{self.loc.line(('render', key))}): give it once")
             given = passes.pop(name, {})
             shortcut.update(given)
             if given:  # the two together, as the pass will check them (found in review: [render]
@@ -1130,6 +1143,8 @@ class _Builder:
             try:
                 dataclasses.replace(cls(), **kw).validate()
             except ParameterError as e:
+                if "None" in str(e):  # (a file or a flag cannot write None: it is the key left out)
+                    e = ParameterError(f"{e} — None is that option's default: leave the key out for it")
                 self.attribute(e, pk, list(kw))
             except (TypeError, ValueError) as e:  # a value of a kind the check did not expect
                 self.attribute(ParameterError(f"{name}: {e}"), pk, list(kw))

@@ -243,8 +243,9 @@ def test_emissive_under_auto_exposure_is_radiance_of_the_settings_exposure(gpu):
         assert abs(manual["exposed"][centre][0] - e) < 2e-3 * e
         scene.camera.auto_exposure = True
         auto = create_renderer("lightprepass", gpu).render(scene, SIZE, ("hdr", "exposed"))
-        assert abs(auto["hdr"][centre][0] - e / auto.exposure) < 2e-3 * e / auto.exposure  # e / exposure(settings)
-        assert auto.exposure == manual.exposure
+        # e / exposure(settings), whatever exposure the frame is written at (docs/postfx-exposure.md)
+        assert manual.exposure == scene.exposure
+        assert abs(auto["hdr"][centre][0] - e / scene.exposure) < 2e-3 * e / scene.exposure
         assert abs(auto["exposed"][centre][0] - 1 / 9.6) < 2e-3, (iso, auto["exposed"][centre])
 
 

@@ -185,10 +185,10 @@ def test_an_option_given_by_render_and_passes_is_refused(tmp_path):
     text = SCENE.replace("[render]\n", "[render]\nshadow_pcf = 1\nssao_radius = 0.3\n")
     p = tmp_path / "s.toml"
     p.write_text(text + "[passes.csm]\npcf_radius = 2\n")
-    with pytest.raises(SceneFileError, match="passes.csm.pcf_radius: is also set by a \\[render\\] key"):
+    with pytest.raises(SceneFileError, match=r"passes.csm.pcf_radius: is also set by \[render\] shadow_pcf \(line 2\)"):
         load_scene_file(str(p))
     p.write_text(text + "[passes.ssao]\nradius = 0.3\n")
-    with pytest.raises(SceneFileError, match="passes.ssao.radius: is also set by a \\[render\\] key"):
+    with pytest.raises(SceneFileError, match=r"passes.ssao.radius: is also set by \[render\] ssao_radius \(line 3\)"):
         load_scene_file(str(p))
     p.write_text(text + "[passes.csm]\ndepth_bias = 2.0\n[passes.ssao]\nfalloff = 0.5\n")  # other options: merged
     sf = load_scene_file(str(p))

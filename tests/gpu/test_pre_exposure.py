@@ -127,41 +127,67 @@ def test_a_sequence_is_pre_exposed_with_the_last_frames_metering(gpu):
     assert sky[py, px] == pytest.approx(glow, rel=3e-3)
 
 
-def test_a_scene_that_falls_dark_at_once_is_found_again(gpu):
-    """A frame that follows another and meters nothing (a sunlit card dimmed 2²³ times: under the
-    last frame's exposure it flushes to 0) has the next one written at the meter's darkest exposure:
-    the meter sees the scene again and adapts towards it instead of holding for good."""
-    r = create_renderer("lightprepass", gpu=gpu)
+def _card(lux):
     cam = camera(100)
     s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
     s.camera = cam
     s.add(plane((40, 40)), Material(albedo=(0.18,) * 3, **MATTE), rotation_deg=(90, 0, 0))
     cam.position, cam.target = (0, 0, 3), (0, 0, 0)
-    s.lights.add_directional(direction=(0, 0, -1), intensity=2e6)
+    s.lights.add_directional(direction=(0, 0, -1), intensity=lux)
+    return s
+
+
+def _adapts(r, s, ev, target, frames=6):
+    """``frames`` more frames of ``s``, each metering the whole card at ``target`` and adapting one
+    1/24 s step from ``ev`` at speed 2."""
+    ae = r.frame.pass_named("exposure")
+    for _ in range(frames):
+        r.render(s, SIZE)
+        st = ae.state()
+        assert st["count"] == SIZE[0] * SIZE[1] and not ae.probing
+        # (the first written 13 EV over the dim card: its values in fp16's subnormals, 0.01 EV off)
+        assert st["target_ev100"] == pytest.approx(target, abs=0.02)
+        ev = ev + (st["target_ev100"] - ev) * (1 - np.exp(-2 / 24))
+        assert st["ev100"] == pytest.approx(ev, abs=2e-3)
+
+
+def test_a_scene_that_falls_dark_at_once_is_metered_at_once(gpu):
+    """A sunlit card dimmed 2²³ times between two frames: the next frame is written within the
+    range the meter sees (at most seen_limit_ev, EV 8.5), so it meters the whole dim card at its
+    target and adapts by exactly one step, and so does every frame after (found in review: written
+    at the adapted EV, 20 EV over the scene, every other frame metered nothing and held, the others
+    1.3 EV off)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = _card(2e6)
     ae = r.frame.pass_named("exposure")
     r.render(s, SIZE)
     bright = ae.state()["ev100"]
     assert bright == pytest.approx(np.log2(0.18 * 2e6 / np.pi * 8), abs=2e-3)  # 19.8
-    s.lights.directional["intensity"][:] = 2e6 / 2**23  # 0.014 cd/m²: 1.3·10⁻⁸ under the last exposure
+    s.lights.directional["intensity"][:] = 2e6 / 2**23  # 0.014 cd/m²
+    _adapts(r, s, bright, bright - 23)
+
+
+def test_a_scene_that_falls_out_of_sight_is_found_again(gpu):
+    """A card so bright (EV 23) that its frames are written at target − 10 EV for its highlights,
+    dimmed 2³²·³ times to 2·10⁻⁴ cd/m²: under that exposure it flushes to 0 and the frame meters
+    nothing; the next one is written at the meter's darkest exposure, meters it, and adaptation goes
+    on instead of holding for good."""
+    lux = 2**23 / 8 * np.pi / 0.18
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = _card(lux)
+    ae = r.frame.pass_named("exposure")
+    r.render(s, SIZE)
+    bright = ae.state()["ev100"]
+    assert bright == pytest.approx(23.0, abs=2e-3)
+    s.lights.directional["intensity"][:] = 2e-4 * np.pi / 0.18
     r.render(s, SIZE)
     assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(bright, abs=1e-4)  # held
+    assert ae.probing
     res = r.render(s, SIZE)
     assert res.exposure == pytest.approx(exposure_from_ev100(-6.0), rel=1e-9)  # the meter's darkest
     st = ae.state()
-    assert st["count"] == SIZE[0] * SIZE[1]
-    assert st["target_ev100"] == pytest.approx(bright - 23, abs=2e-3)
-    assert st["ev100"] < bright - 1.0
-    # every next frame is written within reach of what the last one metered: each meters the whole
-    # card at its target and adapts by exactly one step (found in review: written at the adapted EV,
-    # 20 EV over the scene, every other frame metered nothing and held, the others 1.3 EV off)
-    ev = st["ev100"]
-    for _ in range(6):
-        r.render(s, SIZE)
-        st = ae.state()
-        assert st["count"] == SIZE[0] * SIZE[1] and not ae.probing
-        assert st["target_ev100"] == pytest.approx(bright - 23, abs=2e-3)
-        ev = ev + (st["target_ev100"] - ev) * (1 - np.exp(-2 / 24))
-        assert st["ev100"] == pytest.approx(ev, abs=2e-3)
+    assert st["count"] == SIZE[0] * SIZE[1] and st["target_ev100"] == pytest.approx(-6.0, abs=1e-4)  # (clamped)
+    _adapts(r, s, st["ev100"], -6.0)
 
 
 def test_a_black_first_frame_holds_the_settings(gpu):
@@ -357,3 +383,25 @@ def test_a_frame_drawn_three_times_counts_every_draw(gpu):
     st = r.frame.pass_named("exposure").state()
     lum = 0.5 * 1e6 * 0.958 / np.pi  # the floor under the sun: N·L = 1/|(−0.3, −1, −0.4)|
     assert 15 < st["ev100"] < np.log2(lum * 8) + 0.5
+
+
+def test_bright_emitters_in_a_dim_scene_meter_the_same_at_bright_settings(gpu):
+    """A dim scene with emitters ~20 EV brighter than it (a 10⁴ cd/m² patch) under settings for a
+    bright day (f/22, 1/500 s: EV100 17.9): the first draw is written at most at seen_limit_ev, so
+    the meter sees the dim floor as well as the emitters and lands where settings near the scene
+    land (found by a user's journey: written at the settings, the floor flushed to 0, only the
+    emitters were metered — EV 14.1 instead of −3.6 — within 6 EV, so no redraw: a black picture)."""
+    got = {}
+    for name, (ap, sh, iso) in {"bright day": (22.0, 1 / 500, 100), "near": (4.0, 1 / 8, 204800)}.items():
+        cam = camera(iso)
+        cam.aperture, cam.shutter = ap, sh
+        r = create_renderer("lightprepass", gpu=gpu)
+        res = r.render(dim_scene(cam, patch=1e4), SIZE, ("exposed",))
+        got[name] = r.frame.pass_named("exposure").state(), res
+    (a, ra), (b, rb) = got["bright day"], got["near"]
+    assert a["count"] == b["count"] > 3000
+    # (the emitter saturates fp16 in both — 65504 over a pre-exposure 0.5 EV apart: 0.02 EV of metering)
+    assert a["ev100"] == pytest.approx(b["ev100"], abs=0.03) and a["ev100"] < 0
+    lit = np.ones(SIZE[::-1], bool)
+    lit[24:40, 15:32] = False  # not the emitter
+    np.testing.assert_allclose(ra["exposed"][lit], rb["exposed"][lit], rtol=0.025, atol=2e-5)

@@ -1312,7 +1312,9 @@ def test_pass_flags_set_the_scenes_pass_options(tmp_path):
                           ("bloom.thresh=1", "unknown key 'thresh' in the bloom pass's options; allowed keys: enabled"),
                           ("tonemap.gain=[1, 2]", "--pass tonemap.gain: tonemap gain must be three numbers"),
                           ("dof.msaa=4", "--pass dof.msaa: unknown key 'msaa'"),
-                          ("ssao.resolution=quarter", "--pass ssao.resolution: ssao resolution must be one of")):
+                          ("ssao.resolution=quarter", "--pass ssao.resolution: ssao resolution must be one of"),
+                          ("tonemap.gain=1.1,1,0.9", "(an array is written in brackets: --pass 'tonemap.gain=[1.1"),
+                          ("dof.enabled=None", "None is that option's default: leave the key out for it")):
         res = CliRunner().invoke(main, ["render", "--size", "32x32", "-o", str(bad), "--pass", flag])
         assert res.exit_code == 2 and message in res.stderr, (flag, res.stderr)
         assert not bad.exists()
