@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from ..scene.particles import Particles
+from ..scene.particles import Particles, validate_systems
 from ..frame.resources import Target
 from ..gpu.buffers import DynamicBuffer
 from .common import ADDITIVE, bind_group_layout, pipeline_layout, render_pipeline
@@ -107,7 +107,7 @@ class ParticlePass(PostFXPass):
             if not isinstance(p, Particles):
                 raise ParameterError(f"scene.particles[{i}] must be a Particles system (made by scene.add_particles), "
                                      f"got {type(p).__name__}")
-            p.validate()
+        validate_systems(systems)  # every system's validate, in one numpy pass per field
         self._systems = [p for p in systems if p.count]
         return super().prepare(scene, data)
 

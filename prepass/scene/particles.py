@@ -155,3 +155,77 @@ class Particles:
         out[:, 4:7] = self.color
         out[:, 7] = self.alpha
         return out if order is None else out[order]
+
+
+_F32_MAX = float(np.finfo(np.float32).max)
+_ARRAY_FIELDS = (("color", 3, 0.0, HDR_MAX), ("size", 1, 0.0, MAX_POINT_SIZE), ("alpha", 1, 0.0, 1.0))
+_SCALARS = (("size_min", 0.0, MAX_POINT_SIZE), ("size_max", 0.0, MAX_POINT_SIZE),
+            ("fade_threshold", 0.0, MAX_POINT_SIZE), ("soft_distance", 0.0, 1e6))
+
+
+def _plain(x) -> bool:
+    """A Python or numpy real number that is no bool."""
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+
+
+def _plain_in(x, lo: float, hi: float) -> bool:
+    return _plain(x) and lo <= float(x) <= hi  # (NaN compares False)
+
+
+def _numeric(a) -> bool:
+    return isinstance(a, np.ndarray) and a.dtype.kind in "fiu"
+
+
+def validate_systems(systems) -> None:
+    """``Particles.validate`` of every system in ``systems``, their arrays checked in one numpy pass
+    per field instead of a dozen small ones per system (found by profiling 200 systems of 50
+    particles: 12 ms of a frame in validation, DESIGN's "no per-object work per frame"). Only the
+    plainest forms — numeric arrays of the right shapes, plain numbers — are taken this way; any
+    other form, and any value out of range, goes through each system's own ``validate``, which
+    accepts exactly what it accepts and names the system and the field."""
+    if not _all_plainly_valid(systems):
+        for p in systems:
+            p.validate()
+
+
+def _all_plainly_valid(systems) -> bool:
+    """Whether every system is valid by the fast checks (False: let ``validate`` decide)."""
+    positions, fields = [], {name: [] for name, *_ in _ARRAY_FIELDS}
+    for p in systems:
+        q = p.positions
+        if not (isinstance(p.name, str) and _numeric(q) and q.ndim == 2 and q.shape[1] == 3):
+            return False
+        n = len(q)
+        positions.append(q.reshape(-1))
+        for name, width, lo, hi in _ARRAY_FIELDS:
+            v = getattr(p, name)
+            if _numeric(v):
+                if v.shape not in (((width,), (n, width)) if width > 1 else ((), (n,))):
+                    return False
+                fields[name].append(v.reshape(-1))
+            elif width == 1:
+                if not _plain_in(v, lo, hi):
+                    return False
+            elif not (isinstance(v, tuple) and len(v) == width and all(_plain_in(x, lo, hi) for x in v)):
+                return False
+        att = p.attenuation
+        if not (isinstance(att, tuple) and len(att) == 3 and all(_plain_in(x, 0.0, _F32_MAX) for x in att)
+                and any(float(x) > 0 for x in att)):
+            return False
+        if not all(_plain_in(getattr(p, name), lo, hi) for name, lo, hi in _SCALARS):
+            return False
+        if float(p.size_min) > float(p.size_max):
+            return False
+        if not (isinstance(p.blend, str) and p.blend in BLEND_MODES) or not (
+                p.texture is None or isinstance(p.texture, Texture)):
+            return False
+    if positions:
+        a = np.concatenate(positions)
+        if a.size and not (np.isfinite(a).all() and np.abs(a).max() <= _F32_MAX):
+            return False
+    for name, width, lo, hi in _ARRAY_FIELDS:
+        if fields[name]:
+            a = np.concatenate(fields[name])
+            if a.size and not (np.isfinite(a).all() and a.min() >= lo and a.max() <= hi):
+                return False
+    return True
