@@ -492,14 +492,24 @@ def _apply_pass_flags(scene, values) -> None:
         if option.strip() in table.get(name.strip(), {}):
             raise ParameterError(f"--pass {name.strip()}.{option.strip()} is given twice: give it once")
         table.setdefault(name.strip(), {})[option.strip()] = value
-    try:
-        options = check_pass_options(table, "--pass")
-    except ParameterError as e:  # an array written without its brackets reads as a string
-        bare = [f"{n}.{o}" for n, opts in table.items() for o, v in opts.items() if isinstance(v, str) and "," in v]
-        if bare:
-            raise ParameterError(f"{e} (an array is written in brackets: --pass '{bare[0]}=[1.1, 1.0, 0.9]')") from None
-        raise
-    apply_pass_options(scene, options)
+    for name, opts in table.items():  # an array written without its brackets reads as a string
+        fields = _pass_fields(name)
+        for option, value in opts.items():
+            if isinstance(value, str) and "," in value and isinstance(fields.get(option), tuple):
+                raise ParameterError(f"--pass {name}.{option}: {value!r} is not an array: write it in brackets, "
+                                     f"--pass '{name}.{option}=[{value}]'")
+    apply_pass_options(scene, check_pass_options(table, "--pass"))
+
+
+def _pass_fields(name: str) -> dict:
+    """{option: default} of the pass ``name``'s options ({} for a name that is not a pass)."""
+    import dataclasses
+
+    from .assets.scenefile import _PASS_TABLES, _pass_options_class
+
+    if name not in _PASS_TABLES:
+        return {}
+    return {f.name: f.default for f in dataclasses.fields(_pass_options_class(name))}
 
 
 def _camera_number(value, flag):

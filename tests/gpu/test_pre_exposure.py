@@ -145,33 +145,38 @@ def _adapts(r, s, ev, target, frames=6):
         r.render(s, SIZE)
         st = ae.state()
         assert st["count"] == SIZE[0] * SIZE[1] and not ae.probing
-        # (the first written 13 EV over the dim card: its values in fp16's subnormals, 0.01 EV off)
-        assert st["target_ev100"] == pytest.approx(target, abs=0.02)
+        assert st["target_ev100"] == pytest.approx(target, abs=2e-3)
         ev = ev + (st["target_ev100"] - ev) * (1 - np.exp(-2 / 24))
         assert st["ev100"] == pytest.approx(ev, abs=2e-3)
 
 
-def test_a_scene_that_falls_dark_at_once_is_metered_at_once(gpu):
-    """A sunlit card dimmed 2²³ times between two frames: the next frame is written within the
-    range the meter sees (at most seen_limit_ev, EV 8.5), so it meters the whole dim card at its
-    target and adapts by exactly one step, and so does every frame after (found in review: written
-    at the adapted EV, 20 EV over the scene, every other frame metered nothing and held, the others
-    1.3 EV off)."""
+def test_a_scene_that_falls_dark_at_once_is_found_again(gpu):
+    """A sunlit card dimmed 2²³ times between two frames: under the last frame's exposure it flushes
+    to 0 and that frame meters nothing (held); the next is written at the meter's darkest exposure
+    and meters the whole card, and every frame after is written within reach of what the last one
+    metered: each meters the card at its target and adapts by exactly one step (found in review:
+    written at the adapted EV, 20 EV over the scene, every other frame metered nothing and held,
+    the others 1.3 EV off)."""
     r = create_renderer("lightprepass", gpu=gpu)
     s = _card(2e6)
     ae = r.frame.pass_named("exposure")
     r.render(s, SIZE)
     bright = ae.state()["ev100"]
     assert bright == pytest.approx(np.log2(0.18 * 2e6 / np.pi * 8), abs=2e-3)  # 19.8
-    s.lights.directional["intensity"][:] = 2e6 / 2**23  # 0.014 cd/m²
-    _adapts(r, s, bright, bright - 23)
+    s.lights.directional["intensity"][:] = 2e6 / 2**23  # 0.014 cd/m²: 1.3·10⁻⁸ under the last exposure
+    r.render(s, SIZE)
+    assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(bright, abs=1e-4) and ae.probing
+    res = r.render(s, SIZE)
+    assert res.exposure == pytest.approx(exposure_from_ev100(-6.0), rel=1e-9)  # the meter's darkest
+    st = ae.state()
+    assert st["count"] == SIZE[0] * SIZE[1] and st["target_ev100"] == pytest.approx(bright - 23, abs=2e-3)
+    _adapts(r, s, st["ev100"], bright - 23)
 
 
 def test_a_scene_that_falls_out_of_sight_is_found_again(gpu):
-    """A card so bright (EV 23) that its frames are written at target − 10 EV for its highlights,
-    dimmed 2³²·³ times to 2·10⁻⁴ cd/m²: under that exposure it flushes to 0 and the frame meters
-    nothing; the next one is written at the meter's darkest exposure, meters it, and adaptation goes
-    on instead of holding for good."""
+    """A card at EV 23 dimmed 2³²·³ times to 2·10⁻⁴ cd/m² (below the meter's darkest target): the
+    frame after meters nothing, the next, at the meter's darkest exposure, meters the card at the
+    clamped target, and adaptation goes on instead of holding for good."""
     lux = 2**23 / 8 * np.pi / 0.18
     r = create_renderer("lightprepass", gpu=gpu)
     s = _card(lux)
@@ -191,13 +196,17 @@ def test_a_scene_that_falls_out_of_sight_is_found_again(gpu):
 
 
 def test_a_black_first_frame_holds_the_settings(gpu):
-    """A first frame that meters nothing is drawn again at the meter's darkest exposure; still
-    nothing (a black scene) holds the settings' EV as before. At settings already that dark: once."""
-    for iso, draws in ((100, 2), (204800, 1)):
+    """A first frame that meters nothing holds the settings' EV: drawn once, as it was written where
+    it sees every pixel the meter meters (at most seen_limit_ev) — at sunny-16 settings and at
+    settings darker than the meter's darkest alike; with min_luminance 0 (no exposure holds every
+    pixel) it is drawn again at the meter's darkest, and still holds."""
+    for iso, draws in ((100, 1), (204800, 1), ("min_luminance 0", 2)):
         r = create_renderer("lightprepass", gpu=gpu)
-        cam = camera(iso)
+        cam = camera(iso if iso != "min_luminance 0" else 100)
         if iso == 204800:
             cam.aperture, cam.shutter = 1.0, 30.0  # EV100 ≈ −15.9, below the meter's −6
+        if iso == "min_luminance 0":
+            r.update("exposure", min_luminance=0.0)
         s = dim_scene(cam, intensity=0.0, patch=0.0)
         res = r.render(s, SIZE)
         st = r.frame.pass_named("exposure").state()
@@ -405,3 +414,24 @@ def test_bright_emitters_in_a_dim_scene_meter_the_same_at_bright_settings(gpu):
     lit = np.ones(SIZE[::-1], bool)
     lit[24:40, 15:32] = False  # not the emitter
     np.testing.assert_allclose(ra["exposed"][lit], rb["exposed"][lit], rtol=0.025, atol=2e-5)
+
+
+def test_a_daylight_sequence_keeps_its_highlights(gpu):
+    """Only a first frame is held to the seen limit: a sunlit card (EV 15.5) with a 10⁸ cd/m² emitter
+    under sunny-16 settings is written at EV 8.45 first (the emitter clipped at 65504 over that
+    exposure, 2.7·10⁷ cd/m²), then at the EV it adapted to, where the emitter's radiance fits whole
+    (found in review: every frame held at the limit had lost ~7 EV of highlights and bloom)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = _card(1e5)
+    s.add(box((0.6, 0.6, 0.05)), Material(albedo=(0, 0, 0), **MATTE, emissive=(1e8 * s.exposure,) * 3),
+          position=(0.0, 0.0, 0.1))
+    ae = r.frame.pass_named("exposure")
+    first = r.render(s, SIZE, ("hdr",))
+    assert first.stats["exposure_draws"] == 1
+    assert np.log2(1 / (1.2 * first.exposure)) == pytest.approx(ae.seen_limit_ev(), abs=1e-9)
+    assert first["hdr"].max() == pytest.approx(65504 / first.exposure, rel=1e-3)  # clipped
+    adapted = ae.state()["ev100"]
+    assert adapted > np.log2(0.18 * 1e5 / np.pi * 8)  # the card's 15.5, and the emitter
+    second = r.render(s, SIZE, ("hdr",))
+    assert second.exposure == pytest.approx(exposure_from_ev100(adapted), rel=1e-9)
+    assert second["hdr"].max() == pytest.approx(1e8, rel=2e-3)  # whole

@@ -1313,8 +1313,12 @@ def test_pass_flags_set_the_scenes_pass_options(tmp_path):
                           ("tonemap.gain=[1, 2]", "--pass tonemap.gain: tonemap gain must be three numbers"),
                           ("dof.msaa=4", "--pass dof.msaa: unknown key 'msaa'"),
                           ("ssao.resolution=quarter", "--pass ssao.resolution: ssao resolution must be one of"),
-                          ("tonemap.gain=1.1,1,0.9", "(an array is written in brackets: --pass 'tonemap.gain=[1.1"),
-                          ("dof.enabled=None", "None is that option's default: leave the key out for it")):
+                          ("tonemap.gain=1.1,1,0.9", "--pass tonemap.gain: '1.1,1,0.9' is not an array: write it in "
+                                                     "brackets, --pass 'tonemap.gain=[1.1,1,0.9]'"),
+                          ("bloom.strength=0.1,0.2", "--pass bloom.strength: bloom strength must be a number"),
+                          ("dof.enabled=None", "--pass dof.enabled: None is given by leaving the option out (its "
+                                               "default: the camera decides)"),
+                          ("csm.resolution=None", "--pass csm.resolution: resolution must be an integer in 64..8192")):
         res = CliRunner().invoke(main, ["render", "--size", "32x32", "-o", str(bad), "--pass", flag])
         assert res.exit_code == 2 and message in res.stderr, (flag, res.stderr)
         assert not bad.exists()

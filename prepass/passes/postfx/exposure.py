@@ -13,19 +13,17 @@ later pass (bloom's threshold, the EXR output) sees the auto-exposed image.
 **Pre-exposure** (Frostbite's, Filament's and Unreal's way; ``pre_exposure`` and ``after_frame``,
 called by the renderer around each frame): the fp16 targets keep ~30 EV of range, so an image
 pre-exposed with the camera's *settings* far off the scene loses its precision or flushes to 0
-before the meter sees it (a 0.003 cd light under ISO 100 settings metered nothing). Every frame is
-therefore written at most at ``seen_limit_ev`` (EV 8.5 at the defaults: there a pixel at
-``min_luminance`` is still 4 × fp16's smallest value, so the meter sees every pixel it meters —
-found by a user's journey: written at sunny-16 settings, a dim floor flushed to 0 and only its
-emitters were metered). A frame that follows another is written at the exposure the last frame
-adapted to, within [target − 10, target + 6] EV of what it metered; the first frame of a shot (or
-after a cut, ``reset``) at the settings' exposure (or the limit) and, when its meter lands more
-than 6 EV below or 10 EV above that — or meters nothing — is drawn again with the exposure it
-metered (the meter's darkest, ``min_ev100``, when it metered nothing), at most three draws. A
-scene brighter than the limit + 10 EV is written at its target − 10 EV, for its highlights; a
-frame that follows such a one and meters nothing (the scene fell ~30 EV at once) has the next one
-written at the meter's darkest exposure, so the meter finds it again. Emissive materials and
-particles keep their unit, the settings' exposure (the view's emission scale, lib/view.wgsl).
+before the meter sees it (a 0.003 cd light under ISO 100 settings metered nothing). A frame that
+follows another is therefore written at the exposure the last frame adapted to, within [target −
+10, target + 6] EV of what it metered; the first frame of a shot (or after a cut, ``reset``) at the
+settings' EV or ``seen_limit_ev``, whichever is lower (EV 8.45 at the defaults: there a pixel at
+``min_luminance`` is still 4 × fp16's smallest value, so the meter sees every pixel it meters), and
+when its meter lands more than 6 EV below or 10 EV above that — or meters nothing while it could
+have missed something — it is drawn again with the exposure it metered (the meter's darkest,
+``min_ev100``, when it metered nothing), at most three draws. A frame that follows another and
+meters nothing (the scene fell ~20 EV at once) has the next one written at the meter's darkest
+exposure, so the meter finds it again. Emissive materials and particles keep their unit, the
+settings' exposure (the view's emission scale, lib/view.wgsl).
 
 The state (adapted EV100, this frame's average, the correction) lives on the GPU across frames;
 ``state()`` reads it back, ``reset()`` makes the next frame jump to its target.
@@ -138,40 +136,34 @@ class AutoExposurePass(PostFXPass):
         phys = physical_camera(self.camera)
         return exposure_from_ev100(ev100 - (phys.exposure_compensation if phys else 0.0))
 
-    def seen_limit_ev(self) -> float:
-        """The highest EV100 (compensation included) a frame is written at and still holds every
-        pixel the meter meters: min_luminance × its exposure at least SEEN_MARGIN × F16_TINY (EV
-        8.5 at the defaults; the meter's darkest, min_ev100, when min_luminance is 0)."""
+    def seen_limit_ev(self) -> float | None:
+        """The highest EV100 (compensation included) a first frame is written at so that it holds
+        every pixel the meter meters: min_luminance × its exposure at least SEEN_MARGIN × F16_TINY
+        (EV 8.45 at the defaults); None when min_luminance is 0 (no exposure holds every pixel)."""
         o = self.effective
         if o.min_luminance <= 0:
-            return float(o.min_ev100)
-        return max(float(o.min_ev100), self._ev_of(SEEN_MARGIN * F16_TINY / o.min_luminance))
-
-    def _written_ev(self, guess: float, target: float | None) -> float:
-        """The EV a frame is written at for the EV ``guess`` (the settings', the adapted one) and
-        the last metered ``target``: within [target − 10, target + 6] (the redraw range: the image
-        held with its precision and its highlights), and at most seen_limit_ev — unless the scene is
-        so bright that its highlights need more (above the limit + 10 EV: then target − 10)."""
-        ev, limit = guess, self.seen_limit_ev()
-        if target is not None:
-            ev = min(max(ev, target - REDRAW_ABOVE_EV), target + REDRAW_BELOW_EV)
-            limit = max(limit, target - REDRAW_ABOVE_EV)
-        return min(ev, limit)
+            return None
+        return self._ev_of(SEEN_MARGIN * F16_TINY / o.min_luminance)
 
     def pre_exposure(self, cut: bool) -> float | None:
         """The exposure this frame's targets are written with (only while active, else None): a
         first frame — ``cut`` (the renderer's: another size or model), a reset — at the settings'
-        EV or seen_limit_ev, whichever is lower; a following one at the EV it adapted to, within
-        reach of what it last metered (``_written_ev``)."""
+        EV or seen_limit_ev, whichever is lower (so that its meter sees the whole scene, found by a
+        user's journey: written at bright-day settings a dim floor flushed, only its emitters were
+        metered); a following one at the EV it adapted to, within [target − 10, target + 6] of what
+        it last metered (its precision and its highlights kept while the camera adapts)."""
         self._draws = 0
         if not self.active:
             return None
         if cut or self._reset or self._adapted_ev is None:
-            settings = self._ev_of(self.settings_exposure())
-            return self._exposure_of(self._written_ev(settings, None))
+            ev, limit = self._ev_of(self.settings_exposure()), self.seen_limit_ev()
+            return self._exposure_of(ev if limit is None else min(ev, limit))
         if self._probe:
             return self._exposure_of(self.effective.min_ev100)
-        return self._exposure_of(self._written_ev(self._adapted_ev, self._last_target))
+        ev = self._adapted_ev
+        if self._last_target is not None:
+            ev = min(max(ev, self._last_target - REDRAW_ABOVE_EV), self._last_target + REDRAW_BELOW_EV)
+        return self._exposure_of(ev)
 
     def settings_exposure(self) -> float:
         """The exposure of the camera's settings (the scene's, as SceneData takes it)."""
@@ -210,14 +202,14 @@ class AutoExposurePass(PostFXPass):
         drawn_ev = self._ev_of(pre)
         lo = float(self.effective.min_ev100)
         if st["count"] == 0:  # nothing metered: flushed to 0, or black — look again at the darkest
-            if drawn_ev <= lo + 1e-6:
-                return None  # black (the meter holds the settings' EV, as before)
+            limit = self.seen_limit_ev()
+            if drawn_ev <= (lo if limit is None else max(lo, limit)) + 1e-6:
+                return None  # black: that draw saw every pixel the meter meters (it holds the settings' EV)
             target = lo
         else:
             target = st["target_ev100"]
             if drawn_ev - REDRAW_BELOW_EV <= target <= drawn_ev + REDRAW_ABOVE_EV:
                 return None
-            target = self._written_ev(target, target)  # (a bright one: still seeing what it meters)
         self._reset = True
         return self._exposure_of(target)
 
