@@ -446,9 +446,6 @@ _TOP_KEYS = ("render", "camera", "camera_model", "light", "object", "particles",
 _PASS_TABLES = ("exposure", "dof", "motion_blur", "bloom", "tonemap", "csm", "shadow_atlas", "ssao", "ssgi")
 
 
-#: options whose None default leaves the value to the camera (its settings or its look)
-_CAMERA_DECIDES = ("enabled", "strength", "operator", "white_balance_k", "tint", "saturation", "contrast", "vignette",
-                   "grain", "shutter", "frame_rate", "speed", "frame_time", "focus_near", "focus_far")
 #: the [render] keys that set a pass option, by pass and option (shadow_options, screen_space_options)
 _RENDER_SHORTCUTS = {
     "csm": {"enabled": "shadows", "pcf_radius": "shadow_pcf", "cascades": "cascades", "resolution": "cascade_resolution",
@@ -1144,12 +1141,15 @@ class _Builder:
             for k, v in kw.items():
                 if isinstance(v, dict):
                     self.fail(pk + (k,), f"must be a value, got a table {_show(v)}")
-                if isinstance(v, str) and v.lower() in ("none", "null") and defaults.get(k) is None:
-                    self.fail(pk + (k,), f"None is given by leaving the option out (its default: "
-                                         f"{'the camera decides' if k in _CAMERA_DECIDES else 'None'})")
+
             try:
                 dataclasses.replace(cls(), **kw).validate()
             except ParameterError as e:
+                # a None written as a word (a file or a flag has no None): say how it is given
+                nones = [k for k, v in kw.items() if isinstance(v, str) and v.lower() in ("none", "null")
+                         and defaults.get(k) is None and re.search(rf"\b{k}\b", str(e))]
+                if nones:
+                    e = ParameterError(f"{e} — None is given by leaving the option out")
                 self.attribute(e, pk, list(kw))
             except (TypeError, ValueError) as e:  # a value of a kind the check did not expect
                 self.attribute(ParameterError(f"{name}: {e}"), pk, list(kw))

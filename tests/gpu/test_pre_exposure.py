@@ -167,7 +167,7 @@ def test_a_scene_that_falls_dark_at_once_is_found_again(gpu):
     r.render(s, SIZE)
     assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(bright, abs=1e-4) and ae.probing
     res = r.render(s, SIZE)
-    assert res.exposure == pytest.approx(exposure_from_ev100(-6.0), rel=1e-9)  # the meter's darkest
+    assert res.exposure == pytest.approx(exposure_from_ev100(ae.seen_limit_ev()), rel=1e-9)  # where it sees all
     st = ae.state()
     assert st["count"] == SIZE[0] * SIZE[1] and st["target_ev100"] == pytest.approx(bright - 23, abs=2e-3)
     _adapts(r, s, st["ev100"], bright - 23)
@@ -189,7 +189,7 @@ def test_a_scene_that_falls_out_of_sight_is_found_again(gpu):
     assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(bright, abs=1e-4)  # held
     assert ae.probing
     res = r.render(s, SIZE)
-    assert res.exposure == pytest.approx(exposure_from_ev100(-6.0), rel=1e-9)  # the meter's darkest
+    assert res.exposure == pytest.approx(exposure_from_ev100(ae.seen_limit_ev()), rel=1e-9)  # where it sees all
     st = ae.state()
     assert st["count"] == SIZE[0] * SIZE[1] and st["target_ev100"] == pytest.approx(-6.0, abs=1e-4)  # (clamped)
     _adapts(r, s, st["ev100"], -6.0)
@@ -368,7 +368,7 @@ def test_a_black_view_settles(gpu):
     r.render(s, SIZE)
     assert ae.probing  # the next frame looks at the darkest exposure
     res = r.render(s, SIZE)
-    assert res.exposure == pytest.approx(exposure_from_ev100(-6.0)) and not ae.probing
+    assert res.exposure == pytest.approx(exposure_from_ev100(ae.seen_limit_ev())) and not ae.probing
     r.render(s, SIZE)
     assert not ae.probing
 
@@ -435,3 +435,54 @@ def test_a_daylight_sequence_keeps_its_highlights(gpu):
     second = r.render(s, SIZE, ("hdr",))
     assert second.exposure == pytest.approx(exposure_from_ev100(adapted), rel=1e-9)
     assert second["hdr"].max() == pytest.approx(1e8, rel=2e-3)  # whole
+
+
+def test_a_scene_that_falls_dark_around_its_emitters_is_found_again(gpu):
+    """A sunlit card (EV 15) with a 10⁴ cd/m² emitter, the sun dimmed 2²⁰ times between frames: at
+    the last exposure the card flushes and only the emitter is metered (a twentieth of the pixels);
+    the next frame is written at the seen limit, meters the whole scene as a fresh first frame does,
+    and the camera adapts down (found in review: only the emitter stayed metered, EV 15 → 15.7)."""
+    def scene():
+        s = _card(1e5)
+        s.add(box((0.4, 0.4, 0.05)), Material(albedo=(0, 0, 0), **MATTE, emissive=(1e4 * s.exposure,) * 3),
+              position=(0.0, 0.0, 0.1))
+        return s
+
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = scene()
+    ae = r.frame.pass_named("exposure")
+    r.render(s, SIZE)
+    r.render(s, SIZE)
+    bright = ae.state()["ev100"]
+    s.lights.directional["intensity"][:] = 1e5 / 2**20
+    fresh = create_renderer("lightprepass", gpu=gpu)
+    dim = scene()
+    dim.lights.directional["intensity"][:] = 1e5 / 2**20
+    fresh.render(dim, SIZE)
+    want = fresh.frame.pass_named("exposure").state()
+    r.render(s, SIZE)
+    assert 0 < ae.state()["count"] < want["count"] / 2 and ae.probing  # the emitter alone
+    r.render(s, SIZE)
+    st = ae.state()
+    assert st["count"] == want["count"] and st["target_ev100"] == pytest.approx(want["target_ev100"], abs=0.05)
+    evs = [st["ev100"]]
+    for _ in range(4):
+        r.render(s, SIZE)
+        evs.append(ae.state()["ev100"])
+        assert ae.state()["count"] == want["count"]
+    assert evs[-1] < evs[0] < bright
+
+
+def test_night_settings_on_a_bright_scene_with_a_high_meter_floor(gpu):
+    """min_luminance 1 cd/m² and settings of EV100 −18.9 (f/0.5, 60 s, ISO 204800) on a sunlit card:
+    the first draw is written at most 24 EV below the seen limit, so it meters the card (found in
+    review: written at the settings, every pixel clipped under min_luminance and the frame was held
+    black)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("exposure", min_luminance=1.0)
+    s = _card(1e5)
+    s.camera.aperture, s.camera.shutter, s.camera.iso = 0.5, 60.0, 204800
+    res = r.render(s, SIZE)
+    st = r.frame.pass_named("exposure").state()
+    assert st["count"] == SIZE[0] * SIZE[1] and st["ev100"] == pytest.approx(np.log2(0.18 * 1e5 / np.pi * 8), abs=2e-3)
+    assert res.stats["exposure_draws"] == 2

@@ -1316,8 +1316,10 @@ def test_pass_flags_set_the_scenes_pass_options(tmp_path):
                           ("tonemap.gain=1.1,1,0.9", "--pass tonemap.gain: '1.1,1,0.9' is not an array: write it in "
                                                      "brackets, --pass 'tonemap.gain=[1.1,1,0.9]'"),
                           ("bloom.strength=0.1,0.2", "--pass bloom.strength: bloom strength must be a number"),
-                          ("dof.enabled=None", "--pass dof.enabled: None is given by leaving the option out (its "
-                                               "default: the camera decides)"),
+                          ("dof.enabled=None", "--pass dof.enabled: dof enabled must be true, false or None (the "
+                                               "camera decides), got 'None' — None is given by leaving the option out"),
+                          ("tonemap.operator=none", "one of 'aces', 'reinhard', 'hable', 'linear' or None, got 'none' — "
+                                                    "None is given by leaving the option out"),
                           ("csm.resolution=None", "--pass csm.resolution: resolution must be an integer in 64..8192")):
         res = CliRunner().invoke(main, ["render", "--size", "32x32", "-o", str(bad), "--pass", flag])
         assert res.exit_code == 2 and message in res.stderr, (flag, res.stderr)

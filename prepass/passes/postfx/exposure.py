@@ -19,10 +19,12 @@ follows another is therefore written at the exposure the last frame adapted to, 
 settings' EV or ``seen_limit_ev``, whichever is lower (EV 8.45 at the defaults: there a pixel at
 ``min_luminance`` is still 4 × fp16's smallest value, so the meter sees every pixel it meters), and
 when its meter lands more than 6 EV below or 10 EV above that — or meters nothing while it could
-have missed something — it is drawn again with the exposure it metered (the meter's darkest,
-``min_ev100``, when it metered nothing), at most three draws. A frame that follows another and
-meters nothing (the scene fell ~20 EV at once) has the next one written at the meter's darkest
-exposure, so the meter finds it again. Emissive materials and particles keep their unit, the
+have missed something — it is drawn again with the exposure it metered (at the seen limit when it
+metered nothing), at most three draws; it is written at most 24 EV below the limit (there a pixel
+at min_luminance is stored at 4). A frame that follows another and meters nothing, or under half
+the pixels the last one metered (the scene fell ~20 EV at once, below what fp16 keeps at that
+exposure, perhaps all but its emitters), has the next one written at the seen limit, so the meter
+finds the whole scene again. Emissive materials and particles keep their unit, the
 settings' exposure (the view's emission scale, lib/view.wgsl).
 
 The state (adapted EV100, this frame's average, the correction) lives on the GPU across frames;
@@ -52,6 +54,14 @@ F16_TINY = 2.0 ** -24
 #: the pre-exposure keeps a pixel at ``min_luminance`` this many times F16_TINY: the meter sees every
 #: pixel it meters (a draw exposed for a brighter scene is blind to the dim ones it would meter)
 SEEN_MARGIN = 4.0
+#: a first frame is written at most this far below the seen limit: there a pixel at min_luminance
+#: is stored at 4 (night settings far below a scene had clipped every pixel under min_luminance,
+#: and the frame read as black, found in review)
+SEEN_RANGE_EV = 24.0
+#: a following frame that meters fewer than this fraction of the last frame's pixels has the next
+#: written at the seen limit: it may have lost a part of the scene under fp16 (found in review:
+#: after a 20 EV drop only a scene's emitters were metered, and the exposure never came down)
+LOST_FRACTION = 0.5
 
 
 @dataclass
@@ -157,13 +167,20 @@ class AutoExposurePass(PostFXPass):
             return None
         if cut or self._reset or self._adapted_ev is None:
             ev, limit = self._ev_of(self.settings_exposure()), self.seen_limit_ev()
-            return self._exposure_of(ev if limit is None else min(ev, limit))
+            return self._exposure_of(ev if limit is None else min(max(ev, limit - SEEN_RANGE_EV), limit))
         if self._probe:
-            return self._exposure_of(self.effective.min_ev100)
+            return self._exposure_of(self._probe_ev())
         ev = self._adapted_ev
         if self._last_target is not None:
             ev = min(max(ev, self._last_target - REDRAW_ABOVE_EV), self._last_target + REDRAW_BELOW_EV)
         return self._exposure_of(ev)
+
+    def _probe_ev(self) -> float:
+        """Where a frame that looks for the scene again is written: the seen limit (it sees every
+        pixel the meter meters, and clips only past 2.7·10⁷ cd/m² at the defaults); the meter's
+        darkest, min_ev100, without one."""
+        limit = self.seen_limit_ev()
+        return float(self.effective.min_ev100) if limit is None else limit
 
     def settings_exposure(self) -> float:
         """The exposure of the camera's settings (the scene's, as SceneData takes it)."""
@@ -185,27 +202,30 @@ class AutoExposurePass(PostFXPass):
         pre, reset, settings_ev = self._drawn
         self._drawn = None
         self._draws += 1
+        before = self.last_state.get("count", 0.0)
         st = self.last_state = self.state()
         self._adapted_ev = st["ev100"]
         self._last_target = st["target_ev100"] if st["count"] > 0 else None
         if not reset:
-            # metered nothing: the next frame looks at the meter's darkest exposure — and, when this
-            # one already did, the view is black: it goes on looking but is settled (found in review:
-            # the viewer drew 240 identical frames of a black view)
-            looked = self._probe and self._ev_of(pre) <= float(self.effective.min_ev100) + 1e-6
-            self._probe = st["count"] == 0
-            self._settled_black = self._probe and looked
+            # metered nothing, or under half the pixels the last frame metered: the next frame is
+            # written where it sees every pixel the meter meters (the scene may have fallen under
+            # fp16 at this exposure) — and when this one already was, what it metered is the scene: a
+            # black view is settled (found in review: the viewer drew 240 identical frames of one)
+            looked = self._probe and abs(self._ev_of(pre) - self._probe_ev()) < 1e-6
+            lost = st["count"] == 0 or (not looked and st["count"] < LOST_FRACTION * before)
+            self._probe = lost
+            self._settled_black = looked and st["count"] == 0
             return None
         self._probe = self._settled_black = False
         if self._draws >= MAX_DRAWS:
             return None
         drawn_ev = self._ev_of(pre)
         lo = float(self.effective.min_ev100)
-        if st["count"] == 0:  # nothing metered: flushed to 0, or black — look again at the darkest
+        if st["count"] == 0:  # nothing metered: flushed to 0, or black — look again where it sees all
             limit = self.seen_limit_ev()
             if drawn_ev <= (lo if limit is None else max(lo, limit)) + 1e-6:
                 return None  # black: that draw saw every pixel the meter meters (it holds the settings' EV)
-            target = lo
+            target = self._probe_ev()
         else:
             target = st["target_ev100"]
             if drawn_ev - REDRAW_BELOW_EV <= target <= drawn_ev + REDRAW_ABOVE_EV:
