@@ -103,7 +103,7 @@ class AutoExposurePass(PostFXPass):
         self._last_target = None  # the last frame's metered target EV100, None when it metered nothing
         self._settled_black = False  # the probe at the meter's darkest metered nothing too: a black view
         self.last_state = {}  # state() of the last frame, as read back after it
-        self._drawn = None  # (pre-exposure, reset, settings' EV100) of the last draw recorded
+        self._drawn = None  # (pre-exposure, reset) of the last draw recorded
 
     def prepare(self, scene, data) -> bool:
         self._before = (self._shot, self._reset)  # frame_failed's rollback
@@ -160,8 +160,9 @@ class AutoExposurePass(PostFXPass):
         first frame — ``cut`` (the renderer's: another size or model), a reset — at the settings'
         EV or seen_limit_ev, whichever is lower (so that its meter sees the whole scene, found by a
         user's journey: written at bright-day settings a dim floor flushed, only its emitters were
-        metered); a following one at the EV it adapted to, within [target − 10, target + 6] of what
-        it last metered (its precision and its highlights kept while the camera adapts)."""
+        metered), and at most SEEN_RANGE_EV below it; a probe at ``_probe_ev``; a following one at
+        the EV it adapted to, within [target − 10, target + 6] of what it last metered (its
+        precision and its highlights kept while the camera adapts)."""
         self._draws = 0
         if not self.active:
             return None
@@ -189,8 +190,9 @@ class AutoExposurePass(PostFXPass):
 
     @property
     def probing(self) -> bool:
-        """The last frame metered nothing after another: the next is written at the meter's darkest
-        exposure to find the scene again (its picture may differ from the last one's)."""
+        """The last frame, following another, metered nothing or under half the pixels the one
+        before it metered: the next is written at the seen limit to find the scene again (its
+        picture may differ from the last one's); False once such a frame metered nothing (black)."""
         return self._probe and not self._settled_black and self.active
 
     def after_frame(self) -> float | None:
@@ -199,7 +201,7 @@ class AutoExposurePass(PostFXPass):
         pre-exposure to draw it again with (the next draw jumps to its target too), else None."""
         if not self.active or self._drawn is None:
             return None
-        pre, reset, settings_ev = self._drawn
+        pre, reset = self._drawn
         self._drawn = None
         self._draws += 1
         before = self.last_state.get("count", 0.0)
@@ -277,7 +279,7 @@ class AutoExposurePass(PostFXPass):
         meter[4:8] = (dt, speed, phys.exposure_compensation if phys else 0.0, 1.0 if self._reset else 0.0)
         meter.view(np.uint32)[8:12] = (w, h, tx, tx * ty)
         meter[12] = settings_ev
-        self._drawn = (pre, self._reset, settings_ev)
+        self._drawn = (pre, self._reset)
         self._reset = False
         ubuf = self.uniform(ctx, "meter", meter)
 
