@@ -171,21 +171,8 @@ def test_a_scene_files_particle_sprite_texture(gpu, tmp_path):
         raise AssertionError("a missing sprite file was accepted")
 
 
-POINTS = """
-[render]
-size = [96, 64]
-ambient = [0.2, 0.2, 0.2]
-[camera]
-position = [0, 3, 6]
-target = [0, 0, 0]
-[[light]]
-type = "directional"
-direction = [0.2, -1, -0.3]
-intensity = 3
-[[object]]
-shape = "plane"
-size = [8, 8]
-"""
+#: TEXT's render settings, light and floor, the camera further back
+POINTS = TEXT[:TEXT.index('[[object]]\nshape = "box"')].replace("position = [0, 3, 4]", "position = [0, 3, 6]")
 
 
 def test_an_objects_positions_place_instances(gpu):
