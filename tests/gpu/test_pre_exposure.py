@@ -112,13 +112,15 @@ def test_a_sequence_is_pre_exposed_with_the_last_frames_metering(gpu):
     res = r.render(s, SIZE, ("hdr", "radiance", "exposed"))
     st = ae.state()
     assert res.stats["exposure_draws"] == 1
-    assert res.exposure == pytest.approx(exposure_from_ev100(ev1 - 0.5), rel=1e-9)  # not the settings' 2.6e-5
+    # the adapted EV's own exposure: mid grey stored at 0.104 whatever the compensation (the correction
+    # applies its +0.5 EV); not the settings' 2.6·10⁻⁵
+    assert res.exposure == pytest.approx(exposure_from_ev100(ev1), rel=1e-9)
     assert s.exposure < 1e-4 < res.exposure
     ev = check_meter_matches_numpy(st, res["radiance"])  # the meter sees the particle too
     assert st["target_ev100"] == pytest.approx(ev, abs=2e-4)
     assert st["ev100"] == pytest.approx(ev1 + (ev - ev1) * (1 - np.exp(-2 / 24)), abs=2e-4)
     np.testing.assert_allclose(res["exposed"], np.minimum(res["radiance"] * exposure_from_ev100(st["ev100"] - 0.5),
-                                                          65504), rtol=3e-3, atol=1e-6)
+                                                          65504), rtol=3e-3, atol=1e-6)  # (the final image: +0.5 EV)
     y, x = patch_pixel(res)
     assert res["hdr"][y, x] == pytest.approx([PATCH] * 3, rel=2e-3)
     # the particle: additive radiance colour / the settings' exposure at its centre, over the black sky
@@ -166,10 +168,12 @@ def test_a_scene_that_falls_dark_at_once_is_found_again(gpu):
     s.lights.directional["intensity"][:] = 2e6 / 2**23  # 0.014 cd/m²: 1.3·10⁻⁸ under the last exposure
     r.render(s, SIZE)
     assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(bright, abs=1e-4) and ae.probing
-    res = r.render(s, SIZE)
-    assert res.exposure == pytest.approx(exposure_from_ev100(ae.seen_limit_ev()), rel=1e-9)  # where it sees all
+    res = r.render(s, SIZE)  # a first frame at the seen limit: it meters the card, then is drawn at it
+    assert res.stats["exposure_draws"] == 2 and not ae.probing
     st = ae.state()
     assert st["count"] == SIZE[0] * SIZE[1] and st["target_ev100"] == pytest.approx(bright - 23, abs=2e-3)
+    assert st["ev100"] == st["target_ev100"] and res.exposure == pytest.approx(exposure_from_ev100(st["ev100"]),
+                                                                                rel=1e-3)
     _adapts(r, s, st["ev100"], bright - 23)
 
 
@@ -188,8 +192,8 @@ def test_a_scene_that_falls_out_of_sight_is_found_again(gpu):
     r.render(s, SIZE)
     assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(bright, abs=1e-4)  # held
     assert ae.probing
-    res = r.render(s, SIZE)
-    assert res.exposure == pytest.approx(exposure_from_ev100(ae.seen_limit_ev()), rel=1e-9)  # where it sees all
+    res = r.render(s, SIZE)  # a first frame at the seen limit, then at the target it meters
+    assert res.stats["exposure_draws"] == 2 and res.exposure == pytest.approx(exposure_from_ev100(-6.0))
     st = ae.state()
     assert st["count"] == SIZE[0] * SIZE[1] and st["target_ev100"] == pytest.approx(-6.0, abs=1e-4)  # (clamped)
     _adapts(r, s, st["ev100"], -6.0)
@@ -356,21 +360,24 @@ def test_a_redraw_draws_no_shadow_map_and_its_stats_are_the_frames(gpu, monkeypa
     assert np.array_equal(caches[0].waiting, caches[1].waiting)
 
 
-def test_a_black_view_settles(gpu):
-    """A view with nothing to meter: the frame after the first looks at the meter's darkest exposure,
-    the one after finds it black too and stops asking for frames (found in review: the viewer drew
-    240 identical frames of a black view)."""
+def test_a_black_view_settles_and_is_watched(gpu):
+    """A view with nothing to meter: its first frame, written where it sees every metered pixel,
+    holds the settings' EV, and the frames after it ask for nothing more (found in review: the
+    viewer drew 240 identical frames of a black view) — they are written at the seen limit, so a
+    weak light switched on later is metered at once and the camera adapts to it."""
     r = create_renderer("lightprepass", gpu=gpu)
     s = dim_scene(camera(100), intensity=0.0, patch=0.0)
     ae = r.frame.pass_named("exposure")
+    first = r.render(s, SIZE)
+    assert first.stats["exposure_draws"] == 1 and not ae.probing
+    for _ in range(2):
+        res = r.render(s, SIZE)
+        assert res.exposure == pytest.approx(exposure_from_ev100(ae.seen_limit_ev())) and not ae.probing
+        assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(s.camera.ev100, abs=1e-4)
+    s.lights.point["intensity"][:] = 0.3
     r.render(s, SIZE)
-    assert not ae.probing
-    r.render(s, SIZE)
-    assert ae.probing  # the next frame looks at the darkest exposure
-    res = r.render(s, SIZE)
-    assert res.exposure == pytest.approx(exposure_from_ev100(ae.seen_limit_ev())) and not ae.probing
-    r.render(s, SIZE)
-    assert not ae.probing
+    st = ae.state()
+    assert st["count"] > 3000 and st["target_ev100"] < 0 and st["ev100"] < s.camera.ev100
 
 
 def test_a_frame_drawn_three_times_counts_every_draw(gpu):
@@ -486,3 +493,31 @@ def test_night_settings_on_a_bright_scene_with_a_high_meter_floor(gpu):
     st = r.frame.pass_named("exposure").state()
     assert st["count"] == SIZE[0] * SIZE[1] and st["ev100"] == pytest.approx(np.log2(0.18 * 1e5 / np.pi * 8), abs=2e-3)
     assert res.stats["exposure_draws"] == 2
+
+
+def test_a_still_scene_settles_after_a_drop_at_negative_compensation(gpu):
+    """A card half covered by a 1.6·10⁴ cd/m² emitter at −5 EV of compensation, the sun dimmed 2²²
+    times: the frame after the drop meters the emitter alone, the next (a probe: a first frame at
+    the seen limit) meters both and jumps there, and from then on the still scene's frames are one
+    picture (found in review: windows on the compensated scale flushed the card every other frame,
+    the exposure swung 0.5 EV and the picture 25 levels, for good)."""
+    cam = camera(100, compensation=-5.0)
+    s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
+    s.camera = cam
+    cam.position, cam.target = (0, 0, 3), (0, 0, 0)
+    s.add(plane((40, 40)), Material(albedo=(0.18,) * 3, **MATTE), rotation_deg=(90, 0, 0))
+    s.add(box((2.0, 1.6, 0.05)), Material(albedo=(0, 0, 0), **MATTE, emissive=(1.6e4 * s.exposure,) * 3),
+          position=(0.0, 0.0, 0.1))
+    s.lights.add_directional(direction=(0, 0, -1), intensity=1e5)
+    r = create_renderer("lightprepass", gpu=gpu)
+    ae = r.frame.pass_named("exposure")
+    for _ in range(2):
+        r.render(s, SIZE)
+    s.lights.directional["intensity"][:] = 1e5 / 2**22
+    r.render(s, SIZE)
+    assert ae.probing
+    r.render(s, SIZE)
+    assert ae.state()["count"] == SIZE[0] * SIZE[1] and not ae.probing
+    pictures = [r.render(s, SIZE)["color"] for _ in range(6)]
+    assert ae.state()["count"] == SIZE[0] * SIZE[1]
+    assert all(np.abs(p.astype(int) - pictures[-1]).max() <= 1 for p in pictures)

@@ -98,10 +98,10 @@ class AutoExposurePass(PostFXPass):
         self._shot = None  # (scene, camera) of the last frame that metered, or None (the pass was off)
         self._before = None  # (_shot, _reset) before this frame's prepare (frame_failed)
         self._adapted_ev = None  # the EV100 the last frame that ran adapted to (its state, read back)
-        self._probe = False  # the last frame metered nothing: write the next at the meter's darkest
+        self._probe = False  # the last frame lost the scene: the next is a first frame at the seen limit
         self._draws = 0  # draws of this frame so far
         self._last_target = None  # the last frame's metered target EV100, None when it metered nothing
-        self._settled_black = False  # the probe at the meter's darkest metered nothing too: a black view
+        self._black = False  # a first frame or probe written where it sees everything metered nothing
         self.last_state = {}  # state() of the last frame, as read back after it
         self._drawn = None  # (pre-exposure, reset) of the last draw recorded
 
@@ -135,46 +135,29 @@ class AutoExposurePass(PostFXPass):
         self._reset = True
 
     # -- pre-exposure (the renderer calls these around each frame) ---------------------------------
-    def _ev_of(self, exposure: float) -> float:
-        """The EV100 (compensation included) whose exposure is ``exposure``: 1/(1.2·2^(EV − EC))."""
-        phys = physical_camera(self.camera)
-        return float(np.log2(1.0 / (1.2 * exposure))) + (phys.exposure_compensation if phys else 0.0)
+    # EVs here are the exposure's own, without the compensation: a pre-exposure 1/(1.2·2^E) keeps
+    # a scene metered at EV T with its mid grey stored at 0.104·2^(T − E), whatever the compensation
+    # (which the correction applies: found in review, windows on the compensated scale had flushed
+    # a scene's dark half at EC −5 and its frames alternated between two exposures)
+    @staticmethod
+    def _ev_of(exposure: float) -> float:
+        """The EV100 whose exposure 1/(1.2·2^EV) is ``exposure``."""
+        return float(np.log2(1.0 / (1.2 * exposure)))
 
-    def _exposure_of(self, ev100: float) -> float:
+    @staticmethod
+    def _exposure_of(ev100: float) -> float:
         from ...scene.camera import exposure_from_ev100
 
-        phys = physical_camera(self.camera)
-        return exposure_from_ev100(ev100 - (phys.exposure_compensation if phys else 0.0))
+        return exposure_from_ev100(ev100)
 
     def seen_limit_ev(self) -> float | None:
-        """The highest EV100 (compensation included) a first frame is written at so that it holds
-        every pixel the meter meters: min_luminance × its exposure at least SEEN_MARGIN × F16_TINY
-        (EV 8.45 at the defaults); None when min_luminance is 0 (no exposure holds every pixel)."""
+        """The highest EV100 a first frame is written at so that it holds every pixel the meter
+        meters: min_luminance × its exposure at least SEEN_MARGIN × F16_TINY (EV 8.45 at the
+        defaults); None when min_luminance is 0 (no exposure holds every pixel)."""
         o = self.effective
         if o.min_luminance <= 0:
             return None
         return self._ev_of(SEEN_MARGIN * F16_TINY / o.min_luminance)
-
-    def pre_exposure(self, cut: bool) -> float | None:
-        """The exposure this frame's targets are written with (only while active, else None): a
-        first frame — ``cut`` (the renderer's: another size or model), a reset — at the settings'
-        EV or seen_limit_ev, whichever is lower (so that its meter sees the whole scene, found by a
-        user's journey: written at bright-day settings a dim floor flushed, only its emitters were
-        metered), and at most SEEN_RANGE_EV below it; a probe at ``_probe_ev``; a following one at
-        the EV it adapted to, within [target − 10, target + 6] of what it last metered (its
-        precision and its highlights kept while the camera adapts)."""
-        self._draws = 0
-        if not self.active:
-            return None
-        if cut or self._reset or self._adapted_ev is None:
-            ev, limit = self._ev_of(self.settings_exposure()), self.seen_limit_ev()
-            return self._exposure_of(ev if limit is None else min(max(ev, limit - SEEN_RANGE_EV), limit))
-        if self._probe:
-            return self._exposure_of(self._probe_ev())
-        ev = self._adapted_ev
-        if self._last_target is not None:
-            ev = min(max(ev, self._last_target - REDRAW_ABOVE_EV), self._last_target + REDRAW_BELOW_EV)
-        return self._exposure_of(ev)
 
     def _probe_ev(self) -> float:
         """Where a frame that looks for the scene again is written: the seen limit (it sees every
@@ -188,12 +171,37 @@ class AutoExposurePass(PostFXPass):
         scene = self.chain.scene if self.chain is not None else None
         return float(scene.exposure) if scene is not None else 1.0
 
+    def pre_exposure(self, cut: bool) -> float | None:
+        """The exposure this frame's targets are written with (only while active, else None): a
+        first frame — ``cut`` (the renderer's: another size or model), a reset — at the settings'
+        EV or seen_limit_ev, whichever is lower (so that its meter sees the whole scene, found by a
+        user's journey: written at bright-day settings a dim floor flushed, only its emitters were
+        metered), and at most SEEN_RANGE_EV below it; a probe — the last frame lost the scene — as a
+        first frame at ``_probe_ev``; while the view is black, at ``_probe_ev``; any other frame at
+        the EV it adapted to, within [target − 10, target + 6] of what it last metered (its
+        precision and its highlights kept while the camera adapts)."""
+        self._draws = 0
+        if not self.active:
+            return None
+        if cut or self._reset or self._adapted_ev is None:
+            ev, limit = self._ev_of(self.settings_exposure()), self.seen_limit_ev()
+            return self._exposure_of(ev if limit is None else min(max(ev, limit - SEEN_RANGE_EV), limit))
+        if self._probe:  # a first frame where it sees every metered pixel: it jumps to what it meters
+            self._reset = True
+            return self._exposure_of(self._probe_ev())
+        if self._black:
+            return self._exposure_of(self._probe_ev())
+        ev = self._adapted_ev
+        if self._last_target is not None:
+            ev = min(max(ev, self._last_target - REDRAW_ABOVE_EV), self._last_target + REDRAW_BELOW_EV)
+        return self._exposure_of(ev)
+
     @property
     def probing(self) -> bool:
         """The last frame, following another, metered nothing or under half the pixels the one
-        before it metered: the next is written at the seen limit to find the scene again (its
-        picture may differ from the last one's); False once such a frame metered nothing (black)."""
-        return self._probe and not self._settled_black and self.active
+        before it metered: the next is a first frame at the seen limit, to find the scene again (its
+        picture may differ from the last one's)."""
+        return self._probe and self.active
 
     def after_frame(self) -> float | None:
         """Read back the state of the frame just drawn (its adapted EV feeds the next frame's
@@ -206,32 +214,38 @@ class AutoExposurePass(PostFXPass):
         self._draws += 1
         before = self.last_state.get("count", 0.0)
         st = self.last_state = self.state()
+        count = st["count"]
         self._adapted_ev = st["ev100"]
-        self._last_target = st["target_ev100"] if st["count"] > 0 else None
+        self._last_target = st["target_ev100"] if count > 0 else None
         if not reset:
-            # metered nothing, or under half the pixels the last frame metered: the next frame is
-            # written where it sees every pixel the meter meters (the scene may have fallen under
-            # fp16 at this exposure) — and when this one already was, what it metered is the scene: a
-            # black view is settled (found in review: the viewer drew 240 identical frames of one)
-            looked = self._probe and abs(self._ev_of(pre) - self._probe_ev()) < 1e-6
-            lost = st["count"] == 0 or (not looked and st["count"] < LOST_FRACTION * before)
-            self._probe = lost
-            self._settled_black = looked and st["count"] == 0
+            # metered nothing, or under half the pixels the last frame metered: the scene may have
+            # fallen under fp16 at this exposure (found in review: after a 20 EV drop only a scene's
+            # emitters stayed metered, the exposure never came down) — the next frame is a probe;
+            # not while the view is black (watched at the probe's exposure), nor without a seen
+            # limit, where the probe clips (min_luminance 0: a pan had given a clipped frame)
+            lost = count == 0 or (self.seen_limit_ev() is not None and count < LOST_FRACTION * before)
+            if count > 0:
+                self._black = False
+            self._probe = lost and not self._black
             return None
-        self._probe = self._settled_black = False
-        if self._draws >= MAX_DRAWS:
-            return None
+        self._probe = False
         drawn_ev = self._ev_of(pre)
-        lo = float(self.effective.min_ev100)
-        if st["count"] == 0:  # nothing metered: flushed to 0, or black — look again where it sees all
+        if count == 0:  # nothing metered: flushed to 0, or black
             limit = self.seen_limit_ev()
-            if drawn_ev <= (lo if limit is None else max(lo, limit)) + 1e-6:
-                return None  # black: that draw saw every pixel the meter meters (it holds the settings' EV)
+            if drawn_ev <= (float(self.effective.min_ev100) if limit is None
+                            else max(float(self.effective.min_ev100), limit)) + 1e-6:
+                # black: that draw saw every pixel the meter meters (it holds the settings' EV); the
+                # frames after it are watched there (a viewer of a black view settles)
+                self._black = True
+                return None
             target = self._probe_ev()
         else:
+            self._black = False
             target = st["target_ev100"]
             if drawn_ev - REDRAW_BELOW_EV <= target <= drawn_ev + REDRAW_ABOVE_EV:
                 return None
+        if self._draws >= MAX_DRAWS:
+            return None
         self._reset = True
         return self._exposure_of(target)
 
@@ -273,7 +287,8 @@ class AutoExposurePass(PostFXPass):
         pre = float(ctx.data.exposure)
         # the settings' EV100: what a first frame that meters nothing holds (the settings' exposure
         # is the pre-exposure over the emission scale, lib/view.wgsl)
-        settings_ev = self._ev_of(pre / float(getattr(ctx.data, "emission_scale", 1.0)))
+        settings_ev = self._ev_of(pre / float(getattr(ctx.data, "emission_scale", 1.0))) + (
+            phys.exposure_compensation if phys else 0.0)
         meter = np.zeros(16, np.float32)
         meter[0:4] = (pre, o.min_luminance, o.min_ev100, o.max_ev100)
         meter[4:8] = (dt, speed, phys.exposure_compensation if phys else 0.0, 1.0 if self._reset else 0.0)
