@@ -521,3 +521,60 @@ def test_a_still_scene_settles_after_a_drop_at_negative_compensation(gpu):
     pictures = [r.render(s, SIZE)["color"] for _ in range(6)]
     assert ae.state()["count"] == SIZE[0] * SIZE[1]
     assert all(np.abs(p.astype(int) - pictures[-1]).max() <= 1 for p in pictures)
+
+
+def _two_cards(lux):
+    """A dark (albedo 0.05) and a bright (0.8) card side by side on a black sky, lit head on."""
+    s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
+    s.camera = camera(100)
+    s.camera.position, s.camera.target = (0, 0, 3), (0, 0, 0)
+    s.add(plane((2, 3)), Material(albedo=(0.05,) * 3, **MATTE), rotation_deg=(90, 0, 0), position=(-1, 0, 0))
+    s.add(plane((2, 3)), Material(albedo=(0.8,) * 3, **MATTE), rotation_deg=(90, 0, 0), position=(1, 0, 0))
+    s.lights.add_directional(direction=(0, 0, -1), intensity=lux)
+    return s
+
+
+def _look(s, x):
+    s.camera.position, s.camera.target = (x, 0, 3), (x, 0, 0)
+
+
+def test_a_pan_off_the_scene_adapts_without_a_jump(gpu):
+    """A daylight pan that leaves the cards for the empty sky: the frame whose count halves makes the
+    next a probe, which finds no more than it and so adapts on, one step a frame (found in review:
+    probes were first frames, the exposure jumped 1.6 EV and the picture popped); into the sky, where
+    nothing is metered, the exposure is held, not reset to the settings (it had come back 9 EV off)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = _two_cards(1e5)
+    ae = r.frame.pass_named("exposure")
+    for _ in range(30):
+        r.render(s, SIZE)
+    ev = ae.state()["ev100"]
+    step = 1 - np.exp(-2 / 24)
+    for x in (1.5, 2.5, 2.5, 2.5):
+        _look(s, x)
+        res = r.render(s, SIZE)
+        st = ae.state()
+        assert res.stats["exposure_draws"] == 1 and st["count"] > 0
+        ev = ev + (st["target_ev100"] - ev) * step  # adapting, not jumping
+        assert st["ev100"] == pytest.approx(ev, abs=2e-3)
+    for _ in range(3):  # the sky alone: held
+        _look(s, 8.0)
+        r.render(s, SIZE)
+        assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(ev, abs=1e-4)
+    _look(s, 1.5)
+    r.render(s, SIZE)
+    st = ae.state()
+    assert st["count"] > 0 and st["ev100"] == pytest.approx(ev + (st["target_ev100"] - ev) * step, abs=2e-3)
+
+
+def test_a_black_view_is_watched_as_its_first_frame(gpu):
+    """A scene lit below min_luminance but visible at night settings (ISO 204800, f/1, 1 s): its
+    first frame meters nothing and holds the settings' EV; the frames after are written as it was,
+    so the picture stays (found in review: written at the seen limit, they flushed it to black)."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = _two_cards(2e-5 * np.pi / 0.8)  # the bright card at 2·10⁻⁵ cd/m²
+    s.camera.aperture, s.camera.shutter, s.camera.iso = 1.0, 1.0, 204800
+    first = r.render(s, SIZE)
+    assert r.frame.pass_named("exposure").state()["count"] == 0 and first["color"][..., :3].max() > 40
+    for _ in range(3):
+        assert np.array_equal(r.render(s, SIZE)["color"], first["color"])

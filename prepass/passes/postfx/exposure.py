@@ -23,8 +23,10 @@ have missed something — it is drawn again with the exposure it metered (at the
 metered nothing), at most three draws; it is written at most 24 EV below the limit (there a pixel
 at min_luminance is stored at 4). A frame that follows another and meters nothing, or under half
 the pixels the last one metered (the scene fell ~20 EV at once, below what fp16 keeps at that
-exposure, perhaps all but its emitters), has the next one written at the seen limit, so the meter
-finds the whole scene again. Emissive materials and particles keep their unit, the
+exposure, perhaps all but its emitters), has the next one — a probe — written at the seen limit;
+a probe that finds twice the pixels or more is drawn again as a first frame, jumping there. A first
+frame or probe that meters nothing where it sees every metered pixel is black: it holds the EV, and
+the frames after it are written as its first frame was until something is metered. Emissive materials and particles keep their unit, the
 settings' exposure (the view's emission scale, lib/view.wgsl).
 
 The state (adapted EV100, this frame's average, the correction) lives on the GPU across frames;
@@ -102,6 +104,7 @@ class AutoExposurePass(PostFXPass):
         self._draws = 0  # draws of this frame so far
         self._last_target = None  # the last frame's metered target EV100, None when it metered nothing
         self._black = False  # a first frame or probe written where it sees everything metered nothing
+        self._drawing_probe = False  # the frame being drawn is a probe
         self.last_state = {}  # state() of the last frame, as read back after it
         self._drawn = None  # (pre-exposure, reset) of the last draw recorded
 
@@ -122,6 +125,7 @@ class AutoExposurePass(PostFXPass):
         if self._before is not None:
             self._shot, self._reset = self._before
         self._drawn = None
+        self._drawing_probe = False
 
     def camera_enables(self, camera) -> bool:
         phys = physical_camera(camera)
@@ -159,6 +163,12 @@ class AutoExposurePass(PostFXPass):
             return None
         return self._ev_of(SEEN_MARGIN * F16_TINY / o.min_luminance)
 
+    def _first_ev(self) -> float:
+        """Where a first frame is written: the settings' EV, within [limit − SEEN_RANGE_EV, limit]
+        of the seen limit (the settings' EV without one)."""
+        ev, limit = self._ev_of(self.settings_exposure()), self.seen_limit_ev()
+        return ev if limit is None else min(max(ev, limit - SEEN_RANGE_EV), limit)
+
     def _probe_ev(self) -> float:
         """Where a frame that looks for the scene again is written: the seen limit (it sees every
         pixel the meter meters, and clips only past 2.7·10⁷ cd/m² at the defaults); the meter's
@@ -176,21 +186,20 @@ class AutoExposurePass(PostFXPass):
         first frame — ``cut`` (the renderer's: another size or model), a reset — at the settings'
         EV or seen_limit_ev, whichever is lower (so that its meter sees the whole scene, found by a
         user's journey: written at bright-day settings a dim floor flushed, only its emitters were
-        metered), and at most SEEN_RANGE_EV below it; a probe — the last frame lost the scene — as a
-        first frame at ``_probe_ev``; while the view is black, at ``_probe_ev``; any other frame at
+        metered), and at most SEEN_RANGE_EV below it; a probe — the last frame lost the scene — at
+        ``_probe_ev``; while the view is black, as its first frame (``_first_ev``); any other frame at
         the EV it adapted to, within [target − 10, target + 6] of what it last metered (its
         precision and its highlights kept while the camera adapts)."""
         self._draws = 0
         if not self.active:
             return None
         if cut or self._reset or self._adapted_ev is None:
-            ev, limit = self._ev_of(self.settings_exposure()), self.seen_limit_ev()
-            return self._exposure_of(ev if limit is None else min(max(ev, limit - SEEN_RANGE_EV), limit))
-        if self._probe:  # a first frame where it sees every metered pixel: it jumps to what it meters
-            self._reset = True
+            return self._exposure_of(self._first_ev())
+        if self._probe:  # where it sees every metered pixel (after_frame: a jump if it finds them)
+            self._drawing_probe = True
             return self._exposure_of(self._probe_ev())
-        if self._black:
-            return self._exposure_of(self._probe_ev())
+        if self._black:  # watched as its first frame was written: the picture stays, a light is found
+            return self._exposure_of(self._first_ev())
         ev = self._adapted_ev
         if self._last_target is not None:
             ev = min(max(ev, self._last_target - REDRAW_ABOVE_EV), self._last_target + REDRAW_BELOW_EV)
@@ -199,7 +208,7 @@ class AutoExposurePass(PostFXPass):
     @property
     def probing(self) -> bool:
         """The last frame, following another, metered nothing or under half the pixels the one
-        before it metered: the next is a first frame at the seen limit, to find the scene again (its
+        before it metered: the next is a probe at the seen limit, to find the scene again (its
         picture may differ from the last one's)."""
         return self._probe and self.active
 
@@ -218,14 +227,26 @@ class AutoExposurePass(PostFXPass):
         self._adapted_ev = st["ev100"]
         self._last_target = st["target_ev100"] if count > 0 else None
         if not reset:
+            was_probe, self._drawing_probe = self._drawing_probe, False
+            if count > 0:
+                self._black = False
+            if was_probe:
+                self._probe = False
+                if count == 0:  # nothing where it sees every metered pixel: black, watched
+                    self._black = True
+                elif count * LOST_FRACTION >= before:
+                    # it found what the last frame lost (twice its pixels or more): the frame is drawn
+                    # again as a first frame, jumping to it (a pan that only left the scene, its
+                    # count as the last frame's, adapts on: found in review, a jump had popped it)
+                    self._reset = True
+                    return self._exposure_of(st["target_ev100"])
+                return None
             # metered nothing, or under half the pixels the last frame metered: the scene may have
             # fallen under fp16 at this exposure (found in review: after a 20 EV drop only a scene's
             # emitters stayed metered, the exposure never came down) — the next frame is a probe;
-            # not while the view is black (watched at the probe's exposure), nor without a seen
-            # limit, where the probe clips (min_luminance 0: a pan had given a clipped frame)
+            # not while the view is black (watched), nor without a seen limit, where a probe clips
+            # (min_luminance 0: a pan had given a clipped frame)
             lost = count == 0 or (self.seen_limit_ev() is not None and count < LOST_FRACTION * before)
-            if count > 0:
-                self._black = False
             self._probe = lost and not self._black
             return None
         self._probe = False
