@@ -378,6 +378,17 @@ def test_a_black_view_settles_and_is_watched(gpu):
     r.render(s, SIZE)
     st = ae.state()
     assert st["count"] > 3000 and st["target_ev100"] < 0 and st["ev100"] < s.camera.ev100
+    # without a seen limit (min_luminance 0) too: watched where it was found black, at min_ev100 (found in
+    # review: watched at the settings' EV, a dim light stayed flushed for good)
+    r = create_renderer("lightprepass", gpu=gpu)
+    r.update("exposure", min_luminance=0.0)
+    s = dim_scene(camera(100), intensity=0.0, patch=0.0)
+    ae = r.frame.pass_named("exposure")
+    assert r.render(s, SIZE).stats["exposure_draws"] == 2  # the settings', then the meter's darkest
+    r.render(s, SIZE)
+    s.lights.point["intensity"][:] = 0.3 / 2**8
+    r.render(s, SIZE)
+    assert ae.state()["count"] > 3000
 
 
 def test_a_frame_drawn_three_times_counts_every_draw(gpu):

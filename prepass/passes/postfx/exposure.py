@@ -25,8 +25,9 @@ at min_luminance is stored at 4). A frame that follows another and meters nothin
 the pixels the last one metered (the scene fell ~20 EV at once, below what fp16 keeps at that
 exposure, perhaps all but its emitters), has the next one — a probe — written at the seen limit;
 a probe that finds twice the pixels or more is drawn again as a first frame, jumping there. A first
-frame or probe that meters nothing where it sees every metered pixel is black: it holds the EV, and
-the frames after it are written as its first frame was until something is metered. Emissive materials and particles keep their unit, the
+frame or probe that meters nothing where it sees every metered pixel (at ``min_ev100`` without a
+seen limit) is black: it holds the EV, and the frames after it are written as a first frame is (or
+where it was found black, without a seen limit) until something is metered. Emissive materials and particles keep their unit, the
 settings' exposure (the view's emission scale, lib/view.wgsl).
 
 The state (adapted EV100, this frame's average, the correction) lives on the GPU across frames;
@@ -100,10 +101,11 @@ class AutoExposurePass(PostFXPass):
         self._shot = None  # (scene, camera) of the last frame that metered, or None (the pass was off)
         self._before = None  # (_shot, _reset) before this frame's prepare (frame_failed)
         self._adapted_ev = None  # the EV100 the last frame that ran adapted to (its state, read back)
-        self._probe = False  # the last frame lost the scene: the next is a first frame at the seen limit
+        self._probe = False  # the last frame lost the scene: the next is a probe at the seen limit
         self._draws = 0  # draws of this frame so far
         self._last_target = None  # the last frame's metered target EV100, None when it metered nothing
         self._black = False  # a first frame or probe written where it sees everything metered nothing
+        self._black_ev = 0.0  # where the black view is watched
         self._drawing_probe = False  # the frame being drawn is a probe
         self.last_state = {}  # state() of the last frame, as read back after it
         self._drawn = None  # (pre-exposure, reset) of the last draw recorded
@@ -169,6 +171,13 @@ class AutoExposurePass(PostFXPass):
         ev, limit = self._ev_of(self.settings_exposure()), self.seen_limit_ev()
         return ev if limit is None else min(max(ev, limit - SEEN_RANGE_EV), limit)
 
+    def _watch_ev(self, drawn_ev: float) -> float:
+        """Where a black view is watched: as its first frame is written (within the seen limit: it
+        sees every pixel the meter meters, and the picture stays); without a seen limit where it
+        was found black (found in review: watched at the settings' EV, a dim light that came on
+        stayed flushed for good)."""
+        return self._first_ev() if self.seen_limit_ev() is not None else drawn_ev
+
     def _probe_ev(self) -> float:
         """Where a frame that looks for the scene again is written: the seen limit (it sees every
         pixel the meter meters, and clips only past 2.7·10⁷ cd/m² at the defaults); the meter's
@@ -198,8 +207,8 @@ class AutoExposurePass(PostFXPass):
         if self._probe:  # where it sees every metered pixel (after_frame: a jump if it finds them)
             self._drawing_probe = True
             return self._exposure_of(self._probe_ev())
-        if self._black:  # watched as its first frame was written: the picture stays, a light is found
-            return self._exposure_of(self._first_ev())
+        if self._black:  # watched where it was found black: the picture stays, a light is metered
+            return self._exposure_of(self._black_ev)
         ev = self._adapted_ev
         if self._last_target is not None:
             ev = min(max(ev, self._last_target - REDRAW_ABOVE_EV), self._last_target + REDRAW_BELOW_EV)
@@ -214,8 +223,9 @@ class AutoExposurePass(PostFXPass):
 
     def after_frame(self) -> float | None:
         """Read back the state of the frame just drawn (its adapted EV feeds the next frame's
-        pre-exposure); for a first frame metered far from the exposure it was written with, the
-        pre-exposure to draw it again with (the next draw jumps to its target too), else None."""
+        pre-exposure); for a first frame metered far from the exposure it was written with, or a
+        probe that found what the last frame lost, the pre-exposure to draw it again with as a first
+        frame (that draw jumps to its target), else None."""
         if not self.active or self._drawn is None:
             return None
         pre, reset = self._drawn
@@ -233,7 +243,7 @@ class AutoExposurePass(PostFXPass):
             if was_probe:
                 self._probe = False
                 if count == 0:  # nothing where it sees every metered pixel: black, watched
-                    self._black = True
+                    self._black, self._black_ev = True, self._watch_ev(self._ev_of(pre))
                 elif count * LOST_FRACTION >= before:
                     # it found what the last frame lost (twice its pixels or more): the frame is drawn
                     # again as a first frame, jumping to it (a pan that only left the scene, its
@@ -257,7 +267,7 @@ class AutoExposurePass(PostFXPass):
                             else max(float(self.effective.min_ev100), limit)) + 1e-6:
                 # black: that draw saw every pixel the meter meters (it holds the settings' EV); the
                 # frames after it are watched there (a viewer of a black view settles)
-                self._black = True
+                self._black, self._black_ev = True, self._watch_ev(drawn_ev)
                 return None
             target = self._probe_ev()
         else:
