@@ -363,8 +363,11 @@ def test_a_redraw_draws_no_shadow_map_and_its_stats_are_the_frames(gpu, monkeypa
 def test_a_black_view_settles_and_is_watched(gpu):
     """A view with nothing to meter: its first frame, written where it sees every metered pixel,
     holds the settings' EV, and the frames after it ask for nothing more (found in review: the
-    viewer drew 240 identical frames of a black view) — they are written at the seen limit, so a
-    weak light switched on later is metered at once and the camera adapts to it."""
+    viewer drew 240 identical frames of a black view) — they are written as a first frame is, so a
+    weak light switched on later is metered at once, and that frame — its target beyond a first
+    frame's window — is drawn again at it (a jump).
+    With min_luminance 0, and with an option changed while black, too (found in review: the watch
+    had been fixed when black was found, and an option changed meanwhile left it blind)."""
     r = create_renderer("lightprepass", gpu=gpu)
     s = dim_scene(camera(100), intensity=0.0, patch=0.0)
     ae = r.frame.pass_named("exposure")
@@ -375,9 +378,19 @@ def test_a_black_view_settles_and_is_watched(gpu):
         assert res.exposure == pytest.approx(exposure_from_ev100(ae.seen_limit_ev())) and not ae.probing
         assert ae.state()["count"] == 0 and ae.state()["ev100"] == pytest.approx(s.camera.ev100, abs=1e-4)
     s.lights.point["intensity"][:] = 0.3
-    r.render(s, SIZE)
+    res = r.render(s, SIZE)
     st = ae.state()
-    assert st["count"] > 3000 and st["target_ev100"] < 0 and st["ev100"] < s.camera.ev100
+    assert st["count"] > 3000 and st["target_ev100"] < 0 and st["ev100"] == st["target_ev100"]
+    assert res.stats["exposure_draws"] == 2
+    # an option changed while black: the watch follows it (min_luminance 10⁻⁷: a 2.5·10⁻⁶ cd/m² light)
+    s.lights.point["intensity"][:] = 0.0
+    r.render(s, SIZE)
+    r.render(s, SIZE)
+    r.update("exposure", min_luminance=1e-7)
+    r.render(s, SIZE)
+    s.lights.point["intensity"][:] = 0.3 / 2**12
+    r.render(s, SIZE)
+    assert ae.state()["count"] > 3000
     # without a seen limit (min_luminance 0) too: watched where it was found black, at min_ev100 (found in
     # review: watched at the settings' EV, a dim light stayed flushed for good)
     r = create_renderer("lightprepass", gpu=gpu)
@@ -389,6 +402,16 @@ def test_a_black_view_settles_and_is_watched(gpu):
     s.lights.point["intensity"][:] = 0.3 / 2**8
     r.render(s, SIZE)
     assert ae.state()["count"] > 3000
+    # a sun on a black view watched at the meter's darkest: the frame is drawn again at what it meters,
+    # not left clipped (found in review: EV 13.25 for 16.70, a flat picture)
+    s.lights.point["intensity"][:] = 0.0
+    r.render(s, SIZE)
+    r.render(s, SIZE)
+    s.lights.add_directional(direction=(0, -1, -0.3), intensity=1e5)
+    res = r.render(s, SIZE, ("radiance", "exposed"))
+    st = ae.state()
+    assert res.stats["exposure_draws"] == 2 and st["ev100"] == st["target_ev100"] > 14
+    assert res["radiance"].max() < 65504 / res.exposure  # not clipped
 
 
 def test_a_frame_drawn_three_times_counts_every_draw(gpu):

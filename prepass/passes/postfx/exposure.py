@@ -25,9 +25,10 @@ at min_luminance is stored at 4). A frame that follows another and meters nothin
 the pixels the last one metered (the scene fell ~20 EV at once, below what fp16 keeps at that
 exposure, perhaps all but its emitters), has the next one — a probe — written at the seen limit;
 a probe that finds twice the pixels or more is drawn again as a first frame, jumping there. A first
-frame or probe that meters nothing where it sees every metered pixel (at ``min_ev100`` without a
-seen limit) is black: it holds the EV, and the frames after it are written as a first frame is (or
-where it was found black, without a seen limit) until something is metered. Emissive materials and particles keep their unit, the
+frame or probe that meters nothing where it sees every metered pixel (at or below ``min_ev100``
+without a seen limit) is black: it holds the EV, and the frames after it are written as a first
+frame is (without a seen limit, at or below ``min_ev100``); the first of them that meters something
+beyond a first frame's window is drawn again as one, jumping there. Emissive materials and particles keep their unit, the
 settings' exposure (the view's emission scale, lib/view.wgsl).
 
 The state (adapted EV100, this frame's average, the correction) lives on the GPU across frames;
@@ -105,8 +106,8 @@ class AutoExposurePass(PostFXPass):
         self._draws = 0  # draws of this frame so far
         self._last_target = None  # the last frame's metered target EV100, None when it metered nothing
         self._black = False  # a first frame or probe written where it sees everything metered nothing
-        self._black_ev = 0.0  # where the black view is watched
-        self._drawing_probe = False  # the frame being drawn is a probe
+        self._drawing_watch = False  # the frame being drawn watches a black view
+        self._drawing_probe = self._drawing_watch = False  # the frame being drawn is a probe
         self.last_state = {}  # state() of the last frame, as read back after it
         self._drawn = None  # (pre-exposure, reset) of the last draw recorded
 
@@ -127,7 +128,7 @@ class AutoExposurePass(PostFXPass):
         if self._before is not None:
             self._shot, self._reset = self._before
         self._drawn = None
-        self._drawing_probe = False
+        self._drawing_probe = self._drawing_watch = False
 
     def camera_enables(self, camera) -> bool:
         phys = physical_camera(camera)
@@ -171,12 +172,14 @@ class AutoExposurePass(PostFXPass):
         ev, limit = self._ev_of(self.settings_exposure()), self.seen_limit_ev()
         return ev if limit is None else min(max(ev, limit - SEEN_RANGE_EV), limit)
 
-    def _watch_ev(self, drawn_ev: float) -> float:
-        """Where a black view is watched: as its first frame is written (within the seen limit: it
-        sees every pixel the meter meters, and the picture stays); without a seen limit where it
-        was found black (found in review: watched at the settings' EV, a dim light that came on
-        stayed flushed for good)."""
-        return self._first_ev() if self.seen_limit_ev() is not None else drawn_ev
+    def _watch_ev(self) -> float:
+        """Where a black view is watched, from this frame's options: as its first frame is written
+        (within the seen limit: it sees every pixel the meter meters, and the picture stays);
+        without a seen limit, where it was found black — the settings' EV or min_ev100, whichever
+        is lower (found in review: watched at the settings' EV, a dim light that came on stayed
+        flushed for good; fixed when found, an option changed meanwhile left it blind)."""
+        ev = self._first_ev()
+        return ev if self.seen_limit_ev() is not None else min(ev, float(self.effective.min_ev100))
 
     def _probe_ev(self) -> float:
         """Where a frame that looks for the scene again is written: the seen limit (it sees every
@@ -196,7 +199,7 @@ class AutoExposurePass(PostFXPass):
         EV or seen_limit_ev, whichever is lower (so that its meter sees the whole scene, found by a
         user's journey: written at bright-day settings a dim floor flushed, only its emitters were
         metered), and at most SEEN_RANGE_EV below it; a probe — the last frame lost the scene — at
-        ``_probe_ev``; while the view is black, as its first frame (``_first_ev``); any other frame at
+        ``_probe_ev``; while the view is black, at ``_watch_ev``; any other frame at
         the EV it adapted to, within [target − 10, target + 6] of what it last metered (its
         precision and its highlights kept while the camera adapts)."""
         self._draws = 0
@@ -208,7 +211,8 @@ class AutoExposurePass(PostFXPass):
             self._drawing_probe = True
             return self._exposure_of(self._probe_ev())
         if self._black:  # watched where it was found black: the picture stays, a light is metered
-            return self._exposure_of(self._black_ev)
+            self._drawing_watch = True
+            return self._exposure_of(self._watch_ev())
         ev = self._adapted_ev
         if self._last_target is not None:
             ev = min(max(ev, self._last_target - REDRAW_ABOVE_EV), self._last_target + REDRAW_BELOW_EV)
@@ -238,12 +242,23 @@ class AutoExposurePass(PostFXPass):
         self._last_target = st["target_ev100"] if count > 0 else None
         if not reset:
             was_probe, self._drawing_probe = self._drawing_probe, False
+            was_watch, self._drawing_watch = self._drawing_watch, False
+            if was_watch and count > 0:
+                # a black view lit: where what it meters is beyond the window of a first frame, drawn
+                # again as one at it (watched at the meter's darkest, a sun had clipped that frame:
+                # found in review); else it adapts on (a pan back from an empty sky: no jump)
+                self._black = False
+                target, drawn_ev = st["target_ev100"], self._ev_of(pre)
+                if not drawn_ev - REDRAW_BELOW_EV <= target <= drawn_ev + REDRAW_ABOVE_EV:
+                    self._reset = True
+                    return self._exposure_of(target)
+                return None
             if count > 0:
                 self._black = False
             if was_probe:
                 self._probe = False
                 if count == 0:  # nothing where it sees every metered pixel: black, watched
-                    self._black, self._black_ev = True, self._watch_ev(self._ev_of(pre))
+                    self._black = True
                 elif count * LOST_FRACTION >= before:
                     # it found what the last frame lost (twice its pixels or more): the frame is drawn
                     # again as a first frame, jumping to it (a pan that only left the scene, its
@@ -267,7 +282,7 @@ class AutoExposurePass(PostFXPass):
                             else max(float(self.effective.min_ev100), limit)) + 1e-6:
                 # black: that draw saw every pixel the meter meters (it holds the settings' EV); the
                 # frames after it are watched there (a viewer of a black view settles)
-                self._black, self._black_ev = True, self._watch_ev(drawn_ev)
+                self._black = True
                 return None
             target = self._probe_ev()
         else:
