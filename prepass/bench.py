@@ -36,6 +36,7 @@ scene in another engine and time it the same way, readback included; see
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import statistics
@@ -315,14 +316,13 @@ def _volume_scale() -> float:
         return 1.25
 
 
+@functools.cache
 def _cone_ring() -> float:
-    """Circumradius of the spot-light volume's base polygon for a base circle of radius 1."""
-    try:
-        from .renderers.scene_data import cone_volume
+    """Circumradius of the spot-light volume's base polygon for a base circle of radius 1 (the
+    renderer's cone mesh, made once)."""
+    from .renderers.scene_data import cone_volume
 
-        return float(np.hypot(*cone_volume()[:, :2].T).max())
-    except Exception:  # pragma: no cover - a renderer refactor; stay an upper bound
-        return 1.05
+    return float(np.hypot(*cone_volume()[:, :2].T).max())
 
 
 def spot_spheres(spot: dict) -> tuple[np.ndarray, np.ndarray]:

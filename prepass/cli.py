@@ -482,16 +482,17 @@ def _apply_pass_flags(scene, values) -> None:
     for text in values:
         key, eq, raw = text.partition("=")
         name, dot, option = key.strip().partition(".")
-        if not eq or not dot or not name or not option or not raw.strip():
+        name, option, raw = name.strip(), option.strip(), raw.strip()
+        if not eq or not dot or not name or not option or not raw:
             raise ParameterError(f"--pass {text!r}: give NAME.OPTION=VALUE, e.g. --pass bloom.threshold=2.0 (the "
                                  f"passes: {', '.join(_PASS_TABLES)})")
         try:
-            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+            value = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
-            value = raw.strip()
-        if option.strip() in table.get(name.strip(), {}):
-            raise ParameterError(f"--pass {name.strip()}.{option.strip()} is given twice: give it once")
-        table.setdefault(name.strip(), {})[option.strip()] = value
+            value = raw
+        if option in table.get(name, {}):
+            raise ParameterError(f"--pass {name}.{option} is given twice: give it once")
+        table.setdefault(name, {})[option] = value
     for name, opts in table.items():  # an array written without its brackets reads as a string
         fields = _pass_fields(name)
         for option, value in opts.items():

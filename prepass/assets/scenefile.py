@@ -410,6 +410,7 @@ import math
 import os
 import re
 import tomllib
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -470,30 +471,6 @@ def _pass_options_class(name: str):
             "ssao": SSAOOptions, "ssgi": SSGIOptions}[name]
 
 
-def check_pass_options(table: dict, where: str) -> dict:
-    """{pass name: {option: value}} checked as a scene file's [passes.NAME] tables are (the passes
-    of ``_PASS_TABLES``, their Options' names and checks), for options given elsewhere — the CLI's
-    ``--pass`` (``where`` names it in the ParameterError)."""
-    try:
-        return _Builder("", where).pass_options(table, in_file=False)
-    except SceneFileError as e:
-        key = (e.key or "passes").removeprefix("passes").lstrip(".")
-        raise ParameterError(f"{where} {key + ': ' if key else ''}{e.detail}") from None
-
-
-def apply_pass_options(scene, options: dict) -> None:
-    """Put checked pass options (``check_pass_options``) on ``scene``, over what it has, option by
-    option: the PostFX passes' in ``scene.postfx_options``, csm and shadow_atlas in
-    ``scene.lights.shadow_options``, ssao and ssgi in ``scene.ssao_options`` / ``ssgi_options``."""
-    for name, opts in options.items():
-        if name in ("csm", "shadow_atlas"):
-            shadow = dict(scene.lights.shadow_options or {})
-            shadow[name] = {**shadow.get(name, {}), **opts}
-            scene.lights.shadow_options = shadow
-        elif name in ("ssao", "ssgi"):
-            setattr(scene, f"{name}_options", {**getattr(scene, f"{name}_options"), **opts})
-        else:
-            scene.postfx_options = {**scene.postfx_options, name: {**scene.postfx_options.get(name, {}), **opts}}
 _RENDER_KEYS = ("size", "renderer", "msaa", "ambient", "background", "ev100", "shadows", "shadow_atlas",
                 "shadow_budget", "shadow_pcf", "cascades", "cascade_resolution", "cascade_lambda", "shadow_distance",
                 "cascade_blend",
@@ -535,6 +512,34 @@ _SHAPE_KEYS = {
     "plane": ("size",),
     "gltf": ("path", "lights"),
 }
+
+
+def check_pass_options(table: dict, where: str) -> dict:
+    """{pass name: {option: value}} checked as a scene file's [passes.NAME] tables are (the passes
+    of ``_PASS_TABLES``, their Options' names and checks), for options given elsewhere — the CLI's
+    ``--pass`` (``where`` names it in the ParameterError)."""
+    try:
+        return _Builder("", where).pass_options(table, in_file=False)
+    except SceneFileError as e:
+        key = (e.key or "passes").removeprefix("passes").lstrip(".")
+        raise ParameterError(f"{where} {key + ': ' if key else ''}{e.detail}") from None
+
+
+def apply_pass_options(scene, options: dict) -> None:
+    """Put checked pass options (``check_pass_options``) on ``scene``, over what it has, option by
+    option: the PostFX passes' in ``scene.postfx_options``, csm and shadow_atlas in
+    ``scene.lights.shadow_options``, ssao and ssgi in ``scene.ssao_options`` / ``ssgi_options``."""
+    for name, opts in options.items():
+        if name in ("csm", "shadow_atlas"):
+            if not opts:
+                continue
+            shadow = dict(scene.lights.shadow_options or {})
+            shadow[name] = {**shadow.get(name, {}), **opts}
+            scene.lights.shadow_options = shadow
+        elif name in ("ssao", "ssgi"):
+            setattr(scene, f"{name}_options", {**getattr(scene, f"{name}_options"), **opts})
+        else:
+            scene.postfx_options = {**scene.postfx_options, name: {**scene.postfx_options.get(name, {}), **opts}}
 
 
 @dataclass
@@ -1005,33 +1010,15 @@ class _Builder:
         except ParameterError as e:
             self.attribute(e, ("render",), _RENDER_KEYS)
         self.add_lights(scene, lights)
+        render = data.get("render", {})
+        scene.lights.shadow_options = self.shadow_options(render)
+        scene.ssao_options = self.screen_space_options(render)
+        scene.ssgi_options = self.screen_space_options(render, "ssgi")
         passes = self.pass_options(data.get("passes", {}))
-        self._distance_key = (("passes", "csm", "max_distance") if "max_distance" in passes.get("csm", {})
-                              else ("render", "shadow_distance"))
-        shadows = self.shadow_options(data.get("render", {}))
-        ssao = {"ssao": self.screen_space_options(data.get("render", {})),
-                "ssgi": self.screen_space_options(data.get("render", {}), "ssgi")}
-        for name in ("csm", "shadow_atlas", "ssao", "ssgi"):  # [render]'s shortcut keys and [passes.NAME] as one
-            shortcut = (shadows if name in ("csm", "shadow_atlas") else ssao).setdefault(name, {})
-            twice = sorted(set(shortcut) & set(passes.get(name, {})))
-            if twice:
-                key = _RENDER_SHORTCUTS[name].get(twice[0], "key")
-                self.fail(("passes", name, twice[0]), f"is also set by [render] {key} (line "
-                                                      f"{self.loc.line(('render', key))}): give it once")
-            given = passes.pop(name, {})
-            shortcut.update(given)
-            if given:  # the two together, as the pass will check them (found in review: [render]
-                # shadow_atlas = 512 with [passes.shadow_atlas] max_tile = 1024 was refused at the frame)
-                import dataclasses
-
-                try:
-                    dataclasses.replace(_pass_options_class(name)(), **shortcut).validate()
-                except ParameterError as e:
-                    self.attribute(e, ("passes", name), list(given))
-        scene.lights.shadow_options = {k: v for k, v in shadows.items() if v}
-        self.check_shadow_distance(scene)
-        scene.ssao_options, scene.ssgi_options = ssao["ssao"], ssao["ssgi"]
-        scene.postfx_options = passes
+        self.check_with_render_keys(scene, passes)
+        apply_pass_options(scene, passes)  # [render]'s shortcut keys and [passes.NAME] as one
+        self.check_shadow_distance(scene, ("passes", "csm", "max_distance") if "max_distance" in passes.get("csm", {})
+                                   else ("render", "shadow_distance"))
         for i, kw in enumerate(particles):
             try:
                 scene.add_particles(**kw)
@@ -1046,7 +1033,27 @@ class _Builder:
         return SceneFile(scene=scene, size=size, renderer=renderer, msaa=msaa, path=self.path, camera_models=models,
                          animations=player, players=players)
 
-    def check_shadow_distance(self, scene) -> None:
+    def check_with_render_keys(self, scene, passes: dict) -> None:
+        """[passes.NAME] options against the [render] keys that set the same passes (already on
+        ``scene``): an option given both ways is refused at its [passes] key, naming the [render]
+        one; the two together are checked as the pass will check them (found in review: [render]
+        shadow_atlas = 512 with [passes.shadow_atlas] max_tile = 1024 was refused at the frame)."""
+        for name, given in passes.items():
+            if name not in _RENDER_SHORTCUTS or not given:
+                continue
+            shortcut = (scene.lights.shadow_options.get(name, {}) if name in ("csm", "shadow_atlas")
+                        else getattr(scene, f"{name}_options"))
+            twice = sorted(set(shortcut) & set(given))
+            if twice:
+                key = _RENDER_SHORTCUTS[name].get(twice[0], "key")
+                self.fail(("passes", name, twice[0]), f"is also set by [render] {key} (line "
+                                                      f"{self.loc.line(('render', key))}): give it once")
+            try:
+                dataclasses.replace(_pass_options_class(name)(), **shortcut, **given).validate()
+            except ParameterError as e:
+                self.attribute(e, ("passes", name), list(given))
+
+    def check_shadow_distance(self, scene, key: tuple) -> None:
         """A ``shadow_distance`` the file gives must lie beyond the camera's near plane (the renderer
         refuses the frame otherwise): said here at the key, before anything renders. Without one the
         renderer's own distance applies, which Python may set after loading (renderer.update), so the
@@ -1056,7 +1063,7 @@ class _Builder:
             return
         near = float(scene.camera.near)
         if csm["max_distance"] <= near:
-            self.fail(getattr(self, "_distance_key", ("render", "shadow_distance")),
+            self.fail(key,
                       f"the shadow distance ({csm['max_distance']:g} m) must be beyond the camera's near plane "
                       f"({near:g} m): set it larger")
 
@@ -1125,23 +1132,19 @@ class _Builder:
     def pass_options(self, t, in_file: bool = True) -> dict:
         """[passes.NAME] tables: any option of those passes (their Options dataclasses; the schema above)
         as the scene's overrides, checked as the pass checks them — {pass name: {option: value}}."""
-        import dataclasses
-
         kp = ("passes",)
         t = self.table(t, kp, _PASS_TABLES, "[passes]" if in_file else "the passes")
         out: dict = {}
         for name, opts in t.items():
             pk = kp + (name,)
             cls = _pass_options_class(name)
-            fields = [f.name for f in dataclasses.fields(cls) if f.name != "msaa"]  # ([render] msaa is the renderer's)
-            opts = self.table(opts, pk, fields, (f"[passes.{name}] (" if in_file else "") + f"the {name} pass's options"
+            defaults = {f.name: f.default for f in dataclasses.fields(cls) if f.name != "msaa"}  # ([render]'s)
+            opts = self.table(opts, pk, defaults, (f"[passes.{name}] (" if in_file else "") + f"the {name} pass's options"
                               + (")" if in_file else ""))
             kw = {k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()}
-            defaults = {f.name: f.default for f in dataclasses.fields(cls)}
             for k, v in kw.items():
                 if isinstance(v, dict):
                     self.fail(pk + (k,), f"must be a value, got a table {_show(v)}")
-
             try:
                 dataclasses.replace(cls(), **kw).validate()
             except ParameterError as e:

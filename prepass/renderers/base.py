@@ -294,18 +294,15 @@ class Renderer:
             meter = self._auto_exposure()
             pre = meter.pre_exposure(self.data.is_cut(scene, size)) if meter is not None else None
             self.data.update(scene, size, pre)
-            draws, first = 0, None
+            run = frame if frame is not None else self.frame
+            timestamps = self.timestamps if frame is None else None  # (a debug view's own passes: none)
+            draws, stats = 0, None
             while True:
-                if frame is not None:  # (its own passes: no timestamps)
-                    ctx, arrays = frame.run(self.gpu, size, self.data, readback=readback)
-                else:
-                    ctx, arrays = self.frame.run(self.gpu, size, self.data, readback=readback,
-                                                 timestamps=self.timestamps)
+                ctx, arrays = run.run(self.gpu, size, self.data, readback=readback, timestamps=timestamps)
                 draws += 1
-                if first is None:
-                    first = dict(ctx.stats)
-                else:  # (every draw's added: a third too)
-                    first = ctx.stats = _redrawn_stats(first, ctx.stats)
+                if stats is not None:  # a redraw: every draw's added (a third too)
+                    ctx.stats = _redrawn_stats(stats, ctx.stats)
+                stats = ctx.stats
                 pre = meter.after_frame() if meter is not None else None
                 if pre is None:
                     break

@@ -376,8 +376,7 @@ class SceneData:
         cam = scene.camera
         view = cam.view_matrix()
         proj = cam.projection_matrix(size[0] / size[1])
-        settings = scene.exposure  # the camera's settings (the unit of emissive materials and particles)
-        exposure = settings if pre_exposure is None else float(pre_exposure)
+        exposure = scene.exposure if pre_exposure is None else float(pre_exposure)  # (scene's: the settings')
         # first, before anything changes: the lights may be refused (arrays written in place), and a
         # refused frame then leaves the shadow cache as it was (a new epoch redrew every map: under
         # a budget the shadows took frames to come back, found in review)
@@ -399,7 +398,7 @@ class SceneData:
         self.view_proj = proj @ view
         self._size = tuple(size)
         self.redrawing = False  # (re_expose: the same frame drawn again)
-        self._write_view(scene, exposure, settings)
+        self._write_view(scene, exposure)
         t0 = time.perf_counter()
         world = scene.world  # the tree recomputes what moved
         t1 = time.perf_counter()
@@ -528,11 +527,11 @@ class SceneData:
         self.gpu.device.queue.write_buffer(
             self.counts_buffer, 0, np.array([self.light_counts[k] for k in LIGHT_KINDS] + [0, 0, 0, 0, 0], np.uint32))
 
-    def _write_view(self, scene, exposure: float, settings: float) -> None:
-        """The view uniform of this frame at the pre-exposure ``exposure`` (``settings``: the
-        camera's own, the unit of emission)."""
+    def _write_view(self, scene, exposure: float) -> None:
+        """The view uniform of this frame at the pre-exposure ``exposure`` (emission keeps the unit
+        of the camera's settings, ``scene.exposure``)."""
         self.exposure = exposure  # the pre-exposure: every light, the ambient and the background × it
-        self.emission_scale = exposure / settings
+        self.emission_scale = exposure / scene.exposure
         self.background_exposed = scene.background * self.exposure
         self.gpu.device.queue.write_buffer(
             self.view_buffer, 0,
@@ -548,7 +547,7 @@ class SceneData:
         positions), and a redraw that raises rolls back to before the frame as the first draw would."""
         exposure = float(exposure)
         packed = self._pack_lights(scene.lights, self.view_matrix, exposure)
-        self._write_view(scene, exposure, scene.exposure)
+        self._write_view(scene, exposure)
         for kind, (n, order, rows) in packed.items():
             self.lights[kind].write(rows)
         self.shadowed_counts = dict.fromkeys(LIGHT_KINDS, 0)  # the shadow passes count them again
