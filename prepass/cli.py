@@ -313,18 +313,20 @@ def _pose_animation(sf, scene, animation, anim_time, blend) -> None:
     from .assets.gltf_animation import pose_players
     from .scene.animation import seconds
 
-    animated = [(i, p) for i, p in enumerate(sf.players) if p is not None and p.names]
+    owners = sf.player_objects or range(len(sf.players))  # each player's [[object]] (positions: several)
+    animated = [(i, p) for i, p in zip(owners, sf.players) if p is not None and p.names]
     if not animated:
         model = str(sf.path or "").lower().endswith((".gltf", ".glb"))
         what = "has none" if model else "has no glTF object with animations"
         raise ParameterError(f"--animation and --time pose glTF models by one of their animations: "
                              f"{scene or 'the scene'} {what}")
-    one = len(animated) == 1  # one animated model: its own message, as the player words it
+    one = len({i for i, _ in animated}) == 1  # one animated [[object]]: its own message, as the player words it
 
     def label(i):
         return "the model" if one else f"object[{i}]"  # (as scene-file errors count them: from 0)
 
-    listing = "; ".join(f"{label(i)}: " + ", ".join(repr(n) for n in p.names) for i, p in animated)
+    firsts = {i: p for i, p in reversed(animated)}  # an object's copies share its file's animations
+    listing = "; ".join(f"{label(i)}: " + ", ".join(repr(n) for n in p.names) for i, p in sorted(firsts.items()))
     if animation is None:
         raise ParameterError(f"--time needs --animation (the name or index of an animation: {listing})")
     t = anim_time if anim_time is not None else 0.0
@@ -344,10 +346,10 @@ def _pose_animation(sf, scene, animation, anim_time, blend) -> None:
     if not chosen:
         raise ParameterError(f"--animation: no glTF object has an animation {animation!r} (their animations: "
                              f"{listing}; an index counts in each object's own list)")
-    for i, p in animated:
-        if (i, p) not in chosen:
-            click.echo(f"note: --animation {animation!r}: {label(i)} has no such animation; it keeps its rest pose",
-                       err=True)
+    picked = {id(p) for _, p in chosen}
+    for i in sorted({i for i, p in animated if id(p) not in picked}):
+        click.echo(f"note: --animation {animation!r}: {label(i)} has no such animation; it keeps its rest pose",
+                   err=True)
     if blend is None:
         pose_players([p for _, p in chosen], animation, t)
         return

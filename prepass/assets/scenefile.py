@@ -236,10 +236,13 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         winding and tangents follow), 0 flattens it, as ``Scene.add`` takes
         them. Default ``1``.
     ``positions = [[x, y, z], ...]``
-        Instead of ``position`` (not with it; not for ``gltf``): one object
-        at each point — the same shape, material, rotation and scale, one
-        mesh drawn instanced (``Scene.add_instances``) — at most
-        ``MAX_INSTANCES`` (1,000,000). Error messages count the points from 0.
+        Instead of ``position`` (not with it): one object at each point —
+        the same shape, material, rotation and scale, one mesh drawn
+        instanced (``Scene.add_instances``) — at most ``MAX_INSTANCES``
+        (1,000,000). For ``gltf``, one copy of the model at each point, at
+        most ``MAX_GLTF_COPIES`` (10,000): each its own nodes and animation
+        player (``--animation`` poses them all), the file loaded once and its
+        meshes drawn instanced. Error messages count the points from 0.
     Shape parameters (only those of the object's shape are allowed):
 
     ``supershape``
@@ -505,6 +508,9 @@ _LIGHT_KEYS = {
 _OBJECT_COMMON = ("shape", "position", "positions", "rotation_deg", "scale", "material")
 #: the most objects one [[object]]'s ``positions`` places
 MAX_INSTANCES = 1_000_000
+#: the most copies of a glTF model one [[object]]'s ``positions`` places: each copy is its own
+#: nodes, objects and AnimationPlayer (~2 ms each to add for the Fox sample, 20 s at the limit)
+MAX_GLTF_COPIES = 10_000
 _SHAPE_KEYS = {
     "supershape": ("r1", "r2", "preset", "segments"),
     "sphere": ("radius", "segments"),
@@ -554,9 +560,12 @@ class SceneFile:
     camera_models: dict = field(default_factory=dict)  # the file's [camera_model."name"] models, by name
     animations: object = None  # a glTF file's AnimationPlayer (assets/gltf_animation.py), else None
     #: every [[object]]'s AnimationPlayer in the file's order (None for an object that is no glTF file
-    #: or has no animations): ``prepass render --animation`` poses each that has the animation;
-    #: ``animations`` is the first of them, whose clips the viewer lists (and plays on every object)
+    #: or has no animations; a glTF object with ``positions`` has one per point, in their order):
+    #: ``prepass render --animation`` poses each that has the animation; ``animations`` is the
+    #: first of them, whose clips the viewer lists (and plays on every object)
     players: list = field(default_factory=list)
+    #: the [[object]] index (from 0) of each of ``players`` (None: one per entry)
+    player_objects: list | None = None
 
     @property
     def aspect(self) -> float:
@@ -1025,13 +1034,17 @@ class _Builder:
             except ParameterError as e:  # at the key the message names (size_min against size_max)
                 self.attribute(e, ("particles", i), [k for k in _PARTICLE_KEYS if k in particles_tables[i]])
         meshes: dict = {}
-        players = [self.add_object(scene, spec, meshes) for spec in objects]
+        players, player_objects = [], []
+        for i, spec in enumerate(objects):
+            placed = self.add_object(scene, spec, meshes)
+            players += placed
+            player_objects += [i] * len(placed)
         # the viewer lists the clips of the first glTF object that has animations (and plays the chosen
         # one on every object, as `prepass render --animation` poses them)
         players = [p if p is not None and p.names else None for p in players]
         player = next((p for p in players if p is not None), None)
         return SceneFile(scene=scene, size=size, renderer=renderer, msaa=msaa, path=self.path, camera_models=models,
-                         animations=player, players=players)
+                         animations=player, players=players, player_objects=player_objects)
 
     def check_with_render_keys(self, scene, passes: dict) -> None:
         """[passes.NAME] options against the [render] keys that set the same passes (already on
@@ -1320,13 +1333,12 @@ class _Builder:
         pk = kp + ("positions",)
         if "position" in t:
             self.fail(pk, "and 'position' are exclusive: give one point (position) or many (positions)")
-        if t["shape"] == "gltf":
-            self.fail(pk, "is not for gltf objects (one [[object]] per placed model; its file is loaded once)")
         v = t["positions"]
         if not isinstance(v, list) or not v:
             self.fail(pk, f"must be a non-empty list of [x, y, z] points, got {_kind(v)} {_show(v)}")
-        if len(v) > MAX_INSTANCES:
-            self.fail(pk, f"places at most {MAX_INSTANCES:,} objects, got {len(v):,} points")
+        most, what = (MAX_GLTF_COPIES, "copies of a glTF model") if t["shape"] == "gltf" else (MAX_INSTANCES, "objects")
+        if len(v) > most:
+            self.fail(pk, f"places at most {most:,} {what}, got {len(v):,} points")
         try:  # the common case at numpy's speed; anything odd is found point by point, at its index
             a = np.array(v, dtype=np.float64)
             ok = (a.ndim == 2 and a.shape[1] == 3 and np.isfinite(a).all() and (np.abs(a) < lim).all()
@@ -1556,14 +1568,15 @@ class _Builder:
                         self.attribute(e, kp, _LIGHT_KEYS[ltype])
                 self.attribute(bulk_error, ("light",), _LIGHT_KEYS[ltype])
 
-    def add_object(self, scene: Scene, spec: dict, meshes: dict):
-        """Add one [[object]]; returns a glTF object's AnimationPlayer (None for other shapes)."""
+    def add_object(self, scene: Scene, spec: dict, meshes: dict) -> list:
+        """Add one [[object]]; returns the AnimationPlayer of each glTF model it placed (one per
+        point of ``positions``), ``[None]`` for other shapes."""
         kp = spec["kp"]
         if spec["shape"] == "gltf":
             from ..errors import GltfError
             from ..scene.scene import trs_matrix
             from .gltf import load_gltf
-            from .gltf_scene import add_gltf
+            from .gltf_scene import add_gltf, add_gltf_lights
 
             path = spec["args"]["path"]
             if path not in self.assets:  # once per file: its warnings once, its meshes shared (instanced)
@@ -1572,18 +1585,24 @@ class _Builder:
                 except GltfError as e:
                     self.fail(kp + ("path",), str(e))
             asset = self.assets[path]
-            try:  # the model's own transforms times the object's can still overflow
-                added = add_gltf(scene, asset, trs_matrix(spec["position"], spec["rotation_deg"], spec["scale"]))
-            except ParameterError as e:
-                self.attribute(e, kp, ("position", "rotation_deg", "scale"))
-            if spec.get("gltf_lights"):  # its KHR_lights_punctual lights, following their nodes
-                from .gltf_scene import add_gltf_lights
-
-                try:
-                    add_gltf_lights(scene, added["lights"], added["light_nodes"])
+            copies = spec["positions"] if "positions" in spec else [spec["position"]]
+            players = []
+            for j, p in enumerate(copies):  # a copy each: its own nodes and player, the file's meshes shared
+                where = (("positions", j),) if "positions" in spec else ()
+                try:  # the model's own transforms times the object's can still overflow
+                    added = add_gltf(scene, asset, trs_matrix(p, spec["rotation_deg"], spec["scale"]))
                 except ParameterError as e:
-                    self.attribute(e, kp, ("lights",))
-            return added["player"]
+                    if where:  # (the point's index: the message says only "matrix")
+                        self.fail(kp + where[0], str(e).replace("add_gltf: matrix", "this point's placement", 1)
+                                  .replace("scale the asset down", "bring the point nearer or lower the scale"))
+                    self.attribute(e, kp, ("position", "rotation_deg", "scale"))
+                if spec.get("gltf_lights"):  # its KHR_lights_punctual lights, following their nodes
+                    try:
+                        add_gltf_lights(scene, added["lights"], added["light_nodes"])
+                    except ParameterError as e:
+                        self.attribute(e, kp, ("lights",))
+                players.append(added["player"])
+            return players
         key = (spec["shape"], tuple(sorted(spec["args"].items())))
         mesh = meshes.get(key)
         if mesh is None:
@@ -1609,6 +1628,7 @@ class _Builder:
                           scale=spec["scale"])
         except ParameterError as e:
             self.attribute(e, kp, ("position", "positions", "rotation_deg", "scale"))
+        return [None]
 
     @staticmethod
     def make_mesh(shape: str, args: dict):

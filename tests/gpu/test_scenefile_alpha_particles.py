@@ -213,9 +213,3 @@ def test_an_objects_positions_place_instances(gpu):
             assert e.key == key and message in str(e), (extra, str(e))
         else:
             raise AssertionError(f"accepted {extra!r}")
-    try:
-        parse_scene_text(POINTS + '[[object]]\nshape = "gltf"\npath = "x.glb"\npositions = [[0, 0, 0]]\n')
-    except SceneFileError as e:
-        assert e.key == "object[1].positions" and "not for gltf objects" in str(e)
-    else:
-        raise AssertionError("accepted positions on a gltf object")

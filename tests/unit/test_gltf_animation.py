@@ -539,6 +539,66 @@ def test_the_cli_poses_every_scene_file_object_that_has_the_animation(shared_ass
     assert not (tmp_path / "x.png").exists()
 
 
+def test_a_gltf_objects_positions_place_copies_each_with_its_player(shared_assets, tmp_path, monkeypatch):
+    """[[object]] shape = "gltf" with ``positions``: one copy of the model at each point, each with
+    its own player (SceneFile.player_objects names their [[object]]): the same tree, picture and
+    `--animation` render as one table per copy; the CLI counts objects, not copies, in its notes and
+    listings. Errors name the point."""
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from prepass.assets.scenefile import load_scene_file, parse_scene_text
+    from prepass.cli import main
+    from prepass.errors import SceneFileError
+
+    fox = (shared_assets / "gltf" / "Fox.gltf").as_posix()
+    box = (shared_assets / "gltf" / "BoxAnimated.gltf").as_posix()
+    turn = "rotation_deg = [0.0, 30.0, 0.0]\nscale = 0.8\n"
+    tail = f'[[object]]\nshape = "gltf"\npath = "{box}"\nscale = 20.0\n'
+    copies, each = tmp_path / "copies.toml", tmp_path / "each.toml"
+    copies.write_text(FOX_VIEW + f'[[object]]\nshape = "gltf"\npath = "{fox}"\n{turn}'
+                      "positions = [[-60.0, 0.0, 0.0], [60.0, 0.0, 0.0]]\n" + tail)
+    each.write_text(FOX_VIEW + "".join(f'[[object]]\nshape = "gltf"\npath = "{fox}"\n{turn}position = [{x}, 0.0, 0.0]\n'
+                                       for x in (-60.0, 60.0)) + tail)
+    a, b = load_scene_file(str(copies)), load_scene_file(str(each))
+    assert a.player_objects == [0, 0, 1] and b.player_objects == [0, 1, 2]
+    assert len({id(p) for p in a.players}) == 3 and a.animations is a.players[0]
+    assert np.array_equal(a.scene.world, b.scene.world)
+    run = CliRunner().invoke
+    outs = {}
+    for name, toml in (("copies", copies), ("each", each)):
+        outs[name] = tmp_path / f"{name}.png"
+        res = run(main, ["render", str(toml), "--animation", "Walk", "--time", "0.3", "-o", str(outs[name])])
+        assert res.exit_code == 0, res.output
+        box_index = 1 if name == "copies" else 2
+        assert res.stderr.count("has no such animation") == 1, res.stderr  # once per object, not per copy
+        assert f"object[{box_index}] has no such animation" in res.stderr
+    walk = np.asarray(Image.open(outs["copies"]))
+    assert np.array_equal(walk, np.asarray(Image.open(outs["each"])))
+    res = run(main, ["render", str(copies), "-o", str(tmp_path / "rest.png")])
+    assert res.exit_code == 0 and np.abs(np.asarray(Image.open(tmp_path / "rest.png"), int) - walk).max() > 50
+    bad = run(main, ["render", str(copies), "--animation", "Jump", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and bad.stderr.count("'Survey', 'Walk', 'Run'") == 1, bad.stderr
+    assert "object[0]: 'Survey', 'Walk', 'Run'; object[1]: " in bad.stderr
+    # one animated object placed twice is "the model" (one object), as a single model is worded
+    solo = tmp_path / "solo.toml"
+    solo.write_text(FOX_VIEW + f'[[object]]\nshape = "gltf"\npath = "{fox}"\npositions = [[0, 0, 0], [80, 0, 0]]\n')
+    bad = run(main, ["render", str(solo), "--animation", "Jump", "-o", str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "--animation: animation 'Jump' is not in the asset" in bad.stderr, bad.stderr
+    assert not (tmp_path / "x.png").exists()
+
+    head = f'[[object]]\nshape = "gltf"\npath = "{fox}"\n'
+    with pytest.raises(SceneFileError, match=r"object\[0\]\.positions\[1\]: this point's placement times the world "
+                                             r"matrix of glTF node \d+ overflows float32 .*bring the point nearer"):
+        parse_scene_text(head + "scale = 1e36\npositions = [[0, 0, 0], [0, 2.99e38, 0]]\n")
+    with pytest.raises(SceneFileError, match=r"object\[0\]\.positions: and 'position' are exclusive"):
+        parse_scene_text(head + "position = [0, 0, 0]\npositions = [[0, 0, 0]]\n")
+    monkeypatch.setattr("prepass.assets.scenefile.MAX_GLTF_COPIES", 2)
+    with pytest.raises(SceneFileError, match=r"object\[0\]\.positions: places at most 2 copies of a glTF model, "
+                                             r"got 3 points"):
+        parse_scene_text(head + "positions = [[0, 0, 0], [1, 0, 0], [2, 0, 0]]\n")
+
+
 @pytest.mark.parametrize("interpolation", ["STEP", "LINEAR", "CUBICSPLINE"])
 @pytest.mark.parametrize("path", ["translation", "rotation", "scale"])
 def test_channel_packs_sample_every_channel_as_sample_channel_does(interpolation, path):
