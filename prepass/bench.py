@@ -615,9 +615,18 @@ class Job:
     size: tuple
 
 
+def _with_options(scene, pass_options):
+    """``scene`` with the checked ``pass_options`` over its own (none: as it is)."""
+    if pass_options:
+        from .assets.scenefile import apply_pass_options
+
+        apply_pass_options(scene, pass_options)
+    return scene
+
+
 def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_SIZE, frames: int = DEFAULT_FRAMES,
               warmup: int = DEFAULT_WARMUP, compare=(), adapter: str | None = None, log=print,
-              scene_file=None, move: bool = False, interleave: bool = False) -> list[dict]:
+              scene_file=None, move: bool = False, interleave: bool = False, pass_options=None) -> list[dict]:
     """Run the benchmark; returns the JSON records (see :data:`RECORD_KEYS`).
 
     ``scene`` is a name of :data:`SCENES`; ``scene_file`` (a loaded SceneFile) times that scene
@@ -628,7 +637,9 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     ``interleave``: prepass's own measurements are timed in rounds — each round renders one frame
     of every (count, renderer) pair in turn, each pair with its own renderer — so a slow stretch
     of a shared machine slows every pair alike and their ratios hold (``extra["interleaved"]``;
-    peers are still timed one after the other).
+    peers are still timed one after the other). ``pass_options``: {pass: {option: value}} put on
+    every timed scene over its own (``scenefile.check_pass_options``, ``apply_pass_options``: what
+    the CLI's ``--pass`` gives); the peers draw their own passes and take none.
     """
     from . import renderers as _renderers
     from .gpu.device import get_gpu
@@ -645,8 +656,14 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     if frames < 1 or warmup < 0:
         raise ParameterError(f"frames must be ≥ 1 and warm-up ≥ 0, got {frames} and {warmup}")
     size = (int(size[0]), int(size[1]))
+    if pass_options:
+        from .assets.scenefile import apply_pass_options, check_pass_options
+
+        pass_options = check_pass_options(pass_options, "pass_options")
     if scene_file is not None:
         sc = scene_file.scene
+        if pass_options:
+            apply_pass_options(sc, pass_options)
         jobs = [Job(scene, len(sc.lights), lambda sc=sc: sc, size)]
         if getattr(scene_file, "msaa", 1) != 1:  # (the traffic estimate describes single-sampled frames)
             log(f"note: the bench draws 1 sample per pixel; the file's [render] msaa = {scene_file.msaa} is not used")
@@ -654,7 +671,7 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
         counts = SCENES[scene] if counts is None else tuple(counts)
         for c in counts:
             _check_n(scene, c)
-        jobs = [Job(scene, c, lambda c=c: bench_scene(scene, c), size) for c in counts]
+        jobs = [Job(scene, c, lambda c=c: _with_options(bench_scene(scene, c), pass_options), size) for c in counts]
     from .peers import get_peer, parse_peers
 
     compare = parse_peers(",".join(compare)) if compare else ()  # ParameterError when unknown / not installed
@@ -667,6 +684,9 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     log(f"size {size[0]}x{size[1]}, {frames} timed frames after {warmup} warm-up, readback included"
         f"{'' if ts else '; adapter has no timestamp-query'}"
         f"{'; interleaved: one frame of every count and renderer per round' if interleave else ''}")
+    if pass_options:
+        log("pass options: " + ", ".join(f"{p}.{o}={v!r}" for p, opts in pass_options.items() for o, v in opts.items())
+            + (" (prepass only: the peers draw their own passes)" if peers else ""))
     # frames are timed uninstrumented; the per-pass GPU times come from as many frames of a twin
     # renderer with timestamp queries, rendered after them (on lavapipe the queries add 4–13 ms to a
     # frame, an observer effect the peers do not pay)
@@ -725,6 +745,7 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
             "lights": dict(sc.lights.counts),
             "shadows": _shadow_stats(stats),
             "interleaved": interleave,
+            "pass_options": pass_options or {},  # given to the bench (--pass), over the scene's own
             "frame_ms": [round(w * 1e3, 3) for w in wall],  # in the order timed (round by round when interleaved)
             "error": None,
         }

@@ -472,14 +472,21 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, pass_options, adapter):
 
 def _apply_pass_flags(scene, values) -> None:
     """--pass NAME.OPTION=VALUE (repeatable): options of the scene's passes over the file's ([passes.NAME],
-    [render] keys) and the --ssao/--ssgi flags' — checked as [passes.NAME] tables are. VALUE is a TOML
-    value (2.0, true, [1.1, 1.0, 0.9], "hable"); a bare word is a string (operator=hable)."""
+    [render] keys) and the --ssao/--ssgi flags' (``_pass_flags``)."""
+    from .assets.scenefile import apply_pass_options
+
+    if values:
+        apply_pass_options(scene, _pass_flags(values))
+
+
+def _pass_flags(values) -> dict:
+    """--pass values as checked pass options ({pass: {option: value}}, as [passes.NAME] tables are
+    checked). VALUE is a TOML value (2.0, true, [1.1, 1.0, 0.9], "hable"); a bare word is a string
+    (operator=hable)."""
     import tomllib
 
-    from .assets.scenefile import _PASS_TABLES, apply_pass_options, check_pass_options
+    from .assets.scenefile import _PASS_TABLES, check_pass_options
 
-    if not values:
-        return
     table: dict = {}
     for text in values:
         key, eq, raw = text.partition("=")
@@ -501,7 +508,7 @@ def _apply_pass_flags(scene, values) -> None:
             if isinstance(value, str) and "," in value and isinstance(fields.get(option), tuple):
                 raise ParameterError(f"--pass {name}.{option}: {value!r} is not an array: write it in brackets, "
                                      f"--pass '{name}.{option}=[{value}]'")
-    apply_pass_options(scene, check_pass_options(table, "--pass"))
+    return check_pass_options(table, "--pass")
 
 
 def _pass_fields(name: str) -> dict:
@@ -631,8 +638,10 @@ def shaders(adapter, no_compile):
 @click.option("--interleave", is_flag=True,
               help="Time prepass's measurements in rounds, one frame of every count and renderer per round "
                    "(each with its own renderer), so machine noise hits all alike; prints their ratios.")
+@pass_option
 @adapter_option
-def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, plot_path, move, interleave, adapter):
+def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, plot_path, move, interleave, pass_options,
+          adapter):
     """Time frames (readback included) of SCENE: lights (default), objects, empty, a SCENE.toml file or a
     glTF model (.gltf/.glb, framed as `prepass render` frames it).
 
@@ -680,9 +689,10 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
             click.echo("prepass: matplotlib is not installed (pip install 'prepass[bench]'): no plot will be written",
                        err=True)
             plot_out = None
+        options = _pass_flags(pass_options)
         records = B.run_bench(label, ns, names, size or (sf.size if sf else B.DEFAULT_SIZE), frames, warmup,
                               peers, adapter, log=lambda line: click.echo(line, err=True), scene_file=sf,
-                              move=move, interleave=interleave)
+                              move=move, interleave=interleave, pass_options=options)
     except (PrepassError, OSError) as exc:
         _fail(exc)
     try:  # the files first: a closed or full standard output must not lose them

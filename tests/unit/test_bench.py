@@ -418,6 +418,46 @@ def test_bench_scene_file(gpu, tmp_path):
     assert (tmp_path / "tiny.png").exists() == B.have_matplotlib()  # a one-point plot is still a plot
 
 
+def test_bench_pass_options_reach_every_timed_scene(gpu, tmp_path):
+    """--pass NAME.OPTION=VALUE on the bench: over a built-in scene's passes (every count) and over a
+    scene file's [passes.NAME] tables, recorded in each record's extra; checked as `render` checks it."""
+    out = tmp_path / "b.json"
+    res = run_cli(["lights", "--n", "1,4", "--renderer", "lightprepass", *SHORT, "--pass", "ssao.enabled=true",
+                   "--pass", "ssao.resolution=half", "--json", str(out), "--plot", str(tmp_path / "b.png")])
+    assert res.exit_code == 0, res.output
+    assert "pass options: ssao.enabled=True, ssao.resolution='half'" in res.output
+    records = json.loads(out.read_text())
+    check_records(records, [("lightprepass", 1), ("lightprepass", 4)])
+    for r in records:
+        assert r["extra"]["ssao"] is True and r["extra"]["ssao_resolution"] == "half"
+        assert r["extra"]["pass_options"] == {"ssao": {"enabled": True, "resolution": "half"}}
+        assert "ssao" in (r["extra"]["gpu_ms"] or {"ssao": None})  # (timed where the adapter has timestamps)
+    plain = tmp_path / "plain.json"
+    assert run_cli(["lights", "--n", "1", "--renderer", "lightprepass", *SHORT, "--json", str(plain), "--plot",
+                    str(tmp_path / "p.png")]).exit_code == 0
+    base = json.loads(plain.read_text())[0]["extra"]
+    assert base["ssao"] is False and base["pass_options"] == {} and "ssao" not in (base["gpu_ms"] or {})
+    assert records[0]["extra"]["bytes_written"] > base["bytes_written"]  # the AO targets are counted
+    # a scene file: over its own [passes.ssao] table, option by option
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(TINY_SCENE.replace("[camera]", "[passes.ssao]\nradius = 0.3\nresolution = \"full\"\n\n[camera]"))
+    res = run_cli([str(scene), "--renderer", "lightprepass", "--frames", "2", "--warmup", "1", "--pass",
+                   "ssao.enabled=true", "--json", str(out), "--plot", str(tmp_path / "b.png")])
+    assert res.exit_code == 0, res.output
+    extra = json.loads(out.read_text())[0]["extra"]
+    assert extra["ssao"] is True and extra["ssao_resolution"] == "full"
+    from prepass.assets.scenefile import load_scene_file
+
+    sf = load_scene_file(str(scene))
+    B.run_bench("tiny.toml", None, ["lightprepass"], (48, 32), 1, 0, log=None, scene_file=sf,
+                pass_options={"ssao": {"enabled": True}})
+    assert sf.scene.ssao_options == {"radius": 0.3, "resolution": "full", "enabled": True}
+    from prepass.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=r"pass_options ssao\.radius: "):
+        B.run_bench("lights", [1], ["lightprepass"], (16, 8), 1, 0, log=None, pass_options={"ssao": {"radius": -1}})
+
+
 def test_bench_empty_scene_entry_point(gpu, tmp_path):
     """The installed entry point, end to end (python -m prepass), on the empty scene."""
     out = tmp_path / "empty.json"
@@ -449,6 +489,8 @@ def test_bench_empty_scene_entry_point(gpu, tmp_path):
     (["--json", "b.png", "--plot", "b.png"], "--json b.png: that names a picture"),
     (["--json", "b.png"], "--json b.png: that names a picture; give the JSON its own path (e.g. b.json"),
     (["--json", "b.json", "--plot", "b.json"], "must end in .png"),
+    (["--pass", "ssao.enabld=true"], "--pass ssao.enabld: unknown key 'enabld' in the ssao pass's options"),
+    (["--pass", "bloom"], "--pass 'bloom': give NAME.OPTION=VALUE"),
 ])
 def test_bench_bad_input_exits_2_and_writes_nothing(tmp_path, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
