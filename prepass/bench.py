@@ -39,6 +39,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import re
 import statistics
 import time
 from dataclasses import dataclass
@@ -208,10 +209,9 @@ def parse_counts(text: str | None, scene: str) -> tuple[int, ...]:
     parts = [p.strip() for p in str(text).split(",")]
     if not parts or any(not p for p in parts):
         raise ParameterError(f"--n must be a comma-separated list of integers such as 1,64,256, got {text!r}")
-    try:
-        counts = [int(p) for p in parts]
-    except ValueError:
-        raise ParameterError(f"--n must be a comma-separated list of integers such as 1,64,256, got {text!r}") from None
+    if not all(re.fullmatch(r"[+-]?[0-9]+", p) for p in parts):  # (int() also takes 1_0 and full-width digits)
+        raise ParameterError(f"--n must be a comma-separated list of integers such as 1,64,256, got {text!r}")
+    counts = [int(p) for p in parts]
     for c in counts:
         _check_n(scene, c)
     return tuple(dict.fromkeys(counts))
@@ -565,7 +565,7 @@ def make_record(scene: str, renderer: str, n: int, wall, cpu, frames: int, adapt
         "min_ms": min(wall) * 1e3 if ok else None,
         "max_ms": max(wall) * 1e3 if ok else None,
         "cpu_ms": statistics.median(cpu) * 1e3 if ok else None,
-        "frames": int(frames),
+        "frames": int(frames) if ok else 0,  # timed frames (none where the measurement failed)
         "adapter": adapter,
         "peer": peer,
         "extra": extra,
@@ -672,9 +672,13 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
         for c in counts:
             _check_n(scene, c)
         jobs = [Job(scene, c, lambda c=c: _with_options(bench_scene(scene, c), pass_options), size) for c in counts]
-    from .peers import get_peer, parse_peers
+    from .peers import MOVING_PEERS, get_peer, parse_peers
 
     compare = parse_peers(",".join(compare)) if compare else ()  # ParameterError when unknown / not installed
+    still = [p for p in compare if p not in MOVING_PEERS]
+    if move and still:
+        raise ParameterError(f"--move: {', '.join(still)} cannot move objects from frame to frame (only "
+                             f"{', '.join(MOVING_PEERS)} can): leave {'it' if len(still) == 1 else 'them'} out of --compare")
 
     gpu = get_gpu(adapter)
     adapter_str = gpu.describe()
@@ -684,6 +688,12 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
     log(f"size {size[0]}x{size[1]}, {frames} timed frames after {warmup} warm-up, readback included"
         f"{'' if ts else '; adapter has no timestamp-query'}"
         f"{'; interleaved: one frame of every count and renderer per round' if interleave else ''}")
+    if frames < 5 or warmup < 1:
+        log("note: " + "; ".join(
+            ([f"{frames} timed frame{'s' if frames != 1 else ''}: a median of fewer than 5 is noisy (use --frames 5 "
+              "or more)"] if frames < 5 else [])
+            + (["no warm-up frame: the first timed frame compiles the pipelines (use --warmup 1 or more)"]
+               if warmup < 1 else [])))
     if pass_options:
         log("pass options: " + ", ".join(f"{p}.{o}={v!r}" for p, opts in pass_options.items() for o, v in opts.items())
             + (" (prepass only: the peers draw their own passes)" if peers else ""))
@@ -819,6 +829,9 @@ def _bytes(x: int) -> str:
 def format_table(records: list[dict]) -> str:
     """The terminal table: times, CPU, GPU per pass, bytes estimate and ratios prepass/peer."""
     lines = []
+    mine = [r for r in records if r["peer"] is None]
+    if mine:  # (also on stderr with the progress; the table alone must say what it ran on)
+        lines.append(f"adapter: {mine[0]['adapter']}")
     hdr = (f"{'scene':<10} {'renderer':<13} {'n':>6} {'median ms':>10} {'min–max ms':>17} {'cpu ms':>8} "
            f"{'GPU ms':>8} {'est. bytes w/r':>15}")
     lines.append(hdr)
@@ -884,7 +897,10 @@ def format_table(records: list[dict]) -> str:
                 continue
             body = ", ".join(f"{m['renderer']} {m['median_ms'] / p['median_ms']:.2f}×" for m in mine
                              if m["median_ms"] is not None)
-            dropped = (p.get("extra") or {}).get("unsupported") or []
+            dropped = list((p.get("extra") or {}).get("unsupported") or [])
+            used, full = (p.get("extra") or {}).get("lights_used"), (p.get("extra") or {}).get("lights")
+            if used and full and sum(used.values()) < sum(full.values()):  # pyrender's 4 lights per type
+                dropped.append(f"{sum(full.values()) - sum(used.values())} of the {sum(full.values())} lights")
             caveat = f" (the peer drew it without {', '.join(dropped)}: not the same work)" if dropped else ""
             lines.append(f"  {p['scene']} n={p['n']} vs {p['peer']}: {body}{caveat}")
     return "\n".join(lines)
@@ -941,8 +957,9 @@ def have_matplotlib() -> bool:
 
 def write_plot(records: list[dict], path, title: str | None = None) -> bool:
     """Frame time (median, min–max bars) vs n, log–log, one line per renderer and peer. Returns
-    False (and writes nothing) when matplotlib is missing. Records with n = 0 or no time are left out."""
-    if not have_matplotlib():
+    False (and writes nothing) when matplotlib is missing or no record has n > 0. Records with n = 0
+    (which log axes cannot show) or no time are left out."""
+    if not have_matplotlib() or not any(r["n"] > 0 for r in records):
         return False
     import matplotlib
 

@@ -695,6 +695,11 @@ def bench(scene, counts, renderers, size, frames, warmup, compare, json_path, pl
                               move=move, interleave=interleave, pass_options=options)
     except (PrepassError, OSError) as exc:
         _fail(exc)
+    if plot_out is not None and any(r["n"] <= 0 for r in records):
+        drawn = any(r["n"] > 0 for r in records)
+        click.echo("prepass: " + ("the plot leaves out n = 0 (log axes cannot show it)" if drawn else
+                                  f"no plot: every measurement has n = 0, which log axes cannot show ({plot_out} "
+                                  f"is not written)"), err=True)
     try:  # the files first: a closed or full standard output must not lose them
         if json_out is not None:
             B.write_json(records, json_out)

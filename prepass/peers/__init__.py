@@ -14,6 +14,9 @@ import importlib.util
 
 from ..errors import ParameterError
 
+#: the peers that can follow moving objects (``bench --move``: ``sync``)
+MOVING_PEERS = ("pygfx",)
+
 #: peer name → (python module it needs, pip hint)
 PEERS = {
     "pygfx": ("pygfx", "pip install 'prepass[peers]'  (pygfx==0.17.0)"),
@@ -116,6 +119,7 @@ class BasePeer:
                     return step()
 
             wall, cpu, _ = time_frames(frame, frames, warmup)
+            extra["frame_ms"] = [round(w * 1e3, 3) for w in wall]  # in the order timed, as prepass's records
         except Exception as exc:  # a peer failing must not end the benchmark: record it
             msg = " ".join(str(exc).split())
             extra["error"] = f"{type(exc).__name__}: {msg}"[:500]
@@ -126,4 +130,4 @@ class BasePeer:
         pass
 
 
-__all__ = ["PEERS", "BasePeer", "get_peer", "parse_peers", "peer_missing", "unsupported_features"]
+__all__ = ["MOVING_PEERS", "PEERS", "BasePeer", "get_peer", "parse_peers", "peer_missing", "unsupported_features"]

@@ -354,6 +354,9 @@ def test_bench_compare_pygfx(gpu, tmp_path):
     check_records(records, [("lightprepass", 1), ("pygfx", 1), ("lightprepass", 4), ("pygfx", 4)])
     assert [r["peer"] for r in records] == [None, "pygfx", None, "pygfx"]
     assert "ratio prepass/peer" in res.output
+    for r in records[1::2]:  # a peer's frames too, in the order timed
+        assert len(r["extra"]["frame_ms"]) == r["frames"] == 2
+        assert r["median_ms"] == pytest.approx(statistics.median(r["extra"]["frame_ms"]), abs=1e-3)
     assert is_png(plot) if B.have_matplotlib() else not plot.exists()
 
 
@@ -458,6 +461,51 @@ def test_bench_pass_options_reach_every_timed_scene(gpu, tmp_path):
         B.run_bench("lights", [1], ["lightprepass"], (16, 8), 1, 0, log=None, pass_options={"ssao": {"radius": -1}})
 
 
+def test_a_peer_that_shaded_fewer_lights_is_not_the_same_work():
+    """pyrender's ratio line says how many of the scene's lights it left out (found by a bench
+    journey: only the plot said so), as it says what else a peer did not draw."""
+    own = B.make_record("lights", "lightprepass", 16, [0.02], [0.001], 1, "a", None, {})
+    peer = B.make_record("lights", "pyrender", 16, [0.03], [0.001], 1, "a", "pyrender",
+                         {"lights": {"directional": 0, "point": 16, "spot": 0},
+                          "lights_used": {"directional": 0, "point": 4, "spot": 0}, "unsupported": []})
+    assert "(the peer drew it without 12 of the 16 lights: not the same work)" in B.format_table([own, peer])
+    peer["extra"]["lights_used"]["point"] = 16
+    assert "not the same work" not in B.format_table([own, peer])
+
+
+def test_bench_says_when_its_figures_are_few_or_cold_and_when_nothing_can_be_plotted(gpu, tmp_path):
+    """Under 5 timed frames or without a warm-up frame the bench runs and says why its figures are
+    weak; a run whose every count is 0 writes no plot (log axes) and says so, one with some leaves
+    them out and says so (found by a bench journey: a blank plot was written)."""
+    out = tmp_path / "e.json"
+    res = run_cli(["empty", "--renderer", "lightprepass", "--size", "32x18", "--frames", "2", "--warmup", "0",
+                   "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "note: 2 timed frames: a median of fewer than 5 is noisy (use --frames 5 or more); no warm-up frame: " \
+           "the first timed frame compiles the pipelines" in res.output
+    assert out.exists() and not out.with_suffix(".png").exists()
+    if B.have_matplotlib():
+        assert f"no plot: every measurement has n = 0, which log axes cannot show ({out.with_suffix('.png')} is " \
+               "not written)" in res.output
+    res = run_cli(["lights", "--n", "0,1", "--renderer", "lightprepass", *SHORT, "--json", str(out)])
+    assert res.exit_code == 0 and "no warm-up frame" not in res.output
+    if B.have_matplotlib():
+        assert "the plot leaves out n = 0" in res.output and is_png(out.with_suffix(".png"))
+    res = run_cli(["lights", "--n", "1", "--renderer", "lightprepass", "--size", "32x18", "--frames", "5"])
+    assert res.exit_code == 0 and "note:" not in res.output
+
+
+def test_bench_move_refuses_a_peer_that_cannot_move_before_it_runs(tmp_path, monkeypatch):
+    import prepass.peers
+
+    monkeypatch.setattr(prepass.peers, "peer_missing", lambda name: None)  # (installed or not: refused first)
+    monkeypatch.chdir(tmp_path)
+    res = run_cli(["objects", "--move", "--n", "10", "--compare", "pygfx,pyrender", "--json", "out.json"])
+    assert res.exit_code == 2 and "--move: pyrender cannot move objects from frame to frame (only pygfx can): " \
+                                  "leave it out of --compare" in res.output
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_bench_empty_scene_entry_point(gpu, tmp_path):
     """The installed entry point, end to end (python -m prepass), on the empty scene."""
     out = tmp_path / "empty.json"
@@ -489,6 +537,8 @@ def test_bench_empty_scene_entry_point(gpu, tmp_path):
     (["--json", "b.png", "--plot", "b.png"], "--json b.png: that names a picture"),
     (["--json", "b.png"], "--json b.png: that names a picture; give the JSON its own path (e.g. b.json"),
     (["--json", "b.json", "--plot", "b.json"], "must end in .png"),
+    (["--n", "1_0"], "--n must be a comma-separated list of integers such as 1,64,256, got '1_0'"),
+    (["--n", "１"], "--n must be"),
     (["--pass", "ssao.enabld=true"], "--pass ssao.enabld: unknown key 'enabld' in the ssao pass's options"),
     (["--pass", "bloom"], "--pass 'bloom': give NAME.OPTION=VALUE"),
 ])
@@ -516,6 +566,8 @@ def test_table_and_plot_tolerate_a_failed_peer(tmp_path):
     assert tuple(failed) == B.RECORD_KEYS and failed["median_ms"] is None
     text = B.format_table([ok, failed])
     assert "FAILED" in text and "peer failed" in text and "n/a" in text
+    assert text.splitlines()[0] == "adapter: adapter"  # the table says what prepass ran on
+    assert ok["frames"] == 2 and failed["frames"] == 0  # no frame was timed where it failed
     json.dumps([ok, failed], allow_nan=False)
     assert B.write_plot([ok, failed], tmp_path / "p.png") and is_png(tmp_path / "p.png")
 
