@@ -176,6 +176,7 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     size = _parse_size(size)
     try:
         check_output_path(out)
+        _check_flags_before_loading(view, ssao, animation, anim_time, blend)
         from_file = msaa is None  # the samples are the file's, not a flag's
         if not from_file:  # (else the views readable at the file's samples are listed below)
             _check_view(view, renderer, int(msaa))
@@ -302,6 +303,21 @@ def _check_view(view: str, renderer: str | None, msaa: int) -> None:
         at = f" with --msaa {msaa}" if msaa != 1 else ""
         raise ParameterError(f"--output {view}: renderer {renderer!r} has no {view} buffer; its --output views{at}: "
                              f"{', '.join(views)}")
+
+
+def _check_flags_before_loading(view, ssao, animation, anim_time, blend) -> None:
+    """What render's flags get wrong whatever the scene is, refused before it loads (a glTF's
+    warnings and seconds of loading had come first: found in a CLI journey)."""
+    from .scene.animation import seconds
+
+    if view == "ao" and ssao is False:  # (it had drawn the AO anyway: --output ao turns it on)
+        raise ParameterError("--output ao draws the screen-space ambient occlusion, which --no-ssao turns off: "
+                             "drop one")
+    if blend is not None and animation is None:
+        raise ParameterError("--blend needs --animation (the animation it is blended with)")
+    if anim_time is not None:
+        with _flags({"animation time": "--time"}):
+            seconds(anim_time)
 
 
 def _pose_animation(sf, scene, animation, anim_time, blend) -> None:

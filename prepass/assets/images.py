@@ -123,8 +123,8 @@ def check_writable(path, option: str = "output") -> Path:
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ParameterError(f"{option} {str(path)!r}: cannot write in the folder {str(parent)!r} "
-                             f"({exc.strerror or exc})") from None
+        raise ParameterError(f"{option} {str(path)!r}: cannot write in the folder {str(parent)!r} (making a "
+                             f"file there fails: {exc.strerror or exc}); choose another folder") from None
     # the move into place would replace an existing file regardless: one this user may not write is
     # kept, and one whose mode lets no one write (root, for whom os.access says yes: found in review)
     if path.exists() and (not os.access(path, os.W_OK) or not path.stat().st_mode & 0o222):

@@ -31,7 +31,9 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         Default ``1``.
     ``ambient = [r, g, b]``
         Uniform ambient radiance in cd/m² (each ≥ 0); it lights every surface
-        as ``ambient × albedo``. Default ``[0, 0, 0]``.
+        as ``ambient × albedo``, the diffuse albedo (a pbr material's is its
+        base colour × (1 − metallic): a metal gets none, docs/materials.md).
+        Default ``[0, 0, 0]``.
     ``background = [r, g, b]``
         Radiance in cd/m² (each ≥ 0) of pixels no object covers. Default
         ``[0, 0, 0]``.
@@ -1083,7 +1085,12 @@ class _Builder:
     def aot(self, data: dict, key: str) -> list:
         v = data.get(key, [])
         if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
-            self.fail((key,), f"must be an array of tables ([[{key}]] sections), got {_kind(v)}")
+            hint = ""
+            if isinstance(v, dict):  # [object] for [[object]], or an [object.material] with no [[object]] above
+                sub = next((k for k, x in v.items() if isinstance(x, dict)), None)
+                hint = (f" — [{key}.{sub}] belongs to the [[{key}]] section before it: add one above it" if sub
+                        else f" — write [[{key}]], with two brackets")
+            self.fail((key,), f"must be an array of tables ([[{key}]] sections), got {_kind(v)}{hint}")
         return v
 
     def render(self, t):

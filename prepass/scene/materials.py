@@ -98,10 +98,12 @@ class Texture:
         object.__setattr__(self, "image", np.ascontiguousarray(img))  # (not through __setattr__: no recount)
         for k in ("wrap_u", "wrap_v"):
             if not is_choice(getattr(self, k), WRAPS):
-                raise ParameterError(f"texture {self.name!r}: {k} must be one of {WRAPS}")
+                raise ParameterError(f"texture {self.name!r}: {k} must be one of {', '.join(WRAPS)}, "
+                                     f"got {getattr(self, k)!r}")
         for k in ("mag_filter", "min_filter", "mipmap_filter"):
             if not is_choice(getattr(self, k), FILTERS):
-                raise ParameterError(f"texture {self.name!r}: {k} must be one of {FILTERS}")
+                raise ParameterError(f"texture {self.name!r}: {k} must be one of {', '.join(FILTERS)}, "
+                                     f"got {getattr(self, k)!r}")
         if self.mipmaps not in (True, False) or isinstance(self.mipmaps, str):
             raise ParameterError(f"texture {self.name!r}: mipmaps must be True or False, got {self.mipmaps!r}")
         object.__setattr__(self, "mipmaps", bool(self.mipmaps))
@@ -217,7 +219,8 @@ class Material:
                                  f"got {self.normal_scale!r}")
         self.normal_scale = real_number(self.normal_scale)
         if not is_choice(self.normal_map_kind, NORMAL_MAP_KINDS):
-            raise ParameterError(f"material normal_map_kind must be one of {', '.join(NORMAL_MAP_KINDS)}")
+            raise ParameterError(f"material normal_map_kind must be one of {', '.join(NORMAL_MAP_KINDS)}, "
+                                 f"got {self.normal_map_kind!r}")
         if not isinstance(self.emissive_vertex_color, (bool, np.bool_)):
             raise ParameterError(f"material emissive_vertex_color must be True or False, got {self.emissive_vertex_color!r}")
         self.emissive_vertex_color = bool(self.emissive_vertex_color)

@@ -85,7 +85,10 @@ def test_cli_ssao_flags_and_the_ao_view(tmp_path):
     for args, msg in ((("--ssao-radius", "-1"), "--ssao-radius"), (("--ssao-radius", "x"), "--ssao-radius"),
                       # contradictory flags (found in review: taken without a word)
                       (("--no-ssao", "--ssao-radius", "0.8"), "--ssao-radius sets what --ssao computes, but --no-ssao"),
-                      (("--no-ssgi", "--ssgi-resolution", "half"), "--ssgi-resolution sets what --ssgi computes")):
+                      (("--no-ssgi", "--ssgi-resolution", "half"), "--ssgi-resolution sets what --ssgi computes"),
+                      # (found in a CLI journey: the AO was drawn anyway)
+                      (("--output", "ao", "--no-ssao"), "--output ao draws the screen-space ambient occlusion, "
+                                                        "which --no-ssao turns off: drop one")):
         bad = invoke("render", str(scene), *args, "-o", str(tmp_path / "bad.png"))
         assert bad.exit_code == 2 and msg in bad.output
         assert not (tmp_path / "bad.png").exists()

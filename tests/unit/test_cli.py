@@ -953,7 +953,8 @@ def test_an_output_folder_where_no_file_can_be_made_is_refused_before_the_render
 
     if not Path("/proc/self").is_dir():
         pytest.skip("no /proc on this system")
-    with pytest.raises(ParameterError, match="/proc"):
+    with pytest.raises(ParameterError, match=r"cannot write in the folder '/proc' \(making a file there fails: "
+                                             r".*\); choose another folder"):
         check_writable("/proc/x.png")
 
 

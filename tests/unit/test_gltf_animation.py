@@ -309,8 +309,11 @@ def test_cli_renders_an_animation_frame(shared_assets, tmp_path):
     for spec, msg in (("Run", "--blend must be NAME[@TIME]=WEIGHT"), ("Run=2", "--blend weight must be a number in")):
         bad = run(main, ["render", fox, "--animation", "Walk", "--blend", spec, "-o", str(tmp_path / "x.png")])
         assert bad.exit_code == 2 and msg in bad.output, bad.output
-    bad = run(main, ["render", fox, "--blend", "Run=0.5", "-o", str(tmp_path / "x.png")])
-    assert bad.exit_code == 2 and "--blend needs --animation" in bad.output
+    for args, msg in ((["--blend", "Run=0.5"], "--blend needs --animation"),
+                      (["--time", "abc"], "--time: animation time must be a finite number of seconds")):
+        bad = run(main, ["render", fox, *args, "-o", str(tmp_path / "x.png")])
+        assert bad.exit_code == 2 and msg in bad.output
+        assert "byteStride" not in bad.output  # refused before the model loads (found in a CLI journey)
     assert not (tmp_path / "x.png").exists()
 
 

@@ -4,6 +4,7 @@ mistake is a SceneFileError naming the file, the full key path and the line."""
 from __future__ import annotations
 
 import json
+import re
 import sys
 import textwrap
 from pathlib import Path
@@ -821,6 +822,20 @@ def test_a_focus_inside_the_lens_is_named_in_either_key_order():
         parse_scene_text("[camera]\nfocus_distance = 0.01\nfocal_length_mm = 20\naperture = 2.8\n")
     # a lens without the exposure triangle draws no depth of field: its focus is not refused
     assert parse_scene_text("[camera]\nfocus_distance = 0.01\nfocal_length_mm = 20\n").scene.camera.focus_distance == 0.01
+
+
+@pytest.mark.parametrize("text, hint", [
+    ("[object.material]\nalbedo = [1, 0, 0]\n", "[object.material] belongs to the [[object]] section before it: "
+                                                 "add one above it"),
+    ('[object]\nshape = "box"\n', "write [[object]], with two brackets"),
+    ('[light]\ntype = "point"\n', "write [[light]], with two brackets"),
+])
+def test_a_table_where_an_array_of_tables_belongs_says_how_to_write_it(text, hint):
+    """(found in a CLI journey: an [object.material] with no [[object]] above it said only that
+    object must be an array of tables)"""
+    with pytest.raises(SceneFileError, match=re.escape(hint)) as e:
+        parse_scene_text(text)
+    assert e.value.line == 1
 
 
 def test_a_camera_model_that_is_its_own_base_is_named_so():
