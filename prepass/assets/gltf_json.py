@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import struct
+import weakref
 from dataclasses import dataclass
 
 from ..errors import GltfError
@@ -195,7 +196,14 @@ class Ctx:
     def __init__(self, file, limits: GltfLimits, warn):
         self.file = file
         self.limits = limits
-        self.warn = warn
+        # the loader's own method, held weakly: loader → its nodes → ctx → loader was a reference
+        # cycle that kept every loaded file's bytes alive until Python's cycle collector ran
+        self._warn = weakref.WeakMethod(warn) if hasattr(warn, "__self__") else (lambda: warn)
+
+    def warn(self, msg: str) -> None:
+        sink = self._warn()
+        if sink is not None:  # (none once the loader is gone: nothing is loading)
+            sink(msg)
 
     def error(self, path: str, msg: str) -> GltfError:
         return GltfError(msg, path, self.file)

@@ -20,6 +20,7 @@ pack these arrays into one instance buffer and draw runs of equal
 from __future__ import annotations
 
 import dataclasses
+import weakref
 
 import numpy as np
 
@@ -90,7 +91,7 @@ class Scene:
         self._mesh_index: dict[int, int] = {}
         self.mesh_ids = np.zeros(0, np.int32)
         self.tree = SceneTree()
-        self.tree.removal_guard = self._refuse_removing_carriers
+        self.tree.removal_guard = _removal_guard(weakref.ref(self))
         #: bumps whenever objects are added or removed (renderers: new bounds and shadow maps, and
         #: no object motion against the previous frame's rows)
         self.objects_version = 0
@@ -714,6 +715,17 @@ class Scene:
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
+
+
+def _removal_guard(scene_ref):
+    """The tree's removal guard of a Scene, through a weak reference: the tree holding the
+    Scene's bound method was a reference cycle (Scene → tree → method → Scene) that kept each
+    dropped scene's meshes and textures alive until Python's cycle collector ran."""
+    def guard(nodes: np.ndarray) -> None:
+        scene = scene_ref()
+        if scene is not None:
+            scene._refuse_removing_carriers(nodes)
+    return guard
 
 
 def _is_root(parent) -> bool:

@@ -171,3 +171,45 @@ def test_unlit_material_takes_the_vertex_colour(gpu, renderer):
     add_gltf(s, parse_gltf(json.dumps(b.finish()).encode()))
     px = create_renderer(renderer, gpu).render(s, (64, 48), ("hdr",))["hdr"][20:28, 28:36, :3]
     assert np.allclose(px[..., 1], 1.2, rtol=2e-3) and px[..., [0, 2]].max() == 0.0
+
+
+def test_a_dropped_model_and_scene_are_freed_without_the_cycle_collector(gpu, shared_assets):
+    """Loading a glTF file, building a Scene from it and rendering it leaves no reference cycle: with
+    the cycle collector off, the asset is freed when dropped, and the scene when the renderer draws
+    another (found by a dataset journey: RSS grew 185 → 456 MB over 80 loads until gc.collect —
+    the loader's warning sink and the tree's removal guard were bound methods of their owners, and a
+    PostFX chain held the passes that hold it)."""
+    import gc
+    import logging
+    import weakref
+
+    from prepass.assets.gltf import load_gltf
+    from prepass.assets.gltf_scene import scene_from_gltf
+    from prepass.renderers import create_renderer
+
+    fox, box = (str(shared_assets / "gltf" / n) for n in ("Fox.gltf", "BoxTextured.gltf"))
+    logging.getLogger("prepass.gltf").disabled = True
+    gc.collect()
+    gc.disable()
+    try:
+        asset = load_gltf(fox)
+        dead = weakref.ref(asset)
+        del asset
+        assert dead() is None
+        with create_renderer("lightprepass", gpu=gpu) as r:
+            sf = scene_from_gltf(fox, (48, 32))
+            scene, mesh = weakref.ref(sf.scene), weakref.ref(sf.scene.meshes[0])
+            r.render(sf.scene, (48, 32))
+            del sf
+            r.render(scene_from_gltf(box, (48, 32)).scene, (48, 32))
+            assert scene() is None and mesh() is None
+        # a renderer dropped without close(): its passes and their chain go with it
+        for name in ("lightprepass", "forward", "deferred"):
+            r = create_renderer(name, gpu=gpu)
+            r.render(scene_from_gltf(box, (48, 32)).scene, (48, 32))
+            passes = [weakref.ref(p) for p in r.frame.passes]
+            del r
+            assert all(p() is None for p in passes), name
+    finally:
+        gc.enable()
+        logging.getLogger("prepass.gltf").disabled = False

@@ -15,6 +15,7 @@ hold inf where additive light blending overflowed, and nothing non-finite leaves
 from __future__ import annotations
 
 import dataclasses
+import weakref
 
 import numpy as np
 
@@ -94,11 +95,19 @@ class PostFXChain:
     def __init__(self, source: str, depth: str | None, passes: list):
         self.source = source
         self.depth = depth
-        self.passes = list(passes)
+        # held weakly: each pass holds its chain (p.chain) and the renderer's frame holds the passes;
+        # a chain holding them too was a reference cycle that kept a dropped renderer's passes and
+        # GPU targets alive until Python's cycle collector ran
+        self._passes = [weakref.ref(p) for p in passes]
         self.camera = None
         self.scene = None
-        for p in self.passes:
+        for p in passes:
             p.chain = self
+
+    @property
+    def passes(self) -> list:
+        """The chain's passes, in order (those still alive)."""
+        return [p for p in (r() for r in self._passes) if p is not None]
 
     def input_of(self, p) -> str:
         """The HDR target ``p`` reads: the output of the last active pass before it."""
