@@ -9,6 +9,7 @@ output failed (``> /dev/full``) is kept, as is ``bench``'s JSON when its plot th
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import re
 import sys
@@ -212,6 +213,49 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     w, h = result.size
     _echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
     _note_if_black(result, sf.scene)
+    _note_if_shadows_out_of_reach(sf.scene, result.size)
+
+
+def _note_if_shadows_out_of_reach(scene, size) -> None:
+    """A note on stderr when a shadowed directional light's cascades reach no object: no object's
+    box touches a cascade's sphere (passes/shadows/csm.py: the cascades cover the view out to the
+    shadow distance and their last sphere a little beyond). A model in centimetres framed from 400
+    units away under the 50 m default had cast no shadow without a word (found in a CLI journey)."""
+    from .passes.shadows.csm import CascadeOptions, cascade_splits, slice_sphere
+    from .scene.spatial import SpatialGraph
+
+    csm = {**dataclasses.asdict(CascadeOptions()), **(scene.lights.shadow_options or {}).get("csm", {})}
+    if not scene.object_count or not csm["enabled"] or not scene.lights.shadowed("directional"):
+        return
+    cam = scene.camera
+    proj = cam.projection_matrix(size[0] / size[1])
+    inv_view = np.linalg.inv(cam.view_matrix())
+    eye, forward = inv_view[:3, 3], -inv_view[:3, 2] / np.linalg.norm(inv_view[:3, 2])
+    near = float(cam.near)
+    splits = cascade_splits(near, max(float(csm["max_distance"]), near * 1.001), int(csm["cascades"]),
+                            float(csm["cascade_lambda"]))
+    spheres = [slice_sphere(a, b, 1.0 / proj[0, 0], 1.0 / proj[1, 1]) for a, b in zip(splits[:-1], splits[1:])]
+    graph = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids, aabbs=True)
+    graph.update(scene.world)
+    lo, hi = graph.world_aabbs
+    for zc, radius in spheres:  # a box within a sphere's reach (its nearest point to the centre)
+        c = eye + forward * zc
+        if (np.linalg.norm(np.maximum(np.maximum(lo - c, c - hi), 0.0), axis=1) <= radius).any():
+            return
+    nearest = float(np.min(np.linalg.norm(np.maximum(np.maximum(lo - eye, eye - hi), 0.0), axis=1)))
+    # suggested: past the nearest object and the camera's target, what it frames
+    aim = max(nearest, float(np.linalg.norm(np.asarray(cam.target, np.float64) - eye)))
+    click.echo(f"note: no object is within the shadow distance ({csm['max_distance']:g} m from the camera; the "
+               f"nearest is {nearest:.3g} m away): the directional lights cast no shadow here — set [render] "
+               f"shadow_distance or --pass csm.max_distance={_round_up(aim)}", err=True)
+
+
+def _round_up(x: float) -> str:
+    """A round number half as much again as ``x`` (two significant digits), for a suggested value."""
+    import math
+
+    step = 10.0 ** (math.floor(math.log10(max(x, 1e-9))) - 1)
+    return f"{math.ceil(x * 1.5 / step) * step:g}"
 
 
 def _note_if_black(result, scene) -> None:
@@ -529,8 +573,6 @@ def _pass_flags(values) -> dict:
 
 def _pass_fields(name: str) -> dict:
     """{option: default} of the pass ``name``'s options ({} for a name that is not a pass)."""
-    import dataclasses
-
     from .assets.scenefile import _PASS_TABLES, _pass_options_class
 
     if name not in _PASS_TABLES:

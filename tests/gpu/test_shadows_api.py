@@ -325,3 +325,57 @@ def test_cascades_whose_depth_dwarfs_their_width_render(gpu):
     for name in ("lightprepass", "forward"):
         hdr = create_renderer(name, gpu).render(sf.scene, sf.size, ("hdr",))["hdr"]
         assert np.isfinite(hdr).all()
+
+
+FAR_SCENE = """\
+[render]
+size = [64, 36]
+[camera]
+position = [0, 150, 400]
+target = [0, 0, 0]
+[[light]]
+type = "directional"
+direction = [-0.3, -1, -0.5]
+intensity = 3
+shadows = true
+[[object]]
+shape = "plane"
+size = [800, 800]
+[[object]]
+shape = "box"
+size = [50, 50, 50]
+position = [0, 25, 0]
+"""
+
+
+def test_render_says_when_no_object_is_within_the_shadow_distance(gpu, tmp_path):
+    """Every object farther from the camera than the cascades reach (a scene in centimetres seen
+    from 400 units under the 50 m default): `prepass render` says so on stderr with a distance that
+    reaches the camera's target, and that distance draws the shadow (found in a CLI journey: no
+    shadow, no word)."""
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from prepass.cli import main
+
+    (tmp_path / "far.toml").write_text(FAR_SCENE)
+    run = CliRunner().invoke
+    res = run(main, ["render", str(tmp_path / "far.toml"), "-o", str(tmp_path / "a.png")])
+    assert res.exit_code == 0, res.output
+    m = re.search(r"note: no object is within the shadow distance \(50 m from the camera; the nearest is 150 m "
+                  r"away\): the directional lights cast no shadow here — set \[render\] shadow_distance or "
+                  r"--pass csm\.max_distance=(\d+)", res.stderr)
+    assert m and 427 * 1.5 <= int(m.group(1)) <= 427 * 1.6, res.stderr  # |target − camera| = 427 m, half again
+    res = run(main, ["render", str(tmp_path / "far.toml"), "--pass", f"csm.max_distance={m.group(1)}", "-o",
+                     str(tmp_path / "b.png")])
+    assert res.exit_code == 0 and "shadow distance" not in res.stderr
+    a, b = (np.asarray(Image.open(tmp_path / n), int) for n in ("a.png", "b.png"))
+    assert (b < a - 20).any()  # the box's shadow on the floor
+    lone_box = FAR_SCENE.replace('shape = "plane"\nsize = [800, 800]\n[[object]]\n', "")
+    for text in (FAR_SCENE.replace("shadows = true", "shadows = false"),  # no shadow asked
+                 FAR_SCENE.replace("[0, 150, 400]", "[0, 30, 45]"),  # the box within the distance
+                 # 75 m away: past the 50 m, but inside the last cascade's sphere (it reaches ~97 m ahead)
+                 lone_box.replace("[0, 150, 400]", "[0, 25, 100]")):
+        (tmp_path / "s.toml").write_text(text)
+        res = run(main, ["render", str(tmp_path / "s.toml"), "-o", str(tmp_path / "c.png")])
+        assert res.exit_code == 0 and "shadow distance" not in res.stderr
