@@ -157,6 +157,10 @@ class Scene:
             raise ParameterError(f"scene camera must be a prepass Camera (or PhysicalCamera), got {type(value).__name__}")
         elif name == "lights" and not isinstance(value, LightSet):  # (found in review: a string had
             raise ParameterError(f"scene lights must be a prepass LightSet, got {type(value).__name__}")  # failed in a pass)
+        elif name in ("ssao_options", "ssgi_options", "postfx_options") and not isinstance(value, dict):
+            # (their contents are checked by the passes, at the next frame; a None had waited for it too)
+            what = "{pass name: {option: value}}" if name == "postfx_options" else "{option: value}"
+            raise ParameterError(f"scene {name} must be a dict {what} ({{}}: none), got {type(value).__name__}")
         object.__setattr__(self, name, value)
 
     def add_particles(self, particles: Particles | None = None, **fields) -> Particles:

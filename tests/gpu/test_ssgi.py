@@ -312,17 +312,18 @@ def test_ssao_at_a_smaller_radius_leaves_no_ambient_in_hidden_directions(gpu):
 
 
 def test_non_dict_overrides_are_named(gpu):
-    from prepass.api import view_image
-
+    """A non-dict assigned to a scene's pass overrides is refused at the assignment, naming it, and
+    the scene keeps what it had (found in a dataset journey: None waited for the next frame)."""
     s = glowing_wall()
-    for bad in (None, 0, "on"):
-        s.ssao_options = bad
-        with pytest.raises(ParameterError, match="ssao_options must be a dict"):
-            view_image(s, (32, 24), view="ao")
-    s.ssao_options = {}
-    s.ssgi_options = None
-    with pytest.raises(ParameterError, match="ssgi_options must be a dict"):
-        create_renderer("deferred", gpu=gpu).render(s, (32, 24))
+    s.ssao_options = {"enabled": True}
+    for name in ("ssao_options", "ssgi_options", "postfx_options"):
+        before = getattr(s, name)
+        for bad in (None, 0, "on", [("enabled", True)]):
+            with pytest.raises(ParameterError, match=rf"scene {name} must be a dict .*\({{}}: none\), got "
+                                                     rf"{type(bad).__name__}"):
+                setattr(s, name, bad)
+            assert getattr(s, name) is before
+    assert create_renderer("deferred", gpu=gpu).render(s, (32, 24)).stats is not None
 
 
 @pytest.mark.parametrize("name, msaa", [("lightprepass", 1), ("deferred", 1), ("forward", 1), ("lightprepass", 4),
