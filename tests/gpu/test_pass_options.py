@@ -85,12 +85,18 @@ def test_motion_blur_options_of_a_scene(gpu):
     assert np.array_equal(frames[0], frames[1])
 
 
+def test_a_scene_refuses_pass_options_that_are_no_dict_when_they_are_set():
+    s = scene()
+    with pytest.raises(ParameterError, match=r"scene postfx_options must be a dict \{pass name: \{option: value\}\}"):
+        s.postfx_options = "bloom"
+    assert s.postfx_options == {}
+
+
 @pytest.mark.parametrize("bad,match", [
     ({"blom": {}}, r"unknown pass\(es\) 'blom'.*exposure, dof, motion_blur, bloom, tonemap"),
     ({"bloom": {"thresh": 1.0}}, r"scene.postfx_options\['bloom'\]: no option 'thresh'; the options are enabled"),
     ({"bloom": {"threshold": -1.0}}, r"scene.postfx_options\['bloom'\]: bloom threshold must be in \[0, 1000\]"),
     ({"tonemap": 3}, r"scene.postfx_options\['tonemap'\] must be a dict of options, got int"),
-    ("bloom", r"scene.postfx_options must be a dict"),
 ])
 def test_bad_scene_pass_options_are_refused_by_name(gpu, bad, match):
     r = create_renderer("lightprepass", gpu=gpu)

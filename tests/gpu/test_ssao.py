@@ -400,9 +400,8 @@ def test_loose_option_values(gpu):
     o = r.frame.pass_named("ssao").options
     assert o.enabled is True and o.slices == 4 and isinstance(o.slices, int)
     s = supershapes()
-    s.ssao_options = "on"
-    with pytest.raises(ParameterError, match="ssao_options must be a dict"):
-        r.render(s, (32, 18))
+    with pytest.raises(ParameterError, match="ssao_options must be a dict"):  # (at the assignment)
+        s.ssao_options = "on"
     s.ssao_options = {"radios": 1.0}
     with pytest.raises(ParameterError, match="no option 'radios'"):
         r.render(s, (32, 18))
