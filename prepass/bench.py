@@ -755,7 +755,8 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
             "lights": dict(sc.lights.counts),
             "shadows": _shadow_stats(stats),
             "interleaved": interleave,
-            "pass_options": pass_options or {},  # given to the bench (--pass), over the scene's own
+            # given to the bench (--pass), over the scene's own (each record its own copy)
+            "pass_options": {k: dict(v) for k, v in (pass_options or {}).items()},
             "frame_ms": [round(w * 1e3, 3) for w in wall],  # in the order timed (round by round when interleaved)
             "error": None,
         }

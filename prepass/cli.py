@@ -173,11 +173,13 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     --blend mixes in a second animation."""
     from .api import render_to_file, with_camera
     from .assets.images import check_output_path
+    from .assets.scenefile import apply_pass_options
 
     size = _parse_size(size)
     try:
         check_output_path(out)
-        _check_flags_before_loading(view, ssao, animation, anim_time, blend)
+        passes = _pass_flags(pass_options) if pass_options else {}
+        _check_flags_before_loading(view, ssao, passes, animation, anim_time, blend)
         from_file = msaa is None  # the samples are the file's, not a flag's
         if not from_file:  # (else the views readable at the file's samples are listed below)
             _check_view(view, renderer, int(msaa))
@@ -189,13 +191,11 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
             if not (from_file and "needs --msaa 1" in str(exc)):
                 raise
             raise ParameterError(f"{exc} (the scene's [render] msaa = {msaa}; --msaa 1 overrides it)") from None
-        if animation is not None or anim_time is not None:
+        if animation is not None or anim_time is not None:  # (--blend alone: refused before loading)
             _pose_animation(sf, scene, animation, anim_time, blend)
-        elif blend is not None:
-            raise ParameterError("--blend needs --animation (the animation it is blended with)")
         _apply_screen_space(sf.scene, "ssao", ssao, ssao_radius, ssao_resolution)
         _apply_screen_space(sf.scene, "ssgi", ssgi, ssgi_radius, ssgi_resolution)
-        _apply_pass_flags(sf.scene, pass_options)
+        apply_pass_options(sf.scene, passes)
         with _flags({"focus_distance": "--focus", "aperture": "--aperture", "shutter": "--shutter", "iso": "--iso",
                      "camera model": "--camera-model"}):
             with_camera(sf.scene, camera_model, sf.camera_models,
@@ -349,14 +349,17 @@ def _check_view(view: str, renderer: str | None, msaa: int) -> None:
                              f"{', '.join(views)}")
 
 
-def _check_flags_before_loading(view, ssao, animation, anim_time, blend) -> None:
+def _check_flags_before_loading(view, ssao, passes, animation, anim_time, blend) -> None:
     """What render's flags get wrong whatever the scene is, refused before it loads (a glTF's
-    warnings and seconds of loading had come first: found in a CLI journey)."""
+    warnings and seconds of loading had come first: found in a CLI journey). ``passes``: --pass's
+    checked options."""
     from .scene.animation import seconds
 
-    if view == "ao" and ssao is False:  # (it had drawn the AO anyway: --output ao turns it on)
-        raise ParameterError("--output ao draws the screen-space ambient occlusion, which --no-ssao turns off: "
-                             "drop one")
+    # (the AO had been drawn anyway: --output ao turns it on over the scene's, not over a flag's)
+    off = "--no-ssao" if ssao is False else ("--pass ssao.enabled=false" if passes.get("ssao", {}).get("enabled")
+                                             is False else None)
+    if view == "ao" and off:
+        raise ParameterError(f"--output ao draws the screen-space ambient occlusion, which {off} turns off: drop one")
     if blend is not None and animation is None:
         raise ParameterError("--blend needs --animation (the animation it is blended with)")
     if anim_time is not None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import struct
+import types
 import weakref
 from dataclasses import dataclass
 
@@ -198,7 +199,7 @@ class Ctx:
         self.limits = limits
         # the loader's own method, held weakly: loader → its nodes → ctx → loader was a reference
         # cycle that kept every loaded file's bytes alive until Python's cycle collector ran
-        self._warn = weakref.WeakMethod(warn) if hasattr(warn, "__self__") else (lambda: warn)
+        self._warn = weakref.WeakMethod(warn) if isinstance(warn, types.MethodType) else (lambda: warn)
 
     def warn(self, msg: str) -> None:
         sink = self._warn()

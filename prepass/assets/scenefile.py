@@ -243,8 +243,10 @@ file is UTF-8 text of at most 64 MiB (``MAX_FILE_BYTES``).
         instanced (``Scene.add_instances``) — at most ``MAX_INSTANCES``
         (1,000,000). For ``gltf``, one copy of the model at each point, at
         most ``MAX_GLTF_COPIES`` (10,000): each its own nodes and animation
-        player (``--animation`` poses them all), the file loaded once and its
-        meshes drawn instanced. Error messages count the points from 0.
+        player (``--animation`` poses them all) and, with ``lights = true``,
+        its own lights (a directional light once per copy); the file loaded
+        once and its plain meshes drawn instanced (a skinned or morphed
+        primitive is a mesh per copy). Error messages count the points from 0.
     Shape parameters (only those of the object's shape are allowed):
 
     ``supershape``
@@ -1087,7 +1089,8 @@ class _Builder:
         if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
             hint = ""
             if isinstance(v, dict):  # [object] for [[object]], or an [object.material] with no [[object]] above
-                sub = next((k for k, x in v.items() if isinstance(x, dict)), None)
+                # (only sub-tables: no [object] header of its own, whose brackets are what is wrong)
+                sub = next(iter(v), None) if v and all(isinstance(x, dict) for x in v.values()) else None
                 hint = (f" — [{key}.{sub}] belongs to the [[{key}]] section before it: add one above it" if sub
                         else f" — write [[{key}]], with two brackets")
             self.fail((key,), f"must be an array of tables ([[{key}]] sections), got {_kind(v)}{hint}")

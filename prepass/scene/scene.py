@@ -142,6 +142,11 @@ class Scene:
         #: the renderer's (Renderer.update); scene files' [passes.NAME] tables fill it
         self.postfx_options: dict = {}
 
+    def __setstate__(self, state: dict) -> None:
+        # a copy (copy.deepcopy, pickle) guards its own tree: the tree leaves its guard out of its state
+        self.__dict__.update(state)
+        self.tree.removal_guard = _removal_guard(weakref.ref(self))
+
     def __setattr__(self, name, value):
         # the frame-wide settings are checked on every assignment, between frames too
         if name in ("ambient", "background"):

@@ -167,6 +167,12 @@ class SceneTree:
         #: raise to refuse (a Scene refuses nodes that carry objects: see Scene.remove_nodes)
         self.removal_guard = None
 
+    def __getstate__(self) -> dict:
+        # a copy is guarded by its own owner (Scene.__setstate__ installs one), not by this tree's
+        state = dict(self.__dict__)
+        state["removal_guard"] = None
+        return state
+
     # ------------------------------------------------------------------ storage
     def _alloc(self, cap: int) -> None:
         old = getattr(self, "_parent", None)

@@ -88,7 +88,8 @@ def test_cli_ssao_flags_and_the_ao_view(tmp_path):
                       (("--no-ssgi", "--ssgi-resolution", "half"), "--ssgi-resolution sets what --ssgi computes"),
                       # (found in a CLI journey: the AO was drawn anyway)
                       (("--output", "ao", "--no-ssao"), "--output ao draws the screen-space ambient occlusion, "
-                                                        "which --no-ssao turns off: drop one")):
+                                                        "which --no-ssao turns off: drop one"),
+                      (("--output", "ao", "--pass", "ssao.enabled=false"), "which --pass ssao.enabled=false turns off")):
         bad = invoke("render", str(scene), *args, "-o", str(tmp_path / "bad.png"))
         assert bad.exit_code == 2 and msg in bad.output
         assert not (tmp_path / "bad.png").exists()

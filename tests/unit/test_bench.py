@@ -434,12 +434,16 @@ def test_bench_pass_options_reach_every_timed_scene(gpu, tmp_path):
     for r in records:
         assert r["extra"]["ssao"] is True and r["extra"]["ssao_resolution"] == "half"
         assert r["extra"]["pass_options"] == {"ssao": {"enabled": True, "resolution": "half"}}
-        assert "ssao" in (r["extra"]["gpu_ms"] or {"ssao": None})  # (timed where the adapter has timestamps)
+        if "timestamp-query" in gpu.features:  # (GPU times only where the adapter has timestamps)
+            assert "ssao" in r["extra"]["gpu_ms"]
+    assert records[0]["extra"]["pass_options"] is not records[1]["extra"]["pass_options"]
     plain = tmp_path / "plain.json"
     assert run_cli(["lights", "--n", "1", "--renderer", "lightprepass", *SHORT, "--json", str(plain), "--plot",
                     str(tmp_path / "p.png")]).exit_code == 0
     base = json.loads(plain.read_text())[0]["extra"]
-    assert base["ssao"] is False and base["pass_options"] == {} and "ssao" not in (base["gpu_ms"] or {})
+    assert base["ssao"] is False and base["pass_options"] == {}
+    if "timestamp-query" in gpu.features:
+        assert "ssao" not in base["gpu_ms"]
     assert records[0]["extra"]["bytes_written"] > base["bytes_written"]  # the AO targets are counted
     # a scene file: over its own [passes.ssao] table, option by option
     scene = tmp_path / "tiny.toml"

@@ -1368,3 +1368,23 @@ def test_float32_cone_keeps_the_cosines_apart():
     assert _float32_cone(10.0, 20.0) == (10.0, 20.0)
     assert _float32_cone(10.0, 10.000001) == (0.0, 10.000001)  # one float32 cosine: inner 0
     assert _float32_cone(0.0, 0.0115) == (0.0, MIN_SPOT_OUTER_DEG)
+
+
+def test_a_ctx_takes_any_warning_sink():
+    """gltf_json.Ctx holds a bound method's owner weakly (no reference cycle with the loader) and any
+    other callable as it is: a built-in method, a function (found in review: print and list.append
+    were refused with a TypeError)."""
+    from prepass.assets.gltf_json import Ctx
+    from prepass.assets.gltf import DEFAULT_LIMITS
+
+    got = []
+    Ctx("f.gltf", DEFAULT_LIMITS, got.append).warn("a")
+    Ctx("f.gltf", DEFAULT_LIMITS, lambda m: got.append(m.upper())).warn("b")
+
+    class Sink:
+        def warn(self, msg):
+            got.append(msg + "!")
+
+    sink = Sink()
+    Ctx("f.gltf", DEFAULT_LIMITS, sink.warn).warn("c")
+    assert got == ["a", "B", "c!"]

@@ -829,6 +829,9 @@ def test_a_focus_inside_the_lens_is_named_in_either_key_order():
                                                  "add one above it"),
     ('[object]\nshape = "box"\n', "write [[object]], with two brackets"),
     ('[light]\ntype = "point"\n', "write [[light]], with two brackets"),
+    # an [object] of its own with a sub-table: its brackets are what is wrong (found in review)
+    ('[object]\nshape = "box"\n[object.material]\nalbedo = [1, 0, 0]\n', "write [[object]], with two brackets"),
+    ('[object]\nshape = "box"\nmaterial = { albedo = [1, 0, 0] }\n', "write [[object]], with two brackets"),
 ])
 def test_a_table_where_an_array_of_tables_belongs_says_how_to_write_it(text, hint):
     """(found in a CLI journey: an [object.material] with no [[object]] above it said only that

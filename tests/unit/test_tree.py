@@ -951,3 +951,29 @@ def test_a_bound_skin_poses_as_linear_blend_skinning_with_its_inverse_bind_matri
     s.tree.set_matrices([j1, n], np.stack([trs(), trs()]))
     s.update_skins()
     np.testing.assert_allclose(mesh.posed()[0], expected(), atol=1e-4)
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_scene_guards_its_own_tree(how):
+    """A copy of a Scene (copy.deepcopy, pickle) refuses to lose its objects' nodes from its tree
+    as the original does — also once the original is gone (found in review: the weakly held guard
+    had been shared with the copy, or could not be pickled)."""
+    import copy
+    import gc
+    import pickle
+
+    from prepass.errors import ParameterError
+    from prepass.geometry import box
+    from prepass.scene import Scene
+
+    s = Scene()
+    s.add(box())
+    node = int(s.object_nodes[0])
+    c = copy.deepcopy(s) if how == "deepcopy" else pickle.loads(pickle.dumps(s))
+    del s
+    gc.collect()
+    with pytest.raises(ParameterError, match=r"objects \[0\].*remove_nodes"):
+        c.tree.remove([node])
+    assert c.tree.alive[node] and c.object_count == 1
+    bare = copy.deepcopy(c.tree)  # a tree copied alone has no owner to ask
+    assert bare.removal_guard is None and bare.remove([node]).tolist() == [node]
