@@ -518,7 +518,7 @@ def view(scene, size, renderer, msaa, screenshot, no_ui, pass_options, adapter):
 
             canvas = RenderCanvas(size=size or sf.size)
         v = Viewer(sf, renderer=renderer or sf.renderer, size=size, adapter=adapter, msaa=msaa,
-                   canvas=canvas, ui=not no_ui)
+                   canvas=canvas, ui=not no_ui, settle=not screenshot)  # (a screenshot: render's first frame)
         if screenshot:
             canvas.draw()  # the panel sizes itself in its first frame
             canvas.request_draw()

@@ -23,6 +23,7 @@ import numpy as np
 from ..checks import is_choice
 from ..errors import ParameterError
 from ..passes.material import check_msaa
+from ..scene.camera import NEAR_MIN
 
 BLIT = """
 @group(0) @binding(0) var t_image: texture_2d<f32>;
@@ -104,11 +105,15 @@ MAX_SETTLE_FRAMES = 240
 
 class Viewer:
     def __init__(self, scene_file, renderer: str | None = None, size=None, adapter: str | None = None,
-                 msaa: int | None = None, canvas=None, ui: bool = True, title: str = "prepass"):
+                 msaa: int | None = None, canvas=None, ui: bool = True, title: str = "prepass",
+                 settle: bool = True):
         """Show ``scene_file`` (a SceneFile, or a Scene: the default size, renderer and MSAA) with
         ``renderer`` and ``msaa`` — default: the file's [render] renderer and msaa (found in review:
         the file's renderer had been dropped for lightprepass, which ``prepass view`` had not) —
-        in ``canvas`` (default: a window) at ``size`` (default: the file's)."""
+        in ``canvas`` (default: a window) at ``size`` (default: the file's). ``settle=False``: a
+        frame of an unchanged state shows the last picture even where the engine would draw
+        another (auto-exposure adapting, motion blur coming to rest) — a screenshot then is
+        ``prepass render``'s first frame."""
         from ..gpu import get_gpu
         from ..renderers import RENDERERS
         from ..scene.camera import CAMERA_MODELS
@@ -133,6 +138,7 @@ class Viewer:
                                  f"{type(canvas).__name__}")
         self.scene_file = scene_file
         self.scene = scene_file.scene
+        self.settle = bool(settle)
         self.animations = getattr(scene_file, "animations", None)  # the clip list: the first animated object's
         # every animated glTF object of the file: each plays the chosen clip where it has it (as
         # `prepass render --animation` poses them), the first one's list is the panel's
@@ -143,6 +149,7 @@ class Viewer:
         self.renderer_name, self.adapter = renderer, adapter
         check_msaa(msaa)
         self.msaa = 1 if renderer == "deferred" else int(msaa)  # deferred has no MSAA
+        self._msaa_wanted = int(msaa)  # what a renderer with MSAA draws with again after deferred
         self.view = "color"
         self.animation, self.time, self.playing = None, 0.0, False  # None: the file's rest pose
         self.stats: dict = {}
@@ -171,6 +178,7 @@ class Viewer:
         self.context.configure(device=self.gpu.device, format=self.format)
         self.controls = OrbitControls.from_camera(self.scene.camera)
         self._applied = _camera_pose(self.scene.camera)  # the camera as the controls last left it
+        self._near_base()
         self._texture = self._uploaded = None  # the picture's texture and the picture it holds
         self._pipeline = self._bind_group = None
         self._last = None
@@ -253,9 +261,10 @@ class Viewer:
         renderer = changes.get("renderer", self.renderer_name)
         if not isinstance(renderer, str) or renderer not in RENDERERS:
             raise ParameterError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
-        msaa = check_msaa(changes.get("msaa", self.msaa))  # (as the constructor: True and 4.0 had passed)
-        if renderer == "deferred":
-            msaa = 1  # deferred has no MSAA (docs/renderers.md)
+        # (as the constructor: True and 4.0 had passed); the samples asked for last, also across a switch to
+        # deferred, which has no MSAA (docs/renderers.md: found in a viewer journey, back from deferred at 1)
+        wanted = check_msaa(changes["msaa"]) if "msaa" in changes else self._msaa_wanted
+        msaa = 1 if renderer == "deferred" else wanted
         view = changes.get("view", self.view)
         if not is_choice(view, VIEWS):
             raise ParameterError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
@@ -315,7 +324,7 @@ class Viewer:
             from ..api import get_renderer
 
             get_renderer(renderer, self.adapter, int(msaa)).cut()  # it last drew an older frame
-        self.renderer_name, self.msaa = renderer, int(msaa)
+        self.renderer_name, self.msaa, self._msaa_wanted = renderer, int(msaa), int(wanted)
         self.view, self.animation, self.time = view, animation, float(t)
         self.scene.ssao_options, self.scene.ssgi_options = ssao, ssgi
         if "playing" in changes:
@@ -334,8 +343,22 @@ class Viewer:
             self.time = (self.time + dt) % max(self.animations.duration(self.animation), 1e-6)
         self._pose_players()
         if self.controls.changed:  # a gesture moved the orbit (else the camera stays as the file or code set it)
-            self.controls.apply(self.scene.camera)
-            self._applied = _camera_pose(self.scene.camera)
+            cam = self.scene.camera
+            self.controls.apply(cam)
+            self._applied = _camera_pose(cam)
+            # the near plane shrinks with the orbit distance (a model framed with its near plane half way
+            # to it was cut by it as the wheel zoomed in: found in a viewer journey); the projection is
+            # reverse-Z to infinity, so a nearer plane costs little depth precision
+            near0, d0 = self._near_from
+            near = max(NEAR_MIN, near0 * min(1.0, self.controls.distance / d0))
+            if near != cam.near:
+                cam.near = near
+            self._near_set = cam.near
+
+    def _near_base(self) -> None:
+        """The near plane the orbit distance scales from: the camera's, at the distance it has now."""
+        cam = self.scene.camera
+        self._near_from, self._near_set = (float(cam.near), self.controls.distance), cam.near
 
     def _pose_players(self) -> None:
         """Every animated object at the chosen clip and time — copies of the first object's file by
@@ -386,7 +409,7 @@ class Viewer:
         from ..api import view_image
 
         key = self._state()
-        if key == self._key and self._picture is not None and not self._settling:
+        if key == self._key and self._picture is not None and not (self._settling and self.settle):
             return self._picture
         moved = key != self._key
         t0 = time.perf_counter()
@@ -504,6 +527,9 @@ class Viewer:
             self.controls = type(self.controls).from_camera(cam)
             self.controls._keys, self.controls._drag = keys, drag
             self._applied = _camera_pose(cam)
+            self._near_base()
+        elif cam.near != self._near_set:  # code set another near plane: the next zoom scales from it
+            self._near_base()
 
     def _before_panel(self, event: dict) -> None:
         kind = event["event_type"]

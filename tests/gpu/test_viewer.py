@@ -820,3 +820,93 @@ def test_a_canvas_past_the_largest_surface_is_not_drawn_and_says_why(gpu):
     v, canvas = viewer(size=(limit + 16, 24))
     v.render()
     assert "larger than this device's largest surface" in v.error
+
+
+def test_zooming_in_brings_the_near_plane_along(gpu, shared_assets):
+    """The wheel zooming towards a glTF model (framed with its near plane half way to it) scales the
+    near plane with the orbit distance, so the model stays whole until the camera reaches it (found
+    in a viewer journey: it was cut from 5 notches on); zooming back out returns the framed near
+    plane, and a near plane set by code is the one the next zoom scales."""
+    from prepass.assets.gltf_scene import scene_from_gltf
+    from prepass.renderers import create_renderer
+
+    sf = scene_from_gltf(str(shared_assets / "gltf" / "Fox.gltf"), SIZE)
+    v, canvas = viewer(sf)
+    cam = v.scene.camera
+    near0, d0 = cam.near, v.controls.distance
+    assert near0 > 0.25 * d0  # (the framing's near plane: the case that clipped)
+    frame(canvas)
+    for _ in range(8):  # 8 notches in: distance × 1.1⁻⁸
+        send(canvas, {"event_type": "wheel", "dx": 0.0, "dy": -100.0, "x": 10, "y": 10, "modifiers": ()})
+    img = frame(canvas)
+    d = v.controls.distance
+    assert d == pytest.approx(d0 * 1.1 ** -8) and cam.near == pytest.approx(near0 * d / d0)
+    want = create_renderer("lightprepass", gpu).render(v.scene, SIZE)["color"][..., :3].astype(np.int64)
+    assert np.abs(img - want).max() <= 1
+    # the fox whole: as many fox pixels as the same view drawn with a near plane 100× nearer
+    cam.near = near0 * d / d0 / 100
+    close = create_renderer("lightprepass", gpu).render(v.scene, SIZE)["color"][..., :3].astype(np.int64)
+    assert np.abs(img - close).max() <= 1
+    cam.near = v._near_set  # (back to the plane the viewer set)
+    for _ in range(12):  # out past the framed distance: the framed near plane, no further
+        send(canvas, {"event_type": "wheel", "dx": 0.0, "dy": 100.0, "x": 10, "y": 10, "modifiers": ()})
+    frame(canvas)
+    assert v.controls.distance > d0 and cam.near == near0
+    cam.near = 1.0  # code sets one: the next zoom scales from it at the distance it has
+    d1 = v.controls.distance
+    send(canvas, {"event_type": "wheel", "dx": 0.0, "dy": -100.0, "x": 10, "y": 10, "modifiers": ()})
+    frame(canvas)
+    assert cam.near == pytest.approx(1.0 / 1.1) and v.controls.distance == pytest.approx(d1 / 1.1)
+
+
+def test_back_from_deferred_the_renderer_draws_with_the_msaa_asked_for(gpu):
+    """forward at MSAA 4 → deferred (no MSAA: 1) → forward draws at 4 again (found in a viewer
+    journey: it stayed at 1); an MSAA set while deferred shows is the one the next renderer takes."""
+    v, canvas = viewer(renderer="forward", msaa=4)
+    first = frame(canvas)
+    v.set(renderer="deferred")
+    assert v.msaa == 1
+    frame(canvas)
+    v.set(renderer="forward")
+    assert v.msaa == 4 and np.array_equal(frame(canvas), first)
+    v.set(renderer="deferred")
+    v.set(msaa=1)
+    v.set(renderer="lightprepass")
+    assert v.msaa == 1
+
+
+def test_the_screenshot_is_renders_first_frame_under_auto_exposure(gpu, tmp_path):
+    """`prepass view --screenshot` of an auto-exposure camera equals `prepass render`'s picture (found
+    in a viewer journey: its second draw, for the panel, had adapted one step further)."""
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from prepass.cli import main
+
+    import shutil
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    shutil.copy(examples / "checker.png", tmp_path)
+    text = (examples / "shadows.toml").read_text()
+    toml = tmp_path / "phone.toml"
+    toml.write_text(text.replace("size = [1280, 720]", "size = [128, 72]").replace(
+        'model = "full-frame 50mm f/1.8"', 'model = "phone"', 1))  # (auto-exposure)
+    assert 'model = "phone"' in toml.read_text()
+    run = CliRunner().invoke
+    for args in (["render", str(toml), "-o", str(tmp_path / "r.png")],
+                 ["view", str(toml), "--no-ui", "--screenshot", str(tmp_path / "v.png")]):
+        res = run(main, args)
+        assert res.exit_code == 0, res.output
+    a, b = (np.asarray(Image.open(tmp_path / n))[..., :3] for n in ("r.png", "v.png"))
+    assert np.array_equal(a, b)
+    v, canvas = viewer(load_toml(toml))  # the window goes on settling: its next frames adapt on
+    first = frame(canvas)
+    later = [frame(canvas) for _ in range(3)]
+    assert any(np.abs(f - first).max() > 0 for f in later)
+
+
+def load_toml(path):
+    from prepass.assets.scenefile import load_scene_file
+
+    return load_scene_file(str(path))
