@@ -519,7 +519,9 @@ class Scene:
         under ``parent``; or attached to existing ``nodes``. Returns their row indices."""
         if material is not None and not isinstance(material, Material):
             raise ParameterError(f"material must be a prepass Material, got {type(material).__name__}")
-        _check_mesh(mesh)  # before any node is made
+        _check_mesh(mesh)  # before any node is made — its numbers too, where the scene does not hold it yet
+        if id(mesh) not in self._mesh_index:  # (a refused mesh had left its nodes behind: found in a journey)
+            mesh.validate_finite()
         trs = [k for k, v in (("translations", translations), ("rotations", rotations), ("scales", scales))
                if v is not None]
         # one way of placing the objects (a mix had dropped one silently, found in review); scene.add's

@@ -1130,15 +1130,18 @@ def test_instance_world_position(gpu):
 
 def test_normal_matrix_is_the_inverse_transpose_up_to_a_positive_scale(gpu):
     """lib normal_matrix vs numpy (uniforms.normal_matrices and the inverse-transpose): the same
-    matrix up to a positive scale, for random affine matrices, scales from 1e-18 to 1e18, mirrors
-    (det < 0) and singular ones (finite)."""
+    matrix up to a positive scale, for random affine matrices, scales from 1e-30 to 1e30 (past 1.8e19
+    a column's squared length overflowed float32 and every normal came out zero: found in a
+    journey), mirrors (det < 0) and singular ones (finite)."""
     from prepass.frame.uniforms import normal_matrices
 
     r = rng(26)
     m = _random_models(r, N)
     m[:, 3, :] = [0, 0, 0, 1]
     k = N // 8
-    m[:k, :3, :3] *= 10.0 ** r.uniform(-18, 18, size=(k, 1, 1))  # extreme uniform scales
+    m[:k, :3, :3] *= 10.0 ** r.uniform(-30, 30, size=(k, 1, 1))  # extreme uniform scales
+    m[:4, :3, :3] *= np.array([1e-30, 1e-20, 1e20, 1e30])[:, None, None] / np.abs(m[:4, :3, :3]).max(axis=(1, 2),
+                                                                                                  keepdims=True)
     m[k:2 * k, :3, 0] *= -1.0  # mirrored
     sing = slice(2 * k, 2 * k + 16)
     m[sing, :3, 2] = 0.0  # singular: a zero column

@@ -977,3 +977,26 @@ def test_a_copied_scene_guards_its_own_tree(how):
     assert c.tree.alive[node] and c.object_count == 1
     bare = copy.deepcopy(c.tree)  # a tree copied alone has no owner to ask
     assert bare.removal_guard is None and bare.remove([node]).tolist() == [node]
+
+
+def test_a_refused_mesh_leaves_the_tree_as_it_was():
+    """add / add_instances with a mesh whose numbers are not finite (a position past float32 became
+    inf in the Mesh) refuse it before any node is made (found in a scene journey: each refused call
+    had left its nodes behind, 3,000 orphans after three calls)."""
+    from prepass.errors import ParameterError
+    from prepass.geometry import box
+    from prepass.scene import Mesh, Scene
+
+    b = box()
+    pos = np.array(b.positions, np.float64)
+    pos[0, 0] = 1e39
+    bad = Mesh(pos, b.normals, b.uvs, b.tangents, b.indices, name="bad")
+    s = Scene()
+    s.add(b)
+    count, version = s.tree.count, s.objects_version
+    for call in (lambda: s.add_instances(bad, translations=np.zeros((1000, 3))), lambda: s.add(bad),
+                 lambda: s.add(bad, parent=int(s.object_nodes[0]))):
+        with pytest.raises(ParameterError, match=r"mesh 'bad': positions contains NaN or inf"):
+            call()
+        assert s.tree.count == count and s.object_count == 1 and s.objects_version == version
+    assert len(s.meshes) == 1
