@@ -880,9 +880,11 @@ class _Loader:
                                       f"application/gltf-buffer, not {media!r}")
             if uri.startswith("data:") and self._is_glb_file():
                 self.warn(f"{node.path}/uri: a data URI in a GLB (the BIN chunk is the usual place)")
-            if len(data) != length:
-                raise node.err("byteLength", f"byteLength {length} does not match the data ({len(data)} bytes)")
-            buf.data = data
+            if len(data) < length:
+                raise node.err("byteLength", f"byteLength {length} is more than the data holds ({len(data)} bytes)")
+            # data past byteLength is not the buffer's (one .bin may hold several buffers of different
+            # lengths, as Khronos' SimpleMaterial sample does: it had been refused, found in a journey)
+            buf.data = data[:length] if len(data) > length else data
         self._total_bytes += length
         if self._total_bytes > self.limits.total_buffer_bytes:
             raise node.err(None, f"buffers total {self._total_bytes} bytes, over the limit of "
@@ -1603,7 +1605,8 @@ class _Loader:
         n = len(idx)
         if mode == 4:
             if n % 3:
-                self.warn(f"{path}: {n} indices is not a multiple of 3; the last {n % 3} are dropped")
+                what = "indices" if p["indices"] >= 0 else "vertices (no indices)"
+                self.warn(f"{path}: {n} {what} is not a multiple of 3; the last {n % 3} are dropped")
             tris = idx[: n - n % 3].reshape(-1, 3)
         elif mode == 5:
             k = np.arange(max(n - 2, 0))

@@ -1388,3 +1388,41 @@ def test_a_ctx_takes_any_warning_sink():
     sink = Sink()
     Ctx("f.gltf", DEFAULT_LIMITS, sink.warn).warn("c")
     assert got == ["a", "B", "c!"]
+
+
+def test_buffer_data_past_byte_length_is_not_the_buffers(tmp_path):
+    """A buffer's data may run past its byteLength — one .bin shared by buffers of different lengths,
+    as Khronos' SimpleMaterial sample has it, or a data URI with trailing bytes: the buffer is its first
+    byteLength bytes (found in a glTF journey: refused); data shorter than byteLength is an error."""
+    import base64
+
+    from prepass.assets.gltf import load_gltf
+
+    doc = _triangle().finish()
+    raw = base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1])
+    n = len(raw)
+    (tmp_path / "shared.bin").write_bytes(raw + b"\x7f" * 36)  # 36 bytes of something else after it
+    doc["buffers"] = [{"byteLength": n, "uri": "shared.bin"}, {"byteLength": n + 36, "uri": "shared.bin"}]
+    (tmp_path / "t.gltf").write_text(json.dumps(doc))
+    asset = load_gltf(tmp_path / "t.gltf")
+    np.testing.assert_array_equal(asset.meshes[0][0].mesh.positions, TRI)
+    doc["buffers"] = [{"byteLength": n, "uri": "data:application/octet-stream;base64,"
+                       + base64.b64encode(raw + b"\0\0\0\0").decode()}]
+    np.testing.assert_array_equal(_load(doc).meshes[0][0].mesh.positions, TRI)
+    doc["buffers"] = [{"byteLength": n + 1, "uri": "data:application/octet-stream;base64,"
+                       + base64.b64encode(raw).decode()}]
+    err = _err(doc)
+    assert err.json_path == "/buffers/0/byteLength" and f"byteLength {n + 1} is more than the data holds ({n} " \
+                                                        "bytes)" in str(err)
+
+
+def test_a_non_indexed_primitive_counts_vertices_in_its_warning(caplog):
+    import logging
+
+    b = Builder()
+    pos = b.accessor(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], np.float32), 5126, "VEC3", bounds=True)
+    b.mesh({"POSITION": pos})
+    with caplog.at_level(logging.WARNING, logger="prepass.gltf"):
+        _load(b.finish())
+    assert any("4 vertices (no indices) is not a multiple of 3; the last 1 are dropped" in r.getMessage()
+               for r in caplog.records)
