@@ -46,10 +46,27 @@ def _quiet_mesa_env() -> None:
 
 
 def resolve_preference(preference: str | None) -> str:
-    pref = (preference or os.environ.get("PREPASS_ADAPTER") or "auto").strip().lower()
-    if pref not in ADAPTER_CHOICES:
-        raise ParameterError(f"adapter must be one of {', '.join(ADAPTER_CHOICES)} (from --adapter or PREPASS_ADAPTER), got {pref!r}")
+    """``preference`` (None: $PREPASS_ADAPTER, else "auto") checked: one of ADAPTER_CHOICES."""
+    if preference is not None and not isinstance(preference, str):  # (an int had failed on .strip())
+        raise ParameterError(f"adapter must be one of {', '.join(ADAPTER_CHOICES)} (a string; None for "
+                             f"$PREPASS_ADAPTER or auto), got {preference!r}")
+    given = preference if preference is not None else os.environ.get("PREPASS_ADAPTER") or "auto"
+    pref = given.strip().lower()
+    if pref not in ADAPTER_CHOICES:  # ("" too: it had meant auto without a word)
+        raise ParameterError(f"adapter must be one of {', '.join(ADAPTER_CHOICES)} (from --adapter or PREPASS_ADAPTER), "
+                             f"got {given!r}")
     return pref
+
+
+def _hidden_drivers() -> str:
+    """A note when the Vulkan loader is told where to look (its ICD variables): the drivers installed
+    may be hidden by them, and then installing lavapipe again would not help (found in a journey)."""
+    set_ = [f"{k}={os.environ[k]}" for k in ("VK_ICD_FILENAMES", "VK_DRIVER_FILES", "VK_ADD_DRIVER_FILES")
+            if os.environ.get(k)]
+    if not set_:
+        return ""
+    return (f"\nNote: {' and '.join(set_)} tells the Vulkan loader which drivers to load; the ones installed "
+            "(lavapipe's lvp_icd.*.json among them) may be hidden by it: unset it, or point it at them.")
 
 
 def _rank(adapter) -> tuple:
@@ -73,14 +90,16 @@ def choose_adapter(preference: str | None = None):
     try:
         adapters = list(wgpu.gpu.enumerate_adapters_sync())
     except Exception as exc:  # the native library may fail to load on exotic systems
-        raise NoAdapterError(f"{LAVAPIPE_FIX}\n(wgpu could not enumerate adapters: {exc})") from None
+        raise NoAdapterError(f"{LAVAPIPE_FIX}\n(wgpu could not enumerate adapters: {exc}){_hidden_drivers()}") from None
     if not adapters:
-        raise NoAdapterError(LAVAPIPE_FIX)
+        raise NoAdapterError(LAVAPIPE_FIX + _hidden_drivers())
     gl = [a for a in adapters if a.info.get("backend_type") in _GL_BACKENDS]
     adapters = [a for a in adapters if a not in gl]
     if not adapters:
-        raise NoAdapterError(f"{LAVAPIPE_FIX}\n(found only OpenGL adapters, which prepass cannot use — wgpu's GL "
-                             f"backend cannot translate its shaders: {', '.join(_describe(a) for a in gl)})")
+        raise NoAdapterError(LAVAPIPE_FIX.replace("No WebGPU adapter found.", "No WebGPU adapter prepass can use "
+                                                  "found (only OpenGL ones).", 1)
+                             + f"\n(the OpenGL adapters, which prepass cannot use — wgpu's GL backend cannot "
+                               f"translate its shaders: {', '.join(_describe(a) for a in gl)}){_hidden_drivers()}")
     where = "--adapter/PREPASS_ADAPTER"
     if pref == "gpu":
         hardware = [a for a in adapters if a.info.get("adapter_type") in _HW_TYPES]

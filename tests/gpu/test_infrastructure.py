@@ -792,8 +792,33 @@ def test_opengl_adapters_are_never_chosen(fake_adapters):
         with pytest.raises(NoAdapterError) as e:
             choose_adapter(pref)
         msg = str(e.value)
-        assert "mesa-vulkan-drivers" in msg and "found only OpenGL adapters" in msg
+        assert "mesa-vulkan-drivers" in msg and "No WebGPU adapter prepass can use found (only OpenGL ones)" in msg
         assert "llvmpipe (CPU, OpenGL)" in msg and "fake (DiscreteGPU, OpenGL)" in msg
+
+
+@pytest.mark.parametrize("variable", ["VK_ICD_FILENAMES", "VK_DRIVER_FILES"])
+def test_a_vulkan_driver_variable_is_named_when_no_adapter_is_found(fake_adapters, monkeypatch, variable):
+    """The Vulkan loader's driver variables can hide the installed drivers: the no-adapter message
+    names the one that is set (found in a journey: it only said to install lavapipe, installed)."""
+    for k in ("VK_ICD_FILENAMES", "VK_DRIVER_FILES", "VK_ADD_DRIVER_FILES"):
+        monkeypatch.delenv(k, raising=False)
+    for adapters in ([], [_FakeAdapter("CPU", backend="OpenGL")]):
+        fake_adapters(adapters)
+        with pytest.raises(NoAdapterError) as e:
+            choose_adapter("auto")
+        assert "tells the Vulkan loader" not in str(e.value)
+        monkeypatch.setenv(variable, "/nonexistent.json")
+        with pytest.raises(NoAdapterError) as e:
+            choose_adapter("auto")
+        assert f"{variable}=/nonexistent.json tells the Vulkan loader which drivers to load" in str(e.value)
+        monkeypatch.delenv(variable)
+
+
+@pytest.mark.parametrize("bad", [3, 0, "", b"cpu", True])
+def test_an_adapter_that_is_no_name_is_refused(monkeypatch, bad):
+    monkeypatch.delenv("PREPASS_ADAPTER", raising=False)
+    with pytest.raises(ParameterError, match=r"adapter must be one of auto, gpu, cpu"):
+        resolve_preference(bad)
 
 
 # =============================================================================
