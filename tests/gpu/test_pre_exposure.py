@@ -511,7 +511,8 @@ def test_a_scene_that_falls_dark_around_its_emitters_is_found_again(gpu):
         r.render(s, SIZE)
         evs.append(ae.state()["ev100"])
         assert ae.state()["count"] == want["count"]
-    assert evs[-1] < evs[0] < bright
+    # down from the bright EV to the dim scene's, and there it holds (within the settled band)
+    assert evs[-1] <= evs[0] < bright - 15 and evs[-1] == pytest.approx(want["target_ev100"], abs=0.05)
 
 
 def test_night_settings_on_a_bright_scene_with_a_high_meter_floor(gpu):
@@ -612,3 +613,22 @@ def test_a_black_view_is_watched_as_its_first_frame(gpu):
     assert r.frame.pass_named("exposure").state()["count"] == 0 and first["color"][..., :3].max() > 40
     for _ in range(3):
         assert np.array_equal(r.render(s, SIZE)["color"], first["color"])
+
+
+@pytest.mark.parametrize("name", ["lightprepass", "forward", "deferred"])
+def test_a_still_shot_settles_to_one_picture(gpu, name):
+    """A still camera over a still scene under auto-exposure ("phone"): from the second frame on every
+    frame is the same picture, its EV held within 2⁻¹⁰ of its target (found in a sequence journey:
+    the target moved with the EV it was written at, and pixels flickered by 1/255 for good)."""
+    from prepass.assets.default_scene import default_scene
+    from prepass.scene import PhysicalCamera
+
+    s = default_scene((96, 64)).scene
+    s.camera = PhysicalCamera.from_camera(s.camera, model="phone")
+    r = create_renderer(name, gpu=gpu)
+    ae = r.frame.pass_named("exposure")
+    frames = [r.render(s, (96, 64))["color"] for _ in range(30)]
+    assert not np.array_equal(frames[0], frames[1])  # the first frame is written at the settings (documented)
+    assert all(np.array_equal(frames[1], f) for f in frames[2:])
+    st = ae.state()
+    assert abs(st["ev100"] - st["target_ev100"]) <= 2.0 ** -10

@@ -7,6 +7,7 @@
 //              not metered) → partials[tile]
 //   cs_adapt   one workgroup: sums the partials, EV_target = clamp(log2(L_avg·100/12.5)),
 //              EV ← EV + (EV_target − EV)·(1 − e^(−dt·speed)) (a jump on the first frame or a reset),
+//              held where |EV_target − EV| ≤ SETTLED_EV,
 //              correction = 1/(1.2·2^(EV − compensation)) / pre-exposure → state
 //   fs_apply   hdr·correction → exposure.hdr
 
@@ -31,6 +32,12 @@ struct State {
     pad0: f32,
     pad1: f32,
 };
+
+// Within this many EV of its target the adapted EV holds (2⁻¹⁰ EV: 0.07 % of brightness, under a fifth
+// of an 8-bit step). The meter reads targets stored at the last frame's pre-exposure, so the target of a
+// still shot moves by ~10⁻⁴ EV with each EV it is written at: without the band the EV followed it round
+// for good and ~5 % of the pixels flickered by 1/255 every frame (found in a sequence journey).
+const SETTLED_EV: f32 = 0.0009765625;
 
 @group(0) @binding(0) var t_hdr: texture_2d<f32>;
 @group(0) @binding(1) var<uniform> u_meter: Meter;
@@ -99,7 +106,8 @@ fn cs_adapt(@builtin(local_invocation_index) li: u32) {
         let target_ev = select(held, clamp(log_avg + log2(100.0 / 12.5), u_meter.p0.z, u_meter.p0.w), count > 0.0);
         var ev = target_ev;
         if (state.valid > 0.5 && u_meter.p1.w < 0.5) {
-            ev = state.ev100 + (target_ev - state.ev100) * (1.0 - exp(-u_meter.p1.x * u_meter.p1.y));
+            let step = (target_ev - state.ev100) * (1.0 - exp(-u_meter.p1.x * u_meter.p1.y));
+            ev = select(state.ev100 + step, state.ev100, abs(target_ev - state.ev100) <= SETTLED_EV);
         }
         state.ev100 = ev;
         state.valid = 1.0;
