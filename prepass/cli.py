@@ -217,11 +217,13 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
 
 
 def _note_if_shadows_out_of_reach(scene, size) -> None:
-    """A note on stderr when a shadowed directional light's cascades reach no object: no object's
-    box touches a cascade's sphere (passes/shadows/csm.py: the cascades cover the view out to the
-    shadow distance and their last sphere a little beyond). A model in centimetres framed from 400
-    units away under the 50 m default had cast no shadow without a word (found in a CLI journey)."""
-    from .passes.shadows.csm import CascadeOptions, cascade_splits, slice_sphere
+    """A note on stderr when a shadowed directional light's cascades reach no object: every object
+    lies beyond the shadow distance from the camera and no object's box touches a cascade's sphere
+    (passes/shadows/csm.py: the cascades cover the view out to the shadow distance and their last
+    sphere a little beyond). A model in centimetres framed from 400 units away under the 50 m
+    default had cast no shadow without a word (found in a CLI journey). Objects nearer than the
+    distance but out of view say nothing: a larger distance would not help them (found in review)."""
+    from .passes.shadows.csm import MAX_SHADOW_DISTANCE, CascadeOptions, cascade_splits, slice_sphere
     from .scene.spatial import SpatialGraph
 
     csm = {**dataclasses.asdict(CascadeOptions()), **(scene.lights.shadow_options or {}).get("csm", {})}
@@ -238,16 +240,20 @@ def _note_if_shadows_out_of_reach(scene, size) -> None:
     graph = SpatialGraph.from_meshes(scene.meshes, scene.mesh_ids, aabbs=True)
     graph.update(scene.world)
     lo, hi = graph.world_aabbs
+    nearest = float(np.min(np.linalg.norm(np.maximum(np.maximum(lo - eye, eye - hi), 0.0), axis=1)))
+    if nearest <= float(csm["max_distance"]):
+        return
     for zc, radius in spheres:  # a box within a sphere's reach (its nearest point to the centre)
         c = eye + forward * zc
         if (np.linalg.norm(np.maximum(np.maximum(lo - c, c - hi), 0.0), axis=1) <= radius).any():
             return
-    nearest = float(np.min(np.linalg.norm(np.maximum(np.maximum(lo - eye, eye - hi), 0.0), axis=1)))
-    # suggested: past the nearest object and the camera's target, what it frames
+    # suggested: past the nearest object and the camera's target, what it frames (within the option's range)
     aim = max(nearest, float(np.linalg.norm(np.asarray(cam.target, np.float64) - eye)))
+    fix = (f"raise it: --pass csm.max_distance={_round_up(min(aim, MAX_SHADOW_DISTANCE / 1.5))} (a scene file: "
+           f"[render] shadow_distance)" if nearest < MAX_SHADOW_DISTANCE else
+           f"the largest is {MAX_SHADOW_DISTANCE:g} m: scale the scene down")
     click.echo(f"note: no object is within the shadow distance ({csm['max_distance']:g} m from the camera; the "
-               f"nearest is {nearest:.3g} m away): the directional lights cast no shadow here — set [render] "
-               f"shadow_distance or --pass csm.max_distance={_round_up(aim)}", err=True)
+               f"nearest is {nearest:.3g} m away): the directional lights cast no shadow here — {fix}", err=True)
 
 
 def _round_up(x: float) -> str:

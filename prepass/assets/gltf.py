@@ -625,6 +625,7 @@ class _Loader:
         self._total_bytes = 0  # of the buffers loaded (the budgets scale with it)
         self.ctx = Ctx(file, limits, self.warn)
         self.where = ""
+        self._files: dict = {}  # external files read in this load, by resolved path
 
     def warn(self, msg: str) -> None:
         if len(self.warnings) < MAX_WARNINGS:
@@ -844,7 +845,12 @@ class _Loader:
                 raise _Unavailable(f"{rel!r} is not a file", "io")
             if size > self.limits.resource_bytes:
                 raise _Unavailable(f"{rel!r} is {size} bytes, over the limit of {self.limits.resource_bytes}", "limit")
-            return full.read_bytes(), None
+            # read once per load: buffers may share a file, each its own part of it (30 buffers of 36 bytes
+            # over one 300 MB file had read it 30 times: found in review)
+            key = full.resolve()
+            if key not in self._files:
+                self._files[key] = full.read_bytes()
+            return self._files[key], None
         except OSError as exc:
             raise _Unavailable(f"cannot read {rel!r}: {exc.strerror or exc}", "io") from None
 
@@ -884,7 +890,7 @@ class _Loader:
                 raise node.err("byteLength", f"byteLength {length} is more than the data holds ({len(data)} bytes)")
             # data past byteLength is not the buffer's (one .bin may hold several buffers of different
             # lengths, as Khronos' SimpleMaterial sample does: it had been refused, found in a journey)
-            buf.data = data[:length] if len(data) > length else data
+            buf.data = memoryview(data)[:length] if len(data) > length else data
         self._total_bytes += length
         if self._total_bytes > self.limits.total_buffer_bytes:
             raise node.err(None, f"buffers total {self._total_bytes} bytes, over the limit of "

@@ -162,10 +162,15 @@ class Scene:
             raise ParameterError(f"scene camera must be a prepass Camera (or PhysicalCamera), got {type(value).__name__}")
         elif name == "lights" and not isinstance(value, LightSet):  # (found in review: a string had
             raise ParameterError(f"scene lights must be a prepass LightSet, got {type(value).__name__}")  # failed in a pass)
-        elif name in ("ssao_options", "ssgi_options", "postfx_options") and not isinstance(value, dict):
-            # (their contents are checked by the passes, at the next frame; a None had waited for it too)
-            what = "{pass name: {option: value}}" if name == "postfx_options" else "{option: value}"
-            raise ParameterError(f"scene {name} must be a dict {what} ({{}}: none), got {type(value).__name__}")
+        elif name in ("ssao_options", "ssgi_options", "postfx_options"):
+            # None: none, {} (as postfx_options and lights.shadow_options have taken it); anything else not
+            # a dict is refused here (their contents are checked by the passes, at the next frame)
+            if value is None:
+                value = {}
+            elif not isinstance(value, dict):
+                what = "{pass name: {option: value}}" if name == "postfx_options" else "{option: value}"
+                raise ParameterError(f"scene {name} must be a dict {what} ({{}} or None: none), got "
+                                     f"{type(value).__name__}")
         object.__setattr__(self, name, value)
 
     def add_particles(self, particles: Particles | None = None, **fields) -> Particles:
@@ -477,9 +482,14 @@ class Scene:
 
     def mesh_id(self, mesh: Mesh) -> int:
         _check_mesh(mesh)
+        if id(mesh) not in self._mesh_index:
+            mesh.validate_finite()
+        return self._register_mesh(mesh)
+
+    def _register_mesh(self, mesh: Mesh) -> int:
+        """The index of ``mesh`` (checked already) in ``meshes``, appended there if new."""
         key = id(mesh)
         if key not in self._mesh_index:
-            mesh.validate_finite()
             self._mesh_index[key] = len(self.meshes)
             self.meshes.append(mesh)
         return self._mesh_index[key]
@@ -580,7 +590,7 @@ class Scene:
             if nodes is None and not _is_root(parent):
                 self.tree._check_nodes([parent], "parent")
             return np.zeros(0, np.int64)
-        mid = self.mesh_id(mesh)
+        mid = self._register_mesh(mesh)  # (checked above, before its nodes were made)
         start = self.object_count
         self.mesh_ids = np.concatenate([self.mesh_ids, np.full(n, mid, np.int32)])
         self.object_nodes = np.concatenate([self.object_nodes, new_nodes])

@@ -457,7 +457,7 @@ class Viewer:
                           "make it smaller")  # wgpu-native aborted the process configuring one (review)
             return
         try:
-            fresh = self._key != self._state() or self._settling or self._picture is None
+            fresh = self._key != self._state() or (self._settling and self.settle) or self._picture is None
             img = self.picture()
             if fresh:  # a new picture clears the last error; a redrawn panel keeps it on screen
                 self.error = ""
@@ -515,7 +515,7 @@ class Viewer:
         self._moving = bool(self.playing or self.controls._keys)
         if self._panel_frames:
             self._panel_frames -= 1
-        if self._moving or self._settling or self._panel_frames:
+        if self._moving or (self._settling and self.settle) or self._panel_frames:
             self.canvas.request_draw()  # keep drawing while something moves on its own, or settles
 
     def _sync_controls(self) -> None:
@@ -527,8 +527,8 @@ class Viewer:
             self.controls = type(self.controls).from_camera(cam)
             self.controls._keys, self.controls._drag = keys, drag
             self._applied = _camera_pose(cam)
-            self._near_base()
-        elif cam.near != self._near_set:  # code set another near plane: the next zoom scales from it
+            # (the near plane the viewer set stays its own: a zoom out still returns the file's; found in review)
+        if cam.near != self._near_set:  # code set another near plane: the next zoom scales from it
             self._near_base()
 
     def _before_panel(self, event: dict) -> None:

@@ -363,8 +363,8 @@ def test_render_says_when_no_object_is_within_the_shadow_distance(gpu, tmp_path)
     res = run(main, ["render", str(tmp_path / "far.toml"), "-o", str(tmp_path / "a.png")])
     assert res.exit_code == 0, res.output
     m = re.search(r"note: no object is within the shadow distance \(50 m from the camera; the nearest is 150 m "
-                  r"away\): the directional lights cast no shadow here — set \[render\] shadow_distance or "
-                  r"--pass csm\.max_distance=(\d+)", res.stderr)
+                  r"away\): the directional lights cast no shadow here — raise it: --pass csm\.max_distance=(\d+) "
+                  r"\(a scene file: \[render\] shadow_distance\)", res.stderr)
     assert m and 427 * 1.5 <= int(m.group(1)) <= 427 * 1.6, res.stderr  # |target − camera| = 427 m, half again
     res = run(main, ["render", str(tmp_path / "far.toml"), "--pass", f"csm.max_distance={m.group(1)}", "-o",
                      str(tmp_path / "b.png")])
@@ -375,7 +375,17 @@ def test_render_says_when_no_object_is_within_the_shadow_distance(gpu, tmp_path)
     for text in (FAR_SCENE.replace("shadows = true", "shadows = false"),  # no shadow asked
                  FAR_SCENE.replace("[0, 150, 400]", "[0, 30, 45]"),  # the box within the distance
                  # 75 m away: past the 50 m, but inside the last cascade's sphere (it reaches ~97 m ahead)
-                 lone_box.replace("[0, 150, 400]", "[0, 25, 100]")):
+                 lone_box.replace("[0, 150, 400]", "[0, 25, 100]"),
+                 # nearer than the distance but out of view (behind the camera, a floor under a camera
+                 # looking up): a larger distance would not help; no note (found in review)
+                 lone_box.replace("[0, 150, 400]", "[0, 25, 40]").replace("target = [0, 0, 0]", "target = [0, 25, 80]"),
+                 FAR_SCENE.replace("[0, 150, 400]", "[0, 5, 0]").replace("target = [0, 0, 0]", "target = [0, 100, 1]")):
         (tmp_path / "s.toml").write_text(text)
         res = run(main, ["render", str(tmp_path / "s.toml"), "-o", str(tmp_path / "c.png")])
-        assert res.exit_code == 0 and "shadow distance" not in res.stderr
+        assert res.exit_code == 0 and "shadow distance" not in res.stderr, text
+    # past the largest shadow distance: no value to suggest; near it: the suggestion within the range
+    for where, says in (("[0, 0, 2e9]", "the largest is 1e+09 m: scale the scene down"),
+                        ("[0, 0, 9e8]", "raise it: --pass csm.max_distance=1e+09 ")):
+        (tmp_path / "s.toml").write_text(lone_box.replace("[0, 150, 400]", where))
+        res = run(main, ["render", str(tmp_path / "s.toml"), "-o", str(tmp_path / "c.png")])
+        assert res.exit_code == 0 and says in res.stderr, res.stderr

@@ -313,17 +313,24 @@ def test_ssao_at_a_smaller_radius_leaves_no_ambient_in_hidden_directions(gpu):
 
 def test_non_dict_overrides_are_named(gpu):
     """A non-dict assigned to a scene's pass overrides is refused at the assignment, naming it, and
-    the scene keeps what it had (found in a dataset journey: None waited for the next frame)."""
+    the scene keeps what it had (found in a dataset journey: "on" waited for the next frame); None
+    is none, {} (as postfx_options had always taken it: found in review)."""
     s = glowing_wall()
     s.ssao_options = {"enabled": True}
     for name in ("ssao_options", "ssgi_options", "postfx_options"):
         before = getattr(s, name)
-        for bad in (None, 0, "on", [("enabled", True)]):
-            with pytest.raises(ParameterError, match=rf"scene {name} must be a dict .*\({{}}: none\), got "
-                                                     rf"{type(bad).__name__}"):
+        for bad in (0, "on", [("enabled", True)]):
+            with pytest.raises(ParameterError, match=rf"scene {name} must be a dict .*\({{}} or None: none\), "
+                                                     rf"got {type(bad).__name__}"):
                 setattr(s, name, bad)
             assert getattr(s, name) is before
     assert create_renderer("deferred", gpu=gpu).render(s, (32, 24)).stats is not None
+    for name in ("ssao_options", "ssgi_options", "postfx_options"):
+        setattr(s, name, None)
+        assert getattr(s, name) == {}
+    plain = glowing_wall()
+    assert np.array_equal(create_renderer("deferred", gpu=gpu).render(s, (32, 24))["color"],
+                          create_renderer("deferred", gpu=gpu).render(plain, (32, 24))["color"])
 
 
 @pytest.mark.parametrize("name, msaa", [("lightprepass", 1), ("deferred", 1), ("forward", 1), ("lightprepass", 4),

@@ -852,6 +852,15 @@ def test_zooming_in_brings_the_near_plane_along(gpu, shared_assets):
         send(canvas, {"event_type": "wheel", "dx": 0.0, "dy": 100.0, "x": 10, "y": 10, "modifiers": ()})
     frame(canvas)
     assert v.controls.distance > d0 and cam.near == near0
+    for _ in range(8):  # in again, then the camera moved by code (a bound node, a script): out again
+        send(canvas, {"event_type": "wheel", "dx": 0.0, "dy": -100.0, "x": 10, "y": 10, "modifiers": ()})
+    frame(canvas)
+    assert cam.near < near0
+    cam.position = cam.position + np.array([1.0, 0.0, 0.0])
+    for _ in range(20):  # (found in review: the viewer's own shrunken plane had become the base)
+        send(canvas, {"event_type": "wheel", "dx": 0.0, "dy": 100.0, "x": 10, "y": 10, "modifiers": ()})
+    frame(canvas)
+    assert cam.near == near0
     cam.near = 1.0  # code sets one: the next zoom scales from it at the distance it has
     d1 = v.controls.distance
     send(canvas, {"event_type": "wheel", "dx": 0.0, "dy": -100.0, "x": 10, "y": 10, "modifiers": ()})
@@ -904,6 +913,14 @@ def test_the_screenshot_is_renders_first_frame_under_auto_exposure(gpu, tmp_path
     first = frame(canvas)
     later = [frame(canvas) for _ in range(3)]
     assert any(np.abs(f - first).max() > 0 for f in later)
+    # settle=False: the same state shows the same picture, and the viewer asks for no more frames
+    # (found in review: it had asked for one after every frame, for good)
+    v, canvas = viewer(load_toml(toml), settle=False)
+    asked = []
+    canvas.request_draw = lambda *a, **k: asked.append(1)
+    canvas.draw()
+    shots = [np.asarray(canvas.draw())[..., :3].copy() for _ in range(3)]
+    assert all(np.array_equal(shots[0], x) for x in shots) and asked == []
 
 
 def load_toml(path):

@@ -1404,8 +1404,19 @@ def test_buffer_data_past_byte_length_is_not_the_buffers(tmp_path):
     (tmp_path / "shared.bin").write_bytes(raw + b"\x7f" * 36)  # 36 bytes of something else after it
     doc["buffers"] = [{"byteLength": n, "uri": "shared.bin"}, {"byteLength": n + 36, "uri": "shared.bin"}]
     (tmp_path / "t.gltf").write_text(json.dumps(doc))
-    asset = load_gltf(tmp_path / "t.gltf")
+    reads = []
+    real = Path.read_bytes
+
+    def counted(self):
+        reads.append(self.name)
+        return real(self)
+
+    import unittest.mock
+
+    with unittest.mock.patch.object(Path, "read_bytes", counted):
+        asset = load_gltf(tmp_path / "t.gltf")
     np.testing.assert_array_equal(asset.meshes[0][0].mesh.positions, TRI)
+    assert reads.count("shared.bin") == 1  # read once for both buffers (found in review: once per buffer)
     doc["buffers"] = [{"byteLength": n, "uri": "data:application/octet-stream;base64,"
                        + base64.b64encode(raw + b"\0\0\0\0").decode()}]
     np.testing.assert_array_equal(_load(doc).meshes[0][0].mesh.positions, TRI)

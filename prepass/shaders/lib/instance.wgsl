@@ -25,21 +25,26 @@ fn instance_world_position(inst: Instance, p: vec3f) -> vec4f {
     return inst.model * vec4f(p, 1.0);
 }
 
-// The largest absolute entry of three columns (no squares: a length of entries past ~1.8e19
-// overflows float32, found in a review — every normal of an object scaled 1e20 had come out zero).
-fn max_abs_entry(a: vec3f, b: vec3f, c: vec3f) -> f32 {
-    let m = max(max(abs(a), abs(b)), abs(c));
-    return max(max(m.x, m.y), m.z);
+// The length of the longest of three columns, safe at any float32 scale: a squared entry past ~1.8e19
+// overflows (every normal of an object scaled 1e20 had come out zero, found in a journey) and one
+// below ~1e-19 underflows, so outside [1e-15, 1e15] the largest absolute entry stands in for it (a
+// scale within √3 of the length's: the callers only need a divisor of that size; inside the range
+// the length keeps the pictures the engine drew before).
+fn column_scale(a: vec3f, b: vec3f, c: vec3f) -> f32 {
+    let m3 = max(max(abs(a), abs(b)), abs(c));
+    let m = max(max(m3.x, m3.y), m3.z);
+    let l = max(max(length(a), length(b)), length(c));
+    return select(m, l, m > 1e-15 && m < 1e15);
 }
 
 // The world normal matrix of a model matrix: the cofactor of its 3×3 — columns b×c, c×a, a×b of
 // its columns a, b, c — times sign(det), i.e. the inverse-transpose up to a positive scale, finite
 // for singular (zero-scale) transforms (safe_normalize takes over downstream). The columns are
-// first divided by their largest entry, and the cofactor columns then by theirs, so tiny or huge
-// scales do not under- or overflow float32.
+// first divided by the longest one, and the cofactor columns then by theirs (column_scale), so tiny
+// or huge scales do not under- or overflow float32.
 // numpy mirror: prepass/frame/uniforms.py normal_matrices (the same matrix up to a positive scale).
 fn normal_matrix(model: mat4x4f) -> mat3x3f {
-    let s = max_abs_entry(model[0].xyz, model[1].xyz, model[2].xyz);
+    let s = column_scale(model[0].xyz, model[1].xyz, model[2].xyz);
     let k = select(1.0 / s, 1.0, s == 0.0);
     let a = model[0].xyz * k;
     let b = model[1].xyz * k;
@@ -47,10 +52,10 @@ fn normal_matrix(model: mat4x4f) -> mat3x3f {
     let bc = cross(b, c);
     let ca = cross(c, a);
     let ab = cross(a, b);
-    // the cofactor columns divided by their own largest entry too: a plane scaled (s, 1, s) has a
-    // normal column of s², which safe_normalize took for zero below s ≈ 10⁻⁶ (the floor then lit as
-    // if facing the camera, found in review); now its normal keeps s
-    let t = max_abs_entry(bc, ca, ab);
+    // the cofactor columns divided by their own longest too: a plane scaled (s, 1, s) has a normal
+    // column of s², which safe_normalize took for zero below s ≈ 10⁻⁶ (the floor then lit as if
+    // facing the camera, found in review); now its normal keeps s
+    let t = column_scale(bc, ca, ab);
     let sign = select(1.0, -1.0, dot(a, bc) < 0.0) * select(1.0 / t, 1.0, t == 0.0);
     return mat3x3f(bc * sign, ca * sign, ab * sign);
 }
