@@ -1164,6 +1164,30 @@ def test_normal_matrix_is_the_inverse_transpose_up_to_a_positive_scale(gpu):
     assert (np.abs(g - ratio[:, None, None] * it).max(axis=(1, 2)) / np.abs(g).max(axis=(1, 2))).max() < 1e-4
 
 
+def test_column_scale_is_the_longest_column_where_squares_fit(gpu):
+    """lib column_scale: the longest column's length (numpy, float64) for entries within [1e-15, 1e15],
+    the largest absolute entry outside — finite and within √3 of the length at every float32 scale
+    (1e-37 … 1e37), 0 for zero columns."""
+    r = rng(27)
+    n = N // 4
+    cols = r.normal(size=(3, n, 3)) * 10.0 ** r.uniform(-37, 37, size=(1, n, 1))
+    cols[:, :8] = 0.0
+    cols = f32(cols)
+    got = run(gpu, "lib/instance.wgsl", "vec4f(column_scale(a.xyz, b.xyz, c.xyz), 0.0, 0.0, 0.0)",
+              a=np.pad(cols[0], ((0, 0), (0, 1))), b=np.pad(cols[1], ((0, 0), (0, 1))),
+              c=np.pad(cols[2], ((0, 0), (0, 1))))[:, 0]
+    c64 = cols.astype(np.float64)
+    length = np.linalg.norm(c64, axis=2).max(axis=0)
+    entry = np.abs(c64).max(axis=(0, 2))
+    inside = (entry > 1e-15) & (entry < 1e15)
+    assert np.isfinite(got).all() and (got[:8] == 0).all()
+    assert inside.sum() > n // 4 and (~inside).sum() > n // 4
+    np.testing.assert_allclose(got[inside], length[inside], rtol=1e-6)
+    np.testing.assert_array_equal(got[~inside], entry[~inside].astype(np.float32))
+    nz = entry > 0
+    assert ((got[nz] <= length[nz] * (1 + 1e-6)) & (got[nz] * np.sqrt(3) * (1 + 1e-6) >= length[nz])).all()
+
+
 def test_instance_world_normal(gpu):
     r = rng(26)
     m = _random_models(r, N)
