@@ -39,6 +39,7 @@ top. A frame without shadowed lights draws exactly what it drew before.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +54,8 @@ from .common import (
     ADDITIVE, POSITION_VERTEX_LAYOUT, bind_group_layout, pipeline_layout, render_pipeline, storage_entry,
     texture_entry, uniform_entry,
 )
+
+log = logging.getLogger("prepass.lights")
 
 KINDS = ("directional", "point", "spot")
 #: the most unshadowed lights the tiled path sums on a CPU adapter: lavapipe stops a shader run
@@ -211,6 +214,7 @@ class LightAccumulationPass(_ScreenSpaceLights):
         self._bits = None  # DynamicBuffer of the tile bits
         self._list = None  # DynamicBuffer of the indirect dispatch and the tiles with a surface
         self._sparse = None  # the same for the subgroup form's tiles at most half covered
+        self._warned_volumes = False  # said once that too many lights for the tiled path draw as volumes
 
     def _unshadowed(self, data, kind: str) -> int:
         opt = self.options
@@ -232,8 +236,21 @@ class LightAccumulationPass(_ScreenSpaceLights):
         opt = self.options
         if limit is not None and DynamicBuffer.capacity_for(self.bits_bytes(data, size)) > limit:
             return False
-        if data.gpu.is_cpu and sum(self._unshadowed(data, k) for k in KINDS) > CPU_MAX_TILED_LIGHTS:
-            return False  # (lavapipe's loop limit: past it the walk had left lights out, found in review)
+        count = sum(self._unshadowed(data, k) for k in KINDS)
+        if data.gpu.is_cpu and count > CPU_MAX_TILED_LIGHTS:
+            # (lavapipe's loop limit: past it the walk had left lights out, found in review). The volumes
+            # blend into the fp16 light buffer, whose 11-bit steps stop adding a light to a sum ~2,048 times
+            # larger: a pixel under 16,385 equal lights got 9 % of its light (found in a journey)
+            why = (f"{count:,} unshadowed lights: above {CPU_MAX_TILED_LIGHTS:,} a CPU adapter's loop limit "
+                   f"keeps lightprepass from its tiled path")
+            if opt.tiled is True:
+                raise ParameterError(f"lights tiled=True: {why}; use the forward renderer (which sums up to "
+                                     f"32,768 exactly), fewer lights, or a GPU")
+            if not self._warned_volumes:
+                self._warned_volumes = True
+                log.warning("%s; its light volumes draw them, and where more than ~2,000 of them overlap a "
+                            "pixel the fp16 light buffer loses light: the forward renderer sums them exactly", why)
+            return False
         if opt.tiled != "auto":
             return bool(opt.tiled)
         return self._unshadowed(data, "point") + self._unshadowed(data, "spot") >= opt.tiled_min_lights

@@ -493,7 +493,7 @@ def test_light_arrays_written_in_place_are_checked_every_frame(gpu, name):
 
 @pytest.mark.parametrize("name, options", [("forward", {}), ("lightprepass", {"tiled_cull": "subgroup"}),
                                            ("lightprepass", {"tiled_cull": "separate"})])
-def test_the_cpu_adapter_s_light_limits(gpu, name, options):
+def test_the_cpu_adapter_s_light_limits(gpu, name, options, caplog):
     """lavapipe stops a shader run after 65,535 loop iterations in all: past ~28,000 lights the tiled
     pass, past ~65,500 of all types forward's loops, had left lights out of the image without a word
     (found in review). Up to CPU_MAX_TILED_LIGHTS (points and spots mixed) the tiled sum is exact —
@@ -535,7 +535,20 @@ def test_the_cpu_adapter_s_light_limits(gpu, name, options):
     got, path = total(half, half)
     assert got == pytest.approx(half * (one_point + one_spot), rel=2e-3)
     if name == "lightprepass":
-        assert path == "tiled" and total(half + 1, half)[1] == "volumes"
+        assert path == "tiled"
+        # asked for the tiled path past its limit: refused by name, the renderer unchanged (found in a
+        # journey: it drew volumes without a word, whose fp16 sums lose light past ~2,000 overlaps)
+        with pytest.raises(ParameterError, match=f"lights tiled=True: {2 * half + 1:,} unshadowed lights: above "
+                                                 f"{CPU_MAX_TILED_LIGHTS:,} a CPU adapter's loop limit"):
+            total(half + 1, half)
+        assert total(half, half) == (got, "tiled")
+        r.update("lights", tiled="auto")  # the renderer's choice: volumes, said once
+        import logging
+
+        with caplog.at_level(logging.WARNING, logger="prepass.lights"):
+            assert total(half + 1, half)[1] == "volumes" and total(half + 2, half)[1] == "volumes"
+        said = [m for m in caplog.messages if "its light volumes draw them" in m]
+        assert len(said) == 1 and "the forward renderer sums them exactly" in said[0]
     else:
         with pytest.raises(ParameterError, match=f"{CPU_MAX_LIGHTS + 1:,} lights: on this CPU adapter"):
             total(half + 1, half)
