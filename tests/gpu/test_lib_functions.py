@@ -1145,6 +1145,11 @@ def test_normal_matrix_is_the_inverse_transpose_up_to_a_positive_scale(gpu):
     m[k:2 * k, :3, 0] *= -1.0  # mirrored
     sing = slice(2 * k, 2 * k + 16)
     m[sing, :3, 2] = 0.0  # singular: a zero column
+    # squashed along two axes, 1e-25 against the third (its cofactor columns ~1e-25: divided by a length
+    # they had underflowed and read as zero normals, found by a mutation audit), and stretched along one
+    aniso = np.array([(1, 1e-25, 1e-25), (1e-25, 1, 1e-25), (1e-25, 1e-25, 1), (1e20, 1, 1), (1, 1, 1e-20)])
+    rows = np.arange(2 * k + 16, 2 * k + 16 + len(aniso))
+    m[rows, :3, :3] = np.linalg.qr(r.normal(size=(len(aniso), 3, 3)))[0] * aniso[:, None, :]  # rotation · diag
     m = f32(m)
     cols = {f"m{j}": m[:, :, j] for j in range(4)}
     got = np.stack([run(gpu, "lib/instance.wgsl", f"vec4f(normal_matrix(mat4x4f(m0, m1, m2, m3))[{c}], 0.0)",
@@ -1154,6 +1159,9 @@ def test_normal_matrix_is_the_inverse_transpose_up_to_a_positive_scale(gpu):
     ok = np.ones(N, bool)
     ok[sing] = False
     g, w = got[ok], want[ok]
+    # and of a size safe_normalize takes for a direction: its largest entry about 1 (tiny entries read
+    # as a zero normal downstream)
+    assert ((np.abs(g).max(axis=(1, 2)) > 0.3) & (np.abs(g).max(axis=(1, 2)) < 3.0)).all()
     scale = np.sum(g * w, axis=(1, 2)) / np.sum(w * w, axis=(1, 2))  # least-squares positive factor
     assert (scale > 0).all()
     err = np.abs(g - scale[:, None, None] * w).max(axis=(1, 2)) / np.abs(g).max(axis=(1, 2))

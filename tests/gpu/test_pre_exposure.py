@@ -632,3 +632,28 @@ def test_a_still_shot_settles_to_one_picture(gpu, name):
     assert all(np.array_equal(frames[1], f) for f in frames[2:])
     st = ae.state()
     assert abs(st["ev100"] - st["target_ev100"]) <= 2.0 ** -10
+
+
+def test_the_exposure_adapts_until_it_is_within_its_settled_band_of_the_target(gpu):
+    """A settled card lit 2^0.05 times brighter: the EV steps towards the new target by the adaptation
+    law while it is more than 2⁻¹⁰ EV away, then holds (the band that ends a still shot's flicker) —
+    its frames against a numpy run of the same law with that band, to 2·10⁻⁵ EV."""
+    r = create_renderer("lightprepass", gpu=gpu)
+    s = _card(1e4)
+    ae = r.frame.pass_named("exposure")
+    for _ in range(3):
+        r.render(s, SIZE)
+    ev = ae.state()["ev100"]
+    s.lights.directional["intensity"][:] = 1e4 * 2.0 ** 0.05
+    k = 1 - np.exp(-2 / 24)
+    held = 0
+    for _ in range(80):
+        r.render(s, SIZE)
+        st = ae.state()
+        gap = st["target_ev100"] - ev
+        want = ev if abs(gap) <= 2.0 ** -10 else ev + gap * k
+        assert st["ev100"] == pytest.approx(want, abs=2e-5)
+        held += want == ev
+        ev = st["ev100"]
+    assert 20 < held < 80  # it adapted for a while, then held
+    assert abs(ae.state()["target_ev100"] - ev) <= 2.0 ** -10 * 1.01

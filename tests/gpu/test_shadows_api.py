@@ -373,6 +373,7 @@ def test_render_says_when_no_object_is_within_the_shadow_distance(gpu, tmp_path)
     assert (b < a - 20).any()  # the box's shadow on the floor
     lone_box = FAR_SCENE.replace('shape = "plane"\nsize = [800, 800]\n[[object]]\n', "")
     for text in (FAR_SCENE.replace("shadows = true", "shadows = false"),  # no shadow asked
+                 FAR_SCENE + "[passes.csm]\nenabled = false\n",  # no cascades drawn (a mutation audit)
                  FAR_SCENE.replace("[0, 150, 400]", "[0, 30, 45]"),  # the box within the distance
                  # 75 m away: past the 50 m, but inside the last cascade's sphere (it reaches ~97 m ahead)
                  lone_box.replace("[0, 150, 400]", "[0, 25, 100]"),
@@ -383,6 +384,11 @@ def test_render_says_when_no_object_is_within_the_shadow_distance(gpu, tmp_path)
         (tmp_path / "s.toml").write_text(text)
         res = run(main, ["render", str(tmp_path / "s.toml"), "-o", str(tmp_path / "c.png")])
         assert res.exit_code == 0 and "shadow distance" not in res.stderr, text
+    # 65 m away, past the 50 m, and beside the view's cascades (looking along +x): the note (a mutation audit)
+    (tmp_path / "s.toml").write_text(lone_box.replace("[0, 150, 400]", "[0, 25, 90]")
+                                     .replace("target = [0, 0, 0]", "target = [100, 25, 90]"))
+    res = run(main, ["render", str(tmp_path / "s.toml"), "-o", str(tmp_path / "c.png")])
+    assert res.exit_code == 0 and "the nearest is 65 m away" in res.stderr, res.stderr
     # past the largest shadow distance: no value to suggest; near it: the suggestion within the range
     for where, says in (("[0, 0, 2e9]", "the largest is 1e+09 m: scale the scene down"),
                         ("[0, 0, 9e8]", "raise it: --pass csm.max_distance=1e+09 ")):

@@ -473,6 +473,8 @@ def test_a_peer_that_shaded_fewer_lights_is_not_the_same_work():
                          {"lights": {"directional": 0, "point": 16, "spot": 0},
                           "lights_used": {"directional": 0, "point": 4, "spot": 0}, "unsupported": []})
     assert "(the peer drew it without 12 of the 16 lights: not the same work)" in B.format_table([own, peer])
+    peer["extra"]["lights_used"]["point"] = 15
+    assert "(the peer drew it without 1 of the 16 lights" in B.format_table([own, peer])
     peer["extra"]["lights_used"]["point"] = 16
     assert "not the same work" not in B.format_table([own, peer])
 
@@ -497,6 +499,12 @@ def test_bench_says_when_its_figures_are_few_or_cold_and_when_nothing_can_be_plo
         assert "the plot leaves out n = 0" in res.output and is_png(out.with_suffix(".png"))
     res = run_cli(["lights", "--n", "1", "--renderer", "lightprepass", "--size", "32x18", "--frames", "5"])
     assert res.exit_code == 0 and "note:" not in res.output
+    # each condition alone, at its edge (a mutation audit)
+    res = run_cli(["lights", "--n", "1", "--renderer", "lightprepass", "--size", "32x18", "--frames", "5",
+                   "--warmup", "0"])
+    assert "note: no warm-up frame: the first timed frame compiles" in res.output and "a median of" not in res.output
+    res = run_cli(["lights", "--n", "1", "--renderer", "lightprepass", "--size", "32x18", "--frames", "4"])
+    assert "note: 4 timed frames: a median of fewer than 5 is noisy" in res.output and "warm-up frame" not in res.output
 
 
 def test_bench_move_refuses_a_peer_that_cannot_move_before_it_runs(tmp_path, monkeypatch):

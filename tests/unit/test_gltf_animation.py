@@ -4,6 +4,7 @@ renderer uploading re-posed meshes, and the CLI's --animation/--time."""
 
 from __future__ import annotations
 
+import json
 from types import SimpleNamespace
 
 import numpy as np
@@ -589,6 +590,20 @@ def test_a_gltf_objects_positions_place_copies_each_with_its_player(shared_asset
     bad = run(main, ["render", str(solo), "--animation", "Jump", "-o", str(tmp_path / "x.png")])
     assert bad.exit_code == 2 and "--animation: animation 'Jump' is not in the asset" in bad.stderr, bad.stderr
     assert not (tmp_path / "x.png").exists()
+
+    # lights = true: each copy adds its own lights, where its nodes put them (a mutation audit: untested)
+    from unit.test_gltf import _triangle
+
+    doc = _triangle().finish()
+    doc["extensionsUsed"] = ["KHR_lights_punctual"]
+    doc["extensions"] = {"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 10.0, "range": 5.0}]}}
+    doc["nodes"].append({"translation": [0.0, 1.0, 0.0], "extensions": {"KHR_lights_punctual": {"light": 0}}})
+    doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
+    (tmp_path / "lamp.gltf").write_text(json.dumps(doc))
+    lamps = parse_scene_text(f'[[object]]\nshape = "gltf"\npath = "{(tmp_path / "lamp.gltf").as_posix()}"\n'
+                             "lights = true\npositions = [[0, 0, 0], [4, 0, 0], [0, 0, -4]]\n")
+    assert lamps.scene.lights.counts["point"] == 3
+    np.testing.assert_allclose(lamps.scene.lights.point["position"], [(0, 1, 0), (4, 1, 0), (0, 1, -4)], atol=1e-6)
 
     head = f'[[object]]\nshape = "gltf"\npath = "{fox}"\n'
     with pytest.raises(SceneFileError, match=r"object\[0\]\.positions\[1\]: this point's placement times the world "
