@@ -409,14 +409,14 @@ class Viewer:
         from ..api import view_image
 
         key = self._state()
-        if key == self._key and self._picture is not None and not (self._settling and self.settle):
+        if key == self._key and self._picture is not None and not self._settling:
             return self._picture
         moved = key != self._key
         t0 = time.perf_counter()
         img, result = view_image(self.scene, self.size, self.renderer_name, self.view, self.adapter, self.msaa)
         self.stats = {"frame_ms": (time.perf_counter() - t0) * 1e3, "gpu_ms": result.stats.get("gpu_ms")}
         self._picture, self._key = _fit(np.asarray(img), self.size), key
-        self._settling = self._unsettled(moved)
+        self._settling = self.settle and self._unsettled(moved)  # (settle=False: the picture stays)
         return self._picture
 
     def _unsettled(self, moved: bool) -> bool:
@@ -457,7 +457,7 @@ class Viewer:
                           "make it smaller")  # wgpu-native aborted the process configuring one (review)
             return
         try:
-            fresh = self._key != self._state() or (self._settling and self.settle) or self._picture is None
+            fresh = self._key != self._state() or self._settling or self._picture is None
             img = self.picture()
             if fresh:  # a new picture clears the last error; a redrawn panel keeps it on screen
                 self.error = ""
@@ -515,7 +515,7 @@ class Viewer:
         self._moving = bool(self.playing or self.controls._keys)
         if self._panel_frames:
             self._panel_frames -= 1
-        if self._moving or (self._settling and self.settle) or self._panel_frames:
+        if self._moving or self._settling or self._panel_frames:
             self.canvas.request_draw()  # keep drawing while something moves on its own, or settles
 
     def _sync_controls(self) -> None:
