@@ -657,13 +657,11 @@ def run_bench(scene: str = "lights", counts=None, renderers=None, size=DEFAULT_S
         raise ParameterError(f"frames must be ≥ 1 and warm-up ≥ 0, got {frames} and {warmup}")
     size = (int(size[0]), int(size[1]))
     if pass_options:
-        from .assets.scenefile import apply_pass_options, check_pass_options
+        from .assets.scenefile import check_pass_options
 
         pass_options = check_pass_options(pass_options, "pass_options")
     if scene_file is not None:
-        sc = scene_file.scene
-        if pass_options:
-            apply_pass_options(sc, pass_options)
+        sc = _with_options(scene_file.scene, pass_options)
         jobs = [Job(scene, len(sc.lights), lambda sc=sc: sc, size)]
         if getattr(scene_file, "msaa", 1) != 1:  # (the traffic estimate describes single-sampled frames)
             log(f"note: the bench draws 1 sample per pixel; the file's [render] msaa = {scene_file.msaa} is not used")
