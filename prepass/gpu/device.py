@@ -96,8 +96,8 @@ def choose_adapter(preference: str | None = None):
     gl = [a for a in adapters if a.info.get("backend_type") in _GL_BACKENDS]
     adapters = [a for a in adapters if a not in gl]
     if not adapters:
-        raise NoAdapterError(LAVAPIPE_FIX.replace("No WebGPU adapter found.", "No WebGPU adapter prepass can use "
-                                                  "found (only OpenGL ones).", 1)
+        raise NoAdapterError(LAVAPIPE_FIX.replace("No WebGPU adapter found.", "No WebGPU adapter that prepass can "
+                                                  "use: only OpenGL ones.", 1)
                              + f"\n(the OpenGL adapters, which prepass cannot use — wgpu's GL backend cannot "
                                f"translate its shaders: {', '.join(_describe(a) for a in gl)}){_hidden_drivers()}")
     where = "--adapter/PREPASS_ADAPTER"
@@ -108,14 +108,14 @@ def choose_adapter(preference: str | None = None):
             raise NoAdapterError(f"{where} gpu: no hardware adapter found (there are: "
                                  f"{', '.join(_describe(a) for a in adapters)}"
                                  + (f"; and OpenGL ones, which prepass cannot use: {', '.join(map(_describe, refused))}"
-                                    if refused else "") + "); use auto or cpu")
+                                    if refused else "") + "); use auto or cpu" + _hidden_drivers())
         adapters = hardware
     elif pref == "cpu":
         cpu = [a for a in adapters if a.info.get("adapter_type") == "CPU"]
         if not cpu:
             raise NoAdapterError(f"{where} cpu: no CPU adapter found (there are: "
                                  f"{', '.join(_describe(a) for a in adapters)}); Mesa's CPU rasterizer lavapipe "
-                                 f"is one: sudo apt-get install -y mesa-vulkan-drivers")
+                                 f"is one: sudo apt-get install -y mesa-vulkan-drivers{_hidden_drivers()}")
         adapters = cpu
     return sorted(adapters, key=_rank)[0]
 

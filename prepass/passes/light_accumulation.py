@@ -235,6 +235,11 @@ class LightAccumulationPass(_ScreenSpaceLights):
         than CPU_MAX_TILED_LIGHTS unshadowed lights on a CPU adapter."""
         opt = self.options
         if limit is not None and DynamicBuffer.capacity_for(self.bits_bytes(data, size)) > limit:
+            if opt.tiled is True:  # asked for and out of reach: said, not drawn otherwise without a word
+                raise ParameterError(f"lights tiled=True: the separate cull's tile bits for this frame "
+                                     f"({self.bits_bytes(data, size):,} bytes at {size[0]}x{size[1]}) exceed one "
+                                     f"storage binding ({limit:,} bytes); use fewer lights, a smaller frame, "
+                                     f"or tiled='auto' (light volumes)")
             return False
         count = sum(self._unshadowed(data, k) for k in KINDS)
         if data.gpu.is_cpu and count > CPU_MAX_TILED_LIGHTS:

@@ -792,7 +792,7 @@ def test_opengl_adapters_are_never_chosen(fake_adapters):
         with pytest.raises(NoAdapterError) as e:
             choose_adapter(pref)
         msg = str(e.value)
-        assert "mesa-vulkan-drivers" in msg and "No WebGPU adapter prepass can use found (only OpenGL ones)" in msg
+        assert "mesa-vulkan-drivers" in msg and "No WebGPU adapter that prepass can use: only OpenGL ones." in msg
         assert "llvmpipe (CPU, OpenGL)" in msg and "fake (DiscreteGPU, OpenGL)" in msg
 
 
@@ -802,14 +802,17 @@ def test_a_vulkan_driver_variable_is_named_when_no_adapter_is_found(fake_adapter
     names the one that is set (found in a journey: it only said to install lavapipe, installed)."""
     for k in ("VK_ICD_FILENAMES", "VK_DRIVER_FILES", "VK_ADD_DRIVER_FILES"):
         monkeypatch.delenv(k, raising=False)
-    for adapters in ([], [_FakeAdapter("CPU", backend="OpenGL")]):
+    # none at all, only OpenGL ones, and none of the kind asked for (a variable pointing at one driver
+    # hides the others: found in review, --adapter cpu and gpu had said only to install lavapipe)
+    for adapters, pref in (([], "auto"), ([_FakeAdapter("CPU", backend="OpenGL")], "auto"),
+                           ([_FakeAdapter("DiscreteGPU")], "cpu"), ([_FakeAdapter("CPU")], "gpu")):
         fake_adapters(adapters)
         with pytest.raises(NoAdapterError) as e:
-            choose_adapter("auto")
+            choose_adapter(pref)
         assert "tells the Vulkan loader" not in str(e.value)
         monkeypatch.setenv(variable, "/nonexistent.json")
         with pytest.raises(NoAdapterError) as e:
-            choose_adapter("auto")
+            choose_adapter(pref)
         assert f"{variable}=/nonexistent.json tells the Vulkan loader which drivers to load" in str(e.value)
         monkeypatch.delenv(variable)
 

@@ -569,7 +569,8 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
         assert renderer.render(scene, size).stats["light_path"] == "volumes"
     finally:
         renderer.update("lights", tiled_min_lights=8)
-    # tile bits that would not fit one storage binding: volumes, even when tiled is forced
+    # tile bits that would not fit one storage binding: volumes under "auto"; refused by name when tiled
+    # is forced (it had drawn volumes without a word: found in review)
     lp = next(p for p in renderer.frame.passes if p.name == "lights")
     renderer.update("lights", tiled=True)
     try:
@@ -580,9 +581,12 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
 
         bound = DynamicBuffer.capacity_for(need)  # the whole (power-of-two) buffer is bound
         assert lp.use_tiled(renderer.data, size, limit=bound)
-        assert not lp.use_tiled(renderer.data, size, limit=bound - 1)
+        with pytest.raises(ParameterError, match=rf"lights tiled=True: the separate cull's tile bits for this frame "
+                                                 rf"\({need:,} bytes at 64x48\) exceed one storage binding"):
+            lp.use_tiled(renderer.data, size, limit=bound - 1)
     finally:
         renderer.update("lights", tiled="auto")
+    assert not lp.use_tiled(renderer.data, size, limit=bound - 1)
     # (True had passed for tiled_min_lights=1, found in review)
     for bad in ({"tiled": "yes"}, {"tiled_min_lights": -1}, {"tiled_min_lights": True}, {"tiled_min_lights": 8.0}):
         with pytest.raises(ParameterError, match="lights tiled"):
