@@ -408,3 +408,27 @@ def test_something_else_in_the_particles_list_is_named(gpu):
         scene.particles = bad
         with pytest.raises(ParameterError, match="scene.particles must be a list"):
             create_renderer("lightprepass", gpu).render(scene, (16, 16))
+
+
+@pytest.mark.parametrize("soft", [0.0, 0.5])
+def test_particles_over_a_sloped_floor_under_msaa_add_what_they_add_at_1x(gpu, soft):
+    """Sparks 2 cm over a floor seen from 1 m up (its depth slopes across every pixel): forward at
+    MSAA 4 adds the same particle light as at 1× — hard particles cut where the floor cuts them, soft
+    ones fade by the same gap — as lightprepass at MSAA 4 does (its depth is single-sampled). The
+    multisampled depth is read as the mean of its samples, the pixel centre's depth on a plane (found
+    in a particles journey: sample 0, off the centre, had made soft sparks 18 % brighter)."""
+    def added(name, msaa):
+        s = Scene(ambient=(0.5,) * 3, background=(0, 0, 0), ev100=0.0)
+        s.camera = Camera(position=(0, 1.0, 0), target=(0, 0, -6), fov_deg=40)
+        s.add(plane((40, 40)), Material(albedo=(0.5, 0.5, 0.5)), position=(0, 0, -10))
+        xs, zs = np.meshgrid(np.linspace(-1.5, 1.5, 12), np.linspace(-3, -8, 12))
+        s.add_particles(positions=np.c_[xs.ravel(), np.full(xs.size, 0.02), zs.ravel()], color=(1, 0.6, 0.2),
+                        size=6.0, alpha=1.0, soft_distance=soft)
+        r = create_renderer(name, gpu, msaa=msaa)
+        _, raw = r.run_frame(s, (W, H), ("particles.hdr", r.SOURCES["hdr"]))
+        return raw["particles.hdr"][..., :3].astype(np.float64) - raw[r.SOURCES["hdr"]][..., :3]
+
+    ref = added("forward", 1)
+    assert (ref.max(-1) > 0.01).sum() > 500  # the sparks are drawn
+    for name in ("forward", "lightprepass"):
+        assert np.abs(added(name, 4) - ref).max() <= 1e-3, name

@@ -13,7 +13,8 @@
 //   fs_main           hidden where the scene's depth is nearer (reverse-Z: larger), else
 //                     colour · alpha · sprite texel, premultiplied (the pipelines blend additively
 //                     or "over"); soft particles fade that alpha by the view-depth gap to the scene
-//                     over the soft distance; fs_main_ms reads a multisampled depth (sample 0)
+//                     over the soft distance; fs_main_ms reads a multisampled depth as the mean of
+//                     its samples (ms_depth)
 
 #include "lib/view.wgsl"
 #include "lib/fullscreen.wgsl"
@@ -117,7 +118,20 @@ fn fs_main(in: SpriteOut) -> @location(0) vec4f {
     return sprite(in, textureLoad(t_depth, vec2i(in.clip.xy), 0));
 }
 
+// A multisampled depth at a pixel: the mean of its samples — on a plane the depth at the pixel's centre
+// (the sample pattern is symmetric about it; reverse-Z depth is affine across a plane in screen
+// space), as the single-sampled frames read it. Sample 0 alone, off the centre, had moved soft
+// particles over a sloped floor 18 % brighter (median) than at 1× (found in a particles journey).
+fn ms_depth(p: vec2i) -> f32 {
+    let n = textureNumSamples(t_depth_ms);
+    var sum = 0.0;
+    for (var i = 0u; i < n; i += 1u) {
+        sum += textureLoad(t_depth_ms, p, i32(i));
+    }
+    return sum / f32(n);
+}
+
 @fragment
 fn fs_main_ms(in: SpriteOut) -> @location(0) vec4f {
-    return sprite(in, textureLoad(t_depth_ms, vec2i(in.clip.xy), 0));
+    return sprite(in, ms_depth(vec2i(in.clip.xy)));
 }
