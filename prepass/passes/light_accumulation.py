@@ -232,14 +232,16 @@ class LightAccumulationPass(_ScreenSpaceLights):
         A frame whose tile bits would not fit in one storage binding (``limit`` bytes: the separate
         cull's; at 1280×720 with a 128 MiB binding some 37,000 lights; None: no limit — the
         subgroup form keeps its bits in registers) draws volumes instead, and so does one with more
-        than CPU_MAX_TILED_LIGHTS unshadowed lights on a CPU adapter."""
+        than CPU_MAX_TILED_LIGHTS unshadowed lights on a CPU adapter — under ``tiled="auto"``; with
+        ``tiled=True`` either is a ParameterError."""
         opt = self.options
         if limit is not None and DynamicBuffer.capacity_for(self.bits_bytes(data, size)) > limit:
             if opt.tiled is True:  # asked for and out of reach: said, not drawn otherwise without a word
+                need = DynamicBuffer.capacity_for(self.bits_bytes(data, size))  # (what is bound: the whole buffer)
                 raise ParameterError(f"lights tiled=True: the separate cull's tile bits for this frame "
-                                     f"({self.bits_bytes(data, size):,} bytes at {size[0]}x{size[1]}) exceed one "
-                                     f"storage binding ({limit:,} bytes); use fewer lights, a smaller frame, "
-                                     f"or tiled='auto' (light volumes)")
+                                     f"({self.bits_bytes(data, size):,} bytes at {size[0]}x{size[1]}, a buffer of "
+                                     f"{need:,}) exceed one storage binding ({limit:,} bytes); use fewer lights, a "
+                                     f"smaller frame, or tiled='auto' (light volumes)")
             return False
         count = sum(self._unshadowed(data, k) for k in KINDS)
         if data.gpu.is_cpu and count > CPU_MAX_TILED_LIGHTS:

@@ -8,9 +8,10 @@ inf goes further, as in every PostFX pass), then every system drawn over it, ble
 it costs nothing and the chain reads the renderer's image. Every frame the systems are validated
 and uploaded in one storage buffer (numpy, no per-particle Python); systems are drawn back to front
 by their centroid's distance, and the particles of an ``alpha`` system back to front by their own.
-Particles are tested against the renderer's depth in the fragment shader (so a multisampled depth
-serves too: sample 0) and write none: the effects after them (depth of field, motion blur) treat a
-particle pixel as what is behind it.
+Particles are tested against the renderer's depth in the fragment shader (a multisampled depth
+sample by sample, the shares averaged: an edge shows the particle through the samples it leaves
+uncovered) and write none: the effects after them (depth of field, motion blur) treat a particle
+pixel as what is behind it.
 """
 
 from __future__ import annotations

@@ -410,25 +410,64 @@ def test_something_else_in_the_particles_list_is_named(gpu):
             create_renderer("lightprepass", gpu).render(scene, (16, 16))
 
 
-@pytest.mark.parametrize("soft", [0.0, 0.5])
+def _added_light(gpu, name, msaa, scene):
+    r = create_renderer(name, gpu, msaa=msaa)
+    _, raw = r.run_frame(scene, (W, H), ("particles.hdr", r.SOURCES["hdr"]))
+    return (raw["particles.hdr"][..., :3].astype(np.float64) - raw[r.SOURCES["hdr"]][..., :3]).max(-1)
+
+
+@pytest.mark.parametrize("soft", [0.0, 4.0])
 def test_particles_over_a_sloped_floor_under_msaa_add_what_they_add_at_1x(gpu, soft):
-    """Sparks 2 cm over a floor seen from 1 m up (its depth slopes across every pixel): forward at
-    MSAA 4 adds the same particle light as at 1× — hard particles cut where the floor cuts them, soft
-    ones fade by the same gap — as lightprepass at MSAA 4 does (its depth is single-sampled). The
-    multisampled depth is read as the mean of its samples, the pixel centre's depth on a plane (found
-    in a particles journey: sample 0, off the centre, had made soft sparks 18 % brighter)."""
-    def added(name, msaa):
+    """Particles half a metre over a floor seen from 1 m up (its depth slopes across every pixel):
+    inside their squares forward at MSAA 4 adds what 1× adds — hard ones exactly, soft ones (fading by
+    the gap to the floor) within 3 % — and lightprepass at MSAA 4 (a single-sampled depth) exactly.
+    Each sample is tested and faded against its own depth (found in a particles journey: sample 0
+    alone, off the pixel's centre, had faded soft particles 12 % off here and 18 % over a floor)."""
+    def scene():
         s = Scene(ambient=(0.5,) * 3, background=(0, 0, 0), ev100=0.0)
         s.camera = Camera(position=(0, 1.0, 0), target=(0, 0, -6), fov_deg=40)
         s.add(plane((40, 40)), Material(albedo=(0.5, 0.5, 0.5)), position=(0, 0, -10))
-        xs, zs = np.meshgrid(np.linspace(-1.5, 1.5, 12), np.linspace(-3, -8, 12))
-        s.add_particles(positions=np.c_[xs.ravel(), np.full(xs.size, 0.02), zs.ravel()], color=(1, 0.6, 0.2),
+        xs, zs = np.meshgrid(np.linspace(-1.5, 1.5, 6), np.linspace(-3, -5, 6))
+        s.add_particles(positions=np.c_[xs.ravel(), np.full(xs.size, 0.5), zs.ravel()], color=(1, 0.6, 0.2),
                         size=6.0, alpha=1.0, soft_distance=soft)
-        r = create_renderer(name, gpu, msaa=msaa)
-        _, raw = r.run_frame(s, (W, H), ("particles.hdr", r.SOURCES["hdr"]))
-        return raw["particles.hdr"][..., :3].astype(np.float64) - raw[r.SOURCES["hdr"]][..., :3]
+        return s
 
-    ref = added("forward", 1)
-    assert (ref.max(-1) > 0.01).sum() > 500  # the sparks are drawn
-    for name in ("forward", "lightprepass"):
-        assert np.abs(added(name, 4) - ref).max() <= 1e-3, name
+    ref = _added_light(gpu, "forward", 1, scene())
+    lit = ref > 1e-4
+    inner = lit.copy()  # pixels whose 3 × 3 neighbourhood is lit at 1×: inside the squares
+    pad = np.pad(lit, 1)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            inner &= pad[1 + dy:1 + dy + H, 1 + dx:1 + dx + W]
+    assert inner.sum() > 200
+    got = _added_light(gpu, "forward", 4, scene())
+    rel = np.abs(got - ref)[inner] / ref[inner]
+    assert rel.max() <= (0.0 if soft == 0 else 0.03), rel.max()
+    assert np.array_equal(_added_light(gpu, "lightprepass", 4, scene()), ref)
+
+
+def test_a_particle_behind_an_edge_under_msaa_shows_through_the_samples_the_edge_leaves(gpu):
+    """A screen-filling additive particle behind a box's edge, forward at MSAA 4: every pixel adds the
+    particle's light times the share of its samples the box leaves uncovered — the same wherever the
+    particle lies behind the box, with values between none and all along the edge; soft, it fades by
+    each sample's own gap (found in review: the mean of the samples' depths, no surface's depth at an
+    edge, had shown a particle just behind the box through every edge pixel, cut one far behind on
+    all of them, and drawn a full-strength rim round soft particles)."""
+    from prepass.geometry import box
+
+    def scene(z, soft=0.0):
+        s = Scene(ambient=(0.2,) * 3, background=(0, 0, 0), ev100=0.0)
+        s.camera = Camera(position=(0, 0, 0), target=(0, 0, -1), fov_deg=40)
+        s.add(box((1.0, 1.0, 1.0)), Material(albedo=(0.5, 0.5, 0.5)), position=(0.3, 0.2, -3.5),
+              rotation_deg=(0, 0, 17))
+        s.add_particles(positions=[(0.0, 0.0, z)], color=(1, 1, 1), size=400.0, alpha=1.0, soft_distance=soft)
+        return s
+
+    near, far = (_added_light(gpu, "forward", 4, scene(z)) for z in (-4.1, -12.0))
+    assert np.array_equal(near, far)
+    part = (near > 0.05) & (near < 0.95)  # edge pixels: some samples covered
+    assert part.sum() > 20 and ((near == 0) | (near == 1) | part).all()
+    # soft, 0.3 m in front of the box's face (soft distance 1 m): each pixel mixes the face's fade, 0.3,
+    # and the open background's, 1, by the share of its samples each covers
+    soft = _added_light(gpu, "forward", 4, scene(-2.7, soft=1.0))
+    assert np.abs(soft - (0.3 * (1 - near) + near)).max() <= 1e-3

@@ -13,8 +13,8 @@
 //   fs_main           hidden where the scene's depth is nearer (reverse-Z: larger), else
 //                     colour · alpha · sprite texel, premultiplied (the pipelines blend additively
 //                     or "over"); soft particles fade that alpha by the view-depth gap to the scene
-//                     over the soft distance; fs_main_ms reads a multisampled depth as the mean of
-//                     its samples (ms_depth)
+//                     over the soft distance; fs_main_ms tests and fades against each sample of a
+//                     multisampled depth and takes the mean (depth_factor per sample)
 
 #include "lib/view.wgsl"
 #include "lib/fullscreen.wgsl"
@@ -97,41 +97,47 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> 
     return out;
 }
 
-fn sprite(in: SpriteOut, scene_depth: f32) -> vec4f {
-    let texel = textureSample(t_sprite, s_sprite, in.uv);  // before the discard: uniform control flow
-    if (scene_depth > in.clip.z) {  // reverse-Z: the scene is nearer than the particle
-        discard;
+// What of a particle's alpha the scene's depth at one sample lets through: 0 where the scene is nearer
+// (reverse-Z: larger), else 1 — or, for a soft particle, the view-depth gap over the soft distance.
+fn depth_factor(in: SpriteOut, scene_depth: f32) -> f32 {
+    if (scene_depth > in.clip.z) {
+        return 0.0;
     }
-    var a = in.color.a * texel.a;
-    let soft = in.soft;
-    if (soft > 0.0) {
+    if (in.soft > 0.0) {
         // view depths from reverse-Z infinite depths: z = near / depth (background: infinitely far)
         let near = u_view.background.a;
         let gap = near / max(scene_depth, 1e-30) - near / max(in.clip.z, 1e-30);
-        a = a * clamp(gap / soft, 0.0, 1.0);
+        return clamp(gap / in.soft, 0.0, 1.0);
     }
+    return 1.0;
+}
+
+fn sprite(in: SpriteOut, factor: f32) -> vec4f {
+    let texel = textureSample(t_sprite, s_sprite, in.uv);  // before the discard: uniform control flow
+    if (factor <= 0.0) {  // hidden by the scene (at every sample)
+        discard;
+    }
+    let a = in.color.a * texel.a * factor;
     return vec4f(in.color.rgb * texel.rgb * a, a);
 }
 
 @fragment
 fn fs_main(in: SpriteOut) -> @location(0) vec4f {
-    return sprite(in, textureLoad(t_depth, vec2i(in.clip.xy), 0));
+    return sprite(in, depth_factor(in, textureLoad(t_depth, vec2i(in.clip.xy), 0)));
 }
 
-// A multisampled depth at a pixel: the mean of its samples — on a plane the depth at the pixel's centre
-// (the sample pattern is symmetric about it; reverse-Z depth is affine across a plane in screen
-// space), as the single-sampled frames read it. Sample 0 alone, off the centre, had moved soft
-// particles over a sloped floor 18 % brighter (median) than at 1× (found in a particles journey).
-fn ms_depth(p: vec2i) -> f32 {
+// Over a multisampled depth: each sample tested (and faded) against its own depth, the mean taken —
+// the pixel's share of the particle as its samples see it: at a silhouette the uncovered samples',
+// in an interior the plane's across the pixel. (Sample 0 alone, off the centre, had moved soft
+// particles over a sloped floor 18 % brighter than at 1×; the mean of the depths, no surface's depth
+// at an edge, had drawn a bright rim round soft particles: found in a journey and a review.)
+@fragment
+fn fs_main_ms(in: SpriteOut) -> @location(0) vec4f {
+    let p = vec2i(in.clip.xy);
     let n = textureNumSamples(t_depth_ms);
     var sum = 0.0;
     for (var i = 0u; i < n; i += 1u) {
-        sum += textureLoad(t_depth_ms, p, i32(i));
+        sum += depth_factor(in, textureLoad(t_depth_ms, p, i32(i)));
     }
-    return sum / f32(n);
-}
-
-@fragment
-fn fs_main_ms(in: SpriteOut) -> @location(0) vec4f {
-    return sprite(in, ms_depth(vec2i(in.clip.xy)));
+    return sprite(in, sum / f32(n));
 }
