@@ -582,7 +582,8 @@ def test_auto_light_path_follows_the_unshadowed_point_and_spot_count(renderer):
         bound = DynamicBuffer.capacity_for(need)  # the whole (power-of-two) buffer is bound
         assert lp.use_tiled(renderer.data, size, limit=bound)
         with pytest.raises(ParameterError, match=rf"lights tiled=True: the separate cull's tile bits for this frame "
-                                                 rf"\({need:,} bytes at 64x48\) exceed one storage binding"):
+                                                 rf"\({need:,} bytes at 64x48, a buffer of {bound:,}\) exceed one "
+                                                 rf"storage binding"):
             lp.use_tiled(renderer.data, size, limit=bound - 1)
     finally:
         renderer.update("lights", tiled="auto")
