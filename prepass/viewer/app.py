@@ -396,7 +396,7 @@ class Viewer:
         return (tuple(cam.position), tuple(cam.target), tuple(cam.up), settings, self.renderer_name, self.msaa,
                 self.view, self.animation, self.time, self.size, tuple(sorted(self.scene.ssao_options.items())),
                 tuple(sorted(self.scene.ssgi_options.items())), repr(sorted(
-                    (k, sorted(v.items())) for k, v in (self.scene.postfx_options or {}).items() if isinstance(v, dict))))
+                    (k, sorted(v.items())) for k, v in self.scene.postfx_options.items() if isinstance(v, dict))))
 
     def redraw_picture(self) -> None:
         """Make the next frame render the scene again (after editing the scene from code)."""

@@ -106,8 +106,8 @@ class AutoExposurePass(PostFXPass):
         self._draws = 0  # draws of this frame so far
         self._last_target = None  # the last frame's metered target EV100, None when it metered nothing
         self._black = False  # a first frame or probe written where it sees everything metered nothing
-        self._drawing_watch = False  # the frame being drawn watches a black view
-        self._drawing_probe = self._drawing_watch = False  # the frame being drawn is a probe
+        # the frame being drawn is a probe / watches a black view
+        self._drawing_probe = self._drawing_watch = False
         self.last_state = {}  # state() of the last frame, as read back after it
         self._drawn = None  # (pre-exposure, reset) of the last draw recorded
 
