@@ -739,6 +739,24 @@ def test_the_spread_coverage_mirror_is_one_for_a_filled_disk():
 
     assert spread_coverage(32, 8.0, 0.25) == pytest.approx(1.0)  # the centre alone, a blur under ½ px
     assert spread_coverage(128, 8.0, 8.0) == pytest.approx(1.0, rel=0.1)
+    assert spread_coverage(128, 8.5, 8.0) == pytest.approx(1.0, rel=0.05)  # the disk that gather_radius gives it
+
+
+def test_the_taps_come_in_crosses_that_fill_the_disk():
+    """tap_radii / tap_parts (numpy mirrors of the shader's): every quad of samples shares a radius;
+    the parts sum to the tap count, and the quads' radii are the middles of equal shares of the
+    disk's area (the last partial quad's of its own share)."""
+    from prepass.passes.postfx.dof import tap_parts, tap_radii
+
+    for taps in (8, 9, 10, 11, 32, 33, 128):
+        r, part = tap_radii(taps, 4.0), tap_parts(taps)
+        assert len(r) == len(part) == 4 * -(-taps // 4)
+        assert part.sum() == pytest.approx(taps)
+        assert np.all(r.reshape(-1, 4) == r.reshape(-1, 4)[:, :1])
+        assert np.all(np.diff(r) >= 0) and r[-1] < 4.0
+        # area shares: the disk to radius rₖ holds the quads before k and half of quad k
+        share = np.cumsum(part.reshape(-1, 4).sum(1)) - part.reshape(-1, 4).sum(1) / 2
+        np.testing.assert_allclose((r[::4] / 4.0) ** 2, share / taps, rtol=1e-12)
 
 
 def _erode(mask: np.ndarray, iterations: int) -> np.ndarray:
@@ -767,6 +785,87 @@ def test_pixels_at_the_focus_distance_are_unchanged(lpp):
     assert inner.sum() > 200
     assert np.array_equal(on["color"][inner], off["color"][inner])
     assert not np.array_equal(on["color"], off["color"]), "the bars behind are blurred"
+
+
+def _edge_ramp(row: np.ndarray, lo: float, hi: float) -> float:
+    """The 10–90 % width (px, interpolated) of a rising edge in ``row`` from ``lo`` to ``hi``."""
+    t = (row - lo) / (hi - lo)
+
+    def cross(v):
+        i = int(np.argmax(t > v))
+        return i - 1 + (v - t[i - 1]) / (t[i] - t[i - 1])
+
+    return cross(0.9) - cross(0.1)
+
+
+def _disk_edge_ramp(coc: float) -> float:
+    """The 10–90 % width of a straight edge blurred by a uniform disk of diameter ``coc`` px."""
+    rho = abs(coc) / 2
+    x = np.linspace(-rho, rho, 20001)
+    cdf = np.cumsum(np.sqrt(np.maximum(rho * rho - x * x, 0.0)))
+    cdf /= cdf[-1]
+    return float(x[np.argmax(cdf > 0.9)] - x[np.argmax(cdf > 0.1)])
+
+
+def test_a_near_edge_blurs_more_at_every_wider_aperture(gpu):
+    """A near edge's blur follows its CoC at every f-number: its 10–90 % ramp grows with every stop
+    from f/16 to f/1.4 and stays within 2.5 px of a disk blur of that CoC (the half-resolution
+    blocks add up to ~2 px at the smallest CoCs). The gather's disk shrinks to the widest blur that
+    can reach a pixel (dof.reach); over a disk of max_coc_px/4 a small blur met only its innermost
+    taps — the ramp was 4.7–4.8 px for every CoC from −3.3 to −6.5 px (f/8 to f/4) and 8.0–8.1 px
+    at −9.3 and −13.1 px (f/2.8, f/2: 0.9 px under the disk's)."""
+    r = fresh(gpu)
+    r.update("bloom", enabled=False)
+    r.update("tonemap", vignette=0.0)
+    w, h = 320, 192
+    ramps, cocs = [], []
+    for n in (16.0, 11.0, 8.0, 5.6, 4.0, 2.8, 2.0, 1.4):
+        s = _near_bar_scene(0.3, (1.0, 1.0, 1.0), None)
+        s.camera.aperture = n
+        _, raw = r.run_frame(s, (w, h), ("dof.hdr", "dof.coc"))
+        row = raw["dof.hdr"][h // 2, : w // 2, 0].astype(np.float64)  # the bar's left edge, black to lit
+        ramps.append(_edge_ramp(row, row[:20].mean(), raw["dof.hdr"][h // 2, w // 2 - 3: w // 2 + 3, 0].mean()))
+        cocs.append(float(raw["dof.coc"][h // 2, w // 2]))
+    assert all(b > a + 0.2 for a, b in zip(ramps, ramps[1:])), (ramps, cocs)
+    for ramp, coc in zip(ramps, cocs):
+        assert _disk_edge_ramp(coc) - 0.5 < ramp < _disk_edge_ramp(coc) + 2.5, (ramp, coc)
+
+
+def test_the_gather_reach_bounds_every_blur_that_can_land_on_a_pixel(lpp):
+    """dof.reach, the widest blur radius (half-res px) any gather tap can meet from a tile, is the
+    numpy maximum of |CoC|/4 over the 16 × 16-pixel tiles within ⌈(R + 1)/8⌉ tiles (R = max_coc_px/4,
+    the farthest a rounded tap lands is R + ½): so it bounds the blur of every sample within R + 1
+    half-res pixels of each of the tile's pixels, and the gather's disk (reach + ½) holds every tap
+    whose weight is not 0."""
+    # a near bar (CoC −18.7 px) before a wall in focus, and a bar far from it just out of focus
+    s = _near_bar_scene(0.3, (1.0, 0.5, 0.2), (0.3, 0.3, 0.3))
+    s.add(plane((0.05, 8)), Material(albedo=(0, 0, 0), emissive=(1, 1, 1), **MATTE), rotation_deg=(90, 0, 0),
+          position=(-2.8, 0, -15))
+    w, h = 320, 192
+    _, raw = lpp.run_frame(s, (w, h), ("dof.coc", "dof.reach"))
+    radius = lpp.frame.pass_named("dof").options.max_coc_px / 4
+    coc = np.abs(raw["dof.coc"].astype(np.float64))
+    tiles_y, tiles_x = -(-h // 16), -(-w // 16)
+    pad = np.zeros((tiles_y * 16, tiles_x * 16))
+    pad[:h, :w] = coc
+    tile = pad.reshape(tiles_y, 16, tiles_x, 16).max(axis=(1, 3))
+    tile = np.where(tile > 0.5, tile * 0.25, 0.0)
+    k = int(np.ceil((radius + 1) / 8))
+    want = np.zeros_like(tile)
+    for ty in range(tiles_y):
+        for tx in range(tiles_x):
+            want[ty, tx] = tile[max(ty - k, 0):ty + k + 1, max(tx - k, 0):tx + k + 1].max()
+    np.testing.assert_allclose(raw["dof.reach"], want, rtol=1e-6)
+    assert len(np.unique(want)) >= 3 and want.min() == 0.0 and want.max() > 4  # (sharp, small and wide blurs)
+    # every half-res sample within R + 1 of a tile's pixels is in its reach
+    half = coc.reshape(h // 2, 2, w // 2, 2).max(axis=(1, 3))
+    half = np.where(half > 0.5, half * 0.25, 0.0)
+    reach = int(np.ceil(radius + 1))
+    for ty in range(tiles_y):
+        for tx in range(tiles_x):
+            y0, x0 = ty * 8, tx * 8
+            near = half[max(y0 - reach, 0):y0 + 8 + reach, max(x0 - reach, 0):x0 + 8 + reach]
+            assert near.max() <= raw["dof.reach"][ty, tx] + 1e-6
 
 
 def test_blur_grows_as_the_f_number_falls(lpp):

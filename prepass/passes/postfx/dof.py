@@ -58,21 +58,43 @@ class DepthOfFieldOptions:
 
 
 def tap_radii(taps: int, radius: float) -> np.ndarray:
-    """numpy mirror of postfx/dof.wgsl tap_radius: the gather's taps in point-symmetric pairs, pair
-    k at radius·√((2k + ½)/taps)."""
-    return radius * np.sqrt((2 * (np.arange(taps) // 2) + 0.5) / taps)
+    """numpy mirror of postfx/dof.wgsl tap_radius over its tap_samples: the gather's taps in
+    crosses, quad k at radius·√((4k + 2)/taps), a last partial quad of m = taps mod 4 taps' share at
+    radius·√((4k + m/2)/taps)."""
+    k = np.arange(4 * -(-taps // 4)) // 4
+    mid = np.where(k == taps // 4, 4 * k + 0.5 * (taps % 4), 4 * k + 2.0)
+    return np.asarray(radius, np.float64)[..., None] * np.sqrt(mid / taps)
+
+
+def tap_parts(taps: int) -> np.ndarray:
+    """numpy mirror of postfx/dof.wgsl tap_part: each sample's weight (the last partial quad's
+    (taps mod 4)/4)."""
+    k = np.arange(4 * -(-taps // 4)) // 4
+    return np.where(k == taps // 4, (taps % 4) / 4.0, 1.0)
+
+
+MIN_GATHER = 1.0  # postfx/dof.wgsl: the smallest gather radius (half-res px)
+
+
+def gather_radius(kernel_radius: float, reach) -> np.ndarray:
+    """numpy mirror of postfx/dof.wgsl gather_radius: the gather's disk radius (half-res px) at a
+    pixel whose widest reaching blur radius is ``reach`` — reach + ½ within [min(1, R), R], R the
+    kernel radius max_coc_px/4."""
+    return np.clip(np.asarray(reach, np.float64) + 0.5, min(MIN_GATHER, kernel_radius), kernel_radius)
 
 
 def spread_coverage(taps: int, radius: float, h) -> np.ndarray:
     """numpy mirror of postfx/dof.wgsl spread_coverage: the near-field coverage fs_gather gives a
-    pixel inside a uniform near field of blur radius ``h`` (half-resolution pixels) — the taps'
+    pixel inside a uniform near field of blur radius ``h`` (half-resolution pixels) gathered over a
+    disk of ``radius`` (gather_radius of the pixel's reach) — the taps'
     Σ clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps plus the centre's min(¼/max(h², ¼), 1). The
     downsample divides a near block's spread coverage by it, so a uniform near field covers its
     pixels exactly at every blur and a near object spreads the light it has."""
     h = np.asarray(h, np.float64)
+    radius = np.asarray(radius, np.float64)
     r = tap_radii(taps, radius)
     inv = 1.0 / np.maximum(h * h, 0.25)
-    taps_part = np.clip(h[..., None] - r + 0.5, 0.0, 1.0).sum(axis=-1) * inv * radius * radius / taps
+    taps_part = (np.clip(h[..., None] - r + 0.5, 0.0, 1.0) * tap_parts(taps)).sum(axis=-1) * inv * radius * radius / taps
     return taps_part + np.minimum(0.25 * inv, 1.0)
 
 
@@ -108,7 +130,9 @@ class DepthOfFieldPass(PostFXPass):
         # the half grid rounds up: half pixel i is the block of pixels 2i, 2i + 1 (the last one partial
         # at an odd size), which the composite samples at frag/2 half pixels
         half = [Target.of(n, 0.5, ceil=True) for n in ("dof.half", "dof.far", "dof.near", "dof.behind")]
-        return (Target.of("dof.coc"), *half, Target.of(self.output))
+        # 8×8 half-res pixels a tile: ⌈⌈w/2⌉/8⌉ = ⌈w/16⌉
+        tiles = [Target.of(n, 1.0 / 16.0, ceil=True) for n in ("dof.tiles", "dof.reach")]
+        return (Target.of("dof.coc"), *half, *tiles, Target.of(self.output))
 
     def params(self, size) -> np.ndarray:
         """The DofParams uniform of this frame (12 floats)."""
@@ -167,16 +191,26 @@ class DepthOfFieldPass(PostFXPass):
         self.draw_fullscreen(ctx, encoder, "dof coc", pipe,
                              [self.bind_group(ctx, coc_bgl, [ctx.view(depth), ubuf])], [ctx.view("dof.coc")])
 
-        down_bgl = self.layout(ctx, "dof-down", stage_entries(["hdr", "float", "uniform"], [0, 1, 5]))
+        # the gather's radius per pixel: the widest blur of each tile, then of the tiles around it
+        # (the downsample's coverage and the gather both read it)
+        for entry, bindings, src, dst in (("fs_tile_max", [1, 5], "dof.coc", "dof.tiles"),
+                                          ("fs_reach", [0, 5], "dof.tiles", "dof.reach")):
+            tile_bgl = self.layout(ctx, f"dof-{entry[3:]}", stage_entries(["float", "uniform"], bindings))
+            pipe = self.fullscreen(ctx, f"dof-{entry[3:]}", self.shader, [tile_bgl], entry, ["r32float"])
+            self.draw_fullscreen(ctx, encoder, f"dof {entry[3:].replace('_', ' ')}", pipe,
+                                 [self.bind_group(ctx, tile_bgl, {bindings[0]: ctx.view(src), 5: ubuf})],
+                                 [ctx.view(dst)])
+
+        down_bgl = self.layout(ctx, "dof-down", stage_entries(["hdr", "float", "uniform", "float"], [0, 1, 5, 7]))
         pipe = self.fullscreen(ctx, "dof-down", self.shader, [down_bgl], "fs_downsample", ["rgba32float"])
         self.draw_fullscreen(ctx, encoder, "dof downsample", pipe,
                              [self.bind_group(ctx, down_bgl, {0: ctx.view(self.source), 1: ctx.view("dof.coc"),
-                                                              5: ubuf})],
+                                                              5: ubuf, 7: ctx.view("dof.reach")})],
                              [ctx.view("dof.half")])
 
-        gather_bgl = self.layout(ctx, "dof-gather", stage_entries(["float", "uniform"], [0, 5]))
+        gather_bgl = self.layout(ctx, "dof-gather", stage_entries(["float", "uniform", "float"], [0, 5, 7]))
         pipe = self.fullscreen(ctx, "dof-gather", self.shader, [gather_bgl], "fs_gather", [HDR_FORMAT] * 3)
-        bg = self.bind_group(ctx, gather_bgl, {0: ctx.view("dof.half"), 5: ubuf})
+        bg = self.bind_group(ctx, gather_bgl, {0: ctx.view("dof.half"), 5: ubuf, 7: ctx.view("dof.reach")})
         self.draw_fullscreen(ctx, encoder, "dof gather", pipe, [bg],
                              [ctx.view("dof.far"), ctx.view("dof.near"), ctx.view("dof.behind")])
 

@@ -6,7 +6,15 @@
 //                  pixel's light its blur spreads; else, if any is in the far field, its largest
 //                  CoC and the colour of its far pixels; else in focus), into dof.half (rgba32float:
 //                  rgb, a = CoC; a near block's a also carries its spread coverage: near_encode)
-//   fs_gather      half resolution, scatter-as-gather over a golden-angle disk of `taps` samples:
+//   fs_tile_max    dof.coc → dof.tiles: the largest blur radius (|CoC|/4 half-res px, near or far)
+//                  of each TILE × TILE block of half-res pixels (before the downsample, which
+//                  reads the reach for its coverage)
+//   fs_reach       dof.tiles → dof.reach: the largest over the tiles around that a sample of the
+//                  widest blur could reach from (⌈(R + 1)/TILE⌉ tiles each way): no blur that can
+//                  reach a pixel is wider than its tile's reach
+//   fs_gather      half resolution, scatter-as-gather over a golden-angle disk of `taps` samples
+//                  whose radius is the pixel's reach + ½ (gather_radius: at most the kernel radius R
+//                  = max_coc_px/4, so a small blur gets every tap, not the few innermost of R's):
 //                  a sample contributes where its own blur disk (radius |CoC|/4 half-res px)
 //                  reaches this pixel, weighted 1/radius² (its energy spread over its disk).
 //                  Far and near fields are gathered apart and samples within ±0.5 px of focus join
@@ -29,6 +37,8 @@
 const GOLDEN_ANGLE: f32 = 2.39996323;
 const HALF_TURN: f32 = 3.14159265;
 const IN_FOCUS: f32 = 0.5;  // |CoC| (px) below which a pixel is sharp
+const TILE: i32 = 8;  // half-res pixels per side of a dof.tiles texel (scale 1/16 of the frame)
+const MIN_GATHER: f32 = 1.0;  // the smallest gather radius (half-res px): the first taps a pixel out
 
 @group(0) @binding(0) var t_a: texture_2d<f32>;   // downsample: hdr; gather: dof.half; composite: hdr
 @group(0) @binding(1) var t_coc: texture_2d<f32>; // dof.coc (downsample, composite)
@@ -37,6 +47,18 @@ const IN_FOCUS: f32 = 0.5;  // |CoC| (px) below which a pixel is sharp
 @group(0) @binding(4) var s_linear: sampler;
 @group(0) @binding(5) var<uniform> u_dof: DofParams;
 @group(0) @binding(6) var t_behind: texture_2d<f32>;  // composite: dof.behind
+@group(0) @binding(7) var t_reach: texture_2d<f32>;   // downsample, gather: dof.reach
+
+// The gather's disk radius (half-res px) at a pixel whose reach — the widest blur radius of a
+// sample that may land on it — is `reach`: every weight of fs_gather is 0 past reach + ½
+// (clamp(h − r + ½, 0, 1)), so the taps go no further; at most the kernel radius R (max_coc_px/4),
+// at least MIN_GATHER. Before (a disk of R whatever the blur), a blur of a few pixels met only
+// the disk's innermost taps: a near edge's 10–90 % ramp was 4 px for every CoC from 1.6 to 6.5 px
+// (f/16 to f/4) and 8 px from 9 to 13. The downsample's coverage table takes the radius of a
+// uniform field of its own blur, gather_radius(h): exact where the field is uniform.
+fn gather_radius(reach: f32) -> f32 {
+    return clamp(reach + 0.5, min(MIN_GATHER, u_dof.zone.w), u_dof.zone.w);
+}
 
 // A near block's a (dof.half is rgba32float): −(1 + c + 4096·k), an integer below 2²⁴ (exact in
 // f32): c = |CoC| in 1/16 px (12 bits, < 256 px), k = log₂ q in 1/128 steps from 2⁻²⁴ (12 bits, q up
@@ -66,42 +88,57 @@ fn near_spread(coc_px: f32) -> f32 {
     return select(0.0, smoothstep(IN_FOCUS, 2.0, coc_px), u_dof.zone.w > 0.5);
 }
 
-// The gather's taps come in point-symmetric pairs (tap 2k at angle k·golden angle, tap 2k + 1
-// opposite it), pair k at R·√((2k + ½)/taps) — the first pair where the first tap was, a pixel out
-// at the default radius, so the smallest blurs keep their taps (an odd count's last tap is alone,
-// near the rim: fs_gather halves it and adds its opposite half), and fs_gather takes the first pair
-// as a cross of four half taps. Symmetric, a blur
-// that only the first taps reach stays centred and round: one tap at a time, a CoC of 2–8 px had
-// reached only tap 0 at (+1, 0), moved the blurred image 0.3–1.6 px to the left and barely blurred
-// it along y (found in review). (Tried: the pattern turned 90° on every other pixel was round too,
-// but drew a dotted outline along blurred silhouettes; a second pair at a right angle to the first
-// took a third of the x spread from wide blurs.)
+// The gather's taps come in crosses: tap i in quad k = ⌊i/4⌋ at angle k·golden angle + (i mod 4)·90°,
+// radius R·√((4k + 2)/taps) (the middle of the quad's share of the disk's area); a count that is
+// not a multiple of 4 ends with a quad of part weight (its m = taps mod 4 taps' share, at the middle
+// of it, √((4k + m/2)/taps)). Rotating a rounded offset by 90° rotates its texel, so every blur —
+// however few taps reach it, however small the disk — is as wide along y as along x and stays
+// centred. (Before: point-symmetric pairs, the first taken as a cross. Round while a blur of a few
+// pixels met only the first pair of a disk of max_coc_px/4, they were 0.05–0.12 px wider one way
+// than the other once the disk shrank to the blur (gather_radius) and many taps reached it. One
+// tap at a time, a CoC of 2–8 px had reached only tap 0 at (+1, 0) and moved the image 0.3–1.6 px
+// to the left. Turned 90° on every other pixel, the pattern drew a dotted outline along blurred
+// silhouettes.)
 fn tap_radius(i: u32, taps: u32, radius: f32) -> f32 {
-    return radius * sqrt((f32(2u * (i / 2u)) + 0.5) / f32(taps));
+    let k = i / 4u;
+    let m = taps % 4u;
+    let mid = select(f32(4u * k) + 2.0, f32(4u * k) + 0.5 * f32(m), k == taps / 4u);
+    return radius * sqrt(mid / f32(taps));
 }
 
-// tap i's angle: pair k = ⌊i/2⌋ at k·golden angle and opposite it
+// tap i's angle: quad k = ⌊i/4⌋ at k·golden angle and its three quarter turns
 fn tap_angle(i: u32) -> f32 {
-    return f32(i / 2u) * GOLDEN_ANGLE + f32(i & 1u) * HALF_TURN;
+    return f32(i / 4u) * GOLDEN_ANGLE + f32(i & 3u) * (0.5 * HALF_TURN);
+}
+
+// tap i's weight: 1, or (taps mod 4)/4 in the last, partial quad
+fn tap_part(i: u32, taps: u32) -> f32 {
+    return select(1.0, f32(taps % 4u) * 0.25, i / 4u == taps / 4u);
+}
+
+// the samples fs_gather takes: the taps rounded up to whole quads
+fn tap_samples(taps: u32) -> u32 {
+    return 4u * ((taps + 3u) / 4u);
 }
 
 // The coverage fs_gather gives a pixel inside a uniform near field of blur radius h (half-res
-// pixels) — Σ over the taps that reach of clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps, plus
-// the centre's min(¼/max(h², ¼), 1) (passes/postfx/dof.py spread_coverage, its numpy mirror) —
-// summed exactly, once a block: the golden-angle disk samples a small blur by few taps (a disk of
-// 0.7 px by one tap that stands for the area out to 1.4: 1.33), and a table of it, interpolated
-// across the kink where a tap enters, was off by up to 24× there
-fn spread_coverage(h: f32) -> f32 {
+// pixels) gathered over a disk of `radius` — Σ over the taps that reach of
+// part·clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps, plus the centre's min(¼/max(h², ¼), 1)
+// (passes/postfx/dof.py spread_coverage, its numpy mirror) — summed exactly, once a block: the
+// disk samples a small blur by few taps (a disk of 0.7 px by one tap that stands for the area out
+// to 1.4: 1.33), and a table of it, interpolated across the kink where a tap enters, was off by
+// up to 24× there
+fn spread_coverage(h: f32, radius: f32) -> f32 {
     let taps = u32(u_dof.zone.z);
-    let radius = u_dof.zone.w;
     let inv = 1.0 / max(h * h, 0.25);
-    // the taps with rᵢ < h + ½ — tap_radius: 2⌊i/2⌋ + ½ < taps·(h + ½)²/radius² — and a pair more
-    // (those past the disk add 0)
-    let x = f32(taps) * (h + 0.5) * (h + 0.5) / max(radius * radius, 1e-12);
-    let reach = u32(clamp(ceil(x) + 1.0, 0.0, f32(taps)));
     var sum = 0.0;
-    for (var i = 0u; i < reach; i++) {
-        sum += clamp(h - tap_radius(i, taps, radius) + 0.5, 0.0, 1.0);
+    // (the radii grow with i: the loop ends at the first tap past the disk, h + ½)
+    for (var i = 0u; i < tap_samples(taps); i++) {
+        let r = tap_radius(i, taps, radius);
+        if (r >= h + 0.5) {
+            break;
+        }
+        sum += tap_part(i, taps) * clamp(h - r + 0.5, 0.0, 1.0);
     }
     return sum * inv * radius * radius / f32(taps) + min(0.25 * inv, 1.0);
 }
@@ -142,9 +179,45 @@ fn fs_downsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         n += w;
     }
     // an in-focus block's CoC joins no field: kept above −IN_FOCUS so only near blocks reach it
-    let q = n * 0.25 / select(1.0, spread_coverage(-lo * 0.25), near);  // (once a block, not once a tap)
+    let radius = gather_radius(textureLoad(t_reach, vec2i(frag.xy) / TILE, 0).r);  // the gather's here
+    // (once a block, not once a tap; at the CoC the gather decodes, in 1/16 px: a tap's weight
+    // changes by the CoC's change/4, and at the unrounded CoC a blur of −1.02 px that two taps
+    // just reached lost 3.3 % of its spread light)
+    let coc_q = round(clamp(-lo, 0.0, 255.9) * 16.0) * 0.0625;
+    let q = n * 0.25 / select(1.0, spread_coverage(coc_q * 0.25, radius), near);
     let a = select(select(max(hi, -0.25), hi, far), near_encode(lo, q), near);
     return vec4f(sum / max(n, 1e-6), a);
+}
+
+@fragment
+fn fs_tile_max(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    // the tile's 2·TILE × 2·TILE full-res pixels: its blocks' blur radius is one of their |CoC|/4
+    let last = vec2i(textureDimensions(t_coc)) - 1;
+    let base = vec2i(frag.xy) * (2 * TILE);
+    var m = 0.0;
+    for (var y = 0; y < 2 * TILE; y++) {
+        for (var x = 0; x < 2 * TILE; x++) {
+            m = max(m, abs(textureLoad(t_coc, min(base + vec2i(x, y), last), 0).r));
+        }
+    }
+    // (a CoC within ½ px of focus joins no field)
+    return vec4f(select(0.0, m * 0.25, m > IN_FOCUS), 0.0, 0.0, 1.0);
+}
+
+@fragment
+fn fs_reach(@builtin(position) frag: vec4f) -> @location(0) vec4f {
+    // a tap lands within R + ½ of its pixel (rounded to a texel), so the tiles within R + 1 of this
+    // one's hold every sample that any of its pixels can meet
+    let k = i32(ceil((u_dof.zone.w + 1.0) / f32(TILE)));
+    let last = vec2i(textureDimensions(t_a)) - 1;
+    let t = vec2i(frag.xy);
+    var m = 0.0;
+    for (var y = -k; y <= k; y++) {
+        for (var x = -k; x <= k; x++) {
+            m = max(m, textureLoad(t_a, clamp(t + vec2i(x, y), vec2i(0), last), 0).r);
+        }
+    }
+    return vec4f(m, 0.0, 0.0, 1.0);
 }
 
 struct GatherOut {
@@ -158,7 +231,7 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
     let p = vec2i(frag.xy);
     let last = vec2i(textureDimensions(t_a)) - 1;
     let taps = u32(u_dof.zone.z);
-    let radius = u_dof.zone.w;
+    let radius = gather_radius(textureLoad(t_reach, p / TILE, 0).r);
     let tap_area = radius * radius / f32(taps);  // a tap's share of the disk's area, / π (half-res px²)
     var far_sum = vec3f(0.0);
     var far_w = 0.0;
@@ -185,20 +258,10 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
         behind_sum += centre.rgb;
         behind_n += 1.0;
     }
-    // taps + 2 samples (+ 3 for an odd count): the first pair is taken as four half taps, a cross
-    // (samples taps and taps + 1 are its ±y half) — the same weight at the same radius, so the same
-    // coverage, and the smallest blurs, which only that pair reaches, spread as far along y as along
-    // x; an odd count's last tap, which has no partner, as two half taps opposite each other
-    // (sample taps + 2), so no blur leaves its centre (alone it had moved a wide one up to 7 px)
-    let odd = (taps & 1u) == 1u;
-    let samples = taps + select(2u, 3u, odd);
-    for (var i = 0u; i < samples; i++) {
-        let cross = i >= taps && i < taps + 2u;
-        let mate = i == taps + 2u;  // the lone tap's opposite half
-        let j = select(select(i, i - taps, cross), taps - 1u, mate);  // the tap whose radius it takes
-        let r = tap_radius(j, taps, radius);
-        let a = select(select(tap_angle(i), (f32(j) + 0.5) * HALF_TURN, cross), tap_angle(j) + HALF_TURN, mate);
-        let part = select(1.0, 0.5, j < 2u || (odd && j == taps - 1u));
+    for (var i = 0u; i < tap_samples(taps); i++) {
+        let r = tap_radius(i, taps, radius);
+        let a = tap_angle(i);
+        let part = tap_part(i, taps);
         let q = p + vec2i(round(vec2f(cos(a), sin(a)) * r));
         let s = textureLoad(t_a, clamp(q, vec2i(0), last), 0);
         // a tap outside the frame sees nothing (light from outside the frame is not in it; clamped
