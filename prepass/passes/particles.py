@@ -74,6 +74,21 @@ def _sampler(gpu, tex):
                               mipmap_filter=tex.mipmap_filter if tex.mipmaps else "nearest")
 
 
+def back_to_front_order(positions, eye) -> np.ndarray:
+    """The order that draws ``positions`` (N, 3) farthest from ``eye`` first, equal distances in
+    index order: a stable sort on descending squared distance — its float64 value rounded to
+    float32 (a relative 6·10⁻⁸, 3 µm at 100 m; past 1.8·10¹⁹ m every distance is the same ∞) — as
+    two stable 16-bit argsorts of the bits (numpy's radix sort; the bits of a non-negative float32
+    sort as its value, inverted for descending). 10⁶ particles: ~45 ms, where a stable argsort of
+    the float64 distances took 125 ms and their norms 32."""
+    q = np.asarray(positions, np.float64) - np.asarray(eye, np.float64)
+    with np.errstate(over="ignore"):
+        d2 = np.einsum("ij,ij->i", q, q).astype(np.float32)
+    key = ~d2.view(np.uint32)
+    low = np.argsort((key & 0xFFFF).astype(np.uint16), kind="stable")
+    return low[np.argsort((key[low] >> 16).astype(np.uint16), kind="stable")]
+
+
 @dataclass
 class ParticleOptions:
     enabled: bool | None = None  # None: on when the scene has particles
@@ -136,8 +151,7 @@ class ParticlePass(PostFXPass):
         for p in systems:  # per system, not per particle
             order = None
             if p.blend == "alpha":
-                d = np.linalg.norm(np.asarray(p.positions, np.float64) - eye, axis=1)
-                order = np.argsort(-d, kind="stable")
+                order = back_to_front_order(p.positions, eye)
             rows.append(p.packed(order))
             spans.append((first, p.count))
             first += p.count

@@ -154,7 +154,7 @@ class Particles:
         out[:, 3] = self.size
         out[:, 4:7] = self.color
         out[:, 7] = self.alpha
-        return out if order is None else out[order]
+        return out if order is None else np.take(out, order, axis=0)  # (6× out[order] on 10⁶ rows)
 
 
 _F32_MAX = float(np.finfo(np.float32).max)

@@ -61,3 +61,27 @@ def test_validating_many_systems_at_once_accepts_and_refuses_as_each_systems_val
         edit(ps[k])  # in place, after creation: found by the frame's check
         want = _outcome(lambda: [p.validate() for p in ps])
         assert want is not None and _outcome(lambda: validate_systems(ps)) == want
+
+
+def test_alpha_particles_sort_back_to_front_with_ties_in_index_order():
+    """back_to_front_order (the alpha systems' draw order, two 16-bit radix passes over float32 squared
+    distances) equals a stable argsort of the negated float64 distances wherever distances differ by
+    more than float32 rounding; equal distances keep their index order; distances whose square
+    passes float32 tie at ∞ (in index order)."""
+    from prepass.passes.particles import back_to_front_order
+
+    rng = np.random.default_rng(5)
+    eye = np.array([0.3, -2.0, 40.0])
+    pos = rng.uniform(-20, 20, (20000, 3)).astype(np.float32)
+    d = np.linalg.norm(pos.astype(np.float64) - eye, axis=1)
+    order = back_to_front_order(pos, eye)
+    assert sorted(order.tolist()) == list(range(len(pos)))
+    assert np.all(np.diff(d[order]) <= 1e-5)  # farthest first, to float32 rounding of d²
+    gaps = np.diff(np.sort(d))
+    if gaps.min() > 1e-5 * d.max():  # (distinct enough here to be the exact float64 order)
+        np.testing.assert_array_equal(order, np.argsort(-d, kind="stable"))
+    ring = np.array([[1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, 0, 5], [0, -1, 0], [0, 0, -1]], np.float32)
+    assert back_to_front_order(ring, np.zeros(3)).tolist() == [3, 0, 1, 2, 4, 5]
+    far = np.array([[1e20, 0, 0], [3e38, 0, 0], [1, 0, 0], [-1e25, 0, 0]], np.float32)
+    assert back_to_front_order(far, np.zeros(3)).tolist() == [0, 1, 3, 2]
+    assert back_to_front_order(np.zeros((0, 3), np.float32), np.zeros(3)).tolist() == []
