@@ -79,8 +79,8 @@ TARGETS: dict[str, tuple[str, str]] = {
     "dof.coc": ("r32float", "signed circle of confusion diameter in pixels (negative: nearer than focus)"),
     "dof.half": ("rgba32float", "half resolution: rgb = colour of each 2×2 block, a = its CoC (near first; "
                                  "a near block's also codes its spread coverage)"),
-    "dof.tiles": ("r32float", "1/16 resolution: the widest blur radius (half-res px) of each 8×8 block of dof.half"),
-    "dof.reach": ("r32float", "1/16 resolution: the widest blur radius among the tiles a gather tap can reach from"),
+    "dof.tiles": ("r32float", "1/16 resolution: the widest blur radius (half-res px, |CoC|/4) of each 16×16-pixel tile"),
+    "dof.reach": ("r32float", "one texel: the frame's widest blur radius (half-res px), which sets the gather's disk"),
     "dof.far": ("rgba16float", "half resolution far field: rgb = gathered colour, a = 1 where any far sample reached"),
     "dof.near": ("rgba16float", "half resolution near field: premultiplied colour, a = coverage"),
     "dof.behind": ("rgba16float", "half resolution: mean colour of the samples around that are not near "

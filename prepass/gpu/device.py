@@ -164,6 +164,17 @@ class GPU:
         return self._subgroup_size
 
     @property
+    def multi_draw(self) -> bool:
+        """Whether render passes can draw consecutive indexed indirect records in one call
+        (wgpu-native's multi_draw_indexed_indirect; wgpu-py 0.32's docstring asks for a
+        "multi-draw-indirect" feature that wgpu-native no longer lists): probed once per device by
+        a multi-draw of two records into a 2×1 target, each of which must draw its pixel.
+        passes/common.draw_meshes draws each record alone where it is False."""
+        if not hasattr(self, "_multi_draw"):
+            self._multi_draw = _probe_multi_draw(self.device)
+        return self._multi_draw
+
+    @property
     def caches(self):
         if not hasattr(self, "_caches"):
             from .caches import GPUCaches
@@ -235,6 +246,50 @@ def _probe_subgroup_layout(device) -> int | None:
     if broken or smallest < 8 or not (seen == 0xFFFFFFFF).all():
         return None
     return smallest
+
+
+_MULTI_DRAW_PROBE = """
+@vertex fn vs(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> @builtin(position) vec4f {
+    // a triangle over pixel ii of a 2×1 target
+    let x = -1.0 + f32(ii) + select(0.0, 1.0, vi == 1u);
+    return vec4f(x, select(-1.0, 3.0, vi == 2u), 0.5, 1.0);
+}
+@fragment fn fs() -> @location(0) vec4f { return vec4f(1.0); }
+"""
+
+
+def _probe_multi_draw(device) -> bool:
+    """True where a multi-draw of two indexed indirect records draws both (see GPU.multi_draw)."""
+    import numpy as np
+    import wgpu
+
+    try:
+        from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
+
+        module = device.create_shader_module(code=_MULTI_DRAW_PROBE)
+        pipe = device.create_render_pipeline(
+            layout="auto", vertex={"module": module, "entry_point": "vs"},
+            fragment={"module": module, "entry_point": "fs", "targets": [{"format": "rgba8unorm"}]},
+            primitive={"topology": "triangle-list"})
+        index = device.create_buffer_with_data(data=np.arange(3, dtype=np.uint32), usage=wgpu.BufferUsage.INDEX)
+        # two records (index count, instances, first index, base vertex, first instance) after a blank one
+        args = device.create_buffer_with_data(data=np.array([[0, 0, 0, 0, 0], [3, 1, 0, 0, 0], [3, 1, 0, 0, 1]],
+                                                            np.uint32), usage=wgpu.BufferUsage.INDIRECT)
+        target = device.create_texture(size=(2, 1, 1), format="rgba8unorm",
+                                       usage=wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.COPY_SRC)
+        enc = device.create_command_encoder()
+        rp = enc.begin_render_pass(color_attachments=[{"view": target.create_view(), "load_op": "clear",
+                                                       "store_op": "store", "clear_value": (0, 0, 0, 0)}])
+        rp.set_pipeline(pipe)
+        rp.set_index_buffer(index, "uint32")
+        multi_draw_indexed_indirect(rp, args, offset=20, count=2)
+        rp.end()
+        device.queue.submit([enc.finish()])  # (a validation error raises here or draws nothing)
+        out = np.frombuffer(device.queue.read_texture({"texture": target}, {"bytes_per_row": 256}, (2, 1, 1)),
+                            np.uint8)
+        return bool(out[0] == 255 and out[4] == 255)
+    except Exception:  # an older wgpu-py, a backend without it, a validation error: one call a record
+        return False
 
 
 _GPUS: dict[str, GPU] = {}

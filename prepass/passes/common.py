@@ -214,23 +214,59 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     rp.set_index_buffer(data.index_buffer, "uint32")
     bound = None
     variant = None
+    # With the culler's records, a span of consecutive runs (in draw_list) with one pipeline and
+    # texture set is one multi-draw per phase where the device has it (GPU.multi_draw): the
+    # records of a phase are consecutive (occlusion.record_offset). 10,000 distinct meshes: one
+    # call instead of 10,000 a phase.
+    multi = phases is not None and ctx.gpu.multi_draw
+    span = None  # [first run, run count] waiting to be drawn
+    calls = 0
+
+    def flush():
+        nonlocal calls
+        if span is not None:
+            calls += len(phases) * (1 if multi else span[1])
+            for phase in phases:
+                draw_records(rp, data, phase, span[0], span[1], multi)
+
     for texset, mesh_id, first, count, mirrored in runs:
-        if pipelines is not None:
-            v = pipeline_variant(data, texset, mirrored)
-            if v != variant:
-                variant = v
-                rp.set_pipeline(pipelines[variant])
+        v = variant if pipelines is None else pipeline_variant(data, texset, mirrored)
+        changes = v != variant or (texture_group is not None and texset != bound)
+        if phases is not None:
+            r = data.run_index[first]
+            if span is not None and not changes and r == span[0] + span[1]:
+                span[1] += 1
+                continue
+            flush()
+            span = [r, 1]
+        if pipelines is not None and v != variant:
+            rp.set_pipeline(pipelines[v])
+        variant = v
         if texture_group is not None and texset != bound:
             rp.set_bind_group(texture_group, data.texture_set_bind_group(texset))
             bound = texset
         if phases is None:
             index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
             rp.draw_indexed(index_count, count, first_index, base_vertex, first)
-            continue
-        r = data.run_index[first]
-        for phase in phases:
-            rp.draw_indexed_indirect(data.occlusion.args.buffer, (2 * r + phase) * 20)
-    ctx.draw(len(runs) * (1 if phases is None else len(phases)))
+            calls += 1
+    flush()
+    ctx.draw(calls)
+
+
+def draw_records(rp, data, phase: int, run: int, count: int, multi: bool) -> None:
+    """The occlusion culler's indirect records of phase ``phase`` for runs ``run`` … ``run +
+    count − 1`` of draw_list: one multi-draw, or one indirect draw each."""
+    from .occlusion import RECORD_BYTES, record_offset
+
+    args = data.occlusion.args.buffer
+    offset = record_offset(phase, run, len(data.draw_list))
+    if multi:
+        from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
+
+        multi_draw_indexed_indirect(rp, args, offset=offset, count=count)
+        return
+    for k in range(count):
+        rp.draw_indexed_indirect(args, offset + k * RECORD_BYTES)
 
 
 def depth_prepass(gpu, ctx, encoder, depth_view, samples: int, label: str) -> None:

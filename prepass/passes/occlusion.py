@@ -39,6 +39,16 @@ def supported(gpu) -> bool:
     return FEATURE in gpu.features
 
 
+RECORD_BYTES = 20  # an indexed indirect draw: 5 u32
+
+
+def record_offset(phase: int, run: int, runs: int) -> int:
+    """Byte offset of run ``run``'s record of phase ``phase`` (0 or 1) among ``runs`` runs: the
+    records are phase-major, so consecutive runs' records of one phase are consecutive — one
+    multi-draw (common.draw_meshes)."""
+    return (phase * runs + run) * RECORD_BYTES
+
+
 def pyramid_levels(size) -> list[tuple[int, int, int]]:
     """(offset, width, height) of every pyramid level for a viewport: level 0 is the viewport
     halved rounding up (each texel the min of a 2×2 pixel block), each next level halves rounding
@@ -90,12 +100,12 @@ class OcclusionCuller:
         self.spheres.write(np.concatenate([c, r[:, None]], axis=1).astype(np.float32))
         self.runs.write(runs[:, 2:4].astype(np.uint32))
         ranges = data.mesh_ranges[runs[:, 1]]  # index count, first index, base vertex
-        rec = np.zeros((len(runs), 2, 5), np.int64)
-        rec[:, :, 0] = ranges[:, None, 0]
-        rec[:, :, 2] = ranges[:, None, 1]
-        rec[:, :, 3] = ranges[:, None, 2]
-        rec[:, 0, 4] = runs[:, 2]
-        rec[:, 1, 4] = n + runs[:, 2]
+        rec = np.zeros((2, len(runs), 5), np.int64)  # phase-major: record_offset
+        rec[:, :, 0] = ranges[None, :, 0]
+        rec[:, :, 2] = ranges[None, :, 1]
+        rec[:, :, 3] = ranges[None, :, 2]
+        rec[0, :, 4] = runs[:, 2]
+        rec[1, :, 4] = n + runs[:, 2]
         self.args.write(rec.astype(np.int32).view(np.uint32).reshape(-1))  # base vertex is signed
         self.remap.reserve(8 * max(n, 1))
         objects = data.scene.object_count
@@ -207,4 +217,4 @@ class OcclusionCuller:
 
         rec = read_buffer(self.gpu.device, self.args.buffer, np.uint32)
         runs = self.runs.nbytes // 8
-        return rec[: runs * 10].reshape(runs, 2, 5)[:, :, 1].copy()
+        return rec[: runs * 10].reshape(2, runs, 5)[:, :, 1].T.copy()

@@ -754,8 +754,10 @@ def test_the_taps_come_in_crosses_that_fill_the_disk():
         assert part.sum() == pytest.approx(taps)
         assert np.all(r.reshape(-1, 4) == r.reshape(-1, 4)[:, :1])
         assert np.all(np.diff(r) >= 0) and r[-1] < 4.0
-        # area shares: the disk to radius rₖ holds the quads before k and half of quad k
+        # area shares: the disk to radius rₖ holds the quads before k and half of quad k (the first
+        # quad nearer, at √(½/taps))
         share = np.cumsum(part.reshape(-1, 4).sum(1)) - part.reshape(-1, 4).sum(1) / 2
+        share[0] = 0.5
         np.testing.assert_allclose((r[::4] / 4.0) ** 2, share / taps, rtol=1e-12)
 
 
@@ -831,41 +833,54 @@ def test_a_near_edge_blurs_more_at_every_wider_aperture(gpu):
         assert _disk_edge_ramp(coc) - 0.5 < ramp < _disk_edge_ramp(coc) + 2.5, (ramp, coc)
 
 
-def test_the_gather_reach_bounds_every_blur_that_can_land_on_a_pixel(lpp):
-    """dof.reach, the widest blur radius (half-res px) any gather tap can meet from a tile, is the
-    numpy maximum of |CoC|/4 over the 16 × 16-pixel tiles within ⌈(R + 1)/8⌉ tiles (R = max_coc_px/4,
-    the farthest a rounded tap lands is R + ½): so it bounds the blur of every sample within R + 1
-    half-res pixels of each of the tile's pixels, and the gather's disk (reach + ½) holds every tap
-    whose weight is not 0."""
-    # a near bar (CoC −18.7 px) before a wall in focus, and a bar far from it just out of focus
-    s = _near_bar_scene(0.3, (1.0, 0.5, 0.2), (0.3, 0.3, 0.3))
-    s.add(plane((0.05, 8)), Material(albedo=(0, 0, 0), emissive=(1, 1, 1), **MATTE), rotation_deg=(90, 0, 0),
-          position=(-2.8, 0, -15))
-    w, h = 320, 192
-    _, raw = lpp.run_frame(s, (w, h), ("dof.coc", "dof.reach"))
-    radius = lpp.frame.pass_named("dof").options.max_coc_px / 4
+def test_the_gather_disk_holds_the_frames_widest_blur(lpp):
+    """dof.reach, one texel, is the frame's widest blur radius (half-res px): the numpy maximum of
+    |CoC|/4 over the 16 × 16-pixel tiles of dof.tiles (0 within ½ px of focus), so the gather's
+    disk (reach + ½) holds every tap whose weight is not 0."""
+    s = _near_bar_scene(0.3, (1.0, 0.5, 0.2), (0.3, 0.3, 0.3))  # a near bar (−18.7 px) before a wall in focus
+    w, h = 200, 120
+    _, raw = lpp.run_frame(s, (w, h), ("dof.coc", "dof.tiles", "dof.reach"))
     coc = np.abs(raw["dof.coc"].astype(np.float64))
     tiles_y, tiles_x = -(-h // 16), -(-w // 16)
     pad = np.zeros((tiles_y * 16, tiles_x * 16))
     pad[:h, :w] = coc
     tile = pad.reshape(tiles_y, 16, tiles_x, 16).max(axis=(1, 3))
     tile = np.where(tile > 0.5, tile * 0.25, 0.0)
-    k = int(np.ceil((radius + 1) / 8))
-    want = np.zeros_like(tile)
-    for ty in range(tiles_y):
-        for tx in range(tiles_x):
-            want[ty, tx] = tile[max(ty - k, 0):ty + k + 1, max(tx - k, 0):tx + k + 1].max()
-    np.testing.assert_allclose(raw["dof.reach"], want, rtol=1e-6)
-    assert len(np.unique(want)) >= 3 and want.min() == 0.0 and want.max() > 4  # (sharp, small and wide blurs)
-    # every half-res sample within R + 1 of a tile's pixels is in its reach
-    half = coc.reshape(h // 2, 2, w // 2, 2).max(axis=(1, 3))
-    half = np.where(half > 0.5, half * 0.25, 0.0)
-    reach = int(np.ceil(radius + 1))
-    for ty in range(tiles_y):
-        for tx in range(tiles_x):
-            y0, x0 = ty * 8, tx * 8
-            near = half[max(y0 - reach, 0):y0 + 8 + reach, max(x0 - reach, 0):x0 + 8 + reach]
-            assert near.max() <= raw["dof.reach"][ty, tx] + 1e-6
+    np.testing.assert_allclose(raw["dof.tiles"], tile, rtol=1e-6)
+    assert tile.min() == 0.0 and 2.5 < tile.max()  # (sharp tiles and blurred ones: the bar at −11.7 px)
+    assert raw["dof.reach"].shape[:2] == (1, 1) and float(raw["dof.reach"][0, 0]) == pytest.approx(tile.max())
+
+
+@pytest.mark.parametrize("samples", [8, 32])
+@pytest.mark.parametrize("left", [116, 124, 132, 220])
+def test_a_thin_near_bar_keeps_its_light_beside_a_wide_dark_blur(gpu, samples, left):
+    """A 7-px bright near bar (CoC −18.7 px) beside the edge of a black plane 0.5 m away (CoC −81)
+    at max_coc_px 128 keeps its light within 1 %: one gather disk for the frame, so the downsample's
+    coverage is the gather's. (Found in review of a disk per 16-px tile, the widest blur within
+    reach of it: the bar's coverage was taken for its own tile's disk, the pixels of the next tile
+    gathered it over another, and it gained 31–85 % of its light, with a seam at the tile border.)"""
+    size = (320, 192)
+    r = fresh(gpu)
+    r.update("dof", max_coc_px=128.0, samples=samples)
+    px_bar = 96 / (2 * 12 / 85)  # pixels per metre at 2 m (85 mm, 24 mm frame height, 192 px)
+    px_occ = 96 / (0.5 * 12 / 85)
+
+    def scene(occluder):
+        s = Scene(ambient=(0, 0, 0), background=(0, 0, 0))
+        x = (left - 160 + 0.02 * px_bar / 2) / px_bar
+        s.add(plane((0.02, 0.4)), Material(albedo=(0, 0, 0), emissive=(1.0, 0.5, 0.2), **MATTE),
+              rotation_deg=(90, 0, 0), position=(x, 0, -2))
+        if occluder:  # its right edge at x = 40 px
+            s.add(plane((2.0, 2.0)), Material(albedo=(0, 0, 0), emissive=(0, 0, 0), **MATTE),
+                  rotation_deg=(90, 0, 0), position=(-120 / px_occ - 1.0, 0, -0.5))
+        s.camera = _near_bar_scene(0.0, (0, 0, 0), None).camera
+        return s
+
+    def total(s, dof):
+        r.update("dof", enabled=dof)
+        return r.render(s, size, ("exposed",))["exposed"][..., :3].astype(np.float64).sum()
+
+    assert total(scene(True), True) == pytest.approx(total(scene(False), False), rel=0.01)
 
 
 def test_blur_grows_as_the_f_number_falls(lpp):

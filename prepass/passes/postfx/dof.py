@@ -59,10 +59,11 @@ class DepthOfFieldOptions:
 
 def tap_radii(taps: int, radius: float) -> np.ndarray:
     """numpy mirror of postfx/dof.wgsl tap_radius over its tap_samples: the gather's taps in
-    crosses, quad k at radius·√((4k + 2)/taps), a last partial quad of m = taps mod 4 taps' share at
-    radius·√((4k + m/2)/taps)."""
+    crosses, quad k at radius·√((4k + 2)/taps) (the first at radius·√(½/taps)), a last partial quad
+    of m = taps mod 4 taps' share at radius·√((4k + m/2)/taps)."""
     k = np.arange(4 * -(-taps // 4)) // 4
     mid = np.where(k == taps // 4, 4 * k + 0.5 * (taps % 4), 4 * k + 2.0)
+    mid = np.where(k == 0, 0.5, mid)  # (taps ≥ 8: the first quad is whole)
     return np.asarray(radius, np.float64)[..., None] * np.sqrt(mid / taps)
 
 
@@ -77,16 +78,16 @@ MIN_GATHER = 1.0  # postfx/dof.wgsl: the smallest gather radius (half-res px)
 
 
 def gather_radius(kernel_radius: float, reach) -> np.ndarray:
-    """numpy mirror of postfx/dof.wgsl gather_radius: the gather's disk radius (half-res px) at a
-    pixel whose widest reaching blur radius is ``reach`` — reach + ½ within [min(1, R), R], R the
-    kernel radius max_coc_px/4."""
+    """numpy mirror of postfx/dof.wgsl gather_radius: the gather's disk radius (half-res px) in a
+    frame whose widest blur radius is ``reach`` — reach + ½ within [min(1, R), R], R the kernel
+    radius max_coc_px/4."""
     return np.clip(np.asarray(reach, np.float64) + 0.5, min(MIN_GATHER, kernel_radius), kernel_radius)
 
 
 def spread_coverage(taps: int, radius: float, h) -> np.ndarray:
     """numpy mirror of postfx/dof.wgsl spread_coverage: the near-field coverage fs_gather gives a
     pixel inside a uniform near field of blur radius ``h`` (half-resolution pixels) gathered over a
-    disk of ``radius`` (gather_radius of the pixel's reach) — the taps'
+    disk of ``radius`` (gather_radius of the frame's reach) — the taps'
     Σ clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps plus the centre's min(¼/max(h², ¼), 1). The
     downsample divides a near block's spread coverage by it, so a uniform near field covers its
     pixels exactly at every blur and a near object spreads the light it has."""
@@ -130,8 +131,8 @@ class DepthOfFieldPass(PostFXPass):
         # the half grid rounds up: half pixel i is the block of pixels 2i, 2i + 1 (the last one partial
         # at an odd size), which the composite samples at frag/2 half pixels
         half = [Target.of(n, 0.5, ceil=True) for n in ("dof.half", "dof.far", "dof.near", "dof.behind")]
-        # 8×8 half-res pixels a tile: ⌈⌈w/2⌉/8⌉ = ⌈w/16⌉
-        tiles = [Target.of(n, 1.0 / 16.0, ceil=True) for n in ("dof.tiles", "dof.reach")]
+        # 16 × 16 pixels a tile (⌈w/16⌉ across), then the frame's widest in one texel (scale 0: 1 × 1)
+        tiles = [Target.of("dof.tiles", 1.0 / 16.0, ceil=True), Target.of("dof.reach", 0.0)]
         return (Target.of("dof.coc"), *half, *tiles, Target.of(self.output))
 
     def params(self, size) -> np.ndarray:
@@ -191,8 +192,8 @@ class DepthOfFieldPass(PostFXPass):
         self.draw_fullscreen(ctx, encoder, "dof coc", pipe,
                              [self.bind_group(ctx, coc_bgl, [ctx.view(depth), ubuf])], [ctx.view("dof.coc")])
 
-        # the gather's radius per pixel: the widest blur of each tile, then of the tiles around it
-        # (the downsample's coverage and the gather both read it)
+        # the gather's radius: the widest blur of each tile, then of the frame (the downsample's
+        # coverage and the gather both read it)
         for entry, bindings, src, dst in (("fs_tile_max", [1, 5], "dof.coc", "dof.tiles"),
                                           ("fs_reach", [0, 5], "dof.tiles", "dof.reach")):
             tile_bgl = self.layout(ctx, f"dof-{entry[3:]}", stage_entries(["float", "uniform"], bindings))

@@ -22,9 +22,10 @@
 // as phase 2 adds geometry — so the image is exactly that of drawing everything.
 //
 // Indirect records (5 u32: index count, instance count, first index, base vertex, first
-// instance): record 2r is run r's phase 1, 2r + 1 its phase 2; the CPU writes them each frame
-// with instance count 0 and first instance = the run's first slot (phase 1) or n + first slot
-// (phase 2), which index `remap` (2n entries) in the vertex shader.
+// instance), phase-major: record r is run r's phase 1, R + r its phase 2 (R runs), so the runs
+// of one pipeline and texture set are one multi-draw per phase (common.draw_meshes); the CPU
+// writes them each frame with instance count 0 and first instance = the run's first slot (phase
+// 1) or n + first slot (phase 2), which index `remap` (2n entries) in the vertex shader.
 
 #include "lib/view.wgsl"
 
@@ -45,7 +46,7 @@ struct OcclusionParams {
 @group(0) @binding(8) var<storage, read> pyramid: array<f32>;
 
 fn append(slot: u32, run: u32, phase: u32) {
-    let rec = (2u * run + phase) * 5u;
+    let rec = (phase * params.counts.y + run) * 5u;  // phase-major (see the header)
     let i = atomicAdd(&args[rec + 1u], 1u);
     remap[phase * params.counts.x + runs[run].x + i] = slot;
 }

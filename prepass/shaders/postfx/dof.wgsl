@@ -6,15 +6,13 @@
 //                  pixel's light its blur spreads; else, if any is in the far field, its largest
 //                  CoC and the colour of its far pixels; else in focus), into dof.half (rgba32float:
 //                  rgb, a = CoC; a near block's a also carries its spread coverage: near_encode)
-//   fs_tile_max    dof.coc → dof.tiles: the largest blur radius (|CoC|/4 half-res px, near or far)
-//                  of each TILE × TILE block of half-res pixels (before the downsample, which
-//                  reads the reach for its coverage)
-//   fs_reach       dof.tiles → dof.reach: the largest over the tiles around that a sample of the
-//                  widest blur could reach from (⌈(R + 1)/TILE⌉ tiles each way): no blur that can
-//                  reach a pixel is wider than its tile's reach
+//   fs_tile_max    dof.coc → dof.tiles: the widest blur radius (|CoC|/4 half-res px, near or far)
+//                  of each 16 × 16-pixel tile
+//   fs_reach       dof.tiles → dof.reach (one texel): the widest of the frame
 //   fs_gather      half resolution, scatter-as-gather over a golden-angle disk of `taps` samples
-//                  whose radius is the pixel's reach + ½ (gather_radius: at most the kernel radius R
-//                  = max_coc_px/4, so a small blur gets every tap, not the few innermost of R's):
+//                  whose radius is the frame's reach + ½ (gather_radius: at most the kernel radius
+//                  R = max_coc_px/4, so a frame of small blurs gets every tap, not the few
+//                  innermost of R's):
 //                  a sample contributes where its own blur disk (radius |CoC|/4 half-res px)
 //                  reaches this pixel, weighted 1/radius² (its energy spread over its disk).
 //                  Far and near fields are gathered apart and samples within ±0.5 px of focus join
@@ -47,15 +45,19 @@ const MIN_GATHER: f32 = 1.0;  // the smallest gather radius (half-res px): the f
 @group(0) @binding(4) var s_linear: sampler;
 @group(0) @binding(5) var<uniform> u_dof: DofParams;
 @group(0) @binding(6) var t_behind: texture_2d<f32>;  // composite: dof.behind
-@group(0) @binding(7) var t_reach: texture_2d<f32>;   // downsample, gather: dof.reach
+@group(0) @binding(7) var t_reach: texture_2d<f32>;   // downsample, gather: dof.reach (1 × 1)
 
-// The gather's disk radius (half-res px) at a pixel whose reach — the widest blur radius of a
-// sample that may land on it — is `reach`: every weight of fs_gather is 0 past reach + ½
-// (clamp(h − r + ½, 0, 1)), so the taps go no further; at most the kernel radius R (max_coc_px/4),
-// at least MIN_GATHER. Before (a disk of R whatever the blur), a blur of a few pixels met only
-// the disk's innermost taps: a near edge's 10–90 % ramp was 4 px for every CoC from 1.6 to 6.5 px
-// (f/16 to f/4) and 8 px from 9 to 13. The downsample's coverage table takes the radius of a
-// uniform field of its own blur, gather_radius(h): exact where the field is uniform.
+// The gather's disk radius (half-res px) in a frame whose widest blur radius is `reach`: every
+// weight of fs_gather is 0 past reach + ½ (clamp(h − r + ½, 0, 1)), so the taps go no further; at
+// most the kernel radius R (max_coc_px/4), at least MIN_GATHER. Before (a disk of R whatever the
+// blur), a blur of a few pixels met only the disk's innermost taps: a near edge's 10–90 % ramp was
+// 4.7–4.8 px for every CoC from 3.3 to 6.5 px (f/8 to f/4) and 8 px from 9 to 13. One radius for
+// the whole frame: the downsample divides a near block's coverage by the one the gather gives a
+// uniform field over the same disk — exact. (Tried: a radius per 16-px tile, the widest blur
+// within reach of it — denser for a small blur far from a wide one, but the coverage, taken at
+// the block's tile, was wrong for the pixels of a tile with another radius: a thin bar beside the
+// edge of a wide black near blur gained 31–85 % of its light and showed a seam at the tile
+// border, found in review.)
 fn gather_radius(reach: f32) -> f32 {
     return clamp(reach + 0.5, min(MIN_GATHER, u_dof.zone.w), u_dof.zone.w);
 }
@@ -89,9 +91,11 @@ fn near_spread(coc_px: f32) -> f32 {
 }
 
 // The gather's taps come in crosses: tap i in quad k = ⌊i/4⌋ at angle k·golden angle + (i mod 4)·90°,
-// radius R·√((4k + 2)/taps) (the middle of the quad's share of the disk's area); a count that is
-// not a multiple of 4 ends with a quad of part weight (its m = taps mod 4 taps' share, at the middle
-// of it, √((4k + m/2)/taps)). Rotating a rounded offset by 90° rotates its texel, so every blur —
+// radius R·√((4k + 2)/taps) (the middle of the quad's share of the disk's area) — the first quad
+// nearer, at R·√(½/taps) (where the old pattern's first pair was: a pixel out at the default
+// radius, so a small blur in a frame of wide ones keeps taps that reach it) — and a count that is
+// not a multiple of 4 ends with a quad of part weight at the middle of its share (the m = taps mod 4
+// taps': √((4k + m/2)/taps)). Rotating a rounded offset by 90° rotates its texel, so every blur —
 // however few taps reach it, however small the disk — is as wide along y as along x and stays
 // centred. (Before: point-symmetric pairs, the first taken as a cross. Round while a blur of a few
 // pixels met only the first pair of a disk of max_coc_px/4, they were 0.05–0.12 px wider one way
@@ -103,7 +107,7 @@ fn tap_radius(i: u32, taps: u32, radius: f32) -> f32 {
     let k = i / 4u;
     let m = taps % 4u;
     let mid = select(f32(4u * k) + 2.0, f32(4u * k) + 0.5 * f32(m), k == taps / 4u);
-    return radius * sqrt(mid / f32(taps));
+    return radius * sqrt(select(mid, 0.5, k == 0u && taps >= 4u) / f32(taps));
 }
 
 // tap i's angle: quad k = ⌊i/4⌋ at k·golden angle and its three quarter turns
@@ -179,7 +183,7 @@ fn fs_downsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
         n += w;
     }
     // an in-focus block's CoC joins no field: kept above −IN_FOCUS so only near blocks reach it
-    let radius = gather_radius(textureLoad(t_reach, vec2i(frag.xy) / TILE, 0).r);  // the gather's here
+    let radius = gather_radius(textureLoad(t_reach, vec2i(0), 0).r);  // the gather's
     // (once a block, not once a tap; at the CoC the gather decodes, in 1/16 px: a tap's weight
     // changes by the CoC's change/4, and at the unrounded CoC a blur of −1.02 px that two taps
     // just reached lost 3.3 % of its spread light)
@@ -206,15 +210,12 @@ fn fs_tile_max(@builtin(position) frag: vec4f) -> @location(0) vec4f {
 
 @fragment
 fn fs_reach(@builtin(position) frag: vec4f) -> @location(0) vec4f {
-    // a tap lands within R + ½ of its pixel (rounded to a texel), so the tiles within R + 1 of this
-    // one's hold every sample that any of its pixels can meet
-    let k = i32(ceil((u_dof.zone.w + 1.0) / f32(TILE)));
-    let last = vec2i(textureDimensions(t_a)) - 1;
-    let t = vec2i(frag.xy);
+    // one texel: the widest over every tile (80 × 45 of them at 1280×720)
+    let n = vec2i(textureDimensions(t_a));
     var m = 0.0;
-    for (var y = -k; y <= k; y++) {
-        for (var x = -k; x <= k; x++) {
-            m = max(m, textureLoad(t_a, clamp(t + vec2i(x, y), vec2i(0), last), 0).r);
+    for (var y = 0; y < n.y; y++) {
+        for (var x = 0; x < n.x; x++) {
+            m = max(m, textureLoad(t_a, vec2i(x, y), 0).r);
         }
     }
     return vec4f(m, 0.0, 0.0, 1.0);
@@ -231,7 +232,7 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
     let p = vec2i(frag.xy);
     let last = vec2i(textureDimensions(t_a)) - 1;
     let taps = u32(u_dof.zone.z);
-    let radius = gather_radius(textureLoad(t_reach, p / TILE, 0).r);
+    let radius = gather_radius(textureLoad(t_reach, vec2i(0), 0).r);
     let tap_area = radius * radius / f32(taps);  // a tap's share of the disk's area, / π (half-res px²)
     var far_sum = vec3f(0.0);
     var far_w = 0.0;
