@@ -144,6 +144,41 @@ def test_occlusion_culling_changes_nothing_but_the_work(gpu, name, msaa):
     assert max(culled[1:3]) > 0.15  # the dense box hides much of itself (measured 0.36 at 192×108)
 
 
+@pytest.mark.parametrize("name, geo", [("lightprepass", "geometry"), ("deferred", "gbuffer")])
+def test_occlusion_draws_runs_of_one_pipeline_in_one_multi_draw(gpu, name, geo, monkeypatch):
+    """With the culler's records (phase-major: a phase's runs are consecutive) a span of runs with
+    one pipeline and texture set is one multi_draw_indexed_indirect per phase where the device has
+    it (GPU.multi_draw, probed): 60 distinct meshes draw in a few calls instead of one per mesh and
+    phase, and the frames equal those of one indirect draw per record and of no culling at all."""
+    from prepass.passes.occlusion import supported
+    from prepass.scene.materials import Texture
+
+    if not supported(gpu):
+        pytest.skip(f"the adapter lacks indirect-first-instance: {gpu.describe()}")
+    if not gpu.multi_draw:
+        pytest.skip(f"the device has no multi-draw: {gpu.describe()}")
+    scene = dense_cubes(400)
+    rng = np.random.default_rng(2)
+    tex = Texture(np.array([[[250, 30, 30, 255], [30, 250, 30, 255]]], np.uint8), mipmaps=False)
+    for i in range(60):  # 60 meshes, two texture sets
+        mat = Material(albedo=(0.3, 0.6, 0.8)) if i % 3 else Material(albedo=(1, 1, 1), base_color_texture=tex)
+        scene.add(box(tuple(rng.uniform(0.1, 0.4, 3))), mat, position=tuple(rng.uniform(-3, 3, 3)))
+    images = {}
+    for multi in (True, False, None):
+        r = create_renderer(name, gpu)
+        r.update(geo, occlusion=multi is not None, occlusion_min_objects=0)
+        monkeypatch.setattr(gpu, "_multi_draw", bool(multi))
+        for _ in range(2):  # the second frame's phase 1 holds last frame's visible objects
+            res = r.render(scene, (160, 90), ("hdr", "depth"))
+        images[multi] = (res["hdr"], res["depth"], res.stats["draw_calls"], res.stats["occlusion"])
+    monkeypatch.setattr(gpu, "_multi_draw", True)
+    assert images[True][3] and images[False][3] and not images[None][3]
+    for k in (0, 1):
+        assert np.array_equal(images[True][k], images[False][k])
+        assert np.array_equal(images[True][k], images[None][k])
+    assert images[True][2] + 100 < images[False][2]  # ≥ 60 meshes × 2 phases drawn one by one
+
+
 def test_occlusion_grids_in_rows_change_nothing(gpu):
     """The per-slot occlusion dispatches lay their workgroups out in rows of the device's
     per-dimension limit (65535 workgroups of 64 slots: 4.2 million visible objects in one row):
