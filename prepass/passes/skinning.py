@@ -230,10 +230,16 @@ class SkinningPass(RenderPass):
     def __init__(self, **options):
         super().__init__(**options)
         self.active = False  # the scene has skinned meshes (set by prepare)
+        self._seen, self._deformed = None, False  # (mesh list, its version, mesh_edits()) → any deformed
 
     def prepare(self, scene, data) -> bool:
         """Whether this frame's scene has skinned or morphed meshes (``active``); changes no targets."""
-        self.active = any(m.deformed for m in scene.meshes)
+        from ..scene.mesh import mesh_edits
+
+        state = (id(scene.meshes), getattr(scene, "mesh_list_version", None), mesh_edits())
+        if state != self._seen:  # (a look at every mesh only when a mesh or the list changed)
+            self._seen, self._deformed = state, any(m.deformed for m in scene.meshes)
+        self.active = self._deformed
         return False
 
     def execute(self, ctx, encoder) -> None:

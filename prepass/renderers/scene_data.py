@@ -34,7 +34,7 @@ from ..frame.uniforms import (F32_MAX, INSTANCE_ROW_FLOATS, LIGHT_FLOATS, lights
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
 from ..scene.lights import COLUMNS as LIGHT_COLUMNS
 from ..scene.lights import SHADOW_KINDS, column_shape
-from ..scene.mesh import VERTEX_FLOATS
+from ..scene.mesh import VERTEX_FLOATS, mesh_edits
 from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
 from ..scene.skin import posed_boxes
 from ..scene.spatial import SpatialGraph, frustum_planes, stretch_bound
@@ -203,6 +203,8 @@ class SceneData:
         self.binding_limit = min(int(dev.limits["max-storage-buffer-binding-size"]), int(dev.limits["max-buffer-size"]))
         self.lights = {k: DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"lights-{k}") for k in LIGHT_KINDS}
         self._mesh_key = None
+        self._mesh_state = None  # (id of the mesh list, its version, mesh_edits()) at the last check
+        self._mesh_tuples = (None, [])  # (that state, _ShadowFrame's per-mesh tuples)
         self._mesh_versions = []
         self._mesh_shapes = []
         self._coloured = np.zeros(0, bool)
@@ -269,7 +271,7 @@ class SceneData:
         self._shadows = None
 
     # -- static data ---------------------------------------------------------------
-    def _upload_meshes(self, meshes) -> list:
+    def _upload_meshes(self, meshes, scene_list_version: int = 0) -> list:
         """Upload the scene's meshes (all of them when the set of meshes changed); returns the
         indices of the meshes whose vertices or pose changed since the last upload
         (Mesh.set_vertices, Mesh.set_pose, Mesh.set_morph_weights): rigid ones written again in place,
@@ -277,6 +279,11 @@ class SceneData:
         (passes/skinning.py: deformed vertex i is vertex i)."""
         import wgpu
 
+        # nothing made or changed since the last frame, the same list unchanged: nothing to look at
+        # (10,000 distinct meshes: ~6 ms of per-mesh Python a frame otherwise)
+        state = (id(meshes), scene_list_version, mesh_edits())
+        if self._mesh_key is not None and state == self._mesh_state:
+            return []
         key = tuple((id(m), id(m.skin), id(m.morph)) for m in meshes)
         versions = [m.version for m in meshes]
         shapes = [m.shape_version for m in meshes]
@@ -296,6 +303,7 @@ class SceneData:
                         self.vertex_buffer, int(self.mesh_ranges[i, 2]) * VERTEX_FLOATS * 4, meshes[i].interleaved())
                 self._coloured[i] = meshes[i].colors is not None  # colours may have come with it
             self._mesh_versions, self._mesh_shapes = versions, shapes
+            self._mesh_state = state  # (only once checked: a refused mesh is looked at again)
             return changed
         self._mesh_versions, self._mesh_shapes = versions, shapes
         for m in meshes:
@@ -339,6 +347,7 @@ class SceneData:
 
                 self.skins = SkinBuffers(self.gpu)
             self.skins.upload(meshes, skinned)
+        self._mesh_state = state
         return []  # all new
 
     @staticmethod
@@ -383,7 +392,7 @@ class SceneData:
         packed = self._pack_lights(scene.lights, view, exposure)
         scene.check_materials()  # (likewise: the documented views are written in place)
         self._started = True
-        reshaped_meshes = self._upload_meshes(scene.meshes)
+        reshaped_meshes = self._upload_meshes(scene.meshes, scene.mesh_list_version)
         self.view_matrix, self.proj_matrix = view, proj
         # a cut — another scene, camera object or frame size — has no previous frame: no motion
         # (a camera-model switch is a cut too: a new lens and sensor, not a zoom during the shutter);
@@ -442,8 +451,10 @@ class SceneData:
         # objects of blended materials leave the opaque passes for the transparent pass
         blend_sets = scene.alpha_sets("blend")
         self.blended = blend_sets[scene.texset_ids] if blend_sets.any() else None  # per object, or None
+        if self._mesh_tuples[0] != self._mesh_state:  # (the tuples of the state just checked)
+            self._mesh_tuples = (self._mesh_state, [(m, m.skin, m.morph, m.version) for m in scene.meshes])
         self._shadow_frame = _ShadowFrame(
-            world, scene.object_uids, scene.mesh_ids, [(m, m.skin, m.morph, m.version) for m in scene.meshes],
+            world, scene.object_uids, scene.mesh_ids, self._mesh_tuples[1],
             scene.texset_ids, list(scene.texture_sets), [_alpha_token(m) for m in scene.texture_sets],
             self.spatial, self.blended)
         blended_visible = np.zeros(0, np.int64)
@@ -478,7 +489,8 @@ class SceneData:
         self.order = order
         self.instance_count = len(order)
         # (texture set, mesh, first, count, mirrored)
-        self.draw_list = [(int(p) >> 1, int(m), int(f), int(c), int(p) & 1) for p, m, f, c in draws]
+        d = np.asarray(draws, np.int64).reshape(-1, 4)
+        self.draw_list = list(map(tuple, np.stack([d[:, 0] >> 1, d[:, 1], d[:, 2], d[:, 3], d[:, 0] & 1], 1).tolist()))
         self.run_index = {r[2]: i for i, r in enumerate(self.draw_list)}
         self.draw_phases = None
         # the blended objects back to front (whatever their mesh), after the opaque slots: runs of

@@ -34,6 +34,16 @@ from .skin import Skin, skin_vertices_np
 VERTEX_FLOATS = 18
 VERTEX_STRIDE = VERTEX_FLOATS * 4
 
+_EDITS = [0]  # meshes made, and attribute assignments to made meshes (every version bump is one)
+
+
+def mesh_edits() -> int:
+    """A count that changes whenever any Mesh is made or changed (set_vertices, set_pose,
+    set_morph_weights, any attribute assigned): while it stands still — and a scene's mesh list
+    too (Scene.mesh_list_version) — no mesh of it needs a look (renderers/scene_data.py skips its
+    per-mesh checks)."""
+    return _EDITS[0]
+
 
 @dataclass(eq=False)
 class Mesh:
@@ -59,11 +69,13 @@ class Mesh:
         with np.errstate(over="ignore"):  # beyond float32: inf, which validate_finite names
             self._setup()
         object.__setattr__(self, "_ready", True)
+        _EDITS[0] += 1
 
     def __setattr__(self, name, value):
         # after construction (the module docstring): vertices through set_vertices, colours counted
         # as a change, UVs and indices fixed
         if getattr(self, "_ready", False):
+            _EDITS[0] += 1  # (also for a refused assignment: a count of looks, not of changes)
             if name in ("positions", "normals", "tangents"):
                 self.set_vertices(**{name: value})
                 return

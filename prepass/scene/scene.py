@@ -89,6 +89,9 @@ class Scene:
         self.lights = LightSet()
         self.meshes: list[Mesh] = []
         self._mesh_index: dict[int, int] = {}
+        #: bumped whenever the mesh list changes (a mesh added, the unused ones dropped): with
+        #: scene.mesh.mesh_edits() it tells the renderer's per-frame mesh checks that nothing moved
+        self.mesh_list_version = 0
         self.mesh_ids = np.zeros(0, np.int32)
         self.tree = SceneTree()
         self.tree.removal_guard = _removal_guard(weakref.ref(self))
@@ -492,6 +495,7 @@ class Scene:
         if key not in self._mesh_index:
             self._mesh_index[key] = len(self.meshes)
             self.meshes.append(mesh)
+            self.mesh_list_version += 1
         return self._mesh_index[key]
 
     def add(self, mesh: Mesh, material: Material | None = None, position=None, rotation_deg=None,
@@ -714,6 +718,7 @@ class Scene:
             self.mesh_ids = (np.cumsum(used) - 1)[self.mesh_ids].astype(np.int32)
             self.meshes = [m for m, u in zip(self.meshes, used) if u]
             self._mesh_index = {id(m): i for i, m in enumerate(self.meshes)}
+            self.mesh_list_version += 1
         used = np.zeros(len(self.texture_sets), bool)
         used[0] = True  # the untextured set
         used[self.texset_ids] = True

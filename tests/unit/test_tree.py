@@ -1000,3 +1000,52 @@ def test_a_refused_mesh_leaves_the_tree_as_it_was():
             call()
         assert s.tree.count == count and s.object_count == 1 and s.objects_version == version
     assert len(s.meshes) == 1
+
+
+def test_mesh_edits_and_the_scenes_mesh_list_version_move_with_every_change():
+    """The renderer skips its per-mesh checks while mesh_edits() and the scene's
+    mesh_list_version stand still (renderers/scene_data.py, passes/skinning.py), so both must move
+    with every change it would have seen: a mesh made, set_vertices, set_pose, set_morph_weights,
+    a colours or positions assignment, a skin assigned; a new mesh in the scene (not a shared one),
+    unused meshes dropped."""
+    from prepass import Material, Scene
+    from prepass.geometry import box
+    from prepass.scene.mesh import Mesh, mesh_edits
+    from prepass.scene.morph import Morph
+    from prepass.scene.skin import Skin
+
+    def moves(f):
+        before = mesh_edits()
+        f()
+        return mesh_edits() != before
+
+    base = box((1, 1, 1))
+    v = len(base.positions)
+    mesh = Mesh(base.positions, base.normals, base.uvs, base.tangents, base.indices,
+                skin=Skin(np.zeros((v, 4), np.uint16), np.tile([1, 0, 0, 0], (v, 1)).astype(np.float32), 1),
+                morph=Morph(np.zeros((1, v, 3), np.float32)))
+    assert moves(lambda: box((1, 2, 3)))
+    assert moves(lambda: mesh.set_vertices(positions=base.positions * 2))
+    moved = np.eye(4)[None].copy()
+    moved[0, :3, 3] = (1, 2, 3)
+    assert moves(lambda: mesh.set_pose(moved))
+    version = mesh.version
+    assert not moves(lambda: mesh.set_pose(moved)) and mesh.version == version  # (the same pose: no change)
+    assert moves(lambda: mesh.set_morph_weights([0.5]))
+    assert moves(lambda: setattr(mesh, "colors", np.ones((v, 4), np.float32)))
+    assert moves(lambda: setattr(mesh, "positions", base.positions))
+    plain = box((1, 1, 1))
+    assert moves(lambda: setattr(plain, "skin", None))
+    assert not moves(lambda: plain.bounds())
+    s = Scene()
+    versions = [s.mesh_list_version]
+    s.add(plain, Material())
+    versions.append(s.mesh_list_version)
+    s.add(plain, Material())  # shared: the same list
+    versions.append(s.mesh_list_version)
+    s.add(box((2, 2, 2)), Material())
+    versions.append(s.mesh_list_version)
+    assert versions[1] > versions[0] and versions[2] == versions[1] and versions[3] > versions[2]
+    assert len(s.meshes) == 2
+    s.remove([s.object_count - 1])  # the box's only object: its mesh leaves the list
+    assert len(s.meshes) == 1 and s.mesh_list_version > versions[3]
