@@ -732,6 +732,23 @@ def test_a_near_object_keeps_its_light_where_a_tap_starts_to_reach_it(gpu, max_c
     assert sums[0] == pytest.approx(sums[1], rel=0.01)
 
 
+@pytest.mark.parametrize("max_coc", [32.0, 64.0])
+def test_a_thin_near_bar_keeps_its_light_at_the_coc_the_gather_decodes(gpu, max_coc):
+    """The downsample divides a near block's coverage by the gather's at the CoC the gather decodes
+    (1/16 px), not the unrounded one: a tap's weight moves with the CoC, so at the unrounded CoC a
+    7-px bar at −6.3 px kept 0.99× its light at max_coc_px 32 and 1.06× at 64 (found this session);
+    within 0.5 % now."""
+    size = (320, 192)
+    r = fresh(gpu)
+    r.update("dof", max_coc_px=max_coc)
+    sums = []
+    for dof in (True, False):
+        r.update("dof", enabled=dof)
+        sums.append(r.render(_near_bar_scene(0.02, (1.0, 0.5, 0.2), None, 2.85), size,
+                             ("exposed",))["exposed"][..., :3].astype(np.float64).sum())
+    assert sums[0] == pytest.approx(sums[1], rel=0.005)
+
+
 def test_the_spread_coverage_mirror_is_one_for_a_filled_disk():
     """spread_coverage (numpy mirror of the shader's) at a blur that every tap reaches with full
     weight: the taps' share is the disk's area over its own, radius²/h²·(taps within)/taps → 1."""
@@ -739,17 +756,18 @@ def test_the_spread_coverage_mirror_is_one_for_a_filled_disk():
 
     assert spread_coverage(32, 8.0, 0.25) == pytest.approx(1.0)  # the centre alone, a blur under ½ px
     assert spread_coverage(128, 8.0, 8.0) == pytest.approx(1.0, rel=0.1)
-    assert spread_coverage(128, 8.5, 8.0) == pytest.approx(1.0, rel=0.05)  # the disk that gather_radius gives it
+    assert spread_coverage(128, 8.5, 8.0, crosses=True) == pytest.approx(1.0, rel=0.05)  # adaptive_radius's disk
 
 
 def test_the_taps_come_in_crosses_that_fill_the_disk():
-    """tap_radii / tap_parts (numpy mirrors of the shader's): every quad of samples shares a radius;
+    """tap_radii / tap_parts with crosses (adaptive_radius; numpy mirrors of the shader's): every
+    quad of samples shares a radius;
     the parts sum to the tap count, and the quads' radii are the middles of equal shares of the
     disk's area (the last partial quad's of its own share)."""
     from prepass.passes.postfx.dof import tap_parts, tap_radii
 
     for taps in (8, 9, 10, 11, 32, 33, 128):
-        r, part = tap_radii(taps, 4.0), tap_parts(taps)
+        r, part = tap_radii(taps, 4.0, crosses=True), tap_parts(taps, crosses=True)
         assert len(r) == len(part) == 4 * -(-taps // 4)
         assert part.sum() == pytest.approx(taps)
         assert np.all(r.reshape(-1, 4) == r.reshape(-1, 4)[:, :1])
@@ -810,13 +828,14 @@ def _disk_edge_ramp(coc: float) -> float:
 
 
 def test_a_near_edge_blurs_more_at_every_wider_aperture(gpu):
-    """A near edge's blur follows its CoC at every f-number: its 10–90 % ramp grows with every stop
-    from f/16 to f/1.4 and stays within 2.5 px of a disk blur of that CoC (the half-resolution
-    blocks add up to ~2 px at the smallest CoCs). The gather's disk shrinks to the widest blur that
-    can reach a pixel (dof.reach); over a disk of max_coc_px/4 a small blur met only its innermost
-    taps — the ramp was 4.7–4.8 px for every CoC from −3.3 to −6.5 px (f/8 to f/4) and 8.0–8.1 px
-    at −9.3 and −13.1 px (f/2.8, f/2: 0.9 px under the disk's)."""
+    """With adaptive_radius a near edge's blur follows its CoC at every f-number: its 10–90 % ramp
+    grows with every stop from f/16 to f/1.4 and stays within 2.5 px of a disk blur of that CoC (the
+    half-resolution blocks add up to ~2 px at the smallest CoCs). The gather's disk is then the
+    frame's widest blur (dof.reach); over a disk of max_coc_px/4 (the default) a small blur meets
+    only its innermost taps — the ramp is 4.7–4.8 px for every CoC from −3.3 to −6.5 px (f/8 to f/4)
+    and 8.0–8.1 px at −9.3 and −13.1 px (f/2.8, f/2: 0.9 px under the disk's)."""
     r = fresh(gpu)
+    r.update("dof", adaptive_radius=True)
     r.update("bloom", enabled=False)
     r.update("tonemap", vignette=0.0)
     w, h = 320, 192
@@ -833,13 +852,15 @@ def test_a_near_edge_blurs_more_at_every_wider_aperture(gpu):
         assert _disk_edge_ramp(coc) - 0.5 < ramp < _disk_edge_ramp(coc) + 2.5, (ramp, coc)
 
 
-def test_the_gather_disk_holds_the_frames_widest_blur(lpp):
-    """dof.reach, one texel, is the frame's widest blur radius (half-res px): the numpy maximum of
-    |CoC|/4 over the 16 × 16-pixel tiles of dof.tiles (0 within ½ px of focus), so the gather's
-    disk (reach + ½) holds every tap whose weight is not 0."""
+def test_the_gather_disk_holds_the_frames_widest_blur(gpu):
+    """With adaptive_radius, dof.reach, one texel, is the frame's widest blur radius (half-res px):
+    the numpy maximum of |CoC|/4 over the 16 × 16-pixel tiles of dof.tiles (0 within ½ px of focus),
+    so the gather's disk (reach + ½) holds every tap whose weight is not 0."""
+    r = fresh(gpu)
+    r.update("dof", adaptive_radius=True)
     s = _near_bar_scene(0.3, (1.0, 0.5, 0.2), (0.3, 0.3, 0.3))  # a near bar (−18.7 px) before a wall in focus
     w, h = 200, 120
-    _, raw = lpp.run_frame(s, (w, h), ("dof.coc", "dof.tiles", "dof.reach"))
+    _, raw = r.run_frame(s, (w, h), ("dof.coc", "dof.tiles", "dof.reach"))
     coc = np.abs(raw["dof.coc"].astype(np.float64))
     tiles_y, tiles_x = -(-h // 16), -(-w // 16)
     pad = np.zeros((tiles_y * 16, tiles_x * 16))
@@ -853,15 +874,17 @@ def test_the_gather_disk_holds_the_frames_widest_blur(lpp):
 
 @pytest.mark.parametrize("samples", [8, 32])
 @pytest.mark.parametrize("left", [116, 124, 132, 220])
-def test_a_thin_near_bar_keeps_its_light_beside_a_wide_dark_blur(gpu, samples, left):
+@pytest.mark.parametrize("adaptive", [False, True], ids=["fixed", "adaptive"])
+def test_a_thin_near_bar_keeps_its_light_beside_a_wide_dark_blur(gpu, samples, left, adaptive):
     """A 7-px bright near bar (CoC −18.7 px) beside the edge of a black plane 0.5 m away (CoC −81)
-    at max_coc_px 128 keeps its light within 1 %: one gather disk for the frame, so the downsample's
-    coverage is the gather's. (Found in review of a disk per 16-px tile, the widest blur within
-    reach of it: the bar's coverage was taken for its own tile's disk, the pixels of the next tile
-    gathered it over another, and it gained 31–85 % of its light, with a seam at the tile border.)"""
+    at max_coc_px 128 keeps its light within 1 %: one gather disk for the frame (max_coc_px/4, or
+    with adaptive_radius the frame's widest blur), so the downsample's coverage is the gather's.
+    (Found in review of a disk per 16-px tile, the widest blur within reach of it: the bar's
+    coverage was taken for its own tile's disk, the pixels of the next tile gathered it over
+    another, and it gained 31–85 % of its light, with a seam at the tile border.)"""
     size = (320, 192)
     r = fresh(gpu)
-    r.update("dof", max_coc_px=128.0, samples=samples)
+    r.update("dof", max_coc_px=128.0, samples=samples, adaptive_radius=adaptive)
     px_bar = 96 / (2 * 12 / 85)  # pixels per metre at 2 m (85 mm, 24 mm frame height, 192 px)
     px_occ = 96 / (0.5 * 12 / 85)
 
@@ -881,6 +904,32 @@ def test_a_thin_near_bar_keeps_its_light_beside_a_wide_dark_blur(gpu, samples, l
         return r.render(s, size, ("exposed",))["exposed"][..., :3].astype(np.float64).sum()
 
     assert total(scene(True), True) == pytest.approx(total(scene(False), False), rel=0.01)
+
+
+@pytest.mark.parametrize("adaptive", [False, True], ids=["fixed", "adaptive"])
+def test_a_wide_blur_entering_the_frame_changes_nothing_far_from_it(gpu, adaptive):
+    """A black near plane (CoC −81 px at max_coc_px 128) sliding in at the frame's left edge leaves
+    a static bar on the right exactly as it was with the default fixed disk; with adaptive_radius
+    the frame's disk grows with it, and the bar's blur changes (the documented limit: for stills)."""
+    r = fresh(gpu)
+    r.update("dof", max_coc_px=128.0, adaptive_radius=adaptive)
+    r.update("bloom", enabled=False)
+    r.update("tonemap", vignette=0.0)
+    px_occ = 96 / (0.5 * 12 / 85)  # pixels per metre at 0.5 m (85 mm, 24 mm frame height, 192 px)
+    frames = []
+    for edge in (-200, -156):  # the plane's right edge in px from the centre: outside, then 4 px in
+        s = _near_bar_scene(0.0, (0, 0, 0), (0.3, 0.3, 0.3))  # the wall in focus
+        s.add(plane((0.02, 0.4)), Material(albedo=(0, 0, 0), emissive=(1.0, 0.5, 0.2), **MATTE),
+              rotation_deg=(90, 0, 0), position=(0.25, 0, -2))  # a 7-px bar at −18.7 px, at x ≈ 245
+        s.add(plane((2.0, 2.0)), Material(albedo=(0, 0, 0), emissive=(0, 0, 0), **MATTE),
+              rotation_deg=(90, 0, 0), position=(edge / px_occ - 1.0, 0, -0.5))
+        frames.append(r.render(s, (320, 192), ("exposed",))["exposed"][:, 200:, :3].astype(np.float64))
+    assert frames[0].max() > 0.1  # (the bar is in the region)
+    change = np.abs(frames[1] - frames[0]).max() / frames[0].max()
+    if adaptive:
+        assert change > 0.02  # (a review measured 19–65 % on a 1-px bar's peak)
+    else:
+        assert change == 0.0
 
 
 def test_blur_grows_as_the_f_number_falls(lpp):

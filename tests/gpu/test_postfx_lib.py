@@ -212,7 +212,7 @@ def test_coc_physical_and_simple(gpu):
     want = np.where(depth > 0, np.clip(rate * outside, -1, 1) * max_px, max_px)
     assert np.abs(got - want).max() < 2e-4
 
-    params = "DofParams(vec4f(0.1, 5.0, 27.777779, 50.0), vec4f(30.0, 40.0, b.x, 0.4), vec4f(3.0, 6.0, 32.0, 10.0))"
+    params = "DofParams(vec4f(0.1, 5.0, 27.777779, 50.0), vec4f(30.0, 40.0, b.x, 0.4), vec4f(3.0, 6.0, 32.0, 10.0), vec4f(0.0))"
     for model in (0.0, 1.0):
         m = np.full((n, 1), model, np.float32)
         both = run(gpu, POSTFX, f"vec4f(dof_coc(a.x, {params}), 0.0, 0.0, 0.0)", a=depth, b=m)[:, 0]

@@ -41,6 +41,11 @@ class DepthOfFieldOptions:
     rate: float = 0.5  # simple model R in 1/m (fraction of max_coc_px per metre out of the focus zone), [0, 100]
     focus_near: float | None = None  # simple model: the zone in focus (m); None: the camera's focus distance
     focus_far: float | None = None
+    #: the gather's disk is the frame's widest blur (+½ half-res px) instead of max_coc_px/4: a small
+    #: blur gets every tap, not the innermost few (a near edge's ramp follows the CoC at every stop),
+    #: exact in energy; for stills — the disk follows the frame's content, so in an animation a wide
+    #: blur entering the frame changes how small blurs elsewhere look (docs/postfx-dof.md)
+    adaptive_radius: bool = False
 
     def validate(self):
         check_enabled(self.enabled, "dof")
@@ -53,23 +58,30 @@ class DepthOfFieldOptions:
         check_range("dof rate", self.rate, 0.0, 100.0)
         check_range("dof focus_near", self.focus_near, 0.0, 1e5, allow_none=True)
         check_range("dof focus_far", self.focus_far, 0.0, 1e5, allow_none=True)
+        if not isinstance(self.adaptive_radius, (bool, np.bool_)):
+            raise ParameterError(f"dof adaptive_radius must be true or false, got {self.adaptive_radius!r}")
         if self.focus_near is not None and self.focus_far is not None and self.focus_near > self.focus_far:
             raise ParameterError(f"dof focus_near {self.focus_near:g} must not exceed focus_far {self.focus_far:g}")
 
 
-def tap_radii(taps: int, radius: float) -> np.ndarray:
-    """numpy mirror of postfx/dof.wgsl tap_radius over its tap_samples: the gather's taps in
-    crosses, quad k at radius·√((4k + 2)/taps) (the first at radius·√(½/taps)), a last partial quad
+def tap_radii(taps: int, radius: float, crosses: bool = False) -> np.ndarray:
+    """numpy mirror of postfx/dof.wgsl's tap radii (whole taps, weights tap_parts): the pairs
+    (default), pair k at radius·√((2k + ½)/taps); or the crosses (adaptive_radius) over their
+    samples, quad k at radius·√((4k + 2)/taps) (the first at radius·√(½/taps)), a last partial quad
     of m = taps mod 4 taps' share at radius·√((4k + m/2)/taps)."""
+    if not crosses:
+        return np.asarray(radius, np.float64)[..., None] * np.sqrt((2 * (np.arange(taps) // 2) + 0.5) / taps)
     k = np.arange(4 * -(-taps // 4)) // 4
     mid = np.where(k == taps // 4, 4 * k + 0.5 * (taps % 4), 4 * k + 2.0)
     mid = np.where(k == 0, 0.5, mid)  # (taps ≥ 8: the first quad is whole)
     return np.asarray(radius, np.float64)[..., None] * np.sqrt(mid / taps)
 
 
-def tap_parts(taps: int) -> np.ndarray:
-    """numpy mirror of postfx/dof.wgsl tap_part: each sample's weight (the last partial quad's
-    (taps mod 4)/4)."""
+def tap_parts(taps: int, crosses: bool = False) -> np.ndarray:
+    """The weights of tap_radii's taps: 1 each, or in crosses the last partial quad's (taps mod 4)/4
+    (postfx/dof.wgsl gather_tap)."""
+    if not crosses:
+        return np.ones(taps)
     k = np.arange(4 * -(-taps // 4)) // 4
     return np.where(k == taps // 4, (taps % 4) / 4.0, 1.0)
 
@@ -84,18 +96,19 @@ def gather_radius(kernel_radius: float, reach) -> np.ndarray:
     return np.clip(np.asarray(reach, np.float64) + 0.5, min(MIN_GATHER, kernel_radius), kernel_radius)
 
 
-def spread_coverage(taps: int, radius: float, h) -> np.ndarray:
+def spread_coverage(taps: int, radius: float, h, crosses: bool = False) -> np.ndarray:
     """numpy mirror of postfx/dof.wgsl spread_coverage: the near-field coverage fs_gather gives a
     pixel inside a uniform near field of blur radius ``h`` (half-resolution pixels) gathered over a
-    disk of ``radius`` (gather_radius of the frame's reach) — the taps'
-    Σ clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps plus the centre's min(¼/max(h², ¼), 1). The
+    disk of ``radius`` (max_coc_px/4, or with adaptive_radius — ``crosses`` — gather_radius of the
+    frame's reach) — the taps' Σ part·clamp(h − rᵢ + ½, 0, 1)/max(h², ¼) · radius²/taps plus the centre's min(¼/max(h², ¼), 1). The
     downsample divides a near block's spread coverage by it, so a uniform near field covers its
     pixels exactly at every blur and a near object spreads the light it has."""
     h = np.asarray(h, np.float64)
     radius = np.asarray(radius, np.float64)
-    r = tap_radii(taps, radius)
+    r = tap_radii(taps, radius, crosses)
     inv = 1.0 / np.maximum(h * h, 0.25)
-    taps_part = (np.clip(h[..., None] - r + 0.5, 0.0, 1.0) * tap_parts(taps)).sum(axis=-1) * inv * radius * radius / taps
+    taps_part = (np.clip(h[..., None] - r + 0.5, 0.0, 1.0) * tap_parts(taps, crosses)).sum(axis=-1) \
+        * inv * radius * radius / taps
     return taps_part + np.minimum(0.25 * inv, 1.0)
 
 
@@ -136,7 +149,7 @@ class DepthOfFieldPass(PostFXPass):
         return (Target.of("dof.coc"), *half, *tiles, Target.of(self.output))
 
     def params(self, size) -> np.ndarray:
-        """The DofParams uniform of this frame (12 floats)."""
+        """The DofParams uniform of this frame (16 floats)."""
         o, cam = self.effective, self.camera
         phys = physical_camera(cam)
         if o.model == "physical" and phys is None:
@@ -144,7 +157,7 @@ class DepthOfFieldPass(PostFXPass):
                                  "give the scene one or use model='simple'")
         near = float(cam.near) if cam is not None else 0.1
         focus = focus_distance_of(cam)
-        p = np.zeros(12, np.float32)
+        p = np.zeros(16, np.float32)
         if phys is not None:
             f = phys.focal_length_mm
             focus = max(focus, f * 1.001 / 1000.0)
@@ -162,6 +175,7 @@ class DepthOfFieldPass(PostFXPass):
         p[9] = o.focus_far if o.focus_far is not None else max(focus, p[8])
         p[10] = o.samples
         p[11] = o.max_coc_px / 4.0  # kernel radius in half-resolution pixels (the CoC is a diameter)
+        p[12] = 1.0 if o.adaptive_radius else 0.0
         return p
 
     def coc_numpy(self, depth: np.ndarray, size) -> np.ndarray:
@@ -192,10 +206,11 @@ class DepthOfFieldPass(PostFXPass):
         self.draw_fullscreen(ctx, encoder, "dof coc", pipe,
                              [self.bind_group(ctx, coc_bgl, [ctx.view(depth), ubuf])], [ctx.view("dof.coc")])
 
-        # the gather's radius: the widest blur of each tile, then of the frame (the downsample's
-        # coverage and the gather both read it)
+        # adaptive_radius: the gather's radius from the widest blur of each tile, then of the frame
+        # (the downsample's coverage and the gather both read it; without it they read nothing there)
+        o_adaptive = self.effective.adaptive_radius
         for entry, bindings, src, dst in (("fs_tile_max", [1, 5], "dof.coc", "dof.tiles"),
-                                          ("fs_reach", [0, 5], "dof.tiles", "dof.reach")):
+                                          ("fs_reach", [0, 5], "dof.tiles", "dof.reach"))[:2 if o_adaptive else 0]:
             tile_bgl = self.layout(ctx, f"dof-{entry[3:]}", stage_entries(["float", "uniform"], bindings))
             pipe = self.fullscreen(ctx, f"dof-{entry[3:]}", self.shader, [tile_bgl], entry, ["r32float"])
             self.draw_fullscreen(ctx, encoder, f"dof {entry[3:].replace('_', ' ')}", pipe,

@@ -110,6 +110,7 @@ struct DofParams {
     lens: vec4f,  // near (m), focus distance S (m), aperture diameter f/N (mm), focal length f (mm)
     conv: vec4f,  // px per mm (image height / sensor height), max CoC (px), model (0 physical, 1 simple), R (1/m)
     zone: vec4f,  // simple model's zone in focus z_near, z_far (m); gather taps; kernel radius (half-res px)
+    gather: vec4f,  // x: 1 = the gather's disk is the frame's widest blur (option adaptive_radius); yzw 0
 };
 
 // The signed CoC diameter (px) of a pixel with reverse-Z `depth`, by the model the params select.

@@ -6,13 +6,12 @@
 //                  pixel's light its blur spreads; else, if any is in the far field, its largest
 //                  CoC and the colour of its far pixels; else in focus), into dof.half (rgba32float:
 //                  rgb, a = CoC; a near block's a also carries its spread coverage: near_encode)
-//   fs_tile_max    dof.coc → dof.tiles: the widest blur radius (|CoC|/4 half-res px, near or far)
-//                  of each 16 × 16-pixel tile
-//   fs_reach       dof.tiles → dof.reach (one texel): the widest of the frame
+//   fs_tile_max    (option adaptive_radius) dof.coc → dof.tiles: the widest blur radius (|CoC|/4
+//                  half-res px, near or far) of each 16 × 16-pixel tile
+//   fs_reach       (adaptive_radius) dof.tiles → dof.reach (one texel): the widest of the frame
 //   fs_gather      half resolution, scatter-as-gather over a golden-angle disk of `taps` samples
-//                  whose radius is the frame's reach + ½ (gather_radius: at most the kernel radius
-//                  R = max_coc_px/4, so a frame of small blurs gets every tap, not the few
-//                  innermost of R's):
+//                  of radius R = max_coc_px/4 (with adaptive_radius the frame's reach + ½, at most R:
+//                  gather_radius):
 //                  a sample contributes where its own blur disk (radius |CoC|/4 half-res px)
 //                  reaches this pixel, weighted 1/radius² (its energy spread over its disk).
 //                  Far and near fields are gathered apart and samples within ±0.5 px of focus join
@@ -45,21 +44,24 @@ const MIN_GATHER: f32 = 1.0;  // the smallest gather radius (half-res px): the f
 @group(0) @binding(4) var s_linear: sampler;
 @group(0) @binding(5) var<uniform> u_dof: DofParams;
 @group(0) @binding(6) var t_behind: texture_2d<f32>;  // composite: dof.behind
-@group(0) @binding(7) var t_reach: texture_2d<f32>;   // downsample, gather: dof.reach (1 × 1)
+@group(0) @binding(7) var t_reach: texture_2d<f32>;   // downsample, gather: dof.reach (1 × 1; adaptive_radius)
 
-// The gather's disk radius (half-res px) in a frame whose widest blur radius is `reach`: every
-// weight of fs_gather is 0 past reach + ½ (clamp(h − r + ½, 0, 1)), so the taps go no further; at
-// most the kernel radius R (max_coc_px/4), at least MIN_GATHER. Before (a disk of R whatever the
-// blur), a blur of a few pixels met only the disk's innermost taps: a near edge's 10–90 % ramp was
-// 4.7–4.8 px for every CoC from 3.3 to 6.5 px (f/8 to f/4) and 8 px from 9 to 13. One radius for
-// the whole frame: the downsample divides a near block's coverage by the one the gather gives a
-// uniform field over the same disk — exact. (Tried: a radius per 16-px tile, the widest blur
-// within reach of it — denser for a small blur far from a wide one, but the coverage, taken at
-// the block's tile, was wrong for the pixels of a tile with another radius: a thin bar beside the
-// edge of a wide black near blur gained 31–85 % of its light and showed a seam at the tile
-// border, found in review.)
+// The gather's disk radius (half-res px): the kernel radius R (max_coc_px/4), or with option
+// adaptive_radius the frame's widest blur radius `reach` + ½ (every weight of fs_gather is 0 past a
+// sample's blur + ½, so the taps need go no further), within [MIN_GATHER, R]. Over a disk of R a
+// blur of a few pixels meets only the disk's innermost taps: a near edge's 10–90 % ramp is 4.7–4.8 px
+// for every CoC from 3.3 to 6.5 px (f/8 to f/4) and 8 px from 9 to 13; over the frame's disk it grows
+// with every stop. One radius for the frame: the downsample divides a near block's coverage by the
+// one the gather gives a uniform field over the same disk — exact. Off by default: the disk then
+// follows the frame's content, and a wide blur entering the frame (a near object at its edge)
+// changes how small blurs elsewhere look (a 1-px near bar's peak jumped 19–65 %, found in review)
+// — for stills, not animation. (Tried: a radius per 16-px tile, the widest blur within reach of it
+// — no pops far from a wide blur, but the coverage, taken at the block's tile, was wrong for the
+// pixels of a tile with another radius: a thin bar beside the edge of a wide black near blur
+// gained 31–85 % of its light and showed a seam at the tile border, found in review.)
 fn gather_radius(reach: f32) -> f32 {
-    return clamp(reach + 0.5, min(MIN_GATHER, u_dof.zone.w), u_dof.zone.w);
+    return select(u_dof.zone.w, clamp(reach + 0.5, min(MIN_GATHER, u_dof.zone.w), u_dof.zone.w),
+                  u_dof.gather.x > 0.5);
 }
 
 // A near block's a (dof.half is rgba32float): −(1 + c + 4096·k), an integer below 2²⁴ (exact in
@@ -90,39 +92,70 @@ fn near_spread(coc_px: f32) -> f32 {
     return select(0.0, smoothstep(IN_FOCUS, 2.0, coc_px), u_dof.zone.w > 0.5);
 }
 
-// The gather's taps come in crosses: tap i in quad k = ⌊i/4⌋ at angle k·golden angle + (i mod 4)·90°,
-// radius R·√((4k + 2)/taps) (the middle of the quad's share of the disk's area) — the first quad
-// nearer, at R·√(½/taps) (where the old pattern's first pair was: a pixel out at the default
-// radius, so a small blur in a frame of wide ones keeps taps that reach it) — and a count that is
-// not a multiple of 4 ends with a quad of part weight at the middle of its share (the m = taps mod 4
-// taps': √((4k + m/2)/taps)). Rotating a rounded offset by 90° rotates its texel, so every blur —
-// however few taps reach it, however small the disk — is as wide along y as along x and stays
-// centred. (Before: point-symmetric pairs, the first taken as a cross. Round while a blur of a few
-// pixels met only the first pair of a disk of max_coc_px/4, they were 0.05–0.12 px wider one way
-// than the other once the disk shrank to the blur (gather_radius) and many taps reached it. One
-// tap at a time, a CoC of 2–8 px had reached only tap 0 at (+1, 0) and moved the image 0.3–1.6 px
-// to the left. Turned 90° on every other pixel, the pattern drew a dotted outline along blurred
-// silhouettes.)
-fn tap_radius(i: u32, taps: u32, radius: f32) -> f32 {
+// The gather's taps, two patterns (gather_tap: sample i's radius, angle and weight):
+//
+// Pairs (the fixed disk, default): point-symmetric pairs (tap 2k at angle k·golden angle, tap
+// 2k + 1 opposite it), pair k at R·√((2k + ½)/taps) — the first pair a pixel out at the default
+// radius, so the smallest blurs keep their taps; the first pair taken as a cross of four half taps
+// (samples taps and taps + 1 its ±y half) and an odd count's last tap, which has no partner, as two
+// half taps opposite each other (sample taps + 2). Symmetric, a blur that only the first taps reach
+// stays centred and round: one tap at a time, a CoC of 2–8 px had reached only tap 0 at (+1, 0),
+// moved the blurred image 0.3–1.6 px to the left and barely blurred it along y; alone, the odd
+// count's last tap had moved a wide blur up to 7 px (found in review). (Tried: the pattern turned
+// 90° on every other pixel was round too, but drew a dotted outline along blurred silhouettes; a
+// second pair at a right angle to the first took a third of the x spread from wide blurs.)
+//
+// Crosses (adaptive_radius, where the disk shrinks to the blurs and many taps reach a small one):
+// tap i in quad k = ⌊i/4⌋ at angle k·golden angle + (i mod 4)·90°, radius R·√((4k + 2)/taps) (the
+// middle of the quad's share of the disk's area; the first quad at R·√(½/taps)), a count that is
+// not a multiple of 4 ending with a quad of part weight at the middle of its share (the m = taps mod
+// 4 taps': √((4k + m/2)/taps)). Rotating a rounded offset by 90° rotates its texel, so every blur —
+// however few taps reach it, however small the disk — is as wide along y as along x: the pairs were
+// 0.05–0.12 px wider one way than the other over a disk of a few pixels. The pairs stay the
+// default: over the fixed disk their 16 radii (at 32 taps) sample a wide blur finer than 8 (a thin
+// near bar's blurred peak was 1 % higher with crosses).
+struct Tap {
+    r: f32,
+    angle: f32,
+    part: f32,  // the sample's share of a tap
+};
+
+fn pair_radius(i: u32, taps: u32, radius: f32) -> f32 {
+    return radius * sqrt((f32(2u * (i / 2u)) + 0.5) / f32(taps));
+}
+
+fn pair_angle(i: u32) -> f32 {
+    return f32(i / 2u) * GOLDEN_ANGLE + f32(i & 1u) * HALF_TURN;
+}
+
+fn crosses() -> bool {
+    return u_dof.gather.x > 0.5;
+}
+
+// the samples fs_gather takes: taps + 2 (+ 3 for an odd count) pairs' samples, or the taps rounded
+// up to whole quads
+fn gather_samples(taps: u32) -> u32 {
+    return select(taps + select(2u, 3u, (taps & 1u) == 1u), 4u * ((taps + 3u) / 4u), crosses());
+}
+
+fn gather_tap(i: u32, taps: u32, radius: f32) -> Tap {
+    // crosses
     let k = i / 4u;
     let m = taps % 4u;
     let mid = select(f32(4u * k) + 2.0, f32(4u * k) + 0.5 * f32(m), k == taps / 4u);
-    return radius * sqrt(select(mid, 0.5, k == 0u && taps >= 4u) / f32(taps));
-}
-
-// tap i's angle: quad k = ⌊i/4⌋ at k·golden angle and its three quarter turns
-fn tap_angle(i: u32) -> f32 {
-    return f32(i / 4u) * GOLDEN_ANGLE + f32(i & 3u) * (0.5 * HALF_TURN);
-}
-
-// tap i's weight: 1, or (taps mod 4)/4 in the last, partial quad
-fn tap_part(i: u32, taps: u32) -> f32 {
-    return select(1.0, f32(taps % 4u) * 0.25, i / 4u == taps / 4u);
-}
-
-// the samples fs_gather takes: the taps rounded up to whole quads
-fn tap_samples(taps: u32) -> u32 {
-    return 4u * ((taps + 3u) / 4u);
+    let quad = Tap(radius * sqrt(select(mid, 0.5, k == 0u && taps >= 4u) / f32(taps)),
+                   f32(k) * GOLDEN_ANGLE + f32(i & 3u) * (0.5 * HALF_TURN),
+                   select(1.0, f32(m) * 0.25, k == taps / 4u));
+    // pairs
+    let odd = (taps & 1u) == 1u;
+    let cross = i >= taps && i < taps + 2u;
+    let mate = i == taps + 2u;  // the lone tap's opposite half
+    let j = select(select(i, i - taps, cross), taps - 1u, mate);  // the tap whose radius it takes
+    let pair = Tap(pair_radius(j, taps, radius),
+                   select(select(pair_angle(i), (f32(j) + 0.5) * HALF_TURN, cross), pair_angle(j) + HALF_TURN, mate),
+                   select(1.0, 0.5, j < 2u || (odd && j == taps - 1u)));
+    let c = crosses();
+    return Tap(select(pair.r, quad.r, c), select(pair.angle, quad.angle, c), select(pair.part, quad.part, c));
 }
 
 // The coverage fs_gather gives a pixel inside a uniform near field of blur radius h (half-res
@@ -136,13 +169,23 @@ fn spread_coverage(h: f32, radius: f32) -> f32 {
     let taps = u32(u_dof.zone.z);
     let inv = 1.0 / max(h * h, 0.25);
     var sum = 0.0;
-    // (the radii grow with i: the loop ends at the first tap past the disk, h + ½)
-    for (var i = 0u; i < tap_samples(taps); i++) {
-        let r = tap_radius(i, taps, radius);
-        if (r >= h + 0.5) {
-            break;
+    if (crosses()) {
+        // (the radii grow with i: the loop ends at the first tap past the disk, h + ½)
+        for (var i = 0u; i < gather_samples(taps); i++) {
+            let t = gather_tap(i, taps, radius);
+            if (t.r >= h + 0.5) {
+                break;
+            }
+            sum += t.part * clamp(h - t.r + 0.5, 0.0, 1.0);
         }
-        sum += tap_part(i, taps) * clamp(h - r + 0.5, 0.0, 1.0);
+    } else {
+        // the pairs' taps with rᵢ < h + ½ — 2⌊i/2⌋ + ½ < taps·(h + ½)²/radius² — and a pair more
+        // (those past the disk add 0); whole taps (the cross's four halves are its first pair's two)
+        let x = f32(taps) * (h + 0.5) * (h + 0.5) / max(radius * radius, 1e-12);
+        let reach = u32(clamp(ceil(x) + 1.0, 0.0, f32(taps)));
+        for (var i = 0u; i < reach; i++) {
+            sum += clamp(h - pair_radius(i, taps, radius) + 0.5, 0.0, 1.0);
+        }
     }
     return sum * inv * radius * radius / f32(taps) + min(0.25 * inv, 1.0);
 }
@@ -259,10 +302,11 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
         behind_sum += centre.rgb;
         behind_n += 1.0;
     }
-    for (var i = 0u; i < tap_samples(taps); i++) {
-        let r = tap_radius(i, taps, radius);
-        let a = tap_angle(i);
-        let part = tap_part(i, taps);
+    for (var i = 0u; i < gather_samples(taps); i++) {
+        let tap = gather_tap(i, taps, radius);
+        let r = tap.r;
+        let a = tap.angle;
+        let part = tap.part;
         let q = p + vec2i(round(vec2f(cos(a), sin(a)) * r));
         let s = textureLoad(t_a, clamp(q, vec2i(0), last), 0);
         // a tap outside the frame sees nothing (light from outside the frame is not in it; clamped
