@@ -236,9 +236,10 @@ class SkinningPass(RenderPass):
         """Whether this frame's scene has skinned or morphed meshes (``active``); changes no targets."""
         from ..scene.mesh import mesh_edits
 
-        state = (id(scene.meshes), getattr(scene, "mesh_list_version", None), mesh_edits())
-        if state != self._seen:  # (a look at every mesh only when a mesh or the list changed)
-            self._seen, self._deformed = state, any(m.deformed for m in scene.meshes)
+        state = (scene.meshes, getattr(scene, "mesh_list_version", None), mesh_edits())
+        seen = self._seen
+        if seen is None or seen[0] is not state[0] or seen[1:] != state[1:]:  # (a look at every mesh only
+            self._seen, self._deformed = state, any(m.deformed for m in scene.meshes)  # when something changed)
         self.active = self._deformed
         return False
 

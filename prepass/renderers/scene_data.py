@@ -203,7 +203,7 @@ class SceneData:
         self.binding_limit = min(int(dev.limits["max-storage-buffer-binding-size"]), int(dev.limits["max-buffer-size"]))
         self.lights = {k: DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"lights-{k}") for k in LIGHT_KINDS}
         self._mesh_key = None
-        self._mesh_state = None  # (id of the mesh list, its version, mesh_edits()) at the last check
+        self._mesh_state = None  # (the mesh list, its version, mesh_edits()) at the last check
         self._mesh_tuples = (None, [])  # (that state, _ShadowFrame's per-mesh tuples)
         self._mesh_versions = []
         self._mesh_shapes = []
@@ -281,8 +281,10 @@ class SceneData:
 
         # nothing made or changed since the last frame, the same list unchanged: nothing to look at
         # (10,000 distinct meshes: ~6 ms of per-mesh Python a frame otherwise)
-        state = (id(meshes), scene_list_version, mesh_edits())
-        if self._mesh_key is not None and state == self._mesh_state:
+        # (the list itself in the state, compared by identity: an id could be a freed list's)
+        state = (meshes, scene_list_version, mesh_edits())
+        last = self._mesh_state
+        if self._mesh_key is not None and last is not None and last[0] is meshes and last[1:] == state[1:]:
             return []
         key = tuple((id(m), id(m.skin), id(m.morph)) for m in meshes)
         versions = [m.version for m in meshes]
@@ -392,7 +394,7 @@ class SceneData:
         packed = self._pack_lights(scene.lights, view, exposure)
         scene.check_materials()  # (likewise: the documented views are written in place)
         self._started = True
-        reshaped_meshes = self._upload_meshes(scene.meshes, scene.mesh_list_version)
+        reshaped_meshes = self._upload_meshes(scene.meshes, getattr(scene, "mesh_list_version", None))
         self.view_matrix, self.proj_matrix = view, proj
         # a cut — another scene, camera object or frame size — has no previous frame: no motion
         # (a camera-model switch is a cut too: a new lens and sensor, not a zoom during the shutter);
@@ -451,7 +453,7 @@ class SceneData:
         # objects of blended materials leave the opaque passes for the transparent pass
         blend_sets = scene.alpha_sets("blend")
         self.blended = blend_sets[scene.texset_ids] if blend_sets.any() else None  # per object, or None
-        if self._mesh_tuples[0] != self._mesh_state:  # (the tuples of the state just checked)
+        if self._mesh_tuples[0] is not self._mesh_state:  # (the tuples of the state just checked)
             self._mesh_tuples = (self._mesh_state, [(m, m.skin, m.morph, m.version) for m in scene.meshes])
         self._shadow_frame = _ShadowFrame(
             world, scene.object_uids, scene.mesh_ids, self._mesh_tuples[1],

@@ -72,30 +72,37 @@ class Mesh:
         _EDITS[0] += 1
 
     def __setattr__(self, name, value):
+        if not getattr(self, "_ready", False):
+            object.__setattr__(self, name, value)
+            return
+        try:
+            self._assign(name, value)
+        finally:  # after the change is written (also for a refused one: a count of looks, not of changes)
+            _EDITS[0] += 1
+
+    def _assign(self, name, value):
         # after construction (the module docstring): vertices through set_vertices, colours counted
         # as a change, UVs and indices fixed
-        if getattr(self, "_ready", False):
-            _EDITS[0] += 1  # (also for a refused assignment: a count of looks, not of changes)
-            if name in ("positions", "normals", "tangents"):
-                self.set_vertices(**{name: value})
-                return
-            if name in ("uvs", "uv1", "indices"):
-                raise ParameterError(f"mesh {self.name!r}: {name} are fixed once the mesh is made (the renderer "
-                                     f"keeps its upload); make a new Mesh — set_vertices replaces positions, normals "
-                                     f"and tangents")
-            if name == "colors":  # checked now (a refused one changes nothing), drawn at the next upload
-                before = self.colors
-                object.__setattr__(self, name, value)
-                try:
-                    self._check_colors()
-                except BaseException:
-                    object.__setattr__(self, name, before)
-                    raise
-                # the vertex records change, not only a pose: shape_version too, or a renderer that
-                # drew the mesh skipped the upload (found in review: recoloured meshes kept their colours)
-                object.__setattr__(self, "version", self.version + 1)
-                object.__setattr__(self, "shape_version", self.shape_version + 1)
-                return
+        if name in ("positions", "normals", "tangents"):
+            self.set_vertices(**{name: value})
+            return
+        if name in ("uvs", "uv1", "indices"):
+            raise ParameterError(f"mesh {self.name!r}: {name} are fixed once the mesh is made (the renderer "
+                                 f"keeps its upload); make a new Mesh — set_vertices replaces positions, normals "
+                                 f"and tangents")
+        if name == "colors":  # checked now (a refused one changes nothing), drawn at the next upload
+            before = self.colors
+            object.__setattr__(self, name, value)
+            try:
+                self._check_colors()
+            except BaseException:
+                object.__setattr__(self, name, before)
+                raise
+            # the vertex records change, not only a pose: shape_version too, or a renderer that
+            # drew the mesh skipped the upload (found in review: recoloured meshes kept their colours)
+            object.__setattr__(self, "version", self.version + 1)
+            object.__setattr__(self, "shape_version", self.shape_version + 1)
+            return
         object.__setattr__(self, name, value)
 
     @staticmethod

@@ -148,6 +148,7 @@ class Scene:
     def __setstate__(self, state: dict) -> None:
         # a copy (copy.deepcopy, pickle) guards its own tree: the tree leaves its guard out of its state
         self.__dict__.update(state)
+        self.__dict__.setdefault("mesh_list_version", 0)  # (a Scene pickled before it existed)
         self.tree.removal_guard = _removal_guard(weakref.ref(self))
 
     def __setattr__(self, name, value):

@@ -1049,3 +1049,20 @@ def test_mesh_edits_and_the_scenes_mesh_list_version_move_with_every_change():
     assert len(s.meshes) == 2
     s.remove([s.object_count - 1])  # the box's only object: its mesh leaves the list
     assert len(s.meshes) == 1 and s.mesh_list_version > versions[3]
+
+
+def test_a_scene_pickled_before_the_mesh_list_version_existed_still_loads():
+    """Scene.__setstate__ gives a state without mesh_list_version one (0): a Scene pickled by an
+    older prepass renders (found in review: its first frame raised AttributeError)."""
+    import pickle
+
+    from prepass import Material, Scene
+    from prepass.geometry import box
+
+    s = Scene()
+    s.add(box((1, 1, 1)), Material())
+    state = pickle.loads(pickle.dumps(s)).__dict__.copy()
+    del state["mesh_list_version"]
+    old = Scene.__new__(Scene)
+    old.__setstate__(state)
+    assert old.mesh_list_version == 0 and len(old.meshes) == 1
