@@ -673,6 +673,32 @@ def test_a_small_blur_stays_centred_and_round(gpu, distance, focus, samples, max
         assert abs(blurred[2] - blurred[3]) < 0.05, blurred
 
 
+@pytest.mark.parametrize("aperture, coc", [(4.0, 1.62), (5.6, 1.15), (8.0, 0.81), (11.0, 0.59)])
+def test_a_far_object_barely_out_of_focus_keeps_its_light(gpu, aperture, coc):
+    """Between ½ and 2 px of far CoC a pixel keeps part of its light sharp (the composite's
+    smoothstep) and spreads the rest: the downsample weighs a far pixel's colour by that part, as
+    it does a near one's. Before, a far block took its far pixels' whole colour, so the light a
+    barely blurred pixel kept sharp came back in the blur of the background beside it: a 6-px
+    emitter at +1.15 px before a black background at +4.8 px had 1.113× its light, 1.067× at +0.81,
+    1.044× at +1.62, 1.025× at +0.59 (found this session); within 1 % now."""
+    r = fresh(gpu)
+    r.update("bloom", enabled=False)
+    r.update("tonemap", vignette=0.0)
+    w, h, distance = 160, 120, 6.0
+    cam = PhysicalCamera(position=(0, 0, 0), target=(0, 0, -1), model="full-frame 50mm f/1.8", focus_distance=1.5,
+                         aperture=aperture)
+    cam.motion_blur = False
+    s = Scene(background=(0, 0, 0))
+    s.camera = cam
+    px = 2 * distance * np.tan(np.radians(cam.fov_deg) / 2) / h
+    s.add(plane((6 * px, 6 * px)), Material(albedo=(0, 0, 0), emissive=(1, 1, 1), **MATTE),
+          rotation_deg=(90, 0, 0), position=(0, 0, -distance))
+    _, raw = r.run_frame(s, (w, h), ("material.hdr", "dof.hdr", "dof.coc"))
+    assert float(raw["dof.coc"][h // 2, w // 2]) == pytest.approx(coc, abs=0.02)
+    sharp = raw["material.hdr"][..., :3].astype(np.float64).sum()
+    assert raw["dof.hdr"][..., :3].astype(np.float64).sum() == pytest.approx(sharp, rel=0.01)
+
+
 @pytest.mark.parametrize("width", [100, 101, 103])
 def test_the_far_field_blur_stays_in_place_at_odd_widths(gpu, width):
     """A blurred far bar near the right edge keeps its centre within the 2×2 blocks' ½ px at any

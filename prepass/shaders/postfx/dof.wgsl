@@ -4,7 +4,8 @@
 //                  pixel of the block is in the near field, the block is near: its nearest CoC and
 //                  the t-weighted colour of its near pixels, t = near_spread(|CoC|) the part of a
 //                  pixel's light its blur spreads; else, if any is in the far field, its largest
-//                  CoC and the colour of its far pixels; else in focus), into dof.half (rgba32float:
+//                  CoC and the colour of its far pixels, weighted alike by the part the composite
+//                  blends to the far field; else in focus), into dof.half (rgba32float:
 //                  rgb, a = CoC; a near block's a also carries its spread coverage: near_encode)
 //   fs_tile_max    (option adaptive_radius) dof.coc → dof.tiles: the widest blur radius (|CoC|/4
 //                  half-res px, near or far) of each 16 × 16-pixel tile
@@ -218,10 +219,13 @@ fn fs_downsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     var n = 0.0;
     for (var i = 0; i < 4; i++) {
         // a near block takes its near pixels' colour, each weighted by the part of its light that
-        // spreads; a far block its far pixels' (so a sharp pixel's colour never enters a blurred
-        // field), an in-focus block all four
+        // spreads; a far block its far pixels', each weighted by the part the composite blends to
+        // the far field, smoothstep(½, 2, CoC) (so a sharp pixel's colour never enters a blurred
+        // field, and the light a barely blurred one keeps sharp does not come back in the blur
+        // beside it: a 6-px emitter at +1.15 px before a wider-blurred background had 1.11× its
+        // light, found this session); an in-focus block all four
         let take = select(select(true, cocs[i] > IN_FOCUS, far), cocs[i] < -IN_FOCUS, near);
-        let w = select(0.0, select(1.0, near_spread(-cocs[i]), near), take && inside[i]);
+        let w = select(0.0, select(select(1.0, smoothstep(IN_FOCUS, 2.0, cocs[i]), far), near_spread(-cocs[i]), near), take && inside[i]);
         sum += cols[i] * w;
         n += w;
     }
