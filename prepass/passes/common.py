@@ -218,22 +218,32 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     # texture set is one multi-draw per phase where the device has it (GPU.multi_draw): the
     # records of a phase are consecutive (occlusion.record_offset). 10,000 distinct meshes: one
     # call instead of 10,000 a phase.
+    # Direct draws likewise, from this frame's record of every run (SceneData.direct_args) where
+    # the device multi-draws with first instances: in run order, so the same image.
     multi = phases is not None and ctx.gpu.multi_draw
-    span = None  # [first run, run count] waiting to be drawn
+    records = data.run_index if phases is not None else getattr(data, "direct_index", None)
+    span = None  # [first record, record count] waiting to be drawn
     calls = 0
 
     def flush():
         nonlocal calls
-        if span is not None:
-            calls += len(phases) * (1 if multi else span[1])
-            for phase in phases:
-                draw_records(rp, data, phase, span[0], span[1], multi)
+        if span is None:
+            return
+        if phases is None:
+            calls += 1
+            from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
+
+            multi_draw_indexed_indirect(rp, data.direct_args.buffer, offset=span[0] * 20, count=span[1])
+            return
+        calls += len(phases) * (1 if multi else span[1])
+        for phase in phases:
+            draw_records(rp, data, phase, span[0], span[1], multi)
 
     for texset, mesh_id, first, count, mirrored in runs:
         v = variant if pipelines is None else pipeline_variant(data, texset, mirrored)
         changes = v != variant or (texture_group is not None and texset != bound)
-        if phases is not None:
-            r = data.run_index[first]
+        if records is not None:
+            r = records[first]
             if span is not None and not changes and r == span[0] + span[1]:
                 span[1] += 1
                 continue
@@ -245,7 +255,7 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
         if texture_group is not None and texset != bound:
             rp.set_bind_group(texture_group, data.texture_set_bind_group(texset))
             bound = texset
-        if phases is None:
+        if records is None:
             index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
             rp.draw_indexed(index_count, count, first_index, base_vertex, first)
             calls += 1

@@ -224,6 +224,11 @@ class SceneData:
         # instance index → slot for the mesh vertex stage (binding 7): the identity, or this frame's
         # occlusion phase lists once a geometry pass set draw_phases (passes/occlusion.py)
         self.identity = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "instance-identity")
+        # every run's direct draw as an indexed indirect record (the opaque runs, then the
+        # transparent ones), written once a frame where the device multi-draws: a span of runs with
+        # one pipeline and texture set is then one call (passes/common.draw_meshes)
+        self.direct_args = DynamicBuffer(dev, wgpu.BufferUsage.INDIRECT | wgpu.BufferUsage.COPY_DST, "direct-draws")
+        self.direct_index = None  # first slot of a run → its record in direct_args (None: draw each run)
         self.draw_phases = None
         self.occlusion = None  # OcclusionCuller, created by the first pass that culls
         self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
@@ -269,6 +274,26 @@ class SceneData:
         self._shadow_frame = None  # this frame's
         self._moved = None
         self._shadows = None
+
+    def _write_direct_records(self) -> None:
+        """direct_args / direct_index for this frame's runs where the device multi-draws with
+        first instances (GPU.multi_draw, indirect-first-instance); else direct_index None."""
+        from ..passes.occlusion import supported
+
+        self.direct_index = None
+        if not (self.draw_list or self.transparent_runs) or not supported(self.gpu) or not self.gpu.multi_draw:
+            return
+        # (mesh, first, count) of the opaque runs from the queue's rows, then the transparent runs
+        r = np.concatenate([self._draw_rows[:, 1:4],
+                            np.asarray(self.transparent_runs, np.int64).reshape(-1, 5)[:, 1:4]])
+        ranges = self.mesh_ranges[r[:, 0]]  # index count, first index, base vertex
+        rec = np.stack([ranges[:, 0], r[:, 2], ranges[:, 1], ranges[:, 2], r[:, 1]], axis=1)
+        self.direct_args.write(rec.astype(np.int32).view(np.uint32).reshape(-1))  # base vertex is signed
+        index = self.run_index  # the opaque runs' records are theirs in draw_list
+        if self.transparent_runs:
+            index = dict(index)
+            index.update((t[2], len(self.draw_list) + k) for k, t in enumerate(self.transparent_runs))
+        self.direct_index = index
 
     # -- static data ---------------------------------------------------------------
     def _upload_meshes(self, meshes, scene_list_version: int = 0) -> list:
@@ -491,7 +516,7 @@ class SceneData:
         self.order = order
         self.instance_count = len(order)
         # (texture set, mesh, first, count, mirrored)
-        d = np.asarray(draws, np.int64).reshape(-1, 4)
+        d = self._draw_rows = np.asarray(draws, np.int64).reshape(-1, 4)  # pipeline, mesh, first, count
         self.draw_list = list(map(tuple, np.stack([d[:, 0] >> 1, d[:, 1], d[:, 2], d[:, 3], d[:, 0] & 1], 1).tolist()))
         self.run_index = {r[2]: i for i, r in enumerate(self.draw_list)}
         self.draw_phases = None
@@ -501,6 +526,7 @@ class SceneData:
             else blended_visible
         self.transparent_runs = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], mirrored[t_order], len(order))
         self.transparent_count = len(t_order)
+        self._write_direct_records()
         n = len(order) + len(t_order)
         # grown by doubling: rewritten O(log n) times (and written once for an empty scene, whose
         # full-screen draws still bind it)

@@ -179,6 +179,45 @@ def test_occlusion_draws_runs_of_one_pipeline_in_one_multi_draw(gpu, name, geo, 
     assert images[True][2] + 100 < images[False][2]  # ≥ 60 meshes × 2 phases drawn one by one
 
 
+@pytest.mark.parametrize("name, msaa", [("lightprepass", 1), ("lightprepass", 4), ("forward", 1), ("forward", 4),
+                                        ("deferred", 1)])
+def test_direct_draws_of_one_pipeline_are_one_multi_draw(gpu, name, msaa, monkeypatch):
+    """Without occlusion culling every run's draw is a record of SceneData.direct_args (opaque then
+    transparent runs, written once a frame) and a span of runs with one pipeline and texture set is
+    one multi_draw_indexed_indirect where the device has it: in run order, so the frames are those
+    of one direct draw per run — untextured, textured, masked, blended and mirrored objects, at 1×
+    and 4× — in far fewer calls."""
+    from prepass.passes.occlusion import supported
+    from prepass.scene.materials import Texture
+
+    if not supported(gpu) or not gpu.multi_draw:
+        pytest.skip(f"the device lacks indirect-first-instance or multi-draw: {gpu.describe()}")
+    scene = Scene(ambient=(0.2, 0.2, 0.2), background=(0.1, 0.1, 0.2))
+    scene.camera = Camera(position=(0, 2, 9), target=(0, 0, 0), fov_deg=50)
+    scene.lights.add_directional((0.3, -0.6, -1), (1, 1, 1), 3.0)
+    rng = np.random.default_rng(4)
+    tex = Texture(np.array([[[250, 30, 30, 255], [30, 250, 30, 90]]], np.uint8), mipmaps=False)
+    mats = [Material(albedo=(0.3, 0.6, 0.8)), Material(albedo=(1, 1, 1), base_color_texture=tex),
+            Material(albedo=(1, 1, 1), base_color_texture=tex, alpha_mode="mask", alpha_cutoff=0.5),
+            Material(albedo=(0.9, 0.4, 0.2), alpha_mode="blend", opacity=0.5)]
+    for i in range(80):
+        scale = (-1.0, 1.0, 1.0) if i % 7 == 0 else (1.0, 1.0, 1.0)  # some mirrored
+        scene.add(box(tuple(rng.uniform(0.2, 0.6, 3))), mats[i % 4], position=tuple(rng.uniform(-3, 3, 3)),
+                  scale=scale)
+    got = {}
+    for multi in (True, False):
+        monkeypatch.setattr(gpu, "_multi_draw", multi)
+        r = create_renderer(name, gpu, msaa=msaa)
+        res = r.render(scene, (128, 72), ("hdr",) if msaa > 1 else ("hdr", "depth"))
+        got[multi] = res
+    monkeypatch.setattr(gpu, "_multi_draw", True)
+    assert not got[True].stats.get("occlusion")
+    assert np.array_equal(got[True]["hdr"], got[False]["hdr"])
+    if msaa == 1:
+        assert np.array_equal(got[True]["depth"], got[False]["depth"])
+    assert got[True].stats["draw_calls"] + 60 < got[False].stats["draw_calls"]
+
+
 def test_occlusion_grids_in_rows_change_nothing(gpu):
     """The per-slot occlusion dispatches lay their workgroups out in rows of the device's
     per-dimension limit (65535 workgroups of 64 slots: 4.2 million visible objects in one row):
