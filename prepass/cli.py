@@ -116,8 +116,10 @@ def main():
 @main.command()
 @click.argument("scene", required=False, type=click.Path(dir_okay=False))
 @click.option("-o", "--out", "out", default="out.png", show_default=True,
-              help=".png: tone-mapped 8-bit image; .npy: float32 data (linear radiance for --output color); "
-                   ".exr: OpenEXR float (the exposed HDR image before the tone curve for --output color).")
+              help=".png: tone-mapped 8-bit image; .npy: float32 data (for --output color the scene's linear "
+                   "radiance, before the camera's effects: no exposure, depth of field, motion blur or bloom); "
+                   ".exr: OpenEXR float (for --output color the exposed HDR image before the tone curve, "
+                   "with the camera's effects).")
 @click.option("--size", default=None, help="WIDTHxHEIGHT; default: the scene's [render] size, else 1280x720.")
 @click.option("--renderer", type=click.Choice(["lightprepass", "forward", "deferred"]), default=None,
               help="Overrides the scene's [render] renderer (default lightprepass).")

@@ -237,7 +237,9 @@ fn fs_downsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let coc_q = round(clamp(-lo, 0.0, 255.9) * 16.0) * 0.0625;
     let q = n * 0.25 / select(1.0, spread_coverage(coc_q * 0.25, radius), near);
     let a = select(select(max(hi, -0.25), hi, far), near_encode(lo, q), near);
-    return vec4f(sum / max(n, 1e-6), a);
+    // (n > 0 from any weight at all: a floor on it darkened blocks whose far pixels are all within
+    // 0.5005 px of focus, weights ~1e-7 — found in review)
+    return vec4f(select(vec3f(0.0), sum / n, n > 0.0), a);
 }
 
 @fragment
