@@ -470,6 +470,13 @@ class SceneData:
             elif len(candidates):
                 self.spatial.update(world[candidates], candidates)
             visible = self.spatial.cull(frustum_planes(proj @ view)) if self.culling else None
+            if visible is not None and len(visible):
+                # a world sphere of radius 0 — scaled to nothing (a glTF animation's way to hide a
+                # part, a scale of 0 as a switch) — draws no pixel: not drawn at all (it had been
+                # drawn, every vertex, by every pass)
+                radii = self.spatial.world_spheres[1][visible]
+                if not radii.all():
+                    visible = visible[radii > 0]
         else:
             visible = np.zeros(0, np.int64)
         self._bounds_seen = (scene.tree, scene.tree.version)

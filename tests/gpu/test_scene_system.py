@@ -465,3 +465,22 @@ def test_a_static_scene_updates_no_bounds_and_keeps_its_bvh_current(gpu, monkeyp
     _ = scene.world
     scene.tree.set_translations([parent], [(1.0, 0.5, 0.0)])  # moves its new children
     check()
+
+
+def test_objects_scaled_to_nothing_are_not_drawn(gpu):
+    """An object whose world bounding sphere has radius 0 (scale 0: how glTF animations hide a part)
+    draws no pixel, so the renderer leaves it out of the frame's instances and draws; one flattened
+    along one axis (scale (1, 0, 1)) still shows its faces. The image equals the one without the
+    hidden objects."""
+    s = Scene(ambient=(0.3, 0.3, 0.3))
+    s.camera = Camera(position=(0, 3, 6), target=(0, 0, 0), fov_deg=50)
+    s.lights.add_directional((0.3, -1, -0.5), (1, 1, 1), 3.0)
+    s.add(box((1, 1, 1)), Material(albedo=(0.8, 0.3, 0.2)), position=(-1, 0, 0))
+    s.add(box((1, 1, 1)), Material(albedo=(0.2, 0.8, 0.3)), position=(1, 0, 0), scale=(1, 0, 1))
+    r = create_renderer("lightprepass", gpu)
+    want = r.render(s, (96, 54), ("hdr",))["hdr"]
+    s.add_instances(box((1, 1, 1)), material=Material(albedo=(0.2, 0.3, 0.9)), translations=[(0, 0, 0)] * 50,
+                    scales=[(0, 0, 0)] * 50)
+    got = r.render(s, (96, 54), ("hdr",))["hdr"]
+    assert r.data.instance_count == 2
+    assert np.array_equal(got, want)
