@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prepass.geometry import box, uv_sphere
+from prepass.geometry import box, plane, uv_sphere
 from prepass.renderers import create_renderer
 from prepass.scene import Camera, Material, Scene
 
@@ -474,13 +474,18 @@ def test_objects_scaled_to_nothing_are_not_drawn(gpu):
     hidden objects."""
     s = Scene(ambient=(0.3, 0.3, 0.3))
     s.camera = Camera(position=(0, 3, 6), target=(0, 0, 0), fov_deg=50)
-    s.lights.add_directional((0.3, -1, -0.5), (1, 1, 1), 3.0)
+    s.lights.add_directional((0.3, -1, -0.5), (1, 1, 1), 3.0, shadows=True)
+    s.lights.add_points([(0, 2, 1)], intensity=5.0, range=6.0, shadows=True)
+    s.add(plane((8, 8)), Material(albedo=(0.5, 0.5, 0.5)), position=(0, -0.5, 0))
     s.add(box((1, 1, 1)), Material(albedo=(0.8, 0.3, 0.2)), position=(-1, 0, 0))
     s.add(box((1, 1, 1)), Material(albedo=(0.2, 0.8, 0.3)), position=(1, 0, 0), scale=(1, 0, 1))
     r = create_renderer("lightprepass", gpu)
-    want = r.render(s, (96, 54), ("hdr",))["hdr"]
+    first = r.render(s, (96, 54), ("hdr",))  # (the first frame draws every shadow map)
+    want, drawn = first["hdr"], first.stats["draw_calls"]
     s.add_instances(box((1, 1, 1)), material=Material(albedo=(0.2, 0.3, 0.9)), translations=[(0, 0, 0)] * 50,
                     scales=[(0, 0, 0)] * 50)
     got = r.render(s, (96, 54), ("hdr",))["hdr"]
-    assert r.data.instance_count == 2
+    assert r.data.instance_count == 3
     assert np.array_equal(got, want)
+    r2 = create_renderer("lightprepass", gpu)  # every shadow map drawn afresh, the hidden objects there
+    assert r2.render(s, (96, 54)).stats["draw_calls"] == drawn  # no view draw, no caster draw of them

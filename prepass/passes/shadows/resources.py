@@ -288,6 +288,10 @@ class TileRenderer:
         if data.blended is not None and len(objs):  # blended (transparent) objects cast no shadow
             keep = ~data.blended[objs]
             tile_of, objs = tile_of[keep], objs[keep]
+        if len(objs):  # nor objects scaled to nothing (world radius 0: no pixel in any map)
+            keep = data.spatial.world_spheres[1][objs] > 0
+            if not keep.all():
+                tile_of, objs = tile_of[keep], objs[keep]
         mesh_ids = data.scene.mesh_ids if n_obj else np.zeros(0, np.int64)
         n_mesh = max(len(data.mesh_ranges), 1)
         # casters with a masked material draw by texture set (their alpha test's textures); the
