@@ -244,7 +244,7 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
         changes = v != variant or (texture_group is not None and texset != bound)
         if records is not None:
             r = records[first]
-            if span is not None and not changes and r == span[0] + span[1]:
+            if span is not None and not changes and r == span[0] + span[1] and span[1] < MAX_MULTI_DRAW:
                 span[1] += 1
                 continue
             flush()
@@ -261,6 +261,10 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
             calls += 1
     flush()
     ctx.draw(calls)
+
+
+#: records per multi-draw call: Vulkan promises maxDrawIndirectCount ≥ 2¹⁶ − 1 only
+MAX_MULTI_DRAW = 65535
 
 
 def draw_records(rp, data, phase: int, run: int, count: int, multi: bool) -> None:

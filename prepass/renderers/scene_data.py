@@ -228,7 +228,8 @@ class SceneData:
         # transparent ones), written once a frame where the device multi-draws: a span of runs with
         # one pipeline and texture set is then one call (passes/common.draw_meshes)
         self.direct_args = DynamicBuffer(dev, wgpu.BufferUsage.INDIRECT | wgpu.BufferUsage.COPY_DST, "direct-draws")
-        self.direct_index = None  # first slot of a run → its record in direct_args (None: draw each run)
+        self._direct_index = None  # first slot of a run → its record in direct_args (None: draw each run)
+        self._direct_due = False  # this frame's records not written yet (written at the first direct draw)
         self.draw_phases = None
         self.occlusion = None  # OcclusionCuller, created by the first pass that culls
         self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
@@ -275,12 +276,21 @@ class SceneData:
         self._moved = None
         self._shadows = None
 
+    @property
+    def direct_index(self) -> dict | None:
+        """First slot of a run → its record in direct_args, this frame's (written at the first
+        call of a frame: a frame whose opaque draws are all the occlusion culler's and that has no
+        transparent runs writes none), or None where the device does not multi-draw with first
+        instances (GPU.multi_draw, indirect-first-instance)."""
+        if self._direct_due:
+            self._direct_due = False
+            self._write_direct_records()
+        return self._direct_index
+
     def _write_direct_records(self) -> None:
-        """direct_args / direct_index for this frame's runs where the device multi-draws with
-        first instances (GPU.multi_draw, indirect-first-instance); else direct_index None."""
         from ..passes.occlusion import supported
 
-        self.direct_index = None
+        self._direct_index = None
         if not (self.draw_list or self.transparent_runs) or not supported(self.gpu) or not self.gpu.multi_draw:
             return
         # (mesh, first, count) of the opaque runs from the queue's rows, then the transparent runs
@@ -293,7 +303,7 @@ class SceneData:
         if self.transparent_runs:
             index = dict(index)
             index.update((t[2], len(self.draw_list) + k) for k, t in enumerate(self.transparent_runs))
-        self.direct_index = index
+        self._direct_index = index
 
     # -- static data ---------------------------------------------------------------
     def _upload_meshes(self, meshes, scene_list_version: int = 0) -> list:
@@ -533,7 +543,7 @@ class SceneData:
             else blended_visible
         self.transparent_runs = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], mirrored[t_order], len(order))
         self.transparent_count = len(t_order)
-        self._write_direct_records()
+        self._direct_due = True  # (written by the first direct draw that wants them: direct_index)
         n = len(order) + len(t_order)
         # grown by doubling: rewritten O(log n) times (and written once for an empty scene, whose
         # full-screen draws still bind it)
