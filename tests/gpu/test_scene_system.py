@@ -489,3 +489,38 @@ def test_objects_scaled_to_nothing_are_not_drawn(gpu):
     assert np.array_equal(got, want)
     r2 = create_renderer("lightprepass", gpu)  # every shadow map drawn afresh, the hidden objects there
     assert r2.render(s, (96, 54)).stats["draw_calls"] == drawn  # no view draw, no caster draw of them
+
+
+def test_shadow_map_draws_of_one_pipeline_are_one_multi_draw(gpu, monkeypatch):
+    """The shadow maps' casters of a tile (a cascade, a spot tile, a cube face, a paraboloid half)
+    with one pipeline and texture set are one multi_draw_indexed_indirect where the device has it:
+    the maps, and so the frames, equal those of one draw per caster run — 40 distinct meshes,
+    masked and opaque, under a shadowed sun, spot and cube and paraboloid point lights — in far fewer
+    calls."""
+    from prepass.passes.occlusion import supported
+    from prepass.scene.materials import Texture
+
+    if not supported(gpu) or not gpu.multi_draw:
+        pytest.skip(f"the device lacks indirect-first-instance or multi-draw: {gpu.describe()}")
+    scene = Scene(ambient=(0.1, 0.1, 0.1))
+    scene.camera = Camera(position=(0, 5, 9), target=(0, 0, 0), fov_deg=55)
+    scene.add(plane((14, 14)), Material(albedo=(0.6, 0.6, 0.6)), position=(0, -0.01, 0))
+    rng = np.random.default_rng(6)
+    tex = Texture(np.array([[[250, 250, 250, 255], [30, 30, 30, 40]]], np.uint8), mipmaps=False)
+    mats = [Material(albedo=(0.7, 0.5, 0.3)), Material(albedo=(1, 1, 1), base_color_texture=tex, alpha_mode="mask",
+                                                       alpha_cutoff=0.5)]
+    for i in range(40):
+        scene.add(box(tuple(rng.uniform(0.2, 0.7, 3))), mats[i % 2],
+                  position=(rng.uniform(-4, 4), rng.uniform(0.2, 1.5), rng.uniform(-4, 4)))
+    scene.lights.add_directional((0.4, -1, -0.3), (1, 1, 1), 3.0, shadows=True)
+    scene.lights.add_spots([(0, 4, 3)], [(0, -1, -0.6)], intensity=20.0, range=10.0, shadows=True)
+    scene.lights.add_points([(2, 2.5, 0), (-2, 2.5, 0)], intensity=8.0, range=8.0, shadows=True,
+                            shadow_kind=["cube", "paraboloid"])
+    got = {}
+    for multi in (True, False):
+        monkeypatch.setattr(gpu, "_multi_draw", multi)
+        res = create_renderer("lightprepass", gpu).render(scene, (128, 72), ("hdr",))
+        got[multi] = res
+    monkeypatch.setattr(gpu, "_multi_draw", True)
+    assert np.array_equal(got[True]["hdr"], got[False]["hdr"])
+    assert got[True].stats["draw_calls"] + 100 < got[False].stats["draw_calls"]

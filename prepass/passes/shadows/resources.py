@@ -237,6 +237,9 @@ class TileRenderer:
         self.worlds = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"{label}-caster-worlds")
         self.casters = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, f"{label}-casters")
         self.slots = DynamicBuffer(dev, wgpu.BufferUsage.UNIFORM, f"{label}-tiles")
+        # every run's draw as an indexed indirect record, where the device multi-draws with first
+        # instances: a tile's runs of one pipeline (and texture set) are then one call
+        self.args = DynamicBuffer(dev, wgpu.BufferUsage.INDIRECT | wgpu.BufferUsage.COPY_DST, f"{label}-draws")
         self._bg = None
         self._bg_key = None
 
@@ -336,6 +339,14 @@ class TileRenderer:
             self._bg_key = key_bg
         clear_pipe, depth_pipe, para_pipe = self._pipelines(layout)
         masked_pipes = self._masked_pipelines(bgl) if (runs[:, 1] > 0).any() else None
+        from ..common import MAX_MULTI_DRAW
+        from ..occlusion import supported
+
+        multi = len(runs) > 0 and supported(self.gpu) and self.gpu.multi_draw
+        if multi:
+            ranges = data.mesh_ranges[runs[:, 2]]  # index count, first index, base vertex
+            rec = np.stack([ranges[:, 0], runs[:, 4], ranges[:, 1], ranges[:, 2], runs[:, 3]], axis=1)
+            self.args.write(rec.astype(np.int32).view(np.uint32).reshape(-1))  # base vertex is signed
         draws = 0
         run_i = 0
         i = 0
@@ -373,6 +384,17 @@ class TileRenderer:
                         current = pipe
                     if texset:
                         rp.set_bind_group(1, data.texture_set_bind_group(texset))
+                    if multi:  # this tile's runs of this texture set (sorted together): one call
+                        end = run_i + 1
+                        while end < len(runs) and runs[end, 0] == k and runs[end, 1] == texset \
+                                and end - run_i < MAX_MULTI_DRAW:
+                            end += 1
+                        from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
+
+                        multi_draw_indexed_indirect(rp, self.args.buffer, offset=run_i * 20, count=end - run_i)
+                        draws += 1
+                        run_i = end
+                        continue
                     index_count, first_index, base_vertex = data.mesh_ranges[mesh]
                     rp.draw_indexed(int(index_count), count, int(first_index), int(base_vertex), first)
                     draws += 1
