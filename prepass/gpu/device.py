@@ -341,6 +341,9 @@ def adapter_report(gpu: GPU) -> str:
         size = gpu.subgroup_size
         lines.append("  subgroups: " + (f"{size} invocations (probed; the tiled light pass can use them)" if size
                                         else "a layout the tiled light pass cannot use (probed): it culls separately"))
+    indirect = "indirect-first-instance" in gpu.features
+    lines.append("  multi-draw: " + ("yes (probed): runs of one pipeline are one indirect call" if gpu.multi_draw and indirect
+                                     else "no: one draw call per run" + ("" if indirect else " (no indirect-first-instance)")))
     others = []
     try:
         for a in wgpu.gpu.enumerate_adapters_sync():

@@ -554,6 +554,7 @@ def _check_info(text: str):
         assert word in text, f"{word!r} missing from prepass info:\n{text}"
     if "subgroup" in get_gpu().features:  # the probed size the tiled light pass goes by
         assert f"subgroups: {get_gpu().subgroup_size} invocations" in text or "subgroups: a layout" in text
+    assert "multi-draw: yes (probed)" in text or "multi-draw: no" in text
 
 
 @pytest.mark.usefixtures("gpu")  # skipped, with the fix, where no adapter exists
