@@ -3,6 +3,8 @@ the material texture-set layout and the instanced mesh draws."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..scene.mesh import VERTEX_STRIDE
 from ..shaders.compose import shader_module
 
@@ -200,26 +202,78 @@ def pipeline_variant(data, texset: int, mirrored: int = 0) -> int:
 
 
 def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None,
-                runs: list | None = None) -> None:
-    """Record the instanced draws of ``data.draw_list`` (or of ``runs``, a part of it): one per run
-    of equal (texture set, mesh, mirrored), binding the run's texture set at ``texture_group``
-    (None: the pipeline has no texture group) and, given ``pipelines`` (indexed by
+                runs: list | None = None, rows: tuple | None = None) -> None:
+    """Record the instanced draws of this frame's opaque runs (``data.draw_rows``; ``rows`` =
+    (start, stop): a part of them) or of ``runs``, another list of runs (the transparent ones): one
+    per run of equal (texture set, mesh, mirrored), binding the run's texture set at
+    ``texture_group`` (None: the pipeline has no texture group) and, given ``pipelines`` (indexed by
     :func:`pipeline_variant`, as :func:`material_pipelines` returns them), the variant the run
-    needs. Runs are (texture set, mesh, first slot, count, mirrored)."""
-    runs = data.draw_list if runs is None else runs
+    needs. Runs are (texture set, mesh, first slot, count, mirrored).
+
+    A span of consecutive runs with one pipeline and texture set is one multi-draw where the
+    device has it (GPU.multi_draw): of the occlusion culler's records (one per phase; a phase's
+    records are consecutive: occlusion.record_offset), else of this frame's record of every run
+    (SceneData.direct_args) — in run order, so the same image. 10,000 distinct meshes: one call
+    instead of 10,000 a phase, the spans found by numpy over the opaque runs."""
+    if runs is not None:
+        _draw_run_list(rp, data, ctx, texture_group, pipelines, runs)
+        return
+    start, stop = (0, len(data.draw_rows)) if rows is None else rows
+    if stop <= start:
+        return
+    d = data.draw_rows[start:stop]
+    phases = data.draw_phases  # None: direct draws; else the occlusion culler's indirect records
+    rp.set_vertex_buffer(0, data.vertex_buffer)
+    rp.set_index_buffer(data.index_buffer, "uint32")
+    variants = data.run_variants()[start:stop] if pipelines is not None else None
+    # span starts: where the pipeline or the bound texture set changes, and every MAX_MULTI_DRAW runs
+    change = np.zeros(len(d), bool)
+    change[0] = True
+    if variants is not None:
+        change[1:] |= variants[1:] != variants[:-1]
+    if texture_group is not None:
+        change[1:] |= d[1:, 0] != d[:-1, 0]
+    change[::MAX_MULTI_DRAW] = True
+    starts = np.flatnonzero(change)
+    ends = np.r_[starts[1:], len(d)]
+    multi = ctx.gpu.multi_draw
+    direct_records = phases is None and multi and data.direct_index is not None
+    calls = 0
+    variant = bound = None
+    for a, b in zip(starts.tolist(), ends.tolist()):
+        texset = int(d[a, 0])
+        if variants is not None and int(variants[a]) != variant:
+            variant = int(variants[a])
+            rp.set_pipeline(pipelines[variant])
+        if texture_group is not None and texset != bound:
+            rp.set_bind_group(texture_group, data.texture_set_bind_group(texset))
+            bound = texset
+        if phases is not None:
+            calls += len(phases) * (1 if multi else b - a)
+            for phase in phases:
+                draw_records(rp, data, phase, start + a, b - a, multi)
+        elif direct_records:
+            from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
+
+            multi_draw_indexed_indirect(rp, data.direct_args.buffer, offset=(start + a) * 20, count=b - a)
+            calls += 1
+        else:
+            for _, mesh_id, first, count, _ in d[a:b].tolist():
+                index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
+                rp.draw_indexed(int(index_count), count, int(first_index), int(base_vertex), first)
+            calls += b - a
+    ctx.draw(calls)
+
+
+def _draw_run_list(rp, data, ctx, texture_group, pipelines, runs) -> None:
+    """draw_meshes for a list of runs (the transparent ones: direct draws, drawn in list order)."""
     if not runs:
         return
-    phases = data.draw_phases  # None: direct draws; else the occlusion culler's indirect records
+    phases = data.draw_phases
     rp.set_vertex_buffer(0, data.vertex_buffer)
     rp.set_index_buffer(data.index_buffer, "uint32")
     bound = None
     variant = None
-    # With the culler's records, a span of consecutive runs (in draw_list) with one pipeline and
-    # texture set is one multi-draw per phase where the device has it (GPU.multi_draw): the
-    # records of a phase are consecutive (occlusion.record_offset). 10,000 distinct meshes: one
-    # call instead of 10,000 a phase.
-    # Direct draws likewise, from this frame's record of every run (SceneData.direct_args) where
-    # the device multi-draws with first instances: in run order, so the same image.
     multi = phases is not None and ctx.gpu.multi_draw
     records = data.run_index if phases is not None else getattr(data, "direct_index", None)
     span = None  # [first record, record count] waiting to be drawn
@@ -269,11 +323,11 @@ MAX_MULTI_DRAW = 65535
 
 def draw_records(rp, data, phase: int, run: int, count: int, multi: bool) -> None:
     """The occlusion culler's indirect records of phase ``phase`` for runs ``run`` … ``run +
-    count − 1`` of draw_list: one multi-draw, or one indirect draw each."""
+    count − 1`` of draw_rows: one multi-draw, or one indirect draw each."""
     from .occlusion import RECORD_BYTES, record_offset
 
     args = data.occlusion.args.buffer
-    offset = record_offset(phase, run, len(data.draw_list))
+    offset = record_offset(phase, run, len(data.draw_rows))
     if multi:
         from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
 

@@ -80,13 +80,14 @@ def untextured_slots(data) -> int:
     """How many instance slots, from slot 0, belong to untextured runs: the render queue sorts by
     texture set, so they come first (0 if a frame ever breaks that, or has more slots than the
     resolve can name)."""
-    runs = data.draw_list
-    k = next((i for i, r in enumerate(runs) if r[0] != 0), len(runs))
-    if k == 0 or runs[0][2] != 0 or any(r[0] == 0 for r in runs[k:]):
+    texsets = data.draw_rows[:, 0]
+    textured = np.flatnonzero(texsets != 0)
+    k = int(textured[0]) if len(textured) else len(texsets)
+    if k == 0 or data.draw_rows[0, 2] != 0 or (texsets[k:] == 0).any():
         return 0
     if data.instance_count > MAX_RESOLVE_SLOTS:
         return 0
-    return int(runs[k - 1][2] + runs[k - 1][3])
+    return int(data.draw_rows[k - 1, 2] + data.draw_rows[k - 1, 3])
 
 
 class MaterialPass(ScreenSpaceLinks, RenderPass):
@@ -161,12 +162,12 @@ class MaterialPass(ScreenSpaceLinks, RenderPass):
         if resolved:
             self._resolve(ctx, rp, resolved, albedo)
         if data.instance_count > resolved:
-            runs = [r for r in data.draw_list if r[2] >= resolved]
+            first = int(np.searchsorted(data.draw_rows[:, 2], resolved))  # the runs past the resolved slots
             extra = {2: ctx.view("lights.buffer"), 10: ao_view(ctx, self.ssao)}
             if ms:
                 extra[3] = ctx.view("geometry.normals")
             rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra=extra))
-            draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
+            draw_meshes(rp, data, ctx, pipelines=pipes, rows=(first, len(data.draw_rows)))
         rp.end()
 
     def _resolve(self, ctx, rp, slots: int, albedo: bool = False) -> None:

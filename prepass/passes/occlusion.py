@@ -89,7 +89,7 @@ class OcclusionCuller:
         """Upload this frame's slot tables and fresh indirect records (instance counts 0)."""
         order = data.order
         n = len(order)
-        runs = np.asarray(data.draw_list, np.int64).reshape(-1, 5)  # texture set, mesh, first, count, mirrored
+        runs = data.draw_rows  # texture set, mesh, first, count, mirrored
         self.n = n
         run_of_slot = np.repeat(np.arange(len(runs), dtype=np.uint32), runs[:, 3])
         self.slots.write(np.stack([order.astype(np.uint32), run_of_slot], axis=1))

@@ -80,6 +80,23 @@ def cone_volume(segments: int = 24) -> np.ndarray:
     return _outward(tris, np.array([0.0, 0.0, 0.5])).astype(np.float32).reshape(-1, 3)
 
 
+class _SlotIndex:
+    """First slot of a run → its record: the position of the slot in ``firsts`` (ascending: runs
+    are in slot order), a KeyError for a slot that begins no run."""
+
+    def __init__(self, firsts: np.ndarray, base: int):
+        self.firsts, self.base = firsts, base
+
+    def __getitem__(self, first) -> int:
+        k = int(np.searchsorted(self.firsts, first))
+        if k >= len(self.firsts) or self.firsts[k] != first:
+            raise KeyError(first)
+        return self.base + k
+
+    def __len__(self) -> int:
+        return len(self.firsts)
+
+
 def _runs(texsets: np.ndarray, meshes: np.ndarray, mirrored: np.ndarray, first: int) -> list:
     """(texture set, mesh, first slot, count, mirrored) of every run of consecutive equal (texture
     set, mesh, mirrored) in a draw order whose slots start at ``first``."""
@@ -216,11 +233,14 @@ class SceneData:
         self.textures = TextureCache(gpu)  # material and sprite textures, texture-set bind groups
         self.texture_sets = [None]
         self.instance_count = 0
-        self.draw_list = []
+        #: this frame's opaque runs, (R, 5) int64 rows: texture set, mesh, first slot, count, mirrored —
+        #: in draw order (slots ascending); draw_list is the same as a list of tuples
+        self.draw_rows = np.zeros((0, 5), np.int64)
+        self._draw_list = None  # (draw_rows, its list) — built when asked for
+        self._run_variants = None  # (draw_rows, texture sets, each run's pipeline_variant)
         self.transparent_runs = []  # the blended objects' draws, back to front (passes/transparent.py)
         self.transparent_count = 0
         self.blended = None  # per object: drawn by the transparent pass (None: no blended material)
-        self.run_index = {}  # first slot of a run → its index in draw_list
         # instance index → slot for the mesh vertex stage (binding 7): the identity, or this frame's
         # occlusion phase lists once a geometry pass set draw_phases (passes/occlusion.py)
         self.identity = DynamicBuffer(dev, wgpu.BufferUsage.STORAGE, "instance-identity")
@@ -277,6 +297,31 @@ class SceneData:
         self._shadows = None
 
     @property
+    def draw_list(self) -> list:
+        """draw_rows as a list of (texture set, mesh, first slot, count, mirrored) tuples."""
+        if self._draw_list is None or self._draw_list[0] is not self.draw_rows:
+            self._draw_list = (self.draw_rows, list(map(tuple, self.draw_rows.tolist())))
+        return self._draw_list[1]
+
+    @property
+    def run_index(self) -> "_SlotIndex":
+        """First slot of an opaque run → its row in draw_rows (the culler's record)."""
+        return _SlotIndex(self.draw_rows[:, 2], 0)
+
+    def run_variants(self) -> np.ndarray:
+        """Each opaque run's passes/common.pipeline_variant, vectorised (cached for the frame)."""
+        cached = self._run_variants
+        if cached is not None and cached[0] is self.draw_rows and cached[1] is self.texture_sets:
+            return cached[2]
+        from ..passes.common import MIRRORED
+
+        flags = np.array([0] + [0 if m is None else int(m.textured) + 2 * bool(m.double_sided) + 4 * bool(m.masked)
+                                for m in self.texture_sets[1:]], np.int64)
+        v = flags[self.draw_rows[:, 0]] + MIRRORED * (self.draw_rows[:, 4] != 0)
+        self._run_variants = (self.draw_rows, self.texture_sets, v)
+        return v
+
+    @property
     def direct_index(self) -> dict | None:
         """First slot of a run → its record in direct_args, this frame's (written at the first
         call of a frame: a frame whose opaque draws are all the occlusion culler's and that has no
@@ -291,19 +336,16 @@ class SceneData:
         from ..passes.occlusion import supported
 
         self._direct_index = None
-        if not (self.draw_list or self.transparent_runs) or not supported(self.gpu) or not self.gpu.multi_draw:
+        if not (len(self.draw_rows) or self.transparent_runs) or not supported(self.gpu) or not self.gpu.multi_draw:
             return
-        # (mesh, first, count) of the opaque runs from the queue's rows, then the transparent runs
-        r = np.concatenate([self._draw_rows[:, 1:4],
-                            np.asarray(self.transparent_runs, np.int64).reshape(-1, 5)[:, 1:4]])
+        # (mesh, first, count) of the opaque runs, then of the transparent runs
+        transparent = np.asarray(self.transparent_runs, np.int64).reshape(-1, 5)
+        r = np.concatenate([self.draw_rows[:, 1:4], transparent[:, 1:4]])
         ranges = self.mesh_ranges[r[:, 0]]  # index count, first index, base vertex
         rec = np.stack([ranges[:, 0], r[:, 2], ranges[:, 1], ranges[:, 2], r[:, 1]], axis=1)
         self.direct_args.write(rec.astype(np.int32).view(np.uint32).reshape(-1))  # base vertex is signed
-        index = self.run_index  # the opaque runs' records are theirs in draw_list
-        if self.transparent_runs:
-            index = dict(index)
-            index.update((t[2], len(self.draw_list) + k) for k, t in enumerate(self.transparent_runs))
-        self._direct_index = index
+        # the opaque runs' records are their rows; the transparent runs' follow
+        self._direct_index = _SlotIndex(np.concatenate([self.draw_rows[:, 2], transparent[:, 2]]), 0)
 
     # -- static data ---------------------------------------------------------------
     def _upload_meshes(self, meshes, scene_list_version: int = 0) -> list:
@@ -532,10 +574,8 @@ class SceneData:
         order, draws = self.queue.build(visible, 2 * texsets + mirrored, scene.mesh_ids, depth)
         self.order = order
         self.instance_count = len(order)
-        # (texture set, mesh, first, count, mirrored)
-        d = self._draw_rows = np.asarray(draws, np.int64).reshape(-1, 4)  # pipeline, mesh, first, count
-        self.draw_list = list(map(tuple, np.stack([d[:, 0] >> 1, d[:, 1], d[:, 2], d[:, 3], d[:, 0] & 1], 1).tolist()))
-        self.run_index = {r[2]: i for i, r in enumerate(self.draw_list)}
+        d = np.asarray(draws, np.int64).reshape(-1, 4)  # pipeline id (2·texture set + mirrored), mesh, first, count
+        self.draw_rows = np.stack([d[:, 0] >> 1, d[:, 1], d[:, 2], d[:, 3], d[:, 0] & 1], 1)
         self.draw_phases = None
         # the blended objects back to front (whatever their mesh), after the opaque slots: runs of
         # consecutive equal (texture set, mesh, mirrored) are instanced draws

@@ -648,8 +648,9 @@ def test_screen_space_resolve_is_off_with_msaa_and_beyond_65534_instances(gpu, r
     from prepass.errors import ParameterError
     from prepass.passes.material import MAX_RESOLVE_SLOTS, untextured_slots
 
-    def data(runs, n=None):
-        return SimpleNamespace(draw_list=runs, instance_count=n if n is not None else sum(r[3] for r in runs))
+    def data(runs, n=None):  # draw_rows: texture set, mesh, first slot, count, mirrored
+        rows = np.array([(*r, 0) for r in runs], np.int64).reshape(-1, 5)
+        return SimpleNamespace(draw_rows=rows, instance_count=n if n is not None else sum(r[3] for r in runs))
 
     assert untextured_slots(data([(0, 0, 0, 5), (0, 1, 5, 3), (2, 0, 8, 4)])) == 8
     assert untextured_slots(data([(1, 0, 0, 5)])) == 0  # nothing untextured
