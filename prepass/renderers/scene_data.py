@@ -93,6 +93,10 @@ class _SlotIndex:
             raise KeyError(first)
         return self.base + k
 
+    def __contains__(self, first) -> bool:
+        k = int(np.searchsorted(self.firsts, first))
+        return k < len(self.firsts) and self.firsts[k] == first
+
     def __len__(self) -> int:
         return len(self.firsts)
 
@@ -322,7 +326,7 @@ class SceneData:
         return v
 
     @property
-    def direct_index(self) -> dict | None:
+    def direct_index(self) -> _SlotIndex | None:
         """First slot of a run → its record in direct_args, this frame's (written at the first
         call of a frame: a frame whose opaque draws are all the occlusion culler's and that has no
         transparent runs writes none), or None where the device does not multi-draw with first
