@@ -347,8 +347,16 @@ class TileRenderer:
             ranges = data.mesh_ranges[runs[:, 2]]  # index count, first index, base vertex
             rec = np.stack([ranges[:, 0], runs[:, 4], ranges[:, 1], ranges[:, 2], runs[:, 3]], axis=1)
             self.args.write(rec.astype(np.int32).view(np.uint32).reshape(-1))  # base vertex is signed
+            # the groups of one call: a tile's runs of one texture set (sorted together), ≤ MAX_MULTI_DRAW
+            change = np.zeros(len(runs), bool)
+            change[0] = True
+            change[1:] = (runs[1:, 0] != runs[:-1, 0]) | (runs[1:, 1] != runs[:-1, 1])
+            change[::MAX_MULTI_DRAW] = True
+            group_starts = np.flatnonzero(change)
+            group_end = dict(zip(group_starts.tolist(), np.r_[group_starts[1:], len(runs)].tolist()))
         draws = 0
         run_i = 0
+        rows = runs.tolist()  # (Python ints: one conversion, not one a run)
         i = 0
         while i < len(tiles):  # one render pass per run of tiles sharing a view
             j = i
@@ -375,8 +383,8 @@ class TileRenderer:
                     rp.draw(3, 1, 0, 0)
                     draws += 1
                 current = None
-                while run_i < len(runs) and runs[run_i, 0] == k:
-                    _, texset, mesh, first, count = (int(v) for v in runs[run_i])
+                while run_i < len(rows) and rows[run_i][0] == k:
+                    _, texset, mesh, first, count = rows[run_i]
                     pipe = (masked_pipes[int(t.paraboloid)] if texset else
                             para_pipe if t.paraboloid else depth_pipe)
                     if pipe is not current:
@@ -384,11 +392,8 @@ class TileRenderer:
                         current = pipe
                     if texset:
                         rp.set_bind_group(1, data.texture_set_bind_group(texset))
-                    if multi:  # this tile's runs of this texture set (sorted together): one call
-                        end = run_i + 1
-                        while end < len(runs) and runs[end, 0] == k and runs[end, 1] == texset \
-                                and end - run_i < MAX_MULTI_DRAW:
-                            end += 1
+                    if multi:  # this tile's runs of this texture set: one call
+                        end = group_end[run_i]
                         from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
 
                         multi_draw_indexed_indirect(rp, self.args.buffer, offset=run_i * 20, count=end - run_i)
