@@ -202,10 +202,11 @@ def pipeline_variant(data, texset: int, mirrored: int = 0) -> int:
 
 
 def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None,
-                runs: list | None = None, rows: tuple | None = None) -> None:
+                runs: list | None = None, rows: tuple | None = None, transparent: bool = False) -> None:
     """Record the instanced draws of this frame's opaque runs (``data.draw_rows``; ``rows`` =
-    (start, stop): a part of them) or of ``runs``, another list of runs (the transparent ones): one
-    per run of equal (texture set, mesh, mirrored), binding the run's texture set at
+    (start, stop): a part of them), of its transparent runs (``transparent``:
+    ``data.transparent_rows``, direct draws, back to front) or of ``runs``, another list of runs:
+    one per run of equal (texture set, mesh, mirrored), binding the run's texture set at
     ``texture_group`` (None: the pipeline has no texture group) and, given ``pipelines`` (indexed by
     :func:`pipeline_variant`, as :func:`material_pipelines` returns them), the variant the run
     needs. Runs are (texture set, mesh, first slot, count, mirrored).
@@ -218,14 +219,24 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     if runs is not None:
         _draw_run_list(rp, data, ctx, texture_group, pipelines, runs)
         return
-    start, stop = (0, len(data.draw_rows)) if rows is None else rows
+    phases = data.draw_phases  # None: direct draws; else the occlusion culler's indirect records
+    if transparent:  # their records follow the opaque runs' in direct_args; the culler has none
+        rows_all, base = data.transparent_rows, len(data.draw_rows)
+        if phases is not None:
+            _draw_run_list(rp, data, ctx, texture_group, pipelines, data.transparent_runs)
+            return
+    else:
+        rows_all, base = data.draw_rows, 0
+    start, stop = (0, len(rows_all)) if rows is None else rows
     if stop <= start:
         return
-    d = data.draw_rows[start:stop]
-    phases = data.draw_phases  # None: direct draws; else the occlusion culler's indirect records
+    d = rows_all[start:stop]
     rp.set_vertex_buffer(0, data.vertex_buffer)
     rp.set_index_buffer(data.index_buffer, "uint32")
-    variants = data.run_variants()[start:stop] if pipelines is not None else None
+    if pipelines is None:
+        variants = None
+    else:
+        variants = (data.run_variants(rows_all) if transparent else data.run_variants())[start:stop]
     # span starts: where the pipeline or the bound texture set changes, and every MAX_MULTI_DRAW runs
     change = np.zeros(len(d), bool)
     change[0] = True
@@ -255,7 +266,7 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
         elif direct_records:
             from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
 
-            multi_draw_indexed_indirect(rp, data.direct_args.buffer, offset=(start + a) * 20, count=b - a)
+            multi_draw_indexed_indirect(rp, data.direct_args.buffer, offset=(base + start + a) * 20, count=b - a)
             calls += 1
         else:
             for _, mesh_id, first, count, _ in d[a:b].tolist():

@@ -5,7 +5,7 @@ before the particles and the PostFX chain (DESIGN §1: "[Particles, transparents
 No renderer can put them in its opaque passes — a light buffer or a G-buffer holds one surface per
 pixel — so SceneData leaves them out of every opaque pass (depth, G-buffer, material, forward,
 deferred, shadow casters, occlusion, motion vectors) and lists them back to front by their centre's
-depth along the view axis (``SceneData.transparent_runs``: runs of consecutive equal (texture set, mesh,
+depth along the view axis (``SceneData.transparent_rows``: runs of consecutive equal (texture set, mesh,
 mirrored) are instanced draws). This pass blits the opaque image into ``transparent.hdr`` and draws them over it
 forward-lit — materials/standard.wgsl ``fs_transparent``: the forward renderer's lighting with
 every light and shadow, premultiplied by opacity × base colour alpha, composited "over" — hidden
@@ -158,8 +158,8 @@ class TransparentPass(PostFXPass):
                             resolve=self.output, depth=depth_target, source_ms=self.samples_source)
         else:
             rp = begin_over(self, ctx, encoder)
-        runs = data.transparent_runs
-        ctx.stats["transparent_draws"] = len(runs)
+        runs = len(data.transparent_rows)
+        ctx.stats["transparent_draws"] = runs
         if runs:
             # direct draws through the identity slot table: the occlusion culler's lists (which the
             # remap binding takes while draw_phases is set) hold opaque slots only
@@ -168,6 +168,6 @@ class TransparentPass(PostFXPass):
                 rp.set_bind_group(0, data.mesh_bind_group(gpu, bgl, extra=extra))
                 rp.set_bind_group(2, data.forward_lights_bind_group(lights_bgl))
                 rp.set_bind_group(3, data.shadow_bind_group(shadow_bgl))
-                draw_meshes(rp, data, ctx, pipelines=pipes, runs=runs)
+                draw_meshes(rp, data, ctx, pipelines=pipes, transparent=True)
         ctx.draw()
         rp.end()

@@ -101,16 +101,17 @@ class _SlotIndex:
         return len(self.firsts)
 
 
-def _runs(texsets: np.ndarray, meshes: np.ndarray, mirrored: np.ndarray, first: int) -> list:
-    """(texture set, mesh, first slot, count, mirrored) of every run of consecutive equal (texture
-    set, mesh, mirrored) in a draw order whose slots start at ``first``."""
+def _runs(texsets: np.ndarray, meshes: np.ndarray, mirrored: np.ndarray, first: int) -> np.ndarray:
+    """(R, 5) int64 rows (texture set, mesh, first slot, count, mirrored) of every run of
+    consecutive equal (texture set, mesh, mirrored) in a draw order whose slots start at ``first``."""
     if not len(texsets):
-        return []
+        return np.zeros((0, 5), np.int64)
     change = np.flatnonzero((texsets[1:] != texsets[:-1]) | (meshes[1:] != meshes[:-1])
                             | (mirrored[1:] != mirrored[:-1])) + 1
     starts = np.r_[0, change]
     counts = np.diff(np.r_[starts, len(texsets)])
-    return [(int(texsets[a]), int(meshes[a]), first + int(a), int(c), int(mirrored[a])) for a, c in zip(starts, counts)]
+    return np.stack([np.asarray(texsets)[starts], np.asarray(meshes)[starts], first + starts, counts,
+                     np.asarray(mirrored)[starts]], axis=1).astype(np.int64)
 
 
 #: texture sets a frame can draw: the queue's pipeline field holds 2 · set + mirrored
@@ -242,7 +243,9 @@ class SceneData:
         self.draw_rows = np.zeros((0, 5), np.int64)
         self._draw_list = None  # (draw_rows, its list) — built when asked for
         self._run_variants = None  # (draw_rows, texture sets, each run's pipeline_variant)
-        self.transparent_runs = []  # the blended objects' draws, back to front (passes/transparent.py)
+        #: the blended objects' draws, back to front (passes/transparent.py): (T, 5) rows as draw_rows,
+        #: their slots after the opaque ones; transparent_runs the same as tuples
+        self.transparent_rows = np.zeros((0, 5), np.int64)
         self.transparent_count = 0
         self.blended = None  # per object: drawn by the transparent pass (None: no blended material)
         # instance index → slot for the mesh vertex stage (binding 7): the identity, or this frame's
@@ -301,6 +304,11 @@ class SceneData:
         self._shadows = None
 
     @property
+    def transparent_runs(self) -> list:
+        """transparent_rows as a list of (texture set, mesh, first slot, count, mirrored) tuples."""
+        return list(map(tuple, self.transparent_rows.tolist()))
+
+    @property
     def draw_list(self) -> list:
         """draw_rows as a list of (texture set, mesh, first slot, count, mirrored) tuples."""
         if self._draw_list is None or self._draw_list[0] is not self.draw_rows:
@@ -312,17 +320,20 @@ class SceneData:
         """First slot of an opaque run → its row in draw_rows (the culler's record)."""
         return _SlotIndex(self.draw_rows[:, 2], 0)
 
-    def run_variants(self) -> np.ndarray:
-        """Each opaque run's passes/common.pipeline_variant, vectorised (cached for the frame)."""
+    def run_variants(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """Each run's passes/common.pipeline_variant, vectorised: of draw_rows (cached for the
+        frame) or of ``rows`` (the transparent ones)."""
         cached = self._run_variants
-        if cached is not None and cached[0] is self.draw_rows and cached[1] is self.texture_sets:
+        if rows is None and cached is not None and cached[0] is self.draw_rows and cached[1] is self.texture_sets:
             return cached[2]
         from ..passes.common import MIRRORED
 
         flags = np.array([0] + [0 if m is None else int(m.textured) + 2 * bool(m.double_sided) + 4 * bool(m.masked)
                                 for m in self.texture_sets[1:]], np.int64)
-        v = flags[self.draw_rows[:, 0]] + MIRRORED * (self.draw_rows[:, 4] != 0)
-        self._run_variants = (self.draw_rows, self.texture_sets, v)
+        r = self.draw_rows if rows is None else rows
+        v = flags[r[:, 0]] + MIRRORED * (r[:, 4] != 0)
+        if rows is None:
+            self._run_variants = (self.draw_rows, self.texture_sets, v)
         return v
 
     @property
@@ -340,10 +351,11 @@ class SceneData:
         from ..passes.occlusion import supported
 
         self._direct_index = None
-        if not (len(self.draw_rows) or self.transparent_runs) or not supported(self.gpu) or not self.gpu.multi_draw:
+        if not (len(self.draw_rows) or len(self.transparent_rows)) or not supported(self.gpu) \
+                or not self.gpu.multi_draw:
             return
         # (mesh, first, count) of the opaque runs, then of the transparent runs
-        transparent = np.asarray(self.transparent_runs, np.int64).reshape(-1, 5)
+        transparent = self.transparent_rows
         r = np.concatenate([self.draw_rows[:, 1:4], transparent[:, 1:4]])
         ranges = self.mesh_ranges[r[:, 0]]  # index count, first index, base vertex
         rec = np.stack([ranges[:, 0], r[:, 2], ranges[:, 1], ranges[:, 2], r[:, 1]], axis=1)
@@ -585,7 +597,7 @@ class SceneData:
         # consecutive equal (texture set, mesh, mirrored) are instanced draws
         t_order = blended_visible[np.argsort(-depth[blended_visible], kind="stable")] if len(blended_visible) \
             else blended_visible
-        self.transparent_runs = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], mirrored[t_order], len(order))
+        self.transparent_rows = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], mirrored[t_order], len(order))
         self.transparent_count = len(t_order)
         self._direct_due = True  # (written by the first direct draw that wants them: direct_index)
         n = len(order) + len(t_order)
