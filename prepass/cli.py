@@ -216,6 +216,20 @@ def render(scene, out, size, renderer, msaa, view, ssao, ssao_radius, ssao_resol
     _echo(f"wrote {out} ({w}x{h}, {view}, {renderer or sf.renderer}) in {dt * 1000:.0f} ms on {gpu.describe()}")
     _note_if_black(result, sf.scene)
     _note_if_shadows_out_of_reach(sf.scene, result.size)
+    _note_if_passes_idle(get_renderer(renderer or sf.renderer, adapter, msaa), passes)
+
+
+def _note_if_passes_idle(renderer, passes: dict) -> None:
+    """A note on stderr for each --pass NAME whose pass drew nothing in the frame (a PostFX pass
+    that is off: dof without a physical camera whose lens has depth of field, motion_blur without a
+    shutter, …) — its options changed nothing (found in a journey: --pass dof.adaptive_radius=true
+    on the default scene had been taken without a word)."""
+    frame = getattr(renderer, "frame", None)
+    for name in passes:
+        p = next((q for q in getattr(frame, "passes", ()) if q.name == name), None)
+        if p is not None and getattr(p, "active", True) is False:
+            click.echo(f"note: --pass {name}.…: the {name} pass is off for this scene (its option `enabled`), so its "
+                       f"options changed nothing", err=True)
 
 
 def _note_if_shadows_out_of_reach(scene, size) -> None:

@@ -699,6 +699,27 @@ def test_a_far_object_barely_out_of_focus_keeps_its_light(gpu, aperture, coc):
     assert raw["dof.hdr"][..., :3].astype(np.float64).sum() == pytest.approx(sharp, rel=0.01)
 
 
+@pytest.mark.parametrize("adaptive", [False, True], ids=["fixed", "adaptive"])
+def test_a_near_object_cut_by_the_frames_edge_stays_opaque_there(gpu, adaptive):
+    """A dark near bar (CoC −18.7 px) running off the top of the frame before a bright wall in
+    focus: its rows at the frame's edge look like its rows further down — a tap outside the frame
+    sees the frame's edge there, what the frame cuts going on past it. (Before, such a tap saw
+    nothing: the bar lost half its coverage at the edge and showed the wall through its top rows,
+    a light notch ~140 grey levels above the rows below; found in a journey.)"""
+    r = fresh(gpu)
+    r.update("dof", adaptive_radius=adaptive)
+    r.update("bloom", enabled=False)
+    r.update("tonemap", vignette=0.0)
+    s = _near_bar_scene(0.0, (0, 0, 0), (1.0, 1.0, 1.0))  # the bright wall at the focus distance
+    s.add(plane((0.3, 4.0)), Material(albedo=(0, 0, 0), emissive=(0.02, 0.02, 0.02), **MATTE),
+          rotation_deg=(90, 0, 0), position=(0, 2.0, -2))  # 100 px wide, from mid-frame up past the top
+    img = r.render(s, (320, 192), ("exposed",))["exposed"][..., 0].astype(np.float64)
+    inside = slice(112, 124)  # inside the bar's left edge (x = 110), where the disk sees the wall
+    top, lower = img[0:3, inside].mean(), img[40:60, inside].mean()
+    assert lower < 0.2  # (the bar there: dark)
+    assert top == pytest.approx(lower, abs=0.01), (top, lower)  # (before: 0.43 against 0.09)
+
+
 @pytest.mark.parametrize("width", [100, 101, 103])
 def test_the_far_field_blur_stays_in_place_at_odd_widths(gpu, width):
     """A blurred far bar near the right edge keeps its centre within the 2×2 blocks' ½ px at any

@@ -1272,6 +1272,18 @@ def test_deferred_msaa_from_python_names_the_keyword():
         prepass.render(prepass.default_scene().scene, (32, 18), renderer="deferred", msaa=4)
 
 
+def test_a_pass_flag_for_a_pass_that_is_off_says_so(tmp_path):
+    """`--pass dof.…` on a scene whose camera has no depth of field (the default scene's) renders,
+    and says on stderr that the pass is off, so its options changed nothing (found in a journey: it
+    had been taken without a word); a pass that ran says nothing."""
+    out = tmp_path / "a.png"
+    res = CliRunner().invoke(main, ["render", "--size", "64x36", "-o", str(out), "--pass", "dof.adaptive_radius=true"])
+    assert res.exit_code == 0, res.output
+    assert "note: --pass dof.…: the dof pass is off for this scene" in res.output
+    res = CliRunner().invoke(main, ["render", "--size", "64x36", "-o", str(out), "--pass", "tonemap.operator=hable"])
+    assert res.exit_code == 0 and "is off for this scene" not in res.output, res.output
+
+
 def test_pass_flags_set_the_scenes_pass_options(tmp_path):
     """`--pass NAME.OPTION=VALUE` sets any option of the scene's passes over the file's [passes] tables:
     the PNG equals the API's render of the scene with those options; bad ones name the flag and write

@@ -315,14 +315,18 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
         let part = tap.part;
         let q = p + vec2i(round(vec2f(cos(a), sin(a)) * r));
         let s = textureLoad(t_a, clamp(q, vec2i(0), last), 0);
-        // a tap outside the frame sees nothing (light from outside the frame is not in it; clamped
-        // to the edge, the edge's light was counted again for every such tap)
-        let seen = select(0.0, 1.0, all(q >= vec2i(0)) && all(q <= last));
+        // a tap outside the frame sees the frame's edge there: what the frame cuts goes on past it
+        // (a near object cut by the frame's edge spreads the light of its unseen part into the
+        // frame, as through a lens). (Before, such a tap saw nothing: a near bar running off the
+        // top of the frame lost half its coverage at the edge and showed the sky behind it through
+        // its last rows — 208 grey levels instead of 69, found in a journey; the tap had been
+        // made to see nothing because, clamped, it counts the edge's light again — right for what
+        // the frame cuts, more than the frame's own light for what ends exactly at its edge.)
         // no branches (a CPU rasteriser runs both sides of each): the field's weights as factors
         let is_near = s.a < -IN_FOCUS;
         let d = near_decode(min(s.a, -1.0));  // (a far or in-focus sample: decoded for nothing)
         let h = select(s.a, d.x, is_near) * 0.25;  // the sample's blur radius in half-res pixels
-        let w = clamp(h - r + 0.5, 0.0, 1.0) / max(h * h, 0.25) * seen * part;
+        let w = clamp(h - r + 0.5, 0.0, 1.0) / max(h * h, 0.25) * part;
         let w_far = select(0.0, w, s.a > IN_FOCUS);
         // a near sample: the part of its block whose light spreads (with the table that makes a
         // uniform field's coverage 1 whatever its blur)
@@ -333,7 +337,7 @@ fn fs_gather(@builtin(position) frag: vec4f) -> GatherOut {
         near_w += w_near;
         // (weights falling to 0 at the disk's edge: a tap that changes side as the disk moves by a
         // pixel changes the estimate a little, not by a whole tap's share)
-        let b = select(seen, 0.0, is_near) * (1.0 - r / (radius + 1.0)) * part;
+        let b = select(1.0, 0.0, is_near) * (1.0 - r / (radius + 1.0)) * part;
         behind_sum += s.rgb * b;
         behind_n += b;
     }
