@@ -795,7 +795,8 @@ class SceneData:
         if prev is None or cur is None:
             return None
         same = prev.uids is cur.uids and prev.spatial is cur.spatial and prev.alpha == cur.alpha and \
-            prev.texset_ids is cur.texset_ids and prev.mesh_identities() == cur.mesh_identities()
+            prev.texset_ids is cur.texset_ids and (prev.meshes is cur.meshes  # (one cached list while no mesh changed)
+                                                   or prev.mesh_identities() == cur.mesh_identities())
         if same:  # the same objects, meshes and alpha tests: row by row
             cand = self._candidates  # only these can differ from the last frame (None: any)
             if cand is None:
