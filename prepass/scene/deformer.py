@@ -15,6 +15,17 @@ class Deformer:
     name = "deformer"
     _owner = None  # weakref to the Mesh it belongs to (Mesh.check_deformers attaches it)
 
+    def __getstate__(self) -> dict:
+        # a copy (copy.deepcopy, pickle) belongs to no mesh until its mesh takes it again
+        # (Mesh.__setstate__): the weak reference to the original's owner neither pickles nor is
+        # the copy's (found in review: a deep-copied skin posed the original mesh)
+        state = self.__dict__.copy()
+        state.pop("_owner", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+
     @property
     def owner(self):
         """The Mesh this belongs to (None before one is made with it)."""

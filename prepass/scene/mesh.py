@@ -21,6 +21,7 @@ CPU, and the bounds are those of the current pose and weights.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -69,6 +70,15 @@ class Mesh:
         with np.errstate(over="ignore"):  # beyond float32: inf, which validate_finite names
             self._setup()
         object.__setattr__(self, "_ready", True)
+        _EDITS[0] += 1
+
+    def __setstate__(self, state: dict) -> None:
+        # a copy (copy.deepcopy, pickle) takes its own copies of its skin and morph (they leave
+        # their owner out of their state: Deformer.__getstate__)
+        self.__dict__.update(state)
+        for d in (self.__dict__.get("skin"), self.__dict__.get("morph")):
+            if d is not None and d.owner is None:
+                d._owner = weakref.ref(self)
         _EDITS[0] += 1
 
     def __setattr__(self, name, value):

@@ -1066,3 +1066,35 @@ def test_a_scene_pickled_before_the_mesh_list_version_existed_still_loads():
     old = Scene.__new__(Scene)
     old.__setstate__(state)
     assert old.mesh_list_version == 0 and len(old.meshes) == 1
+
+
+def test_a_copied_skinned_mesh_owns_its_copied_skin_and_morph():
+    """copy.deepcopy and pickle of a skinned, morphed Mesh (and so of a Scene holding it): the copy's
+    Skin and Morph belong to the copy — posing the copy bumps the copy's version, not the
+    original's — and pickling works (found in review: the deformers' weak reference to their owner
+    made pickle fail, and a deep copy's skin posed the original mesh)."""
+    import copy
+    import pickle
+
+    from prepass import Material, Scene
+    from prepass.geometry import box
+    from prepass.scene.mesh import Mesh
+    from prepass.scene.morph import Morph
+    from prepass.scene.skin import Skin
+
+    base = box((1, 1, 1))
+    v = len(base.positions)
+    mesh = Mesh(base.positions, base.normals, base.uvs, base.tangents, base.indices,
+                skin=Skin(np.zeros((v, 4), np.uint16), np.tile([1, 0, 0, 0], (v, 1)).astype(np.float32), 1),
+                morph=Morph(np.zeros((1, v, 3), np.float32)))
+    scene = Scene()
+    scene.add(mesh, Material())
+    pose = np.eye(4)[None].copy()
+    pose[0, :3, 3] = (1, 2, 3)
+    for copied in (copy.deepcopy(scene), pickle.loads(pickle.dumps(scene))):
+        c = copied.meshes[0]
+        assert c is not mesh and c.skin.owner is c and c.morph.owner is c and mesh.skin.owner is mesh
+        before, original = c.version, mesh.version
+        c.set_pose(pose)
+        c.set_morph_weights([0.5])
+        assert c.version == before + 2 and mesh.version == original
