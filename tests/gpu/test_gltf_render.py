@@ -213,3 +213,30 @@ def test_a_dropped_model_and_scene_are_freed_without_the_cycle_collector(gpu, sh
     finally:
         gc.enable()
         logging.getLogger("prepass.gltf").disabled = False
+
+
+def test_a_posed_fox_scene_pickles_and_its_deep_copy_poses_alone(gpu, shared_assets):
+    """A Scene with the skinned Fox pickles and deep-copies to the same picture, and a deep copy of
+    (scene, player) poses on its own: the copy's skins belong to the copy's meshes (before, pickle
+    failed on the skins' weak reference to their mesh, and a deep copy's pose bumped the original's
+    meshes)."""
+    import copy
+    import pickle
+
+    s = Scene()
+    player = add_gltf(s, load_gltf(shared_assets / "gltf" / "Fox.gltf"))["player"]
+    s.camera = Camera(position=(0, 60, 250), target=(0, 40, 0), fov_deg=40)
+    s.lights.add_directional((-0.3, -1, -0.2), intensity=3.0)
+    player.pose("Walk", 0.3)
+
+    def picture(scene):
+        return create_renderer("lightprepass", gpu).render(scene, (96, 54), ("hdr",))["hdr"]
+
+    want = picture(s)
+    assert want.max() > 0
+    assert np.array_equal(picture(pickle.loads(pickle.dumps(s))), want)
+    s2, player2 = copy.deepcopy((s, player))
+    assert np.array_equal(picture(s2), want)
+    player2.pose("Walk", 0.7)
+    assert not np.array_equal(picture(s2), want)
+    assert np.array_equal(picture(s), want)  # the original keeps its pose
