@@ -165,13 +165,14 @@ class GPU:
 
     @property
     def multi_draw(self) -> bool:
-        """Whether render passes can draw consecutive indexed indirect records in one call
-        (wgpu-native's multi_draw_indexed_indirect; wgpu-py 0.32's docstring asks for a
-        "multi-draw-indirect" feature that wgpu-native no longer lists): probed once per device by
-        a multi-draw of two records into a 2×1 target, each of which must draw its pixel.
-        passes/common.draw_meshes draws each record alone where it is False."""
+        """Whether render passes can draw consecutive indexed indirect records, each with its own
+        first instance, in one call (wgpu-native's multi_draw_indexed_indirect; wgpu-py 0.32's
+        docstring asks for a "multi-draw-indirect" feature that wgpu-native no longer lists): the
+        "indirect-first-instance" feature, and a probe once per device — a multi-draw of two
+        records into a 2×1 target, the second from instance 1, each of which must draw its pixel.
+        The mesh and shadow-map draws draw each run alone where it is False."""
         if not hasattr(self, "_multi_draw"):
-            self._multi_draw = _probe_multi_draw(self.device)
+            self._multi_draw = "indirect-first-instance" in self.features and _probe_multi_draw(self.device)
         return self._multi_draw
 
     @property
@@ -341,9 +342,9 @@ def adapter_report(gpu: GPU) -> str:
         size = gpu.subgroup_size
         lines.append("  subgroups: " + (f"{size} invocations (probed; the tiled light pass can use them)" if size
                                         else "a layout the tiled light pass cannot use (probed): it culls separately"))
-    indirect = "indirect-first-instance" in gpu.features
-    lines.append("  multi-draw: " + ("yes (probed): runs of one pipeline are one indirect call" if gpu.multi_draw and indirect
-                                     else "no: one draw call per run" + ("" if indirect else " (no indirect-first-instance)")))
+    lines.append("  multi-draw: " + ("yes (probed): runs of one pipeline are one indirect call" if gpu.multi_draw
+                                     else "no: one draw call per run" + ("" if "indirect-first-instance" in gpu.features
+                                                                         else " (no indirect-first-instance)")))
     others = []
     try:
         for a in wgpu.gpu.enumerate_adapters_sync():

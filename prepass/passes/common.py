@@ -185,6 +185,13 @@ def material_pipelines(gpu, name: str, layout, **kw) -> PipelineVariants:
     return PipelineVariants(build)
 
 
+def _set_variant(material) -> int:
+    """A texture set's part of :func:`pipeline_variant` (0 for set 0 and the vertex-colour set, None)."""
+    if material is None:
+        return 0
+    return int(material.textured) + 2 * bool(material.double_sided) + 4 * bool(material.masked)
+
+
 def pipeline_variant(data, texset: int, mirrored: int = 0) -> int:
     """Which of :func:`material_pipelines` a run of texture set ``texset`` draws with: + 1 for the
     textured variant (a set with textures), + 2 for a double-sided material (no culling; the
@@ -193,50 +200,66 @@ def pipeline_variant(data, texset: int, mirrored: int = 0) -> int:
     opaque, and so is the set (None) of untextured objects with vertex colours
     (renderers/scene_data.py)."""
     m = MIRRORED if mirrored else 0
-    if texset == 0:
-        return m
-    material = data.texture_sets[texset]
-    if material is None:
-        return m
-    return int(material.textured) + 2 * bool(material.double_sided) + 4 * bool(material.masked) + m
+    return m if texset == 0 else _set_variant(data.texture_sets[texset]) + m
+
+
+def pipeline_variants(data, rows: np.ndarray) -> np.ndarray:
+    """:func:`pipeline_variant` of every run of ``rows`` ((R, 5): texture set, mesh, first slot,
+    count, mirrored), vectorised."""
+    flags = np.array([0] + [_set_variant(m) for m in data.texture_sets[1:]], np.int64)
+    return flags[rows[:, 0]] + MIRRORED * (rows[:, 4] != 0)
+
+
+#: records per multi-draw call: Vulkan promises maxDrawIndirectCount ≥ 2¹⁶ − 1 only
+MAX_MULTI_DRAW = 65535
+RECORD_BYTES = 20  # an indexed indirect draw: 5 u32
+
+
+def indexed_records(mesh_ranges: np.ndarray, meshes, counts, firsts) -> np.ndarray:
+    """Indexed indirect draw records (index count, instance count, first index, base vertex, first
+    instance) of runs of ``meshes`` (rows of ``mesh_ranges``: index count, first index, base vertex)
+    with ``counts`` instances from slot ``firsts``, as the u32 words a buffer takes (base vertex is
+    signed)."""
+    ranges = mesh_ranges[np.asarray(meshes, np.int64)]
+    counts = np.broadcast_to(np.asarray(counts, np.int64), (len(ranges),))
+    rec = np.stack([ranges[:, 0], counts, ranges[:, 1], ranges[:, 2], np.asarray(firsts, np.int64)], axis=1)
+    return rec.astype(np.int32).view(np.uint32).reshape(-1)
+
+
+def multi_draw(rp, buffer, offset: int, count: int) -> None:
+    """``count`` consecutive indexed indirect records of ``buffer`` from byte ``offset``, one call
+    (wgpu-native's multi_draw_indexed_indirect; where GPU.multi_draw holds)."""
+    from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
+
+    multi_draw_indexed_indirect(rp, buffer, offset=offset, count=count)
 
 
 def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple | None = None,
-                runs: list | None = None, rows: tuple | None = None, transparent: bool = False) -> None:
+                rows: tuple | None = None, transparent: bool = False) -> None:
     """Record the instanced draws of this frame's opaque runs (``data.draw_rows``; ``rows`` =
-    (start, stop): a part of them), of its transparent runs (``transparent``:
-    ``data.transparent_rows``, direct draws, back to front) or of ``runs``, another list of runs:
-    one per run of equal (texture set, mesh, mirrored), binding the run's texture set at
-    ``texture_group`` (None: the pipeline has no texture group) and, given ``pipelines`` (indexed by
-    :func:`pipeline_variant`, as :func:`material_pipelines` returns them), the variant the run
-    needs. Runs are (texture set, mesh, first slot, count, mirrored).
+    (start, stop): a part of them) or of its transparent runs (``transparent``:
+    ``data.transparent_rows``, back to front): one per run of equal (texture set, mesh, mirrored),
+    binding the run's texture set at ``texture_group`` (None: the pipeline has no texture group)
+    and, given ``pipelines`` (indexed by :func:`pipeline_variant`, as :func:`material_pipelines`
+    returns them), the variant the run needs. Runs are (texture set, mesh, first slot, count,
+    mirrored).
 
     A span of consecutive runs with one pipeline and texture set is one multi-draw where the
     device has it (GPU.multi_draw): of the occlusion culler's records (one per phase; a phase's
     records are consecutive: occlusion.record_offset), else of this frame's record of every run
     (SceneData.direct_args) — in run order, so the same image. 10,000 distinct meshes: one call
-    instead of 10,000 a phase, the spans found by numpy over the opaque runs."""
-    if runs is not None:
-        _draw_run_list(rp, data, ctx, texture_group, pipelines, runs)
-        return
-    phases = data.draw_phases  # None: direct draws; else the occlusion culler's indirect records
-    if transparent:  # their records follow the opaque runs' in direct_args; the culler has none
-        rows_all, base = data.transparent_rows, len(data.draw_rows)
-        if phases is not None:
-            _draw_run_list(rp, data, ctx, texture_group, pipelines, data.transparent_runs)
-            return
+    instead of 10,000 a phase, the spans found by numpy."""
+    if transparent:  # direct draws: their records follow the opaque runs' in direct_args, the culler has none
+        rows_all, base, phases = data.transparent_rows, len(data.draw_rows), None
     else:
-        rows_all, base = data.draw_rows, 0
+        rows_all, base, phases = data.draw_rows, 0, data.draw_phases  # phases None: direct draws
     start, stop = (0, len(rows_all)) if rows is None else rows
     if stop <= start:
         return
     d = rows_all[start:stop]
     rp.set_vertex_buffer(0, data.vertex_buffer)
     rp.set_index_buffer(data.index_buffer, "uint32")
-    if pipelines is None:
-        variants = None
-    else:
-        variants = (data.run_variants(rows_all) if transparent else data.run_variants())[start:stop]
+    variants = None if pipelines is None else pipeline_variants(data, d)
     # span starts: where the pipeline or the bound texture set changes, and every MAX_MULTI_DRAW runs
     change = np.zeros(len(d), bool)
     change[0] = True
@@ -248,7 +271,7 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     starts = np.flatnonzero(change)
     ends = np.r_[starts[1:], len(d)]
     multi = ctx.gpu.multi_draw
-    direct_records = phases is None and multi and data.direct_index is not None
+    direct_records = phases is None and data.direct_records()
     calls = 0
     variant = bound = None
     for a, b in zip(starts.tolist(), ends.tolist()):
@@ -264,9 +287,7 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
             for phase in phases:
                 draw_records(rp, data, phase, start + a, b - a, multi)
         elif direct_records:
-            from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
-
-            multi_draw_indexed_indirect(rp, data.direct_args.buffer, offset=(base + start + a) * 20, count=b - a)
+            multi_draw(rp, data.direct_args.buffer, (base + start + a) * RECORD_BYTES, b - a)
             calls += 1
         else:
             for _, mesh_id, first, count, _ in d[a:b].tolist():
@@ -276,73 +297,15 @@ def draw_meshes(rp, data, ctx, texture_group: int | None = 1, pipelines: tuple |
     ctx.draw(calls)
 
 
-def _draw_run_list(rp, data, ctx, texture_group, pipelines, runs) -> None:
-    """draw_meshes for a list of runs (the transparent ones: direct draws, drawn in list order)."""
-    if not runs:
-        return
-    phases = data.draw_phases
-    rp.set_vertex_buffer(0, data.vertex_buffer)
-    rp.set_index_buffer(data.index_buffer, "uint32")
-    bound = None
-    variant = None
-    multi = phases is not None and ctx.gpu.multi_draw
-    records = data.run_index if phases is not None else getattr(data, "direct_index", None)
-    span = None  # [first record, record count] waiting to be drawn
-    calls = 0
-
-    def flush():
-        nonlocal calls
-        if span is None:
-            return
-        if phases is None:
-            calls += 1
-            from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
-
-            multi_draw_indexed_indirect(rp, data.direct_args.buffer, offset=span[0] * 20, count=span[1])
-            return
-        calls += len(phases) * (1 if multi else span[1])
-        for phase in phases:
-            draw_records(rp, data, phase, span[0], span[1], multi)
-
-    for texset, mesh_id, first, count, mirrored in runs:
-        v = variant if pipelines is None else pipeline_variant(data, texset, mirrored)
-        changes = v != variant or (texture_group is not None and texset != bound)
-        if records is not None:
-            r = records[first]
-            if span is not None and not changes and r == span[0] + span[1] and span[1] < MAX_MULTI_DRAW:
-                span[1] += 1
-                continue
-            flush()
-            span = [r, 1]
-        if pipelines is not None and v != variant:
-            rp.set_pipeline(pipelines[v])
-        variant = v
-        if texture_group is not None and texset != bound:
-            rp.set_bind_group(texture_group, data.texture_set_bind_group(texset))
-            bound = texset
-        if records is None:
-            index_count, first_index, base_vertex = data.mesh_ranges[mesh_id]
-            rp.draw_indexed(index_count, count, first_index, base_vertex, first)
-            calls += 1
-    flush()
-    ctx.draw(calls)
-
-
-#: records per multi-draw call: Vulkan promises maxDrawIndirectCount ≥ 2¹⁶ − 1 only
-MAX_MULTI_DRAW = 65535
-
-
 def draw_records(rp, data, phase: int, run: int, count: int, multi: bool) -> None:
     """The occlusion culler's indirect records of phase ``phase`` for runs ``run`` … ``run +
     count − 1`` of draw_rows: one multi-draw, or one indirect draw each."""
-    from .occlusion import RECORD_BYTES, record_offset
+    from .occlusion import record_offset
 
     args = data.occlusion.args.buffer
     offset = record_offset(phase, run, len(data.draw_rows))
     if multi:
-        from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
-
-        multi_draw_indexed_indirect(rp, args, offset=offset, count=count)
+        multi_draw(rp, args, offset, count)
         return
     for k in range(count):
         rp.draw_indexed_indirect(args, offset + k * RECORD_BYTES)

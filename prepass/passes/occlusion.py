@@ -28,7 +28,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..gpu.buffers import DynamicBuffer, bind_entries
-from .common import bind_group_layout, dispatch_rows, pipeline_layout, storage_entry, texture_entry, uniform_entry
+from .common import (RECORD_BYTES, bind_group_layout, dispatch_rows, indexed_records, pipeline_layout, storage_entry,
+                     texture_entry, uniform_entry)
 
 SHADER = "passes/occlusion.wgsl"
 FEATURE = "indirect-first-instance"
@@ -37,9 +38,6 @@ MAX_LEVELS = 16  # pyramid levels (level 0 up to 65536 px wide)
 
 def supported(gpu) -> bool:
     return FEATURE in gpu.features
-
-
-RECORD_BYTES = 20  # an indexed indirect draw: 5 u32
 
 
 def record_offset(phase: int, run: int, runs: int) -> int:
@@ -99,14 +97,9 @@ class OcclusionCuller:
         r = radii[order] * np.sqrt((view[:3, :3] ** 2).sum(axis=0).max())  # the view is rigid; stay safe
         self.spheres.write(np.concatenate([c, r[:, None]], axis=1).astype(np.float32))
         self.runs.write(runs[:, 2:4].astype(np.uint32))
-        ranges = data.mesh_ranges[runs[:, 1]]  # index count, first index, base vertex
-        rec = np.zeros((2, len(runs), 5), np.int64)  # phase-major: record_offset
-        rec[:, :, 0] = ranges[None, :, 0]
-        rec[:, :, 2] = ranges[None, :, 1]
-        rec[:, :, 3] = ranges[None, :, 2]
-        rec[0, :, 4] = runs[:, 2]
-        rec[1, :, 4] = n + runs[:, 2]
-        self.args.write(rec.astype(np.int32).view(np.uint32).reshape(-1))  # base vertex is signed
+        # phase-major (record_offset), instance counts 0 (the cull appends), phase 2's slots after n
+        self.args.write(np.concatenate([indexed_records(data.mesh_ranges, runs[:, 1], 0, runs[:, 2]),
+                                        indexed_records(data.mesh_ranges, runs[:, 1], 0, n + runs[:, 2])]))
         self.remap.reserve(8 * max(n, 1))
         objects = data.scene.object_count
         key = (scene_key, objects)

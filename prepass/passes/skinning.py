@@ -234,12 +234,11 @@ class SkinningPass(RenderPass):
 
     def prepare(self, scene, data) -> bool:
         """Whether this frame's scene has skinned or morphed meshes (``active``); changes no targets."""
-        from ..scene.mesh import mesh_edits
+        from ..scene.mesh import mesh_list_state, same_mesh_state
 
-        state = (scene.meshes, getattr(scene, "mesh_list_version", None), mesh_edits())
-        seen = self._seen
-        if seen is None or seen[0] is not state[0] or seen[1:] != state[1:]:  # (a look at every mesh only
-            self._seen, self._deformed = state, any(m.deformed for m in scene.meshes)  # when something changed)
+        state = mesh_list_state(scene)
+        if not same_mesh_state(self._seen, state):  # (a look at every mesh only when something changed)
+            self._seen, self._deformed = state, any(m.deformed for m in scene.meshes)
         self.active = self._deformed
         return False
 

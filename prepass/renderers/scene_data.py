@@ -34,7 +34,7 @@ from ..frame.uniforms import (F32_MAX, INSTANCE_ROW_FLOATS, LIGHT_FLOATS, lights
 from ..gpu.buffers import DynamicBuffer, bind_entries, static_buffer
 from ..scene.lights import COLUMNS as LIGHT_COLUMNS
 from ..scene.lights import SHADOW_KINDS, column_shape
-from ..scene.mesh import VERTEX_FLOATS, mesh_edits
+from ..scene.mesh import VERTEX_FLOATS, mesh_list_state, same_mesh_state
 from ..scene.queue import PIPELINE_BITS, RenderQueue, view_depths
 from ..scene.skin import posed_boxes
 from ..scene.spatial import SpatialGraph, frustum_planes, stretch_bound
@@ -78,27 +78,6 @@ def cone_volume(segments: int = 24) -> np.ndarray:
     centre = np.tile([0.0, 0.0, 1.0], (segments, 1))
     tris = np.concatenate([np.stack([apex, ring, nxt], 1), np.stack([centre, nxt, ring], 1)])
     return _outward(tris, np.array([0.0, 0.0, 0.5])).astype(np.float32).reshape(-1, 3)
-
-
-class _SlotIndex:
-    """First slot of a run → its record: the position of the slot in ``firsts`` (ascending: runs
-    are in slot order), a KeyError for a slot that begins no run."""
-
-    def __init__(self, firsts: np.ndarray, base: int):
-        self.firsts, self.base = firsts, base
-
-    def __getitem__(self, first) -> int:
-        k = int(np.searchsorted(self.firsts, first))
-        if k >= len(self.firsts) or self.firsts[k] != first:
-            raise KeyError(first)
-        return self.base + k
-
-    def __contains__(self, first) -> bool:
-        k = int(np.searchsorted(self.firsts, first))
-        return k < len(self.firsts) and self.firsts[k] == first
-
-    def __len__(self) -> int:
-        return len(self.firsts)
 
 
 def _runs(texsets: np.ndarray, meshes: np.ndarray, mirrored: np.ndarray, first: int) -> np.ndarray:
@@ -242,9 +221,8 @@ class SceneData:
         #: in draw order (slots ascending); draw_list is the same as a list of tuples
         self.draw_rows = np.zeros((0, 5), np.int64)
         self._draw_list = None  # (draw_rows, its list) — built when asked for
-        self._run_variants = None  # (draw_rows, texture sets, each run's pipeline_variant)
         #: the blended objects' draws, back to front (passes/transparent.py): (T, 5) rows as draw_rows,
-        #: their slots after the opaque ones; transparent_runs the same as tuples
+        #: their slots after the opaque ones
         self.transparent_rows = np.zeros((0, 5), np.int64)
         self.transparent_count = 0
         self.blended = None  # per object: drawn by the transparent pass (None: no blended material)
@@ -255,8 +233,8 @@ class SceneData:
         # transparent ones), written once a frame where the device multi-draws: a span of runs with
         # one pipeline and texture set is then one call (passes/common.draw_meshes)
         self.direct_args = DynamicBuffer(dev, wgpu.BufferUsage.INDIRECT | wgpu.BufferUsage.COPY_DST, "direct-draws")
-        self._direct_index = None  # first slot of a run → its record in direct_args (None: draw each run)
-        self._direct_due = False  # this frame's records not written yet (written at the first direct draw)
+        self._direct_written = False  # direct_args holds this frame's records (written at the first direct draw)
+        self._direct_due = False  # this frame's records not written yet
         self.draw_phases = None
         self.occlusion = None  # OcclusionCuller, created by the first pass that culls
         self.light_counts = dict.fromkeys(LIGHT_KINDS, 0)
@@ -304,67 +282,29 @@ class SceneData:
         self._shadows = None
 
     @property
-    def transparent_runs(self) -> list:
-        """transparent_rows as a list of (texture set, mesh, first slot, count, mirrored) tuples."""
-        return list(map(tuple, self.transparent_rows.tolist()))
-
-    @property
     def draw_list(self) -> list:
         """draw_rows as a list of (texture set, mesh, first slot, count, mirrored) tuples."""
         if self._draw_list is None or self._draw_list[0] is not self.draw_rows:
             self._draw_list = (self.draw_rows, list(map(tuple, self.draw_rows.tolist())))
         return self._draw_list[1]
 
-    @property
-    def run_index(self) -> "_SlotIndex":
-        """First slot of an opaque run → its row in draw_rows (the culler's record)."""
-        return _SlotIndex(self.draw_rows[:, 2], 0)
-
-    def run_variants(self, rows: np.ndarray | None = None) -> np.ndarray:
-        """Each run's passes/common.pipeline_variant, vectorised: of draw_rows (cached for the
-        frame) or of ``rows`` (the transparent ones)."""
-        cached = self._run_variants
-        if rows is None and cached is not None and cached[0] is self.draw_rows and cached[1] is self.texture_sets:
-            return cached[2]
-        from ..passes.common import MIRRORED
-
-        flags = np.array([0] + [0 if m is None else int(m.textured) + 2 * bool(m.double_sided) + 4 * bool(m.masked)
-                                for m in self.texture_sets[1:]], np.int64)
-        r = self.draw_rows if rows is None else rows
-        v = flags[r[:, 0]] + MIRRORED * (r[:, 4] != 0)
-        if rows is None:
-            self._run_variants = (self.draw_rows, self.texture_sets, v)
-        return v
-
-    @property
-    def direct_index(self) -> _SlotIndex | None:
-        """First slot of a run → its record in direct_args, this frame's (written at the first
-        call of a frame: a frame whose opaque draws are all the occlusion culler's and that has no
-        transparent runs writes none), or None where the device does not multi-draw with first
-        instances (GPU.multi_draw, indirect-first-instance)."""
+    def direct_records(self) -> bool:
+        """Whether direct_args holds this frame's record of every run — the opaque runs' at their
+        rows, the transparent runs' after them — for multi-draws (GPU.multi_draw). Written at the
+        first call of a frame: a frame whose opaque draws are all the occlusion culler's and that has
+        no transparent runs writes none."""
         if self._direct_due:
+            from ..passes.common import indexed_records
+
             self._direct_due = False
-            self._write_direct_records()
-        return self._direct_index
-
-    def _write_direct_records(self) -> None:
-        from ..passes.occlusion import supported
-
-        self._direct_index = None
-        if not (len(self.draw_rows) or len(self.transparent_rows)) or not supported(self.gpu) \
-                or not self.gpu.multi_draw:
-            return
-        # (mesh, first, count) of the opaque runs, then of the transparent runs
-        transparent = self.transparent_rows
-        r = np.concatenate([self.draw_rows[:, 1:4], transparent[:, 1:4]])
-        ranges = self.mesh_ranges[r[:, 0]]  # index count, first index, base vertex
-        rec = np.stack([ranges[:, 0], r[:, 2], ranges[:, 1], ranges[:, 2], r[:, 1]], axis=1)
-        self.direct_args.write(rec.astype(np.int32).view(np.uint32).reshape(-1))  # base vertex is signed
-        # the opaque runs' records are their rows; the transparent runs' follow
-        self._direct_index = _SlotIndex(np.concatenate([self.draw_rows[:, 2], transparent[:, 2]]), 0)
+            runs = np.concatenate([self.draw_rows, self.transparent_rows])
+            self._direct_written = bool(len(runs)) and self.gpu.multi_draw
+            if self._direct_written:
+                self.direct_args.write(indexed_records(self.mesh_ranges, runs[:, 1], runs[:, 3], runs[:, 2]))
+        return self._direct_written
 
     # -- static data ---------------------------------------------------------------
-    def _upload_meshes(self, meshes, scene_list_version: int = 0) -> list:
+    def _upload_meshes(self, scene) -> list:
         """Upload the scene's meshes (all of them when the set of meshes changed); returns the
         indices of the meshes whose vertices or pose changed since the last upload
         (Mesh.set_vertices, Mesh.set_pose, Mesh.set_morph_weights): rigid ones written again in place,
@@ -374,11 +314,10 @@ class SceneData:
 
         # nothing made or changed since the last frame, the same list unchanged: nothing to look at
         # (10,000 distinct meshes: ~6 ms of per-mesh Python a frame otherwise)
-        # (the list itself in the state, compared by identity: an id could be a freed list's)
-        state = (meshes, scene_list_version, mesh_edits())
-        last = self._mesh_state
-        if self._mesh_key is not None and last is not None and last[0] is meshes and last[1:] == state[1:]:
+        state = mesh_list_state(scene)
+        if self._mesh_key is not None and same_mesh_state(self._mesh_state, state):
             return []
+        meshes = scene.meshes
         key = tuple((id(m), id(m.skin), id(m.morph)) for m in meshes)
         versions = [m.version for m in meshes]
         shapes = [m.shape_version for m in meshes]
@@ -487,7 +426,7 @@ class SceneData:
         packed = self._pack_lights(scene.lights, view, exposure)
         scene.check_materials()  # (likewise: the documented views are written in place)
         self._started = True
-        reshaped_meshes = self._upload_meshes(scene.meshes, getattr(scene, "mesh_list_version", None))
+        reshaped_meshes = self._upload_meshes(scene)
         self.view_matrix, self.proj_matrix = view, proj
         # a cut — another scene, camera object or frame size — has no previous frame: no motion
         # (a camera-model switch is a cut too: a new lens and sensor, not a zoom during the shutter);
@@ -599,7 +538,7 @@ class SceneData:
             else blended_visible
         self.transparent_rows = _runs(scene.texset_ids[t_order], scene.mesh_ids[t_order], mirrored[t_order], len(order))
         self.transparent_count = len(t_order)
-        self._direct_due = True  # (written by the first direct draw that wants them: direct_index)
+        self._direct_due = True  # (written by the first direct draw that wants them: direct_records)
         n = len(order) + len(t_order)
         # grown by doubling: rewritten O(log n) times (and written once for an empty scene, whose
         # full-screen draws still bind it)

@@ -46,6 +46,18 @@ def mesh_edits() -> int:
     return _EDITS[0]
 
 
+def mesh_list_state(scene) -> tuple:
+    """(the scene's mesh list, its version, mesh_edits()): where two of them are the same —
+    :func:`same_mesh_state` — no mesh of the list was made, changed, added or dropped between."""
+    return scene.meshes, getattr(scene, "mesh_list_version", None), _EDITS[0]
+
+
+def same_mesh_state(last: tuple | None, now: tuple) -> bool:
+    """Two :func:`mesh_list_state` s the same (the list compared by identity: an id could be a
+    freed list's)."""
+    return last is not None and last[0] is now[0] and last[1:] == now[1:]
+
+
 @dataclass(eq=False)
 class Mesh:
     positions: np.ndarray  # (V, 3) float32

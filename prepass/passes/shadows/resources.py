@@ -24,8 +24,8 @@ import numpy as np
 from ...frame.uniforms import gpu_matrix
 from ...gpu.buffers import DynamicBuffer
 from ...scene.mesh import VERTEX_STRIDE
-from ..common import (MESH_VERTEX_LAYOUT, bind_group_layout, pipeline_layout, render_pipeline, storage_entry,
-                      texture_set_layout, uniform_entry)
+from ..common import (MAX_MULTI_DRAW, MESH_VERTEX_LAYOUT, RECORD_BYTES, bind_group_layout, indexed_records, multi_draw,
+                      pipeline_layout, render_pipeline, storage_entry, texture_set_layout, uniform_entry)
 
 #: lib/shadows.wgsl limits
 MAX_CASCADES = 4
@@ -339,14 +339,9 @@ class TileRenderer:
             self._bg_key = key_bg
         clear_pipe, depth_pipe, para_pipe = self._pipelines(layout)
         masked_pipes = self._masked_pipelines(bgl) if (runs[:, 1] > 0).any() else None
-        from ..common import MAX_MULTI_DRAW
-        from ..occlusion import supported
-
-        multi = len(runs) > 0 and supported(self.gpu) and self.gpu.multi_draw
+        multi = len(runs) > 0 and self.gpu.multi_draw
         if multi:
-            ranges = data.mesh_ranges[runs[:, 2]]  # index count, first index, base vertex
-            rec = np.stack([ranges[:, 0], runs[:, 4], ranges[:, 1], ranges[:, 2], runs[:, 3]], axis=1)
-            self.args.write(rec.astype(np.int32).view(np.uint32).reshape(-1))  # base vertex is signed
+            self.args.write(indexed_records(data.mesh_ranges, runs[:, 2], runs[:, 4], runs[:, 3]))
             # the groups of one call: a tile's runs of one texture set (sorted together), ≤ MAX_MULTI_DRAW
             change = np.zeros(len(runs), bool)
             change[0] = True
@@ -394,9 +389,7 @@ class TileRenderer:
                         rp.set_bind_group(1, data.texture_set_bind_group(texset))
                     if multi:  # this tile's runs of this texture set: one call
                         end = group_end[run_i]
-                        from wgpu.backends.wgpu_native.extras import multi_draw_indexed_indirect
-
-                        multi_draw_indexed_indirect(rp, self.args.buffer, offset=run_i * 20, count=end - run_i)
+                        multi_draw(rp, self.args.buffer, run_i * RECORD_BYTES, end - run_i)
                         draws += 1
                         run_i = end
                         continue

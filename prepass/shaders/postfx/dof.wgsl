@@ -61,8 +61,12 @@ const MIN_GATHER: f32 = 1.0;  // the smallest gather radius (half-res px): the f
 // pixels of a tile with another radius: a thin bar beside the edge of a wide black near blur
 // gained 31–85 % of its light and showed a seam at the tile border, found in review.)
 fn gather_radius(reach: f32) -> f32 {
-    return select(u_dof.zone.w, clamp(reach + 0.5, min(MIN_GATHER, u_dof.zone.w), u_dof.zone.w),
-                  u_dof.gather.x > 0.5);
+    return select(u_dof.zone.w, clamp(reach + 0.5, min(MIN_GATHER, u_dof.zone.w), u_dof.zone.w), adaptive());
+}
+
+// option adaptive_radius: the frame's disk, and the taps in crosses (gather_tap)
+fn adaptive() -> bool {
+    return u_dof.gather.x > 0.5;
 }
 
 // A near block's a (dof.half is rgba32float): −(1 + c + 4096·k), an integer below 2²⁴ (exact in
@@ -73,9 +77,15 @@ fn gather_radius(reach: f32) -> f32 {
 // over that range, which a linear code shared with the CoC could not (the CoC lost its precision).
 // It stays ≤ −1, so a near block is a < −IN_FOCUS (an in-focus block's a is kept above −IN_FOCUS).
 fn near_encode(coc: f32, q: f32) -> f32 {
-    let c = u32(round(clamp(-coc, 0.0, 255.9) * 16.0));
+    let c = near_coc_code(coc);
     let k = u32(clamp(round((log2(max(q, 1e-30)) + 24.0) * 128.0), 0.0, 4095.0));
     return -f32(1u + c + 4096u * k);
+}
+
+// |CoC| of a near CoC in 1/16 px, as near_encode stores it (the gather decodes it, and the
+// downsample's coverage takes the same)
+fn near_coc_code(coc: f32) -> u32 {
+    return u32(round(clamp(-coc, 0.0, 255.9) * 16.0));
 }
 
 // (|CoC|, q) of a near block's a
@@ -129,14 +139,12 @@ fn pair_angle(i: u32) -> f32 {
     return f32(i / 2u) * GOLDEN_ANGLE + f32(i & 1u) * HALF_TURN;
 }
 
-fn crosses() -> bool {
-    return u_dof.gather.x > 0.5;
-}
+
 
 // the samples fs_gather takes: taps + 2 (+ 3 for an odd count) pairs' samples, or the taps rounded
 // up to whole quads
 fn gather_samples(taps: u32) -> u32 {
-    return select(taps + select(2u, 3u, (taps & 1u) == 1u), 4u * ((taps + 3u) / 4u), crosses());
+    return select(taps + select(2u, 3u, (taps & 1u) == 1u), 4u * ((taps + 3u) / 4u), adaptive());
 }
 
 fn gather_tap(i: u32, taps: u32, radius: f32) -> Tap {
@@ -155,7 +163,7 @@ fn gather_tap(i: u32, taps: u32, radius: f32) -> Tap {
     let pair = Tap(pair_radius(j, taps, radius),
                    select(select(pair_angle(i), (f32(j) + 0.5) * HALF_TURN, cross), pair_angle(j) + HALF_TURN, mate),
                    select(1.0, 0.5, j < 2u || (odd && j == taps - 1u)));
-    let c = crosses();
+    let c = adaptive();
     return Tap(select(pair.r, quad.r, c), select(pair.angle, quad.angle, c), select(pair.part, quad.part, c));
 }
 
@@ -170,7 +178,7 @@ fn spread_coverage(h: f32, radius: f32) -> f32 {
     let taps = u32(u_dof.zone.z);
     let inv = 1.0 / max(h * h, 0.25);
     var sum = 0.0;
-    if (crosses()) {
+    if (adaptive()) {
         // (the radii grow with i: the loop ends at the first tap past the disk, h + ½)
         for (var i = 0u; i < gather_samples(taps); i++) {
             let t = gather_tap(i, taps, radius);
@@ -234,7 +242,7 @@ fn fs_downsample(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     // (once a block, not once a tap; at the CoC the gather decodes, in 1/16 px: a tap's weight
     // changes by the CoC's change/4, and at the unrounded CoC a blur of −1.02 px that two taps
     // just reached lost 3.3 % of its spread light)
-    let coc_q = round(clamp(-lo, 0.0, 255.9) * 16.0) * 0.0625;
+    let coc_q = f32(near_coc_code(lo)) * 0.0625;
     let q = n * 0.25 / select(1.0, spread_coverage(coc_q * 0.25, radius), near);
     let a = select(select(max(hi, -0.25), hi, far), near_encode(lo, q), near);
     // (n > 0 from any weight at all: a floor on it darkened blocks whose far pixels are all within
